@@ -1,0 +1,71 @@
+cmake_minimum_required(VERSION 3.20)
+project(tprobe VERSION 0.1.0 LANGUAGES CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(TPROBE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(TPROBE_BUILD_TESTS "Build the test suite" ON)
+
+# Debian's OpenVDB ships its find module here rather than a config package.
+list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB /usr/lib/cmake/OpenVDB)
+
+find_package(TBB REQUIRED CONFIG) # before embree, whose config defines TBB::tbb on its own
+find_package(embree 3 REQUIRED CONFIG)
+find_package(OpenVDB REQUIRED)
+find_package(nlohmann_json 3 REQUIRED CONFIG)
+find_package(CLI11 REQUIRED CONFIG)
+find_package(tinyobjloader REQUIRED CONFIG)
+find_package(OpenEXR 3 REQUIRED CONFIG)
+find_package(Threads REQUIRED)
+
+# Warnings for everything we compile. No -ffast-math anywhere: NaN/Inf checks must hold.
+add_library(tprobe_warnings INTERFACE)
+target_compile_options(tprobe_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wno-unused-parameter)
+if(TPROBE_SANITIZE)
+  target_compile_options(tprobe_warnings INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  target_link_options(tprobe_warnings INTERFACE -fsanitize=address,undefined)
+endif()
+
+# Header-only math core and runtime (standard library + NanoVDB only).
+add_library(tprobe_core INTERFACE)
+target_include_directories(tprobe_core INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+
+file(GLOB TPROBE_SOURCES CONFIGURE_DEPENDS src/*.cpp)
+add_library(tprobe STATIC ${TPROBE_SOURCES})
+target_include_directories(tprobe PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_compile_definitions(tprobe PUBLIC TPROBE_VERSION="${PROJECT_VERSION}")
+target_link_libraries(tprobe
+  PUBLIC tprobe_core OpenVDB::openvdb TBB::tbb
+  PRIVATE tprobe_warnings embree nlohmann_json::nlohmann_json tinyobjloader::tinyobjloader
+          OpenEXR::OpenEXR Threads::Threads)
+
+add_executable(tprobe_cli cli/main.cpp)
+set_target_properties(tprobe_cli PROPERTIES OUTPUT_NAME tprobe)
+target_link_libraries(tprobe_cli PRIVATE tprobe tprobe_warnings CLI11::CLI11)
+
+if(TPROBE_BUILD_TESTS)
+  find_package(Catch2 2 REQUIRED CONFIG)
+  include(CTest)
+  include(Catch)
+  file(GLOB TPROBE_TESTS CONFIGURE_DEPENDS tests/*.cpp)
+  add_executable(tprobe_tests ${TPROBE_TESTS})
+  target_link_libraries(tprobe_tests PRIVATE tprobe tprobe_warnings Catch2::Catch2)
+  target_compile_definitions(tprobe_tests PRIVATE
+    TPROBE_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+    TPROBE_CLI="$<TARGET_FILE:tprobe_cli>")
+  add_dependencies(tprobe_tests tprobe_cli)
+  catch_discover_tests(tprobe_tests PROPERTIES TIMEOUT 600)
+endif()
+
+file(GLOB TPROBE_BENCHES CONFIGURE_DEPENDS bench/*.cpp)
+foreach(b ${TPROBE_BENCHES})
+  get_filename_component(name ${b} NAME_WE)
+  add_executable(${name} ${b})
+  target_link_libraries(${name} PRIVATE tprobe tprobe_warnings embree TBB::tbb)
+endforeach()

@@ -1,0 +1,120 @@
+// tprobe: sample generation shared by the baker, the reference integrator and the tests.
+#pragma once
+
+#include "vec3.hpp"
+
+#include <cmath>
+#include <cstdint>
+
+namespace tprobe {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// splitmix64 finaliser (Steele, Lea & Flood 2014): a bijective 64-bit mix for counter-based seeds.
+inline std::uint64_t mix64(std::uint64_t z) {
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+}
+inline std::uint64_t hash_combine(std::uint64_t h, std::uint64_t v) {
+    return mix64(h ^ (v + 0x9e3779b97f4a7c15ull + (h << 6) + (h >> 2)));
+}
+
+// PCG32 (O'Neill 2014), seeded from a counter-based hash so a stream depends only on
+// (seed, probe, sample), never on which thread runs it.
+class Rng {
+  public:
+    explicit Rng(std::uint64_t seed, std::uint64_t stream = 0)
+        : state_(0), inc_((mix64(stream) << 1) | 1u) {
+        next_u32();
+        state_ += mix64(seed);
+        next_u32();
+    }
+    std::uint32_t next_u32() {
+        const std::uint64_t old = state_;
+        state_ = old * 6364136223846793005ull + inc_;
+        const std::uint32_t xs = std::uint32_t(((old >> 18) ^ old) >> 27);
+        const std::uint32_t rot = std::uint32_t(old >> 59);
+        return (xs >> rot) | (xs << ((32u - rot) & 31u));
+    }
+    // Uniform in [0, 1): 24 random bits so the result is exact in float and never rounds to 1.
+    float next_float() { return float(next_u32() >> 8) * 0x1p-24f; }
+    double next_double() { return double(next_u32() >> 5) * 0x1p-27 + double(next_u32() >> 6) * 0x1p-53; }
+
+  private:
+    std::uint64_t state_, inc_;
+};
+
+// Uniform direction on the sphere from (u1, u2) in [0,1)^2 (pdf 1/4pi).
+template <typename Real> inline BasicVec3<Real> uniform_sphere(Real u1, Real u2) {
+    const Real z = Real(1) - Real(2) * u1;
+    const Real r = std::sqrt(std::fmax(Real(0), Real(1) - z * z));
+    const Real phi = Real(2 * kPi) * u2;
+    return {r * std::cos(phi), r * std::sin(phi), z};
+}
+
+// Spherical Fibonacci point i of n (Marques et al. 2013; Keinert et al. 2015): equal-area bands in
+// z, golden-angle steps in phi. Well stratified for any n.
+template <typename Real> inline BasicVec3<Real> spherical_fibonacci(std::uint32_t i, std::uint32_t n) {
+    const double golden = 0.61803398874989484820; // phi - 1
+    const double z = 1.0 - (2.0 * double(i) + 1.0) / double(n);
+    const double r = std::sqrt(std::fmax(0.0, 1.0 - z * z));
+    double f = double(i) * golden;
+    f -= std::floor(f);
+    const double phi = 2.0 * kPi * f;
+    return {Real(r * std::cos(phi)), Real(r * std::sin(phi)), Real(z)};
+}
+
+// Cosine-weighted direction about +z (pdf cos/pi), Malley's method on a concentric disk.
+template <typename Real> inline BasicVec3<Real> cosine_hemisphere(Real u1, Real u2) {
+    const Real a = Real(2) * u1 - Real(1), b = Real(2) * u2 - Real(1);
+    Real r = 0, phi = 0;
+    if (a != 0 || b != 0) {
+        if (std::fabs(a) > std::fabs(b)) {
+            r = a;
+            phi = Real(kPi / 4) * (b / a);
+        } else {
+            r = b;
+            phi = Real(kPi / 2) - Real(kPi / 4) * (a / b);
+        }
+    }
+    const Real x = r * std::cos(phi), y = r * std::sin(phi);
+    return {x, y, std::sqrt(std::fmax(Real(0), Real(1) - x * x - y * y))};
+}
+
+// Orthonormal basis around unit n (Duff et al., "Building an Orthonormal Basis, Revisited", 2017).
+template <typename Real>
+inline void orthonormal_basis(const BasicVec3<Real>& n, BasicVec3<Real>& t, BasicVec3<Real>& b) {
+    const Real s = std::copysign(Real(1), n.z);
+    const Real a = Real(-1) / (s + n.z);
+    const Real c = n.x * n.y * a;
+    t = {Real(1) + s * n.x * n.x * a, s * c, -s * n.x};
+    b = {c, s + n.y * n.y * a, -n.y};
+}
+template <typename Real>
+inline BasicVec3<Real> to_world(const BasicVec3<Real>& local, const BasicVec3<Real>& n) {
+    BasicVec3<Real> t, b;
+    orthonormal_basis(n, t, b);
+    return t * local.x + b * local.y + n * local.z;
+}
+
+// A uniformly random rotation (Shoemake's quaternion, 1992) as a 3x3 matrix, rows r0, r1, r2.
+struct Rotation {
+    Vec3d r0{1, 0, 0}, r1{0, 1, 0}, r2{0, 0, 1};
+    template <typename Real> BasicVec3<Real> apply(const BasicVec3<Real>& v) const {
+        const Vec3d d(v);
+        return BasicVec3<Real>(Vec3d{dot(r0, d), dot(r1, d), dot(r2, d)});
+    }
+};
+inline Rotation random_rotation(double u1, double u2, double u3) {
+    const double s1 = std::sqrt(1 - u1), s2 = std::sqrt(u1);
+    const double t1 = 2 * kPi * u2, t2 = 2 * kPi * u3;
+    const double w = s2 * std::cos(t2), x = s1 * std::sin(t1), y = s1 * std::cos(t1), z = s2 * std::sin(t2);
+    Rotation r;
+    r.r0 = {1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)};
+    r.r1 = {2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)};
+    r.r2 = {2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)};
+    return r;
+}
+
+} // namespace tprobe

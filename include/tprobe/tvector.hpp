@@ -1,0 +1,157 @@
+// tprobe: the T-vector, a 6-scalar probe irradiance representation (seed document
+// ../shared/seed/000_2573a440f02777ef.txt; derivations in docs/tvector.md).
+//
+// A probe stores, from Monte Carlo samples of incident radiance L_i (RGB) in direction d_i with
+// weight w_i (4*pi/n for n uniform sphere samples):
+//     v  = sum w_i Y_i d_i      (the "directional" part; W m^-2, a vector)
+//     Y  = sum w_i Y_i          (total incident luma; integral of L over the sphere, W m^-2)
+//     Co = sum w_i Co_i,  Cg = sum w_i Cg_i   (chroma of the YCoCg-R lifting, color.hpp)
+// Everything is linear in the samples, so accumulation, scaling and interpolation are plain sums;
+// the non-linear T operator of the seed is applied only when decoding.
+#pragma once
+
+#include "color.hpp"
+#include "vec3.hpp"
+
+#include <cmath>
+#include <vector>
+
+namespace tprobe {
+
+template <typename Real> struct BasicTVector {
+    BasicVec3<Real> v{};
+    Real Y = 0, Co = 0, Cg = 0;
+
+    template <typename Other> constexpr BasicTVector<Other> cast() const {
+        return {BasicVec3<Other>(v), Other(Y), Other(Co), Other(Cg)};
+    }
+};
+using TVectorf = BasicTVector<float>;
+using TVectord = BasicTVector<double>;
+
+// Encode one radiance sample: rgb radiance arriving from unit direction dir, with MC weight w.
+// (The seed's irradiance_to_T, with the weight folded in and the missing `return` restored.)
+template <typename Real>
+constexpr BasicTVector<Real> encode_sample(const BasicVec3<Real>& rgb, const BasicVec3<Real>& dir,
+                                           Real weight) {
+    const BasicYCoCg<Real> c = rgb_to_ycocg(rgb * weight);
+    return {dir * c.Y, c.Y, c.Co, c.Cg};
+}
+
+// accum += b * s (the seed's accumulate_T).
+template <typename Real>
+constexpr void accumulate(BasicTVector<Real>& accum, const BasicTVector<Real>& b, Real s = Real(1)) {
+    accum.v += b.v * s;
+    accum.Y += b.Y * s;
+    accum.Co += b.Co * s;
+    accum.Cg += b.Cg * s;
+}
+
+template <typename Real> constexpr BasicTVector<Real> scale(const BasicTVector<Real>& a, Real s) {
+    return {a.v * s, a.Y * s, a.Co * s, a.Cg * s};
+}
+
+// Linear interpolation a + (b - a) s (the seed's mix_T).
+template <typename Real>
+constexpr BasicTVector<Real> mix(const BasicTVector<Real>& a, const BasicTVector<Real>& b, Real s) {
+    return {a.v + (b.v - a.v) * s, a.Y + (b.Y - a.Y) * s, a.Co + (b.Co - a.Co) * s,
+            a.Cg + (b.Cg - a.Cg) * s};
+}
+
+// ---------------------------------------------------------------------------------------------
+// The seed's T operator on (v, ambient) pairs. A sample encoded as (I d, 0) has energy
+// omega = |v| + ambient = I; T(V) = (sum v_i, sum omega_i - |sum v_i|). Our stored (v, Y) is the
+// same information: ambient = Y - |v|, omega = Y. Kept as pure functions to test the seed's claims.
+template <typename Real> struct SeedVector {
+    BasicVec3<Real> v{};
+    Real ambient = 0;
+};
+template <typename Real> inline Real omega(const SeedVector<Real>& s) { return length(s.v) + s.ambient; }
+template <typename Real> inline SeedVector<Real> seed_T(const std::vector<SeedVector<Real>>& list) {
+    BasicVec3<Real> sv{};
+    Real so = 0;
+    for (const auto& s : list) {
+        sv += s.v;
+        so += omega(s);
+    }
+    return {sv, so - length(sv)};
+}
+// The ambient part Y - |v|, clamped: rounding can make |v| exceed Y by an ulp or two.
+template <typename Real> inline Real ambient(const BasicTVector<Real>& t) {
+    const Real a = t.Y - length(t.v);
+    return a > Real(0) ? a : Real(0);
+}
+template <typename Real> inline SeedVector<Real> to_seed_form(const BasicTVector<Real>& t) {
+    return {t.v, ambient(t)};
+}
+
+// ---------------------------------------------------------------------------------------------
+// Decodes of irradiance E(N) = integral of L(w) max(w.N, 0) dw, all in W m^-2.
+// Each is computed on u = v / Y (|u| <= 1), so the result E/Y is independent of the scene's
+// brightness; the only guard is Y > 0 (replacing the seed's scale-dependent `Y + 1e-3`).
+enum class Decode {
+    ahd,       // max(v.N, 0) + (Y - |v|)/4: lobe along v plus cancelled energy spread uniformly
+    seed,      // max(v.N, 0) + (Y - |v|):   the seed shader's literal reading (4x too bright ambient)
+    linear,    // max(Y/4 + v.N/2, 0):        luminance SH L1, linear reconstruction
+    geomerics, // Hazel's non-linear L1 on R0 = Y/4pi, R1 = v/4pi, times pi
+};
+
+// E(N) / Y as a function of u = v/Y. Pure; |u| is clamped to 1.
+template <typename Real> inline Real decode_ratio(Decode d, BasicVec3<Real> u, const BasicVec3<Real>& N) {
+    Real r = length(u);
+    if (!(r <= Real(1))) { // also catches NaN: treat as fully directional along u
+        u = r > Real(0) && std::isfinite(r) ? u / r : BasicVec3<Real>{};
+        r = length(u);
+    }
+    const Real uN = dot(u, N);
+    const Real amb = Real(1) - r > Real(0) ? Real(1) - r : Real(0);
+    switch (d) {
+    case Decode::ahd: return (uN > Real(0) ? uN : Real(0)) + amb * Real(0.25);
+    case Decode::seed: return (uN > Real(0) ? uN : Real(0)) + amb;
+    case Decode::linear: {
+        const Real e = Real(0.25) + Real(0.5) * uN;
+        return e > Real(0) ? e : Real(0);
+    }
+    case Decode::geomerics: {
+        // Hazel (Geomerics, 2010), on R0 = Y/4pi and R1 = v/4pi so that pi*R0 = Y/4 (the exact
+        // mean irradiance). q = (1 + R1.N/|R1|)/2, p = 1 + 2|R1|/R0, a = (1 - |R1|/R0)/(1 + |R1|/R0),
+        // E = pi R0 (a + (1 - a)(p + 1) q^p). Over the sphere the mean of (p+1) q^p is 1.
+        const Real q = r > Real(0) ? Real(0.5) * (Real(1) + uN / r) : Real(0.5);
+        const Real p = Real(1) + Real(2) * r;
+        const Real a = (Real(1) - r) / (Real(1) + r);
+        return Real(0.25) * (a + (Real(1) - a) * (p + Real(1)) * std::pow(q, p));
+    }
+    }
+    return Real(0);
+}
+
+// Luma irradiance for a stored T-vector.
+template <typename Real>
+inline Real irradiance_luma(Decode d, const BasicTVector<Real>& t, const BasicVec3<Real>& N) {
+    if (!(t.Y > Real(0)) || !std::isfinite(t.Y)) return Real(0);
+    return t.Y * decode_ratio(d, t.v / t.Y, N);
+}
+
+// RGB irradiance: the luma decode times the probe's colour over its luma (shared chroma), with
+// each channel clamped at 0 (interpolated chroma can make one channel slightly negative).
+template <typename Real>
+inline BasicVec3<Real> irradiance_rgb(Decode d, const BasicTVector<Real>& t, const BasicVec3<Real>& N) {
+    if (!(t.Y > Real(0)) || !std::isfinite(t.Y)) return {};
+    const Real k = decode_ratio(d, t.v / t.Y, N);
+    const BasicVec3<Real> rgb = ycocg_to_rgb(BasicYCoCg<Real>{t.Y, t.Co, t.Cg});
+    const BasicVec3<Real> e = rgb * k;
+    return {e.x > Real(0) ? e.x : Real(0), e.y > Real(0) ? e.y : Real(0),
+            e.z > Real(0) ? e.z : Real(0)};
+}
+
+inline const char* decode_name(Decode d) {
+    switch (d) {
+    case Decode::ahd: return "ahd";
+    case Decode::seed: return "seed";
+    case Decode::linear: return "linear";
+    case Decode::geomerics: return "geomerics";
+    }
+    return "?";
+}
+
+} // namespace tprobe

@@ -1,0 +1,8 @@
+// tprobe: tool and file-format versions.
+#pragma once
+
+namespace tprobe {
+const char* tool_version();
+// The .vdb volume layout (grid names, metadata keys). Bump on any incompatible change.
+constexpr int kVolumeFormatVersion = 1;
+} // namespace tprobe

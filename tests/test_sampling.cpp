@@ -1,0 +1,58 @@
+#include <tprobe/sampling.hpp>
+
+#include <catch2/catch.hpp>
+
+using namespace tprobe;
+
+TEST_CASE("spherical Fibonacci points are unit, balanced and equal-area", "[sampling]") {
+    const uint32_t n = 1024;
+    Vec3d mean{};
+    int upper = 0;
+    for (uint32_t i = 0; i < n; ++i) {
+        const Vec3d d = spherical_fibonacci<double>(i, n);
+        REQUIRE(length(d) == Approx(1.0).epsilon(1e-12));
+        mean += d / double(n);
+        upper += d.z > 0;
+    }
+    CHECK(length(mean) < 2e-3);
+    CHECK(upper == int(n / 2));
+}
+
+TEST_CASE("counter-based RNG is a pure function of (seed, stream)", "[sampling]") {
+    Rng a(42, 7), b(42, 7), c(42, 8), d(43, 7);
+    bool diff_c = false, diff_d = false;
+    for (int i = 0; i < 100; ++i) {
+        const uint32_t x = a.next_u32();
+        REQUIRE(x == b.next_u32());
+        diff_c |= x != c.next_u32();
+        diff_d |= x != d.next_u32();
+    }
+    CHECK(diff_c);
+    CHECK(diff_d);
+    Rng r(1);
+    for (int i = 0; i < 10000; ++i) {
+        const float f = r.next_float();
+        REQUIRE((f >= 0.0f && f < 1.0f));
+    }
+}
+
+TEST_CASE("cosine hemisphere and basis helpers", "[sampling]") {
+    Rng r(3);
+    double mean_z = 0;
+    for (int i = 0; i < 20000; ++i) {
+        const Vec3d d = cosine_hemisphere<double>(r.next_double(), r.next_double());
+        REQUIRE(d.z >= 0.0);
+        REQUIRE(length(d) == Approx(1.0).epsilon(1e-9));
+        mean_z += d.z / 20000;
+    }
+    CHECK(mean_z == Approx(2.0 / 3.0).epsilon(0.01)); // E[cos] under cos/pi is 2/3
+    const Vec3d n = normalize(Vec3d{-0.3, 0.9, -0.2});
+    Vec3d t, b;
+    orthonormal_basis(n, t, b);
+    CHECK(dot(t, n) == Approx(0).margin(1e-12));
+    CHECK(dot(b, n) == Approx(0).margin(1e-12));
+    CHECK(dot(t, b) == Approx(0).margin(1e-12));
+    const Rotation R = random_rotation(0.3, 0.6, 0.9);
+    const Vec3d x = R.apply(n);
+    CHECK(length(x) == Approx(1.0).epsilon(1e-12));
+}

@@ -1,0 +1,246 @@
+#include "quadrature.hpp"
+
+#include <tprobe/accumulator.hpp>
+#include <tprobe/sampling.hpp>
+#include <tprobe/tvector.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <limits>
+#include <random>
+
+using namespace tprobe;
+
+namespace {
+const Decode kAll[] = {Decode::ahd, Decode::seed, Decode::linear, Decode::geomerics};
+
+Vec3d random_dir(std::mt19937& g) {
+    std::uniform_real_distribution<double> u(0, 1);
+    return uniform_sphere(u(g), u(g));
+}
+
+// Mean of the luma decode over all normals, by a fine quadrature.
+double mean_over_normals(Decode d, const TVectord& t) {
+    static const auto q = tprobe_test::sphere_quadrature(400, 800);
+    double s = 0;
+    for (const auto& p : q) s += p.w * irradiance_luma(d, t, p.d);
+    return s / (4 * kPi);
+}
+} // namespace
+
+TEST_CASE("seed T operator: energy conservation, associativity, linearity", "[tvector]") {
+    std::mt19937 g(11);
+    std::uniform_real_distribution<double> u(0, 10);
+    for (int trial = 0; trial < 200; ++trial) {
+        std::vector<SeedVector<double>> V;
+        const int n = 1 + trial % 17;
+        double sum_omega = 0;
+        for (int i = 0; i < n; ++i) {
+            V.push_back({random_dir(g) * u(g), u(g)});
+            sum_omega += omega(V.back());
+        }
+        const auto T = seed_T(V);
+        // 1. Energy conservation: w(T(V)) = sum w(V_i).
+        REQUIRE(omega(T) == Approx(sum_omega).epsilon(1e-12));
+        // 2. Associativity: T({x, V}) = T({x, T(V)}).
+        const SeedVector<double> x{random_dir(g) * u(g), u(g)};
+        auto xV = V;
+        xV.insert(xV.begin(), x);
+        const auto lhs = seed_T(xV), rhs = seed_T(std::vector<SeedVector<double>>{x, T});
+        REQUIRE(length(lhs.v - rhs.v) < 1e-12 * (1 + length(lhs.v)));
+        REQUIRE(lhs.ambient == Approx(rhs.ambient).epsilon(1e-12).margin(1e-12));
+        // 3. Linearity: T({x, ..., x}) = n x.
+        const auto Tn = seed_T(std::vector<SeedVector<double>>(size_t(n), x));
+        REQUIRE(length(Tn.v - x.v * double(n)) < 1e-12 * (1 + length(Tn.v)));
+        REQUIRE(Tn.ambient == Approx(n * x.ambient).epsilon(1e-11).margin(1e-11));
+    }
+}
+
+TEST_CASE("stored (v, Y) sums are the seed's T operator on samples encoded (I d, 0)", "[tvector]") {
+    std::mt19937 g(5);
+    std::uniform_real_distribution<double> u(0, 3);
+    std::vector<SeedVector<double>> V;
+    TVectord acc{};
+    for (int i = 0; i < 50; ++i) {
+        const Vec3d d = random_dir(g);
+        const Vec3d rgb{u(g), u(g), u(g)};
+        const auto s = encode_sample(rgb, d, 1.0);
+        accumulate(acc, s);
+        V.push_back({d * s.Y, 0.0});
+    }
+    const auto T = seed_T(V);
+    const auto ours = to_seed_form(acc);
+    CHECK(length(ours.v - T.v) < 1e-12);
+    CHECK(ours.ambient == Approx(T.ambient).epsilon(1e-12));
+    CHECK(omega(ours) == Approx(acc.Y).epsilon(1e-12)); // energy = Y
+}
+
+TEST_CASE("T-vector operations: scale, mix, accumulate", "[tvector]") {
+    const TVectord a{{1, 2, 3}, 10, 0.5, -0.25}, b{{-1, 0, 1}, 4, 0.1, 0.2};
+    const auto m = mix(a, b, 0.25);
+    CHECK(m.Y == Approx(10 + (4 - 10) * 0.25));
+    CHECK(m.v.z == Approx(3 + (1 - 3) * 0.25));
+    CHECK(m.Cg == Approx(-0.25 + 0.45 * 0.25));
+    const auto s = scale(a, 3.0);
+    CHECK(s.v.y == 6.0);
+    CHECK(s.Co == 1.5);
+    TVectord acc = a;
+    accumulate(acc, b, 2.0);
+    CHECK(acc.Y == 18.0);
+    CHECK(acc.v.x == -1.0);
+}
+
+TEST_CASE("ahd and seed decodes are exact for one directional light", "[tvector][decode]") {
+    std::mt19937 g(3);
+    for (int trial = 0; trial < 100; ++trial) {
+        const Vec3d d = random_dir(g);
+        const Vec3d E0{2.0, 1.5, 0.5}; // irradiance at normal incidence, RGB
+        const TVectord t = encode_sample(E0, d, 1.0); // a delta light: one sample, weight 1
+        for (int k = 0; k < 20; ++k) {
+            const Vec3d N = random_dir(g);
+            const double c = std::max(dot(d, N), 0.0);
+            for (Decode dec : {Decode::ahd, Decode::seed}) {
+                const Vec3d e = irradiance_rgb(dec, t, N);
+                for (int ch = 0; ch < 3; ++ch) REQUIRE(e[ch] == Approx(E0[ch] * c).margin(1e-12));
+            }
+        }
+    }
+}
+
+TEST_CASE("ahd, linear and geomerics are exact for a uniform sky", "[tvector][decode]") {
+    // Exact T for radiance L everywhere: v = 0, Y = 4 pi luma(L).
+    const Vec3d L{0.7, 1.0, 1.3};
+    const auto c = rgb_to_ycocg(L * (4 * kPi));
+    const TVectord t{{0, 0, 0}, c.Y, c.Co, c.Cg};
+    std::mt19937 g(1);
+    for (int k = 0; k < 50; ++k) {
+        const Vec3d N = random_dir(g);
+        for (Decode dec : {Decode::ahd, Decode::linear, Decode::geomerics}) {
+            const Vec3d e = irradiance_rgb(dec, t, N);
+            for (int ch = 0; ch < 3; ++ch) REQUIRE(e[ch] == Approx(kPi * L[ch]).epsilon(1e-12));
+        }
+        // The seed's literal decode adds the ambient undivided: 4x too bright.
+        CHECK(irradiance_luma(Decode::seed, t, N) == Approx(4 * kPi * luma(L)).epsilon(1e-12));
+    }
+    // Estimated from 4096 spherical Fibonacci samples instead: |v| is tiny, error small.
+    ProbeAccumulator acc;
+    for (uint32_t i = 0; i < 4096; ++i) acc.add(L, spherical_fibonacci<double>(i, 4096), 4 * kPi);
+    const auto r = acc.finish();
+    const Vec3d e = irradiance_rgb(Decode::ahd, r.t, Vec3d{0, 0, 1});
+    for (int ch = 0; ch < 3; ++ch) CHECK(e[ch] == Approx(kPi * L[ch]).epsilon(1e-3));
+}
+
+TEST_CASE("mean irradiance over all normals is Y/4 for every energy-consistent decode",
+          "[tvector][decode]") {
+    std::mt19937 g(9);
+    for (double r : {0.0, 0.1, 0.3, 0.5, 0.8, 1.0}) {
+        const double Y = 2.5;
+        const TVectord t{random_dir(g) * (r * Y), Y, 0, 0};
+        CHECK(mean_over_normals(Decode::ahd, t) == Approx(Y / 4).epsilon(2e-5));
+        CHECK(mean_over_normals(Decode::geomerics, t) == Approx(Y / 4).epsilon(2e-5));
+        // Linear SH L1 is energy-consistent until its clamp at 0 bites (|v| > Y/2).
+        if (r <= 0.5) CHECK(mean_over_normals(Decode::linear, t) == Approx(Y / 4).epsilon(2e-5));
+        else CHECK(mean_over_normals(Decode::linear, t) > Y / 4);
+        // The seed's literal reading: |v|/4 + (Y - |v|), only right for a single direction.
+        CHECK(mean_over_normals(Decode::seed, t) == Approx(r * Y / 4 + (Y - r * Y)).epsilon(2e-5));
+    }
+}
+
+TEST_CASE("decodes are brightness-independent: no Y + 1e-3 style guard", "[tvector][decode][stability]") {
+    const TVectorf base{{0.3f, -0.2f, 0.5f}, 1.0f, 0.1f, -0.05f};
+    const Vec3f N = normalize(Vec3f{0.2f, 0.1f, 1.0f});
+    for (Decode dec : kAll) {
+        const Vec3f e1 = irradiance_rgb(dec, base, N);
+        for (float s : {1e-6f, 1e6f, 1e-30f, 1e30f}) {
+            const Vec3f es = irradiance_rgb(dec, scale(base, s), N);
+            for (int ch = 0; ch < 3; ++ch) {
+                REQUIRE(std::isfinite(es[ch]));
+                REQUIRE(es[ch] == Approx(e1[ch] * s).epsilon(1e-5));
+            }
+        }
+    }
+}
+
+TEST_CASE("decodes stay finite and non-negative at the extremes", "[tvector][stability]") {
+    const Vec3f N{0, 0, 1};
+    const float denorm = std::numeric_limits<float>::denorm_min() * 64;
+    const TVectorf cases[] = {
+        {{0, 0, 0}, 0, 0, 0},                          // black
+        {{0, 0, denorm}, denorm, 0, 0},                // denormal
+        {{0, 0, 1e-30f}, 2e-30f, 0, 0},                // tiny
+        {{1e30f, 0, 0}, 1e30f, 1e29f, 0},              // huge, all one direction
+        {{0, 0, 1.0000001f}, 1.0f, 0, 0},              // |v| > Y by rounding
+        {{3e38f, 3e38f, 0}, 3e38f, 0, 0},              // |v| overflows a naive length
+        {{0, 0, 0}, -1.0f, 0.5f, 0.2f},                // negative luma (bad filter output)
+        {{0, 0, 0}, std::numeric_limits<float>::infinity(), 0, 0},
+    };
+    for (const auto& t : cases) {
+        CHECK(ambient(t) >= 0.0f);
+        for (Decode dec : kAll) {
+            const Vec3f e = irradiance_rgb(dec, t, N);
+            for (int ch = 0; ch < 3; ++ch) {
+                REQUIRE(std::isfinite(e[ch]));
+                REQUIRE(e[ch] >= 0.0f);
+            }
+        }
+    }
+    // |v| > Y by rounding: the ambient term clamps at exactly 0.
+    CHECK(ambient(TVectorf{{0, 0, 1.0000001f}, 1.0f, 0, 0}) == 0.0f);
+}
+
+TEST_CASE("all samples from one direction and antipodal cancellation", "[tvector][stability]") {
+    ProbeAccumulator one;
+    const Vec3d d = normalize(Vec3d{1, 2, 3});
+    for (int i = 0; i < 1000; ++i) one.add({1, 1, 1}, d, 4 * kPi);
+    const auto r1 = one.finish();
+    CHECK(ambient(r1.t) < 1e-12 * r1.t.Y);
+    CHECK(irradiance_luma(Decode::ahd, r1.t, d) == Approx(r1.t.Y).epsilon(1e-12));
+    CHECK(irradiance_luma(Decode::ahd, r1.t, -d) == Approx(0).margin(1e-9));
+
+    ProbeAccumulator two;
+    for (int i = 0; i < 500; ++i) {
+        two.add({1, 1, 1}, d, 4 * kPi);
+        two.add({1, 1, 1}, -d, 4 * kPi);
+    }
+    const auto r2 = two.finish();
+    CHECK(length(r2.t.v) < 1e-12 * r2.t.Y);
+    CHECK(ambient(r2.t) == Approx(r2.t.Y));
+    for (Decode dec : {Decode::ahd, Decode::linear, Decode::geomerics})
+        CHECK(irradiance_luma(dec, r2.t, d) == Approx(r2.t.Y / 4).epsilon(1e-9));
+}
+
+TEST_CASE("NaN, Inf and negative samples are rejected and counted, never stored", "[tvector][stability]") {
+    ProbeAccumulator acc;
+    const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+    CHECK(acc.add({1, 1, 1}, {0, 0, 1}, 4 * kPi));
+    CHECK_FALSE(acc.add({nan, 1, 1}, {0, 0, 1}, 4 * kPi));
+    CHECK_FALSE(acc.add({1, inf, 1}, {0, 0, 1}, 4 * kPi));
+    CHECK_FALSE(acc.add({1, 1, -1}, {0, 0, 1}, 4 * kPi));
+    CHECK_FALSE(acc.add({1, 1, 1}, {0, 0, 1}, inf));
+    CHECK(acc.add({1, 1, 1}, {0, 0, -1}, 4 * kPi));
+    const auto r = acc.finish();
+    CHECK(r.samples == 2);
+    CHECK(r.rejected == 4);
+    CHECK(std::isfinite(r.t.Y));
+    CHECK(r.t.Y == Approx(4 * kPi));
+}
+
+TEST_CASE("property: every decode is finite and non-negative on random sample sets", "[tvector][property]") {
+    std::mt19937 g(2024);
+    std::uniform_real_distribution<double> u(0, 1);
+    std::lognormal_distribution<double> bright(0.0, 4.0);
+    for (int trial = 0; trial < 300; ++trial) {
+        ProbeAccumulator acc;
+        const int n = 1 + int(u(g) * 64);
+        for (int i = 0; i < n; ++i)
+            acc.add(Vec3d{bright(g), bright(g), bright(g)} * (u(g) < 0.3 ? 0.0 : 1.0), random_dir(g), 4 * kPi);
+        const TVectorf t = acc.finish().t.cast<float>();
+        for (int k = 0; k < 16; ++k) {
+            const Vec3f N(random_dir(g));
+            for (Decode dec : kAll) {
+                const Vec3f e = irradiance_rgb(dec, t, N);
+                for (int ch = 0; ch < 3; ++ch) REQUIRE((std::isfinite(e[ch]) && e[ch] >= 0.0f));
+            }
+        }
+    }
+}
