@@ -23,6 +23,7 @@ find_package(CLI11 REQUIRED CONFIG)
 find_package(tinyobjloader REQUIRED CONFIG)
 find_package(OpenEXR 3 REQUIRED CONFIG)
 find_package(Threads REQUIRED)
+find_package(TinyGLTF REQUIRED CONFIG)
 
 # Warnings for everything we compile. No -ffast-math anywhere: NaN/Inf checks must hold.
 add_library(tprobe_warnings INTERFACE)
@@ -43,7 +44,7 @@ target_compile_definitions(tprobe PUBLIC TPROBE_VERSION="${PROJECT_VERSION}")
 target_link_libraries(tprobe
   PUBLIC tprobe_core OpenVDB::openvdb TBB::tbb
   PRIVATE tprobe_warnings embree nlohmann_json::nlohmann_json tinyobjloader::tinyobjloader
-          OpenEXR::OpenEXR Threads::Threads)
+          OpenEXR::OpenEXR Threads::Threads TinyGLTF::TinyGLTF stb)
 
 add_executable(tprobe_cli cli/main.cpp)
 set_target_properties(tprobe_cli PROPERTIES OUTPUT_NAME tprobe)

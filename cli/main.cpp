@@ -1,3 +1,209 @@
+// tprobe command line: parses options into settings, calls the library, prints. Every library
+// error arrives here as a tprobe::Error and leaves as one line on stderr and exit status 1.
+#include <tprobe/bake.hpp>
+#include <tprobe/error.hpp>
+#include <tprobe/memory.hpp>
+#include <tprobe/query.hpp>
+#include <tprobe/scene.hpp>
 #include <tprobe/version.hpp>
+#include <tprobe/volume_io.hpp>
+
+#include <CLI/CLI.hpp>
+#include <tbb/global_control.h>
+
+#include <chrono>
+#include <cmath>
 #include <cstdio>
-int main() { std::printf("tprobe %s\n", tprobe::tool_version()); }
+#include <memory>
+#include <string>
+#include <unistd.h>
+
+using namespace tprobe;
+
+namespace {
+
+Vec3d parse_triple(const std::string& s, const char* what) {
+    Vec3d v;
+    char extra = 0;
+    if (std::sscanf(s.c_str(), "%lf,%lf,%lf%c", &v.x, &v.y, &v.z, &extra) != 3 || !isfinite(v))
+        throw Error(std::string(what) + ": expected three finite numbers X,Y,Z, got '" + s + "'");
+    return v;
+}
+
+std::string human_seconds(double s) {
+    char b[32];
+    if (s < 60) std::snprintf(b, sizeof b, "%.1fs", s);
+    else std::snprintf(b, sizeof b, "%dm%02ds", int(s) / 60, int(s) % 60);
+    return b;
+}
+
+void print_progress(std::uint64_t done, std::uint64_t total, std::uint64_t rays, double elapsed) {
+    const double f = total ? double(done) / double(total) : 1.0;
+    const int width = 30, fill = int(f * width);
+    const double mrays = elapsed > 0 ? double(rays) / elapsed * 1e-6 : 0;
+    const double eta = f > 0 ? elapsed * (1 - f) / f : 0;
+    std::fprintf(stderr, "\r[%.*s%*s] %llu/%llu probes  %.2f Mrays/s  ETA %s   ", fill,
+                 "==============================", width - fill, "", (unsigned long long)done, (unsigned long long)total,
+                 mrays, human_seconds(eta).c_str());
+    std::fflush(stderr);
+}
+
+int run_bake(const std::string& scene_path, const std::string& out, BakeOptions opt, bool quiet) {
+    const Scene scene = load_scene(scene_path);
+    opt = resolve_options(scene, opt);
+    const auto t0 = std::chrono::steady_clock::now();
+    const bool tty = !quiet && isatty(STDERR_FILENO);
+    if (tty)
+        opt.progress = [t0](std::uint64_t d, std::uint64_t t, std::uint64_t r) {
+            print_progress(d, t, r, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+        };
+    BakeStats st;
+    const ProbeVolume vol = bake(scene, opt, st);
+    if (tty) std::fprintf(stderr, "\n");
+    write_volume(vol, out);
+    if (!quiet) {
+        const auto& p = st.placement;
+        std::printf("scene      %s (%zu triangles, hash %s)\n", scene_path.c_str(), scene.triangle_count(),
+                    vol.meta.at("scene_hash").c_str());
+        std::printf("probes     spacing %g: %llu candidate, %llu valid, %llu invalid, %llu relocated (dense grid over the bounds: %.0f)\n",
+                    opt.spacing, (unsigned long long)p.candidates, (unsigned long long)p.valid,
+                    (unsigned long long)p.invalid, (unsigned long long)p.relocated, p.dense_voxels);
+        std::printf("rays       %u per probe, %u bounces, seed %llu: %llu rays traced, %llu samples rejected\n", opt.rays,
+                    opt.bounces, (unsigned long long)opt.seed, (unsigned long long)st.rays_traced,
+                    (unsigned long long)st.rejected_samples);
+        std::printf("time       placement %.2fs, tracing %.2fs: %.2f Mrays/s, %.0f probes/s\n", st.seconds_placement,
+                    st.seconds_trace, st.seconds_trace > 0 ? double(st.rays_traced) / st.seconds_trace * 1e-6 : 0.0,
+                    st.seconds_trace > 0 ? double(p.valid) / st.seconds_trace : 0.0);
+        const double per_probe = p.candidates ? double(st.rss_baked > st.rss_scene ? st.rss_baked - st.rss_scene : 0) / double(p.candidates) : 0;
+        std::printf("memory     scene %.1f MiB, baking +%.0f bytes per probe, peak %.1f MiB\n", double(st.rss_scene) / 1048576.0,
+                    per_probe, double(peak_rss_bytes()) / 1048576.0);
+        std::printf("wrote      %s\n", out.c_str());
+    }
+    return 0;
+}
+
+int run_info(const std::string& path) {
+    const ProbeVolume vol = read_volume(path);
+    std::size_t valid = 0, relocated = 0;
+    double ymax = 0;
+    std::uint64_t samples = 0;
+    for (const auto& p : vol.probes) {
+        valid += p.valid;
+        relocated += p.relocated;
+        samples += p.samples;
+        ymax = std::max(ymax, double(p.t.Y));
+    }
+    std::printf("%s\n", path.c_str());
+    std::printf("  probes: %zu (%zu valid, %zu invalid, %zu relocated), spacing %g\n", vol.probes.size(), valid,
+                vol.probes.size() - valid, relocated, vol.spacing);
+    std::printf("  samples: %llu in all; largest Y %g W m^-2\n", (unsigned long long)samples, ymax);
+    std::printf("  payload per probe: T-vector 6 floats, SH L1 12, ZH3 15, SH L2 27, variances 2\n");
+    for (const auto& kv : vol.meta) std::printf("  %s: %s\n", kv.first.c_str(), kv.second.c_str());
+    return 0;
+}
+
+void print_rgb_json(const char* key, const Vec3d& v, bool last = false) {
+    std::printf("\"%s\": [%.9g, %.9g, %.9g]%s", key, v.x, v.y, v.z, last ? "" : ", ");
+}
+
+} // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app{"tprobe: a light-probe irradiance baker storing T-vectors (see README.md)"};
+    app.require_subcommand(1);
+    app.set_version_flag("--version", std::string("tprobe ") + tool_version() + " (volume format " +
+                                          std::to_string(kVolumeFormatVersion) + ")");
+    int threads = 0;
+    app.add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
+
+    auto* bake_cmd = app.add_subcommand("bake", "bake a scene's probes into a .vdb volume");
+    std::string scene_path, out;
+    BakeOptions opt;
+    opt.bounces = ~0u;
+    opt.seed = ~0ull;
+    bool quiet = false;
+    bake_cmd->add_option("scene", scene_path, "scene file (.json)")->required();
+    bake_cmd->add_option("-o,--output", out, "output volume (.vdb)")->required();
+    bake_cmd->add_option("--rays", opt.rays, "rays per probe (default: the scene's bake.rays)")->check(CLI::Range(1u, 1u << 24));
+    bake_cmd->add_option("--bounces", opt.bounces, "diffuse bounces (default: the scene's bake.bounces)")->check(CLI::Range(0u, 1000u));
+    bake_cmd->add_option("--spacing", opt.spacing, "probe spacing in scene units (default: the scene's)")->check(CLI::PositiveNumber);
+    bake_cmd->add_option("--seed", opt.seed, "random seed (default: the scene's bake.seed)");
+    bake_cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
+    bake_cmd->add_flag("--quiet", quiet, "print nothing but errors");
+
+    auto* info_cmd = app.add_subcommand("info", "print what a volume holds");
+    std::string vol_path;
+    info_cmd->add_option("volume", vol_path, "volume (.vdb)")->required();
+
+    auto* query_cmd = app.add_subcommand("query", "irradiance at a point from a baked volume");
+    std::string at, normal = "0,1,0", basis = "ahd";
+    bool json = false;
+    query_cmd->add_option("volume", vol_path, "volume (.vdb)")->required();
+    query_cmd->add_option("--at", at, "point X,Y,Z")->required();
+    query_cmd->add_option("--normal", normal, "surface normal X,Y,Z (default 0,1,0)");
+    query_cmd->add_option("--basis", basis, "ahd (default), seed, linear, geomerics, sh1, sh1-geomerics, zh3, sh2, or all");
+    query_cmd->add_flag("--json", json, "print JSON");
+
+    auto* ref_cmd = app.add_subcommand("reference", "brute-force irradiance at a point (the ground truth)");
+    std::uint64_t samples = 65536;
+    std::uint32_t ref_bounces = ~0u;
+    std::uint64_t ref_seed = 1;
+    ref_cmd->add_option("scene", scene_path, "scene file (.json)")->required();
+    ref_cmd->add_option("--at", at, "point X,Y,Z")->required();
+    ref_cmd->add_option("--normal", normal, "surface normal X,Y,Z (default 0,1,0)");
+    ref_cmd->add_option("--samples", samples, "cosine-weighted samples (default 65536)")->check(CLI::Range(std::uint64_t(1), std::uint64_t(1) << 40));
+    ref_cmd->add_option("--bounces", ref_bounces, "diffuse bounces (default: the scene's bake.bounces)")->check(CLI::Range(0u, 1000u));
+    ref_cmd->add_option("--seed", ref_seed, "random seed");
+    ref_cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
+    ref_cmd->add_flag("--json", json, "print JSON");
+
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        return app.exit(e);
+    }
+    try {
+        std::unique_ptr<tbb::global_control> limit;
+        if (threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(threads));
+        if (*bake_cmd) return run_bake(scene_path, out, opt, quiet);
+        if (*info_cmd) return run_info(vol_path);
+        if (*query_cmd) {
+            const ProbeVolume vol = read_volume(vol_path);
+            const Vec3d p = parse_triple(at, "--at"), n = parse_triple(normal, "--normal");
+            std::vector<Basis> bases;
+            if (basis == "all") bases = all_bases();
+            else bases.push_back(parse_basis(basis));
+            if (json) std::printf("{\"at\": [%.9g, %.9g, %.9g], \"normal\": [%.9g, %.9g, %.9g], \"irradiance\": {", p.x, p.y, p.z, n.x, n.y, n.z);
+            for (size_t i = 0; i < bases.size(); ++i) {
+                const Vec3d e(query_irradiance(vol, p, n, bases[i]));
+                if (json) print_rgb_json(basis_name(bases[i]), e, i + 1 == bases.size());
+                else std::printf("%-14s %.6g %.6g %.6g\n", basis_name(bases[i]), e.x, e.y, e.z);
+            }
+            if (json) std::printf("}}\n");
+            return 0;
+        }
+        if (*ref_cmd) {
+            const Scene scene = load_scene(scene_path);
+            const Vec3d p = parse_triple(at, "--at"), n = parse_triple(normal, "--normal");
+            const std::uint32_t b = ref_bounces == ~0u ? scene.bake.bounces : ref_bounces;
+            const ReferenceResult r = reference_irradiance(scene, p, n, samples, b, ref_seed);
+            if (json) {
+                std::printf("{");
+                print_rgb_json("irradiance", r.E);
+                print_rgb_json("std_error", r.std_error);
+                std::printf("\"samples\": %llu}\n", (unsigned long long)r.samples);
+            } else {
+                std::printf("irradiance %.6g %.6g %.6g\nstd_error  %.3g %.3g %.3g\nsamples    %llu\n", r.E.x, r.E.y, r.E.z,
+                            r.std_error.x, r.std_error.y, r.std_error.z, (unsigned long long)r.samples);
+            }
+            return 0;
+        }
+    } catch (const Error& e) {
+        std::fprintf(stderr, "tprobe: %s\n", e.what());
+        return 1;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "tprobe: unexpected error: %s\n", e.what());
+        return 2;
+    }
+    return 0;
+}

@@ -19,16 +19,36 @@ struct ProbeAccumulator {
     Welford luma{}; // of the per-sample luma estimate Y_i = luma(L) / p
     std::uint64_t rejected = 0;
 
+    // One term of a sample: radiance L from unit direction d with weight w (1/pdf for a sampled
+    // direction, 1 for the exact irradiance of a delta light).
+    struct Term {
+        Vec3d L, d;
+        double w;
+    };
+    static bool term_ok(const Term& e) {
+        return isfinite(e.L) && std::isfinite(e.w) && e.L.x >= 0 && e.L.y >= 0 && e.L.z >= 0 && e.w >= 0;
+    }
+    // Adds one sample made of several terms (a path-traced ray plus the delta lights seen from the
+    // probe). A sample with any non-finite or negative term is rejected whole and counted.
+    bool add_sample(const Term* terms, std::size_t n) {
+        for (std::size_t i = 0; i < n; ++i)
+            if (!term_ok(terms[i])) {
+                ++rejected;
+                return false;
+            }
+        double y = 0;
+        for (std::size_t i = 0; i < n; ++i) {
+            accumulate(t, encode_sample(terms[i].L, terms[i].d, terms[i].w));
+            sh_project_add(sh, terms[i].L, terms[i].d, terms[i].w);
+            y += tprobe::luma(terms[i].L) * terms[i].w;
+        }
+        luma.add(y);
+        return true;
+    }
     // Adds a sample; non-finite or negative radiance is rejected and counted, never stored.
     bool add(const Vec3d& L, const Vec3d& d, double inv_pdf) {
-        if (!isfinite(L) || !std::isfinite(inv_pdf) || L.x < 0 || L.y < 0 || L.z < 0 || inv_pdf < 0) {
-            ++rejected;
-            return false;
-        }
-        accumulate(t, encode_sample(L, d, inv_pdf));
-        sh_project_add(sh, L, d, inv_pdf);
-        luma.add(tprobe::luma(L) * inv_pdf);
-        return true;
+        const Term e{L, d, inv_pdf};
+        return add_sample(&e, 1);
     }
     void merge(const ProbeAccumulator& o) {
         accumulate(t, o.t);

@@ -8,8 +8,6 @@
 
 namespace tprobe {
 
-constexpr double kPi = 3.14159265358979323846;
-
 // splitmix64 finaliser (Steele, Lea & Flood 2014): a bijective 64-bit mix for counter-based seeds.
 inline std::uint64_t mix64(std::uint64_t z) {
     z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;

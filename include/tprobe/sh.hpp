@@ -20,7 +20,7 @@
 namespace tprobe {
 namespace sh {
 
-constexpr double kPi = 3.14159265358979323846;
+using tprobe::kPi;
 constexpr double kY0 = 0.28209479177387814347;  // 1/(2 sqrt(pi))
 constexpr double kY1 = 0.48860251190291992159;  // sqrt(3/(4pi))
 constexpr double kY2a = 1.09254843059207907054; // sqrt(15/pi)/2

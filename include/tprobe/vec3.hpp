@@ -6,6 +6,8 @@
 
 namespace tprobe {
 
+constexpr double kPi = 3.14159265358979323846;
+
 template <typename Real> struct BasicVec3 {
     Real x = 0, y = 0, z = 0;
 

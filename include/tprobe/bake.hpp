@@ -1,0 +1,39 @@
+// tprobe: baking a scene into a probe volume.
+#pragma once
+
+#include "probe_grid.hpp"
+#include "probe_volume.hpp"
+#include "scene.hpp"
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+
+namespace tprobe {
+
+struct BakeOptions {
+    std::uint32_t rays = 0;      // per probe (0: the scene's bake.rays)
+    std::uint32_t bounces = ~0u; // diffuse reflections before a path ends (~0: the scene's)
+    std::uint64_t seed = ~0ull;  // (~0: the scene's)
+    double spacing = 0;          // 0: the scene's (or automatic)
+    std::uint64_t max_probes = 50'000'000;
+    // Called from one thread about every 0.25 s with (probes done, probes total, rays traced).
+    std::function<void(std::uint64_t, std::uint64_t, std::uint64_t)> progress;
+};
+
+struct BakeStats {
+    PlacementStats placement;
+    std::uint64_t rays_traced = 0;     // probe rays plus every path segment and shadow ray
+    std::uint64_t probe_samples = 0;   // n per valid probe
+    std::uint64_t rejected_samples = 0;
+    double seconds_placement = 0, seconds_trace = 0;
+    std::uint64_t rss_scene = 0;  // resident bytes once the scene and its BVH are built
+    std::uint64_t rss_baked = 0;  // resident bytes with every probe baked (before writing)
+};
+
+// Applies the scene's bake/probe settings, then the non-zero fields of `opt` on top.
+BakeOptions resolve_options(const Scene& scene, BakeOptions opt);
+
+ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats);
+
+} // namespace tprobe

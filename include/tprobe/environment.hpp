@@ -1,0 +1,37 @@
+// tprobe: environment radiance and its importance sampling.
+// Lat-long convention (y up): u = 0.5 + (atan2(x, -z) - rotation)/2pi, v = acos(y)/pi, v = 0 at the
+// zenith. Maps are piecewise constant per pixel (so a map's exact integral is a pixel sum).
+#pragma once
+
+#include "scene.hpp"
+#include "vec3.hpp"
+
+#include <vector>
+
+namespace tprobe {
+
+class EnvironmentLight {
+  public:
+    explicit EnvironmentLight(const Environment& env);
+
+    Vec3f eval(const Vec3f& dir) const;       // radiance arriving from direction dir
+    bool black() const { return kind_ == Environment::Kind::none; }
+    // Samples a direction with probability density pdf (solid angle). pdf = 0 means no sample.
+    Vec3f sample(float u1, float u2, float& pdf) const;
+    float pdf(const Vec3f& dir) const;
+
+    // Direction <-> lat-long coordinates, shared with compare-env's pixel integration.
+    static void dir_to_uv(const Vec3f& d, float rotation, float& u, float& v);
+    static Vec3f uv_to_dir(float u, float v, float rotation);
+
+  private:
+    Vec3f sky(const Vec3f& d) const;
+    Environment::Kind kind_;
+    Environment env_;
+    int w_ = 0, h_ = 0;             // sampling table size (the map's, or a tabulated sky's)
+    std::vector<float> marginal_;   // CDF over rows, size h+1
+    std::vector<float> conditional_;// CDF per row, size h*(w+1)
+    std::vector<float> density_;    // normalised piecewise-constant density on [0,1]^2, size w*h
+};
+
+} // namespace tprobe

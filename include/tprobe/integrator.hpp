@@ -1,0 +1,58 @@
+// tprobe: diffuse light transport. Multi-bounce path tracing with next-event estimation to the
+// analytic lights, emissive triangles and the environment (MIS with the power heuristic), and
+// Russian roulette after three bounces.
+#pragma once
+
+#include "environment.hpp"
+#include "sampling.hpp"
+#include "scene.hpp"
+#include "tracer.hpp"
+
+#include <cstdint>
+#include <vector>
+
+namespace tprobe {
+
+// A light seen from a point as a direction and an irradiance at normal incidence (W m^-2), after
+// the shadow ray: the exact contribution of a delta light (or one sample of a sun disc).
+struct DirectLight {
+    Vec3f dir;    // unit, from the point towards the light
+    Vec3f E;      // irradiance on a surface facing the light
+};
+
+struct FirstHit {
+    bool hit = false;
+    bool backface = false; // hit the back of a one-sided surface
+    float t = 0;
+};
+
+class Integrator {
+  public:
+    Integrator(const Scene& scene, const Tracer& tracer, std::uint32_t bounces);
+
+    // Radiance arriving at o from direction d (the ray o + t d, t > tnear), excluding the analytic
+    // lights (delta lights are added exactly by the caller through direct_lights).
+    Vec3f radiance(const Vec3f& o, const Vec3f& d, Rng& rng, float tnear = 0.0f, FirstHit* first = nullptr) const;
+
+    // The analytic lights' unoccluded contributions at point p (free space or spawned off a
+    // surface). Appends to out; sun discs take one random direction each.
+    void direct_lights(const Vec3f& p, Rng& rng, std::vector<DirectLight>& out) const;
+
+    const EnvironmentLight& environment() const { return env_; }
+    std::uint32_t bounces() const { return bounces_; }
+
+  private:
+    Vec3f albedo_at(const Hit& h) const;
+    bool sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const;
+
+    const Scene& scene_;
+    const Tracer& tracer_;
+    EnvironmentLight env_;
+    std::uint32_t bounces_;
+    // Emissive triangles chosen in proportion to area * luma(emission).
+    std::vector<std::uint32_t> emitters_;
+    std::vector<float> emitter_cdf_;
+    std::vector<float> select_pdf_over_area_; // per triangle; 0 for non-emitters
+};
+
+} // namespace tprobe

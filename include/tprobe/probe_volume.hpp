@@ -1,0 +1,71 @@
+// tprobe: a baked probe volume in memory: sparse probes on a grid of spacing h (probe (i,j,k)
+// nominally at world (i h, j h, k h)), each with its payload from the same rays.
+#pragma once
+
+#include "sh.hpp"
+#include "tvector.hpp"
+#include "vec3.hpp"
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace tprobe {
+
+// The 26 neighbour offsets in a fixed order; bit b of ProbeRecord::visibility is set when the
+// segment to neighbour b is free of geometry (recorded at bake time, used by the denoiser).
+struct NeighbourOffsets {
+    int d[26][3];
+    NeighbourOffsets() {
+        int n = 0;
+        for (int z = -1; z <= 1; ++z)
+            for (int y = -1; y <= 1; ++y)
+                for (int x = -1; x <= 1; ++x)
+                    if (x || y || z) d[n][0] = x, d[n][1] = y, d[n][2] = z, ++n;
+    }
+    static int index_of(int x, int y, int z) {
+        const int lin = (z + 1) * 9 + (y + 1) * 3 + (x + 1);
+        return lin < 13 ? lin : lin - 1; // the centre (13) is skipped
+    }
+};
+
+struct ProbeRecord {
+    std::int32_t i = 0, j = 0, k = 0;
+    Vec3f offset{};          // virtual offset from the nominal position (world units)
+    bool valid = false;
+    bool relocated = false;
+    float backface = 0;      // fraction of placement rays that hit a one-sided back face
+    std::uint32_t visibility = 0;
+    TVectorf t{};            // (v, Y, Co, Cg): irradiance-ready means, W m^-2
+    SHL2RGB<float> sh{};     // SH L2 RGB radiance coefficients; L1 is its first 4
+    Vec3f zh3_zonal{};       // ZH3 zonal coefficient per channel (axis from the luma L1)
+    float var_luma = 0;      // measured variance of the mean of Y (Welford), (W m^-2)^2
+    float var_seed = 0;      // the seed's T-only estimate (lower bound), divided by n
+    std::uint32_t samples = 0, rejected = 0;
+};
+
+// Order of probes: by 8^3 leaf block, then by coordinate, matching OpenVDB's leaf traversal.
+inline bool probe_less(std::int32_t ai, std::int32_t aj, std::int32_t ak, std::int32_t bi, std::int32_t bj, std::int32_t bk) {
+    const std::int32_t la[3] = {ai >> 3, aj >> 3, ak >> 3}, lb[3] = {bi >> 3, bj >> 3, bk >> 3};
+    for (int c = 0; c < 3; ++c)
+        if (la[c] != lb[c]) return la[c] < lb[c];
+    if (ai != bi) return ai < bi;
+    if (aj != bj) return aj < bj;
+    return ak < bk;
+}
+
+struct ProbeVolume {
+    double spacing = 1.0;
+    std::vector<ProbeRecord> probes; // sorted by probe_less
+    std::map<std::string, std::string> meta; // settings, scene hash, counts (written as metadata)
+    float exposure = 1.0f;
+
+    Vec3d nominal_position(const ProbeRecord& p) const { return Vec3d{double(p.i), double(p.j), double(p.k)} * spacing; }
+    Vec3d position(const ProbeRecord& p) const { return nominal_position(p) + Vec3d(p.offset); }
+    // Index of the probe at (i,j,k), or -1. Binary search: no per-probe index memory.
+    long find(std::int32_t i, std::int32_t j, std::int32_t k) const;
+    void sort();
+};
+
+} // namespace tprobe

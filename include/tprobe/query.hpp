@@ -1,0 +1,46 @@
+// tprobe: irradiance lookups in a baked volume and the brute-force reference they are judged by.
+#pragma once
+
+#include "probe_volume.hpp"
+#include "scene.hpp"
+#include "tvector.hpp"
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace tprobe {
+
+// Every representation and decode a volume can be read with.
+enum class Basis { tvec_ahd, tvec_seed, tvec_linear, tvec_geomerics, sh1_linear, sh1_geomerics, zh3, sh2 };
+const std::vector<Basis>& all_bases();
+const char* basis_name(Basis b);
+Basis parse_basis(const std::string& name); // throws naming the accepted names
+// Stored floats per probe for a representation (6 for the T-vector, 12 SH L1, 15 ZH3, 27 SH L2).
+int basis_floats(Basis b);
+
+// The probe payload blended over the 8 surrounding probes.
+struct Blend {
+    TVectorf t{};
+    SHL2RGB<float> sh{};
+    Vec3f zh3_zonal{};
+    float weight = 0; // sum of trilinear weights of the valid probes used (before renormalising)
+    int probes = 0;
+};
+// Trilinear over the probes around p, weights renormalised over the valid ones. Throws when none
+// of the 8 is valid.
+Blend blend_at(const ProbeVolume& vol, const Vec3d& p);
+Vec3f evaluate(const Blend& b, Basis basis, const Vec3f& n);
+Vec3f query_irradiance(const ProbeVolume& vol, const Vec3d& p, const Vec3d& n, Basis basis);
+
+struct ReferenceResult {
+    Vec3d E{};        // irradiance, W m^-2
+    Vec3d std_error{};// standard error of the mean, per channel
+    std::uint64_t samples = 0;
+};
+// Brute force: cosine-weighted hemisphere sampling about n at point p with the baker's transport,
+// plus the analytic lights exactly. Deterministic for any thread count.
+ReferenceResult reference_irradiance(const Scene& scene, const Vec3d& p, const Vec3d& n, std::uint64_t samples,
+                                     std::uint32_t bounces, std::uint64_t seed);
+
+} // namespace tprobe

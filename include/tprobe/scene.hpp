@@ -1,0 +1,89 @@
+// tprobe: the in-memory scene: one world-space triangle soup with per-triangle materials,
+// analytic lights, an environment, and the probe and bake settings read from the scene file.
+// Units: lengths in scene units, radiance in W m^-2 sr^-1, irradiance in W m^-2, intensity in W sr^-1.
+// Up is +y (for the procedural sky and lat-long maps).
+#pragma once
+
+#include "image.hpp"
+#include "vec3.hpp"
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace tprobe {
+
+struct Material {
+    std::string name;
+    Vec3f albedo{0.8f, 0.8f, 0.8f}; // multiplied by the texture where there is one
+    int albedo_texture = -1;        // index into Scene::textures
+    Vec3f emission{0, 0, 0};        // radiance emitted from the front face
+    bool two_sided = false;         // one-sided surfaces are black from behind and mark probes invalid
+};
+
+enum class LightType { directional, point, spot };
+
+struct Light {
+    LightType type = LightType::point;
+    Vec3f color{1, 1, 1};     // directional: irradiance at normal incidence; point/spot: intensity
+    Vec3f position{0, 0, 0};  // point, spot
+    Vec3f direction{0, -1, 0};// directional, spot: the direction the light travels (unit)
+    float cos_radius = 1.0f;  // directional: cos of the sun disc's angular radius (1 = delta)
+    float cos_inner = 1.0f, cos_outer = 0.0f; // spot cone (smoothstep falloff between them)
+};
+
+struct SkyParams {
+    Vec3f zenith{0.2f, 0.35f, 0.7f}, horizon{0.7f, 0.8f, 0.9f}, ground{0.15f, 0.14f, 0.12f};
+};
+
+struct Environment {
+    enum class Kind { none, constant, map, sky } kind = Kind::none;
+    Vec3f radiance{0, 0, 0}; // constant
+    std::shared_ptr<Image> map; // lat-long, u = 0.5 + atan2(x, -z)/2pi, v = acos(y)/pi
+    float scale = 1.0f;
+    float rotation = 0.0f; // radians about +y
+    SkyParams sky;
+};
+
+struct ProbeSettings {
+    bool auto_bounds = true;
+    Vec3d bounds_min{0, 0, 0}, bounds_max{0, 0, 0};
+    double spacing = 0;          // 0: automatic (scene diagonal / 16)
+    double band = 1.0;           // probes within band * spacing of a surface
+    double backface_threshold = 0.25; // fraction of back-face hits that makes a probe invalid
+    double max_offset = 0.45;    // virtual offset limit, in spacings
+    double min_clearance = 0.1;  // probes nearer a surface than this (spacings) are pushed away
+};
+
+struct BakeSettings {
+    std::uint32_t rays = 256;
+    std::uint32_t bounces = 4;
+    std::uint64_t seed = 1;
+};
+
+struct Scene {
+    std::string path; // the scene file, for messages
+    std::vector<Vec3f> positions;
+    std::vector<float> uvs; // 2 per vertex (0 where the mesh has none)
+    std::vector<std::uint32_t> indices; // 3 per triangle
+    std::vector<std::uint32_t> tri_material;
+    std::vector<Material> materials;
+    std::vector<Image> textures;
+    std::vector<Light> lights;
+    Environment env;
+    ProbeSettings probes;
+    BakeSettings bake;
+    std::uint64_t hash = 0; // FNV-1a over the scene file and every file it references
+
+    std::size_t triangle_count() const { return indices.size() / 3; }
+    void bounds(Vec3d& lo, Vec3d& hi) const;
+};
+
+// Parses and validates a JSON scene file (docs/scene-format.md). Throws tprobe::Error naming the
+// file and the key path (e.g. "objects[2].transform.scale") on any problem.
+Scene load_scene(const std::string& path);
+Scene parse_scene(const std::string& json_text, const std::string& path_for_messages,
+                  const std::string& base_dir);
+
+} // namespace tprobe

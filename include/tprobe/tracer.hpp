@@ -1,0 +1,55 @@
+// tprobe: ray queries against the scene through Embree 3 (one device, one committed scene).
+#pragma once
+
+#include "scene.hpp"
+#include "vec3.hpp"
+
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+namespace tprobe {
+
+struct Hit {
+    bool hit = false;
+    float t = 0;
+    std::uint32_t prim = 0;
+    float u = 0, v = 0;  // barycentrics of vertices 1 and 2
+    Vec3f ng{};          // unit geometric normal, counter-clockwise front face
+    bool front = false;  // the ray arrived on the front side (dot(d, ng) < 0)
+};
+
+class Tracer {
+  public:
+    explicit Tracer(const Scene& scene);
+    ~Tracer();
+    Tracer(const Tracer&) = delete;
+    Tracer& operator=(const Tracer&) = delete;
+
+    Hit intersect(const Vec3f& o, const Vec3f& d, float tnear = 0.0f,
+                  float tfar = std::numeric_limits<float>::infinity()) const;
+    bool occluded(const Vec3f& o, const Vec3f& d, float tnear = 0.0f,
+                  float tfar = std::numeric_limits<float>::infinity()) const;
+
+    // The hit point from barycentrics (more accurate than o + t d far from the origin).
+    Vec3f hit_point(const Hit& h) const;
+    // A ray origin just off the surface on side n (unit, +-ng). The offset scales with the point's
+    // magnitude and the triangle's size, never a fixed epsilon, so it is right for a 1e-3-unit
+    // scene and for one 1e5 units from the origin alike.
+    Vec3f spawn(const Vec3f& p, const Vec3f& n, std::uint32_t prim) const;
+    float offset_for(const Vec3f& p, std::uint32_t prim) const;
+
+    const Scene& scene() const { return scene_; }
+    // Rays (intersect + occluded) issued by the calling thread since it started; for Mrays/s.
+    static std::uint64_t thread_ray_count();
+    void* embree_scene() const { return rtc_scene_; } // for the raw-Embree benchmark
+
+  private:
+    const Scene& scene_;
+    void* device_ = nullptr;
+    void* rtc_scene_ = nullptr;
+    std::vector<Vec3f> normals_;  // per triangle, unit
+    std::vector<float> edge_;     // per triangle, longest edge
+};
+
+} // namespace tprobe

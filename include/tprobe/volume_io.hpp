@@ -1,0 +1,27 @@
+// tprobe: the .vdb probe volume file (format version kVolumeFormatVersion).
+// One OpenVDB file, all grids sharing one linear transform (voxel size = probe spacing, probe
+// (i,j,k) nominally at world (i,j,k) * spacing), active voxels = candidate probes:
+//   probe_flags      Int32   bit 0 valid, bit 1 relocated (virtual offset applied)
+//   probe_offset     Vec3s   virtual offset, world units
+//   backface_fraction Float  fraction of placement rays that hit one-sided back faces
+//   visibility       Int32   bit b: segment to neighbour b (NeighbourOffsets order) is free
+//   tvec_v           Vec3s   T-vector v (W m^-2)
+//   tvec_ycocg       Vec3s   T-vector (Y, Co, Cg) (W m^-2)
+//   sh_c0 .. sh_c8   Vec3s   SH L2 RGB radiance coefficients (L1 = c0..c3)
+//   zh3_zonal        Vec3s   ZH3 zonal coefficient per channel
+//   variance_luma    Float   measured variance of the mean of Y
+//   variance_seed    Float   the seed's T-only variance estimate of the mean
+//   samples          Int32   samples that went into the probe
+// File metadata: tprobe_format_version, tprobe_version, units, decode, bake settings, scene hash.
+#pragma once
+
+#include "probe_volume.hpp"
+
+#include <string>
+
+namespace tprobe {
+
+void write_volume(const ProbeVolume& vol, const std::string& path); // atomic
+ProbeVolume read_volume(const std::string& path); // throws tprobe::Error naming the file
+
+} // namespace tprobe

@@ -1,0 +1,148 @@
+#include "tprobe/bake.hpp"
+
+#include "tprobe/accumulator.hpp"
+#include "tprobe/error.hpp"
+#include "tprobe/integrator.hpp"
+#include "tprobe/memory.hpp"
+#include "tprobe/sampling.hpp"
+#include "tprobe/tracer.hpp"
+#include "tprobe/version.hpp"
+
+#include <tbb/parallel_for.h>
+
+#include <chrono>
+#include <condition_variable>
+#include <mutex>
+#include <thread>
+
+namespace tprobe {
+
+namespace {
+
+std::uint64_t probe_key(const ProbeRecord& p) {
+    return hash_combine(hash_combine(mix64(std::uint64_t(std::uint32_t(p.i))), std::uint64_t(std::uint32_t(p.j))),
+                        std::uint64_t(std::uint32_t(p.k)));
+}
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void store(ProbeRecord& p, const ProbeAccumulator::Result& r) {
+    p.t = r.t.cast<float>();
+    p.sh = r.sh.cast<float>();
+    p.zh3_zonal = Vec3f(zh3_from_l2(r.sh).zonal);
+    p.var_luma = float(r.luma_variance_of_mean);
+    p.var_seed = float(r.seed_variance_of_mean);
+    p.samples = std::uint32_t(r.samples);
+    p.rejected = std::uint32_t(r.rejected);
+}
+
+} // namespace
+
+BakeOptions resolve_options(const Scene& scene, BakeOptions opt) {
+    if (opt.rays == 0) opt.rays = scene.bake.rays;
+    if (opt.bounces == ~0u) opt.bounces = scene.bake.bounces;
+    if (opt.seed == ~0ull) opt.seed = scene.bake.seed;
+    if (opt.spacing <= 0) opt.spacing = choose_spacing(scene);
+    return opt;
+}
+
+ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
+    if (opt.rays == 0) throw Error("bake: rays per probe must be at least 1");
+    if (!(opt.spacing > 0)) throw Error("bake: probe spacing must be positive");
+    const auto t0 = std::chrono::steady_clock::now();
+    Tracer tracer(scene);
+    Integrator integ(scene, tracer, opt.bounces);
+    stats.rss_scene = current_rss_bytes();
+    ProbeVolume vol;
+    vol.spacing = opt.spacing;
+    vol.probes = place_probes(scene, tracer, opt.spacing, opt.seed, opt.max_probes, stats.placement);
+    compute_visibility(vol, tracer);
+    stats.seconds_placement = seconds_since(t0);
+
+    const auto t1 = std::chrono::steady_clock::now();
+    std::atomic<std::uint64_t> done{0}, rejected{0}, rays{0};
+    const std::uint64_t total = vol.probes.size();
+    // Progress reporting from a side thread, so workers never block on output.
+    std::mutex mu;
+    std::condition_variable cv;
+    bool finished = false;
+    std::thread reporter;
+    if (opt.progress) {
+        reporter = std::thread([&] {
+            std::unique_lock<std::mutex> lock(mu);
+            while (!cv.wait_for(lock, std::chrono::milliseconds(250), [&] { return finished; }))
+                opt.progress(done.load(), total, rays.load());
+        });
+    }
+    // Leaf-block ranges: probes are sorted by 8^3 block, so a grain of 64 keeps blocks together.
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, vol.probes.size(), 16), [&](const tbb::blocked_range<size_t>& r) {
+        std::vector<DirectLight> direct;
+        std::vector<ProbeAccumulator::Term> terms;
+        const std::uint64_t rays_before = Tracer::thread_ray_count();
+        for (size_t n = r.begin(); n != r.end(); ++n) {
+            ProbeRecord& p = vol.probes[n];
+            if (!p.valid) {
+                ++done;
+                continue;
+            }
+            const std::uint64_t key = hash_combine(opt.seed, probe_key(p));
+            Rng rot_rng(key, 1);
+            const Rotation R = random_rotation(rot_rng.next_double(), rot_rng.next_double(), rot_rng.next_double());
+            const Vec3f pos(vol.position(p));
+            ProbeAccumulator acc;
+            for (std::uint32_t s = 0; s < opt.rays; ++s) {
+                Rng rng(key, 2 + std::uint64_t(s));
+                const Vec3f d = normalize(R.apply(spherical_fibonacci<float>(s, opt.rays)));
+                const Vec3f L = integ.radiance(pos, d, rng);
+                terms.clear();
+                terms.push_back({Vec3d(L), Vec3d(d), 4 * kPi});
+                direct.clear();
+                integ.direct_lights(pos, rng, direct);
+                for (const DirectLight& dl : direct) terms.push_back({Vec3d(dl.E), Vec3d(dl.dir), 1.0});
+                acc.add_sample(terms.data(), terms.size());
+            }
+            const auto res = acc.finish();
+            store(p, res);
+            rejected += res.rejected;
+            ++done;
+        }
+        rays += Tracer::thread_ray_count() - rays_before;
+    });
+    {
+        std::lock_guard<std::mutex> lock(mu);
+        finished = true;
+    }
+    cv.notify_all();
+    if (reporter.joinable()) reporter.join();
+    stats.seconds_trace = seconds_since(t1);
+    stats.rss_baked = current_rss_bytes();
+    stats.probe_samples = stats.placement.valid * opt.rays;
+    stats.rays_traced = rays.load();
+    stats.rejected_samples = rejected.load();
+
+    char buf[64];
+    auto& m = vol.meta;
+    m["tprobe_format_version"] = std::to_string(kVolumeFormatVersion);
+    m["tprobe_version"] = tool_version();
+    m["units"] = "lengths: scene units; radiance: W m^-2 sr^-1; irradiance, T-vector (v, Y, Co, Cg): W m^-2";
+    m["decode"] = "ahd";
+    m["color"] = "YCoCg-R lifting: Y = R/4 + G/2 + B/4, Co = R - B, Cg = G - (R + B)/2";
+    m["sh_basis"] = "real SH, no Condon-Shortley phase, i = l*l + l + m; Y1 = c y, Y2 = c z, Y3 = c x (docs/tvector.md)";
+    std::snprintf(buf, sizeof buf, "%016llx", (unsigned long long)scene.hash);
+    m["scene_hash"] = buf;
+    m["scene_file"] = scene.path;
+    m["bake_rays"] = std::to_string(opt.rays);
+    m["bake_bounces"] = std::to_string(opt.bounces);
+    m["bake_seed"] = std::to_string(opt.seed);
+    std::snprintf(buf, sizeof buf, "%.17g", opt.spacing);
+    m["probe_spacing"] = buf;
+    m["probes_candidate"] = std::to_string(stats.placement.candidates);
+    m["probes_valid"] = std::to_string(stats.placement.valid);
+    m["probes_invalid"] = std::to_string(stats.placement.invalid);
+    m["probes_relocated"] = std::to_string(stats.placement.relocated);
+    return vol;
+}
+
+} // namespace tprobe

@@ -1,0 +1,198 @@
+#include "tprobe/integrator.hpp"
+
+#include "tprobe/color.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace tprobe {
+
+namespace {
+float power_heuristic(float a, float b) {
+    const float a2 = a * a, b2 = b * b;
+    return a2 + b2 > 0 ? a2 / (a2 + b2) : 0.0f;
+}
+float max3(const Vec3f& v) { return std::max(v.x, std::max(v.y, v.z)); }
+} // namespace
+
+Integrator::Integrator(const Scene& scene, const Tracer& tracer, std::uint32_t bounces)
+    : scene_(scene), tracer_(tracer), env_(scene.env), bounces_(bounces) {
+    const size_t nt = scene.triangle_count();
+    select_pdf_over_area_.assign(nt, 0.0f);
+    double total = 0;
+    std::vector<double> power;
+    for (size_t t = 0; t < nt; ++t) {
+        const Material& m = scene.materials[scene.tri_material[t]];
+        const float le = luma(m.emission);
+        if (!(le > 0)) continue;
+        const Vec3d a(scene.positions[scene.indices[3 * t]]), b(scene.positions[scene.indices[3 * t + 1]]),
+            c(scene.positions[scene.indices[3 * t + 2]]);
+        const double area = 0.5 * length(cross(b - a, c - a));
+        emitters_.push_back(std::uint32_t(t));
+        power.push_back(area * le);
+        total += area * le;
+    }
+    double acc = 0;
+    for (size_t i = 0; i < emitters_.size(); ++i) {
+        acc += power[i];
+        emitter_cdf_.push_back(float(acc / total));
+        const std::uint32_t t = emitters_[i];
+        const Vec3d a(scene.positions[scene.indices[3 * t]]), b(scene.positions[scene.indices[3 * t + 1]]),
+            c(scene.positions[scene.indices[3 * t + 2]]);
+        const double area = 0.5 * length(cross(b - a, c - a));
+        select_pdf_over_area_[t] = float(power[i] / total / area);
+    }
+    if (!emitter_cdf_.empty()) emitter_cdf_.back() = 1.0f;
+}
+
+Vec3f Integrator::albedo_at(const Hit& h) const {
+    const Material& m = scene_.materials[scene_.tri_material[h.prim]];
+    if (m.albedo_texture < 0) return m.albedo;
+    const auto& s = scene_;
+    const std::uint32_t i0 = s.indices[3 * h.prim], i1 = s.indices[3 * h.prim + 1], i2 = s.indices[3 * h.prim + 2];
+    const float w0 = 1 - h.u - h.v;
+    const float u = s.uvs[2 * i0] * w0 + s.uvs[2 * i1] * h.u + s.uvs[2 * i2] * h.v;
+    const float v = s.uvs[2 * i0 + 1] * w0 + s.uvs[2 * i1 + 1] * h.u + s.uvs[2 * i2 + 1] * h.v;
+    return m.albedo * s.textures[size_t(m.albedo_texture)].sample_bilinear(u, v);
+}
+
+void Integrator::direct_lights(const Vec3f& p, Rng& rng, std::vector<DirectLight>& out) const {
+    for (const Light& l : scene_.lights) {
+        if (l.type == LightType::directional) {
+            Vec3f wi = -l.direction;
+            if (l.cos_radius < 1.0f) { // uniform direction in the sun's cone
+                const float u1 = rng.next_float(), u2 = rng.next_float();
+                const float ct = 1.0f - u1 * (1.0f - l.cos_radius), st = std::sqrt(std::max(0.0f, 1 - ct * ct));
+                const float phi = float(2 * kPi) * u2;
+                wi = normalize(to_world(Vec3f{st * std::cos(phi), st * std::sin(phi), ct}, wi));
+            }
+            if (!tracer_.occluded(p, wi)) out.push_back({wi, l.color});
+        } else {
+            const Vec3f to = l.position - p;
+            const float d2 = dot(to, to);
+            if (!(d2 > 0)) continue;
+            const float d = std::sqrt(d2);
+            const Vec3f wi = to / d;
+            float falloff = 1.0f;
+            if (l.type == LightType::spot) {
+                const float c = dot(-wi, l.direction);
+                if (c <= l.cos_outer) continue;
+                if (c < l.cos_inner) {
+                    const float t = (c - l.cos_outer) / (l.cos_inner - l.cos_outer);
+                    falloff = t * t * (3 - 2 * t);
+                }
+            }
+            if (!tracer_.occluded(p, wi, 0.0f, d * (1 - 1e-5f))) out.push_back({wi, l.color * (falloff / d2)});
+        }
+    }
+}
+
+bool Integrator::sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const {
+    if (emitters_.empty()) return false;
+    const float u = rng.next_float();
+    const size_t i = std::min(size_t(std::upper_bound(emitter_cdf_.begin(), emitter_cdf_.end(), u) - emitter_cdf_.begin()),
+                              emitters_.size() - 1);
+    const std::uint32_t t = emitters_[i];
+    const auto& s = scene_;
+    const Vec3f &a = s.positions[s.indices[3 * t]], &b = s.positions[s.indices[3 * t + 1]], &c = s.positions[s.indices[3 * t + 2]];
+    float r1 = rng.next_float(), r2 = rng.next_float();
+    if (r1 + r2 > 1) r1 = 1 - r1, r2 = 1 - r2;
+    const Vec3f q = a + (b - a) * r1 + (c - a) * r2;
+    const Vec3f to = q - p;
+    const float d2 = dot(to, to);
+    if (!(d2 > 0)) return false;
+    dist = std::sqrt(d2);
+    wi = to / dist;
+    const Material& m = s.materials[s.tri_material[t]];
+    const Vec3f n = normalize(cross(b - a, c - a));
+    float cl = -dot(n, wi);
+    if (m.two_sided) cl = std::fabs(cl);
+    if (!(cl > 0)) return false;
+    pdf = select_pdf_over_area_[t] * d2 / cl;
+    Le = m.emission;
+    return pdf > 0;
+}
+
+Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float tnear, FirstHit* first) const {
+    Vec3f L{}, beta{1, 1, 1};
+    Vec3f o = o_in, d = d_in;
+    float prev_bsdf_pdf = 0;
+    bool after_diffuse = false;
+    Vec3f prev_p = o;
+    std::vector<DirectLight> direct;
+    for (std::uint32_t depth = 1;; ++depth) {
+        const Hit h = tracer_.intersect(o, d, after_diffuse ? 0.0f : tnear);
+        if (first && depth == 1) {
+            first->hit = h.hit;
+            first->t = h.t;
+            first->backface = h.hit && !h.front && !scene_.materials[scene_.tri_material[h.prim]].two_sided;
+        }
+        if (!h.hit) {
+            const Vec3f Le = env_.eval(d);
+            if (!after_diffuse) L += beta * Le;
+            else if (max3(Le) > 0) L += beta * Le * power_heuristic(prev_bsdf_pdf, env_.pdf(d));
+            break;
+        }
+        const Material& m = scene_.materials[scene_.tri_material[h.prim]];
+        if (!h.front && !m.two_sided) break; // the back of a one-sided surface is black
+        const Vec3f n = h.front ? h.ng : -h.ng;
+        const Vec3f p = tracer_.hit_point(h);
+        if (max3(m.emission) > 0) {
+            if (!after_diffuse) L += beta * m.emission;
+            else {
+                const Vec3f to = p - prev_p;
+                const float cl = std::fabs(dot(h.ng, d));
+                const float light_pdf = cl > 0 ? select_pdf_over_area_[h.prim] * dot(to, to) / cl : 0.0f;
+                L += beta * m.emission * power_heuristic(prev_bsdf_pdf, light_pdf);
+            }
+        }
+        if (depth > bounces_) break;
+        const Vec3f albedo = albedo_at(h);
+        if (!(max3(albedo) > 0)) break;
+        const Vec3f f = albedo * float(1.0 / kPi);
+        const Vec3f sp = tracer_.spawn(p, n, h.prim);
+        // Next-event estimation: analytic lights exactly, one environment and one emitter sample.
+        direct.clear();
+        direct_lights(sp, rng, direct);
+        for (const DirectLight& dl : direct) {
+            const float c = dot(n, dl.dir);
+            if (c > 0) L += beta * f * dl.E * c;
+        }
+        if (!env_.black()) {
+            float pdf = 0;
+            const Vec3f wi = env_.sample(rng.next_float(), rng.next_float(), pdf);
+            const float c = dot(n, wi);
+            if (pdf > 0 && c > 0) {
+                const Vec3f Le = env_.eval(wi);
+                if (max3(Le) > 0 && !tracer_.occluded(sp, wi))
+                    L += beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf);
+            }
+        }
+        {
+            Vec3f wi, Le;
+            float dist = 0, pdf = 0;
+            if (sample_emitter(sp, rng, wi, dist, Le, pdf)) {
+                const float c = dot(n, wi);
+                if (c > 0 && !tracer_.occluded(sp, wi, 0.0f, dist * (1 - 1e-4f)))
+                    L += beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf);
+            }
+        }
+        // Continue with a cosine-weighted bounce: the estimator weight f cos / pdf is the albedo.
+        const Vec3f local = cosine_hemisphere(rng.next_float(), rng.next_float());
+        d = normalize(to_world(local, n));
+        prev_bsdf_pdf = std::max(dot(n, d), 0.0f) * float(1.0 / kPi);
+        if (!(prev_bsdf_pdf > 0)) break;
+        beta = beta * albedo;
+        if (depth >= 3) {
+            const float q = std::min(0.95f, max3(beta));
+            if (rng.next_float() >= q) break;
+            beta = beta / q;
+        }
+        after_diffuse = true;
+        prev_p = sp;
+        o = sp;
+    }
+    return L;
+}
+
+} // namespace tprobe

@@ -1,0 +1,230 @@
+#include "tprobe/probe_grid.hpp"
+
+#include "tprobe/error.hpp"
+#include "tprobe/sampling.hpp"
+
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/MeshToVolume.h>
+#include <tbb/parallel_for.h>
+
+#include <cmath>
+
+namespace tprobe {
+
+namespace {
+
+constexpr std::uint32_t kPlacementRays = 64;
+
+std::uint64_t probe_key(std::int32_t i, std::int32_t j, std::int32_t k) {
+    return hash_combine(hash_combine(mix64(std::uint64_t(std::uint32_t(i))), std::uint64_t(std::uint32_t(j))),
+                        std::uint64_t(std::uint32_t(k)));
+}
+
+struct RayStats {
+    std::uint32_t back = 0;
+    float nearest_back = INFINITY, nearest_front = INFINITY;
+    Vec3f back_dir{}, front_dir{};
+};
+
+RayStats cast_placement_rays(const Tracer& tracer, const Scene& scene, const Vec3f& p, const Rotation& R) {
+    RayStats s;
+    for (std::uint32_t r = 0; r < kPlacementRays; ++r) {
+        const Vec3f d = R.apply(spherical_fibonacci<float>(r, kPlacementRays));
+        const Hit h = tracer.intersect(p, d);
+        if (!h.hit) continue;
+        const bool one_sided = !scene.materials[scene.tri_material[h.prim]].two_sided;
+        if (!h.front && one_sided) {
+            ++s.back;
+            if (h.t < s.nearest_back) s.nearest_back = h.t, s.back_dir = d;
+        } else if (h.t < s.nearest_front) {
+            s.nearest_front = h.t, s.front_dir = d;
+        }
+    }
+    return s;
+}
+
+// Sutherland-Hodgman clip of a convex polygon against an axis-aligned box.
+std::vector<Vec3d> clip_to_box(std::vector<Vec3d> poly, const Vec3d& lo, const Vec3d& hi) {
+    for (int axis = 0; axis < 3 && !poly.empty(); ++axis)
+        for (int side = 0; side < 2 && !poly.empty(); ++side) {
+            const double bound = side ? hi[axis] : lo[axis];
+            auto inside = [&](const Vec3d& p) { return side ? p[axis] <= bound : p[axis] >= bound; };
+            std::vector<Vec3d> out;
+            for (size_t i = 0; i < poly.size(); ++i) {
+                const Vec3d& a = poly[i];
+                const Vec3d& b = poly[(i + 1) % poly.size()];
+                const bool ia = inside(a), ib = inside(b);
+                if (ia) out.push_back(a);
+                if (ia != ib) {
+                    const double t = (bound - a[axis]) / (b[axis] - a[axis]);
+                    Vec3d c = a + (b - a) * t;
+                    c[axis] = bound;
+                    out.push_back(c);
+                }
+            }
+            poly = std::move(out);
+        }
+    return poly;
+}
+
+double polygon_area(const std::vector<Vec3d>& poly) {
+    Vec3d n{};
+    for (size_t i = 1; i + 1 < poly.size(); ++i) n += cross(poly[i] - poly[0], poly[i + 1] - poly[0]);
+    return 0.5 * length(n);
+}
+
+} // namespace
+
+double choose_spacing(const Scene& scene) {
+    if (scene.probes.spacing > 0) return scene.probes.spacing;
+    Vec3d lo, hi;
+    if (!scene.probes.auto_bounds) lo = scene.probes.bounds_min, hi = scene.probes.bounds_max;
+    else scene.bounds(lo, hi);
+    const double diag = length(hi - lo);
+    if (!(diag > 0)) throw Error(scene.path + ": probes.spacing: cannot choose a spacing automatically for an empty or flat scene; set probes.spacing");
+    return diag / 16;
+}
+
+std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double h, std::uint64_t seed,
+                                      std::uint64_t max_probes, PlacementStats& stats) {
+    const ProbeSettings& ps = scene.probes;
+    Vec3d lo, hi;
+    if (ps.auto_bounds) {
+        if (scene.triangle_count() == 0)
+            throw Error(scene.path + ": probes.bounds: the scene has no geometry, so give explicit probe bounds");
+        scene.bounds(lo, hi);
+    } else {
+        lo = ps.bounds_min, hi = ps.bounds_max;
+    }
+    const Vec3d ext = (hi - lo) / h;
+    stats.dense_voxels = (std::floor(ext.x) + 1) * (std::floor(ext.y) + 1) * (std::floor(ext.z) + 1);
+
+    std::vector<ProbeRecord> probes;
+    if (scene.triangle_count() == 0) {
+        // Nothing to be near: a dense grid over the explicit bounds (analytic test scenes).
+        if (stats.dense_voxels > double(max_probes))
+            throw Error(scene.path + ": probes: " + std::to_string(std::uint64_t(stats.dense_voxels)) +
+                        " probes over the bounds exceed the limit of " + std::to_string(max_probes) +
+                        "; increase probes.spacing to at least " + std::to_string(h * std::cbrt(stats.dense_voxels / double(max_probes)) * 1.01));
+        stats.estimated_candidates = stats.dense_voxels;
+        for (auto k = std::int32_t(std::ceil(lo.z / h)); k <= std::int32_t(std::floor(hi.z / h)); ++k)
+            for (auto j = std::int32_t(std::ceil(lo.y / h)); j <= std::int32_t(std::floor(hi.y / h)); ++j)
+                for (auto i = std::int32_t(std::ceil(lo.x / h)); i <= std::int32_t(std::floor(hi.x / h)); ++i) {
+                    ProbeRecord p;
+                    p.i = i, p.j = j, p.k = k;
+                    probes.push_back(p);
+                }
+    } else {
+        // Only the geometry within reach of the probe bounds matters: clip every triangle to the
+        // bounds grown by the band, so a 2 km ground under small bounds costs what the bounds hold.
+        const double reach = (ps.band + 1) * h;
+        const Vec3d clip_lo = lo - Vec3d{reach, reach, reach}, clip_hi = hi + Vec3d{reach, reach, reach};
+        std::vector<openvdb::Vec3s> pts;
+        std::vector<openvdb::Vec3I> tris;
+        double area = 0;
+        for (size_t t = 0; t < scene.triangle_count(); ++t) {
+            std::vector<Vec3d> poly{Vec3d(scene.positions[scene.indices[3 * t]]), Vec3d(scene.positions[scene.indices[3 * t + 1]]),
+                                    Vec3d(scene.positions[scene.indices[3 * t + 2]])};
+            if (!ps.auto_bounds) poly = clip_to_box(std::move(poly), clip_lo, clip_hi);
+            if (poly.size() < 3) continue;
+            area += polygon_area(poly);
+            const auto base = std::uint32_t(pts.size());
+            for (const Vec3d& q : poly) pts.emplace_back(float(q.x), float(q.y), float(q.z));
+            for (std::uint32_t k = 1; k + 1 < poly.size(); ++k) tris.emplace_back(base, base + k, base + k + 1);
+        }
+        // Estimate before allocating: each unit of area carries a slab (2 band + 1) spacings thick.
+        const double slab = 2 * ps.band + 1;
+        stats.estimated_candidates = area * slab / (h * h);
+        if (stats.estimated_candidates > double(max_probes))
+            throw Error(scene.path + ": probes.spacing: about " + std::to_string(std::uint64_t(stats.estimated_candidates)) +
+                        " candidate probes (surface area " + std::to_string(area) + " at spacing " + std::to_string(h) +
+                        ") exceed the limit of " + std::to_string(max_probes) + "; the largest spacing that fits is about " +
+                        std::to_string(std::sqrt(area * slab / double(max_probes)) * 1.01));
+        openvdb::initialize();
+        const auto xform = openvdb::math::Transform::createLinearTransform(h);
+        const std::vector<openvdb::Vec4I> quads;
+        const float band_vox = float(std::ceil(ps.band) + 1);
+        auto udf = openvdb::tools::meshToUnsignedDistanceField<openvdb::FloatGrid>(*xform, pts, tris, quads, band_vox);
+        const float limit = float(ps.band * h);
+        for (auto it = udf->cbeginValueOn(); it; ++it) {
+            if (*it > limit) continue;
+            const openvdb::Coord c = it.getCoord();
+            const Vec3d w = Vec3d{double(c.x()), double(c.y()), double(c.z())} * h;
+            if (!ps.auto_bounds && (w.x < lo.x || w.y < lo.y || w.z < lo.z || w.x > hi.x || w.y > hi.y || w.z > hi.z)) continue;
+            ProbeRecord p;
+            p.i = c.x(), p.j = c.y(), p.k = c.z();
+            probes.push_back(p);
+        }
+    }
+    ProbeVolume tmp;
+    tmp.spacing = h;
+    tmp.probes = std::move(probes);
+    tmp.sort();
+    probes = std::move(tmp.probes);
+    stats.candidates = probes.size();
+
+    // Validity and virtual offsets, in parallel; each probe's rays depend only on its key.
+    const float max_off = float(ps.max_offset * h), clearance = float(ps.min_clearance * h);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, probes.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t n = r.begin(); n != r.end(); ++n) {
+            ProbeRecord& p = probes[n];
+            const Vec3f nominal(Vec3d{double(p.i), double(p.j), double(p.k)} * h);
+            Rng rng(hash_combine(seed, probe_key(p.i, p.j, p.k)), 0x706c616365ull);
+            const Rotation R = random_rotation(rng.next_double(), rng.next_double(), rng.next_double());
+            if (scene.triangle_count() == 0) {
+                p.valid = true;
+                continue;
+            }
+            RayStats s = cast_placement_rays(tracer, scene, nominal, R);
+            p.backface = float(s.back) / float(kPlacementRays);
+            p.valid = p.backface <= ps.backface_threshold;
+            Vec3f pos = nominal;
+            if (!p.valid && s.nearest_back < INFINITY) {
+                // Step through the nearest back face, out by the clearance.
+                const float step = s.nearest_back + std::max(clearance, tracer.offset_for(nominal, 0) * 4);
+                if (step <= max_off) {
+                    const Vec3f cand = nominal + s.back_dir * step;
+                    const RayStats s2 = cast_placement_rays(tracer, scene, cand, R);
+                    if (float(s2.back) / float(kPlacementRays) <= ps.backface_threshold) {
+                        pos = cand, p.valid = true, p.relocated = true, s = s2;
+                        p.backface = float(s2.back) / float(kPlacementRays);
+                    }
+                }
+            }
+            if (p.valid && s.nearest_front < clearance) {
+                const Vec3f cand = pos - s.front_dir * std::min(clearance - s.nearest_front, max_off);
+                const RayStats s2 = cast_placement_rays(tracer, scene, cand, R);
+                if (float(s2.back) / float(kPlacementRays) <= ps.backface_threshold && s2.nearest_front > s.nearest_front)
+                    pos = cand, p.relocated = true;
+            }
+            p.offset = pos - nominal;
+        }
+    });
+    for (const ProbeRecord& p : probes) {
+        stats.valid += p.valid;
+        stats.invalid += !p.valid;
+        stats.relocated += p.relocated;
+    }
+    return probes;
+}
+
+void compute_visibility(ProbeVolume& vol, const Tracer& tracer) {
+    static const NeighbourOffsets nb;
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, vol.probes.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t n = r.begin(); n != r.end(); ++n) {
+            ProbeRecord& p = vol.probes[n];
+            p.visibility = 0;
+            if (!p.valid) continue;
+            const Vec3f a(vol.position(p));
+            for (int b = 0; b < 26; ++b) {
+                const long q = vol.find(p.i + nb.d[b][0], p.j + nb.d[b][1], p.k + nb.d[b][2]);
+                if (q < 0 || !vol.probes[size_t(q)].valid) continue;
+                const Vec3f to = Vec3f(vol.position(vol.probes[size_t(q)])) - a;
+                const float len = length(to);
+                if (!(len > 0) || !tracer.occluded(a, to / len, 0.0f, len)) p.visibility |= 1u << b;
+            }
+        }
+    });
+}
+
+} // namespace tprobe

@@ -1,0 +1,129 @@
+#include "tprobe/tracer.hpp"
+
+#include "tprobe/error.hpp"
+
+#include <embree3/rtcore.h>
+
+#include <cmath>
+#include <cstdio>
+
+namespace tprobe {
+
+namespace {
+void embree_error(void*, RTCError code, const char* str) {
+    // Embree reports through this callback; we turn it into our one error model where we can
+    // (rtcGetDeviceError after construction) and print here for asynchronous reports.
+    std::fprintf(stderr, "tprobe: Embree error %d: %s\n", int(code), str ? str : "");
+}
+thread_local std::uint64_t tl_rays = 0;
+} // namespace
+
+std::uint64_t Tracer::thread_ray_count() { return tl_rays; }
+
+Tracer::Tracer(const Scene& scene) : scene_(scene) {
+    RTCDevice dev = rtcNewDevice("threads=0");
+    if (!dev) throw Error("cannot create the Embree device (error " + std::to_string(int(rtcGetDeviceError(nullptr))) + ")");
+    rtcSetDeviceErrorFunction(dev, embree_error, nullptr);
+    device_ = dev;
+    RTCScene sc = rtcNewScene(dev);
+    rtcSetSceneFlags(sc, RTC_SCENE_FLAG_ROBUST);
+    rtcSetSceneBuildQuality(sc, RTC_BUILD_QUALITY_HIGH);
+    const size_t nt = scene.triangle_count();
+    if (nt > 0) {
+        RTCGeometry geom = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_TRIANGLE);
+        auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                               3 * sizeof(float), scene.positions.size()));
+        auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                                  3 * sizeof(unsigned), nt));
+        if (!vb || !ib) throw Error("Embree could not allocate geometry buffers for " + std::to_string(nt) + " triangles");
+        for (size_t i = 0; i < scene.positions.size(); ++i) {
+            vb[3 * i] = scene.positions[i].x;
+            vb[3 * i + 1] = scene.positions[i].y;
+            vb[3 * i + 2] = scene.positions[i].z;
+        }
+        for (size_t i = 0; i < 3 * nt; ++i) ib[i] = scene.indices[i];
+        rtcCommitGeometry(geom);
+        rtcAttachGeometry(sc, geom);
+        rtcReleaseGeometry(geom);
+    }
+    rtcCommitScene(sc);
+    if (rtcGetDeviceError(dev) != RTC_ERROR_NONE) throw Error("Embree failed to build the scene");
+    rtc_scene_ = sc;
+    normals_.resize(nt);
+    edge_.resize(nt);
+    for (size_t t = 0; t < nt; ++t) {
+        const Vec3d a(scene.positions[scene.indices[3 * t]]), b(scene.positions[scene.indices[3 * t + 1]]),
+            c(scene.positions[scene.indices[3 * t + 2]]);
+        normals_[t] = Vec3f(normalize(cross(b - a, c - a)));
+        edge_[t] = float(std::fmax(length(b - a), std::fmax(length(c - b), length(a - c))));
+    }
+}
+
+Tracer::~Tracer() {
+    if (rtc_scene_) rtcReleaseScene(static_cast<RTCScene>(rtc_scene_));
+    if (device_) rtcReleaseDevice(static_cast<RTCDevice>(device_));
+}
+
+Hit Tracer::intersect(const Vec3f& o, const Vec3f& d, float tnear, float tfar) const {
+    ++tl_rays;
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    RTCRayHit rh;
+    rh.ray.org_x = o.x, rh.ray.org_y = o.y, rh.ray.org_z = o.z;
+    rh.ray.dir_x = d.x, rh.ray.dir_y = d.y, rh.ray.dir_z = d.z;
+    rh.ray.tnear = tnear;
+    rh.ray.tfar = tfar;
+    rh.ray.mask = ~0u;
+    rh.ray.flags = 0;
+    rh.ray.time = 0;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    rtcIntersect1(static_cast<RTCScene>(rtc_scene_), &ctx, &rh);
+    Hit h;
+    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return h;
+    h.hit = true;
+    h.t = rh.ray.tfar;
+    h.prim = rh.hit.primID;
+    h.u = rh.hit.u;
+    h.v = rh.hit.v;
+    h.ng = normals_[h.prim];
+    h.front = dot(d, h.ng) < 0;
+    return h;
+}
+
+bool Tracer::occluded(const Vec3f& o, const Vec3f& d, float tnear, float tfar) const {
+    ++tl_rays;
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    RTCRay r;
+    r.org_x = o.x, r.org_y = o.y, r.org_z = o.z;
+    r.dir_x = d.x, r.dir_y = d.y, r.dir_z = d.z;
+    r.tnear = tnear;
+    r.tfar = tfar;
+    r.mask = ~0u;
+    r.flags = 0;
+    r.time = 0;
+    rtcOccluded1(static_cast<RTCScene>(rtc_scene_), &ctx, &r);
+    return r.tfar < 0; // Embree sets tfar = -inf on a hit
+}
+
+Vec3f Tracer::hit_point(const Hit& h) const {
+    const auto& s = scene_;
+    const Vec3f& a = s.positions[s.indices[3 * h.prim]];
+    const Vec3f& b = s.positions[s.indices[3 * h.prim + 1]];
+    const Vec3f& c = s.positions[s.indices[3 * h.prim + 2]];
+    return a * (1.0f - h.u - h.v) + b * h.u + c * h.v;
+}
+
+float Tracer::offset_for(const Vec3f& p, std::uint32_t prim) const {
+    const float m = std::fmax(std::fabs(p.x), std::fmax(std::fabs(p.y), std::fabs(p.z)));
+    // 2^-20 relative (8 ulps): above float's 2^-24 rounding of both the coordinates and the
+    // barycentric interpolation, far below any feature the probes can resolve.
+    return (m + edge_[prim]) * 0x1p-20f;
+}
+
+Vec3f Tracer::spawn(const Vec3f& p, const Vec3f& n, std::uint32_t prim) const {
+    return p + n * offset_for(p, prim);
+}
+
+} // namespace tprobe

@@ -1,0 +1,189 @@
+#include "tprobe/volume_io.hpp"
+
+#include "atomic_file.hpp"
+#include "tprobe/error.hpp"
+#include "tprobe/version.hpp"
+
+#include <openvdb/openvdb.h>
+
+#include <cmath>
+#include <fstream>
+
+namespace tprobe {
+
+namespace {
+
+using openvdb::Coord;
+
+template <typename GridT> typename GridT::Ptr make_grid(const std::string& name, const openvdb::math::Transform::Ptr& xf,
+                                                        const std::string& units) {
+    auto g = GridT::create();
+    g->setName(name);
+    g->setTransform(xf);
+    g->insertMeta("units", openvdb::StringMetadata(units));
+    return g;
+}
+
+openvdb::Vec3s to_vdb(const Vec3f& v) { return {v.x, v.y, v.z}; }
+Vec3f from_vdb(const openvdb::Vec3s& v) { return {v.x(), v.y(), v.z()}; }
+
+template <typename GridT> typename GridT::Ptr get_grid(const openvdb::GridPtrVecPtr& grids, const std::string& name,
+                                                       const std::string& path) {
+    for (const auto& g : *grids)
+        if (g->getName() == name) {
+            auto typed = openvdb::gridPtrCast<GridT>(g);
+            if (!typed) throw Error(path + ": grid '" + name + "' has type " + g->type() + ", expected " + GridT::gridType());
+            return typed;
+        }
+    throw Error(path + ": missing grid '" + name + "' (not a tprobe volume, or a damaged one)");
+}
+
+} // namespace
+
+void write_volume(const ProbeVolume& vol, const std::string& path) {
+    openvdb::initialize();
+    auto xf = openvdb::math::Transform::createLinearTransform(vol.spacing);
+    auto flags = make_grid<openvdb::Int32Grid>("probe_flags", xf, "bit 0 valid, bit 1 relocated");
+    auto offset = make_grid<openvdb::Vec3SGrid>("probe_offset", xf, "scene units");
+    auto back = make_grid<openvdb::FloatGrid>("backface_fraction", xf, "fraction");
+    auto vis = make_grid<openvdb::Int32Grid>("visibility", xf, "bit per neighbour");
+    auto tv = make_grid<openvdb::Vec3SGrid>("tvec_v", xf, "W m^-2");
+    auto ty = make_grid<openvdb::Vec3SGrid>("tvec_ycocg", xf, "W m^-2");
+    openvdb::Vec3SGrid::Ptr sh[9];
+    for (int i = 0; i < 9; ++i) sh[i] = make_grid<openvdb::Vec3SGrid>("sh_c" + std::to_string(i), xf, "W m^-2 sr^-1 (SH coefficient)");
+    auto zh = make_grid<openvdb::Vec3SGrid>("zh3_zonal", xf, "W m^-2 sr^-1 (SH coefficient)");
+    auto vl = make_grid<openvdb::FloatGrid>("variance_luma", xf, "(W m^-2)^2");
+    auto vs = make_grid<openvdb::FloatGrid>("variance_seed", xf, "(W m^-2)^2");
+    auto ns = make_grid<openvdb::Int32Grid>("samples", xf, "count");
+    {
+        auto af = flags->getAccessor();
+        auto ao = offset->getAccessor();
+        auto ab = back->getAccessor();
+        auto avis = vis->getAccessor();
+        auto atv = tv->getAccessor();
+        auto aty = ty->getAccessor();
+        auto azh = zh->getAccessor();
+        auto avl = vl->getAccessor();
+        auto avs = vs->getAccessor();
+        auto ans = ns->getAccessor();
+        std::vector<openvdb::Vec3SGrid::Accessor> ash;
+        for (auto& g : sh) ash.push_back(g->getAccessor());
+        for (const ProbeRecord& p : vol.probes) {
+            const Coord c(p.i, p.j, p.k);
+            af.setValue(c, (p.valid ? 1 : 0) | (p.relocated ? 2 : 0));
+            ao.setValue(c, to_vdb(p.offset));
+            ab.setValue(c, p.backface);
+            avis.setValue(c, std::int32_t(p.visibility));
+            atv.setValue(c, to_vdb(p.t.v));
+            aty.setValue(c, openvdb::Vec3s(p.t.Y, p.t.Co, p.t.Cg));
+            for (int i = 0; i < 9; ++i) ash[size_t(i)].setValue(c, to_vdb(p.sh.c[i]));
+            azh.setValue(c, to_vdb(p.zh3_zonal));
+            avl.setValue(c, p.var_luma);
+            avs.setValue(c, p.var_seed);
+            ans.setValue(c, std::int32_t(p.samples));
+        }
+    }
+    openvdb::GridPtrVec grids{flags, offset, back, vis, tv, ty};
+    for (auto& g : sh) grids.push_back(g);
+    grids.insert(grids.end(), {zh, vl, vs, ns});
+    openvdb::MetaMap meta;
+    for (const auto& kv : vol.meta) meta.insertMeta(kv.first, openvdb::StringMetadata(kv.second));
+    meta.insertMeta("tprobe_format_version", openvdb::StringMetadata(std::to_string(kVolumeFormatVersion)));
+    AtomicFile out(path);
+    try {
+        openvdb::io::File file(out.temp_path());
+        file.write(grids, meta);
+        file.close();
+    } catch (const std::exception& e) {
+        throw Error(path + ": cannot write volume: " + e.what());
+    }
+    out.commit();
+}
+
+ProbeVolume read_volume(const std::string& path) {
+    openvdb::initialize();
+    {
+        std::ifstream f(path, std::ios::binary);
+        if (!f) throw Error(path + ": cannot open volume file");
+    }
+    openvdb::GridPtrVecPtr grids;
+    openvdb::MetaMap::Ptr meta;
+    try {
+        openvdb::io::File file(path);
+        file.open(false);
+        meta = file.getMetadata();
+        grids = file.getGrids();
+        file.close();
+    } catch (const std::exception& e) {
+        throw Error(path + ": not a readable OpenVDB file: " + e.what());
+    }
+    ProbeVolume vol;
+    for (auto it = meta->beginMeta(); it != meta->endMeta(); ++it) vol.meta[it->first] = it->second->str();
+    const auto fv = vol.meta.find("tprobe_format_version");
+    if (fv == vol.meta.end()) throw Error(path + ": no tprobe_format_version metadata: not a tprobe volume");
+    int version = 0;
+    try {
+        version = std::stoi(fv->second);
+    } catch (...) {
+        throw Error(path + ": tprobe_format_version '" + fv->second + "' is not a number");
+    }
+    if (version != kVolumeFormatVersion)
+        throw Error(path + ": volume format version " + std::to_string(version) + " is not the supported version " +
+                    std::to_string(kVolumeFormatVersion) + (version > kVolumeFormatVersion ? " (written by a newer tprobe)" : ""));
+    auto flags = get_grid<openvdb::Int32Grid>(grids, "probe_flags", path);
+    auto offset = get_grid<openvdb::Vec3SGrid>(grids, "probe_offset", path);
+    auto back = get_grid<openvdb::FloatGrid>(grids, "backface_fraction", path);
+    auto vis = get_grid<openvdb::Int32Grid>(grids, "visibility", path);
+    auto tv = get_grid<openvdb::Vec3SGrid>(grids, "tvec_v", path);
+    auto ty = get_grid<openvdb::Vec3SGrid>(grids, "tvec_ycocg", path);
+    openvdb::Vec3SGrid::Ptr sh[9];
+    for (int i = 0; i < 9; ++i) sh[i] = get_grid<openvdb::Vec3SGrid>(grids, "sh_c" + std::to_string(i), path);
+    auto zh = get_grid<openvdb::Vec3SGrid>(grids, "zh3_zonal", path);
+    auto vl = get_grid<openvdb::FloatGrid>(grids, "variance_luma", path);
+    auto vs = get_grid<openvdb::FloatGrid>(grids, "variance_seed", path);
+    auto ns = get_grid<openvdb::Int32Grid>(grids, "samples", path);
+    const auto vox = flags->transform().voxelSize();
+    if (!flags->transform().isLinear() || !(vox.x() > 0) || vox.x() != vox.y() || vox.x() != vox.z() || !std::isfinite(vox.x()))
+        throw Error(path + ": probe_flags has a non-uniform or non-linear transform");
+    vol.spacing = vox.x();
+    auto ao = offset->getConstAccessor();
+    auto ab = back->getConstAccessor();
+    auto avis = vis->getConstAccessor();
+    auto atv = tv->getConstAccessor();
+    auto aty = ty->getConstAccessor();
+    auto azh = zh->getConstAccessor();
+    auto avl = vl->getConstAccessor();
+    auto avs = vs->getConstAccessor();
+    auto ans = ns->getConstAccessor();
+    std::vector<openvdb::Vec3SGrid::ConstAccessor> ash;
+    for (auto& g : sh) ash.push_back(g->getConstAccessor());
+    for (auto it = flags->cbeginValueOn(); it; ++it) {
+        const Coord c = it.getCoord();
+        ProbeRecord p;
+        p.i = c.x(), p.j = c.y(), p.k = c.z();
+        p.valid = (*it & 1) != 0;
+        p.relocated = (*it & 2) != 0;
+        p.offset = from_vdb(ao.getValue(c));
+        p.backface = ab.getValue(c);
+        p.visibility = std::uint32_t(avis.getValue(c));
+        p.t.v = from_vdb(atv.getValue(c));
+        const auto y = aty.getValue(c);
+        p.t.Y = y.x(), p.t.Co = y.y(), p.t.Cg = y.z();
+        for (int i = 0; i < 9; ++i) p.sh.c[i] = from_vdb(ash[size_t(i)].getValue(c));
+        p.zh3_zonal = from_vdb(azh.getValue(c));
+        p.var_luma = avl.getValue(c);
+        p.var_seed = avs.getValue(c);
+        p.samples = std::uint32_t(std::max(0, ans.getValue(c)));
+        bool finite = isfinite(p.offset) && isfinite(p.t.v) && std::isfinite(p.t.Y) && std::isfinite(p.t.Co) &&
+                      std::isfinite(p.t.Cg) && isfinite(p.zh3_zonal) && std::isfinite(p.var_luma) && std::isfinite(p.var_seed);
+        for (int i = 0; i < 9; ++i) finite = finite && isfinite(p.sh.c[i]);
+        if (!finite)
+            throw Error(path + ": probe (" + std::to_string(p.i) + ", " + std::to_string(p.j) + ", " + std::to_string(p.k) +
+                        ") holds a NaN or infinite value");
+        vol.probes.push_back(p);
+    }
+    vol.sort();
+    return vol;
+}
+
+} // namespace tprobe

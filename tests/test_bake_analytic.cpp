@@ -1,0 +1,152 @@
+// Analytic scenes with known irradiance, checked through the baked volume (query) and through the
+// brute-force reference, each within a tolerance derived from its own sample statistics.
+#include <tprobe/bake.hpp>
+#include <tprobe/query.hpp>
+#include <tprobe/scene.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <cmath>
+
+using namespace tprobe;
+
+namespace {
+
+Scene scene_from(const std::string& json) { return parse_scene(json, "test.json", "./"); }
+
+ProbeVolume bake_scene(const Scene& s, std::uint32_t rays, std::uint32_t bounces) {
+    BakeOptions o;
+    o.rays = rays;
+    o.bounces = bounces;
+    o.seed = 7;
+    o = resolve_options(s, o);
+    BakeStats st;
+    return bake(s, o, st);
+}
+
+const ProbeRecord& probe_at(const ProbeVolume& v, int i, int j, int k) {
+    const long q = v.find(i, j, k);
+    REQUIRE(q >= 0);
+    return v.probes[size_t(q)];
+}
+
+// Standard error of a decoded irradiance from the probe's own statistics: the mean term Y/4 carries
+// the measured luma variance, the directional term v.N about a third of the trace variance of v
+// (the seed's estimate, 1.25x for the |v| in the ambient part). Grey scenes: luma = each channel.
+double sigma_E(const ProbeRecord& p) {
+    return std::sqrt(std::max(0.0f, p.var_luma)) / 4 + 1.25 * std::sqrt(std::max(0.0f, p.var_seed) / 3);
+}
+// 4 standard errors plus a relative floor for the deterministic error of the representation.
+double tolerance(const ProbeRecord& p, double expected, double floor_rel) {
+    return 4 * sigma_E(p) + expected * floor_rel + 1e-9;
+}
+
+const Vec3d kNormals[] = {{0, 1, 0}, {0, -1, 0}, {1, 0, 0}, {0, 0, -1}, {0.6, 0.8, 0}, {-0.48, -0.6, 0.64}};
+
+} // namespace
+
+TEST_CASE("no geometry, uniform sky L: E = pi L for every normal", "[bake][analytic]") {
+    const Scene s = scene_from(R"({"environment": {"type": "constant", "radiance": [0.5, 1.0, 2.0]},
+        "probes": {"bounds": {"min": [0, 0, 0], "max": [1, 1, 1]}, "spacing": 1}})");
+    const ProbeVolume v = bake_scene(s, 256, 2);
+    REQUIRE(v.probes.size() == 8);
+    for (const Vec3d& n : kNormals)
+        for (Basis b : {Basis::tvec_ahd, Basis::tvec_linear, Basis::tvec_geomerics, Basis::sh1_linear, Basis::sh2, Basis::zh3}) {
+            const Vec3f e = query_irradiance(v, {0.3, 0.6, 0.2}, n, b);
+            CHECK(e.x == Approx(kPi * 0.5).epsilon(0.01));
+            CHECK(e.y == Approx(kPi * 1.0).epsilon(0.01));
+            CHECK(e.z == Approx(kPi * 2.0).epsilon(0.01));
+        }
+    const ReferenceResult r = reference_irradiance(s, {0, 0, 0}, {0.6, 0.8, 0}, 4096, 2, 1);
+    CHECK(r.E.y == Approx(kPi).epsilon(1e-4)); // constant integrand: no variance
+}
+
+TEST_CASE("probe above a diffuse plane under a uniform sky", "[bake][analytic]") {
+    // E(theta) = pi L (1 + cos)/2 + pi rho L (1 - cos)/2: linear in cos, so SH L1 (and the T-vector's
+    // linear decode) reproduce it exactly; the plane is 2e4 across at height 1 (edge error ~1e-4).
+    const double L = 1.0, rho = 0.5;
+    const Scene s = scene_from(R"({"materials": {"m": {"albedo": 0.5}},
+        "objects": [{"type": "quad", "corner": [-10000, 0, 10000], "u": [20000, 0, 0], "v": [0, 0, -20000], "material": "m"}],
+        "environment": {"type": "constant", "radiance": 1.0},
+        "probes": {"bounds": {"min": [-1, 0.5, -1], "max": [1, 1.5, 1]}, "spacing": 1, "band": 1.5}})");
+    const ProbeVolume v = bake_scene(s, 1024, 3);
+    const ProbeRecord& p = probe_at(v, 0, 1, 0);
+    REQUIRE(p.valid);
+    for (const Vec3d& n : kNormals) {
+        const double c = n.y;
+        const double exact = kPi * L * (1 + c) / 2 + kPi * rho * L * (1 - c) / 2;
+        for (Basis b : {Basis::sh1_linear, Basis::tvec_linear, Basis::sh2}) {
+            const Vec3f e = query_irradiance(v, {0, 1, 0}, n, b);
+            CHECK(e.y == Approx(exact).margin(tolerance(p, exact, 0.01)));
+        }
+        const ReferenceResult r = reference_irradiance(s, {0, 1, 0}, n, 20000, 3, 3);
+        CHECK(r.E.y == Approx(exact).margin(5 * r.std_error.y + 1e-3 * exact));
+    }
+}
+
+TEST_CASE("furnace: inside a closed emissive diffuse sphere E = pi Le / (1 - rho)", "[bake][analytic]") {
+    for (double rho : {0.5, 0.9}) {
+        const double Le = 0.25;
+        const std::string json = std::string(R"({"materials": {"m": {"albedo": )") + std::to_string(rho) +
+                                 R"(, "emission": 0.25}},
+            "objects": [{"type": "sphere", "center": [0, 0, 0], "radius": 4, "inside": true, "subdivisions": 24, "material": "m"}],
+            "probes": {"spacing": 1, "band": 1.0}})";
+        const Scene s = scene_from(json);
+        const ProbeVolume v = bake_scene(s, 512, 400);
+        const double exact = kPi * Le / (1 - rho);
+        int checked = 0;
+        Vec3d mean_e[6] = {};
+        double mean_sigma = 0;
+        for (const ProbeRecord& p : v.probes) {
+            // Probes inside the sphere are all valid; outside ones that see mostly its back are not.
+            if (length(v.nominal_position(p)) < 3.5) REQUIRE(p.valid);
+            if (!p.valid || length(v.position(p)) > 3.9) continue;
+            ++checked;
+            // Energy (the mean over normals, Y/4) is tight: it carries only the luma noise.
+            CHECK(p.t.Y / 4 == Approx(exact).margin(4 * std::sqrt(p.var_luma) / 4 + 0.01 * exact));
+            for (int k = 0; k < 6; ++k) {
+                const Vec3f e = irradiance_rgb(Decode::ahd, p.t, Vec3f(normalize(kNormals[k])));
+                CHECK(e.y == Approx(exact).margin(tolerance(p, exact, 0.01)));
+                mean_e[k] += Vec3d(e);
+            }
+            mean_sigma += sigma_E(p);
+        }
+        REQUIRE(checked > 10);
+        // Averaged over the probes the directional noise shrinks like 1/sqrt(count).
+        for (int k = 0; k < 6; ++k)
+            CHECK(mean_e[k].y / checked == Approx(exact).margin(4 * mean_sigma / checked / std::sqrt(double(checked)) + 0.01 * exact));
+        const ReferenceResult r = reference_irradiance(s, {1, -0.5, 2}, {0.6, 0.8, 0}, 20000, 400, 5);
+        CHECK(r.E.y == Approx(exact).margin(5 * r.std_error.y + 1e-3 * exact));
+    }
+}
+
+TEST_CASE("point light of intensity I, no geometry: E = I max(cos, 0) / d^2", "[bake][analytic]") {
+    const Scene s = scene_from(R"({"lights": [{"type": "point", "position": [0, 3, 4], "intensity": [50, 25, 10]}],
+        "probes": {"bounds": {"min": [0, 0, 0], "max": [0, 0, 0]}, "spacing": 1}})");
+    const ProbeVolume v = bake_scene(s, 64, 1);
+    REQUIRE(v.probes.size() == 1);
+    const Vec3d to = normalize(Vec3d{0, 3, 4});
+    for (const Vec3d& n : kNormals) {
+        const double c = std::max(0.0, dot(normalize(n), to));
+        const Vec3f e = query_irradiance(v, {0, 0, 0}, n, Basis::tvec_ahd);
+        CHECK(e.x == Approx(50 * c / 25).margin(1e-5));
+        CHECK(e.z == Approx(10 * c / 25).margin(1e-5));
+        const ReferenceResult r = reference_irradiance(s, {0, 0, 0}, n, 256, 1, 1);
+        CHECK(r.E.x == Approx(50 * c / 25).margin(1e-5));
+    }
+}
+
+TEST_CASE("directional light E0, no geometry: E = E0 max(cos, 0)", "[bake][analytic]") {
+    const Scene s = scene_from(R"({"lights": [{"type": "directional", "direction": [0, -1, -1], "irradiance": 3.0}],
+        "probes": {"bounds": {"min": [0, 0, 0], "max": [0, 0, 0]}, "spacing": 1}})");
+    const ProbeVolume v = bake_scene(s, 64, 1);
+    const Vec3d to = normalize(Vec3d{0, 1, 1});
+    for (const Vec3d& n : kNormals) {
+        const double c = std::max(0.0, dot(normalize(n), to));
+        for (Basis b : {Basis::tvec_ahd, Basis::tvec_seed}) CHECK(query_irradiance(v, {0, 0, 0}, n, b).y == Approx(3 * c).margin(1e-5));
+        // SH L1 linear's known error on a delta light: E0 (1/4 + cos/2), clamped.
+        const double cs = dot(normalize(n), to);
+        CHECK(query_irradiance(v, {0, 0, 0}, n, Basis::sh1_linear).y == Approx(std::max(0.0, 3 * (0.25 + 0.5 * cs))).margin(1e-4));
+        CHECK(reference_irradiance(s, {0, 0, 0}, n, 256, 1, 1).E.y == Approx(3 * c).margin(1e-5));
+    }
+}
