@@ -58,6 +58,8 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
     ProbeVolume vol;
     vol.spacing = opt.spacing;
     vol.probes = place_probes(scene, tracer, opt.spacing, opt.seed, opt.max_probes, stats.placement);
+    // Placement's temporary OpenVDB grids are freed; hand their pages back so RSS tracks probes.
+    release_free_memory();
     compute_visibility(vol, tracer);
     stats.seconds_placement = seconds_since(t0);
 

@@ -2,6 +2,7 @@
 
 #include <cstdio>
 #include <cstring>
+#include <malloc.h>
 
 namespace tprobe {
 
@@ -24,5 +25,6 @@ std::uint64_t read_status_kb(const char* key) {
 
 std::uint64_t current_rss_bytes() { return read_status_kb("VmRSS:"); }
 std::uint64_t peak_rss_bytes() { return read_status_kb("VmHWM:"); }
+void release_free_memory() { malloc_trim(0); }
 
 } // namespace tprobe

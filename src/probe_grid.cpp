@@ -107,6 +107,7 @@ std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, 
                         " probes over the bounds exceed the limit of " + std::to_string(max_probes) +
                         "; increase probes.spacing to at least " + std::to_string(h * std::cbrt(stats.dense_voxels / double(max_probes)) * 1.01));
         stats.estimated_candidates = stats.dense_voxels;
+        probes.reserve(size_t(stats.dense_voxels));
         for (auto k = std::int32_t(std::ceil(lo.z / h)); k <= std::int32_t(std::floor(hi.z / h)); ++k)
             for (auto j = std::int32_t(std::ceil(lo.y / h)); j <= std::int32_t(std::floor(hi.y / h)); ++j)
                 for (auto i = std::int32_t(std::ceil(lo.x / h)); i <= std::int32_t(std::floor(hi.x / h)); ++i) {
@@ -146,6 +147,7 @@ std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, 
         const float band_vox = float(std::ceil(ps.band) + 1);
         auto udf = openvdb::tools::meshToUnsignedDistanceField<openvdb::FloatGrid>(*xform, pts, tris, quads, band_vox);
         const float limit = float(ps.band * h);
+        probes.reserve(size_t(udf->activeVoxelCount()));
         for (auto it = udf->cbeginValueOn(); it; ++it) {
             if (*it > limit) continue;
             const openvdb::Coord c = it.getCoord();

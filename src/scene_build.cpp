@@ -63,12 +63,15 @@ void GeometryBuilder::polygon(const std::vector<Vec3d>& pts, std::uint32_t mater
     }
 }
 
-void GeometryBuilder::box(const Vec3d& lo, const Vec3d& hi, std::uint32_t material, const Mat4& xf) {
-    // Faces wound counter-clockwise seen from outside (normals point out).
+void GeometryBuilder::box(const Vec3d& lo, const Vec3d& hi, bool inside, std::uint32_t material, const Mat4& xf) {
+    // Faces wound counter-clockwise seen from outside (normals point out), reversed for a room.
     const Vec3d p[8] = {{lo.x, lo.y, lo.z}, {hi.x, lo.y, lo.z}, {hi.x, hi.y, lo.z}, {lo.x, hi.y, lo.z},
                         {lo.x, lo.y, hi.z}, {hi.x, lo.y, hi.z}, {hi.x, hi.y, hi.z}, {lo.x, hi.y, hi.z}};
     const int f[6][4] = {{0, 3, 2, 1}, {4, 5, 6, 7}, {0, 1, 5, 4}, {3, 7, 6, 2}, {0, 4, 7, 3}, {1, 2, 6, 5}};
-    for (const auto& q : f) polygon({p[q[0]], p[q[1]], p[q[2]], p[q[3]]}, material, xf);
+    for (const auto& q : f) {
+        if (inside) polygon({p[q[3]], p[q[2]], p[q[1]], p[q[0]]}, material, xf);
+        else polygon({p[q[0]], p[q[1]], p[q[2]], p[q[3]]}, material, xf);
+    }
 }
 
 void GeometryBuilder::sphere(const Vec3d& c, double r, int subdivisions, bool inside, std::uint32_t material,

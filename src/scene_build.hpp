@@ -27,7 +27,7 @@ struct GeometryBuilder {
     void triangle(const Vec3d& a, const Vec3d& b, const Vec3d& c, std::uint32_t material,
                   const float* uva = nullptr, const float* uvb = nullptr, const float* uvc = nullptr);
     void polygon(const std::vector<Vec3d>& pts, std::uint32_t material, const Mat4& xf);
-    void box(const Vec3d& lo, const Vec3d& hi, std::uint32_t material, const Mat4& xf);
+    void box(const Vec3d& lo, const Vec3d& hi, bool inside, std::uint32_t material, const Mat4& xf);
     void sphere(const Vec3d& c, double r, int subdivisions, bool inside, std::uint32_t material, const Mat4& xf);
 };
 

@@ -35,6 +35,15 @@ std::string resolve(const std::string& base_dir, const std::string& p) {
     return base_dir + p;
 }
 
+// Runs f, prefixing any error from a referenced file with the scene file and key that named it.
+template <typename F> auto in_context(const JsonNode& n, F&& f) -> decltype(f()) {
+    try {
+        return f();
+    } catch (const Error& e) {
+        n.fail(e.what());
+    }
+}
+
 Mat4 parse_transform(const JsonNode& n) {
     n.expect_object({"matrix", "translate", "rotate_deg", "scale"});
     if (n.has("matrix")) {
@@ -85,7 +94,7 @@ Material parse_material(const JsonNode& n, const std::string& name, Scene& scene
     if (n.has("albedo")) m.albedo = Vec3f(n.at("albedo").color(1.0));
     if (n.has("albedo_texture")) {
         const std::string p = resolve(base_dir, n.at("albedo_texture").string());
-        scene.textures.push_back(load_image(p));
+        scene.textures.push_back(in_context(n.at("albedo_texture"), [&] { return load_image(p); }));
         files.push_back(p);
         m.albedo_texture = int(scene.textures.size()) - 1;
     }
@@ -139,7 +148,7 @@ Environment parse_environment(const JsonNode& n, const std::string& base_dir, st
     } else if (type == "map") {
         e.kind = Environment::Kind::map;
         const std::string p = resolve(base_dir, n.at("file").string());
-        e.map = std::make_shared<Image>(load_image(p));
+        e.map = std::make_shared<Image>(in_context(n.at("file"), [&] { return load_image(p); }));
         files.push_back(p);
         if (e.map->width < 2 || e.map->height < 1) n.at("file").fail("environment map is too small");
     } else if (type == "sky") {
@@ -225,8 +234,10 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
                 const std::string p = resolve(base_dir, o.at("file").string());
                 g.file = p;
                 const int over = o.has("material") ? int(material_ref(o.at("material"))) : -1;
-                if (type == "obj") append_obj(g, p, xf, over, files);
-                else append_gltf(g, p, xf, over, files);
+                in_context(o.at("file"), [&] {
+                    if (type == "obj") append_obj(g, p, xf, over, files);
+                    else append_gltf(g, p, xf, over, files);
+                });
             } else if (type == "quad") {
                 o.expect_object({"type", "corner", "u", "v", "transform", "material", "name"});
                 const Vec3d c = o.at("corner").vec3(), u = o.at("u").vec3(), v = o.at("v").vec3();
@@ -240,10 +251,11 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
                 if (pts.size() < 3) vs.fail("a polygon needs at least 3 vertices");
                 g.polygon(pts, shape_material(o), xf);
             } else if (type == "box") {
-                o.expect_object({"type", "min", "max", "transform", "material", "name"});
+                o.expect_object({"type", "min", "max", "inside", "transform", "material", "name"});
                 const Vec3d lo = o.at("min").vec3(), hi = o.at("max").vec3();
                 if (!(hi.x > lo.x && hi.y > lo.y && hi.z > lo.z)) o.fail("box 'max' must exceed 'min' on every axis");
-                g.box(lo, hi, shape_material(o), xf);
+                const bool inside = o.has("inside") && o.at("inside").boolean();
+                g.box(lo, hi, inside, shape_material(o), xf);
             } else if (type == "sphere") {
                 o.expect_object({"type", "center", "radius", "inside", "subdivisions", "transform", "material", "name"});
                 const Vec3d c = o.at("center").vec3();

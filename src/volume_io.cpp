@@ -38,6 +38,31 @@ template <typename GridT> typename GridT::Ptr get_grid(const openvdb::GridPtrVec
     throw Error(path + ": missing grid '" + name + "' (not a tprobe volume, or a damaged one)");
 }
 
+// OpenVDB stamps each file with a random UUID (36 ASCII characters after the 21-byte header:
+// magic, file version, library version, grid-offsets flag). Replace it with one derived from the
+// rest of the file, so the same bake gives a bit-identical file on every run and thread count.
+void make_uuid_deterministic(const std::string& path) {
+    std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);
+    if (!f) throw Error(path + ": cannot reopen the written volume");
+    std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    constexpr size_t kAt = 21, kLen = 36;
+    if (bytes.size() < kAt + kLen || bytes[kAt + 8] != '-' || bytes[kAt + 13] != '-')
+        throw Error(path + ": unexpected OpenVDB header layout; cannot make the file deterministic");
+    std::uint64_t h1 = 0xcbf29ce484222325ull, h2 = 0x84222325cbf29ce4ull;
+    for (size_t i = 0; i < bytes.size(); ++i) {
+        if (i >= kAt && i < kAt + kLen) continue;
+        const auto c = static_cast<unsigned char>(bytes[i]);
+        h1 = (h1 ^ c) * 0x100000001b3ull;
+        h2 = (h2 ^ c) * 0x100000001b3ull + 0x9e3779b97f4a7c15ull;
+    }
+    char uuid[40];
+    std::snprintf(uuid, sizeof uuid, "%08x-%04x-%04x-%04x-%012llx", unsigned(h1 >> 32), unsigned((h1 >> 16) & 0xffff),
+                  unsigned(h1 & 0xffff), unsigned(h2 >> 48), (unsigned long long)(h2 & 0xffffffffffffull));
+    f.seekp(std::streamoff(kAt));
+    f.write(uuid, std::streamsize(kLen));
+    if (!f) throw Error(path + ": cannot write the volume header");
+}
+
 } // namespace
 
 void write_volume(const ProbeVolume& vol, const std::string& path) {
@@ -97,6 +122,7 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
     } catch (const std::exception& e) {
         throw Error(path + ": cannot write volume: " + e.what());
     }
+    make_uuid_deterministic(out.temp_path());
     out.commit();
 }
 

@@ -6,4 +6,5 @@
 namespace tprobe {
 std::uint64_t current_rss_bytes(); // VmRSS
 std::uint64_t peak_rss_bytes();    // VmHWM
+void release_free_memory();        // malloc_trim: return freed heap pages to the system
 } // namespace tprobe

@@ -1,0 +1,51 @@
+// Test helpers: run the tprobe CLI, capture its output and exit status; temporary folders.
+#pragma once
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <sys/wait.h>
+#include <unistd.h>
+
+namespace tprobe_test {
+
+struct RunResult {
+    int status = -1;
+    std::string output; // stdout and stderr together
+};
+
+inline RunResult run_cli(const std::string& args) {
+    const std::string cmd = std::string(TPROBE_CLI) + " " + args + " 2>&1";
+    RunResult r;
+    FILE* p = popen(cmd.c_str(), "r");
+    if (!p) return r;
+    char buf[4096];
+    size_t n;
+    while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
+    const int st = pclose(p);
+    r.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+    return r;
+}
+
+inline std::string temp_dir(const std::string& name) {
+    const auto d = std::filesystem::temp_directory_path() / ("tprobe-test-" + name + "-" + std::to_string(::getpid()));
+    std::filesystem::remove_all(d);
+    std::filesystem::create_directories(d);
+    return d.string();
+}
+
+inline void write_text(const std::string& path, const std::string& text) {
+    std::ofstream f(path, std::ios::binary);
+    f << text;
+}
+
+inline std::string read_bytes(const std::string& path) {
+    std::ifstream f(path, std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+}
+
+inline std::string source_path(const std::string& rel) { return std::string(TPROBE_SOURCE_DIR) + "/" + rel; }
+
+} // namespace tprobe_test

@@ -1,0 +1,141 @@
+// The CLI end to end: bake, info, query, reference, their errors, and determinism of the files.
+#include "cli_helpers.hpp"
+
+#include <tprobe/query.hpp>
+#include <tprobe/volume_io.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <nlohmann/json.hpp>
+
+using namespace tprobe_test;
+
+TEST_CASE("cli: bake the Cornell box, info lists it, vdb_print reads it, query agrees with reference", "[cli]") {
+    const std::string dir = temp_dir("cornell");
+    const std::string vol = dir + "/cb.vdb";
+    const auto b = run_cli("bake " + source_path("scenes/cornell-box/cornell-box.json") + " -o " + vol + " --rays 64");
+    INFO(b.output);
+    REQUIRE(b.status == 0);
+    CHECK(b.output.find("valid") != std::string::npos);
+    const auto info = run_cli("info " + vol);
+    REQUIRE(info.status == 0);
+    CHECK(info.output.find("tprobe_format_version: 1") != std::string::npos);
+    if (std::system("command -v vdb_print >/dev/null 2>&1") == 0) {
+        FILE* p = popen(("vdb_print " + vol + " 2>&1").c_str(), "r");
+        std::string out;
+        char buf[4096];
+        size_t n;
+        while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+        CHECK(pclose(p) == 0);
+        for (const char* g : {"tvec_v", "tvec_ycocg", "sh_c8", "zh3_zonal", "probe_flags", "visibility", "variance_luma"})
+            CHECK(out.find(g) != std::string::npos);
+    } else {
+        WARN("vdb_print not installed: skipping its check");
+    }
+    const auto q = run_cli("query " + vol + " --at 278,274,280 --normal 0,1,0 --basis all --json");
+    INFO(q.output);
+    REQUIRE(q.status == 0);
+    const auto j = nlohmann::json::parse(q.output);
+    const double sh2 = j["irradiance"]["sh2"][1].get<double>();
+    const auto r = run_cli("reference " + source_path("scenes/cornell-box/cornell-box.json") +
+                           " --at 278,274,280 --normal 0,1,0 --samples 20000 --json");
+    REQUIRE(r.status == 0);
+    const auto jr = nlohmann::json::parse(r.output);
+    const double ref = jr["irradiance"][1].get<double>();
+    // Facing the light at the box centre; 64 rays and trilinear blending between 50 mm probes:
+    // within 20% of the reference (accuracy is measured properly by `compare`, see the README).
+    CHECK(sh2 == Approx(ref).epsilon(0.2));
+    CHECK(jr["std_error"][1].get<double>() < 0.05 * ref);
+}
+
+TEST_CASE("cli: a bake is bit-identical for 1 and 2 threads and across runs", "[cli][determinism]") {
+    const std::string dir = temp_dir("determinism");
+    const std::string scene = source_path("scenes/two-rooms/two-rooms.json");
+    REQUIRE(run_cli("bake " + scene + " -o " + dir + "/t1.vdb --rays 32 --threads 1 --quiet").status == 0);
+    REQUIRE(run_cli("bake " + scene + " -o " + dir + "/t2.vdb --rays 32 --threads 2 --quiet").status == 0);
+    REQUIRE(run_cli("bake " + scene + " -o " + dir + "/t2b.vdb --rays 32 --threads 2 --quiet").status == 0);
+    const std::string a = read_bytes(dir + "/t1.vdb"), b = read_bytes(dir + "/t2.vdb"), c = read_bytes(dir + "/t2b.vdb");
+    REQUIRE(a.size() > 1000);
+    CHECK(a == b);
+    CHECK(b == c);
+    // A different seed changes the payload.
+    REQUIRE(run_cli("bake " + scene + " -o " + dir + "/s2.vdb --rays 32 --seed 2 --quiet").status == 0);
+    CHECK(read_bytes(dir + "/s2.vdb") != a);
+}
+
+TEST_CASE("cli: the volume round-trips through the .vdb file exactly", "[cli][io]") {
+    const std::string dir = temp_dir("roundtrip");
+    REQUIRE(run_cli("bake " + source_path("scenes/sky-courtyard/sky-courtyard.json") + " -o " + dir + "/c.vdb --rays 16 --quiet").status == 0);
+    const tprobe::ProbeVolume v = tprobe::read_volume(dir + "/c.vdb");
+    tprobe::write_volume(v, dir + "/c2.vdb");
+    const tprobe::ProbeVolume w = tprobe::read_volume(dir + "/c2.vdb");
+    REQUIRE(v.probes.size() == w.probes.size());
+    REQUIRE(v.probes.size() > 100);
+    for (size_t i = 0; i < v.probes.size(); ++i) {
+        const auto &p = v.probes[i], &q = w.probes[i];
+        REQUIRE((p.i == q.i && p.j == q.j && p.k == q.k && p.valid == q.valid && p.visibility == q.visibility));
+        REQUIRE((p.t.Y == q.t.Y && p.t.v == q.t.v && p.sh.c[5] == q.sh.c[5] && p.var_luma == q.var_luma));
+    }
+    CHECK(v.meta.at("scene_hash") == w.meta.at("scene_hash"));
+}
+
+TEST_CASE("cli: errors name what is wrong and exit non-zero without output", "[cli][errors]") {
+    const std::string dir = temp_dir("errors");
+    struct Case {
+        const char* json;
+        const char* expect;
+    };
+    const Case cases[] = {
+        {"{ \"objects\": [ }", "malformed JSON"},
+        {R"({"objectz": []})", "objectz: unknown key"},
+        {R"({"probes": {"spacing": -1}})", "probes.spacing: expected a number in (0,"},
+        {R"({"probes": {"spacing": "big"}})", "probes.spacing: expected a number, got string"},
+        {R"({"bake": {"rays": 0}})", "bake.rays: expected a whole number in [1,"},
+        {R"({"bake": {"bounces": 5000}})", "bake.bounces: expected a whole number in [0, 1000]"},
+        {R"({"lights": [{"type": "point", "position": [0, 0, 0], "intensity": -1}]})", "lights[0].intensity: expected a number >= 0"},
+        {R"({"lights": [{"type": "point", "position": [0, 0, 0]}]})", "lights[0]: missing required key 'intensity'"},
+        {R"({"objects": [{"type": "obj", "file": "nope.obj"}]})", "nope.obj"},
+        {R"({"objects": [{"type": "quad", "corner": [0, 0, 0], "u": [1e30, 0, 0], "v": [0, 0, 1]}]})", "beyond"},
+        {R"({"objects": [{"type": "box", "min": [0, 0, 0], "max": [1, 1, 1], "material": "nope"}]})", "objects[0].material: no material named 'nope'"},
+        {R"({"environment": {"type": "map", "file": "missing.hdr"}})", "missing.hdr: cannot open image file"},
+        {R"({"objects": []})", "no geometry, so give explicit probe bounds"},
+        {R"({"objects": [{"type": "quad", "corner": [0, 0, 0], "u": [1000, 0, 0], "v": [0, 0, 1000]}], "probes": {"spacing": 0.01}})",
+         "the largest spacing that fits is about"},
+    };
+    int n = 0;
+    for (const Case& c : cases) {
+        const std::string scene = dir + "/bad" + std::to_string(n) + ".json", out = dir + "/bad" + std::to_string(n++) + ".vdb";
+        write_text(scene, c.json);
+        const auto r = run_cli("bake " + scene + " -o " + out);
+        INFO(c.json << "\n" << r.output);
+        CHECK(r.status == 1);
+        CHECK(r.output.find(c.expect) != std::string::npos);
+        CHECK(r.output.find(scene) != std::string::npos);
+        CHECK_FALSE(std::filesystem::exists(out));
+    }
+    // Missing scene, bad volume, bad arguments.
+    CHECK(run_cli("bake " + dir + "/none.json -o " + dir + "/x.vdb").status == 1);
+    write_text(dir + "/junk.vdb", "not a volume at all");
+    auto r = run_cli("info " + dir + "/junk.vdb");
+    CHECK(r.status == 1);
+    CHECK(r.output.find("junk.vdb") != std::string::npos);
+    r = run_cli("query " + dir + "/junk.vdb --at 0,0,0");
+    CHECK(r.status == 1);
+    r = run_cli("query x.vdb --at 1,2");
+    CHECK(r.status != 0);
+    CHECK(run_cli("bake").status != 0);
+    CHECK(run_cli("--version").output.find("volume format 1") != std::string::npos);
+}
+
+TEST_CASE("cli: query far from any probe and bad bases are clear errors", "[cli][errors]") {
+    const std::string dir = temp_dir("query");
+    REQUIRE(run_cli("bake " + source_path("scenes/cornell-box/cornell-box.json") + " -o " + dir + "/cb.vdb --rays 8 --quiet").status == 0);
+    auto r = run_cli("query " + dir + "/cb.vdb --at 1e6,0,0");
+    CHECK(r.status == 1);
+    CHECK(r.output.find("no valid probe around") != std::string::npos);
+    r = run_cli("query " + dir + "/cb.vdb --at 278,274,280 --basis sh9");
+    CHECK(r.status == 1);
+    CHECK(r.output.find("expected one of") != std::string::npos);
+    r = run_cli("query " + dir + "/cb.vdb --at 278,274,280 --normal 0,0,0");
+    CHECK(r.status == 1);
+}
