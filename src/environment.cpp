@@ -29,8 +29,17 @@ Vec3f EnvironmentLight::sky(const Vec3f& d) const {
     return s.zenith + (s.horizon - s.zenith) * t;
 }
 
+float EnvironmentLight::pixel_weight(int x, int y) const {
+    const float sin_t = std::sin(float(kPi) * (float(y) + 0.5f) / float(h_));
+    if (kind_ == Environment::Kind::map) {
+        const Vec3f& L = env_.map->at(x, y);
+        return std::max(0.0f, std::max(L.x, std::max(L.y, L.z))) * sin_t;
+    }
+    return sky_table_[size_t(y) * size_t(w_) + size_t(x)] * sin_t;
+}
+
 EnvironmentLight::EnvironmentLight(const Environment& env) : kind_(env.kind), env_(env) {
-    if (kind_ == Environment::Kind::constant && !(luma(env.radiance) > 0 || env.radiance.x > 0 || env.radiance.z > 0))
+    if (kind_ == Environment::Kind::constant && !(std::max(env.radiance.x, std::max(env.radiance.y, env.radiance.z)) > 0))
         kind_ = Environment::Kind::none;
     if (kind_ != Environment::Kind::map && kind_ != Environment::Kind::sky) return;
     if (kind_ == Environment::Kind::map) {
@@ -39,44 +48,43 @@ EnvironmentLight::EnvironmentLight(const Environment& env) : kind_(env.kind), en
     } else {
         w_ = 256;
         h_ = 128;
+        sky_table_.resize(size_t(w_) * size_t(h_));
+        for (int y = 0; y < h_; ++y)
+            for (int x = 0; x < w_; ++x) {
+                const Vec3f L = sky(uv_to_dir((x + 0.5f) / w_, (y + 0.5f) / h_, 0));
+                sky_table_[size_t(y) * size_t(w_) + size_t(x)] = std::max(L.x, std::max(L.y, L.z));
+            }
     }
-    density_.assign(size_t(w_) * size_t(h_), 0.0f);
-    conditional_.assign(size_t(h_) * size_t(w_ + 1), 0.0f);
-    marginal_.assign(size_t(h_ + 1), 0.0f);
-    std::vector<double> row_sum(size_t(h_), 0.0);
-    for (int y = 0; y < h_; ++y) {
-        const double sin_t = std::sin(kPi * (y + 0.5) / h_);
-        double acc = 0;
-        float* cdf = &conditional_[size_t(y) * size_t(w_ + 1)];
-        cdf[0] = 0;
-        for (int x = 0; x < w_; ++x) {
-            const Vec3f L = kind_ == Environment::Kind::map ? env.map->at(x, y) : sky(uv_to_dir((x + 0.5f) / w_, (y + 0.5f) / h_, 0));
-            const double wgt = std::max(0.0f, std::max(L.x, std::max(L.y, L.z))) * sin_t;
-            acc += wgt;
-            cdf[x + 1] = float(acc);
-        }
-        row_sum[size_t(y)] = acc;
-        for (int x = 1; x <= w_; ++x) cdf[x] = acc > 0 ? float(cdf[x] / acc) : float(x) / float(w_);
-    }
+    const size_t n = size_t(w_) * size_t(h_);
+    std::vector<double> p(n);
     double total = 0;
-    for (int y = 0; y < h_; ++y) {
-        total += row_sum[size_t(y)];
-        marginal_[size_t(y + 1)] = float(total);
-    }
+    for (int y = 0; y < h_; ++y)
+        for (int x = 0; x < w_; ++x) total += p[size_t(y) * size_t(w_) + size_t(x)] = pixel_weight(x, y);
     if (!(total > 0)) {
         kind_ = Environment::Kind::none;
         return;
     }
-    for (int y = 1; y <= h_; ++y) marginal_[size_t(y)] = float(marginal_[size_t(y)] / total);
-    marginal_[size_t(h_)] = 1.0f;
-    // Density on [0,1]^2 of the piecewise-constant table: p(x,y) * w * h.
-    for (int y = 0; y < h_; ++y)
-        for (int x = 0; x < w_; ++x) {
-            const float* cdf = &conditional_[size_t(y) * size_t(w_ + 1)];
-            const double prow = marginal_[size_t(y + 1)] - marginal_[size_t(y)];
-            const double pcol = cdf[x + 1] - cdf[x];
-            density_[size_t(y) * size_t(w_) + size_t(x)] = float(prow * pcol * w_ * h_);
+    inv_total_ = 1.0 / total;
+    // Vose's alias method: scale to mean 1, pair each small bucket with a large one.
+    alias_.assign(n, AliasEntry{1.0f, 0});
+    std::vector<std::uint32_t> small, large;
+    for (size_t i = 0; i < n; ++i) {
+        p[i] *= double(n) * inv_total_;
+        (p[i] < 1.0 ? small : large).push_back(std::uint32_t(i));
+        alias_[i].alias = std::uint32_t(i);
+    }
+    while (!small.empty() && !large.empty()) {
+        const std::uint32_t s = small.back(), l = large.back();
+        small.pop_back();
+        alias_[s] = AliasEntry{float(p[s]), l};
+        p[l] -= 1.0 - p[s];
+        if (p[l] < 1.0) {
+            large.pop_back();
+            small.push_back(l);
         }
+    }
+    for (std::uint32_t i : large) alias_[i] = AliasEntry{1.0f, i};
+    for (std::uint32_t i : small) alias_[i] = AliasEntry{1.0f, i}; // rounding leftovers
 }
 
 Vec3f EnvironmentLight::eval(const Vec3f& d) const {
@@ -94,7 +102,7 @@ Vec3f EnvironmentLight::eval(const Vec3f& d) const {
     return {};
 }
 
-Vec3f EnvironmentLight::sample(float u1, float u2, float& pdf) const {
+Vec3f EnvironmentLight::sample(float u1, float u2, float u3, float& pdf) const {
     if (kind_ == Environment::Kind::none) {
         pdf = 0;
         return {0, 1, 0};
@@ -103,19 +111,17 @@ Vec3f EnvironmentLight::sample(float u1, float u2, float& pdf) const {
         pdf = float(1.0 / (4 * kPi));
         return uniform_sphere(u1, u2);
     }
-    const auto row = std::upper_bound(marginal_.begin(), marginal_.end(), u1) - marginal_.begin() - 1;
-    const int y = std::clamp(int(row), 0, h_ - 1);
-    const float r0 = marginal_[size_t(y)], r1 = marginal_[size_t(y + 1)];
-    const float fy = r1 > r0 ? (u1 - r0) / (r1 - r0) : 0.5f;
-    const float* cdf = &conditional_[size_t(y) * size_t(w_ + 1)];
-    const auto col = std::upper_bound(cdf, cdf + w_ + 1, u2) - cdf - 1;
-    const int x = std::clamp(int(col), 0, w_ - 1);
-    const float c0 = cdf[x], c1 = cdf[x + 1];
-    const float fx = c1 > c0 ? (u2 - c0) / (c1 - c0) : 0.5f;
-    const float u = (float(x) + std::clamp(fx, 0.0f, 1.0f)) / float(w_), v = (float(y) + std::clamp(fy, 0.0f, 1.0f)) / float(h_);
+    const size_t n = alias_.size();
+    const float scaled = u1 * float(n);
+    size_t i = std::min(size_t(scaled), n - 1);
+    const float frac = scaled - float(i);
+    if (frac >= alias_[i].prob) i = alias_[i].alias;
+    const int x = int(i % size_t(w_)), y = int(i / size_t(w_));
+    const float u = (float(x) + u2) / float(w_), v = (float(y) + u3) / float(h_);
     const Vec3f d = uv_to_dir(u, v, env_.rotation);
     const float s = std::sin(v * float(kPi));
-    pdf = s > 0 ? density_[size_t(y) * size_t(w_) + size_t(x)] / float(2 * kPi * kPi * s) : 0.0f;
+    // Density on the unit square is weight * n / total; dw = 2 pi^2 sin(theta) du dv.
+    pdf = s > 0 ? float(double(pixel_weight(x, y)) * inv_total_ * double(n) / (2 * kPi * kPi * double(s))) : 0.0f;
     return d;
 }
 
@@ -126,7 +132,7 @@ float EnvironmentLight::pdf(const Vec3f& d) const {
     dir_to_uv(d, env_.rotation, u, v);
     const int x = std::min(int(u * float(w_)), w_ - 1), y = std::min(int(v * float(h_)), h_ - 1);
     const float s = std::sin(v * float(kPi));
-    return s > 0 ? density_[size_t(y) * size_t(w_) + size_t(x)] / float(2 * kPi * kPi * s) : 0.0f;
+    return s > 0 ? float(double(pixel_weight(x, y)) * inv_total_ * double(alias_.size()) / (2 * kPi * kPi * double(s))) : 0.0f;
 }
 
 } // namespace tprobe

@@ -125,7 +125,7 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
         if (first && depth == 1) {
             first->hit = h.hit;
             first->t = h.t;
-            first->backface = h.hit && !h.front && !scene_.materials[scene_.tri_material[h.prim]].two_sided;
+            first->backface = h.hit && !h.front;
         }
         if (!h.hit) {
             const Vec3f Le = env_.eval(d);
@@ -160,7 +160,7 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
         }
         if (!env_.black()) {
             float pdf = 0;
-            const Vec3f wi = env_.sample(rng.next_float(), rng.next_float(), pdf);
+            const Vec3f wi = env_.sample(rng.next_float(), rng.next_float(), rng.next_float(), pdf);
             const float c = dot(n, wi);
             if (pdf > 0 && c > 0) {
                 const Vec3f Le = env_.eval(wi);

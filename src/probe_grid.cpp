@@ -26,14 +26,15 @@ struct RayStats {
     Vec3f back_dir{}, front_dir{};
 };
 
-RayStats cast_placement_rays(const Tracer& tracer, const Scene& scene, const Vec3f& p, const Rotation& R) {
+RayStats cast_placement_rays(const Tracer& tracer, const Vec3f& p, const Rotation& R) {
     RayStats s;
     for (std::uint32_t r = 0; r < kPlacementRays; ++r) {
         const Vec3f d = R.apply(spherical_fibonacci<float>(r, kPlacementRays));
         const Hit h = tracer.intersect(p, d);
         if (!h.hit) continue;
-        const bool one_sided = !scene.materials[scene.tri_material[h.prim]].two_sided;
-        if (!h.front && one_sided) {
+        // Geometric back faces count whatever the material's sidedness: a two-sided material
+        // shades both sides, but its orientation still tells inside from outside (as in DDGI/APV).
+        if (!h.front) {
             ++s.back;
             if (h.t < s.nearest_back) s.nearest_back = h.t, s.back_dir = d;
         } else if (h.t < s.nearest_front) {
@@ -177,7 +178,7 @@ std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, 
                 p.valid = true;
                 continue;
             }
-            RayStats s = cast_placement_rays(tracer, scene, nominal, R);
+            RayStats s = cast_placement_rays(tracer, nominal, R);
             p.backface = float(s.back) / float(kPlacementRays);
             p.valid = p.backface <= ps.backface_threshold;
             Vec3f pos = nominal;
@@ -186,7 +187,7 @@ std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, 
                 const float step = s.nearest_back + std::max(clearance, tracer.offset_for(nominal, 0) * 4);
                 if (step <= max_off) {
                     const Vec3f cand = nominal + s.back_dir * step;
-                    const RayStats s2 = cast_placement_rays(tracer, scene, cand, R);
+                    const RayStats s2 = cast_placement_rays(tracer, cand, R);
                     if (float(s2.back) / float(kPlacementRays) <= ps.backface_threshold) {
                         pos = cand, p.valid = true, p.relocated = true, s = s2;
                         p.backface = float(s2.back) / float(kPlacementRays);
@@ -195,7 +196,7 @@ std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, 
             }
             if (p.valid && s.nearest_front < clearance) {
                 const Vec3f cand = pos - s.front_dir * std::min(clearance - s.nearest_front, max_off);
-                const RayStats s2 = cast_placement_rays(tracer, scene, cand, R);
+                const RayStats s2 = cast_placement_rays(tracer, cand, R);
                 if (float(s2.back) / float(kPlacementRays) <= ps.backface_threshold && s2.nearest_front > s.nearest_front)
                     pos = cand, p.relocated = true;
             }

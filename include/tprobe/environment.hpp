@@ -6,6 +6,7 @@
 #include "scene.hpp"
 #include "vec3.hpp"
 
+#include <cstdint>
 #include <vector>
 
 namespace tprobe {
@@ -16,8 +17,10 @@ class EnvironmentLight {
 
     Vec3f eval(const Vec3f& dir) const;       // radiance arriving from direction dir
     bool black() const { return kind_ == Environment::Kind::none; }
-    // Samples a direction with probability density pdf (solid angle). pdf = 0 means no sample.
-    Vec3f sample(float u1, float u2, float& pdf) const;
+    // Samples a direction with probability density pdf (solid angle); pdf = 0 means no sample.
+    // Maps and the tabulated sky use one alias table over all pixels (Walker 1977, Vose 1991):
+    // O(1) and one or two cache lines per sample, instead of two binary searches over CDFs.
+    Vec3f sample(float u1, float u2, float u3, float& pdf) const;
     float pdf(const Vec3f& dir) const;
 
     // Direction <-> lat-long coordinates, shared with compare-env's pixel integration.
@@ -28,10 +31,15 @@ class EnvironmentLight {
     Vec3f sky(const Vec3f& d) const;
     Environment::Kind kind_;
     Environment env_;
+    float pixel_weight(int x, int y) const; // max channel * sin(theta) of a table pixel
     int w_ = 0, h_ = 0;             // sampling table size (the map's, or a tabulated sky's)
-    std::vector<float> marginal_;   // CDF over rows, size h+1
-    std::vector<float> conditional_;// CDF per row, size h*(w+1)
-    std::vector<float> density_;    // normalised piecewise-constant density on [0,1]^2, size w*h
+    struct AliasEntry {
+        float prob;         // probability of keeping this pixel (else take alias)
+        std::uint32_t alias;
+    };
+    std::vector<AliasEntry> alias_;
+    std::vector<float> sky_table_;  // the sky's tabulated radiance weight (max channel), w*h
+    double inv_total_ = 0;          // 1 / sum of pixel weights
 };
 
 } // namespace tprobe

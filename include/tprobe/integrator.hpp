@@ -22,7 +22,7 @@ struct DirectLight {
 
 struct FirstHit {
     bool hit = false;
-    bool backface = false; // hit the back of a one-sided surface
+    bool backface = false; // hit a back face (geometric orientation)
     float t = 0;
 };
 

@@ -1,8 +1,8 @@
 // tprobe: sparse probe placement ("model only what the scene requires").
 // Candidates are the voxels of an OpenVDB narrow band within `band` spacings of any triangle
 // (openvdb::tools::meshToUnsignedDistanceField: cost and memory follow the surface, never the
-// bounding box). Each candidate then casts placement rays: one that sees too many one-sided back
-// faces is inside a solid or behind a wall; it is moved through the nearest back face if that is
+// bounding box). Each candidate then casts placement rays: one that sees too many back faces
+// (by geometric orientation) is inside a solid or behind a wall; it is moved through the nearest back face if that is
 // within max_offset spacings (virtual offset), else marked invalid. A valid probe too close to a
 // surface is pushed off it. Finally each probe records which of its 26 neighbours it can see.
 #pragma once

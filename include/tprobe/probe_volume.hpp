@@ -35,7 +35,7 @@ struct ProbeRecord {
     Vec3f offset{};          // virtual offset from the nominal position (world units)
     bool valid = false;
     bool relocated = false;
-    float backface = 0;      // fraction of placement rays that hit a one-sided back face
+    float backface = 0;      // fraction of placement rays that hit a back face
     std::uint32_t visibility = 0;
     TVectorf t{};            // (v, Y, Co, Cg): irradiance-ready means, W m^-2
     SHL2RGB<float> sh{};     // SH L2 RGB radiance coefficients; L1 is its first 4

@@ -54,13 +54,15 @@ template <typename Real> inline BasicVec3<Real> uniform_sphere(Real u1, Real u2)
 // Spherical Fibonacci point i of n (Marques et al. 2013; Keinert et al. 2015): equal-area bands in
 // z, golden-angle steps in phi. Well stratified for any n.
 template <typename Real> inline BasicVec3<Real> spherical_fibonacci(std::uint32_t i, std::uint32_t n) {
+    // The golden-ratio fraction in double (i * 0.618... needs more than float's 24 bits for
+    // large i); the trigonometry in Real.
     const double golden = 0.61803398874989484820; // phi - 1
-    const double z = 1.0 - (2.0 * double(i) + 1.0) / double(n);
-    const double r = std::sqrt(std::fmax(0.0, 1.0 - z * z));
     double f = double(i) * golden;
     f -= std::floor(f);
-    const double phi = 2.0 * kPi * f;
-    return {Real(r * std::cos(phi)), Real(r * std::sin(phi)), Real(z)};
+    const Real z = Real(1) - Real(2.0 * double(i) + 1.0) / Real(n);
+    const Real r = std::sqrt(std::fmax(Real(0), Real(1) - z * z));
+    const Real phi = Real(2 * kPi) * Real(f);
+    return {r * std::cos(phi), r * std::sin(phi), z};
 }
 
 // Cosine-weighted direction about +z (pdf cos/pi), Malley's method on a concentric disk.

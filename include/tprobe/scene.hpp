@@ -19,7 +19,7 @@ struct Material {
     Vec3f albedo{0.8f, 0.8f, 0.8f}; // multiplied by the texture where there is one
     int albedo_texture = -1;        // index into Scene::textures
     Vec3f emission{0, 0, 0};        // radiance emitted from the front face
-    bool two_sided = false;         // one-sided surfaces are black from behind and mark probes invalid
+    bool two_sided = false;         // one-sided surfaces are black from behind
 };
 
 enum class LightType { directional, point, spot };

@@ -3,7 +3,7 @@
 // (i,j,k) nominally at world (i,j,k) * spacing), active voxels = candidate probes:
 //   probe_flags      Int32   bit 0 valid, bit 1 relocated (virtual offset applied)
 //   probe_offset     Vec3s   virtual offset, world units
-//   backface_fraction Float  fraction of placement rays that hit one-sided back faces
+//   backface_fraction Float  fraction of placement rays that hit back faces
 //   visibility       Int32   bit b: segment to neighbour b (NeighbourOffsets order) is free
 //   tvec_v           Vec3s   T-vector v (W m^-2)
 //   tvec_ycocg       Vec3s   T-vector (Y, Co, Cg) (W m^-2)

@@ -1,0 +1,101 @@
+// Bake throughput against a raw Embree loop on the same scene, in the same run.
+//   bench_bake SCENE.json [--rays N] [--spacing S] [--runs K]
+// Prints the median over K runs of: baker Mrays/s (every intersect and occluded query the bake
+// issues), probes/s, and a raw loop of rtcIntersect1 on incoherent rays (probe positions, uniform
+// random directions) with the same thread count, and the ratio of the two.
+#include <tprobe/bake.hpp>
+#include <tprobe/memory.hpp>
+#include <tprobe/sampling.hpp>
+#include <tprobe/scene.hpp>
+#include <tprobe/tracer.hpp>
+
+#include <embree3/rtcore.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <vector>
+
+using namespace tprobe;
+
+namespace {
+double median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+}
+
+double raw_embree_mrays(const Tracer& tracer, const std::vector<Vec3f>& origins, std::uint64_t nrays) {
+    auto* scene = static_cast<RTCScene>(tracer.embree_scene());
+    std::atomic<std::uint64_t> hits{0};
+    const auto t0 = std::chrono::steady_clock::now();
+    tbb::parallel_for(tbb::blocked_range<std::uint64_t>(0, nrays, 4096), [&](const tbb::blocked_range<std::uint64_t>& r) {
+        Rng rng(r.begin(), 99);
+        std::uint64_t h = 0;
+        for (std::uint64_t i = r.begin(); i != r.end(); ++i) {
+            const Vec3f& o = origins[i % origins.size()];
+            const Vec3f d = uniform_sphere(rng.next_float(), rng.next_float());
+            RTCIntersectContext ctx;
+            rtcInitIntersectContext(&ctx);
+            RTCRayHit rh;
+            rh.ray.org_x = o.x, rh.ray.org_y = o.y, rh.ray.org_z = o.z;
+            rh.ray.dir_x = d.x, rh.ray.dir_y = d.y, rh.ray.dir_z = d.z;
+            rh.ray.tnear = 0, rh.ray.tfar = INFINITY, rh.ray.mask = ~0u, rh.ray.flags = 0, rh.ray.time = 0;
+            rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+            rtcIntersect1(scene, &ctx, &rh);
+            h += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+        }
+        hits += h;
+    });
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return double(nrays) / s * 1e-6;
+}
+} // namespace
+
+int main(int argc, char** argv) {
+    if (argc < 2) {
+        std::fprintf(stderr, "usage: bench_bake SCENE.json [--rays N] [--spacing S] [--runs K]\n");
+        return 2;
+    }
+    BakeOptions opt;
+    int runs = 3;
+    for (int i = 2; i + 1 < argc; i += 2) {
+        if (!std::strcmp(argv[i], "--rays")) opt.rays = std::uint32_t(std::stoul(argv[i + 1]));
+        else if (!std::strcmp(argv[i], "--spacing")) opt.spacing = std::stod(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--runs")) runs = std::stoi(argv[i + 1]);
+    }
+    try {
+        const Scene scene = load_scene(argv[1]);
+        opt = resolve_options(scene, opt);
+        std::vector<double> mrays, probes_s, raw, ratio;
+        std::uint64_t nprobes = 0, nrays = 0, rss_per_probe = 0;
+        for (int r = 0; r < runs; ++r) {
+            BakeStats st;
+            const ProbeVolume vol = bake(scene, opt, st);
+            nprobes = st.placement.valid;
+            nrays = st.rays_traced;
+            rss_per_probe = st.placement.candidates ? (st.rss_baked - std::min(st.rss_baked, st.rss_scene)) / st.placement.candidates : 0;
+            const double ours = double(st.rays_traced) / st.seconds_trace * 1e-6;
+            std::vector<Vec3f> origins;
+            for (const auto& p : vol.probes)
+                if (p.valid) origins.push_back(Vec3f(vol.position(p)));
+            const Tracer tracer(scene);
+            const double base = raw_embree_mrays(tracer, origins, std::max<std::uint64_t>(st.rays_traced, 1000000));
+            mrays.push_back(ours);
+            probes_s.push_back(double(st.placement.valid) / st.seconds_trace);
+            raw.push_back(base);
+            ratio.push_back(ours / base);
+        }
+        std::printf("scene %s: %llu valid probes, %u rays/probe, %u bounces, %llu rays per bake\n", argv[1],
+                    (unsigned long long)nprobes, opt.rays, opt.bounces, (unsigned long long)nrays);
+        std::printf("median of %d runs: baker %.2f Mrays/s, %.0f probes/s; raw Embree loop %.2f Mrays/s; ratio %.2f\n", runs,
+                    median(mrays), median(probes_s), median(raw), median(ratio));
+        std::printf("baking memory: %llu bytes per candidate probe beyond the scene\n", (unsigned long long)rss_per_probe);
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "bench_bake: %s\n", e.what());
+        return 1;
+    }
+}
