@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 
 namespace tprobe {
@@ -56,31 +57,95 @@ Image load_exr(const std::string& path) {
     }
 }
 
-Image load_stb(const std::string& path, bool hdr) {
+// Radiance RGBE (.hdr) reader of our own: stb_image's loops forever on a truncated run-length
+// scanline (it reads zeros past the end and makes no progress), so every loop here is bounded by
+// the bytes left. Supports the "-Y H +X W" orientation, flat and new-style RLE scanlines.
+Image load_rgbe(const std::string& path) {
+    std::ifstream f(path, std::ios::binary);
+    const std::string data((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    size_t pos = 0;
+    auto line = [&]() {
+        std::string l;
+        while (pos < data.size() && data[pos] != '\n') l += data[pos++];
+        if (pos >= data.size()) throw Error(path + ": truncated Radiance HDR header");
+        ++pos;
+        return l;
+    };
+    const std::string magic = line();
+    if (magic.rfind("#?", 0) != 0) throw Error(path + ": not a Radiance HDR file (no #? signature)");
+    bool rgbe = false;
+    for (int guard = 0;; ++guard) {
+        const std::string l = line();
+        if (l.empty()) break;
+        if (l == "FORMAT=32-bit_rle_rgbe") rgbe = true;
+        if (l.rfind("FORMAT=", 0) == 0 && l != "FORMAT=32-bit_rle_rgbe")
+            throw Error(path + ": unsupported Radiance format '" + l.substr(7) + "' (expected 32-bit_rle_rgbe)");
+        if (guard > 1000) throw Error(path + ": Radiance HDR header too long");
+    }
+    (void)rgbe;
+    const std::string res = line();
+    int w = 0, h = 0;
+    char extra = 0;
+    if (std::sscanf(res.c_str(), "-Y %d +X %d%c", &h, &w, &extra) != 2 || w <= 0 || h <= 0 || w > 65536 || h > 65536)
+        throw Error(path + ": unsupported Radiance resolution line '" + res + "' (expected '-Y H +X W')");
+    Image img;
+    img.width = w;
+    img.height = h;
+    img.pixels.resize(size_t(w) * size_t(h));
+    std::vector<unsigned char> scan(size_t(w) * 4);
+    auto need = [&](size_t n) {
+        if (pos + n > data.size()) throw Error(path + ": truncated Radiance HDR pixel data");
+    };
+    for (int y = 0; y < h; ++y) {
+        need(4);
+        const auto* p = reinterpret_cast<const unsigned char*>(data.data() + pos);
+        if (w >= 8 && w < 32768 && p[0] == 2 && p[1] == 2 && (p[2] & 0x80) == 0) {
+            if (((int(p[2]) << 8) | p[3]) != w) throw Error(path + ": bad RLE scanline width");
+            pos += 4;
+            for (int c = 0; c < 4; ++c) {
+                int x = 0;
+                while (x < w) {
+                    need(1);
+                    int count = static_cast<unsigned char>(data[pos++]);
+                    if (count > 128) {
+                        count -= 128;
+                        if (count > w - x) throw Error(path + ": RLE run overflows its scanline");
+                        need(1);
+                        const auto v = static_cast<unsigned char>(data[pos++]);
+                        for (int k = 0; k < count; ++k) scan[size_t(x++) * 4 + size_t(c)] = v;
+                    } else {
+                        if (count == 0 || count > w - x) throw Error(path + ": bad RLE literal run");
+                        need(size_t(count));
+                        for (int k = 0; k < count; ++k) scan[size_t(x++) * 4 + size_t(c)] = static_cast<unsigned char>(data[pos++]);
+                    }
+                }
+            }
+        } else { // flat scanline
+            need(size_t(w) * 4);
+            std::memcpy(scan.data(), data.data() + pos, size_t(w) * 4);
+            pos += size_t(w) * 4;
+        }
+        for (int x = 0; x < w; ++x) {
+            const unsigned char* e = &scan[size_t(x) * 4];
+            const float k = e[3] ? std::ldexp(1.0f, int(e[3]) - 136) : 0.0f; // 2^(E - 128) / 256
+            img.at(x, y) = {e[0] * k, e[1] * k, e[2] * k};
+        }
+    }
+    return img;
+}
+
+Image load_stb(const std::string& path) {
     int w = 0, h = 0, n = 0;
     Image img;
-    if (hdr) {
-        float* data = stbi_loadf(path.c_str(), &w, &h, &n, 3);
-        if (!data) throw Error(path + ": cannot read Radiance HDR image: " + stbi_failure_reason());
-        img.width = w;
-        img.height = h;
-        img.pixels.resize(size_t(w) * size_t(h));
-        for (size_t i = 0; i < img.pixels.size(); ++i) img.pixels[i] = {data[3 * i], data[3 * i + 1], data[3 * i + 2]};
-        stbi_image_free(data);
-    } else {
-        unsigned char* data = stbi_load(path.c_str(), &w, &h, &n, 3);
-        if (!data) throw Error(path + ": cannot read image: " + stbi_failure_reason());
-        img.width = w;
-        img.height = h;
-        img.pixels.resize(size_t(w) * size_t(h));
-        for (size_t i = 0; i < img.pixels.size(); ++i)
-            img.pixels[i] = {srgb_to_linear(data[3 * i] / 255.0f), srgb_to_linear(data[3 * i + 1] / 255.0f),
-                             srgb_to_linear(data[3 * i + 2] / 255.0f)};
-        stbi_image_free(data);
-    }
-    for (const Vec3f& p : img.pixels)
-        if (!isfinite(p) || p.x < 0 || p.y < 0 || p.z < 0)
-            throw Error(path + ": image has a negative or non-finite pixel");
+    unsigned char* data = stbi_load(path.c_str(), &w, &h, &n, 3);
+    if (!data) throw Error(path + ": cannot read image: " + stbi_failure_reason());
+    img.width = w;
+    img.height = h;
+    img.pixels.resize(size_t(w) * size_t(h));
+    for (size_t i = 0; i < img.pixels.size(); ++i)
+        img.pixels[i] = {srgb_to_linear(data[3 * i] / 255.0f), srgb_to_linear(data[3 * i + 1] / 255.0f),
+                         srgb_to_linear(data[3 * i + 2] / 255.0f)};
+    stbi_image_free(data);
     return img;
 }
 
@@ -104,11 +169,11 @@ Image load_image(const std::string& path) {
     const std::string ext = lower_extension(path);
     Image img;
     if (ext == "exr") img = load_exr(path);
-    else if (ext == "hdr") img = load_stb(path, true);
-    else if (ext == "png" || ext == "jpg" || ext == "jpeg" || ext == "tga" || ext == "bmp") img = load_stb(path, false);
+    else if (ext == "hdr") img = load_rgbe(path);
+    else if (ext == "png" || ext == "jpg" || ext == "jpeg" || ext == "tga" || ext == "bmp") img = load_stb(path);
     else throw Error(path + ": unsupported image extension '." + ext + "' (expected .exr, .hdr, .png, .jpg, .tga, .bmp)");
     for (const Vec3f& p : img.pixels)
-        if (!isfinite(p)) throw Error(path + ": image has a non-finite pixel");
+        if (!isfinite(p) || p.x < 0 || p.y < 0 || p.z < 0) throw Error(path + ": image has a negative or non-finite pixel");
     return img;
 }
 
