@@ -1,6 +1,7 @@
 // tprobe command line: parses options into settings, calls the library, prints. Every library
 // error arrives here as a tprobe::Error and leaves as one line on stderr and exit status 1.
 #include <tprobe/bake.hpp>
+#include <tprobe/denoise.hpp>
 #include <tprobe/error.hpp>
 #include <tprobe/memory.hpp>
 #include <tprobe/query.hpp>
@@ -48,7 +49,19 @@ void print_progress(std::uint64_t done, std::uint64_t total, std::uint64_t rays,
     std::fflush(stderr);
 }
 
-int run_bake(const std::string& scene_path, const std::string& out, BakeOptions opt, bool quiet) {
+void print_denoise(const DenoiseStats& d) {
+    std::printf("denoise    %llu probes filtered, %llu invalid filled; mean relative standard error %.4f -> %.4f\n",
+                (unsigned long long)d.filtered, (unsigned long long)d.filled, d.mean_rel_std_before, d.mean_rel_std_after);
+}
+
+void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance) {
+    cmd->add_option("--iterations", d.iterations, "a-trous iterations (default 3)")->check(CLI::Range(0, 8));
+    cmd->add_option("--sigma-l", d.sigma_l, "luma edge-stopping, in standard errors (default 4)")->check(CLI::PositiveNumber);
+    cmd->add_option("--sigma-v", d.sigma_v, "direction edge-stopping on |u_p - u_q| (default 0.5)")->check(CLI::PositiveNumber);
+    cmd->add_option("--variance", variance, "variance source: measured (default) or seed");
+}
+
+int run_bake(const std::string& scene_path, const std::string& out, BakeOptions opt, bool quiet, const DenoiseOptions* dn) {
     const Scene scene = load_scene(scene_path);
     opt = resolve_options(scene, opt);
     const auto t0 = std::chrono::steady_clock::now();
@@ -58,8 +71,10 @@ int run_bake(const std::string& scene_path, const std::string& out, BakeOptions 
             print_progress(d, t, r, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
         };
     BakeStats st;
-    const ProbeVolume vol = bake(scene, opt, st);
+    ProbeVolume vol = bake(scene, opt, st);
     if (tty) std::fprintf(stderr, "\n");
+    DenoiseStats ds;
+    if (dn) vol = denoise(vol, *dn, ds);
     write_volume(vol, out);
     if (!quiet) {
         const auto& p = st.placement;
@@ -77,6 +92,7 @@ int run_bake(const std::string& scene_path, const std::string& out, BakeOptions 
         const double per_probe = p.candidates ? double(st.rss_baked > st.rss_scene ? st.rss_baked - st.rss_scene : 0) / double(p.candidates) : 0;
         std::printf("memory     scene %.1f MiB, baking +%.0f bytes per probe, peak %.1f MiB\n", double(st.rss_scene) / 1048576.0,
                     per_probe, double(peak_rss_bytes()) / 1048576.0);
+        if (dn) print_denoise(ds);
         std::printf("wrote      %s\n", out.c_str());
     }
     return 0;
@@ -130,6 +146,19 @@ int main(int argc, char** argv) {
     bake_cmd->add_option("--seed", opt.seed, "random seed (default: the scene's bake.seed)");
     bake_cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
     bake_cmd->add_flag("--quiet", quiet, "print nothing but errors");
+    bool do_denoise = false;
+    DenoiseOptions dn;
+    std::string variance = "measured";
+    bake_cmd->add_flag("--denoise", do_denoise, "denoise the volume before writing it (see tprobe denoise)");
+    add_denoise_options(bake_cmd, dn, variance);
+
+    auto* denoise_cmd = app.add_subcommand("denoise", "spatially denoise a volume (SVGF-style a-trous across probes)");
+    std::string in_path;
+    denoise_cmd->add_option("volume", in_path, "input volume (.vdb)")->required();
+    denoise_cmd->add_option("-o,--output", out, "output volume (.vdb)")->required();
+    denoise_cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
+    denoise_cmd->add_flag("--quiet", quiet, "print nothing but errors");
+    add_denoise_options(denoise_cmd, dn, variance);
 
     auto* info_cmd = app.add_subcommand("info", "print what a volume holds");
     std::string vol_path;
@@ -165,7 +194,18 @@ int main(int argc, char** argv) {
     try {
         std::unique_ptr<tbb::global_control> limit;
         if (threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(threads));
-        if (*bake_cmd) return run_bake(scene_path, out, opt, quiet);
+        dn.variance = parse_variance_source(variance);
+        if (*bake_cmd) return run_bake(scene_path, out, opt, quiet, do_denoise ? &dn : nullptr);
+        if (*denoise_cmd) {
+            DenoiseStats ds;
+            const ProbeVolume vol = denoise(read_volume(in_path), dn, ds);
+            write_volume(vol, out);
+            if (!quiet) {
+                print_denoise(ds);
+                std::printf("wrote      %s\n", out.c_str());
+            }
+            return 0;
+        }
         if (*info_cmd) return run_info(vol_path);
         if (*query_cmd) {
             const ProbeVolume vol = read_volume(vol_path);

@@ -24,6 +24,12 @@ std::uint64_t probe_key(const ProbeRecord& p) {
                         std::uint64_t(std::uint32_t(p.k)));
 }
 
+constexpr float kUniformPdf = float(1.0 / (4 * kPi));
+float mis_weight(float a, float b) { // power heuristic
+    const float a2 = a * a, b2 = b * b;
+    return a2 + b2 > 0 ? a2 / (a2 + b2) : 0.0f;
+}
+
 double seconds_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -81,6 +87,7 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
     // Leaf-block ranges: probes are sorted by 8^3 block, so a grain of 64 keeps blocks together.
     tbb::parallel_for(tbb::blocked_range<size_t>(0, vol.probes.size(), 16), [&](const tbb::blocked_range<size_t>& r) {
         std::vector<DirectLight> direct;
+        std::vector<LightSample> lights;
         std::vector<ProbeAccumulator::Term> terms;
         const std::uint64_t rays_before = Tracer::thread_ray_count();
         for (size_t n = r.begin(); n != r.end(); ++n) {
@@ -97,9 +104,16 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
             for (std::uint32_t s = 0; s < opt.rays; ++s) {
                 Rng rng(key, 2 + std::uint64_t(s));
                 const Vec3f d = normalize(R.apply(spherical_fibonacci<float>(s, opt.rays)));
-                const Vec3f L = integ.radiance(pos, d, rng);
+                // The probe ray's own first-vertex emission and the light samples share the
+                // directions they can both produce: power-heuristic MIS with the uniform density.
+                FirstHit first;
+                const Vec3f L = integ.radiance(pos, d, rng, 0.0f, &first);
                 terms.clear();
-                terms.push_back({Vec3d(L), Vec3d(d), 4 * kPi});
+                terms.push_back({Vec3d(L + first.emitted * mis_weight(kUniformPdf, first.light_pdf)), Vec3d(d), 4 * kPi});
+                lights.clear();
+                integ.light_samples(pos, rng, lights);
+                for (const LightSample& ls : lights)
+                    terms.push_back({Vec3d(ls.Le), Vec3d(ls.wi), double(mis_weight(ls.pdf, kUniformPdf)) / double(ls.pdf)});
                 direct.clear();
                 integ.direct_lights(pos, rng, direct);
                 for (const DirectLight& dl : direct) terms.push_back({Vec3d(dl.E), Vec3d(dl.dir), 1.0});

@@ -113,6 +113,23 @@ bool Integrator::sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist
     return pdf > 0;
 }
 
+void Integrator::light_samples(const Vec3f& p, Rng& rng, std::vector<LightSample>& out) const {
+    // A constant environment is left to the caller's own (stratified) directions: sampling it
+    // uniformly again would only add noise.
+    if (env_.importance_sampled()) {
+        float pdf = 0;
+        const Vec3f wi = env_.sample(rng.next_float(), rng.next_float(), rng.next_float(), pdf);
+        if (pdf > 0) {
+            const Vec3f Le = env_.eval(wi);
+            if (max3(Le) > 0 && !tracer_.occluded(p, wi)) out.push_back({wi, Le, pdf});
+        }
+    }
+    Vec3f wi, Le;
+    float dist = 0, pdf = 0;
+    if (sample_emitter(p, rng, wi, dist, Le, pdf) && !tracer_.occluded(p, wi, 0.0f, dist * (1 - 1e-4f)))
+        out.push_back({wi, Le, pdf});
+}
+
 Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float tnear, FirstHit* first) const {
     Vec3f L{}, beta{1, 1, 1};
     Vec3f o = o_in, d = d_in;
@@ -126,10 +143,15 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
             first->hit = h.hit;
             first->t = h.t;
             first->backface = h.hit && !h.front;
+            first->emitted = {};
+            first->light_pdf = 0;
         }
         if (!h.hit) {
             const Vec3f Le = env_.eval(d);
-            if (!after_diffuse) L += beta * Le;
+            if (first && depth == 1) {
+                first->emitted = Le;
+                first->light_pdf = env_.importance_sampled() ? env_.pdf(d) : 0.0f;
+            } else if (!after_diffuse) L += beta * Le;
             else if (max3(Le) > 0) L += beta * Le * power_heuristic(prev_bsdf_pdf, env_.pdf(d));
             break;
         }
@@ -138,7 +160,11 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
         const Vec3f n = h.front ? h.ng : -h.ng;
         const Vec3f p = tracer_.hit_point(h);
         if (max3(m.emission) > 0) {
-            if (!after_diffuse) L += beta * m.emission;
+            if (first && depth == 1) {
+                const float cl = std::fabs(dot(h.ng, d));
+                first->emitted = m.emission;
+                first->light_pdf = cl > 0 ? select_pdf_over_area_[h.prim] * h.t * h.t / cl : 0.0f;
+            } else if (!after_diffuse) L += beta * m.emission;
             else {
                 const Vec3f to = p - prev_p;
                 const float cl = std::fabs(dot(h.ng, d));

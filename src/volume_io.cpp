@@ -68,7 +68,7 @@ void make_uuid_deterministic(const std::string& path) {
 void write_volume(const ProbeVolume& vol, const std::string& path) {
     openvdb::initialize();
     auto xf = openvdb::math::Transform::createLinearTransform(vol.spacing);
-    auto flags = make_grid<openvdb::Int32Grid>("probe_flags", xf, "bit 0 valid, bit 1 relocated");
+    auto flags = make_grid<openvdb::Int32Grid>("probe_flags", xf, "bit 0 valid, bit 1 relocated, bit 2 filled by dilation");
     auto offset = make_grid<openvdb::Vec3SGrid>("probe_offset", xf, "scene units");
     auto back = make_grid<openvdb::FloatGrid>("backface_fraction", xf, "fraction");
     auto vis = make_grid<openvdb::Int32Grid>("visibility", xf, "bit per neighbour");
@@ -95,7 +95,7 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
         for (auto& g : sh) ash.push_back(g->getAccessor());
         for (const ProbeRecord& p : vol.probes) {
             const Coord c(p.i, p.j, p.k);
-            af.setValue(c, (p.valid ? 1 : 0) | (p.relocated ? 2 : 0));
+            af.setValue(c, (p.valid ? 1 : 0) | (p.relocated ? 2 : 0) | (p.filled ? 4 : 0));
             ao.setValue(c, to_vdb(p.offset));
             ab.setValue(c, p.backface);
             avis.setValue(c, std::int32_t(p.visibility));
@@ -189,6 +189,7 @@ ProbeVolume read_volume(const std::string& path) {
         p.i = c.x(), p.j = c.y(), p.k = c.z();
         p.valid = (*it & 1) != 0;
         p.relocated = (*it & 2) != 0;
+        p.filled = (*it & 4) != 0;
         p.offset = from_vdb(ao.getValue(c));
         p.backface = ab.getValue(c);
         p.visibility = std::uint32_t(avis.getValue(c));

@@ -122,11 +122,16 @@ TEST_CASE("environment map: plane under a bright upper hemisphere, importance sa
     o = resolve_options(s, o);
     BakeStats st;
     const ProbeVolume v = bake(s, o, st);
+    const long pi = v.find(0, 1, 0);
+    REQUIRE(pi >= 0);
+    const ProbeRecord& p = v.probes[size_t(pi)];
+    // 4 standard errors of the decoded value (luma noise on Y/4, directional noise on v.N) + 1%.
+    const double sigma = std::sqrt(p.var_luma) / 4 + 1.25 * std::sqrt(p.var_seed / 3);
     for (const Vec3d n : {Vec3d{0, 1, 0}, Vec3d{1, 0, 0}, Vec3d{0, -1, 0}, Vec3d{0.6, -0.8, 0}}) {
         const double c = n.y, exact = kPi * (1 + c) / 2 + kPi * 0.5 * (1 - c) / 2;
         const ReferenceResult r = reference_irradiance(s, {0, 1, 0}, n, 40000, 2, 9);
         CHECK(r.E.y == Approx(exact).margin(5 * r.std_error.y + 2e-3 * exact));
-        CHECK(query_irradiance(v, {0, 1, 0}, n, Basis::sh1_linear).y == Approx(exact).epsilon(0.02));
+        CHECK(query_irradiance(v, {0, 1, 0}, n, Basis::sh1_linear).y == Approx(exact).margin(4 * sigma + 0.01 * exact));
     }
 }
 

@@ -17,6 +17,8 @@ class EnvironmentLight {
 
     Vec3f eval(const Vec3f& dir) const;       // radiance arriving from direction dir
     bool black() const { return kind_ == Environment::Kind::none; }
+    // Maps and the sky have a table to sample from; a constant environment is sampled uniformly.
+    bool importance_sampled() const { return kind_ == Environment::Kind::map || kind_ == Environment::Kind::sky; }
     // Samples a direction with probability density pdf (solid angle); pdf = 0 means no sample.
     // Maps and the tabulated sky use one alias table over all pixels (Walker 1977, Vose 1991):
     // O(1) and one or two cache lines per sample, instead of two binary searches over CDFs.

@@ -20,10 +20,23 @@ struct DirectLight {
     Vec3f E;      // irradiance on a surface facing the light
 };
 
+// What the first ray segment saw. When radiance() is given a FirstHit, the radiance emitted at
+// the first vertex (an emitter's front, or the environment on a miss) is left out of its result
+// and reported here with the density light sampling from the origin would give that direction, so
+// the caller can weight it against its own light samples (MIS at the probe or reference point).
 struct FirstHit {
     bool hit = false;
     bool backface = false; // hit a back face (geometric orientation)
     float t = 0;
+    Vec3f emitted{};       // radiance emitted towards the origin by the first vertex
+    float light_pdf = 0;   // solid-angle density of light_samples() producing this direction
+};
+
+// One light sample from a point, already shadow-tested: radiance Le arriving from wi with
+// solid-angle density pdf.
+struct LightSample {
+    Vec3f wi, Le;
+    float pdf;
 };
 
 class Integrator {
@@ -37,6 +50,10 @@ class Integrator {
     // The analytic lights' unoccluded contributions at point p (free space or spawned off a
     // surface). Appends to out; sun discs take one random direction each.
     void direct_lights(const Vec3f& p, Rng& rng, std::vector<DirectLight>& out) const;
+
+    // One environment sample (maps and sky only) and one emissive-triangle sample from p, each only
+    // if present and unoccluded. Appends to out.
+    void light_samples(const Vec3f& p, Rng& rng, std::vector<LightSample>& out) const;
 
     const EnvironmentLight& environment() const { return env_; }
     std::uint32_t bounces() const { return bounces_; }

@@ -35,6 +35,7 @@ struct ProbeRecord {
     Vec3f offset{};          // virtual offset from the nominal position (world units)
     bool valid = false;
     bool relocated = false;
+    bool filled = false;     // invalid, payload dilated from valid neighbours by the denoiser
     float backface = 0;      // fraction of placement rays that hit a back face
     std::uint32_t visibility = 0;
     TVectorf t{};            // (v, Y, Co, Cg): irradiance-ready means, W m^-2

@@ -1,7 +1,8 @@
 // tprobe: the .vdb probe volume file (format version kVolumeFormatVersion).
 // One OpenVDB file, all grids sharing one linear transform (voxel size = probe spacing, probe
 // (i,j,k) nominally at world (i,j,k) * spacing), active voxels = candidate probes:
-//   probe_flags      Int32   bit 0 valid, bit 1 relocated (virtual offset applied)
+//   probe_flags      Int32   bit 0 valid, bit 1 relocated (virtual offset applied), bit 2 filled
+//                            (invalid; payload dilated from valid neighbours by the denoiser)
 //   probe_offset     Vec3s   virtual offset, world units
 //   backface_fraction Float  fraction of placement rays that hit back faces
 //   visibility       Int32   bit b: segment to neighbour b (NeighbourOffsets order) is free

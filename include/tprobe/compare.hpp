@@ -1,0 +1,39 @@
+// tprobe: accuracy of a volume against the brute-force reference, per representation.
+#pragma once
+
+#include "probe_volume.hpp"
+#include "query.hpp"
+#include "scene.hpp"
+
+#include <cstdint>
+#include <vector>
+
+namespace tprobe {
+
+struct EvalPoint {
+    Vec3d p, n;
+    Vec3d ref{}, ref_se{};
+    bool at_probe = true; // a probe centre (else a point between probes)
+};
+
+struct EvalSettings {
+    std::size_t points = 64;          // evaluation points (half at probe centres, half between)
+    bool centres_only = false;        // all points at probe centres (isolates noise from interpolation)
+    int normals = 6;                  // spherical Fibonacci normals per point
+    std::uint64_t ref_samples = 4096; // reference samples per (point, normal)
+    std::uint32_t bounces = 4;
+    std::uint64_t seed = 1;
+};
+
+// Picks points deterministically from the volume's valid probes (every k-th probe centre, and the
+// midpoints towards a visible valid neighbour) and computes the reference at each.
+std::vector<EvalPoint> make_eval_points(const Scene& scene, const ProbeVolume& vol, const EvalSettings& s);
+
+struct ErrorFigures {
+    double rmse = 0, rel_rmse = 0, smape = 0, max_err = 0, bias = 1; // on luma of the RGB irradiance
+    double rel_rmse_centre = 0, rel_rmse_between = 0;
+    std::size_t count = 0;
+};
+ErrorFigures measure_error(const ProbeVolume& vol, Basis basis, const std::vector<EvalPoint>& pts);
+
+} // namespace tprobe

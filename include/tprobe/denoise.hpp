@@ -1,0 +1,43 @@
+// tprobe: spatial denoising across probes, an SVGF-style edge-avoiding a-trous filter
+// (Schied et al., "Spatiotemporal Variance-Guided Filtering", HPG 2017) moved from pixels to the
+// sparse probe grid.
+//
+// Iteration i uses the separable B3-spline kernel h = (1/16, 1/4, 3/8, 1/4, 1/16) per axis at
+// step 2^i (125 taps). Tap q's weight for probe p is h(q) * w_l * w_v:
+//   w_l = exp(-|Y_p - Y_q| / (sigma_l sqrt(Var_p) + eps))  luma, normalised by p's standard error
+//   w_v = exp(-|u_p - u_q| / sigma_v)                      direction (u = v / Y), SVGF's normal term
+// and q contributes only if it is valid and reachable from p through a chain of unit steps whose
+// segments were free of geometry at bake time (the visibility bits), so light does not cross walls.
+// Variance is carried through: Var'_p = sum h^2 w^2 Var_q / (sum h w)^2.
+// Every representation (T-vector, SH L2 and with it SH L1, ZH3) is blended with the same weights.
+// Invalid probes take the kernel-weighted mean of their valid neighbours (dilation, so runtime
+// samplers that ignore validity read something sensible) but stay invalid.
+#pragma once
+
+#include "probe_volume.hpp"
+
+#include <cstdint>
+#include <string>
+
+namespace tprobe {
+
+enum class VarianceSource { measured, seed };
+const char* variance_source_name(VarianceSource s);
+VarianceSource parse_variance_source(const std::string& s);
+
+struct DenoiseOptions {
+    int iterations = 3;        // a-trous levels, steps 1, 2, 4, ...
+    float sigma_l = 4.0f;      // luma edge-stopping, in standard errors
+    float sigma_v = 0.5f;      // direction edge-stopping, on |u_p - u_q| (u in the unit ball)
+    VarianceSource variance = VarianceSource::measured;
+    bool fill_invalid = true;
+};
+
+struct DenoiseStats {
+    std::uint64_t filtered = 0, filled = 0;
+    double mean_rel_std_before = 0, mean_rel_std_after = 0; // mean sqrt(Var)/Y over valid probes
+};
+
+ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseStats& stats);
+
+} // namespace tprobe
