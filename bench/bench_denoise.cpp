@@ -53,8 +53,20 @@ int main(int argc, char** argv) {
         const std::vector<EvalPoint> pts = make_eval_points(scene, bake(scene, o, st0), es);
         std::printf("scene %s, basis %s, %zu evaluation lookups, reference %llu samples each\n", argv[1], basis_name(basis), pts.size(),
                     (unsigned long long)es.ref_samples);
-        std::printf("%8s %12s %16s %16s\n", "rays", "raw relRMSE", "denoised(meas.)", "denoised(seed)");
-        std::vector<double> raw, den_m, den_s;
+        // Noise-only error: the same lookups in a converged bake (16x the largest budget) of the
+        // same representation, so representation and interpolation error cancel out.
+        o.rays = 16 * rays.back();
+        BakeStats stc;
+        const ProbeVolume converged = bake(scene, o, stc);
+        std::vector<EvalPoint> conv = pts;
+        for (EvalPoint& e : conv) {
+            try {
+                e.ref = Vec3d(query_irradiance(converged, e.p, e.n, basis));
+            } catch (const std::exception&) {
+            }
+        }
+        std::printf("%8s | %10s %8s | %10s %8s | %10s %8s   (relRMSE, sMAPE)\n", "rays", "raw", "", "den.meas", "", "den.seed", "");
+        std::vector<double> raw, den_m, den_s, noise_raw, noise_den;
         for (std::uint32_t n : rays) {
             o.rays = n;
             BakeStats st;
@@ -62,28 +74,42 @@ int main(int argc, char** argv) {
             DenoiseOptions dsd = dm;
             dsd.variance = VarianceSource::seed;
             DenoiseStats s1, s2;
-            raw.push_back(measure_error(v, basis, pts).rel_rmse);
-            den_m.push_back(measure_error(denoise(v, dm, s1), basis, pts).rel_rmse);
-            den_s.push_back(measure_error(denoise(v, dsd, s2), basis, pts).rel_rmse);
-            std::printf("%8u %12.4f %16.4f %16.4f\n", n, raw.back(), den_m.back(), den_s.back());
+            const ErrorFigures fr = measure_error(v, basis, pts), fm = measure_error(denoise(v, dm, s1), basis, pts),
+                               fs = measure_error(denoise(v, dsd, s2), basis, pts);
+            // The equal-error ratio is taken on sMAPE: every lookup counts alike, so one bright
+            // probe beside the light cannot decide it.
+            raw.push_back(fr.smape);
+            den_m.push_back(fm.smape);
+            den_s.push_back(fs.smape);
+            const ProbeVolume vm = denoise(v, dm, s1), vs = denoise(v, dsd, s2);
+            const double nr = measure_error(v, basis, conv).rel_rmse, nm = measure_error(vm, basis, conv).rel_rmse,
+                         ns = measure_error(vs, basis, conv).rel_rmse;
+            std::printf("%8u | %10.4f %8.4f | %10.4f %8.4f | %10.4f %8.4f || noise-only relRMSE %.4f %.4f %.4f\n", n, fr.rel_rmse, fr.smape,
+                        fm.rel_rmse, fm.smape, fs.rel_rmse, fs.smape, nr, nm, ns);
+            noise_raw.push_back(nr);
+            noise_den.push_back(nm);
             std::fflush(stdout);
         }
         // Equal-error ratio: the raw ray count (log-log interpolated) whose error equals the
         // denoised error at n rays; ">" when raw never gets that low within the sweep.
-        std::printf("equal-error ray ratio (raw rays needed / denoised rays), measured variance:\n");
-        for (size_t i = 0; i < rays.size(); ++i) {
-            const double target = den_m[i];
-            double need = -1;
-            for (size_t j = 0; j + 1 < rays.size(); ++j)
-                if (raw[j] >= target && raw[j + 1] <= target) {
-                    const double t = (std::log(raw[j]) - std::log(target)) / (std::log(raw[j]) - std::log(raw[j + 1]));
-                    need = std::exp(std::log(double(rays[j])) + t * (std::log(double(rays[j + 1])) - std::log(double(rays[j]))));
-                    break;
-                }
-            if (raw.front() <= target) need = rays.front();
-            if (need > 0) std::printf("  %u rays: %.1fx\n", rays[i], need / rays[i]);
-            else std::printf("  %u rays: > %.1fx (raw at %u rays: %.4f)\n", rays[i], double(rays.back()) / rays[i], rays.back(), raw.back());
-        }
+        auto ratios = [&](const char* what, const std::vector<double>& r, const std::vector<double>& d) {
+            std::printf("equal-error ray ratio on %s (raw rays needed / denoised rays):", what);
+            for (size_t i = 0; i < rays.size(); ++i) {
+                const double target = d[i];
+                double need = -1;
+                if (r.front() <= target) need = rays.front();
+                for (size_t j = 0; need < 0 && j + 1 < rays.size(); ++j)
+                    if (r[j] >= target && r[j + 1] <= target) {
+                        const double t = (std::log(r[j]) - std::log(target)) / (std::log(r[j]) - std::log(r[j + 1]));
+                        need = std::exp(std::log(double(rays[j])) + t * (std::log(double(rays[j + 1])) - std::log(double(rays[j]))));
+                    }
+                if (need > 0) std::printf("  %u: %.1fx", rays[i], need / rays[i]);
+                else std::printf("  %u: >%.0fx", rays[i], double(rays.back()) / rays[i]);
+            }
+            std::printf("\n");
+        };
+        ratios("sMAPE vs reference", raw, den_m);
+        ratios("noise-only relRMSE", noise_raw, noise_den);
     } catch (const std::exception& e) {
         std::fprintf(stderr, "bench_denoise: %s\n", e.what());
         return 1;

@@ -56,8 +56,8 @@ void print_denoise(const DenoiseStats& d) {
 
 void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance) {
     cmd->add_option("--iterations", d.iterations, "a-trous iterations (default 3)")->check(CLI::Range(0, 8));
-    cmd->add_option("--sigma-l", d.sigma_l, "luma edge-stopping, in standard errors (default 4)")->check(CLI::PositiveNumber);
-    cmd->add_option("--sigma-v", d.sigma_v, "direction edge-stopping on |u_p - u_q| (default 0.5)")->check(CLI::PositiveNumber);
+    cmd->add_option("--sigma-l", d.sigma_l, "luma edge-stopping, in standard errors (default 2)")->check(CLI::PositiveNumber);
+    cmd->add_option("--sigma-v", d.sigma_v, "direction edge-stopping, in standard errors of v (default 1)")->check(CLI::PositiveNumber);
     cmd->add_option("--variance", variance, "variance source: measured (default) or seed");
 }
 

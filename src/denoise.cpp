@@ -60,7 +60,7 @@ ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseSta
         while (dx || dy || dz) {
             const int sx = sgn(dx), sy = sgn(dy), sz = sgn(dz);
             const int b = NeighbourOffsets::index_of(sx, sy, sz);
-            if (!(in.probes[size_t(cur)].visibility & (1u << b))) return -1;
+            if (opt.respect_visibility && !(in.probes[size_t(cur)].visibility & (1u << b))) return -1;
             cur = next[size_t(cur) * 26 + size_t(b)];
             if (cur < 0) return -1;
             dx -= sx, dy -= sy, dz -= sz;

@@ -4,8 +4,10 @@
 //
 // Iteration i uses the separable B3-spline kernel h = (1/16, 1/4, 3/8, 1/4, 1/16) per axis at
 // step 2^i (125 taps). Tap q's weight for probe p is h(q) * w_l * w_v:
-//   w_l = exp(-|Y_p - Y_q| / (sigma_l sqrt(Var_p) + eps))  luma, normalised by p's standard error
-//   w_v = exp(-|u_p - u_q| / sigma_v)                      direction (u = v / Y), SVGF's normal term
+//   w_l = exp(-|Y_p - Y_q| / (sigma_l sqrt(Var_p) + eps))      luma, normalised by p's standard error
+//   w_v = exp(-|v_p - v_q| / (sigma_v sqrt(Var_v,p) + eps))    direction, SVGF's normal term, normalised
+//                                                              by the seed's trace-variance bound of v
+// (eps = 1e-4 Y_p keeps the weights scale-free). Var_p is the selected variance source.
 // and q contributes only if it is valid and reachable from p through a chain of unit steps whose
 // segments were free of geometry at bake time (the visibility bits), so light does not cross walls.
 // Variance is carried through: Var'_p = sum h^2 w^2 Var_q / (sum h w)^2.
@@ -27,10 +29,11 @@ VarianceSource parse_variance_source(const std::string& s);
 
 struct DenoiseOptions {
     int iterations = 3;        // a-trous levels, steps 1, 2, 4, ...
-    float sigma_l = 4.0f;      // luma edge-stopping, in standard errors
-    float sigma_v = 0.5f;      // direction edge-stopping, on |u_p - u_q| (u in the unit ball)
+    float sigma_l = 2.0f;      // luma edge-stopping, in standard errors
+    float sigma_v = 1.0f;      // direction edge-stopping, in standard errors of v
     VarianceSource variance = VarianceSource::measured;
     bool fill_invalid = true;
+    bool respect_visibility = true; // false only to measure what the visibility test prevents
 };
 
 struct DenoiseStats {

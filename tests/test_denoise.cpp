@@ -1,0 +1,192 @@
+// The spatial denoiser: exact identities on synthetic volumes and the leak test on two-rooms.
+#include "cli_helpers.hpp"
+
+#include <tprobe/bake.hpp>
+#include <tprobe/denoise.hpp>
+#include <tprobe/scene.hpp>
+#include <tprobe/volume_io.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <tbb/global_control.h>
+
+#include <cstring>
+#include <random>
+
+using namespace tprobe;
+
+namespace {
+
+ProbeRecord make_probe(int i, int j, int k, float Y, float var) {
+    ProbeRecord p;
+    p.i = i, p.j = j, p.k = k;
+    p.valid = true;
+    p.samples = 64;
+    p.t = TVectorf{{0.2f * Y, 0.1f * Y, 0}, Y, 0.1f * Y, -0.05f * Y};
+    for (int c = 0; c < 9; ++c) p.sh.c[c] = Vec3f{Y, Y, Y} * (0.1f * float(c + 1));
+    p.zh3_zonal = {0.3f * Y, 0.3f * Y, 0.3f * Y};
+    p.var_luma = var;
+    p.var_seed = var;
+    return p;
+}
+
+// An n^3 block of probes, all mutually visible.
+ProbeVolume block(int n, float Y, float var) {
+    ProbeVolume v;
+    v.spacing = 1;
+    for (int k = 0; k < n; ++k)
+        for (int j = 0; j < n; ++j)
+            for (int i = 0; i < n; ++i) v.probes.push_back(make_probe(i, j, k, Y, var));
+    v.sort();
+    for (auto& p : v.probes) p.visibility = (1u << 26) - 1;
+    return v;
+}
+
+double mean_var(const ProbeVolume& v) {
+    double s = 0;
+    for (const auto& p : v.probes) s += p.var_luma;
+    return s / double(v.probes.size());
+}
+
+} // namespace
+
+TEST_CASE("denoise: a constant field stays constant", "[denoise]") {
+    const ProbeVolume in = block(6, 3.0f, 0.5f);
+    DenoiseStats st;
+    const ProbeVolume out = denoise(in, DenoiseOptions{}, st);
+    for (size_t i = 0; i < in.probes.size(); ++i) {
+        REQUIRE(out.probes[i].t.Y == Approx(in.probes[i].t.Y).epsilon(1e-6));
+        REQUIRE(out.probes[i].t.v.x == Approx(in.probes[i].t.v.x).epsilon(1e-6));
+        REQUIRE(out.probes[i].sh.c[7].z == Approx(in.probes[i].sh.c[7].z).epsilon(1e-6));
+        REQUIRE(out.probes[i].zh3_zonal.x == Approx(in.probes[i].zh3_zonal.x).epsilon(1e-6));
+    }
+}
+
+TEST_CASE("denoise: noise on a constant field shrinks toward it, variance falls each iteration", "[denoise]") {
+    ProbeVolume in = block(8, 10.0f, 1.0f); // standard error 1 on Y = 10
+    std::mt19937 g(3);
+    std::normal_distribution<float> noise(0, 1);
+    double err_before = 0;
+    for (auto& p : in.probes) {
+        const float e = noise(g);
+        p.t.Y += e;
+        p.t.v.x += 0.1f * noise(g);
+        err_before += double(e) * e;
+    }
+    double prev_var = mean_var(in);
+    for (int it = 1; it <= 3; ++it) {
+        DenoiseOptions o;
+        o.iterations = it;
+        DenoiseStats st;
+        const ProbeVolume out = denoise(in, o, st);
+        double err = 0;
+        for (const auto& p : out.probes) err += double(p.t.Y - 10) * (p.t.Y - 10);
+        CHECK(err < err_before * 0.5);
+        const double var = mean_var(out);
+        CHECK(var < prev_var);
+        prev_var = var;
+        CHECK(st.mean_rel_std_after < st.mean_rel_std_before);
+    }
+}
+
+TEST_CASE("denoise: a step across an occluding wall survives exactly", "[denoise]") {
+    ProbeVolume v = block(8, 1.0f, 4.0f); // noisy enough that the luma weight alone would blend
+    static const NeighbourOffsets nb;
+    for (auto& p : v.probes) {
+        if (p.i >= 4) p = [&] { ProbeRecord q = make_probe(p.i, p.j, p.k, 2.0f, 4.0f); q.visibility = p.visibility; return q; }();
+        // A wall between i = 3 and i = 4: clear every neighbour bit that crosses it.
+        for (int b = 0; b < 26; ++b)
+            if ((p.i <= 3) != (p.i + nb.d[b][0] <= 3)) p.visibility &= ~(1u << b);
+    }
+    DenoiseStats st;
+    const ProbeVolume out = denoise(v, DenoiseOptions{}, st);
+    for (const auto& p : out.probes) REQUIRE(p.t.Y == Approx(p.i <= 3 ? 1.0f : 2.0f).epsilon(1e-6));
+    // Without the visibility test the step blurs: what the test above guards against.
+    DenoiseOptions leaky;
+    leaky.respect_visibility = false;
+    const ProbeVolume blurred = denoise(v, leaky, st);
+    CHECK(blurred.probes[size_t(blurred.find(3, 4, 4))].t.Y > 1.01f);
+}
+
+TEST_CASE("denoise: invalid probes are filled from valid neighbours and stay invalid", "[denoise]") {
+    ProbeVolume v = block(5, 4.0f, 0.1f);
+    const long c = v.find(2, 2, 2);
+    v.probes[size_t(c)].valid = false;
+    v.probes[size_t(c)].t = TVectorf{};
+    v.probes[size_t(c)].visibility = 0;
+    DenoiseStats st;
+    const ProbeVolume out = denoise(v, DenoiseOptions{}, st);
+    const ProbeRecord& p = out.probes[size_t(c)];
+    CHECK_FALSE(p.valid);
+    CHECK(p.filled);
+    CHECK(p.t.Y == Approx(4.0f).epsilon(1e-6));
+    CHECK(st.filled == 1);
+    // The invalid probe contributed nothing to its neighbours.
+    CHECK(out.probes[size_t(out.find(2, 2, 1))].t.Y == Approx(4.0f).epsilon(1e-6));
+}
+
+TEST_CASE("denoise: bit-identical for 1 and 2 threads", "[denoise][determinism]") {
+    ProbeVolume in = block(10, 5.0f, 1.0f);
+    std::mt19937 g(9);
+    std::normal_distribution<float> noise(0, 1);
+    for (auto& p : in.probes) p.t.Y += noise(g);
+    DenoiseStats st;
+    ProbeVolume a, b;
+    {
+        tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+        a = denoise(in, DenoiseOptions{}, st);
+    }
+    {
+        tbb::global_control two(tbb::global_control::max_allowed_parallelism, 2);
+        b = denoise(in, DenoiseOptions{}, st);
+    }
+    for (size_t i = 0; i < a.probes.size(); ++i) {
+        REQUIRE(std::memcmp(&a.probes[i].t, &b.probes[i].t, sizeof(TVectorf)) == 0);
+        REQUIRE(std::memcmp(&a.probes[i].sh, &b.probes[i].sh, sizeof(a.probes[i].sh)) == 0);
+    }
+}
+
+TEST_CASE("denoise: no leak through the shared wall of two-rooms, less noise elsewhere", "[denoise][leak]") {
+    const Scene s = load_scene(tprobe_test::source_path("scenes/two-rooms/two-rooms.json"));
+    BakeOptions o;
+    o.rays = 32;
+    o = resolve_options(s, o);
+    BakeStats st;
+    const ProbeVolume raw = bake(s, o, st);
+    o.rays = 2048;
+    o.seed = 77;
+    const ProbeVolume converged = bake(s, o, st);
+    DenoiseStats ds;
+    const ProbeVolume den = denoise(raw, DenoiseOptions{}, ds);
+    // A filter without edge-stopping or visibility does leak here, so the test can tell.
+    DenoiseOptions wide;
+    wide.sigma_l = wide.sigma_v = 1e4f;
+    wide.respect_visibility = false;
+    const ProbeVolume leaky = denoise(raw, wide, ds);
+    // Dark room B (x > 4.1), within two spacings of the wall, at least a spacing from the doorway
+    // (z in [2.8, 3.6]), where light arrives legitimately.
+    double sum_raw = 0, sum_den = 0, sum_leaky = 0, var = 0;
+    int n = 0;
+    double err_raw = 0, err_den = 0;
+    for (size_t i = 0; i < raw.probes.size(); ++i) {
+        const ProbeRecord &p = raw.probes[i], &d = den.probes[i];
+        if (!p.valid) continue;
+        const Vec3d pos = raw.position(p);
+        if (pos.x > 4.1 && pos.x < 4.1 + 2 * raw.spacing && pos.z < 2.3) {
+            CHECK(d.t.Y <= p.t.Y + 4 * std::sqrt(p.var_luma) + 1e-6f);
+            sum_raw += p.t.Y, sum_den += d.t.Y, sum_leaky += leaky.probes[i].t.Y;
+            var += p.var_luma, ++n;
+        }
+        if (pos.x < 3.5) { // room A, away from the wall: error against the converged bake
+            const long c = converged.find(p.i, p.j, p.k);
+            if (c < 0 || !converged.probes[size_t(c)].valid) continue;
+            const double ref = converged.probes[size_t(c)].t.Y;
+            err_raw += (p.t.Y - ref) * (p.t.Y - ref);
+            err_den += (d.t.Y - ref) * (d.t.Y - ref);
+        }
+    }
+    REQUIRE(n > 10);
+    CHECK(sum_den <= sum_raw + 3 * std::sqrt(var));
+    CHECK(sum_leaky > 1.5 * sum_raw); // ignoring visibility does brighten the dark side
+    CHECK(err_den < err_raw);
+}
