@@ -86,6 +86,15 @@ int run_bake(const std::string& scene_path, const std::string& out, BakeOptions 
         std::printf("rays       %u per probe, %u bounces, seed %llu: %llu rays traced, %llu samples rejected\n", opt.rays,
                     opt.bounces, (unsigned long long)opt.seed, (unsigned long long)st.rays_traced,
                     (unsigned long long)st.rejected_samples);
+        std::printf("error      relative standard error of Y per probe: median %.4f, 90%% %.4f, worst %.4f\n", st.rel_err_p50,
+                    st.rel_err_p90, st.rel_err_max);
+        if (opt.target_error > 0) {
+            const double uniform = st.uniform_equivalent_rays * double(p.valid);
+            std::printf("adaptive   target %.4g: %llu samples (%.1f per probe, cap %u); a uniform budget reaching the same worst error needs about %.0f per probe (%.3g samples): %.1fx the rays, about %.2fs more tracing\n",
+                        opt.target_error, (unsigned long long)st.probe_samples, p.valid ? double(st.probe_samples) / double(p.valid) : 0.0,
+                        opt.rays, st.uniform_equivalent_rays, uniform, st.probe_samples ? uniform / double(st.probe_samples) : 0.0,
+                        st.probe_samples ? st.seconds_trace * (uniform / double(st.probe_samples) - 1) : 0.0);
+        }
         std::printf("time       placement %.2fs, tracing %.2fs: %.2f Mrays/s, %.0f probes/s\n", st.seconds_placement,
                     st.seconds_trace, st.seconds_trace > 0 ? double(st.rays_traced) / st.seconds_trace * 1e-6 : 0.0,
                     st.seconds_trace > 0 ? double(p.valid) / st.seconds_trace : 0.0);
@@ -144,6 +153,9 @@ int main(int argc, char** argv) {
     bake_cmd->add_option("--bounces", opt.bounces, "diffuse bounces (default: the scene's bake.bounces)")->check(CLI::Range(0u, 1000u));
     bake_cmd->add_option("--spacing", opt.spacing, "probe spacing in scene units (default: the scene's)")->check(CLI::PositiveNumber);
     bake_cmd->add_option("--seed", opt.seed, "random seed (default: the scene's bake.seed)");
+    bake_cmd->add_option("--target-error", opt.target_error,
+                         "variance-driven sampling: add rays to probes whose relative standard error of Y exceeds this, up to --rays")
+        ->check(CLI::Range(0.0, 1.0));
     bake_cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
     bake_cmd->add_flag("--quiet", quiet, "print nothing but errors");
     bool do_denoise = false;

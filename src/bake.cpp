@@ -10,7 +10,9 @@
 
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <mutex>
 #include <thread>
@@ -97,27 +99,48 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
                 continue;
             }
             const std::uint64_t key = hash_combine(opt.seed, probe_key(p));
-            Rng rot_rng(key, 1);
-            const Rotation R = random_rotation(rot_rng.next_double(), rot_rng.next_double(), rot_rng.next_double());
             const Vec3f pos(vol.position(p));
             ProbeAccumulator acc;
-            for (std::uint32_t s = 0; s < opt.rays; ++s) {
-                Rng rng(key, 2 + std::uint64_t(s));
-                const Vec3f d = normalize(R.apply(spherical_fibonacci<float>(s, opt.rays)));
-                // The probe ray's own first-vertex emission and the light samples share the
-                // directions they can both produce: power-heuristic MIS with the uniform density.
-                FirstHit first;
-                const Vec3f L = integ.radiance(pos, d, rng, 0.0f, &first);
-                terms.clear();
-                terms.push_back({Vec3d(L + first.emitted * mis_weight(kUniformPdf, first.light_pdf)), Vec3d(d), 4 * kPi});
-                lights.clear();
-                integ.light_samples(pos, rng, lights);
-                for (const LightSample& ls : lights)
-                    terms.push_back({Vec3d(ls.Le), Vec3d(ls.wi), double(mis_weight(ls.pdf, kUniformPdf)) / double(ls.pdf)});
-                direct.clear();
-                integ.direct_lights(pos, rng, direct);
-                for (const DirectLight& dl : direct) terms.push_back({Vec3d(dl.E), Vec3d(dl.dir), 1.0});
-                acc.add_sample(terms.data(), terms.size());
+            // One batch of `count` stratified directions (spherical Fibonacci under a random
+            // rotation drawn for this batch); sample s's random stream is (key, 2 + s) whichever
+            // batch it falls in, so results do not depend on threads.
+            auto run_batch = [&](std::uint32_t first_sample, std::uint32_t count, std::uint32_t batch) {
+                Rng rot_rng(key, 1 + (std::uint64_t(batch) << 40));
+                const Rotation R = random_rotation(rot_rng.next_double(), rot_rng.next_double(), rot_rng.next_double());
+                for (std::uint32_t k = 0; k < count; ++k) {
+                    const std::uint32_t s = first_sample + k;
+                    Rng rng(key, 2 + std::uint64_t(s));
+                    const Vec3f d = normalize(R.apply(spherical_fibonacci<float>(k, count)));
+                    // The probe ray's own first-vertex emission and the light samples share the
+                    // directions they can both produce: power-heuristic MIS with the uniform density.
+                    FirstHit first;
+                    const Vec3f L = integ.radiance(pos, d, rng, 0.0f, &first);
+                    terms.clear();
+                    terms.push_back({Vec3d(L + first.emitted * mis_weight(kUniformPdf, first.light_pdf)), Vec3d(d), 4 * kPi});
+                    lights.clear();
+                    integ.light_samples(pos, rng, lights);
+                    for (const LightSample& ls : lights)
+                        terms.push_back({Vec3d(ls.Le), Vec3d(ls.wi), double(mis_weight(ls.pdf, kUniformPdf)) / double(ls.pdf)});
+                    direct.clear();
+                    integ.direct_lights(pos, rng, direct);
+                    for (const DirectLight& dl : direct) terms.push_back({Vec3d(dl.E), Vec3d(dl.dir), 1.0});
+                    acc.add_sample(terms.data(), terms.size());
+                }
+            };
+            if (!(opt.target_error > 0)) {
+                run_batch(0, opt.rays, 0);
+            } else {
+                // Variance-driven: a first batch, then doubling batches while the probe's relative
+                // standard error of Y is above the target and the cap allows.
+                std::uint32_t taken = std::min(opt.rays, std::max(16u, opt.rays / 16));
+                run_batch(0, taken, 0);
+                for (std::uint32_t batch = 1; taken < opt.rays; ++batch) {
+                    const auto now = acc.finish();
+                    if (!(now.t.Y > 0) || std::sqrt(now.luma_variance_of_mean) <= opt.target_error * now.t.Y) break;
+                    const std::uint32_t more = std::min(taken, opt.rays - taken);
+                    run_batch(taken, more, batch);
+                    taken += more;
+                }
             }
             const auto res = acc.finish();
             store(p, res);
@@ -134,7 +157,24 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
     if (reporter.joinable()) reporter.join();
     stats.seconds_trace = seconds_since(t1);
     stats.rss_baked = current_rss_bytes();
-    stats.probe_samples = stats.placement.valid * opt.rays;
+    std::vector<double> rel;
+    double worst_spread = 0;
+    stats.probe_samples = 0;
+    for (const ProbeRecord& p : vol.probes) {
+        if (!p.valid) continue;
+        stats.probe_samples += p.samples;
+        if (!(p.t.Y > 0)) continue;
+        const double r = std::sqrt(std::max(0.0f, p.var_luma)) / p.t.Y;
+        rel.push_back(r);
+        worst_spread = std::max(worst_spread, r * std::sqrt(double(p.samples)));
+    }
+    if (!rel.empty()) {
+        std::sort(rel.begin(), rel.end());
+        stats.rel_err_p50 = rel[rel.size() / 2];
+        stats.rel_err_p90 = rel[std::min(rel.size() - 1, rel.size() * 9 / 10)];
+        stats.rel_err_max = rel.back();
+        if (stats.rel_err_max > 0) stats.uniform_equivalent_rays = std::pow(worst_spread / stats.rel_err_max, 2);
+    }
     stats.rays_traced = rays.load();
     stats.rejected_samples = rejected.load();
 
@@ -152,6 +192,7 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
     m["bake_rays"] = std::to_string(opt.rays);
     m["bake_bounces"] = std::to_string(opt.bounces);
     m["bake_seed"] = std::to_string(opt.seed);
+    if (opt.target_error > 0) m["bake_target_error"] = std::to_string(opt.target_error);
     std::snprintf(buf, sizeof buf, "%.17g", opt.spacing);
     m["probe_spacing"] = buf;
     m["probes_candidate"] = std::to_string(stats.placement.candidates);

@@ -1,12 +1,17 @@
 // The CLI end to end: bake, info, query, reference, their errors, and determinism of the files.
 #include "cli_helpers.hpp"
 
+#include <tprobe/bake.hpp>
 #include <tprobe/query.hpp>
+#include <tprobe/scene.hpp>
 #include <tprobe/volume_io.hpp>
 
 #include <catch2/catch.hpp>
 
 #include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <filesystem>
 
 using namespace tprobe_test;
 
@@ -138,4 +143,41 @@ TEST_CASE("cli: query far from any probe and bad bases are clear errors", "[cli]
     CHECK(r.output.find("expected one of") != std::string::npos);
     r = run_cli("query " + dir + "/cb.vdb --at 278,274,280 --normal 0,0,0");
     CHECK(r.status == 1);
+}
+
+TEST_CASE("cli: denoise and bake --denoise write denoised volumes", "[cli][denoise]") {
+    const std::string dir = temp_dir("denoise-cli");
+    const std::string scene = source_path("scenes/two-rooms/two-rooms.json");
+    REQUIRE(run_cli("bake " + scene + " -o " + dir + "/raw.vdb --rays 16 --quiet").status == 0);
+    auto r = run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/den.vdb --iterations 2 --variance seed");
+    INFO(r.output);
+    REQUIRE(r.status == 0);
+    CHECK(r.output.find("mean relative standard error") != std::string::npos);
+    CHECK(run_cli("info " + dir + "/den.vdb").output.find("variance seed") != std::string::npos);
+    r = run_cli("bake " + scene + " -o " + dir + "/bd.vdb --rays 16 --denoise");
+    REQUIRE(r.status == 0);
+    CHECK(r.output.find("denoise ") != std::string::npos);
+    CHECK(run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/x.vdb --variance magic").status != 0);
+    CHECK_FALSE(std::filesystem::exists(dir + "/x.vdb"));
+}
+
+TEST_CASE("bake --target-error beats a uniform budget of the same cost on the worst probe", "[cli][adaptive]") {
+    const tprobe::Scene s = tprobe::load_scene(source_path("scenes/cornell-box/cornell-box.json"));
+    tprobe::BakeOptions o;
+    o.rays = 1024;
+    o.target_error = 0.04;
+    o = tprobe::resolve_options(s, o);
+    tprobe::BakeStats ad;
+    tprobe::bake(s, o, ad);
+    REQUIRE(ad.placement.valid > 0);
+    const double per_probe = double(ad.probe_samples) / double(ad.placement.valid);
+    CHECK(per_probe < 0.75 * 1024); // converged probes stopped early
+    tprobe::BakeOptions u = o;
+    u.target_error = 0;
+    u.rays = std::uint32_t(std::ceil(per_probe));
+    tprobe::BakeStats un;
+    tprobe::bake(s, u, un);
+    CHECK(un.probe_samples >= ad.probe_samples);
+    CHECK(ad.rel_err_max < un.rel_err_max); // same cost, lower worst-probe error
+    CHECK(ad.uniform_equivalent_rays > per_probe);
 }

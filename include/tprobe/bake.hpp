@@ -17,6 +17,9 @@ struct BakeOptions {
     std::uint64_t seed = ~0ull;  // (~0: the scene's)
     double spacing = 0;          // 0: the scene's (or automatic)
     std::uint64_t max_probes = 50'000'000;
+    // > 0: variance-driven sampling. Each probe starts with max(16, rays/16) samples and doubles
+    // while sqrt(Var(Y))/Y > target_error, up to `rays`.
+    double target_error = 0;
     // Called from one thread about every 0.25 s with (probes done, probes total, rays traced).
     std::function<void(std::uint64_t, std::uint64_t, std::uint64_t)> progress;
 };
@@ -27,6 +30,11 @@ struct BakeStats {
     std::uint64_t probe_samples = 0;   // n per valid probe
     std::uint64_t rejected_samples = 0;
     double seconds_placement = 0, seconds_trace = 0;
+    // Relative standard error of each valid probe's Y, sqrt(Var)/Y: median, 90th percentile, max.
+    double rel_err_p50 = 0, rel_err_p90 = 0, rel_err_max = 0;
+    // Rays per probe a uniform budget would need for the same worst-probe error: the worst
+    // per-sample spread over the achieved worst error, (max_p sqrt(n_p Var_p)/Y_p / rel_err_max)^2.
+    double uniform_equivalent_rays = 0;
     std::uint64_t rss_scene = 0;  // resident bytes once the scene and its BVH are built
     std::uint64_t rss_baked = 0;  // resident bytes with every probe baked (before writing)
 };
