@@ -3,6 +3,7 @@
 #include <tprobe/bake.hpp>
 #include <tprobe/denoise.hpp>
 #include <tprobe/error.hpp>
+#include <tprobe/export.hpp>
 #include <tprobe/memory.hpp>
 #include <tprobe/query.hpp>
 #include <tprobe/scene.hpp>
@@ -142,7 +143,7 @@ int main(int argc, char** argv) {
     app.add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
 
     auto* bake_cmd = app.add_subcommand("bake", "bake a scene's probes into a .vdb volume");
-    std::string scene_path, out;
+    std::string scene_path, out, in_path;
     BakeOptions opt;
     opt.bounces = ~0u;
     opt.seed = ~0ull;
@@ -165,12 +166,20 @@ int main(int argc, char** argv) {
     add_denoise_options(bake_cmd, dn, variance);
 
     auto* denoise_cmd = app.add_subcommand("denoise", "spatially denoise a volume (SVGF-style a-trous across probes)");
-    std::string in_path;
     denoise_cmd->add_option("volume", in_path, "input volume (.vdb)")->required();
     denoise_cmd->add_option("-o,--output", out, "output volume (.vdb)")->required();
     denoise_cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
     denoise_cmd->add_flag("--quiet", quiet, "print nothing but errors");
     add_denoise_options(denoise_cmd, dn, variance);
+
+    auto* export_cmd = app.add_subcommand("export", "export a volume to the runtime's NanoVDB format (.nvdb)");
+    std::string precision = "float", export_basis = "tvec";
+    export_cmd->add_option("volume", in_path, "input volume (.vdb)")->required();
+    export_cmd->add_option("-o,--output", out, "output (.nvdb)")->required();
+    export_cmd->add_option("--precision", precision, "float (default) or half")->check(CLI::IsMember({"float", "half"}));
+    export_cmd->add_option("--basis", export_basis, "tvec (default: the 6 T-vector scalars), sh1 or all (T-vector plus SH L1)")
+        ->check(CLI::IsMember({"tvec", "sh1", "all"}));
+    export_cmd->add_flag("--quiet", quiet, "print nothing but errors");
 
     auto* info_cmd = app.add_subcommand("info", "print what a volume holds");
     std::string vol_path;
@@ -219,6 +228,18 @@ int main(int argc, char** argv) {
             return 0;
         }
         if (*info_cmd) return run_info(vol_path);
+        if (*export_cmd) {
+            ExportOptions eo;
+            eo.half = precision == "half";
+            eo.sh1 = export_basis != "tvec";
+            ExportStats es;
+            export_nanovdb(read_volume(in_path), out, eo, es);
+            if (!quiet)
+                std::printf("exported   %llu probes, %llu bytes (%.1f bytes per probe; payload %.1f), %s, exposure %g\nwrote      %s\n",
+                            (unsigned long long)es.probes, (unsigned long long)es.bytes, double(es.bytes) / double(es.probes),
+                            double(es.payload_bytes) / double(es.probes), eo.half ? "half" : "float", es.exposure, out.c_str());
+            return 0;
+        }
         if (*query_cmd) {
             const ProbeVolume vol = read_volume(vol_path);
             const Vec3d p = parse_triple(at, "--at"), n = parse_triple(normal, "--normal");

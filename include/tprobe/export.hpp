@@ -1,0 +1,29 @@
+// tprobe: export a baked volume to the runtime's .nvdb format (layout in runtime.hpp).
+// Why an index grid with a payload block rather than value grids: one NanoVDB UInt32 grid gives
+// the topology once (8^3 leaves of 4-byte indices), and the payload is stored only for valid
+// probes, densely, in one blind-data block; value grids would repeat the sparse topology per channel
+// and pay every leaf's 512 slots for each of the 6 to 18 channels.
+#pragma once
+
+#include "probe_volume.hpp"
+
+#include <cstdint>
+#include <string>
+
+namespace tprobe {
+
+struct ExportOptions {
+    bool half = false; // IEEE half with a power-of-two exposure scale (half.hpp), else float32
+    bool sh1 = false;  // also store SH L1 RGB (12 scalars) for runtime comparisons
+};
+
+struct ExportStats {
+    std::uint64_t probes = 0, bytes = 0, payload_bytes = 0;
+    float exposure = 1.0f;
+};
+
+// Builds the file in memory (exposed for tests and the fuzzer's seed corpus).
+std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& opt, ExportStats& stats);
+void export_nanovdb(const ProbeVolume& vol, const std::string& path, const ExportOptions& opt, ExportStats& stats); // atomic
+
+} // namespace tprobe

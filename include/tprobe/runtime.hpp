@@ -1,0 +1,340 @@
+// tprobe runtime: sample a baked probe volume (.nvdb) in your renderer. One header; depends only on
+// the C++17 standard library, NanoVDB.h (NanoVDB 32.x) and tprobe's header-only math core.
+//
+//     #include <tprobe/runtime.hpp>
+//     std::vector<unsigned char> bytes = ...;               // the whole .nvdb file
+//     tprobe::rt::Volume vol;
+//     if (tprobe::rt::Status s = vol.load(bytes.data(), bytes.size()); s != tprobe::rt::Status::ok)
+//         fail(tprobe::rt::status_text(s));                  // never UB on bad bytes
+//     float rgb[3];
+//     vol.sample(pos, normal, rgb);                         // W m^-2, thread-safe
+//
+// Contracts
+// - load() validates everything before any NanoVDB access: the file header (magic, version, sizes,
+//   alignment), an FNV-1a checksum of the grid buffer, the NanoVDB grid header (magic, major
+//   version, type, size), every tree node offset, and the payload block. A truncated, corrupted or
+//   newer file gives a Status, never undefined behaviour. The caller keeps the bytes alive.
+// - sample() is const and allocation-free: any number of threads may sample one Volume.
+// - Irradiance is trilinear over the 8 probes around the point, with weights renormalised over the
+//   valid ones, optionally biased along the normal and weighted against probes behind the surface
+//   (DDGI's backface weight) to cut leaking; then decoded with the volume's convention.
+//
+// Binary layout, version 1 (little-endian):
+//   FileHeader (64 B): "TPROBENV", format version, header size, grid offset (32-aligned), grid
+//   size, FNV-1a 64 of the grid bytes, NanoVDB version, reserved.
+//   A NanoVDB UInt32 grid named "tprobe_probes": voxel (i,j,k) at world (i,j,k)*spacing holds
+//   record index + 1 (0 = no probe). Its one blind-data block is the payload: PayloadHeader (64 B)
+//   then probe_count records of record_stride bytes: uint32 flags (bit 0 valid), the T-vector
+//   (v.x, v.y, v.z, Y, Co, Cg) and, if present, SH L1 RGB (c0..c3, 12 scalars), as float32 or as
+//   IEEE half (values multiplied by `exposure` before conversion; divide after).
+#pragma once
+
+#include "sh.hpp"
+#include "tvector.hpp"
+
+#include <nanovdb/NanoVDB.h>
+
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+
+namespace tprobe {
+namespace rt {
+
+constexpr std::uint32_t kFormatVersion = 1;
+constexpr std::uint32_t kPayloadVersion = 1;
+
+enum class Status {
+    ok,
+    too_small,        // shorter than a header
+    bad_magic,        // not a tprobe .nvdb file
+    newer_version,    // written by a newer tprobe
+    bad_header,       // inconsistent sizes or offsets
+    truncated,        // the header promises more bytes than there are
+    checksum,         // the grid bytes were altered
+    bad_grid,         // not the NanoVDB grid this format expects
+    bad_tree,         // a node offset points outside the grid
+    bad_payload,      // the probe payload block is missing or inconsistent
+};
+
+inline const char* status_text(Status s) {
+    switch (s) {
+    case Status::ok: return "ok";
+    case Status::too_small: return "file too small for a tprobe volume header";
+    case Status::bad_magic: return "not a tprobe .nvdb volume (bad magic)";
+    case Status::newer_version: return "volume written by a newer tprobe (unsupported format version)";
+    case Status::bad_header: return "inconsistent file header";
+    case Status::truncated: return "file is truncated";
+    case Status::checksum: return "checksum mismatch: the file is corrupted";
+    case Status::bad_grid: return "unexpected NanoVDB grid (magic, version, type or size)";
+    case Status::bad_tree: return "corrupted NanoVDB tree (node offset out of range)";
+    case Status::bad_payload: return "corrupted or missing probe payload";
+    }
+    return "unknown";
+}
+
+struct FileHeader {
+    char magic[8];              // "TPROBENV"
+    std::uint32_t version;      // kFormatVersion
+    std::uint32_t header_size;  // 64
+    std::uint64_t grid_offset;  // from the start of the file, multiple of 32
+    std::uint64_t grid_size;    // bytes
+    std::uint64_t checksum;     // FNV-1a 64 of the grid bytes
+    std::uint32_t nanovdb_version;
+    std::uint32_t reserved[5];
+};
+static_assert(sizeof(FileHeader) == 64, "FileHeader layout");
+
+enum class Precision : std::uint32_t { f32 = 0, f16 = 1 };
+enum PayloadChannels : std::uint32_t { kTVector = 1u, kSH1 = 2u };
+
+struct PayloadHeader {
+    char magic[4];              // "TPPL"
+    std::uint32_t version;      // kPayloadVersion
+    std::uint32_t probe_count;
+    std::uint32_t precision;    // Precision
+    std::uint32_t channels;     // PayloadChannels bits; kTVector always set
+    std::uint32_t decode;       // tprobe::Decode of the volume
+    float exposure;             // stored = value * exposure
+    float spacing;              // world units between probes
+    std::uint32_t record_stride;// bytes per record
+    std::uint32_t sh1_offset;   // byte offset of SH L1 within a record (0 if absent)
+    std::uint32_t reserved[6];
+};
+static_assert(sizeof(PayloadHeader) == 64, "PayloadHeader layout");
+
+inline std::uint64_t fnv1a64(const unsigned char* p, std::size_t n) {
+    std::uint64_t h = 0xcbf29ce484222325ull;
+    for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 0x100000001b3ull;
+    return h;
+}
+
+// IEEE half -> float, no dependency (same as half.hpp, repeated so this header stands alone).
+inline float half_to_float(std::uint16_t h) {
+    const std::uint32_t sign = std::uint32_t(h & 0x8000u) << 16, e = (h >> 10) & 0x1fu, m = h & 0x3ffu;
+    if (e == 0) {
+        const float v = std::ldexp(float(m), -24);
+        return sign ? -v : v;
+    }
+    const std::uint32_t bits = e == 31 ? (sign | 0x7f800000u | (m << 13)) : (sign | ((e + 112u) << 23) | (m << 13));
+    float f;
+    std::memcpy(&f, &bits, 4);
+    return f;
+}
+
+struct SampleOptions {
+    float normal_bias = 0.25f;  // move the lookup point this many spacings along the normal
+    bool backface_weight = true;// DDGI: weight probes behind the surface down
+    int decode = -1;            // -1: the volume's convention; else a tprobe::Decode value
+    bool use_sh1 = false;       // evaluate SH L1 (linear) instead of the T-vector, if present
+};
+
+class Volume {
+  public:
+    using GridT = nanovdb::NanoGrid<std::uint32_t>;
+
+    Status load(const void* data, std::size_t size);
+    bool loaded() const { return grid_ != nullptr; }
+    std::uint32_t probe_count() const { return payload_ ? payload_->probe_count : 0; }
+    float spacing() const { return payload_ ? payload_->spacing : 0.0f; }
+    bool has_sh1() const { return payload_ && (payload_->channels & kSH1); }
+    const PayloadHeader* payload() const { return payload_; }
+
+    // RGB irradiance (W m^-2) at world position p for unit normal n. Returns false (and black) where
+    // no valid probe surrounds the point.
+    bool sample(const float p[3], const float n[3], float rgb[3], const SampleOptions& o = SampleOptions{}) const;
+
+  private:
+    bool read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>* sh) const;
+    const GridT* grid_ = nullptr;
+    const PayloadHeader* payload_ = nullptr;
+    const unsigned char* records_ = nullptr;
+};
+
+// ------------------------------------------------------------------------------------------------
+// Implementation
+
+namespace detail {
+
+inline bool in_range(const unsigned char* base, std::size_t size, const void* p, std::size_t n) {
+    const auto* c = static_cast<const unsigned char*>(p);
+    return c >= base && n <= size && std::size_t(c - base) <= size - n;
+}
+
+// Checks that every child offset of every node lands on a node of the next level.
+template <typename GridT> bool validate_tree(const GridT* grid, const unsigned char* base, std::size_t size) {
+    using TreeT = typename GridT::TreeType;
+    using RootT = typename TreeT::RootType;
+    using UpperT = typename RootT::ChildNodeType;
+    using LowerT = typename UpperT::ChildNodeType;
+    using LeafT = typename LowerT::ChildNodeType;
+    const auto* tree = reinterpret_cast<const unsigned char*>(&grid->tree());
+    if (!in_range(base, size, tree, sizeof(TreeT))) return false;
+    const auto* td = reinterpret_cast<const nanovdb::TreeData<3>*>(tree);
+    const unsigned char* starts[3];
+    const std::size_t sizes[3] = {sizeof(LeafT), sizeof(LowerT), sizeof(UpperT)};
+    for (int l = 0; l < 3; ++l) {
+        const std::uint64_t count = td->mNodeCount[l];
+        starts[l] = tree + td->mNodeOffset[l];
+        if (td->mNodeOffset[l] > size || count > size / sizes[l]) return false;
+        if (count && !in_range(base, size, starts[l], std::size_t(count) * sizes[l])) return false;
+    }
+    auto is_node = [&](int level, const void* p) {
+        const auto* c = static_cast<const unsigned char*>(p);
+        const std::uint64_t count = td->mNodeCount[level];
+        if (c < starts[level]) return false;
+        const std::size_t off = std::size_t(c - starts[level]);
+        return off % sizes[level] == 0 && off / sizes[level] < count;
+    };
+    if (td->mNodeOffset[3] > size) return false;
+    const auto* root = reinterpret_cast<const RootT*>(tree + td->mNodeOffset[3]);
+    if (!in_range(base, size, root, sizeof(RootT))) return false;
+    const auto* rd = root->data();
+    const std::uint32_t tiles = rd->mTableSize;
+    if (tiles > size / sizeof(typename RootT::DataType::Tile)) return false;
+    if (!in_range(base, size, root, sizeof(RootT) + std::size_t(tiles) * sizeof(typename RootT::DataType::Tile))) return false;
+    for (std::uint32_t t = 0; t < tiles; ++t) {
+        const auto* tile = rd->tile(t);
+        if (tile->child != 0 && !is_node(2, reinterpret_cast<const unsigned char*>(rd) + tile->child)) return false;
+    }
+    for (std::uint32_t u = 0; u < td->mNodeCount[2]; ++u) {
+        const auto* node = reinterpret_cast<const UpperT*>(starts[2] + std::size_t(u) * sizeof(UpperT))->data();
+        for (std::uint32_t n = 0; n < UpperT::SIZE; ++n)
+            if (node->mChildMask.isOn(n) && !is_node(1, reinterpret_cast<const unsigned char*>(node) + node->mTable[n].child)) return false;
+    }
+    for (std::uint32_t l = 0; l < td->mNodeCount[1]; ++l) {
+        const auto* node = reinterpret_cast<const LowerT*>(starts[1] + std::size_t(l) * sizeof(LowerT))->data();
+        for (std::uint32_t n = 0; n < LowerT::SIZE; ++n)
+            if (node->mChildMask.isOn(n) && !is_node(0, reinterpret_cast<const unsigned char*>(node) + node->mTable[n].child)) return false;
+    }
+    return true;
+}
+
+} // namespace detail
+
+inline Status Volume::load(const void* data, std::size_t size) {
+    grid_ = nullptr;
+    payload_ = nullptr;
+    records_ = nullptr;
+    const auto* bytes = static_cast<const unsigned char*>(data);
+    if (!data || size < sizeof(FileHeader)) return Status::too_small;
+    FileHeader h;
+    std::memcpy(&h, bytes, sizeof h);
+    if (std::memcmp(h.magic, "TPROBENV", 8) != 0) return Status::bad_magic;
+    if (h.version > kFormatVersion) return Status::newer_version;
+    if (h.version != kFormatVersion || h.header_size != sizeof(FileHeader) || h.grid_offset < sizeof(FileHeader) ||
+        h.grid_offset % NANOVDB_DATA_ALIGNMENT != 0 || h.grid_size < sizeof(GridT) + sizeof(typename GridT::TreeType))
+        return Status::bad_header;
+    if (h.grid_offset > size || h.grid_size > size - h.grid_offset) return Status::truncated;
+    const unsigned char* g = bytes + h.grid_offset;
+    const std::size_t gsize = std::size_t(h.grid_size);
+    if (reinterpret_cast<std::uintptr_t>(g) % NANOVDB_DATA_ALIGNMENT != 0) return Status::bad_header; // caller's buffer alignment
+    if (fnv1a64(g, gsize) != h.checksum) return Status::checksum;
+    const auto* gd = reinterpret_cast<const nanovdb::GridData*>(g);
+    if (gd->mMagic != NANOVDB_MAGIC_NUMBER || gd->mVersion.getMajor() != NANOVDB_MAJOR_VERSION_NUMBER ||
+        gd->mGridType != nanovdb::GridType::UInt32 || gd->mGridSize != h.grid_size || gd->mBlindMetadataCount != 1)
+        return Status::bad_grid;
+    const auto* grid = reinterpret_cast<const GridT*>(g);
+    if (!detail::validate_tree(grid, g, gsize)) return Status::bad_tree;
+    // The payload: one blind-data block.
+    const auto* meta = reinterpret_cast<const nanovdb::GridBlindMetaData*>(g + gd->mBlindMetadataOffset);
+    if (gd->mBlindMetadataOffset < 0 || !detail::in_range(g, gsize, meta, sizeof(nanovdb::GridBlindMetaData))) return Status::bad_payload;
+    const auto* pl = reinterpret_cast<const unsigned char*>(meta) + meta->mByteOffset;
+    if (!detail::in_range(g, gsize, pl, sizeof(PayloadHeader)) || (reinterpret_cast<std::uintptr_t>(pl) & 3u)) return Status::bad_payload;
+    const auto* ph = reinterpret_cast<const PayloadHeader*>(pl);
+    if (std::memcmp(ph->magic, "TPPL", 4) != 0 || ph->version != kPayloadVersion || !(ph->channels & kTVector) ||
+        ph->precision > 1 || ph->decode > 3 || !(ph->spacing > 0) || !std::isfinite(ph->spacing) || !(ph->exposure > 0) ||
+        !std::isfinite(ph->exposure))
+        return Status::bad_payload;
+    const std::uint32_t scalar = ph->precision == 0 ? 4 : 2;
+    const std::uint32_t need = 4 + 6 * scalar + ((ph->channels & kSH1) ? 12 * scalar : 0);
+    if (ph->record_stride < need || ph->record_stride % 4 != 0 ||
+        ((ph->channels & kSH1) && (ph->sh1_offset < 4 + 6 * scalar || ph->sh1_offset + 12 * scalar > ph->record_stride)))
+        return Status::bad_payload;
+    if (std::uint64_t(ph->probe_count) * ph->record_stride > gsize ||
+        !detail::in_range(g, gsize, pl + sizeof(PayloadHeader), std::size_t(ph->probe_count) * ph->record_stride))
+        return Status::bad_payload;
+    if (meta->mElementCount != std::uint64_t(sizeof(PayloadHeader)) + std::uint64_t(ph->probe_count) * ph->record_stride)
+        return Status::bad_payload;
+    grid_ = grid;
+    payload_ = ph;
+    records_ = pl + sizeof(PayloadHeader);
+    return Status::ok;
+}
+
+inline bool Volume::read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>* sh) const {
+    if (index >= payload_->probe_count) return false; // a leaf value that points past the payload
+    const unsigned char* r = records_ + std::size_t(index) * payload_->record_stride;
+    std::uint32_t flags;
+    std::memcpy(&flags, r, 4);
+    if (!(flags & 1u)) return false;
+    float v[18];
+    const int n = sh ? 18 : 6;
+    const float inv = 1.0f / payload_->exposure;
+    for (int k = 0; k < n; ++k) {
+        const std::size_t off = k < 6 ? 4 + std::size_t(k) * (payload_->precision ? 2 : 4)
+                                      : payload_->sh1_offset + std::size_t(k - 6) * (payload_->precision ? 2 : 4);
+        if (payload_->precision == 0) {
+            std::memcpy(&v[k], r + off, 4);
+        } else {
+            std::uint16_t hbits;
+            std::memcpy(&hbits, r + off, 2);
+            v[k] = half_to_float(hbits);
+        }
+        v[k] *= inv;
+    }
+    t = TVectorf{{v[0], v[1], v[2]}, v[3], v[4], v[5]};
+    if (sh)
+        for (int c = 0; c < 4; ++c) sh->c[c] = Vec3f{v[6 + 3 * c], v[7 + 3 * c], v[8 + 3 * c]};
+    return true;
+}
+
+inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3], const SampleOptions& o) const {
+    rgb[0] = rgb[1] = rgb[2] = 0.0f;
+    if (!grid_) return false;
+    const Vec3f n{n_in[0], n_in[1], n_in[2]};
+    const float h = payload_->spacing;
+    const Vec3f p = Vec3f{p_in[0], p_in[1], p_in[2]} + n * (o.normal_bias * h);
+    const Vec3f g = p / h;
+    const float fx = std::floor(g.x), fy = std::floor(g.y), fz = std::floor(g.z);
+    if (!(std::fabs(fx) < 2e9f && std::fabs(fy) < 2e9f && std::fabs(fz) < 2e9f)) return false; // also NaN
+    const nanovdb::Coord base{int(fx), int(fy), int(fz)};
+    const float tx = g.x - fx, ty = g.y - fy, tz = g.z - fz;
+    const bool want_sh = o.use_sh1 && (payload_->channels & kSH1);
+    auto acc = grid_->getAccessor();
+    TVectorf t{};
+    SHL1RGB<float> sh{};
+    float wsum = 0;
+    for (int c = 0; c < 8; ++c) {
+        const int dx = c & 1, dy = (c >> 1) & 1, dz = (c >> 2) & 1;
+        float w = (dx ? tx : 1 - tx) * (dy ? ty : 1 - ty) * (dz ? tz : 1 - tz);
+        if (!(w > 0)) continue;
+        const nanovdb::Coord ijk = base + nanovdb::Coord(dx, dy, dz);
+        const std::uint32_t idx = acc.getValue(ijk);
+        if (idx == 0) continue;
+        TVectorf pt;
+        SHL1RGB<float> ps;
+        if (!read_record(idx - 1, pt, want_sh ? &ps : nullptr)) continue;
+        if (o.backface_weight) { // DDGI (Majercik et al. 2019): ((dot(dir, n) + 1)/2)^2 + 0.2
+            Vec3f to = Vec3f{float(ijk[0]), float(ijk[1]), float(ijk[2])} * h - p;
+            const float len = length(to);
+            const float c01 = len > 0 ? (dot(to / len, n) + 1) * 0.5f : 1.0f;
+            w *= std::fmax(0.0001f, c01) * std::fmax(0.0001f, c01) + 0.2f;
+        }
+        accumulate(t, pt, w);
+        if (want_sh)
+            for (int k = 0; k < 4; ++k) sh.c[k] += ps.c[k] * w;
+        wsum += w;
+    }
+    if (!(wsum > 0)) return false;
+    const float inv = 1.0f / wsum;
+    Vec3f e;
+    if (want_sh) e = sh_irradiance_linear(sh * inv, n);
+    else e = irradiance_rgb(Decode(o.decode >= 0 && o.decode <= 3 ? o.decode : int(payload_->decode)), scale(t, inv), n);
+    rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
+    return true;
+}
+
+} // namespace rt
+} // namespace tprobe

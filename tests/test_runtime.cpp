@@ -1,0 +1,210 @@
+// The runtime header against the baker: exported volumes sample like `tprobe query`, and every
+// truncated or corrupted file is rejected with a status, never undefined behaviour.
+#include "cli_helpers.hpp"
+
+#include <tprobe/bake.hpp>
+#include <tprobe/export.hpp>
+#include <tprobe/query.hpp>
+#include <tprobe/runtime.hpp>
+#include <tprobe/scene.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cstring>
+#include <random>
+#include <thread>
+#include <vector>
+
+using namespace tprobe;
+
+namespace {
+
+const ProbeVolume& cornell_volume() {
+    static const ProbeVolume v = [] {
+        const Scene s = load_scene(tprobe_test::source_path("scenes/cornell-box/cornell-box.json"));
+        BakeOptions o;
+        o.rays = 32;
+        o = resolve_options(s, o);
+        BakeStats st;
+        return bake(s, o, st);
+    }();
+    return v;
+}
+
+// The file bytes in a 32-byte aligned buffer, as the runtime requires.
+struct Aligned {
+    std::vector<unsigned char> storage;
+    unsigned char* data = nullptr;
+    size_t size = 0;
+    explicit Aligned(const std::string& bytes) : storage(bytes.size() + 64) {
+        auto addr = reinterpret_cast<std::uintptr_t>(storage.data());
+        data = storage.data() + ((32 - addr % 32) % 32);
+        size = bytes.size();
+        std::copy(bytes.begin(), bytes.end(), data);
+    }
+};
+
+std::string exported(bool half, bool sh1) {
+    ExportOptions eo;
+    eo.half = half;
+    eo.sh1 = sh1;
+    ExportStats es;
+    return export_nanovdb_bytes(cornell_volume(), eo, es);
+}
+
+} // namespace
+
+TEST_CASE("runtime: exported volume samples like tprobe query (float: to rounding)", "[runtime]") {
+    const Aligned f(exported(false, true));
+    rt::Volume vol;
+    REQUIRE(vol.load(f.data, f.size) == rt::Status::ok);
+    REQUIRE(vol.has_sh1());
+    const ProbeVolume& v = cornell_volume();
+    std::mt19937 g(4);
+    std::uniform_real_distribution<float> u(20, 530), un(-1, 1);
+    rt::SampleOptions plain;
+    plain.normal_bias = 0;
+    plain.backface_weight = false;
+    int compared = 0;
+    for (int i = 0; i < 2000; ++i) {
+        const float p[3] = {u(g), u(g), u(g)};
+        Vec3f n = normalize(Vec3f{un(g), un(g), un(g)});
+        const float nn[3] = {n.x, n.y, n.z};
+        float rgb[3];
+        const bool ok = vol.sample(p, nn, rgb, plain);
+        Vec3f q;
+        bool q_ok = true;
+        try {
+            q = query_irradiance(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), Basis::tvec_ahd);
+        } catch (const std::exception&) {
+            q_ok = false;
+        }
+        REQUIRE(ok == q_ok);
+        if (!ok) continue;
+        for (int c = 0; c < 3; ++c) REQUIRE(rgb[c] == Approx(q[c]).epsilon(1e-4).margin(1e-5));
+        rt::SampleOptions shopt = plain;
+        shopt.use_sh1 = true;
+        vol.sample(p, nn, rgb, shopt);
+        const Vec3f qs = query_irradiance(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), Basis::sh1_linear);
+        for (int c = 0; c < 3; ++c) REQUIRE(rgb[c] == Approx(qs[c]).epsilon(1e-4).margin(1e-5));
+        ++compared;
+    }
+    CHECK(compared > 500);
+}
+
+TEST_CASE("runtime: half precision stays within its documented error", "[runtime][half]") {
+    const Aligned ff(exported(false, false)), fh(exported(true, false));
+    rt::Volume a, b;
+    REQUIRE(a.load(ff.data, ff.size) == rt::Status::ok);
+    REQUIRE(b.load(fh.data, fh.size) == rt::Status::ok);
+    CHECK(b.payload()->exposure != 1.0f);
+    std::mt19937 g(5);
+    std::uniform_real_distribution<float> u(20, 530), un(-1, 1);
+    for (int i = 0; i < 2000; ++i) {
+        const float p[3] = {u(g), u(g), u(g)};
+        const Vec3f n = normalize(Vec3f{un(g), un(g), un(g)});
+        const float nn[3] = {n.x, n.y, n.z};
+        float x[3], y[3];
+        rt::SampleOptions plain;
+        plain.normal_bias = 0;
+        plain.backface_weight = false;
+        if (!a.sample(p, nn, x, plain)) continue;
+        REQUIRE(b.sample(p, nn, y, plain));
+        // Each stored scalar carries 2^-11 relative error at half's 11 bits; the decode combines a
+        // few of them, so the error is bounded by 4 * 2^-11 of the point's irradiance scale (the
+        // largest value over the six axis normals), not of the value at this normal.
+        float top = 0;
+        for (int axis = 0; axis < 6; ++axis) {
+            float an[3] = {0, 0, 0}, e[3];
+            an[axis / 2] = axis % 2 ? -1.0f : 1.0f;
+            a.sample(p, an, e, plain);
+            top = std::max(top, std::max(e[0], std::max(e[1], e[2])));
+        }
+        for (int c = 0; c < 3; ++c) REQUIRE(std::fabs(x[c] - y[c]) <= 4 * 0x1p-11f * top + 1e-6f);
+    }
+}
+
+TEST_CASE("runtime: every truncated prefix is rejected", "[runtime][robustness]") {
+    const std::string bytes = exported(false, false);
+    const Aligned full(bytes);
+    rt::Volume vol;
+    REQUIRE(vol.load(full.data, full.size) == rt::Status::ok);
+    for (size_t len = 0; len < full.size; ++len) {
+        const rt::Status s = vol.load(full.data, len);
+        REQUIRE(s != rt::Status::ok);
+        REQUIRE_FALSE(vol.loaded());
+    }
+    CHECK(vol.load(nullptr, 100) == rt::Status::too_small);
+}
+
+TEST_CASE("runtime: corrupted files are rejected, forged ones never crash", "[runtime][robustness]") {
+    const std::string bytes = exported(true, true);
+    std::mt19937 g(6);
+    rt::Volume vol;
+    // Any flipped byte outside the reserved header words is caught (most by the checksum).
+    std::uniform_int_distribution<size_t> pos(0, bytes.size() - 1);
+    for (int i = 0; i < 400; ++i) {
+        std::string b = bytes;
+        size_t at = pos(g);
+        if (at >= 44 && at < 64) at = 0; // reserved words are ignored by design
+        b[at] = char(b[at] ^ (1 + int(g() % 255)));
+        const Aligned a(b);
+        REQUIRE(vol.load(a.data, a.size) != rt::Status::ok);
+    }
+    // Newer version.
+    {
+        std::string b = bytes;
+        const std::uint32_t v = 2;
+        std::memcpy(&b[8], &v, 4);
+        const Aligned a(b);
+        CHECK(vol.load(a.data, a.size) == rt::Status::newer_version);
+    }
+    // Forged: corrupt the grid and then fix the checksum, so only structural checks stand guard.
+    // The load may succeed or fail, but it and any sampling must stay inside the buffer (ASan).
+    std::uniform_int_distribution<size_t> gpos(64, bytes.size() - 1);
+    int rejected = 0;
+    for (int i = 0; i < 300; ++i) {
+        std::string b = bytes;
+        for (int k = 0; k < 4; ++k) {
+            const size_t at = gpos(g);
+            b[at] = char(g());
+        }
+        rt::FileHeader h;
+        std::memcpy(&h, b.data(), sizeof h);
+        h.checksum = rt::fnv1a64(reinterpret_cast<const unsigned char*>(b.data()) + 64, b.size() - 64);
+        std::memcpy(&b[0], &h, sizeof h);
+        const Aligned a(b);
+        if (vol.load(a.data, a.size) != rt::Status::ok) {
+            ++rejected;
+            continue;
+        }
+        std::uniform_real_distribution<float> u(-100, 700);
+        for (int k = 0; k < 50; ++k) {
+            const float p[3] = {u(g), u(g), u(g)}, n[3] = {0, 1, 0};
+            float rgb[3];
+            vol.sample(p, n, rgb);
+            REQUIRE(std::isfinite(rgb[0] + rgb[1] + rgb[2]));
+        }
+    }
+    CHECK(rejected > 0);
+}
+
+TEST_CASE("runtime: concurrent sampling from two threads gives the same answers", "[runtime]") {
+    const Aligned f(exported(false, false));
+    rt::Volume vol;
+    REQUIRE(vol.load(f.data, f.size) == rt::Status::ok);
+    std::vector<float> a(3000), b(3000);
+    auto work = [&](std::vector<float>& out) {
+        std::mt19937 g(8);
+        std::uniform_real_distribution<float> u(20, 530);
+        for (size_t i = 0; i < out.size(); i += 3) {
+            const float p[3] = {u(g), u(g), u(g)}, n[3] = {0, 1, 0};
+            vol.sample(p, n, &out[i]);
+        }
+    };
+    std::thread t1(work, std::ref(a)), t2(work, std::ref(b));
+    t1.join();
+    t2.join();
+    CHECK(a == b);
+}
