@@ -64,6 +64,10 @@ if(TPROBE_BUILD_TESTS)
   catch_discover_tests(tprobe_tests PROPERTIES TIMEOUT 600)
 endif()
 
+# The runtime example: only the header-only runtime and NanoVDB.h, no library.
+add_executable(sample_volume examples/sample_volume.cpp)
+target_link_libraries(sample_volume PRIVATE tprobe_core tprobe_warnings)
+
 file(GLOB TPROBE_BENCHES CONFIGURE_DEPENDS bench/*.cpp)
 foreach(b ${TPROBE_BENCHES})
   get_filename_component(name ${b} NAME_WE)

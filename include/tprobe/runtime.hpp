@@ -244,7 +244,7 @@ inline Status Volume::load(const void* data, std::size_t size) {
     if (!detail::in_range(g, gsize, pl, sizeof(PayloadHeader)) || (reinterpret_cast<std::uintptr_t>(pl) & 3u)) return Status::bad_payload;
     const auto* ph = reinterpret_cast<const PayloadHeader*>(pl);
     if (std::memcmp(ph->magic, "TPPL", 4) != 0 || ph->version != kPayloadVersion || !(ph->channels & kTVector) ||
-        ph->precision > 1 || ph->decode > 3 || !(ph->spacing > 0) || !std::isfinite(ph->spacing) || !(ph->exposure > 0) ||
+        ph->precision > 1 || (ph->precision == 0 && ph->exposure != 1.0f) || ph->decode > 3 || !(ph->spacing > 0) || !std::isfinite(ph->spacing) || !(ph->exposure > 0) ||
         !std::isfinite(ph->exposure))
         return Status::bad_payload;
     const std::uint32_t scalar = ph->precision == 0 ? 4 : 2;
@@ -271,18 +271,15 @@ inline bool Volume::read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>
     if (!(flags & 1u)) return false;
     float v[18];
     const int n = sh ? 18 : 6;
-    const float inv = 1.0f / payload_->exposure;
-    for (int k = 0; k < n; ++k) {
-        const std::size_t off = k < 6 ? 4 + std::size_t(k) * (payload_->precision ? 2 : 4)
-                                      : payload_->sh1_offset + std::size_t(k - 6) * (payload_->precision ? 2 : 4);
-        if (payload_->precision == 0) {
-            std::memcpy(&v[k], r + off, 4);
-        } else {
-            std::uint16_t hbits;
-            std::memcpy(&hbits, r + off, 2);
-            v[k] = half_to_float(hbits);
-        }
-        v[k] *= inv;
+    if (payload_->precision == 0) { // float32: exposure is 1
+        std::memcpy(v, r + 4, 6 * sizeof(float));
+        if (sh) std::memcpy(v + 6, r + payload_->sh1_offset, 12 * sizeof(float));
+    } else {
+        std::uint16_t hb[18];
+        std::memcpy(hb, r + 4, 6 * sizeof(std::uint16_t));
+        if (sh) std::memcpy(hb + 6, r + payload_->sh1_offset, 12 * sizeof(std::uint16_t));
+        const float inv = 1.0f / payload_->exposure;
+        for (int k = 0; k < n; ++k) v[k] = half_to_float(hb[k]) * inv;
     }
     t = TVectorf{{v[0], v[1], v[2]}, v[3], v[4], v[5]};
     if (sh)
@@ -317,10 +314,11 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
         SHL1RGB<float> ps;
         if (!read_record(idx - 1, pt, want_sh ? &ps : nullptr)) continue;
         if (o.backface_weight) { // DDGI (Majercik et al. 2019): ((dot(dir, n) + 1)/2)^2 + 0.2
-            Vec3f to = Vec3f{float(ijk[0]), float(ijk[1]), float(ijk[2])} * h - p;
-            const float len = length(to);
-            const float c01 = len > 0 ? (dot(to / len, n) + 1) * 0.5f : 1.0f;
-            w *= std::fmax(0.0001f, c01) * std::fmax(0.0001f, c01) + 0.2f;
+            const Vec3f to = Vec3f{float(ijk[0]), float(ijk[1]), float(ijk[2])} * h - p;
+            const float d2 = dot(to, to); // within a cell of p: no overflow, plain sqrt is safe
+            const float c01 = d2 > 0 ? (dot(to, n) / std::sqrt(d2) + 1) * 0.5f : 1.0f;
+            const float cw = std::fmax(0.0001f, c01);
+            w *= cw * cw + 0.2f;
         }
         accumulate(t, pt, w);
         if (want_sh)

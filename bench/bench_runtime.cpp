@@ -1,0 +1,101 @@
+// Nanoseconds per runtime sample() for the T-vector and for SH L1 in the same run (one thread,
+// random points inside the volume's probes and random normals), and bytes per probe of each export.
+//   bench_runtime VOLUME.vdb [--samples N]
+#include <tprobe/export.hpp>
+#include <tprobe/runtime.hpp>
+#include <tprobe/volume_io.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <random>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+using namespace tprobe;
+
+namespace {
+struct Loaded {
+    std::vector<unsigned char> storage;
+    rt::Volume vol;
+    size_t bytes = 0;
+};
+void load(Loaded& l, const std::string& bytes) {
+    l.storage.resize(bytes.size() + 32);
+    unsigned char* d = l.storage.data() + (32 - reinterpret_cast<std::uintptr_t>(l.storage.data()) % 32) % 32;
+    std::copy(bytes.begin(), bytes.end(), d);
+    l.bytes = bytes.size();
+    if (l.vol.load(d, bytes.size()) != rt::Status::ok) throw std::runtime_error("bench_runtime: export did not load");
+}
+double median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+}
+} // namespace
+
+int main(int argc, char** argv) {
+    if (argc < 2) {
+        std::fprintf(stderr, "usage: bench_runtime VOLUME.vdb [--samples N]\n");
+        return 2;
+    }
+    size_t n = 2000000;
+    for (int i = 2; i + 1 < argc; i += 2)
+        if (!std::strcmp(argv[i], "--samples")) n = std::stoul(argv[i + 1]);
+    try {
+        const ProbeVolume vol = read_volume(argv[1]);
+        ExportOptions t_only, with_sh;
+        with_sh.sh1 = true;
+        ExportStats s1, s2, s3;
+        Loaded a, b, c;
+        load(a, export_nanovdb_bytes(vol, t_only, s1));
+        load(b, export_nanovdb_bytes(vol, with_sh, s2));
+        ExportOptions half = t_only;
+        half.half = true;
+        load(c, export_nanovdb_bytes(vol, half, s3));
+        // Points near valid probes (where a renderer would look), random normals.
+        std::vector<float> pts, nrm;
+        std::mt19937 g(1);
+        std::uniform_real_distribution<float> u(-1, 1);
+        std::vector<const ProbeRecord*> valid;
+        for (const auto& p : vol.probes)
+            if (p.valid) valid.push_back(&p);
+        for (size_t i = 0; i < 4096; ++i) {
+            const ProbeRecord& p = *valid[g() % valid.size()];
+            const Vec3d c0 = vol.nominal_position(p);
+            for (int k = 0; k < 3; ++k) pts.push_back(float(c0[k] + u(g) * vol.spacing));
+            const Vec3f d = normalize(Vec3f{u(g), u(g), u(g)});
+            nrm.insert(nrm.end(), {d.x, d.y, d.z});
+        }
+        auto time_ns = [&](const rt::Volume& v, const rt::SampleOptions& o) {
+            std::vector<double> runs;
+            float sink = 0;
+            for (int r = 0; r < 5; ++r) {
+                const auto t0 = std::chrono::steady_clock::now();
+                for (size_t i = 0; i < n; ++i) {
+                    const size_t k = (i % 4096) * 3;
+                    float rgb[3];
+                    v.sample(&pts[k], &nrm[k], rgb, o);
+                    sink += rgb[1];
+                }
+                runs.push_back(std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count() / double(n));
+            }
+            if (sink == 12345.678f) std::printf(" ");
+            return median(runs);
+        };
+        rt::SampleOptions tv, sh;
+        sh.use_sh1 = true;
+        const double ns_t = time_ns(a.vol, tv), ns_s = time_ns(b.vol, sh), ns_h = time_ns(c.vol, tv);
+        std::printf("volume %s: %llu probes\n", argv[1], (unsigned long long)s1.probes);
+        std::printf("T-vector float: %.1f ns/sample, %.1f bytes/probe (payload %.1f)\n", ns_t, double(s1.bytes) / s1.probes,
+                    double(s1.payload_bytes) / s1.probes);
+        std::printf("T-vector half:  %.1f ns/sample, %.1f bytes/probe (payload %.1f)\n", ns_h, double(s3.bytes) / s3.probes,
+                    double(s3.payload_bytes) / s3.probes);
+        std::printf("SH L1 float:    %.1f ns/sample, %.1f bytes/probe (payload %.1f, T-vector included)\n", ns_s,
+                    double(s2.bytes) / s2.probes, double(s2.payload_bytes) / s2.probes);
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "bench_runtime: %s\n", e.what());
+        return 1;
+    }
+}

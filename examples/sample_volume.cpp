@@ -1,0 +1,44 @@
+// Minimal use of the runtime header: load a .nvdb exported by `tprobe export` and print the
+// irradiance at a point. Build: c++ -std=c++17 -I include sample_volume.cpp (NanoVDB.h on the path).
+//   sample_volume VOLUME.nvdb X Y Z [NX NY NZ]
+#include <tprobe/runtime.hpp>
+
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iterator>
+#include <vector>
+
+int main(int argc, char** argv) {
+    if (argc < 5) {
+        std::fprintf(stderr, "usage: sample_volume VOLUME.nvdb X Y Z [NX NY NZ]\n");
+        return 2;
+    }
+    std::ifstream f(argv[1], std::ios::binary);
+    if (!f) {
+        std::fprintf(stderr, "sample_volume: cannot open %s\n", argv[1]);
+        return 1;
+    }
+    // NanoVDB grids must be 32-byte aligned: read into an aligned buffer.
+    const std::vector<char> file((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    std::vector<unsigned char> storage(file.size() + 32);
+    unsigned char* data = storage.data() + (32 - reinterpret_cast<std::uintptr_t>(storage.data()) % 32) % 32;
+    std::copy(file.begin(), file.end(), data);
+
+    tprobe::rt::Volume vol;
+    const tprobe::rt::Status s = vol.load(data, file.size());
+    if (s != tprobe::rt::Status::ok) {
+        std::fprintf(stderr, "sample_volume: %s: %s\n", argv[1], tprobe::rt::status_text(s));
+        return 1;
+    }
+    const float p[3] = {float(std::atof(argv[2])), float(std::atof(argv[3])), float(std::atof(argv[4]))};
+    const float n[3] = {argc > 7 ? float(std::atof(argv[5])) : 0.0f, argc > 7 ? float(std::atof(argv[6])) : 1.0f,
+                        argc > 7 ? float(std::atof(argv[7])) : 0.0f};
+    float rgb[3];
+    if (!vol.sample(p, n, rgb)) {
+        std::printf("no valid probe around the point\n");
+        return 0;
+    }
+    std::printf("%u probes, spacing %g; irradiance %g %g %g W m^-2\n", vol.probe_count(), vol.spacing(), rgb[0], rgb[1], rgb[2]);
+    return 0;
+}

@@ -1,0 +1,81 @@
+// The GLSL runtime: glslangValidator compiles it, and the same PNanoVDB address arithmetic it uses,
+// compiled here as C (PNanoVDB's C mode), finds the same probes and payload as the C++ header.
+#include "cli_helpers.hpp"
+
+#include <tprobe/bake.hpp>
+#include <tprobe/export.hpp>
+#include <tprobe/runtime.hpp>
+#include <tprobe/scene.hpp>
+
+#define PNANOVDB_C
+#define PNANOVDB_BUF_BOUNDS_CHECK
+#include <nanovdb/PNanoVDB.h>
+
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cstdlib>
+#include <random>
+
+using namespace tprobe;
+
+TEST_CASE("glsl: runtime.glsl compiles with glslangValidator", "[glsl]") {
+    if (std::system("command -v glslangValidator >/dev/null 2>&1") != 0) {
+        WARN("SKIPPED: glslangValidator not installed (Debian package glslang-tools)");
+        SUCCEED();
+        return;
+    }
+    const std::string out = tprobe_test::temp_dir("glsl") + "/sample.spv";
+    const std::string cmd = "glslangValidator -V -I" + tprobe_test::source_path("include") + " -I/usr/include/nanovdb " +
+                            tprobe_test::source_path("tests/glsl/sample_volume.comp") + " -o " + out + " >/dev/null 2>&1";
+    REQUIRE(std::system(cmd.c_str()) == 0);
+    CHECK(tprobe_test::read_bytes(out).size() > 1000);
+}
+
+TEST_CASE("glsl: PNanoVDB (as C) reads the same probes and payload as the C++ runtime", "[glsl]") {
+    const Scene s = load_scene(tprobe_test::source_path("scenes/two-rooms/two-rooms.json"));
+    BakeOptions o;
+    o.rays = 16;
+    o = resolve_options(s, o);
+    BakeStats st;
+    const ProbeVolume vol = bake(s, o, st);
+    ExportOptions eo;
+    eo.half = true;
+    ExportStats es;
+    const std::string bytes = export_nanovdb_bytes(vol, eo, es);
+    std::vector<std::uint32_t> words((bytes.size() + 3) / 4);
+    std::memcpy(words.data(), bytes.data(), bytes.size());
+    rt::Volume rv;
+    REQUIRE(rv.load(words.data(), bytes.size()) == rt::Status::ok);
+    // The GPU sees the grid bytes only (the file from offset 64).
+    pnanovdb_buf_t buf = pnanovdb_make_buf(words.data() + 16, words.size() - 16);
+    pnanovdb_grid_handle_t grid{pnanovdb_address_null()};
+    // As tprobe_payload_address in runtime.glsl: blind data offset relative to its metadata.
+    const pnanovdb_gridblindmetadata_handle_t meta = pnanovdb_grid_get_gridblindmetadata(buf, grid, 0u);
+    const pnanovdb_address_t pl = pnanovdb_address_offset64(meta.address, pnanovdb_int64_as_uint64(pnanovdb_gridblindmetadata_get_byte_offset(buf, meta)));
+    CHECK(pnanovdb_read_uint32(buf, pnanovdb_address_offset(pl, 8u)) == rv.probe_count());
+    CHECK(pnanovdb_read_float(buf, pnanovdb_address_offset(pl, 28u)) == rv.spacing());
+    pnanovdb_root_handle_t root = pnanovdb_tree_get_root(buf, pnanovdb_grid_get_tree(buf, grid));
+    pnanovdb_readaccessor_t acc;
+    pnanovdb_readaccessor_init(&acc, root);
+    const auto* cgrid = reinterpret_cast<const rt::Volume::GridT*>(reinterpret_cast<const unsigned char*>(words.data()) + 64);
+    auto cacc = cgrid->getAccessor();
+    int found = 0;
+    for (const ProbeRecord& p : vol.probes) {
+        pnanovdb_coord_t ijk{p.i, p.j, p.k};
+        const pnanovdb_address_t va = pnanovdb_readaccessor_get_value_address(PNANOVDB_GRID_TYPE_UINT32, buf, &acc, &ijk);
+        const std::uint32_t idx = pnanovdb_read_uint32(buf, va);
+        REQUIRE(idx == cacc.getValue(nanovdb::Coord(p.i, p.j, p.k)));
+        if (!idx) continue;
+        ++found;
+        // Y of the record, read as the shader does (half word select), against the stored value.
+        const std::uint32_t stride = pnanovdb_read_uint32(buf, pnanovdb_address_offset(pl, 32u));
+        const pnanovdb_address_t rec = pnanovdb_address_offset_product(pnanovdb_address_offset(pl, 64u), stride, idx - 1u);
+        const std::uint32_t byte = 4u + 2u * 3u;
+        const std::uint32_t word = pnanovdb_read_uint32(buf, pnanovdb_address_offset(rec, byte & ~3u));
+        const std::uint16_t hb = std::uint16_t((byte & 2u) ? (word >> 16) : (word & 0xffffu));
+        const float Y = rt::half_to_float(hb) / rv.payload()->exposure;
+        REQUIRE(Y == Approx(p.t.Y).epsilon(1e-3).margin(1e-6));
+    }
+    CHECK(found == int(rv.probe_count()));
+}
