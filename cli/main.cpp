@@ -2,10 +2,13 @@
 // error arrives here as a tprobe::Error and leaves as one line on stderr and exit status 1.
 #include <tprobe/bake.hpp>
 #include <tprobe/denoise.hpp>
+#include <tprobe/color.hpp>
 #include <tprobe/error.hpp>
+#include <tprobe/image.hpp>
 #include <tprobe/export.hpp>
 #include <tprobe/memory.hpp>
 #include <tprobe/query.hpp>
+#include <tprobe/render.hpp>
 #include <tprobe/scene.hpp>
 #include <tprobe/version.hpp>
 #include <tprobe/volume_io.hpp>
@@ -16,6 +19,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
+#include <iterator>
 #include <memory>
 #include <string>
 #include <unistd.h>
@@ -128,6 +133,59 @@ int run_info(const std::string& path) {
     return 0;
 }
 
+std::string strip_extension(const std::string& p) {
+    const auto dot = p.find_last_of('.'), slash = p.find_last_of('/');
+    return dot != std::string::npos && (slash == std::string::npos || dot > slash) ? p.substr(0, dot) : p;
+}
+
+int run_render(const std::string& scene_path, const std::string& nvdb, const std::string& camera_name, const std::string& from,
+               const std::string& at, double fov, const std::string& out, RenderOptions ro, bool reference, bool diff, bool quiet) {
+    const Scene scene = load_scene(scene_path);
+    Camera cam;
+    if (!camera_name.empty()) {
+        bool found = false;
+        std::string names;
+        for (const auto& c : scene.cameras) {
+            names += (names.empty() ? "" : ", ") + c.first;
+            if (c.first == camera_name) cam = c.second, found = true;
+        }
+        if (!found) throw Error(scene_path + ": --camera: no camera named '" + camera_name + "' (the scene has: " + (names.empty() ? "none" : names) + ")");
+    } else {
+        if (from.empty() || at.empty()) throw Error("render: give --camera NAME or both --look-from and --look-at");
+        cam.from = parse_triple(from, "--look-from");
+        cam.at = parse_triple(at, "--look-at");
+        cam.fov_deg = fov;
+        if (!(length(cam.at - cam.from) > 0)) throw Error("render: --look-from and --look-at must differ");
+    }
+    std::ifstream f(nvdb, std::ios::binary);
+    if (!f) throw Error(nvdb + ": cannot open volume");
+    const std::vector<char> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    std::vector<unsigned char> storage(bytes.size() + 32);
+    unsigned char* data = storage.data() + (32 - reinterpret_cast<std::uintptr_t>(storage.data()) % 32) % 32;
+    std::copy(bytes.begin(), bytes.end(), data);
+    rt::Volume vol;
+    const rt::Status st = vol.load(data, bytes.size());
+    if (st != rt::Status::ok) throw Error(nvdb + ": " + rt::status_text(st));
+    const std::string base = strip_extension(out);
+    const Image lit = render_probe_lit(scene, vol, cam, ro);
+    save_image(lit, base + ".exr");
+    const float k = display_exposure(lit);
+    save_image(exposed(lit, k), base + ".png");
+    if (!quiet) std::printf("wrote      %s.exr and .png (probe-lit)\n", base.c_str());
+    if (reference || diff) {
+        const Image ref = render_reference(scene, cam, ro);
+        save_image(ref, base + "-reference.exr");
+        save_image(exposed(ref, k), base + "-reference.png"); // the probe-lit image's exposure, to compare by eye
+        if (!quiet) std::printf("wrote      %s-reference.exr and .png (%d spp path-traced)\n", base.c_str(), ro.reference_spp);
+        if (diff) {
+            double mean = 0;
+            save_image(error_heatmap(lit, ref, mean), base + "-diff.png");
+            if (!quiet) std::printf("wrote      %s-diff.png; mean relative error of luma %.4f\n", base.c_str(), mean);
+        }
+    }
+    return 0;
+}
+
 void print_rgb_json(const char* key, const Vec3d& v, bool last = false) {
     std::printf("\"%s\": [%.9g, %.9g, %.9g]%s", key, v.x, v.y, v.z, last ? "" : ", ");
 }
@@ -181,6 +239,27 @@ int main(int argc, char** argv) {
         ->check(CLI::IsMember({"tvec", "sh1", "all"}));
     export_cmd->add_flag("--quiet", quiet, "print nothing but errors");
 
+    auto* render_cmd = app.add_subcommand("render", "render a scene lit by a probe volume (.nvdb), optionally next to a path-traced reference");
+    std::string nvdb, camera_name, look_from, look_at;
+    double fov = 45;
+    RenderOptions ro;
+    bool ref_img = false, diff_img = false;
+    render_cmd->add_option("scene", scene_path, "scene file (.json)")->required();
+    render_cmd->add_option("--volume", nvdb, "probe volume exported by tprobe export (.nvdb)")->required();
+    render_cmd->add_option("--camera", camera_name, "a camera named in the scene's 'cameras'");
+    render_cmd->add_option("--look-from", look_from, "camera position X,Y,Z");
+    render_cmd->add_option("--look-at", look_at, "camera target X,Y,Z");
+    render_cmd->add_option("--fov", fov, "vertical field of view in degrees (default 45)")->check(CLI::Range(1.0, 170.0));
+    render_cmd->add_option("-o,--output", out, "output image (.exr; a tone-mapped .png is written beside it)")->required();
+    render_cmd->add_option("--width", ro.width, "pixels (default 320)")->check(CLI::Range(1, 8192));
+    render_cmd->add_option("--height", ro.height, "pixels (default 320)")->check(CLI::Range(1, 8192));
+    render_cmd->add_option("--spp", ro.reference_spp, "reference samples per pixel (default 64)")->check(CLI::Range(1, 1 << 20));
+    render_cmd->add_flag("--reference", ref_img, "also path-trace the same view (OUT-reference.exr/.png)");
+    render_cmd->add_flag("--diff", diff_img, "also write a relative-error heat map against the reference (OUT-diff.png)");
+    render_cmd->add_flag("--probes", ro.draw_probes, "draw the valid probes as small spheres shaded by their stored lighting");
+    render_cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
+    render_cmd->add_flag("--quiet", quiet, "print nothing but errors");
+
     auto* info_cmd = app.add_subcommand("info", "print what a volume holds");
     std::string vol_path;
     info_cmd->add_option("volume", vol_path, "volume (.vdb)")->required();
@@ -228,6 +307,11 @@ int main(int argc, char** argv) {
             return 0;
         }
         if (*info_cmd) return run_info(vol_path);
+        if (*render_cmd) {
+            const Scene sc = load_scene(scene_path);
+            ro.bounces = sc.bake.bounces;
+            return run_render(scene_path, nvdb, camera_name, look_from, look_at, fov, out, ro, ref_img, diff_img, quiet);
+        }
         if (*export_cmd) {
             ExportOptions eo;
             eo.half = precision == "half";

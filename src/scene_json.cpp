@@ -188,7 +188,22 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
     scene.path = file;
     std::vector<std::string> files;
     const JsonNode root(doc, "", file);
-    root.expect_object({"version", "materials", "objects", "lights", "environment", "probes", "bake", "description"});
+    root.expect_object({"version", "materials", "objects", "lights", "environment", "probes", "bake", "description", "cameras"});
+    if (root.has("cameras")) {
+        const JsonNode cs = root.at("cameras");
+        if (!cs.raw().is_object()) cs.fail("expected an object mapping names to cameras");
+        for (auto it = cs.raw().begin(); it != cs.raw().end(); ++it) {
+            const JsonNode c(it.value(), "cameras." + it.key(), file);
+            c.expect_object({"from", "at", "up", "fov_deg"});
+            Camera cam;
+            cam.from = c.at("from").vec3();
+            cam.at = c.at("at").vec3();
+            if (c.has("up")) cam.up = c.at("up").direction();
+            if (c.has("fov_deg")) cam.fov_deg = c.at("fov_deg").number(1, 170);
+            if (!(length(cam.at - cam.from) > 0)) c.fail("'from' and 'at' must differ");
+            scene.cameras.push_back({it.key(), cam});
+        }
+    }
     if (root.has("version") && root.at("version").integer(1, 1000) != 1)
         root.at("version").fail("this tprobe reads scene format version 1");
     if (root.has("description")) root.at("description").string();

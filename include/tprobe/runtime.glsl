@@ -63,7 +63,8 @@ float tprobe_decode_ratio(uint decode, vec3 u, vec3 N) {
 }
 
 // RGB irradiance (W m^-2) at world position pos for unit normal n; black where no valid probe.
-vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool backface_weight) {
+// normal_bias in spacings (runtime.hpp default 0.25), backface_floor default 0.2.
+vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool backface_weight, float backface_floor) {
     pnanovdb_grid_handle_t grid;
     grid.address = pnanovdb_address_null();
     pnanovdb_address_t pl = tprobe_payload_address(buf, grid);
@@ -98,12 +99,14 @@ vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool
         if (idx == 0u || idx > count) continue;
         pnanovdb_address_t rec = pnanovdb_address_offset_product(records, stride, idx - 1u);
         if ((tprobe_read_u32(buf, rec) & 1u) == 0u) continue;
-        if (backface_weight) { // DDGI: ((dot(dir, n) + 1)/2)^2 + 0.2
-            vec3 to = vec3(ijk) * h - p;
+        if (backface_weight) { // runtime.hpp: DDGI's cosine term, and a cut behind the tangent plane
+            vec3 probe = vec3(ijk) * h;
+            vec3 to = probe - p;
             float d2 = dot(to, to);
             float c01 = d2 > 0.0 ? (dot(to, n) * inversesqrt(d2) + 1.0) * 0.5 : 1.0;
             float cw = max(0.0001, c01);
-            w *= cw * cw + 0.2;
+            w *= cw * cw + backface_floor;
+            if (dot(probe - pos, n) < 0.0) w *= 1e-6;
         }
         for (uint k = 0u; k < 6u; ++k) T[k] += w * tprobe_record_scalar(buf, rec, k, prec, inv_exposure);
         wsum += w;

@@ -126,6 +126,10 @@ inline float half_to_float(std::uint16_t h) {
 struct SampleOptions {
     float normal_bias = 0.25f;  // move the lookup point this many spacings along the normal
     bool backface_weight = true;// DDGI: weight probes behind the surface down
+    // DDGI adds 0.2; we keep it, and instead cut probes behind the surface's tangent plane to 1e-6
+    // of their weight: a probe on the far side of two-rooms' 0.1 m wall is 70x brighter than its
+    // neighbours, and the cosine term alone let it light the dark side (README).
+    float backface_floor = 0.2f;
     int decode = -1;            // -1: the volume's convention; else a tprobe::Decode value
     bool use_sh1 = false;       // evaluate SH L1 (linear) instead of the T-vector, if present
 };
@@ -140,6 +144,7 @@ class Volume {
     float spacing() const { return payload_ ? payload_->spacing : 0.0f; }
     bool has_sh1() const { return payload_ && (payload_->channels & kSH1); }
     const PayloadHeader* payload() const { return payload_; }
+    const GridT* grid() const { return grid_; }
 
     // RGB irradiance (W m^-2) at world position p for unit normal n. Returns false (and black) where
     // no valid probe surrounds the point.
@@ -230,7 +235,9 @@ inline Status Volume::load(const void* data, std::size_t size) {
     const unsigned char* g = bytes + h.grid_offset;
     const std::size_t gsize = std::size_t(h.grid_size);
     if (reinterpret_cast<std::uintptr_t>(g) % NANOVDB_DATA_ALIGNMENT != 0) return Status::bad_header; // caller's buffer alignment
+#ifndef TPROBE_RT_FUZZING // the fuzzer skips the checksum so its mutations reach the structural checks
     if (fnv1a64(g, gsize) != h.checksum) return Status::checksum;
+#endif
     const auto* gd = reinterpret_cast<const nanovdb::GridData*>(g);
     if (gd->mMagic != NANOVDB_MAGIC_NUMBER || gd->mVersion.getMajor() != NANOVDB_MAJOR_VERSION_NUMBER ||
         gd->mGridType != nanovdb::GridType::UInt32 || gd->mGridSize != h.grid_size || gd->mBlindMetadataCount != 1)
@@ -292,7 +299,8 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
     if (!grid_) return false;
     const Vec3f n{n_in[0], n_in[1], n_in[2]};
     const float h = payload_->spacing;
-    const Vec3f p = Vec3f{p_in[0], p_in[1], p_in[2]} + n * (o.normal_bias * h);
+    const Vec3f surface{p_in[0], p_in[1], p_in[2]};
+    const Vec3f p = surface + n * (o.normal_bias * h);
     const Vec3f g = p / h;
     const float fx = std::floor(g.x), fy = std::floor(g.y), fz = std::floor(g.z);
     if (!(std::fabs(fx) < 2e9f && std::fabs(fy) < 2e9f && std::fabs(fz) < 2e9f)) return false; // also NaN
@@ -313,12 +321,17 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
         TVectorf pt;
         SHL1RGB<float> ps;
         if (!read_record(idx - 1, pt, want_sh ? &ps : nullptr)) continue;
-        if (o.backface_weight) { // DDGI (Majercik et al. 2019): ((dot(dir, n) + 1)/2)^2 + 0.2
-            const Vec3f to = Vec3f{float(ijk[0]), float(ijk[1]), float(ijk[2])} * h - p;
+        if (o.backface_weight) {
+            const Vec3f probe = Vec3f{float(ijk[0]), float(ijk[1]), float(ijk[2])} * h;
+            // After DDGI (Majercik et al. 2019): ((dot(dir, n) + 1)/2)^2 + floor, from the biased point.
+            const Vec3f to = probe - p;
             const float d2 = dot(to, to); // within a cell of p: no overflow, plain sqrt is safe
             const float c01 = d2 > 0 ? (dot(to, n) / std::sqrt(d2) + 1) * 0.5f : 1.0f;
             const float cw = std::fmax(0.0001f, c01);
-            w *= cw * cw + 0.2f;
+            w *= cw * cw + o.backface_floor;
+            // And a hard cut for probes behind the surface's tangent plane: without DDGI's depth
+            // moments nothing else stops light from a probe on the far side of a thin wall.
+            if (dot(probe - surface, n) < 0) w *= 1e-6f;
         }
         accumulate(t, pt, w);
         if (want_sh)

@@ -62,8 +62,14 @@ struct BakeSettings {
     std::uint64_t seed = 1;
 };
 
+struct Camera {
+    Vec3d from{0, 0, 1}, at{0, 0, 0}, up{0, 1, 0};
+    double fov_deg = 45; // vertical field of view
+};
+
 struct Scene {
     std::string path; // the scene file, for messages
+    std::vector<std::pair<std::string, Camera>> cameras;
     std::vector<Vec3f> positions;
     std::vector<float> uvs; // 2 per vertex (0 where the mesh has none)
     std::vector<std::uint32_t> indices; // 3 per triangle

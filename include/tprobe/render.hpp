@@ -1,0 +1,30 @@
+// tprobe: pictures of probe lighting. Primary rays from a pinhole camera; a diffuse surface shows
+// emission + albedo * E / pi with E from the probe volume (the runtime sampler), or, for the
+// reference, the same surfaces path-traced with the baker's transport.
+#pragma once
+
+#include "image.hpp"
+#include "runtime.hpp"
+#include "scene.hpp"
+
+namespace tprobe {
+
+struct RenderOptions {
+    int width = 320, height = 320;
+    int reference_spp = 64;      // path-traced samples per pixel for the reference
+    bool draw_probes = false;    // valid probes as small spheres shaded by their own lighting
+    float probe_radius = 0.12f;  // in spacings
+    std::uint32_t bounces = 4;
+    std::uint64_t seed = 1;
+};
+
+Image render_probe_lit(const Scene& scene, const rt::Volume& vol, const Camera& cam, const RenderOptions& opt);
+Image render_reference(const Scene& scene, const Camera& cam, const RenderOptions& opt);
+// Relative error |a - b| / max(b, 1% of b's mean) of luma as a heat map (black 0, red 10%, yellow
+// 30%, white >= 100%); also returns the mean relative error.
+Image error_heatmap(const Image& a, const Image& b, double& mean_rel_error);
+// Display exposure: the factor that maps the image's 99th-percentile luma to 1 (PNG output).
+float display_exposure(const Image& img);
+Image exposed(const Image& img, float k);
+
+} // namespace tprobe

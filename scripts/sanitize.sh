@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# Builds the test suite with AddressSanitizer + UndefinedBehaviorSanitizer in build-asan/ and runs
+# it. Called by .ci/run after the normal test command.
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+"$root/scripts/setup.sh"
+"$root/scripts/build.sh" "$root/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DTPROBE_SANITIZE=ON
+cd "$root/build-asan"
+# Leaks in TBB's and OpenVDB's process-lifetime singletons are not ours to fix.
+export ASAN_OPTIONS="detect_leaks=0:abort_on_error=1"
+export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+ctest --output-on-failure -j"$(nproc)"
