@@ -3,6 +3,7 @@
 #include <tprobe/bake.hpp>
 #include <tprobe/denoise.hpp>
 #include <tprobe/color.hpp>
+#include <tprobe/compare.hpp>
 #include <tprobe/error.hpp>
 #include <tprobe/image.hpp>
 #include <tprobe/export.hpp>
@@ -260,6 +261,20 @@ int main(int argc, char** argv) {
     render_cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
     render_cmd->add_flag("--quiet", quiet, "print nothing but errors");
 
+    auto* compare_cmd = app.add_subcommand("compare", "accuracy of every representation and decode against tprobe reference");
+    std::string volume_in, denoised_in, format = "md";
+    EvalSettings es;
+    std::uint32_t compare_rays = 0;
+    compare_cmd->add_option("scene", scene_path, "scene file (.json)")->required();
+    compare_cmd->add_option("--volume", volume_in, "a baked volume (.vdb) of this scene; default: bake one");
+    compare_cmd->add_option("--denoised", denoised_in, "also measure this denoised volume (.vdb)");
+    compare_cmd->add_option("--rays", compare_rays, "rays per probe when baking (default: the scene's)")->check(CLI::Range(1u, 1u << 24));
+    compare_cmd->add_option("--points", es.points, "evaluation points, half at probe centres (default 64)")->check(CLI::Range(std::size_t(1), std::size_t(100000)));
+    compare_cmd->add_option("--normals", es.normals, "spherical Fibonacci normals per point (default 6)")->check(CLI::Range(1, 1024));
+    compare_cmd->add_option("--ref-samples", es.ref_samples, "reference samples per lookup (default 4096)");
+    compare_cmd->add_option("--format", format, "md (default), csv or json")->check(CLI::IsMember({"md", "csv", "json"}));
+    compare_cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
+
     auto* info_cmd = app.add_subcommand("info", "print what a volume holds");
     std::string vol_path;
     info_cmd->add_option("volume", vol_path, "volume (.vdb)")->required();
@@ -307,6 +322,54 @@ int main(int argc, char** argv) {
             return 0;
         }
         if (*info_cmd) return run_info(vol_path);
+        if (*compare_cmd) {
+            const Scene sc = load_scene(scene_path);
+            ProbeVolume vol;
+            if (!volume_in.empty()) vol = read_volume(volume_in);
+            else {
+                BakeOptions bo;
+                bo.rays = compare_rays;
+                bo = resolve_options(sc, bo);
+                BakeStats bs;
+                vol = bake(sc, bo, bs);
+            }
+            es.bounces = sc.bake.bounces;
+            const std::vector<EvalPoint> pts = make_eval_points(sc, vol, es);
+            std::vector<std::pair<std::string, const ProbeVolume*>> vols{{"raw", &vol}};
+            ProbeVolume den;
+            if (!denoised_in.empty()) {
+                den = read_volume(denoised_in);
+                vols.push_back({"denoised", &den});
+            }
+            if (format == "md") {
+                std::printf("%zu lookups, reference %llu samples each (luma of RGB irradiance)\n\n", pts.size(), (unsigned long long)es.ref_samples);
+                std::printf("| volume | representation | floats/probe | bytes/probe (float, half) | RMSE | rel. RMSE | sMAPE | max error | bias | rel. RMSE at centres | between |\n");
+                std::printf("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+            } else if (format == "csv") {
+                std::printf("volume,representation,floats,bytes_float,bytes_half,rmse,rel_rmse,smape,max_err,bias,rel_rmse_centre,rel_rmse_between\n");
+            } else {
+                std::printf("[");
+            }
+            bool first = true;
+            for (const auto& v : vols)
+                for (Basis b : all_bases()) {
+                    const ErrorFigures f = measure_error(*v.second, b, pts);
+                    const int fl = basis_floats(b);
+                    if (format == "md")
+                        std::printf("| %s | %s | %d | %d, %d | %.4g | %.4f | %.4f | %.4g | %.4f | %.4f | %.4f |\n", v.first.c_str(), basis_name(b), fl, 4 * fl,
+                                    2 * fl, f.rmse, f.rel_rmse, f.smape, f.max_err, f.bias, f.rel_rmse_centre, f.rel_rmse_between);
+                    else if (format == "csv")
+                        std::printf("%s,%s,%d,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g\n", v.first.c_str(), basis_name(b), fl, 4 * fl, 2 * fl, f.rmse,
+                                    f.rel_rmse, f.smape, f.max_err, f.bias, f.rel_rmse_centre, f.rel_rmse_between);
+                    else
+                        std::printf("%s{\"volume\": \"%s\", \"representation\": \"%s\", \"floats\": %d, \"rmse\": %.6g, \"rel_rmse\": %.6g, \"smape\": %.6g, \"max_err\": %.6g, \"bias\": %.6g, \"rel_rmse_centre\": %.6g, \"rel_rmse_between\": %.6g}",
+                                    first ? "" : ", ", v.first.c_str(), basis_name(b), fl, f.rmse, f.rel_rmse, f.smape, f.max_err, f.bias, f.rel_rmse_centre,
+                                    f.rel_rmse_between);
+                    first = false;
+                }
+            if (format == "json") std::printf("]\n");
+            return 0;
+        }
         if (*render_cmd) {
             const Scene sc = load_scene(scene_path);
             ro.bounces = sc.bake.bounces;
@@ -316,12 +379,12 @@ int main(int argc, char** argv) {
             ExportOptions eo;
             eo.half = precision == "half";
             eo.sh1 = export_basis != "tvec";
-            ExportStats es;
-            export_nanovdb(read_volume(in_path), out, eo, es);
+            ExportStats xs;
+            export_nanovdb(read_volume(in_path), out, eo, xs);
             if (!quiet)
                 std::printf("exported   %llu probes, %llu bytes (%.1f bytes per probe; payload %.1f), %s, exposure %g\nwrote      %s\n",
-                            (unsigned long long)es.probes, (unsigned long long)es.bytes, double(es.bytes) / double(es.probes),
-                            double(es.payload_bytes) / double(es.probes), eo.half ? "half" : "float", es.exposure, out.c_str());
+                            (unsigned long long)xs.probes, (unsigned long long)xs.bytes, double(xs.bytes) / double(xs.probes),
+                            double(xs.payload_bytes) / double(xs.probes), eo.half ? "half" : "float", xs.exposure, out.c_str());
             return 0;
         }
         if (*query_cmd) {

@@ -53,8 +53,8 @@ std::vector<EvalPoint> make_eval_points(const Scene& scene, const ProbeVolume& v
 
 ErrorFigures measure_error(const ProbeVolume& vol, Basis basis, const std::vector<EvalPoint>& pts) {
     ErrorFigures f;
-    double se = 0, sref = 0, ssm = 0, sratio = 0, se_c = 0, se_b = 0, sref_c = 0, sref_b = 0;
-    std::size_t nratio = 0, nc = 0, nbw = 0;
+    double se = 0, sref = 0, ssm = 0, sratio = 0, ssum_ref = 0, se_c = 0, se_b = 0, sref_c = 0, sref_b = 0;
+    std::size_t nc = 0, nbw = 0;
     for (const EvalPoint& e : pts) {
         double est = 0;
         try {
@@ -66,7 +66,7 @@ ErrorFigures measure_error(const ProbeVolume& vol, Basis basis, const std::vecto
         se += d * d;
         sref += ref;
         ssm += (std::fabs(est) + std::fabs(ref)) > 0 ? 2 * std::fabs(d) / (std::fabs(est) + std::fabs(ref)) : 0.0;
-        if (ref > 0) sratio += est / ref, ++nratio;
+        sratio += est, ssum_ref += ref;
         f.max_err = std::max(f.max_err, std::fabs(d));
         if (e.at_probe) se_c += d * d, sref_c += ref, ++nc;
         else se_b += d * d, sref_b += ref, ++nbw;
@@ -77,7 +77,7 @@ ErrorFigures measure_error(const ProbeVolume& vol, Basis basis, const std::vecto
     f.rmse = std::sqrt(se / n);
     f.rel_rmse = sref > 0 ? f.rmse / (sref / n) : 0;
     f.smape = ssm / n;
-    f.bias = nratio ? sratio / double(nratio) : 1;
+    f.bias = ssum_ref > 0 ? sratio / ssum_ref : 1; // ratio of means: robust to lookups near zero
     f.rel_rmse_centre = nc && sref_c > 0 ? std::sqrt(se_c / double(nc)) / (sref_c / double(nc)) : 0;
     f.rel_rmse_between = nbw && sref_b > 0 ? std::sqrt(se_b / double(nbw)) / (sref_b / double(nbw)) : 0;
     return f;

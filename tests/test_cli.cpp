@@ -12,6 +12,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <sstream>
 
 using namespace tprobe_test;
 
@@ -180,4 +181,22 @@ TEST_CASE("bake --target-error beats a uniform budget of the same cost on the wo
     CHECK(un.probe_samples >= ad.probe_samples);
     CHECK(ad.rel_err_max < un.rel_err_max); // same cost, lower worst-probe error
     CHECK(ad.uniform_equivalent_rays > per_probe);
+}
+
+TEST_CASE("cli: compare prints one finite row per representation", "[cli][compare]") {
+    const auto r = run_cli("compare " + source_path("scenes/sky-courtyard/sky-courtyard.json") +
+                           " --rays 16 --points 8 --normals 3 --ref-samples 256 --format csv");
+    INFO(r.output);
+    REQUIRE(r.status == 0);
+    std::istringstream lines(r.output);
+    std::string line;
+    std::getline(lines, line);
+    CHECK(line.rfind("volume,representation", 0) == 0);
+    int rows = 0;
+    while (std::getline(lines, line)) {
+        ++rows;
+        CHECK(line.find("nan") == std::string::npos);
+        CHECK(line.find("inf") == std::string::npos);
+    }
+    CHECK(rows == int(tprobe::all_bases().size()));
 }

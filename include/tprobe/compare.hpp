@@ -30,7 +30,7 @@ struct EvalSettings {
 std::vector<EvalPoint> make_eval_points(const Scene& scene, const ProbeVolume& vol, const EvalSettings& s);
 
 struct ErrorFigures {
-    double rmse = 0, rel_rmse = 0, smape = 0, max_err = 0, bias = 1; // on luma of the RGB irradiance
+    double rmse = 0, rel_rmse = 0, smape = 0, max_err = 0, bias = 1; // on luma; bias = mean(est)/mean(ref)
     double rel_rmse_centre = 0, rel_rmse_between = 0;
     std::size_t count = 0;
 };
