@@ -20,9 +20,10 @@ namespace {
 std::string base64(const std::string& in) {
     static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     std::string out;
-    int val = 0, bits = -6;
+    std::uint32_t val = 0;
+    int bits = -6;
     for (unsigned char c : in) {
-        val = (val << 8) + c;
+        val = ((val << 8) | c) & 0xffffffu; // only the last 24 bits are ever needed
         bits += 8;
         while (bits >= 0) {
             out.push_back(t[(val >> bits) & 0x3f]);
