@@ -18,16 +18,12 @@ using namespace tprobe;
 
 namespace {
 struct Loaded {
-    std::vector<unsigned char> storage;
+    rt::AlignedBytes bytes;
     rt::Volume vol;
-    size_t bytes = 0;
 };
 void load(Loaded& l, const std::string& bytes) {
-    l.storage.resize(bytes.size() + 32);
-    unsigned char* d = l.storage.data() + (32 - reinterpret_cast<std::uintptr_t>(l.storage.data()) % 32) % 32;
-    std::copy(bytes.begin(), bytes.end(), d);
-    l.bytes = bytes.size();
-    if (l.vol.load(d, bytes.size()) != rt::Status::ok) throw std::runtime_error("bench_runtime: export did not load");
+    l.bytes.assign(bytes.data(), bytes.size());
+    if (l.vol.load(l.bytes.data(), l.bytes.size()) != rt::Status::ok) throw std::runtime_error("bench_runtime: export did not load");
 }
 double median(std::vector<double> v) {
     std::sort(v.begin(), v.end());

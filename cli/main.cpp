@@ -161,11 +161,9 @@ int run_render(const std::string& scene_path, const std::string& nvdb, const std
     std::ifstream f(nvdb, std::ios::binary);
     if (!f) throw Error(nvdb + ": cannot open volume");
     const std::vector<char> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-    std::vector<unsigned char> storage(bytes.size() + 32);
-    unsigned char* data = storage.data() + (32 - reinterpret_cast<std::uintptr_t>(storage.data()) % 32) % 32;
-    std::copy(bytes.begin(), bytes.end(), data);
+    const rt::AlignedBytes data(bytes.data(), bytes.size());
     rt::Volume vol;
-    const rt::Status st = vol.load(data, bytes.size());
+    const rt::Status st = vol.load(data.data(), data.size());
     if (st != rt::Status::ok) throw Error(nvdb + ": " + rt::status_text(st));
     const std::string base = strip_extension(out);
     const Image lit = render_probe_lit(scene, vol, cam, ro);

@@ -21,12 +21,10 @@ int main(int argc, char** argv) {
     }
     // NanoVDB grids must be 32-byte aligned: read into an aligned buffer.
     const std::vector<char> file((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-    std::vector<unsigned char> storage(file.size() + 32);
-    unsigned char* data = storage.data() + (32 - reinterpret_cast<std::uintptr_t>(storage.data()) % 32) % 32;
-    std::copy(file.begin(), file.end(), data);
+    const tprobe::rt::AlignedBytes data(file.data(), file.size());
 
     tprobe::rt::Volume vol;
-    const tprobe::rt::Status s = vol.load(data, file.size());
+    const tprobe::rt::Status s = vol.load(data.data(), data.size());
     if (s != tprobe::rt::Status::ok) {
         std::fprintf(stderr, "sample_volume: %s: %s\n", argv[1], tprobe::rt::status_text(s));
         return 1;

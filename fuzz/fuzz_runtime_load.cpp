@@ -8,12 +8,9 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
     // The runtime's contract asks for a 32-byte aligned buffer; give it one.
-    static std::vector<unsigned char> storage;
-    storage.resize(size + 32);
-    unsigned char* buf = storage.data() + (32 - reinterpret_cast<std::uintptr_t>(storage.data()) % 32) % 32;
-    if (size) std::memcpy(buf, data, size);
+    const tprobe::rt::AlignedBytes buf(data, size);
     tprobe::rt::Volume vol;
-    if (vol.load(buf, size) != tprobe::rt::Status::ok) return 0;
+    if (vol.load(buf.data(), buf.size()) != tprobe::rt::Status::ok) return 0;
     const float n[3] = {0, 1, 0};
     for (int i = 0; i < 16; ++i) {
         const float p[3] = {float(i) * 37.0f, float(i % 4) * 91.0f, float(i % 7) * 53.0f};

@@ -21,11 +21,6 @@ namespace tprobe {
 
 namespace {
 
-std::uint64_t probe_key(const ProbeRecord& p) {
-    return hash_combine(hash_combine(mix64(std::uint64_t(std::uint32_t(p.i))), std::uint64_t(std::uint32_t(p.j))),
-                        std::uint64_t(std::uint32_t(p.k)));
-}
-
 constexpr float kUniformPdf = float(1.0 / (4 * kPi));
 float mis_weight(float a, float b) { // power heuristic
     const float a2 = a * a, b2 = b * b;
@@ -98,7 +93,7 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
                 ++done;
                 continue;
             }
-            const std::uint64_t key = hash_combine(opt.seed, probe_key(p));
+            const std::uint64_t key = hash_combine(opt.seed, probe_key(p.i, p.j, p.k));
             const Vec3f pos(vol.position(p));
             ProbeAccumulator acc;
             // One batch of `count` stratified directions (spherical Fibonacci under a random

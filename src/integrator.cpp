@@ -45,10 +45,9 @@ Integrator::Integrator(const Scene& scene, const Tracer& tracer, std::uint32_t b
     if (!emitter_cdf_.empty()) emitter_cdf_.back() = 1.0f;
 }
 
-Vec3f Integrator::albedo_at(const Hit& h) const {
-    const Material& m = scene_.materials[scene_.tri_material[h.prim]];
+Vec3f surface_albedo(const Scene& s, const Hit& h) {
+    const Material& m = s.materials[s.tri_material[h.prim]];
     if (m.albedo_texture < 0) return m.albedo;
-    const auto& s = scene_;
     const std::uint32_t i0 = s.indices[3 * h.prim], i1 = s.indices[3 * h.prim + 1], i2 = s.indices[3 * h.prim + 2];
     const float w0 = 1 - h.u - h.v;
     const float u = s.uvs[2 * i0] * w0 + s.uvs[2 * i1] * h.u + s.uvs[2 * i2] * h.v;
@@ -173,7 +172,7 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
             }
         }
         if (depth > bounces_) break;
-        const Vec3f albedo = albedo_at(h);
+        const Vec3f albedo = surface_albedo(scene_, h);
         if (!(max3(albedo) > 0)) break;
         const Vec3f f = albedo * float(1.0 / kPi);
         const Vec3f sp = tracer_.spawn(p, n, h.prim);

@@ -15,11 +15,6 @@ namespace {
 
 constexpr std::uint32_t kPlacementRays = 64;
 
-std::uint64_t probe_key(std::int32_t i, std::int32_t j, std::int32_t k) {
-    return hash_combine(hash_combine(mix64(std::uint64_t(std::uint32_t(i))), std::uint64_t(std::uint32_t(j))),
-                        std::uint64_t(std::uint32_t(k)));
-}
-
 struct RayStats {
     std::uint32_t back = 0;
     float nearest_back = INFINITY, nearest_front = INFINITY;

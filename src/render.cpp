@@ -36,16 +36,6 @@ Vec3f ray_dir(const CameraFrame& f, float px, float py, int w, int h) {
     return normalize(f.forward + f.right * sx + f.up * sy);
 }
 
-Vec3f albedo_of(const Scene& s, const Hit& h) {
-    const Material& m = s.materials[s.tri_material[h.prim]];
-    if (m.albedo_texture < 0) return m.albedo;
-    const std::uint32_t i0 = s.indices[3 * h.prim], i1 = s.indices[3 * h.prim + 1], i2 = s.indices[3 * h.prim + 2];
-    const float w0 = 1 - h.u - h.v;
-    const float u = s.uvs[2 * i0] * w0 + s.uvs[2 * i1] * h.u + s.uvs[2 * i2] * h.v;
-    const float v = s.uvs[2 * i0 + 1] * w0 + s.uvs[2 * i1 + 1] * h.u + s.uvs[2 * i2 + 1] * h.v;
-    return m.albedo * s.textures[size_t(m.albedo_texture)].sample_bilinear(u, v);
-}
-
 // Valid probe centres of a runtime volume (for --probes), from its NanoVDB leaves.
 std::vector<Vec3f> probe_centres(const rt::Volume& vol, const unsigned char* grid_bytes) {
     std::vector<Vec3f> out;
@@ -63,6 +53,14 @@ std::vector<Vec3f> probe_centres(const rt::Volume& vol, const unsigned char* gri
 
 } // namespace
 
+static Image blank_image(int w, int h) {
+    Image img;
+    img.width = w;
+    img.height = h;
+    img.pixels.assign(size_t(w) * size_t(h), Vec3f{});
+    return img;
+}
+
 Image render_probe_lit(const Scene& scene, const rt::Volume& vol, const Camera& cam, const RenderOptions& opt) {
     if (!vol.loaded()) throw Error("render: the probe volume is not loaded");
     Tracer tracer(scene);
@@ -70,10 +68,7 @@ Image render_probe_lit(const Scene& scene, const rt::Volume& vol, const Camera& 
     std::vector<Vec3f> probes;
     if (opt.draw_probes) probes = probe_centres(vol, nullptr);
     const float r = opt.probe_radius * vol.spacing();
-    Image img;
-    img.width = opt.width;
-    img.height = opt.height;
-    img.pixels.assign(size_t(opt.width) * size_t(opt.height), Vec3f{});
+    Image img = blank_image(opt.width, opt.height);
     tbb::parallel_for(tbb::blocked_range<int>(0, opt.height), [&](const tbb::blocked_range<int>& rows) {
         for (int y = rows.begin(); y != rows.end(); ++y)
             for (int x = 0; x < opt.width; ++x) {
@@ -110,7 +105,7 @@ Image render_probe_lit(const Scene& scene, const rt::Volume& vol, const Camera& 
                         const float pp[3] = {p.x, p.y, p.z}, nn[3] = {n.x, n.y, n.z};
                         float e[3];
                         vol.sample(pp, nn, e);
-                        out = m.emission + albedo_of(scene, h) * Vec3f{e[0], e[1], e[2]} * float(1.0 / kPi);
+                        out = m.emission + surface_albedo(scene, h) * Vec3f{e[0], e[1], e[2]} * float(1.0 / kPi);
                     }
                 } else {
                     out = EnvironmentLight(scene.env).eval(d);
@@ -125,10 +120,7 @@ Image render_reference(const Scene& scene, const Camera& cam, const RenderOption
     Tracer tracer(scene);
     Integrator integ(scene, tracer, opt.bounces + 1); // the camera hit is one more vertex
     const CameraFrame f = frame(cam, opt.width, opt.height);
-    Image img;
-    img.width = opt.width;
-    img.height = opt.height;
-    img.pixels.assign(size_t(opt.width) * size_t(opt.height), Vec3f{});
+    Image img = blank_image(opt.width, opt.height);
     tbb::parallel_for(tbb::blocked_range<int>(0, opt.height), [&](const tbb::blocked_range<int>& rows) {
         for (int y = rows.begin(); y != rows.end(); ++y)
             for (int x = 0; x < opt.width; ++x) {

@@ -34,15 +34,10 @@ const ProbeVolume& cornell_volume() {
 
 // The file bytes in a 32-byte aligned buffer, as the runtime requires.
 struct Aligned {
-    std::vector<unsigned char> storage;
-    unsigned char* data = nullptr;
-    size_t size = 0;
-    explicit Aligned(const std::string& bytes) : storage(bytes.size() + 64) {
-        auto addr = reinterpret_cast<std::uintptr_t>(storage.data());
-        data = storage.data() + ((32 - addr % 32) % 32);
-        size = bytes.size();
-        std::copy(bytes.begin(), bytes.end(), data);
-    }
+    rt::AlignedBytes bytes;
+    unsigned char* data;
+    size_t size;
+    explicit Aligned(const std::string& b) : bytes(b.data(), b.size()), data(bytes.data()), size(bytes.size()) {}
 };
 
 std::string exported(bool half, bool sh1) {

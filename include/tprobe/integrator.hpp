@@ -39,6 +39,9 @@ struct LightSample {
     float pdf;
 };
 
+// Diffuse albedo at a hit: the material's colour times its texture at the interpolated UV.
+Vec3f surface_albedo(const Scene& scene, const Hit& h);
+
 class Integrator {
   public:
     Integrator(const Scene& scene, const Tracer& tracer, std::uint32_t bounces);
@@ -59,7 +62,6 @@ class Integrator {
     std::uint32_t bounces() const { return bounces_; }
 
   private:
-    Vec3f albedo_at(const Hit& h) const;
     bool sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const;
 
     const Scene& scene_;

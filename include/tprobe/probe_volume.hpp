@@ -2,6 +2,7 @@
 // nominally at world (i h, j h, k h)), each with its payload from the same rays.
 #pragma once
 
+#include "sampling.hpp"
 #include "sh.hpp"
 #include "tvector.hpp"
 #include "vec3.hpp"
@@ -45,6 +46,12 @@ struct ProbeRecord {
     float var_seed = 0;      // the seed's T-only estimate (lower bound), divided by n
     std::uint32_t samples = 0, rejected = 0;
 };
+
+// A probe's random-stream key: a hash of its grid coordinate (seeded further by the bake seed).
+inline std::uint64_t probe_key(std::int32_t i, std::int32_t j, std::int32_t k) {
+    return hash_combine(hash_combine(mix64(std::uint64_t(std::uint32_t(i))), std::uint64_t(std::uint32_t(j))),
+                        std::uint64_t(std::uint32_t(k)));
+}
 
 // Order of probes: by 8^3 leaf block, then by coordinate, matching OpenVDB's leaf traversal.
 inline bool probe_less(std::int32_t ai, std::int32_t aj, std::int32_t ak, std::int32_t bi, std::int32_t bj, std::int32_t bk) {

@@ -38,6 +38,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <vector>
 
 namespace tprobe {
 namespace rt {
@@ -132,6 +133,29 @@ struct SampleOptions {
     float backface_floor = 0.2f;
     int decode = -1;            // -1: the volume's convention; else a tprobe::Decode value
     bool use_sh1 = false;       // evaluate SH L1 (linear) instead of the T-vector, if present
+};
+
+// NanoVDB grids must sit on 32-byte boundaries; this copies file bytes into storage that does.
+class AlignedBytes {
+  public:
+    AlignedBytes() = default;
+    AlignedBytes(const void* bytes, std::size_t n) { assign(bytes, n); }
+    void assign(const void* bytes, std::size_t n) {
+        if (n > (std::size_t(-1) >> 2)) n = 0; // no real file is that large; keeps n + alignment finite
+        storage_.assign(n + NANOVDB_DATA_ALIGNMENT, 0);
+        const auto addr = reinterpret_cast<std::uintptr_t>(storage_.data());
+        data_ = storage_.data() + (NANOVDB_DATA_ALIGNMENT - addr % NANOVDB_DATA_ALIGNMENT) % NANOVDB_DATA_ALIGNMENT;
+        size_ = n;
+        if (n) std::memcpy(data_, bytes, n);
+    }
+    unsigned char* data() { return data_; }
+    const unsigned char* data() const { return data_; }
+    std::size_t size() const { return size_; }
+
+  private:
+    std::vector<unsigned char> storage_;
+    unsigned char* data_ = nullptr;
+    std::size_t size_ = 0;
 };
 
 class Volume {
