@@ -26,7 +26,8 @@ Scene plane_scene(double s, double t) {
     return parse_scene(j.str(), "plane.json", "./");
 }
 
-void check_plane(double s, double t) {
+// Returns how many normals were checked against the analytic answer.
+int check_plane(double s, double t) {
     const Scene sc = plane_scene(s, t);
     const BakeOptions o = resolve_options(sc, BakeOptions{});
     BakeStats st;
@@ -38,19 +39,26 @@ void check_plane(double s, double t) {
     REQUIRE(p.valid);
     for (const ProbeRecord& r : v.probes) REQUIRE((std::isfinite(r.t.Y) && std::isfinite(r.t.v.x) && std::isfinite(r.sh.c[4].y)));
     const double sigma = std::sqrt(p.var_luma) / 4 + 1.25 * std::sqrt(p.var_seed / 3);
+    int checked = 0;
     for (const Vec3d n : {Vec3d{0, 1, 0}, Vec3d{1, 0, 0}, Vec3d{0, -1, 0}}) {
         const double exact = kPi * (1 + n.y) / 2 + kPi * 0.5 * (1 - n.y) / 2;
         CHECK(query_irradiance(v, at, n, Basis::sh1_linear).y == Approx(exact).margin(4 * sigma + 0.01 * exact));
         const ReferenceResult r = reference_irradiance(sc, at, n, 8192, 3, 2);
         CHECK(r.E.y == Approx(exact).margin(5 * r.std_error.y + 0.01 * exact));
+        ++checked;
     }
+    return checked;
 }
 
 } // namespace
 
-TEST_CASE("extremes: a scene 1e5 units from the origin", "[extremes]") { check_plane(1.0, 1e5); }
+TEST_CASE("extremes: a scene 1e5 units from the origin", "[extremes]") {
+    CHECK(check_plane(1.0, 1e5) == 3);
+}
 
-TEST_CASE("extremes: a scene 1e-3 units across", "[extremes]") { check_plane(1e-3 / 2, 0.0); }
+TEST_CASE("extremes: a scene 1e-3 units across", "[extremes]") {
+    CHECK(check_plane(1e-3 / 2, 0.0) == 3);
+}
 
 TEST_CASE("extremes: a sun of 1e5 W m^-2 over a plane", "[extremes]") {
     const Scene sc = parse_scene(R"({"materials": {"m": {"albedo": 0.5}},
