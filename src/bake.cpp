@@ -22,10 +22,6 @@ namespace tprobe {
 namespace {
 
 constexpr float kUniformPdf = float(1.0 / (4 * kPi));
-float mis_weight(float a, float b) { // power heuristic
-    const float a2 = a * a, b2 = b * b;
-    return a2 + b2 > 0 ? a2 / (a2 + b2) : 0.0f;
-}
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -111,11 +107,11 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
                     FirstHit first;
                     const Vec3f L = integ.radiance(pos, d, rng, 0.0f, &first);
                     terms.clear();
-                    terms.push_back({Vec3d(L + first.emitted * mis_weight(kUniformPdf, first.light_pdf)), Vec3d(d), 4 * kPi});
+                    terms.push_back({Vec3d(L + first.emitted * power_heuristic(kUniformPdf, first.light_pdf)), Vec3d(d), 4 * kPi});
                     lights.clear();
                     integ.light_samples(pos, rng, lights);
                     for (const LightSample& ls : lights)
-                        terms.push_back({Vec3d(ls.Le), Vec3d(ls.wi), double(mis_weight(ls.pdf, kUniformPdf)) / double(ls.pdf)});
+                        terms.push_back({Vec3d(ls.Le), Vec3d(ls.wi), double(power_heuristic(ls.pdf, kUniformPdf)) / double(ls.pdf)});
                     direct.clear();
                     integ.direct_lights(pos, rng, direct);
                     for (const DirectLight& dl : direct) terms.push_back({Vec3d(dl.E), Vec3d(dl.dir), 1.0});

@@ -8,10 +8,6 @@
 namespace tprobe {
 
 namespace {
-float power_heuristic(float a, float b) {
-    const float a2 = a * a, b2 = b * b;
-    return a2 + b2 > 0 ? a2 / (a2 + b2) : 0.0f;
-}
 float max3(const Vec3f& v) { return std::max(v.x, std::max(v.y, v.z)); }
 } // namespace
 

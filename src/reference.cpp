@@ -25,7 +25,6 @@ ReferenceResult reference_irradiance(const Scene& scene, const Vec3d& p, const V
     tbb::parallel_for(tbb::blocked_range<std::uint64_t>(0, nblocks, 1), [&](const tbb::blocked_range<std::uint64_t>& r) {
         std::vector<DirectLight> direct;
         std::vector<LightSample> lights;
-        auto mis = [](float a, float b) { return a * a + b * b > 0 ? a * a / (a * a + b * b) : 0.0f; };
         for (std::uint64_t b = r.begin(); b != r.end(); ++b) {
             Vec3d s{}, s2{};
             const std::uint64_t end = std::min(samples, (b + 1) * block);
@@ -37,12 +36,12 @@ ReferenceResult reference_irradiance(const Scene& scene, const Vec3d& p, const V
                 FirstHit first;
                 const float pdf_cos = std::max(0.0f, dot(n, d)) * float(1.0 / kPi);
                 const Vec3f L = integ.radiance(pf, d, rng, 0.0f, &first);
-                Vec3d e = Vec3d(L + first.emitted * mis(pdf_cos, first.light_pdf)) * kPi;
+                Vec3d e = Vec3d(L + first.emitted * power_heuristic(pdf_cos, first.light_pdf)) * kPi;
                 lights.clear();
                 integ.light_samples(pf, rng, lights);
                 for (const LightSample& ls : lights) {
                     const float c = dot(n, ls.wi);
-                    if (c > 0) e += Vec3d(ls.Le) * double(c * mis(ls.pdf, c * float(1.0 / kPi)) / ls.pdf);
+                    if (c > 0) e += Vec3d(ls.Le) * double(c * power_heuristic(ls.pdf, c * float(1.0 / kPi)) / ls.pdf);
                 }
                 direct.clear();
                 integ.direct_lights(pf, rng, direct);

@@ -43,12 +43,15 @@ TEST_CASE("glsl: PNanoVDB (as C) reads the same probes and payload as the C++ ru
     eo.half = true;
     ExportStats es;
     const std::string bytes = export_nanovdb_bytes(vol, eo, es);
-    std::vector<std::uint32_t> words((bytes.size() + 3) / 4);
-    std::memcpy(words.data(), bytes.data(), bytes.size());
+    // 32-byte aligned, as the runtime requires (a plain vector is only 16-byte aligned: the
+    // runtime rejects that with bad_header, which this test once hit at random).
+    rt::AlignedBytes file(bytes.data(), bytes.size());
+    auto* words = reinterpret_cast<std::uint32_t*>(file.data());
+    const size_t nwords = bytes.size() / 4;
     rt::Volume rv;
-    REQUIRE(rv.load(words.data(), bytes.size()) == rt::Status::ok);
+    REQUIRE(rv.load(file.data(), file.size()) == rt::Status::ok);
     // The GPU sees the grid bytes only (the file from offset 64).
-    pnanovdb_buf_t buf = pnanovdb_make_buf(words.data() + 16, words.size() - 16);
+    pnanovdb_buf_t buf = pnanovdb_make_buf(words + 16, nwords - 16);
     pnanovdb_grid_handle_t grid{pnanovdb_address_null()};
     // As tprobe_payload_address in runtime.glsl: blind data offset relative to its metadata.
     const pnanovdb_gridblindmetadata_handle_t meta = pnanovdb_grid_get_gridblindmetadata(buf, grid, 0u);
@@ -58,7 +61,7 @@ TEST_CASE("glsl: PNanoVDB (as C) reads the same probes and payload as the C++ ru
     pnanovdb_root_handle_t root = pnanovdb_tree_get_root(buf, pnanovdb_grid_get_tree(buf, grid));
     pnanovdb_readaccessor_t acc;
     pnanovdb_readaccessor_init(&acc, root);
-    const auto* cgrid = reinterpret_cast<const rt::Volume::GridT*>(reinterpret_cast<const unsigned char*>(words.data()) + 64);
+    const auto* cgrid = reinterpret_cast<const rt::Volume::GridT*>(file.data() + 64);
     auto cacc = cgrid->getAccessor();
     int found = 0;
     for (const ProbeRecord& p : vol.probes) {
@@ -74,7 +77,7 @@ TEST_CASE("glsl: PNanoVDB (as C) reads the same probes and payload as the C++ ru
         const std::uint32_t byte = 4u + 2u * 3u;
         const std::uint32_t word = pnanovdb_read_uint32(buf, pnanovdb_address_offset(rec, byte & ~3u));
         const std::uint16_t hb = std::uint16_t((byte & 2u) ? (word >> 16) : (word & 0xffffu));
-        const float Y = rt::half_to_float(hb) / rv.payload()->exposure;
+        const float Y = half_bits_to_float(hb) / rv.payload()->exposure;
         REQUIRE(Y == Approx(p.t.Y).epsilon(1e-3).margin(1e-6));
     }
     CHECK(found == int(rv.probe_count()));

@@ -1,5 +1,6 @@
 // tprobe runtime: sample a baked probe volume (.nvdb) in your renderer. One header; depends only on
-// the C++17 standard library, NanoVDB.h (NanoVDB 32.x) and tprobe's header-only math core.
+// the C++17 standard library, NanoVDB.h (NanoVDB 32.x) and tprobe's header-only math core
+// (tvector.hpp, sh.hpp, half.hpp and what they include: standard C++ only).
 //
 //     #include <tprobe/runtime.hpp>
 //     std::vector<unsigned char> bytes = ...;               // the whole .nvdb file
@@ -29,6 +30,7 @@
 //   IEEE half (values multiplied by `exposure` before conversion; divide after).
 #pragma once
 
+#include "half.hpp"
 #include "sh.hpp"
 #include "tvector.hpp"
 
@@ -109,19 +111,6 @@ inline std::uint64_t fnv1a64(const unsigned char* p, std::size_t n) {
     std::uint64_t h = 0xcbf29ce484222325ull;
     for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 0x100000001b3ull;
     return h;
-}
-
-// IEEE half -> float, no dependency (same as half.hpp, repeated so this header stands alone).
-inline float half_to_float(std::uint16_t h) {
-    const std::uint32_t sign = std::uint32_t(h & 0x8000u) << 16, e = (h >> 10) & 0x1fu, m = h & 0x3ffu;
-    if (e == 0) {
-        const float v = std::ldexp(float(m), -24);
-        return sign ? -v : v;
-    }
-    const std::uint32_t bits = e == 31 ? (sign | 0x7f800000u | (m << 13)) : (sign | ((e + 112u) << 23) | (m << 13));
-    float f;
-    std::memcpy(&f, &bits, 4);
-    return f;
 }
 
 struct SampleOptions {
@@ -310,7 +299,7 @@ inline bool Volume::read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>
         std::memcpy(hb, r + 4, 6 * sizeof(std::uint16_t));
         if (sh) std::memcpy(hb + 6, r + payload_->sh1_offset, 12 * sizeof(std::uint16_t));
         const float inv = 1.0f / payload_->exposure;
-        for (int k = 0; k < n; ++k) v[k] = half_to_float(hb[k]) * inv;
+        for (int k = 0; k < n; ++k) v[k] = half_bits_to_float(hb[k]) * inv;
     }
     t = TVectorf{{v[0], v[1], v[2]}, v[3], v[4], v[5]};
     if (sh)

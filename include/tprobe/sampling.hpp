@@ -43,6 +43,12 @@ class Rng {
     std::uint64_t state_, inc_;
 };
 
+// Veach's power heuristic (beta = 2) for combining two sampling techniques with densities a, b.
+inline float power_heuristic(float a, float b) {
+    const float a2 = a * a, b2 = b * b;
+    return a2 + b2 > 0 ? a2 / (a2 + b2) : 0.0f;
+}
+
 // Uniform direction on the sphere from (u1, u2) in [0,1)^2 (pdf 1/4pi).
 template <typename Real> inline BasicVec3<Real> uniform_sphere(Real u1, Real u2) {
     const Real z = Real(1) - Real(2) * u1;
