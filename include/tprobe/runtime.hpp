@@ -321,6 +321,18 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
     const float tx = g.x - fx, ty = g.y - fy, tz = g.z - fz;
     const bool want_sh = o.use_sh1 && (payload_->channels & kSH1);
     auto acc = grid_->getAccessor();
+    // The 8 record indices. Two thirds of lookups have all 8 corners inside one 8^3 leaf: find
+    // that leaf once and read its values directly; otherwise ask the accessor per corner.
+    using LeafT = typename GridT::TreeType::LeafNodeType;
+    std::uint32_t index[8];
+    if ((base[0] & 7) != 7 && (base[1] & 7) != 7 && (base[2] & 7) != 7) {
+        const LeafT* leaf = acc.probeLeaf(base);
+        if (!leaf) return false; // no leaf: no probe anywhere in the block
+        const std::uint32_t first = LeafT::CoordToOffset(base);
+        for (int c = 0; c < 8; ++c) index[c] = leaf->getValue(first + std::uint32_t(((c & 1) << 6) | (((c >> 1) & 1) << 3) | ((c >> 2) & 1)));
+    } else {
+        for (int c = 0; c < 8; ++c) index[c] = acc.getValue(base + nanovdb::Coord(c & 1, (c >> 1) & 1, (c >> 2) & 1));
+    }
     TVectorf t{};
     SHL1RGB<float> sh{};
     float wsum = 0;
@@ -329,7 +341,7 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
         float w = (dx ? tx : 1 - tx) * (dy ? ty : 1 - ty) * (dz ? tz : 1 - tz);
         if (!(w > 0)) continue;
         const nanovdb::Coord ijk = base + nanovdb::Coord(dx, dy, dz);
-        const std::uint32_t idx = acc.getValue(ijk);
+        const std::uint32_t idx = index[c];
         if (idx == 0) continue;
         TVectorf pt;
         SHL1RGB<float> ps;
