@@ -13,6 +13,6 @@ mkdir -p "$out" "$root/fuzz/artifacts"
 flags=(-std=c++17 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -I"$root/include")
 clang++ "${flags[@]}" -DTPROBE_RT_FUZZING "$root/fuzz/fuzz_runtime_load.cpp" -o "$out/fuzz_runtime_load"
 work="$out/corpus-runtime"
-rm -rf "$work" && mkdir -p "$work" && cp "$root"/fuzz/corpus/runtime/* "$work"/
+rm -rf "$work" && mkdir -p "$work" && cp "$root"/fuzz/corpus/runtime/* "$root"/fuzz/regressions/runtime/* "$work"/
 "$out/fuzz_runtime_load" "$work" -max_total_time="$seconds" -max_len=400000 -rss_limit_mb=4096 \
   -artifact_prefix="$root/fuzz/artifacts/" -print_final_stats=1 2>&1 | tail -n 12

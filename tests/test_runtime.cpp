@@ -12,6 +12,9 @@
 
 #include <algorithm>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <random>
 #include <thread>
 #include <vector>
@@ -183,6 +186,72 @@ TEST_CASE("runtime: corrupted files are rejected, forged ones never crash", "[ru
         }
     }
     CHECK(rejected > 0);
+}
+
+// Regression for a libFuzzer find: a forged root offset one byte off NanoVDB's 32-byte alignment
+// passed the range checks and was dereferenced as a RootNode (UB). Every node offset in the tree
+// header and the blind metadata offset must keep the alignment.
+TEST_CASE("runtime: misaligned node and metadata offsets are rejected (fuzzer regression)", "[runtime][robustness]") {
+    const std::string bytes = exported(false, false);
+    rt::FileHeader h0;
+    std::memcpy(&h0, bytes.data(), sizeof h0);
+    const size_t grid = size_t(h0.grid_offset);
+    const size_t tree = grid + sizeof(nanovdb::GridData);
+    auto forge = [&](size_t at, std::int64_t delta, bool is_signed) {
+        std::string b = bytes;
+        std::uint64_t v;
+        std::memcpy(&v, &b[at], 8);
+        v = is_signed ? std::uint64_t(std::int64_t(v) + delta) : v + std::uint64_t(delta);
+        std::memcpy(&b[at], &v, 8);
+        rt::FileHeader h;
+        std::memcpy(&h, b.data(), sizeof h);
+        h.checksum = rt::fnv1a64(reinterpret_cast<const unsigned char*>(b.data()) + grid, size_t(h.grid_size));
+        std::memcpy(&b[0], &h, sizeof h);
+        return b;
+    };
+    rt::Volume vol;
+    for (int level = 0; level < 4; ++level)
+        for (std::int64_t delta : {1, 3, 16, -1}) {
+            const Aligned a(forge(tree + offsetof(nanovdb::TreeData<3>, mNodeOffset) + 8 * size_t(level), delta, false));
+            CHECK(vol.load(a.data, a.size) == rt::Status::bad_tree);
+        }
+    for (std::int64_t delta : {1, 8, -4}) {
+        const Aligned a(forge(grid + offsetof(nanovdb::GridData, mBlindMetadataOffset), delta, true));
+        CHECK(vol.load(a.data, a.size) != rt::Status::ok);
+    }
+    const Aligned ok(bytes);
+    CHECK(vol.load(ok.data, ok.size) == rt::Status::ok);
+}
+
+// Every input the fuzzer ever crashed on (fuzz/regressions/runtime) and the seed corpus, replayed
+// with the checksum re-forged so the structural checks, not the checksum, must stop them.
+TEST_CASE("runtime: fuzzer regressions and corpus load or fail cleanly", "[runtime][robustness]") {
+    int files = 0;
+    for (const char* dir : {"fuzz/regressions/runtime", "fuzz/corpus/runtime"}) {
+        for (const auto& e : std::filesystem::directory_iterator(tprobe_test::source_path(dir))) {
+            std::ifstream in(e.path(), std::ios::binary);
+            std::string b((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+            if (b.size() >= sizeof(rt::FileHeader)) {
+                rt::FileHeader h;
+                std::memcpy(&h, b.data(), sizeof h);
+                if (h.grid_offset <= b.size() && h.grid_size <= b.size() - h.grid_offset) {
+                    h.checksum = rt::fnv1a64(reinterpret_cast<const unsigned char*>(b.data()) + h.grid_offset, size_t(h.grid_size));
+                    std::memcpy(&b[0], &h, sizeof h);
+                }
+            }
+            const Aligned a(b);
+            rt::Volume vol;
+            if (vol.load(a.data, a.size) == rt::Status::ok)
+                for (int i = 0; i < 16; ++i) {
+                    const float p[3] = {float(i) * 37.0f, float(i % 4) * 91.0f, float(i % 7) * 53.0f}, n[3] = {0, 1, 0};
+                    float rgb[3];
+                    vol.sample(p, n, rgb);
+                    REQUIRE(std::isfinite(rgb[0] + rgb[1] + rgb[2]));
+                }
+            ++files;
+        }
+    }
+    CHECK(files >= 3);
 }
 
 TEST_CASE("runtime: concurrent sampling from two threads gives the same answers", "[runtime]") {

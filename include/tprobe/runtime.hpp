@@ -180,51 +180,64 @@ inline bool in_range(const unsigned char* base, std::size_t size, const void* p,
     return c >= base && n <= size && std::size_t(c - base) <= size - n;
 }
 
-// Checks that every child offset of every node lands on a node of the next level.
-template <typename GridT> bool validate_tree(const GridT* grid, const unsigned char* base, std::size_t size) {
+// Offset `from + delta` inside [0, size - n], computed in integers: a forged delta must never form
+// an out-of-bounds pointer (that alone is UB), and NanoVDB nodes must keep their 32-byte alignment.
+inline bool offset_in(std::size_t from, std::int64_t delta, std::size_t n, std::size_t size, std::size_t& out,
+                      std::size_t align = 1) {
+    if (delta < 0 ? std::uint64_t(-(delta + 1)) + 1 > from : std::uint64_t(delta) > size) return false;
+    const std::size_t at = delta < 0 ? from - std::size_t(std::uint64_t(-(delta + 1)) + 1) : from + std::size_t(delta);
+    if (n > size || at > size - n || at % align != 0) return false;
+    out = at;
+    return true;
+}
+
+// Checks that every child offset of every node lands on a node of the next level. All offsets are
+// byte offsets from `base` (the grid), so nothing is dereferenced before it is known to be inside.
+template <typename GridT> bool validate_tree(const unsigned char* base, std::size_t size) {
     using TreeT = typename GridT::TreeType;
     using RootT = typename TreeT::RootType;
     using UpperT = typename RootT::ChildNodeType;
     using LowerT = typename UpperT::ChildNodeType;
     using LeafT = typename LowerT::ChildNodeType;
-    const auto* tree = reinterpret_cast<const unsigned char*>(&grid->tree());
-    if (!in_range(base, size, tree, sizeof(TreeT))) return false;
-    const auto* td = reinterpret_cast<const nanovdb::TreeData<3>*>(tree);
-    const unsigned char* starts[3];
+    constexpr std::size_t A = NANOVDB_DATA_ALIGNMENT;
+    const std::size_t tree = sizeof(nanovdb::GridData); // the tree header follows the grid header
+    if (tree > size || sizeof(TreeT) > size - tree) return false;
+    const auto* td = reinterpret_cast<const nanovdb::TreeData<3>*>(base + tree);
+    std::size_t starts[3];
     const std::size_t sizes[3] = {sizeof(LeafT), sizeof(LowerT), sizeof(UpperT)};
     for (int l = 0; l < 3; ++l) {
         const std::uint64_t count = td->mNodeCount[l];
-        starts[l] = tree + td->mNodeOffset[l];
-        if (td->mNodeOffset[l] > size || count > size / sizes[l]) return false;
-        if (count && !in_range(base, size, starts[l], std::size_t(count) * sizes[l])) return false;
+        if (count > size / sizes[l]) return false;
+        if (td->mNodeOffset[l] > size || !offset_in(tree, std::int64_t(td->mNodeOffset[l]), std::size_t(count) * sizes[l], size, starts[l], A))
+            return false;
     }
-    auto is_node = [&](int level, const void* p) {
-        const auto* c = static_cast<const unsigned char*>(p);
-        const std::uint64_t count = td->mNodeCount[level];
-        if (c < starts[level]) return false;
-        const std::size_t off = std::size_t(c - starts[level]);
-        return off % sizes[level] == 0 && off / sizes[level] < count;
+    auto is_node = [&](int level, std::size_t from, std::int64_t delta) {
+        std::size_t at;
+        if (!offset_in(from, delta, sizes[level], size, at, A) || at < starts[level]) return false;
+        const std::size_t off = at - starts[level];
+        return off % sizes[level] == 0 && off / sizes[level] < td->mNodeCount[level];
     };
-    if (td->mNodeOffset[3] > size) return false;
-    const auto* root = reinterpret_cast<const RootT*>(tree + td->mNodeOffset[3]);
-    if (!in_range(base, size, root, sizeof(RootT))) return false;
-    const auto* rd = root->data();
+    std::size_t root;
+    if (td->mNodeOffset[3] > size || !offset_in(tree, std::int64_t(td->mNodeOffset[3]), sizeof(RootT), size, root, A)) return false;
+    const auto* rd = reinterpret_cast<const RootT*>(base + root)->data();
     const std::uint32_t tiles = rd->mTableSize;
-    if (tiles > size / sizeof(typename RootT::DataType::Tile)) return false;
-    if (!in_range(base, size, root, sizeof(RootT) + std::size_t(tiles) * sizeof(typename RootT::DataType::Tile))) return false;
+    using Tile = typename RootT::DataType::Tile;
+    if (tiles > size / sizeof(Tile) || sizeof(RootT) + std::size_t(tiles) * sizeof(Tile) > size - root) return false;
     for (std::uint32_t t = 0; t < tiles; ++t) {
         const auto* tile = rd->tile(t);
-        if (tile->child != 0 && !is_node(2, reinterpret_cast<const unsigned char*>(rd) + tile->child)) return false;
+        if (tile->child != 0 && !is_node(2, root, tile->child)) return false;
     }
     for (std::uint32_t u = 0; u < td->mNodeCount[2]; ++u) {
-        const auto* node = reinterpret_cast<const UpperT*>(starts[2] + std::size_t(u) * sizeof(UpperT))->data();
+        const std::size_t at = starts[2] + std::size_t(u) * sizeof(UpperT);
+        const auto* node = reinterpret_cast<const UpperT*>(base + at)->data();
         for (std::uint32_t n = 0; n < UpperT::SIZE; ++n)
-            if (node->mChildMask.isOn(n) && !is_node(1, reinterpret_cast<const unsigned char*>(node) + node->mTable[n].child)) return false;
+            if (node->mChildMask.isOn(n) && !is_node(1, at, node->mTable[n].child)) return false;
     }
     for (std::uint32_t l = 0; l < td->mNodeCount[1]; ++l) {
-        const auto* node = reinterpret_cast<const LowerT*>(starts[1] + std::size_t(l) * sizeof(LowerT))->data();
+        const std::size_t at = starts[1] + std::size_t(l) * sizeof(LowerT);
+        const auto* node = reinterpret_cast<const LowerT*>(base + at)->data();
         for (std::uint32_t n = 0; n < LowerT::SIZE; ++n)
-            if (node->mChildMask.isOn(n) && !is_node(0, reinterpret_cast<const unsigned char*>(node) + node->mTable[n].child)) return false;
+            if (node->mChildMask.isOn(n) && !is_node(0, at, node->mTable[n].child)) return false;
     }
     return true;
 }
@@ -256,12 +269,14 @@ inline Status Volume::load(const void* data, std::size_t size) {
         gd->mGridType != nanovdb::GridType::UInt32 || gd->mGridSize != h.grid_size || gd->mBlindMetadataCount != 1)
         return Status::bad_grid;
     const auto* grid = reinterpret_cast<const GridT*>(g);
-    if (!detail::validate_tree(grid, g, gsize)) return Status::bad_tree;
+    if (!detail::validate_tree<GridT>(g, gsize)) return Status::bad_tree;
     // The payload: one blind-data block.
-    const auto* meta = reinterpret_cast<const nanovdb::GridBlindMetaData*>(g + gd->mBlindMetadataOffset);
-    if (gd->mBlindMetadataOffset < 0 || !detail::in_range(g, gsize, meta, sizeof(nanovdb::GridBlindMetaData))) return Status::bad_payload;
-    const auto* pl = reinterpret_cast<const unsigned char*>(meta) + meta->mByteOffset;
-    if (!detail::in_range(g, gsize, pl, sizeof(PayloadHeader)) || (reinterpret_cast<std::uintptr_t>(pl) & 3u)) return Status::bad_payload;
+    std::size_t meta_at, pl_at;
+    if (!detail::offset_in(0, gd->mBlindMetadataOffset, sizeof(nanovdb::GridBlindMetaData), gsize, meta_at, NANOVDB_DATA_ALIGNMENT))
+        return Status::bad_payload;
+    const auto* meta = reinterpret_cast<const nanovdb::GridBlindMetaData*>(g + meta_at);
+    if (!detail::offset_in(meta_at, meta->mByteOffset, sizeof(PayloadHeader), gsize, pl_at, 4)) return Status::bad_payload;
+    const unsigned char* pl = g + pl_at;
     const auto* ph = reinterpret_cast<const PayloadHeader*>(pl);
     if (std::memcmp(ph->magic, "TPPL", 4) != 0 || ph->version != kPayloadVersion || !(ph->channels & kTVector) ||
         ph->precision > 1 || (ph->precision == 0 && ph->exposure != 1.0f) || ph->decode > 3 || !(ph->spacing > 0) || !std::isfinite(ph->spacing) || !(ph->exposure > 0) ||
