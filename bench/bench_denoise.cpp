@@ -66,7 +66,7 @@ int main(int argc, char** argv) {
             }
         }
         std::printf("%8s | %10s %8s | %10s %8s | %10s %8s   (relRMSE, sMAPE)\n", "rays", "raw", "", "den.meas", "", "den.seed", "");
-        std::vector<double> raw, den_m, den_s, noise_raw, noise_den;
+        std::vector<double> raw, den_m, den_s, noise_raw, noise_den, noise_raw_s, noise_den_s;
         for (std::uint32_t n : rays) {
             o.rays = n;
             BakeStats st;
@@ -82,12 +82,14 @@ int main(int argc, char** argv) {
             den_m.push_back(fm.smape);
             den_s.push_back(fs.smape);
             const ProbeVolume vm = denoise(v, dm, s1), vs = denoise(v, dsd, s2);
-            const double nr = measure_error(v, basis, conv).rel_rmse, nm = measure_error(vm, basis, conv).rel_rmse,
-                         ns = measure_error(vs, basis, conv).rel_rmse;
-            std::printf("%8u | %10.4f %8.4f | %10.4f %8.4f | %10.4f %8.4f || noise-only relRMSE %.4f %.4f %.4f\n", n, fr.rel_rmse, fr.smape,
-                        fm.rel_rmse, fm.smape, fs.rel_rmse, fs.smape, nr, nm, ns);
-            noise_raw.push_back(nr);
-            noise_den.push_back(nm);
+            const ErrorFigures cr = measure_error(v, basis, conv), cm = measure_error(vm, basis, conv), cs = measure_error(vs, basis, conv);
+            std::printf("%8u | %10.4f %8.4f | %10.4f %8.4f | %10.4f %8.4f || noise-only relRMSE %.4f %.4f %.4f sMAPE %.4f %.4f %.4f\n", n,
+                        fr.rel_rmse, fr.smape, fm.rel_rmse, fm.smape, fs.rel_rmse, fs.smape, cr.rel_rmse, cm.rel_rmse, cs.rel_rmse, cr.smape,
+                        cm.smape, cs.smape);
+            noise_raw.push_back(cr.rel_rmse);
+            noise_den.push_back(cm.rel_rmse);
+            noise_raw_s.push_back(cr.smape);
+            noise_den_s.push_back(cm.smape);
             std::fflush(stdout);
         }
         // Equal-error ratio: the raw ray count (log-log interpolated) whose error equals the
@@ -110,6 +112,7 @@ int main(int argc, char** argv) {
         };
         ratios("sMAPE vs reference", raw, den_m);
         ratios("noise-only relRMSE", noise_raw, noise_den);
+        ratios("noise-only sMAPE", noise_raw_s, noise_den_s);
     } catch (const std::exception& e) {
         std::fprintf(stderr, "bench_denoise: %s\n", e.what());
         return 1;

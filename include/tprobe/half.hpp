@@ -41,16 +41,17 @@ inline std::uint16_t float_to_half_bits(float f) {
 }
 
 inline float half_bits_to_float(std::uint16_t h) {
-    const std::uint32_t sign = std::uint32_t(h & 0x8000u) << 16;
-    const std::uint32_t e = (h >> 10) & 0x1fu, m = h & 0x3ffu;
-    std::uint32_t bits;
-    if (e == 0) {
-        const float v = std::ldexp(float(m), -24); // zero or subnormal, exact
-        return sign ? -v : v;
-    }
-    if (e == 31) bits = sign | 0x7f800000u | (m << 13);
-    else bits = sign | ((e + 112u) << 23) | (m << 13);
+    // Move exponent and mantissa into a float's fields and rescale by 2^112, the difference of the
+    // biases (127 - 15): exact for normals and for subnormals alike (a half subnormal m 2^-24 lands
+    // on the float subnormal m 2^-136). Inf and NaN keep the all-ones exponent instead.
+    const std::uint32_t em = std::uint32_t(h & 0x7fffu) << 13;
     float f;
+    std::memcpy(&f, &em, 4);
+    f *= 5.192296858534828e33f; // 2^112
+    std::uint32_t bits;
+    std::memcpy(&bits, &f, 4);
+    if ((h & 0x7c00u) == 0x7c00u) bits = 0x7f800000u | em;
+    bits |= std::uint32_t(h & 0x8000u) << 16;
     std::memcpy(&f, &bits, 4);
     return f;
 }

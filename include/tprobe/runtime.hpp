@@ -367,7 +367,7 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
             const Vec3f to = probe - p;
             const float d2 = dot(to, to); // within a cell of p: no overflow, plain sqrt is safe
             const float c01 = d2 > 0 ? (dot(to, n) / std::sqrt(d2) + 1) * 0.5f : 1.0f;
-            const float cw = std::fmax(0.0001f, c01);
+            const float cw = c01 > 0.0001f ? c01 : 0.0001f; // not std::fmax: without -ffast-math it is a libm call
             w *= cw * cw + o.backface_floor;
             // And a hard cut for probes behind the surface's tangent plane: without DDGI's depth
             // moments nothing else stops light from a probe on the far side of a thin wall.
