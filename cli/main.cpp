@@ -4,6 +4,7 @@
 #include <tprobe/denoise.hpp>
 #include <tprobe/color.hpp>
 #include <tprobe/compare.hpp>
+#include <tprobe/compare_env.hpp>
 #include <tprobe/error.hpp>
 #include <tprobe/image.hpp>
 #include <tprobe/export.hpp>
@@ -66,6 +67,48 @@ void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance
     cmd->add_option("--sigma-l", d.sigma_l, "luma edge-stopping, in standard errors (default 2)")->check(CLI::PositiveNumber);
     cmd->add_option("--sigma-v", d.sigma_v, "direction edge-stopping, in standard errors of v (default 1)")->check(CLI::PositiveNumber);
     cmd->add_option("--variance", variance, "variance source: measured (default) or seed");
+}
+
+struct TableRow {
+    std::string label; // volume (raw/denoised) or environment map
+    Basis basis;
+    ErrorFigures f;
+};
+
+// One table for compare and compare-env; `spatial` adds the centre/between split.
+void print_table(const std::vector<TableRow>& rows, const std::string& format, const char* label, bool spatial) {
+    if (format == "md") {
+        std::printf("| %s | representation | floats/probe | bytes/probe (float, half) | RMSE | rel. RMSE | sMAPE | max error | bias |%s\n", label,
+                    spatial ? " rel. RMSE at centres | between |" : "");
+        std::printf("| --- | --- | --- | --- | --- | --- | --- | --- | --- |%s\n", spatial ? " --- | --- |" : "");
+    } else if (format == "csv") {
+        std::printf("%s,representation,floats,bytes_float,bytes_half,rmse,rel_rmse,smape,max_err,bias%s\n", label,
+                    spatial ? ",rel_rmse_centre,rel_rmse_between" : "");
+    } else {
+        std::printf("[");
+    }
+    for (size_t i = 0; i < rows.size(); ++i) {
+        const TableRow& r = rows[i];
+        const ErrorFigures& f = r.f;
+        const int fl = basis_floats(r.basis);
+        if (format == "md") {
+            std::printf("| %s | %s | %d | %d, %d | %.4g | %.4f | %.4f | %.4g | %.4f |", r.label.c_str(), basis_name(r.basis), fl, 4 * fl, 2 * fl,
+                        f.rmse, f.rel_rmse, f.smape, f.max_err, f.bias);
+            if (spatial) std::printf(" %.4f | %.4f |", f.rel_rmse_centre, f.rel_rmse_between);
+            std::printf("\n");
+        } else if (format == "csv") {
+            std::printf("%s,%s,%d,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g", r.label.c_str(), basis_name(r.basis), fl, 4 * fl, 2 * fl, f.rmse, f.rel_rmse,
+                        f.smape, f.max_err, f.bias);
+            if (spatial) std::printf(",%.6g,%.6g", f.rel_rmse_centre, f.rel_rmse_between);
+            std::printf("\n");
+        } else {
+            std::printf("%s{\"%s\": \"%s\", \"representation\": \"%s\", \"floats\": %d, \"rmse\": %.6g, \"rel_rmse\": %.6g, \"smape\": %.6g, \"max_err\": %.6g, \"bias\": %.6g",
+                        i ? ", " : "", label, r.label.c_str(), basis_name(r.basis), fl, f.rmse, f.rel_rmse, f.smape, f.max_err, f.bias);
+            if (spatial) std::printf(", \"rel_rmse_centre\": %.6g, \"rel_rmse_between\": %.6g", f.rel_rmse_centre, f.rel_rmse_between);
+            std::printf("}");
+        }
+    }
+    if (format == "json") std::printf("]\n");
 }
 
 int run_bake(const std::string& scene_path, const std::string& out, BakeOptions opt, bool quiet, const DenoiseOptions* dn) {
@@ -273,6 +316,19 @@ int main(int argc, char** argv) {
     compare_cmd->add_option("--format", format, "md (default), csv or json")->check(CLI::IsMember({"md", "csv", "json"}));
     compare_cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
 
+    auto* cenv_cmd = app.add_subcommand("compare-env", "one probe lit by environment maps: every representation against the map's exact irradiance");
+    std::vector<std::string> env_maps;
+    EnvCompareSettings ecs;
+    float env_scale = 1.0f, env_rotation_deg = 0.0f;
+    cenv_cmd->add_option("maps", env_maps, "lat-long environment maps (.exr, .hdr)")->required();
+    cenv_cmd->add_option("--normals", ecs.normals, "spherical Fibonacci normals (default 256)")->check(CLI::Range(1, 1 << 16));
+    cenv_cmd->add_option("--rays", ecs.rays, "Monte Carlo rays for the probe (default 0: exact projection from the pixels)")->check(CLI::Range(0u, 1u << 24));
+    cenv_cmd->add_option("--seed", ecs.seed, "random seed for --rays");
+    cenv_cmd->add_option("--scale", env_scale, "radiance scale (default 1)")->check(CLI::PositiveNumber);
+    cenv_cmd->add_option("--rotation", env_rotation_deg, "rotation about +y in degrees (default 0)")->check(CLI::Range(-360.0f, 360.0f));
+    cenv_cmd->add_option("--format", format, "md (default), csv or json")->check(CLI::IsMember({"md", "csv", "json"}));
+    cenv_cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
+
     auto* info_cmd = app.add_subcommand("info", "print what a volume holds");
     std::string vol_path;
     info_cmd->add_option("volume", vol_path, "volume (.vdb)")->required();
@@ -339,33 +395,31 @@ int main(int argc, char** argv) {
                 den = read_volume(denoised_in);
                 vols.push_back({"denoised", &den});
             }
-            if (format == "md") {
+            if (format == "md")
                 std::printf("%zu lookups, reference %llu samples each (luma of RGB irradiance)\n\n", pts.size(), (unsigned long long)es.ref_samples);
-                std::printf("| volume | representation | floats/probe | bytes/probe (float, half) | RMSE | rel. RMSE | sMAPE | max error | bias | rel. RMSE at centres | between |\n");
-                std::printf("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
-            } else if (format == "csv") {
-                std::printf("volume,representation,floats,bytes_float,bytes_half,rmse,rel_rmse,smape,max_err,bias,rel_rmse_centre,rel_rmse_between\n");
-            } else {
-                std::printf("[");
-            }
-            bool first = true;
+            std::vector<TableRow> rows;
             for (const auto& v : vols)
-                for (Basis b : all_bases()) {
-                    const ErrorFigures f = measure_error(*v.second, b, pts);
-                    const int fl = basis_floats(b);
-                    if (format == "md")
-                        std::printf("| %s | %s | %d | %d, %d | %.4g | %.4f | %.4f | %.4g | %.4f | %.4f | %.4f |\n", v.first.c_str(), basis_name(b), fl, 4 * fl,
-                                    2 * fl, f.rmse, f.rel_rmse, f.smape, f.max_err, f.bias, f.rel_rmse_centre, f.rel_rmse_between);
-                    else if (format == "csv")
-                        std::printf("%s,%s,%d,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g\n", v.first.c_str(), basis_name(b), fl, 4 * fl, 2 * fl, f.rmse,
-                                    f.rel_rmse, f.smape, f.max_err, f.bias, f.rel_rmse_centre, f.rel_rmse_between);
-                    else
-                        std::printf("%s{\"volume\": \"%s\", \"representation\": \"%s\", \"floats\": %d, \"rmse\": %.6g, \"rel_rmse\": %.6g, \"smape\": %.6g, \"max_err\": %.6g, \"bias\": %.6g, \"rel_rmse_centre\": %.6g, \"rel_rmse_between\": %.6g}",
-                                    first ? "" : ", ", v.first.c_str(), basis_name(b), fl, f.rmse, f.rel_rmse, f.smape, f.max_err, f.bias, f.rel_rmse_centre,
-                                    f.rel_rmse_between);
-                    first = false;
-                }
-            if (format == "json") std::printf("]\n");
+                for (Basis b : all_bases()) rows.push_back({v.first, b, measure_error(*v.second, b, pts)});
+            print_table(rows, format, "volume", true);
+            return 0;
+        }
+        if (*cenv_cmd) {
+            std::vector<TableRow> rows;
+            for (const std::string& path : env_maps) {
+                Environment env;
+                env.kind = Environment::Kind::map;
+                env.map = std::make_shared<Image>(load_image(path));
+                env.scale = env_scale;
+                env.rotation = float(env_rotation_deg * kPi / 180.0);
+                const EnvProbe probe = make_env_probe(env, ecs);
+                const std::string name = path.substr(path.find_last_of('/') + 1);
+                if (format == "md")
+                    std::printf("%s: %dx%d pixels, r = |v|/Y = %.4f, %s, %d normals\n", name.c_str(), env.map->width, env.map->height, probe.r,
+                                ecs.rays ? (std::to_string(ecs.rays) + " Monte Carlo rays").c_str() : "exact projection", ecs.normals);
+                for (const auto& row : compare_env(probe)) rows.push_back({name, row.first, row.second});
+            }
+            if (format == "md") std::printf("\n");
+            print_table(rows, format, "map", false);
             return 0;
         }
         if (*render_cmd) {

@@ -52,24 +52,31 @@ std::vector<EvalPoint> make_eval_points(const Scene& scene, const ProbeVolume& v
 }
 
 ErrorFigures measure_error(const ProbeVolume& vol, Basis basis, const std::vector<EvalPoint>& pts) {
-    ErrorFigures f;
-    double se = 0, sref = 0, ssm = 0, sratio = 0, ssum_ref = 0, se_c = 0, se_b = 0, sref_c = 0, sref_b = 0;
-    std::size_t nc = 0, nbw = 0;
+    std::vector<ErrorSample> s;
+    s.reserve(pts.size());
     for (const EvalPoint& e : pts) {
-        double est = 0;
         try {
-            est = luma(Vec3d(query_irradiance(vol, e.p, e.n, basis)));
+            s.push_back({luma(Vec3d(query_irradiance(vol, e.p, e.n, basis))), luma(e.ref), e.at_probe});
         } catch (const Error&) {
-            continue; // a point with no valid probe around is not a lookup a renderer would make
+            // a point with no valid probe around is not a lookup a renderer would make
         }
-        const double ref = luma(e.ref), d = est - ref;
+    }
+    return error_figures(s);
+}
+
+ErrorFigures error_figures(const std::vector<ErrorSample>& samples) {
+    ErrorFigures f;
+    double se = 0, sref = 0, ssm = 0, sest = 0, se_c = 0, se_b = 0, sref_c = 0, sref_b = 0;
+    std::size_t nc = 0, nbw = 0;
+    for (const ErrorSample& e : samples) {
+        const double d = e.est - e.ref;
         se += d * d;
-        sref += ref;
-        ssm += (std::fabs(est) + std::fabs(ref)) > 0 ? 2 * std::fabs(d) / (std::fabs(est) + std::fabs(ref)) : 0.0;
-        sratio += est, ssum_ref += ref;
+        sref += e.ref;
+        ssm += (std::fabs(e.est) + std::fabs(e.ref)) > 0 ? 2 * std::fabs(d) / (std::fabs(e.est) + std::fabs(e.ref)) : 0.0;
+        sest += e.est;
         f.max_err = std::max(f.max_err, std::fabs(d));
-        if (e.at_probe) se_c += d * d, sref_c += ref, ++nc;
-        else se_b += d * d, sref_b += ref, ++nbw;
+        if (e.at_probe) se_c += d * d, sref_c += e.ref, ++nc;
+        else se_b += d * d, sref_b += e.ref, ++nbw;
         ++f.count;
     }
     if (f.count == 0) return f;
@@ -77,7 +84,7 @@ ErrorFigures measure_error(const ProbeVolume& vol, Basis basis, const std::vecto
     f.rmse = std::sqrt(se / n);
     f.rel_rmse = sref > 0 ? f.rmse / (sref / n) : 0;
     f.smape = ssm / n;
-    f.bias = ssum_ref > 0 ? sratio / ssum_ref : 1; // ratio of means: robust to lookups near zero
+    f.bias = sref > 0 ? sest / sref : 1; // ratio of means: robust to lookups near zero
     f.rel_rmse_centre = nc && sref_c > 0 ? std::sqrt(se_c / double(nc)) / (sref_c / double(nc)) : 0;
     f.rel_rmse_between = nbw && sref_b > 0 ? std::sqrt(se_b / double(nbw)) / (sref_b / double(nbw)) : 0;
     return f;

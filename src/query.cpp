@@ -7,7 +7,7 @@
 namespace tprobe {
 
 const std::vector<Basis>& all_bases() {
-    static const std::vector<Basis> b{Basis::tvec_ahd, Basis::tvec_seed, Basis::tvec_linear, Basis::tvec_geomerics,
+    static const std::vector<Basis> b{Basis::tvec_ahd, Basis::tvec_seed, Basis::tvec_linear, Basis::tvec_geomerics, Basis::tvec_blend,
                                       Basis::sh1_linear, Basis::sh1_geomerics, Basis::zh3, Basis::sh2};
     return b;
 }
@@ -18,6 +18,7 @@ const char* basis_name(Basis b) {
     case Basis::tvec_seed: return "seed";
     case Basis::tvec_linear: return "linear";
     case Basis::tvec_geomerics: return "geomerics";
+    case Basis::tvec_blend: return "blend";
     case Basis::sh1_linear: return "sh1";
     case Basis::sh1_geomerics: return "sh1-geomerics";
     case Basis::zh3: return "zh3";
@@ -87,6 +88,7 @@ Vec3f evaluate(const Blend& b, Basis basis, const Vec3f& n) {
     case Basis::tvec_seed: return irradiance_rgb(Decode::seed, b.t, n);
     case Basis::tvec_linear: return irradiance_rgb(Decode::linear, b.t, n);
     case Basis::tvec_geomerics: return irradiance_rgb(Decode::geomerics, b.t, n);
+    case Basis::tvec_blend: return irradiance_rgb(Decode::blend, b.t, n);
     case Basis::sh1_linear: return sh_irradiance_linear(truncate_l1(b.sh), n);
     case Basis::sh1_geomerics: return sh_l1_irradiance_geomerics(truncate_l1(b.sh), n);
     case Basis::zh3: return zh3_irradiance(ZH3RGB<float>{truncate_l1(b.sh), b.zh3_zonal}, n);

@@ -12,7 +12,7 @@
 using namespace tprobe;
 
 namespace {
-const Decode kAll[] = {Decode::ahd, Decode::seed, Decode::linear, Decode::geomerics};
+const Decode kAll[] = {Decode::ahd, Decode::seed, Decode::linear, Decode::geomerics, Decode::blend};
 
 Vec3d random_dir(std::mt19937& g) {
     std::uniform_real_distribution<double> u(0, 1);
@@ -107,7 +107,7 @@ TEST_CASE("ahd and seed decodes are exact for one directional light", "[tvector]
     }
 }
 
-TEST_CASE("ahd, linear and geomerics are exact for a uniform sky", "[tvector][decode]") {
+TEST_CASE("ahd, linear, geomerics and blend are exact for a uniform sky", "[tvector][decode]") {
     // Exact T for radiance L everywhere: v = 0, Y = 4 pi luma(L).
     const Vec3d L{0.7, 1.0, 1.3};
     const auto c = rgb_to_ycocg(L * (4 * kPi));
@@ -115,7 +115,7 @@ TEST_CASE("ahd, linear and geomerics are exact for a uniform sky", "[tvector][de
     std::mt19937 g(1);
     for (int k = 0; k < 50; ++k) {
         const Vec3d N = random_dir(g);
-        for (Decode dec : {Decode::ahd, Decode::linear, Decode::geomerics}) {
+        for (Decode dec : {Decode::ahd, Decode::linear, Decode::geomerics, Decode::blend}) {
             const Vec3d e = irradiance_rgb(dec, t, N);
             for (int ch = 0; ch < 3; ++ch) REQUIRE(e[ch] == Approx(kPi * L[ch]).epsilon(1e-12));
         }
@@ -138,6 +138,15 @@ TEST_CASE("mean irradiance over all normals is Y/4 for every energy-consistent d
         const TVectord t{random_dir(g) * (r * Y), Y, 0, 0};
         CHECK(mean_over_normals(Decode::ahd, t) == Approx(Y / 4).epsilon(2e-5));
         CHECK(mean_over_normals(Decode::geomerics, t) == Approx(Y / 4).epsilon(2e-5));
+        CHECK(mean_over_normals(Decode::blend, t) == Approx(Y / 4).epsilon(2e-5));
+        // ... for any blend weights, not only the fitted ones.
+        for (const BlendKnots k : {BlendKnots{0, 0, 0}, BlendKnots{1, 1, 1}, BlendKnots{0.9f, 0.2f, 0.0f}, BlendKnots{0.1f, 0.7f, 1.0f}}) {
+            double sum = 0;
+            const int n = 20000;
+            for (int i = 0; i < n; ++i)
+                sum += Y * decode_ratio(Decode::blend, t.v / t.Y, spherical_fibonacci<double>(uint32_t(i), uint32_t(n)), k);
+            CHECK(sum / n == Approx(Y / 4).epsilon(2e-5));
+        }
         // Linear SH L1 is energy-consistent until its clamp at 0 bites (|v| > Y/2).
         if (r <= 0.5) CHECK(mean_over_normals(Decode::linear, t) == Approx(Y / 4).epsilon(2e-5));
         else CHECK(mean_over_normals(Decode::linear, t) > Y / 4);
@@ -205,7 +214,7 @@ TEST_CASE("all samples from one direction and antipodal cancellation", "[tvector
     const auto r2 = two.finish();
     CHECK(length(r2.t.v) < 1e-12 * r2.t.Y);
     CHECK(ambient(r2.t) == Approx(r2.t.Y));
-    for (Decode dec : {Decode::ahd, Decode::linear, Decode::geomerics})
+    for (Decode dec : {Decode::ahd, Decode::linear, Decode::geomerics, Decode::blend})
         CHECK(irradiance_luma(dec, r2.t, d) == Approx(r2.t.Y / 4).epsilon(1e-9));
 }
 

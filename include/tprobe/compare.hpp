@@ -36,4 +36,12 @@ struct ErrorFigures {
 };
 ErrorFigures measure_error(const ProbeVolume& vol, Basis basis, const std::vector<EvalPoint>& pts);
 
+// One estimate against its reference (luma, W m^-2).
+struct ErrorSample {
+    double est = 0, ref = 0;
+    bool at_probe = true;
+};
+// rmse; rel_rmse = rmse / mean(ref); sMAPE = mean 2|d|/(|est|+|ref|); max |d|; bias = mean(est)/mean(ref).
+ErrorFigures error_figures(const std::vector<ErrorSample>& s);
+
 } // namespace tprobe

@@ -94,10 +94,25 @@ enum class Decode {
     seed,      // max(v.N, 0) + (Y - |v|):   the seed shader's literal reading (4x too bright ambient)
     linear,    // max(Y/4 + v.N/2, 0):        luminance SH L1, linear reconstruction
     geomerics, // Hazel's non-linear L1 on R0 = Y/4pi, R1 = v/4pi, times pi
+    blend,     // (1 - b(r)) ahd + b(r) geomerics, b piecewise linear in r = |v|/Y, fitted (docs/tvector.md)
 };
 
+// The blend decode's b at r = 0, 1/2, 1, fitted by bench/fit_decode on half of the environment
+// maps and scenes (docs/tvector.md gives the command and the held-out result).
+struct BlendKnots {
+    float b0 = 0.55f, b_half = 0.30f, b1 = 1.00f;
+};
+constexpr BlendKnots kBlendKnots{};
+
+template <typename Real> inline Real blend_weight(Real r, const BlendKnots& k) {
+    const Real b = r < Real(0.5) ? Real(k.b0) + (Real(k.b_half) - Real(k.b0)) * (r * Real(2))
+                                 : Real(k.b_half) + (Real(k.b1) - Real(k.b_half)) * ((r - Real(0.5)) * Real(2));
+    return b < Real(0) ? Real(0) : (b > Real(1) ? Real(1) : b);
+}
+
 // E(N) / Y as a function of u = v/Y. Pure; |u| is clamped to 1.
-template <typename Real> inline Real decode_ratio(Decode d, BasicVec3<Real> u, const BasicVec3<Real>& N) {
+template <typename Real>
+inline Real decode_ratio(Decode d, BasicVec3<Real> u, const BasicVec3<Real>& N, const BlendKnots& knots = kBlendKnots) {
     Real r = length(u);
     if (!(r <= Real(1))) { // also catches NaN: treat as fully directional along u
         u = r > Real(0) && std::isfinite(r) ? u / r : BasicVec3<Real>{};
@@ -120,6 +135,12 @@ template <typename Real> inline Real decode_ratio(Decode d, BasicVec3<Real> u, c
         const Real p = Real(1) + Real(2) * r;
         const Real a = (Real(1) - r) / (Real(1) + r);
         return Real(0.25) * (a + (Real(1) - a) * (p + Real(1)) * std::pow(q, p));
+    }
+    case Decode::blend: {
+        // Both parts have the exact mean 1/4 over the sphere and are non-negative, so any
+        // b in [0, 1] keeps the mean irradiance Y/4 and E >= 0.
+        const Real b = blend_weight(r, knots);
+        return (Real(1) - b) * decode_ratio(Decode::ahd, u, N) + b * decode_ratio(Decode::geomerics, u, N);
     }
     }
     return Real(0);
@@ -150,6 +171,7 @@ inline const char* decode_name(Decode d) {
     case Decode::seed: return "seed";
     case Decode::linear: return "linear";
     case Decode::geomerics: return "geomerics";
+    case Decode::blend: return "blend";
     }
     return "?";
 }
