@@ -12,6 +12,8 @@
 #include <tprobe/query.hpp>
 #include <tprobe/render.hpp>
 #include <tprobe/scene.hpp>
+#include <tprobe/sweep.hpp>
+#include <tprobe/chart.hpp>
 #include <tprobe/version.hpp>
 #include <tprobe/volume_io.hpp>
 
@@ -21,6 +23,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <memory>
@@ -154,6 +157,51 @@ int run_bake(const std::string& scene_path, const std::string& out, BakeOptions 
         if (dn) print_denoise(ds);
         std::printf("wrote      %s\n", out.c_str());
     }
+    return 0;
+}
+
+int run_sweep(const std::string& scene_path, SweepSettings s, const std::vector<std::string>& denoise, const std::string& out, bool quiet) {
+    s.denoise.clear();
+    for (const std::string& d : denoise) s.denoise.push_back(d == "on");
+    const Scene scene = load_scene(scene_path);
+    std::error_code ec;
+    std::filesystem::create_directories(out, ec);
+    if (ec) throw Error(out + ": cannot create the output folder (" + ec.message() + ")");
+    const std::vector<SweepRow> rows = sweep(scene, s, [&](const std::string& line) {
+        if (!quiet) std::fprintf(stderr, "sweep      %s\n", line.c_str());
+    });
+    const std::string name = scene_path.substr(scene_path.find_last_of('/') + 1);
+    write_text_file(out + "/sweep.csv", sweep_csv(rows));
+    write_text_file(out + "/sweep.svg", sweep_chart_svg(rows, name + ": error against bake time"));
+    write_text_file(out + "/sweep-centres.svg", sweep_chart_svg(rows, name + ": error at probe centres against bake time", true));
+    if (quiet) return 0;
+    std::printf("| rays | denoise | target | seconds |");
+    const std::vector<Basis> shown{Basis::tvec_ahd, Basis::tvec_geomerics, Basis::tvec_blend, Basis::sh1_linear, Basis::sh1_geomerics, Basis::zh3, Basis::sh2};
+    for (Basis b : shown) std::printf(" %s |", basis_name(b));
+    std::printf("\n| --- | --- | --- | --- |");
+    for (size_t i = 0; i < shown.size(); ++i) std::printf(" --- |");
+    std::printf("\n");
+    for (size_t i = 0; i < rows.size(); i += all_bases().size()) {
+        const SweepRow& r = rows[i];
+        std::printf("| %u | %s | %g | %.2f |", r.rays, r.denoised ? "on" : "off", r.target_error, r.seconds);
+        for (Basis b : shown)
+            for (size_t k = i; k < i + all_bases().size(); ++k)
+                if (rows[k].basis == b) std::printf(" %.4f |", rows[k].error.rel_rmse);
+        std::printf("\n");
+    }
+    std::printf("\ncheapest setting reaching a relative RMSE of 5%% and 2%% (overall; at probe centres):\n");
+    auto describe = [](const SweepRow* r) {
+        if (!r) return std::string("not reached");
+        char b[96];
+        std::snprintf(b, sizeof b, "%u rays%s%s, %.2fs", r->rays, r->denoised ? " denoised" : "",
+                      r->target_error > 0 ? (" target " + std::to_string(r->target_error).substr(0, 5)).c_str() : "", r->seconds);
+        return std::string(b);
+    };
+    for (Basis b : shown)
+        std::printf("  %-14s 5%%: %s; %s   2%%: %s; %s\n", basis_name(b), describe(cheapest_reaching(rows, b, 0.05)).c_str(),
+                    describe(cheapest_reaching(rows, b, 0.05, true)).c_str(), describe(cheapest_reaching(rows, b, 0.02)).c_str(),
+                    describe(cheapest_reaching(rows, b, 0.02, true)).c_str());
+    std::printf("wrote      %s/sweep.csv, %s/sweep.svg, %s/sweep-centres.svg\n", out.c_str(), out.c_str(), out.c_str());
     return 0;
 }
 
@@ -329,6 +377,21 @@ int main(int argc, char** argv) {
     cenv_cmd->add_option("--format", format, "md (default), csv or json")->check(CLI::IsMember({"md", "csv", "json"}));
     cenv_cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
 
+    auto* sweep_cmd = app.add_subcommand("sweep", "bake at several settings, time each and measure every representation's error: the speed/accuracy trade");
+    SweepSettings sws;
+    std::vector<std::string> sweep_denoise{"off", "on"};
+    std::string sweep_out = "sweep";
+    sweep_cmd->add_option("scene", scene_path, "scene file (.json)")->required();
+    sweep_cmd->add_option("--rays", sws.rays, "rays per probe, comma-separated (default 16,32,...,1024)")->delimiter(',')->check(CLI::Range(1u, 1u << 24));
+    sweep_cmd->add_option("--denoise", sweep_denoise, "off, on or off,on (default)")->delimiter(',')->check(CLI::IsMember({"off", "on"}));
+    sweep_cmd->add_option("--target-error", sws.target_errors, "0 (uniform, default) and/or variance-driven targets, comma-separated")->delimiter(',')->check(CLI::Range(0.0, 1.0));
+    sweep_cmd->add_option("--spacing", sws.spacing, "probe spacing (default: the scene's)")->check(CLI::NonNegativeNumber);
+    sweep_cmd->add_option("--points", sws.eval.points, "evaluation points (default 64)")->check(CLI::Range(std::size_t(1), std::size_t(100000)));
+    sweep_cmd->add_option("--normals", sws.eval.normals, "normals per point (default 6)")->check(CLI::Range(1, 1024));
+    sweep_cmd->add_option("--ref-samples", sws.eval.ref_samples, "reference samples per lookup (default 4096)")->check(CLI::Range(std::uint64_t(1), std::uint64_t(1) << 30));
+    sweep_cmd->add_option("-o,--out", sweep_out, "output folder for sweep.csv, sweep.svg, sweep-centres.svg (default ./sweep)");
+    sweep_cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
+
     auto* info_cmd = app.add_subcommand("info", "print what a volume holds");
     std::string vol_path;
     info_cmd->add_option("volume", vol_path, "volume (.vdb)")->required();
@@ -403,6 +466,7 @@ int main(int argc, char** argv) {
             print_table(rows, format, "volume", true);
             return 0;
         }
+        if (*sweep_cmd) return run_sweep(scene_path, sws, sweep_denoise, sweep_out, quiet);
         if (*cenv_cmd) {
             std::vector<TableRow> rows;
             for (const std::string& path : env_maps) {
