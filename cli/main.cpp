@@ -1,6 +1,7 @@
 // tprobe command line: parses options into settings, calls the library, prints. Every library
 // error arrives here as a tprobe::Error and leaves as one line on stderr and exit status 1.
 #include <tprobe/bake.hpp>
+#include <tprobe/checkpoint.hpp>
 #include <tprobe/denoise.hpp>
 #include <tprobe/color.hpp>
 #include <tprobe/compare.hpp>
@@ -20,7 +21,9 @@
 #include <CLI/CLI.hpp>
 #include <tbb/global_control.h>
 
+#include <atomic>
 #include <chrono>
+#include <csignal>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -33,6 +36,9 @@
 using namespace tprobe;
 
 namespace {
+
+std::atomic<bool> g_cancel{false}; // set from the signal handler (lock-free, so async-signal-safe)
+static_assert(std::atomic<bool>::is_always_lock_free, "the signal handler needs a lock-free flag");
 
 Vec3d parse_triple(const std::string& s, const char* what) {
     Vec3d v;
@@ -123,14 +129,30 @@ int run_bake(const std::string& scene_path, const std::string& out, BakeOptions 
         opt.progress = [t0](std::uint64_t d, std::uint64_t t, std::uint64_t r) {
             print_progress(d, t, r, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
         };
+    if (opt.resume && opt.checkpoint_dir.empty()) throw Error("--resume needs --checkpoint DIR (the folder the interrupted bake saved to)");
+    // SIGINT/SIGTERM ask the bake to stop; it saves a checkpoint and throws Interrupted. A second
+    // signal falls through to the default action (SA_RESETHAND), for a user who really means it.
+    struct sigaction sa {};
+    sa.sa_handler = [](int) { g_cancel.store(true); };
+    sa.sa_flags = SA_RESETHAND;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, nullptr);
+    sigaction(SIGTERM, &sa, nullptr);
+    opt.cancel = &g_cancel;
     BakeStats st;
     ProbeVolume vol = bake(scene, opt, st);
     if (tty) std::fprintf(stderr, "\n");
     DenoiseStats ds;
     if (dn) vol = denoise(vol, *dn, ds);
     write_volume(vol, out);
+    if (!opt.checkpoint_dir.empty()) {
+        std::error_code ec;
+        std::filesystem::remove(checkpoint_path(opt.checkpoint_dir), ec); // the volume is in place: the checkpoint is spent
+    }
     if (!quiet) {
         const auto& p = st.placement;
+        if (st.resumed_probes)
+            std::printf("resumed    %llu probes from %s\n", (unsigned long long)st.resumed_probes, checkpoint_path(opt.checkpoint_dir).c_str());
         std::printf("scene      %s (%zu triangles, hash %s)\n", scene_path.c_str(), scene.triangle_count(),
                     vol.meta.at("scene_hash").c_str());
         std::printf("probes     spacing %g: %llu candidate, %llu valid, %llu invalid, %llu relocated (dense grid over the bounds: %.0f)\n",
@@ -307,6 +329,9 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(0.0, 1.0));
     bake_cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
     bake_cmd->add_flag("--quiet", quiet, "print nothing but errors");
+    bake_cmd->add_option("--checkpoint", opt.checkpoint_dir, "save progress in this folder (every --checkpoint-interval seconds and on Ctrl-C / SIGTERM)");
+    bake_cmd->add_flag("--resume", opt.resume, "continue from the checkpoint in --checkpoint (bit-identical to an uninterrupted bake)");
+    bake_cmd->add_option("--checkpoint-interval", opt.checkpoint_seconds, "seconds between checkpoints (default 30)")->check(CLI::Range(0.05, 86400.0));
     bool do_denoise = false;
     DenoiseOptions dn;
     std::string variance = "measured";
@@ -534,6 +559,9 @@ int main(int argc, char** argv) {
             }
             return 0;
         }
+    } catch (const Interrupted& e) {
+        std::fprintf(stderr, "\ntprobe: %s\n", e.what());
+        return 130;
     } catch (const Error& e) {
         std::fprintf(stderr, "tprobe: %s\n", e.what());
         return 1;

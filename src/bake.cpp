@@ -2,6 +2,7 @@
 
 #include "tprobe/accumulator.hpp"
 #include "tprobe/error.hpp"
+#include "tprobe/checkpoint.hpp"
 #include "tprobe/integrator.hpp"
 #include "tprobe/memory.hpp"
 #include "tprobe/sampling.hpp"
@@ -65,16 +66,53 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
     const auto t1 = std::chrono::steady_clock::now();
     std::atomic<std::uint64_t> done{0}, rejected{0}, rays{0};
     const std::uint64_t total = vol.probes.size();
+    // Per-probe completion flags: what a checkpoint saves and a resume skips. A worker publishes a
+    // probe's record with a release store, the checkpoint writer reads flags with acquire.
+    std::vector<std::atomic<std::uint8_t>> finished_flag(vol.probes.size());
+    for (auto& f : finished_flag) f.store(0, std::memory_order_relaxed);
+    char keybuf[256];
+    std::snprintf(keybuf, sizeof keybuf, "scene %016llx, rays %u, bounces %u, seed %llu, spacing %.17g, target %.17g, probes %zu",
+                  (unsigned long long)scene.hash, opt.rays, opt.bounces, (unsigned long long)opt.seed, opt.spacing, opt.target_error,
+                  vol.probes.size());
+    const std::string ckpt_key = keybuf;
+    if (opt.resume && !opt.checkpoint_dir.empty()) {
+        std::vector<std::uint8_t> restored;
+        stats.resumed_probes = read_checkpoint(opt.checkpoint_dir, ckpt_key, vol, restored);
+        for (size_t i = 0; i < restored.size() && stats.resumed_probes; ++i)
+            if (restored[i]) finished_flag[i].store(1, std::memory_order_relaxed), ++done;
+    }
+    std::mutex ckpt_mu; // one checkpoint writer at a time (periodic and final)
+    auto save_checkpoint = [&] {
+        if (opt.checkpoint_dir.empty()) return;
+        std::lock_guard<std::mutex> lock(ckpt_mu);
+        std::vector<std::uint8_t> flags(finished_flag.size());
+        for (size_t i = 0; i < flags.size(); ++i) flags[i] = finished_flag[i].load(std::memory_order_acquire);
+        write_checkpoint(opt.checkpoint_dir, ckpt_key, vol, flags);
+    };
+    auto cancelled = [&] { return opt.cancel && opt.cancel->load(std::memory_order_relaxed); };
     // Progress reporting from a side thread, so workers never block on output.
     std::mutex mu;
     std::condition_variable cv;
     bool finished = false;
     std::thread reporter;
-    if (opt.progress) {
+    std::string reporter_error; // a failed periodic checkpoint: reported after the workers stop
+    if (opt.progress || !opt.checkpoint_dir.empty()) {
         reporter = std::thread([&] {
+            auto last = std::chrono::steady_clock::now();
             std::unique_lock<std::mutex> lock(mu);
-            while (!cv.wait_for(lock, std::chrono::milliseconds(250), [&] { return finished; }))
-                opt.progress(done.load(), total, rays.load());
+            while (!cv.wait_for(lock, std::chrono::milliseconds(250), [&] { return finished; })) {
+                if (opt.progress) opt.progress(done.load(), total, rays.load());
+                if (!opt.checkpoint_dir.empty() && seconds_since(last) >= opt.checkpoint_seconds && reporter_error.empty()) {
+                    lock.unlock();
+                    try {
+                        save_checkpoint();
+                    } catch (const std::exception& e) {
+                        reporter_error = e.what();
+                    }
+                    last = std::chrono::steady_clock::now();
+                    lock.lock();
+                }
+            }
         });
     }
     // Leaf-block ranges: probes are sorted by 8^3 block, so a grain of 64 keeps blocks together.
@@ -85,7 +123,10 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
         const std::uint64_t rays_before = Tracer::thread_ray_count();
         for (size_t n = r.begin(); n != r.end(); ++n) {
             ProbeRecord& p = vol.probes[n];
+            if (finished_flag[n].load(std::memory_order_relaxed)) continue; // restored from a checkpoint
+            if (cancelled()) break;
             if (!p.valid) {
+                finished_flag[n].store(1, std::memory_order_release);
                 ++done;
                 continue;
             }
@@ -135,6 +176,7 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
             }
             const auto res = acc.finish();
             store(p, res);
+            finished_flag[n].store(1, std::memory_order_release);
             rejected += res.rejected;
             ++done;
         }
@@ -146,6 +188,15 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
     }
     cv.notify_all();
     if (reporter.joinable()) reporter.join();
+    if (!reporter_error.empty()) throw Error(reporter_error);
+    if (done.load() < total) { // only a cancel leaves probes unfinished
+        save_checkpoint();
+        throw Interrupted(opt.checkpoint_dir.empty()
+                              ? "bake interrupted after " + std::to_string(done.load()) + " of " + std::to_string(total) +
+                                    " probes; nothing was saved (bake with --checkpoint DIR to be able to resume)"
+                              : "bake interrupted: " + std::to_string(done.load()) + " of " + std::to_string(total) + " probes saved in " +
+                                    checkpoint_path(opt.checkpoint_dir) + "; run the same command with --resume to continue");
+    }
     stats.seconds_trace = seconds_since(t1);
     stats.rss_baked = current_rss_bytes();
     std::vector<double> rel;

@@ -6,6 +6,7 @@
 #include "scene.hpp"
 
 #include <atomic>
+#include <string>
 #include <cstdint>
 #include <functional>
 
@@ -20,6 +21,14 @@ struct BakeOptions {
     // > 0: variance-driven sampling. Each probe starts with max(16, rays/16) samples and doubles
     // while sqrt(Var(Y))/Y > target_error, up to `rays`.
     double target_error = 0;
+    // Checkpointing: with a folder, finished probes are saved every `checkpoint_seconds` and when
+    // `cancel` turns true (then bake() throws tprobe::Interrupted after saving). With `resume`, a
+    // checkpoint of the same scene and settings in that folder is restored first; the result is
+    // bit-identical to an uninterrupted bake. The checkpoint is removed when the bake completes.
+    std::string checkpoint_dir;
+    bool resume = false;
+    double checkpoint_seconds = 30;
+    const std::atomic<bool>* cancel = nullptr; // polled per probe: a bake stops within one probe's work
     // Called from one thread about every 0.25 s with (probes done, probes total, rays traced).
     std::function<void(std::uint64_t, std::uint64_t, std::uint64_t)> progress;
 };
@@ -37,6 +46,7 @@ struct BakeStats {
     double uniform_equivalent_rays = 0;
     std::uint64_t rss_scene = 0;  // resident bytes once the scene and its BVH are built
     std::uint64_t rss_baked = 0;  // resident bytes with every probe baked (before writing)
+    std::uint64_t resumed_probes = 0; // restored from a checkpoint instead of traced
 };
 
 // Applies the scene's bake/probe settings, then the non-zero fields of `opt` on top.
