@@ -87,11 +87,11 @@ struct TableRow {
 // One table for compare and compare-env; `spatial` adds the centre/between split.
 void print_table(const std::vector<TableRow>& rows, const std::string& format, const char* label, bool spatial) {
     if (format == "md") {
-        std::printf("| %s | representation | floats/probe | bytes/probe (float, half) | RMSE | rel. RMSE | sMAPE | max error | bias |%s\n", label,
+        std::printf("| %s | representation | floats/probe | bytes/probe (float, half) | RMSE | rel. RMSE | sMAPE | max error | bias | RGB rel. RMSE | colour error (deg) |%s\n", label,
                     spatial ? " rel. RMSE at centres | between |" : "");
-        std::printf("| --- | --- | --- | --- | --- | --- | --- | --- | --- |%s\n", spatial ? " --- | --- |" : "");
+        std::printf("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |%s\n", spatial ? " --- | --- |" : "");
     } else if (format == "csv") {
-        std::printf("%s,representation,floats,bytes_float,bytes_half,rmse,rel_rmse,smape,max_err,bias%s\n", label,
+        std::printf("%s,representation,floats,bytes_float,bytes_half,rmse,rel_rmse,smape,max_err,bias,rgb_rel_rmse,colour_deg%s\n", label,
                     spatial ? ",rel_rmse_centre,rel_rmse_between" : "");
     } else {
         std::printf("[");
@@ -101,18 +101,19 @@ void print_table(const std::vector<TableRow>& rows, const std::string& format, c
         const ErrorFigures& f = r.f;
         const int fl = basis_floats(r.basis);
         if (format == "md") {
-            std::printf("| %s | %s | %d | %d, %d | %.4g | %.4f | %.4f | %.4g | %.4f |", r.label.c_str(), basis_name(r.basis), fl, 4 * fl, 2 * fl,
-                        f.rmse, f.rel_rmse, f.smape, f.max_err, f.bias);
+            std::printf("| %s | %s | %d | %d, %d | %.4g | %.4f | %.4f | %.4g | %.4f | %.4f | %.2f |", r.label.c_str(), basis_name(r.basis), fl, 4 * fl,
+                        2 * fl, f.rmse, f.rel_rmse, f.smape, f.max_err, f.bias, f.rgb_rel_rmse, f.colour_deg);
             if (spatial) std::printf(" %.4f | %.4f |", f.rel_rmse_centre, f.rel_rmse_between);
             std::printf("\n");
         } else if (format == "csv") {
-            std::printf("%s,%s,%d,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g", r.label.c_str(), basis_name(r.basis), fl, 4 * fl, 2 * fl, f.rmse, f.rel_rmse,
-                        f.smape, f.max_err, f.bias);
+            std::printf("%s,%s,%d,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g", r.label.c_str(), basis_name(r.basis), fl, 4 * fl, 2 * fl, f.rmse,
+                        f.rel_rmse, f.smape, f.max_err, f.bias, f.rgb_rel_rmse, f.colour_deg);
             if (spatial) std::printf(",%.6g,%.6g", f.rel_rmse_centre, f.rel_rmse_between);
             std::printf("\n");
         } else {
-            std::printf("%s{\"%s\": \"%s\", \"representation\": \"%s\", \"floats\": %d, \"rmse\": %.6g, \"rel_rmse\": %.6g, \"smape\": %.6g, \"max_err\": %.6g, \"bias\": %.6g",
-                        i ? ", " : "", label, r.label.c_str(), basis_name(r.basis), fl, f.rmse, f.rel_rmse, f.smape, f.max_err, f.bias);
+            std::printf("%s{\"%s\": \"%s\", \"representation\": \"%s\", \"floats\": %d, \"rmse\": %.6g, \"rel_rmse\": %.6g, \"smape\": %.6g, \"max_err\": %.6g, \"bias\": %.6g, \"rgb_rel_rmse\": %.6g, \"colour_deg\": %.6g",
+                        i ? ", " : "", label, r.label.c_str(), basis_name(r.basis), fl, f.rmse, f.rel_rmse, f.smape, f.max_err, f.bias, f.rgb_rel_rmse,
+                        f.colour_deg);
             if (spatial) std::printf(", \"rel_rmse_centre\": %.6g, \"rel_rmse_between\": %.6g", f.rel_rmse_centre, f.rel_rmse_between);
             std::printf("}");
         }

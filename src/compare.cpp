@@ -1,5 +1,7 @@
 #include "tprobe/compare.hpp"
 
+#include <algorithm>
+
 #include "tprobe/color.hpp"
 #include "tprobe/error.hpp"
 #include "tprobe/sampling.hpp"
@@ -56,7 +58,7 @@ ErrorFigures measure_error(const ProbeVolume& vol, Basis basis, const std::vecto
     s.reserve(pts.size());
     for (const EvalPoint& e : pts) {
         try {
-            s.push_back({luma(Vec3d(query_irradiance(vol, e.p, e.n, basis))), luma(e.ref), e.at_probe});
+            s.push_back(error_sample(Vec3d(query_irradiance(vol, e.p, e.n, basis)), e.ref, e.at_probe));
         } catch (const Error&) {
             // a point with no valid probe around is not a lookup a renderer would make
         }
@@ -64,9 +66,15 @@ ErrorFigures measure_error(const ProbeVolume& vol, Basis basis, const std::vecto
     return error_figures(s);
 }
 
+ErrorSample error_sample(const Vec3d& est_rgb, const Vec3d& ref_rgb, bool at_probe) {
+    return {luma(est_rgb), luma(ref_rgb), at_probe, est_rgb, ref_rgb};
+}
+
 ErrorFigures error_figures(const std::vector<ErrorSample>& samples) {
     ErrorFigures f;
     double se = 0, sref = 0, ssm = 0, sest = 0, se_c = 0, se_b = 0, sref_c = 0, sref_b = 0;
+    double se_rgb = 0, sref_rgb = 0, sdeg = 0;
+    std::size_t ndeg = 0;
     std::size_t nc = 0, nbw = 0;
     for (const ErrorSample& e : samples) {
         const double d = e.est - e.ref;
@@ -75,6 +83,17 @@ ErrorFigures error_figures(const std::vector<ErrorSample>& samples) {
         ssm += (std::fabs(e.est) + std::fabs(e.ref)) > 0 ? 2 * std::fabs(d) / (std::fabs(e.est) + std::fabs(e.ref)) : 0.0;
         sest += e.est;
         f.max_err = std::max(f.max_err, std::fabs(d));
+        for (int c = 0; c < 3; ++c) {
+            const double dc = e.est_rgb[c] - e.ref_rgb[c];
+            se_rgb += dc * dc;
+            sref_rgb += e.ref_rgb[c];
+        }
+        const double le = length(e.est_rgb), lr = length(e.ref_rgb);
+        if (le > 0 && lr > 0) { // the angle is undefined for black; such lookups do not count
+            const double c = std::clamp(dot(e.est_rgb, e.ref_rgb) / (le * lr), -1.0, 1.0);
+            sdeg += std::acos(c) * (180.0 / kPi);
+            ++ndeg;
+        }
         if (e.at_probe) se_c += d * d, sref_c += e.ref, ++nc;
         else se_b += d * d, sref_b += e.ref, ++nbw;
         ++f.count;
@@ -86,6 +105,8 @@ ErrorFigures error_figures(const std::vector<ErrorSample>& samples) {
     f.smape = ssm / n;
     f.bias = sref > 0 ? sest / sref : 1; // ratio of means: robust to lookups near zero
     f.rel_rmse_centre = nc && sref_c > 0 ? std::sqrt(se_c / double(nc)) / (sref_c / double(nc)) : 0;
+    f.rgb_rel_rmse = sref_rgb > 0 ? std::sqrt(se_rgb / (3 * n)) / (sref_rgb / (3 * n)) : 0;
+    f.colour_deg = ndeg ? sdeg / double(ndeg) : 0;
     f.rel_rmse_between = nbw && sref_b > 0 ? std::sqrt(se_b / double(nbw)) / (sref_b / double(nbw)) : 0;
     return f;
 }

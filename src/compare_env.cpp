@@ -91,7 +91,7 @@ std::vector<std::pair<Basis, ErrorFigures>> compare_env(const EnvProbe& probe) {
     for (Basis b : all_bases()) {
         std::vector<ErrorSample> s(probe.normals.size());
         for (size_t k = 0; k < s.size(); ++k)
-            s[k] = {luma(Vec3d(evaluate(probe.probe, b, Vec3f(probe.normals[k])))), luma(probe.reference[k]), true};
+            s[k] = error_sample(Vec3d(evaluate(probe.probe, b, Vec3f(probe.normals[k]))), probe.reference[k], true);
         rows.emplace_back(b, error_figures(s));
     }
     return rows;

@@ -66,12 +66,13 @@ std::vector<SweepRow> sweep(const Scene& scene, const SweepSettings& s, const st
 }
 
 std::string sweep_csv(const std::vector<SweepRow>& rows) {
-    std::string o = "rays,denoise,target_error,seconds,samples,representation,floats,rmse,rel_rmse,smape,max_err,bias,rel_rmse_centre,rel_rmse_between\n";
+    std::string o = "rays,denoise,target_error,seconds,samples,representation,floats,rmse,rel_rmse,smape,max_err,bias,rel_rmse_centre,rel_rmse_between,rgb_rel_rmse,colour_deg\n";
     char b[512];
     for (const SweepRow& r : rows) {
-        std::snprintf(b, sizeof b, "%u,%s,%.6g,%.6g,%llu,%s,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g\n", r.rays, r.denoised ? "on" : "off", r.target_error,
+        std::snprintf(b, sizeof b, "%u,%s,%.6g,%.6g,%llu,%s,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g\n", r.rays, r.denoised ? "on" : "off", r.target_error,
                       r.seconds, (unsigned long long)r.samples, basis_name(r.basis), basis_floats(r.basis), r.error.rmse, r.error.rel_rmse,
-                      r.error.smape, r.error.max_err, r.error.bias, r.error.rel_rmse_centre, r.error.rel_rmse_between);
+                      r.error.smape, r.error.max_err, r.error.bias, r.error.rel_rmse_centre, r.error.rel_rmse_between,
+                      r.error.rgb_rel_rmse, r.error.colour_deg);
         o += b;
     }
     return o;

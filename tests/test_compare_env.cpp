@@ -51,8 +51,29 @@ TEST_CASE("compare-env: a constant map gives zero error for every representation
             continue;
         }
         CHECK(r.second.rel_rmse < 1e-4);
+        CHECK(r.second.rgb_rel_rmse < 1e-4);
+        CHECK(r.second.colour_deg < 0.01);
         CHECK(r.second.bias == Approx(1.0).epsilon(1e-4));
     }
+}
+
+TEST_CASE("compare-env: colour that changes with direction is where the shared chroma loses", "[compare][env]") {
+    // Red sky above, blue ground below, equal luma: the T-vector has one colour (the mean) for
+    // every normal, SH L1 keeps a direction per channel.
+    Environment env = map_env(128, 64, {0, 0, 0});
+    auto& img = const_cast<Image&>(*env.map);
+    for (int y = 0; y < 64; ++y)
+        for (int x = 0; x < 128; ++x) img.at(x, y) = y < 32 ? Vec3f{4, 0, 0} : Vec3f{0, 0, 4};
+    EnvCompareSettings s;
+    s.normals = 512;
+    const auto rows = compare_env(make_env_probe(env, s));
+    for (Basis b : {Basis::tvec_ahd, Basis::tvec_linear, Basis::tvec_geomerics})
+        CHECK(row(rows, b).colour_deg > 20); // magenta everywhere against red-to-blue
+    // T-vector linear and SH L1 linear carry the same luma, so their luma errors agree exactly; the
+    // colour error is the shared chroma's alone.
+    CHECK(row(rows, Basis::tvec_linear).rmse == Approx(row(rows, Basis::sh1_linear).rmse).epsilon(1e-4));
+    CHECK(row(rows, Basis::sh1_linear).colour_deg < 0.5 * row(rows, Basis::tvec_linear).colour_deg);
+    CHECK(row(rows, Basis::sh1_linear).rgb_rel_rmse < 0.5 * row(rows, Basis::tvec_linear).rgb_rel_rmse);
 }
 
 TEST_CASE("compare-env: one bright pixel (a directional light): ahd is exact, SH L1 has its analytic error",

@@ -32,6 +32,9 @@ std::vector<EvalPoint> make_eval_points(const Scene& scene, const ProbeVolume& v
 struct ErrorFigures {
     double rmse = 0, rel_rmse = 0, smape = 0, max_err = 0, bias = 1; // on luma; bias = mean(est)/mean(ref)
     double rel_rmse_centre = 0, rel_rmse_between = 0;
+    // Colour: relative RMSE over the R, G and B channels together, and the mean angle in degrees
+    // between the estimated and reference RGB vectors (0 when only brightness is wrong).
+    double rgb_rel_rmse = 0, colour_deg = 0;
     std::size_t count = 0;
 };
 ErrorFigures measure_error(const ProbeVolume& vol, Basis basis, const std::vector<EvalPoint>& pts);
@@ -40,8 +43,10 @@ ErrorFigures measure_error(const ProbeVolume& vol, Basis basis, const std::vecto
 struct ErrorSample {
     double est = 0, ref = 0;
     bool at_probe = true;
+    Vec3d est_rgb{}, ref_rgb{};
 };
-// rmse; rel_rmse = rmse / mean(ref); sMAPE = mean 2|d|/(|est|+|ref|); max |d|; bias = mean(est)/mean(ref).
+ErrorSample error_sample(const Vec3d& est_rgb, const Vec3d& ref_rgb, bool at_probe);
+// On luma: rmse; rel_rmse = rmse / mean(ref); sMAPE = mean 2|d|/(|est|+|ref|); max |d|; bias = mean(est)/mean(ref).
 ErrorFigures error_figures(const std::vector<ErrorSample>& s);
 
 } // namespace tprobe
