@@ -154,6 +154,8 @@ int run_bake(const std::string& scene_path, const std::string& out, BakeOptions 
         const auto& p = st.placement;
         if (st.resumed_probes)
             std::printf("resumed    %llu probes from %s\n", (unsigned long long)st.resumed_probes, checkpoint_path(opt.checkpoint_dir).c_str());
+        if (scene.degenerate_triangles)
+            std::printf("warning    %zu zero-area (degenerate) triangles were dropped\n", scene.degenerate_triangles);
         std::printf("scene      %s (%zu triangles, hash %s)\n", scene_path.c_str(), scene.triangle_count(),
                     vol.meta.at("scene_hash").c_str());
         std::printf("probes     spacing %g: %llu candidate, %llu valid, %llu invalid, %llu relocated (dense grid over the bounds: %.0f)\n",

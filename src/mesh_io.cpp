@@ -7,9 +7,11 @@
 #include <tiny_obj_loader.h>
 
 #include <cmath>
-#include <map>
+#include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <functional>
+#include <map>
 
 namespace tprobe {
 
@@ -33,11 +35,37 @@ int add_texture(Scene& scene, const std::string& path, std::vector<std::string>&
 
 } // namespace
 
+// tinyobjloader reads "nan", "inf" and garbage coordinates as 0 without a word, so vertex lines
+// are checked first: every "v" line needs three finite numbers (an optional fourth, w or colour,
+// is allowed), and the error names the line.
+void check_obj_vertices(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw Error(path + ": cannot open OBJ file");
+    std::string line;
+    for (std::size_t n = 1; std::getline(in, line); ++n) {
+        if (line.size() < 2 || line[0] != 'v' || (line[1] != ' ' && line[1] != '\t')) continue;
+        const char* c = line.c_str() + 2;
+        for (int k = 0; k < 3; ++k) {
+            while (*c == ' ' || *c == '\t') ++c;
+            char* end = nullptr;
+            const double v = std::strtod(c, &end);
+            const bool ok = end != c && (*end == ' ' || *end == '\t' || *end == '\r' || *end == 0) && std::isfinite(v);
+            if (!ok) {
+                std::string tok(c, std::size_t(std::strcspn(c, " \t\r")));
+                throw Error(path + ":" + std::to_string(n) + ": vertex coordinate " + std::to_string(k + 1) + " is '" + tok +
+                            "', expected a finite number");
+            }
+            c = end;
+        }
+    }
+}
+
 void append_obj(GeometryBuilder& g, const std::string& path, const Mat4& xf, int material_override,
                 std::vector<std::string>& files_read) {
     tinyobj::ObjReaderConfig cfg;
     cfg.triangulate = true;
     cfg.mtl_search_path = dir_of(path);
+    check_obj_vertices(path);
     tinyobj::ObjReader reader;
     if (!reader.ParseFromFile(path, cfg)) {
         const std::string err = reader.Error();
@@ -59,8 +87,13 @@ void append_obj(GeometryBuilder& g, const std::string& path, const Mat4& xf, int
             if (!isfinite(m.albedo) || !isfinite(m.emission) || m.albedo.x < 0 || m.albedo.y < 0 ||
                 m.albedo.z < 0 || m.emission.x < 0 || m.emission.y < 0 || m.emission.z < 0)
                 throw Error(path + ": material '" + m.name + "' has a negative or non-finite Kd or Ke");
-            if (!mats[i].diffuse_texname.empty())
-                m.albedo_texture = add_texture(scene, dir_of(path) + mats[i].diffuse_texname, files_read, tex_cache);
+            if (!mats[i].diffuse_texname.empty()) {
+                try {
+                    m.albedo_texture = add_texture(scene, dir_of(path) + mats[i].diffuse_texname, files_read, tex_cache);
+                } catch (const Error& e) {
+                    throw Error(path + ": material '" + m.name + "' map_Kd: " + e.what());
+                }
+            }
             scene.materials.push_back(m);
             mat_ids[i] = std::uint32_t(scene.materials.size() - 1);
         }

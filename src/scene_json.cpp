@@ -244,6 +244,7 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
             const std::string type = o.at("type").string();
             const Mat4 xf = o.has("transform") ? parse_transform(o.at("transform")) : kIdentity;
             GeometryBuilder g{scene, file + ": " + o.path(), 0};
+            const std::size_t tris_before = scene.triangle_count();
             if (type == "obj" || type == "gltf") {
                 o.expect_object({"type", "file", "transform", "material", "name"});
                 const std::string p = resolve(base_dir, o.at("file").string());
@@ -282,6 +283,10 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
                 o.at("type").fail("expected \"obj\", \"gltf\", \"quad\", \"polygon\", \"box\" or \"sphere\", got \"" + type + "\"");
             }
             if (o.has("name")) o.at("name").string();
+            scene.degenerate_triangles += g.degenerate_dropped;
+            if (scene.triangle_count() == tris_before)
+                o.fail((type == "obj" || type == "gltf" ? g.file + ": " : std::string()) + "every one of its " + std::to_string(g.degenerate_dropped) +
+                       " triangles has zero area (degenerate); nothing to trace");
         }
     }
     if (root.has("lights")) {

@@ -7,6 +7,7 @@
 #include <openvdb/openvdb.h>
 
 #include <cmath>
+#include <cstring>
 #include <fstream>
 
 namespace tprobe {
@@ -41,6 +42,8 @@ template <typename GridT> typename GridT::Ptr get_grid(const openvdb::GridPtrVec
 // OpenVDB stamps each file with a random UUID (36 ASCII characters after the 21-byte header:
 // magic, file version, library version, grid-offsets flag). Replace it with one derived from the
 // rest of the file, so the same bake gives a bit-identical file on every run and thread count.
+constexpr char kTrailerMagic[8] = {'T', 'P', 'V', 'D', 'B', 'S', 'U', 'M'};
+
 void make_uuid_deterministic(const std::string& path) {
     std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);
     if (!f) throw Error(path + ": cannot reopen the written volume");
@@ -61,6 +64,32 @@ void make_uuid_deterministic(const std::string& path) {
     f.seekp(std::streamoff(kAt));
     f.write(uuid, std::streamsize(kLen));
     if (!f) throw Error(path + ": cannot write the volume header");
+    // The checksum trailer: OpenVDB has no checksum of its own and reads corrupted voxel data
+    // silently; readers of the file ignore bytes after the last grid, so vdb_print still works.
+    bytes.replace(kAt, kLen, uuid, kLen);
+    std::uint64_t sum = 0xcbf29ce484222325ull;
+    for (char c : bytes) sum = (sum ^ static_cast<unsigned char>(c)) * 0x100000001b3ull;
+    const std::uint64_t size = bytes.size();
+    f.seekp(0, std::ios::end);
+    f.write(kTrailerMagic, 8);
+    f.write(reinterpret_cast<const char*>(&size), 8);
+    f.write(reinterpret_cast<const char*>(&sum), 8);
+    if (!f) throw Error(path + ": cannot write the volume's checksum");
+}
+
+// Checks the trailer before OpenVDB parses anything: truncation and corruption are caught here.
+void verify_checksum(const std::string& path) {
+    std::ifstream f(path, std::ios::binary);
+    if (!f) throw Error(path + ": cannot open volume file");
+    const std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    if (bytes.size() < 24 || bytes.compare(bytes.size() - 24, 8, kTrailerMagic, 8) != 0)
+        throw Error(path + ": no tprobe checksum at the end: the file is truncated or was not written by tprobe");
+    std::uint64_t size, sum, h = 0xcbf29ce484222325ull;
+    std::memcpy(&size, bytes.data() + bytes.size() - 16, 8);
+    std::memcpy(&sum, bytes.data() + bytes.size() - 8, 8);
+    if (size != bytes.size() - 24) throw Error(path + ": the checksum trailer does not match the file's length (truncated or spliced)");
+    for (size_t i = 0; i < size; ++i) h = (h ^ static_cast<unsigned char>(bytes[i])) * 0x100000001b3ull;
+    if (h != sum) throw Error(path + ": the file is corrupted (checksum mismatch)");
 }
 
 } // namespace
@@ -128,10 +157,7 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
 
 ProbeVolume read_volume(const std::string& path) {
     openvdb::initialize();
-    {
-        std::ifstream f(path, std::ios::binary);
-        if (!f) throw Error(path + ": cannot open volume file");
-    }
+    verify_checksum(path);
     openvdb::GridPtrVecPtr grids;
     openvdb::MetaMap::Ptr meta;
     try {

@@ -73,6 +73,7 @@ struct Scene {
     std::vector<Vec3f> positions;
     std::vector<float> uvs; // 2 per vertex (0 where the mesh has none)
     std::vector<std::uint32_t> indices; // 3 per triangle
+    std::size_t degenerate_triangles = 0; // zero-area triangles dropped while loading (reported)
     std::vector<std::uint32_t> tri_material;
     std::vector<Material> materials;
     std::vector<Image> textures;
