@@ -33,6 +33,13 @@ if(TPROBE_SANITIZE)
   target_link_options(tprobe_warnings INTERFACE -fsanitize=address,undefined)
 endif()
 
+# libFuzzer targets (clang only): the library is instrumented, the targets link the fuzzer driver.
+if(TPROBE_FUZZ)
+  target_compile_options(tprobe_warnings INTERFACE -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
+    -fsanitize-ignorelist=${CMAKE_CURRENT_SOURCE_DIR}/fuzz/sanitizer-ignorelist.txt)
+  target_link_options(tprobe_warnings INTERFACE -fsanitize=address,undefined)
+endif()
+
 # Header-only math core and runtime (standard library + NanoVDB only).
 add_library(tprobe_core INTERFACE)
 target_include_directories(tprobe_core INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
@@ -62,6 +69,14 @@ if(TPROBE_BUILD_TESTS)
     TPROBE_CLI="$<TARGET_FILE:tprobe_cli>")
   add_dependencies(tprobe_tests tprobe_cli)
   catch_discover_tests(tprobe_tests PROPERTIES TIMEOUT 600)
+endif()
+
+if(TPROBE_FUZZ)
+  foreach(f fuzz_scene fuzz_volume)
+    add_executable(${f} fuzz/${f}.cpp)
+    target_link_libraries(${f} PRIVATE tprobe tprobe_warnings)
+    target_link_options(${f} PRIVATE -fsanitize=fuzzer)
+  endforeach()
 endif()
 
 # The runtime example: only the header-only runtime and NanoVDB.h, no library.

@@ -1,18 +1,45 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets with clang (-fsanitize=fuzzer,address,undefined) and runs each for a
-# bounded time (FUZZ_SECONDS, default 60) from the seed corpus in fuzz/corpus/. A crash fails the
-# script and leaves the input in fuzz/artifacts/ (turn it into a regression test).
+# bounded time (FUZZ_SECONDS, default 60) from its seed corpus in fuzz/corpus/<target>/ plus the
+# inputs that once crashed it (fuzz/regressions/<target>/). A crash fails the script and leaves the
+# input in fuzz/artifacts/: turn it into a regression (fuzz/regressions/ is replayed by the tests).
+#   fuzz_runtime_load  the header-only .nvdb runtime loader and sampler (checksum skipped, so
+#                      mutations reach the structural checks)
+#   fuzz_scene         the scene parser with the mesh and image files a scene can name
+#   fuzz_volume        the .vdb loader as users call it (see fuzz/fuzz_volume.cpp for the deeper
+#                      TPROBE_FUZZ_RESEAL=1 mode and what it finds inside OpenVDB)
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 seconds="${FUZZ_SECONDS:-60}"
+"$root/scripts/setup.sh"
 if ! command -v clang++ >/dev/null 2>&1; then
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends clang >/dev/null
 fi
+mkdir -p "$root/fuzz/artifacts"
 out="$root/build-fuzz"
-mkdir -p "$out" "$root/fuzz/artifacts"
+mkdir -p "$out"
 flags=(-std=c++17 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -I"$root/include")
 clang++ "${flags[@]}" -DTPROBE_RT_FUZZING "$root/fuzz/fuzz_runtime_load.cpp" -o "$out/fuzz_runtime_load"
-work="$out/corpus-runtime"
-rm -rf "$work" && mkdir -p "$work" && cp "$root"/fuzz/corpus/runtime/* "$root"/fuzz/regressions/runtime/* "$work"/
-"$out/fuzz_runtime_load" "$work" -max_total_time="$seconds" -max_len=400000 -rss_limit_mb=4096 \
-  -artifact_prefix="$root/fuzz/artifacts/" -print_final_stats=1 2>&1 | tail -n 12
+# The library-linked targets: an instrumented build of the library in its own folder.
+lib="$root/build-fuzzlib"
+if [ ! -f "$lib/CMakeCache.txt" ]; then
+  cmake -S "$root" -B "$lib" -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DTPROBE_FUZZ=ON -DTPROBE_BUILD_TESTS=OFF >/dev/null
+fi
+cmake --build "$lib" -j"$(nproc)" --target fuzz_scene fuzz_volume 2>&1 | grep -E "error|warning: " || true
+test -x "$lib/fuzz_scene" && test -x "$lib/fuzz_volume"
+
+run() { # name binary corpus max_len [env...]
+  local name="$1" bin="$2" corpus="$3" maxlen="$4"
+  local work="$out/corpus-$name"
+  rm -rf "$work" && mkdir -p "$work"
+  cp "$root/fuzz/corpus/$corpus"/* "$work"/
+  if [ -d "$root/fuzz/regressions/$corpus" ]; then cp "$root/fuzz/regressions/$corpus"/* "$work"/; fi
+  echo "fuzz: $name for ${seconds}s"
+  (cd "$out" && "$bin" "$work" -max_total_time="$seconds" -max_len="$maxlen" -rss_limit_mb=4096 \
+    -artifact_prefix="$root/fuzz/artifacts/$name-" -print_final_stats=1 2>&1 | tail -n 8)
+}
+export ASAN_OPTIONS="detect_leaks=0:abort_on_error=1" # OpenVDB and TBB keep process-lifetime singletons
+run runtime "$out/fuzz_runtime_load" runtime 400000
+run scene "$lib/fuzz_scene" scene 20000
+run volume "$lib/fuzz_volume" volume 800000

@@ -183,6 +183,8 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
         doc = nlohmann::json::parse(text);
     } catch (const nlohmann::json::parse_error& e) {
         throw Error(file + ": malformed JSON at byte " + std::to_string(e.byte) + ": " + e.what());
+    } catch (const nlohmann::json::exception& e) { // e.g. out_of_range 406: a number beyond double (found by fuzz_scene)
+        throw Error(file + ": malformed JSON: " + e.what());
     }
     Scene scene;
     scene.path = file;

@@ -44,6 +44,12 @@ template <typename GridT> typename GridT::Ptr get_grid(const openvdb::GridPtrVec
 // rest of the file, so the same bake gives a bit-identical file on every run and thread count.
 constexpr char kTrailerMagic[8] = {'T', 'P', 'V', 'D', 'B', 'S', 'U', 'M'};
 
+std::uint64_t fnv1a(const char* p, std::size_t n) {
+    std::uint64_t h = 0xcbf29ce484222325ull;
+    for (std::size_t i = 0; i < n; ++i) h = (h ^ static_cast<unsigned char>(p[i])) * 0x100000001b3ull;
+    return h;
+}
+
 void make_uuid_deterministic(const std::string& path) {
     std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);
     if (!f) throw Error(path + ": cannot reopen the written volume");
@@ -67,13 +73,9 @@ void make_uuid_deterministic(const std::string& path) {
     // The checksum trailer: OpenVDB has no checksum of its own and reads corrupted voxel data
     // silently; readers of the file ignore bytes after the last grid, so vdb_print still works.
     bytes.replace(kAt, kLen, uuid, kLen);
-    std::uint64_t sum = 0xcbf29ce484222325ull;
-    for (char c : bytes) sum = (sum ^ static_cast<unsigned char>(c)) * 0x100000001b3ull;
-    const std::uint64_t size = bytes.size();
+    const std::string trailer = volume_checksum_trailer(bytes.data(), bytes.size());
     f.seekp(0, std::ios::end);
-    f.write(kTrailerMagic, 8);
-    f.write(reinterpret_cast<const char*>(&size), 8);
-    f.write(reinterpret_cast<const char*>(&sum), 8);
+    f.write(trailer.data(), std::streamsize(trailer.size()));
     if (!f) throw Error(path + ": cannot write the volume's checksum");
 }
 
@@ -88,11 +90,19 @@ void verify_checksum(const std::string& path) {
     std::memcpy(&size, bytes.data() + bytes.size() - 16, 8);
     std::memcpy(&sum, bytes.data() + bytes.size() - 8, 8);
     if (size != bytes.size() - 24) throw Error(path + ": the checksum trailer does not match the file's length (truncated or spliced)");
-    for (size_t i = 0; i < size; ++i) h = (h ^ static_cast<unsigned char>(bytes[i])) * 0x100000001b3ull;
+    h = fnv1a(bytes.data(), std::size_t(size));
     if (h != sum) throw Error(path + ": the file is corrupted (checksum mismatch)");
 }
 
 } // namespace
+
+std::string volume_checksum_trailer(const char* bytes, std::size_t n) {
+    std::string t(kTrailerMagic, 8);
+    const std::uint64_t size = n, sum = fnv1a(bytes, n);
+    t.append(reinterpret_cast<const char*>(&size), 8);
+    t.append(reinterpret_cast<const char*>(&sum), 8);
+    return t;
+}
 
 void write_volume(const ProbeVolume& vol, const std::string& path) {
     openvdb::initialize();

@@ -11,6 +11,9 @@
 
 #include <cmath>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 
 using namespace tprobe;
 using namespace tprobe_test;
@@ -154,4 +157,21 @@ TEST_CASE("spot light: inverse square inside the cone, smooth edge, dark outside
     const double fall = t * t * (3 - 2 * t);
     CHECK(query_irradiance(v, {1, 0, 0}, {0, 1, 0}, Basis::tvec_ahd).x == Approx(8 * fall / 5 * cosang).margin(1e-4));
     CHECK(query_irradiance(v, {2, 0, 0}, {0, 1, 0}, Basis::tvec_ahd).x == 0.0f);
+}
+
+// Inputs that once broke the scene parser (found by fuzz/fuzz_scene.cpp): each must now give a
+// tprobe::Error (or parse), never another exception type or a crash.
+TEST_CASE("scene parser: fuzzer regressions fail with tprobe::Error", "[scene][robustness]") {
+    int files = 0;
+    for (const auto& e : std::filesystem::directory_iterator(tprobe_test::source_path("fuzz/regressions/scene"))) {
+        std::ifstream in(e.path(), std::ios::binary);
+        const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+        try {
+            (void)tprobe::parse_scene(text, e.path().string(), e.path().parent_path().string());
+        } catch (const tprobe::Error& err) {
+            CHECK(std::string(err.what()).find(e.path().string()) != std::string::npos);
+        }
+        ++files;
+    }
+    CHECK(files >= 1);
 }
