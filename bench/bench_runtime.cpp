@@ -80,14 +80,16 @@ int main(int argc, char** argv) {
             if (sink == 12345.678f) std::printf(" ");
             return median(runs);
         };
-        rt::SampleOptions tv, sh;
+        rt::SampleOptions tv, sh, plain;
         sh.use_sh1 = true;
-        const double ns_t = time_ns(a.vol, tv), ns_s = time_ns(b.vol, sh), ns_h = time_ns(c.vol, tv);
+        plain.backface_weight = false; // the cost breakdown: trilinear blend and decode only
+        const double ns_t = time_ns(a.vol, tv), ns_s = time_ns(b.vol, sh), ns_h = time_ns(c.vol, tv), ns_p = time_ns(a.vol, plain);
         std::printf("volume %s: %llu probes\n", argv[1], (unsigned long long)s1.probes);
         std::printf("T-vector float: %.1f ns/sample, %.1f bytes/probe (payload %.1f)\n", ns_t, double(s1.bytes) / s1.probes,
                     double(s1.payload_bytes) / s1.probes);
         std::printf("T-vector half:  %.1f ns/sample, %.1f bytes/probe (payload %.1f)\n", ns_h, double(s3.bytes) / s3.probes,
                     double(s3.payload_bytes) / s3.probes);
+        std::printf("T-vector float without backface weights (breakdown only): %.1f ns/sample\n", ns_p);
         std::printf("SH L1 float:    %.1f ns/sample, %.1f bytes/probe (payload %.1f, T-vector included)\n", ns_s,
                     double(s2.bytes) / s2.probes, double(s2.payload_bytes) / s2.probes);
     } catch (const std::exception& e) {

@@ -85,7 +85,8 @@ void verify_checksum(const std::string& path) {
     if (!f) throw Error(path + ": cannot open volume file");
     const std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
     if (bytes.size() < 24 || bytes.compare(bytes.size() - 24, 8, kTrailerMagic, 8) != 0)
-        throw Error(path + ": no tprobe checksum at the end: the file is truncated or was not written by tprobe");
+        throw Error(path + ": no tprobe checksum at the end: the file is truncated, or was written before volume format 2 "
+                           "(re-bake it), or not by tprobe");
     std::uint64_t size, sum, h = 0xcbf29ce484222325ull;
     std::memcpy(&size, bytes.data() + bytes.size() - 16, 8);
     std::memcpy(&sum, bytes.data() + bytes.size() - 8, 8);

@@ -272,3 +272,50 @@ TEST_CASE("runtime: concurrent sampling from two threads gives the same answers"
     t2.join();
     CHECK(a == b);
 }
+
+#if defined(__SSE2__)
+TEST_CASE("runtime: SSE and scalar corner weights are bit-identical", "[runtime]") {
+    std::mt19937 g(11);
+    std::uniform_real_distribution<float> u(-1, 1), f(0, 1);
+    std::uniform_int_distribution<int> b(-100000, 100000);
+    for (int i = 0; i < 20000; ++i) {
+        const float h = std::exp2(float(int(g() % 20)) - 10.0f) * (1.0f + f(g));
+        const nanovdb::Coord base{b(g), b(g), b(g)};
+        const float tx = f(g), ty = f(g), tz = f(g);
+        const tprobe::Vec3f n = tprobe::normalize(tprobe::Vec3f{u(g), u(g), u(g)});
+        const tprobe::Vec3f p{(float(base[0]) + tx) * h, (float(base[1]) + ty) * h, (float(base[2]) + tz) * h};
+        const tprobe::Vec3f surface = p - n * (0.25f * h);
+        rt::SampleOptions o;
+        o.backface_weight = (i % 7) != 0;
+        float a[8], c[8];
+        rt::detail::corner_weights_scalar(base, h, p, surface, n, tx, ty, tz, o, a);
+        rt::detail::corner_weights_sse(base, h, p, surface, n, tx, ty, tz, o, c);
+        REQUIRE(std::memcmp(a, c, sizeof a) == 0);
+    }
+    // The d2 = 0 corner (lookup exactly on a probe) takes the 1.0 branch in both.
+    float a[8], c[8];
+    const tprobe::Vec3f p{0, 0, 0}, n{0, 1, 0};
+    rt::detail::corner_weights_scalar(nanovdb::Coord(0), 1.0f, p, p - n * 0.25f, n, 0, 0, 0, rt::SampleOptions{}, a);
+    rt::detail::corner_weights_sse(nanovdb::Coord(0), 1.0f, p, p - n * 0.25f, n, 0, 0, 0, rt::SampleOptions{}, c);
+    CHECK(std::memcmp(a, c, sizeof a) == 0);
+    CHECK(a[0] > 0);
+}
+#endif
+
+#if defined(__SSE2__)
+TEST_CASE("runtime: the SSE half decoder is bit-identical to the scalar one for all 65536 halves", "[runtime][half]") {
+    for (std::uint32_t h0 = 0; h0 < 65536; h0 += 4) {
+        std::uint16_t in[4];
+        for (std::uint32_t k = 0; k < 4; ++k) in[k] = std::uint16_t(h0 + k);
+        for (const float scale : {1.0f, 0.25f, 1.0f / 3.0f}) {
+            float out[4];
+            rt::detail::half4_to_float_sse(in, scale, out);
+            for (int k = 0; k < 4; ++k) {
+                const float ref = tprobe::half_bits_to_float(in[k]) * scale;
+                if (std::isnan(ref)) REQUIRE(std::isnan(out[k]));
+                else REQUIRE(std::memcmp(&ref, &out[k], 4) == 0);
+            }
+        }
+    }
+}
+#endif

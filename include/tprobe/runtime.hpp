@@ -35,6 +35,9 @@
 #include "tvector.hpp"
 
 #include <nanovdb/NanoVDB.h>
+#if defined(__SSE2__)
+#include <emmintrin.h> // SSE2: part of every x86-64 compiler; other targets take the scalar path
+#endif
 
 #include <cmath>
 #include <cstddef>
@@ -168,6 +171,7 @@ class Volume {
     const GridT* grid_ = nullptr;
     const PayloadHeader* payload_ = nullptr;
     const unsigned char* records_ = nullptr;
+    float inv_exposure_ = 1.0f; // 1 / payload exposure, once per load rather than per record
 };
 
 // ------------------------------------------------------------------------------------------------
@@ -242,6 +246,90 @@ template <typename GridT> bool validate_tree(const unsigned char* base, std::siz
     return true;
 }
 
+
+// The 8 corner weights of a lookup: trilinear times, with o.backface_weight, DDGI's backface term
+// (Majercik et al. 2019: ((dot(dir, n) + 1)/2)^2 + floor, from the biased point p) and a hard cut
+// (x 1e-6) for probes behind the surface's tangent plane: without DDGI's depth moments nothing
+// else stops light from a probe on the far side of a thin wall. Corner c is base + (c&1, c>>1&1,
+// c>>2&1). The SSE version does the same operations in the same order on 4 corners at a time
+// (sqrt and division are correctly rounded either way), so both give identical bits (tested);
+// it exists because std::sqrt keeps errno semantics without -ffast-math and stays scalar.
+inline void corner_weights_scalar(const nanovdb::Coord& base, float h, const Vec3f& p, const Vec3f& surface, const Vec3f& n, float tx,
+                                  float ty, float tz, const SampleOptions& o, float w[8]) {
+    for (int c = 0; c < 8; ++c) {
+        const int dx = c & 1, dy = (c >> 1) & 1, dz = (c >> 2) & 1;
+        float wc = (dx ? tx : 1 - tx) * (dy ? ty : 1 - ty) * (dz ? tz : 1 - tz);
+        if (o.backface_weight) {
+            const Vec3f probe = Vec3f{float(base[0] + dx), float(base[1] + dy), float(base[2] + dz)} * h;
+            const Vec3f to = probe - p;
+            const float d2 = to.x * to.x + to.y * to.y + to.z * to.z; // within a cell of p: no overflow
+            const float c01 = d2 > 0 ? ((to.x * n.x + to.y * n.y + to.z * n.z) / std::sqrt(d2) + 1) * 0.5f : 1.0f;
+            const float cw = c01 > 0.0001f ? c01 : 0.0001f; // not std::fmax: without -ffast-math it is a libm call
+            wc *= cw * cw + o.backface_floor;
+            const Vec3f ps = probe - surface;
+            if (ps.x * n.x + ps.y * n.y + ps.z * n.z < 0) wc *= 1e-6f;
+        }
+        w[c] = wc;
+    }
+}
+
+#if defined(__SSE2__)
+// Four halves to floats, times `scale`: half_bits_to_float's rescale by 2^112 on 4 lanes (exact
+// for normals and subnormals; Inf/NaN keep the all-ones exponent), bit-identical to it (tested).
+// `packed` holds the 4 halves in its low 64 bits.
+inline void half4_to_float_sse(__m128i packed, float scale, float* out) {
+    const __m128i h = _mm_unpacklo_epi16(packed, _mm_setzero_si128());
+    const __m128i em = _mm_slli_epi32(_mm_and_si128(h, _mm_set1_epi32(0x7fff)), 13);
+    __m128 f = _mm_mul_ps(_mm_castsi128_ps(em), _mm_set1_ps(5.192296858534828e33f)); // 2^112
+    const __m128i special = _mm_cmpeq_epi32(_mm_and_si128(h, _mm_set1_epi32(0x7c00)), _mm_set1_epi32(0x7c00));
+    const __m128i infnan = _mm_or_si128(em, _mm_set1_epi32(0x7f800000));
+    __m128i bits = _mm_or_si128(_mm_and_si128(special, infnan), _mm_andnot_si128(special, _mm_castps_si128(f)));
+    bits = _mm_or_si128(bits, _mm_slli_epi32(_mm_and_si128(h, _mm_set1_epi32(0x8000)), 16));
+    f = _mm_mul_ps(_mm_castsi128_ps(bits), _mm_set1_ps(scale));
+    _mm_storeu_ps(out, f);
+}
+inline void half4_to_float_sse(const std::uint16_t* in, float scale, float* out) {
+    half4_to_float_sse(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(in)), scale, out);
+}
+
+inline void corner_weights_sse(const nanovdb::Coord& base, float h, const Vec3f& p, const Vec3f& surface, const Vec3f& n, float tx,
+                               float ty, float tz, const SampleOptions& o, float w[8]) {
+    const __m128 one = _mm_set1_ps(1.0f), zero = _mm_setzero_ps();
+    const __m128 dxm = _mm_castsi128_ps(_mm_setr_epi32(0, -1, 0, -1)), dym = _mm_castsi128_ps(_mm_setr_epi32(0, 0, -1, -1));
+    auto pick = [](__m128 mask, __m128 a, __m128 b) { return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b)); };
+    const __m128 vtx = _mm_set1_ps(tx), vty = _mm_set1_ps(ty);
+    const __m128 wx = pick(dxm, vtx, _mm_sub_ps(one, vtx)), wy = pick(dym, vty, _mm_sub_ps(one, vty));
+    const __m128 wxy = _mm_mul_ps(wx, wy);
+    const __m128i ix = _mm_add_epi32(_mm_set1_epi32(base[0]), _mm_setr_epi32(0, 1, 0, 1));
+    const __m128i iy = _mm_add_epi32(_mm_set1_epi32(base[1]), _mm_setr_epi32(0, 0, 1, 1));
+    const __m128 vh = _mm_set1_ps(h);
+    const __m128 px = _mm_mul_ps(_mm_cvtepi32_ps(ix), vh), py = _mm_mul_ps(_mm_cvtepi32_ps(iy), vh);
+    for (int half = 0; half < 2; ++half) {
+        __m128 wc = _mm_mul_ps(wxy, _mm_set1_ps(half ? tz : 1 - tz));
+        if (o.backface_weight) {
+            const __m128 pz = _mm_set1_ps(float(base[2] + half) * h);
+            const __m128 tox = _mm_sub_ps(px, _mm_set1_ps(p.x)), toy = _mm_sub_ps(py, _mm_set1_ps(p.y)), toz = _mm_sub_ps(pz, _mm_set1_ps(p.z));
+            const __m128 d2 = _mm_add_ps(_mm_add_ps(_mm_mul_ps(tox, tox), _mm_mul_ps(toy, toy)), _mm_mul_ps(toz, toz));
+            const __m128 on = _mm_add_ps(_mm_add_ps(_mm_mul_ps(tox, _mm_set1_ps(n.x)), _mm_mul_ps(toy, _mm_set1_ps(n.y))),
+                                         _mm_mul_ps(toz, _mm_set1_ps(n.z)));
+            const __m128 pos = _mm_cmpgt_ps(d2, zero);
+            // Lanes with d2 = 0 divide by 1 instead (their result is replaced by 1 below).
+            const __m128 root = _mm_sqrt_ps(pick(pos, d2, one));
+            const __m128 c01 = pick(pos, _mm_mul_ps(_mm_add_ps(_mm_div_ps(on, root), one), _mm_set1_ps(0.5f)), one);
+            const __m128 floor4 = _mm_set1_ps(0.0001f);
+            const __m128 cw = pick(_mm_cmpgt_ps(c01, floor4), c01, floor4);
+            wc = _mm_mul_ps(wc, _mm_add_ps(_mm_mul_ps(cw, cw), _mm_set1_ps(o.backface_floor)));
+            const __m128 sx = _mm_sub_ps(px, _mm_set1_ps(surface.x)), sy = _mm_sub_ps(py, _mm_set1_ps(surface.y)),
+                         sz = _mm_sub_ps(pz, _mm_set1_ps(surface.z));
+            const __m128 sn = _mm_add_ps(_mm_add_ps(_mm_mul_ps(sx, _mm_set1_ps(n.x)), _mm_mul_ps(sy, _mm_set1_ps(n.y))),
+                                         _mm_mul_ps(sz, _mm_set1_ps(n.z)));
+            wc = _mm_mul_ps(wc, pick(_mm_cmplt_ps(sn, zero), _mm_set1_ps(1e-6f), one));
+        }
+        _mm_storeu_ps(w + 4 * half, wc);
+    }
+}
+#endif
+
 } // namespace detail
 
 inline Status Volume::load(const void* data, std::size_t size) {
@@ -295,6 +383,7 @@ inline Status Volume::load(const void* data, std::size_t size) {
     grid_ = grid;
     payload_ = ph;
     records_ = pl + sizeof(PayloadHeader);
+    inv_exposure_ = 1.0f / ph->exposure;
     return Status::ok;
 }
 
@@ -304,17 +393,28 @@ inline bool Volume::read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>
     std::uint32_t flags;
     std::memcpy(&flags, r, 4);
     if (!(flags & 1u)) return false;
-    float v[18];
-    const int n = sh ? 18 : 6;
+    float v[20]; // 18 used; the SSE half decoder writes 4 at a time
     if (payload_->precision == 0) { // float32: exposure is 1
         std::memcpy(v, r + 4, 6 * sizeof(float));
         if (sh) std::memcpy(v + 6, r + payload_->sh1_offset, 12 * sizeof(float));
     } else {
+        const float inv = inv_exposure_;
+#if defined(__SSE2__)
+        // Straight from the record (6 halves = 8 + 4 bytes, SH L1's 12 = 3 x 8, all inside it):
+        // staging them in a local array first stalls store-to-load forwarding.
+        std::uint32_t last2;
+        std::memcpy(&last2, r + 12, 4);
+        detail::half4_to_float_sse(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(r + 4)), inv, v);
+        detail::half4_to_float_sse(_mm_cvtsi32_si128(int(last2)), inv, v + 4);
+        if (sh)
+            for (int k = 0; k < 3; ++k)
+                detail::half4_to_float_sse(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(r + payload_->sh1_offset + 8 * k)), inv, v + 6 + 4 * k);
+#else
         std::uint16_t hb[18];
         std::memcpy(hb, r + 4, 6 * sizeof(std::uint16_t));
         if (sh) std::memcpy(hb + 6, r + payload_->sh1_offset, 12 * sizeof(std::uint16_t));
-        const float inv = 1.0f / payload_->exposure;
-        for (int k = 0; k < n; ++k) v[k] = half_bits_to_float(hb[k]) * inv;
+        for (int k = 0, n = sh ? 18 : 6; k < n; ++k) v[k] = half_bits_to_float(hb[k]) * inv;
+#endif
     }
     t = TVectorf{{v[0], v[1], v[2]}, v[3], v[4], v[5]};
     if (sh)
@@ -348,31 +448,23 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
     } else {
         for (int c = 0; c < 8; ++c) index[c] = acc.getValue(base + nanovdb::Coord(c & 1, (c >> 1) & 1, (c >> 2) & 1));
     }
+    float wc[8];
+#if defined(__SSE2__)
+    detail::corner_weights_sse(base, h, p, surface, n, tx, ty, tz, o, wc);
+#else
+    detail::corner_weights_scalar(base, h, p, surface, n, tx, ty, tz, o, wc);
+#endif
     TVectorf t{};
     SHL1RGB<float> sh{};
     float wsum = 0;
     for (int c = 0; c < 8; ++c) {
-        const int dx = c & 1, dy = (c >> 1) & 1, dz = (c >> 2) & 1;
-        float w = (dx ? tx : 1 - tx) * (dy ? ty : 1 - ty) * (dz ? tz : 1 - tz);
+        const float w = wc[c];
         if (!(w > 0)) continue;
-        const nanovdb::Coord ijk = base + nanovdb::Coord(dx, dy, dz);
         const std::uint32_t idx = index[c];
         if (idx == 0) continue;
         TVectorf pt;
         SHL1RGB<float> ps;
         if (!read_record(idx - 1, pt, want_sh ? &ps : nullptr)) continue;
-        if (o.backface_weight) {
-            const Vec3f probe = Vec3f{float(ijk[0]), float(ijk[1]), float(ijk[2])} * h;
-            // After DDGI (Majercik et al. 2019): ((dot(dir, n) + 1)/2)^2 + floor, from the biased point.
-            const Vec3f to = probe - p;
-            const float d2 = dot(to, to); // within a cell of p: no overflow, plain sqrt is safe
-            const float c01 = d2 > 0 ? (dot(to, n) / std::sqrt(d2) + 1) * 0.5f : 1.0f;
-            const float cw = c01 > 0.0001f ? c01 : 0.0001f; // not std::fmax: without -ffast-math it is a libm call
-            w *= cw * cw + o.backface_floor;
-            // And a hard cut for probes behind the surface's tangent plane: without DDGI's depth
-            // moments nothing else stops light from a probe on the far side of a thin wall.
-            if (dot(probe - surface, n) < 0) w *= 1e-6f;
-        }
         accumulate(t, pt, w);
         if (want_sh)
             for (int k = 0; k < 4; ++k) sh.c[k] += ps.c[k] * w;

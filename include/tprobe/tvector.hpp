@@ -113,9 +113,13 @@ template <typename Real> inline Real blend_weight(Real r, const BlendKnots& k) {
 // E(N) / Y as a function of u = v/Y. Pure; |u| is clamped to 1.
 template <typename Real>
 inline Real decode_ratio(Decode d, BasicVec3<Real> u, const BasicVec3<Real>& N, const BlendKnots& knots = kBlendKnots) {
-    Real r = length(u);
-    if (!(r <= Real(1))) { // also catches NaN: treat as fully directional along u
-        u = r > Real(0) && std::isfinite(r) ? u / r : BasicVec3<Real>{};
+    // |u| <= 1 for consistent data, so the plain sqrt(u.u) cannot overflow; anything else (|u| > 1,
+    // an overflowing u.u, NaN) takes the scaled, overflow-free length() and is treated as fully
+    // directional along u. (The fast path matters: this runs once per runtime lookup.)
+    Real r = std::sqrt(dot(u, u));
+    if (!(r <= Real(1))) {
+        const Real l = length(u);
+        u = l > Real(0) && std::isfinite(l) ? u / l : BasicVec3<Real>{};
         r = length(u);
     }
     const Real uN = dot(u, N);
