@@ -419,6 +419,7 @@ int main(int argc, char** argv) {
     sweep_cmd->add_option("--ref-samples", sws.eval.ref_samples, "reference samples per lookup (default 4096)")->check(CLI::Range(std::uint64_t(1), std::uint64_t(1) << 30));
     sweep_cmd->add_option("-o,--out", sweep_out, "output folder for sweep.csv, sweep.svg, sweep-centres.svg (default ./sweep)");
     sweep_cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
+    sweep_cmd->add_flag("--quiet", quiet, "print nothing but errors");
 
     auto* info_cmd = app.add_subcommand("info", "print what a volume holds");
     std::string vol_path;

@@ -71,7 +71,9 @@ Axis fit_axis(std::vector<double> v, bool log) {
 } // namespace
 
 std::string line_chart_svg(const ChartSpec& spec, const std::vector<ChartSeries>& series) {
-    const double W = 860, H = 540, L = 80, R = 640, T = 50, B = 480; // plot area [L, R] x [T, B]; legend right
+    // Plot area [L, R] x [T, B]; the legend is a column on the right, and the picture grows to fit it.
+    const double W = 960, L = 80, R = 640, T = 50, B = 480;
+    const double H = std::max(540.0, T + 10 + 18.0 * double(series.size()) + 20);
     std::vector<double> xs, ys;
     for (const auto& s : series)
         for (const auto& p : s.points) xs.push_back(p.first), ys.push_back(p.second);
@@ -105,7 +107,7 @@ std::string line_chart_svg(const ChartSpec& spec, const std::vector<ChartSeries>
             if ((spec.log_x && p.first <= 0) || (spec.log_y && p.second <= 0) || !std::isfinite(p.first) || !std::isfinite(p.second)) continue;
             path += (path.empty() ? "M" : " L") + fmt(ax.map(p.first, L, R)) + "," + fmt(ay.map(p.second, B, T));
         }
-        const std::string dash = s.dashed ? " stroke-dasharray=\"6,4\"" : "";
+        const std::string dash = s.dash.empty() ? "" : " stroke-dasharray=\"" + s.dash + "\"";
         if (!path.empty())
             o += "<path d=\"" + path + "\" fill=\"none\" stroke=\"" + s.colour + "\" stroke-width=\"1.8\"" + dash + "/>\n";
         for (const auto& p : s.points)

@@ -92,7 +92,8 @@ std::string sweep_chart_svg(const std::vector<SweepRow>& rows, const std::string
             ChartSeries c;
             c.name = key;
             c.colour = colours[int(r.basis) % 9];
-            c.dashed = r.denoised;
+            // Solid: uniform raw; dashed: denoised; dotted: variance-driven; dash-dot: both.
+            c.dash = r.target_error > 0 ? (r.denoised ? "8,3,2,3" : "2,3") : (r.denoised ? "6,4" : "");
             it = by_key.emplace(key, c).first;
             order.push_back(key);
         }

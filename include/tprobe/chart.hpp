@@ -11,7 +11,7 @@ struct ChartSeries {
     std::string name;
     std::vector<std::pair<double, double>> points; // (x, y); non-positive values are skipped on log axes
     std::string colour = "#1f77b4";
-    bool dashed = false;
+    std::string dash; // SVG stroke-dasharray, e.g. "6,4"; empty: solid
 };
 
 struct ChartSpec {
