@@ -8,6 +8,7 @@
 #include <tprobe/compare_env.hpp>
 #include <tprobe/error.hpp>
 #include <tprobe/image.hpp>
+#include <tprobe/input_file.hpp>
 #include <tprobe/export.hpp>
 #include <tprobe/memory.hpp>
 #include <tprobe/query.hpp>
@@ -274,6 +275,7 @@ int run_render(const std::string& scene_path, const std::string& nvdb, const std
         cam.fov_deg = fov;
         if (!(length(cam.at - cam.from) > 0)) throw Error("render: --look-from and --look-at must differ");
     }
+    require_regular_file(nvdb, "runtime volume (.nvdb)");
     std::ifstream f(nvdb, std::ios::binary);
     if (!f) throw Error(nvdb + ": cannot open volume");
     const std::vector<char> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());

@@ -2,6 +2,7 @@
 
 #include "atomic_file.hpp"
 #include "tprobe/error.hpp"
+#include "tprobe/input_file.hpp"
 
 #include <cstring>
 #include <filesystem>
@@ -78,6 +79,9 @@ void write_checkpoint(const std::string& dir, const std::string& key, const Prob
 
 std::uint64_t read_checkpoint(const std::string& dir, const std::string& key, ProbeVolume& vol, std::vector<std::uint8_t>& done) {
     const std::string path = checkpoint_path(dir);
+    std::error_code ec;
+    if (!std::filesystem::exists(path, ec)) return 0;
+    require_regular_file(path, "checkpoint");
     std::ifstream in(path, std::ios::binary);
     if (!in) return 0;
     const std::string b((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());

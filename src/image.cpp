@@ -2,6 +2,7 @@
 
 #include "atomic_file.hpp"
 #include "tprobe/error.hpp"
+#include "tprobe/input_file.hpp"
 
 #include <OpenEXR/ImfArray.h>
 #include <OpenEXR/ImfRgbaFile.h>
@@ -162,6 +163,7 @@ Vec3f Image::sample_bilinear(float u, float v) const {
 }
 
 Image load_image(const std::string& path) {
+    require_regular_file(path, "image file");
     {
         std::ifstream f(path, std::ios::binary);
         if (!f) throw Error(path + ": cannot open image file");

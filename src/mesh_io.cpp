@@ -2,6 +2,7 @@
 #include "scene_build.hpp"
 
 #include "tprobe/error.hpp"
+#include "tprobe/input_file.hpp"
 
 #include <tiny_gltf.h>
 #include <tiny_obj_loader.h>
@@ -9,9 +10,11 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <map>
+#include <sstream>
 
 namespace tprobe {
 
@@ -43,6 +46,15 @@ void check_obj_vertices(const std::string& path) {
     if (!in) throw Error(path + ": cannot open OBJ file");
     std::string line;
     for (std::size_t n = 1; std::getline(in, line); ++n) {
+        if (line.compare(0, 7, "mtllib ") == 0) { // tinyobjloader opens these itself: no devices or pipes
+            std::istringstream names(line.substr(7));
+            for (std::string name; names >> name;) {
+                const std::string mtl = dir_of(path) + name;
+                std::error_code ec;
+                if (std::filesystem::exists(mtl, ec)) require_regular_file(mtl, "MTL file (named on line " + std::to_string(n) + " of " + path + ")");
+            }
+            continue;
+        }
         if (line.size() < 2 || line[0] != 'v' || (line[1] != ' ' && line[1] != '\t')) continue;
         const char* c = line.c_str() + 2;
         for (int k = 0; k < 3; ++k) {
@@ -65,6 +77,7 @@ void append_obj(GeometryBuilder& g, const std::string& path, const Mat4& xf, int
     tinyobj::ObjReaderConfig cfg;
     cfg.triangulate = true;
     cfg.mtl_search_path = dir_of(path);
+    require_regular_file(path, "OBJ file");
     check_obj_vertices(path);
     tinyobj::ObjReader reader;
     if (!reader.ParseFromFile(path, cfg)) {
@@ -200,6 +213,7 @@ std::uint32_t read_index(const tinygltf::Model& model, const tinygltf::Accessor&
 
 void append_gltf(GeometryBuilder& g, const std::string& path, const Mat4& xf, int material_override,
                  std::vector<std::string>& files_read) {
+    require_regular_file(path, "glTF file");
     tinygltf::TinyGLTF loader;
     tinygltf::Model model;
     std::string err, warn;

@@ -3,6 +3,7 @@
 #include "scene_build.hpp"
 
 #include "tprobe/error.hpp"
+#include "tprobe/input_file.hpp"
 #include "tprobe/sampling.hpp"
 #include "tprobe/scene.hpp"
 
@@ -18,6 +19,7 @@ namespace {
 constexpr double kDeg = kPi / 180.0;
 
 std::string read_file(const std::string& path) {
+    require_regular_file(path, "scene file");
     std::ifstream f(path, std::ios::binary);
     if (!f) throw Error(path + ": cannot open scene file");
     std::ostringstream s;

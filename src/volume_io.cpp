@@ -2,6 +2,7 @@
 
 #include "atomic_file.hpp"
 #include "tprobe/error.hpp"
+#include "tprobe/input_file.hpp"
 #include "tprobe/version.hpp"
 
 #include <openvdb/openvdb.h>
@@ -81,6 +82,7 @@ void make_uuid_deterministic(const std::string& path) {
 
 // Checks the trailer before OpenVDB parses anything: truncation and corruption are caught here.
 void verify_checksum(const std::string& path) {
+    require_regular_file(path, "volume file");
     std::ifstream f(path, std::ios::binary);
     if (!f) throw Error(path + ": cannot open volume file");
     const std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());

@@ -153,3 +153,25 @@ TEST_CASE("bad volumes: truncated and corrupted .vdb to info, query, denoise, ex
     CHECK(r.status == 1);
     CHECK(read_bytes(dir + "/good.vdb") == vdb);
 }
+
+TEST_CASE("inputs that are not regular files (a directory, /dev/zero) are refused, never read forever", "[errors][io]") {
+    const std::string dir = temp_dir("not-regular");
+    std::filesystem::create_directories(dir + "/adir");
+    int n = 0;
+    const Expect cases[] = {
+        {"", "", obj_scene("/dev/zero"), "/dev/zero: not a regular file (expected OBJ file"},
+        {"", "", obj_scene("adir"), "adir: not a regular file"},
+        {"", "", R"({"objects": [{"type": "gltf", "file": "/dev/zero"}], "probes": {"spacing": 0.5}})", "expected glTF file"},
+        {"", "", quad_scene(R"("environment": {"type": "map", "file": "/dev/zero"})"), "expected image file"},
+        {"mtl.obj", "mtllib ../../../../../../dev/zero\nv 0 0 0\nv 1 0 0\nv 0 0 1\nf 1 2 3\n", obj_scene("mtl.obj"), "expected MTL file"},
+    };
+    for (const Expect& e : cases) expect_refused(dir, e, n);
+    for (const std::string& cmd : {std::string("bake /dev/zero -o ") + dir + "/x.vdb", std::string("info /dev/zero"), std::string("info ") + dir + "/adir",
+                                  std::string("render ") + source_path("scenes/cornell-box/cornell-box.json") + " --volume /dev/zero --camera front -o " + dir + "/x.exr"}) {
+        const auto r = run_cli(cmd);
+        INFO(cmd << "\n" << r.output);
+        CHECK(r.status == 1);
+        CHECK(r.output.find("not a regular file") != std::string::npos);
+    }
+    CHECK_FALSE(std::filesystem::exists(dir + "/x.vdb"));
+}
