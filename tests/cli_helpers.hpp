@@ -5,7 +5,9 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
+#include <vector>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -47,5 +49,16 @@ inline std::string read_bytes(const std::string& path) {
 }
 
 inline std::string source_path(const std::string& rel) { return std::string(TPROBE_SOURCE_DIR) + "/" + rel; }
+
+// Splits CSV text into its header line and the data lines after it.
+inline std::vector<std::string> csv_rows(const std::string& text, std::string& header) {
+    std::istringstream lines(text);
+    std::getline(lines, header);
+    std::vector<std::string> rows;
+    for (std::string line; std::getline(lines, line);) rows.push_back(line);
+    return rows;
+}
+// A printed figure that is NaN or infinite shows up as "nan" or "inf".
+inline bool all_finite(const std::string& line) { return line.find("nan") == std::string::npos && line.find("inf") == std::string::npos; }
 
 } // namespace tprobe_test

@@ -188,15 +188,9 @@ TEST_CASE("cli: compare prints one finite row per representation", "[cli][compar
                            " --rays 16 --points 8 --normals 3 --ref-samples 256 --format csv");
     INFO(r.output);
     REQUIRE(r.status == 0);
-    std::istringstream lines(r.output);
-    std::string line;
-    std::getline(lines, line);
-    CHECK(line.rfind("volume,representation", 0) == 0);
-    int rows = 0;
-    while (std::getline(lines, line)) {
-        ++rows;
-        CHECK(line.find("nan") == std::string::npos);
-        CHECK(line.find("inf") == std::string::npos);
-    }
-    CHECK(rows == int(tprobe::all_bases().size()));
+    std::string header;
+    const auto rows = csv_rows(r.output, header);
+    CHECK(header.rfind("volume,representation", 0) == 0);
+    for (const std::string& line : rows) CHECK(all_finite(line));
+    CHECK(rows.size() == tprobe::all_bases().size());
 }

@@ -117,16 +117,12 @@ TEST_CASE("cli: sweep writes one finite CSV row per setting and representation, 
     INFO(r.output);
     REQUIRE(r.status == 0);
     CHECK(r.output.find("cheapest setting") != std::string::npos);
-    std::istringstream lines(read_bytes(dir + "/sweep.csv"));
-    std::string line;
-    std::getline(lines, line);
-    CHECK(line.rfind("rays,denoise,target_error,seconds", 0) == 0);
-    int rows = 0;
-    while (std::getline(lines, line)) {
-        ++rows;
+    std::string header;
+    const auto rows = csv_rows(read_bytes(dir + "/sweep.csv"), header);
+    CHECK(header.rfind("rays,denoise,target_error,seconds", 0) == 0);
+    for (const std::string& line : rows) {
         INFO(line);
-        CHECK(line.find("nan") == std::string::npos);
-        CHECK(line.find("inf") == std::string::npos);
+        CHECK(all_finite(line));
         std::istringstream f(line);
         std::string rays, dn, target, seconds;
         std::getline(f, rays, ','), std::getline(f, dn, ','), std::getline(f, target, ','), std::getline(f, seconds, ',');
@@ -134,7 +130,7 @@ TEST_CASE("cli: sweep writes one finite CSV row per setting and representation, 
         CHECK((dn == "on" || dn == "off"));
         CHECK(std::stod(seconds) > 0);
     }
-    CHECK(rows == 2 * 2 * 2 * int(all_bases().size())); // rays x denoise x target x representation
+    CHECK(rows.size() == 2 * 2 * 2 * all_bases().size()); // rays x denoise x target x representation
     for (const char* svg : {"/sweep.svg", "/sweep-centres.svg"}) {
         const std::string s = read_bytes(dir + svg);
         CHECK(s.rfind("<svg", 0) == 0);

@@ -1,5 +1,5 @@
 // The spatial denoiser: exact identities on synthetic volumes and the leak test on two-rooms.
-#include "cli_helpers.hpp"
+#include "bake_helpers.hpp"
 
 #include <tprobe/bake.hpp>
 #include <tprobe/denoise.hpp>
@@ -147,15 +147,8 @@ TEST_CASE("denoise: bit-identical for 1 and 2 threads", "[denoise][determinism]"
 }
 
 TEST_CASE("denoise: no leak through the shared wall of two-rooms, less noise elsewhere", "[denoise][leak]") {
-    const Scene s = load_scene(tprobe_test::source_path("scenes/two-rooms/two-rooms.json"));
-    BakeOptions o;
-    o.rays = 32;
-    o = resolve_options(s, o);
-    BakeStats st;
-    const ProbeVolume raw = bake(s, o, st);
-    o.rays = 2048;
-    o.seed = 77;
-    const ProbeVolume converged = bake(s, o, st);
+    const ProbeVolume raw = tprobe_test::bake_shipped("scenes/two-rooms/two-rooms.json", 32);
+    const ProbeVolume converged = tprobe_test::bake_shipped("scenes/two-rooms/two-rooms.json", 2048, 77);
     DenoiseStats ds;
     const ProbeVolume den = denoise(raw, DenoiseOptions{}, ds);
     // A filter without edge-stopping or visibility does leak here, so the test can tell.

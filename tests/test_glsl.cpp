@@ -1,6 +1,6 @@
 // The GLSL runtime: glslangValidator compiles it, and the same PNanoVDB address arithmetic it uses,
 // compiled here as C (PNanoVDB's C mode), finds the same probes and payload as the C++ header.
-#include "cli_helpers.hpp"
+#include "bake_helpers.hpp"
 
 #include <tprobe/bake.hpp>
 #include <tprobe/export.hpp>
@@ -33,12 +33,7 @@ TEST_CASE("glsl: runtime.glsl compiles with glslangValidator", "[glsl]") {
 }
 
 TEST_CASE("glsl: PNanoVDB (as C) reads the same probes and payload as the C++ runtime", "[glsl]") {
-    const Scene s = load_scene(tprobe_test::source_path("scenes/two-rooms/two-rooms.json"));
-    BakeOptions o;
-    o.rays = 16;
-    o = resolve_options(s, o);
-    BakeStats st;
-    const ProbeVolume vol = bake(s, o, st);
+    const ProbeVolume vol = tprobe_test::bake_shipped("scenes/two-rooms/two-rooms.json", 16);
     ExportOptions eo;
     eo.half = true;
     ExportStats es;

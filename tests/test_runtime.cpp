@@ -1,6 +1,6 @@
 // The runtime header against the baker: exported volumes sample like `tprobe query`, and every
 // truncated or corrupted file is rejected with a status, never undefined behaviour.
-#include "cli_helpers.hpp"
+#include "bake_helpers.hpp"
 
 #include <tprobe/bake.hpp>
 #include <tprobe/export.hpp>
@@ -24,14 +24,7 @@ using namespace tprobe;
 namespace {
 
 const ProbeVolume& cornell_volume() {
-    static const ProbeVolume v = [] {
-        const Scene s = load_scene(tprobe_test::source_path("scenes/cornell-box/cornell-box.json"));
-        BakeOptions o;
-        o.rays = 32;
-        o = resolve_options(s, o);
-        BakeStats st;
-        return bake(s, o, st);
-    }();
+    static const ProbeVolume v = tprobe_test::bake_shipped("scenes/cornell-box/cornell-box.json", 32);
     return v;
 }
 
