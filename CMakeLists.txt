@@ -72,11 +72,13 @@ if(TPROBE_BUILD_TESTS)
 endif()
 
 if(TPROBE_FUZZ)
-  foreach(f fuzz_scene fuzz_volume)
+  foreach(f fuzz_scene fuzz_volume fuzz_runtime_load)
     add_executable(${f} fuzz/${f}.cpp)
     target_link_libraries(${f} PRIVATE tprobe tprobe_warnings)
     target_link_options(${f} PRIVATE -fsanitize=fuzzer)
   endforeach()
+  # The runtime target skips the checksum, so its mutations reach the structural checks.
+  target_compile_definitions(fuzz_runtime_load PRIVATE TPROBE_RT_FUZZING)
 endif()
 
 # The runtime example: only the header-only runtime and NanoVDB.h, no library.

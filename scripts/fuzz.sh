@@ -16,18 +16,16 @@ if ! command -v clang++ >/dev/null 2>&1; then
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends clang >/dev/null
 fi
 mkdir -p "$root/fuzz/artifacts"
-out="$root/build-fuzz"
+out="$root/build-fuzz" # work corpora
 mkdir -p "$out"
-flags=(-std=c++17 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -I"$root/include")
-clang++ "${flags[@]}" -DTPROBE_RT_FUZZING "$root/fuzz/fuzz_runtime_load.cpp" -o "$out/fuzz_runtime_load"
-# The library-linked targets: an instrumented build of the library in its own folder.
+# One instrumented (clang) build of the library and the three targets, in its own folder.
 lib="$root/build-fuzzlib"
-if [ ! -f "$lib/CMakeCache.txt" ]; then
-  cmake -S "$root" -B "$lib" -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-    -DTPROBE_FUZZ=ON -DTPROBE_BUILD_TESTS=OFF >/dev/null
-fi
-cmake --build "$lib" -j"$(nproc)" --target fuzz_scene fuzz_volume 2>&1 | grep -E "error|warning: " || true
-test -x "$lib/fuzz_scene" && test -x "$lib/fuzz_volume"
+cmake -S "$root" -B "$lib" -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DTPROBE_FUZZ=ON -DTPROBE_BUILD_TESTS=OFF >/dev/null
+cmake --build "$lib" -j"$(nproc)" --target fuzz_runtime_load fuzz_scene fuzz_volume 2>&1 | grep -E "error|warning: " || true
+for t in fuzz_runtime_load fuzz_scene fuzz_volume; do
+  [ -x "$lib/$t" ] || { echo "fuzz: $t did not build" >&2; exit 1; }
+done
 
 run() { # name binary corpus max_len [env...]
   local name="$1" bin="$2" corpus="$3" maxlen="$4"
@@ -40,6 +38,6 @@ run() { # name binary corpus max_len [env...]
     -artifact_prefix="$root/fuzz/artifacts/$name-" -print_final_stats=1 2>&1 | tail -n 8)
 }
 export ASAN_OPTIONS="detect_leaks=0:abort_on_error=1" # OpenVDB and TBB keep process-lifetime singletons
-run runtime "$out/fuzz_runtime_load" runtime 400000
+run runtime "$lib/fuzz_runtime_load" runtime 400000
 run scene "$lib/fuzz_scene" scene 20000
 run volume "$lib/fuzz_volume" volume 800000

@@ -7,9 +7,11 @@
 
 #include <openvdb/openvdb.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <vector>
 
 namespace tprobe {
 
@@ -45,8 +47,9 @@ template <typename GridT> typename GridT::Ptr get_grid(const openvdb::GridPtrVec
 // rest of the file, so the same bake gives a bit-identical file on every run and thread count.
 constexpr char kTrailerMagic[8] = {'T', 'P', 'V', 'D', 'B', 'S', 'U', 'M'};
 
-std::uint64_t fnv1a(const char* p, std::size_t n) {
-    std::uint64_t h = 0xcbf29ce484222325ull;
+constexpr std::uint64_t kFnvOffset = 0xcbf29ce484222325ull;
+
+std::uint64_t fnv1a(const char* p, std::size_t n, std::uint64_t h = kFnvOffset) {
     for (std::size_t i = 0; i < n; ++i) h = (h ^ static_cast<unsigned char>(p[i])) * 0x100000001b3ull;
     return h;
 }
@@ -83,17 +86,27 @@ void make_uuid_deterministic(const std::string& path) {
 // Checks the trailer before OpenVDB parses anything: truncation and corruption are caught here.
 void verify_checksum(const std::string& path) {
     require_regular_file(path, "volume file");
-    std::ifstream f(path, std::ios::binary);
+    std::ifstream f(path, std::ios::binary | std::ios::ate);
     if (!f) throw Error(path + ": cannot open volume file");
-    const std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-    if (bytes.size() < 24 || bytes.compare(bytes.size() - 24, 8, kTrailerMagic, 8) != 0)
+    const std::uint64_t total = std::uint64_t(f.tellg());
+    char trailer[24];
+    if (total < 24 || !f.seekg(std::streamoff(total - 24)) || !f.read(trailer, 24) || std::memcmp(trailer, kTrailerMagic, 8) != 0)
         throw Error(path + ": no tprobe checksum at the end: the file is truncated, or was written before volume format 2 "
                            "(re-bake it), or not by tprobe");
-    std::uint64_t size, sum, h = 0xcbf29ce484222325ull;
-    std::memcpy(&size, bytes.data() + bytes.size() - 16, 8);
-    std::memcpy(&sum, bytes.data() + bytes.size() - 8, 8);
-    if (size != bytes.size() - 24) throw Error(path + ": the checksum trailer does not match the file's length (truncated or spliced)");
-    h = fnv1a(bytes.data(), std::size_t(size));
+    std::uint64_t size, sum;
+    std::memcpy(&size, trailer + 8, 8);
+    std::memcpy(&sum, trailer + 16, 8);
+    if (size != total - 24) throw Error(path + ": the checksum trailer does not match the file's length (truncated or spliced)");
+    // Hashed in chunks: OpenVDB reads the file again next, so do not hold a copy of it.
+    f.seekg(0);
+    std::vector<char> chunk(1 << 20);
+    std::uint64_t h = kFnvOffset;
+    for (std::uint64_t left = size; left > 0;) {
+        const std::size_t n = std::size_t(std::min<std::uint64_t>(left, chunk.size()));
+        if (!f.read(chunk.data(), std::streamsize(n))) throw Error(path + ": read error while checking the checksum");
+        h = fnv1a(chunk.data(), n, h);
+        left -= n;
+    }
     if (h != sum) throw Error(path + ": the file is corrupted (checksum mismatch)");
 }
 
