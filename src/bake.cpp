@@ -139,18 +139,32 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
             auto run_batch = [&](std::uint32_t first_sample, std::uint32_t count, std::uint32_t batch) {
                 Rng rot_rng(key, 1 + (std::uint64_t(batch) << 40));
                 const Rotation R = random_rotation(rot_rng.next_double(), rot_rng.next_double(), rot_rng.next_double());
+                // Each sample's probe-level environment sample is drawn first from its stream, one
+                // sample ahead, so the table lookups overlap the previous sample's path.
+                const EnvironmentLight& env = integ.environment();
+                Rng next_rng(key, 2 + std::uint64_t(first_sample));
+                EnvironmentLight::Pick next_pick = integ.pick_environment(next_rng);
+                EnvironmentLight::Pick next_vertex_pick = integ.pick_environment_nee(next_rng);
                 for (std::uint32_t k = 0; k < count; ++k) {
                     const std::uint32_t s = first_sample + k;
-                    Rng rng(key, 2 + std::uint64_t(s));
+                    Rng rng = next_rng;
+                    EnvironmentLight::Pick env_pick = next_pick, vertex_pick = next_vertex_pick;
+                    env.resolve(env_pick);
+                    env.resolve(vertex_pick);
+                    if (k + 1 < count) {
+                        next_rng = Rng(key, 2 + std::uint64_t(s) + 1);
+                        next_pick = integ.pick_environment(next_rng);
+                        next_vertex_pick = integ.pick_environment_nee(next_rng);
+                    }
                     const Vec3f d = normalize(R.apply(spherical_fibonacci<float>(k, count)));
                     // The probe ray's own first-vertex emission and the light samples share the
                     // directions they can both produce: power-heuristic MIS with the uniform density.
                     FirstHit first;
-                    const Vec3f L = integ.radiance(pos, d, rng, 0.0f, &first);
+                    const Vec3f L = integ.radiance(pos, d, rng, 0.0f, &first, &vertex_pick);
                     terms.clear();
                     terms.push_back({Vec3d(L + first.emitted * power_heuristic(kUniformPdf, first.light_pdf)), Vec3d(d), 4 * kPi});
                     lights.clear();
-                    integ.light_samples(pos, rng, lights);
+                    integ.light_samples(pos, env_pick, rng, lights);
                     for (const LightSample& ls : lights)
                         terms.push_back({Vec3d(ls.Le), Vec3d(ls.wi), double(power_heuristic(ls.pdf, kUniformPdf)) / double(ls.pdf)});
                     direct.clear();

@@ -29,15 +29,6 @@ Vec3f EnvironmentLight::sky(const Vec3f& d) const {
     return s.zenith + (s.horizon - s.zenith) * t;
 }
 
-float EnvironmentLight::pixel_weight(int x, int y) const {
-    const float sin_t = std::sin(float(kPi) * (float(y) + 0.5f) / float(h_));
-    if (kind_ == Environment::Kind::map) {
-        const Vec3f& L = env_.map->at(x, y);
-        return std::max(0.0f, std::max(L.x, std::max(L.y, L.z))) * sin_t;
-    }
-    return sky_table_[size_t(y) * size_t(w_) + size_t(x)] * sin_t;
-}
-
 EnvironmentLight::EnvironmentLight(const Environment& env) : kind_(env.kind), env_(env) {
     if (kind_ == Environment::Kind::constant && !(std::max(env.radiance.x, std::max(env.radiance.y, env.radiance.z)) > 0))
         kind_ = Environment::Kind::none;
@@ -48,28 +39,48 @@ EnvironmentLight::EnvironmentLight(const Environment& env) : kind_(env.kind), en
     } else {
         w_ = 256;
         h_ = 128;
-        sky_table_.resize(size_t(w_) * size_t(h_));
-        for (int y = 0; y < h_; ++y)
-            for (int x = 0; x < w_; ++x) {
-                const Vec3f L = sky(uv_to_dir((x + 0.5f) / w_, (y + 0.5f) / h_, 0));
-                sky_table_[size_t(y) * size_t(w_) + size_t(x)] = std::max(L.x, std::max(L.y, L.z));
-            }
     }
     const size_t n = size_t(w_) * size_t(h_);
+    texel_.resize(n);
+    row_cos_.resize(size_t(h_) + 1);
+    for (int y = 0; y <= h_; ++y) row_cos_[size_t(y)] = float(std::cos(kPi * y / h_));
+    row_cos_[size_t(h_)] = -1.0f; // exactly the pole, so every z in the last row is valid
+    col_cos_.resize(size_t(w_));
+    col_sin_.resize(size_t(w_));
+    dphi_ = float(2 * kPi / w_);
+    for (int x = 0; x < w_; ++x) {
+        const double phi = (double(x) / w_ - 0.5) * 2 * kPi + double(env.rotation);
+        col_cos_[size_t(x)] = float(std::cos(phi));
+        col_sin_[size_t(x)] = float(std::sin(phi));
+    }
+    // Pixel weight: max channel x solid angle (2 pi / w)(cos t0 - cos t1), in double.
     std::vector<double> p(n);
     double total = 0;
-    for (int y = 0; y < h_; ++y)
-        for (int x = 0; x < w_; ++x) total += p[size_t(y) * size_t(w_) + size_t(x)] = pixel_weight(x, y);
-    if (!(total > 0)) {
+    for (int y = 0; y < h_; ++y) {
+        const double omega = 2 * kPi / w_ * (std::cos(kPi * y / h_) - std::cos(kPi * (y + 1) / h_));
+        for (int x = 0; x < w_; ++x) {
+            const size_t i = size_t(y) * size_t(w_) + size_t(x);
+            Texel& t = texel_[i];
+            if (kind_ == Environment::Kind::map) {
+                t.L = env.map->at(x, y) * env.scale;
+            } else {
+                t.L = sky(uv_to_dir((x + 0.5f) / w_, (y + 0.5f) / h_, 0)) * env.scale;
+            }
+            const float m = std::max(0.0f, std::max(t.L.x, std::max(t.L.y, t.L.z)));
+            t.pdf = m; // divided by the total below
+            total += p[i] = double(m) * omega;
+        }
+    }
+    if (!(total > 0) || !std::isfinite(total)) {
         kind_ = Environment::Kind::none;
         return;
     }
-    inv_total_ = 1.0 / total;
+    for (Texel& t : texel_) t.pdf = float(double(t.pdf) / total);
     // Vose's alias method: scale to mean 1, pair each small bucket with a large one.
     alias_.assign(n, AliasEntry{1.0f, 0});
     std::vector<std::uint32_t> small, large;
     for (size_t i = 0; i < n; ++i) {
-        p[i] *= double(n) * inv_total_;
+        p[i] *= double(n) / total;
         (p[i] < 1.0 ? small : large).push_back(std::uint32_t(i));
         alias_[i].alias = std::uint32_t(i);
     }
@@ -87,52 +98,112 @@ EnvironmentLight::EnvironmentLight(const Environment& env) : kind_(env.kind), en
     for (std::uint32_t i : small) alias_[i] = AliasEntry{1.0f, i}; // rounding leftovers
 }
 
+size_t EnvironmentLight::pixel_of(const Vec3f& d) const {
+    float u, v;
+    dir_to_uv(d, env_.rotation, u, v);
+    const int x = std::min(int(u * float(w_)), w_ - 1), y = std::min(int(v * float(h_)), h_ - 1);
+    return size_t(y) * size_t(w_) + size_t(x);
+}
+
 Vec3f EnvironmentLight::eval(const Vec3f& d) const {
     switch (kind_) {
     case Environment::Kind::none: return {};
     case Environment::Kind::constant: return env_.radiance * env_.scale;
     case Environment::Kind::sky: return sky(d) * env_.scale; // symmetric about y: rotation is moot
-    case Environment::Kind::map: {
-        float u, v;
-        dir_to_uv(d, env_.rotation, u, v);
-        const int x = std::min(int(u * float(w_)), w_ - 1), y = std::min(int(v * float(h_)), h_ - 1);
-        return env_.map->at(x, y) * env_.scale;
-    }
+    case Environment::Kind::map: return texel_[pixel_of(d)].L;
     }
     return {};
 }
 
-Vec3f EnvironmentLight::sample(float u1, float u2, float u3, float& pdf) const {
+Vec3f EnvironmentLight::eval(const Vec3f& d, float& pdf) const {
+    switch (kind_) {
+    case Environment::Kind::none: pdf = 0; return {};
+    case Environment::Kind::constant: pdf = float(1.0 / (4 * kPi)); return env_.radiance * env_.scale;
+    case Environment::Kind::sky: pdf = texel_[pixel_of(d)].pdf; return sky(d) * env_.scale;
+    case Environment::Kind::map: {
+        const Texel& t = texel_[pixel_of(d)];
+        pdf = t.pdf;
+        return t.L;
+    }
+    }
+    pdf = 0;
+    return {};
+}
+
+namespace {
+inline void prefetch(const void* p) {
+#if defined(__GNUC__) || defined(__clang__)
+    __builtin_prefetch(p);
+#else
+    (void)p;
+#endif
+}
+} // namespace
+
+EnvironmentLight::Pick EnvironmentLight::pick(float u1, float u2, float u3) const {
+    Pick p{u1, u2, u3, 0, 0};
+    if (!importance_sampled()) return p;
+    const size_t n = alias_.size();
+    p.slot = std::uint32_t(std::min(size_t(u1 * float(n)), n - 1));
+    prefetch(&alias_[p.slot]);
+    return p;
+}
+
+void EnvironmentLight::resolve(Pick& p) const {
+    if (!importance_sampled()) return;
+    const float frac = p.u1 * float(alias_.size()) - float(p.slot);
+    const AliasEntry& e = alias_[p.slot];
+    p.pixel = frac >= e.prob ? e.alias : p.slot;
+    prefetch(&texel_[p.pixel]);
+}
+
+Vec3f EnvironmentLight::sample(float u1, float u2, float u3, float& pdf, Vec3f& Le) const {
+    Pick p = pick(u1, u2, u3);
+    resolve(p);
+    return sample(p, pdf, Le);
+}
+
+Vec3f EnvironmentLight::sample(const Pick& p, float& pdf, Vec3f& Le) const {
     if (kind_ == Environment::Kind::none) {
         pdf = 0;
+        Le = {};
         return {0, 1, 0};
     }
     if (kind_ == Environment::Kind::constant) {
         pdf = float(1.0 / (4 * kPi));
-        return uniform_sphere(u1, u2);
+        Le = env_.radiance * env_.scale;
+        return uniform_sphere(p.u1, p.u2);
     }
-    const size_t n = alias_.size();
-    const float scaled = u1 * float(n);
-    size_t i = std::min(size_t(scaled), n - 1);
-    const float frac = scaled - float(i);
-    if (frac >= alias_[i].prob) i = alias_[i].alias;
-    const int x = int(i % size_t(w_)), y = int(i / size_t(w_));
-    const float u = (float(x) + u2) / float(w_), v = (float(y) + u3) / float(h_);
-    const Vec3f d = uv_to_dir(u, v, env_.rotation);
-    const float s = std::sin(v * float(kPi));
-    // Density on the unit square is weight * n / total; dw = 2 pi^2 sin(theta) du dv.
-    pdf = s > 0 ? float(double(pixel_weight(x, y)) * inv_total_ * double(n) / (2 * kPi * kPi * double(s))) : 0.0f;
+    const size_t i = p.pixel, x = i % size_t(w_), y = i / size_t(w_);
+    // Uniform in solid angle inside the pixel: z uniform between the row's edges, phi uniform
+    // across the column, phi = phi_x + delta by the angle-sum formulas. For delta below 0.1 rad
+    // (maps at least 63 pixels wide) sin and cos of delta come from their Taylor series to
+    // delta^7 and delta^6 (truncation under 3e-15, far below float rounding).
+    const float z0 = row_cos_[y], z = z0 + p.u3 * (row_cos_[y + 1] - z0);
+    const float st = std::sqrt(std::max(0.0f, 1.0f - z * z));
+    const float delta = p.u2 * dphi_;
+    float sd, cd;
+    if (dphi_ <= 0.1f) {
+        const float d2 = delta * delta;
+        sd = delta * (1.0f - d2 / 6.0f * (1.0f - d2 / 20.0f * (1.0f - d2 / 42.0f)));
+        cd = 1.0f - d2 / 2.0f * (1.0f - d2 / 12.0f * (1.0f - d2 / 30.0f));
+    } else {
+        sd = std::sin(delta);
+        cd = std::cos(delta);
+    }
+    const float c0 = col_cos_[x], s0 = col_sin_[x];
+    const float sin_phi = s0 * cd + c0 * sd, cos_phi = c0 * cd - s0 * sd;
+    const Vec3f d{st * sin_phi, z, -st * cos_phi};
+    const Texel& t = texel_[i];
+    pdf = t.pdf;
+    Le = kind_ == Environment::Kind::map ? t.L : sky(d) * env_.scale;
     return d;
 }
 
 float EnvironmentLight::pdf(const Vec3f& d) const {
     if (kind_ == Environment::Kind::none) return 0;
     if (kind_ == Environment::Kind::constant) return float(1.0 / (4 * kPi));
-    float u, v;
-    dir_to_uv(d, env_.rotation, u, v);
-    const int x = std::min(int(u * float(w_)), w_ - 1), y = std::min(int(v * float(h_)), h_ - 1);
-    const float s = std::sin(v * float(kPi));
-    return s > 0 ? float(double(pixel_weight(x, y)) * inv_total_ * double(alias_.size()) / (2 * kPi * kPi * double(s))) : 0.0f;
+    return texel_[pixel_of(d)].pdf;
 }
 
 } // namespace tprobe

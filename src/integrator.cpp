@@ -52,6 +52,10 @@ Vec3f surface_albedo(const Scene& s, const Hit& h) {
 }
 
 void Integrator::direct_lights(const Vec3f& p, Rng& rng, std::vector<DirectLight>& out) const {
+    for_each_direct_light(p, rng, [&](const DirectLight& dl) { out.push_back(dl); });
+}
+
+template <class F> void Integrator::for_each_direct_light(const Vec3f& p, Rng& rng, F&& f) const {
     for (const Light& l : scene_.lights) {
         if (l.type == LightType::directional) {
             Vec3f wi = -l.direction;
@@ -61,7 +65,7 @@ void Integrator::direct_lights(const Vec3f& p, Rng& rng, std::vector<DirectLight
                 const float phi = float(2 * kPi) * u2;
                 wi = normalize(to_world(Vec3f{st * std::cos(phi), st * std::sin(phi), ct}, wi));
             }
-            if (!tracer_.occluded(p, wi)) out.push_back({wi, l.color});
+            if (!tracer_.occluded(p, wi)) f(DirectLight{wi, l.color});
         } else {
             const Vec3f to = l.position - p;
             const float d2 = dot(to, to);
@@ -77,7 +81,7 @@ void Integrator::direct_lights(const Vec3f& p, Rng& rng, std::vector<DirectLight
                     falloff = t * t * (3 - 2 * t);
                 }
             }
-            if (!tracer_.occluded(p, wi, 0.0f, d * (1 - 1e-5f))) out.push_back({wi, l.color * (falloff / d2)});
+            if (!tracer_.occluded(p, wi, 0.0f, d * (1 - 1e-5f))) f(DirectLight{wi, l.color * (falloff / d2)});
         }
     }
 }
@@ -108,16 +112,33 @@ bool Integrator::sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist
     return pdf > 0;
 }
 
+EnvironmentLight::Pick Integrator::pick_environment(Rng& rng) const {
+    if (!env_.importance_sampled()) return {};
+    const float u1 = rng.next_float(), u2 = rng.next_float(), u3 = rng.next_float();
+    return env_.pick(u1, u2, u3);
+}
+
+EnvironmentLight::Pick Integrator::pick_environment_nee(Rng& rng) const {
+    if (env_.black()) return {};
+    const float u1 = rng.next_float(), u2 = rng.next_float(), u3 = rng.next_float();
+    return env_.pick(u1, u2, u3);
+}
+
 void Integrator::light_samples(const Vec3f& p, Rng& rng, std::vector<LightSample>& out) const {
+    EnvironmentLight::Pick pk = pick_environment(rng);
+    env_.resolve(pk);
+    light_samples(p, pk, rng, out);
+}
+
+void Integrator::light_samples(const Vec3f& p, const EnvironmentLight::Pick& env_pick, Rng& rng,
+                               std::vector<LightSample>& out) const {
     // A constant environment is left to the caller's own (stratified) directions: sampling it
     // uniformly again would only add noise.
     if (env_.importance_sampled()) {
         float pdf = 0;
-        const Vec3f wi = env_.sample(rng.next_float(), rng.next_float(), rng.next_float(), pdf);
-        if (pdf > 0) {
-            const Vec3f Le = env_.eval(wi);
-            if (max3(Le) > 0 && !tracer_.occluded(p, wi)) out.push_back({wi, Le, pdf});
-        }
+        Vec3f Le;
+        const Vec3f wi = env_.sample(env_pick, pdf, Le);
+        if (pdf > 0 && max3(Le) > 0 && !tracer_.occluded(p, wi)) out.push_back({wi, Le, pdf});
     }
     Vec3f wi, Le;
     float dist = 0, pdf = 0;
@@ -125,14 +146,25 @@ void Integrator::light_samples(const Vec3f& p, Rng& rng, std::vector<LightSample
         out.push_back({wi, Le, pdf});
 }
 
-Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float tnear, FirstHit* first) const {
+Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float tnear, FirstHit* first,
+                           const EnvironmentLight::Pick* first_env) const {
     Vec3f L{}, beta{1, 1, 1};
     Vec3f o = o_in, d = d_in;
     float prev_bsdf_pdf = 0;
     bool after_diffuse = false;
     Vec3f prev_p = o;
-    std::vector<DirectLight> direct;
+    const bool env_nee = !env_.black();
+    // Environment samples are drawn one vertex ahead: the sample for vertex k is picked before the
+    // ray query that finds vertex k-1 and resolved before the one that finds vertex k, so both of
+    // its dependent table lookups are in flight while Embree traverses (EnvironmentLight::pick).
+    auto draw_env = [&] { return pick_environment_nee(rng); };
+    EnvironmentLight::Pick env_pick, env_next;
+    if (env_nee) env_pick = first_env ? *first_env : draw_env();
     for (std::uint32_t depth = 1;; ++depth) {
+        if (env_nee) {
+            if (depth > 1 || !first_env) env_.resolve(env_pick);
+            env_next = draw_env();
+        }
         const Hit h = tracer_.intersect(o, d, after_diffuse ? 0.0f : tnear);
         if (first && depth == 1) {
             first->hit = h.hit;
@@ -142,12 +174,14 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
             first->light_pdf = 0;
         }
         if (!h.hit) {
-            const Vec3f Le = env_.eval(d);
+            float env_pdf = 0;
+            const Vec3f Le = env_.eval(d, env_pdf);
             if (first && depth == 1) {
                 first->emitted = Le;
-                first->light_pdf = env_.importance_sampled() ? env_.pdf(d) : 0.0f;
+                // light_samples() leaves a constant sky to the caller's own directions
+                first->light_pdf = env_.importance_sampled() ? env_pdf : 0.0f;
             } else if (!after_diffuse) L += beta * Le;
-            else if (max3(Le) > 0) L += beta * Le * power_heuristic(prev_bsdf_pdf, env_.pdf(d));
+            else if (max3(Le) > 0) L += beta * Le * power_heuristic(prev_bsdf_pdf, env_pdf);
             break;
         }
         const Material& m = scene_.materials[scene_.tri_material[h.prim]];
@@ -172,23 +206,12 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
         if (!(max3(albedo) > 0)) break;
         const Vec3f f = albedo * float(1.0 / kPi);
         const Vec3f sp = tracer_.spawn(p, n, h.prim);
-        // Next-event estimation: analytic lights exactly, one environment and one emitter sample.
-        direct.clear();
-        direct_lights(sp, rng, direct);
-        for (const DirectLight& dl : direct) {
+        // Next-event estimation: analytic lights exactly, one emitter and one environment sample
+        // (the environment last, giving its texel the longest to arrive).
+        for_each_direct_light(sp, rng, [&](const DirectLight& dl) {
             const float c = dot(n, dl.dir);
             if (c > 0) L += beta * f * dl.E * c;
-        }
-        if (!env_.black()) {
-            float pdf = 0;
-            const Vec3f wi = env_.sample(rng.next_float(), rng.next_float(), rng.next_float(), pdf);
-            const float c = dot(n, wi);
-            if (pdf > 0 && c > 0) {
-                const Vec3f Le = env_.eval(wi);
-                if (max3(Le) > 0 && !tracer_.occluded(sp, wi))
-                    L += beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf);
-            }
-        }
+        });
         {
             Vec3f wi, Le;
             float dist = 0, pdf = 0;
@@ -197,6 +220,14 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
                 if (c > 0 && !tracer_.occluded(sp, wi, 0.0f, dist * (1 - 1e-4f)))
                     L += beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf);
             }
+        }
+        if (env_nee) {
+            float pdf = 0;
+            Vec3f Le;
+            const Vec3f wi = env_.sample(env_pick, pdf, Le);
+            const float c = dot(n, wi);
+            if (pdf > 0 && c > 0 && max3(Le) > 0 && !tracer_.occluded(sp, wi))
+                L += beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf);
         }
         // Continue with a cosine-weighted bounce: the estimator weight f cos / pdf is the albedo.
         const Vec3f local = cosine_hemisphere(rng.next_float(), rng.next_float());
@@ -210,6 +241,7 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
             beta = beta / q;
         }
         after_diffuse = true;
+        env_pick = env_next;
         prev_p = sp;
         o = sp;
     }

@@ -16,13 +16,32 @@ class EnvironmentLight {
     explicit EnvironmentLight(const Environment& env);
 
     Vec3f eval(const Vec3f& dir) const;       // radiance arriving from direction dir
+    // eval() and pdf() at once (one lookup): what a path that escapes needs for MIS.
+    Vec3f eval(const Vec3f& dir, float& pdf) const;
     bool black() const { return kind_ == Environment::Kind::none; }
     // Maps and the sky have a table to sample from; a constant environment is sampled uniformly.
     bool importance_sampled() const { return kind_ == Environment::Kind::map || kind_ == Environment::Kind::sky; }
-    // Samples a direction with probability density pdf (solid angle); pdf = 0 means no sample.
-    // Maps and the tabulated sky use one alias table over all pixels (Walker 1977, Vose 1991):
-    // O(1) and one or two cache lines per sample, instead of two binary searches over CDFs.
-    Vec3f sample(float u1, float u2, float u3, float& pdf) const;
+    // Samples a direction with probability density pdf (solid angle) and returns the radiance Le
+    // arriving from it (= eval(direction)); pdf = 0 means no sample. Maps and the tabulated sky
+    // pick a pixel from one alias table (Walker 1977, Vose 1991) in proportion to max channel x
+    // solid angle, then a point uniform in solid angle inside it (uniform in cos theta and phi), so
+    // the density is constant per pixel: pdf = max channel / sum(max channel x solid angle). A
+    // sample touches the alias entry and one texel (radiance and density together) and needs no
+    // trigonometry beyond a square root: these lookups are the baker's hottest loads.
+    Vec3f sample(float u1, float u2, float u3, float& pdf, Vec3f& Le) const;
+
+    // The same sample in three steps, so its two dependent cache misses (alias entry, then texel:
+    // in a 1k map they are most of a sample's cost) overlap with other work such as a ray query:
+    // pick() prefetches the alias entry, resolve() reads it and prefetches the texel, sample()
+    // finishes. pick -> resolve -> sample gives bit-identical results to sample(u1, u2, u3, ...).
+    struct Pick {
+        float u1 = 0, u2 = 0, u3 = 0;
+        std::uint32_t slot = 0;
+        std::uint32_t pixel = 0; // set by resolve()
+    };
+    Pick pick(float u1, float u2, float u3) const;
+    void resolve(Pick& p) const;
+    Vec3f sample(const Pick& p, float& pdf, Vec3f& Le) const;
     float pdf(const Vec3f& dir) const;
 
     // Direction <-> lat-long coordinates, shared with compare-env's pixel integration.
@@ -33,15 +52,21 @@ class EnvironmentLight {
     Vec3f sky(const Vec3f& d) const;
     Environment::Kind kind_;
     Environment env_;
-    float pixel_weight(int x, int y) const; // max channel * sin(theta) of a table pixel
+    size_t pixel_of(const Vec3f& d) const;
     int w_ = 0, h_ = 0;             // sampling table size (the map's, or a tabulated sky's)
     struct AliasEntry {
         float prob;         // probability of keeping this pixel (else take alias)
         std::uint32_t alias;
     };
+    struct Texel {
+        Vec3f L;   // radiance (scale applied); the map's pixel, unused for the analytic sky
+        float pdf; // solid-angle density of sample() inside this pixel
+    };
     std::vector<AliasEntry> alias_;
-    std::vector<float> sky_table_;  // the sky's tabulated radiance weight (max channel), w*h
-    double inv_total_ = 0;          // 1 / sum of pixel weights
+    std::vector<Texel> texel_;      // w*h, row-major from the zenith
+    std::vector<float> row_cos_;    // h+1: cos(theta) at the row edges
+    std::vector<float> col_cos_, col_sin_; // w: cos, sin of phi at each column's start edge
+    float dphi_ = 0;                // 2 pi / w
 };
 
 } // namespace tprobe

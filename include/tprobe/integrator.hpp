@@ -48,7 +48,10 @@ class Integrator {
 
     // Radiance arriving at o from direction d (the ray o + t d, t > tnear), excluding the analytic
     // lights (delta lights are added exactly by the caller through direct_lights).
-    Vec3f radiance(const Vec3f& o, const Vec3f& d, Rng& rng, float tnear = 0.0f, FirstHit* first = nullptr) const;
+    // first_env: the first vertex's environment sample, drawn (pick_environment_nee) and resolved
+    // by the caller ahead of time so its lookups overlap earlier work; otherwise drawn here.
+    Vec3f radiance(const Vec3f& o, const Vec3f& d, Rng& rng, float tnear = 0.0f, FirstHit* first = nullptr,
+                   const EnvironmentLight::Pick* first_env = nullptr) const;
 
     // The analytic lights' unoccluded contributions at point p (free space or spawned off a
     // surface). Appends to out; sun discs take one random direction each.
@@ -57,11 +60,18 @@ class Integrator {
     // One environment sample (maps and sky only) and one emissive-triangle sample from p, each only
     // if present and unoccluded. Appends to out.
     void light_samples(const Vec3f& p, Rng& rng, std::vector<LightSample>& out) const;
+    // The same with the environment sample's random numbers drawn earlier by pick_environment()
+    // and resolved (EnvironmentLight::resolve), so its table lookups overlapped other work.
+    EnvironmentLight::Pick pick_environment(Rng& rng) const;
+    // The environment sample radiance() takes at a path vertex (any non-black environment).
+    EnvironmentLight::Pick pick_environment_nee(Rng& rng) const;
+    void light_samples(const Vec3f& p, const EnvironmentLight::Pick& env_pick, Rng& rng, std::vector<LightSample>& out) const;
 
     const EnvironmentLight& environment() const { return env_; }
     std::uint32_t bounces() const { return bounces_; }
 
   private:
+    template <class F> void for_each_direct_light(const Vec3f& p, Rng& rng, F&& f) const;
     bool sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const;
 
     const Scene& scene_;
