@@ -4,6 +4,7 @@
 
 #include <embree3/rtcore.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -116,7 +117,7 @@ Vec3f Tracer::hit_point(const Hit& h) const {
 }
 
 float Tracer::offset_for(const Vec3f& p, std::uint32_t prim) const {
-    const float m = std::fmax(std::fabs(p.x), std::fmax(std::fabs(p.y), std::fabs(p.z)));
+    const float m = std::max(std::fabs(p.x), std::max(std::fabs(p.y), std::fabs(p.z)));
     // 2^-20 relative (8 ulps): above float's 2^-24 rounding of both the coordinates and the
     // barycentric interpolation, far below any feature the probes can resolve.
     return (m + edge_[prim]) * 0x1p-20f;

@@ -2,6 +2,9 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+#include <cmath>
+
 using namespace tprobe;
 
 TEST_CASE("spherical Fibonacci points are unit, balanced and equal-area", "[sampling]") {
@@ -55,4 +58,32 @@ TEST_CASE("cosine hemisphere and basis helpers", "[sampling]") {
     const Rotation R = random_rotation(0.3, 0.6, 0.9);
     const Vec3d x = R.apply(n);
     CHECK(length(x) == Approx(1.0).epsilon(1e-12));
+}
+
+TEST_CASE("quarter-range sincos matches libm; cosine hemisphere maps the disk exactly", "[sampling]") {
+    double worst_f = 0, worst_d = 0;
+    for (int i = -10000; i <= 10000; ++i) {
+        const double x = kPi / 4 * i / 10000.0;
+        float sf, cf;
+        sincos_quarter(float(x), sf, cf);
+        worst_f = std::max({worst_f, std::fabs(sf - std::sin(double(float(x)))), std::fabs(cf - std::cos(double(float(x))))});
+        double sd, cd;
+        sincos_quarter(x, sd, cd);
+        worst_d = std::max({worst_d, std::fabs(sd - std::sin(x)), std::fabs(cd - std::cos(x))});
+    }
+    CHECK(worst_f < 2e-7);  // a few float ulps
+    CHECK(worst_d < 3e-11); // the series' truncation
+    // Against the concentric map written with libm's sin and cos (Shirley and Chiu 1997).
+    Rng r(9);
+    for (int i = 0; i < 20000; ++i) {
+        const double u1 = r.next_double(), u2 = r.next_double();
+        const double a = 2 * u1 - 1, b = 2 * u2 - 1;
+        double rad, phi;
+        if (std::fabs(a) > std::fabs(b)) rad = a, phi = kPi / 4 * (b / a);
+        else rad = b, phi = kPi / 2 - kPi / 4 * (a / b);
+        const Vec3d d = cosine_hemisphere<double>(u1, u2);
+        REQUIRE(d.x == Approx(rad * std::cos(phi)).margin(1e-10));
+        REQUIRE(d.y == Approx(rad * std::sin(phi)).margin(1e-10));
+    }
+    CHECK(cosine_hemisphere<float>(0.5f, 0.5f).z == 1.0f);
 }

@@ -43,6 +43,9 @@ class Rng {
     std::uint64_t state_, inc_;
 };
 
+// max(x, 0) with NaN mapped to 0, without std::fmax's libm call.
+template <typename Real> inline Real clamp_non_negative(Real x) { return x > Real(0) ? x : Real(0); }
+
 // Veach's power heuristic (beta = 2) for combining two sampling techniques with densities a, b.
 inline float power_heuristic(float a, float b) {
     const float a2 = a * a, b2 = b * b;
@@ -52,7 +55,7 @@ inline float power_heuristic(float a, float b) {
 // Uniform direction on the sphere from (u1, u2) in [0,1)^2 (pdf 1/4pi).
 template <typename Real> inline BasicVec3<Real> uniform_sphere(Real u1, Real u2) {
     const Real z = Real(1) - Real(2) * u1;
-    const Real r = std::sqrt(std::fmax(Real(0), Real(1) - z * z));
+    const Real r = std::sqrt(clamp_non_negative(Real(1) - z * z));
     const Real phi = Real(2 * kPi) * u2;
     return {r * std::cos(phi), r * std::sin(phi), z};
 }
@@ -66,26 +69,38 @@ template <typename Real> inline BasicVec3<Real> spherical_fibonacci(std::uint32_
     double f = double(i) * golden;
     f -= std::floor(f);
     const Real z = Real(1) - Real(2.0 * double(i) + 1.0) / Real(n);
-    const Real r = std::sqrt(std::fmax(Real(0), Real(1) - z * z));
+    const Real r = std::sqrt(clamp_non_negative(Real(1) - z * z));
     const Real phi = Real(2 * kPi) * Real(f);
     return {r * std::cos(phi), r * std::sin(phi), z};
 }
 
-// Cosine-weighted direction about +z (pdf cos/pi), Malley's method on a concentric disk.
+// sin and cos of |x| <= pi/4 by their Taylor series to x^11 and x^12: truncation below 2e-11,
+// under float's rounding, at a fraction of libm's cost (no range reduction needed).
+template <typename Real> inline void sincos_quarter(Real x, Real& s, Real& c) {
+    const Real x2 = x * x;
+    s = x * (Real(1) - x2 / Real(6) * (Real(1) - x2 / Real(20) * (Real(1) - x2 / Real(42) * (Real(1) - x2 / Real(72) * (Real(1) - x2 / Real(110))))));
+    c = Real(1) - x2 / Real(2) * (Real(1) - x2 / Real(12) * (Real(1) - x2 / Real(30) * (Real(1) - x2 / Real(56) * (Real(1) - x2 / Real(90) * (Real(1) - x2 / Real(132))))));
+}
+
+// Cosine-weighted direction about +z (pdf cos/pi), Malley's method on a concentric disk
+// (Shirley and Chiu 1997). The disk angle is pi/4 * t or pi/2 - pi/4 * t with |t| <= 1, so one
+// quarter-range sincos serves both wedges (cos(pi/2 - a) = sin a).
 template <typename Real> inline BasicVec3<Real> cosine_hemisphere(Real u1, Real u2) {
     const Real a = Real(2) * u1 - Real(1), b = Real(2) * u2 - Real(1);
-    Real r = 0, phi = 0;
+    Real x = 0, y = 0;
     if (a != 0 || b != 0) {
+        Real s, c;
         if (std::fabs(a) > std::fabs(b)) {
-            r = a;
-            phi = Real(kPi / 4) * (b / a);
+            sincos_quarter(Real(kPi / 4) * (b / a), s, c);
+            x = a * c;
+            y = a * s;
         } else {
-            r = b;
-            phi = Real(kPi / 2) - Real(kPi / 4) * (a / b);
+            sincos_quarter(Real(kPi / 4) * (a / b), s, c);
+            x = b * s;
+            y = b * c;
         }
     }
-    const Real x = r * std::cos(phi), y = r * std::sin(phi);
-    return {x, y, std::sqrt(std::fmax(Real(0), Real(1) - x * x - y * y))};
+    return {x, y, std::sqrt(clamp_non_negative(Real(1) - x * x - y * y))};
 }
 
 // Orthonormal basis around unit n (Duff et al., "Building an Orthonormal Basis, Revisited", 2017).

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cmath>
+#include <limits>
 
 namespace tprobe {
 
@@ -53,8 +54,13 @@ constexpr BasicVec3<Real> cross(const BasicVec3<Real>& a, const BasicVec3<Real>&
     return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
 // Length without overflow or underflow for |components| near the float limits (1e30 squared
-// overflows float): scale by the largest component first.
+// overflows float): scale by the largest component first. The plain sqrt(dot) is taken when the
+// squared length is finite and at least min/epsilon, where no square that matters can have lost
+// bits to underflow (the common case; std::fmax is a libm call without -ffast-math).
 template <typename Real> inline Real length(const BasicVec3<Real>& a) {
+    const Real d2 = dot(a, a);
+    if (d2 >= std::numeric_limits<Real>::min() / std::numeric_limits<Real>::epsilon() && d2 <= std::numeric_limits<Real>::max())
+        return std::sqrt(d2);
     const Real m = std::fmax(std::fabs(a.x), std::fmax(std::fabs(a.y), std::fabs(a.z)));
     if (!(m > Real(0)) || !std::isfinite(m)) return m; // 0, NaN or Inf pass through
     const BasicVec3<Real> s = a / m;
