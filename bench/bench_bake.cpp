@@ -2,7 +2,8 @@
 //   bench_bake SCENE.json [--rays N] [--spacing S] [--runs K]
 // Prints the median over K runs of: baker Mrays/s (every intersect and occluded query the bake
 // issues), probes/s, and a raw loop of rtcIntersect1 on incoherent rays (probe positions, uniform
-// random directions) with the same thread count, and the ratio of the two.
+// random directions) with the same thread count, and the ratio of the two; then Embree alone on
+// a recorded sample of the baker's own rays, which says how much of the bake is ray queries.
 #include <tprobe/bake.hpp>
 #include <tprobe/memory.hpp>
 #include <tprobe/sampling.hpp>
@@ -11,6 +12,7 @@
 
 #include <embree3/rtcore.h>
 #include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <atomic>
@@ -53,6 +55,37 @@ double raw_embree_mrays(const Tracer& tracer, const std::vector<Vec3f>& origins,
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return double(nrays) / s * 1e-6;
 }
+// Embree alone on the baker's own queries (recorded by a one-thread bake, in bursts so that
+// consecutive rays keep their locality), replayed with the baker's thread count.
+double replay_mrays(const Tracer& tracer, const std::vector<Tracer::RayRecord>& rays, std::uint64_t burst) {
+    auto* scene = static_cast<RTCScene>(tracer.embree_scene());
+    std::atomic<std::uint64_t> hits{0};
+    const std::uint64_t bursts = (rays.size() + burst - 1) / burst;
+    const auto t0 = std::chrono::steady_clock::now();
+    tbb::parallel_for(tbb::blocked_range<std::uint64_t>(0, bursts, 1), [&](const tbb::blocked_range<std::uint64_t>& r) {
+        std::uint64_t h = 0;
+        for (std::uint64_t i = r.begin() * burst; i < std::min<std::uint64_t>(r.end() * burst, rays.size()); ++i) {
+            const Tracer::RayRecord& q = rays[i];
+            RTCIntersectContext ctx;
+            rtcInitIntersectContext(&ctx);
+            RTCRayHit rh;
+            rh.ray.org_x = q.o.x, rh.ray.org_y = q.o.y, rh.ray.org_z = q.o.z;
+            rh.ray.dir_x = q.d.x, rh.ray.dir_y = q.d.y, rh.ray.dir_z = q.d.z;
+            rh.ray.tnear = q.tnear, rh.ray.tfar = q.tfar, rh.ray.mask = ~0u, rh.ray.flags = 0, rh.ray.time = 0;
+            if (q.occlusion) {
+                rtcOccluded1(scene, &ctx, &rh.ray);
+                h += rh.ray.tfar < 0;
+            } else {
+                rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+                rtcIntersect1(scene, &ctx, &rh);
+                h += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+            }
+        }
+        hits += h;
+    });
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return double(rays.size()) / s * 1e-6;
+}
 } // namespace
 
 int main(int argc, char** argv) {
@@ -89,10 +122,36 @@ int main(int argc, char** argv) {
             raw.push_back(base);
             ratio.push_back(ours / base);
         }
+        // The baker's own rays: record about 4M of them from a one-thread bake, replay them alone.
+        const std::uint64_t burst = 4096, stride = std::max<std::uint64_t>(1, nrays / (burst * 1000));
+        std::vector<Tracer::RayRecord> log;
+        {
+            tbb::task_arena one(1);
+            one.execute([&] {
+                const std::uint64_t before = Tracer::thread_ray_count();
+                Tracer::set_thread_ray_log(&log, burst, stride);
+                BakeStats st;
+                (void)bake(scene, opt, st);
+                Tracer::set_thread_ray_log(nullptr);
+                // On one thread placement's and visibility's queries come first: drop their records.
+                const std::uint64_t prefix = Tracer::thread_ray_count() - before - st.rays_traced;
+                const std::uint64_t cycle = burst * stride;
+                const std::uint64_t kept = prefix / cycle * burst + std::min(prefix % cycle, burst);
+                log.erase(log.begin(), log.begin() + std::ptrdiff_t(std::min<std::uint64_t>(kept, log.size())));
+            });
+        }
+        std::uint64_t occl = 0;
+        for (const auto& q : log) occl += q.occlusion;
+        const Tracer tracer(scene);
+        std::vector<double> replay;
+        for (int r = 0; r < runs; ++r) replay.push_back(replay_mrays(tracer, log, burst));
         std::printf("scene %s: %llu valid probes, %u rays/probe, %u bounces, %llu rays per bake\n", argv[1],
                     (unsigned long long)nprobes, opt.rays, opt.bounces, (unsigned long long)nrays);
         std::printf("median of %d runs: baker %.2f Mrays/s, %.0f probes/s; raw Embree loop %.2f Mrays/s; ratio %.2f\n", runs,
                     median(mrays), median(probes_s), median(raw), median(ratio));
+        std::printf("Embree alone on %zu of the baker's own rays (%.0f%% shadow rays): %.2f Mrays/s; the baker reaches %.2f of it\n",
+                    log.size(), 100.0 * double(occl) / double(std::max<size_t>(1, log.size())), median(replay),
+                    median(mrays) / median(replay));
         std::printf("baking memory: %llu bytes per candidate probe beyond the scene\n", (unsigned long long)rss_per_probe);
     } catch (const std::exception& e) {
         std::fprintf(stderr, "bench_bake: %s\n", e.what());

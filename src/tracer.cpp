@@ -17,9 +17,23 @@ void embree_error(void*, RTCError code, const char* str) {
     std::fprintf(stderr, "tprobe: Embree error %d: %s\n", int(code), str ? str : "");
 }
 thread_local std::uint64_t tl_rays = 0;
+thread_local std::vector<Tracer::RayRecord>* tl_log = nullptr;
+thread_local std::uint64_t tl_log_seen = 0, tl_log_burst = 1, tl_log_stride = 1;
+
+inline void log_ray(const Vec3f& o, const Vec3f& d, float tnear, float tfar, bool occlusion) {
+    if (!tl_log) return;
+    if ((tl_log_seen++ / tl_log_burst) % tl_log_stride == 0) tl_log->push_back({o, d, tnear, tfar, occlusion});
+}
 } // namespace
 
 std::uint64_t Tracer::thread_ray_count() { return tl_rays; }
+
+void Tracer::set_thread_ray_log(std::vector<RayRecord>* log, std::uint64_t burst, std::uint64_t stride) {
+    tl_log = log;
+    tl_log_seen = 0;
+    tl_log_burst = burst ? burst : 1;
+    tl_log_stride = stride ? stride : 1;
+}
 
 Tracer::Tracer(const Scene& scene) : scene_(scene) {
     RTCDevice dev = rtcNewDevice("threads=0");
@@ -67,6 +81,7 @@ Tracer::~Tracer() {
 
 Hit Tracer::intersect(const Vec3f& o, const Vec3f& d, float tnear, float tfar) const {
     ++tl_rays;
+    log_ray(o, d, tnear, tfar, false);
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     RTCRayHit rh;
@@ -94,6 +109,7 @@ Hit Tracer::intersect(const Vec3f& o, const Vec3f& d, float tnear, float tfar) c
 
 bool Tracer::occluded(const Vec3f& o, const Vec3f& d, float tnear, float tfar) const {
     ++tl_rays;
+    log_ray(o, d, tnear, tfar, true);
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     RTCRay r;

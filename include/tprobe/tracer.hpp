@@ -39,6 +39,16 @@ class Tracer {
     Vec3f spawn(const Vec3f& p, const Vec3f& n, std::uint32_t prim) const;
     float offset_for(const Vec3f& p, std::uint32_t prim) const;
 
+    // Benchmark support: while a log is set on a thread, that thread's queries are appended to it,
+    // in bursts of `burst` consecutive queries out of every `stride` bursts (so a replay keeps the
+    // locality of consecutive rays). nullptr stops recording.
+    struct RayRecord {
+        Vec3f o, d;
+        float tnear, tfar;
+        bool occlusion;
+    };
+    static void set_thread_ray_log(std::vector<RayRecord>* log, std::uint64_t burst = 4096, std::uint64_t stride = 1);
+
     const Scene& scene() const { return scene_; }
     // Rays (intersect + occluded) issued by the calling thread since it started; for Mrays/s.
     static std::uint64_t thread_ray_count();
