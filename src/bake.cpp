@@ -159,16 +159,20 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
                     const Vec3f d = normalize(R.apply(spherical_fibonacci<float>(k, count)));
                     // The probe ray's own first-vertex emission and the light samples share the
                     // directions they can both produce: power-heuristic MIS with the uniform density.
+                    // A path escaping to a map leaves its lookup pending until after the light
+                    // samples' shadow rays, which hide the texel's cache miss.
                     FirstHit first;
-                    const Vec3f L = integ.radiance(pos, d, rng, 0.0f, &first, &vertex_pick);
-                    terms.clear();
-                    terms.push_back({Vec3d(L + first.emitted * power_heuristic(kUniformPdf, first.light_pdf)), Vec3d(d), 4 * kPi});
+                    EscapeLookup escape;
+                    Vec3f L = integ.radiance(pos, d, rng, 0.0f, &first, &vertex_pick, &escape);
                     lights.clear();
                     integ.light_samples(pos, env_pick, rng, lights);
-                    for (const LightSample& ls : lights)
-                        terms.push_back({Vec3d(ls.Le), Vec3d(ls.wi), double(power_heuristic(ls.pdf, kUniformPdf)) / double(ls.pdf)});
                     direct.clear();
                     integ.direct_lights(pos, rng, direct);
+                    if (escape.pending) L = L + integ.finish_escape(escape, &first);
+                    terms.clear();
+                    terms.push_back({Vec3d(L + first.emitted * power_heuristic(kUniformPdf, first.light_pdf)), Vec3d(d), 4 * kPi});
+                    for (const LightSample& ls : lights)
+                        terms.push_back({Vec3d(ls.Le), Vec3d(ls.wi), double(power_heuristic(ls.pdf, kUniformPdf)) / double(ls.pdf)});
                     for (const DirectLight& dl : direct) terms.push_back({Vec3d(dl.E), Vec3d(dl.dir), 1.0});
                     acc.add_sample(terms.data(), terms.size());
                 }

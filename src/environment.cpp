@@ -157,6 +157,12 @@ void EnvironmentLight::resolve(Pick& p) const {
     prefetch(&texel_[p.pixel]);
 }
 
+std::uint32_t EnvironmentLight::locate(const Vec3f& d) const {
+    const auto i = std::uint32_t(pixel_of(d));
+    prefetch(&texel_[i]);
+    return i;
+}
+
 Vec3f EnvironmentLight::sample(float u1, float u2, float u3, float& pdf, Vec3f& Le) const {
     Pick p = pick(u1, u2, u3);
     resolve(p);

@@ -146,8 +146,22 @@ void Integrator::light_samples(const Vec3f& p, const EnvironmentLight::Pick& env
         out.push_back({wi, Le, pdf});
 }
 
+Vec3f Integrator::finish_escape(const EscapeLookup& e, FirstHit* first) const {
+    float env_pdf = 0;
+    const Vec3f Le = env_.texel(e.pixel, env_pdf);
+    if (e.first_segment) {
+        if (first) {
+            first->emitted = Le;
+            first->light_pdf = env_pdf; // a map is always importance sampled
+        }
+        return {};
+    }
+    if (!e.mis) return e.beta * Le;
+    return max3(Le) > 0 ? e.beta * Le * power_heuristic(e.bsdf_pdf, env_pdf) : Vec3f{};
+}
+
 Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float tnear, FirstHit* first,
-                           const EnvironmentLight::Pick* first_env) const {
+                           const EnvironmentLight::Pick* first_env, EscapeLookup* escape) const {
     Vec3f L{}, beta{1, 1, 1};
     Vec3f o = o_in, d = d_in;
     float prev_bsdf_pdf = 0;
@@ -174,6 +188,15 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
             first->light_pdf = 0;
         }
         if (!h.hit) {
+            if (escape && env_.is_map()) {
+                escape->pending = true;
+                escape->first_segment = first && depth == 1;
+                escape->mis = after_diffuse;
+                escape->beta = beta;
+                escape->bsdf_pdf = prev_bsdf_pdf;
+                escape->pixel = env_.locate(d);
+                break;
+            }
             float env_pdf = 0;
             const Vec3f Le = env_.eval(d, env_pdf);
             if (first && depth == 1) {

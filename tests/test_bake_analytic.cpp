@@ -1,12 +1,15 @@
 // Analytic scenes with known irradiance, checked through the baked volume (query) and through the
 // brute-force reference, each within a tolerance derived from its own sample statistics.
 #include <tprobe/bake.hpp>
+#include <tprobe/integrator.hpp>
+#include <tprobe/tracer.hpp>
 #include <tprobe/query.hpp>
 #include <tprobe/scene.hpp>
 
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <memory>
 
 using namespace tprobe;
 
@@ -149,4 +152,42 @@ TEST_CASE("directional light E0, no geometry: E = E0 max(cos, 0)", "[bake][analy
         CHECK(query_irradiance(v, {0, 0, 0}, n, Basis::sh1_linear).y == Approx(std::max(0.0, 3 * (0.25 + 0.5 * cs))).margin(1e-4));
         CHECK(reference_irradiance(s, {0, 0, 0}, n, 256, 1, 1).E.y == Approx(3 * c).margin(1e-5));
     }
+}
+
+TEST_CASE("a map lookup left pending by radiance() adds up to the same bits", "[bake][environment]") {
+    Scene s = scene_from(R"({"materials": {"m": {"albedo": 0.7}},
+        "objects": [{"type": "quad", "corner": [-2, 0, 2], "u": [4, 0, 0], "v": [0, 0, -4], "material": "m"},
+                    {"type": "box", "min": [-0.5, 0, -0.5], "max": [0.5, 1, 0.5], "material": "m"}],
+        "environment": {"type": "constant", "radiance": 1.0}})");
+    s.env.kind = Environment::Kind::map;
+    s.env.map = std::make_shared<Image>();
+    s.env.map->width = 32;
+    s.env.map->height = 16;
+    Rng pix(5);
+    for (int i = 0; i < 32 * 16; ++i) s.env.map->pixels.push_back(Vec3f{pix.next_float(), pix.next_float(), 4 * pix.next_float()});
+    const Tracer tracer(s);
+    const Integrator integ(s, tracer, 4);
+    Rng dirs(17);
+    int pending = 0, first_segment = 0;
+    for (std::uint64_t i = 0; i < 4000; ++i) {
+        const Vec3f o{2 * dirs.next_float() - 1, 0.05f + 2 * dirs.next_float(), 2 * dirs.next_float() - 1};
+        const Vec3f d = uniform_sphere(dirs.next_float(), dirs.next_float());
+        for (bool with_first : {true, false}) {
+            Rng r1(i, 3), r2(i, 3);
+            FirstHit f1, f2;
+            const Vec3f a = integ.radiance(o, d, r1, 0.0f, with_first ? &f1 : nullptr);
+            EscapeLookup e;
+            Vec3f b = integ.radiance(o, d, r2, 0.0f, with_first ? &f2 : nullptr, nullptr, &e);
+            if (e.pending) {
+                ++pending;
+                first_segment += e.first_segment;
+                b = b + integ.finish_escape(e, with_first ? &f2 : nullptr);
+            }
+            REQUIRE((a.x == b.x && a.y == b.y && a.z == b.z));
+            REQUIRE((f1.emitted.x == f2.emitted.x && f1.emitted.z == f2.emitted.z && f1.light_pdf == f2.light_pdf));
+        }
+    }
+    CHECK(pending > 1000);       // the lookups were deferred, both
+    CHECK(first_segment > 200);  // on the first segment and after bounces
+    CHECK(pending - first_segment > 200);
 }

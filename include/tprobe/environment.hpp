@@ -34,6 +34,16 @@ class EnvironmentLight {
     // in a 1k map they are most of a sample's cost) overlap with other work such as a ray query:
     // pick() prefetches the alias entry, resolve() reads it and prefetches the texel, sample()
     // finishes. pick -> resolve -> sample gives bit-identical results to sample(u1, u2, u3, ...).
+    // eval(d, pdf) in two steps for a map, so the texel's cache miss overlaps other work:
+    // locate() finds d's pixel and prefetches its texel, texel() reads it.
+    bool is_map() const { return kind_ == Environment::Kind::map; }
+    std::uint32_t locate(const Vec3f& d) const;
+    Vec3f texel(std::uint32_t pixel, float& pdf) const {
+        const Texel& t = texel_[pixel];
+        pdf = t.pdf;
+        return t.L;
+    }
+
     struct Pick {
         float u1 = 0, u2 = 0, u3 = 0;
         std::uint32_t slot = 0;

@@ -42,6 +42,17 @@ struct LightSample {
 // Diffuse albedo at a hit: the material's colour times its texture at the interpolated UV.
 Vec3f surface_albedo(const Scene& scene, const Hit& h);
 
+// A path that escaped to an environment map, its lookup left for later (Integrator::radiance's
+// `escape`): the texel's cache miss then overlaps the caller's next ray query.
+struct EscapeLookup {
+    bool pending = false;
+    bool first_segment = false; // the probe ray itself escaped: reported through FirstHit
+    bool mis = false;           // weight against environment sampling (after a diffuse bounce)
+    Vec3f beta{};               // path throughput
+    float bsdf_pdf = 0;
+    std::uint32_t pixel = 0;
+};
+
 class Integrator {
   public:
     Integrator(const Scene& scene, const Tracer& tracer, std::uint32_t bounces);
@@ -50,8 +61,13 @@ class Integrator {
     // lights (delta lights are added exactly by the caller through direct_lights).
     // first_env: the first vertex's environment sample, drawn (pick_environment_nee) and resolved
     // by the caller ahead of time so its lookups overlap earlier work; otherwise drawn here.
+    // escape: when given and the path escapes to an environment map, the map lookup is left in it
+    // (pending) and finish_escape() adds it later; its result is then the same.
     Vec3f radiance(const Vec3f& o, const Vec3f& d, Rng& rng, float tnear = 0.0f, FirstHit* first = nullptr,
-                   const EnvironmentLight::Pick* first_env = nullptr) const;
+                   const EnvironmentLight::Pick* first_env = nullptr, EscapeLookup* escape = nullptr) const;
+    // The radiance a pending escape adds to the path (0 when it is the first segment's, which goes
+    // to first->emitted and first->light_pdf as radiance() would have put it).
+    Vec3f finish_escape(const EscapeLookup& e, FirstHit* first) const;
 
     // The analytic lights' unoccluded contributions at point p (free space or spawned off a
     // surface). Appends to out; sun discs take one random direction each.
