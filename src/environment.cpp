@@ -76,26 +76,60 @@ EnvironmentLight::EnvironmentLight(const Environment& env) : kind_(env.kind), en
         return;
     }
     for (Texel& t : texel_) t.pdf = float(double(t.pdf) / total);
-    // Vose's alias method: scale to mean 1, pair each small bucket with a large one.
-    alias_.assign(n, AliasEntry{1.0f, 0});
+    // Tiles of kTile x kTile pixels (smaller at the right and bottom edges).
+    tiles_x_ = (w_ + kTile - 1) / kTile;
+    const int tiles_y = (h_ + kTile - 1) / kTile;
+    const size_t nt = size_t(tiles_x_) * size_t(tiles_y);
+    std::vector<double> tile_weight(nt, 0.0);
+    tile_first_.assign(nt + 1, 0);
+    pixel_alias_.resize(n);
+    std::vector<std::uint32_t> ids;
+    std::vector<double> w;
+    for (int ty = 0; ty < tiles_y; ++ty)
+        for (int tx = 0; tx < tiles_x_; ++tx) {
+            const size_t t = size_t(ty) * size_t(tiles_x_) + size_t(tx);
+            ids.clear();
+            w.clear();
+            for (int y = ty * kTile; y < std::min(h_, (ty + 1) * kTile); ++y)
+                for (int x = tx * kTile; x < std::min(w_, (tx + 1) * kTile); ++x) {
+                    const size_t i = size_t(y) * size_t(w_) + size_t(x);
+                    ids.push_back(std::uint32_t(i));
+                    w.push_back(p[i]);
+                    tile_weight[t] += p[i];
+                }
+            tile_first_[t + 1] = tile_first_[t] + std::uint32_t(ids.size());
+            build_alias(w, ids, &pixel_alias_[tile_first_[t]]);
+        }
+    ids.resize(nt);
+    for (size_t t = 0; t < nt; ++t) ids[t] = std::uint32_t(t);
+    tile_alias_.resize(nt);
+    build_alias(tile_weight, ids, tile_alias_.data());
+}
+
+// Vose's alias method over weights w of items ids: scale to mean 1, pair each small bucket with a
+// large one. A set of zero weights keeps each item (it is never chosen from above).
+void EnvironmentLight::build_alias(std::vector<double>& w, const std::vector<std::uint32_t>& ids, AliasEntry* out) {
+    const size_t n = w.size();
+    double total = 0;
+    for (double x : w) total += x;
     std::vector<std::uint32_t> small, large;
     for (size_t i = 0; i < n; ++i) {
-        p[i] *= double(n) / total;
-        (p[i] < 1.0 ? small : large).push_back(std::uint32_t(i));
-        alias_[i].alias = std::uint32_t(i);
+        w[i] = total > 0 ? w[i] * double(n) / total : 1.0;
+        (w[i] < 1.0 ? small : large).push_back(std::uint32_t(i));
+        out[i] = AliasEntry{1.0f, ids[i], ids[i]};
     }
     while (!small.empty() && !large.empty()) {
         const std::uint32_t s = small.back(), l = large.back();
         small.pop_back();
-        alias_[s] = AliasEntry{float(p[s]), l};
-        p[l] -= 1.0 - p[s];
-        if (p[l] < 1.0) {
+        out[s] = AliasEntry{float(w[s]), ids[s], ids[l]};
+        w[l] -= 1.0 - w[s];
+        if (w[l] < 1.0) {
             large.pop_back();
             small.push_back(l);
         }
     }
-    for (std::uint32_t i : large) alias_[i] = AliasEntry{1.0f, i};
-    for (std::uint32_t i : small) alias_[i] = AliasEntry{1.0f, i}; // rounding leftovers
+    for (std::uint32_t i : large) out[i] = AliasEntry{1.0f, ids[i], ids[i]};
+    for (std::uint32_t i : small) out[i] = AliasEntry{1.0f, ids[i], ids[i]}; // rounding leftovers
 }
 
 size_t EnvironmentLight::pixel_of(const Vec3f& d) const {
@@ -140,33 +174,41 @@ inline void prefetch(const void* p) {
 }
 } // namespace
 
-EnvironmentLight::Pick EnvironmentLight::pick(float u1, float u2, float u3) const {
-    Pick p{u1, u2, u3, 0, 0};
+EnvironmentLight::Pick EnvironmentLight::pick(float u1, float u2, float u3, float u4) const {
+    Pick p{u1, u2, u3, u4, 0, 0, 0};
     if (!importance_sampled()) return p;
-    const size_t n = alias_.size();
-    p.slot = std::uint32_t(std::min(size_t(u1 * float(n)), n - 1));
-    prefetch(&alias_[p.slot]);
+    // The tile table is small and stays in cache: choose the tile now, prefetch the pixel entry.
+    const size_t nt = tile_alias_.size();
+    const float scaled = u1 * float(nt);
+    const size_t s = std::min(size_t(scaled), nt - 1);
+    const AliasEntry& te = tile_alias_[s];
+    const std::uint32_t tile = scaled - float(s) >= te.prob ? te.alias : te.keep;
+    const std::uint32_t first = tile_first_[tile], count = tile_first_[tile + 1] - first;
+    const float local = u4 * float(count);
+    const std::uint32_t j = std::min(std::uint32_t(local), count - 1);
+    p.slot = first + j;
+    p.frac = local - float(j);
+    prefetch(&pixel_alias_[p.slot]);
     return p;
 }
 
 void EnvironmentLight::resolve(Pick& p) const {
     if (!importance_sampled()) return;
-    const float frac = p.u1 * float(alias_.size()) - float(p.slot);
-    const AliasEntry& e = alias_[p.slot];
-    p.pixel = frac >= e.prob ? e.alias : p.slot;
+    const AliasEntry& e = pixel_alias_[p.slot];
+    p.pixel = p.frac >= e.prob ? e.alias : e.keep;
     prefetch(&texel_[p.pixel]);
+}
+
+Vec3f EnvironmentLight::sample(float u1, float u2, float u3, float u4, float& pdf, Vec3f& Le) const {
+    Pick p = pick(u1, u2, u3, u4);
+    resolve(p);
+    return sample(p, pdf, Le);
 }
 
 std::uint32_t EnvironmentLight::locate(const Vec3f& d) const {
     const auto i = std::uint32_t(pixel_of(d));
     prefetch(&texel_[i]);
     return i;
-}
-
-Vec3f EnvironmentLight::sample(float u1, float u2, float u3, float& pdf, Vec3f& Le) const {
-    Pick p = pick(u1, u2, u3);
-    resolve(p);
-    return sample(p, pdf, Le);
 }
 
 Vec3f EnvironmentLight::sample(const Pick& p, float& pdf, Vec3f& Le) const {

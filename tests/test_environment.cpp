@@ -51,17 +51,17 @@ void check_sampling(const Environment& env) {
     const int n = 20000;
     int mismatched = 0;
     for (int i = 0; i < n; ++i) {
-        const float u1 = rng.next_float(), u2 = rng.next_float(), u3 = rng.next_float();
+        const float u1 = rng.next_float(), u2 = rng.next_float(), u3 = rng.next_float(), u4 = rng.next_float();
         float pdf = 0;
         Vec3f Le;
-        const Vec3f d = light.sample(u1, u2, u3, pdf, Le);
+        const Vec3f d = light.sample(u1, u2, u3, u4, pdf, Le);
         REQUIRE(std::fabs(length(d) - 1.0f) < 1e-6f);
         REQUIRE(pdf > 0);
         // The density is max channel / total inside each pixel: each sample's estimate of the
         // normaliser is exact (zero-variance for the max channel).
         REQUIRE(double(max3(Le)) / double(pdf) == Approx(total).epsilon(1e-5));
         // The three steps give the same bits as the one call.
-        EnvironmentLight::Pick pk = light.pick(u1, u2, u3);
+        EnvironmentLight::Pick pk = light.pick(u1, u2, u3, u4);
         light.resolve(pk);
         float pdf2 = 0;
         Vec3f Le2;
@@ -120,10 +120,10 @@ TEST_CASE("sky sampling: radiance is the analytic sky, estimator unbiased", "[en
     double est = 0, quad = 0;
     const int n = 200000;
     for (int i = 0; i < n; ++i) {
-        const float u1 = rng.next_float(), u2 = rng.next_float(), u3 = rng.next_float();
+        const float u1 = rng.next_float(), u2 = rng.next_float(), u3 = rng.next_float(), u4 = rng.next_float();
         float pdf = 0;
         Vec3f Le;
-        const Vec3f d = light.sample(u1, u2, u3, pdf, Le);
+        const Vec3f d = light.sample(u1, u2, u3, u4, pdf, Le);
         const Vec3f e = light.eval(d);
         REQUIRE((Le.x == e.x && Le.y == e.y && Le.z == e.z));
         if (d.y > 0) est += double(Le.y) * d.y / pdf / n;

@@ -23,17 +23,18 @@ class EnvironmentLight {
     bool importance_sampled() const { return kind_ == Environment::Kind::map || kind_ == Environment::Kind::sky; }
     // Samples a direction with probability density pdf (solid angle) and returns the radiance Le
     // arriving from it (= eval(direction)); pdf = 0 means no sample. Maps and the tabulated sky
-    // pick a pixel from one alias table (Walker 1977, Vose 1991) in proportion to max channel x
+    // pick a pixel from alias tables (Walker 1977, Vose 1991) in proportion to max channel x
     // solid angle, then a point uniform in solid angle inside it (uniform in cos theta and phi), so
     // the density is constant per pixel: pdf = max channel / sum(max channel x solid angle). A
-    // sample touches the alias entry and one texel (radiance and density together) and needs no
-    // trigonometry beyond a square root: these lookups are the baker's hottest loads.
-    Vec3f sample(float u1, float u2, float u3, float& pdf, Vec3f& Le) const;
+    // sample touches two alias entries and one texel (radiance and density together) and needs no
+    // trigonometry beyond a square root: these lookups are the baker's hottest loads. u1 picks the
+    // tile, u4 the pixel in it, u2 and u3 the point in the pixel.
+    Vec3f sample(float u1, float u2, float u3, float u4, float& pdf, Vec3f& Le) const;
 
     // The same sample in three steps, so its two dependent cache misses (alias entry, then texel:
     // in a 1k map they are most of a sample's cost) overlap with other work such as a ray query:
     // pick() prefetches the alias entry, resolve() reads it and prefetches the texel, sample()
-    // finishes. pick -> resolve -> sample gives bit-identical results to sample(u1, u2, u3, ...).
+    // finishes. pick -> resolve -> sample gives bit-identical results to sample(u1, u2, u3, u4, ...).
     // eval(d, pdf) in two steps for a map, so the texel's cache miss overlaps other work:
     // locate() finds d's pixel and prefetches its texel, texel() reads it.
     bool is_map() const { return kind_ == Environment::Kind::map; }
@@ -45,11 +46,12 @@ class EnvironmentLight {
     }
 
     struct Pick {
-        float u1 = 0, u2 = 0, u3 = 0;
-        std::uint32_t slot = 0;
+        float u1 = 0, u2 = 0, u3 = 0, u4 = 0;
+        std::uint32_t slot = 0;  // entry of pixel_alias_
+        float frac = 0;          // its keep-or-alias variate
         std::uint32_t pixel = 0; // set by resolve()
     };
-    Pick pick(float u1, float u2, float u3) const;
+    Pick pick(float u1, float u2, float u3, float u4) const;
     void resolve(Pick& p) const;
     Vec3f sample(const Pick& p, float& pdf, Vec3f& Le) const;
     float pdf(const Vec3f& dir) const;
@@ -63,16 +65,27 @@ class EnvironmentLight {
     Environment::Kind kind_;
     Environment env_;
     size_t pixel_of(const Vec3f& d) const;
+    struct AliasEntry;
+    static void build_alias(std::vector<double>& w, const std::vector<std::uint32_t>& ids, AliasEntry* out);
     int w_ = 0, h_ = 0;             // sampling table size (the map's, or a tabulated sky's)
     struct AliasEntry {
-        float prob;         // probability of keeping this pixel (else take alias)
-        std::uint32_t alias;
+        float prob;          // probability of keeping `keep` (else take `alias`)
+        std::uint32_t keep, alias;
     };
     struct Texel {
         Vec3f L;   // radiance (scale applied); the map's pixel, unused for the analytic sky
         float pdf; // solid-angle density of sample() inside this pixel
     };
-    std::vector<AliasEntry> alias_;
+    // Two-level alias table: a tile of kTile x kTile pixels by tile_alias_, then a pixel of that
+    // tile by its own table in pixel_alias_ (entries tile_first_[t] .. tile_first_[t+1]). A sample's
+    // probability is the same as one table over all pixels, but the lookups concentrate in the
+    // bright tiles, whose tables stay in cache; one table of 8+ MiB touched uniformly at random
+    // would miss on nearly every sample.
+    static constexpr int kTile = 16;
+    int tiles_x_ = 0;
+    std::vector<AliasEntry> tile_alias_;
+    std::vector<std::uint32_t> tile_first_;
+    std::vector<AliasEntry> pixel_alias_;
     std::vector<Texel> texel_;      // w*h, row-major from the zenith
     std::vector<float> row_cos_;    // h+1: cos(theta) at the row edges
     std::vector<float> col_cos_, col_sin_; // w: cos, sin of phi at each column's start edge
