@@ -60,14 +60,13 @@ EnvironmentLight::EnvironmentLight(const Environment& env) : kind_(env.kind), en
         const double omega = 2 * kPi / w_ * (std::cos(kPi * y / h_) - std::cos(kPi * (y + 1) / h_));
         for (int x = 0; x < w_; ++x) {
             const size_t i = size_t(y) * size_t(w_) + size_t(x);
-            Texel& t = texel_[i];
+            Vec3f& L = texel_[i];
             if (kind_ == Environment::Kind::map) {
-                t.L = env.map->at(x, y) * env.scale;
+                L = env.map->at(x, y) * env.scale;
             } else {
-                t.L = sky(uv_to_dir((x + 0.5f) / w_, (y + 0.5f) / h_, 0)) * env.scale;
+                L = sky(uv_to_dir((x + 0.5f) / w_, (y + 0.5f) / h_, 0)) * env.scale;
             }
-            const float m = std::max(0.0f, std::max(t.L.x, std::max(t.L.y, t.L.z)));
-            t.pdf = m; // divided by the total below
+            const float m = std::max(0.0f, std::max(L.x, std::max(L.y, L.z)));
             total += p[i] = double(m) * omega;
         }
     }
@@ -75,7 +74,7 @@ EnvironmentLight::EnvironmentLight(const Environment& env) : kind_(env.kind), en
         kind_ = Environment::Kind::none;
         return;
     }
-    for (Texel& t : texel_) t.pdf = float(double(t.pdf) / total);
+    inv_total_ = 1.0 / total;
     // Tiles of kTile x kTile pixels (smaller at the right and bottom edges).
     tiles_x_ = (w_ + kTile - 1) / kTile;
     const int tiles_y = (h_ + kTile - 1) / kTile;
@@ -83,32 +82,28 @@ EnvironmentLight::EnvironmentLight(const Environment& env) : kind_(env.kind), en
     std::vector<double> tile_weight(nt, 0.0);
     tile_first_.assign(nt + 1, 0);
     pixel_alias_.resize(n);
-    std::vector<std::uint32_t> ids;
     std::vector<double> w;
     for (int ty = 0; ty < tiles_y; ++ty)
         for (int tx = 0; tx < tiles_x_; ++tx) {
             const size_t t = size_t(ty) * size_t(tiles_x_) + size_t(tx);
-            ids.clear();
             w.clear();
             for (int y = ty * kTile; y < std::min(h_, (ty + 1) * kTile); ++y)
                 for (int x = tx * kTile; x < std::min(w_, (tx + 1) * kTile); ++x) {
                     const size_t i = size_t(y) * size_t(w_) + size_t(x);
-                    ids.push_back(std::uint32_t(i));
                     w.push_back(p[i]);
                     tile_weight[t] += p[i];
                 }
-            tile_first_[t + 1] = tile_first_[t] + std::uint32_t(ids.size());
-            build_alias(w, ids, &pixel_alias_[tile_first_[t]]);
+            tile_first_[t + 1] = tile_first_[t] + std::uint32_t(w.size());
+            // Entry j of the tile stands for its pixel j in row-major order (see pick()).
+            build_alias(w, &pixel_alias_[tile_first_[t]]);
         }
-    ids.resize(nt);
-    for (size_t t = 0; t < nt; ++t) ids[t] = std::uint32_t(t);
     tile_alias_.resize(nt);
-    build_alias(tile_weight, ids, tile_alias_.data());
+    build_alias(tile_weight, tile_alias_.data());
 }
 
-// Vose's alias method over weights w of items ids: scale to mean 1, pair each small bucket with a
-// large one. A set of zero weights keeps each item (it is never chosen from above).
-void EnvironmentLight::build_alias(std::vector<double>& w, const std::vector<std::uint32_t>& ids, AliasEntry* out) {
+// Vose's alias method over weights w of items 0..n-1 (indices local to the table): scale to mean 1,
+// pair each small bucket with a large one. All-zero weights keep each item (never chosen from above).
+void EnvironmentLight::build_alias(std::vector<double>& w, AliasEntry* out) {
     const size_t n = w.size();
     double total = 0;
     for (double x : w) total += x;
@@ -116,20 +111,20 @@ void EnvironmentLight::build_alias(std::vector<double>& w, const std::vector<std
     for (size_t i = 0; i < n; ++i) {
         w[i] = total > 0 ? w[i] * double(n) / total : 1.0;
         (w[i] < 1.0 ? small : large).push_back(std::uint32_t(i));
-        out[i] = AliasEntry{1.0f, ids[i], ids[i]};
+        out[i] = AliasEntry{1.0f, std::uint32_t(i)};
     }
     while (!small.empty() && !large.empty()) {
         const std::uint32_t s = small.back(), l = large.back();
         small.pop_back();
-        out[s] = AliasEntry{float(w[s]), ids[s], ids[l]};
+        out[s] = AliasEntry{float(w[s]), l};
         w[l] -= 1.0 - w[s];
         if (w[l] < 1.0) {
             large.pop_back();
             small.push_back(l);
         }
     }
-    for (std::uint32_t i : large) out[i] = AliasEntry{1.0f, ids[i], ids[i]};
-    for (std::uint32_t i : small) out[i] = AliasEntry{1.0f, ids[i], ids[i]}; // rounding leftovers
+    for (std::uint32_t i : large) out[i] = AliasEntry{1.0f, i};
+    for (std::uint32_t i : small) out[i] = AliasEntry{1.0f, i}; // rounding leftovers
 }
 
 size_t EnvironmentLight::pixel_of(const Vec3f& d) const {
@@ -144,7 +139,7 @@ Vec3f EnvironmentLight::eval(const Vec3f& d) const {
     case Environment::Kind::none: return {};
     case Environment::Kind::constant: return env_.radiance * env_.scale;
     case Environment::Kind::sky: return sky(d) * env_.scale; // symmetric about y: rotation is moot
-    case Environment::Kind::map: return texel_[pixel_of(d)].L;
+    case Environment::Kind::map: return texel_[pixel_of(d)];
     }
     return {};
 }
@@ -153,12 +148,8 @@ Vec3f EnvironmentLight::eval(const Vec3f& d, float& pdf) const {
     switch (kind_) {
     case Environment::Kind::none: pdf = 0; return {};
     case Environment::Kind::constant: pdf = float(1.0 / (4 * kPi)); return env_.radiance * env_.scale;
-    case Environment::Kind::sky: pdf = texel_[pixel_of(d)].pdf; return sky(d) * env_.scale;
-    case Environment::Kind::map: {
-        const Texel& t = texel_[pixel_of(d)];
-        pdf = t.pdf;
-        return t.L;
-    }
+    case Environment::Kind::sky: pdf = density(texel_[pixel_of(d)]); return sky(d) * env_.scale;
+    case Environment::Kind::map: return texel(std::uint32_t(pixel_of(d)), pdf);
     }
     pdf = 0;
     return {};
@@ -175,27 +166,33 @@ inline void prefetch(const void* p) {
 } // namespace
 
 EnvironmentLight::Pick EnvironmentLight::pick(float u1, float u2, float u3, float u4) const {
-    Pick p{u1, u2, u3, u4, 0, 0, 0};
+    Pick p{};
+    p.u1 = u1, p.u2 = u2, p.u3 = u3, p.u4 = u4;
     if (!importance_sampled()) return p;
     // The tile table is small and stays in cache: choose the tile now, prefetch the pixel entry.
     const size_t nt = tile_alias_.size();
     const float scaled = u1 * float(nt);
     const size_t s = std::min(size_t(scaled), nt - 1);
     const AliasEntry& te = tile_alias_[s];
-    const std::uint32_t tile = scaled - float(s) >= te.prob ? te.alias : te.keep;
+    const std::uint32_t tile = scaled - float(s) >= te.prob ? te.alias : std::uint32_t(s);
     const std::uint32_t first = tile_first_[tile], count = tile_first_[tile + 1] - first;
     const float local = u4 * float(count);
-    const std::uint32_t j = std::min(std::uint32_t(local), count - 1);
-    p.slot = first + j;
-    p.frac = local - float(j);
+    p.entry = std::min(std::uint32_t(local), count - 1);
+    p.slot = first + p.entry;
+    p.frac = local - float(p.entry);
     prefetch(&pixel_alias_[p.slot]);
+    const std::uint32_t tx = tile % std::uint32_t(tiles_x_), ty = tile / std::uint32_t(tiles_x_);
+    p.tile_width = std::min<std::uint32_t>(kTile, std::uint32_t(w_) - tx * kTile); // edge tiles are narrower
+    p.tile_origin = ty * kTile * std::uint32_t(w_) + tx * kTile;
     return p;
 }
 
 void EnvironmentLight::resolve(Pick& p) const {
     if (!importance_sampled()) return;
     const AliasEntry& e = pixel_alias_[p.slot];
-    p.pixel = p.frac >= e.prob ? e.alias : e.keep;
+    // Entry j of a tile's table stands for the tile's pixel j in row-major order.
+    const std::uint32_t j = p.frac >= e.prob ? e.alias : p.entry;
+    p.pixel = p.tile_origin + j / p.tile_width * std::uint32_t(w_) + j % p.tile_width;
     prefetch(&texel_[p.pixel]);
 }
 
@@ -242,16 +239,16 @@ Vec3f EnvironmentLight::sample(const Pick& p, float& pdf, Vec3f& Le) const {
     const float c0 = col_cos_[x], s0 = col_sin_[x];
     const float sin_phi = s0 * cd + c0 * sd, cos_phi = c0 * cd - s0 * sd;
     const Vec3f d{st * sin_phi, z, -st * cos_phi};
-    const Texel& t = texel_[i];
-    pdf = t.pdf;
-    Le = kind_ == Environment::Kind::map ? t.L : sky(d) * env_.scale;
+    const Vec3f& L = texel_[i];
+    pdf = density(L);
+    Le = kind_ == Environment::Kind::map ? L : sky(d) * env_.scale;
     return d;
 }
 
 float EnvironmentLight::pdf(const Vec3f& d) const {
     if (kind_ == Environment::Kind::none) return 0;
     if (kind_ == Environment::Kind::constant) return float(1.0 / (4 * kPi));
-    return texel_[pixel_of(d)].pdf;
+    return density(texel_[pixel_of(d)]);
 }
 
 } // namespace tprobe

@@ -6,6 +6,7 @@
 #include "scene.hpp"
 #include "vec3.hpp"
 
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -40,15 +41,17 @@ class EnvironmentLight {
     bool is_map() const { return kind_ == Environment::Kind::map; }
     std::uint32_t locate(const Vec3f& d) const;
     Vec3f texel(std::uint32_t pixel, float& pdf) const {
-        const Texel& t = texel_[pixel];
-        pdf = t.pdf;
-        return t.L;
+        const Vec3f& L = texel_[pixel];
+        pdf = density(L);
+        return L;
     }
 
     struct Pick {
         float u1 = 0, u2 = 0, u3 = 0, u4 = 0;
         std::uint32_t slot = 0;  // entry of pixel_alias_
+        std::uint32_t entry = 0; // the same, counted within its tile
         float frac = 0;          // its keep-or-alias variate
+        std::uint32_t tile_origin = 0, tile_width = 1; // the tile's first pixel and its width
         std::uint32_t pixel = 0; // set by resolve()
     };
     Pick pick(float u1, float u2, float u3, float u4) const;
@@ -66,16 +69,18 @@ class EnvironmentLight {
     Environment env_;
     size_t pixel_of(const Vec3f& d) const;
     struct AliasEntry;
-    static void build_alias(std::vector<double>& w, const std::vector<std::uint32_t>& ids, AliasEntry* out);
+    static void build_alias(std::vector<double>& w, AliasEntry* out);
     int w_ = 0, h_ = 0;             // sampling table size (the map's, or a tabulated sky's)
     struct AliasEntry {
-        float prob;          // probability of keeping `keep` (else take `alias`)
-        std::uint32_t keep, alias;
+        float prob;          // probability of keeping this entry's own item (else take `alias`)
+        std::uint32_t alias;
     };
-    struct Texel {
-        Vec3f L;   // radiance (scale applied); the map's pixel, unused for the analytic sky
-        float pdf; // solid-angle density of sample() inside this pixel
-    };
+    // The solid-angle density of sample() in a pixel of table radiance L: max channel / total.
+    float density(const Vec3f& L) const {
+        const float m = std::max(L.x, std::max(L.y, L.z));
+        return m > 0 ? float(double(m) * inv_total_) : 0.0f;
+    }
+    double inv_total_ = 0;
     // Two-level alias table: a tile of kTile x kTile pixels by tile_alias_, then a pixel of that
     // tile by its own table in pixel_alias_ (entries tile_first_[t] .. tile_first_[t+1]). A sample's
     // probability is the same as one table over all pixels, but the lookups concentrate in the
@@ -86,7 +91,10 @@ class EnvironmentLight {
     std::vector<AliasEntry> tile_alias_;
     std::vector<std::uint32_t> tile_first_;
     std::vector<AliasEntry> pixel_alias_;
-    std::vector<Texel> texel_;      // w*h, row-major from the zenith
+    // Table radiance per pixel (scale applied), w*h row-major from the zenith: the map's pixels, or
+    // the sky at pixel centres (its weights only: eval() of the sky is analytic). 12 bytes a pixel,
+    // the density is derived from it, so the tables of a 1k map stay near the cache's size.
+    std::vector<Vec3f> texel_;
     std::vector<float> row_cos_;    // h+1: cos(theta) at the row edges
     std::vector<float> col_cos_, col_sin_; // w: cos, sin of phi at each column's start edge
     float dphi_ = 0;                // 2 pi / w
