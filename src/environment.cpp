@@ -155,46 +155,6 @@ Vec3f EnvironmentLight::eval(const Vec3f& d, float& pdf) const {
     return {};
 }
 
-namespace {
-inline void prefetch(const void* p) {
-#if defined(__GNUC__) || defined(__clang__)
-    __builtin_prefetch(p);
-#else
-    (void)p;
-#endif
-}
-} // namespace
-
-EnvironmentLight::Pick EnvironmentLight::pick(float u1, float u2, float u3, float u4) const {
-    Pick p{};
-    p.u1 = u1, p.u2 = u2, p.u3 = u3, p.u4 = u4;
-    if (!importance_sampled()) return p;
-    // The tile table is small and stays in cache: choose the tile now, prefetch the pixel entry.
-    const size_t nt = tile_alias_.size();
-    const float scaled = u1 * float(nt);
-    const size_t s = std::min(size_t(scaled), nt - 1);
-    const AliasEntry& te = tile_alias_[s];
-    const std::uint32_t tile = scaled - float(s) >= te.prob ? te.alias : std::uint32_t(s);
-    const std::uint32_t first = tile_first_[tile], count = tile_first_[tile + 1] - first;
-    const float local = u4 * float(count);
-    p.entry = std::min(std::uint32_t(local), count - 1);
-    p.slot = first + p.entry;
-    p.frac = local - float(p.entry);
-    prefetch(&pixel_alias_[p.slot]);
-    const std::uint32_t tx = tile % std::uint32_t(tiles_x_), ty = tile / std::uint32_t(tiles_x_);
-    p.tile_width = std::min<std::uint32_t>(kTile, std::uint32_t(w_) - tx * kTile); // edge tiles are narrower
-    p.tile_origin = ty * kTile * std::uint32_t(w_) + tx * kTile;
-    return p;
-}
-
-void EnvironmentLight::resolve(Pick& p) const {
-    if (!importance_sampled()) return;
-    const AliasEntry& e = pixel_alias_[p.slot];
-    // Entry j of a tile's table stands for the tile's pixel j in row-major order.
-    const std::uint32_t j = p.frac >= e.prob ? e.alias : p.entry;
-    p.pixel = p.tile_origin + j / p.tile_width * std::uint32_t(w_) + j % p.tile_width;
-    prefetch(&texel_[p.pixel]);
-}
 
 Vec3f EnvironmentLight::sample(float u1, float u2, float u3, float u4, float& pdf, Vec3f& Le) const {
     Pick p = pick(u1, u2, u3, u4);
@@ -204,7 +164,7 @@ Vec3f EnvironmentLight::sample(float u1, float u2, float u3, float u4, float& pd
 
 std::uint32_t EnvironmentLight::locate(const Vec3f& d) const {
     const auto i = std::uint32_t(pixel_of(d));
-    prefetch(&texel_[i]);
+    detail::prefetch(&texel_[i]);
     return i;
 }
 

@@ -112,18 +112,6 @@ bool Integrator::sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist
     return pdf > 0;
 }
 
-EnvironmentLight::Pick Integrator::pick_environment(Rng& rng) const {
-    if (!env_.importance_sampled()) return {};
-    const float u1 = rng.next_float(), u2 = rng.next_float(), u3 = rng.next_float(), u4 = rng.next_float();
-    return env_.pick(u1, u2, u3, u4);
-}
-
-EnvironmentLight::Pick Integrator::pick_environment_nee(Rng& rng) const {
-    if (env_.black()) return {};
-    const float u1 = rng.next_float(), u2 = rng.next_float(), u3 = rng.next_float(), u4 = rng.next_float();
-    return env_.pick(u1, u2, u3, u4);
-}
-
 void Integrator::light_samples(const Vec3f& p, Rng& rng, std::vector<LightSample>& out) const {
     EnvironmentLight::Pick pk = pick_environment(rng);
     env_.resolve(pk);

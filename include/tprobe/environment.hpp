@@ -100,4 +100,47 @@ class EnvironmentLight {
     float dphi_ = 0;                // 2 pi / w
 };
 
+namespace detail {
+inline void prefetch(const void* p) {
+#if defined(__GNUC__) || defined(__clang__)
+    __builtin_prefetch(p);
+#else
+    (void)p;
+#endif
+}
+} // namespace detail
+
+// pick() and resolve() are inline: a Pick returned through memory from an out-of-line call is
+// written field by field and read back whole, which stalls store-to-load forwarding.
+inline EnvironmentLight::Pick EnvironmentLight::pick(float u1, float u2, float u3, float u4) const {
+    Pick p{};
+    p.u1 = u1, p.u2 = u2, p.u3 = u3, p.u4 = u4;
+    if (!importance_sampled()) return p;
+    // The tile table is small and stays in cache: choose the tile now, prefetch the pixel entry.
+    const size_t nt = tile_alias_.size();
+    const float scaled = u1 * float(nt);
+    const size_t s = std::min(size_t(scaled), nt - 1);
+    const AliasEntry& te = tile_alias_[s];
+    const std::uint32_t tile = scaled - float(s) >= te.prob ? te.alias : std::uint32_t(s);
+    const std::uint32_t first = tile_first_[tile], count = tile_first_[tile + 1] - first;
+    const float local = u4 * float(count);
+    p.entry = std::min(std::uint32_t(local), count - 1);
+    p.slot = first + p.entry;
+    p.frac = local - float(p.entry);
+    detail::prefetch(&pixel_alias_[p.slot]);
+    const std::uint32_t tx = tile % std::uint32_t(tiles_x_), ty = tile / std::uint32_t(tiles_x_);
+    p.tile_width = std::min<std::uint32_t>(kTile, std::uint32_t(w_) - tx * kTile); // edge tiles are narrower
+    p.tile_origin = ty * kTile * std::uint32_t(w_) + tx * kTile;
+    return p;
+}
+
+inline void EnvironmentLight::resolve(Pick& p) const {
+    if (!importance_sampled()) return;
+    const AliasEntry& e = pixel_alias_[p.slot];
+    // Entry j of a tile's table stands for the tile's pixel j in row-major order.
+    const std::uint32_t j = p.frac >= e.prob ? e.alias : p.entry;
+    p.pixel = p.tile_origin + j / p.tile_width * std::uint32_t(w_) + j % p.tile_width;
+    detail::prefetch(&texel_[p.pixel]);
+}
+
 } // namespace tprobe

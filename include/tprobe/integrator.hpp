@@ -100,4 +100,16 @@ class Integrator {
     std::vector<float> select_pdf_over_area_; // per triangle; 0 for non-emitters
 };
 
+inline EnvironmentLight::Pick Integrator::pick_environment(Rng& rng) const {
+    if (!env_.importance_sampled()) return {};
+    const float u1 = rng.next_float(), u2 = rng.next_float(), u3 = rng.next_float(), u4 = rng.next_float();
+    return env_.pick(u1, u2, u3, u4);
+}
+
+inline EnvironmentLight::Pick Integrator::pick_environment_nee(Rng& rng) const {
+    if (env_.black()) return {};
+    const float u1 = rng.next_float(), u2 = rng.next_float(), u3 = rng.next_float(), u4 = rng.next_float();
+    return env_.pick(u1, u2, u3, u4);
+}
+
 } // namespace tprobe
