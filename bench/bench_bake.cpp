@@ -39,7 +39,8 @@ double raw_embree_mrays(const Tracer& tracer, const std::vector<Vec3f>& origins,
         std::uint64_t h = 0;
         for (std::uint64_t i = r.begin(); i != r.end(); ++i) {
             const Vec3f& o = origins[i % origins.size()];
-            const Vec3f d = uniform_sphere(rng.next_float(), rng.next_float());
+            const float u1 = rng.next_float(), u2 = rng.next_float();
+            const Vec3f d = uniform_sphere(u1, u2);
             RTCIntersectContext ctx;
             rtcInitIntersectContext(&ctx);
             RTCRayHit rh;

@@ -138,7 +138,7 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
             // batch it falls in, so results do not depend on threads.
             auto run_batch = [&](std::uint32_t first_sample, std::uint32_t count, std::uint32_t batch) {
                 Rng rot_rng(key, 1 + (std::uint64_t(batch) << 40));
-                const Rotation R = random_rotation(rot_rng.next_double(), rot_rng.next_double(), rot_rng.next_double());
+                const Rotation R = random_rotation(rot_rng);
                 // Each sample's probe-level environment sample is drawn first from its stream, one
                 // sample ahead, so the table lookups overlap the previous sample's path.
                 const EnvironmentLight& env = integ.environment();

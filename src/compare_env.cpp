@@ -58,7 +58,7 @@ EnvProbe make_env_probe(const Environment& env, const EnvCompareSettings& s) {
     } else {
         const EnvironmentLight light(env);
         Rng rng(s.seed, 0x656e76);
-        const Rotation rot = random_rotation(rng.next_double(), rng.next_double(), rng.next_double());
+        const Rotation rot = random_rotation(rng);
         for (std::uint32_t i = 0; i < s.rays; ++i) {
             const Vec3d d = rot.apply(spherical_fibonacci<double>(i, s.rays));
             acc.add(Vec3d(light.eval(Vec3f(d))), d, 4 * kPi);

@@ -241,7 +241,8 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
                 L += beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf);
         }
         // Continue with a cosine-weighted bounce: the estimator weight f cos / pdf is the albedo.
-        const Vec3f local = cosine_hemisphere(rng.next_float(), rng.next_float());
+        const float b1 = rng.next_float(), b2 = rng.next_float();
+        const Vec3f local = cosine_hemisphere(b1, b2);
         d = normalize(to_world(local, n));
         prev_bsdf_pdf = std::max(dot(n, d), 0.0f) * float(1.0 / kPi);
         if (!(prev_bsdf_pdf > 0)) break;

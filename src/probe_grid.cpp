@@ -168,7 +168,7 @@ std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, 
             ProbeRecord& p = probes[n];
             const Vec3f nominal(Vec3d{double(p.i), double(p.j), double(p.k)} * h);
             Rng rng(hash_combine(seed, probe_key(p.i, p.j, p.k)), 0x706c616365ull);
-            const Rotation R = random_rotation(rng.next_double(), rng.next_double(), rng.next_double());
+            const Rotation R = random_rotation(rng);
             if (scene.triangle_count() == 0) {
                 p.valid = true;
                 continue;

@@ -30,7 +30,8 @@ ReferenceResult reference_irradiance(const Scene& scene, const Vec3d& p, const V
             const std::uint64_t end = std::min(samples, (b + 1) * block);
             for (std::uint64_t i = b * block; i < end; ++i) {
                 Rng rng(key, i);
-                const Vec3f d = normalize(to_world(cosine_hemisphere(rng.next_float(), rng.next_float()), n));
+                const float u1 = rng.next_float(), u2 = rng.next_float();
+                const Vec3f d = normalize(to_world(cosine_hemisphere(u1, u2), n));
                 // E = pi * E_cos[L] for the sampled part, with the first vertex's emission weighted
                 // against one light sample by MIS, plus the analytic lights exactly.
                 FirstHit first;

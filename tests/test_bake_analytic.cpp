@@ -171,7 +171,8 @@ TEST_CASE("a map lookup left pending by radiance() adds up to the same bits", "[
     int pending = 0, first_segment = 0;
     for (std::uint64_t i = 0; i < 4000; ++i) {
         const Vec3f o{2 * dirs.next_float() - 1, 0.05f + 2 * dirs.next_float(), 2 * dirs.next_float() - 1};
-        const Vec3f d = uniform_sphere(dirs.next_float(), dirs.next_float());
+        const float a1 = dirs.next_float(), a2 = dirs.next_float();
+        const Vec3f d = uniform_sphere(a1, a2);
         for (bool with_first : {true, false}) {
             Rng r1(i, 3), r2(i, 3);
             FirstHit f1, f2;

@@ -137,5 +137,11 @@ inline Rotation random_rotation(double u1, double u2, double u3) {
     r.r2 = {2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)};
     return r;
 }
+// The same from a stream, drawing u1, u2, u3 in that order (arguments of one call would be drawn
+// in an order the compiler chooses, so GCC and Clang builds would bake differently).
+inline Rotation random_rotation(Rng& rng) {
+    const double u1 = rng.next_double(), u2 = rng.next_double(), u3 = rng.next_double();
+    return random_rotation(u1, u2, u3);
+}
 
 } // namespace tprobe
