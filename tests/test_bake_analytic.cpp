@@ -192,3 +192,45 @@ TEST_CASE("a map lookup left pending by radiance() adds up to the same bits", "[
     CHECK(first_segment > 200);  // on the first segment and after bounces
     CHECK(pending - first_segment > 200);
 }
+
+TEST_CASE("no geometry, a lat-long map with a sun: reference and bake match the map's exact integrals", "[bake][analytic][environment]") {
+    // Importance sampling of the map (with MIS against the cosine or uniform directions) must
+    // leave the estimates unbiased: compare with the integrals of the piecewise-constant map.
+    Scene s = scene_from(R"({"environment": {"type": "constant", "radiance": 1.0},
+        "probes": {"bounds": {"min": [0, 0, 0], "max": [1, 1, 1]}, "spacing": 1}})");
+    const int w = 64, h = 32;
+    s.env.kind = Environment::Kind::map;
+    s.env.map = std::make_shared<Image>();
+    s.env.map->width = w;
+    s.env.map->height = h;
+    s.env.map->pixels.resize(size_t(w) * size_t(h));
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) s.env.map->at(x, y) = Vec3f{0.2f + 0.01f * float(x % 7), 0.3f, 0.1f + 0.02f * float(y)};
+    s.env.map->at(20, 9) = s.env.map->at(21, 9) = Vec3f{400, 300, 150}; // a small, very bright sun
+    s.env.rotation = 0.4f;
+    const Vec3d n = normalize(Vec3d{0.3, 0.8, -0.4});
+    // Exact integrals, each pixel split 16 x 16 uniformly in cos(theta) and phi.
+    double E = 0, Y = 0;
+    const int k = 16;
+    for (int y = 0; y < h; ++y) {
+        const double z0 = std::cos(kPi * y / h), z1 = std::cos(kPi * (y + 1) / h), dO = (z0 - z1) / k * (2 * kPi / w / k);
+        for (int x = 0; x < w; ++x) {
+            const double L = luma(Vec3d(s.env.map->at(x, y)));
+            Y += L * (z0 - z1) * 2 * kPi / w;
+            for (int a = 0; a < k; ++a)
+                for (int b = 0; b < k; ++b) {
+                    const double v = std::acos(z0 + (z1 - z0) * (a + 0.5) / k) / kPi;
+                    const Vec3d d(EnvironmentLight::uv_to_dir(float((x + (b + 0.5) / k) / w), float(v), s.env.rotation));
+                    E += L * std::max(0.0, dot(d, n)) * dO;
+                }
+        }
+    }
+    const ReferenceResult r = reference_irradiance(s, {0.5, 0.5, 0.5}, n, 200000, 2, 3);
+    CHECK(luma(r.E) == Approx(E).margin(4 * luma(r.std_error) + 2e-3 * E));
+    CHECK(luma(r.std_error) < 0.01 * E); // the sun is found by sampling, not by luck
+    const ProbeVolume v = bake_scene(s, 1024, 2);
+    for (const ProbeRecord& p : v.probes) {
+        REQUIRE(p.valid);
+        CHECK(double(p.t.Y) == Approx(Y).margin(4 * std::sqrt(double(p.var_luma)) + 1e-3 * Y));
+    }
+}
