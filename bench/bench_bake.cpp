@@ -30,32 +30,20 @@ double median(std::vector<double> v) {
     return v[v.size() / 2];
 }
 
-double raw_embree_mrays(const Tracer& tracer, const std::vector<Vec3f>& origins, std::uint64_t nrays) {
-    auto* scene = static_cast<RTCScene>(tracer.embree_scene());
-    std::atomic<std::uint64_t> hits{0};
-    const auto t0 = std::chrono::steady_clock::now();
+// Incoherent closest-hit rays from the probe positions in uniformly random directions, generated
+// before the clock starts so that the timed loop is Embree alone.
+std::vector<Tracer::RayRecord> incoherent_rays(const std::vector<Vec3f>& origins, std::uint64_t nrays) {
+    std::vector<Tracer::RayRecord> rays(nrays);
     tbb::parallel_for(tbb::blocked_range<std::uint64_t>(0, nrays, 4096), [&](const tbb::blocked_range<std::uint64_t>& r) {
         Rng rng(r.begin(), 99);
-        std::uint64_t h = 0;
         for (std::uint64_t i = r.begin(); i != r.end(); ++i) {
-            const Vec3f& o = origins[i % origins.size()];
             const float u1 = rng.next_float(), u2 = rng.next_float();
-            const Vec3f d = uniform_sphere(u1, u2);
-            RTCIntersectContext ctx;
-            rtcInitIntersectContext(&ctx);
-            RTCRayHit rh;
-            rh.ray.org_x = o.x, rh.ray.org_y = o.y, rh.ray.org_z = o.z;
-            rh.ray.dir_x = d.x, rh.ray.dir_y = d.y, rh.ray.dir_z = d.z;
-            rh.ray.tnear = 0, rh.ray.tfar = INFINITY, rh.ray.mask = ~0u, rh.ray.flags = 0, rh.ray.time = 0;
-            rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-            rtcIntersect1(scene, &ctx, &rh);
-            h += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+            rays[i] = {origins[i % origins.size()], uniform_sphere(u1, u2), 0.0f, INFINITY, false};
         }
-        hits += h;
     });
-    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    return double(nrays) / s * 1e-6;
+    return rays;
 }
+
 // Embree alone on the baker's own queries (recorded by a one-thread bake, in bursts so that
 // consecutive rays keep their locality), replayed with the baker's thread count.
 double replay_mrays(const Tracer& tracer, const std::vector<Tracer::RayRecord>& rays, std::uint64_t burst) {
@@ -117,7 +105,7 @@ int main(int argc, char** argv) {
             for (const auto& p : vol.probes)
                 if (p.valid) origins.push_back(Vec3f(vol.position(p)));
             const Tracer tracer(scene);
-            const double base = raw_embree_mrays(tracer, origins, std::max<std::uint64_t>(st.rays_traced, 1000000));
+            const double base = replay_mrays(tracer, incoherent_rays(origins, std::max<std::uint64_t>(st.rays_traced, 1000000)), 4096);
             mrays.push_back(ours);
             probes_s.push_back(double(st.placement.valid) / st.seconds_trace);
             raw.push_back(base);

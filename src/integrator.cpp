@@ -37,6 +37,10 @@ Integrator::Integrator(const Scene& scene, const Tracer& tracer, std::uint32_t b
             c(scene.positions[scene.indices[3 * t + 2]]);
         const double area = 0.5 * length(cross(b - a, c - a));
         select_pdf_over_area_[t] = float(power[i] / total / area);
+        const Vec3f &pa = scene.positions[scene.indices[3 * t]], &pb = scene.positions[scene.indices[3 * t + 1]],
+                    &pc = scene.positions[scene.indices[3 * t + 2]];
+        const Material& m = scene.materials[scene.tri_material[t]];
+        emitter_records_.push_back({pa, pb - pa, pc - pa, normalize(cross(pb - pa, pc - pa)), m.emission, select_pdf_over_area_[t], m.two_sided});
     }
     if (!emitter_cdf_.empty()) emitter_cdf_.back() = 1.0f;
 }
@@ -91,24 +95,20 @@ bool Integrator::sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist
     const float u = rng.next_float();
     const size_t i = std::min(size_t(std::upper_bound(emitter_cdf_.begin(), emitter_cdf_.end(), u) - emitter_cdf_.begin()),
                               emitters_.size() - 1);
-    const std::uint32_t t = emitters_[i];
-    const auto& s = scene_;
-    const Vec3f &a = s.positions[s.indices[3 * t]], &b = s.positions[s.indices[3 * t + 1]], &c = s.positions[s.indices[3 * t + 2]];
+    const EmitterRecord& e = emitter_records_[i];
     float r1 = rng.next_float(), r2 = rng.next_float();
     if (r1 + r2 > 1) r1 = 1 - r1, r2 = 1 - r2;
-    const Vec3f q = a + (b - a) * r1 + (c - a) * r2;
+    const Vec3f q = e.a + e.e1 * r1 + e.e2 * r2;
     const Vec3f to = q - p;
     const float d2 = dot(to, to);
     if (!(d2 > 0)) return false;
     dist = std::sqrt(d2);
-    wi = to / dist;
-    const Material& m = s.materials[s.tri_material[t]];
-    const Vec3f n = normalize(cross(b - a, c - a));
-    float cl = -dot(n, wi);
-    if (m.two_sided) cl = std::fabs(cl);
+    wi = to * (1.0f / dist);
+    float cl = -dot(e.n, wi);
+    if (e.two_sided) cl = std::fabs(cl);
     if (!(cl > 0)) return false;
-    pdf = select_pdf_over_area_[t] * d2 / cl;
-    Le = m.emission;
+    pdf = e.select_pdf_over_area * d2 / cl;
+    Le = e.Le;
     return pdf > 0;
 }
 

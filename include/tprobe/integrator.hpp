@@ -97,6 +97,14 @@ class Integrator {
     // Emissive triangles chosen in proportion to area * luma(emission).
     std::vector<std::uint32_t> emitters_;
     std::vector<float> emitter_cdf_;
+    // What sampling an emitter needs, precomputed (a unit normal costs a square root and a division).
+    struct EmitterRecord {
+        Vec3f a, e1, e2, n; // vertex 0, edges to vertices 1 and 2, unit normal
+        Vec3f Le;
+        float select_pdf_over_area;
+        bool two_sided;
+    };
+    std::vector<EmitterRecord> emitter_records_;
     std::vector<float> select_pdf_over_area_; // per triangle; 0 for non-emitters
 };
 

@@ -68,7 +68,14 @@ template <typename Real> inline Real length(const BasicVec3<Real>& a) {
 }
 template <typename Real> inline BasicVec3<Real> normalize(const BasicVec3<Real>& a) {
     const Real l = length(a);
-    return l > Real(0) ? a / l : BasicVec3<Real>{};
+    if (!(l > Real(0))) return BasicVec3<Real>{};
+    // One division (a reciprocal) instead of three; for l beyond 1/max the reciprocal would be
+    // denormal or zero, so divide then.
+    if (l < std::numeric_limits<Real>::max() / Real(4)) {
+        const Real r = Real(1) / l;
+        return {a.x * r, a.y * r, a.z * r};
+    }
+    return a / l;
 }
 template <typename Real> inline bool isfinite(const BasicVec3<Real>& a) {
     return std::isfinite(a.x) && std::isfinite(a.y) && std::isfinite(a.z);
