@@ -156,7 +156,7 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
                         next_pick = integ.pick_environment(next_rng);
                         next_vertex_pick = integ.pick_environment_nee(next_rng);
                     }
-                    const Vec3f d = normalize(R.apply(spherical_fibonacci<float>(k, count)));
+                    const Vec3f d = R.apply(spherical_fibonacci<float>(k, count)); // a rotation keeps it unit
                     // The probe ray's own first-vertex emission and the light samples share the
                     // directions they can both produce: power-heuristic MIS with the uniform density.
                     // A path escaping to a map leaves its lookup pending until after the light

@@ -243,7 +243,7 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
         // Continue with a cosine-weighted bounce: the estimator weight f cos / pdf is the albedo.
         const float b1 = rng.next_float(), b2 = rng.next_float();
         const Vec3f local = cosine_hemisphere(b1, b2);
-        d = normalize(to_world(local, n));
+        d = to_world(local, n); // unit to a few ulps: an orthonormal basis applied to a unit vector
         prev_bsdf_pdf = std::max(dot(n, d), 0.0f) * float(1.0 / kPi);
         if (!(prev_bsdf_pdf > 0)) break;
         beta = beta * albedo;
