@@ -141,21 +141,28 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
                 const Rotation R = random_rotation(rot_rng);
                 // Each sample's probe-level environment sample is drawn first from its stream, one
                 // sample ahead, so the table lookups overlap the previous sample's path.
+                // Two slots used in turn (this sample's and the next's): swapping an index instead
+                // of copying the structs, whose field-by-field stores and whole-struct reloads
+                // stalled store-to-load forwarding.
                 const EnvironmentLight& env = integ.environment();
-                Rng next_rng(key, 2 + std::uint64_t(first_sample));
-                EnvironmentLight::Pick next_pick = integ.pick_environment(next_rng);
-                EnvironmentLight::Pick next_vertex_pick = integ.pick_environment_nee(next_rng);
+                struct Slot {
+                    Rng rng{0};
+                    EnvironmentLight::Pick env_pick, vertex_pick;
+                } slots[2];
+                auto prepare = [&](Slot& sl, std::uint32_t sample) {
+                    sl.rng = Rng(key, 2 + std::uint64_t(sample));
+                    integ.pick_environment(sl.rng, sl.env_pick);
+                    integ.pick_environment_nee(sl.rng, sl.vertex_pick);
+                };
+                prepare(slots[0], first_sample);
                 for (std::uint32_t k = 0; k < count; ++k) {
                     const std::uint32_t s = first_sample + k;
-                    Rng rng = next_rng;
-                    EnvironmentLight::Pick env_pick = next_pick, vertex_pick = next_vertex_pick;
+                    Slot& cur = slots[k & 1];
+                    Rng& rng = cur.rng;
+                    EnvironmentLight::Pick &env_pick = cur.env_pick, &vertex_pick = cur.vertex_pick;
                     env.resolve(env_pick);
                     env.resolve(vertex_pick);
-                    if (k + 1 < count) {
-                        next_rng = Rng(key, 2 + std::uint64_t(s) + 1);
-                        next_pick = integ.pick_environment(next_rng);
-                        next_vertex_pick = integ.pick_environment_nee(next_rng);
-                    }
+                    if (k + 1 < count) prepare(slots[(k + 1) & 1], s + 1);
                     const Vec3f d = R.apply(spherical_fibonacci<float>(k, count)); // a rotation keeps it unit
                     // The probe ray's own first-vertex emission and the light samples share the
                     // directions they can both produce: power-heuristic MIS with the uniform density.
@@ -170,10 +177,10 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
                     integ.direct_lights(pos, rng, direct);
                     if (escape.pending) L = L + integ.finish_escape(escape, &first);
                     terms.clear();
-                    terms.push_back({Vec3d(L + first.emitted * power_heuristic(kUniformPdf, first.light_pdf)), Vec3d(d), 4 * kPi});
+                    terms.emplace_back(L + first.emitted * power_heuristic(kUniformPdf, first.light_pdf), d, 4 * kPi);
                     for (const LightSample& ls : lights)
-                        terms.push_back({Vec3d(ls.Le), Vec3d(ls.wi), double(power_heuristic(ls.pdf, kUniformPdf)) / double(ls.pdf)});
-                    for (const DirectLight& dl : direct) terms.push_back({Vec3d(dl.E), Vec3d(dl.dir), 1.0});
+                        terms.emplace_back(ls.Le, ls.wi, double(power_heuristic(ls.pdf, kUniformPdf)) / double(ls.pdf));
+                    for (const DirectLight& dl : direct) terms.emplace_back(dl.E, dl.dir, 1.0);
                     acc.add_sample(terms.data(), terms.size());
                 }
             };

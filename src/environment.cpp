@@ -157,7 +157,8 @@ Vec3f EnvironmentLight::eval(const Vec3f& d, float& pdf) const {
 
 
 Vec3f EnvironmentLight::sample(float u1, float u2, float u3, float u4, float& pdf, Vec3f& Le) const {
-    Pick p = pick(u1, u2, u3, u4);
+    Pick p;
+    pick(u1, u2, u3, u4, p);
     resolve(p);
     return sample(p, pdf, Le);
 }

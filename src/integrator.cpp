@@ -3,6 +3,7 @@
 #include "tprobe/color.hpp"
 
 #include <algorithm>
+#include <utility>
 #include <cmath>
 
 namespace tprobe {
@@ -113,7 +114,8 @@ bool Integrator::sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist
 }
 
 void Integrator::light_samples(const Vec3f& p, Rng& rng, std::vector<LightSample>& out) const {
-    EnvironmentLight::Pick pk = pick_environment(rng);
+    EnvironmentLight::Pick pk;
+    pick_environment(rng, pk);
     env_.resolve(pk);
     light_samples(p, pk, rng, out);
 }
@@ -159,13 +161,19 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
     // Environment samples are drawn one vertex ahead: the sample for vertex k is picked before the
     // ray query that finds vertex k-1 and resolved before the one that finds vertex k, so both of
     // its dependent table lookups are in flight while Embree traverses (EnvironmentLight::pick).
-    auto draw_env = [&] { return pick_environment_nee(rng); };
-    EnvironmentLight::Pick env_pick, env_next;
-    if (env_nee) env_pick = first_env ? *first_env : draw_env();
+    // Two slots used in turn, swapped by pointer (copying a Pick stalls store forwarding).
+    EnvironmentLight::Pick slots[2];
+    EnvironmentLight::Pick *env_pick = &slots[0], *env_next = &slots[1];
+    bool resolved = false;
+    if (env_nee) {
+        if (first_env) slots[0] = *first_env, resolved = true;
+        else pick_environment_nee(rng, slots[0]);
+    }
     for (std::uint32_t depth = 1;; ++depth) {
         if (env_nee) {
-            if (depth > 1 || !first_env) env_.resolve(env_pick);
-            env_next = draw_env();
+            if (!resolved) env_.resolve(*env_pick);
+            resolved = false;
+            pick_environment_nee(rng, *env_next);
         }
         const Hit h = tracer_.intersect(o, d, after_diffuse ? 0.0f : tnear);
         if (first && depth == 1) {
@@ -235,7 +243,7 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
         if (env_nee) {
             float pdf = 0;
             Vec3f Le;
-            const Vec3f wi = env_.sample(env_pick, pdf, Le);
+            const Vec3f wi = env_.sample(*env_pick, pdf, Le);
             const float c = dot(n, wi);
             if (pdf > 0 && c > 0 && max3(Le) > 0 && !tracer_.occluded(sp, wi))
                 L += beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf);
@@ -253,7 +261,7 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
             beta = beta / q;
         }
         after_diffuse = true;
-        env_pick = env_next;
+        std::swap(env_pick, env_next);
         prev_p = sp;
         o = sp;
     }

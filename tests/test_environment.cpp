@@ -61,7 +61,8 @@ void check_sampling(const Environment& env) {
         // normaliser is exact (zero-variance for the max channel).
         REQUIRE(double(max3(Le)) / double(pdf) == Approx(total).epsilon(1e-5));
         // The three steps give the same bits as the one call.
-        EnvironmentLight::Pick pk = light.pick(u1, u2, u3, u4);
+        EnvironmentLight::Pick pk;
+        light.pick(u1, u2, u3, u4, pk);
         light.resolve(pk);
         float pdf2 = 0;
         Vec3f Le2;

@@ -87,3 +87,22 @@ TEST_CASE("quarter-range sincos matches libm; cosine hemisphere maps the disk ex
     }
     CHECK(cosine_hemisphere<float>(0.5f, 0.5f).z == 1.0f);
 }
+
+TEST_CASE("full-turn sincos matches libm in float, exactly libm in double", "[sampling]") {
+    double worst = 0;
+    for (int i = 0; i < 100000; ++i) {
+        const float t = float(i) / 100000.0f;
+        float s, c;
+        sincos_turn(t, s, c);
+        const double phi = 2 * kPi * double(t);
+        worst = std::max({worst, std::fabs(s - std::sin(phi)), std::fabs(c - std::cos(phi))});
+    }
+    float s, c;
+    sincos_turn(0.9999999f, s, c); // the last quadrant's end
+    CHECK(worst < 3e-7);
+    CHECK(c == Approx(1.0f).margin(1e-6));
+    double sd, cd;
+    sincos_turn(0.3, sd, cd);
+    CHECK(sd == std::sin(2 * kPi * 0.3));
+    CHECK(cd == std::cos(2 * kPi * 0.3));
+}

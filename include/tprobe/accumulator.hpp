@@ -24,6 +24,9 @@ struct ProbeAccumulator {
     struct Term {
         Vec3d L, d;
         double w;
+        Term(const Vec3d& L_, const Vec3d& d_, double w_) : L(L_), d(d_), w(w_) {}
+        // From float radiance and direction, widened in place (no temporary to copy).
+        Term(const Vec3f& L_, const Vec3f& d_, double w_) : L(L_), d(d_), w(w_) {}
     };
     static bool term_ok(const Term& e) {
         return isfinite(e.L) && std::isfinite(e.w) && e.L.x >= 0 && e.L.y >= 0 && e.L.z >= 0 && e.w >= 0;

@@ -54,7 +54,9 @@ class EnvironmentLight {
         std::uint32_t tile_origin = 0, tile_width = 1; // the tile's first pixel and its width
         std::uint32_t pixel = 0; // set by resolve()
     };
-    Pick pick(float u1, float u2, float u3, float u4) const;
+    // Fills p in place: a Pick returned by value was built in a temporary and copied, and the
+    // copy's wide loads of narrow stores stalled store-to-load forwarding in the hot loop.
+    void pick(float u1, float u2, float u3, float u4, Pick& p) const;
     void resolve(Pick& p) const;
     Vec3f sample(const Pick& p, float& pdf, Vec3f& Le) const;
     float pdf(const Vec3f& dir) const;
@@ -112,10 +114,9 @@ inline void prefetch(const void* p) {
 
 // pick() and resolve() are inline: a Pick returned through memory from an out-of-line call is
 // written field by field and read back whole, which stalls store-to-load forwarding.
-inline EnvironmentLight::Pick EnvironmentLight::pick(float u1, float u2, float u3, float u4) const {
-    Pick p{};
+inline void EnvironmentLight::pick(float u1, float u2, float u3, float u4, Pick& p) const {
     p.u1 = u1, p.u2 = u2, p.u3 = u3, p.u4 = u4;
-    if (!importance_sampled()) return p;
+    if (!importance_sampled()) return;
     // The tile table is small and stays in cache: choose the tile now, prefetch the pixel entry.
     const size_t nt = tile_alias_.size();
     const float scaled = u1 * float(nt);
@@ -131,7 +132,6 @@ inline EnvironmentLight::Pick EnvironmentLight::pick(float u1, float u2, float u
     const std::uint32_t tx = tile % std::uint32_t(tiles_x_), ty = tile / std::uint32_t(tiles_x_);
     p.tile_width = std::min<std::uint32_t>(kTile, std::uint32_t(w_) - tx * kTile); // edge tiles are narrower
     p.tile_origin = ty * kTile * std::uint32_t(w_) + tx * kTile;
-    return p;
 }
 
 inline void EnvironmentLight::resolve(Pick& p) const {

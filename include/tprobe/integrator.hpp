@@ -78,9 +78,9 @@ class Integrator {
     void light_samples(const Vec3f& p, Rng& rng, std::vector<LightSample>& out) const;
     // The same with the environment sample's random numbers drawn earlier by pick_environment()
     // and resolved (EnvironmentLight::resolve), so its table lookups overlapped other work.
-    EnvironmentLight::Pick pick_environment(Rng& rng) const;
+    void pick_environment(Rng& rng, EnvironmentLight::Pick& p) const;
     // The environment sample radiance() takes at a path vertex (any non-black environment).
-    EnvironmentLight::Pick pick_environment_nee(Rng& rng) const;
+    void pick_environment_nee(Rng& rng, EnvironmentLight::Pick& p) const;
     void light_samples(const Vec3f& p, const EnvironmentLight::Pick& env_pick, Rng& rng, std::vector<LightSample>& out) const;
 
     const EnvironmentLight& environment() const { return env_; }
@@ -108,16 +108,16 @@ class Integrator {
     std::vector<float> select_pdf_over_area_; // per triangle; 0 for non-emitters
 };
 
-inline EnvironmentLight::Pick Integrator::pick_environment(Rng& rng) const {
-    if (!env_.importance_sampled()) return {};
+inline void Integrator::pick_environment(Rng& rng, EnvironmentLight::Pick& p) const {
+    if (!env_.importance_sampled()) return;
     const float u1 = rng.next_float(), u2 = rng.next_float(), u3 = rng.next_float(), u4 = rng.next_float();
-    return env_.pick(u1, u2, u3, u4);
+    env_.pick(u1, u2, u3, u4, p);
 }
 
-inline EnvironmentLight::Pick Integrator::pick_environment_nee(Rng& rng) const {
-    if (env_.black()) return {};
+inline void Integrator::pick_environment_nee(Rng& rng, EnvironmentLight::Pick& p) const {
+    if (env_.black()) return;
     const float u1 = rng.next_float(), u2 = rng.next_float(), u3 = rng.next_float(), u4 = rng.next_float();
-    return env_.pick(u1, u2, u3, u4);
+    env_.pick(u1, u2, u3, u4, p);
 }
 
 } // namespace tprobe

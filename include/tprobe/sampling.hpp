@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <type_traits>
 
 namespace tprobe {
 
@@ -52,12 +53,47 @@ inline float power_heuristic(float a, float b) {
     return a2 + b2 > 0 ? a2 / (a2 + b2) : 0.0f;
 }
 
+// sin and cos of |x| <= pi/4 by their Taylor series to x^11 and x^12: truncation below 2e-11,
+// under float's rounding, at a fraction of libm's cost (no range reduction needed).
+template <typename Real> inline void sincos_quarter(Real x, Real& s, Real& c) {
+    const Real x2 = x * x;
+    s = x * (Real(1) - x2 / Real(6) * (Real(1) - x2 / Real(20) * (Real(1) - x2 / Real(42) * (Real(1) - x2 / Real(72) * (Real(1) - x2 / Real(110))))));
+    c = Real(1) - x2 / Real(2) * (Real(1) - x2 / Real(12) * (Real(1) - x2 / Real(30) * (Real(1) - x2 / Real(56) * (Real(1) - x2 / Real(90) * (Real(1) - x2 / Real(132))))));
+}
+
+// sin and cos of 2 pi t for t in [0, 1): the quadrant from 4t, then the quarter-range series
+// about the quadrant's middle (sin, cos of pi/4 + a from those of a). Float only: within a few
+// float ulps of libm; double keeps libm's accuracy.
+template <typename Real> inline void sincos_turn(Real t, Real& s, Real& c) {
+    if constexpr (std::is_same_v<Real, float>) {
+        const float q4 = t * 4.0f;
+        int q = int(q4);
+        if (q > 3) q = 3;
+        const float a = (q4 - float(q) - 0.5f) * float(kPi / 2);
+        float sa, ca;
+        sincos_quarter(a, sa, ca);
+        const float k = float(0.70710678118654752440);
+        const float sb = (sa + ca) * k, cb = (ca - sa) * k; // angle pi/4 + a, in [0, pi/2)
+        switch (q) {
+        case 0: s = sb, c = cb; break;
+        case 1: s = cb, c = -sb; break;
+        case 2: s = -sb, c = -cb; break;
+        default: s = -cb, c = sb; break;
+        }
+    } else {
+        const Real phi = Real(2 * kPi) * t;
+        s = std::sin(phi);
+        c = std::cos(phi);
+    }
+}
+
 // Uniform direction on the sphere from (u1, u2) in [0,1)^2 (pdf 1/4pi).
 template <typename Real> inline BasicVec3<Real> uniform_sphere(Real u1, Real u2) {
     const Real z = Real(1) - Real(2) * u1;
     const Real r = std::sqrt(clamp_non_negative(Real(1) - z * z));
-    const Real phi = Real(2 * kPi) * u2;
-    return {r * std::cos(phi), r * std::sin(phi), z};
+    Real sp, cp;
+    sincos_turn(u2, sp, cp);
+    return {r * cp, r * sp, z};
 }
 
 // Spherical Fibonacci point i of n (Marques et al. 2013; Keinert et al. 2015): equal-area bands in
@@ -70,16 +106,9 @@ template <typename Real> inline BasicVec3<Real> spherical_fibonacci(std::uint32_
     f -= std::floor(f);
     const Real z = Real(1) - Real(2.0 * double(i) + 1.0) / Real(n);
     const Real r = std::sqrt(clamp_non_negative(Real(1) - z * z));
-    const Real phi = Real(2 * kPi) * Real(f);
-    return {r * std::cos(phi), r * std::sin(phi), z};
-}
-
-// sin and cos of |x| <= pi/4 by their Taylor series to x^11 and x^12: truncation below 2e-11,
-// under float's rounding, at a fraction of libm's cost (no range reduction needed).
-template <typename Real> inline void sincos_quarter(Real x, Real& s, Real& c) {
-    const Real x2 = x * x;
-    s = x * (Real(1) - x2 / Real(6) * (Real(1) - x2 / Real(20) * (Real(1) - x2 / Real(42) * (Real(1) - x2 / Real(72) * (Real(1) - x2 / Real(110))))));
-    c = Real(1) - x2 / Real(2) * (Real(1) - x2 / Real(12) * (Real(1) - x2 / Real(30) * (Real(1) - x2 / Real(56) * (Real(1) - x2 / Real(90) * (Real(1) - x2 / Real(132))))));
+    Real sp, cp;
+    sincos_turn(Real(f), sp, cp);
+    return {r * cp, r * sp, z};
 }
 
 // Cosine-weighted direction about +z (pdf cos/pi), Malley's method on a concentric disk
