@@ -9,6 +9,7 @@
 #include "tprobe/tracer.hpp"
 #include "tprobe/version.hpp"
 
+#include <openvdb/openvdb.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -54,6 +55,9 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
     const auto t0 = std::chrono::steady_clock::now();
     Tracer tracer(scene);
     Integrator integ(scene, tracer, opt.bounces);
+    // OpenVDB's type registry (about 2 MB) is process state that placement would otherwise create
+    // inside the measurement; OpenVDB's convention is one initialize() up front anyway.
+    openvdb::initialize();
     stats.rss_scene = current_rss_bytes();
     ProbeVolume vol;
     vol.spacing = opt.spacing;
