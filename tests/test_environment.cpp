@@ -83,6 +83,8 @@ TEST_CASE("environment map sampling: exact density, in the sampled pixel, pick/r
     SECTION("64 x 32, rotated (Taylor-series azimuth)") { check_sampling(test_map(64, 32, 0.7f)); }
     SECTION("1024 x 512") { check_sampling(test_map(1024, 512, -0.1f)); }
     SECTION("8 x 4: wide pixels (libm azimuth)") { check_sampling(test_map(8, 4, 2.5f)); }
+    SECTION("50 x 25: partial tiles at the right and bottom edges") { check_sampling(test_map(50, 25, 1.0f)); }
+    SECTION("1 x 1") { check_sampling(test_map(1, 1, 0.0f)); }
 }
 
 TEST_CASE("environment sampling density integrates to one over the sphere", "[environment]") {
@@ -92,7 +94,7 @@ TEST_CASE("environment sampling density integrates to one over the sphere", "[en
         Environment env;
         int w, h; // the sampling table's size
     };
-    for (const Case& c : {Case{test_map(64, 32, 0.3f), 64, 32}, Case{sky, 256, 128}}) {
+    for (const Case& c : {Case{test_map(64, 32, 0.3f), 64, 32}, Case{test_map(50, 25, 0.2f), 50, 25}, Case{sky, 256, 128}}) {
         const EnvironmentLight light(c.env);
         // The density is constant per table pixel, so a midpoint rule aligned with the pixels
         // (k x k points per pixel, uniform in cos theta and phi) integrates it exactly.

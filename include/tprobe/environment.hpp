@@ -32,10 +32,6 @@ class EnvironmentLight {
     // tile, u4 the pixel in it, u2 and u3 the point in the pixel.
     Vec3f sample(float u1, float u2, float u3, float u4, float& pdf, Vec3f& Le) const;
 
-    // The same sample in three steps, so its two dependent cache misses (alias entry, then texel:
-    // in a 1k map they are most of a sample's cost) overlap with other work such as a ray query:
-    // pick() prefetches the alias entry, resolve() reads it and prefetches the texel, sample()
-    // finishes. pick -> resolve -> sample gives bit-identical results to sample(u1, u2, u3, u4, ...).
     // eval(d, pdf) in two steps for a map, so the texel's cache miss overlaps other work:
     // locate() finds d's pixel and prefetches its texel, texel() reads it.
     bool is_map() const { return kind_ == Environment::Kind::map; }
@@ -46,6 +42,11 @@ class EnvironmentLight {
         return L;
     }
 
+    // The same sample in three steps, so its two dependent cache misses (the pixel's alias entry,
+    // then its texel: in a 1k map they are most of a sample's cost) overlap with other work such
+    // as a ray query: pick() chooses the tile (that table is small and stays in cache) and
+    // prefetches the pixel's alias entry, resolve() reads it and prefetches the texel, sample()
+    // finishes. pick -> resolve -> sample gives bit-identical results to sample(u1, u2, u3, u4, ...).
     struct Pick {
         float u1 = 0, u2 = 0, u3 = 0, u4 = 0;
         std::uint32_t slot = 0;  // entry of pixel_alias_
