@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Builds the CLI with Clang (Release, build-clang/) and checks that it bakes byte-identical volumes
+# to the GCC build in build/ (which scripts/test.sh made): a bake must not depend on the compiler,
+# e.g. on the order in which it evaluates function arguments. Called by .ci/run.
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+"$root/scripts/setup.sh"
+if ! command -v clang++ >/dev/null 2>&1; then
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends clang >/dev/null
+fi
+gcc_cli="$root/build/tprobe"
+[ -x "$gcc_cli" ] || "$root/scripts/build.sh" "$root/build"
+dir="$root/build-clang"
+if [ ! -f "$dir/CMakeCache.txt" ]; then
+  cmake -S "$root" -B "$dir" -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release \
+    -DTPROBE_BUILD_TESTS=OFF >/dev/null
+fi
+cmake --build "$dir" -j"$(nproc)" --target tprobe_cli 2>&1 | grep -E "error|warning: " || true
+[ -x "$dir/tprobe" ] || { echo "compilers: the Clang build of tprobe failed" >&2; exit 1; }
+out="$(mktemp -d)"
+trap 'rm -rf "$out"' EXIT
+status=0
+for scene in cornell-box sky-courtyard two-rooms; do
+  json="$root/scenes/$scene/$scene.json"
+  "$gcc_cli" bake "$json" -o "$out/$scene-gcc.vdb" --rays 32 --quiet
+  "$dir/tprobe" bake "$json" -o "$out/$scene-clang.vdb" --rays 32 --quiet
+  if cmp -s "$out/$scene-gcc.vdb" "$out/$scene-clang.vdb"; then
+    echo "compilers: $scene: GCC and Clang bakes are byte-identical"
+  else
+    echo "compilers: $scene: GCC and Clang bakes differ" >&2
+    status=1
+  fi
+done
+exit $status
