@@ -155,7 +155,6 @@ Vec3f EnvironmentLight::eval(const Vec3f& d, float& pdf) const {
     return {};
 }
 
-
 Vec3f EnvironmentLight::sample(float u1, float u2, float u3, float u4, float& pdf, Vec3f& Le) const {
     Pick p;
     pick(u1, u2, u3, u4, p);
@@ -182,17 +181,14 @@ Vec3f EnvironmentLight::sample(const Pick& p, float& pdf, Vec3f& Le) const {
     }
     const size_t i = p.pixel, x = i % size_t(w_), y = i / size_t(w_);
     // Uniform in solid angle inside the pixel: z uniform between the row's edges, phi uniform
-    // across the column, phi = phi_x + delta by the angle-sum formulas. For delta below 0.1 rad
-    // (maps at least 63 pixels wide) sin and cos of delta come from their Taylor series to
-    // delta^7 and delta^6 (truncation under 3e-15, far below float rounding).
+    // across the column, phi = phi_x + delta by the angle-sum formulas. For delta up to pi/4 (maps
+    // at least 8 pixels wide) sin and cos of delta come from the quarter-range series.
     const float z0 = row_cos_[y], z = z0 + p.u3 * (row_cos_[y + 1] - z0);
     const float st = std::sqrt(std::max(0.0f, 1.0f - z * z));
     const float delta = p.u2 * dphi_;
     float sd, cd;
-    if (dphi_ <= 0.1f) {
-        const float d2 = delta * delta;
-        sd = delta * (1.0f - d2 / 6.0f * (1.0f - d2 / 20.0f * (1.0f - d2 / 42.0f)));
-        cd = 1.0f - d2 / 2.0f * (1.0f - d2 / 12.0f * (1.0f - d2 / 30.0f));
+    if (dphi_ <= float(kPi / 4)) {
+        sincos_quarter(delta, sd, cd);
     } else {
         sd = std::sin(delta);
         cd = std::cos(delta);

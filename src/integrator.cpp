@@ -3,8 +3,8 @@
 #include "tprobe/color.hpp"
 
 #include <algorithm>
-#include <utility>
 #include <cmath>
+#include <utility>
 
 namespace tprobe {
 
@@ -17,7 +17,8 @@ Integrator::Integrator(const Scene& scene, const Tracer& tracer, std::uint32_t b
     const size_t nt = scene.triangle_count();
     select_pdf_over_area_.assign(nt, 0.0f);
     double total = 0;
-    std::vector<double> power;
+    std::vector<double> power, areas;
+    std::vector<std::uint32_t> emitters; // triangle indices
     for (size_t t = 0; t < nt; ++t) {
         const Material& m = scene.materials[scene.tri_material[t]];
         const float le = luma(m.emission);
@@ -25,19 +26,17 @@ Integrator::Integrator(const Scene& scene, const Tracer& tracer, std::uint32_t b
         const Vec3d a(scene.positions[scene.indices[3 * t]]), b(scene.positions[scene.indices[3 * t + 1]]),
             c(scene.positions[scene.indices[3 * t + 2]]);
         const double area = 0.5 * length(cross(b - a, c - a));
-        emitters_.push_back(std::uint32_t(t));
+        emitters.push_back(std::uint32_t(t));
+        areas.push_back(area);
         power.push_back(area * le);
         total += area * le;
     }
     double acc = 0;
-    for (size_t i = 0; i < emitters_.size(); ++i) {
+    for (size_t i = 0; i < emitters.size(); ++i) {
         acc += power[i];
         emitter_cdf_.push_back(float(acc / total));
-        const std::uint32_t t = emitters_[i];
-        const Vec3d a(scene.positions[scene.indices[3 * t]]), b(scene.positions[scene.indices[3 * t + 1]]),
-            c(scene.positions[scene.indices[3 * t + 2]]);
-        const double area = 0.5 * length(cross(b - a, c - a));
-        select_pdf_over_area_[t] = float(power[i] / total / area);
+        const std::uint32_t t = emitters[i];
+        select_pdf_over_area_[t] = float(power[i] / total / areas[i]);
         const Vec3f &pa = scene.positions[scene.indices[3 * t]], &pb = scene.positions[scene.indices[3 * t + 1]],
                     &pc = scene.positions[scene.indices[3 * t + 2]];
         const Material& m = scene.materials[scene.tri_material[t]];
@@ -92,10 +91,10 @@ template <class F> void Integrator::for_each_direct_light(const Vec3f& p, Rng& r
 }
 
 bool Integrator::sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const {
-    if (emitters_.empty()) return false;
+    if (emitter_records_.empty()) return false;
     const float u = rng.next_float();
     const size_t i = std::min(size_t(std::upper_bound(emitter_cdf_.begin(), emitter_cdf_.end(), u) - emitter_cdf_.begin()),
-                              emitters_.size() - 1);
+                              emitter_records_.size() - 1);
     const EmitterRecord& e = emitter_records_[i];
     float r1 = rng.next_float(), r2 = rng.next_float();
     if (r1 + r2 > 1) r1 = 1 - r1, r2 = 1 - r2;
@@ -136,18 +135,23 @@ void Integrator::light_samples(const Vec3f& p, const EnvironmentLight::Pick& env
         out.push_back({wi, Le, pdf});
 }
 
-Vec3f Integrator::finish_escape(const EscapeLookup& e, FirstHit* first) const {
-    float env_pdf = 0;
-    const Vec3f Le = env_.texel(e.pixel, env_pdf);
+Vec3f Integrator::escaped(const EscapeLookup& e, const Vec3f& Le, float env_pdf, FirstHit* first) const {
     if (e.first_segment) {
         if (first) {
             first->emitted = Le;
-            first->light_pdf = env_pdf; // a map is always importance sampled
+            // light_samples() leaves a constant sky to the caller's own directions
+            first->light_pdf = env_.importance_sampled() ? env_pdf : 0.0f;
         }
         return {};
     }
     if (!e.mis) return e.beta * Le;
     return max3(Le) > 0 ? e.beta * Le * power_heuristic(e.bsdf_pdf, env_pdf) : Vec3f{};
+}
+
+Vec3f Integrator::finish_escape(const EscapeLookup& e, FirstHit* first) const {
+    float env_pdf = 0;
+    const Vec3f Le = env_.texel(e.pixel, env_pdf);
+    return escaped(e, Le, env_pdf, first);
 }
 
 Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float tnear, FirstHit* first,
@@ -184,23 +188,20 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
             first->light_pdf = 0;
         }
         if (!h.hit) {
-            if (escape && env_.is_map()) {
-                escape->pending = true;
-                escape->first_segment = first && depth == 1;
-                escape->mis = after_diffuse;
-                escape->beta = beta;
-                escape->bsdf_pdf = prev_bsdf_pdf;
-                escape->pixel = env_.locate(d);
-                break;
+            EscapeLookup e;
+            e.first_segment = first && depth == 1;
+            e.mis = after_diffuse;
+            e.beta = beta;
+            e.bsdf_pdf = prev_bsdf_pdf;
+            if (escape && env_.is_map()) { // leave the map lookup to finish_escape()
+                e.pending = true;
+                e.pixel = env_.locate(d);
+                *escape = e;
+            } else {
+                float env_pdf = 0;
+                const Vec3f Le = env_.eval(d, env_pdf);
+                L = L + escaped(e, Le, env_pdf, first);
             }
-            float env_pdf = 0;
-            const Vec3f Le = env_.eval(d, env_pdf);
-            if (first && depth == 1) {
-                first->emitted = Le;
-                // light_samples() leaves a constant sky to the caller's own directions
-                first->light_pdf = env_.importance_sampled() ? env_pdf : 0.0f;
-            } else if (!after_diffuse) L += beta * Le;
-            else if (max3(Le) > 0) L += beta * Le * power_heuristic(prev_bsdf_pdf, env_pdf);
             break;
         }
         const Material& m = scene_.materials[scene_.tri_material[h.prim]];

@@ -43,7 +43,9 @@ double weight_total(const Environment& env) {
     return total;
 }
 
-void check_sampling(const Environment& env) {
+// Draws 20 000 samples, checking each; returns how many fall outside their pixel by eval's and
+// pdf()'s reading (float rounding at a pixel edge).
+int sampling_mismatches(const Environment& env) {
     const EnvironmentLight light(env);
     REQUIRE(light.importance_sampled());
     const double total = weight_total(env);
@@ -74,17 +76,19 @@ void check_sampling(const Environment& env) {
         const Vec3f L3 = light.eval(d, pdf3);
         if (!(L3.x == Le.x && L3.y == Le.y && L3.z == Le.z && pdf3 == pdf && light.pdf(d) == pdf)) ++mismatched;
     }
-    CHECK(mismatched <= n / 1000);
+    return mismatched;
 }
 
 } // namespace
 
 TEST_CASE("environment map sampling: exact density, in the sampled pixel, pick/resolve identical", "[environment]") {
-    SECTION("64 x 32, rotated (Taylor-series azimuth)") { check_sampling(test_map(64, 32, 0.7f)); }
-    SECTION("1024 x 512") { check_sampling(test_map(1024, 512, -0.1f)); }
-    SECTION("8 x 4: wide pixels (libm azimuth)") { check_sampling(test_map(8, 4, 2.5f)); }
-    SECTION("50 x 25: partial tiles at the right and bottom edges") { check_sampling(test_map(50, 25, 1.0f)); }
-    SECTION("1 x 1") { check_sampling(test_map(1, 1, 0.0f)); }
+    // At most 1 in 1000 samples on a pixel edge by rounding.
+    SECTION("64 x 32, rotated (series azimuth)") { CHECK(sampling_mismatches(test_map(64, 32, 0.7f)) <= 20); }
+    SECTION("1024 x 512") { CHECK(sampling_mismatches(test_map(1024, 512, -0.1f)) <= 20); }
+    SECTION("8 x 4: pixels pi/4 wide, the series' limit") { CHECK(sampling_mismatches(test_map(8, 4, 2.5f)) <= 20); }
+    SECTION("4 x 2: wide pixels (libm azimuth)") { CHECK(sampling_mismatches(test_map(4, 2, 2.5f)) <= 20); }
+    SECTION("50 x 25: partial tiles at the right and bottom edges") { CHECK(sampling_mismatches(test_map(50, 25, 1.0f)) <= 20); }
+    SECTION("1 x 1") { CHECK(sampling_mismatches(test_map(1, 1, 0.0f)) <= 20); }
 }
 
 TEST_CASE("environment sampling density integrates to one over the sphere", "[environment]") {

@@ -88,6 +88,13 @@ class Integrator {
 
   private:
     template <class F> void for_each_direct_light(const Vec3f& p, Rng& rng, F&& f) const;
+    // What an escaped path adds, given the environment's radiance and density in its direction
+    // (shared by the immediate lookup and finish_escape()).
+    Vec3f escaped(const EscapeLookup& e, const Vec3f& Le, float env_pdf, FirstHit* first) const;
+    void draw_environment(Rng& rng, EnvironmentLight::Pick& p) const {
+        const float u1 = rng.next_float(), u2 = rng.next_float(), u3 = rng.next_float(), u4 = rng.next_float();
+        env_.pick(u1, u2, u3, u4, p);
+    }
     bool sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const;
 
     const Scene& scene_;
@@ -95,7 +102,6 @@ class Integrator {
     EnvironmentLight env_;
     std::uint32_t bounces_;
     // Emissive triangles chosen in proportion to area * luma(emission).
-    std::vector<std::uint32_t> emitters_;
     std::vector<float> emitter_cdf_;
     // What sampling an emitter needs, precomputed (a unit normal costs a square root and a division).
     struct EmitterRecord {
@@ -109,15 +115,11 @@ class Integrator {
 };
 
 inline void Integrator::pick_environment(Rng& rng, EnvironmentLight::Pick& p) const {
-    if (!env_.importance_sampled()) return;
-    const float u1 = rng.next_float(), u2 = rng.next_float(), u3 = rng.next_float(), u4 = rng.next_float();
-    env_.pick(u1, u2, u3, u4, p);
+    if (env_.importance_sampled()) draw_environment(rng, p);
 }
 
 inline void Integrator::pick_environment_nee(Rng& rng, EnvironmentLight::Pick& p) const {
-    if (env_.black()) return;
-    const float u1 = rng.next_float(), u2 = rng.next_float(), u3 = rng.next_float(), u4 = rng.next_float();
-    env_.pick(u1, u2, u3, u4, p);
+    if (!env_.black()) draw_environment(rng, p);
 }
 
 } // namespace tprobe
