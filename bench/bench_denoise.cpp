@@ -61,7 +61,7 @@ int main(int argc, char** argv) {
         std::vector<EvalPoint> conv = pts;
         for (EvalPoint& e : conv) {
             try {
-                e.ref = Vec3d(query_irradiance(converged, e.p, e.n, basis));
+                e.ref = Vec3d(query_irradiance(converged, e.p, e.n, basis, in_air_lookup()));
             } catch (const std::exception&) {
             }
         }

@@ -4,7 +4,8 @@
 // spacing to one spacing off the wall, on the floor, on the ceiling, in the air and on the wall's
 // faces, it prints room B's irradiance as a share of room A's at the mirrored points, through
 // `query` (the library) and through the runtime header, raw and denoised.
-//   bench_leak [--thickness 0.025] [--spacing 0.25] [--rays 256] [--bounces 3] [--seed 1]
+//   bench_leak [--thickness 0.025] [--spacing 0.25] [--rays 256] [--bounces 3] [--seed 1] [--detail 1]
+// --detail 1 also lists every raw lookup in room B that returns more than 1% of its mirror.
 #include <tprobe/bake.hpp>
 #include <tprobe/color.hpp>
 #include <tprobe/denoise.hpp>
@@ -64,16 +65,18 @@ Lookup mirrored(const Lookup& l) { return {{2 - l.p.x, l.p.y, l.p.z}, {-l.n.x, l
 
 double luma_query(const ProbeVolume& v, const Lookup& l) {
     try {
-        return luma(query_irradiance(v, l.p, l.n, Basis::tvec_ahd));
+        return luma(query_irradiance(v, l.p, l.n, Basis::tvec_ahd, LookupOptions{}));
     } catch (const std::exception&) {
         return 0; // no valid probe around: no light, no leak
     }
 }
 
-double luma_runtime(const rt::Volume& v, const Lookup& l) {
+double luma_runtime(const rt::Volume& v, const Lookup& l, bool visibility = true) {
     const float p[3] = {float(l.p.x), float(l.p.y), float(l.p.z)}, n[3] = {float(l.n.x), float(l.n.y), float(l.n.z)};
     float rgb[3] = {0, 0, 0};
-    if (!v.sample(p, n, rgb)) return 0;
+    rt::SampleOptions o;
+    o.visibility = visibility;
+    if (!v.sample(p, n, rgb, o)) return 0;
     return luma(Vec3f{rgb[0], rgb[1], rgb[2]});
 }
 
@@ -83,12 +86,14 @@ int main(int argc, char** argv) {
     double t = 0.025, h = 0.25;
     std::uint32_t rays = 256, bounces = 3;
     std::uint64_t seed = 1;
+    bool detail = false;
     for (int i = 1; i + 1 < argc; i += 2) {
         if (!std::strcmp(argv[i], "--thickness")) t = std::stod(argv[i + 1]);
         else if (!std::strcmp(argv[i], "--spacing")) h = std::stod(argv[i + 1]);
         else if (!std::strcmp(argv[i], "--rays")) rays = std::uint32_t(std::stoul(argv[i + 1]));
         else if (!std::strcmp(argv[i], "--bounces")) bounces = std::uint32_t(std::stoul(argv[i + 1]));
         else if (!std::strcmp(argv[i], "--seed")) seed = std::stoull(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--detail")) detail = std::strcmp(argv[i + 1], "0") != 0;
         else {
             std::fprintf(stderr, "bench_leak: unknown option %s\n", argv[i]);
             return 2;
@@ -116,8 +121,8 @@ int main(int argc, char** argv) {
         std::printf("sealed two rooms: wall %g thick at x = 1, spacing %g, %u rays, %u bounces; %llu valid probes of %llu\n", t, h, rays,
                     bounces, (unsigned long long)st.placement.valid, (unsigned long long)st.placement.candidates);
         std::printf("room B (dark) luma as a share of room A's at the mirrored points; `ahd` decode, default runtime options\n\n");
-        std::printf("| where | off the wall (spacings) | query raw | runtime raw | query denoised | runtime denoised |\n");
-        std::printf("| --- | --- | --- | --- | --- | --- |\n");
+        std::printf("| where | off the wall (spacings) | query raw | runtime raw | query denoised | runtime denoised | runtime raw, visibility off |\n");
+        std::printf("| --- | --- | --- | --- | --- | --- | --- |\n");
         const double face = 1 + t / 2;
         for (const char* what : {"floor", "ceiling", "air", "wall face"}) {
             const bool on_face = !std::strcmp(what, "wall face");
@@ -127,18 +132,27 @@ int main(int argc, char** argv) {
                 for (const Variant& v : variants) {
                     double dq = 0, lq = 0, dr = 0, lr = 0;
                     for (const Lookup& l : ls) {
-                        dq += luma_query(*v.vol, l), lq += luma_query(*v.vol, mirrored(l));
+                        const double d1 = luma_query(*v.vol, l), l1 = luma_query(*v.vol, mirrored(l));
+                        if (detail && v.vol == &raw && d1 > 0.01 * l1) {
+                            const Blend b = blend_at(*v.vol, l.p, l.n, LookupOptions{});
+                            std::printf("\n  leak at (%g, %g, %g) normal (%g, %g, %g): %.3g of %.3g, %d probes%s%s\n", l.p.x, l.p.y, l.p.z, l.n.x,
+                                        l.n.y, l.n.z, d1, l1, b.probes, b.fallback ? ", fallback" : "", b.hidden ? ", hidden" : "");
+                        }
+                        dq += d1, lq += l1;
                         dr += luma_runtime(v.runtime, l), lr += luma_runtime(v.runtime, mirrored(l));
                     }
                     // No answer on the lit side (no valid probe around the point) is shown as such, not as 0.
                     auto share = [](double dark, double lit) {
                         char b[32];
-                        if (lit > 0) std::snprintf(b, sizeof b, "%.1f%%", 100 * dark / lit);
+                        if (lit > 0) std::snprintf(b, sizeof b, "%.2f%%", 100 * dark / lit);
                         else std::snprintf(b, sizeof b, "no answer");
                         return std::string(b);
                     };
                     std::printf(" %s | %s |", share(dq, lq).c_str(), share(dr, lr).c_str());
                 }
+                double doff = 0, loff = 0;
+                for (const Lookup& l : ls) doff += luma_runtime(variants[0].runtime, l, false), loff += luma_runtime(variants[0].runtime, mirrored(l), false);
+                std::printf(" %.1f%% |", loff > 0 ? 100 * doff / loff : 0.0);
                 std::printf("\n");
             }
         }

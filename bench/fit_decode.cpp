@@ -61,7 +61,7 @@ DataSet load(const std::string& item, std::uint32_t rays, std::size_t points) {
         es.bounces = o.bounces;
         for (const EvalPoint& e : make_eval_points(scene, vol, es)) {
             try {
-                d.lookups.push_back({blend_at(vol, e.p).t, Vec3f(e.n), luma(e.ref)});
+                d.lookups.push_back({blend_at(vol, e.p, e.n, in_air_lookup()).t, Vec3f(e.n), luma(e.ref)});
             } catch (const std::exception&) {
             }
         }

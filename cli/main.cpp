@@ -404,6 +404,8 @@ int main(int argc, char** argv) {
     render_cmd->add_flag("--reference", ref_img, "also path-trace the same view (OUT-reference.exr/.png; off by default)");
     render_cmd->add_flag("--diff", diff_img, "also write a relative-error heat map against the reference (OUT-diff.png)");
     render_cmd->add_flag("--probes", ro.draw_probes, "draw the valid probes as small spheres shaded by their stored lighting");
+    bool render_no_visibility = false;
+    render_cmd->add_flag("--no-visibility", render_no_visibility, "ignore which probes see a point (light leaks through walls; for comparison)");
     render_cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
     render_cmd->add_flag("--quiet", quiet, "print nothing but errors");
 
@@ -462,6 +464,12 @@ int main(int argc, char** argv) {
     query_cmd->add_option("--normal", normal, "surface normal X,Y,Z (default 0,1,0)");
     query_cmd->add_option("--basis", basis, "ahd (default), seed, linear, geomerics, sh1, sh1-geomerics, zh3, sh2, or all");
     query_cmd->add_flag("--json", json, "print JSON");
+    LookupOptions query_lookup; // the runtime header's defaults, so both give the same answer
+    bool query_no_visibility = false, query_no_backface = false;
+    query_cmd->add_option("--normal-bias", query_lookup.normal_bias, "move the point this many spacings along the normal (default 0.25, as the runtime)")
+        ->check(CLI::Range(0.0, 4.0));
+    query_cmd->add_flag("--no-backface", query_no_backface, "do not weight down probes behind the surface");
+    query_cmd->add_flag("--no-visibility", query_no_visibility, "ignore which probes see the point (light leaks through walls; for comparison)");
 
     auto* ref_cmd = app.add_subcommand("reference", "brute-force irradiance at a point (the ground truth)");
     std::uint64_t samples = 65536;
@@ -546,6 +554,7 @@ int main(int argc, char** argv) {
         }
         if (*render_cmd) {
             ro.bounces = render_bounces; // ~0u: the scene's, resolved once it is loaded
+            ro.lookup.visibility = !render_no_visibility;
             return run_render(scene_path, nvdb, camera_name, look_from, look_at, fov, out, ro, ref_img, diff_img, quiet);
         }
         if (*export_cmd) {
@@ -563,12 +572,14 @@ int main(int argc, char** argv) {
         if (*query_cmd) {
             const ProbeVolume vol = read_volume(vol_path);
             const Vec3d p = parse_triple(at, "--at"), n = parse_triple(normal, "--normal");
+            query_lookup.visibility = !query_no_visibility;
+            query_lookup.backface_weight = !query_no_backface;
             std::vector<Basis> bases;
             if (basis == "all") bases = all_bases();
             else bases.push_back(parse_basis(basis));
             if (json) std::printf("{\"at\": [%.9g, %.9g, %.9g], \"normal\": [%.9g, %.9g, %.9g], \"irradiance\": {", p.x, p.y, p.z, n.x, n.y, n.z);
             for (size_t i = 0; i < bases.size(); ++i) {
-                const Vec3d e(query_irradiance(vol, p, n, bases[i]));
+                const Vec3d e(query_irradiance(vol, p, n, bases[i], query_lookup));
                 if (json) print_rgb_json(basis_name(bases[i]), e, i + 1 == bases.size());
                 else std::printf("%-14s %.6g %.6g %.6g\n", basis_name(bases[i]), e.x, e.y, e.z);
             }

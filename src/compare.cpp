@@ -58,7 +58,7 @@ ErrorFigures measure_error(const ProbeVolume& vol, Basis basis, const std::vecto
     s.reserve(pts.size());
     for (const EvalPoint& e : pts) {
         try {
-            s.push_back(error_sample(Vec3d(query_irradiance(vol, e.p, e.n, basis)), e.ref, e.at_probe));
+            s.push_back(error_sample(Vec3d(query_irradiance(vol, e.p, e.n, basis, in_air_lookup())), e.ref, e.at_probe));
         } catch (const Error&) {
             // a point with no valid probe around is not a lookup a renderer would make
         }

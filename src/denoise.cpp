@@ -45,12 +45,29 @@ ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseSta
     static const NeighbourOffsets nb;
     // Unit-step neighbour table: index of the probe in each of the 26 directions, or -1.
     std::vector<std::int32_t> next(n * 26, -1);
+    // A step is open when its segment was free at bake time (the visibility bits) and each probe
+    // sees the other by the lookups' rule (visibility.hpp), so no light crosses where lookups stop it.
+    std::vector<std::uint32_t> open_step(n, 0);
+    const float hs = float(in.spacing);
+    auto position = [&](const ProbeRecord& p) {
+        std::int16_t off[3];
+        offset_code(p.offset, hs, off);
+        return probe_position(p.i, p.j, p.k, off, hs);
+    };
+    auto sees = [&](const ProbeRecord& from, const ProbeRecord& to) {
+        const Vec3f d = (position(to) - position(from)) / hs;
+        const LookupOptions lo;
+        return visibility_weight(from.free.data(), d.x, d.y, d.z, lo.visibility_start, lo.visibility_end) >= 0.5f;
+    };
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t i = r.begin(); i != r.end(); ++i) {
             const ProbeRecord& p = in.probes[i];
             for (int b = 0; b < 26; ++b) {
                 const long q = in.find(p.i + nb.d[b][0], p.j + nb.d[b][1], p.k + nb.d[b][2]);
                 next[i * 26 + size_t(b)] = std::int32_t(q);
+                if (q >= 0 && (p.visibility >> b & 1u) && p.valid && in.probes[size_t(q)].valid && sees(p, in.probes[size_t(q)]) &&
+                    sees(in.probes[size_t(q)], p))
+                    open_step[i] |= 1u << b;
             }
         }
     });
@@ -60,7 +77,7 @@ ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseSta
         while (dx || dy || dz) {
             const int sx = sgn(dx), sy = sgn(dy), sz = sgn(dz);
             const int b = NeighbourOffsets::index_of(sx, sy, sz);
-            if (opt.respect_visibility && !(in.probes[size_t(cur)].visibility & (1u << b))) return -1;
+            if (opt.respect_visibility && !(open_step[size_t(cur)] & (1u << b))) return -1;
             cur = next[size_t(cur) * 26 + size_t(b)];
             if (cur < 0) return -1;
             dx -= sx, dy -= sy, dz -= sz;

@@ -21,7 +21,8 @@ std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& op
     if (probes.empty()) throw Error("export: the volume has no valid probes");
     const std::uint32_t scalar = opt.half ? 2 : 4;
     const std::uint32_t sh1_offset = opt.sh1 ? 4 + 6 * scalar : 0;
-    std::uint32_t stride = 4 + 6 * scalar + (opt.sh1 ? 12 * scalar : 0);
+    const std::uint32_t visibility_offset = 4 + 6 * scalar + (opt.sh1 ? 12 * scalar : 0); // even
+    std::uint32_t stride = visibility_offset + rt::kVisibilityBlockBytes;
     stride = (stride + 3u) & ~3u;
     const std::uint64_t payload_size = sizeof(rt::PayloadHeader) + std::uint64_t(probes.size()) * stride;
 
@@ -66,13 +67,14 @@ std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& op
     ph.version = rt::kPayloadVersion;
     ph.probe_count = std::uint32_t(probes.size());
     ph.precision = opt.half ? 1u : 0u;
-    ph.channels = rt::kTVector | (opt.sh1 ? rt::kSH1 : 0u);
+    ph.channels = rt::kTVector | rt::kVisibility | (opt.sh1 ? rt::kSH1 : 0u);
     const std::string dec = vol.meta.count("decode") ? vol.meta.at("decode") : "ahd";
     ph.decode = dec == "seed" ? 1u : dec == "linear" ? 2u : dec == "geomerics" ? 3u : 0u;
     ph.exposure = exposure;
     ph.spacing = float(vol.spacing);
     ph.record_stride = stride;
     ph.sh1_offset = sh1_offset;
+    ph.visibility_offset = visibility_offset;
     std::memcpy(pl, &ph, sizeof ph);
     unsigned char* rec = pl + sizeof ph;
     for (const ProbeRecord* p : probes) {
@@ -89,6 +91,10 @@ std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& op
                 std::memcpy(rec + off, &v[k], 4);
             }
         }
+        std::int16_t off[3];
+        offset_code(p->offset, ph.spacing, off);
+        std::memcpy(rec + visibility_offset, off, sizeof off);
+        std::memcpy(rec + visibility_offset + sizeof off, p->free.data(), kFreeDirections);
         rec += stride;
     }
     nanovdb::updateChecksum(*grid, nanovdb::ChecksumMode::Full);

@@ -354,7 +354,7 @@ std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, 
                 if (float(s2.back) / float(kPlacementRays) <= ps.backface_threshold && s2.nearest_front > s.nearest_front)
                     pos = cand, p.relocated = true;
             }
-            p.offset = pos - nominal;
+            p.offset = snap_offset(pos - nominal, float(h)); // the offset lookups read (int16 units of h/4096)
         }
     });
     for (const ProbeRecord& p : probes) {
@@ -371,8 +371,17 @@ void compute_visibility(ProbeVolume& vol, const Tracer& tracer) {
         for (size_t n = r.begin(); n != r.end(); ++n) {
             ProbeRecord& p = vol.probes[n];
             p.visibility = 0;
+            p.free.fill(kFreeNoHit);
             if (!p.valid) continue;
             const Vec3f a(vol.position(p));
+            // The free distance along each neighbour direction, for lookups (visibility.hpp).
+            for (int b = 0; b < kFreeDirections; ++b) {
+                const Vec3f o{float(nb.d[b][0]), float(nb.d[b][1]), float(nb.d[b][2])};
+                const float reach = length(o) * float(vol.spacing);
+                const Hit hit = tracer.intersect(a, o / length(o), 0.0f, kFreeRange * reach);
+                p.free[size_t(b)] = hit.hit ? encode_free_fraction(hit.t / reach) : kFreeNoHit;
+            }
+            // The segments to the neighbours' final positions, for the denoiser and compare.
             for (int b = 0; b < 26; ++b) {
                 const long q = vol.find(p.i + nb.d[b][0], p.j + nb.d[b][1], p.k + nb.d[b][2]);
                 if (q < 0 || !vol.probes[size_t(q)].valid) continue;

@@ -3,6 +3,7 @@
 #include "tprobe/error.hpp"
 
 #include <cmath>
+#include <cstdio>
 
 namespace tprobe {
 
@@ -46,39 +47,65 @@ Basis parse_basis(const std::string& name) {
     throw Error("--basis: unknown basis '" + name + "' (expected one of: " + names + ")");
 }
 
-Blend blend_at(const ProbeVolume& vol, const Vec3d& p) {
-    if (!isfinite(p)) throw Error("query: the point is not finite");
-    const Vec3d g = p / vol.spacing;
-    const double fx = std::floor(g.x), fy = std::floor(g.y), fz = std::floor(g.z);
-    if (std::fabs(fx) > 2e9 || std::fabs(fy) > 2e9 || std::fabs(fz) > 2e9) throw Error("query: the point is outside the volume's index range");
-    const auto i0 = std::int32_t(fx), j0 = std::int32_t(fy), k0 = std::int32_t(fz);
-    const double tx = g.x - fx, ty = g.y - fy, tz = g.z - fz;
-    Blend b;
-    for (int c = 0; c < 8; ++c) {
-        const int dx = c & 1, dy = (c >> 1) & 1, dz = (c >> 2) & 1;
-        const double w = (dx ? tx : 1 - tx) * (dy ? ty : 1 - ty) * (dz ? tz : 1 - tz);
-        if (!(w > 0)) continue;
-        const long q = vol.find(i0 + dx, j0 + dy, k0 + dz);
-        if (q < 0) continue;
+LookupOptions in_air_lookup() {
+    LookupOptions o;
+    o.normal_bias = 0;
+    o.backface_weight = false;
+    return o;
+}
+
+Blend blend_at(const ProbeVolume& vol, const Vec3d& p_in, const Vec3d& n_in, const LookupOptions& o) {
+    if (!isfinite(p_in)) throw Error("query: the point is not finite");
+    if (!(length(n_in) > 0) || !isfinite(n_in)) throw Error("query: the normal must be a finite, non-zero vector");
+    // In float, operation for operation as runtime.hpp's Volume::sample: the same point, normal and
+    // options give the same weights (tested).
+    const float h = float(vol.spacing);
+    const Vec3f n(normalize(n_in));
+    const Vec3f surface(p_in);
+    const Vec3f p = surface + n * (o.normal_bias * h);
+    const Vec3f g = p / h;
+    const float fx = std::floor(g.x), fy = std::floor(g.y), fz = std::floor(g.z);
+    if (!(std::fabs(fx) < 2e9f && std::fabs(fy) < 2e9f && std::fabs(fz) < 2e9f))
+        throw Error("query: the point is outside the volume's index range");
+    const std::int32_t base[3] = {std::int32_t(fx), std::int32_t(fy), std::int32_t(fz)};
+    const float tx = g.x - fx, ty = g.y - fy, tz = g.z - fz;
+    float wc[8];
+    corner_weights(base, h, p, surface, n, tx, ty, tz, o, wc);
+    auto view = [&](std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) {
+        const long q = vol.find(i, j, k);
+        if (q < 0) return false;
         const ProbeRecord& r = vol.probes[size_t(q)];
-        if (!r.valid || r.samples == 0) continue;
-        const float wf = float(w);
-        accumulate(b.t, r.t, wf);
-        for (int i = 0; i < 9; ++i) b.sh.c[i] += r.sh.c[i] * wf;
-        b.zh3_zonal += r.zh3_zonal * wf;
-        b.weight += wf;
-        ++b.probes;
-    }
-    if (!(b.weight > 0)) {
+        if (!r.valid || r.samples == 0) return false; // what export leaves out
+        std::int16_t off[3];
+        offset_code(r.offset, h, off);
+        v.id = std::uint32_t(q);
+        v.position = probe_position(i, j, k, off, h);
+        v.free = r.free.data();
+        return true;
+    };
+    ProbeView views[8];
+    bool present[8];
+    for (int c = 0; c < 8; ++c)
+        present[c] = wc[c] > 0 && view(base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), views[c]);
+    LookupWeights lw;
+    if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, views, present, o, view, lw)) {
         char buf[160];
         std::snprintf(buf, sizeof buf, "query: no valid probe around (%g, %g, %g); the point is outside the baked region or inside geometry",
-                      p.x, p.y, p.z);
+                      p_in.x, p_in.y, p_in.z);
         throw Error(buf);
     }
-    const float inv = 1.0f / b.weight;
-    b.t = scale(b.t, inv);
-    b.sh = b.sh * inv;
-    b.zh3_zonal = b.zh3_zonal * inv;
+    Blend b;
+    for (int k = 0; k < lw.count; ++k) {
+        const ProbeRecord& r = vol.probes[lw.id[k]];
+        const float w = lw.w[k];
+        accumulate(b.t, r.t, w);
+        for (int i = 0; i < 9; ++i) b.sh.c[i] += r.sh.c[i] * w;
+        b.zh3_zonal += r.zh3_zonal * w;
+        b.weight += w;
+    }
+    b.probes = lw.count;
+    b.hidden = lw.hidden;
+    b.fallback = lw.fallback;
     return b;
 }
 
@@ -97,9 +124,9 @@ Vec3f evaluate(const Blend& b, Basis basis, const Vec3f& n) {
     return {};
 }
 
-Vec3f query_irradiance(const ProbeVolume& vol, const Vec3d& p, const Vec3d& n, Basis basis) {
-    if (!(length(n) > 0) || !isfinite(n)) throw Error("query: the normal must be a finite, non-zero vector");
-    return evaluate(blend_at(vol, p), basis, Vec3f(normalize(n)));
+Vec3f query_irradiance(const ProbeVolume& vol, const Vec3d& p, const Vec3d& n, Basis basis, const LookupOptions& o) {
+    const Blend b = blend_at(vol, p, n, o); // checks n
+    return evaluate(b, basis, Vec3f(normalize(n)));
 }
 
 } // namespace tprobe

@@ -90,7 +90,7 @@ Image render_probe_lit(const Scene& scene, const rt::Volume& vol, const Camera& 
                     const float pc[3] = {probes[size_t(best)].x, probes[size_t(best)].y, probes[size_t(best)].z};
                     const float nn[3] = {best_n.x, best_n.y, best_n.z};
                     float e[3];
-                    rt::SampleOptions o;
+                    rt::SampleOptions o = opt.lookup;
                     o.normal_bias = 0;
                     o.backface_weight = false;
                     vol.sample(pc, nn, e, o);
@@ -104,7 +104,7 @@ Image render_probe_lit(const Scene& scene, const rt::Volume& vol, const Camera& 
                         const Vec3f p = tracer.hit_point(h);
                         const float pp[3] = {p.x, p.y, p.z}, nn[3] = {n.x, n.y, n.z};
                         float e[3];
-                        vol.sample(pp, nn, e);
+                        vol.sample(pp, nn, e, opt.lookup);
                         out = m.emission + surface_albedo(scene, h) * Vec3f{e[0], e[1], e[2]} * float(1.0 / kPi);
                     }
                 } else {

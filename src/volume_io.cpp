@@ -139,6 +139,18 @@ void verify_checksum(const std::string& file, const std::string& path) {
 
 } // namespace
 
+namespace {
+constexpr int kFreeDistanceGrids = (kFreeDirections + 3) / 4;
+std::int32_t pack_free(const ProbeRecord& p, int g) {
+    std::uint32_t v = 0;
+    for (int b = 0; b < 4 && 4 * g + b < kFreeDirections; ++b) v |= std::uint32_t(p.free[size_t(4 * g + b)]) << (8 * b);
+    return std::int32_t(v);
+}
+void unpack_free(std::int32_t packed, int g, ProbeRecord& p) {
+    for (int b = 0; b < 4 && 4 * g + b < kFreeDirections; ++b) p.free[size_t(4 * g + b)] = std::uint8_t(std::uint32_t(packed) >> (8 * b));
+}
+} // namespace
+
 std::string volume_checksum_trailer(const char* bytes, std::size_t n) { return checksum_trailer(n, fnv1a(bytes, n)); }
 
 void write_volume(const ProbeVolume& vol, const std::string& path) {
@@ -148,6 +160,10 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
     auto offset = make_grid<openvdb::Vec3SGrid>("probe_offset", xf, "scene units");
     auto back = make_grid<openvdb::FloatGrid>("backface_fraction", xf, "fraction");
     auto vis = make_grid<openvdb::Int32Grid>("visibility", xf, "bit per neighbour");
+    openvdb::Int32Grid::Ptr freed[kFreeDistanceGrids];
+    for (int g = 0; g < kFreeDistanceGrids; ++g)
+        freed[g] = make_grid<openvdb::Int32Grid>("free_distance_" + std::to_string(g), xf,
+                                                 "4 free-distance codes (visibility.hpp), direction 4g + b in byte b");
     auto tv = make_grid<openvdb::Vec3SGrid>("tvec_v", xf, "W m^-2");
     auto ty = make_grid<openvdb::Vec3SGrid>("tvec_ycocg", xf, "W m^-2");
     openvdb::Vec3SGrid::Ptr sh[9];
@@ -169,12 +185,15 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
         auto ans = ns->getAccessor();
         std::vector<openvdb::Vec3SGrid::Accessor> ash;
         for (auto& g : sh) ash.push_back(g->getAccessor());
+        std::vector<openvdb::Int32Grid::Accessor> afree;
+        for (auto& g : freed) afree.push_back(g->getAccessor());
         for (const ProbeRecord& p : vol.probes) {
             const Coord c(p.i, p.j, p.k);
             af.setValue(c, (p.valid ? 1 : 0) | (p.relocated ? 2 : 0) | (p.filled ? 4 : 0));
             ao.setValue(c, to_vdb(p.offset));
             ab.setValue(c, p.backface);
             avis.setValue(c, std::int32_t(p.visibility));
+            for (int g = 0; g < kFreeDistanceGrids; ++g) afree[size_t(g)].setValue(c, pack_free(p, g));
             atv.setValue(c, to_vdb(p.t.v));
             aty.setValue(c, openvdb::Vec3s(p.t.Y, p.t.Co, p.t.Cg));
             for (int i = 0; i < 9; ++i) ash[size_t(i)].setValue(c, to_vdb(p.sh.c[i]));
@@ -184,7 +203,9 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
             ans.setValue(c, std::int32_t(p.samples));
         }
     }
-    openvdb::GridPtrVec grids{flags, offset, back, vis, tv, ty};
+    openvdb::GridPtrVec grids{flags, offset, back, vis};
+    for (auto& g : freed) grids.push_back(g);
+    grids.insert(grids.end(), {tv, ty});
     for (auto& g : sh) grids.push_back(g);
     grids.insert(grids.end(), {zh, vl, vs, ns});
     openvdb::MetaMap meta;
@@ -240,11 +261,14 @@ ProbeVolume read_volume(const std::string& path) {
     }
     if (version != kVolumeFormatVersion)
         throw Error(path + ": volume format version " + std::to_string(version) + " is not the supported version " +
-                    std::to_string(kVolumeFormatVersion) + (version > kVolumeFormatVersion ? " (written by a newer tprobe)" : ""));
+                    std::to_string(kVolumeFormatVersion) + (version > kVolumeFormatVersion ? " (written by a newer tprobe)" : " (written by an older tprobe without the visibility data that lookups need: bake it again)"));
     auto flags = get_grid<openvdb::Int32Grid>(grids, "probe_flags", path);
     auto offset = get_grid<openvdb::Vec3SGrid>(grids, "probe_offset", path);
     auto back = get_grid<openvdb::FloatGrid>(grids, "backface_fraction", path);
     auto vis = get_grid<openvdb::Int32Grid>(grids, "visibility", path);
+    std::vector<openvdb::Int32Grid::ConstAccessor> afree;
+    for (int g = 0; g < kFreeDistanceGrids; ++g)
+        afree.push_back(get_grid<openvdb::Int32Grid>(grids, "free_distance_" + std::to_string(g), path)->getConstAccessor());
     auto tv = get_grid<openvdb::Vec3SGrid>(grids, "tvec_v", path);
     auto ty = get_grid<openvdb::Vec3SGrid>(grids, "tvec_ycocg", path);
     openvdb::Vec3SGrid::Ptr sh[9];
@@ -278,6 +302,7 @@ ProbeVolume read_volume(const std::string& path) {
         p.offset = from_vdb(ao.getValue(c));
         p.backface = ab.getValue(c);
         p.visibility = std::uint32_t(avis.getValue(c));
+        for (int g = 0; g < kFreeDistanceGrids; ++g) unpack_free(afree[size_t(g)].getValue(c), g, p);
         p.t.v = from_vdb(atv.getValue(c));
         const auto y = aty.getValue(c);
         p.t.Y = y.x(), p.t.Co = y.y(), p.t.Cg = y.z();

@@ -55,7 +55,7 @@ TEST_CASE("no geometry, uniform sky L: E = pi L for every normal", "[bake][analy
     REQUIRE(v.probes.size() == 8);
     for (const Vec3d& n : kNormals)
         for (Basis b : {Basis::tvec_ahd, Basis::tvec_linear, Basis::tvec_geomerics, Basis::sh1_linear, Basis::sh2, Basis::zh3}) {
-            const Vec3f e = query_irradiance(v, {0.3, 0.6, 0.2}, n, b);
+            const Vec3f e = query_irradiance(v, {0.3, 0.6, 0.2}, n, b, in_air_lookup());
             CHECK(e.x == Approx(kPi * 0.5).epsilon(0.01));
             CHECK(e.y == Approx(kPi * 1.0).epsilon(0.01));
             CHECK(e.z == Approx(kPi * 2.0).epsilon(0.01));
@@ -79,7 +79,7 @@ TEST_CASE("probe above a diffuse plane under a uniform sky", "[bake][analytic]")
         const double c = n.y;
         const double exact = kPi * L * (1 + c) / 2 + kPi * rho * L * (1 - c) / 2;
         for (Basis b : {Basis::sh1_linear, Basis::tvec_linear, Basis::sh2}) {
-            const Vec3f e = query_irradiance(v, {0, 1, 0}, n, b);
+            const Vec3f e = query_irradiance(v, {0, 1, 0}, n, b, in_air_lookup());
             CHECK(e.y == Approx(exact).margin(tolerance(p, exact, 0.01)));
         }
         const ReferenceResult r = reference_irradiance(s, {0, 1, 0}, n, 20000, 3, 3);
@@ -131,7 +131,7 @@ TEST_CASE("point light of intensity I, no geometry: E = I max(cos, 0) / d^2", "[
     const Vec3d to = normalize(Vec3d{0, 3, 4});
     for (const Vec3d& n : kNormals) {
         const double c = std::max(0.0, dot(normalize(n), to));
-        const Vec3f e = query_irradiance(v, {0, 0, 0}, n, Basis::tvec_ahd);
+        const Vec3f e = query_irradiance(v, {0, 0, 0}, n, Basis::tvec_ahd, in_air_lookup());
         CHECK(e.x == Approx(50 * c / 25).margin(1e-5));
         CHECK(e.z == Approx(10 * c / 25).margin(1e-5));
         const ReferenceResult r = reference_irradiance(s, {0, 0, 0}, n, 256, 1, 1);
@@ -146,10 +146,10 @@ TEST_CASE("directional light E0, no geometry: E = E0 max(cos, 0)", "[bake][analy
     const Vec3d to = normalize(Vec3d{0, 1, 1});
     for (const Vec3d& n : kNormals) {
         const double c = std::max(0.0, dot(normalize(n), to));
-        for (Basis b : {Basis::tvec_ahd, Basis::tvec_seed}) CHECK(query_irradiance(v, {0, 0, 0}, n, b).y == Approx(3 * c).margin(1e-5));
+        for (Basis b : {Basis::tvec_ahd, Basis::tvec_seed}) CHECK(query_irradiance(v, {0, 0, 0}, n, b, in_air_lookup()).y == Approx(3 * c).margin(1e-5));
         // SH L1 linear's known error on a delta light: E0 (1/4 + cos/2), clamped.
         const double cs = dot(normalize(n), to);
-        CHECK(query_irradiance(v, {0, 0, 0}, n, Basis::sh1_linear).y == Approx(std::max(0.0, 3 * (0.25 + 0.5 * cs))).margin(1e-4));
+        CHECK(query_irradiance(v, {0, 0, 0}, n, Basis::sh1_linear, in_air_lookup()).y == Approx(std::max(0.0, 3 * (0.25 + 0.5 * cs))).margin(1e-4));
         CHECK(reference_irradiance(s, {0, 0, 0}, n, 256, 1, 1).E.y == Approx(3 * c).margin(1e-5));
     }
 }

@@ -42,7 +42,7 @@ int check_plane(double s, double t) {
     int checked = 0;
     for (const Vec3d n : {Vec3d{0, 1, 0}, Vec3d{1, 0, 0}, Vec3d{0, -1, 0}}) {
         const double exact = kPi * (1 + n.y) / 2 + kPi * 0.5 * (1 - n.y) / 2;
-        CHECK(query_irradiance(v, at, n, Basis::sh1_linear).y == Approx(exact).margin(4 * sigma + 0.01 * exact));
+        CHECK(query_irradiance(v, at, n, Basis::sh1_linear, in_air_lookup()).y == Approx(exact).margin(4 * sigma + 0.01 * exact));
         const ReferenceResult r = reference_irradiance(sc, at, n, 8192, 3, 2);
         CHECK(r.E.y == Approx(exact).margin(5 * r.std_error.y + 0.01 * exact));
         ++checked;
@@ -75,9 +75,9 @@ TEST_CASE("extremes: a sun of 1e5 W m^-2 over a plane", "[extremes]") {
     // Exact: facing the sun E0 (a 0.27 degree disc: cos = 1 - 1e-5); facing the plane, its radiance
     // 0.5 E0 / pi over the lower hemisphere gives 0.5 E0. SH L1 linear has its known error on the
     // (near-)delta sun, E0 (1/4 + c/2), plus the plane's exact 0.5 E0 (1 - c)/2: 0.75 E0 up, 0.25 E0 down.
-    CHECK(std::isfinite(query_irradiance(v, {0, 1, 0}, {0, 1, 0}, Basis::tvec_ahd).y));
-    CHECK(query_irradiance(v, {0, 1, 0}, {0, 1, 0}, Basis::sh1_linear).y == Approx(0.75e5).epsilon(0.03));
-    CHECK(query_irradiance(v, {0, 1, 0}, {0, -1, 0}, Basis::sh1_linear).y == Approx(0.25e5).epsilon(0.03));
+    CHECK(std::isfinite(query_irradiance(v, {0, 1, 0}, {0, 1, 0}, Basis::tvec_ahd, in_air_lookup()).y));
+    CHECK(query_irradiance(v, {0, 1, 0}, {0, 1, 0}, Basis::sh1_linear, in_air_lookup()).y == Approx(0.75e5).epsilon(0.03));
+    CHECK(query_irradiance(v, {0, 1, 0}, {0, -1, 0}, Basis::sh1_linear, in_air_lookup()).y == Approx(0.25e5).epsilon(0.03));
     CHECK(reference_irradiance(sc, {0, 1, 0}, {0, 1, 0}, 4096, 2, 1).E.y == Approx(1e5).epsilon(1e-3));
     CHECK(reference_irradiance(sc, {0, 1, 0}, {0, -1, 0}, 8192, 2, 1).E.y == Approx(0.5e5).epsilon(0.02));
 }
@@ -96,5 +96,5 @@ TEST_CASE("extremes: a black scene bakes to exact zeros", "[extremes]") {
         const Vec3f e = irradiance_rgb(Decode::ahd, p.t, Vec3f{0, 1, 0});
         REQUIRE((e.x == 0.0f && e.y == 0.0f && e.z == 0.0f));
     }
-    CHECK(query_irradiance(v, {2, 1.5, 2}, {0, 1, 0}, Basis::sh2).y == 0.0f);
+    CHECK(query_irradiance(v, {2, 1.5, 2}, {0, 1, 0}, Basis::sh2, in_air_lookup()).y == 0.0f);
 }

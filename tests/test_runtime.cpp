@@ -46,42 +46,48 @@ std::string exported(bool half, bool sh1) {
 
 } // namespace
 
-TEST_CASE("runtime: exported volume samples like tprobe query (float: to rounding)", "[runtime]") {
+TEST_CASE("runtime: exported volume samples like tprobe query, for every lookup option", "[runtime]") {
     const Aligned f(exported(false, true));
     rt::Volume vol;
     REQUIRE(vol.load(f.data, f.size) == rt::Status::ok);
     REQUIRE(vol.has_sh1());
     const ProbeVolume& v = cornell_volume();
     std::mt19937 g(4);
-    std::uniform_real_distribution<float> u(20, 530), un(-1, 1);
-    rt::SampleOptions plain;
+    std::uniform_real_distribution<float> u(-5, 560), un(-1, 1);
+    rt::SampleOptions plain, defaults, no_visibility;
     plain.normal_bias = 0;
     plain.backface_weight = false;
-    int compared = 0;
-    for (int i = 0; i < 2000; ++i) {
-        const float p[3] = {u(g), u(g), u(g)};
-        Vec3f n = normalize(Vec3f{un(g), un(g), un(g)});
-        const float nn[3] = {n.x, n.y, n.z};
-        float rgb[3];
-        const bool ok = vol.sample(p, nn, rgb, plain);
-        Vec3f q;
-        bool q_ok = true;
-        try {
-            q = query_irradiance(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), Basis::tvec_ahd);
-        } catch (const std::exception&) {
-            q_ok = false;
+    no_visibility.visibility = false;
+    int compared = 0, fallback = 0;
+    for (const rt::SampleOptions& o : {defaults, plain, no_visibility}) {
+        for (int i = 0; i < 2000; ++i) {
+            const float p[3] = {u(g), u(g), u(g)};
+            Vec3f n = normalize(Vec3f{un(g), un(g), un(g)});
+            const float nn[3] = {n.x, n.y, n.z};
+            float rgb[3];
+            const bool ok = vol.sample(p, nn, rgb, o);
+            Vec3f q;
+            bool q_ok = true;
+            try {
+                const Blend b = blend_at(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), o);
+                fallback += b.fallback;
+                q = evaluate(b, Basis::tvec_ahd, n);
+            } catch (const std::exception&) {
+                q_ok = false;
+            }
+            REQUIRE(ok == q_ok);
+            if (!ok) continue;
+            for (int c = 0; c < 3; ++c) REQUIRE(rgb[c] == Approx(q[c]).epsilon(1e-5).margin(1e-6));
+            rt::SampleOptions shopt = o;
+            shopt.use_sh1 = true;
+            vol.sample(p, nn, rgb, shopt);
+            const Vec3f qs = query_irradiance(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), Basis::sh1_linear, o);
+            for (int c = 0; c < 3; ++c) REQUIRE(rgb[c] == Approx(qs[c]).epsilon(1e-5).margin(1e-6));
+            ++compared;
         }
-        REQUIRE(ok == q_ok);
-        if (!ok) continue;
-        for (int c = 0; c < 3; ++c) REQUIRE(rgb[c] == Approx(q[c]).epsilon(1e-4).margin(1e-5));
-        rt::SampleOptions shopt = plain;
-        shopt.use_sh1 = true;
-        vol.sample(p, nn, rgb, shopt);
-        const Vec3f qs = query_irradiance(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), Basis::sh1_linear);
-        for (int c = 0; c < 3; ++c) REQUIRE(rgb[c] == Approx(qs[c]).epsilon(1e-4).margin(1e-5));
-        ++compared;
     }
-    CHECK(compared > 500);
+    CHECK(compared > 1500);
+    CHECK(fallback > 0); // points near the walls take the fallback path too
 }
 
 TEST_CASE("runtime: half precision stays within its documented error", "[runtime][half]") {
@@ -273,7 +279,7 @@ TEST_CASE("runtime: SSE and scalar corner weights are bit-identical", "[runtime]
     std::uniform_int_distribution<int> b(-100000, 100000);
     for (int i = 0; i < 20000; ++i) {
         const float h = std::exp2(float(int(g() % 20)) - 10.0f) * (1.0f + f(g));
-        const nanovdb::Coord base{b(g), b(g), b(g)};
+        const std::int32_t base[3] = {b(g), b(g), b(g)};
         const float tx = f(g), ty = f(g), tz = f(g);
         const tprobe::Vec3f n = tprobe::normalize(tprobe::Vec3f{u(g), u(g), u(g)});
         const tprobe::Vec3f p{(float(base[0]) + tx) * h, (float(base[1]) + ty) * h, (float(base[2]) + tz) * h};
@@ -281,15 +287,16 @@ TEST_CASE("runtime: SSE and scalar corner weights are bit-identical", "[runtime]
         rt::SampleOptions o;
         o.backface_weight = (i % 7) != 0;
         float a[8], c[8];
-        rt::detail::corner_weights_scalar(base, h, p, surface, n, tx, ty, tz, o, a);
+        tprobe::corner_weights(base, h, p, surface, n, tx, ty, tz, o, a);
         rt::detail::corner_weights_sse(base, h, p, surface, n, tx, ty, tz, o, c);
         REQUIRE(std::memcmp(a, c, sizeof a) == 0);
     }
     // The d2 = 0 corner (lookup exactly on a probe) takes the 1.0 branch in both.
     float a[8], c[8];
     const tprobe::Vec3f p{0, 0, 0}, n{0, 1, 0};
-    rt::detail::corner_weights_scalar(nanovdb::Coord(0), 1.0f, p, p - n * 0.25f, n, 0, 0, 0, rt::SampleOptions{}, a);
-    rt::detail::corner_weights_sse(nanovdb::Coord(0), 1.0f, p, p - n * 0.25f, n, 0, 0, 0, rt::SampleOptions{}, c);
+    const std::int32_t zero[3] = {0, 0, 0};
+    tprobe::corner_weights(zero, 1.0f, p, p - n * 0.25f, n, 0, 0, 0, rt::SampleOptions{}, a);
+    rt::detail::corner_weights_sse(zero, 1.0f, p, p - n * 0.25f, n, 0, 0, 0, rt::SampleOptions{}, c);
     CHECK(std::memcmp(a, c, sizeof a) == 0);
     CHECK(a[0] > 0);
 }

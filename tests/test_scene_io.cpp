@@ -135,7 +135,7 @@ TEST_CASE("environment map: plane under a bright upper hemisphere, importance sa
         const double c = n.y, exact = kPi * (1 + c) / 2 + kPi * 0.5 * (1 - c) / 2;
         const ReferenceResult r = reference_irradiance(s, {0, 1, 0}, n, 40000, 2, 9);
         CHECK(r.E.y == Approx(exact).margin(5 * r.std_error.y + 2e-3 * exact));
-        CHECK(query_irradiance(v, {0, 1, 0}, n, Basis::sh1_linear).y == Approx(exact).margin(4 * sigma + 0.01 * exact));
+        CHECK(query_irradiance(v, {0, 1, 0}, n, Basis::sh1_linear, in_air_lookup()).y == Approx(exact).margin(4 * sigma + 0.01 * exact));
     }
 }
 
@@ -151,12 +151,12 @@ TEST_CASE("spot light: inverse square inside the cone, smooth edge, dark outside
     const ProbeVolume v = bake(s, o, st);
     REQUIRE(v.probes.size() == 3);
     // Probe under the light: E = 8 / 4 facing up.
-    CHECK(query_irradiance(v, {0, 0, 0}, {0, 1, 0}, Basis::tvec_ahd).x == Approx(2.0).margin(1e-5));
+    CHECK(query_irradiance(v, {0, 0, 0}, {0, 1, 0}, Basis::tvec_ahd, in_air_lookup()).x == Approx(2.0).margin(1e-5));
     // (1, 0, 0): 26.6 degrees off axis, inside the smoothstep band; (2, 0, 0): 45 degrees, outside.
     const double cosang = 2 / std::sqrt(5.0), t = (cosang - std::cos(30 * kPi / 180)) / (std::cos(20 * kPi / 180) - std::cos(30 * kPi / 180));
     const double fall = t * t * (3 - 2 * t);
-    CHECK(query_irradiance(v, {1, 0, 0}, {0, 1, 0}, Basis::tvec_ahd).x == Approx(8 * fall / 5 * cosang).margin(1e-4));
-    CHECK(query_irradiance(v, {2, 0, 0}, {0, 1, 0}, Basis::tvec_ahd).x == 0.0f);
+    CHECK(query_irradiance(v, {1, 0, 0}, {0, 1, 0}, Basis::tvec_ahd, in_air_lookup()).x == Approx(8 * fall / 5 * cosang).margin(1e-4));
+    CHECK(query_irradiance(v, {2, 0, 0}, {0, 1, 0}, Basis::tvec_ahd, in_air_lookup()).x == 0.0f);
 }
 
 // Inputs that once broke the scene parser (found by fuzz/fuzz_scene.cpp): each must now give a

@@ -6,7 +6,10 @@
 #include "sh.hpp"
 #include "tvector.hpp"
 #include "vec3.hpp"
+#include "visibility.hpp"
 
+#include <array>
+#include <cmath>
 #include <cstdint>
 #include <map>
 #include <string>
@@ -33,12 +36,14 @@ struct NeighbourOffsets {
 
 struct ProbeRecord {
     std::int32_t i = 0, j = 0, k = 0;
-    Vec3f offset{};          // virtual offset from the nominal position (world units)
+    Vec3f offset{};          // virtual offset from the nominal position (world units), a multiple of h/4096
     bool valid = false;
     bool relocated = false;
     bool filled = false;     // invalid, payload dilated from valid neighbours by the denoiser
     float backface = 0;      // fraction of placement rays that hit a back face
     std::uint32_t visibility = 0;
+    // Free distance along each neighbour direction from the final position (visibility.hpp codes).
+    std::array<std::uint8_t, kFreeDirections> free{};
     TVectorf t{};            // (v, Y, Co, Cg): irradiance-ready means, W m^-2
     SHL2RGB<float> sh{};     // SH L2 RGB radiance coefficients; L1 is its first 4
     Vec3f zh3_zonal{};       // ZH3 zonal coefficient per channel (axis from the luma L1)
@@ -46,6 +51,22 @@ struct ProbeRecord {
     float var_seed = 0;      // the seed's T-only estimate (lower bound), divided by n
     std::uint32_t samples = 0, rejected = 0;
 };
+
+// The offset as stored for lookups: int16 multiples of spacing / 4096 (visibility.hpp). Placement
+// rounds offsets to this grid, so the code is exact.
+inline void offset_code(const Vec3f& offset, float h, std::int16_t out[3]) {
+    const float u = h * kOffsetUnit;
+    for (int c = 0; c < 3; ++c) {
+        const float q = std::nearbyint(offset[c] / u);
+        out[c] = std::int16_t(q > 32767.0f ? 32767.0f : q < -32767.0f ? -32767.0f : q);
+    }
+}
+inline Vec3f snap_offset(const Vec3f& offset, float h) {
+    std::int16_t c[3];
+    offset_code(offset, h, c);
+    const float u = h * kOffsetUnit;
+    return {float(c[0]) * u, float(c[1]) * u, float(c[2]) * u};
+}
 
 // A probe's random-stream key: a hash of its grid coordinate (seeded further by the bake seed).
 inline std::uint64_t probe_key(std::int32_t i, std::int32_t j, std::int32_t k) {

@@ -4,6 +4,7 @@
 #include "probe_volume.hpp"
 #include "scene.hpp"
 #include "tvector.hpp"
+#include "visibility.hpp"
 
 #include <cstdint>
 #include <string>
@@ -19,19 +20,24 @@ Basis parse_basis(const std::string& name); // throws naming the accepted names
 // Stored floats per probe for a representation (6 for the T-vector, 12 SH L1, 15 ZH3, 27 SH L2).
 int basis_floats(Basis b);
 
-// The probe payload blended over the 8 surrounding probes.
+// The probe payload blended by the lookup rule (visibility.hpp): the 8 probes around the point,
+// with trilinear, backface and visibility weights as options say.
 struct Blend {
     TVectorf t{};
     SHL2RGB<float> sh{};
     Vec3f zh3_zonal{};
-    float weight = 0; // sum of trilinear weights of the valid probes used (before renormalising)
+    float weight = 0; // sum of the normalised weights used (1 up to rounding)
     int probes = 0;
+    bool hidden = false, fallback = false; // LookupWeights' flags
 };
-// Trilinear over the probes around p, weights renormalised over the valid ones. Throws when none
-// of the 8 is valid.
-Blend blend_at(const ProbeVolume& vol, const Vec3d& p);
+// Runtime defaults (LookupOptions{}) for surface lookups as a renderer makes them; in_air_lookup()
+// for points in the air (compare's probe centres and midpoints): no normal bias, no backface
+// weight, the visibility test on.
+LookupOptions in_air_lookup();
+// Throws when no valid probe is around p, or p or n is not finite (n need not be unit).
+Blend blend_at(const ProbeVolume& vol, const Vec3d& p, const Vec3d& n, const LookupOptions& o);
 Vec3f evaluate(const Blend& b, Basis basis, const Vec3f& n);
-Vec3f query_irradiance(const ProbeVolume& vol, const Vec3d& p, const Vec3d& n, Basis basis);
+Vec3f query_irradiance(const ProbeVolume& vol, const Vec3d& p, const Vec3d& n, Basis basis, const LookupOptions& o);
 
 struct ReferenceResult {
     Vec3d E{};        // irradiance, W m^-2

@@ -16,6 +16,7 @@ struct RenderOptions {
     float probe_radius = 0.12f;  // in spacings
     std::uint32_t bounces = 4;
     std::uint64_t seed = 1;
+    rt::SampleOptions lookup{};  // how surfaces read the volume (the runtime's defaults)
 };
 
 Image render_probe_lit(const Scene& scene, const rt::Volume& vol, const Camera& cam, const RenderOptions& opt);

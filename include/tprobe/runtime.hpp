@@ -16,23 +16,28 @@
 //   version, type, size), every tree node offset, and the payload block. A truncated, corrupted or
 //   newer file gives a Status, never undefined behaviour. The caller keeps the bytes alive.
 // - sample() is const and allocation-free: any number of threads may sample one Volume.
-// - Irradiance is trilinear over the 8 probes around the point, with weights renormalised over the
-//   valid ones, optionally biased along the normal and weighted against probes behind the surface
-//   (DDGI's backface weight) to cut leaking; then decoded with the volume's convention.
+// - Irradiance is trilinear over the 8 probes around the point, biased along the normal, weighted
+//   against probes behind the surface (DDGI's backface weight) and by whether each probe can see
+//   the point (visibility.hpp: light does not cross walls), renormalised over the valid ones; then
+//   decoded with the volume's convention. `query` applies the same rule (visibility.hpp).
 //
-// Binary layout, version 1 (little-endian):
+// Binary layout, version 2 (little-endian):
 //   FileHeader (64 B): "TPROBENV", format version, header size, grid offset (32-aligned), grid
 //   size, FNV-1a 64 of the grid bytes, NanoVDB version, reserved.
 //   A NanoVDB UInt32 grid named "tprobe_probes": voxel (i,j,k) at world (i,j,k)*spacing holds
 //   record index + 1 (0 = no probe). Its one blind-data block is the payload: PayloadHeader (64 B)
 //   then probe_count records of record_stride bytes: uint32 flags (bit 0 valid), the T-vector
 //   (v.x, v.y, v.z, Y, Co, Cg) and, if present, SH L1 RGB (c0..c3, 12 scalars), as float32 or as
-//   IEEE half (values multiplied by `exposure` before conversion; divide after).
+//   IEEE half (values multiplied by `exposure` before conversion; divide after); then, at
+//   visibility_offset, the probe's visibility block (32 B): int16 offset[3] (final position minus
+//   nominal, in units of spacing / 4096) and the 26 free-distance codes (visibility.hpp).
+//   Version 1 files (no visibility block) are refused with Status::older_version: export again.
 #pragma once
 
 #include "half.hpp"
 #include "sh.hpp"
 #include "tvector.hpp"
+#include "visibility.hpp"
 
 #include <nanovdb/NanoVDB.h>
 #if defined(__SSE2__)
@@ -48,8 +53,8 @@
 namespace tprobe {
 namespace rt {
 
-constexpr std::uint32_t kFormatVersion = 1;
-constexpr std::uint32_t kPayloadVersion = 1;
+constexpr std::uint32_t kFormatVersion = 2;
+constexpr std::uint32_t kPayloadVersion = 2;
 
 enum class Status {
     ok,
@@ -62,7 +67,9 @@ enum class Status {
     bad_grid,         // not the NanoVDB grid this format expects
     bad_tree,         // a node offset points outside the grid
     bad_payload,      // the probe payload block is missing or inconsistent
+    older_version,    // an older layout (no visibility data): export the .vdb again
 };
+constexpr int kStatusCount = 11;
 
 inline const char* status_text(Status s) {
     switch (s) {
@@ -76,6 +83,7 @@ inline const char* status_text(Status s) {
     case Status::bad_grid: return "unexpected NanoVDB grid (magic, version, type or size)";
     case Status::bad_tree: return "corrupted NanoVDB tree (node offset out of range)";
     case Status::bad_payload: return "corrupted or missing probe payload";
+    case Status::older_version: return "volume in an older layout without visibility data: export it again from its .vdb";
     }
     return "unknown";
 }
@@ -93,7 +101,9 @@ struct FileHeader {
 static_assert(sizeof(FileHeader) == 64, "FileHeader layout");
 
 enum class Precision : std::uint32_t { f32 = 0, f16 = 1 };
-enum PayloadChannels : std::uint32_t { kTVector = 1u, kSH1 = 2u };
+constexpr int kPrecisionCount = 2;
+enum PayloadChannels : std::uint32_t { kTVector = 1u, kSH1 = 2u, kVisibility = 4u };
+constexpr std::uint32_t kVisibilityBlockBytes = 6 + kFreeDirections; // int16 offset[3], 26 codes
 
 struct PayloadHeader {
     char magic[4];              // "TPPL"
@@ -106,7 +116,8 @@ struct PayloadHeader {
     float spacing;              // world units between probes
     std::uint32_t record_stride;// bytes per record
     std::uint32_t sh1_offset;   // byte offset of SH L1 within a record (0 if absent)
-    std::uint32_t reserved[6];
+    std::uint32_t visibility_offset; // byte offset of the visibility block within a record (even)
+    std::uint32_t reserved[5];
 };
 static_assert(sizeof(PayloadHeader) == 64, "PayloadHeader layout");
 
@@ -116,13 +127,9 @@ inline std::uint64_t fnv1a64(const unsigned char* p, std::size_t n) {
     return h;
 }
 
-struct SampleOptions {
-    float normal_bias = 0.25f;  // move the lookup point this many spacings along the normal
-    bool backface_weight = true;// DDGI: weight probes behind the surface down
-    // DDGI adds 0.2; we keep it, and instead cut probes behind the surface's tangent plane to 1e-6
-    // of their weight: a probe on the far side of two-rooms' 0.1 m wall is 70x brighter than its
-    // neighbours, and the cosine term alone let it light the dark side (README).
-    float backface_floor = 0.2f;
+// normal_bias, backface_weight, backface_floor, visibility (visibility.hpp's LookupOptions, the
+// same rule `query` applies) and:
+struct SampleOptions : LookupOptions {
     int decode = -1;            // -1: the volume's convention; else a tprobe::Decode value
     bool use_sh1 = false;       // evaluate SH L1 (linear) instead of the T-vector, if present
 };
@@ -168,6 +175,7 @@ class Volume {
 
   private:
     bool read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>* sh) const;
+    bool view(std::uint32_t grid_value, std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) const;
     const GridT* grid_ = nullptr;
     const PayloadHeader* payload_ = nullptr;
     const unsigned char* records_ = nullptr;
@@ -247,32 +255,6 @@ template <typename GridT> bool validate_tree(const unsigned char* base, std::siz
 }
 
 
-// The 8 corner weights of a lookup: trilinear times, with o.backface_weight, DDGI's backface term
-// (Majercik et al. 2019: ((dot(dir, n) + 1)/2)^2 + floor, from the biased point p) and a hard cut
-// (x 1e-6) for probes behind the surface's tangent plane: without DDGI's depth moments nothing
-// else stops light from a probe on the far side of a thin wall. Corner c is base + (c&1, c>>1&1,
-// c>>2&1). The SSE version does the same operations in the same order on 4 corners at a time
-// (sqrt and division are correctly rounded either way), so both give identical bits (tested);
-// it exists because std::sqrt keeps errno semantics without -ffast-math and stays scalar.
-inline void corner_weights_scalar(const nanovdb::Coord& base, float h, const Vec3f& p, const Vec3f& surface, const Vec3f& n, float tx,
-                                  float ty, float tz, const SampleOptions& o, float w[8]) {
-    for (int c = 0; c < 8; ++c) {
-        const int dx = c & 1, dy = (c >> 1) & 1, dz = (c >> 2) & 1;
-        float wc = (dx ? tx : 1 - tx) * (dy ? ty : 1 - ty) * (dz ? tz : 1 - tz);
-        if (o.backface_weight) {
-            const Vec3f probe = Vec3f{float(base[0] + dx), float(base[1] + dy), float(base[2] + dz)} * h;
-            const Vec3f to = probe - p;
-            const float d2 = to.x * to.x + to.y * to.y + to.z * to.z; // within a cell of p: no overflow
-            const float c01 = d2 > 0 ? ((to.x * n.x + to.y * n.y + to.z * n.z) / std::sqrt(d2) + 1) * 0.5f : 1.0f;
-            const float cw = c01 > 0.0001f ? c01 : 0.0001f; // not std::fmax: without -ffast-math it is a libm call
-            wc *= cw * cw + o.backface_floor;
-            const Vec3f ps = probe - surface;
-            if (ps.x * n.x + ps.y * n.y + ps.z * n.z < 0) wc *= 1e-6f;
-        }
-        w[c] = wc;
-    }
-}
-
 #if defined(__SSE2__)
 // Four halves to floats, times `scale`: half_bits_to_float's rescale by 2^112 on 4 lanes (exact
 // for normals and subnormals; Inf/NaN keep the all-ones exponent), bit-identical to it (tested).
@@ -292,7 +274,10 @@ inline void half4_to_float_sse(const std::uint16_t* in, float scale, float* out)
     half4_to_float_sse(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(in)), scale, out);
 }
 
-inline void corner_weights_sse(const nanovdb::Coord& base, float h, const Vec3f& p, const Vec3f& surface, const Vec3f& n, float tx,
+// visibility.hpp's corner_weights on 4 corners at a time, the same operations in the same order
+// (sqrt and division are correctly rounded either way), so both give identical bits (tested); it
+// exists because std::sqrt keeps errno semantics without -ffast-math and stays scalar.
+inline void corner_weights_sse(const std::int32_t base[3], float h, const Vec3f& p, const Vec3f& surface, const Vec3f& n, float tx,
                                float ty, float tz, const SampleOptions& o, float w[8]) {
     const __m128 one = _mm_set1_ps(1.0f), zero = _mm_setzero_ps();
     const __m128 dxm = _mm_castsi128_ps(_mm_setr_epi32(0, -1, 0, -1)), dym = _mm_castsi128_ps(_mm_setr_epi32(0, 0, -1, -1));
@@ -342,6 +327,7 @@ inline Status Volume::load(const void* data, std::size_t size) {
     std::memcpy(&h, bytes, sizeof h);
     if (std::memcmp(h.magic, "TPROBENV", 8) != 0) return Status::bad_magic;
     if (h.version > kFormatVersion) return Status::newer_version;
+    if (h.version < kFormatVersion && h.version >= 1) return Status::older_version;
     if (h.version != kFormatVersion || h.header_size != sizeof(FileHeader) || h.grid_offset < sizeof(FileHeader) ||
         h.grid_offset % NANOVDB_DATA_ALIGNMENT != 0 || h.grid_size < sizeof(GridT) + sizeof(typename GridT::TreeType))
         return Status::bad_header;
@@ -366,14 +352,17 @@ inline Status Volume::load(const void* data, std::size_t size) {
     if (!detail::offset_in(meta_at, meta->mByteOffset, sizeof(PayloadHeader), gsize, pl_at, 4)) return Status::bad_payload;
     const unsigned char* pl = g + pl_at;
     const auto* ph = reinterpret_cast<const PayloadHeader*>(pl);
-    if (std::memcmp(ph->magic, "TPPL", 4) != 0 || ph->version != kPayloadVersion || !(ph->channels & kTVector) ||
+    if (std::memcmp(ph->magic, "TPPL", 4) != 0 || ph->version != kPayloadVersion || !(ph->channels & kTVector) || !(ph->channels & kVisibility) ||
         ph->precision > 1 || (ph->precision == 0 && ph->exposure != 1.0f) || ph->decode > 3 || !(ph->spacing > 0) || !std::isfinite(ph->spacing) || !(ph->exposure > 0) ||
         !std::isfinite(ph->exposure))
         return Status::bad_payload;
     const std::uint32_t scalar = ph->precision == 0 ? 4 : 2;
     const std::uint32_t need = 4 + 6 * scalar + ((ph->channels & kSH1) ? 12 * scalar : 0);
     if (ph->record_stride < need || ph->record_stride % 4 != 0 ||
-        ((ph->channels & kSH1) && (ph->sh1_offset < 4 + 6 * scalar || ph->sh1_offset + 12 * scalar > ph->record_stride)))
+        ((ph->channels & kSH1) && (ph->sh1_offset < 4 + 6 * scalar || ph->sh1_offset + 12 * scalar > ph->record_stride)) ||
+        ph->visibility_offset < 4 + 6 * scalar || ph->visibility_offset % 2 != 0 || ph->visibility_offset > ph->record_stride ||
+        ph->record_stride - ph->visibility_offset < kVisibilityBlockBytes ||
+        ((ph->channels & kSH1) && ph->visibility_offset < ph->sh1_offset + 12 * scalar && ph->visibility_offset + kVisibilityBlockBytes > ph->sh1_offset))
         return Status::bad_payload;
     if (std::uint64_t(ph->probe_count) * ph->record_stride > gsize ||
         !detail::in_range(g, gsize, pl + sizeof(PayloadHeader), std::size_t(ph->probe_count) * ph->record_stride))
@@ -448,34 +437,50 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
     } else {
         for (int c = 0; c < 8; ++c) index[c] = acc.getValue(base + nanovdb::Coord(c & 1, (c >> 1) & 1, (c >> 2) & 1));
     }
+    const std::int32_t b3[3] = {base[0], base[1], base[2]};
     float wc[8];
 #if defined(__SSE2__)
-    detail::corner_weights_sse(base, h, p, surface, n, tx, ty, tz, o, wc);
+    detail::corner_weights_sse(b3, h, p, surface, n, tx, ty, tz, o, wc);
 #else
-    detail::corner_weights_scalar(base, h, p, surface, n, tx, ty, tz, o, wc);
+    corner_weights(b3, h, p, surface, n, tx, ty, tz, o, wc);
 #endif
+    ProbeView views[8];
+    bool present[8];
+    for (int c = 0; c < 8; ++c)
+        present[c] = wc[c] > 0 && view(index[c], base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), views[c]);
+    auto find = [&](std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) {
+        return view(acc.getValue(nanovdb::Coord(i, j, k)), i, j, k, v);
+    };
+    LookupWeights lw;
+    if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, views, present, o, find, lw)) return false;
     TVectorf t{};
     SHL1RGB<float> sh{};
-    float wsum = 0;
-    for (int c = 0; c < 8; ++c) {
-        const float w = wc[c];
-        if (!(w > 0)) continue;
-        const std::uint32_t idx = index[c];
-        if (idx == 0) continue;
+    for (int k = 0; k < lw.count; ++k) {
         TVectorf pt;
         SHL1RGB<float> ps;
-        if (!read_record(idx - 1, pt, want_sh ? &ps : nullptr)) continue;
-        accumulate(t, pt, w);
+        if (!read_record(lw.id[k], pt, want_sh ? &ps : nullptr)) continue; // cannot happen: view() checked it
+        accumulate(t, pt, lw.w[k]);
         if (want_sh)
-            for (int k = 0; k < 4; ++k) sh.c[k] += ps.c[k] * w;
-        wsum += w;
+            for (int c = 0; c < 4; ++c) sh.c[c] += ps.c[c] * lw.w[k];
     }
-    if (!(wsum > 0)) return false;
-    const float inv = 1.0f / wsum;
     Vec3f e;
-    if (want_sh) e = sh_irradiance_linear(sh * inv, n);
-    else e = irradiance_rgb(Decode(o.decode >= 0 && o.decode <= 3 ? o.decode : int(payload_->decode)), scale(t, inv), n);
+    if (want_sh) e = sh_irradiance_linear(sh, n);
+    else e = irradiance_rgb(Decode(o.decode >= 0 && o.decode <= 3 ? o.decode : int(payload_->decode)), t, n);
     rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
+    return true;
+}
+
+inline bool Volume::view(std::uint32_t grid_value, std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) const {
+    if (grid_value == 0 || grid_value - 1 >= payload_->probe_count) return false;
+    const unsigned char* r = records_ + std::size_t(grid_value - 1) * payload_->record_stride;
+    std::uint32_t flags;
+    std::memcpy(&flags, r, 4);
+    if (!(flags & 1u)) return false;
+    std::int16_t off[3];
+    std::memcpy(off, r + payload_->visibility_offset, sizeof off);
+    v.id = grid_value - 1;
+    v.position = probe_position(i, j, k, off, payload_->spacing);
+    v.free = r + payload_->visibility_offset + sizeof off;
     return true;
 }
 
