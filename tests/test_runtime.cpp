@@ -149,13 +149,18 @@ TEST_CASE("runtime: corrupted files are rejected, forged ones never crash", "[ru
         const Aligned a(b);
         REQUIRE(vol.load(a.data, a.size) != rt::Status::ok);
     }
-    // Newer version.
+    // Newer version; the older layout without visibility data is refused with its own status.
     {
         std::string b = bytes;
-        const std::uint32_t v = 2;
+        const std::uint32_t v = rt::kFormatVersion + 1;
         std::memcpy(&b[8], &v, 4);
         const Aligned a(b);
         CHECK(vol.load(a.data, a.size) == rt::Status::newer_version);
+        const std::uint32_t old = 1;
+        std::memcpy(&b[8], &old, 4);
+        const Aligned o(b);
+        CHECK(vol.load(o.data, o.size) == rt::Status::older_version);
+        CHECK(std::string(rt::status_text(rt::Status::older_version)).find("export it again") != std::string::npos);
     }
     // Forged: corrupt the grid and then fix the checksum, so only structural checks stand guard.
     // The load may succeed or fail, but it and any sampling must stay inside the buffer (ASan).

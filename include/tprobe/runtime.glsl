@@ -17,7 +17,9 @@
 #define TPROBE_PL_EXPOSURE 24u
 #define TPROBE_PL_SPACING 28u
 #define TPROBE_PL_STRIDE 32u
+#define TPROBE_PL_VISIBILITY 40u
 #define TPROBE_PL_SIZE 64u
+#define TPROBE_VISIBLE_SHARE_FALLBACK 0.05
 
 uint tprobe_read_u32(pnanovdb_buf_t buf, pnanovdb_address_t a) { return pnanovdb_read_uint32(buf, a); }
 
@@ -62,9 +64,73 @@ float tprobe_decode_ratio(uint decode, vec3 u, vec3 N) {
     return 0.25 * (a + (1.0 - a) * (p + 1.0) * pow(q, p));
 }
 
+// Byte `byte` of a record (records are 4-byte aligned).
+uint tprobe_record_byte(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint byte) {
+    uint word = pnanovdb_read_uint32(buf, pnanovdb_address_offset(rec, byte & ~3u));
+    return (word >> (8u * (byte & 3u))) & 255u;
+}
+int tprobe_record_i16(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint byte) {
+    uint word = pnanovdb_read_uint32(buf, pnanovdb_address_offset(rec, byte & ~3u));
+    uint v = (byte & 2u) != 0u ? (word >> 16u) : (word & 65535u);
+    return int(v) - ((v & 32768u) != 0u ? 65536 : 0);
+}
+
+// visibility.hpp: 1 / free fraction for a code (0: no hit).
+float tprobe_free_inverse(uint code) {
+    if (code == 255u) return 0.0;
+    float c = code == 0u ? 0.5 : float(code);
+    return 32258.0 / (c * c);
+}
+int tprobe_free_direction(ivec3 o) {
+    int lin = (o.z + 1) * 9 + (o.y + 1) * 3 + (o.x + 1);
+    return lin < 13 ? lin : lin - 1;
+}
+// visibility.hpp's occlusion_ratio and visibility_weight; `vis` is the record's visibility block.
+float tprobe_visibility_weight(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint vis, vec3 d, float start, float end) {
+    vec3 a = abs(d);
+    ivec3 s = ivec3(d.x < 0.0 ? -1 : 1, d.y < 0.0 ? -1 : 1, d.z < 0.0 ? -1 : 1);
+    int o0 = 0, o1 = 1, o2 = 2, t;
+    if (a[o0] < a[o1]) { t = o0; o0 = o1; o1 = t; }
+    if (a[o1] < a[o2]) { t = o1; o1 = o2; o2 = t; }
+    if (a[o0] < a[o1]) { t = o0; o0 = o1; o1 = t; }
+    ivec3 f = ivec3(0);
+    f[o0] = s[o0];
+    int face = tprobe_free_direction(f);
+    f[o1] = s[o1];
+    int edge = tprobe_free_direction(f);
+    int corner = tprobe_free_direction(s);
+    uint codes = vis + 6u;
+    float rho = (a[o0] - a[o1]) * tprobe_free_inverse(tprobe_record_byte(buf, rec, codes + uint(face))) +
+                (a[o1] - a[o2]) * tprobe_free_inverse(tprobe_record_byte(buf, rec, codes + uint(edge))) +
+                a[o2] * tprobe_free_inverse(tprobe_record_byte(buf, rec, codes + uint(corner)));
+    if (!(rho > 1.0)) return 1.0;
+    float len = length(d);
+    float gap = len - len / rho;
+    if (gap <= start) return 1.0;
+    if (gap >= end) return 0.0;
+    float x = (gap - start) / (end - start);
+    return 1.0 - x * x * (3.0 - 2.0 * x);
+}
+// The record of the valid probe at ijk and its final position; false if none.
+bool tprobe_probe(pnanovdb_buf_t buf, pnanovdb_readaccessor_t acc, pnanovdb_address_t records, uint count, uint stride, uint vis,
+                  float h, ivec3 ijk, out pnanovdb_address_t rec, out vec3 position) {
+    pnanovdb_address_t va = pnanovdb_readaccessor_get_value_address(PNANOVDB_GRID_TYPE_UINT32, buf, acc, ijk);
+    uint idx = pnanovdb_read_uint32(buf, va);
+    rec = records;
+    position = vec3(0.0);
+    if (idx == 0u || idx > count) return false;
+    rec = pnanovdb_address_offset_product(records, stride, idx - 1u);
+    if ((tprobe_read_u32(buf, rec) & 1u) == 0u) return false;
+    vec3 off = vec3(tprobe_record_i16(buf, rec, vis), tprobe_record_i16(buf, rec, vis + 2u), tprobe_record_i16(buf, rec, vis + 4u));
+    position = vec3(ijk) * h + off * (h * (1.0 / 4096.0));
+    return true;
+}
+
 // RGB irradiance (W m^-2) at world position pos for unit normal n; black where no valid probe.
-// normal_bias in spacings (runtime.hpp default 0.25), backface_floor default 0.2.
-vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool backface_weight, float backface_floor) {
+// normal_bias in spacings (runtime.hpp default 0.25), backface_floor default 0.2; visibility (default
+// true) with visibility_start 0.02 and visibility_end 0.06 spacings (visibility.hpp).
+vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool backface_weight, float backface_floor, bool visibility,
+                   float visibility_start, float visibility_end) {
     pnanovdb_grid_handle_t grid;
     grid.address = pnanovdb_address_null();
     pnanovdb_address_t pl = tprobe_payload_address(buf, grid);
@@ -74,6 +140,7 @@ vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool
     float inv_exposure = 1.0 / tprobe_read_f32(buf, pnanovdb_address_offset(pl, TPROBE_PL_EXPOSURE));
     float h = tprobe_read_f32(buf, pnanovdb_address_offset(pl, TPROBE_PL_SPACING));
     uint stride = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_STRIDE));
+    uint vis = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_VISIBILITY));
     pnanovdb_address_t records = pnanovdb_address_offset(pl, TPROBE_PL_SIZE);
 
     pnanovdb_tree_handle_t tree = pnanovdb_grid_get_tree(buf, grid);
@@ -86,19 +153,18 @@ vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool
     vec3 f = floor(g);
     vec3 t = g - f;
     ivec3 base = ivec3(f);
-    float T[6] = float[6](0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    float wsum = 0.0;
+    vec3 seen = pos + n * (visibility_start * h); // visibility.hpp's visibility_point
+    // Sums of weight x T over the corners: plain (w0), visible (w1); then the fallback's.
+    float T0[6] = float[6](0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    float T1[6] = float[6](0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    float TF[6] = float[6](0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    float w0 = 0.0, w1 = 0.0, wf = 0.0;
     for (int c = 0; c < 8; ++c) {
         ivec3 d = ivec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
         vec3 s = mix(vec3(1.0) - t, t, vec3(d));
         float w = s.x * s.y * s.z;
         if (!(w > 0.0)) continue;
         ivec3 ijk = base + d;
-        pnanovdb_address_t va = pnanovdb_readaccessor_get_value_address(PNANOVDB_GRID_TYPE_UINT32, buf, acc, ijk);
-        uint idx = pnanovdb_read_uint32(buf, va);
-        if (idx == 0u || idx > count) continue;
-        pnanovdb_address_t rec = pnanovdb_address_offset_product(records, stride, idx - 1u);
-        if ((tprobe_read_u32(buf, rec) & 1u) == 0u) continue;
         if (backface_weight) { // runtime.hpp: DDGI's cosine term, and a cut behind the tangent plane
             vec3 probe = vec3(ijk) * h;
             vec3 to = probe - p;
@@ -108,11 +174,48 @@ vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool
             w *= cw * cw + backface_floor;
             if (dot(probe - pos, n) < 0.0) w *= 1e-6;
         }
-        for (uint k = 0u; k < 6u; ++k) T[k] += w * tprobe_record_scalar(buf, rec, k, prec, inv_exposure);
-        wsum += w;
+        pnanovdb_address_t rec;
+        vec3 position;
+        if (!tprobe_probe(buf, acc, records, count, stride, vis, h, ijk, rec, position)) continue;
+        float wv = visibility ? w * tprobe_visibility_weight(buf, rec, vis, (seen - position) / h, visibility_start, visibility_end) : w;
+        for (uint k = 0u; k < 6u; ++k) {
+            float x = tprobe_record_scalar(buf, rec, k, prec, inv_exposure);
+            T0[k] += w * x;
+            T1[k] += wv * x;
+        }
+        w0 += w;
+        w1 += wv;
     }
-    if (!(wsum > 0.0)) return vec3(0.0);
-    for (int k = 0; k < 6; ++k) T[k] /= wsum;
+    if (!(w0 > 0.0)) return vec3(0.0);
+    float share = w1 / w0;
+    float T[6];
+    if (!visibility || share >= TPROBE_VISIBLE_SHARE_FALLBACK) {
+        for (int k = 0; k < 6; ++k) T[k] = T1[k] / w1;
+    } else {
+        // visibility.hpp: the visible probes within two spacings of the point, by (1 - r^2/4)^2.
+        ivec3 sb = ivec3(floor(seen / h));
+        for (int z = -1; z <= 2; ++z)
+            for (int y = -1; y <= 2; ++y)
+                for (int x = -1; x <= 2; ++x) {
+                    pnanovdb_address_t rec;
+                    vec3 position;
+                    if (!tprobe_probe(buf, acc, records, count, stride, vis, h, sb + ivec3(x, y, z), rec, position)) continue;
+                    vec3 d = (seen - position) / h;
+                    float r2 = dot(d, d);
+                    if (!(r2 < 4.0)) continue;
+                    float fall = (1.0 - 0.25 * r2) * (1.0 - 0.25 * r2);
+                    float fw = fall * tprobe_visibility_weight(buf, rec, vis, d, visibility_start, visibility_end);
+                    if (!(fw > 0.0)) continue;
+                    for (uint k = 0u; k < 6u; ++k) TF[k] += fw * tprobe_record_scalar(buf, rec, k, prec, inv_exposure);
+                    wf += fw;
+                }
+        float alpha = share / TPROBE_VISIBLE_SHARE_FALLBACK;
+        for (int k = 0; k < 6; ++k) {
+            if (wf > 0.0) T[k] = (w1 > 0.0 ? alpha * T1[k] / w1 : 0.0) + (1.0 - alpha) * TF[k] / wf;
+            else if (w1 > 0.0) T[k] = T1[k] / w1;
+            else T[k] = T0[k] / w0; // nothing nearby sees the point: ignore visibility
+        }
+    }
     float Y = T[3];
     if (!(Y > 0.0)) return vec3(0.0);
     float ratio = tprobe_decode_ratio(decode, vec3(T[0], T[1], T[2]) / Y, n);

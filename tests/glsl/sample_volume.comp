@@ -15,5 +15,5 @@ void main() {
     uint i = gl_GlobalInvocationID.x;
     vec3 p = queries[2u * i].xyz, n = normalize(queries[2u * i + 1u].xyz);
     pnanovdb_buf_t buf;
-    results[i] = vec4(tprobe_sample(buf, p, n, 0.25, true, 0.2), 1.0);
+    results[i] = vec4(tprobe_sample(buf, p, n, 0.25, true, 0.2, true, 0.02, 0.06), 1.0);
 }
