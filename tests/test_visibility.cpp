@@ -1,0 +1,216 @@
+// Lookups' visibility test (visibility.hpp): its formulas against exact geometry, and the leak it
+// exists to stop, on a sealed two-room scene of the test's own, through query and the runtime
+// header, raw and denoised.
+#include "cli_helpers.hpp"
+
+#include <tprobe/bake.hpp>
+#include <tprobe/color.hpp>
+#include <tprobe/denoise.hpp>
+#include <tprobe/export.hpp>
+#include <tprobe/query.hpp>
+#include <tprobe/runtime.hpp>
+#include <tprobe/scene.hpp>
+#include <tprobe/visibility.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <random>
+#include <sstream>
+
+using namespace tprobe;
+
+namespace {
+
+// The codes a probe at the origin would trace against the plane dot(x, m) = c (c > 0, spacing 1).
+std::array<std::uint8_t, kFreeDirections> codes_for_plane(const Vec3f& m, float c) {
+    std::array<std::uint8_t, kFreeDirections> a = no_occluder();
+    for (int z = -1; z <= 1; ++z)
+        for (int y = -1; y <= 1; ++y)
+            for (int x = -1; x <= 1; ++x) {
+                if (!x && !y && !z) continue;
+                const Vec3f o{float(x), float(y), float(z)};
+                const float om = dot(o, m);
+                if (om > 0) a[size_t(free_direction(x, y, z))] = encode_free_fraction(c / om); // hit at s o, s = c / om
+            }
+    return a;
+}
+
+} // namespace
+
+TEST_CASE("visibility: free-fraction codes round-trip to 1.1% of a neighbour distance", "[visibility]") {
+    CHECK(encode_free_fraction(INFINITY) == kFreeNoHit);
+    CHECK(encode_free_fraction(std::nanf("")) == kFreeNoHit);
+    CHECK(encode_free_fraction(2.0f) == kFreeNoHit);
+    CHECK(encode_free_fraction(0.0f) == 0);
+    CHECK(encode_free_fraction(-1.0f) == 0);
+    CHECK(kFreeInverse.g[kFreeNoHit] == 0.0f);
+    CHECK(free_fraction(254) == Approx(2.0f));
+    for (float f = 0.01f; f < 1.99f; f += 0.0137f) {
+        const float back = free_fraction(encode_free_fraction(f));
+        // Half a step of c = 254 sqrt(f/2): df = 2 sqrt(2 f) / 254 / 2.
+        CHECK(std::fabs(back - f) <= std::sqrt(2 * f) / 254 + 1e-6f);
+    }
+}
+
+TEST_CASE("visibility: occlusion ratio is exact for a plane, continuous across cones, 1 at the probe's surface", "[visibility]") {
+    std::mt19937 g(21);
+    std::uniform_real_distribution<float> u(-1, 1), c01(0.2f, 1.5f);
+    int hidden = 0, visible = 0;
+    for (int i = 0; i < 3000; ++i) {
+        const Vec3f m = normalize(Vec3f{u(g), u(g), u(g)});
+        const float c = c01(g);
+        const auto codes = codes_for_plane(m, c);
+        const Vec3f d{u(g), u(g), u(g)};
+        const float rho = occlusion_ratio(codes.data(), d.x, d.y, d.z);
+        const float dm = dot(d, m);
+        // The plane through the three hit points of d's cone is the plane itself when all three
+        // rays hit it within reach; otherwise it is the plane through the ones that hit, parallel
+        // to the others (their 1/f is 0), or farther when a hit lies beyond kFreeRange.
+        bool all_hit = true;
+        for (int z = -1; z <= 1; ++z)
+            for (int y = -1; y <= 1; ++y)
+                for (int x = -1; x <= 1; ++x)
+                    if ((x || y || z) && (x == 0 || (x < 0) == (d.x < 0)) && (y == 0 || (y < 0) == (d.y < 0)) && (z == 0 || (z < 0) == (d.z < 0)))
+                        all_hit = all_hit && codes[size_t(free_direction(x, y, z))] != kFreeNoHit;
+        if (all_hit) {
+            // rho = dot(d, m) / c exactly, up to the codes' rounding (1.1% of each fraction).
+            CHECK(rho == Approx(std::max(0.0f, dm) / c).epsilon(0.03).margin(0.03 * length(d) / c));
+            if (dm > 1.1f * c) {
+                ++hidden;
+                CHECK(visibility_weight(codes.data(), d.x, d.y, d.z, 0.02f, 0.06f) < 1.0f);
+            }
+            if (dm < 0.9f * c) {
+                ++visible;
+                CHECK(visibility_weight(codes.data(), d.x, d.y, d.z, 0.02f, 0.06f) == 1.0f);
+            }
+        }
+        // Continuity: a tiny step changes rho by at most its Lipschitz bound.
+        const Vec3f e{1e-4f, -1e-4f, 1e-4f};
+        const float rho2 = occlusion_ratio(codes.data(), d.x + e.x, d.y + e.y, d.z + e.z);
+        float lip = 0;
+        for (auto code : codes) lip = std::max(lip, kFreeInverse.g[code]);
+        CHECK(std::fabs(rho2 - rho) <= 3 * 1e-4f * lip * 3 + 1e-6f);
+    }
+    CHECK(hidden > 20);
+    CHECK(visible > 5);
+    // No occluder: everything is visible; a wall at 0.5 along +x hides x > 0.5 exactly.
+    const auto none = no_occluder();
+    CHECK(occlusion_ratio(none.data(), 0.9f, -0.7f, 0.3f) == 0.0f);
+    const auto wall = codes_for_plane({1, 0, 0}, 0.5f);
+    CHECK(occlusion_ratio(wall.data(), 0.5f, 0.3f, -0.9f) == Approx(1.0f).epsilon(0.01));
+    CHECK(visibility_weight(wall.data(), 0.49f, 0.3f, -0.9f, 0.02f, 0.06f) == 1.0f);
+    CHECK(visibility_weight(wall.data(), 0.6f, 0.3f, -0.9f, 0.02f, 0.06f) == 0.0f);
+    CHECK(visibility_weight(wall.data(), -0.9f, 0.3f, -0.9f, 0.02f, 0.06f) == 1.0f);
+    // The fade is monotone and continuous between start and end.
+    float prev = 1.0f;
+    for (float x = 0.5f; x < 0.6f; x += 0.001f) {
+        const float w = visibility_weight(wall.data(), x, 0, 0, 0.02f, 0.06f);
+        CHECK(w <= prev);
+        CHECK(prev - w < 0.1f);
+        prev = w;
+    }
+}
+
+namespace {
+
+struct SealedRooms {
+    ProbeVolume raw, denoised;
+    std::string raw_bytes, denoised_bytes;
+};
+
+// A closed 2 x 1 x 1 box split at x = 1 by a wall `t` thick (10x thinner than the spacing), a
+// point light in room A (x < 1) only: room B gets no light at all.
+const SealedRooms& sealed_rooms() {
+    static const SealedRooms r = [] {
+        const double t = 0.025, h = 0.25;
+        std::ostringstream j;
+        j.precision(17);
+        j << R"({"materials": {"white": {"albedo": 0.7}},
+            "objects": [{"type": "box", "min": [0, 0, 0], "max": [2, 1, 1], "inside": true, "material": "white"},
+                        {"type": "box", "min": [)"
+          << 1 - t / 2 << R"(, 0, 0], "max": [)" << 1 + t / 2 << R"(, 1, 1], "material": "white"}],
+            "lights": [{"type": "point", "position": [0.4, 0.6, 0.5], "intensity": 1.0}],
+            "probes": {"spacing": )"
+          << h << R"(, "band": 1.0}, "bake": {"rays": 64, "bounces": 2, "seed": 3}})";
+        const Scene scene = parse_scene(j.str(), "sealed-rooms.json", "./");
+        SealedRooms s;
+        BakeStats st;
+        s.raw = bake(scene, resolve_options(scene, BakeOptions{}), st);
+        DenoiseStats ds;
+        s.denoised = denoise(s.raw, DenoiseOptions{}, ds);
+        ExportStats xs;
+        ExportOptions half;
+        half.half = true;
+        s.raw_bytes = export_nanovdb_bytes(s.raw, half, xs);
+        s.denoised_bytes = export_nanovdb_bytes(s.denoised, half, xs);
+        return s;
+    }();
+    return r;
+}
+
+struct Lookup {
+    Vec3d p, n;
+};
+
+// Lookups in room B at distance d (spacings) off the wall's face x = 1.0125.
+std::vector<Lookup> room_b_lookups(double d) {
+    const double face = 1.0125, x = face + d * 0.25;
+    std::vector<Lookup> out;
+    for (double z : {0.2, 0.37, 0.5, 0.63, 0.8}) {
+        out.push_back({{x, 0, z}, {0, 1, 0}});  // floor
+        out.push_back({{x, 1, z}, {0, -1, 0}}); // ceiling
+    }
+    for (double y : {0.2, 0.5, 0.8})
+        for (double z : {0.2, 0.5, 0.8}) {
+            out.push_back({{face, y, z}, {1, 0, 0}}); // the wall's dark face
+            for (const Vec3d n : {Vec3d{1, 0, 0}, Vec3d{-1, 0, 0}, Vec3d{0, 1, 0}, Vec3d{0, -1, 0}, Vec3d{0, 0, 1}, Vec3d{0, 0, -1}})
+                out.push_back({{x, y, z}, n}); // in the air
+        }
+    return out;
+}
+Lookup mirror(const Lookup& l) { return {{2 - l.p.x, l.p.y, l.p.z}, {-l.n.x, l.n.y, l.n.z}}; }
+
+double runtime_luma(const rt::Volume& v, const Lookup& l, const rt::SampleOptions& o) {
+    const float p[3] = {float(l.p.x), float(l.p.y), float(l.p.z)}, n[3] = {float(l.n.x), float(l.n.y), float(l.n.z)};
+    float rgb[3];
+    REQUIRE(v.sample(p, n, rgb, o));
+    return luma(Vec3f{rgb[0], rgb[1], rgb[2]});
+}
+
+} // namespace
+
+TEST_CASE("visibility: no light crosses a wall 10x thinner than the spacing (query and runtime, raw and denoised)", "[visibility][leak]") {
+    const SealedRooms& s = sealed_rooms();
+    rt::AlignedBytes raw_file(s.raw_bytes.data(), s.raw_bytes.size()), den_file(s.denoised_bytes.data(), s.denoised_bytes.size());
+    rt::Volume raw_rt, den_rt;
+    REQUIRE(raw_rt.load(raw_file.data(), raw_file.size()) == rt::Status::ok);
+    REQUIRE(den_rt.load(den_file.data(), den_file.size()) == rt::Status::ok);
+    const rt::SampleOptions on;
+    rt::SampleOptions off;
+    off.visibility = false;
+    double leak_off = 0, lit_off = 0;
+    int checked = 0;
+    for (double d : {0.01, 0.03, 0.05, 0.1, 0.25, 0.5, 0.75, 1.0}) {
+        for (const Lookup& l : room_b_lookups(d)) {
+            const Lookup m = mirror(l);
+            for (const ProbeVolume* v : {&s.raw, &s.denoised}) {
+                const double dark = luma(query_irradiance(*v, l.p, l.n, Basis::tvec_ahd, LookupOptions{}));
+                const double lit = luma(query_irradiance(*v, m.p, m.n, Basis::tvec_ahd, LookupOptions{}));
+                INFO("query at (" << l.p.x << ", " << l.p.y << ", " << l.p.z << ") normal (" << l.n.x << ", " << l.n.y << ", " << l.n.z << ")");
+                REQUIRE(lit > 0);
+                CHECK(dark <= 0.01 * lit);
+            }
+            for (const rt::Volume* v : {&raw_rt, &den_rt}) {
+                const double dark = runtime_luma(*v, l, on), lit = runtime_luma(*v, m, on);
+                INFO("runtime at (" << l.p.x << ", " << l.p.y << ", " << l.p.z << ") normal (" << l.n.x << ", " << l.n.y << ", " << l.n.z << ")");
+                REQUIRE(lit > 0);
+                CHECK(dark <= 0.01 * lit);
+            }
+            leak_off += runtime_luma(raw_rt, l, off), lit_off += runtime_luma(raw_rt, m, off);
+            ++checked;
+        }
+    }
+    CHECK(checked > 500);
+    // The same lookups without the test do leak: the scene shows what the test prevents.
+    CHECK(leak_off > 0.2 * lit_off);
+}
