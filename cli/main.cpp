@@ -583,7 +583,14 @@ int main(int argc, char** argv) {
                 if (json) print_rgb_json(basis_name(bases[i]), e, i + 1 == bases.size());
                 else std::printf("%-14s %.6g %.6g %.6g\n", basis_name(bases[i]), e.x, e.y, e.z);
             }
-            if (json) std::printf("}}\n");
+            const Blend blend = blend_at(vol, p, n, query_lookup);
+            const char* how = blend.hidden ? "hidden" : blend.fallback ? "fallback" : "cell";
+            if (json) std::printf("}, \"probes\": %d, \"lookup\": \"%s\"}\n", blend.probes, how);
+            else
+                std::printf("lookup         %d probes (%s)\n", blend.probes,
+                            blend.hidden    ? "hidden: no probe nearby sees the point, visibility ignored"
+                            : blend.fallback ? "fallback: the visible probes within two spacings blended in"
+                                             : "the cell's visible probes");
             return 0;
         }
         if (*ref_cmd) {

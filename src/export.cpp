@@ -94,7 +94,7 @@ std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& op
         std::int16_t off[3];
         offset_code(p->offset, ph.spacing, off);
         std::memcpy(rec + visibility_offset, off, sizeof off);
-        std::memcpy(rec + visibility_offset + sizeof off, p->free.data(), kFreeDirections);
+        std::memcpy(rec + visibility_offset + sizeof off, p->free.data(), kVisibilityDataBytes);
         rec += stride;
     }
     nanovdb::updateChecksum(*grid, nanovdb::ChecksumMode::Full);

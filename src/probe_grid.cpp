@@ -371,7 +371,7 @@ void compute_visibility(ProbeVolume& vol, const Tracer& tracer) {
         for (size_t n = r.begin(); n != r.end(); ++n) {
             ProbeRecord& p = vol.probes[n];
             p.visibility = 0;
-            p.free.fill(kFreeNoHit);
+            p.free = no_occluder();
             if (!p.valid) continue;
             const Vec3f a(vol.position(p));
             // The free distance along each neighbour direction, for lookups (visibility.hpp).
@@ -380,6 +380,11 @@ void compute_visibility(ProbeVolume& vol, const Tracer& tracer) {
                 const float reach = length(o) * float(vol.spacing);
                 const Hit hit = tracer.intersect(a, o / length(o), 0.0f, kFreeRange * reach);
                 p.free[size_t(b)] = hit.hit ? encode_free_fraction(hit.t / reach) : kFreeNoHit;
+                if (p.free[size_t(b)] == kFreeNoHit) continue;
+                const Vec3f facing = dot(hit.ng, o) > 0 ? -hit.ng : hit.ng; // towards the probe
+                const std::uint16_t m = encode_octahedral(facing);
+                p.free[size_t(kFreeDirections + 2 * b)] = std::uint8_t(m & 0xff);
+                p.free[size_t(kFreeDirections + 2 * b + 1)] = std::uint8_t(m >> 8);
             }
             // The segments to the neighbours' final positions, for the denoiser and compare.
             for (int b = 0; b < 26; ++b) {

@@ -140,14 +140,14 @@ void verify_checksum(const std::string& file, const std::string& path) {
 } // namespace
 
 namespace {
-constexpr int kFreeDistanceGrids = (kFreeDirections + 3) / 4;
+constexpr int kFreeDistanceGrids = (kVisibilityDataBytes + 3) / 4;
 std::int32_t pack_free(const ProbeRecord& p, int g) {
     std::uint32_t v = 0;
-    for (int b = 0; b < 4 && 4 * g + b < kFreeDirections; ++b) v |= std::uint32_t(p.free[size_t(4 * g + b)]) << (8 * b);
+    for (int b = 0; b < 4 && 4 * g + b < kVisibilityDataBytes; ++b) v |= std::uint32_t(p.free[size_t(4 * g + b)]) << (8 * b);
     return std::int32_t(v);
 }
 void unpack_free(std::int32_t packed, int g, ProbeRecord& p) {
-    for (int b = 0; b < 4 && 4 * g + b < kFreeDirections; ++b) p.free[size_t(4 * g + b)] = std::uint8_t(std::uint32_t(packed) >> (8 * b));
+    for (int b = 0; b < 4 && 4 * g + b < kVisibilityDataBytes; ++b) p.free[size_t(4 * g + b)] = std::uint8_t(std::uint32_t(packed) >> (8 * b));
 }
 } // namespace
 
@@ -163,7 +163,7 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
     openvdb::Int32Grid::Ptr freed[kFreeDistanceGrids];
     for (int g = 0; g < kFreeDistanceGrids; ++g)
         freed[g] = make_grid<openvdb::Int32Grid>("free_distance_" + std::to_string(g), xf,
-                                                 "4 free-distance codes (visibility.hpp), direction 4g + b in byte b");
+                                                 "bytes 4g .. 4g + 3 of the probe's visibility data (visibility.hpp), byte 4g + b in bits 8b");
     auto tv = make_grid<openvdb::Vec3SGrid>("tvec_v", xf, "W m^-2");
     auto ty = make_grid<openvdb::Vec3SGrid>("tvec_ycocg", xf, "W m^-2");
     openvdb::Vec3SGrid::Ptr sh[9];

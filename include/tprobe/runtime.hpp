@@ -29,8 +29,9 @@
 //   then probe_count records of record_stride bytes: uint32 flags (bit 0 valid), the T-vector
 //   (v.x, v.y, v.z, Y, Co, Cg) and, if present, SH L1 RGB (c0..c3, 12 scalars), as float32 or as
 //   IEEE half (values multiplied by `exposure` before conversion; divide after); then, at
-//   visibility_offset, the probe's visibility block (32 B): int16 offset[3] (final position minus
-//   nominal, in units of spacing / 4096) and the 26 free-distance codes (visibility.hpp).
+//   visibility_offset, the probe's visibility block (84 B): int16 offset[3] (final position minus
+//   nominal, in units of spacing / 4096), the 26 free-distance codes and the 26 hit normals
+//   (visibility.hpp).
 //   Version 1 files (no visibility block) are refused with Status::older_version: export again.
 #pragma once
 
@@ -103,7 +104,7 @@ static_assert(sizeof(FileHeader) == 64, "FileHeader layout");
 enum class Precision : std::uint32_t { f32 = 0, f16 = 1 };
 constexpr int kPrecisionCount = 2;
 enum PayloadChannels : std::uint32_t { kTVector = 1u, kSH1 = 2u, kVisibility = 4u };
-constexpr std::uint32_t kVisibilityBlockBytes = 6 + kFreeDirections; // int16 offset[3], 26 codes
+constexpr std::uint32_t kVisibilityBlockBytes = 6 + kVisibilityDataBytes; // int16 offset[3], visibility data
 
 struct PayloadHeader {
     char magic[4];              // "TPPL"

@@ -2,24 +2,28 @@
 // Header-only, standard C++ only: the C++ runtime (runtime.hpp), `query` and the denoiser use these
 // functions, and runtime.glsl repeats them line for line.
 //
-// Data per probe (traced at bake time from the probe's final position): along each of the 26
-// directions to its grid neighbours (offset o, |o| = 1, sqrt 2 or sqrt 3 spacings), the distance to
-// the first surface as a fraction f of |o| h, up to kFreeRange, in one byte (encode_free_fraction).
+// Data per probe (traced at bake time from the probe's final position, 78 bytes): along each of
+// the 26 directions o to its grid neighbours (|o| = 1, sqrt 2 or sqrt 3 spacings), the distance to
+// the first surface as a fraction f of |o| h, up to kFreeRange, in one byte (encode_free_fraction),
+// and that surface's normal m (facing the probe) in two (encode_octahedral).
 //
-// The test. The hit points along the 26 rays are the vertices of a closed surface around the probe
-// made of flat triangles: seen from the probe, each of the 48 cones spanned by one face, one edge
-// and one corner direction of the cube around it (the Kuhn/Freudenthal split of each cube face in
-// two) holds one triangle. A point at offset d (in spacings) from the probe is visible when it lies
-// inside that surface. Write c1 >= c2 >= c3 for |d|'s sorted components and F, E, D for the face,
-// edge and corner directions of its cone (the axis of c1; the axes of c1 and c2; all three, with
-// d's signs). d = (c1 - c2) oF + (c2 - c3) oE + c3 oD, so the ray through d meets the plane through
-// the three hit points fF oF, fE oE, fD oD at the fraction 1 / rho of d, with
-//     rho(d) = (c1 - c2) / fF + (c2 - c3) / fE + c3 / fD        (occlusion_ratio)
-// (solve s d = sum w_k f_k o_k with sum w_k = 1). rho is linear in d within a cone and continuous
-// across cones, needs no division, and is exact for any plane through the cone, including a wall
-// parallel to some of the directions (their 1/f is 0). The point is hidden by its gap beyond the
-// surface, |d| (1 - 1/rho) spacings, faded out smoothly between visibility_start and
-// visibility_end (DDGI's Chebyshev test plays this role with depth moments; Majercik et al. 2019).
+// The test. Each hit k defines a plane, dot(x, m_k) = f_k dot(o_k, m_k); a point at offset d (in
+// spacings) lies beyond it by the ratio rho_k(d) = dot(d, m_k) / (f_k dot(o_k, m_k)) (> 1: behind).
+// The 26 directions split the sphere into 48 cones, each spanned by one face, one edge and one
+// corner direction of the cube around the probe (the Kuhn split of each cube face in two). Write
+// c1 >= c2 >= c3 for |d|'s sorted components: d = (c1 - c2) oF + (c2 - c3) oE + c3 oD, and these
+// weights w_k (the piecewise-linear hat functions of the directions) say how close d lies to each
+// direction, and the nearest plane hit along d's cone counts:
+//     rho(d) = max_k min(1, w_k / (kPlaneFade c1)) max(rho_k(d), 0)   over the hits k of d's cone
+// (occlusion_ratio; 0 when none hit). The nearest plane is the right one for a single plane (a
+// wall, also when it is parallel to some directions: they miss and do not count), in a concave
+// corner (a floor meeting a wall: the point is in front of both, so nothing is cut off), and for a
+// thin wall standing on a floor (behind one plane is hidden, whatever the other says). Near a
+// convex edge the extended plane of one face may hide a few points beside it (never a leak). Each
+// plane fades out over a thin band at the edge of its direction's star, so rho is continuous.
+// The point is hidden by its gap beyond the surface, |d| (1 - 1/rho) spacings, faded
+// out smoothly between visibility_start and visibility_end (DDGI's Chebyshev test plays this role
+// with depth moments; Majercik et al. 2019).
 //
 // A lookup blends the 8 corner probes of its cell with trilinear x backface x visibility weights.
 // Visibility is tested at the lookup point itself (lifted visibility_start spacings along n), not at
@@ -42,6 +46,7 @@ constexpr float kFreeRange = 2.0f;        // rays are traced to 2 neighbour dist
 constexpr std::uint8_t kFreeNoHit = 255;  // nothing within kFreeRange
 constexpr float kOffsetUnit = 1.0f / 4096; // probe offsets are stored as int16 multiples of h/4096
 constexpr float kVisibleShareFallback = 0.05f;
+constexpr float kPlaneFade = 0.05f; // a hit's plane fades over this share of the weights at its star's edge
 
 // Direction index of the neighbour offset (x, y, z) in {-1, 0, 1}^3 \ {0}: x fastest, the centre
 // skipped (probe_volume.hpp's NeighbourOffsets order).
@@ -72,27 +77,68 @@ struct FreeInverseTable {
 inline constexpr FreeInverseTable kFreeInverse{};
 inline float free_fraction(std::uint8_t c) { return c == kFreeNoHit ? INFINITY : 1.0f / kFreeInverse.g[c]; }
 
-// rho(d) above; d in spacings from the probe. rho <= 1: inside the surface.
-inline float occlusion_ratio(const std::uint8_t free[kFreeDirections], float dx, float dy, float dz) {
+// The surface's normal at each hit, facing the probe, in 16 bits: octahedral (Cigolle et al.,
+// "A Survey of Efficient Representations for Independent Unit Vectors", JCGT 2014), 8 bits per
+// coordinate (under a degree of error). Decoded without normalising: rho_k below is scale-free.
+inline std::uint16_t encode_octahedral(const Vec3f& n) {
+    const float s = std::fabs(n.x) + std::fabs(n.y) + std::fabs(n.z);
+    float u = s > 0 ? n.x / s : 0, v = s > 0 ? n.y / s : 0;
+    if (n.z < 0) {
+        const float fu = (1 - std::fabs(v)) * (u >= 0 ? 1.0f : -1.0f), fv = (1 - std::fabs(u)) * (v >= 0 ? 1.0f : -1.0f);
+        u = fu, v = fv;
+    }
+    auto q = [](float x) {
+        const float c = std::floor((x * 0.5f + 0.5f) * 255.0f + 0.5f);
+        return std::uint16_t(c < 0 ? 0 : c > 255 ? 255 : c);
+    };
+    return std::uint16_t(q(u) | (q(v) << 8));
+}
+inline Vec3f decode_octahedral(std::uint8_t lo, std::uint8_t hi) {
+    float u = float(lo) * (2.0f / 255.0f) - 1.0f, v = float(hi) * (2.0f / 255.0f) - 1.0f;
+    const float z = 1.0f - std::fabs(u) - std::fabs(v);
+    if (z < 0) {
+        const float fu = (1 - std::fabs(v)) * (u >= 0 ? 1.0f : -1.0f), fv = (1 - std::fabs(u)) * (v >= 0 ? 1.0f : -1.0f);
+        u = fu, v = fv;
+    }
+    return {u, v, z};
+}
+
+// A probe's visibility data: the 26 distance codes, then the 26 normals (little-endian uint16).
+constexpr int kVisibilityDataBytes = 3 * kFreeDirections;
+
+// rho(d) above; d in spacings from the probe. rho <= 1: in front of the surface.
+inline float occlusion_ratio(const std::uint8_t data[kVisibilityDataBytes], float dx, float dy, float dz) {
     const float a[3] = {std::fabs(dx), std::fabs(dy), std::fabs(dz)};
     const int s[3] = {dx < 0 ? -1 : 1, dy < 0 ? -1 : 1, dz < 0 ? -1 : 1};
     int o0 = 0, o1 = 1, o2 = 2, t;
     if (a[o0] < a[o1]) t = o0, o0 = o1, o1 = t;
     if (a[o1] < a[o2]) t = o1, o1 = o2, o2 = t;
     if (a[o0] < a[o1]) t = o0, o0 = o1, o1 = t;
-    int f[3] = {0, 0, 0};
-    f[o0] = s[o0];
-    const int face = free_direction(f[0], f[1], f[2]);
-    f[o1] = s[o1];
-    const int edge = free_direction(f[0], f[1], f[2]);
-    const int corner = free_direction(s[0], s[1], s[2]);
-    return (a[o0] - a[o1]) * kFreeInverse.g[free[face]] + (a[o1] - a[o2]) * kFreeInverse.g[free[edge]] +
-           a[o2] * kFreeInverse.g[free[corner]];
+    // The cone's face, edge and corner directions and their weights.
+    int dir[3][3] = {{0, 0, 0}, {0, 0, 0}, {s[0], s[1], s[2]}};
+    dir[0][o0] = dir[1][o0] = s[o0];
+    dir[1][o1] = s[o1];
+    const float b[3] = {a[o0] - a[o1], a[o1] - a[o2], a[o2]};
+    const float band = kPlaneFade * a[o0];
+    float rho = 0;
+    for (int k = 0; k < 3; ++k) {
+        const int idx = free_direction(dir[k][0], dir[k][1], dir[k][2]);
+        const std::uint8_t code = data[idx];
+        if (code == kFreeNoHit || !(b[k] > 0)) continue;
+        const Vec3f m = decode_octahedral(data[kFreeDirections + 2 * idx], data[kFreeDirections + 2 * idx + 1]);
+        const float om = float(dir[k][0]) * m.x + float(dir[k][1]) * m.y + float(dir[k][2]) * m.z;
+        // A grazing hit's plane is ill-conditioned along o: cap its slant at about 84 degrees.
+        const float lim = -0.1f * (std::fabs(m.x) + std::fabs(m.y) + std::fabs(m.z));
+        float rk = kFreeInverse.g[code] * (dx * m.x + dy * m.y + dz * m.z) / (om < lim ? om : lim);
+        if (b[k] < band) rk *= b[k] / band; // fades out at the edge of its direction's star
+        rho = rk > rho ? rk : rho;
+    }
+    return rho;
 }
 
 // 1 where the point at d (spacings) is visible from the probe, 0 where it is more than `end`
 // spacings behind the probe's surface, smooth (C1) in between.
-inline float visibility_weight(const std::uint8_t free[kFreeDirections], float dx, float dy, float dz, float start, float end) {
+inline float visibility_weight(const std::uint8_t free[kVisibilityDataBytes], float dx, float dy, float dz, float start, float end) {
     const float rho = occlusion_ratio(free, dx, dy, dz);
     if (!(rho > 1.0f)) return 1.0f;
     const float len = std::sqrt(dx * dx + dy * dy + dz * dz);
