@@ -14,6 +14,8 @@
 
 #include <catch2/catch.hpp>
 
+#include <cstdio>
+#include <cstdlib>
 #include <random>
 #include <sstream>
 
@@ -228,4 +230,115 @@ TEST_CASE("visibility: no light crosses a wall 10x thinner than the spacing (que
     CHECK(checked > 500);
     // The same lookups without the test do leak: the scene shows what the test prevents.
     CHECK(leak_off > 0.2 * lit_off);
+}
+
+namespace {
+
+struct Line {
+    const char* name;
+    Vec3d from, to, n;
+    bool evenly_lit; // the reference varies smoothly at the probe spacing: its shape is checked too
+};
+
+// Luma along a line at 1 mm steps (scene units per mm given) through the runtime header.
+std::vector<double> profile(const rt::Volume& v, const Line& l, double unit_per_mm, const rt::SampleOptions& o) {
+    const double len = length(l.to - l.from);
+    const int steps = int(len / unit_per_mm);
+    std::vector<double> out;
+    for (int s = 0; s <= steps; ++s) {
+        const Vec3d p = l.from + (l.to - l.from) * (double(s) / steps);
+        const float pf[3] = {float(p.x), float(p.y), float(p.z)}, nf[3] = {float(l.n.x), float(l.n.y), float(l.n.z)};
+        float rgb[3];
+        if (!v.sample(pf, nf, rgb, o)) return {};
+        out.push_back(luma(Vec3f{rgb[0], rgb[1], rgb[2]}));
+    }
+    return out;
+}
+
+double largest_step(const std::vector<double>& e) {
+    double worst = 0;
+    for (size_t k = 1; k < e.size(); ++k) {
+        const double mid = 0.5 * (e[k] + e[k - 1]);
+        if (mid > 0) worst = std::max(worst, std::fabs(e[k] - e[k - 1]) / mid);
+    }
+    return worst;
+}
+
+struct ContinuityCase {
+    const char* scene;
+    double unit_per_mm;
+    std::vector<Line> lines;
+};
+
+const std::vector<ContinuityCase>& continuity_cases() {
+    static const std::vector<ContinuityCase> c{
+        {"scenes/cornell-box/cornell-box.json", 1.0,
+         {{"back wall", {60, 300, 559.2}, {500, 300, 559.2}, {0, 0, -1}, false},
+          {"red wall", {552.5, 400, 60}, {552.5, 400, 500}, {-1, 0, 0}, true},
+          {"green wall", {0, 400, 60}, {0, 400, 500}, {1, 0, 0}, false},
+          {"ceiling back", {60, 548.8, 520}, {500, 548.8, 520}, {0, -1, 0}, false}}},
+        {"scenes/two-rooms/two-rooms.json", 0.001,
+         {{"room A floor", {0.5, 0, 2.0}, {3.5, 0, 2.0}, {0, 1, 0}, true},
+          {"room A north wall", {0.5, 1.5, 4.0}, {3.0, 1.5, 4.0}, {0, 0, -1}, true},
+          {"room A ceiling", {0.5, 3.0, 3.0}, {3.5, 3.0, 3.0}, {0, -1, 0}, false},
+          {"room B floor along the wall", {4.2, 0, 0.3}, {4.2, 0, 2.6}, {0, 1, 0}, false},
+          {"room B east wall", {8.1, 1.0, 0.3}, {8.1, 1.0, 3.7}, {-1, 0, 0}, false}}},
+    };
+    return c;
+}
+
+} // namespace
+
+// At 1024 rays per probe, so that what is measured is the lookup, not probe noise.
+TEST_CASE("visibility: lookups along flat walls and floors have no step above 1% at 1 mm and follow the reference's shape", "[visibility][continuity]") {
+    for (const ContinuityCase& c : continuity_cases()) {
+        const Scene scene = load_scene(tprobe_test::source_path(c.scene));
+        BakeOptions bo;
+        bo.rays = 1024;
+        bo = resolve_options(scene, bo);
+        BakeStats st;
+        const ProbeVolume vol = bake(scene, bo, st);
+        ExportStats xs;
+        const std::string bytes = export_nanovdb_bytes(vol, ExportOptions{}, xs);
+        rt::AlignedBytes file(bytes.data(), bytes.size());
+        rt::Volume v;
+        REQUIRE(v.load(file.data(), file.size()) == rt::Status::ok);
+        for (const Line& l : c.lines) {
+            const std::vector<double> e = profile(v, l, c.unit_per_mm, rt::SampleOptions{});
+            INFO(c.scene << ": " << l.name);
+            REQUIRE(e.size() > 300);
+            const double worst = largest_step(e);
+            rt::SampleOptions novis;
+            novis.visibility = false;
+            WARN(c.scene << " " << l.name << ": largest step between 1 mm lookups " << worst * 100 << "% (visibility off "
+                         << largest_step(profile(v, l, c.unit_per_mm, novis)) * 100 << "%)");
+            CHECK(worst <= 0.01);
+            if (!l.evenly_lit) continue;
+            // The shape along the line follows the reference's: both divided by their means, at
+            // 12 points (a probe-spaced pattern would show as a ripple the reference lacks).
+            const int points = 12;
+            std::vector<double> est, ref;
+            double mest = 0, mref = 0;
+            for (int k = 0; k < points; ++k) {
+                const size_t at = size_t(double(k) / (points - 1) * double(e.size() - 1));
+                const Vec3d p = l.from + (l.to - l.from) * (double(at) / double(e.size() - 1));
+                est.push_back(e[at]);
+                ref.push_back(luma(reference_irradiance(scene, p, l.n, 16384, bo.bounces, 7 + std::uint64_t(k)).E));
+                mest += est.back() / points, mref += ref.back() / points;
+            }
+            double shape = 0;
+            std::ostringstream both;
+            for (int k = 0; k < points; ++k) {
+                shape = std::max(shape, std::fabs(est[size_t(k)] / mest - ref[size_t(k)] / mref));
+                both << " " << est[size_t(k)] / mest << "/" << ref[size_t(k)] / mref;
+            }
+            WARN(c.scene << " " << l.name << ": shape against the reference " << shape << ":" << both.str());
+            CHECK(shape <= 0.05);
+            if (std::getenv("TPROBE_DUMP_PROFILES")) {
+                FILE* f = std::fopen((std::string("/tmp/profile-") + l.name + ".txt").c_str(), "w");
+                for (double x : e) std::fprintf(f, "%.6g\n", x);
+                std::fclose(f);
+            }
+        }
+    }
 }

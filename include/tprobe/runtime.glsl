@@ -85,7 +85,18 @@ int tprobe_free_direction(ivec3 o) {
     int lin = (o.z + 1) * 9 + (o.y + 1) * 3 + (o.x + 1);
     return lin < 13 ? lin : lin - 1;
 }
-// visibility.hpp's occlusion_ratio and visibility_weight; `vis` is the record's visibility block.
+vec3 tprobe_decode_octahedral(uint lo, uint hi) { // visibility.hpp: not normalised
+    float u = float(lo) * (2.0 / 255.0) - 1.0, v = float(hi) * (2.0 / 255.0) - 1.0;
+    float z = 1.0 - abs(u) - abs(v);
+    if (z < 0.0) {
+        float fu = (1.0 - abs(v)) * (u >= 0.0 ? 1.0 : -1.0), fv = (1.0 - abs(u)) * (v >= 0.0 ? 1.0 : -1.0);
+        u = fu;
+        v = fv;
+    }
+    return vec3(u, v, z);
+}
+// visibility.hpp's occlusion_ratio and visibility_weight; `vis` is the record's visibility block
+// (int16 offset[3], 26 distance codes, 26 normals).
 float tprobe_visibility_weight(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint vis, vec3 d, float start, float end) {
     vec3 a = abs(d);
     ivec3 s = ivec3(d.x < 0.0 ? -1 : 1, d.y < 0.0 ? -1 : 1, d.z < 0.0 ? -1 : 1);
@@ -93,16 +104,26 @@ float tprobe_visibility_weight(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint 
     if (a[o0] < a[o1]) { t = o0; o0 = o1; o1 = t; }
     if (a[o1] < a[o2]) { t = o1; o1 = o2; o2 = t; }
     if (a[o0] < a[o1]) { t = o0; o0 = o1; o1 = t; }
-    ivec3 f = ivec3(0);
-    f[o0] = s[o0];
-    int face = tprobe_free_direction(f);
-    f[o1] = s[o1];
-    int edge = tprobe_free_direction(f);
-    int corner = tprobe_free_direction(s);
-    uint codes = vis + 6u;
-    float rho = (a[o0] - a[o1]) * tprobe_free_inverse(tprobe_record_byte(buf, rec, codes + uint(face))) +
-                (a[o1] - a[o2]) * tprobe_free_inverse(tprobe_record_byte(buf, rec, codes + uint(edge))) +
-                a[o2] * tprobe_free_inverse(tprobe_record_byte(buf, rec, codes + uint(corner)));
+    ivec3 dirs[3];
+    dirs[0] = ivec3(0);
+    dirs[0][o0] = s[o0];
+    dirs[1] = dirs[0];
+    dirs[1][o1] = s[o1];
+    dirs[2] = s;
+    float b[3] = float[3](a[o0] - a[o1], a[o1] - a[o2], a[o2]);
+    float band = 0.05 * a[o0]; // kPlaneFade
+    float rho = 0.0;
+    for (int k = 0; k < 3; ++k) {
+        uint idx = uint(tprobe_free_direction(dirs[k]));
+        uint code = tprobe_record_byte(buf, rec, vis + 6u + idx);
+        if (code == 255u || !(b[k] > 0.0)) continue;
+        vec3 m = tprobe_decode_octahedral(tprobe_record_byte(buf, rec, vis + 32u + 2u * idx), tprobe_record_byte(buf, rec, vis + 33u + 2u * idx));
+        float om = dot(vec3(dirs[k]), m);
+        float lim = -0.1 * (abs(m.x) + abs(m.y) + abs(m.z));
+        float rk = tprobe_free_inverse(code) * dot(d, m) / min(om, lim);
+        if (b[k] < band) rk *= b[k] / band;
+        rho = max(rho, rk);
+    }
     if (!(rho > 1.0)) return 1.0;
     float len = length(d);
     float gap = len - len / rho;
