@@ -1,8 +1,14 @@
 // Nanoseconds per runtime sample() for the T-vector and for SH L1 in the same run (one thread,
 // random points inside the volume's probes and random normals), and bytes per probe of each export.
-//   bench_runtime VOLUME.vdb [--samples N]
+//   bench_runtime VOLUME.vdb [--samples N] [--scene SCENE.json]
+// With --scene, a second set of lookups is timed as a renderer makes them: points on surfaces
+// (where random rays from valid probes first hit a front face, with that face's normal) and
+// points in the air (a random fraction of the way along those rays, random normals).
 #include <tprobe/export.hpp>
+#include <tprobe/query.hpp>
 #include <tprobe/runtime.hpp>
+#include <tprobe/scene.hpp>
+#include <tprobe/tracer.hpp>
 #include <tprobe/volume_io.hpp>
 
 #include <algorithm>
@@ -37,8 +43,11 @@ int main(int argc, char** argv) {
         return 2;
     }
     size_t n = 2000000;
-    for (int i = 2; i + 1 < argc; i += 2)
+    std::string scene_path;
+    for (int i = 2; i + 1 < argc; i += 2) {
         if (!std::strcmp(argv[i], "--samples")) n = std::stoul(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--scene")) scene_path = argv[i + 1];
+    }
     try {
         const ProbeVolume vol = read_volume(argv[1]);
         ExportOptions t_only, with_sh;
@@ -80,18 +89,64 @@ int main(int argc, char** argv) {
             if (sink == 12345.678f) std::printf(" ");
             return median(runs);
         };
-        rt::SampleOptions tv, sh, plain;
+        rt::SampleOptions tv, sh, plain, novis;
         sh.use_sh1 = true;
         plain.backface_weight = false; // the cost breakdown: trilinear blend and decode only
-        const double ns_t = time_ns(a.vol, tv), ns_s = time_ns(b.vol, sh), ns_h = time_ns(c.vol, tv), ns_p = time_ns(a.vol, plain);
+        novis.visibility = false;
+        const double ns_t = time_ns(a.vol, tv), ns_s = time_ns(b.vol, sh), ns_h = time_ns(c.vol, tv), ns_p = time_ns(a.vol, plain),
+                     ns_n = time_ns(a.vol, novis);
+        // How many of these lookups needed the visibility fallback, or found no probe that sees
+        // the point (random points inside walls and blocks).
+        int fallback = 0, hidden = 0;
+        for (size_t i = 0; i < 4096; ++i) {
+            try {
+                const Blend bl = blend_at(vol, Vec3d{pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]}, Vec3d{nrm[3 * i], nrm[3 * i + 1], nrm[3 * i + 2]},
+                                          LookupOptions{});
+                fallback += bl.fallback, hidden += bl.hidden;
+            } catch (const std::exception&) {
+            }
+        }
         std::printf("volume %s: %llu probes\n", argv[1], (unsigned long long)s1.probes);
         std::printf("T-vector float: %.1f ns/sample, %.1f bytes/probe (payload %.1f)\n", ns_t, double(s1.bytes) / s1.probes,
                     double(s1.payload_bytes) / s1.probes);
         std::printf("T-vector half:  %.1f ns/sample, %.1f bytes/probe (payload %.1f)\n", ns_h, double(s3.bytes) / s3.probes,
                     double(s3.payload_bytes) / s3.probes);
         std::printf("T-vector float without backface weights (breakdown only): %.1f ns/sample\n", ns_p);
+        std::printf("T-vector float without the visibility test (breakdown only): %.1f ns/sample\n", ns_n);
+        std::printf("lookups through the visibility fallback: %.1f%%; seen by no probe nearby (inside geometry): %.1f%%\n",
+                    100.0 * fallback / 4096, 100.0 * hidden / 4096);
         std::printf("SH L1 float:    %.1f ns/sample, %.1f bytes/probe (payload %.1f, T-vector included)\n", ns_s,
                     double(s2.bytes) / s2.probes, double(s2.payload_bytes) / s2.probes);
+        if (!scene_path.empty()) {
+            const Scene scene = load_scene(scene_path);
+            const Tracer tracer(scene);
+            pts.clear(), nrm.clear();
+            while (pts.size() < 3 * 4096) {
+                const ProbeRecord& p = *valid[g() % valid.size()];
+                const Vec3f o(vol.position(p)), d = normalize(Vec3f{u(g), u(g), u(g)});
+                const Hit hit = tracer.intersect(o, d, 0.0f, float(2 * vol.spacing));
+                if (!hit.hit || !hit.front) continue;
+                const Vec3f at = tracer.hit_point(hit);
+                pts.insert(pts.end(), {at.x, at.y, at.z});
+                nrm.insert(nrm.end(), {hit.ng.x, hit.ng.y, hit.ng.z});
+                const Vec3f air = o + d * (hit.t * 0.5f * (u(g) + 1) * 0.95f), an = normalize(Vec3f{u(g), u(g), u(g)});
+                pts.insert(pts.end(), {air.x, air.y, air.z});
+                nrm.insert(nrm.end(), {an.x, an.y, an.z});
+            }
+            pts.resize(3 * 4096), nrm.resize(3 * 4096);
+            int fb = 0, hid = 0;
+            for (size_t i = 0; i < 4096; ++i) {
+                try {
+                    const Blend bl = blend_at(vol, Vec3d{pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]}, Vec3d{nrm[3 * i], nrm[3 * i + 1], nrm[3 * i + 2]},
+                                              LookupOptions{});
+                    fb += bl.fallback, hid += bl.hidden;
+                } catch (const std::exception&) {
+                }
+            }
+            std::printf("renderer-like lookups (half on surfaces, half in the air): T-vector float %.1f ns/sample, without the visibility "
+                        "test %.1f ns/sample; fallback %.1f%%, seen by no probe %.1f%%\n",
+                        time_ns(a.vol, tv), time_ns(a.vol, novis), 100.0 * fb / 4096, 100.0 * hid / 4096);
+        }
     } catch (const std::exception& e) {
         std::fprintf(stderr, "bench_runtime: %s\n", e.what());
         return 1;

@@ -589,7 +589,7 @@ int main(int argc, char** argv) {
             else
                 std::printf("lookup         %d probes (%s)\n", blend.probes,
                             blend.hidden    ? "hidden: no probe nearby sees the point, visibility ignored"
-                            : blend.fallback ? "fallback: the visible probes within two spacings blended in"
+                            : blend.fallback ? "fallback: the visible probes within 1.5 spacings blended in"
                                              : "the cell's visible probes");
             return 0;
         }

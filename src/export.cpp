@@ -78,7 +78,7 @@ std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& op
     std::memcpy(pl, &ph, sizeof ph);
     unsigned char* rec = pl + sizeof ph;
     for (const ProbeRecord* p : probes) {
-        const std::uint32_t flags = 1u;
+        const std::uint32_t flags = 1u | std::uint32_t(clear_octants(p->free.data())) << 8;
         std::memcpy(rec, &flags, 4);
         float v[18];
         scalars(*p, v);

@@ -374,17 +374,15 @@ void compute_visibility(ProbeVolume& vol, const Tracer& tracer) {
             p.free = no_occluder();
             if (!p.valid) continue;
             const Vec3f a(vol.position(p));
-            // The free distance along each neighbour direction, for lookups (visibility.hpp).
+            // The first surface along each neighbour direction, as a plane, for lookups (visibility.hpp).
             for (int b = 0; b < kFreeDirections; ++b) {
                 const Vec3f o{float(nb.d[b][0]), float(nb.d[b][1]), float(nb.d[b][2])};
                 const float reach = length(o) * float(vol.spacing);
-                const Hit hit = tracer.intersect(a, o / length(o), 0.0f, kFreeRange * reach);
-                p.free[size_t(b)] = hit.hit ? encode_free_fraction(hit.t / reach) : kFreeNoHit;
-                if (p.free[size_t(b)] == kFreeNoHit) continue;
-                const Vec3f facing = dot(hit.ng, o) > 0 ? -hit.ng : hit.ng; // towards the probe
-                const std::uint16_t m = encode_octahedral(facing);
-                p.free[size_t(kFreeDirections + 2 * b)] = std::uint8_t(m & 0xff);
-                p.free[size_t(kFreeDirections + 2 * b + 1)] = std::uint8_t(m >> 8);
+                const Vec3f dir = o / length(o);
+                const Hit hit = tracer.intersect(a, dir, 0.0f, kFreeRange * reach);
+                if (!hit.hit) continue; // stays kFreeNoHit
+                const Vec3f away = dot(hit.ng, dir) < 0 ? -hit.ng : hit.ng; // the side beyond the surface
+                store_plane(p.free.data(), b, dir * (hit.t / float(vol.spacing)), away);
             }
             // The segments to the neighbours' final positions, for the denoiser and compare.
             for (int b = 0; b < 26; ++b) {

@@ -81,6 +81,7 @@ Blend blend_at(const ProbeVolume& vol, const Vec3d& p_in, const Vec3d& n_in, con
         v.id = std::uint32_t(q);
         v.position = probe_position(i, j, k, off, h);
         v.free = r.free.data();
+        v.clear = clear_octants(r.free.data());
         return true;
     };
     ProbeView views[8];

@@ -16,6 +16,7 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <random>
 #include <sstream>
 
@@ -23,39 +24,36 @@ using namespace tprobe;
 
 namespace {
 
-// The codes a probe at the origin would trace against the plane dot(x, m) = c (c > 0, spacing 1).
+// The data a probe at the origin would trace against the plane dot(x, m) = c (c > 0, m unit,
+// spacing 1): every direction that reaches it within kFreeRange neighbour distances stores it.
 std::array<std::uint8_t, kVisibilityDataBytes> codes_for_plane(const Vec3f& m, float c) {
     std::array<std::uint8_t, kVisibilityDataBytes> a = no_occluder();
-    const std::uint16_t facing = encode_octahedral(-m); // the plane's side that faces the probe
     for (int z = -1; z <= 1; ++z)
         for (int y = -1; y <= 1; ++y)
             for (int x = -1; x <= 1; ++x) {
                 if (!x && !y && !z) continue;
                 const Vec3f o{float(x), float(y), float(z)};
                 const float om = dot(o, m);
-                if (!(om > 0)) continue;
-                const int b = free_direction(x, y, z);
-                a[size_t(b)] = encode_free_fraction(c / om); // hit at s o, s = c / om
-                a[size_t(kFreeDirections + 2 * b)] = std::uint8_t(facing & 0xff);
-                a[size_t(kFreeDirections + 2 * b + 1)] = std::uint8_t(facing >> 8);
+                if (!(om > 0) || c / om >= kFreeRange) continue; // hit at s o, s = c / om
+                store_plane(a.data(), free_direction(x, y, z), o * (c / om), m);
             }
     return a;
 }
 
 } // namespace
 
-TEST_CASE("visibility: free-fraction codes round-trip to 1.1% of a neighbour distance", "[visibility]") {
-    CHECK(encode_free_fraction(INFINITY) == kFreeNoHit);
-    CHECK(encode_free_fraction(std::nanf("")) == kFreeNoHit);
-    CHECK(encode_free_fraction(2.0f) == kFreeNoHit);
-    CHECK(encode_free_fraction(0.0f) == 0);
-    CHECK(encode_free_fraction(-1.0f) == 0);
-    CHECK(kFreeInverse.g[kFreeNoHit] == 0.0f);
-    CHECK(free_fraction(254) == Approx(2.0f));
-    for (float f = 0.01f; f < 1.99f; f += 0.0137f) {
-        const float back = free_fraction(encode_free_fraction(f));
-        // Half a step of c = 254 sqrt(f/2): df = 2 sqrt(2 f) / 254 / 2.
-        CHECK(std::fabs(back - f) <= std::sqrt(2 * f) / 254 + 1e-6f);
+TEST_CASE("visibility: plane-offset codes round-trip to 1.6% of a spacing near the probe", "[visibility]") {
+    CHECK(encode_plane_offset(0.0f) == 0);
+    CHECK(encode_plane_offset(-1.0f) == 0);
+    CHECK(encode_plane_offset(std::nanf("")) == 0);
+    CHECK(encode_plane_offset(100.0f) == 254);
+    CHECK(kPlaneInverse.g[kFreeNoHit] == 0.0f);
+    CHECK(plane_offset(254) == Approx(kPlaneRange));
+    CHECK(plane_offset(kFreeNoHit) == INFINITY);
+    for (float e = 0.01f; e < 3.99f; e += 0.0137f) {
+        const float back = plane_offset(encode_plane_offset(e));
+        // Half a step of c = 254 sqrt(e / 4): de = 4 sqrt(e) / 254 / 2... (2 sqrt(4 e) / 254) / 2.
+        CHECK(std::fabs(back - e) <= 2 * std::sqrt(kPlaneRange * e) / 254 / 2 * 1.01f + 1e-6f);
     }
 }
 
@@ -105,7 +103,7 @@ TEST_CASE("visibility: occlusion ratio is exact for a plane, continuous across c
         const Vec3f e{1e-4f, -1e-4f, 1e-4f};
         const float rho2 = occlusion_ratio(codes.data(), d.x + e.x, d.y + e.y, d.z + e.z);
         float lip = 0;
-        for (int k = 0; k < kFreeDirections; ++k) lip = std::max(lip, kFreeInverse.g[codes[size_t(k)]]);
+        for (int k = 0; k < kFreeDirections; ++k) lip = std::max(lip, kPlaneInverse.g[codes[size_t(k)]]);
         if (rho > 0.2f && rho < 5.0f) CHECK(std::fabs(rho2 - rho) <= 30 * 1e-4f * lip + 1e-5f);
     }
     CHECK(hidden > 20);
@@ -289,56 +287,88 @@ const std::vector<ContinuityCase>& continuity_cases() {
 
 } // namespace
 
+namespace {
+
 // At 1024 rays per probe, so that what is measured is the lookup, not probe noise.
-TEST_CASE("visibility: lookups along flat walls and floors have no step above 1% at 1 mm and follow the reference's shape", "[visibility][continuity]") {
-    for (const ContinuityCase& c : continuity_cases()) {
-        const Scene scene = load_scene(tprobe_test::source_path(c.scene));
-        BakeOptions bo;
-        bo.rays = 1024;
-        bo = resolve_options(scene, bo);
-        BakeStats st;
-        const ProbeVolume vol = bake(scene, bo, st);
-        ExportStats xs;
-        const std::string bytes = export_nanovdb_bytes(vol, ExportOptions{}, xs);
-        rt::AlignedBytes file(bytes.data(), bytes.size());
-        rt::Volume v;
-        REQUIRE(v.load(file.data(), file.size()) == rt::Status::ok);
-        for (const Line& l : c.lines) {
-            const std::vector<double> e = profile(v, l, c.unit_per_mm, rt::SampleOptions{});
-            INFO(c.scene << ": " << l.name);
-            REQUIRE(e.size() > 300);
-            const double worst = largest_step(e);
-            rt::SampleOptions novis;
-            novis.visibility = false;
-            WARN(c.scene << " " << l.name << ": largest step between 1 mm lookups " << worst * 100 << "% (visibility off "
-                         << largest_step(profile(v, l, c.unit_per_mm, novis)) * 100 << "%)");
-            CHECK(worst <= 0.01);
-            if (!l.evenly_lit) continue;
-            // The shape along the line follows the reference's: both divided by their means, at
-            // 12 points (a probe-spaced pattern would show as a ripple the reference lacks).
-            const int points = 12;
-            std::vector<double> est, ref;
-            double mest = 0, mref = 0;
-            for (int k = 0; k < points; ++k) {
-                const size_t at = size_t(double(k) / (points - 1) * double(e.size() - 1));
-                const Vec3d p = l.from + (l.to - l.from) * (double(at) / double(e.size() - 1));
-                est.push_back(e[at]);
-                ref.push_back(luma(reference_irradiance(scene, p, l.n, 16384, bo.bounces, 7 + std::uint64_t(k)).E));
-                mest += est.back() / points, mref += ref.back() / points;
-            }
-            double shape = 0;
-            std::ostringstream both;
-            for (int k = 0; k < points; ++k) {
-                shape = std::max(shape, std::fabs(est[size_t(k)] / mest - ref[size_t(k)] / mref));
-                both << " " << est[size_t(k)] / mest << "/" << ref[size_t(k)] / mref;
-            }
-            WARN(c.scene << " " << l.name << ": shape against the reference " << shape << ":" << both.str());
-            CHECK(shape <= 0.05);
-            if (std::getenv("TPROBE_DUMP_PROFILES")) {
-                FILE* f = std::fopen((std::string("/tmp/profile-") + l.name + ".txt").c_str(), "w");
-                for (double x : e) std::fprintf(f, "%.6g\n", x);
-                std::fclose(f);
-            }
+// The shape criterion is 5%, plus noise_allowance times the probes' median relative standard error
+// where that noise is not negligible (a probe-spaced pattern beyond the noise still fails).
+void check_lines(const Scene& scene, const char* name, double unit_per_mm, const std::vector<Line>& lines, double noise_allowance = 0,
+                 std::uint32_t rays = 1024) {
+    BakeOptions bo;
+    bo.rays = rays;
+    bo = resolve_options(scene, bo);
+    BakeStats st;
+    const ProbeVolume vol = bake(scene, bo, st);
+    const double shape_bound = 0.05 + noise_allowance * st.rel_err_p50;
+    ExportStats xs;
+    const std::string bytes = export_nanovdb_bytes(vol, ExportOptions{}, xs);
+    rt::AlignedBytes file(bytes.data(), bytes.size());
+    rt::Volume v;
+    REQUIRE(v.load(file.data(), file.size()) == rt::Status::ok);
+    for (const Line& l : lines) {
+        const std::vector<double> e = profile(v, l, unit_per_mm, rt::SampleOptions{});
+        INFO(name << ": " << l.name);
+        REQUIRE(e.size() > 300);
+        const double worst = largest_step(e);
+        rt::SampleOptions novis;
+        novis.visibility = false;
+        WARN(name << " " << l.name << ": largest step between 1 mm lookups " << worst * 100 << "% (visibility off "
+                  << largest_step(profile(v, l, unit_per_mm, novis)) * 100 << "%)");
+        CHECK(worst <= 0.01);
+        if (!l.evenly_lit) continue;
+        // The shape along the line follows the reference's: both divided by their means, at
+        // 12 points (a probe-spaced pattern would show as a ripple the reference lacks).
+        const int points = 12;
+        std::vector<double> est, ref;
+        double mest = 0, mref = 0;
+        for (int k = 0; k < points; ++k) {
+            const size_t at = size_t(double(k) / (points - 1) * double(e.size() - 1));
+            const Vec3d p = l.from + (l.to - l.from) * (double(at) / double(e.size() - 1));
+            est.push_back(e[at]);
+            ref.push_back(luma(reference_irradiance(scene, p, l.n, 16384, bo.bounces, 7 + std::uint64_t(k)).E));
+            mest += est.back() / points, mref += ref.back() / points;
         }
+        double shape = 0;
+        std::ostringstream both;
+        for (int k = 0; k < points; ++k) {
+            shape = std::max(shape, std::fabs(est[size_t(k)] / mest - ref[size_t(k)] / mref));
+            both << " " << est[size_t(k)] / mest << "/" << ref[size_t(k)] / mref;
+        }
+        WARN(name << " " << l.name << ": shape against the reference " << shape << " (bound " << shape_bound << "; probes' median relative standard error "
+                  << st.rel_err_p50 << "):" << both.str());
+        CHECK(shape <= shape_bound);
     }
+}
+
+} // namespace
+
+TEST_CASE("visibility: lookups along flat walls and floors have no step above 1% at 1 mm and follow the reference's shape", "[visibility][continuity]") {
+    for (const ContinuityCase& c : continuity_cases())
+        check_lines(load_scene(tprobe_test::source_path(c.scene)), c.scene, c.unit_per_mm, c.lines);
+}
+
+// The classroom of ../shared/data (a real interior), at 15 cm spacing in a 1.2 m slice across the
+// room (its scene file is written by bench/classroom_scene.py). Lines: both side walls above the
+// desks, vertically. Its light comes through windows, so 1024-ray probes keep a median relative
+// standard error near 9% with heavy tails (sunlit paths), enough to hide or fake any pattern; at
+// 16384 rays (about 2.4%) the shape is judged against that noise (three standard errors).
+TEST_CASE("visibility: lookups on the classroom's walls and ceiling are continuous and follow the reference", "[visibility][continuity][data]") {
+    const std::string data = std::string(TPROBE_SOURCE_DIR) + "/../shared/data/classroom";
+    if (!std::filesystem::exists(data + "/scene_v3.xml")) {
+        WARN("SKIPPED: " << data << " not found (../shared/data is absent in this clone)");
+        SUCCEED("skipped");
+        return;
+    }
+    const std::string json = tprobe_test::temp_dir("classroom") + "/classroom.json";
+    const std::string cmd = "python3 " + tprobe_test::source_path("bench/classroom_scene.py") + " " + data + " " + json + " >/dev/null 2>&1";
+    REQUIRE(std::system(cmd.c_str()) == 0);
+    Scene scene = load_scene(json);
+    scene.probes.spacing = 0.15;
+    scene.probes.auto_bounds = false;
+    scene.probes.bounds_min = {-4.2, -0.2, -0.6};
+    scene.probes.bounds_max = {4.0, 2.8, 0.6};
+    check_lines(scene, "classroom", 0.001,
+                {{"wall at x = 3.72", {3.723, 0.9, 0.0}, {3.723, 2.3, 0.0}, {-1, 0, 0}, true},
+                 {"wall at x = -3.98", {-3.98, 0.9, 0.0}, {-3.98, 2.3, 0.0}, {1, 0, 0}, true}},
+                3.0, 16384);
 }

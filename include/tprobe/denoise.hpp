@@ -9,7 +9,8 @@
 //                                                              by the seed's trace-variance bound of v
 // (eps = 1e-4 Y_p keeps the weights scale-free). Var_p is the selected variance source.
 // and q contributes only if it is valid and reachable from p through a chain of unit steps whose
-// segments were free of geometry at bake time (the visibility bits), so light does not cross walls.
+// segments were free of geometry at bake time (the visibility bits) and whose probes see each other
+// by the lookups' visibility rule (visibility.hpp), so light does not cross walls.
 // Variance is carried through: Var'_p = sum h^2 w^2 Var_q / (sum h w)^2.
 // Every representation (T-vector, SH L2 and with it SH L1, ZH3) is blended with the same weights.
 // Invalid probes take the kernel-weighted mean of their valid neighbours (dilation, so runtime

@@ -11,7 +11,7 @@
 // open sky). So flipping a two-sided wall of a room changes nothing; a room closed on every side
 // and wound to face out reads as a solid. A valid probe too close to a surface is pushed off it
 // (off a two-sided sheet it lies on, to the sheet's open side). Finally each probe records which
-// of its 26 neighbours it can see.
+// of its 26 neighbours it can see, and how far it sees along each of their directions.
 #pragma once
 
 #include "probe_volume.hpp"
@@ -41,7 +41,9 @@ double choose_spacing(const Scene& scene);
 std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double spacing,
                                       std::uint64_t seed, std::uint64_t max_probes, PlacementStats& stats);
 
-// Sets ProbeRecord::visibility from segments between neighbouring probes' final positions.
+// Sets ProbeRecord::visibility from segments between neighbouring probes' final positions, and
+// ProbeRecord::free (the lookups' visibility data, visibility.hpp) from the 26 neighbour
+// directions traced from each valid probe's final position.
 void compute_visibility(ProbeVolume& vol, const Tracer& tracer);
 
 } // namespace tprobe

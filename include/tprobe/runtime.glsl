@@ -75,11 +75,11 @@ int tprobe_record_i16(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint byte) {
     return int(v) - ((v & 32768u) != 0u ? 65536 : 0);
 }
 
-// visibility.hpp: 1 / free fraction for a code (0: no hit).
-float tprobe_free_inverse(uint code) {
+// visibility.hpp: 1 / plane offset for a code (0: no hit).
+float tprobe_plane_inverse(uint code) {
     if (code == 255u) return 0.0;
     float c = code == 0u ? 0.5 : float(code);
-    return 32258.0 / (c * c);
+    return 16129.0 / (c * c);
 }
 int tprobe_free_direction(ivec3 o) {
     int lin = (o.z + 1) * 9 + (o.y + 1) * 3 + (o.x + 1);
@@ -96,8 +96,10 @@ vec3 tprobe_decode_octahedral(uint lo, uint hi) { // visibility.hpp: not normali
     return vec3(u, v, z);
 }
 // visibility.hpp's occlusion_ratio and visibility_weight; `vis` is the record's visibility block
-// (int16 offset[3], 26 distance codes, 26 normals).
+// (int16 offset[3], 26 plane-offset codes, 26 normals).
 float tprobe_visibility_weight(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint vis, vec3 d, float start, float end) {
+    uint octant = (d.x < 0.0 ? 1u : 0u) | (d.y < 0.0 ? 2u : 0u) | (d.z < 0.0 ? 4u : 0u);
+    if (((tprobe_read_u32(buf, rec) >> (8u + octant)) & 1u) != 0u) return 1.0; // clear_octants(): nothing there
     vec3 a = abs(d);
     ivec3 s = ivec3(d.x < 0.0 ? -1 : 1, d.y < 0.0 ? -1 : 1, d.z < 0.0 ? -1 : 1);
     int o0 = 0, o1 = 1, o2 = 2, t;
@@ -118,11 +120,8 @@ float tprobe_visibility_weight(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint 
         uint code = tprobe_record_byte(buf, rec, vis + 6u + idx);
         if (code == 255u || !(b[k] > 0.0)) continue;
         vec3 m = tprobe_decode_octahedral(tprobe_record_byte(buf, rec, vis + 32u + 2u * idx), tprobe_record_byte(buf, rec, vis + 33u + 2u * idx));
-        float om = dot(vec3(dirs[k]), m);
-        float lim = -0.1 * (abs(m.x) + abs(m.y) + abs(m.z));
-        float rk = tprobe_free_inverse(code) * dot(d, m) / min(om, lim);
-        if (b[k] < band) rk *= b[k] / band;
-        rho = max(rho, rk);
+        float fade = min(b[k] / band, 1.0);
+        rho = max(rho, tprobe_plane_inverse(code) * fade * dot(d, m));
     }
     if (!(rho > 1.0)) return 1.0;
     float len = length(d);
@@ -213,18 +212,18 @@ vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool
     if (!visibility || share >= TPROBE_VISIBLE_SHARE_FALLBACK) {
         for (int k = 0; k < 6; ++k) T[k] = T1[k] / w1;
     } else {
-        // visibility.hpp: the visible probes within two spacings of the point, by (1 - r^2/4)^2.
-        ivec3 sb = ivec3(floor(seen / h));
-        for (int z = -1; z <= 2; ++z)
-            for (int y = -1; y <= 2; ++y)
-                for (int x = -1; x <= 2; ++x) {
+        // visibility.hpp: the visible probes within 1.5 spacings of the point, by (1 - r^2/1.5^2)^2.
+        ivec3 sb = ivec3(floor(seen / h + 0.5));
+        for (int z = -1; z <= 1; ++z)
+            for (int y = -1; y <= 1; ++y)
+                for (int x = -1; x <= 1; ++x) {
                     pnanovdb_address_t rec;
                     vec3 position;
                     if (!tprobe_probe(buf, acc, records, count, stride, vis, h, sb + ivec3(x, y, z), rec, position)) continue;
                     vec3 d = (seen - position) / h;
                     float r2 = dot(d, d);
-                    if (!(r2 < 4.0)) continue;
-                    float fall = (1.0 - 0.25 * r2) * (1.0 - 0.25 * r2);
+                    if (!(r2 < 2.25)) continue;
+                    float fall = (1.0 - r2 / 2.25) * (1.0 - r2 / 2.25);
                     float fw = fall * tprobe_visibility_weight(buf, rec, vis, d, visibility_start, visibility_end);
                     if (!(fw > 0.0)) continue;
                     for (uint k = 0u; k < 6u; ++k) TF[k] += fw * tprobe_record_scalar(buf, rec, k, prec, inv_exposure);

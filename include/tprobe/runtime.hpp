@@ -26,7 +26,8 @@
 //   size, FNV-1a 64 of the grid bytes, NanoVDB version, reserved.
 //   A NanoVDB UInt32 grid named "tprobe_probes": voxel (i,j,k) at world (i,j,k)*spacing holds
 //   record index + 1 (0 = no probe). Its one blind-data block is the payload: PayloadHeader (64 B)
-//   then probe_count records of record_stride bytes: uint32 flags (bit 0 valid), the T-vector
+//   then probe_count records of record_stride bytes: uint32 flags (bit 0 valid; bits 8-15 the
+//   probe's clear_octants(), visibility.hpp), the T-vector
 //   (v.x, v.y, v.z, Y, Co, Cg) and, if present, SH L1 RGB (c0..c3, 12 scalars), as float32 or as
 //   IEEE half (values multiplied by `exposure` before conversion; divide after); then, at
 //   visibility_offset, the probe's visibility block (84 B): int16 offset[3] (final position minus
@@ -482,6 +483,7 @@ inline bool Volume::view(std::uint32_t grid_value, std::int32_t i, std::int32_t 
     v.id = grid_value - 1;
     v.position = probe_position(i, j, k, off, payload_->spacing);
     v.free = r + payload_->visibility_offset + sizeof off;
+    v.clear = std::uint8_t(flags >> 8);
     return true;
 }
 

@@ -3,35 +3,37 @@
 // functions, and runtime.glsl repeats them line for line.
 //
 // Data per probe (traced at bake time from the probe's final position, 78 bytes): along each of
-// the 26 directions o to its grid neighbours (|o| = 1, sqrt 2 or sqrt 3 spacings), the distance to
-// the first surface as a fraction f of |o| h, up to kFreeRange, in one byte (encode_free_fraction),
-// and that surface's normal m (facing the probe) in two (encode_octahedral).
+// the 26 directions o to its grid neighbours (|o| = 1, sqrt 2 or sqrt 3 spacings), the first
+// surface within kFreeRange neighbour distances, kept as the plane through the hit with that
+// surface's normal: the normal m (pointing away from the probe, octahedral, L1 norm 1) in two
+// bytes and the plane's offset e = dot(hit - probe, m) in spacings in one (store_plane).
 //
-// The test. Each hit k defines a plane, dot(x, m_k) = f_k dot(o_k, m_k); a point at offset d (in
-// spacings) lies beyond it by the ratio rho_k(d) = dot(d, m_k) / (f_k dot(o_k, m_k)) (> 1: behind).
-// The 26 directions split the sphere into 48 cones, each spanned by one face, one edge and one
-// corner direction of the cube around the probe (the Kuhn split of each cube face in two). Write
-// c1 >= c2 >= c3 for |d|'s sorted components: d = (c1 - c2) oF + (c2 - c3) oE + c3 oD, and these
-// weights w_k (the piecewise-linear hat functions of the directions) say how close d lies to each
-// direction, and the nearest plane hit along d's cone counts:
+// The test. A point at offset d (spacings) from the probe lies beyond plane k by the ratio
+// rho_k(d) = dot(d, m_k) / e_k (> 1: behind it). The 26 directions split the sphere into 48 cones,
+// each spanned by one face, one edge and one corner direction of the cube around the probe (the
+// Kuhn split of each cube face in two). Write c1 >= c2 >= c3 for |d|'s sorted components:
+// d = (c1 - c2) oF + (c2 - c3) oE + c3 oD, and these weights w_k (the piecewise-linear hat
+// functions of the directions) say how close d lies to each direction. The nearest plane hit
+// along d's cone counts:
 //     rho(d) = max_k min(1, w_k / (kPlaneFade c1)) max(rho_k(d), 0)   over the hits k of d's cone
 // (occlusion_ratio; 0 when none hit). The nearest plane is the right one for a single plane (a
 // wall, also when it is parallel to some directions: they miss and do not count), in a concave
 // corner (a floor meeting a wall: the point is in front of both, so nothing is cut off), and for a
 // thin wall standing on a floor (behind one plane is hidden, whatever the other says). Near a
 // convex edge the extended plane of one face may hide a few points beside it (never a leak). Each
-// plane fades out over a thin band at the edge of its direction's star, so rho is continuous.
-// The point is hidden by its gap beyond the surface, |d| (1 - 1/rho) spacings, faded
-// out smoothly between visibility_start and visibility_end (DDGI's Chebyshev test plays this role
-// with depth moments; Majercik et al. 2019).
+// plane fades out over a thin band at the edge of its direction's star, so rho is continuous. The
+// point is hidden by its gap beyond the surface, |d| (1 - 1/rho) spacings, faded out smoothly
+// between visibility_start and visibility_end (DDGI's Chebyshev test on depth moments plays this
+// role there; Majercik et al. 2019).
 //
 // A lookup blends the 8 corner probes of its cell with trilinear x backface x visibility weights.
-// Visibility is tested at the lookup point itself (lifted visibility_start spacings along n), not at
-// the point the normal bias moved, which may be beyond a wall. Where the visible probes carry less
-// than kVisibleShareFallback of the trilinear weight, the visible probes within two spacings of
-// the point (its 4^3 block) are blended in, weighted by (1 - r^2/4)^2 (r in spacings), in
-// proportion to the missing share: continuous, and an answer wherever a valid probe nearby can see the point. Where no probe of the block can see it (a point inside geometry), the
-// blend without visibility is returned and LookupWeights::hidden says so.
+// Visibility is tested at the lookup point itself (lifted visibility_start spacings along n), not
+// at the point the normal bias moved, which may be beyond a wall. Where the visible probes carry
+// less than kVisibleShareFallback of the trilinear weight, the visible probes within 1.5 spacings
+// of the point (all in the 3^3 block around its nearest grid point) are blended in, weighted by
+// (1 - r^2/1.5^2)^2 (r in spacings), in proportion to the missing share: continuous, and an answer
+// wherever a valid probe nearby can see the point. Where no probe of the block can see it (a point
+// inside geometry), the blend without visibility is returned and LookupWeights::hidden says so.
 #pragma once
 
 #include "vec3.hpp"
@@ -44,8 +46,10 @@ namespace tprobe {
 constexpr int kFreeDirections = 26;
 constexpr float kFreeRange = 2.0f;        // rays are traced to 2 neighbour distances
 constexpr std::uint8_t kFreeNoHit = 255;  // nothing within kFreeRange
+constexpr float kPlaneRange = 4.0f;       // plane offsets are coded up to 4 spacings
 constexpr float kOffsetUnit = 1.0f / 4096; // probe offsets are stored as int16 multiples of h/4096
 constexpr float kVisibleShareFallback = 0.05f;
+constexpr float kFallbackRadius2 = 2.25f; // the fallback's reach: 1.5 spacings, squared
 constexpr float kPlaneFade = 0.05f; // a hit's plane fades over this share of the weights at its star's edge
 
 // Direction index of the neighbour offset (x, y, z) in {-1, 0, 1}^3 \ {0}: x fastest, the centre
@@ -55,29 +59,29 @@ constexpr int free_direction(int x, int y, int z) {
     return lin < 13 ? lin : lin - 1;
 }
 
-// One byte per direction: c = round(254 sqrt(f / 2)) (finer near the probe, where walls matter
-// most: 0.011 of a neighbour distance at f = 1), 255 for no hit.
-inline std::uint8_t encode_free_fraction(float f) {
-    if (!(f < kFreeRange)) return kFreeNoHit; // also NaN: nothing was hit
-    if (!(f > 0)) return 0;
-    const float c = std::floor(254.0f * std::sqrt(f / kFreeRange) + 0.5f);
+// A plane's offset e (spacings, e >= 0; see plane_through_hit) in one byte:
+// c = round(254 sqrt(e / kPlaneRange)), finer near the probe where walls matter most (0.016
+// spacings at e = 1); 255 is kept for "no hit".
+inline std::uint8_t encode_plane_offset(float e) {
+    if (!(e > 0)) return 0; // also NaN
+    const float c = std::floor(254.0f * std::sqrt(e / kPlaneRange) + 0.5f);
     return std::uint8_t(c < 254.0f ? c : 254.0f);
 }
-// 1/f per code (0 for no hit; code 0 reads as c = 1/2), built at compile time.
-struct FreeInverseTable {
+// 1/e per code (0 for no hit; code 0 reads as c = 1/2), built at compile time.
+struct PlaneInverseTable {
     float g[256];
-    constexpr FreeInverseTable() : g{} {
+    constexpr PlaneInverseTable() : g{} {
         for (int c = 0; c < 255; ++c) {
             const float cc = c == 0 ? 0.5f : float(c);
-            g[c] = 32258.0f / (cc * cc); // 1 / (2 (c/254)^2); 254^2 / 2 = 32258
+            g[c] = 16129.0f / (cc * cc); // 1 / (4 (c/254)^2); 254^2 / 4 = 16129
         }
         g[255] = 0.0f;
     }
 };
-inline constexpr FreeInverseTable kFreeInverse{};
-inline float free_fraction(std::uint8_t c) { return c == kFreeNoHit ? INFINITY : 1.0f / kFreeInverse.g[c]; }
+inline constexpr PlaneInverseTable kPlaneInverse{};
+inline float plane_offset(std::uint8_t c) { return c == kFreeNoHit ? INFINITY : 1.0f / kPlaneInverse.g[c]; }
 
-// The surface's normal at each hit, facing the probe, in 16 bits: octahedral (Cigolle et al.,
+// A plane's normal in 16 bits: octahedral (Cigolle et al.,
 // "A Survey of Efficient Representations for Independent Unit Vectors", JCGT 2014), 8 bits per
 // coordinate (under a degree of error). Decoded without normalising: rho_k below is scale-free.
 inline std::uint16_t encode_octahedral(const Vec3f& n) {
@@ -94,43 +98,59 @@ inline std::uint16_t encode_octahedral(const Vec3f& n) {
     return std::uint16_t(q(u) | (q(v) << 8));
 }
 inline Vec3f decode_octahedral(std::uint8_t lo, std::uint8_t hi) {
-    float u = float(lo) * (2.0f / 255.0f) - 1.0f, v = float(hi) * (2.0f / 255.0f) - 1.0f;
-    const float z = 1.0f - std::fabs(u) - std::fabs(v);
-    if (z < 0) {
-        const float fu = (1 - std::fabs(v)) * (u >= 0 ? 1.0f : -1.0f), fv = (1 - std::fabs(u)) * (v >= 0 ? 1.0f : -1.0f);
-        u = fu, v = fv;
-    }
-    return {u, v, z};
+    // The fold of the lower hemisphere as arithmetic, not a branch: lookups decode normals in
+    // random order, and a mispredicted branch here cost more than the arithmetic.
+    const float u = float(lo) * (2.0f / 255.0f) - 1.0f, v = float(hi) * (2.0f / 255.0f) - 1.0f;
+    const float au = std::fabs(u), av = std::fabs(v);
+    const float z = 1.0f - au - av;
+    const float fold = z < 0 ? 1.0f : 0.0f;
+    const float fu = (1 - av) * (u >= 0 ? 1.0f : -1.0f), fv = (1 - au) * (v >= 0 ? 1.0f : -1.0f);
+    return {u + fold * (fu - u), v + fold * (fv - v), z};
 }
 
-// A probe's visibility data: the 26 distance codes, then the 26 normals (little-endian uint16).
+// A probe's visibility data: the 26 plane-offset codes, then the 26 normals (little-endian uint16).
 constexpr int kVisibilityDataBytes = 3 * kFreeDirections;
 
-// rho(d) above; d in spacings from the probe. rho <= 1: in front of the surface.
+// The stored plane of a hit: normal m pointing away from the probe (the decoded octahedral
+// vector, whose L1 norm is 1) and offset e = dot(hit point - probe, m) in spacings, so that a
+// point at offset d lies beyond it by rho = dot(d, m) / e. Encoded from the decoded normal, so
+// that encoder and lookups agree on the plane. Writes data[b] and the normal bytes of direction b.
+inline void store_plane(std::uint8_t data[kVisibilityDataBytes], int b, const Vec3f& hit_offset, const Vec3f& away_normal) {
+    const std::uint16_t code = encode_octahedral(away_normal);
+    const std::uint8_t lo = std::uint8_t(code & 0xff), hi = std::uint8_t(code >> 8);
+    const Vec3f m = decode_octahedral(lo, hi);
+    data[b] = encode_plane_offset(hit_offset.x * m.x + hit_offset.y * m.y + hit_offset.z * m.z);
+    data[kFreeDirections + 2 * b] = lo;
+    data[kFreeDirections + 2 * b + 1] = hi;
+}
+
+// rho(d) above; d in spacings from the probe. rho <= 1: in front of the surface. Written without
+// data-dependent branches (lookups at random points would mispredict them): a direction that hit
+// nothing has 1/f = 0 and so contributes 0, and a weight of 0 fades its plane out entirely.
 inline float occlusion_ratio(const std::uint8_t data[kVisibilityDataBytes], float dx, float dy, float dz) {
-    const float a[3] = {std::fabs(dx), std::fabs(dy), std::fabs(dz)};
-    const int s[3] = {dx < 0 ? -1 : 1, dy < 0 ? -1 : 1, dz < 0 ? -1 : 1};
-    int o0 = 0, o1 = 1, o2 = 2, t;
-    if (a[o0] < a[o1]) t = o0, o0 = o1, o1 = t;
-    if (a[o1] < a[o2]) t = o1, o1 = o2, o2 = t;
-    if (a[o0] < a[o1]) t = o0, o0 = o1, o1 = t;
-    // The cone's face, edge and corner directions and their weights.
-    int dir[3][3] = {{0, 0, 0}, {0, 0, 0}, {s[0], s[1], s[2]}};
-    dir[0][o0] = dir[1][o0] = s[o0];
-    dir[1][o1] = s[o1];
-    const float b[3] = {a[o0] - a[o1], a[o1] - a[o2], a[o2]};
-    const float band = kPlaneFade * a[o0];
+    const float ax = std::fabs(dx), ay = std::fabs(dy), az = std::fabs(dz);
+    const int sx = dx < 0 ? -1 : 1, sy = dy < 0 ? -1 : 1, sz = dz < 0 ? -1 : 1;
+    // The largest and smallest components' axes, as strides of the direction index (x 1, y 3,
+    // z 9). Ties may go either way: the tied directions' weights are 0 there.
+    const int big = ax >= ay ? (ax >= az ? 1 : 9) : (ay >= az ? 3 : 9);
+    const int small = ax < ay ? (ax < az ? 1 : 9) : (ay < az ? 3 : 9);
+    const int least = small == big ? (big == 9 ? 1 : big * 3) : small; // all three equal
+    const int sign_big = big == 1 ? sx : big == 3 ? sy : sz, sign_least = least == 1 ? sx : least == 3 ? sy : sz;
+    const float c1 = ax >= ay ? (ax >= az ? ax : az) : (ay >= az ? ay : az);
+    const float c3 = ax < ay ? (ax < az ? ax : az) : (ay < az ? ay : az);
+    const float lo_xy = ax < ay ? ax : ay, hi_xy = ax < ay ? ay : ax;
+    const float c2 = lo_xy > (hi_xy < az ? hi_xy : az) ? lo_xy : (hi_xy < az ? hi_xy : az); // the median
+    // Linear indices (z + 1) 9 + (y + 1) 3 + (x + 1) of the corner, face and edge directions.
+    const int corner = 13 + sz * 9 + sy * 3 + sx, face = 13 + sign_big * big, edge = corner - sign_least * least;
+    const int lin[3] = {face, edge, corner};
+    const float b[3] = {c1 - c2, c2 - c3, c3};
+    const float inv_band = c1 > 0 ? 1.0f / (kPlaneFade * c1) : 0.0f;
     float rho = 0;
     for (int k = 0; k < 3; ++k) {
-        const int idx = free_direction(dir[k][0], dir[k][1], dir[k][2]);
-        const std::uint8_t code = data[idx];
-        if (code == kFreeNoHit || !(b[k] > 0)) continue;
+        const int idx = lin[k] - (lin[k] > 13);
         const Vec3f m = decode_octahedral(data[kFreeDirections + 2 * idx], data[kFreeDirections + 2 * idx + 1]);
-        const float om = float(dir[k][0]) * m.x + float(dir[k][1]) * m.y + float(dir[k][2]) * m.z;
-        // A grazing hit's plane is ill-conditioned along o: cap its slant at about 84 degrees.
-        const float lim = -0.1f * (std::fabs(m.x) + std::fabs(m.y) + std::fabs(m.z));
-        float rk = kFreeInverse.g[code] * (dx * m.x + dy * m.y + dz * m.z) / (om < lim ? om : lim);
-        if (b[k] < band) rk *= b[k] / band; // fades out at the edge of its direction's star
+        const float fade = b[k] * inv_band < 1.0f ? b[k] * inv_band : 1.0f; // at the edge of the direction's star
+        const float rk = kPlaneInverse.g[data[idx]] * fade * (dx * m.x + dy * m.y + dz * m.z);
         rho = rk > rho ? rk : rho;
     }
     return rho;
@@ -158,12 +178,36 @@ struct LookupOptions {
     float visibility_start = 0.02f, visibility_end = 0.06f; // spacings behind a probe's surface
 };
 
-// A probe as a lookup sees it: an id for the caller, its final position (world) and its 26 codes.
+// Octant of an offset d: bit 0 for x < 0, bit 1 for y < 0, bit 2 for z < 0 (0 counts as +, as
+// occlusion_ratio's signs do).
+inline int octant_of(float dx, float dy, float dz) { return (dx < 0 ? 1 : 0) | (dy < 0 ? 2 : 0) | (dz < 0 ? 4 : 0); }
+// Bit o set when none of the 7 directions of octant o hit anything: every point in that octant is
+// visible (rho = 0), so lookups skip the test there. The .nvdb stores it in bits 8-15 of a
+// record's flags; it is a function of the data, so `query` computes it.
+inline std::uint8_t clear_octants(const std::uint8_t data[kVisibilityDataBytes]) {
+    std::uint8_t mask = 0;
+    for (int o = 0; o < 8; ++o) {
+        const int s[3] = {o & 1 ? -1 : 1, o & 2 ? -1 : 1, o & 4 ? -1 : 1};
+        bool clear = true;
+        for (int k = 1; k < 8; ++k)
+            clear = clear && data[free_direction(k & 1 ? s[0] : 0, k & 2 ? s[1] : 0, k & 4 ? s[2] : 0)] == kFreeNoHit;
+        mask = std::uint8_t(mask | (clear ? 1u << o : 0u));
+    }
+    return mask;
+}
+
+// A probe as a lookup sees it: an id for the caller, its final position (world), its visibility
+// data and clear_octants() of it.
 struct ProbeView {
     std::uint32_t id = 0;
     Vec3f position{};
     const std::uint8_t* free = nullptr;
+    std::uint8_t clear = 0;
 };
+inline float visibility_weight(const ProbeView& v, const Vec3f& d, const LookupOptions& o) {
+    if (v.clear >> octant_of(d.x, d.y, d.z) & 1u) return 1.0f;
+    return visibility_weight(v.free, d.x, d.y, d.z, o.visibility_start, o.visibility_end);
+}
 // Where visibility is tested: the lookup point lifted visibility_start spacings along its normal,
 // so that a point on a surface is in front of the surface the probes see (their codes round to
 // about 0.01 spacings), yet stays on its side of any wall thicker than that.
@@ -203,8 +247,8 @@ inline void corner_weights(const std::int32_t base[3], float h, const Vec3f& p, 
 
 // The probes a lookup blends and their normalised weights (sum 1).
 struct LookupWeights {
-    std::uint32_t id[8 + 64];
-    float w[8 + 64];
+    std::uint32_t id[8 + 27];
+    float w[8 + 27];
     int count = 0;
     bool hidden = false;      // no probe near the point can see it: the blend ignores visibility
     bool fallback = false;    // the block around the point was blended in
@@ -231,8 +275,7 @@ inline bool resolve_weights(const Vec3f& seen, float h, const float w[8], const 
         if (!present[c] || !(w[c] > 0)) continue;
         float vis = 1.0f;
         if (o.visibility) {
-            const Vec3f d = (seen - corner[c].position) * inv_h;
-            vis = visibility_weight(corner[c].free, d.x, d.y, d.z, o.visibility_start, o.visibility_end);
+            vis = visibility_weight(corner[c], (seen - corner[c].position) * inv_h, o);
         }
         wv[c] = w[c] * vis;
         w1 += wv[c];
@@ -244,25 +287,25 @@ inline bool resolve_weights(const Vec3f& seen, float h, const float w[8], const 
             if (wv[c] > 0) out.id[out.count] = corner[c].id, out.w[out.count++] = wv[c] * inv;
         return true;
     }
-    // Too little of the cell can see the point: blend in the visible probes within two spacings of
-    // the point itself (all in the 4^3 block around its cell).
-    ProbeView nb[64];
-    float wf[64], wfs = 0;
+    // Too little of the cell can see the point: blend in the visible probes within 1.5 spacings
+    // of the point itself (all in the 3^3 block around its nearest grid point).
+    ProbeView nb[27];
+    float wf[27], wfs = 0;
     int m = 0;
     const Vec3f gs = seen * inv_h;
-    const float sx = std::floor(gs.x), sy = std::floor(gs.y), sz = std::floor(gs.z);
+    const float sx = std::floor(gs.x + 0.5f), sy = std::floor(gs.y + 0.5f), sz = std::floor(gs.z + 0.5f);
     const bool in_range = std::fabs(sx) < 2e9f && std::fabs(sy) < 2e9f && std::fabs(sz) < 2e9f;
     const std::int32_t sb[3] = {in_range ? std::int32_t(sx) : 0, in_range ? std::int32_t(sy) : 0, in_range ? std::int32_t(sz) : 0};
-    for (int z = -1; z <= 2 && in_range; ++z)
-        for (int y = -1; y <= 2; ++y)
-            for (int x = -1; x <= 2; ++x) {
+    for (int z = -1; z <= 1 && in_range; ++z)
+        for (int y = -1; y <= 1; ++y)
+            for (int x = -1; x <= 1; ++x) {
                 ProbeView v;
                 if (!find(sb[0] + x, sb[1] + y, sb[2] + z, v)) continue;
                 const Vec3f d = (seen - v.position) * inv_h;
                 const float r2 = d.x * d.x + d.y * d.y + d.z * d.z;
-                if (!(r2 < 4.0f)) continue;
-                const float fall = (1.0f - 0.25f * r2) * (1.0f - 0.25f * r2);
-                const float fw = fall * visibility_weight(v.free, d.x, d.y, d.z, o.visibility_start, o.visibility_end);
+                if (!(r2 < kFallbackRadius2)) continue;
+                const float fall = (1.0f - r2 / kFallbackRadius2) * (1.0f - r2 / kFallbackRadius2);
+                const float fw = fall * visibility_weight(v, d, o);
                 if (!(fw > 0)) continue;
                 nb[m] = v, wf[m] = fw, wfs += fw, ++m;
             }
