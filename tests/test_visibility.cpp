@@ -352,7 +352,7 @@ TEST_CASE("visibility: lookups along flat walls and floors have no step above 1%
 // desks, vertically. Its light comes through windows, so 1024-ray probes keep a median relative
 // standard error near 9% with heavy tails (sunlit paths), enough to hide or fake any pattern; at
 // 16384 rays (about 2.4%) the shape is judged against that noise (three standard errors).
-TEST_CASE("visibility: lookups on the classroom's walls and ceiling are continuous and follow the reference", "[visibility][continuity][data]") {
+TEST_CASE("visibility: lookups on the classroom walls are continuous and follow the reference", "[visibility][continuity][data]") {
     const std::string data = std::string(TPROBE_SOURCE_DIR) + "/../shared/data/classroom";
     if (!std::filesystem::exists(data + "/scene_v3.xml")) {
         WARN("SKIPPED: " << data << " not found (../shared/data is absent in this clone)");
