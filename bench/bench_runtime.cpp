@@ -95,17 +95,21 @@ int main(int argc, char** argv) {
         novis.visibility = false;
         const double ns_t = time_ns(a.vol, tv), ns_s = time_ns(b.vol, sh), ns_h = time_ns(c.vol, tv), ns_p = time_ns(a.vol, plain),
                      ns_n = time_ns(a.vol, novis);
-        // How many of these lookups needed the visibility fallback, or found no probe that sees
-        // the point (random points inside walls and blocks).
-        int fallback = 0, hidden = 0;
-        for (size_t i = 0; i < 4096; ++i) {
-            try {
-                const Blend bl = blend_at(vol, Vec3d{pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]}, Vec3d{nrm[3 * i], nrm[3 * i + 1], nrm[3 * i + 2]},
-                                          LookupOptions{});
-                fallback += bl.fallback, hidden += bl.hidden;
-            } catch (const std::exception&) {
+        // How many of the lookups needed the visibility fallback, or found no probe that sees the
+        // point (random points inside walls and blocks).
+        auto count_paths = [&](int& fallback, int& hidden) {
+            fallback = hidden = 0;
+            for (size_t i = 0; i < 4096; ++i) {
+                try {
+                    const Blend bl = blend_at(vol, Vec3d{pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]},
+                                              Vec3d{nrm[3 * i], nrm[3 * i + 1], nrm[3 * i + 2]}, LookupOptions{});
+                    fallback += bl.fallback, hidden += bl.hidden;
+                } catch (const std::exception&) { // no valid probe around: not a lookup that counts
+                }
             }
-        }
+        };
+        int fallback, hidden;
+        count_paths(fallback, hidden);
         std::printf("volume %s: %llu probes\n", argv[1], (unsigned long long)s1.probes);
         std::printf("T-vector float: %.1f ns/sample, %.1f bytes/probe (payload %.1f)\n", ns_t, double(s1.bytes) / s1.probes,
                     double(s1.payload_bytes) / s1.probes);
@@ -134,15 +138,8 @@ int main(int argc, char** argv) {
                 nrm.insert(nrm.end(), {an.x, an.y, an.z});
             }
             pts.resize(3 * 4096), nrm.resize(3 * 4096);
-            int fb = 0, hid = 0;
-            for (size_t i = 0; i < 4096; ++i) {
-                try {
-                    const Blend bl = blend_at(vol, Vec3d{pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]}, Vec3d{nrm[3 * i], nrm[3 * i + 1], nrm[3 * i + 2]},
-                                              LookupOptions{});
-                    fb += bl.fallback, hid += bl.hidden;
-                } catch (const std::exception&) {
-                }
-            }
+            int fb, hid;
+            count_paths(fb, hid);
             std::printf("renderer-like lookups (half on surfaces, half in the air): T-vector float %.1f ns/sample, without the visibility "
                         "test %.1f ns/sample; fallback %.1f%%, seen by no probe %.1f%%\n",
                         time_ns(a.vol, tv), time_ns(a.vol, novis), 100.0 * fb / 4096, 100.0 * hid / 4096);
