@@ -81,7 +81,7 @@ Blend blend_at(const ProbeVolume& vol, const Vec3d& p_in, const Vec3d& n_in, con
         v.id = std::uint32_t(q);
         v.position = probe_position(i, j, k, off, h);
         v.free = r.free.data();
-        v.clear = clear_octants(r.free.data());
+        v.clear = 0; // the shortcut only skips work: the weight is the same without it
         return true;
     };
     ProbeView views[8];

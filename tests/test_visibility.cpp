@@ -292,8 +292,10 @@ namespace {
 // At 1024 rays per probe, so that what is measured is the lookup, not probe noise.
 // The shape criterion is 5%, plus noise_allowance times the probes' median relative standard error
 // where that noise is not negligible (a probe-spaced pattern beyond the noise still fails).
-void check_lines(const Scene& scene, const char* name, double unit_per_mm, const std::vector<Line>& lines, double noise_allowance = 0,
-                 std::uint32_t rays = 1024) {
+// Returns how many lines it measured.
+int check_lines(const Scene& scene, const char* name, double unit_per_mm, const std::vector<Line>& lines, double noise_allowance = 0,
+                std::uint32_t rays = 1024) {
+    int measured = 0;
     BakeOptions bo;
     bo.rays = rays;
     bo = resolve_options(scene, bo);
@@ -310,6 +312,7 @@ void check_lines(const Scene& scene, const char* name, double unit_per_mm, const
         INFO(name << ": " << l.name);
         REQUIRE(e.size() > 300);
         const double worst = largest_step(e);
+        ++measured;
         rt::SampleOptions novis;
         novis.visibility = false;
         WARN(name << " " << l.name << ": largest step between 1 mm lookups " << worst * 100 << "% (visibility off "
@@ -338,13 +341,16 @@ void check_lines(const Scene& scene, const char* name, double unit_per_mm, const
                   << st.rel_err_p50 << "):" << both.str());
         CHECK(shape <= shape_bound);
     }
+    return measured;
 }
 
 } // namespace
 
 TEST_CASE("visibility: lookups along flat walls and floors have no step above 1% at 1 mm and follow the reference's shape", "[visibility][continuity]") {
+    int measured = 0;
     for (const ContinuityCase& c : continuity_cases())
-        check_lines(load_scene(tprobe_test::source_path(c.scene)), c.scene, c.unit_per_mm, c.lines);
+        measured += check_lines(load_scene(tprobe_test::source_path(c.scene)), c.scene, c.unit_per_mm, c.lines);
+    CHECK(measured == 9);
 }
 
 // The classroom of ../shared/data (a real interior), at 15 cm spacing in a 1.2 m slice across the
@@ -367,8 +373,9 @@ TEST_CASE("visibility: lookups on the classroom walls are continuous and follow 
     scene.probes.auto_bounds = false;
     scene.probes.bounds_min = {-4.2, -0.2, -0.6};
     scene.probes.bounds_max = {4.0, 2.8, 0.6};
-    check_lines(scene, "classroom", 0.001,
+    const int measured = check_lines(scene, "classroom", 0.001,
                 {{"wall at x = 3.72", {3.723, 0.9, 0.0}, {3.723, 2.3, 0.0}, {-1, 0, 0}, true},
                  {"wall at x = -3.98", {-3.98, 0.9, 0.0}, {-3.98, 2.3, 0.0}, {1, 0, 0}, true}},
-                3.0, 16384);
+                                     3.0, 16384);
+    CHECK(measured == 2);
 }

@@ -182,8 +182,8 @@ struct LookupOptions {
 // occlusion_ratio's signs do).
 inline int octant_of(float dx, float dy, float dz) { return (dx < 0 ? 1 : 0) | (dy < 0 ? 2 : 0) | (dz < 0 ? 4 : 0); }
 // Bit o set when none of the 7 directions of octant o hit anything: every point in that octant is
-// visible (rho = 0), so lookups skip the test there. The .nvdb stores it in bits 8-15 of a
-// record's flags; it is a function of the data, so `query` computes it.
+// visible (rho = 0), so lookups skip the test there; the weight is the same either way. The .nvdb
+// stores it in bits 8-15 of a record's flags; `query` does without it.
 inline std::uint8_t clear_octants(const std::uint8_t data[kVisibilityDataBytes]) {
     std::uint8_t mask = 0;
     for (int o = 0; o < 8; ++o) {
@@ -197,7 +197,7 @@ inline std::uint8_t clear_octants(const std::uint8_t data[kVisibilityDataBytes])
 }
 
 // A probe as a lookup sees it: an id for the caller, its final position (world), its visibility
-// data and clear_octants() of it.
+// data and clear_octants() of it (0 when not at hand: only a shortcut).
 struct ProbeView {
     std::uint32_t id = 0;
     Vec3f position{};
