@@ -375,6 +375,7 @@ void compute_visibility(ProbeVolume& vol, const Tracer& tracer) {
             if (!p.valid) continue;
             const Vec3f a(vol.position(p));
             // The first surface along each neighbour direction, as a plane, for lookups (visibility.hpp).
+            PlaneCode planes[kFreeDirections];
             for (int b = 0; b < kFreeDirections; ++b) {
                 const Vec3f o{float(nb.d[b][0]), float(nb.d[b][1]), float(nb.d[b][2])};
                 const float reach = length(o) * float(vol.spacing);
@@ -382,8 +383,9 @@ void compute_visibility(ProbeVolume& vol, const Tracer& tracer) {
                 const Hit hit = tracer.intersect(a, dir, 0.0f, kFreeRange * reach);
                 if (!hit.hit) continue; // stays kFreeNoHit
                 const Vec3f away = dot(hit.ng, dir) < 0 ? -hit.ng : hit.ng; // the side beyond the surface
-                store_plane(p.free.data(), b, dir * (hit.t / float(vol.spacing)), away);
+                planes[b] = plane_code(dir * (hit.t / float(vol.spacing)), away);
             }
+            p.free = encode_visibility(planes);
             // The segments to the neighbours' final positions, for the denoiser and compare.
             for (int b = 0; b < 26; ++b) {
                 const long q = vol.find(p.i + nb.d[b][0], p.j + nb.d[b][1], p.k + nb.d[b][2]);

@@ -70,7 +70,8 @@ Blend blend_at(const ProbeVolume& vol, const Vec3d& p_in, const Vec3d& n_in, con
     const std::int32_t base[3] = {std::int32_t(fx), std::int32_t(fy), std::int32_t(fz)};
     const float tx = g.x - fx, ty = g.y - fy, tz = g.z - fz;
     float wc[8];
-    corner_weights(base, h, p, surface, n, tx, ty, tz, o, wc);
+    std::uint8_t cut;
+    corner_weights(base, h, p, surface, n, tx, ty, tz, o, wc, cut);
     auto view = [&](std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) {
         const long q = vol.find(i, j, k);
         if (q < 0) return false;
@@ -89,7 +90,7 @@ Blend blend_at(const ProbeVolume& vol, const Vec3d& p_in, const Vec3d& n_in, con
     for (int c = 0; c < 8; ++c)
         present[c] = wc[c] > 0 && view(base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), views[c]);
     LookupWeights lw;
-    if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, views, present, o, view, lw)) {
+    if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, views, present, cut, o, view, lw)) {
         char buf[160];
         std::snprintf(buf, sizeof buf, "query: no valid probe around (%g, %g, %g); the point is outside the baked region or inside geometry",
                       p_in.x, p_in.y, p_in.z);

@@ -140,7 +140,7 @@ void verify_checksum(const std::string& file, const std::string& path) {
 } // namespace
 
 namespace {
-constexpr int kFreeDistanceGrids = (kVisibilityDataBytes + 3) / 4;
+constexpr int kFreeDistanceGrids = (kVisibilityDataBytes + 3) / 4; // 7
 std::int32_t pack_free(const ProbeRecord& p, int g) {
     std::uint32_t v = 0;
     for (int b = 0; b < 4 && 4 * g + b < kVisibilityDataBytes; ++b) v |= std::uint32_t(p.free[size_t(4 * g + b)]) << (8 * b);
@@ -162,7 +162,7 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
     auto vis = make_grid<openvdb::Int32Grid>("visibility", xf, "bit per neighbour");
     openvdb::Int32Grid::Ptr freed[kFreeDistanceGrids];
     for (int g = 0; g < kFreeDistanceGrids; ++g)
-        freed[g] = make_grid<openvdb::Int32Grid>("free_distance_" + std::to_string(g), xf,
+        freed[g] = make_grid<openvdb::Int32Grid>("visibility_planes_" + std::to_string(g), xf,
                                                  "bytes 4g .. 4g + 3 of the probe's visibility data (visibility.hpp), byte 4g + b in bits 8b");
     auto tv = make_grid<openvdb::Vec3SGrid>("tvec_v", xf, "W m^-2");
     auto ty = make_grid<openvdb::Vec3SGrid>("tvec_ycocg", xf, "W m^-2");
@@ -261,14 +261,14 @@ ProbeVolume read_volume(const std::string& path) {
     }
     if (version != kVolumeFormatVersion)
         throw Error(path + ": volume format version " + std::to_string(version) + " is not the supported version " +
-                    std::to_string(kVolumeFormatVersion) + (version > kVolumeFormatVersion ? " (written by a newer tprobe)" : " (written by an older tprobe without the visibility data that lookups need: bake it again)"));
+                    std::to_string(kVolumeFormatVersion) + (version > kVolumeFormatVersion ? " (written by a newer tprobe)" : " (written by an older tprobe, whose visibility data lookups cannot read: bake it again)"));
     auto flags = get_grid<openvdb::Int32Grid>(grids, "probe_flags", path);
     auto offset = get_grid<openvdb::Vec3SGrid>(grids, "probe_offset", path);
     auto back = get_grid<openvdb::FloatGrid>(grids, "backface_fraction", path);
     auto vis = get_grid<openvdb::Int32Grid>(grids, "visibility", path);
     std::vector<openvdb::Int32Grid::ConstAccessor> afree;
     for (int g = 0; g < kFreeDistanceGrids; ++g)
-        afree.push_back(get_grid<openvdb::Int32Grid>(grids, "free_distance_" + std::to_string(g), path)->getConstAccessor());
+        afree.push_back(get_grid<openvdb::Int32Grid>(grids, "visibility_planes_" + std::to_string(g), path)->getConstAccessor());
     auto tv = get_grid<openvdb::Vec3SGrid>(grids, "tvec_v", path);
     auto ty = get_grid<openvdb::Vec3SGrid>(grids, "tvec_ycocg", path);
     openvdb::Vec3SGrid::Ptr sh[9];

@@ -156,10 +156,11 @@ TEST_CASE("runtime: corrupted files are rejected, forged ones never crash", "[ru
         std::memcpy(&b[8], &v, 4);
         const Aligned a(b);
         CHECK(vol.load(a.data, a.size) == rt::Status::newer_version);
-        const std::uint32_t old = 1;
-        std::memcpy(&b[8], &old, 4);
-        const Aligned o(b);
-        CHECK(vol.load(o.data, o.size) == rt::Status::older_version);
+        for (std::uint32_t old = 1; old < rt::kFormatVersion; ++old) { // no visibility data; 26 planes
+            std::memcpy(&b[8], &old, 4);
+            const Aligned o(b);
+            CHECK(vol.load(o.data, o.size) == rt::Status::older_version);
+        }
         CHECK(std::string(rt::status_text(rt::Status::older_version)).find("export it again") != std::string::npos);
     }
     // Forged: corrupt the grid and then fix the checksum, so only structural checks stand guard.
@@ -292,16 +293,24 @@ TEST_CASE("runtime: SSE and scalar corner weights are bit-identical", "[runtime]
         rt::SampleOptions o;
         o.backface_weight = (i % 7) != 0;
         float a[8], c[8];
-        tprobe::corner_weights(base, h, p, surface, n, tx, ty, tz, o, a);
-        rt::detail::corner_weights_sse(base, h, p, surface, n, tx, ty, tz, o, c);
+        std::uint8_t cut_a, cut_c;
+        tprobe::corner_weights(base, h, p, surface, n, tx, ty, tz, o, a, cut_a);
+        rt::detail::corner_weights_sse(base, h, p, surface, n, tx, ty, tz, o, c, cut_c);
         REQUIRE(std::memcmp(a, c, sizeof a) == 0);
+        REQUIRE(cut_a == cut_c);
+        // The cut corners are those behind the surface's tangent plane (none without the backface weight).
+        for (int k = 0; k < 8; ++k) {
+            const tprobe::Vec3f probe{float(base[0] + (k & 1)) * h, float(base[1] + (k >> 1 & 1)) * h, float(base[2] + (k >> 2 & 1)) * h};
+            REQUIRE(((cut_a >> k & 1) != 0) == (o.backface_weight && tprobe::dot(probe - surface, n) < 0));
+        }
     }
     // The d2 = 0 corner (lookup exactly on a probe) takes the 1.0 branch in both.
     float a[8], c[8];
+    std::uint8_t cut_a, cut_c;
     const tprobe::Vec3f p{0, 0, 0}, n{0, 1, 0};
     const std::int32_t zero[3] = {0, 0, 0};
-    tprobe::corner_weights(zero, 1.0f, p, p - n * 0.25f, n, 0, 0, 0, rt::SampleOptions{}, a);
-    rt::detail::corner_weights_sse(zero, 1.0f, p, p - n * 0.25f, n, 0, 0, 0, rt::SampleOptions{}, c);
+    tprobe::corner_weights(zero, 1.0f, p, p - n * 0.25f, n, 0, 0, 0, rt::SampleOptions{}, a, cut_a);
+    rt::detail::corner_weights_sse(zero, 1.0f, p, p - n * 0.25f, n, 0, 0, 0, rt::SampleOptions{}, c, cut_c);
     CHECK(std::memcmp(a, c, sizeof a) == 0);
     CHECK(a[0] > 0);
 }

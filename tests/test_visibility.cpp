@@ -26,8 +26,8 @@ namespace {
 
 // The data a probe at the origin would trace against the plane dot(x, m) = c (c > 0, m unit,
 // spacing 1): every direction that reaches it within kFreeRange neighbour distances stores it.
-std::array<std::uint8_t, kVisibilityDataBytes> codes_for_plane(const Vec3f& m, float c) {
-    std::array<std::uint8_t, kVisibilityDataBytes> a = no_occluder();
+VisibilityData codes_for_plane(const Vec3f& m, float c) {
+    PlaneCode planes[kFreeDirections];
     for (int z = -1; z <= 1; ++z)
         for (int y = -1; y <= 1; ++y)
             for (int x = -1; x <= 1; ++x) {
@@ -35,9 +35,9 @@ std::array<std::uint8_t, kVisibilityDataBytes> codes_for_plane(const Vec3f& m, f
                 const Vec3f o{float(x), float(y), float(z)};
                 const float om = dot(o, m);
                 if (!(om > 0) || c / om >= kFreeRange) continue; // hit at s o, s = c / om
-                store_plane(a.data(), free_direction(x, y, z), o * (c / om), m);
+                planes[free_direction(x, y, z)] = plane_code(o * (c / om), m);
             }
-    return a;
+    return encode_visibility(planes);
 }
 
 } // namespace
@@ -54,6 +54,47 @@ TEST_CASE("visibility: plane-offset codes round-trip to 1.6% of a spacing near t
         const float back = plane_offset(encode_plane_offset(e));
         // Half a step of c = 254 sqrt(e / 4): de = 4 sqrt(e) / 254 / 2... (2 sqrt(4 e) / 254) / 2.
         CHECK(std::fabs(back - e) <= 2 * std::sqrt(kPlaneRange * e) / 254 / 2 * 1.01f + 1e-6f);
+    }
+}
+
+TEST_CASE("visibility: the plane palette keeps up to 5 planes exactly and merges more towards hiding", "[visibility]") {
+    // Nothing hit: golden bytes (5 unused slots, every index kNoPlane, the pad byte zero).
+    const VisibilityData none = no_occluder();
+    const VisibilityData golden = {255, 255, 255, 255, 255, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+                                   255, 255, 255, 255, 255, 255, 255, 255, 255, 0x3f, 0};
+    CHECK(none == golden);
+    CHECK(clear_octants(none.data()) == 0xff);
+    std::mt19937 g(22);
+    std::uniform_int_distribution<int> byte(0, 254), dir(0, kFreeDirections - 1);
+    for (int trial = 0; trial < 2000; ++trial) {
+        const int distinct = 1 + trial % 9;
+        PlaneCode pool[9];
+        for (int q = 0; q < distinct; ++q) pool[q].offset = std::uint8_t(byte(g)), pool[q].lo = std::uint8_t(byte(g)), pool[q].hi = std::uint8_t(byte(g));
+        PlaneCode planes[kFreeDirections];
+        for (int b = 0; b < kFreeDirections; ++b)
+            if (g() % 4 != 0) planes[b] = pool[g() % unsigned(distinct)];
+        const VisibilityData data = encode_visibility(planes);
+        CHECK(data[kVisibilityDataBytes - 1] == 0);
+        int used = 0;
+        for (int q = 0; q < kPalettePlanes; ++q) used += data[size_t(q)] != kFreeNoHit;
+        bool exact = true, nearer = true, hits = true;
+        for (int b = 0; b < kFreeDirections; ++b) {
+            const PlaneCode back = direction_plane(data.data(), b);
+            hits = hits && back.hit() == planes[b].hit();
+            exact = exact && back == planes[b];
+            nearer = nearer && back.offset <= planes[b].offset;
+        }
+        CHECK(hits);
+        CHECK(used <= kPalettePlanes);
+        if (distinct <= kPalettePlanes) CHECK(exact);
+        CHECK(nearer); // a merge keeps the nearer plane
+        // clear_octants agrees with the indices.
+        for (int o = 0; o < 8; ++o) {
+            bool clear = true;
+            for (int k = 1; k < 8; ++k)
+                clear = clear && !planes[free_direction(k & 1 ? (o & 1 ? -1 : 1) : 0, k & 2 ? (o & 2 ? -1 : 1) : 0, k & 4 ? (o & 4 ? -1 : 1) : 0)].hit();
+            CHECK(((clear_octants(data.data()) >> o & 1) != 0) == clear);
+        }
     }
 }
 
@@ -86,7 +127,7 @@ TEST_CASE("visibility: occlusion ratio is exact for a plane, continuous across c
             for (int y = -1; y <= 1; ++y)
                 for (int x = -1; x <= 1; ++x)
                     if ((x || y || z) && (x == 0 || (x < 0) == (d.x < 0)) && (y == 0 || (y < 0) == (d.y < 0)) && (z == 0 || (z < 0) == (d.z < 0)))
-                        all_hit = all_hit && codes[size_t(free_direction(x, y, z))] != kFreeNoHit;
+                        all_hit = all_hit && plane_index(codes.data(), free_direction(x, y, z)) != kNoPlane;
         if (all_hit) {
             // rho = dot(d, m) / c exactly, up to the codes' rounding (1.1% of each fraction).
             CHECK(rho == Approx(std::max(0.0f, dm) / c).epsilon(0.03).margin(0.03 * length(d) / c));
@@ -103,7 +144,7 @@ TEST_CASE("visibility: occlusion ratio is exact for a plane, continuous across c
         const Vec3f e{1e-4f, -1e-4f, 1e-4f};
         const float rho2 = occlusion_ratio(codes.data(), d.x + e.x, d.y + e.y, d.z + e.z);
         float lip = 0;
-        for (int k = 0; k < kFreeDirections; ++k) lip = std::max(lip, kPlaneInverse.g[codes[size_t(k)]]);
+        for (int k = 0; k < kFreeDirections; ++k) lip = std::max(lip, kPlaneInverse.g[direction_plane(codes.data(), k).offset]);
         if (rho > 0.2f && rho < 5.0f) CHECK(std::fabs(rho2 - rho) <= 30 * 1e-4f * lip + 1e-5f);
     }
     CHECK(hidden > 20);

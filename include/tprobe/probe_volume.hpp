@@ -34,12 +34,6 @@ struct NeighbourOffsets {
     }
 };
 
-inline std::array<std::uint8_t, kVisibilityDataBytes> no_occluder() {
-    std::array<std::uint8_t, kVisibilityDataBytes> a{};
-    for (int b = 0; b < kFreeDirections; ++b) a[size_t(b)] = kFreeNoHit;
-    return a;
-}
-
 struct ProbeRecord {
     std::int32_t i = 0, j = 0, k = 0;
     Vec3f offset{};          // virtual offset from the nominal position (world units), a multiple of h/4096
@@ -48,9 +42,9 @@ struct ProbeRecord {
     bool filled = false;     // invalid, payload dilated from valid neighbours by the denoiser
     float backface = 0;      // fraction of placement rays that hit a back face
     std::uint32_t visibility = 0;
-    // Lookups' visibility data (visibility.hpp): the free distance along each neighbour direction
-    // from the final position, then the normals hit; until the bake traces them, nothing is in the way.
-    std::array<std::uint8_t, kVisibilityDataBytes> free = no_occluder();
+    // Lookups' visibility data (visibility.hpp): the planes of the first surfaces along the
+    // neighbour directions from the final position; until the bake traces them, nothing is in the way.
+    VisibilityData free = no_occluder();
     TVectorf t{};            // (v, Y, Co, Cg): irradiance-ready means, W m^-2
     SHL2RGB<float> sh{};     // SH L2 RGB radiance coefficients; L1 is its first 4
     Vec3f zh3_zonal{};       // ZH3 zonal coefficient per channel (axis from the luma L1)

@@ -81,6 +81,12 @@ float tprobe_plane_inverse(uint code) {
     float c = code == 0u ? 0.5 : float(code);
     return 16129.0 / (c * c);
 }
+// Direction b's palette index (7: no hit) in the visibility data at byte `data` of the record.
+uint tprobe_plane_index(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint data, uint b) {
+    uint bit = 3u * b, at = data + 15u + (bit >> 3u); // kPlaneIndices
+    uint two = tprobe_record_byte(buf, rec, at) | (tprobe_record_byte(buf, rec, at + 1u) << 8u);
+    return (two >> (bit & 7u)) & 7u;
+}
 int tprobe_free_direction(ivec3 o) {
     int lin = (o.z + 1) * 9 + (o.y + 1) * 3 + (o.x + 1);
     return lin < 13 ? lin : lin - 1;
@@ -96,7 +102,8 @@ vec3 tprobe_decode_octahedral(uint lo, uint hi) { // visibility.hpp: not normali
     return vec3(u, v, z);
 }
 // visibility.hpp's occlusion_ratio and visibility_weight; `vis` is the record's visibility block
-// (int16 offset[3], 26 plane-offset codes, 26 normals).
+// (int16 offset[3], then the visibility data: 5 palette plane-offset codes, 5 normals, 26 3-bit
+// palette indices).
 float tprobe_visibility_weight(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint vis, vec3 d, float start, float end) {
     uint octant = (d.x < 0.0 ? 1u : 0u) | (d.y < 0.0 ? 2u : 0u) | (d.z < 0.0 ? 4u : 0u);
     if (((tprobe_read_u32(buf, rec) >> (8u + octant)) & 1u) != 0u) return 1.0; // clear_octants(): nothing there
@@ -116,10 +123,10 @@ float tprobe_visibility_weight(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint 
     float band = 0.05 * a[o0]; // kPlaneFade
     float rho = 0.0;
     for (int k = 0; k < 3; ++k) {
-        uint idx = uint(tprobe_free_direction(dirs[k]));
-        uint code = tprobe_record_byte(buf, rec, vis + 6u + idx);
-        if (code == 255u || !(b[k] > 0.0)) continue;
-        vec3 m = tprobe_decode_octahedral(tprobe_record_byte(buf, rec, vis + 32u + 2u * idx), tprobe_record_byte(buf, rec, vis + 33u + 2u * idx));
+        uint q = tprobe_plane_index(buf, rec, vis + 6u, uint(tprobe_free_direction(dirs[k])));
+        if (q >= 5u || !(b[k] > 0.0)) continue; // kPalettePlanes: no hit
+        uint code = tprobe_record_byte(buf, rec, vis + 6u + q);
+        vec3 m = tprobe_decode_octahedral(tprobe_record_byte(buf, rec, vis + 11u + 2u * q), tprobe_record_byte(buf, rec, vis + 12u + 2u * q));
         float fade = min(b[k] / band, 1.0);
         rho = max(rho, tprobe_plane_inverse(code) * fade * dot(d, m));
     }
@@ -185,6 +192,7 @@ vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool
         float w = s.x * s.y * s.z;
         if (!(w > 0.0)) continue;
         ivec3 ijk = base + d;
+        bool cut = false; // behind the tangent plane: hidden without a test (visibility.hpp's resolve_weights)
         if (backface_weight) { // runtime.hpp: DDGI's cosine term, and a cut behind the tangent plane
             vec3 probe = vec3(ijk) * h;
             vec3 to = probe - p;
@@ -192,12 +200,15 @@ vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool
             float c01 = d2 > 0.0 ? (dot(to, n) * inversesqrt(d2) + 1.0) * 0.5 : 1.0;
             float cw = max(0.0001, c01);
             w *= cw * cw + backface_floor;
-            if (dot(probe - pos, n) < 0.0) w *= 1e-6;
+            if (dot(probe - pos, n) < 0.0) {
+                w *= 1e-6;
+                cut = true;
+            }
         }
         pnanovdb_address_t rec;
         vec3 position;
         if (!tprobe_probe(buf, acc, records, count, stride, vis, h, ijk, rec, position)) continue;
-        float wv = visibility ? w * tprobe_visibility_weight(buf, rec, vis, (seen - position) / h, visibility_start, visibility_end) : w;
+        float wv = !visibility ? w : cut ? 0.0 : w * tprobe_visibility_weight(buf, rec, vis, (seen - position) / h, visibility_start, visibility_end);
         for (uint k = 0u; k < 6u; ++k) {
             float x = tprobe_record_scalar(buf, rec, k, prec, inv_exposure);
             T0[k] += w * x;

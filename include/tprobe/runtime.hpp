@@ -21,7 +21,7 @@
 //   the point (visibility.hpp: light does not cross walls), renormalised over the valid ones; then
 //   decoded with the volume's convention. `query` applies the same rule (visibility.hpp).
 //
-// Binary layout, version 2 (little-endian):
+// Binary layout, version 3 (little-endian):
 //   FileHeader (64 B): "TPROBENV", format version, header size, grid offset (32-aligned), grid
 //   size, FNV-1a 64 of the grid bytes, NanoVDB version, reserved.
 //   A NanoVDB UInt32 grid named "tprobe_probes": voxel (i,j,k) at world (i,j,k)*spacing holds
@@ -30,10 +30,11 @@
 //   probe's clear_octants(), visibility.hpp), the T-vector
 //   (v.x, v.y, v.z, Y, Co, Cg) and, if present, SH L1 RGB (c0..c3, 12 scalars), as float32 or as
 //   IEEE half (values multiplied by `exposure` before conversion; divide after); then, at
-//   visibility_offset, the probe's visibility block (84 B): int16 offset[3] (final position minus
-//   nominal, in units of spacing / 4096), the 26 free-distance codes and the 26 hit normals
-//   (visibility.hpp).
-//   Version 1 files (no visibility block) are refused with Status::older_version: export again.
+//   visibility_offset, the probe's visibility block (32 B): int16 offset[3] (final position minus
+//   nominal, in units of spacing / 4096) and the 26 bytes of visibility data (visibility.hpp: a
+//   palette of up to 5 planes, a 3-bit palette index per neighbour direction).
+//   Files of versions 1 (no visibility block) and 2 (another visibility block) are refused with
+//   Status::older_version: export again.
 #pragma once
 
 #include "half.hpp"
@@ -55,8 +56,8 @@
 namespace tprobe {
 namespace rt {
 
-constexpr std::uint32_t kFormatVersion = 2;
-constexpr std::uint32_t kPayloadVersion = 2;
+constexpr std::uint32_t kFormatVersion = 3;
+constexpr std::uint32_t kPayloadVersion = 3;
 
 enum class Status {
     ok,
@@ -69,7 +70,7 @@ enum class Status {
     bad_grid,         // not the NanoVDB grid this format expects
     bad_tree,         // a node offset points outside the grid
     bad_payload,      // the probe payload block is missing or inconsistent
-    older_version,    // an older layout (no visibility data): export the .vdb again
+    older_version,    // an older layout (no or other visibility data): export the .vdb again
 };
 constexpr int kStatusCount = 11;
 
@@ -85,7 +86,7 @@ inline const char* status_text(Status s) {
     case Status::bad_grid: return "unexpected NanoVDB grid (magic, version, type or size)";
     case Status::bad_tree: return "corrupted NanoVDB tree (node offset out of range)";
     case Status::bad_payload: return "corrupted or missing probe payload";
-    case Status::older_version: return "volume in an older layout without visibility data: export it again from its .vdb";
+    case Status::older_version: return "volume in an older layout whose visibility data this runtime cannot read: export it again from its .vdb";
     }
     return "unknown";
 }
@@ -280,7 +281,8 @@ inline void half4_to_float_sse(const std::uint16_t* in, float scale, float* out)
 // (sqrt and division are correctly rounded either way), so both give identical bits (tested); it
 // exists because std::sqrt keeps errno semantics without -ffast-math and stays scalar.
 inline void corner_weights_sse(const std::int32_t base[3], float h, const Vec3f& p, const Vec3f& surface, const Vec3f& n, float tx,
-                               float ty, float tz, const SampleOptions& o, float w[8]) {
+                               float ty, float tz, const SampleOptions& o, float w[8], std::uint8_t& cut) {
+    cut = 0;
     const __m128 one = _mm_set1_ps(1.0f), zero = _mm_setzero_ps();
     const __m128 dxm = _mm_castsi128_ps(_mm_setr_epi32(0, -1, 0, -1)), dym = _mm_castsi128_ps(_mm_setr_epi32(0, 0, -1, -1));
     auto pick = [](__m128 mask, __m128 a, __m128 b) { return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b)); };
@@ -310,7 +312,9 @@ inline void corner_weights_sse(const std::int32_t base[3], float h, const Vec3f&
                          sz = _mm_sub_ps(pz, _mm_set1_ps(surface.z));
             const __m128 sn = _mm_add_ps(_mm_add_ps(_mm_mul_ps(sx, _mm_set1_ps(n.x)), _mm_mul_ps(sy, _mm_set1_ps(n.y))),
                                          _mm_mul_ps(sz, _mm_set1_ps(n.z)));
-            wc = _mm_mul_ps(wc, pick(_mm_cmplt_ps(sn, zero), _mm_set1_ps(1e-6f), one));
+            const __m128 behind = _mm_cmplt_ps(sn, zero);
+            wc = _mm_mul_ps(wc, pick(behind, _mm_set1_ps(1e-6f), one));
+            cut = std::uint8_t(cut | _mm_movemask_ps(behind) << (4 * half));
         }
         _mm_storeu_ps(w + 4 * half, wc);
     }
@@ -441,10 +445,11 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
     }
     const std::int32_t b3[3] = {base[0], base[1], base[2]};
     float wc[8];
+    std::uint8_t cut;
 #if defined(__SSE2__)
-    detail::corner_weights_sse(b3, h, p, surface, n, tx, ty, tz, o, wc);
+    detail::corner_weights_sse(b3, h, p, surface, n, tx, ty, tz, o, wc, cut);
 #else
-    corner_weights(b3, h, p, surface, n, tx, ty, tz, o, wc);
+    corner_weights(b3, h, p, surface, n, tx, ty, tz, o, wc, cut);
 #endif
     ProbeView views[8];
     bool present[8];
@@ -454,7 +459,7 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
         return view(acc.getValue(nanovdb::Coord(i, j, k)), i, j, k, v);
     };
     LookupWeights lw;
-    if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, views, present, o, find, lw)) return false;
+    if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, views, present, cut, o, find, lw)) return false;
     TVectorf t{};
     SHL1RGB<float> sh{};
     for (int k = 0; k < lw.count; ++k) {

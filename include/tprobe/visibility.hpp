@@ -2,11 +2,15 @@
 // Header-only, standard C++ only: the C++ runtime (runtime.hpp), `query` and the denoiser use these
 // functions, and runtime.glsl repeats them line for line.
 //
-// Data per probe (traced at bake time from the probe's final position, 78 bytes): along each of
+// Data per probe (traced at bake time from the probe's final position, 26 bytes): along each of
 // the 26 directions o to its grid neighbours (|o| = 1, sqrt 2 or sqrt 3 spacings), the first
 // surface within kFreeRange neighbour distances, kept as the plane through the hit with that
-// surface's normal: the normal m (pointing away from the probe, octahedral, L1 norm 1) in two
-// bytes and the plane's offset e = dot(hit - probe, m) in spacings in one (store_plane).
+// surface's normal m (pointing away from the probe) and offset e = dot(hit - probe, m) in spacings.
+// Rays that hit one flat surface give one plane, and a probe sees few surfaces (a floor, a wall, a
+// ceiling): at most 5 distinct planes for all but 0.6% of the probes of the project's scenes and a
+// real classroom. So the planes are stored once, in a palette of kPalettePlanes (normal in two
+// bytes, offset in one), and each direction holds a 3-bit index into it (kNoPlane: no hit). A
+// probe with more distinct planes has its closest planes merged (encode_visibility).
 //
 // The test. A point at offset d (spacings) from the probe lies beyond plane k by the ratio
 // rho_k(d) = dot(d, m_k) / e_k (> 1: behind it). The 26 directions split the sphere into 48 cones,
@@ -38,8 +42,10 @@
 
 #include "vec3.hpp"
 
+#include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 
 namespace tprobe {
 
@@ -97,49 +103,150 @@ inline std::uint16_t encode_octahedral(const Vec3f& n) {
     };
     return std::uint16_t(q(u) | (q(v) << 8));
 }
+// c ? a : b as bit operations: lookups meet these selections in random order, and a
+// mispredicted branch costs more than the arithmetic.
+inline float select_float(bool c, float a, float b) {
+    std::uint32_t ia, ib;
+    std::memcpy(&ia, &a, 4);
+    std::memcpy(&ib, &b, 4);
+    const std::uint32_t mask = 0u - std::uint32_t(c), r = (ia & mask) | (ib & ~mask);
+    float out;
+    std::memcpy(&out, &r, 4);
+    return out;
+}
 inline Vec3f decode_octahedral(std::uint8_t lo, std::uint8_t hi) {
-    // The fold of the lower hemisphere as arithmetic, not a branch: lookups decode normals in
-    // random order, and a mispredicted branch here cost more than the arithmetic.
+    // u, v are never 0 (odd multiples of 1/255), so copysign is the sign test runtime.glsl makes.
     const float u = float(lo) * (2.0f / 255.0f) - 1.0f, v = float(hi) * (2.0f / 255.0f) - 1.0f;
     const float au = std::fabs(u), av = std::fabs(v);
     const float z = 1.0f - au - av;
-    const float fold = z < 0 ? 1.0f : 0.0f;
-    const float fu = (1 - av) * (u >= 0 ? 1.0f : -1.0f), fv = (1 - au) * (v >= 0 ? 1.0f : -1.0f);
-    return {u + fold * (fu - u), v + fold * (fv - v), z};
+    const float fu = std::copysign(1 - av, u), fv = std::copysign(1 - au, v); // the lower hemisphere's fold
+    return {select_float(z < 0, fu, u), select_float(z < 0, fv, v), z};
 }
 
-// A probe's visibility data: the 26 plane-offset codes, then the 26 normals (little-endian uint16).
-constexpr int kVisibilityDataBytes = 3 * kFreeDirections;
+// A probe's visibility data: the palette's plane-offset codes (bytes 0-4; 255 for an unused
+// slot), its normals (bytes 5-14, octahedral lo, hi), the 26 directions' 3-bit palette indices
+// (bytes 15-24, little-endian bit stream: direction b at bits 3b..3b+2), and a zero byte so that
+// an index is always read from two bytes.
+constexpr int kPalettePlanes = 5;
+constexpr int kNoPlane = 7;
+constexpr int kPaletteNormals = kPalettePlanes;
+constexpr int kPlaneIndices = 3 * kPalettePlanes;
+constexpr int kVisibilityDataBytes = kPlaneIndices + (3 * kFreeDirections + 7) / 8 + 1;
+static_assert(kVisibilityDataBytes == 26, "the .nvdb visibility block is 6 + 26 bytes");
+using VisibilityData = std::array<std::uint8_t, kVisibilityDataBytes>;
+
+// One direction's hit as stored: plane-offset code (kFreeNoHit: nothing hit) and octahedral normal.
+struct PlaneCode {
+    std::uint8_t offset = kFreeNoHit;
+    std::uint8_t lo = 0, hi = 0;
+    bool hit() const { return offset != kFreeNoHit; }
+    bool operator==(const PlaneCode& o) const { return offset == o.offset && lo == o.lo && hi == o.hi; }
+};
 
 // The stored plane of a hit: normal m pointing away from the probe (the decoded octahedral
 // vector, whose L1 norm is 1) and offset e = dot(hit point - probe, m) in spacings, so that a
 // point at offset d lies beyond it by rho = dot(d, m) / e. Encoded from the decoded normal, so
-// that encoder and lookups agree on the plane. Writes data[b] and the normal bytes of direction b.
-inline void store_plane(std::uint8_t data[kVisibilityDataBytes], int b, const Vec3f& hit_offset, const Vec3f& away_normal) {
+// that encoder and lookups agree on the plane.
+inline PlaneCode plane_code(const Vec3f& hit_offset, const Vec3f& away_normal) {
     const std::uint16_t code = encode_octahedral(away_normal);
-    const std::uint8_t lo = std::uint8_t(code & 0xff), hi = std::uint8_t(code >> 8);
-    const Vec3f m = decode_octahedral(lo, hi);
-    data[b] = encode_plane_offset(hit_offset.x * m.x + hit_offset.y * m.y + hit_offset.z * m.z);
-    data[kFreeDirections + 2 * b] = lo;
-    data[kFreeDirections + 2 * b + 1] = hi;
+    PlaneCode p;
+    p.lo = std::uint8_t(code & 0xff), p.hi = std::uint8_t(code >> 8);
+    const Vec3f m = decode_octahedral(p.lo, p.hi);
+    p.offset = encode_plane_offset(hit_offset.x * m.x + hit_offset.y * m.y + hit_offset.z * m.z);
+    return p;
+}
+
+// Direction b's palette index (kNoPlane: no hit).
+inline int plane_index(const std::uint8_t data[kVisibilityDataBytes], int b) {
+    const int bit = 3 * b, at = kPlaneIndices + (bit >> 3);
+    const unsigned two = unsigned(data[at]) | unsigned(data[at + 1]) << 8;
+    return int(two >> (bit & 7) & 7u);
+}
+// Direction b's plane as stored (offset kFreeNoHit when it hit nothing).
+inline PlaneCode direction_plane(const std::uint8_t data[kVisibilityDataBytes], int b) {
+    const int q = plane_index(data, b);
+    PlaneCode p;
+    if (q >= kPalettePlanes) return p;
+    p.offset = data[q], p.lo = data[kPaletteNormals + 2 * q], p.hi = data[kPaletteNormals + 2 * q + 1];
+    return p;
+}
+
+// The data of the 26 directions' planes. Equal planes share a palette slot. Where more than
+// kPalettePlanes remain, the two closest are merged repeatedly (cost: offset difference plus
+// twice 1 - cos of the normals' angle; they are near-duplicates in practice), keeping the plane
+// nearer the probe, which hides more: a merge errs towards a probe seeing less, not towards a leak.
+inline VisibilityData encode_visibility(const PlaneCode planes[kFreeDirections]) {
+    PlaneCode slot[kFreeDirections];
+    int uses[kFreeDirections] = {}, which[kFreeDirections], n = 0;
+    for (int b = 0; b < kFreeDirections; ++b) {
+        which[b] = -1;
+        if (!planes[b].hit()) continue;
+        int q = 0;
+        while (q < n && !(slot[q] == planes[b])) ++q;
+        if (q == n) slot[n++] = planes[b];
+        which[b] = q, ++uses[q];
+    }
+    while (n > kPalettePlanes) {
+        int bi = 0, bj = 1;
+        float best = INFINITY;
+        for (int i = 0; i < n; ++i)
+            for (int j = i + 1; j < n; ++j) {
+                const Vec3f mi = normalize(decode_octahedral(slot[i].lo, slot[i].hi)), mj = normalize(decode_octahedral(slot[j].lo, slot[j].hi));
+                const float cost = std::fabs(plane_offset(slot[i].offset) - plane_offset(slot[j].offset)) + 2 * (1 - dot(mi, mj));
+                if (cost < best) best = cost, bi = i, bj = j;
+            }
+        const int keep = slot[bj].offset < slot[bi].offset ? bj : bi, drop = keep == bi ? bj : bi;
+        for (int b = 0; b < kFreeDirections; ++b)
+            if (which[b] == drop) which[b] = keep;
+        uses[keep] += uses[drop];
+        // Move the last slot into the dropped one.
+        const int last = n - 1;
+        if (drop != last) {
+            slot[drop] = slot[last], uses[drop] = uses[last];
+            for (int b = 0; b < kFreeDirections; ++b)
+                if (which[b] == last) which[b] = drop;
+        }
+        --n;
+    }
+    VisibilityData data{};
+    for (int q = 0; q < kPalettePlanes; ++q) {
+        const PlaneCode p = q < n ? slot[q] : PlaneCode{};
+        data[size_t(q)] = p.offset;
+        data[size_t(kPaletteNormals + 2 * q)] = p.lo;
+        data[size_t(kPaletteNormals + 2 * q + 1)] = p.hi;
+    }
+    for (int b = 0; b < kFreeDirections; ++b) {
+        const int bit = 3 * b;
+        const unsigned shifted = unsigned(which[b] < 0 ? kNoPlane : which[b]) << (bit & 7);
+        data[size_t(kPlaneIndices + (bit >> 3))] |= std::uint8_t(shifted & 0xff);
+        data[size_t(kPlaneIndices + (bit >> 3) + 1)] |= std::uint8_t(shifted >> 8);
+    }
+    data[kVisibilityDataBytes - 1] = 0; // direction 25's index ends in byte 24; this one stays zero
+    return data;
+}
+// The data of a probe that sees nothing within reach.
+inline VisibilityData no_occluder() {
+    const PlaneCode none[kFreeDirections] = {};
+    return encode_visibility(none);
 }
 
 // rho(d) above; d in spacings from the probe. rho <= 1: in front of the surface. Written without
 // data-dependent branches (lookups at random points would mispredict them): a direction that hit
-// nothing has 1/f = 0 and so contributes 0, and a weight of 0 fades its plane out entirely.
+// nothing has 1/e = 0 and so contributes 0, and a weight of 0 fades its plane out entirely.
 inline float occlusion_ratio(const std::uint8_t data[kVisibilityDataBytes], float dx, float dy, float dz) {
     const float ax = std::fabs(dx), ay = std::fabs(dy), az = std::fabs(dz);
-    const int sx = dx < 0 ? -1 : 1, sy = dy < 0 ? -1 : 1, sz = dz < 0 ? -1 : 1;
+    const int sx = 1 - 2 * int(dx < 0), sy = 1 - 2 * int(dy < 0), sz = 1 - 2 * int(dz < 0);
+    // The sorted components c1 >= c2 >= c3 (min and max only).
+    const float hi_xy = ax < ay ? ay : ax, lo_xy = ax < ay ? ax : ay;
+    const float c1 = hi_xy < az ? az : hi_xy, c3 = lo_xy < az ? lo_xy : az;
+    const float mid = hi_xy < az ? hi_xy : az, c2 = lo_xy > mid ? lo_xy : mid;
     // The largest and smallest components' axes, as strides of the direction index (x 1, y 3,
-    // z 9). Ties may go either way: the tied directions' weights are 0 there.
-    const int big = ax >= ay ? (ax >= az ? 1 : 9) : (ay >= az ? 3 : 9);
-    const int small = ax < ay ? (ax < az ? 1 : 9) : (ay < az ? 3 : 9);
-    const int least = small == big ? (big == 9 ? 1 : big * 3) : small; // all three equal
+    // z 9), never the same axis. Ties may go either way: the tied directions' weights are 0 there.
+    const int bx = int(ax >= ay) & int(ax >= az), by = (1 - bx) & int(ay >= az);
+    const int big = bx + 3 * by + 9 * (1 - bx - by);
+    const int lz = int(az <= ax) & int(az <= ay) & int(big != 9), ly = (1 - lz) & int(ay <= ax) & int(big != 3);
+    const int least = 9 * lz + 3 * ly + (1 - lz - ly);
     const int sign_big = big == 1 ? sx : big == 3 ? sy : sz, sign_least = least == 1 ? sx : least == 3 ? sy : sz;
-    const float c1 = ax >= ay ? (ax >= az ? ax : az) : (ay >= az ? ay : az);
-    const float c3 = ax < ay ? (ax < az ? ax : az) : (ay < az ? ay : az);
-    const float lo_xy = ax < ay ? ax : ay, hi_xy = ax < ay ? ay : ax;
-    const float c2 = lo_xy > (hi_xy < az ? hi_xy : az) ? lo_xy : (hi_xy < az ? hi_xy : az); // the median
     // Linear indices (z + 1) 9 + (y + 1) 3 + (x + 1) of the corner, face and edge directions.
     const int corner = 13 + sz * 9 + sy * 3 + sx, face = 13 + sign_big * big, edge = corner - sign_least * least;
     const int lin[3] = {face, edge, corner};
@@ -147,10 +254,12 @@ inline float occlusion_ratio(const std::uint8_t data[kVisibilityDataBytes], floa
     const float inv_band = c1 > 0 ? 1.0f / (kPlaneFade * c1) : 0.0f;
     float rho = 0;
     for (int k = 0; k < 3; ++k) {
-        const int idx = lin[k] - (lin[k] > 13);
-        const Vec3f m = decode_octahedral(data[kFreeDirections + 2 * idx], data[kFreeDirections + 2 * idx + 1]);
+        const int q = plane_index(data, lin[k] - (lin[k] > 13));
+        const int slot = q < kPalettePlanes ? q : 0;
+        const float g = select_float(q < kPalettePlanes, kPlaneInverse.g[data[slot]], 0.0f);
+        const Vec3f m = decode_octahedral(data[kPaletteNormals + 2 * slot], data[kPaletteNormals + 2 * slot + 1]);
         const float fade = b[k] * inv_band < 1.0f ? b[k] * inv_band : 1.0f; // at the edge of the direction's star
-        const float rk = kPlaneInverse.g[data[idx]] * fade * (dx * m.x + dy * m.y + dz * m.z);
+        const float rk = g * fade * (dx * m.x + dy * m.y + dz * m.z);
         rho = rk > rho ? rk : rho;
     }
     return rho;
@@ -190,7 +299,7 @@ inline std::uint8_t clear_octants(const std::uint8_t data[kVisibilityDataBytes])
         const int s[3] = {o & 1 ? -1 : 1, o & 2 ? -1 : 1, o & 4 ? -1 : 1};
         bool clear = true;
         for (int k = 1; k < 8; ++k)
-            clear = clear && data[free_direction(k & 1 ? s[0] : 0, k & 2 ? s[1] : 0, k & 4 ? s[2] : 0)] == kFreeNoHit;
+            clear = clear && plane_index(data, free_direction(k & 1 ? s[0] : 0, k & 2 ? s[1] : 0, k & 4 ? s[2] : 0)) == kNoPlane;
         mask = std::uint8_t(mask | (clear ? 1u << o : 0u));
     }
     return mask;
@@ -225,9 +334,11 @@ inline Vec3f probe_position(std::int32_t i, std::int32_t j, std::int32_t k, cons
 // The trilinear x backface weights of the 8 corners of a lookup (corner c = base + (c&1, c>>1&1,
 // c>>2&1)), from the biased point p and the surface point. Backface (o.backface_weight): DDGI's
 // ((dot(dir, n) + 1)/2)^2 + floor from the nominal probe position, and a cut (x 1e-6) for probes
-// behind the surface's tangent plane. runtime.hpp has a bit-identical SSE version (tested).
+// behind the surface's tangent plane, whose bits `cut` returns. runtime.hpp has a bit-identical
+// SSE version (tested).
 inline void corner_weights(const std::int32_t base[3], float h, const Vec3f& p, const Vec3f& surface, const Vec3f& n, float tx, float ty,
-                           float tz, const LookupOptions& o, float w[8]) {
+                           float tz, const LookupOptions& o, float w[8], std::uint8_t& cut) {
+    cut = 0;
     for (int c = 0; c < 8; ++c) {
         const int dx = c & 1, dy = (c >> 1) & 1, dz = (c >> 2) & 1;
         float wc = (dx ? tx : 1 - tx) * (dy ? ty : 1 - ty) * (dz ? tz : 1 - tz);
@@ -239,7 +350,7 @@ inline void corner_weights(const std::int32_t base[3], float h, const Vec3f& p, 
             const float cw = c01 > 0.0001f ? c01 : 0.0001f; // not std::fmax: without -ffast-math it is a libm call
             wc *= cw * cw + o.backface_floor;
             const Vec3f ps = probe - surface;
-            if (ps.x * n.x + ps.y * n.y + ps.z * n.z < 0) wc *= 1e-6f;
+            if (ps.x * n.x + ps.y * n.y + ps.z * n.z < 0) wc *= 1e-6f, cut = std::uint8_t(cut | 1u << c);
         }
         w[c] = wc;
     }
@@ -256,12 +367,14 @@ struct LookupWeights {
 
 // From the corner weights `w` and views (present[c]: a valid probe at corner c), the final
 // weights. The probes must see `seen` (visibility_point()): the point itself, not the biased one,
-// which the normal bias may have pushed through a wall. find(i, j, k, view) -> bool gives the
-// probes around `seen` for the fallback.
+// which the normal bias may have pushed through a wall. Corners in `cut` (behind the surface's
+// tangent plane: corner_weights) count as hidden without a test: they carry a millionth of
+// their weight already, and half of a lookup's corners are cut on average. find(i, j, k, view)
+// -> bool gives the probes around `seen` for the fallback.
 // Returns false when no corner with weight holds a valid probe.
 template <typename FindProbe>
 inline bool resolve_weights(const Vec3f& seen, float h, const float w[8], const ProbeView corner[8],
-                            const bool present[8], const LookupOptions& o, FindProbe&& find, LookupWeights& out) {
+                            const bool present[8], std::uint8_t cut, const LookupOptions& o, FindProbe&& find, LookupWeights& out) {
     out.count = 0;
     out.hidden = out.fallback = false;
     float w0 = 0;
@@ -274,9 +387,7 @@ inline bool resolve_weights(const Vec3f& seen, float h, const float w[8], const 
         wv[c] = 0;
         if (!present[c] || !(w[c] > 0)) continue;
         float vis = 1.0f;
-        if (o.visibility) {
-            vis = visibility_weight(corner[c], (seen - corner[c].position) * inv_h, o);
-        }
+        if (o.visibility) vis = cut >> c & 1u ? 0.0f : visibility_weight(corner[c], (seen - corner[c].position) * inv_h, o);
         wv[c] = w[c] * vis;
         w1 += wv[c];
     }

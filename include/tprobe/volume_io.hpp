@@ -6,9 +6,9 @@
 //   probe_offset     Vec3s   virtual offset, world units
 //   backface_fraction Float  fraction of placement rays that hit back faces
 //   visibility       Int32   bit b: segment to neighbour b (NeighbourOffsets order) is free
-//   free_distance_0 .. free_distance_19  Int32  the 78 bytes of lookups' visibility data
-//                            (visibility.hpp: 26 free-distance codes, 26 hit normals), byte 4g + b
-//                            in bits 8b of grid g
+//   visibility_planes_0 .. visibility_planes_6  Int32  the 26 bytes of lookups' visibility data
+//                            (visibility.hpp: a palette of up to 5 planes, a 3-bit palette index
+//                            per neighbour direction), byte 4g + b in bits 8b of grid g
 //   tvec_v           Vec3s   T-vector v (W m^-2)
 //   tvec_ycocg       Vec3s   T-vector (Y, Co, Cg) (W m^-2)
 //   sh_c0 .. sh_c8   Vec3s   SH L2 RGB radiance coefficients (L1 = c0..c3)
