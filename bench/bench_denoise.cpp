@@ -72,7 +72,7 @@ int main(int argc, char** argv) {
             BakeStats st;
             const ProbeVolume v = bake(scene, o, st);
             DenoiseOptions dsd = dm;
-            dsd.variance = VarianceSource::seed;
+            dsd.variance = VarianceSource::t_only;
             DenoiseStats s1, s2;
             const ErrorFigures fr = measure_error(v, basis, pts), fm = measure_error(denoise(v, dm, s1), basis, pts),
                                fs = measure_error(denoise(v, dsd, s2), basis, pts);

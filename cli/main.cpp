@@ -76,7 +76,7 @@ void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance
     cmd->add_option("--iterations", d.iterations, "a-trous iterations (default 3)")->check(CLI::Range(0, 8));
     cmd->add_option("--sigma-l", d.sigma_l, "luma edge-stopping, in standard errors (default 2)")->check(CLI::PositiveNumber);
     cmd->add_option("--sigma-v", d.sigma_v, "direction edge-stopping, in standard errors of v (default 1)")->check(CLI::PositiveNumber);
-    cmd->add_option("--variance", variance, "variance source: measured (default) or seed");
+    cmd->add_option("--variance", variance, "variance source: measured (default, Welford over the samples) or t-only (a lower bound from the T-vector alone)");
 }
 
 struct TableRow {

@@ -1,5 +1,5 @@
 // libFuzzer target: the runtime loader and sampler on arbitrary bytes. Built with clang
-// (-fsanitize=fuzzer,address,undefined) by scripts/fuzz.sh; seed corpus in fuzz/corpus/runtime.
+// (-fsanitize=fuzzer,address,undefined) by scripts/fuzz.sh; starting corpus in fuzz/corpus/runtime.
 #include <tprobe/runtime.hpp>
 
 #include <cstdint>

@@ -1,5 +1,5 @@
 // libFuzzer target: the scene parser (JSON text -> Scene, including the mesh and image files it
-// names) on arbitrary input. Built by scripts/fuzz.sh (clang, -DTPROBE_FUZZ=ON); seed corpus in
+// names) on arbitrary input. Built by scripts/fuzz.sh (clang, -DTPROBE_FUZZ=ON); starting corpus in
 // fuzz/corpus/scene. Anything but a tprobe::Error escaping parse_scene is a finding: the library
 // has one error model.
 #include <tprobe/error.hpp>

@@ -1,5 +1,5 @@
 // libFuzzer target: the .vdb volume loader (read_volume) on arbitrary bytes. Built by
-// scripts/fuzz.sh; seed corpus in fuzz/corpus/volume. Anything but a tprobe::Error escaping, or a
+// scripts/fuzz.sh; starting corpus in fuzz/corpus/volume. Anything but a tprobe::Error escaping, or a
 // successful read holding a non-finite value, is a finding.
 //
 // Two depths:

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets with clang (-fsanitize=fuzzer,address,undefined) and runs each for a
-# bounded time (FUZZ_SECONDS, default 60) from its seed corpus in fuzz/corpus/<target>/ plus the
+# bounded time (FUZZ_SECONDS, default 60) from its starting corpus in fuzz/corpus/<target>/ plus the
 # inputs that once crashed it (fuzz/regressions/<target>/). A crash fails the script and leaves the
 # input in fuzz/artifacts/: turn it into a regression (fuzz/regressions/ is replayed by the tests).
 #   fuzz_runtime_load  the header-only .nvdb runtime loader and sampler (checksum skipped, so

@@ -34,7 +34,7 @@ void store(ProbeRecord& p, const ProbeAccumulator::Result& r) {
     p.sh = r.sh.cast<float>();
     p.zh3_zonal = Vec3f(zh3_from_l2(r.sh).zonal);
     p.var_luma = float(r.luma_variance_of_mean);
-    p.var_seed = float(r.seed_variance_of_mean);
+    p.var_t_only = float(r.t_only_variance_of_mean);
     p.samples = std::uint32_t(r.samples);
     p.rejected = std::uint32_t(r.rejected);
 }

@@ -63,7 +63,7 @@ void write_checkpoint(const std::string& dir, const std::string& key, const Prob
     for (std::size_t i = 0; i < vol.probes.size(); ++i) {
         if (!done[i]) continue;
         const ProbeRecord& p = vol.probes[i];
-        put(o, p.t), put(o, p.sh), put(o, p.zh3_zonal), put(o, p.var_luma), put(o, p.var_seed), put(o, p.samples), put(o, p.rejected);
+        put(o, p.t), put(o, p.sh), put(o, p.zh3_zonal), put(o, p.var_luma), put(o, p.var_t_only), put(o, p.samples), put(o, p.rejected);
     }
     put(o, fnv(o, o.size()));
     const std::string path = checkpoint_path(dir);
@@ -102,7 +102,7 @@ std::uint64_t read_checkpoint(const std::string& dir, const std::string& key, Pr
         ++seen;
         ProbeRecord& p = vol.probes[i];
         p.t = r.get<TVectorf>(), p.sh = r.get<SHL2RGB<float>>(), p.zh3_zonal = r.get<Vec3f>();
-        p.var_luma = r.get<float>(), p.var_seed = r.get<float>(), p.samples = r.get<std::uint32_t>(), p.rejected = r.get<std::uint32_t>();
+        p.var_luma = r.get<float>(), p.var_t_only = r.get<float>(), p.samples = r.get<std::uint32_t>(), p.rejected = r.get<std::uint32_t>();
     }
     if (seen != n_done || b.size() - r.at != 8) throw Error(path + ": checkpoint is inconsistent; delete it to start over");
     return n_done;

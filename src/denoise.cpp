@@ -19,23 +19,23 @@ struct Payload {
     SHL2RGB<float> sh{};
     Vec3f zh3{};
     float var = 0;      // the selected variance source: luma weight
-    float var_v = 0;    // the seed's trace-variance bound of v: direction weight
+    float var_v = 0;    // the T-only trace-variance bound of v: direction weight
 };
 
 Payload payload_of(const ProbeRecord& p, VarianceSource src) {
-    return {p.t, p.sh, p.zh3_zonal, src == VarianceSource::measured ? p.var_luma : p.var_seed, p.var_seed};
+    return {p.t, p.sh, p.zh3_zonal, src == VarianceSource::measured ? p.var_luma : p.var_t_only, p.var_t_only};
 }
 
 int sgn(int x) { return (x > 0) - (x < 0); }
 
 } // namespace
 
-const char* variance_source_name(VarianceSource s) { return s == VarianceSource::measured ? "measured" : "seed"; }
+const char* variance_source_name(VarianceSource s) { return s == VarianceSource::measured ? "measured" : "t-only"; }
 
 VarianceSource parse_variance_source(const std::string& s) {
     if (s == "measured") return VarianceSource::measured;
-    if (s == "seed") return VarianceSource::seed;
-    throw Error("--variance: expected 'measured' or 'seed', got '" + s + "'");
+    if (s == "t-only") return VarianceSource::t_only;
+    throw Error("--variance: expected 'measured' or 't-only', got '" + s + "'");
 }
 
 ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseStats& stats) {
@@ -152,7 +152,7 @@ ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseSta
         p.sh = a[i].sh;
         p.zh3_zonal = a[i].zh3;
         if (opt.variance == VarianceSource::measured) p.var_luma = a[i].var;
-        p.var_seed = a[i].var_v;
+        p.var_t_only = a[i].var_v;
         if (p.t.Y > 0) rel_after += std::sqrt(std::max(0.0f, a[i].var)) / p.t.Y;
         ++stats.filtered;
     }

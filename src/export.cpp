@@ -69,7 +69,9 @@ std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& op
     ph.precision = opt.half ? 1u : 0u;
     ph.channels = rt::kTVector | rt::kVisibility | (opt.sh1 ? rt::kSH1 : 0u);
     const std::string dec = vol.meta.count("decode") ? vol.meta.at("decode") : "ahd";
-    ph.decode = dec == "seed" ? 1u : dec == "linear" ? 2u : dec == "geomerics" ? 3u : 0u;
+    Decode decode;
+    if (!decode_from_name(dec.c_str(), decode)) throw Error("export: the volume's metadata 'decode' is '" + dec + "', not a decode this version knows");
+    ph.decode = std::uint32_t(decode);
     ph.exposure = exposure;
     ph.spacing = float(vol.spacing);
     ph.record_stride = stride;

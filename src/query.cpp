@@ -8,18 +8,18 @@
 namespace tprobe {
 
 const std::vector<Basis>& all_bases() {
-    static const std::vector<Basis> b{Basis::tvec_ahd, Basis::tvec_seed, Basis::tvec_linear, Basis::tvec_geomerics, Basis::tvec_blend,
+    static const std::vector<Basis> b{Basis::tvec_ahd, Basis::tvec_literal, Basis::tvec_linear, Basis::tvec_geomerics, Basis::tvec_blend,
                                       Basis::sh1_linear, Basis::sh1_geomerics, Basis::zh3, Basis::sh2};
     return b;
 }
 
 const char* basis_name(Basis b) {
     switch (b) {
-    case Basis::tvec_ahd: return "ahd";
-    case Basis::tvec_seed: return "seed";
-    case Basis::tvec_linear: return "linear";
-    case Basis::tvec_geomerics: return "geomerics";
-    case Basis::tvec_blend: return "blend";
+    case Basis::tvec_ahd: return decode_name(Decode::ahd);
+    case Basis::tvec_literal: return decode_name(Decode::literal);
+    case Basis::tvec_linear: return decode_name(Decode::linear);
+    case Basis::tvec_geomerics: return decode_name(Decode::geomerics);
+    case Basis::tvec_blend: return decode_name(Decode::blend);
     case Basis::sh1_linear: return "sh1";
     case Basis::sh1_geomerics: return "sh1-geomerics";
     case Basis::zh3: return "zh3";
@@ -114,7 +114,7 @@ Blend blend_at(const ProbeVolume& vol, const Vec3d& p_in, const Vec3d& n_in, con
 Vec3f evaluate(const Blend& b, Basis basis, const Vec3f& n) {
     switch (basis) {
     case Basis::tvec_ahd: return irradiance_rgb(Decode::ahd, b.t, n);
-    case Basis::tvec_seed: return irradiance_rgb(Decode::seed, b.t, n);
+    case Basis::tvec_literal: return irradiance_rgb(Decode::literal, b.t, n);
     case Basis::tvec_linear: return irradiance_rgb(Decode::linear, b.t, n);
     case Basis::tvec_geomerics: return irradiance_rgb(Decode::geomerics, b.t, n);
     case Basis::tvec_blend: return irradiance_rgb(Decode::blend, b.t, n);

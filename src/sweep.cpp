@@ -83,7 +83,7 @@ std::string sweep_chart_svg(const std::vector<SweepRow>& rows, const std::string
     std::map<std::string, ChartSeries> by_key;
     std::vector<std::string> order;
     for (const SweepRow& r : rows) {
-        if (r.basis == Basis::tvec_seed) continue; // 2-3x too bright everywhere: it would only flatten the chart
+        if (r.basis == Basis::tvec_literal) continue; // 2-3x too bright everywhere: it would only flatten the chart
         std::string key = basis_name(r.basis);
         if (r.denoised) key += " denoised";
         if (r.target_error > 0) key += " target " + std::to_string(r.target_error).substr(0, 5);

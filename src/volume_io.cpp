@@ -170,7 +170,7 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
     for (int i = 0; i < 9; ++i) sh[i] = make_grid<openvdb::Vec3SGrid>("sh_c" + std::to_string(i), xf, "W m^-2 sr^-1 (SH coefficient)");
     auto zh = make_grid<openvdb::Vec3SGrid>("zh3_zonal", xf, "W m^-2 sr^-1 (SH coefficient)");
     auto vl = make_grid<openvdb::FloatGrid>("variance_luma", xf, "(W m^-2)^2");
-    auto vs = make_grid<openvdb::FloatGrid>("variance_seed", xf, "(W m^-2)^2");
+    auto vs = make_grid<openvdb::FloatGrid>("variance_t_only", xf, "(W m^-2)^2");
     auto ns = make_grid<openvdb::Int32Grid>("samples", xf, "count");
     {
         auto af = flags->getAccessor();
@@ -199,7 +199,7 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
             for (int i = 0; i < 9; ++i) ash[size_t(i)].setValue(c, to_vdb(p.sh.c[i]));
             azh.setValue(c, to_vdb(p.zh3_zonal));
             avl.setValue(c, p.var_luma);
-            avs.setValue(c, p.var_seed);
+            avs.setValue(c, p.var_t_only);
             ans.setValue(c, std::int32_t(p.samples));
         }
     }
@@ -275,7 +275,7 @@ ProbeVolume read_volume(const std::string& path) {
     for (int i = 0; i < 9; ++i) sh[i] = get_grid<openvdb::Vec3SGrid>(grids, "sh_c" + std::to_string(i), path);
     auto zh = get_grid<openvdb::Vec3SGrid>(grids, "zh3_zonal", path);
     auto vl = get_grid<openvdb::FloatGrid>(grids, "variance_luma", path);
-    auto vs = get_grid<openvdb::FloatGrid>(grids, "variance_seed", path);
+    auto vs = get_grid<openvdb::FloatGrid>(grids, "variance_t_only", path);
     auto ns = get_grid<openvdb::Int32Grid>(grids, "samples", path);
     const auto vox = flags->transform().voxelSize();
     if (!flags->transform().isLinear() || !(vox.x() > 0) || vox.x() != vox.y() || vox.x() != vox.z() || !std::isfinite(vox.x()))
@@ -309,10 +309,10 @@ ProbeVolume read_volume(const std::string& path) {
         for (int i = 0; i < 9; ++i) p.sh.c[i] = from_vdb(ash[size_t(i)].getValue(c));
         p.zh3_zonal = from_vdb(azh.getValue(c));
         p.var_luma = avl.getValue(c);
-        p.var_seed = avs.getValue(c);
+        p.var_t_only = avs.getValue(c);
         p.samples = std::uint32_t(std::max(0, ans.getValue(c)));
         bool finite = isfinite(p.offset) && isfinite(p.t.v) && std::isfinite(p.t.Y) && std::isfinite(p.t.Co) &&
-                      std::isfinite(p.t.Cg) && isfinite(p.zh3_zonal) && std::isfinite(p.var_luma) && std::isfinite(p.var_seed);
+                      std::isfinite(p.t.Cg) && isfinite(p.zh3_zonal) && std::isfinite(p.var_luma) && std::isfinite(p.var_t_only);
         for (int i = 0; i < 9; ++i) finite = finite && isfinite(p.sh.c[i]);
         if (!finite)
             throw Error(path + ": probe (" + std::to_string(p.i) + ", " + std::to_string(p.j) + ", " + std::to_string(p.k) +

@@ -35,9 +35,9 @@ const ProbeRecord& probe_at(const ProbeVolume& v, int i, int j, int k) {
 
 // Standard error of a decoded irradiance from the probe's own statistics: the mean term Y/4 carries
 // the measured luma variance, the directional term v.N about a third of the trace variance of v
-// (the seed's estimate, 1.25x for the |v| in the ambient part). Grey scenes: luma = each channel.
+// (the proposal's estimate, 1.25x for the |v| in the ambient part). Grey scenes: luma = each channel.
 double sigma_E(const ProbeRecord& p) {
-    return std::sqrt(std::max(0.0f, p.var_luma)) / 4 + 1.25 * std::sqrt(std::max(0.0f, p.var_seed) / 3);
+    return std::sqrt(std::max(0.0f, p.var_luma)) / 4 + 1.25 * std::sqrt(std::max(0.0f, p.var_t_only) / 3);
 }
 // 4 standard errors plus a relative floor for the deterministic error of the representation.
 double tolerance(const ProbeRecord& p, double expected, double floor_rel) {
@@ -146,7 +146,7 @@ TEST_CASE("directional light E0, no geometry: E = E0 max(cos, 0)", "[bake][analy
     const Vec3d to = normalize(Vec3d{0, 1, 1});
     for (const Vec3d& n : kNormals) {
         const double c = std::max(0.0, dot(normalize(n), to));
-        for (Basis b : {Basis::tvec_ahd, Basis::tvec_seed}) CHECK(query_irradiance(v, {0, 0, 0}, n, b, in_air_lookup()).y == Approx(3 * c).margin(1e-5));
+        for (Basis b : {Basis::tvec_ahd, Basis::tvec_literal}) CHECK(query_irradiance(v, {0, 0, 0}, n, b, in_air_lookup()).y == Approx(3 * c).margin(1e-5));
         // SH L1 linear's known error on a delta light: E0 (1/4 + cos/2), clamped.
         const double cs = dot(normalize(n), to);
         CHECK(query_irradiance(v, {0, 0, 0}, n, Basis::sh1_linear, in_air_lookup()).y == Approx(std::max(0.0, 3 * (0.25 + 0.5 * cs))).margin(1e-4));

@@ -151,11 +151,11 @@ TEST_CASE("cli: denoise and bake --denoise write denoised volumes", "[cli][denoi
     const std::string dir = temp_dir("denoise-cli");
     const std::string scene = source_path("scenes/two-rooms/two-rooms.json");
     REQUIRE(run_cli("bake " + scene + " -o " + dir + "/raw.vdb --rays 16 --quiet").status == 0);
-    auto r = run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/den.vdb --iterations 2 --variance seed");
+    auto r = run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/den.vdb --iterations 2 --variance t-only");
     INFO(r.output);
     REQUIRE(r.status == 0);
     CHECK(r.output.find("mean relative standard error") != std::string::npos);
-    CHECK(run_cli("info " + dir + "/den.vdb").output.find("variance seed") != std::string::npos);
+    CHECK(run_cli("info " + dir + "/den.vdb").output.find("variance t-only") != std::string::npos);
     r = run_cli("bake " + scene + " -o " + dir + "/bd.vdb --rays 16 --denoise");
     REQUIRE(r.status == 0);
     CHECK(r.output.find("denoise ") != std::string::npos);

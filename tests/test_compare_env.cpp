@@ -46,8 +46,8 @@ TEST_CASE("compare-env: a constant map gives zero error for every representation
         CHECK(luma(p.reference[k]) == Approx(kPi * luma(Vec3d{0.8, 1.0, 1.3})).epsilon(1e-4));
     for (const auto& r : compare_env(p)) {
         INFO(basis_name(r.first));
-        if (r.first == Basis::tvec_seed) {
-            CHECK(r.second.bias == Approx(4.0).epsilon(1e-4)); // the seed's undivided ambient: 4x
+        if (r.first == Basis::tvec_literal) {
+            CHECK(r.second.bias == Approx(4.0).epsilon(1e-4)); // the proposal's undivided ambient: 4x
             continue;
         }
         CHECK(r.second.rel_rmse < 1e-4);
@@ -86,7 +86,7 @@ TEST_CASE("compare-env: one bright pixel (a directional light): ahd is exact, SH
     CHECK(p.r == Approx(1.0).epsilon(1e-6));
     const auto rows = compare_env(p);
     CHECK(row(rows, Basis::tvec_ahd).rel_rmse < 1e-5);
-    CHECK(row(rows, Basis::tvec_seed).rel_rmse < 1e-5); // no ambient: the seed's decode agrees
+    CHECK(row(rows, Basis::tvec_literal).rel_rmse < 1e-5); // no ambient: the proposal's decode agrees
     // Linear L1 for a directional light of irradiance I: E = I max(1/4 + c/2, 0) against I max(c, 0),
     // c = cos uniform on [-1, 1]. The error is 1/4 + c/2 on [-1/2, 0] (integral of its square 1/96)
     // and 1/4 - c/2 on [0, 1] (1/48): RMSE^2 = (1/96 + 1/48)/2 = 1/64, mean E = 1/4, rel. RMSE = 1/2.

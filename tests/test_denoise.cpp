@@ -26,7 +26,7 @@ ProbeRecord make_probe(int i, int j, int k, float Y, float var) {
     for (int c = 0; c < 9; ++c) p.sh.c[c] = Vec3f{Y, Y, Y} * (0.1f * float(c + 1));
     p.zh3_zonal = {0.3f * Y, 0.3f * Y, 0.3f * Y};
     p.var_luma = var;
-    p.var_seed = var;
+    p.var_t_only = var;
     return p;
 }
 

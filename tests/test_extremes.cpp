@@ -38,7 +38,7 @@ int check_plane(double s, double t) {
     const ProbeRecord& p = v.probes[size_t(q)];
     REQUIRE(p.valid);
     for (const ProbeRecord& r : v.probes) REQUIRE((std::isfinite(r.t.Y) && std::isfinite(r.t.v.x) && std::isfinite(r.sh.c[4].y)));
-    const double sigma = std::sqrt(p.var_luma) / 4 + 1.25 * std::sqrt(p.var_seed / 3);
+    const double sigma = std::sqrt(p.var_luma) / 4 + 1.25 * std::sqrt(p.var_t_only / 3);
     int checked = 0;
     for (const Vec3d n : {Vec3d{0, 1, 0}, Vec3d{1, 0, 0}, Vec3d{0, -1, 0}}) {
         const double exact = kPi * (1 + n.y) / 2 + kPi * 0.5 * (1 - n.y) / 2;

@@ -78,6 +78,15 @@ TEST_CASE("runtime: exported volume samples like tprobe query, for every lookup 
             REQUIRE(ok == q_ok);
             if (!ok) continue;
             for (int c = 0; c < 3; ++c) REQUIRE(rgb[c] == Approx(q[c]).epsilon(1e-5).margin(1e-6));
+            // Every decode of the one table, chosen at sample time, is the query's basis of that name.
+            if (i % 10 == 0)
+                for (int d = 0; d < kDecodeCount; ++d) {
+                    rt::SampleOptions dopt = o;
+                    dopt.decode = d;
+                    REQUIRE(vol.sample(p, nn, rgb, dopt));
+                    const Vec3f qd = evaluate(blend_at(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), o), parse_basis(kDecodeNames[d]), n);
+                    for (int c = 0; c < 3; ++c) REQUIRE(rgb[c] == Approx(qd[c]).epsilon(1e-5).margin(1e-6));
+                }
             rt::SampleOptions shopt = o;
             shopt.use_sh1 = true;
             vol.sample(p, nn, rgb, shopt);
@@ -228,7 +237,7 @@ TEST_CASE("runtime: misaligned node and metadata offsets are rejected (fuzzer re
     CHECK(vol.load(ok.data, ok.size) == rt::Status::ok);
 }
 
-// Every input the fuzzer ever crashed on (fuzz/regressions/runtime) and the seed corpus, replayed
+// Every input the fuzzer ever crashed on (fuzz/regressions/runtime) and the starting corpus, replayed
 // with the checksum re-forged so the structural checks, not the checksum, must stop them.
 TEST_CASE("runtime: fuzzer regressions and corpus load or fail cleanly", "[runtime][robustness]") {
     int files = 0;

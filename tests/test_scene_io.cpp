@@ -130,7 +130,7 @@ TEST_CASE("environment map: plane under a bright upper hemisphere, importance sa
     REQUIRE(pi >= 0);
     const ProbeRecord& p = v.probes[size_t(pi)];
     // 4 standard errors of the decoded value (luma noise on Y/4, directional noise on v.N) + 1%.
-    const double sigma = std::sqrt(p.var_luma) / 4 + 1.25 * std::sqrt(p.var_seed / 3);
+    const double sigma = std::sqrt(p.var_luma) / 4 + 1.25 * std::sqrt(p.var_t_only / 3);
     for (const Vec3d n : {Vec3d{0, 1, 0}, Vec3d{1, 0, 0}, Vec3d{0, -1, 0}, Vec3d{0.6, -0.8, 0}}) {
         const double c = n.y, exact = kPi * (1 + c) / 2 + kPi * 0.5 * (1 - c) / 2;
         const ReferenceResult r = reference_irradiance(s, {0, 1, 0}, n, 40000, 2, 9);

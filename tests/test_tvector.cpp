@@ -1,6 +1,7 @@
 #include "quadrature.hpp"
 
 #include <tprobe/accumulator.hpp>
+#include <tprobe/query.hpp>
 #include <tprobe/sampling.hpp>
 #include <tprobe/tvector.hpp>
 
@@ -8,11 +9,12 @@
 
 #include <limits>
 #include <random>
+#include <string>
 
 using namespace tprobe;
 
 namespace {
-const Decode kAll[] = {Decode::ahd, Decode::seed, Decode::linear, Decode::geomerics, Decode::blend};
+const Decode kAll[] = {Decode::ahd, Decode::literal, Decode::linear, Decode::geomerics, Decode::blend};
 
 Vec3d random_dir(std::mt19937& g) {
     std::uniform_real_distribution<double> u(0, 1);
@@ -28,38 +30,38 @@ double mean_over_normals(Decode d, const TVectord& t) {
 }
 } // namespace
 
-TEST_CASE("seed T operator: energy conservation, associativity, linearity", "[tvector]") {
+TEST_CASE("T operator: energy conservation, associativity, linearity", "[tvector]") {
     std::mt19937 g(11);
     std::uniform_real_distribution<double> u(0, 10);
     for (int trial = 0; trial < 200; ++trial) {
-        std::vector<SeedVector<double>> V;
+        std::vector<EnergyVector<double>> V;
         const int n = 1 + trial % 17;
         double sum_omega = 0;
         for (int i = 0; i < n; ++i) {
             V.push_back({random_dir(g) * u(g), u(g)});
             sum_omega += omega(V.back());
         }
-        const auto T = seed_T(V);
+        const auto T = t_operator(V);
         // 1. Energy conservation: w(T(V)) = sum w(V_i).
         REQUIRE(omega(T) == Approx(sum_omega).epsilon(1e-12));
         // 2. Associativity: T({x, V}) = T({x, T(V)}).
-        const SeedVector<double> x{random_dir(g) * u(g), u(g)};
+        const EnergyVector<double> x{random_dir(g) * u(g), u(g)};
         auto xV = V;
         xV.insert(xV.begin(), x);
-        const auto lhs = seed_T(xV), rhs = seed_T(std::vector<SeedVector<double>>{x, T});
+        const auto lhs = t_operator(xV), rhs = t_operator(std::vector<EnergyVector<double>>{x, T});
         REQUIRE(length(lhs.v - rhs.v) < 1e-12 * (1 + length(lhs.v)));
         REQUIRE(lhs.ambient == Approx(rhs.ambient).epsilon(1e-12).margin(1e-12));
         // 3. Linearity: T({x, ..., x}) = n x.
-        const auto Tn = seed_T(std::vector<SeedVector<double>>(size_t(n), x));
+        const auto Tn = t_operator(std::vector<EnergyVector<double>>(size_t(n), x));
         REQUIRE(length(Tn.v - x.v * double(n)) < 1e-12 * (1 + length(Tn.v)));
         REQUIRE(Tn.ambient == Approx(n * x.ambient).epsilon(1e-11).margin(1e-11));
     }
 }
 
-TEST_CASE("stored (v, Y) sums are the seed's T operator on samples encoded (I d, 0)", "[tvector]") {
+TEST_CASE("stored (v, Y) sums are the proposal's T operator on samples encoded (I d, 0)", "[tvector]") {
     std::mt19937 g(5);
     std::uniform_real_distribution<double> u(0, 3);
-    std::vector<SeedVector<double>> V;
+    std::vector<EnergyVector<double>> V;
     TVectord acc{};
     for (int i = 0; i < 50; ++i) {
         const Vec3d d = random_dir(g);
@@ -68,8 +70,8 @@ TEST_CASE("stored (v, Y) sums are the seed's T operator on samples encoded (I d,
         accumulate(acc, s);
         V.push_back({d * s.Y, 0.0});
     }
-    const auto T = seed_T(V);
-    const auto ours = to_seed_form(acc);
+    const auto T = t_operator(V);
+    const auto ours = to_energy_form(acc);
     CHECK(length(ours.v - T.v) < 1e-12);
     CHECK(ours.ambient == Approx(T.ambient).epsilon(1e-12));
     CHECK(omega(ours) == Approx(acc.Y).epsilon(1e-12)); // energy = Y
@@ -90,7 +92,7 @@ TEST_CASE("T-vector operations: scale, mix, accumulate", "[tvector]") {
     CHECK(acc.v.x == -1.0);
 }
 
-TEST_CASE("ahd and seed decodes are exact for one directional light", "[tvector][decode]") {
+TEST_CASE("ahd and literal decodes are exact for one directional light", "[tvector][decode]") {
     std::mt19937 g(3);
     for (int trial = 0; trial < 100; ++trial) {
         const Vec3d d = random_dir(g);
@@ -99,7 +101,7 @@ TEST_CASE("ahd and seed decodes are exact for one directional light", "[tvector]
         for (int k = 0; k < 20; ++k) {
             const Vec3d N = random_dir(g);
             const double c = std::max(dot(d, N), 0.0);
-            for (Decode dec : {Decode::ahd, Decode::seed}) {
+            for (Decode dec : {Decode::ahd, Decode::literal}) {
                 const Vec3d e = irradiance_rgb(dec, t, N);
                 for (int ch = 0; ch < 3; ++ch) REQUIRE(e[ch] == Approx(E0[ch] * c).margin(1e-12));
             }
@@ -119,8 +121,8 @@ TEST_CASE("ahd, linear, geomerics and blend are exact for a uniform sky", "[tvec
             const Vec3d e = irradiance_rgb(dec, t, N);
             for (int ch = 0; ch < 3; ++ch) REQUIRE(e[ch] == Approx(kPi * L[ch]).epsilon(1e-12));
         }
-        // The seed's literal decode adds the ambient undivided: 4x too bright.
-        CHECK(irradiance_luma(Decode::seed, t, N) == Approx(4 * kPi * luma(L)).epsilon(1e-12));
+        // The proposal's literal decode adds the ambient undivided: 4x too bright.
+        CHECK(irradiance_luma(Decode::literal, t, N) == Approx(4 * kPi * luma(L)).epsilon(1e-12));
     }
     // Estimated from 4096 spherical Fibonacci samples instead: |v| is tiny, error small.
     ProbeAccumulator acc;
@@ -150,8 +152,8 @@ TEST_CASE("mean irradiance over all normals is Y/4 for every energy-consistent d
         // Linear SH L1 is energy-consistent until its clamp at 0 bites (|v| > Y/2).
         if (r <= 0.5) CHECK(mean_over_normals(Decode::linear, t) == Approx(Y / 4).epsilon(2e-5));
         else CHECK(mean_over_normals(Decode::linear, t) > Y / 4);
-        // The seed's literal reading: |v|/4 + (Y - |v|), only right for a single direction.
-        CHECK(mean_over_normals(Decode::seed, t) == Approx(r * Y / 4 + (Y - r * Y)).epsilon(2e-5));
+        // The proposal's literal reading: |v|/4 + (Y - |v|), only right for a single direction.
+        CHECK(mean_over_normals(Decode::literal, t) == Approx(r * Y / 4 + (Y - r * Y)).epsilon(2e-5));
     }
 }
 
@@ -252,4 +254,20 @@ TEST_CASE("property: every decode is finite and non-negative on random sample se
             }
         }
     }
+}
+
+TEST_CASE("decodes: one table of names, each parsed back to itself; unknown names refused", "[tvector][decode]") {
+    for (int k = 0; k < kDecodeCount; ++k) {
+        Decode d = Decode::ahd;
+        REQUIRE(decode_from_name(kDecodeNames[k], d));
+        CHECK(int(d) == k);
+        CHECK(std::string(decode_name(d)) == kDecodeNames[k]);
+        CHECK(std::string(basis_name(parse_basis(kDecodeNames[k]))) == kDecodeNames[k]);
+    }
+    Decode d = Decode::blend;
+    CHECK_FALSE(decode_from_name("seed", d));
+    CHECK_FALSE(decode_from_name("ahdx", d));
+    CHECK_FALSE(decode_from_name("", d));
+    CHECK(d == Decode::blend);
+    CHECK(std::string(decode_name(Decode(kDecodeCount))) == "?");
 }

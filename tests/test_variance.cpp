@@ -33,7 +33,7 @@ TEST_CASE("Welford matches the two-pass variance and merges exactly", "[variance
     CHECK(one.sample_variance() == 0.0);
 }
 
-TEST_CASE("seed variance is a lower bound on the per-sample trace variance, tight for equal intensities",
+TEST_CASE("T-only variance is a lower bound on the per-sample trace variance, tight for equal intensities",
           "[variance]") {
     std::mt19937 g(3);
     std::uniform_real_distribution<double> u(0, 1);
@@ -54,18 +54,18 @@ TEST_CASE("seed variance is a lower bound on the per-sample trace variance, tigh
         for (auto& x : X) mean += x / double(n);
         double tv = 0;
         for (auto& x : X) tv += dot(x - mean, x - mean) / double(n);
-        const double bound = seed_variance_per_sample(r.t);
+        const double bound = t_only_variance_per_sample(r.t);
         REQUIRE(bound <= tv * (1 + 1e-9) + 1e-9);
         if (equal) REQUIRE(bound == Approx(tv).epsilon(1e-9));
-        REQUIRE(r.seed_variance_of_mean == Approx(bound / n));
+        REQUIRE(r.t_only_variance_of_mean == Approx(bound / n));
     }
 }
 
 TEST_CASE("variances clamp at 0 and scale with lambda^2", "[variance]") {
     const TVectord t{{0, 0, 1.0 + 1e-15}, 1.0, 0, 0};
-    CHECK(seed_variance_per_sample(t) == 0.0);
+    CHECK(t_only_variance_per_sample(t) == 0.0);
     const TVectord a{{0.3, 0, 0}, 1.0, 0, 0};
-    CHECK(seed_variance_per_sample(scale(a, 7.0)) == Approx(49 * seed_variance_per_sample(a)));
+    CHECK(t_only_variance_per_sample(scale(a, 7.0)) == Approx(49 * t_only_variance_per_sample(a)));
     // No overflow for a 1e30 probe.
-    CHECK(std::isfinite(seed_variance_per_sample(scale(a, 1e30))));
+    CHECK(std::isfinite(t_only_variance_per_sample(scale(a, 1e30))));
 }

@@ -66,7 +66,7 @@ struct ProbeAccumulator {
         SHL2RGB<double> sh{};
         std::uint64_t samples = 0, rejected = 0;
         double luma_variance_of_mean = 0; // measured, Welford
-        double seed_variance_of_mean = 0; // the seed's T-only lower bound
+        double t_only_variance_of_mean = 0; // the T-only lower bound
     };
     Result finish() const {
         Result r;
@@ -77,7 +77,7 @@ struct ProbeAccumulator {
         r.t = scale(t, inv_n);
         r.sh = sh * inv_n;
         r.luma_variance_of_mean = luma.variance_of_mean();
-        r.seed_variance_of_mean = tprobe::seed_variance_of_mean(r.t, r.samples);
+        r.t_only_variance_of_mean = tprobe::t_only_variance_of_mean(r.t, r.samples);
         return r;
     }
 };

@@ -1,6 +1,6 @@
-// tprobe: the YCoCg-R colour lifting used by the T-vector (seed document, irradiance_to_T).
+// tprobe: the YCoCg-R colour lifting used by the T-vector (the T-vector proposal's irradiance_to_T, docs/tvector.md).
 //
-// Forward lifting (exactly the seed's steps):   Co = R - B;  t = B + Co/2;  Cg = G - t;  Y = t + Cg/2
+// Forward lifting (exactly the proposal's steps):   Co = R - B;  t = B + Co/2;  Cg = G - t;  Y = t + Cg/2
 // Inverse (the same steps undone in reverse):   t = Y - Cg/2; G = Cg + t;   B = t - Co/2; R = B + Co
 // Expanding gives Y = R/4 + G/2 + B/4, Co = R - B, Cg = G - (R + B)/2. Each step is a lifting step,
 // so the inverse is exact in exact arithmetic and within a few ulps in floating point. All three

@@ -6,7 +6,7 @@
 // step 2^i (125 taps). Tap q's weight for probe p is h(q) * w_l * w_v:
 //   w_l = exp(-|Y_p - Y_q| / (sigma_l sqrt(Var_p) + eps))      luma, normalised by p's standard error
 //   w_v = exp(-|v_p - v_q| / (sigma_v sqrt(Var_v,p) + eps))    direction, SVGF's normal term, normalised
-//                                                              by the seed's trace-variance bound of v
+//                                                              by the proposal's trace-variance bound of v
 // (eps = 1e-4 Y_p keeps the weights scale-free). Var_p is the selected variance source.
 // and q contributes only if it is valid and reachable from p through a chain of unit steps whose
 // segments were free of geometry at bake time (the visibility bits) and whose probes see each other
@@ -24,7 +24,7 @@
 
 namespace tprobe {
 
-enum class VarianceSource { measured, seed };
+enum class VarianceSource { measured, t_only };
 const char* variance_source_name(VarianceSource s);
 VarianceSource parse_variance_source(const std::string& s);
 

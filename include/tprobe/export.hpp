@@ -22,7 +22,7 @@ struct ExportStats {
     float exposure = 1.0f;
 };
 
-// Builds the file in memory (exposed for tests and the fuzzer's seed corpus).
+// Builds the file in memory (exposed for tests and the fuzzer's starting corpus).
 std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& opt, ExportStats& stats);
 void export_nanovdb(const ProbeVolume& vol, const std::string& path, const ExportOptions& opt, ExportStats& stats); // atomic
 

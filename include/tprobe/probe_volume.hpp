@@ -49,7 +49,7 @@ struct ProbeRecord {
     SHL2RGB<float> sh{};     // SH L2 RGB radiance coefficients; L1 is its first 4
     Vec3f zh3_zonal{};       // ZH3 zonal coefficient per channel (axis from the luma L1)
     float var_luma = 0;      // measured variance of the mean of Y (Welford), (W m^-2)^2
-    float var_seed = 0;      // the seed's T-only estimate (lower bound), divided by n
+    float var_t_only = 0;      // the T-only estimate (lower bound), divided by n
     std::uint32_t samples = 0, rejected = 0;
 };
 

@@ -13,7 +13,7 @@
 namespace tprobe {
 
 // Every representation and decode a volume can be read with.
-enum class Basis { tvec_ahd, tvec_seed, tvec_linear, tvec_geomerics, tvec_blend, sh1_linear, sh1_geomerics, zh3, sh2 };
+enum class Basis { tvec_ahd, tvec_literal, tvec_linear, tvec_geomerics, tvec_blend, sh1_linear, sh1_geomerics, zh3, sh2 };
 const std::vector<Basis>& all_bases();
 const char* basis_name(Basis b);
 Basis parse_basis(const std::string& name); // throws naming the accepted names

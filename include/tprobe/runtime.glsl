@@ -49,19 +49,27 @@ vec3 tprobe_ycocg_to_rgb(float Y, float Co, float Cg) {
     return vec3(B + Co, G, B);
 }
 
-// E(N)/Y from u = v/Y (tvector.hpp's decode_ratio): 0 ahd, 1 seed, 2 linear, 3 geomerics.
+// E(N)/Y from u = v/Y (tvector.hpp's decode_ratio and its Decode values): 0 ahd, 1 literal,
+// 2 linear, 3 geomerics, 4 blend (kBlendKnots).
+float tprobe_decode_geomerics(float r, float uN) {
+    float q = r > 0.0 ? 0.5 * (1.0 + uN / r) : 0.5;
+    float p = 1.0 + 2.0 * r;
+    float a = (1.0 - r) / (1.0 + r);
+    return 0.25 * (a + (1.0 - a) * (p + 1.0) * pow(q, p));
+}
 float tprobe_decode_ratio(uint decode, vec3 u, vec3 N) {
     float r = length(u);
     if (r > 1.0) { u /= r; r = 1.0; }
     float uN = dot(u, N);
     float amb = max(1.0 - r, 0.0);
-    if (decode == 0u) return max(uN, 0.0) + 0.25 * amb;
+    float ahd = max(uN, 0.0) + 0.25 * amb;
+    if (decode == 0u) return ahd;
     if (decode == 1u) return max(uN, 0.0) + amb;
     if (decode == 2u) return max(0.25 + 0.5 * uN, 0.0);
-    float q = r > 0.0 ? 0.5 * (1.0 + uN / r) : 0.5;
-    float p = 1.0 + 2.0 * r;
-    float a = (1.0 - r) / (1.0 + r);
-    return 0.25 * (a + (1.0 - a) * (p + 1.0) * pow(q, p));
+    if (decode == 3u) return tprobe_decode_geomerics(r, uN);
+    float b = r < 0.5 ? 0.55 + (0.30 - 0.55) * (r * 2.0) : 0.30 + (1.00 - 0.30) * ((r - 0.5) * 2.0); // blend_weight
+    b = clamp(b, 0.0, 1.0);
+    return (1.0 - b) * ahd + b * tprobe_decode_geomerics(r, uN);
 }
 
 // Byte `byte` of a record (records are 4-byte aligned).

@@ -359,7 +359,7 @@ inline Status Volume::load(const void* data, std::size_t size) {
     const unsigned char* pl = g + pl_at;
     const auto* ph = reinterpret_cast<const PayloadHeader*>(pl);
     if (std::memcmp(ph->magic, "TPPL", 4) != 0 || ph->version != kPayloadVersion || !(ph->channels & kTVector) || !(ph->channels & kVisibility) ||
-        ph->precision > 1 || (ph->precision == 0 && ph->exposure != 1.0f) || ph->decode > 3 || !(ph->spacing > 0) || !std::isfinite(ph->spacing) || !(ph->exposure > 0) ||
+        ph->precision > 1 || (ph->precision == 0 && ph->exposure != 1.0f) || ph->decode >= std::uint32_t(kDecodeCount) || !(ph->spacing > 0) || !std::isfinite(ph->spacing) || !(ph->exposure > 0) ||
         !std::isfinite(ph->exposure))
         return Status::bad_payload;
     const std::uint32_t scalar = ph->precision == 0 ? 4 : 2;
@@ -472,7 +472,7 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
     }
     Vec3f e;
     if (want_sh) e = sh_irradiance_linear(sh, n);
-    else e = irradiance_rgb(Decode(o.decode >= 0 && o.decode <= 3 ? o.decode : int(payload_->decode)), t, n);
+    else e = irradiance_rgb(Decode(o.decode >= 0 && o.decode < kDecodeCount ? o.decode : int(payload_->decode)), t, n);
     rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
     return true;
 }

@@ -1,5 +1,5 @@
-// tprobe: the T-vector, a 6-scalar probe irradiance representation (seed document
-// ../shared/seed/000_2573a440f02777ef.txt; derivations in docs/tvector.md).
+// tprobe: the T-vector, a 6-scalar probe irradiance representation (the T-vector
+// proposal credited in docs/tvector.md, which derives everything here).
 //
 // A probe stores, from Monte Carlo samples of incident radiance L_i (RGB) in direction d_i with
 // weight w_i (4*pi/n for n uniform sphere samples):
@@ -7,7 +7,7 @@
 //     Y  = sum w_i Y_i          (total incident luma; integral of L over the sphere, W m^-2)
 //     Co = sum w_i Co_i,  Cg = sum w_i Cg_i   (chroma of the YCoCg-R lifting, color.hpp)
 // Everything is linear in the samples, so accumulation, scaling and interpolation are plain sums;
-// the non-linear T operator of the seed is applied only when decoding.
+// the proposal's non-linear T operator is applied only when decoding.
 #pragma once
 
 #include "color.hpp"
@@ -30,7 +30,7 @@ using TVectorf = BasicTVector<float>;
 using TVectord = BasicTVector<double>;
 
 // Encode one radiance sample: rgb radiance arriving from unit direction dir, with MC weight w.
-// (The seed's irradiance_to_T, with the weight folded in and the missing `return` restored.)
+// (The proposal's irradiance_to_T, with the weight folded in and the missing `return` restored.)
 template <typename Real>
 constexpr BasicTVector<Real> encode_sample(const BasicVec3<Real>& rgb, const BasicVec3<Real>& dir,
                                            Real weight) {
@@ -38,7 +38,7 @@ constexpr BasicTVector<Real> encode_sample(const BasicVec3<Real>& rgb, const Bas
     return {dir * c.Y, c.Y, c.Co, c.Cg};
 }
 
-// accum += b * s (the seed's accumulate_T).
+// accum += b * s (the proposal's accumulate_T).
 template <typename Real>
 constexpr void accumulate(BasicTVector<Real>& accum, const BasicTVector<Real>& b, Real s = Real(1)) {
     accum.v += b.v * s;
@@ -51,7 +51,7 @@ template <typename Real> constexpr BasicTVector<Real> scale(const BasicTVector<R
     return {a.v * s, a.Y * s, a.Co * s, a.Cg * s};
 }
 
-// Linear interpolation a + (b - a) s (the seed's mix_T).
+// Linear interpolation a + (b - a) s (the proposal's mix_T).
 template <typename Real>
 constexpr BasicTVector<Real> mix(const BasicTVector<Real>& a, const BasicTVector<Real>& b, Real s) {
     return {a.v + (b.v - a.v) * s, a.Y + (b.Y - a.Y) * s, a.Co + (b.Co - a.Co) * s,
@@ -59,15 +59,15 @@ constexpr BasicTVector<Real> mix(const BasicTVector<Real>& a, const BasicTVector
 }
 
 // ---------------------------------------------------------------------------------------------
-// The seed's T operator on (v, ambient) pairs. A sample encoded as (I d, 0) has energy
+// The T-vector proposal's T operator on (v, ambient) pairs. A sample encoded as (I d, 0) has energy
 // omega = |v| + ambient = I; T(V) = (sum v_i, sum omega_i - |sum v_i|). Our stored (v, Y) is the
-// same information: ambient = Y - |v|, omega = Y. Kept as pure functions to test the seed's claims.
-template <typename Real> struct SeedVector {
+// same information: ambient = Y - |v|, omega = Y. Kept as pure functions to test the proposal's claims.
+template <typename Real> struct EnergyVector {
     BasicVec3<Real> v{};
     Real ambient = 0;
 };
-template <typename Real> inline Real omega(const SeedVector<Real>& s) { return length(s.v) + s.ambient; }
-template <typename Real> inline SeedVector<Real> seed_T(const std::vector<SeedVector<Real>>& list) {
+template <typename Real> inline Real omega(const EnergyVector<Real>& s) { return length(s.v) + s.ambient; }
+template <typename Real> inline EnergyVector<Real> t_operator(const std::vector<EnergyVector<Real>>& list) {
     BasicVec3<Real> sv{};
     Real so = 0;
     for (const auto& s : list) {
@@ -81,21 +81,25 @@ template <typename Real> inline Real ambient(const BasicTVector<Real>& t) {
     const Real a = t.Y - length(t.v);
     return a > Real(0) ? a : Real(0);
 }
-template <typename Real> inline SeedVector<Real> to_seed_form(const BasicTVector<Real>& t) {
+template <typename Real> inline EnergyVector<Real> to_energy_form(const BasicTVector<Real>& t) {
     return {t.v, ambient(t)};
 }
 
 // ---------------------------------------------------------------------------------------------
 // Decodes of irradiance E(N) = integral of L(w) max(w.N, 0) dw, all in W m^-2.
 // Each is computed on u = v / Y (|u| <= 1), so the result E/Y is independent of the scene's
-// brightness; the only guard is Y > 0 (replacing the seed's scale-dependent `Y + 1e-3`).
-enum class Decode {
+// brightness; the only guard is Y > 0 (not a scale-dependent `Y + 1e-3`).
+// The one table of decodes: the library, the CLI, export, the runtime header (whose files store
+// the value) and runtime.glsl (which repeats each formula) use these values and names.
+enum class Decode : int {
     ahd,       // max(v.N, 0) + (Y - |v|)/4: lobe along v plus cancelled energy spread uniformly
-    seed,      // max(v.N, 0) + (Y - |v|):   the seed shader's literal reading (4x too bright ambient)
+    literal,   // max(v.N, 0) + (Y - |v|):   the source shader read literally (4x too bright ambient)
     linear,    // max(Y/4 + v.N/2, 0):        luminance SH L1, linear reconstruction
     geomerics, // Hazel's non-linear L1 on R0 = Y/4pi, R1 = v/4pi, times pi
     blend,     // (1 - b(r)) ahd + b(r) geomerics, b piecewise linear in r = |v|/Y, fitted (docs/tvector.md)
 };
+constexpr int kDecodeCount = 5;
+inline constexpr const char* kDecodeNames[kDecodeCount] = {"ahd", "literal", "linear", "geomerics", "blend"};
 
 // The blend decode's b at r = 0, 1/2, 1, fitted by bench/fit_decode on half of the environment
 // maps and scenes (docs/tvector.md gives the command and the held-out result).
@@ -126,7 +130,7 @@ inline Real decode_ratio(Decode d, BasicVec3<Real> u, const BasicVec3<Real>& N, 
     const Real amb = Real(1) - r > Real(0) ? Real(1) - r : Real(0);
     switch (d) {
     case Decode::ahd: return (uN > Real(0) ? uN : Real(0)) + amb * Real(0.25);
-    case Decode::seed: return (uN > Real(0) ? uN : Real(0)) + amb;
+    case Decode::literal: return (uN > Real(0) ? uN : Real(0)) + amb;
     case Decode::linear: {
         const Real e = Real(0.25) + Real(0.5) * uN;
         return e > Real(0) ? e : Real(0);
@@ -169,15 +173,18 @@ inline BasicVec3<Real> irradiance_rgb(Decode d, const BasicTVector<Real>& t, con
             e.z > Real(0) ? e.z : Real(0)};
 }
 
-inline const char* decode_name(Decode d) {
-    switch (d) {
-    case Decode::ahd: return "ahd";
-    case Decode::seed: return "seed";
-    case Decode::linear: return "linear";
-    case Decode::geomerics: return "geomerics";
-    case Decode::blend: return "blend";
+inline const char* decode_name(Decode d) { return int(d) >= 0 && int(d) < kDecodeCount ? kDecodeNames[int(d)] : "?"; }
+// The decode called `name`; false if there is none.
+inline bool decode_from_name(const char* name, Decode& out) {
+    for (int k = 0; k < kDecodeCount; ++k) {
+        const char *a = name, *b = kDecodeNames[k];
+        while (*a && *a == *b) ++a, ++b;
+        if (*a == *b) {
+            out = Decode(k);
+            return true;
+        }
     }
-    return "?";
+    return false;
 }
 
 } // namespace tprobe

@@ -38,22 +38,22 @@ struct Welford {
     double variance_of_mean() const { return n > 0 ? sample_variance() / double(n) : 0.0; }
 };
 
-// The seed's variance estimate from T alone (seed, "Variance Estimation").
+// The T-only variance estimate (the T-vector proposal's "Variance Estimation", docs/tvector.md).
 // Let X_i = (L_i / pdf_i) d_i be the per-sample estimator of v, with |X_i| = Y-estimate Y_i, and let
 // Y and v be the stored means. Then the total (trace) variance of X is
 //     E|X|^2 - |E X|^2 = E[Y_i^2] - |v|^2 >= (E Y_i)^2 - |v|^2 = Y^2 - |v|^2     (Jensen),
-// with equality when every sample carries the same luma. So the seed's (Y/n)^2 - |v/n|^2 (on sums)
+// with equality when every sample carries the same luma. So the proposal's (Y/n)^2 - |v/n|^2 (on sums)
 // is a LOWER BOUND on the per-sample trace variance of the direction-weighted estimator; dividing by
 // n bounds the variance of the probe's mean v. It measures directional spread, not luma noise: a
 // uniform sky has zero luma variance yet the largest bound (Y^2). Computed in double (Y^2 of a 1e30
 // sun does not fit a float). Clamped at 0.
-inline double seed_variance_per_sample(const TVectord& t) {
+inline double t_only_variance_per_sample(const TVectord& t) {
     const double r = length(t.v);
     const double d = (t.Y - r) * (t.Y + r);
     return d > 0 ? d : 0.0;
 }
-inline double seed_variance_of_mean(const TVectord& t, std::uint64_t n) {
-    return n > 0 ? seed_variance_per_sample(t) / double(n) : 0.0;
+inline double t_only_variance_of_mean(const TVectord& t, std::uint64_t n) {
+    return n > 0 ? t_only_variance_per_sample(t) / double(n) : 0.0;
 }
 
 } // namespace tprobe

@@ -14,7 +14,7 @@
 //   sh_c0 .. sh_c8   Vec3s   SH L2 RGB radiance coefficients (L1 = c0..c3)
 //   zh3_zonal        Vec3s   ZH3 zonal coefficient per channel
 //   variance_luma    Float   measured variance of the mean of Y
-//   variance_seed    Float   the seed's T-only variance estimate of the mean
+//   variance_t_only    Float   the T-only variance estimate of the mean
 //   samples          Int32   samples that went into the probe
 // File metadata: tprobe_format_version, tprobe_version, units, decode, bake settings, scene hash.
 #pragma once
