@@ -309,16 +309,22 @@ int run_render(const std::string& scene_path, const std::string& nvdb, const std
     save_image(exposed(lit, k), base + ".png");
     if (!quiet) std::printf("wrote      %s.exr and .png (probe-lit)\n", base.c_str());
     if (reference || diff) {
-        const Image ref = render_reference(scene, cam, ro);
+        Image ref_error;
+        const Image ref = render_reference(scene, cam, ro, &ref_error);
         save_image(ref, base + "-reference.exr");
         save_image(exposed(ref, k), base + "-reference.png"); // the probe-lit image's exposure, to compare by eye
         if (!quiet)
             std::printf("wrote      %s-reference.exr and .png (path-traced reference: %d spp, %u bounces, seed %llu)\n", base.c_str(),
                         ro.reference_spp, ro.bounces, (unsigned long long)ro.seed);
         if (diff) {
-            double mean = 0;
-            save_image(error_heatmap(lit, ref, mean), base + "-diff.png");
-            if (!quiet) std::printf("wrote      %s-diff.png; mean relative error of luma %.4f\n", base.c_str(), mean);
+            ErrorSummary es;
+            save_image(error_heatmap(lit, ref, es, &ref_error), base + "-diff.png");
+            if (!quiet) {
+                std::printf("wrote      %s-diff.png; mean relative error of luma %.4f; a perfect image would score about %.4f against this reference's own noise\n",
+                            base.c_str(), es.mean_rel_error, es.reference_noise);
+                if (es.reference_noise > 0.5 * es.mean_rel_error)
+                    std::printf("warning    the reference's noise is most of that error: raise --spp (error ~ 1/sqrt(spp)) before trusting it\n");
+            }
         }
     }
     return 0;

@@ -116,28 +116,39 @@ Image render_probe_lit(const Scene& scene, const rt::Volume& vol, const Camera& 
     return img;
 }
 
-Image render_reference(const Scene& scene, const Camera& cam, const RenderOptions& opt) {
+Image render_reference(const Scene& scene, const Camera& cam, const RenderOptions& opt, Image* luma_std_error) {
     Tracer tracer(scene);
     Integrator integ(scene, tracer, opt.bounces + 1); // the camera hit is one more vertex
     const CameraFrame f = frame(cam, opt.width, opt.height);
     Image img = blank_image(opt.width, opt.height);
+    if (luma_std_error) *luma_std_error = blank_image(opt.width, opt.height);
     tbb::parallel_for(tbb::blocked_range<int>(0, opt.height), [&](const tbb::blocked_range<int>& rows) {
         for (int y = rows.begin(); y != rows.end(); ++y)
             for (int x = 0; x < opt.width; ++x) {
                 Vec3d sum{};
+                double l_mean = 0, l_m2 = 0; // Welford over the samples' luma
                 const Vec3f d = ray_dir(f, float(x) + 0.5f, float(y) + 0.5f, opt.width, opt.height);
                 for (int s = 0; s < opt.reference_spp; ++s) {
                     Rng rng(hash_combine(opt.seed, std::uint64_t(y) * 65536u + std::uint64_t(x)), std::uint64_t(s));
-                    const Vec3f L = integ.radiance(f.origin, d, rng);
-                    if (isfinite(L)) sum += Vec3d(L);
+                    Vec3f L = integ.radiance(f.origin, d, rng);
+                    if (!isfinite(L)) L = {};
+                    sum += Vec3d(L);
+                    const double l = luma(L), delta = l - l_mean;
+                    l_mean += delta / double(s + 1);
+                    l_m2 += delta * (l - l_mean);
                 }
-                img.at(x, y) = Vec3f(sum / double(opt.reference_spp));
+                const double n = double(opt.reference_spp);
+                img.at(x, y) = Vec3f(sum / n);
+                if (luma_std_error) {
+                    const float se = n > 1 ? float(std::sqrt(l_m2 / (n - 1) / n)) : INFINITY;
+                    luma_std_error->at(x, y) = {se, se, se};
+                }
             }
     });
     return img;
 }
 
-Image error_heatmap(const Image& a, const Image& b, double& mean_rel) {
+Image error_heatmap(const Image& a, const Image& b, ErrorSummary& summary, const Image* b_std_error) {
     if (a.width != b.width || a.height != b.height) throw Error("render: --diff images differ in size");
     double mean_b = 0;
     for (const Vec3f& p : b.pixels) mean_b += luma(p);
@@ -146,17 +157,22 @@ Image error_heatmap(const Image& a, const Image& b, double& mean_rel) {
     h.width = a.width;
     h.height = a.height;
     h.pixels.resize(a.pixels.size());
-    mean_rel = 0;
+    if (b_std_error && b_std_error->pixels.size() != b.pixels.size()) throw Error("render: --diff standard errors differ in size");
+    double mean_rel = 0, noise = 0;
     for (size_t i = 0; i < a.pixels.size(); ++i) {
         const double la = luma(a.pixels[i]), lb = luma(b.pixels[i]);
-        const double e = std::fabs(la - lb) / std::max(lb, 0.01 * mean_b + 1e-30);
+        const double denom = std::max(lb, 0.01 * mean_b + 1e-30);
+        const double e = std::fabs(la - lb) / denom;
         mean_rel += e;
+        if (b_std_error) noise += std::sqrt(2.0 / kPi) * double(b_std_error->pixels[i].x) / denom;
         const float t = float(std::min(1.0, e));
         // black -> red (0.1) -> yellow (0.3) -> white (1)
         const float rch = std::min(1.0f, t / 0.1f), gch = std::clamp((t - 0.1f) / 0.2f, 0.0f, 1.0f), bch = std::clamp((t - 0.3f) / 0.7f, 0.0f, 1.0f);
         h.pixels[i] = {rch, gch, bch};
     }
-    mean_rel /= double(std::max<size_t>(1, a.pixels.size()));
+    const double count = double(std::max<size_t>(1, a.pixels.size()));
+    summary.mean_rel_error = mean_rel / count;
+    summary.reference_noise = b_std_error ? noise / count : NAN;
     return h;
 }
 

@@ -94,6 +94,7 @@ Material parse_material(const JsonNode& n, const std::string& name, Scene& scene
     Material m;
     m.name = name;
     if (n.has("albedo")) m.albedo = Vec3f(n.at("albedo").color(1.0));
+    else if (n.has("albedo_texture")) m.albedo = Vec3f{1, 1, 1}; // the texture is the colour, as glTF's base colour factor
     if (n.has("albedo_texture")) {
         const std::string p = resolve(base_dir, n.at("albedo_texture").string());
         scene.textures.push_back(in_context(n.at("albedo_texture"), [&] { return load_image(p); }));

@@ -77,6 +77,21 @@ TEST_CASE("glTF: geometry, node transform, materials and facing", "[scene][gltf]
     CHECK_THROWS_WITH(load_scene(dir + "/b.json"), Catch::Contains("bad.gltf"));
 }
 
+TEST_CASE("scene JSON: a textured material's albedo factor defaults to 1, an explicit one multiplies", "[scene]") {
+    const std::string dir = temp_dir("albedo");
+    Image tex;
+    tex.width = tex.height = 1;
+    tex.pixels.assign(1, Vec3f{0.5f, 0.5f, 0.5f});
+    save_image(tex, dir + "/t.exr");
+    const char* tri = R"("objects": [{"type": "quad", "corner": [0,0,0], "u": [1,0,0], "v": [0,0,-1], "material": "m"}])";
+    write_text(dir + "/a.json", std::string(R"({"materials": {"m": {"albedo_texture": "t.exr"}}, )") + tri + "}");
+    write_text(dir + "/b.json", std::string(R"({"materials": {"m": {"albedo_texture": "t.exr", "albedo": 0.5}}, )") + tri + "}");
+    write_text(dir + "/c.json", std::string(R"({"materials": {"m": {}}, )") + tri + "}");
+    CHECK(load_scene(dir + "/a.json").materials.back().albedo == Vec3f{1, 1, 1});
+    CHECK(load_scene(dir + "/b.json").materials.back().albedo == Vec3f{0.5f, 0.5f, 0.5f});
+    CHECK(load_scene(dir + "/c.json").materials.back().albedo == Vec3f{0.8f, 0.8f, 0.8f});
+}
+
 TEST_CASE("OBJ + MTL: Kd, Ke and map_Kd with an sRGB texture", "[scene][obj]") {
     const std::string dir = temp_dir("obj");
     Image tex;

@@ -7,6 +7,8 @@
 #include "runtime.hpp"
 #include "scene.hpp"
 
+#include <cmath>
+
 namespace tprobe {
 
 struct RenderOptions {
@@ -20,10 +22,19 @@ struct RenderOptions {
 };
 
 Image render_probe_lit(const Scene& scene, const rt::Volume& vol, const Camera& cam, const RenderOptions& opt);
-Image render_reference(const Scene& scene, const Camera& cam, const RenderOptions& opt);
+// The path-traced reference; with `luma_std_error`, also each pixel's standard error of its mean
+// luma (in every channel), from the samples' own spread.
+Image render_reference(const Scene& scene, const Camera& cam, const RenderOptions& opt, Image* luma_std_error = nullptr);
 // Relative error |a - b| / max(b, 1% of b's mean) of luma as a heat map (black 0, red 10%, yellow
-// 30%, white >= 100%); also returns the mean relative error.
-Image error_heatmap(const Image& a, const Image& b, double& mean_rel_error);
+// 30%, white >= 100%), and its mean over the pixels.
+struct ErrorSummary {
+    double mean_rel_error = 0;
+    // What the reference's own noise adds to mean_rel_error, as its expected value for a noise-free
+    // a: mean over pixels of sqrt(2/pi) * standard error / denominator (the mean absolute value of
+    // a Gaussian). NaN without the standard errors.
+    double reference_noise = NAN;
+};
+Image error_heatmap(const Image& a, const Image& b, ErrorSummary& summary, const Image* b_std_error = nullptr);
 // Display exposure: the factor that maps the image's 99th-percentile luma to 1 (PNG output).
 float display_exposure(const Image& img);
 Image exposed(const Image& img, float k);
