@@ -40,17 +40,21 @@ if(TPROBE_FUZZ)
   target_link_options(tprobe_warnings INTERFACE -fsanitize=address,undefined)
 endif()
 
-# Header-only math core and runtime (standard library + NanoVDB only).
+# Header-only math core and runtime (standard library + NanoVDB only). Installed as tprobe::runtime.
 add_library(tprobe_core INTERFACE)
-target_include_directories(tprobe_core INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(tprobe_core INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
+set_target_properties(tprobe_core PROPERTIES EXPORT_NAME runtime)
 
 file(GLOB TPROBE_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 add_library(tprobe STATIC ${TPROBE_SOURCES})
-target_include_directories(tprobe PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_include_directories(tprobe PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
+                                  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_definitions(tprobe PUBLIC TPROBE_VERSION="${PROJECT_VERSION}")
+# The warnings apply to our own compilation only ($<BUILD_INTERFACE>): consumers of the installed
+# package get none of them.
 target_link_libraries(tprobe
   PUBLIC tprobe_core OpenVDB::openvdb TBB::tbb
-  PRIVATE tprobe_warnings embree nlohmann_json::nlohmann_json tinyobjloader::tinyobjloader
+  PRIVATE $<BUILD_INTERFACE:tprobe_warnings> embree nlohmann_json::nlohmann_json tinyobjloader::tinyobjloader
           OpenEXR::OpenEXR Threads::Threads TinyGLTF::TinyGLTF stb)
 
 add_executable(tprobe_cli cli/main.cpp)
@@ -85,6 +89,21 @@ endif()
 # The runtime example: only the header-only runtime and NanoVDB.h, no library.
 add_executable(sample_volume examples/sample_volume.cpp)
 target_link_libraries(sample_volume PRIVATE tprobe_core tprobe_warnings)
+
+# Install: the library, every public header with the GLSL include, the CLI, and a CMake package
+# (find_package(tprobe): targets tprobe::tprobe, the library, and tprobe::runtime, header-only).
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+install(TARGETS tprobe tprobe_core EXPORT tprobeTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS tprobe_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/tprobe DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT tprobeTargets NAMESPACE tprobe:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tprobe)
+configure_package_config_file(cmake/tprobeConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/tprobeConfig.cmake
+                              INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tprobe)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/tprobeConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/tprobeConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/tprobeConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tprobe)
 
 file(GLOB TPROBE_BENCHES CONFIGURE_DEPENDS bench/*.cpp)
 foreach(b ${TPROBE_BENCHES})

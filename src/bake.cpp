@@ -49,7 +49,8 @@ BakeOptions resolve_options(const Scene& scene, BakeOptions opt) {
     return opt;
 }
 
-ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) {
+ProbeVolume bake(const Scene& scene, const BakeOptions& requested, BakeStats& stats) {
+    const BakeOptions opt = resolve_options(scene, requested); // idempotent: callers may resolve first
     if (opt.rays == 0) throw Error("bake: rays per probe must be at least 1");
     if (!(opt.spacing > 0)) throw Error("bake: probe spacing must be positive");
     const auto t0 = std::chrono::steady_clock::now();

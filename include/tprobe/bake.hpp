@@ -50,7 +50,8 @@ struct BakeStats {
     std::vector<std::string> warnings; // things the user should know that did not stop the bake
 };
 
-// Applies the scene's bake/probe settings, then the non-zero fields of `opt` on top.
+// Applies the scene's bake/probe settings, then the non-zero fields of `opt` on top. bake() applies
+// it itself; it is exposed to show what a bake will use.
 BakeOptions resolve_options(const Scene& scene, BakeOptions opt);
 
 ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats);
