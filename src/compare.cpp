@@ -4,6 +4,7 @@
 
 #include "tprobe/color.hpp"
 #include "tprobe/error.hpp"
+#include "tprobe/integrator.hpp"
 #include "tprobe/sampling.hpp"
 
 #include <cmath>
@@ -45,8 +46,9 @@ std::vector<EvalPoint> make_eval_points(const Scene& scene, const ProbeVolume& v
             e.at_probe = pos.second;
             pts.push_back(e);
         }
+    const TraceContext ctx(scene, s.bounces); // one BVH and one set of light tables for every point
     for (size_t i = 0; i < pts.size(); ++i) {
-        const ReferenceResult r = reference_irradiance(scene, pts[i].p, pts[i].n, s.ref_samples, s.bounces, hash_combine(s.seed, i));
+        const ReferenceResult r = reference_irradiance(ctx, pts[i].p, pts[i].n, s.ref_samples, hash_combine(s.seed, i));
         pts[i].ref = r.E;
         pts[i].ref_se = r.std_error;
     }

@@ -9,15 +9,19 @@
 
 namespace tprobe {
 
-ReferenceResult reference_irradiance(const Scene& scene, const Vec3d& p, const Vec3d& n_in, std::uint64_t samples,
+ReferenceResult reference_irradiance(const Scene& scene, const Vec3d& p, const Vec3d& n, std::uint64_t samples,
                                      std::uint32_t bounces, std::uint64_t seed) {
+    const TraceContext ctx(scene, bounces);
+    return reference_irradiance(ctx, p, n, samples, seed);
+}
+
+ReferenceResult reference_irradiance(const TraceContext& ctx, const Vec3d& p, const Vec3d& n_in, std::uint64_t samples, std::uint64_t seed) {
     if (samples == 0) throw Error("reference: --samples must be at least 1");
     if (!isfinite(p)) throw Error("reference: the point is not finite");
     if (!(length(n_in) > 0) || !isfinite(n_in)) throw Error("reference: the normal must be a finite, non-zero vector");
     const Vec3f n(normalize(n_in));
-    Tracer tracer(scene);
-    const Vec3f pf = tracer.surface_origin(Vec3f(p), n);
-    Integrator integ(scene, tracer, bounces);
+    const Vec3f pf = ctx.tracer.surface_origin(Vec3f(p), n);
+    const Integrator& integ = ctx.integrator;
     // Fixed blocks summed in order: the result does not depend on the thread count.
     const std::uint64_t block = 1024, nblocks = (samples + block - 1) / block;
     std::vector<Vec3d> sum(nblocks), sum2(nblocks);

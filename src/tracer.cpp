@@ -35,20 +35,40 @@ void Tracer::set_thread_ray_log(std::vector<RayRecord>* log, std::uint64_t burst
     tl_log_stride = stride ? stride : 1;
 }
 
+namespace {
+// An Embree handle released when it goes out of scope unless taken: a constructor that throws
+// half-way leaves nothing behind.
+template <typename Handle, void (*Release)(Handle)> struct Owned {
+    Handle h = nullptr;
+    explicit Owned(Handle x) : h(x) {}
+    Owned(const Owned&) = delete;
+    Owned& operator=(const Owned&) = delete;
+    ~Owned() {
+        if (h) Release(h);
+    }
+    Handle take() {
+        Handle t = h;
+        h = nullptr;
+        return t;
+    }
+};
+} // namespace
+
 Tracer::Tracer(const Scene& scene) : scene_(scene) {
-    RTCDevice dev = rtcNewDevice("threads=0");
-    if (!dev) throw Error("cannot create the Embree device (error " + std::to_string(int(rtcGetDeviceError(nullptr))) + ")");
-    rtcSetDeviceErrorFunction(dev, embree_error, nullptr);
-    device_ = dev;
-    RTCScene sc = rtcNewScene(dev);
-    rtcSetSceneFlags(sc, RTC_SCENE_FLAG_ROBUST);
-    rtcSetSceneBuildQuality(sc, RTC_BUILD_QUALITY_HIGH);
+    Owned<RTCDevice, rtcReleaseDevice> dev(rtcNewDevice("threads=0"));
+    if (!dev.h) throw Error("cannot create the Embree device (error " + std::to_string(int(rtcGetDeviceError(nullptr))) + ")");
+    rtcSetDeviceErrorFunction(dev.h, embree_error, nullptr);
+    Owned<RTCScene, rtcReleaseScene> sc(rtcNewScene(dev.h));
+    if (!sc.h) throw Error("cannot create the Embree scene");
+    rtcSetSceneFlags(sc.h, RTC_SCENE_FLAG_ROBUST);
+    rtcSetSceneBuildQuality(sc.h, RTC_BUILD_QUALITY_HIGH);
     const size_t nt = scene.triangle_count();
     if (nt > 0) {
-        RTCGeometry geom = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_TRIANGLE);
-        auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+        Owned<RTCGeometry, rtcReleaseGeometry> geom(rtcNewGeometry(dev.h, RTC_GEOMETRY_TYPE_TRIANGLE));
+        if (!geom.h) throw Error("cannot create the Embree triangle geometry");
+        auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(geom.h, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                                                                3 * sizeof(float), scene.positions.size()));
-        auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+        auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geom.h, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
                                                                   3 * sizeof(unsigned), nt));
         if (!vb || !ib) throw Error("Embree could not allocate geometry buffers for " + std::to_string(nt) + " triangles");
         for (size_t i = 0; i < scene.positions.size(); ++i) {
@@ -57,13 +77,11 @@ Tracer::Tracer(const Scene& scene) : scene_(scene) {
             vb[3 * i + 2] = scene.positions[i].z;
         }
         for (size_t i = 0; i < 3 * nt; ++i) ib[i] = scene.indices[i];
-        rtcCommitGeometry(geom);
-        rtcAttachGeometry(sc, geom);
-        rtcReleaseGeometry(geom);
+        rtcCommitGeometry(geom.h);
+        rtcAttachGeometry(sc.h, geom.h); // the scene holds its own reference; ours is released here
     }
-    rtcCommitScene(sc);
-    if (rtcGetDeviceError(dev) != RTC_ERROR_NONE) throw Error("Embree failed to build the scene");
-    rtc_scene_ = sc;
+    rtcCommitScene(sc.h);
+    if (rtcGetDeviceError(dev.h) != RTC_ERROR_NONE) throw Error("Embree failed to build the scene");
     normals_.resize(nt);
     edge_.resize(nt);
     for (size_t t = 0; t < nt; ++t) {
@@ -73,6 +91,8 @@ Tracer::Tracer(const Scene& scene) : scene_(scene) {
         edge_[t] = float(std::fmax(length(b - a), std::fmax(length(c - b), length(a - c))));
         max_edge_ = std::max(max_edge_, edge_[t]);
     }
+    rtc_scene_ = sc.take();
+    device_ = dev.take();
 }
 
 Tracer::~Tracer() {

@@ -122,4 +122,12 @@ inline void Integrator::pick_environment_nee(Rng& rng, EnvironmentLight::Pick& p
     if (!env_.black()) draw_environment(rng, p);
 }
 
+// A scene's BVH and light tables with the transport settings, built once and shared by every
+// query of a command (compare's reference points, render's reference pixels).
+struct TraceContext {
+    TraceContext(const Scene& scene, std::uint32_t bounces) : tracer(scene), integrator(scene, tracer, bounces) {}
+    Tracer tracer;         // declared first: the integrator refers to it
+    Integrator integrator;
+};
+
 } // namespace tprobe

@@ -50,5 +50,8 @@ struct ReferenceResult {
 // larger of |p| and the scene's longest edge), so it gets the irradiance arriving at that surface.
 ReferenceResult reference_irradiance(const Scene& scene, const Vec3d& p, const Vec3d& n, std::uint64_t samples,
                                      std::uint32_t bounces, std::uint64_t seed);
+// The same with a context built once for many points (its bounces are the transport's).
+struct TraceContext;
+ReferenceResult reference_irradiance(const TraceContext& ctx, const Vec3d& p, const Vec3d& n, std::uint64_t samples, std::uint64_t seed);
 
 } // namespace tprobe
