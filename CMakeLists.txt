@@ -57,9 +57,10 @@ target_link_libraries(tprobe
   PRIVATE $<BUILD_INTERFACE:tprobe_warnings> embree nlohmann_json::nlohmann_json tinyobjloader::tinyobjloader
           OpenEXR::OpenEXR Threads::Threads TinyGLTF::TinyGLTF stb)
 
-add_executable(tprobe_cli cli/main.cpp)
+file(GLOB TPROBE_CLI_SOURCES CONFIGURE_DEPENDS cli/*.cpp) # main.cpp, print.cpp and one cmd_*.cpp per command
+add_executable(tprobe_cli ${TPROBE_CLI_SOURCES})
 set_target_properties(tprobe_cli PROPERTIES OUTPUT_NAME tprobe)
-target_link_libraries(tprobe_cli PRIVATE tprobe tprobe_warnings CLI11::CLI11)
+target_link_libraries(tprobe_cli PRIVATE tprobe tprobe_warnings CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 if(TPROBE_BUILD_TESTS)
   find_package(Catch2 2 REQUIRED CONFIG)

@@ -1,0 +1,134 @@
+#include "command.hpp"
+#include "print.hpp"
+
+#include <tprobe/bake.hpp>
+#include <tprobe/checkpoint.hpp>
+#include <tprobe/denoise.hpp>
+#include <tprobe/error.hpp>
+#include <tprobe/memory.hpp>
+#include <tprobe/scene.hpp>
+#include <tprobe/volume_io.hpp>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <unistd.h>
+
+namespace tprobe::cli {
+namespace {
+
+std::atomic<bool> g_cancel{false}; // set from the signal handler (lock-free, so async-signal-safe)
+static_assert(std::atomic<bool>::is_always_lock_free, "the signal handler needs a lock-free flag");
+
+struct BakeCommand {
+    std::string scene_path, out, variance = "measured";
+    BakeOptions opt;
+    bool quiet = false, denoise = false;
+    DenoiseOptions dn;
+};
+
+int run_bake(const BakeCommand& c) {
+    const std::string& scene_path = c.scene_path;
+    const std::string& out = c.out;
+    const bool quiet = c.quiet;
+    DenoiseOptions dn_opt = c.dn;
+    dn_opt.variance = parse_variance_source(c.variance);
+    const DenoiseOptions* dn = c.denoise ? &dn_opt : nullptr;
+    BakeOptions opt = c.opt;
+    const Scene scene = load_scene(scene_path);
+    opt = resolve_options(scene, opt);
+    const auto t0 = std::chrono::steady_clock::now();
+    const bool tty = !quiet && isatty(STDERR_FILENO);
+    if (tty)
+        opt.progress = [t0](std::uint64_t d, std::uint64_t t, std::uint64_t r) {
+            print_progress(d, t, r, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+        };
+    if (opt.resume && opt.checkpoint_dir.empty()) throw Error("--resume needs --checkpoint DIR (the folder the interrupted bake saved to)");
+    // SIGINT/SIGTERM ask the bake to stop; it saves a checkpoint and throws Interrupted. A second
+    // signal falls through to the default action (SA_RESETHAND), for a user who really means it.
+    struct sigaction sa {};
+    sa.sa_handler = [](int) { g_cancel.store(true); };
+    sa.sa_flags = SA_RESETHAND;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, nullptr);
+    sigaction(SIGTERM, &sa, nullptr);
+    opt.cancel = &g_cancel;
+    BakeStats st;
+    ProbeVolume vol = bake(scene, opt, st);
+    if (tty) std::fprintf(stderr, "\n");
+    DenoiseStats ds;
+    if (dn) vol = denoise(vol, *dn, ds);
+    write_volume(vol, out);
+    if (!opt.checkpoint_dir.empty()) {
+        std::error_code ec;
+        std::filesystem::remove(checkpoint_path(opt.checkpoint_dir), ec); // the volume is in place: the checkpoint is spent
+    }
+    if (!quiet) {
+        const auto& p = st.placement;
+        if (st.resumed_probes)
+            std::printf("resumed    %llu probes from %s\n", (unsigned long long)st.resumed_probes, checkpoint_path(opt.checkpoint_dir).c_str());
+        for (const std::string& w : st.warnings) std::printf("warning    %s\n", w.c_str());
+        if (scene.degenerate_triangles)
+            std::printf("warning    %zu zero-area (degenerate) triangles were dropped\n", scene.degenerate_triangles);
+        std::printf("scene      %s (%zu triangles, hash %s)\n", scene_path.c_str(), scene.triangle_count(),
+                    vol.meta.at("scene_hash").c_str());
+        std::printf("probes     spacing %g: %llu candidate, %llu valid, %llu invalid, %llu relocated (dense grid over the bounds: %.0f)\n",
+                    opt.spacing, (unsigned long long)p.candidates, (unsigned long long)p.valid,
+                    (unsigned long long)p.invalid, (unsigned long long)p.relocated, p.dense_voxels);
+        if (p.two_sided_solid_parts + p.two_sided_sheet_parts)
+            std::printf("two-sided  %llu parts bound solids (wound as authored); %llu parts are sheets: %llu triangles face the scene, %llu are open on both sides, %llu kept as wound (nothing on either side)\n",
+                        (unsigned long long)p.two_sided_solid_parts, (unsigned long long)p.two_sided_sheet_parts,
+                        (unsigned long long)p.two_sided_sheet_triangles_facing, (unsigned long long)p.two_sided_sheet_triangles_open,
+                        (unsigned long long)p.two_sided_sheet_triangles_as_wound);
+        std::printf("rays       %u per probe, %u bounces, seed %llu: %llu rays traced, %llu samples rejected\n", opt.rays,
+                    opt.bounces, (unsigned long long)opt.seed, (unsigned long long)st.rays_traced,
+                    (unsigned long long)st.rejected_samples);
+        std::printf("error      relative standard error of Y per probe: median %.4f, 90%% %.4f, worst %.4f\n", st.rel_err_p50,
+                    st.rel_err_p90, st.rel_err_max);
+        if (opt.target_error > 0) {
+            const double uniform = st.uniform_equivalent_rays * double(p.valid);
+            std::printf("adaptive   target %.4g: %llu samples (%.1f per probe, cap %u); a uniform budget reaching the same worst error needs about %.0f per probe (%.3g samples): %.1fx the rays, about %.2fs more tracing\n",
+                        opt.target_error, (unsigned long long)st.probe_samples, p.valid ? double(st.probe_samples) / double(p.valid) : 0.0,
+                        opt.rays, st.uniform_equivalent_rays, uniform, st.probe_samples ? uniform / double(st.probe_samples) : 0.0,
+                        st.probe_samples ? st.seconds_trace * (uniform / double(st.probe_samples) - 1) : 0.0);
+        }
+        std::printf("time       placement %.2fs, tracing %.2fs: %.2f Mrays/s, %.0f probes/s\n", st.seconds_placement,
+                    st.seconds_trace, st.seconds_trace > 0 ? double(st.rays_traced) / st.seconds_trace * 1e-6 : 0.0,
+                    st.seconds_trace > 0 ? double(p.valid) / st.seconds_trace : 0.0);
+        const double per_probe = p.candidates ? double(st.rss_baked > st.rss_scene ? st.rss_baked - st.rss_scene : 0) / double(p.candidates) : 0;
+        std::printf("memory     scene %.1f MiB, baking +%.0f bytes per probe, peak %.1f MiB\n", double(st.rss_scene) / 1048576.0,
+                    per_probe, double(peak_rss_bytes()) / 1048576.0);
+        if (dn) print_denoise(ds);
+        std::printf("wrote      %s\n", out.c_str());
+    }
+    return 0;
+}
+
+} // namespace
+
+Command add_bake(CLI::App& app, Common& common) {
+    auto c = std::make_shared<BakeCommand>();
+    CLI::App* cmd = app.add_subcommand("bake", "bake a scene's probes into a .vdb volume");
+    cmd->add_option("scene", c->scene_path, "scene file (.json)")->required();
+    cmd->add_option("-o,--output", c->out, "output volume (.vdb)")->required();
+    cmd->add_option("--rays", c->opt.rays, "rays per probe (default: the scene's bake.rays)")->check(CLI::Range(1u, 1u << 24));
+    cmd->add_option("--bounces", c->opt.bounces, "diffuse bounces (default: the scene's bake.bounces)")->check(CLI::Range(0u, 1000u));
+    cmd->add_option("--spacing", c->opt.spacing, "probe spacing in scene units (default: the scene's)")->check(CLI::PositiveNumber);
+    cmd->add_option("--seed", c->opt.seed, "random seed (default: the scene's bake.seed)");
+    cmd->add_option("--target-error", c->opt.target_error,
+                    "variance-driven sampling: add rays to probes whose relative standard error of Y exceeds this, up to --rays")
+        ->check(CLI::Range(0.0, 1.0));
+    add_threads_option(cmd, common.threads);
+    cmd->add_flag("--quiet", c->quiet, "print nothing but errors");
+    cmd->add_option("--checkpoint", c->opt.checkpoint_dir, "save progress in this folder (every --checkpoint-interval seconds and on Ctrl-C / SIGTERM)");
+    cmd->add_flag("--resume", c->opt.resume, "continue from the checkpoint in --checkpoint (bit-identical to an uninterrupted bake)");
+    cmd->add_option("--checkpoint-interval", c->opt.checkpoint_seconds, "seconds between checkpoints (default 30)")->check(CLI::Range(0.05, 86400.0));
+    cmd->add_flag("--denoise", c->denoise, "denoise the volume before writing it (see tprobe denoise)");
+    add_denoise_options(cmd, c->dn, c->variance);
+    return {cmd, [c] { return run_bake(*c); }};
+}
+
+} // namespace tprobe::cli

@@ -1,0 +1,39 @@
+#include "command.hpp"
+#include "print.hpp"
+
+#include <tprobe/denoise.hpp>
+#include <tprobe/volume_io.hpp>
+
+#include <cstdio>
+#include <memory>
+
+namespace tprobe::cli {
+
+Command add_denoise(CLI::App& app, Common& common) {
+    struct Settings {
+        std::string in, out, variance = "measured";
+        DenoiseOptions dn;
+        bool quiet = false;
+    };
+    auto c = std::make_shared<Settings>();
+    CLI::App* cmd = app.add_subcommand("denoise", "spatially denoise a volume (SVGF-style a-trous across probes)");
+    cmd->add_option("volume", c->in, "input volume (.vdb)")->required();
+    cmd->add_option("-o,--output", c->out, "output volume (.vdb)")->required();
+    add_threads_option(cmd, common.threads);
+    cmd->add_flag("--quiet", c->quiet, "print nothing but errors");
+    add_denoise_options(cmd, c->dn, c->variance);
+    return {cmd, [c] {
+                DenoiseOptions dn = c->dn;
+                dn.variance = parse_variance_source(c->variance);
+                DenoiseStats ds;
+                const ProbeVolume vol = denoise(read_volume(c->in), dn, ds);
+                write_volume(vol, c->out);
+                if (!c->quiet) {
+                    print_denoise(ds);
+                    std::printf("wrote      %s\n", c->out.c_str());
+                }
+                return 0;
+            }};
+}
+
+} // namespace tprobe::cli

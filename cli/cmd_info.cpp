@@ -1,0 +1,42 @@
+#include "command.hpp"
+#include "print.hpp"
+
+#include <tprobe/volume_io.hpp>
+
+#include <algorithm>
+#include <cstdio>
+#include <memory>
+
+namespace tprobe::cli {
+namespace {
+
+int run_info(const std::string& path) {
+    const ProbeVolume vol = read_volume(path);
+    std::size_t valid = 0, relocated = 0;
+    double ymax = 0;
+    std::uint64_t samples = 0;
+    for (const auto& p : vol.probes) {
+        valid += p.valid;
+        relocated += p.relocated;
+        samples += p.samples;
+        ymax = std::max(ymax, double(p.t.Y));
+    }
+    std::printf("%s\n", path.c_str());
+    std::printf("  probes: %zu (%zu valid, %zu invalid, %zu relocated), spacing %g\n", vol.probes.size(), valid,
+                vol.probes.size() - valid, relocated, vol.spacing);
+    std::printf("  samples: %llu in all; largest Y %g W m^-2\n", (unsigned long long)samples, ymax);
+    std::printf("  payload per probe: T-vector 6 floats, SH L1 12, ZH3 15, SH L2 27, variances 2\n");
+    for (const auto& kv : vol.meta) std::printf("  %s: %s\n", kv.first.c_str(), kv.second.c_str());
+    return 0;
+}
+
+} // namespace
+
+Command add_info(CLI::App& app, Common&) {
+    auto path = std::make_shared<std::string>();
+    CLI::App* cmd = app.add_subcommand("info", "print what a volume holds");
+    cmd->add_option("volume", *path, "volume (.vdb)")->required();
+    return {cmd, [path] { return run_info(*path); }};
+}
+
+} // namespace tprobe::cli

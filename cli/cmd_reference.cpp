@@ -1,0 +1,43 @@
+#include "command.hpp"
+#include "print.hpp"
+
+#include <tprobe/query.hpp>
+#include <tprobe/scene.hpp>
+
+#include <cstdio>
+#include <memory>
+
+namespace tprobe::cli {
+
+Command add_reference(CLI::App& app, Common& common) {
+    struct Settings {
+        std::string scene, at, normal = "0,1,0";
+        std::uint64_t samples = 65536, seed = 1;
+        std::uint32_t bounces = ~0u;
+        bool json = false;
+    };
+    auto c = std::make_shared<Settings>();
+    CLI::App* cmd = app.add_subcommand("reference", "brute-force irradiance at a point (the ground truth)");
+    cmd->add_option("scene", c->scene, "scene file (.json)")->required();
+    cmd->add_option("--at", c->at, "point X,Y,Z")->required();
+    cmd->add_option("--normal", c->normal, "surface normal X,Y,Z (default 0,1,0)");
+    cmd->add_option("--samples", c->samples, "cosine-weighted samples (default 65536)")->check(CLI::Range(std::uint64_t(1), std::uint64_t(1) << 40));
+    cmd->add_option("--bounces", c->bounces, "diffuse bounces (default: the scene's bake.bounces)")->check(CLI::Range(0u, 1000u));
+    cmd->add_option("--seed", c->seed, "random seed (default 1)");
+    add_threads_option(cmd, common.threads);
+    cmd->add_flag("--json", c->json, "print JSON");
+    return {cmd, [c] {
+                const Scene scene = load_scene(c->scene);
+                const Vec3d p = parse_triple(c->at, "--at"), n = parse_triple(c->normal, "--normal");
+                const std::uint32_t b = c->bounces == ~0u ? scene.bake.bounces : c->bounces;
+                const ReferenceResult r = reference_irradiance(scene, p, n, c->samples, b, c->seed);
+                if (c->json)
+                    print_json({{"irradiance", rgb_json(r.E)}, {"std_error", rgb_json(r.std_error)}, {"samples", r.samples}});
+                else
+                    std::printf("irradiance %.6g %.6g %.6g\nstd_error  %.3g %.3g %.3g\nsamples    %llu\n", r.E.x, r.E.y, r.E.z, r.std_error.x,
+                                r.std_error.y, r.std_error.z, (unsigned long long)r.samples);
+                return 0;
+            }};
+}
+
+} // namespace tprobe::cli

@@ -1,0 +1,130 @@
+#include "command.hpp"
+#include "print.hpp"
+
+#include <tprobe/error.hpp>
+#include <tprobe/image.hpp>
+#include <tprobe/input_file.hpp>
+#include <tprobe/render.hpp>
+#include <tprobe/runtime.hpp>
+#include <tprobe/scene.hpp>
+
+#include <cstdio>
+#include <fstream>
+#include <iterator>
+#include <memory>
+#include <vector>
+
+namespace tprobe::cli {
+namespace {
+
+struct RenderCommand {
+    std::string scene_path, nvdb, camera_name, look_from, look_at, out;
+    double fov = 45;
+    RenderOptions ro;
+    std::uint32_t bounces = ~0u; // the scene's, resolved once it is loaded
+    bool reference = false, diff = false, quiet = false, no_visibility = false;
+};
+
+int run_render(const RenderCommand& c) {
+    const std::string &scene_path = c.scene_path, &nvdb = c.nvdb, &camera_name = c.camera_name, &from = c.look_from, &at = c.look_at, &out = c.out;
+    const bool reference = c.reference, diff = c.diff, quiet = c.quiet;
+    const double fov = c.fov;
+    const Scene scene = load_scene(scene_path);
+    RenderOptions ro = c.ro;
+    ro.bounces = c.bounces == ~0u ? scene.bake.bounces : c.bounces;
+    ro.lookup.visibility = !c.no_visibility;
+    Camera cam;
+    if (!camera_name.empty()) {
+        bool found = false;
+        std::string names;
+        for (const auto& named : scene.cameras) {
+            names += (names.empty() ? "" : ", ") + named.first;
+            if (named.first == camera_name) cam = named.second, found = true;
+        }
+        if (!found) throw Error(scene_path + ": --camera: no camera named '" + camera_name + "' (the scene has: " + (names.empty() ? "none" : names) + ")");
+    } else {
+        if (from.empty() || at.empty()) throw Error("render: give --camera NAME or both --look-from and --look-at");
+        cam.from = parse_triple(from, "--look-from");
+        cam.at = parse_triple(at, "--look-at");
+        cam.fov_deg = fov;
+        if (!(length(cam.at - cam.from) > 0)) throw Error("render: --look-from and --look-at must differ");
+    }
+    const std::string base = strip_extension(out);
+    if (nvdb.empty()) { // reference only
+        if (diff) throw Error("render: --diff needs --volume (the probe-lit image to compare with the reference)");
+        if (ro.draw_probes) throw Error("render: --probes needs --volume (the probes to draw)");
+        if (reference) throw Error("render: without --volume the output is the reference already; drop --reference");
+        const Image ref = render_reference(scene, cam, ro);
+        save_image(ref, base + ".exr");
+        save_image(exposed(ref, display_exposure(ref)), base + ".png");
+        if (!quiet)
+            std::printf("wrote      %s.exr and .png (path-traced reference: %d spp, %u bounces, seed %llu)\n", base.c_str(), ro.reference_spp,
+                        ro.bounces, (unsigned long long)ro.seed);
+        return 0;
+    }
+    require_regular_file(nvdb, "runtime volume (.nvdb)");
+    std::ifstream f(nvdb, std::ios::binary);
+    if (!f) throw Error(nvdb + ": cannot open volume");
+    const std::vector<char> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    const rt::AlignedBytes data(bytes.data(), bytes.size());
+    rt::Volume vol;
+    const rt::Status st = vol.load(data.data(), data.size());
+    if (st != rt::Status::ok) throw Error(nvdb + ": " + rt::status_text(st));
+    const Image lit = render_probe_lit(scene, vol, cam, ro);
+    save_image(lit, base + ".exr");
+    const float k = display_exposure(lit);
+    save_image(exposed(lit, k), base + ".png");
+    if (!quiet) std::printf("wrote      %s.exr and .png (probe-lit)\n", base.c_str());
+    if (reference || diff) {
+        Image ref_error;
+        const Image ref = render_reference(scene, cam, ro, &ref_error);
+        save_image(ref, base + "-reference.exr");
+        save_image(exposed(ref, k), base + "-reference.png"); // the probe-lit image's exposure, to compare by eye
+        if (!quiet)
+            std::printf("wrote      %s-reference.exr and .png (path-traced reference: %d spp, %u bounces, seed %llu)\n", base.c_str(),
+                        ro.reference_spp, ro.bounces, (unsigned long long)ro.seed);
+        if (diff) {
+            ErrorSummary es;
+            save_image(error_heatmap(lit, ref, es, &ref_error), base + "-diff.png");
+            if (!quiet) {
+                std::printf("wrote      %s-diff.png; mean relative error of luma %.4f; a perfect image would score about %.4f against this reference's own noise\n",
+                            base.c_str(), es.mean_rel_error, es.reference_noise);
+                if (es.reference_noise > 0.5 * es.mean_rel_error)
+                    std::printf("warning    the reference's noise is most of that error: raise --spp (error ~ 1/sqrt(spp)) before trusting it\n");
+            }
+        }
+    }
+    return 0;
+}
+
+} // namespace
+
+Command add_render(CLI::App& app, Common& common) {
+    auto c = std::make_shared<RenderCommand>();
+    CLI::App* cmd = app.add_subcommand("render", "render a scene lit by a probe volume (.nvdb), optionally next to a path-traced reference; without --volume, the reference alone");
+    cmd->add_option("scene", c->scene_path, "scene file (.json)")->required();
+    cmd->add_option("--volume", c->nvdb, "probe volume exported by tprobe export (.nvdb); without it OUT is the path-traced reference");
+    cmd->add_option("--camera", c->camera_name, "a camera named in the scene's 'cameras'");
+    cmd->add_option("--look-from", c->look_from, "camera position X,Y,Z");
+    cmd->add_option("--look-at", c->look_at, "camera target X,Y,Z");
+    cmd->add_option("--fov", c->fov, "vertical field of view in degrees (default 45)")->check(CLI::Range(1.0, 170.0));
+    cmd->add_option("-o,--output", c->out, "output image (.exr; a tone-mapped .png is written beside it)")->required();
+    cmd->add_option("--width", c->ro.width, "pixels (default 320)")->check(CLI::Range(1, 8192));
+    cmd->add_option("--height", c->ro.height, "pixels (default 320)")->check(CLI::Range(1, 8192));
+    cmd->add_option("--spp", c->ro.reference_spp, "reference samples per pixel (default 64)")->check(CLI::Range(1, 1 << 20));
+    cmd->add_option("--bounces", c->bounces,
+                    "reference: diffuse bounces of the light reaching each visible surface, after the camera hit (default: the scene's "
+                    "bake.bounces, the transport the probes were baked with)")
+        ->check(CLI::Range(0u, 1000u));
+    cmd->add_option("--seed", c->ro.seed, "reference: random seed (default 1)");
+    cmd->add_flag("--reference", c->reference, "also path-trace the same view (OUT-reference.exr/.png; off by default)");
+    cmd->add_flag("--diff", c->diff,
+                  "also write a relative-error heat map against the reference (OUT-diff.png) and print the mean error with the part the reference's own noise explains");
+    cmd->add_flag("--probes", c->ro.draw_probes, "draw the valid probes as small spheres shaded by their stored lighting");
+    cmd->add_flag("--no-visibility", c->no_visibility, "ignore which probes see a point (light leaks through walls; for comparison)");
+    add_threads_option(cmd, common.threads);
+    cmd->add_flag("--quiet", c->quiet, "print nothing but errors");
+    return {cmd, [c] { return run_render(*c); }};
+}
+
+} // namespace tprobe::cli

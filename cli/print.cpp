@@ -1,0 +1,100 @@
+#include "print.hpp"
+
+#include <tprobe/error.hpp>
+
+#include <cstdio>
+
+namespace tprobe::cli {
+
+Vec3d parse_triple(const std::string& s, const char* what) {
+    Vec3d v;
+    char extra = 0;
+    if (std::sscanf(s.c_str(), "%lf,%lf,%lf%c", &v.x, &v.y, &v.z, &extra) != 3 || !isfinite(v))
+        throw Error(std::string(what) + ": expected three finite numbers X,Y,Z, got '" + s + "'");
+    return v;
+}
+
+std::string human_seconds(double s) {
+    char b[32];
+    if (s < 60) std::snprintf(b, sizeof b, "%.1fs", s);
+    else std::snprintf(b, sizeof b, "%dm%02ds", int(s) / 60, int(s) % 60);
+    return b;
+}
+
+std::string strip_extension(const std::string& p) {
+    const auto dot = p.find_last_of('.'), slash = p.find_last_of('/');
+    return dot != std::string::npos && (slash == std::string::npos || dot > slash) ? p.substr(0, dot) : p;
+}
+
+void print_progress(std::uint64_t done, std::uint64_t total, std::uint64_t rays, double elapsed) {
+    const double f = total ? double(done) / double(total) : 1.0;
+    const int width = 30, fill = int(f * width);
+    const double mrays = elapsed > 0 ? double(rays) / elapsed * 1e-6 : 0;
+    const double eta = f > 0 ? elapsed * (1 - f) / f : 0;
+    std::fprintf(stderr, "\r[%.*s%*s] %llu/%llu probes  %.2f Mrays/s  ETA %s   ", fill,
+                 "==============================", width - fill, "", (unsigned long long)done, (unsigned long long)total,
+                 mrays, human_seconds(eta).c_str());
+    std::fflush(stderr);
+}
+
+void print_json(const nlohmann::json& j) { std::printf("%s\n", j.dump().c_str()); }
+
+nlohmann::json rgb_json(const Vec3d& v) { return nlohmann::json::array({v.x, v.y, v.z}); }
+
+void add_threads_option(CLI::App* cmd, int& threads) {
+    cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
+}
+
+void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance) {
+    cmd->add_option("--iterations", d.iterations, "a-trous iterations (default 3)")->check(CLI::Range(0, 8));
+    cmd->add_option("--sigma-l", d.sigma_l, "luma edge-stopping, in standard errors (default 2)")->check(CLI::PositiveNumber);
+    cmd->add_option("--sigma-v", d.sigma_v, "direction edge-stopping, in standard errors of v (default 1)")->check(CLI::PositiveNumber);
+    cmd->add_option("--variance", variance,
+                    "variance source: measured (default, Welford over the samples) or t-only (a lower bound from the T-vector alone)");
+}
+
+void print_denoise(const DenoiseStats& d) {
+    std::printf("denoise    %llu probes filtered, %llu invalid filled; mean relative standard error %.4f -> %.4f\n",
+                (unsigned long long)d.filtered, (unsigned long long)d.filled, d.mean_rel_std_before, d.mean_rel_std_after);
+}
+
+void print_table(const std::vector<TableRow>& rows, const std::string& format, const char* label, bool spatial) {
+    if (format == "json") {
+        nlohmann::json out = nlohmann::json::array();
+        for (const TableRow& r : rows) {
+            const ErrorFigures& f = r.f;
+            nlohmann::json o{{label, r.label},          {"representation", basis_name(r.basis)}, {"floats", basis_floats(r.basis)},
+                             {"rmse", f.rmse},           {"rel_rmse", f.rel_rmse},                {"smape", f.smape},
+                             {"max_err", f.max_err},     {"bias", f.bias},                        {"rgb_rel_rmse", f.rgb_rel_rmse},
+                             {"colour_deg", f.colour_deg}};
+            if (spatial) o["rel_rmse_centre"] = f.rel_rmse_centre, o["rel_rmse_between"] = f.rel_rmse_between;
+            out.push_back(o);
+        }
+        print_json(out);
+        return;
+    }
+    if (format == "md") {
+        std::printf("| %s | representation | floats/probe | bytes/probe (float, half) | RMSE | rel. RMSE | sMAPE | max error | bias | RGB rel. RMSE | colour error (deg) |%s\n", label,
+                    spatial ? " rel. RMSE at centres | between |" : "");
+        std::printf("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |%s\n", spatial ? " --- | --- |" : "");
+    } else {
+        std::printf("%s,representation,floats,bytes_float,bytes_half,rmse,rel_rmse,smape,max_err,bias,rgb_rel_rmse,colour_deg%s\n", label,
+                    spatial ? ",rel_rmse_centre,rel_rmse_between" : "");
+    }
+    for (const TableRow& r : rows) {
+        const ErrorFigures& f = r.f;
+        const int fl = basis_floats(r.basis);
+        if (format == "md") {
+            std::printf("| %s | %s | %d | %d, %d | %.4g | %.4f | %.4f | %.4g | %.4f | %.4f | %.2f |", r.label.c_str(), basis_name(r.basis), fl, 4 * fl,
+                        2 * fl, f.rmse, f.rel_rmse, f.smape, f.max_err, f.bias, f.rgb_rel_rmse, f.colour_deg);
+            if (spatial) std::printf(" %.4f | %.4f |", f.rel_rmse_centre, f.rel_rmse_between);
+        } else {
+            std::printf("%s,%s,%d,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g", r.label.c_str(), basis_name(r.basis), fl, 4 * fl, 2 * fl, f.rmse,
+                        f.rel_rmse, f.smape, f.max_err, f.bias, f.rgb_rel_rmse, f.colour_deg);
+            if (spatial) std::printf(",%.6g,%.6g", f.rel_rmse_centre, f.rel_rmse_between);
+        }
+        std::printf("\n");
+    }
+}
+
+} // namespace tprobe::cli
