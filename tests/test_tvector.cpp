@@ -256,7 +256,7 @@ TEST_CASE("property: every decode is finite and non-negative on random sample se
     }
 }
 
-TEST_CASE("decodes: one table of names, each parsed back to itself; unknown names refused", "[tvector][decode]") {
+TEST_CASE("decodes: one table of names, each parsed back to itself, unknown names refused", "[tvector][decode]") {
     for (int k = 0; k < kDecodeCount; ++k) {
         Decode d = Decode::ahd;
         REQUIRE(decode_from_name(kDecodeNames[k], d));
