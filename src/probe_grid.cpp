@@ -385,7 +385,7 @@ void compute_visibility(ProbeVolume& vol, const Tracer& tracer) {
                 const Vec3f away = dot(hit.ng, dir) < 0 ? -hit.ng : hit.ng; // the side beyond the surface
                 planes[b] = plane_code(dir * (hit.t / float(vol.spacing)), away);
             }
-            p.free = encode_visibility(planes);
+            p.free = encode_visibility(planes, lookup_reach(length(p.offset) / float(vol.spacing)));
             // The segments to the neighbours' final positions, for the denoiser and compare.
             for (int b = 0; b < 26; ++b) {
                 const long q = vol.find(p.i + nb.d[b][0], p.j + nb.d[b][1], p.k + nb.d[b][2]);

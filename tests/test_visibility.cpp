@@ -57,7 +57,7 @@ TEST_CASE("visibility: plane-offset codes round-trip to 1.6% of a spacing near t
     }
 }
 
-TEST_CASE("visibility: the plane palette keeps up to 5 planes exactly and merges more towards hiding", "[visibility]") {
+TEST_CASE("visibility: the plane palette keeps up to 5 planes exactly, drops planes beyond reach first", "[visibility]") {
     // Nothing hit: golden bytes (5 unused slots, every index kNoPlane, the pad byte zero).
     const VisibilityData none = no_occluder();
     const VisibilityData golden = {255, 255, 255, 255, 255, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
@@ -65,7 +65,7 @@ TEST_CASE("visibility: the plane palette keeps up to 5 planes exactly and merges
     CHECK(none == golden);
     CHECK(clear_octants(none.data()) == 0xff);
     std::mt19937 g(22);
-    std::uniform_int_distribution<int> byte(0, 254), dir(0, kFreeDirections - 1);
+    std::uniform_int_distribution<int> byte(0, 254);
     for (int trial = 0; trial < 2000; ++trial) {
         const int distinct = 1 + trial % 9;
         PlaneCode pool[9];
@@ -73,28 +73,52 @@ TEST_CASE("visibility: the plane palette keeps up to 5 planes exactly and merges
         PlaneCode planes[kFreeDirections];
         for (int b = 0; b < kFreeDirections; ++b)
             if (g() % 4 != 0) planes[b] = pool[g() % unsigned(distinct)];
-        const VisibilityData data = encode_visibility(planes);
+        const VisibilityData data = encode_visibility(planes, 2.0f);
         CHECK(data[kVisibilityDataBytes - 1] == 0);
         int used = 0;
         for (int q = 0; q < kPalettePlanes; ++q) used += data[size_t(q)] != kFreeNoHit;
-        bool exact = true, nearer = true, hits = true;
+        bool exact = true, from_input = true;
         for (int b = 0; b < kFreeDirections; ++b) {
             const PlaneCode back = direction_plane(data.data(), b);
-            hits = hits && back.hit() == planes[b].hit();
             exact = exact && back == planes[b];
-            nearer = nearer && back.offset <= planes[b].offset;
+            bool found = !back.hit();
+            for (int q = 0; q < distinct; ++q) found = found || back == pool[q];
+            from_input = from_input && found && (planes[b].hit() || !back.hit());
         }
-        CHECK(hits);
         CHECK(used <= kPalettePlanes);
+        CHECK(from_input); // only the input's planes, and none where nothing was hit
         if (distinct <= kPalettePlanes) CHECK(exact);
-        CHECK(nearer); // a merge keeps the nearer plane
         // clear_octants agrees with the indices.
         for (int o = 0; o < 8; ++o) {
             bool clear = true;
             for (int k = 1; k < 8; ++k)
-                clear = clear && !planes[free_direction(k & 1 ? (o & 1 ? -1 : 1) : 0, k & 2 ? (o & 2 ? -1 : 1) : 0, k & 4 ? (o & 4 ? -1 : 1) : 0)].hit();
+                clear = clear && !direction_plane(data.data(), free_direction(k & 1 ? (o & 1 ? -1 : 1) : 0, k & 2 ? (o & 2 ? -1 : 1) : 0,
+                                                                                k & 4 ? (o & 4 ? -1 : 1) : 0)).hit();
             CHECK(((clear_octants(data.data()) >> o & 1) != 0) == clear);
         }
+    }
+    // Walls on every side, two beyond reach: as many of those go as the palette needs (they hide
+    // nothing a lookup reaches), the near ones stay exact.
+    PlaneCode planes[kFreeDirections];
+    const Vec3f normals[7] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}, {0.6f, 0.8f, 0}};
+    const float offsets[7] = {0.3f, 0.5f, 0.7f, 0.9f, 3.0f, 3.5f, 1.1f};
+    for (int b = 0; b < kFreeDirections; ++b) {
+        const int lin = b < 13 ? b : b + 1;
+        const Vec3f u = normalize(Vec3f{float(lin % 3 - 1), float(lin / 3 % 3 - 1), float(lin / 9 - 1)});
+        int best = -1;
+        float t_best = INFINITY;
+        for (int k = 0; k < 7; ++k) {
+            const float um = dot(u, normals[k]);
+            if (um > 0 && offsets[k] / um < t_best) t_best = offsets[k] / um, best = k;
+        }
+        if (best >= 0) planes[b] = plane_code(normals[best] * offsets[best], normals[best]); // one code per wall
+    }
+    const VisibilityData data = encode_visibility(planes, lookup_reach(0));
+    for (int b = 0; b < kFreeDirections; ++b) {
+        const PlaneCode back = direction_plane(data.data(), b);
+        const bool far = planes[b].hit() && plane_offset(planes[b].offset) >= lookup_reach(0);
+        if (far) CHECK((back == planes[b] || !back.hit()));
+        else CHECK(back == planes[b]);
     }
 }
 

@@ -171,40 +171,61 @@ inline PlaneCode direction_plane(const std::uint8_t data[kVisibilityDataBytes], 
     return p;
 }
 
-// The data of the 26 directions' planes. Equal planes share a palette slot. Where more than
-// kPalettePlanes remain, the two closest are merged repeatedly (cost: offset difference plus
-// twice 1 - cos of the normals' angle; they are near-duplicates in practice), keeping the plane
-// nearer the probe, which hides more: a merge errs towards a probe seeing less, not towards a leak.
-inline VisibilityData encode_visibility(const PlaneCode planes[kFreeDirections]) {
+// Along unit direction u from the probe, where plane (m, e) starts hiding: e / dot(u, m), or
+// infinity if u runs parallel to it or away from it.
+inline float hiding_start(const Vec3f& u, const PlaneCode& p) {
+    if (!p.hit()) return INFINITY;
+    const Vec3f m = decode_octahedral(p.lo, p.hi);
+    const float um = u.x * m.x + u.y * m.y + u.z * m.z;
+    return um > 0 ? plane_offset(p.offset) / um : INFINITY;
+}
+
+// The data of the 26 directions' planes. Equal planes share a palette slot. While more than
+// kPalettePlanes remain, the directions of one plane are given another plane (or none), choosing
+// the change that loses least: along each moved direction u, within `reach` (the largest |d|, in
+// spacings, at which lookups test this probe), the stretch the old plane hid and the new one does
+// not (a possible leak, weighted 16) plus the stretch the new one hides and the old did not. A
+// plane farther than `reach` is dropped at no cost: a point at d is hidden only where
+// dot(d, m)/e > 1, and |dot(d, m)| <= |d|, so it hides nothing a lookup can reach.
+inline VisibilityData encode_visibility(const PlaneCode planes[kFreeDirections], float reach = INFINITY) {
     PlaneCode slot[kFreeDirections];
-    int uses[kFreeDirections] = {}, which[kFreeDirections], n = 0;
+    int which[kFreeDirections], n = 0;
+    Vec3f dir[kFreeDirections];
     for (int b = 0; b < kFreeDirections; ++b) {
+        const int lin = b < 13 ? b : b + 1;
+        dir[b] = normalize(Vec3f{float(lin % 3 - 1), float(lin / 3 % 3 - 1), float(lin / 9 - 1)});
         which[b] = -1;
         if (!planes[b].hit()) continue;
         int q = 0;
         while (q < n && !(slot[q] == planes[b])) ++q;
         if (q == n) slot[n++] = planes[b];
-        which[b] = q, ++uses[q];
+        which[b] = q;
     }
+    auto clip = [&](float x) { return x < reach ? x : reach; };
     while (n > kPalettePlanes) {
-        int bi = 0, bj = 1;
+        // Move plane `from`'s directions to plane `to` (n: to none).
+        int best_from = 0, best_to = n;
         float best = INFINITY;
-        for (int i = 0; i < n; ++i)
-            for (int j = i + 1; j < n; ++j) {
-                const Vec3f mi = normalize(decode_octahedral(slot[i].lo, slot[i].hi)), mj = normalize(decode_octahedral(slot[j].lo, slot[j].hi));
-                const float cost = std::fabs(plane_offset(slot[i].offset) - plane_offset(slot[j].offset)) + 2 * (1 - dot(mi, mj));
-                if (cost < best) best = cost, bi = i, bj = j;
+        for (int from = 0; from < n; ++from)
+            for (int k = 0; k <= n; ++k) {
+                const int to = k == 0 ? n : k - 1; // dropping first: of equal costs, the one that keeps least
+                if (to == from) continue;
+                float cost = 0;
+                for (int b = 0; b < kFreeDirections; ++b) {
+                    if (which[b] != from) continue;
+                    const float s_old = clip(hiding_start(dir[b], slot[from])), s_new = clip(to < n ? hiding_start(dir[b], slot[to]) : INFINITY);
+                    cost += s_new > s_old ? 16 * (s_new - s_old) : s_old - s_new;
+                }
+                if (cost < best) best = cost, best_from = from, best_to = to;
             }
-        const int keep = slot[bj].offset < slot[bi].offset ? bj : bi, drop = keep == bi ? bj : bi;
         for (int b = 0; b < kFreeDirections; ++b)
-            if (which[b] == drop) which[b] = keep;
-        uses[keep] += uses[drop];
-        // Move the last slot into the dropped one.
+            if (which[b] == best_from) which[b] = best_to < n ? best_to : -1;
+        // Move the last slot into the freed one.
         const int last = n - 1;
-        if (drop != last) {
-            slot[drop] = slot[last], uses[drop] = uses[last];
+        if (best_from != last) {
+            slot[best_from] = slot[last];
             for (int b = 0; b < kFreeDirections; ++b)
-                if (which[b] == last) which[b] = drop;
+                if (which[b] == last) which[b] = best_from;
         }
         --n;
     }
@@ -224,6 +245,11 @@ inline VisibilityData encode_visibility(const PlaneCode planes[kFreeDirections])
     data[kVisibilityDataBytes - 1] = 0; // direction 25's index ends in byte 24; this one stays zero
     return data;
 }
+// The largest |d| (spacings) at which lookups with the default options test a probe whose final
+// position is `offset` spacings from its grid point: anywhere in its 8 cells (sqrt 3), plus the
+// normal bias (the cell is found from the biased point; the point tested is not biased), the
+// lift of the tested point and the offset. The fallback reaches 1.5 spacings, less than this.
+inline float lookup_reach(float offset_length) { return 1.7320508f + 0.25f + 0.02f + offset_length; }
 // The data of a probe that sees nothing within reach.
 inline VisibilityData no_occluder() {
     const PlaneCode none[kFreeDirections] = {};
