@@ -117,8 +117,8 @@ Image render_probe_lit(const Scene& scene, const rt::Volume& vol, const Camera& 
 }
 
 Image render_reference(const Scene& scene, const Camera& cam, const RenderOptions& opt, Image* luma_std_error) {
-    Tracer tracer(scene);
-    Integrator integ(scene, tracer, opt.bounces + 1); // the camera hit is one more vertex
+    const TraceContext ctx(scene, opt.bounces + 1); // the camera hit is one more vertex
+    const Integrator& integ = ctx.integrator;
     const CameraFrame f = frame(cam, opt.width, opt.height);
     Image img = blank_image(opt.width, opt.height);
     if (luma_std_error) *luma_std_error = blank_image(opt.width, opt.height);
