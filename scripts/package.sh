@@ -14,9 +14,9 @@ cmake --build "$work/consumer" -j"$(nproc)" > "$work/build.log"
 scene="$root/scenes/cornell-box/cornell-box.json"
 out="$("$work/consumer/bake_and_sample" "$scene" "$work/cb.nvdb" 278 100 279)"
 echo "package: bake_and_sample: $out"
-out2="$("$work/consumer/runtime_only" "$work/cb.nvdb" 278 100 279)"
-echo "package: runtime_only: $out2"
+out2="$("$work/consumer/sample_volume" "$work/cb.nvdb" 278 100 279)"
+echo "package: sample_volume: $out2"
 # Both read the same volume at the same point: the same irradiance.
-[ "${out#*irradiance }" = "${out2#irradiance }" ] || { echo "package: the two consumers disagree" >&2; exit 1; }
+[ "${out#*irradiance }" = "${out2#*irradiance }" ] || { echo "package: the two consumers disagree" >&2; exit 1; }
 "$work/prefix/bin/tprobe" --version
 echo "package: the installed package builds and runs its consumers"

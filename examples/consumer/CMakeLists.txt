@@ -11,6 +11,6 @@ find_package(tprobe 0.1 REQUIRED)
 add_executable(bake_and_sample bake_and_sample.cpp)
 target_link_libraries(bake_and_sample PRIVATE tprobe::tprobe)
 
-# The runtime alone: what an engine links (no library, header-only).
-add_executable(runtime_only runtime_only.cpp)
-target_link_libraries(runtime_only PRIVATE tprobe::runtime)
+# The runtime alone, as an engine links it (header-only): the project's own runtime example.
+add_executable(sample_volume ../sample_volume.cpp)
+target_link_libraries(sample_volume PRIVATE tprobe::runtime)
