@@ -40,13 +40,40 @@ if(TPROBE_FUZZ)
   target_link_options(tprobe_warnings INTERFACE -fsanitize=address,undefined)
 endif()
 
+# The tree is the architecture; each layer may include only the ones before it (tests/test_layout.cpp
+# checks this):
+#   include/tprobe/core/     header-only math, standard C++ only
+#   include/tprobe/runtime/  the runtime header and GLSL include: core + NanoVDB.h
+#   include/tprobe/          the library's public API: core, runtime, and each other
+#   src/<area>/              the library's sources and private headers (scene, trace, bake, io, eval)
+#   cli/                     the tprobe tool: the public API only
+set(TPROBE_CORE_HEADERS
+  include/tprobe/core/accumulator.hpp include/tprobe/core/color.hpp include/tprobe/core/half.hpp
+  include/tprobe/core/sampling.hpp include/tprobe/core/sh.hpp include/tprobe/core/tvector.hpp
+  include/tprobe/core/variance.hpp include/tprobe/core/vec3.hpp include/tprobe/core/visibility.hpp)
+set(TPROBE_RUNTIME_HEADERS
+  include/tprobe/runtime/runtime.hpp include/tprobe/runtime/runtime_file.hpp include/tprobe/runtime/runtime.glsl)
+set(TPROBE_PUBLIC_HEADERS
+  include/tprobe/bake.hpp include/tprobe/compare.hpp include/tprobe/compare_env.hpp include/tprobe/denoise.hpp
+  include/tprobe/error.hpp include/tprobe/export.hpp include/tprobe/image.hpp include/tprobe/probe_volume.hpp
+  include/tprobe/query.hpp include/tprobe/render.hpp include/tprobe/scene.hpp include/tprobe/sweep.hpp
+  include/tprobe/threads.hpp include/tprobe/version.hpp include/tprobe/volume_io.hpp)
+set(TPROBE_SOURCES
+  src/scene/scene_json.cpp src/scene/scene_build.cpp src/scene/mesh_io.cpp
+  src/trace/tracer.cpp src/trace/integrator.cpp src/trace/environment.cpp src/trace/reference.cpp
+  src/bake/bake.cpp src/bake/probe_grid.cpp src/bake/checkpoint.cpp src/bake/denoise.cpp
+  src/bake/memory.cpp src/bake/probe_volume.cpp src/bake/threads.cpp
+  src/io/volume_io.cpp src/io/export.cpp src/io/image.cpp src/io/output_file.cpp src/io/input_file.cpp
+  src/io/version.cpp
+  src/eval/query.cpp src/eval/compare.cpp src/eval/compare_env.cpp src/eval/sweep.cpp src/eval/render.cpp
+  src/eval/chart.cpp)
+
 # Header-only math core and runtime (standard library + NanoVDB only). Installed as tprobe::runtime.
 add_library(tprobe_core INTERFACE)
 target_include_directories(tprobe_core INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 set_target_properties(tprobe_core PROPERTIES EXPORT_NAME runtime)
 
-file(GLOB TPROBE_SOURCES CONFIGURE_DEPENDS src/*.cpp)
-add_library(tprobe STATIC ${TPROBE_SOURCES})
+add_library(tprobe STATIC ${TPROBE_SOURCES} ${TPROBE_CORE_HEADERS} ${TPROBE_RUNTIME_HEADERS} ${TPROBE_PUBLIC_HEADERS})
 target_include_directories(tprobe PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
                                   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_definitions(tprobe PUBLIC TPROBE_VERSION="${PROJECT_VERSION}")
@@ -69,6 +96,7 @@ if(TPROBE_BUILD_TESTS)
   file(GLOB TPROBE_TESTS CONFIGURE_DEPENDS tests/*.cpp)
   add_executable(tprobe_tests ${TPROBE_TESTS})
   target_link_libraries(tprobe_tests PRIVATE tprobe tprobe_warnings Catch2::Catch2)
+  target_include_directories(tprobe_tests PRIVATE src) # tests reach the library's internals too
   target_compile_definitions(tprobe_tests PRIVATE
     TPROBE_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
     TPROBE_CLI="$<TARGET_FILE:tprobe_cli>")
@@ -81,6 +109,7 @@ if(TPROBE_FUZZ)
   foreach(f fuzz_scene fuzz_volume fuzz_runtime_load)
     add_executable(${f} fuzz/${f}.cpp)
     target_link_libraries(${f} PRIVATE tprobe tprobe_warnings)
+    target_include_directories(${f} PRIVATE src)
     target_link_options(${f} PRIVATE -fsanitize=fuzzer)
   endforeach()
   # The runtime target skips the checksum, so its mutations reach the structural checks.
@@ -98,7 +127,9 @@ include(CMakePackageConfigHelpers)
 install(TARGETS tprobe tprobe_core EXPORT tprobeTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(TARGETS tprobe_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(DIRECTORY include/tprobe DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(FILES ${TPROBE_PUBLIC_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe)
+install(FILES ${TPROBE_CORE_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe/core)
+install(FILES ${TPROBE_RUNTIME_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe/runtime)
 install(EXPORT tprobeTargets NAMESPACE tprobe:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tprobe)
 configure_package_config_file(cmake/tprobeConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/tprobeConfig.cmake
                               INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tprobe)
@@ -111,4 +142,5 @@ foreach(b ${TPROBE_BENCHES})
   get_filename_component(name ${b} NAME_WE)
   add_executable(${name} ${b})
   target_link_libraries(${name} PRIVATE tprobe tprobe_warnings embree TBB::tbb)
+  target_include_directories(${name} PRIVATE src) # benchmarks time internals (the tracer) too
 endforeach()

@@ -5,10 +5,10 @@
 // random directions) with the same thread count, and the ratio of the two; then Embree alone on
 // a recorded sample of the baker's own rays, which says how much of the bake is ray queries.
 #include <tprobe/bake.hpp>
-#include <tprobe/memory.hpp>
-#include <tprobe/sampling.hpp>
+#include <tprobe/core/sampling.hpp>
 #include <tprobe/scene.hpp>
-#include <tprobe/tracer.hpp>
+#include "bake/memory.hpp"
+#include "trace/tracer.hpp"
 
 #include <embree3/rtcore.h>
 #include <tbb/parallel_for.h>

@@ -7,12 +7,12 @@
 //   bench_leak [--thickness 0.025] [--spacing 0.25] [--rays 256] [--bounces 3] [--seed 1] [--detail 1]
 // --detail 1 also lists every raw lookup in room B that returns more than 1% of its mirror.
 #include <tprobe/bake.hpp>
-#include <tprobe/color.hpp>
+#include <tprobe/core/color.hpp>
 #include <tprobe/denoise.hpp>
 #include <tprobe/error.hpp>
 #include <tprobe/export.hpp>
 #include <tprobe/query.hpp>
-#include <tprobe/runtime.hpp>
+#include <tprobe/runtime/runtime.hpp>
 #include <tprobe/scene.hpp>
 
 #include <cstdio>

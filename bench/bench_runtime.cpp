@@ -6,10 +6,10 @@
 // points in the air (a random fraction of the way along those rays, random normals).
 #include <tprobe/export.hpp>
 #include <tprobe/query.hpp>
-#include <tprobe/runtime.hpp>
+#include <tprobe/runtime/runtime.hpp>
 #include <tprobe/scene.hpp>
-#include <tprobe/tracer.hpp>
 #include <tprobe/volume_io.hpp>
+#include "trace/tracer.hpp"
 
 #include <algorithm>
 #include <chrono>

@@ -2,10 +2,8 @@
 #include "print.hpp"
 
 #include <tprobe/bake.hpp>
-#include <tprobe/checkpoint.hpp>
 #include <tprobe/denoise.hpp>
 #include <tprobe/error.hpp>
-#include <tprobe/memory.hpp>
 #include <tprobe/scene.hpp>
 #include <tprobe/volume_io.hpp>
 

@@ -2,8 +2,8 @@
 #include "print.hpp"
 
 #include <tprobe/compare_env.hpp>
+#include <tprobe/core/sampling.hpp>
 #include <tprobe/image.hpp>
-#include <tprobe/sampling.hpp>
 #include <tprobe/scene.hpp>
 
 #include <cstdio>

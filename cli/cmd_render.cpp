@@ -3,14 +3,11 @@
 
 #include <tprobe/error.hpp>
 #include <tprobe/image.hpp>
-#include <tprobe/input_file.hpp>
 #include <tprobe/render.hpp>
-#include <tprobe/runtime.hpp>
+#include <tprobe/runtime/runtime_file.hpp>
 #include <tprobe/scene.hpp>
 
 #include <cstdio>
-#include <fstream>
-#include <iterator>
 #include <memory>
 #include <vector>
 
@@ -62,11 +59,8 @@ int run_render(const RenderCommand& c) {
                         ro.bounces, (unsigned long long)ro.seed);
         return 0;
     }
-    require_regular_file(nvdb, "runtime volume (.nvdb)");
-    std::ifstream f(nvdb, std::ios::binary);
-    if (!f) throw Error(nvdb + ": cannot open volume");
-    const std::vector<char> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-    const rt::AlignedBytes data(bytes.data(), bytes.size());
+    rt::AlignedBytes data;
+    if (!rt::read_file(nvdb, data)) throw Error(nvdb + ": the runtime volume (.nvdb) is not a regular file, or cannot be read");
     rt::Volume vol;
     const rt::Status st = vol.load(data.data(), data.size());
     if (st != rt::Status::ok) throw Error(nvdb + ": " + rt::status_text(st));

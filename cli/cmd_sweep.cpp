@@ -1,9 +1,7 @@
 #include "command.hpp"
 #include "print.hpp"
 
-#include <tprobe/chart.hpp>
 #include <tprobe/error.hpp>
-#include <tprobe/input_file.hpp>
 #include <tprobe/scene.hpp>
 #include <tprobe/sweep.hpp>
 
@@ -29,16 +27,11 @@ int run_sweep(const SweepCommand& c) {
     s.denoise.clear();
     for (const std::string& d : denoise) s.denoise.push_back(d == "on");
     const Scene scene = load_scene(scene_path);
-    std::error_code ec;
-    std::filesystem::create_directories(out, ec);
-    if (ec) throw Error(out + ": cannot create the output folder (" + ec.message() + ")");
     const std::vector<SweepRow> rows = sweep(scene, s, [&](const std::string& line) {
         if (!quiet) std::fprintf(stderr, "sweep      %s\n", line.c_str());
     });
     const std::string name = scene_path.substr(scene_path.find_last_of('/') + 1);
-    write_text_file(out + "/sweep.csv", sweep_csv(rows));
-    write_text_file(out + "/sweep.svg", sweep_chart_svg(rows, name + ": error against bake time"));
-    write_text_file(out + "/sweep-centres.svg", sweep_chart_svg(rows, name + ": error at probe centres against bake time", true));
+    write_sweep_files(rows, out, name);
     if (quiet) return 0;
     std::printf("| rays | denoise | target | seconds |");
     const std::vector<Basis> shown{Basis::tvec_ahd, Basis::tvec_geomerics, Basis::tvec_blend, Basis::sh1_linear, Basis::sh1_geomerics, Basis::zh3, Basis::sh2};

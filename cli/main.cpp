@@ -4,10 +4,10 @@
 #include "command.hpp"
 
 #include <tprobe/error.hpp>
+#include <tprobe/threads.hpp>
 #include <tprobe/version.hpp>
 
 #include <CLI/CLI.hpp>
-#include <tbb/global_control.h>
 
 #include <cstdio>
 #include <exception>
@@ -32,8 +32,7 @@ int main(int argc, char** argv) {
         return app.exit(e);
     }
     try {
-        std::unique_ptr<tbb::global_control> limit;
-        if (common.threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(common.threads));
+        const ThreadLimit limit(common.threads);
         for (const cli::Command& c : commands)
             if (*c.app) return c.run();
     } catch (const Interrupted& e) {

@@ -3,9 +3,9 @@
 #pragma once
 
 #include <tprobe/compare.hpp>
+#include <tprobe/core/vec3.hpp>
 #include <tprobe/denoise.hpp>
 #include <tprobe/query.hpp>
-#include <tprobe/vec3.hpp>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>

@@ -1,28 +1,21 @@
 // Minimal use of the runtime header: load a .nvdb exported by `tprobe export` and print the
 // irradiance at a point. Build: c++ -std=c++17 -I include sample_volume.cpp (NanoVDB.h on the path).
 //   sample_volume VOLUME.nvdb X Y Z [NX NY NZ]
-#include <tprobe/runtime.hpp>
+#include <tprobe/runtime/runtime_file.hpp>
 
 #include <cstdio>
 #include <cstdlib>
-#include <fstream>
-#include <iterator>
-#include <vector>
 
 int main(int argc, char** argv) {
     if (argc < 5) {
         std::fprintf(stderr, "usage: sample_volume VOLUME.nvdb X Y Z [NX NY NZ]\n");
         return 2;
     }
-    std::ifstream f(argv[1], std::ios::binary);
-    if (!f) {
-        std::fprintf(stderr, "sample_volume: cannot open %s\n", argv[1]);
+    tprobe::rt::AlignedBytes data; // NanoVDB grids must be 32-byte aligned
+    if (!tprobe::rt::read_file(argv[1], data)) {
+        std::fprintf(stderr, "sample_volume: cannot read %s\n", argv[1]);
         return 1;
     }
-    // NanoVDB grids must be 32-byte aligned: read into an aligned buffer.
-    const std::vector<char> file((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-    const tprobe::rt::AlignedBytes data(file.data(), file.size());
-
     tprobe::rt::Volume vol;
     const tprobe::rt::Status s = vol.load(data.data(), data.size());
     if (s != tprobe::rt::Status::ok) {

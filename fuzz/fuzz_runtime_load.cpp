@@ -1,6 +1,6 @@
 // libFuzzer target: the runtime loader and sampler on arbitrary bytes. Built with clang
 // (-fsanitize=fuzzer,address,undefined) by scripts/fuzz.sh; starting corpus in fuzz/corpus/runtime.
-#include <tprobe/runtime.hpp>
+#include <tprobe/runtime/runtime.hpp>
 
 #include <cstdint>
 #include <cstring>

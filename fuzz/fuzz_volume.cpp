@@ -9,7 +9,7 @@
 //    OpenVDB's parser. That finds problems inside OpenVDB 10 we cannot fix from here (a forged
 //    metadata length makes it allocate 1.8 GB from a 735 KB file; a node leaks when a read throws
 //    midway), which is why .vdb files carry a checksum and why files from untrusted sources should
-//    go through the .nvdb runtime loader (include/tprobe/runtime.hpp), whose checks are our own.
+//    go through the .nvdb runtime loader (include/tprobe/runtime/runtime.hpp), whose checks are our own.
 #include <tprobe/error.hpp>
 #include <tprobe/volume_io.hpp>
 

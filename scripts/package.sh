@@ -8,7 +8,7 @@ build="${1:-$root/build}"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 cmake --install "$build" --prefix "$work/prefix" > "$work/install.log"
-test -f "$work/prefix/include/tprobe/runtime.hpp" && test -f "$work/prefix/include/tprobe/runtime.glsl" && test -x "$work/prefix/bin/tprobe"
+test -f "$work/prefix/include/tprobe/runtime/runtime.hpp" && test -f "$work/prefix/include/tprobe/runtime/runtime.glsl" && test -f "$work/prefix/include/tprobe/core/tvector.hpp" && test -x "$work/prefix/bin/tprobe"
 cmake -S "$root/examples/consumer" -B "$work/consumer" -DCMAKE_PREFIX_PATH="$work/prefix" -DCMAKE_BUILD_TYPE=Release > "$work/configure.log"
 cmake --build "$work/consumer" -j"$(nproc)" > "$work/build.log"
 scene="$root/scenes/cornell-box/cornell-box.json"

@@ -3,8 +3,8 @@
 // < min(2n, m) exactly, which makes the SH tests exact identities rather than Monte Carlo.
 #pragma once
 
-#include <tprobe/sampling.hpp>
-#include <tprobe/vec3.hpp>
+#include <tprobe/core/sampling.hpp>
+#include <tprobe/core/vec3.hpp>
 
 #include <cmath>
 #include <vector>

@@ -1,10 +1,10 @@
 // Analytic scenes with known irradiance, checked through the baked volume (query) and through the
 // brute-force reference, each within a tolerance derived from its own sample statistics.
 #include <tprobe/bake.hpp>
-#include <tprobe/integrator.hpp>
-#include <tprobe/tracer.hpp>
 #include <tprobe/query.hpp>
 #include <tprobe/scene.hpp>
+#include "trace/integrator.hpp"
+#include "trace/tracer.hpp"
 
 #include <catch2/catch.hpp>
 

@@ -1,4 +1,4 @@
-#include <tprobe/color.hpp>
+#include <tprobe/core/color.hpp>
 
 #include <catch2/catch.hpp>
 

@@ -3,8 +3,8 @@
 #include "cli_helpers.hpp"
 
 #include <tprobe/compare_env.hpp>
+#include <tprobe/core/vec3.hpp>
 #include <tprobe/image.hpp>
-#include <tprobe/vec3.hpp>
 
 #include <catch2/catch.hpp>
 

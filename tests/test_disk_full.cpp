@@ -5,12 +5,12 @@
 // name byte-identical. As root, a 300 KB tmpfs gives the real ENOSPC path too.
 #include "cli_helpers.hpp"
 
-#include <tprobe/chart.hpp>
-#include <tprobe/checkpoint.hpp>
 #include <tprobe/error.hpp>
 #include <tprobe/export.hpp>
 #include <tprobe/image.hpp>
 #include <tprobe/volume_io.hpp>
+#include "bake/checkpoint.hpp"
+#include "eval/chart.hpp"
 
 #include "bake_helpers.hpp"
 

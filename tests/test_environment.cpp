@@ -1,7 +1,7 @@
 // Environment importance sampling: the density sample() reports is the one it samples with, and
 // the one pdf() and eval(d, pdf) report for the same direction.
-#include <tprobe/environment.hpp>
-#include <tprobe/sampling.hpp>
+#include <tprobe/core/sampling.hpp>
+#include "trace/environment.hpp"
 
 #include <catch2/catch.hpp>
 

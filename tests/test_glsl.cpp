@@ -4,7 +4,7 @@
 
 #include <tprobe/bake.hpp>
 #include <tprobe/export.hpp>
-#include <tprobe/runtime.hpp>
+#include <tprobe/runtime/runtime.hpp>
 #include <tprobe/scene.hpp>
 
 #define PNANOVDB_C

@@ -1,4 +1,4 @@
-#include <tprobe/half.hpp>
+#include <tprobe/core/half.hpp>
 
 #include <catch2/catch.hpp>
 

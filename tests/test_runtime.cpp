@@ -5,7 +5,7 @@
 #include <tprobe/bake.hpp>
 #include <tprobe/export.hpp>
 #include <tprobe/query.hpp>
-#include <tprobe/runtime.hpp>
+#include <tprobe/runtime/runtime_file.hpp>
 #include <tprobe/scene.hpp>
 
 #include <catch2/catch.hpp>
@@ -342,3 +342,44 @@ TEST_CASE("runtime: the SSE half decoder is bit-identical to the scalar one for 
     }
 }
 #endif
+
+TEST_CASE("runtime: AlignedBytes copies and moves keep 32-byte aligned, independent storage", "[runtime]") {
+    const std::string b = exported(true, false);
+    rt::AlignedBytes a(b.data(), b.size());
+    rt::AlignedBytes copy(a);
+    REQUIRE(copy.size() == b.size());
+    CHECK(copy.data() != a.data());
+    CHECK(reinterpret_cast<std::uintptr_t>(copy.data()) % NANOVDB_DATA_ALIGNMENT == 0);
+    CHECK(std::memcmp(copy.data(), b.data(), b.size()) == 0);
+    a.data()[0] ^= 1; // the copy does not see writes to the original
+    CHECK(copy.data()[0] == static_cast<unsigned char>(b[0]));
+    const unsigned char* where = copy.data();
+    rt::AlignedBytes moved(std::move(copy));
+    CHECK(moved.data() == where); // a move keeps the buffer
+    CHECK(moved.size() == b.size());
+    rt::AlignedBytes assigned;
+    assigned = moved;
+    CHECK(reinterpret_cast<std::uintptr_t>(assigned.data()) % NANOVDB_DATA_ALIGNMENT == 0);
+    rt::Volume vol;
+    CHECK(vol.load(assigned.data(), assigned.size()) == rt::Status::ok);
+}
+
+TEST_CASE("runtime: read_file loads an exported file and refuses what is not one", "[runtime][robustness]") {
+    const std::string dir = tprobe_test::temp_dir("runtime_read_file");
+    const std::string b = exported(false, true), path = dir + "/v.nvdb";
+    std::ofstream(path, std::ios::binary).write(b.data(), std::streamsize(b.size()));
+    rt::AlignedBytes bytes;
+    REQUIRE(rt::read_file(path, bytes));
+    REQUIRE(bytes.size() == b.size());
+    CHECK(reinterpret_cast<std::uintptr_t>(bytes.data()) % NANOVDB_DATA_ALIGNMENT == 0);
+    CHECK(std::memcmp(bytes.data(), b.data(), b.size()) == 0);
+    rt::Volume vol;
+    CHECK(vol.load(bytes.data(), bytes.size()) == rt::Status::ok);
+
+    CHECK_FALSE(rt::read_file(dir + "/missing.nvdb", bytes));
+    CHECK(bytes.size() == 0);
+    CHECK_FALSE(rt::read_file(dir, bytes)); // a folder
+    std::ofstream(dir + "/empty.nvdb", std::ios::binary).flush();
+    REQUIRE(rt::read_file(dir + "/empty.nvdb", bytes)); // readable; load() then says what is wrong
+    CHECK(vol.load(bytes.data(), bytes.size()) == rt::Status::too_small);
+}

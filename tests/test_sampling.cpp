@@ -1,4 +1,4 @@
-#include <tprobe/sampling.hpp>
+#include <tprobe/core/sampling.hpp>
 
 #include <catch2/catch.hpp>
 

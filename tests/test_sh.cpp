@@ -1,6 +1,6 @@
 #include "quadrature.hpp"
 
-#include <tprobe/sh.hpp>
+#include <tprobe/core/sh.hpp>
 
 #include <catch2/catch.hpp>
 

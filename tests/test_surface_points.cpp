@@ -6,8 +6,8 @@
 
 #include <tprobe/bake.hpp>
 #include <tprobe/export.hpp>
-#include <tprobe/runtime.hpp>
 #include <tprobe/query.hpp>
+#include <tprobe/runtime/runtime.hpp>
 #include <tprobe/scene.hpp>
 
 #include <catch2/catch.hpp>

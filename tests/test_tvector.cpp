@@ -1,9 +1,9 @@
 #include "quadrature.hpp"
 
-#include <tprobe/accumulator.hpp>
+#include <tprobe/core/accumulator.hpp>
+#include <tprobe/core/sampling.hpp>
+#include <tprobe/core/tvector.hpp>
 #include <tprobe/query.hpp>
-#include <tprobe/sampling.hpp>
-#include <tprobe/tvector.hpp>
 
 #include <catch2/catch.hpp>
 

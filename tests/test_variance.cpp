@@ -1,6 +1,6 @@
-#include <tprobe/accumulator.hpp>
-#include <tprobe/sampling.hpp>
-#include <tprobe/variance.hpp>
+#include <tprobe/core/accumulator.hpp>
+#include <tprobe/core/sampling.hpp>
+#include <tprobe/core/variance.hpp>
 
 #include <catch2/catch.hpp>
 

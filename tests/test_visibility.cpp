@@ -4,13 +4,13 @@
 #include "cli_helpers.hpp"
 
 #include <tprobe/bake.hpp>
-#include <tprobe/color.hpp>
+#include <tprobe/core/color.hpp>
+#include <tprobe/core/visibility.hpp>
 #include <tprobe/denoise.hpp>
 #include <tprobe/export.hpp>
 #include <tprobe/query.hpp>
-#include <tprobe/runtime.hpp>
+#include <tprobe/runtime/runtime.hpp>
 #include <tprobe/scene.hpp>
-#include <tprobe/visibility.hpp>
 
 #include <catch2/catch.hpp>
 

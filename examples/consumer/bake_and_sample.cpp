@@ -3,7 +3,7 @@
 //   bake_and_sample SCENE.json OUT.nvdb X Y Z
 #include <tprobe/bake.hpp>
 #include <tprobe/export.hpp>
-#include <tprobe/runtime.hpp>
+#include <tprobe/runtime/runtime.hpp>
 #include <tprobe/scene.hpp>
 
 #include <cstdio>

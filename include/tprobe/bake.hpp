@@ -1,7 +1,6 @@
 // tprobe: baking a scene into a probe volume.
 #pragma once
 
-#include "probe_grid.hpp"
 #include "probe_volume.hpp"
 #include "scene.hpp"
 
@@ -9,6 +8,7 @@
 #include <string>
 #include <cstdint>
 #include <functional>
+#include <vector>
 
 namespace tprobe {
 
@@ -33,6 +33,18 @@ struct BakeOptions {
     std::function<void(std::uint64_t, std::uint64_t, std::uint64_t)> progress;
 };
 
+// How placement went (src/bake/probe_grid.cpp).
+struct PlacementStats {
+    std::uint64_t candidates = 0, valid = 0, invalid = 0, relocated = 0;
+    double dense_voxels = 0; // what a dense grid over the same bounds would hold
+    double estimated_candidates = 0;
+    // How placement read two-sided surfaces (probe_grid.cpp, orient_two_sided): parts that bound
+    // solids; sheet parts; their triangles facing the scene's side, open on both sides, and kept
+    // as wound (no geometry on either side).
+    std::uint64_t two_sided_solid_parts = 0, two_sided_sheet_parts = 0;
+    std::uint64_t two_sided_sheet_triangles_facing = 0, two_sided_sheet_triangles_open = 0, two_sided_sheet_triangles_as_wound = 0;
+};
+
 struct BakeStats {
     PlacementStats placement;
     std::uint64_t rays_traced = 0;     // probe rays plus every path segment and shadow ray
@@ -55,5 +67,11 @@ struct BakeStats {
 BakeOptions resolve_options(const Scene& scene, BakeOptions opt);
 
 ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats);
+
+// The file a bake with `checkpoint_dir` saves its progress to.
+std::string checkpoint_path(const std::string& dir);
+
+// The process's peak resident memory in bytes (VmHWM), as the bake summary reports it.
+std::uint64_t peak_rss_bytes();
 
 } // namespace tprobe

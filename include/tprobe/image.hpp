@@ -1,7 +1,7 @@
 // tprobe: linear RGB float images: textures, environment maps, renders.
 #pragma once
 
-#include "vec3.hpp"
+#include "core/vec3.hpp"
 
 #include <string>
 #include <vector>

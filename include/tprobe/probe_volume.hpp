@@ -2,11 +2,11 @@
 // nominally at world (i h, j h, k h)), each with its payload from the same rays.
 #pragma once
 
-#include "sampling.hpp"
-#include "sh.hpp"
-#include "tvector.hpp"
-#include "vec3.hpp"
-#include "visibility.hpp"
+#include "core/sampling.hpp"
+#include "core/sh.hpp"
+#include "core/tvector.hpp"
+#include "core/vec3.hpp"
+#include "core/visibility.hpp"
 
 #include <array>
 #include <cmath>

@@ -1,10 +1,10 @@
 // tprobe: irradiance lookups in a baked volume and the brute-force reference they are judged by.
 #pragma once
 
+#include "core/tvector.hpp"
+#include "core/visibility.hpp"
 #include "probe_volume.hpp"
 #include "scene.hpp"
-#include "tvector.hpp"
-#include "visibility.hpp"
 
 #include <cstdint>
 #include <string>

@@ -4,7 +4,7 @@
 #pragma once
 
 #include "image.hpp"
-#include "runtime.hpp"
+#include "runtime/runtime.hpp"
 #include "scene.hpp"
 
 #include <cmath>

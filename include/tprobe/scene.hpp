@@ -4,8 +4,8 @@
 // Up is +y (for the procedural sky and lat-long maps).
 #pragma once
 
+#include "core/vec3.hpp"
 #include "image.hpp"
-#include "vec3.hpp"
 
 #include <cstdint>
 #include <memory>

@@ -44,6 +44,10 @@ std::string sweep_chart_svg(const std::vector<SweepRow>& rows, const std::string
 
 // The fastest row of `basis` whose relative RMSE (overall, or at probe centres) is at most `limit`;
 // nullptr if none reaches it.
+// Writes DIR/sweep.csv, DIR/sweep.svg and DIR/sweep-centres.svg (each atomically), creating DIR;
+// `name` titles the charts. Throws tprobe::Error naming the file that could not be written.
+void write_sweep_files(const std::vector<SweepRow>& rows, const std::string& dir, const std::string& name);
+
 const SweepRow* cheapest_reaching(const std::vector<SweepRow>& rows, Basis basis, double limit, bool at_centres = false);
 
 } // namespace tprobe

@@ -1,11 +1,11 @@
 #version 450
-// Compile test for include/tprobe/runtime.glsl (tests/test_glsl.cpp runs glslangValidator on it):
+// Compile test for include/tprobe/runtime/runtime.glsl (tests/test_glsl.cpp runs glslangValidator on it):
 // one invocation per query point writes the sampled irradiance.
 #extension GL_GOOGLE_include_directive : require
 #define PNANOVDB_GLSL
 layout(std430, binding = 0) readonly buffer TprobeGrid { uint pnanovdb_buf_data[]; };
 #include "PNanoVDB.h"
-#include "tprobe/runtime.glsl"
+#include "tprobe/runtime/runtime.glsl"
 
 layout(local_size_x = 64) in;
 layout(std430, binding = 1) readonly buffer Queries { vec4 queries[]; };   // xyz position, then xyz normal

@@ -1,0 +1,264 @@
+// tprobe runtime for GLSL: sample a probe volume through NanoVDB's PNanoVDB.h, decoding exactly as
+// include/tprobe/runtime/runtime.hpp does. Contract: the host has validated the file with
+// tprobe::rt::Volume::load() and uploaded the grid bytes (the file from FileHeader::grid_offset on)
+// as the buffer `pnanovdb_buf_data`. Include after:
+//     #extension GL_GOOGLE_include_directive : require
+//     #define PNANOVDB_GLSL
+//     layout(std430, binding = 0) readonly buffer TprobeGrid { uint pnanovdb_buf_data[]; };
+//     #include "PNanoVDB.h"
+#ifndef TPROBE_RUNTIME_GLSL
+#define TPROBE_RUNTIME_GLSL
+
+// Payload header fields (byte offsets, runtime.hpp's PayloadHeader).
+#define TPROBE_PL_PROBE_COUNT 8u
+#define TPROBE_PL_PRECISION 12u
+#define TPROBE_PL_CHANNELS 16u
+#define TPROBE_PL_DECODE 20u
+#define TPROBE_PL_EXPOSURE 24u
+#define TPROBE_PL_SPACING 28u
+#define TPROBE_PL_STRIDE 32u
+#define TPROBE_PL_VISIBILITY 40u
+#define TPROBE_PL_SIZE 64u
+#define TPROBE_VISIBLE_SHARE_FALLBACK 0.05
+
+uint tprobe_read_u32(pnanovdb_buf_t buf, pnanovdb_address_t a) { return pnanovdb_read_uint32(buf, a); }
+
+// The payload (blind data 0). NanoVDB stores the blind data's byte offset relative to its
+// GridBlindMetaData; PNanoVDB 32.4's pnanodvb_grid_get_gridblindmetadata_value_address adds it to
+// the grid instead, so we resolve it ourselves.
+pnanovdb_address_t tprobe_payload_address(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid) {
+    pnanovdb_gridblindmetadata_handle_t meta = pnanovdb_grid_get_gridblindmetadata(buf, grid, 0u);
+    pnanovdb_int64_t off = pnanovdb_gridblindmetadata_get_byte_offset(buf, meta);
+    return pnanovdb_address_offset64(meta.address, pnanovdb_int64_as_uint64(off));
+}
+float tprobe_read_f32(pnanovdb_buf_t buf, pnanovdb_address_t a) { return uintBitsToFloat(pnanovdb_read_uint32(buf, a)); }
+
+// Scalar k of a record's T-vector (v.x, v.y, v.z, Y, Co, Cg), float32 or half.
+float tprobe_record_scalar(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint k, uint prec, float inv_exposure) {
+    if (prec == 0u) return tprobe_read_f32(buf, pnanovdb_address_offset(rec, 4u + 4u * k));
+    uint byte = 4u + 2u * k;
+    uint word = pnanovdb_read_uint32(buf, pnanovdb_address_offset(rec, byte & ~3u));
+    vec2 h = unpackHalf2x16(word);
+    return ((byte & 2u) != 0u ? h.y : h.x) * inv_exposure;
+}
+
+vec3 tprobe_ycocg_to_rgb(float Y, float Co, float Cg) {
+    float t = Y - Cg * 0.5;
+    float G = Cg + t;
+    float B = t - Co * 0.5;
+    return vec3(B + Co, G, B);
+}
+
+// E(N)/Y from u = v/Y (tvector.hpp's decode_ratio and its Decode values): 0 ahd, 1 literal,
+// 2 linear, 3 geomerics, 4 blend (kBlendKnots).
+float tprobe_decode_geomerics(float r, float uN) {
+    float q = r > 0.0 ? 0.5 * (1.0 + uN / r) : 0.5;
+    float p = 1.0 + 2.0 * r;
+    float a = (1.0 - r) / (1.0 + r);
+    return 0.25 * (a + (1.0 - a) * (p + 1.0) * pow(q, p));
+}
+float tprobe_decode_ratio(uint decode, vec3 u, vec3 N) {
+    float r = length(u);
+    if (r > 1.0) { u /= r; r = 1.0; }
+    float uN = dot(u, N);
+    float amb = max(1.0 - r, 0.0);
+    float ahd = max(uN, 0.0) + 0.25 * amb;
+    if (decode == 0u) return ahd;
+    if (decode == 1u) return max(uN, 0.0) + amb;
+    if (decode == 2u) return max(0.25 + 0.5 * uN, 0.0);
+    if (decode == 3u) return tprobe_decode_geomerics(r, uN);
+    float b = r < 0.5 ? 0.55 + (0.30 - 0.55) * (r * 2.0) : 0.30 + (1.00 - 0.30) * ((r - 0.5) * 2.0); // blend_weight
+    b = clamp(b, 0.0, 1.0);
+    return (1.0 - b) * ahd + b * tprobe_decode_geomerics(r, uN);
+}
+
+// Byte `byte` of a record (records are 4-byte aligned).
+uint tprobe_record_byte(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint byte) {
+    uint word = pnanovdb_read_uint32(buf, pnanovdb_address_offset(rec, byte & ~3u));
+    return (word >> (8u * (byte & 3u))) & 255u;
+}
+int tprobe_record_i16(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint byte) {
+    uint word = pnanovdb_read_uint32(buf, pnanovdb_address_offset(rec, byte & ~3u));
+    uint v = (byte & 2u) != 0u ? (word >> 16u) : (word & 65535u);
+    return int(v) - ((v & 32768u) != 0u ? 65536 : 0);
+}
+
+// visibility.hpp: 1 / plane offset for a code (0: no hit).
+float tprobe_plane_inverse(uint code) {
+    if (code == 255u) return 0.0;
+    float c = code == 0u ? 0.5 : float(code);
+    return 16129.0 / (c * c);
+}
+// Direction b's palette index (7: no hit) in the visibility data at byte `data` of the record.
+uint tprobe_plane_index(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint data, uint b) {
+    uint bit = 3u * b, at = data + 15u + (bit >> 3u); // kPlaneIndices
+    uint two = tprobe_record_byte(buf, rec, at) | (tprobe_record_byte(buf, rec, at + 1u) << 8u);
+    return (two >> (bit & 7u)) & 7u;
+}
+int tprobe_free_direction(ivec3 o) {
+    int lin = (o.z + 1) * 9 + (o.y + 1) * 3 + (o.x + 1);
+    return lin < 13 ? lin : lin - 1;
+}
+vec3 tprobe_decode_octahedral(uint lo, uint hi) { // visibility.hpp: not normalised
+    float u = float(lo) * (2.0 / 255.0) - 1.0, v = float(hi) * (2.0 / 255.0) - 1.0;
+    float z = 1.0 - abs(u) - abs(v);
+    if (z < 0.0) {
+        float fu = (1.0 - abs(v)) * (u >= 0.0 ? 1.0 : -1.0), fv = (1.0 - abs(u)) * (v >= 0.0 ? 1.0 : -1.0);
+        u = fu;
+        v = fv;
+    }
+    return vec3(u, v, z);
+}
+// visibility.hpp's occlusion_ratio and visibility_weight; `vis` is the record's visibility block
+// (int16 offset[3], then the visibility data: 5 palette plane-offset codes, 5 normals, 26 3-bit
+// palette indices).
+float tprobe_visibility_weight(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint vis, vec3 d, float start, float end) {
+    uint octant = (d.x < 0.0 ? 1u : 0u) | (d.y < 0.0 ? 2u : 0u) | (d.z < 0.0 ? 4u : 0u);
+    if (((tprobe_read_u32(buf, rec) >> (8u + octant)) & 1u) != 0u) return 1.0; // clear_octants(): nothing there
+    vec3 a = abs(d);
+    ivec3 s = ivec3(d.x < 0.0 ? -1 : 1, d.y < 0.0 ? -1 : 1, d.z < 0.0 ? -1 : 1);
+    int o0 = 0, o1 = 1, o2 = 2, t;
+    if (a[o0] < a[o1]) { t = o0; o0 = o1; o1 = t; }
+    if (a[o1] < a[o2]) { t = o1; o1 = o2; o2 = t; }
+    if (a[o0] < a[o1]) { t = o0; o0 = o1; o1 = t; }
+    ivec3 dirs[3];
+    dirs[0] = ivec3(0);
+    dirs[0][o0] = s[o0];
+    dirs[1] = dirs[0];
+    dirs[1][o1] = s[o1];
+    dirs[2] = s;
+    float b[3] = float[3](a[o0] - a[o1], a[o1] - a[o2], a[o2]);
+    float band = 0.05 * a[o0]; // kPlaneFade
+    float rho = 0.0;
+    for (int k = 0; k < 3; ++k) {
+        uint q = tprobe_plane_index(buf, rec, vis + 6u, uint(tprobe_free_direction(dirs[k])));
+        if (q >= 5u || !(b[k] > 0.0)) continue; // kPalettePlanes: no hit
+        uint code = tprobe_record_byte(buf, rec, vis + 6u + q);
+        vec3 m = tprobe_decode_octahedral(tprobe_record_byte(buf, rec, vis + 11u + 2u * q), tprobe_record_byte(buf, rec, vis + 12u + 2u * q));
+        float fade = min(b[k] / band, 1.0);
+        rho = max(rho, tprobe_plane_inverse(code) * fade * dot(d, m));
+    }
+    if (!(rho > 1.0)) return 1.0;
+    float len = length(d);
+    float gap = len - len / rho;
+    if (gap <= start) return 1.0;
+    if (gap >= end) return 0.0;
+    float x = (gap - start) / (end - start);
+    return 1.0 - x * x * (3.0 - 2.0 * x);
+}
+// The record of the valid probe at ijk and its final position; false if none.
+bool tprobe_probe(pnanovdb_buf_t buf, pnanovdb_readaccessor_t acc, pnanovdb_address_t records, uint count, uint stride, uint vis,
+                  float h, ivec3 ijk, out pnanovdb_address_t rec, out vec3 position) {
+    pnanovdb_address_t va = pnanovdb_readaccessor_get_value_address(PNANOVDB_GRID_TYPE_UINT32, buf, acc, ijk);
+    uint idx = pnanovdb_read_uint32(buf, va);
+    rec = records;
+    position = vec3(0.0);
+    if (idx == 0u || idx > count) return false;
+    rec = pnanovdb_address_offset_product(records, stride, idx - 1u);
+    if ((tprobe_read_u32(buf, rec) & 1u) == 0u) return false;
+    vec3 off = vec3(tprobe_record_i16(buf, rec, vis), tprobe_record_i16(buf, rec, vis + 2u), tprobe_record_i16(buf, rec, vis + 4u));
+    position = vec3(ijk) * h + off * (h * (1.0 / 4096.0));
+    return true;
+}
+
+// RGB irradiance (W m^-2) at world position pos for unit normal n; black where no valid probe.
+// normal_bias in spacings (runtime.hpp default 0.25), backface_floor default 0.2; visibility (default
+// true) with visibility_start 0.02 and visibility_end 0.06 spacings (visibility.hpp).
+vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool backface_weight, float backface_floor, bool visibility,
+                   float visibility_start, float visibility_end) {
+    pnanovdb_grid_handle_t grid;
+    grid.address = pnanovdb_address_null();
+    pnanovdb_address_t pl = tprobe_payload_address(buf, grid);
+    uint count = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_PROBE_COUNT));
+    uint prec = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_PRECISION));
+    uint decode = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_DECODE));
+    float inv_exposure = 1.0 / tprobe_read_f32(buf, pnanovdb_address_offset(pl, TPROBE_PL_EXPOSURE));
+    float h = tprobe_read_f32(buf, pnanovdb_address_offset(pl, TPROBE_PL_SPACING));
+    uint stride = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_STRIDE));
+    uint vis = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_VISIBILITY));
+    pnanovdb_address_t records = pnanovdb_address_offset(pl, TPROBE_PL_SIZE);
+
+    pnanovdb_tree_handle_t tree = pnanovdb_grid_get_tree(buf, grid);
+    pnanovdb_root_handle_t root = pnanovdb_tree_get_root(buf, tree);
+    pnanovdb_readaccessor_t acc;
+    pnanovdb_readaccessor_init(acc, root);
+
+    vec3 p = pos + n * (normal_bias * h);
+    vec3 g = p / h;
+    vec3 f = floor(g);
+    vec3 t = g - f;
+    ivec3 base = ivec3(f);
+    vec3 seen = pos + n * (visibility_start * h); // visibility.hpp's visibility_point
+    // Sums of weight x T over the corners: plain (w0), visible (w1); then the fallback's.
+    float T0[6] = float[6](0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    float T1[6] = float[6](0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    float TF[6] = float[6](0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    float w0 = 0.0, w1 = 0.0, wf = 0.0;
+    for (int c = 0; c < 8; ++c) {
+        ivec3 d = ivec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
+        vec3 s = mix(vec3(1.0) - t, t, vec3(d));
+        float w = s.x * s.y * s.z;
+        if (!(w > 0.0)) continue;
+        ivec3 ijk = base + d;
+        bool cut = false; // behind the tangent plane: hidden without a test (visibility.hpp's resolve_weights)
+        if (backface_weight) { // runtime.hpp: DDGI's cosine term, and a cut behind the tangent plane
+            vec3 probe = vec3(ijk) * h;
+            vec3 to = probe - p;
+            float d2 = dot(to, to);
+            float c01 = d2 > 0.0 ? (dot(to, n) * inversesqrt(d2) + 1.0) * 0.5 : 1.0;
+            float cw = max(0.0001, c01);
+            w *= cw * cw + backface_floor;
+            if (dot(probe - pos, n) < 0.0) {
+                w *= 1e-6;
+                cut = true;
+            }
+        }
+        pnanovdb_address_t rec;
+        vec3 position;
+        if (!tprobe_probe(buf, acc, records, count, stride, vis, h, ijk, rec, position)) continue;
+        float wv = !visibility ? w : cut ? 0.0 : w * tprobe_visibility_weight(buf, rec, vis, (seen - position) / h, visibility_start, visibility_end);
+        for (uint k = 0u; k < 6u; ++k) {
+            float x = tprobe_record_scalar(buf, rec, k, prec, inv_exposure);
+            T0[k] += w * x;
+            T1[k] += wv * x;
+        }
+        w0 += w;
+        w1 += wv;
+    }
+    if (!(w0 > 0.0)) return vec3(0.0);
+    float share = w1 / w0;
+    float T[6];
+    if (!visibility || share >= TPROBE_VISIBLE_SHARE_FALLBACK) {
+        for (int k = 0; k < 6; ++k) T[k] = T1[k] / w1;
+    } else {
+        // visibility.hpp: the visible probes within 1.5 spacings of the point, by (1 - r^2/1.5^2)^2.
+        ivec3 sb = ivec3(floor(seen / h + 0.5));
+        for (int z = -1; z <= 1; ++z)
+            for (int y = -1; y <= 1; ++y)
+                for (int x = -1; x <= 1; ++x) {
+                    pnanovdb_address_t rec;
+                    vec3 position;
+                    if (!tprobe_probe(buf, acc, records, count, stride, vis, h, sb + ivec3(x, y, z), rec, position)) continue;
+                    vec3 d = (seen - position) / h;
+                    float r2 = dot(d, d);
+                    if (!(r2 < 2.25)) continue;
+                    float fall = (1.0 - r2 / 2.25) * (1.0 - r2 / 2.25);
+                    float fw = fall * tprobe_visibility_weight(buf, rec, vis, d, visibility_start, visibility_end);
+                    if (!(fw > 0.0)) continue;
+                    for (uint k = 0u; k < 6u; ++k) TF[k] += fw * tprobe_record_scalar(buf, rec, k, prec, inv_exposure);
+                    wf += fw;
+                }
+        float alpha = share / TPROBE_VISIBLE_SHARE_FALLBACK;
+        for (int k = 0; k < 6; ++k) {
+            if (wf > 0.0) T[k] = (w1 > 0.0 ? alpha * T1[k] / w1 : 0.0) + (1.0 - alpha) * TF[k] / wf;
+            else if (w1 > 0.0) T[k] = T1[k] / w1;
+            else T[k] = T0[k] / w0; // nothing nearby sees the point: ignore visibility
+        }
+    }
+    float Y = T[3];
+    if (!(Y > 0.0)) return vec3(0.0);
+    float ratio = tprobe_decode_ratio(decode, vec3(T[0], T[1], T[2]) / Y, n);
+    return max(tprobe_ycocg_to_rgb(Y, T[4], T[5]) * ratio, vec3(0.0));
+}
+
+#endif

@@ -1,0 +1,520 @@
+// tprobe runtime: sample a baked probe volume (.nvdb) in your renderer. One header; depends only on
+// the C++17 standard library, NanoVDB.h (NanoVDB 32.x) and tprobe's header-only math core
+// (tprobe/core/: tvector.hpp, sh.hpp, half.hpp, visibility.hpp and what they include: standard C++
+// only).
+//
+//     #include <tprobe/runtime/runtime_file.hpp>            // runtime.hpp + read_file()
+//     tprobe::rt::AlignedBytes bytes;                       // NanoVDB wants 32-byte alignment
+//     if (!tprobe::rt::read_file(path, bytes)) fail("cannot read");
+//     tprobe::rt::Volume vol;
+//     if (tprobe::rt::Status s = vol.load(bytes.data(), bytes.size()); s != tprobe::rt::Status::ok)
+//         fail(tprobe::rt::status_text(s));                  // never UB on bad bytes
+//     float rgb[3];
+//     vol.sample(pos, normal, rgb);                         // W m^-2, thread-safe
+//
+// Contracts
+// - load() validates everything before any NanoVDB access: the file header (magic, version, sizes,
+//   alignment), an FNV-1a checksum of the grid buffer, the NanoVDB grid header (magic, major
+//   version, type, size), every tree node offset, and the payload block. A truncated, corrupted or
+//   newer file gives a Status, never undefined behaviour. The caller keeps the bytes alive.
+// - sample() is const and allocation-free: any number of threads may sample one Volume.
+// - Irradiance is trilinear over the 8 probes around the point, biased along the normal, weighted
+//   against probes behind the surface (DDGI's backface weight) and by whether each probe can see
+//   the point (visibility.hpp: light does not cross walls), renormalised over the valid ones; then
+//   decoded with the volume's convention. `query` applies the same rule (visibility.hpp).
+//
+// Binary layout, version 3 (little-endian):
+//   FileHeader (64 B): "TPROBENV", format version, header size, grid offset (32-aligned), grid
+//   size, FNV-1a 64 of the grid bytes, NanoVDB version, reserved.
+//   A NanoVDB UInt32 grid named "tprobe_probes": voxel (i,j,k) at world (i,j,k)*spacing holds
+//   record index + 1 (0 = no probe). Its one blind-data block is the payload: PayloadHeader (64 B)
+//   then probe_count records of record_stride bytes: uint32 flags (bit 0 valid; bits 8-15 the
+//   probe's clear_octants(), visibility.hpp), the T-vector
+//   (v.x, v.y, v.z, Y, Co, Cg) and, if present, SH L1 RGB (c0..c3, 12 scalars), as float32 or as
+//   IEEE half (values multiplied by `exposure` before conversion; divide after); then, at
+//   visibility_offset, the probe's visibility block (32 B): int16 offset[3] (final position minus
+//   nominal, in units of spacing / 4096) and the 26 bytes of visibility data (visibility.hpp: a
+//   palette of up to 5 planes, a 3-bit palette index per neighbour direction).
+//   Files of versions 1 (no visibility block) and 2 (another visibility block) are refused with
+//   Status::older_version: export again.
+#pragma once
+
+#include "../core/half.hpp"
+#include "../core/sh.hpp"
+#include "../core/tvector.hpp"
+#include "../core/visibility.hpp"
+
+#include <nanovdb/NanoVDB.h>
+#if defined(__SSE2__)
+#include <emmintrin.h> // SSE2: part of every x86-64 compiler; other targets take the scalar path
+#endif
+
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+#include <utility>
+#include <vector>
+
+namespace tprobe {
+namespace rt {
+
+constexpr std::uint32_t kFormatVersion = 3;
+constexpr std::uint32_t kPayloadVersion = 3;
+
+enum class Status {
+    ok,
+    too_small,        // shorter than a header
+    bad_magic,        // not a tprobe .nvdb file
+    newer_version,    // written by a newer tprobe
+    bad_header,       // inconsistent sizes or offsets
+    truncated,        // the header promises more bytes than there are
+    checksum,         // the grid bytes were altered
+    bad_grid,         // not the NanoVDB grid this format expects
+    bad_tree,         // a node offset points outside the grid
+    bad_payload,      // the probe payload block is missing or inconsistent
+    older_version,    // an older layout (no or other visibility data): export the .vdb again
+};
+constexpr int kStatusCount = 11;
+
+inline const char* status_text(Status s) {
+    switch (s) {
+    case Status::ok: return "ok";
+    case Status::too_small: return "file too small for a tprobe volume header";
+    case Status::bad_magic: return "not a tprobe .nvdb volume (bad magic)";
+    case Status::newer_version: return "volume written by a newer tprobe (unsupported format version)";
+    case Status::bad_header: return "inconsistent file header";
+    case Status::truncated: return "file is truncated";
+    case Status::checksum: return "checksum mismatch: the file is corrupted";
+    case Status::bad_grid: return "unexpected NanoVDB grid (magic, version, type or size)";
+    case Status::bad_tree: return "corrupted NanoVDB tree (node offset out of range)";
+    case Status::bad_payload: return "corrupted or missing probe payload";
+    case Status::older_version: return "volume in an older layout whose visibility data this runtime cannot read: export it again from its .vdb";
+    }
+    return "unknown";
+}
+
+struct FileHeader {
+    char magic[8];              // "TPROBENV"
+    std::uint32_t version;      // kFormatVersion
+    std::uint32_t header_size;  // 64
+    std::uint64_t grid_offset;  // from the start of the file, multiple of 32
+    std::uint64_t grid_size;    // bytes
+    std::uint64_t checksum;     // FNV-1a 64 of the grid bytes
+    std::uint32_t nanovdb_version;
+    std::uint32_t reserved[5];
+};
+static_assert(sizeof(FileHeader) == 64, "FileHeader layout");
+
+enum class Precision : std::uint32_t { f32 = 0, f16 = 1 };
+constexpr int kPrecisionCount = 2;
+enum PayloadChannels : std::uint32_t { kTVector = 1u, kSH1 = 2u, kVisibility = 4u };
+constexpr std::uint32_t kVisibilityBlockBytes = 6 + kVisibilityDataBytes; // int16 offset[3], visibility data
+
+struct PayloadHeader {
+    char magic[4];              // "TPPL"
+    std::uint32_t version;      // kPayloadVersion
+    std::uint32_t probe_count;
+    std::uint32_t precision;    // Precision
+    std::uint32_t channels;     // PayloadChannels bits; kTVector always set
+    std::uint32_t decode;       // tprobe::Decode of the volume
+    float exposure;             // stored = value * exposure
+    float spacing;              // world units between probes
+    std::uint32_t record_stride;// bytes per record
+    std::uint32_t sh1_offset;   // byte offset of SH L1 within a record (0 if absent)
+    std::uint32_t visibility_offset; // byte offset of the visibility block within a record (even)
+    std::uint32_t reserved[5];
+};
+static_assert(sizeof(PayloadHeader) == 64, "PayloadHeader layout");
+
+inline std::uint64_t fnv1a64(const unsigned char* p, std::size_t n) {
+    std::uint64_t h = 0xcbf29ce484222325ull;
+    for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 0x100000001b3ull;
+    return h;
+}
+
+// normal_bias, backface_weight, backface_floor, visibility (visibility.hpp's LookupOptions, the
+// same rule `query` applies) and:
+struct SampleOptions : LookupOptions {
+    int decode = -1;            // -1: the volume's convention; else a tprobe::Decode value
+    bool use_sh1 = false;       // evaluate SH L1 (linear) instead of the T-vector, if present
+};
+
+// NanoVDB grids must sit on 32-byte boundaries; this copies file bytes into storage that does.
+class AlignedBytes {
+  public:
+    AlignedBytes() = default;
+    AlignedBytes(const void* bytes, std::size_t n) { assign(bytes, n); }
+    // data() points into storage_, so a copy re-aligns its own storage and a move leaves the
+    // source empty.
+    AlignedBytes(const AlignedBytes& o) { assign(o.data_, o.size_); }
+    AlignedBytes& operator=(const AlignedBytes& o) {
+        if (this != &o) assign(o.data_, o.size_);
+        return *this;
+    }
+    AlignedBytes(AlignedBytes&& o) noexcept { swap(o); }
+    AlignedBytes& operator=(AlignedBytes&& o) noexcept {
+        AlignedBytes moved(std::move(o));
+        swap(moved);
+        return *this;
+    }
+    // Copies n bytes (or zero-fills them when bytes is null).
+    void assign(const void* bytes, std::size_t n) {
+        if (n > (std::size_t(-1) >> 2)) n = 0; // no real file is that large; keeps n + alignment finite
+        std::vector<unsigned char> storage(n + NANOVDB_DATA_ALIGNMENT, 0);
+        const auto addr = reinterpret_cast<std::uintptr_t>(storage.data());
+        unsigned char* data = storage.data() + (NANOVDB_DATA_ALIGNMENT - addr % NANOVDB_DATA_ALIGNMENT) % NANOVDB_DATA_ALIGNMENT;
+        if (n && bytes) std::memcpy(data, bytes, n);
+        storage_.swap(storage);
+        data_ = data;
+        size_ = n;
+    }
+    unsigned char* data() { return data_; }
+    const unsigned char* data() const { return data_; }
+    std::size_t size() const { return size_; }
+
+  private:
+    void swap(AlignedBytes& o) noexcept {
+        storage_.swap(o.storage_);
+        std::swap(data_, o.data_);
+        std::swap(size_, o.size_);
+    }
+    std::vector<unsigned char> storage_;
+    unsigned char* data_ = nullptr;
+    std::size_t size_ = 0;
+};
+
+class Volume {
+  public:
+    using GridT = nanovdb::NanoGrid<std::uint32_t>;
+
+    Status load(const void* data, std::size_t size);
+    bool loaded() const { return grid_ != nullptr; }
+    std::uint32_t probe_count() const { return payload_ ? payload_->probe_count : 0; }
+    float spacing() const { return payload_ ? payload_->spacing : 0.0f; }
+    bool has_sh1() const { return payload_ && (payload_->channels & kSH1); }
+    const PayloadHeader* payload() const { return payload_; }
+    const GridT* grid() const { return grid_; }
+
+    // RGB irradiance (W m^-2) at world position p for unit normal n. Returns false (and black) where
+    // no valid probe surrounds the point.
+    bool sample(const float p[3], const float n[3], float rgb[3], const SampleOptions& o = SampleOptions{}) const;
+
+  private:
+    bool read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>* sh) const;
+    bool view(std::uint32_t grid_value, std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) const;
+    const GridT* grid_ = nullptr;
+    const PayloadHeader* payload_ = nullptr;
+    const unsigned char* records_ = nullptr;
+    float inv_exposure_ = 1.0f; // 1 / payload exposure, once per load rather than per record
+};
+
+// ------------------------------------------------------------------------------------------------
+// Implementation
+
+namespace detail {
+
+inline bool in_range(const unsigned char* base, std::size_t size, const void* p, std::size_t n) {
+    const auto* c = static_cast<const unsigned char*>(p);
+    return c >= base && n <= size && std::size_t(c - base) <= size - n;
+}
+
+// Offset `from + delta` inside [0, size - n], computed in integers: a forged delta must never form
+// an out-of-bounds pointer (that alone is UB), and NanoVDB nodes must keep their 32-byte alignment.
+inline bool offset_in(std::size_t from, std::int64_t delta, std::size_t n, std::size_t size, std::size_t& out,
+                      std::size_t align = 1) {
+    if (delta < 0 ? std::uint64_t(-(delta + 1)) + 1 > from : std::uint64_t(delta) > size) return false;
+    const std::size_t at = delta < 0 ? from - std::size_t(std::uint64_t(-(delta + 1)) + 1) : from + std::size_t(delta);
+    if (n > size || at > size - n || at % align != 0) return false;
+    out = at;
+    return true;
+}
+
+// Checks that every child offset of every node lands on a node of the next level. All offsets are
+// byte offsets from `base` (the grid), so nothing is dereferenced before it is known to be inside.
+template <typename GridT> bool validate_tree(const unsigned char* base, std::size_t size) {
+    using TreeT = typename GridT::TreeType;
+    using RootT = typename TreeT::RootType;
+    using UpperT = typename RootT::ChildNodeType;
+    using LowerT = typename UpperT::ChildNodeType;
+    using LeafT = typename LowerT::ChildNodeType;
+    constexpr std::size_t A = NANOVDB_DATA_ALIGNMENT;
+    const std::size_t tree = sizeof(nanovdb::GridData); // the tree header follows the grid header
+    if (tree > size || sizeof(TreeT) > size - tree) return false;
+    const auto* td = reinterpret_cast<const nanovdb::TreeData<3>*>(base + tree);
+    std::size_t starts[3];
+    const std::size_t sizes[3] = {sizeof(LeafT), sizeof(LowerT), sizeof(UpperT)};
+    for (int l = 0; l < 3; ++l) {
+        const std::uint64_t count = td->mNodeCount[l];
+        if (count > size / sizes[l]) return false;
+        if (td->mNodeOffset[l] > size || !offset_in(tree, std::int64_t(td->mNodeOffset[l]), std::size_t(count) * sizes[l], size, starts[l], A))
+            return false;
+    }
+    auto is_node = [&](int level, std::size_t from, std::int64_t delta) {
+        std::size_t at;
+        if (!offset_in(from, delta, sizes[level], size, at, A) || at < starts[level]) return false;
+        const std::size_t off = at - starts[level];
+        return off % sizes[level] == 0 && off / sizes[level] < td->mNodeCount[level];
+    };
+    std::size_t root;
+    if (td->mNodeOffset[3] > size || !offset_in(tree, std::int64_t(td->mNodeOffset[3]), sizeof(RootT), size, root, A)) return false;
+    const auto* rd = reinterpret_cast<const RootT*>(base + root)->data();
+    const std::uint32_t tiles = rd->mTableSize;
+    using Tile = typename RootT::DataType::Tile;
+    if (tiles > size / sizeof(Tile) || sizeof(RootT) + std::size_t(tiles) * sizeof(Tile) > size - root) return false;
+    for (std::uint32_t t = 0; t < tiles; ++t) {
+        const auto* tile = rd->tile(t);
+        if (tile->child != 0 && !is_node(2, root, tile->child)) return false;
+    }
+    for (std::uint32_t u = 0; u < td->mNodeCount[2]; ++u) {
+        const std::size_t at = starts[2] + std::size_t(u) * sizeof(UpperT);
+        const auto* node = reinterpret_cast<const UpperT*>(base + at)->data();
+        for (std::uint32_t n = 0; n < UpperT::SIZE; ++n)
+            if (node->mChildMask.isOn(n) && !is_node(1, at, node->mTable[n].child)) return false;
+    }
+    for (std::uint32_t l = 0; l < td->mNodeCount[1]; ++l) {
+        const std::size_t at = starts[1] + std::size_t(l) * sizeof(LowerT);
+        const auto* node = reinterpret_cast<const LowerT*>(base + at)->data();
+        for (std::uint32_t n = 0; n < LowerT::SIZE; ++n)
+            if (node->mChildMask.isOn(n) && !is_node(0, at, node->mTable[n].child)) return false;
+    }
+    return true;
+}
+
+
+#if defined(__SSE2__)
+// Four halves to floats, times `scale`: half_bits_to_float's rescale by 2^112 on 4 lanes (exact
+// for normals and subnormals; Inf/NaN keep the all-ones exponent), bit-identical to it (tested).
+// `packed` holds the 4 halves in its low 64 bits.
+inline void half4_to_float_sse(__m128i packed, float scale, float* out) {
+    const __m128i h = _mm_unpacklo_epi16(packed, _mm_setzero_si128());
+    const __m128i em = _mm_slli_epi32(_mm_and_si128(h, _mm_set1_epi32(0x7fff)), 13);
+    __m128 f = _mm_mul_ps(_mm_castsi128_ps(em), _mm_set1_ps(5.192296858534828e33f)); // 2^112
+    const __m128i special = _mm_cmpeq_epi32(_mm_and_si128(h, _mm_set1_epi32(0x7c00)), _mm_set1_epi32(0x7c00));
+    const __m128i infnan = _mm_or_si128(em, _mm_set1_epi32(0x7f800000));
+    __m128i bits = _mm_or_si128(_mm_and_si128(special, infnan), _mm_andnot_si128(special, _mm_castps_si128(f)));
+    bits = _mm_or_si128(bits, _mm_slli_epi32(_mm_and_si128(h, _mm_set1_epi32(0x8000)), 16));
+    f = _mm_mul_ps(_mm_castsi128_ps(bits), _mm_set1_ps(scale));
+    _mm_storeu_ps(out, f);
+}
+inline void half4_to_float_sse(const std::uint16_t* in, float scale, float* out) {
+    half4_to_float_sse(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(in)), scale, out);
+}
+
+// visibility.hpp's corner_weights on 4 corners at a time, the same operations in the same order
+// (sqrt and division are correctly rounded either way), so both give identical bits (tested); it
+// exists because std::sqrt keeps errno semantics without -ffast-math and stays scalar.
+inline void corner_weights_sse(const std::int32_t base[3], float h, const Vec3f& p, const Vec3f& surface, const Vec3f& n, float tx,
+                               float ty, float tz, const SampleOptions& o, float w[8], std::uint8_t& cut) {
+    cut = 0;
+    const __m128 one = _mm_set1_ps(1.0f), zero = _mm_setzero_ps();
+    const __m128 dxm = _mm_castsi128_ps(_mm_setr_epi32(0, -1, 0, -1)), dym = _mm_castsi128_ps(_mm_setr_epi32(0, 0, -1, -1));
+    auto pick = [](__m128 mask, __m128 a, __m128 b) { return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b)); };
+    const __m128 vtx = _mm_set1_ps(tx), vty = _mm_set1_ps(ty);
+    const __m128 wx = pick(dxm, vtx, _mm_sub_ps(one, vtx)), wy = pick(dym, vty, _mm_sub_ps(one, vty));
+    const __m128 wxy = _mm_mul_ps(wx, wy);
+    const __m128i ix = _mm_add_epi32(_mm_set1_epi32(base[0]), _mm_setr_epi32(0, 1, 0, 1));
+    const __m128i iy = _mm_add_epi32(_mm_set1_epi32(base[1]), _mm_setr_epi32(0, 0, 1, 1));
+    const __m128 vh = _mm_set1_ps(h);
+    const __m128 px = _mm_mul_ps(_mm_cvtepi32_ps(ix), vh), py = _mm_mul_ps(_mm_cvtepi32_ps(iy), vh);
+    for (int half = 0; half < 2; ++half) {
+        __m128 wc = _mm_mul_ps(wxy, _mm_set1_ps(half ? tz : 1 - tz));
+        if (o.backface_weight) {
+            const __m128 pz = _mm_set1_ps(float(base[2] + half) * h);
+            const __m128 tox = _mm_sub_ps(px, _mm_set1_ps(p.x)), toy = _mm_sub_ps(py, _mm_set1_ps(p.y)), toz = _mm_sub_ps(pz, _mm_set1_ps(p.z));
+            const __m128 d2 = _mm_add_ps(_mm_add_ps(_mm_mul_ps(tox, tox), _mm_mul_ps(toy, toy)), _mm_mul_ps(toz, toz));
+            const __m128 on = _mm_add_ps(_mm_add_ps(_mm_mul_ps(tox, _mm_set1_ps(n.x)), _mm_mul_ps(toy, _mm_set1_ps(n.y))),
+                                         _mm_mul_ps(toz, _mm_set1_ps(n.z)));
+            const __m128 pos = _mm_cmpgt_ps(d2, zero);
+            // Lanes with d2 = 0 divide by 1 instead (their result is replaced by 1 below).
+            const __m128 root = _mm_sqrt_ps(pick(pos, d2, one));
+            const __m128 c01 = pick(pos, _mm_mul_ps(_mm_add_ps(_mm_div_ps(on, root), one), _mm_set1_ps(0.5f)), one);
+            const __m128 floor4 = _mm_set1_ps(0.0001f);
+            const __m128 cw = pick(_mm_cmpgt_ps(c01, floor4), c01, floor4);
+            wc = _mm_mul_ps(wc, _mm_add_ps(_mm_mul_ps(cw, cw), _mm_set1_ps(o.backface_floor)));
+            const __m128 sx = _mm_sub_ps(px, _mm_set1_ps(surface.x)), sy = _mm_sub_ps(py, _mm_set1_ps(surface.y)),
+                         sz = _mm_sub_ps(pz, _mm_set1_ps(surface.z));
+            const __m128 sn = _mm_add_ps(_mm_add_ps(_mm_mul_ps(sx, _mm_set1_ps(n.x)), _mm_mul_ps(sy, _mm_set1_ps(n.y))),
+                                         _mm_mul_ps(sz, _mm_set1_ps(n.z)));
+            const __m128 behind = _mm_cmplt_ps(sn, zero);
+            wc = _mm_mul_ps(wc, pick(behind, _mm_set1_ps(1e-6f), one));
+            cut = std::uint8_t(cut | _mm_movemask_ps(behind) << (4 * half));
+        }
+        _mm_storeu_ps(w + 4 * half, wc);
+    }
+}
+#endif
+
+} // namespace detail
+
+inline Status Volume::load(const void* data, std::size_t size) {
+    grid_ = nullptr;
+    payload_ = nullptr;
+    records_ = nullptr;
+    const auto* bytes = static_cast<const unsigned char*>(data);
+    if (!data || size < sizeof(FileHeader)) return Status::too_small;
+    FileHeader h;
+    std::memcpy(&h, bytes, sizeof h);
+    if (std::memcmp(h.magic, "TPROBENV", 8) != 0) return Status::bad_magic;
+    if (h.version > kFormatVersion) return Status::newer_version;
+    if (h.version < kFormatVersion && h.version >= 1) return Status::older_version;
+    if (h.version != kFormatVersion || h.header_size != sizeof(FileHeader) || h.grid_offset < sizeof(FileHeader) ||
+        h.grid_offset % NANOVDB_DATA_ALIGNMENT != 0 || h.grid_size < sizeof(GridT) + sizeof(typename GridT::TreeType))
+        return Status::bad_header;
+    if (h.grid_offset > size || h.grid_size > size - h.grid_offset) return Status::truncated;
+    const unsigned char* g = bytes + h.grid_offset;
+    const std::size_t gsize = std::size_t(h.grid_size);
+    if (reinterpret_cast<std::uintptr_t>(g) % NANOVDB_DATA_ALIGNMENT != 0) return Status::bad_header; // caller's buffer alignment
+#ifndef TPROBE_RT_FUZZING // the fuzzer skips the checksum so its mutations reach the structural checks
+    if (fnv1a64(g, gsize) != h.checksum) return Status::checksum;
+#endif
+    const auto* gd = reinterpret_cast<const nanovdb::GridData*>(g);
+    if (gd->mMagic != NANOVDB_MAGIC_NUMBER || gd->mVersion.getMajor() != NANOVDB_MAJOR_VERSION_NUMBER ||
+        gd->mGridType != nanovdb::GridType::UInt32 || gd->mGridSize != h.grid_size || gd->mBlindMetadataCount != 1)
+        return Status::bad_grid;
+    const auto* grid = reinterpret_cast<const GridT*>(g);
+    if (!detail::validate_tree<GridT>(g, gsize)) return Status::bad_tree;
+    // The payload: one blind-data block.
+    std::size_t meta_at, pl_at;
+    if (!detail::offset_in(0, gd->mBlindMetadataOffset, sizeof(nanovdb::GridBlindMetaData), gsize, meta_at, NANOVDB_DATA_ALIGNMENT))
+        return Status::bad_payload;
+    const auto* meta = reinterpret_cast<const nanovdb::GridBlindMetaData*>(g + meta_at);
+    if (!detail::offset_in(meta_at, meta->mByteOffset, sizeof(PayloadHeader), gsize, pl_at, 4)) return Status::bad_payload;
+    const unsigned char* pl = g + pl_at;
+    const auto* ph = reinterpret_cast<const PayloadHeader*>(pl);
+    if (std::memcmp(ph->magic, "TPPL", 4) != 0 || ph->version != kPayloadVersion || !(ph->channels & kTVector) || !(ph->channels & kVisibility) ||
+        ph->precision > 1 || (ph->precision == 0 && ph->exposure != 1.0f) || ph->decode >= std::uint32_t(kDecodeCount) || !(ph->spacing > 0) || !std::isfinite(ph->spacing) || !(ph->exposure > 0) ||
+        !std::isfinite(ph->exposure))
+        return Status::bad_payload;
+    const std::uint32_t scalar = ph->precision == 0 ? 4 : 2;
+    const std::uint32_t need = 4 + 6 * scalar + ((ph->channels & kSH1) ? 12 * scalar : 0);
+    if (ph->record_stride < need || ph->record_stride % 4 != 0 ||
+        ((ph->channels & kSH1) && (ph->sh1_offset < 4 + 6 * scalar || ph->sh1_offset + 12 * scalar > ph->record_stride)) ||
+        ph->visibility_offset < 4 + 6 * scalar || ph->visibility_offset % 2 != 0 || ph->visibility_offset > ph->record_stride ||
+        ph->record_stride - ph->visibility_offset < kVisibilityBlockBytes ||
+        ((ph->channels & kSH1) && ph->visibility_offset < ph->sh1_offset + 12 * scalar && ph->visibility_offset + kVisibilityBlockBytes > ph->sh1_offset))
+        return Status::bad_payload;
+    if (std::uint64_t(ph->probe_count) * ph->record_stride > gsize ||
+        !detail::in_range(g, gsize, pl + sizeof(PayloadHeader), std::size_t(ph->probe_count) * ph->record_stride))
+        return Status::bad_payload;
+    if (meta->mElementCount != std::uint64_t(sizeof(PayloadHeader)) + std::uint64_t(ph->probe_count) * ph->record_stride)
+        return Status::bad_payload;
+    grid_ = grid;
+    payload_ = ph;
+    records_ = pl + sizeof(PayloadHeader);
+    inv_exposure_ = 1.0f / ph->exposure;
+    return Status::ok;
+}
+
+inline bool Volume::read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>* sh) const {
+    if (index >= payload_->probe_count) return false; // a leaf value that points past the payload
+    const unsigned char* r = records_ + std::size_t(index) * payload_->record_stride;
+    std::uint32_t flags;
+    std::memcpy(&flags, r, 4);
+    if (!(flags & 1u)) return false;
+    float v[20]; // 18 used; the SSE half decoder writes 4 at a time
+    if (payload_->precision == 0) { // float32: exposure is 1
+        std::memcpy(v, r + 4, 6 * sizeof(float));
+        if (sh) std::memcpy(v + 6, r + payload_->sh1_offset, 12 * sizeof(float));
+    } else {
+        const float inv = inv_exposure_;
+#if defined(__SSE2__)
+        // Straight from the record (6 halves = 8 + 4 bytes, SH L1's 12 = 3 x 8, all inside it):
+        // staging them in a local array first stalls store-to-load forwarding.
+        std::uint32_t last2;
+        std::memcpy(&last2, r + 12, 4);
+        detail::half4_to_float_sse(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(r + 4)), inv, v);
+        detail::half4_to_float_sse(_mm_cvtsi32_si128(int(last2)), inv, v + 4);
+        if (sh)
+            for (int k = 0; k < 3; ++k)
+                detail::half4_to_float_sse(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(r + payload_->sh1_offset + 8 * k)), inv, v + 6 + 4 * k);
+#else
+        std::uint16_t hb[18];
+        std::memcpy(hb, r + 4, 6 * sizeof(std::uint16_t));
+        if (sh) std::memcpy(hb + 6, r + payload_->sh1_offset, 12 * sizeof(std::uint16_t));
+        for (int k = 0, n = sh ? 18 : 6; k < n; ++k) v[k] = half_bits_to_float(hb[k]) * inv;
+#endif
+    }
+    t = TVectorf{{v[0], v[1], v[2]}, v[3], v[4], v[5]};
+    if (sh)
+        for (int c = 0; c < 4; ++c) sh->c[c] = Vec3f{v[6 + 3 * c], v[7 + 3 * c], v[8 + 3 * c]};
+    return true;
+}
+
+inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3], const SampleOptions& o) const {
+    rgb[0] = rgb[1] = rgb[2] = 0.0f;
+    if (!grid_) return false;
+    const Vec3f n{n_in[0], n_in[1], n_in[2]};
+    const float h = payload_->spacing;
+    const Vec3f surface{p_in[0], p_in[1], p_in[2]};
+    const Vec3f p = surface + n * (o.normal_bias * h);
+    const Vec3f g = p / h;
+    const float fx = std::floor(g.x), fy = std::floor(g.y), fz = std::floor(g.z);
+    if (!(std::fabs(fx) < 2e9f && std::fabs(fy) < 2e9f && std::fabs(fz) < 2e9f)) return false; // also NaN
+    const nanovdb::Coord base{int(fx), int(fy), int(fz)};
+    const float tx = g.x - fx, ty = g.y - fy, tz = g.z - fz;
+    const bool want_sh = o.use_sh1 && (payload_->channels & kSH1);
+    auto acc = grid_->getAccessor();
+    // The 8 record indices. Two thirds of lookups have all 8 corners inside one 8^3 leaf: find
+    // that leaf once and read its values directly; otherwise ask the accessor per corner.
+    using LeafT = typename GridT::TreeType::LeafNodeType;
+    std::uint32_t index[8];
+    if ((base[0] & 7) != 7 && (base[1] & 7) != 7 && (base[2] & 7) != 7) {
+        const LeafT* leaf = acc.probeLeaf(base);
+        if (!leaf) return false; // no leaf: no probe anywhere in the block
+        const std::uint32_t first = LeafT::CoordToOffset(base);
+        for (int c = 0; c < 8; ++c) index[c] = leaf->getValue(first + std::uint32_t(((c & 1) << 6) | (((c >> 1) & 1) << 3) | ((c >> 2) & 1)));
+    } else {
+        for (int c = 0; c < 8; ++c) index[c] = acc.getValue(base + nanovdb::Coord(c & 1, (c >> 1) & 1, (c >> 2) & 1));
+    }
+    const std::int32_t b3[3] = {base[0], base[1], base[2]};
+    float wc[8];
+    std::uint8_t cut;
+#if defined(__SSE2__)
+    detail::corner_weights_sse(b3, h, p, surface, n, tx, ty, tz, o, wc, cut);
+#else
+    corner_weights(b3, h, p, surface, n, tx, ty, tz, o, wc, cut);
+#endif
+    ProbeView views[8];
+    bool present[8];
+    for (int c = 0; c < 8; ++c)
+        present[c] = wc[c] > 0 && view(index[c], base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), views[c]);
+    auto find = [&](std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) {
+        return view(acc.getValue(nanovdb::Coord(i, j, k)), i, j, k, v);
+    };
+    LookupWeights lw;
+    if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, views, present, cut, o, find, lw)) return false;
+    TVectorf t{};
+    SHL1RGB<float> sh{};
+    for (int k = 0; k < lw.count; ++k) {
+        TVectorf pt;
+        SHL1RGB<float> ps;
+        if (!read_record(lw.id[k], pt, want_sh ? &ps : nullptr)) continue; // cannot happen: view() checked it
+        accumulate(t, pt, lw.w[k]);
+        if (want_sh)
+            for (int c = 0; c < 4; ++c) sh.c[c] += ps.c[c] * lw.w[k];
+    }
+    Vec3f e;
+    if (want_sh) e = sh_irradiance_linear(sh, n);
+    else e = irradiance_rgb(Decode(o.decode >= 0 && o.decode < kDecodeCount ? o.decode : int(payload_->decode)), t, n);
+    rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
+    return true;
+}
+
+inline bool Volume::view(std::uint32_t grid_value, std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) const {
+    if (grid_value == 0 || grid_value - 1 >= payload_->probe_count) return false;
+    const unsigned char* r = records_ + std::size_t(grid_value - 1) * payload_->record_stride;
+    std::uint32_t flags;
+    std::memcpy(&flags, r, 4);
+    if (!(flags & 1u)) return false;
+    std::int16_t off[3];
+    std::memcpy(off, r + payload_->visibility_offset, sizeof off);
+    v.id = grid_value - 1;
+    v.position = probe_position(i, j, k, off, payload_->spacing);
+    v.free = r + payload_->visibility_offset + sizeof off;
+    v.clear = std::uint8_t(flags >> 8);
+    return true;
+}
+
+} // namespace rt
+} // namespace tprobe

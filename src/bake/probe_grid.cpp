@@ -1,0 +1,401 @@
+#include "bake/probe_grid.hpp"
+
+#include "tprobe/core/sampling.hpp"
+#include "tprobe/error.hpp"
+
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/MeshToVolume.h>
+#include <tbb/parallel_for.h>
+
+#include <cmath>
+
+namespace tprobe {
+
+namespace {
+
+constexpr std::uint32_t kPlacementRays = 64;
+
+struct RayStats {
+    std::uint32_t back = 0;
+    float nearest_back = INFINITY, nearest_front = INFINITY;
+    Vec3f back_dir{}, front_dir{};
+};
+
+// How placement reads the winding of each two-sided triangle: +1 its front side is open space (a
+// back hit marks an inside, as for one-sided surfaces), -1 its back side is (the winding is read
+// flipped), 0 both sides are. The winding of a two-sided surface is not trusted as authored
+// (glTF doubleSided, OBJ of arbitrary winding, quad walls facing out); it is inferred:
+// - a part (scene object, OBJ shape, glTF primitive) that bounds solids keeps its winding: for
+//   more than half of its area (asked of up to 64 triangles spread over it), none of kEncloseRays
+//   directions into the triangle's back side leaves the scene, and the part meets itself there,
+//   at least 3/4 of the time from behind: a slab, a box, a chair leg, a bottomless block closed by
+//   the floor it stands on. A room open on one side (the Cornell box), even as one part, lets
+//   some of those rays out and is not a solid; a single quad never meets itself. (So a slab whose
+//   faces are separate parts is read as sheets.)
+// - a triangle of any other part (a sheet) faces the side where the scene is: of kSideRays
+//   directions into each of its two hemispheres, the side whose rays meet geometry at least
+//   kSideMargin more often is open, the other is the back of the world (behind a room's wall);
+//   where both sides meet geometry (a wall between two rooms) both are open; where neither does
+//   (a ground plane under an open sky, a lone quad) nothing speaks against the authored winding,
+//   which is kept.
+// Flipping the winding of a two-sided sheet with scene on either side therefore changes nothing.
+// A room closed on every side and wound to face out, as one part or several, reads as a solid.
+constexpr std::uint32_t kSideRays = 8, kSideMargin = 2, kEncloseRays = 32;
+constexpr std::int8_t kKeepWinding = 2; // as +1 for placement, counted apart
+
+// Direction i of n into the hemisphere about `axis`: cosine-distributed on a spiral, fixed so the
+// result is reproducible.
+Vec3f side_direction(std::uint32_t i, std::uint32_t n, const Vec3f& axis) {
+    const float turn = float(i) * 0.618034f; // golden-ratio spiral, as a fraction of a turn in [0, 1)
+    return to_world(cosine_hemisphere((float(i) + 0.5f) / float(n), turn - std::floor(turn)), axis);
+}
+
+std::vector<std::int8_t> orient_two_sided(const Scene& scene, const Tracer& tracer, PlacementStats& stats) {
+    std::vector<std::int8_t> facing(scene.triangle_count(), 1);
+    if (scene.tri_part.empty()) return facing;
+    auto corners = [&](std::uint32_t t, Vec3d& a, Vec3d& b, Vec3d& c) {
+        a = Vec3d(scene.positions[scene.indices[3 * t]]), b = Vec3d(scene.positions[scene.indices[3 * t + 1]]),
+        c = Vec3d(scene.positions[scene.indices[3 * t + 2]]);
+    };
+    std::vector<std::vector<std::uint32_t>> tris(scene.part_count);
+    for (std::size_t t = 0; t < scene.triangle_count(); ++t)
+        if (scene.materials[scene.tri_material[t]].two_sided) tris[scene.tri_part[t]].push_back(std::uint32_t(t));
+    std::vector<std::uint8_t> solid(scene.part_count, 0);
+    constexpr std::size_t kAsked = 64;
+    tbb::parallel_for(std::size_t(0), std::size_t(scene.part_count), [&](std::size_t part) {
+        const auto& list = tris[part];
+        double behind = 0, total = 0;
+        const std::size_t n = std::min(list.size(), kAsked);
+        for (std::size_t k = 0; k < n; ++k) {
+            const std::uint32_t t = list[k * list.size() / n];
+            Vec3d a, b, c;
+            corners(t, a, b, c);
+            const double area = 0.5 * length(cross(b - a, c - a));
+            total += area;
+            const Vec3f into = tracer.normal(t) * -1.0f;
+            const Vec3f o = tracer.spawn(Vec3f((a + b + c) / 3.0), into, t);
+            std::uint32_t itself_behind = 0, itself_front = 0, escaped = 0;
+            for (std::uint32_t i = 0; i < kEncloseRays; ++i) {
+                const Vec3f d = side_direction(i, kEncloseRays, into);
+                const Hit h = tracer.intersect(o, d);
+                escaped += !h.hit;
+                if (h.hit && scene.tri_part[h.prim] == part) (dot(d, h.ng) > 0 ? itself_behind : itself_front)++;
+            }
+            // Nothing leaves, and the part meets itself from behind (other parts, such as the floor
+            // a bottomless block stands on, may close it without counting either way).
+            if (escaped == 0 && itself_behind > 0 && 4 * itself_behind >= 3 * (itself_behind + itself_front)) behind += area;
+        }
+        solid[part] = total > 0 && behind > 0.5 * total;
+    });
+    std::vector<std::uint32_t> sheet_tris;
+    for (std::size_t p = 0; p < scene.part_count; ++p)
+        if (!tris[p].empty() && !solid[p]) sheet_tris.insert(sheet_tris.end(), tris[p].begin(), tris[p].end());
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, sheet_tris.size(), 256), [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t k = r.begin(); k != r.end(); ++k) {
+            const std::uint32_t t = sheet_tris[k];
+            Vec3d a, b, c;
+            corners(t, a, b, c);
+            const Vec3f centre((a + b + c) / 3.0), n = tracer.normal(t);
+            std::uint32_t hits[2] = {0, 0};
+            for (int side = 0; side < 2; ++side) {
+                const Vec3f axis = side ? n * -1.0f : n;
+                const Vec3f o = tracer.spawn(centre, axis, t);
+                for (std::uint32_t i = 0; i < kSideRays; ++i) hits[side] += tracer.occluded(o, side_direction(i, kSideRays, axis));
+            }
+            if (hits[0] >= hits[1] + kSideMargin) facing[t] = 1;
+            else if (hits[1] >= hits[0] + kSideMargin) facing[t] = -1;
+            else facing[t] = hits[0] >= kSideMargin ? 0 : kKeepWinding;
+        }
+    });
+    for (std::size_t p = 0; p < scene.part_count; ++p) {
+        if (tris[p].empty()) continue;
+        if (solid[p]) {
+            ++stats.two_sided_solid_parts;
+            continue;
+        }
+        for (std::uint32_t t : tris[p]) {
+            stats.two_sided_sheet_triangles_open += facing[t] == 0;
+            stats.two_sided_sheet_triangles_facing += facing[t] == 1 || facing[t] == -1;
+            stats.two_sided_sheet_triangles_as_wound += facing[t] == kKeepWinding;
+            if (facing[t] == kKeepWinding) facing[t] = 1;
+        }
+        ++stats.two_sided_sheet_parts;
+    }
+    return facing;
+}
+
+// Whether a hit is evidence that the probe is inside geometry: a hit on the back of a surface as
+// placement reads its winding (orient_two_sided; one-sided surfaces as authored). In a mixed
+// scene each hit follows the rule of the surface it lands on.
+bool hit_from_inside(const Scene& scene, const std::vector<std::int8_t>& facing, const Hit& h) {
+    if (!scene.materials[scene.tri_material[h.prim]].two_sided) return !h.front;
+    const int f = facing[h.prim];
+    return f != 0 && (f > 0) != h.front;
+}
+
+RayStats cast_placement_rays(const Scene& scene, const std::vector<std::int8_t>& facing, const Tracer& tracer, const Vec3f& p,
+                             const Rotation& R) {
+    RayStats s;
+    for (std::uint32_t r = 0; r < kPlacementRays; ++r) {
+        const Vec3f d = R.apply(spherical_fibonacci<float>(r, kPlacementRays));
+        const Hit h = tracer.intersect(p, d);
+        if (!h.hit) continue;
+        if (hit_from_inside(scene, facing, h)) {
+            ++s.back;
+            if (h.t < s.nearest_back) s.nearest_back = h.t, s.back_dir = d;
+        } else if (h.t < s.nearest_front) {
+            s.nearest_front = h.t, s.front_dir = d;
+        }
+    }
+    return s;
+}
+
+// A candidate lying on a two-sided surface (a grid plane through a quad wall or a floor at y = 0),
+// found with three short axis segments through p (a ray starting on a plane may or may not report
+// it, so the placement rays cannot tell): the surface's normal, and whether its open side is known
+// (then `normal` points to it).
+struct SheetUnder {
+    bool found = false, oriented = false;
+    Vec3f normal{};
+};
+SheetUnder sheet_under(const Scene& scene, const std::vector<std::int8_t>& facing, const Tracer& tracer, const Vec3f& p, float reach) {
+    SheetUnder s;
+    for (int axis = 0; axis < 3 && !s.found; ++axis) {
+        Vec3f d{};
+        d[axis] = 1.0f;
+        const Hit h = tracer.intersect(p - d * reach, d, 0.0f, 2 * reach); // a plane through p is met at ~reach
+        if (!h.hit || !scene.materials[scene.tri_material[h.prim]].two_sided) continue;
+        s.found = true;
+        s.oriented = facing[h.prim] != 0;
+        s.normal = facing[h.prim] < 0 ? h.ng * -1.0f : h.ng;
+    }
+    return s;
+}
+
+// Both sides of a sheet are open, so a probe on one goes to the side where more of its placement
+// rays meet geometry: into the room, not into the void behind its wall, whichever way the sheet
+// is wound. The rays start beyond `touch`, so the sheet under the probe does not stop them.
+Vec3f open_side(const Tracer& tracer, const Vec3f& p, const Rotation& R, const Vec3f& ng, float touch) {
+    int along = 0, against = 0;
+    for (std::uint32_t r = 0; r < kPlacementRays; ++r) {
+        const Vec3f d = R.apply(spherical_fibonacci<float>(r, kPlacementRays));
+        if (tracer.intersect(p, d, touch).hit) (dot(d, ng) > 0 ? along : against)++;
+    }
+    return along >= against ? ng : ng * -1.0f;
+}
+
+// Sutherland-Hodgman clip of a convex polygon against an axis-aligned box.
+std::vector<Vec3d> clip_to_box(std::vector<Vec3d> poly, const Vec3d& lo, const Vec3d& hi) {
+    for (int axis = 0; axis < 3 && !poly.empty(); ++axis)
+        for (int side = 0; side < 2 && !poly.empty(); ++side) {
+            const double bound = side ? hi[axis] : lo[axis];
+            auto inside = [&](const Vec3d& p) { return side ? p[axis] <= bound : p[axis] >= bound; };
+            std::vector<Vec3d> out;
+            for (size_t i = 0; i < poly.size(); ++i) {
+                const Vec3d& a = poly[i];
+                const Vec3d& b = poly[(i + 1) % poly.size()];
+                const bool ia = inside(a), ib = inside(b);
+                if (ia) out.push_back(a);
+                if (ia != ib) {
+                    const double t = (bound - a[axis]) / (b[axis] - a[axis]);
+                    Vec3d c = a + (b - a) * t;
+                    c[axis] = bound;
+                    out.push_back(c);
+                }
+            }
+            poly = std::move(out);
+        }
+    return poly;
+}
+
+double polygon_area(const std::vector<Vec3d>& poly) {
+    Vec3d n{};
+    for (size_t i = 1; i + 1 < poly.size(); ++i) n += cross(poly[i] - poly[0], poly[i + 1] - poly[0]);
+    return 0.5 * length(n);
+}
+
+} // namespace
+
+double choose_spacing(const Scene& scene) {
+    if (scene.probes.spacing > 0) return scene.probes.spacing;
+    Vec3d lo, hi;
+    if (!scene.probes.auto_bounds) lo = scene.probes.bounds_min, hi = scene.probes.bounds_max;
+    else scene.bounds(lo, hi);
+    const double diag = length(hi - lo);
+    if (!(diag > 0)) throw Error(scene.path + ": probes.spacing: cannot choose a spacing automatically for an empty or flat scene; set probes.spacing");
+    return diag / 16;
+}
+
+std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double h, std::uint64_t seed,
+                                      std::uint64_t max_probes, PlacementStats& stats) {
+    const ProbeSettings& ps = scene.probes;
+    Vec3d lo, hi;
+    if (ps.auto_bounds) {
+        if (scene.triangle_count() == 0)
+            throw Error(scene.path + ": probes.bounds: the scene has no geometry, so give explicit probe bounds");
+        scene.bounds(lo, hi);
+    } else {
+        lo = ps.bounds_min, hi = ps.bounds_max;
+    }
+    const Vec3d ext = (hi - lo) / h;
+    stats.dense_voxels = (std::floor(ext.x) + 1) * (std::floor(ext.y) + 1) * (std::floor(ext.z) + 1);
+
+    std::vector<ProbeRecord> probes;
+    if (scene.triangle_count() == 0) {
+        // Nothing to be near: a dense grid over the explicit bounds (analytic test scenes).
+        if (stats.dense_voxels > double(max_probes))
+            throw Error(scene.path + ": probes: " + std::to_string(std::uint64_t(stats.dense_voxels)) +
+                        " probes over the bounds exceed the limit of " + std::to_string(max_probes) +
+                        "; increase probes.spacing to at least " + std::to_string(h * std::cbrt(stats.dense_voxels / double(max_probes)) * 1.01));
+        stats.estimated_candidates = stats.dense_voxels;
+        probes.reserve(size_t(stats.dense_voxels));
+        for (auto k = std::int32_t(std::ceil(lo.z / h)); k <= std::int32_t(std::floor(hi.z / h)); ++k)
+            for (auto j = std::int32_t(std::ceil(lo.y / h)); j <= std::int32_t(std::floor(hi.y / h)); ++j)
+                for (auto i = std::int32_t(std::ceil(lo.x / h)); i <= std::int32_t(std::floor(hi.x / h)); ++i) {
+                    ProbeRecord p;
+                    p.i = i, p.j = j, p.k = k;
+                    probes.push_back(p);
+                }
+    } else {
+        // Only the geometry within reach of the probe bounds matters: clip every triangle to the
+        // bounds grown by the band, so a 2 km ground under small bounds costs what the bounds hold.
+        const double reach = (ps.band + 1) * h;
+        const Vec3d clip_lo = lo - Vec3d{reach, reach, reach}, clip_hi = hi + Vec3d{reach, reach, reach};
+        std::vector<openvdb::Vec3s> pts;
+        std::vector<openvdb::Vec3I> tris;
+        double area = 0;
+        for (size_t t = 0; t < scene.triangle_count(); ++t) {
+            std::vector<Vec3d> poly{Vec3d(scene.positions[scene.indices[3 * t]]), Vec3d(scene.positions[scene.indices[3 * t + 1]]),
+                                    Vec3d(scene.positions[scene.indices[3 * t + 2]])};
+            if (!ps.auto_bounds) poly = clip_to_box(std::move(poly), clip_lo, clip_hi);
+            if (poly.size() < 3) continue;
+            area += polygon_area(poly);
+            const auto base = std::uint32_t(pts.size());
+            for (const Vec3d& q : poly) pts.emplace_back(float(q.x), float(q.y), float(q.z));
+            for (std::uint32_t k = 1; k + 1 < poly.size(); ++k) tris.emplace_back(base, base + k, base + k + 1);
+        }
+        // Estimate before allocating: each unit of area carries a slab (2 band + 1) spacings thick.
+        const double slab = 2 * ps.band + 1;
+        stats.estimated_candidates = area * slab / (h * h);
+        if (stats.estimated_candidates > double(max_probes))
+            throw Error(scene.path + ": probes.spacing: about " + std::to_string(std::uint64_t(stats.estimated_candidates)) +
+                        " candidate probes (surface area " + std::to_string(area) + " at spacing " + std::to_string(h) +
+                        ") exceed the limit of " + std::to_string(max_probes) + "; the largest spacing that fits is about " +
+                        std::to_string(std::sqrt(area * slab / double(max_probes)) * 1.01));
+        openvdb::initialize();
+        const auto xform = openvdb::math::Transform::createLinearTransform(h);
+        const std::vector<openvdb::Vec4I> quads;
+        const float band_vox = float(std::ceil(ps.band) + 1);
+        auto udf = openvdb::tools::meshToUnsignedDistanceField<openvdb::FloatGrid>(*xform, pts, tris, quads, band_vox);
+        const float limit = float(ps.band * h);
+        probes.reserve(size_t(udf->activeVoxelCount()));
+        for (auto it = udf->cbeginValueOn(); it; ++it) {
+            if (*it > limit) continue;
+            const openvdb::Coord c = it.getCoord();
+            const Vec3d w = Vec3d{double(c.x()), double(c.y()), double(c.z())} * h;
+            if (!ps.auto_bounds && (w.x < lo.x || w.y < lo.y || w.z < lo.z || w.x > hi.x || w.y > hi.y || w.z > hi.z)) continue;
+            ProbeRecord p;
+            p.i = c.x(), p.j = c.y(), p.k = c.z();
+            probes.push_back(p);
+        }
+    }
+    ProbeVolume tmp;
+    tmp.spacing = h;
+    tmp.probes = std::move(probes);
+    tmp.sort();
+    probes = std::move(tmp.probes);
+    stats.candidates = probes.size();
+
+    const std::vector<std::int8_t> facing = orient_two_sided(scene, tracer, stats);
+    bool any_two_sided = false; // else no candidate can lie on a two-sided sheet: skip the axis rays
+    for (const Material& m : scene.materials) any_two_sided = any_two_sided || m.two_sided;
+    // Validity and virtual offsets, in parallel; each probe's rays depend only on its key.
+    const float max_off = float(ps.max_offset * h), clearance = float(ps.min_clearance * h);
+    // Within this of a surface a candidate is on it: far below any spacing, above float rounding.
+    Vec3d blo, bhi;
+    scene.bounds(blo, bhi);
+    const float touch = float(std::max(1e-4 * h, (std::max(length(blo), length(bhi)) + h) * 0x1p-20));
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, probes.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t n = r.begin(); n != r.end(); ++n) {
+            ProbeRecord& p = probes[n];
+            const Vec3f nominal(Vec3d{double(p.i), double(p.j), double(p.k)} * h);
+            Rng rng(hash_combine(seed, probe_key(p.i, p.j, p.k)), 0x706c616365ull);
+            const Rotation R = random_rotation(rng);
+            if (scene.triangle_count() == 0) {
+                p.valid = true;
+                continue;
+            }
+            RayStats s = cast_placement_rays(scene, facing, tracer, nominal, R);
+            Vec3f pos = nominal;
+            const SheetUnder sheet = any_two_sided ? sheet_under(scene, facing, tracer, nominal, touch) : SheetUnder{};
+            if (sheet.found) {
+                const Vec3f side = sheet.oriented ? sheet.normal : open_side(tracer, nominal, R, sheet.normal, touch);
+                pos = nominal + side * std::min(std::max(clearance, touch * 4), max_off);
+                s = cast_placement_rays(scene, facing, tracer, pos, R);
+                p.relocated = true;
+            }
+            p.backface = float(s.back) / float(kPlacementRays);
+            p.valid = p.backface <= ps.backface_threshold;
+            if (!p.valid && s.nearest_back < INFINITY) {
+                // Step through the nearest back face, out by the clearance.
+                const float step = s.nearest_back + std::max(clearance, tracer.offset_for(nominal, 0) * 4);
+                if (step <= max_off) {
+                    const Vec3f cand = pos + s.back_dir * step;
+                    const RayStats s2 = cast_placement_rays(scene, facing, tracer, cand, R);
+                    if (float(s2.back) / float(kPlacementRays) <= ps.backface_threshold) {
+                        pos = cand, p.valid = true, p.relocated = true, s = s2;
+                        p.backface = float(s2.back) / float(kPlacementRays);
+                    }
+                }
+            }
+            if (p.valid && s.nearest_front < clearance) {
+                const Vec3f cand = pos - s.front_dir * std::min(clearance - s.nearest_front, max_off);
+                const RayStats s2 = cast_placement_rays(scene, facing, tracer, cand, R);
+                if (float(s2.back) / float(kPlacementRays) <= ps.backface_threshold && s2.nearest_front > s.nearest_front)
+                    pos = cand, p.relocated = true;
+            }
+            p.offset = snap_offset(pos - nominal, float(h)); // the offset lookups read (int16 units of h/4096)
+        }
+    });
+    for (const ProbeRecord& p : probes) {
+        stats.valid += p.valid;
+        stats.invalid += !p.valid;
+        stats.relocated += p.relocated;
+    }
+    return probes;
+}
+
+void compute_visibility(ProbeVolume& vol, const Tracer& tracer) {
+    static const NeighbourOffsets nb;
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, vol.probes.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t n = r.begin(); n != r.end(); ++n) {
+            ProbeRecord& p = vol.probes[n];
+            p.visibility = 0;
+            p.free = no_occluder();
+            if (!p.valid) continue;
+            const Vec3f a(vol.position(p));
+            // The first surface along each neighbour direction, as a plane, for lookups (visibility.hpp).
+            PlaneCode planes[kFreeDirections];
+            for (int b = 0; b < kFreeDirections; ++b) {
+                const Vec3f o{float(nb.d[b][0]), float(nb.d[b][1]), float(nb.d[b][2])};
+                const float reach = length(o) * float(vol.spacing);
+                const Vec3f dir = o / length(o);
+                const Hit hit = tracer.intersect(a, dir, 0.0f, kFreeRange * reach);
+                if (!hit.hit) continue; // stays kFreeNoHit
+                const Vec3f away = dot(hit.ng, dir) < 0 ? -hit.ng : hit.ng; // the side beyond the surface
+                planes[b] = plane_code(dir * (hit.t / float(vol.spacing)), away);
+            }
+            p.free = encode_visibility(planes, lookup_reach(length(p.offset) / float(vol.spacing)));
+            // The segments to the neighbours' final positions, for the denoiser and compare.
+            for (int b = 0; b < 26; ++b) {
+                const long q = vol.find(p.i + nb.d[b][0], p.j + nb.d[b][1], p.k + nb.d[b][2]);
+                if (q < 0 || !vol.probes[size_t(q)].valid) continue;
+                const Vec3f to = Vec3f(vol.position(vol.probes[size_t(q)])) - a;
+                const float len = length(to);
+                if (!(len > 0) || !tracer.occluded(a, to / len, 0.0f, len)) p.visibility |= 1u << b;
+            }
+        }
+    });
+}
+
+} // namespace tprobe

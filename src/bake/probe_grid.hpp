@@ -1,0 +1,39 @@
+// tprobe: sparse probe placement ("model only what the scene requires").
+// Candidates are the voxels of an OpenVDB narrow band within `band` spacings of any triangle
+// (openvdb::tools::meshToUnsignedDistanceField: cost and memory follow the surface, never the
+// bounding box). Each candidate then casts placement rays: one that sees too many back faces of
+// one-sided surfaces is inside a solid or behind a wall; it is moved through the nearest such back
+// face if that is within max_offset spacings (virtual offset), else marked invalid. The winding of
+// a two-sided surface is inferred, not trusted: a part (scene object, OBJ shape, glTF primitive)
+// whose back side is enclosed (a slab, a box) keeps its winding; a two-sided sheet faces the side
+// where the rest of the scene is (the inside of a room), is open on both sides when both sides have
+// scene (a wall between two rooms), and keeps its winding when neither has (a ground plane under
+// open sky). So flipping a two-sided wall of a room changes nothing; a room closed on every side
+// and wound to face out reads as a solid. A valid probe too close to a surface is pushed off it
+// (off a two-sided sheet it lies on, to the sheet's open side). Finally each probe records which
+// of its 26 neighbours it can see, and how far it sees along each of their directions.
+#pragma once
+
+#include "tprobe/bake.hpp"
+#include "tprobe/probe_volume.hpp"
+#include "tprobe/scene.hpp"
+#include "trace/tracer.hpp"
+
+#include <cstdint>
+
+namespace tprobe {
+
+// Spacing to use: the scene's, else the scene's diagonal / 16.
+double choose_spacing(const Scene& scene);
+
+// Returns the probes (payload empty), sorted. Throws tprobe::Error before allocating when the
+// estimated probe count exceeds max_probes, naming the estimate and the largest spacing that fits.
+std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double spacing,
+                                      std::uint64_t seed, std::uint64_t max_probes, PlacementStats& stats);
+
+// Sets ProbeRecord::visibility from segments between neighbouring probes' final positions, and
+// ProbeRecord::free (the lookups' visibility data, visibility.hpp) from the 26 neighbour
+// directions traced from each valid probe's final position.
+void compute_visibility(ProbeVolume& vol, const Tracer& tracer);
+
+} // namespace tprobe

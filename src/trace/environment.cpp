@@ -1,0 +1,211 @@
+#include "trace/environment.hpp"
+
+#include "tprobe/core/color.hpp"
+#include "tprobe/core/sampling.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace tprobe {
+
+void EnvironmentLight::dir_to_uv(const Vec3f& d, float rotation, float& u, float& v) {
+    float phi = std::atan2(d.x, -d.z) - rotation;
+    u = 0.5f + phi * float(0.5 / kPi);
+    u -= std::floor(u);
+    v = std::acos(std::clamp(d.y, -1.0f, 1.0f)) * float(1.0 / kPi);
+}
+
+Vec3f EnvironmentLight::uv_to_dir(float u, float v, float rotation) {
+    const float phi = (u - 0.5f) * float(2 * kPi) + rotation, theta = v * float(kPi);
+    const float s = std::sin(theta);
+    return {s * std::sin(phi), std::cos(theta), -s * std::cos(phi)};
+}
+
+Vec3f EnvironmentLight::sky(const Vec3f& d) const {
+    const SkyParams& s = env_.sky;
+    if (d.y < 0) return s.ground;
+    // Horizon-to-zenith blend; (1 - y)^3 keeps the horizon band bright and narrow.
+    const float t = (1 - d.y) * (1 - d.y) * (1 - d.y);
+    return s.zenith + (s.horizon - s.zenith) * t;
+}
+
+EnvironmentLight::EnvironmentLight(const Environment& env) : kind_(env.kind), env_(env) {
+    if (kind_ == Environment::Kind::constant && !(std::max(env.radiance.x, std::max(env.radiance.y, env.radiance.z)) > 0))
+        kind_ = Environment::Kind::none;
+    if (kind_ != Environment::Kind::map && kind_ != Environment::Kind::sky) return;
+    if (kind_ == Environment::Kind::map) {
+        w_ = env.map->width;
+        h_ = env.map->height;
+    } else {
+        w_ = 256;
+        h_ = 128;
+    }
+    const size_t n = size_t(w_) * size_t(h_);
+    texel_.resize(n);
+    row_cos_.resize(size_t(h_) + 1);
+    for (int y = 0; y <= h_; ++y) row_cos_[size_t(y)] = float(std::cos(kPi * y / h_));
+    row_cos_[size_t(h_)] = -1.0f; // exactly the pole, so every z in the last row is valid
+    col_cos_.resize(size_t(w_));
+    col_sin_.resize(size_t(w_));
+    dphi_ = float(2 * kPi / w_);
+    for (int x = 0; x < w_; ++x) {
+        const double phi = (double(x) / w_ - 0.5) * 2 * kPi + double(env.rotation);
+        col_cos_[size_t(x)] = float(std::cos(phi));
+        col_sin_[size_t(x)] = float(std::sin(phi));
+    }
+    // Pixel weight: max channel x solid angle (2 pi / w)(cos t0 - cos t1), in double.
+    std::vector<double> p(n);
+    double total = 0;
+    for (int y = 0; y < h_; ++y) {
+        const double omega = 2 * kPi / w_ * (std::cos(kPi * y / h_) - std::cos(kPi * (y + 1) / h_));
+        for (int x = 0; x < w_; ++x) {
+            const size_t i = size_t(y) * size_t(w_) + size_t(x);
+            Vec3f& L = texel_[i];
+            if (kind_ == Environment::Kind::map) {
+                L = env.map->at(x, y) * env.scale;
+            } else {
+                L = sky(uv_to_dir((x + 0.5f) / w_, (y + 0.5f) / h_, 0)) * env.scale;
+            }
+            const float m = std::max(0.0f, std::max(L.x, std::max(L.y, L.z)));
+            total += p[i] = double(m) * omega;
+        }
+    }
+    if (!(total > 0) || !std::isfinite(total)) {
+        kind_ = Environment::Kind::none;
+        return;
+    }
+    inv_total_ = 1.0 / total;
+    // Tiles of kTile x kTile pixels (smaller at the right and bottom edges).
+    tiles_x_ = (w_ + kTile - 1) / kTile;
+    const int tiles_y = (h_ + kTile - 1) / kTile;
+    const size_t nt = size_t(tiles_x_) * size_t(tiles_y);
+    std::vector<double> tile_weight(nt, 0.0);
+    tile_first_.assign(nt + 1, 0);
+    pixel_alias_.resize(n);
+    std::vector<double> w;
+    for (int ty = 0; ty < tiles_y; ++ty)
+        for (int tx = 0; tx < tiles_x_; ++tx) {
+            const size_t t = size_t(ty) * size_t(tiles_x_) + size_t(tx);
+            w.clear();
+            for (int y = ty * kTile; y < std::min(h_, (ty + 1) * kTile); ++y)
+                for (int x = tx * kTile; x < std::min(w_, (tx + 1) * kTile); ++x) {
+                    const size_t i = size_t(y) * size_t(w_) + size_t(x);
+                    w.push_back(p[i]);
+                    tile_weight[t] += p[i];
+                }
+            tile_first_[t + 1] = tile_first_[t] + std::uint32_t(w.size());
+            // Entry j of the tile stands for its pixel j in row-major order (see pick()).
+            build_alias(w, &pixel_alias_[tile_first_[t]]);
+        }
+    tile_alias_.resize(nt);
+    build_alias(tile_weight, tile_alias_.data());
+}
+
+// Vose's alias method over weights w of items 0..n-1 (indices local to the table): scale to mean 1,
+// pair each small bucket with a large one. All-zero weights keep each item (never chosen from above).
+void EnvironmentLight::build_alias(std::vector<double>& w, AliasEntry* out) {
+    const size_t n = w.size();
+    double total = 0;
+    for (double x : w) total += x;
+    std::vector<std::uint32_t> small, large;
+    for (size_t i = 0; i < n; ++i) {
+        w[i] = total > 0 ? w[i] * double(n) / total : 1.0;
+        (w[i] < 1.0 ? small : large).push_back(std::uint32_t(i));
+        out[i] = AliasEntry{1.0f, std::uint32_t(i)};
+    }
+    while (!small.empty() && !large.empty()) {
+        const std::uint32_t s = small.back(), l = large.back();
+        small.pop_back();
+        out[s] = AliasEntry{float(w[s]), l};
+        w[l] -= 1.0 - w[s];
+        if (w[l] < 1.0) {
+            large.pop_back();
+            small.push_back(l);
+        }
+    }
+    for (std::uint32_t i : large) out[i] = AliasEntry{1.0f, i};
+    for (std::uint32_t i : small) out[i] = AliasEntry{1.0f, i}; // rounding leftovers
+}
+
+size_t EnvironmentLight::pixel_of(const Vec3f& d) const {
+    float u, v;
+    dir_to_uv(d, env_.rotation, u, v);
+    const int x = std::min(int(u * float(w_)), w_ - 1), y = std::min(int(v * float(h_)), h_ - 1);
+    return size_t(y) * size_t(w_) + size_t(x);
+}
+
+Vec3f EnvironmentLight::eval(const Vec3f& d) const {
+    switch (kind_) {
+    case Environment::Kind::none: return {};
+    case Environment::Kind::constant: return env_.radiance * env_.scale;
+    case Environment::Kind::sky: return sky(d) * env_.scale; // symmetric about y: rotation is moot
+    case Environment::Kind::map: return texel_[pixel_of(d)];
+    }
+    return {};
+}
+
+Vec3f EnvironmentLight::eval(const Vec3f& d, float& pdf) const {
+    switch (kind_) {
+    case Environment::Kind::none: pdf = 0; return {};
+    case Environment::Kind::constant: pdf = float(1.0 / (4 * kPi)); return env_.radiance * env_.scale;
+    case Environment::Kind::sky: pdf = density(texel_[pixel_of(d)]); return sky(d) * env_.scale;
+    case Environment::Kind::map: return texel(std::uint32_t(pixel_of(d)), pdf);
+    }
+    pdf = 0;
+    return {};
+}
+
+Vec3f EnvironmentLight::sample(float u1, float u2, float u3, float u4, float& pdf, Vec3f& Le) const {
+    Pick p;
+    pick(u1, u2, u3, u4, p);
+    resolve(p);
+    return sample(p, pdf, Le);
+}
+
+std::uint32_t EnvironmentLight::locate(const Vec3f& d) const {
+    const auto i = std::uint32_t(pixel_of(d));
+    detail::prefetch(&texel_[i]);
+    return i;
+}
+
+Vec3f EnvironmentLight::sample(const Pick& p, float& pdf, Vec3f& Le) const {
+    if (kind_ == Environment::Kind::none) {
+        pdf = 0;
+        Le = {};
+        return {0, 1, 0};
+    }
+    if (kind_ == Environment::Kind::constant) {
+        pdf = float(1.0 / (4 * kPi));
+        Le = env_.radiance * env_.scale;
+        return uniform_sphere(p.u1, p.u2);
+    }
+    const size_t i = p.pixel, x = i % size_t(w_), y = i / size_t(w_);
+    // Uniform in solid angle inside the pixel: z uniform between the row's edges, phi uniform
+    // across the column, phi = phi_x + delta by the angle-sum formulas. For delta up to pi/4 (maps
+    // at least 8 pixels wide) sin and cos of delta come from the quarter-range series.
+    const float z0 = row_cos_[y], z = z0 + p.u3 * (row_cos_[y + 1] - z0);
+    const float st = std::sqrt(std::max(0.0f, 1.0f - z * z));
+    const float delta = p.u2 * dphi_;
+    float sd, cd;
+    if (dphi_ <= float(kPi / 4)) {
+        sincos_quarter(delta, sd, cd);
+    } else {
+        sd = std::sin(delta);
+        cd = std::cos(delta);
+    }
+    const float c0 = col_cos_[x], s0 = col_sin_[x];
+    const float sin_phi = s0 * cd + c0 * sd, cos_phi = c0 * cd - s0 * sd;
+    const Vec3f d{st * sin_phi, z, -st * cos_phi};
+    const Vec3f& L = texel_[i];
+    pdf = density(L);
+    Le = kind_ == Environment::Kind::map ? L : sky(d) * env_.scale;
+    return d;
+}
+
+float EnvironmentLight::pdf(const Vec3f& d) const {
+    if (kind_ == Environment::Kind::none) return 0;
+    if (kind_ == Environment::Kind::constant) return float(1.0 / (4 * kPi));
+    return density(texel_[pixel_of(d)]);
+}
+
+} // namespace tprobe

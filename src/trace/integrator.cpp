@@ -1,0 +1,272 @@
+#include "trace/integrator.hpp"
+
+#include "tprobe/core/color.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <utility>
+
+namespace tprobe {
+
+namespace {
+float max3(const Vec3f& v) { return std::max(v.x, std::max(v.y, v.z)); }
+} // namespace
+
+Integrator::Integrator(const Scene& scene, const Tracer& tracer, std::uint32_t bounces)
+    : scene_(scene), tracer_(tracer), env_(scene.env), bounces_(bounces) {
+    const size_t nt = scene.triangle_count();
+    select_pdf_over_area_.assign(nt, 0.0f);
+    double total = 0;
+    std::vector<double> power, areas;
+    std::vector<std::uint32_t> emitters; // triangle indices
+    for (size_t t = 0; t < nt; ++t) {
+        const Material& m = scene.materials[scene.tri_material[t]];
+        const float le = luma(m.emission);
+        if (!(le > 0)) continue;
+        const Vec3d a(scene.positions[scene.indices[3 * t]]), b(scene.positions[scene.indices[3 * t + 1]]),
+            c(scene.positions[scene.indices[3 * t + 2]]);
+        const double area = 0.5 * length(cross(b - a, c - a));
+        emitters.push_back(std::uint32_t(t));
+        areas.push_back(area);
+        power.push_back(area * le);
+        total += area * le;
+    }
+    double acc = 0;
+    for (size_t i = 0; i < emitters.size(); ++i) {
+        acc += power[i];
+        emitter_cdf_.push_back(float(acc / total));
+        const std::uint32_t t = emitters[i];
+        select_pdf_over_area_[t] = float(power[i] / total / areas[i]);
+        const Vec3f &pa = scene.positions[scene.indices[3 * t]], &pb = scene.positions[scene.indices[3 * t + 1]],
+                    &pc = scene.positions[scene.indices[3 * t + 2]];
+        const Material& m = scene.materials[scene.tri_material[t]];
+        emitter_records_.push_back({pa, pb - pa, pc - pa, normalize(cross(pb - pa, pc - pa)), m.emission, select_pdf_over_area_[t], m.two_sided});
+    }
+    if (!emitter_cdf_.empty()) emitter_cdf_.back() = 1.0f;
+}
+
+Vec3f surface_albedo(const Scene& s, const Hit& h) {
+    const Material& m = s.materials[s.tri_material[h.prim]];
+    if (m.albedo_texture < 0) return m.albedo;
+    const std::uint32_t i0 = s.indices[3 * h.prim], i1 = s.indices[3 * h.prim + 1], i2 = s.indices[3 * h.prim + 2];
+    const float w0 = 1 - h.u - h.v;
+    const float u = s.uvs[2 * i0] * w0 + s.uvs[2 * i1] * h.u + s.uvs[2 * i2] * h.v;
+    const float v = s.uvs[2 * i0 + 1] * w0 + s.uvs[2 * i1 + 1] * h.u + s.uvs[2 * i2 + 1] * h.v;
+    return m.albedo * s.textures[size_t(m.albedo_texture)].sample_bilinear(u, v);
+}
+
+void Integrator::direct_lights(const Vec3f& p, Rng& rng, std::vector<DirectLight>& out) const {
+    for_each_direct_light(p, rng, [&](const DirectLight& dl) { out.push_back(dl); });
+}
+
+template <class F> void Integrator::for_each_direct_light(const Vec3f& p, Rng& rng, F&& f) const {
+    for (const Light& l : scene_.lights) {
+        if (l.type == LightType::directional) {
+            Vec3f wi = -l.direction;
+            if (l.cos_radius < 1.0f) { // uniform direction in the sun's cone
+                const float u1 = rng.next_float(), u2 = rng.next_float();
+                const float ct = 1.0f - u1 * (1.0f - l.cos_radius), st = std::sqrt(std::max(0.0f, 1 - ct * ct));
+                const float phi = float(2 * kPi) * u2;
+                wi = normalize(to_world(Vec3f{st * std::cos(phi), st * std::sin(phi), ct}, wi));
+            }
+            if (!tracer_.occluded(p, wi)) f(DirectLight{wi, l.color});
+        } else {
+            const Vec3f to = l.position - p;
+            const float d2 = dot(to, to);
+            if (!(d2 > 0)) continue;
+            const float d = std::sqrt(d2);
+            const Vec3f wi = to / d;
+            float falloff = 1.0f;
+            if (l.type == LightType::spot) {
+                const float c = dot(-wi, l.direction);
+                if (c <= l.cos_outer) continue;
+                if (c < l.cos_inner) {
+                    const float t = (c - l.cos_outer) / (l.cos_inner - l.cos_outer);
+                    falloff = t * t * (3 - 2 * t);
+                }
+            }
+            if (!tracer_.occluded(p, wi, 0.0f, d * (1 - 1e-5f))) f(DirectLight{wi, l.color * (falloff / d2)});
+        }
+    }
+}
+
+bool Integrator::sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const {
+    if (emitter_records_.empty()) return false;
+    const float u = rng.next_float();
+    const size_t i = std::min(size_t(std::upper_bound(emitter_cdf_.begin(), emitter_cdf_.end(), u) - emitter_cdf_.begin()),
+                              emitter_records_.size() - 1);
+    const EmitterRecord& e = emitter_records_[i];
+    float r1 = rng.next_float(), r2 = rng.next_float();
+    if (r1 + r2 > 1) r1 = 1 - r1, r2 = 1 - r2;
+    const Vec3f q = e.a + e.e1 * r1 + e.e2 * r2;
+    const Vec3f to = q - p;
+    const float d2 = dot(to, to);
+    if (!(d2 > 0)) return false;
+    dist = std::sqrt(d2);
+    wi = to * (1.0f / dist);
+    float cl = -dot(e.n, wi);
+    if (e.two_sided) cl = std::fabs(cl);
+    if (!(cl > 0)) return false;
+    pdf = e.select_pdf_over_area * d2 / cl;
+    Le = e.Le;
+    return pdf > 0;
+}
+
+void Integrator::light_samples(const Vec3f& p, Rng& rng, std::vector<LightSample>& out) const {
+    EnvironmentLight::Pick pk;
+    pick_environment(rng, pk);
+    env_.resolve(pk);
+    light_samples(p, pk, rng, out);
+}
+
+void Integrator::light_samples(const Vec3f& p, const EnvironmentLight::Pick& env_pick, Rng& rng,
+                               std::vector<LightSample>& out) const {
+    // A constant environment is left to the caller's own (stratified) directions: sampling it
+    // uniformly again would only add noise.
+    if (env_.importance_sampled()) {
+        float pdf = 0;
+        Vec3f Le;
+        const Vec3f wi = env_.sample(env_pick, pdf, Le);
+        if (pdf > 0 && max3(Le) > 0 && !tracer_.occluded(p, wi)) out.push_back({wi, Le, pdf});
+    }
+    Vec3f wi, Le;
+    float dist = 0, pdf = 0;
+    if (sample_emitter(p, rng, wi, dist, Le, pdf) && !tracer_.occluded(p, wi, 0.0f, dist * (1 - 1e-4f)))
+        out.push_back({wi, Le, pdf});
+}
+
+Vec3f Integrator::escaped(const EscapeLookup& e, const Vec3f& Le, float env_pdf, FirstHit* first) const {
+    if (e.first_segment) {
+        if (first) {
+            first->emitted = Le;
+            // light_samples() leaves a constant sky to the caller's own directions
+            first->light_pdf = env_.importance_sampled() ? env_pdf : 0.0f;
+        }
+        return {};
+    }
+    if (!e.mis) return e.beta * Le;
+    return max3(Le) > 0 ? e.beta * Le * power_heuristic(e.bsdf_pdf, env_pdf) : Vec3f{};
+}
+
+Vec3f Integrator::finish_escape(const EscapeLookup& e, FirstHit* first) const {
+    float env_pdf = 0;
+    const Vec3f Le = env_.texel(e.pixel, env_pdf);
+    return escaped(e, Le, env_pdf, first);
+}
+
+Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float tnear, FirstHit* first,
+                           const EnvironmentLight::Pick* first_env, EscapeLookup* escape) const {
+    Vec3f L{}, beta{1, 1, 1};
+    Vec3f o = o_in, d = d_in;
+    float prev_bsdf_pdf = 0;
+    bool after_diffuse = false;
+    Vec3f prev_p = o;
+    const bool env_nee = !env_.black();
+    // Environment samples are drawn one vertex ahead: the sample for vertex k is picked before the
+    // ray query that finds vertex k-1 and resolved before the one that finds vertex k, so both of
+    // its dependent table lookups are in flight while Embree traverses (EnvironmentLight::pick).
+    // Two slots used in turn, swapped by pointer (copying a Pick stalls store forwarding).
+    EnvironmentLight::Pick slots[2];
+    EnvironmentLight::Pick *env_pick = &slots[0], *env_next = &slots[1];
+    bool resolved = false;
+    if (env_nee) {
+        if (first_env) slots[0] = *first_env, resolved = true;
+        else pick_environment_nee(rng, slots[0]);
+    }
+    for (std::uint32_t depth = 1;; ++depth) {
+        if (env_nee) {
+            if (!resolved) env_.resolve(*env_pick);
+            resolved = false;
+            pick_environment_nee(rng, *env_next);
+        }
+        const Hit h = tracer_.intersect(o, d, after_diffuse ? 0.0f : tnear);
+        if (first && depth == 1) {
+            first->hit = h.hit;
+            first->t = h.t;
+            first->backface = h.hit && !h.front;
+            first->emitted = {};
+            first->light_pdf = 0;
+        }
+        if (!h.hit) {
+            EscapeLookup e;
+            e.first_segment = first && depth == 1;
+            e.mis = after_diffuse;
+            e.beta = beta;
+            e.bsdf_pdf = prev_bsdf_pdf;
+            if (escape && env_.is_map()) { // leave the map lookup to finish_escape()
+                e.pending = true;
+                e.pixel = env_.locate(d);
+                *escape = e;
+            } else {
+                float env_pdf = 0;
+                const Vec3f Le = env_.eval(d, env_pdf);
+                L = L + escaped(e, Le, env_pdf, first);
+            }
+            break;
+        }
+        const Material& m = scene_.materials[scene_.tri_material[h.prim]];
+        if (!h.front && !m.two_sided) break; // the back of a one-sided surface is black
+        const Vec3f n = h.front ? h.ng : -h.ng;
+        const Vec3f p = tracer_.hit_point(h);
+        if (max3(m.emission) > 0) {
+            if (first && depth == 1) {
+                const float cl = std::fabs(dot(h.ng, d));
+                first->emitted = m.emission;
+                first->light_pdf = cl > 0 ? select_pdf_over_area_[h.prim] * h.t * h.t / cl : 0.0f;
+            } else if (!after_diffuse) L += beta * m.emission;
+            else {
+                const Vec3f to = p - prev_p;
+                const float cl = std::fabs(dot(h.ng, d));
+                const float light_pdf = cl > 0 ? select_pdf_over_area_[h.prim] * dot(to, to) / cl : 0.0f;
+                L += beta * m.emission * power_heuristic(prev_bsdf_pdf, light_pdf);
+            }
+        }
+        if (depth > bounces_) break;
+        const Vec3f albedo = surface_albedo(scene_, h);
+        if (!(max3(albedo) > 0)) break;
+        const Vec3f f = albedo * float(1.0 / kPi);
+        const Vec3f sp = tracer_.spawn(p, n, h.prim);
+        // Next-event estimation: analytic lights exactly, one emitter and one environment sample
+        // (the environment last, giving its texel the longest to arrive).
+        for_each_direct_light(sp, rng, [&](const DirectLight& dl) {
+            const float c = dot(n, dl.dir);
+            if (c > 0) L += beta * f * dl.E * c;
+        });
+        {
+            Vec3f wi, Le;
+            float dist = 0, pdf = 0;
+            if (sample_emitter(sp, rng, wi, dist, Le, pdf)) {
+                const float c = dot(n, wi);
+                if (c > 0 && !tracer_.occluded(sp, wi, 0.0f, dist * (1 - 1e-4f)))
+                    L += beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf);
+            }
+        }
+        if (env_nee) {
+            float pdf = 0;
+            Vec3f Le;
+            const Vec3f wi = env_.sample(*env_pick, pdf, Le);
+            const float c = dot(n, wi);
+            if (pdf > 0 && c > 0 && max3(Le) > 0 && !tracer_.occluded(sp, wi))
+                L += beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf);
+        }
+        // Continue with a cosine-weighted bounce: the estimator weight f cos / pdf is the albedo.
+        const float b1 = rng.next_float(), b2 = rng.next_float();
+        const Vec3f local = cosine_hemisphere(b1, b2);
+        d = to_world(local, n); // unit to a few ulps: an orthonormal basis applied to a unit vector
+        prev_bsdf_pdf = std::max(dot(n, d), 0.0f) * float(1.0 / kPi);
+        if (!(prev_bsdf_pdf > 0)) break;
+        beta = beta * albedo;
+        if (depth >= 3) {
+            const float q = std::min(0.95f, max3(beta));
+            if (rng.next_float() >= q) break;
+            beta = beta / q;
+        }
+        after_diffuse = true;
+        std::swap(env_pick, env_next);
+        prev_p = sp;
+        o = sp;
+    }
+    return L;
+}
+
+} // namespace tprobe

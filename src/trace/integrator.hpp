@@ -1,0 +1,133 @@
+// tprobe: diffuse light transport. Multi-bounce path tracing with next-event estimation to the
+// analytic lights, emissive triangles and the environment (MIS with the power heuristic), and
+// Russian roulette after three bounces.
+#pragma once
+
+#include "tprobe/core/sampling.hpp"
+#include "tprobe/scene.hpp"
+#include "trace/environment.hpp"
+#include "trace/tracer.hpp"
+
+#include <cstdint>
+#include <vector>
+
+namespace tprobe {
+
+// A light seen from a point as a direction and an irradiance at normal incidence (W m^-2), after
+// the shadow ray: the exact contribution of a delta light (or one sample of a sun disc).
+struct DirectLight {
+    Vec3f dir;    // unit, from the point towards the light
+    Vec3f E;      // irradiance on a surface facing the light
+};
+
+// What the first ray segment saw. When radiance() is given a FirstHit, the radiance emitted at
+// the first vertex (an emitter's front, or the environment on a miss) is left out of its result
+// and reported here with the density light sampling from the origin would give that direction, so
+// the caller can weight it against its own light samples (MIS at the probe or reference point).
+struct FirstHit {
+    bool hit = false;
+    bool backface = false; // hit a back face (geometric orientation)
+    float t = 0;
+    Vec3f emitted{};       // radiance emitted towards the origin by the first vertex
+    float light_pdf = 0;   // solid-angle density of light_samples() producing this direction
+};
+
+// One light sample from a point, already shadow-tested: radiance Le arriving from wi with
+// solid-angle density pdf.
+struct LightSample {
+    Vec3f wi, Le;
+    float pdf;
+};
+
+// Diffuse albedo at a hit: the material's colour times its texture at the interpolated UV.
+Vec3f surface_albedo(const Scene& scene, const Hit& h);
+
+// A path that escaped to an environment map, its lookup left for later (Integrator::radiance's
+// `escape`): the texel's cache miss then overlaps the caller's next ray query.
+struct EscapeLookup {
+    bool pending = false;
+    bool first_segment = false; // the probe ray itself escaped: reported through FirstHit
+    bool mis = false;           // weight against environment sampling (after a diffuse bounce)
+    Vec3f beta{};               // path throughput
+    float bsdf_pdf = 0;
+    std::uint32_t pixel = 0;
+};
+
+class Integrator {
+  public:
+    Integrator(const Scene& scene, const Tracer& tracer, std::uint32_t bounces);
+
+    // Radiance arriving at o from direction d (the ray o + t d, t > tnear), excluding the analytic
+    // lights (delta lights are added exactly by the caller through direct_lights).
+    // first_env: the first vertex's environment sample, drawn (pick_environment_nee) and resolved
+    // by the caller ahead of time so its lookups overlap earlier work; otherwise drawn here.
+    // escape: when given and the path escapes to an environment map, the map lookup is left in it
+    // (pending) and finish_escape() adds it later; its result is then the same.
+    Vec3f radiance(const Vec3f& o, const Vec3f& d, Rng& rng, float tnear = 0.0f, FirstHit* first = nullptr,
+                   const EnvironmentLight::Pick* first_env = nullptr, EscapeLookup* escape = nullptr) const;
+    // The radiance a pending escape adds to the path (0 when it is the first segment's, which goes
+    // to first->emitted and first->light_pdf as radiance() would have put it).
+    Vec3f finish_escape(const EscapeLookup& e, FirstHit* first) const;
+
+    // The analytic lights' unoccluded contributions at point p (free space or spawned off a
+    // surface). Appends to out; sun discs take one random direction each.
+    void direct_lights(const Vec3f& p, Rng& rng, std::vector<DirectLight>& out) const;
+
+    // One environment sample (maps and sky only) and one emissive-triangle sample from p, each only
+    // if present and unoccluded. Appends to out.
+    void light_samples(const Vec3f& p, Rng& rng, std::vector<LightSample>& out) const;
+    // The same with the environment sample's random numbers drawn earlier by pick_environment()
+    // and resolved (EnvironmentLight::resolve), so its table lookups overlapped other work.
+    void pick_environment(Rng& rng, EnvironmentLight::Pick& p) const;
+    // The environment sample radiance() takes at a path vertex (any non-black environment).
+    void pick_environment_nee(Rng& rng, EnvironmentLight::Pick& p) const;
+    void light_samples(const Vec3f& p, const EnvironmentLight::Pick& env_pick, Rng& rng, std::vector<LightSample>& out) const;
+
+    const EnvironmentLight& environment() const { return env_; }
+    std::uint32_t bounces() const { return bounces_; }
+
+  private:
+    template <class F> void for_each_direct_light(const Vec3f& p, Rng& rng, F&& f) const;
+    // What an escaped path adds, given the environment's radiance and density in its direction
+    // (shared by the immediate lookup and finish_escape()).
+    Vec3f escaped(const EscapeLookup& e, const Vec3f& Le, float env_pdf, FirstHit* first) const;
+    void draw_environment(Rng& rng, EnvironmentLight::Pick& p) const {
+        const float u1 = rng.next_float(), u2 = rng.next_float(), u3 = rng.next_float(), u4 = rng.next_float();
+        env_.pick(u1, u2, u3, u4, p);
+    }
+    bool sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const;
+
+    const Scene& scene_;
+    const Tracer& tracer_;
+    EnvironmentLight env_;
+    std::uint32_t bounces_;
+    // Emissive triangles chosen in proportion to area * luma(emission).
+    std::vector<float> emitter_cdf_;
+    // What sampling an emitter needs, precomputed (a unit normal costs a square root and a division).
+    struct EmitterRecord {
+        Vec3f a, e1, e2, n; // vertex 0, edges to vertices 1 and 2, unit normal
+        Vec3f Le;
+        float select_pdf_over_area;
+        bool two_sided;
+    };
+    std::vector<EmitterRecord> emitter_records_;
+    std::vector<float> select_pdf_over_area_; // per triangle; 0 for non-emitters
+};
+
+inline void Integrator::pick_environment(Rng& rng, EnvironmentLight::Pick& p) const {
+    if (env_.importance_sampled()) draw_environment(rng, p);
+}
+
+inline void Integrator::pick_environment_nee(Rng& rng, EnvironmentLight::Pick& p) const {
+    if (!env_.black()) draw_environment(rng, p);
+}
+
+// A scene's BVH and light tables with the transport settings, built once and shared by every
+// query of a command (compare's reference points, render's reference pixels).
+struct TraceContext {
+    TraceContext(const Scene& scene, std::uint32_t bounces) : tracer(scene), integrator(scene, tracer, bounces) {}
+    Tracer tracer;         // declared first: the integrator refers to it
+    Integrator integrator;
+};
+
+} // namespace tprobe

@@ -1,0 +1,137 @@
+// The source tree is the architecture (CMakeLists.txt, top): each layer may include only the
+// layers before it. These tests read every #include line and hold the tree to that rule:
+//   include/tprobe/core/     standard C++ and other core headers
+//   include/tprobe/runtime/  + core, NanoVDB.h and the SSE2 intrinsics header
+//   include/tprobe/          + runtime and other public headers (no third-party headers)
+//   cli/, examples/          public headers only (never src/)
+// and CMakeLists.txt lists (so installs) exactly the headers that exist under include/tprobe.
+#include "cli_helpers.hpp"
+
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace fs = std::filesystem;
+using tprobe_test::source_path;
+
+namespace {
+
+struct Include {
+    std::string file; // relative to the source root
+    int line = 0;
+    bool angled = false;
+    std::string path;
+};
+
+std::vector<Include> includes_of(const fs::path& dir, bool recursive) {
+    static const std::regex rx(R"(^\s*#\s*include\s*([<"])([^>"]+)[>"])");
+    std::vector<Include> out;
+    auto scan = [&](const fs::path& p) {
+        const std::string ext = p.extension().string();
+        if (ext != ".hpp" && ext != ".cpp" && ext != ".glsl") return;
+        std::ifstream f(p);
+        std::string text;
+        int n = 0;
+        while (std::getline(f, text)) {
+            ++n;
+            std::smatch m;
+            if (std::regex_search(text, m, rx))
+                out.push_back({fs::relative(p, source_path("")).string(), n, m[1] == "<", m[2].str()});
+        }
+    };
+    if (recursive) {
+        for (const auto& e : fs::recursive_directory_iterator(dir))
+            if (e.is_regular_file()) scan(e.path());
+    } else {
+        for (const auto& e : fs::directory_iterator(dir))
+            if (e.is_regular_file()) scan(e.path());
+    }
+    return out;
+}
+
+// <vector>, <cstdint>: a standard library header (no directory, no extension).
+bool is_standard(const Include& i) { return i.angled && std::regex_match(i.path, std::regex("[a-z_]+")); }
+
+std::string where(const Include& i) { return i.file + ":" + std::to_string(i.line) + " includes " + i.path; }
+
+bool exists_in(const std::string& dir_rel, const std::string& path) { return fs::is_regular_file(source_path(dir_rel) + "/" + path); }
+
+} // namespace
+
+TEST_CASE("layout: core headers include only the standard library and each other", "[layout]") {
+    const auto incs = includes_of(source_path("include/tprobe/core"), false);
+    REQUIRE(incs.size() > 9);
+    for (const Include& i : incs) {
+        INFO(where(i));
+        CHECK((is_standard(i) || (!i.angled && i.path.find('/') == std::string::npos && exists_in("include/tprobe/core", i.path))));
+    }
+}
+
+TEST_CASE("layout: the runtime includes only core, NanoVDB.h and the standard library", "[layout]") {
+    const auto incs = includes_of(source_path("include/tprobe/runtime"), false);
+    REQUIRE(incs.size() > 5);
+    for (const Include& i : incs) {
+        INFO(where(i));
+        const bool ok = is_standard(i) || (i.angled && (i.path == "nanovdb/NanoVDB.h" || i.path == "emmintrin.h")) ||
+                        (!i.angled && i.path.rfind("../core/", 0) == 0 && exists_in("include/tprobe", i.path.substr(3))) ||
+                        (!i.angled && i.path.find('/') == std::string::npos && exists_in("include/tprobe/runtime", i.path));
+        CHECK(ok);
+    }
+}
+
+TEST_CASE("layout: public headers include only core, runtime, each other and the standard library", "[layout]") {
+    const auto incs = includes_of(source_path("include/tprobe"), false);
+    REQUIRE(incs.size() > 20);
+    for (const Include& i : incs) {
+        INFO(where(i));
+        CHECK((is_standard(i) || (!i.angled && exists_in("include/tprobe", i.path))));
+    }
+}
+
+TEST_CASE("layout: the CLI and the examples use the public API only", "[layout]") {
+    for (const char* dir : {"cli", "examples"}) {
+        const auto incs = includes_of(source_path(dir), true);
+        REQUIRE(!incs.empty());
+        for (const Include& i : incs) {
+            INFO(where(i));
+            if (is_standard(i)) continue;
+            if (i.angled && i.path.rfind("tprobe/", 0) == 0) {
+                CHECK(exists_in("include", i.path));
+            } else if (!i.angled) {
+                // A quoted include is the tool's own file, next to the includer.
+                CHECK(fs::is_regular_file(source_path(fs::path(i.file).parent_path().string()) + "/" + i.path));
+            } else {
+                // Third-party and POSIX headers the tool itself uses (the library's dependencies,
+                // OpenVDB, TBB, Embree, stay behind the public API).
+                CHECK(std::regex_match(i.path, std::regex("(CLI|nlohmann)/.*|unistd\\.h|signal\\.h")));
+            }
+        }
+    }
+}
+
+TEST_CASE("layout: CMakeLists.txt lists every header under include/tprobe, and only those", "[layout]") {
+    std::ifstream f(source_path("CMakeLists.txt"));
+    std::stringstream ss;
+    ss << f.rdbuf();
+    const std::string cmake = ss.str();
+    std::set<std::string> listed, on_disk;
+    const std::regex rx(R"(include/tprobe/[A-Za-z0-9_/]+\.(hpp|glsl))");
+    for (auto it = std::sregex_iterator(cmake.begin(), cmake.end(), rx); it != std::sregex_iterator(); ++it) listed.insert(it->str());
+    for (const auto& e : fs::recursive_directory_iterator(source_path("include/tprobe")))
+        if (e.is_regular_file()) on_disk.insert(fs::relative(e.path(), source_path("")).string());
+    REQUIRE(on_disk.size() > 20);
+    for (const std::string& h : on_disk) {
+        INFO(h << " is not listed in CMakeLists.txt (it would not be installed)");
+        CHECK(listed.count(h) == 1);
+    }
+    for (const std::string& h : listed) {
+        INFO(h << " is listed in CMakeLists.txt but does not exist");
+        CHECK(on_disk.count(h) == 1);
+    }
+}
