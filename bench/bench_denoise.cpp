@@ -65,7 +65,7 @@ int main(int argc, char** argv) {
             } catch (const std::exception&) {
             }
         }
-        std::printf("%8s | %10s %8s | %10s %8s | %10s %8s   (relRMSE, sMAPE)\n", "rays", "raw", "", "den.meas", "", "den.seed", "");
+        std::printf("%8s | %10s %8s | %10s %8s | %10s %8s   (relRMSE, sMAPE)\n", "rays", "raw", "", "den.meas", "", "den.t-only", "");
         std::vector<double> raw, den_m, den_s, noise_raw, noise_den, noise_raw_s, noise_den_s;
         for (std::uint32_t n : rays) {
             o.rays = n;
