@@ -76,6 +76,13 @@ int run_bake(const BakeCommand& c) {
         std::printf("probes     spacing %g: %llu candidate, %llu valid, %llu invalid, %llu relocated (dense grid over the bounds: %.0f)\n",
                     opt.spacing, (unsigned long long)p.candidates, (unsigned long long)p.valid,
                     (unsigned long long)p.invalid, (unsigned long long)p.relocated, p.dense_voxels);
+        if (p.levels > 1) {
+            std::printf("levels    ");
+            for (int l = 0; l < p.levels; ++l)
+                std::printf("%s %d: spacing %g, %llu probes (%llu valid)", l ? ";" : "", l, vol.spacing_at(l),
+                            (unsigned long long)p.level_candidates[size_t(l)], (unsigned long long)p.level_valid[size_t(l)]);
+            std::printf("\n");
+        }
         if (p.two_sided_solid_parts + p.two_sided_sheet_parts)
             std::printf("two-sided  %llu parts bound solids (wound as authored); %llu parts are sheets: %llu triangles face the scene, %llu are open on both sides, %llu kept as wound (nothing on either side)\n",
                         (unsigned long long)p.two_sided_solid_parts, (unsigned long long)p.two_sided_sheet_parts,

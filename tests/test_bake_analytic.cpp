@@ -28,7 +28,7 @@ ProbeVolume bake_scene(const Scene& s, std::uint32_t rays, std::uint32_t bounces
 }
 
 const ProbeRecord& probe_at(const ProbeVolume& v, int i, int j, int k) {
-    const long q = v.find(i, j, k);
+    const long q = v.find(0, i, j, k);
     REQUIRE(q >= 0);
     return v.probes[size_t(q)];
 }

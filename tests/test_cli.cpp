@@ -26,7 +26,7 @@ TEST_CASE("cli: bake the Cornell box, info lists it, vdb_print reads it, query a
     CHECK(b.output.find("valid") != std::string::npos);
     const auto info = run_cli("info " + vol);
     REQUIRE(info.status == 0);
-    CHECK(info.output.find("tprobe_format_version: 4") != std::string::npos);
+    CHECK(info.output.find("tprobe_format_version: 5") != std::string::npos);
     if (std::system("command -v vdb_print >/dev/null 2>&1") == 0) {
         FILE* p = popen(("vdb_print " + vol + " 2>&1").c_str(), "r");
         std::string out;
@@ -131,7 +131,7 @@ TEST_CASE("cli: errors name what is wrong and exit non-zero without output", "[c
     r = run_cli("query x.vdb --at 1,2");
     CHECK(r.status != 0);
     CHECK(run_cli("bake").status != 0);
-    CHECK(run_cli("--version").output.find("volume format 4") != std::string::npos);
+    CHECK(run_cli("--version").output.find("volume format 5") != std::string::npos);
 }
 
 TEST_CASE("cli: query far from any probe and bad bases are clear errors", "[cli][errors]") {

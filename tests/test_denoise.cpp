@@ -105,12 +105,12 @@ TEST_CASE("denoise: a step across an occluding wall survives exactly", "[denoise
     DenoiseOptions leaky;
     leaky.respect_visibility = false;
     const ProbeVolume blurred = denoise(v, leaky, st);
-    CHECK(blurred.probes[size_t(blurred.find(3, 4, 4))].t.Y > 1.01f);
+    CHECK(blurred.probes[size_t(blurred.find(0, 3, 4, 4))].t.Y > 1.01f);
 }
 
 TEST_CASE("denoise: invalid probes are filled from valid neighbours and stay invalid", "[denoise]") {
     ProbeVolume v = block(5, 4.0f, 0.1f);
-    const long c = v.find(2, 2, 2);
+    const long c = v.find(0, 2, 2, 2);
     v.probes[size_t(c)].valid = false;
     v.probes[size_t(c)].t = TVectorf{};
     v.probes[size_t(c)].visibility = 0;
@@ -122,7 +122,7 @@ TEST_CASE("denoise: invalid probes are filled from valid neighbours and stay inv
     CHECK(p.t.Y == Approx(4.0f).epsilon(1e-6));
     CHECK(st.filled == 1);
     // The invalid probe contributed nothing to its neighbours.
-    CHECK(out.probes[size_t(out.find(2, 2, 1))].t.Y == Approx(4.0f).epsilon(1e-6));
+    CHECK(out.probes[size_t(out.find(0, 2, 2, 1))].t.Y == Approx(4.0f).epsilon(1e-6));
 }
 
 TEST_CASE("denoise: bit-identical for 1 and 2 threads", "[denoise][determinism]") {
@@ -171,7 +171,7 @@ TEST_CASE("denoise: no leak through the shared wall of two-rooms, less noise els
             var += p.var_luma, ++n;
         }
         if (pos.x < 3.5) { // room A, away from the wall: error against the converged bake
-            const long c = converged.find(p.i, p.j, p.k);
+            const long c = converged.find(p.level, p.i, p.j, p.k);
             if (c < 0 || !converged.probes[size_t(c)].valid) continue;
             const double ref = converged.probes[size_t(c)].t.Y;
             err_raw += (p.t.Y - ref) * (p.t.Y - ref);

@@ -33,7 +33,7 @@ int check_plane(double s, double t) {
     BakeStats st;
     const ProbeVolume v = bake(sc, o, st);
     const Vec3d at{t, s, t};
-    const long q = v.find(std::int32_t(std::lround(t / s)), 1, std::int32_t(std::lround(t / s)));
+    const long q = v.find(0, std::int32_t(std::lround(t / s)), 1, std::int32_t(std::lround(t / s)));
     REQUIRE(q >= 0);
     const ProbeRecord& p = v.probes[size_t(q)];
     REQUIRE(p.valid);
@@ -70,7 +70,7 @@ TEST_CASE("extremes: a sun of 1e5 W m^-2 over a plane", "[extremes]") {
     BakeStats st;
     const ProbeVolume v = bake(sc, resolve_options(sc, BakeOptions{}), st);
     REQUIRE(st.rejected_samples == 0);
-    const long q = v.find(0, 1, 0);
+    const long q = v.find(0, 0, 1, 0);
     REQUIRE(q >= 0);
     // Exact: facing the sun E0 (a 0.27 degree disc: cos = 1 - 1e-5); facing the plane, its radiance
     // 0.5 E0 / pi over the lower hemisphere gives 0.5 E0. SH L1 linear has its known error on the

@@ -64,7 +64,7 @@ TEST_CASE("glsl: PNanoVDB (as C) reads the same probes and payload as the C++ ru
         const pnanovdb_address_t va = pnanovdb_readaccessor_get_value_address(PNANOVDB_GRID_TYPE_UINT32, buf, &acc, &ijk);
         const std::uint32_t idx = pnanovdb_read_uint32(buf, va);
         REQUIRE(idx == cacc.getValue(nanovdb::Coord(p.i, p.j, p.k)));
-        if (!idx) continue;
+        if (!idx || idx == rt::kPlacedInvalid) continue; // no probe, or placed without a record
         ++found;
         // Y of the record, read as the shader does (half word select), against the stored value.
         const std::uint32_t stride = pnanovdb_read_uint32(buf, pnanovdb_address_offset(pl, 32u));

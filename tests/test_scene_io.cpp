@@ -141,7 +141,7 @@ TEST_CASE("environment map: plane under a bright upper hemisphere, importance sa
     o = resolve_options(s, o);
     BakeStats st;
     const ProbeVolume v = bake(s, o, st);
-    const long pi = v.find(0, 1, 0);
+    const long pi = v.find(0, 0, 1, 0);
     REQUIRE(pi >= 0);
     const ProbeRecord& p = v.probes[size_t(pi)];
     // 4 standard errors of the decoded value (luma noise on Y/4, directional noise on v.N) + 1%.

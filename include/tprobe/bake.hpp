@@ -35,7 +35,9 @@ struct BakeOptions {
 
 // How placement went (src/bake/probe_grid.cpp).
 struct PlacementStats {
-    std::uint64_t candidates = 0, valid = 0, invalid = 0, relocated = 0;
+    std::uint64_t candidates = 0, valid = 0, invalid = 0, relocated = 0; // over all levels
+    int levels = 1;
+    std::vector<std::uint64_t> level_candidates, level_valid; // per level, finest first
     double dense_voxels = 0; // what a dense grid over the same bounds would hold
     double estimated_candidates = 0;
     // How placement read two-sided surfaces (probe_grid.cpp, orient_two_sided): parts that bound

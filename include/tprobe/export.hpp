@@ -9,6 +9,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 namespace tprobe {
 
@@ -20,6 +21,8 @@ struct ExportOptions {
 struct ExportStats {
     std::uint64_t probes = 0, bytes = 0, payload_bytes = 0;
     float exposure = 1.0f;
+    // Per level, finest first: records, and bytes (its index grid plus its records).
+    std::vector<std::uint64_t> level_probes, level_bytes;
 };
 
 // Builds the file in memory (exposed for tests and the fuzzer's starting corpus).

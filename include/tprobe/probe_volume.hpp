@@ -1,5 +1,7 @@
-// tprobe: a baked probe volume in memory: sparse probes on a grid of spacing h (probe (i,j,k)
-// nominally at world (i h, j h, k h)), each with its payload from the same rays.
+// tprobe: a baked probe volume in memory: sparse probes on nested grids (levels). Level 0 has the
+// scene's spacing h and sits near surfaces; level L has spacing h r^L (r = level_ratio) and covers
+// the probe bounds where the finer levels cannot answer (probe_grid.hpp). Probe (L,i,j,k) sits
+// nominally at world (i,j,k) h r^L; each carries its payload from the same rays.
 #pragma once
 
 #include "core/sampling.hpp"
@@ -8,6 +10,7 @@
 #include "core/vec3.hpp"
 #include "core/visibility.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -34,8 +37,11 @@ struct NeighbourOffsets {
     }
 };
 
+constexpr int kMaxLevels = 8;
+
 struct ProbeRecord {
     std::int32_t i = 0, j = 0, k = 0;
+    std::uint8_t level = 0;
     Vec3f offset{};          // virtual offset from the nominal position (world units), a multiple of h/4096
     bool valid = false;
     bool relocated = false;
@@ -69,13 +75,17 @@ inline Vec3f snap_offset(const Vec3f& offset, float h) {
     return {float(c[0]) * u, float(c[1]) * u, float(c[2]) * u};
 }
 
-// A probe's random-stream key: a hash of its grid coordinate (seeded further by the bake seed).
-inline std::uint64_t probe_key(std::int32_t i, std::int32_t j, std::int32_t k) {
-    return hash_combine(hash_combine(mix64(std::uint64_t(std::uint32_t(i))), std::uint64_t(std::uint32_t(j))),
-                        std::uint64_t(std::uint32_t(k)));
+// A probe's random-stream key: a hash of its level and grid coordinate (seeded further by the bake
+// seed). Level 0 hashes the coordinate alone.
+inline std::uint64_t probe_key(std::int32_t i, std::int32_t j, std::int32_t k, int level = 0) {
+    const std::uint64_t key = hash_combine(hash_combine(mix64(std::uint64_t(std::uint32_t(i))), std::uint64_t(std::uint32_t(j))),
+                                           std::uint64_t(std::uint32_t(k)));
+    return level == 0 ? key : hash_combine(key, 0x6c6576656c000000ull + std::uint64_t(level));
 }
+inline std::uint64_t probe_key(const ProbeRecord& p) { return probe_key(p.i, p.j, p.k, p.level); }
 
-// Order of probes: by 8^3 leaf block, then by coordinate, matching OpenVDB's leaf traversal.
+// Order of probes within a level: by 8^3 leaf block, then by coordinate, matching OpenVDB's leaf
+// traversal. Levels follow each other, finest first.
 inline bool probe_less(std::int32_t ai, std::int32_t aj, std::int32_t ak, std::int32_t bi, std::int32_t bj, std::int32_t bk) {
     const std::int32_t la[3] = {ai >> 3, aj >> 3, ak >> 3}, lb[3] = {bi >> 3, bj >> 3, bk >> 3};
     for (int c = 0; c < 3; ++c)
@@ -86,16 +96,32 @@ inline bool probe_less(std::int32_t ai, std::int32_t aj, std::int32_t ak, std::i
 }
 
 struct ProbeVolume {
-    double spacing = 1.0;
-    std::vector<ProbeRecord> probes; // sorted by probe_less
+    double spacing = 1.0;            // level 0's
+    int level_ratio = 3;             // spacing ratio between consecutive levels
+    int levels = 1;                  // level count, 1..kMaxLevels
+    std::vector<ProbeRecord> probes; // by level, then probe_less
     std::map<std::string, std::string> meta; // settings, scene hash, counts (written as metadata)
     float exposure = 1.0f;
 
-    Vec3d nominal_position(const ProbeRecord& p) const { return Vec3d{double(p.i), double(p.j), double(p.k)} * spacing; }
+    double spacing_at(int level) const {
+        double h = spacing;
+        for (int l = 0; l < level; ++l) h *= level_ratio;
+        return h;
+    }
+    double spacing_of(const ProbeRecord& p) const { return spacing_at(p.level); }
+    Vec3d nominal_position(const ProbeRecord& p) const { return Vec3d{double(p.i), double(p.j), double(p.k)} * spacing_of(p); }
     Vec3d position(const ProbeRecord& p) const { return nominal_position(p) + Vec3d(p.offset); }
-    // Index of the probe at (i,j,k), or -1. Binary search: no per-probe index memory.
-    long find(std::int32_t i, std::int32_t j, std::int32_t k) const;
+    // Index of the probe at (i,j,k) of `level`, or -1. Binary search: no per-probe index memory.
+    long find(int level, std::int32_t i, std::int32_t j, std::int32_t k) const;
+    // [begin, end) of a level's probes (valid after sort()).
+    std::size_t level_begin(int level) const { return level_start_[std::size_t(std::min(level, levels))]; }
+    std::size_t level_end(int level) const { return level_start_[std::size_t(std::min(level + 1, levels))]; }
+    std::size_t level_size(int level) const { return level_end(level) - level_begin(level); }
+    // Sorts the probes and indexes the levels; call after changing `probes` or `levels`.
     void sort();
+
+  private:
+    std::array<std::size_t, kMaxLevels + 1> level_start_{};
 };
 
 } // namespace tprobe

@@ -28,7 +28,8 @@ struct Blend {
     Vec3f zh3_zonal{};
     float weight = 0; // sum of the normalised weights used (1 up to rounding)
     int probes = 0;
-    bool hidden = false, fallback = false; // LookupWeights' flags
+    bool hidden = false, fallback = false; // LookupWeights' flags, over the levels blended
+    unsigned levels = 0;                   // bit L: level L took part
 };
 // Runtime defaults (LookupOptions{}) for surface lookups as a renderer makes them; in_air_lookup()
 // for points in the air (compare's probe centres and midpoints): no normal bias, no backface

@@ -248,6 +248,10 @@ void write_metadata(ProbeVolume& vol, const Scene& scene, const BakeOptions& opt
     m["probes_valid"] = std::to_string(stats.placement.valid);
     m["probes_invalid"] = std::to_string(stats.placement.invalid);
     m["probes_relocated"] = std::to_string(stats.placement.relocated);
+    std::string per_level;
+    for (size_t l = 0; l < stats.placement.level_candidates.size(); ++l)
+        per_level += (l ? " " : "") + std::to_string(stats.placement.level_candidates[l]);
+    m["probes_per_level"] = per_level;
 }
 } // namespace
 
@@ -272,7 +276,10 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& requested, BakeStats& st
     stats.rss_scene = current_rss_bytes();
     ProbeVolume vol;
     vol.spacing = opt.spacing;
+    vol.level_ratio = scene.probes.level_ratio;
     vol.probes = place_probes(scene, tracer, opt.spacing, opt.seed, opt.max_probes, stats.placement);
+    vol.levels = stats.placement.levels;
+    vol.sort();
     // Placement's temporary OpenVDB grids are freed; hand their pages back so RSS tracks probes.
     release_free_memory();
     compute_visibility(vol, tracer);
@@ -313,7 +320,7 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& requested, BakeStats& st
             if (finished_flag[n].load(std::memory_order_relaxed)) continue; // restored from a checkpoint
             if (cancelled()) break;
             if (p.valid) {
-                const auto res = estimator.estimate(Vec3f(vol.position(p)), hash_combine(opt.seed, probe_key(p.i, p.j, p.k)));
+                const auto res = estimator.estimate(Vec3f(vol.position(p)), hash_combine(opt.seed, probe_key(p)));
                 store(p, res);
                 rejected += res.rejected;
             }

@@ -48,14 +48,14 @@ ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseSta
     // A step is open when its segment was free at bake time (the visibility bits) and each probe
     // sees the other by the lookups' rule (visibility.hpp), so no light crosses where lookups stop it.
     std::vector<std::uint32_t> open_step(n, 0);
-    const float hs = float(in.spacing);
     auto position = [&](const ProbeRecord& p) {
+        const float hs = level_spacing(float(in.spacing), in.level_ratio, p.level); // neighbours share a level
         std::int16_t off[3];
         offset_code(p.offset, hs, off);
         return probe_position(p.i, p.j, p.k, off, hs);
     };
     auto sees = [&](const ProbeRecord& from, const ProbeRecord& to) {
-        const Vec3f d = (position(to) - position(from)) / hs;
+        const Vec3f d = (position(to) - position(from)) / level_spacing(float(in.spacing), in.level_ratio, from.level);
         const LookupOptions lo;
         return visibility_weight(from.free.data(), d.x, d.y, d.z, lo.visibility_start, lo.visibility_end) >= 0.5f;
     };
@@ -63,7 +63,7 @@ ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseSta
         for (size_t i = r.begin(); i != r.end(); ++i) {
             const ProbeRecord& p = in.probes[i];
             for (int b = 0; b < 26; ++b) {
-                const long q = in.find(p.i + nb.d[b][0], p.j + nb.d[b][1], p.k + nb.d[b][2]);
+                const long q = in.find(p.level, p.i + nb.d[b][0], p.j + nb.d[b][1], p.k + nb.d[b][2]);
                 next[i * 26 + size_t(b)] = std::int32_t(q);
                 if (q >= 0 && (p.visibility >> b & 1u) && p.valid && in.probes[size_t(q)].valid && sees(p, in.probes[size_t(q)]) &&
                     sees(in.probes[size_t(q)], p))

@@ -5,9 +5,11 @@
 
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/MeshToVolume.h>
+#include <openvdb/tools/Morphology.h>
 #include <tbb/parallel_for.h>
 
 #include <cmath>
+#include <memory>
 
 namespace tprobe {
 
@@ -214,29 +216,11 @@ double polygon_area(const std::vector<Vec3d>& poly) {
     return 0.5 * length(n);
 }
 
-} // namespace
-
-double choose_spacing(const Scene& scene) {
-    if (scene.probes.spacing > 0) return scene.probes.spacing;
-    Vec3d lo, hi;
-    if (!scene.probes.auto_bounds) lo = scene.probes.bounds_min, hi = scene.probes.bounds_max;
-    else scene.bounds(lo, hi);
-    const double diag = length(hi - lo);
-    if (!(diag > 0)) throw Error(scene.path + ": probes.spacing: cannot choose a spacing automatically for an empty or flat scene; set probes.spacing");
-    return diag / 16;
-}
-
-std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double h, std::uint64_t seed,
-                                      std::uint64_t max_probes, PlacementStats& stats) {
+// Level 0's candidates: the grid points within band * h of a surface (a dense grid over the bounds
+// when there is no geometry), sorted.
+std::vector<ProbeRecord> band_candidates(const Scene& scene, double h, const Vec3d& lo, const Vec3d& hi, std::uint64_t max_probes,
+                                         PlacementStats& stats) {
     const ProbeSettings& ps = scene.probes;
-    Vec3d lo, hi;
-    if (ps.auto_bounds) {
-        if (scene.triangle_count() == 0)
-            throw Error(scene.path + ": probes.bounds: the scene has no geometry, so give explicit probe bounds");
-        scene.bounds(lo, hi);
-    } else {
-        lo = ps.bounds_min, hi = ps.bounds_max;
-    }
     const Vec3d ext = (hi - lo) / h;
     stats.dense_voxels = (std::floor(ext.x) + 1) * (std::floor(ext.y) + 1) * (std::floor(ext.z) + 1);
 
@@ -303,23 +287,35 @@ std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, 
     tmp.spacing = h;
     tmp.probes = std::move(probes);
     tmp.sort();
-    probes = std::move(tmp.probes);
-    stats.candidates = probes.size();
+    return std::move(tmp.probes);
+}
 
-    const std::vector<std::int8_t> facing = orient_two_sided(scene, tracer, stats);
-    bool any_two_sided = false; // else no candidate can lie on a two-sided sheet: skip the axis rays
-    for (const Material& m : scene.materials) any_two_sided = any_two_sided || m.two_sided;
+struct PlacementContext {
+    const Scene& scene;
+    const Tracer& tracer;
+    std::vector<std::int8_t> facing; // orient_two_sided
+    bool any_two_sided = false;      // else no candidate can lie on a two-sided sheet: skip the axis rays
+    std::uint64_t seed = 0;
+};
+
+// Validity, virtual offsets and clearance for probes [begin, end) of one level (spacing h).
+void test_candidates(const PlacementContext& ctx, std::vector<ProbeRecord>& probes, size_t begin, size_t end, double h) {
     // Validity and virtual offsets, in parallel; each probe's rays depend only on its key.
+    const Scene& scene = ctx.scene;
+    const Tracer& tracer = ctx.tracer;
+    const std::vector<std::int8_t>& facing = ctx.facing;
+    const bool any_two_sided = ctx.any_two_sided;
+    const ProbeSettings& ps = scene.probes;
     const float max_off = float(ps.max_offset * h), clearance = float(ps.min_clearance * h);
     // Within this of a surface a candidate is on it: far below any spacing, above float rounding.
     Vec3d blo, bhi;
     scene.bounds(blo, bhi);
     const float touch = float(std::max(1e-4 * h, (std::max(length(blo), length(bhi)) + h) * 0x1p-20));
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, probes.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+    tbb::parallel_for(tbb::blocked_range<size_t>(begin, end, 64), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t n = r.begin(); n != r.end(); ++n) {
             ProbeRecord& p = probes[n];
             const Vec3f nominal(Vec3d{double(p.i), double(p.j), double(p.k)} * h);
-            Rng rng(hash_combine(seed, probe_key(p.i, p.j, p.k)), 0x706c616365ull);
+            Rng rng(hash_combine(ctx.seed, probe_key(p)), 0x706c616365ull);
             const Rotation R = random_rotation(rng);
             if (scene.triangle_count() == 0) {
                 p.valid = true;
@@ -357,10 +353,206 @@ std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, 
             p.offset = snap_offset(pos - nominal, float(h)); // the offset lookups read (int16 units of h/4096)
         }
     });
+}
+
+
+// --- Coarser levels ------------------------------------------------------------------------------
+// A lookup blends level L with weight alpha_L times what the finer levels leave, where alpha_L is
+// the trilinear weight of the placed corners of the point's level-L cell (visibility.hpp,
+// level_blend). So level L needs no help in a cell whose 8 corners are placed. Cells are named by
+// their lowest corner; a level-L cell holds r^3 cells of level L - 1.
+
+using CellMask = openvdb::MaskGrid;
+
+std::int32_t floor_div(std::int32_t a, std::int32_t r) { return a >= 0 ? a / r : -((-a + r - 1) / r); }
+
+// Placed probes of a level as a grid: active where placed, the value says valid.
+openvdb::BoolGrid::Ptr presence_grid(const std::vector<ProbeRecord>& probes, size_t begin, size_t end) {
+    auto g = openvdb::BoolGrid::create(false);
+    auto acc = g->getAccessor();
+    for (size_t n = begin; n < end; ++n) acc.setValueOn(openvdb::Coord(probes[n].i, probes[n].j, probes[n].k), probes[n].valid);
+    return g;
+}
+
+// Whether every sub-cell of `cell` (a cell of the next coarser level) that overlaps the bounds
+// cells [first, last] of the finer level is in `finer`. Sub-cells outside the bounds need nothing.
+bool all_subcells(const CellMask::ConstAccessor& finer, const openvdb::Coord& cell, int r, const openvdb::CoordBBox& bounds) {
+    const openvdb::Coord base(cell.x() * r, cell.y() * r, cell.z() * r);
+    for (int z = 0; z < r; ++z)
+        for (int y = 0; y < r; ++y)
+            for (int x = 0; x < r; ++x) {
+                const openvdb::Coord c = base.offsetBy(x, y, z);
+                if (bounds.isInside(c) && !finer.isValueOn(c)) return false;
+            }
+    return true;
+}
+
+// The cells of a level that need no coarser level: all 8 corners placed; or every placed corner
+// invalid (the cell lies inside geometry, where no lookup belongs); or all of its sub-cells are
+// such cells of the finer levels (`finer`, null for level 0).
+CellMask::Ptr satisfied_cells(const openvdb::BoolGrid& present, const CellMask* finer, int r, const openvdb::CoordBBox& finer_bounds) {
+    auto candidates = CellMask::create();
+    {
+        auto acc = candidates->getAccessor();
+        for (auto it = present.cbeginValueOn(); it; ++it)
+            for (int c = 0; c < 8; ++c) acc.setValueOn(it.getCoord().offsetBy(-(c & 1), -((c >> 1) & 1), -((c >> 2) & 1)));
+        if (finer)
+            for (auto it = finer->cbeginValueOn(); it; ++it) {
+                const openvdb::Coord f = it.getCoord();
+                acc.setValueOn(openvdb::Coord(floor_div(f.x(), r), floor_div(f.y(), r), floor_div(f.z(), r)));
+            }
+    }
+    auto out = CellMask::create();
+    auto acc = out->getAccessor();
+    const auto pa = present.getConstAccessor();
+    const auto fa = finer ? std::make_unique<CellMask::ConstAccessor>(finer->getConstAccessor()) : nullptr;
+    for (auto it = candidates->cbeginValueOn(); it; ++it) {
+        const openvdb::Coord cell = it.getCoord();
+        int placed = 0, valid = 0;
+        for (int c = 0; c < 8; ++c) {
+            const openvdb::Coord v = cell.offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1);
+            bool value = false;
+            if (pa.probeValue(v, value)) ++placed, valid += value;
+        }
+        if (placed == 8 || (placed > 0 && valid == 0) || (fa && all_subcells(*fa, cell, r, finer_bounds))) acc.setValueOn(cell);
+    }
+    return out;
+}
+
+// Cells of spacing hk that overlap the probe bounds [lo, hi], per axis [first, last].
+void bound_cells(const Vec3d& lo, const Vec3d& hi, double hk, openvdb::Coord& first, openvdb::Coord& last) {
+    first = openvdb::Coord(std::int32_t(std::floor(lo.x / hk)), std::int32_t(std::floor(lo.y / hk)), std::int32_t(std::floor(lo.z / hk)));
+    last = openvdb::Coord(std::int32_t(std::floor(hi.x / hk)), std::int32_t(std::floor(hi.y / hk)), std::int32_t(std::floor(hi.z / hk)));
+}
+
+openvdb::CoordBBox bound_box(const Vec3d& lo, const Vec3d& hi, double hk) {
+    openvdb::Coord a, b;
+    bound_cells(lo, hi, hk, a, b);
+    return openvdb::CoordBBox(a, b);
+}
+
+double fill_corners(const Vec3d& lo, const Vec3d& hi, double hk) {
+    openvdb::Coord a, b;
+    bound_cells(lo, hi, hk, a, b);
+    return double(b.x() - a.x() + 2) * double(b.y() - a.y() + 2) * double(b.z() - a.z() + 2);
+}
+
+// Level `level`'s candidates: the corners of its cells (spacing hk) that overlap the bounds and
+// hold a sub-cell in the bounds that the finer levels do not satisfy. Below the top level only the
+// cells around the finer level's probes are considered; the top level considers every cell of the
+// bounds, so every point of the bounds gets an answer.
+std::vector<ProbeRecord> coarse_candidates(int level, bool top, double hk, int r, const openvdb::BoolGrid& finer_present,
+                                           const CellMask& finer_satisfied, const Vec3d& lo, const Vec3d& hi) {
+    const openvdb::CoordBBox finer_bounds = bound_box(lo, hi, hk / r);
+    openvdb::Coord first, last;
+    bound_cells(lo, hi, hk, first, last);
+    auto cells = CellMask::create();
+    if (top) {
+        cells->denseFill(openvdb::CoordBBox(first, last), true, true);
+    } else {
+        // The cells holding a finer cell with a placed corner: all that the finer level's fade
+        // can reach. Farther out, the next level takes over.
+        auto acc = cells->getAccessor();
+        for (auto it = finer_present.cbeginValueOn(); it; ++it)
+            for (int c = 0; c < 8; ++c) {
+                const openvdb::Coord v = it.getCoord().offsetBy(-(c & 1), -((c >> 1) & 1), -((c >> 2) & 1));
+                acc.setValueOn(openvdb::Coord(floor_div(v.x(), r), floor_div(v.y(), r), floor_div(v.z(), r)));
+            }
+        cells->clip(openvdb::CoordBBox(first, last));
+    }
+    auto corners = CellMask::create();
+    {
+        auto acc = corners->getAccessor();
+        const auto fa = finer_satisfied.getConstAccessor();
+        for (auto it = cells->cbeginValueOn(); it; ++it)
+            if (!all_subcells(fa, it.getCoord(), r, finer_bounds))
+                for (int c = 0; c < 8; ++c) acc.setValueOn(it.getCoord().offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1));
+    }
+    std::vector<ProbeRecord> probes;
+    probes.reserve(size_t(corners->activeVoxelCount()));
+    for (auto it = corners->cbeginValueOn(); it; ++it) {
+        ProbeRecord p;
+        p.i = it.getCoord().x(), p.j = it.getCoord().y(), p.k = it.getCoord().z();
+        p.level = std::uint8_t(level);
+        probes.push_back(p);
+    }
+    return probes;
+}
+
+} // namespace
+
+int choose_levels(const Scene& scene, std::uint64_t level0_candidates, const Vec3d& lo, const Vec3d& hi, double h) {
+    const ProbeSettings& ps = scene.probes;
+    if (ps.levels > 0) return ps.levels;
+    // Enough levels that filling the whole bounds at the coarsest spacing costs at most 2% of
+    // level 0 (or 64 probes): the top level is the only one that fills.
+    const double budget = std::max(64.0, double(level0_candidates) / 50.0);
+    double hk = h;
+    for (int levels = 2; levels <= kMaxLevels; ++levels) {
+        hk *= ps.level_ratio;
+        if (fill_corners(lo, hi, hk) <= budget) return levels;
+    }
+    return kMaxLevels;
+}
+double choose_spacing(const Scene& scene) {
+    if (scene.probes.spacing > 0) return scene.probes.spacing;
+    Vec3d lo, hi;
+    if (!scene.probes.auto_bounds) lo = scene.probes.bounds_min, hi = scene.probes.bounds_max;
+    else scene.bounds(lo, hi);
+    const double diag = length(hi - lo);
+    if (!(diag > 0)) throw Error(scene.path + ": probes.spacing: cannot choose a spacing automatically for an empty or flat scene; set probes.spacing");
+    return diag / 16;
+}
+
+std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double h, std::uint64_t seed,
+                                      std::uint64_t max_probes, PlacementStats& stats) {
+    const ProbeSettings& ps = scene.probes;
+    Vec3d lo, hi;
+    if (ps.auto_bounds) {
+        if (scene.triangle_count() == 0)
+            throw Error(scene.path + ": probes.bounds: the scene has no geometry, so give explicit probe bounds");
+        scene.bounds(lo, hi);
+    } else {
+        lo = ps.bounds_min, hi = ps.bounds_max;
+    }
+    std::vector<ProbeRecord> probes = band_candidates(scene, h, lo, hi, max_probes, stats);
+    PlacementContext ctx{scene, tracer, orient_two_sided(scene, tracer, stats), false, seed};
+    for (const Material& m : scene.materials) ctx.any_two_sided = ctx.any_two_sided || m.two_sided;
+    test_candidates(ctx, probes, 0, probes.size(), h);
+    stats.level_candidates.assign(1, probes.size());
+
+    const int levels = choose_levels(scene, probes.size(), lo, hi, h), r = ps.level_ratio;
+    openvdb::initialize();
+    auto present = presence_grid(probes, 0, probes.size());
+    auto satisfied = satisfied_cells(*present, nullptr, r, openvdb::CoordBBox());
+    double hk = h;
+    for (int level = 1; level < levels; ++level) {
+        hk *= r;
+        const bool top = level == levels - 1;
+        if (top && double(probes.size()) + fill_corners(lo, hi, hk) > double(max_probes) * 1.5)
+            throw Error(scene.path + ": probes.levels: the top level (spacing " + std::to_string(hk) + ") would fill the bounds with up to " +
+                        std::to_string(std::uint64_t(fill_corners(lo, hi, hk))) + " probes, over the limit of " + std::to_string(max_probes) +
+                        "; use more levels (or \"auto\") or a larger level_ratio");
+        std::vector<ProbeRecord> next = coarse_candidates(level, top, hk, r, *present, *satisfied, lo, hi);
+        if (probes.size() + next.size() > max_probes)
+            throw Error(scene.path + ": probes: " + std::to_string(probes.size() + next.size()) + " probes over levels 0-" + std::to_string(level) +
+                        " exceed the limit of " + std::to_string(max_probes) + "; increase probes.spacing or probes.level_ratio");
+        const size_t begin = probes.size();
+        stats.level_candidates.push_back(next.size());
+        probes.insert(probes.end(), next.begin(), next.end());
+        test_candidates(ctx, probes, begin, probes.size(), hk);
+        present = presence_grid(probes, begin, probes.size());
+        satisfied = satisfied_cells(*present, satisfied.get(), r, bound_box(lo, hi, hk / r));
+    }
+    while (stats.level_candidates.size() > 1 && stats.level_candidates.back() == 0) stats.level_candidates.pop_back();
+    stats.levels = int(stats.level_candidates.size());
+    stats.level_valid.assign(size_t(stats.levels), 0);
+    stats.candidates = probes.size();
     for (const ProbeRecord& p : probes) {
         stats.valid += p.valid;
         stats.invalid += !p.valid;
         stats.relocated += p.relocated;
+        stats.level_valid[p.level] += p.valid;
     }
     return probes;
 }
@@ -374,21 +566,22 @@ void compute_visibility(ProbeVolume& vol, const Tracer& tracer) {
             p.free = no_occluder();
             if (!p.valid) continue;
             const Vec3f a(vol.position(p));
+            const float h = level_spacing(float(vol.spacing), vol.level_ratio, p.level);
             // The first surface along each neighbour direction, as a plane, for lookups (visibility.hpp).
             PlaneCode planes[kFreeDirections];
             for (int b = 0; b < kFreeDirections; ++b) {
                 const Vec3f o{float(nb.d[b][0]), float(nb.d[b][1]), float(nb.d[b][2])};
-                const float reach = length(o) * float(vol.spacing);
+                const float reach = length(o) * h;
                 const Vec3f dir = o / length(o);
                 const Hit hit = tracer.intersect(a, dir, 0.0f, kFreeRange * reach);
                 if (!hit.hit) continue; // stays kFreeNoHit
                 const Vec3f away = dot(hit.ng, dir) < 0 ? -hit.ng : hit.ng; // the side beyond the surface
-                planes[b] = plane_code(dir * (hit.t / float(vol.spacing)), away);
+                planes[b] = plane_code(dir * (hit.t / h), away);
             }
-            p.free = encode_visibility(planes, lookup_reach(length(p.offset) / float(vol.spacing)));
+            p.free = encode_visibility(planes, lookup_reach(length(p.offset) / h));
             // The segments to the neighbours' final positions, for the denoiser and compare.
             for (int b = 0; b < 26; ++b) {
-                const long q = vol.find(p.i + nb.d[b][0], p.j + nb.d[b][1], p.k + nb.d[b][2]);
+                const long q = vol.find(p.level, p.i + nb.d[b][0], p.j + nb.d[b][1], p.k + nb.d[b][2]);
                 if (q < 0 || !vol.probes[size_t(q)].valid) continue;
                 const Vec3f to = Vec3f(vol.position(vol.probes[size_t(q)])) - a;
                 const float len = length(to);

@@ -26,7 +26,15 @@ namespace tprobe {
 // Spacing to use: the scene's, else the scene's diagonal / 16.
 double choose_spacing(const Scene& scene);
 
-// Returns the probes (payload empty), sorted. Throws tprobe::Error before allocating when the
+// Levels to place: probes.levels, or for "auto" enough that filling the bounds [lo, hi] at the
+// coarsest spacing costs at most 2% of level 0's candidates (or 64 probes).
+int choose_levels(const Scene& scene, std::uint64_t level0_candidates, const Vec3d& lo, const Vec3d& hi, double h);
+
+// Level 0: the grid points within probes.band spacings of a surface. Each coarser level (spacing
+// times probes.level_ratio) covers the cells of the bounds that the finer levels cannot answer
+// alone, within one of its cells of the finer level's probes; the top level covers the rest of the
+// bounds. Every candidate then gets the validity test and virtual offset at its level's spacing.
+// Returns the probes (payload empty), by level; stats.levels counts the levels that hold probes. Throws tprobe::Error before allocating when the
 // estimated probe count exceeds max_probes, naming the estimate and the largest spacing that fits.
 std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double spacing,
                                       std::uint64_t seed, std::uint64_t max_probes, PlacementStats& stats);

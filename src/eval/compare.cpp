@@ -15,7 +15,7 @@ std::vector<EvalPoint> make_eval_points(const Scene& scene, const ProbeVolume& v
     static const NeighbourOffsets nb;
     std::vector<size_t> valid;
     for (size_t i = 0; i < vol.probes.size(); ++i)
-        if (vol.probes[i].valid && vol.probes[i].samples > 0) valid.push_back(i);
+        if (vol.probes[i].level == 0 && vol.probes[i].valid && vol.probes[i].samples > 0) valid.push_back(i); // near surfaces
     if (valid.empty()) throw Error("compare: the volume has no valid probes");
     const size_t want_centres = s.centres_only ? s.points : std::max<size_t>(1, s.points / 2), want_between = s.points - want_centres;
     std::vector<EvalPoint> pts;
@@ -31,7 +31,7 @@ std::vector<EvalPoint> make_eval_points(const Scene& scene, const ProbeVolume& v
         for (int b : {NeighbourOffsets::index_of(1, 0, 0), NeighbourOffsets::index_of(0, 1, 0), NeighbourOffsets::index_of(0, 0, 1),
                       NeighbourOffsets::index_of(-1, 0, 0), NeighbourOffsets::index_of(0, -1, 0), NeighbourOffsets::index_of(0, 0, -1)}) {
             if (!(p.visibility & (1u << b))) continue;
-            const long q = vol.find(p.i + nb.d[b][0], p.j + nb.d[b][1], p.k + nb.d[b][2]);
+            const long q = vol.find(p.level, p.i + nb.d[b][0], p.j + nb.d[b][1], p.k + nb.d[b][2]);
             if (q < 0) continue;
             positions.push_back({(vol.position(p) + vol.position(vol.probes[size_t(q)])) * 0.5, false});
             ++between;

@@ -54,14 +54,13 @@ LookupOptions in_air_lookup() {
     return o;
 }
 
-Blend blend_at(const ProbeVolume& vol, const Vec3d& p_in, const Vec3d& n_in, const LookupOptions& o) {
-    if (!isfinite(p_in)) throw Error("query: the point is not finite");
-    if (!(length(n_in) > 0) || !isfinite(n_in)) throw Error("query: the normal must be a finite, non-zero vector");
-    // In float, operation for operation as runtime.hpp's Volume::sample: the same point, normal and
-    // options give the same weights (tested).
-    const float h = float(vol.spacing);
-    const Vec3f n(normalize(n_in));
-    const Vec3f surface(p_in);
+namespace {
+
+// One level's part of a lookup (runtime.hpp's Volume::sample_level, operation for operation): its
+// presence at the point (level_presence) and its normalised weights; presence 0 when it has no
+// placed corner there or no valid probe to blend.
+float lookup_level(const ProbeVolume& vol, int level, const Vec3f& surface, const Vec3f& n, const LookupOptions& o, LookupWeights& lw) {
+    const float h = level_spacing(float(vol.spacing), vol.level_ratio, level);
     const Vec3f p = surface + n * (o.normal_bias * h);
     const Vec3f g = p / h;
     const float fx = std::floor(g.x), fy = std::floor(g.y), fz = std::floor(g.z);
@@ -69,11 +68,18 @@ Blend blend_at(const ProbeVolume& vol, const Vec3d& p_in, const Vec3d& n_in, con
         throw Error("query: the point is outside the volume's index range");
     const std::int32_t base[3] = {std::int32_t(fx), std::int32_t(fy), std::int32_t(fz)};
     const float tx = g.x - fx, ty = g.y - fy, tz = g.z - fz;
+    long record[8];
+    unsigned placed = 0;
+    for (int c = 0; c < 8; ++c) {
+        record[c] = vol.find(level, base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1));
+        if (record[c] >= 0) placed |= 1u << c;
+    }
+    const float presence = level_presence(tx, ty, tz, placed);
+    if (!(presence > 0)) return 0;
     float wc[8];
     std::uint8_t cut;
     corner_weights(base, h, p, surface, n, tx, ty, tz, o, wc, cut);
-    auto view = [&](std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) {
-        const long q = vol.find(i, j, k);
+    auto view_of = [&](long q, std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) {
         if (q < 0) return false;
         const ProbeRecord& r = vol.probes[size_t(q)];
         if (!r.valid || r.samples == 0) return false; // what export leaves out
@@ -85,29 +91,61 @@ Blend blend_at(const ProbeVolume& vol, const Vec3d& p_in, const Vec3d& n_in, con
         v.clear = 0; // the shortcut only skips work: the weight is the same without it
         return true;
     };
+    auto find = [&](std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) { return view_of(vol.find(level, i, j, k), i, j, k, v); };
     ProbeView views[8];
     bool present[8];
     for (int c = 0; c < 8; ++c)
-        present[c] = wc[c] > 0 && view(base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), views[c]);
-    LookupWeights lw;
-    if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, views, present, cut, o, view, lw)) {
+        present[c] = wc[c] > 0 && view_of(record[c], base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), views[c]);
+    if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, views, present, cut, o, find, lw)) return 0;
+    return presence;
+}
+
+} // namespace
+
+Blend blend_at(const ProbeVolume& vol, const Vec3d& p_in, const Vec3d& n_in, const LookupOptions& o) {
+    if (!isfinite(p_in)) throw Error("query: the point is not finite");
+    if (!(length(n_in) > 0) || !isfinite(n_in)) throw Error("query: the normal must be a finite, non-zero vector");
+    // In float, operation for operation as runtime.hpp's Volume::sample: the same point, normal and
+    // options give the same weights (tested).
+    const Vec3f n(normalize(n_in));
+    const Vec3f surface(p_in);
+    Blend b;
+    float remaining = 1.0f;
+    for (int level = 0; level < vol.levels && remaining > 0; ++level) {
+        LookupWeights lw;
+        const float presence = lookup_level(vol, level, surface, n, o, lw);
+        if (!(presence > 0)) continue;
+        // The coarsest level takes all that is left (with one level: everything, as a plain lookup).
+        const float share = level == vol.levels - 1 ? remaining : remaining * presence;
+        remaining -= share;
+        for (int k = 0; k < lw.count; ++k) {
+            const ProbeRecord& r = vol.probes[lw.id[k]];
+            const float w = lw.w[k] * share;
+            accumulate(b.t, r.t, w);
+            for (int i = 0; i < 9; ++i) b.sh.c[i] += r.sh.c[i] * w;
+            b.zh3_zonal += r.zh3_zonal * w;
+            b.weight += w;
+        }
+        b.probes += lw.count;
+        b.hidden = b.hidden || lw.hidden;
+        b.fallback = b.fallback || lw.fallback;
+        b.levels |= 1u << level;
+    }
+    if (!(b.weight > 0)) {
         char buf[160];
         std::snprintf(buf, sizeof buf, "query: no valid probe around (%g, %g, %g); the point is outside the baked region or inside geometry",
                       p_in.x, p_in.y, p_in.z);
         throw Error(buf);
     }
-    Blend b;
-    for (int k = 0; k < lw.count; ++k) {
-        const ProbeRecord& r = vol.probes[lw.id[k]];
-        const float w = lw.w[k];
-        accumulate(b.t, r.t, w);
-        for (int i = 0; i < 9; ++i) b.sh.c[i] += r.sh.c[i] * w;
-        b.zh3_zonal += r.zh3_zonal * w;
-        b.weight += w;
+    if (remaining > 0) { // the coarsest level had nothing here (outside the probe bounds): renormalise
+        const float inv = 1.0f / b.weight;
+        TVectorf t{};
+        accumulate(t, b.t, inv);
+        b.t = t;
+        for (int i = 0; i < 9; ++i) b.sh.c[i] = b.sh.c[i] * inv;
+        b.zh3_zonal = b.zh3_zonal * inv;
+        b.weight = 1.0f;
     }
-    b.probes = lw.count;
-    b.hidden = lw.hidden;
-    b.fallback = lw.fallback;
     return b;
 }
 

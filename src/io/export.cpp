@@ -15,9 +15,10 @@
 namespace tprobe {
 
 std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& opt, ExportStats& stats) {
-    std::vector<const ProbeRecord*> probes;
+    std::vector<const ProbeRecord*> probes; // level by level, as vol.probes
     for (const ProbeRecord& p : vol.probes)
         if (p.valid && p.samples > 0) probes.push_back(&p);
+    const float h0 = float(vol.spacing);
     if (probes.empty()) throw Error("export: the volume has no valid probes");
     const std::uint32_t scalar = opt.half ? 2 : 4;
     const std::uint32_t sh1_offset = opt.sh1 ? 4 + 6 * scalar : 0;
@@ -45,10 +46,26 @@ std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& op
         exposure = choose_half_exposure(top);
     }
 
-    nanovdb::GridBuilder<std::uint32_t> builder(0u, nanovdb::GridClass::Unknown, payload_size);
-    auto acc = builder.getAccessor();
-    for (size_t i = 0; i < probes.size(); ++i) acc.setValue(nanovdb::Coord(probes[i]->i, probes[i]->j, probes[i]->k), std::uint32_t(i + 1));
-    auto handle = builder.getHandle(vol.spacing, nanovdb::Vec3d(0), "tprobe_probes");
+    // One index grid per level: record index + 1, or kPlacedInvalid where a probe was placed but
+    // has no record (it still counts for the level's presence).
+    std::vector<nanovdb::GridHandle<nanovdb::HostBuffer>> handles;
+    {
+        size_t next = 0;
+        for (int level = 0; level < vol.levels; ++level) {
+            // Level 0 carries the payload, padded so that the next level's grid starts 32-byte aligned.
+            nanovdb::GridBuilder<std::uint32_t> builder(0u, nanovdb::GridClass::Unknown, level == 0 ? (payload_size + 31) / 32 * 32 : 0);
+            auto acc = builder.getAccessor();
+            for (size_t n = vol.level_begin(level); n < vol.level_end(level); ++n) {
+                const ProbeRecord& p = vol.probes[n];
+                std::uint32_t value = rt::kPlacedInvalid;
+                if (next < probes.size() && probes[next] == &p) value = std::uint32_t(++next);
+                acc.setValue(nanovdb::Coord(p.i, p.j, p.k), value);
+            }
+            const std::string name = level == 0 ? "tprobe_probes" : "tprobe_probes_level" + std::to_string(level);
+            handles.push_back(builder.getHandle(double(level_spacing(h0, vol.level_ratio, level)), nanovdb::Vec3d(0), name));
+        }
+    }
+    auto& handle = handles[0];
     auto* grid = handle.grid<std::uint32_t>();
     if (!grid || grid->blindDataCount() != 1) throw Error("export: NanoVDB did not build the probe grid");
     auto* gd = reinterpret_cast<nanovdb::GridData*>(grid);
@@ -61,7 +78,7 @@ std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& op
     std::memset(meta->mName, 0, sizeof meta->mName);
     std::strncpy(meta->mName, "tprobe_payload", sizeof meta->mName - 1);
     auto* pl = reinterpret_cast<unsigned char*>(meta) + meta->mByteOffset;
-    std::memset(pl, 0, payload_size);
+    std::memset(pl, 0, (payload_size + 31) / 32 * 32);
     rt::PayloadHeader ph{};
     std::memcpy(ph.magic, "TPPL", 4);
     ph.version = rt::kPayloadVersion;
@@ -77,6 +94,8 @@ std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& op
     ph.record_stride = stride;
     ph.sh1_offset = sh1_offset;
     ph.visibility_offset = visibility_offset;
+    ph.levels = std::uint32_t(vol.levels);
+    ph.level_ratio = std::uint32_t(vol.level_ratio);
     std::memcpy(pl, &ph, sizeof ph);
     unsigned char* rec = pl + sizeof ph;
     for (const ProbeRecord* p : probes) {
@@ -94,28 +113,41 @@ std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& op
             }
         }
         std::int16_t off[3];
-        offset_code(p->offset, ph.spacing, off);
+        offset_code(p->offset, level_spacing(h0, vol.level_ratio, p->level), off);
         std::memcpy(rec + visibility_offset, off, sizeof off);
         std::memcpy(rec + visibility_offset + sizeof off, p->free.data(), kVisibilityDataBytes);
         rec += stride;
     }
-    nanovdb::updateChecksum(*grid, nanovdb::ChecksumMode::Full);
+    std::uint64_t grids_size = 0;
+    for (size_t l = 0; l < handles.size(); ++l) {
+        nanovdb::updateChecksum(*handles[l].grid<std::uint32_t>(), nanovdb::ChecksumMode::Full);
+        grids_size += handles[l].size();
+    }
 
     rt::FileHeader fh{};
     std::memcpy(fh.magic, "TPROBENV", 8);
     fh.version = rt::kFormatVersion;
     fh.header_size = sizeof fh;
     fh.grid_offset = sizeof fh; // 64: a multiple of NanoVDB's 32-byte alignment
-    fh.grid_size = handle.size();
-    fh.checksum = rt::fnv1a64(handle.data(), handle.size());
+    fh.grid_size = grids_size;
     fh.nanovdb_version = (NANOVDB_MAJOR_VERSION_NUMBER << 21) | (NANOVDB_MINOR_VERSION_NUMBER << 10) | NANOVDB_PATCH_VERSION_NUMBER;
-    std::string out(sizeof fh + handle.size(), '\0');
+    std::string out(sizeof fh + grids_size, '\0');
+    std::size_t at = sizeof fh;
+    for (auto& hd : handles) {
+        std::memcpy(&out[at], hd.data(), hd.size());
+        at += hd.size();
+    }
+    fh.checksum = rt::fnv1a64(reinterpret_cast<const unsigned char*>(&out[sizeof fh]), grids_size);
     std::memcpy(&out[0], &fh, sizeof fh);
-    std::memcpy(&out[sizeof fh], handle.data(), handle.size());
     stats.probes = probes.size();
     stats.bytes = out.size();
     stats.payload_bytes = payload_size;
     stats.exposure = exposure;
+    stats.level_probes.assign(size_t(vol.levels), 0);
+    stats.level_bytes.assign(size_t(vol.levels), 0);
+    for (const ProbeRecord* p : probes) ++stats.level_probes[p->level];
+    for (size_t l = 0; l < handles.size(); ++l)
+        stats.level_bytes[l] = handles[l].size() - (l == 0 ? payload_size : 0) + stats.level_probes[l] * stride;
     return out;
 }
 

@@ -153,25 +153,32 @@ void unpack_free(std::int32_t packed, int g, ProbeRecord& p) {
 
 std::string volume_checksum_trailer(const char* bytes, std::size_t n) { return checksum_trailer(n, fnv1a(bytes, n)); }
 
-void write_volume(const ProbeVolume& vol, const std::string& path) {
-    openvdb::initialize();
-    auto xf = openvdb::math::Transform::createLinearTransform(vol.spacing);
-    auto flags = make_grid<openvdb::Int32Grid>("probe_flags", xf, "bit 0 valid, bit 1 relocated, bit 2 filled by dilation");
-    auto offset = make_grid<openvdb::Vec3SGrid>("probe_offset", xf, "scene units");
-    auto back = make_grid<openvdb::FloatGrid>("backface_fraction", xf, "fraction");
-    auto vis = make_grid<openvdb::Int32Grid>("visibility", xf, "bit per neighbour");
+namespace {
+// Level 0's grids carry the plain names; level L's add "_level<L>" and a transform of its spacing.
+std::string level_name(const std::string& name, int level) { return level == 0 ? name : name + "_level" + std::to_string(level); }
+
+void add_level_grids(const ProbeVolume& vol, int level, openvdb::GridPtrVec& grids) {
+    auto xf = openvdb::math::Transform::createLinearTransform(vol.spacing_at(level));
+    auto grid = [&](auto proto, const std::string& name, const std::string& units) {
+        using GridT = typename decltype(proto)::element_type;
+        return make_grid<GridT>(level_name(name, level), xf, units);
+    };
+    auto flags = grid(openvdb::Int32Grid::Ptr(), "probe_flags", "bit 0 valid, bit 1 relocated, bit 2 filled by dilation");
+    auto offset = grid(openvdb::Vec3SGrid::Ptr(), "probe_offset", "scene units");
+    auto back = grid(openvdb::FloatGrid::Ptr(), "backface_fraction", "fraction");
+    auto vis = grid(openvdb::Int32Grid::Ptr(), "visibility", "bit per neighbour");
     openvdb::Int32Grid::Ptr freed[kFreeDistanceGrids];
     for (int g = 0; g < kFreeDistanceGrids; ++g)
-        freed[g] = make_grid<openvdb::Int32Grid>("visibility_planes_" + std::to_string(g), xf,
-                                                 "bytes 4g .. 4g + 3 of the probe's visibility data (visibility.hpp), byte 4g + b in bits 8b");
-    auto tv = make_grid<openvdb::Vec3SGrid>("tvec_v", xf, "W m^-2");
-    auto ty = make_grid<openvdb::Vec3SGrid>("tvec_ycocg", xf, "W m^-2");
+        freed[g] = grid(openvdb::Int32Grid::Ptr(), "visibility_planes_" + std::to_string(g),
+                        "bytes 4g .. 4g + 3 of the probe's visibility data (visibility.hpp), byte 4g + b in bits 8b");
+    auto tv = grid(openvdb::Vec3SGrid::Ptr(), "tvec_v", "W m^-2");
+    auto ty = grid(openvdb::Vec3SGrid::Ptr(), "tvec_ycocg", "W m^-2");
     openvdb::Vec3SGrid::Ptr sh[9];
-    for (int i = 0; i < 9; ++i) sh[i] = make_grid<openvdb::Vec3SGrid>("sh_c" + std::to_string(i), xf, "W m^-2 sr^-1 (SH coefficient)");
-    auto zh = make_grid<openvdb::Vec3SGrid>("zh3_zonal", xf, "W m^-2 sr^-1 (SH coefficient)");
-    auto vl = make_grid<openvdb::FloatGrid>("variance_luma", xf, "(W m^-2)^2");
-    auto vs = make_grid<openvdb::FloatGrid>("variance_t_only", xf, "(W m^-2)^2");
-    auto ns = make_grid<openvdb::Int32Grid>("samples", xf, "count");
+    for (int i = 0; i < 9; ++i) sh[i] = grid(openvdb::Vec3SGrid::Ptr(), "sh_c" + std::to_string(i), "W m^-2 sr^-1 (SH coefficient)");
+    auto zh = grid(openvdb::Vec3SGrid::Ptr(), "zh3_zonal", "W m^-2 sr^-1 (SH coefficient)");
+    auto vl = grid(openvdb::FloatGrid::Ptr(), "variance_luma", "(W m^-2)^2");
+    auto vs = grid(openvdb::FloatGrid::Ptr(), "variance_t_only", "(W m^-2)^2");
+    auto ns = grid(openvdb::Int32Grid::Ptr(), "samples", "count");
     {
         auto af = flags->getAccessor();
         auto ao = offset->getAccessor();
@@ -187,7 +194,8 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
         for (auto& g : sh) ash.push_back(g->getAccessor());
         std::vector<openvdb::Int32Grid::Accessor> afree;
         for (auto& g : freed) afree.push_back(g->getAccessor());
-        for (const ProbeRecord& p : vol.probes) {
+        for (size_t n = vol.level_begin(level); n < vol.level_end(level); ++n) {
+            const ProbeRecord& p = vol.probes[n];
             const Coord c(p.i, p.j, p.k);
             af.setValue(c, (p.valid ? 1 : 0) | (p.relocated ? 2 : 0) | (p.filled ? 4 : 0));
             ao.setValue(c, to_vdb(p.offset));
@@ -203,14 +211,23 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
             ans.setValue(c, std::int32_t(p.samples));
         }
     }
-    openvdb::GridPtrVec grids{flags, offset, back, vis};
+    grids.insert(grids.end(), {flags, offset, back, vis});
     for (auto& g : freed) grids.push_back(g);
     grids.insert(grids.end(), {tv, ty});
     for (auto& g : sh) grids.push_back(g);
     grids.insert(grids.end(), {zh, vl, vs, ns});
+}
+} // namespace
+
+void write_volume(const ProbeVolume& vol, const std::string& path) {
+    openvdb::initialize();
+    openvdb::GridPtrVec grids;
+    for (int level = 0; level < vol.levels; ++level) add_level_grids(vol, level, grids);
     openvdb::MetaMap meta;
     for (const auto& kv : vol.meta) meta.insertMeta(kv.first, openvdb::StringMetadata(kv.second));
     meta.insertMeta("tprobe_format_version", openvdb::StringMetadata(std::to_string(kVolumeFormatVersion)));
+    meta.insertMeta("probe_levels", openvdb::StringMetadata(std::to_string(vol.levels)));
+    meta.insertMeta("probe_level_ratio", openvdb::StringMetadata(std::to_string(vol.level_ratio)));
     OutputFile out(path);
     {
         std::ostream os(&out.stream_buffer());
@@ -234,6 +251,87 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
         }
     });
 }
+
+namespace {
+void read_level(const openvdb::GridPtrVecPtr& grids, int level, const std::string& path, ProbeVolume& vol) {
+    auto flags = get_grid<openvdb::Int32Grid>(grids, level_name("probe_flags", level), path);
+    auto offset = get_grid<openvdb::Vec3SGrid>(grids, level_name("probe_offset", level), path);
+    auto back = get_grid<openvdb::FloatGrid>(grids, level_name("backface_fraction", level), path);
+    auto vis = get_grid<openvdb::Int32Grid>(grids, level_name("visibility", level), path);
+    std::vector<openvdb::Int32Grid::ConstAccessor> afree;
+    for (int g = 0; g < kFreeDistanceGrids; ++g)
+        afree.push_back(get_grid<openvdb::Int32Grid>(grids, level_name("visibility_planes_" + std::to_string(g), level), path)->getConstAccessor());
+    auto tv = get_grid<openvdb::Vec3SGrid>(grids, level_name("tvec_v", level), path);
+    auto ty = get_grid<openvdb::Vec3SGrid>(grids, level_name("tvec_ycocg", level), path);
+    openvdb::Vec3SGrid::Ptr sh[9];
+    for (int i = 0; i < 9; ++i) sh[i] = get_grid<openvdb::Vec3SGrid>(grids, level_name("sh_c" + std::to_string(i), level), path);
+    auto zh = get_grid<openvdb::Vec3SGrid>(grids, level_name("zh3_zonal", level), path);
+    auto vl = get_grid<openvdb::FloatGrid>(grids, level_name("variance_luma", level), path);
+    auto vs = get_grid<openvdb::FloatGrid>(grids, level_name("variance_t_only", level), path);
+    auto ns = get_grid<openvdb::Int32Grid>(grids, level_name("samples", level), path);
+    const auto vox = flags->transform().voxelSize();
+    if (!flags->transform().isLinear() || !(vox.x() > 0) || vox.x() != vox.y() || vox.x() != vox.z() || !std::isfinite(vox.x()))
+        throw Error(path + ": " + level_name("probe_flags", level) + " has a non-uniform or non-linear transform");
+    if (level == 0) vol.spacing = vox.x();
+    else if (!(std::fabs(vox.x() - vol.spacing_at(level)) <= 1e-9 * vol.spacing_at(level)))
+        throw Error(path + ": " + level_name("probe_flags", level) + " has voxel size " + std::to_string(vox.x()) + ", expected " +
+                    std::to_string(vol.spacing_at(level)) + " (level 0's spacing times probe_level_ratio^" + std::to_string(level) + ")");
+    auto ao = offset->getConstAccessor();
+    auto ab = back->getConstAccessor();
+    auto avis = vis->getConstAccessor();
+    auto atv = tv->getConstAccessor();
+    auto aty = ty->getConstAccessor();
+    auto azh = zh->getConstAccessor();
+    auto avl = vl->getConstAccessor();
+    auto avs = vs->getConstAccessor();
+    auto ans = ns->getConstAccessor();
+    std::vector<openvdb::Vec3SGrid::ConstAccessor> ash;
+    for (auto& g : sh) ash.push_back(g->getConstAccessor());
+    for (auto it = flags->cbeginValueOn(); it; ++it) {
+        const Coord c = it.getCoord();
+        ProbeRecord p;
+        p.i = c.x(), p.j = c.y(), p.k = c.z();
+        p.level = std::uint8_t(level);
+        p.valid = (*it & 1) != 0;
+        p.relocated = (*it & 2) != 0;
+        p.filled = (*it & 4) != 0;
+        p.offset = from_vdb(ao.getValue(c));
+        p.backface = ab.getValue(c);
+        p.visibility = std::uint32_t(avis.getValue(c));
+        for (int g = 0; g < kFreeDistanceGrids; ++g) unpack_free(afree[size_t(g)].getValue(c), g, p);
+        p.t.v = from_vdb(atv.getValue(c));
+        const auto y = aty.getValue(c);
+        p.t.Y = y.x(), p.t.Co = y.y(), p.t.Cg = y.z();
+        for (int i = 0; i < 9; ++i) p.sh.c[i] = from_vdb(ash[size_t(i)].getValue(c));
+        p.zh3_zonal = from_vdb(azh.getValue(c));
+        p.var_luma = avl.getValue(c);
+        p.var_t_only = avs.getValue(c);
+        p.samples = std::uint32_t(std::max(0, ans.getValue(c)));
+        bool finite = isfinite(p.offset) && isfinite(p.t.v) && std::isfinite(p.t.Y) && std::isfinite(p.t.Co) &&
+                      std::isfinite(p.t.Cg) && isfinite(p.zh3_zonal) && std::isfinite(p.var_luma) && std::isfinite(p.var_t_only);
+        for (int i = 0; i < 9; ++i) finite = finite && isfinite(p.sh.c[i]);
+        if (!finite)
+            throw Error(path + ": probe (" + std::to_string(p.i) + ", " + std::to_string(p.j) + ", " + std::to_string(p.k) +
+                        ") holds a NaN or infinite value");
+        vol.probes.push_back(p);
+    }
+}
+
+int level_setting(const ProbeVolume& vol, const std::string& key, int fallback, int lo, int hi, const std::string& path) {
+    const auto it = vol.meta.find(key);
+    if (it == vol.meta.end()) return fallback;
+    int v = 0;
+    try {
+        size_t used = 0;
+        v = std::stoi(it->second, &used);
+        if (used != it->second.size()) throw std::invalid_argument("trailing characters");
+    } catch (...) {
+        throw Error(path + ": metadata " + key + " '" + it->second + "' is not a whole number");
+    }
+    if (v < lo || v > hi) throw Error(path + ": metadata " + key + " is " + std::to_string(v) + ", expected " + std::to_string(lo) + " to " + std::to_string(hi));
+    return v;
+}
+} // namespace
 
 ProbeVolume read_volume(const std::string& path) {
     openvdb::initialize();
@@ -259,66 +357,14 @@ ProbeVolume read_volume(const std::string& path) {
     } catch (...) {
         throw Error(path + ": tprobe_format_version '" + fv->second + "' is not a number");
     }
-    if (version != kVolumeFormatVersion)
+    if (version != kVolumeFormatVersion && version != 4) // 4: the same grids, one level
         throw Error(path + ": volume format version " + std::to_string(version) + " is not the supported version " +
                     std::to_string(kVolumeFormatVersion) + (version > kVolumeFormatVersion ? " (written by a newer tprobe)" : " (written by an older tprobe, whose visibility data lookups cannot read: bake it again)"));
-    auto flags = get_grid<openvdb::Int32Grid>(grids, "probe_flags", path);
-    auto offset = get_grid<openvdb::Vec3SGrid>(grids, "probe_offset", path);
-    auto back = get_grid<openvdb::FloatGrid>(grids, "backface_fraction", path);
-    auto vis = get_grid<openvdb::Int32Grid>(grids, "visibility", path);
-    std::vector<openvdb::Int32Grid::ConstAccessor> afree;
-    for (int g = 0; g < kFreeDistanceGrids; ++g)
-        afree.push_back(get_grid<openvdb::Int32Grid>(grids, "visibility_planes_" + std::to_string(g), path)->getConstAccessor());
-    auto tv = get_grid<openvdb::Vec3SGrid>(grids, "tvec_v", path);
-    auto ty = get_grid<openvdb::Vec3SGrid>(grids, "tvec_ycocg", path);
-    openvdb::Vec3SGrid::Ptr sh[9];
-    for (int i = 0; i < 9; ++i) sh[i] = get_grid<openvdb::Vec3SGrid>(grids, "sh_c" + std::to_string(i), path);
-    auto zh = get_grid<openvdb::Vec3SGrid>(grids, "zh3_zonal", path);
-    auto vl = get_grid<openvdb::FloatGrid>(grids, "variance_luma", path);
-    auto vs = get_grid<openvdb::FloatGrid>(grids, "variance_t_only", path);
-    auto ns = get_grid<openvdb::Int32Grid>(grids, "samples", path);
-    const auto vox = flags->transform().voxelSize();
-    if (!flags->transform().isLinear() || !(vox.x() > 0) || vox.x() != vox.y() || vox.x() != vox.z() || !std::isfinite(vox.x()))
-        throw Error(path + ": probe_flags has a non-uniform or non-linear transform");
-    vol.spacing = vox.x();
-    auto ao = offset->getConstAccessor();
-    auto ab = back->getConstAccessor();
-    auto avis = vis->getConstAccessor();
-    auto atv = tv->getConstAccessor();
-    auto aty = ty->getConstAccessor();
-    auto azh = zh->getConstAccessor();
-    auto avl = vl->getConstAccessor();
-    auto avs = vs->getConstAccessor();
-    auto ans = ns->getConstAccessor();
-    std::vector<openvdb::Vec3SGrid::ConstAccessor> ash;
-    for (auto& g : sh) ash.push_back(g->getConstAccessor());
-    for (auto it = flags->cbeginValueOn(); it; ++it) {
-        const Coord c = it.getCoord();
-        ProbeRecord p;
-        p.i = c.x(), p.j = c.y(), p.k = c.z();
-        p.valid = (*it & 1) != 0;
-        p.relocated = (*it & 2) != 0;
-        p.filled = (*it & 4) != 0;
-        p.offset = from_vdb(ao.getValue(c));
-        p.backface = ab.getValue(c);
-        p.visibility = std::uint32_t(avis.getValue(c));
-        for (int g = 0; g < kFreeDistanceGrids; ++g) unpack_free(afree[size_t(g)].getValue(c), g, p);
-        p.t.v = from_vdb(atv.getValue(c));
-        const auto y = aty.getValue(c);
-        p.t.Y = y.x(), p.t.Co = y.y(), p.t.Cg = y.z();
-        for (int i = 0; i < 9; ++i) p.sh.c[i] = from_vdb(ash[size_t(i)].getValue(c));
-        p.zh3_zonal = from_vdb(azh.getValue(c));
-        p.var_luma = avl.getValue(c);
-        p.var_t_only = avs.getValue(c);
-        p.samples = std::uint32_t(std::max(0, ans.getValue(c)));
-        bool finite = isfinite(p.offset) && isfinite(p.t.v) && std::isfinite(p.t.Y) && std::isfinite(p.t.Co) &&
-                      std::isfinite(p.t.Cg) && isfinite(p.zh3_zonal) && std::isfinite(p.var_luma) && std::isfinite(p.var_t_only);
-        for (int i = 0; i < 9; ++i) finite = finite && isfinite(p.sh.c[i]);
-        if (!finite)
-            throw Error(path + ": probe (" + std::to_string(p.i) + ", " + std::to_string(p.j) + ", " + std::to_string(p.k) +
-                        ") holds a NaN or infinite value");
-        vol.probes.push_back(p);
-    }
+    vol.levels = level_setting(vol, "probe_levels", 1, 1, kMaxLevels, path);
+    vol.level_ratio = level_setting(vol, "probe_level_ratio", 3, 2, 4, path);
+    vol.meta.erase("probe_levels");
+    vol.meta.erase("probe_level_ratio");
+    for (int level = 0; level < vol.levels; ++level) read_level(grids, level, path, vol);
     vol.sort();
     return vol;
 }

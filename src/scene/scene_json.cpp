@@ -4,6 +4,7 @@
 
 #include "tprobe/core/sampling.hpp"
 #include "tprobe/error.hpp"
+#include "tprobe/probe_volume.hpp"
 #include "tprobe/scene.hpp"
 #include "io/input_file.hpp"
 
@@ -302,7 +303,7 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
 
     if (root.has("probes")) {
         const JsonNode p = root.at("probes");
-        p.expect_object({"bounds", "spacing", "band", "backface_threshold", "max_offset", "min_clearance"});
+        p.expect_object({"bounds", "spacing", "band", "levels", "level_ratio", "backface_threshold", "max_offset", "min_clearance"});
         auto& ps = scene.probes;
         if (p.has("bounds")) {
             const JsonNode b = p.at("bounds");
@@ -319,6 +320,16 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
         }
         if (p.has("spacing")) ps.spacing = p.at("spacing").number(0, 1e12, true);
         if (p.has("band")) ps.band = p.at("band").number(0.25, 16);
+        if (p.has("levels")) {
+            const JsonNode l = p.at("levels");
+            if (l.raw().is_string()) {
+                if (l.string() != "auto") l.fail("expected \"auto\" or a level count from 1 to " + std::to_string(kMaxLevels));
+                ps.levels = 0;
+            } else {
+                ps.levels = int(l.integer(1, kMaxLevels));
+            }
+        }
+        if (p.has("level_ratio")) ps.level_ratio = int(p.at("level_ratio").integer(2, 4));
         if (p.has("backface_threshold")) ps.backface_threshold = p.at("backface_threshold").number(0, 1);
         if (p.has("max_offset")) ps.max_offset = p.at("max_offset").number(0, 1);
         if (p.has("min_clearance")) ps.min_clearance = p.at("min_clearance").number(0, 0.5);

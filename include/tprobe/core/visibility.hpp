@@ -357,6 +357,31 @@ inline Vec3f probe_position(std::int32_t i, std::int32_t j, std::int32_t k, cons
     return {float(i) * h + float(offset[0]) * u, float(j) * h + float(offset[1]) * u, float(k) * h + float(offset[2]) * u};
 }
 
+// Level L's spacing as every lookup computes it, from level 0's float spacing: the product in
+// double, rounded once (exact for power-of-two spacings).
+inline float level_spacing(float h0, int ratio, int level) {
+    double h = double(h0);
+    for (int l = 0; l < level; ++l) h *= double(ratio);
+    return float(h);
+}
+
+// How much of a lookup one level answers: the trilinear weight, at (tx, ty, tz) in the point's
+// cell, of the corners the level placed (valid or not; bit c of `placed` for corner c), 1 exactly
+// when all 8 are. A lookup takes level L's blend with weight presence_L times what the finer levels
+// left: remaining_0 = 1, weight_L = presence_L remaining_L, remaining_{L+1} = remaining_L - weight_L;
+// the coarsest level takes all that remains. Each presence is the trilinear interpolation of a 0/1 lattice
+// function, so it is continuous, and presence_L times level L's normalised blend is level L's
+// unnormalised trilinear sum, continuous too: levels meet without a seam. Level L's cells with 8
+// placed corners end the chain, and probe_grid.hpp places the coarser levels so that the coarsest
+// has all 8 wherever the finer ones leave a remainder in the probe bounds.
+inline float level_presence(float tx, float ty, float tz, unsigned placed) {
+    if ((placed & 0xFFu) == 0xFFu) return 1.0f;
+    float a = 0;
+    for (int c = 0; c < 8; ++c)
+        if (placed >> c & 1u) a += ((c & 1) ? tx : 1.0f - tx) * ((c & 2) ? ty : 1.0f - ty) * ((c & 4) ? tz : 1.0f - tz);
+    return a;
+}
+
 // The trilinear x backface weights of the 8 corners of a lookup (corner c = base + (c&1, c>>1&1,
 // c>>2&1)), from the biased point p and the surface point. Backface (o.backface_weight): DDGI's
 // ((dot(dir, n) + 1)/2)^2 + floor from the nominal probe position, and a cut (x 1e-6) for probes

@@ -21,22 +21,28 @@
 // - Irradiance is trilinear over the 8 probes around the point, biased along the normal, weighted
 //   against probes behind the surface (DDGI's backface weight) and by whether each probe can see
 //   the point (visibility.hpp: light does not cross walls), renormalised over the valid ones; then
-//   decoded with the volume's convention. `query` applies the same rule (visibility.hpp).
+//   decoded with the volume's convention. With several levels (fine near surfaces, coarser in open
+//   space) the finest level answers where all 8 of its corners are placed and hands over to the
+//   next one across its edge cells without a seam (visibility.hpp, level_presence). `query`
+//   applies the same rule (visibility.hpp).
 //
-// Binary layout, version 3 (little-endian):
+// Binary layout, version 4 (little-endian):
 //   FileHeader (64 B): "TPROBENV", format version, header size, grid offset (32-aligned), grid
-//   size, FNV-1a 64 of the grid bytes, NanoVDB version, reserved.
-//   A NanoVDB UInt32 grid named "tprobe_probes": voxel (i,j,k) at world (i,j,k)*spacing holds
-//   record index + 1 (0 = no probe). Its one blind-data block is the payload: PayloadHeader (64 B)
-//   then probe_count records of record_stride bytes: uint32 flags (bit 0 valid; bits 8-15 the
-//   probe's clear_octants(), visibility.hpp), the T-vector
+//   size (all levels' grids), FNV-1a 64 of the grid bytes, NanoVDB version, reserved.
+//   One NanoVDB UInt32 grid per level, back to back from grid_offset, level 0 first. Voxel (i,j,k)
+//   of level L sits at world (i,j,k) * spacing_L (spacing_L = level_spacing(spacing, level_ratio,
+//   L)) and holds record index + 1, kPlacedInvalid for a probe that was placed but has no record
+//   (invalid: it still counts as present for the level's presence), or 0 for no probe. Level 0's
+//   grid ("tprobe_probes") has one blind-data block, the payload: PayloadHeader (64 B) then
+//   probe_count records of record_stride bytes, all levels', level by level: uint32 flags (bit 0
+//   valid; bits 8-15 the probe's clear_octants(), visibility.hpp), the T-vector
 //   (v.x, v.y, v.z, Y, Co, Cg) and, if present, SH L1 RGB (c0..c3, 12 scalars), as float32 or as
 //   IEEE half (values multiplied by `exposure` before conversion; divide after); then, at
 //   visibility_offset, the probe's visibility block (32 B): int16 offset[3] (final position minus
-//   nominal, in units of spacing / 4096) and the 26 bytes of visibility data (visibility.hpp: a
-//   palette of up to 5 planes, a 3-bit palette index per neighbour direction).
-//   Files of versions 1 (no visibility block) and 2 (another visibility block) are refused with
-//   Status::older_version: export again.
+//   nominal, in units of its level's spacing / 4096) and the 26 bytes of visibility data
+//   (visibility.hpp: a palette of up to 5 planes, a 3-bit palette index per neighbour direction).
+//   Levels 1.. ("tprobe_probes_level<L>") carry no blind data.
+//   Files of versions 1 to 3 are refused with Status::older_version: export again.
 #pragma once
 
 #include "../core/half.hpp"
@@ -59,8 +65,10 @@
 namespace tprobe {
 namespace rt {
 
-constexpr std::uint32_t kFormatVersion = 3;
-constexpr std::uint32_t kPayloadVersion = 3;
+constexpr std::uint32_t kFormatVersion = 4;
+constexpr std::uint32_t kPayloadVersion = 4;
+constexpr int kMaxLevels = 8;
+constexpr std::uint32_t kPlacedInvalid = 0xFFFFFFFFu; // grid value of a placed probe without a record
 
 enum class Status {
     ok,
@@ -73,7 +81,7 @@ enum class Status {
     bad_grid,         // not the NanoVDB grid this format expects
     bad_tree,         // a node offset points outside the grid
     bad_payload,      // the probe payload block is missing or inconsistent
-    older_version,    // an older layout (no or other visibility data): export the .vdb again
+    older_version,    // an older layout (other visibility data, no levels): export the .vdb again
 };
 constexpr int kStatusCount = 11;
 
@@ -89,7 +97,7 @@ inline const char* status_text(Status s) {
     case Status::bad_grid: return "unexpected NanoVDB grid (magic, version, type or size)";
     case Status::bad_tree: return "corrupted NanoVDB tree (node offset out of range)";
     case Status::bad_payload: return "corrupted or missing probe payload";
-    case Status::older_version: return "volume in an older layout whose visibility data this runtime cannot read: export it again from its .vdb";
+    case Status::older_version: return "volume in an older layout this runtime cannot read: export it again from its .vdb";
     }
     return "unknown";
 }
@@ -123,7 +131,9 @@ struct PayloadHeader {
     std::uint32_t record_stride;// bytes per record
     std::uint32_t sh1_offset;   // byte offset of SH L1 within a record (0 if absent)
     std::uint32_t visibility_offset; // byte offset of the visibility block within a record (even)
-    std::uint32_t reserved[5];
+    std::uint32_t levels;       // grids in the file, one per level, 1..kMaxLevels
+    std::uint32_t level_ratio;  // spacing ratio between levels (2..4)
+    std::uint32_t reserved[3];
 };
 static_assert(sizeof(PayloadHeader) == 64, "PayloadHeader layout");
 
@@ -191,18 +201,25 @@ class Volume {
     Status load(const void* data, std::size_t size);
     bool loaded() const { return grid_ != nullptr; }
     std::uint32_t probe_count() const { return payload_ ? payload_->probe_count : 0; }
-    float spacing() const { return payload_ ? payload_->spacing : 0.0f; }
+    float spacing() const { return payload_ ? payload_->spacing : 0.0f; } // level 0's
+    int levels() const { return levels_; }
+    float level_spacing(int level) const { return level >= 0 && level < levels_ ? spacing_[level] : 0.0f; }
     bool has_sh1() const { return payload_ && (payload_->channels & kSH1); }
     const PayloadHeader* payload() const { return payload_; }
-    const GridT* grid() const { return grid_; }
+    const GridT* grid() const { return grid_; } // level 0's
+    const GridT* level_grid(int level) const { return level >= 0 && level < levels_ ? grids_[level] : nullptr; }
 
     // RGB irradiance (W m^-2) at world position p for unit normal n. Returns false (and black) where
     // no valid probe surrounds the point.
     bool sample(const float p[3], const float n[3], float rgb[3], const SampleOptions& o = SampleOptions{}) const;
 
   private:
+    float sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o, LookupWeights& lw) const;
     bool read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>* sh) const;
-    bool view(std::uint32_t grid_value, std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) const;
+    bool view(std::uint32_t grid_value, std::int32_t i, std::int32_t j, std::int32_t k, float h, ProbeView& v) const;
+    const GridT* grids_[kMaxLevels] = {};
+    float spacing_[kMaxLevels] = {};
+    int levels_ = 0;
     const GridT* grid_ = nullptr;
     const PayloadHeader* payload_ = nullptr;
     const unsigned char* records_ = nullptr;
@@ -349,6 +366,7 @@ inline void corner_weights_sse(const std::int32_t base[3], float h, const Vec3f&
 
 inline Status Volume::load(const void* data, std::size_t size) {
     grid_ = nullptr;
+    levels_ = 0;
     payload_ = nullptr;
     records_ = nullptr;
     const auto* bytes = static_cast<const unsigned char*>(data);
@@ -370,10 +388,11 @@ inline Status Volume::load(const void* data, std::size_t size) {
 #endif
     const auto* gd = reinterpret_cast<const nanovdb::GridData*>(g);
     if (gd->mMagic != NANOVDB_MAGIC_NUMBER || gd->mVersion.getMajor() != NANOVDB_MAJOR_VERSION_NUMBER ||
-        gd->mGridType != nanovdb::GridType::UInt32 || gd->mGridSize != h.grid_size || gd->mBlindMetadataCount != 1)
+        gd->mGridType != nanovdb::GridType::UInt32 || gd->mGridSize > h.grid_size || gd->mGridSize % NANOVDB_DATA_ALIGNMENT != 0 ||
+        gd->mBlindMetadataCount != 1)
         return Status::bad_grid;
     const auto* grid = reinterpret_cast<const GridT*>(g);
-    if (!detail::validate_tree<GridT>(g, gsize)) return Status::bad_tree;
+    if (!detail::validate_tree<GridT>(g, std::size_t(gd->mGridSize))) return Status::bad_tree;
     // The payload: one blind-data block.
     std::size_t meta_at, pl_at;
     if (!detail::offset_in(0, gd->mBlindMetadataOffset, sizeof(nanovdb::GridBlindMetaData), gsize, meta_at, NANOVDB_DATA_ALIGNMENT))
@@ -384,7 +403,8 @@ inline Status Volume::load(const void* data, std::size_t size) {
     const auto* ph = reinterpret_cast<const PayloadHeader*>(pl);
     if (std::memcmp(ph->magic, "TPPL", 4) != 0 || ph->version != kPayloadVersion || !(ph->channels & kTVector) || !(ph->channels & kVisibility) ||
         ph->precision > 1 || (ph->precision == 0 && ph->exposure != 1.0f) || ph->decode >= std::uint32_t(kDecodeCount) || !(ph->spacing > 0) || !std::isfinite(ph->spacing) || !(ph->exposure > 0) ||
-        !std::isfinite(ph->exposure))
+        !std::isfinite(ph->exposure) || ph->levels < 1 || ph->levels > std::uint32_t(kMaxLevels) || ph->level_ratio < 2 || ph->level_ratio > 4 ||
+        ph->probe_count >= kPlacedInvalid)
         return Status::bad_payload;
     const std::uint32_t scalar = ph->precision == 0 ? 4 : 2;
     const std::uint32_t need = 4 + 6 * scalar + ((ph->channels & kSH1) ? 12 * scalar : 0);
@@ -399,6 +419,24 @@ inline Status Volume::load(const void* data, std::size_t size) {
         return Status::bad_payload;
     if (meta->mElementCount != std::uint64_t(sizeof(PayloadHeader)) + std::uint64_t(ph->probe_count) * ph->record_stride)
         return Status::bad_payload;
+    // Levels 1.. follow grid 0 back to back, each a UInt32 grid of its own without blind data; the
+    // grids fill grid_size exactly.
+    const GridT* grids[kMaxLevels] = {grid};
+    std::size_t at = std::size_t(gd->mGridSize);
+    for (std::uint32_t l = 1; l < ph->levels; ++l) {
+        if (gsize - at < sizeof(GridT) + sizeof(typename GridT::TreeType)) return Status::bad_grid;
+        const auto* ld = reinterpret_cast<const nanovdb::GridData*>(g + at);
+        if (ld->mMagic != NANOVDB_MAGIC_NUMBER || ld->mVersion.getMajor() != NANOVDB_MAJOR_VERSION_NUMBER ||
+            ld->mGridType != nanovdb::GridType::UInt32 || ld->mGridSize > gsize - at || ld->mGridSize % NANOVDB_DATA_ALIGNMENT != 0 ||
+            ld->mBlindMetadataCount != 0)
+            return Status::bad_grid;
+        if (!detail::validate_tree<GridT>(g + at, std::size_t(ld->mGridSize))) return Status::bad_tree;
+        grids[l] = reinterpret_cast<const GridT*>(g + at);
+        at += std::size_t(ld->mGridSize);
+    }
+    if (at != gsize) return Status::bad_grid;
+    for (std::uint32_t l = 0; l < ph->levels; ++l) grids_[l] = grids[l], spacing_[l] = tprobe::level_spacing(ph->spacing, int(ph->level_ratio), int(l));
+    levels_ = int(ph->levels);
     grid_ = grid;
     payload_ = ph;
     records_ = pl + sizeof(PayloadHeader);
@@ -441,32 +479,35 @@ inline bool Volume::read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>
     return true;
 }
 
-inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3], const SampleOptions& o) const {
-    rgb[0] = rgb[1] = rgb[2] = 0.0f;
-    if (!grid_) return false;
-    const Vec3f n{n_in[0], n_in[1], n_in[2]};
-    const float h = payload_->spacing;
-    const Vec3f surface{p_in[0], p_in[1], p_in[2]};
+// One level's part of a lookup (query.cpp's lookup_level, operation for operation): its presence
+// at the point (level_presence) and its normalised weights; 0 when it has no placed corner there
+// or no valid probe to blend.
+inline float Volume::sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o, LookupWeights& lw) const {
+    const GridT* grid = grids_[level];
+    const float h = spacing_[level];
     const Vec3f p = surface + n * (o.normal_bias * h);
     const Vec3f g = p / h;
     const float fx = std::floor(g.x), fy = std::floor(g.y), fz = std::floor(g.z);
-    if (!(std::fabs(fx) < 2e9f && std::fabs(fy) < 2e9f && std::fabs(fz) < 2e9f)) return false; // also NaN
+    if (!(std::fabs(fx) < 2e9f && std::fabs(fy) < 2e9f && std::fabs(fz) < 2e9f)) return 0; // also NaN
     const nanovdb::Coord base{int(fx), int(fy), int(fz)};
     const float tx = g.x - fx, ty = g.y - fy, tz = g.z - fz;
-    const bool want_sh = o.use_sh1 && (payload_->channels & kSH1);
-    auto acc = grid_->getAccessor();
-    // The 8 record indices. Two thirds of lookups have all 8 corners inside one 8^3 leaf: find
-    // that leaf once and read its values directly; otherwise ask the accessor per corner.
+    auto acc = grid->getAccessor();
+    // The 8 grid values. Two thirds of lookups have all 8 corners inside one 8^3 leaf: find that
+    // leaf once and read its values directly; otherwise ask the accessor per corner.
     using LeafT = typename GridT::TreeType::LeafNodeType;
     std::uint32_t index[8];
     if ((base[0] & 7) != 7 && (base[1] & 7) != 7 && (base[2] & 7) != 7) {
         const LeafT* leaf = acc.probeLeaf(base);
-        if (!leaf) return false; // no leaf: no probe anywhere in the block
+        if (!leaf) return 0; // no leaf: no probe anywhere in the block
         const std::uint32_t first = LeafT::CoordToOffset(base);
         for (int c = 0; c < 8; ++c) index[c] = leaf->getValue(first + std::uint32_t(((c & 1) << 6) | (((c >> 1) & 1) << 3) | ((c >> 2) & 1)));
     } else {
         for (int c = 0; c < 8; ++c) index[c] = acc.getValue(base + nanovdb::Coord(c & 1, (c >> 1) & 1, (c >> 2) & 1));
     }
+    unsigned placed = 0;
+    for (int c = 0; c < 8; ++c) placed |= unsigned(index[c] != 0) << c;
+    const float presence = level_presence(tx, ty, tz, placed);
+    if (!(presence > 0)) return 0;
     const std::int32_t b3[3] = {base[0], base[1], base[2]};
     float wc[8];
     std::uint8_t cut;
@@ -478,21 +519,49 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
     ProbeView views[8];
     bool present[8];
     for (int c = 0; c < 8; ++c)
-        present[c] = wc[c] > 0 && view(index[c], base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), views[c]);
+        present[c] = wc[c] > 0 && view(index[c], base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), h, views[c]);
     auto find = [&](std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) {
-        return view(acc.getValue(nanovdb::Coord(i, j, k)), i, j, k, v);
+        return view(acc.getValue(nanovdb::Coord(i, j, k)), i, j, k, h, v);
     };
-    LookupWeights lw;
-    if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, views, present, cut, o, find, lw)) return false;
+    if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, views, present, cut, o, find, lw)) return 0;
+    return presence;
+}
+
+inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3], const SampleOptions& o) const {
+    rgb[0] = rgb[1] = rgb[2] = 0.0f;
+    if (!grid_) return false;
+    const Vec3f n{n_in[0], n_in[1], n_in[2]};
+    const Vec3f surface{p_in[0], p_in[1], p_in[2]};
+    const bool want_sh = o.use_sh1 && (payload_->channels & kSH1);
     TVectorf t{};
     SHL1RGB<float> sh{};
-    for (int k = 0; k < lw.count; ++k) {
-        TVectorf pt;
-        SHL1RGB<float> ps;
-        if (!read_record(lw.id[k], pt, want_sh ? &ps : nullptr)) continue; // cannot happen: view() checked it
-        accumulate(t, pt, lw.w[k]);
-        if (want_sh)
-            for (int c = 0; c < 4; ++c) sh.c[c] += ps.c[c] * lw.w[k];
+    float remaining = 1.0f, total = 0.0f;
+    // Finest level first; each takes its presence times what the finer ones left, the coarsest all
+    // that remains (visibility.hpp, level_presence).
+    for (int level = 0; level < levels_ && remaining > 0; ++level) {
+        LookupWeights lw;
+        const float presence = sample_level(level, surface, n, o, lw);
+        if (!(presence > 0)) continue;
+        const float share = level == levels_ - 1 ? remaining : remaining * presence;
+        remaining -= share;
+        for (int k = 0; k < lw.count; ++k) {
+            TVectorf pt;
+            SHL1RGB<float> ps;
+            if (!read_record(lw.id[k], pt, want_sh ? &ps : nullptr)) continue; // cannot happen: view() checked it
+            const float w = lw.w[k] * share;
+            accumulate(t, pt, w);
+            if (want_sh)
+                for (int c = 0; c < 4; ++c) sh.c[c] += ps.c[c] * w;
+            total += w;
+        }
+    }
+    if (!(total > 0)) return false;
+    if (remaining > 0) { // the coarsest level had nothing here (outside the probe bounds): renormalise
+        const float inv = 1.0f / total;
+        TVectorf u{};
+        accumulate(u, t, inv);
+        t = u;
+        for (int c = 0; c < 4; ++c) sh.c[c] = sh.c[c] * inv;
     }
     Vec3f e;
     if (want_sh) e = sh_irradiance_linear(sh, n);
@@ -501,7 +570,7 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
     return true;
 }
 
-inline bool Volume::view(std::uint32_t grid_value, std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) const {
+inline bool Volume::view(std::uint32_t grid_value, std::int32_t i, std::int32_t j, std::int32_t k, float h, ProbeView& v) const {
     if (grid_value == 0 || grid_value - 1 >= payload_->probe_count) return false;
     const unsigned char* r = records_ + std::size_t(grid_value - 1) * payload_->record_stride;
     std::uint32_t flags;
@@ -510,7 +579,7 @@ inline bool Volume::view(std::uint32_t grid_value, std::int32_t i, std::int32_t 
     std::int16_t off[3];
     std::memcpy(off, r + payload_->visibility_offset, sizeof off);
     v.id = grid_value - 1;
-    v.position = probe_position(i, j, k, off, payload_->spacing);
+    v.position = probe_position(i, j, k, off, h);
     v.free = r + payload_->visibility_offset + sizeof off;
     v.clear = std::uint8_t(flags >> 8);
     return true;
