@@ -1,6 +1,8 @@
 #include "command.hpp"
 #include "print.hpp"
 
+#include <tprobe/error.hpp>
+#include <tprobe/export.hpp>
 #include <tprobe/volume_io.hpp>
 
 #include <algorithm>
@@ -26,6 +28,27 @@ int run_info(const std::string& path) {
                 vol.probes.size() - valid, relocated, vol.spacing);
     std::printf("  samples: %llu in all; largest Y %g W m^-2\n", (unsigned long long)samples, ymax);
     std::printf("  payload per probe: T-vector 6 floats, SH L1 12, ZH3 15, SH L2 27, variances 2\n");
+    if (vol.levels > 1) {
+        // Bytes per level as the runtime holds them: the level's index grid and its records, in a
+        // half-precision export (tprobe export --precision half).
+        ExportOptions eo;
+        eo.half = true;
+        ExportStats es;
+        bool exported = true;
+        try {
+            export_nanovdb_bytes(vol, eo, es);
+        } catch (const Error&) {
+            exported = false; // no valid probe: nothing to export
+        }
+        std::printf("  levels: %d, spacing ratio %d\n", vol.levels, vol.level_ratio);
+        for (int l = 0; l < vol.levels; ++l) {
+            std::size_t lv = 0;
+            for (std::size_t n = vol.level_begin(l); n < vol.level_end(l); ++n) lv += vol.probes[n].valid;
+            std::printf("  level %d: spacing %g, %zu probes (%zu valid)", l, vol.spacing_at(l), vol.level_size(l), lv);
+            if (exported) std::printf(", %llu bytes at runtime (half)", (unsigned long long)es.level_bytes[size_t(l)]);
+            std::printf("\n");
+        }
+    }
     for (const auto& kv : vol.meta) std::printf("  %s: %s\n", kv.first.c_str(), kv.second.c_str());
     return 0;
 }

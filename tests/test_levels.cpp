@@ -1,0 +1,207 @@
+// Probe levels: fine near surfaces, coarser in open space (probe_grid.hpp), blended by presence
+// (visibility.hpp, level_presence) in query and the runtime alike.
+#include "bake_helpers.hpp"
+
+#include "trace/tracer.hpp"
+
+#include <tprobe/bake.hpp>
+#include <tprobe/core/visibility.hpp>
+#include <tprobe/export.hpp>
+#include <tprobe/query.hpp>
+#include <tprobe/runtime/runtime.hpp>
+#include <tprobe/scene.hpp>
+#include <tprobe/volume_io.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <random>
+
+using namespace tprobe;
+
+namespace {
+
+struct Baked {
+    Scene scene;
+    ProbeVolume vol;
+    BakeStats stats;
+};
+
+Baked bake_with_levels(const std::string& scene_rel, int levels, std::uint32_t rays, double spacing = 0, std::uint32_t bounces = ~0u) {
+    Baked b{load_scene(tprobe_test::source_path(scene_rel)), {}, {}};
+    b.scene.probes.levels = levels;
+    BakeOptions o;
+    o.rays = rays;
+    o.spacing = spacing;
+    o.bounces = bounces;
+    b.vol = bake(b.scene, resolve_options(b.scene, o), b.stats);
+    return b;
+}
+
+void probe_bounds(const Scene& s, Vec3d& lo, Vec3d& hi) {
+    if (s.probes.auto_bounds) s.bounds(lo, hi);
+    else lo = s.probes.bounds_min, hi = s.probes.bounds_max;
+}
+
+// Inside closed or one-sided geometry: some axis ray from p meets a back face first.
+bool inside_geometry(const Tracer& tracer, const Vec3f& p) {
+    for (int a = 0; a < 6; ++a) {
+        Vec3f d{};
+        d[a / 2] = a % 2 ? -1.0f : 1.0f;
+        const Hit h = tracer.intersect(p, d);
+        if (h.hit && dot(h.ng, d) > 0) return true;
+    }
+    return false;
+}
+
+struct Runtime {
+    std::string bytes;
+    rt::AlignedBytes data;
+    rt::Volume vol;
+    explicit Runtime(const ProbeVolume& v) {
+        ExportOptions eo;
+        ExportStats es;
+        bytes = export_nanovdb_bytes(v, eo, es);
+        data.assign(bytes.data(), bytes.size());
+        REQUIRE(vol.load(data.data(), data.size()) == rt::Status::ok);
+    }
+};
+
+float luma(const Vec3f& c) { return 0.25f * c.x + 0.5f * c.y + 0.25f * c.z; }
+
+} // namespace
+
+TEST_CASE("levels: presence is the trilinear weight of the placed corners", "[levels]") {
+    std::mt19937 g(7);
+    std::uniform_real_distribution<float> u(0, 1);
+    for (int n = 0; n < 2000; ++n) {
+        const float tx = u(g), ty = u(g), tz = u(g);
+        const unsigned mask = unsigned(g()) & 0xFFu;
+        double want = 0;
+        for (int c = 0; c < 8; ++c)
+            if (mask >> c & 1u) want += double((c & 1) ? tx : 1 - tx) * double((c & 2) ? ty : 1 - ty) * double((c & 4) ? tz : 1 - tz);
+        CHECK(level_presence(tx, ty, tz, mask) == Approx(want).margin(1e-6));
+        // A mask and its complement share the cell.
+        CHECK(level_presence(tx, ty, tz, mask) + level_presence(tx, ty, tz, ~mask & 0xFFu) == Approx(1.0).margin(1e-6));
+    }
+    CHECK(level_presence(0.3f, 0.6f, 0.9f, 0xFFu) == 1.0f); // exactly: a full cell ends the chain
+    CHECK(level_presence(0.3f, 0.6f, 0.9f, 0u) == 0.0f);
+    // On a face whose corners are all placed the presence is 1, whatever is missing beyond it.
+    CHECK(level_presence(0.0f, 0.4f, 0.7f, 0x55u) == Approx(1.0f)); // corners with x = 0
+    CHECK(level_spacing(0.5f, 3, 2) == 4.5f);
+    CHECK(level_spacing(0.1f, 3, 0) == 0.1f);
+}
+
+TEST_CASE("levels: every point of the courtyard's bounds outside geometry gets an answer, the same from query and runtime", "[levels]") {
+    const Baked b = bake_with_levels("scenes/sky-courtyard/sky-courtyard.json", 0, 8);
+    REQUIRE(b.vol.levels >= 2);
+    const Runtime rt_vol(b.vol);
+    CHECK(rt_vol.vol.levels() == b.vol.levels);
+    const Tracer tracer(b.scene);
+    Vec3d lo, hi;
+    probe_bounds(b.scene, lo, hi);
+    std::mt19937 g(11);
+    std::uniform_real_distribution<double> ux(lo.x, hi.x), uy(lo.y, hi.y), uz(lo.z, hi.z);
+    int tested = 0, coarse = 0;
+    for (int n = 0; n < 3000; ++n) {
+        const Vec3d p{ux(g), uy(g), uz(g)};
+        if (inside_geometry(tracer, Vec3f(p))) continue;
+        ++tested;
+        const Vec3d up{0, 1, 0};
+        INFO("point " << p.x << ", " << p.y << ", " << p.z);
+        Blend bl;
+        REQUIRE_NOTHROW(bl = blend_at(b.vol, p, up, LookupOptions{}));
+        coarse += (bl.levels & ~1u) != 0;
+        const Vec3f q = query_irradiance(b.vol, p, up, Basis::tvec_ahd, LookupOptions{});
+        const float pf[3] = {float(p.x), float(p.y), float(p.z)}, nf[3] = {0, 1, 0};
+        float rgb[3];
+        rt::SampleOptions so;
+        so.decode = int(Decode::ahd);
+        REQUIRE(rt_vol.vol.sample(pf, nf, rgb, so));
+        CHECK(rgb[0] == Approx(q.x).epsilon(1e-5).margin(1e-6));
+        CHECK(rgb[1] == Approx(q.y).epsilon(1e-5).margin(1e-6));
+        CHECK(rgb[2] == Approx(q.z).epsilon(1e-5).margin(1e-6));
+    }
+    CHECK(tested > 2000);
+    CHECK(coarse > tested / 4); // most of the courtyard's air is beyond level 0's band
+}
+
+// At 4 m, the spacing of the scale figures (docs/measurements.md): level 0 is two layers there
+// (one under the one-sided ground), at the scene's 8 m one, against two for any coarser level.
+TEST_CASE("levels: every point of sparse-world's bounds outside geometry gets an answer; coarse levels add under 15% of the probes", "[levels]") {
+    const Baked b = bake_with_levels("scenes/sparse-world/sparse-world.json", 0, 1, 4.0, 0);
+    REQUIRE(b.vol.levels >= 3);
+    const auto& lc = b.stats.placement.level_candidates;
+    std::uint64_t coarse = 0;
+    for (size_t l = 1; l < lc.size(); ++l) coarse += lc[l];
+    INFO("level 0 " << lc[0] << " probes, coarser levels " << coarse);
+    CHECK(double(coarse) <= 0.15 * double(lc[0]));
+    const Runtime rt_vol(b.vol);
+    const Tracer tracer(b.scene);
+    Vec3d lo, hi;
+    probe_bounds(b.scene, lo, hi);
+    std::mt19937 g(12);
+    std::uniform_real_distribution<double> ux(lo.x, hi.x), uy(lo.y, hi.y), uz(lo.z, hi.z);
+    int tested = 0;
+    for (int n = 0; n < 3000; ++n) {
+        const Vec3d p{ux(g), uy(g), uz(g)};
+        if (inside_geometry(tracer, Vec3f(p))) continue;
+        ++tested;
+        INFO("point " << p.x << ", " << p.y << ", " << p.z);
+        const float pf[3] = {float(p.x), float(p.y), float(p.z)}, nf[3] = {0, 1, 0};
+        float rgb[3];
+        CHECK(rt_vol.vol.sample(pf, nf, rgb));
+        CHECK_NOTHROW(query_irradiance(b.vol, p, {0, 1, 0}, Basis::tvec_ahd, LookupOptions{}));
+    }
+    CHECK(tested > 2000);
+}
+
+// Vertical lines through the courtyard's air, lookups 1 mm apart: a pair whose blend changes its
+// levels must step no more than the largest step between pairs inside one level.
+TEST_CASE("levels: no seam where levels meet: steps at 1 mm across a level edge are no larger than inside a level", "[levels][continuity]") {
+    const Baked b = bake_with_levels("scenes/sky-courtyard/sky-courtyard.json", 0, 64);
+    double within = 0, across = 0;
+    int crossings = 0;
+    for (const Vec3d& foot : {Vec3d{-3.3, 0, 4.1}, Vec3d{4.6, 0, -5.2}, Vec3d{0.4, 0, 0.7}, Vec3d{-6.1, 0, -2.9}, Vec3d{9.7, 0, 9.3}}) {
+        float prev = 0;
+        unsigned prev_levels = 0;
+        for (int mm = 100; mm <= 4900; ++mm) {
+            const Vec3d p = foot + Vec3d{0, mm * 1e-3, 0};
+            const Blend bl = blend_at(b.vol, p, {0, 1, 0}, in_air_lookup());
+            const float y = luma(evaluate(bl, Basis::tvec_ahd, {0, 1, 0}));
+            if (mm > 100) {
+                const double step = std::fabs(double(y) - prev) / std::max(1e-6, double(std::max(y, prev)));
+                if (bl.levels != prev_levels || (bl.levels & (bl.levels - 1)) != 0) {
+                    across = std::max(across, step);
+                    crossings += bl.levels != prev_levels;
+                } else {
+                    within = std::max(within, step);
+                }
+            }
+            prev = y;
+            prev_levels = bl.levels;
+        }
+    }
+    WARN("largest 1 mm step inside one level " << within << ", where levels blend or change " << across << " (" << crossings << " changes)");
+    CHECK(crossings >= 5);
+    CHECK(within > 0);
+    CHECK(across <= within);
+}
+
+TEST_CASE("levels: a multi-level volume survives .vdb and .nvdb round trips, with per-level grids", "[levels]") {
+    const Baked b = bake_with_levels("scenes/two-rooms/two-rooms.json", 0, 8);
+    REQUIRE(b.vol.levels >= 2);
+    const std::string path = tprobe_test::temp_dir("levels") + "/v.vdb";
+    write_volume(b.vol, path);
+    const ProbeVolume r = read_volume(path);
+    REQUIRE(r.levels == b.vol.levels);
+    CHECK(r.level_ratio == b.vol.level_ratio);
+    REQUIRE(r.probes.size() == b.vol.probes.size());
+    for (int l = 0; l < r.levels; ++l) CHECK(r.level_size(l) == b.vol.level_size(l));
+    for (size_t n = 0; n < r.probes.size(); ++n) {
+        CHECK(r.probes[n].level == b.vol.probes[n].level);
+        CHECK(r.probes[n].t.Y == b.vol.probes[n].t.Y);
+    }
+    const auto out = tprobe_test::run_cli("info " + path);
+    CHECK(out.output.find("level 1") != std::string::npos);
+}
