@@ -128,7 +128,7 @@ TEST_CASE("levels: every point of the courtyard's bounds outside geometry gets a
 
 // At 4 m, the spacing of the scale figures (docs/measurements.md): level 0 is two layers there
 // (one under the one-sided ground), at the scene's 8 m one, against two for any coarser level.
-TEST_CASE("levels: every point of sparse-world's bounds outside geometry gets an answer; coarse levels add under 15% of the probes", "[levels]") {
+TEST_CASE("levels: every point of sparse-world's bounds outside geometry gets an answer, and coarse levels add under 15% of the probes", "[levels]") {
     const Baked b = bake_with_levels("scenes/sparse-world/sparse-world.json", 0, 1, 4.0, 0);
     REQUIRE(b.vol.levels >= 3);
     const auto& lc = b.stats.placement.level_candidates;
