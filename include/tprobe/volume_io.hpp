@@ -1,6 +1,9 @@
 // tprobe: the .vdb probe volume file (format version kVolumeFormatVersion).
-// One OpenVDB file, all grids sharing one linear transform (voxel size = probe spacing, probe
-// (i,j,k) nominally at world (i,j,k) * spacing), active voxels = candidate probes:
+// One OpenVDB file with one set of grids per probe level. Level 0's grids have the names below,
+// level L's the same names with "_level<L>" appended (probe_flags_level1, ...). The grids of a
+// level share one linear transform (voxel size = that level's spacing, level 0's times
+// probe_level_ratio^L; probe (i,j,k) nominally at world (i,j,k) * spacing); active voxels =
+// placed probes:
 //   probe_flags      Int32   bit 0 valid, bit 1 relocated (virtual offset applied), bit 2 filled
 //                            (invalid; payload dilated from valid neighbours by the denoiser)
 //   probe_offset     Vec3s   virtual offset, world units
@@ -16,7 +19,8 @@
 //   variance_luma    Float   measured variance of the mean of Y
 //   variance_t_only    Float   the T-only variance estimate of the mean
 //   samples          Int32   samples that went into the probe
-// File metadata: tprobe_format_version, tprobe_version, units, decode, bake settings, scene hash.
+// File metadata: tprobe_format_version, tprobe_version, units, decode, bake settings, scene hash,
+// probe_levels and probe_level_ratio (absent: one level). Format 4 files (one level) are read too.
 #pragma once
 
 #include "probe_volume.hpp"
