@@ -77,3 +77,47 @@ TEST_CASE("glsl: PNanoVDB (as C) reads the same probes and payload as the C++ ru
     }
     CHECK(found == int(rv.probe_count()));
 }
+
+TEST_CASE("glsl: PNanoVDB (as C) walks a multi-level file's grids as runtime.glsl does", "[glsl][levels]") {
+    Scene scene = load_scene(tprobe_test::source_path("scenes/sky-courtyard/sky-courtyard.json"));
+    scene.probes.levels = 0; // auto
+    BakeOptions o;
+    o.rays = 4;
+    BakeStats st;
+    const ProbeVolume vol = bake(scene, resolve_options(scene, o), st);
+    REQUIRE(vol.levels >= 2);
+    ExportOptions eo;
+    ExportStats es;
+    const std::string bytes = export_nanovdb_bytes(vol, eo, es);
+    rt::AlignedBytes file(bytes.data(), bytes.size());
+    rt::Volume rv;
+    REQUIRE(rv.load(file.data(), file.size()) == rt::Status::ok);
+    REQUIRE(rv.levels() == vol.levels);
+    auto* words = reinterpret_cast<std::uint32_t*>(file.data());
+    pnanovdb_buf_t buf = pnanovdb_make_buf(words + 16, bytes.size() / 4 - 16);
+    pnanovdb_grid_handle_t grid{pnanovdb_address_null()};
+    const pnanovdb_gridblindmetadata_handle_t meta = pnanovdb_grid_get_gridblindmetadata(buf, grid, 0u);
+    const pnanovdb_address_t pl = pnanovdb_address_offset64(meta.address, pnanovdb_int64_as_uint64(pnanovdb_gridblindmetadata_get_byte_offset(buf, meta)));
+    CHECK(pnanovdb_read_uint32(buf, pnanovdb_address_offset(pl, 44u)) == std::uint32_t(vol.levels));
+    CHECK(pnanovdb_read_uint32(buf, pnanovdb_address_offset(pl, 48u)) == std::uint32_t(vol.level_ratio));
+    float h = pnanovdb_read_float(buf, pnanovdb_address_offset(pl, 28u));
+    for (int level = 0; level < vol.levels; ++level) {
+        INFO("level " << level);
+        // The shader's level grid address and spacing against the C++ runtime's.
+        CHECK(grid.address.byte_offset == std::uint64_t(reinterpret_cast<const unsigned char*>(rv.level_grid(level)) - (file.data() + 64)));
+        CHECK(h == Approx(rv.level_spacing(level)).epsilon(1e-6));
+        pnanovdb_root_handle_t root = pnanovdb_tree_get_root(buf, pnanovdb_grid_get_tree(buf, grid));
+        pnanovdb_readaccessor_t acc;
+        pnanovdb_readaccessor_init(&acc, root);
+        auto cacc = rv.level_grid(level)->getAccessor();
+        for (size_t n = vol.level_begin(level); n < vol.level_end(level); ++n) {
+            const ProbeRecord& p = vol.probes[n];
+            pnanovdb_coord_t ijk{p.i, p.j, p.k};
+            const std::uint32_t idx = pnanovdb_read_uint32(buf, pnanovdb_readaccessor_get_value_address(PNANOVDB_GRID_TYPE_UINT32, buf, &acc, &ijk));
+            REQUIRE(idx == cacc.getValue(nanovdb::Coord(p.i, p.j, p.k)));
+            REQUIRE(idx != 0u); // every placed probe is marked, with a record or as placed-invalid
+        }
+        grid.address = pnanovdb_address_offset64(grid.address, pnanovdb_grid_get_grid_size(buf, grid));
+        h *= float(vol.level_ratio);
+    }
+}

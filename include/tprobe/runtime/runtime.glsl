@@ -18,6 +18,8 @@
 #define TPROBE_PL_SPACING 28u
 #define TPROBE_PL_STRIDE 32u
 #define TPROBE_PL_VISIBILITY 40u
+#define TPROBE_PL_LEVELS 44u
+#define TPROBE_PL_LEVEL_RATIO 48u
 #define TPROBE_PL_SIZE 64u
 #define TPROBE_VISIBLE_SHARE_FALLBACK 0.05
 
@@ -161,23 +163,13 @@ bool tprobe_probe(pnanovdb_buf_t buf, pnanovdb_readaccessor_t acc, pnanovdb_addr
     return true;
 }
 
-// RGB irradiance (W m^-2) at world position pos for unit normal n; black where no valid probe.
-// normal_bias in spacings (runtime.hpp default 0.25), backface_floor default 0.2; visibility (default
-// true) with visibility_start 0.02 and visibility_end 0.06 spacings (visibility.hpp).
-vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool backface_weight, float backface_floor, bool visibility,
-                   float visibility_start, float visibility_end) {
-    pnanovdb_grid_handle_t grid;
-    grid.address = pnanovdb_address_null();
-    pnanovdb_address_t pl = tprobe_payload_address(buf, grid);
-    uint count = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_PROBE_COUNT));
-    uint prec = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_PRECISION));
-    uint decode = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_DECODE));
-    float inv_exposure = 1.0 / tprobe_read_f32(buf, pnanovdb_address_offset(pl, TPROBE_PL_EXPOSURE));
-    float h = tprobe_read_f32(buf, pnanovdb_address_offset(pl, TPROBE_PL_SPACING));
-    uint stride = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_STRIDE));
-    uint vis = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_VISIBILITY));
-    pnanovdb_address_t records = pnanovdb_address_offset(pl, TPROBE_PL_SIZE);
-
+// One level's part of a lookup (runtime.hpp's Volume::sample_level): the blended (v, Y, Co, Cg)
+// in T and the level's presence at the point (visibility.hpp's level_presence); 0 when it has no
+// placed corner there or no valid probe to blend.
+float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnanovdb_address_t records, uint count, uint stride, uint vis,
+                          uint prec, float inv_exposure, float h, vec3 pos, vec3 n, float normal_bias, bool backface_weight,
+                          float backface_floor, bool visibility, float visibility_start, float visibility_end, out float T[6]) {
+    for (int k = 0; k < 6; ++k) T[k] = 0.0;
     pnanovdb_tree_handle_t tree = pnanovdb_grid_get_tree(buf, grid);
     pnanovdb_root_handle_t root = pnanovdb_tree_get_root(buf, tree);
     pnanovdb_readaccessor_t acc;
@@ -189,6 +181,20 @@ vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool
     vec3 t = g - f;
     ivec3 base = ivec3(f);
     vec3 seen = pos + n * (visibility_start * h); // visibility.hpp's visibility_point
+    // Presence: the trilinear weight of the corners the level placed (any non-zero grid value).
+    float presence = 0.0;
+    uint placed = 0u;
+    for (int c = 0; c < 8; ++c) {
+        ivec3 d = ivec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
+        ivec3 ijk = base + d;
+        pnanovdb_address_t va = pnanovdb_readaccessor_get_value_address(PNANOVDB_GRID_TYPE_UINT32, buf, acc, ijk);
+        if (pnanovdb_read_uint32(buf, va) == 0u) continue;
+        vec3 s = mix(vec3(1.0) - t, t, vec3(d));
+        presence += s.x * s.y * s.z;
+        placed |= 1u << uint(c);
+    }
+    if (placed == 255u) presence = 1.0;
+    if (!(presence > 0.0)) return 0.0;
     // Sums of weight x T over the corners: plain (w0), visible (w1); then the fallback's.
     float T0[6] = float[6](0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
     float T1[6] = float[6](0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
@@ -225,9 +231,8 @@ vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool
         w0 += w;
         w1 += wv;
     }
-    if (!(w0 > 0.0)) return vec3(0.0);
+    if (!(w0 > 0.0)) return 0.0;
     float share = w1 / w0;
-    float T[6];
     if (!visibility || share >= TPROBE_VISIBLE_SHARE_FALLBACK) {
         for (int k = 0; k < 6; ++k) T[k] = T1[k] / w1;
     } else {
@@ -255,10 +260,52 @@ vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool
             else T[k] = T0[k] / w0; // nothing nearby sees the point: ignore visibility
         }
     }
+    return presence;
+}
+
+// RGB irradiance (W m^-2) at world position pos for unit normal n; black where no valid probe.
+// normal_bias in spacings (runtime.hpp default 0.25), backface_floor default 0.2; visibility (default
+// true) with visibility_start 0.02 and visibility_end 0.06 spacings (visibility.hpp). Levels are
+// blended as runtime.hpp's Volume::sample does: finest first, each by its presence times what the
+// finer ones left, the coarsest taking the rest.
+vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool backface_weight, float backface_floor, bool visibility,
+                   float visibility_start, float visibility_end) {
+    pnanovdb_grid_handle_t grid;
+    grid.address = pnanovdb_address_null();
+    pnanovdb_address_t pl = tprobe_payload_address(buf, grid);
+    uint count = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_PROBE_COUNT));
+    uint prec = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_PRECISION));
+    uint decode = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_DECODE));
+    float inv_exposure = 1.0 / tprobe_read_f32(buf, pnanovdb_address_offset(pl, TPROBE_PL_EXPOSURE));
+    float h = tprobe_read_f32(buf, pnanovdb_address_offset(pl, TPROBE_PL_SPACING));
+    uint stride = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_STRIDE));
+    uint vis = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_VISIBILITY));
+    uint levels = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_LEVELS));
+    float ratio = float(tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_LEVEL_RATIO)));
+    pnanovdb_address_t records = pnanovdb_address_offset(pl, TPROBE_PL_SIZE);
+
+    float T[6] = float[6](0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    float remaining = 1.0, total = 0.0;
+    for (uint level = 0u; level < levels && remaining > 0.0; ++level) {
+        float TL[6];
+        float presence = tprobe_sample_level(buf, grid, records, count, stride, vis, prec, inv_exposure, h, pos, n, normal_bias,
+                                             backface_weight, backface_floor, visibility, visibility_start, visibility_end, TL);
+        if (presence > 0.0) {
+            float share = level + 1u == levels ? remaining : remaining * presence;
+            remaining -= share;
+            for (int k = 0; k < 6; ++k) T[k] += share * TL[k];
+            total += share;
+        }
+        // The next level's grid follows this one in the buffer; its spacing is ratio times this one.
+        grid.address = pnanovdb_address_offset64(grid.address, pnanovdb_grid_get_grid_size(buf, grid));
+        h *= ratio;
+    }
+    if (!(total > 0.0)) return vec3(0.0);
+    for (int k = 0; k < 6; ++k) T[k] /= total;
     float Y = T[3];
     if (!(Y > 0.0)) return vec3(0.0);
-    float ratio = tprobe_decode_ratio(decode, vec3(T[0], T[1], T[2]) / Y, n);
-    return max(tprobe_ycocg_to_rgb(Y, T[4], T[5]) * ratio, vec3(0.0));
+    float dr = tprobe_decode_ratio(decode, vec3(T[0], T[1], T[2]) / Y, n);
+    return max(tprobe_ycocg_to_rgb(Y, T[4], T[5]) * dr, vec3(0.0));
 }
 
 #endif
