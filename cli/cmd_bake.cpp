@@ -22,7 +22,8 @@ std::atomic<bool> g_cancel{false}; // set from the signal handler (lock-free, so
 static_assert(std::atomic<bool>::is_always_lock_free, "the signal handler needs a lock-free flag");
 
 struct BakeCommand {
-    std::string scene_path, out, variance = "measured";
+    std::string scene_path, out, variance = "measured", levels;
+    int level_ratio = 0; // 0: the scene's
     BakeOptions opt;
     bool quiet = false, denoise = false;
     DenoiseOptions dn;
@@ -36,7 +37,10 @@ int run_bake(const BakeCommand& c) {
     dn_opt.variance = parse_variance_source(c.variance);
     const DenoiseOptions* dn = c.denoise ? &dn_opt : nullptr;
     BakeOptions opt = c.opt;
-    const Scene scene = load_scene(scene_path);
+    Scene scene = load_scene(scene_path);
+    if (c.levels == "auto") scene.probes.levels = 0;
+    else if (!c.levels.empty()) scene.probes.levels = std::stoi(c.levels); // checked by the option's validator
+    if (c.level_ratio) scene.probes.level_ratio = c.level_ratio;
     opt = resolve_options(scene, opt);
     const auto t0 = std::chrono::steady_clock::now();
     const bool tty = !quiet && isatty(STDERR_FILENO);
@@ -122,6 +126,9 @@ Command add_bake(CLI::App& app, Common& common) {
     cmd->add_option("--rays", c->opt.rays, "rays per probe (default: the scene's bake.rays)")->check(CLI::Range(1u, 1u << 24));
     cmd->add_option("--bounces", c->opt.bounces, "diffuse bounces (default: the scene's bake.bounces)")->check(CLI::Range(0u, 1000u));
     cmd->add_option("--spacing", c->opt.spacing, "probe spacing in scene units (default: the scene's)")->check(CLI::PositiveNumber);
+    cmd->add_option("--levels", c->levels, "probe levels, fine near surfaces to coarse in open space: 1 to 8, or auto (default: the scene's probes.levels)")
+        ->check(CLI::IsMember({"auto", "1", "2", "3", "4", "5", "6", "7", "8"}));
+    cmd->add_option("--level-ratio", c->level_ratio, "spacing ratio between levels (default: the scene's probes.level_ratio)")->check(CLI::Range(2, 4));
     cmd->add_option("--seed", c->opt.seed, "random seed (default: the scene's bake.seed)");
     cmd->add_option("--target-error", c->opt.target_error,
                     "variance-driven sampling: add rays to probes whose relative standard error of Y exceeds this, up to --rays")

@@ -125,7 +125,7 @@ TEST_CASE("furnace: inside a closed emissive diffuse sphere E = pi Le / (1 - rho
 
 TEST_CASE("point light of intensity I, no geometry: E = I max(cos, 0) / d^2", "[bake][analytic]") {
     const Scene s = scene_from(R"({"lights": [{"type": "point", "position": [0, 3, 4], "intensity": [50, 25, 10]}],
-        "probes": {"bounds": {"min": [0, 0, 0], "max": [0, 0, 0]}, "spacing": 1}})");
+        "probes": {"bounds": {"min": [0, 0, 0], "max": [0, 0, 0]}, "spacing": 1, "levels": 1}})");
     const ProbeVolume v = bake_scene(s, 64, 1);
     REQUIRE(v.probes.size() == 1);
     const Vec3d to = normalize(Vec3d{0, 3, 4});
@@ -141,7 +141,7 @@ TEST_CASE("point light of intensity I, no geometry: E = I max(cos, 0) / d^2", "[
 
 TEST_CASE("directional light E0, no geometry: E = E0 max(cos, 0)", "[bake][analytic]") {
     const Scene s = scene_from(R"({"lights": [{"type": "directional", "direction": [0, -1, -1], "irradiance": 3.0}],
-        "probes": {"bounds": {"min": [0, 0, 0], "max": [0, 0, 0]}, "spacing": 1}})");
+        "probes": {"bounds": {"min": [0, 0, 0], "max": [0, 0, 0]}, "spacing": 1, "levels": 1}})");
     const ProbeVolume v = bake_scene(s, 64, 1);
     const Vec3d to = normalize(Vec3d{0, 1, 1});
     for (const Vec3d& n : kNormals) {

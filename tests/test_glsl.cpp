@@ -58,8 +58,11 @@ TEST_CASE("glsl: PNanoVDB (as C) reads the same probes and payload as the C++ ru
     pnanovdb_readaccessor_init(&acc, root);
     const auto* cgrid = reinterpret_cast<const rt::Volume::GridT*>(file.data() + 64);
     auto cacc = cgrid->getAccessor();
-    int found = 0;
-    for (const ProbeRecord& p : vol.probes) {
+    // Level 0's grid (the multi-level walk is the next test's).
+    int found = 0, level0_valid = 0;
+    for (size_t n = vol.level_begin(0); n < vol.level_end(0); ++n) {
+        const ProbeRecord& p = vol.probes[n];
+        level0_valid += p.valid;
         pnanovdb_coord_t ijk{p.i, p.j, p.k};
         const pnanovdb_address_t va = pnanovdb_readaccessor_get_value_address(PNANOVDB_GRID_TYPE_UINT32, buf, &acc, &ijk);
         const std::uint32_t idx = pnanovdb_read_uint32(buf, va);
@@ -75,7 +78,8 @@ TEST_CASE("glsl: PNanoVDB (as C) reads the same probes and payload as the C++ ru
         const float Y = half_bits_to_float(hb) / rv.payload()->exposure;
         REQUIRE(Y == Approx(p.t.Y).epsilon(1e-3).margin(1e-6));
     }
-    CHECK(found == int(rv.probe_count()));
+    CHECK(found == level0_valid);
+    CHECK(found > 0);
 }
 
 TEST_CASE("glsl: PNanoVDB (as C) walks a multi-level file's grids as runtime.glsl does", "[glsl][levels]") {

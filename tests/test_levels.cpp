@@ -1,5 +1,5 @@
 // Probe levels: fine near surfaces, coarser in open space (probe_grid.hpp), blended by presence
-// (visibility.hpp, level_presence) in query and the runtime alike.
+// (visibility.hpp, level_presence and level_share) in query and the runtime alike.
 #include "bake_helpers.hpp"
 
 #include "trace/tracer.hpp"
@@ -89,6 +89,21 @@ TEST_CASE("levels: presence is the trilinear weight of the placed corners", "[le
     // On a face whose corners are all placed the presence is 1, whatever is missing beyond it.
     CHECK(level_presence(0.0f, 0.4f, 0.7f, 0x55u) == Approx(1.0f)); // corners with x = 0
     CHECK(level_spacing(0.5f, 3, 2) == 4.5f);
+    // The share a level takes: min(1, a / (3/4)), exactly 0 and 1 at the ends, continuous and
+    // monotone between.
+    CHECK(level_share(0.0f) == 0.0f);
+    CHECK(level_share(kLevelFullPresence) == 1.0f);
+    CHECK(level_share(0.8f) == 1.0f);
+    CHECK(level_share(1.0f) == 1.0f);
+    CHECK(level_share(0.375f) == Approx(0.5f).margin(1e-7));
+    float last = 0;
+    for (int k = 1; k <= 1000; ++k) {
+        const float a = float(k) / 1000.0f, s = level_share(a);
+        CHECK(s == Approx(std::min(1.0f, a / 0.75f)).margin(1e-6));
+        CHECK(s >= last);
+        CHECK(s - last <= 0.00134f); // slope 4/3 per unit presence
+        last = s;
+    }
     CHECK(level_spacing(0.1f, 3, 0) == 0.1f);
 }
 

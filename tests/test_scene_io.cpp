@@ -157,7 +157,7 @@ TEST_CASE("environment map: plane under a bright upper hemisphere, importance sa
 TEST_CASE("spot light: inverse square inside the cone, smooth edge, dark outside", "[scene][lights][analytic]") {
     const Scene s = parse_scene(R"({"lights": [{"type": "spot", "position": [0, 2, 0], "direction": [0, -1, 0], "intensity": 8,
         "inner_angle_deg": 20, "outer_angle_deg": 30}],
-        "probes": {"bounds": {"min": [0, 0, 0], "max": [2, 0, 0]}, "spacing": 1}})", "spot.json", "./");
+        "probes": {"bounds": {"min": [0, 0, 0], "max": [2, 0, 0]}, "spacing": 1, "levels": 1}})", "spot.json", "./");
     BakeOptions o;
     o.rays = 16;
     o.bounces = 1;

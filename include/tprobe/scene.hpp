@@ -51,7 +51,7 @@ struct ProbeSettings {
     Vec3d bounds_min{0, 0, 0}, bounds_max{0, 0, 0};
     double spacing = 0;          // 0: automatic (scene diagonal / 16)
     double band = 1.0;           // level 0: probes within band * spacing of a surface
-    int levels = 1;              // 1: level 0 alone; 0: "auto" (probe_grid.hpp)
+    int levels = 0;              // 0: "auto" (probe_grid.hpp); 1: level 0 alone
     int level_ratio = 3;         // spacing ratio between levels: 2, 3 or 4
     double backface_threshold = 0.25; // fraction of back-face hits that makes a probe invalid
     double max_offset = 0.45;    // virtual offset limit, in spacings

@@ -137,9 +137,10 @@ class ProbeEstimator {
 
 // What a checkpoint is valid for: the scene and every setting that changes a probe's result.
 std::string checkpoint_key(const Scene& scene, const BakeOptions& opt, size_t probes) {
-    char keybuf[256];
-    std::snprintf(keybuf, sizeof keybuf, "scene %016llx, rays %u, bounces %u, seed %llu, spacing %.17g, target %.17g, probes %zu",
-                  (unsigned long long)scene.hash, opt.rays, opt.bounces, (unsigned long long)opt.seed, opt.spacing, opt.target_error, probes);
+    char keybuf[320];
+    std::snprintf(keybuf, sizeof keybuf, "scene %016llx, rays %u, bounces %u, seed %llu, spacing %.17g, levels %d, ratio %d, target %.17g, probes %zu",
+                  (unsigned long long)scene.hash, opt.rays, opt.bounces, (unsigned long long)opt.seed, opt.spacing, scene.probes.levels,
+                  scene.probes.level_ratio, opt.target_error, probes);
     return keybuf;
 }
 

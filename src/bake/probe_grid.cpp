@@ -419,10 +419,14 @@ CellMask::Ptr satisfied_cells(const openvdb::BoolGrid& present, const CellMask* 
     return out;
 }
 
-// Cells of spacing hk that overlap the probe bounds [lo, hi], per axis [first, last].
+// Cells of spacing hk that overlap the probe bounds [lo, hi], per axis [first, last]. A cell that
+// only touches the bounds at its lower face is not one: a lookup on that face has presence 1 from
+// the cell below's corners (and a flat extent keeps its one cell).
 void bound_cells(const Vec3d& lo, const Vec3d& hi, double hk, openvdb::Coord& first, openvdb::Coord& last) {
-    first = openvdb::Coord(std::int32_t(std::floor(lo.x / hk)), std::int32_t(std::floor(lo.y / hk)), std::int32_t(std::floor(lo.z / hk)));
-    last = openvdb::Coord(std::int32_t(std::floor(hi.x / hk)), std::int32_t(std::floor(hi.y / hk)), std::int32_t(std::floor(hi.z / hk)));
+    auto lower = [&](double a) { return std::int32_t(std::floor(a / hk)); };
+    auto upper = [&](double a, double b) { return std::max(lower(a), std::int32_t(std::ceil(b / hk)) - 1); };
+    first = openvdb::Coord(lower(lo.x), lower(lo.y), lower(lo.z));
+    last = openvdb::Coord(upper(lo.x, hi.x), upper(lo.y, hi.y), upper(lo.z, hi.z));
 }
 
 openvdb::CoordBBox bound_box(const Vec3d& lo, const Vec3d& hi, double hk) {

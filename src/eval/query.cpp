@@ -116,7 +116,7 @@ Blend blend_at(const ProbeVolume& vol, const Vec3d& p_in, const Vec3d& n_in, con
         const float presence = lookup_level(vol, level, surface, n, o, lw);
         if (!(presence > 0)) continue;
         // The coarsest level takes all that is left (with one level: everything, as a plain lookup).
-        const float share = level == vol.levels - 1 ? remaining : remaining * presence;
+        const float share = level == vol.levels - 1 ? remaining : remaining * level_share(presence);
         remaining -= share;
         for (int k = 0; k < lw.count; ++k) {
             const ProbeRecord& r = vol.probes[lw.id[k]];

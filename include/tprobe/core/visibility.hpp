@@ -365,15 +365,9 @@ inline float level_spacing(float h0, int ratio, int level) {
     return float(h);
 }
 
-// How much of a lookup one level answers: the trilinear weight, at (tx, ty, tz) in the point's
+// How much of a lookup one level can answer: the trilinear weight, at (tx, ty, tz) in the point's
 // cell, of the corners the level placed (valid or not; bit c of `placed` for corner c), 1 exactly
-// when all 8 are. A lookup takes level L's blend with weight presence_L times what the finer levels
-// left: remaining_0 = 1, weight_L = presence_L remaining_L, remaining_{L+1} = remaining_L - weight_L;
-// the coarsest level takes all that remains. Each presence is the trilinear interpolation of a 0/1 lattice
-// function, so it is continuous, and presence_L times level L's normalised blend is level L's
-// unnormalised trilinear sum, continuous too: levels meet without a seam. Level L's cells with 8
-// placed corners end the chain, and probe_grid.hpp places the coarser levels so that the coarsest
-// has all 8 wherever the finer ones leave a remainder in the probe bounds.
+// when all 8 are. It is the trilinear interpolation of a 0/1 lattice function, so it is continuous.
 inline float level_presence(float tx, float ty, float tz, unsigned placed) {
     if ((placed & 0xFFu) == 0xFFu) return 1.0f;
     float a = 0;
@@ -381,6 +375,21 @@ inline float level_presence(float tx, float ty, float tz, unsigned placed) {
         if (placed >> c & 1u) a += ((c & 1) ? tx : 1.0f - tx) * ((c & 2) ? ty : 1.0f - ty) * ((c & 4) ? tz : 1.0f - tz);
     return a;
 }
+// The share of what the finer levels left that a level takes at presence a: min(1, a /
+// kLevelFullPresence). A lookup takes level L's normalised blend B_L with weight s_L remaining_L:
+// remaining_0 = 1, remaining_{L+1} = remaining_L (1 - s_L); the coarsest level takes all that
+// remains. With a normal bias of 0.25 spacings, a point on a surface that the band (1 spacing or
+// more) covers has presence at least 3/4 in its cell even where the corners beyond the band are
+// missing, so the fine probes that see it answer alone rather than with coarse ones mixed in; the
+// fine level hands over to the coarser one as its presence falls to 0. No seam: B_L = S_L / a with
+// S_L the unnormalised trilinear sum, continuous like a, and s is continuous with s(0) = 0, so
+// s_L B_L is continuous wherever a > 0 and tends to 0 with a (B_L is a convex combination,
+// bounded). Linear, like the trilinear weights themselves: its slope (4/3 per unit presence) is
+// the least that reaches 1 at 3/4, so the transition is as gentle as it can be. Level L's cells
+// with 8 placed corners end the chain, and probe_grid.hpp places the coarser levels so that the
+// coarsest has all 8 wherever the finer ones leave a remainder in the probe bounds.
+constexpr float kLevelFullPresence = 0.75f;
+inline float level_share(float presence) { return presence >= kLevelFullPresence ? 1.0f : presence * (1.0f / kLevelFullPresence); }
 
 // The trilinear x backface weights of the 8 corners of a lookup (corner c = base + (c&1, c>>1&1,
 // c>>2&1)), from the biased point p and the surface point. Backface (o.backface_weight): DDGI's

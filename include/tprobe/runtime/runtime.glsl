@@ -163,6 +163,10 @@ bool tprobe_probe(pnanovdb_buf_t buf, pnanovdb_readaccessor_t acc, pnanovdb_addr
     return true;
 }
 
+// The share of what finer levels left that a level takes at its presence (visibility.hpp's
+// level_share): linear from 0 to full at presence 3/4.
+float tprobe_level_share(float presence) { return presence >= 0.75 ? 1.0 : presence * (1.0 / 0.75); }
+
 // One level's part of a lookup (runtime.hpp's Volume::sample_level): the blended (v, Y, Co, Cg)
 // in T and the level's presence at the point (visibility.hpp's level_presence); 0 when it has no
 // placed corner there or no valid probe to blend.
@@ -266,8 +270,8 @@ float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnano
 // RGB irradiance (W m^-2) at world position pos for unit normal n; black where no valid probe.
 // normal_bias in spacings (runtime.hpp default 0.25), backface_floor default 0.2; visibility (default
 // true) with visibility_start 0.02 and visibility_end 0.06 spacings (visibility.hpp). Levels are
-// blended as runtime.hpp's Volume::sample does: finest first, each by its presence times what the
-// finer ones left, the coarsest taking the rest.
+// blended as runtime.hpp's Volume::sample does: finest first, each by its share (tprobe_level_share)
+// of what the finer ones left, the coarsest taking the rest.
 vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool backface_weight, float backface_floor, bool visibility,
                    float visibility_start, float visibility_end) {
     pnanovdb_grid_handle_t grid;
@@ -291,7 +295,7 @@ vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool
         float presence = tprobe_sample_level(buf, grid, records, count, stride, vis, prec, inv_exposure, h, pos, n, normal_bias,
                                              backface_weight, backface_floor, visibility, visibility_start, visibility_end, TL);
         if (presence > 0.0) {
-            float share = level + 1u == levels ? remaining : remaining * presence;
+            float share = level + 1u == levels ? remaining : remaining * tprobe_level_share(presence);
             remaining -= share;
             for (int k = 0; k < 6; ++k) T[k] += share * TL[k];
             total += share;

@@ -22,8 +22,9 @@
 //   against probes behind the surface (DDGI's backface weight) and by whether each probe can see
 //   the point (visibility.hpp: light does not cross walls), renormalised over the valid ones; then
 //   decoded with the volume's convention. With several levels (fine near surfaces, coarser in open
-//   space) the finest level answers where all 8 of its corners are placed and hands over to the
-//   next one across its edge cells without a seam (visibility.hpp, level_presence). `query`
+//   space) the finest level answers where its placed corners carry at least half the trilinear
+//   weight and hands over to the next one across its edge cells without a seam (visibility.hpp,
+//   level_share). `query`
 //   applies the same rule (visibility.hpp).
 //
 // Binary layout, version 4 (little-endian):
@@ -536,13 +537,13 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
     TVectorf t{};
     SHL1RGB<float> sh{};
     float remaining = 1.0f, total = 0.0f;
-    // Finest level first; each takes its presence times what the finer ones left, the coarsest all
-    // that remains (visibility.hpp, level_presence).
+    // Finest level first; each takes its share of what the finer ones left, the coarsest all that
+    // remains (visibility.hpp, level_share).
     for (int level = 0; level < levels_ && remaining > 0; ++level) {
         LookupWeights lw;
         const float presence = sample_level(level, surface, n, o, lw);
         if (!(presence > 0)) continue;
-        const float share = level == levels_ - 1 ? remaining : remaining * presence;
+        const float share = level == levels_ - 1 ? remaining : remaining * level_share(presence);
         remaining -= share;
         for (int k = 0; k < lw.count; ++k) {
             TVectorf pt;
