@@ -1,9 +1,12 @@
 // Nanoseconds per runtime sample() for the T-vector and for SH L1 in the same run (one thread,
 // random points inside the volume's probes and random normals), and bytes per probe of each export.
-//   bench_runtime VOLUME.vdb [--samples N] [--scene SCENE.json]
+//   bench_runtime VOLUME.vdb [--samples N] [--scene SCENE.json] [--versus OTHER.vdb]
 // With --scene, a second set of lookups is timed as a renderer makes them: points on surfaces
 // (where random rays from valid probes first hit a front face, with that face's normal) and
-// points in the air (a random fraction of the way along those rays, random normals).
+// points in the air (a random fraction of the way along those rays, random normals). Points are
+// drawn around level 0's valid probes. With --versus, the same points are also timed on OTHER (the
+// same scene baked with other levels, say: level 0 is placed the same way whatever the levels),
+// in the same run.
 #include <tprobe/export.hpp>
 #include <tprobe/query.hpp>
 #include <tprobe/runtime/runtime.hpp>
@@ -39,20 +42,21 @@ double median(std::vector<double> v) {
 
 int main(int argc, char** argv) {
     if (argc < 2) {
-        std::fprintf(stderr, "usage: bench_runtime VOLUME.vdb [--samples N]\n");
+        std::fprintf(stderr, "usage: bench_runtime VOLUME.vdb [--samples N] [--scene SCENE.json] [--versus OTHER.vdb]\n");
         return 2;
     }
     size_t n = 2000000;
-    std::string scene_path;
+    std::string scene_path, versus_path;
     for (int i = 2; i + 1 < argc; i += 2) {
         if (!std::strcmp(argv[i], "--samples")) n = std::stoul(argv[i + 1]);
         else if (!std::strcmp(argv[i], "--scene")) scene_path = argv[i + 1];
+        else if (!std::strcmp(argv[i], "--versus")) versus_path = argv[i + 1];
     }
     try {
         const ProbeVolume vol = read_volume(argv[1]);
         ExportOptions t_only, with_sh;
         with_sh.sh1 = true;
-        ExportStats s1, s2, s3;
+        ExportStats s1, s2, s3, s_other;
         Loaded a, b, c;
         load(a, export_nanovdb_bytes(vol, t_only, s1));
         load(b, export_nanovdb_bytes(vol, with_sh, s2));
@@ -65,7 +69,9 @@ int main(int argc, char** argv) {
         std::uniform_real_distribution<float> u(-1, 1);
         std::vector<const ProbeRecord*> valid;
         for (const auto& p : vol.probes)
-            if (p.valid) valid.push_back(&p);
+            if (p.valid && p.level == 0) valid.push_back(&p);
+        Loaded other;
+        if (!versus_path.empty()) load(other, export_nanovdb_bytes(read_volume(versus_path), t_only, s_other));
         for (size_t i = 0; i < 4096; ++i) {
             const ProbeRecord& p = *valid[g() % valid.size()];
             const Vec3d c0 = vol.nominal_position(p);
@@ -121,6 +127,9 @@ int main(int argc, char** argv) {
                     100.0 * fallback / 4096, 100.0 * hidden / 4096);
         std::printf("SH L1 float:    %.1f ns/sample, %.1f bytes/probe (payload %.1f, T-vector included)\n", ns_s,
                     double(s2.bytes) / s2.probes, double(s2.payload_bytes) / s2.probes);
+        if (!versus_path.empty())
+            std::printf("versus %s (%llu probes, %d levels): T-vector float %.1f ns/sample at the same points\n", versus_path.c_str(),
+                        (unsigned long long)s_other.probes, other.vol.levels(), time_ns(other.vol, tv));
         if (!scene_path.empty()) {
             const Scene scene = load_scene(scene_path);
             const Tracer tracer(scene);
@@ -143,6 +152,21 @@ int main(int argc, char** argv) {
             std::printf("renderer-like lookups (half on surfaces, half in the air): T-vector float %.1f ns/sample, without the visibility "
                         "test %.1f ns/sample; fallback %.1f%%, seen by no probe %.1f%%\n",
                         time_ns(a.vol, tv), time_ns(a.vol, novis), 100.0 * fb / 4096, 100.0 * hid / 4096);
+            if (!versus_path.empty()) {
+                // Surface and air points apart: a volume without coarse levels answers few air points.
+                std::vector<float> all_p = pts, all_n = nrm;
+                double ns[2][2];
+                for (int half_set = 0; half_set < 2; ++half_set) {
+                    for (size_t i = 0; i < 4096; ++i)
+                        for (int k = 0; k < 3; ++k) {
+                            const size_t from = 3 * ((2 * i + size_t(half_set)) % 4096) + size_t(k);
+                            pts[3 * i + size_t(k)] = all_p[from], nrm[3 * i + size_t(k)] = all_n[from];
+                        }
+                    ns[half_set][0] = time_ns(a.vol, tv), ns[half_set][1] = time_ns(other.vol, tv);
+                }
+                std::printf("renderer-like, surface points: %.1f ns/sample here (%d levels), %.1f versus (%d levels); air points: %.1f, %.1f\n",
+                            ns[0][0], a.vol.levels(), ns[0][1], other.vol.levels(), ns[1][0], ns[1][1]);
+            }
         }
     } catch (const std::exception& e) {
         std::fprintf(stderr, "bench_runtime: %s\n", e.what());

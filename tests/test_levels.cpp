@@ -136,9 +136,43 @@ TEST_CASE("levels: every point of the courtyard's bounds outside geometry gets a
         CHECK(rgb[0] == Approx(q.x).epsilon(1e-5).margin(1e-6));
         CHECK(rgb[1] == Approx(q.y).epsilon(1e-5).margin(1e-6));
         CHECK(rgb[2] == Approx(q.z).epsilon(1e-5).margin(1e-6));
+        // Looked up where it is (no normal bias), the point is covered whole: no renormalising.
+        CHECK(blend_at(b.vol, p, up, in_air_lookup()).coverage == Approx(1.0f).margin(1e-5));
     }
     CHECK(tested > 2000);
     CHECK(coarse > tested / 4); // most of the courtyard's air is beyond level 0's band
+}
+
+// No geometry: level 0 is the dense grid of the lattice points in the bounds, and a cell the
+// bounds' upper x face cuts has presence 1 - t there. Cut at t = 0.2 it answers alone (presence
+// 0.8 >= 3/4): no coarser level is placed. Cut at t = 0.5 it does not (0.5): a coarser level
+// covers it, and every point of the bounds is covered whole.
+TEST_CASE("levels: a cell the bounds cut needs a coarser level only where its presence falls below 3/4", "[levels]") {
+    auto bake_box = [](double x_max) {
+        const std::string json = R"({"lights": [{"type": "point", "position": [1, 5, 1], "intensity": 10}],
+            "probes": {"bounds": {"min": [0, 0, 0], "max": [)" + std::to_string(x_max) + R"(, 2, 2]}, "spacing": 1, "levels": "auto"}})";
+        const Scene s = parse_scene(json, "cut.json", "./");
+        BakeOptions o;
+        o.rays = 4;
+        o.bounces = 0;
+        BakeStats st;
+        return bake(s, resolve_options(s, o), st);
+    };
+    const ProbeVolume alone = bake_box(2.2);
+    CHECK(alone.levels == 1);
+    CHECK(alone.probes.size() == 27);
+    const ProbeVolume helped = bake_box(2.5);
+    REQUIRE(helped.levels >= 2);
+    CHECK(helped.level_size(0) == 27);
+    std::mt19937 g(3);
+    std::uniform_real_distribution<double> ux(0, 2.5), u2(0, 2);
+    for (int n = 0; n < 500; ++n) {
+        const Vec3d p{ux(g), u2(g), u2(g)};
+        INFO("point " << p.x << ", " << p.y << ", " << p.z);
+        const Blend bl = blend_at(helped, p, {0, 1, 0}, in_air_lookup());
+        CHECK(bl.coverage == Approx(1.0f).margin(1e-5));
+        CHECK(((bl.levels & ~1u) != 0) == (p.x > 2 + 0.25)); // level 0 alone up to presence 3/4
+    }
 }
 
 // At 4 m, the spacing of the scale figures (docs/measurements.md): level 0 is two layers there
@@ -167,6 +201,7 @@ TEST_CASE("levels: every point of sparse-world's bounds outside geometry gets an
         float rgb[3];
         CHECK(rt_vol.vol.sample(pf, nf, rgb));
         CHECK_NOTHROW(query_irradiance(b.vol, p, {0, 1, 0}, Basis::tvec_ahd, LookupOptions{}));
+        CHECK(blend_at(b.vol, p, {0, 1, 0}, in_air_lookup()).coverage == Approx(1.0f).margin(1e-5));
     }
     CHECK(tested > 2000);
 }

@@ -30,6 +30,9 @@ struct Blend {
     int probes = 0;
     bool hidden = false, fallback = false; // LookupWeights' flags, over the levels blended
     unsigned levels = 0;                   // bit L: level L took part
+    // The share of the point the levels' placed probes cover (1 - what the coarsest level left):
+    // 1 inside the probe bounds; below 1 only outside them, where the blend is renormalised.
+    float coverage = 0;
 };
 // Runtime defaults (LookupOptions{}) for surface lookups as a renderer makes them; in_air_lookup()
 // for points in the air (compare's probe centres and midpoints): no normal bias, no backface

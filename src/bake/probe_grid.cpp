@@ -1,6 +1,7 @@
 #include "bake/probe_grid.hpp"
 
 #include "tprobe/core/sampling.hpp"
+#include "tprobe/core/visibility.hpp"
 #include "tprobe/error.hpp"
 
 #include <openvdb/openvdb.h>
@@ -8,6 +9,7 @@
 #include <openvdb/tools/Morphology.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 
@@ -357,10 +359,11 @@ void test_candidates(const PlacementContext& ctx, std::vector<ProbeRecord>& prob
 
 
 // --- Coarser levels ------------------------------------------------------------------------------
-// A lookup blends level L with weight alpha_L times what the finer levels leave, where alpha_L is
-// the trilinear weight of the placed corners of the point's level-L cell (visibility.hpp,
-// level_blend). So level L needs no help in a cell whose 8 corners are placed. Cells are named by
-// their lowest corner; a level-L cell holds r^3 cells of level L - 1.
+// A lookup blends level L with weight level_share(a_L) times what the finer levels leave, where
+// a_L is the trilinear weight of the placed corners of the point's level-L cell (visibility.hpp,
+// level_presence). So level L needs no help in a cell where a_L >= kLevelFullPresence at every
+// point a lookup in the bounds can reach. Cells are named by their lowest corner; a level-L cell
+// holds r^3 cells of level L - 1.
 
 using CellMask = openvdb::MaskGrid;
 
@@ -387,10 +390,33 @@ bool all_subcells(const CellMask::ConstAccessor& finer, const openvdb::Coord& ce
     return true;
 }
 
-// The cells of a level that need no coarser level: all 8 corners placed; or every placed corner
-// invalid (the cell lies inside geometry, where no lookup belongs); or all of its sub-cells are
-// such cells of the finer levels (`finer`, null for level 0).
-CellMask::Ptr satisfied_cells(const openvdb::BoolGrid& present, const CellMask* finer, int r, const openvdb::CoordBBox& finer_bounds) {
+// The smallest presence (visibility.hpp, level_presence) of a cell's placed corners over the part
+// of the cell inside the probe bounds [lo, hi] (spacing hk). Presence is multilinear in the cell, so
+// its minimum over that box is at one of the box's 8 vertices.
+double least_presence_in_bounds(const openvdb::Coord& cell, unsigned placed, double hk, const Vec3d& lo, const Vec3d& hi) {
+    double a[3], b[3];
+    for (int k = 0; k < 3; ++k) {
+        const double c = double(cell[k]) * hk;
+        a[k] = std::clamp((lo[k] - c) / hk, 0.0, 1.0), b[k] = std::clamp((hi[k] - c) / hk, 0.0, 1.0);
+    }
+    double least = 1;
+    for (int v = 0; v < 8; ++v) {
+        const double t[3] = {v & 1 ? b[0] : a[0], v & 2 ? b[1] : a[1], v & 4 ? b[2] : a[2]};
+        double presence = 0;
+        for (int c = 0; c < 8; ++c)
+            if (placed >> c & 1u) presence += (c & 1 ? t[0] : 1 - t[0]) * (c & 2 ? t[1] : 1 - t[1]) * (c & 4 ? t[2] : 1 - t[2]);
+        least = std::min(least, presence);
+    }
+    return least;
+}
+
+// The cells of a level (spacing hk) that need no coarser level: wherever lookups in the bounds
+// meet them, the level answers alone (its presence is at least kLevelFullPresence: all 8 corners
+// placed, or enough of them for the part inside the bounds); or every placed corner is invalid
+// (the cell lies inside geometry, where no lookup belongs); or all of its sub-cells are such cells
+// of the finer levels (`finer`, null for level 0).
+CellMask::Ptr satisfied_cells(const openvdb::BoolGrid& present, const CellMask* finer, int r, const openvdb::CoordBBox& finer_bounds,
+                              double hk, const Vec3d& lo, const Vec3d& hi) {
     auto candidates = CellMask::create();
     {
         auto acc = candidates->getAccessor();
@@ -409,12 +435,14 @@ CellMask::Ptr satisfied_cells(const openvdb::BoolGrid& present, const CellMask* 
     for (auto it = candidates->cbeginValueOn(); it; ++it) {
         const openvdb::Coord cell = it.getCoord();
         int placed = 0, valid = 0;
+        unsigned mask = 0;
         for (int c = 0; c < 8; ++c) {
             const openvdb::Coord v = cell.offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1);
             bool value = false;
-            if (pa.probeValue(v, value)) ++placed, valid += value;
+            if (pa.probeValue(v, value)) ++placed, valid += value, mask |= 1u << c;
         }
-        if (placed == 8 || (placed > 0 && valid == 0) || (fa && all_subcells(*fa, cell, r, finer_bounds))) acc.setValueOn(cell);
+        const bool answers = placed == 8 || (placed > 0 && least_presence_in_bounds(cell, mask, hk, lo, hi) >= double(kLevelFullPresence));
+        if (answers || (placed > 0 && valid == 0) || (fa && all_subcells(*fa, cell, r, finer_bounds))) acc.setValueOn(cell);
     }
     return out;
 }
@@ -528,7 +556,7 @@ std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, 
     const int levels = choose_levels(scene, probes.size(), lo, hi, h), r = ps.level_ratio;
     openvdb::initialize();
     auto present = presence_grid(probes, 0, probes.size());
-    auto satisfied = satisfied_cells(*present, nullptr, r, openvdb::CoordBBox());
+    auto satisfied = satisfied_cells(*present, nullptr, r, openvdb::CoordBBox(), h, lo, hi);
     double hk = h;
     for (int level = 1; level < levels; ++level) {
         hk *= r;
@@ -546,7 +574,7 @@ std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, 
         probes.insert(probes.end(), next.begin(), next.end());
         test_candidates(ctx, probes, begin, probes.size(), hk);
         present = presence_grid(probes, begin, probes.size());
-        satisfied = satisfied_cells(*present, satisfied.get(), r, bound_box(lo, hi, hk / r));
+        satisfied = satisfied_cells(*present, satisfied.get(), r, bound_box(lo, hi, hk / r), hk, lo, hi);
     }
     while (stats.level_candidates.size() > 1 && stats.level_candidates.back() == 0) stats.level_candidates.pop_back();
     stats.levels = int(stats.level_candidates.size());

@@ -137,6 +137,7 @@ Blend blend_at(const ProbeVolume& vol, const Vec3d& p_in, const Vec3d& n_in, con
                       p_in.x, p_in.y, p_in.z);
         throw Error(buf);
     }
+    b.coverage = 1.0f - remaining;
     if (remaining > 0) { // the coarsest level had nothing here (outside the probe bounds): renormalise
         const float inv = 1.0f / b.weight;
         TVectorf t{};
