@@ -14,6 +14,7 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <cstdint>
 #include <cstdlib>
 #include <random>
 
@@ -58,20 +59,26 @@ TEST_CASE("glsl: PNanoVDB (as C) reads the same probes and payload as the C++ ru
     pnanovdb_readaccessor_init(&acc, root);
     const auto* cgrid = reinterpret_cast<const rt::Volume::GridT*>(file.data() + 64);
     auto cacc = cgrid->getAccessor();
-    // Level 0's grid (the multi-level walk is the next test's).
+    // Level 0's grid (the multi-level walk is the next test's), its lattice shifted by the level's
+    // origin (payload bytes 64-75).
+    const std::int32_t origin[3] = {std::int32_t(pnanovdb_read_uint32(buf, pnanovdb_address_offset(pl, 64u))),
+                                    std::int32_t(pnanovdb_read_uint32(buf, pnanovdb_address_offset(pl, 68u))),
+                                    std::int32_t(pnanovdb_read_uint32(buf, pnanovdb_address_offset(pl, 72u)))};
+    for (int k = 0; k < 3; ++k) CHECK(origin[k] == rv.payload()->level_origin[0][k]);
     int found = 0, level0_valid = 0;
     for (size_t n = vol.level_begin(0); n < vol.level_end(0); ++n) {
         const ProbeRecord& p = vol.probes[n];
         level0_valid += p.valid;
-        pnanovdb_coord_t ijk{p.i, p.j, p.k};
+        pnanovdb_coord_t ijk{p.i - origin[0], p.j - origin[1], p.k - origin[2]};
         const pnanovdb_address_t va = pnanovdb_readaccessor_get_value_address(PNANOVDB_GRID_TYPE_UINT32, buf, &acc, &ijk);
         const std::uint32_t idx = pnanovdb_read_uint32(buf, va);
-        REQUIRE(idx == cacc.getValue(nanovdb::Coord(p.i, p.j, p.k)));
+        REQUIRE(idx == cacc.getValue(nanovdb::Coord(ijk.x, ijk.y, ijk.z)));
+        REQUIRE(idx != 0u);
         if (!idx || idx == rt::kPlacedInvalid) continue; // no probe, or placed without a record
         ++found;
         // Y of the record, read as the shader does (half word select), against the stored value.
         const std::uint32_t stride = pnanovdb_read_uint32(buf, pnanovdb_address_offset(pl, 32u));
-        const pnanovdb_address_t rec = pnanovdb_address_offset_product(pnanovdb_address_offset(pl, 64u), stride, idx - 1u);
+        const pnanovdb_address_t rec = pnanovdb_address_offset_product(pnanovdb_address_offset(pl, 192u), stride, idx - 1u);
         const std::uint32_t byte = 4u + 2u * 3u;
         const std::uint32_t word = pnanovdb_read_uint32(buf, pnanovdb_address_offset(rec, byte & ~3u));
         const std::uint16_t hb = std::uint16_t((byte & 2u) ? (word >> 16) : (word & 0xffffu));
@@ -114,13 +121,23 @@ TEST_CASE("glsl: PNanoVDB (as C) walks a multi-level file's grids as runtime.gls
         pnanovdb_readaccessor_t acc;
         pnanovdb_readaccessor_init(&acc, root);
         auto cacc = rv.level_grid(level)->getAccessor();
+        // The level's origin as the shader reads it (payload bytes 64 + 16 level), the smallest
+        // lattice coordinates of its probes: the courtyard's levels straddle the world origin, yet
+        // each grid spans one upper node (264 KB), not four.
+        const pnanovdb_address_t oa = pnanovdb_address_offset(pl, 64u + 16u * std::uint32_t(level));
+        std::int32_t origin[3], least[3] = {INT32_MAX, INT32_MAX, INT32_MAX};
+        for (int k = 0; k < 3; ++k) origin[k] = std::int32_t(pnanovdb_read_uint32(buf, pnanovdb_address_offset(oa, 4u * std::uint32_t(k))));
         for (size_t n = vol.level_begin(level); n < vol.level_end(level); ++n) {
             const ProbeRecord& p = vol.probes[n];
-            pnanovdb_coord_t ijk{p.i, p.j, p.k};
+            least[0] = std::min(least[0], p.i), least[1] = std::min(least[1], p.j), least[2] = std::min(least[2], p.k);
+            pnanovdb_coord_t ijk{p.i - origin[0], p.j - origin[1], p.k - origin[2]};
             const std::uint32_t idx = pnanovdb_read_uint32(buf, pnanovdb_readaccessor_get_value_address(PNANOVDB_GRID_TYPE_UINT32, buf, &acc, &ijk));
-            REQUIRE(idx == cacc.getValue(nanovdb::Coord(p.i, p.j, p.k)));
+            REQUIRE(idx == cacc.getValue(nanovdb::Coord(ijk.x, ijk.y, ijk.z)));
             REQUIRE(idx != 0u); // every placed probe is marked, with a record or as placed-invalid
         }
+        for (int k = 0; k < 3; ++k) CHECK(origin[k] == least[k]);
+        CHECK(least[0] < 0);
+        CHECK(pnanovdb_root_get_tile_count(buf, root) == 1u);
         grid.address = pnanovdb_address_offset64(grid.address, pnanovdb_grid_get_grid_size(buf, grid));
         h *= float(vol.level_ratio);
     }

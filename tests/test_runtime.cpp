@@ -255,7 +255,10 @@ TEST_CASE("runtime: fuzzer regressions and corpus load or fail cleanly", "[runti
             }
             const Aligned a(b);
             rt::Volume vol;
-            if (vol.load(a.data, a.size) == rt::Status::ok)
+            const rt::Status st = vol.load(a.data, a.size);
+            // The fuzzer starts from valid files of the current layout (re-export them when it changes).
+            if (std::string(dir) == "fuzz/corpus/runtime") CHECK(st == rt::Status::ok);
+            if (st == rt::Status::ok)
                 for (int i = 0; i < 16; ++i) {
                     const float p[3] = {float(i) * 37.0f, float(i % 4) * 91.0f, float(i % 7) * 53.0f}, n[3] = {0, 1, 0};
                     float rgb[3];

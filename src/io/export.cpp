@@ -8,6 +8,7 @@
 #include <nanovdb/util/GridBuilder.h>
 #include <nanovdb/util/GridChecksum.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -49,6 +50,22 @@ std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& op
     // One index grid per level: record index + 1, or kPlacedInvalid where a probe was placed but
     // has no record (it still counts for the level's presence).
     std::vector<nanovdb::GridHandle<nanovdb::HostBuffer>> handles;
+    // Each level's smallest lattice coordinates, stored at voxel (0,0,0) (runtime.hpp: a grid
+    // around the world origin would span up to 8 upper nodes).
+    std::int32_t origin[kMaxLevels][3] = {};
+    for (int level = 0; level < vol.levels; ++level) {
+        if (vol.level_size(level) == 0) continue;
+        const ProbeRecord& first = vol.probes[vol.level_begin(level)];
+        std::int32_t* o = origin[level];
+        o[0] = first.i, o[1] = first.j, o[2] = first.k;
+        for (size_t n = vol.level_begin(level); n < vol.level_end(level); ++n) {
+            const ProbeRecord& p = vol.probes[n];
+            o[0] = std::min(o[0], p.i), o[1] = std::min(o[1], p.j), o[2] = std::min(o[2], p.k);
+        }
+        for (int k = 0; k < 3; ++k)
+            if (!(o[k] > -rt::kLevelOriginLimit && o[k] < rt::kLevelOriginLimit))
+                throw Error("export: level " + std::to_string(level) + "'s probes lie more than 2^29 spacings from the origin");
+    }
     {
         size_t next = 0;
         for (int level = 0; level < vol.levels; ++level) {
@@ -59,10 +76,13 @@ std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& op
                 const ProbeRecord& p = vol.probes[n];
                 std::uint32_t value = rt::kPlacedInvalid;
                 if (next < probes.size() && probes[next] == &p) value = std::uint32_t(++next);
-                acc.setValue(nanovdb::Coord(p.i, p.j, p.k), value);
+                acc.setValue(nanovdb::Coord(p.i - origin[level][0], p.j - origin[level][1], p.k - origin[level][2]), value);
             }
             const std::string name = level == 0 ? "tprobe_probes" : "tprobe_probes_level" + std::to_string(level);
-            handles.push_back(builder.getHandle(double(level_spacing(h0, vol.level_ratio, level)), nanovdb::Vec3d(0), name));
+            // The grid's own transform puts voxels where they are in the world, for NanoVDB's tools.
+            const double hl = double(level_spacing(h0, vol.level_ratio, level));
+            const nanovdb::Vec3d at(origin[level][0] * hl, origin[level][1] * hl, origin[level][2] * hl);
+            handles.push_back(builder.getHandle(hl, at, name));
         }
     }
     auto& handle = handles[0];
@@ -96,6 +116,8 @@ std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& op
     ph.visibility_offset = visibility_offset;
     ph.levels = std::uint32_t(vol.levels);
     ph.level_ratio = std::uint32_t(vol.level_ratio);
+    for (int level = 0; level < vol.levels; ++level)
+        for (int k = 0; k < 3; ++k) ph.level_origin[level][k] = origin[level][k];
     std::memcpy(pl, &ph, sizeof ph);
     unsigned char* rec = pl + sizeof ph;
     for (const ProbeRecord* p : probes) {

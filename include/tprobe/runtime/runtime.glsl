@@ -20,7 +20,8 @@
 #define TPROBE_PL_VISIBILITY 40u
 #define TPROBE_PL_LEVELS 44u
 #define TPROBE_PL_LEVEL_RATIO 48u
-#define TPROBE_PL_SIZE 64u
+#define TPROBE_PL_LEVEL_ORIGIN 64u // ivec4 per level: lattice coordinates stored at voxel (0,0,0)
+#define TPROBE_PL_SIZE 192u
 #define TPROBE_VISIBLE_SHARE_FALLBACK 0.05
 
 uint tprobe_read_u32(pnanovdb_buf_t buf, pnanovdb_address_t a) { return pnanovdb_read_uint32(buf, a); }
@@ -148,10 +149,11 @@ float tprobe_visibility_weight(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint 
     float x = (gap - start) / (end - start);
     return 1.0 - x * x * (3.0 - 2.0 * x);
 }
-// The record of the valid probe at ijk and its final position; false if none.
+// The record of the valid probe at lattice point ijk (stored at voxel ijk - origin) and its final
+// position; false if none.
 bool tprobe_probe(pnanovdb_buf_t buf, pnanovdb_readaccessor_t acc, pnanovdb_address_t records, uint count, uint stride, uint vis,
-                  float h, ivec3 ijk, out pnanovdb_address_t rec, out vec3 position) {
-    pnanovdb_address_t va = pnanovdb_readaccessor_get_value_address(PNANOVDB_GRID_TYPE_UINT32, buf, acc, ijk);
+                  float h, ivec3 origin, ivec3 ijk, out pnanovdb_address_t rec, out vec3 position) {
+    pnanovdb_address_t va = pnanovdb_readaccessor_get_value_address(PNANOVDB_GRID_TYPE_UINT32, buf, acc, ijk - origin);
     uint idx = pnanovdb_read_uint32(buf, va);
     rec = records;
     position = vec3(0.0);
@@ -171,7 +173,7 @@ float tprobe_level_share(float presence) { return presence >= 0.75 ? 1.0 : prese
 // in T and the level's presence at the point (visibility.hpp's level_presence); 0 when it has no
 // placed corner there or no valid probe to blend.
 float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnanovdb_address_t records, uint count, uint stride, uint vis,
-                          uint prec, float inv_exposure, float h, vec3 pos, vec3 n, float normal_bias, bool backface_weight,
+                          uint prec, float inv_exposure, float h, ivec3 origin, vec3 pos, vec3 n, float normal_bias, bool backface_weight,
                           float backface_floor, bool visibility, float visibility_start, float visibility_end, out float T[6]) {
     for (int k = 0; k < 6; ++k) T[k] = 0.0;
     pnanovdb_tree_handle_t tree = pnanovdb_grid_get_tree(buf, grid);
@@ -190,7 +192,7 @@ float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnano
     uint placed = 0u;
     for (int c = 0; c < 8; ++c) {
         ivec3 d = ivec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
-        ivec3 ijk = base + d;
+        ivec3 ijk = base + d - origin;
         pnanovdb_address_t va = pnanovdb_readaccessor_get_value_address(PNANOVDB_GRID_TYPE_UINT32, buf, acc, ijk);
         if (pnanovdb_read_uint32(buf, va) == 0u) continue;
         vec3 s = mix(vec3(1.0) - t, t, vec3(d));
@@ -225,7 +227,7 @@ float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnano
         }
         pnanovdb_address_t rec;
         vec3 position;
-        if (!tprobe_probe(buf, acc, records, count, stride, vis, h, ijk, rec, position)) continue;
+        if (!tprobe_probe(buf, acc, records, count, stride, vis, h, origin, ijk, rec, position)) continue;
         float wv = !visibility ? w : cut ? 0.0 : w * tprobe_visibility_weight(buf, rec, vis, (seen - position) / h, visibility_start, visibility_end);
         for (uint k = 0u; k < 6u; ++k) {
             float x = tprobe_record_scalar(buf, rec, k, prec, inv_exposure);
@@ -247,7 +249,7 @@ float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnano
                 for (int x = -1; x <= 1; ++x) {
                     pnanovdb_address_t rec;
                     vec3 position;
-                    if (!tprobe_probe(buf, acc, records, count, stride, vis, h, sb + ivec3(x, y, z), rec, position)) continue;
+                    if (!tprobe_probe(buf, acc, records, count, stride, vis, h, origin, sb + ivec3(x, y, z), rec, position)) continue;
                     vec3 d = (seen - position) / h;
                     float r2 = dot(d, d);
                     if (!(r2 < 2.25)) continue;
@@ -292,7 +294,10 @@ vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool
     float remaining = 1.0, total = 0.0;
     for (uint level = 0u; level < levels && remaining > 0.0; ++level) {
         float TL[6];
-        float presence = tprobe_sample_level(buf, grid, records, count, stride, vis, prec, inv_exposure, h, pos, n, normal_bias,
+        pnanovdb_address_t oa = pnanovdb_address_offset(pl, TPROBE_PL_LEVEL_ORIGIN + 16u * level);
+        ivec3 origin = ivec3(int(tprobe_read_u32(buf, oa)), int(tprobe_read_u32(buf, pnanovdb_address_offset(oa, 4u))),
+                             int(tprobe_read_u32(buf, pnanovdb_address_offset(oa, 8u))));
+        float presence = tprobe_sample_level(buf, grid, records, count, stride, vis, prec, inv_exposure, h, origin, pos, n, normal_bias,
                                              backface_weight, backface_floor, visibility, visibility_start, visibility_end, TL);
         if (presence > 0.0) {
             float share = level + 1u == levels ? remaining : remaining * tprobe_level_share(presence);

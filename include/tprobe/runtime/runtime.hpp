@@ -27,14 +27,17 @@
 //   level_share). `query`
 //   applies the same rule (visibility.hpp).
 //
-// Binary layout, version 4 (little-endian):
+// Binary layout, version 5 (little-endian):
 //   FileHeader (64 B): "TPROBENV", format version, header size, grid offset (32-aligned), grid
 //   size (all levels' grids), FNV-1a 64 of the grid bytes, NanoVDB version, reserved.
-//   One NanoVDB UInt32 grid per level, back to back from grid_offset, level 0 first. Voxel (i,j,k)
-//   of level L sits at world (i,j,k) * spacing_L (spacing_L = level_spacing(spacing, level_ratio,
-//   L)) and holds record index + 1, kPlacedInvalid for a probe that was placed but has no record
-//   (invalid: it still counts as present for the level's presence), or 0 for no probe. Level 0's
-//   grid ("tprobe_probes") has one blind-data block, the payload: PayloadHeader (64 B) then
+//   One NanoVDB UInt32 grid per level, back to back from grid_offset, level 0 first. Level L's
+//   lattice point (i,j,k) sits at world (i,j,k) * spacing_L (spacing_L = level_spacing(spacing,
+//   level_ratio, L)) and is stored at voxel (i,j,k) - level_origin[L] (the level's smallest
+//   lattice coordinates: a NanoVDB upper node spans 4096^3 voxels and costs 264 KB, so a level
+//   around the world origin would otherwise pay for up to 8 of them). A voxel holds record index
+//   + 1, kPlacedInvalid for a probe that was placed but has no record (invalid: it still counts as
+//   present for the level's presence), or 0 for no probe. Level 0's grid ("tprobe_probes") has
+//   one blind-data block, the payload: PayloadHeader (192 B) then
 //   probe_count records of record_stride bytes, all levels', level by level: uint32 flags (bit 0
 //   valid; bits 8-15 the probe's clear_octants(), visibility.hpp), the T-vector
 //   (v.x, v.y, v.z, Y, Co, Cg) and, if present, SH L1 RGB (c0..c3, 12 scalars), as float32 or as
@@ -43,7 +46,7 @@
 //   nominal, in units of its level's spacing / 4096) and the 26 bytes of visibility data
 //   (visibility.hpp: a palette of up to 5 planes, a 3-bit palette index per neighbour direction).
 //   Levels 1.. ("tprobe_probes_level<L>") carry no blind data.
-//   Files of versions 1 to 3 are refused with Status::older_version: export again.
+//   Files of versions 1 to 4 are refused with Status::older_version: export again.
 #pragma once
 
 #include "../core/half.hpp"
@@ -66,8 +69,10 @@
 namespace tprobe {
 namespace rt {
 
-constexpr std::uint32_t kFormatVersion = 4;
-constexpr std::uint32_t kPayloadVersion = 4;
+constexpr std::uint32_t kFormatVersion = 5;
+constexpr std::uint32_t kPayloadVersion = 5;
+// Level origins are within this of 0, so that lookups can shift coordinates in int32.
+constexpr std::int32_t kLevelOriginLimit = 1 << 29;
 constexpr int kMaxLevels = 8;
 constexpr std::uint32_t kPlacedInvalid = 0xFFFFFFFFu; // grid value of a placed probe without a record
 
@@ -135,8 +140,11 @@ struct PayloadHeader {
     std::uint32_t levels;       // grids in the file, one per level, 1..kMaxLevels
     std::uint32_t level_ratio;  // spacing ratio between levels (2..4)
     std::uint32_t reserved[3];
+    // Per level: the lattice coordinates stored at voxel (0,0,0), and a zero word; zero beyond
+    // `levels`. |coordinate| < kLevelOriginLimit.
+    std::int32_t level_origin[kMaxLevels][4];
 };
-static_assert(sizeof(PayloadHeader) == 64, "PayloadHeader layout");
+static_assert(sizeof(PayloadHeader) == 192, "PayloadHeader layout");
 
 inline std::uint64_t fnv1a64(const unsigned char* p, std::size_t n) {
     std::uint64_t h = 0xcbf29ce484222325ull;
@@ -220,6 +228,7 @@ class Volume {
     bool view(std::uint32_t grid_value, std::int32_t i, std::int32_t j, std::int32_t k, float h, ProbeView& v) const;
     const GridT* grids_[kMaxLevels] = {};
     float spacing_[kMaxLevels] = {};
+    nanovdb::Coord origin_[kMaxLevels] = {}; // PayloadHeader::level_origin
     int levels_ = 0;
     const GridT* grid_ = nullptr;
     const PayloadHeader* payload_ = nullptr;
@@ -407,6 +416,9 @@ inline Status Volume::load(const void* data, std::size_t size) {
         !std::isfinite(ph->exposure) || ph->levels < 1 || ph->levels > std::uint32_t(kMaxLevels) || ph->level_ratio < 2 || ph->level_ratio > 4 ||
         ph->probe_count >= kPlacedInvalid)
         return Status::bad_payload;
+    for (std::uint32_t l = 0; l < ph->levels; ++l)
+        for (int k = 0; k < 3; ++k)
+            if (!(ph->level_origin[l][k] > -kLevelOriginLimit && ph->level_origin[l][k] < kLevelOriginLimit)) return Status::bad_payload;
     const std::uint32_t scalar = ph->precision == 0 ? 4 : 2;
     const std::uint32_t need = 4 + 6 * scalar + ((ph->channels & kSH1) ? 12 * scalar : 0);
     if (ph->record_stride < need || ph->record_stride % 4 != 0 ||
@@ -436,7 +448,10 @@ inline Status Volume::load(const void* data, std::size_t size) {
         at += std::size_t(ld->mGridSize);
     }
     if (at != gsize) return Status::bad_grid;
-    for (std::uint32_t l = 0; l < ph->levels; ++l) grids_[l] = grids[l], spacing_[l] = tprobe::level_spacing(ph->spacing, int(ph->level_ratio), int(l));
+    for (std::uint32_t l = 0; l < ph->levels; ++l) {
+        grids_[l] = grids[l], spacing_[l] = tprobe::level_spacing(ph->spacing, int(ph->level_ratio), int(l));
+        origin_[l] = nanovdb::Coord(ph->level_origin[l][0], ph->level_origin[l][1], ph->level_origin[l][2]);
+    }
     levels_ = int(ph->levels);
     grid_ = grid;
     payload_ = ph;
@@ -489,21 +504,23 @@ inline float Volume::sample_level(int level, const Vec3f& surface, const Vec3f& 
     const Vec3f p = surface + n * (o.normal_bias * h);
     const Vec3f g = p / h;
     const float fx = std::floor(g.x), fy = std::floor(g.y), fz = std::floor(g.z);
-    if (!(std::fabs(fx) < 2e9f && std::fabs(fy) < 2e9f && std::fabs(fz) < 2e9f)) return 0; // also NaN
+    // Lattice and origin both within 2^29 of 0: the stored coordinates fit in int32. Also NaN.
+    if (!(std::fabs(fx) < 0x1p29f && std::fabs(fy) < 0x1p29f && std::fabs(fz) < 0x1p29f)) return 0;
     const nanovdb::Coord base{int(fx), int(fy), int(fz)};
+    const nanovdb::Coord origin = origin_[level], at = base - origin; // the voxel of corner 0
     const float tx = g.x - fx, ty = g.y - fy, tz = g.z - fz;
     auto acc = grid->getAccessor();
     // The 8 grid values. Two thirds of lookups have all 8 corners inside one 8^3 leaf: find that
     // leaf once and read its values directly; otherwise ask the accessor per corner.
     using LeafT = typename GridT::TreeType::LeafNodeType;
     std::uint32_t index[8];
-    if ((base[0] & 7) != 7 && (base[1] & 7) != 7 && (base[2] & 7) != 7) {
-        const LeafT* leaf = acc.probeLeaf(base);
+    if ((at[0] & 7) != 7 && (at[1] & 7) != 7 && (at[2] & 7) != 7) {
+        const LeafT* leaf = acc.probeLeaf(at);
         if (!leaf) return 0; // no leaf: no probe anywhere in the block
-        const std::uint32_t first = LeafT::CoordToOffset(base);
+        const std::uint32_t first = LeafT::CoordToOffset(at);
         for (int c = 0; c < 8; ++c) index[c] = leaf->getValue(first + std::uint32_t(((c & 1) << 6) | (((c >> 1) & 1) << 3) | ((c >> 2) & 1)));
     } else {
-        for (int c = 0; c < 8; ++c) index[c] = acc.getValue(base + nanovdb::Coord(c & 1, (c >> 1) & 1, (c >> 2) & 1));
+        for (int c = 0; c < 8; ++c) index[c] = acc.getValue(at + nanovdb::Coord(c & 1, (c >> 1) & 1, (c >> 2) & 1));
     }
     unsigned placed = 0;
     for (int c = 0; c < 8; ++c) placed |= unsigned(index[c] != 0) << c;
@@ -522,7 +539,7 @@ inline float Volume::sample_level(int level, const Vec3f& surface, const Vec3f& 
     for (int c = 0; c < 8; ++c)
         present[c] = wc[c] > 0 && view(index[c], base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), h, views[c]);
     auto find = [&](std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) {
-        return view(acc.getValue(nanovdb::Coord(i, j, k)), i, j, k, h, v);
+        return view(acc.getValue(nanovdb::Coord(i, j, k) - origin), i, j, k, h, v);
     };
     if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, views, present, cut, o, find, lw)) return 0;
     return presence;
