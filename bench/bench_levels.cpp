@@ -93,22 +93,27 @@ std::string g_basis; // --basis: a representation other than the volume's defaul
 
 void print_rows(const char* name, size_t probes, const ProbeVolume& vol, const std::vector<Point>& pts, const double edges[4]) {
     const Basis basis = parse_basis(g_basis.empty() ? vol.meta.at("decode") : g_basis);
-    std::vector<double> by_height[3], by_normal[3], all;
+    // Per lookup: (relative error, squared error, squared reference).
+    struct Err {
+        double rel, se, r2;
+    };
+    std::vector<Err> by_height[3], by_normal[3], all;
     for (const Point& q : pts) {
         const double est = luma(Vec3d(query_irradiance(vol, q.p, q.n, basis, in_air_lookup())));
-        const double rel = std::fabs(est - q.ref) / q.ref;
-        by_height[q.p.y < edges[1] ? 0 : q.p.y < edges[2] ? 1 : 2].push_back(rel);
-        by_normal[q.normal].push_back(rel);
-        all.push_back(rel);
+        const Err e{std::fabs(est - q.ref) / q.ref, (est - q.ref) * (est - q.ref), q.ref * q.ref};
+        by_height[q.p.y < edges[1] ? 0 : q.p.y < edges[2] ? 1 : 2].push_back(e);
+        by_normal[q.normal].push_back(e);
+        all.push_back(e);
     }
-    auto row = [&](const std::string& which, std::vector<double> v) {
+    auto row = [&](const std::string& which, const std::vector<Err>& v) {
         if (v.empty()) return;
-        std::sort(v.begin(), v.end());
-        double mean = 0, ms = 0;
-        for (double x : v) mean += x, ms += x * x;
+        std::vector<double> rel;
+        double mean = 0, se = 0, r2 = 0;
+        for (const Err& e : v) rel.push_back(e.rel), mean += e.rel, se += e.se, r2 += e.r2;
+        std::sort(rel.begin(), rel.end());
         mean /= double(v.size());
-        std::printf("| %s | %zu | %s | %zu | %.1f%% | %.1f%% | %.1f%% | %.1f%% |\n", name, probes, which.c_str(), v.size(), 100 * mean,
-                    100 * std::sqrt(ms / double(v.size())), 100 * v[size_t(0.9 * double(v.size() - 1))], 100 * v.back());
+        std::printf("| %s | %zu | %s | %zu | %.1f%% | %.1f%% | %.1f%% | %.1f%% |\n", name, probes, which.c_str(), v.size(), 100 * std::sqrt(se / r2),
+                    100 * mean, 100 * rel[size_t(0.9 * double(rel.size() - 1))], 100 * rel.back());
     };
     char buf[64];
     for (int b = 0; b < 3; ++b) {
@@ -143,10 +148,10 @@ int open_air(const Scene& scene, std::uint32_t rays, std::uint64_t ref_samples, 
     const Config configs[] = {{"auto levels, ratio 3 (default)", 0, 3, scene.probes.band},
                               {"auto levels, ratio 2", 0, 2, scene.probes.band},
                               {"level 0 alone, band to the top (dense in the air)", 1, 3, std::ceil((hi.y - lo.y) / h) + 1}};
-    std::printf("%s: %d random points x 3 normals in the air, heights %.2f-%.2f, %u rays per probe, reference %llu samples; relative "
-                "error of luma (mean, RMS, 90th percentile, max)\n\n",
+    std::printf("%s: %d random points x 3 normals in the air, heights %.2f-%.2f, %u rays per probe, reference %llu samples; luma: "
+                "relative RMSE (sqrt(sum (E - R)^2 / sum R^2)) and the relative error's mean, 90th percentile and max\n\n",
                 scene.path.c_str(), points, from, top, rays, (unsigned long long)ref_samples);
-    std::printf("| volume | probes | points | lookups | mean | RMS | p90 | max |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    std::printf("| volume | probes | points | lookups | rel. RMSE | mean | p90 | max |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n");
     for (const Config& c : configs) {
         Scene s = scene;
         s.probes.levels = c.levels, s.probes.level_ratio = c.ratio, s.probes.band = c.band;
