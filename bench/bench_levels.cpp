@@ -2,13 +2,14 @@
 //   bench_levels sparsity SCENE [--spacing S]
 //     probes per level and placement seconds with level 0 alone and with "auto" levels at
 //     ratios 2, 3 and 4 (placement only: candidates, validity, relocation).
-//   bench_levels open-air SCENE [--rays N] [--ref-samples S] [--points P] [--from Y] [--basis B]
+//   bench_levels open-air SCENE [--rays N] [--ref-samples S] [--points P] [--from Y] [--basis B] [--refine T]
 //     relative error of luma (the volume's default decode) against `tprobe reference` at P random
 //     points in the air of the probe bounds, from height Y (default 2) to the top, outside geometry,
 //     for three normals each (up, down, a random horizontal one), as in-air lookups (no normal
 //     bias, no backface weight): with auto levels at ratios 3 and 2, and with level 0 alone over a
 //     band that reaches the top of the bounds (a dense grid in the air, the comparison). --basis
-//     reads the volumes with another representation or decode (query's names).
+//     reads the volumes with another representation or decode (query's names); the first volume is
+//     refined by lighting at the scene's probes.refine, or --refine T.
 #include <tprobe/bake.hpp>
 #include <tprobe/query.hpp>
 #include <tprobe/scene.hpp>
@@ -89,7 +90,8 @@ void add_point(const TraceContext& ctx, const Vec3d& p, double azimuth, std::uin
     }
 }
 
-std::string g_basis; // --basis: a representation other than the volume's default decode
+std::string g_basis;    // --basis: a representation other than the volume's default decode
+double g_refine = -1;   // --refine: probes.refine of the first volume (-1: the scene's)
 
 void print_rows(const char* name, size_t probes, const ProbeVolume& vol, const std::vector<Point>& pts, const double edges[4]) {
     const Basis basis = parse_basis(g_basis.empty() ? vol.meta.at("decode") : g_basis);
@@ -141,25 +143,29 @@ int open_air(const Scene& scene, std::uint32_t rays, std::uint64_t ref_samples, 
     }
     const double edges[4] = {from, from + (top - from) / 3, from + 2 * (top - from) / 3, top};
     struct Config {
-        const char* name;
+        std::string name;
         int levels, ratio;
-        double band;
+        double band, refine;
     };
-    const Config configs[] = {{"auto levels, ratio 3 (default)", 0, 3, scene.probes.band},
-                              {"auto levels, ratio 2", 0, 2, scene.probes.band},
-                              {"level 0 alone, band to the top (dense in the air)", 1, 3, std::ceil((hi.y - lo.y) / h) + 1}};
+    const double refine = g_refine >= 0 ? g_refine : scene.probes.refine;
+    char refined[96];
+    std::snprintf(refined, sizeof refined, "auto levels, ratio 3, refined at %g", refine);
+    const Config configs[] = {{refined, 0, 3, scene.probes.band, refine},
+                              {"auto levels, ratio 3, not refined", 0, 3, scene.probes.band, 0},
+                              {"auto levels, ratio 2, not refined", 0, 2, scene.probes.band, 0},
+                              {"level 0 alone, band to the top (dense in the air)", 1, 3, std::ceil((hi.y - lo.y) / h) + 1, 0}};
     std::printf("%s: %d random points x 3 normals in the air, heights %.2f-%.2f, %u rays per probe, reference %llu samples; luma: "
                 "relative RMSE (sqrt(sum (E - R)^2 / sum R^2)) and the relative error's mean, 90th percentile and max\n\n",
                 scene.path.c_str(), points, from, top, rays, (unsigned long long)ref_samples);
     std::printf("| volume | probes | points | lookups | rel. RMSE | mean | p90 | max |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n");
     for (const Config& c : configs) {
         Scene s = scene;
-        s.probes.levels = c.levels, s.probes.level_ratio = c.ratio, s.probes.band = c.band;
+        s.probes.levels = c.levels, s.probes.level_ratio = c.ratio, s.probes.band = c.band, s.probes.refine = c.refine;
         BakeOptions o;
         o.rays = rays;
         BakeStats st;
         const ProbeVolume vol = bake(s, resolve_options(s, o), st);
-        print_rows(c.name, vol.probes.size(), vol, pts, edges);
+        print_rows(c.name.c_str(), vol.probes.size(), vol, pts, edges);
         if (&c != &configs[0]) continue;
         // The representation's own error: lookups exactly at the default volume's valid coarse
         // probes in the air, which answer alone there (no interpolation).
@@ -173,7 +179,7 @@ int open_air(const Scene& scene, std::uint32_t rays, std::uint64_t ref_samples, 
         std::shuffle(coarse.begin(), coarse.end(), g);
         for (size_t k = 0; k < coarse.size() && int(at_probes.size()) < 3 * points; ++k)
             add_point(ctx, vol.position(vol.probes[coarse[k]]), ua(g), ref_samples, at_probes);
-        print_rows("auto levels, ratio 3, at its coarse probes (no interpolation)", vol.probes.size(), vol, at_probes, edges);
+        print_rows("the same volume at its coarse probes (no interpolation)", vol.probes.size(), vol, at_probes, edges);
     }
     return 0;
 }
@@ -183,7 +189,7 @@ int open_air(const Scene& scene, std::uint32_t rays, std::uint64_t ref_samples, 
 int main(int argc, char** argv) {
     if (argc < 3 || (std::strcmp(argv[1], "sparsity") && std::strcmp(argv[1], "open-air"))) {
         std::fprintf(stderr, "usage: bench_levels sparsity SCENE [--spacing S]\n"
-                             "       bench_levels open-air SCENE [--rays N] [--ref-samples S] [--points P] [--from Y] [--basis B]\n");
+                             "       bench_levels open-air SCENE [--rays N] [--ref-samples S] [--points P] [--from Y] [--basis B] [--refine T]\n");
         return 2;
     }
     double spacing = 0, from = 2;
@@ -199,6 +205,7 @@ int main(int argc, char** argv) {
             else if (a == "--points") points = std::stoi(v);
             else if (a == "--from") from = std::stod(v);
             else if (a == "--basis") g_basis = v;
+            else if (a == "--refine") g_refine = std::stod(v);
             else throw std::runtime_error("unknown option " + a);
         }
         const Scene scene = load_scene(argv[2]);

@@ -150,7 +150,7 @@ TEST_CASE("levels: every point of the courtyard's bounds outside geometry gets a
 TEST_CASE("levels: a cell the bounds cut needs a coarser level only where its presence falls below 3/4", "[levels]") {
     auto bake_box = [](double x_max) {
         const std::string json = R"({"lights": [{"type": "point", "position": [1, 5, 1], "intensity": 10}],
-            "probes": {"bounds": {"min": [0, 0, 0], "max": [)" + std::to_string(x_max) + R"(, 2, 2]}, "spacing": 1, "levels": "auto"}})";
+            "probes": {"bounds": {"min": [0, 0, 0], "max": [)" + std::to_string(x_max) + R"(, 2, 2]}, "spacing": 1, "levels": "auto", "refine": 0}})";
         const Scene s = parse_scene(json, "cut.json", "./");
         BakeOptions o;
         o.rays = 4;

@@ -355,8 +355,9 @@ const std::vector<ContinuityCase>& continuity_cases() {
 namespace {
 
 // At 1024 rays per probe, so that what is measured is the lookup, not probe noise.
-// The shape criterion is 5%, plus noise_allowance times the probes' median relative standard error
-// where that noise is not negligible (a probe-spaced pattern beyond the noise still fails).
+// The shape criterion is 5%, plus noise_allowance times the median relative standard error of the
+// probes lookups on the line read (level 0 within 2 spacings of it) where that noise is not
+// negligible (a probe-spaced pattern beyond the noise still fails).
 // Returns how many lines it measured.
 int check_lines(const Scene& scene, const char* name, double unit_per_mm, const std::vector<Line>& lines, double noise_allowance = 0,
                 std::uint32_t rays = 1024) {
@@ -366,7 +367,6 @@ int check_lines(const Scene& scene, const char* name, double unit_per_mm, const 
     bo = resolve_options(scene, bo);
     BakeStats st;
     const ProbeVolume vol = bake(scene, bo, st);
-    const double shape_bound = 0.05 + noise_allowance * st.rel_err_p50;
     ExportStats xs;
     const std::string bytes = export_nanovdb_bytes(vol, ExportOptions{}, xs);
     rt::AlignedBytes file(bytes.data(), bytes.size());
@@ -384,6 +384,17 @@ int check_lines(const Scene& scene, const char* name, double unit_per_mm, const 
                   << largest_step(profile(v, l, unit_per_mm, novis)) * 100 << "%)");
         CHECK(worst <= 0.01);
         if (!l.evenly_lit) continue;
+        std::vector<double> rel;
+        for (size_t n = vol.level_begin(0); n < vol.level_end(0); ++n) {
+            const ProbeRecord& p = vol.probes[n];
+            if (!p.valid || !(p.t.Y > 0)) continue;
+            const Vec3d q = vol.position(p), d = l.to - l.from;
+            const double t = std::clamp(dot(q - l.from, d) / dot(d, d), 0.0, 1.0);
+            if (length(q - (l.from + d * t)) < 2 * vol.spacing) rel.push_back(std::sqrt(std::max(0.0f, p.var_luma)) / p.t.Y);
+        }
+        REQUIRE(!rel.empty());
+        std::nth_element(rel.begin(), rel.begin() + std::ptrdiff_t(rel.size() / 2), rel.end());
+        const double line_noise = rel[rel.size() / 2], shape_bound = 0.05 + noise_allowance * line_noise;
         // The shape along the line follows the reference's: both divided by their means, at
         // 12 points (a probe-spaced pattern would show as a ripple the reference lacks).
         const int points = 12;
@@ -402,8 +413,8 @@ int check_lines(const Scene& scene, const char* name, double unit_per_mm, const 
             shape = std::max(shape, std::fabs(est[size_t(k)] / mest - ref[size_t(k)] / mref));
             both << " " << est[size_t(k)] / mest << "/" << ref[size_t(k)] / mref;
         }
-        WARN(name << " " << l.name << ": shape against the reference " << shape << " (bound " << shape_bound << "; probes' median relative standard error "
-                  << st.rel_err_p50 << "):" << both.str());
+        WARN(name << " " << l.name << ": shape against the reference " << shape << "  (bound " << shape_bound << "; the line's probes' median relative standard error "
+                  << line_noise << "):" << both.str());
         CHECK(shape <= shape_bound);
     }
     return measured;

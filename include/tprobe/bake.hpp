@@ -38,6 +38,7 @@ struct PlacementStats {
     std::uint64_t candidates = 0, valid = 0, invalid = 0, relocated = 0; // over all levels
     int levels = 1;
     std::vector<std::uint64_t> level_candidates, level_valid; // per level, finest first
+    std::uint64_t refined = 0; // probes added by lighting-driven refinement (included above)
     double dense_voxels = 0; // what a dense grid over the same bounds would hold
     double estimated_candidates = 0;
     // How placement read two-sided surfaces (probe_grid.cpp, orient_two_sided): parts that bound

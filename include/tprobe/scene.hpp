@@ -53,6 +53,10 @@ struct ProbeSettings {
     double band = 1.0;           // level 0: probes within band * spacing of a surface
     int levels = 0;              // 0: "auto" (probe_grid.hpp); 1: level 0 alone
     int level_ratio = 3;         // spacing ratio between levels: 2, 3 or 4
+    // Lighting-driven refinement: a coarse cell whose 8 valid corners' luma Y spreads by more than
+    // this share of its largest ((max - min) / max) gets the next finer level inside it, after
+    // tracing (probe_grid.hpp, refinement_probes). 0: off.
+    double refine = 0.3;
     double backface_threshold = 0.25; // fraction of back-face hits that makes a probe invalid
     double max_offset = 0.45;    // virtual offset limit, in spacings
     double min_clearance = 0.1;  // probes nearer a surface than this (spacings) are pushed away

@@ -254,6 +254,58 @@ void write_metadata(ProbeVolume& vol, const Scene& scene, const BakeOptions& opt
         per_level += (l ? " " : "") + std::to_string(stats.placement.level_candidates[l]);
     m["probes_per_level"] = per_level;
 }
+// Lighting-driven refinement (probe_grid.hpp, refinement_probes), coarsest level first, so that a
+// refined cell's new probes can be refined again. The first pass's probes are all traced and saved
+// as a checkpoint beforehand: a bake cancelled here resumes from that and refines again, with the
+// same result (refinement depends only on traced probes).
+void refine_by_lighting(const Scene& scene, const Tracer& tracer, const Integrator& integ, const BakeOptions& opt, ProbeVolume& vol,
+                        BakeStats& stats, const std::function<void()>& save_checkpoint, std::atomic<std::uint64_t>& rays,
+                        std::atomic<std::uint64_t>& rejected) {
+    if (!(scene.probes.refine > 0) || vol.levels < 2) return;
+    bool saved = false;
+    PlacementStats& ps = stats.placement;
+    for (int level = vol.levels - 1; level >= 1; --level) {
+        std::vector<ProbeRecord> add = refinement_probes(scene, tracer, vol, level, scene.probes.refine, opt.seed);
+        if (add.empty()) continue;
+        if (vol.probes.size() + add.size() > opt.max_probes)
+            throw Error(scene.path + ": probes.refine: refining level " + std::to_string(level) + " would bring the volume to " +
+                        std::to_string(vol.probes.size() + add.size()) + " probes, over the limit of " + std::to_string(opt.max_probes) +
+                        "; raise probes.refine or the spacing");
+        if (!saved && !opt.checkpoint_dir.empty()) save_checkpoint(), saved = true;
+        std::atomic<bool> stop{false};
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, add.size(), 16), [&](const tbb::blocked_range<size_t>& r) {
+            ProbeEstimator estimator(integ, opt);
+            const std::uint64_t rays_before = Tracer::thread_ray_count();
+            for (size_t n = r.begin(); n != r.end(); ++n) {
+                if (opt.cancel && opt.cancel->load(std::memory_order_relaxed)) {
+                    stop.store(true);
+                    break;
+                }
+                ProbeRecord& p = add[n];
+                if (!p.valid) continue;
+                const auto res = estimator.estimate(Vec3f(vol.position(p)), hash_combine(opt.seed, probe_key(p)));
+                store(p, res);
+                rejected += res.rejected;
+            }
+            rays += Tracer::thread_ray_count() - rays_before;
+        });
+        if (stop.load())
+            throw Interrupted(opt.checkpoint_dir.empty()
+                                  ? "bake interrupted while refining; nothing was saved (bake with --checkpoint DIR to be able to resume)"
+                                  : "bake interrupted while refining: every probe before refinement is saved in " + checkpoint_path(opt.checkpoint_dir) +
+                                        "; run the same command with --resume to continue");
+        const size_t finer = size_t(level - 1);
+        ps.refined += add.size();
+        ps.level_candidates[finer] += add.size();
+        for (const ProbeRecord& p : add) {
+            ps.candidates += 1, ps.valid += p.valid, ps.invalid += !p.valid, ps.relocated += p.relocated;
+            ps.level_valid[finer] += p.valid;
+        }
+        vol.probes.insert(vol.probes.end(), add.begin(), add.end());
+        vol.sort();
+    }
+}
+
 } // namespace
 
 BakeOptions resolve_options(const Scene& scene, BakeOptions opt) {
@@ -283,7 +335,6 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& requested, BakeStats& st
     vol.sort();
     // Placement's temporary OpenVDB grids are freed; hand their pages back so RSS tracks probes.
     release_free_memory();
-    compute_visibility(vol, tracer);
     stats.seconds_placement = seconds_since(t0);
 
     const auto t1 = std::chrono::steady_clock::now();
@@ -346,7 +397,12 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& requested, BakeStats& st
                               : "bake interrupted: " + std::to_string(done.load()) + " of " + std::to_string(total) + " probes saved in " +
                                     checkpoint_path(opt.checkpoint_dir) + "; run the same command with --resume to continue");
     }
-    stats.seconds_trace = seconds_since(t1);
+    refine_by_lighting(scene, tracer, integ, opt, vol, stats, save_checkpoint, rays, rejected);
+    // After refinement, which adds neighbours; a probe's data depends on its position alone.
+    const auto t2 = std::chrono::steady_clock::now();
+    compute_visibility(vol, tracer);
+    stats.seconds_placement += seconds_since(t2);
+    stats.seconds_trace = seconds_since(t1) - seconds_since(t2);
     stats.rss_baked = current_rss_bytes();
     summarise_errors(vol, stats);
     stats.rays_traced = rays.load();

@@ -589,6 +589,93 @@ std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, 
     return probes;
 }
 
+namespace {
+
+// The distance to the nearest surface from p, up to `reach` (reach when none is nearer), along 64
+// spherical-Fibonacci directions and the 6 axes: exact for axis-aligned surfaces, at most 3% long
+// for any other flat one (the directions' largest angular gap is under 0.25 rad).
+float nearest_surface(const Tracer& tracer, const Vec3f& p, float reach) {
+    float nearest = reach;
+    for (std::uint32_t k = 0; k < kPlacementRays + 6; ++k) {
+        Vec3f d{};
+        if (k < kPlacementRays) d = spherical_fibonacci<float>(k, kPlacementRays);
+        else d[(k - kPlacementRays) / 2] = (k - kPlacementRays) % 2 ? -1.0f : 1.0f;
+        const Hit hit = tracer.intersect(p, d, 0.0f, nearest);
+        if (hit.hit && hit.t < nearest) nearest = hit.t;
+    }
+    return nearest;
+}
+
+} // namespace
+
+std::vector<ProbeRecord> refinement_probes(const Scene& scene, const Tracer& tracer, const ProbeVolume& vol, int level, double threshold,
+                                           std::uint64_t seed) {
+    std::vector<ProbeRecord> add;
+    if (level < 1 || level >= vol.levels || !(threshold > 0)) return add;
+    const int r = vol.level_ratio;
+    // Cells named by their lowest corner, visited once each from that corner's probe.
+    auto cells = CellMask::create();
+    {
+        auto acc = cells->getAccessor();
+        for (size_t n = vol.level_begin(level); n < vol.level_end(level); ++n) {
+            const ProbeRecord& p = vol.probes[n];
+            if (!p.valid) continue;
+            float lo = p.t.Y, hi = p.t.Y;
+            bool complete = true;
+            for (int c = 1; c < 8 && complete; ++c) {
+                const long q = vol.find(level, p.i + (c & 1), p.j + ((c >> 1) & 1), p.k + ((c >> 2) & 1));
+                complete = q >= 0 && vol.probes[size_t(q)].valid;
+                if (complete) lo = std::min(lo, vol.probes[size_t(q)].t.Y), hi = std::max(hi, vol.probes[size_t(q)].t.Y);
+            }
+            if (complete && hi > 0 && double(hi - lo) > threshold * double(hi)) acc.setValueOn(openvdb::Coord(p.i, p.j, p.k));
+        }
+    }
+    auto points = CellMask::create();
+    {
+        auto acc = points->getAccessor();
+        for (auto it = cells->cbeginValueOn(); it; ++it) {
+            const openvdb::Coord base(it.getCoord().x() * r, it.getCoord().y() * r, it.getCoord().z() * r);
+            for (int z = 0; z <= r; ++z)
+                for (int y = 0; y <= r; ++y)
+                    for (int x = 0; x <= r; ++x) {
+                        const openvdb::Coord c = base.offsetBy(x, y, z);
+                        if (vol.find(level - 1, c.x(), c.y(), c.z()) < 0) acc.setValueOn(c);
+                    }
+        }
+    }
+    double h = vol.spacing; // level - 1's spacing as place_probes computes it
+    for (int l = 1; l < level; ++l) h *= r;
+    std::vector<ProbeRecord> candidates;
+    candidates.reserve(size_t(points->activeVoxelCount()));
+    for (auto it = points->cbeginValueOn(); it; ++it) { // in OpenVDB's order, the same for any thread count
+        ProbeRecord p;
+        p.i = it.getCoord().x(), p.j = it.getCoord().y(), p.k = it.getCoord().z();
+        p.level = std::uint8_t(level - 1);
+        candidates.push_back(p);
+    }
+    // Only in open space: a lookup on a surface reads the cell holding the point moved a quarter
+    // spacing off it, whose corners lie within 1.25 spacings of the surface's plane, so points
+    // nearer than kRefineClearance spacings to a surface stay out and every surface lookup reads
+    // the cells it read before.
+    constexpr float kRefineClearance = 1.3f;
+    std::vector<std::uint8_t> open(candidates.size(), 0);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, candidates.size(), 64), [&](const tbb::blocked_range<size_t>& rr) {
+        for (size_t n = rr.begin(); n != rr.end(); ++n) {
+            const ProbeRecord& p = candidates[n];
+            const Vec3f at(Vec3d{double(p.i), double(p.j), double(p.k)} * h);
+            open[n] = nearest_surface(tracer, at, float(kRefineClearance * h)) >= float(kRefineClearance * h);
+        }
+    });
+    for (size_t n = 0; n < candidates.size(); ++n)
+        if (open[n]) add.push_back(candidates[n]);
+    if (add.empty()) return add;
+    PlacementStats ignored;
+    PlacementContext ctx{scene, tracer, orient_two_sided(scene, tracer, ignored), false, seed};
+    for (const Material& m : scene.materials) ctx.any_two_sided = ctx.any_two_sided || m.two_sided;
+    test_candidates(ctx, add, 0, add.size(), h);
+    return add;
+}
+
 void compute_visibility(ProbeVolume& vol, const Tracer& tracer) {
     static const NeighbourOffsets nb;
     tbb::parallel_for(tbb::blocked_range<size_t>(0, vol.probes.size(), 64), [&](const tbb::blocked_range<size_t>& r) {

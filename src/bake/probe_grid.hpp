@@ -39,6 +39,18 @@ int choose_levels(const Scene& scene, std::uint64_t level0_candidates, const Vec
 std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double spacing,
                                       std::uint64_t seed, std::uint64_t max_probes, PlacementStats& stats);
 
+// Lighting-driven refinement of one level (>= 1) of a traced volume: for each of its cells whose 8
+// corners are valid probes with luma spreading by more than `threshold` ((max Y - min Y) / max Y),
+// the lattice points of the next finer level inside the cell ((r + 1)^3 of them) that the volume
+// lacks and that lie at least 1.3 of their spacings from every surface, validity-tested and offset
+// like every candidate at their level's spacing (payload empty). So the cells that lookups on
+// surfaces read stay as they were, and in open space a refined cell finds the finer level complete
+// inside it; around it the finer level's presence falls off over one of its cells, so the
+// hand-over stays seamless. The
+// result depends only on the volume's probes and the scene, so it is the same for any thread count.
+std::vector<ProbeRecord> refinement_probes(const Scene& scene, const Tracer& tracer, const ProbeVolume& vol, int level, double threshold,
+                                           std::uint64_t seed);
+
 // Sets ProbeRecord::visibility from segments between neighbouring probes' final positions, and
 // ProbeRecord::free (the lookups' visibility data, visibility.hpp) from the 26 neighbour
 // directions traced from each valid probe's final position.

@@ -303,7 +303,7 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
 
     if (root.has("probes")) {
         const JsonNode p = root.at("probes");
-        p.expect_object({"bounds", "spacing", "band", "levels", "level_ratio", "backface_threshold", "max_offset", "min_clearance"});
+        p.expect_object({"bounds", "spacing", "band", "levels", "level_ratio", "refine", "backface_threshold", "max_offset", "min_clearance"});
         auto& ps = scene.probes;
         if (p.has("bounds")) {
             const JsonNode b = p.at("bounds");
@@ -330,6 +330,7 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
             }
         }
         if (p.has("level_ratio")) ps.level_ratio = int(p.at("level_ratio").integer(2, 4));
+        if (p.has("refine")) ps.refine = p.at("refine").number(0, 1);
         if (p.has("backface_threshold")) ps.backface_threshold = p.at("backface_threshold").number(0, 1);
         if (p.has("max_offset")) ps.max_offset = p.at("max_offset").number(0, 1);
         if (p.has("min_clearance")) ps.min_clearance = p.at("min_clearance").number(0, 0.5);
