@@ -87,6 +87,9 @@ int run_bake(const BakeCommand& c) {
                             (unsigned long long)p.level_candidates[size_t(l)], (unsigned long long)p.level_valid[size_t(l)]);
             std::printf("\n");
         }
+        if (p.refined)
+            std::printf("refined    %llu probes added where coarse probes' light differs by more than %g (probes.refine), in open space\n",
+                        (unsigned long long)p.refined, scene.probes.refine);
         if (p.two_sided_solid_parts + p.two_sided_sheet_parts)
             std::printf("two-sided  %llu parts bound solids (wound as authored); %llu parts are sheets: %llu triangles face the scene, %llu are open on both sides, %llu kept as wound (nothing on either side)\n",
                         (unsigned long long)p.two_sided_solid_parts, (unsigned long long)p.two_sided_sheet_parts,

@@ -65,6 +65,11 @@ TEST_CASE("cli: a bake is bit-identical for 1 and 2 threads and across runs", "[
     REQUIRE(a.size() > 1000);
     CHECK(a == b);
     CHECK(b == c);
+    // The courtyard adds probes after tracing (lighting-driven refinement of its coarse levels).
+    const std::string cy = source_path("scenes/sky-courtyard/sky-courtyard.json");
+    REQUIRE(run_cli("bake " + cy + " -o " + dir + "/c1.vdb --rays 32 --threads 1 --quiet").status == 0);
+    REQUIRE(run_cli("bake " + cy + " -o " + dir + "/c2.vdb --rays 32 --threads 2 --quiet").status == 0);
+    CHECK(read_bytes(dir + "/c1.vdb") == read_bytes(dir + "/c2.vdb"));
     // A different seed changes the payload.
     REQUIRE(run_cli("bake " + scene + " -o " + dir + "/s2.vdb --rays 32 --seed 2 --quiet").status == 0);
     CHECK(read_bytes(dir + "/s2.vdb") != a);

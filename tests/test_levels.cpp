@@ -175,6 +175,74 @@ TEST_CASE("levels: a cell the bounds cut needs a coarser level only where its pr
     }
 }
 
+// Lighting-driven refinement adds the next finer level only in open space, where coarse corners
+// disagree: every added probe lies 1.3 of its spacings from every surface, lookups on surfaces
+// give bit-identical answers with and without it, and every point of the bounds is still covered.
+TEST_CASE("levels: refinement adds finer probes in open space only and leaves surface lookups unchanged", "[levels][refine]") {
+    Scene plain = load_scene(tprobe_test::source_path("scenes/sky-courtyard/sky-courtyard.json"));
+    plain.probes.refine = 0;
+    Scene refined = plain;
+    refined.probes.refine = 0.3;
+    BakeOptions o;
+    o.rays = 64;
+    BakeStats sp, sr;
+    const ProbeVolume a = bake(plain, resolve_options(plain, o), sp), b = bake(refined, resolve_options(refined, o), sr);
+    REQUIRE(a.levels == b.levels);
+    CHECK(sp.placement.refined == 0);
+    REQUIRE(sr.placement.refined > 100);
+    CHECK(b.probes.size() == a.probes.size() + sr.placement.refined);
+    const Tracer tracer(refined);
+    size_t added = 0;
+    for (const ProbeRecord& p : b.probes) {
+        if (a.find(p.level, p.i, p.j, p.k) >= 0) continue;
+        ++added;
+        const float h = float(b.spacing_at(p.level));
+        const Vec3f at(Vec3d{double(p.i), double(p.j), double(p.k)} * double(h));
+        for (int k = 0; k < 6; ++k) { // the courtyard's surfaces are axis-aligned: the axis rays see the nearest
+            Vec3f d{};
+            d[k / 2] = k % 2 ? -1.0f : 1.0f;
+            INFO("added probe " << p.i << ", " << p.j << ", " << p.k << " at level " << int(p.level));
+            CHECK(!tracer.intersect(at, d, 0.0f, 1.29f * h).hit);
+        }
+    }
+    CHECK(added == sr.placement.refined);
+    // Surface lookups: the courtyard's surfaces lie on lattice planes, so its surface cells are
+    // complete anyway; the Cornell box's back wall (z = 559.2 at 50 mm) and ceiling (548.8) are
+    // not, and refinement there (the light makes coarse corners disagree) must not touch them.
+    Scene cb_plain = load_scene(tprobe_test::source_path("scenes/cornell-box/cornell-box.json"));
+    cb_plain.probes.refine = 0;
+    Scene cb_refined = cb_plain;
+    cb_refined.probes.refine = 0.3;
+    BakeStats cp, cr;
+    const ProbeVolume ca = bake(cb_plain, resolve_options(cb_plain, o), cp), cb = bake(cb_refined, resolve_options(cb_refined, o), cr);
+    REQUIRE(cr.placement.refined > 0);
+    std::mt19937 g(21);
+    std::uniform_real_distribution<double> u(20, 530);
+    int surface = 0;
+    for (int n = 0; n < 400; ++n) {
+        const Vec3d pts[3][2] = {{{u(g), 0, u(g)}, {0, 1, 0}}, {{u(g), u(g), 559.2}, {0, 0, -1}}, {{u(g), 548.8, u(g)}, {0, -1, 0}}};
+        for (const auto& pn : pts) {
+            INFO("surface point " << pn[0].x << ", " << pn[0].y << ", " << pn[0].z);
+            const Vec3f ea = query_irradiance(ca, pn[0], pn[1], Basis::tvec_ahd, LookupOptions{});
+            const Vec3f eb = query_irradiance(cb, pn[0], pn[1], Basis::tvec_ahd, LookupOptions{});
+            CHECK(ea.x == eb.x);
+            CHECK(ea.y == eb.y);
+            CHECK(ea.z == eb.z);
+            ++surface;
+        }
+    }
+    CHECK(surface == 1200);
+    // Still covered everywhere in the bounds.
+    Vec3d lo, hi;
+    probe_bounds(refined, lo, hi);
+    std::uniform_real_distribution<double> ux(lo.x, hi.x), uy(lo.y, hi.y), uz(lo.z, hi.z);
+    for (int n = 0; n < 1000; ++n) {
+        const Vec3d p{ux(g), uy(g), uz(g)};
+        if (inside_geometry(tracer, Vec3f(p))) continue;
+        CHECK(blend_at(b, p, {0, 1, 0}, in_air_lookup()).coverage == Approx(1.0f).margin(1e-5));
+    }
+}
+
 // At 4 m, the spacing of the scale figures (docs/measurements.md): level 0 is two layers there
 // (one under the one-sided ground), at the scene's 8 m one, against two for any coarser level.
 TEST_CASE("levels: every point of sparse-world's bounds outside geometry gets an answer, and coarse levels add under 15% of the probes", "[levels]") {

@@ -253,6 +253,9 @@ void write_metadata(ProbeVolume& vol, const Scene& scene, const BakeOptions& opt
     for (size_t l = 0; l < stats.placement.level_candidates.size(); ++l)
         per_level += (l ? " " : "") + std::to_string(stats.placement.level_candidates[l]);
     m["probes_per_level"] = per_level;
+    std::snprintf(buf, sizeof buf, "%g", scene.probes.refine);
+    m["probe_refine"] = buf;
+    m["probes_refined"] = std::to_string(stats.placement.refined);
 }
 // Lighting-driven refinement (probe_grid.hpp, refinement_probes), coarsest level first, so that a
 // refined cell's new probes can be refined again. The first pass's probes are all traced and saved
