@@ -446,6 +446,9 @@ TEST_CASE("visibility: lookups on the classroom walls are continuous and follow 
     REQUIRE(std::system(cmd.c_str()) == 0);
     Scene scene = load_scene(json);
     scene.probes.spacing = 0.15;
+    // Refinement adds probes in the room's open space only and changes no wall lookup (tested in
+    // test_levels.cpp); here it would only cost 16384-ray probes.
+    scene.probes.refine = 0;
     scene.probes.auto_bounds = false;
     scene.probes.bounds_min = {-4.2, -0.2, -0.6};
     scene.probes.bounds_max = {4.0, 2.8, 0.6};

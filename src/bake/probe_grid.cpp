@@ -610,6 +610,8 @@ float nearest_surface(const Tracer& tracer, const Vec3f& p, float reach) {
 
 std::vector<ProbeRecord> refinement_probes(const Scene& scene, const Tracer& tracer, const ProbeVolume& vol, int level, double threshold,
                                            std::uint64_t seed) {
+    // Below this a probe's variance estimate says too little to tell light from noise.
+    constexpr std::uint32_t kRefineMinSamples = 16;
     std::vector<ProbeRecord> add;
     if (level < 1 || level >= vol.levels || !(threshold > 0)) return add;
     const int r = vol.level_ratio;
@@ -619,15 +621,22 @@ std::vector<ProbeRecord> refinement_probes(const Scene& scene, const Tracer& tra
         auto acc = cells->getAccessor();
         for (size_t n = vol.level_begin(level); n < vol.level_end(level); ++n) {
             const ProbeRecord& p = vol.probes[n];
-            if (!p.valid) continue;
-            float lo = p.t.Y, hi = p.t.Y;
+            if (!p.valid || p.samples < kRefineMinSamples) continue;
+            const ProbeRecord *lo = &p, *hi = &p;
             bool complete = true;
             for (int c = 1; c < 8 && complete; ++c) {
                 const long q = vol.find(level, p.i + (c & 1), p.j + ((c >> 1) & 1), p.k + ((c >> 2) & 1));
-                complete = q >= 0 && vol.probes[size_t(q)].valid;
-                if (complete) lo = std::min(lo, vol.probes[size_t(q)].t.Y), hi = std::max(hi, vol.probes[size_t(q)].t.Y);
+                complete = q >= 0 && vol.probes[size_t(q)].valid && vol.probes[size_t(q)].samples >= kRefineMinSamples;
+                if (!complete) break;
+                const ProbeRecord* o = &vol.probes[size_t(q)];
+                if (o->t.Y < lo->t.Y) lo = o;
+                if (o->t.Y > hi->t.Y) hi = o;
             }
-            if (complete && hi > 0 && double(hi - lo) > threshold * double(hi)) acc.setValueOn(openvdb::Coord(p.i, p.j, p.k));
+            if (!complete || !(hi->t.Y > 0)) continue;
+            // The spread must be the light's, not the noise's: beyond 3 standard errors of the difference.
+            const double spread = double(hi->t.Y) - double(lo->t.Y);
+            const double noise = 3 * std::sqrt(std::max(0.0, double(hi->var_luma) + double(lo->var_luma)));
+            if (spread > threshold * double(hi->t.Y) && spread > noise) acc.setValueOn(openvdb::Coord(p.i, p.j, p.k));
         }
     }
     auto points = CellMask::create();

@@ -40,7 +40,9 @@ std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, 
                                       std::uint64_t seed, std::uint64_t max_probes, PlacementStats& stats);
 
 // Lighting-driven refinement of one level (>= 1) of a traced volume: for each of its cells whose 8
-// corners are valid probes with luma spreading by more than `threshold` ((max Y - min Y) / max Y),
+// corners are valid probes of at least 16 samples with luma spreading by more than `threshold`
+// ((max Y - min Y) / max Y) and by more than 3 standard errors of that difference (noise alone
+// never refines: a 1-ray preview bake adds nothing),
 // the lattice points of the next finer level inside the cell ((r + 1)^3 of them) that the volume
 // lacks and that lie at least 1.3 of their spacings from every surface, validity-tested and offset
 // like every candidate at their level's spacing (payload empty). So the cells that lookups on
