@@ -2,14 +2,14 @@
 //   bench_levels sparsity SCENE [--spacing S]
 //     probes per level and placement seconds with level 0 alone and with "auto" levels at
 //     ratios 2, 3 and 4 (placement only: candidates, validity, relocation).
-//   bench_levels open-air SCENE [--rays N] [--ref-samples S] [--points P] [--from Y] [--basis B] [--refine T]
+//   bench_levels open-air SCENE [--rays N] [--ref-samples S] [--points P] [--from Y] [--basis B] [--refine T] [--ratio R]
 //     relative error of luma (the volume's default decode) against `tprobe reference` at P random
 //     points in the air of the probe bounds, from height Y (default 2) to the top, outside geometry,
 //     for three normals each (up, down, a random horizontal one), as in-air lookups (no normal
 //     bias, no backface weight): with auto levels at ratios 3 and 2, and with level 0 alone over a
 //     band that reaches the top of the bounds (a dense grid in the air, the comparison). --basis
 //     reads the volumes with another representation or decode (query's names); the first volume is
-//     refined by lighting at the scene's probes.refine, or --refine T.
+//     refined by lighting at the scene's probes.refine, or --refine T, at the scene's level ratio or --ratio R.
 #include <tprobe/bake.hpp>
 #include <tprobe/query.hpp>
 #include <tprobe/scene.hpp>
@@ -92,6 +92,7 @@ void add_point(const TraceContext& ctx, const Vec3d& p, double azimuth, std::uin
 
 std::string g_basis;    // --basis: a representation other than the volume's default decode
 double g_refine = -1;   // --refine: probes.refine of the first volume (-1: the scene's)
+int g_ratio = 0;        // --ratio: probes.level_ratio of the first volume (0: the scene's)
 
 void print_rows(const char* name, size_t probes, const ProbeVolume& vol, const std::vector<Point>& pts, const double edges[4]) {
     const Basis basis = parse_basis(g_basis.empty() ? vol.meta.at("decode") : g_basis);
@@ -148,9 +149,10 @@ int open_air(const Scene& scene, std::uint32_t rays, std::uint64_t ref_samples, 
         double band, refine;
     };
     const double refine = g_refine >= 0 ? g_refine : scene.probes.refine;
+    const int ratio = g_ratio ? g_ratio : scene.probes.level_ratio;
     char refined[96];
-    std::snprintf(refined, sizeof refined, "auto levels, ratio 3, refined at %g", refine);
-    const Config configs[] = {{refined, 0, 3, scene.probes.band, refine},
+    std::snprintf(refined, sizeof refined, "auto levels, ratio %d, refined at %g", ratio, refine);
+    const Config configs[] = {{refined, 0, ratio, scene.probes.band, refine},
                               {"auto levels, ratio 3, not refined", 0, 3, scene.probes.band, 0},
                               {"auto levels, ratio 2, not refined", 0, 2, scene.probes.band, 0},
                               {"level 0 alone, band to the top (dense in the air)", 1, 3, std::ceil((hi.y - lo.y) / h) + 1, 0}};
@@ -189,7 +191,7 @@ int open_air(const Scene& scene, std::uint32_t rays, std::uint64_t ref_samples, 
 int main(int argc, char** argv) {
     if (argc < 3 || (std::strcmp(argv[1], "sparsity") && std::strcmp(argv[1], "open-air"))) {
         std::fprintf(stderr, "usage: bench_levels sparsity SCENE [--spacing S]\n"
-                             "       bench_levels open-air SCENE [--rays N] [--ref-samples S] [--points P] [--from Y] [--basis B] [--refine T]\n");
+                             "       bench_levels open-air SCENE [--rays N] [--ref-samples S] [--points P] [--from Y] [--basis B] [--refine T] [--ratio R]\n");
         return 2;
     }
     double spacing = 0, from = 2;
@@ -206,6 +208,7 @@ int main(int argc, char** argv) {
             else if (a == "--from") from = std::stod(v);
             else if (a == "--basis") g_basis = v;
             else if (a == "--refine") g_refine = std::stod(v);
+            else if (a == "--ratio") g_ratio = std::stoi(v);
             else throw std::runtime_error("unknown option " + a);
         }
         const Scene scene = load_scene(argv[2]);
