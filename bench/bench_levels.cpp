@@ -34,22 +34,6 @@ namespace {
 
 double luma(const Vec3d& c) { return 0.25 * c.x + 0.5 * c.y + 0.25 * c.z; }
 
-void probe_bounds(const Scene& s, Vec3d& lo, Vec3d& hi) {
-    if (s.probes.auto_bounds) s.bounds(lo, hi);
-    else lo = s.probes.bounds_min, hi = s.probes.bounds_max;
-}
-
-// Inside closed or one-sided geometry: some axis ray from p meets a back face first.
-bool inside_geometry(const Tracer& tracer, const Vec3f& p) {
-    for (int a = 0; a < 6; ++a) {
-        Vec3f d{};
-        d[a / 2] = a % 2 ? -1.0f : 1.0f;
-        const Hit h = tracer.intersect(p, d);
-        if (h.hit && dot(h.ng, d) > 0) return true;
-    }
-    return false;
-}
-
 int sparsity(Scene scene, double spacing) {
     if (spacing > 0) scene.probes.spacing = spacing;
     const double h = choose_spacing(scene);
@@ -130,7 +114,7 @@ void print_rows(const char* name, size_t probes, const ProbeVolume& vol, const s
 
 int open_air(const Scene& scene, std::uint32_t rays, std::uint64_t ref_samples, int points, double from) {
     Vec3d lo, hi;
-    probe_bounds(scene, lo, hi);
+    scene.probe_bounds(lo, hi);
     const double h = choose_spacing(scene), top = hi.y - 0.02 * (hi.y - lo.y);
     if (!(from < top)) throw std::runtime_error("bench_levels: --from is above the probe bounds");
     const Tracer tracer(scene);

@@ -38,22 +38,6 @@ Baked bake_with_levels(const std::string& scene_rel, int levels, std::uint32_t r
     return b;
 }
 
-void probe_bounds(const Scene& s, Vec3d& lo, Vec3d& hi) {
-    if (s.probes.auto_bounds) s.bounds(lo, hi);
-    else lo = s.probes.bounds_min, hi = s.probes.bounds_max;
-}
-
-// Inside closed or one-sided geometry: some axis ray from p meets a back face first.
-bool inside_geometry(const Tracer& tracer, const Vec3f& p) {
-    for (int a = 0; a < 6; ++a) {
-        Vec3f d{};
-        d[a / 2] = a % 2 ? -1.0f : 1.0f;
-        const Hit h = tracer.intersect(p, d);
-        if (h.hit && dot(h.ng, d) > 0) return true;
-    }
-    return false;
-}
-
 struct Runtime {
     std::string bytes;
     rt::AlignedBytes data;
@@ -114,7 +98,7 @@ TEST_CASE("levels: every point of the courtyard's bounds outside geometry gets a
     CHECK(rt_vol.vol.levels() == b.vol.levels);
     const Tracer tracer(b.scene);
     Vec3d lo, hi;
-    probe_bounds(b.scene, lo, hi);
+    b.scene.probe_bounds(lo, hi);
     std::mt19937 g(11);
     std::uniform_real_distribution<double> ux(lo.x, hi.x), uy(lo.y, hi.y), uz(lo.z, hi.z);
     int tested = 0, coarse = 0;
@@ -234,7 +218,7 @@ TEST_CASE("levels: refinement adds finer probes in open space only and leaves su
     CHECK(surface == 1200);
     // Still covered everywhere in the bounds.
     Vec3d lo, hi;
-    probe_bounds(refined, lo, hi);
+    refined.probe_bounds(lo, hi);
     std::uniform_real_distribution<double> ux(lo.x, hi.x), uy(lo.y, hi.y), uz(lo.z, hi.z);
     for (int n = 0; n < 1000; ++n) {
         const Vec3d p{ux(g), uy(g), uz(g)};
@@ -256,7 +240,7 @@ TEST_CASE("levels: every point of sparse-world's bounds outside geometry gets an
     const Runtime rt_vol(b.vol);
     const Tracer tracer(b.scene);
     Vec3d lo, hi;
-    probe_bounds(b.scene, lo, hi);
+    b.scene.probe_bounds(lo, hi);
     std::mt19937 g(12);
     std::uniform_real_distribution<double> ux(lo.x, hi.x), uy(lo.y, hi.y), uz(lo.z, hi.z);
     int tested = 0;

@@ -96,6 +96,8 @@ struct Scene {
     std::size_t triangle_count() const { return indices.size() / 3; }
 
     void bounds(Vec3d& lo, Vec3d& hi) const;
+    // The probe bounds: probes.bounds, or the scene's bounds when they are "auto".
+    void probe_bounds(Vec3d& lo, Vec3d& hi) const;
 };
 
 // Parses and validates a JSON scene file (docs/scene-format.md). Throws tprobe::Error naming the

@@ -529,8 +529,7 @@ int choose_levels(const Scene& scene, std::uint64_t level0_candidates, const Vec
 double choose_spacing(const Scene& scene) {
     if (scene.probes.spacing > 0) return scene.probes.spacing;
     Vec3d lo, hi;
-    if (!scene.probes.auto_bounds) lo = scene.probes.bounds_min, hi = scene.probes.bounds_max;
-    else scene.bounds(lo, hi);
+    scene.probe_bounds(lo, hi);
     const double diag = length(hi - lo);
     if (!(diag > 0)) throw Error(scene.path + ": probes.spacing: cannot choose a spacing automatically for an empty or flat scene; set probes.spacing");
     return diag / 16;
@@ -539,14 +538,10 @@ double choose_spacing(const Scene& scene) {
 std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double h, std::uint64_t seed,
                                       std::uint64_t max_probes, PlacementStats& stats) {
     const ProbeSettings& ps = scene.probes;
+    if (ps.auto_bounds && scene.triangle_count() == 0)
+        throw Error(scene.path + ": probes.bounds: the scene has no geometry, so give explicit probe bounds");
     Vec3d lo, hi;
-    if (ps.auto_bounds) {
-        if (scene.triangle_count() == 0)
-            throw Error(scene.path + ": probes.bounds: the scene has no geometry, so give explicit probe bounds");
-        scene.bounds(lo, hi);
-    } else {
-        lo = ps.bounds_min, hi = ps.bounds_max;
-    }
+    scene.probe_bounds(lo, hi);
     std::vector<ProbeRecord> probes = band_candidates(scene, h, lo, hi, max_probes, stats);
     PlacementContext ctx{scene, tracer, orient_two_sided(scene, tracer, stats), false, seed};
     for (const Material& m : scene.materials) ctx.any_two_sided = ctx.any_two_sided || m.two_sided;

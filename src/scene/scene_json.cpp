@@ -181,6 +181,11 @@ void Scene::bounds(Vec3d& lo, Vec3d& hi) const {
     }
 }
 
+void Scene::probe_bounds(Vec3d& lo, Vec3d& hi) const {
+    if (probes.auto_bounds) bounds(lo, hi);
+    else lo = probes.bounds_min, hi = probes.bounds_max;
+}
+
 Scene parse_scene(const std::string& text, const std::string& file, const std::string& base_dir) {
     nlohmann::json doc;
     try {

@@ -69,4 +69,16 @@ class Tracer {
     float max_edge_ = 0;
 };
 
+// Inside closed or one-sided geometry: some axis ray from p meets a back face first (how tests and
+// benchmarks keep random points out of solids).
+inline bool inside_geometry(const Tracer& tracer, const Vec3f& p) {
+    for (int a = 0; a < 6; ++a) {
+        Vec3f d{};
+        d[a / 2] = a % 2 ? -1.0f : 1.0f;
+        const Hit h = tracer.intersect(p, d);
+        if (h.hit && dot(h.ng, d) > 0) return true;
+    }
+    return false;
+}
+
 } // namespace tprobe
