@@ -89,6 +89,15 @@ add_executable(tprobe_cli ${TPROBE_CLI_SOURCES})
 set_target_properties(tprobe_cli PROPERTIES OUTPUT_NAME tprobe)
 target_link_libraries(tprobe_cli PRIVATE tprobe tprobe_warnings CLI11::CLI11 nlohmann_json::nlohmann_json)
 
+# The cluster launcher tprobe-mpi (cli/mpi/, docs/cluster.md): built when MPI is found; the rest
+# of the build never needs it.
+find_package(MPI COMPONENTS CXX QUIET)
+if(MPI_CXX_FOUND)
+  add_executable(tprobe_mpi cli/mpi/tprobe_mpi.cpp cli/cmd_bake.cpp cli/print.cpp)
+  set_target_properties(tprobe_mpi PROPERTIES OUTPUT_NAME tprobe-mpi)
+  target_link_libraries(tprobe_mpi PRIVATE tprobe tprobe_warnings CLI11::CLI11 nlohmann_json::nlohmann_json MPI::MPI_CXX)
+endif()
+
 if(TPROBE_BUILD_TESTS)
   find_package(Catch2 2 REQUIRED CONFIG)
   include(CTest)
@@ -103,6 +112,13 @@ if(TPROBE_BUILD_TESTS)
   add_dependencies(tprobe_tests tprobe_cli)
   # -w NoTests: a discovered name that matches no test case (a ";" in it splits the name) fails.
   catch_discover_tests(tprobe_tests EXTRA_ARGS -w NoTests PROPERTIES TIMEOUT 600)
+endif()
+
+# --- Cluster test (tests/test_cluster.cpp): runs tprobe-mpi under mpiexec when MPI is found,
+# skips visibly otherwise (fails instead when TPROBE_REQUIRE_MPI=1 is set at run time).
+if(TPROBE_BUILD_TESTS AND MPI_CXX_FOUND)
+  target_compile_definitions(tprobe_tests PRIVATE TPROBE_MPI_CLI="$<TARGET_FILE:tprobe_mpi>" TPROBE_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+  add_dependencies(tprobe_tests tprobe_mpi)
 endif()
 
 # --- Vulkan parity test (tests/test_vulkan.cpp, tests/vulkan/) --------------------------------

@@ -1,4 +1,4 @@
-#include "command.hpp"
+#include "bake_command.hpp"
 #include "print.hpp"
 
 #include <tprobe/bake.hpp>
@@ -21,15 +21,19 @@ namespace {
 std::atomic<bool> g_cancel{false}; // set from the signal handler (lock-free, so async-signal-safe)
 static_assert(std::atomic<bool>::is_always_lock_free, "the signal handler needs a lock-free flag");
 
-struct BakeCommand {
-    std::string scene_path, out, variance = "measured", levels;
-    int level_ratio = 0; // 0: the scene's
-    BakeOptions opt;
-    bool quiet = false, denoise = false;
-    DenoiseOptions dn;
-};
+ShardSpec parse_shard(const std::string& s) {
+    ShardSpec sh;
+    unsigned long i = 0, n = 0;
+    char extra = 0;
+    if (std::sscanf(s.c_str(), "%lu/%lu%c", &i, &n, &extra) != 2 || n == 0 || i >= n || n > 1000000)
+        throw Error("--shard '" + s + "': expected I/N with 0 <= I < N (shard I of N)");
+    sh.index = std::uint32_t(i), sh.count = std::uint32_t(n);
+    return sh;
+}
 
-int run_bake(const BakeCommand& c) {
+} // namespace
+
+int run_bake(const BakeCommand& c, const Baker& baker) {
     const std::string& scene_path = c.scene_path;
     const std::string& out = c.out;
     const bool quiet = c.quiet;
@@ -42,6 +46,9 @@ int run_bake(const BakeCommand& c) {
     else if (!c.levels.empty()) scene.probes.levels = std::stoi(c.levels); // checked by the option's validator
     if (c.level_ratio) scene.probes.level_ratio = c.level_ratio;
     opt = resolve_options(scene, opt);
+    const bool sharded = !c.shard.empty();
+    const ShardSpec shard = sharded ? parse_shard(c.shard) : ShardSpec{};
+    if (sharded && dn) throw Error("--shard with --denoise: denoise when merging (tprobe merge --denoise), where every probe is there");
     const auto t0 = std::chrono::steady_clock::now();
     const bool tty = !quiet && isatty(STDERR_FILENO);
     if (tty)
@@ -59,16 +66,42 @@ int run_bake(const BakeCommand& c) {
     sigaction(SIGTERM, &sa, nullptr);
     opt.cancel = &g_cancel;
     BakeStats st;
-    ProbeVolume vol = bake(scene, opt, st);
+    if (sharded) {
+        bake_shard(scene, opt, shard, out, st);
+        if (tty) std::fprintf(stderr, "\n");
+        remove_checkpoint(opt);
+        if (!quiet) {
+            if (st.resumed_probes)
+                std::printf("resumed    %llu probes from %s\n", (unsigned long long)st.resumed_probes, checkpoint_path(opt.checkpoint_dir).c_str());
+            std::printf("shard      %u of %u: the tiles t with t mod %u = %u (tiles of %u probes; %llu probes placed)\n", shard.index, shard.count,
+                        shard.count, shard.index, opt.tile_probes, (unsigned long long)st.placement.candidates);
+            std::printf("time       placement %.2fs, tracing %.2fs: %.2f Mrays/s\n", st.seconds_placement, st.seconds_trace,
+                        st.seconds_trace > 0 ? double(st.rays_traced) / st.seconds_trace * 1e-6 : 0.0);
+            std::printf("memory     peak %.1f MiB\n", double(peak_rss_bytes()) / 1048576.0);
+            std::printf("wrote      %s (a partial bake: tprobe merge makes the volume from every shard's)\n", out.c_str());
+        }
+        return 0;
+    }
+    ProbeVolume vol;
+    if (!baker(scene, opt, vol, st)) return 0; // another process writes the volume
     if (tty) std::fprintf(stderr, "\n");
     DenoiseStats ds;
     if (dn) vol = denoise(vol, *dn, ds);
     write_volume(vol, out);
-    if (!opt.checkpoint_dir.empty()) {
-        std::error_code ec;
-        std::filesystem::remove(checkpoint_path(opt.checkpoint_dir), ec); // the volume is in place: the checkpoint is spent
-    }
-    if (!quiet) {
+    remove_checkpoint(opt);
+    if (!quiet) print_bake_summary(scene_path, scene, opt, vol, st, dn ? &ds : nullptr, out);
+    return 0;
+}
+
+void remove_checkpoint(const BakeOptions& opt) {
+    if (opt.checkpoint_dir.empty()) return;
+    std::error_code ec;
+    std::filesystem::remove(checkpoint_path(opt.checkpoint_dir), ec); // the output is in place: the checkpoint is spent
+}
+
+void print_bake_summary(const std::string& scene_path, const Scene& scene, const BakeOptions& opt, const ProbeVolume& vol, const BakeStats& st,
+                        const DenoiseStats* dn, const std::string& out) {
+    {
         const auto& p = st.placement;
         if (st.resumed_probes)
             std::printf("resumed    %llu probes from %s\n", (unsigned long long)st.resumed_probes, checkpoint_path(opt.checkpoint_dir).c_str());
@@ -113,17 +146,12 @@ int run_bake(const BakeCommand& c) {
         const double per_probe = p.candidates ? double(st.rss_baked > st.rss_scene ? st.rss_baked - st.rss_scene : 0) / double(p.candidates) : 0;
         std::printf("memory     scene %.1f MiB, baking +%.0f bytes per probe, peak %.1f MiB\n", double(st.rss_scene) / 1048576.0,
                     per_probe, double(peak_rss_bytes()) / 1048576.0);
-        if (dn) print_denoise(ds);
+        if (dn) print_denoise(*dn);
         std::printf("wrote      %s\n", out.c_str());
     }
-    return 0;
 }
 
-} // namespace
-
-Command add_bake(CLI::App& app, Common& common) {
-    auto c = std::make_shared<BakeCommand>();
-    CLI::App* cmd = app.add_subcommand("bake", "bake a scene's probes into a .vdb volume");
+void add_bake_options(CLI::App* cmd, BakeCommand* c, Common& common) {
     cmd->add_option("scene", c->scene_path, "scene file (.json)")->required();
     cmd->add_option("-o,--output", c->out, "output volume (.vdb)")->required();
     cmd->add_option("--rays", c->opt.rays, "rays per probe (default: the scene's bake.rays)")->check(CLI::Range(1u, 1u << 24));
@@ -143,7 +171,24 @@ Command add_bake(CLI::App& app, Common& common) {
     cmd->add_option("--checkpoint-interval", c->opt.checkpoint_seconds, "seconds between checkpoints (default 30)")->check(CLI::Range(0.05, 86400.0));
     cmd->add_flag("--denoise", c->denoise, "denoise the volume before writing it (see tprobe denoise)");
     add_denoise_options(cmd, c->dn, c->variance);
-    return {cmd, [c] { return run_bake(*c); }};
+    cmd->add_option("--tile-probes", c->opt.tile_probes,
+                    "probes per tile, the unit --shard and tprobe-mpi hand out (default 4096; results do not depend on it)")
+        ->check(CLI::Range(1u, 1u << 30));
+}
+
+Command add_bake(CLI::App& app, Common& common) {
+    auto c = std::make_shared<BakeCommand>();
+    CLI::App* cmd = app.add_subcommand("bake", "bake a scene's probes into a .vdb volume");
+    add_bake_options(cmd, c.get(), common);
+    cmd->add_option("--shard", c->shard,
+                    "bake only shard I of N (I/N, from 0) into a partial bake file at --output; tprobe merge makes the volume from all N")
+        ->type_name("I/N");
+    return {cmd, [c] {
+                return run_bake(*c, [](const Scene& scene, const BakeOptions& opt, ProbeVolume& vol, BakeStats& st) {
+                    vol = bake(scene, opt, st);
+                    return true;
+                });
+            }};
 }
 
 } // namespace tprobe::cli

@@ -30,5 +30,6 @@ Command add_sweep(CLI::App& app, Common& common);
 Command add_info(CLI::App& app, Common& common);
 Command add_query(CLI::App& app, Common& common);
 Command add_reference(CLI::App& app, Common& common);
+Command add_merge(CLI::App& app, Common& common);
 
 } // namespace tprobe::cli

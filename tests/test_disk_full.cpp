@@ -109,7 +109,7 @@ TEST_CASE("disk full: every library writer throws naming the file and the reason
              tprobe::ExportStats xs;
              tprobe::export_nanovdb(vol, p, tprobe::ExportOptions{}, xs);
          }},
-        {"ckpt", [&](const std::string& p) { tprobe::write_checkpoint(p, "key", vol, done); }},
+        {"ckpt", [&](const std::string& p) { tprobe::write_checkpoint(p, "key", vol, [&](std::size_t i) { return done[i] != 0; }); }},
         {"i.exr", [&](const std::string& p) { tprobe::save_image(img, p); }},
         {"i.png", [&](const std::string& p) { tprobe::save_image(img, p); }},
         {"t.csv", [&](const std::string& p) { tprobe::write_text_file(p, std::string(100000, 'x')); }},

@@ -107,9 +107,10 @@ TEST_CASE("layout: the CLI and the examples use the public API only", "[layout]"
                 // A quoted include is the tool's own file, next to the includer.
                 CHECK(fs::is_regular_file(source_path(fs::path(i.file).parent_path().string()) + "/" + i.path));
             } else {
-                // Third-party and POSIX headers the tool itself uses (the library's dependencies,
-                // OpenVDB, TBB, Embree, stay behind the public API).
-                CHECK(std::regex_match(i.path, std::regex("(CLI|nlohmann)/.*|unistd\\.h|signal\\.h")));
+                // Third-party and POSIX headers the tools themselves use (the library's
+                // dependencies, OpenVDB, TBB, Embree, stay behind the public API; MPI is
+                // tprobe-mpi's alone).
+                CHECK(std::regex_match(i.path, std::regex("(CLI|nlohmann)/.*|unistd\\.h|signal\\.h|mpi\\.h")));
             }
         }
     }

@@ -8,6 +8,7 @@
 #include <string>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <vector>
 
 namespace tprobe {
@@ -31,6 +32,9 @@ struct BakeOptions {
     const std::atomic<bool>* cancel = nullptr; // polled per probe: a bake stops within one probe's work
     // Called from one thread about every 0.25 s with (probes done, probes total, rays traced).
     std::function<void(std::uint64_t, std::uint64_t, std::uint64_t)> progress;
+    // Probes per tile: the unit of work shards and cluster ranks are given (runs of consecutive
+    // probes in volume order). Results never depend on it.
+    std::uint32_t tile_probes = 4096;
 };
 
 // How placement went (src/bake/probe_grid.cpp).
@@ -70,6 +74,79 @@ struct BakeStats {
 BakeOptions resolve_options(const Scene& scene, BakeOptions opt);
 
 ProbeVolume bake(const Scene& scene, const BakeOptions& opt, BakeStats& stats);
+
+// --- Split bakes (docs/cluster.md) ---------------------------------------------------------------
+// Placement is deterministic, and each probe's result depends only on the scene, the settings and
+// its coordinate (counter-based random streams), so any split of the probes traced anywhere and
+// put back together gives the single-process volume, byte for byte.
+
+// One of `count` shares of a bake: the tiles t with t % count == index.
+struct ShardSpec {
+    std::uint32_t index = 0, count = 1;
+};
+
+// A bake driven tile by tile, for drivers that hand tiles out (bake(), bake_shard(), tprobe-mpi).
+// Construction loads nothing but places the probes (the same on every process). Tiles are traced
+// here (trace_tile, trace_shard) or elsewhere (store_tile with the other process's results);
+// finish() then adds the lighting-driven refinement, updates the visibility it changes and writes
+// the metadata. trace_tile and store_tile of different tiles may run concurrently, and
+// save_checkpoint concurrently with both.
+class TiledBake {
+  public:
+    TiledBake(const Scene& scene, const BakeOptions& opt, BakeStats& stats); // opt: resolve_options'
+    ~TiledBake();
+    TiledBake(const TiledBake&) = delete;
+    TiledBake& operator=(const TiledBake&) = delete;
+
+    const BakeOptions& options() const;
+    std::uint64_t probe_count() const;
+    std::uint64_t tile_count() const;
+    // What a checkpoint or partial must match: the scene and every setting that changes a result.
+    const std::string& key() const;
+    bool tile_done(std::uint64_t tile) const; // every probe of the tile finished
+    std::uint64_t rays_traced() const;        // by this process so far
+
+    // Traces the unfinished probes of one tile on this process (all threads); returns its results
+    // serialised for store_tile. Throws tprobe::Interrupted when opt.cancel turns true.
+    std::string trace_tile(std::uint64_t tile);
+    void store_tile(std::uint64_t tile, const std::string& results);
+    // Traces the unfinished probes of a shard's tiles, with progress, periodic checkpoints and
+    // cancellation as bake() has them.
+    void trace_shard(ShardSpec shard, BakeStats& stats);
+
+    // Restores opt.checkpoint_dir's checkpoint (returns the probes restored), or saves one.
+    std::uint64_t resume();
+    void save_checkpoint();
+    // Writes the finished probes of `shard` as a partial bake file (merge_partials reads it).
+    void write_partial(ShardSpec shard, const std::string& path) const;
+    // Restores a partial bake file of this bake; returns the shard it holds. Throws naming the
+    // file when it is of another bake or holds probes already restored (a duplicate shard).
+    ShardSpec read_partial(const std::string& path);
+
+    // Every tile must be done. Refinement traces its new probes here.
+    ProbeVolume finish(BakeStats& stats);
+
+  private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+// Bakes one shard and writes its partial bake file.
+void bake_shard(const Scene& scene, const BakeOptions& opt, ShardSpec shard, const std::string& partial_path, BakeStats& stats);
+
+// What a partial bake file says about the bake it belongs to.
+struct PartialInfo {
+    std::string key, scene_file;
+    ShardSpec shard;
+    BakeOptions options; // rays, bounces, seed, spacing, target_error, max_probes, tile_probes
+    int levels = 0, level_ratio = 0; // the scene's probes.levels and probes.level_ratio as baked
+    std::uint64_t probes = 0;
+};
+PartialInfo read_partial_info(const std::string& path); // throws naming the file
+
+// The volume the single-process bake gives, from the partials of every shard (each exactly once,
+// all of the same bake: refused by name otherwise).
+ProbeVolume merge_partials(const Scene& scene, const BakeOptions& opt, const std::vector<std::string>& parts, BakeStats& stats);
 
 // The file a bake with `checkpoint_dir` saves its progress to.
 std::string checkpoint_path(const std::string& dir);

@@ -19,6 +19,7 @@
 #include <condition_variable>
 #include <cstdio>
 #include <functional>
+#include <map>
 #include <string>
 #include <mutex>
 #include <thread>
@@ -319,99 +320,370 @@ BakeOptions resolve_options(const Scene& scene, BakeOptions opt) {
     return opt;
 }
 
-ProbeVolume bake(const Scene& scene, const BakeOptions& requested, BakeStats& stats) {
-    const BakeOptions opt = resolve_options(scene, requested); // idempotent: callers may resolve first
+// --- TiledBake -----------------------------------------------------------------------------------
+// Pass 1 traces every placed probe: its estimate and its visibility against the placed neighbours
+// (compute_visibility for one probe). finish() refines, which adds probes, and recomputes the
+// visibility of the new probes and of their neighbours only: every other probe's neighbourhood is
+// unchanged, so its visibility is what a bake computing everything after refinement would get.
+
+struct TiledBake::Impl {
+    const Scene& scene;
+    BakeOptions opt;
+    Tracer tracer;
+    Integrator integ;
+    ProbeVolume vol;
+    std::string key;
+    // Per-probe completion flags: what checkpoints and partials save and a resume skips. A worker
+    // publishes a probe's record with a release store, writers of files read them with acquire.
+    std::vector<std::atomic<std::uint8_t>> finished;
+    std::atomic<std::uint64_t> done{0}, rays{0}, rejected{0};
+    std::mutex ckpt_mu; // one checkpoint writer at a time (periodic and final)
+
+    Impl(const Scene& s, const BakeOptions& o) : scene(s), opt(o), tracer(s), integ(s, tracer, o.bounces) {}
+
+    std::uint64_t tile_count() const { return (vol.probes.size() + opt.tile_probes - 1) / opt.tile_probes; }
+    std::size_t tile_begin(std::uint64_t t) const { return std::size_t(std::min<std::uint64_t>(t * opt.tile_probes, vol.probes.size())); }
+    std::size_t tile_end(std::uint64_t t) const { return tile_begin(t + 1); }
+    bool in_shard(std::size_t n, ShardSpec s) const { return (n / opt.tile_probes) % s.count == s.index; }
+    // The k-th probe of a shard (its tiles one after another).
+    std::size_t shard_probe(std::uint64_t k, ShardSpec s) const {
+        const std::uint64_t tile = s.index + std::uint64_t(s.count) * (k / opt.tile_probes);
+        return std::size_t(tile * opt.tile_probes + k % opt.tile_probes);
+    }
+    std::uint64_t shard_size(ShardSpec s) const {
+        const std::uint64_t tiles = tile_count(), full = tiles / s.count + (s.index < tiles % s.count ? 1 : 0);
+        if (full == 0) return 0;
+        // Every tile of the shard is whole except possibly the volume's last.
+        const std::uint64_t last = s.index + std::uint64_t(s.count) * (full - 1);
+        return (full - 1) * opt.tile_probes + (tile_end(last) - tile_begin(last));
+    }
+
+    // Traces probes index_of(0 .. count-1) that are not finished, on all threads; false when
+    // cancelled() stopped it first.
+    template <typename IndexOf, typename Cancelled> bool trace(std::uint64_t count, IndexOf index_of, Cancelled cancelled) {
+        std::atomic<bool> stopped{false};
+        tbb::parallel_for(tbb::blocked_range<std::uint64_t>(0, count, 16), [&](const tbb::blocked_range<std::uint64_t>& r) {
+            ProbeEstimator estimator(integ, opt);
+            const std::uint64_t rays_before = Tracer::thread_ray_count();
+            for (std::uint64_t k = r.begin(); k != r.end(); ++k) {
+                const std::size_t n = index_of(k);
+                if (finished[n].load(std::memory_order_relaxed)) continue; // restored
+                if (cancelled()) {
+                    stopped.store(true);
+                    break;
+                }
+                ProbeRecord& p = vol.probes[n];
+                if (p.valid) {
+                    const auto res = estimator.estimate(Vec3f(vol.position(p)), hash_combine(opt.seed, probe_key(p)));
+                    store(p, res);
+                    rejected += res.rejected;
+                    compute_visibility(vol, tracer, n);
+                }
+                finished[n].store(1, std::memory_order_release);
+                ++done;
+            }
+            rays += Tracer::thread_ray_count() - rays_before;
+        });
+        return !stopped.load();
+    }
+
+    void save_checkpoint() {
+        if (opt.checkpoint_dir.empty()) return;
+        std::lock_guard<std::mutex> lock(ckpt_mu);
+        write_checkpoint(opt.checkpoint_dir, key, vol, [&](std::size_t i) { return finished[i].load(std::memory_order_acquire) != 0; });
+    }
+};
+
+TiledBake::TiledBake(const Scene& scene, const BakeOptions& opt, BakeStats& stats) : impl_(std::make_unique<Impl>(scene, opt)) {
     if (opt.rays == 0) throw Error("bake: rays per probe must be at least 1");
     if (!(opt.spacing > 0)) throw Error("bake: probe spacing must be positive");
+    if (opt.tile_probes == 0) throw Error("bake: probes per tile must be at least 1");
     const auto t0 = std::chrono::steady_clock::now();
-    Tracer tracer(scene);
-    Integrator integ(scene, tracer, opt.bounces);
+    Impl& b = *impl_;
     // OpenVDB's type registry (about 2 MB) is process state that placement would otherwise create
     // inside the measurement; OpenVDB's convention is one initialize() up front anyway.
     openvdb::initialize();
     stats.rss_scene = current_rss_bytes();
-    ProbeVolume vol;
-    vol.spacing = opt.spacing;
-    vol.level_ratio = scene.probes.level_ratio;
-    vol.probes = place_probes(scene, tracer, opt.spacing, opt.seed, opt.max_probes, stats.placement);
-    vol.levels = stats.placement.levels;
-    vol.sort();
+    b.vol.spacing = opt.spacing;
+    b.vol.level_ratio = scene.probes.level_ratio;
+    b.vol.probes = place_probes(scene, b.tracer, opt.spacing, opt.seed, opt.max_probes, stats.placement);
+    b.vol.levels = stats.placement.levels;
+    b.vol.sort();
     // Placement's temporary OpenVDB grids are freed; hand their pages back so RSS tracks probes.
     release_free_memory();
     stats.seconds_placement = seconds_since(t0);
+    b.finished = std::vector<std::atomic<std::uint8_t>>(b.vol.probes.size());
+    for (auto& f : b.finished) f.store(0, std::memory_order_relaxed);
+    b.key = checkpoint_key(scene, opt, b.vol.probes.size());
+}
 
-    const auto t1 = std::chrono::steady_clock::now();
-    std::atomic<std::uint64_t> done{0}, rejected{0}, rays{0};
-    const std::uint64_t total = vol.probes.size();
-    // Per-probe completion flags: what a checkpoint saves and a resume skips. A worker publishes a
-    // probe's record with a release store, the checkpoint writer reads flags with acquire.
-    std::vector<std::atomic<std::uint8_t>> finished_flag(vol.probes.size());
-    for (auto& f : finished_flag) f.store(0, std::memory_order_relaxed);
-    const std::string ckpt_key = checkpoint_key(scene, opt, vol.probes.size());
-    if (opt.resume && !opt.checkpoint_dir.empty()) {
-        std::vector<std::uint8_t> restored;
-        stats.resumed_probes = read_checkpoint(opt.checkpoint_dir, ckpt_key, vol, restored);
-        for (size_t i = 0; i < restored.size() && stats.resumed_probes; ++i)
-            if (restored[i]) finished_flag[i].store(1, std::memory_order_relaxed), ++done;
+TiledBake::~TiledBake() = default;
+
+const BakeOptions& TiledBake::options() const { return impl_->opt; }
+std::uint64_t TiledBake::probe_count() const { return impl_->vol.probes.size(); }
+std::uint64_t TiledBake::tile_count() const { return impl_->tile_count(); }
+const std::string& TiledBake::key() const { return impl_->key; }
+
+bool TiledBake::tile_done(std::uint64_t tile) const {
+    for (std::size_t n = impl_->tile_begin(tile); n < impl_->tile_end(tile); ++n)
+        if (!impl_->finished[n].load(std::memory_order_acquire)) return false;
+    return true;
+}
+
+std::uint64_t TiledBake::rays_traced() const { return impl_->rays.load(); }
+
+std::string TiledBake::trace_tile(std::uint64_t tile) {
+    Impl& b = *impl_;
+    if (tile >= b.tile_count()) throw Error("bake: tile " + std::to_string(tile) + " of " + std::to_string(b.tile_count()) + " does not exist");
+    const std::size_t first = b.tile_begin(tile), end = b.tile_end(tile);
+    const BakeOptions& opt = b.opt;
+    if (!b.trace(end - first, [&](std::uint64_t k) { return first + std::size_t(k); },
+                 [&] { return opt.cancel && opt.cancel->load(std::memory_order_relaxed); }))
+        throw Interrupted("bake interrupted");
+    std::string out;
+    out.reserve((end - first) * kProbeResultBytes);
+    for (std::size_t n = first; n < end; ++n) append_probe_result(out, b.vol.probes[n]);
+    return out;
+}
+
+void TiledBake::store_tile(std::uint64_t tile, const std::string& results) {
+    Impl& b = *impl_;
+    if (tile >= b.tile_count()) throw Error("bake: tile " + std::to_string(tile) + " of " + std::to_string(b.tile_count()) + " does not exist");
+    const std::size_t first = b.tile_begin(tile), end = b.tile_end(tile);
+    if (results.size() != (end - first) * kProbeResultBytes)
+        throw Error("bake: results of tile " + std::to_string(tile) + " have " + std::to_string(results.size()) + " bytes, expected " +
+                    std::to_string((end - first) * kProbeResultBytes));
+    for (std::size_t n = first; n < end; ++n) {
+        if (b.finished[n].load(std::memory_order_relaxed)) continue;
+        read_probe_result(results.data() + (n - first) * kProbeResultBytes, b.vol.probes[n]);
+        b.finished[n].store(1, std::memory_order_release);
+        ++b.done;
     }
-    std::mutex ckpt_mu; // one checkpoint writer at a time (periodic and final)
-    auto save_checkpoint = [&] {
-        if (opt.checkpoint_dir.empty()) return;
-        std::lock_guard<std::mutex> lock(ckpt_mu);
-        std::vector<std::uint8_t> flags(finished_flag.size());
-        for (size_t i = 0; i < flags.size(); ++i) flags[i] = finished_flag[i].load(std::memory_order_acquire);
-        write_checkpoint(opt.checkpoint_dir, ckpt_key, vol, flags);
-    };
+}
+
+void TiledBake::trace_shard(ShardSpec shard, BakeStats& stats) {
+    Impl& b = *impl_;
+    const BakeOptions& opt = b.opt;
+    if (shard.count == 0 || shard.index >= shard.count)
+        throw Error("bake: shard " + std::to_string(shard.index) + "/" + std::to_string(shard.count) + " does not exist (expected I/N with 0 <= I < N)");
+    const auto t1 = std::chrono::steady_clock::now();
+    const std::uint64_t total = b.shard_size(shard);
+    std::atomic<std::uint64_t> shard_done{0};
+    for (std::uint64_t k = 0; k < total; ++k) shard_done += b.finished[b.shard_probe(k, shard)].load(std::memory_order_relaxed);
     // A failed periodic checkpoint stops the bake: the disk that refused it would refuse the
     // volume too, and the previous checkpoint on it is still whole, ready for --resume.
-    BakeReporter reporter(opt, done, total, rays, save_checkpoint);
+    const std::uint64_t done_before = b.done.load();
+    BakeReporter reporter(opt, b.done, done_before - shard_done.load() + total, b.rays, [&] { b.save_checkpoint(); });
     auto cancelled = [&] { return reporter.failed() || (opt.cancel && opt.cancel->load(std::memory_order_relaxed)); };
-    // Leaf-block ranges: probes are sorted by 8^3 block, so a grain of 64 keeps blocks together.
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, vol.probes.size(), 16), [&](const tbb::blocked_range<size_t>& r) {
-        ProbeEstimator estimator(integ, opt);
-        const std::uint64_t rays_before = Tracer::thread_ray_count();
-        for (size_t n = r.begin(); n != r.end(); ++n) {
-            ProbeRecord& p = vol.probes[n];
-            if (finished_flag[n].load(std::memory_order_relaxed)) continue; // restored from a checkpoint
-            if (cancelled()) break;
-            if (p.valid) {
-                const auto res = estimator.estimate(Vec3f(vol.position(p)), hash_combine(opt.seed, probe_key(p)));
-                store(p, res);
-                rejected += res.rejected;
-            }
-            finished_flag[n].store(1, std::memory_order_release);
-            ++done;
-        }
-        rays += Tracer::thread_ray_count() - rays_before;
-    });
+    b.trace(total, [&](std::uint64_t k) { return b.shard_probe(k, shard); }, cancelled);
     reporter.stop();
+    const std::uint64_t finished = shard_done.load() + (b.done.load() - done_before);
     const std::string& reporter_error = reporter.error();
-    if (!reporter_error.empty() && done.load() < total)
-        throw Error(reporter_error + "; the bake stopped after " + std::to_string(done.load()) + " of " + std::to_string(total) +
+    if (!reporter_error.empty() && finished < total)
+        throw Error(reporter_error + "; the bake stopped after " + std::to_string(finished) + " of " + std::to_string(total) +
                     " probes; an earlier checkpoint in " + opt.checkpoint_dir +
                     ", if one was saved, is unchanged: remove the cause and run the same command with --resume");
     if (!reporter_error.empty()) // every probe finished anyway: the checkpoint is no longer needed
         stats.warnings.push_back("a checkpoint could not be saved (" + reporter_error + "), but every probe finished");
-    if (done.load() < total) { // only a cancel leaves probes unfinished
-        save_checkpoint();
+    if (finished < total) { // only a cancel leaves probes unfinished
+        b.save_checkpoint();
         throw Interrupted(opt.checkpoint_dir.empty()
-                              ? "bake interrupted after " + std::to_string(done.load()) + " of " + std::to_string(total) +
+                              ? "bake interrupted after " + std::to_string(finished) + " of " + std::to_string(total) +
                                     " probes; nothing was saved (bake with --checkpoint DIR to be able to resume)"
-                              : "bake interrupted: " + std::to_string(done.load()) + " of " + std::to_string(total) + " probes saved in " +
+                              : "bake interrupted: " + std::to_string(finished) + " of " + std::to_string(total) + " probes saved in " +
                                     checkpoint_path(opt.checkpoint_dir) + "; run the same command with --resume to continue");
     }
-    refine_by_lighting(scene, tracer, integ, opt, vol, stats, save_checkpoint, rays, rejected);
-    // After refinement, which adds neighbours; a probe's data depends on its position alone.
-    const auto t2 = std::chrono::steady_clock::now();
-    compute_visibility(vol, tracer);
-    stats.seconds_placement += seconds_since(t2);
-    stats.seconds_trace = seconds_since(t1) - seconds_since(t2);
+    stats.seconds_trace += seconds_since(t1);
+    stats.rays_traced = b.rays.load();
+}
+
+std::uint64_t TiledBake::resume() {
+    Impl& b = *impl_;
+    if (b.opt.checkpoint_dir.empty()) return 0;
+    std::uint64_t restored = 0;
+    read_checkpoint(b.opt.checkpoint_dir, b.key, b.vol, [&](std::size_t i) {
+        if (!b.finished[i].exchange(1)) ++b.done, ++restored;
+    });
+    return restored;
+}
+
+void TiledBake::save_checkpoint() { impl_->save_checkpoint(); }
+
+namespace {
+std::string partial_label(const Scene& scene, const BakeOptions& opt, ShardSpec shard) {
+    char buf[64];
+    std::string l;
+    auto line = [&](const char* name, const std::string& value) { l += std::string(name) + " " + value + "\n"; };
+    line("shard", std::to_string(shard.index));
+    line("shards", std::to_string(shard.count));
+    line("tile_probes", std::to_string(opt.tile_probes));
+    line("rays", std::to_string(opt.rays));
+    line("bounces", std::to_string(opt.bounces));
+    line("seed", std::to_string(opt.seed));
+    std::snprintf(buf, sizeof buf, "%.17g", opt.spacing);
+    line("spacing", buf);
+    std::snprintf(buf, sizeof buf, "%.17g", opt.target_error);
+    line("target_error", buf);
+    line("max_probes", std::to_string(opt.max_probes));
+    line("levels", std::to_string(scene.probes.levels));
+    line("level_ratio", std::to_string(scene.probes.level_ratio));
+    line("scene_file", scene.path); // last: the rest of the line, spaces and all
+    return l;
+}
+
+PartialInfo parse_partial_label(const std::string& path, const ResultsHeader& h) {
+    PartialInfo info;
+    info.key = h.key;
+    info.probes = h.probes;
+    std::map<std::string, std::string> f;
+    for (std::size_t at = 0; at < h.label.size();) {
+        const std::size_t nl = h.label.find('\n', at), sp = h.label.find(' ', at);
+        if (nl == std::string::npos || sp == std::string::npos || sp > nl) throw Error(path + ": partial bake has a malformed label; bake this shard again");
+        f[h.label.substr(at, sp - at)] = h.label.substr(sp + 1, nl - sp - 1);
+        at = nl + 1;
+    }
+    auto num = [&](const char* name) -> double {
+        const auto it = f.find(name);
+        if (it == f.end()) throw Error(path + ": partial bake lacks '" + name + "'; bake this shard again");
+        try {
+            return std::stod(it->second);
+        } catch (...) {
+            throw Error(path + ": partial bake's '" + name + "' is '" + it->second + "', not a number");
+        }
+    };
+    info.shard.index = std::uint32_t(num("shard"));
+    info.shard.count = std::uint32_t(num("shards"));
+    info.options.tile_probes = std::uint32_t(num("tile_probes"));
+    info.options.rays = std::uint32_t(num("rays"));
+    info.options.bounces = std::uint32_t(num("bounces"));
+    info.options.seed = std::stoull(f["seed"]);
+    info.options.spacing = num("spacing");
+    info.options.target_error = num("target_error");
+    info.options.max_probes = std::uint64_t(num("max_probes"));
+    info.levels = int(num("levels"));
+    info.level_ratio = int(num("level_ratio"));
+    info.scene_file = f["scene_file"];
+    if (info.shard.count == 0 || info.shard.index >= info.shard.count || info.options.tile_probes == 0)
+        throw Error(path + ": partial bake names shard " + std::to_string(info.shard.index) + " of " + std::to_string(info.shard.count) + "; bake this shard again");
+    return info;
+}
+} // namespace
+
+void TiledBake::write_partial(ShardSpec shard, const std::string& path) const {
+    const Impl& b = *impl_;
+    for (std::uint64_t k = 0, n = b.shard_size(shard); k < n; ++k)
+        if (!b.finished[b.shard_probe(k, shard)].load(std::memory_order_acquire))
+            throw Error(path + ": shard " + std::to_string(shard.index) + "/" + std::to_string(shard.count) + " is not finished");
+    write_results_file(path, ResultsKind::partial, b.key, partial_label(b.scene, b.opt, shard), b.vol,
+                       [&](std::size_t i) { return b.in_shard(i, shard); });
+}
+
+ShardSpec TiledBake::read_partial(const std::string& path) {
+    Impl& b = *impl_;
+    const PartialInfo info = parse_partial_label(path, read_results_header(path, ResultsKind::partial));
+    if (info.options.tile_probes != b.opt.tile_probes)
+        throw Error(path + ": partial bake has tiles of " + std::to_string(info.options.tile_probes) + " probes, this merge " +
+                    std::to_string(b.opt.tile_probes));
+    read_results_file(path, ResultsKind::partial, b.key, b.vol, [&](std::size_t i) {
+        if (!b.in_shard(i, info.shard))
+            throw Error(path + ": partial bake holds probe " + std::to_string(i) + ", which is not in its shard " + std::to_string(info.shard.index) +
+                        "/" + std::to_string(info.shard.count));
+        if (b.finished[i].exchange(1))
+            throw Error(path + ": partial bake holds probe " + std::to_string(i) + ", already restored from another partial (the same shard given twice?)");
+        ++b.done;
+    });
+    return info.shard;
+}
+
+ProbeVolume TiledBake::finish(BakeStats& stats) {
+    Impl& b = *impl_;
+    if (b.done.load() != b.vol.probes.size())
+        throw Error("bake: " + std::to_string(b.vol.probes.size() - b.done.load()) + " probes are not traced yet");
+    const auto t1 = std::chrono::steady_clock::now();
+    const std::size_t before = b.vol.probes.size();
+    refine_by_lighting(b.scene, b.tracer, b.integ, b.opt, b.vol, stats, [&] { b.save_checkpoint(); }, b.rays, b.rejected);
+    if (b.vol.probes.size() != before) {
+        // The new probes and their neighbours: the only neighbourhoods refinement changed.
+        static const NeighbourOffsets nb;
+        std::vector<std::uint8_t> redo(b.vol.probes.size(), 0);
+        for (std::size_t n = 0; n < b.vol.probes.size(); ++n) {
+            const ProbeRecord& p = b.vol.probes[n];
+            if (!p.refined) continue;
+            redo[n] = 1;
+            for (int d = 0; d < 26; ++d) {
+                const long q = b.vol.find(p.level, p.i + nb.d[d][0], p.j + nb.d[d][1], p.k + nb.d[d][2]);
+                if (q >= 0) redo[std::size_t(q)] = 1;
+            }
+        }
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, redo.size(), 64), [&](const tbb::blocked_range<std::size_t>& r) {
+            for (std::size_t n = r.begin(); n != r.end(); ++n)
+                if (redo[n]) compute_visibility(b.vol, b.tracer, n);
+        });
+    }
+    stats.seconds_trace += seconds_since(t1);
     stats.rss_baked = current_rss_bytes();
-    summarise_errors(vol, stats);
-    stats.rays_traced = rays.load();
-    stats.rejected_samples = rejected.load();
-    write_metadata(vol, scene, opt, stats);
-    return vol;
+    summarise_errors(b.vol, stats);
+    stats.rays_traced = b.rays.load();
+    stats.rejected_samples = 0;
+    for (const ProbeRecord& p : b.vol.probes) stats.rejected_samples += p.rejected;
+    write_metadata(b.vol, b.scene, b.opt, stats);
+    b.finished.clear();
+    return std::move(b.vol);
+}
+
+ProbeVolume bake(const Scene& scene, const BakeOptions& requested, BakeStats& stats) {
+    const BakeOptions opt = resolve_options(scene, requested); // idempotent: callers may resolve first
+    TiledBake tiled(scene, opt, stats);
+    if (opt.resume) stats.resumed_probes = tiled.resume();
+    tiled.trace_shard(ShardSpec{}, stats);
+    return tiled.finish(stats);
+}
+
+void bake_shard(const Scene& scene, const BakeOptions& requested, ShardSpec shard, const std::string& partial_path, BakeStats& stats) {
+    const BakeOptions opt = resolve_options(scene, requested);
+    TiledBake tiled(scene, opt, stats);
+    if (opt.resume) stats.resumed_probes = tiled.resume();
+    tiled.trace_shard(shard, stats);
+    tiled.write_partial(shard, partial_path);
+}
+
+PartialInfo read_partial_info(const std::string& path) {
+    return parse_partial_label(path, read_results_header(path, ResultsKind::partial));
+}
+
+ProbeVolume merge_partials(const Scene& scene, const BakeOptions& requested, const std::vector<std::string>& parts, BakeStats& stats) {
+    if (parts.empty()) throw Error("merge: no partial bakes given");
+    // The partials among themselves first (headers only): one bake, every shard exactly once.
+    std::vector<PartialInfo> infos;
+    for (const std::string& path : parts) infos.push_back(read_partial_info(path));
+    const PartialInfo& first = infos[0];
+    std::vector<std::string> holder(first.shard.count);
+    for (std::size_t i = 0; i < infos.size(); ++i) {
+        const PartialInfo& in = infos[i];
+        if (in.key != first.key || in.options.tile_probes != first.options.tile_probes)
+            throw Error(parts[i] + ": partial of a different bake than " + parts[0] + " (" + in.key + ", tiles of " +
+                        std::to_string(in.options.tile_probes) + "; " + parts[0] + ": " + first.key + ", tiles of " +
+                        std::to_string(first.options.tile_probes) + ")");
+        if (in.shard.count != first.shard.count)
+            throw Error(parts[i] + ": shard " + std::to_string(in.shard.index) + " of " + std::to_string(in.shard.count) + ", but " + parts[0] +
+                        " is a shard of " + std::to_string(first.shard.count));
+        if (!holder[in.shard.index].empty())
+            throw Error(parts[i] + ": shard " + std::to_string(in.shard.index) + " of " + std::to_string(in.shard.count) + " is given twice (also " +
+                        holder[in.shard.index] + ")");
+        holder[in.shard.index] = parts[i];
+    }
+    for (std::uint32_t s = 0; s < first.shard.count; ++s)
+        if (holder[s].empty())
+            throw Error("merge: shard " + std::to_string(s) + " of " + std::to_string(first.shard.count) + " is missing (bake it with --shard " +
+                        std::to_string(s) + "/" + std::to_string(first.shard.count) + ")");
+    BakeOptions opt = resolve_options(scene, requested);
+    opt.tile_probes = first.options.tile_probes;
+    TiledBake tiled(scene, opt, stats);
+    if (tiled.key() != first.key)
+        throw Error(parts[0] + ": the partials are of another bake than this scene and these settings give (partials: " + first.key +
+                    "; now: " + tiled.key() + "): merge with the scene file and tprobe version the shards were baked with");
+    for (const std::string& path : parts) tiled.read_partial(path);
+    return tiled.finish(stats);
 }
 
 } // namespace tprobe

@@ -7,105 +7,206 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <iterator>
 
 namespace tprobe {
 
 namespace {
 
-constexpr char kMagic[8] = {'T', 'P', 'C', 'K', 'P', 'T', 0, 0};
-constexpr std::uint32_t kVersion = 1;
+constexpr char kCheckpointMagic[8] = {'T', 'P', 'C', 'K', 'P', 'T', 0, 0};
+constexpr char kPartialMagic[8] = {'T', 'P', 'P', 'A', 'R', 'T', 0, 0};
+constexpr std::uint32_t kVersion = 2;
+constexpr std::uint64_t kFnvOffset = 0xcbf29ce484222325ull;
 
-// The fields bake() stores per probe, in a fixed order.
-constexpr std::size_t kRecord = sizeof(TVectorf) + sizeof(SHL2RGB<float>) + sizeof(Vec3f) + 2 * sizeof(float) + 2 * sizeof(std::uint32_t);
+const char* magic_of(ResultsKind kind) { return kind == ResultsKind::checkpoint ? kCheckpointMagic : kPartialMagic; }
+const char* noun_of(ResultsKind kind) { return kind == ResultsKind::checkpoint ? "checkpoint" : "partial bake"; }
+std::string remedy(ResultsKind kind) {
+    return kind == ResultsKind::checkpoint ? "; delete it to start over" : "; bake this shard again";
+}
 
-std::uint64_t fnv(const std::string& b, std::size_t n) {
-    std::uint64_t h = 0xcbf29ce484222325ull;
-    for (std::size_t i = 0; i < n; ++i) h = (h ^ std::uint8_t(b[i])) * 0x100000001b3ull;
+std::uint64_t fnv(const char* p, std::size_t n, std::uint64_t h) {
+    for (std::size_t i = 0; i < n; ++i) h = (h ^ std::uint8_t(p[i])) * 0x100000001b3ull;
     return h;
 }
 
 template <typename T> void put(std::string& o, const T& v) { o.append(reinterpret_cast<const char*>(&v), sizeof v); }
+template <typename T> void take(const char*& p, T& v) {
+    std::memcpy(&v, p, sizeof v);
+    p += sizeof v;
+}
 
-struct Reader {
-    const std::string& b;
-    std::size_t at = 0;
-    const std::string& path;
+// Appends to an OutputFile through a buffer, hashing what goes out.
+class HashedWriter {
+  public:
+    explicit HashedWriter(OutputFile& out) : out_(out) { buf_.reserve(kFlush + 4096); }
+    std::string& buffer() { return buf_; }
+    void maybe_flush() {
+        if (buf_.size() >= kFlush) flush();
+    }
+    void flush() {
+        sum_ = fnv(buf_.data(), buf_.size(), sum_);
+        out_.write(buf_);
+        buf_.clear();
+    }
+    std::uint64_t sum() const { return sum_; }
+
+  private:
+    static constexpr std::size_t kFlush = 1 << 20;
+    OutputFile& out_;
+    std::string buf_;
+    std::uint64_t sum_ = kFnvOffset;
+};
+
+// A results file read whole in chunks: its checksum checked before anything is believed.
+class ResultsReader {
+  public:
+    ResultsReader(const std::string& path, ResultsKind kind) : path_(path), kind_(kind) {
+        require_regular_file(path, noun_of(kind));
+        in_.open(path, std::ios::binary | std::ios::ate);
+        if (!in_) throw Error(path + ": cannot open the " + std::string(noun_of(kind)));
+        size_ = std::uint64_t(in_.tellg());
+        char magic[8];
+        in_.seekg(0);
+        if (size_ < 16 || !in_.read(magic, 8) || std::memcmp(magic, magic_of(kind), 8) != 0)
+            throw Error(path + ": not a tprobe " + noun_of(kind) +
+                        (std::memcmp(magic, magic_of(kind == ResultsKind::checkpoint ? ResultsKind::partial : ResultsKind::checkpoint), 8) == 0
+                             ? std::string(" (it is a ") + noun_of(kind == ResultsKind::checkpoint ? ResultsKind::partial : ResultsKind::checkpoint) + ")"
+                             : ""));
+        // The checksum, streamed: a partial of a big bake is gigabytes.
+        in_.seekg(0);
+        std::vector<char> chunk(1 << 20);
+        std::uint64_t h = kFnvOffset;
+        for (std::uint64_t left = size_ - 8; left > 0;) {
+            const std::size_t n = std::size_t(std::min<std::uint64_t>(left, chunk.size()));
+            if (!in_.read(chunk.data(), std::streamsize(n))) fail("read error");
+            h = fnv(chunk.data(), n, h);
+            left -= n;
+        }
+        std::uint64_t sum = 0;
+        if (!in_.read(reinterpret_cast<char*>(&sum), 8)) fail("read error");
+        if (h != sum) fail("corrupt or truncated (checksum)");
+        in_.seekg(8);
+        at_ = 8;
+    }
+    [[noreturn]] void fail(const std::string& what) const { throw Error(path_ + ": " + noun_of(kind_) + " is " + what + remedy(kind_)); }
     template <typename T> T get() {
-        T v;
-        if (b.size() - at < sizeof v) throw Error(path + ": checkpoint is truncated; delete it to start over");
-        std::memcpy(&v, b.data() + at, sizeof v);
-        at += sizeof v;
+        T v{};
+        bytes(reinterpret_cast<char*>(&v), sizeof v);
         return v;
     }
+    void bytes(char* p, std::uint64_t n) {
+        if (n > size_ - 8 - at_ || !in_.read(p, std::streamsize(n))) fail("truncated");
+        at_ += n;
+    }
+    std::string string() {
+        const std::uint64_t n = get<std::uint64_t>();
+        if (n > size_ - 8 - at_) fail("truncated");
+        std::string s(std::size_t(n), '\0');
+        bytes(s.data(), n);
+        return s;
+    }
+    ResultsHeader header() {
+        if (get<std::uint32_t>() != kVersion || get<std::uint32_t>() != kProbeResultBytes)
+            throw Error(path_ + ": " + noun_of(kind_) + " from another tprobe version" + remedy(kind_));
+        ResultsHeader h;
+        h.probes = get<std::uint64_t>();
+        h.key = string();
+        h.label = string();
+        h.done = get<std::uint64_t>();
+        if (h.probes > size_ - 8 - at_ || h.done > h.probes) fail("inconsistent");
+        return h;
+    }
+    bool at_end() const { return at_ == size_ - 8; }
+    const std::string& path() const { return path_; }
+
+  private:
+    std::string path_;
+    ResultsKind kind_;
+    std::ifstream in_;
+    std::uint64_t size_ = 0, at_ = 0;
 };
 
 } // namespace
 
+void append_probe_result(std::string& o, const ProbeRecord& p) {
+    put(o, p.t), put(o, p.sh), put(o, p.zh3_zonal), put(o, p.var_luma), put(o, p.var_t_only), put(o, p.samples), put(o, p.rejected);
+    put(o, p.visibility);
+    o.append(reinterpret_cast<const char*>(p.free.data()), p.free.size());
+}
+
+void read_probe_result(const char* in, ProbeRecord& p) {
+    take(in, p.t), take(in, p.sh), take(in, p.zh3_zonal), take(in, p.var_luma), take(in, p.var_t_only), take(in, p.samples), take(in, p.rejected);
+    take(in, p.visibility);
+    std::memcpy(p.free.data(), in, p.free.size());
+}
+
 std::string checkpoint_path(const std::string& dir) { return dir + "/bake.ckpt"; }
 
-void write_checkpoint(const std::string& dir, const std::string& key, const ProbeVolume& vol, const std::vector<std::uint8_t>& done) {
+void write_results_file(const std::string& path, ResultsKind kind, const std::string& key, const std::string& label,
+                        const ProbeVolume& vol, const std::function<bool(std::size_t)>& done) {
+    const std::size_t n = vol.probes.size();
+    std::vector<std::uint8_t> flags(n);
+    std::uint64_t n_done = 0;
+    for (std::size_t i = 0; i < n; ++i) n_done += flags[i] = done(i) ? 1 : 0;
+    OutputFile out(path);
+    HashedWriter w(out);
+    std::string& o = w.buffer();
+    o.append(magic_of(kind), 8);
+    put(o, kVersion);
+    put(o, std::uint32_t(kProbeResultBytes));
+    put(o, std::uint64_t(n));
+    put(o, std::uint64_t(key.size()));
+    o += key;
+    put(o, std::uint64_t(label.size()));
+    o += label;
+    put(o, n_done);
+    o.append(reinterpret_cast<const char*>(flags.data()), flags.size());
+    for (std::size_t i = 0; i < n; ++i) {
+        if (!flags[i]) continue;
+        append_probe_result(o, vol.probes[i]);
+        w.maybe_flush();
+    }
+    w.flush();
+    const std::uint64_t sum = w.sum();
+    out.write(&sum, sizeof sum);
+    out.commit();
+}
+
+ResultsHeader read_results_header(const std::string& path, ResultsKind kind) { return ResultsReader(path, kind).header(); }
+
+ResultsHeader read_results_file(const std::string& path, ResultsKind kind, const std::string& key, ProbeVolume& vol,
+                                const std::function<void(std::size_t)>& restored) {
+    ResultsReader r(path, kind);
+    const ResultsHeader h = r.header();
+    if (h.key != key || h.probes != vol.probes.size())
+        throw Error(path + ": " + noun_of(kind) + " is of a different bake (saved: " + h.key + "; now: " + key + ")" +
+                    (kind == ResultsKind::checkpoint ? "; run without --resume, or remove the file" : ""));
+    std::vector<std::uint8_t> flags(std::size_t(h.probes));
+    r.bytes(reinterpret_cast<char*>(flags.data()), flags.size());
+    std::uint64_t seen = 0;
+    char rec[kProbeResultBytes];
+    for (std::size_t i = 0; i < flags.size(); ++i) {
+        if (!flags[i]) continue;
+        if (++seen > h.done) r.fail("inconsistent");
+        r.bytes(rec, sizeof rec);
+        restored(i);
+        read_probe_result(rec, vol.probes[i]);
+    }
+    if (seen != h.done || !r.at_end()) r.fail("inconsistent");
+    return h;
+}
+
+void write_checkpoint(const std::string& dir, const std::string& key, const ProbeVolume& vol, const std::function<bool(std::size_t)>& done) {
     std::error_code ec;
     std::filesystem::create_directories(dir, ec);
     if (ec) throw Error(dir + ": cannot create the checkpoint folder (" + ec.message() + ")");
-    std::string o;
-    std::uint64_t n_done = 0;
-    for (std::uint8_t d : done) n_done += d != 0;
-    o.reserve(64 + key.size() + done.size() + n_done * kRecord);
-    o.append(kMagic, 8);
-    put(o, kVersion);
-    put(o, std::uint32_t(kRecord));
-    put(o, std::uint64_t(vol.probes.size()));
-    put(o, std::uint64_t(key.size()));
-    o += key;
-    put(o, n_done);
-    for (std::uint8_t d : done) o.push_back(d ? 1 : 0);
-    for (std::size_t i = 0; i < vol.probes.size(); ++i) {
-        if (!done[i]) continue;
-        const ProbeRecord& p = vol.probes[i];
-        put(o, p.t), put(o, p.sh), put(o, p.zh3_zonal), put(o, p.var_luma), put(o, p.var_t_only), put(o, p.samples), put(o, p.rejected);
-    }
-    put(o, fnv(o, o.size()));
-    const std::string path = checkpoint_path(dir);
-    write_file_atomically(path, o);
+    write_results_file(checkpoint_path(dir), ResultsKind::checkpoint, key, "", vol, done);
 }
 
-std::uint64_t read_checkpoint(const std::string& dir, const std::string& key, ProbeVolume& vol, std::vector<std::uint8_t>& done) {
+std::uint64_t read_checkpoint(const std::string& dir, const std::string& key, ProbeVolume& vol, const std::function<void(std::size_t)>& restored) {
     const std::string path = checkpoint_path(dir);
     std::error_code ec;
     if (!std::filesystem::exists(path, ec)) return 0;
-    require_regular_file(path, "checkpoint");
-    std::ifstream in(path, std::ios::binary);
-    if (!in) return 0;
-    const std::string b((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (b.size() < 8 + 8 || std::memcmp(b.data(), kMagic, 8) != 0) throw Error(path + ": not a tprobe checkpoint");
-    std::uint64_t sum;
-    std::memcpy(&sum, b.data() + b.size() - 8, 8);
-    if (fnv(b, b.size() - 8) != sum) throw Error(path + ": checkpoint is corrupt or truncated (checksum); delete it to start over");
-    Reader r{b, 8, path};
-    if (r.get<std::uint32_t>() != kVersion || r.get<std::uint32_t>() != kRecord)
-        throw Error(path + ": checkpoint from another tprobe version; delete it to start over");
-    const std::uint64_t count = r.get<std::uint64_t>(), klen = r.get<std::uint64_t>();
-    if (klen > b.size() - r.at) throw Error(path + ": checkpoint is truncated; delete it to start over");
-    const std::string saved_key = b.substr(r.at, std::size_t(klen));
-    r.at += std::size_t(klen);
-    if (saved_key != key || count != vol.probes.size())
-        throw Error(path + ": checkpoint is for a different bake (saved: " + saved_key + "; now: " + key +
-                    "); run without --resume, or remove the file");
-    const std::uint64_t n_done = r.get<std::uint64_t>();
-    if (count > b.size() - r.at) throw Error(path + ": checkpoint is truncated; delete it to start over");
-    done.assign(b.begin() + std::ptrdiff_t(r.at), b.begin() + std::ptrdiff_t(r.at + count));
-    r.at += std::size_t(count);
-    std::uint64_t seen = 0;
-    for (std::size_t i = 0; i < vol.probes.size(); ++i) {
-        if (!done[i]) continue;
-        ++seen;
-        ProbeRecord& p = vol.probes[i];
-        p.t = r.get<TVectorf>(), p.sh = r.get<SHL2RGB<float>>(), p.zh3_zonal = r.get<Vec3f>();
-        p.var_luma = r.get<float>(), p.var_t_only = r.get<float>(), p.samples = r.get<std::uint32_t>(), p.rejected = r.get<std::uint32_t>();
-    }
-    if (seen != n_done || b.size() - r.at != 8) throw Error(path + ": checkpoint is inconsistent; delete it to start over");
-    return n_done;
+    return read_results_file(path, ResultsKind::checkpoint, key, vol, restored).done;
 }
 
 } // namespace tprobe

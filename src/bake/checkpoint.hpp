@@ -1,29 +1,60 @@
-// tprobe: bake checkpoints. A probe's result depends only on the scene, the settings and its own
-// coordinate (counter-based random streams), so a checkpoint is simply which probes are finished
-// and their results; a resumed bake traces the rest and is bit-identical to an uninterrupted one.
+// tprobe: files of finished probe results: bake checkpoints and partial bakes (shards). A probe's
+// result depends only on the scene, the settings and its own coordinate (counter-based random
+// streams), so such a file is simply which probes are finished and their results; placement is
+// re-run when it is read (it is deterministic), and a resumed or merged bake is bit-identical to an
+// uninterrupted single-process one.
 //
-// File DIR/bake.ckpt (written atomically: temporary + rename, so a kill mid-write keeps the
-// previous checkpoint): "TPCKPT\0\0", u32 version, u32 record size, u64 probe count, u64 key
-// length, key bytes (the settings that must match: scene hash, rays, bounces, seed, spacing,
-// target error, probe count), u64 done count, probe-count bytes of done flags, then one record
-// per done probe in probe order, and a trailing FNV-1a 64 of everything before it.
+// Layout (little-endian, as written by this build): 8-byte magic ("TPCKPT\0\0" for checkpoints,
+// "TPPART\0\0" for partial bakes), u32 version, u32 record size, u64 probe count, u64 key length,
+// key bytes (the settings that must match: scene hash, rays, bounces, seed, spacing, levels, level
+// ratio, target error, probe count), u64 label length, label bytes ("name value" lines: the shard
+// and what a merge needs to redo the bake), u64 done count, probe-count bytes of done flags, then
+// one record per done probe in probe order (kProbeResultBytes: T-vector, SH L2, ZH3 zonal,
+// variances, sample counts, visibility bits and data), and a trailing FNV-1a 64 of everything
+// before it. Written atomically (temporary + rename): a kill mid-write keeps the previous file.
 #pragma once
 
 #include "tprobe/bake.hpp" // checkpoint_path
 #include "tprobe/probe_volume.hpp"
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
 namespace tprobe {
 
-// Writes the done probes of `vol` (done[i] != 0). Throws tprobe::Error naming the file.
-void write_checkpoint(const std::string& dir, const std::string& key, const ProbeVolume& vol, const std::vector<std::uint8_t>& done);
+// A probe's traced results, serialised: what bake() computes per probe after placement.
+constexpr std::size_t kProbeResultBytes = sizeof(TVectorf) + sizeof(SHL2RGB<float>) + sizeof(Vec3f) + 2 * sizeof(float) +
+                                          2 * sizeof(std::uint32_t) + sizeof(std::uint32_t) + kVisibilityDataBytes;
+void append_probe_result(std::string& out, const ProbeRecord& p);
+void read_probe_result(const char* in, ProbeRecord& p); // kProbeResultBytes bytes
 
-// Restores the done probes into `vol` and their flags into `done`; returns how many. Returns 0
-// when there is no checkpoint; throws naming the file when it is corrupt, truncated or for other
-// settings (key mismatch).
-std::uint64_t read_checkpoint(const std::string& dir, const std::string& key, ProbeVolume& vol, std::vector<std::uint8_t>& done);
+enum class ResultsKind { checkpoint, partial };
+
+struct ResultsHeader {
+    std::string key, label;
+    std::uint64_t probes = 0, done = 0;
+};
+
+// Writes the probes of `vol` for which done(i) holds. Throws tprobe::Error naming the file.
+void write_results_file(const std::string& path, ResultsKind kind, const std::string& key, const std::string& label,
+                        const ProbeVolume& vol, const std::function<bool(std::size_t)>& done);
+
+// Reads a file's header (checksum checked first); throws naming the file when it is not of `kind`,
+// corrupt or truncated.
+ResultsHeader read_results_header(const std::string& path, ResultsKind kind);
+
+// Restores the file's probes into `vol` (which must have the key's probe count); restore(i) is
+// called before probe i is overwritten and returns false to refuse it (the caller throws).
+// Returns the header.
+ResultsHeader read_results_file(const std::string& path, ResultsKind kind, const std::string& key, ProbeVolume& vol,
+                                const std::function<void(std::size_t)>& restored);
+
+// The checkpoint of a bake with checkpoint_dir `dir` (checkpoint_path(dir)).
+void write_checkpoint(const std::string& dir, const std::string& key, const ProbeVolume& vol, const std::function<bool(std::size_t)>& done);
+// Restores it; returns how many probes (0 when there is none). Throws naming the file when it is
+// corrupt, truncated or for other settings.
+std::uint64_t read_checkpoint(const std::string& dir, const std::string& key, ProbeVolume& vol, const std::function<void(std::size_t)>& restored);
 
 } // namespace tprobe

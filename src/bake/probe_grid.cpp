@@ -681,37 +681,39 @@ std::vector<ProbeRecord> refinement_probes(const Scene& scene, const Tracer& tra
     return add;
 }
 
-void compute_visibility(ProbeVolume& vol, const Tracer& tracer) {
+void compute_visibility(ProbeVolume& vol, const Tracer& tracer, std::size_t n) {
     static const NeighbourOffsets nb;
+    ProbeRecord& p = vol.probes[n];
+    p.visibility = 0;
+    p.free = no_occluder();
+    if (!p.valid) return;
+    const Vec3f a(vol.position(p));
+    const float h = level_spacing(float(vol.spacing), vol.level_ratio, p.level);
+    // The first surface along each neighbour direction, as a plane, for lookups (visibility.hpp).
+    PlaneCode planes[kFreeDirections];
+    for (int b = 0; b < kFreeDirections; ++b) {
+        const Vec3f o{float(nb.d[b][0]), float(nb.d[b][1]), float(nb.d[b][2])};
+        const float reach = length(o) * h;
+        const Vec3f dir = o / length(o);
+        const Hit hit = tracer.intersect(a, dir, 0.0f, kFreeRange * reach);
+        if (!hit.hit) continue; // stays kFreeNoHit
+        const Vec3f away = dot(hit.ng, dir) < 0 ? -hit.ng : hit.ng; // the side beyond the surface
+        planes[b] = plane_code(dir * (hit.t / h), away);
+    }
+    p.free = encode_visibility(planes, lookup_reach(length(p.offset) / h));
+    // The segments to the neighbours' final positions, for the denoiser and compare.
+    for (int b = 0; b < 26; ++b) {
+        const long q = vol.find(p.level, p.i + nb.d[b][0], p.j + nb.d[b][1], p.k + nb.d[b][2]);
+        if (q < 0 || !vol.probes[size_t(q)].valid) continue;
+        const Vec3f to = Vec3f(vol.position(vol.probes[size_t(q)])) - a;
+        const float len = length(to);
+        if (!(len > 0) || !tracer.occluded(a, to / len, 0.0f, len)) p.visibility |= 1u << b;
+    }
+}
+
+void compute_visibility(ProbeVolume& vol, const Tracer& tracer) {
     tbb::parallel_for(tbb::blocked_range<size_t>(0, vol.probes.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t n = r.begin(); n != r.end(); ++n) {
-            ProbeRecord& p = vol.probes[n];
-            p.visibility = 0;
-            p.free = no_occluder();
-            if (!p.valid) continue;
-            const Vec3f a(vol.position(p));
-            const float h = level_spacing(float(vol.spacing), vol.level_ratio, p.level);
-            // The first surface along each neighbour direction, as a plane, for lookups (visibility.hpp).
-            PlaneCode planes[kFreeDirections];
-            for (int b = 0; b < kFreeDirections; ++b) {
-                const Vec3f o{float(nb.d[b][0]), float(nb.d[b][1]), float(nb.d[b][2])};
-                const float reach = length(o) * h;
-                const Vec3f dir = o / length(o);
-                const Hit hit = tracer.intersect(a, dir, 0.0f, kFreeRange * reach);
-                if (!hit.hit) continue; // stays kFreeNoHit
-                const Vec3f away = dot(hit.ng, dir) < 0 ? -hit.ng : hit.ng; // the side beyond the surface
-                planes[b] = plane_code(dir * (hit.t / h), away);
-            }
-            p.free = encode_visibility(planes, lookup_reach(length(p.offset) / h));
-            // The segments to the neighbours' final positions, for the denoiser and compare.
-            for (int b = 0; b < 26; ++b) {
-                const long q = vol.find(p.level, p.i + nb.d[b][0], p.j + nb.d[b][1], p.k + nb.d[b][2]);
-                if (q < 0 || !vol.probes[size_t(q)].valid) continue;
-                const Vec3f to = Vec3f(vol.position(vol.probes[size_t(q)])) - a;
-                const float len = length(to);
-                if (!(len > 0) || !tracer.occluded(a, to / len, 0.0f, len)) p.visibility |= 1u << b;
-            }
-        }
+        for (size_t n = r.begin(); n != r.end(); ++n) compute_visibility(vol, tracer, n);
     });
 }
 

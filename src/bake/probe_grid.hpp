@@ -57,5 +57,7 @@ std::vector<ProbeRecord> refinement_probes(const Scene& scene, const Tracer& tra
 // ProbeRecord::free (the lookups' visibility data, visibility.hpp) from the 26 neighbour
 // directions traced from each valid probe's final position.
 void compute_visibility(ProbeVolume& vol, const Tracer& tracer);
+// The same for probe n alone (its neighbours' positions and validity as they are now).
+void compute_visibility(ProbeVolume& vol, const Tracer& tracer, std::size_t n);
 
 } // namespace tprobe

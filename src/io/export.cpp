@@ -31,7 +31,17 @@ Decode export_decode(const ProbeVolume& vol, const ExportOptions& opt) {
     return decode;
 }
 
-std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& opt, ExportStats& stats) {
+namespace {
+
+// The file's grids (level 0's carrying the payload) and its header, built but not yet laid out, so
+// that a file can be written grid by grid without a second copy of it in memory.
+struct ExportedGrids {
+    rt::FileHeader header{};
+    std::vector<nanovdb::GridHandle<nanovdb::HostBuffer>> handles;
+};
+
+ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, ExportStats& stats) {
+    ExportedGrids result;
     std::vector<const ProbeRecord*> probes; // level by level, as vol.probes
     for (const ProbeRecord& p : vol.probes)
         if (p.valid && p.samples > 0) probes.push_back(&p);
@@ -75,7 +85,7 @@ std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& op
 
     // One index grid per level: record index + 1, or kPlacedInvalid where a probe was placed but
     // has no record (it still counts for the level's presence).
-    std::vector<nanovdb::GridHandle<nanovdb::HostBuffer>> handles;
+    std::vector<nanovdb::GridHandle<nanovdb::HostBuffer>>& handles = result.handles;
     // Each level's smallest lattice coordinates, stored at voxel (0,0,0) (runtime.hpp: a grid
     // around the world origin would span up to 8 upper nodes).
     std::int32_t origin[kMaxLevels][3] = {};
@@ -171,23 +181,19 @@ std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& op
         grids_size += handles[l].size();
     }
 
-    rt::FileHeader fh{};
+    rt::FileHeader& fh = result.header;
     std::memcpy(fh.magic, "TPROBENV", 8);
     fh.version = rt::kFormatVersion;
     fh.header_size = sizeof fh;
     fh.grid_offset = sizeof fh; // 64: a multiple of NanoVDB's 32-byte alignment
     fh.grid_size = grids_size;
     fh.nanovdb_version = (NANOVDB_MAJOR_VERSION_NUMBER << 21) | (NANOVDB_MINOR_VERSION_NUMBER << 10) | NANOVDB_PATCH_VERSION_NUMBER;
-    std::string out(sizeof fh + grids_size, '\0');
-    std::size_t at = sizeof fh;
-    for (auto& hd : handles) {
-        std::memcpy(&out[at], hd.data(), hd.size());
-        at += hd.size();
-    }
-    fh.checksum = rt::fnv1a64(reinterpret_cast<const unsigned char*>(&out[sizeof fh]), grids_size);
-    std::memcpy(&out[0], &fh, sizeof fh);
+    // FNV-1a runs byte by byte, so the checksum of the grids laid end to end is one pass over each.
+    std::uint64_t sum = rt::fnv1a64(nullptr, 0);
+    for (auto& hd : handles) sum = rt::fnv1a64(hd.data(), hd.size(), sum);
+    fh.checksum = sum;
     stats.probes = probes.size();
-    stats.bytes = out.size();
+    stats.bytes = sizeof fh + grids_size;
     stats.payload_bytes = payload_size;
     stats.exposure = exposure;
     stats.level_probes.assign(size_t(vol.levels), 0);
@@ -195,12 +201,24 @@ std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& op
     for (const ProbeRecord* p : probes) ++stats.level_probes[p->level];
     for (size_t l = 0; l < handles.size(); ++l)
         stats.level_bytes[l] = handles[l].size() - (l == 0 ? payload_size : 0) + stats.level_probes[l] * stride;
+    return result;
+}
+
+} // namespace
+
+std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& opt, ExportStats& stats) {
+    const ExportedGrids g = build_export(vol, opt, stats);
+    std::string out(reinterpret_cast<const char*>(&g.header), sizeof g.header);
+    for (const auto& hd : g.handles) out.append(reinterpret_cast<const char*>(hd.data()), hd.size());
     return out;
 }
 
 void export_nanovdb(const ProbeVolume& vol, const std::string& path, const ExportOptions& opt, ExportStats& stats) {
-    const std::string bytes = export_nanovdb_bytes(vol, opt, stats);
-    write_file_atomically(path, bytes);
+    const ExportedGrids g = build_export(vol, opt, stats);
+    OutputFile out(path);
+    out.write(&g.header, sizeof g.header);
+    for (const auto& hd : g.handles) out.write(hd.data(), hd.size());
+    out.commit();
 }
 
 } // namespace tprobe

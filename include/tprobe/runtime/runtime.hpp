@@ -152,8 +152,8 @@ struct PayloadHeader {
 };
 static_assert(sizeof(PayloadHeader) == 192, "PayloadHeader layout");
 
-inline std::uint64_t fnv1a64(const unsigned char* p, std::size_t n) {
-    std::uint64_t h = 0xcbf29ce484222325ull;
+// FNV-1a 64; `h` continues a running hash (the bytes hashed so far).
+inline std::uint64_t fnv1a64(const unsigned char* p, std::size_t n, std::uint64_t h = 0xcbf29ce484222325ull) {
     for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 0x100000001b3ull;
     return h;
 }
