@@ -4,13 +4,17 @@
 #include "tprobe/core/visibility.hpp"
 #include "tprobe/error.hpp"
 
+#include <openvdb/math/Proximity.h>
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/MeshToVolume.h>
 #include <openvdb/tools/Morphology.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
+#include <atomic>
 #include <cmath>
+#include <limits>
 #include <memory>
 
 namespace tprobe {
@@ -218,15 +222,21 @@ double polygon_area(const std::vector<Vec3d>& poly) {
     return 0.5 * length(n);
 }
 
+constexpr std::uint32_t kNoTriangle = std::numeric_limits<std::uint32_t>::max();
+
 // Level 0's candidates: the grid points within band * h of a surface (a dense grid over the bounds
-// when there is no geometry), sorted.
+// when there is no geometry), sorted. With `closest`, also each candidate's closest scene triangle
+// as the narrow band's polygon index gives it (kNoTriangle without geometry): exact within 0.866
+// spacings of a surface, where OpenVDB voxelizes every triangle, and a nearby triangle beyond.
 std::vector<ProbeRecord> band_candidates(const Scene& scene, double h, const Vec3d& lo, const Vec3d& hi, std::uint64_t max_probes,
-                                         PlacementStats& stats) {
+                                         PlacementStats& stats, std::vector<std::uint32_t>* closest = nullptr) {
     const ProbeSettings& ps = scene.probes;
     const Vec3d ext = (hi - lo) / h;
     stats.dense_voxels = (std::floor(ext.x) + 1) * (std::floor(ext.y) + 1) * (std::floor(ext.z) + 1);
 
     std::vector<ProbeRecord> probes;
+    openvdb::Int32Grid::Ptr index; // the closest polygon of each band voxel (an index into `origin`)
+    std::vector<std::uint32_t> origin; // the scene triangle each band polygon was clipped from
     if (scene.triangle_count() == 0) {
         // Nothing to be near: a dense grid over the explicit bounds (analytic test scenes).
         if (stats.dense_voxels > double(max_probes))
@@ -258,7 +268,7 @@ std::vector<ProbeRecord> band_candidates(const Scene& scene, double h, const Vec
             area += polygon_area(poly);
             const auto base = std::uint32_t(pts.size());
             for (const Vec3d& q : poly) pts.emplace_back(float(q.x), float(q.y), float(q.z));
-            for (std::uint32_t k = 1; k + 1 < poly.size(); ++k) tris.emplace_back(base, base + k, base + k + 1);
+            for (std::uint32_t k = 1; k + 1 < poly.size(); ++k) tris.emplace_back(base, base + k, base + k + 1), origin.push_back(std::uint32_t(t));
         }
         // Estimate before allocating: each unit of area carries a slab (2 band + 1) spacings thick.
         const double slab = 2 * ps.band + 1;
@@ -272,7 +282,22 @@ std::vector<ProbeRecord> band_candidates(const Scene& scene, double h, const Vec
         const auto xform = openvdb::math::Transform::createLinearTransform(h);
         const std::vector<openvdb::Vec4I> quads;
         const float band_vox = float(std::ceil(ps.band) + 1);
-        auto udf = openvdb::tools::meshToUnsignedDistanceField<openvdb::FloatGrid>(*xform, pts, tris, quads, band_vox);
+        // meshToUnsignedDistanceField's conversion, with the polygon index grid kept.
+        openvdb::FloatGrid::Ptr udf;
+        index = openvdb::Int32Grid::create(std::numeric_limits<std::int32_t>::max());
+        if (tris.empty()) {
+            udf = openvdb::FloatGrid::create(band_vox);
+        } else {
+            std::vector<openvdb::Vec3s> ipts(pts.size());
+            for (size_t n = 0; n < pts.size(); ++n) { // as OpenVDB's TransformPoints does it
+                const openvdb::Vec3d q = xform->worldToIndex(openvdb::Vec3d(double(pts[n].x()), double(pts[n].y()), double(pts[n].z())));
+                ipts[n] = openvdb::Vec3s(float(q.x()), float(q.y()), float(q.z()));
+            }
+            const openvdb::tools::QuadAndTriangleDataAdapter<openvdb::Vec3s, openvdb::Vec3I> mesh(ipts.data(), ipts.size(), tris.data(),
+                                                                                                   tris.size());
+            udf = openvdb::tools::meshToVolume<openvdb::FloatGrid>(mesh, *xform, band_vox, band_vox, openvdb::tools::UNSIGNED_DISTANCE_FIELD,
+                                                                   closest ? index.get() : nullptr);
+        }
         const float limit = float(ps.band * h);
         probes.reserve(size_t(udf->activeVoxelCount()));
         for (auto it = udf->cbeginValueOn(); it; ++it) {
@@ -289,6 +314,18 @@ std::vector<ProbeRecord> band_candidates(const Scene& scene, double h, const Vec
     tmp.spacing = h;
     tmp.probes = std::move(probes);
     tmp.sort();
+    if (closest) {
+        closest->assign(tmp.probes.size(), kNoTriangle);
+        if (index && index->activeVoxelCount() > 0) {
+            const auto acc = index->getConstAccessor();
+            for (size_t n = 0; n < tmp.probes.size(); ++n) {
+                const ProbeRecord& p = tmp.probes[n];
+                const std::int32_t poly = acc.getValue(openvdb::Coord(p.i, p.j, p.k));
+                if (poly >= 0 && size_t(poly) < origin.size())
+                    (*closest)[n] = origin[size_t(poly)];
+            }
+        }
+    }
     return std::move(tmp.probes);
 }
 
@@ -298,10 +335,42 @@ struct PlacementContext {
     std::vector<std::int8_t> facing; // orient_two_sided
     bool any_two_sided = false;      // else no candidate can lie on a two-sided sheet: skip the axis rays
     std::uint64_t seed = 0;
+    mutable std::atomic<std::uint64_t> early_tried{0}, early_rejected{0}, rays{0};
 };
 
-// Validity, virtual offsets and clearance for probes [begin, end) of one level (spacing h).
-void test_candidates(const PlacementContext& ctx, std::vector<ProbeRecord>& probes, size_t begin, size_t end, double h) {
+// The fewest back-face hits of kPlacementRays that make a probe invalid (kPlacementRays + 1: none
+// do), by the test's own comparison.
+std::uint32_t invalid_back_count(double threshold) {
+    for (std::uint32_t n = 0; n <= kPlacementRays; ++n)
+        if (!(float(n) / float(kPlacementRays) <= threshold)) return n;
+    return kPlacementRays + 1;
+}
+
+// The early rejection's ray test (probe_grid.hpp, PlacementControl): the placement rays from p
+// nearest `toward` first, until `need` of them hit back faces (true) or too few are left to
+// (false). `cast` counts the rays.
+bool enough_back_hits(const Scene& scene, const std::vector<std::int8_t>& facing, const Tracer& tracer, const Vec3f& p, const Rotation& R,
+                      const Vec3f& toward, std::uint32_t need, std::uint32_t& back, std::uint32_t& cast) {
+    std::array<std::pair<float, Vec3f>, kPlacementRays> order;
+    for (std::uint32_t r = 0; r < kPlacementRays; ++r) {
+        const Vec3f d = R.apply(spherical_fibonacci<float>(r, kPlacementRays));
+        order[r] = {-dot(d, toward), d};
+    }
+    std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    back = 0;
+    for (std::uint32_t k = 0; k < kPlacementRays; ++k) {
+        const Hit hit = tracer.intersect(p, order[k].second);
+        ++cast;
+        if (hit.hit && hit_from_inside(scene, facing, hit) && ++back >= need) return true;
+        if (back + (kPlacementRays - 1 - k) < need) return false;
+    }
+    return false;
+}
+
+// Validity, virtual offsets and clearance for probes [begin, end) of one level (spacing h). With
+// `closest` (each probe's closest scene triangle, from probes[begin]), the early rejection.
+void test_candidates(const PlacementContext& ctx, std::vector<ProbeRecord>& probes, size_t begin, size_t end, double h,
+                     const std::vector<std::uint32_t>* closest = nullptr) {
     // Validity and virtual offsets, in parallel; each probe's rays depend only on its key.
     const Scene& scene = ctx.scene;
     const Tracer& tracer = ctx.tracer;
@@ -313,7 +382,12 @@ void test_candidates(const PlacementContext& ctx, std::vector<ProbeRecord>& prob
     Vec3d blo, bhi;
     scene.bounds(blo, bhi);
     const float touch = float(std::max(1e-4 * h, (std::max(length(blo), length(bhi)) + h) * 0x1p-20));
+    const std::uint32_t need = invalid_back_count(ps.backface_threshold);
+    // Where the polygon index's distance stops being exact (0.866 spacings), less a margin; and the
+    // slack for float distances and ray hits.
+    const double exact_reach = 0.85 * h, slack = 1e-3 * h + 16.0 * double(touch);
     tbb::parallel_for(tbb::blocked_range<size_t>(begin, end, 64), [&](const tbb::blocked_range<size_t>& r) {
+        std::uint64_t tried = 0, rejected = 0, rays = 0;
         for (size_t n = r.begin(); n != r.end(); ++n) {
             ProbeRecord& p = probes[n];
             const Vec3f nominal(Vec3d{double(p.i), double(p.j), double(p.k)} * h);
@@ -323,13 +397,47 @@ void test_candidates(const PlacementContext& ctx, std::vector<ProbeRecord>& prob
                 p.valid = true;
                 continue;
             }
+            const std::uint32_t tri = closest ? (*closest)[n - begin] : kNoTriangle;
+            if (tri != kNoTriangle && need <= kPlacementRays) {
+                // On the back side of its closest triangle, as placement reads its winding?
+                const Vec3d at{double(p.i) * h, double(p.j) * h, double(p.k) * h};
+                auto corner = [&](int c) {
+                    const Vec3f& v = scene.positions[scene.indices[3 * size_t(tri) + size_t(c)]];
+                    return openvdb::Vec3d(double(v.x), double(v.y), double(v.z));
+                };
+                openvdb::Vec3d uvw;
+                const openvdb::Vec3d q =
+                    openvdb::math::closestPointOnTriangleToPoint(corner(0), corner(1), corner(2), openvdb::Vec3d(at.x, at.y, at.z), uvw);
+                const Vec3d toward = Vec3d{q.x(), q.y(), q.z()} - at;
+                const double dist = length(toward);
+                const int f = scene.materials[scene.tri_material[tri]].two_sided ? facing[tri] : 1;
+                const Vec3d ng(tracer.normal(tri));
+                // Every surface is at least this far (exact below exact_reach), so is every back hit.
+                const double least = std::min(dist, exact_reach) - slack;
+                const double step_extra = std::max(double(clearance), double(tracer.offset_for(nominal, 0)) * 4);
+                if (f != 0 && dot(toward, ng) * double(f) > 0 && least > double(touch) * 4 && least + step_extra > double(max_off)) {
+                    ++tried;
+                    std::uint32_t back = 0, cast = 0;
+                    const bool out = enough_back_hits(scene, facing, tracer, nominal, R, Vec3f(toward / dist), need, back, cast);
+                    rays += cast;
+                    if (out) {
+                        ++rejected;
+                        p.valid = false, p.relocated = false;
+                        p.backface = float(back) / float(kPlacementRays);
+                        p.offset = snap_offset(Vec3f{}, float(h));
+                        continue;
+                    }
+                }
+            }
             RayStats s = cast_placement_rays(scene, facing, tracer, nominal, R);
+            rays += kPlacementRays;
             Vec3f pos = nominal;
             const SheetUnder sheet = any_two_sided ? sheet_under(scene, facing, tracer, nominal, touch) : SheetUnder{};
             if (sheet.found) {
                 const Vec3f side = sheet.oriented ? sheet.normal : open_side(tracer, nominal, R, sheet.normal, touch);
                 pos = nominal + side * std::min(std::max(clearance, touch * 4), max_off);
                 s = cast_placement_rays(scene, facing, tracer, pos, R);
+                rays += kPlacementRays;
                 p.relocated = true;
             }
             p.backface = float(s.back) / float(kPlacementRays);
@@ -340,6 +448,7 @@ void test_candidates(const PlacementContext& ctx, std::vector<ProbeRecord>& prob
                 if (step <= max_off) {
                     const Vec3f cand = pos + s.back_dir * step;
                     const RayStats s2 = cast_placement_rays(scene, facing, tracer, cand, R);
+                    rays += kPlacementRays;
                     if (float(s2.back) / float(kPlacementRays) <= ps.backface_threshold) {
                         pos = cand, p.valid = true, p.relocated = true, s = s2;
                         p.backface = float(s2.back) / float(kPlacementRays);
@@ -349,11 +458,13 @@ void test_candidates(const PlacementContext& ctx, std::vector<ProbeRecord>& prob
             if (p.valid && s.nearest_front < clearance) {
                 const Vec3f cand = pos - s.front_dir * std::min(clearance - s.nearest_front, max_off);
                 const RayStats s2 = cast_placement_rays(scene, facing, tracer, cand, R);
+                rays += kPlacementRays;
                 if (float(s2.back) / float(kPlacementRays) <= ps.backface_threshold && s2.nearest_front > s.nearest_front)
                     pos = cand, p.relocated = true;
             }
             p.offset = snap_offset(pos - nominal, float(h)); // the offset lookups read (int16 units of h/4096)
         }
+        ctx.early_tried += tried, ctx.early_rejected += rejected, ctx.rays += rays;
     });
 }
 
@@ -537,15 +648,23 @@ double choose_spacing(const Scene& scene) {
 
 std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double h, std::uint64_t seed,
                                       std::uint64_t max_probes, PlacementStats& stats) {
+    return place_probes(scene, tracer, h, seed, max_probes, stats, PlacementControl{});
+}
+
+std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double h, std::uint64_t seed,
+                                      std::uint64_t max_probes, PlacementStats& stats, const PlacementControl& control,
+                                      PlacementCounts* counts) {
     const ProbeSettings& ps = scene.probes;
     if (ps.auto_bounds && scene.triangle_count() == 0)
         throw Error(scene.path + ": probes.bounds: the scene has no geometry, so give explicit probe bounds");
     Vec3d lo, hi;
     scene.probe_bounds(lo, hi);
-    std::vector<ProbeRecord> probes = band_candidates(scene, h, lo, hi, max_probes, stats);
+    std::vector<std::uint32_t> closest; // each level-0 candidate's closest triangle, for the early rejection
+    std::vector<ProbeRecord> probes = band_candidates(scene, h, lo, hi, max_probes, stats, control.early_reject ? &closest : nullptr);
     PlacementContext ctx{scene, tracer, orient_two_sided(scene, tracer, stats), false, seed};
     for (const Material& m : scene.materials) ctx.any_two_sided = ctx.any_two_sided || m.two_sided;
-    test_candidates(ctx, probes, 0, probes.size(), h);
+    test_candidates(ctx, probes, 0, probes.size(), h, control.early_reject ? &closest : nullptr);
+    closest = std::vector<std::uint32_t>();
     stats.level_candidates.assign(1, probes.size());
 
     const int levels = choose_levels(scene, probes.size(), lo, hi, h), r = ps.level_ratio;
@@ -571,6 +690,7 @@ std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, 
         present = presence_grid(probes, begin, probes.size());
         satisfied = satisfied_cells(*present, satisfied.get(), r, bound_box(lo, hi, hk / r), hk, lo, hi);
     }
+    if (counts) counts->early_tried = ctx.early_tried, counts->early_rejected = ctx.early_rejected, counts->placement_rays = ctx.rays;
     while (stats.level_candidates.size() > 1 && stats.level_candidates.back() == 0) stats.level_candidates.pop_back();
     stats.levels = int(stats.level_candidates.size());
     stats.level_valid.assign(size_t(stats.levels), 0);

@@ -39,6 +39,29 @@ int choose_levels(const Scene& scene, std::uint64_t level0_candidates, const Vec
 std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double spacing,
                                       std::uint64_t seed, std::uint64_t max_probes, PlacementStats& stats);
 
+// Early rejection at level 0. A candidate whose closest triangle (the narrow band's polygon index)
+// shows it its back side, as placement reads the triangle's winding, and whose distance to every
+// surface rules out a virtual offset (distance + max(clearance, ray offset) > max_offset spacings:
+// the distance is exact below 0.85 spacings, where OpenVDB voxelizes every triangle, and a lower
+// bound beyond) casts its placement rays nearest the direction of that triangle first, and stops
+// as soon as enough of them hit back faces to make it invalid. Such a candidate could only have
+// come out invalid, unmoved and unrelocated, and it is recorded so (placed: the coarser levels see
+// it as before); only its backface fraction is the lower bound that stopped it (the fewest
+// back-face hits above backface_threshold). Any other candidate, and one whose ordered rays turn
+// out not to be enough, goes through the full test. So validity, positions, offsets and every
+// valid probe are the same with or without it.
+struct PlacementControl {
+    bool early_reject = true;
+};
+// What placement did, for tests and measurements: level-0 candidates tried by the early
+// rejection, rejected by it, and placement rays cast over all levels (64 per full test pass).
+struct PlacementCounts {
+    std::uint64_t early_tried = 0, early_rejected = 0, placement_rays = 0;
+};
+std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double spacing, std::uint64_t seed,
+                                      std::uint64_t max_probes, PlacementStats& stats, const PlacementControl& control,
+                                      PlacementCounts* counts = nullptr);
+
 // Lighting-driven refinement of one level (>= 1) of a traced volume: for each of its cells whose 8
 // corners are valid probes of at least 16 samples with luma spreading by more than `threshold`
 // ((max Y - min Y) / max Y) and by more than 3 standard errors of that difference (noise alone
