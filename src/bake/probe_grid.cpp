@@ -299,14 +299,23 @@ std::vector<ProbeRecord> band_candidates(const Scene& scene, double h, const Vec
                                                                    closest ? index.get() : nullptr);
         }
         const float limit = float(ps.band * h);
-        probes.reserve(size_t(udf->activeVoxelCount()));
-        for (auto it = udf->cbeginValueOn(); it; ++it) {
-            if (*it > limit) continue;
+        auto candidate = [&](const openvdb::FloatGrid::ValueOnCIter& it) {
+            if (*it > limit) return false;
             const openvdb::Coord c = it.getCoord();
             const Vec3d w = Vec3d{double(c.x()), double(c.y()), double(c.z())} * h;
-            if (!ps.auto_bounds && (w.x < lo.x || w.y < lo.y || w.z < lo.z || w.x > hi.x || w.y > hi.y || w.z > hi.z)) continue;
+            return ps.auto_bounds || !(w.x < lo.x || w.y < lo.y || w.z < lo.z || w.x > hi.x || w.y > hi.y || w.z > hi.z);
+        };
+        // Counted first: the band holds about twice as many voxels as candidates, and records are
+        // the largest thing placement allocates. Room for the coarser levels and refinement too
+        // (choose_levels keeps the top level within 2% of level 0), so that adding them does not
+        // reallocate, which would hold every record twice for a moment.
+        std::size_t count = 0;
+        for (auto it = udf->cbeginValueOn(); it; ++it) count += candidate(it);
+        probes.reserve(count + count / 8 + 1024);
+        for (auto it = udf->cbeginValueOn(); it; ++it) {
+            if (!candidate(it)) continue;
             ProbeRecord p;
-            p.i = c.x(), p.j = c.y(), p.k = c.z();
+            p.i = it.getCoord().x(), p.j = it.getCoord().y(), p.k = it.getCoord().z();
             probes.push_back(p);
         }
     }
