@@ -10,7 +10,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
+#include <set>
 #include <vector>
 
 namespace tprobe {
@@ -71,9 +73,32 @@ template <typename Step> void for_each_chunk(OutputFile& out, std::uint64_t from
 
 // OpenVDB's archive writer to any seekable stream (File::write insists on its own std::ofstream,
 // whose failed writes it never checks). Seekable, as File writes it: grid offsets are stored.
+// It writes the bytes Archive::write(os, grids, true, meta) writes for `count` uniquely named grids,
+// but takes them one at a time from make(n), so only one grid is in memory at once.
 struct ArchiveWriter : openvdb::io::Archive {
-    void write_to(std::ostream& os, const openvdb::GridPtrVec& grids, const openvdb::MetaMap& meta) const {
-        Archive::write(os, grids, /*seekable=*/true, meta);
+    template <typename Make> void write_to(std::ostream& os, std::int32_t count, const openvdb::MetaMap& meta, Make make) const {
+        namespace io = openvdb::io;
+        // The stream metadata must outlive the writes: the stream holds it by a plain pointer.
+        io::StreamMetadata::Ptr stream_meta = io::getStreamMetadataPtr(os);
+        if (!stream_meta) {
+            stream_meta.reset(new io::StreamMetadata);
+            io::setStreamMetadataPtr(os, stream_meta, /*transfer=*/false);
+        }
+        io::setDataCompression(os, compression());
+        io::setWriteGridStatsMetadata(os, isGridStatsMetadataEnabled());
+        writeHeader(os, /*seekable=*/true);
+        meta.writeMeta(os);
+        os.write(reinterpret_cast<const char*>(&count), sizeof count);
+        std::set<std::string> names;
+        for (std::int32_t n = 0; n < count; ++n) {
+            openvdb::GridBase::ConstPtr grid = make(n);
+            // Archive::write would rename a repeated or empty name ("name[0]"); readers look grids up by name.
+            if (!grid || grid->getName().empty() || !names.insert(grid->getName()).second)
+                throw Error("write_volume: grid " + std::to_string(n) + (grid ? " '" + grid->getName() + "' is unnamed or repeated" : " is missing"));
+            io::GridDescriptor gd(grid->getName(), grid->type(), grid->saveFloatAsHalf());
+            writeGrid(gd, grid, os, /*seekable=*/true);
+            io::setDataCompression(os, compression()); // writeGrid sets per-grid options
+        }
     }
 };
 
@@ -157,72 +182,54 @@ namespace {
 // Level 0's grids carry the plain names; level L's add "_level<L>" and a transform of its spacing.
 std::string level_name(const std::string& name, int level) { return level == 0 ? name : name + "_level" + std::to_string(level); }
 
-void add_level_grids(const ProbeVolume& vol, int level, openvdb::GridPtrVec& grids) {
-    auto xf = openvdb::math::Transform::createLinearTransform(vol.spacing_at(level));
-    auto grid = [&](auto proto, const std::string& name, const std::string& units) {
-        using GridT = typename decltype(proto)::element_type;
-        return make_grid<GridT>(level_name(name, level), xf, units);
-    };
-    auto flags = grid(openvdb::Int32Grid::Ptr(), "probe_flags", "bit 0 valid, bit 1 relocated, bit 2 filled by dilation, bit 3 added by lighting-driven refinement");
-    auto offset = grid(openvdb::Vec3SGrid::Ptr(), "probe_offset", "scene units");
-    auto back = grid(openvdb::FloatGrid::Ptr(), "backface_fraction", "fraction");
-    auto vis = grid(openvdb::Int32Grid::Ptr(), "visibility", "bit per neighbour");
-    openvdb::Int32Grid::Ptr freed[kFreeDistanceGrids];
-    for (int g = 0; g < kFreeDistanceGrids; ++g)
-        freed[g] = grid(openvdb::Int32Grid::Ptr(), "visibility_planes_" + std::to_string(g),
-                        "bytes 4g .. 4g + 3 of the probe's visibility data (visibility.hpp), byte 4g + b in bits 8b");
-    auto tv = grid(openvdb::Vec3SGrid::Ptr(), "tvec_v", "W m^-2");
-    auto ty = grid(openvdb::Vec3SGrid::Ptr(), "tvec_ycocg", "W m^-2");
-    openvdb::Vec3SGrid::Ptr sh[9];
-    for (int i = 0; i < 9; ++i) sh[i] = grid(openvdb::Vec3SGrid::Ptr(), "sh_c" + std::to_string(i), "W m^-2 sr^-1 (SH coefficient)");
-    auto zh = grid(openvdb::Vec3SGrid::Ptr(), "zh3_zonal", "W m^-2 sr^-1 (SH coefficient)");
-    auto vl = grid(openvdb::FloatGrid::Ptr(), "variance_luma", "(W m^-2)^2");
-    auto vs = grid(openvdb::FloatGrid::Ptr(), "variance_t_only", "(W m^-2)^2");
-    auto ns = grid(openvdb::Int32Grid::Ptr(), "samples", "count");
-    {
-        auto af = flags->getAccessor();
-        auto ao = offset->getAccessor();
-        auto ab = back->getAccessor();
-        auto avis = vis->getAccessor();
-        auto atv = tv->getAccessor();
-        auto aty = ty->getAccessor();
-        auto azh = zh->getAccessor();
-        auto avl = vl->getAccessor();
-        auto avs = vs->getAccessor();
-        auto ans = ns->getAccessor();
-        std::vector<openvdb::Vec3SGrid::Accessor> ash;
-        for (auto& g : sh) ash.push_back(g->getAccessor());
-        std::vector<openvdb::Int32Grid::Accessor> afree;
-        for (auto& g : freed) afree.push_back(g->getAccessor());
-        for (size_t n = vol.level_begin(level); n < vol.level_end(level); ++n) {
-            const ProbeRecord& p = vol.probes[n];
-            const Coord c(p.i, p.j, p.k);
-            af.setValue(c, (p.valid ? 1 : 0) | (p.relocated ? 2 : 0) | (p.filled ? 4 : 0) | (p.refined ? 8 : 0));
-            ao.setValue(c, to_vdb(p.offset));
-            ab.setValue(c, p.backface);
-            avis.setValue(c, std::int32_t(p.visibility));
-            for (int g = 0; g < kFreeDistanceGrids; ++g) afree[size_t(g)].setValue(c, pack_free(p, g));
-            atv.setValue(c, to_vdb(p.t.v));
-            aty.setValue(c, openvdb::Vec3s(p.t.Y, p.t.Co, p.t.Cg));
-            for (int i = 0; i < 9; ++i) ash[size_t(i)].setValue(c, to_vdb(p.sh.c[i]));
-            azh.setValue(c, to_vdb(p.zh3_zonal));
-            avl.setValue(c, p.var_luma);
-            avs.setValue(c, p.var_t_only);
-            ans.setValue(c, std::int32_t(p.samples));
-        }
+// The grids of one level, in file order.
+constexpr int kGridsPerLevel = 4 + kFreeDistanceGrids + 2 + 9 + 4;
+
+template <typename GridT, typename Value>
+openvdb::GridBase::Ptr level_grid(const ProbeVolume& vol, int level, const std::string& name, const std::string& units, Value value) {
+    auto g = make_grid<GridT>(level_name(name, level), openvdb::math::Transform::createLinearTransform(vol.spacing_at(level)), units);
+    auto acc = g->getAccessor();
+    for (size_t n = vol.level_begin(level); n < vol.level_end(level); ++n) {
+        const ProbeRecord& p = vol.probes[n];
+        acc.setValue(Coord(p.i, p.j, p.k), value(p));
     }
-    grids.insert(grids.end(), {flags, offset, back, vis});
-    for (auto& g : freed) grids.push_back(g);
-    grids.insert(grids.end(), {tv, ty});
-    for (auto& g : sh) grids.push_back(g);
-    grids.insert(grids.end(), {zh, vl, vs, ns});
+    return g;
+}
+
+// Grid g (0 .. kGridsPerLevel - 1) of a level, built from the records.
+openvdb::GridBase::Ptr make_level_grid(const ProbeVolume& v, int l, int g) {
+    using openvdb::FloatGrid;
+    using openvdb::Int32Grid;
+    using openvdb::Vec3SGrid;
+    const std::string sh_units = "W m^-2 sr^-1 (SH coefficient)";
+    if (g == 0)
+        return level_grid<Int32Grid>(v, l, "probe_flags", "bit 0 valid, bit 1 relocated, bit 2 filled by dilation, bit 3 added by lighting-driven refinement",
+                                     [](const ProbeRecord& p) { return (p.valid ? 1 : 0) | (p.relocated ? 2 : 0) | (p.filled ? 4 : 0) | (p.refined ? 8 : 0); });
+    if (g == 1) return level_grid<Vec3SGrid>(v, l, "probe_offset", "scene units", [](const ProbeRecord& p) { return to_vdb(p.offset); });
+    if (g == 2) return level_grid<FloatGrid>(v, l, "backface_fraction", "fraction", [](const ProbeRecord& p) { return p.backface; });
+    if (g == 3) return level_grid<Int32Grid>(v, l, "visibility", "bit per neighbour", [](const ProbeRecord& p) { return std::int32_t(p.visibility); });
+    g -= 4;
+    if (g < kFreeDistanceGrids)
+        return level_grid<Int32Grid>(v, l, "visibility_planes_" + std::to_string(g),
+                                     "bytes 4g .. 4g + 3 of the probe's visibility data (visibility.hpp), byte 4g + b in bits 8b",
+                                     [g](const ProbeRecord& p) { return pack_free(p, g); });
+    g -= kFreeDistanceGrids;
+    if (g == 0) return level_grid<Vec3SGrid>(v, l, "tvec_v", "W m^-2", [](const ProbeRecord& p) { return to_vdb(p.t.v); });
+    if (g == 1)
+        return level_grid<Vec3SGrid>(v, l, "tvec_ycocg", "W m^-2", [](const ProbeRecord& p) { return openvdb::Vec3s(p.t.Y, p.t.Co, p.t.Cg); });
+    g -= 2;
+    if (g < 9) return level_grid<Vec3SGrid>(v, l, "sh_c" + std::to_string(g), sh_units, [g](const ProbeRecord& p) { return to_vdb(p.sh.c[g]); });
+    g -= 9;
+    if (g == 0) return level_grid<Vec3SGrid>(v, l, "zh3_zonal", sh_units, [](const ProbeRecord& p) { return to_vdb(p.zh3_zonal); });
+    if (g == 1) return level_grid<FloatGrid>(v, l, "variance_luma", "(W m^-2)^2", [](const ProbeRecord& p) { return p.var_luma; });
+    if (g == 2) return level_grid<FloatGrid>(v, l, "variance_t_only", "(W m^-2)^2", [](const ProbeRecord& p) { return p.var_t_only; });
+    if (g == 3) return level_grid<Int32Grid>(v, l, "samples", "count", [](const ProbeRecord& p) { return std::int32_t(p.samples); });
+    throw Error("write_volume: no grid " + std::to_string(g));
 }
 } // namespace
 
 void write_volume(const ProbeVolume& vol, const std::string& path) {
     openvdb::initialize();
-    openvdb::GridPtrVec grids;
-    for (int level = 0; level < vol.levels; ++level) add_level_grids(vol, level, grids);
     openvdb::MetaMap meta;
     for (const auto& kv : vol.meta) meta.insertMeta(kv.first, openvdb::StringMetadata(kv.second));
     meta.insertMeta("tprobe_format_version", openvdb::StringMetadata(std::to_string(kVolumeFormatVersion)));
@@ -232,7 +239,9 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
     {
         std::ostream os(&out.stream_buffer());
         try {
-            ArchiveWriter().write_to(os, grids, meta);
+            ArchiveWriter().write_to(os, std::int32_t(vol.levels * kGridsPerLevel), meta, [&](std::int32_t n) {
+                return make_level_grid(vol, int(n / kGridsPerLevel), int(n % kGridsPerLevel));
+            });
         } catch (const std::exception& e) {
             out.check_stream(); // a failed write is the cause the user needs to see
             throw Error(path + ": cannot write volume: " + e.what());
@@ -253,68 +262,98 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
 }
 
 namespace {
-void read_level(const openvdb::GridPtrVecPtr& grids, int level, const std::string& path, ProbeVolume& vol) {
-    auto flags = get_grid<openvdb::Int32Grid>(grids, level_name("probe_flags", level), path);
-    auto offset = get_grid<openvdb::Vec3SGrid>(grids, level_name("probe_offset", level), path);
-    auto back = get_grid<openvdb::FloatGrid>(grids, level_name("backface_fraction", level), path);
-    auto vis = get_grid<openvdb::Int32Grid>(grids, level_name("visibility", level), path);
-    std::vector<openvdb::Int32Grid::ConstAccessor> afree;
-    for (int g = 0; g < kFreeDistanceGrids; ++g)
-        afree.push_back(get_grid<openvdb::Int32Grid>(grids, level_name("visibility_planes_" + std::to_string(g), level), path)->getConstAccessor());
-    auto tv = get_grid<openvdb::Vec3SGrid>(grids, level_name("tvec_v", level), path);
-    auto ty = get_grid<openvdb::Vec3SGrid>(grids, level_name("tvec_ycocg", level), path);
-    openvdb::Vec3SGrid::Ptr sh[9];
-    for (int i = 0; i < 9; ++i) sh[i] = get_grid<openvdb::Vec3SGrid>(grids, level_name("sh_c" + std::to_string(i), level), path);
-    auto zh = get_grid<openvdb::Vec3SGrid>(grids, level_name("zh3_zonal", level), path);
-    auto vl = get_grid<openvdb::FloatGrid>(grids, level_name("variance_luma", level), path);
-    auto vs = get_grid<openvdb::FloatGrid>(grids, level_name("variance_t_only", level), path);
-    auto ns = get_grid<openvdb::Int32Grid>(grids, level_name("samples", level), path);
+// Runs an OpenVDB call, reporting its failures as an unreadable file (our own errors pass as they are).
+template <typename F> auto vdb_call(const std::string& path, F f) -> decltype(f()) {
+    try {
+        return f();
+    } catch (const Error&) {
+        throw;
+    } catch (const std::exception& e) {
+        throw Error(path + ": not a readable OpenVDB file: " + e.what());
+    }
+}
+
+// Reads one grid of the level and passes each record of [first, last) the grid's value at its
+// coordinate; the grid is freed on return.
+template <typename GridT, typename Set>
+void read_field(openvdb::io::File& file, const std::string& name, const std::string& path, ProbeRecord* first, ProbeRecord* last, Set set) {
+    const auto grid = openvdb::gridPtrCast<GridT>(vdb_call(path, [&] { return file.readGrid(name); }));
+    if (!grid) throw Error(path + ": grid '" + name + "' changed type while it was read");
+    auto acc = grid->getConstAccessor();
+    for (ProbeRecord* p = first; p != last; ++p) set(*p, acc.getValue(Coord(p->i, p->j, p->k)));
+}
+
+// `heads` holds every grid's metadata and transform (no voxels): the checks of names, types and
+// voxel sizes run on them before any voxel is read. Then each grid is read and freed in turn.
+void read_level(openvdb::io::File& file, const openvdb::GridPtrVecPtr& heads, int level, const std::string& path, ProbeVolume& vol) {
+    using openvdb::FloatGrid;
+    using openvdb::Int32Grid;
+    using openvdb::Vec3SGrid;
+    const auto name = [&](const std::string& n) { return level_name(n, level); };
+    auto flags = get_grid<Int32Grid>(heads, name("probe_flags"), path);
+    get_grid<Vec3SGrid>(heads, name("probe_offset"), path);
+    get_grid<FloatGrid>(heads, name("backface_fraction"), path);
+    get_grid<Int32Grid>(heads, name("visibility"), path);
+    for (int g = 0; g < kFreeDistanceGrids; ++g) get_grid<Int32Grid>(heads, name("visibility_planes_" + std::to_string(g)), path);
+    get_grid<Vec3SGrid>(heads, name("tvec_v"), path);
+    get_grid<Vec3SGrid>(heads, name("tvec_ycocg"), path);
+    for (int i = 0; i < 9; ++i) get_grid<Vec3SGrid>(heads, name("sh_c" + std::to_string(i)), path);
+    get_grid<Vec3SGrid>(heads, name("zh3_zonal"), path);
+    get_grid<FloatGrid>(heads, name("variance_luma"), path);
+    get_grid<FloatGrid>(heads, name("variance_t_only"), path);
+    get_grid<Int32Grid>(heads, name("samples"), path);
     const auto vox = flags->transform().voxelSize();
     if (!flags->transform().isLinear() || !(vox.x() > 0) || vox.x() != vox.y() || vox.x() != vox.z() || !std::isfinite(vox.x()))
-        throw Error(path + ": " + level_name("probe_flags", level) + " has a non-uniform or non-linear transform");
+        throw Error(path + ": " + name("probe_flags") + " has a non-uniform or non-linear transform");
     if (level == 0) vol.spacing = vox.x();
     else if (!(std::fabs(vox.x() - vol.spacing_at(level)) <= 1e-9 * vol.spacing_at(level)))
-        throw Error(path + ": " + level_name("probe_flags", level) + " has voxel size " + std::to_string(vox.x()) + ", expected " +
+        throw Error(path + ": " + name("probe_flags") + " has voxel size " + std::to_string(vox.x()) + ", expected " +
                     std::to_string(vol.spacing_at(level)) + " (level 0's spacing times probe_level_ratio^" + std::to_string(level) + ")");
-    auto ao = offset->getConstAccessor();
-    auto ab = back->getConstAccessor();
-    auto avis = vis->getConstAccessor();
-    auto atv = tv->getConstAccessor();
-    auto aty = ty->getConstAccessor();
-    auto azh = zh->getConstAccessor();
-    auto avl = vl->getConstAccessor();
-    auto avs = vs->getConstAccessor();
-    auto ans = ns->getConstAccessor();
-    std::vector<openvdb::Vec3SGrid::ConstAccessor> ash;
-    for (auto& g : sh) ash.push_back(g->getConstAccessor());
-    for (auto it = flags->cbeginValueOn(); it; ++it) {
-        const Coord c = it.getCoord();
-        ProbeRecord p;
-        p.i = c.x(), p.j = c.y(), p.k = c.z();
-        p.level = std::uint8_t(level);
-        p.valid = (*it & 1) != 0;
-        p.relocated = (*it & 2) != 0;
-        p.refined = (*it & 8) != 0;
-        p.filled = (*it & 4) != 0;
-        p.offset = from_vdb(ao.getValue(c));
-        p.backface = ab.getValue(c);
-        p.visibility = std::uint32_t(avis.getValue(c));
-        for (int g = 0; g < kFreeDistanceGrids; ++g) unpack_free(afree[size_t(g)].getValue(c), g, p);
-        p.t.v = from_vdb(atv.getValue(c));
-        const auto y = aty.getValue(c);
-        p.t.Y = y.x(), p.t.Co = y.y(), p.t.Cg = y.z();
-        for (int i = 0; i < 9; ++i) p.sh.c[i] = from_vdb(ash[size_t(i)].getValue(c));
-        p.zh3_zonal = from_vdb(azh.getValue(c));
-        p.var_luma = avl.getValue(c);
-        p.var_t_only = avs.getValue(c);
-        p.samples = std::uint32_t(std::max(0, ans.getValue(c)));
+
+    // The records, in the flags grid's voxel order (sorted with the other levels afterwards).
+    const size_t begin = vol.probes.size();
+    {
+        const auto grid = openvdb::gridPtrCast<Int32Grid>(vdb_call(path, [&] { return file.readGrid(name("probe_flags")); }));
+        if (!grid) throw Error(path + ": grid '" + name("probe_flags") + "' changed type while it was read");
+        vol.probes.reserve(begin + size_t(grid->activeVoxelCount()));
+        for (auto it = grid->cbeginValueOn(); it; ++it) {
+            const Coord c = it.getCoord();
+            ProbeRecord p;
+            p.i = c.x(), p.j = c.y(), p.k = c.z();
+            p.level = std::uint8_t(level);
+            p.valid = (*it & 1) != 0;
+            p.relocated = (*it & 2) != 0;
+            p.refined = (*it & 8) != 0;
+            p.filled = (*it & 4) != 0;
+            vol.probes.push_back(p);
+        }
+    }
+    ProbeRecord* const first = vol.probes.data() + begin;
+    ProbeRecord* const last = vol.probes.data() + vol.probes.size();
+    read_field<Vec3SGrid>(file, name("probe_offset"), path, first, last, [](ProbeRecord& p, const openvdb::Vec3s& v) { p.offset = from_vdb(v); });
+    read_field<FloatGrid>(file, name("backface_fraction"), path, first, last, [](ProbeRecord& p, float v) { p.backface = v; });
+    read_field<Int32Grid>(file, name("visibility"), path, first, last, [](ProbeRecord& p, std::int32_t v) { p.visibility = std::uint32_t(v); });
+    for (int g = 0; g < kFreeDistanceGrids; ++g)
+        read_field<Int32Grid>(file, name("visibility_planes_" + std::to_string(g)), path, first, last,
+                              [g](ProbeRecord& p, std::int32_t v) { unpack_free(v, g, p); });
+    read_field<Vec3SGrid>(file, name("tvec_v"), path, first, last, [](ProbeRecord& p, const openvdb::Vec3s& v) { p.t.v = from_vdb(v); });
+    read_field<Vec3SGrid>(file, name("tvec_ycocg"), path, first, last,
+                          [](ProbeRecord& p, const openvdb::Vec3s& v) { p.t.Y = v.x(), p.t.Co = v.y(), p.t.Cg = v.z(); });
+    for (int i = 0; i < 9; ++i)
+        read_field<Vec3SGrid>(file, name("sh_c" + std::to_string(i)), path, first, last,
+                              [i](ProbeRecord& p, const openvdb::Vec3s& v) { p.sh.c[i] = from_vdb(v); });
+    read_field<Vec3SGrid>(file, name("zh3_zonal"), path, first, last, [](ProbeRecord& p, const openvdb::Vec3s& v) { p.zh3_zonal = from_vdb(v); });
+    read_field<FloatGrid>(file, name("variance_luma"), path, first, last, [](ProbeRecord& p, float v) { p.var_luma = v; });
+    read_field<FloatGrid>(file, name("variance_t_only"), path, first, last, [](ProbeRecord& p, float v) { p.var_t_only = v; });
+    read_field<Int32Grid>(file, name("samples"), path, first, last, [](ProbeRecord& p, std::int32_t v) { p.samples = std::uint32_t(std::max(0, v)); });
+    for (const ProbeRecord* q = first; q != last; ++q) {
+        const ProbeRecord& p = *q;
         bool finite = isfinite(p.offset) && isfinite(p.t.v) && std::isfinite(p.t.Y) && std::isfinite(p.t.Co) &&
                       std::isfinite(p.t.Cg) && isfinite(p.zh3_zonal) && std::isfinite(p.var_luma) && std::isfinite(p.var_t_only);
         for (int i = 0; i < 9; ++i) finite = finite && isfinite(p.sh.c[i]);
         if (!finite)
             throw Error(path + ": probe (" + std::to_string(p.i) + ", " + std::to_string(p.j) + ", " + std::to_string(p.k) +
                         ") holds a NaN or infinite value");
-        vol.probes.push_back(p);
     }
 }
 
@@ -337,17 +376,14 @@ int level_setting(const ProbeVolume& vol, const std::string& key, int fallback, 
 ProbeVolume read_volume(const std::string& path) {
     openvdb::initialize();
     verify_checksum(path, path);
-    openvdb::GridPtrVecPtr grids;
+    openvdb::io::File file(path);
+    openvdb::GridPtrVecPtr heads;
     openvdb::MetaMap::Ptr meta;
-    try {
-        openvdb::io::File file(path);
+    vdb_call(path, [&] {
         file.open(false);
         meta = file.getMetadata();
-        grids = file.getGrids();
-        file.close();
-    } catch (const std::exception& e) {
-        throw Error(path + ": not a readable OpenVDB file: " + e.what());
-    }
+        heads = file.readAllGridMetadata();
+    });
     ProbeVolume vol;
     for (auto it = meta->beginMeta(); it != meta->endMeta(); ++it) vol.meta[it->first] = it->second->str();
     const auto fv = vol.meta.find("tprobe_format_version");
@@ -365,7 +401,18 @@ ProbeVolume read_volume(const std::string& path) {
     vol.level_ratio = level_setting(vol, "probe_level_ratio", 3, 2, 4, path);
     vol.meta.erase("probe_levels");
     vol.meta.erase("probe_level_ratio");
-    for (int level = 0; level < vol.levels; ++level) read_level(grids, level, path, vol);
+    // Room for every level's records at once: growing the vector level by level would copy it, two
+    // copies for a moment. The counts come from the grids' statistics metadata, so they are only a
+    // hint (read_level reserves what it finds), bounded by what a file of this size can hold.
+    std::uint64_t hint = 0;
+    for (const auto& g : *heads)
+        for (int level = 0; level < vol.levels; ++level)
+            if (g->getName() == level_name("probe_flags", level))
+                if (const auto count = g->getMetadata<openvdb::Int64Metadata>(openvdb::GridBase::META_FILE_VOXEL_COUNT))
+                    hint += std::uint64_t(std::max<std::int64_t>(0, count->value()));
+    vol.probes.reserve(size_t(std::min<std::uint64_t>(hint, std::filesystem::file_size(path) / 64)));
+    for (int level = 0; level < vol.levels; ++level) read_level(file, heads, level, path, vol);
+    vdb_call(path, [&] { file.close(); });
     vol.sort();
     return vol;
 }
