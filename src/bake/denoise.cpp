@@ -22,9 +22,37 @@ struct Payload {
     float var_v = 0;    // the T-only trace-variance bound of v: direction weight
 };
 
-Payload payload_of(const ProbeRecord& p, VarianceSource src) {
-    return {p.t, p.sh, p.zh3_zonal, src == VarianceSource::measured ? p.var_luma : p.var_t_only, p.var_t_only};
-}
+// The filter ping-pongs between the records and one Payload buffer, so it holds no second copy of
+// the records. Both views give the kernel the same fields. With the T-only source the two
+// variances are computed alike from equal inputs and stay equal, so var_t_only holds both.
+struct RecordPayloads {
+    ProbeRecord* p;
+    VarianceSource src;
+    const TVectorf& t(size_t i) const { return p[i].t; }
+    const SHL2RGB<float>& sh(size_t i) const { return p[i].sh; }
+    const Vec3f& zh3(size_t i) const { return p[i].zh3_zonal; }
+    float var(size_t i) const { return src == VarianceSource::measured ? p[i].var_luma : p[i].var_t_only; }
+    float var_v(size_t i) const { return p[i].var_t_only; }
+    void store(size_t i, const Payload& o) const {
+        p[i].t = o.t;
+        p[i].sh = o.sh;
+        p[i].zh3_zonal = o.zh3;
+        if (src == VarianceSource::measured) p[i].var_luma = o.var;
+        p[i].var_t_only = o.var_v;
+    }
+};
+
+struct BufferPayloads {
+    Payload* b;
+    const TVectorf& t(size_t i) const { return b[i].t; }
+    const SHL2RGB<float>& sh(size_t i) const { return b[i].sh; }
+    const Vec3f& zh3(size_t i) const { return b[i].zh3; }
+    float var(size_t i) const { return b[i].var; }
+    float var_v(size_t i) const { return b[i].var_v; }
+    void store(size_t i, const Payload& o) const { b[i] = o; }
+};
+
+template <typename Src> Payload payload_at(const Src& s, size_t i) { return {s.t(i), s.sh(i), s.zh3(i), s.var(i), s.var_v(i)}; }
 
 int sgn(int x) { return (x > 0) - (x < 0); }
 
@@ -38,9 +66,10 @@ VarianceSource parse_variance_source(const std::string& s) {
     throw Error("--variance: expected 'measured' or 't-only', got '" + s + "'");
 }
 
-ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseStats& stats) {
+void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats& stats) {
     if (opt.iterations < 0 || opt.iterations > 8) throw Error("denoise: --iterations must be in [0, 8]");
     if (!(opt.sigma_l > 0) || !(opt.sigma_v > 0)) throw Error("denoise: --sigma-l and --sigma-v must be positive");
+    const ProbeVolume& in = vol; // the topology and flags the filter reads; only payloads change
     const size_t n = in.probes.size();
     static const NeighbourOffsets nb;
     // Unit-step neighbour table: index of the probe in each of the 26 directions, or -1.
@@ -85,28 +114,28 @@ ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseSta
         return cur;
     };
 
-    std::vector<Payload> a(n), b(n);
+    const RecordPayloads records{vol.probes.data(), opt.variance};
     double rel_before = 0;
     std::uint64_t valid = 0;
-    for (size_t i = 0; i < n; ++i) {
-        a[i] = payload_of(in.probes[i], opt.variance);
+    for (size_t i = 0; i < n; ++i)
         if (in.probes[i].valid && in.probes[i].t.Y > 0) {
-            rel_before += std::sqrt(std::max(0.0f, a[i].var)) / in.probes[i].t.Y;
+            rel_before += std::sqrt(std::max(0.0f, records.var(i))) / in.probes[i].t.Y;
             ++valid;
         }
-    }
-    for (int it = 0; it < opt.iterations; ++it) {
+    // One a-trous pass from `a` into `b` (b never aliases a).
+    auto pass = [&](int it, const auto& a, const auto& b) {
         const int step = 1 << it;
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t i = r.begin(); i != r.end(); ++i) {
                 const ProbeRecord& p = in.probes[i];
-                const Payload& c = a[i];
-                if (!p.valid || !(c.t.Y > 0)) {
-                    b[i] = c;
+                const float cY = a.t(i).Y;
+                if (!p.valid || !(cY > 0)) {
+                    b.store(i, payload_at(a, i));
                     continue;
                 }
-                const float sd = std::sqrt(std::max(0.0f, c.var)), sdv = std::sqrt(std::max(0.0f, c.var_v));
-                const float eps = 1e-4f * c.t.Y; // scale-free floor: a converged probe still blends its equals
+                const float sd = std::sqrt(std::max(0.0f, a.var(i))), sdv = std::sqrt(std::max(0.0f, a.var_v(i)));
+                const float eps = 1e-4f * cY; // scale-free floor: a converged probe still blends its equals
+                const Vec3f cv = a.t(i).v;
                 Payload acc;
                 float wsum = 0, w2var = 0, w2varv = 0;
                 for (int z = -2; z <= 2; ++z)
@@ -115,21 +144,23 @@ ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseSta
                             const float h = kB3[x + 2] * kB3[y + 2] * kB3[z + 2];
                             const long q = (x || y || z) ? reach(i, x * step, y * step, z * step) : long(i);
                             if (q < 0 || !in.probes[size_t(q)].valid) continue;
-                            const Payload& o = a[size_t(q)];
-                            if (!(o.t.Y > 0) && q != long(i)) continue;
+                            const size_t o = size_t(q);
+                            const TVectorf& ot = a.t(o);
+                            if (!(ot.Y > 0) && q != long(i)) continue;
                             float w = h;
                             if (q != long(i)) {
-                                const float wl = std::exp(-std::fabs(c.t.Y - o.t.Y) / (opt.sigma_l * sd + eps));
-                                const float wv = std::exp(-length(c.t.v - o.t.v) / (opt.sigma_v * sdv + eps));
+                                const float wl = std::exp(-std::fabs(cY - ot.Y) / (opt.sigma_l * sd + eps));
+                                const float wv = std::exp(-length(cv - ot.v) / (opt.sigma_v * sdv + eps));
                                 w *= wl * wv;
                             }
                             if (!(w > 0)) continue;
-                            accumulate(acc.t, o.t, w);
-                            for (int k = 0; k < 9; ++k) acc.sh.c[k] += o.sh.c[k] * w;
-                            acc.zh3 += o.zh3 * w;
+                            accumulate(acc.t, ot, w);
+                            const SHL2RGB<float>& osh = a.sh(o);
+                            for (int k = 0; k < 9; ++k) acc.sh.c[k] += osh.c[k] * w;
+                            acc.zh3 += a.zh3(o) * w;
                             wsum += w;
-                            w2var += w * w * o.var;
-                            w2varv += w * w * o.var_v;
+                            w2var += w * w * a.var(o);
+                            w2varv += w * w * a.var_v(o);
                         }
                 const float inv = 1.0f / wsum; // wsum >= h(0) > 0: the centre always contributes
                 Payload out;
@@ -138,36 +169,40 @@ ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseSta
                 out.zh3 = acc.zh3 * inv;
                 out.var = w2var * inv * inv;
                 out.var_v = w2varv * inv * inv;
-                b[i] = out;
+                b.store(i, out);
             }
         });
-        std::swap(a, b);
+    };
+    {
+        std::vector<Payload> buf(opt.iterations > 0 ? n : 0);
+        const BufferPayloads buffer{buf.data()};
+        for (int it = 0; it < opt.iterations; ++it) {
+            if (it % 2 == 0) pass(it, records, buffer);
+            else pass(it, buffer, records);
+        }
+        if (opt.iterations % 2 == 1)
+            for (size_t i = 0; i < n; ++i)
+                if (in.probes[i].valid) records.store(i, buf[i]);
     }
-    ProbeVolume out = in;
     double rel_after = 0;
     for (size_t i = 0; i < n; ++i) {
-        ProbeRecord& p = out.probes[i];
+        const ProbeRecord& p = vol.probes[i];
         if (!p.valid) continue;
-        p.t = a[i].t;
-        p.sh = a[i].sh;
-        p.zh3_zonal = a[i].zh3;
-        if (opt.variance == VarianceSource::measured) p.var_luma = a[i].var;
-        p.var_t_only = a[i].var_v;
-        if (p.t.Y > 0) rel_after += std::sqrt(std::max(0.0f, a[i].var)) / p.t.Y;
+        if (p.t.Y > 0) rel_after += std::sqrt(std::max(0.0f, records.var(i))) / p.t.Y;
         ++stats.filtered;
     }
     if (opt.fill_invalid) {
         // Dilation: invalid probes take the B3-weighted mean of valid unit-step neighbours.
         for (size_t i = 0; i < n; ++i) {
-            ProbeRecord& p = out.probes[i];
+            ProbeRecord& p = vol.probes[i];
             if (p.valid) continue;
             Payload acc;
             float wsum = 0;
             for (int bdir = 0; bdir < 26; ++bdir) {
                 const std::int32_t q = next[i * 26 + size_t(bdir)];
-                if (q < 0 || !out.probes[size_t(q)].valid) continue;
+                if (q < 0 || !vol.probes[size_t(q)].valid) continue;
                 const float w = kB3[nb.d[bdir][0] + 2] * kB3[nb.d[bdir][1] + 2] * kB3[nb.d[bdir][2] + 2];
-                const ProbeRecord& o = out.probes[size_t(q)];
+                const ProbeRecord& o = vol.probes[size_t(q)];
                 accumulate(acc.t, o.t, w);
                 for (int k = 0; k < 9; ++k) acc.sh.c[k] += o.sh.c[k] * w;
                 acc.zh3 += o.zh3_zonal * w;
@@ -183,9 +218,19 @@ ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseSta
     }
     stats.mean_rel_std_before = valid ? rel_before / double(valid) : 0;
     stats.mean_rel_std_after = valid ? rel_after / double(valid) : 0;
-    out.meta["denoise"] = "a-trous B3, " + std::to_string(opt.iterations) + " iterations, sigma_l " + std::to_string(opt.sigma_l) +
+    vol.meta["denoise"] = "a-trous B3, " + std::to_string(opt.iterations) + " iterations, sigma_l " + std::to_string(opt.sigma_l) +
                           ", sigma_v " + std::to_string(opt.sigma_v) + ", variance " + variance_source_name(opt.variance);
+}
+
+ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseStats& stats) {
+    ProbeVolume out = in;
+    denoise_in_place(out, opt, stats);
     return out;
+}
+
+ProbeVolume denoise(ProbeVolume&& in, const DenoiseOptions& opt, DenoiseStats& stats) {
+    denoise_in_place(in, opt, stats);
+    return std::move(in);
 }
 
 } // namespace tprobe
