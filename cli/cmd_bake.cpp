@@ -86,7 +86,7 @@ int run_bake(const BakeCommand& c, const Baker& baker) {
     if (!baker(scene, opt, vol, st)) return 0; // another process writes the volume
     if (tty) std::fprintf(stderr, "\n");
     DenoiseStats ds;
-    if (dn) vol = denoise(vol, *dn, ds);
+    if (dn) denoise_in_place(vol, *dn, ds);
     write_volume(vol, out);
     remove_checkpoint(opt);
     if (!quiet) print_bake_summary(scene_path, scene, opt, vol, st, dn ? &ds : nullptr, out);

@@ -42,7 +42,7 @@ Command add_merge(CLI::App& app, Common& common) {
                 if (c->denoise) {
                     DenoiseOptions dn = c->dn;
                     dn.variance = parse_variance_source(c->variance);
-                    vol = denoise(vol, dn, ds);
+                    denoise_in_place(vol, dn, ds);
                 }
                 write_volume(vol, c->out);
                 if (!c->quiet) {
