@@ -31,7 +31,7 @@ for size in "${sizes[@]}"; do
     "$place" "$trace" "$(echo "$bp/1024" | bc -l)" "$(echo "$bp*1024/$probes" | bc -l)" "$(echo "$ep/1024" | bc -l)" \
     "$(echo "$ep*1024/$probes" | bc -l)" "$(echo "$vdb/1000000" | bc -l)" "$(echo "$nvdb/1000000" | bc -l)"
   # OpenVDB's own tool reads the file, and the runtime header samples the export (a street corner).
-  if command -v vdb_print > /dev/null; then vdb_print "$work/city-$size.vdb" | head -3 > "$work/vdb_print-$size.txt"; fi
+  if command -v vdb_print > /dev/null; then vdb_print "$work/city-$size.vdb" > "$work/vdb_print-$size.txt"; fi
   corner=$(echo "-$size/2 + 4" | bc -l)
   "$build/sample_volume" "$work/city-$size.nvdb" "$corner" 1.5 "$corner" > "$work/sample-$size.txt"
 done

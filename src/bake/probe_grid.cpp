@@ -306,12 +306,13 @@ std::vector<ProbeRecord> band_candidates(const Scene& scene, double h, const Vec
             return ps.auto_bounds || !(w.x < lo.x || w.y < lo.y || w.z < lo.z || w.x > hi.x || w.y > hi.y || w.z > hi.z);
         };
         // Counted first: the band holds about twice as many voxels as candidates, and records are
-        // the largest thing placement allocates. Room for the coarser levels and refinement too
-        // (choose_levels keeps the top level within 2% of level 0), so that adding them does not
-        // reallocate, which would hold every record twice for a moment.
+        // the largest thing placement allocates. Room for the coarser levels and refinement too,
+        // generously: adding them must not reallocate, which would hold every record twice for a
+        // moment, and capacity never written costs address space, not memory (its pages are
+        // never touched).
         std::size_t count = 0;
         for (auto it = udf->cbeginValueOn(); it; ++it) count += candidate(it);
-        probes.reserve(count + count / 8 + 1024);
+        probes.reserve(2 * count + 4096);
         for (auto it = udf->cbeginValueOn(); it; ++it) {
             if (!candidate(it)) continue;
             ProbeRecord p;
