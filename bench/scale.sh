@@ -4,6 +4,7 @@
 # vdb_print reading the result and the runtime header sampling it; then the cluster figures.
 #   bash bench/scale.sh [BUILD_DIR] [SIZES...]      (default sizes: 475 950 1500 metres, spacing 1 m)
 #   SCALE_CLUSTER=1 bash bench/scale.sh build 475  also: 1 vs 2 MPI ranks, shards + merge timings
+#                                                   (SCALE_RAYS rays, default 64)
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 build="${1:-$root/build}"
@@ -38,27 +39,28 @@ done
 if [ "${SCALE_CLUSTER:-0}" = 1 ]; then
   size="${sizes[0]}"
   scene="$work/city-$size.json"
+  rays="${SCALE_RAYS:-64}"
   export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
   echo
-  echo "| run (city $size m, rays 8, 1 thread per process) | wall s |"
+  echo "| run (city $size m, $rays rays, 1 thread per process) | wall s |"
   echo "| --- | --- |"
   for run in 1 2 3; do
     for np in 1 2; do
       t0=$(date +%s.%N)
-      mpirun -np $np --oversubscribe "$build/tprobe-mpi" --threads 1 bake "$scene" -o "$work/mpi-$np.vdb" --quiet
+      mpirun -np $np --oversubscribe "$build/tprobe-mpi" --threads 1 bake "$scene" -o "$work/mpi-$np.vdb" --rays "$rays" --quiet
       echo "| mpirun -np $np (run $run) | $(echo "$(date +%s.%N) - $t0" | bc -l | xargs printf %.2f) |"
     done
     cmp "$work/mpi-1.vdb" "$work/mpi-2.vdb"
   done
   for threads in 1 2; do
-    for s in 0 1; do "$build/tprobe" --threads 1 bake "$scene" -o "$work/part$s.tpart" --shard $s/2 --quiet; done
+    for s in 0 1; do "$build/tprobe" --threads 1 bake "$scene" -o "$work/part$s.tpart" --shard $s/2 --rays "$rays" --quiet; done
     t0=$(date +%s.%N)
     "$build/tprobe" --threads $threads merge "$work/part0.tpart" "$work/part1.tpart" -o "$work/merged.vdb" --quiet
     echo "| merge of 2 shards, $threads thread(s) | $(echo "$(date +%s.%N) - $t0" | bc -l | xargs printf %.2f) |"
   done
   for s in 0 1; do
     t0=$(date +%s.%N)
-    "$build/tprobe" --threads 1 bake "$scene" -o "$work/part$s.tpart" --shard $s/2 --quiet
+    "$build/tprobe" --threads 1 bake "$scene" -o "$work/part$s.tpart" --shard $s/2 --rays "$rays" --quiet
     echo "| shard $s/2, 1 thread | $(echo "$(date +%s.%N) - $t0" | bc -l | xargs printf %.2f) |"
   done
   cmp "$work/mpi-1.vdb" "$work/merged.vdb"
