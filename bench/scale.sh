@@ -44,7 +44,7 @@ if [ "${SCALE_CLUSTER:-0}" = 1 ]; then
   echo
   echo "| run (city $size m, $rays rays, 1 thread per process) | wall s |"
   echo "| --- | --- |"
-  for run in 1 2 3; do
+  for run in $(seq "${SCALE_RUNS:-3}"); do
     for np in 1 2; do
       t0=$(date +%s.%N)
       mpirun -np $np --oversubscribe "$build/tprobe-mpi" --threads 1 bake "$scene" -o "$work/mpi-$np.vdb" --rays "$rays" --quiet

@@ -3,10 +3,11 @@
 // takes the options of `tprobe bake` (bake_command.hpp) and writes the volume a single-process
 // bake writes, byte for byte, for any number of ranks (docs/cluster.md).
 //
-// Every rank loads the scene and places the probes (placement is deterministic and cheap next to
-// tracing). Rank 0 hands tiles (BakeOptions::tile_probes consecutive probes) out one at a time to
-// whichever rank asks, traces tiles itself on a second thread, gathers every result, saves the
-// checkpoints, and finally refines, writes the volume and prints the summary. A rank that dies
+// Every rank loads the scene and places the probes (placement is deterministic). Rank 0 hands
+// tiles (BakeOptions::tile_probes consecutive probes) out one at a time to whichever rank asks,
+// traces tiles itself on a second thread, gathers every result and saves the checkpoints; then,
+// level by level, finds the probes lighting-driven refinement adds and hands them out in batches
+// the same way; finally it writes the volume and prints the summary. A rank that dies
 // takes the job down (MPI's default); rank 0's last checkpoint holds every tile gathered until
 // then, and the same command with --resume continues from it. Only rank 0's main thread calls MPI
 // (MPI_THREAD_FUNNELED).
@@ -28,6 +29,7 @@
 #include <mutex>
 #include <string>
 #include <thread>
+#include <type_traits>
 #include <unistd.h>
 #include <vector>
 
@@ -36,7 +38,6 @@ namespace {
 using namespace tprobe;
 
 constexpr int kTagRequest = 1, kTagAssign = 2;
-constexpr long long kNoTile = -1;
 
 // Fault injection for the tests (tests/test_cluster.cpp): TPROBE_MPI_TEST_EXIT="R:S" makes rank R
 // exit abruptly, without a word to the others, at its first tile boundary S seconds or more into
@@ -49,91 +50,175 @@ bool test_exit_due(int rank, std::chrono::steady_clock::time_point start) {
            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() >= after;
 }
 
-// The tiles still to trace, claimed by rank 0's own worker and handed to the others.
-class TileQueue {
-  public:
-    explicit TileQueue(const TiledBake& bake) {
-        for (std::uint64_t t = 0; t < bake.tile_count(); ++t)
-            if (!bake.tile_done(t)) todo_.push_back(t);
-    }
-    long long claim() {
-        std::lock_guard<std::mutex> lock(mu_);
-        return next_ < todo_.size() ? (long long)todo_[next_++] : kNoTile;
-    }
+static_assert(std::is_trivially_copyable<ProbeRecord>::value, "refinement batches travel as raw records");
 
-  private:
-    std::mutex mu_;
-    std::vector<std::uint64_t> todo_;
-    std::size_t next_ = 0;
+// Messages. A worker's request carries what it finished: {kind, id} then the results (kind 1: a
+// tile's results from trace_tile; kind 2: a refinement batch's records, traced). An assignment is
+// {kind, id} then, for kind 2, the batch's records to trace; kind 0 stops the worker.
+enum Kind : long long { kNothing = 0, kTile = 1, kBatch = 2 };
+struct Head {
+    long long kind = kNothing, id = 0;
 };
 
-// Rank 0: serves tile requests on this thread, traces on another. Returns once every tile is in.
-void coordinate(TiledBake& bake, int ranks, const BakeOptions& opt) {
-    TileQueue queue(bake);
-    std::atomic<bool> local_failed{false};
-    std::string local_error;
-    std::thread local([&] {
-        try {
-            const auto start = std::chrono::steady_clock::now();
-            for (long long t; (t = queue.claim()) != kNoTile;) {
-                bake.trace_tile(std::uint64_t(t));
-                if (test_exit_due(0, start)) _exit(3);
-            }
-        } catch (const std::exception& e) {
-            local_error = e.what();
-            local_failed.store(true);
-        }
-    });
-    auto last_save = std::chrono::steady_clock::now(), last_progress = last_save;
-    int active = ranks - 1;
-    std::vector<char> buf;
-    while (active > 0) {
-        int ready = 0;
-        MPI_Status st;
-        MPI_Iprobe(MPI_ANY_SOURCE, kTagRequest, MPI_COMM_WORLD, &ready, &st);
-        const auto now = std::chrono::steady_clock::now();
-        if (!opt.checkpoint_dir.empty() && std::chrono::duration<double>(now - last_save).count() >= opt.checkpoint_seconds) {
-            bake.save_checkpoint();
-            last_save = now;
-        }
-        if (opt.progress && std::chrono::duration<double>(now - last_progress).count() >= 0.25) last_progress = now;
-        if (local_failed.load()) break;
-        if (!ready) {
-            std::this_thread::sleep_for(std::chrono::microseconds(500));
-            continue;
-        }
-        int bytes = 0;
-        MPI_Get_count(&st, MPI_BYTE, &bytes);
-        buf.resize(std::size_t(bytes));
-        MPI_Recv(buf.data(), bytes, MPI_BYTE, st.MPI_SOURCE, kTagRequest, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
-        long long done_tile = kNoTile;
-        if (buf.size() < sizeof done_tile) throw Error("tprobe-mpi: a malformed message from rank " + std::to_string(st.MPI_SOURCE));
-        std::memcpy(&done_tile, buf.data(), sizeof done_tile);
-        if (done_tile != kNoTile) bake.store_tile(std::uint64_t(done_tile), std::string(buf.data() + sizeof done_tile, buf.size() - sizeof done_tile));
-        long long next = queue.claim();
-        MPI_Send(&next, 1, MPI_LONG_LONG, st.MPI_SOURCE, kTagAssign, MPI_COMM_WORLD);
-        if (next == kNoTile) --active;
-    }
-    local.join();
-    if (local_failed.load()) throw Error("tprobe-mpi: rank 0: " + local_error);
+std::string message(Head h, const char* payload = nullptr, std::size_t bytes = 0) {
+    std::string m(reinterpret_cast<const char*>(&h), sizeof h);
+    if (bytes) m.append(payload, bytes);
+    return m;
 }
 
-// Ranks 1..N-1: ask for a tile, trace it, send its results with the next request.
+// Receives one message of `tag` from `source` (any) whatever its size.
+std::string receive(int source, int tag, int* from) {
+    MPI_Status st;
+    MPI_Probe(source, tag, MPI_COMM_WORLD, &st);
+    int bytes = 0;
+    MPI_Get_count(&st, MPI_BYTE, &bytes);
+    std::string m(std::size_t(bytes), '\0');
+    MPI_Recv(m.data(), bytes, MPI_BYTE, st.MPI_SOURCE, tag, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+    if (m.size() < sizeof(Head)) throw Error("tprobe-mpi: a malformed message from rank " + std::to_string(st.MPI_SOURCE));
+    if (from) *from = st.MPI_SOURCE;
+    return m;
+}
+
+Head head_of(const std::string& m) {
+    Head h;
+    std::memcpy(&h, m.data(), sizeof h);
+    return h;
+}
+
+void send(int rank, const std::string& m) { MPI_Send(m.data(), int(m.size()), MPI_BYTE, rank, kTagAssign, MPI_COMM_WORLD); }
+
+// Rank 0: runs phases of jobs (pass-1 tiles, then each refinement level's batches), each job
+// handed to whichever worker asks or claimed by rank 0's own tracing thread.
+class Coordinator {
+  public:
+    Coordinator(TiledBake& bake, int ranks, const BakeOptions& opt) : bake_(bake), ranks_(ranks), opt_(opt) {}
+
+    // Jobs 0..count-1; assignment(j) is what a worker gets, local(j) does job j here, store(m)
+    // takes a worker's finished job.
+    template <typename Assign, typename Local, typename Store>
+    void run(std::size_t count, Assign assignment, Local local, Store store) {
+        std::atomic<std::size_t> next{0};
+        std::atomic<bool> failed{false};
+        std::string error;
+        std::thread here([&] {
+            try {
+                const auto start = std::chrono::steady_clock::now();
+                for (std::size_t j; (j = next++) < count;) {
+                    local(j);
+                    if (test_exit_due(0, start)) _exit(3);
+                }
+            } catch (const std::exception& e) {
+                error = e.what();
+                failed.store(true);
+            }
+        });
+        std::size_t outstanding = 0;
+        auto give = [&](int rank) {
+            const std::size_t j = next++;
+            if (j >= count) return false;
+            send(rank, assignment(j));
+            ++outstanding;
+            return true;
+        };
+        while (!idle_.empty() && give(idle_.back())) idle_.pop_back();
+        auto last_save = std::chrono::steady_clock::now();
+        while (!failed.load() && (next.load() < count || outstanding > 0)) {
+            int ready = 0;
+            MPI_Iprobe(MPI_ANY_SOURCE, kTagRequest, MPI_COMM_WORLD, &ready, MPI_STATUS_IGNORE);
+            const auto now = std::chrono::steady_clock::now();
+            if (checkpointing_ && std::chrono::duration<double>(now - last_save).count() >= opt_.checkpoint_seconds) {
+                bake_.save_checkpoint();
+                last_save = now;
+            }
+            if (!ready) {
+                std::this_thread::sleep_for(std::chrono::microseconds(200));
+                continue;
+            }
+            int from = 0;
+            const std::string m = receive(MPI_ANY_SOURCE, kTagRequest, &from);
+            if (head_of(m).kind != kNothing) store(m), --outstanding;
+            if (!give(from)) idle_.push_back(from);
+        }
+        here.join();
+        if (failed.load()) throw Error("tprobe-mpi: rank 0: " + error);
+    }
+
+    // Every worker's last request answered with a stop.
+    void stop_workers() {
+        std::vector<char> stopped(std::size_t(ranks_), 0);
+        for (int r : idle_) send(r, message(Head{})), stopped[std::size_t(r)] = 1;
+        for (int r = 1; r < ranks_; ++r)
+            if (!stopped[std::size_t(r)]) {
+                receive(r, kTagRequest, nullptr); // its first request, not yet read
+                send(r, message(Head{}));
+            }
+        idle_.clear();
+    }
+
+    void checkpointing(bool on) { checkpointing_ = on && !opt_.checkpoint_dir.empty(); }
+
+  private:
+    TiledBake& bake_;
+    int ranks_;
+    const BakeOptions& opt_;
+    std::vector<int> idle_; // workers waiting for a job
+    bool checkpointing_ = false;
+};
+
+void coordinate(TiledBake& bake, int ranks, const BakeOptions& opt, BakeStats& stats) {
+    Coordinator co(bake, ranks, opt);
+    std::vector<std::uint64_t> todo;
+    for (std::uint64_t t = 0; t < bake.tile_count(); ++t)
+        if (!bake.tile_done(t)) todo.push_back(t);
+    co.checkpointing(true);
+    co.run(
+        todo.size(), [&](std::size_t j) { return message(Head{kTile, (long long)todo[j]}); },
+        [&](std::size_t j) { bake.trace_tile(todo[j]); },
+        [&](const std::string& m) { bake.store_tile(std::uint64_t(head_of(m).id), m.substr(sizeof(Head))); });
+    co.checkpointing(false);
+    if (!opt.checkpoint_dir.empty() && bake.refinement_top() > 0) bake.save_checkpoint(); // a crash while refining resumes here
+    // Refinement: rank 0 finds each level's new probes, every rank traces batches of them.
+    const std::size_t batch = opt.tile_probes;
+    for (int level = bake.refinement_top(); level >= 1; --level) {
+        std::vector<ProbeRecord> add = bake.refinement_candidates(level);
+        const std::size_t jobs = (add.size() + batch - 1) / batch;
+        auto range = [&](std::size_t j) { return std::min(batch, add.size() - j * batch); };
+        co.run(
+            jobs,
+            [&](std::size_t j) {
+                return message(Head{kBatch, (long long)j}, reinterpret_cast<const char*>(&add[j * batch]), range(j) * sizeof(ProbeRecord));
+            },
+            [&](std::size_t j) { bake.estimate(&add[j * batch], range(j)); },
+            [&](const std::string& m) {
+                const std::size_t j = std::size_t(head_of(m).id);
+                if (j >= jobs || m.size() != sizeof(Head) + range(j) * sizeof(ProbeRecord))
+                    throw Error("tprobe-mpi: a malformed refinement batch");
+                std::memcpy(static_cast<void*>(&add[j * batch]), m.data() + sizeof(Head), range(j) * sizeof(ProbeRecord));
+            });
+        bake.add_refined(level, add, stats);
+    }
+    co.stop_workers();
+}
+
+// Ranks 1..N-1: ask for a job, do it, send its results with the next request.
 void work(TiledBake& bake, int rank) {
-    std::string msg(sizeof(long long), '\0');
-    long long done_tile = kNoTile;
+    std::string reply = message(Head{});
     const auto start = std::chrono::steady_clock::now();
     for (;;) {
-        std::memcpy(msg.data(), &done_tile, sizeof done_tile);
-        MPI_Send(msg.data(), int(msg.size()), MPI_BYTE, 0, kTagRequest, MPI_COMM_WORLD);
-        long long t = kNoTile;
-        MPI_Recv(&t, 1, MPI_LONG_LONG, 0, kTagAssign, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
-        if (t == kNoTile) return;
-        const std::string results = bake.trace_tile(std::uint64_t(t));
+        MPI_Send(reply.data(), int(reply.size()), MPI_BYTE, 0, kTagRequest, MPI_COMM_WORLD);
+        std::string m = receive(0, kTagAssign, nullptr);
+        const Head h = head_of(m);
+        if (h.kind == kNothing) return;
+        if (h.kind == kTile) {
+            reply = message(h) + bake.trace_tile(std::uint64_t(h.id));
+        } else {
+            const std::size_t n = (m.size() - sizeof(Head)) / sizeof(ProbeRecord);
+            std::vector<ProbeRecord> probes(n);
+            std::memcpy(static_cast<void*>(probes.data()), m.data() + sizeof(Head), n * sizeof(ProbeRecord));
+            bake.estimate(probes.data(), n);
+            reply = message(h, reinterpret_cast<const char*>(probes.data()), n * sizeof(ProbeRecord));
+        }
         if (test_exit_due(rank, start)) _exit(3);
-        msg.resize(sizeof(long long));
-        msg += results;
-        done_tile = t;
     }
 }
 
@@ -156,10 +241,10 @@ bool bake_over_mpi(const Scene& scene, const BakeOptions& opt, ProbeVolume& vol,
     }
     if (opt.resume) stats.resumed_probes = bake.resume();
     const auto t0 = std::chrono::steady_clock::now();
-    coordinate(bake, ranks, opt);
+    coordinate(bake, ranks, opt, stats);
     MPI_Reduce(&rays, &others, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, 0, MPI_COMM_WORLD);
     stats.seconds_trace = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    vol = bake.finish(stats);
+    vol = bake.finish(stats, /*refine=*/false); // refined above, over every rank
     stats.rays_traced += others;
     return true;
 }

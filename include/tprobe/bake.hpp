@@ -123,8 +123,18 @@ class TiledBake {
     // file when it is of another bake or holds probes already restored (a duplicate shard).
     ShardSpec read_partial(const std::string& path);
 
-    // Every tile must be done. Refinement traces its new probes here.
-    ProbeVolume finish(BakeStats& stats);
+    // Lighting-driven refinement traced anywhere (tprobe-mpi): for each level from refinement_top()
+    // down to 1, refinement_candidates(level) gives the probes refinement adds (placed and
+    // validated, payload empty), estimate() traces any share of them on any process, and
+    // add_refined() puts them in; then finish(stats, false). Every tile must be done first.
+    int refinement_top() const; // 0: the bake does not refine
+    std::vector<ProbeRecord> refinement_candidates(int level);
+    void estimate(ProbeRecord* probes, std::size_t count); // traces the valid ones, all threads
+    void add_refined(int level, std::vector<ProbeRecord>& probes, BakeStats& stats);
+
+    // Every tile must be done. With `refine`, refinement happens here (its new probes traced here).
+    // Then the visibility refinement changed and the metadata.
+    ProbeVolume finish(BakeStats& stats, bool refine = true);
 
   private:
     struct Impl;

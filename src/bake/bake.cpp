@@ -262,51 +262,74 @@ void write_metadata(ProbeVolume& vol, const Scene& scene, const BakeOptions& opt
 // refined cell's new probes can be refined again. The first pass's probes are all traced and saved
 // as a checkpoint beforehand: a bake cancelled here resumes from that and refines again, with the
 // same result (refinement depends only on traced probes).
+// Lighting-driven refinement (probe_grid.hpp, refinement_probes), one level at a time, coarsest
+// first, so that a refined cell's new probes can be refined again. The steps are apart so that a
+// driver can trace the new probes elsewhere (tprobe-mpi); refinement depends only on traced probes,
+// so the result is the same wherever they are traced.
+std::vector<ProbeRecord> refinement_candidates(const Scene& scene, const Tracer& tracer, const BakeOptions& opt, const ProbeVolume& vol,
+                                               int level) {
+    if (!(scene.probes.refine > 0) || vol.levels < 2 || level < 1 || level >= vol.levels) return {};
+    std::vector<ProbeRecord> add = refinement_probes(scene, tracer, vol, level, scene.probes.refine, opt.seed);
+    if (vol.probes.size() + add.size() > opt.max_probes)
+        throw Error(scene.path + ": probes.refine: refining level " + std::to_string(level) + " would bring the volume to " +
+                    std::to_string(vol.probes.size() + add.size()) + " probes, over the limit of " + std::to_string(opt.max_probes) +
+                    "; raise probes.refine or the spacing");
+    return add;
+}
+
+// Traces the valid probes of [probes, probes + count) (positions from placement); false when
+// opt.cancel stopped it first.
+bool estimate_probes(const Integrator& integ, const BakeOptions& opt, const ProbeVolume& vol, ProbeRecord* probes, std::size_t count,
+                     std::atomic<std::uint64_t>& rays, std::atomic<std::uint64_t>& rejected) {
+    std::atomic<bool> stop{false};
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 16), [&](const tbb::blocked_range<size_t>& r) {
+        ProbeEstimator estimator(integ, opt);
+        const std::uint64_t rays_before = Tracer::thread_ray_count();
+        for (size_t n = r.begin(); n != r.end(); ++n) {
+            if (opt.cancel && opt.cancel->load(std::memory_order_relaxed)) {
+                stop.store(true);
+                break;
+            }
+            ProbeRecord& p = probes[n];
+            if (!p.valid) continue;
+            const auto res = estimator.estimate(Vec3f(vol.position(p)), hash_combine(opt.seed, probe_key(p)));
+            store(p, res);
+            rejected += res.rejected;
+        }
+        rays += Tracer::thread_ray_count() - rays_before;
+    });
+    return !stop.load();
+}
+
+void add_refined(int level, std::vector<ProbeRecord>& add, ProbeVolume& vol, BakeStats& stats) {
+    PlacementStats& ps = stats.placement;
+    const size_t finer = size_t(level - 1);
+    ps.refined += add.size();
+    ps.level_candidates[finer] += add.size();
+    for (const ProbeRecord& p : add) {
+        ps.candidates += 1, ps.valid += p.valid, ps.invalid += !p.valid, ps.relocated += p.relocated;
+        ps.level_valid[finer] += p.valid;
+    }
+    vol.probes.insert(vol.probes.end(), add.begin(), add.end());
+    vol.sort();
+}
+
+// Every level here. The first pass's probes are all traced and saved as a checkpoint beforehand: a
+// bake cancelled here resumes from that and refines again, with the same result.
 void refine_by_lighting(const Scene& scene, const Tracer& tracer, const Integrator& integ, const BakeOptions& opt, ProbeVolume& vol,
                         BakeStats& stats, const std::function<void()>& save_checkpoint, std::atomic<std::uint64_t>& rays,
                         std::atomic<std::uint64_t>& rejected) {
-    if (!(scene.probes.refine > 0) || vol.levels < 2) return;
     bool saved = false;
-    PlacementStats& ps = stats.placement;
     for (int level = vol.levels - 1; level >= 1; --level) {
-        std::vector<ProbeRecord> add = refinement_probes(scene, tracer, vol, level, scene.probes.refine, opt.seed);
+        std::vector<ProbeRecord> add = refinement_candidates(scene, tracer, opt, vol, level);
         if (add.empty()) continue;
-        if (vol.probes.size() + add.size() > opt.max_probes)
-            throw Error(scene.path + ": probes.refine: refining level " + std::to_string(level) + " would bring the volume to " +
-                        std::to_string(vol.probes.size() + add.size()) + " probes, over the limit of " + std::to_string(opt.max_probes) +
-                        "; raise probes.refine or the spacing");
         if (!saved && !opt.checkpoint_dir.empty()) save_checkpoint(), saved = true;
-        std::atomic<bool> stop{false};
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, add.size(), 16), [&](const tbb::blocked_range<size_t>& r) {
-            ProbeEstimator estimator(integ, opt);
-            const std::uint64_t rays_before = Tracer::thread_ray_count();
-            for (size_t n = r.begin(); n != r.end(); ++n) {
-                if (opt.cancel && opt.cancel->load(std::memory_order_relaxed)) {
-                    stop.store(true);
-                    break;
-                }
-                ProbeRecord& p = add[n];
-                if (!p.valid) continue;
-                const auto res = estimator.estimate(Vec3f(vol.position(p)), hash_combine(opt.seed, probe_key(p)));
-                store(p, res);
-                rejected += res.rejected;
-            }
-            rays += Tracer::thread_ray_count() - rays_before;
-        });
-        if (stop.load())
+        if (!estimate_probes(integ, opt, vol, add.data(), add.size(), rays, rejected))
             throw Interrupted(opt.checkpoint_dir.empty()
                                   ? "bake interrupted while refining; nothing was saved (bake with --checkpoint DIR to be able to resume)"
                                   : "bake interrupted while refining: every probe before refinement is saved in " + checkpoint_path(opt.checkpoint_dir) +
                                         "; run the same command with --resume to continue");
-        const size_t finer = size_t(level - 1);
-        ps.refined += add.size();
-        ps.level_candidates[finer] += add.size();
-        for (const ProbeRecord& p : add) {
-            ps.candidates += 1, ps.valid += p.valid, ps.invalid += !p.valid, ps.relocated += p.relocated;
-            ps.level_valid[finer] += p.valid;
-        }
-        vol.probes.insert(vol.probes.end(), add.begin(), add.end());
-        vol.sort();
+        add_refined(level, add, vol, stats);
     }
 }
 
@@ -338,6 +361,7 @@ struct TiledBake::Impl {
     std::vector<std::atomic<std::uint8_t>> finished;
     std::atomic<std::uint64_t> done{0}, rays{0}, rejected{0};
     std::mutex ckpt_mu; // one checkpoint writer at a time (periodic and final)
+    std::size_t pass_one = 0; // probes placed before refinement
 
     Impl(const Scene& s, const BakeOptions& o) : scene(s), opt(o), tracer(s), integ(s, tracer, o.bounces) {}
 
@@ -415,6 +439,7 @@ TiledBake::TiledBake(const Scene& scene, const BakeOptions& opt, BakeStats& stat
     b.finished = std::vector<std::atomic<std::uint8_t>>(b.vol.probes.size());
     for (auto& f : b.finished) f.store(0, std::memory_order_relaxed);
     b.key = checkpoint_key(scene, opt, b.vol.probes.size());
+    b.pass_one = b.vol.probes.size();
 }
 
 TiledBake::~TiledBake() = default;
@@ -595,14 +620,32 @@ ShardSpec TiledBake::read_partial(const std::string& path) {
     return info.shard;
 }
 
-ProbeVolume TiledBake::finish(BakeStats& stats) {
+int TiledBake::refinement_top() const { return impl_->scene.probes.refine > 0 ? impl_->vol.levels - 1 : 0; }
+
+std::vector<ProbeRecord> TiledBake::refinement_candidates(int level) {
     Impl& b = *impl_;
-    if (b.done.load() != b.vol.probes.size())
-        throw Error("bake: " + std::to_string(b.vol.probes.size() - b.done.load()) + " probes are not traced yet");
+    if (b.done.load() != b.pass_one)
+        throw Error("bake: refinement needs every probe traced first (" + std::to_string(b.pass_one - b.done.load()) + " are not)");
+    return tprobe::refinement_candidates(b.scene, b.tracer, b.opt, b.vol, level);
+}
+
+void TiledBake::estimate(ProbeRecord* probes, std::size_t count) {
+    Impl& b = *impl_;
+    if (!estimate_probes(b.integ, b.opt, b.vol, probes, count, b.rays, b.rejected)) throw Interrupted("bake interrupted while refining");
+}
+
+void TiledBake::add_refined(int level, std::vector<ProbeRecord>& probes, BakeStats& stats) {
+    if (probes.empty()) return;
+    tprobe::add_refined(level, probes, impl_->vol, stats);
+}
+
+ProbeVolume TiledBake::finish(BakeStats& stats, bool refine) {
+    Impl& b = *impl_;
+    if (b.done.load() != b.pass_one)
+        throw Error("bake: " + std::to_string(b.pass_one - b.done.load()) + " probes are not traced yet");
     const auto t1 = std::chrono::steady_clock::now();
-    const std::size_t before = b.vol.probes.size();
-    refine_by_lighting(b.scene, b.tracer, b.integ, b.opt, b.vol, stats, [&] { b.save_checkpoint(); }, b.rays, b.rejected);
-    if (b.vol.probes.size() != before) {
+    if (refine) refine_by_lighting(b.scene, b.tracer, b.integ, b.opt, b.vol, stats, [&] { b.save_checkpoint(); }, b.rays, b.rejected);
+    if (b.vol.probes.size() != b.pass_one) {
         // The new probes and their neighbours: the only neighbourhoods refinement changed.
         static const NeighbourOffsets nb;
         std::vector<std::uint8_t> redo(b.vol.probes.size(), 0);
