@@ -9,5 +9,5 @@ cd "$root/build-asan"
 # Leaks in TBB's and OpenVDB's process-lifetime singletons are not ours to fix.
 export ASAN_OPTIONS="detect_leaks=0:abort_on_error=1"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
-# lavapipe runs under the sanitizers too: the Vulkan parity test must not skip here either.
-TPROBE_REQUIRE_VULKAN=1 ctest --output-on-failure -j"$(nproc)"
+# lavapipe and OpenMPI run under the sanitizers too: the Vulkan and MPI tests must not skip here either.
+TPROBE_REQUIRE_VULKAN=1 TPROBE_REQUIRE_MPI=1 ctest --output-on-failure -j"$(nproc)"
