@@ -88,6 +88,7 @@ int main(int argc, char** argv) {
         if (!std::strcmp(argv[i], "--rays")) opt.rays = std::uint32_t(std::stoul(argv[i + 1]));
         else if (!std::strcmp(argv[i], "--spacing")) opt.spacing = std::stod(argv[i + 1]);
         else if (!std::strcmp(argv[i], "--runs")) runs = std::stoi(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--integrator")) opt.integrator = std::strcmp(argv[i + 1], "scalar") ? BakeIntegrator::wavefront : BakeIntegrator::scalar;
     }
     try {
         const Scene scene = load_scene(argv[1]);

@@ -13,6 +13,10 @@
 
 namespace tprobe {
 
+// How probe paths are traced. Both give bit-identical volumes; scalar (one path at a time,
+// Integrator::radiance) is kept as the reference the wavefront is compared with.
+enum class BakeIntegrator : std::uint8_t { wavefront, scalar, count };
+
 struct BakeOptions {
     std::uint32_t rays = 0;      // per probe (0: the scene's bake.rays)
     std::uint32_t bounces = ~0u; // diffuse reflections before a path ends (~0: the scene's)
@@ -29,12 +33,13 @@ struct BakeOptions {
     std::string checkpoint_dir;
     bool resume = false;
     double checkpoint_seconds = 30;
-    const std::atomic<bool>* cancel = nullptr; // polled per probe: a bake stops within one probe's work
+    const std::atomic<bool>* cancel = nullptr; // polled per group of probes (at most 512 paths): a bake stops within a few probes' work
     // Called from one thread about every 0.25 s with (probes done, probes total, rays traced).
     std::function<void(std::uint64_t, std::uint64_t, std::uint64_t)> progress;
     // Probes per tile: the unit of work shards and cluster ranks are given (runs of consecutive
     // probes in volume order). Results never depend on it.
     std::uint32_t tile_probes = 4096;
+    BakeIntegrator integrator = BakeIntegrator::wavefront;
 };
 
 // How placement went (src/bake/probe_grid.cpp).

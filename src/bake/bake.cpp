@@ -9,6 +9,7 @@
 #include "bake/probe_grid.hpp"
 #include "trace/integrator.hpp"
 #include "trace/tracer.hpp"
+#include "trace/wavefront.hpp"
 
 #include <openvdb/openvdb.h>
 #include <tbb/parallel_for.h>
@@ -135,6 +136,148 @@ class ProbeEstimator {
     std::vector<LightSample> lights_;
     std::vector<ProbeAccumulator::Term> terms_;
 };
+
+// The same estimator over a group of probes with all their samples' paths traced in lockstep
+// (ProbeWavefront): the same random streams and arithmetic, so the same bytes as ProbeEstimator
+// for every probe, whichever probes share a group. In the adaptive mode each round traces the next
+// batch of every probe of the group that still needs one.
+class GroupEstimator {
+  public:
+    GroupEstimator(const Integrator& integ, const BakeOptions& opt) : integ_(integ), opt_(opt), wave_(integ) {}
+    // Probes per group: enough paths in flight to hide the misses, few enough to stay in cache.
+    static std::size_t group_size(const BakeOptions& opt) { return std::max<std::size_t>(1, kPathsInFlight / std::max(1u, opt.rays)); }
+
+    void estimate(const Vec3f* pos, const std::uint64_t* keys, std::size_t n, ProbeAccumulator::Result* out) {
+        accs_.assign(n, ProbeAccumulator{});
+        taken_.assign(n, 0);
+        if (!(opt_.target_error > 0)) {
+            trace_round(pos, keys, n, 0, [&](std::size_t) { return opt_.rays; });
+        } else {
+            trace_round(pos, keys, n, 0, [&](std::size_t) { return std::min(opt_.rays, std::max(16u, opt_.rays / 16)); });
+            for (std::uint32_t batch = 1;; ++batch) {
+                bool any = false;
+                const auto more = [&](std::size_t p) -> std::uint32_t {
+                    const std::uint32_t taken = taken_[p];
+                    if (taken >= opt_.rays) return 0;
+                    const auto now = accs_[p].finish();
+                    if (!(now.t.Y > 0) || std::sqrt(now.luma_variance_of_mean) <= opt_.target_error * now.t.Y) return 0;
+                    any = true;
+                    return std::min(taken, opt_.rays - taken);
+                };
+                trace_round(pos, keys, n, batch, more);
+                if (!any) break;
+            }
+        }
+        for (std::size_t p = 0; p < n; ++p) out[p] = accs_[p].finish();
+    }
+
+  private:
+    static constexpr std::uint32_t kPathsInFlight = 512;
+
+    // One batch per probe (count(p) samples from taken_[p] on; 0 for none), traced together, then
+    // accumulated probe by probe in sample order.
+    template <typename Count> void trace_round(const Vec3f* pos, const std::uint64_t* keys, std::size_t n, std::uint32_t batch, Count count) {
+        wave_.clear();
+        first_slot_.assign(n + 1, 0);
+        counts_.assign(n, 0);
+        dirs_.clear();
+        for (std::size_t p = 0; p < n; ++p) {
+            first_slot_[p] = wave_.size();
+            const std::uint32_t c = count(p);
+            counts_[p] = c;
+            if (c == 0) continue;
+            Rng rot_rng(keys[p], 1 + (std::uint64_t(batch) << 40));
+            const Rotation R = random_rotation(rot_rng);
+            for (std::uint32_t k = 0; k < c; ++k) {
+                const std::uint32_t s = taken_[p] + k;
+                Rng rng(keys[p], 2 + std::uint64_t(s));
+                EnvironmentLight::Pick env_pick, vertex_pick;
+                integ_.pick_environment(rng, env_pick);
+                integ_.pick_environment_nee(rng, vertex_pick);
+                const Vec3f d = R.apply(spherical_fibonacci<float>(k, c)); // a rotation keeps it unit
+                dirs_.push_back(d);
+                wave_.add(pos[p], d, rng, env_pick, vertex_pick);
+            }
+        }
+        first_slot_[n] = wave_.size();
+        wave_.run();
+        for (std::size_t p = 0; p < n; ++p) {
+            for (std::uint32_t slot = first_slot_[p]; slot < first_slot_[p] + counts_[p]; ++slot) {
+                const ProbeWavefront::SampleResult& r = wave_.result(slot);
+                const DirectLight* direct = wave_.direct(slot);
+                terms_.clear();
+                terms_.emplace_back(r.L + r.emitted * power_heuristic(kUniformPdf, r.light_pdf), dirs_[slot], 4 * kPi);
+                for (std::uint32_t l = 0; l < r.light_count; ++l)
+                    terms_.emplace_back(r.lights[l].Le, r.lights[l].wi, double(power_heuristic(r.lights[l].pdf, kUniformPdf)) / double(r.lights[l].pdf));
+                for (std::uint32_t l = 0; l < r.direct_count; ++l) terms_.emplace_back(direct[l].E, direct[l].dir, 1.0);
+                accs_[p].add_sample(terms_.data(), terms_.size());
+            }
+            taken_[p] += counts_[p];
+        }
+    }
+
+    const Integrator& integ_;
+    const BakeOptions& opt_;
+    ProbeWavefront wave_;
+    std::vector<ProbeAccumulator> accs_;
+    std::vector<std::uint32_t> taken_, counts_, first_slot_;
+    std::vector<Vec3f> dirs_;
+    std::vector<ProbeAccumulator::Term> terms_;
+};
+
+// Traces probes index_of(0 .. count-1) of vol for which skip(n) is false, on all threads, with
+// the estimator opt.integrator names; done(n) is called once each (from the worker that traced
+// it) after its result is stored. False when cancelled() stopped it first (checked before each
+// group of probes is traced).
+template <typename IndexOf, typename Skip, typename Done, typename Cancelled>
+bool trace_probes(const Integrator& integ, const BakeOptions& opt, const ProbeVolume& vol, ProbeRecord* records, std::uint64_t count,
+                  IndexOf index_of, Skip skip, Done done, Cancelled cancelled, std::atomic<std::uint64_t>& rays, std::atomic<std::uint64_t>& rejected) {
+    std::atomic<bool> stopped{false};
+    const std::size_t group = opt.integrator == BakeIntegrator::scalar ? 1 : GroupEstimator::group_size(opt);
+    tbb::parallel_for(tbb::blocked_range<std::uint64_t>(0, count, 16), [&](const tbb::blocked_range<std::uint64_t>& r) {
+        ProbeEstimator scalar(integ, opt);
+        GroupEstimator wave(integ, opt);
+        std::vector<std::size_t> members;
+        std::vector<Vec3f> pos;
+        std::vector<std::uint64_t> keys;
+        std::vector<ProbeAccumulator::Result> res;
+        const std::uint64_t rays_before = Tracer::thread_ray_count();
+        std::uint64_t k = r.begin();
+        while (k != r.end()) {
+            // A group: the next `group` probes to trace; skipped and invalid ones are passed by.
+            members.clear(), pos.clear(), keys.clear();
+            for (; k != r.end() && members.size() < group; ++k) {
+                const std::size_t n = index_of(k);
+                if (skip(n)) continue;
+                const ProbeRecord& p = records[n];
+                if (!p.valid) {
+                    done(n);
+                    continue;
+                }
+                members.push_back(n);
+                pos.push_back(Vec3f(vol.position(p)));
+                keys.push_back(hash_combine(opt.seed, probe_key(p)));
+            }
+            if (!members.empty() && cancelled()) {
+                stopped.store(true);
+                break;
+            }
+            res.resize(members.size());
+            if (opt.integrator == BakeIntegrator::scalar) {
+                for (std::size_t m = 0; m < members.size(); ++m) res[m] = scalar.estimate(pos[m], keys[m]);
+            } else if (!members.empty()) {
+                wave.estimate(pos.data(), keys.data(), members.size(), res.data());
+            }
+            for (std::size_t m = 0; m < members.size(); ++m) {
+                store(records[members[m]], res[m]);
+                rejected += res[m].rejected;
+                done(members[m]);
+            }
+        }
+        rays += Tracer::thread_ray_count() - rays_before;
+    });
+    return !stopped.load();
+}
 
 // What a checkpoint is valid for: the scene and every setting that changes a probe's result.
 std::string checkpoint_key(const Scene& scene, const BakeOptions& opt, size_t probes) {
@@ -281,24 +424,9 @@ std::vector<ProbeRecord> refinement_candidates(const Scene& scene, const Tracer&
 // opt.cancel stopped it first.
 bool estimate_probes(const Integrator& integ, const BakeOptions& opt, const ProbeVolume& vol, ProbeRecord* probes, std::size_t count,
                      std::atomic<std::uint64_t>& rays, std::atomic<std::uint64_t>& rejected) {
-    std::atomic<bool> stop{false};
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 16), [&](const tbb::blocked_range<size_t>& r) {
-        ProbeEstimator estimator(integ, opt);
-        const std::uint64_t rays_before = Tracer::thread_ray_count();
-        for (size_t n = r.begin(); n != r.end(); ++n) {
-            if (opt.cancel && opt.cancel->load(std::memory_order_relaxed)) {
-                stop.store(true);
-                break;
-            }
-            ProbeRecord& p = probes[n];
-            if (!p.valid) continue;
-            const auto res = estimator.estimate(Vec3f(vol.position(p)), hash_combine(opt.seed, probe_key(p)));
-            store(p, res);
-            rejected += res.rejected;
-        }
-        rays += Tracer::thread_ray_count() - rays_before;
-    });
-    return !stop.load();
+    return trace_probes(
+        integ, opt, vol, probes, count, [](std::uint64_t k) { return std::size_t(k); }, [](std::size_t) { return false; }, [](std::size_t) {},
+        [&] { return opt.cancel && opt.cancel->load(std::memory_order_relaxed); }, rays, rejected);
 }
 
 void add_refined(int level, std::vector<ProbeRecord>& add, ProbeVolume& vol, BakeStats& stats) {
@@ -385,30 +513,15 @@ struct TiledBake::Impl {
     // Traces probes index_of(0 .. count-1) that are not finished, on all threads; false when
     // cancelled() stopped it first.
     template <typename IndexOf, typename Cancelled> bool trace(std::uint64_t count, IndexOf index_of, Cancelled cancelled) {
-        std::atomic<bool> stopped{false};
-        tbb::parallel_for(tbb::blocked_range<std::uint64_t>(0, count, 16), [&](const tbb::blocked_range<std::uint64_t>& r) {
-            ProbeEstimator estimator(integ, opt);
-            const std::uint64_t rays_before = Tracer::thread_ray_count();
-            for (std::uint64_t k = r.begin(); k != r.end(); ++k) {
-                const std::size_t n = index_of(k);
-                if (finished[n].load(std::memory_order_relaxed)) continue; // restored
-                if (cancelled()) {
-                    stopped.store(true);
-                    break;
-                }
-                ProbeRecord& p = vol.probes[n];
-                if (p.valid) {
-                    const auto res = estimator.estimate(Vec3f(vol.position(p)), hash_combine(opt.seed, probe_key(p)));
-                    store(p, res);
-                    rejected += res.rejected;
-                    compute_visibility(vol, tracer, n);
-                }
+        return trace_probes(
+            integ, opt, vol, vol.probes.data(), count, index_of,
+            [&](std::size_t n) { return finished[n].load(std::memory_order_relaxed) != 0; }, // restored
+            [&](std::size_t n) {
+                if (vol.probes[n].valid) compute_visibility(vol, tracer, n);
                 finished[n].store(1, std::memory_order_release);
                 ++done;
-            }
-            rays += Tracer::thread_ray_count() - rays_before;
-        });
-        return !stopped.load();
+            },
+            cancelled, rays, rejected);
     }
 
     void save_checkpoint() {

@@ -99,6 +99,12 @@ EnvironmentLight::EnvironmentLight(const Environment& env) : kind_(env.kind), en
         }
     tile_alias_.resize(nt);
     build_alias(tile_weight, tile_alias_.data());
+    tile_info_.resize(nt);
+    for (size_t t = 0; t < nt; ++t) {
+        const auto tx = std::uint32_t(t % size_t(tiles_x_)), ty = std::uint32_t(t / size_t(tiles_x_));
+        tile_info_[t] = {tile_first_[t], tile_first_[t + 1] - tile_first_[t], ty * kTile * std::uint32_t(w_) + tx * kTile,
+                         std::min<std::uint32_t>(kTile, std::uint32_t(w_) - tx * kTile)};
+    }
 }
 
 // Vose's alias method over weights w of items 0..n-1 (indices local to the table): scale to mean 1,

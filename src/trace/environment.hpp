@@ -93,6 +93,12 @@ class EnvironmentLight {
     int tiles_x_ = 0;
     std::vector<AliasEntry> tile_alias_;
     std::vector<std::uint32_t> tile_first_;
+    // What pick() needs of a tile in one load: its first entry and entry count in pixel_alias_, its
+    // first pixel and its width (edge tiles are narrower). Saves pick() an integer division.
+    struct TileInfo {
+        std::uint32_t first, count, origin, width;
+    };
+    std::vector<TileInfo> tile_info_;
     std::vector<AliasEntry> pixel_alias_;
     // Table radiance per pixel (scale applied), w*h row-major from the zenith: the map's pixels, or
     // the sky at pixel centres (its weights only: eval() of the sky is analytic). 12 bytes a pixel,
@@ -124,15 +130,14 @@ inline void EnvironmentLight::pick(float u1, float u2, float u3, float u4, Pick&
     const size_t s = std::min(size_t(scaled), nt - 1);
     const AliasEntry& te = tile_alias_[s];
     const std::uint32_t tile = scaled - float(s) >= te.prob ? te.alias : std::uint32_t(s);
-    const std::uint32_t first = tile_first_[tile], count = tile_first_[tile + 1] - first;
-    const float local = u4 * float(count);
-    p.entry = std::min(std::uint32_t(local), count - 1);
-    p.slot = first + p.entry;
+    const TileInfo& ti = tile_info_[tile];
+    const float local = u4 * float(ti.count);
+    p.entry = std::min(std::uint32_t(local), ti.count - 1);
+    p.slot = ti.first + p.entry;
     p.frac = local - float(p.entry);
     detail::prefetch(&pixel_alias_[p.slot]);
-    const std::uint32_t tx = tile % std::uint32_t(tiles_x_), ty = tile / std::uint32_t(tiles_x_);
-    p.tile_width = std::min<std::uint32_t>(kTile, std::uint32_t(w_) - tx * kTile); // edge tiles are narrower
-    p.tile_origin = ty * kTile * std::uint32_t(w_) + tx * kTile;
+    p.tile_width = ti.width;
+    p.tile_origin = ti.origin;
 }
 
 inline void EnvironmentLight::resolve(Pick& p) const {

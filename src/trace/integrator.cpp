@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <utility>
 
 namespace tprobe {
@@ -59,34 +60,43 @@ void Integrator::direct_lights(const Vec3f& p, Rng& rng, std::vector<DirectLight
     for_each_direct_light(p, rng, [&](const DirectLight& dl) { out.push_back(dl); });
 }
 
+bool Integrator::direct_light_query(const Light& l, const Vec3f& p, Rng& rng, DirectLight& dl, float& tfar) const {
+    if (l.type == LightType::directional) {
+        Vec3f wi = -l.direction;
+        if (l.cos_radius < 1.0f) { // uniform direction in the sun's cone
+            const float u1 = rng.next_float(), u2 = rng.next_float();
+            const float ct = 1.0f - u1 * (1.0f - l.cos_radius), st = std::sqrt(std::max(0.0f, 1 - ct * ct));
+            const float phi = float(2 * kPi) * u2;
+            wi = normalize(to_world(Vec3f{st * std::cos(phi), st * std::sin(phi), ct}, wi));
+        }
+        dl = DirectLight{wi, l.color};
+        tfar = std::numeric_limits<float>::infinity();
+        return true;
+    }
+    const Vec3f to = l.position - p;
+    const float d2 = dot(to, to);
+    if (!(d2 > 0)) return false;
+    const float d = std::sqrt(d2);
+    const Vec3f wi = to / d;
+    float falloff = 1.0f;
+    if (l.type == LightType::spot) {
+        const float c = dot(-wi, l.direction);
+        if (c <= l.cos_outer) return false;
+        if (c < l.cos_inner) {
+            const float t = (c - l.cos_outer) / (l.cos_inner - l.cos_outer);
+            falloff = t * t * (3 - 2 * t);
+        }
+    }
+    dl = DirectLight{wi, l.color * (falloff / d2)};
+    tfar = d * (1 - 1e-5f);
+    return true;
+}
+
 template <class F> void Integrator::for_each_direct_light(const Vec3f& p, Rng& rng, F&& f) const {
     for (const Light& l : scene_.lights) {
-        if (l.type == LightType::directional) {
-            Vec3f wi = -l.direction;
-            if (l.cos_radius < 1.0f) { // uniform direction in the sun's cone
-                const float u1 = rng.next_float(), u2 = rng.next_float();
-                const float ct = 1.0f - u1 * (1.0f - l.cos_radius), st = std::sqrt(std::max(0.0f, 1 - ct * ct));
-                const float phi = float(2 * kPi) * u2;
-                wi = normalize(to_world(Vec3f{st * std::cos(phi), st * std::sin(phi), ct}, wi));
-            }
-            if (!tracer_.occluded(p, wi)) f(DirectLight{wi, l.color});
-        } else {
-            const Vec3f to = l.position - p;
-            const float d2 = dot(to, to);
-            if (!(d2 > 0)) continue;
-            const float d = std::sqrt(d2);
-            const Vec3f wi = to / d;
-            float falloff = 1.0f;
-            if (l.type == LightType::spot) {
-                const float c = dot(-wi, l.direction);
-                if (c <= l.cos_outer) continue;
-                if (c < l.cos_inner) {
-                    const float t = (c - l.cos_outer) / (l.cos_inner - l.cos_outer);
-                    falloff = t * t * (3 - 2 * t);
-                }
-            }
-            if (!tracer_.occluded(p, wi, 0.0f, d * (1 - 1e-5f))) f(DirectLight{wi, l.color * (falloff / d2)});
-        }
+        DirectLight dl;
+        float tfar = 0;
+        if (direct_light_query(l, p, rng, dl, tfar) && !tracer_.occluded(p, dl.dir, 0.0f, tfar)) f(dl);
     }
 }
 

@@ -85,17 +85,30 @@ class Integrator {
 
     const EnvironmentLight& environment() const { return env_; }
     std::uint32_t bounces() const { return bounces_; }
+    const Scene& scene() const { return scene_; }
+    const Tracer& tracer() const { return tracer_; }
 
-  private:
-    template <class F> void for_each_direct_light(const Vec3f& p, Rng& rng, F&& f) const;
+    // The pieces radiance() is made of, shared with the wavefront integrator (trace/wavefront.hpp),
+    // which runs the same arithmetic with the ray queries of many paths batched.
+    // A delta light seen from p before its shadow ray: false when it cannot reach p (outside a
+    // spot's cone, p at a point light); otherwise dl and the shadow ray's far end tfar. Draws a sun
+    // disc's direction from rng.
+    bool direct_light_query(const Light& l, const Vec3f& p, Rng& rng, DirectLight& dl, float& tfar) const;
+    // One emissive-triangle sample from p (three random numbers, always drawn): direction, distance,
+    // emitted radiance and solid-angle density; false when there is none or it faces away.
+    bool sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const;
+    // Emitter selection density over area for triangle prim (0 for non-emitters).
+    float emitter_pdf_over_area(std::uint32_t prim) const { return select_pdf_over_area_[prim]; }
     // What an escaped path adds, given the environment's radiance and density in its direction
     // (shared by the immediate lookup and finish_escape()).
     Vec3f escaped(const EscapeLookup& e, const Vec3f& Le, float env_pdf, FirstHit* first) const;
+
+  private:
+    template <class F> void for_each_direct_light(const Vec3f& p, Rng& rng, F&& f) const;
     void draw_environment(Rng& rng, EnvironmentLight::Pick& p) const {
         const float u1 = rng.next_float(), u2 = rng.next_float(), u3 = rng.next_float(), u4 = rng.next_float();
         env_.pick(u1, u2, u3, u4, p);
     }
-    bool sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const;
 
     const Scene& scene_;
     const Tracer& tracer_;

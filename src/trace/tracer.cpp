@@ -145,6 +145,68 @@ bool Tracer::occluded(const Vec3f& o, const Vec3f& d, float tnear, float tfar) c
     return r.tfar < 0; // Embree sets tfar = -inf on a hit
 }
 
+namespace {
+// Per-thread ray buffers for the stream calls, kept between calls.
+thread_local std::vector<RTCRayHit> tl_rayhits;
+thread_local std::vector<RTCRay> tl_rays_only;
+
+inline void fill_ray(RTCRay& r, const Tracer::Query& q) {
+    r.org_x = q.o.x, r.org_y = q.o.y, r.org_z = q.o.z;
+    r.dir_x = q.d.x, r.dir_y = q.d.y, r.dir_z = q.d.z;
+    r.tnear = q.tnear;
+    r.tfar = q.tfar;
+    r.mask = ~0u;
+    r.flags = 0;
+    r.time = 0;
+}
+} // namespace
+
+void Tracer::intersect_many(const Query* queries, std::size_t n, Hit* hits) const {
+    if (n == 0) return;
+    tl_rays += n;
+    std::vector<RTCRayHit>& rh = tl_rayhits;
+    if (rh.size() < n) rh.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        const Query& q = queries[i];
+        log_ray(q.o, q.d, q.tnear, q.tfar, false);
+        fill_ray(rh[i].ray, q);
+        rh[i].hit.geomID = RTC_INVALID_GEOMETRY_ID;
+        rh[i].hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    }
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+    rtcIntersect1M(static_cast<RTCScene>(rtc_scene_), &ctx, rh.data(), unsigned(n), sizeof(RTCRayHit));
+    for (std::size_t i = 0; i < n; ++i) {
+        Hit& h = hits[i];
+        h = Hit{};
+        if (rh[i].hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
+        h.hit = true;
+        h.t = rh[i].ray.tfar;
+        h.prim = rh[i].hit.primID;
+        h.u = rh[i].hit.u;
+        h.v = rh[i].hit.v;
+        h.ng = normals_[h.prim];
+        h.front = dot(queries[i].d, h.ng) < 0;
+    }
+}
+
+void Tracer::occluded_many(const Query* queries, std::size_t n, std::uint8_t* occluded) const {
+    if (n == 0) return;
+    tl_rays += n;
+    std::vector<RTCRay>& r = tl_rays_only;
+    if (r.size() < n) r.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        log_ray(queries[i].o, queries[i].d, queries[i].tnear, queries[i].tfar, true);
+        fill_ray(r[i], queries[i]);
+    }
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+    rtcOccluded1M(static_cast<RTCScene>(rtc_scene_), &ctx, r.data(), unsigned(n), sizeof(RTCRay));
+    for (std::size_t i = 0; i < n; ++i) occluded[i] = r[i].tfar < 0;
+}
+
 Vec3f Tracer::hit_point(const Hit& h) const {
     const auto& s = scene_;
     const Vec3f& a = s.positions[s.indices[3 * h.prim]];

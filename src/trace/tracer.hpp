@@ -4,6 +4,7 @@
 #include "tprobe/core/vec3.hpp"
 #include "tprobe/scene.hpp"
 
+#include <cstddef>
 #include <cstdint>
 #include <limits>
 #include <vector>
@@ -30,6 +31,18 @@ class Tracer {
                   float tfar = std::numeric_limits<float>::infinity()) const;
     bool occluded(const Vec3f& o, const Vec3f& d, float tnear = 0.0f,
                   float tfar = std::numeric_limits<float>::infinity()) const;
+
+    // Many queries at once (Embree's ray streams, rtcIntersect1M / rtcOccluded1M): Embree packs
+    // them into SIMD packets, which shares node fetches between rays from nearby origins and keeps
+    // several traversals' misses in flight. Each result is bit-identical to the one-ray call's.
+    struct Query {
+        Vec3f o, d;
+        float tnear, tfar;
+    };
+    // Embree's incoherent stream mode: its coherent mode (octant sorting, frustum packets)
+    // measured no faster on probe rays, which share an origin but not a direction.
+    void intersect_many(const Query* queries, std::size_t n, Hit* hits) const;
+    void occluded_many(const Query* queries, std::size_t n, std::uint8_t* occluded) const;
 
     // The hit point from barycentrics (more accurate than o + t d far from the origin).
     Vec3f hit_point(const Hit& h) const;

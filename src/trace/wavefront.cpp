@@ -1,0 +1,265 @@
+#include "trace/wavefront.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <utility>
+
+namespace tprobe {
+
+namespace {
+float max3(const Vec3f& v) { return std::max(v.x, std::max(v.y, v.z)); }
+constexpr float kInf = std::numeric_limits<float>::infinity();
+} // namespace
+
+ProbeWavefront::ProbeWavefront(const Integrator& integ)
+    : integ_(integ), scene_(integ.scene()), tracer_(integ.tracer()), env_(integ.environment()),
+      lights_per_path_(std::uint32_t(integ.scene().lights.size())), queues_(lights_per_path_ + 3) {}
+
+void ProbeWavefront::clear() {
+    pos_.clear(), o_.clear(), d_.clear(), beta_.clear(), L_.clear(), prev_p_.clear();
+    prev_pdf_.clear(), after_diffuse_.clear(), resolved_.clear(), pick_sel_.clear();
+    rng_.clear(), probe_pick_.clear(), vertex_pick_[0].clear(), vertex_pick_[1].clear();
+    escape_.clear(), first_.clear(), results_.clear(), direct_.clear();
+}
+
+std::uint32_t ProbeWavefront::add(const Vec3f& pos, const Vec3f& d, const Rng& rng, const EnvironmentLight::Pick& env_pick,
+                                  const EnvironmentLight::Pick& vertex_pick) {
+    const auto slot = std::uint32_t(pos_.size());
+    pos_.push_back(pos), o_.push_back(pos), d_.push_back(d), beta_.push_back({1, 1, 1}), L_.push_back({}), prev_p_.push_back(pos);
+    prev_pdf_.push_back(0), after_diffuse_.push_back(0), resolved_.push_back(1), pick_sel_.push_back(0);
+    rng_.push_back(rng), probe_pick_.push_back(env_pick), vertex_pick_[0].push_back(vertex_pick), vertex_pick_[1].emplace_back();
+    escape_.emplace_back(), first_.emplace_back(), results_.emplace_back();
+    direct_.resize(direct_.size() + lights_per_path_);
+    return slot;
+}
+
+void ProbeWavefront::queue_shadow(std::uint32_t queue, const Vec3f& o, const Vec3f& d, float tfar, const Shadow& s) {
+    queues_[queue].queries.push_back({o, d, 0.0f, tfar});
+    queues_[queue].shadows.push_back(s);
+}
+
+void ProbeWavefront::run() {
+    const std::uint32_t n = size();
+    // The environment picks the scalar estimator resolves before a sample's path: one sweep, so
+    // each pick's texel prefetch has the other paths' work to hide behind.
+    for (std::uint32_t i = 0; i < n; ++i) {
+        env_.resolve(probe_pick_[i]);
+        env_.resolve(vertex_pick_[0][i]);
+    }
+    live_.resize(n);
+    for (std::uint32_t i = 0; i < n; ++i) live_[i] = i;
+    const bool env_nee = !env_.black();
+    for (std::uint32_t depth = 1; !live_.empty(); ++depth) {
+        // Sweep 1: the next vertex's environment sample is picked one vertex ahead (as in
+        // radiance()), then every live path's next segment goes to Embree at once.
+        queries_.resize(live_.size());
+        for (std::size_t j = 0; j < live_.size(); ++j) {
+            const std::uint32_t i = live_[j];
+            if (env_nee) {
+                EnvironmentLight::Pick& cur = vertex_pick_[pick_sel_[i]][i];
+                if (!resolved_[i]) env_.resolve(cur);
+                resolved_[i] = 0;
+                integ_.pick_environment_nee(rng_[i], vertex_pick_[pick_sel_[i] ^ 1][i]);
+            }
+            queries_[j] = {o_[i], d_[i], 0.0f, kInf};
+        }
+        hits_.resize(live_.size());
+        tracer_.intersect_many(queries_.data(), queries_.size(), hits_.data());
+        // Sweep 2 and 3.
+        shade(depth);
+        resolve_shadows();
+        finish_paths();
+        std::swap(live_, next_live_);
+    }
+}
+
+void ProbeWavefront::end_path(std::uint32_t i) {
+    queue_probe_samples(i);
+    ending_.push_back(i);
+}
+
+// Integrator::light_samples() and direct_lights() at the probe, after the path's own draws.
+void ProbeWavefront::queue_probe_samples(std::uint32_t i) {
+    const Vec3f& pos = pos_[i];
+    Rng& rng = rng_[i];
+    if (env_.importance_sampled()) {
+        float pdf = 0;
+        Vec3f Le;
+        const Vec3f wi = env_.sample(probe_pick_[i], pdf, Le);
+        if (pdf > 0 && max3(Le) > 0) queue_shadow(probe_queue(), pos, wi, kInf, {i, ShadowKind::probe_light, Le, wi, pdf});
+    }
+    {
+        Vec3f wi, Le;
+        float dist = 0, pdf = 0;
+        if (integ_.sample_emitter(pos, rng, wi, dist, Le, pdf)) queue_shadow(probe_queue(), pos, wi, dist * (1 - 1e-4f), {i, ShadowKind::probe_light, Le, wi, pdf});
+    }
+    for (const Light& l : scene_.lights) {
+        DirectLight dl;
+        float tfar = 0;
+        if (integ_.direct_light_query(l, pos, rng, dl, tfar)) queue_shadow(probe_queue(), pos, dl.dir, tfar, {i, ShadowKind::probe_direct, dl.E, dl.dir, 0.0f});
+    }
+}
+
+// One vertex of every live path: Integrator::radiance()'s loop body after its ray query, with the
+// shadow rays queued instead of traced.
+void ProbeWavefront::shade(std::uint32_t depth) {
+    next_live_.clear();
+    ending_.clear();
+    for (ShadowQueue& q : queues_) q.queries.clear(), q.shadows.clear();
+    const std::uint32_t bounces = integ_.bounces();
+    const bool env_nee = !env_.black();
+    for (std::size_t j = 0; j < live_.size(); ++j) {
+        const std::uint32_t i = live_[j];
+        const Hit& h = hits_[j];
+        const Vec3f d = d_[i];
+        FirstHit& first = first_[i];
+        Vec3f& L = L_[i];
+        Vec3f& beta = beta_[i];
+        Rng& rng = rng_[i];
+        if (depth == 1) {
+            first.hit = h.hit;
+            first.t = h.t;
+            first.backface = h.hit && !h.front;
+            first.emitted = {};
+            first.light_pdf = 0;
+        }
+        if (!h.hit) {
+            EscapeLookup e;
+            e.first_segment = depth == 1;
+            e.mis = after_diffuse_[i] != 0;
+            e.beta = beta;
+            e.bsdf_pdf = prev_pdf_[i];
+            if (env_.is_map()) { // the texel is read in finish_paths(), its prefetch issued now
+                e.pending = true;
+                e.pixel = env_.locate(d);
+                escape_[i] = e;
+            } else {
+                float env_pdf = 0;
+                const Vec3f Le = env_.eval(d, env_pdf);
+                L = L + integ_.escaped(e, Le, env_pdf, &first);
+            }
+            end_path(i);
+            continue;
+        }
+        const Material& m = scene_.materials[scene_.tri_material[h.prim]];
+        if (!h.front && !m.two_sided) { // the back of a one-sided surface is black
+            end_path(i);
+            continue;
+        }
+        const Vec3f n = h.front ? h.ng : -h.ng;
+        const Vec3f p = tracer_.hit_point(h);
+        const bool after_diffuse = after_diffuse_[i] != 0;
+        if (max3(m.emission) > 0) {
+            if (depth == 1) {
+                const float cl = std::fabs(dot(h.ng, d));
+                first.emitted = m.emission;
+                first.light_pdf = cl > 0 ? integ_.emitter_pdf_over_area(h.prim) * h.t * h.t / cl : 0.0f;
+            } else if (!after_diffuse) L += beta * m.emission;
+            else {
+                const Vec3f to = p - prev_p_[i];
+                const float cl = std::fabs(dot(h.ng, d));
+                const float light_pdf = cl > 0 ? integ_.emitter_pdf_over_area(h.prim) * dot(to, to) / cl : 0.0f;
+                L += beta * m.emission * power_heuristic(prev_pdf_[i], light_pdf);
+            }
+        }
+        if (depth > bounces) {
+            end_path(i);
+            continue;
+        }
+        const Vec3f albedo = surface_albedo(scene_, h);
+        if (!(max3(albedo) > 0)) {
+            end_path(i);
+            continue;
+        }
+        const Vec3f f = albedo * float(1.0 / kPi);
+        const Vec3f sp = tracer_.spawn(p, n, h.prim);
+        // Next-event estimation, queued: analytic lights, one emitter, one environment sample.
+        for (std::uint32_t li = 0; li < lights_per_path_; ++li) {
+            DirectLight dl;
+            float tfar = 0;
+            if (!integ_.direct_light_query(scene_.lights[li], sp, rng, dl, tfar)) continue;
+            const float c = dot(n, dl.dir);
+            if (c > 0) queue_shadow(li, sp, dl.dir, tfar, {i, ShadowKind::vertex, beta * f * dl.E * c, {}, 0.0f});
+            else queue_shadow(li, sp, dl.dir, tfar, {i, ShadowKind::vertex_unused, {}, {}, 0.0f}); // traced all the same, as radiance() does
+        }
+        {
+            Vec3f wi, Le;
+            float dist = 0, pdf = 0;
+            if (integ_.sample_emitter(sp, rng, wi, dist, Le, pdf)) {
+                const float c = dot(n, wi);
+                if (c > 0)
+                    queue_shadow(emitter_queue(), sp, wi, dist * (1 - 1e-4f),
+                                 {i, ShadowKind::vertex, beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf), {}, 0.0f});
+            }
+        }
+        if (env_nee) {
+            float pdf = 0;
+            Vec3f Le;
+            const Vec3f wi = env_.sample(vertex_pick_[pick_sel_[i]][i], pdf, Le);
+            const float c = dot(n, wi);
+            if (pdf > 0 && c > 0 && max3(Le) > 0)
+                queue_shadow(environment_queue(), sp, wi, kInf, {i, ShadowKind::vertex, beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf), {}, 0.0f});
+        }
+        // The cosine-weighted bounce and Russian roulette, as radiance().
+        const float b1 = rng.next_float(), b2 = rng.next_float();
+        const Vec3f local = cosine_hemisphere(b1, b2);
+        const Vec3f nd = to_world(local, n);
+        prev_pdf_[i] = std::max(dot(n, nd), 0.0f) * float(1.0 / kPi);
+        if (!(prev_pdf_[i] > 0)) {
+            end_path(i);
+            continue;
+        }
+        beta = beta * albedo;
+        if (depth >= 3) {
+            const float q = std::min(0.95f, max3(beta));
+            if (rng.next_float() >= q) {
+                end_path(i);
+                continue;
+            }
+            beta = beta / q;
+        }
+        d_[i] = nd;
+        after_diffuse_[i] = 1;
+        pick_sel_[i] ^= 1;
+        prev_p_[i] = sp;
+        o_[i] = sp;
+        next_live_.push_back(i);
+    }
+}
+
+void ProbeWavefront::resolve_shadows() {
+    for (const ShadowQueue& q : queues_) {
+        occluded_.resize(q.queries.size());
+        tracer_.occluded_many(q.queries.data(), q.queries.size(), occluded_.data());
+        for (std::size_t k = 0; k < q.shadows.size(); ++k) {
+            if (occluded_[k]) continue;
+            const Shadow& s = q.shadows[k];
+            switch (s.kind) {
+            case ShadowKind::vertex: L_[s.path] += s.value; break;
+            case ShadowKind::vertex_unused: break;
+            case ShadowKind::probe_light: {
+                SampleResult& r = results_[s.path];
+                r.lights[r.light_count++] = LightSample{s.dir, s.value, s.pdf};
+                break;
+            }
+            case ShadowKind::probe_direct:
+                direct_[std::size_t(s.path) * lights_per_path_ + results_[s.path].direct_count++] = DirectLight{s.dir, s.value};
+                break;
+            }
+        }
+    }
+}
+
+void ProbeWavefront::finish_paths() {
+    for (const std::uint32_t i : ending_) {
+        Vec3f L = L_[i];
+        if (escape_[i].pending) L = L + integ_.finish_escape(escape_[i], &first_[i]);
+        SampleResult& r = results_[i];
+        r.L = L;
+        r.emitted = first_[i].emitted;
+        r.light_pdf = first_[i].light_pdf;
+    }
+}
+
+} // namespace tprobe

@@ -1,0 +1,116 @@
+// tprobe: the probe paths of many samples traced in lockstep (a wavefront integrator; Laine,
+// Karras and Aila, "Megakernels Considered Harmful", HPG 2013).
+//
+// Integrator::radiance() follows one path at a time: each ray query waits for the previous
+// vertex's shading, and each shading step waits on its own cache misses (the hit triangle's
+// material, vertices and texture, the environment's tables). Here every path of a batch is one
+// slot in structure-of-arrays state, and a bounce is a sequence of sweeps over all live paths:
+//
+//   1. environment picks for the next vertex (their table entries prefetched), then one batched
+//      closest-hit query for every live path (Tracer::intersect_many, Embree's ray streams);
+//   2. shading: emission, the next-event samples (their shadow rays queued, their contributions
+//      computed), the cosine bounce and Russian roulette; a path that ends also draws its
+//      probe-level light samples here, queued with the same shadow-ray batch;
+//   3. one batched shadow query for the whole queue (Tracer::occluded_many), then the unoccluded
+//      contributions added to their paths in queue order.
+//
+// The arithmetic is radiance()'s, operation for operation, and each path draws its random numbers
+// from its own stream in radiance()'s order (none of them depends on a shadow ray's answer), so a
+// path's result is bit-identical to Integrator::radiance() plus the probe-level light samples of
+// the scalar estimator: only the order in which paths' queries reach Embree changes, and Embree's
+// stream answers equal its one-ray answers. The result therefore depends only on each path's
+// stream, never on which paths share a batch, the batch size or the thread count.
+#pragma once
+
+#include "trace/integrator.hpp"
+
+#include <cstdint>
+#include <vector>
+
+namespace tprobe {
+
+class ProbeWavefront {
+  public:
+    explicit ProbeWavefront(const Integrator& integ);
+
+    // Everything one probe sample found: the path's radiance (its first vertex's own emission
+    // left out, reported as `emitted` with the light-sampling density of its direction), and the
+    // probe-level samples that passed their shadow rays: at most two light samples (environment,
+    // then emitter) and the delta lights in scene order.
+    struct SampleResult {
+        Vec3f L{};
+        Vec3f emitted{};
+        float light_pdf = 0;
+        std::uint32_t light_count = 0, direct_count = 0;
+        LightSample lights[2];
+    };
+
+    // Starts a batch of paths.
+    void clear();
+    // Adds a path from probe position pos in unit direction d, with its stream already past the
+    // probe's two environment picks (env_pick: the probe-level light sample, vertex_pick: the first
+    // vertex's), as the scalar estimator prepares them. Returns the path's slot.
+    std::uint32_t add(const Vec3f& pos, const Vec3f& d, const Rng& rng, const EnvironmentLight::Pick& env_pick,
+                      const EnvironmentLight::Pick& vertex_pick);
+    // Traces every added path to its end.
+    void run();
+    const SampleResult& result(std::uint32_t slot) const { return results_[slot]; }
+    const DirectLight* direct(std::uint32_t slot) const { return direct_.data() + std::size_t(slot) * lights_per_path_; }
+    std::uint32_t size() const { return std::uint32_t(pos_.size()); }
+
+  private:
+    // A queued shadow ray's purpose: a contribution to path `path`'s radiance, or a probe-level
+    // sample for its result.
+    enum class ShadowKind : std::uint8_t { vertex, vertex_unused, probe_light, probe_direct };
+    struct Shadow {
+        std::uint32_t path;
+        ShadowKind kind;
+        Vec3f value; // vertex: the contribution; probe_light: Le; probe_direct: E
+        Vec3f dir;   // probe samples: their direction
+        float pdf;   // probe_light: its density
+    };
+    void start_paths();
+    void shade(std::uint32_t depth);
+    void end_path(std::uint32_t i);
+    void queue_probe_samples(std::uint32_t i);
+    void resolve_shadows();
+    void finish_paths();
+    // Shadow rays go to one queue per kind (each delta light, the emitter sample, the environment
+    // sample, then the probe-level samples), so that each stream Embree sees is coherent (a sun's
+    // rays are parallel, emitter rays converge); a path has at most one ray per vertex queue, and
+    // queues are answered in this order, so its radiance sums in radiance()'s order.
+    void queue_shadow(std::uint32_t queue, const Vec3f& o, const Vec3f& d, float tfar, const Shadow& s);
+    std::uint32_t emitter_queue() const { return lights_per_path_; }
+    std::uint32_t environment_queue() const { return lights_per_path_ + 1; }
+    std::uint32_t probe_queue() const { return lights_per_path_ + 2; }
+
+    const Integrator& integ_;
+    const Scene& scene_;
+    const Tracer& tracer_;
+    const EnvironmentLight& env_;
+    std::uint32_t lights_per_path_;
+
+    // Path state, one entry per slot.
+    std::vector<Vec3f> pos_, o_, d_, beta_, L_, prev_p_;
+    std::vector<float> prev_pdf_;
+    std::vector<std::uint8_t> after_diffuse_, resolved_, pick_sel_;
+    std::vector<Rng> rng_;
+    std::vector<EnvironmentLight::Pick> probe_pick_, vertex_pick_[2]; // vertex picks used in turn (pick_sel_)
+    std::vector<EscapeLookup> escape_;
+    std::vector<FirstHit> first_;
+    std::vector<SampleResult> results_;
+    std::vector<DirectLight> direct_; // lights_per_path_ per slot
+
+    // Sweep scratch.
+    std::vector<std::uint32_t> live_, next_live_, ending_;
+    std::vector<Tracer::Query> queries_;
+    std::vector<Hit> hits_;
+    struct ShadowQueue {
+        std::vector<Tracer::Query> queries;
+        std::vector<Shadow> shadows;
+    };
+    std::vector<ShadowQueue> queues_;
+    std::vector<std::uint8_t> occluded_;
+};
+
+} // namespace tprobe
