@@ -1,5 +1,5 @@
 // Bake throughput against a raw Embree loop on the same scene, in the same run.
-//   bench_bake SCENE.json [--rays N] [--spacing S] [--runs K]
+//   bench_bake SCENE.json [--rays N] [--spacing S] [--runs K] [--bounces B]
 // Prints the median over K runs of: baker Mrays/s (every intersect and occluded query the bake
 // issues), probes/s, and a raw loop of rtcIntersect1 on incoherent rays (probe positions, uniform
 // random directions) with the same thread count, and the ratio of the two; then Embree alone on
@@ -79,7 +79,7 @@ double replay_mrays(const Tracer& tracer, const std::vector<Tracer::RayRecord>& 
 
 int main(int argc, char** argv) {
     if (argc < 2) {
-        std::fprintf(stderr, "usage: bench_bake SCENE.json [--rays N] [--spacing S] [--runs K]\n");
+        std::fprintf(stderr, "usage: bench_bake SCENE.json [--rays N] [--spacing S] [--runs K] [--bounces B]\n");
         return 2;
     }
     BakeOptions opt;
@@ -88,6 +88,7 @@ int main(int argc, char** argv) {
         if (!std::strcmp(argv[i], "--rays")) opt.rays = std::uint32_t(std::stoul(argv[i + 1]));
         else if (!std::strcmp(argv[i], "--spacing")) opt.spacing = std::stod(argv[i + 1]);
         else if (!std::strcmp(argv[i], "--runs")) runs = std::stoi(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--bounces")) opt.bounces = std::uint32_t(std::stoul(argv[i + 1]));
     }
     try {
         const Scene scene = load_scene(argv[1]);
