@@ -39,6 +39,29 @@ if [ -f "$classroom/scene_v3.xml" ]; then
   python3 "$root/bench/classroom_scene.py" "$classroom" "$work/classroom.json"
   python3 "$root/bench/embree_scene.py" "$work/classroom.json" "$work/classroom" --mitsuba-sensor "$classroom/scene_v3.xml"
   scenes+=("classroom|$work/classroom.json|$work/classroom|${PT_CLASSROOM_SPP:-8}|${PT_CLASSROOM_SPACING:-2.0}")
+  # The same scene with the probes held inside the room (the bounds of its walls): the classroom's
+  # floor is a 221 m square, so by default most probes stand outdoors. Embree's camera is the same.
+  python3 - "$root/bench" "$work/classroom.json" "$work/classroom-room.json" << 'ROOM'
+import json, sys
+sys.path.insert(0, sys.argv[1])
+from embree_scene import read_obj, transform_of, xform
+scene = json.load(open(sys.argv[2]))
+lo, hi = [1e30] * 3, [-1e30] * 3
+for o in scene["objects"]:
+    if o["material"] != "WallsBSDF":
+        continue
+    vs, _ = read_obj(o["file"])
+    m = transform_of(o)
+    for p in vs:
+        q = xform(m, p)
+        lo = [min(lo[k], q[k]) for k in range(3)]
+        hi = [max(hi[k], q[k]) for k in range(3)]
+scene["probes"]["bounds"] = {"min": lo, "max": hi}
+scene["description"] += "; probes inside the room's walls"
+json.dump(scene, open(sys.argv[3], "w"), indent=1)
+print("%s: probes within %s - %s" % (sys.argv[3], [round(x, 3) for x in lo], [round(x, 3) for x in hi]))
+ROOM
+  scenes+=("classroom-room|$work/classroom-room.json|$work/classroom|${PT_CLASSROOM_SPP:-8}|${PT_ROOM_SPACING:-0.25}")
 else
   echo "embree_pathtracer.sh: classroom skipped: $classroom/scene_v3.xml not found"
 fi
@@ -57,6 +80,15 @@ for ((r = 1; r <= runs; ++r)); do
     echo "round $r/$runs $name done" >&2
   done
 done
+# Embree's path segments alone: the same frame without lights (the path does not depend on them),
+# so its rays are the intersect queries only; the rest of the lit frame's rays are shadow rays.
+for s in "${scenes[@]}"; do
+  IFS='|' read -r name json objdir spp spacing <<< "$s"
+  bounces=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['bake']['bounces'])" "$json")
+  # shellcheck disable=SC2046
+  "$pt" -i "$objdir/scene.obj" $(cat "$objdir/camera.args") --size "$size" "$size" --spp "$spp" \
+    --max-path-length "$bounces" --threads "$threads" --benchmark 1 1 > "$work/$name-embree-nolights.log" 2>&1
+done
 
 python3 - "$work" "$runs" "$threads" "${scenes[@]}" << 'EOF'
 import re, statistics, sys
@@ -68,11 +100,11 @@ def grab(pat, text):
     return m.groups()
 print("threads %s, %d rounds, medians (per-round values in %s/*.log)" % (threads, runs, work))
 print()
-print("| scene | path length | Embree pathtracer paths/s | tprobe paths/s | **ratio** (ours / theirs) | Embree rays/path | tprobe rays/path | Embree Mrays/s | tprobe Mrays/s |")
-print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+print("| scene | path length | Embree pathtracer paths/s | tprobe paths/s | **ratio** (ours / theirs) | Embree rays/path (segments + shadow) | tprobe rays/path (segments + shadow) | Embree Mrays/s | tprobe Mrays/s | tprobe probes |")
+print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
 for s in sys.argv[4:]:
     name = s.split("|")[0]
-    e_paths, e_rpp, e_mr, o_paths, o_rpp, o_mr, ratio = [], [], [], [], [], [], []
+    e_paths, e_rpp, e_mr, o_paths, o_rpp, o_mr, ratio, o_shadow = [], [], [], [], [], [], [], []
     for r in range(1, runs + 1):
         e = open("%s/%s-embree-%d.log" % (work, name, r)).read()
         fps, = grab(r"BENCHMARK_RENDER_AVG ([0-9.]+)", e)
@@ -84,11 +116,18 @@ for s in sys.argv[4:]:
         probes, rpp_probe, ob, per_bake = grab(r"(\d+) valid probes, (\d+) rays/probe, (\d+) bounces, (\d+) rays per bake", o)
         omr, pps = grab(r"baker ([0-9.]+) Mrays/s, ([0-9.]+) probes/s", o)
         assert ob == bounces, (ob, bounces)
+        o_shadow.append(float(grab(r"\((\d+)% shadow rays\)", o)[0]) / 100)
         op = float(pps) * int(rpp_probe)
         o_paths.append(op); o_mr.append(float(omr)); o_rpp.append(int(per_bake) / (int(probes) * int(rpp_probe)))
         ratio.append(op / ep)
     med = statistics.median
-    print("| %s | %s | %.3g M | %.3g M | **%.2f** (%.2f–%.2f) | %.2f | %.2f | %.2f | %.2f |" % (
+    n = open("%s/%s-embree-nolights.log" % (work, name)).read()
+    nfps, = grab(r"BENCHMARK_RENDER_AVG ([0-9.]+)", n)
+    nmrays, = grab(r"BENCHMARK_RENDER_MRAYPS_AVG ([0-9.]+)", n)
+    e_seg = float(nmrays) * 1e6 / (int(size) ** 2 * int(spp) * float(nfps))
+    e_all, o_all = med(e_rpp), med(o_rpp)
+    o_seg = o_all * (1 - med(o_shadow))
+    print("| %s | %s | %.3g M | %.3g M | **%.2f** (%.2f–%.2f) | %.2f (%.2f + %.2f) | %.2f (%.2f + %.2f) | %.2f | %.2f | %s |" % (
         name, bounces, med(e_paths) / 1e6, med(o_paths) / 1e6, med(ratio), min(ratio), max(ratio),
-        med(e_rpp), med(o_rpp), med(e_mr), med(o_mr)))
+        e_all, e_seg, e_all - e_seg, o_all, o_seg, o_all - o_seg, med(e_mr), med(o_mr), probes))
 EOF

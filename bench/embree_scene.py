@@ -5,7 +5,8 @@
 
 Writes OUT_DIR/scene.obj (every object merged, transforms applied, triangles), OUT_DIR/scene.mtl
 (one diffuse material per tprobe material: Kd = the albedo, Ks = 0, d = 1) and
-OUT_DIR/pathtracer.args: the pathtracer's camera and light options on one line.
+OUT_DIR/pathtracer.args: the pathtracer's camera and light options on one line (OUT_DIR/camera.args:
+the camera alone).
 
 The tutorial (Embree 3.13.5) knows point, directional, distant and ambient lights only, and reads
 no emission from OBJ materials, so:
@@ -187,6 +188,8 @@ def main():
         opts += ["--ambientlight", "1", "1", "1"]
     with open(os.path.join(out, "pathtracer.args"), "w") as f:
         f.write(" ".join(opts) + "\n")
+    with open(os.path.join(out, "camera.args"), "w") as f:  # the same without the lights
+        f.write(" ".join(opts[:opts.index("--fov") + 2]) + "\n")
     ntri = sum(len(t) for t in groups.values())
     print("%s: %d triangles, %d materials, %d point lights%s -> %s" % (
         src, ntri, len(groups), len(lights), ", ambient light" if "environment" in scene else "", out))
