@@ -4,8 +4,9 @@
 #   bash bench/embree_pathtracer.sh [BUILD_DIR]
 # Environment: PT_RUNS (K, default 3), PT_THREADS (default 2), PT_SIZE (square image side, default 256),
 # PT_CORNELL_SPP / PT_CLASSROOM_SPP (Embree samples per pixel, default 16 / 8),
-# PT_CORNELL_SPACING / PT_CLASSROOM_SPACING (our probe spacing, default 25 mm / 2.0 m), PT_RAYS (our
-# rays per probe, default 256), CLASSROOM (data folder, default ../shared/data/classroom),
+# PT_CORNELL_SPACING / PT_CLASSROOM_SPACING / PT_ROOM_SPACING (our probe spacing, default 25 mm /
+# 2.0 m / 0.25 m for the probes inside the classroom's walls), PT_RAYS (our rays per probe, default 256),
+# PATHTRACER (default /usr/bin/pathtracer), CLASSROOM (data folder, default ../shared/data/classroom),
 # PT_WORK (scratch folder, default BUILD_DIR/embree_pathtracer; the converted data is written there,
 # never into the repository).
 # Each of the K rounds runs Embree's pathtracer (one warm-up frame, one timed frame) and then
