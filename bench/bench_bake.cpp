@@ -1,5 +1,5 @@
 // Bake throughput against a raw Embree loop on the same scene, in the same run.
-//   bench_bake SCENE.json [--rays N] [--spacing S] [--runs K] [--bounces B]
+//   bench_bake SCENE.json [--rays N] [--spacing S] [--runs K] [--bounces B] [--integrator wavefront|scalar]
 // Prints the median over K runs of: baker Mrays/s (every intersect and occluded query the bake
 // issues), probes/s, and a raw loop of rtcIntersect1 on incoherent rays (probe positions, uniform
 // random directions) with the same thread count, and the ratio of the two; then Embree alone on
@@ -79,22 +79,26 @@ double replay_mrays(const Tracer& tracer, const std::vector<Tracer::RayRecord>& 
 
 int main(int argc, char** argv) {
     if (argc < 2) {
-        std::fprintf(stderr, "usage: bench_bake SCENE.json [--rays N] [--spacing S] [--runs K] [--bounces B]\n");
+        std::fprintf(stderr, "usage: bench_bake SCENE.json [--rays N] [--spacing S] [--runs K] [--bounces B] [--integrator wavefront|scalar]\n");
         return 2;
     }
     BakeOptions opt;
     int runs = 3;
+    bool both = false; // also the scalar estimator, alternating with the wavefront in each run
     for (int i = 2; i + 1 < argc; i += 2) {
         if (!std::strcmp(argv[i], "--rays")) opt.rays = std::uint32_t(std::stoul(argv[i + 1]));
         else if (!std::strcmp(argv[i], "--spacing")) opt.spacing = std::stod(argv[i + 1]);
         else if (!std::strcmp(argv[i], "--runs")) runs = std::stoi(argv[i + 1]);
         else if (!std::strcmp(argv[i], "--bounces")) opt.bounces = std::uint32_t(std::stoul(argv[i + 1]));
-        else if (!std::strcmp(argv[i], "--integrator")) opt.integrator = std::strcmp(argv[i + 1], "scalar") ? BakeIntegrator::wavefront : BakeIntegrator::scalar;
+        else if (!std::strcmp(argv[i], "--integrator")) {
+            both = !std::strcmp(argv[i + 1], "both");
+            opt.integrator = !std::strcmp(argv[i + 1], "scalar") ? BakeIntegrator::scalar : BakeIntegrator::wavefront;
+        }
     }
     try {
         const Scene scene = load_scene(argv[1]);
         opt = resolve_options(scene, opt);
-        std::vector<double> mrays, probes_s, raw, ratio;
+        std::vector<double> mrays, probes_s, raw, ratio, scalar_mrays, scalar_ratio, speedup;
         std::uint64_t nprobes = 0, nrays = 0, rss_per_probe = 0;
         for (int r = 0; r < runs; ++r) {
             BakeStats st;
@@ -112,6 +116,16 @@ int main(int argc, char** argv) {
             probes_s.push_back(double(st.placement.valid) / st.seconds_trace);
             raw.push_back(base);
             ratio.push_back(ours / base);
+            if (both) {
+                BakeOptions so = opt;
+                so.integrator = BakeIntegrator::scalar;
+                BakeStats ss;
+                (void)bake(scene, so, ss);
+                const double theirs = double(ss.rays_traced) / ss.seconds_trace * 1e-6;
+                scalar_mrays.push_back(theirs);
+                scalar_ratio.push_back(theirs / base);
+                speedup.push_back(ours / theirs);
+            }
         }
         // The baker's own rays: record about 4M of them from a one-thread bake, replay them alone.
         const std::uint64_t burst = 4096, stride = std::max<std::uint64_t>(1, nrays / (burst * 1000));
@@ -138,8 +152,13 @@ int main(int argc, char** argv) {
         for (int r = 0; r < runs; ++r) replay.push_back(replay_mrays(tracer, log, burst));
         std::printf("scene %s: %llu valid probes, %u rays/probe, %u bounces, %llu rays per bake\n", argv[1],
                     (unsigned long long)nprobes, opt.rays, opt.bounces, (unsigned long long)nrays);
-        std::printf("median of %d runs: baker %.2f Mrays/s, %.0f probes/s; raw Embree loop %.2f Mrays/s; ratio %.2f\n", runs,
-                    median(mrays), median(probes_s), median(raw), median(ratio));
+        std::printf("median of %d runs: baker %.2f Mrays/s, %.0f probes/s, %.3f M paths/s; raw Embree loop %.2f Mrays/s; ratio %.2f (%s)\n", runs,
+                    median(mrays), median(probes_s), median(probes_s) * opt.rays * 1e-6, median(raw), median(ratio),
+                    opt.integrator == BakeIntegrator::scalar ? "scalar estimator" : "wavefront");
+        if (both)
+            std::printf("scalar estimator in the same runs: %.2f Mrays/s; ratio %.2f; wavefront / scalar %.2f (range %.2f-%.2f)\n", median(scalar_mrays),
+                        median(scalar_ratio), median(speedup), *std::min_element(speedup.begin(), speedup.end()),
+                        *std::max_element(speedup.begin(), speedup.end()));
         std::printf("Embree alone on %zu of the baker's own rays (%.0f%% shadow rays): %.2f Mrays/s; the baker reaches %.2f of it\n",
                     log.size(), 100.0 * double(occl) / double(std::max<size_t>(1, log.size())), median(replay),
                     median(mrays) / median(replay));

@@ -2,7 +2,9 @@
 """Writes a tprobe scene (JSON) for ../shared/data/classroom from its Mitsuba scene_v3.xml.
 
 The classroom is not ours to ship, so benchmarks build its scene file at run time:
-  python3 bench/classroom_scene.py DATA_DIR OUT.json [ENVMAP]
+  python3 bench/classroom_scene.py DATA_DIR OUT.json [ENVMAP] [--room]
+--room holds the probes inside the room (probes.bounds = the bounds of its walls): by default the
+bounds are the geometry's, and the classroom's floor is a 221 m square, so most probes stand outdoors.
 Materials: diffuse reflectance (constant or bitmap); plastic/roughplastic use their diffuse part;
 conductors become a grey 0.5 diffuse (tprobe is diffuse-only). The scene's own environment map is
 not in the data set; the venice_sunset map stands in (the data README says to substitute one).
@@ -20,9 +22,31 @@ def rgb(node, name):
     return None
 
 
+def wall_bounds(objects):
+    """Bounds of the WallsBSDF objects' vertices, transforms applied (row-major 4x4)."""
+    lo, hi = [1e30] * 3, [-1e30] * 3
+    for o in objects:
+        if o["material"] != "WallsBSDF":
+            continue
+        m = o.get("transform", {}).get("matrix")
+        with open(o["file"], errors="replace") as f:
+            for line in f:
+                t = line.split()
+                if not t or t[0] != "v":
+                    continue
+                p = [float(t[1]), float(t[2]), float(t[3])]
+                if m:
+                    p = [m[4 * r] * p[0] + m[4 * r + 1] * p[1] + m[4 * r + 2] * p[2] + m[4 * r + 3] for r in range(3)]
+                lo = [min(lo[k], p[k]) for k in range(3)]
+                hi = [max(hi[k], p[k]) for k in range(3)]
+    return lo, hi
+
+
 def main():
-    data, out = sys.argv[1], sys.argv[2]
-    envmap = sys.argv[3] if len(sys.argv) > 3 else os.path.join(data, "..", "envmaps", "venice_sunset_1k.hdr")
+    args = [a for a in sys.argv[1:] if a != "--room"]
+    room = "--room" in sys.argv[1:]
+    data, out = args[0], args[1]
+    envmap = args[2] if len(args) > 2 else os.path.join(data, "..", "envmaps", "venice_sunset_1k.hdr")
     root = ET.parse(os.path.join(data, "scene_v3.xml")).getroot()
     materials = {}
     for b in root.findall("bsdf"):
@@ -66,6 +90,10 @@ def main():
         "probes": {"spacing": 0.25, "band": 1.0},
         "bake": {"rays": 256, "bounces": 4, "seed": 1},
     }
+    if room:
+        lo, hi = wall_bounds(objects)
+        scene["probes"]["bounds"] = {"min": lo, "max": hi}
+        scene["description"] += "; probes inside the room's walls"
     with open(out, "w") as f:
         json.dump(scene, f, indent=1)
 

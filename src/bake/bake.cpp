@@ -172,6 +172,8 @@ class GroupEstimator {
     }
 
   private:
+    // Measured on the classroom interior (64 rays a probe): 64 paths (one probe) gain nothing over
+    // the scalar estimator, 256 to 1024 gain the most, 4096 (about 1.6 MB of path state) lose.
     static constexpr std::uint32_t kPathsInFlight = 512;
 
     // One batch per probe (count(p) samples from taken_[p] on; 0 for none), traced together, then

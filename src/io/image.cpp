@@ -157,7 +157,9 @@ Vec3f Image::sample_bilinear(float u, float v) const {
     const float fx = u * float(width) - 0.5f, fy = v * float(height) - 0.5f;
     const float x0f = std::floor(fx), y0f = std::floor(fy);
     const float tx = fx - x0f, ty = fy - y0f;
-    auto wrap = [](long i, int n) { return int(((i % n) + n) % n); };
+    // Repeat wrapping; the divisions only where a footprint crosses the edge (they were most of a
+    // lookup's cost), the same indices either way.
+    auto wrap = [](long i, int n) { return i >= 0 && i < n ? int(i) : int(((i % n) + n) % n); };
     const long x0 = long(x0f), y0 = long(y0f);
     const int xa = wrap(x0, width), xb = wrap(x0 + 1, width), ya = wrap(y0, height), yb = wrap(y0 + 1, height);
     return (at(xa, ya) * (1 - tx) + at(xb, ya) * tx) * (1 - ty) + (at(xa, yb) * (1 - tx) + at(xb, yb) * tx) * ty;

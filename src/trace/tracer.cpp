@@ -207,6 +207,31 @@ void Tracer::occluded_many(const Query* queries, std::size_t n, std::uint8_t* oc
     for (std::size_t i = 0; i < n; ++i) occluded[i] = r[i].tfar < 0;
 }
 
+namespace {
+inline void prefetch_line(const void* p) {
+#if defined(__GNUC__) || defined(__clang__)
+    __builtin_prefetch(p);
+#else
+    (void)p;
+#endif
+}
+} // namespace
+
+void Tracer::prefetch_triangle(std::uint32_t prim) const {
+    prefetch_line(&scene_.indices[3 * std::size_t(prim)]);
+    prefetch_line(&scene_.tri_material[prim]);
+    prefetch_line(&edge_[prim]);
+}
+
+void Tracer::prefetch_vertices(std::uint32_t prim) const {
+    const std::uint32_t* idx = &scene_.indices[3 * std::size_t(prim)];
+    for (int k = 0; k < 3; ++k) {
+        prefetch_line(&scene_.positions[idx[k]]);
+        if (!scene_.uvs.empty()) prefetch_line(&scene_.uvs[2 * std::size_t(idx[k])]);
+    }
+    prefetch_line(&scene_.materials[scene_.tri_material[prim]]);
+}
+
 Vec3f Tracer::hit_point(const Hit& h) const {
     const auto& s = scene_;
     const Vec3f& a = s.positions[s.indices[3 * h.prim]];

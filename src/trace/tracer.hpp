@@ -44,6 +44,12 @@ class Tracer {
     void intersect_many(const Query* queries, std::size_t n, Hit* hits) const;
     void occluded_many(const Query* queries, std::size_t n, std::uint8_t* occluded) const;
 
+    // Prefetches what shading a hit on triangle prim reads, in two steps for a batch of hits: its
+    // vertex indices, material index and size, then (once the indices have arrived) its vertices
+    // and texture coordinates.
+    void prefetch_triangle(std::uint32_t prim) const;
+    void prefetch_vertices(std::uint32_t prim) const;
+
     // The hit point from barycentrics (more accurate than o + t d far from the origin).
     Vec3f hit_point(const Hit& h) const;
     // A ray origin just off the surface on side n (unit, +-ng). The offset scales with the point's

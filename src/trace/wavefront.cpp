@@ -66,6 +66,11 @@ void ProbeWavefront::run() {
         }
         hits_.resize(live_.size());
         tracer_.intersect_many(queries_.data(), queries_.size(), hits_.data());
+        // What shading reads of each hit triangle, fetched for all hits before any is shaded.
+        for (const Hit& h : hits_)
+            if (h.hit) tracer_.prefetch_triangle(h.prim);
+        for (const Hit& h : hits_)
+            if (h.hit) tracer_.prefetch_vertices(h.prim);
         // Sweep 2 and 3.
         shade(depth);
         resolve_shadows();
