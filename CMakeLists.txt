@@ -48,7 +48,7 @@ endif()
 #   src/<area>/              the library's sources and private headers (scene, trace, bake, io, eval)
 #   cli/                     the tprobe tool: the public API only
 set(TPROBE_CORE_HEADERS
-  include/tprobe/core/accumulator.hpp include/tprobe/core/color.hpp include/tprobe/core/half.hpp
+  include/tprobe/core/accumulator.hpp include/tprobe/core/color.hpp include/tprobe/core/guiding.hpp include/tprobe/core/half.hpp
   include/tprobe/core/sampling.hpp include/tprobe/core/sh.hpp include/tprobe/core/tvector.hpp
   include/tprobe/core/variance.hpp include/tprobe/core/vec3.hpp include/tprobe/core/visibility.hpp)
 set(TPROBE_RUNTIME_HEADERS

@@ -2,6 +2,7 @@
 #include "print.hpp"
 
 #include <tprobe/bake.hpp>
+#include <tprobe/core/guiding.hpp>
 #include <tprobe/denoise.hpp>
 #include <tprobe/error.hpp>
 #include <tprobe/scene.hpp>
@@ -131,6 +132,8 @@ void print_bake_summary(const std::string& scene_path, const Scene& scene, const
         std::printf("rays       %u per probe, %u bounces, seed %llu: %llu rays traced, %llu samples rejected\n", opt.rays,
                     opt.bounces, (unsigned long long)opt.seed, (unsigned long long)st.rays_traced,
                     (unsigned long long)st.rejected_samples);
+        if (opt.guiding > 0)
+            std::printf("guiding    %g of each probe's rays after its first batch drawn towards the light its earlier samples measured\n", opt.guiding);
         std::printf("error      relative standard error of Y per probe: median %.4f, 90%% %.4f, worst %.4f\n", st.rel_err_p50,
                     st.rel_err_p90, st.rel_err_max);
         if (opt.target_error > 0) {
@@ -164,6 +167,10 @@ void add_bake_options(CLI::App* cmd, BakeCommand* c, Common& common) {
     cmd->add_option("--target-error", c->opt.target_error,
                     "variance-driven sampling: add rays to probes whose relative standard error of Y exceeds this, up to --rays")
         ->check(CLI::Range(0.0, 1.0));
+    cmd->add_option("--guiding", c->opt.guiding,
+                    "share of each probe's rays after its first batch drawn towards the light its T-vector measured, 0 (uniform) to 0.9 "
+                    "(default: the scene's bake.guiding)")
+        ->check(CLI::Range(0.0, kMaxGuiding));
     add_threads_option(cmd, common.threads);
     cmd->add_flag("--quiet", c->quiet, "print nothing but errors");
     cmd->add_option("--checkpoint", c->opt.checkpoint_dir, "save progress in this folder (every --checkpoint-interval seconds and on Ctrl-C / SIGTERM)");

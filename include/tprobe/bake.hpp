@@ -22,6 +22,10 @@ struct BakeOptions {
     // > 0: variance-driven sampling. Each probe starts with max(16, rays/16) samples and doubles
     // while sqrt(Var(Y))/Y > target_error, up to `rays`.
     double target_error = 0;
+    // Guided sampling (docs/tvector.md, "Guided sampling"): the share of each probe's rays after
+    // its first batch drawn from a lobe around the light direction its earlier samples measured,
+    // in [0, 0.9]; 0 is uniform sampling only. (< 0: the scene's bake.guiding.)
+    double guiding = -1;
     // Checkpointing: with a folder, finished probes are saved every `checkpoint_seconds` and when
     // `cancel` turns true (then bake() throws tprobe::Interrupted after saving). With `resume`, a
     // checkpoint of the same scene and settings in that folder is restored first; the result is

@@ -66,6 +66,7 @@ struct BakeSettings {
     std::uint32_t rays = 256;
     std::uint32_t bounces = 4;
     std::uint64_t seed = 1;
+    double guiding = 0.5; // BakeOptions::guiding
 };
 
 struct Camera {

@@ -1,6 +1,7 @@
 #include "tprobe/bake.hpp"
 
 #include "tprobe/core/accumulator.hpp"
+#include "tprobe/core/guiding.hpp"
 #include "tprobe/core/sampling.hpp"
 #include "tprobe/error.hpp"
 #include "tprobe/version.hpp"
@@ -18,6 +19,7 @@
 #include <cmath>
 #include <condition_variable>
 #include <cstdio>
+#include <cstdlib>
 #include <functional>
 #include <map>
 #include <string>
@@ -28,6 +30,10 @@ namespace tprobe {
 
 namespace {
 
+int knob(const char* name, int def) { // TEMP measurement knobs
+    const char* e = std::getenv(name);
+    return e ? std::atoi(e) : def;
+}
 constexpr float kUniformPdf = float(1.0 / (4 * kPi));
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
@@ -62,9 +68,24 @@ class ProbeEstimator {
         // One batch of `count` stratified directions (spherical Fibonacci under a random
         // rotation drawn for this batch); sample s's random stream is (key, 2 + s) whichever
         // batch it falls in, so results do not depend on threads.
+        // Guided sampling (docs/tvector.md, "Guided sampling"): the T-vector of the sampled terms so
+        // far (probe rays and light samples, not the exact delta lights), which the lobe of every
+        // batch after the first is fitted to.
+        const bool guide = opt.guiding > 0;
+        Vec3d fit_v{};
+        double fit_Y = 0;
+        // One batch of `count` directions: stratified uniform (spherical Fibonacci under a random
+        // rotation drawn for this batch), or with guiding after the first batch the mixture of
+        // ProbeDirectionSampler; sample s's random stream is (key, 2 + s) whichever batch it falls
+        // in, so results do not depend on threads.
         auto run_batch = [&](std::uint32_t first_sample, std::uint32_t count, std::uint32_t batch) {
             Rng rot_rng(key, 1 + (std::uint64_t(batch) << 40));
             const Rotation R = random_rotation(rot_rng);
+            ProbeDirectionSampler dirs(R, count);
+            if (guide && batch > 0) {
+                const double s1 = rot_rng.next_double(), s2 = rot_rng.next_double(); // in this order
+                dirs = ProbeDirectionSampler(R, count, fit_guiding_lobe(fit_v, fit_Y, 0.02, double(knob("TPROBE_GUIDE_KMAX", 100))), opt.guiding, s1, s2);
+            }
             // Each sample's probe-level environment sample is drawn first from its stream, one
             // sample ahead, so the table lookups overlap the previous sample's path.
             // Two slots used in turn (this sample's and the next's): swapping an index instead
@@ -89,9 +110,12 @@ class ProbeEstimator {
                 env.resolve(env_pick);
                 env.resolve(vertex_pick);
                 if (k + 1 < count) prepare(slots[(k + 1) & 1], s + 1);
-                const Vec3f d = R.apply(spherical_fibonacci<float>(k, count)); // a rotation keeps it unit
+                Vec3f d;
+                float pdf;
+                double w;
+                dirs.sample(k, d, pdf, w);
                 // The probe ray's own first-vertex emission and the light samples share the
-                // directions they can both produce: power-heuristic MIS with the uniform density.
+                // directions they can both produce: power-heuristic MIS with the rays' density.
                 // A path escaping to a map leaves its lookup pending until after the light
                 // samples' shadow rays, which hide the texel's cache miss.
                 FirstHit first;
@@ -103,24 +127,35 @@ class ProbeEstimator {
                 integ.direct_lights(pos, rng, direct);
                 if (escape.pending) L = L + integ.finish_escape(escape, &first);
                 terms.clear();
-                terms.emplace_back(L + first.emitted * power_heuristic(kUniformPdf, first.light_pdf), d, 4 * kPi);
+                terms.emplace_back(L + first.emitted * power_heuristic(pdf, first.light_pdf), d, w);
                 for (const LightSample& ls : lights)
-                    terms.emplace_back(ls.Le, ls.wi, double(power_heuristic(ls.pdf, kUniformPdf)) / double(ls.pdf));
+                    terms.emplace_back(ls.Le, ls.wi, double(power_heuristic(ls.pdf, dirs.pdf(ls.wi))) / double(ls.pdf));
+                const std::size_t sampled = terms.size();
                 for (const DirectLight& dl : direct) terms.emplace_back(dl.E, dl.dir, 1.0);
-                acc.add_sample(terms.data(), terms.size());
+                static const int fm = knob("TPROBE_GUIDE_FIT", 0);
+                const std::size_t upto = fm == 0 ? sampled : fm == 3 ? terms.size() : 1;
+                if (acc.add_sample(terms.data(), terms.size()) && guide)
+                    for (std::size_t i = 0; i < upto; ++i) {
+                        const double y = (fm == 2 ? double(luma(L)) : luma(terms[i].L)) * terms[i].w;
+                        fit_v += terms[i].d * y;
+                        fit_Y += y;
+                    }
             }
         };
-        if (!(opt.target_error > 0)) {
+        if (!(opt.target_error > 0) && !guide) {
             run_batch(0, opt.rays, 0);
         } else {
             // Variance-driven: a first batch, then doubling batches while the probe's relative
-            // standard error of Y is above the target and the cap allows.
-            std::uint32_t taken = std::min(opt.rays, std::max(16u, opt.rays / 16));
+            // standard error of Y is above the target and the cap allows. Guided with a fixed
+            // budget: the same batches to the cap, each guided by the lobe of all before it.
+            std::uint32_t taken = std::min(opt.rays, std::max(16u, opt.rays / std::uint32_t(knob("TPROBE_GUIDE_FIRST", 16))));
             run_batch(0, taken, 0);
             for (std::uint32_t batch = 1; taken < opt.rays; ++batch) {
-                const auto now = acc.finish();
-                if (!(now.t.Y > 0) || std::sqrt(now.luma_variance_of_mean) <= opt.target_error * now.t.Y) break;
-                const std::uint32_t more = std::min(taken, opt.rays - taken);
+                if (opt.target_error > 0) {
+                    const auto now = acc.finish();
+                    if (!(now.t.Y > 0) || std::sqrt(now.luma_variance_of_mean) <= opt.target_error * now.t.Y) break;
+                }
+                const std::uint32_t more = knob("TPROBE_GUIDE_ONE", 0) ? opt.rays - taken : std::min(taken, opt.rays - taken);
                 run_batch(taken, more, batch);
                 taken += more;
             }
@@ -142,7 +177,12 @@ std::string checkpoint_key(const Scene& scene, const BakeOptions& opt, size_t pr
     std::snprintf(keybuf, sizeof keybuf, "scene %016llx, rays %u, bounces %u, seed %llu, spacing %.17g, levels %d, ratio %d, target %.17g, probes %zu",
                   (unsigned long long)scene.hash, opt.rays, opt.bounces, (unsigned long long)opt.seed, opt.spacing, scene.probes.levels,
                   scene.probes.level_ratio, opt.target_error, probes);
-    return keybuf;
+    std::string key = keybuf;
+    if (opt.guiding > 0) { // absent when off, so unguided checkpoints keep their key
+        std::snprintf(keybuf, sizeof keybuf, ", guiding %.17g", opt.guiding);
+        key += keybuf;
+    }
+    return key;
 }
 
 // Progress and periodic checkpoints from a side thread, so workers never block on output: wakes
@@ -244,6 +284,10 @@ void write_metadata(ProbeVolume& vol, const Scene& scene, const BakeOptions& opt
     m["bake_bounces"] = std::to_string(opt.bounces);
     m["bake_seed"] = std::to_string(opt.seed);
     if (opt.target_error > 0) m["bake_target_error"] = std::to_string(opt.target_error);
+    if (opt.guiding > 0) {
+        std::snprintf(buf, sizeof buf, "%g", opt.guiding);
+        m["bake_guiding"] = buf;
+    }
     std::snprintf(buf, sizeof buf, "%.17g", opt.spacing);
     m["probe_spacing"] = buf;
     m["probes_candidate"] = std::to_string(stats.placement.candidates);
@@ -340,6 +384,9 @@ BakeOptions resolve_options(const Scene& scene, BakeOptions opt) {
     if (opt.bounces == ~0u) opt.bounces = scene.bake.bounces;
     if (opt.seed == ~0ull) opt.seed = scene.bake.seed;
     if (opt.spacing <= 0) opt.spacing = choose_spacing(scene);
+    if (opt.guiding < 0) opt.guiding = scene.bake.guiding;
+    if (!(opt.guiding >= 0 && opt.guiding <= kMaxGuiding))
+        throw Error("bake guiding: " + std::to_string(opt.guiding) + " is not a share of rays: expected a number from 0 (off) to 0.9");
     return opt;
 }
 
@@ -549,6 +596,8 @@ std::string partial_label(const Scene& scene, const BakeOptions& opt, ShardSpec 
     line("spacing", buf);
     std::snprintf(buf, sizeof buf, "%.17g", opt.target_error);
     line("target_error", buf);
+    std::snprintf(buf, sizeof buf, "%.17g", opt.guiding);
+    line("guiding", buf);
     line("max_probes", std::to_string(opt.max_probes));
     line("levels", std::to_string(scene.probes.levels));
     line("level_ratio", std::to_string(scene.probes.level_ratio));
@@ -584,6 +633,7 @@ PartialInfo parse_partial_label(const std::string& path, const ResultsHeader& h)
     info.options.seed = std::stoull(f["seed"]);
     info.options.spacing = num("spacing");
     info.options.target_error = num("target_error");
+    info.options.guiding = f.count("guiding") ? num("guiding") : 0.0;
     info.options.max_probes = std::uint64_t(num("max_probes"));
     info.levels = int(num("levels"));
     info.level_ratio = int(num("level_ratio"));

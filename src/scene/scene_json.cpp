@@ -2,6 +2,7 @@
 #include "scene/json_reader.hpp"
 #include "scene/scene_build.hpp"
 
+#include "tprobe/core/guiding.hpp"
 #include "tprobe/core/sampling.hpp"
 #include "tprobe/error.hpp"
 #include "tprobe/probe_volume.hpp"
@@ -342,10 +343,11 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
     }
     if (root.has("bake")) {
         const JsonNode b = root.at("bake");
-        b.expect_object({"rays", "bounces", "seed"});
+        b.expect_object({"rays", "bounces", "seed", "guiding"});
         if (b.has("rays")) scene.bake.rays = std::uint32_t(b.at("rays").integer(1, 1u << 24));
         if (b.has("bounces")) scene.bake.bounces = std::uint32_t(b.at("bounces").integer(0, 1000));
         if (b.has("seed")) scene.bake.seed = b.at("seed").integer(0, ~0ull);
+        if (b.has("guiding")) scene.bake.guiding = b.at("guiding").number(0, kMaxGuiding);
     }
 
     // Hash the scene text and every file it pulled in, so a volume names exactly what it came from.
