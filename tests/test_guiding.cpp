@@ -135,16 +135,24 @@ TEST_CASE("defensive mixture: density identities", "[guiding]") {
 }
 
 TEST_CASE("lobe fit from a T-vector", "[guiding]") {
-    // A vMF's own (v, Y): v = A(k) mu, Y = 1 gives back mu and k.
-    const GuidingLobe l = fit_guiding_lobe(kAxis * vmf_mean_cosine(7.5), 1.0);
+    // A vMF's own (v, Y) from very many samples (sum y^2 -> 0): v = A(k) mu, Y = 1 gives back mu and k.
+    const GuidingLobe l = fit_guiding_lobe(kAxis * vmf_mean_cosine(7.5), 1.0, 1e-15);
     REQUIRE(l.valid());
     CHECK(l.kappa == Approx(7.5).epsilon(1e-6));
     CHECK(dot(l.axis, kAxis) == Approx(1).epsilon(1e-12));
-    CHECK(fit_guiding_lobe(kAxis * 2.0, 2.0).kappa == 100); // all light from one direction: the cap
-    CHECK_FALSE(fit_guiding_lobe(kAxis * 0.01, 1.0).valid()); // nearly isotropic: no lobe
-    CHECK_FALSE(fit_guiding_lobe(kAxis, 0.0).valid());
-    CHECK_FALSE(fit_guiding_lobe(Vec3d{}, 1.0).valid());
-    CHECK_FALSE(fit_guiding_lobe(kAxis * std::nan(""), 1.0).valid());
+    CHECK(fit_guiding_lobe(kAxis * 2.0, 2.0, 1e-9).kappa == 50); // all light from one direction: the cap
+    CHECK_FALSE(fit_guiding_lobe(kAxis * 0.01, 1.0, 1e-9).valid()); // nearly isotropic: no lobe
+    CHECK_FALSE(fit_guiding_lobe(kAxis, 0.0, 1e-9).valid());
+    CHECK_FALSE(fit_guiding_lobe(Vec3d{}, 1.0, 1e-9).valid());
+    CHECK_FALSE(fit_guiding_lobe(kAxis * std::nan(""), 1.0, 1e-9).valid());
+    // The noise correction: n_eff = 16 equal samples whose mean resultant is 1/4, what isotropic
+    // light gives on average (E R^2 = 1/n_eff), fit no lobe; with R^2 = 0.5 they fit the lobe of
+    // rho^2 = (16 * 0.5 - 1) / 15.
+    CHECK_FALSE(fit_guiding_lobe(kAxis * 0.25, 1.0, 1.0 / 16).valid());
+    const GuidingLobe c = fit_guiding_lobe(kAxis * std::sqrt(0.5), 1.0, 1.0 / 16);
+    REQUIRE(c.valid());
+    CHECK(vmf_mean_cosine(c.kappa) == Approx(std::sqrt(7.0 / 15)).epsilon(1e-9));
+    CHECK_FALSE(fit_guiding_lobe(kAxis, 1.0, 1.0).valid()); // one sample says nothing
 }
 
 TEST_CASE("batch direction sampler: uniform batches are the unguided Fibonacci directions", "[guiding]") {
@@ -153,7 +161,7 @@ TEST_CASE("batch direction sampler: uniform batches are the unguided Fibonacci d
     const std::uint32_t n = 37;
     const ProbeDirectionSampler plain(R, n);
     // A share of 0 or no lobe leaves the batch uniform: the same directions, density and weight.
-    const ProbeDirectionSampler off(R, n, GuidingLobe{}, 0.5, 0.3, 0.7), zero(R, n, fit_guiding_lobe(kAxis, 1.0), 0.0, 0.3, 0.7);
+    const ProbeDirectionSampler off(R, n, GuidingLobe{}, 0.5, 0.3, 0.7), zero(R, n, fit_guiding_lobe(kAxis, 1.0, 1e-9), 0.0, 0.3, 0.7);
     for (const ProbeDirectionSampler* s : {&plain, &off, &zero}) {
         REQUIRE_FALSE(s->guided());
         for (std::uint32_t k = 0; k < n; ++k) {
@@ -176,7 +184,7 @@ TEST_CASE("batch direction sampler: guided batches estimate integrals without bi
     // the batch estimate sum f w / n must match within a few standard errors.
     const Vec3d a = normalize(Vec3d{1, 0.2, -0.3});
     const double exact = 4 * kPi * std::sinh(3.0) / 3 + 0.2 * 4 * kPi;
-    const GuidingLobe lobe = fit_guiding_lobe(normalize(a + Vec3d{0, 0.5, 0}) * 0.6, 1.0);
+    const GuidingLobe lobe = fit_guiding_lobe(normalize(a + Vec3d{0, 0.5, 0}) * 0.6, 1.0, 1e-9);
     REQUIRE(lobe.valid());
     for (double share : {0.25, 0.5, 0.9}) {
         INFO("share " << share);

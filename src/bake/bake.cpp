@@ -19,7 +19,6 @@
 #include <cmath>
 #include <condition_variable>
 #include <cstdio>
-#include <cstdlib>
 #include <functional>
 #include <map>
 #include <string>
@@ -30,10 +29,6 @@ namespace tprobe {
 
 namespace {
 
-int knob(const char* name, int def) { // TEMP measurement knobs
-    const char* e = std::getenv(name);
-    return e ? std::atoi(e) : def;
-}
 constexpr float kUniformPdf = float(1.0 / (4 * kPi));
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
@@ -65,15 +60,13 @@ class ProbeEstimator {
         std::vector<LightSample>& lights = lights_;
         std::vector<ProbeAccumulator::Term>& terms = terms_;
         ProbeAccumulator acc;
-        // One batch of `count` stratified directions (spherical Fibonacci under a random
-        // rotation drawn for this batch); sample s's random stream is (key, 2 + s) whichever
-        // batch it falls in, so results do not depend on threads.
-        // Guided sampling (docs/tvector.md, "Guided sampling"): the T-vector of the sampled terms so
-        // far (probe rays and light samples, not the exact delta lights), which the lobe of every
-        // batch after the first is fitted to.
+        // Guided sampling (docs/tvector.md §9): the T-vector (v, Y) of the sampled terms so far
+        // (probe rays and light samples; not the delta lights, which are exact and carry no
+        // variance) and the sum of the squares of the samples' luma estimates (for the fit's
+        // effective sample size), which the lobe of every batch after the first is fitted to.
         const bool guide = opt.guiding > 0;
         Vec3d fit_v{};
-        double fit_Y = 0;
+        double fit_Y = 0, fit_Y2 = 0;
         // One batch of `count` directions: stratified uniform (spherical Fibonacci under a random
         // rotation drawn for this batch), or with guiding after the first batch the mixture of
         // ProbeDirectionSampler; sample s's random stream is (key, 2 + s) whichever batch it falls
@@ -84,7 +77,7 @@ class ProbeEstimator {
             ProbeDirectionSampler dirs(R, count);
             if (guide && batch > 0) {
                 const double s1 = rot_rng.next_double(), s2 = rot_rng.next_double(); // in this order
-                dirs = ProbeDirectionSampler(R, count, fit_guiding_lobe(fit_v, fit_Y, 0.02, double(knob("TPROBE_GUIDE_KMAX", 100))), opt.guiding, s1, s2);
+                dirs = ProbeDirectionSampler(R, count, fit_guiding_lobe(fit_v, fit_Y, fit_Y2), opt.guiding, s1, s2);
             }
             // Each sample's probe-level environment sample is drawn first from its stream, one
             // sample ahead, so the table lookups overlap the previous sample's path.
@@ -132,30 +125,37 @@ class ProbeEstimator {
                     terms.emplace_back(ls.Le, ls.wi, double(power_heuristic(ls.pdf, dirs.pdf(ls.wi))) / double(ls.pdf));
                 const std::size_t sampled = terms.size();
                 for (const DirectLight& dl : direct) terms.emplace_back(dl.E, dl.dir, 1.0);
-                static const int fm = knob("TPROBE_GUIDE_FIT", 0);
-                const std::size_t upto = fm == 0 ? sampled : fm == 3 ? terms.size() : 1;
-                if (acc.add_sample(terms.data(), terms.size()) && guide)
-                    for (std::size_t i = 0; i < upto; ++i) {
-                        const double y = (fm == 2 ? double(luma(L)) : luma(terms[i].L)) * terms[i].w;
+                if (acc.add_sample(terms.data(), terms.size()) && guide) {
+                    double ys = 0; // this sample's luma estimate from its sampled terms
+                    for (std::size_t i = 0; i < sampled; ++i) {
+                        const double y = luma(terms[i].L) * terms[i].w;
                         fit_v += terms[i].d * y;
-                        fit_Y += y;
+                        ys += y;
                     }
+                    fit_Y += ys;
+                    fit_Y2 += ys * ys;
+                }
             }
         };
         if (!(opt.target_error > 0) && !guide) {
             run_batch(0, opt.rays, 0);
+        } else if (!(opt.target_error > 0)) {
+            // Guided with a fixed budget: a uniform first batch of a quarter of the rays (at least
+            // 16), then the rest in one guided batch. Each batch is stratified on its own, so every
+            // split costs stratification; one split is what guiding needs.
+            const std::uint32_t first = std::min(opt.rays, std::max(16u, opt.rays / 4));
+            run_batch(0, first, 0);
+            if (first < opt.rays) run_batch(first, opt.rays - first, 1);
         } else {
             // Variance-driven: a first batch, then doubling batches while the probe's relative
-            // standard error of Y is above the target and the cap allows. Guided with a fixed
-            // budget: the same batches to the cap, each guided by the lobe of all before it.
-            std::uint32_t taken = std::min(opt.rays, std::max(16u, opt.rays / std::uint32_t(knob("TPROBE_GUIDE_FIRST", 16))));
+            // standard error of Y is above the target and the cap allows; with guiding, each batch
+            // after the first guided by the lobe of all before it.
+            std::uint32_t taken = std::min(opt.rays, std::max(16u, opt.rays / 16));
             run_batch(0, taken, 0);
             for (std::uint32_t batch = 1; taken < opt.rays; ++batch) {
-                if (opt.target_error > 0) {
-                    const auto now = acc.finish();
-                    if (!(now.t.Y > 0) || std::sqrt(now.luma_variance_of_mean) <= opt.target_error * now.t.Y) break;
-                }
-                const std::uint32_t more = knob("TPROBE_GUIDE_ONE", 0) ? opt.rays - taken : std::min(taken, opt.rays - taken);
+                const auto now = acc.finish();
+                if (!(now.t.Y > 0) || std::sqrt(now.luma_variance_of_mean) <= opt.target_error * now.t.Y) break;
+                const std::uint32_t more = std::min(taken, opt.rays - taken);
                 run_batch(taken, more, batch);
                 taken += more;
             }

@@ -87,17 +87,24 @@ struct GuidingLobe {
 };
 
 // From the T-vector (v, Y) of a set of samples, v = sum I_i d_i, Y = sum I_i: v/|v| is the mean
-// direction of the light, |v|/Y its mean cosine about that direction. The vMF with the same mean
-// direction and mean cosine (k = A_3^-1(|v|/Y), the maximum-likelihood fit of a vMF to directions
-// weighted by I_i; Mardia and Jupp 10.3.1) is the lobe. Nearly isotropic light (|v|/Y below
-// min_mean_cosine) gets no lobe: the uniform part already samples it well. k is capped at
-// max_kappa (about a 10 degree lobe at 100), so that a few early samples from one direction cannot
-// make a lobe too narrow to find the rest of the light.
-inline GuidingLobe fit_guiding_lobe(const Vec3d& v, double Y, double min_mean_cosine = 0.02, double max_kappa = 100) {
+// direction of the light, R = |v|/Y its mean cosine about that direction. The vMF with the same
+// mean direction and mean cosine (k = A_3^-1(rho), the maximum-likelihood fit of a vMF to
+// directions weighted by I_i; Mardia and Jupp 10.3.1) is the lobe.
+// R is biased upwards by the samples' own noise: n isotropic directions with weights I_i have
+// E[R^2] = sum I_i^2 / (sum I_i)^2 = 1 / n_eff, and in general E[R^2] ~ rho^2 + (1 - rho^2) / n_eff
+// (Mardia and Jupp 10.4.1 for equal weights), so rho^2 = (n_eff R^2 - 1) / (n_eff - 1) with
+// n_eff = (sum I_i)^2 / sum I_i^2 (Kish's effective sample size; `y2` is sum I_i^2). Without it a
+// batch whose light came through one sample would fit the narrowest lobe towards that sample.
+// Nearly isotropic light (rho below min_mean_cosine) gets no lobe: the uniform part already
+// samples it well. k is capped at max_kappa (about a 14 degree lobe at 50).
+inline GuidingLobe fit_guiding_lobe(const Vec3d& v, double Y, double y2, double min_mean_cosine = 0.02, double max_kappa = 50) {
     GuidingLobe lobe;
     const double len = length(v);
-    if (!(Y > 0) || !std::isfinite(Y) || !(len > 0) || !std::isfinite(len)) return lobe;
-    const double rbar = len / Y;
+    if (!(Y > 0) || !std::isfinite(Y) || !(len > 0) || !std::isfinite(len) || !(y2 > 0) || !std::isfinite(y2)) return lobe;
+    const double n_eff = Y * Y / y2, R = std::fmin(1.0, len / Y);
+    if (!(n_eff > 1.5)) return lobe;
+    const double rho2 = (n_eff * R * R - 1) / (n_eff - 1);
+    const double rbar = rho2 > 0 ? std::sqrt(rho2) : 0.0;
     if (!(rbar >= min_mean_cosine)) return lobe;
     lobe.axis = v / len;
     lobe.kappa = rbar >= 1 ? max_kappa : std::fmin(max_kappa, vmf_kappa_from_mean_cosine(rbar));
