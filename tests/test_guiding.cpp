@@ -176,6 +176,16 @@ TEST_CASE("batch direction sampler: uniform batches are the unguided Fibonacci d
             CHECK(s->pdf(d) == pdf);
         }
     }
+    // The defensive floor holds for any share and batch size: a batch of 1 stays uniform, and at
+    // least a tenth of a guided batch is uniform.
+    const GuidingLobe lobe = fit_guiding_lobe(kAxis, 1.0, 1e-9);
+    CHECK_FALSE(ProbeDirectionSampler(R, 1, lobe, 0.9, 0.3, 0.7).guided());
+    for (std::uint32_t count : {2u, 7u, 10u, 64u})
+        for (double share : {0.5, 0.9, 1.0}) {
+            const ProbeDirectionSampler s(R, count, lobe, share, 0.3, 0.7);
+            CHECK(s.guided());
+            CHECK(s.alpha() >= 0.1);
+        }
 }
 
 TEST_CASE("batch direction sampler: guided batches estimate integrals without bias", "[guiding]") {

@@ -66,7 +66,7 @@ struct BakeSettings {
     std::uint32_t rays = 256;
     std::uint32_t bounces = 4;
     std::uint64_t seed = 1;
-    double guiding = 0.5; // BakeOptions::guiding
+    double guiding = 0; // BakeOptions::guiding (docs/tvector.md §9: off by default, by measurement)
 };
 
 struct Camera {

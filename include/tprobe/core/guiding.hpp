@@ -116,7 +116,8 @@ inline GuidingLobe fit_guiding_lobe(const Vec3d& v, double Y, double y2, double 
 // Fibonacci point k of count under the batch's random rotation R, density 1/4pi, exactly the
 // unguided estimator's. Guided: deterministic counts instead of a random choice per sample, so
 // each part stays stratified: the first n_u = count - n_l directions are Fibonacci points k of n_u
-// under R (each uniform on the sphere, R being uniformly random), the last n_l = round(share count)
+// under R (each uniform on the sphere, R being uniformly random), the last
+// n_l = min(round(share count), floor(0.9 count))
 // are lobe samples from a 2D Fibonacci lattice ((j + 1/2)/n_l, frac(j phi)) under a random
 // Cranley-Patterson shift (s1, s2), so each is exactly lobe-distributed. A sum over the batch of
 // f(d_k) / (count p_mix(d_k)) with alpha = n_u / count is the balance-heuristic multi-sample
@@ -128,7 +129,10 @@ class ProbeDirectionSampler {
     ProbeDirectionSampler(const Rotation& R, std::uint32_t count, const GuidingLobe& lobe, double share, double s1, double s2)
         : R_(R), count_(count), n_uniform_(count), lobe_(lobe), s1_(s1), s2_(s2) {
         if (!lobe.valid() || !(share > 0) || count == 0) return;
-        const std::uint32_t n_lobe = std::uint32_t(std::fmin(double(count), std::floor(share * double(count) + 0.5)));
+        // At most kMaxGuiding of the batch, rounded down, so that alpha >= 1 - kMaxGuiding whatever
+        // the share and the batch size (a batch of 1 stays uniform).
+        const double most = std::floor(kMaxGuiding * double(count));
+        const std::uint32_t n_lobe = std::uint32_t(std::fmin(most, std::floor(share * double(count) + 0.5)));
         if (n_lobe == 0) return;
         n_uniform_ = count - n_lobe;
         alpha_ = double(n_uniform_) / double(count);
