@@ -6,6 +6,7 @@
 #include <tprobe/scene.hpp>
 #include <tprobe/threads.hpp>
 
+#include "cli_helpers.hpp"
 #include "quadrature.hpp"
 
 #include <catch2/catch.hpp>
@@ -373,4 +374,31 @@ TEST_CASE("guiding settings: scene JSON, range and checkpoint key", "[guiding]")
     CHECK(quarter.find("guiding 0.25") != std::string::npos);
     CHECK(off != quarter);
     CHECK(quarter != half);
+}
+
+TEST_CASE("guided bake: shards merged and the CLI give the single-process volume byte for byte", "[guiding][shard]") {
+    const std::string dir = tprobe_test::temp_dir("guided-shards");
+    const std::string scene = tprobe_test::source_path("scenes/cornell-box/cornell-box.json");
+    const std::string settings = " --rays 64 --guiding 0.5 --spacing 100 --quiet";
+    REQUIRE(tprobe_test::run_cli("bake " + scene + " -o " + dir + "/whole.vdb" + settings).status == 0);
+    std::string parts;
+    for (int s = 0; s < 2; ++s) {
+        const std::string part = dir + "/part" + std::to_string(s) + ".tpart";
+        const auto r = tprobe_test::run_cli("bake " + scene + " -o " + part + settings + " --tile-probes 32 --shard " + std::to_string(s) + "/2");
+        INFO(r.output);
+        REQUIRE(r.status == 0);
+        parts = part + " " + parts;
+    }
+    const auto m = tprobe_test::run_cli("merge " + parts + "-o " + dir + "/merged.vdb --quiet");
+    INFO(m.output);
+    REQUIRE(m.status == 0);
+    const std::string a = tprobe_test::read_bytes(dir + "/whole.vdb"), b = tprobe_test::read_bytes(dir + "/merged.vdb");
+    CHECK(!a.empty());
+    CHECK(a == b);
+    // The unguided bake is another volume, and a bad --guiding is refused naming the option.
+    REQUIRE(tprobe_test::run_cli("bake " + scene + " -o " + dir + "/off.vdb --rays 64 --spacing 100 --quiet").status == 0);
+    CHECK(tprobe_test::read_bytes(dir + "/off.vdb") != a);
+    const auto bad = tprobe_test::run_cli("bake " + scene + " -o " + dir + "/bad.vdb --rays 64 --guiding 1.5");
+    CHECK(bad.status != 0);
+    CHECK(bad.output.find("--guiding") != std::string::npos);
 }

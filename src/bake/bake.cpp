@@ -29,8 +29,6 @@ namespace tprobe {
 
 namespace {
 
-constexpr float kUniformPdf = float(1.0 / (4 * kPi));
-
 double seconds_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -596,8 +594,10 @@ std::string partial_label(const Scene& scene, const BakeOptions& opt, ShardSpec 
     line("spacing", buf);
     std::snprintf(buf, sizeof buf, "%.17g", opt.target_error);
     line("target_error", buf);
-    std::snprintf(buf, sizeof buf, "%.17g", opt.guiding);
-    line("guiding", buf);
+    if (opt.guiding > 0) { // absent when off (an unguided partial is as it always was)
+        std::snprintf(buf, sizeof buf, "%.17g", opt.guiding);
+        line("guiding", buf);
+    }
     line("max_probes", std::to_string(opt.max_probes));
     line("levels", std::to_string(scene.probes.levels));
     line("level_ratio", std::to_string(scene.probes.level_ratio));
