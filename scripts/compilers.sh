@@ -22,13 +22,17 @@ trap 'rm -rf "$out"' EXIT
 status=0
 for scene in cornell-box sky-courtyard two-rooms; do
   json="$root/scenes/$scene/$scene.json"
-  "$gcc_cli" bake "$json" -o "$out/$scene-gcc.vdb" --rays 32 --quiet
-  "$dir/tprobe" bake "$json" -o "$out/$scene-clang.vdb" --rays 32 --quiet
-  if cmp -s "$out/$scene-gcc.vdb" "$out/$scene-clang.vdb"; then
-    echo "compilers: $scene: GCC and Clang bakes are byte-identical"
-  else
-    echo "compilers: $scene: GCC and Clang bakes differ" >&2
-    status=1
-  fi
+  # Uniform, and guided (--guiding: the lobe's fit and sampling run in double through libm).
+  for mode in "--rays 32" "--rays 64 --guiding 0.5"; do
+    name="$scene${mode//[ -]/_}"
+    "$gcc_cli" bake "$json" -o "$out/$name-gcc.vdb" $mode --quiet
+    "$dir/tprobe" bake "$json" -o "$out/$name-clang.vdb" $mode --quiet
+    if cmp -s "$out/$name-gcc.vdb" "$out/$name-clang.vdb"; then
+      echo "compilers: $scene ($mode): GCC and Clang bakes are byte-identical"
+    else
+      echo "compilers: $scene ($mode): GCC and Clang bakes differ" >&2
+      status=1
+    fi
+  done
 done
 exit $status
