@@ -1,6 +1,6 @@
 // The wavefront integrator (trace/wavefront.hpp) against the one-path-at-a-time estimator it
 // replaces: the same bits for every probe, on every kind of light and environment, in the fixed and
-// the adaptive modes.
+// the adaptive modes, guided or not.
 #include <tprobe/bake.hpp>
 #include <tprobe/scene.hpp>
 #include "bake_helpers.hpp"
@@ -14,9 +14,10 @@ using namespace tprobe;
 
 namespace {
 
-ProbeVolume bake_with(const Scene& s, BakeIntegrator integrator, std::uint32_t rays, std::uint32_t bounces = ~0u, double target_error = 0,
-                      std::uint64_t* rays_traced = nullptr) {
+ProbeVolume bake_with(const Scene& s, BakeIntegrator integrator, std::uint32_t rays, std::uint32_t bounces, double target_error, double guiding,
+                      std::uint64_t* rays_traced) {
     BakeOptions o;
+    o.guiding = guiding;
     o.rays = rays;
     o.bounces = bounces;
     o.target_error = target_error;
@@ -51,10 +52,10 @@ std::size_t require_identical(const ProbeVolume& a, const ProbeVolume& b) {
     return valid;
 }
 
-void check_scene(const Scene& s, std::uint32_t rays, std::uint32_t bounces = ~0u, double target_error = 0) {
+void check_scene(const Scene& s, std::uint32_t rays, std::uint32_t bounces = ~0u, double target_error = 0, double guiding = 0) {
     std::uint64_t rays_a = 0, rays_b = 0;
-    const ProbeVolume a = bake_with(s, BakeIntegrator::scalar, rays, bounces, target_error, &rays_a);
-    const ProbeVolume b = bake_with(s, BakeIntegrator::wavefront, rays, bounces, target_error, &rays_b);
+    const ProbeVolume a = bake_with(s, BakeIntegrator::scalar, rays, bounces, target_error, guiding, &rays_a);
+    const ProbeVolume b = bake_with(s, BakeIntegrator::wavefront, rays, bounces, target_error, guiding, &rays_b);
     CHECK(require_identical(a, b) > 20);
     CHECK(rays_a == rays_b); // the same queries, only batched
 }
@@ -95,6 +96,8 @@ TEST_CASE("wavefront and scalar integrators bake the same bits: every light type
     SECTION("one bounce") { check_scene(s, 16, 1); }
     SECTION("no bounce: direct light and the first vertex only") { check_scene(s, 16, 0); }
     SECTION("adaptive batches") { check_scene(s, 64, 3, 0.05); }
+    SECTION("guided, fixed budget") { check_scene(s, 64, 3, 0, 0.5); }
+    SECTION("guided, adaptive batches") { check_scene(s, 64, 3, 0.05, 0.5); }
 }
 
 TEST_CASE("wavefront and scalar integrators bake the same bits on the shipped scenes", "[bake][wavefront]") {

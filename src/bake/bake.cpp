@@ -181,18 +181,23 @@ class GroupEstimator {
     static std::size_t group_size(const BakeOptions& opt) { return std::max<std::size_t>(1, kPathsInFlight / std::max(1u, opt.rays)); }
 
     void estimate(const Vec3f* pos, const std::uint64_t* keys, std::size_t n, ProbeAccumulator::Result* out) {
-        accs_.assign(n, ProbeAccumulator{});
-        taken_.assign(n, 0);
-        if (!(opt_.target_error > 0)) {
+        probes_.assign(n, Probe{});
+        const bool guide = opt_.guiding > 0;
+        if (!(opt_.target_error > 0) && !guide) {
             trace_round(pos, keys, n, 0, [&](std::size_t) { return opt_.rays; });
+        } else if (!(opt_.target_error > 0)) {
+            // ProbeEstimator's guided fixed budget: a uniform quarter, then the rest guided.
+            const std::uint32_t first = std::min(opt_.rays, std::max(16u, opt_.rays / 4));
+            trace_round(pos, keys, n, 0, [&](std::size_t) { return first; });
+            if (first < opt_.rays) trace_round(pos, keys, n, 1, [&](std::size_t) { return opt_.rays - first; });
         } else {
             trace_round(pos, keys, n, 0, [&](std::size_t) { return std::min(opt_.rays, std::max(16u, opt_.rays / 16)); });
             for (std::uint32_t batch = 1;; ++batch) {
                 bool any = false;
                 const auto more = [&](std::size_t p) -> std::uint32_t {
-                    const std::uint32_t taken = taken_[p];
+                    const std::uint32_t taken = probes_[p].taken;
                     if (taken >= opt_.rays) return 0;
-                    const auto now = accs_[p].finish();
+                    const auto now = probes_[p].acc.finish();
                     if (!(now.t.Y > 0) || std::sqrt(now.luma_variance_of_mean) <= opt_.target_error * now.t.Y) return 0;
                     any = true;
                     return std::min(taken, opt_.rays - taken);
@@ -201,7 +206,7 @@ class GroupEstimator {
                 if (!any) break;
             }
         }
-        for (std::size_t p = 0; p < n; ++p) out[p] = accs_[p].finish();
+        for (std::size_t p = 0; p < n; ++p) out[p] = probes_[p].acc.finish();
     }
 
   private:
@@ -209,54 +214,90 @@ class GroupEstimator {
     // the scalar estimator, 256 to 1024 gain the most, 4096 (about 1.6 MB of path state) lose.
     static constexpr std::uint32_t kPathsInFlight = 512;
 
-    // One batch per probe (count(p) samples from taken_[p] on; 0 for none), traced together, then
-    // accumulated probe by probe in sample order.
+    struct Probe {
+        ProbeAccumulator acc;
+        std::uint32_t taken = 0;
+        // The guiding fit, as ProbeEstimator keeps it: (v, Y) of the sampled terms so far and the
+        // sum of the squares of the samples' luma estimates.
+        Vec3d fit_v{};
+        double fit_Y = 0, fit_Y2 = 0;
+    };
+    struct Batch {
+        std::uint32_t first_slot = 0, count = 0;
+        ProbeDirectionSampler dirs{Rotation{}, 0};
+    };
+
+    // One batch per probe (count(p) samples from its taken on; 0 for none), traced together, then
+    // accumulated probe by probe in sample order, exactly as ProbeEstimator::run_batch does.
     template <typename Count> void trace_round(const Vec3f* pos, const std::uint64_t* keys, std::size_t n, std::uint32_t batch, Count count) {
         wave_.clear();
-        first_slot_.assign(n + 1, 0);
-        counts_.assign(n, 0);
-        dirs_.clear();
+        batches_.resize(n);
+        sample_.clear();
         for (std::size_t p = 0; p < n; ++p) {
-            first_slot_[p] = wave_.size();
-            const std::uint32_t c = count(p);
-            counts_[p] = c;
-            if (c == 0) continue;
+            Batch& b = batches_[p];
+            b.first_slot = wave_.size();
+            b.count = count(p);
+            if (b.count == 0) continue;
+            const Probe& pr = probes_[p];
             Rng rot_rng(keys[p], 1 + (std::uint64_t(batch) << 40));
             const Rotation R = random_rotation(rot_rng);
-            for (std::uint32_t k = 0; k < c; ++k) {
-                const std::uint32_t s = taken_[p] + k;
-                Rng rng(keys[p], 2 + std::uint64_t(s));
+            b.dirs = ProbeDirectionSampler(R, b.count);
+            if (opt_.guiding > 0 && batch > 0) {
+                const double s1 = rot_rng.next_double(), s2 = rot_rng.next_double(); // in this order
+                b.dirs = ProbeDirectionSampler(R, b.count, fit_guiding_lobe(pr.fit_v, pr.fit_Y, pr.fit_Y2), opt_.guiding, s1, s2);
+            }
+            for (std::uint32_t k = 0; k < b.count; ++k) {
+                Rng rng(keys[p], 2 + std::uint64_t(pr.taken + k));
                 EnvironmentLight::Pick env_pick, vertex_pick;
                 integ_.pick_environment(rng, env_pick);
                 integ_.pick_environment_nee(rng, vertex_pick);
-                const Vec3f d = R.apply(spherical_fibonacci<float>(k, c)); // a rotation keeps it unit
-                dirs_.push_back(d);
-                wave_.add(pos[p], d, rng, env_pick, vertex_pick);
+                SampleDir sd;
+                b.dirs.sample(k, sd.d, sd.pdf, sd.w);
+                sample_.push_back(sd);
+                wave_.add(pos[p], sd.d, rng, env_pick, vertex_pick);
             }
         }
-        first_slot_[n] = wave_.size();
         wave_.run();
         for (std::size_t p = 0; p < n; ++p) {
-            for (std::uint32_t slot = first_slot_[p]; slot < first_slot_[p] + counts_[p]; ++slot) {
+            const Batch& b = batches_[p];
+            Probe& pr = probes_[p];
+            for (std::uint32_t slot = b.first_slot; slot < b.first_slot + b.count; ++slot) {
                 const ProbeWavefront::SampleResult& r = wave_.result(slot);
+                const SampleDir& sd = sample_[slot];
                 const DirectLight* direct = wave_.direct(slot);
                 terms_.clear();
-                terms_.emplace_back(r.L + r.emitted * power_heuristic(kUniformPdf, r.light_pdf), dirs_[slot], 4 * kPi);
+                terms_.emplace_back(r.L + r.emitted * power_heuristic(sd.pdf, r.light_pdf), sd.d, sd.w);
                 for (std::uint32_t l = 0; l < r.light_count; ++l)
-                    terms_.emplace_back(r.lights[l].Le, r.lights[l].wi, double(power_heuristic(r.lights[l].pdf, kUniformPdf)) / double(r.lights[l].pdf));
+                    terms_.emplace_back(r.lights[l].Le, r.lights[l].wi,
+                                        double(power_heuristic(r.lights[l].pdf, b.dirs.pdf(r.lights[l].wi))) / double(r.lights[l].pdf));
+                const std::size_t sampled = terms_.size();
                 for (std::uint32_t l = 0; l < r.direct_count; ++l) terms_.emplace_back(direct[l].E, direct[l].dir, 1.0);
-                accs_[p].add_sample(terms_.data(), terms_.size());
+                if (pr.acc.add_sample(terms_.data(), terms_.size()) && opt_.guiding > 0) {
+                    double ys = 0; // this sample's luma estimate from its sampled terms
+                    for (std::size_t i = 0; i < sampled; ++i) {
+                        const double y = luma(terms_[i].L) * terms_[i].w;
+                        pr.fit_v += terms_[i].d * y;
+                        ys += y;
+                    }
+                    pr.fit_Y += ys;
+                    pr.fit_Y2 += ys * ys;
+                }
             }
-            taken_[p] += counts_[p];
+            pr.taken += b.count;
         }
     }
 
+    struct SampleDir {
+        Vec3f d;
+        float pdf = 0;
+        double w = 0;
+    };
     const Integrator& integ_;
     const BakeOptions& opt_;
     ProbeWavefront wave_;
-    std::vector<ProbeAccumulator> accs_;
-    std::vector<std::uint32_t> taken_, counts_, first_slot_;
-    std::vector<Vec3f> dirs_;
+    std::vector<Probe> probes_;
+    std::vector<Batch> batches_;
+    std::vector<SampleDir> sample_;
     std::vector<ProbeAccumulator::Term> terms_;
 };
 
