@@ -6,6 +6,7 @@
 #include <tprobe/scene.hpp>
 #include <tprobe/threads.hpp>
 
+#include "bake_helpers.hpp"
 #include "cli_helpers.hpp"
 #include "quadrature.hpp"
 
@@ -38,9 +39,7 @@ ProbeVolume bake_with(const Scene& s, std::uint32_t rays, std::uint32_t bounces,
     o.bounces = bounces;
     o.seed = seed;
     o.guiding = guiding;
-    o = resolve_options(s, o);
-    BakeStats st;
-    return bake(s, o, st);
+    return tprobe_test::bake_resolved(s, o);
 }
 
 // Every probe's Y within 4.5 standard errors of `exact` (plus a relative floor for the scene's

@@ -22,10 +22,9 @@ ProbeVolume bake_with(const Scene& s, BakeIntegrator integrator, std::uint32_t r
     o.bounces = bounces;
     o.target_error = target_error;
     o.integrator = integrator;
-    o = resolve_options(s, o);
     BakeStats st;
-    ProbeVolume v = bake(s, o, st);
-    if (rays_traced) *rays_traced = st.rays_traced;
+    ProbeVolume v = tprobe_test::bake_resolved(s, o, &st);
+    *rays_traced = st.rays_traced;
     return v;
 }
 

@@ -1,0 +1,122 @@
+// tprobe: the per-probe estimator. A probe's samples (one batch, or variance-driven doubling
+// batches, guided or not) accumulated into its T-vector, SH and variances. Sample s's random
+// stream is (key, 2 + s) and each batch's rotation is drawn from (key, 1 + batch << 40), so a
+// probe's result depends only on the scene, the settings and its coordinate.
+//
+// Two drivers run the same estimator and give the same bits: ProbeEstimator traces one probe's
+// samples one path at a time (Integrator::radiance), GroupEstimator traces a group of probes'
+// samples in lockstep (ProbeWavefront), which is how bakes run.
+#pragma once
+
+#include "tprobe/bake.hpp"
+#include "tprobe/core/accumulator.hpp"
+#include "tprobe/core/guiding.hpp"
+#include "trace/integrator.hpp"
+#include "trace/wavefront.hpp"
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace tprobe {
+
+// How a probe's samples split into batches. The first batch: all rays, or (variance-driven) a
+// sixteenth of them, or (guided with a fixed budget) a quarter, at least 16. The next batch after
+// `taken` samples: 0 when done; the rest of the budget in one guided batch; or (variance-driven)
+// as many again while the relative standard error of Y is above the target.
+std::uint32_t first_batch_size(const BakeOptions& opt);
+std::uint32_t next_batch_size(const BakeOptions& opt, const ProbeAccumulator& acc, std::uint32_t taken);
+
+// The guiding fit (docs/tvector.md §9): (v, Y) of the sampled terms so far (probe rays and light
+// samples; not the delta lights, which are exact and carry no variance) and the sum of the squares
+// of the samples' luma estimates (for the fit's effective sample size).
+struct GuidingFit {
+    Vec3d v{};
+    double Y = 0, Y2 = 0;
+};
+
+// What one probe sample found, as either driver reports it: the probe ray's direction, density
+// and weight 1/p, the path's radiance with its first vertex's emission apart (and that emission's
+// light-sampling density), and the probe-level light samples and delta lights that passed their
+// shadow rays.
+struct ProbeSample {
+    Vec3f d;
+    float pdf;
+    double w;
+    Vec3f L, emitted;
+    float light_pdf;
+    const LightSample* lights;
+    std::size_t light_count;
+    const DirectLight* direct;
+    std::size_t direct_count;
+};
+
+// Adds a sample's terms to acc, MIS-weighted against the batch's ray density (dirs), and with
+// guiding to fit. terms is scratch.
+void add_probe_sample(ProbeAccumulator& acc, GuidingFit* fit, const ProbeDirectionSampler& dirs, const ProbeSample& s,
+                      std::vector<ProbeAccumulator::Term>& terms);
+
+// The direction sampler of batch `batch` of the probe with key `key`: stratified uniform, or
+// after the first batch with guiding the mixture around the lobe fitted so far.
+ProbeDirectionSampler batch_directions(const BakeOptions& opt, std::uint64_t key, std::uint32_t batch, std::uint32_t count,
+                                       const GuidingFit& fit);
+
+// One probe at a time, one path at a time. Holds the per-thread scratch vectors; one per worker.
+class ProbeEstimator {
+  public:
+    ProbeEstimator(const Integrator& integ, const BakeOptions& opt) : integ_(integ), opt_(opt) {}
+    ProbeAccumulator::Result estimate(const Vec3f& pos, std::uint64_t key);
+
+  private:
+    void run_batch(const Vec3f& pos, std::uint64_t key, std::uint32_t first_sample, std::uint32_t count, std::uint32_t batch,
+                   ProbeAccumulator& acc, GuidingFit& fit);
+    const Integrator& integ_;
+    const BakeOptions& opt_;
+    std::vector<DirectLight> direct_;
+    std::vector<LightSample> lights_;
+    std::vector<ProbeAccumulator::Term> terms_;
+};
+
+// A group of probes with all their samples' paths traced in lockstep: the same bytes as
+// ProbeEstimator for every probe, whichever probes share a group. Each round traces the next
+// batch of every probe of the group that still needs one.
+class GroupEstimator {
+  public:
+    GroupEstimator(const Integrator& integ, const BakeOptions& opt) : integ_(integ), opt_(opt), wave_(integ) {}
+    // Probes per group: enough paths in flight to hide the misses, few enough to stay in cache.
+    static std::size_t group_size(const BakeOptions& opt) { return std::max<std::size_t>(1, kPathsInFlight / std::max(1u, opt.rays)); }
+    void estimate(const Vec3f* pos, const std::uint64_t* keys, std::size_t n, ProbeAccumulator::Result* out);
+
+  private:
+    // Measured on the classroom interior (64 rays a probe): 64 paths (one probe) gain nothing over
+    // the scalar estimator, 256 to 1024 gain the most, 4096 (about 1.6 MB of path state) lose.
+    static constexpr std::uint32_t kPathsInFlight = 512;
+
+    struct Probe {
+        ProbeAccumulator acc;
+        std::uint32_t taken = 0, next = 0; // samples so far; this round's batch
+        GuidingFit fit;
+    };
+    struct Batch {
+        std::uint32_t first_slot = 0;
+        ProbeDirectionSampler dirs{Rotation{}, 0};
+    };
+    struct SampleDir {
+        Vec3f d;
+        float pdf = 0;
+        double w = 0;
+    };
+    // Traces every probe's `next` samples together, then accumulates them probe by probe in
+    // sample order.
+    void trace_round(const Vec3f* pos, const std::uint64_t* keys, std::size_t n, std::uint32_t batch);
+
+    const Integrator& integ_;
+    const BakeOptions& opt_;
+    ProbeWavefront wave_;
+    std::vector<Probe> probes_;
+    std::vector<Batch> batches_;
+    std::vector<SampleDir> sample_;
+    std::vector<ProbeAccumulator::Term> terms_;
+};
+
+} // namespace tprobe
