@@ -112,6 +112,8 @@ if(TPROBE_BUILD_TESTS)
   add_dependencies(tprobe_tests tprobe_cli)
   # -w NoTests: a discovered name that matches no test case (a ";" in it splits the name) fails.
   catch_discover_tests(tprobe_tests EXTRA_ARGS -w NoTests PROPERTIES TIMEOUT 600)
+  # After the discovered tests (the property keeps its order): the longest tests start first.
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${CMAKE_CURRENT_SOURCE_DIR}/tests/test_costs.cmake")
 endif()
 
 # --- Cluster test (tests/test_cluster.cpp): runs tprobe-mpi under mpiexec when MPI is found,

@@ -1,0 +1,10 @@
+# Scheduling hints for ctest -j: the longest tests start first, so that a clean build (no
+# Testing/Temporary/CTestCostData.txt yet) does not end with one long test running alone.
+# Costs are seconds measured on an idle 2-core machine (plain build); only the order matters.
+# Included by ctest after the discovered Catch2 tests (TEST_INCLUDE_FILES, CMakeLists.txt).
+set_tests_properties("visibility: lookups on the classroom walls are continuous and follow the reference" PROPERTIES COST 80)
+set_tests_properties("vulkan: parity fails on mutated copies of runtime.glsl" PROPERTIES COST 17)
+set_tests_properties("checkpoint: a bake killed part-way (SIGKILL) resumes to the identical volume" PROPERTIES COST 16)
+set_tests_properties("checkpoint: Ctrl-C stops within two seconds, says how to resume, and resumes identically" PROPERTIES COST 15)
+set_tests_properties("vulkan: runtime.glsl on lavapipe matches the C++ runtime" PROPERTIES COST 13)
+set_tests_properties("a rank killed mid-bake: the rerun with --resume continues from rank 0's checkpoint, byte for byte" PROPERTIES COST 11)
