@@ -52,7 +52,8 @@ set(TPROBE_CORE_HEADERS
   include/tprobe/core/sampling.hpp include/tprobe/core/sh.hpp include/tprobe/core/tvector.hpp
   include/tprobe/core/variance.hpp include/tprobe/core/vec3.hpp include/tprobe/core/visibility.hpp)
 set(TPROBE_RUNTIME_HEADERS
-  include/tprobe/runtime/runtime.hpp include/tprobe/runtime/runtime_file.hpp include/tprobe/runtime/runtime.glsl)
+  include/tprobe/runtime/runtime.hpp include/tprobe/runtime/runtime_file.hpp include/tprobe/runtime/runtime.glsl
+  include/tprobe/runtime/runtime_common.hpp include/tprobe/runtime/runtime_atlas.hpp)
 set(TPROBE_PUBLIC_HEADERS
   include/tprobe/bake.hpp include/tprobe/compare.hpp include/tprobe/compare_env.hpp include/tprobe/denoise.hpp
   include/tprobe/error.hpp include/tprobe/export.hpp include/tprobe/image.hpp include/tprobe/probe_volume.hpp
@@ -135,7 +136,7 @@ endif()
 # --- end of the Vulkan parity block ------------------------------------------------------------
 
 if(TPROBE_FUZZ)
-  foreach(f fuzz_scene fuzz_volume fuzz_runtime_load)
+  foreach(f fuzz_scene fuzz_volume fuzz_runtime_load fuzz_atlas_load)
     add_executable(${f} fuzz/${f}.cpp)
     target_link_libraries(${f} PRIVATE tprobe tprobe_warnings)
     target_include_directories(${f} PRIVATE src)
@@ -143,6 +144,7 @@ if(TPROBE_FUZZ)
   endforeach()
   # The runtime target skips the checksum, so its mutations reach the structural checks.
   target_compile_definitions(fuzz_runtime_load PRIVATE TPROBE_RT_FUZZING)
+  target_compile_definitions(fuzz_atlas_load PRIVATE TPROBE_RT_FUZZING)
 endif()
 
 # The runtime example: only the header-only runtime and NanoVDB.h, no library.

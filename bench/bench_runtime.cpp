@@ -1,20 +1,26 @@
 // Nanoseconds per runtime sample() for the T-vector and for SH L1 in the same run (one thread,
 // random points inside the volume's probes and random normals), and bytes per probe of each export.
-//   bench_runtime VOLUME.vdb [--samples N] [--scene SCENE.json] [--versus OTHER.vdb]
+//   bench_runtime VOLUME.vdb [--samples N] [--scene SCENE.json] [--versus OTHER.vdb] [--atlas-only 1]
 // With --scene, a second set of lookups is timed as a renderer makes them: points on surfaces
 // (where random rays from valid probes first hit a front face, with that face's normal) and
 // points in the air (a random fraction of the way along those rays, random normals). Points are
 // drawn around level 0's valid probes. With --versus, the same points are also timed on OTHER (the
 // same scene baked with other levels, say: level 0 is placed the same way whatever the levels),
 // in the same run.
+// The brick atlas (runtime_atlas.hpp) against the .nvdb of the same contents (tz, half) in the same
+// run: random points, and with --scene a camera's pixels in order (the scene's first camera, or
+// one looking down at the probes): Atlas::sample, an AtlasSampler, sample_many; bytes per probe for
+// bricks of 2, 4 and 8. --atlas-only 1 skips the other measurements.
 #include <tprobe/export.hpp>
 #include <tprobe/query.hpp>
 #include <tprobe/runtime/runtime.hpp>
+#include <tprobe/runtime/runtime_atlas.hpp>
 #include <tprobe/scene.hpp>
 #include <tprobe/volume_io.hpp>
 #include "trace/tracer.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -38,17 +44,146 @@ double median(std::vector<double> v) {
     std::sort(v.begin(), v.end());
     return v[v.size() / 2];
 }
+
+// Median over 5 runs of ns per lookup; run(count) makes `count` lookups and returns a checksum.
+template <typename Run> double ns_per_lookup(size_t count, Run&& run) {
+    std::vector<double> runs;
+    float sink = 0;
+    for (int r = 0; r < 5; ++r) {
+        const auto t0 = std::chrono::steady_clock::now();
+        sink += run(count);
+        runs.push_back(std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count() / double(count));
+    }
+    if (sink == 12345.678f) std::printf(" ");
+    return median(runs);
+}
+
+// A camera's hit points in pixel order (320 x 240, the first camera of the scene, or one above a
+// valid probe looking down at it), normals facing the camera.
+void camera_points(const Scene& scene, const ProbeVolume& vol, std::vector<float>& pts, std::vector<float>& nrm) {
+    Camera cam;
+    if (!scene.cameras.empty()) cam = scene.cameras.front().second;
+    else {
+        const ProbeRecord* p = nullptr;
+        for (const auto& q : vol.probes)
+            if (q.valid && q.level == 0) {
+                p = &q;
+                break;
+            }
+        const Vec3d at = vol.nominal_position(*p);
+        cam.at = at;
+        cam.from = at + Vec3d{0, 20 * vol.spacing, 40 * vol.spacing};
+        cam.fov_deg = 60;
+    }
+    const Tracer tracer(scene);
+    const int w = 320, h = 240;
+    const Vec3f from(cam.from), fwd = normalize(Vec3f(cam.at - cam.from)), right = normalize(cross(fwd, Vec3f(cam.up))), up = cross(right, fwd);
+    const float th = float(std::tan(cam.fov_deg * 3.14159265358979 / 360.0)), aspect = float(w) / float(h);
+    pts.clear(), nrm.clear();
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const float sx = (2 * (float(x) + 0.5f) / float(w) - 1) * th * aspect, sy = (1 - 2 * (float(y) + 0.5f) / float(h)) * th;
+            const Vec3f d = normalize(fwd + right * sx + up * sy);
+            const Hit hit = tracer.intersect(from, d);
+            if (!hit.hit) continue;
+            const Vec3f at = tracer.hit_point(hit);
+            const Vec3f ng = dot(hit.ng, d) > 0 ? hit.ng * -1.0f : hit.ng;
+            pts.insert(pts.end(), {at.x, at.y, at.z});
+            nrm.insert(nrm.end(), {ng.x, ng.y, ng.z});
+        }
+}
+
+void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportStats& nvdb_stats, const std::vector<float>& rand_p,
+                   const std::vector<float>& rand_n, size_t n, const std::string& scene_path) {
+    ExportOptions tz_half;
+    tz_half.half = true;
+    std::string bytes[3];
+    rt::Atlas atlas[3];
+    AtlasStats st[3];
+    const int bricks[3] = {2, 4, 8};
+    for (int b = 0; b < 3; ++b) {
+        tz_half.brick = bricks[b];
+        bytes[b] = export_atlas_bytes(vol, tz_half, st[b]);
+        if (atlas[b].load(bytes[b].data(), bytes[b].size()) != rt::AtlasStatus::ok) throw std::runtime_error("bench_runtime: atlas did not load");
+    }
+    const rt::Atlas& a4 = atlas[1];
+    // The answers agree (tests/test_atlas.cpp asserts it; a bench that disagreed would time another rule).
+    size_t disagree = 0;
+    for (size_t i = 0; i < rand_p.size() / 3; ++i) {
+        float x[3], y[3];
+        const bool ox = nvdb.sample(&rand_p[3 * i], &rand_n[3 * i], x), oy = a4.sample(&rand_p[3 * i], &rand_n[3 * i], y);
+        disagree += ox != oy || std::memcmp(x, y, sizeof x) != 0;
+    }
+    std::printf("atlas: %llu probes; .nvdb tz half %.1f bytes/probe; atlas (tz, half) %.1f bytes/probe in bricks of 2^3, %.1f of 4^3, %.1f "
+                "of 8^3 (%llu / %llu / %llu bricks, %llu visibility entries); %zu of %zu random lookups differ from the .nvdb\n",
+                (unsigned long long)st[1].probes, double(nvdb_stats.bytes) / double(nvdb_stats.probes), double(st[0].bytes) / double(st[0].probes),
+                double(st[1].bytes) / double(st[1].probes), double(st[2].bytes) / double(st[2].probes), (unsigned long long)st[0].bricks,
+                (unsigned long long)st[1].bricks, (unsigned long long)st[2].bricks, (unsigned long long)st[1].visibility_entries, disagree,
+                rand_p.size() / 3);
+    // Times the four paths over points p, n (cycled); prints one line.
+    auto time_set = [&](const char* what, const std::vector<float>& p, const std::vector<float>& nn) {
+        const size_t m = p.size() / 3;
+        auto each = [&](auto&& one) {
+            return [&, one](size_t count) {
+                float sink = 0, rgb[3];
+                for (size_t i = 0; i < count; ++i) {
+                    const size_t k = (i % m) * 3;
+                    one(&p[k], &nn[k], rgb);
+                    sink += rgb[1];
+                }
+                return sink;
+            };
+        };
+        const double t_nvdb = ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { nvdb.sample(pp, np, rgb); }));
+        double t_atlas[3];
+        for (int b = 0; b < 3; ++b)
+            t_atlas[b] = ns_per_lookup(n, each([&, b](const float* pp, const float* np, float* rgb) { atlas[b].sample(pp, np, rgb); }));
+        rt::AtlasSampler sampler(a4);
+        const double t_sampler = ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { sampler.sample(pp, np, rgb); }));
+        std::vector<float> out(p.size());
+        const double t_many = ns_per_lookup(n, [&](size_t count) {
+            float sink = 0;
+            for (size_t done = 0; done < count; done += m) {
+                const size_t k = std::min(m, count - done);
+                a4.sample_many(p.data(), nn.data(), k, out.data());
+                sink += out[1];
+            }
+            return sink;
+        });
+        const double t_nvdb_many = ns_per_lookup(n, [&](size_t count) {
+            float sink = 0;
+            for (size_t done = 0; done < count; done += m) {
+                const size_t k = std::min(m, count - done);
+                nvdb.sample_many(p.data(), nn.data(), k, out.data());
+                sink += out[1];
+            }
+            return sink;
+        });
+        std::printf("%s (%zu points): .nvdb %.1f ns/lookup (sample_many %.1f); atlas sample %.1f (bricks 2^3 %.1f, 8^3 %.1f), "
+                    "AtlasSampler %.1f, sample_many %.1f; atlas/.nvdb %.2f, sampler/.nvdb %.2f\n",
+                    what, m, t_nvdb, t_nvdb_many, t_atlas[1], t_atlas[0], t_atlas[2], t_sampler, t_many, t_atlas[1] / t_nvdb, t_sampler / t_nvdb);
+    };
+    time_set("atlas, random points near probes", rand_p, rand_n);
+    if (!scene_path.empty()) {
+        const Scene scene = load_scene(scene_path);
+        std::vector<float> cp, cn;
+        camera_points(scene, vol, cp, cn);
+        if (!cp.empty()) time_set("atlas, a camera's pixels in order", cp, cn);
+    }
+}
 } // namespace
 
 int main(int argc, char** argv) {
     if (argc < 2) {
-        std::fprintf(stderr, "usage: bench_runtime VOLUME.vdb [--samples N] [--scene SCENE.json] [--versus OTHER.vdb]\n");
+        std::fprintf(stderr, "usage: bench_runtime VOLUME.vdb [--samples N] [--scene SCENE.json] [--versus OTHER.vdb] [--atlas-only 1]\n");
         return 2;
     }
     size_t n = 2000000;
     std::string scene_path, versus_path;
+    bool atlas_only = false;
     for (int i = 2; i + 1 < argc; i += 2) {
         if (!std::strcmp(argv[i], "--samples")) n = std::stoul(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--atlas-only")) atlas_only = std::strcmp(argv[i + 1], "0") != 0;
         else if (!std::strcmp(argv[i], "--scene")) scene_path = argv[i + 1];
         else if (!std::strcmp(argv[i], "--versus")) versus_path = argv[i + 1];
     }
@@ -103,6 +238,10 @@ int main(int argc, char** argv) {
             if (sink == 12345.678f) std::printf(" ");
             return median(runs);
         };
+        // The brick atlas against the .nvdb of the same contents (tz, half: the atlas's channels and
+        // exposure), same points, same run.
+        atlas_section(vol, zh.vol, s5, pts, nrm, n, scene_path);
+        if (atlas_only) return 0;
         rt::SampleOptions tv, sh, plain, novis;
         sh.use_sh1 = true;
         plain.backface_weight = false; // the cost breakdown: trilinear blend and decode only

@@ -1,6 +1,7 @@
 #include "command.hpp"
 #include "print.hpp"
 
+#include <tprobe/error.hpp>
 #include <tprobe/export.hpp>
 #include <tprobe/volume_io.hpp>
 
@@ -11,13 +12,16 @@ namespace tprobe::cli {
 
 Command add_export(CLI::App& app, Common&) {
     struct Settings {
-        std::string in, out, precision = "float", basis = "tz", decode;
+        std::string in, out, atlas, precision = "float", basis = "tz", decode;
+        int brick = 4;
         bool quiet = false;
     };
     auto c = std::make_shared<Settings>();
-    CLI::App* cmd = app.add_subcommand("export", "export a volume to the runtime's NanoVDB format (.nvdb)");
+    CLI::App* cmd = app.add_subcommand("export", "export a volume to the runtime's NanoVDB format (.nvdb) and its brick atlas (.tpatlas)");
     cmd->add_option("volume", c->in, "input volume (.vdb)")->required();
-    cmd->add_option("-o,--output", c->out, "output (.nvdb)")->required();
+    cmd->add_option("-o,--output", c->out, "output (.nvdb)");
+    cmd->add_option("--atlas", c->atlas, "also (or only) write the brick atlas (.tpatlas, half precision, layout in runtime_atlas.hpp)");
+    cmd->add_option("--brick", c->brick, "atlas brick size in probes per edge: 2, 4 (default) or 8")->check(CLI::IsMember({2, 4, 8}));
     cmd->add_option("--precision", c->precision, "float (default) or half")->check(CLI::IsMember({"float", "half"}));
     cmd->add_option("--basis", c->basis,
                     "tz (default: T-vector + zonal, 7 scalars), tvec (the 6 T-vector scalars), sh1 (T-vector plus SH L1) or all "
@@ -34,8 +38,22 @@ Command add_export(CLI::App& app, Common&) {
                 eo.sh1 = c->basis == "sh1" || c->basis == "all";
                 eo.zonal = c->basis == "tz" || c->basis == "all";
                 eo.decode = c->decode;
+                eo.brick = c->brick;
+                if (c->out.empty() && c->atlas.empty()) throw Error("export: nothing to write: give -o FILE.nvdb, --atlas FILE.tpatlas or both");
+                const ProbeVolume vol = read_volume(c->in);
+                if (!c->atlas.empty()) {
+                    AtlasStats as;
+                    export_atlas(vol, c->atlas, eo, as);
+                    if (!c->quiet)
+                        std::printf("atlas      %llu probes in %llu bricks of %d^3 (%llu texels), %llu bytes (%.1f bytes per probe), %llu visibility "
+                                    "entries, %s, half, decode %s, exposure %g\nwrote      %s\n",
+                                    (unsigned long long)as.probes, (unsigned long long)as.bricks, eo.brick, (unsigned long long)as.texels,
+                                    (unsigned long long)as.bytes, double(as.bytes) / double(as.probes), (unsigned long long)as.visibility_entries,
+                                    c->basis.c_str(), decode_name(as.decode), as.exposure, c->atlas.c_str());
+                }
+                if (c->out.empty()) return 0;
                 ExportStats xs;
-                export_nanovdb(read_volume(c->in), c->out, eo, xs);
+                export_nanovdb(vol, c->out, eo, xs);
                 if (!c->quiet)
                     std::printf("exported   %llu probes, %llu bytes (%.1f bytes per probe; payload %.1f), %s, %s, decode %s, exposure %g\nwrote      %s\n",
                                 (unsigned long long)xs.probes, (unsigned long long)xs.bytes, double(xs.bytes) / double(xs.probes),

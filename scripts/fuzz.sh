@@ -5,6 +5,7 @@
 # input in fuzz/artifacts/: turn it into a regression (fuzz/regressions/ is replayed by the tests).
 #   fuzz_runtime_load  the header-only .nvdb runtime loader and sampler (checksum skipped, so
 #                      mutations reach the structural checks)
+#   fuzz_atlas_load    the header-only brick-atlas loader and sampler (checksum skipped too)
 #   fuzz_scene         the scene parser with the mesh and image files a scene can name
 #   fuzz_volume        the .vdb loader as users call it (see fuzz/fuzz_volume.cpp for the deeper
 #                      TPROBE_FUZZ_RESEAL=1 mode and what it finds inside OpenVDB)
@@ -18,12 +19,12 @@ fi
 mkdir -p "$root/fuzz/artifacts"
 out="$root/build-fuzz" # work corpora
 mkdir -p "$out"
-# One instrumented (clang) build of the library and the three targets, in its own folder.
+# One instrumented (clang) build of the library and the four targets, in its own folder.
 lib="$root/build-fuzzlib"
 cmake -S "$root" -B "$lib" -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DTPROBE_FUZZ=ON -DTPROBE_BUILD_TESTS=OFF >/dev/null
-cmake --build "$lib" -j"$(nproc)" --target fuzz_runtime_load fuzz_scene fuzz_volume 2>&1 | grep -E "error|warning: " || true
-for t in fuzz_runtime_load fuzz_scene fuzz_volume; do
+cmake --build "$lib" -j"$(nproc)" --target fuzz_runtime_load fuzz_atlas_load fuzz_scene fuzz_volume 2>&1 | grep -E "error|warning: " || true
+for t in fuzz_runtime_load fuzz_atlas_load fuzz_scene fuzz_volume; do
   [ -x "$lib/$t" ] || { echo "fuzz: $t did not build" >&2; exit 1; }
 done
 
@@ -39,5 +40,6 @@ run() { # name binary corpus max_len [env...]
 }
 export ASAN_OPTIONS="detect_leaks=0:abort_on_error=1" # OpenVDB and TBB keep process-lifetime singletons
 run runtime "$lib/fuzz_runtime_load" runtime 400000
+run atlas "$lib/fuzz_atlas_load" atlas 400000
 run scene "$lib/fuzz_scene" scene 20000
 run volume "$lib/fuzz_volume" volume 800000

@@ -18,6 +18,7 @@ struct ExportOptions {
     bool zonal = true;  // the T-vector's zonal scalar (7 scalars: `tz`, the default representation)
     bool sh1 = false;   // also store SH L1 RGB (12 scalars) for runtime comparisons
     std::string decode; // the file's decode; empty: `tz` with the zonal scalar, else the volume's
+    int brick = 4;      // the brick atlas only: probes per brick edge (2, 4 or 8)
 };
 // The decode written for these options (throws on an unknown name, or `tz` without the scalar).
 Decode export_decode(const ProbeVolume& vol, const ExportOptions& opt);
@@ -33,5 +34,15 @@ struct ExportStats {
 // Builds the file in memory (exposed for tests and the fuzzer's starting corpus).
 std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& opt, ExportStats& stats);
 void export_nanovdb(const ProbeVolume& vol, const std::string& path, const ExportOptions& opt, ExportStats& stats); // atomic
+
+// The brick atlas (runtime_atlas.hpp): the same probes, channels, decode and exposure as the .nvdb
+// exported in half precision with these options (the atlas is always half; `half` is ignored).
+struct AtlasStats {
+    std::uint64_t probes = 0, bytes = 0, bricks = 0, texels = 0, visibility_entries = 0;
+    float exposure = 1.0f;
+    Decode decode = kDefaultDecode;
+};
+std::string export_atlas_bytes(const ProbeVolume& vol, const ExportOptions& opt, AtlasStats& stats);
+void export_atlas(const ProbeVolume& vol, const std::string& path, const ExportOptions& opt, AtlasStats& stats); // atomic
 
 } // namespace tprobe

@@ -3,6 +3,7 @@
 #include "tprobe/core/half.hpp"
 #include "tprobe/error.hpp"
 #include "tprobe/runtime/runtime.hpp"
+#include "tprobe/runtime/runtime_atlas.hpp"
 #include "io/output_file.hpp"
 
 #include <nanovdb/util/GridBuilder.h>
@@ -12,6 +13,7 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <map>
 
 namespace tprobe {
 
@@ -40,13 +42,42 @@ struct ExportedGrids {
     std::vector<nanovdb::GridHandle<nanovdb::HostBuffer>> handles;
 };
 
-ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, ExportStats& stats) {
-    ExportedGrids result;
-    std::vector<const ProbeRecord*> probes; // level by level, as vol.probes
+// The probes a file stores (valid, with samples), level by level as vol.probes.
+std::vector<const ProbeRecord*> stored_probes(const ProbeVolume& vol) {
+    std::vector<const ProbeRecord*> probes;
     for (const ProbeRecord& p : vol.probes)
         if (p.valid && p.samples > 0) probes.push_back(&p);
-    const float h0 = float(vol.spacing);
     if (probes.empty()) throw Error("export: the volume has no valid probes");
+    return probes;
+}
+
+// A probe's stored scalars in record order: T-vector (v, Y, Co, Cg), zonal, SH L1 RGB (c0..c3).
+int probe_scalars(const ProbeRecord& p, const ExportOptions& opt, float out[19]) {
+    const float t[6] = {p.t.v.x, p.t.v.y, p.t.v.z, p.t.Y, p.t.Co, p.t.Cg};
+    int n = 0;
+    for (int k = 0; k < 6; ++k) out[n++] = t[k];
+    if (opt.zonal) out[n++] = tvector_zonal_from_zh3(p.zh3_zonal);
+    if (opt.sh1)
+        for (int c = 0; c < 4; ++c)
+            for (int ch = 0; ch < 3; ++ch) out[n++] = p.sh.c[c][ch];
+    return n;
+}
+
+// The power-of-two scale of half storage: from the largest stored scalar (half.hpp).
+float half_exposure(const std::vector<const ProbeRecord*>& probes, const ExportOptions& opt) {
+    float top = 0;
+    for (const ProbeRecord* p : probes) {
+        float v[19];
+        const int n = probe_scalars(*p, opt, v);
+        for (int k = 0; k < n; ++k) top = std::fmax(top, std::fabs(v[k]));
+    }
+    return choose_half_exposure(top);
+}
+
+ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, ExportStats& stats) {
+    ExportedGrids result;
+    const std::vector<const ProbeRecord*> probes = stored_probes(vol);
+    const float h0 = float(vol.spacing);
     const std::uint32_t scalar = opt.half ? 2 : 4;
     // Record layout (runtime.hpp): flags, T-vector, zonal scalar, SH L1, visibility block.
     const std::uint32_t zonal_offset = opt.zonal ? 4 + 6 * scalar : 0;
@@ -63,25 +94,8 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     if (opt.zonal) offsets[count++] = zonal_offset;
     if (opt.sh1)
         for (int k = 0; k < 12; ++k) offsets[count++] = sh1_offset + std::uint32_t(k) * scalar;
-    auto scalars = [&](const ProbeRecord& p, float out[19]) {
-        const float t[6] = {p.t.v.x, p.t.v.y, p.t.v.z, p.t.Y, p.t.Co, p.t.Cg};
-        int n = 0;
-        for (int k = 0; k < 6; ++k) out[n++] = t[k];
-        if (opt.zonal) out[n++] = tvector_zonal_from_zh3(p.zh3_zonal);
-        if (opt.sh1)
-            for (int c = 0; c < 4; ++c)
-                for (int ch = 0; ch < 3; ++ch) out[n++] = p.sh.c[c][ch];
-    };
-    float exposure = 1.0f;
-    if (opt.half) {
-        float top = 0;
-        for (const ProbeRecord* p : probes) {
-            float v[19];
-            scalars(*p, v);
-            for (int k = 0; k < count; ++k) top = std::fmax(top, std::fabs(v[k]));
-        }
-        exposure = choose_half_exposure(top);
-    }
+    auto scalars = [&](const ProbeRecord& p, float out[19]) { probe_scalars(p, opt, out); };
+    const float exposure = opt.half ? half_exposure(probes, opt) : 1.0f;
 
     // One index grid per level: record index + 1, or kPlacedInvalid where a probe was placed but
     // has no record (it still counts for the level's presence).
@@ -218,6 +232,183 @@ void export_nanovdb(const ProbeVolume& vol, const std::string& path, const Expor
     OutputFile out(path);
     out.write(&g.header, sizeof g.header);
     for (const auto& hd : g.handles) out.write(hd.data(), hd.size());
+    out.commit();
+}
+
+namespace {
+
+// The brick atlas (layout in runtime_atlas.hpp), built in memory.
+std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasStats& stats) {
+    if (opt.brick != 2 && opt.brick != 4 && opt.brick != 8) throw Error("export: the atlas brick size must be 2, 4 or 8, not " + std::to_string(opt.brick));
+    const std::vector<const ProbeRecord*> probes = stored_probes(vol);
+    const Decode decode = export_decode(vol, opt);
+    const float exposure = half_exposure(probes, opt);
+    const int B = opt.brick, shift = B == 2 ? 1 : B == 4 ? 2 : 3;
+    const std::uint32_t edge = std::uint32_t(B) + 1;
+    const float h0 = float(vol.spacing);
+    rt::AtlasHeader h{};
+    std::memcpy(h.magic, "TPROBEAT", 8);
+    h.version = rt::kAtlasVersion;
+    h.header_size = sizeof h;
+    h.channels = rt::kAtlasTVector | rt::kAtlasVisibility | (opt.zonal ? rt::kAtlasZonal : 0u) | (opt.sh1 ? rt::kAtlasSH1 : 0u);
+    h.decode = std::uint32_t(decode);
+    h.exposure = exposure;
+    h.spacing = h0;
+    h.levels = std::uint32_t(vol.levels);
+    h.level_ratio = std::uint32_t(vol.level_ratio);
+    h.brick_size = std::uint32_t(B);
+    h.probe_count = std::uint32_t(probes.size());
+
+    // Per level: the origin (one below the smallest probe coordinates), the extent in bricks, and
+    // the bricks whose (B+1)^3 texels hold a placed probe.
+    std::vector<std::uint32_t> indirection;
+    for (int level = 0; level < vol.levels; ++level) {
+        rt::AtlasLevel& lv = h.level[level];
+        lv.indirection_first = std::uint32_t(indirection.size());
+        if (vol.level_size(level) == 0) {
+            lv.bricks[0] = lv.bricks[1] = lv.bricks[2] = 1;
+            indirection.push_back(0);
+            continue;
+        }
+        std::int64_t lo[3], hi[3];
+        for (int a = 0; a < 3; ++a) lo[a] = INT64_MAX, hi[a] = INT64_MIN;
+        for (size_t n = vol.level_begin(level); n < vol.level_end(level); ++n) {
+            const ProbeRecord& p = vol.probes[n];
+            const std::int64_t c[3] = {p.i, p.j, p.k};
+            for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], c[a]), hi[a] = std::max(hi[a], c[a]);
+        }
+        std::uint64_t entries = 1;
+        for (int a = 0; a < 3; ++a) {
+            if (!(lo[a] - 1 > -rt::kAtlasOriginLimit && hi[a] < rt::kAtlasOriginLimit))
+                throw Error("export: level " + std::to_string(level) + "'s probes lie more than 2^29 spacings from the origin");
+            lv.origin[a] = std::int32_t(lo[a] - 1);
+            lv.bricks[a] = std::uint32_t(((hi[a] - lv.origin[a]) >> shift) + 1);
+            entries *= lv.bricks[a];
+        }
+        if (entries + indirection.size() > (std::uint64_t(1) << 28))
+            throw Error("export: the atlas indirection of level " + std::to_string(level) + " would exceed 2^28 bricks (choose a larger brick)");
+        const size_t first = indirection.size();
+        indirection.resize(first + size_t(entries), 0);
+        for (size_t n = vol.level_begin(level); n < vol.level_end(level); ++n) {
+            const ProbeRecord& p = vol.probes[n];
+            const std::int64_t r[3] = {p.i - lv.origin[0], p.j - lv.origin[1], p.k - lv.origin[2]};
+            // The brick that owns the probe, and along each axis where it is a brick's first layer,
+            // the brick below, whose last layer repeats it.
+            for (int c = 0; c < 8; ++c) {
+                std::int64_t b[3];
+                bool ok = true;
+                for (int a = 0; a < 3; ++a) {
+                    b[a] = (r[a] >> shift) - ((c >> a) & 1);
+                    if ((c >> a & 1) && (r[a] % B != 0 || b[a] < 0)) ok = false;
+                }
+                if (ok) indirection[first + size_t((b[2] * lv.bricks[1] + b[1]) * lv.bricks[0] + b[0])] = 1;
+            }
+        }
+    }
+    std::uint64_t bricks = 0;
+    for (std::uint32_t e : indirection) bricks += e;
+    // The atlas extent: about a cube of bricks.
+    std::uint32_t ax = 1;
+    while (std::uint64_t(ax) * ax * ax < bricks) ++ax;
+    ax = std::min(ax, rt::kAtlasBrickCoordinateLimit);
+    std::uint32_t ay = 1;
+    while (std::uint64_t(ax) * ay * ay < bricks && ay < ax) ++ay;
+    const std::uint64_t az = (bricks + std::uint64_t(ax) * ay - 1) / (std::uint64_t(ax) * ay);
+    const std::uint64_t texels = std::uint64_t(ax) * ay * az * edge * edge * edge;
+    if (az > rt::kAtlasBrickCoordinateLimit || texels > rt::kAtlasTexelLimit)
+        throw Error("export: the atlas would need " + std::to_string(texels) + " texels, more than 2^30");
+    h.atlas_bricks[0] = ax, h.atlas_bricks[1] = ay, h.atlas_bricks[2] = std::uint32_t(az);
+    h.brick_count = std::uint32_t(bricks);
+    const std::uint32_t ex = edge * ax, exy = ex * edge * ay;
+
+    // Sections after the header, each 64-byte aligned.
+    std::uint64_t at = sizeof h;
+    const std::uint64_t sizes[rt::kAtlasSectionCount] = {4 * indirection.size(), 16 * texels, 16 * texels, opt.sh1 ? 24 * texels : 0, 0};
+    for (int sct = 0; sct < rt::kAtlasSectionCount - 1; ++sct) {
+        h.sections[sct] = {at, sizes[sct]};
+        at = (at + sizes[sct] + rt::kAtlasSectionAlignment - 1) / rt::kAtlasSectionAlignment * rt::kAtlasSectionAlignment;
+    }
+    std::string out(size_t(at), '\0');
+    unsigned char* base = reinterpret_cast<unsigned char*>(&out[0]);
+    unsigned char* probe_tex = base + h.sections[rt::kProbes].offset;
+    unsigned char* irr = base + h.sections[rt::kIrradiance].offset;
+    unsigned char* sh1 = base + h.sections[rt::kSH1Textures].offset;
+    std::map<VisibilityData, std::uint32_t> visibility;
+    std::vector<const VisibilityData*> visibility_order;
+    auto half = [&](unsigned char* dst, float v) {
+        const std::uint16_t hb = float_to_half_saturate(v * exposure);
+        std::memcpy(dst, &hb, 2);
+    };
+    std::uint64_t slot = 0;
+    for (int level = 0; level < vol.levels; ++level) {
+        rt::AtlasLevel& lv = h.level[level];
+        const float hl = level_spacing(h0, vol.level_ratio, level);
+        for (std::uint32_t bz = 0; bz < lv.bricks[2]; ++bz)
+            for (std::uint32_t by = 0; by < lv.bricks[1]; ++by)
+                for (std::uint32_t bx = 0; bx < lv.bricks[0]; ++bx) {
+                    std::uint32_t& e = indirection[lv.indirection_first + (size_t(bz) * lv.bricks[1] + by) * lv.bricks[0] + bx];
+                    if (!e) continue;
+                    const std::uint32_t sx = std::uint32_t(slot % ax), sy = std::uint32_t(slot / ax % ay), sz = std::uint32_t(slot / (std::uint64_t(ax) * ay));
+                    ++slot;
+                    e = 0x80000000u | sz << 20 | sy << 10 | sx;
+                    for (std::uint32_t tz = 0; tz < edge; ++tz)
+                        for (std::uint32_t ty = 0; ty < edge; ++ty)
+                            for (std::uint32_t tx = 0; tx < edge; ++tx) {
+                                const long n = vol.find(level, lv.origin[0] + std::int32_t(bx * std::uint32_t(B) + tx), lv.origin[1] + std::int32_t(by * std::uint32_t(B) + ty),
+                                                        lv.origin[2] + std::int32_t(bz * std::uint32_t(B) + tz));
+                                if (n < 0) continue;
+                                const ProbeRecord& p = vol.probes[size_t(n)];
+                                const size_t texel = (size_t(sz) * edge + tz) * exy + (size_t(sy) * edge + ty) * ex + size_t(sx) * edge + tx;
+                                std::uint32_t w[4] = {0, rt::kAtlasPlaced, 0, 0};
+                                if (p.valid && p.samples > 0) {
+                                    std::int16_t off[3];
+                                    offset_code(p.offset, hl, off);
+                                    w[0] = std::uint32_t(std::uint16_t(off[0])) | std::uint32_t(std::uint16_t(off[1])) << 16;
+                                    w[1] = std::uint32_t(std::uint16_t(off[2])) | rt::kAtlasPlaced | rt::kAtlasValid | std::uint32_t(clear_octants(p.free.data())) << 24;
+                                    const auto found = visibility.emplace(p.free, std::uint32_t(visibility.size()));
+                                    if (found.second) visibility_order.push_back(&found.first->first);
+                                    w[2] = found.first->second;
+                                    float v[19];
+                                    probe_scalars(p, opt, v);
+                                    unsigned char* a = irr + 8 * texel;
+                                    unsigned char* b = irr + 8 * (texels + texel);
+                                    for (int k = 0; k < 4; ++k) half(a + 2 * k, v[k]);
+                                    half(b, v[4]), half(b + 2, v[5]);
+                                    if (opt.zonal) half(b + 4, v[6]);
+                                    if (opt.sh1)
+                                        for (int k = 0; k < 12; ++k) half(sh1 + 8 * (size_t(k / 4) * texels + texel) + 2 * (k % 4), v[(opt.zonal ? 7 : 6) + k]);
+                                }
+                                std::memcpy(probe_tex + 16 * texel, w, sizeof w);
+                            }
+                }
+    }
+    std::memcpy(base + h.sections[rt::kIndirection].offset, indirection.data(), 4 * indirection.size());
+    h.visibility_count = std::uint32_t(visibility_order.size());
+    h.sections[rt::kVisibilityTable] = {at, std::uint64_t(rt::kAtlasVisibilityStride) * visibility_order.size()};
+    out.resize(size_t(at + h.sections[rt::kVisibilityTable].size), '\0');
+    for (size_t k = 0; k < visibility_order.size(); ++k) std::memcpy(&out[size_t(at) + rt::kAtlasVisibilityStride * k], visibility_order[k]->data(), kVisibilityDataBytes);
+    h.file_size = out.size();
+    std::memcpy(&out[0], &h, sizeof h);
+    h.checksum = rt::detail::atlas_checksum(reinterpret_cast<const unsigned char*>(out.data()), out.size());
+    std::memcpy(&out[0], &h, sizeof h);
+    stats.probes = probes.size();
+    stats.bytes = out.size();
+    stats.bricks = bricks;
+    stats.texels = texels;
+    stats.visibility_entries = visibility_order.size();
+    stats.exposure = exposure;
+    stats.decode = decode;
+    return out;
+}
+
+} // namespace
+
+std::string export_atlas_bytes(const ProbeVolume& vol, const ExportOptions& opt, AtlasStats& stats) { return build_atlas(vol, opt, stats); }
+
+void export_atlas(const ProbeVolume& vol, const std::string& path, const ExportOptions& opt, AtlasStats& stats) {
+    const std::string bytes = build_atlas(vol, opt, stats);
+    OutputFile out(path);
+    out.write(bytes);
     out.commit();
 }
 

@@ -1,0 +1,472 @@
+// tprobe runtime: sample a baked probe volume from its brick atlas (.tpatlas), the layout engines
+// upload as 3D textures. One header; depends only on the C++17 standard library and tprobe's
+// header-only math core (no NanoVDB). `tprobe export VOL.vdb -o VOL.nvdb --atlas VOL.tpatlas`
+// writes it beside the .nvdb.
+//
+//     std::vector<unsigned char> bytes = ...;                // the whole file, any alignment
+//     tprobe::rt::Atlas atlas;
+//     if (tprobe::rt::AtlasStatus s = atlas.load(bytes.data(), bytes.size()); s != tprobe::rt::AtlasStatus::ok)
+//         fail(tprobe::rt::atlas_status_text(s));            // never UB on bad bytes
+//     float rgb[3];
+//     atlas.sample(pos, normal, rgb);                        // W m^-2, thread-safe
+//     tprobe::rt::AtlasSampler s(atlas);                     // one per thread: caches the last cells
+//     for (pixel : image) s.sample(pixel.pos, pixel.normal, pixel.rgb);  // coherent lookups
+//     atlas.sample_many(positions, normals, count, rgb_out); // batches (through a sampler)
+//
+// Contracts
+// - load() checks the header (magic, version, sizes, every section inside the file), an FNV-1a
+//   checksum of everything after the header, and every indirection entry and probe texel's
+//   visibility index before any lookup reads them. A truncated, corrupted or newer file gives an
+//   AtlasStatus, never undefined behaviour. The caller keeps the bytes alive (any alignment).
+// - sample() is const and allocation-free: any number of threads may sample one Atlas. An
+//   AtlasSampler is one thread's: it keeps the last cell of each level, so lookups in order (a
+//   camera's pixels) skip the indirection and the corner reads. It belongs to the atlas it was made
+//   for; reset() it after that atlas loads again.
+// - The answer is rt::Volume::sample's on the .nvdb exported with the same options in half
+//   precision, bit for bit: the same rule (trilinear over the 8 probes, normal bias, backface
+//   weight, the visibility rule and the levels of visibility.hpp, the decodes) through the same
+//   functions (runtime_common.hpp, visibility.hpp) on the same half values (tests/test_atlas.cpp).
+//
+// Binary layout, version 1 (little-endian). Sections start at multiples of 64 bytes.
+//   AtlasHeader (512 B): "TPROBEAT", version, header size, file size, FNV-1a 64 of the whole
+//   file (this field read as zero), channels (runtime.hpp's PayloadChannels bits), decode, exposure
+//   (stored half = value * exposure: divide after reading, as the .nvdb's half mode), level 0's
+//   spacing, levels, level ratio, brick size B (probes per brick edge: 2, 4 or 8), valid probes,
+//   the atlas extent in bricks, bricks used, visibility entries, the sections' offsets and sizes,
+//   and per level the lattice origin of its indirection and its extent in bricks.
+//   A brick holds (B+1)^3 texels: the probes at lattice (origin + B b + t), t in [0, B]^3, so the
+//   8 corners of every cell in it are inside it (the last layer repeats the next brick's first,
+//   as trilinear filtering needs). Level L's lattice point (i,j,k) sits at world (i,j,k) spacing_L
+//   (level_spacing(spacing, ratio, L), visibility.hpp); its origin is one less than its smallest
+//   probe coordinates, so that the cells below the smallest probes have a brick too.
+//   The atlas is a 3D texture of (B+1) atlas_bricks texels per axis, x fastest (texel (x,y,z) at
+//   (z Ey + y) Ex + x); a brick in atlas brick coordinates (bx,by,bz) starts at texel (B+1)(bx,by,bz).
+//   Sections:
+//   - indirection: per level (from its indirection_first entry, x fastest over its brick extent)
+//     one uint32 per brick position: 0 for no brick (no probe placed in its texels), else
+//     0x80000000 | bz << 20 | by << 10 | bx (an R32UI 3D texture per level).
+//   - probes: one RGBA32UI texel per atlas texel: x = offset x | offset y << 16, y = offset z |
+//     flags << 16, z = visibility entry, w = 0. Offsets are int16 (final position minus nominal,
+//     in level spacing / 4096); flags bit 0: a probe was placed here (it counts for the level's
+//     presence), bit 1: it is valid (has a payload), bits 8-15: its clear_octants(). All zero
+//     where no probe was placed.
+//   - irradiance: two RGBA16F textures of the atlas extent, one after the other: (v.x, v.y, v.z, Y)
+//     and (Co, Cg, Z, 0), Z the zonal scalar (0 without the zonal channel).
+//   - sh1 (with kSH1, else empty): three RGBA16F textures: (c0.rgb, c1.r), (c1.gb, c2.rg),
+//     (c2.b, c3.rgb), SH L1 RGB.
+//   - visibility: 28-byte entries, the 26 bytes of a probe's visibility data (visibility.hpp) and
+//     two zero bytes; probes with equal data share an entry.
+#pragma once
+
+#include "runtime_common.hpp"
+
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+
+namespace tprobe {
+namespace rt {
+
+constexpr std::uint32_t kAtlasVersion = 1;
+constexpr int kAtlasMaxLevels = 8;
+constexpr std::uint32_t kAtlasSectionAlignment = 64;
+constexpr std::uint32_t kAtlasVisibilityStride = 28;
+constexpr std::uint32_t kAtlasBrickCoordinateLimit = 1024;   // 10 bits per atlas brick coordinate
+constexpr std::uint64_t kAtlasTexelLimit = 1ull << 30;       // texel ids + 8 stay in uint32
+constexpr std::int32_t kAtlasOriginLimit = 1 << 29;          // lattice shifts stay in int32
+// Probe texel flags (bits of the probe texel's y word above the offset).
+constexpr std::uint32_t kAtlasPlaced = 1u << 16, kAtlasValid = 1u << 17;
+// Channel bits, as runtime.hpp's PayloadChannels.
+constexpr std::uint32_t kAtlasTVector = 1u, kAtlasSH1 = 2u, kAtlasVisibility = 4u, kAtlasZonal = 8u;
+
+enum class AtlasStatus {
+    ok,
+    too_small,     // shorter than a header
+    bad_magic,     // not a tprobe brick atlas
+    newer_version, // written by a newer tprobe
+    bad_header,    // inconsistent sizes, counts or options
+    truncated,     // the header promises more bytes than there are
+    checksum,      // the bytes after the header were altered
+    bad_section,   // a section outside the file or of the wrong size
+    bad_content,   // an indirection entry or visibility index out of range
+};
+constexpr int kAtlasStatusCount = 9;
+
+inline const char* atlas_status_text(AtlasStatus s) {
+    switch (s) {
+    case AtlasStatus::ok: return "ok";
+    case AtlasStatus::too_small: return "file too small for a tprobe atlas header";
+    case AtlasStatus::bad_magic: return "not a tprobe brick atlas (bad magic)";
+    case AtlasStatus::newer_version: return "atlas written by a newer tprobe (unsupported format version)";
+    case AtlasStatus::bad_header: return "inconsistent atlas header";
+    case AtlasStatus::truncated: return "file is truncated";
+    case AtlasStatus::checksum: return "checksum mismatch: the file is corrupted";
+    case AtlasStatus::bad_section: return "atlas section outside the file or of the wrong size";
+    case AtlasStatus::bad_content: return "corrupted atlas (indirection entry or visibility index out of range)";
+    }
+    return "unknown";
+}
+
+struct AtlasSection {
+    std::uint64_t offset; // from the start of the file, a multiple of kAtlasSectionAlignment
+    std::uint64_t size;   // bytes
+};
+enum AtlasSectionId { kIndirection, kProbes, kIrradiance, kSH1Textures, kVisibilityTable, kAtlasSectionCount };
+
+struct AtlasLevel {
+    std::int32_t origin[3];           // lattice coordinates of brick (0,0,0)'s texel (0,0,0)
+    std::uint32_t bricks[3];          // the indirection's extent in bricks
+    std::uint32_t indirection_first;  // its first entry in the indirection section
+    std::uint32_t reserved;
+};
+static_assert(sizeof(AtlasLevel) == 32, "AtlasLevel layout");
+
+struct AtlasHeader {
+    char magic[8];                  // "TPROBEAT"
+    std::uint32_t version;          // kAtlasVersion
+    std::uint32_t header_size;      // 512
+    std::uint64_t file_size;
+    std::uint64_t checksum;         // FNV-1a 64 of the file, this field read as zero
+    std::uint32_t channels;         // kAtlasTVector | kAtlasVisibility, optionally kAtlasZonal, kAtlasSH1
+    std::uint32_t decode;           // tprobe::Decode of the volume
+    float exposure;                 // stored = value * exposure
+    float spacing;                  // level 0's
+    std::uint32_t levels;           // 1..kAtlasMaxLevels
+    std::uint32_t level_ratio;      // 2..4
+    std::uint32_t brick_size;       // B: 2, 4 or 8
+    std::uint32_t probe_count;      // valid probes, all levels
+    std::uint32_t atlas_bricks[3];  // the atlas extent in bricks, each 1..kAtlasBrickCoordinateLimit
+    std::uint32_t brick_count;      // bricks in use
+    std::uint32_t visibility_count; // visibility entries
+    std::uint32_t reserved0;
+    AtlasSection sections[kAtlasSectionCount];
+    AtlasLevel level[kAtlasMaxLevels]; // zero beyond `levels`
+    std::uint32_t reserved[22];
+};
+static_assert(sizeof(AtlasHeader) == 512, "AtlasHeader layout");
+
+class Atlas;
+
+// One level's cell of a lookup, as read from the atlas: the texels of its 8 corners, which of them
+// hold placed and valid probes, and their views for the visibility rule.
+struct AtlasCell {
+    std::int32_t base[3] = {0, 0, 0};
+    bool known = false;       // the fields below describe `base` (a sampler's cache)
+    bool empty = true;        // no brick: the level has no placed corner here
+    unsigned placed = 0;      // bit c: corner c holds a placed probe
+    unsigned valid = 0;       // bit c: corner c holds a valid one
+    std::uint32_t texel[8] = {};
+    ProbeView views[8];       // id: the corner (0..7)
+};
+
+class Atlas {
+  public:
+    AtlasStatus load(const void* data, std::size_t size);
+    bool loaded() const { return loaded_; }
+    const AtlasHeader* header() const { return loaded_ ? &h_ : nullptr; }
+    int levels() const { return levels_; }
+    float level_spacing(int level) const { return level >= 0 && level < levels_ ? spacing_[level] : 0.0f; }
+    int brick_size() const { return loaded_ ? int(h_.brick_size) : 0; }
+    std::uint32_t probe_count() const { return loaded_ ? h_.probe_count : 0; }
+    bool has_sh1() const { return loaded_ && (h_.channels & kAtlasSH1); }
+    bool has_zonal() const { return loaded_ && (h_.channels & kAtlasZonal); }
+
+    // RGB irradiance (W m^-2) at world position p for normal n, as rt::Volume::sample. Returns false
+    // (and black) where no valid probe surrounds the point.
+    bool sample(const float p[3], const float n[3], float rgb[3], const SampleOptions& o = SampleOptions{}) const;
+    // sample() for `count` points (xyz triples in, rgb triples out) through one AtlasSampler, so
+    // points in order (a camera's pixels) share their cells; returns how many had an answer.
+    std::size_t sample_many(const float* positions, const float* normals, std::size_t count, float* rgb,
+                            const SampleOptions& o = SampleOptions{}) const;
+
+  private:
+    friend class AtlasSampler;
+    bool sample_cells(const float p[3], const float n[3], float rgb[3], const SampleOptions& o, AtlasCell* cells, bool cached) const;
+    float sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o, AtlasCell& cell, bool cached,
+                       LookupWeights& lw) const;
+    void read_cell(int level, const std::int32_t base[3], AtlasCell& cell) const;
+    bool texel_of(int level, std::int64_t i, std::int64_t j, std::int64_t k, std::uint32_t& texel) const;
+    void view_of(std::uint32_t texel, std::int32_t i, std::int32_t j, std::int32_t k, float h, std::uint32_t id, ProbeView& v,
+                 std::uint32_t& flags) const;
+    void read_texel(std::uint32_t texel, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const;
+
+    AtlasHeader h_{};
+    bool loaded_ = false;
+    const unsigned char* indirection_ = nullptr;
+    const unsigned char* probes_ = nullptr;
+    const unsigned char* irradiance_ = nullptr;
+    const unsigned char* sh1_ = nullptr;
+    const unsigned char* visibility_ = nullptr;
+    float spacing_[kAtlasMaxLevels] = {};
+    int levels_ = 0;
+    int brick_shift_ = 0;              // log2 brick_size
+    std::uint32_t texel_stride_[3] = {}; // texel index steps along x, y, z
+    std::uint64_t texels_ = 0;
+    float inv_exposure_ = 1.0f;
+};
+
+// A caller-held sampler for coherent lookups: one per thread, for one atlas.
+class AtlasSampler {
+  public:
+    explicit AtlasSampler(const Atlas& atlas) : atlas_(&atlas) {}
+    void reset() {
+        for (AtlasCell& c : cells_) c.known = false;
+    }
+    bool sample(const float p[3], const float n[3], float rgb[3], const SampleOptions& o = SampleOptions{}) {
+        return atlas_->sample_cells(p, n, rgb, o, cells_, true);
+    }
+
+  private:
+    const Atlas* atlas_;
+    AtlasCell cells_[kAtlasMaxLevels];
+};
+
+// ------------------------------------------------------------------------------------------------
+// Implementation
+
+namespace detail {
+inline std::uint32_t load_u32(const unsigned char* p) {
+    std::uint32_t v;
+    std::memcpy(&v, p, 4);
+    return v;
+}
+inline std::uint64_t atlas_fnv1a64(const unsigned char* p, std::size_t n, std::uint64_t h = 0xcbf29ce484222325ull) {
+    for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 0x100000001b3ull;
+    return h;
+}
+// The file's checksum: FNV-1a 64 of all its bytes, the checksum field read as zero. `size` is at
+// least a header.
+inline std::uint64_t atlas_checksum(const unsigned char* file, std::size_t size) {
+    AtlasHeader h;
+    std::memcpy(&h, file, sizeof h);
+    h.checksum = 0;
+    return atlas_fnv1a64(file + sizeof h, size - sizeof h, atlas_fnv1a64(reinterpret_cast<const unsigned char*>(&h), sizeof h));
+}
+// Four halves at p to floats times `scale` (the SSE2 decoder is bit-identical to the scalar one).
+inline void atlas_half4(const unsigned char* p, float scale, float out[4]) {
+#if defined(__SSE2__)
+    half4_to_float_sse(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)), scale, out);
+#else
+    std::uint16_t h[4];
+    std::memcpy(h, p, 8);
+    for (int k = 0; k < 4; ++k) out[k] = half_bits_to_float(h[k]) * scale;
+#endif
+}
+} // namespace detail
+
+inline AtlasStatus Atlas::load(const void* data, std::size_t size) {
+    loaded_ = false;
+    levels_ = 0;
+    const auto* bytes = static_cast<const unsigned char*>(data);
+    if (!data || size < sizeof(AtlasHeader)) return AtlasStatus::too_small;
+    AtlasHeader h;
+    std::memcpy(&h, bytes, sizeof h);
+    if (std::memcmp(h.magic, "TPROBEAT", 8) != 0) return AtlasStatus::bad_magic;
+    if (h.version > kAtlasVersion) return AtlasStatus::newer_version;
+    if (h.version < 1 || h.header_size != sizeof(AtlasHeader) || h.file_size < sizeof(AtlasHeader)) return AtlasStatus::bad_header;
+    if (h.file_size > size) return AtlasStatus::truncated;
+    if (h.file_size != size) return AtlasStatus::bad_header;
+#ifndef TPROBE_RT_FUZZING // the fuzzer skips the checksum so its mutations reach the structural checks
+    if (detail::atlas_checksum(bytes, size) != h.checksum) return AtlasStatus::checksum;
+#endif
+    const std::uint32_t known = kAtlasTVector | kAtlasSH1 | kAtlasVisibility | kAtlasZonal;
+    if (!(h.channels & kAtlasTVector) || !(h.channels & kAtlasVisibility) || (h.channels & ~known) || h.decode >= std::uint32_t(kDecodeCount) ||
+        (h.decode == std::uint32_t(Decode::tz) && !(h.channels & kAtlasZonal)) || !(h.exposure > 0) || !std::isfinite(h.exposure) ||
+        !(h.spacing > 0) || !std::isfinite(h.spacing) || h.levels < 1 || h.levels > std::uint32_t(kAtlasMaxLevels) || h.level_ratio < 2 ||
+        h.level_ratio > 4 || (h.brick_size != 2 && h.brick_size != 4 && h.brick_size != 8))
+        return AtlasStatus::bad_header;
+    const std::uint64_t edge = h.brick_size + 1;
+    std::uint64_t slots = 1, texels = 1;
+    for (int a = 0; a < 3; ++a) {
+        if (h.atlas_bricks[a] < 1 || h.atlas_bricks[a] > kAtlasBrickCoordinateLimit) return AtlasStatus::bad_header;
+        slots *= h.atlas_bricks[a];
+        texels *= edge * h.atlas_bricks[a];
+    }
+    if (texels > kAtlasTexelLimit || h.brick_count < 1 || h.brick_count > slots) return AtlasStatus::bad_header;
+    // Levels: origins near 0, extents whose indirection tables follow each other.
+    std::uint64_t entries = 0;
+    for (std::uint32_t l = 0; l < h.levels; ++l) {
+        const AtlasLevel& lv = h.level[l];
+        std::uint64_t n = 1;
+        for (int a = 0; a < 3; ++a) {
+            if (!(lv.origin[a] > -kAtlasOriginLimit && lv.origin[a] < kAtlasOriginLimit) || lv.bricks[a] < 1 ||
+                lv.bricks[a] > (std::uint32_t(kAtlasOriginLimit) >> 1))
+                return AtlasStatus::bad_header;
+            n *= lv.bricks[a];
+        }
+        if (lv.indirection_first != entries || n > (std::uint64_t(1) << 31) - entries) return AtlasStatus::bad_header;
+        entries += n;
+    }
+    // Sections: aligned, after the header, inside the file, of the sizes the counts give.
+    const std::uint64_t want[kAtlasSectionCount] = {4 * entries, 16 * texels, 16 * texels, (h.channels & kAtlasSH1) ? 24 * texels : 0,
+                                                    std::uint64_t(kAtlasVisibilityStride) * h.visibility_count};
+    for (int s = 0; s < kAtlasSectionCount; ++s) {
+        const AtlasSection& sec = h.sections[s];
+        if (sec.size != want[s] || sec.offset % kAtlasSectionAlignment != 0 || sec.offset < sizeof(AtlasHeader) || sec.offset > h.file_size ||
+            sec.size > h.file_size - sec.offset)
+            return AtlasStatus::bad_section;
+    }
+    if (h.visibility_count < 1) return AtlasStatus::bad_section;
+    // Content: every brick entry names a used brick, every probe texel's visibility entry exists.
+    const unsigned char* ind = bytes + h.sections[kIndirection].offset;
+    for (std::uint64_t e = 0; e < entries; ++e) {
+        const std::uint32_t v = detail::load_u32(ind + 4 * e);
+        if (v == 0) continue;
+        const std::uint32_t bx = v & 1023u, by = (v >> 10) & 1023u, bz = (v >> 20) & 1023u;
+        if (!(v & 0x80000000u) || (v & 0x40000000u) || bx >= h.atlas_bricks[0] || by >= h.atlas_bricks[1] || bz >= h.atlas_bricks[2] ||
+            (std::uint64_t(bz) * h.atlas_bricks[1] + by) * h.atlas_bricks[0] + bx >= h.brick_count)
+            return AtlasStatus::bad_content;
+    }
+    const unsigned char* pr = bytes + h.sections[kProbes].offset;
+    for (std::uint64_t t = 0; t < texels; ++t)
+        if (detail::load_u32(pr + 16 * t + 8) >= h.visibility_count) return AtlasStatus::bad_content;
+
+    indirection_ = ind;
+    probes_ = pr;
+    irradiance_ = bytes + h.sections[kIrradiance].offset;
+    sh1_ = (h.channels & kAtlasSH1) ? bytes + h.sections[kSH1Textures].offset : nullptr;
+    visibility_ = bytes + h.sections[kVisibilityTable].offset;
+    h_ = h; // a copy: the bytes may have any alignment
+    loaded_ = true;
+    levels_ = int(h.levels);
+    for (int l = 0; l < levels_; ++l) spacing_[l] = tprobe::level_spacing(h.spacing, int(h.level_ratio), l);
+    brick_shift_ = h.brick_size == 2 ? 1 : h.brick_size == 4 ? 2 : 3;
+    texel_stride_[0] = 1;
+    texel_stride_[1] = std::uint32_t(edge * h.atlas_bricks[0]);
+    texel_stride_[2] = std::uint32_t(edge * h.atlas_bricks[0] * edge * h.atlas_bricks[1]);
+    texels_ = texels;
+    inv_exposure_ = 1.0f / h.exposure;
+    return AtlasStatus::ok;
+}
+
+// The texel holding lattice point (i,j,k) of `level`, in the brick that starts at or below it.
+inline bool Atlas::texel_of(int level, std::int64_t i, std::int64_t j, std::int64_t k, std::uint32_t& texel) const {
+    const AtlasLevel& lv = h_.level[level];
+    const std::int64_t r[3] = {i - lv.origin[0], j - lv.origin[1], k - lv.origin[2]};
+    std::uint32_t b[3], t[3];
+    for (int a = 0; a < 3; ++a) {
+        if (r[a] < 0 || (r[a] >> brick_shift_) >= std::int64_t(lv.bricks[a])) return false;
+        b[a] = std::uint32_t(r[a] >> brick_shift_), t[a] = std::uint32_t(r[a]) & (h_.brick_size - 1);
+    }
+    const std::uint32_t e = detail::load_u32(indirection_ + 4 * (std::uint64_t(lv.indirection_first) + (std::uint64_t(b[2]) * lv.bricks[1] + b[1]) * lv.bricks[0] + b[0]));
+    if (!e) return false;
+    const std::uint32_t edge = h_.brick_size + 1;
+    texel = ((e >> 20 & 1023u) * edge + t[2]) * texel_stride_[2] + ((e >> 10 & 1023u) * edge + t[1]) * texel_stride_[1] + (e & 1023u) * edge + t[0];
+    return true;
+}
+
+inline void Atlas::view_of(std::uint32_t texel, std::int32_t i, std::int32_t j, std::int32_t k, float h, std::uint32_t id, ProbeView& v,
+                           std::uint32_t& flags) const {
+    std::uint32_t w[3];
+    std::memcpy(w, probes_ + 16 * std::size_t(texel), 12);
+    flags = w[1];
+    const std::int16_t off[3] = {std::int16_t(w[0] & 0xffffu), std::int16_t(w[0] >> 16), std::int16_t(w[1] & 0xffffu)};
+    v.id = id;
+    v.position = probe_position(i, j, k, off, h);
+    v.free = visibility_ + std::size_t(w[2]) * kAtlasVisibilityStride;
+    v.clear = std::uint8_t(w[1] >> 24);
+}
+
+inline void Atlas::read_cell(int level, const std::int32_t base[3], AtlasCell& cell) const {
+    for (int a = 0; a < 3; ++a) cell.base[a] = base[a];
+    cell.known = true;
+    cell.empty = true;
+    cell.placed = cell.valid = 0;
+    std::uint32_t t0;
+    if (!texel_of(level, base[0], base[1], base[2], t0)) return;
+    cell.empty = false;
+    const float h = spacing_[level];
+    for (int c = 0; c < 8; ++c) {
+        const std::uint32_t t = t0 + ((c & 1) ? texel_stride_[0] : 0) + ((c & 2) ? texel_stride_[1] : 0) + ((c & 4) ? texel_stride_[2] : 0);
+        cell.texel[c] = t;
+        std::uint32_t flags;
+        view_of(t, base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), h, std::uint32_t(c), cell.views[c], flags);
+        cell.placed |= unsigned((flags & kAtlasPlaced) != 0) << c;
+        cell.valid |= unsigned((flags & kAtlasValid) != 0) << c;
+    }
+}
+
+// One level's part of a lookup: Volume::sample_level's operations on the atlas's texels.
+inline float Atlas::sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o, AtlasCell& cell, bool cached,
+                                 LookupWeights& lw) const {
+    const float h = spacing_[level];
+    const Vec3f p = surface + n * (o.normal_bias * h);
+    const Vec3f g = p / h;
+    const float fx = std::floor(g.x), fy = std::floor(g.y), fz = std::floor(g.z);
+    if (!(std::fabs(fx) < 0x1p29f && std::fabs(fy) < 0x1p29f && std::fabs(fz) < 0x1p29f)) return 0; // also NaN
+    const std::int32_t base[3] = {int(fx), int(fy), int(fz)};
+    if (!cached || !cell.known || cell.base[0] != base[0] || cell.base[1] != base[1] || cell.base[2] != base[2]) read_cell(level, base, cell);
+    if (cell.empty) return 0;
+    const float tx = g.x - fx, ty = g.y - fy, tz = g.z - fz;
+    const float presence = level_presence(tx, ty, tz, cell.placed);
+    if (!(presence > 0)) return 0;
+    float wc[8];
+    std::uint8_t cut;
+#if defined(__SSE2__)
+    detail::corner_weights_sse(base, h, p, surface, n, tx, ty, tz, o, wc, cut);
+#else
+    corner_weights(base, h, p, surface, n, tx, ty, tz, o, wc, cut);
+#endif
+    bool present[8];
+    for (int c = 0; c < 8; ++c) present[c] = wc[c] > 0 && (cell.valid >> c & 1u);
+    // The fallback's probes, anywhere in the 3^3 block around the point: id 8 + texel.
+    auto find = [&](std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) {
+        std::uint32_t t, flags;
+        if (!texel_of(level, i, j, k, t)) return false;
+        view_of(t, i, j, k, h, 8 + t, v, flags);
+        return (flags & kAtlasValid) != 0;
+    };
+    if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, cell.views, present, cut, o, find, lw)) return 0;
+    // Corner ids to texels now, while the cell is at hand (the blend reads them next).
+    for (int k = 0; k < lw.count; ++k)
+        if (lw.id[k] < 8) lw.id[k] = 8 + cell.texel[lw.id[k]];
+    return presence;
+}
+
+inline void Atlas::read_texel(std::uint32_t texel, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const {
+    const std::size_t at = 8 * std::size_t(texel), texture = 8 * std::size_t(texels_);
+    float a[4], b[4];
+    detail::atlas_half4(irradiance_ + at, inv_exposure_, a);
+    detail::atlas_half4(irradiance_ + texture + at, inv_exposure_, b);
+    t = TVectorf{{a[0], a[1], a[2]}, a[3], b[0], b[1]};
+    if (zonal) *zonal = b[2];
+    if (sh) {
+        float v[12];
+        for (int k = 0; k < 3; ++k) detail::atlas_half4(sh1_ + k * texture + at, inv_exposure_, v + 4 * k);
+        for (int c = 0; c < 4; ++c) sh->c[c] = Vec3f{v[3 * c], v[3 * c + 1], v[3 * c + 2]};
+    }
+}
+
+inline bool Atlas::sample_cells(const float p_in[3], const float n_in[3], float rgb[3], const SampleOptions& o, AtlasCell* cells, bool cached) const {
+    rgb[0] = rgb[1] = rgb[2] = 0.0f;
+    if (!loaded_) return false;
+    const Vec3f n{n_in[0], n_in[1], n_in[2]};
+    const Vec3f surface{p_in[0], p_in[1], p_in[2]};
+    const bool want_sh = o.use_sh1 && (h_.channels & kAtlasSH1);
+    const Decode decode = Decode(o.decode >= 0 && o.decode < kDecodeCount ? o.decode : int(h_.decode));
+    const bool want_zonal = !want_sh && decode == Decode::tz && (h_.channels & kAtlasZonal);
+    return detail::blend_levels(
+        levels_, n, decode, want_sh, want_zonal,
+        [&](int level, LookupWeights& lw) { return sample_level(level, surface, n, o, cells[cached ? level : 0], cached, lw); },
+        [&](int, std::uint32_t id, TVectorf& t, SHL1RGB<float>* sh, float* zonal) {
+            read_texel(id - 8, t, sh, zonal);
+            return true;
+        },
+        rgb);
+}
+
+inline bool Atlas::sample(const float p[3], const float n[3], float rgb[3], const SampleOptions& o) const {
+    AtlasCell cell;
+    return sample_cells(p, n, rgb, o, &cell, false);
+}
+
+inline std::size_t Atlas::sample_many(const float* positions, const float* normals, std::size_t count, float* rgb, const SampleOptions& o) const {
+    AtlasSampler s(*this);
+    std::size_t answered = 0;
+    for (std::size_t i = 0; i < count; ++i) answered += s.sample(positions + 3 * i, normals + 3 * i, rgb + 3 * i, o);
+    return answered;
+}
+
+} // namespace rt
+} // namespace tprobe
