@@ -120,8 +120,8 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
                 double(st[1].bytes) / double(st[1].probes), double(st[2].bytes) / double(st[2].probes), (unsigned long long)st[0].bricks,
                 (unsigned long long)st[1].bricks, (unsigned long long)st[2].bricks, (unsigned long long)st[1].visibility_entries, disagree,
                 rand_p.size() / 3);
-    // Times the four paths over points p, n (cycled); prints one line.
-    auto time_set = [&](const char* what, const std::vector<float>& p, const std::vector<float>& nn) {
+    // Times the paths over points p, n (cycled) with options o; prints one line.
+    auto time_set = [&](const char* what, const std::vector<float>& p, const std::vector<float>& nn, const rt::SampleOptions& o) {
         const size_t m = p.size() / 3;
         auto each = [&](auto&& one) {
             return [&, one](size_t count) {
@@ -134,18 +134,18 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
                 return sink;
             };
         };
-        const double t_nvdb = ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { nvdb.sample(pp, np, rgb); }));
+        const double t_nvdb = ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { nvdb.sample(pp, np, rgb, o); }));
         double t_atlas[3];
         for (int b = 0; b < 3; ++b)
-            t_atlas[b] = ns_per_lookup(n, each([&, b](const float* pp, const float* np, float* rgb) { atlas[b].sample(pp, np, rgb); }));
+            t_atlas[b] = ns_per_lookup(n, each([&, b](const float* pp, const float* np, float* rgb) { atlas[b].sample(pp, np, rgb, o); }));
         rt::AtlasSampler sampler(a4);
-        const double t_sampler = ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { sampler.sample(pp, np, rgb); }));
+        const double t_sampler = ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { sampler.sample(pp, np, rgb, o); }));
         std::vector<float> out(p.size());
         const double t_many = ns_per_lookup(n, [&](size_t count) {
             float sink = 0;
             for (size_t done = 0; done < count; done += m) {
                 const size_t k = std::min(m, count - done);
-                a4.sample_many(p.data(), nn.data(), k, out.data());
+                a4.sample_many(p.data(), nn.data(), k, out.data(), o);
                 sink += out[1];
             }
             return sink;
@@ -154,7 +154,7 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
             float sink = 0;
             for (size_t done = 0; done < count; done += m) {
                 const size_t k = std::min(m, count - done);
-                nvdb.sample_many(p.data(), nn.data(), k, out.data());
+                nvdb.sample_many(p.data(), nn.data(), k, out.data(), o);
                 sink += out[1];
             }
             return sink;
@@ -163,12 +163,20 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
                     "AtlasSampler %.1f, sample_many %.1f; atlas/.nvdb %.2f, sampler/.nvdb %.2f\n",
                     what, m, t_nvdb, t_nvdb_many, t_atlas[1], t_atlas[0], t_atlas[2], t_sampler, t_many, t_atlas[1] / t_nvdb, t_sampler / t_nvdb);
     };
-    time_set("atlas, random points near probes", rand_p, rand_n);
+    // The lookup fully (the visibility test on), and without the visibility test: the part of the
+    // lookup the layout changes (tree descent and record reads against indirection and texels).
+    rt::SampleOptions full, novis;
+    novis.visibility = false;
+    time_set("atlas, random points near probes", rand_p, rand_n, full);
+    time_set("atlas, random points near probes, visibility test off", rand_p, rand_n, novis);
     if (!scene_path.empty()) {
         const Scene scene = load_scene(scene_path);
         std::vector<float> cp, cn;
         camera_points(scene, vol, cp, cn);
-        if (!cp.empty()) time_set("atlas, a camera's pixels in order", cp, cn);
+        if (!cp.empty()) {
+            time_set("atlas, a camera's pixels in order", cp, cn, full);
+            time_set("atlas, a camera's pixels in order, visibility test off", cp, cn, novis);
+        }
     }
 }
 } // namespace

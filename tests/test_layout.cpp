@@ -85,6 +85,19 @@ TEST_CASE("layout: the runtime includes only core, NanoVDB.h and the standard li
     }
 }
 
+// The brick-atlas sampler and the lookup parts it shares compile without NanoVDB.
+TEST_CASE("layout: the atlas sampler includes only core, runtime_common.hpp and the standard library", "[layout]") {
+    int checked = 0;
+    for (const Include& i : includes_of(source_path("include/tprobe/runtime"), false)) {
+        if (i.file.find("runtime_atlas.hpp") == std::string::npos && i.file.find("runtime_common.hpp") == std::string::npos) continue;
+        INFO(where(i));
+        CHECK((is_standard(i) || (i.angled && i.path == "emmintrin.h") || (!i.angled && i.path == "runtime_common.hpp") ||
+               (!i.angled && i.path.rfind("../core/", 0) == 0 && exists_in("include/tprobe", i.path.substr(3)))));
+        ++checked;
+    }
+    CHECK(checked > 8);
+}
+
 TEST_CASE("layout: public headers include only core, runtime, each other and the standard library", "[layout]") {
     const auto incs = includes_of(source_path("include/tprobe"), false);
     REQUIRE(incs.size() > 20);

@@ -319,7 +319,6 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
         throw Error("export: the atlas would need " + std::to_string(texels) + " texels, more than 2^30");
     h.atlas_bricks[0] = ax, h.atlas_bricks[1] = ay, h.atlas_bricks[2] = std::uint32_t(az);
     h.brick_count = std::uint32_t(bricks);
-    const std::uint32_t ex = edge * ax, exy = ex * edge * ay;
 
     // Sections after the header, each 64-byte aligned.
     std::uint64_t at = sizeof h;
@@ -358,7 +357,8 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
                                                         lv.origin[2] + std::int32_t(bz * std::uint32_t(B) + tz));
                                 if (n < 0) continue;
                                 const ProbeRecord& p = vol.probes[size_t(n)];
-                                const size_t texel = (size_t(sz) * edge + tz) * exy + (size_t(sy) * edge + ty) * ex + size_t(sx) * edge + tx;
+                                // Brick after brick (the slot's texels together), x fastest within it.
+                                const size_t texel = size_t(slot - 1) * edge * edge * edge + (size_t(tz) * edge + ty) * edge + tx;
                                 std::uint32_t w[4] = {0, rt::kAtlasPlaced, 0, 0};
                                 if (p.valid && p.samples > 0) {
                                     std::int16_t off[3];

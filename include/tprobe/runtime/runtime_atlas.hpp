@@ -39,20 +39,26 @@
 //   as trilinear filtering needs). Level L's lattice point (i,j,k) sits at world (i,j,k) spacing_L
 //   (level_spacing(spacing, ratio, L), visibility.hpp); its origin is one less than its smallest
 //   probe coordinates, so that the cells below the smallest probes have a brick too.
-//   The atlas is a 3D texture of (B+1) atlas_bricks texels per axis, x fastest (texel (x,y,z) at
-//   (z Ey + y) Ex + x); a brick in atlas brick coordinates (bx,by,bz) starts at texel (B+1)(bx,by,bz).
+//   The atlas is a 3D texture of (B+1) atlas_bricks texels per axis; the brick at atlas brick
+//   coordinates (bx,by,bz) fills its box (B+1)(bx,by,bz) + [0,B]^3. The texel arrays below hold
+//   the atlas brick after brick: brick s = (bz ay + by) ax + bx (ax, ay: atlas_bricks) at texels
+//   [s (B+1)^3, (s+1) (B+1)^3), x fastest within it. So a lookup's 8 corners lie within one brick's
+//   few cache lines, and a GPU fills its 3D texture with one buffer-to-image copy per brick
+//   (VkBufferImageCopy: bufferOffset s (B+1)^3 texel bytes, imageOffset (B+1)(bx,by,bz), extent
+//   (B+1)^3), or uploads the arrays as they are as a (B+1) x (B+1) x (B+1) brick_count texture
+//   where that fits the device's 3D texture limit.
 //   Sections:
 //   - indirection: per level (from its indirection_first entry, x fastest over its brick extent)
 //     one uint32 per brick position: 0 for no brick (no probe placed in its texels), else
 //     0x80000000 | bz << 20 | by << 10 | bx (an R32UI 3D texture per level).
-//   - probes: one RGBA32UI texel per atlas texel: x = offset x | offset y << 16, y = offset z |
+//   - probes: one RGBA32UI texel per atlas texel (brick by brick, as above): x = offset x | offset y << 16, y = offset z |
 //     flags << 16, z = visibility entry, w = 0. Offsets are int16 (final position minus nominal,
 //     in level spacing / 4096); flags bit 0: a probe was placed here (it counts for the level's
 //     presence), bit 1: it is valid (has a payload), bits 8-15: its clear_octants(). All zero
 //     where no probe was placed.
-//   - irradiance: two RGBA16F textures of the atlas extent, one after the other: (v.x, v.y, v.z, Y)
+//   - irradiance: two RGBA16F texel arrays of the atlas, one after the other: (v.x, v.y, v.z, Y)
 //     and (Co, Cg, Z, 0), Z the zonal scalar (0 without the zonal channel).
-//   - sh1 (with kSH1, else empty): three RGBA16F textures: (c0.rgb, c1.r), (c1.gb, c2.rg),
+//   - sh1 (with kSH1, else empty): three RGBA16F texel arrays: (c0.rgb, c1.r), (c1.gb, c2.rg),
 //     (c2.b, c3.rgb), SH L1 RGB.
 //   - visibility: 28-byte entries, the 26 bytes of a probe's visibility data (visibility.hpp) and
 //     two zero bytes; probes with equal data share an entry.
@@ -201,7 +207,7 @@ class Atlas {
     float spacing_[kAtlasMaxLevels] = {};
     int levels_ = 0;
     int brick_shift_ = 0;              // log2 brick_size
-    std::uint32_t texel_stride_[3] = {}; // texel index steps along x, y, z
+    std::uint32_t texel_stride_[4] = {}; // texel index steps along x, y, z within a brick, and per brick
     std::uint64_t texels_ = 0;
     float inv_exposure_ = 1.0f;
 };
@@ -333,8 +339,9 @@ inline AtlasStatus Atlas::load(const void* data, std::size_t size) {
     for (int l = 0; l < levels_; ++l) spacing_[l] = tprobe::level_spacing(h.spacing, int(h.level_ratio), l);
     brick_shift_ = h.brick_size == 2 ? 1 : h.brick_size == 4 ? 2 : 3;
     texel_stride_[0] = 1;
-    texel_stride_[1] = std::uint32_t(edge * h.atlas_bricks[0]);
-    texel_stride_[2] = std::uint32_t(edge * h.atlas_bricks[0] * edge * h.atlas_bricks[1]);
+    texel_stride_[1] = std::uint32_t(edge);
+    texel_stride_[2] = std::uint32_t(edge * edge);
+    texel_stride_[3] = std::uint32_t(edge * edge * edge);
     texels_ = texels;
     inv_exposure_ = 1.0f / h.exposure;
     return AtlasStatus::ok;
@@ -351,8 +358,8 @@ inline bool Atlas::texel_of(int level, std::int64_t i, std::int64_t j, std::int6
     }
     const std::uint32_t e = detail::load_u32(indirection_ + 4 * (std::uint64_t(lv.indirection_first) + (std::uint64_t(b[2]) * lv.bricks[1] + b[1]) * lv.bricks[0] + b[0]));
     if (!e) return false;
-    const std::uint32_t edge = h_.brick_size + 1;
-    texel = ((e >> 20 & 1023u) * edge + t[2]) * texel_stride_[2] + ((e >> 10 & 1023u) * edge + t[1]) * texel_stride_[1] + (e & 1023u) * edge + t[0];
+    const std::uint32_t slot = ((e >> 20 & 1023u) * h_.atlas_bricks[1] + (e >> 10 & 1023u)) * h_.atlas_bricks[0] + (e & 1023u);
+    texel = slot * texel_stride_[3] + t[2] * texel_stride_[2] + t[1] * texel_stride_[1] + t[0];
     return true;
 }
 
