@@ -474,7 +474,7 @@ TEST_CASE("atlas: any alignment of the bytes, and concurrent sampling, give the 
     for (int k = 0; k < 3; ++k) CHECK(r1[k] == r2[k]);
 }
 
-TEST_CASE("atlas: tprobe export --atlas writes a loadable atlas; bad input fails cleanly", "[atlas][cli]") {
+TEST_CASE("atlas: tprobe export --atlas writes a loadable atlas, and bad input fails cleanly", "[atlas][cli]") {
     using tprobe_test::run_cli;
     const std::string dir = tprobe_test::temp_dir("atlas_cli");
     const Baked b = bake_scene("scenes/cornell-box/cornell-box.json");

@@ -1,4 +1,5 @@
-// tprobe: export a baked volume to the runtime's .nvdb format (layout in runtime.hpp).
+// tprobe: export a baked volume to the runtime's .nvdb format (layout in runtime.hpp) and to its
+// brick atlas (layout in runtime_atlas.hpp).
 // Why an index grid with a payload block rather than value grids: one NanoVDB UInt32 grid gives
 // the topology once (8^3 leaves of 4-byte indices), and the payload is stored only for valid
 // probes, densely, in one blind-data block; value grids would repeat the sparse topology per channel

@@ -11,6 +11,8 @@
 //         fail(tprobe::rt::status_text(s));                  // never UB on bad bytes
 //     float rgb[3];
 //     vol.sample(pos, normal, rgb);                         // W m^-2, thread-safe
+//     vol.sample_many(positions, normals, count, rgb_out);  // xyz triples in, rgb triples out
+// The same volume as a brick atlas (3D-texture-ready, no NanoVDB): runtime_atlas.hpp.
 //
 // Contracts
 // - load() validates everything before any NanoVDB access: the file header (magic, version, sizes,
