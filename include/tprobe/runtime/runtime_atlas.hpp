@@ -15,7 +15,7 @@
 //
 // Contracts
 // - load() checks the header (magic, version, sizes, every section inside the file), an FNV-1a
-//   checksum of everything after the header, and every indirection entry and probe texel's
+//   checksum of the whole file, and every indirection entry and probe texel's
 //   visibility index before any lookup reads them. A truncated, corrupted or newer file gives an
 //   AtlasStatus, never undefined behaviour. The caller keeps the bytes alive (any alignment).
 // - sample() is const and allocation-free: any number of threads may sample one Atlas. An
@@ -26,6 +26,8 @@
 //   precision, bit for bit: the same rule (trilinear over the 8 probes, normal bias, backface
 //   weight, the visibility rule and the levels of visibility.hpp, the decodes) through the same
 //   functions (runtime_common.hpp, visibility.hpp) on the same half values (tests/test_atlas.cpp).
+//   So a lookup costs about what the .nvdb's does: the rule, not the container, takes the time
+//   (docs/measurements.md, "the brick atlas against the .nvdb").
 //
 // Binary layout, version 1 (little-endian). Sections start at multiples of 64 bytes.
 //   AtlasHeader (512 B): "TPROBEAT", version, header size, file size, FNV-1a 64 of the whole
@@ -46,16 +48,16 @@
 //   few cache lines, and a GPU fills its 3D texture with one buffer-to-image copy per brick
 //   (VkBufferImageCopy: bufferOffset s (B+1)^3 texel bytes, imageOffset (B+1)(bx,by,bz), extent
 //   (B+1)^3), or uploads the arrays as they are as a (B+1) x (B+1) x (B+1) brick_count texture
-//   where that fits the device's 3D texture limit.
+//   where that fits the device's 3D texture limit (brick s then starts at z = (B+1) s).
 //   Sections:
 //   - indirection: per level (from its indirection_first entry, x fastest over its brick extent)
 //     one uint32 per brick position: 0 for no brick (no probe placed in its texels), else
 //     0x80000000 | bz << 20 | by << 10 | bx (an R32UI 3D texture per level).
-//   - probes: one RGBA32UI texel per atlas texel (brick by brick, as above): x = offset x | offset y << 16, y = offset z |
-//     flags << 16, z = visibility entry, w = 0. Offsets are int16 (final position minus nominal,
-//     in level spacing / 4096); flags bit 0: a probe was placed here (it counts for the level's
-//     presence), bit 1: it is valid (has a payload), bits 8-15: its clear_octants(). All zero
-//     where no probe was placed.
+//   - probes: one RGBA32UI texel per atlas texel (brick by brick, as above): x = offset x |
+//     offset y << 16, y = offset z | flags << 16, z = visibility entry, w = 0. Offsets are int16
+//     (final position minus nominal, in level spacing / 4096); flags bit 0: a probe was placed
+//     here (it counts for the level's presence), bit 1: it is valid (has a payload), bits 8-15:
+//     its clear_octants(). All zero where no probe was placed.
 //   - irradiance: two RGBA16F texel arrays of the atlas, one after the other: (v.x, v.y, v.z, Y)
 //     and (Co, Cg, Z, 0), Z the zonal scalar (0 without the zonal channel).
 //   - sh1 (with kSH1, else empty): three RGBA16F texel arrays: (c0.rgb, c1.r), (c1.gb, c2.rg),
