@@ -4,7 +4,9 @@
 
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <cmath>
+#include <utility>
 #include <vector>
 
 namespace tprobe {
@@ -56,6 +58,34 @@ template <typename Src> Payload payload_at(const Src& s, size_t i) { return {s.t
 
 int sgn(int x) { return (x > 0) - (x < 0); }
 
+// Solves the symmetric 4x4 system M x = e0 by Gaussian elimination with partial pivoting; false
+// when M is (nearly) singular.
+bool solve4(double M[4][4], double x[4]) {
+    double A[4][5];
+    for (int r = 0; r < 4; ++r) {
+        for (int c = 0; c < 4; ++c) A[r][c] = M[r][c];
+        A[r][4] = r == 0 ? 1.0 : 0.0;
+    }
+    for (int c = 0; c < 4; ++c) {
+        int piv = c;
+        for (int r = c + 1; r < 4; ++r)
+            if (std::fabs(A[r][c]) > std::fabs(A[piv][c])) piv = r;
+        if (!(std::fabs(A[piv][c]) > 1e-12 * std::fabs(M[0][0]))) return false;
+        if (piv != c)
+            for (int k = 0; k < 5; ++k) std::swap(A[c][k], A[piv][k]);
+        for (int r = c + 1; r < 4; ++r) {
+            const double f = A[r][c] / A[c][c];
+            for (int k = c; k < 5; ++k) A[r][k] -= f * A[c][k];
+        }
+    }
+    for (int r = 3; r >= 0; --r) {
+        double s = A[r][4];
+        for (int k = r + 1; k < 4; ++k) s -= A[r][k] * x[k];
+        x[r] = s / A[r][r];
+    }
+    return true;
+}
+
 } // namespace
 
 const char* variance_source_name(VarianceSource s) { return s == VarianceSource::measured ? "measured" : "t-only"; }
@@ -100,6 +130,12 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
             }
         }
     });
+    std::vector<Vec3f> pos(opt.order == 1 ? n : 0);
+    std::vector<float> inv_h(opt.order == 1 ? n : 0);
+    for (size_t i = 0; i < pos.size(); ++i) {
+        pos[i] = position(in.probes[i]);
+        inv_h[i] = 1.0f / level_spacing(float(in.spacing), in.level_ratio, in.probes[i].level);
+    }
     // q = p + (dx, dy, dz), reached by a 26-connected walk whose every step is visible; -1 if not.
     auto reach = [&](size_t p, int dx, int dy, int dz) -> long {
         long cur = long(p);
@@ -122,22 +158,72 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
             rel_before += std::sqrt(std::max(0.0f, records.var(i))) / in.probes[i].t.Y;
             ++valid;
         }
+    // The 3x3x3 kernel (1/4, 1/2, 1/4) per axis over p and its open unit steps: SVGF's variance
+    // prefilter, restricted to what the filter may blend.
+    auto k3 = [&](int b) { return (nb.d[b][0] ? 0.25f : 0.5f) * (nb.d[b][1] ? 0.25f : 0.5f) * (nb.d[b][2] ? 0.25f : 0.5f); };
+    if (opt.pooling != VariancePooling::none && opt.iterations > 0) {
+        // Per-sample variances n Var pooled, then divided by p's own n: where few samples found
+        // the light, one probe's estimate is often zero; 27 probes' samples rarely all miss.
+        std::vector<float> pv(n, 0), pvv(n, 0);
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t i = r.begin(); i != r.end(); ++i) {
+                const ProbeRecord& p = in.probes[i];
+                if (!p.valid || p.samples == 0) continue;
+                double s = 0.125 * double(records.var(i)) * p.samples, sv = 0.125 * double(records.var_v(i)) * p.samples, ws = 0.125;
+                for (int b = 0; b < 26; ++b) {
+                    if (!(open_step[i] & (1u << b))) continue;
+                    const size_t q = size_t(next[i * 26 + size_t(b)]);
+                    const double w = k3(b), nq = in.probes[q].samples;
+                    s += w * double(records.var(q)) * nq, sv += w * double(records.var_v(q)) * nq, ws += w;
+                }
+                const double ps = s / ws / double(p.samples), psv = sv / ws / double(p.samples);
+                const bool mx = opt.pooling == VariancePooling::max;
+                pv[i] = float(mx ? std::max(ps, double(records.var(i))) : ps);
+                pvv[i] = float(mx ? std::max(psv, double(records.var_v(i))) : psv);
+            }
+        });
+        for (size_t i = 0; i < n; ++i) {
+            ProbeRecord& p = vol.probes[i];
+            if (!p.valid || p.samples == 0) continue;
+            if (opt.variance == VarianceSource::measured) p.var_luma = pv[i], p.var_t_only = pvv[i];
+            else p.var_t_only = pv[i];
+        }
+    }
+    std::vector<float> wvar(opt.prefilter ? n : 0), wvarv(opt.prefilter ? n : 0);
     // One a-trous pass from `a` into `b` (b never aliases a).
     auto pass = [&](int it, const auto& a, const auto& b) {
         const int step = 1 << it;
+        if (opt.prefilter)
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
+                for (size_t i = r.begin(); i != r.end(); ++i) {
+                    if (!in.probes[i].valid) continue;
+                    float s = 0.125f * a.var(i), sv = 0.125f * a.var_v(i), ws = 0.125f;
+                    for (int bd = 0; bd < 26; ++bd) {
+                        if (!(open_step[i] & (1u << bd))) continue;
+                        const size_t q = size_t(next[i * 26 + size_t(bd)]);
+                        const float w = k3(bd);
+                        s += w * a.var(q), sv += w * a.var_v(q), ws += w;
+                    }
+                    wvar[i] = s / ws, wvarv[i] = sv / ws;
+                }
+            });
+        auto wv = [&](size_t i) { return opt.prefilter ? wvar[i] : a.var(i); };
+        auto wvv = [&](size_t i) { return opt.v_by_luma ? wv(i) : opt.prefilter ? wvarv[i] : a.var_v(i); };
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t i = r.begin(); i != r.end(); ++i) {
                 const ProbeRecord& p = in.probes[i];
                 const float cY = a.t(i).Y;
-                if (!p.valid || !(cY > 0)) {
+                if (!p.valid || !(opt.blend_black ? cY >= 0 : cY > 0)) {
                     b.store(i, payload_at(a, i));
                     continue;
                 }
-                const float sd = std::sqrt(std::max(0.0f, a.var(i))), sdv = std::sqrt(std::max(0.0f, a.var_v(i)));
+                const float vp = std::max(0.0f, wv(i)), vvp = std::max(0.0f, wvv(i));
+                const float sd = std::sqrt(vp), sdv = std::sqrt(vvp);
                 const float eps = 1e-4f * cY; // scale-free floor: a converged probe still blends its equals
                 const Vec3f cv = a.t(i).v;
-                Payload acc;
-                float wsum = 0, w2var = 0, w2varv = 0;
+                struct Tap { size_t q; float w; };
+                Tap taps[125];
+                int nt = 0;
                 for (int z = -2; z <= 2; ++z)
                     for (int y = -2; y <= 2; ++y)
                         for (int x = -2; x <= 2; ++x) {
@@ -146,22 +232,58 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                             if (q < 0 || !in.probes[size_t(q)].valid) continue;
                             const size_t o = size_t(q);
                             const TVectorf& ot = a.t(o);
-                            if (!(ot.Y > 0) && q != long(i)) continue;
+                            if (!(opt.blend_black ? ot.Y >= 0 : ot.Y > 0) && q != long(i)) continue;
                             float w = h;
                             if (q != long(i)) {
-                                const float wl = std::exp(-std::fabs(cY - ot.Y) / (opt.sigma_l * sd + eps));
-                                const float wv = std::exp(-length(cv - ot.v) / (opt.sigma_v * sdv + eps));
-                                w *= wl * wv;
+                                const float dl = std::fabs(cY - ot.Y), dv = length(cv - ot.v);
+                                const float sl = opt.joint ? std::sqrt(vp + std::max(0.0f, wv(o))) : sd;
+                                const float svv = opt.joint ? std::sqrt(vvp + std::max(0.0f, wvv(o))) : sdv;
+                                const float dnl = opt.sigma_l * sl + eps, dnv = opt.sigma_v * svv + eps;
+                                const float wl = dl == 0 ? 1.0f : dnl > 0 ? std::exp(-dl / dnl) : 0.0f;
+                                const float wvd = dv == 0 ? 1.0f : dnv > 0 ? std::exp(-dv / dnv) : 0.0f;
+                                w *= wl * wvd;
                             }
                             if (!(w > 0)) continue;
-                            accumulate(acc.t, ot, w);
-                            const SHL2RGB<float>& osh = a.sh(o);
-                            for (int k = 0; k < 9; ++k) acc.sh.c[k] += osh.c[k] * w;
-                            acc.zh3 += a.zh3(o) * w;
-                            wsum += w;
-                            w2var += w * w * a.var(o);
-                            w2varv += w * w * a.var_v(o);
+                            taps[nt++] = {o, w};
                         }
+                float wsum = 0;
+                for (int t = 0; t < nt; ++t) wsum += taps[t].w;
+                if (opt.order == 1 && nt >= 5) {
+                    // Weighted least squares of a + g.(x_q - x_p), read at p: the equivalent kernel
+                    // l_q = w_q (c0 + c.d_q) with c = M^-1 e0 keeps linear trends, which the mean
+                    // bends where the kernel is one-sided (walls, peaks near lights).
+                    double M[4][4] = {};
+                    const Vec3f pp = pos[i];
+                    for (int t = 0; t < nt; ++t) {
+                        const Vec3f d = (pos[taps[t].q] - pp) * inv_h[i];
+                        const double e[4] = {1, d.x, d.y, d.z};
+                        for (int r0 = 0; r0 < 4; ++r0)
+                            for (int c0 = 0; c0 < 4; ++c0) M[r0][c0] += double(taps[t].w) * e[r0] * e[c0];
+                    }
+                    for (int r0 = 1; r0 < 4; ++r0) M[r0][r0] += double(opt.ridge) * M[0][0] * double(step) * double(step);
+                    double c[4];
+                    if (solve4(M, c)) {
+                        float lsum = 0;
+                        for (int t = 0; t < nt; ++t) {
+                            const Vec3f d = (pos[taps[t].q] - pp) * inv_h[i];
+                            taps[t].w = float(double(taps[t].w) * (c[0] + c[1] * d.x + c[2] * d.y + c[3] * d.z));
+                            lsum += taps[t].w;
+                        }
+                        wsum = lsum;
+                    }
+                }
+                Payload acc;
+                float w2var = 0, w2varv = 0;
+                for (int t = 0; t < nt; ++t) {
+                    const size_t o = taps[t].q;
+                    const float w = taps[t].w;
+                    accumulate(acc.t, a.t(o), w);
+                    const SHL2RGB<float>& osh = a.sh(o);
+                    for (int k = 0; k < 9; ++k) acc.sh.c[k] += osh.c[k] * w;
+                    acc.zh3 += a.zh3(o) * w;
+                    w2var += w * w * a.var(o);
+                    w2varv += w * w * a.var_v(o);
+                }
                 const float inv = 1.0f / wsum; // wsum >= h(0) > 0: the centre always contributes
                 Payload out;
                 out.t = scale(acc.t, inv);
