@@ -21,7 +21,7 @@ using namespace tprobe;
 
 namespace {
 
-// A filter setting from "name:key=value,key=value" (keys: it, sl, sv, var, pool, pre, joint, black).
+// A filter setting from "name:key=value,key=value" (keys: it, sl, sv, var, pool, lin, ridge).
 struct Config {
     std::string name;
     DenoiseOptions o;
@@ -41,12 +41,8 @@ Config parse_config(const std::string& text, const DenoiseOptions& base) {
         else if (k == "sl") c.o.sigma_l = std::stof(v);
         else if (k == "sv") c.o.sigma_v = std::stof(v);
         else if (k == "var") c.o.variance = parse_variance_source(v);
-        else if (k == "pool") c.o.pooling = v == "none" ? VariancePooling::none : v == "max" ? VariancePooling::max : VariancePooling::pooled;
-        else if (k == "pre") c.o.prefilter = std::stoi(v) != 0;
-        else if (k == "joint") c.o.joint = std::stoi(v) != 0;
-        else if (k == "black") c.o.blend_black = std::stoi(v) != 0;
-        else if (k == "vl") c.o.v_by_luma = std::stoi(v) != 0;
-        else if (k == "order") c.o.order = std::stoi(v);
+        else if (k == "pool") c.o.pooling = parse_variance_pooling(v);
+        else if (k == "lin") c.o.linear_iterations = std::stoi(v);
         else if (k == "ridge") c.o.ridge = std::stof(v);
         else throw std::runtime_error("bad config key " + k);
     }

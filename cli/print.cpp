@@ -49,6 +49,9 @@ void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance
     cmd->add_option("--iterations", d.iterations, "a-trous iterations (default 3)")->check(CLI::Range(0, 8));
     cmd->add_option("--sigma-l", d.sigma_l, "luma edge-stopping, in standard errors (default 2)")->check(CLI::PositiveNumber);
     cmd->add_option("--sigma-v", d.sigma_v, "direction edge-stopping, in standard errors of v (default 1)")->check(CLI::PositiveNumber);
+    cmd->add_option("--linear-iterations", d.linear_iterations,
+                    "a-trous iterations, from the first, that fit a linear trend instead of the weighted mean (default 2)")
+        ->check(CLI::Range(0, 8));
     cmd->add_option("--variance", variance,
                     "variance source: measured (default, Welford over the samples) or t-only (a lower bound from the T-vector alone)");
 }

@@ -183,3 +183,90 @@ TEST_CASE("denoise: no leak through the shared wall of two-rooms, less noise els
     CHECK(sum_leaky > 1.5 * sum_raw); // ignoring visibility does brighten the dark side
     CHECK(err_den < err_raw);
 }
+
+TEST_CASE("denoise: pooled variance and the linear fit take nothing from across a wall", "[denoise][leak]") {
+    // Left (i <= 3): Y = 1, variance 0 (as when no sample found the light). Right: Y = 50, variance
+    // 100, behind a wall that clears every neighbour bit crossing it.
+    static const NeighbourOffsets nb;
+    ProbeVolume v = block(8, 1.0f, 0.0f);
+    for (auto& p : v.probes) {
+        if (p.i >= 4) p = [&] { ProbeRecord q = make_probe(p.i, p.j, p.k, 50.0f, 100.0f); q.visibility = p.visibility; return q; }();
+        for (int b = 0; b < 26; ++b)
+            if ((p.i <= 3) != (p.i + nb.d[b][0] <= 3)) p.visibility &= ~(1u << b);
+    }
+    for (VariancePooling pool : {VariancePooling::pooled, VariancePooling::max}) {
+        DenoiseOptions o;
+        o.pooling = pool;
+        DenoiseStats st;
+        const ProbeVolume out = denoise(v, o, st);
+        for (const auto& p : out.probes) {
+            // The left side pools only its own zeros and keeps exactly 1; the right keeps 50.
+            REQUIRE(p.t.Y == Approx(p.i <= 3 ? 1.0f : 50.0f).epsilon(1e-6));
+            if (p.i <= 3) REQUIRE(p.var_luma == 0.0f);
+            else REQUIRE(p.var_luma > 0.0f);
+        }
+        // Ignoring visibility, the right side's variance does reach the left: the test can tell.
+        DenoiseOptions leaky = o;
+        leaky.respect_visibility = false;
+        const ProbeVolume through = denoise(v, leaky, st);
+        CHECK(through.probes[size_t(through.find(0, 3, 4, 4))].var_luma > 0.0f);
+    }
+}
+
+TEST_CASE("denoise: variance pooling averages per-sample variances over visible neighbours", "[denoise]") {
+    // A 3^3 block, all mutually visible, every Y at least 1000 from every other (so with a tiny
+    // sigma_l no tap but the centre blends and the carried variance is the pooled one); only the
+    // middle probe has a variance of its mean (2), all have 64 samples.
+    ProbeVolume v = block(3, 1.0f, 0.0f);
+    for (auto& p : v.probes) {
+        const auto vis = p.visibility;
+        p = make_probe(p.i, p.j, p.k, 1.0f + 1000.0f * float(p.i + 3 * p.j + 9 * p.k), 0.0f);
+        p.visibility = vis;
+    }
+    const size_t mid = size_t(v.find(0, 1, 1, 1)), corner = size_t(v.find(0, 0, 0, 0));
+    v.probes[mid].var_luma = 2.0f;
+    DenoiseOptions o;
+    o.iterations = 1;
+    o.sigma_l = 1e-6f;
+    DenoiseStats st;
+    // Kernel (1/4, 1/2, 1/4) per axis. The middle probe: own weight 1/8 of a total 1, so 2/8. A
+    // corner: own 1/8, 3 faces 1/16, 3 edges 1/32, the middle (its body diagonal) 1/64, total 27/64.
+    o.pooling = VariancePooling::pooled;
+    ProbeVolume out = denoise(v, o, st);
+    CHECK(out.probes[mid].var_luma == Approx(0.25f).epsilon(1e-5));
+    CHECK(out.probes[corner].var_luma == Approx(2.0f / 27.0f).epsilon(1e-5));
+    o.pooling = VariancePooling::max;
+    out = denoise(v, o, st);
+    CHECK(out.probes[mid].var_luma == Approx(2.0f).epsilon(1e-5));
+    CHECK(out.probes[corner].var_luma == Approx(2.0f / 27.0f).epsilon(1e-5));
+    // The values are untouched: nothing blended.
+    for (size_t i = 0; i < v.probes.size(); ++i) REQUIRE(out.probes[i].t.Y == v.probes[i].t.Y);
+}
+
+TEST_CASE("denoise: the linear fit keeps a linear ramp exactly, the weighted mean bends it at the edge", "[denoise]") {
+    // Y = 10 + 2 i over an 8^3 block (no noise edges: variance large so every tap blends).
+    ProbeVolume v = block(8, 1.0f, 1e4f);
+    for (auto& p : v.probes) {
+        const float Y = 10.0f + 2.0f * float(p.i);
+        const auto vis = p.visibility;
+        p = make_probe(p.i, p.j, p.k, Y, 1e4f);
+        p.visibility = vis;
+    }
+    DenoiseOptions lin;
+    lin.linear_iterations = lin.iterations;
+    lin.ridge = 0; // the undamped fit is exact on a linear field
+    DenoiseStats st;
+    const ProbeVolume out = denoise(v, lin, st);
+    for (const auto& p : out.probes) REQUIRE(p.t.Y == Approx(10.0f + 2.0f * float(p.i)).epsilon(1e-4));
+
+    DenoiseOptions mean;
+    mean.linear_iterations = 0;
+    const ProbeVolume bent = denoise(v, mean, st);
+    const float edge_mean = bent.probes[size_t(bent.find(0, 0, 4, 4))].t.Y;
+    CHECK(edge_mean > 10.5f); // the one-sided mean pulls the edge up
+    // The default (linear fit in the fine iterations, the mean in the last) bends it less.
+    const ProbeVolume dflt = denoise(v, DenoiseOptions{}, st);
+    const float edge_default = dflt.probes[size_t(dflt.find(0, 0, 4, 4))].t.Y;
+    CHECK(edge_default > 10.0f);
+    CHECK(edge_default < edge_mean);
+}

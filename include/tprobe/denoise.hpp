@@ -31,19 +31,18 @@ VarianceSource parse_variance_source(const std::string& s);
 // How the variance the filter starts from is formed: the probe's own, the per-sample variance
 // pooled over its visible 3x3x3 neighbourhood, or the larger of the two.
 enum class VariancePooling { none, pooled, max };
+const char* variance_pooling_name(VariancePooling p);
+VariancePooling parse_variance_pooling(const std::string& s);
 
 struct DenoiseOptions {
     int iterations = 3;        // a-trous levels, steps 1, 2, 4, ...
     float sigma_l = 2.0f;      // luma edge-stopping, in standard errors
     float sigma_v = 1.0f;      // direction edge-stopping, in standard errors of v
     VarianceSource variance = VarianceSource::measured;
+    // Iterations (the first ones, fine steps) that fit a linear trend instead of the weighted mean.
+    int linear_iterations = 2;
+    float ridge = 1e-3f;       // gradient damping of that fit, relative to the weight sum (per step^2)
     VariancePooling pooling = VariancePooling::none;
-    bool prefilter = false;    // edge-stop with the visible 3x3x3 mean of the carried variance
-    bool joint = false;        // normalise differences by sqrt(Var_p + Var_q)
-    bool blend_black = false;  // probes with Y = 0 are filtered and contribute
-    bool v_by_luma = false;    // normalise the direction term by sqrt(Var_p) (the luma variance) instead of the T-only bound
-    int order = 0;             // 0: weighted mean; 1: weighted local linear fit, read at p
-    float ridge = 1e-3f;       // order 1: gradient damping, relative to the weight sum
     bool fill_invalid = true;
     bool respect_visibility = true; // false only to measure what the visibility test prevents
 };

@@ -96,8 +96,19 @@ VarianceSource parse_variance_source(const std::string& s) {
     throw Error("--variance: expected 'measured' or 't-only', got '" + s + "'");
 }
 
+const char* variance_pooling_name(VariancePooling p) { return p == VariancePooling::none ? "none" : p == VariancePooling::pooled ? "pooled" : "max"; }
+
+VariancePooling parse_variance_pooling(const std::string& s) {
+    if (s == "none") return VariancePooling::none;
+    if (s == "pooled") return VariancePooling::pooled;
+    if (s == "max") return VariancePooling::max;
+    throw Error("variance pooling: expected 'none', 'pooled' or 'max', got '" + s + "'");
+}
+
 void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats& stats) {
     if (opt.iterations < 0 || opt.iterations > 8) throw Error("denoise: --iterations must be in [0, 8]");
+    if (opt.linear_iterations < 0 || opt.linear_iterations > 8) throw Error("denoise: --linear-iterations must be in [0, 8]");
+    if (!(opt.ridge >= 0)) throw Error("denoise: the ridge must be >= 0");
     if (!(opt.sigma_l > 0) || !(opt.sigma_v > 0)) throw Error("denoise: --sigma-l and --sigma-v must be positive");
     const ProbeVolume& in = vol; // the topology and flags the filter reads; only payloads change
     const size_t n = in.probes.size();
@@ -130,8 +141,9 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
             }
         }
     });
-    std::vector<Vec3f> pos(opt.order == 1 ? n : 0);
-    std::vector<float> inv_h(opt.order == 1 ? n : 0);
+    // Positions (final, in the probe's level spacing) for the first-order fit.
+    std::vector<Vec3f> pos(opt.linear_iterations > 0 ? n : 0);
+    std::vector<float> inv_h(opt.linear_iterations > 0 ? n : 0);
     for (size_t i = 0; i < pos.size(); ++i) {
         pos[i] = position(in.probes[i]);
         inv_h[i] = 1.0f / level_spacing(float(in.spacing), in.level_ratio, in.probes[i].level);
@@ -158,12 +170,11 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
             rel_before += std::sqrt(std::max(0.0f, records.var(i))) / in.probes[i].t.Y;
             ++valid;
         }
-    // The 3x3x3 kernel (1/4, 1/2, 1/4) per axis over p and its open unit steps: SVGF's variance
-    // prefilter, restricted to what the filter may blend.
-    auto k3 = [&](int b) { return (nb.d[b][0] ? 0.25f : 0.5f) * (nb.d[b][1] ? 0.25f : 0.5f) * (nb.d[b][2] ? 0.25f : 0.5f); };
     if (opt.pooling != VariancePooling::none && opt.iterations > 0) {
-        // Per-sample variances n Var pooled, then divided by p's own n: where few samples found
-        // the light, one probe's estimate is often zero; 27 probes' samples rarely all miss.
+        // Where few samples found the light, one probe's estimate is often zero or far off; the
+        // per-sample variances n Var of p and its open unit steps (weights 1/4, 1/2, 1/4 per
+        // axis), divided by p's own n, rarely all miss. Open steps only: nothing comes through walls.
+        auto k3 = [&](int b) { return (nb.d[b][0] ? 0.25 : 0.5) * (nb.d[b][1] ? 0.25 : 0.5) * (nb.d[b][2] ? 0.25 : 0.5); };
         std::vector<float> pv(n, 0), pvv(n, 0);
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t i = r.begin(); i != r.end(); ++i) {
@@ -171,8 +182,9 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                 if (!p.valid || p.samples == 0) continue;
                 double s = 0.125 * double(records.var(i)) * p.samples, sv = 0.125 * double(records.var_v(i)) * p.samples, ws = 0.125;
                 for (int b = 0; b < 26; ++b) {
-                    if (!(open_step[i] & (1u << b))) continue;
-                    const size_t q = size_t(next[i * 26 + size_t(b)]);
+                    const long qn = next[i * 26 + size_t(b)];
+                    if (opt.respect_visibility ? !(open_step[i] & (1u << b)) : (qn < 0 || !in.probes[size_t(qn)].valid)) continue;
+                    const size_t q = size_t(qn);
                     const double w = k3(b), nq = in.probes[q].samples;
                     s += w * double(records.var(q)) * nq, sv += w * double(records.var_v(q)) * nq, ws += w;
                 }
@@ -189,39 +201,25 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
             else p.var_t_only = pv[i];
         }
     }
-    std::vector<float> wvar(opt.prefilter ? n : 0), wvarv(opt.prefilter ? n : 0);
     // One a-trous pass from `a` into `b` (b never aliases a).
     auto pass = [&](int it, const auto& a, const auto& b) {
         const int step = 1 << it;
-        if (opt.prefilter)
-            tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
-                for (size_t i = r.begin(); i != r.end(); ++i) {
-                    if (!in.probes[i].valid) continue;
-                    float s = 0.125f * a.var(i), sv = 0.125f * a.var_v(i), ws = 0.125f;
-                    for (int bd = 0; bd < 26; ++bd) {
-                        if (!(open_step[i] & (1u << bd))) continue;
-                        const size_t q = size_t(next[i * 26 + size_t(bd)]);
-                        const float w = k3(bd);
-                        s += w * a.var(q), sv += w * a.var_v(q), ws += w;
-                    }
-                    wvar[i] = s / ws, wvarv[i] = sv / ws;
-                }
-            });
-        auto wv = [&](size_t i) { return opt.prefilter ? wvar[i] : a.var(i); };
-        auto wvv = [&](size_t i) { return opt.v_by_luma ? wv(i) : opt.prefilter ? wvarv[i] : a.var_v(i); };
+        const bool linear = it < opt.linear_iterations;
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t i = r.begin(); i != r.end(); ++i) {
                 const ProbeRecord& p = in.probes[i];
                 const float cY = a.t(i).Y;
-                if (!p.valid || !(opt.blend_black ? cY >= 0 : cY > 0)) {
+                if (!p.valid || !(cY > 0)) {
                     b.store(i, payload_at(a, i));
                     continue;
                 }
-                const float vp = std::max(0.0f, wv(i)), vvp = std::max(0.0f, wvv(i));
-                const float sd = std::sqrt(vp), sdv = std::sqrt(vvp);
+                const float sd = std::sqrt(std::max(0.0f, a.var(i))), sdv = std::sqrt(std::max(0.0f, a.var_v(i)));
                 const float eps = 1e-4f * cY; // scale-free floor: a converged probe still blends its equals
                 const Vec3f cv = a.t(i).v;
-                struct Tap { size_t q; float w; };
+                struct Tap {
+                    size_t q;
+                    float w;
+                };
                 Tap taps[125];
                 int nt = 0;
                 for (int z = -2; z <= 2; ++z)
@@ -232,26 +230,22 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                             if (q < 0 || !in.probes[size_t(q)].valid) continue;
                             const size_t o = size_t(q);
                             const TVectorf& ot = a.t(o);
-                            if (!(opt.blend_black ? ot.Y >= 0 : ot.Y > 0) && q != long(i)) continue;
+                            if (!(ot.Y > 0) && q != long(i)) continue;
                             float w = h;
                             if (q != long(i)) {
-                                const float dl = std::fabs(cY - ot.Y), dv = length(cv - ot.v);
-                                const float sl = opt.joint ? std::sqrt(vp + std::max(0.0f, wv(o))) : sd;
-                                const float svv = opt.joint ? std::sqrt(vvp + std::max(0.0f, wvv(o))) : sdv;
-                                const float dnl = opt.sigma_l * sl + eps, dnv = opt.sigma_v * svv + eps;
-                                const float wl = dl == 0 ? 1.0f : dnl > 0 ? std::exp(-dl / dnl) : 0.0f;
-                                const float wvd = dv == 0 ? 1.0f : dnv > 0 ? std::exp(-dv / dnv) : 0.0f;
-                                w *= wl * wvd;
+                                const float wl = std::exp(-std::fabs(cY - ot.Y) / (opt.sigma_l * sd + eps));
+                                const float wv = std::exp(-length(cv - ot.v) / (opt.sigma_v * sdv + eps));
+                                w *= wl * wv;
                             }
                             if (!(w > 0)) continue;
                             taps[nt++] = {o, w};
                         }
                 float wsum = 0;
                 for (int t = 0; t < nt; ++t) wsum += taps[t].w;
-                if (opt.order == 1 && nt >= 5) {
+                if (linear && nt >= 5) {
                     // Weighted least squares of a + g.(x_q - x_p), read at p: the equivalent kernel
-                    // l_q = w_q (c0 + c.d_q) with c = M^-1 e0 keeps linear trends, which the mean
-                    // bends where the kernel is one-sided (walls, peaks near lights).
+                    // l_q = w_q (c0 + c.d_q), c = M^-1 e0, keeps linear trends that the mean bends
+                    // where the weights are one-sided (beside walls, across a light's falloff).
                     double M[4][4] = {};
                     const Vec3f pp = pos[i];
                     for (int t = 0; t < nt; ++t) {
@@ -260,16 +254,16 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                         for (int r0 = 0; r0 < 4; ++r0)
                             for (int c0 = 0; c0 < 4; ++c0) M[r0][c0] += double(taps[t].w) * e[r0] * e[c0];
                     }
+                    // Ridge on g (taps in a plane, or too few) leaves the mean's answer there.
                     for (int r0 = 1; r0 < 4; ++r0) M[r0][r0] += double(opt.ridge) * M[0][0] * double(step) * double(step);
                     double c[4];
                     if (solve4(M, c)) {
-                        float lsum = 0;
+                        wsum = 0;
                         for (int t = 0; t < nt; ++t) {
                             const Vec3f d = (pos[taps[t].q] - pp) * inv_h[i];
                             taps[t].w = float(double(taps[t].w) * (c[0] + c[1] * d.x + c[2] * d.y + c[3] * d.z));
-                            lsum += taps[t].w;
+                            wsum += taps[t].w;
                         }
-                        wsum = lsum;
                     }
                 }
                 Payload acc;
@@ -284,7 +278,7 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                     w2var += w * w * a.var(o);
                     w2varv += w * w * a.var_v(o);
                 }
-                const float inv = 1.0f / wsum; // wsum >= h(0) > 0: the centre always contributes
+                const float inv = 1.0f / wsum; // sum l_q = 1 by construction; the mean's wsum >= h(0) > 0
                 Payload out;
                 out.t = scale(acc.t, inv);
                 out.sh = acc.sh * inv;
@@ -341,7 +335,9 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
     stats.mean_rel_std_before = valid ? rel_before / double(valid) : 0;
     stats.mean_rel_std_after = valid ? rel_after / double(valid) : 0;
     vol.meta["denoise"] = "a-trous B3, " + std::to_string(opt.iterations) + " iterations, sigma_l " + std::to_string(opt.sigma_l) +
-                          ", sigma_v " + std::to_string(opt.sigma_v) + ", variance " + variance_source_name(opt.variance);
+                          ", sigma_v " + std::to_string(opt.sigma_v) + ", variance " + variance_source_name(opt.variance) +
+                          ", linear iterations " + std::to_string(std::min(opt.linear_iterations, opt.iterations)) +
+                          (opt.pooling != VariancePooling::none ? std::string(", variance pooling ") + variance_pooling_name(opt.pooling) : std::string());
 }
 
 ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseStats& stats) {
