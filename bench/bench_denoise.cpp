@@ -44,6 +44,7 @@ Config parse_config(const std::string& text, const DenoiseOptions& base) {
         else if (k == "pool") c.o.pooling = parse_variance_pooling(v);
         else if (k == "lin") c.o.linear_iterations = std::stoi(v);
         else if (k == "ridge") c.o.ridge = std::stof(v);
+        else if (k == "sel") c.o.linear_select = std::stof(v);
         else throw std::runtime_error("bad config key " + k);
     }
     return c;

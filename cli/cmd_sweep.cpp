@@ -71,6 +71,9 @@ Command add_sweep(CLI::App& app, Common& common) {
     cmd->add_option("scene", c->scene_path, "scene file (.json)")->required();
     cmd->add_option("--rays", c->s.rays, "rays per probe, comma-separated (default 16,32,...,1024)")->delimiter(',')->check(CLI::Range(1u, 1u << 24));
     cmd->add_option("--denoise", c->denoise, "off, on or off,on (default)")->delimiter(',')->check(CLI::IsMember({"off", "on"}));
+    cmd->add_option("--linear-iterations", c->s.denoise_options.linear_iterations,
+                    "denoised rows: a-trous iterations that fit a linear trend (default 2; 0: the weighted mean throughout)")
+        ->check(CLI::Range(0, 8));
     cmd->add_option("--target-error", c->s.target_errors, "0 (uniform, default) and/or variance-driven targets, comma-separated")->delimiter(',')->check(CLI::Range(0.0, 1.0));
     cmd->add_option("--spacing", c->s.spacing, "probe spacing (default: the scene's)")->check(CLI::NonNegativeNumber);
     cmd->add_option("--points", c->s.eval.points, "evaluation points (default 64)")->check(CLI::Range(std::size_t(1), std::size_t(100000)));

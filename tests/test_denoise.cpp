@@ -244,29 +244,38 @@ TEST_CASE("denoise: variance pooling averages per-sample variances over visible 
 }
 
 TEST_CASE("denoise: the linear fit keeps a linear ramp exactly, the weighted mean bends it at the edge", "[denoise]") {
-    // Y = 10 + 2 i over an 8^3 block (no noise edges: variance large so every tap blends).
-    ProbeVolume v = block(8, 1.0f, 1e4f);
+    // Y = 10 + 2 i over an 8^3 block, standard error 0.1: the trend stands far out of the noise.
+    // Wide sigmas, so every reachable tap blends and only the kernel's shape decides.
+    ProbeVolume v = block(8, 1.0f, 0.01f);
     for (auto& p : v.probes) {
-        const float Y = 10.0f + 2.0f * float(p.i);
         const auto vis = p.visibility;
-        p = make_probe(p.i, p.j, p.k, Y, 1e4f);
+        p = make_probe(p.i, p.j, p.k, 10.0f + 2.0f * float(p.i), 0.01f);
         p.visibility = vis;
     }
-    DenoiseOptions lin;
+    DenoiseOptions wide;
+    wide.sigma_l = wide.sigma_v = 1e4f;
+    DenoiseOptions lin = wide;
     lin.linear_iterations = lin.iterations;
-    lin.ridge = 0; // the undamped fit is exact on a linear field
+    lin.ridge = 0;         // the undamped fit is exact on a linear field
+    lin.linear_select = 0; // and taken alone
     DenoiseStats st;
     const ProbeVolume out = denoise(v, lin, st);
     for (const auto& p : out.probes) REQUIRE(p.t.Y == Approx(10.0f + 2.0f * float(p.i)).epsilon(1e-4));
-
-    DenoiseOptions mean;
+    DenoiseOptions mean = wide;
     mean.linear_iterations = 0;
     const ProbeVolume bent = denoise(v, mean, st);
     const float edge_mean = bent.probes[size_t(bent.find(0, 0, 4, 4))].t.Y;
     CHECK(edge_mean > 10.5f); // the one-sided mean pulls the edge up
-    // The default (linear fit in the fine iterations, the mean in the last) bends it less.
-    const ProbeVolume dflt = denoise(v, DenoiseOptions{}, st);
+    // The default (the selected fit in the fine iterations, the mean in the last) bends it less.
+    const ProbeVolume dflt = denoise(v, wide, st);
     const float edge_default = dflt.probes[size_t(dflt.find(0, 0, 4, 4))].t.Y;
     CHECK(edge_default > 10.0f);
-    CHECK(edge_default < edge_mean);
+    CHECK(edge_default < edge_mean - 0.25f);
+    // Where the same ramp is buried in noise (standard error 100), the selection keeps the mean's
+    // kernel almost entirely: the default keeps more than 90% of the mean's bend.
+    for (auto& p : v.probes) p.var_luma = 1e4f;
+    const float noisy_mean = denoise(v, mean, st).probes[size_t(bent.find(0, 0, 4, 4))].t.Y;
+    const float noisy_default = denoise(v, wide, st).probes[size_t(bent.find(0, 0, 4, 4))].t.Y;
+    CHECK(noisy_mean > 10.5f);
+    CHECK(noisy_default - 10.0f > 0.9f * (noisy_mean - 10.0f));
 }

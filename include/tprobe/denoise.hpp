@@ -3,7 +3,7 @@
 // sparse probe grid.
 //
 // Iteration i uses the separable B3-spline kernel h = (1/16, 1/4, 3/8, 1/4, 1/16) per axis at
-// step 2^i (125 taps). Tap q's weight for probe p is h(q) * w_l * w_v:
+// step 2^i (125 taps). Tap q's weight for probe p is w_q = h(q) * w_l * w_v:
 //   w_l = exp(-|Y_p - Y_q| / (sigma_l sqrt(Var_p) + eps))      luma, normalised by p's standard error
 //   w_v = exp(-|v_p - v_q| / (sigma_v sqrt(Var_v,p) + eps))    direction, SVGF's normal term, normalised
 //                                                              by the proposal's trace-variance bound of v
@@ -11,8 +11,20 @@
 // and q contributes only if it is valid and reachable from p through a chain of unit steps whose
 // segments were free of geometry at bake time (the visibility bits) and whose probes see each other
 // by the lookups' visibility rule (visibility.hpp), so light does not cross walls.
-// Variance is carried through: Var'_p = sum h^2 w^2 Var_q / (sum h w)^2.
+// The weighted mean uses m_q = w_q / sum w. In the first `linear_iterations` iterations the filter
+// also fits a + g.d_q by weighted least squares (d_q = (x_q - x_p) / spacing, final positions; ridge
+// lambda sum(w) 4^i added to g's diagonal) and reads it at p, the equivalent kernel
+// l_q = w_q (c_0 + c.d_q) with c = M^-1 e_0 (sum l_q = 1, sum l_q d_q = 0): a linear trend survives
+// where the mean would bend it (one-sided taps beside walls, a light's falloff). It takes the fit in
+// proportion alpha = D^2 / (D^2 + k max(0, V_l - V_m)), with D = sum (l_q - m_q) Y_q,
+// V_l = sum l_q^2 Var_q, V_m = sum m_q^2 Var_q and k = linear_select (k = 0: alpha = 1): the final
+// kernel is alpha l + (1 - alpha) m, so the fit's larger variance is paid only where a trend stands
+// out of the noise. Fewer than 5 taps, or a singular fit, keep the mean.
+// Variance is carried through: Var'_p = sum f_q^2 Var_q / (sum f_q)^2 for the final kernel f.
 // Every representation (T-vector, SH L2 and with it SH L1, ZH3) is blended with the same weights.
+// Optional variance pooling (off by default) replaces Var_p, before the first iteration, by
+// (sum_q k_q n_q Var_q / sum_q k_q) / n_p over p and its open unit steps (the reachability above),
+// k = (1/4, 1/2, 1/4) per axis, n the sample counts; `max` keeps the larger of that and Var_p.
 // Invalid probes take the kernel-weighted mean of their valid neighbours (dilation, so runtime
 // samplers that ignore validity read something sensible) but stay invalid.
 #pragma once
@@ -42,6 +54,7 @@ struct DenoiseOptions {
     // Iterations (the first ones, fine steps) that fit a linear trend instead of the weighted mean.
     int linear_iterations = 2;
     float ridge = 1e-3f;       // gradient damping of that fit, relative to the weight sum (per step^2)
+    float linear_select = 0.25f; // k: the fit's share alpha = D^2 / (D^2 + k dVar) (0: the fit alone)
     VariancePooling pooling = VariancePooling::none;
     bool fill_invalid = true;
     bool respect_visibility = true; // false only to measure what the visibility test prevents

@@ -258,10 +258,24 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                     for (int r0 = 1; r0 < 4; ++r0) M[r0][r0] += double(opt.ridge) * M[0][0] * double(step) * double(step);
                     double c[4];
                     if (solve4(M, c)) {
-                        wsum = 0;
+                        // Equivalent kernels of the mean (m) and of the fit (l), the luma they give
+                        // apart, and the variance the fit adds: the fit is taken in proportion
+                        // alpha = D^2 / (D^2 + k (Var_l - Var_m)), so where no trend stands out of
+                        // the noise the mean's lower variance wins.
+                        double l[125], dY = 0, vl = 0, vm = 0;
                         for (int t = 0; t < nt; ++t) {
                             const Vec3f d = (pos[taps[t].q] - pp) * inv_h[i];
-                            taps[t].w = float(double(taps[t].w) * (c[0] + c[1] * d.x + c[2] * d.y + c[3] * d.z));
+                            l[t] = double(taps[t].w) * (c[0] + c[1] * d.x + c[2] * d.y + c[3] * d.z);
+                            const double m = double(taps[t].w) / double(wsum), vq = std::max(0.0, double(a.var(taps[t].q)));
+                            dY += (l[t] - m) * double(a.t(taps[t].q).Y);
+                            vl += l[t] * l[t] * vq, vm += m * m * vq;
+                        }
+                        const double extra = double(opt.linear_select) * std::max(0.0, vl - vm);
+                        const double alpha = extra > 0 ? dY * dY / (dY * dY + extra) : 1.0;
+                        const double inv_w = 1.0 / double(wsum);
+                        wsum = 0;
+                        for (int t = 0; t < nt; ++t) {
+                            taps[t].w = alpha == 1.0 ? float(l[t]) : float(alpha * l[t] + (1 - alpha) * double(taps[t].w) * inv_w);
                             wsum += taps[t].w;
                         }
                     }
