@@ -1,6 +1,8 @@
 // Error of raw and denoised volumes against `tprobe reference`, for several ray budgets, and the
 // equal-error ray ratio (how many rays the raw bake needs to match the denoised one).
 //   bench_denoise SCENE.json [--rays 16,32,64,128,256,512,1024] [--points 48] [--ref 8192] [--basis ahd]
+//     [--config NAME:key=value,... (repeatable; compares filter settings on the same bakes)] [--seeds K]
+//     [--dump N (the worst lookups at the first budget)] [--probe x,y,z (the probes around a point)]
 #include <tprobe/bake.hpp>
 #include <tprobe/compare.hpp>
 #include <tprobe/denoise.hpp>
@@ -21,7 +23,7 @@ using namespace tprobe;
 
 namespace {
 
-// A filter setting from "name:key=value,key=value" (keys: it, sl, sv, var, pool, lin, ridge).
+// A filter setting from "name:key=value,key=value" (keys: it, sl, sv, var, pool, lin, ridge, sel).
 struct Config {
     std::string name;
     DenoiseOptions o;
@@ -54,7 +56,7 @@ Config parse_config(const std::string& text, const DenoiseOptions& base) {
 
 int main(int argc, char** argv) {
     if (argc < 2) {
-        std::fprintf(stderr, "usage: bench_denoise SCENE.json [--rays list] [--points P] [--ref S] [--basis NAME] [--spacing H]\n");
+        std::fprintf(stderr, "usage: bench_denoise SCENE.json [--rays list] [--points P] [--ref S] [--basis NAME] [--spacing H] [--config NAME:k=v,...] [--seeds K] [--dump N] [--probe x,y,z]\n");
         return 2;
     }
     std::vector<std::uint32_t> rays{16, 32, 64, 128, 256, 512, 1024};
