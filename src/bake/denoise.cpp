@@ -4,7 +4,9 @@
 
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <cmath>
+#include <utility>
 #include <vector>
 
 namespace tprobe {
@@ -56,6 +58,34 @@ template <typename Src> Payload payload_at(const Src& s, size_t i) { return {s.t
 
 int sgn(int x) { return (x > 0) - (x < 0); }
 
+// Solves the symmetric 4x4 system M x = e0 by Gaussian elimination with partial pivoting; false
+// when M is (nearly) singular.
+bool solve4(double M[4][4], double x[4]) {
+    double A[4][5];
+    for (int r = 0; r < 4; ++r) {
+        for (int c = 0; c < 4; ++c) A[r][c] = M[r][c];
+        A[r][4] = r == 0 ? 1.0 : 0.0;
+    }
+    for (int c = 0; c < 4; ++c) {
+        int piv = c;
+        for (int r = c + 1; r < 4; ++r)
+            if (std::fabs(A[r][c]) > std::fabs(A[piv][c])) piv = r;
+        if (!(std::fabs(A[piv][c]) > 1e-12 * std::fabs(M[0][0]))) return false;
+        if (piv != c)
+            for (int k = 0; k < 5; ++k) std::swap(A[c][k], A[piv][k]);
+        for (int r = c + 1; r < 4; ++r) {
+            const double f = A[r][c] / A[c][c];
+            for (int k = c; k < 5; ++k) A[r][k] -= f * A[c][k];
+        }
+    }
+    for (int r = 3; r >= 0; --r) {
+        double s = A[r][4];
+        for (int k = r + 1; k < 4; ++k) s -= A[r][k] * x[k];
+        x[r] = s / A[r][r];
+    }
+    return true;
+}
+
 } // namespace
 
 const char* variance_source_name(VarianceSource s) { return s == VarianceSource::measured ? "measured" : "t-only"; }
@@ -66,8 +96,19 @@ VarianceSource parse_variance_source(const std::string& s) {
     throw Error("--variance: expected 'measured' or 't-only', got '" + s + "'");
 }
 
+const char* variance_pooling_name(VariancePooling p) { return p == VariancePooling::none ? "none" : p == VariancePooling::pooled ? "pooled" : "max"; }
+
+VariancePooling parse_variance_pooling(const std::string& s) {
+    if (s == "none") return VariancePooling::none;
+    if (s == "pooled") return VariancePooling::pooled;
+    if (s == "max") return VariancePooling::max;
+    throw Error("variance pooling: expected 'none', 'pooled' or 'max', got '" + s + "'");
+}
+
 void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats& stats) {
     if (opt.iterations < 0 || opt.iterations > 8) throw Error("denoise: --iterations must be in [0, 8]");
+    if (opt.linear_iterations < 0 || opt.linear_iterations > 8) throw Error("denoise: --linear-iterations must be in [0, 8]");
+    if (!(opt.ridge >= 0)) throw Error("denoise: the ridge must be >= 0");
     if (!(opt.sigma_l > 0) || !(opt.sigma_v > 0)) throw Error("denoise: --sigma-l and --sigma-v must be positive");
     const ProbeVolume& in = vol; // the topology and flags the filter reads; only payloads change
     const size_t n = in.probes.size();
@@ -100,6 +141,13 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
             }
         }
     });
+    // Positions (final, in the probe's level spacing) for the first-order fit.
+    std::vector<Vec3f> pos(opt.linear_iterations > 0 ? n : 0);
+    std::vector<float> inv_h(opt.linear_iterations > 0 ? n : 0);
+    for (size_t i = 0; i < pos.size(); ++i) {
+        pos[i] = position(in.probes[i]);
+        inv_h[i] = 1.0f / level_spacing(float(in.spacing), in.level_ratio, in.probes[i].level);
+    }
     // q = p + (dx, dy, dz), reached by a 26-connected walk whose every step is visible; -1 if not.
     auto reach = [&](size_t p, int dx, int dy, int dz) -> long {
         long cur = long(p);
@@ -122,9 +170,41 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
             rel_before += std::sqrt(std::max(0.0f, records.var(i))) / in.probes[i].t.Y;
             ++valid;
         }
+    if (opt.pooling != VariancePooling::none && opt.iterations > 0) {
+        // Where few samples found the light, one probe's estimate is often zero or far off; the
+        // per-sample variances n Var of p and its open unit steps (weights 1/4, 1/2, 1/4 per
+        // axis), divided by p's own n, rarely all miss. Open steps only: nothing comes through walls.
+        auto k3 = [&](int b) { return (nb.d[b][0] ? 0.25 : 0.5) * (nb.d[b][1] ? 0.25 : 0.5) * (nb.d[b][2] ? 0.25 : 0.5); };
+        std::vector<float> pv(n, 0), pvv(n, 0);
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t i = r.begin(); i != r.end(); ++i) {
+                const ProbeRecord& p = in.probes[i];
+                if (!p.valid || p.samples == 0) continue;
+                double s = 0.125 * double(records.var(i)) * p.samples, sv = 0.125 * double(records.var_v(i)) * p.samples, ws = 0.125;
+                for (int b = 0; b < 26; ++b) {
+                    const long qn = next[i * 26 + size_t(b)];
+                    if (opt.respect_visibility ? !(open_step[i] & (1u << b)) : (qn < 0 || !in.probes[size_t(qn)].valid)) continue;
+                    const size_t q = size_t(qn);
+                    const double w = k3(b), nq = in.probes[q].samples;
+                    s += w * double(records.var(q)) * nq, sv += w * double(records.var_v(q)) * nq, ws += w;
+                }
+                const double ps = s / ws / double(p.samples), psv = sv / ws / double(p.samples);
+                const bool mx = opt.pooling == VariancePooling::max;
+                pv[i] = float(mx ? std::max(ps, double(records.var(i))) : ps);
+                pvv[i] = float(mx ? std::max(psv, double(records.var_v(i))) : psv);
+            }
+        });
+        for (size_t i = 0; i < n; ++i) {
+            ProbeRecord& p = vol.probes[i];
+            if (!p.valid || p.samples == 0) continue;
+            if (opt.variance == VarianceSource::measured) p.var_luma = pv[i], p.var_t_only = pvv[i];
+            else p.var_t_only = pv[i];
+        }
+    }
     // One a-trous pass from `a` into `b` (b never aliases a).
     auto pass = [&](int it, const auto& a, const auto& b) {
         const int step = 1 << it;
+        const bool linear = it < opt.linear_iterations;
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t i = r.begin(); i != r.end(); ++i) {
                 const ProbeRecord& p = in.probes[i];
@@ -136,8 +216,12 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                 const float sd = std::sqrt(std::max(0.0f, a.var(i))), sdv = std::sqrt(std::max(0.0f, a.var_v(i)));
                 const float eps = 1e-4f * cY; // scale-free floor: a converged probe still blends its equals
                 const Vec3f cv = a.t(i).v;
-                Payload acc;
-                float wsum = 0, w2var = 0, w2varv = 0;
+                struct Tap {
+                    size_t q;
+                    float w;
+                };
+                Tap taps[125];
+                int nt = 0;
                 for (int z = -2; z <= 2; ++z)
                     for (int y = -2; y <= 2; ++y)
                         for (int x = -2; x <= 2; ++x) {
@@ -154,15 +238,61 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                                 w *= wl * wv;
                             }
                             if (!(w > 0)) continue;
-                            accumulate(acc.t, ot, w);
-                            const SHL2RGB<float>& osh = a.sh(o);
-                            for (int k = 0; k < 9; ++k) acc.sh.c[k] += osh.c[k] * w;
-                            acc.zh3 += a.zh3(o) * w;
-                            wsum += w;
-                            w2var += w * w * a.var(o);
-                            w2varv += w * w * a.var_v(o);
+                            taps[nt++] = {o, w};
                         }
-                const float inv = 1.0f / wsum; // wsum >= h(0) > 0: the centre always contributes
+                float wsum = 0;
+                for (int t = 0; t < nt; ++t) wsum += taps[t].w;
+                if (linear && nt >= 5) {
+                    // Weighted least squares of a + g.(x_q - x_p), read at p: the equivalent kernel
+                    // l_q = w_q (c0 + c.d_q), c = M^-1 e0, keeps linear trends that the mean bends
+                    // where the weights are one-sided (beside walls, across a light's falloff).
+                    double M[4][4] = {};
+                    const Vec3f pp = pos[i];
+                    for (int t = 0; t < nt; ++t) {
+                        const Vec3f d = (pos[taps[t].q] - pp) * inv_h[i];
+                        const double e[4] = {1, d.x, d.y, d.z};
+                        for (int r0 = 0; r0 < 4; ++r0)
+                            for (int c0 = 0; c0 < 4; ++c0) M[r0][c0] += double(taps[t].w) * e[r0] * e[c0];
+                    }
+                    // Ridge on g (taps in a plane, or too few) leaves the mean's answer there.
+                    for (int r0 = 1; r0 < 4; ++r0) M[r0][r0] += double(opt.ridge) * M[0][0] * double(step) * double(step);
+                    double c[4];
+                    if (solve4(M, c)) {
+                        // Equivalent kernels of the mean (m) and of the fit (l), the luma they give
+                        // apart, and the variance the fit adds: the fit is taken in proportion
+                        // alpha = D^2 / (D^2 + k (Var_l - Var_m)), so where no trend stands out of
+                        // the noise the mean's lower variance wins.
+                        double l[125], dY = 0, vl = 0, vm = 0;
+                        for (int t = 0; t < nt; ++t) {
+                            const Vec3f d = (pos[taps[t].q] - pp) * inv_h[i];
+                            l[t] = double(taps[t].w) * (c[0] + c[1] * d.x + c[2] * d.y + c[3] * d.z);
+                            const double m = double(taps[t].w) / double(wsum), vq = std::max(0.0, double(a.var(taps[t].q)));
+                            dY += (l[t] - m) * double(a.t(taps[t].q).Y);
+                            vl += l[t] * l[t] * vq, vm += m * m * vq;
+                        }
+                        const double extra = double(opt.linear_select) * std::max(0.0, vl - vm);
+                        const double alpha = extra > 0 ? dY * dY / (dY * dY + extra) : 1.0;
+                        const double inv_w = 1.0 / double(wsum);
+                        wsum = 0;
+                        for (int t = 0; t < nt; ++t) {
+                            taps[t].w = alpha == 1.0 ? float(l[t]) : float(alpha * l[t] + (1 - alpha) * double(taps[t].w) * inv_w);
+                            wsum += taps[t].w;
+                        }
+                    }
+                }
+                Payload acc;
+                float w2var = 0, w2varv = 0;
+                for (int t = 0; t < nt; ++t) {
+                    const size_t o = taps[t].q;
+                    const float w = taps[t].w;
+                    accumulate(acc.t, a.t(o), w);
+                    const SHL2RGB<float>& osh = a.sh(o);
+                    for (int k = 0; k < 9; ++k) acc.sh.c[k] += osh.c[k] * w;
+                    acc.zh3 += a.zh3(o) * w;
+                    w2var += w * w * a.var(o);
+                    w2varv += w * w * a.var_v(o);
+                }
+                const float inv = 1.0f / wsum; // sum l_q = 1 by construction; the mean's wsum >= h(0) > 0
                 Payload out;
                 out.t = scale(acc.t, inv);
                 out.sh = acc.sh * inv;
@@ -219,7 +349,9 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
     stats.mean_rel_std_before = valid ? rel_before / double(valid) : 0;
     stats.mean_rel_std_after = valid ? rel_after / double(valid) : 0;
     vol.meta["denoise"] = "a-trous B3, " + std::to_string(opt.iterations) + " iterations, sigma_l " + std::to_string(opt.sigma_l) +
-                          ", sigma_v " + std::to_string(opt.sigma_v) + ", variance " + variance_source_name(opt.variance);
+                          ", sigma_v " + std::to_string(opt.sigma_v) + ", variance " + variance_source_name(opt.variance) +
+                          ", linear iterations " + std::to_string(std::min(opt.linear_iterations, opt.iterations)) +
+                          (opt.pooling != VariancePooling::none ? std::string(", variance pooling ") + variance_pooling_name(opt.pooling) : std::string());
 }
 
 ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseStats& stats) {
