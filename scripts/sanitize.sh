@@ -4,7 +4,8 @@
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 "$root/scripts/setup.sh"
-"$root/scripts/build.sh" "$root/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DTPROBE_SANITIZE=ON
+# -g1: line tables for the sanitizers' stack traces, without the full debug info that slows the build.
+"$root/scripts/build.sh" "$root/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 -g1 -DNDEBUG" -DTPROBE_SANITIZE=ON
 cd "$root/build-asan"
 # Leaks in TBB's and OpenVDB's process-lifetime singletons are not ours to fix.
 export ASAN_OPTIONS="detect_leaks=0:abort_on_error=1"
