@@ -141,24 +141,20 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
         rt::AtlasSampler sampler(a4);
         const double t_sampler = ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { sampler.sample(pp, np, rgb, o); }));
         std::vector<float> out(p.size());
-        const double t_many = ns_per_lookup(n, [&](size_t count) {
-            float sink = 0;
-            for (size_t done = 0; done < count; done += m) {
-                const size_t k = std::min(m, count - done);
-                a4.sample_many(p.data(), nn.data(), k, out.data(), o);
-                sink += out[1];
-            }
-            return sink;
-        });
-        const double t_nvdb_many = ns_per_lookup(n, [&](size_t count) {
-            float sink = 0;
-            for (size_t done = 0; done < count; done += m) {
-                const size_t k = std::min(m, count - done);
-                nvdb.sample_many(p.data(), nn.data(), k, out.data(), o);
-                sink += out[1];
-            }
-            return sink;
-        });
+        // sample_many over batches of m lookups, through the same points.
+        auto batches = [&](const auto& volume) {
+            return [&](size_t count) {
+                float sink = 0;
+                for (size_t done = 0; done < count; done += m) {
+                    const size_t k = std::min(m, count - done);
+                    volume.sample_many(p.data(), nn.data(), k, out.data(), o);
+                    sink += out[1];
+                }
+                return sink;
+            };
+        };
+        const double t_many = ns_per_lookup(n, batches(a4));
+        const double t_nvdb_many = ns_per_lookup(n, batches(nvdb));
         std::printf("%s (%zu points): .nvdb %.1f ns/lookup (sample_many %.1f); atlas sample %.1f (bricks 2^3 %.1f, 8^3 %.1f), "
                     "AtlasSampler %.1f, sample_many %.1f; atlas/.nvdb %.2f, sampler/.nvdb %.2f\n",
                     what, m, t_nvdb, t_nvdb_many, t_atlas[1], t_atlas[0], t_atlas[2], t_sampler, t_many, t_atlas[1] / t_nvdb, t_sampler / t_nvdb);

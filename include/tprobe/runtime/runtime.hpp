@@ -486,11 +486,7 @@ inline float Volume::sample_level(int level, const Vec3f& surface, const Vec3f& 
     const std::int32_t b3[3] = {base[0], base[1], base[2]};
     float wc[8];
     std::uint8_t cut;
-#if defined(__SSE2__)
-    detail::corner_weights_sse(b3, h, p, surface, n, tx, ty, tz, o, wc, cut);
-#else
-    corner_weights(b3, h, p, surface, n, tx, ty, tz, o, wc, cut);
-#endif
+    detail::lookup_corner_weights(b3, h, p, surface, n, tx, ty, tz, o, wc, cut);
     ProbeView views[8];
     bool present[8];
     for (int c = 0; c < 8; ++c)

@@ -412,11 +412,7 @@ inline float Atlas::sample_level(int level, const Vec3f& surface, const Vec3f& n
     if (!(presence > 0)) return 0;
     float wc[8];
     std::uint8_t cut;
-#if defined(__SSE2__)
-    detail::corner_weights_sse(base, h, p, surface, n, tx, ty, tz, o, wc, cut);
-#else
-    corner_weights(base, h, p, surface, n, tx, ty, tz, o, wc, cut);
-#endif
+    detail::lookup_corner_weights(base, h, p, surface, n, tx, ty, tz, o, wc, cut);
     bool present[8];
     for (int c = 0; c < 8; ++c) present[c] = wc[c] > 0 && (cell.valid >> c & 1u);
     // The fallback's probes, anywhere in the 3^3 block around the point: id 8 + texel.

@@ -89,6 +89,15 @@ inline void corner_weights_sse(const std::int32_t base[3], float h, const Vec3f&
     }
 }
 #endif
+// The corner weights of visibility.hpp's corner_weights, 4 corners at a time where SSE2 is there.
+inline void lookup_corner_weights(const std::int32_t base[3], float h, const Vec3f& p, const Vec3f& surface, const Vec3f& n, float tx,
+                                  float ty, float tz, const SampleOptions& o, float wc[8], std::uint8_t& cut) {
+#if defined(__SSE2__)
+    corner_weights_sse(base, h, p, surface, n, tx, ty, tz, o, wc, cut);
+#else
+    corner_weights(base, h, p, surface, n, tx, ty, tz, o, wc, cut);
+#endif
+}
 // The levels' blend of one lookup (finest level first; each takes its share of what the finer ones
 // left, the coarsest all that remains: visibility.hpp, level_share), then the decode.
 // level(L, lw) -> float: level L's presence at the point (0: no answer) and its weights;
