@@ -413,6 +413,82 @@ TEST_CASE("runtime: SSE and scalar corner weights are bit-identical", "[runtime]
 #endif
 
 #if defined(__SSE2__)
+TEST_CASE("runtime: the 4-lane visibility test on decoded planes is bit-identical to visibility_weight", "[runtime][visibility]") {
+    std::mt19937 g(23);
+    std::uniform_real_distribution<float> u(-1, 1), f(0, 1), d(-2.5f, 2.5f);
+    // Visibility data: encoded from random planes (some directions hit nothing), and raw random
+    // bytes (palette indices 5 and 6 included, which read as no plane).
+    std::vector<VisibilityData> data;
+    for (int i = 0; i < 300; ++i) {
+        VisibilityData v{};
+        if (i % 3 == 2) {
+            for (auto& b : v) b = std::uint8_t(g());
+            v[kVisibilityDataBytes - 1] = 0;
+        } else {
+            PlaneCode planes[kFreeDirections];
+            const int distinct = 1 + int(g() % 8);
+            PlaneCode pool[8];
+            for (int k = 0; k < distinct; ++k) pool[k] = plane_code(Vec3f{u(g), u(g), u(g)} * 1.5f, normalize(Vec3f{u(g), u(g), u(g)}));
+            for (auto& p : planes)
+                if (g() % 3) p = pool[g() % unsigned(distinct)];
+            v = encode_visibility(planes);
+        }
+        data.push_back(v);
+    }
+    // The table the atlas builds: entries 28 bytes apart, decoded once.
+    const std::size_t stride = 28;
+    std::vector<std::uint8_t> table(data.size() * stride);
+    std::vector<rt::detail::DecodedVisibility> decoded(data.size());
+    for (std::size_t e = 0; e < data.size(); ++e) {
+        std::memcpy(table.data() + e * stride, data[e].data(), kVisibilityDataBytes);
+        decoded[e] = rt::detail::decode_visibility(data[e].data());
+    }
+    const rt::detail::VisibilityTest<rt::detail::PlanesFromTable> simd{{table.data(), stride, decoded.data()}};
+    // Offsets with ties between components, zeros of both signs and axis directions, where the
+    // cone choice is decided by its tie rules.
+    auto offset = [&]() {
+        float c[3] = {d(g), d(g), d(g)};
+        switch (g() % 6) {
+        case 0: c[1] = std::copysign(c[0], c[1]); break;
+        case 1: c[2] = c[0], c[1] = -c[0]; break;
+        case 2: c[g() % 3] = (g() & 1) ? 0.0f : -0.0f; break;
+        case 3: c[0] = c[1] = 0, c[2] = (g() & 1) ? 1.0f : -0.0f; break;
+        default: break;
+        }
+        return Vec3f{c[0], c[1], c[2]};
+    };
+    LookupOptions o;
+    int partial = 0, hidden = 0, seen = 0;
+    for (int i = 0; i < 40000; ++i) {
+        const int count = 1 + int(g() % 9);
+        ProbeView views[9];
+        const ProbeView* pv[9];
+        Vec3f ds[9];
+        for (int k = 0; k < count; ++k) {
+            const std::size_t e = g() % data.size();
+            views[k].free = table.data() + e * stride;
+            views[k].clear = (g() % 4) ? clear_octants(data[e].data()) : 0;
+            pv[k] = &views[k];
+            ds[k] = offset();
+        }
+        o.visibility_start = (i % 5) ? 0.02f : 0.0f;
+        o.visibility_end = (i % 5) ? 0.06f : 0.3f;
+        float a[9], b[9];
+        ScalarVisibilityTest{}(pv, ds, count, o, a);
+        simd(pv, ds, count, o, b);
+        for (int k = 0; k < count; ++k) {
+            REQUIRE(std::memcmp(&a[k], &b[k], sizeof(float)) == 0);
+            partial += a[k] > 0 && a[k] < 1, hidden += a[k] == 0, seen += a[k] == 1;
+        }
+    }
+    // Every branch of the weight was exercised.
+    CHECK(partial > 100);
+    CHECK(hidden > 1000);
+    CHECK(seen > 1000);
+}
+#endif
+
+#if defined(__SSE2__)
 TEST_CASE("runtime: the SSE half decoder is bit-identical to the scalar one for all 65536 halves", "[runtime][half]") {
     for (std::uint32_t h0 = 0; h0 < 65536; h0 += 4) {
         std::uint16_t in[4];

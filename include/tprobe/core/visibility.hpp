@@ -425,16 +425,27 @@ struct LookupWeights {
     bool fallback = false;    // the block around the point was blended in
 };
 
+// The scalar visibility test of `count` probes at offsets d (spacings): visibility_weight(*views[k],
+// d[k], o) into vis[k]. resolve_weights takes any tester that gives these same bits (runtime_common.hpp
+// has an SSE2 one that tests 4 probes at a time).
+struct ScalarVisibilityTest {
+    void operator()(const ProbeView* const views[], const Vec3f d[], int count, const LookupOptions& o, float vis[]) const {
+        for (int k = 0; k < count; ++k) vis[k] = visibility_weight(*views[k], d[k], o);
+    }
+};
+
 // From the corner weights `w` and views (present[c]: a valid probe at corner c), the final
 // weights. The probes must see `seen` (visibility_point()): the point itself, not the biased one,
 // which the normal bias may have pushed through a wall. Corners in `cut` (behind the surface's
 // tangent plane: corner_weights) count as hidden without a test: they carry a millionth of
 // their weight already, and half of a lookup's corners are cut on average. find(i, j, k, view)
-// -> bool gives the probes around `seen` for the fallback.
+// -> bool gives the probes around `seen` for the fallback; test(views, d, count, o, vis) tests
+// visibility as ScalarVisibilityTest does (the corners first, then the fallback's probes, each
+// set in one call, so that a tester can take them several at a time).
 // Returns false when no corner with weight holds a valid probe.
-template <typename FindProbe>
-inline bool resolve_weights(const Vec3f& seen, float h, const float w[8], const ProbeView corner[8],
-                            const bool present[8], std::uint8_t cut, const LookupOptions& o, FindProbe&& find, LookupWeights& out) {
+template <typename FindProbe, typename TestVisibility>
+inline bool resolve_weights(const Vec3f& seen, float h, const float w[8], const ProbeView corner[8], const bool present[8],
+                            std::uint8_t cut, const LookupOptions& o, FindProbe&& find, TestVisibility&& test, LookupWeights& out) {
     out.count = 0;
     out.hidden = out.fallback = false;
     float w0 = 0;
@@ -442,15 +453,22 @@ inline bool resolve_weights(const Vec3f& seen, float h, const float w[8], const 
         if (present[c] && w[c] > 0) w0 += w[c];
     if (!(w0 > 0)) return false;
     const float inv_h = 1.0f / h;
+    // The corners to test: present, with weight, not cut.
     float wv[8], w1 = 0;
+    const ProbeView* tested[8];
+    Vec3f td[8];
+    int tc[8], nt = 0;
     for (int c = 0; c < 8; ++c) {
         wv[c] = 0;
         if (!present[c] || !(w[c] > 0)) continue;
-        float vis = 1.0f;
-        if (o.visibility) vis = cut >> c & 1u ? 0.0f : visibility_weight(corner[c], (seen - corner[c].position) * inv_h, o);
-        wv[c] = w[c] * vis;
-        w1 += wv[c];
+        if (!o.visibility) wv[c] = w[c];
+        else if (!(cut >> c & 1u)) tested[nt] = &corner[c], td[nt] = (seen - corner[c].position) * inv_h, tc[nt++] = c;
+        // cut: hidden, wv stays 0
     }
+    float vis[27];
+    if (nt > 0) test(tested, td, nt, o, vis);
+    for (int k = 0; k < nt; ++k) wv[tc[k]] = w[tc[k]] * vis[k];
+    for (int c = 0; c < 8; ++c) w1 += wv[c];
     const float share = w1 / w0;
     if (!o.visibility || share >= kVisibleShareFallback) {
         const float inv = 1.0f / w1;
@@ -461,8 +479,10 @@ inline bool resolve_weights(const Vec3f& seen, float h, const float w[8], const 
     // Too little of the cell can see the point: blend in the visible probes within 1.5 spacings
     // of the point itself (all in the 3^3 block around its nearest grid point).
     ProbeView nb[27];
-    float wf[27], wfs = 0;
-    int m = 0;
+    const ProbeView* nbp[27];
+    Vec3f nd[27];
+    float fall[27], wf[27], wfs = 0;
+    int nn = 0;
     const Vec3f gs = seen * inv_h;
     const float sx = std::floor(gs.x + 0.5f), sy = std::floor(gs.y + 0.5f), sz = std::floor(gs.z + 0.5f);
     const bool in_range = std::fabs(sx) < 2e9f && std::fabs(sy) < 2e9f && std::fabs(sz) < 2e9f;
@@ -470,16 +490,21 @@ inline bool resolve_weights(const Vec3f& seen, float h, const float w[8], const 
     for (int z = -1; z <= 1 && in_range; ++z)
         for (int y = -1; y <= 1; ++y)
             for (int x = -1; x <= 1; ++x) {
-                ProbeView v;
+                ProbeView& v = nb[nn];
                 if (!find(sb[0] + x, sb[1] + y, sb[2] + z, v)) continue;
                 const Vec3f d = (seen - v.position) * inv_h;
                 const float r2 = d.x * d.x + d.y * d.y + d.z * d.z;
                 if (!(r2 < kFallbackRadius2)) continue;
-                const float fall = (1.0f - r2 / kFallbackRadius2) * (1.0f - r2 / kFallbackRadius2);
-                const float fw = fall * visibility_weight(v, d, o);
-                if (!(fw > 0)) continue;
-                nb[m] = v, wf[m] = fw, wfs += fw, ++m;
+                fall[nn] = (1.0f - r2 / kFallbackRadius2) * (1.0f - r2 / kFallbackRadius2);
+                nbp[nn] = &v, nd[nn++] = d;
             }
+    if (nn > 0) test(nbp, nd, nn, o, vis);
+    int m = 0;
+    for (int k = 0; k < nn; ++k) {
+        const float fw = fall[k] * vis[k];
+        if (!(fw > 0)) continue;
+        nbp[m] = nbp[k], wf[m] = fw, wfs += fw, ++m;
+    }
     if (!(wfs > 0)) {
         if (w1 > 0) { // only the few visible corners
             const float inv = 1.0f / w1;
@@ -501,8 +526,13 @@ inline bool resolve_weights(const Vec3f& seen, float h, const float w[8], const 
             if (wv[c] > 0) out.id[out.count] = corner[c].id, out.w[out.count++] = wv[c] * inv;
     }
     const float inv = (1.0f - alpha) / wfs;
-    for (int k = 0; k < m; ++k) out.id[out.count] = nb[k].id, out.w[out.count++] = wf[k] * inv;
+    for (int k = 0; k < m; ++k) out.id[out.count] = nbp[k]->id, out.w[out.count++] = wf[k] * inv;
     return true;
+}
+template <typename FindProbe>
+inline bool resolve_weights(const Vec3f& seen, float h, const float w[8], const ProbeView corner[8], const bool present[8],
+                            std::uint8_t cut, const LookupOptions& o, FindProbe&& find, LookupWeights& out) {
+    return resolve_weights(seen, h, w, corner, present, cut, o, find, ScalarVisibilityTest{}, out);
 }
 
 } // namespace tprobe

@@ -494,7 +494,10 @@ inline float Volume::sample_level(int level, const Vec3f& surface, const Vec3f& 
     auto find = [&](std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) {
         return view(acc.getValue(nanovdb::Coord(i, j, k) - origin), i, j, k, h, v);
     };
-    if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, views, present, cut, o, find, lw)) return 0;
+    // The scalar test: decoding the planes from the record's bytes lane by lane costs the 4-lane
+    // test (runtime_common.hpp) what it saves; the atlas decodes its table at load instead.
+    const ScalarVisibilityTest test;
+    if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, views, present, cut, o, find, test, lw)) return 0;
     return presence;
 }
 

@@ -72,6 +72,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <vector>
 
 namespace tprobe {
 namespace rt {
@@ -212,6 +213,7 @@ class Atlas {
     std::uint32_t texel_stride_[4] = {}; // texel index steps along x, y, z within a brick, and per brick
     std::uint64_t texels_ = 0;
     float inv_exposure_ = 1.0f;
+    std::vector<detail::DecodedVisibility> decoded_; // the visibility table, decoded once at load
 };
 
 // A caller-held sampler for coherent lookups: one per thread, for one atlas.
@@ -346,6 +348,8 @@ inline AtlasStatus Atlas::load(const void* data, std::size_t size) {
     texel_stride_[3] = std::uint32_t(edge * edge * edge);
     texels_ = texels;
     inv_exposure_ = 1.0f / h.exposure;
+    decoded_.resize(h.visibility_count);
+    for (std::uint32_t e = 0; e < h.visibility_count; ++e) decoded_[e] = detail::decode_visibility(visibility_ + std::size_t(e) * kAtlasVisibilityStride);
     return AtlasStatus::ok;
 }
 
@@ -422,7 +426,12 @@ inline float Atlas::sample_level(int level, const Vec3f& surface, const Vec3f& n
         view_of(t, i, j, k, h, 8 + t, v, flags);
         return (flags & kAtlasValid) != 0;
     };
-    if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, cell.views, present, cut, o, find, lw)) return 0;
+#if defined(__SSE2__)
+    const detail::VisibilityTest<detail::PlanesFromTable> test{{visibility_, kAtlasVisibilityStride, decoded_.data()}};
+#else
+    const ScalarVisibilityTest test;
+#endif
+    if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, cell.views, present, cut, o, find, test, lw)) return 0;
     // Corner ids to texels now, while the cell is at hand (the blend reads them next).
     for (int k = 0; k < lw.count; ++k)
         if (lw.id[k] < 8) lw.id[k] = 8 + cell.texel[lw.id[k]];
@@ -451,14 +460,42 @@ inline bool Atlas::sample_cells(const float p_in[3], const float n_in[3], float 
     const bool want_sh = o.use_sh1 && (h_.channels & kAtlasSH1);
     const Decode decode = Decode(o.decode >= 0 && o.decode < kDecodeCount ? o.decode : int(h_.decode));
     const bool want_zonal = !want_sh && decode == Decode::tz && (h_.channels & kAtlasZonal);
+    auto level = [&](int l, LookupWeights& lw) { return sample_level(l, surface, n, o, cells[cached ? l : 0], cached, lw); };
+#if defined(__SSE2__)
+    // The blend in registers: (v, Y), (Co, Cg, Z, 0) and the SH's 12 floats, each lane with
+    // blend_levels' multiply and add, so the bits are the same.
+    const std::size_t texture = 8 * std::size_t(texels_);
+    __m128 a = _mm_setzero_ps(), b = a, s0 = a, s1 = a, s2 = a;
+    float remaining;
+    const float total = detail::blend_weights(levels_, level, [&](int, std::uint32_t id, float w) {
+        const std::size_t at = 8 * std::size_t(id - 8);
+        const __m128 vw = _mm_set1_ps(w);
+        auto texel = [&](const unsigned char* p) { return detail::half4_to_m128(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)), inv_exposure_); };
+        a = _mm_add_ps(a, _mm_mul_ps(texel(irradiance_ + at), vw));
+        b = _mm_add_ps(b, _mm_mul_ps(texel(irradiance_ + texture + at), vw));
+        if (want_sh) {
+            s0 = _mm_add_ps(s0, _mm_mul_ps(texel(sh1_ + at), vw));
+            s1 = _mm_add_ps(s1, _mm_mul_ps(texel(sh1_ + texture + at), vw));
+            s2 = _mm_add_ps(s2, _mm_mul_ps(texel(sh1_ + 2 * texture + at), vw));
+        }
+        return true;
+    }, remaining);
+    if (!(total > 0)) return false;
+    alignas(16) float fa[4], fb[4], fs[12];
+    _mm_store_ps(fa, a), _mm_store_ps(fb, b), _mm_store_ps(fs, s0), _mm_store_ps(fs + 4, s1), _mm_store_ps(fs + 8, s2);
+    SHL1RGB<float> sh;
+    for (int c = 0; c < 4; ++c) sh.c[c] = Vec3f{fs[3 * c], fs[3 * c + 1], fs[3 * c + 2]};
+    detail::finish_blend(TVectorf{{fa[0], fa[1], fa[2]}, fa[3], fb[0], fb[1]}, fb[2], sh, total, remaining, n, decode, want_sh, want_zonal, rgb);
+    return true;
+#else
     return detail::blend_levels(
-        levels_, n, decode, want_sh, want_zonal,
-        [&](int level, LookupWeights& lw) { return sample_level(level, surface, n, o, cells[cached ? level : 0], cached, lw); },
+        levels_, n, decode, want_sh, want_zonal, level,
         [&](int, std::uint32_t id, TVectorf& t, SHL1RGB<float>* sh, float* zonal) {
             read_texel(id - 8, t, sh, zonal);
             return true;
         },
         rgb);
+#endif
 }
 
 inline bool Atlas::sample(const float p[3], const float n[3], float rgb[3], const SampleOptions& o) const {

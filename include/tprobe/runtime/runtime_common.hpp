@@ -13,6 +13,7 @@
 #include <emmintrin.h> // SSE2: part of every x86-64 compiler; other targets take the scalar path
 #endif
 
+#include <cstddef>
 #include <cstdint>
 
 namespace tprobe {
@@ -31,7 +32,7 @@ namespace detail {
 // Four halves to floats, times `scale`: half_bits_to_float's rescale by 2^112 on 4 lanes (exact
 // for normals and subnormals; Inf/NaN keep the all-ones exponent), bit-identical to it (tested).
 // `packed` holds the 4 halves in its low 64 bits.
-inline void half4_to_float_sse(__m128i packed, float scale, float* out) {
+inline __m128 half4_to_m128(__m128i packed, float scale) {
     const __m128i h = _mm_unpacklo_epi16(packed, _mm_setzero_si128());
     const __m128i em = _mm_slli_epi32(_mm_and_si128(h, _mm_set1_epi32(0x7fff)), 13);
     __m128 f = _mm_mul_ps(_mm_castsi128_ps(em), _mm_set1_ps(5.192296858534828e33f)); // 2^112
@@ -39,9 +40,9 @@ inline void half4_to_float_sse(__m128i packed, float scale, float* out) {
     const __m128i infnan = _mm_or_si128(em, _mm_set1_epi32(0x7f800000));
     __m128i bits = _mm_or_si128(_mm_and_si128(special, infnan), _mm_andnot_si128(special, _mm_castps_si128(f)));
     bits = _mm_or_si128(bits, _mm_slli_epi32(_mm_and_si128(h, _mm_set1_epi32(0x8000)), 16));
-    f = _mm_mul_ps(_mm_castsi128_ps(bits), _mm_set1_ps(scale));
-    _mm_storeu_ps(out, f);
+    return _mm_mul_ps(_mm_castsi128_ps(bits), _mm_set1_ps(scale));
 }
+inline void half4_to_float_sse(__m128i packed, float scale, float* out) { _mm_storeu_ps(out, half4_to_m128(packed, scale)); }
 inline void half4_to_float_sse(const std::uint16_t* in, float scale, float* out) {
     half4_to_float_sse(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(in)), scale, out);
 }
@@ -89,6 +90,145 @@ inline void corner_weights_sse(const std::int32_t base[3], float h, const Vec3f&
     }
 }
 #endif
+// A probe's visibility data decoded for lookups: per palette slot (g = 1/e, m.x, m.y, m.z) as
+// occlusion_ratio decodes them (slot 5: zeros, for "no plane", which contributes 0 there too) and
+// each direction's slot. The atlas decodes its shared entries once at load.
+struct alignas(16) DecodedVisibility {
+    float plane[kPalettePlanes + 1][4];
+    std::uint8_t slot[kFreeDirections];
+    std::uint8_t reserved[6];
+};
+static_assert(sizeof(DecodedVisibility) == 128, "two cache lines");
+inline DecodedVisibility decode_visibility(const std::uint8_t data[kVisibilityDataBytes]) {
+    DecodedVisibility d{};
+    for (int q = 0; q < kPalettePlanes; ++q) {
+        const Vec3f m = decode_octahedral(data[kPaletteNormals + 2 * q], data[kPaletteNormals + 2 * q + 1]);
+        d.plane[q][0] = kPlaneInverse.g[data[q]], d.plane[q][1] = m.x, d.plane[q][2] = m.y, d.plane[q][3] = m.z;
+    }
+    for (int b = 0; b < kFreeDirections; ++b) {
+        const int q = plane_index(data, b);
+        d.slot[b] = std::uint8_t(q < kPalettePlanes ? q : kPalettePlanes);
+    }
+    return d;
+}
+
+// occlusion_ratio's cone of an offset d, as direction indices (face, edge, corner), from 6 bits:
+// the signs of d (bits 0-2: x, y, z < 0) and the comparisons of its absolute components (bit 3:
+// |x| >= |y|, bit 4: |x| >= |z|, bit 5: |y| >= |z|). The same integer steps as occlusion_ratio,
+// tabulated at compile time.
+struct ConeTable {
+    std::uint8_t dir[64][3];
+    constexpr ConeTable() : dir{} {
+        for (int code = 0; code < 64; ++code) {
+            const int sx = 1 - 2 * (code & 1), sy = 1 - 2 * (code >> 1 & 1), sz = 1 - 2 * (code >> 2 & 1);
+            const int x_ge_y = code >> 3 & 1, x_ge_z = code >> 4 & 1, y_ge_z = code >> 5 & 1;
+            const int bx = x_ge_y & x_ge_z, by = (1 - bx) & y_ge_z;
+            const int big = bx + 3 * by + 9 * (1 - bx - by);
+            const int lz = x_ge_z & y_ge_z & int(big != 9), ly = (1 - lz) & x_ge_y & int(big != 3);
+            const int least = 9 * lz + 3 * ly + (1 - lz - ly);
+            const int sign_big = big == 1 ? sx : big == 3 ? sy : sz, sign_least = least == 1 ? sx : least == 3 ? sy : sz;
+            const int corner = 13 + sz * 9 + sy * 3 + sx, face = 13 + sign_big * big, edge = corner - sign_least * least;
+            const int lin[3] = {face, edge, corner};
+            for (int k = 0; k < 3; ++k) dir[code][k] = std::uint8_t(lin[k] - (lin[k] > 13));
+        }
+    }
+};
+inline constexpr ConeTable kConeTable{};
+
+#if defined(__SSE2__)
+// visibility_weight (visibility.hpp) of 4 probes at once, the same operations in the same order
+// (min/max select as its ternaries do; sqrt and division are correctly rounded either way), so the
+// bits are the same (tested). d: 4 offsets (spacings), SoA; plane(lane, b) -> (g, m.x, m.y, m.z) of
+// that lane's probe's plane along direction b (0 for no plane), asked only for the first `lanes`
+// lanes (the others test no plane).
+template <typename Plane>
+inline __m128 visibility_weight4(__m128 dx, __m128 dy, __m128 dz, int lanes, float start, float end, Plane&& plane) {
+    const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
+    const __m128 sign = _mm_set1_ps(-0.0f);
+    const __m128 ax = _mm_andnot_ps(sign, dx), ay = _mm_andnot_ps(sign, dy), az = _mm_andnot_ps(sign, dz);
+    // occlusion_ratio's c1 >= c2 >= c3: _mm_max_ps(a, b) is a > b ? a : b, _mm_min_ps(a, b) a < b ? a : b.
+    const __m128 hi_xy = _mm_max_ps(ay, ax), lo_xy = _mm_min_ps(ax, ay);
+    const __m128 c1 = _mm_max_ps(az, hi_xy), c3 = _mm_min_ps(lo_xy, az);
+    const __m128 mid = _mm_min_ps(hi_xy, az), c2 = _mm_max_ps(lo_xy, mid);
+    // Each lane's 6-bit cone code (ConeTable), from the comparison masks.
+    const __m128i bit = _mm_or_si128(
+        _mm_or_si128(_mm_and_si128(_mm_castps_si128(_mm_cmplt_ps(dx, zero)), _mm_set1_epi32(1)),
+                     _mm_and_si128(_mm_castps_si128(_mm_cmplt_ps(dy, zero)), _mm_set1_epi32(2))),
+        _mm_or_si128(_mm_or_si128(_mm_and_si128(_mm_castps_si128(_mm_cmplt_ps(dz, zero)), _mm_set1_epi32(4)),
+                                  _mm_and_si128(_mm_castps_si128(_mm_cmpge_ps(ax, ay)), _mm_set1_epi32(8))),
+                     _mm_or_si128(_mm_and_si128(_mm_castps_si128(_mm_cmpge_ps(ax, az)), _mm_set1_epi32(16)),
+                                  _mm_and_si128(_mm_castps_si128(_mm_cmpge_ps(ay, az)), _mm_set1_epi32(32)))));
+    alignas(16) std::int32_t code[4];
+    _mm_store_si128(reinterpret_cast<__m128i*>(code), bit);
+    const __m128 band = _mm_mul_ps(_mm_set1_ps(kPlaneFade), c1);
+    const __m128 c1pos = _mm_cmpgt_ps(c1, zero);
+    const __m128 inv_band = _mm_and_ps(c1pos, _mm_div_ps(one, _mm_or_ps(_mm_and_ps(c1pos, band), _mm_andnot_ps(c1pos, one))));
+    const __m128 b[3] = {_mm_sub_ps(c1, c2), _mm_sub_ps(c2, c3), c3};
+    const std::uint8_t* cone[4] = {kConeTable.dir[code[0]], kConeTable.dir[code[1]], kConeTable.dir[code[2]], kConeTable.dir[code[3]]};
+    __m128 rho = zero;
+    for (int k = 0; k < 3; ++k) {
+        __m128 g = plane(0, cone[0][k]), mx = zero, my = zero, mz = zero;
+        if (lanes > 1) mx = plane(1, cone[1][k]);
+        if (lanes > 2) my = plane(2, cone[2][k]);
+        if (lanes > 3) mz = plane(3, cone[3][k]);
+        _MM_TRANSPOSE4_PS(g, mx, my, mz); // rows were lanes: now g, m.x, m.y, m.z across the lanes
+        const __m128 fade = _mm_min_ps(_mm_mul_ps(b[k], inv_band), one);
+        const __m128 dot = _mm_add_ps(_mm_add_ps(_mm_mul_ps(dx, mx), _mm_mul_ps(dy, my)), _mm_mul_ps(dz, mz));
+        const __m128 rk = _mm_mul_ps(_mm_mul_ps(g, fade), dot);
+        rho = _mm_max_ps(rk, rho);
+    }
+    // visibility_weight: 1 unless rho > 1 and the gap beyond the surface exceeds `start`.
+    const __m128 behind = _mm_cmpgt_ps(rho, one);
+    const __m128 len = _mm_sqrt_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy)), _mm_mul_ps(dz, dz)));
+    const __m128 safe_rho = _mm_or_ps(_mm_and_ps(behind, rho), _mm_andnot_ps(behind, one));
+    const __m128 gap = _mm_sub_ps(len, _mm_div_ps(len, safe_rho));
+    const __m128 x = _mm_div_ps(_mm_sub_ps(gap, _mm_set1_ps(start)), _mm_set1_ps(end - start));
+    const __m128 smooth = _mm_sub_ps(one, _mm_mul_ps(_mm_mul_ps(x, x), _mm_sub_ps(_mm_set1_ps(3.0f), _mm_mul_ps(_mm_set1_ps(2.0f), x))));
+    const __m128 hidden = _mm_and_ps(behind, _mm_cmpgt_ps(gap, _mm_set1_ps(start))); // !(gap <= start)
+    const __m128 gone = _mm_and_ps(hidden, _mm_cmpge_ps(gap, _mm_set1_ps(end)));
+    const __m128 w = _mm_or_ps(_mm_and_ps(hidden, smooth), _mm_andnot_ps(hidden, one));
+    return _mm_andnot_ps(gone, w);
+}
+#endif
+
+// visibility.hpp's ScalarVisibilityTest, 4 probes at a time where SSE2 is there. Source gives a
+// probe's planes: lane(view) -> a handle to its data, plane(handle, b) -> (g, m.x, m.y, m.z) as an
+// __m128, its plane along direction b.
+template <typename Source>
+struct VisibilityTest {
+    Source source;
+    void operator()(const ProbeView* const views[], const Vec3f d[], int count, const LookupOptions& o, float vis[]) const {
+#if defined(__SSE2__)
+        for (int i = 0; i < count; i += 4) {
+            const int lanes = count - i < 4 ? count - i : 4;
+            alignas(16) float x[4], y[4], z[4];
+            decltype(source.lane(*views[0])) lane[4];
+            for (int l = 0; l < 4; ++l) {
+                const int k = i + (l < lanes ? l : 0);
+                x[l] = d[k].x, y[l] = d[k].y, z[l] = d[k].z, lane[l] = source.lane(*views[k]);
+            }
+            alignas(16) float w[4];
+            _mm_store_ps(w, visibility_weight4(_mm_load_ps(x), _mm_load_ps(y), _mm_load_ps(z), lanes, o.visibility_start, o.visibility_end,
+                                               [&](int l, int b) { return source.plane(lane[l], b); }));
+            for (int l = 0; l < lanes; ++l) vis[i + l] = views[i + l]->clear >> octant_of(x[l], y[l], z[l]) & 1u ? 1.0f : w[l];
+        }
+#else
+        ScalarVisibilityTest{}(views, d, count, o, vis);
+#endif
+    }
+};
+#if defined(__SSE2__)
+// The planes of a table of decoded entries, `stride` bytes apart in the table at `base` that the
+// views' data point into.
+struct PlanesFromTable {
+    const std::uint8_t* base;
+    std::size_t stride;
+    const DecodedVisibility* decoded;
+    const DecodedVisibility* lane(const ProbeView& v) const { return decoded + std::size_t(v.free - base) / stride; }
+    __m128 plane(const DecodedVisibility* d, int b) const { return _mm_load_ps(d->plane[d->slot[b]]); }
+};
+#endif
+
 // The corner weights of visibility.hpp's corner_weights, 4 corners at a time where SSE2 is there.
 inline void lookup_corner_weights(const std::int32_t base[3], float h, const Vec3f& p, const Vec3f& surface, const Vec3f& n, float tx,
                                   float ty, float tz, const SampleOptions& o, float wc[8], std::uint8_t& cut) {
@@ -99,16 +239,15 @@ inline void lookup_corner_weights(const std::int32_t base[3], float h, const Vec
 #endif
 }
 // The levels' blend of one lookup (finest level first; each takes its share of what the finer ones
-// left, the coarsest all that remains: visibility.hpp, level_share), then the decode.
-// level(L, lw) -> float: level L's presence at the point (0: no answer) and its weights;
-// read(L, id, t, sh, zonal) -> bool: the payload of probe `id` of level L's weights (sh, zonal
-// null when not wanted). `want_sh` and `want_zonal` must only be set where the data has them.
-template <typename Level, typename Read>
-inline bool blend_levels(int levels, const Vec3f& n, Decode decode, bool want_sh, bool want_zonal, Level&& level, Read&& read, float rgb[3]) {
-    TVectorf t{};
-    float zonal = 0;
-    SHL1RGB<float> sh{};
-    float remaining = 1.0f, total = 0.0f;
+// left, the coarsest all that remains: visibility.hpp, level_share). level(L, lw) -> float: level
+// L's presence at the point (0: no answer) and its weights; add(L, id, w) -> bool: adds probe `id`
+// of level L's weights with weight w (false: not a probe to blend, a case the level's views
+// exclude). Returns the total weight added; `remaining` is what the coarsest level left (> 0 only
+// outside the probe bounds).
+template <typename Level, typename Add>
+inline float blend_weights(int levels, Level&& level, Add&& add, float& remaining) {
+    remaining = 1.0f;
+    float total = 0.0f;
     for (int l = 0; l < levels && remaining > 0; ++l) {
         LookupWeights lw;
         const float presence = level(l, lw);
@@ -116,20 +255,18 @@ inline bool blend_levels(int levels, const Vec3f& n, Decode decode, bool want_sh
         const float share = l == levels - 1 ? remaining : remaining * level_share(presence);
         remaining -= share;
         for (int k = 0; k < lw.count; ++k) {
-            TVectorf pt;
-            SHL1RGB<float> ps;
-            float pz = 0;
-            if (!read(l, lw.id[k], pt, want_sh ? &ps : nullptr, want_zonal ? &pz : nullptr)) continue; // a probe the level's views checked
             const float w = lw.w[k] * share;
-            accumulate(t, pt, w);
-            zonal += pz * w;
-            if (want_sh)
-                for (int c = 0; c < 4; ++c) sh.c[c] += ps.c[c] * w;
-            total += w;
+            if (add(l, lw.id[k], w)) total += w;
         }
     }
-    if (!(total > 0)) return false;
-    if (remaining > 0) { // the coarsest level had nothing here (outside the probe bounds): renormalise
+    return total;
+}
+// The end of a blend of total weight `total` (> 0): renormalised where the coarsest level left
+// `remaining` > 0 (outside the probe bounds), then decoded: SH L1 (linear), T-vector + zonal, or
+// the T-vector alone.
+inline void finish_blend(TVectorf t, float zonal, SHL1RGB<float> sh, float total, float remaining, const Vec3f& n, Decode decode,
+                         bool want_sh, bool want_zonal, float rgb[3]) {
+    if (remaining > 0) {
         const float inv = 1.0f / total;
         TVectorf u{};
         accumulate(u, t, inv);
@@ -142,6 +279,29 @@ inline bool blend_levels(int levels, const Vec3f& n, Decode decode, bool want_sh
     else if (want_zonal) e = irradiance_rgb(decode, t, zonal, n);
     else e = irradiance_rgb(decode, t, n);
     rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
+}
+// blend_weights and decode_blend on payloads read one probe at a time: read(L, id, t, sh, zonal)
+// -> bool reads probe `id` of level L (sh, zonal null when not wanted). `want_sh` and `want_zonal`
+// must only be set where the data has them.
+template <typename Level, typename Read>
+inline bool blend_levels(int levels, const Vec3f& n, Decode decode, bool want_sh, bool want_zonal, Level&& level, Read&& read, float rgb[3]) {
+    TVectorf t{};
+    float zonal = 0;
+    SHL1RGB<float> sh{};
+    float remaining;
+    const float total = blend_weights(levels, level, [&](int l, std::uint32_t id, float w) {
+        TVectorf pt;
+        SHL1RGB<float> ps;
+        float pz = 0;
+        if (!read(l, id, pt, want_sh ? &ps : nullptr, want_zonal ? &pz : nullptr)) return false;
+        accumulate(t, pt, w);
+        zonal += pz * w;
+        if (want_sh)
+            for (int c = 0; c < 4; ++c) sh.c[c] += ps.c[c] * w;
+        return true;
+    }, remaining);
+    if (!(total > 0)) return false;
+    finish_blend(t, zonal, sh, total, remaining, n, decode, want_sh, want_zonal, rgb);
     return true;
 }
 
