@@ -93,6 +93,51 @@ void camera_points(const Scene& scene, const ProbeVolume& vol, std::vector<float
         }
 }
 
+// The floor of a lookup in the atlas: level 0's indirection entry, its 8 texels, their trilinear
+// weights and the tz decode, without the normal bias, backface weight, visibility rule or level
+// blend: what an engine's plain trilinear lookup does. The rule's cost is the rest.
+struct AtlasFloor {
+    const rt::AtlasHeader* h;
+    const unsigned char *indirection, *irradiance;
+    std::size_t texels;
+    AtlasFloor(const rt::Atlas& a, const std::string& bytes) : h(a.header()) {
+        const auto* base = reinterpret_cast<const unsigned char*>(bytes.data());
+        indirection = base + h->sections[rt::kIndirection].offset;
+        irradiance = base + h->sections[rt::kIrradiance].offset;
+        texels = std::size_t(h->sections[rt::kIrradiance].size / 16);
+    }
+    void sample(const float p[3], const float n[3], float rgb[3]) const {
+        rgb[0] = rgb[1] = rgb[2] = 0;
+        const rt::AtlasLevel& lv = h->level[0];
+        const std::uint32_t brick = h->brick_size, edge = brick + 1;
+        const float g[3] = {p[0] / h->spacing, p[1] / h->spacing, p[2] / h->spacing};
+        float t[3];
+        std::uint32_t b[3], in[3];
+        for (int a = 0; a < 3; ++a) {
+            const float f = std::floor(g[a]);
+            const long r = long(f) - lv.origin[a];
+            if (r < 0 || std::uint32_t(r) / brick >= lv.bricks[a]) return;
+            b[a] = std::uint32_t(r) / brick, in[a] = std::uint32_t(r) % brick, t[a] = g[a] - f;
+        }
+        std::uint32_t e;
+        std::memcpy(&e, indirection + 4 * (lv.indirection_first + (std::size_t(b[2]) * lv.bricks[1] + b[1]) * lv.bricks[0] + b[0]), 4);
+        if (!e) return;
+        const std::uint32_t slot = ((e >> 20 & 1023u) * h->atlas_bricks[1] + (e >> 10 & 1023u)) * h->atlas_bricks[0] + (e & 1023u);
+        const std::uint32_t first = slot * edge * edge * edge + (in[2] * edge + in[1]) * edge + in[0];
+        float acc[8] = {};
+        for (int c = 0; c < 8; ++c) {
+            const std::uint32_t texel = first + (c & 1) + (c >> 1 & 1) * edge + (c >> 2 & 1) * edge * edge;
+            const float w = ((c & 1) ? t[0] : 1 - t[0]) * ((c & 2) ? t[1] : 1 - t[1]) * ((c & 4) ? t[2] : 1 - t[2]);
+            float v[8]; // the runtime's half decoder (SSE2 where there), scaled by 1/exposure
+            rt::detail::atlas_half4(irradiance + 8 * std::size_t(texel), 1.0f / h->exposure, v);
+            rt::detail::atlas_half4(irradiance + 8 * (texels + texel), 1.0f / h->exposure, v + 4);
+            for (int k = 0; k < 8; ++k) acc[k] += v[k] * w;
+        }
+        const Vec3f out = irradiance_rgb(Decode::tz, TVectorf{{acc[0], acc[1], acc[2]}, acc[3], acc[4], acc[5]}, acc[6], Vec3f{n[0], n[1], n[2]});
+        rgb[0] = out.x, rgb[1] = out.y, rgb[2] = out.z;
+    }
+};
+
 void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportStats& nvdb_stats, const std::vector<float>& rand_p,
                    const std::vector<float>& rand_n, size_t n, const std::string& scene_path) {
     ExportOptions tz_half;
@@ -155,9 +200,13 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
         };
         const double t_many = ns_per_lookup(n, batches(a4));
         const double t_nvdb_many = ns_per_lookup(n, batches(nvdb));
+        const AtlasFloor floor(a4, bytes[1]);
+        const double t_floor = ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { floor.sample(pp, np, rgb); }));
         std::printf("%s (%zu points): .nvdb %.1f ns/lookup (sample_many %.1f); atlas sample %.1f (bricks 2^3 %.1f, 8^3 %.1f), "
-                    "AtlasSampler %.1f, sample_many %.1f; atlas/.nvdb %.2f, sampler/.nvdb %.2f\n",
-                    what, m, t_nvdb, t_nvdb_many, t_atlas[1], t_atlas[0], t_atlas[2], t_sampler, t_many, t_atlas[1] / t_nvdb, t_sampler / t_nvdb);
+                    "AtlasSampler %.1f, sample_many %.1f; atlas/.nvdb %.2f, sampler/.nvdb %.2f; plain trilinear floor %.1f "
+                    "(sampler/floor %.2f)\n",
+                    what, m, t_nvdb, t_nvdb_many, t_atlas[1], t_atlas[0], t_atlas[2], t_sampler, t_many, t_atlas[1] / t_nvdb, t_sampler / t_nvdb,
+                    t_floor, t_sampler / t_floor);
     };
     // The lookup fully (the visibility test on), and without the visibility test: the part of the
     // lookup the layout changes (tree descent and record reads against indirection and texels).
