@@ -199,18 +199,24 @@ struct VisibilityTest {
     Source source;
     void operator()(const ProbeView* const views[], const Vec3f d[], int count, const LookupOptions& o, float vis[]) const {
 #if defined(__SSE2__)
-        for (int i = 0; i < count; i += 4) {
-            const int lanes = count - i < 4 ? count - i : 4;
+        // Probes whose octant towards the point is clear see it without a test; the rest go 4 at a time.
+        int pending[27], np = 0;
+        for (int k = 0; k < count; ++k) {
+            if (views[k]->clear >> octant_of(d[k].x, d[k].y, d[k].z) & 1u) vis[k] = 1.0f;
+            else pending[np++] = k;
+        }
+        for (int i = 0; i < np; i += 4) {
+            const int lanes = np - i < 4 ? np - i : 4;
             alignas(16) float x[4], y[4], z[4];
             decltype(source.lane(*views[0])) lane[4];
             for (int l = 0; l < 4; ++l) {
-                const int k = i + (l < lanes ? l : 0);
+                const int k = pending[i + (l < lanes ? l : 0)];
                 x[l] = d[k].x, y[l] = d[k].y, z[l] = d[k].z, lane[l] = source.lane(*views[k]);
             }
             alignas(16) float w[4];
             _mm_store_ps(w, visibility_weight4(_mm_load_ps(x), _mm_load_ps(y), _mm_load_ps(z), lanes, o.visibility_start, o.visibility_end,
                                                [&](int l, int b) { return source.plane(lane[l], b); }));
-            for (int l = 0; l < lanes; ++l) vis[i + l] = views[i + l]->clear >> octant_of(x[l], y[l], z[l]) & 1u ? 1.0f : w[l];
+            for (int l = 0; l < lanes; ++l) vis[pending[i + l]] = w[l];
         }
 #else
         ScalarVisibilityTest{}(views, d, count, o, vis);
