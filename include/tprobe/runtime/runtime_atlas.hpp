@@ -18,6 +18,8 @@
 //   checksum of the whole file, and every indirection entry and probe texel's
 //   visibility index before any lookup reads them. A truncated, corrupted or newer file gives an
 //   AtlasStatus, never undefined behaviour. The caller keeps the bytes alive (any alignment).
+//   load() also decodes the shared visibility entries once (128 bytes each, owned by the Atlas):
+//   lookups then test 4 probes at a time on ready floats (runtime_common.hpp, VisibilityTest).
 // - sample() is const and allocation-free: any number of threads may sample one Atlas. An
 //   AtlasSampler is one thread's: it keeps the last cell of each level, so lookups in order (a
 //   camera's pixels) skip the indirection and the corner reads. It belongs to the atlas it was made
@@ -26,8 +28,8 @@
 //   precision, bit for bit: the same rule (trilinear over the 8 probes, normal bias, backface
 //   weight, the visibility rule and the levels of visibility.hpp, the decodes) through the same
 //   functions (runtime_common.hpp, visibility.hpp) on the same half values (tests/test_atlas.cpp).
-//   So a lookup costs about what the .nvdb's does: the rule, not the container, takes the time
-//   (docs/measurements.md, "the brick atlas against the .nvdb").
+//   Most of a lookup's time is that rule, not the container's reads (docs/measurements.md, "the
+//   brick atlas against the .nvdb", which also times a plain trilinear lookup of the same atlas).
 //
 // Binary layout, version 1 (little-endian). Sections start at multiples of 64 bytes.
 //   AtlasHeader (512 B): "TPROBEAT", version, header size, file size, FNV-1a 64 of the whole
