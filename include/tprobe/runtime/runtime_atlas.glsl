@@ -1,0 +1,620 @@
+// tprobe runtime for GLSL: sample a baked probe volume from its brick atlas (.tpatlas, layout
+// version 1 in runtime_atlas.hpp) uploaded as 3D textures. Dependency-free (no PNanoVDB, no other
+// include); Vulkan GLSL 4.50.
+//
+//     #define TPROBE_ATLAS_SET 0       // optional: descriptor set (default 0)
+//     #define TPROBE_ATLAS_BINDING 0   // optional: first of its bindings (default 0)
+//     #define TPROBE_ATLAS_SH1         // optional: declare the SH L1 arrays, honour use_sh1
+//     #define TPROBE_ATLAS_STACKED     // optional: the bricks stacked along z (below)
+//     #include "tprobe/runtime/runtime_atlas.glsl"
+//     TprobeAtlasOptions o = tprobe_atlas_options();              // rt::SampleOptions' defaults
+//     vec3 rgb;
+//     bool lit = tprobe_atlas_sample(pos, normal, o, rgb);        // = rt::Atlas::sample
+//     vec3 fog = tprobe_atlas_sample_filtered(pos, normal, o);    // one filtered fetch per array
+//
+// Contract
+// - The host validated the file with rt::Atlas::load() and binds, from TPROBE_ATLAS_BINDING on:
+//   +0 uniform block: the file's first 512 bytes (AtlasHeader) verbatim;
+//   +1, +2 sampler3D: the two irradiance arrays (v.xyz, Y) and (Co, Cg, Z, 0), RGBA16F;
+//   +3 usampler3D: the probe texels, RGBA32UI (a nearest sampler: integer formats do not filter);
+//   +4 storage buffer: the indirection section as uint[] (all levels, from entry 0);
+//   +5 storage buffer: the visibility section as uint[] (28-byte entries = 7 words);
+//   +6, +7, +8 sampler3D (with TPROBE_ATLAS_SH1 only): the three SH L1 arrays, RGBA16F.
+//   Each texel array is one 3D texture of one mip level. Default layout: the atlas itself,
+//   (B+1) atlas_bricks texels per axis, brick s copied to (B+1)(bx,by,bz) by one VkBufferImageCopy
+//   (bufferOffset s (B+1)^3 texel bytes, extent (B+1)^3). With TPROBE_ATLAS_STACKED: the arrays as
+//   they are, (B+1) x (B+1) x (B+1) brick_count texels (one copy; brick s starts at z = (B+1) s),
+//   where that fits the device's maxImageDimension3D. The RGBA16F samplers should filter linearly
+//   with clamp-to-edge for tprobe_atlas_sample_filtered; tprobe_atlas_sample uses texelFetch only.
+// - tprobe_atlas_sample is the C++ rt::Atlas::sample (and so rt::Volume::sample on the half .nvdb):
+//   the same rule (trilinear over the 8 probes of the cell, normal bias, backface weight, the
+//   visibility test with the 27-probe fallback, the levels' presence and hand-over, every decode,
+//   SH L1) with the same float operations in the same order, `precise` so that the driver fuses
+//   no a * b + c. It differs by the driver's rounding only: pow (the geomerics and blend decodes)
+//   and, on some drivers, sqrt and division are not correctly rounded (tests/test_vulkan_atlas.cpp
+//   measures the difference on lavapipe). Returns false, and black, where no valid probe surrounds
+//   the point.
+// - tprobe_atlas_sample_filtered: one hardware-trilinear textureLod per RGBA16F array it reads, in
+//   the finest level whose indirection has a brick at the point's (biased) cell. No backface
+//   weight, no visibility test, no level hand-over: light leaks through walls thinner than a
+//   spacing and shows seams where levels meet; missing or invalid corners blend in as zero (the
+//   colour and the decode's direction stay, the light darkens). For fog, particles and other uses
+//   where leaks are acceptable. Its answer equals tprobe_atlas_sample's with backface_weight and
+//   visibility off exactly where that finest level holds all 8 corners of the cell, placed and
+//   valid (then the exact path takes that level alone with the trilinear weights), up to the
+//   texture unit's filtering precision (weights of 8 bits on many GPUs).
+#ifndef TPROBE_RUNTIME_ATLAS_GLSL
+#define TPROBE_RUNTIME_ATLAS_GLSL
+
+#ifndef TPROBE_ATLAS_SET
+#define TPROBE_ATLAS_SET 0
+#endif
+#ifndef TPROBE_ATLAS_BINDING
+#define TPROBE_ATLAS_BINDING 0
+#endif
+
+layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 0, std140) uniform TprobeAtlasHeader { uvec4 tprobe_atlas_header[32]; };
+layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 1) uniform sampler3D tprobe_atlas_irradiance0; // (v.xyz, Y)
+layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 2) uniform sampler3D tprobe_atlas_irradiance1; // (Co, Cg, Z, 0)
+layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 3) uniform usampler3D tprobe_atlas_probes;
+layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 4, std430) readonly buffer TprobeAtlasIndirection { uint tprobe_atlas_indirection[]; };
+layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 5, std430) readonly buffer TprobeAtlasVisibility { uint tprobe_atlas_visibility[]; };
+#ifdef TPROBE_ATLAS_SH1
+layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 6) uniform sampler3D tprobe_atlas_sh0; // (c0.rgb, c1.r)
+layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 7) uniform sampler3D tprobe_atlas_sh1; // (c1.gb, c2.rg)
+layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 8) uniform sampler3D tprobe_atlas_sh2; // (c2.b, c3.rgb)
+#endif
+
+// AtlasHeader fields as 32-bit word indices (tests/test_glsl.cpp checks them against the struct).
+#define TPROBE_ATLAS_H_CHANNELS 8u
+#define TPROBE_ATLAS_H_DECODE 9u
+#define TPROBE_ATLAS_H_EXPOSURE 10u
+#define TPROBE_ATLAS_H_SPACING 11u
+#define TPROBE_ATLAS_H_LEVELS 12u
+#define TPROBE_ATLAS_H_LEVEL_RATIO 13u
+#define TPROBE_ATLAS_H_BRICK_SIZE 14u
+#define TPROBE_ATLAS_H_ATLAS_BRICKS 16u
+#define TPROBE_ATLAS_H_LEVEL 42u      // AtlasLevel[8], 8 words each:
+#define TPROBE_ATLAS_H_LEVEL_WORDS 8u // origin[3], bricks[3], indirection_first, reserved
+#define TPROBE_ATLAS_MAX_LEVELS 8
+#define TPROBE_ATLAS_VISIBILITY_WORDS 7u // kAtlasVisibilityStride / 4
+#define TPROBE_ATLAS_PLACED 0x10000u     // kAtlasPlaced, kAtlasValid: the probe texel's y word
+#define TPROBE_ATLAS_VALID 0x20000u
+#define TPROBE_ATLAS_CHANNEL_SH1 2u      // kAtlasSH1, kAtlasZonal
+#define TPROBE_ATLAS_CHANNEL_ZONAL 8u
+#define TPROBE_ATLAS_DECODE_COUNT 7      // tvector.hpp's kDecodeCount
+
+// rt::SampleOptions (runtime_common.hpp, visibility.hpp's LookupOptions).
+struct TprobeAtlasOptions {
+    float normal_bias;      // spacings along the normal
+    bool backface_weight;   // DDGI's backface weight and the cut behind the tangent plane
+    float backface_floor;
+    bool visibility;        // visibility.hpp's test (and its fallback)
+    float visibility_start; // spacings behind a probe's surface
+    float visibility_end;
+    int decode;             // -1: the file's; else a tprobe::Decode value
+    bool use_sh1;           // SH L1 (linear) instead of the T-vector, where the file stores it
+};
+TprobeAtlasOptions tprobe_atlas_options() { return TprobeAtlasOptions(0.25, true, 0.2, true, 0.02, 0.06, -1, false); }
+
+uint tprobe_atlas_word(uint w) { return tprobe_atlas_header[w >> 2u][w & 3u]; }
+
+// Level L's spacing: level_spacing's double product rounded once equals the float product of h0
+// and ratio^L, an integer of at most 4^7 (exact in float), so one float multiply gives its bits.
+float tprobe_atlas_spacing(uint level) {
+    uint ratio = tprobe_atlas_word(TPROBE_ATLAS_H_LEVEL_RATIO), k = 1u;
+    for (uint l = 0u; l < level; ++l) k *= ratio;
+    precise float h = uintBitsToFloat(tprobe_atlas_word(TPROBE_ATLAS_H_SPACING)) * float(k);
+    return h;
+}
+
+// Runtime_atlas.hpp's texel_of: the atlas texel (texture coordinates) of lattice point ijk of
+// `level`, in the brick that starts at or below it; false where the level has no brick there.
+bool tprobe_atlas_texel_of(uint level, ivec3 ijk, out ivec3 texel) {
+    texel = ivec3(0);
+    uint lw = TPROBE_ATLAS_H_LEVEL + TPROBE_ATLAS_H_LEVEL_WORDS * level;
+    ivec3 origin = ivec3(int(tprobe_atlas_word(lw)), int(tprobe_atlas_word(lw + 1u)), int(tprobe_atlas_word(lw + 2u)));
+    uvec3 bricks = uvec3(tprobe_atlas_word(lw + 3u), tprobe_atlas_word(lw + 4u), tprobe_atlas_word(lw + 5u));
+    uint bs = tprobe_atlas_word(TPROBE_ATLAS_H_BRICK_SIZE);
+    int shift = bs == 2u ? 1 : bs == 4u ? 2 : 3;
+    ivec3 r = ijk - origin; // |ijk|, |origin| < 2^29: no overflow
+    if (any(lessThan(r, ivec3(0)))) return false;
+    uvec3 b = uvec3(r >> shift), t = uvec3(r) & (bs - 1u);
+    if (any(greaterThanEqual(b, bricks))) return false;
+    uint e = tprobe_atlas_indirection[tprobe_atlas_word(lw + 6u) + (b.z * bricks.y + b.y) * bricks.x + b.x];
+    if (e == 0u) return false;
+    uvec3 at = uvec3(e & 1023u, (e >> 10u) & 1023u, (e >> 20u) & 1023u);
+#ifdef TPROBE_ATLAS_STACKED
+    uint slot = (at.z * tprobe_atlas_word(TPROBE_ATLAS_H_ATLAS_BRICKS + 1u) + at.y) * tprobe_atlas_word(TPROBE_ATLAS_H_ATLAS_BRICKS) + at.x;
+    texel = ivec3(t.xy, (bs + 1u) * slot + t.z);
+#else
+    texel = ivec3(at * (bs + 1u) + t);
+#endif
+    return true;
+}
+
+// ---------------------------------------------------------------------------------------------
+// visibility.hpp, on one 28-byte visibility entry.
+
+uint tprobe_atlas_vis_byte(uint entry, uint b) {
+    return (tprobe_atlas_visibility[TPROBE_ATLAS_VISIBILITY_WORDS * entry + (b >> 2u)] >> (8u * (b & 3u))) & 255u;
+}
+uint tprobe_atlas_plane_index(uint entry, uint b) { // direction b's palette index (7: no hit)
+    uint bit = 3u * b, at = 15u + (bit >> 3u);      // kPlaneIndices
+    uint two = tprobe_atlas_vis_byte(entry, at) | (tprobe_atlas_vis_byte(entry, at + 1u) << 8u);
+    return (two >> (bit & 7u)) & 7u;
+}
+float tprobe_atlas_plane_inverse(uint code) { // kPlaneInverse.g
+    if (code == 255u) return 0.0;
+    precise float c = code == 0u ? 0.5 : float(code);
+    precise float g = 16129.0 / (c * c);
+    return g;
+}
+vec3 tprobe_atlas_decode_octahedral(uint lo, uint hi) { // not normalised
+    precise float u = float(lo) * 0.00784313772 - 1.0, v = float(hi) * 0.00784313772 - 1.0; // 2.0f / 255.0f
+    precise float au = abs(u), av = abs(v);
+    precise float z = 1.0 - au - av;
+    precise float fu = u < 0.0 ? -(1.0 - av) : 1.0 - av, fv = v < 0.0 ? -(1.0 - au) : 1.0 - au; // copysign: u, v are never 0
+    return vec3(z < 0.0 ? fu : u, z < 0.0 ? fv : v, z);
+}
+// occlusion_ratio: rho(d), d in spacings from the probe.
+float tprobe_atlas_occlusion_ratio(uint entry, vec3 d) {
+    float ax = abs(d.x), ay = abs(d.y), az = abs(d.z);
+    int sx = 1 - 2 * int(d.x < 0.0), sy = 1 - 2 * int(d.y < 0.0), sz = 1 - 2 * int(d.z < 0.0);
+    float hi_xy = ax < ay ? ay : ax, lo_xy = ax < ay ? ax : ay;
+    float c1 = hi_xy < az ? az : hi_xy, c3 = lo_xy < az ? lo_xy : az;
+    float mid = hi_xy < az ? hi_xy : az, c2 = lo_xy > mid ? lo_xy : mid;
+    int bx = int(ax >= ay) & int(ax >= az), by = (1 - bx) & int(ay >= az);
+    int big = bx + 3 * by + 9 * (1 - bx - by);
+    int lz = int(az <= ax) & int(az <= ay) & int(big != 9), ly = (1 - lz) & int(ay <= ax) & int(big != 3);
+    int least = 9 * lz + 3 * ly + (1 - lz - ly);
+    int sign_big = big == 1 ? sx : big == 3 ? sy : sz, sign_least = least == 1 ? sx : least == 3 ? sy : sz;
+    int corner = 13 + sz * 9 + sy * 3 + sx, face = 13 + sign_big * big, edge = corner - sign_least * least;
+    int lin[3] = int[3](face, edge, corner);
+    precise float b[3] = float[3](c1 - c2, c2 - c3, c3);
+    precise float inv_band = c1 > 0.0 ? 1.0 / (0.0500000007 * c1) : 0.0; // kPlaneFade
+    precise float rho = 0.0;
+    for (int k = 0; k < 3; ++k) {
+        uint q = tprobe_atlas_plane_index(entry, uint(lin[k] - int(lin[k] > 13)));
+        uint slot = q < 5u ? q : 0u; // kPalettePlanes
+        float g = q < 5u ? tprobe_atlas_plane_inverse(tprobe_atlas_vis_byte(entry, slot)) : 0.0;
+        vec3 m = tprobe_atlas_decode_octahedral(tprobe_atlas_vis_byte(entry, 5u + 2u * slot), tprobe_atlas_vis_byte(entry, 6u + 2u * slot));
+        precise float bi = b[k] * inv_band;
+        precise float fade = bi < 1.0 ? bi : 1.0;
+        precise float rk = g * fade * (d.x * m.x + d.y * m.y + d.z * m.z);
+        rho = rk > rho ? rk : rho;
+    }
+    return rho;
+}
+// visibility_weight(ProbeView, d, o): 1 in a clear octant, else the smooth cut-off of the gap.
+float tprobe_atlas_visibility_weight(uint entry, uint clear, vec3 d, TprobeAtlasOptions o) {
+    uint octant = (d.x < 0.0 ? 1u : 0u) | (d.y < 0.0 ? 2u : 0u) | (d.z < 0.0 ? 4u : 0u);
+    if (((clear >> octant) & 1u) != 0u) return 1.0;
+    float rho = tprobe_atlas_occlusion_ratio(entry, d);
+    if (!(rho > 1.0)) return 1.0;
+    precise float len = sqrt(d.x * d.x + d.y * d.y + d.z * d.z);
+    precise float gap = len - len / rho;
+    if (gap <= o.visibility_start) return 1.0;
+    if (gap >= o.visibility_end) return 0.0;
+    precise float x = (gap - o.visibility_start) / (o.visibility_end - o.visibility_start);
+    precise float w = 1.0 - x * x * (3.0 - 2.0 * x);
+    return w;
+}
+
+// A probe as a lookup sees it (visibility.hpp's ProbeView): final position, visibility entry,
+// clear octants; and its texel flags.
+struct TprobeAtlasView {
+    vec3 position;
+    uint entry;
+    uint clear;
+    uint flags;
+};
+TprobeAtlasView tprobe_atlas_view(ivec3 texel, ivec3 ijk, float h) {
+    uvec4 w = texelFetch(tprobe_atlas_probes, texel, 0);
+    ivec3 off = ivec3(int(w.x << 16u) >> 16, int(w.x) >> 16, int(w.y << 16u) >> 16); // int16 offsets
+    precise float u = h * 0.000244140625; // kOffsetUnit = 1/4096
+    precise vec3 position = vec3(float(ijk.x) * h + float(off.x) * u, float(ijk.y) * h + float(off.y) * u, float(ijk.z) * h + float(off.z) * u);
+    return TprobeAtlasView(position, w.z, (w.y >> 24u) & 255u, w.y);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The blend (runtime_common.hpp's blend_levels) and the decodes (tvector.hpp, sh.hpp).
+
+// The running sums of a lookup: T-vector (v, Y, Co, Cg), zonal scalar, SH L1 RGB, total weight.
+struct TprobeAtlasSum {
+    vec3 v;
+    float Y, Co, Cg, zonal;
+    vec3 sh[4];
+    float total;
+};
+
+// accumulate() of the payload at `texel` with weight w (and zonal += Z w, sh += c w).
+void tprobe_atlas_add(ivec3 texel, float w, float inv_exposure, bool want_sh, bool want_zonal, inout TprobeAtlasSum s) {
+    precise vec4 a = texelFetch(tprobe_atlas_irradiance0, texel, 0) * inv_exposure;
+    precise vec4 b = texelFetch(tprobe_atlas_irradiance1, texel, 0) * inv_exposure;
+    precise vec3 v = s.v + a.xyz * w;
+    precise float Y = s.Y + a.w * w, Co = s.Co + b.x * w, Cg = s.Cg + b.y * w;
+    precise float zonal = s.zonal + (want_zonal ? b.z : 0.0) * w;
+    s.v = v, s.Y = Y, s.Co = Co, s.Cg = Cg, s.zonal = zonal;
+#ifdef TPROBE_ATLAS_SH1
+    if (want_sh) {
+        precise vec4 k0 = texelFetch(tprobe_atlas_sh0, texel, 0) * inv_exposure;
+        precise vec4 k1 = texelFetch(tprobe_atlas_sh1, texel, 0) * inv_exposure;
+        precise vec4 k2 = texelFetch(tprobe_atlas_sh2, texel, 0) * inv_exposure;
+        precise vec3 c0 = s.sh[0] + k0.xyz * w, c1 = s.sh[1] + vec3(k0.w, k1.xy) * w;
+        precise vec3 c2 = s.sh[2] + vec3(k1.zw, k2.x) * w, c3 = s.sh[3] + k2.yzw * w;
+        s.sh[0] = c0, s.sh[1] = c1, s.sh[2] = c2, s.sh[3] = c3;
+    }
+#endif
+    precise float total = s.total + w;
+    s.total = total;
+}
+
+// visibility.hpp's level_presence and level_share.
+float tprobe_atlas_presence(vec3 t, uint placed) {
+    if (placed == 255u) return 1.0;
+    precise float a = 0.0;
+    for (int c = 0; c < 8; ++c)
+        if (((placed >> uint(c)) & 1u) != 0u) {
+            precise float w = ((c & 1) != 0 ? t.x : 1.0 - t.x) * ((c & 2) != 0 ? t.y : 1.0 - t.y) * ((c & 4) != 0 ? t.z : 1.0 - t.z);
+            a += w;
+        }
+    return a;
+}
+float tprobe_atlas_level_share(float presence) {
+    precise float s = presence * 1.33333337; // 1.0f / kLevelFullPresence
+    return presence >= 0.75 ? 1.0 : s;
+}
+
+// One level's part of a lookup (Atlas::sample_level, resolve_weights, then blend_levels' loop body):
+// adds the level's probes to `s` with their share of `remaining` and takes that share from it.
+void tprobe_atlas_level(uint level, uint levels, vec3 surface, vec3 n, TprobeAtlasOptions o, float inv_exposure, bool want_sh,
+                        bool want_zonal, inout float remaining, inout TprobeAtlasSum s) {
+    float h = tprobe_atlas_spacing(level);
+    precise vec3 p = surface + n * (o.normal_bias * h);
+    precise vec3 g = p / h;
+    vec3 f = floor(g);
+    if (!(abs(f.x) < 536870912.0 && abs(f.y) < 536870912.0 && abs(f.z) < 536870912.0)) return; // 2^29, also NaN
+    ivec3 base = ivec3(f);
+    ivec3 t0;
+    if (!tprobe_atlas_texel_of(level, base, t0)) return; // no brick: nothing placed here
+    TprobeAtlasView views[8];
+    uint placed = 0u, valid = 0u;
+    for (int c = 0; c < 8; ++c) {
+        ivec3 d = ivec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
+        views[c] = tprobe_atlas_view(t0 + d, base + d, h);
+        placed |= uint((views[c].flags & TPROBE_ATLAS_PLACED) != 0u) << uint(c);
+        valid |= uint((views[c].flags & TPROBE_ATLAS_VALID) != 0u) << uint(c);
+    }
+    precise vec3 t = g - f;
+    float presence = tprobe_atlas_presence(t, placed);
+    if (!(presence > 0.0)) return;
+
+    // corner_weights: trilinear x backface, and the corners cut behind the tangent plane.
+    float w[8];
+    uint cut = 0u;
+    for (int c = 0; c < 8; ++c) {
+        ivec3 d = ivec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
+        precise float wx = d.x != 0 ? t.x : 1.0 - t.x, wy = d.y != 0 ? t.y : 1.0 - t.y, wz = d.z != 0 ? t.z : 1.0 - t.z;
+        precise float wc = wx * wy * wz;
+        if (o.backface_weight) {
+            precise vec3 probe = vec3(base + d) * h;
+            precise vec3 to = probe - p;
+            precise float d2 = to.x * to.x + to.y * to.y + to.z * to.z;
+            precise float on = to.x * n.x + to.y * n.y + to.z * n.z;
+            precise float c01 = d2 > 0.0 ? (on / sqrt(d2) + 1.0) * 0.5 : 1.0;
+            precise float cw = c01 > 0.0001 ? c01 : 0.0001;
+            wc = wc * (cw * cw + o.backface_floor);
+            precise vec3 ps = probe - surface;
+            precise float sn = ps.x * n.x + ps.y * n.y + ps.z * n.z;
+            if (sn < 0.0) {
+                wc = wc * 1e-6;
+                cut |= 1u << uint(c);
+            }
+        }
+        w[c] = wc;
+    }
+    // resolve_weights: the visible corners, and the 3^3 fallback where they carry too little.
+    bool present[8];
+    precise float w0 = 0.0;
+    for (int c = 0; c < 8; ++c) {
+        present[c] = w[c] > 0.0 && ((valid >> uint(c)) & 1u) != 0u;
+        if (present[c]) w0 += w[c];
+    }
+    if (!(w0 > 0.0)) return;
+    precise float inv_h = 1.0 / h;
+    precise vec3 seen = surface + n * (o.visibility_start * h); // visibility_point
+    float wv[8];
+    precise float w1 = 0.0;
+    for (int c = 0; c < 8; ++c) {
+        wv[c] = 0.0;
+        if (!present[c]) continue;
+        float vis = 1.0;
+        if (o.visibility) {
+            precise vec3 dv = (seen - views[c].position) * inv_h;
+            vis = ((cut >> uint(c)) & 1u) != 0u ? 0.0 : tprobe_atlas_visibility_weight(views[c].entry, views[c].clear, dv, o);
+        }
+        precise float x = w[c] * vis;
+        wv[c] = x;
+        w1 += x;
+    }
+    precise float share_visible = w1 / w0;
+    // The corners' scale (their weights are wv, or w where nothing sees the point) and the
+    // fallback's probes with theirs.
+    float corner_scale;
+    bool use_w = false;
+    ivec3 fb_texel[27];
+    float fb_w[27];
+    int m = 0;
+    float fb_scale = 0.0;
+    if (!o.visibility || share_visible >= 0.05) { // kVisibleShareFallback
+        precise float inv = 1.0 / w1;
+        corner_scale = inv;
+    } else {
+        precise vec3 gs = seen * inv_h;
+        float sx = floor(gs.x + 0.5), sy = floor(gs.y + 0.5), sz = floor(gs.z + 0.5);
+        bool in_range = abs(sx) < 2e9 && abs(sy) < 2e9 && abs(sz) < 2e9;
+        ivec3 sb = in_range ? ivec3(int(sx), int(sy), int(sz)) : ivec3(0);
+        precise float wfs = 0.0;
+        for (int z = -1; z <= 1 && in_range; ++z)
+            for (int y = -1; y <= 1; ++y)
+                for (int x = -1; x <= 1; ++x) {
+                    ivec3 ijk = sb + ivec3(x, y, z), tex;
+                    if (!tprobe_atlas_texel_of(level, ijk, tex)) continue;
+                    TprobeAtlasView v = tprobe_atlas_view(tex, ijk, h);
+                    if ((v.flags & TPROBE_ATLAS_VALID) == 0u) continue;
+                    precise vec3 d = (seen - v.position) * inv_h;
+                    precise float r2 = d.x * d.x + d.y * d.y + d.z * d.z;
+                    if (!(r2 < 2.25)) continue; // kFallbackRadius2
+                    precise float fall = (1.0 - r2 / 2.25) * (1.0 - r2 / 2.25);
+                    precise float fw = fall * tprobe_atlas_visibility_weight(v.entry, v.clear, d, o);
+                    if (!(fw > 0.0)) continue;
+                    fb_texel[m] = tex;
+                    fb_w[m] = fw;
+                    wfs += fw;
+                    ++m;
+                }
+        if (!(wfs > 0.0)) {
+            m = 0;
+            if (w1 > 0.0) { // only the few visible corners
+                precise float inv = 1.0 / w1;
+                corner_scale = inv;
+            } else { // nothing nearby sees the point: the blend without visibility
+                precise float inv = 1.0 / w0;
+                corner_scale = inv;
+                use_w = true;
+            }
+        } else {
+            precise float alpha = share_visible / 0.05;
+            precise float inv = alpha / w1; // used only where w1 > 0 (some wv > 0)
+            corner_scale = inv;
+            precise float inv_f = (1.0 - alpha) / wfs;
+            fb_scale = inv_f;
+        }
+    }
+    // blend_levels: this level's share of what the finer ones left.
+    precise float share = level == levels - 1u ? remaining : remaining * tprobe_atlas_level_share(presence);
+    precise float left = remaining - share;
+    remaining = left;
+    for (int c = 0; c < 8; ++c) {
+        float x = use_w ? (present[c] ? w[c] : 0.0) : wv[c];
+        if (!(x > 0.0)) continue;
+        precise float lw = x * corner_scale;
+        precise float wk = lw * share;
+        tprobe_atlas_add(t0 + ivec3(c & 1, (c >> 1) & 1, (c >> 2) & 1), wk, inv_exposure, want_sh, want_zonal, s);
+    }
+    for (int k = 0; k < m; ++k) {
+        precise float lw = fb_w[k] * fb_scale;
+        precise float wk = lw * share;
+        tprobe_atlas_add(fb_texel[k], wk, inv_exposure, want_sh, want_zonal, s);
+    }
+}
+
+vec3 tprobe_atlas_ycocg_to_rgb(float Y, float Co, float Cg) { // color.hpp
+    precise float t = Y - Cg * 0.5;
+    precise float G = Cg + t;
+    precise float B = t - Co * 0.5;
+    precise float R = B + Co;
+    return vec3(R, G, B);
+}
+float tprobe_atlas_geomerics(float r, float uN) {
+    precise float q = r > 0.0 ? 0.5 * (1.0 + uN / r) : 0.5;
+    precise float p = 1.0 + 2.0 * r;
+    precise float a = (1.0 - r) / (1.0 + r);
+    precise float e = 0.25 * (a + (1.0 - a) * (p + 1.0) * pow(q, p));
+    return e;
+}
+// tvector.hpp's zonal_ratio: g(t) = 1/4 + (r/2) t + (5/16) z P2(t), z clamped to what a
+// non-negative radiance allows, then max(g, 0) rescaled to keep the mean 1/4.
+float tprobe_atlas_zonal_ratio(float r, float t, float z_in) {
+    precise float lo = 0.5 * (3.0 * r * r - 1.0);
+    float z = z_in < lo ? lo : (z_in > 1.0 ? 1.0 : z_in);
+    precise float A = 0.46875 * z, B = 0.5 * r, C = 0.25 - 0.15625 * z; // 15/32, 5/32
+    float cut[4] = float[4](-1.0, 1.0, 1.0, 1.0);
+    int n = 1;
+    precise float disc = B * B - 4.0 * A * C;
+    if (disc > 0.0) {
+        precise float q = -0.5 * (B + sqrt(disc));
+        if (A != 0.0) {
+            precise float x = q / A;
+            if (x > -1.0 && x < 1.0) cut[n++] = x;
+        }
+        if (q != 0.0) {
+            precise float x = C / q;
+            if (x > -1.0 && x < 1.0) cut[n++] = x;
+        }
+    }
+    cut[n++] = 1.0;
+    if (n == 4 && cut[1] > cut[2]) {
+        float sw = cut[1];
+        cut[1] = cut[2];
+        cut[2] = sw;
+    }
+    precise float negative = 0.0;
+    for (int i = 0; i + 1 < n; ++i) {
+        precise float mid = 0.5 * (cut[i] + cut[i + 1]);
+        precise float gm = (A * mid + B) * mid + C;
+        if (gm < 0.0) {
+            float x1 = cut[i + 1], x0 = cut[i];
+            precise float G1 = ((A * 0.333333343 * x1 + B * 0.5) * x1 + C) * x1; // Real(1.0 / 3.0)
+            precise float G0 = ((A * 0.333333343 * x0 + B * 0.5) * x0 + C) * x0;
+            negative += G1 - G0;
+        }
+    }
+    precise float e = (A * t + B) * t + C;
+    if (!(e > 0.0)) return 0.0;
+    precise float scaled = e * (0.5 / (0.5 - negative));
+    return negative < 0.0 ? scaled : e;
+}
+float tprobe_atlas_hallucinated_zonal(float r) {
+    precise float k = 1.73205078 * r;
+    precise float z = k * (0.0799999982 + 0.600000024 * k) * 0.44721359; // 0.08f, 0.6f, 1/sqrt(5)
+    return z;
+}
+float tprobe_atlas_length(vec3 a) { // vec3.hpp's length(): scaled where the squares under- or overflow
+    precise float d2 = a.x * a.x + a.y * a.y + a.z * a.z;
+    if (d2 >= 1.9721523e-31 && d2 <= 3.40282347e38) return sqrt(d2); // FLT_MIN / FLT_EPSILON, FLT_MAX
+    float mx = max(abs(a.x), max(abs(a.y), abs(a.z)));
+    if (!(mx > 0.0) || isinf(mx)) return mx;
+    precise vec3 sc = a / mx;
+    precise float l = mx * sqrt(sc.x * sc.x + sc.y * sc.y + sc.z * sc.z);
+    return l;
+}
+// decode_ratio: E(N)/Y from u = v/Y and z = Z/Y. 0 ahd, 1 literal, 2 linear, 3 geomerics, 4 blend,
+// 5 hallucinated, 6 tz.
+float tprobe_atlas_decode_ratio(uint decode, vec3 u_in, vec3 N, float z) {
+    vec3 u = u_in;
+    precise float r = sqrt(u.x * u.x + u.y * u.y + u.z * u.z);
+    if (!(r <= 1.0)) { // |u| > 1, infinite or NaN: fully directional along u
+        float l = tprobe_atlas_length(u);
+        precise vec3 un = u / l;
+        u = l > 0.0 && !isinf(l) && !isnan(l) ? un : vec3(0.0);
+        r = tprobe_atlas_length(u);
+    }
+    precise float uN = u.x * N.x + u.y * N.y + u.z * N.z;
+    precise float amb = 1.0 - r > 0.0 ? 1.0 - r : 0.0;
+    precise float ahd = (uN > 0.0 ? uN : 0.0) + amb * 0.25;
+    if (decode == 0u) return ahd;
+    if (decode == 1u) {
+        precise float e = (uN > 0.0 ? uN : 0.0) + amb;
+        return e;
+    }
+    if (decode == 2u) {
+        precise float e = 0.25 + 0.5 * uN;
+        return e > 0.0 ? e : 0.0;
+    }
+    if (decode == 3u) return tprobe_atlas_geomerics(r, uN);
+    if (decode == 4u) { // blend_weight with kBlendKnots (0.55, 0.30, 1.00)
+        precise float b = r < 0.5 ? 0.550000012 + -0.25 * (r * 2.0) : 0.300000012 + 0.699999988 * ((r - 0.5) * 2.0);
+        b = b < 0.0 ? 0.0 : (b > 1.0 ? 1.0 : b);
+        precise float e = (1.0 - b) * ahd + b * tprobe_atlas_geomerics(r, uN);
+        return e;
+    }
+    if (decode == 5u || decode == 6u) {
+        if (!(r > 0.0)) return 0.25; // no direction: uniform light
+        precise float t = uN / r;
+        return tprobe_atlas_zonal_ratio(r, t, decode == 5u ? tprobe_atlas_hallucinated_zonal(r) : z);
+    }
+    return 0.0;
+}
+
+// The lookup's result from its sums (blend_levels' end): renormalised where the coarsest level had
+// nothing, then SH L1 (sh_irradiance_linear), or the T-vector's decode (irradiance_rgb).
+vec3 tprobe_atlas_finish(TprobeAtlasSum s, float remaining, vec3 n, uint decode, bool want_sh, bool want_zonal) {
+    if (remaining > 0.0) {
+        precise float inv = 1.0 / s.total;
+        precise vec3 v = s.v * inv;
+        precise float Y = s.Y * inv, Co = s.Co * inv, Cg = s.Cg * inv, zonal = s.zonal * inv;
+        precise vec3 c0 = s.sh[0] * inv, c1 = s.sh[1] * inv, c2 = s.sh[2] * inv, c3 = s.sh[3] * inv;
+        s.v = v, s.Y = Y, s.Co = Co, s.Cg = Cg, s.zonal = zonal;
+        s.sh[0] = c0, s.sh[1] = c1, s.sh[2] = c2, s.sh[3] = c3;
+    }
+    if (want_sh) { // A0 Y0 c0 + A1 Y1 (c1 n.y + c2 n.z + c3 n.x), each basis value rounded as sh.hpp's
+        precise float y1 = 2.09439516 * (0.488602519 * n.y), y2 = 2.09439516 * (0.488602519 * n.z), y3 = 2.09439516 * (0.488602519 * n.x);
+        precise vec3 e = s.sh[0] * 0.886227012; // float(pi) * float(Y0)
+        e = e + s.sh[1] * y1;
+        e = e + s.sh[2] * y2;
+        e = e + s.sh[3] * y3;
+        return vec3(e.x > 0.0 ? e.x : 0.0, e.y > 0.0 ? e.y : 0.0, e.z > 0.0 ? e.z : 0.0);
+    }
+    if (!(s.Y > 0.0) || isinf(s.Y) || isnan(s.Y)) return vec3(0.0);
+    precise vec3 u = s.v / s.Y;
+    precise float z = s.zonal / s.Y;
+    float k = tprobe_atlas_decode_ratio(want_zonal || decode != 6u ? decode : 5u, u, n, z);
+    precise vec3 e = tprobe_atlas_ycocg_to_rgb(s.Y, s.Co, s.Cg) * k;
+    return vec3(e.x > 0.0 ? e.x : 0.0, e.y > 0.0 ? e.y : 0.0, e.z > 0.0 ? e.z : 0.0);
+}
+
+// The decode a lookup applies and which channels it reads (Atlas::sample_cells).
+void tprobe_atlas_mode(TprobeAtlasOptions o, out uint decode, out bool want_sh, out bool want_zonal) {
+    uint channels = tprobe_atlas_word(TPROBE_ATLAS_H_CHANNELS);
+    decode = o.decode >= 0 && o.decode < TPROBE_ATLAS_DECODE_COUNT ? uint(o.decode) : tprobe_atlas_word(TPROBE_ATLAS_H_DECODE);
+#ifdef TPROBE_ATLAS_SH1
+    want_sh = o.use_sh1 && (channels & TPROBE_ATLAS_CHANNEL_SH1) != 0u;
+#else
+    want_sh = false;
+#endif
+    want_zonal = !want_sh && decode == 6u && (channels & TPROBE_ATLAS_CHANNEL_ZONAL) != 0u;
+}
+
+// RGB irradiance (W m^-2) at world position pos for unit normal n, as rt::Atlas::sample: false
+// (and black) where no valid probe surrounds the point.
+bool tprobe_atlas_sample(vec3 pos, vec3 n, TprobeAtlasOptions o, out vec3 rgb) {
+    rgb = vec3(0.0);
+    uint decode;
+    bool want_sh, want_zonal;
+    tprobe_atlas_mode(o, decode, want_sh, want_zonal);
+    precise float inv_exposure = 1.0 / uintBitsToFloat(tprobe_atlas_word(TPROBE_ATLAS_H_EXPOSURE));
+    uint levels = tprobe_atlas_word(TPROBE_ATLAS_H_LEVELS);
+    TprobeAtlasSum s = TprobeAtlasSum(vec3(0.0), 0.0, 0.0, 0.0, 0.0, vec3[4](vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0)), 0.0);
+    float remaining = 1.0;
+    for (uint l = 0u; l < levels && l < uint(TPROBE_ATLAS_MAX_LEVELS) && remaining > 0.0; ++l)
+        tprobe_atlas_level(l, levels, pos, n, o, inv_exposure, want_sh, want_zonal, remaining, s);
+    if (!(s.total > 0.0)) return false;
+    rgb = tprobe_atlas_finish(s, remaining, n, decode, want_sh, want_zonal);
+    return true;
+}
+
+// The hardware-filtered lookup (the contract at the top: no backface weight, no visibility, the
+// finest level with a brick at the cell alone; o.backface_weight, o.visibility and the visibility
+// band are ignored). False, and black, where no level has a brick at the point.
+bool tprobe_atlas_sample_filtered(vec3 pos, vec3 n, TprobeAtlasOptions o, out vec3 rgb) {
+    rgb = vec3(0.0);
+    uint decode;
+    bool want_sh, want_zonal;
+    tprobe_atlas_mode(o, decode, want_sh, want_zonal);
+    uint levels = tprobe_atlas_word(TPROBE_ATLAS_H_LEVELS);
+    for (uint l = 0u; l < levels && l < uint(TPROBE_ATLAS_MAX_LEVELS); ++l) {
+        float h = tprobe_atlas_spacing(l);
+        precise vec3 p = pos + n * (o.normal_bias * h);
+        precise vec3 g = p / h;
+        vec3 f = floor(g);
+        if (!(abs(f.x) < 536870912.0 && abs(f.y) < 536870912.0 && abs(f.z) < 536870912.0)) return false;
+        ivec3 t0;
+        if (!tprobe_atlas_texel_of(l, ivec3(f), t0)) continue;
+        // Texel t0's centre is at t0 + 0.5: the filter weighs t0 and t0 + 1 (in the same brick) by g - f.
+        vec3 uvw = (vec3(t0) + 0.5 + (g - f)) / vec3(textureSize(tprobe_atlas_irradiance0, 0));
+        float inv_exposure = 1.0 / uintBitsToFloat(tprobe_atlas_word(TPROBE_ATLAS_H_EXPOSURE));
+        vec4 a = textureLod(tprobe_atlas_irradiance0, uvw, 0.0) * inv_exposure;
+        vec4 b = textureLod(tprobe_atlas_irradiance1, uvw, 0.0) * inv_exposure;
+        TprobeAtlasSum s = TprobeAtlasSum(a.xyz, a.w, b.x, b.y, b.z, vec3[4](vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0)), 1.0);
+#ifdef TPROBE_ATLAS_SH1
+        if (want_sh) {
+            vec4 k0 = textureLod(tprobe_atlas_sh0, uvw, 0.0) * inv_exposure;
+            vec4 k1 = textureLod(tprobe_atlas_sh1, uvw, 0.0) * inv_exposure;
+            vec4 k2 = textureLod(tprobe_atlas_sh2, uvw, 0.0) * inv_exposure;
+            s.sh = vec3[4](k0.xyz, vec3(k0.w, k1.xy), vec3(k1.zw, k2.x), k2.yzw);
+        }
+#endif
+        rgb = tprobe_atlas_finish(s, 0.0, n, decode, want_sh, want_zonal);
+        return true;
+    }
+    return false;
+}
+vec3 tprobe_atlas_sample_filtered(vec3 pos, vec3 n, TprobeAtlasOptions o) {
+    vec3 rgb;
+    tprobe_atlas_sample_filtered(pos, n, o, rgb);
+    return rgb;
+}
+
+#endif

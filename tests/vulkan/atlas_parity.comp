@@ -1,0 +1,43 @@
+#version 450
+// Parity shader for tests/test_vulkan_atlas.cpp: runs include/tprobe/runtime/runtime_atlas.glsl on
+// a Vulkan device (Mesa lavapipe in CI), one invocation per query with its own lookup options, so
+// that the host can compare every result with tprobe::rt::Atlas::sample (runtime_atlas.hpp).
+// Compiled twice: the atlas as one 3D texture (bricks copied to their atlas boxes) and, with
+// TPROBE_ATLAS_STACKED, the bricks stacked along z.
+#extension GL_GOOGLE_include_directive : require
+
+// One dispatch per (decode, use_sh1, path): its results go to results[out_offset + i].
+layout(push_constant) uniform Options {
+    uint count;
+    uint out_offset;
+    int decode;    // -1: the file's own, else a tprobe::Decode value
+    uint use_sh1;  // 0 or 1
+    uint filtered; // 1: tprobe_atlas_sample_filtered, else tprobe_atlas_sample
+} pc;
+
+#define TPROBE_ATLAS_SET 0
+#define TPROBE_ATLAS_BINDING 0
+#define TPROBE_ATLAS_SH1
+#include "tprobe/runtime/runtime_atlas.glsl"
+
+layout(local_size_x = 64) in;
+
+// Mirrors test_vulkan_atlas.cpp's GpuQuery (std430, 64 bytes).
+struct Query {
+    vec4 p;  // xyz world position
+    vec4 n;  // xyz unit normal
+    vec4 o;  // normal_bias, backface_floor, visibility_start, visibility_end
+    uvec4 f; // backface_weight, visibility (0 or 1)
+};
+layout(std430, binding = 9) readonly buffer Queries { Query queries[]; };
+layout(std430, binding = 10) writeonly buffer Results { vec4 results[]; }; // rgb, answered (0 or 1)
+
+void main() {
+    uint i = gl_GlobalInvocationID.x;
+    if (i >= pc.count) return;
+    Query q = queries[i];
+    TprobeAtlasOptions o = TprobeAtlasOptions(q.o.x, q.f.x != 0u, q.o.y, q.f.y != 0u, q.o.z, q.o.w, pc.decode, pc.use_sh1 != 0u);
+    vec3 rgb;
+    bool lit = pc.filtered != 0u ? tprobe_atlas_sample_filtered(q.p.xyz, q.n.xyz, o, rgb) : tprobe_atlas_sample(q.p.xyz, q.n.xyz, o, rgb);
+    results[pc.out_offset + i] = vec4(rgb, lit ? 1.0 : 0.0);
+}
