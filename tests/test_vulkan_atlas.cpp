@@ -1,0 +1,648 @@
+// The GLSL brick-atlas runtime executed: tests/vulkan/atlas_parity.comp runs
+// include/tprobe/runtime/runtime_atlas.glsl on a Vulkan device (Mesa's lavapipe, scripts/setup.sh
+// installs it) over atlases of two shipped scenes (two-rooms, one level; the courtyard, several),
+// uploaded as 3D images the engine way (RGBA16F irradiance and SH L1 arrays with linear samplers,
+// the RGBA32UI probe texels, the indirection and visibility tables as storage buffers, the header
+// as a uniform block), and compares every result with rt::Atlas::sample (runtime_atlas.hpp):
+// bricks 2, 4 and 8, the T-vector alone and with the zonal scalar and SH L1, every decode (-1 and
+// 0 .. kDecodeCount - 1) with use_sh1 both ways, visibility and backface weight on and off, at
+// points near probes of every level, on and in front of surfaces, in the air and outside the
+// bounds; both image layouts (the atlas as one texture, and the bricks stacked along z).
+//
+// The exact path's bound, per channel: |gpu - cpu| <= kRel max(|gpu|, |cpu|) + kAbs L, L the mean
+// luma of the lit points (the same as test_vulkan.cpp's for the .nvdb). The shader repeats the
+// C++ operations in their order and marks them `precise` (no fused a * b + c), so the two differ
+// only where the driver's functions are not correctly rounded: pow (geomerics, blend) above all.
+// The table printed on stdout gives, per decode, the largest difference and the share of channels
+// that agree bit for bit.
+//
+// The hardware-filtered variant (tprobe_atlas_sample_filtered: one textureLod per array) is
+// compared with rt::Atlas::sample with the backface weight and visibility off, at the points whose
+// cell has all 8 corners placed and valid in the finest level with a brick there (the cells where
+// its contract says they agree), within kFilterRel max(|gpu|, |cpu|) + kFilterAbs L: the
+// filtering unit's weights and its texel-space coordinate arithmetic, not the C++ rule's. It must
+// not be worse than that bound; the measured difference is printed.
+//
+// Skips visibly (WARN "SKIPPED") without the Vulkan loader and headers at build time, or a device
+// or glslangValidator at run time; with TPROBE_REQUIRE_VULKAN=1 in the environment it fails
+// instead.
+#include "bake_helpers.hpp"
+
+#include <tprobe/export.hpp>
+#include <tprobe/runtime/runtime_atlas.hpp>
+#include <tprobe/scene.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <cstdlib>
+#include <string>
+
+namespace {
+
+bool vulkan_required() {
+    const char* e = std::getenv("TPROBE_REQUIRE_VULKAN");
+    return e && std::string(e) == "1";
+}
+
+// Where the test cannot run: a visible skip, or a failure when the environment requires Vulkan.
+void unavailable(const std::string& why) {
+    if (vulkan_required()) FAIL("TPROBE_REQUIRE_VULKAN=1 but " << why);
+    WARN("SKIPPED: " << why);
+    SUCCEED();
+}
+
+} // namespace
+
+#if !defined(TPROBE_HAVE_VULKAN)
+
+TEST_CASE("vulkan atlas: runtime_atlas.glsl on lavapipe matches rt::Atlas::sample", "[vulkan][glsl][atlas]") {
+    unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
+}
+TEST_CASE("vulkan atlas: the hardware-filtered variant matches where its cell has 8 valid corners", "[vulkan][glsl][atlas]") {
+    unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
+}
+
+#else
+
+#include "vulkan/compute.hpp"
+
+#include "trace/tracer.hpp"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <random>
+#include <sstream>
+#include <vector>
+
+using namespace tprobe;
+
+namespace {
+
+constexpr float kRel = 1e-5f; // of max(|gpu|, |cpu|)
+constexpr float kAbs = 1e-5f; // of the mean luma L
+constexpr float kFilterRel = 1e-3f;
+constexpr float kFilterAbs = 1e-3f;
+
+// atlas_parity.comp's Query (std430).
+struct GpuQuery {
+    float p[4], n[4], o[4];
+    std::uint32_t f[4];
+};
+static_assert(sizeof(GpuQuery) == 64, "atlas_parity.comp's Query layout");
+
+struct Query {
+    float p[3], n[3];
+    rt::SampleOptions o; // decode and use_sh1 are set per pass
+    const char* kind;
+};
+
+struct SceneCase {
+    const char* path;
+    int levels; // -1: the scene's own, 0: automatic
+};
+const SceneCase kScenes[] = {{"scenes/two-rooms/two-rooms.json", -1}, {"scenes/sky-courtyard/sky-courtyard.json", 0}};
+constexpr int kSceneCount = int(sizeof kScenes / sizeof kScenes[0]);
+constexpr int kPointsPerScene = 2000;
+
+struct Baked {
+    Scene scene;
+    ProbeVolume vol;
+    std::vector<Query> queries;
+};
+
+Vec3f random_unit(std::mt19937& rng) {
+    std::normal_distribution<float> g(0.0f, 1.0f);
+    for (;;) {
+        const Vec3f v{g(rng), g(rng), g(rng)};
+        const float l = length(v);
+        if (l > 1e-3f) return v / l;
+    }
+}
+
+// Deterministic points: near probes of every level (random normals), on surfaces the probes see
+// and just in front of them (where walls, the backface cut and the visibility fallback matter), a
+// camera-like run across each such surface, in the air in the bounds, and outside them; a quarter
+// with the backface weight or visibility off (or both), an eighth with other bias, floor and band.
+std::vector<Query> make_queries(const Baked& b, std::uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f), u01(0.0f, 1.0f);
+    std::vector<const ProbeRecord*> valid;
+    for (const auto& p : b.vol.probes)
+        if (p.valid) valid.push_back(&p);
+    REQUIRE(!valid.empty());
+    Vec3d lo, hi;
+    b.scene.probe_bounds(lo, hi);
+    const Vec3f flo{float(lo.x), float(lo.y), float(lo.z)}, ext = Vec3f{float(hi.x), float(hi.y), float(hi.z)} - flo;
+    const float hc = float(b.vol.spacing_at(b.vol.levels - 1));
+    const Tracer tracer(b.scene);
+    std::vector<Query> qs;
+    auto add = [&](const Vec3f& p, const Vec3f& n, const char* kind) {
+        Query q{};
+        for (int k = 0; k < 3; ++k) q.p[k] = (&p.x)[k], q.n[k] = (&n.x)[k];
+        q.kind = kind;
+        switch (rng() % 8) {
+        case 4: q.o.visibility = false; break;
+        case 5: q.o.backface_weight = false; break;
+        case 6: q.o.visibility = false, q.o.backface_weight = false; break;
+        case 7: q.o.normal_bias = 0.1f, q.o.backface_floor = 0.5f, q.o.visibility_start = 0.01f, q.o.visibility_end = 0.1f; break;
+        default: break;
+        }
+        qs.push_back(q);
+    };
+    while (int(qs.size()) < kPointsPerScene) {
+        const float kind = u01(rng);
+        if (kind < 0.15f) { // in the air, anywhere in the bounds
+            add(flo + Vec3f{ext.x * u01(rng), ext.y * u01(rng), ext.z * u01(rng)}, random_unit(rng), "in bounds");
+            continue;
+        }
+        if (kind < 0.2f) { // outside a face of the bounds, up to 3 coarsest spacings
+            Vec3f p = flo + Vec3f{ext.x * u01(rng), ext.y * u01(rng), ext.z * u01(rng)};
+            const int axis = int(rng() % 3);
+            (&p.x)[axis] = u01(rng) < 0.5f ? (&flo.x)[axis] - 3.0f * hc * u01(rng) : (&flo.x)[axis] + (&ext.x)[axis] + 3.0f * hc * u01(rng);
+            add(p, random_unit(rng), "outside");
+            continue;
+        }
+        const ProbeRecord& pr = *valid[rng() % valid.size()];
+        const float h = float(b.vol.spacing_of(pr));
+        const Vec3f c(b.vol.nominal_position(pr));
+        add(c + Vec3f{u(rng), u(rng), u(rng)} * h, random_unit(rng), "near probe");
+        const Vec3f o(b.vol.position(pr)), d = random_unit(rng);
+        const Hit hit = tracer.intersect(o, d, 0.0f, 2 * h);
+        if (!hit.hit || !hit.front) continue;
+        const Vec3f at = tracer.hit_point(hit), ng = hit.ng;
+        add(at, ng, "on surface");
+        add(at + ng * (u01(rng) * 0.3f * h), u01(rng) < 0.8f ? ng : random_unit(rng), "near surface");
+        const Vec3f t = normalize(cross(ng, std::fabs(ng.x) < 0.9f ? Vec3f{1, 0, 0} : Vec3f{0, 1, 0}));
+        for (int k = 1; k <= 4; ++k) add(at + t * (0.05f * h * float(k)), ng, "on surface");
+    }
+    qs.resize(std::size_t(kPointsPerScene));
+    return qs;
+}
+
+const Baked& baked(int s) {
+    static std::unique_ptr<Baked> cache[kSceneCount];
+    if (!cache[s]) {
+        auto b = std::make_unique<Baked>();
+        b->scene = load_scene(tprobe_test::source_path(kScenes[s].path));
+        if (kScenes[s].levels >= 0) b->scene.probes.levels = kScenes[s].levels;
+        BakeOptions o;
+        o.rays = 8;
+        b->vol = tprobe_test::bake_resolved(b->scene, o);
+        b->queries = make_queries(*b, 20261217u + std::uint32_t(s));
+        cache[s] = std::move(b);
+    }
+    return *cache[s];
+}
+
+tprobe_vk::Device* device(std::string& why) {
+    static std::unique_ptr<tprobe_vk::Device> dev;
+    static std::string error;
+    static bool tried = false;
+    if (!tried) {
+        tried = true;
+        try {
+            dev = std::make_unique<tprobe_vk::Device>();
+        } catch (const tprobe_vk::Error& e) {
+            error = std::string("no Vulkan device: ") + e.what() + " (install mesa-vulkan-drivers for lavapipe)";
+        }
+    }
+    why = error;
+    return dev.get();
+}
+
+bool ready(tprobe_vk::Device*& dev) {
+    if (std::system("command -v glslangValidator >/dev/null 2>&1") != 0) {
+        unavailable("glslangValidator not installed (Debian package glslang-tools)");
+        return false;
+    }
+    std::string why;
+    dev = device(why);
+    if (!dev) {
+        unavailable(why);
+        return false;
+    }
+    return true;
+}
+
+// atlas_parity.comp compiled by glslangValidator (TPROBE_ATLAS_STACKED defined if `stacked`).
+std::vector<std::uint32_t> compile(const std::string& work, bool stacked) {
+    const std::string out = work + (stacked ? "/stacked.spv" : "/atlas.spv"), txt = work + "/glslang.txt";
+    const std::string cmd = std::string("glslangValidator -V") + (stacked ? " -DTPROBE_ATLAS_STACKED" : "") + " -I" +
+                            tprobe_test::source_path("include") + " " + tprobe_test::source_path("tests/vulkan/atlas_parity.comp") + " -o " +
+                            out + " >" + txt + " 2>&1";
+    std::filesystem::remove(out);
+    const int rc = std::system(cmd.c_str());
+    INFO("glslangValidator: " << tprobe_test::read_bytes(txt));
+    REQUIRE(rc == 0);
+    const std::string bytes = tprobe_test::read_bytes(out);
+    std::vector<std::uint32_t> words(bytes.size() / 4);
+    std::memcpy(words.data(), bytes.data(), words.size() * 4);
+    return words;
+}
+
+// The binding types of atlas_parity.comp: runtime_atlas.glsl's nine, then queries and results.
+std::vector<VkDescriptorType> binding_types() {
+    const VkDescriptorType img = VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, sto = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    return {VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, img, img, img, sto, sto, img, img, img, sto, sto};
+}
+
+// The file read through the public structs of runtime_atlas.hpp, as a host uploading it would.
+struct AtlasFile {
+    const unsigned char* bytes;
+    rt::AtlasHeader h;
+    std::uint32_t edge;       // B + 1
+    std::uint64_t texels;     // of the whole atlas
+    explicit AtlasFile(const std::string& b) : bytes(reinterpret_cast<const unsigned char*>(b.data())) {
+        std::memcpy(&h, bytes, sizeof h);
+        edge = h.brick_size + 1;
+        texels = std::uint64_t(edge) * edge * edge * h.atlas_bricks[0] * h.atlas_bricks[1] * h.atlas_bricks[2];
+    }
+    const unsigned char* section(int s) const { return bytes + h.sections[s].offset; }
+    std::uint32_t u32(const unsigned char* p) const {
+        std::uint32_t v;
+        std::memcpy(&v, p, 4);
+        return v;
+    }
+    // The texel index of lattice point (i,j,k) of `level` (the layout comment's rule), if a brick holds it.
+    bool texel_of(int level, std::int64_t i, std::int64_t j, std::int64_t k, std::uint64_t& texel) const {
+        const rt::AtlasLevel& lv = h.level[level];
+        const std::int64_t r[3] = {i - lv.origin[0], j - lv.origin[1], k - lv.origin[2]};
+        std::uint64_t b[3], t[3];
+        for (int a = 0; a < 3; ++a) {
+            if (r[a] < 0 || r[a] / h.brick_size >= lv.bricks[a]) return false;
+            b[a] = std::uint64_t(r[a]) / h.brick_size, t[a] = std::uint64_t(r[a]) % h.brick_size;
+        }
+        const std::uint32_t e = u32(section(rt::kIndirection) + 4 * (lv.indirection_first + (b[2] * lv.bricks[1] + b[1]) * lv.bricks[0] + b[0]));
+        if (!e) return false;
+        const std::uint64_t slot = (std::uint64_t(e >> 20 & 1023u) * h.atlas_bricks[1] + (e >> 10 & 1023u)) * h.atlas_bricks[0] + (e & 1023u);
+        texel = ((slot * edge + t[2]) * edge + t[1]) * edge + t[0];
+        return true;
+    }
+    std::uint32_t flags(std::uint64_t texel) const { return u32(section(rt::kProbes) + 16 * texel + 4); }
+};
+
+// Whether the filtered variant's contract makes it agree with the exact path at this query: the
+// finest level with a brick at the biased point's cell holds all 8 corners, placed and valid.
+bool eight_valid_corners(const AtlasFile& f, const rt::Atlas& atlas, const Query& q) {
+    for (int l = 0; l < int(f.h.levels); ++l) {
+        const float h = atlas.level_spacing(l);
+        const float s = q.o.normal_bias * h;
+        float g[3];
+        for (int a = 0; a < 3; ++a) g[a] = (q.p[a] + q.n[a] * s) / h;
+        if (!(std::fabs(g[0]) < 1e8f && std::fabs(g[1]) < 1e8f && std::fabs(g[2]) < 1e8f)) return false;
+        const std::int64_t base[3] = {std::int64_t(std::floor(g[0])), std::int64_t(std::floor(g[1])), std::int64_t(std::floor(g[2]))};
+        std::uint64_t t0;
+        if (!f.texel_of(l, base[0], base[1], base[2], t0)) continue;
+        for (int c = 0; c < 8; ++c) {
+            std::uint64_t t;
+            if (!f.texel_of(l, base[0] + (c & 1), base[1] + (c >> 1 & 1), base[2] + (c >> 2 & 1), t)) return false;
+            if (!(f.flags(t) & rt::kAtlasValid) || !(f.flags(t) & rt::kAtlasPlaced)) return false;
+        }
+        return true;
+    }
+    return false;
+}
+
+// The GPU copy of one atlas: its images (the atlas as one texture, or the bricks stacked along z)
+// and buffers, released with it.
+struct GpuAtlas {
+    tprobe_vk::Device& dev;
+    tprobe_vk::Buffer header, indirection, visibility;
+    tprobe_vk::Image irr[2], probes, sh[3];
+    VkSampler linear = VK_NULL_HANDLE, nearest = VK_NULL_HANDLE;
+    GpuAtlas(tprobe_vk::Device& d, const AtlasFile& f, bool stacked) : dev(d) {
+        try {
+            upload(f, stacked);
+        } catch (...) {
+            release();
+            throw;
+        }
+    }
+    ~GpuAtlas() { release(); }
+    GpuAtlas(const GpuAtlas&) = delete;
+    GpuAtlas& operator=(const GpuAtlas&) = delete;
+
+    // The extent of the images in this layout.
+    static VkExtent3D extent(const AtlasFile& f, bool stacked) {
+        if (stacked) return {f.edge, f.edge, f.edge * f.h.brick_count};
+        return {f.edge * f.h.atlas_bricks[0], f.edge * f.h.atlas_bricks[1], f.edge * f.h.atlas_bricks[2]};
+    }
+    // One texel array (texel_bytes per texel, brick after brick) as an image.
+    tprobe_vk::Image image(const AtlasFile& f, bool stacked, VkFormat format, std::uint32_t texel_bytes, const unsigned char* data) {
+        const std::uint64_t brick = std::uint64_t(f.edge) * f.edge * f.edge;
+        std::vector<VkBufferImageCopy> regions;
+        VkBufferImageCopy r{};
+        r.imageSubresource = VkImageSubresourceLayers{VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
+        if (stacked) { // the used bricks as they are: one copy
+            r.imageExtent = extent(f, true);
+            regions.push_back(r);
+        } else { // brick s to its box (B+1)(bx,by,bz) + [0,B]^3
+            for (std::uint32_t s = 0; s < f.h.brick_count; ++s) {
+                const std::uint32_t ax = f.h.atlas_bricks[0], ay = f.h.atlas_bricks[1];
+                r.bufferOffset = s * brick * texel_bytes;
+                r.imageOffset = VkOffset3D{std::int32_t(f.edge * (s % ax)), std::int32_t(f.edge * (s / ax % ay)), std::int32_t(f.edge * (s / ax / ay))};
+                r.imageExtent = VkExtent3D{f.edge, f.edge, f.edge};
+                regions.push_back(r);
+            }
+        }
+        return dev.create_image(format, extent(f, stacked), data, std::size_t(f.h.brick_count * brick * texel_bytes), regions);
+    }
+    void upload(const AtlasFile& f, bool stacked) {
+        linear = dev.create_sampler(true);
+        nearest = dev.create_sampler(false);
+        header = dev.create_buffer(sizeof(rt::AtlasHeader), VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT);
+        std::memcpy(header.mapped, f.bytes, sizeof(rt::AtlasHeader));
+        indirection = dev.create_buffer(f.h.sections[rt::kIndirection].size);
+        std::memcpy(indirection.mapped, f.section(rt::kIndirection), std::size_t(f.h.sections[rt::kIndirection].size));
+        visibility = dev.create_buffer(f.h.sections[rt::kVisibilityTable].size);
+        std::memcpy(visibility.mapped, f.section(rt::kVisibilityTable), std::size_t(f.h.sections[rt::kVisibilityTable].size));
+        const VkFormat half4 = VK_FORMAT_R16G16B16A16_SFLOAT;
+        for (int k = 0; k < 2; ++k) irr[k] = image(f, stacked, half4, 8, f.section(rt::kIrradiance) + 8 * f.texels * std::uint64_t(k));
+        probes = image(f, stacked, VK_FORMAT_R32G32B32A32_UINT, 16, f.section(rt::kProbes));
+        for (int k = 0; k < 3; ++k) {
+            if (f.h.channels & rt::kAtlasSH1) {
+                sh[k] = image(f, stacked, half4, 8, f.section(rt::kSH1Textures) + 8 * f.texels * std::uint64_t(k));
+            } else { // the shader declares them: a texel of zeros, never read
+                VkBufferImageCopy r{};
+                r.imageSubresource = VkImageSubresourceLayers{VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
+                r.imageExtent = VkExtent3D{1, 1, 1};
+                const std::uint16_t zero[4] = {0, 0, 0, 0};
+                sh[k] = dev.create_image(half4, VkExtent3D{1, 1, 1}, zero, sizeof zero, {r});
+            }
+        }
+    }
+    void release() {
+        dev.destroy(header), dev.destroy(indirection), dev.destroy(visibility);
+        for (auto& im : irr) dev.destroy(im);
+        dev.destroy(probes);
+        for (auto& im : sh) dev.destroy(im);
+        dev.destroy(linear), dev.destroy(nearest);
+    }
+    std::vector<tprobe_vk::Resource> resources(const tprobe_vk::Buffer& queries, const tprobe_vk::Buffer& results) const {
+        std::vector<tprobe_vk::Resource> r(11);
+        r[0].buffer = &header;
+        r[1].image = &irr[0], r[1].sampler = linear;
+        r[2].image = &irr[1], r[2].sampler = linear;
+        r[3].image = &probes, r[3].sampler = nearest;
+        r[4].buffer = &indirection;
+        r[5].buffer = &visibility;
+        for (int k = 0; k < 3; ++k) r[std::size_t(6 + k)].image = &sh[k], r[std::size_t(6 + k)].sampler = linear;
+        r[9].buffer = &queries;
+        r[10].buffer = &results;
+        return r;
+    }
+};
+
+// Float ulps between two non-negative floats (every channel is clamped at 0).
+std::int64_t ulps(float a, float b) {
+    a += 0.0f, b += 0.0f;
+    std::int32_t ia, ib;
+    std::memcpy(&ia, &a, 4);
+    std::memcpy(&ib, &b, 4);
+    if ((ia < 0) != (ib < 0)) return INT64_MAX;
+    return std::llabs(std::int64_t(ia) - std::int64_t(ib));
+}
+
+struct Agreement {
+    std::uint64_t values = 0, lit = 0, exact = 0, beyond = 0, answer_mismatch = 0; // channels; bit-equal; beyond the bound
+    float max_abs_l = 0, max_rel = 0; // max |gpu - cpu| / L; max relative over channels >= 1% of L
+    std::int64_t max_ulps = 0;
+    float worst_excess = 0;
+    std::string worst;
+    void merge(const Agreement& o) {
+        values += o.values, lit += o.lit, exact += o.exact, beyond += o.beyond, answer_mismatch += o.answer_mismatch;
+        max_abs_l = std::max(max_abs_l, o.max_abs_l), max_rel = std::max(max_rel, o.max_rel), max_ulps = std::max(max_ulps, o.max_ulps);
+        if (o.worst_excess > worst_excess || worst.empty()) worst_excess = o.worst_excess, worst = o.worst;
+    }
+};
+
+struct Report {
+    std::map<std::string, Agreement> rows;
+    Agreement all;
+    std::uint64_t configurations = 0, lit_points = 0;
+    std::map<std::string, std::uint64_t> kinds; // points compared, by kind
+};
+
+struct Pass {
+    int decode;
+    bool sh1;
+};
+std::vector<Pass> all_passes() {
+    std::vector<Pass> ps;
+    for (int d = -1; d < kDecodeCount; ++d)
+        for (bool s : {false, true}) ps.push_back({d, s});
+    return ps;
+}
+
+std::string decode_label(int d) { return d < 0 ? "own" : decode_name(Decode(d)); }
+
+// The export options of the configurations: bricks 2, 4, 8 with the zonal scalar and SH L1, and
+// the 6-scalar T-vector alone (brick 4).
+struct Config {
+    ExportOptions eo;
+    std::string label;
+};
+std::vector<Config> configs() {
+    std::vector<Config> cs;
+    for (int brick : {2, 4, 8}) {
+        ExportOptions eo;
+        eo.zonal = true, eo.sh1 = true, eo.brick = brick;
+        cs.push_back({eo, "zonal+sh1 brick " + std::to_string(brick)});
+    }
+    ExportOptions tv;
+    tv.zonal = false, tv.sh1 = false, tv.brick = 4;
+    cs.push_back({tv, "tvector brick 4"});
+    return cs;
+}
+
+// Runs `program` over scene s's atlas exported with `eo` in one layout (exact path, or the filtered
+// one), for every pass, and compares each result with rt::Atlas::sample into `rep`. The filtered
+// path is compared at its contract's points only, against the exact rule with backface and
+// visibility off. Returns false (with a warning) when the layout exceeds the device's 3D limit.
+bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const Config& cfg, bool stacked, bool filtered, Report& rep) {
+    const Baked& b = baked(s);
+    AtlasStats as;
+    const std::string bytes = export_atlas_bytes(b.vol, cfg.eo, as);
+    rt::Atlas atlas;
+    REQUIRE(atlas.load(bytes.data(), bytes.size()) == rt::AtlasStatus::ok);
+    REQUIRE(atlas.brick_size() == cfg.eo.brick);
+    const AtlasFile f(bytes);
+    const VkExtent3D ext = GpuAtlas::extent(f, stacked);
+    const std::uint32_t limit = dev.limits().maxImageDimension3D;
+    if (ext.width > limit || ext.height > limit || ext.depth > limit) {
+        WARN(kScenes[s].path << " " << cfg.label << (stacked ? " stacked" : "") << ": " << ext.width << "x" << ext.height << "x" << ext.depth
+                             << " texels exceed maxImageDimension3D " << limit << " (not run)");
+        return false;
+    }
+    const GpuAtlas gpu_atlas(dev, f, stacked);
+
+    // The queries this run compares: all of them, or (filtered) those where the contract holds,
+    // with the backface weight and visibility off.
+    std::vector<Query> qs;
+    for (const Query& q : b.queries) {
+        if (!filtered) {
+            qs.push_back(q);
+        } else if (eight_valid_corners(f, atlas, q)) {
+            Query x = q;
+            x.o.backface_weight = false, x.o.visibility = false;
+            qs.push_back(x);
+        }
+    }
+    REQUIRE(qs.size() > b.queries.size() / 5);
+    const std::vector<Pass> passes = all_passes();
+    const std::size_t nq = qs.size(), np = passes.size();
+    struct Buffers {
+        tprobe_vk::Device& d;
+        tprobe_vk::Buffer queries, results;
+        ~Buffers() { d.destroy(queries), d.destroy(results); }
+    } buf{dev, {}, {}};
+    buf.queries = dev.create_buffer(nq * sizeof(GpuQuery));
+    auto* gq = static_cast<GpuQuery*>(buf.queries.mapped);
+    for (std::size_t i = 0; i < nq; ++i) {
+        const Query& q = qs[i];
+        gq[i] = GpuQuery{{q.p[0], q.p[1], q.p[2], 0}, {q.n[0], q.n[1], q.n[2], 0},
+                         {q.o.normal_bias, q.o.backface_floor, q.o.visibility_start, q.o.visibility_end},
+                         {q.o.backface_weight ? 1u : 0u, q.o.visibility ? 1u : 0u, 0, 0}};
+    }
+    buf.results = dev.create_buffer(nq * np * 16);
+    std::vector<tprobe_vk::Dispatch> ds;
+    for (std::size_t k = 0; k < np; ++k)
+        ds.push_back({{std::uint32_t(nq), std::uint32_t(k * nq), std::uint32_t(passes[k].decode), passes[k].sh1 ? 1u : 0u, filtered ? 1u : 0u,
+                       0, 0, 0},
+                      std::uint32_t((nq + 63) / 64)});
+    program.run(gpu_atlas.resources(buf.queries, buf.results), ds);
+    const float* gpu = static_cast<const float*>(buf.results.mapped);
+
+    // The C++ answers; L from the first pass's lit points.
+    std::vector<std::array<float, 4>> cpu(nq * np);
+    double lsum = 0;
+    std::size_t lcount = 0;
+    for (std::size_t k = 0; k < np; ++k)
+        for (std::size_t i = 0; i < nq; ++i) {
+            rt::SampleOptions o = qs[i].o;
+            o.decode = passes[k].decode;
+            o.use_sh1 = passes[k].sh1;
+            auto& c = cpu[k * nq + i];
+            c[3] = atlas.sample(qs[i].p, qs[i].n, c.data(), o) ? 1.0f : 0.0f;
+            if (k == 0 && c[0] + c[1] + c[2] > 0) lsum += (c[0] + c[1] + c[2]) / 3.0, ++lcount;
+        }
+    REQUIRE(lcount > nq / 4);
+    const float L = float(lsum / double(lcount));
+    const float rel = filtered ? kFilterRel : kRel, abs_l = filtered ? kFilterAbs : kAbs;
+    ++rep.configurations;
+    rep.lit_points += lcount;
+    for (const Query& q : qs) ++rep.kinds[q.kind];
+    for (std::size_t k = 0; k < np; ++k) {
+        const Pass& pass = passes[k];
+        const bool sh = pass.sh1 && atlas.has_sh1();
+        const std::string key = sh ? "sh1 (any decode)" : (pass.decode < 0 ? "own=" + std::string(decode_name(Decode(f.h.decode))) : decode_label(pass.decode));
+        Agreement a;
+        for (std::size_t i = 0; i < nq; ++i) {
+            const float* g = gpu + 4 * (k * nq + i);
+            const auto& c = cpu[k * nq + i];
+            const Query& q = qs[i];
+            if ((g[3] != 0.0f) != (c[3] != 0.0f)) ++a.answer_mismatch;
+            for (int ch = 0; ch < 3; ++ch) {
+                const float x = g[ch], y = c[ch], big = std::max(std::fabs(x), std::fabs(y)), diff = std::fabs(x - y);
+                ++a.values;
+                a.lit += big > 0;
+                a.exact += x == y;
+                a.max_abs_l = std::max(a.max_abs_l, diff / L);
+                if (big >= 0.01f * L) a.max_rel = std::max(a.max_rel, diff / big), a.max_ulps = std::max(a.max_ulps, ulps(x, y));
+                const float bound = rel * big + abs_l * L;
+                float excess = diff / bound;
+                if (!(diff <= bound)) ++a.beyond, excess = std::isnan(excess) ? INFINITY : excess;
+                if (excess > a.worst_excess || a.worst.empty()) {
+                    a.worst_excess = excess;
+                    std::ostringstream w;
+                    w.precision(9);
+                    w << kScenes[s].path << " [" << cfg.label << (stacked ? ", stacked" : "") << "] decode " << decode_label(pass.decode)
+                      << " use_sh1 " << pass.sh1 << ", query " << i << " (" << q.kind << ") p (" << q.p[0] << ", " << q.p[1] << ", " << q.p[2]
+                      << ") n (" << q.n[0] << ", " << q.n[1] << ", " << q.n[2] << ") visibility " << q.o.visibility << " backface "
+                      << q.o.backface_weight << ": channel " << ch << " gpu " << x << " cpu " << y << " (" << excess << " x the bound; L " << L
+                      << ")";
+                    a.worst = w.str();
+                }
+            }
+        }
+        rep.rows[key].merge(a);
+        rep.all.merge(a);
+    }
+    return true;
+}
+
+void print_report(const char* what, const tprobe_vk::Device& dev, const Report& r, float rel, float abs_l, double seconds) {
+    std::printf("%s on %s (driver %s): %llu configurations, %llu channels (%llu lit, %.1f%% bit for bit), %llu beyond the bound "
+                "(|gpu - cpu| <= %g max(|gpu|, |cpu|) + %g L), %llu answers (lit or not) differing; max |gpu - cpu| / L %.3g, max relative "
+                "%.3g (%lld ulps) over channels >= 1%% of L, worst %.3g of the bound; %.1f s\n",
+                what, dev.name().c_str(), dev.driver().c_str(), (unsigned long long)r.configurations, (unsigned long long)r.all.values,
+                (unsigned long long)r.all.lit, 100.0 * double(r.all.exact) / double(std::max<std::uint64_t>(r.all.values, 1)),
+                (unsigned long long)r.all.beyond, double(rel), double(abs_l), (unsigned long long)r.all.answer_mismatch,
+                double(r.all.max_abs_l), double(r.all.max_rel), (long long)r.all.max_ulps, double(r.all.worst_excess), seconds);
+    std::printf("  points per configuration, by kind:");
+    for (const auto& [kind, n] : r.kinds) std::printf(" %s %.0f", kind.c_str(), double(n) / double(std::max<std::uint64_t>(r.configurations, 1)));
+    std::printf("\n  %-22s %9s %9s %8s %9s %9s %6s %8s %6s\n", "decode", "channels", "lit", "bitexact", "max d/L", "max rel", "ulps", "of bound",
+                "beyond");
+    for (const auto& [key, a] : r.rows)
+        std::printf("  %-22s %9llu %9llu %7.1f%% %9.3g %9.3g %6lld %8.3g %6llu\n", key.c_str(), (unsigned long long)a.values,
+                    (unsigned long long)a.lit, 100.0 * double(a.exact) / double(std::max<std::uint64_t>(a.values, 1)), double(a.max_abs_l),
+                    double(a.max_rel), (long long)a.max_ulps, double(a.worst_excess), (unsigned long long)a.beyond);
+    std::fflush(stdout);
+}
+
+// Both layouts' programs; every configuration of every scene through one of them.
+void run_all(bool filtered) {
+    tprobe_vk::Device* dev = nullptr;
+    if (!ready(dev)) return;
+    REQUIRE(dev->can_sample(VK_FORMAT_R16G16B16A16_SFLOAT, true));
+    REQUIRE(dev->can_sample(VK_FORMAT_R32G32B32A32_UINT, false));
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::string work = tprobe_test::temp_dir(filtered ? "vulkan-atlas-filtered" : "vulkan-atlas");
+    Report rep;
+    int stacked_runs = 0, multi_level = 0;
+    try {
+        tprobe_vk::Program atlas_layout(*dev, compile(work, false), binding_types());
+        tprobe_vk::Program stacked_layout(*dev, compile(work, true), binding_types());
+        for (int s = 0; s < kSceneCount; ++s) {
+            multi_level += baked(s).vol.levels > 1;
+            const std::vector<Config> cs = configs();
+            for (std::size_t c = 0; c < cs.size(); ++c) {
+                // The stacked layout for every other configuration (the bricks of 2 and 8 of the
+                // first scene, 4 of the second, ...), the atlas texture for the rest.
+                const bool stacked = (c + std::size_t(s)) % 2 == 1;
+                const bool ran = compare(*dev, stacked ? stacked_layout : atlas_layout, s, cs[c], stacked, filtered, rep);
+                if (!ran) REQUIRE(compare(*dev, atlas_layout, s, cs[c], false, filtered, rep));
+                stacked_runs += ran && stacked;
+            }
+        }
+    } catch (const tprobe_vk::Error& e) {
+        FAIL("Vulkan: " << e.what());
+    }
+    const float rel = filtered ? kFilterRel : kRel, abs_l = filtered ? kFilterAbs : kAbs;
+    print_report(filtered ? "vulkan atlas, hardware-filtered variant" : "vulkan atlas, exact path", *dev, rep, rel, abs_l,
+                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    INFO("worst: " << rep.all.worst);
+    CHECK(multi_level >= 1);
+    CHECK(stacked_runs >= 2);
+    CHECK(rep.all.lit > rep.all.values / 2);
+    CHECK(rep.all.answer_mismatch == 0);
+    CHECK(rep.all.beyond == 0);
+    std::filesystem::remove_all(work);
+}
+
+} // namespace
+
+TEST_CASE("vulkan atlas: runtime_atlas.glsl on lavapipe matches rt::Atlas::sample", "[vulkan][glsl][atlas]") { run_all(false); }
+
+TEST_CASE("vulkan atlas: the hardware-filtered variant matches where its cell has 8 valid corners", "[vulkan][glsl][atlas]") {
+    run_all(true);
+}
+
+#endif
