@@ -8,3 +8,4 @@ set_tests_properties("checkpoint: a bake killed part-way (SIGKILL) resumes to th
 set_tests_properties("checkpoint: Ctrl-C stops within two seconds, says how to resume, and resumes identically" PROPERTIES COST 15)
 set_tests_properties("vulkan: runtime.glsl on lavapipe matches the C++ runtime" PROPERTIES COST 13)
 set_tests_properties("a rank killed mid-bake: the rerun with --resume continues from rank 0's checkpoint, byte for byte" PROPERTIES COST 11)
+set_tests_properties("vulkan atlas: runtime_atlas.glsl on lavapipe matches rt::Atlas::sample" PROPERTIES COST 10)

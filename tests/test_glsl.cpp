@@ -5,6 +5,7 @@
 #include <tprobe/bake.hpp>
 #include <tprobe/export.hpp>
 #include <tprobe/runtime/runtime.hpp>
+#include <tprobe/runtime/runtime_atlas.hpp>
 #include <tprobe/scene.hpp>
 
 #define PNANOVDB_C
@@ -52,6 +53,54 @@ TEST_CASE("glsl: runtime.glsl's constants are the C++ header's", "[glsl]") {
     CHECK(defined("TPROBE_PL_LEVEL_ORIGIN") == offsetof(rt::PayloadHeader, level_origin));
     CHECK(defined("TPROBE_CHANNEL_ZONAL") == std::size_t(rt::kZonal));
     CHECK(defined("TPROBE_CHANNEL_SH1") == std::size_t(rt::kSH1));
+}
+
+TEST_CASE("glsl: runtime_atlas.glsl compiles with glslangValidator, in both layouts", "[glsl][atlas]") {
+    if (std::system("command -v glslangValidator >/dev/null 2>&1") != 0) {
+        WARN("SKIPPED: glslangValidator not installed (Debian package glslang-tools)");
+        SUCCEED();
+        return;
+    }
+    const std::string dir = tprobe_test::temp_dir("glsl-atlas");
+    for (const char* defines : {"", " -DTPROBE_ATLAS_STACKED"}) {
+        INFO("defines:" << defines);
+        const std::string out = dir + "/atlas.spv";
+        const std::string cmd = "glslangValidator -V" + std::string(defines) + " -I" + tprobe_test::source_path("include") + " " +
+                                tprobe_test::source_path("tests/vulkan/atlas_parity.comp") + " -o " + out + " >/dev/null 2>&1";
+        REQUIRE(std::system(cmd.c_str()) == 0);
+        CHECK(tprobe_test::read_bytes(out).size() > 1000);
+    }
+}
+
+// runtime_atlas.glsl reads the header by 32-bit word and repeats a few constants; they must agree.
+TEST_CASE("glsl: runtime_atlas.glsl's header words and constants are runtime_atlas.hpp's", "[glsl][atlas]") {
+    const std::string glsl = tprobe_test::read_bytes(tprobe_test::source_path("include/tprobe/runtime/runtime_atlas.glsl"));
+    auto defined = [&](const std::string& name) {
+        const size_t at = glsl.find("#define " + name + " ");
+        REQUIRE(at != std::string::npos);
+        return std::stoul(glsl.substr(at + 9 + name.size()), nullptr, 0);
+    };
+    CHECK(defined("TPROBE_ATLAS_H_CHANNELS") * 4 == offsetof(rt::AtlasHeader, channels));
+    CHECK(defined("TPROBE_ATLAS_H_DECODE") * 4 == offsetof(rt::AtlasHeader, decode));
+    CHECK(defined("TPROBE_ATLAS_H_EXPOSURE") * 4 == offsetof(rt::AtlasHeader, exposure));
+    CHECK(defined("TPROBE_ATLAS_H_SPACING") * 4 == offsetof(rt::AtlasHeader, spacing));
+    CHECK(defined("TPROBE_ATLAS_H_LEVELS") * 4 == offsetof(rt::AtlasHeader, levels));
+    CHECK(defined("TPROBE_ATLAS_H_LEVEL_RATIO") * 4 == offsetof(rt::AtlasHeader, level_ratio));
+    CHECK(defined("TPROBE_ATLAS_H_BRICK_SIZE") * 4 == offsetof(rt::AtlasHeader, brick_size));
+    CHECK(defined("TPROBE_ATLAS_H_ATLAS_BRICKS") * 4 == offsetof(rt::AtlasHeader, atlas_bricks));
+    CHECK(defined("TPROBE_ATLAS_H_LEVEL") * 4 == offsetof(rt::AtlasHeader, level));
+    CHECK(defined("TPROBE_ATLAS_H_LEVEL_WORDS") * 4 == sizeof(rt::AtlasLevel));
+    CHECK(offsetof(rt::AtlasLevel, origin) == 0);
+    CHECK(offsetof(rt::AtlasLevel, bricks) == 12);
+    CHECK(offsetof(rt::AtlasLevel, indirection_first) == 24);
+    CHECK(defined("TPROBE_ATLAS_MAX_LEVELS") == std::size_t(rt::kAtlasMaxLevels));
+    CHECK(defined("TPROBE_ATLAS_VISIBILITY_WORDS") * 4 == rt::kAtlasVisibilityStride);
+    CHECK(defined("TPROBE_ATLAS_PLACED") == rt::kAtlasPlaced);
+    CHECK(defined("TPROBE_ATLAS_VALID") == rt::kAtlasValid);
+    CHECK(defined("TPROBE_ATLAS_CHANNEL_SH1") == rt::kAtlasSH1);
+    CHECK(defined("TPROBE_ATLAS_CHANNEL_ZONAL") == rt::kAtlasZonal);
+    CHECK(defined("TPROBE_ATLAS_DECODE_COUNT") == std::size_t(kDecodeCount));
+    CHECK(sizeof(rt::AtlasHeader) == 512); // the uniform block's 32 uvec4
 }
 
 TEST_CASE("glsl: PNanoVDB (as C) reads the same probes and payload as the C++ runtime", "[glsl]") {

@@ -10,18 +10,20 @@
 // bounds; both image layouts (the atlas as one texture, and the bricks stacked along z).
 //
 // The exact path's bound, per channel: |gpu - cpu| <= kRel max(|gpu|, |cpu|) + kAbs L, L the mean
-// luma of the lit points (the same as test_vulkan.cpp's for the .nvdb). The shader repeats the
-// C++ operations in their order and marks them `precise` (no fused a * b + c), so the two differ
-// only where the driver's functions are not correctly rounded: pow (geomerics, blend) above all.
+// luma of the lit points (4e-6 and 1e-6: a tenth of test_vulkan.cpp's for the .nvdb shader). The
+// shader repeats the C++ operations in their order and marks them `precise` (no fused a * b + c),
+// so the two differ only where the driver's functions are not correctly rounded: on lavapipe
+// (Mesa 22.3, LLVM 15) that is pow alone, in the geomerics and blend decodes (at most 6 ulps,
+// 4.2e-7 relative); every other decode and SH L1 agree bit for bit, which the test asserts there.
 // The table printed on stdout gives, per decode, the largest difference and the share of channels
-// that agree bit for bit.
+// that agree bit for bit; whether each point has an answer must agree everywhere.
 //
 // The hardware-filtered variant (tprobe_atlas_sample_filtered: one textureLod per array) is
 // compared with rt::Atlas::sample with the backface weight and visibility off, at the points whose
 // cell has all 8 corners placed and valid in the finest level with a brick there (the cells where
-// its contract says they agree), within kFilterRel max(|gpu|, |cpu|) + kFilterAbs L: the
-// filtering unit's weights and its texel-space coordinate arithmetic, not the C++ rule's. It must
-// not be worse than that bound; the measured difference is printed.
+// its contract says they agree), within kFilterRel max(|gpu|, |cpu|) + kFilterAbs L (1e-3 each):
+// the texture unit's weights and texel-space coordinate arithmetic, not the C++ rule's, set the
+// difference (on lavapipe at most 2.3e-4 relative, 1e-4 of L).
 //
 // Skips visibly (WARN "SKIPPED") without the Vulkan loader and headers at build time, or a device
 // or glslangValidator at run time; with TPROBE_REQUIRE_VULKAN=1 in the environment it fails
@@ -85,8 +87,11 @@ using namespace tprobe;
 
 namespace {
 
-constexpr float kRel = 1e-5f; // of max(|gpu|, |cpu|)
-constexpr float kAbs = 1e-5f; // of the mean luma L
+// The exact path: pow's few ulps (6 measured on lavapipe) with room for a driver's sqrt and
+// division of an ulp or two; a slip of 1e-5 relative in any constant of the rule exceeds it.
+constexpr float kRel = 4e-6f; // of max(|gpu|, |cpu|)
+constexpr float kAbs = 1e-6f; // of the mean luma L
+// The filtered variant: the texture unit's weights (2.3e-4 relative measured on lavapipe).
 constexpr float kFilterRel = 1e-3f;
 constexpr float kFilterAbs = 1e-3f;
 
@@ -634,6 +639,14 @@ void run_all(bool filtered) {
     CHECK(rep.all.lit > rep.all.values / 2);
     CHECK(rep.all.answer_mismatch == 0);
     CHECK(rep.all.beyond == 0);
+    // On lavapipe (LLVM's IEEE sqrt and division) only pow, in the geomerics and blend decodes,
+    // rounds differently: every other decode and SH L1 agree bit for bit.
+    if (!filtered && dev->name().find("llvmpipe") != std::string::npos)
+        for (const auto& [key, a] : rep.rows) {
+            if (key.find("geomerics") != std::string::npos || key.find("blend") != std::string::npos) continue;
+            INFO("decode " << key << " on llvmpipe: " << a.values - a.exact << " channels differ from the C++ bits");
+            CHECK(a.exact == a.values);
+        }
     std::filesystem::remove_all(work);
 }
 
