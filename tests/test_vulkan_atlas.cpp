@@ -31,6 +31,7 @@
 #include "bake_helpers.hpp"
 
 #include <tprobe/export.hpp>
+#include <tprobe/query.hpp>
 #include <tprobe/runtime/runtime_atlas.hpp>
 #include <tprobe/scene.hpp>
 
@@ -167,10 +168,10 @@ std::vector<Query> make_queries(const Baked& b, std::uint32_t seed) {
             add(flo + Vec3f{ext.x * u01(rng), ext.y * u01(rng), ext.z * u01(rng)}, random_unit(rng), "in bounds");
             continue;
         }
-        if (kind < 0.2f) { // outside a face of the bounds, up to 3 coarsest spacings
+        if (kind < 0.25f) { // outside a face of the bounds, up to 4 coarsest spacings
             Vec3f p = flo + Vec3f{ext.x * u01(rng), ext.y * u01(rng), ext.z * u01(rng)};
             const int axis = int(rng() % 3);
-            (&p.x)[axis] = u01(rng) < 0.5f ? (&flo.x)[axis] - 3.0f * hc * u01(rng) : (&flo.x)[axis] + (&ext.x)[axis] + 3.0f * hc * u01(rng);
+            (&p.x)[axis] = u01(rng) < 0.5f ? (&flo.x)[axis] - 4.0f * hc * u01(rng) : (&flo.x)[axis] + (&ext.x)[axis] + 4.0f * hc * u01(rng);
             add(p, random_unit(rng), "outside");
             continue;
         }
@@ -602,6 +603,28 @@ void print_report(const char* what, const tprobe_vk::Device& dev, const Report& 
     std::fflush(stdout);
 }
 
+// The paths of the rule the queries take (query's blend_at: the same rule on the baked volume), so
+// that the comparison is known to cover them.
+struct Paths {
+    int fallback = 0, hidden = 0, handover = 0, coarse = 0, renormalised = 0;
+    void add(const Paths& o) {
+        fallback += o.fallback, hidden += o.hidden, handover += o.handover, coarse += o.coarse, renormalised += o.renormalised;
+    }
+};
+Paths paths_of(const Baked& b) {
+    Paths n;
+    for (const Query& q : b.queries) {
+        try {
+            const Blend bl = blend_at(b.vol, Vec3d{q.p[0], q.p[1], q.p[2]}, Vec3d{q.n[0], q.n[1], q.n[2]}, q.o);
+            n.fallback += bl.fallback, n.hidden += bl.hidden, n.coarse += (bl.levels & ~1u) != 0;
+            n.handover += (bl.levels & (bl.levels - 1u)) != 0; // two levels or more blended
+            n.renormalised += bl.levels != 0 && bl.coverage < 1.0f;
+        } catch (const std::exception&) { // no probe around the point
+        }
+    }
+    return n;
+}
+
 // Both layouts' programs; every configuration of every scene through one of them.
 void run_all(bool filtered) {
     tprobe_vk::Device* dev = nullptr;
@@ -611,12 +634,14 @@ void run_all(bool filtered) {
     const auto t0 = std::chrono::steady_clock::now();
     const std::string work = tprobe_test::temp_dir(filtered ? "vulkan-atlas-filtered" : "vulkan-atlas");
     Report rep;
+    Paths paths;
     int stacked_runs = 0, multi_level = 0;
     try {
         tprobe_vk::Program atlas_layout(*dev, compile(work, false), binding_types());
         tprobe_vk::Program stacked_layout(*dev, compile(work, true), binding_types());
         for (int s = 0; s < kSceneCount; ++s) {
             multi_level += baked(s).vol.levels > 1;
+            paths.add(paths_of(baked(s)));
             const std::vector<Config> cs = configs();
             for (std::size_t c = 0; c < cs.size(); ++c) {
                 // The stacked layout for every other configuration (the bricks of 2 and 8 of the
@@ -633,8 +658,16 @@ void run_all(bool filtered) {
     const float rel = filtered ? kFilterRel : kRel, abs_l = filtered ? kFilterAbs : kAbs;
     print_report(filtered ? "vulkan atlas, hardware-filtered variant" : "vulkan atlas, exact path", *dev, rep, rel, abs_l,
                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    if (!filtered)
+        std::printf("  the rule's paths among the %d points: visibility fallback %d, nothing sees the point %d, a coarser level %d, "
+                    "two levels or more %d, renormalised outside the bounds %d\n",
+                    kSceneCount * kPointsPerScene, paths.fallback, paths.hidden, paths.coarse, paths.handover, paths.renormalised);
+    std::fflush(stdout);
     INFO("worst: " << rep.all.worst);
     CHECK(multi_level >= 1);
+    CHECK(paths.fallback > 0);
+    CHECK(paths.coarse > 0);
+    CHECK(paths.handover > 0);
     CHECK(stacked_runs >= 2);
     CHECK(rep.all.lit > rep.all.values / 2);
     CHECK(rep.all.answer_mismatch == 0);
