@@ -589,7 +589,7 @@ bool tprobe_atlas_sample_filtered(vec3 pos, vec3 n, TprobeAtlasOptions o, out ve
         precise vec3 p = pos + n * (o.normal_bias * h);
         precise vec3 g = p / h;
         vec3 f = floor(g);
-        if (!(abs(f.x) < 536870912.0 && abs(f.y) < 536870912.0 && abs(f.z) < 536870912.0)) return false;
+        if (!(abs(f.x) < 536870912.0 && abs(f.y) < 536870912.0 && abs(f.z) < 536870912.0)) continue; // as the exact path
         ivec3 t0;
         if (!tprobe_atlas_texel_of(l, ivec3(f), t0)) continue;
         // Texel t0's centre is at t0 + 0.5: the filter weighs t0 and t0 + 1 (in the same brick) by g - f.
