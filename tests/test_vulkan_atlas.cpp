@@ -16,14 +16,16 @@
 // (Mesa 22.3, LLVM 15) that is pow alone, in the geomerics and blend decodes (at most 6 ulps,
 // 4.2e-7 relative); every other decode and SH L1 agree bit for bit, which the test asserts there.
 // The table printed on stdout gives, per decode, the largest difference and the share of channels
-// that agree bit for bit; whether each point has an answer must agree everywhere.
+// that agree bit for bit; whether each point has an answer must agree everywhere. The last test
+// case shows the bound is tight: eleven copies of runtime_atlas.glsl, each with one constant off
+// by 1e-5 to 1e-4 relative (arithmetic) or 1% (thresholds, bands), all fail it.
 //
 // The hardware-filtered variant (tprobe_atlas_sample_filtered: one textureLod per array) is
 // compared with rt::Atlas::sample with the backface weight and visibility off, at the points whose
 // cell has all 8 corners placed and valid in the finest level with a brick there (the cells where
 // its contract says they agree), within kFilterRel max(|gpu|, |cpu|) + kFilterAbs L (1e-3 each):
 // the texture unit's weights and texel-space coordinate arithmetic, not the C++ rule's, set the
-// difference (on lavapipe at most 2.3e-4 relative, 1e-4 of L).
+// difference (on lavapipe at most 4.6e-4 relative, 1e-4 of L).
 //
 // Skips visibly (WARN "SKIPPED") without the Vulkan loader and headers at build time, or a device
 // or glslangValidator at run time; with TPROBE_REQUIRE_VULKAN=1 in the environment it fails
@@ -64,6 +66,9 @@ TEST_CASE("vulkan atlas: runtime_atlas.glsl on lavapipe matches rt::Atlas::sampl
 TEST_CASE("vulkan atlas: the hardware-filtered variant matches where its cell has 8 valid corners", "[vulkan][glsl][atlas]") {
     unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
 }
+TEST_CASE("vulkan atlas: parity fails on mutated copies of runtime_atlas.glsl", "[vulkan][glsl][atlas]") {
+    unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
+}
 
 #else
 
@@ -92,7 +97,7 @@ namespace {
 // division of an ulp or two; a slip of 1e-5 relative in any constant of the rule exceeds it.
 constexpr float kRel = 4e-6f; // of max(|gpu|, |cpu|)
 constexpr float kAbs = 1e-6f; // of the mean luma L
-// The filtered variant: the texture unit's weights (2.3e-4 relative measured on lavapipe).
+// The filtered variant: the texture unit's weights (4.6e-4 relative measured on lavapipe).
 constexpr float kFilterRel = 1e-3f;
 constexpr float kFilterAbs = 1e-3f;
 
@@ -237,12 +242,13 @@ bool ready(tprobe_vk::Device*& dev) {
     return true;
 }
 
-// atlas_parity.comp compiled by glslangValidator (TPROBE_ATLAS_STACKED defined if `stacked`).
-std::vector<std::uint32_t> compile(const std::string& work, bool stacked) {
+// atlas_parity.comp compiled by glslangValidator (TPROBE_ATLAS_STACKED defined if `stacked`; the
+// include directory `first` searched before include/ if not empty).
+std::vector<std::uint32_t> compile(const std::string& work, bool stacked, const std::string& first = "") {
     const std::string out = work + (stacked ? "/stacked.spv" : "/atlas.spv"), txt = work + "/glslang.txt";
-    const std::string cmd = std::string("glslangValidator -V") + (stacked ? " -DTPROBE_ATLAS_STACKED" : "") + " -I" +
-                            tprobe_test::source_path("include") + " " + tprobe_test::source_path("tests/vulkan/atlas_parity.comp") + " -o " +
-                            out + " >" + txt + " 2>&1";
+    const std::string cmd = std::string("glslangValidator -V") + (stacked ? " -DTPROBE_ATLAS_STACKED" : "") +
+                            (first.empty() ? "" : " -I" + first) + " -I" + tprobe_test::source_path("include") + " " +
+                            tprobe_test::source_path("tests/vulkan/atlas_parity.comp") + " -o " + out + " >" + txt + " 2>&1";
     std::filesystem::remove(out);
     const int rc = std::system(cmd.c_str());
     INFO("glslangValidator: " << tprobe_test::read_bytes(txt));
@@ -472,7 +478,8 @@ std::vector<Config> configs() {
 // one), for every pass, and compares each result with rt::Atlas::sample into `rep`. The filtered
 // path is compared at its contract's points only, against the exact rule with backface and
 // visibility off. Returns false (with a warning) when the layout exceeds the device's 3D limit.
-bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const Config& cfg, bool stacked, bool filtered, Report& rep) {
+bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const Config& cfg, bool stacked, bool filtered, Report& rep0,
+             const std::vector<std::uint32_t>& mutants = {0}, std::vector<Report>* mutant_reports = nullptr) {
     const Baked& b = baked(s);
     AtlasStats as;
     const std::string bytes = export_atlas_bytes(b.vol, cfg.eo, as);
@@ -517,12 +524,14 @@ bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const C
                          {q.o.normal_bias, q.o.backface_floor, q.o.visibility_start, q.o.visibility_end},
                          {q.o.backface_weight ? 1u : 0u, q.o.visibility ? 1u : 0u, 0, 0}};
     }
-    buf.results = dev.create_buffer(nq * np * 16);
+    const std::size_t nm = mutants.size();
+    buf.results = dev.create_buffer(nq * np * nm * 16);
     std::vector<tprobe_vk::Dispatch> ds;
-    for (std::size_t k = 0; k < np; ++k)
-        ds.push_back({{std::uint32_t(nq), std::uint32_t(k * nq), std::uint32_t(passes[k].decode), passes[k].sh1 ? 1u : 0u, filtered ? 1u : 0u,
-                       0, 0, 0},
-                      std::uint32_t((nq + 63) / 64)});
+    for (std::size_t m = 0; m < nm; ++m)
+        for (std::size_t k = 0; k < np; ++k)
+            ds.push_back({{std::uint32_t(nq), std::uint32_t((m * np + k) * nq), std::uint32_t(passes[k].decode), passes[k].sh1 ? 1u : 0u,
+                           filtered ? 1u : 0u, mutants[m], 0, 0},
+                          std::uint32_t((nq + 63) / 64)});
     program.run(gpu_atlas.resources(buf.queries, buf.results), ds);
     const float* gpu = static_cast<const float*>(buf.results.mapped);
 
@@ -542,44 +551,57 @@ bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const C
     REQUIRE(lcount > nq / 4);
     const float L = float(lsum / double(lcount));
     const float rel = filtered ? kFilterRel : kRel, abs_l = filtered ? kFilterAbs : kAbs;
-    ++rep.configurations;
-    rep.lit_points += lcount;
-    for (const Query& q : qs) ++rep.kinds[q.kind];
-    for (std::size_t k = 0; k < np; ++k) {
-        const Pass& pass = passes[k];
-        const bool sh = pass.sh1 && atlas.has_sh1();
-        const std::string key = sh ? "sh1 (any decode)" : (pass.decode < 0 ? "own=" + std::string(decode_name(Decode(f.h.decode))) : decode_label(pass.decode));
-        Agreement a;
-        for (std::size_t i = 0; i < nq; ++i) {
-            const float* g = gpu + 4 * (k * nq + i);
-            const auto& c = cpu[k * nq + i];
-            const Query& q = qs[i];
-            if ((g[3] != 0.0f) != (c[3] != 0.0f)) ++a.answer_mismatch;
-            for (int ch = 0; ch < 3; ++ch) {
-                const float x = g[ch], y = c[ch], big = std::max(std::fabs(x), std::fabs(y)), diff = std::fabs(x - y);
-                ++a.values;
-                a.lit += big > 0;
-                a.exact += x == y;
-                a.max_abs_l = std::max(a.max_abs_l, diff / L);
-                if (big >= 0.01f * L) a.max_rel = std::max(a.max_rel, diff / big), a.max_ulps = std::max(a.max_ulps, ulps(x, y));
-                const float bound = rel * big + abs_l * L;
-                float excess = diff / bound;
-                if (!(diff <= bound)) ++a.beyond, excess = std::isnan(excess) ? INFINITY : excess;
-                if (excess > a.worst_excess || a.worst.empty()) {
-                    a.worst_excess = excess;
-                    std::ostringstream w;
-                    w.precision(9);
-                    w << kScenes[s].path << " [" << cfg.label << (stacked ? ", stacked" : "") << "] decode " << decode_label(pass.decode)
-                      << " use_sh1 " << pass.sh1 << ", query " << i << " (" << q.kind << ") p (" << q.p[0] << ", " << q.p[1] << ", " << q.p[2]
-                      << ") n (" << q.n[0] << ", " << q.n[1] << ", " << q.n[2] << ") visibility " << q.o.visibility << " backface "
-                      << q.o.backface_weight << ": channel " << ch << " gpu " << x << " cpu " << y << " (" << excess << " x the bound; L " << L
-                      << ")";
-                    a.worst = w.str();
+    for (std::size_t m = 0; m < nm; ++m) {
+        Report& rep = mutant_reports ? (*mutant_reports)[m] : rep0;
+        ++rep.configurations;
+        rep.lit_points += lcount;
+        for (const Query& q : qs)
+            ++rep.kinds[q.kind];
+        for (std::size_t k = 0; k < np; ++k) {
+            const Pass& pass = passes[k];
+            const bool sh = pass.sh1 && atlas.has_sh1();
+            const std::string key =
+                sh ? "sh1 (any decode)"
+                   : (pass.decode < 0 ? "own=" + std::string(decode_name(Decode(f.h.decode)))
+                                      : decode_label(pass.decode));
+            Agreement a;
+            for (std::size_t i = 0; i < nq; ++i) {
+                const float* g = gpu + 4 * ((m * np + k) * nq + i);
+                const auto& c = cpu[k * nq + i];
+                const Query& q = qs[i];
+                if ((g[3] != 0.0f) != (c[3] != 0.0f)) ++a.answer_mismatch;
+                for (int ch = 0; ch < 3; ++ch) {
+                    const float x = g[ch], y = c[ch], big = std::max(std::fabs(x), std::fabs(y)),
+                                diff = std::fabs(x - y);
+                    ++a.values;
+                    a.lit += big > 0;
+                    a.exact += x == y;
+                    a.max_abs_l = std::max(a.max_abs_l, diff / L);
+                    if (big >= 0.01f * L)
+                        a.max_rel = std::max(a.max_rel, diff / big),
+                        a.max_ulps = std::max(a.max_ulps, ulps(x, y));
+                    const float bound = rel * big + abs_l * L;
+                    float excess = diff / bound;
+                    if (!(diff <= bound))
+                        ++a.beyond, excess = std::isnan(excess) ? INFINITY : excess;
+                    if (excess > a.worst_excess || a.worst.empty()) {
+                        a.worst_excess = excess;
+                        std::ostringstream w;
+                        w.precision(9);
+                        w << kScenes[s].path << " [" << cfg.label << (stacked ? ", stacked" : "")
+                          << "] decode " << decode_label(pass.decode) << " use_sh1 " << pass.sh1
+                          << ", query " << i << " (" << q.kind << ") p (" << q.p[0] << ", "
+                          << q.p[1] << ", " << q.p[2] << ") n (" << q.n[0] << ", " << q.n[1] << ", "
+                          << q.n[2] << ") visibility " << q.o.visibility << " backface "
+                          << q.o.backface_weight << ": channel " << ch << " gpu " << x << " cpu "
+                          << y << " (" << excess << " x the bound; L " << L << ")";
+                        a.worst = w.str();
+                    }
                 }
             }
+            rep.rows[key].merge(a);
+            rep.all.merge(a);
         }
-        rep.rows[key].merge(a);
-        rep.all.merge(a);
     }
     return true;
 }
@@ -683,9 +705,87 @@ void run_all(bool filtered) {
     std::filesystem::remove_all(work);
 }
 
+// Mutations of runtime_atlas.glsl for the last test case: in `context` (found exactly once there),
+// `right` (its first occurrence in it) becomes TPROBE_MUTANT(k, wrong, right). Each is a slip of
+// 1e-5 to 1e-4 relative (arithmetic constants: 1e-5 where the constant scales the answer, more
+// where it enters through a sum or an exponent) or 1% (thresholds, bands and the fallback's share,
+// whose effect reaches only some points).
+struct Mutation {
+    const char* what;
+    const char* context;
+    const char* right;
+    const char* wrong;
+};
+const Mutation kMutations[] = {
+    {"YCoCg to RGB: Cg * 0.5 as 0.5001", "precise float t = Y - Cg * 0.5;", "0.5", "0.5001"},
+    {"geomerics: exponent 1 + 2r as 1 + 2.0001r", "precise float p = 1.0 + 2.0 * r;", "2.0", "2.0001"},
+    {"zonal: A = 15/32 z times 1.00001", "precise float A = 0.46875 * z", "0.46875", "0.4687547"},
+    {"SH L1: Y1 times 1.00001", "2.09439516 * (0.488602519 * n.y)", "0.488602519", "0.488607405"},
+    {"1 / exposure times 1.00001", "precise float inv_exposure = 1.0 / uintBitsToFloat", "1.0", "1.00001"},
+    {"backface weight: (cos + 1) * 0.5 as 0.50005", "(on / sqrt(d2) + 1.0) * 0.5", "0.5", "0.50005"},
+    {"octahedral normals: 2/255 times 1.00001", "float(lo) * 0.00784313772 - 1.0", "0.00784313772", "0.00784321615"},
+    {"visibility: fade band 0.05 as 0.0505", "1.0 / (0.0500000007 * c1)", "0.0500000007", "0.0505"},
+    {"fallback: its share alpha = visible / 5% as / 5.05%", "precise float alpha = share_visible / 0.05;", "0.05", "0.0505"},
+    {"fallback: radius^2 2.25 as 2.2725", "precise float fall = (1.0 - r2 / 2.25)", "2.25", "2.2725"},
+    {"levels: hand-over slope 4/3 times 1.01", "presence * 1.33333337", "1.33333337", "1.34666667"},
+};
+constexpr int kMutationCount = int(sizeof kMutations / sizeof kMutations[0]);
+
+std::size_t count_of(const std::string& text, const std::string& what) {
+    std::size_t n = 0;
+    for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+    return n;
+}
+
 } // namespace
 
 TEST_CASE("vulkan atlas: runtime_atlas.glsl on lavapipe matches rt::Atlas::sample", "[vulkan][glsl][atlas]") { run_all(false); }
+
+// The bound is tight: every mutated copy of runtime_atlas.glsl exceeds it on the courtyard's atlas.
+TEST_CASE("vulkan atlas: parity fails on mutated copies of runtime_atlas.glsl", "[vulkan][glsl][atlas]") {
+    tprobe_vk::Device* dev = nullptr;
+    if (!ready(dev)) return;
+    const auto t0 = std::chrono::steady_clock::now();
+    std::string glsl = tprobe_test::read_bytes(tprobe_test::source_path("include/tprobe/runtime/runtime_atlas.glsl"));
+    for (int k = 0; k < kMutationCount; ++k) {
+        const Mutation& m = kMutations[k];
+        INFO("mutation " << k + 1 << ", " << m.what << ": its context `" << m.context << "` must occur exactly once in runtime_atlas.glsl");
+        REQUIRE(count_of(glsl, m.context) == 1);
+        const std::size_t at = glsl.find(m.context), in = std::string(m.context).find(m.right);
+        REQUIRE(in != std::string::npos);
+        glsl.replace(at + in, std::strlen(m.right), "TPROBE_MUTANT(" + std::to_string(k + 1) + "u, " + m.wrong + ", " + m.right + ")");
+    }
+    const std::string work = tprobe_test::temp_dir("vulkan-atlas-mutants");
+    const std::string shadow = work + "/shadow";
+    std::filesystem::create_directories(shadow + "/tprobe/runtime");
+    tprobe_test::write_text(shadow + "/tprobe/runtime/runtime_atlas.glsl", glsl);
+    std::vector<std::uint32_t> mutants;
+    for (int k = 0; k <= kMutationCount; ++k) mutants.push_back(std::uint32_t(k));
+    std::vector<Report> reps(mutants.size());
+    Report unused;
+    try {
+        tprobe_vk::Program program(*dev, compile(work, false, shadow), binding_types());
+        // The courtyard (several levels), with every channel.
+        REQUIRE(compare(*dev, program, 1, configs()[1], false, false, unused, mutants, &reps));
+    } catch (const tprobe_vk::Error& e) {
+        FAIL("Vulkan: " << e.what());
+    }
+    std::printf("vulkan atlas mutants on %s (%.1f s): channels beyond the bound, of %llu\n", dev->name().c_str(),
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), (unsigned long long)reps[0].all.values);
+    for (std::size_t k = 0; k < mutants.size(); ++k)
+        std::printf("  %-52s %8llu  max |gpu - cpu| / L %.3g, worst %.3g x the bound\n", k ? kMutations[k - 1].what : "(none: the copy as is)",
+                    (unsigned long long)reps[k].all.beyond, double(reps[k].all.max_abs_l), double(reps[k].all.worst_excess));
+    std::fflush(stdout);
+    {
+        INFO("the unmutated copy agrees; worst: " << reps[0].all.worst);
+        CHECK(reps[0].all.beyond == 0);
+    }
+    for (int k = 1; k <= kMutationCount; ++k) {
+        INFO("mutation " << k << ", " << kMutations[k - 1].what << ", must fail the bound");
+        CHECK(reps[std::size_t(k)].all.beyond > 0);
+    }
+    std::filesystem::remove_all(work);
+}
 
 TEST_CASE("vulkan atlas: the hardware-filtered variant matches where its cell has 8 valid corners", "[vulkan][glsl][atlas]") {
     run_all(true);

@@ -13,7 +13,10 @@ layout(push_constant) uniform Options {
     int decode;    // -1: the file's own, else a tprobe::Decode value
     uint use_sh1;  // 0 or 1
     uint filtered; // 1: tprobe_atlas_sample_filtered, else tprobe_atlas_sample
+    uint mutant;   // 0; k selects mutation k in a mutated copy of runtime_atlas.glsl (test_vulkan_atlas.cpp)
 } pc;
+// Used only by the mutated copies: TPROBE_MUTANT(k, wrong, right) is `wrong` in mutant k's dispatches.
+#define TPROBE_MUTANT(k, wrong, right) (pc.mutant == (k) ? (wrong) : (right))
 
 #define TPROBE_ATLAS_SET 0
 #define TPROBE_ATLAS_BINDING 0
