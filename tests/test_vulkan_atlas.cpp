@@ -13,8 +13,8 @@
 // luma of the lit points (4e-6 and 1e-6: a tenth of test_vulkan.cpp's for the .nvdb shader). The
 // shader repeats the C++ operations in their order and marks them `precise` (no fused a * b + c),
 // so the two differ only where the driver's functions are not correctly rounded: on lavapipe
-// (Mesa 22.3, LLVM 15) that is pow alone, in the geomerics and blend decodes (at most 6 ulps,
-// 4.2e-7 relative); every other decode and SH L1 agree bit for bit, which the test asserts there.
+// (Mesa 22.3, LLVM 15) that is pow alone, in the geomerics and blend decodes (at most 7 ulps,
+// 4.4e-7 relative); every other decode and SH L1 agree bit for bit, which the test asserts there.
 // The table printed on stdout gives, per decode, the largest difference and the share of channels
 // that agree bit for bit; whether each point has an answer must agree everywhere. The last test
 // case shows the bound is tight: eleven copies of runtime_atlas.glsl, each with one constant off
@@ -93,7 +93,7 @@ using namespace tprobe;
 
 namespace {
 
-// The exact path: pow's few ulps (6 measured on lavapipe) with room for a driver's sqrt and
+// The exact path: pow's few ulps (7 measured on lavapipe) with room for a driver's sqrt and
 // division of an ulp or two; a slip of 1e-5 relative in any constant of the rule exceeds it.
 constexpr float kRel = 4e-6f; // of max(|gpu|, |cpu|)
 constexpr float kAbs = 1e-6f; // of the mean luma L
