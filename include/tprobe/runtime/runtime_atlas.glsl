@@ -31,8 +31,8 @@
 //   visibility test with the 27-probe fallback, the levels' presence and hand-over, every decode,
 //   SH L1) with the same float operations in the same order, `precise` so that the driver fuses
 //   no a * b + c. It differs by the driver's rounding only: pow (the geomerics and blend decodes)
-//   and, on some drivers, sqrt and division are not correctly rounded. On lavapipe every decode
-//   but those two and SH L1 agree bit for bit, they within 7 ulps (tests/test_vulkan_atlas.cpp).
+//   and, on some drivers, sqrt and division are not correctly rounded. On lavapipe SH L1 and
+//   every other decode agree bit for bit, those two within 7 ulps (tests/test_vulkan_atlas.cpp).
 //   Returns false, and black, where no valid probe surrounds the point.
 // - tprobe_atlas_sample_filtered: one hardware-trilinear textureLod per RGBA16F array it reads, in
 //   the finest level whose indirection has a brick at the point's (biased) cell. No backface
