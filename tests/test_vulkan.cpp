@@ -18,6 +18,7 @@
 // or glslangValidator at run time; with TPROBE_REQUIRE_VULKAN=1 in the environment it fails
 // instead. Lavapipe runs under ASan + UBSan too (scripts/sanitize.sh, leak detection off there).
 #include "bake_helpers.hpp"
+#include "vulkan/harness.hpp"
 
 #include <tprobe/error.hpp>
 #include <tprobe/export.hpp>
@@ -29,21 +30,7 @@
 #include <cstdlib>
 #include <string>
 
-namespace {
-
-bool vulkan_required() {
-    const char* e = std::getenv("TPROBE_REQUIRE_VULKAN");
-    return e && std::string(e) == "1";
-}
-
-// Where the test cannot run: a visible skip, or a failure when the environment requires Vulkan.
-void unavailable(const std::string& why) {
-    if (vulkan_required()) FAIL("TPROBE_REQUIRE_VULKAN=1 but " << why);
-    WARN("SKIPPED: " << why);
-    SUCCEED();
-}
-
-} // namespace
+using namespace tprobe_vk_test;
 
 #if !defined(TPROBE_HAVE_VULKAN)
 
@@ -83,19 +70,6 @@ const int kFlagCount = int(kFlags.size());
 constexpr float kRel = 1e-5f; // of max(|gpu|, |cpu|)
 constexpr float kAbs = 1e-5f; // of the volume's mean luma
 
-// parity.comp's Query (std430).
-struct GpuQuery {
-    float p[4], n[4], o[4];
-    std::uint32_t f[4];
-};
-static_assert(sizeof(GpuQuery) == 64, "parity.comp's Query layout");
-
-struct Query {
-    float p[3], n[3];
-    rt::SampleOptions o; // decode and use_sh1 are set per pass
-    const char* kind;
-};
-
 struct SceneCase {
     const char* path;
     std::uint32_t rays;
@@ -104,20 +78,6 @@ struct SceneCase {
 const SceneCase kScenes[] = {{"scenes/two-rooms/two-rooms.json", 16, 1}, {"scenes/sky-courtyard/sky-courtyard.json", 8, 2}};
 constexpr int kPointsPerScene = 3000;
 
-struct Baked {
-    Scene scene;
-    ProbeVolume vol;
-    std::vector<Query> queries;
-};
-
-Vec3f random_unit(std::mt19937& rng) {
-    std::normal_distribution<float> g(0.0f, 1.0f);
-    for (;;) {
-        const Vec3f v{g(rng), g(rng), g(rng)};
-        const float l = length(v);
-        if (l > 1e-3f) return v / l;
-    }
-}
 
 // Deterministic points: on or near the scene's surfaces (area-weighted triangles, up to half a
 // spacing in front and a little behind, half with the face normal, half with a random one), in the
@@ -207,25 +167,7 @@ const Baked& baked(int s) {
     return *cache[s];
 }
 
-// One device for the process (creating it loads LLVM into lavapipe). Null, with `why`, when there
-// is no Vulkan driver or device.
-tprobe_vk::Device* device(std::string& why) {
-    static std::unique_ptr<tprobe_vk::Device> dev;
-    static std::string error;
-    static bool tried = false;
-    if (!tried) {
-        tried = true;
-        try {
-            dev = std::make_unique<tprobe_vk::Device>();
-        } catch (const tprobe_vk::Error& e) {
-            error = std::string("no Vulkan device: ") + e.what() + " (install mesa-vulkan-drivers for lavapipe)";
-        }
-    }
-    why = error;
-    return dev.get();
-}
 
-bool have_glslang() { return std::system("command -v glslangValidator >/dev/null 2>&1") == 0; }
 
 // runtime.glsl (its folder copied to `dir`, runtime.glsl's text replaced by `text`) as the include
 // parity.comp finds first.
@@ -265,14 +207,6 @@ std::string flags_label(const ExportOptions& eo) {
 }
 
 // Float ulps between two non-negative floats (the runtime clamps every channel at 0).
-std::int64_t ulps(float a, float b) {
-    a += 0.0f, b += 0.0f; // -0 as +0
-    std::int32_t ia, ib;
-    std::memcpy(&ia, &a, 4);
-    std::memcpy(&ib, &b, 4);
-    if ((ia < 0) != (ib < 0)) return INT64_MAX;
-    return std::llabs(std::int64_t(ia) - std::int64_t(ib));
-}
 
 struct Agreement {
     std::uint64_t values = 0, lit = 0, beyond = 0; // channels compared, non-zero on either side, beyond the bound
@@ -294,18 +228,6 @@ struct Run {
     std::uint64_t outside_lit = 0;         // far-outside points lit on either side
 };
 
-// One pass: decode (-1 ..) and use_sh1.
-struct Pass {
-    int decode;
-    bool sh1;
-};
-
-std::vector<Pass> all_passes() {
-    std::vector<Pass> ps;
-    for (int d = -1; d < kDecodeCount; ++d)
-        for (bool s : {false, true}) ps.push_back({d, s});
-    return ps;
-}
 
 // Every combination of ExportOptions' flags (kFlags).
 std::vector<ExportOptions> all_exports() {
@@ -350,9 +272,7 @@ void compare_volume(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, 
     auto* gq = static_cast<GpuQuery*>(buf.queries.mapped);
     for (std::size_t i = 0; i < nq; ++i) {
         const Query& q = b.queries[i];
-        gq[i] = GpuQuery{{q.p[0], q.p[1], q.p[2], 0}, {q.n[0], q.n[1], q.n[2], 0},
-                         {q.o.normal_bias, q.o.backface_floor, q.o.visibility_start, q.o.visibility_end},
-                         {q.o.backface_weight ? 1u : 0u, q.o.visibility ? 1u : 0u, 0, 0}};
+        gq[i] = to_gpu(q);
     }
     buf.results = dev.create_buffer(nq * np * mutants.size() * 16);
     std::vector<tprobe_vk::Dispatch> ds;
@@ -459,19 +379,6 @@ std::unique_ptr<tprobe_vk::Program> parity_program(tprobe_vk::Device& dev, const
     return program;
 }
 
-bool ready(tprobe_vk::Device*& dev) {
-    std::string why;
-    if (!have_glslang()) {
-        unavailable("glslangValidator not installed (Debian package glslang-tools)");
-        return false;
-    }
-    dev = device(why);
-    if (!dev) {
-        unavailable(why);
-        return false;
-    }
-    return true;
-}
 
 std::string device_label(const tprobe_vk::Device& dev) { return dev.name() + " (driver " + dev.driver() + ")"; }
 
@@ -495,12 +402,6 @@ void print_report(const std::string& device, const Run& run, const Timing& t, do
 // runtime.glsl), `right` (its first occurrence there) becomes TPROBE_MUTANT(k, wrong, right), so
 // mutant k's dispatches compute `wrong`. Each is a plausible slip of 1e-4 relative (arithmetic
 // constants) or 1% (thresholds and blend bands, whose effect reaches only some of the points).
-struct Mutation {
-    const char* what;
-    const char* context;
-    const char* right;
-    const char* wrong;
-};
 const Mutation kMutations[] = {
     {"YCoCg to RGB: Cg * 0.5 as 0.5001", "float t = Y - Cg * 0.5;", "0.5", "0.5001"},
     {"geomerics: exponent 1 + 2r as 1 + 2.0002r", "float p = 1.0 + 2.0 * r;", "2.0", "2.0002"},
@@ -516,11 +417,6 @@ const Mutation kMutations[] = {
 };
 constexpr int kMutationCount = int(sizeof kMutations / sizeof kMutations[0]);
 
-std::size_t count_of(const std::string& text, const std::string& what) {
-    std::size_t n = 0;
-    for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
-    return n;
-}
 
 } // namespace
 
@@ -595,18 +491,7 @@ TEST_CASE("vulkan: parity fails on mutated copies of runtime.glsl", "[vulkan][gl
     std::printf("vulkan mutants on %s (pipeline %.2f s, dispatches %.2f s, total %.1f s): channels beyond the bound, of %llu\n",
                 device_label(*dev).c_str(), time.pipeline, time.dispatch,
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), (unsigned long long)runs[0].all.values);
-    for (std::size_t k = 0; k < mutants.size(); ++k)
-        std::printf("  %-56s %8llu  max |gpu - cpu| / L %.3g, worst %.3g x the bound\n", k ? kMutations[k - 1].what : "(none: the copy as is)",
-                    (unsigned long long)runs[k].all.beyond, double(runs[k].all.max_abs_l), double(runs[k].all.worst_excess));
-    std::fflush(stdout);
-    {
-        INFO("the unmutated copy, compiled the same way, agrees; worst: " << runs[0].all.worst);
-        CHECK(runs[0].all.beyond == 0);
-    }
-    for (int k = 1; k <= kMutationCount; ++k) {
-        INFO("mutation " << k << ", " << kMutations[k - 1].what << ", must fail the bound");
-        CHECK(runs[std::size_t(k)].all.beyond > 0);
-    }
+    check_mutants(runs, kMutations, kMutationCount);
     std::filesystem::remove_all(work);
 }
 #endif

@@ -31,6 +31,7 @@
 // or glslangValidator at run time; with TPROBE_REQUIRE_VULKAN=1 in the environment it fails
 // instead.
 #include "bake_helpers.hpp"
+#include "vulkan/harness.hpp"
 
 #include <tprobe/export.hpp>
 #include <tprobe/query.hpp>
@@ -42,21 +43,7 @@
 #include <cstdlib>
 #include <string>
 
-namespace {
-
-bool vulkan_required() {
-    const char* e = std::getenv("TPROBE_REQUIRE_VULKAN");
-    return e && std::string(e) == "1";
-}
-
-// Where the test cannot run: a visible skip, or a failure when the environment requires Vulkan.
-void unavailable(const std::string& why) {
-    if (vulkan_required()) FAIL("TPROBE_REQUIRE_VULKAN=1 but " << why);
-    WARN("SKIPPED: " << why);
-    SUCCEED();
-}
-
-} // namespace
+using namespace tprobe_vk_test;
 
 #if !defined(TPROBE_HAVE_VULKAN)
 
@@ -101,19 +88,6 @@ constexpr float kAbs = 1e-6f; // of the mean luma L
 constexpr float kFilterRel = 1e-3f;
 constexpr float kFilterAbs = 1e-3f;
 
-// atlas_parity.comp's Query (std430).
-struct GpuQuery {
-    float p[4], n[4], o[4];
-    std::uint32_t f[4];
-};
-static_assert(sizeof(GpuQuery) == 64, "atlas_parity.comp's Query layout");
-
-struct Query {
-    float p[3], n[3];
-    rt::SampleOptions o; // decode and use_sh1 are set per pass
-    const char* kind;
-};
-
 struct SceneCase {
     const char* path;
     int levels; // -1: the scene's own, 0: automatic
@@ -122,20 +96,6 @@ const SceneCase kScenes[] = {{"scenes/two-rooms/two-rooms.json", -1}, {"scenes/s
 constexpr int kSceneCount = int(sizeof kScenes / sizeof kScenes[0]);
 constexpr int kPointsPerScene = 2000;
 
-struct Baked {
-    Scene scene;
-    ProbeVolume vol;
-    std::vector<Query> queries;
-};
-
-Vec3f random_unit(std::mt19937& rng) {
-    std::normal_distribution<float> g(0.0f, 1.0f);
-    for (;;) {
-        const Vec3f v{g(rng), g(rng), g(rng)};
-        const float l = length(v);
-        if (l > 1e-3f) return v / l;
-    }
-}
 
 // Deterministic points: near probes of every level (random normals), on surfaces the probes see
 // and just in front of them (where walls, the backface cut and the visibility fallback matter), a
@@ -212,35 +172,7 @@ const Baked& baked(int s) {
     return *cache[s];
 }
 
-tprobe_vk::Device* device(std::string& why) {
-    static std::unique_ptr<tprobe_vk::Device> dev;
-    static std::string error;
-    static bool tried = false;
-    if (!tried) {
-        tried = true;
-        try {
-            dev = std::make_unique<tprobe_vk::Device>();
-        } catch (const tprobe_vk::Error& e) {
-            error = std::string("no Vulkan device: ") + e.what() + " (install mesa-vulkan-drivers for lavapipe)";
-        }
-    }
-    why = error;
-    return dev.get();
-}
 
-bool ready(tprobe_vk::Device*& dev) {
-    if (std::system("command -v glslangValidator >/dev/null 2>&1") != 0) {
-        unavailable("glslangValidator not installed (Debian package glslang-tools)");
-        return false;
-    }
-    std::string why;
-    dev = device(why);
-    if (!dev) {
-        unavailable(why);
-        return false;
-    }
-    return true;
-}
 
 // atlas_parity.comp compiled by glslangValidator (TPROBE_ATLAS_STACKED defined if `stacked`; the
 // include directory `first` searched before include/ if not empty).
@@ -413,14 +345,6 @@ struct GpuAtlas {
 };
 
 // Float ulps between two non-negative floats (every channel is clamped at 0).
-std::int64_t ulps(float a, float b) {
-    a += 0.0f, b += 0.0f;
-    std::int32_t ia, ib;
-    std::memcpy(&ia, &a, 4);
-    std::memcpy(&ib, &b, 4);
-    if ((ia < 0) != (ib < 0)) return INT64_MAX;
-    return std::llabs(std::int64_t(ia) - std::int64_t(ib));
-}
 
 struct Agreement {
     std::uint64_t values = 0, lit = 0, exact = 0, beyond = 0, answer_mismatch = 0; // channels; bit-equal; beyond the bound
@@ -442,16 +366,6 @@ struct Report {
     std::map<std::string, std::uint64_t> kinds; // points compared, by kind
 };
 
-struct Pass {
-    int decode;
-    bool sh1;
-};
-std::vector<Pass> all_passes() {
-    std::vector<Pass> ps;
-    for (int d = -1; d < kDecodeCount; ++d)
-        for (bool s : {false, true}) ps.push_back({d, s});
-    return ps;
-}
 
 std::string decode_label(int d) { return d < 0 ? "own" : decode_name(Decode(d)); }
 
@@ -520,9 +434,7 @@ bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const C
     auto* gq = static_cast<GpuQuery*>(buf.queries.mapped);
     for (std::size_t i = 0; i < nq; ++i) {
         const Query& q = qs[i];
-        gq[i] = GpuQuery{{q.p[0], q.p[1], q.p[2], 0}, {q.n[0], q.n[1], q.n[2], 0},
-                         {q.o.normal_bias, q.o.backface_floor, q.o.visibility_start, q.o.visibility_end},
-                         {q.o.backface_weight ? 1u : 0u, q.o.visibility ? 1u : 0u, 0, 0}};
+        gq[i] = to_gpu(q);
     }
     const std::size_t nm = mutants.size();
     buf.results = dev.create_buffer(nq * np * nm * 16);
@@ -710,12 +622,6 @@ void run_all(bool filtered) {
 // 1e-5 to 1e-4 relative (arithmetic constants: 1e-5 where the constant scales the answer, more
 // where it enters through a sum or an exponent) or 1% (thresholds, bands and the fallback's share,
 // whose effect reaches only some points).
-struct Mutation {
-    const char* what;
-    const char* context;
-    const char* right;
-    const char* wrong;
-};
 const Mutation kMutations[] = {
     {"YCoCg to RGB: Cg * 0.5 as 0.5001", "precise float t = Y - Cg * 0.5;", "0.5", "0.5001"},
     {"geomerics: exponent 1 + 2r as 1 + 2.0001r", "precise float p = 1.0 + 2.0 * r;", "2.0", "2.0001"},
@@ -731,11 +637,6 @@ const Mutation kMutations[] = {
 };
 constexpr int kMutationCount = int(sizeof kMutations / sizeof kMutations[0]);
 
-std::size_t count_of(const std::string& text, const std::string& what) {
-    std::size_t n = 0;
-    for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
-    return n;
-}
 
 } // namespace
 
@@ -772,18 +673,7 @@ TEST_CASE("vulkan atlas: parity fails on mutated copies of runtime_atlas.glsl", 
     }
     std::printf("vulkan atlas mutants on %s (%.1f s): channels beyond the bound, of %llu\n", dev->name().c_str(),
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), (unsigned long long)reps[0].all.values);
-    for (std::size_t k = 0; k < mutants.size(); ++k)
-        std::printf("  %-52s %8llu  max |gpu - cpu| / L %.3g, worst %.3g x the bound\n", k ? kMutations[k - 1].what : "(none: the copy as is)",
-                    (unsigned long long)reps[k].all.beyond, double(reps[k].all.max_abs_l), double(reps[k].all.worst_excess));
-    std::fflush(stdout);
-    {
-        INFO("the unmutated copy agrees; worst: " << reps[0].all.worst);
-        CHECK(reps[0].all.beyond == 0);
-    }
-    for (int k = 1; k <= kMutationCount; ++k) {
-        INFO("mutation " << k << ", " << kMutations[k - 1].what << ", must fail the bound");
-        CHECK(reps[std::size_t(k)].all.beyond > 0);
-    }
+    check_mutants(reps, kMutations, kMutationCount);
     std::filesystem::remove_all(work);
 }
 
