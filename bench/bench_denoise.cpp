@@ -3,6 +3,8 @@
 //   bench_denoise SCENE.json [--rays 16,32,64,128,256,512,1024] [--points 48] [--ref 8192] [--basis ahd]
 //     [--config NAME:key=value,... (repeatable; compares filter settings on the same bakes)] [--seeds K]
 //     [--dump N (the worst lookups at the first budget)] [--probe x,y,z (the probes around a point)]
+// A config with oracle=R replaces the filter by the oracle bound (oracle_filter below), which
+// knows the converged bake.
 #include <tprobe/bake.hpp>
 #include <tprobe/compare.hpp>
 #include <tprobe/denoise.hpp>
@@ -23,10 +25,12 @@ using namespace tprobe;
 
 namespace {
 
-// A filter setting from "name:key=value,key=value" (keys: it, sl, sv, var, pool, lin, ridge, sel).
+// A filter setting from "name:key=value,key=value" (keys: it, sl, sv, var, dv, pool, lin, ridge,
+// sel, log, oracle).
 struct Config {
     std::string name;
     DenoiseOptions o;
+    int oracle = 0; // > 0: the oracle bound over a (2 oracle + 1)^3 window instead of the filter
 };
 Config parse_config(const std::string& text, const DenoiseOptions& base) {
     Config c;
@@ -43,6 +47,9 @@ Config parse_config(const std::string& text, const DenoiseOptions& base) {
         else if (k == "sl") c.o.sigma_l = std::stof(v);
         else if (k == "sv") c.o.sigma_v = std::stof(v);
         else if (k == "var") c.o.variance = parse_variance_source(v);
+        else if (k == "dv") c.o.direction_variance = parse_variance_source(v);
+        else if (k == "oracle") c.oracle = std::stoi(v);
+        else if (k == "log") c.o.log_fit = std::stoi(v) != 0;
         else if (k == "pool") c.o.pooling = parse_variance_pooling(v);
         else if (k == "lin") c.o.linear_iterations = std::stoi(v);
         else if (k == "ridge") c.o.ridge = std::stof(v);
@@ -50,6 +57,134 @@ Config parse_config(const std::string& text, const DenoiseOptions& base) {
         else throw std::runtime_error("bad config key " + k);
     }
     return c;
+}
+
+// Solves the dense system A x = b (n x n, row-major, overwritten) by Gaussian elimination with
+// partial pivoting; false when singular.
+bool solve_dense(std::vector<double>& A, std::vector<double>& b, size_t n) {
+    for (size_t c = 0; c < n; ++c) {
+        size_t piv = c;
+        for (size_t r = c + 1; r < n; ++r)
+            if (std::fabs(A[r * n + c]) > std::fabs(A[piv * n + c])) piv = r;
+        if (!(std::fabs(A[piv * n + c]) > 0)) return false;
+        if (piv != c) {
+            for (size_t k = 0; k < n; ++k) std::swap(A[c * n + k], A[piv * n + k]);
+            std::swap(b[c], b[piv]);
+        }
+        for (size_t r = c + 1; r < n; ++r) {
+            const double f = A[r * n + c] / A[c * n + c];
+            if (f == 0) continue;
+            for (size_t k = c; k < n; ++k) A[r * n + k] -= f * A[c * n + k];
+            b[r] -= f * b[c];
+        }
+    }
+    for (size_t r = n; r-- > 0;) {
+        double s = b[r];
+        for (size_t k = r + 1; k < n; ++k) s -= A[r * n + k] * b[k];
+        b[r] = s / A[r * n + r];
+    }
+    return true;
+}
+
+// The oracle bound: what a spatial filter could reach over these probes if it knew the answer.
+// Per valid probe p, the affine weights w (sum w = 1) over p and the probes q reachable from p
+// inside a (2R+1)^3 window through open unit steps (the visibility bits and the lookups'
+// visibility rule, as the denoiser walks) that minimise the expected squared error of (Y, v):
+//   sum_c (sum_q w_q mu_c,q - mu_c,p)^2 + sum_q w_q^2 (s2_Y,q + s2_v,q),
+// mu the converged bake's values (the noise-only error's reference), s2 the raw bake's variances
+// of the mean, taken from the converged bake's measured ones scaled by its sample count (accurate;
+// the raw bake's own are noisy). Every payload is blended with those weights. This is the best
+// linear filter whose weights do not depend on the noise, per probe and with the truth known: a
+// bound for the filter family (which also chooses weights from noisy data), not a filter.
+ProbeVolume oracle_filter(const ProbeVolume& raw, const ProbeVolume& conv, int R) {
+    ProbeVolume out = raw;
+    const size_t n = raw.probes.size();
+    static const NeighbourOffsets nb;
+    auto position = [&](const ProbeRecord& p) {
+        const float hs = level_spacing(float(raw.spacing), raw.level_ratio, p.level);
+        std::int16_t off[3];
+        offset_code(p.offset, hs, off);
+        return probe_position(p.i, p.j, p.k, off, hs);
+    };
+    auto sees = [&](const ProbeRecord& from, const ProbeRecord& to) {
+        const Vec3f d = (position(to) - position(from)) / level_spacing(float(raw.spacing), raw.level_ratio, from.level);
+        const LookupOptions lo;
+        return visibility_weight(from.free.data(), d.x, d.y, d.z, lo.visibility_start, lo.visibility_end) >= 0.5f;
+    };
+    auto step = [&](long cur, int sx, int sy, int sz) -> long {
+        const ProbeRecord& p = raw.probes[size_t(cur)];
+        const int b = NeighbourOffsets::index_of(sx, sy, sz);
+        if (!(p.visibility >> b & 1u)) return -1;
+        const long q = raw.find(p.level, p.i + sx, p.j + sy, p.k + sz);
+        if (q < 0 || !raw.probes[size_t(q)].valid || !sees(p, raw.probes[size_t(q)]) || !sees(raw.probes[size_t(q)], p)) return -1;
+        return q;
+    };
+    auto sgn = [](int x) { return (x > 0) - (x < 0); };
+    auto reach = [&](size_t p, int dx, int dy, int dz) -> long {
+        long cur = long(p);
+        while (cur >= 0 && (dx || dy || dz)) {
+            const int sx = sgn(dx), sy = sgn(dy), sz = sgn(dz);
+            cur = step(cur, sx, sy, sz);
+            dx -= sx, dy -= sy, dz -= sz;
+        }
+        return cur;
+    };
+    auto conv_of = [&](size_t i) -> const ProbeRecord* {
+        const ProbeRecord& p = raw.probes[i];
+        const long c = conv.find(p.level, p.i, p.j, p.k);
+        return c >= 0 && conv.probes[size_t(c)].valid ? &conv.probes[size_t(c)] : nullptr;
+    };
+    std::vector<size_t> taps;
+    std::vector<double> A, b;
+    for (size_t i = 0; i < n; ++i) {
+        const ProbeRecord& p = raw.probes[i];
+        const ProbeRecord* cp = conv_of(i);
+        if (!p.valid || !cp || p.samples == 0) continue;
+        taps.clear();
+        for (int z = -R; z <= R; ++z)
+            for (int y = -R; y <= R; ++y)
+                for (int x = -R; x <= R; ++x) {
+                    const long q = (x || y || z) ? reach(i, x, y, z) : long(i);
+                    if (q >= 0 && raw.probes[size_t(q)].samples > 0 && conv_of(size_t(q))) taps.push_back(size_t(q));
+                }
+        const size_t m = taps.size(), k = m + 1;
+        A.assign(k * k, 0), b.assign(k, 0);
+        double tr = 0;
+        auto mu = [&](const ProbeRecord& c, int comp) { return comp == 0 ? double(c.t.Y) : double(c.t.v[comp - 1]); };
+        for (size_t r = 0; r < m; ++r) {
+            const ProbeRecord& cr = *conv_of(taps[r]);
+            for (size_t c = 0; c < m; ++c) {
+                const ProbeRecord& cc = *conv_of(taps[c]);
+                double s = 0;
+                for (int comp = 0; comp < 4; ++comp) s += mu(cr, comp) * mu(cc, comp);
+                A[r * k + c] = 2 * s;
+            }
+            const double scale = double(cr.samples) / double(raw.probes[taps[r]].samples);
+            const double vv = cr.var_v >= 0 ? cr.var_v : cr.var_t_only;
+            const double s2 = (std::max(0.0f, cr.var_luma) + std::max(0.0, vv)) * scale;
+            A[r * k + r] += 2 * s2;
+            tr += A[r * k + r];
+            double rhs = 0;
+            for (int comp = 0; comp < 4; ++comp) rhs += mu(cr, comp) * mu(*cp, comp);
+            b[r] = 2 * rhs;
+            A[r * k + m] = A[m * k + r] = 1;
+        }
+        for (size_t r = 0; r < m; ++r) A[r * k + r] += 1e-12 * tr / double(m); // a floor against exact ties
+        b[m] = 1;
+        if (!solve_dense(A, b, k)) continue;
+        ProbeRecord& o = out.probes[i];
+        o.t = TVectorf{};
+        o.sh = SHL2RGB<float>{};
+        o.zh3_zonal = Vec3f{};
+        for (size_t r = 0; r < m; ++r) {
+            const float w = float(b[r]);
+            const ProbeRecord& q = raw.probes[taps[r]];
+            accumulate(o.t, q.t, w);
+            for (int c = 0; c < 9; ++c) o.sh.c[c] += q.sh.c[c] * w;
+            o.zh3_zonal += q.zh3_zonal * w;
+        }
+    }
+    return out;
 }
 
 } // namespace
@@ -182,6 +317,9 @@ int main(int argc, char** argv) {
             const std::uint64_t seed0 = o.seed;
             // Seeds also move placement, so each seed has its own converged bake.
             std::vector<std::vector<double>> conv_l(static_cast<size_t>(seeds));
+            bool any_oracle = false;
+            for (const Config& c : cfgs) any_oracle = any_oracle || c.oracle > 0;
+            std::vector<ProbeVolume> conv_v(any_oracle ? size_t(seeds) : 0); // seed 0's is `converged`
             for (int sd = 0; sd < seeds; ++sd) {
                 if (sd == 0) {
                     conv_l[0].resize(conv.size());
@@ -192,7 +330,9 @@ int main(int argc, char** argv) {
                 oc.rays = 16 * rays.back();
                 oc.seed = seed0 + std::uint64_t(sd);
                 BakeStats sc;
-                conv_l[size_t(sd)] = lumas(bake(scene, oc, sc));
+                ProbeVolume cv = bake(scene, oc, sc);
+                conv_l[size_t(sd)] = lumas(cv);
+                if (any_oracle) conv_v[size_t(sd)] = std::move(cv);
             }
             for (std::uint32_t n : rays) {
                 o.rays = n;
@@ -206,7 +346,8 @@ int main(int argc, char** argv) {
                     araw.add(lr, conv_l[size_t(sd)]);
                     for (size_t c = 0; c < cfgs.size(); ++c) {
                         DenoiseStats ds;
-                        const ProbeVolume d = denoise(v, cfgs[c].o, ds);
+                        const ProbeVolume d = cfgs[c].oracle > 0 ? oracle_filter(v, sd == 0 ? converged : conv_v[size_t(sd)], cfgs[c].oracle)
+                                                                 : denoise(v, cfgs[c].o, ds);
                         const std::vector<double> ld = lumas(d);
                         aden[c].add(ld, conv_l[size_t(sd)]);
                         if (probe_at.size() == 3 && n == rays.front() && sd == 0) {

@@ -279,3 +279,38 @@ TEST_CASE("denoise: the linear fit keeps a linear ramp exactly, the weighted mea
     CHECK(noisy_mean > 10.5f);
     CHECK(noisy_default - 10.0f > 0.9f * (noisy_mean - 10.0f));
 }
+
+TEST_CASE("denoise: the direction term reads the measured var_v, the T-only bound where it is absent", "[denoise]") {
+    // Y is the same everywhere and v flips across i = 3.5; standard error of Y 0.1. The T-only
+    // bound is large (100), so with it the flip blends away; the measured variance of v (0.01)
+    // keeps it.
+    ProbeVolume v = block(8, 10.0f, 0.01f);
+    for (auto& p : v.probes) {
+        p.t.v = Vec3f{p.i < 4 ? 5.0f : -5.0f, 0, 0};
+        p.var_t_only = 100.0f;
+        p.var_v = 0.01f;
+    }
+    DenoiseOptions opt;
+    opt.linear_iterations = 0;
+    DenoiseStats st;
+    const ProbeVolume measured = denoise(v, opt, st);
+    const float edge = measured.probes[size_t(measured.find(0, 3, 4, 4))].t.v.x;
+    CHECK(edge == Approx(5.0f).margin(1e-3));
+    DenoiseOptions tonly = opt;
+    tonly.direction_variance = VarianceSource::t_only;
+    const ProbeVolume blended = denoise(v, tonly, st);
+    CHECK(blended.probes[size_t(blended.find(0, 3, 4, 4))].t.v.x < 4.0f);
+    // Records without the measurement (var_v < 0, as read from an older volume) take the T-only
+    // bound: the same bits as asking for it.
+    ProbeVolume old = v;
+    for (auto& p : old.probes) p.var_v = -1;
+    const ProbeVolume from_old = denoise(old, opt, st);
+    for (size_t i = 0; i < from_old.probes.size(); ++i) {
+        REQUIRE(std::memcmp(&from_old.probes[i].t, &blended.probes[i].t, sizeof(TVectorf)) == 0);
+        REQUIRE(from_old.probes[i].var_v < 0); // still unmeasured: the bound was filtered in its place
+    }
+    // The filtered var_v is carried through and falls.
+    double before = 0, after = 0;
+    for (size_t i = 0; i < v.probes.size(); ++i) before += v.probes[i].var_v, after += measured.probes[i].var_v;
+    CHECK(after < before);
+}

@@ -1,4 +1,5 @@
 #include <tprobe/core/accumulator.hpp>
+#include <tprobe/core/color.hpp>
 #include <tprobe/core/sampling.hpp>
 #include <tprobe/core/variance.hpp>
 
@@ -31,6 +32,71 @@ TEST_CASE("Welford matches the two-pass variance and merges exactly", "[variance
     Welford one;
     one.add(5);
     CHECK(one.sample_variance() == 0.0);
+}
+
+TEST_CASE("WelfordVec3: the trace variance of +-a samples is known, merges exactly", "[variance]") {
+    // X_i = +-a e_x alternately (mean 0): sum |X_i - mean|^2 = n a^2, so the unbiased per-sample
+    // trace variance is n a^2 / (n - 1) and the mean's is a^2 / (n - 1).
+    const double a = 3.0;
+    const int n = 10;
+    WelfordVec3 all, lo, hi;
+    for (int i = 0; i < n; ++i) {
+        const Vec3d x{i % 2 ? -a : a, 0, 0};
+        all.add(x);
+        (i < 3 ? lo : hi).add(x);
+    }
+    CHECK(all.sample_variance() == Approx(n * a * a / (n - 1)).epsilon(1e-12));
+    CHECK(all.variance_of_mean() == Approx(a * a / (n - 1)).epsilon(1e-12));
+    lo.merge(hi);
+    CHECK(lo.n == all.n);
+    CHECK(lo.variance_of_mean() == Approx(all.variance_of_mean()).epsilon(1e-12));
+    // Isotropic: the trace is the sum of the per-axis variances.
+    std::mt19937 g(5);
+    std::normal_distribution<double> nd(0, 1);
+    WelfordVec3 iso;
+    Welford ax[3];
+    for (int i = 0; i < 20000; ++i) {
+        const Vec3d x{2 * nd(g), 3 * nd(g) + 1e6, nd(g)};
+        iso.add(x);
+        for (int c = 0; c < 3; ++c) ax[c].add(x[c]);
+    }
+    CHECK(iso.sample_variance() == Approx(ax[0].sample_variance() + ax[1].sample_variance() + ax[2].sample_variance()).epsilon(1e-6));
+    CHECK(iso.sample_variance() == Approx(14.0).epsilon(0.03));
+    WelfordVec3 one;
+    one.add({1, 2, 3});
+    CHECK(one.variance_of_mean() == 0.0);
+}
+
+TEST_CASE("ProbeAccumulator: v's measured variance ignores a delta light, which the T-only bound counts", "[variance]") {
+    // Every sample: a probe ray along +-z (alternately) carrying radiance r, plus a delta light of
+    // irradiance E along +x, the same in every sample. X_i = +-4 pi r e_z + E e_x: the trace
+    // variance of the mean is (4 pi r)^2 / (n - 1), whatever E is. The T-only bound grows with E.
+    const int n = 16;
+    const double r = 0.5;
+    double tonly[2] = {0, 0};
+    for (int withE = 0; withE < 2; ++withE) {
+        const double E = withE ? 100.0 : 0.0;
+        ProbeAccumulator acc;
+        for (int i = 0; i < n; ++i) {
+            const ProbeAccumulator::Term t[2] = {{Vec3d{r, r, r}, Vec3d{0, 0, i % 2 ? -1.0 : 1.0}, 4 * kPi},
+                                                 {Vec3d{E, E, E}, Vec3d{1, 0, 0}, 1.0}};
+            REQUIRE(acc.add_sample(t, 2));
+        }
+        const auto res = acc.finish();
+        const double Y = luma(Vec3d{r, r, r}) * 4 * kPi;
+        CHECK(res.v_variance_of_mean == Approx(Y * Y / (n - 1)).epsilon(1e-9));
+        tonly[withE] = res.t_only_variance_of_mean;
+        // Batches merge to the same estimate.
+        ProbeAccumulator a, b;
+        for (int i = 0; i < n; ++i) {
+            const ProbeAccumulator::Term t[2] = {{Vec3d{r, r, r}, Vec3d{0, 0, i % 2 ? -1.0 : 1.0}, 4 * kPi},
+                                                 {Vec3d{E, E, E}, Vec3d{1, 0, 0}, 1.0}};
+            (i < 5 ? a : b).add_sample(t, 2);
+        }
+        a.merge(b);
+        CHECK(a.finish().v_variance_of_mean == Approx(res.v_variance_of_mean).epsilon(1e-9));
+    }
+    CHECK(tonly[1] > 10 * tonly[0]);
 }
 
 TEST_CASE("T-only variance is a lower bound on the per-sample trace variance, tight for equal intensities",

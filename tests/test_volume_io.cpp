@@ -8,6 +8,7 @@
 #include <catch2/catch.hpp>
 #include <openvdb/openvdb.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -46,7 +47,7 @@ ProbeVolume random_volume() {
                     p.t.Y = u(rng), p.t.Co = u(rng), p.t.Cg = u(rng);
                     for (auto& c : p.sh.c) c = {u(rng), u(rng), u(rng)};
                     p.zh3_zonal = {u(rng), u(rng), u(rng)};
-                    p.var_luma = u(rng), p.var_t_only = u(rng);
+                    p.var_luma = u(rng), p.var_t_only = u(rng), p.var_v = u(rng);
                     p.samples = std::uint32_t(rng() % 1000);
                     vol.probes.push_back(p);
                 }
@@ -59,7 +60,7 @@ bool same(const ProbeRecord& a, const ProbeRecord& b) {
            a.filled == b.filled && a.refined == b.refined && std::memcmp(&a.offset, &b.offset, sizeof a.offset) == 0 &&
            a.backface == b.backface && a.visibility == b.visibility && a.free == b.free && std::memcmp(&a.t, &b.t, sizeof a.t) == 0 &&
            std::memcmp(&a.sh, &b.sh, sizeof a.sh) == 0 && std::memcmp(&a.zh3_zonal, &b.zh3_zonal, sizeof a.zh3_zonal) == 0 &&
-           a.var_luma == b.var_luma && a.var_t_only == b.var_t_only && a.samples == b.samples;
+           a.var_luma == b.var_luma && a.var_t_only == b.var_t_only && a.var_v == b.var_v && a.samples == b.samples;
 }
 
 // Rewrites a written volume's grids through OpenVDB with `edit` applied, sealed with a valid
@@ -112,6 +113,31 @@ TEST_CASE("volume io: every field of every level round-trips", "[volume_io]") {
     // The same records give the same bytes.
     write_volume(back, dir + "/w.vdb");
     CHECK(tprobe_test::read_bytes(dir + "/v.vdb") == tprobe_test::read_bytes(dir + "/w.vdb"));
+}
+
+TEST_CASE("volume io: a volume without the variance_v grids loads with var_v unmeasured", "[volume_io]") {
+    openvdb::initialize();
+    const std::string dir = tprobe_test::temp_dir("volume-io-old");
+    const ProbeVolume vol = random_volume();
+    write_volume(vol, dir + "/v.vdb");
+    // As written before the measured direction variance was stored: every other grid, unchanged.
+    rewrite(dir + "/v.vdb", dir + "/old.vdb", [](openvdb::GridPtrVec& g) {
+        const auto before = g.size();
+        g.erase(std::remove_if(g.begin(), g.end(), [](const openvdb::GridBase::Ptr& x) { return x->getName().rfind("variance_v", 0) == 0; }),
+                g.end());
+        REQUIRE(before - g.size() == 3); // one per level
+    });
+    const ProbeVolume back = read_volume(dir + "/old.vdb");
+    REQUIRE(back.probes.size() == vol.probes.size());
+    size_t differ = 0, measured = 0;
+    for (size_t n = 0; n < vol.probes.size(); ++n) {
+        ProbeRecord expect = vol.probes[n];
+        measured += back.probes[n].var_v >= 0;
+        expect.var_v = back.probes[n].var_v;
+        differ += !same(expect, back.probes[n]);
+    }
+    CHECK(differ == 0);
+    CHECK(measured == 0);
 }
 
 TEST_CASE("volume io: damaged grids are named", "[volume_io]") {

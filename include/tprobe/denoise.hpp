@@ -6,7 +6,10 @@
 // step 2^i (125 taps). Tap q's weight for probe p is w_q = h(q) * w_l * w_v:
 //   w_l = exp(-|Y_p - Y_q| / (sigma_l sqrt(Var_p) + eps))      luma, normalised by p's standard error
 //   w_v = exp(-|v_p - v_q| / (sigma_v sqrt(Var_v,p) + eps))    direction, SVGF's normal term, normalised
-//                                                              by the proposal's trace-variance bound of v
+//                                                              by v's standard error: the measured trace
+//                                                              variance of the mean of v (var_v), or the
+//                                                              T-only bound where var_v is absent or
+//                                                              direction_variance is t_only
 // (eps = 1e-4 Y_p keeps the weights scale-free). Var_p is the selected variance source.
 // and q contributes only if it is valid and reachable from p through a chain of unit steps whose
 // segments were free of geometry at bake time (the visibility bits) and whose probes see each other
@@ -19,7 +22,8 @@
 // proportion alpha = D^2 / (D^2 + k max(0, V_l - V_m)), with D = sum (l_q - m_q) Y_q,
 // V_l = sum l_q^2 Var_q, V_m = sum m_q^2 Var_q and k = linear_select (k = 0: alpha = 1): the final
 // kernel is alpha l + (1 - alpha) m, so the fit's larger variance is paid only where a trend stands
-// out of the noise. Fewer than 5 taps, or a singular fit, keep the mean.
+// out of the noise. Fewer than 5 taps, or a singular fit, keep the mean. With log_fit the fit is
+// taken on ln Y instead and its result is the mean's payload scaled to exp(fit) (see the option).
 // Variance is carried through: Var'_p = sum f_q^2 Var_q / (sum f_q)^2 for the final kernel f.
 // Every representation (T-vector, SH L2 and with it SH L1, ZH3) is blended with the same weights.
 // Optional variance pooling (off by default) replaces Var_p, before the first iteration, by
@@ -51,10 +55,16 @@ struct DenoiseOptions {
     float sigma_l = 2.0f;      // luma edge-stopping, in standard errors
     float sigma_v = 1.0f;      // direction edge-stopping, in standard errors of v
     VarianceSource variance = VarianceSource::measured;
+    // Var_v of the direction term: measured (var_v, where the records have it) or the T-only bound,
+    // which counts a delta light's exact term as noise and so blends v across a light's falloff.
+    VarianceSource direction_variance = VarianceSource::measured;
     // Iterations (the first ones, fine steps) that fit a linear trend instead of the weighted mean.
     int linear_iterations = 2;
     float ridge = 1e-3f;       // gradient damping of that fit, relative to the weight sum (per step^2)
     float linear_select = 0.25f; // k: the fit's share alpha = D^2 / (D^2 + k dVar) (0: the fit alone)
+    // Fit ln Y instead (a light's falloff is closer to linear there): the result is the mean's
+    // payload scaled to the fitted luma (clamped to the taps' range), taken in the same proportion.
+    bool log_fit = false;
     VariancePooling pooling = VariancePooling::none;
     bool fill_invalid = true;
     bool respect_visibility = true; // false only to measure what the visibility test prevents

@@ -57,6 +57,9 @@ struct ProbeRecord {
     Vec3f zh3_zonal{};       // ZH3 zonal coefficient per channel (axis from the luma L1)
     float var_luma = 0;      // measured variance of the mean of Y (Welford), (W m^-2)^2
     float var_t_only = 0;      // the T-only estimate (lower bound), divided by n
+    // Measured trace variance of the mean of v (Welford over the samples), (W m^-2)^2; negative when
+    // not measured (a volume written before it was stored), where the denoiser uses var_t_only.
+    float var_v = -1;
     std::uint32_t samples = 0, rejected = 0;
 };
 

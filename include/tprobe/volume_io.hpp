@@ -20,6 +20,8 @@
 //   variance_luma    Float   measured variance of the mean of Y
 //   variance_t_only    Float   the T-only variance estimate of the mean
 //   samples          Int32   samples that went into the probe
+//   variance_v       Float   measured trace variance of the mean of v (negative: not measured);
+//                            optional, a file without it reads with every var_v negative
 // File metadata: tprobe_format_version, tprobe_version, units, decode, bake settings, scene hash,
 // probe_levels and probe_level_ratio (absent: one level). Format 4 files (one level) are read too.
 #pragma once

@@ -39,6 +39,7 @@ void store(ProbeRecord& p, const ProbeAccumulator::Result& r) {
     p.zh3_zonal = Vec3f(zh3_from_l2(r.sh).zonal);
     p.var_luma = float(r.luma_variance_of_mean);
     p.var_t_only = float(r.t_only_variance_of_mean);
+    p.var_v = float(r.v_variance_of_mean);
     p.samples = std::uint32_t(r.samples);
     p.rejected = std::uint32_t(r.rejected);
 }

@@ -25,7 +25,7 @@
 namespace tprobe {
 
 // A probe's traced results, serialised: what bake() computes per probe after placement.
-constexpr std::size_t kProbeResultBytes = sizeof(TVectorf) + sizeof(SHL2RGB<float>) + sizeof(Vec3f) + 2 * sizeof(float) +
+constexpr std::size_t kProbeResultBytes = sizeof(TVectorf) + sizeof(SHL2RGB<float>) + sizeof(Vec3f) + 3 * sizeof(float) +
                                           2 * sizeof(std::uint32_t) + sizeof(std::uint32_t) + kVisibilityDataBytes;
 void append_probe_result(std::string& out, const ProbeRecord& p);
 void read_probe_result(const char* in, ProbeRecord& p); // kProbeResultBytes bytes

@@ -21,26 +21,31 @@ struct Payload {
     SHL2RGB<float> sh{};
     Vec3f zh3{};
     float var = 0;      // the selected variance source: luma weight
-    float var_v = 0;    // the T-only trace-variance bound of v: direction weight
+    float var_v = 0;    // trace variance of the mean of v (measured, or the T-only bound): direction weight
 };
 
 // The filter ping-pongs between the records and one Payload buffer, so it holds no second copy of
-// the records. Both views give the kernel the same fields. With the T-only source the two
-// variances are computed alike from equal inputs and stay equal, so var_t_only holds both.
+// the records. Both views give the kernel the same fields. The direction variance is the measured
+// one (var_v) where the record has it and the source asks for it, else the T-only bound; each is
+// written back where it was read from.
 struct RecordPayloads {
     ProbeRecord* p;
     VarianceSource src;
+    VarianceSource dir_src;
+    bool measured_v(size_t i) const { return dir_src == VarianceSource::measured && p[i].var_v >= 0; }
     const TVectorf& t(size_t i) const { return p[i].t; }
     const SHL2RGB<float>& sh(size_t i) const { return p[i].sh; }
     const Vec3f& zh3(size_t i) const { return p[i].zh3_zonal; }
     float var(size_t i) const { return src == VarianceSource::measured ? p[i].var_luma : p[i].var_t_only; }
-    float var_v(size_t i) const { return p[i].var_t_only; }
+    float var_v(size_t i) const { return measured_v(i) ? p[i].var_v : p[i].var_t_only; }
+    void set_var(size_t i, float v) const { (src == VarianceSource::measured ? p[i].var_luma : p[i].var_t_only) = v; }
+    void set_var_v(size_t i, float v) const { (measured_v(i) ? p[i].var_v : p[i].var_t_only) = v; }
     void store(size_t i, const Payload& o) const {
         p[i].t = o.t;
         p[i].sh = o.sh;
         p[i].zh3_zonal = o.zh3;
-        if (src == VarianceSource::measured) p[i].var_luma = o.var;
-        p[i].var_t_only = o.var_v;
+        set_var(i, o.var);
+        set_var_v(i, o.var_v);
     }
 };
 
@@ -162,7 +167,7 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
         return cur;
     };
 
-    const RecordPayloads records{vol.probes.data(), opt.variance};
+    const RecordPayloads records{vol.probes.data(), opt.variance, opt.direction_variance};
     double rel_before = 0;
     std::uint64_t valid = 0;
     for (size_t i = 0; i < n; ++i)
@@ -195,10 +200,10 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
             }
         });
         for (size_t i = 0; i < n; ++i) {
-            ProbeRecord& p = vol.probes[i];
+            const ProbeRecord& p = vol.probes[i];
             if (!p.valid || p.samples == 0) continue;
-            if (opt.variance == VarianceSource::measured) p.var_luma = pv[i], p.var_t_only = pvv[i];
-            else p.var_t_only = pv[i];
+            records.set_var(i, pv[i]);
+            records.set_var_v(i, pvv[i]);
         }
     }
     // One a-trous pass from `a` into `b` (b never aliases a).
@@ -242,6 +247,9 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                         }
                 float wsum = 0;
                 for (int t = 0; t < nt; ++t) wsum += taps[t].w;
+                // The log-luma fit's result is the mean's kernel scaled by `gain`, with the variance
+                // its fit adds (extra_var); 1 and 0 otherwise.
+                float gain = 1, extra_var = 0;
                 if (linear && nt >= 5) {
                     // Weighted least squares of a + g.(x_q - x_p), read at p: the equivalent kernel
                     // l_q = w_q (c0 + c.d_q), c = M^-1 e0, keeps linear trends that the mean bends
@@ -257,7 +265,30 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                     // Ridge on g (taps in a plane, or too few) leaves the mean's answer there.
                     for (int r0 = 1; r0 < 4; ++r0) M[r0][r0] += double(opt.ridge) * M[0][0] * double(step) * double(step);
                     double c[4];
-                    if (solve4(M, c)) {
+                    if (opt.log_fit && solve4(M, c)) {
+                        // The same fit on ln Y (a light's 1/r^2 falloff is closer to linear there),
+                        // read at p and clamped to the taps' range; its payload is the mean's, scaled
+                        // to that luma, taken in proportion alpha as below (delta-method variance).
+                        double lnY = 0, vl = 0, vm = 0, Ym = 0, lo = 1e300, hi = 0;
+                        for (int t = 0; t < nt; ++t) {
+                            const Vec3f d = (pos[taps[t].q] - pp) * inv_h[i];
+                            const double lq = double(taps[t].w) * (c[0] + c[1] * d.x + c[2] * d.y + c[3] * d.z);
+                            const double m = double(taps[t].w) / double(wsum), vq = std::max(0.0, double(a.var(taps[t].q)));
+                            const double Yq = double(a.t(taps[t].q).Y);
+                            lnY += lq * std::log(Yq);
+                            vl += lq * lq * vq / (Yq * Yq), vm += m * m * vq;
+                            Ym += m * Yq, lo = std::min(lo, Yq), hi = std::max(hi, Yq);
+                        }
+                        const double Yl = std::min(hi, std::max(lo, std::exp(lnY)));
+                        vl *= Yl * Yl;
+                        const double dY = Yl - Ym;
+                        const double extra = double(opt.linear_select) * std::max(0.0, vl - vm);
+                        const double alpha = extra > 0 ? dY * dY / (dY * dY + extra) : 1.0;
+                        if (Ym > 0) {
+                            gain = float(1 + alpha * (Yl / Ym - 1));
+                            extra_var = float(alpha * alpha * std::max(0.0, vl - vm));
+                        }
+                    } else if (!opt.log_fit && solve4(M, c)) {
                         // Equivalent kernels of the mean (m) and of the fit (l), the luma they give
                         // apart, and the variance the fit adds: the fit is taken in proportion
                         // alpha = D^2 / (D^2 + k (Var_l - Var_m)), so where no trend stands out of
@@ -293,12 +324,13 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                     w2varv += w * w * a.var_v(o);
                 }
                 const float inv = 1.0f / wsum; // sum l_q = 1 by construction; the mean's wsum >= h(0) > 0
+                const float ginv = inv * gain;
                 Payload out;
-                out.t = scale(acc.t, inv);
-                out.sh = acc.sh * inv;
-                out.zh3 = acc.zh3 * inv;
-                out.var = w2var * inv * inv;
-                out.var_v = w2varv * inv * inv;
+                out.t = scale(acc.t, ginv);
+                out.sh = acc.sh * ginv;
+                out.zh3 = acc.zh3 * ginv;
+                out.var = w2var * ginv * ginv + extra_var;
+                out.var_v = w2varv * ginv * ginv;
                 b.store(i, out);
             }
         });
@@ -350,7 +382,8 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
     stats.mean_rel_std_after = valid ? rel_after / double(valid) : 0;
     vol.meta["denoise"] = "a-trous B3, " + std::to_string(opt.iterations) + " iterations, sigma_l " + std::to_string(opt.sigma_l) +
                           ", sigma_v " + std::to_string(opt.sigma_v) + ", variance " + variance_source_name(opt.variance) +
-                          ", linear iterations " + std::to_string(std::min(opt.linear_iterations, opt.iterations)) +
+                          ", direction variance " + variance_source_name(opt.direction_variance) +
+                          ", linear iterations " + std::to_string(std::min(opt.linear_iterations, opt.iterations)) + (opt.log_fit ? " (fit on ln Y)" : "") +
                           (opt.pooling != VariancePooling::none ? std::string(", variance pooling ") + variance_pooling_name(opt.pooling) : std::string());
 }
 

@@ -183,7 +183,7 @@ namespace {
 std::string level_name(const std::string& name, int level) { return level == 0 ? name : name + "_level" + std::to_string(level); }
 
 // The grids of one level, in file order.
-constexpr int kGridsPerLevel = 4 + kFreeDistanceGrids + 2 + 9 + 4;
+constexpr int kGridsPerLevel = 4 + kFreeDistanceGrids + 2 + 9 + 5;
 
 template <typename GridT, typename Value>
 openvdb::GridBase::Ptr level_grid(const ProbeVolume& vol, int level, const std::string& name, const std::string& units, Value value) {
@@ -224,6 +224,9 @@ openvdb::GridBase::Ptr make_level_grid(const ProbeVolume& v, int l, int g) {
     if (g == 1) return level_grid<FloatGrid>(v, l, "variance_luma", "(W m^-2)^2", [](const ProbeRecord& p) { return p.var_luma; });
     if (g == 2) return level_grid<FloatGrid>(v, l, "variance_t_only", "(W m^-2)^2", [](const ProbeRecord& p) { return p.var_t_only; });
     if (g == 3) return level_grid<Int32Grid>(v, l, "samples", "count", [](const ProbeRecord& p) { return std::int32_t(p.samples); });
+    if (g == 4)
+        return level_grid<FloatGrid>(v, l, "variance_v", "(W m^-2)^2, trace; negative: not measured",
+                                     [](const ProbeRecord& p) { return p.var_v; });
     throw Error("write_volume: no grid " + std::to_string(g));
 }
 } // namespace
@@ -346,10 +349,18 @@ void read_level(openvdb::io::File& file, const openvdb::GridPtrVecPtr& heads, in
     read_field<FloatGrid>(file, name("variance_luma"), path, first, last, [](ProbeRecord& p, float v) { p.var_luma = v; });
     read_field<FloatGrid>(file, name("variance_t_only"), path, first, last, [](ProbeRecord& p, float v) { p.var_t_only = v; });
     read_field<Int32Grid>(file, name("samples"), path, first, last, [](ProbeRecord& p, std::int32_t v) { p.samples = std::uint32_t(std::max(0, v)); });
+    // Optional: volumes written before it was stored lack it, and their records keep var_v < 0.
+    bool has_var_v = false;
+    for (const auto& g : *heads) has_var_v = has_var_v || g->getName() == name("variance_v");
+    if (has_var_v) {
+        get_grid<FloatGrid>(heads, name("variance_v"), path); // its type
+        read_field<FloatGrid>(file, name("variance_v"), path, first, last, [](ProbeRecord& p, float v) { p.var_v = v; });
+    }
     for (const ProbeRecord* q = first; q != last; ++q) {
         const ProbeRecord& p = *q;
         bool finite = isfinite(p.offset) && isfinite(p.t.v) && std::isfinite(p.t.Y) && std::isfinite(p.t.Co) &&
-                      std::isfinite(p.t.Cg) && isfinite(p.zh3_zonal) && std::isfinite(p.var_luma) && std::isfinite(p.var_t_only);
+                      std::isfinite(p.t.Cg) && isfinite(p.zh3_zonal) && std::isfinite(p.var_luma) && std::isfinite(p.var_t_only) &&
+                      std::isfinite(p.var_v);
         for (int i = 0; i < 9; ++i) finite = finite && isfinite(p.sh.c[i]);
         if (!finite)
             throw Error(path + ": probe (" + std::to_string(p.i) + ", " + std::to_string(p.j) + ", " + std::to_string(p.k) +

@@ -17,6 +17,12 @@ struct ProbeAccumulator {
     TVectord t{};
     SHL2RGB<double> sh{};
     Welford luma{}; // of the per-sample luma estimate Y_i = luma(L) / p
+    // Of the per-sample estimate of v, X_i = sum over the sample's terms of luma(L) w d. The
+    // samples' directions form one rotated spherical-Fibonacci set per batch, not independent
+    // draws; treating them as independent makes this an over-estimate of the mean's variance
+    // (never the under-estimate that would let the denoiser blend across real gradients). A delta
+    // light's term is the same in every sample and adds nothing, unlike in the T-only bound.
+    WelfordVec3 dir{};
     std::uint64_t rejected = 0;
 
     // One term of a sample: radiance L from unit direction d with weight w (1/pdf for a sampled
@@ -40,12 +46,16 @@ struct ProbeAccumulator {
                 return false;
             }
         double y = 0;
+        Vec3d x{};
         for (std::size_t i = 0; i < n; ++i) {
-            accumulate(t, encode_sample(terms[i].L, terms[i].d, terms[i].w));
+            const TVectord e = encode_sample(terms[i].L, terms[i].d, terms[i].w);
+            accumulate(t, e);
             sh_project_add(sh, terms[i].L, terms[i].d, terms[i].w);
             y += tprobe::luma(terms[i].L) * terms[i].w;
+            x += e.v;
         }
         luma.add(y);
+        dir.add(x);
         return true;
     }
     // Adds a sample; non-finite or negative radiance is rejected and counted, never stored.
@@ -57,6 +67,7 @@ struct ProbeAccumulator {
         accumulate(t, o.t);
         sh += o.sh;
         luma.merge(o.luma);
+        dir.merge(o.dir);
         rejected += o.rejected;
     }
     std::uint64_t count() const { return luma.n; }
@@ -67,6 +78,7 @@ struct ProbeAccumulator {
         std::uint64_t samples = 0, rejected = 0;
         double luma_variance_of_mean = 0; // measured, Welford
         double t_only_variance_of_mean = 0; // the T-only lower bound
+        double v_variance_of_mean = 0; // measured trace variance of the mean of v (Welford over X_i)
     };
     Result finish() const {
         Result r;
@@ -78,6 +90,7 @@ struct ProbeAccumulator {
         r.sh = sh * inv_n;
         r.luma_variance_of_mean = luma.variance_of_mean();
         r.t_only_variance_of_mean = tprobe::t_only_variance_of_mean(r.t, r.samples);
+        r.v_variance_of_mean = dir.variance_of_mean();
         return r;
     }
 };

@@ -38,6 +38,36 @@ struct Welford {
     double variance_of_mean() const { return n > 0 ? sample_variance() / double(n) : 0.0; }
 };
 
+// Welford over vectors, keeping the trace of the covariance: sum |x_i - mean|^2 in m2. Merges
+// exactly like the scalar one, so the estimate does not depend on how batches are split.
+struct WelfordVec3 {
+    std::uint64_t n = 0;
+    Vec3d mean{};
+    double m2 = 0;
+
+    void add(const Vec3d& x) {
+        ++n;
+        const Vec3d d = x - mean;
+        mean += d / double(n);
+        m2 += dot(d, x - mean);
+    }
+    void merge(const WelfordVec3& o) {
+        if (o.n == 0) return;
+        if (n == 0) {
+            *this = o;
+            return;
+        }
+        const double nt = double(n + o.n);
+        const Vec3d d = o.mean - mean;
+        mean += d * (double(o.n) / nt);
+        m2 += o.m2 + dot(d, d) * double(n) * double(o.n) / nt;
+        n += o.n;
+    }
+    // Unbiased trace of one sample's covariance, and of the mean's; clamped at 0 against rounding.
+    double sample_variance() const { return n > 1 && m2 > 0 ? m2 / double(n - 1) : 0.0; }
+    double variance_of_mean() const { return n > 0 ? sample_variance() / double(n) : 0.0; }
+};
+
 // The T-only variance estimate (the T-vector proposal's "Variance Estimation", docs/tvector.md).
 // Let X_i = (L_i / pdf_i) d_i be the per-sample estimator of v, with |X_i| = Y-estimate Y_i, and let
 // Y and v be the stored means. Then the total (trace) variance of X is
