@@ -39,7 +39,7 @@ int run_bake(const BakeCommand& c, const Baker& baker) {
     const std::string& out = c.out;
     const bool quiet = c.quiet;
     DenoiseOptions dn_opt = c.dn;
-    dn_opt.variance = dn_opt.direction_variance = parse_variance_source(c.variance);
+    dn_opt.variance = parse_variance_source(c.variance);
     const DenoiseOptions* dn = c.denoise ? &dn_opt : nullptr;
     BakeOptions opt = c.opt;
     Scene scene = load_scene(scene_path);

@@ -24,7 +24,7 @@ Command add_denoise(CLI::App& app, Common& common) {
     add_denoise_options(cmd, c->dn, c->variance);
     return {cmd, [c] {
                 DenoiseOptions dn = c->dn;
-                dn.variance = dn.direction_variance = parse_variance_source(c->variance);
+                dn.variance = parse_variance_source(c->variance);
                 DenoiseStats ds;
                 const ProbeVolume vol = denoise(read_volume(c->in), dn, ds);
                 write_volume(vol, c->out);

@@ -41,7 +41,7 @@ Command add_merge(CLI::App& app, Common& common) {
                 DenoiseStats ds;
                 if (c->denoise) {
                     DenoiseOptions dn = c->dn;
-                    dn.variance = dn.direction_variance = parse_variance_source(c->variance);
+                    dn.variance = parse_variance_source(c->variance);
                     denoise_in_place(vol, dn, ds);
                 }
                 write_volume(vol, c->out);

@@ -53,8 +53,7 @@ void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance
                     "a-trous iterations, from the first, that fit a linear trend instead of the weighted mean (default 2)")
         ->check(CLI::Range(0, 8));
     cmd->add_option("--variance", variance,
-                    "variance source of the luma and direction terms: measured (default, Welford over the samples; the T-only bound "
-                    "for v where an older volume lacks its measurement) or t-only (lower bounds from the T-vector alone)");
+                    "variance source: measured (default, Welford over the samples) or t-only (a lower bound from the T-vector alone)");
 }
 
 void print_denoise(const DenoiseStats& d) {

@@ -292,12 +292,14 @@ TEST_CASE("denoise: the direction term reads the measured var_v, the T-only boun
     }
     DenoiseOptions opt;
     opt.linear_iterations = 0;
+    opt.direction_variance = VarianceSource::measured;
     DenoiseStats st;
     const ProbeVolume measured = denoise(v, opt, st);
     const float edge = measured.probes[size_t(measured.find(0, 3, 4, 4))].t.v.x;
     CHECK(edge == Approx(5.0f).margin(1e-3));
     DenoiseOptions tonly = opt;
-    tonly.direction_variance = VarianceSource::t_only;
+    tonly.direction_variance = VarianceSource::t_only; // the default
+    CHECK(DenoiseOptions{}.direction_variance == VarianceSource::t_only);
     const ProbeVolume blended = denoise(v, tonly, st);
     CHECK(blended.probes[size_t(blended.find(0, 3, 4, 4))].t.v.x < 4.0f);
     // Records without the measurement (var_v < 0, as read from an older volume) take the T-only

@@ -6,10 +6,10 @@
 // step 2^i (125 taps). Tap q's weight for probe p is w_q = h(q) * w_l * w_v:
 //   w_l = exp(-|Y_p - Y_q| / (sigma_l sqrt(Var_p) + eps))      luma, normalised by p's standard error
 //   w_v = exp(-|v_p - v_q| / (sigma_v sqrt(Var_v,p) + eps))    direction, SVGF's normal term, normalised
-//                                                              by v's standard error: the measured trace
-//                                                              variance of the mean of v (var_v), or the
-//                                                              T-only bound where var_v is absent or
-//                                                              direction_variance is t_only
+//                                                              by v's standard error: the T-only bound
+//                                                              (default), or with direction_variance
+//                                                              measured the measured trace variance of
+//                                                              the mean of v (var_v) where present
 // (eps = 1e-4 Y_p keeps the weights scale-free). Var_p is the selected variance source.
 // and q contributes only if it is valid and reachable from p through a chain of unit steps whose
 // segments were free of geometry at bake time (the visibility bits) and whose probes see each other
@@ -55,9 +55,11 @@ struct DenoiseOptions {
     float sigma_l = 2.0f;      // luma edge-stopping, in standard errors
     float sigma_v = 1.0f;      // direction edge-stopping, in standard errors of v
     VarianceSource variance = VarianceSource::measured;
-    // Var_v of the direction term: measured (var_v, where the records have it) or the T-only bound,
-    // which counts a delta light's exact term as noise and so blends v across a light's falloff.
-    VarianceSource direction_variance = VarianceSource::measured;
+    // Var_v of the direction term: the T-only bound, or measured (var_v, where the records have it;
+    // the bound elsewhere). The bound counts a delta light's exact term as noise, so v blends across
+    // a point light's falloff (two-rooms gains with measured), but that extra blending is what the
+    // sky-lit courtyard and the classroom gain from (docs/measurements.md, Denoising).
+    VarianceSource direction_variance = VarianceSource::t_only;
     // Iterations (the first ones, fine steps) that fit a linear trend instead of the weighted mean.
     int linear_iterations = 2;
     float ridge = 1e-3f;       // gradient damping of that fit, relative to the weight sum (per step^2)
