@@ -54,6 +54,11 @@ void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance
         ->check(CLI::Range(0, 8));
     cmd->add_option("--variance", variance,
                     "variance source: measured (default, Welford over the samples) or t-only (a lower bound from the T-vector alone)");
+    cmd->add_option_function<std::string>(
+           "--direction-variance", [&d](const std::string& s) { d.direction_variance = parse_variance_source(s); },
+           "direction term's variance of v: t-only (default, the T-vector bound) or measured (measured at bake time; the bound "
+           "where a volume lacks it). Measured suits point lights; sky light denoises better with the bound")
+        ->check(CLI::IsMember({"measured", "t-only"}));
 }
 
 void print_denoise(const DenoiseStats& d) {

@@ -177,6 +177,12 @@ TEST_CASE("cli: denoise and bake --denoise write denoised volumes", "[cli][denoi
     CHECK(r.output.find("denoise ") != std::string::npos);
     CHECK(run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/x.vdb --variance magic").status != 0);
     CHECK_FALSE(std::filesystem::exists(dir + "/x.vdb"));
+    // The direction term's variance: the T-only bound unless asked for the measured one.
+    CHECK(run_cli("info " + dir + "/bd.vdb").output.find("direction variance t-only") != std::string::npos);
+    r = run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/dm.vdb --direction-variance measured");
+    REQUIRE(r.status == 0);
+    CHECK(run_cli("info " + dir + "/dm.vdb").output.find("direction variance measured") != std::string::npos);
+    CHECK(run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/x.vdb --direction-variance magic").status != 0);
 }
 
 TEST_CASE("bake --target-error beats a uniform budget of the same cost on the worst probe", "[cli][adaptive]") {
