@@ -100,17 +100,7 @@ ProbeVolume oracle_filter(const ProbeVolume& raw, const ProbeVolume& conv, int R
     ProbeVolume out = raw;
     const size_t n = raw.probes.size();
     static const NeighbourOffsets nb;
-    auto position = [&](const ProbeRecord& p) {
-        const float hs = level_spacing(float(raw.spacing), raw.level_ratio, p.level);
-        std::int16_t off[3];
-        offset_code(p.offset, hs, off);
-        return probe_position(p.i, p.j, p.k, off, hs);
-    };
-    auto sees = [&](const ProbeRecord& from, const ProbeRecord& to) {
-        const Vec3f d = (position(to) - position(from)) / level_spacing(float(raw.spacing), raw.level_ratio, from.level);
-        const LookupOptions lo;
-        return visibility_weight(from.free.data(), d.x, d.y, d.z, lo.visibility_start, lo.visibility_end) >= 0.5f;
-    };
+    auto sees = [&](const ProbeRecord& from, const ProbeRecord& to) { return raw.sees(from, to); };
     auto step = [&](long cur, int sx, int sy, int sz) -> long {
         const ProbeRecord& p = raw.probes[size_t(cur)];
         const int b = NeighbourOffsets::index_of(sx, sy, sz);

@@ -115,6 +115,20 @@ struct ProbeVolume {
     double spacing_of(const ProbeRecord& p) const { return spacing_at(p.level); }
     Vec3d nominal_position(const ProbeRecord& p) const { return Vec3d{double(p.i), double(p.j), double(p.k)} * spacing_of(p); }
     Vec3d position(const ProbeRecord& p) const { return nominal_position(p) + Vec3d(p.offset); }
+    // The final position as every lookup computes it: float, from the stored offset code.
+    Vec3f lookup_position(const ProbeRecord& p) const {
+        const float hs = level_spacing(float(spacing), level_ratio, p.level);
+        std::int16_t off[3];
+        offset_code(p.offset, hs, off);
+        return probe_position(p.i, p.j, p.k, off, hs);
+    }
+    // Whether `from` sees `to` (a probe of its level) by the lookups' rule: visibility weight at
+    // least 1/2 at to's position, with the default fade band (visibility.hpp).
+    bool sees(const ProbeRecord& from, const ProbeRecord& to) const {
+        const Vec3f d = (lookup_position(to) - lookup_position(from)) / level_spacing(float(spacing), level_ratio, from.level);
+        const LookupOptions lo;
+        return visibility_weight(from.free.data(), d.x, d.y, d.z, lo.visibility_start, lo.visibility_end) >= 0.5f;
+    }
     // Index of the probe at (i,j,k) of `level`, or -1. Binary search: no per-probe index memory.
     long find(int level, std::int32_t i, std::int32_t j, std::int32_t k) const;
     // [begin, end) of a level's probes (valid after sort()).

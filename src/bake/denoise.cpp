@@ -123,17 +123,8 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
     // A step is open when its segment was free at bake time (the visibility bits) and each probe
     // sees the other by the lookups' rule (visibility.hpp), so no light crosses where lookups stop it.
     std::vector<std::uint32_t> open_step(n, 0);
-    auto position = [&](const ProbeRecord& p) {
-        const float hs = level_spacing(float(in.spacing), in.level_ratio, p.level); // neighbours share a level
-        std::int16_t off[3];
-        offset_code(p.offset, hs, off);
-        return probe_position(p.i, p.j, p.k, off, hs);
-    };
-    auto sees = [&](const ProbeRecord& from, const ProbeRecord& to) {
-        const Vec3f d = (position(to) - position(from)) / level_spacing(float(in.spacing), in.level_ratio, from.level);
-        const LookupOptions lo;
-        return visibility_weight(from.free.data(), d.x, d.y, d.z, lo.visibility_start, lo.visibility_end) >= 0.5f;
-    };
+    auto position = [&](const ProbeRecord& p) { return in.lookup_position(p); };
+    auto sees = [&](const ProbeRecord& from, const ProbeRecord& to) { return in.sees(from, to); };
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t i = r.begin(); i != r.end(); ++i) {
             const ProbeRecord& p = in.probes[i];
