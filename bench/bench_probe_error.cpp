@@ -1,0 +1,52 @@
+// Per-probe error of a raw and a denoised volume against a converged one, over the valid level-0
+// probes whose final position has x above a bound (a room of a scene), matched by lattice point:
+// relative RMS error of Y, and how many probes are at Y = 0 raw, denoised and converged.
+//   bench_probe_error RAW.vdb DENOISED.vdb CONVERGED.vdb [--min-x X]
+#include <tprobe/volume_io.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <exception>
+#include <limits>
+#include <stdexcept>
+
+using namespace tprobe;
+
+int main(int argc, char** argv) {
+    if (argc < 4) {
+        std::fprintf(stderr, "usage: bench_probe_error RAW.vdb DENOISED.vdb CONVERGED.vdb [--min-x X]\n");
+        return 2;
+    }
+    double min_x = -std::numeric_limits<double>::infinity();
+    for (int i = 4; i + 1 < argc; i += 2)
+        if (!std::strcmp(argv[i], "--min-x")) min_x = std::atof(argv[i + 1]);
+    try {
+        const ProbeVolume raw = read_volume(argv[1]), den = read_volume(argv[2]), ref = read_volume(argv[3]);
+        if (den.probes.size() != raw.probes.size()) throw std::runtime_error("the denoised volume is not the raw one's");
+        int n = 0, zero_raw = 0, zero_den = 0, zero_ref = 0, lit_left_dark = 0;
+        double e_raw = 0, e_den = 0, s_ref = 0, y_ref = 0, y_ref_left_dark = 0;
+        for (size_t i = 0; i < raw.probes.size(); ++i) {
+            const ProbeRecord &p = raw.probes[i], &d = den.probes[i];
+            if (!p.valid || p.level != 0 || !(raw.position(p).x > min_x)) continue;
+            const long q = ref.find(0, p.i, p.j, p.k);
+            if (q < 0 || !ref.probes[size_t(q)].valid) continue;
+            const ProbeRecord& r = ref.probes[size_t(q)];
+            ++n;
+            zero_raw += p.t.Y == 0, zero_den += d.t.Y == 0, zero_ref += r.t.Y == 0;
+            if (d.t.Y == 0 && r.t.Y > 0) ++lit_left_dark, y_ref_left_dark += r.t.Y;
+            e_raw += (p.t.Y - r.t.Y) * (p.t.Y - r.t.Y);
+            e_den += (d.t.Y - r.t.Y) * (d.t.Y - r.t.Y);
+            s_ref += r.t.Y * r.t.Y, y_ref += r.t.Y;
+        }
+        if (n == 0 || !(s_ref > 0)) throw std::runtime_error("no lit probe matched");
+        std::printf("%d probes: relative RMS error of Y raw %.3f, denoised %.3f; Y = 0 raw %d, denoised %d, converged %d; "
+                    "%d left at 0 that the converged bake lights (their mean Y %.3f, all probes' %.3f)\n",
+                    n, std::sqrt(e_raw / s_ref), std::sqrt(e_den / s_ref), zero_raw, zero_den, zero_ref, lit_left_dark,
+                    lit_left_dark ? y_ref_left_dark / lit_left_dark : 0.0, y_ref / n);
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "bench_probe_error: %s\n", e.what());
+        return 1;
+    }
+}
