@@ -26,7 +26,7 @@ using namespace tprobe;
 namespace {
 
 // A filter setting from "name:key=value,key=value" (keys: it, sl, sv, var, dv, pool, lin, ridge,
-// sel, log, oracle).
+// sel, log, risk, riskpool, oracle).
 struct Config {
     std::string name;
     DenoiseOptions o;
@@ -54,6 +54,8 @@ Config parse_config(const std::string& text, const DenoiseOptions& base) {
         else if (k == "lin") c.o.linear_iterations = std::stoi(v);
         else if (k == "ridge") c.o.ridge = std::stof(v);
         else if (k == "sel") c.o.linear_select = std::stof(v);
+        else if (k == "risk") c.o.risk_candidates = std::stoi(v);
+        else if (k == "riskpool") c.o.risk_pool_rounds = std::stoi(v);
         else throw std::runtime_error("bad config key " + k);
     }
     return c;

@@ -4,6 +4,7 @@
 //   bench_probe_error RAW.vdb DENOISED.vdb CONVERGED.vdb [--min-x X]
 #include <tprobe/volume_io.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -27,6 +28,7 @@ int main(int argc, char** argv) {
         if (den.probes.size() != raw.probes.size()) throw std::runtime_error("the denoised volume is not the raw one's");
         int n = 0, zero_raw = 0, zero_den = 0, zero_ref = 0, lit_left_dark = 0;
         double e_raw = 0, e_den = 0, s_ref = 0, y_ref = 0, y_ref_left_dark = 0;
+        double var_y = 0, var_v = 0, e_v = 0; // the raw records' variances against their actual error
         for (size_t i = 0; i < raw.probes.size(); ++i) {
             const ProbeRecord &p = raw.probes[i], &d = den.probes[i];
             if (!p.valid || p.level != 0 || !(raw.position(p).x > min_x)) continue;
@@ -38,6 +40,9 @@ int main(int argc, char** argv) {
             if (d.t.Y == 0 && r.t.Y > 0) ++lit_left_dark, y_ref_left_dark += r.t.Y;
             e_raw += (p.t.Y - r.t.Y) * (p.t.Y - r.t.Y);
             e_den += (d.t.Y - r.t.Y) * (d.t.Y - r.t.Y);
+            const Vec3f dv = p.t.v - r.t.v;
+            e_v += double(dot(dv, dv));
+            var_y += std::max(0.0f, p.var_luma), var_v += p.var_v >= 0 ? p.var_v : p.var_t_only;
             s_ref += r.t.Y * r.t.Y, y_ref += r.t.Y;
         }
         if (n == 0 || !(s_ref > 0)) throw std::runtime_error("no lit probe matched");
@@ -45,6 +50,9 @@ int main(int argc, char** argv) {
                     "%d left at 0 that the converged bake lights (their mean Y %.3f, all probes' %.3f)\n",
                     n, std::sqrt(e_raw / s_ref), std::sqrt(e_den / s_ref), zero_raw, zero_den, zero_ref, lit_left_dark,
                     lit_left_dark ? y_ref_left_dark / lit_left_dark : 0.0, y_ref / n);
+        // Calibration of the variance estimates (1 when they predict the raw error; the converged
+        // bake's own error counts in the denominator, about 1/(its rays / raw rays) of it).
+        std::printf("variance estimate / squared error of the raw probes: Y %.3f, v %.3f\n", var_y / e_raw, var_v / e_v);
     } catch (const std::exception& e) {
         std::fprintf(stderr, "bench_probe_error: %s\n", e.what());
         return 1;

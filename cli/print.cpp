@@ -59,11 +59,22 @@ void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance
            "direction term's variance of v: t-only (default, the T-vector bound) or measured (measured at bake time; the bound "
            "where a volume lacks it). Measured suits point lights; sky light denoises better with the bound")
         ->check(CLI::IsMember({"measured", "t-only"}));
+    cmd->add_option("--risk-candidates", d.risk_candidates,
+                    "edge-stopping widths chosen per probe by estimated risk among this many (candidate c: sigma-l 2^c, sigma-v 4^c "
+                    "times the above; default 1, the single setting)")
+        ->check(CLI::Range(1, 6));
+    cmd->add_option("--risk-pool-rounds", d.risk_pool_rounds, "3x3x3 poolings of the per-probe risk before the choice (default 2)")
+        ->check(CLI::Range(0, 8));
 }
 
 void print_denoise(const DenoiseStats& d) {
     std::printf("denoise    %llu probes filtered, %llu invalid filled; mean relative standard error %.4f -> %.4f\n",
                 (unsigned long long)d.filtered, (unsigned long long)d.filled, d.mean_rel_std_before, d.mean_rel_std_after);
+    if (!d.chosen.empty()) {
+        std::printf("denoise    probes per width candidate:");
+        for (std::uint64_t c : d.chosen) std::printf(" %llu", (unsigned long long)c);
+        std::printf("\n");
+    }
 }
 
 void print_table(const std::vector<TableRow>& rows, const std::string& format, const char* label, bool spatial) {

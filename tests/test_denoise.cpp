@@ -6,10 +6,13 @@
 #include <tprobe/scene.hpp>
 #include <tprobe/volume_io.hpp>
 
+#include "bake/denoise_risk.hpp"
+
 #include <catch2/catch.hpp>
 
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <cstring>
 #include <random>
 
@@ -315,4 +318,115 @@ TEST_CASE("denoise: the direction term reads the measured var_v, the T-only boun
     double before = 0, after = 0;
     for (size_t i = 0; i < v.probes.size(); ++i) before += v.probes[i].var_v, after += measured.probes[i].var_v;
     CHECK(after < before);
+}
+
+TEST_CASE("denoise: the composed self-weight equals the diagonal of the product of the passes' kernels", "[denoise]") {
+    // Random kernels on a 10^3 block with holes: chains through missing probes carry nothing.
+    ProbeVolume v = block(10, 1.0f, 1.0f);
+    v.probes.erase(std::remove_if(v.probes.begin(), v.probes.end(), [](const ProbeRecord& p) { return (p.i * 7 + p.j * 3 + p.k) % 11 == 0; }),
+                   v.probes.end());
+    v.sort();
+    const size_t n = v.probes.size();
+    std::mt19937 g(21);
+    std::uniform_real_distribution<float> u(0, 1);
+    for (int iterations = 1; iterations <= 3; ++iterations) {
+        std::vector<float> kernels(size_t(iterations) * n * 125, 0.0f);
+        // Each pass's kernel as a sparse matrix row: (column, weight).
+        using Row = std::vector<std::pair<size_t, double>>;
+        std::vector<std::vector<Row>> rows(static_cast<size_t>(iterations), std::vector<Row>(n));
+        for (int it = 0; it < iterations; ++it)
+            for (size_t i = 0; i < n; ++i)
+                for (int z = -2; z <= 2; ++z)
+                    for (int y = -2; y <= 2; ++y)
+                        for (int x = -2; x <= 2; ++x) {
+                            const ProbeRecord& p = v.probes[i];
+                            const long q = v.find(0, p.i + x * (1 << it), p.j + y * (1 << it), p.k + z * (1 << it));
+                            if (q < 0 || u(g) < 0.2f) continue; // some taps edge-stopped away
+                            const float w = u(g);
+                            kernels[(size_t(it) * n + i) * 125 + size_t(detail::kernel_slot(x, y, z))] = w;
+                            rows[size_t(it)][i].push_back({size_t(q), double(w)});
+                        }
+        const std::vector<float> self = detail::composed_self_weights(v, kernels, iterations);
+        // Brute force: e_p^T K_last ... K_first e_p.
+        for (size_t p = 0; p < n; p += 7) {
+            std::vector<double> row(n, 0.0), next(n);
+            row[p] = 1;
+            for (int it = iterations - 1; it >= 0; --it) {
+                std::fill(next.begin(), next.end(), 0.0);
+                for (size_t q = 0; q < n; ++q)
+                    if (row[q] != 0)
+                        for (const auto& [c, w] : rows[size_t(it)][q]) next[c] += row[q] * w;
+                row.swap(next);
+            }
+            REQUIRE(self[p] == Approx(row[p]).epsilon(1e-5));
+        }
+    }
+    // Unweighted B3 taps at the centre of a 30^3 block after 3 passes: per axis the paths
+    // a0 + 2 a1 + 4 a2 = 0 give (3/8)^3 + 4 (3/8)(1/4)(1/16) + 2 (1/16)(1/4)(1/4) = 0.083984375.
+    const ProbeVolume big = block(30, 1.0f, 1.0f);
+    const size_t nb = big.probes.size();
+    const float h[5] = {1.0f / 16, 1.0f / 4, 3.0f / 8, 1.0f / 4, 1.0f / 16};
+    std::vector<float> uniform(3 * nb * 125, 0.0f);
+    for (int it = 0; it < 3; ++it)
+        for (size_t i = 0; i < nb; ++i)
+            for (int z = -2; z <= 2; ++z)
+                for (int y = -2; y <= 2; ++y)
+                    for (int x = -2; x <= 2; ++x) {
+                        const ProbeRecord& p = big.probes[i];
+                        if (big.find(0, p.i + x * (1 << it), p.j + y * (1 << it), p.k + z * (1 << it)) >= 0)
+                            uniform[(size_t(it) * nb + i) * 125 + size_t(detail::kernel_slot(x, y, z))] = h[x + 2] * h[y + 2] * h[z + 2];
+                    }
+    const std::vector<float> self = detail::composed_self_weights(big, uniform, 3);
+    CHECK(self[size_t(big.find(0, 15, 15, 15))] == Approx(0.083984375 * 0.083984375 * 0.083984375).epsilon(1e-5));
+}
+
+TEST_CASE("denoise: the width chosen per probe by risk widens on flat noise and keeps a light's peak", "[denoise]") {
+    // 14^3 probes: Y = 10 + 60 exp(-r^2 / 2) about the centre (a light's peak), measured variance 1,
+    // Gaussian noise of that variance on Y and of the same trace on v (v = 0.3 Y x), as the risk
+    // assumes (the baked scenes' v error matches Y's: denoise.cpp, relative_risks).
+    ProbeVolume v = block(14, 10.0f, 1.0f);
+    std::mt19937 g(17);
+    std::normal_distribution<float> noise(0, 1);
+    auto truth = [](const ProbeRecord& p) {
+        const float r2 = float((p.i - 7) * (p.i - 7) + (p.j - 7) * (p.j - 7) + (p.k - 7) * (p.k - 7));
+        return 10.0f + 60.0f * std::exp(-0.5f * r2);
+    };
+    for (auto& p : v.probes) {
+        const float Y = truth(p);
+        p.t.Y = Y + noise(g);
+        const float s = 0.57735f; // per component: trace 1
+        p.t.v = Vec3f{0.3f * Y + s * noise(g), s * noise(g), s * noise(g)};
+        p.var_luma = p.var_t_only = 1.0f;
+    }
+    DenoiseOptions one, risk;
+    risk.risk_candidates = 3;
+    DenoiseStats s1, s3;
+    const ProbeVolume a = denoise(v, one, s1), b = denoise(v, risk, s3);
+    CHECK(s1.chosen.empty());
+    REQUIRE(s3.chosen.size() == 3);
+    CHECK(s3.chosen[0] + s3.chosen[1] + s3.chosen[2] == v.probes.size());
+    double flat_a = 0, flat_b = 0, peak_a = 0, peak_b = 0;
+    for (size_t i = 0; i < v.probes.size(); ++i) {
+        const ProbeRecord& p = v.probes[i];
+        const double ea = a.probes[i].t.Y - truth(p), eb = b.probes[i].t.Y - truth(p);
+        const int d2 = (p.i - 7) * (p.i - 7) + (p.j - 7) * (p.j - 7) + (p.k - 7) * (p.k - 7);
+        if (d2 <= 4) peak_a += ea * ea, peak_b += eb * eb;
+        else if (d2 >= 25) flat_a += ea * ea, flat_b += eb * eb;
+    }
+    CHECK(s3.chosen[2] > s3.chosen[0]);  // most of the block is flat: the widest wins there
+    CHECK(flat_b < 0.7 * flat_a);         // and removes more of the noise
+    CHECK(peak_b < 1.1 * peak_a);         // without blurring the peak more than the default
+    // Deterministic for any thread count.
+    ProbeVolume c;
+    {
+        tbb::global_control single(tbb::global_control::max_allowed_parallelism, 1);
+        c = denoise(v, risk, s3);
+    }
+    for (size_t i = 0; i < b.probes.size(); ++i) REQUIRE(std::memcmp(&b.probes[i].t, &c.probes[i].t, sizeof(TVectorf)) == 0);
+    // Bad settings are refused with the option's name.
+    DenoiseOptions bad;
+    bad.risk_candidates = 7;
+    CHECK_THROWS_WITH(denoise(v, bad, s3), Catch::Contains("--risk-candidates"));
+    bad.risk_candidates = 2, bad.risk_pool_rounds = -1;
+    CHECK_THROWS_WITH(denoise(v, bad, s3), Catch::Contains("--risk-pool-rounds"));
 }

@@ -37,6 +37,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 namespace tprobe {
 
@@ -68,6 +69,12 @@ struct DenoiseOptions {
     // payload scaled to the fitted luma (clamped to the taps' range), taken in the same proportion.
     bool log_fit = false;
     VariancePooling pooling = VariancePooling::none;
+    // Per-probe choice of the edge-stopping widths: the filter runs with candidates c = 0 ..
+    // risk_candidates - 1 (sigma_l 2^c, sigma_v 4^c times the above) and each probe keeps the one
+    // of least Stein risk (core/stein_risk.hpp), pooled `risk_pool_rounds` times over its open
+    // 3x3x3 neighbourhood. 1: the single setting above.
+    int risk_candidates = 1;
+    int risk_pool_rounds = 2;
     bool fill_invalid = true;
     bool respect_visibility = true; // false only to measure what the visibility test prevents
 };
@@ -75,6 +82,7 @@ struct DenoiseOptions {
 struct DenoiseStats {
     std::uint64_t filtered = 0, filled = 0;
     double mean_rel_std_before = 0, mean_rel_std_after = 0; // mean sqrt(Var)/Y over valid probes
+    std::vector<std::uint64_t> chosen; // valid probes per risk candidate (empty without the choice)
 };
 
 ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseStats& stats);

@@ -1,10 +1,17 @@
 #include "tprobe/denoise.hpp"
 
+#include "denoise_risk.hpp"
+
+#include "tprobe/core/stein_risk.hpp"
 #include "tprobe/error.hpp"
 
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
+#include <cstdio>
+#include <cstdlib>
+#include <limits>
 #include <cmath>
 #include <utility>
 #include <vector>
@@ -63,6 +70,170 @@ template <typename Src> Payload payload_at(const Src& s, size_t i) { return {s.t
 
 int sgn(int x) { return (x > 0) - (x < 0); }
 
+// Edge-stopping widths of one filter setting.
+struct Sigmas {
+    float l, v;
+};
+
+// The ladder the risk selection chooses from: candidate c widens the luma term by 2^c and the
+// direction term by 4^c (room B of two-rooms wants v blended far more than the default, the probes
+// by its point light less: docs/measurements.md, Denoising).
+Sigmas risk_ladder_sigmas(float sigma_l, float sigma_v, int c) { return {sigma_l * float(1 << c), sigma_v * float(1 << (2 * c))}; }
+
+// Replaces each value by its mean over the probe and its open unit steps (weights 1/4, 1/2, 1/4 per
+// axis), `rounds` times; NaN marks a value that is not known and takes no part.
+void pool_over_open_steps(std::vector<float>& r, const std::vector<std::int32_t>& next, const std::vector<std::uint32_t>& open_step, int rounds) {
+    static const NeighbourOffsets nb;
+    const size_t n = open_step.size();
+    auto k3 = [&](int b) { return (nb.d[b][0] ? 0.25f : 0.5f) * (nb.d[b][1] ? 0.25f : 0.5f) * (nb.d[b][2] ? 0.25f : 0.5f); };
+    std::vector<float> tmp(n);
+    for (int round = 0; round < rounds; ++round) {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& range) {
+            for (size_t i = range.begin(); i != range.end(); ++i) {
+                float s = 0, ws = 0;
+                if (!std::isnan(r[i])) s = 0.125f * r[i], ws = 0.125f;
+                for (int b = 0; b < 26; ++b) {
+                    if (!(open_step[i] & (1u << b))) continue;
+                    const float w = k3(b), rq = r[size_t(next[i * 26 + size_t(b)])];
+                    if (std::isnan(rq)) continue;
+                    s += w * rq, ws += w;
+                }
+                tmp[i] = ws > 0 ? s / ws : std::numeric_limits<float>::quiet_NaN();
+            }
+        });
+        r.swap(tmp);
+    }
+}
+
+// Pools every candidate's per-probe risk over the probe's open neighbourhood, `rounds` times, and
+// returns per probe the candidate of least pooled risk (the first on ties).
+std::vector<std::uint8_t> least_pooled_risk(std::vector<std::vector<float>> risk, const std::vector<std::int32_t>& next,
+                                            const std::vector<std::uint32_t>& open_step, int rounds) {
+    for (std::vector<float>& r : risk) pool_over_open_steps(r, next, open_step, rounds);
+    std::vector<std::uint8_t> best(open_step.size(), 0);
+    for (size_t i = 0; i < best.size(); ++i)
+        for (size_t c = 1; c < risk.size(); ++c)
+            if (risk[c][i] < risk[best[i]][i]) best[i] = std::uint8_t(c);
+    return best;
+}
+
+// d f_p / d y_p of the filter for Y and for v (the mean over its components).
+struct Divergence {
+    double Y = 0, v = 0;
+};
+
+// A probe's perturbation: eps times +-1 per channel (Y, v.x, v.y, v.z).
+struct Perturbation {
+    float eps = 0;
+    float sign[4] = {};
+};
+
+// eps = 1e-2 of the probe's standard error (1e-4 of its luma where it has none): small against
+// the noise, so the filter's response stays linear, and far above float rounding. The signs come
+// from a hash of the lattice point and the channel.
+std::vector<Perturbation> perturbations(const ProbeVolume& in, const std::vector<Payload>& src, const std::vector<float>& var) {
+    std::vector<Perturbation> out(src.size());
+    for (size_t i = 0; i < src.size(); ++i) {
+        const ProbeRecord& p = in.probes[i];
+        if (!p.valid || !(src[i].t.Y > 0)) continue;
+        const float sd = std::sqrt(std::max(0.0f, var[i]));
+        out[i].eps = sd > 0 ? 1e-2f * sd : 1e-4f * src[i].t.Y;
+        std::uint64_t h = (std::uint64_t(std::uint32_t(p.i)) * 0x9E3779B97F4A7C15ull) ^ (std::uint64_t(std::uint32_t(p.j)) * 0xC2B2AE3D27D4EB4Full) ^
+                          (std::uint64_t(std::uint32_t(p.k)) * 0x165667B19E3779F9ull) ^ (std::uint64_t(p.level) << 56);
+        for (int c = 0; c < 4; ++c) {
+            h ^= h >> 31, h *= 0xBF58476D1CE4E5B9ull, h ^= h >> 29; // splitmix64's finaliser
+            out[i].sign[c] = (h >> 40 & 1) ? 1.0f : -1.0f;
+        }
+    }
+    return out;
+}
+
+// The filter's divergence at every probe, for Y and v. The fixed-weight part is exact: the
+// composed self-weight k_pp (detail::composed_self_weights). The edge-stopping weights also follow
+// y_p (a probe's noise moves its own weights towards neighbours like it), which the fixed-weight
+// part misses and which makes the narrow settings look better than they are. That part is
+// estimated by Monte Carlo (Ramani, Blu and Unser, "Monte-Carlo SURE", IEEE TIP 2008) with the
+// fixed-weight filter as control variate: with the input moved by eps b,
+//   b_p (f_p(y + eps b) - f_p(y) - (K eps b)_p) / eps_p = (J - K)_pp + sum_(q != p) (J - K)_pq b_q eps_q b_p / eps_p,
+// whose second term has mean 0; it is pooled over the open neighbourhood like the risk.
+std::vector<Divergence> divergences(const ProbeVolume& in, const std::vector<float>& kernels, int iterations,
+                                    const std::vector<Perturbation>& perturb, const std::vector<Payload>& src,
+                                    const std::vector<Payload>& out, const std::vector<Payload>& moved,
+                                    const std::vector<std::int32_t>& next, const std::vector<std::uint32_t>& open_step, int rounds) {
+    const size_t n = src.size();
+    const std::vector<float> self = detail::composed_self_weights(in, kernels, iterations);
+    std::vector<std::array<float, 4>> field(n);
+    for (size_t i = 0; i < n; ++i)
+        for (int c = 0; c < 4; ++c) field[i][size_t(c)] = perturb[i].eps * perturb[i].sign[c];
+    const std::vector<std::array<float, 4>> fixed = detail::apply_composed_kernels(in, kernels, iterations, field);
+    std::vector<float> exY(n, std::numeric_limits<float>::quiet_NaN()), exV(n, std::numeric_limits<float>::quiet_NaN());
+    for (size_t i = 0; i < n; ++i) {
+        const Perturbation& e = perturb[i];
+        if (!(e.eps > 0)) continue;
+        const double dY = double(moved[i].t.Y) - double(out[i].t.Y) - double(fixed[i][0]);
+        exY[i] = float(e.sign[0] * dY / e.eps);
+        double sv = 0;
+        for (int c = 0; c < 3; ++c) sv += e.sign[c + 1] * (double(moved[i].t.v[c]) - double(out[i].t.v[c]) - double(fixed[i][size_t(c + 1)]));
+        exV[i] = float(sv / 3.0 / e.eps);
+    }
+    pool_over_open_steps(exY, next, open_step, rounds);
+    pool_over_open_steps(exV, next, open_step, rounds);
+    std::vector<Divergence> div(n);
+    for (size_t i = 0; i < n; ++i) {
+        const double k = self[i];
+        div[i].Y = std::clamp(k + (std::isnan(exY[i]) ? 0.0 : double(exY[i])), 0.0, 1.0);
+        div[i].v = std::clamp(k + (std::isnan(exV[i]) ? 0.0 : double(exV[i])), 0.0, 1.0);
+    }
+    return div;
+}
+
+// Each candidate's Stein risk (core/stein_risk.hpp) at every valid lit probe, relative to the first
+// candidate's luma squared, so that bright probes do not outweigh their neighbours when pooled.
+// - One variance serves both components: the probe's own luma variance `var` (before any pooling;
+//   a pooled variance overstates it beside a light) stands in for v's too. The measured variance
+//   of v assumes independent samples and overstates the error of the stratified directions most
+//   where the lighting is smooth and bright (6x over two-rooms, against 1.8x for Y's), which made
+//   the risk favour blurring v beside the point light.
+// - The variance is capped by what the first candidate's residual shows: E (y - f0)^2 =
+//   Var (1 - 2 k0) + MSE0 >= Var (1 - 2 k0), so Var <= pooled (y - f0)^2 / pooled (1 - 2 k0).
+//   Under a smooth sky the stratified error is far below the independent-sample variance.
+// Probes that are invalid or dark get 0 for every candidate (they keep the first).
+std::vector<std::vector<float>> relative_risks(const ProbeVolume& in, const std::vector<Payload>& src,
+                                               const std::vector<std::vector<Payload>>& result,
+                                               const std::vector<std::vector<Divergence>>& div, const std::vector<float>& var,
+                                               const std::vector<std::int32_t>& next, const std::vector<std::uint32_t>& open_step,
+                                               int rounds) {
+    const size_t n = src.size(), K = result.size();
+    auto counted = [&](size_t i) { return in.probes[i].valid && src[i].t.Y > 0 && result[0][i].t.Y > 0; };
+    auto change2 = [&](size_t c, size_t i) { // |f - y|^2 over (Y, v)
+        const TVectorf& f = result[c][i].t;
+        const double dY = double(f.Y) - double(src[i].t.Y);
+        const Vec3f dv = f.v - src[i].t.v;
+        return dY * dY + double(dot(dv, dv));
+    };
+    auto ref2 = [&](size_t i) { return double(result[0][i].t.Y) * double(result[0][i].t.Y); };
+    std::vector<float> shown(n, 0), assumed(n, 0);
+    for (size_t i = 0; i < n; ++i)
+        if (counted(i)) {
+            shown[i] = float(change2(0, i) / ref2(i));
+            const double kY = div[0][i].Y, kv = div[0][i].v;
+            assumed[i] = float(std::max(0.0f, var[i]) * (std::max(0.0, 1.0 - 2.0 * kY) + std::max(0.0, 1.0 - 2.0 * kv)) / ref2(i));
+        }
+    pool_over_open_steps(shown, next, open_step, rounds);
+    pool_over_open_steps(assumed, next, open_step, rounds);
+    std::vector<std::vector<float>> risk(K, std::vector<float>(n, 0.0f));
+    for (size_t i = 0; i < n; ++i) {
+        if (!counted(i)) continue;
+        const double cap = assumed[i] > 0 ? std::min(1.0, double(shown[i]) / double(assumed[i])) : 1.0;
+        const double v = std::max(0.0f, var[i]) * cap;
+        for (size_t c = 0; c < K; ++c) {
+            const TVectorf& f = result[c][i].t;
+            risk[c][i] = float(stein_risk(double(f.Y) - double(src[i].t.Y), f.v - src[i].t.v, v, v, div[c][i].Y, div[c][i].v) / ref2(i));
+        }
+    }
+    return risk;
+}
+
 // Solves the symmetric 4x4 system M x = e0 by Gaussian elimination with partial pivoting; false
 // when M is (nearly) singular.
 bool solve4(double M[4][4], double x[4]) {
@@ -93,6 +264,71 @@ bool solve4(double M[4][4], double x[4]) {
 
 } // namespace
 
+namespace detail {
+
+// Walks the chains from the last pass down, keeping only taps whose offset the remaining passes
+// can still undo (|o| <= 2 (2^it - 1) per axis); the first pass's tap must land on the probe.
+std::vector<float> composed_self_weights(const ProbeVolume& vol, const std::vector<float>& kernels, int iterations) {
+    const size_t n = vol.probes.size();
+    std::vector<float> self(n, 0.0f);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& range) {
+        for (size_t i = range.begin(); i != range.end(); ++i) {
+            const ProbeRecord& p = vol.probes[i];
+            // From pass `it` down to 0, at probe `q` (offset `o` from p), carrying weight `w`.
+            double sum = 0;
+            auto walk = [&](auto&& self_fn, int it, size_t q, int ox, int oy, int oz, double w) -> void {
+                const int step = 1 << it, reach_left = 2 * (step - 1); // what passes it-1..0 can still undo
+                const float* k = kernels.data() + (size_t(it) * n + q) * 125;
+                if (it == 0) { // the first pass's tap must land on p itself
+                    if (std::abs(ox) <= 2 && std::abs(oy) <= 2 && std::abs(oz) <= 2) sum += w * double(k[kernel_slot(-ox, -oy, -oz)]);
+                    return;
+                }
+                for (int slot = 0; slot < 125; ++slot) {
+                    if (k[slot] == 0.0f) continue;
+                    const int x = slot % 5 - 2, y = slot / 5 % 5 - 2, z = slot / 25 - 2;
+                    const int nx = ox + x * step, ny = oy + y * step, nz = oz + z * step;
+                    if (std::abs(nx) > reach_left || std::abs(ny) > reach_left || std::abs(nz) > reach_left) continue;
+                    const double wn = w * double(k[slot]);
+                    const long r = (nx || ny || nz) ? vol.find(p.level, p.i + nx, p.j + ny, p.k + nz) : long(i);
+                    if (r >= 0) self_fn(self_fn, it - 1, size_t(r), nx, ny, nz, wn);
+                }
+            };
+            walk(walk, iterations - 1, i, 0, 0, 0, 1.0);
+            self[i] = float(sum);
+        }
+    });
+    return self;
+}
+
+
+std::vector<std::array<float, 4>> apply_composed_kernels(const ProbeVolume& vol, const std::vector<float>& kernels, int iterations,
+                                                         std::vector<std::array<float, 4>> field) {
+    const size_t n = vol.probes.size();
+    std::vector<std::array<float, 4>> out(n);
+    for (int it = 0; it < iterations; ++it) {
+        const int step = 1 << it;
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& range) {
+            for (size_t i = range.begin(); i != range.end(); ++i) {
+                const ProbeRecord& p = vol.probes[i];
+                const float* k = kernels.data() + (size_t(it) * n + i) * 125;
+                std::array<float, 4> acc{};
+                for (int slot = 0; slot < 125; ++slot) {
+                    if (k[slot] == 0.0f) continue;
+                    const int x = slot % 5 - 2, y = slot / 5 % 5 - 2, z = slot / 25 - 2;
+                    const long q = (x || y || z) ? vol.find(p.level, p.i + x * step, p.j + y * step, p.k + z * step) : long(i);
+                    if (q < 0) continue;
+                    for (size_t c = 0; c < 4; ++c) acc[c] += k[slot] * field[size_t(q)][c];
+                }
+                out[i] = acc;
+            }
+        });
+        field.swap(out);
+    }
+    return field;
+}
+
+} // namespace detail
+
 const char* variance_source_name(VarianceSource s) { return s == VarianceSource::measured ? "measured" : "t-only"; }
 
 VarianceSource parse_variance_source(const std::string& s) {
@@ -113,6 +349,8 @@ VariancePooling parse_variance_pooling(const std::string& s) {
 void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats& stats) {
     if (opt.iterations < 0 || opt.iterations > 8) throw Error("denoise: --iterations must be in [0, 8]");
     if (opt.linear_iterations < 0 || opt.linear_iterations > 8) throw Error("denoise: --linear-iterations must be in [0, 8]");
+    if (opt.risk_candidates < 1 || opt.risk_candidates > 6) throw Error("denoise: --risk-candidates must be in [1, 6]");
+    if (opt.risk_pool_rounds < 0 || opt.risk_pool_rounds > 8) throw Error("denoise: --risk-pool-rounds must be in [0, 8]");
     if (!(opt.ridge >= 0)) throw Error("denoise: the ridge must be >= 0");
     if (!(opt.sigma_l > 0) || !(opt.sigma_v > 0)) throw Error("denoise: --sigma-l and --sigma-v must be positive");
     const ProbeVolume& in = vol; // the topology and flags the filter reads; only payloads change
@@ -166,6 +404,9 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
             rel_before += std::sqrt(std::max(0.0f, records.var(i))) / in.probes[i].t.Y;
             ++valid;
         }
+    // The probes' own variances, before any pooling: the risk estimate's (relative_risks).
+    std::vector<float> own_var(opt.risk_candidates > 1 ? n : 0);
+    for (size_t i = 0; i < own_var.size(); ++i) own_var[i] = records.var(i);
     if (opt.pooling != VariancePooling::none && opt.iterations > 0) {
         // Where few samples found the light, one probe's estimate is often zero or far off; the
         // per-sample variances n Var of p and its open unit steps (weights 1/4, 1/2, 1/4 per
@@ -198,7 +439,9 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
         }
     }
     // One a-trous pass from `a` into `b` (b never aliases a).
-    auto pass = [&](int it, const auto& a, const auto& b) {
+    // With `kernel`, each probe's final kernel (125 weights, slot (z+2)*25+(y+2)*5+(x+2), 0 where a
+    // tap is absent) is written to kernel[i * 125 ...].
+    auto pass = [&](int it, const Sigmas& sig, const auto& a, const auto& b, float* kernel) {
         const int step = 1 << it;
         const bool linear = it < opt.linear_iterations;
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
@@ -207,6 +450,10 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                 const float cY = a.t(i).Y;
                 if (!p.valid || !(cY > 0)) {
                     b.store(i, payload_at(a, i));
+                    if (kernel) {
+                        std::fill(kernel + i * 125, kernel + i * 125 + 125, 0.0f);
+                        kernel[i * 125 + size_t(detail::kernel_slot(0, 0, 0))] = 1.0f;
+                    }
                     continue;
                 }
                 const float sd = std::sqrt(std::max(0.0f, a.var(i))), sdv = std::sqrt(std::max(0.0f, a.var_v(i)));
@@ -215,6 +462,7 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                 struct Tap {
                     size_t q;
                     float w;
+                    int slot;
                 };
                 Tap taps[125];
                 int nt = 0;
@@ -229,12 +477,12 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                             if (!(ot.Y > 0) && q != long(i)) continue;
                             float w = h;
                             if (q != long(i)) {
-                                const float wl = std::exp(-std::fabs(cY - ot.Y) / (opt.sigma_l * sd + eps));
-                                const float wv = std::exp(-length(cv - ot.v) / (opt.sigma_v * sdv + eps));
+                                const float wl = std::exp(-std::fabs(cY - ot.Y) / (sig.l * sd + eps));
+                                const float wv = std::exp(-length(cv - ot.v) / (sig.v * sdv + eps));
                                 w *= wl * wv;
                             }
                             if (!(w > 0)) continue;
-                            taps[nt++] = {o, w};
+                            taps[nt++] = {o, w, detail::kernel_slot(x, y, z)};
                         }
                 float wsum = 0;
                 for (int t = 0; t < nt; ++t) wsum += taps[t].w;
@@ -323,19 +571,66 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                 out.var = w2var * ginv * ginv + extra_var;
                 out.var_v = w2varv * ginv * ginv;
                 b.store(i, out);
+                if (kernel) {
+                    float* k = kernel + i * 125;
+                    std::fill(k, k + 125, 0.0f);
+                    for (int t = 0; t < nt; ++t) k[taps[t].slot] = taps[t].w * ginv;
+                }
             }
         });
     };
-    {
+    if (opt.risk_candidates <= 1 || opt.iterations == 0) {
         std::vector<Payload> buf(opt.iterations > 0 ? n : 0);
         const BufferPayloads buffer{buf.data()};
+        const Sigmas sig{opt.sigma_l, opt.sigma_v};
         for (int it = 0; it < opt.iterations; ++it) {
-            if (it % 2 == 0) pass(it, records, buffer);
-            else pass(it, buffer, records);
+            if (it % 2 == 0) pass(it, sig, records, buffer, nullptr);
+            else pass(it, sig, buffer, records, nullptr);
         }
         if (opt.iterations % 2 == 1)
             for (size_t i = 0; i < n; ++i)
                 if (in.probes[i].valid) records.store(i, buf[i]);
+    } else {
+        // Per-probe choice among the ladder of widths by estimated risk (DenoiseOptions::risk_candidates).
+        const size_t K = size_t(opt.risk_candidates);
+        std::vector<Payload> src(n);
+        for (size_t i = 0; i < n; ++i) src[i] = payload_at(records, i);
+        std::vector<std::vector<Payload>> result(K);
+        std::vector<std::vector<Divergence>> divergence(K);
+        // The filter over a copy of `input`, with every pass's kernels when asked for.
+        auto run = [&](const Sigmas& sig, std::vector<Payload> a, float* kernels) {
+            std::vector<Payload> b(n);
+            const BufferPayloads pa{a.data()}, pb{b.data()};
+            for (int it = 0; it < opt.iterations; ++it) {
+                float* k = kernels ? kernels + size_t(it) * n * 125 : nullptr;
+                if (it % 2 == 0) pass(it, sig, pa, pb, k);
+                else pass(it, sig, pb, pa, k);
+            }
+            return opt.iterations % 2 == 1 ? b : a;
+        };
+        // The perturbation of the Monte-Carlo divergence: eps_p b_p on Y and on each component of
+        // v, b = +-1 from the probe's lattice point (any thread count draws the same).
+        const std::vector<Perturbation> perturb = perturbations(in, src, own_var);
+        std::vector<Payload> shifted = src;
+        for (size_t i = 0; i < n; ++i) {
+            shifted[i].t.Y += perturb[i].eps * perturb[i].sign[0];
+            shifted[i].t.v += Vec3f{perturb[i].sign[1], perturb[i].sign[2], perturb[i].sign[3]} * perturb[i].eps;
+        }
+        for (size_t c = 0; c < K; ++c) {
+            const Sigmas sig = risk_ladder_sigmas(opt.sigma_l, opt.sigma_v, int(c));
+            std::vector<float> kernels(size_t(opt.iterations) * n * 125);
+            result[c] = run(sig, src, kernels.data());
+            const std::vector<Payload> moved = run(sig, shifted, nullptr);
+            divergence[c] = divergences(in, kernels, opt.iterations, perturb, src, result[c], moved, next, open_step, opt.risk_pool_rounds);
+        }
+        const std::vector<std::vector<float>> risk = relative_risks(in, src, result, divergence, own_var, next, open_step, opt.risk_pool_rounds);
+        const std::vector<std::uint8_t> best = least_pooled_risk(risk, next, open_step, opt.risk_pool_rounds);
+        stats.chosen.assign(K, 0);
+        for (size_t i = 0; i < n; ++i)
+            if (in.probes[i].valid) {
+                records.store(i, result[best[i]][i]);
+                ++stats.chosen[best[i]];
+            }
     }
     double rel_after = 0;
     for (size_t i = 0; i < n; ++i) {
@@ -375,7 +670,10 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                           ", sigma_v " + std::to_string(opt.sigma_v) + ", variance " + variance_source_name(opt.variance) +
                           ", direction variance " + variance_source_name(opt.direction_variance) +
                           ", linear iterations " + std::to_string(std::min(opt.linear_iterations, opt.iterations)) + (opt.log_fit ? " (fit on ln Y)" : "") +
-                          (opt.pooling != VariancePooling::none ? std::string(", variance pooling ") + variance_pooling_name(opt.pooling) : std::string());
+                          (opt.pooling != VariancePooling::none ? std::string(", variance pooling ") + variance_pooling_name(opt.pooling) : std::string()) +
+                          (opt.risk_candidates > 1 ? ", widths chosen per probe by Stein risk among " + std::to_string(opt.risk_candidates) +
+                                                         " (pooled " + std::to_string(opt.risk_pool_rounds) + " times)"
+                                                   : std::string());
 }
 
 ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseStats& stats) {
