@@ -59,6 +59,11 @@ void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance
            "direction term's variance of v: t-only (default, the T-vector bound) or measured (measured at bake time; the bound "
            "where a volume lacks it). Measured suits point lights; sky light denoises better with the bound")
         ->check(CLI::IsMember({"measured", "t-only"}));
+    cmd->add_option_function<std::string>(
+           "--variance-pooling", [&d](const std::string& s) { d.pooling = parse_variance_pooling(s); },
+           "variance the filter starts from: none (default, each probe's own), pooled (the per-sample variance over its visible "
+           "3x3x3 neighbourhood) or max (the larger of the two)")
+        ->check(CLI::IsMember({"none", "pooled", "max"}));
     cmd->add_option("--risk-candidates", d.risk_candidates,
                     "edge-stopping widths chosen per probe by estimated risk among this many (candidate c: sigma-l 2^c, sigma-v 4^c "
                     "times the above; default 1, the single setting)")

@@ -29,6 +29,10 @@
 // Optional variance pooling (off by default) replaces Var_p, before the first iteration, by
 // (sum_q k_q n_q Var_q / sum_q k_q) / n_p over p and its open unit steps (the reachability above),
 // k = (1/4, 1/2, 1/4) per axis, n the sample counts; `max` keeps the larger of that and Var_p.
+// With risk_candidates K > 1 the filter runs with K widths (candidate c: sigma_l 2^c, sigma_v 4^c)
+// and each probe keeps the candidate of least Stein risk (core/stein_risk.hpp), pooled over its open
+// neighbourhood; the divergence is the composed fixed-weight self-weight plus a Monte-Carlo estimate
+// of what the edge-stopping weights add (denoise.cpp, divergences).
 // Invalid probes take the kernel-weighted mean of their valid neighbours (dilation, so runtime
 // samplers that ignore validity read something sensible) but stay invalid.
 #pragma once
