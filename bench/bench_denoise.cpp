@@ -26,7 +26,7 @@ using namespace tprobe;
 namespace {
 
 // A filter setting from "name:key=value,key=value" (keys: it, sl, sv, var, dv, pool, lin, ridge,
-// sel, log, risk, riskpool, oracle).
+// sel, log, quad, risk, riskpool, oracle).
 struct Config {
     std::string name;
     DenoiseOptions o;
@@ -55,6 +55,7 @@ Config parse_config(const std::string& text, const DenoiseOptions& base) {
         else if (k == "ridge") c.o.ridge = std::stof(v);
         else if (k == "sel") c.o.linear_select = std::stof(v);
         else if (k == "risk") c.o.risk_candidates = std::stoi(v);
+        else if (k == "quad") c.o.quadratic_iterations = std::stoi(v);
         else if (k == "riskpool") c.o.risk_pool_rounds = std::stoi(v);
         else throw std::runtime_error("bad config key " + k);
     }

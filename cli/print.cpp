@@ -52,6 +52,9 @@ void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance
     cmd->add_option("--linear-iterations", d.linear_iterations,
                     "a-trous iterations, from the first, that fit a linear trend instead of the weighted mean (default 2)")
         ->check(CLI::Range(0, 8));
+    cmd->add_option("--quadratic-iterations", d.quadratic_iterations,
+                    "of those, iterations from the first that fit a second-order trend, which keeps a light's peak (default 1)")
+        ->check(CLI::Range(0, 8));
     cmd->add_option("--variance", variance,
                     "variance source: measured (default, Welford over the samples) or t-only (a lower bound from the T-vector alone)");
     cmd->add_option_function<std::string>(

@@ -430,3 +430,36 @@ TEST_CASE("denoise: the width chosen per probe by risk widens on flat noise and 
     bad.risk_candidates = 2, bad.risk_pool_rounds = -1;
     CHECK_THROWS_WITH(denoise(v, bad, s3), Catch::Contains("--risk-pool-rounds"));
 }
+
+TEST_CASE("denoise: the second-order fit keeps a quadratic bowl exactly, the linear fit bends it at the edge", "[denoise]") {
+    // Y = 10 + (i - 3.5)^2 + 0.5 (j - 3.5)^2 + 0.25 (i - 3.5)(k - 3.5) over an 8^3 block, standard
+    // error 0.1, wide sigmas: only the fit's order decides.
+    ProbeVolume v = block(8, 1.0f, 0.01f);
+    auto bowl = [](const ProbeRecord& p) {
+        const float x = float(p.i) - 3.5f, y = float(p.j) - 3.5f, z = float(p.k) - 3.5f;
+        return 10.0f + x * x + 0.5f * y * y + 0.25f * x * z;
+    };
+    for (auto& p : v.probes) {
+        const auto vis = p.visibility;
+        p = make_probe(p.i, p.j, p.k, bowl(p), 0.01f);
+        p.visibility = vis;
+    }
+    DenoiseOptions quad;
+    quad.sigma_l = quad.sigma_v = 1e4f;
+    quad.iterations = quad.linear_iterations = quad.quadratic_iterations = 2; // steps 1 and 2: 27 taps even at a corner
+    quad.ridge = 0;
+    quad.linear_select = 0;
+    DenoiseStats st;
+    const ProbeVolume out = denoise(v, quad, st);
+    for (const auto& p : out.probes) REQUIRE(p.t.Y == Approx(bowl(p)).epsilon(1e-4));
+    DenoiseOptions lin = quad;
+    lin.quadratic_iterations = 0;
+    const ProbeVolume bent = denoise(v, lin, st);
+    const ProbeRecord& corner = bent.probes[size_t(bent.find(0, 0, 0, 0))];
+    CHECK(std::fabs(corner.t.Y - bowl(corner)) > 0.5f);
+    // The default takes it in the first iteration only, in proportion to what stands out of the noise.
+    CHECK(DenoiseOptions{}.quadratic_iterations == 1);
+    DenoiseOptions bad;
+    bad.quadratic_iterations = 9;
+    CHECK_THROWS_WITH(denoise(v, bad, st), Catch::Contains("--quadratic-iterations"));
+}

@@ -22,7 +22,9 @@
 // proportion alpha = D^2 / (D^2 + k max(0, V_l - V_m)), with D = sum (l_q - m_q) Y_q,
 // V_l = sum l_q^2 Var_q, V_m = sum m_q^2 Var_q and k = linear_select (k = 0: alpha = 1): the final
 // kernel is alpha l + (1 - alpha) m, so the fit's larger variance is paid only where a trend stands
-// out of the noise. Fewer than 5 taps, or a singular fit, keep the mean. With log_fit the fit is
+// out of the noise. Fewer than 5 taps, or a singular fit, keep the mean. In the first
+// `quadratic_iterations` of them the fit is second-order, a + g.d + d^T H d (12 taps at least),
+// with the same equivalent kernel and share alpha, so a light's peak is not flattened. With log_fit the fit is
 // taken on ln Y instead and its result is the mean's payload scaled to exp(fit) (see the option).
 // Variance is carried through: Var'_p = sum f_q^2 Var_q / (sum f_q)^2 for the final kernel f.
 // Every representation (T-vector, SH L2 and with it SH L1, ZH3) is blended with the same weights.
@@ -67,6 +69,10 @@ struct DenoiseOptions {
     VarianceSource direction_variance = VarianceSource::t_only;
     // Iterations (the first ones, fine steps) that fit a linear trend instead of the weighted mean.
     int linear_iterations = 2;
+    // Of those, the first ones fit a second-order trend (10 terms) instead: a light's peak, which
+    // the linear fit and the mean flatten, survives (two-rooms: docs/measurements.md, Denoising).
+    // Needs 12 taps; fewer keep the linear fit.
+    int quadratic_iterations = 1;
     float ridge = 1e-3f;       // gradient damping of that fit, relative to the weight sum (per step^2)
     float linear_select = 0.25f; // k: the fit's share alpha = D^2 / (D^2 + k dVar) (0: the fit alone)
     // Fit ln Y instead (a light's falloff is closer to linear there): the result is the mean's

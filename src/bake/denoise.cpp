@@ -234,31 +234,40 @@ std::vector<std::vector<float>> relative_risks(const ProbeVolume& in, const std:
     return risk;
 }
 
-// Solves the symmetric 4x4 system M x = e0 by Gaussian elimination with partial pivoting; false
-// when M is (nearly) singular.
-bool solve4(double M[4][4], double x[4]) {
-    double A[4][5];
-    for (int r = 0; r < 4; ++r) {
-        for (int c = 0; c < 4; ++c) A[r][c] = M[r][c];
-        A[r][4] = r == 0 ? 1.0 : 0.0;
+// Solves the n x n (n <= 10) system M x = e0 by Gaussian elimination with partial pivoting.
+bool solve_e0(double M[10][10], double x[10], int n) {
+    double A[10][11];
+    for (int r = 0; r < n; ++r) {
+        for (int c = 0; c < n; ++c) A[r][c] = M[r][c];
+        A[r][n] = r == 0 ? 1.0 : 0.0;
     }
-    for (int c = 0; c < 4; ++c) {
+    for (int c = 0; c < n; ++c) {
         int piv = c;
-        for (int r = c + 1; r < 4; ++r)
+        for (int r = c + 1; r < n; ++r)
             if (std::fabs(A[r][c]) > std::fabs(A[piv][c])) piv = r;
         if (!(std::fabs(A[piv][c]) > 1e-12 * std::fabs(M[0][0]))) return false;
         if (piv != c)
-            for (int k = 0; k < 5; ++k) std::swap(A[c][k], A[piv][k]);
-        for (int r = c + 1; r < 4; ++r) {
+            for (int k = 0; k <= n; ++k) std::swap(A[c][k], A[piv][k]);
+        for (int r = c + 1; r < n; ++r) {
             const double f = A[r][c] / A[c][c];
-            for (int k = c; k < 5; ++k) A[r][k] -= f * A[c][k];
+            for (int k = c; k <= n; ++k) A[r][k] -= f * A[c][k];
         }
     }
-    for (int r = 3; r >= 0; --r) {
-        double s = A[r][4];
-        for (int k = r + 1; k < 4; ++k) s -= A[r][k] * x[k];
+    for (int r = n - 1; r >= 0; --r) {
+        double s = A[r][n];
+        for (int k = r + 1; k < n; ++k) s -= A[r][k] * x[k];
         x[r] = s / A[r][r];
     }
+    return true;
+}
+
+// The 4x4 case (the linear fit) of solve_e0.
+bool solve4(double M[4][4], double x[4]) {
+    double A[10][10] = {}, y[10];
+    for (int r = 0; r < 4; ++r)
+        for (int c = 0; c < 4; ++c) A[r][c] = M[r][c];
+    if (!solve_e0(A, y, 4)) return false;
+    for (int r = 0; r < 4; ++r) x[r] = y[r];
     return true;
 }
 
@@ -349,6 +358,7 @@ VariancePooling parse_variance_pooling(const std::string& s) {
 void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats& stats) {
     if (opt.iterations < 0 || opt.iterations > 8) throw Error("denoise: --iterations must be in [0, 8]");
     if (opt.linear_iterations < 0 || opt.linear_iterations > 8) throw Error("denoise: --linear-iterations must be in [0, 8]");
+    if (opt.quadratic_iterations < 0 || opt.quadratic_iterations > 8) throw Error("denoise: --quadratic-iterations must be in [0, 8]");
     if (opt.risk_candidates < 1 || opt.risk_candidates > 6) throw Error("denoise: --risk-candidates must be in [1, 6]");
     if (opt.risk_pool_rounds < 0 || opt.risk_pool_rounds > 8) throw Error("denoise: --risk-pool-rounds must be in [0, 8]");
     if (!(opt.ridge >= 0)) throw Error("denoise: the ridge must be >= 0");
@@ -439,6 +449,31 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
         }
     }
     // One a-trous pass from `a` into `b` (b never aliases a).
+    // The second-order fit's equivalent kernel l_q = w_q (c . e(d_q)), c = Q^-1 e0 over the 10 terms
+    // a + g.d + d^T H d (ridge step^2 on g, step^4 on H): it keeps a light's peak, which the linear
+    // fit and the mean flatten. False when Q is singular.
+    auto second_order_kernel = [&](const auto* taps, int nt, const Vec3f& pp, size_t i, int step, double* l) {
+        auto basis = [](const Vec3f& d, double e[10]) {
+            e[0] = 1, e[1] = d.x, e[2] = d.y, e[3] = d.z, e[4] = d.x * d.x, e[5] = d.y * d.y, e[6] = d.z * d.z;
+            e[7] = d.x * d.y, e[8] = d.x * d.z, e[9] = d.y * d.z;
+        };
+        double Q[10][10] = {}, cq[10], e[10];
+        for (int t = 0; t < nt; ++t) {
+            basis((pos[taps[t].q] - pp) * inv_h[i], e);
+            for (int r0 = 0; r0 < 10; ++r0)
+                for (int c0 = 0; c0 < 10; ++c0) Q[r0][c0] += double(taps[t].w) * e[r0] * e[c0];
+        }
+        const double s2 = double(step) * double(step);
+        for (int r0 = 1; r0 < 10; ++r0) Q[r0][r0] += double(opt.ridge) * Q[0][0] * (r0 < 4 ? s2 : s2 * s2);
+        if (!solve_e0(Q, cq, 10)) return false;
+        for (int t = 0; t < nt; ++t) {
+            basis((pos[taps[t].q] - pp) * inv_h[i], e);
+            double lc = 0;
+            for (int k = 0; k < 10; ++k) lc += cq[k] * e[k];
+            l[t] = double(taps[t].w) * lc;
+        }
+        return true;
+    };
     // With `kernel`, each probe's final kernel (125 weights, slot (z+2)*25+(y+2)*5+(x+2), 0 where a
     // tap is absent) is written to kernel[i * 125 ...].
     auto pass = [&](int it, const Sigmas& sig, const auto& a, const auto& b, float* kernel) {
@@ -527,26 +562,35 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                             gain = float(1 + alpha * (Yl / Ym - 1));
                             extra_var = float(alpha * alpha * std::max(0.0, vl - vm));
                         }
-                    } else if (!opt.log_fit && solve4(M, c)) {
+                    } else if (!opt.log_fit) {
                         // Equivalent kernels of the mean (m) and of the fit (l), the luma they give
                         // apart, and the variance the fit adds: the fit is taken in proportion
                         // alpha = D^2 / (D^2 + k (Var_l - Var_m)), so where no trend stands out of
                         // the noise the mean's lower variance wins.
-                        double l[125], dY = 0, vl = 0, vm = 0;
-                        for (int t = 0; t < nt; ++t) {
-                            const Vec3f d = (pos[taps[t].q] - pp) * inv_h[i];
-                            l[t] = double(taps[t].w) * (c[0] + c[1] * d.x + c[2] * d.y + c[3] * d.z);
-                            const double m = double(taps[t].w) / double(wsum), vq = std::max(0.0, double(a.var(taps[t].q)));
-                            dY += (l[t] - m) * double(a.t(taps[t].q).Y);
-                            vl += l[t] * l[t] * vq, vm += m * m * vq;
-                        }
-                        const double extra = double(opt.linear_select) * std::max(0.0, vl - vm);
-                        const double alpha = extra > 0 ? dY * dY / (dY * dY + extra) : 1.0;
-                        const double inv_w = 1.0 / double(wsum);
-                        wsum = 0;
-                        for (int t = 0; t < nt; ++t) {
-                            taps[t].w = alpha == 1.0 ? float(l[t]) : float(alpha * l[t] + (1 - alpha) * double(taps[t].w) * inv_w);
-                            wsum += taps[t].w;
+                        double l[125];
+                        const bool fitted = (it < opt.quadratic_iterations && nt >= 12 && second_order_kernel(taps, nt, pp, i, step, l)) ||
+                                            (solve4(M, c) && [&] {
+                                                for (int t = 0; t < nt; ++t) {
+                                                    const Vec3f d = (pos[taps[t].q] - pp) * inv_h[i];
+                                                    l[t] = double(taps[t].w) * (c[0] + c[1] * d.x + c[2] * d.y + c[3] * d.z);
+                                                }
+                                                return true;
+                                            }());
+                        if (fitted) {
+                            double dY = 0, vl = 0, vm = 0;
+                            for (int t = 0; t < nt; ++t) {
+                                const double m = double(taps[t].w) / double(wsum), vq = std::max(0.0, double(a.var(taps[t].q)));
+                                dY += (l[t] - m) * double(a.t(taps[t].q).Y);
+                                vl += l[t] * l[t] * vq, vm += m * m * vq;
+                            }
+                            const double extra = double(opt.linear_select) * std::max(0.0, vl - vm);
+                            const double alpha = extra > 0 ? dY * dY / (dY * dY + extra) : 1.0;
+                            const double inv_w = 1.0 / double(wsum);
+                            wsum = 0;
+                            for (int t = 0; t < nt; ++t) {
+                                taps[t].w = alpha == 1.0 ? float(l[t]) : float(alpha * l[t] + (1 - alpha) * double(taps[t].w) * inv_w);
+                                wsum += taps[t].w;
+                            }
                         }
                     }
                 }
@@ -670,6 +714,7 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                           ", sigma_v " + std::to_string(opt.sigma_v) + ", variance " + variance_source_name(opt.variance) +
                           ", direction variance " + variance_source_name(opt.direction_variance) +
                           ", linear iterations " + std::to_string(std::min(opt.linear_iterations, opt.iterations)) + (opt.log_fit ? " (fit on ln Y)" : "") +
+                          ", of them second-order " + std::to_string(std::min({opt.quadratic_iterations, opt.linear_iterations, opt.iterations})) +
                           (opt.pooling != VariancePooling::none ? std::string(", variance pooling ") + variance_pooling_name(opt.pooling) : std::string()) +
                           (opt.risk_candidates > 1 ? ", widths chosen per probe by Stein risk among " + std::to_string(opt.risk_candidates) +
                                                          " (pooled " + std::to_string(opt.risk_pool_rounds) + " times)"
