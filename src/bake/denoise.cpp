@@ -80,12 +80,17 @@ struct Sigmas {
 // by its point light less: docs/measurements.md, Denoising).
 Sigmas risk_ladder_sigmas(float sigma_l, float sigma_v, int c) { return {sigma_l * float(1 << c), sigma_v * float(1 << (2 * c))}; }
 
+// The weight of unit step b in the 3x3x3 poolings: (1/4, 1/2, 1/4) per axis (the centre's is 1/8).
+double open_step_weight(int b) {
+    static const NeighbourOffsets nb;
+    return (nb.d[b][0] ? 0.25 : 0.5) * (nb.d[b][1] ? 0.25 : 0.5) * (nb.d[b][2] ? 0.25 : 0.5);
+}
+
 // Replaces each value by its mean over the probe and its open unit steps (weights 1/4, 1/2, 1/4 per
 // axis), `rounds` times; NaN marks a value that is not known and takes no part.
 void pool_over_open_steps(std::vector<float>& r, const std::vector<std::int32_t>& next, const std::vector<std::uint32_t>& open_step, int rounds) {
-    static const NeighbourOffsets nb;
     const size_t n = open_step.size();
-    auto k3 = [&](int b) { return (nb.d[b][0] ? 0.25f : 0.5f) * (nb.d[b][1] ? 0.25f : 0.5f) * (nb.d[b][2] ? 0.25f : 0.5f); };
+    auto k3 = [](int b) { return float(open_step_weight(b)); };
     std::vector<float> tmp(n);
     for (int round = 0; round < rounds; ++round) {
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& range) {
@@ -421,7 +426,7 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
         // Where few samples found the light, one probe's estimate is often zero or far off; the
         // per-sample variances n Var of p and its open unit steps (weights 1/4, 1/2, 1/4 per
         // axis), divided by p's own n, rarely all miss. Open steps only: nothing comes through walls.
-        auto k3 = [&](int b) { return (nb.d[b][0] ? 0.25 : 0.5) * (nb.d[b][1] ? 0.25 : 0.5) * (nb.d[b][2] ? 0.25 : 0.5); };
+        auto k3 = open_step_weight;
         std::vector<float> pv(n, 0), pvv(n, 0);
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t i = r.begin(); i != r.end(); ++i) {
