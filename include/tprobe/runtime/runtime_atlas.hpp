@@ -201,6 +201,9 @@ class Atlas {
     void view_of(std::uint32_t texel, std::int32_t i, std::int32_t j, std::int32_t k, float h, std::uint32_t id, ProbeView& v,
                  std::uint32_t& flags) const;
     void read_texel(std::uint32_t texel, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const;
+#if defined(__SSE2__)
+    unsigned sample_lanes(const float* p, const float* n, int lanes, float* rgb, const SampleOptions& o, AtlasCell& cache) const;
+#endif
 
     AtlasHeader h_{};
     bool loaded_ = false;
@@ -230,6 +233,7 @@ class AtlasSampler {
     }
 
   private:
+    friend class Atlas;
     const Atlas* atlas_;
     AtlasCell cells_[kAtlasMaxLevels];
 };
@@ -505,9 +509,223 @@ inline bool Atlas::sample(const float p[3], const float n[3], float rgb[3], cons
     return sample_cells(p, n, rgb, o, &cell, false);
 }
 
+#if defined(__SSE2__)
+namespace detail {
+// std::floor on 4 lanes with the same bits (SSE2 has no rounding instruction): truncation, one
+// less where that rounded up, and x itself where x is integral (which keeps -0) or too large to
+// have a fraction (|x| >= 2^23, Inf, NaN).
+inline __m128 floor4(__m128 x) {
+    const __m128 t = _mm_cvtepi32_ps(_mm_cvttps_epi32(x));
+    const __m128 small = _mm_cmplt_ps(_mm_andnot_ps(_mm_set1_ps(-0.0f), x), _mm_set1_ps(8388608.0f));
+    const __m128 below = _mm_sub_ps(t, _mm_and_ps(_mm_cmpgt_ps(t, x), _mm_set1_ps(1.0f)));
+    const __m128 keep = _mm_or_ps(_mm_cmpeq_ps(t, x), _mm_cmpunord_ps(x, x));
+    const __m128 f = _mm_or_ps(_mm_and_ps(keep, x), _mm_andnot_ps(keep, below));
+    return _mm_or_ps(_mm_and_ps(small, f), _mm_andnot_ps(small, x));
+}
+inline __m128 select4(__m128 mask, __m128 a, __m128 b) { return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b)); }
+inline __m128 lane_mask4(unsigned bits) {
+    return _mm_castsi128_ps(_mm_setr_epi32(-int(bits & 1u), -int(bits >> 1 & 1u), -int(bits >> 2 & 1u), -int(bits >> 3 & 1u)));
+}
+} // namespace detail
+
+// Up to 4 lookups at once, in the lanes of SSE2 registers, where level 0's cell answers each of
+// them alone: its presence takes the whole share (at least kLevelFullPresence, or a single level),
+// and the visible share is at least kVisibleShareFallback (no fallback block). Every lane applies sample_cells'
+// operations in its order (corner_weights, resolve_weights, blend_weights, finish_blend), so the
+// bits are the same (tests/test_atlas.cpp); what the lanes save is the per-lookup latency of the
+// scalar chain. Returns the mask of lanes answered here (rgb written); the caller takes the others
+// through sample_cells. `cache` is the caller's level-0 cell (a sampler's), updated to the last
+// lane's cell.
+inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lanes, float* rgb, const SampleOptions& o, AtlasCell& cache) const {
+    using namespace detail;
+    const float h = spacing_[0];
+    alignas(16) float sx[4], sy[4], sz[4], nx[4], ny[4], nz[4];
+    for (int l = 0; l < 4; ++l) {
+        const int q = 3 * (l < lanes ? l : 0);
+        sx[l] = pin[q], sy[l] = pin[q + 1], sz[l] = pin[q + 2], nx[l] = nin[q], ny[l] = nin[q + 1], nz[l] = nin[q + 2];
+    }
+    const __m128 Sx = _mm_load_ps(sx), Sy = _mm_load_ps(sy), Sz = _mm_load_ps(sz), Nx = _mm_load_ps(nx), Ny = _mm_load_ps(ny), Nz = _mm_load_ps(nz);
+    // sample_level: p = surface + n (bias h), g = p / h, its floor and fraction.
+    const __m128 bias = _mm_set1_ps(o.normal_bias * h), vh = _mm_set1_ps(h);
+    const __m128 Px = _mm_add_ps(Sx, _mm_mul_ps(Nx, bias)), Py = _mm_add_ps(Sy, _mm_mul_ps(Ny, bias)), Pz = _mm_add_ps(Sz, _mm_mul_ps(Nz, bias));
+    const __m128 Gx = _mm_div_ps(Px, vh), Gy = _mm_div_ps(Py, vh), Gz = _mm_div_ps(Pz, vh);
+    const __m128 Fx = floor4(Gx), Fy = floor4(Gy), Fz = floor4(Gz);
+    const __m128 limit = _mm_set1_ps(0x1p29f), sign = _mm_set1_ps(-0.0f);
+    const int in_range = _mm_movemask_ps(_mm_and_ps(_mm_and_ps(_mm_cmplt_ps(_mm_andnot_ps(sign, Fx), limit), _mm_cmplt_ps(_mm_andnot_ps(sign, Fy), limit)),
+                                                    _mm_cmplt_ps(_mm_andnot_ps(sign, Fz), limit)));
+    const __m128 Tx = _mm_sub_ps(Gx, Fx), Ty = _mm_sub_ps(Gy, Fy), Tz = _mm_sub_ps(Gz, Fz);
+    alignas(16) float tx[4], ty[4], tz[4];
+    _mm_store_ps(tx, Tx), _mm_store_ps(ty, Ty), _mm_store_ps(tz, Tz);
+    // Integer bases (lanes out of range read as 0 and are dropped).
+    alignas(16) std::int32_t bx[4], by[4], bz[4];
+    const __m128 ok = lane_mask4(unsigned(in_range));
+    _mm_store_si128(reinterpret_cast<__m128i*>(bx), _mm_cvttps_epi32(_mm_and_ps(ok, Fx)));
+    _mm_store_si128(reinterpret_cast<__m128i*>(by), _mm_cvttps_epi32(_mm_and_ps(ok, Fy)));
+    _mm_store_si128(reinterpret_cast<__m128i*>(bz), _mm_cvttps_epi32(_mm_and_ps(ok, Fz)));
+    // Each lane's cell: the previous lane's, the cache's, or read.
+    AtlasCell local[4];
+    const AtlasCell* cell[4];
+    unsigned fast = 0;
+    for (int l = 0; l < lanes; ++l) {
+        const std::int32_t base[3] = {bx[l], by[l], bz[l]};
+        auto same = [&](const AtlasCell& c) { return c.known && c.base[0] == base[0] && c.base[1] == base[1] && c.base[2] == base[2]; };
+        if (l > 0 && same(*cell[l - 1])) cell[l] = cell[l - 1];
+        else if (same(cache)) cell[l] = &cache;
+        else read_cell(0, base, local[l]), cell[l] = &local[l];
+        if (!(in_range >> l & 1) || cell[l]->empty) continue;
+        const float presence = level_presence(tx[l], ty[l], tz[l], cell[l]->placed);
+        if (presence > 0 && (levels_ == 1 || presence >= kLevelFullPresence)) fast |= 1u << l;
+    }
+    for (int l = lanes; l < 4; ++l) cell[l] = cell[0];
+    // The cache takes the last lane's cell on the way out, once no lane reads it any more.
+    struct KeepLast {
+        AtlasCell& cache;
+        const AtlasCell* last;
+        ~KeepLast() {
+            if (last != &cache) cache = *last;
+        }
+    } keep_last{cache, cell[lanes - 1]};
+    if (!fast) return 0;
+    // Lanes not answered here compute on a fast lane's cell (their results are dropped).
+    int first = 0;
+    while (!(fast >> first & 1u)) ++first;
+    for (int l = 0; l < 4; ++l)
+        if (!(fast >> l & 1u)) cell[l] = cell[first];
+    // corner_weights (trilinear x backface, cut) per corner, the lanes side by side.
+    const __m128 one = _mm_set1_ps(1.0f), zero = _mm_setzero_ps();
+    const __m128 Wx[2] = {_mm_sub_ps(one, Tx), Tx}, Wy[2] = {_mm_sub_ps(one, Ty), Ty}, Wz[2] = {_mm_sub_ps(one, Tz), Tz};
+    const __m128i Bx = _mm_load_si128(reinterpret_cast<const __m128i*>(bx)), By = _mm_load_si128(reinterpret_cast<const __m128i*>(by)),
+                  Bz = _mm_load_si128(reinterpret_cast<const __m128i*>(bz));
+    __m128 wc[8], present[8], cut[8];
+    __m128 w0 = zero;
+    for (int c = 0; c < 8; ++c) {
+        const int dx = c & 1, dy = c >> 1 & 1, dz = c >> 2 & 1;
+        __m128 w = _mm_mul_ps(_mm_mul_ps(Wx[dx], Wy[dy]), Wz[dz]);
+        cut[c] = zero;
+        if (o.backface_weight) {
+            const __m128 qx = _mm_mul_ps(_mm_cvtepi32_ps(_mm_add_epi32(Bx, _mm_set1_epi32(dx))), vh);
+            const __m128 qy = _mm_mul_ps(_mm_cvtepi32_ps(_mm_add_epi32(By, _mm_set1_epi32(dy))), vh);
+            const __m128 qz = _mm_mul_ps(_mm_cvtepi32_ps(_mm_add_epi32(Bz, _mm_set1_epi32(dz))), vh);
+            const __m128 tox = _mm_sub_ps(qx, Px), toy = _mm_sub_ps(qy, Py), toz = _mm_sub_ps(qz, Pz);
+            const __m128 d2 = _mm_add_ps(_mm_add_ps(_mm_mul_ps(tox, tox), _mm_mul_ps(toy, toy)), _mm_mul_ps(toz, toz));
+            const __m128 on = _mm_add_ps(_mm_add_ps(_mm_mul_ps(tox, Nx), _mm_mul_ps(toy, Ny)), _mm_mul_ps(toz, Nz));
+            const __m128 pos = _mm_cmpgt_ps(d2, zero);
+            const __m128 root = _mm_sqrt_ps(select4(pos, d2, one));
+            const __m128 c01 = select4(pos, _mm_mul_ps(_mm_add_ps(_mm_div_ps(on, root), one), _mm_set1_ps(0.5f)), one);
+            const __m128 floor_w = _mm_set1_ps(0.0001f);
+            const __m128 cw = select4(_mm_cmpgt_ps(c01, floor_w), c01, floor_w);
+            w = _mm_mul_ps(w, _mm_add_ps(_mm_mul_ps(cw, cw), _mm_set1_ps(o.backface_floor)));
+            const __m128 ux = _mm_sub_ps(qx, Sx), uy = _mm_sub_ps(qy, Sy), uz = _mm_sub_ps(qz, Sz);
+            const __m128 sn = _mm_add_ps(_mm_add_ps(_mm_mul_ps(ux, Nx), _mm_mul_ps(uy, Ny)), _mm_mul_ps(uz, Nz));
+            cut[c] = _mm_cmplt_ps(sn, zero);
+            w = _mm_mul_ps(w, select4(cut[c], _mm_set1_ps(1e-6f), one));
+        }
+        wc[c] = w;
+        unsigned valid = 0;
+        for (int l = 0; l < 4; ++l) valid |= (cell[l]->valid >> c & 1u) << l;
+        present[c] = _mm_and_ps(_mm_cmpgt_ps(w, zero), lane_mask4(valid));
+        w0 = _mm_add_ps(w0, _mm_and_ps(present[c], w));
+    }
+    // resolve_weights: the visibility test of the present corners that are not cut, as seen from
+    // the point lifted by visibility_start.
+    __m128 wv[8], w1 = zero;
+    if (o.visibility) {
+        const __m128 lift = _mm_set1_ps(o.visibility_start * h), inv_h = _mm_set1_ps(1.0f / h);
+        const __m128 Vx = _mm_add_ps(Sx, _mm_mul_ps(Nx, lift)), Vy = _mm_add_ps(Sy, _mm_mul_ps(Ny, lift)), Vz = _mm_add_ps(Sz, _mm_mul_ps(Nz, lift));
+        for (int c = 0; c < 8; ++c) {
+            const __m128 tested = _mm_andnot_ps(cut[c], present[c]);
+            if (!_mm_movemask_ps(tested)) {
+                wv[c] = zero;
+                continue;
+            }
+            alignas(16) float qx[4], qy[4], qz[4];
+            const DecodedVisibility* entry[4];
+            for (int l = 0; l < 4; ++l) {
+                const ProbeView& v = cell[l]->views[c];
+                qx[l] = v.position.x, qy[l] = v.position.y, qz[l] = v.position.z;
+                entry[l] = decoded_.data() + std::size_t(v.free - visibility_) / kAtlasVisibilityStride;
+            }
+            const __m128 Dx = _mm_mul_ps(_mm_sub_ps(Vx, _mm_load_ps(qx)), inv_h), Dy = _mm_mul_ps(_mm_sub_ps(Vy, _mm_load_ps(qy)), inv_h),
+                         Dz = _mm_mul_ps(_mm_sub_ps(Vz, _mm_load_ps(qz)), inv_h);
+            // visibility_weight's clear-octant shortcut, per lane.
+            const int octant = _mm_movemask_ps(_mm_cmplt_ps(Dx, zero)) , oy = _mm_movemask_ps(_mm_cmplt_ps(Dy, zero)), oz = _mm_movemask_ps(_mm_cmplt_ps(Dz, zero));
+            unsigned clear = 0;
+            for (int l = 0; l < 4; ++l)
+                clear |= (unsigned(cell[l]->views[c].clear) >> ((octant >> l & 1) | (oy >> l & 1) << 1 | (oz >> l & 1) << 2) & 1u) << l;
+            __m128 vis = one;
+            if ((clear & 0xFu) != 0xFu)
+                vis = select4(lane_mask4(clear), one, visibility_weight4(Dx, Dy, Dz, 4, o.visibility_start, o.visibility_end, [&](int l, int b) {
+                                  return _mm_load_ps(entry[l]->plane[entry[l]->slot[b]]);
+                              }));
+            wv[c] = _mm_and_ps(tested, _mm_mul_ps(wc[c], vis));
+        }
+    } else {
+        for (int c = 0; c < 8; ++c) wv[c] = _mm_and_ps(present[c], wc[c]);
+    }
+    for (int c = 0; c < 8; ++c) w1 = _mm_add_ps(w1, wv[c]);
+    const __m128 share = _mm_div_ps(w1, select4(_mm_cmpgt_ps(w0, zero), w0, one));
+    __m128 answered = _mm_cmpgt_ps(w0, zero);
+    if (o.visibility) answered = _mm_and_ps(answered, _mm_cmpge_ps(share, _mm_set1_ps(kVisibleShareFallback)));
+    fast &= unsigned(_mm_movemask_ps(answered));
+    if (!fast) return 0;
+    const __m128 inv = _mm_div_ps(one, select4(_mm_cmpgt_ps(w1, zero), w1, one));
+    alignas(16) float weight[8][4];
+    int positive[8];
+    for (int c = 0; c < 8; ++c) {
+        positive[c] = _mm_movemask_ps(_mm_cmpgt_ps(wv[c], zero));
+        _mm_store_ps(weight[c], _mm_mul_ps(wv[c], inv));
+    }
+    // blend_weights (level 0's share is 1, so w x 1 = w) and finish_blend, per lane.
+    const bool want_sh = o.use_sh1 && (h_.channels & kAtlasSH1);
+    const Decode decode = Decode(o.decode >= 0 && o.decode < kDecodeCount ? o.decode : int(h_.decode));
+    const bool want_zonal = !want_sh && decode == Decode::tz && (h_.channels & kAtlasZonal);
+    const std::size_t texture = 8 * std::size_t(texels_);
+    for (int l = 0; l < lanes; ++l) {
+        if (!(fast >> l & 1u)) continue;
+        __m128 a = _mm_setzero_ps(), b = a, s0 = a, s1 = a, s2 = a;
+        float total = 0.0f;
+        for (int c = 0; c < 8; ++c) {
+            if (!(positive[c] >> l & 1)) continue;
+            const float w = weight[c][l] * 1.0f;
+            const std::size_t at = 8 * std::size_t(cell[l]->texel[c]);
+            const __m128 vw = _mm_set1_ps(w);
+            auto texel = [&](const unsigned char* q) { return half4_to_m128(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(q)), inv_exposure_); };
+            a = _mm_add_ps(a, _mm_mul_ps(texel(irradiance_ + at), vw));
+            b = _mm_add_ps(b, _mm_mul_ps(texel(irradiance_ + texture + at), vw));
+            if (want_sh) {
+                s0 = _mm_add_ps(s0, _mm_mul_ps(texel(sh1_ + at), vw));
+                s1 = _mm_add_ps(s1, _mm_mul_ps(texel(sh1_ + texture + at), vw));
+                s2 = _mm_add_ps(s2, _mm_mul_ps(texel(sh1_ + 2 * texture + at), vw));
+            }
+            total += w;
+        }
+        alignas(16) float fa[4], fb[4], fs[12];
+        _mm_store_ps(fa, a), _mm_store_ps(fb, b), _mm_store_ps(fs, s0), _mm_store_ps(fs + 4, s1), _mm_store_ps(fs + 8, s2);
+        SHL1RGB<float> sh;
+        for (int k = 0; k < 4; ++k) sh.c[k] = Vec3f{fs[3 * k], fs[3 * k + 1], fs[3 * k + 2]};
+        finish_blend(TVectorf{{fa[0], fa[1], fa[2]}, fa[3], fb[0], fb[1]}, fb[2], sh, total, 0.0f, Vec3f{nx[l], ny[l], nz[l]}, decode, want_sh,
+                     want_zonal, rgb + 3 * l);
+    }
+    return fast;
+}
+#endif
+
 inline std::size_t Atlas::sample_many(const float* positions, const float* normals, std::size_t count, float* rgb, const SampleOptions& o) const {
     AtlasSampler s(*this);
     std::size_t answered = 0;
+#if defined(__SSE2__)
+    if (loaded_) {
+        for (std::size_t i = 0; i < count; i += 4) {
+            const int lanes = count - i < 4 ? int(count - i) : 4;
+            const unsigned done = sample_lanes(positions + 3 * i, normals + 3 * i, lanes, rgb + 3 * i, o, s.cells_[0]);
+            for (int l = 0; l < lanes; ++l) {
+                if (done >> l & 1u) ++answered;
+                else answered += s.sample(positions + 3 * (i + l), normals + 3 * (i + l), rgb + 3 * (i + l), o);
+            }
+        }
+        return answered;
+    }
+#endif
     for (std::size_t i = 0; i < count; ++i) answered += s.sample(positions + 3 * i, normals + 3 * i, rgb + 3 * i, o);
     return answered;
 }
