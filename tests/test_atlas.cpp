@@ -536,3 +536,63 @@ TEST_CASE("atlas: the fuzzer corpus loads", "[atlas][robustness]") {
     }
     CHECK(files >= 2);
 }
+
+#if defined(__SSE2__)
+TEST_CASE("atlas: the 4-lane floor and tz decode give the scalar bits", "[atlas][runtime]") {
+    // floor4 against std::floor: fractions, integers, signed zeros, the 2^23 edge, Inf, NaN.
+    std::mt19937 g(5);
+    std::uniform_real_distribution<float> u(-1, 1);
+    std::vector<float> xs = {0.0f, -0.0f, 0.5f, -0.5f, 1.0f, -1.0f, 1e-40f, -1e-40f, 8388607.5f, -8388607.5f, 8388608.0f, -8388609.0f,
+                             3e9f, -3e9f, 1e30f, -1e30f, INFINITY, -INFINITY, NAN, std::nextafter(1.0f, 0.0f), -std::nextafter(1.0f, 0.0f)};
+    for (int i = 0; i < 4000; ++i) xs.push_back(u(g) * std::exp2(float(int(g() % 60)) - 20.0f));
+    while (xs.size() % 4) xs.push_back(0.25f);
+    for (size_t i = 0; i < xs.size(); i += 4) {
+        alignas(16) float out[4];
+        _mm_store_ps(out, rt::detail::floor4(_mm_loadu_ps(&xs[i])));
+        for (int l = 0; l < 4; ++l) {
+            const float want = std::floor(xs[i + size_t(l)]);
+            INFO("x = " << xs[i + size_t(l)]);
+            REQUIRE(std::memcmp(&out[l], &want, 4) == 0);
+        }
+    }
+    // irradiance_tz4 against irradiance_rgb(Decode::tz): random directions and zonal values over
+    // and beyond the clamp, Z = 0 (A = 0), v = 0, |v| > Y (left to the scalar decode), Y <= 0,
+    // Inf and NaN.
+    int rare = 0, checked = 0;
+    for (int i = 0; i < 40000; ++i) {
+        alignas(16) float in[10][4];
+        for (int l = 0; l < 4; ++l) {
+            const Vec3f d = normalize(Vec3f{u(g), u(g), u(g)});
+            const int kind = int(g() % 16);
+            const float Y = kind == 0 ? 0.0f : kind == 1 ? -1.0f : kind == 2 ? INFINITY : kind == 3 ? NAN : std::exp2(u(g) * 20.0f);
+            const float r = kind == 4 ? 0.0f : kind == 5 ? 1.0f + 0.5f * std::fabs(u(g)) : kind == 6 ? 1.0f : std::fabs(u(g));
+            const float z = kind == 7 ? 0.0f : kind == 8 ? 0.5f * (3 * r * r - 1) : 1.5f * u(g);
+            const Vec3f n = normalize(Vec3f{u(g), u(g), u(g)});
+            const float vals[10] = {d.x * r * Y, d.y * r * Y, d.z * r * Y, Y, 0.3f * u(g) * Y, 0.3f * u(g) * Y, z * Y, n.x, n.y, n.z};
+            for (int k = 0; k < 10; ++k) in[k][l] = vals[k];
+        }
+        const __m128 v[3] = {_mm_load_ps(in[0]), _mm_load_ps(in[1]), _mm_load_ps(in[2])}, n[3] = {_mm_load_ps(in[7]), _mm_load_ps(in[8]), _mm_load_ps(in[9])};
+        __m128 e[3];
+        const int left = rt::detail::irradiance_tz4(v, _mm_load_ps(in[3]), _mm_load_ps(in[4]), _mm_load_ps(in[5]), _mm_load_ps(in[6]), n, e);
+        alignas(16) float out[3][4];
+        for (int k = 0; k < 3; ++k) _mm_store_ps(out[k], e[k]);
+        for (int l = 0; l < 4; ++l) {
+            const TVectorf t{{in[0][l], in[1][l], in[2][l]}, in[3][l], in[4][l], in[5][l]};
+            const float r = std::sqrt(dot(t.v / t.Y, t.v / t.Y));
+            const bool lit = t.Y > 0 && std::isfinite(t.Y);
+            INFO("lane " << l << " Y " << t.Y << " r " << r << " z " << in[6][l] / t.Y);
+            REQUIRE(((left >> l & 1) != 0) == (lit && !(r <= 1.0f)));
+            if (left >> l & 1) {
+                ++rare;
+                continue;
+            }
+            const Vec3f want = irradiance_rgb(Decode::tz, t, in[6][l], Vec3f{in[7][l], in[8][l], in[9][l]});
+            const float w[3] = {want.x, want.y, want.z};
+            for (int k = 0; k < 3; ++k) REQUIRE(std::memcmp(&out[k][l], &w[k], 4) == 0);
+            ++checked;
+        }
+    }
+    CHECK(rare > 1000);
+    CHECK(checked > 100000);
+}
+#endif

@@ -169,6 +169,7 @@ struct AtlasCell {
     unsigned valid = 0;       // bit c: corner c holds a valid one
     std::uint32_t texel[8] = {};
     ProbeView views[8];       // id: the corner (0..7)
+    const detail::DecodedVisibility* decoded[8] = {}; // views[c]'s visibility entry, decoded
 };
 
 class Atlas {
@@ -202,7 +203,7 @@ class Atlas {
                  std::uint32_t& flags) const;
     void read_texel(std::uint32_t texel, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const;
 #if defined(__SSE2__)
-    unsigned sample_lanes(const float* p, const float* n, int lanes, float* rgb, const SampleOptions& o, AtlasCell& cache) const;
+    unsigned sample_lanes(const float* p, const float* n, int lanes, float* rgb, const SampleOptions& o, AtlasCell lane_cells[4]) const;
 #endif
 
     AtlasHeader h_{};
@@ -227,6 +228,7 @@ class AtlasSampler {
     explicit AtlasSampler(const Atlas& atlas) : atlas_(&atlas) {}
     void reset() {
         for (AtlasCell& c : cells_) c.known = false;
+        for (AtlasCell& c : lane_cells_) c.known = false;
     }
     bool sample(const float p[3], const float n[3], float rgb[3], const SampleOptions& o = SampleOptions{}) {
         return atlas_->sample_cells(p, n, rgb, o, cells_, true);
@@ -236,6 +238,7 @@ class AtlasSampler {
     friend class Atlas;
     const Atlas* atlas_;
     AtlasCell cells_[kAtlasMaxLevels];
+    AtlasCell lane_cells_[4]; // sample_many's level-0 cells, one per lane
 };
 
 // ------------------------------------------------------------------------------------------------
@@ -401,6 +404,7 @@ inline void Atlas::read_cell(int level, const std::int32_t base[3], AtlasCell& c
         cell.texel[c] = t;
         std::uint32_t flags;
         view_of(t, base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), h, std::uint32_t(c), cell.views[c], flags);
+        cell.decoded[c] = decoded_.data() + std::size_t(cell.views[c].free - visibility_) / kAtlasVisibilityStride;
         cell.placed |= unsigned((flags & kAtlasPlaced) != 0) << c;
         cell.valid |= unsigned((flags & kAtlasValid) != 0) << c;
     }
@@ -534,9 +538,9 @@ inline __m128 lane_mask4(unsigned bits) {
 // operations in its order (corner_weights, resolve_weights, blend_weights, finish_blend), so the
 // bits are the same (tests/test_atlas.cpp); what the lanes save is the per-lookup latency of the
 // scalar chain. Returns the mask of lanes answered here (rgb written); the caller takes the others
-// through sample_cells. `cache` is the caller's level-0 cell (a sampler's), updated to the last
-// lane's cell.
-inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lanes, float* rgb, const SampleOptions& o, AtlasCell& cache) const {
+// through sample_cells. `lane_cells` are the caller's level-0 cells (a sampler's), one per lane:
+// a lane takes an earlier lane's cell or its own, and reads into its own only.
+inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lanes, float* rgb, const SampleOptions& o, AtlasCell lane_cells[4]) const {
     using namespace detail;
     const float h = spacing_[0];
     alignas(16) float sx[4], sy[4], sz[4], nx[4], ny[4], nz[4];
@@ -562,29 +566,23 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
     _mm_store_si128(reinterpret_cast<__m128i*>(bx), _mm_cvttps_epi32(_mm_and_ps(ok, Fx)));
     _mm_store_si128(reinterpret_cast<__m128i*>(by), _mm_cvttps_epi32(_mm_and_ps(ok, Fy)));
     _mm_store_si128(reinterpret_cast<__m128i*>(bz), _mm_cvttps_epi32(_mm_and_ps(ok, Fz)));
-    // Each lane's cell: the previous lane's, the cache's, or read.
-    AtlasCell local[4];
+    // Each lane's cell: an earlier lane's, its own from the last batch, or read into its own.
     const AtlasCell* cell[4];
     unsigned fast = 0;
     for (int l = 0; l < lanes; ++l) {
         const std::int32_t base[3] = {bx[l], by[l], bz[l]};
         auto same = [&](const AtlasCell& c) { return c.known && c.base[0] == base[0] && c.base[1] == base[1] && c.base[2] == base[2]; };
-        if (l > 0 && same(*cell[l - 1])) cell[l] = cell[l - 1];
-        else if (same(cache)) cell[l] = &cache;
-        else read_cell(0, base, local[l]), cell[l] = &local[l];
+        cell[l] = nullptr;
+        for (int j = l - 1; j >= 0 && !cell[l]; --j)
+            if (same(*cell[j])) cell[l] = cell[j];
+        if (!cell[l]) {
+            if (!same(lane_cells[l])) read_cell(0, base, lane_cells[l]);
+            cell[l] = &lane_cells[l];
+        }
         if (!(in_range >> l & 1) || cell[l]->empty) continue;
         const float presence = level_presence(tx[l], ty[l], tz[l], cell[l]->placed);
         if (presence > 0 && (levels_ == 1 || presence >= kLevelFullPresence)) fast |= 1u << l;
     }
-    for (int l = lanes; l < 4; ++l) cell[l] = cell[0];
-    // The cache takes the last lane's cell on the way out, once no lane reads it any more.
-    struct KeepLast {
-        AtlasCell& cache;
-        const AtlasCell* last;
-        ~KeepLast() {
-            if (last != &cache) cache = *last;
-        }
-    } keep_last{cache, cell[lanes - 1]};
     if (!fast) return 0;
     // Lanes not answered here compute on a fast lane's cell (their results are dropped).
     int first = 0;
@@ -643,7 +641,7 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
             for (int l = 0; l < 4; ++l) {
                 const ProbeView& v = cell[l]->views[c];
                 qx[l] = v.position.x, qy[l] = v.position.y, qz[l] = v.position.z;
-                entry[l] = decoded_.data() + std::size_t(v.free - visibility_) / kAtlasVisibilityStride;
+                entry[l] = cell[l]->decoded[c];
             }
             const __m128 Dx = _mm_mul_ps(_mm_sub_ps(Vx, _mm_load_ps(qx)), inv_h), Dy = _mm_mul_ps(_mm_sub_ps(Vy, _mm_load_ps(qy)), inv_h),
                          Dz = _mm_mul_ps(_mm_sub_ps(Vz, _mm_load_ps(qz)), inv_h);
@@ -680,6 +678,10 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
     const Decode decode = Decode(o.decode >= 0 && o.decode < kDecodeCount ? o.decode : int(h_.decode));
     const bool want_zonal = !want_sh && decode == Decode::tz && (h_.channels & kAtlasZonal);
     const std::size_t texture = 8 * std::size_t(texels_);
+    alignas(16) float blended[8][4]; // (v, Y, Co, Cg, Z, total) per lane, for the 4-lane decode
+    for (int l = 0; l < 4; ++l)
+        for (int k = 0; k < 8; ++k) blended[k][l] = 0.0f;
+    const bool lanes_decode = want_zonal;
     for (int l = 0; l < lanes; ++l) {
         if (!(fast >> l & 1u)) continue;
         __m128 a = _mm_setzero_ps(), b = a, s0 = a, s1 = a, s2 = a;
@@ -701,10 +703,30 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
         }
         alignas(16) float fa[4], fb[4], fs[12];
         _mm_store_ps(fa, a), _mm_store_ps(fb, b), _mm_store_ps(fs, s0), _mm_store_ps(fs + 4, s1), _mm_store_ps(fs + 8, s2);
+        if (lanes_decode) {
+            for (int k = 0; k < 4; ++k) blended[k][l] = fa[k], blended[4 + k][l] = fb[k];
+            continue;
+        }
         SHL1RGB<float> sh;
         for (int k = 0; k < 4; ++k) sh.c[k] = Vec3f{fs[3 * k], fs[3 * k + 1], fs[3 * k + 2]};
         finish_blend(TVectorf{{fa[0], fa[1], fa[2]}, fa[3], fb[0], fb[1]}, fb[2], sh, total, 0.0f, Vec3f{nx[l], ny[l], nz[l]}, decode, want_sh,
                      want_zonal, rgb + 3 * l);
+    }
+    if (lanes_decode) { // finish_blend's tz decode (remaining is 0: no renormalisation), the lanes together
+        const __m128 v[3] = {_mm_load_ps(blended[0]), _mm_load_ps(blended[1]), _mm_load_ps(blended[2])}, nn[3] = {Nx, Ny, Nz};
+        __m128 e[3];
+        const int rare = irradiance_tz4(v, _mm_load_ps(blended[3]), _mm_load_ps(blended[4]), _mm_load_ps(blended[5]), _mm_load_ps(blended[6]), nn, e);
+        alignas(16) float out[3][4];
+        for (int k = 0; k < 3; ++k) _mm_store_ps(out[k], e[k]);
+        for (int l = 0; l < lanes; ++l) {
+            if (!(fast >> l & 1u)) continue;
+            if (rare >> l & 1) {
+                const Vec3f x = irradiance_rgb(decode, TVectorf{{blended[0][l], blended[1][l], blended[2][l]}, blended[3][l], blended[4][l], blended[5][l]},
+                                               blended[6][l], Vec3f{nx[l], ny[l], nz[l]});
+                rgb[3 * l] = x.x, rgb[3 * l + 1] = x.y, rgb[3 * l + 2] = x.z;
+            } else
+                for (int k = 0; k < 3; ++k) rgb[3 * l + k] = out[k][l];
+        }
     }
     return fast;
 }
@@ -715,13 +737,21 @@ inline std::size_t Atlas::sample_many(const float* positions, const float* norma
     std::size_t answered = 0;
 #if defined(__SSE2__)
     if (loaded_) {
+        // Lanes that fall back pay the lanes' work and the scalar path: after a batch where half
+        // or more did, the next few batches go through the sampler alone (the bits are the same
+        // either way, so the choice only changes the time).
+        int scalar_batches = 0;
         for (std::size_t i = 0; i < count; i += 4) {
             const int lanes = count - i < 4 ? int(count - i) : 4;
-            const unsigned done = sample_lanes(positions + 3 * i, normals + 3 * i, lanes, rgb + 3 * i, o, s.cells_[0]);
+            unsigned done = 0;
+            if (scalar_batches > 0) --scalar_batches;
+            else done = sample_lanes(positions + 3 * i, normals + 3 * i, lanes, rgb + 3 * i, o, s.lane_cells_);
+            int fell_back = 0;
             for (int l = 0; l < lanes; ++l) {
                 if (done >> l & 1u) ++answered;
-                else answered += s.sample(positions + 3 * (i + l), normals + 3 * (i + l), rgb + 3 * (i + l), o);
+                else answered += s.sample(positions + 3 * (i + l), normals + 3 * (i + l), rgb + 3 * (i + l), o), ++fell_back;
             }
+            if (done && 2 * fell_back >= lanes) scalar_batches = 3;
         }
         return answered;
     }

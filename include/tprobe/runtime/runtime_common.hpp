@@ -90,6 +90,62 @@ inline void corner_weights_sse(const std::int32_t base[3], float h, const Vec3f&
     }
 }
 #endif
+// irradiance_rgb(Decode::tz, t, Z, n) (tvector.hpp) on 4 lanes, SoA, with decode_ratio's and
+// zonal_ratio's operations in their order: the roots of g become masks and sorted selects, the
+// intervals g is negative on add +0 where they do not exist (an identity: the sum starts at +0 and
+// never becomes -0), and sqrt and division are correctly rounded either way, so the bits are the
+// same (tested). Returns the mask of lanes it leaves to the scalar decode: |v / Y| > 1 or NaN,
+// which decode_ratio rescales first.
+inline int irradiance_tz4(const __m128 v[3], __m128 Y, __m128 Co, __m128 Cg, __m128 Z, const __m128 n[3], __m128 rgb[3]) {
+    const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f), half = _mm_set1_ps(0.5f);
+    auto pick = [](__m128 mask, __m128 a, __m128 b) { return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b)); };
+    const __m128 lit = _mm_and_ps(_mm_cmpgt_ps(Y, zero), _mm_cmple_ps(Y, _mm_set1_ps(3.402823466e38f))); // Y > 0, finite
+    const __m128 y = pick(lit, Y, one);
+    const __m128 ux = _mm_div_ps(v[0], y), uy = _mm_div_ps(v[1], y), uz = _mm_div_ps(v[2], y), z = _mm_div_ps(Z, y);
+    const __m128 r = _mm_sqrt_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(ux, ux), _mm_mul_ps(uy, uy)), _mm_mul_ps(uz, uz)));
+    const int rare = _mm_movemask_ps(_mm_andnot_ps(_mm_cmple_ps(r, one), lit));
+    const __m128 uN = _mm_add_ps(_mm_add_ps(_mm_mul_ps(ux, n[0]), _mm_mul_ps(uy, n[1])), _mm_mul_ps(uz, n[2]));
+    const __m128 directional = _mm_cmpgt_ps(r, zero);
+    const __m128 t = _mm_div_ps(uN, pick(directional, r, one));
+    // zonal_clamp, then g = A x^2 + B x + C and its antiderivative G.
+    const __m128 lo = _mm_mul_ps(half, _mm_sub_ps(_mm_mul_ps(_mm_mul_ps(_mm_set1_ps(3.0f), r), r), one));
+    const __m128 zc = pick(_mm_cmplt_ps(z, lo), lo, pick(_mm_cmpgt_ps(z, one), one, z));
+    const __m128 A = _mm_mul_ps(_mm_set1_ps(float(15.0 / 32.0)), zc), B = _mm_mul_ps(half, r);
+    const __m128 C = _mm_sub_ps(_mm_set1_ps(0.25f), _mm_mul_ps(_mm_set1_ps(float(5.0 / 32.0)), zc));
+    auto g = [&](__m128 x) { return _mm_add_ps(_mm_mul_ps(_mm_add_ps(_mm_mul_ps(A, x), B), x), C); };
+    const __m128 A3 = _mm_mul_ps(A, _mm_set1_ps(float(1.0 / 3.0))), B2 = _mm_mul_ps(B, half);
+    auto G = [&](__m128 x) { return _mm_mul_ps(_mm_add_ps(_mm_mul_ps(_mm_add_ps(_mm_mul_ps(A3, x), B2), x), C), x); };
+    const __m128 disc = _mm_sub_ps(_mm_mul_ps(B, B), _mm_mul_ps(_mm_mul_ps(_mm_set1_ps(4.0f), A), C));
+    const __m128 real = _mm_cmpgt_ps(disc, zero);
+    const __m128 q = _mm_mul_ps(_mm_set1_ps(-0.5f), _mm_add_ps(B, _mm_sqrt_ps(_mm_and_ps(real, disc))));
+    const __m128 minus1 = _mm_set1_ps(-1.0f);
+    auto inside = [&](__m128 x) { return _mm_and_ps(_mm_cmpgt_ps(x, minus1), _mm_cmplt_ps(x, one)); };
+    const __m128 x1 = _mm_div_ps(q, pick(_mm_cmpneq_ps(A, zero), A, one)), x2 = _mm_div_ps(C, pick(_mm_cmpneq_ps(q, zero), q, one));
+    const __m128 m1 = _mm_and_ps(_mm_and_ps(real, _mm_cmpneq_ps(A, zero)), inside(x1));
+    const __m128 m2 = _mm_and_ps(_mm_and_ps(real, _mm_cmpneq_ps(q, zero)), inside(x2));
+    const __m128 both = _mm_and_ps(m1, m2), swap = _mm_cmpgt_ps(x1, x2);
+    const __m128 c1 = pick(both, pick(swap, x2, x1), pick(m1, x1, pick(m2, x2, one)));
+    const __m128 c2 = pick(both, pick(swap, x1, x2), one);
+    // The integral of min(g, 0) over [-1, 1], interval by interval in zonal_ratio's order.
+    auto below = [&](__m128 a, __m128 b, __m128 exists) {
+        const __m128 neg = _mm_and_ps(exists, _mm_cmplt_ps(g(_mm_mul_ps(half, _mm_add_ps(a, b))), zero));
+        return _mm_and_ps(neg, _mm_sub_ps(G(b), G(a)));
+    };
+    __m128 negative = _mm_add_ps(zero, below(minus1, c1, _mm_castsi128_ps(_mm_set1_epi32(-1))));
+    negative = _mm_add_ps(negative, below(c1, c2, _mm_or_ps(m1, m2)));
+    negative = _mm_add_ps(negative, below(c2, one, both));
+    const __m128 e = g(t);
+    const __m128 renormalised = _mm_mul_ps(e, _mm_div_ps(half, _mm_sub_ps(half, negative)));
+    const __m128 ratio = _mm_and_ps(_mm_cmpgt_ps(e, zero), pick(_mm_cmplt_ps(negative, zero), renormalised, e));
+    const __m128 k = pick(directional, ratio, _mm_set1_ps(0.25f));
+    // ycocg_to_rgb, times the ratio, each channel clamped at 0.
+    const __m128 tt = _mm_sub_ps(Y, _mm_mul_ps(Cg, half));
+    const __m128 Gc = _mm_add_ps(Cg, tt), Bc = _mm_sub_ps(tt, _mm_mul_ps(Co, half)), Rc = _mm_add_ps(Bc, Co);
+    const __m128 c[3] = {_mm_mul_ps(Rc, k), _mm_mul_ps(Gc, k), _mm_mul_ps(Bc, k)};
+    for (int a = 0; a < 3; ++a) rgb[a] = _mm_and_ps(lit, _mm_and_ps(_mm_cmpgt_ps(c[a], zero), c[a]));
+    return rare;
+}
+
 // A probe's visibility data decoded for lookups: per palette slot (g = 1/e, m.x, m.y, m.z) as
 // occlusion_ratio decodes them (slot 5: zeros, for "no plane", which contributes 0 there too) and
 // each direction's slot. The atlas decodes its shared entries once at load.
