@@ -14,11 +14,21 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     if (atlas.load(buf.data() + 1, size) != tprobe::rt::AtlasStatus::ok) return 0;
     const float n[3] = {0, 1, 0};
     tprobe::rt::AtlasSampler sampler(atlas);
-    for (int i = 0; i < 16; ++i) {
-        const float p[3] = {float(i) * 37.0f, float(i % 4) * 91.0f, float(i % 7) * 53.0f};
-        float rgb[3];
-        atlas.sample(p, n, rgb);
-        sampler.sample(p, n, rgb);
+    // Spread points, then a run of close ones (which sample_many takes in its lanes).
+    float ps[32][3], ns[32][3], many[32][3];
+    const float h = atlas.level_spacing(0);
+    for (int i = 0; i < 32; ++i) {
+        const float spread[3] = {float(i) * 37.0f, float(i % 4) * 91.0f, float(i % 7) * 53.0f};
+        const float close[3] = {h * (0.5f + 0.07f * float(i - 16)), h * 0.5f, h * 0.25f};
+        for (int a = 0; a < 3; ++a) ps[i][a] = i < 16 ? spread[a] : close[a], ns[i][a] = n[a];
+    }
+    atlas.sample_many(&ps[0][0], &ns[0][0], 32, &many[0][0]);
+    for (int i = 0; i < 32; ++i) {
+        float rgb[3], rgb2[3];
+        atlas.sample(ps[i], n, rgb);
+        sampler.sample(ps[i], n, rgb2);
+        for (int a = 0; a < 3; ++a)
+            if (!(rgb[a] == many[i][a]) && !(rgb[a] != rgb[a] && many[i][a] != many[i][a])) __builtin_trap(); // the lanes' bits are sample()'s
     }
     return 0;
 }

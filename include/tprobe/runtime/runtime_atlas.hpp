@@ -748,8 +748,9 @@ inline std::size_t Atlas::sample_many(const float* positions, const float* norma
             else done = sample_lanes(positions + 3 * i, normals + 3 * i, lanes, rgb + 3 * i, o, s.lane_cells_);
             int fell_back = 0;
             for (int l = 0; l < lanes; ++l) {
+                const std::size_t at = 3 * (i + std::size_t(l));
                 if (done >> l & 1u) ++answered;
-                else answered += s.sample(positions + 3 * (i + l), normals + 3 * (i + l), rgb + 3 * (i + l), o), ++fell_back;
+                else answered += s.sample(positions + at, normals + at, rgb + at, o), ++fell_back;
             }
             if (done && 2 * fell_back >= lanes) scalar_batches = 3;
         }
