@@ -203,6 +203,9 @@ class Atlas {
                  std::uint32_t& flags) const;
     void read_texel(std::uint32_t texel, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const;
 #if defined(__SSE2__)
+    // Adds texel `texel`'s payload times w to a blend's registers: (v, Y), (Co, Cg, Z, 0) and, with
+    // want_sh, the SH's three (blend_levels' multiply and add on each lane, so the bits are the same).
+    void add_texel(std::uint32_t texel, float w, bool want_sh, __m128 acc[5]) const;
     unsigned sample_lanes(const float* p, const float* n, int lanes, float* rgb, const SampleOptions& o, AtlasCell lane_cells[4]) const;
 #endif
 
@@ -462,6 +465,20 @@ inline void Atlas::read_texel(std::uint32_t texel, TVectorf& t, SHL1RGB<float>* 
     }
 }
 
+#if defined(__SSE2__)
+inline void Atlas::add_texel(std::uint32_t texel, float w, bool want_sh, __m128 acc[5]) const {
+    const std::size_t at = 8 * std::size_t(texel), texture = 8 * std::size_t(texels_);
+    const __m128 vw = _mm_set1_ps(w);
+    auto add = [&](__m128& sum, const unsigned char* q) {
+        sum = _mm_add_ps(sum, _mm_mul_ps(detail::half4_to_m128(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(q)), inv_exposure_), vw));
+    };
+    add(acc[0], irradiance_ + at);
+    add(acc[1], irradiance_ + texture + at);
+    if (want_sh)
+        for (int k = 0; k < 3; ++k) add(acc[2 + k], sh1_ + std::size_t(k) * texture + at);
+}
+#endif
+
 inline bool Atlas::sample_cells(const float p_in[3], const float n_in[3], float rgb[3], const SampleOptions& o, AtlasCell* cells, bool cached) const {
     rgb[0] = rgb[1] = rgb[2] = 0.0f;
     if (!loaded_) return false;
@@ -472,30 +489,15 @@ inline bool Atlas::sample_cells(const float p_in[3], const float n_in[3], float 
     const bool want_zonal = !want_sh && decode == Decode::tz && (h_.channels & kAtlasZonal);
     auto level = [&](int l, LookupWeights& lw) { return sample_level(l, surface, n, o, cells[cached ? l : 0], cached, lw); };
 #if defined(__SSE2__)
-    // The blend in registers: (v, Y), (Co, Cg, Z, 0) and the SH's 12 floats, each lane with
-    // blend_levels' multiply and add, so the bits are the same.
-    const std::size_t texture = 8 * std::size_t(texels_);
-    __m128 a = _mm_setzero_ps(), b = a, s0 = a, s1 = a, s2 = a;
+    // The blend in registers (add_texel), so the bits are blend_levels'.
+    __m128 acc[5] = {_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps()};
     float remaining;
     const float total = detail::blend_weights(levels_, level, [&](int, std::uint32_t id, float w) {
-        const std::size_t at = 8 * std::size_t(id - 8);
-        const __m128 vw = _mm_set1_ps(w);
-        auto texel = [&](const unsigned char* p) { return detail::half4_to_m128(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)), inv_exposure_); };
-        a = _mm_add_ps(a, _mm_mul_ps(texel(irradiance_ + at), vw));
-        b = _mm_add_ps(b, _mm_mul_ps(texel(irradiance_ + texture + at), vw));
-        if (want_sh) {
-            s0 = _mm_add_ps(s0, _mm_mul_ps(texel(sh1_ + at), vw));
-            s1 = _mm_add_ps(s1, _mm_mul_ps(texel(sh1_ + texture + at), vw));
-            s2 = _mm_add_ps(s2, _mm_mul_ps(texel(sh1_ + 2 * texture + at), vw));
-        }
+        add_texel(id - 8, w, want_sh, acc);
         return true;
     }, remaining);
     if (!(total > 0)) return false;
-    alignas(16) float fa[4], fb[4], fs[12];
-    _mm_store_ps(fa, a), _mm_store_ps(fb, b), _mm_store_ps(fs, s0), _mm_store_ps(fs + 4, s1), _mm_store_ps(fs + 8, s2);
-    SHL1RGB<float> sh;
-    for (int c = 0; c < 4; ++c) sh.c[c] = Vec3f{fs[3 * c], fs[3 * c + 1], fs[3 * c + 2]};
-    detail::finish_blend(TVectorf{{fa[0], fa[1], fa[2]}, fa[3], fb[0], fb[1]}, fb[2], sh, total, remaining, n, decode, want_sh, want_zonal, rgb);
+    detail::finish_blend_sse(acc, total, remaining, n, decode, want_sh, want_zonal, rgb);
     return true;
 #else
     return detail::blend_levels(
@@ -549,9 +551,11 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
         sx[l] = pin[q], sy[l] = pin[q + 1], sz[l] = pin[q + 2], nx[l] = nin[q], ny[l] = nin[q + 1], nz[l] = nin[q + 2];
     }
     const __m128 Sx = _mm_load_ps(sx), Sy = _mm_load_ps(sy), Sz = _mm_load_ps(sz), Nx = _mm_load_ps(nx), Ny = _mm_load_ps(ny), Nz = _mm_load_ps(nz);
+    const __m128 S[3] = {Sx, Sy, Sz}, N[3] = {Nx, Ny, Nz};
     // sample_level: p = surface + n (bias h), g = p / h, its floor and fraction.
     const __m128 bias = _mm_set1_ps(o.normal_bias * h), vh = _mm_set1_ps(h);
     const __m128 Px = _mm_add_ps(Sx, _mm_mul_ps(Nx, bias)), Py = _mm_add_ps(Sy, _mm_mul_ps(Ny, bias)), Pz = _mm_add_ps(Sz, _mm_mul_ps(Nz, bias));
+    const __m128 P[3] = {Px, Py, Pz};
     const __m128 Gx = _mm_div_ps(Px, vh), Gy = _mm_div_ps(Py, vh), Gz = _mm_div_ps(Pz, vh);
     const __m128 Fx = floor4(Gx), Fy = floor4(Gy), Fz = floor4(Gz);
     const __m128 limit = _mm_set1_ps(0x1p29f), sign = _mm_set1_ps(-0.0f);
@@ -601,22 +605,10 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
         __m128 w = _mm_mul_ps(_mm_mul_ps(Wx[dx], Wy[dy]), Wz[dz]);
         cut[c] = zero;
         if (o.backface_weight) {
-            const __m128 qx = _mm_mul_ps(_mm_cvtepi32_ps(_mm_add_epi32(Bx, _mm_set1_epi32(dx))), vh);
-            const __m128 qy = _mm_mul_ps(_mm_cvtepi32_ps(_mm_add_epi32(By, _mm_set1_epi32(dy))), vh);
-            const __m128 qz = _mm_mul_ps(_mm_cvtepi32_ps(_mm_add_epi32(Bz, _mm_set1_epi32(dz))), vh);
-            const __m128 tox = _mm_sub_ps(qx, Px), toy = _mm_sub_ps(qy, Py), toz = _mm_sub_ps(qz, Pz);
-            const __m128 d2 = _mm_add_ps(_mm_add_ps(_mm_mul_ps(tox, tox), _mm_mul_ps(toy, toy)), _mm_mul_ps(toz, toz));
-            const __m128 on = _mm_add_ps(_mm_add_ps(_mm_mul_ps(tox, Nx), _mm_mul_ps(toy, Ny)), _mm_mul_ps(toz, Nz));
-            const __m128 pos = _mm_cmpgt_ps(d2, zero);
-            const __m128 root = _mm_sqrt_ps(select4(pos, d2, one));
-            const __m128 c01 = select4(pos, _mm_mul_ps(_mm_add_ps(_mm_div_ps(on, root), one), _mm_set1_ps(0.5f)), one);
-            const __m128 floor_w = _mm_set1_ps(0.0001f);
-            const __m128 cw = select4(_mm_cmpgt_ps(c01, floor_w), c01, floor_w);
-            w = _mm_mul_ps(w, _mm_add_ps(_mm_mul_ps(cw, cw), _mm_set1_ps(o.backface_floor)));
-            const __m128 ux = _mm_sub_ps(qx, Sx), uy = _mm_sub_ps(qy, Sy), uz = _mm_sub_ps(qz, Sz);
-            const __m128 sn = _mm_add_ps(_mm_add_ps(_mm_mul_ps(ux, Nx), _mm_mul_ps(uy, Ny)), _mm_mul_ps(uz, Nz));
-            cut[c] = _mm_cmplt_ps(sn, zero);
-            w = _mm_mul_ps(w, select4(cut[c], _mm_set1_ps(1e-6f), one));
+            const __m128 q[3] = {_mm_mul_ps(_mm_cvtepi32_ps(_mm_add_epi32(Bx, _mm_set1_epi32(dx))), vh),
+                                 _mm_mul_ps(_mm_cvtepi32_ps(_mm_add_epi32(By, _mm_set1_epi32(dy))), vh),
+                                 _mm_mul_ps(_mm_cvtepi32_ps(_mm_add_epi32(Bz, _mm_set1_epi32(dz))), vh)};
+            w = backface4(w, q, P, S, N, o.backface_floor, cut[c]);
         }
         wc[c] = w;
         unsigned valid = 0;
@@ -677,45 +669,32 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
     const bool want_sh = o.use_sh1 && (h_.channels & kAtlasSH1);
     const Decode decode = Decode(o.decode >= 0 && o.decode < kDecodeCount ? o.decode : int(h_.decode));
     const bool want_zonal = !want_sh && decode == Decode::tz && (h_.channels & kAtlasZonal);
-    const std::size_t texture = 8 * std::size_t(texels_);
-    alignas(16) float blended[8][4]; // (v, Y, Co, Cg, Z, total) per lane, for the 4-lane decode
+    alignas(16) float blended[8][4]; // (v, Y, Co, Cg, Z, 0) per lane, for the 4-lane decode
     for (int l = 0; l < 4; ++l)
         for (int k = 0; k < 8; ++k) blended[k][l] = 0.0f;
     const bool lanes_decode = want_zonal;
     for (int l = 0; l < lanes; ++l) {
         if (!(fast >> l & 1u)) continue;
-        __m128 a = _mm_setzero_ps(), b = a, s0 = a, s1 = a, s2 = a;
+        __m128 acc[5] = {_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps()};
         float total = 0.0f;
         for (int c = 0; c < 8; ++c) {
             if (!(positive[c] >> l & 1)) continue;
             const float w = weight[c][l] * 1.0f;
-            const std::size_t at = 8 * std::size_t(cell[l]->texel[c]);
-            const __m128 vw = _mm_set1_ps(w);
-            auto texel = [&](const unsigned char* q) { return half4_to_m128(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(q)), inv_exposure_); };
-            a = _mm_add_ps(a, _mm_mul_ps(texel(irradiance_ + at), vw));
-            b = _mm_add_ps(b, _mm_mul_ps(texel(irradiance_ + texture + at), vw));
-            if (want_sh) {
-                s0 = _mm_add_ps(s0, _mm_mul_ps(texel(sh1_ + at), vw));
-                s1 = _mm_add_ps(s1, _mm_mul_ps(texel(sh1_ + texture + at), vw));
-                s2 = _mm_add_ps(s2, _mm_mul_ps(texel(sh1_ + 2 * texture + at), vw));
-            }
+            add_texel(cell[l]->texel[c], w, want_sh, acc);
             total += w;
         }
-        alignas(16) float fa[4], fb[4], fs[12];
-        _mm_store_ps(fa, a), _mm_store_ps(fb, b), _mm_store_ps(fs, s0), _mm_store_ps(fs + 4, s1), _mm_store_ps(fs + 8, s2);
         if (lanes_decode) {
+            alignas(16) float fa[4], fb[4];
+            _mm_store_ps(fa, acc[0]), _mm_store_ps(fb, acc[1]);
             for (int k = 0; k < 4; ++k) blended[k][l] = fa[k], blended[4 + k][l] = fb[k];
             continue;
         }
-        SHL1RGB<float> sh;
-        for (int k = 0; k < 4; ++k) sh.c[k] = Vec3f{fs[3 * k], fs[3 * k + 1], fs[3 * k + 2]};
-        finish_blend(TVectorf{{fa[0], fa[1], fa[2]}, fa[3], fb[0], fb[1]}, fb[2], sh, total, 0.0f, Vec3f{nx[l], ny[l], nz[l]}, decode, want_sh,
-                     want_zonal, rgb + 3 * l);
+        finish_blend_sse(acc, total, 0.0f, Vec3f{nx[l], ny[l], nz[l]}, decode, want_sh, want_zonal, rgb + 3 * l);
     }
     if (lanes_decode) { // finish_blend's tz decode (remaining is 0: no renormalisation), the lanes together
-        const __m128 v[3] = {_mm_load_ps(blended[0]), _mm_load_ps(blended[1]), _mm_load_ps(blended[2])}, nn[3] = {Nx, Ny, Nz};
+        const __m128 v[3] = {_mm_load_ps(blended[0]), _mm_load_ps(blended[1]), _mm_load_ps(blended[2])};
         __m128 e[3];
-        const int rare = irradiance_tz4(v, _mm_load_ps(blended[3]), _mm_load_ps(blended[4]), _mm_load_ps(blended[5]), _mm_load_ps(blended[6]), nn, e);
+        const int rare = irradiance_tz4(v, _mm_load_ps(blended[3]), _mm_load_ps(blended[4]), _mm_load_ps(blended[5]), _mm_load_ps(blended[6]), N, e);
         alignas(16) float out[3][4];
         for (int k = 0; k < 3; ++k) _mm_store_ps(out[k], e[k]);
         for (int l = 0; l < lanes; ++l) {

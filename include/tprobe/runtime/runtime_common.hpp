@@ -47,13 +47,35 @@ inline void half4_to_float_sse(const std::uint16_t* in, float scale, float* out)
     half4_to_float_sse(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(in)), scale, out);
 }
 
+// corner_weights' backface factor on 4 (probe q, lookup) pairs: w times ((dot(dir, n) + 1)/2)^2 +
+// floor (dir from the biased point p towards q; 1 where q = p), times 1e-6 where q is behind the
+// surface's tangent plane (`behind` returns those lanes), the same operations in the same order.
+inline __m128 backface4(__m128 w, const __m128 q[3], const __m128 p[3], const __m128 surface[3], const __m128 n[3], float backface_floor,
+                        __m128& behind) {
+    const __m128 one = _mm_set1_ps(1.0f), zero = _mm_setzero_ps();
+    auto pick = [](__m128 mask, __m128 a, __m128 b) { return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b)); };
+    auto dot_n = [&](const __m128 d[3]) { return _mm_add_ps(_mm_add_ps(_mm_mul_ps(d[0], n[0]), _mm_mul_ps(d[1], n[1])), _mm_mul_ps(d[2], n[2])); };
+    const __m128 to[3] = {_mm_sub_ps(q[0], p[0]), _mm_sub_ps(q[1], p[1]), _mm_sub_ps(q[2], p[2])};
+    const __m128 d2 = _mm_add_ps(_mm_add_ps(_mm_mul_ps(to[0], to[0]), _mm_mul_ps(to[1], to[1])), _mm_mul_ps(to[2], to[2]));
+    const __m128 pos = _mm_cmpgt_ps(d2, zero);
+    // Lanes with d2 = 0 divide by 1 instead (their result is replaced by 1).
+    const __m128 root = _mm_sqrt_ps(pick(pos, d2, one));
+    const __m128 c01 = pick(pos, _mm_mul_ps(_mm_add_ps(_mm_div_ps(dot_n(to), root), one), _mm_set1_ps(0.5f)), one);
+    const __m128 lowest = _mm_set1_ps(0.0001f);
+    const __m128 cw = pick(_mm_cmpgt_ps(c01, lowest), c01, lowest);
+    w = _mm_mul_ps(w, _mm_add_ps(_mm_mul_ps(cw, cw), _mm_set1_ps(backface_floor)));
+    const __m128 from_surface[3] = {_mm_sub_ps(q[0], surface[0]), _mm_sub_ps(q[1], surface[1]), _mm_sub_ps(q[2], surface[2])};
+    behind = _mm_cmplt_ps(dot_n(from_surface), zero);
+    return _mm_mul_ps(w, pick(behind, _mm_set1_ps(1e-6f), one));
+}
+
 // visibility.hpp's corner_weights on 4 corners at a time, the same operations in the same order
 // (sqrt and division are correctly rounded either way), so both give identical bits (tested); it
 // exists because std::sqrt keeps errno semantics without -ffast-math and stays scalar.
 inline void corner_weights_sse(const std::int32_t base[3], float h, const Vec3f& p, const Vec3f& surface, const Vec3f& n, float tx,
                                float ty, float tz, const SampleOptions& o, float w[8], std::uint8_t& cut) {
     cut = 0;
-    const __m128 one = _mm_set1_ps(1.0f), zero = _mm_setzero_ps();
+    const __m128 one = _mm_set1_ps(1.0f);
     const __m128 dxm = _mm_castsi128_ps(_mm_setr_epi32(0, -1, 0, -1)), dym = _mm_castsi128_ps(_mm_setr_epi32(0, 0, -1, -1));
     auto pick = [](__m128 mask, __m128 a, __m128 b) { return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b)); };
     const __m128 vtx = _mm_set1_ps(tx), vty = _mm_set1_ps(ty);
@@ -63,33 +85,21 @@ inline void corner_weights_sse(const std::int32_t base[3], float h, const Vec3f&
     const __m128i iy = _mm_add_epi32(_mm_set1_epi32(base[1]), _mm_setr_epi32(0, 0, 1, 1));
     const __m128 vh = _mm_set1_ps(h);
     const __m128 px = _mm_mul_ps(_mm_cvtepi32_ps(ix), vh), py = _mm_mul_ps(_mm_cvtepi32_ps(iy), vh);
+    const __m128 vp[3] = {_mm_set1_ps(p.x), _mm_set1_ps(p.y), _mm_set1_ps(p.z)};
+    const __m128 vs[3] = {_mm_set1_ps(surface.x), _mm_set1_ps(surface.y), _mm_set1_ps(surface.z)};
+    const __m128 vn[3] = {_mm_set1_ps(n.x), _mm_set1_ps(n.y), _mm_set1_ps(n.z)};
     for (int half = 0; half < 2; ++half) {
         __m128 wc = _mm_mul_ps(wxy, _mm_set1_ps(half ? tz : 1 - tz));
         if (o.backface_weight) {
-            const __m128 pz = _mm_set1_ps(float(base[2] + half) * h);
-            const __m128 tox = _mm_sub_ps(px, _mm_set1_ps(p.x)), toy = _mm_sub_ps(py, _mm_set1_ps(p.y)), toz = _mm_sub_ps(pz, _mm_set1_ps(p.z));
-            const __m128 d2 = _mm_add_ps(_mm_add_ps(_mm_mul_ps(tox, tox), _mm_mul_ps(toy, toy)), _mm_mul_ps(toz, toz));
-            const __m128 on = _mm_add_ps(_mm_add_ps(_mm_mul_ps(tox, _mm_set1_ps(n.x)), _mm_mul_ps(toy, _mm_set1_ps(n.y))),
-                                         _mm_mul_ps(toz, _mm_set1_ps(n.z)));
-            const __m128 pos = _mm_cmpgt_ps(d2, zero);
-            // Lanes with d2 = 0 divide by 1 instead (their result is replaced by 1 below).
-            const __m128 root = _mm_sqrt_ps(pick(pos, d2, one));
-            const __m128 c01 = pick(pos, _mm_mul_ps(_mm_add_ps(_mm_div_ps(on, root), one), _mm_set1_ps(0.5f)), one);
-            const __m128 floor4 = _mm_set1_ps(0.0001f);
-            const __m128 cw = pick(_mm_cmpgt_ps(c01, floor4), c01, floor4);
-            wc = _mm_mul_ps(wc, _mm_add_ps(_mm_mul_ps(cw, cw), _mm_set1_ps(o.backface_floor)));
-            const __m128 sx = _mm_sub_ps(px, _mm_set1_ps(surface.x)), sy = _mm_sub_ps(py, _mm_set1_ps(surface.y)),
-                         sz = _mm_sub_ps(pz, _mm_set1_ps(surface.z));
-            const __m128 sn = _mm_add_ps(_mm_add_ps(_mm_mul_ps(sx, _mm_set1_ps(n.x)), _mm_mul_ps(sy, _mm_set1_ps(n.y))),
-                                         _mm_mul_ps(sz, _mm_set1_ps(n.z)));
-            const __m128 behind = _mm_cmplt_ps(sn, zero);
-            wc = _mm_mul_ps(wc, pick(behind, _mm_set1_ps(1e-6f), one));
+            const __m128 q[3] = {px, py, _mm_set1_ps(float(base[2] + half) * h)};
+            __m128 behind;
+            wc = backface4(wc, q, vp, vs, vn, o.backface_floor, behind);
             cut = std::uint8_t(cut | _mm_movemask_ps(behind) << (4 * half));
         }
         _mm_storeu_ps(w + 4 * half, wc);
     }
 }
-#endif
+
 // irradiance_rgb(Decode::tz, t, Z, n) (tvector.hpp) on 4 lanes, SoA, with decode_ratio's and
 // zonal_ratio's operations in their order: the roots of g become masks and sorted selects, the
 // intervals g is negative on add +0 where they do not exist (an identity: the sum starts at +0 and
@@ -145,6 +155,7 @@ inline int irradiance_tz4(const __m128 v[3], __m128 Y, __m128 Co, __m128 Cg, __m
     for (int a = 0; a < 3; ++a) rgb[a] = _mm_and_ps(lit, _mm_and_ps(_mm_cmpgt_ps(c[a], zero), c[a]));
     return rare;
 }
+#endif
 
 // A probe's visibility data decoded for lookups: per palette slot (g = 1/e, m.x, m.y, m.z) as
 // occlusion_ratio decodes them (slot 5: zeros, for "no plane", which contributes 0 there too) and
@@ -342,6 +353,17 @@ inline void finish_blend(TVectorf t, float zonal, SHL1RGB<float> sh, float total
     else e = irradiance_rgb(decode, t, n);
     rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
 }
+#if defined(__SSE2__)
+// finish_blend on a blend held in registers: (v, Y), (Co, Cg, Z, 0) and the SH's 12 floats.
+inline void finish_blend_sse(const __m128 acc[5], float total, float remaining, const Vec3f& n, Decode decode, bool want_sh, bool want_zonal,
+                             float rgb[3]) {
+    alignas(16) float fa[4], fb[4], fs[12];
+    _mm_store_ps(fa, acc[0]), _mm_store_ps(fb, acc[1]), _mm_store_ps(fs, acc[2]), _mm_store_ps(fs + 4, acc[3]), _mm_store_ps(fs + 8, acc[4]);
+    SHL1RGB<float> sh;
+    for (int c = 0; c < 4; ++c) sh.c[c] = Vec3f{fs[3 * c], fs[3 * c + 1], fs[3 * c + 2]};
+    finish_blend(TVectorf{{fa[0], fa[1], fa[2]}, fa[3], fb[0], fb[1]}, fb[2], sh, total, remaining, n, decode, want_sh, want_zonal, rgb);
+}
+#endif
 // blend_weights and decode_blend on payloads read one probe at a time: read(L, id, t, sh, zonal)
 // -> bool reads probe `id` of level L (sh, zonal null when not wanted). `want_sh` and `want_zonal`
 // must only be set where the data has them.
