@@ -200,13 +200,23 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
         };
         const double t_many = ns_per_lookup(n, batches(a4));
         const double t_nvdb_many = ns_per_lookup(n, batches(nvdb));
+        // The share of the points sample_many takes in its SSE2 lanes: level 0 alone, without the
+        // fallback block (what query's blend_at reports for the same rule).
+        size_t lane_points = 0;
+        for (size_t i = 0; i < m; ++i) {
+            try {
+                const Blend bl = blend_at(vol, Vec3d{p[3 * i], p[3 * i + 1], p[3 * i + 2]}, Vec3d{nn[3 * i], nn[3 * i + 1], nn[3 * i + 2]}, o);
+                lane_points += bl.levels == 1u && !bl.fallback;
+            } catch (const std::exception&) { // no probe around the point: the sampler's
+            }
+        }
         const AtlasFloor floor(a4, bytes[1]);
         const double t_floor = ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { floor.sample(pp, np, rgb); }));
         std::printf("%s (%zu points): .nvdb %.1f ns/lookup (sample_many %.1f); atlas sample %.1f (bricks 2^3 %.1f, 8^3 %.1f), "
-                    "AtlasSampler %.1f, sample_many %.1f; atlas/.nvdb %.2f, sampler/.nvdb %.2f; plain trilinear floor %.1f "
-                    "(sampler/floor %.2f)\n",
-                    what, m, t_nvdb, t_nvdb_many, t_atlas[1], t_atlas[0], t_atlas[2], t_sampler, t_many, t_atlas[1] / t_nvdb, t_sampler / t_nvdb,
-                    t_floor, t_sampler / t_floor);
+                    "AtlasSampler %.1f, sample_many %.1f (%.1f%% of the points in its lanes); atlas/.nvdb %.2f, sampler/.nvdb %.2f, "
+                    "sample_many/sampler %.2f; plain trilinear floor %.1f (sampler/floor %.2f)\n",
+                    what, m, t_nvdb, t_nvdb_many, t_atlas[1], t_atlas[0], t_atlas[2], t_sampler, t_many, 100.0 * double(lane_points) / double(m),
+                    t_atlas[1] / t_nvdb, t_sampler / t_nvdb, t_many / t_sampler, t_floor, t_sampler / t_floor);
     };
     // The lookup fully (the visibility test on), and without the visibility test: the part of the
     // lookup the layout changes (tree descent and record reads against indirection and texels).
