@@ -266,16 +266,6 @@ bool solve_e0(double M[10][10], double x[10], int n) {
     return true;
 }
 
-// The 4x4 case (the linear fit) of solve_e0.
-bool solve4(double M[4][4], double x[4]) {
-    double A[10][10] = {}, y[10];
-    for (int r = 0; r < 4; ++r)
-        for (int c = 0; c < 4; ++c) A[r][c] = M[r][c];
-    if (!solve_e0(A, y, 4)) return false;
-    for (int r = 0; r < 4; ++r) x[r] = y[r];
-    return true;
-}
-
 } // namespace
 
 namespace detail {
@@ -454,10 +444,14 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
         }
     }
     // One a-trous pass from `a` into `b` (b never aliases a).
-    // The second-order fit's equivalent kernel l_q = w_q (c . e(d_q)), c = Q^-1 e0 over the 10 terms
-    // a + g.d + d^T H d (ridge step^2 on g, step^4 on H): it keeps a light's peak, which the linear
-    // fit and the mean flatten. False when Q is singular.
-    auto second_order_kernel = [&](const auto* taps, int nt, const Vec3f& pp, size_t i, int step, double* l) {
+    // The equivalent kernel l_q = w_q (c . e(d_q)), c = Q^-1 e0, of a weighted least-squares fit
+    // read at p: over the 4 terms a + g.d (the linear fit: it keeps the trends the mean bends where
+    // the weights are one-sided, beside walls and across a light's falloff) or the 10 terms
+    // a + g.d + d^T H d (it also keeps a light's peak, which the linear fit flattens). Ridge step^2
+    // on g and step^4 on H (taps in a plane, or too few, leave the mean's answer there). False
+    // when Q is singular.
+    auto fit_kernel = [&](const auto* taps, int nt, size_t i, int step, int terms, double* l) {
+        const Vec3f pp = pos[i];
         auto basis = [](const Vec3f& d, double e[10]) {
             e[0] = 1, e[1] = d.x, e[2] = d.y, e[3] = d.z, e[4] = d.x * d.x, e[5] = d.y * d.y, e[6] = d.z * d.z;
             e[7] = d.x * d.y, e[8] = d.x * d.z, e[9] = d.y * d.z;
@@ -465,16 +459,16 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
         double Q[10][10] = {}, cq[10], e[10];
         for (int t = 0; t < nt; ++t) {
             basis((pos[taps[t].q] - pp) * inv_h[i], e);
-            for (int r0 = 0; r0 < 10; ++r0)
-                for (int c0 = 0; c0 < 10; ++c0) Q[r0][c0] += double(taps[t].w) * e[r0] * e[c0];
+            for (int r0 = 0; r0 < terms; ++r0)
+                for (int c0 = 0; c0 < terms; ++c0) Q[r0][c0] += double(taps[t].w) * e[r0] * e[c0];
         }
         const double s2 = double(step) * double(step);
-        for (int r0 = 1; r0 < 10; ++r0) Q[r0][r0] += double(opt.ridge) * Q[0][0] * (r0 < 4 ? s2 : s2 * s2);
-        if (!solve_e0(Q, cq, 10)) return false;
+        for (int r0 = 1; r0 < terms; ++r0) Q[r0][r0] += double(opt.ridge) * Q[0][0] * (r0 < 4 ? s2 : s2 * s2);
+        if (!solve_e0(Q, cq, terms)) return false;
         for (int t = 0; t < nt; ++t) {
             basis((pos[taps[t].q] - pp) * inv_h[i], e);
             double lc = 0;
-            for (int k = 0; k < 10; ++k) lc += cq[k] * e[k];
+            for (int k = 0; k < terms; ++k) lc += cq[k] * e[k];
             l[t] = double(taps[t].w) * lc;
         }
         return true;
@@ -530,28 +524,14 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                 // its fit adds (extra_var); 1 and 0 otherwise.
                 float gain = 1, extra_var = 0;
                 if (linear && nt >= 5) {
-                    // Weighted least squares of a + g.(x_q - x_p), read at p: the equivalent kernel
-                    // l_q = w_q (c0 + c.d_q), c = M^-1 e0, keeps linear trends that the mean bends
-                    // where the weights are one-sided (beside walls, across a light's falloff).
-                    double M[4][4] = {};
-                    const Vec3f pp = pos[i];
-                    for (int t = 0; t < nt; ++t) {
-                        const Vec3f d = (pos[taps[t].q] - pp) * inv_h[i];
-                        const double e[4] = {1, d.x, d.y, d.z};
-                        for (int r0 = 0; r0 < 4; ++r0)
-                            for (int c0 = 0; c0 < 4; ++c0) M[r0][c0] += double(taps[t].w) * e[r0] * e[c0];
-                    }
-                    // Ridge on g (taps in a plane, or too few) leaves the mean's answer there.
-                    for (int r0 = 1; r0 < 4; ++r0) M[r0][r0] += double(opt.ridge) * M[0][0] * double(step) * double(step);
-                    double c[4];
-                    if (opt.log_fit && solve4(M, c)) {
+                    double l[125];
+                    if (opt.log_fit && fit_kernel(taps, nt, i, step, 4, l)) {
                         // The same fit on ln Y (a light's 1/r^2 falloff is closer to linear there),
                         // read at p and clamped to the taps' range; its payload is the mean's, scaled
                         // to that luma, taken in proportion alpha as below (delta-method variance).
                         double lnY = 0, vl = 0, vm = 0, Ym = 0, lo = 1e300, hi = 0;
                         for (int t = 0; t < nt; ++t) {
-                            const Vec3f d = (pos[taps[t].q] - pp) * inv_h[i];
-                            const double lq = double(taps[t].w) * (c[0] + c[1] * d.x + c[2] * d.y + c[3] * d.z);
+                            const double lq = l[t];
                             const double m = double(taps[t].w) / double(wsum), vq = std::max(0.0, double(a.var(taps[t].q)));
                             const double Yq = double(a.t(taps[t].q).Y);
                             lnY += lq * std::log(Yq);
@@ -572,15 +552,8 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                         // apart, and the variance the fit adds: the fit is taken in proportion
                         // alpha = D^2 / (D^2 + k (Var_l - Var_m)), so where no trend stands out of
                         // the noise the mean's lower variance wins.
-                        double l[125];
-                        const bool fitted = (it < opt.quadratic_iterations && nt >= 12 && second_order_kernel(taps, nt, pp, i, step, l)) ||
-                                            (solve4(M, c) && [&] {
-                                                for (int t = 0; t < nt; ++t) {
-                                                    const Vec3f d = (pos[taps[t].q] - pp) * inv_h[i];
-                                                    l[t] = double(taps[t].w) * (c[0] + c[1] * d.x + c[2] * d.y + c[3] * d.z);
-                                                }
-                                                return true;
-                                            }());
+                        const bool fitted = (it < opt.quadratic_iterations && nt >= 12 && fit_kernel(taps, nt, i, step, 10, l)) ||
+                                            fit_kernel(taps, nt, i, step, 4, l);
                         if (fitted) {
                             double dY = 0, vl = 0, vm = 0;
                             for (int t = 0; t < nt; ++t) {
