@@ -9,6 +9,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <cstring>
 #include <memory>
 
 using namespace tprobe;
@@ -128,6 +129,12 @@ TEST_CASE("point light of intensity I, no geometry: E = I max(cos, 0) / d^2", "[
         "probes": {"bounds": {"min": [0, 0, 0], "max": [0, 0, 0]}, "spacing": 1, "levels": 1}})");
     const ProbeVolume v = bake_scene(s, 64, 1);
     REQUIRE(v.probes.size() == 1);
+    // Nothing but the point light: the delta-light part is the whole payload, bit for bit.
+    const ProbeRecord& only = v.probes[0];
+    CHECK(std::memcmp(&only.delta.t, &only.t, sizeof only.t) == 0);
+    CHECK(std::memcmp(&only.delta.sh, &only.sh, sizeof only.sh) == 0);
+    CHECK(std::memcmp(&only.delta.zh3_zonal, &only.zh3_zonal, sizeof only.zh3_zonal) == 0);
+    CHECK(only.delta.t.Y == Approx(luma(Vec3d{50, 25, 10}) / 25).epsilon(1e-6));
     const Vec3d to = normalize(Vec3d{0, 3, 4});
     for (const Vec3d& n : kNormals) {
         const double c = std::max(0.0, dot(normalize(n), to));
@@ -137,6 +144,45 @@ TEST_CASE("point light of intensity I, no geometry: E = I max(cos, 0) / d^2", "[
         const ReferenceResult r = reference_irradiance(s, {0, 0, 0}, n, 256, 1, 1);
         CHECK(r.E.x == Approx(50 * c / 25).margin(1e-5));
     }
+}
+
+TEST_CASE("the delta-light part: the point light's exact term or zero in its shadow, the sampled light apart", "[bake][analytic]") {
+    // A floor lit by a point light and an emissive panel, a box casting the point light's shadow.
+    const Scene s = scene_from(R"({"materials": {"m": {"albedo": 0.5}, "lamp": {"albedo": 0, "emission": 4}},
+        "objects": [{"type": "quad", "corner": [-3, 0, 3], "u": [6, 0, 0], "v": [0, 0, -6], "material": "m"},
+                    {"type": "box", "min": [-0.5, 1.5, -0.5], "max": [0.5, 1.7, 0.5], "material": "m"},
+                    {"type": "quad", "corner": [2, 2.5, -1], "u": [0, 0, 2], "v": [1, 0, 0], "material": "lamp"}],
+        "lights": [{"type": "point", "position": [0, 2.5, 0], "intensity": [8, 6, 4]}],
+        "probes": {"bounds": {"min": [-2, 0.25, -2], "max": [2, 1.25, 2]}, "spacing": 0.5, "levels": 1}})");
+    const ProbeVolume v = bake_scene(s, 64, 2);
+    const double I = luma(Vec3d{8, 6, 4});
+    int lit = 0, shadowed = 0;
+    for (const ProbeRecord& p : v.probes) {
+        if (!p.valid) continue;
+        const Vec3d x(v.lookup_position(p)), to = Vec3d{0, 2.5, 0} - x;
+        // The segment to the light crosses the box's slab y in [1.5, 1.7] at |x|, |z| <= 0.5.
+        const double t = (1.6 - x.y) / to.y;
+        const Vec3d at = x + to * t;
+        const bool blocked = std::fabs(at.x) < 0.5 && std::fabs(at.z) < 0.5;
+        const bool grazing = std::fabs(std::fabs(at.x) - 0.5) < 0.05 || std::fabs(std::fabs(at.z) - 0.5) < 0.05;
+        if (grazing) continue;
+        INFO("probe at " << x.x << " " << x.y << " " << x.z);
+        if (blocked) {
+            CHECK(p.delta.t.Y == 0.0f);
+            ++shadowed;
+        } else {
+            CHECK(p.delta.t.Y == Approx(I / dot(to, to)).epsilon(1e-5));
+            CHECK(dot(Vec3d(p.delta.t.v), normalize(to)) == Approx(p.delta.t.Y).epsilon(1e-5)); // v points at the light
+            ++lit;
+        }
+        // The panel and the bounces are sampled, so they are in t but not in the delta part.
+        CHECK(p.t.Y > p.delta.t.Y + 0.01f);
+        // The delta part's zonal coefficient is taken around the total's axis.
+        const Vec3f z = zh3_zonal_along(p.delta.sh, zh3_axis(truncate_l1(p.sh)));
+        CHECK(length(z - p.delta.zh3_zonal) < 1e-4f * (1 + length(z)));
+    }
+    CHECK(lit > 10);
+    CHECK(shadowed > 3);
 }
 
 TEST_CASE("directional light E0, no geometry: E = E0 max(cos, 0)", "[bake][analytic]") {

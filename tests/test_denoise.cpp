@@ -111,6 +111,42 @@ TEST_CASE("denoise: a step across an occluding wall survives exactly", "[denoise
     CHECK(blurred.probes[size_t(blurred.find(0, 3, 4, 4))].t.Y > 1.01f);
 }
 
+TEST_CASE("denoise: the delta lights' exact part stays out of the filter, so its step survives", "[denoise]") {
+    // A constant noisy sampled part everywhere; for i >= 4 a point light's exact term on top (a hard
+    // shadow edge between i = 3 and 4, no wall: the probes see each other).
+    ProbeVolume v = block(8, 1.0f, 4.0f);
+    ProbeRecord::DeltaLights light;
+    light.t = TVectorf{{0.6f, 0.3f, 0.0f}, 1.0f, 0.05f, -0.02f};
+    for (int c = 0; c < 9; ++c) light.sh.c[c] = Vec3f{0.2f, 0.1f, 0.05f} * float(c + 1);
+    light.zh3_zonal = {0.4f, 0.2f, 0.1f};
+    for (ProbeRecord& p : v.probes) {
+        if (p.i < 4) continue;
+        p.delta = light;
+        accumulate(p.t, light.t);
+        for (int c = 0; c < 9; ++c) p.sh.c[c] += light.sh.c[c];
+        p.zh3_zonal += light.zh3_zonal;
+    }
+    DenoiseStats st;
+    const ProbeVolume out = denoise(v, DenoiseOptions{}, st);
+    for (size_t n = 0; n < v.probes.size(); ++n) {
+        const ProbeRecord &p = out.probes[n], &in = v.probes[n];
+        INFO("probe " << p.i << " " << p.j << " " << p.k);
+        REQUIRE(p.t.Y == Approx(in.t.Y).epsilon(1e-5));
+        REQUIRE(p.t.v.x == Approx(in.t.v.x).epsilon(1e-5));
+        REQUIRE(p.t.Co == Approx(in.t.Co).epsilon(1e-5));
+        REQUIRE(p.sh.c[4].x == Approx(in.sh.c[4].x).epsilon(1e-5));
+        REQUIRE(p.zh3_zonal.y == Approx(in.zh3_zonal.y).epsilon(1e-5));
+        REQUIRE(std::memcmp(&p.delta, &in.delta, sizeof p.delta) == 0); // the delta part itself is kept
+    }
+    CHECK(out.meta.at("denoise").find("delta lights kept exact") != std::string::npos);
+    // Filtering the whole payload blurs the edge: what the split prevents.
+    DenoiseOptions whole;
+    whole.exact_delta_lights = false;
+    const ProbeVolume blurred = denoise(v, whole, st);
+    CHECK(blurred.probes[size_t(blurred.find(0, 3, 4, 4))].t.Y > 1.05f);
+    CHECK(blurred.probes[size_t(blurred.find(0, 4, 4, 4))].t.Y < 1.95f);
+}
+
 TEST_CASE("denoise: invalid probes are filled from valid neighbours and stay invalid", "[denoise]") {
     ProbeVolume v = block(5, 4.0f, 0.1f);
     const long c = v.find(0, 2, 2, 2);

@@ -143,3 +143,26 @@ TEST_CASE("ZH3 reproduces zonal quadratic lighting around the luminance axis exa
         }
     }
 }
+
+TEST_CASE("zh3_zonal_along: the addition theorem for one direction, linear, and zh3_from_l2's zonal", "[sh]") {
+    std::mt19937 g(11);
+    for (int trial = 0; trial < 50; ++trial) {
+        const Vec3d d = random_dir(g), a = random_dir(g), L{0.7, 1.3, 2.1};
+        const double w = 3.5;
+        SHL2RGB<double> one{};
+        sh_project_add(one, L, d, w);
+        // sum_m Y_2m(d) Y_2m(a) = (5 / 4pi) P2(a.d), so z = sqrt(4pi/5) w L (5/4pi) P2 = w L sqrt(5/4pi) P2(a.d).
+        const double c = dot(a, d), p2 = 0.5 * (3 * c * c - 1), k = std::sqrt(5.0 / (4.0 * sh::kPi));
+        const Vec3d z = zh3_zonal_along(one, a);
+        for (int ch = 0; ch < 3; ++ch) REQUIRE(z[ch] == Approx(w * L[ch] * k * p2).margin(1e-12));
+        SHL2RGB<double> two{};
+        sh_project_add(two, Vec3d{2.0, 0.1, 0.4}, random_dir(g), 1.7);
+        SHL2RGB<double> both = one;
+        both += two;
+        const Vec3d zs = zh3_zonal_along(both, a), z2 = zh3_zonal_along(two, a);
+        for (int ch = 0; ch < 3; ++ch) REQUIRE(zs[ch] == Approx(z[ch] + z2[ch]).margin(1e-12));
+        const ZH3RGB<double> zh = zh3_from_l2(both);
+        const Vec3d along = zh3_zonal_along(both, zh3_axis(zh.l1));
+        for (int ch = 0; ch < 3; ++ch) REQUIRE(along[ch] == zh.zonal[ch]);
+    }
+}

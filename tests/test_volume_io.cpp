@@ -49,6 +49,13 @@ ProbeVolume random_volume() {
                     p.zh3_zonal = {u(rng), u(rng), u(rng)};
                     p.var_luma = u(rng), p.var_t_only = u(rng), p.var_v = u(rng);
                     p.samples = std::uint32_t(rng() % 1000);
+                    if (rng() & 1) { // a delta-light part, each grid's value zero in some probes
+                        if (rng() & 1) p.delta.t.v = {u(rng), u(rng), u(rng)};
+                        p.delta.t.Y = u(rng), p.delta.t.Co = u(rng), p.delta.t.Cg = u(rng);
+                        for (auto& c : p.delta.sh.c)
+                            if (rng() & 1) c = {u(rng), u(rng), u(rng)};
+                        p.delta.zh3_zonal = {u(rng), 0.0f, u(rng)};
+                    }
                     vol.probes.push_back(p);
                 }
     vol.sort();
@@ -60,7 +67,8 @@ bool same(const ProbeRecord& a, const ProbeRecord& b) {
            a.filled == b.filled && a.refined == b.refined && std::memcmp(&a.offset, &b.offset, sizeof a.offset) == 0 &&
            a.backface == b.backface && a.visibility == b.visibility && a.free == b.free && std::memcmp(&a.t, &b.t, sizeof a.t) == 0 &&
            std::memcmp(&a.sh, &b.sh, sizeof a.sh) == 0 && std::memcmp(&a.zh3_zonal, &b.zh3_zonal, sizeof a.zh3_zonal) == 0 &&
-           a.var_luma == b.var_luma && a.var_t_only == b.var_t_only && a.var_v == b.var_v && a.samples == b.samples;
+           a.var_luma == b.var_luma && a.var_t_only == b.var_t_only && a.var_v == b.var_v && a.samples == b.samples &&
+           std::memcmp(&a.delta, &b.delta, sizeof a.delta) == 0;
 }
 
 // Rewrites a written volume's grids through OpenVDB with `edit` applied, sealed with a valid
@@ -138,6 +146,44 @@ TEST_CASE("volume io: a volume without the variance_v grids loads with var_v unm
     }
     CHECK(differ == 0);
     CHECK(measured == 0);
+}
+
+TEST_CASE("volume io: a volume without the delta-light grids loads with no delta part, and without delta lights they hold no voxels", "[volume_io]") {
+    openvdb::initialize();
+    const std::string dir = tprobe_test::temp_dir("volume-io-delta");
+    const ProbeVolume vol = random_volume();
+    write_volume(vol, dir + "/v.vdb");
+    rewrite(dir + "/v.vdb", dir + "/old.vdb", [](openvdb::GridPtrVec& g) {
+        const auto before = g.size();
+        g.erase(std::remove_if(g.begin(), g.end(), [](const openvdb::GridBase::Ptr& x) { return x->getName().rfind("delta_", 0) == 0; }), g.end());
+        REQUIRE(before - g.size() == 3 * 12); // 12 per level
+    });
+    const ProbeVolume back = read_volume(dir + "/old.vdb");
+    REQUIRE(back.probes.size() == vol.probes.size());
+    size_t differ = 0, with_delta = 0;
+    for (size_t n = 0; n < vol.probes.size(); ++n) {
+        ProbeRecord expect = vol.probes[n];
+        with_delta += expect.delta.t.Y != 0;
+        expect.delta = ProbeRecord::DeltaLights{};
+        differ += !same(expect, back.probes[n]);
+    }
+    CHECK(with_delta > 100);
+    CHECK(differ == 0);
+    // Zero delta parts (a scene without delta lights) leave the grids without active voxels.
+    ProbeVolume none = vol;
+    for (ProbeRecord& p : none.probes) p.delta = ProbeRecord::DeltaLights{};
+    write_volume(none, dir + "/none.vdb");
+    openvdb::io::File f(dir + "/none.vdb");
+    f.open(false);
+    size_t delta_grids = 0;
+    const openvdb::GridPtrVecPtr grids = f.getGrids();
+    for (const auto& g : *grids)
+        if (g->getName().rfind("delta_", 0) == 0) {
+            ++delta_grids;
+            CHECK(g->activeVoxelCount() == 0);
+        }
+    f.close();
+    CHECK(delta_grids == 3 * 12);
 }
 
 TEST_CASE("volume io: damaged grids are named", "[volume_io]") {

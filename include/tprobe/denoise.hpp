@@ -35,6 +35,8 @@
 // and each probe keeps the candidate of least Stein risk (core/stein_risk.hpp), pooled over its open
 // neighbourhood; the divergence is the composed fixed-weight self-weight plus a Monte-Carlo estimate
 // of what the edge-stopping weights add (denoise.cpp, divergences).
+// With exact_delta_lights (the default) every step above runs on the payloads minus the records'
+// delta-light part, which is added back after the filter: only the sampled part has noise.
 // Invalid probes take the kernel-weighted mean of their valid neighbours (dilation, so runtime
 // samplers that ignore validity read something sensible) but stay invalid.
 #pragma once
@@ -85,6 +87,11 @@ struct DenoiseOptions {
     // 3x3x3 neighbourhood. 1: the single setting above.
     int risk_candidates = 1;
     int risk_pool_rounds = 2;
+    // The records' delta-light part (ProbeRecord::delta: point, spot and directional lights seen
+    // through their shadow rays) is exact, so the filter runs on the rest and adds it back: a point
+    // light's falloff and hard shadows are not blurred (docs/measurements.md, Denoising).
+    // false: the whole payload is filtered.
+    bool exact_delta_lights = true;
     bool fill_invalid = true;
     bool respect_visibility = true; // false only to measure what the visibility test prevents
 };

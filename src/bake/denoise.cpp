@@ -409,6 +409,17 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
             rel_before += std::sqrt(std::max(0.0f, records.var(i))) / in.probes[i].t.Y;
             ++valid;
         }
+    // The delta lights' part is exact: the filter sees the rest (added back below).
+    auto move_delta = [&](float sign) {
+        if (!opt.exact_delta_lights || opt.iterations == 0) return;
+        for (ProbeRecord& p : vol.probes) {
+            if (!p.valid) continue;
+            accumulate(p.t, p.delta.t, sign);
+            for (int c = 0; c < 9; ++c) p.sh.c[c] += p.delta.sh.c[c] * sign;
+            p.zh3_zonal += p.delta.zh3_zonal * sign;
+        }
+    };
+    move_delta(-1.0f);
     // The probes' own variances, before any pooling: the risk estimate's (relative_risks).
     std::vector<float> own_var(opt.risk_candidates > 1 ? n : 0);
     for (size_t i = 0; i < own_var.size(); ++i) own_var[i] = records.var(i);
@@ -654,6 +665,7 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                 ++stats.chosen[best[i]];
             }
     }
+    move_delta(1.0f);
     double rel_after = 0;
     for (size_t i = 0; i < n; ++i) {
         const ProbeRecord& p = vol.probes[i];
@@ -694,6 +706,7 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                           ", linear iterations " + std::to_string(std::min(opt.linear_iterations, opt.iterations)) + (opt.log_fit ? " (fit on ln Y)" : "") +
                           ", of them second-order " + std::to_string(std::min({opt.quadratic_iterations, opt.linear_iterations, opt.iterations})) +
                           (opt.pooling != VariancePooling::none ? std::string(", variance pooling ") + variance_pooling_name(opt.pooling) : std::string()) +
+                          (opt.exact_delta_lights ? ", delta lights kept exact" : "") +
                           (opt.risk_candidates > 1 ? ", widths chosen per probe by Stein risk among " + std::to_string(opt.risk_candidates) +
                                                          " (pooled " + std::to_string(opt.risk_pool_rounds) + " times)"
                                                    : std::string());

@@ -35,7 +35,7 @@ void add_probe_sample(ProbeAccumulator& acc, GuidingFit* fit, const ProbeDirecti
     }
     const std::size_t sampled = terms.size();
     for (std::size_t l = 0; l < s.direct_count; ++l) terms.emplace_back(s.direct[l].E, s.direct[l].dir, 1.0);
-    if (acc.add_sample(terms.data(), terms.size()) && fit) {
+    if (acc.add_sample(terms.data(), terms.size(), sampled) && fit) {
         double ys = 0; // this sample's luma estimate from its sampled terms
         for (std::size_t i = 0; i < sampled; ++i) {
             const double y = luma(terms[i].L) * terms[i].w;

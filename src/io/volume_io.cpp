@@ -183,17 +183,39 @@ namespace {
 std::string level_name(const std::string& name, int level) { return level == 0 ? name : name + "_level" + std::to_string(level); }
 
 // The grids of one level, in file order.
-constexpr int kGridsPerLevel = 4 + kFreeDistanceGrids + 2 + 9 + 5;
+constexpr int kDeltaGrids = 2 + 9 + 1;
+constexpr int kGridsPerLevel = 4 + kFreeDistanceGrids + 2 + 9 + 5 + kDeltaGrids;
 
+// With only_nonzero, probes whose value is zero stay inactive (the background, zero, reads back):
+// the delta lights' grids cost nothing in scenes without delta lights.
 template <typename GridT, typename Value>
-openvdb::GridBase::Ptr level_grid(const ProbeVolume& vol, int level, const std::string& name, const std::string& units, Value value) {
+openvdb::GridBase::Ptr level_grid(const ProbeVolume& vol, int level, const std::string& name, const std::string& units, Value value,
+                                  bool only_nonzero = false) {
     auto g = make_grid<GridT>(level_name(name, level), openvdb::math::Transform::createLinearTransform(vol.spacing_at(level)), units);
     auto acc = g->getAccessor();
     for (size_t n = vol.level_begin(level); n < vol.level_end(level); ++n) {
         const ProbeRecord& p = vol.probes[n];
-        acc.setValue(Coord(p.i, p.j, p.k), value(p));
+        const auto x = value(p);
+        if (only_nonzero && x == decltype(x)(0)) continue;
+        acc.setValue(Coord(p.i, p.j, p.k), x);
     }
     return g;
+}
+
+// The delta lights' grids (optional on read: a volume without them has no delta part).
+const char* const kDeltaGridNames[kDeltaGrids] = {"delta_tvec_v", "delta_tvec_ycocg", "delta_sh_c0", "delta_sh_c1", "delta_sh_c2", "delta_sh_c3",
+                                                  "delta_sh_c4", "delta_sh_c5", "delta_sh_c6", "delta_sh_c7", "delta_sh_c8", "delta_zh3_zonal"};
+openvdb::Vec3s delta_value(const ProbeRecord& p, int g) {
+    if (g == 0) return to_vdb(p.delta.t.v);
+    if (g == 1) return openvdb::Vec3s(p.delta.t.Y, p.delta.t.Co, p.delta.t.Cg);
+    if (g < 11) return to_vdb(p.delta.sh.c[g - 2]);
+    return to_vdb(p.delta.zh3_zonal);
+}
+void set_delta_value(ProbeRecord& p, int g, const openvdb::Vec3s& v) {
+    if (g == 0) p.delta.t.v = from_vdb(v);
+    else if (g == 1) p.delta.t.Y = v.x(), p.delta.t.Co = v.y(), p.delta.t.Cg = v.z();
+    else if (g < 11) p.delta.sh.c[g - 2] = from_vdb(v);
+    else p.delta.zh3_zonal = from_vdb(v);
 }
 
 // Grid g (0 .. kGridsPerLevel - 1) of a level, built from the records.
@@ -227,6 +249,10 @@ openvdb::GridBase::Ptr make_level_grid(const ProbeVolume& v, int l, int g) {
     if (g == 4)
         return level_grid<FloatGrid>(v, l, "variance_v", "(W m^-2)^2, trace; negative: not measured",
                                      [](const ProbeRecord& p) { return p.var_v; });
+    g -= 5;
+    if (g < kDeltaGrids)
+        return level_grid<Vec3SGrid>(v, l, kDeltaGridNames[g], g < 2 ? "W m^-2 (the delta lights' part)" : "W m^-2 sr^-1 (the delta lights' part)",
+                                     [g](const ProbeRecord& p) { return delta_value(p, g); }, true);
     throw Error("write_volume: no grid " + std::to_string(g));
 }
 } // namespace
@@ -356,12 +382,20 @@ void read_level(openvdb::io::File& file, const openvdb::GridPtrVecPtr& heads, in
         get_grid<FloatGrid>(heads, name("variance_v"), path); // its type
         read_field<FloatGrid>(file, name("variance_v"), path, first, last, [](ProbeRecord& p, float v) { p.var_v = v; });
     }
+    for (int g = 0; g < kDeltaGrids; ++g) {
+        bool present = false;
+        for (const auto& head : *heads) present = present || head->getName() == name(kDeltaGridNames[g]);
+        if (!present) continue;
+        get_grid<Vec3SGrid>(heads, name(kDeltaGridNames[g]), path); // its type
+        read_field<Vec3SGrid>(file, name(kDeltaGridNames[g]), path, first, last, [g](ProbeRecord& p, const openvdb::Vec3s& v) { set_delta_value(p, g, v); });
+    }
     for (const ProbeRecord* q = first; q != last; ++q) {
         const ProbeRecord& p = *q;
         bool finite = isfinite(p.offset) && isfinite(p.t.v) && std::isfinite(p.t.Y) && std::isfinite(p.t.Co) &&
                       std::isfinite(p.t.Cg) && isfinite(p.zh3_zonal) && std::isfinite(p.var_luma) && std::isfinite(p.var_t_only) &&
-                      std::isfinite(p.var_v);
-        for (int i = 0; i < 9; ++i) finite = finite && isfinite(p.sh.c[i]);
+                      std::isfinite(p.var_v) && isfinite(p.delta.t.v) && std::isfinite(p.delta.t.Y) && std::isfinite(p.delta.t.Co) &&
+                      std::isfinite(p.delta.t.Cg) && isfinite(p.delta.zh3_zonal);
+        for (int i = 0; i < 9; ++i) finite = finite && isfinite(p.sh.c[i]) && isfinite(p.delta.sh.c[i]);
         if (!finite)
             throw Error(path + ": probe (" + std::to_string(p.i) + ", " + std::to_string(p.j) + ", " + std::to_string(p.k) +
                         ") holds a NaN or infinite value");

@@ -23,6 +23,10 @@ struct ProbeAccumulator {
     // (never the under-estimate that would let the denoiser blend across real gradients). A delta
     // light's term is the same in every sample and adds nothing, unlike in the T-only bound.
     WelfordVec3 dir{};
+    // The delta lights' terms alone (also in t and sh): the exact part of the estimate, which the
+    // denoiser leaves out of its filter.
+    TVectord delta_t{};
+    SHL2RGB<double> delta_sh{};
     std::uint64_t rejected = 0;
 
     // One term of a sample: radiance L from unit direction d with weight w (1/pdf for a sampled
@@ -38,8 +42,9 @@ struct ProbeAccumulator {
         return isfinite(e.L) && std::isfinite(e.w) && e.L.x >= 0 && e.L.y >= 0 && e.L.z >= 0 && e.w >= 0;
     }
     // Adds one sample made of several terms (a path-traced ray plus the delta lights seen from the
-    // probe). A sample with any non-finite or negative term is rejected whole and counted.
-    bool add_sample(const Term* terms, std::size_t n) {
+    // probe); terms [delta_from, n) are the delta lights'. A sample with any non-finite or negative
+    // term is rejected whole and counted.
+    bool add_sample(const Term* terms, std::size_t n, std::size_t delta_from = ~std::size_t(0)) {
         for (std::size_t i = 0; i < n; ++i)
             if (!term_ok(terms[i])) {
                 ++rejected;
@@ -51,6 +56,10 @@ struct ProbeAccumulator {
             const TVectord e = encode_sample(terms[i].L, terms[i].d, terms[i].w);
             accumulate(t, e);
             sh_project_add(sh, terms[i].L, terms[i].d, terms[i].w);
+            if (i >= delta_from) {
+                accumulate(delta_t, e);
+                sh_project_add(delta_sh, terms[i].L, terms[i].d, terms[i].w);
+            }
             y += tprobe::luma(terms[i].L) * terms[i].w;
             x += e.v;
         }
@@ -68,6 +77,8 @@ struct ProbeAccumulator {
         sh += o.sh;
         luma.merge(o.luma);
         dir.merge(o.dir);
+        accumulate(delta_t, o.delta_t);
+        delta_sh += o.delta_sh;
         rejected += o.rejected;
     }
     std::uint64_t count() const { return luma.n; }
@@ -79,6 +90,8 @@ struct ProbeAccumulator {
         double luma_variance_of_mean = 0; // measured, Welford
         double t_only_variance_of_mean = 0; // the T-only lower bound
         double v_variance_of_mean = 0; // measured trace variance of the mean of v (Welford over X_i)
+        TVectord delta_t{};            // the delta lights' part of t and sh
+        SHL2RGB<double> delta_sh{};
     };
     Result finish() const {
         Result r;
@@ -91,6 +104,8 @@ struct ProbeAccumulator {
         r.luma_variance_of_mean = luma.variance_of_mean();
         r.t_only_variance_of_mean = tprobe::t_only_variance_of_mean(r.t, r.samples);
         r.v_variance_of_mean = dir.variance_of_mean();
+        r.delta_t = scale(delta_t, inv_n);
+        r.delta_sh = delta_sh * inv_n;
         return r;
     }
 };

@@ -133,14 +133,21 @@ template <typename Real> inline BasicVec3<Real> zh3_axis(const SHL1RGB<Real>& l1
     return len > Real(0) ? a / len : BasicVec3<Real>{0, 0, 1};
 }
 
-template <typename Real> inline ZH3RGB<Real> zh3_from_l2(const SHL2RGB<Real>& s) {
-    ZH3RGB<Real> z;
-    z.l1 = truncate_l1(s);
-    const BasicVec3<Real> a = zh3_axis(z.l1);
+// The zonal coefficient around a given unit axis a: z = sqrt(4pi/5) sum_m c_2m Y_2m(a), linear in
+// the coefficients, so the zonal part of a sum of radiances around one axis is the sum of theirs.
+template <typename Real> inline BasicVec3<Real> zh3_zonal_along(const SHL2RGB<Real>& s, const BasicVec3<Real>& a) {
     Real y[9];
     sh::eval_basis9(a, y);
     const Real k = Real(std::sqrt(4.0 * sh::kPi / 5.0));
-    for (int i = 4; i < 9; ++i) z.zonal += s.c[i] * (k * y[i]);
+    BasicVec3<Real> zonal{};
+    for (int i = 4; i < 9; ++i) zonal += s.c[i] * (k * y[i]);
+    return zonal;
+}
+
+template <typename Real> inline ZH3RGB<Real> zh3_from_l2(const SHL2RGB<Real>& s) {
+    ZH3RGB<Real> z;
+    z.l1 = truncate_l1(s);
+    z.zonal = zh3_zonal_along(s, zh3_axis(z.l1));
     return z;
 }
 
