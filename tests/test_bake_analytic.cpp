@@ -131,10 +131,11 @@ TEST_CASE("point light of intensity I, no geometry: E = I max(cos, 0) / d^2", "[
     REQUIRE(v.probes.size() == 1);
     // Nothing but the point light: the delta-light part is the whole payload, bit for bit.
     const ProbeRecord& only = v.probes[0];
-    CHECK(std::memcmp(&only.delta.t, &only.t, sizeof only.t) == 0);
-    CHECK(std::memcmp(&only.delta.sh, &only.sh, sizeof only.sh) == 0);
-    CHECK(std::memcmp(&only.delta.zh3_zonal, &only.zh3_zonal, sizeof only.zh3_zonal) == 0);
-    CHECK(only.delta.t.Y == Approx(luma(Vec3d{50, 25, 10}) / 25).epsilon(1e-6));
+    CHECK(std::memcmp(&only.delta, &only.t, sizeof only.t) == 0);
+    CHECK(only.delta.Y == Approx(luma(Vec3d{50, 25, 10}) / 25).epsilon(1e-6));
+    // One delta light: its SH rebuilt from the T-vector is the bake's SH, to float rounding.
+    const SHL2RGB<float> rebuilt = delta_light_sh(only.delta);
+    for (int c = 0; c < 9; ++c) CHECK(length(rebuilt.c[c] - only.sh.c[c]) < 1e-5f * (1 + length(only.sh.c[0])));
     const Vec3d to = normalize(Vec3d{0, 3, 4});
     for (const Vec3d& n : kNormals) {
         const double c = std::max(0.0, dot(normalize(n), to));
@@ -146,7 +147,7 @@ TEST_CASE("point light of intensity I, no geometry: E = I max(cos, 0) / d^2", "[
     }
 }
 
-TEST_CASE("the delta-light part: the point light's exact term or zero in its shadow, the sampled light apart", "[bake][analytic]") {
+TEST_CASE("the delta-light part: the point light's exact irradiance or zero in its shadow, the sampled light apart", "[bake][analytic]") {
     // A floor lit by a point light and an emissive panel, a box casting the point light's shadow.
     const Scene s = scene_from(R"({"materials": {"m": {"albedo": 0.5}, "lamp": {"albedo": 0, "emission": 4}},
         "objects": [{"type": "quad", "corner": [-3, 0, 3], "u": [6, 0, 0], "v": [0, 0, -6], "material": "m"},
@@ -168,18 +169,19 @@ TEST_CASE("the delta-light part: the point light's exact term or zero in its sha
         if (grazing) continue;
         INFO("probe at " << x.x << " " << x.y << " " << x.z);
         if (blocked) {
-            CHECK(p.delta.t.Y == 0.0f);
+            CHECK(p.delta.Y == 0.0f);
+            CHECK(p.delta.v == Vec3f{});
             ++shadowed;
         } else {
-            CHECK(p.delta.t.Y == Approx(I / dot(to, to)).epsilon(1e-5));
-            CHECK(dot(Vec3d(p.delta.t.v), normalize(to)) == Approx(p.delta.t.Y).epsilon(1e-5)); // v points at the light
+            CHECK(p.delta.Y == Approx(I / dot(to, to)).epsilon(1e-5));
+            CHECK(dot(Vec3d(p.delta.v), normalize(to)) == Approx(p.delta.Y).epsilon(1e-5)); // v points at the light
+            const Vec3d rgb(ycocg_to_rgb(BasicYCoCg<float>{p.delta.Y, p.delta.Co, p.delta.Cg}));
+            CHECK(rgb.x == Approx(8 / dot(to, to)).epsilon(1e-5));
+            CHECK(rgb.z == Approx(4 / dot(to, to)).epsilon(1e-5));
             ++lit;
         }
         // The panel and the bounces are sampled, so they are in t but not in the delta part.
-        CHECK(p.t.Y > p.delta.t.Y + 0.01f);
-        // The delta part's zonal coefficient is taken around the total's axis.
-        const Vec3f z = zh3_zonal_along(p.delta.sh, zh3_axis(truncate_l1(p.sh)));
-        CHECK(length(z - p.delta.zh3_zonal) < 1e-4f * (1 + length(z)));
+        CHECK(p.t.Y > p.delta.Y + 0.01f);
     }
     CHECK(lit > 10);
     CHECK(shadowed > 3);

@@ -115,16 +115,15 @@ TEST_CASE("denoise: the delta lights' exact part stays out of the filter, so its
     // A constant noisy sampled part everywhere; for i >= 4 a point light's exact term on top (a hard
     // shadow edge between i = 3 and 4, no wall: the probes see each other).
     ProbeVolume v = block(8, 1.0f, 4.0f);
-    ProbeRecord::DeltaLights light;
-    light.t = TVectorf{{0.6f, 0.3f, 0.0f}, 1.0f, 0.05f, -0.02f};
-    for (int c = 0; c < 9; ++c) light.sh.c[c] = Vec3f{0.2f, 0.1f, 0.05f} * float(c + 1);
-    light.zh3_zonal = {0.4f, 0.2f, 0.1f};
+    const Vec3f dir = normalize(Vec3f{0.6f, 0.3f, -0.2f});
+    const TVectorf light = encode_sample(Vec3f{1.2f, 1.0f, 0.7f}, dir, 1.0f); // one light's exact term
+    const SHL2RGB<float> light_sh = delta_light_sh(light);
     for (ProbeRecord& p : v.probes) {
         if (p.i < 4) continue;
         p.delta = light;
-        accumulate(p.t, light.t);
-        for (int c = 0; c < 9; ++c) p.sh.c[c] += light.sh.c[c];
-        p.zh3_zonal += light.zh3_zonal;
+        accumulate(p.t, light);
+        for (int c = 0; c < 9; ++c) p.sh.c[c] += light_sh.c[c];
+        p.zh3_zonal += zh3_zonal_along(light_sh, zh3_axis(truncate_l1(p.sh))); // around the total's axis, as a bake's
     }
     DenoiseStats st;
     const ProbeVolume out = denoise(v, DenoiseOptions{}, st);

@@ -50,11 +50,8 @@ ProbeVolume random_volume() {
                     p.var_luma = u(rng), p.var_t_only = u(rng), p.var_v = u(rng);
                     p.samples = std::uint32_t(rng() % 1000);
                     if (rng() & 1) { // a delta-light part, each grid's value zero in some probes
-                        if (rng() & 1) p.delta.t.v = {u(rng), u(rng), u(rng)};
-                        p.delta.t.Y = u(rng), p.delta.t.Co = u(rng), p.delta.t.Cg = u(rng);
-                        for (auto& c : p.delta.sh.c)
-                            if (rng() & 1) c = {u(rng), u(rng), u(rng)};
-                        p.delta.zh3_zonal = {u(rng), 0.0f, u(rng)};
+                        if (rng() & 1) p.delta.v = {u(rng), 0.0f, u(rng)};
+                        p.delta.Y = u(rng), p.delta.Co = u(rng), p.delta.Cg = u(rng);
                     }
                     vol.probes.push_back(p);
                 }
@@ -156,22 +153,22 @@ TEST_CASE("volume io: a volume without the delta-light grids loads with no delta
     rewrite(dir + "/v.vdb", dir + "/old.vdb", [](openvdb::GridPtrVec& g) {
         const auto before = g.size();
         g.erase(std::remove_if(g.begin(), g.end(), [](const openvdb::GridBase::Ptr& x) { return x->getName().rfind("delta_", 0) == 0; }), g.end());
-        REQUIRE(before - g.size() == 3 * 12); // 12 per level
+        REQUIRE(before - g.size() == 3 * 2); // 2 per level
     });
     const ProbeVolume back = read_volume(dir + "/old.vdb");
     REQUIRE(back.probes.size() == vol.probes.size());
     size_t differ = 0, with_delta = 0;
     for (size_t n = 0; n < vol.probes.size(); ++n) {
         ProbeRecord expect = vol.probes[n];
-        with_delta += expect.delta.t.Y != 0;
-        expect.delta = ProbeRecord::DeltaLights{};
+        with_delta += expect.delta.Y != 0;
+        expect.delta = TVectorf{};
         differ += !same(expect, back.probes[n]);
     }
     CHECK(with_delta > 100);
     CHECK(differ == 0);
     // Zero delta parts (a scene without delta lights) leave the grids without active voxels.
     ProbeVolume none = vol;
-    for (ProbeRecord& p : none.probes) p.delta = ProbeRecord::DeltaLights{};
+    for (ProbeRecord& p : none.probes) p.delta = TVectorf{};
     write_volume(none, dir + "/none.vdb");
     openvdb::io::File f(dir + "/none.vdb");
     f.open(false);
@@ -183,7 +180,7 @@ TEST_CASE("volume io: a volume without the delta-light grids loads with no delta
             CHECK(g->activeVoxelCount() == 0);
         }
     f.close();
-    CHECK(delta_grids == 3 * 12);
+    CHECK(delta_grids == 3 * 2);
 }
 
 TEST_CASE("volume io: damaged grids are named", "[volume_io]") {

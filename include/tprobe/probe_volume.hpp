@@ -61,14 +61,10 @@ struct ProbeRecord {
     // not measured (a volume written before it was stored), where the denoiser uses var_t_only.
     float var_v = -1;
     std::uint32_t samples = 0, rejected = 0;
-    // The delta lights' exact part of t, sh and zh3_zonal (point, spot and directional lights seen
-    // through their shadow rays; the zonal part around the total's axis). It carries no noise, so
-    // the denoiser filters the rest and adds it back. Zero in scenes without delta lights.
-    struct DeltaLights {
-        TVectorf t{};
-        SHL2RGB<float> sh{};
-        Vec3f zh3_zonal{};
-    } delta{};
+    // The delta lights' exact part of t (point, spot and directional lights seen through their
+    // shadow rays). It carries no noise, so the denoiser filters the rest and adds it back (the SH
+    // and ZH3 parts rebuilt from it: delta_light_sh, core/sh.hpp). Zero without delta lights.
+    TVectorf delta{};
 };
 
 // The offset as stored for lookups: int16 multiples of spacing / 4096 (visibility.hpp). Placement

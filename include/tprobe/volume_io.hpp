@@ -22,9 +22,8 @@
 //   samples          Int32   samples that went into the probe
 //   variance_v       Float   measured trace variance of the mean of v (negative: not measured);
 //                            optional, a file without it reads with every var_v negative
-//   delta_tvec_v, delta_tvec_ycocg, delta_sh_c0 .. delta_sh_c8, delta_zh3_zonal  Vec3s
-//                            the delta lights' exact part of the payloads above (ProbeRecord::delta),
-//                            active only where non-zero; optional, absent reads as zero
+//   delta_tvec_v     Vec3s   the delta lights' exact part of tvec_v and tvec_ycocg (ProbeRecord::delta),
+//   delta_tvec_ycocg Vec3s   active only where non-zero; optional, absent reads as zero
 // File metadata: tprobe_format_version, tprobe_version, units, decode, bake settings, scene hash,
 // probe_levels and probe_level_ratio (absent: one level). Format 4 files (one level) are read too.
 #pragma once

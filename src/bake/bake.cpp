@@ -36,11 +36,8 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 void store(ProbeRecord& p, const ProbeAccumulator::Result& r) {
     p.t = r.t.cast<float>();
     p.sh = r.sh.cast<float>();
-    const ZH3RGB<double> z = zh3_from_l2(r.sh);
-    p.zh3_zonal = Vec3f(z.zonal);
-    p.delta.t = r.delta_t.cast<float>();
-    p.delta.sh = r.delta_sh.cast<float>();
-    p.delta.zh3_zonal = Vec3f(zh3_zonal_along(r.delta_sh, zh3_axis(z.l1)));
+    p.zh3_zonal = Vec3f(zh3_from_l2(r.sh).zonal);
+    p.delta = r.delta_t.cast<float>();
     p.var_luma = float(r.luma_variance_of_mean);
     p.var_t_only = float(r.t_only_variance_of_mean);
     p.var_v = float(r.v_variance_of_mean);

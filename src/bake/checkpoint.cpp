@@ -129,14 +129,14 @@ class ResultsReader {
 
 void append_probe_result(std::string& o, const ProbeRecord& p) {
     put(o, p.t), put(o, p.sh), put(o, p.zh3_zonal), put(o, p.var_luma), put(o, p.var_t_only), put(o, p.var_v), put(o, p.samples), put(o, p.rejected);
-    put(o, p.delta.t), put(o, p.delta.sh), put(o, p.delta.zh3_zonal);
+    put(o, p.delta);
     put(o, p.visibility);
     o.append(reinterpret_cast<const char*>(p.free.data()), p.free.size());
 }
 
 void read_probe_result(const char* in, ProbeRecord& p) {
     take(in, p.t), take(in, p.sh), take(in, p.zh3_zonal), take(in, p.var_luma), take(in, p.var_t_only), take(in, p.var_v), take(in, p.samples), take(in, p.rejected);
-    take(in, p.delta.t), take(in, p.delta.sh), take(in, p.delta.zh3_zonal);
+    take(in, p.delta);
     take(in, p.visibility);
     std::memcpy(p.free.data(), in, p.free.size());
 }

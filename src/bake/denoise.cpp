@@ -409,16 +409,32 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
             rel_before += std::sqrt(std::max(0.0f, records.var(i))) / in.probes[i].t.Y;
             ++valid;
         }
-    // The delta lights' part is exact: the filter sees the rest (added back below).
-    auto move_delta = [&](float sign) {
-        if (!opt.exact_delta_lights || opt.iterations == 0) return;
-        for (ProbeRecord& p : vol.probes) {
-            if (!p.valid) continue;
-            accumulate(p.t, p.delta.t, sign);
-            for (int c = 0; c < 9; ++c) p.sh.c[c] += p.delta.sh.c[c] * sign;
-            p.zh3_zonal += p.delta.zh3_zonal * sign;
-        }
+    // The delta lights' part is exact: the filter sees the rest, and the same part is added back
+    // after it. Its SH is rebuilt from its T-vector (delta_light_sh), its zonal coefficient taken
+    // around the probe's own axis before the filter.
+    struct DeltaPart {
+        size_t probe;
+        Vec3f axis; // the probe's ZH3 axis before the filter
     };
+    std::vector<DeltaPart> delta_parts;
+    auto move_delta = [&](float sign) {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, delta_parts.size(), 1024), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t k = r.begin(); k != r.end(); ++k) {
+                ProbeRecord& p = vol.probes[delta_parts[k].probe];
+                const SHL2RGB<float> sh = delta_light_sh(p.delta);
+                const Vec3f zonal = zh3_zonal_along(sh, delta_parts[k].axis);
+                accumulate(p.t, p.delta, sign);
+                for (int c = 0; c < 9; ++c) p.sh.c[c] += sh.c[c] * sign;
+                p.zh3_zonal += zonal * sign;
+            }
+        });
+    };
+    if (opt.exact_delta_lights && opt.iterations > 0)
+        for (size_t i = 0; i < n; ++i) {
+            const ProbeRecord& p = vol.probes[i];
+            if (p.valid && (p.delta.Y != 0 || p.delta.Co != 0 || p.delta.Cg != 0 || p.delta.v != Vec3f{}))
+                delta_parts.push_back({i, zh3_axis(truncate_l1(p.sh))});
+        }
     move_delta(-1.0f);
     // The probes' own variances, before any pooling: the risk estimate's (relative_risks).
     std::vector<float> own_var(opt.risk_candidates > 1 ? n : 0);

@@ -183,7 +183,7 @@ namespace {
 std::string level_name(const std::string& name, int level) { return level == 0 ? name : name + "_level" + std::to_string(level); }
 
 // The grids of one level, in file order.
-constexpr int kDeltaGrids = 2 + 9 + 1;
+constexpr int kDeltaGrids = 2;
 constexpr int kGridsPerLevel = 4 + kFreeDistanceGrids + 2 + 9 + 5 + kDeltaGrids;
 
 // With only_nonzero, probes whose value is zero stay inactive (the background, zero, reads back):
@@ -203,19 +203,13 @@ openvdb::GridBase::Ptr level_grid(const ProbeVolume& vol, int level, const std::
 }
 
 // The delta lights' grids (optional on read: a volume without them has no delta part).
-const char* const kDeltaGridNames[kDeltaGrids] = {"delta_tvec_v", "delta_tvec_ycocg", "delta_sh_c0", "delta_sh_c1", "delta_sh_c2", "delta_sh_c3",
-                                                  "delta_sh_c4", "delta_sh_c5", "delta_sh_c6", "delta_sh_c7", "delta_sh_c8", "delta_zh3_zonal"};
+const char* const kDeltaGridNames[kDeltaGrids] = {"delta_tvec_v", "delta_tvec_ycocg"};
 openvdb::Vec3s delta_value(const ProbeRecord& p, int g) {
-    if (g == 0) return to_vdb(p.delta.t.v);
-    if (g == 1) return openvdb::Vec3s(p.delta.t.Y, p.delta.t.Co, p.delta.t.Cg);
-    if (g < 11) return to_vdb(p.delta.sh.c[g - 2]);
-    return to_vdb(p.delta.zh3_zonal);
+    return g == 0 ? to_vdb(p.delta.v) : openvdb::Vec3s(p.delta.Y, p.delta.Co, p.delta.Cg);
 }
 void set_delta_value(ProbeRecord& p, int g, const openvdb::Vec3s& v) {
-    if (g == 0) p.delta.t.v = from_vdb(v);
-    else if (g == 1) p.delta.t.Y = v.x(), p.delta.t.Co = v.y(), p.delta.t.Cg = v.z();
-    else if (g < 11) p.delta.sh.c[g - 2] = from_vdb(v);
-    else p.delta.zh3_zonal = from_vdb(v);
+    if (g == 0) p.delta.v = from_vdb(v);
+    else p.delta.Y = v.x(), p.delta.Co = v.y(), p.delta.Cg = v.z();
 }
 
 // Grid g (0 .. kGridsPerLevel - 1) of a level, built from the records.
@@ -251,7 +245,7 @@ openvdb::GridBase::Ptr make_level_grid(const ProbeVolume& v, int l, int g) {
                                      [](const ProbeRecord& p) { return p.var_v; });
     g -= 5;
     if (g < kDeltaGrids)
-        return level_grid<Vec3SGrid>(v, l, kDeltaGridNames[g], g < 2 ? "W m^-2 (the delta lights' part)" : "W m^-2 sr^-1 (the delta lights' part)",
+        return level_grid<Vec3SGrid>(v, l, kDeltaGridNames[g], "W m^-2 (the delta lights' part)",
                                      [g](const ProbeRecord& p) { return delta_value(p, g); }, true);
     throw Error("write_volume: no grid " + std::to_string(g));
 }
@@ -393,9 +387,9 @@ void read_level(openvdb::io::File& file, const openvdb::GridPtrVecPtr& heads, in
         const ProbeRecord& p = *q;
         bool finite = isfinite(p.offset) && isfinite(p.t.v) && std::isfinite(p.t.Y) && std::isfinite(p.t.Co) &&
                       std::isfinite(p.t.Cg) && isfinite(p.zh3_zonal) && std::isfinite(p.var_luma) && std::isfinite(p.var_t_only) &&
-                      std::isfinite(p.var_v) && isfinite(p.delta.t.v) && std::isfinite(p.delta.t.Y) && std::isfinite(p.delta.t.Co) &&
-                      std::isfinite(p.delta.t.Cg) && isfinite(p.delta.zh3_zonal);
-        for (int i = 0; i < 9; ++i) finite = finite && isfinite(p.sh.c[i]) && isfinite(p.delta.sh.c[i]);
+                      std::isfinite(p.var_v) && isfinite(p.delta.v) && std::isfinite(p.delta.Y) && std::isfinite(p.delta.Co) &&
+                      std::isfinite(p.delta.Cg);
+        for (int i = 0; i < 9; ++i) finite = finite && isfinite(p.sh.c[i]);
         if (!finite)
             throw Error(path + ": probe (" + std::to_string(p.i) + ", " + std::to_string(p.j) + ", " + std::to_string(p.k) +
                         ") holds a NaN or infinite value");

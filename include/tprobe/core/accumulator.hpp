@@ -23,10 +23,9 @@ struct ProbeAccumulator {
     // (never the under-estimate that would let the denoiser blend across real gradients). A delta
     // light's term is the same in every sample and adds nothing, unlike in the T-only bound.
     WelfordVec3 dir{};
-    // The delta lights' terms alone (also in t and sh): the exact part of the estimate, which the
+    // The delta lights' terms alone (also in t): the exact part of the estimate, which the
     // denoiser leaves out of its filter.
     TVectord delta_t{};
-    SHL2RGB<double> delta_sh{};
     std::uint64_t rejected = 0;
 
     // One term of a sample: radiance L from unit direction d with weight w (1/pdf for a sampled
@@ -56,10 +55,7 @@ struct ProbeAccumulator {
             const TVectord e = encode_sample(terms[i].L, terms[i].d, terms[i].w);
             accumulate(t, e);
             sh_project_add(sh, terms[i].L, terms[i].d, terms[i].w);
-            if (i >= delta_from) {
-                accumulate(delta_t, e);
-                sh_project_add(delta_sh, terms[i].L, terms[i].d, terms[i].w);
-            }
+            if (i >= delta_from) accumulate(delta_t, e);
             y += tprobe::luma(terms[i].L) * terms[i].w;
             x += e.v;
         }
@@ -78,7 +74,6 @@ struct ProbeAccumulator {
         luma.merge(o.luma);
         dir.merge(o.dir);
         accumulate(delta_t, o.delta_t);
-        delta_sh += o.delta_sh;
         rejected += o.rejected;
     }
     std::uint64_t count() const { return luma.n; }
@@ -90,8 +85,7 @@ struct ProbeAccumulator {
         double luma_variance_of_mean = 0; // measured, Welford
         double t_only_variance_of_mean = 0; // the T-only lower bound
         double v_variance_of_mean = 0; // measured trace variance of the mean of v (Welford over X_i)
-        TVectord delta_t{};            // the delta lights' part of t and sh
-        SHL2RGB<double> delta_sh{};
+        TVectord delta_t{};            // the delta lights' part of t
     };
     Result finish() const {
         Result r;
@@ -105,7 +99,6 @@ struct ProbeAccumulator {
         r.t_only_variance_of_mean = tprobe::t_only_variance_of_mean(r.t, r.samples);
         r.v_variance_of_mean = dir.variance_of_mean();
         r.delta_t = scale(delta_t, inv_n);
-        r.delta_sh = delta_sh * inv_n;
         return r;
     }
 };

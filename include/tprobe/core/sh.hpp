@@ -144,6 +144,19 @@ template <typename Real> inline BasicVec3<Real> zh3_zonal_along(const SHL2RGB<Re
     return zonal;
 }
 
+// The SH L2 of the delta lights' part of a probe's payload, rebuilt from its T-vector d: RGB
+// irradiance ycocg_to_rgb(d.Y, d.Co, d.Cg) arriving from the direction of d.v. One delta light
+// reaching the probe gives d = (E_Y dir, E_Y, E_Co, E_Cg), so this is its own projection (to
+// rounding); several give a single-lobe model of their sum, which the denoiser subtracts and adds
+// back alike, so the model only decides what the filter sees. Zero where d.v = 0.
+template <typename Real> inline SHL2RGB<Real> delta_light_sh(const BasicTVector<Real>& d) {
+    SHL2RGB<Real> s{};
+    const Real len = length(d.v);
+    if (!(len > Real(0))) return s;
+    sh_project_add(s, ycocg_to_rgb(BasicYCoCg<Real>{d.Y, d.Co, d.Cg}), d.v / len, Real(1));
+    return s;
+}
+
 template <typename Real> inline ZH3RGB<Real> zh3_from_l2(const SHL2RGB<Real>& s) {
     ZH3RGB<Real> z;
     z.l1 = truncate_l1(s);
