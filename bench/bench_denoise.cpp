@@ -26,7 +26,8 @@ using namespace tprobe;
 namespace {
 
 // A filter setting from "name:key=value,key=value" (keys: it, sl, sv, var, dv, pool, lin, ridge,
-// sel, log, quad, risk, riskpool, exact (0: filter the delta lights' part too), oracle).
+// sel, log, quad, risk, riskpool, exact (0: filter the delta lights' part too), guide (passes with
+// the prefiltered guide), oracle).
 struct Config {
     std::string name;
     DenoiseOptions o;
@@ -50,6 +51,7 @@ Config parse_config(const std::string& text, const DenoiseOptions& base) {
         else if (k == "dv") c.o.direction_variance = parse_variance_source(v);
         else if (k == "oracle") c.oracle = std::stoi(v);
         else if (k == "exact") c.o.exact_delta_lights = std::stoi(v) != 0;
+        else if (k == "guide") c.o.guide_passes = std::stoi(v);
         else if (k == "log") c.o.log_fit = std::stoi(v) != 0;
         else if (k == "pool") c.o.pooling = parse_variance_pooling(v);
         else if (k == "lin") c.o.linear_iterations = std::stoi(v);

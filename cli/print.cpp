@@ -73,6 +73,9 @@ void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance
         ->check(CLI::Range(1, 6));
     cmd->add_option("--risk-pool-rounds", d.risk_pool_rounds, "3x3x3 poolings of the per-probe risk before the choice (default 2)")
         ->check(CLI::Range(0, 8));
+    cmd->add_option("--guide-passes", d.guide_passes,
+                    "first passes whose edge-stopping compares each probe's 3x3x3 open-neighbourhood mean (default 1; 0: the probes themselves)")
+        ->check(CLI::Range(0, 8));
     cmd->add_flag("!--filter-delta-lights", d.exact_delta_lights,
                   "filter the delta lights' exact part too (by default it is left out of the filter and added back)");
 }

@@ -183,6 +183,12 @@ TEST_CASE("cli: denoise and bake --denoise write denoised volumes", "[cli][denoi
     REQUIRE(r.status == 0);
     CHECK(run_cli("info " + dir + "/dm.vdb").output.find("direction variance measured") != std::string::npos);
     CHECK(run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/x.vdb --direction-variance magic").status != 0);
+    // The point light's exact part stays out of the filter unless --filter-delta-lights.
+    REQUIRE(run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/d0.vdb --quiet").status == 0);
+    REQUIRE(run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/dw.vdb --filter-delta-lights --quiet").status == 0);
+    CHECK(run_cli("info " + dir + "/d0.vdb").output.find("delta lights kept exact") != std::string::npos);
+    CHECK(run_cli("info " + dir + "/dw.vdb").output.find("delta lights kept exact") == std::string::npos);
+    CHECK(read_bytes(dir + "/dw.vdb") != read_bytes(dir + "/d0.vdb"));
 }
 
 TEST_CASE("bake --target-error beats a uniform budget of the same cost on the worst probe", "[cli][adaptive]") {

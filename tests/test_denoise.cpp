@@ -146,6 +146,41 @@ TEST_CASE("denoise: the delta lights' exact part stays out of the filter, so its
     CHECK(blurred.probes[size_t(blurred.find(0, 4, 4, 4))].t.Y < 1.95f);
 }
 
+TEST_CASE("denoise: the prefiltered guide blends noise that single probes refuse, and still stops at a wall", "[denoise]") {
+    // Noise far above the edge-stopping widths: compared probe by probe, most taps are refused.
+    ProbeVolume v = block(8, 10.0f, 1.0f);
+    std::mt19937 g(5);
+    std::normal_distribution<float> noise(0, 4);
+    for (auto& p : v.probes) p.t.Y += noise(g), p.t.Y = std::max(p.t.Y, 0.5f);
+    auto error = [&](const ProbeVolume& out) {
+        double e = 0;
+        for (const auto& p : out.probes) e += double(p.t.Y - 10) * (p.t.Y - 10);
+        return e;
+    };
+    DenoiseOptions single, guided;
+    single.guide_passes = 0;
+    DenoiseStats st;
+    const double e_single = error(denoise(v, single, st)), e_guided = error(denoise(v, guided, st));
+    CHECK(e_guided < 0.8 * e_single);
+    CHECK(denoise(v, guided, st).meta.at("denoise").find("guides in the first 1 passes") != std::string::npos);
+    // A wall between i = 3 and 4 with a step across it: the guides are taken over open steps only.
+    ProbeVolume w = block(8, 1.0f, 4.0f);
+    static const NeighbourOffsets nb;
+    for (auto& p : w.probes) {
+        if (p.i >= 4) p = [&] { ProbeRecord q = make_probe(p.i, p.j, p.k, 2.0f, 4.0f); q.visibility = p.visibility; return q; }();
+        for (int b = 0; b < 26; ++b)
+            if ((p.i <= 3) != (p.i + nb.d[b][0] <= 3)) p.visibility &= ~(1u << b);
+    }
+    for (int passes : {1, 3}) {
+        DenoiseOptions o;
+        o.guide_passes = passes;
+        for (const auto& p : denoise(w, o, st).probes) REQUIRE(p.t.Y == Approx(p.i <= 3 ? 1.0f : 2.0f).epsilon(1e-6));
+    }
+    DenoiseOptions bad;
+    bad.guide_passes = 9;
+    CHECK_THROWS_WITH(denoise(w, bad, st), Catch::Contains("--guide-passes"));
+}
+
 TEST_CASE("denoise: invalid probes are filled from valid neighbours and stay invalid", "[denoise]") {
     ProbeVolume v = block(5, 4.0f, 0.1f);
     const long c = v.find(0, 2, 2, 2);
@@ -330,6 +365,7 @@ TEST_CASE("denoise: the direction term reads the measured var_v, the T-only boun
     }
     DenoiseOptions opt;
     opt.linear_iterations = 0;
+    opt.guide_passes = 0; // the probes' own variances in every pass
     opt.direction_variance = VarianceSource::measured;
     DenoiseStats st;
     const ProbeVolume measured = denoise(v, opt, st);

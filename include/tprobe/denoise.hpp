@@ -26,6 +26,9 @@
 // `quadratic_iterations` of them the fit is second-order, a + g.d + d^T H d (12 taps at least),
 // with the same equivalent kernel and share alpha, so a light's peak is not flattened. With log_fit the fit is
 // taken on ln Y instead and its result is the mean's payload scaled to exp(fit) (see the option).
+// In the first guide_passes iterations the edge-stopping terms compare guides instead of the
+// probes' own values: G_p, the mean of (Y, v) over p and its open unit steps (weights 1/4, 1/2, 1/4
+// per axis) and Var_G its variance, in place of Y_p, v_p, Var_p (and the same for q).
 // Variance is carried through: Var'_p = sum f_q^2 Var_q / (sum f_q)^2 for the final kernel f.
 // Every representation (T-vector, SH L2 and with it SH L1, ZH3) is blended with the same weights.
 // Optional variance pooling (off by default) replaces Var_p, before the first iteration, by
@@ -92,6 +95,12 @@ struct DenoiseOptions {
     // light's falloff and hard shadows are not blurred (docs/measurements.md, Denoising).
     // false: the whole payload is filtered.
     bool exact_delta_lights = true;
+    // The first guide_passes passes compare, in their edge-stopping terms, each probe's guide (the
+    // mean of Y and v over it and its open unit steps, weights 1/4, 1/2, 1/4 per axis, with that
+    // mean's variance) instead of the probe itself: at few rays a single probe's luma is as noisy
+    // as the differences the terms must tell apart, the guide's standard error is about 1/4 of it.
+    // Later passes read the previous pass's output, already smooth (docs/measurements.md, Denoising).
+    int guide_passes = 1;
     bool fill_invalid = true;
     bool respect_visibility = true; // false only to measure what the visibility test prevents
 };

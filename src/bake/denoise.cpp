@@ -356,6 +356,7 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
     if (opt.quadratic_iterations < 0 || opt.quadratic_iterations > 8) throw Error("denoise: --quadratic-iterations must be in [0, 8]");
     if (opt.risk_candidates < 1 || opt.risk_candidates > 6) throw Error("denoise: --risk-candidates must be in [1, 6]");
     if (opt.risk_pool_rounds < 0 || opt.risk_pool_rounds > 8) throw Error("denoise: --risk-pool-rounds must be in [0, 8]");
+    if (opt.guide_passes < 0 || opt.guide_passes > 8) throw Error("denoise: --guide-passes must be in [0, 8]");
     if (!(opt.ridge >= 0)) throw Error("denoise: the ridge must be >= 0");
     if (!(opt.sigma_l > 0) || !(opt.sigma_v > 0)) throw Error("denoise: --sigma-l and --sigma-v must be positive");
     const ProbeVolume& in = vol; // the topology and flags the filter reads; only payloads change
@@ -500,6 +501,36 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
         }
         return true;
     };
+    // The edge-stopping guide of a pass's input (DenoiseOptions::guide_passes): per probe the mean
+    // of Y and v over it and its open unit steps with positive Y, and that mean's variances.
+    struct Guide {
+        float Y = 0, var = 0, var_v = 0;
+        Vec3f v{};
+    };
+    auto make_guide = [&](const auto& a) {
+        std::vector<Guide> g(n);
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t i = r.begin(); i != r.end(); ++i) {
+                if (!in.probes[i].valid || !(a.t(i).Y > 0)) continue;
+                double s = 0.125, Y = 0.125 * a.t(i).Y, vv = 0.125 * 0.125 * a.var(i), vvv = 0.125 * 0.125 * a.var_v(i);
+                Vec3d v = Vec3d(a.t(i).v) * 0.125;
+                for (int b = 0; b < 26; ++b) {
+                    if (!(open_step[i] & (1u << b))) continue;
+                    const size_t q = size_t(next[i * 26 + size_t(b)]);
+                    if (!(a.t(q).Y > 0)) continue;
+                    const double w = open_step_weight(b);
+                    s += w, Y += w * a.t(q).Y, v += Vec3d(a.t(q).v) * w, vv += w * w * a.var(q), vvv += w * w * a.var_v(q);
+                }
+                g[i] = {float(Y / s), float(vv / (s * s)), float(vvv / (s * s)), Vec3f(v / s)};
+            }
+        });
+        return g;
+    };
+    std::vector<Guide> guide; // empty: the pass compares the probes themselves
+    auto set_guide = [&](int it, const auto& a) {
+        guide.clear();
+        if (it < opt.guide_passes) guide = make_guide(a);
+    };
     // With `kernel`, each probe's final kernel (125 weights, slot (z+2)*25+(y+2)*5+(x+2), 0 where a
     // tap is absent) is written to kernel[i * 125 ...].
     auto pass = [&](int it, const Sigmas& sig, const auto& a, const auto& b, float* kernel) {
@@ -517,9 +548,12 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                     }
                     continue;
                 }
-                const float sd = std::sqrt(std::max(0.0f, a.var(i))), sdv = std::sqrt(std::max(0.0f, a.var_v(i)));
+                const bool guided = !guide.empty();
+                const float gY = guided ? guide[i].Y : cY;
+                const float sd = std::sqrt(std::max(0.0f, guided ? guide[i].var : a.var(i))),
+                            sdv = std::sqrt(std::max(0.0f, guided ? guide[i].var_v : a.var_v(i)));
                 const float eps = 1e-4f * cY; // scale-free floor: a converged probe still blends its equals
-                const Vec3f cv = a.t(i).v;
+                const Vec3f cv = guided ? guide[i].v : a.t(i).v;
                 struct Tap {
                     size_t q;
                     float w;
@@ -538,8 +572,10 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                             if (!(ot.Y > 0) && q != long(i)) continue;
                             float w = h;
                             if (q != long(i)) {
-                                const float wl = std::exp(-std::fabs(cY - ot.Y) / (sig.l * sd + eps));
-                                const float wv = std::exp(-length(cv - ot.v) / (sig.v * sdv + eps));
+                                const float oY = guided ? guide[o].Y : ot.Y;
+                                const Vec3f ov = guided ? guide[o].v : ot.v;
+                                const float wl = std::exp(-std::fabs(gY - oY) / (sig.l * sd + eps));
+                                const float wv = std::exp(-length(cv - ov) / (sig.v * sdv + eps));
                                 w *= wl * wv;
                             }
                             if (!(w > 0)) continue;
@@ -633,9 +669,10 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
         const BufferPayloads buffer{buf.data()};
         const Sigmas sig{opt.sigma_l, opt.sigma_v};
         for (int it = 0; it < opt.iterations; ++it) {
-            if (it % 2 == 0) pass(it, sig, records, buffer, nullptr);
-            else pass(it, sig, buffer, records, nullptr);
+            if (it % 2 == 0) set_guide(it, records), pass(it, sig, records, buffer, nullptr);
+            else set_guide(it, buffer), pass(it, sig, buffer, records, nullptr);
         }
+        guide.clear();
         if (opt.iterations % 2 == 1)
             for (size_t i = 0; i < n; ++i)
                 if (in.probes[i].valid) records.store(i, buf[i]);
@@ -652,9 +689,10 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
             const BufferPayloads pa{a.data()}, pb{b.data()};
             for (int it = 0; it < opt.iterations; ++it) {
                 float* k = kernels ? kernels + size_t(it) * n * 125 : nullptr;
-                if (it % 2 == 0) pass(it, sig, pa, pb, k);
-                else pass(it, sig, pb, pa, k);
+                if (it % 2 == 0) set_guide(it, pa), pass(it, sig, pa, pb, k);
+                else set_guide(it, pb), pass(it, sig, pb, pa, k);
             }
+            guide.clear();
             return opt.iterations % 2 == 1 ? b : a;
         };
         // The perturbation of the Monte-Carlo divergence: eps_p b_p on Y and on each component of
@@ -722,6 +760,7 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                           ", linear iterations " + std::to_string(std::min(opt.linear_iterations, opt.iterations)) + (opt.log_fit ? " (fit on ln Y)" : "") +
                           ", of them second-order " + std::to_string(std::min({opt.quadratic_iterations, opt.linear_iterations, opt.iterations})) +
                           (opt.pooling != VariancePooling::none ? std::string(", variance pooling ") + variance_pooling_name(opt.pooling) : std::string()) +
+                          (opt.guide_passes > 0 ? ", guides in the first " + std::to_string(std::min(opt.guide_passes, opt.iterations)) + " passes" : std::string()) +
                           (opt.exact_delta_lights ? ", delta lights kept exact" : "") +
                           (opt.risk_candidates > 1 ? ", widths chosen per probe by Stein risk among " + std::to_string(opt.risk_candidates) +
                                                          " (pooled " + std::to_string(opt.risk_pool_rounds) + " times)"
