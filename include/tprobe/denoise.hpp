@@ -114,7 +114,7 @@ struct DenoiseStats {
 ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseStats& stats);
 // The same result without a second copy of the records: a temporary volume is filtered in place.
 ProbeVolume denoise(ProbeVolume&& in, const DenoiseOptions& opt, DenoiseStats& stats);
-// Filters `vol` itself; the working set beyond the records is about 280 bytes per probe.
+// Filters `vol` itself; the working set beyond the records is about 300 bytes per probe.
 void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats& stats);
 
 } // namespace tprobe
