@@ -45,6 +45,20 @@ ProbeVolume block(int n, float Y, float var) {
     return v;
 }
 
+// An 8^3 block, Y = 1 for i <= 3 and 2 beyond, standard error 2 (noisy enough that the luma
+// weight alone would blend), and a wall between i = 3 and i = 4: every neighbour bit that crosses
+// it is cleared.
+ProbeVolume step_behind_wall() {
+    ProbeVolume v = block(8, 1.0f, 4.0f);
+    static const NeighbourOffsets nb;
+    for (auto& p : v.probes) {
+        if (p.i >= 4) p = [&] { ProbeRecord q = make_probe(p.i, p.j, p.k, 2.0f, 4.0f); q.visibility = p.visibility; return q; }();
+        for (int b = 0; b < 26; ++b)
+            if ((p.i <= 3) != (p.i + nb.d[b][0] <= 3)) p.visibility &= ~(1u << b);
+    }
+    return v;
+}
+
 double mean_var(const ProbeVolume& v) {
     double s = 0;
     for (const auto& p : v.probes) s += p.var_luma;
@@ -93,14 +107,7 @@ TEST_CASE("denoise: noise on a constant field shrinks toward it, variance falls 
 }
 
 TEST_CASE("denoise: a step across an occluding wall survives exactly", "[denoise]") {
-    ProbeVolume v = block(8, 1.0f, 4.0f); // noisy enough that the luma weight alone would blend
-    static const NeighbourOffsets nb;
-    for (auto& p : v.probes) {
-        if (p.i >= 4) p = [&] { ProbeRecord q = make_probe(p.i, p.j, p.k, 2.0f, 4.0f); q.visibility = p.visibility; return q; }();
-        // A wall between i = 3 and i = 4: clear every neighbour bit that crosses it.
-        for (int b = 0; b < 26; ++b)
-            if ((p.i <= 3) != (p.i + nb.d[b][0] <= 3)) p.visibility &= ~(1u << b);
-    }
+    const ProbeVolume v = step_behind_wall();
     DenoiseStats st;
     const ProbeVolume out = denoise(v, DenoiseOptions{}, st);
     for (const auto& p : out.probes) REQUIRE(p.t.Y == Approx(p.i <= 3 ? 1.0f : 2.0f).epsilon(1e-6));
@@ -164,13 +171,7 @@ TEST_CASE("denoise: the prefiltered guide blends noise that single probes refuse
     CHECK(e_guided < 0.8 * e_single);
     CHECK(denoise(v, guided, st).meta.at("denoise").find("guides in the first 1 passes") != std::string::npos);
     // A wall between i = 3 and 4 with a step across it: the guides are taken over open steps only.
-    ProbeVolume w = block(8, 1.0f, 4.0f);
-    static const NeighbourOffsets nb;
-    for (auto& p : w.probes) {
-        if (p.i >= 4) p = [&] { ProbeRecord q = make_probe(p.i, p.j, p.k, 2.0f, 4.0f); q.visibility = p.visibility; return q; }();
-        for (int b = 0; b < 26; ++b)
-            if ((p.i <= 3) != (p.i + nb.d[b][0] <= 3)) p.visibility &= ~(1u << b);
-    }
+    const ProbeVolume w = step_behind_wall();
     for (int passes : {1, 3}) {
         DenoiseOptions o;
         o.guide_passes = passes;

@@ -370,16 +370,17 @@ void read_level(openvdb::io::File& file, const openvdb::GridPtrVecPtr& heads, in
     read_field<FloatGrid>(file, name("variance_t_only"), path, first, last, [](ProbeRecord& p, float v) { p.var_t_only = v; });
     read_field<Int32Grid>(file, name("samples"), path, first, last, [](ProbeRecord& p, std::int32_t v) { p.samples = std::uint32_t(std::max(0, v)); });
     // Optional: volumes written before it was stored lack it, and their records keep var_v < 0.
-    bool has_var_v = false;
-    for (const auto& g : *heads) has_var_v = has_var_v || g->getName() == name("variance_v");
-    if (has_var_v) {
+    auto present = [&](const std::string& grid) {
+        for (const auto& head : *heads)
+            if (head->getName() == grid) return true;
+        return false;
+    };
+    if (present(name("variance_v"))) {
         get_grid<FloatGrid>(heads, name("variance_v"), path); // its type
         read_field<FloatGrid>(file, name("variance_v"), path, first, last, [](ProbeRecord& p, float v) { p.var_v = v; });
     }
     for (int g = 0; g < kDeltaGrids; ++g) {
-        bool present = false;
-        for (const auto& head : *heads) present = present || head->getName() == name(kDeltaGridNames[g]);
-        if (!present) continue;
+        if (!present(name(kDeltaGridNames[g]))) continue;
         get_grid<Vec3SGrid>(heads, name(kDeltaGridNames[g]), path); // its type
         read_field<Vec3SGrid>(file, name(kDeltaGridNames[g]), path, first, last, [g](ProbeRecord& p, const openvdb::Vec3s& v) { set_delta_value(p, g, v); });
     }
