@@ -1,6 +1,7 @@
 // Analytic scenes with known irradiance, checked through the baked volume (query) and through the
 // brute-force reference, each within a tolerance derived from its own sample statistics.
 #include <tprobe/bake.hpp>
+#include <tprobe/core/sampling.hpp>
 #include <tprobe/query.hpp>
 #include <tprobe/scene.hpp>
 #include "trace/integrator.hpp"
@@ -281,4 +282,114 @@ TEST_CASE("no geometry, a lat-long map with a sun: reference and bake match the 
         REQUIRE(p.valid);
         CHECK(double(p.t.Y) == Approx(Y).margin(4 * std::sqrt(double(p.var_luma)) + 1e-3 * Y));
     }
+}
+
+TEST_CASE("probe emitters: the table of a shipped scene's panel", "[bake][emitters]") {
+    const Scene s = load_scene(std::string(TPROBE_SOURCE_DIR) + "/scenes/two-rooms/two-rooms.json");
+    const Tracer tracer(s);
+    const Integrator integ(s, tracer, 2);
+    ProbeEmitters t;
+    integ.probe_emitters(Vec3f{2.0f, 1.5f, 2.0f}, t);
+    CHECK(t.active);
+    CHECK(t.entries.size() == 2);
+}
+
+TEST_CASE("an emissive quad seen unshadowed: Y is its exact luma times solid angle at any ray count", "[bake][analytic][emitters]") {
+    // A 1 m square lamp 1.5 m above the probe, facing down; nothing else.
+    const Scene s = scene_from(R"({"materials": {"lamp": {"albedo": 0, "emission": [4, 3, 2]}},
+        "objects": [{"type": "quad", "corner": [-0.5, 1.5, -0.5], "u": [1, 0, 0], "v": [0, 0, 1], "material": "lamp"}],
+        "probes": {"bounds": {"min": [0, 0, 0], "max": [0, 0, 0]}, "spacing": 1, "band": 2, "levels": 1}})");
+    // A centred a x b rectangle at distance d: omega = 4 asin(a b / sqrt((a^2 + 4 d^2)(b^2 + 4 d^2))),
+    // and the integral of cos over it (four corner rectangles' form factors times pi, X = a / 2d,
+    // Y = b / 2d) 2 [X / sqrt(1 + X^2) atan(Y / sqrt(1 + X^2)) + Y / sqrt(1 + Y^2) atan(X / sqrt(1 + Y^2))].
+    const double omega = 4 * std::asin(1.0 / (1.0 + 4 * 2.25));
+    const double X = 1.0 / 3, q = X / std::sqrt(1 + X * X), cos_integral = 4 * q * std::atan(q);
+    const double le = luma(Vec3d{4, 3, 2});
+    for (std::uint32_t rays : {8u, 64u}) {
+        const ProbeVolume v = bake_scene(s, rays, 1);
+        REQUIRE(v.probes.size() == 1);
+        const ProbeRecord& p = v.probes[0];
+        // Unshadowed, the estimate is the exact light: Y, v and colour, with no luma variance, and
+        // it is all the exact part the denoiser keeps out of its filter.
+        CHECK(p.t.Y == Approx(le * omega).epsilon(1e-6));
+        CHECK(p.t.v.y == Approx(le * cos_integral).epsilon(1e-5));
+        CHECK(std::fabs(p.t.v.x) < 1e-5 * p.t.Y);
+        CHECK(std::fabs(p.t.v.z) < 1e-5 * p.t.Y);
+        const Vec3d rgb(ycocg_to_rgb(BasicYCoCg<float>{p.t.Y, p.t.Co, p.t.Cg}));
+        CHECK(rgb.x == Approx(4 * omega).epsilon(1e-5));
+        CHECK(rgb.z == Approx(2 * omega).epsilon(1e-5));
+        CHECK(p.var_luma < 1e-10f);
+        CHECK(p.delta.Y == Approx(p.t.Y).epsilon(1e-6));
+        CHECK(length(Vec3d(p.delta.v) - Vec3d(p.t.v)) < 1e-5 * p.t.Y);
+        // SH L0 and L1 are the exact integrals (Y_1m = sqrt(3 / 4 pi) (y, z, x)); L2 the midpoint
+        // rule's, against a brute-force sum over 2^22 spherical-Fibonacci directions.
+        CHECK(p.sh.c[0].x == Approx(4 * omega * 0.5 / std::sqrt(kPi)).epsilon(1e-5));
+        CHECK(p.sh.c[1].x == Approx(4 * cos_integral * std::sqrt(3 / (4 * kPi))).epsilon(1e-5));
+        if (rays == 8) {
+            const std::uint32_t n = 1u << 22;
+            double brute[9] = {};
+            for (std::uint32_t i = 0; i < n; ++i) {
+                const Vec3d d = spherical_fibonacci<double>(i, n);
+                if (!(d.y > 0)) continue;
+                const Vec3d hit = d * (1.5 / d.y);
+                if (std::fabs(hit.x) > 0.5 || std::fabs(hit.z) > 0.5) continue;
+                double y[9];
+                sh::eval_basis9(d, y);
+                for (int k = 0; k < 9; ++k) brute[k] += 4 * y[k] * 4 * kPi / n;
+            }
+            for (int k = 4; k < 9; ++k) CHECK(p.sh.c[k].x == Approx(brute[k]).margin(2e-3 * std::fabs(brute[6]) + 1e-7));
+        }
+    }
+}
+
+TEST_CASE("probe emitters: sampled in their solid angle or over their area, the same light", "[bake][emitters]") {
+    // A floor, a box shadowing part of it, and a 1 m lamp: one quad (2 triangles: solid-angle
+    // sampling at the probes) or the same square as 9 x 9 quads (162 triangles, beyond
+    // ProbeEmitters::kLimit: area sampling with MIS, as at path vertices). Both are unbiased, so
+    // each probe's Y agrees within the two bakes' standard errors.
+    auto scene_json = [](int split) {
+        std::string lamp;
+        for (int i = 0; i < split; ++i)
+            for (int j = 0; j < split; ++j) {
+                const double w = 1.0 / split;
+                lamp += std::string(lamp.empty() ? "" : ",") + R"({"type": "quad", "corner": [)" + std::to_string(-0.5 + i * w) +
+                        ", 2.5, " + std::to_string(-0.5 + j * w) + R"(], "u": [)" + std::to_string(w) + R"(, 0, 0], "v": [0, 0, )" +
+                        std::to_string(w) + R"(], "material": "lamp"})";
+            }
+        return std::string(R"({"materials": {"m": {"albedo": 0.5}, "lamp": {"albedo": 0, "emission": [4, 3, 2]}},
+            "objects": [{"type": "quad", "corner": [-3, 0, 3], "u": [6, 0, 0], "v": [0, 0, -6], "material": "m"},
+                        {"type": "box", "min": [-0.9, 1.5, -0.2], "max": [0.1, 1.7, 0.8], "material": "m"},)") +
+               lamp + R"(],
+            "probes": {"bounds": {"min": [-2, 0.25, -2], "max": [2, 1.25, 2]}, "spacing": 0.5, "levels": 1}})";
+    };
+    const Scene solid = scene_from(scene_json(1)), area = scene_from(scene_json(9));
+    {
+        const Tracer tracer(solid);
+        ProbeEmitters t;
+        Integrator(solid, tracer, 1).probe_emitters(Vec3f{0, 1, 0}, t);
+        REQUIRE(t.active);
+        const Tracer tracer9(area);
+        Integrator(area, tracer9, 1).probe_emitters(Vec3f{0, 1, 0}, t);
+        REQUIRE(!t.active);
+    }
+    const ProbeVolume a = bake_scene(solid, 1024, 1), b = bake_scene(area, 1024, 1);
+    REQUIRE(a.probes.size() == b.probes.size());
+    int compared = 0;
+    double chi2 = 0, chi2_v = 0;
+    for (size_t i = 0; i < a.probes.size(); ++i) {
+        const ProbeRecord &p = a.probes[i], &q = b.probes[i];
+        if (!p.valid || !q.valid) continue;
+        const double se = std::sqrt(double(p.var_luma) + double(q.var_luma));
+        INFO("probe " << i << " Y " << p.t.Y << " against " << q.t.Y << " se " << se);
+        CHECK(std::fabs(p.t.Y - q.t.Y) < 5 * se + 1e-6 * q.t.Y);
+        chi2 += (p.t.Y - q.t.Y) * (p.t.Y - q.t.Y) / (se * se + 1e-30);
+        // v: the area bake's measured trace variance bounds the difference's (the solid-angle
+        // bake's v is exact where unshadowed and no noisier elsewhere); per component, a third.
+        const Vec3d dv = Vec3d(p.t.v) - Vec3d(q.t.v);
+        chi2_v += dot(dv, dv) / (2 * double(q.var_v) + 1e-30);
+        ++compared;
+    }
+    REQUIRE(compared > 50);
+    CHECK(chi2 / compared < 2.0);
+    CHECK(chi2_v / compared < 2.0);
 }

@@ -23,19 +23,46 @@ std::uint32_t next_batch_size(const BakeOptions& opt, const ProbeAccumulator& ac
     return std::min(taken, opt.rays - taken);
 }
 
-void add_probe_sample(ProbeAccumulator& acc, GuidingFit* fit, const ProbeDirectionSampler& dirs, const ProbeSample& s,
-                      std::vector<ProbeAccumulator::Term>& terms) {
+void EmitterBatch::add(const LightSample& ls) {
+    const double w = 1.0 / double(ls.pdf);
+    accumulate(drawn_t, encode_sample(Vec3d(ls.Le), Vec3d(ls.wi), w));
+    sh_project_add(drawn_sh, Vec3d(ls.Le), Vec3d(ls.wi), w);
+    ++drawn;
+    visible += ls.visible;
+}
+
+void EmitterBatch::finish(const ProbeEmitters& table, ProbeAccumulator& acc) const {
+    if (drawn == 0 || visible == 0) return;
+    const double n = double(drawn), f = double(visible) / n;
+    TVectord c = scale(table.unoccluded_t, n);
+    accumulate(c, drawn_t, -1.0);
+    c.Y = 0; // zero up to rounding: every drawn sample's luma is the table's total
+    SHL2RGB<double> c_sh = table.unoccluded_sh * n;
+    for (int i = 0; i < 9; ++i) c_sh.c[i] = (c_sh.c[i] - drawn_sh.c[i]) * f;
+    acc.add_exact(scale(c, f), c_sh);
+}
+
+void add_probe_sample(ProbeAccumulator& acc, GuidingFit* fit, EmitterBatch& emitters, const ProbeDirectionSampler& dirs,
+                      const ProbeSample& s, std::vector<ProbeAccumulator::Term>& terms) {
     // The probe ray's own first-vertex emission and the light samples share the directions they
-    // can both produce: power-heuristic MIS with the rays' density.
+    // can both produce: power-heuristic MIS with the rays' density. Solid-angle emitter samples
+    // are their directions' only technique and, with the delta lights, the exact part.
     terms.clear();
     terms.emplace_back(s.L + s.emitted * power_heuristic(s.pdf, s.light_pdf), s.d, s.w);
     for (std::size_t l = 0; l < s.light_count; ++l) {
         const LightSample& ls = s.lights[l];
-        terms.emplace_back(ls.Le, ls.wi, double(power_heuristic(ls.pdf, dirs.pdf(ls.wi))) / double(ls.pdf));
+        if (ls.mis) terms.emplace_back(ls.Le, ls.wi, double(power_heuristic(ls.pdf, dirs.pdf(ls.wi))) / double(ls.pdf));
     }
     const std::size_t sampled = terms.size();
+    for (std::size_t l = 0; l < s.light_count; ++l) {
+        const LightSample& ls = s.lights[l];
+        if (!ls.mis && ls.visible) terms.emplace_back(ls.Le, ls.wi, 1.0 / double(ls.pdf));
+    }
     for (std::size_t l = 0; l < s.direct_count; ++l) terms.emplace_back(s.direct[l].E, s.direct[l].dir, 1.0);
-    if (acc.add_sample(terms.data(), terms.size(), sampled) && fit) {
+    if (!acc.add_sample(terms.data(), terms.size(), sampled)) return;
+    for (std::size_t l = 0; l < s.light_count; ++l)
+        if (!s.lights[l].mis) emitters.add(s.lights[l]);
+    if (fit) {
         double ys = 0; // this sample's luma estimate from its sampled terms
         for (std::size_t i = 0; i < sampled; ++i) {
             const double y = luma(terms[i].L) * terms[i].w;
@@ -45,6 +72,21 @@ void add_probe_sample(ProbeAccumulator& acc, GuidingFit* fit, const ProbeDirecti
         fit->Y += ys;
         fit->Y2 += ys * ys;
     }
+}
+
+EmitterShift batch_emitter_shift(std::uint64_t key, std::uint32_t batch) {
+    Rng rng(key, (1 + (std::uint64_t(batch) << 40)) | (1ull << 39));
+    EmitterShift s;
+    s.u = rng.next_double();
+    s.v = rng.next_double();
+    return s;
+}
+
+EmitterDraw emitter_draw(const ProbeEmitters& table, const EmitterShift& shift, std::uint32_t k, std::uint32_t count) {
+    EmitterDraw d;
+    d.table = &table;
+    shifted_fibonacci_lattice(k, count, shift.u, shift.v, d.u, d.v);
+    return d;
 }
 
 ProbeDirectionSampler batch_directions(const BakeOptions& opt, std::uint64_t key, std::uint32_t batch, std::uint32_t count,
@@ -61,6 +103,7 @@ ProbeDirectionSampler batch_directions(const BakeOptions& opt, std::uint64_t key
 ProbeAccumulator::Result ProbeEstimator::estimate(const Vec3f& pos, std::uint64_t key) {
     ProbeAccumulator acc;
     GuidingFit fit;
+    integ_.probe_emitters(pos, emitters_);
     std::uint32_t taken = first_batch_size(opt_);
     run_batch(pos, key, 0, taken, 0, acc, fit);
     for (std::uint32_t batch = 1;; ++batch) {
@@ -76,6 +119,7 @@ void ProbeEstimator::run_batch(const Vec3f& pos, std::uint64_t key, std::uint32_
                                ProbeAccumulator& acc, GuidingFit& fit) {
     const Integrator& integ = integ_;
     const ProbeDirectionSampler dirs = batch_directions(opt_, key, batch, count, fit);
+    const EmitterShift shift = batch_emitter_shift(key, batch);
     // Each sample's probe-level environment sample is drawn first from its stream, one sample
     // ahead, so the table lookups overlap the previous sample's path. Two slots used in turn (this
     // sample's and the next's): swapping an index instead of copying the structs, whose
@@ -91,6 +135,7 @@ void ProbeEstimator::run_batch(const Vec3f& pos, std::uint64_t key, std::uint32_
         integ.pick_environment_nee(sl.rng, sl.vertex_pick);
     };
     prepare(slots[0], first_sample);
+    EmitterBatch emitter_batch;
     for (std::uint32_t k = 0; k < count; ++k) {
         const std::uint32_t s = first_sample + k;
         Slot& cur = slots[k & 1];
@@ -106,17 +151,20 @@ void ProbeEstimator::run_batch(const Vec3f& pos, std::uint64_t key, std::uint32_
         EscapeLookup escape;
         Vec3f L = integ.radiance(pos, ps.d, rng, 0.0f, &first, &cur.vertex_pick, &escape);
         lights_.clear();
-        integ.light_samples(pos, cur.env_pick, rng, lights_);
+        const EmitterDraw draw = emitter_draw(emitters_, shift, k, count);
+        integ.light_samples(pos, cur.env_pick, rng, lights_, &draw);
         direct_.clear();
         integ.direct_lights(pos, rng, direct_);
         if (escape.pending) L = L + integ.finish_escape(escape, &first);
         ps.L = L;
-        ps.emitted = first.emitted;
+        // Emitters sampled in their solid angle are that sample's alone: the ray's hit adds nothing.
+        ps.emitted = first.emitter && emitters_.active ? Vec3f{} : first.emitted;
         ps.light_pdf = first.light_pdf;
         ps.lights = lights_.data(), ps.light_count = lights_.size();
         ps.direct = direct_.data(), ps.direct_count = direct_.size();
-        add_probe_sample(acc, opt_.guiding > 0 ? &fit : nullptr, dirs, ps, terms_);
+        add_probe_sample(acc, opt_.guiding > 0 ? &fit : nullptr, emitter_batch, dirs, ps, terms_);
     }
+    emitter_batch.finish(emitters_, acc);
 }
 
 // --- GroupEstimator ------------------------------------------------------------------------------
@@ -124,6 +172,8 @@ void ProbeEstimator::run_batch(const Vec3f& pos, std::uint64_t key, std::uint32_
 void GroupEstimator::estimate(const Vec3f* pos, const std::uint64_t* keys, std::size_t n, ProbeAccumulator::Result* out) {
     probes_.assign(n, Probe{});
     for (Probe& p : probes_) p.next = first_batch_size(opt_);
+    if (emitters_.size() < n) emitters_.resize(n);
+    for (std::size_t p = 0; p < n; ++p) integ_.probe_emitters(pos[p], emitters_[p]);
     for (std::uint32_t batch = 0;; ++batch) {
         if (batch > 0) {
             bool any = false;
@@ -145,6 +195,7 @@ void GroupEstimator::trace_round(const Vec3f* pos, const std::uint64_t* keys, st
         b.first_slot = wave_.size();
         if (pr.next == 0) continue;
         b.dirs = batch_directions(opt_, keys[p], batch, pr.next, pr.fit);
+        const EmitterShift shift = batch_emitter_shift(keys[p], batch);
         for (std::uint32_t k = 0; k < pr.next; ++k) {
             Rng rng(keys[p], 2 + std::uint64_t(pr.taken + k));
             EnvironmentLight::Pick env_pick, vertex_pick;
@@ -153,19 +204,22 @@ void GroupEstimator::trace_round(const Vec3f* pos, const std::uint64_t* keys, st
             SampleDir sd;
             b.dirs.sample(k, sd.d, sd.pdf, sd.w);
             sample_.push_back(sd);
-            wave_.add(pos[p], sd.d, rng, env_pick, vertex_pick);
+            wave_.add(pos[p], sd.d, rng, env_pick, vertex_pick, emitter_draw(emitters_[p], shift, k, pr.next));
         }
     }
     wave_.run();
     for (std::size_t p = 0; p < n; ++p) {
         const Batch& b = batches_[p];
         Probe& pr = probes_[p];
+        EmitterBatch emitter_batch;
         for (std::uint32_t slot = b.first_slot; slot < b.first_slot + pr.next; ++slot) {
             const ProbeWavefront::SampleResult& r = wave_.result(slot);
             const SampleDir& sd = sample_[slot];
-            const ProbeSample ps{sd.d, sd.pdf, sd.w, r.L, r.emitted, r.light_pdf, r.lights, r.light_count, wave_.direct(slot), r.direct_count};
-            add_probe_sample(pr.acc, opt_.guiding > 0 ? &pr.fit : nullptr, b.dirs, ps, terms_);
+            const Vec3f emitted = r.emitter && emitters_[p].active ? Vec3f{} : r.emitted; // as ProbeEstimator
+            const ProbeSample ps{sd.d, sd.pdf, sd.w, r.L, emitted, r.light_pdf, r.lights, r.light_count, wave_.direct(slot), r.direct_count};
+            add_probe_sample(pr.acc, opt_.guiding > 0 ? &pr.fit : nullptr, emitter_batch, b.dirs, ps, terms_);
         }
+        if (pr.next > 0) emitter_batch.finish(emitters_[p], pr.acc);
         pr.taken += pr.next;
     }
 }

@@ -51,10 +51,36 @@ struct ProbeSample {
     std::size_t direct_count;
 };
 
+// A batch's solid-angle emitter samples (ProbeEmitters), for the control variate that makes an
+// unshadowed probe's direct light exact. Each sample j draws w_j uniform in the emitters' solid
+// angles; its term E1_j = (Le_j / pdf_j) w_j V_j (luma S V_j) is added when visible. The T-vector
+// C_j = U - (Le_j / pdf_j) w_j, U the exact unoccluded light (ProbeEmitters::unoccluded_t), has
+// zero mean and zero luma whatever the visibility; the batch adds f sum_j C_j, f the fraction of
+// its samples that were visible. So an unshadowed probe (f = 1) gets U exactly, a fully shadowed
+// one (f = 0) exactly nothing, and in penumbra f and C correlate only through the O(1/N)
+// covariance of a batch's own samples (a consistent estimate whose luma stays unbiased).
+struct EmitterBatch {
+    TVectord drawn_t{};         // sum over drawn samples of the T-vector of (Le_j / pdf_j, w_j)
+    SHL2RGB<double> drawn_sh{}; // and its SH
+    std::uint32_t drawn = 0, visible = 0;
+    void add(const LightSample& ls);
+    // Adds f sum_j C_j to acc (nothing without drawn samples).
+    void finish(const ProbeEmitters& table, ProbeAccumulator& acc) const;
+};
+
 // Adds a sample's terms to acc, MIS-weighted against the batch's ray density (dirs), and with
-// guiding to fit. terms is scratch.
-void add_probe_sample(ProbeAccumulator& acc, GuidingFit* fit, const ProbeDirectionSampler& dirs, const ProbeSample& s,
-                      std::vector<ProbeAccumulator::Term>& terms);
+// guiding to fit; its solid-angle emitter samples also to emitters. terms is scratch.
+void add_probe_sample(ProbeAccumulator& acc, GuidingFit* fit, EmitterBatch& emitters, const ProbeDirectionSampler& dirs,
+                      const ProbeSample& s, std::vector<ProbeAccumulator::Term>& terms);
+
+// The shift of batch `batch`'s emitter lattice (EmitterDraw): two uniform numbers from the probe's
+// stream (key, (1 + batch << 40) | 1 << 39), apart from its samples' and rotations' streams.
+struct EmitterShift {
+    double u = 0, v = 0;
+};
+EmitterShift batch_emitter_shift(std::uint64_t key, std::uint32_t batch);
+// Sample k of a batch of `count`: its point of the shifted lattice.
+EmitterDraw emitter_draw(const ProbeEmitters& table, const EmitterShift& shift, std::uint32_t k, std::uint32_t count);
 
 // The direction sampler of batch `batch` of the probe with key `key`: stratified uniform, or
 // after the first batch with guiding the mixture around the lobe fitted so far.
@@ -72,6 +98,7 @@ class ProbeEstimator {
                    ProbeAccumulator& acc, GuidingFit& fit);
     const Integrator& integ_;
     const BakeOptions& opt_;
+    ProbeEmitters emitters_;
     std::vector<DirectLight> direct_;
     std::vector<LightSample> lights_;
     std::vector<ProbeAccumulator::Term> terms_;
@@ -114,6 +141,7 @@ class GroupEstimator {
     const BakeOptions& opt_;
     ProbeWavefront wave_;
     std::vector<Probe> probes_;
+    std::vector<ProbeEmitters> emitters_; // per probe of the group
     std::vector<Batch> batches_;
     std::vector<SampleDir> sample_;
     std::vector<ProbeAccumulator::Term> terms_;

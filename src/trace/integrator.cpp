@@ -1,6 +1,7 @@
 #include "trace/integrator.hpp"
 
 #include "tprobe/core/color.hpp"
+#include "tprobe/core/spherical_triangle.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -129,8 +130,88 @@ void Integrator::light_samples(const Vec3f& p, Rng& rng, std::vector<LightSample
     light_samples(p, pk, rng, out);
 }
 
-void Integrator::light_samples(const Vec3f& p, const EnvironmentLight::Pick& env_pick, Rng& rng,
-                               std::vector<LightSample>& out) const {
+void Integrator::probe_emitters(const Vec3f& p, ProbeEmitters& out) const {
+    out.active = false;
+    out.total = 0;
+    out.entries.clear();
+    out.cdf.clear();
+    out.unoccluded_t = {};
+    out.unoccluded_sh = {};
+    if (emitter_records_.empty() || emitter_records_.size() > ProbeEmitters::kLimit) return;
+    out.active = true;
+    const Vec3d o(p);
+    for (std::size_t i = 0; i < emitter_records_.size(); ++i) {
+        const EmitterRecord& e = emitter_records_[i];
+        const Vec3d a = Vec3d(e.a) - o, b = a + Vec3d(e.e1), c = a + Vec3d(e.e2);
+        const Vec3d n = normalize(cross(Vec3d(e.e1), Vec3d(e.e2)));
+        // One-sided emitters light only the side their normal faces.
+        const double side = -dot(n, a);
+        if (!(side > 0) && !(e.two_sided && side < 0)) continue;
+        const double omega = spherical_triangle_solid_angle(a, b, c);
+        const double weight = double(luma(e.Le)) * omega;
+        if (!(weight > 0)) continue;
+        const ProbeEmitters::Entry entry{normalize(a), normalize(b), normalize(c), a, n, omega, std::uint32_t(i)};
+        out.entries.push_back(entry);
+        out.total += weight;
+        out.cdf.push_back(out.total);
+        const Vec3d Le(e.Le);
+        const BasicYCoCg<double> chroma = rgb_to_ycocg(Le * omega);
+        out.unoccluded_t.v += spherical_triangle_direction_integral(a, b, c) * double(luma(e.Le)); // luma-weighted, as encode_sample
+        out.unoccluded_t.Y += chroma.Y;
+        out.unoccluded_t.Co += chroma.Co;
+        out.unoccluded_t.Cg += chroma.Cg;
+        // SH: L0 and L1 from the closed forms, L2 by 4 x 4 Gauss-Legendre on Arvo's equal-area map
+        // (smooth in (u1, u2), so the rule converges fast), on rows x rows sub-squares.
+        SHL2RGB<double> tri{};
+        static constexpr double kNode[4] = {0.5 - 0.5 * 0.86113631159405258, 0.5 - 0.5 * 0.33998104358485626,
+                                            0.5 + 0.5 * 0.33998104358485626, 0.5 + 0.5 * 0.86113631159405258};
+        static constexpr double kWeight[4] = {0.5 * 0.34785484513745386, 0.5 * 0.65214515486254614, 0.5 * 0.65214515486254614,
+                                              0.5 * 0.34785484513745386};
+        const int rows = omega > ProbeEmitters::kSplitSolidAngle ? 2 : 1;
+        for (int r = 0; r < rows; ++r)
+            for (int k = 0; k < rows; ++k)
+                for (int gi = 0; gi < 4; ++gi)
+                    for (int gj = 0; gj < 4; ++gj) {
+                        const double u1 = (r + kNode[gi]) / rows, u2 = (k + kNode[gj]) / rows;
+                        const double wgt = omega * kWeight[gi] * kWeight[gj] / double(rows * rows);
+                        sh_project_add(tri, Le, sample_spherical_triangle(entry.a, entry.b, entry.c, omega, u1, u2), wgt);
+                    }
+        const Vec3d w = spherical_triangle_direction_integral(a, b, c);
+        tri.c[0] = Le * (omega * sh::kY0);
+        tri.c[1] = Le * (w.y * sh::kY1);
+        tri.c[2] = Le * (w.z * sh::kY1);
+        tri.c[3] = Le * (w.x * sh::kY1);
+        out.unoccluded_sh += tri;
+    }
+    for (double& c : out.cdf) c /= out.total;
+    if (!out.cdf.empty()) out.cdf.back() = 1.0;
+}
+
+bool Integrator::sample_probe_emitter(const EmitterDraw& draw, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const {
+    const ProbeEmitters& table = *draw.table;
+    if (table.entries.empty()) return false;
+    const std::size_t i = std::min(std::size_t(std::upper_bound(table.cdf.begin(), table.cdf.end(), draw.u) - table.cdf.begin()),
+                                   table.entries.size() - 1);
+    // u's position within the triangle's share of [0, 1) is uniform: Arvo's u1.
+    const double lo = i > 0 ? table.cdf[i - 1] : 0.0, share = table.cdf[i] - lo;
+    const double u1 = share > 0 ? std::min(std::max((draw.u - lo) / share, 0.0), 1.0) : 0.5;
+    const ProbeEmitters::Entry& t = table.entries[i];
+    const Vec3d d = sample_spherical_triangle(t.a, t.b, t.c, t.omega, u1, draw.v);
+    // The shadow ray ends at the triangle's plane, just short of it.
+    const double cn = dot(t.normal, d);
+    if (!(std::fabs(cn) > 0)) return false;
+    const double dist_d = dot(t.normal, t.p0) / cn;
+    if (!(dist_d > 0) || !std::isfinite(dist_d)) return false;
+    const EmitterRecord& e = emitter_records_[t.record];
+    wi = Vec3f(d);
+    dist = float(dist_d);
+    Le = e.Le;
+    pdf = float(double(luma(e.Le)) / table.total);
+    return pdf > 0 && std::isfinite(pdf);
+}
+
+void Integrator::light_samples(const Vec3f& p, const EnvironmentLight::Pick& env_pick, Rng& rng, std::vector<LightSample>& out,
+                               const EmitterDraw* emitter) const {
     // A constant environment is left to the caller's own (stratified) directions: sampling it
     // uniformly again would only add noise.
     if (env_.importance_sampled()) {
@@ -141,6 +222,10 @@ void Integrator::light_samples(const Vec3f& p, const EnvironmentLight::Pick& env
     }
     Vec3f wi, Le;
     float dist = 0, pdf = 0;
+    if (emitter && emitter->table && emitter->table->active) {
+        if (sample_probe_emitter(*emitter, wi, dist, Le, pdf)) out.push_back({wi, Le, pdf, false, !tracer_.occluded(p, wi, 0.0f, dist * (1 - 1e-4f))});
+        return;
+    }
     if (sample_emitter(p, rng, wi, dist, Le, pdf) && !tracer_.occluded(p, wi, 0.0f, dist * (1 - 1e-4f)))
         out.push_back({wi, Le, pdf});
 }
@@ -196,6 +281,7 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
             first->backface = h.hit && !h.front;
             first->emitted = {};
             first->light_pdf = 0;
+            first->emitter = false;
         }
         if (!h.hit) {
             EscapeLookup e;
@@ -223,6 +309,7 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
                 const float cl = std::fabs(dot(h.ng, d));
                 first->emitted = m.emission;
                 first->light_pdf = cl > 0 ? select_pdf_over_area_[h.prim] * h.t * h.t / cl : 0.0f;
+                first->emitter = true;
             } else if (!after_diffuse) L += beta * m.emission;
             else {
                 const Vec3f to = p - prev_p;

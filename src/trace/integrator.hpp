@@ -4,10 +4,13 @@
 #pragma once
 
 #include "tprobe/core/sampling.hpp"
+#include "tprobe/core/sh.hpp"
+#include "tprobe/core/tvector.hpp"
 #include "tprobe/scene.hpp"
 #include "trace/environment.hpp"
 #include "trace/tracer.hpp"
 
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
@@ -30,6 +33,7 @@ struct FirstHit {
     float t = 0;
     Vec3f emitted{};       // radiance emitted towards the origin by the first vertex
     float light_pdf = 0;   // solid-angle density of light_samples() producing this direction
+    bool emitter = false;  // `emitted` is an emissive triangle's (not the environment's)
 };
 
 // One light sample from a point, already shadow-tested: radiance Le arriving from wi with
@@ -37,6 +41,47 @@ struct FirstHit {
 struct LightSample {
     Vec3f wi, Le;
     float pdf;
+    bool mis = true;     // false: the only technique for its directions (ProbeEmitters), weight 1 / pdf
+    bool visible = true; // its shadow ray passed (light_samples also reports blocked ProbeEmitters samples)
+};
+
+// The emissive triangles facing one point (a probe), for drawing directions uniformly in their
+// solid angles (Integrator::sample_probe_emitter). Each triangle is chosen in proportion to
+// luma(Le) times its solid angle, so the density of a direction inside triangle t is
+// luma(Le_t) / S with S the sum over t' of luma(Le_t') omega_t', and every unoccluded sample's luma
+// estimate is S, whichever triangle and direction it drew: no luma noise where a probe sees its
+// lights unshadowed. The table also holds the light the facing emitters would give the point
+// unoccluded, exactly, for the probe estimator's control variate (probe_estimator.hpp,
+// EmitterBatch). Built per probe at O(emissive triangles), so only for scenes with at most kLimit
+// of them (`active`); beyond that probes sample emitters over their area as path vertices do.
+struct ProbeEmitters {
+    static constexpr std::size_t kLimit = 64;
+    // A triangle's SH L2 quadrature: 16 Gauss-Legendre nodes, on each of 2 x 2 sub-squares of
+    // Arvo's map beyond this solid angle (sr).
+    static constexpr double kSplitSolidAngle = 0.5;
+    struct Entry {
+        Vec3d a, b, c;     // unit directions to the vertices
+        Vec3d p0, normal;  // vertex 0 relative to the point; unit normal (for the shadow ray's length)
+        double omega;      // solid angle
+        std::uint32_t record;
+    };
+    bool active = false;
+    double total = 0;             // sum of luma(Le) omega
+    std::vector<Entry> entries;
+    std::vector<double> cdf;      // normalised, last entry 1
+    // The facing emitters' light, unoccluded: the T-vector exactly (Y = total, v the sum of
+    // luma(Le) times each triangle's direction integral), SH L0 and L1 exactly, L2 by Gauss-Legendre
+    // quadrature on each triangle's equal-area map (tested against brute force to 0.2%).
+    TVectord unoccluded_t{};
+    SHL2RGB<double> unoccluded_sh{};
+};
+// One probe sample's draw from a ProbeEmitters table: (u, v) uniform in the unit square, u picking
+// the triangle and its sub-triangle (Arvo's u1, rescaled within the triangle's share), v the point
+// on the arc. The probe estimators pass a batch's samples as points of one shifted Fibonacci
+// lattice, so a probe's emitter directions are stratified over its batch.
+struct EmitterDraw {
+    const ProbeEmitters* table = nullptr;
+    double u = 0, v = 0;
 };
 
 // Diffuse albedo at a hit: the material's colour times its texture at the interpolated UV.
@@ -81,7 +126,10 @@ class Integrator {
     void pick_environment(Rng& rng, EnvironmentLight::Pick& p) const;
     // The environment sample radiance() takes at a path vertex (any non-black environment).
     void pick_environment_nee(Rng& rng, EnvironmentLight::Pick& p) const;
-    void light_samples(const Vec3f& p, const EnvironmentLight::Pick& env_pick, Rng& rng, std::vector<LightSample>& out) const;
+    // With an emitter draw from an active table built for p, the emitter sample is that draw's
+    // (LightSample::mis false) and takes nothing from rng.
+    void light_samples(const Vec3f& p, const EnvironmentLight::Pick& env_pick, Rng& rng, std::vector<LightSample>& out,
+                       const EmitterDraw* emitter = nullptr) const;
 
     const EnvironmentLight& environment() const { return env_; }
     std::uint32_t bounces() const { return bounces_; }
@@ -97,6 +145,12 @@ class Integrator {
     // One emissive-triangle sample from p (three random numbers, always drawn): direction, distance,
     // emitted radiance and solid-angle density; false when there is none or it faces away.
     bool sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const;
+    // The emitters facing p, for sample_probe_emitter; out.active is false (and out empty) when the
+    // scene has none or more than ProbeEmitters::kLimit.
+    void probe_emitters(const Vec3f& p, ProbeEmitters& out) const;
+    // One direction uniform in the solid angle of an emitter of draw.table (built for the probe):
+    // direction, distance to the triangle, radiance, density.
+    bool sample_probe_emitter(const EmitterDraw& draw, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const;
     // Emitter selection density over area for triangle prim (0 for non-emitters).
     float emitter_pdf_over_area(std::uint32_t prim) const { return select_pdf_over_area_[prim]; }
     // What an escaped path adds, given the environment's radiance and density in its direction

@@ -19,16 +19,16 @@ ProbeWavefront::ProbeWavefront(const Integrator& integ)
 void ProbeWavefront::clear() {
     pos_.clear(), o_.clear(), d_.clear(), beta_.clear(), L_.clear(), prev_p_.clear();
     prev_pdf_.clear(), after_diffuse_.clear(), resolved_.clear(), pick_sel_.clear();
-    rng_.clear(), probe_pick_.clear(), vertex_pick_[0].clear(), vertex_pick_[1].clear();
+    rng_.clear(), emitter_draw_.clear(), probe_pick_.clear(), vertex_pick_[0].clear(), vertex_pick_[1].clear();
     escape_.clear(), first_.clear(), results_.clear(), direct_.clear();
 }
 
 std::uint32_t ProbeWavefront::add(const Vec3f& pos, const Vec3f& d, const Rng& rng, const EnvironmentLight::Pick& env_pick,
-                                  const EnvironmentLight::Pick& vertex_pick) {
+                                  const EnvironmentLight::Pick& vertex_pick, const EmitterDraw& emitter) {
     const auto slot = std::uint32_t(pos_.size());
     pos_.push_back(pos), o_.push_back(pos), d_.push_back(d), beta_.push_back({1, 1, 1}), L_.push_back({}), prev_p_.push_back(pos);
     prev_pdf_.push_back(0), after_diffuse_.push_back(0), resolved_.push_back(1), pick_sel_.push_back(0);
-    rng_.push_back(rng), probe_pick_.push_back(env_pick), vertex_pick_[0].push_back(vertex_pick), vertex_pick_[1].emplace_back();
+    rng_.push_back(rng), emitter_draw_.push_back(emitter), probe_pick_.push_back(env_pick), vertex_pick_[0].push_back(vertex_pick), vertex_pick_[1].emplace_back();
     escape_.emplace_back(), first_.emplace_back(), results_.emplace_back();
     direct_.resize(direct_.size() + lights_per_path_);
     return slot;
@@ -92,17 +92,22 @@ void ProbeWavefront::queue_probe_samples(std::uint32_t i) {
         float pdf = 0;
         Vec3f Le;
         const Vec3f wi = env_.sample(probe_pick_[i], pdf, Le);
-        if (pdf > 0 && max3(Le) > 0) queue_shadow(probe_queue(), pos, wi, kInf, {i, ShadowKind::probe_light, Le, wi, pdf});
+        if (pdf > 0 && max3(Le) > 0) queue_shadow(probe_queue(), pos, wi, kInf, {i, ShadowKind::probe_light, Le, wi, pdf, true});
     }
     {
         Vec3f wi, Le;
         float dist = 0, pdf = 0;
-        if (integ_.sample_emitter(pos, rng, wi, dist, Le, pdf)) queue_shadow(probe_queue(), pos, wi, dist * (1 - 1e-4f), {i, ShadowKind::probe_light, Le, wi, pdf});
+        const EmitterDraw& draw = emitter_draw_[i];
+        if (draw.table && draw.table->active) {
+            if (integ_.sample_probe_emitter(draw, wi, dist, Le, pdf))
+                queue_shadow(probe_queue(), pos, wi, dist * (1 - 1e-4f), {i, ShadowKind::probe_light, Le, wi, pdf, false});
+        } else if (integ_.sample_emitter(pos, rng, wi, dist, Le, pdf))
+            queue_shadow(probe_queue(), pos, wi, dist * (1 - 1e-4f), {i, ShadowKind::probe_light, Le, wi, pdf, true});
     }
     for (const Light& l : scene_.lights) {
         DirectLight dl;
         float tfar = 0;
-        if (integ_.direct_light_query(l, pos, rng, dl, tfar)) queue_shadow(probe_queue(), pos, dl.dir, tfar, {i, ShadowKind::probe_direct, dl.E, dl.dir, 0.0f});
+        if (integ_.direct_light_query(l, pos, rng, dl, tfar)) queue_shadow(probe_queue(), pos, dl.dir, tfar, {i, ShadowKind::probe_direct, dl.E, dl.dir, 0.0f, true});
     }
 }
 
@@ -128,6 +133,7 @@ void ProbeWavefront::shade(std::uint32_t depth) {
             first.backface = h.hit && !h.front;
             first.emitted = {};
             first.light_pdf = 0;
+            first.emitter = false;
         }
         if (!h.hit) {
             EscapeLookup e;
@@ -160,6 +166,7 @@ void ProbeWavefront::shade(std::uint32_t depth) {
                 const float cl = std::fabs(dot(h.ng, d));
                 first.emitted = m.emission;
                 first.light_pdf = cl > 0 ? integ_.emitter_pdf_over_area(h.prim) * h.t * h.t / cl : 0.0f;
+                first.emitter = true;
             } else if (!after_diffuse) L += beta * m.emission;
             else {
                 const Vec3f to = p - prev_p_[i];
@@ -185,8 +192,8 @@ void ProbeWavefront::shade(std::uint32_t depth) {
             float tfar = 0;
             if (!integ_.direct_light_query(scene_.lights[li], sp, rng, dl, tfar)) continue;
             const float c = dot(n, dl.dir);
-            if (c > 0) queue_shadow(li, sp, dl.dir, tfar, {i, ShadowKind::vertex, beta * f * dl.E * c, {}, 0.0f});
-            else queue_shadow(li, sp, dl.dir, tfar, {i, ShadowKind::vertex_unused, {}, {}, 0.0f}); // traced all the same, as radiance() does
+            if (c > 0) queue_shadow(li, sp, dl.dir, tfar, {i, ShadowKind::vertex, beta * f * dl.E * c, {}, 0.0f, true});
+            else queue_shadow(li, sp, dl.dir, tfar, {i, ShadowKind::vertex_unused, {}, {}, 0.0f, true}); // traced all the same, as radiance() does
         }
         {
             Vec3f wi, Le;
@@ -195,7 +202,7 @@ void ProbeWavefront::shade(std::uint32_t depth) {
                 const float c = dot(n, wi);
                 if (c > 0)
                     queue_shadow(emitter_queue(), sp, wi, dist * (1 - 1e-4f),
-                                 {i, ShadowKind::vertex, beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf), {}, 0.0f});
+                                 {i, ShadowKind::vertex, beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf), {}, 0.0f, true});
             }
         }
         if (env_nee) {
@@ -204,7 +211,7 @@ void ProbeWavefront::shade(std::uint32_t depth) {
             const Vec3f wi = env_.sample(vertex_pick_[pick_sel_[i]][i], pdf, Le);
             const float c = dot(n, wi);
             if (pdf > 0 && c > 0 && max3(Le) > 0)
-                queue_shadow(environment_queue(), sp, wi, kInf, {i, ShadowKind::vertex, beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf), {}, 0.0f});
+                queue_shadow(environment_queue(), sp, wi, kInf, {i, ShadowKind::vertex, beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf), {}, 0.0f, true});
         }
         // The cosine-weighted bounce and Russian roulette, as radiance().
         const float b1 = rng.next_float(), b2 = rng.next_float();
@@ -238,14 +245,15 @@ void ProbeWavefront::resolve_shadows() {
         occluded_.resize(q.queries.size());
         tracer_.occluded_many(q.queries.data(), q.queries.size(), occluded_.data());
         for (std::size_t k = 0; k < q.shadows.size(); ++k) {
-            if (occluded_[k]) continue;
             const Shadow& s = q.shadows[k];
+            // A blocked solid-angle emitter sample is reported too (LightSample::visible).
+            if (occluded_[k] && !(s.kind == ShadowKind::probe_light && !s.mis)) continue;
             switch (s.kind) {
             case ShadowKind::vertex: L_[s.path] += s.value; break;
             case ShadowKind::vertex_unused: break;
             case ShadowKind::probe_light: {
                 SampleResult& r = results_[s.path];
-                r.lights[r.light_count++] = LightSample{s.dir, s.value, s.pdf};
+                r.lights[r.light_count++] = LightSample{s.dir, s.value, s.pdf, s.mis, !occluded_[k]};
                 break;
             }
             case ShadowKind::probe_direct:
@@ -264,6 +272,7 @@ void ProbeWavefront::finish_paths() {
         r.L = L;
         r.emitted = first_[i].emitted;
         r.light_pdf = first_[i].light_pdf;
+        r.emitter = first_[i].emitter;
     }
 }
 

@@ -41,6 +41,7 @@ class ProbeWavefront {
         Vec3f L{};
         Vec3f emitted{};
         float light_pdf = 0;
+        bool emitter = false; // `emitted` is an emissive triangle's
         std::uint32_t light_count = 0, direct_count = 0;
         LightSample lights[2];
     };
@@ -49,9 +50,11 @@ class ProbeWavefront {
     void clear();
     // Adds a path from probe position pos in unit direction d, with its stream already past the
     // probe's two environment picks (env_pick: the probe-level light sample, vertex_pick: the first
-    // vertex's), as the scalar estimator prepares them. Returns the path's slot.
+    // vertex's), as the scalar estimator prepares them, and its emitter draw as
+    // Integrator::light_samples takes it (its table kept alive until run() returns). Returns the
+    // path's slot.
     std::uint32_t add(const Vec3f& pos, const Vec3f& d, const Rng& rng, const EnvironmentLight::Pick& env_pick,
-                      const EnvironmentLight::Pick& vertex_pick);
+                      const EnvironmentLight::Pick& vertex_pick, const EmitterDraw& emitter = EmitterDraw{});
     // Traces every added path to its end.
     void run();
     const SampleResult& result(std::uint32_t slot) const { return results_[slot]; }
@@ -68,6 +71,7 @@ class ProbeWavefront {
         Vec3f value; // vertex: the contribution; probe_light: Le; probe_direct: E
         Vec3f dir;   // probe samples: their direction
         float pdf;   // probe_light: its density
+        bool mis;    // probe_light: LightSample::mis
     };
     void start_paths();
     void shade(std::uint32_t depth);
@@ -95,6 +99,7 @@ class ProbeWavefront {
     std::vector<float> prev_pdf_;
     std::vector<std::uint8_t> after_diffuse_, resolved_, pick_sel_;
     std::vector<Rng> rng_;
+    std::vector<EmitterDraw> emitter_draw_;
     std::vector<EnvironmentLight::Pick> probe_pick_, vertex_pick_[2]; // vertex picks used in turn (pick_sel_)
     std::vector<EscapeLookup> escape_;
     std::vector<FirstHit> first_;

@@ -23,8 +23,9 @@ struct ProbeAccumulator {
     // (never the under-estimate that would let the denoiser blend across real gradients). A delta
     // light's term is the same in every sample and adds nothing, unlike in the T-only bound.
     WelfordVec3 dir{};
-    // The delta lights' terms alone (also in t): the exact part of the estimate, which the
-    // denoiser leaves out of its filter.
+    // The exact part of the estimate (also in t), which the denoiser leaves out of its filter: the
+    // delta lights' terms, and the emitters' direct light where the probe estimator computes it
+    // against the exact unoccluded light (add_exact).
     TVectord delta_t{};
     std::uint64_t rejected = 0;
 
@@ -62,6 +63,14 @@ struct ProbeAccumulator {
         luma.add(y);
         dir.add(x);
         return true;
+    }
+    // Adds a part known for the whole batch rather than per sample (the probe estimator's control
+    // variate): `t` and `sh` are sums over the batch's samples, like the terms', and go to the exact
+    // part. They carry no luma (their Y is zero by construction), so the variances are unchanged.
+    void add_exact(const TVectord& part, const SHL2RGB<double>& part_sh) {
+        accumulate(t, part);
+        sh += part_sh;
+        accumulate(delta_t, part);
     }
     // Adds a sample; non-finite or negative radiance is rejected and counted, never stored.
     bool add(const Vec3d& L, const Vec3d& d, double inv_pdf) {

@@ -111,6 +111,18 @@ template <typename Real> inline BasicVec3<Real> spherical_fibonacci(std::uint32_
     return {r * cp, r * sp, z};
 }
 
+// Point i of the n-point Fibonacci lattice of the unit square ((i + 1/2) / n, frac(i (phi - 1))),
+// shifted by (su, sv) modulo 1 (a Cranley-Patterson rotation): every column i / n holds one point
+// and the rows are golden-ratio stratified, for any n; a uniformly random shift makes each point
+// uniform, so estimates stay unbiased.
+inline void shifted_fibonacci_lattice(std::uint32_t i, std::uint32_t n, double su, double sv, double& u, double& v) {
+    const double golden = 0.61803398874989484820; // phi - 1
+    u = (double(i) + 0.5) / double(n) + su;
+    v = double(i) * golden + sv;
+    u -= std::floor(u);
+    v -= std::floor(v);
+}
+
 // Cosine-weighted direction about +z (pdf cos/pi), Malley's method on a concentric disk
 // (Shirley and Chiu 1997). The disk angle is pi/4 * t or pi/2 - pi/4 * t with |t| <= 1, so one
 // quarter-range sincos serves both wedges (cos(pi/2 - a) = sin a).
