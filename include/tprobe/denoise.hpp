@@ -4,8 +4,8 @@
 //
 // Iteration i uses the separable B3-spline kernel h = (1/16, 1/4, 3/8, 1/4, 1/16) per axis at
 // step 2^i (125 taps). Tap q's weight for probe p is w_q = h(q) * w_l * w_v:
-//   w_l = exp(-|Y_p - Y_q| / (sigma_l sqrt(Var_p) + eps))      luma, normalised by p's standard error
-//   w_v = exp(-|v_p - v_q| / (sigma_v sqrt(Var_v,p) + eps))    direction, SVGF's normal term, normalised
+//   w_l = exp(-z_l^2 / 2), z_l = |Y_p - Y_q| / (sigma_l sqrt(Var_p) + eps)   luma, normalised by p's standard error
+//   w_v = exp(-z_v^2 / 2), z_v = |v_p - v_q| / (sigma_v sqrt(Var_v,p) + eps) direction, SVGF's normal term, normalised
 //                                                              by v's standard error: the T-only bound
 //                                                              (default), or with direction_variance
 //                                                              measured the measured trace variance of
@@ -64,8 +64,12 @@ VariancePooling parse_variance_pooling(const std::string& s);
 
 struct DenoiseOptions {
     int iterations = 3;        // a-trous levels, steps 1, 2, 4, ...
-    float sigma_l = 2.0f;      // luma edge-stopping, in standard errors
-    float sigma_v = 1.0f;      // direction edge-stopping, in standard errors of v
+    // Gaussian range kernels (SVGF's are Laplacian, exp(-z)): they keep the differences noise
+    // explains (w_l 0.84 at one standard error) and drop the ones it does not (0.21 at three, 0.06
+    // at four, against the Laplacian's 0.22 and 0.14 at sigma 2), which at 16-32 rays were the
+    // filter's bias beside lit surfaces (docs/measurements.md, "Gaussian edge-stopping").
+    float sigma_l = 1.7f;      // luma edge-stopping, in standard errors
+    float sigma_v = 0.85f;     // direction edge-stopping, in standard errors of v
     VarianceSource variance = VarianceSource::measured;
     // Var_v of the direction term: the T-only bound, or measured (var_v, where the records have it;
     // the bound elsewhere). The bound counts a delta light's exact term as noise, so v blends across

@@ -574,8 +574,11 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                             if (q != long(i)) {
                                 const float oY = guided ? guide[o].Y : ot.Y;
                                 const Vec3f ov = guided ? guide[o].v : ot.v;
-                                const float wl = std::exp(-std::fabs(gY - oY) / (sig.l * sd + eps));
-                                const float wv = std::exp(-length(cv - ov) / (sig.v * sdv + eps));
+                                // Gaussian range kernels: near 1 for differences the noise explains,
+                                // vanishing beyond three widths, where a real edge is likely.
+                                const float zl = std::fabs(gY - oY) / (sig.l * sd + eps), zv = length(cv - ov) / (sig.v * sdv + eps);
+                                const float wl = std::exp(-0.5f * zl * zl);
+                                const float wv = std::exp(-0.5f * zv * zv);
                                 w *= wl * wv;
                             }
                             if (!(w > 0)) continue;
