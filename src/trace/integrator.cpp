@@ -1,7 +1,6 @@
 #include "trace/integrator.hpp"
 
 #include "tprobe/core/color.hpp"
-#include "tprobe/core/spherical_triangle.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -150,7 +149,7 @@ void Integrator::probe_emitters(const Vec3f& p, ProbeEmitters& out) const {
         const double omega = spherical_triangle_solid_angle(a, b, c);
         const double weight = double(luma(e.Le)) * omega;
         if (!(weight > 0)) continue;
-        const ProbeEmitters::Entry entry{normalize(a), normalize(b), normalize(c), a, n, omega, std::uint32_t(i)};
+        const ProbeEmitters::Entry entry{SphericalTriangleSampler(normalize(a), normalize(b), normalize(c), omega), a, n, std::uint32_t(i)};
         out.entries.push_back(entry);
         out.total += weight;
         out.cdf.push_back(out.total);
@@ -168,13 +167,14 @@ void Integrator::probe_emitters(const Vec3f& p, ProbeEmitters& out) const {
         static constexpr double kWeight[4] = {0.5 * 0.34785484513745386, 0.5 * 0.65214515486254614, 0.5 * 0.65214515486254614,
                                               0.5 * 0.34785484513745386};
         const int rows = omega > ProbeEmitters::kSplitSolidAngle ? 2 : 1;
+        const SphericalTriangleSampler& arvo = entry.arvo;
         for (int r = 0; r < rows; ++r)
             for (int k = 0; k < rows; ++k)
                 for (int gi = 0; gi < 4; ++gi)
                     for (int gj = 0; gj < 4; ++gj) {
                         const double u1 = (r + kNode[gi]) / rows, u2 = (k + kNode[gj]) / rows;
                         const double wgt = omega * kWeight[gi] * kWeight[gj] / double(rows * rows);
-                        sh_project_add(tri, Le, sample_spherical_triangle(entry.a, entry.b, entry.c, omega, u1, u2), wgt);
+                        sh_project_add(tri, Le, arvo(u1, u2), wgt);
                     }
         const Vec3d w = spherical_triangle_direction_integral(a, b, c);
         tri.c[0] = Le * (omega * sh::kY0);
@@ -196,7 +196,7 @@ bool Integrator::sample_probe_emitter(const EmitterDraw& draw, Vec3f& wi, float&
     const double lo = i > 0 ? table.cdf[i - 1] : 0.0, share = table.cdf[i] - lo;
     const double u1 = share > 0 ? std::min(std::max((draw.u - lo) / share, 0.0), 1.0) : 0.5;
     const ProbeEmitters::Entry& t = table.entries[i];
-    const Vec3d d = sample_spherical_triangle(t.a, t.b, t.c, t.omega, u1, draw.v);
+    const Vec3d d = t.arvo(u1, draw.v);
     // The shadow ray ends at the triangle's plane, just short of it.
     const double cn = dot(t.normal, d);
     if (!(std::fabs(cn) > 0)) return false;

@@ -5,6 +5,7 @@
 
 #include "tprobe/core/sampling.hpp"
 #include "tprobe/core/sh.hpp"
+#include "tprobe/core/spherical_triangle.hpp"
 #include "tprobe/core/tvector.hpp"
 #include "tprobe/scene.hpp"
 #include "trace/environment.hpp"
@@ -60,9 +61,8 @@ struct ProbeEmitters {
     // Arvo's map beyond this solid angle (sr).
     static constexpr double kSplitSolidAngle = 0.5;
     struct Entry {
-        Vec3d a, b, c;     // unit directions to the vertices
-        Vec3d p0, normal;  // vertex 0 relative to the point; unit normal (for the shadow ray's length)
-        double omega;      // solid angle
+        SphericalTriangleSampler arvo; // its directions (unit vertex directions, solid angle)
+        Vec3d p0, normal;              // vertex 0 relative to the point; unit normal (for the shadow ray's length)
         std::uint32_t record;
     };
     bool active = false;

@@ -49,31 +49,45 @@ inline double spherical_angle_at(const Vec3d& a, const Vec3d& b, const Vec3d& c)
     return std::atan2(length(cross(nb, nc)), dot(nb, nc));
 }
 
-// A direction uniform in the solid angle of the spherical triangle of unit vectors a, b, c, from
+// Directions uniform in the solid angle of the spherical triangle of unit vectors a, b, c, from
 // u1, u2 in [0, 1), by Arvo (1995), "Stratified sampling of spherical triangles": u1 picks the
 // sub-triangle a-b-c' of area u1 * omega (c' on the arc a-c), u2 a point on the arc b-c' with
 // the density that makes the map area-preserving. omega: the triangle's solid angle. The map is
-// continuous, so stratified (u1, u2) give stratified directions.
+// continuous, so stratified (u1, u2) give stratified directions. What does not depend on (u1, u2)
+// is computed once, for the many draws of one triangle.
+struct SphericalTriangleSampler {
+    Vec3d a, b;
+    double omega, alpha, sin_alpha, cos_alpha, cos_c;
+    Vec3d c_perp; // the unit vector along c orthogonal to a (zero if c is along a)
+
+    SphericalTriangleSampler(const Vec3d& a_, const Vec3d& b_, const Vec3d& c_, double omega_)
+        : a(a_), b(b_), omega(omega_), alpha(spherical_angle_at(a_, b_, c_)), sin_alpha(std::sin(alpha)), cos_alpha(std::cos(alpha)),
+          cos_c(dot(a_, b_)) {
+        const Vec3d ca = c_ - a_ * dot(c_, a_);
+        const double l = length(ca);
+        c_perp = l > 0 ? ca / l : Vec3d{};
+    }
+    Vec3d operator()(double u1, double u2) const {
+        const double area = u1 * omega;
+        const double s = std::sin(area - alpha), t = std::cos(area - alpha);
+        const double u = t - cos_alpha, v = s + sin_alpha * cos_c;
+        const double den = (v * s + u * t) * sin_alpha;
+        double q = den != 0 ? ((v * t - u * s) * cos_alpha - v) / den : 1.0;
+        q = q > 1 ? 1.0 : q < -1 ? -1.0 : q;
+        const Vec3d c1 = a * q + c_perp * std::sqrt(1 - q * q); // c' on the arc a-c
+        // z uniform in [cos(arc b-c'), 1] along the arc from b.
+        const double cos_bc1 = dot(c1, b);
+        const double z = 1 - u2 * (1 - cos_bc1);
+        const Vec3d cb = c1 - b * cos_bc1;
+        const double lcb = length(cb);
+        if (!(lcb > 0)) return b;
+        return normalize(b * z + cb * (std::sqrt(std::fmax(0.0, 1 - z * z)) / lcb));
+    }
+};
+
+// One draw of SphericalTriangleSampler.
 inline Vec3d sample_spherical_triangle(const Vec3d& a, const Vec3d& b, const Vec3d& c, double omega, double u1, double u2) {
-    const double alpha = spherical_angle_at(a, b, c);
-    const double cos_c = dot(a, b); // the side opposite c: the arc a-b
-    const double area = u1 * omega;
-    const double s = std::sin(area - alpha), t = std::cos(area - alpha);
-    const double u = t - std::cos(alpha), v = s + std::sin(alpha) * cos_c;
-    const double den = (v * s + u * t) * std::sin(alpha);
-    double q = den != 0 ? ((v * t - u * s) * std::cos(alpha) - v) / den : 1.0;
-    q = q > 1 ? 1.0 : q < -1 ? -1.0 : q;
-    // c' = q a + sqrt(1 - q^2) (the unit vector along c orthogonal to a)
-    const Vec3d ca = c - a * dot(c, a);
-    const double lca = length(ca);
-    const Vec3d c1 = lca > 0 ? a * q + ca * (std::sqrt(1 - q * q) / lca) : a;
-    // z uniform in [cos(arc b-c'), 1] along the arc from b.
-    const double cos_bc1 = dot(c1, b);
-    const double z = 1 - u2 * (1 - cos_bc1);
-    const Vec3d cb = c1 - b * cos_bc1;
-    const double lcb = length(cb);
-    if (!(lcb > 0)) return b;
-    return normalize(b * z + cb * (std::sqrt(std::fmax(0.0, 1 - z * z)) / lcb));
+    return SphericalTriangleSampler(a, b, c, omega)(u1, u2);
 }
 
 } // namespace tprobe
