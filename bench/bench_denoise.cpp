@@ -27,7 +27,7 @@ namespace {
 
 // A filter setting from "name:key=value,key=value" (keys: it, sl, sv, var, dv, pool, lin, ridge,
 // sel, log, quad, risk, riskpool, exact (0: filter the delta lights' part too), guide (passes with
-// the prefiltered guide), oracle).
+// the prefiltered guide), kernel (gaussian or laplacian), oracle).
 struct Config {
     std::string name;
     DenoiseOptions o;
@@ -54,6 +54,7 @@ Config parse_config(const std::string& text, const DenoiseOptions& base) {
         else if (k == "guide") c.o.guide_passes = std::stoi(v);
         else if (k == "log") c.o.log_fit = std::stoi(v) != 0;
         else if (k == "pool") c.o.pooling = parse_variance_pooling(v);
+        else if (k == "kernel") c.o.range_kernel = parse_range_kernel(v);
         else if (k == "lin") c.o.linear_iterations = std::stoi(v);
         else if (k == "ridge") c.o.ridge = std::stof(v);
         else if (k == "sel") c.o.linear_select = std::stof(v);

@@ -49,6 +49,10 @@ void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance
     cmd->add_option("--iterations", d.iterations, "a-trous iterations (default 3)")->check(CLI::Range(0, 8));
     cmd->add_option("--sigma-l", d.sigma_l, "luma edge-stopping (Gaussian width), in standard errors (default 1.7)")->check(CLI::PositiveNumber);
     cmd->add_option("--sigma-v", d.sigma_v, "direction edge-stopping (Gaussian width), in standard errors of v (default 0.85)")->check(CLI::PositiveNumber);
+    cmd->add_option_function<std::string>(
+           "--range-kernel", [&d](const std::string& s) { d.range_kernel = parse_range_kernel(s); },
+           "edge-stopping shape in the difference z over its width: gaussian (default, exp(-z^2/2)) or laplacian (SVGF's exp(-z))")
+        ->check(CLI::IsMember({"gaussian", "laplacian"}));
     cmd->add_option("--linear-iterations", d.linear_iterations,
                     "a-trous iterations, from the first, that fit a linear trend instead of the weighted mean (default 2)")
         ->check(CLI::Range(0, 8));

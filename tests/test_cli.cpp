@@ -183,6 +183,13 @@ TEST_CASE("cli: denoise and bake --denoise write denoised volumes", "[cli][denoi
     REQUIRE(r.status == 0);
     CHECK(run_cli("info " + dir + "/dm.vdb").output.find("direction variance measured") != std::string::npos);
     CHECK(run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/x.vdb --direction-variance magic").status != 0);
+    // The edge-stopping shape: Gaussian unless asked for SVGF's Laplacian.
+    CHECK(run_cli("info " + dir + "/bd.vdb").output.find("gaussian range kernels") != std::string::npos);
+    REQUIRE(run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/dl.vdb --range-kernel laplacian --quiet").status == 0);
+    CHECK(run_cli("info " + dir + "/dl.vdb").output.find("laplacian range kernels") != std::string::npos);
+    const auto bad_kernel = run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/x.vdb --range-kernel box");
+    CHECK(bad_kernel.status != 0);
+    CHECK(bad_kernel.output.find("range-kernel") != std::string::npos);
     // The point light's exact part stays out of the filter unless --filter-delta-lights.
     REQUIRE(run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/d0.vdb --quiet").status == 0);
     REQUIRE(run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/dw.vdb --filter-delta-lights --quiet").status == 0);

@@ -106,6 +106,35 @@ TEST_CASE("denoise: noise on a constant field shrinks toward it, variance falls 
     }
 }
 
+TEST_CASE("denoise: the Gaussian range kernel keeps a six-standard-error step that the Laplacian one blurs", "[denoise]") {
+    // No wall: Y = 1 for i <= 3 and 2.5 beyond, standard error 0.25 everywhere, no noise. A step
+    // of six standard errors is not noise, so its probes should keep their values; the Laplacian
+    // exp(-z) still gives its far side weight exp(-3) at sigma_l 2, the Gaussian exp(-z^2/2)
+    // exp(-4.2) at 1.7.
+    ProbeVolume v = block(8, 1.0f, 0.0625f);
+    for (auto& p : v.probes)
+        if (p.i >= 4) p = [&] { ProbeRecord q = make_probe(p.i, p.j, p.k, 2.5f, 0.0625f); q.visibility = p.visibility; return q; }();
+    auto step_error = [&](const DenoiseOptions& o) {
+        DenoiseStats st;
+        const ProbeVolume out = denoise(v, o, st);
+        double worst = 0;
+        for (const auto& p : out.probes) worst = std::max(worst, std::fabs(double(p.t.Y) - (p.i <= 3 ? 1.0 : 2.5)));
+        return worst;
+    };
+    DenoiseOptions gauss;
+    gauss.guide_passes = 0; // the guides average across the step by design; this compares the kernels alone
+    DenoiseOptions laplace = gauss;
+    laplace.range_kernel = RangeKernel::laplacian;
+    laplace.sigma_l = 2.0f, laplace.sigma_v = 1.0f;
+    const double eg = step_error(gauss), el = step_error(laplace);
+    INFO("largest error at the step: gaussian " << eg << ", laplacian " << el);
+    CHECK(el > 0.005); // measured 0.012 (and the Gaussian's 0.0002)
+    CHECK(eg < 0.1 * el);
+    CHECK(std::string(range_kernel_name(RangeKernel::laplacian)) == "laplacian");
+    CHECK(parse_range_kernel("gaussian") == RangeKernel::gaussian);
+    CHECK_THROWS_WITH(parse_range_kernel("box"), Catch::Contains("gaussian") && Catch::Contains("box"));
+}
+
 TEST_CASE("denoise: a step across an occluding wall survives exactly", "[denoise]") {
     const ProbeVolume v = step_behind_wall();
     DenoiseStats st;

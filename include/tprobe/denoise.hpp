@@ -4,13 +4,14 @@
 //
 // Iteration i uses the separable B3-spline kernel h = (1/16, 1/4, 3/8, 1/4, 1/16) per axis at
 // step 2^i (125 taps). Tap q's weight for probe p is w_q = h(q) * w_l * w_v:
-//   w_l = exp(-z_l^2 / 2), z_l = |Y_p - Y_q| / (sigma_l sqrt(Var_p) + eps)   luma, normalised by p's standard error
-//   w_v = exp(-z_v^2 / 2), z_v = |v_p - v_q| / (sigma_v sqrt(Var_v,p) + eps) direction, SVGF's normal term, normalised
+//   w_l = k(z_l), z_l = |Y_p - Y_q| / (sigma_l sqrt(Var_p) + eps)   luma, normalised by p's standard error
+//   w_v = k(z_v), z_v = |v_p - v_q| / (sigma_v sqrt(Var_v,p) + eps) direction, SVGF's normal term, normalised
 //                                                              by v's standard error: the T-only bound
 //                                                              (default), or with direction_variance
 //                                                              measured the measured trace variance of
 //                                                              the mean of v (var_v) where present
-// (eps = 1e-4 Y_p keeps the weights scale-free). Var_p is the selected variance source.
+// (eps = 1e-4 Y_p keeps the weights scale-free; k(z) = exp(-z^2 / 2), or SVGF's exp(-z) with
+// range_kernel laplacian). Var_p is the selected variance source.
 // and q contributes only if it is valid and reachable from p through a chain of unit steps whose
 // segments were free of geometry at bake time (the visibility bits) and whose probes see each other
 // by the lookups' visibility rule (visibility.hpp), so light does not cross walls.
@@ -62,6 +63,13 @@ enum class VariancePooling { none, pooled, max };
 const char* variance_pooling_name(VariancePooling p);
 VariancePooling parse_variance_pooling(const std::string& s);
 
+// The edge-stopping terms' shape in z (the difference over its width): Gaussian exp(-z^2 / 2), or
+// SVGF's Laplacian exp(-z).
+enum class RangeKernel { gaussian, laplacian };
+constexpr int kRangeKernelCount = 2;
+const char* range_kernel_name(RangeKernel k);
+RangeKernel parse_range_kernel(const std::string& s);
+
 struct DenoiseOptions {
     int iterations = 3;        // a-trous levels, steps 1, 2, 4, ...
     // Gaussian range kernels (SVGF's are Laplacian, exp(-z)): they keep the differences noise
@@ -70,6 +78,7 @@ struct DenoiseOptions {
     // filter's bias beside lit surfaces (docs/measurements.md, "Gaussian edge-stopping").
     float sigma_l = 1.7f;      // luma edge-stopping, in standard errors
     float sigma_v = 0.85f;     // direction edge-stopping, in standard errors of v
+    RangeKernel range_kernel = RangeKernel::gaussian;
     VarianceSource variance = VarianceSource::measured;
     // Var_v of the direction term: the T-only bound, or measured (var_v, where the records have it;
     // the bound elsewhere). The bound counts a delta light's exact term as noise, so v blends across

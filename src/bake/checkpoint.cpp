@@ -14,7 +14,9 @@ namespace {
 
 constexpr char kCheckpointMagic[8] = {'T', 'P', 'C', 'K', 'P', 'T', 0, 0};
 constexpr char kPartialMagic[8] = {'T', 'P', 'P', 'A', 'R', 'T', 0, 0};
-constexpr std::uint32_t kVersion = 4;
+// The version names the estimator that wrote the results as well as their layout: another
+// estimator's results must be neither resumed nor merged, whatever their bytes look like.
+constexpr std::uint32_t kVersion = 5;
 constexpr std::uint64_t kFnvOffset = 0xcbf29ce484222325ull;
 
 const char* magic_of(ResultsKind kind) { return kind == ResultsKind::checkpoint ? kCheckpointMagic : kPartialMagic; }

@@ -341,6 +341,14 @@ VarianceSource parse_variance_source(const std::string& s) {
     throw Error("--variance: expected 'measured' or 't-only', got '" + s + "'");
 }
 
+const char* range_kernel_name(RangeKernel k) { return k == RangeKernel::gaussian ? "gaussian" : "laplacian"; }
+
+RangeKernel parse_range_kernel(const std::string& s) {
+    if (s == "gaussian") return RangeKernel::gaussian;
+    if (s == "laplacian") return RangeKernel::laplacian;
+    throw Error("range kernel: expected 'gaussian' or 'laplacian', got '" + s + "'");
+}
+
 const char* variance_pooling_name(VariancePooling p) { return p == VariancePooling::none ? "none" : p == VariancePooling::pooled ? "pooled" : "max"; }
 
 VariancePooling parse_variance_pooling(const std::string& s) {
@@ -577,8 +585,9 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                                 // Gaussian range kernels: near 1 for differences the noise explains,
                                 // vanishing beyond three widths, where a real edge is likely.
                                 const float zl = std::fabs(gY - oY) / (sig.l * sd + eps), zv = length(cv - ov) / (sig.v * sdv + eps);
-                                const float wl = std::exp(-0.5f * zl * zl);
-                                const float wv = std::exp(-0.5f * zv * zv);
+                                const bool gauss = opt.range_kernel == RangeKernel::gaussian;
+                                const float wl = std::exp(gauss ? -0.5f * zl * zl : -zl);
+                                const float wv = std::exp(gauss ? -0.5f * zv * zv : -zv);
                                 w *= wl * wv;
                             }
                             if (!(w > 0)) continue;
@@ -758,7 +767,8 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
     stats.mean_rel_std_before = valid ? rel_before / double(valid) : 0;
     stats.mean_rel_std_after = valid ? rel_after / double(valid) : 0;
     vol.meta["denoise"] = "a-trous B3, " + std::to_string(opt.iterations) + " iterations, sigma_l " + std::to_string(opt.sigma_l) +
-                          ", sigma_v " + std::to_string(opt.sigma_v) + ", variance " + variance_source_name(opt.variance) +
+                          ", sigma_v " + std::to_string(opt.sigma_v) + " (" + range_kernel_name(opt.range_kernel) + " range kernels)" +
+                          ", variance " + variance_source_name(opt.variance) +
                           ", direction variance " + variance_source_name(opt.direction_variance) +
                           ", linear iterations " + std::to_string(std::min(opt.linear_iterations, opt.iterations)) + (opt.log_fit ? " (fit on ln Y)" : "") +
                           ", of them second-order " + std::to_string(std::min({opt.quadratic_iterations, opt.linear_iterations, opt.iterations})) +
