@@ -40,7 +40,7 @@
 // neighbourhood; the divergence is the composed fixed-weight self-weight plus a Monte-Carlo estimate
 // of what the edge-stopping weights add (denoise.cpp, divergences).
 // With exact_delta_lights (the default) every step above runs on the payloads minus the records'
-// delta-light part, which is added back after the filter: only the sampled part has noise.
+// exact part (ProbeRecord::delta), which is added back after the filter: only the sampled part has noise.
 // Invalid probes take the kernel-weighted mean of their valid neighbours (dilation, so runtime
 // samplers that ignore validity read something sensible) but stay invalid.
 #pragma once
@@ -103,9 +103,10 @@ struct DenoiseOptions {
     // 3x3x3 neighbourhood. 1: the single setting above.
     int risk_candidates = 1;
     int risk_pool_rounds = 2;
-    // The records' delta-light part (ProbeRecord::delta: point, spot and directional lights seen
-    // through their shadow rays) is exact, so the filter runs on the rest and adds it back: a point
-    // light's falloff and hard shadows are not blurred (docs/measurements.md, Denoising).
+    // The records' exact part (ProbeRecord::delta: the delta lights seen through their shadow rays,
+    // and the emitters' direct light where the bake computes it against the exact unoccluded
+    // light) is left out, so the filter runs on the rest and adds it back: a point light's falloff,
+    // an area light's and hard shadows are not blurred (docs/measurements.md, Denoising).
     // false: the whole payload is filtered.
     bool exact_delta_lights = true;
     // The first guide_passes passes compare, in their edge-stopping terms, each probe's guide (the

@@ -61,9 +61,12 @@ struct ProbeRecord {
     // not measured (a volume written before it was stored), where the denoiser uses var_t_only.
     float var_v = -1;
     std::uint32_t samples = 0, rejected = 0;
-    // The delta lights' exact part of t (point, spot and directional lights seen through their
-    // shadow rays). It carries no noise, so the denoiser filters the rest and adds it back (the SH
-    // and ZH3 parts rebuilt from it: delta_light_sh, core/sh.hpp). Zero without delta lights.
+    // The exact part of t: the delta lights (point, spot and directional lights seen through their
+    // shadow rays) and, in scenes with at most 64 emissive triangles, their direct light estimated
+    // against the exact unoccluded light (exact where the probe sees them unshadowed, zero where it
+    // sees none of them). It carries no noise where unshadowed, so the denoiser filters the rest
+    // and adds it back (the SH and ZH3 parts rebuilt from it: delta_light_sh, core/sh.hpp). Zero
+    // without such lights. Named "delta" in the files (delta_tvec_v, delta_tvec_ycocg).
     TVectorf delta{};
 };
 
