@@ -129,6 +129,32 @@ void Integrator::light_samples(const Vec3f& p, Rng& rng, std::vector<LightSample
     light_samples(p, pk, rng, out);
 }
 
+namespace {
+// The SH of radiance Le over a spherical triangle: L0 and L1 from its solid angle and direction
+// integral w (closed forms), L2 by 4 x 4 Gauss-Legendre on Arvo's equal-area map (smooth in
+// (u1, u2), so the rule converges fast), on 2 x 2 sub-squares beyond kSplitSolidAngle.
+SHL2RGB<double> triangle_sh(const SphericalTriangleSampler& arvo, const Vec3d& Le, const Vec3d& w) {
+    static constexpr double kNode[4] = {0.5 - 0.5 * 0.86113631159405258, 0.5 - 0.5 * 0.33998104358485626,
+                                        0.5 + 0.5 * 0.33998104358485626, 0.5 + 0.5 * 0.86113631159405258};
+    static constexpr double kWeight[4] = {0.5 * 0.34785484513745386, 0.5 * 0.65214515486254614, 0.5 * 0.65214515486254614,
+                                          0.5 * 0.34785484513745386};
+    SHL2RGB<double> sh{};
+    const int rows = arvo.omega > ProbeEmitters::kSplitSolidAngle ? 2 : 1;
+    for (int r = 0; r < rows; ++r)
+        for (int k = 0; k < rows; ++k)
+            for (int gi = 0; gi < 4; ++gi)
+                for (int gj = 0; gj < 4; ++gj) {
+                    const double u1 = (r + kNode[gi]) / rows, u2 = (k + kNode[gj]) / rows;
+                    sh_project_add(sh, Le, arvo(u1, u2), arvo.omega * kWeight[gi] * kWeight[gj] / double(rows * rows));
+                }
+    sh.c[0] = Le * (arvo.omega * sh::kY0);
+    sh.c[1] = Le * (w.y * sh::kY1);
+    sh.c[2] = Le * (w.z * sh::kY1);
+    sh.c[3] = Le * (w.x * sh::kY1);
+    return sh;
+}
+} // namespace
+
 void Integrator::probe_emitters(const Vec3f& p, ProbeEmitters& out) const {
     out.active = false;
     out.total = 0;
@@ -153,35 +179,13 @@ void Integrator::probe_emitters(const Vec3f& p, ProbeEmitters& out) const {
         out.entries.push_back(entry);
         out.total += weight;
         out.cdf.push_back(out.total);
-        const Vec3d Le(e.Le);
+        const Vec3d Le(e.Le), w = spherical_triangle_direction_integral(a, b, c);
         const BasicYCoCg<double> chroma = rgb_to_ycocg(Le * omega);
-        out.unoccluded_t.v += spherical_triangle_direction_integral(a, b, c) * double(luma(e.Le)); // luma-weighted, as encode_sample
+        out.unoccluded_t.v += w * double(luma(e.Le)); // luma-weighted, as encode_sample
         out.unoccluded_t.Y += chroma.Y;
         out.unoccluded_t.Co += chroma.Co;
         out.unoccluded_t.Cg += chroma.Cg;
-        // SH: L0 and L1 from the closed forms, L2 by 4 x 4 Gauss-Legendre on Arvo's equal-area map
-        // (smooth in (u1, u2), so the rule converges fast), on rows x rows sub-squares.
-        SHL2RGB<double> tri{};
-        static constexpr double kNode[4] = {0.5 - 0.5 * 0.86113631159405258, 0.5 - 0.5 * 0.33998104358485626,
-                                            0.5 + 0.5 * 0.33998104358485626, 0.5 + 0.5 * 0.86113631159405258};
-        static constexpr double kWeight[4] = {0.5 * 0.34785484513745386, 0.5 * 0.65214515486254614, 0.5 * 0.65214515486254614,
-                                              0.5 * 0.34785484513745386};
-        const int rows = omega > ProbeEmitters::kSplitSolidAngle ? 2 : 1;
-        const SphericalTriangleSampler& arvo = entry.arvo;
-        for (int r = 0; r < rows; ++r)
-            for (int k = 0; k < rows; ++k)
-                for (int gi = 0; gi < 4; ++gi)
-                    for (int gj = 0; gj < 4; ++gj) {
-                        const double u1 = (r + kNode[gi]) / rows, u2 = (k + kNode[gj]) / rows;
-                        const double wgt = omega * kWeight[gi] * kWeight[gj] / double(rows * rows);
-                        sh_project_add(tri, Le, arvo(u1, u2), wgt);
-                    }
-        const Vec3d w = spherical_triangle_direction_integral(a, b, c);
-        tri.c[0] = Le * (omega * sh::kY0);
-        tri.c[1] = Le * (w.y * sh::kY1);
-        tri.c[2] = Le * (w.z * sh::kY1);
-        tri.c[3] = Le * (w.x * sh::kY1);
-        out.unoccluded_sh += tri;
+        out.unoccluded_sh += triangle_sh(entry.arvo, Le, w);
     }
     for (double& c : out.cdf) c /= out.total;
     if (!out.cdf.empty()) out.cdf.back() = 1.0;
