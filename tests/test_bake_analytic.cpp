@@ -321,8 +321,8 @@ TEST_CASE("an emissive quad seen unshadowed: Y is its exact luma times solid ang
         CHECK(p.var_luma < 1e-10f);
         CHECK(p.delta.Y == Approx(p.t.Y).epsilon(1e-6));
         CHECK(length(Vec3d(p.delta.v) - Vec3d(p.t.v)) < 1e-5 * p.t.Y);
-        // SH L0 and L1 are the exact integrals (Y_1m = sqrt(3 / 4 pi) (y, z, x)); L2 the midpoint
-        // rule's, against a brute-force sum over 2^22 spherical-Fibonacci directions.
+        // SH L0 and L1 are the exact integrals (Y_1m = sqrt(3 / 4 pi) (y, z, x)); L2 Gauss-Legendre's
+        // on Arvo's map, against a brute-force sum over 2^22 spherical-Fibonacci directions.
         CHECK(p.sh.c[0].x == Approx(4 * omega * 0.5 / std::sqrt(kPi)).epsilon(1e-5));
         CHECK(p.sh.c[1].x == Approx(4 * cos_integral * std::sqrt(3 / (4 * kPi))).epsilon(1e-5));
         if (rays == 8) {
@@ -374,6 +374,29 @@ TEST_CASE("probe emitters: sampled in their solid angle or over their area, the 
     }
     const ProbeVolume a = bake_scene(solid, 1024, 1), b = bake_scene(area, 1024, 1);
     REQUIRE(a.probes.size() == b.probes.size());
+    // The exact part: the lamp's unoccluded light where every sample saw it, nothing where some
+    // did not (penumbra: an estimate, left to the filter) or none did.
+    {
+        const Tracer tracer(solid);
+        const Integrator integ(solid, tracer, 1);
+        int exact = 0, not_exact = 0;
+        for (const ProbeRecord& p : a.probes) {
+            if (!p.valid) continue;
+            ProbeEmitters t;
+            integ.probe_emitters(Vec3f(a.position(p)), t);
+            if (p.delta.Y > 0) {
+                CHECK(p.delta.Y == Approx(t.total).epsilon(1e-5));
+                CHECK(length(Vec3d(p.delta.v) - t.unoccluded_t.v) < 1e-5 * t.total);
+                ++exact;
+            } else {
+                CHECK(p.delta.Y == 0.0f);
+                CHECK(p.delta.v == Vec3f{});
+                ++not_exact;
+            }
+        }
+        CHECK(exact > 10);
+        CHECK(not_exact > 3);
+    }
     int compared = 0;
     double chi2 = 0, chi2_v = 0;
     for (size_t i = 0; i < a.probes.size(); ++i) {
@@ -392,4 +415,33 @@ TEST_CASE("probe emitters: sampled in their solid angle or over their area, the 
     REQUIRE(compared > 50);
     CHECK(chi2 / compared < 2.0);
     CHECK(chi2_v / compared < 2.0);
+}
+
+TEST_CASE("an emissive quad filling much of the sky: SH L2 within 0.3% of brute force on split triangles", "[bake][analytic][emitters]") {
+    // The 1 m lamp 0.3 m above the probe: each triangle subtends about 1.6 sr, beyond
+    // ProbeEmitters::kSplitSolidAngle, so its L2 quadrature runs on 2 x 2 sub-squares.
+    const Scene s = scene_from(R"({"materials": {"lamp": {"albedo": 0, "emission": [4, 3, 2]}},
+        "objects": [{"type": "quad", "corner": [-0.5, 0.3, -0.5], "u": [1, 0, 0], "v": [0, 0, 1], "material": "lamp"}],
+        "probes": {"bounds": {"min": [0, 0, 0], "max": [0, 0, 0]}, "spacing": 1, "band": 2, "levels": 1}})");
+    const ProbeVolume v = bake_scene(s, 8, 1);
+    REQUIRE(v.probes.size() == 1);
+    const ProbeRecord& p = v.probes[0];
+    const Vec3d x(v.position(p));
+    const double omega = 4 * std::asin(1.0 / std::sqrt((1 + 4 * (0.3 - x.y) * (0.3 - x.y)) * (1 + 4 * (0.3 - x.y) * (0.3 - x.y))));
+    REQUIRE(omega > 2 * ProbeEmitters::kSplitSolidAngle);
+    CHECK(p.t.Y == Approx(luma(Vec3d{4, 3, 2}) * omega).epsilon(1e-6));
+    const std::uint32_t n = 1u << 22;
+    double brute[9] = {};
+    for (std::uint32_t i = 0; i < n; ++i) {
+        const Vec3d d = spherical_fibonacci<double>(i, n);
+        if (!(d.y > 0)) continue;
+        const Vec3d hit = x + d * ((0.3 - x.y) / d.y);
+        if (std::fabs(hit.x) > 0.5 || std::fabs(hit.z) > 0.5) continue;
+        double y[9];
+        sh::eval_basis9(d, y);
+        for (int k = 0; k < 9; ++k) brute[k] += 4 * y[k] * 4 * kPi / n;
+    }
+    double largest = 0;
+    for (int k = 4; k < 9; ++k) largest = std::max(largest, std::fabs(brute[k]));
+    for (int k = 4; k < 9; ++k) CHECK(p.sh.c[k].x == Approx(brute[k]).margin(3e-3 * largest));
 }

@@ -110,7 +110,7 @@ TEST_CASE("denoise: the Gaussian range kernel keeps a six-standard-error step th
     // No wall: Y = 1 for i <= 3 and 2.5 beyond, standard error 0.25 everywhere, no noise. A step
     // of six standard errors is not noise, so its probes should keep their values; the Laplacian
     // exp(-z) still gives its far side weight exp(-3) at sigma_l 2, the Gaussian exp(-z^2/2)
-    // exp(-4.2) at 1.7.
+    // exp(-6.2) at 1.7.
     ProbeVolume v = block(8, 1.0f, 0.0625f);
     for (auto& p : v.probes)
         if (p.i >= 4) p = [&] { ProbeRecord q = make_probe(p.i, p.j, p.k, 2.5f, 0.0625f); q.visibility = p.visibility; return q; }();

@@ -98,14 +98,12 @@ TEST_CASE("spherical triangle: Arvo's samples are inside, uniform, and average t
     const int k = 256;
     Vec3d mean{};
     int outside = 0;
-    double first_half = 0;
     for (int i = 0; i < k; ++i)
         for (int j = 0; j < k; ++j) {
             const Vec3d d = sample_spherical_triangle(a, b, c, omega, (i + 0.5) / k, (j + 0.5) / k);
             CHECK(std::fabs(length(d) - 1) < 1e-12);
             outside += !ray_hits_triangle(d, a0, b0, c0);
             mean += d / double(k * k);
-            if (i < k / 2) first_half += 1.0 / (k * k);
         }
     CHECK(outside == 0);
     CHECK(length(mean * omega - exact) < 1e-4 * length(exact));
@@ -113,7 +111,6 @@ TEST_CASE("spherical triangle: Arvo's samples are inside, uniform, and average t
     // with c' at u1 = 1/2 (the samples with u2 -> 1 end at c').
     const Vec3d c_half = sample_spherical_triangle(a, b, c, omega, 0.5, 1.0 - 1e-15);
     CHECK(spherical_triangle_solid_angle(a, b, c_half) == Approx(omega / 2).epsilon(1e-6));
-    CHECK(first_half == Approx(0.5));
     // The corners of the unit square map to the triangle's vertices (to the square root of the
     // rounding where a sine is taken of a cosine near 1).
     CHECK(length(sample_spherical_triangle(a, b, c, omega, 0.0, 0.0) - b) < 1e-9);

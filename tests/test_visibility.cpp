@@ -373,8 +373,8 @@ int check_lines(const Scene& scene, const char* name, double unit_per_mm, const 
     rt::Volume v;
     REQUIRE(v.load(file.data(), file.size()) == rt::Status::ok);
     // The bounds measure the lookup rule (weights, levels, visibility), which every decode shares, so
-    // the decode is fixed: ahd, the one they were set with. The step bound is 1%, plus 0.05% of
-    // the bake's own noise at 1024 rays: the Cornell red wall's largest step, 1.0001% with ahd, is
+    // the decode is fixed: ahd, the one they were set with. The step bound is 1.05%, 0.05 points
+    // above 1% for the bake's own noise at 1024 rays: the Cornell red wall's largest step, 1.0001% with ahd, is
     // where the reference itself rises 0.5% per mm, and is the same with the visibility test off,
     // so it is the probes' data there, not the lookup rule. (With tz that step is about 1.01%; its
     // shape there is 6.9% off, which is tz's accuracy on that line, not a lookup ripple.)

@@ -418,9 +418,9 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
             rel_before += std::sqrt(std::max(0.0f, records.var(i))) / in.probes[i].t.Y;
             ++valid;
         }
-    // The delta lights' part is exact: the filter sees the rest, and the same part is added back
-    // after it. Its SH is rebuilt from its T-vector (delta_light_sh), its zonal coefficient taken
-    // around the probe's own axis before the filter.
+    // The records' exact part (delta lights; emitters seen unshadowed): the filter sees the rest,
+    // and the same part is added back after it. Its SH is rebuilt from its T-vector
+    // (delta_light_sh), its zonal coefficient taken around the probe's own axis before the filter.
     struct DeltaPart {
         size_t probe;
         Vec3f axis; // the probe's ZH3 axis before the filter

@@ -25,21 +25,30 @@ std::uint32_t next_batch_size(const BakeOptions& opt, const ProbeAccumulator& ac
 
 void EmitterBatch::add(const LightSample& ls) {
     const double w = 1.0 / double(ls.pdf);
-    accumulate(drawn_t, encode_sample(Vec3d(ls.Le), Vec3d(ls.wi), w));
+    const TVectord t = encode_sample(Vec3d(ls.Le), Vec3d(ls.wi), w);
+    accumulate(drawn_t, t);
     sh_project_add(drawn_sh, Vec3d(ls.Le), Vec3d(ls.wi), w);
     ++drawn;
-    visible += ls.visible;
+    if (!ls.visible) return;
+    accumulate(visible_t, t);
+    sh_project_add(visible_sh, Vec3d(ls.Le), Vec3d(ls.wi), w);
+    ++visible;
 }
 
 void EmitterBatch::finish(const ProbeEmitters& table, ProbeAccumulator& acc) const {
-    if (drawn == 0 || visible == 0) return;
-    const double n = double(drawn), f = double(visible) / n;
-    TVectord c = scale(table.unoccluded_t, n);
-    accumulate(c, drawn_t, -1.0);
-    c.Y = 0; // zero up to rounding: every drawn sample's luma is the table's total
-    SHL2RGB<double> c_sh = table.unoccluded_sh * n;
-    for (int i = 0; i < 9; ++i) c_sh.c[i] = (c_sh.c[i] - drawn_sh.c[i]) * f;
-    acc.add_exact(scale(c, f), c_sh);
+    if (visible == 0) return;
+    const bool unshadowed = drawn >= 2 && visible == drawn;
+    if (!unshadowed) acc.move_to_sampled(visible_t);
+    if (drawn < 2) return;
+    // sum_j f_-j C_j = visible U - (visible sum_all T_j - sum_visible T_j) / (n - 1).
+    const double k = double(visible), inv = 1.0 / double(drawn - 1);
+    TVectord c = scale(table.unoccluded_t, k);
+    accumulate(c, drawn_t, -k * inv);
+    accumulate(c, visible_t, inv);
+    c.Y = 0; // zero up to rounding: every drawn term's luma is the table's total
+    SHL2RGB<double> c_sh{};
+    for (int i = 0; i < 9; ++i) c_sh.c[i] = table.unoccluded_sh.c[i] * k - drawn_sh.c[i] * (k * inv) + visible_sh.c[i] * inv;
+    acc.add_batch_part(c, c_sh, unshadowed);
 }
 
 void add_probe_sample(ProbeAccumulator& acc, GuidingFit* fit, EmitterBatch& emitters, const ProbeDirectionSampler& dirs,

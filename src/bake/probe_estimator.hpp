@@ -52,19 +52,23 @@ struct ProbeSample {
 };
 
 // A batch's solid-angle emitter samples (ProbeEmitters), for the control variate that makes an
-// unshadowed probe's direct light exact. Each sample j draws w_j uniform in the emitters' solid
-// angles; its term E1_j = (Le_j / pdf_j) w_j V_j (luma S V_j) is added when visible. The T-vector
-// C_j = U - (Le_j / pdf_j) w_j, U the exact unoccluded light (ProbeEmitters::unoccluded_t), has
-// zero mean and zero luma whatever the visibility; the batch adds f sum_j C_j, f the fraction of
-// its samples that were visible. So an unshadowed probe (f = 1) gets U exactly, a fully shadowed
-// one (f = 0) exactly nothing, and in penumbra f and C correlate only through the O(1/N)
-// covariance of a batch's own samples (a consistent estimate whose luma stays unbiased).
+// unshadowed probe's direct light exact. Each of the batch's n samples draws w_j uniform in the
+// emitters' solid angles; its unoccluded term T_j = (Le_j / pdf_j, w_j) (luma S, the table's total)
+// is added when visible (V_j = 1). C_j = U - T_j, U the exact unoccluded light
+// (ProbeEmitters::unoccluded_t), has zero mean and zero luma; the batch adds
+// sum_j f_-j C_j with f_-j = (visible - V_j) / (n - 1), the fraction visible among the batch's other
+// samples, which does not depend on sample j's own draw (for independent draws the sum is unbiased;
+// the lattice's draws are stratified, not independent, so it is consistent, O(1/n)).
+// An unshadowed probe (all visible) gets U exactly, and that is the exact part the denoiser keeps
+// out of its filter; a fully shadowed one gets exactly nothing; in penumbra, and for a batch of one,
+// the emitter's light is an estimate and stays in the sampled part.
 struct EmitterBatch {
-    TVectord drawn_t{};         // sum over drawn samples of the T-vector of (Le_j / pdf_j, w_j)
-    SHL2RGB<double> drawn_sh{}; // and its SH
+    TVectord drawn_t{}, visible_t{};           // sums of T_j over drawn and over visible samples
+    SHL2RGB<double> drawn_sh{}, visible_sh{};  // and of their SH
     std::uint32_t drawn = 0, visible = 0;
     void add(const LightSample& ls);
-    // Adds f sum_j C_j to acc (nothing without drawn samples).
+    // Adds the control variate to acc, and moves the visible terms out of its exact part unless
+    // the batch saw the emitters unshadowed.
     void finish(const ProbeEmitters& table, ProbeAccumulator& acc) const;
 };
 

@@ -21,11 +21,13 @@ struct ProbeAccumulator {
     // samples' directions form one rotated spherical-Fibonacci set per batch, not independent
     // draws; treating them as independent makes this an over-estimate of the mean's variance
     // (never the under-estimate that would let the denoiser blend across real gradients). A delta
-    // light's term is the same in every sample and adds nothing, unlike in the T-only bound.
+    // light's term is the same in every sample and adds nothing, unlike in the T-only bound (an
+    // emitter's solid-angle terms vary with their direction even where the batch's control
+    // variate makes v exact, so there this over-estimates v's variance).
     WelfordVec3 dir{};
     // The exact part of the estimate (also in t), which the denoiser leaves out of its filter: the
-    // delta lights' terms, and the emitters' direct light where the probe estimator computes it
-    // against the exact unoccluded light (add_exact).
+    // delta lights' terms, and the emitters' direct light where the probe estimator's control
+    // variate makes it exact (add_batch_part).
     TVectord delta_t{};
     std::uint64_t rejected = 0;
 
@@ -41,8 +43,9 @@ struct ProbeAccumulator {
     static bool term_ok(const Term& e) {
         return isfinite(e.L) && std::isfinite(e.w) && e.L.x >= 0 && e.L.y >= 0 && e.L.z >= 0 && e.w >= 0;
     }
-    // Adds one sample made of several terms (a path-traced ray plus the delta lights seen from the
-    // probe); terms [delta_from, n) are the delta lights'. A sample with any non-finite or negative
+    // Adds one sample made of several terms (a path-traced ray, light samples, the delta lights
+    // seen from the probe); terms [delta_from, n) go to the exact part (the delta lights, and the
+    // visible solid-angle emitter samples, which the batch may move back: move_to_sampled). A sample with any non-finite or negative
     // term is rejected whole and counted.
     bool add_sample(const Term* terms, std::size_t n, std::size_t delta_from = ~std::size_t(0)) {
         for (std::size_t i = 0; i < n; ++i)
@@ -65,13 +68,16 @@ struct ProbeAccumulator {
         return true;
     }
     // Adds a part known for the whole batch rather than per sample (the probe estimator's control
-    // variate): `t` and `sh` are sums over the batch's samples, like the terms', and go to the exact
-    // part. They carry no luma (their Y is zero by construction), so the variances are unchanged.
-    void add_exact(const TVectord& part, const SHL2RGB<double>& part_sh) {
+    // variate): `part` and `part_sh` are sums over the batch's samples, like the terms'. Its Y is
+    // zero by construction, so the variances are unchanged. `exact`: it also joins the exact part.
+    void add_batch_part(const TVectord& part, const SHL2RGB<double>& part_sh, bool exact) {
         accumulate(t, part);
         sh += part_sh;
-        accumulate(delta_t, part);
+        if (exact) accumulate(delta_t, part);
     }
+    // Moves terms that add_sample put in the exact part (`part`, their sum) back to the sampled
+    // part, where the batch shows they are not exact (an emitter seen in penumbra).
+    void move_to_sampled(const TVectord& part) { accumulate(delta_t, part, -1.0); }
     // Adds a sample; non-finite or negative radiance is rejected and counted, never stored.
     bool add(const Vec3d& L, const Vec3d& d, double inv_pdf) {
         const Term e{L, d, inv_pdf};
@@ -94,7 +100,7 @@ struct ProbeAccumulator {
         double luma_variance_of_mean = 0; // measured, Welford
         double t_only_variance_of_mean = 0; // the T-only lower bound
         double v_variance_of_mean = 0; // measured trace variance of the mean of v (Welford over X_i)
-        TVectord delta_t{};            // the delta lights' part of t
+        TVectord delta_t{};            // the exact part of t (delta lights; emitters seen unshadowed)
     };
     Result finish() const {
         Result r;

@@ -144,7 +144,7 @@ template <typename Real> inline BasicVec3<Real> zh3_zonal_along(const SHL2RGB<Re
     return zonal;
 }
 
-// The SH L2 of the delta lights' part of a probe's payload, rebuilt from its T-vector d: RGB
+// The SH L2 of the exact part of a probe's payload (ProbeRecord::delta), rebuilt from its T-vector d: RGB
 // irradiance ycocg_to_rgb(d.Y, d.Co, d.Cg) arriving from the direction of d.v. One delta light
 // reaching the probe gives d = (E_Y dir, E_Y, E_Co, E_Cg), so this is its own projection (to
 // rounding); several give a single-lobe model of their sum, which the denoiser subtracts and adds

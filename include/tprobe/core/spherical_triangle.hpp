@@ -27,7 +27,7 @@ inline double spherical_triangle_solid_angle(const Vec3d& a, const Vec3d& b, con
 // circle's plane, oriented towards the triangle. Vertices are relative to the viewpoint.
 inline Vec3d spherical_triangle_direction_integral(const Vec3d& a, const Vec3d& b, const Vec3d& c) {
     const Vec3d u[3] = {normalize(a), normalize(b), normalize(c)};
-    // With the vertices counter-clockwise seen from the viewpoint, u_i x u_{i+1} points inwards.
+    // Where u_0 . (u_1 x u_2) > 0, u_i x u_{i+1} points into the triangle; else the sign flips.
     const double orient = dot(u[0], cross(u[1], u[2])) < 0 ? -1.0 : 1.0;
     Vec3d sum{};
     for (int i = 0; i < 3; ++i) {
