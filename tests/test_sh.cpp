@@ -166,3 +166,30 @@ TEST_CASE("zh3_zonal_along: the addition theorem for one direction, linear, and 
         for (int ch = 0; ch < 3; ++ch) REQUIRE(along[ch] == zh.zonal[ch]);
     }
 }
+
+TEST_CASE("delta_light_sh: a uniform cap with the part's mean cosine, exact in L0 and L1", "[sh]") {
+    // A grey part with |v| / Y = 0.7 about a tilted axis: the model is the SH of a uniform cap of
+    // cos(half-angle) 2 r - 1 holding the same Y, summed here over 2^20 spherical-Fibonacci directions.
+    const Vec3d axis = normalize(Vec3d{0.3, -0.5, 0.81});
+    const double Y = 2.0, r = 0.7, c = 2 * r - 1;
+    const TVectord d{axis * (r * Y), Y, 0, 0};
+    const SHL2RGB<double> model = delta_light_sh(d);
+    const std::uint32_t n = 1u << 20;
+    const double L = Y / (2 * kPi * (1 - c));
+    SHL2RGB<double> cap{};
+    for (std::uint32_t i = 0; i < n; ++i) {
+        const Vec3d w = spherical_fibonacci<double>(i, n);
+        if (dot(w, axis) >= c) sh_project_add(cap, Vec3d{L, L, L}, w, 4 * kPi / n);
+    }
+    for (int k = 0; k < 9; ++k) CHECK(model.c[k].x == Approx(cap.c[k].x).margin(2e-3 * Y));
+    // L0 and L1 exactly: Y / (2 sqrt(pi)) and sqrt(3 / 4 pi) v.
+    CHECK(model.c[0].x == Approx(Y * sh::kY0).epsilon(1e-12));
+    CHECK(model.c[1].x == Approx(sh::kY1 * d.v.y).epsilon(1e-12));
+    CHECK(model.c[3].x == Approx(sh::kY1 * d.v.x).epsilon(1e-12));
+    // One direction (r = 1): the point's own projection.
+    const TVectord point{axis * Y, Y, 0, 0};
+    SHL2RGB<double> own{};
+    sh_project_add(own, Vec3d{Y, Y, Y}, axis, 1.0);
+    const SHL2RGB<double> rebuilt = delta_light_sh(point);
+    for (int k = 0; k < 9; ++k) CHECK(rebuilt.c[k].x == Approx(own.c[k].x).epsilon(1e-12));
+}

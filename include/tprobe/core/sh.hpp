@@ -154,6 +154,17 @@ template <typename Real> inline SHL2RGB<Real> delta_light_sh(const BasicTVector<
     const Real len = length(d.v);
     if (!(len > Real(0))) return s;
     sh_project_add(s, ycocg_to_rgb(BasicYCoCg<Real>{d.Y, d.Co, d.Cg}), d.v / len, Real(1));
+    // With |v| < Y (an area light, or lights from several directions) the model is a uniform cap
+    // about v with the same mean cosine r = |v| / Y: cos(half-angle) c = 2r - 1, and a cap's zonal
+    // coefficients relative to a point's are 1, r and c (1 + c) / 2 = r (2r - 1) for l = 0, 1, 2
+    // (2 pi times the integral of P_l over [c, 1], over the cap's solid angle 2 pi (1 - c)). So
+    // L0 and L1 are exact for any part, L2 exact for one direction (r = 1).
+    const Real r = d.Y > Real(0) ? std::min(Real(1), len / d.Y) : Real(1);
+    if (r < Real(1)) {
+        const Real f2 = r * (Real(2) * r - Real(1));
+        for (int c = 1; c < 4; ++c) s.c[c] = s.c[c] * r;
+        for (int c = 4; c < 9; ++c) s.c[c] = s.c[c] * f2;
+    }
     return s;
 }
 
