@@ -144,11 +144,12 @@ template <typename Real> inline BasicVec3<Real> zh3_zonal_along(const SHL2RGB<Re
     return zonal;
 }
 
-// The SH L2 of the exact part of a probe's payload (ProbeRecord::delta), rebuilt from its T-vector d: RGB
-// irradiance ycocg_to_rgb(d.Y, d.Co, d.Cg) arriving from the direction of d.v. One delta light
-// reaching the probe gives d = (E_Y dir, E_Y, E_Co, E_Cg), so this is its own projection (to
-// rounding); several give a single-lobe model of their sum, which the denoiser subtracts and adds
-// back alike, so the model only decides what the filter sees. Zero where d.v = 0.
+// The SH L2 of the exact part of a probe's payload (ProbeRecord::delta), rebuilt from its T-vector
+// d: RGB light ycocg_to_rgb(d.Y, d.Co, d.Cg) spread uniformly over a cap about d.v with the part's
+// mean cosine (below). One delta light reaching the probe gives d = (E_Y dir, E_Y, E_Co, E_Cg), a
+// cap of zero size, so this is its own projection (to rounding); an area light's direct part or
+// several lights give a model, which the denoiser subtracts and adds back alike, so the model
+// only decides what the filter sees. Zero where d.v = 0.
 template <typename Real> inline SHL2RGB<Real> delta_light_sh(const BasicTVector<Real>& d) {
     SHL2RGB<Real> s{};
     const Real len = length(d.v);
