@@ -212,11 +212,36 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
         }
         const AtlasFloor floor(a4, bytes[1]);
         const double t_floor = ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { floor.sample(pp, np, rgb); }));
+        // The filtered lookup (runtime_atlas.glsl's hardware-filtered variant on the CPU): one at a
+        // time, and in batches by both paths; the .nvdb with the rule it equals where its cell is
+        // whole (no backface weight, no visibility test).
+        rt::SampleOptions leaky = o;
+        leaky.backface_weight = false;
+        leaky.visibility = false;
+        const double t_nvdb_leaky = ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { nvdb.sample(pp, np, rgb, leaky); }));
+        const double t_filtered = ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { a4.sample_filtered(pp, np, rgb, o); }));
+        auto filtered_batches = [&](rt::AtlasPath path) {
+            return [&, path](size_t count) {
+                float sink = 0;
+                for (size_t done = 0; done < count; done += m) {
+                    const size_t k = std::min(m, count - done);
+                    a4.sample_many_filtered(p.data(), nn.data(), k, out.data(), o, path);
+                    sink += out[1];
+                }
+                return sink;
+            };
+        };
+        const double t_filtered_best = ns_per_lookup(n, filtered_batches(rt::AtlasPath::best));
+        const double t_filtered_portable = ns_per_lookup(n, filtered_batches(rt::AtlasPath::portable));
         std::printf("%s (%zu points): .nvdb %.1f ns/lookup (sample_many %.1f); atlas sample %.1f (bricks 2^3 %.1f, 8^3 %.1f), "
                     "AtlasSampler %.1f, sample_many %.1f (%.1f%% of the points in its lanes); atlas/.nvdb %.2f, sampler/.nvdb %.2f, "
                     "sample_many/sampler %.2f; plain trilinear floor %.1f (sampler/floor %.2f)\n",
                     what, m, t_nvdb, t_nvdb_many, t_atlas[1], t_atlas[0], t_atlas[2], t_sampler, t_many, 100.0 * double(lane_points) / double(m),
                     t_atlas[1] / t_nvdb, t_sampler / t_nvdb, t_many / t_sampler, t_floor, t_sampler / t_floor);
+        std::printf("  filtered (no backface weight, no visibility test): .nvdb sample %.1f ns/lookup; atlas sample_filtered %.1f, "
+                    "sample_many_filtered %.1f (%s; portable %.1f); sample_many_filtered/.nvdb %.2f\n",
+                    t_nvdb_leaky, t_filtered, t_filtered_best, a4.simd_filtered() ? "AVX2 lanes" : "portable: no AVX2", t_filtered_portable,
+                    t_filtered_best / t_nvdb_leaky);
     };
     // The lookup fully (the visibility test on), and without the visibility test: the part of the
     // lookup the layout changes (tree descent and record reads against indirection and texels).

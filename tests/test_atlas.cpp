@@ -596,3 +596,136 @@ TEST_CASE("atlas: the 4-lane floor and tz decode give the scalar bits", "[atlas]
     CHECK(checked > 100000);
 }
 #endif
+
+namespace {
+// |a - b| against the lookup's scale: rounding in the blend and the decode is relative to the
+// light around the point, not to one channel's (a decode near 0, where the lobe cancels the
+// ambient term, or a channel clamped at 0 has no scale of its own): `floor` is a small share of
+// the scene's typical answer.
+float rgb_deviation(const float a[3], const float b[3], float floor) {
+    const float scale = std::max({std::fabs(a[0]), std::fabs(a[1]), std::fabs(a[2]), std::fabs(b[0]), std::fabs(b[1]), std::fabs(b[2]), floor, 1e-30f});
+    float d = 0;
+    for (int k = 0; k < 3; ++k) d = std::max(d, std::fabs(a[k] - b[k]) / scale);
+    return d;
+}
+// The mean of the filtered answers' largest channel over the lookups that have one.
+float typical_answer(const rt::Atlas& a, const Lookups& l, const rt::SampleOptions& o) {
+    double sum = 0;
+    int n = 0;
+    for (size_t i = 0; i < l.size(); ++i) {
+        float rgb[3];
+        if (!a.sample_filtered(&l.p[3 * i], &l.n[3 * i], rgb, o)) continue;
+        sum += std::max({rgb[0], rgb[1], rgb[2]}), ++n;
+    }
+    REQUIRE(n > 0);
+    return float(sum / n);
+}
+} // namespace
+
+TEST_CASE("atlas: the filtered lookup is the exact rule without backface weight and visibility where its cell is whole", "[atlas]") {
+    // Within float rounding: the filtered blend weighs the texels by the products of the trilinear
+    // weights (the exact path's own), the exact path then normalises by their sum (1 up to rounding).
+    const char* scenes[] = {"scenes/cornell-box/cornell-box.json", "scenes/two-rooms/two-rooms.json", "scenes/sky-courtyard/sky-courtyard.json"};
+    float worst = 0;
+    for (const char* s : scenes) {
+        INFO(s);
+        const Baked b = bake_scene(s, 0, 0);
+        const Lookups l = lookups_for(b, 3000, 23);
+        const Pair pr(b.vol, basis_all(4));
+        rt::SampleOptions plain;
+        plain.backface_weight = false;
+        plain.visibility = false;
+        for (int mode = 0; mode < kDecodeCount + 1; ++mode) {
+            rt::SampleOptions o = plain;
+            if (mode < kDecodeCount) o.decode = mode;
+            else o.use_sh1 = true;
+            int whole = 0, answered = 0;
+            const float floor = 1e-3f * typical_answer(pr.atlas, l, o);
+            for (size_t i = 0; i < l.size(); ++i) {
+                float f[3], e[3];
+                const bool ok_f = pr.atlas.sample_filtered(&l.p[3 * i], &l.n[3 * i], f, o);
+                answered += ok_f;
+                Blend bl;
+                try {
+                    bl = blend_at(b.vol, Vec3d{l.p[3 * i], l.p[3 * i + 1], l.p[3 * i + 2]}, Vec3d{l.n[3 * i], l.n[3 * i + 1], l.n[3 * i + 2]}, o);
+                } catch (const std::exception&) { // no valid probe around the point
+                    continue;
+                }
+                if (!(bl.levels == 1u && bl.probes == 8)) continue;
+                ++whole;
+                REQUIRE(ok_f);
+                REQUIRE(pr.nvdb.sample(&l.p[3 * i], &l.n[3 * i], e, o));
+                INFO("lookup " << i << " decode " << mode);
+                const float d = rgb_deviation(f, e, floor);
+                worst = std::max(worst, d);
+                INFO("deviation " << double(d) << " filtered " << f[0] << " " << f[1] << " " << f[2] << " exact " << e[0] << " " << e[1] << " " << e[2]);
+                REQUIRE(d < 5e-5f);
+            }
+            CHECK(whole > int(l.size()) / 4);
+            CHECK(answered > whole);
+        }
+    }
+    WARN("largest deviation of the filtered lookup from the exact rule where its cell is whole: " << worst);
+}
+
+TEST_CASE("atlas: sample_many_filtered's 8 lanes agree with sample_filtered, in any order, on every level and decode", "[atlas]") {
+    struct Case {
+        const char* scene;
+        double spacing;
+        int levels;
+    };
+    const Case cases[] = {{"scenes/cornell-box/cornell-box.json", 0, -1},
+                          {"scenes/sky-courtyard/sky-courtyard.json", 0, 0},
+                          {"scenes/sparse-world/sparse-world.json", 24, 0}};
+    bool simd = false;
+    float worst = 0;
+    for (const Case& c : cases) {
+        INFO(c.scene);
+        const Baked b = bake_scene(c.scene, c.spacing, c.levels);
+        Lookups l = lookups_for(b, 3000, 29);
+        // Points no level has a brick at, and points that are not points.
+        l.add(Vec3f{1e6f, 1e6f, 1e6f}, Vec3f{0, 1, 0});
+        l.add(Vec3f{NAN, 0, 0}, Vec3f{0, 1, 0});
+        l.add(Vec3f{0, INFINITY, 0}, Vec3f{0, 1, 0});
+        l.add(Vec3f{l.p[0], l.p[1], l.p[2]}, Vec3f{NAN, 0, 0});
+        l.add(Vec3f{3e38f, -3e38f, 0}, Vec3f{0, 0, 1});
+        for (const ExportOptions& eo : {basis_all(4), basis_all(2), ExportOptions{}}) {
+            const Pair pr(b.vol, eo);
+            simd = simd || pr.atlas.simd_filtered();
+            for (int mode = 0; mode < kDecodeCount + 1; ++mode) {
+                rt::SampleOptions o;
+                if (mode < kDecodeCount) o.decode = mode;
+                else o.use_sh1 = true;
+                const float floor = 1e-3f * typical_answer(pr.atlas, l, o);
+                // Partial batches, then the whole set.
+                for (size_t count : {size_t(1), size_t(3), size_t(8), size_t(9), size_t(17), l.size()}) {
+                    std::vector<float> best(3 * count, -1.0f), portable(3 * count, -1.0f);
+                    const size_t got_best = pr.atlas.sample_many_filtered(l.p.data(), l.n.data(), count, best.data(), o);
+                    const size_t got_portable =
+                        pr.atlas.sample_many_filtered(l.p.data(), l.n.data(), count, portable.data(), o, rt::AtlasPath::portable);
+                    REQUIRE(got_best == got_portable);
+                    size_t answered = 0;
+                    for (size_t i = 0; i < count; ++i) {
+                        float want[3];
+                        const bool ok = pr.atlas.sample_filtered(&l.p[3 * i], &l.n[3 * i], want, o);
+                        answered += ok;
+                        INFO("lookup " << i << " of " << count << " decode " << mode);
+                        for (int k = 0; k < 3; ++k) {
+                            REQUIRE(std::memcmp(&portable[3 * i + size_t(k)], &want[k], 4) == 0);
+                            REQUIRE(std::isfinite(best[3 * i + size_t(k)]));
+                            REQUIRE(best[3 * i + size_t(k)] >= 0.0f);
+                            if (!ok) REQUIRE(best[3 * i + size_t(k)] == 0.0f);
+                        }
+                        const float d = rgb_deviation(&best[3 * i], want, floor);
+                        worst = std::max(worst, d);
+                        REQUIRE(d < 1e-4f);
+                    }
+                    REQUIRE(answered == got_best);
+                    if (count == l.size()) CHECK(answered > count / 2);
+                }
+            }
+        }
+    }
+    if (!simd) WARN("this CPU has no AVX2, FMA and F16C: sample_many_filtered's lanes were not run, only its portable path");
+    else WARN("largest deviation of the 8 lanes from sample_filtered: " << worst);
+}
