@@ -57,6 +57,8 @@ std::vector<Include> includes_of(const fs::path& dir, bool recursive) {
 
 // <vector>, <cstdint>: a standard library header (no directory, no extension).
 bool is_standard(const Include& i) { return i.angled && std::regex_match(i.path, std::regex("[a-z_]+")); }
+// The compilers' x86 intrinsics (SSE2 on every x86-64 target; the atlas's AVX2 lanes, chosen at load).
+bool is_x86_intrinsics(const Include& i) { return i.angled && (i.path == "emmintrin.h" || i.path == "immintrin.h"); }
 
 std::string where(const Include& i) { return i.file + ":" + std::to_string(i.line) + " includes " + i.path; }
 
@@ -78,7 +80,7 @@ TEST_CASE("layout: the runtime includes only core, NanoVDB.h and the standard li
     REQUIRE(incs.size() > 5);
     for (const Include& i : incs) {
         INFO(where(i));
-        const bool ok = is_standard(i) || (i.angled && (i.path == "nanovdb/NanoVDB.h" || i.path == "emmintrin.h")) ||
+        const bool ok = is_standard(i) || (i.angled && (i.path == "nanovdb/NanoVDB.h" || is_x86_intrinsics(i))) ||
                         (!i.angled && i.path.rfind("../core/", 0) == 0 && exists_in("include/tprobe", i.path.substr(3))) ||
                         (!i.angled && i.path.find('/') == std::string::npos && exists_in("include/tprobe/runtime", i.path));
         CHECK(ok);
@@ -91,7 +93,7 @@ TEST_CASE("layout: the atlas sampler includes only core, runtime_common.hpp and 
     for (const Include& i : includes_of(source_path("include/tprobe/runtime"), false)) {
         if (i.file.find("runtime_atlas.hpp") == std::string::npos && i.file.find("runtime_common.hpp") == std::string::npos) continue;
         INFO(where(i));
-        CHECK((is_standard(i) || (i.angled && i.path == "emmintrin.h") || (!i.angled && i.path == "runtime_common.hpp") ||
+        CHECK((is_standard(i) || (i.angled && is_x86_intrinsics(i)) || (!i.angled && i.path == "runtime_common.hpp") ||
                (!i.angled && i.path.rfind("../core/", 0) == 0 && exists_in("include/tprobe", i.path.substr(3)))));
         ++checked;
     }

@@ -21,11 +21,10 @@
 // by 1e-5 to 1e-4 relative (arithmetic) or 1% (thresholds, bands), all fail it.
 //
 // The hardware-filtered variant (tprobe_atlas_sample_filtered: one textureLod per array) is
-// compared with rt::Atlas::sample with the backface weight and visibility off, at the points whose
-// cell has all 8 corners placed and valid in the finest level with a brick there (the cells where
-// its contract says they agree), within kFilterRel max(|gpu|, |cpu|) + kFilterAbs L (1e-3 each):
-// the texture unit's weights and texel-space coordinate arithmetic, not the C++ rule's, set the
-// difference (on lavapipe at most 4.6e-4 relative, 1e-4 of L).
+// compared with its C++ counterpart rt::Atlas::sample_filtered at every query, within kFilterRel
+// max(|gpu|, |cpu|) + kFilterAbs L (1e-3 each): the texture unit's weights and texel-space
+// coordinate arithmetic set the difference. (tests/test_atlas.cpp ties sample_filtered to
+// rt::Atlas::sample where its cell is whole.)
 //
 // Skips visibly (WARN "SKIPPED") without the Vulkan loader and headers at build time, or a device
 // or glslangValidator at run time; with TPROBE_REQUIRE_VULKAN=1 in the environment it fails
@@ -50,7 +49,7 @@ using namespace tprobe_vk_test;
 TEST_CASE("vulkan atlas: runtime_atlas.glsl on lavapipe matches rt::Atlas::sample", "[vulkan][glsl][atlas]") {
     unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
 }
-TEST_CASE("vulkan atlas: the hardware-filtered variant matches where its cell has 8 valid corners", "[vulkan][glsl][atlas]") {
+TEST_CASE("vulkan atlas: the hardware-filtered variant matches rt::Atlas::sample_filtered", "[vulkan][glsl][atlas]") {
     unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
 }
 TEST_CASE("vulkan atlas: parity fails on mutated copies of runtime_atlas.glsl", "[vulkan][glsl][atlas]") {
@@ -84,7 +83,7 @@ namespace {
 // division of an ulp or two; a slip of 1e-5 relative in any constant of the rule exceeds it.
 constexpr float kRel = 4e-6f; // of max(|gpu|, |cpu|)
 constexpr float kAbs = 1e-6f; // of the mean luma L
-// The filtered variant: the texture unit's weights (4.6e-4 relative measured on lavapipe).
+// The filtered variant: the texture unit's weights (on lavapipe, at every query: at most 1.7e-4 of L).
 constexpr float kFilterRel = 1e-3f;
 constexpr float kFilterAbs = 1e-3f;
 
@@ -232,28 +231,6 @@ struct AtlasFile {
     std::uint32_t flags(std::uint64_t texel) const { return u32(section(rt::kProbes) + 16 * texel + 4); }
 };
 
-// Whether the filtered variant's contract makes it agree with the exact path at this query: the
-// finest level with a brick at the biased point's cell holds all 8 corners, placed and valid.
-bool eight_valid_corners(const AtlasFile& f, const rt::Atlas& atlas, const Query& q) {
-    for (int l = 0; l < int(f.h.levels); ++l) {
-        const float h = atlas.level_spacing(l);
-        const float s = q.o.normal_bias * h;
-        float g[3];
-        for (int a = 0; a < 3; ++a) g[a] = (q.p[a] + q.n[a] * s) / h;
-        if (!(std::fabs(g[0]) < 1e8f && std::fabs(g[1]) < 1e8f && std::fabs(g[2]) < 1e8f)) return false;
-        const std::int64_t base[3] = {std::int64_t(std::floor(g[0])), std::int64_t(std::floor(g[1])), std::int64_t(std::floor(g[2]))};
-        std::uint64_t t0;
-        if (!f.texel_of(l, base[0], base[1], base[2], t0)) continue;
-        for (int c = 0; c < 8; ++c) {
-            std::uint64_t t;
-            if (!f.texel_of(l, base[0] + (c & 1), base[1] + (c >> 1 & 1), base[2] + (c >> 2 & 1), t)) return false;
-            if (!(f.flags(t) & rt::kAtlasValid) || !(f.flags(t) & rt::kAtlasPlaced)) return false;
-        }
-        return true;
-    }
-    return false;
-}
-
 // The GPU copy of one atlas: its images (the atlas as one texture, or the bricks stacked along z)
 // and buffers, released with it.
 struct GpuAtlas {
@@ -389,9 +366,8 @@ std::vector<Config> configs() {
 }
 
 // Runs `program` over scene s's atlas exported with `eo` in one layout (exact path, or the filtered
-// one), for every pass, and compares each result with rt::Atlas::sample into `rep`. The filtered
-// path is compared at its contract's points only, against the exact rule with backface and
-// visibility off. Returns false (with a warning) when the layout exceeds the device's 3D limit.
+// one), for every pass, and compares each result with rt::Atlas::sample (or sample_filtered) into
+// `rep`. Returns false (with a warning) when the layout exceeds the device's 3D limit.
 bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const Config& cfg, bool stacked, bool filtered, Report& rep0,
              const std::vector<std::uint32_t>& mutants = {0}, std::vector<Report>* mutant_reports = nullptr) {
     const Baked& b = baked(s);
@@ -410,19 +386,9 @@ bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const C
     }
     const GpuAtlas gpu_atlas(dev, f, stacked);
 
-    // The queries this run compares: all of them, or (filtered) those where the contract holds,
-    // with the backface weight and visibility off.
-    std::vector<Query> qs;
-    for (const Query& q : b.queries) {
-        if (!filtered) {
-            qs.push_back(q);
-        } else if (eight_valid_corners(f, atlas, q)) {
-            Query x = q;
-            x.o.backface_weight = false, x.o.visibility = false;
-            qs.push_back(x);
-        }
-    }
-    REQUIRE(qs.size() > b.queries.size() / 5);
+    // The queries this run compares: all of them (the filtered variant ignores the backface
+    // weight and visibility options).
+    const std::vector<Query>& qs = b.queries;
     const std::vector<Pass> passes = all_passes();
     const std::size_t nq = qs.size(), np = passes.size();
     struct Buffers {
@@ -457,7 +423,8 @@ bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const C
             o.decode = passes[k].decode;
             o.use_sh1 = passes[k].sh1;
             auto& c = cpu[k * nq + i];
-            c[3] = atlas.sample(qs[i].p, qs[i].n, c.data(), o) ? 1.0f : 0.0f;
+            const bool lit = filtered ? atlas.sample_filtered(qs[i].p, qs[i].n, c.data(), o) : atlas.sample(qs[i].p, qs[i].n, c.data(), o);
+            c[3] = lit ? 1.0f : 0.0f;
             if (k == 0 && c[0] + c[1] + c[2] > 0) lsum += (c[0] + c[1] + c[2]) / 3.0, ++lcount;
         }
     REQUIRE(lcount > nq / 4);
@@ -677,7 +644,7 @@ TEST_CASE("vulkan atlas: parity fails on mutated copies of runtime_atlas.glsl", 
     std::filesystem::remove_all(work);
 }
 
-TEST_CASE("vulkan atlas: the hardware-filtered variant matches where its cell has 8 valid corners", "[vulkan][glsl][atlas]") {
+TEST_CASE("vulkan atlas: the hardware-filtered variant matches rt::Atlas::sample_filtered", "[vulkan][glsl][atlas]") {
     run_all(true);
 }
 

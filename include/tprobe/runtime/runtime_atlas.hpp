@@ -1,6 +1,6 @@
 // tprobe runtime: sample a baked probe volume from its brick atlas (.tpatlas), the layout engines
-// upload as 3D textures. One header; depends only on the C++17 standard library and tprobe's
-// header-only math core (no NanoVDB). `tprobe export VOL.vdb -o VOL.nvdb --atlas VOL.tpatlas`
+// upload as 3D textures. One header; depends only on the C++17 standard library, tprobe's
+// header-only math core and the compiler's x86 intrinsics headers (no NanoVDB). `tprobe export VOL.vdb -o VOL.nvdb --atlas VOL.tpatlas`
 // writes it beside the .nvdb.
 //
 //     std::vector<unsigned char> bytes = ...;                // the whole file, any alignment
@@ -12,6 +12,7 @@
 //     tprobe::rt::AtlasSampler s(atlas);                     // one per thread: caches the last cells
 //     for (pixel : image) s.sample(pixel.pos, pixel.normal, pixel.rgb);  // coherent lookups
 //     atlas.sample_many(positions, normals, count, rgb_out); // batches (through a sampler)
+//     atlas.sample_many_filtered(positions, normals, count, rgb_out); // leaky, engine-fast (below)
 //
 // Contracts
 // - load() checks the header (magic, version, sizes, every section inside the file), an FNV-1a
