@@ -30,5 +30,15 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         for (int a = 0; a < 3; ++a)
             if (!(rgb[a] == many[i][a]) && !(rgb[a] != rgb[a] && many[i][a] != many[i][a])) __builtin_trap(); // the lanes' bits are sample()'s
     }
+    // The filtered lookup: its batches (the AVX2 lanes where the CPU has them) answer the same
+    // points as one-at-a-time lookups, with no out-of-bounds read on any file load() accepts.
+    float filtered[32][3];
+    const std::size_t answered = atlas.sample_many_filtered(&ps[0][0], &ns[0][0], 32, &filtered[0][0]);
+    std::size_t one_by_one = 0;
+    for (int i = 0; i < 32; ++i) {
+        float rgb[3];
+        one_by_one += atlas.sample_filtered(ps[i], n, rgb);
+    }
+    if (answered != one_by_one) __builtin_trap();
     return 0;
 }

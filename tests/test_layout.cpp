@@ -58,7 +58,9 @@ std::vector<Include> includes_of(const fs::path& dir, bool recursive) {
 // <vector>, <cstdint>: a standard library header (no directory, no extension).
 bool is_standard(const Include& i) { return i.angled && std::regex_match(i.path, std::regex("[a-z_]+")); }
 // The compilers' x86 intrinsics (SSE2 on every x86-64 target; the atlas's AVX2 lanes, chosen at load).
-bool is_x86_intrinsics(const Include& i) { return i.angled && (i.path == "emmintrin.h" || i.path == "immintrin.h"); }
+bool is_x86_intrinsics(const Include& i) {
+    return i.angled && (i.path == "emmintrin.h" || i.path == "immintrin.h" || i.path == "cpuid.h");
+}
 
 std::string where(const Include& i) { return i.file + ":" + std::to_string(i.line) + " includes " + i.path; }
 

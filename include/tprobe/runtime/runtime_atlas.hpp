@@ -80,6 +80,7 @@
 // sample_many_filtered's 8-lane path: AVX2, FMA and F16C, compiled for those functions alone and
 // chosen at load where the CPU has them (GCC and Clang on x86-64; elsewhere the portable path).
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(TPROBE_RT_NO_AVX2)
+#include <cpuid.h>
 #include <immintrin.h>
 #define TPROBE_RT_AVX2 1
 #define TPROBE_RT_TARGET_AVX2 __attribute__((target("avx2,fma,f16c")))
@@ -317,6 +318,18 @@ inline void atlas_half4(const unsigned char* p, float scale, float out[4]) {
 }
 } // namespace detail
 
+#if defined(TPROBE_RT_AVX2)
+namespace detail {
+// AVX2 (with the OS saving its registers: __builtin_cpu_supports checks that), and FMA and F16C
+// (CPUID leaf 1, ECX bits 12 and 29; Clang's builtin does not know "f16c").
+inline bool cpu_runs_avx2_lanes() {
+    unsigned a = 0, b = 0, c = 0, d = 0;
+    if (!__get_cpuid(1, &a, &b, &c, &d)) return false;
+    return (c >> 12 & 1u) && (c >> 29 & 1u) && __builtin_cpu_supports("avx2");
+}
+} // namespace detail
+#endif
+
 inline AtlasStatus Atlas::load(const void* data, std::size_t size) {
     loaded_ = false;
     levels_ = 0;
@@ -401,7 +414,7 @@ inline AtlasStatus Atlas::load(const void* data, std::size_t size) {
     texels_ = texels;
     inv_exposure_ = 1.0f / h.exposure;
 #if defined(TPROBE_RT_AVX2)
-    simd_ = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") && __builtin_cpu_supports("f16c");
+    simd_ = detail::cpu_runs_avx2_lanes();
 #endif
     decoded_.resize(h.visibility_count);
     for (std::uint32_t e = 0; e < h.visibility_count; ++e) decoded_[e] = detail::decode_visibility(visibility_ + std::size_t(e) * kAtlasVisibilityStride);
@@ -889,6 +902,9 @@ TPROBE_RT_TARGET_AVX2 inline std::size_t Atlas::filtered_many_avx2(const float* 
     std::uint32_t cached = 0xffffffffu; // corner 0's texel of the cell in base/diff (none yet)
     __m256 base[4], diff[4];            // corners 2j and (2j + 1) - 2j, as the x lerps take them
     for (int j = 0; j < 4; ++j) base[j] = diff[j] = _mm256_setzero_ps();
+    bool last_found = false; // the last level-0 cell that had a brick, and its corner 0's texel
+    std::int32_t last_cell[3] = {0, 0, 0};
+    std::uint32_t last_t0 = 0;
     std::size_t answered = 0;
     for (std::size_t i = 0; i < count; i += 8) {
         const int lanes = count - i < 8 ? int(count - i) : 8;
@@ -908,7 +924,12 @@ TPROBE_RT_TARGET_AVX2 inline std::size_t Atlas::filtered_many_avx2(const float* 
                 if ((_mm_movemask_ps(small) & 7) != 7) continue; // also NaN
                 alignas(16) std::int32_t c[4];
                 _mm_store_si128(reinterpret_cast<__m128i*>(c), _mm_cvttps_epi32(F));
-                if (!texel_of(l, c[0], c[1], c[2], t0[k])) continue;
+                if (l == 0 && last_found && c[0] == last_cell[0] && c[1] == last_cell[1] && c[2] == last_cell[2]) {
+                    t0[k] = last_t0; // the previous point's level-0 cell: its brick and texel
+                } else {
+                    if (!texel_of(l, c[0], c[1], c[2], t0[k])) continue;
+                    if (l == 0) last_found = true, last_t0 = t0[k], std::memcpy(last_cell, c, sizeof last_cell);
+                }
                 _mm_store_ps(frac[k], _mm_sub_ps(G, F));
                 found |= 1u << k;
                 if (t0[k] != cached && (k == 0 || t0[k] != t0[k - 1]))
