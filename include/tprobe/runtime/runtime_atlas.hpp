@@ -173,6 +173,10 @@ enum class AtlasPath { best, portable };
 constexpr int kAtlasPathCount = 2;
 
 class Atlas;
+namespace detail {
+struct FilteredBatch;
+struct FilteredCursor;
+} // namespace detail
 
 // One level's cell of a lookup, as read from the atlas: the texels of its 8 corners, which of them
 // hold placed and valid probes, and their views for the visibility rule.
@@ -233,6 +237,8 @@ class Atlas {
 #if defined(TPROBE_RT_AVX2)
     TPROBE_RT_TARGET_AVX2 std::size_t filtered_many_avx2(const float* positions, const float* normals, std::size_t count, float* rgb,
                                                          float normal_bias, Decode decode, bool want_zonal) const;
+    TPROBE_RT_TARGET_AVX2 void filtered_locate8(const float* positions, const float* normals, std::size_t first, int lanes, float normal_bias,
+                                                detail::FilteredBatch& batch, detail::FilteredCursor& cursor) const;
 #endif
     bool sample_cells(const float p[3], const float n[3], float rgb[3], const SampleOptions& o, AtlasCell* cells, bool cached) const;
     float sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o, AtlasCell& cell, bool cached,
@@ -887,11 +893,70 @@ TPROBE_RT_TARGET_AVX2 inline void transpose8(__m256 r[8]) {
 }
 } // namespace detail
 
-// 8 lookups at a time: each finds its cell (filtered_cell's rule, the floor on 4 lanes), then
-// blends its 8 texels as (v, Y, Co, Cg, Z, 0) in one register each, and the 8 blends are decoded
-// together. The last cell's texels stay converted, so points in order reuse them; a new cell's
-// cache lines are prefetched for all 8 lookups before any is blended, so random points overlap
-// their misses.
+namespace detail {
+// sample_many_filtered's batches: up to 8 points' cells (filtered_cell's rule), and what the
+// locating carries from one point to the next.
+struct FilteredBatch {
+    std::uint32_t t0[8] = {};           // corner 0's texel
+    alignas(16) float frac[8][4] = {};  // the point's fraction of its cell
+    unsigned found = 0;                 // bit k: point k has a cell
+};
+struct FilteredCursor {
+    bool level0_known = false;          // the last level-0 cell with a brick, and its corner 0's texel
+    std::int32_t level0_cell[3] = {0, 0, 0};
+    std::uint32_t level0_t0 = 0;
+    std::uint32_t prefetched = 0xffffffffu; // the last cell whose texels were prefetched
+};
+} // namespace detail
+
+// Finds the cells of points [first, first + lanes) (the floor on 4 lanes) and prefetches each new
+// cell's cache lines, so that a batch's misses overlap while the previous batch is blended.
+TPROBE_RT_TARGET_AVX2 inline void Atlas::filtered_locate8(const float* positions, const float* normals, std::size_t first, int lanes, float normal_bias,
+                                                         detail::FilteredBatch& batch, detail::FilteredCursor& cursor) const {
+    const std::uint32_t e1 = texel_stride_[1], e2 = texel_stride_[2];
+    const std::uint32_t line_corner[4] = {0, e1, e2, e2 + e1}; // corners 2j and 2j + 1 share a line
+    batch.found = 0;
+    for (int k = 0; k < lanes; ++k) {
+        const float* p = positions + 3 * (first + std::size_t(k));
+        const float* n = normals + 3 * (first + std::size_t(k));
+        const __m128 P = _mm_setr_ps(p[0], p[1], p[2], 0.0f), N = _mm_setr_ps(n[0], n[1], n[2], 0.0f);
+        for (int l = 0; l < levels_; ++l) {
+            const float h = spacing_[l];
+            // filtered_cell's (surface + n (bias h)) / h and floor, on 4 lanes.
+            const __m128 G = _mm_div_ps(_mm_add_ps(P, _mm_mul_ps(N, _mm_set1_ps(normal_bias * h))), _mm_set1_ps(h));
+            const __m128 F = _mm_floor_ps(G);
+            const __m128 small = _mm_cmplt_ps(_mm_andnot_ps(_mm_set1_ps(-0.0f), F), _mm_set1_ps(0x1p29f));
+            if ((_mm_movemask_ps(small) & 7) != 7) continue; // also NaN
+            alignas(16) std::int32_t c[4];
+            _mm_store_si128(reinterpret_cast<__m128i*>(c), _mm_cvttps_epi32(F));
+            std::uint32_t t0;
+            if (l == 0 && cursor.level0_known && c[0] == cursor.level0_cell[0] && c[1] == cursor.level0_cell[1] && c[2] == cursor.level0_cell[2]) {
+                t0 = cursor.level0_t0; // the previous point's level-0 cell
+            } else {
+                if (!texel_of(l, c[0], c[1], c[2], t0)) continue;
+                if (l == 0) {
+                    cursor.level0_known = true, cursor.level0_t0 = t0;
+                    std::memcpy(cursor.level0_cell, c, sizeof cursor.level0_cell);
+                }
+            }
+            batch.t0[k] = t0;
+            _mm_store_ps(batch.frac[k], _mm_sub_ps(G, F));
+            batch.found |= 1u << k;
+            if (t0 != cursor.prefetched) {
+                cursor.prefetched = t0;
+                for (std::uint32_t off : line_corner) {
+                    _mm_prefetch(reinterpret_cast<const char*>(irradiance_ + 8 * std::size_t(t0 + off)), _MM_HINT_T0);
+                    _mm_prefetch(reinterpret_cast<const char*>(irradiance_ + 8 * (std::size_t(texels_) + t0 + off)), _MM_HINT_T0);
+                }
+            }
+            break;
+        }
+    }
+}
+
+// 8 lookups at a time: the next batch's cells are found (and their texels prefetched) before this
+// one blends its 8 texels as (v, Y, Co, Cg, Z, 0) in one register each; the 8 blends are decoded
+// together. The last cell's texels stay converted, so points in order reuse them.
 TPROBE_RT_TARGET_AVX2 inline std::size_t Atlas::filtered_many_avx2(const float* positions, const float* normals, std::size_t count, float* rgb,
                                                                   float normal_bias, Decode decode, bool want_zonal) const {
     const std::uint32_t e1 = texel_stride_[1], e2 = texel_stride_[2];
@@ -902,44 +967,17 @@ TPROBE_RT_TARGET_AVX2 inline std::size_t Atlas::filtered_many_avx2(const float* 
     std::uint32_t cached = 0xffffffffu; // corner 0's texel of the cell in base/diff (none yet)
     __m256 base[4], diff[4];            // corners 2j and (2j + 1) - 2j, as the x lerps take them
     for (int j = 0; j < 4; ++j) base[j] = diff[j] = _mm256_setzero_ps();
-    bool last_found = false; // the last level-0 cell that had a brick, and its corner 0's texel
-    std::int32_t last_cell[3] = {0, 0, 0};
-    std::uint32_t last_t0 = 0;
+    detail::FilteredBatch batches[2];
+    detail::FilteredCursor cursor;
+    if (count) filtered_locate8(positions, normals, 0, count < 8 ? int(count) : 8, normal_bias, batches[0], cursor);
     std::size_t answered = 0;
-    for (std::size_t i = 0; i < count; i += 8) {
+    for (std::size_t i = 0, b = 0; i < count; i += 8, b ^= 1u) {
         const int lanes = count - i < 8 ? int(count - i) : 8;
-        std::uint32_t t0[8];
-        alignas(16) float frac[8][4];
-        unsigned found = 0;
-        for (int k = 0; k < lanes; ++k) {
-            const float* p = positions + 3 * (i + std::size_t(k));
-            const float* n = normals + 3 * (i + std::size_t(k));
-            const __m128 P = _mm_setr_ps(p[0], p[1], p[2], 0.0f), N = _mm_setr_ps(n[0], n[1], n[2], 0.0f);
-            for (int l = 0; l < levels_; ++l) {
-                const float h = spacing_[l];
-                // filtered_cell's (surface + n (bias h)) / h and floor, on 4 lanes.
-                const __m128 G = _mm_div_ps(_mm_add_ps(P, _mm_mul_ps(N, _mm_set1_ps(normal_bias * h))), _mm_set1_ps(h));
-                const __m128 F = _mm_floor_ps(G);
-                const __m128 small = _mm_cmplt_ps(_mm_andnot_ps(_mm_set1_ps(-0.0f), F), _mm_set1_ps(0x1p29f));
-                if ((_mm_movemask_ps(small) & 7) != 7) continue; // also NaN
-                alignas(16) std::int32_t c[4];
-                _mm_store_si128(reinterpret_cast<__m128i*>(c), _mm_cvttps_epi32(F));
-                if (l == 0 && last_found && c[0] == last_cell[0] && c[1] == last_cell[1] && c[2] == last_cell[2]) {
-                    t0[k] = last_t0; // the previous point's level-0 cell: its brick and texel
-                } else {
-                    if (!texel_of(l, c[0], c[1], c[2], t0[k])) continue;
-                    if (l == 0) last_found = true, last_t0 = t0[k], std::memcpy(last_cell, c, sizeof last_cell);
-                }
-                _mm_store_ps(frac[k], _mm_sub_ps(G, F));
-                found |= 1u << k;
-                if (t0[k] != cached && (k == 0 || t0[k] != t0[k - 1]))
-                    for (int j = 0; j < 8; j += 2) { // corners 2j and 2j + 1 are neighbours in a line
-                        _mm_prefetch(reinterpret_cast<const char*>(plane_a + 8 * std::size_t(t0[k] + corner[j])), _MM_HINT_T0);
-                        _mm_prefetch(reinterpret_cast<const char*>(plane_b + 8 * std::size_t(t0[k] + corner[j])), _MM_HINT_T0);
-                    }
-                break;
-            }
-        }
+        if (i + 8 < count) filtered_locate8(positions, normals, i + 8, count - i - 8 < 8 ? int(count - i - 8) : 8, normal_bias, batches[b ^ 1], cursor);
+        const detail::FilteredBatch& batch = batches[b];
+        const unsigned found = batch.found;
+        const std::uint32_t* t0 = batch.t0;
+        const auto& frac = batch.frac;
         answered += std::size_t(__builtin_popcount(found));
         __m256 row[8];
         for (int k = 0; k < 8; ++k) {
@@ -951,9 +989,9 @@ TPROBE_RT_TARGET_AVX2 inline std::size_t Atlas::filtered_many_avx2(const float* 
                     __m256 c2[2];
                     for (int m = 0; m < 2; ++m) {
                         const std::size_t at = 8 * std::size_t(t0[k] + corner[2 * j + m]);
-                        const __m128i a = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(plane_a + at));
-                        const __m128i b = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(plane_b + at));
-                        c2[m] = _mm256_cvtph_ps(_mm_unpacklo_epi64(a, b)); // (v.xyz, Y, Co, Cg, Z, 0)
+                        const __m128i first = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(plane_a + at));
+                        const __m128i second = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(plane_b + at));
+                        c2[m] = _mm256_cvtph_ps(_mm_unpacklo_epi64(first, second)); // (v.xyz, Y, Co, Cg, Z, 0)
                     }
                     base[j] = c2[0], diff[j] = _mm256_sub_ps(c2[1], c2[0]);
                 }
