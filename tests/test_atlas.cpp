@@ -427,14 +427,21 @@ TEST_CASE("atlas: forged files (checksum fixed) load or fail, and never read out
         }
         ++loaded;
         rt::AtlasSampler s(atlas);
+        float ps[20][3], ns[20][3];
+        size_t filtered = 0;
         for (int k = 0; k < 20; ++k) {
             const float p[3] = {u(g), u(g), u(g)};
             const Vec3f n = normalize(Vec3f{un(g), un(g), un(g)});
             const float nn[3] = {n.x, n.y, n.z};
-            float rgb[3], rgb2[3];
+            float rgb[3], rgb2[3], rgb3[3];
             const bool a = atlas.sample(p, nn, rgb), c = s.sample(p, nn, rgb2);
             REQUIRE(a == c);
+            filtered += atlas.sample_filtered(p, nn, rgb3);
+            std::memcpy(ps[k], p, sizeof p), std::memcpy(ns[k], nn, sizeof nn);
         }
+        // The filtered batches (the AVX2 lanes where the CPU has them) read the same texels.
+        float many[20][3];
+        REQUIRE(atlas.sample_many_filtered(&ps[0][0], &ns[0][0], 20, &many[0][0]) == filtered);
     }
     CHECK(rejected > 0);
     CHECK(loaded > 0);
