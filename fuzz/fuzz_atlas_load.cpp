@@ -37,7 +37,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     std::size_t one_by_one = 0;
     for (int i = 0; i < 32; ++i) {
         float rgb[3];
-        one_by_one += atlas.sample_filtered(ps[i], n, rgb);
+        one_by_one += atlas.sample_filtered(ps[i], ns[i], rgb);
     }
     if (answered != one_by_one) __builtin_trap();
     return 0;

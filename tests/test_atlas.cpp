@@ -608,13 +608,49 @@ namespace {
 // |a - b| against the lookup's scale: rounding in the blend and the decode is relative to the
 // light around the point, not to one channel's (a decode near 0, where the lobe cancels the
 // ambient term, or a channel clamped at 0 has no scale of its own): `floor` is a small share of
-// the scene's typical answer.
+// the scene's typical answer or of the light around the point.
 float rgb_deviation(const float a[3], const float b[3], float floor) {
     const float scale = std::max({std::fabs(a[0]), std::fabs(a[1]), std::fabs(a[2]), std::fabs(b[0]), std::fabs(b[1]), std::fabs(b[2]), floor, 1e-30f});
     float d = 0;
     for (int k = 0; k < 3; ++k) d = std::max(d, std::fabs(a[k] - b[k]) / scale);
     return d;
 }
+// A tenth of the mean irradiance the probes around each point give (the exact rule's blend without
+// backface weight or visibility; 0 where none is around): a decode that cancels, such as a
+// directional light seen from behind, rounds relative to that light, not to its own small answer.
+std::vector<float> light_around(const ProbeVolume& v, const Lookups& l) {
+    std::vector<float> around(l.size(), 0.0f);
+    rt::SampleOptions plain;
+    plain.backface_weight = false, plain.visibility = false;
+    for (size_t i = 0; i < l.size(); ++i) {
+        try {
+            const Blend bl = blend_at(v, Vec3d{l.p[3 * i], l.p[3 * i + 1], l.p[3 * i + 2]}, Vec3d{l.n[3 * i], l.n[3 * i + 1], l.n[3 * i + 2]}, plain);
+            around[i] = 0.1f * 0.25f * std::max(0.0f, bl.t.Y);
+        } catch (const std::exception&) { // no valid probe around (or not a point)
+        }
+    }
+    return around;
+}
+
+// Points whose position biased along their normal (SampleOptions' default) lies on a lattice point
+// of a probe's level, so on the faces of 8 cells, each coordinate moved by up to 3 ulps either way.
+Lookups face_points(const ProbeVolume& v, int count, std::uint32_t seed) {
+    std::mt19937 g(seed);
+    std::uniform_real_distribution<float> un(-1, 1);
+    Lookups l;
+    while (int(l.size()) < count) {
+        const ProbeRecord& pr = v.probes[g() % v.probes.size()];
+        const float h = float(v.spacing_of(pr));
+        const Vec3f at(v.nominal_position(pr)), n = normalize(Vec3f{un(g), un(g), un(g)});
+        Vec3f p = at - n * (rt::SampleOptions{}.normal_bias * h);
+        for (int a = 0; a < 3; ++a)
+            for (int step = int(g() % 7) - 3; step != 0; step += step > 0 ? -1 : 1)
+                p[a] = std::nextafter(p[a], step > 0 ? INFINITY : -INFINITY);
+        l.add(p, n);
+    }
+    return l;
+}
+
 // The mean of the filtered answers' largest channel over the lookups that have one.
 float typical_answer(const rt::Atlas& a, const Lookups& l, const rt::SampleOptions& o) {
     double sum = 0;
@@ -675,7 +711,7 @@ TEST_CASE("atlas: the filtered lookup is the exact rule without backface weight 
     WARN("largest deviation of the filtered lookup from the exact rule where its cell is whole: " << worst);
 }
 
-TEST_CASE("atlas: sample_many_filtered's 8 lanes agree with sample_filtered, in any order, on every level and decode", "[atlas]") {
+TEST_CASE("atlas: sample_many_filtered's 8 lanes find sample_filtered's cells and agree with it, in batches of any size, on every decode", "[atlas]") {
     struct Case {
         const char* scene;
         double spacing;
@@ -696,7 +732,33 @@ TEST_CASE("atlas: sample_many_filtered's 8 lanes agree with sample_filtered, in 
         l.add(Vec3f{0, INFINITY, 0}, Vec3f{0, 1, 0});
         l.add(Vec3f{l.p[0], l.p[1], l.p[2]}, Vec3f{NAN, 0, 0});
         l.add(Vec3f{3e38f, -3e38f, 0}, Vec3f{0, 0, 1});
-        for (const ExportOptions& eo : {basis_all(4), basis_all(2), ExportOptions{}}) {
+        // Points whose biased position lies on a cell face of some level, give or take 3 ulps:
+        // a path that rounded the bias differently (a fused multiply-add, say) would pick the
+        // neighbouring cell, level or none for some of them, or another fraction of the cell.
+        const Lookups faces = face_points(b.vol, 40000, 31);
+        for (size_t i = 0; i < 600; ++i)
+            l.add(Vec3f{faces.p[3 * i], faces.p[3 * i + 1], faces.p[3 * i + 2]}, Vec3f{faces.n[3 * i], faces.n[3 * i + 1], faces.n[3 * i + 2]});
+        {
+            const Pair pr(b.vol, basis_all(4));
+            std::vector<float> best(faces.p.size()), portable(faces.p.size());
+            pr.atlas.sample_many_filtered(faces.p.data(), faces.n.data(), faces.size(), best.data());
+            pr.atlas.sample_many_filtered(faces.p.data(), faces.n.data(), faces.size(), portable.data(), rt::SampleOptions{}, rt::AtlasPath::portable);
+            const std::vector<float> face_light = light_around(b.vol, faces);
+            int answered = 0;
+            for (size_t i = 0; i < faces.size(); ++i) {
+                INFO("face point " << i);
+                const bool lit_best = best[3 * i] > 0 || best[3 * i + 1] > 0 || best[3 * i + 2] > 0;
+                const bool lit_portable = portable[3 * i] > 0 || portable[3 * i + 1] > 0 || portable[3 * i + 2] > 0;
+                REQUIRE(lit_best == lit_portable);
+                answered += lit_portable;
+                REQUIRE(rgb_deviation(&best[3 * i], &portable[3 * i], face_light[i]) < 1e-4f);
+            }
+            CHECK(answered > int(faces.size()) / 4);
+        }
+        const std::vector<float> around = light_around(b.vol, l);
+        ExportOptions no_zonal;
+        no_zonal.zonal = false;
+        for (const ExportOptions& eo : {basis_all(4), basis_all(2), ExportOptions{}, no_zonal}) {
             const Pair pr(b.vol, eo);
             simd = simd || pr.atlas.simd_filtered();
             for (int mode = 0; mode < kDecodeCount + 1; ++mode) {
@@ -704,17 +766,23 @@ TEST_CASE("atlas: sample_many_filtered's 8 lanes agree with sample_filtered, in 
                 if (mode < kDecodeCount) o.decode = mode;
                 else o.use_sh1 = true;
                 const float floor = 1e-3f * typical_answer(pr.atlas, l, o);
-                // Partial batches, then the whole set.
-                for (size_t count : {size_t(1), size_t(3), size_t(8), size_t(9), size_t(17), l.size()}) {
+                // Partial batches, then the whole set, in order and reversed (other cells follow
+                // each other, so the kept cell and the prefetch see other sequences).
+                Lookups reversed;
+                for (size_t i = l.size(); i-- > 0;)
+                    reversed.add(Vec3f{l.p[3 * i], l.p[3 * i + 1], l.p[3 * i + 2]}, Vec3f{l.n[3 * i], l.n[3 * i + 1], l.n[3 * i + 2]});
+                for (size_t run = 0; run < 7; ++run) {
+                    const Lookups& set = run == 6 ? reversed : l;
+                    const size_t count = run == 0 ? 1 : run == 1 ? 3 : run == 2 ? 8 : run == 3 ? 9 : run == 4 ? 17 : set.size();
                     std::vector<float> best(3 * count, -1.0f), portable(3 * count, -1.0f);
-                    const size_t got_best = pr.atlas.sample_many_filtered(l.p.data(), l.n.data(), count, best.data(), o);
+                    const size_t got_best = pr.atlas.sample_many_filtered(set.p.data(), set.n.data(), count, best.data(), o);
                     const size_t got_portable =
-                        pr.atlas.sample_many_filtered(l.p.data(), l.n.data(), count, portable.data(), o, rt::AtlasPath::portable);
+                        pr.atlas.sample_many_filtered(set.p.data(), set.n.data(), count, portable.data(), o, rt::AtlasPath::portable);
                     REQUIRE(got_best == got_portable);
                     size_t answered = 0;
                     for (size_t i = 0; i < count; ++i) {
                         float want[3];
-                        const bool ok = pr.atlas.sample_filtered(&l.p[3 * i], &l.n[3 * i], want, o);
+                        const bool ok = pr.atlas.sample_filtered(&set.p[3 * i], &set.n[3 * i], want, o);
                         answered += ok;
                         INFO("lookup " << i << " of " << count << " decode " << mode);
                         for (int k = 0; k < 3; ++k) {
@@ -723,12 +791,12 @@ TEST_CASE("atlas: sample_many_filtered's 8 lanes agree with sample_filtered, in 
                             REQUIRE(best[3 * i + size_t(k)] >= 0.0f);
                             if (!ok) REQUIRE(best[3 * i + size_t(k)] == 0.0f);
                         }
-                        const float d = rgb_deviation(&best[3 * i], want, floor);
+                        const float d = rgb_deviation(&best[3 * i], want, std::max(floor, around[run == 6 ? l.size() - 1 - i : i]));
                         worst = std::max(worst, d);
                         REQUIRE(d < 1e-4f);
                     }
                     REQUIRE(answered == got_best);
-                    if (count == l.size()) CHECK(answered > count / 2);
+                    if (count == set.size()) CHECK(answered > count / 2);
                 }
             }
         }
@@ -736,3 +804,74 @@ TEST_CASE("atlas: sample_many_filtered's 8 lanes agree with sample_filtered, in 
     if (!simd) WARN("this CPU has no AVX2, FMA and F16C: sample_many_filtered's lanes were not run, only its portable path");
     else WARN("largest deviation of the 8 lanes from sample_filtered: " << worst);
 }
+
+#if defined(TPROBE_RT_AVX2)
+namespace {
+// irradiance_tz8 on arrays (the caller needs no AVX2 target of its own).
+TPROBE_RT_TARGET_AVX2 int tz8_on_arrays(const float in[10][8], float out[3][8]) {
+    const __m256 v[3] = {_mm256_loadu_ps(in[0]), _mm256_loadu_ps(in[1]), _mm256_loadu_ps(in[2])};
+    const __m256 n[3] = {_mm256_loadu_ps(in[7]), _mm256_loadu_ps(in[8]), _mm256_loadu_ps(in[9])};
+    __m256 e[3];
+    const int rare = rt::detail::irradiance_tz8(v, _mm256_loadu_ps(in[3]), _mm256_loadu_ps(in[4]), _mm256_loadu_ps(in[5]), _mm256_loadu_ps(in[6]), n, e);
+    for (int k = 0; k < 3; ++k) _mm256_storeu_ps(out[k], e[k]);
+    return rare;
+}
+} // namespace
+
+TEST_CASE("atlas: the 8-lane tz decode is the scalar one within float rounding", "[atlas][runtime]") {
+    if (!rt::detail::cpu_runs_avx2_lanes()) {
+        WARN("SKIPPED: this CPU has no AVX2, FMA and F16C");
+        return;
+    }
+    // The 4-lane test's inputs: directions and zonal values over and beyond the clamp, Z = 0
+    // (A = 0), v = 0, |v| > Y (left to the scalar decode), Y <= 0, Inf and NaN.
+    std::mt19937 g(6);
+    std::uniform_real_distribution<float> u(-1, 1);
+    int rare = 0, checked = 0;
+    float worst = 0;
+    for (int i = 0; i < 20000; ++i) {
+        float in[10][8];
+        for (int l = 0; l < 8; ++l) {
+            const Vec3f d = normalize(Vec3f{u(g), u(g), u(g)});
+            const int kind = int(g() % 16);
+            const float Y = kind == 0 ? 0.0f : kind == 1 ? -1.0f : kind == 2 ? INFINITY : kind == 3 ? NAN : std::exp2(u(g) * 20.0f);
+            const float r = kind == 4 ? 0.0f : kind == 5 ? 1.0f + 0.5f * std::fabs(u(g)) : kind == 6 ? 1.0f : std::fabs(u(g));
+            const float z = kind == 7 ? 0.0f : kind == 8 ? 0.5f * (3 * r * r - 1) : 1.5f * u(g);
+            const Vec3f n = normalize(Vec3f{u(g), u(g), u(g)});
+            const float vals[10] = {d.x * r * Y, d.y * r * Y, d.z * r * Y, Y, 0.3f * u(g) * Y, 0.3f * u(g) * Y, z * Y, n.x, n.y, n.z};
+            for (int k = 0; k < 10; ++k) in[k][l] = vals[k];
+        }
+        float out[3][8];
+        const int left = tz8_on_arrays(in, out);
+        for (int l = 0; l < 8; ++l) {
+            const TVectorf t{{in[0][l], in[1][l], in[2][l]}, in[3][l], in[4][l], in[5][l]};
+            const float r = std::sqrt(dot(t.v / t.Y, t.v / t.Y));
+            const bool lit = t.Y > 0 && std::isfinite(t.Y);
+            INFO("lane " << l << " Y " << t.Y << " r " << r << " z " << in[6][l] / t.Y);
+            // |v / Y| is computed with a reciprocal there: the lanes left to the scalar decode may
+            // differ where r is within rounding of 1.
+            if (((left >> l & 1) != 0) != (lit && !(r <= 1.0f))) REQUIRE(std::fabs(r - 1.0f) < 1e-6f);
+            if (left >> l & 1) {
+                ++rare;
+                continue;
+            }
+            const Vec3f want = irradiance_rgb(Decode::tz, t, in[6][l], Vec3f{in[7][l], in[8][l], in[9][l]});
+            const float w[3] = {want.x, want.y, want.z};
+            for (int k = 0; k < 3; ++k) {
+                if (!lit) {
+                    REQUIRE(out[k][l] == 0.0f);
+                    continue;
+                }
+                // Rounding relative to the light (Y, the decode's scale), not to one channel.
+                const float d = std::fabs(out[k][l] - w[k]) / t.Y;
+                worst = std::max(worst, d);
+                REQUIRE(d < 2e-6f);
+            }
+            ++checked;
+        }
+    }
+    CHECK(rare > 1000);
+    CHECK(checked > 100000);
+    WARN("largest deviation of the 8-lane tz decode, relative to Y: " << worst);
+}
+#endif

@@ -78,7 +78,8 @@
 #include <vector>
 
 // sample_many_filtered's 8-lane path: AVX2, FMA and F16C, compiled for those functions alone and
-// chosen at load where the CPU has them (GCC and Clang on x86-64; elsewhere the portable path).
+// chosen at load where the CPU has them (GCC and Clang on x86-64; elsewhere, or with
+// TPROBE_RT_NO_AVX2 defined, the portable path).
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(TPROBE_RT_NO_AVX2)
 #include <cpuid.h>
 #include <immintrin.h>
@@ -223,13 +224,14 @@ class Atlas {
     bool sample_filtered(const float p[3], const float n[3], float rgb[3], const SampleOptions& o = SampleOptions{}) const;
     // sample_filtered for `count` points (xyz in, rgb out); returns how many had an answer. The
     // best path takes 8 points at a time in AVX2 lanes (half to float by F16C, the trilinear blend
-    // as 7 fused lerps on all channels of a texel at once, the decode on 8 lanes) and keeps the
-    // last cell's texels, so points in order (a camera's pixels) skip their reads. It agrees with
-    // the portable path within float rounding (the lerps round differently from the weights).
+    // as 7 fused lerps on all channels of a texel at once, the tz decode on 8 lanes; other decodes
+    // one lane at a time, SH L1 through the portable loop) and keeps the last cell's texels, so
+    // points in order (a camera's pixels) skip their reads. It finds the same cells as the portable
+    // path and agrees with it within float rounding (the lerps round differently from the weights).
     std::size_t sample_many_filtered(const float* positions, const float* normals, std::size_t count, float* rgb,
                                      const SampleOptions& o = SampleOptions{}, AtlasPath path = AtlasPath::best) const;
     // Whether AtlasPath::best runs the AVX2 lanes on this CPU.
-    bool simd_filtered() const { return simd_; }
+    bool simd_filtered() const { return loaded_ && simd_; }
 
   private:
     friend class AtlasSampler;
@@ -237,8 +239,8 @@ class Atlas {
 #if defined(TPROBE_RT_AVX2)
     TPROBE_RT_TARGET_AVX2 std::size_t filtered_many_avx2(const float* positions, const float* normals, std::size_t count, float* rgb,
                                                          float normal_bias, Decode decode, bool want_zonal) const;
-    TPROBE_RT_TARGET_AVX2 void filtered_locate8(const float* positions, const float* normals, std::size_t first, int lanes, float normal_bias,
-                                                detail::FilteredBatch& batch, detail::FilteredCursor& cursor) const;
+    void filtered_locate8(const float* positions, const float* normals, std::size_t first, int lanes, float normal_bias,
+                          detail::FilteredBatch& batch, detail::FilteredCursor& cursor) const;
 #endif
     bool sample_cells(const float p[3], const float n[3], float rgb[3], const SampleOptions& o, AtlasCell* cells, bool cached) const;
     float sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o, AtlasCell& cell, bool cached,
@@ -879,6 +881,9 @@ TPROBE_RT_TARGET_AVX2 inline int irradiance_tz8(const __m256 v[3], __m256 Y, __m
     return rare;
 }
 
+// a (1 - t) + b t, fused: t b + (a - t a).
+TPROBE_RT_TARGET_AVX2 inline __m256 lerp8(__m256 a, __m256 b, __m256 t) { return _mm256_fmadd_ps(t, b, _mm256_fnmadd_ps(t, a, a)); }
+
 // The 8 x 8 transpose: rows r[k] (lookup k's 8 channels) to columns (channel k of the 8 lookups).
 TPROBE_RT_TARGET_AVX2 inline void transpose8(__m256 r[8]) {
     const __m256 t0 = _mm256_unpacklo_ps(r[0], r[1]), t1 = _mm256_unpackhi_ps(r[0], r[1]), t2 = _mm256_unpacklo_ps(r[2], r[3]),
@@ -909,12 +914,13 @@ struct FilteredCursor {
 };
 } // namespace detail
 
-// Finds the cells of points [first, first + lanes) (the floor on 4 lanes) and prefetches each new
-// cell's cache lines, so that a batch's misses overlap while the previous batch is blended.
-TPROBE_RT_TARGET_AVX2 inline void Atlas::filtered_locate8(const float* positions, const float* normals, std::size_t first, int lanes, float normal_bias,
-                                                         detail::FilteredBatch& batch, detail::FilteredCursor& cursor) const {
+// Finds the cells of points [first, first + lanes) by filtered_cell's rule with the same bits, and
+// prefetches each new cell's cache lines, so that a batch's misses overlap while the previous
+// batch is blended.
+inline void Atlas::filtered_locate8(const float* positions, const float* normals, std::size_t first, int lanes, float normal_bias,
+                                    detail::FilteredBatch& batch, detail::FilteredCursor& cursor) const {
     const std::uint32_t e1 = texel_stride_[1], e2 = texel_stride_[2];
-    const std::uint32_t line_corner[4] = {0, e1, e2, e2 + e1}; // corners 2j and 2j + 1 share a line
+    const std::uint32_t rows[4] = {0, e1, e2, e2 + e1}; // corners 2j and 2j + 1: neighbours in a row
     batch.found = 0;
     for (int k = 0; k < lanes; ++k) {
         const float* p = positions + 3 * (first + std::size_t(k));
@@ -922,9 +928,14 @@ TPROBE_RT_TARGET_AVX2 inline void Atlas::filtered_locate8(const float* positions
         const __m128 P = _mm_setr_ps(p[0], p[1], p[2], 0.0f), N = _mm_setr_ps(n[0], n[1], n[2], 0.0f);
         for (int l = 0; l < levels_; ++l) {
             const float h = spacing_[l];
-            // filtered_cell's (surface + n (bias h)) / h and floor, on 4 lanes.
-            const __m128 G = _mm_div_ps(_mm_add_ps(P, _mm_mul_ps(N, _mm_set1_ps(normal_bias * h))), _mm_set1_ps(h));
-            const __m128 F = _mm_floor_ps(G);
+            // filtered_cell's (surface + n (bias h)) / h and std::floor, on 4 lanes.
+            // The product is rounded before the sum, as the scalar rule's: inlined into the FMA
+            // caller, a compiler would fuse them (-ffp-contract=fast is GCC's default), and a
+            // point on a cell face would take the next cell or another fraction.
+            __m128 offset = _mm_mul_ps(N, _mm_set1_ps(normal_bias * h));
+            __asm__("" : "+x"(offset));
+            const __m128 G = _mm_div_ps(_mm_add_ps(P, offset), _mm_set1_ps(h));
+            const __m128 F = detail::floor4(G);
             const __m128 small = _mm_cmplt_ps(_mm_andnot_ps(_mm_set1_ps(-0.0f), F), _mm_set1_ps(0x1p29f));
             if ((_mm_movemask_ps(small) & 7) != 7) continue; // also NaN
             alignas(16) std::int32_t c[4];
@@ -944,7 +955,9 @@ TPROBE_RT_TARGET_AVX2 inline void Atlas::filtered_locate8(const float* positions
             batch.found |= 1u << k;
             if (t0 != cursor.prefetched) {
                 cursor.prefetched = t0;
-                for (std::uint32_t off : line_corner) {
+                // A row's two texels share a cache line but where the first ends one (1 in 8):
+                // that line is left to the load.
+                for (std::uint32_t off : rows) {
                     _mm_prefetch(reinterpret_cast<const char*>(irradiance_ + 8 * std::size_t(t0 + off)), _MM_HINT_T0);
                     _mm_prefetch(reinterpret_cast<const char*>(irradiance_ + 8 * (std::size_t(texels_) + t0 + off)), _MM_HINT_T0);
                 }
@@ -955,8 +968,8 @@ TPROBE_RT_TARGET_AVX2 inline void Atlas::filtered_locate8(const float* positions
 }
 
 // 8 lookups at a time: the next batch's cells are found (and their texels prefetched) before this
-// one blends its 8 texels as (v, Y, Co, Cg, Z, 0) in one register each; the 8 blends are decoded
-// together. The last cell's texels stay converted, so points in order reuse them.
+// one blends its 8 texels as (v, Y, Co, Cg, Z, 0) in one register each; with the tz decode the 8
+// blends are decoded together. The last cell's texels stay converted, so points in order reuse them.
 TPROBE_RT_TARGET_AVX2 inline std::size_t Atlas::filtered_many_avx2(const float* positions, const float* normals, std::size_t count, float* rgb,
                                                                   float normal_bias, Decode decode, bool want_zonal) const {
     const std::uint32_t e1 = texel_stride_[1], e2 = texel_stride_[2];
@@ -964,9 +977,9 @@ TPROBE_RT_TARGET_AVX2 inline std::size_t Atlas::filtered_many_avx2(const float* 
     const unsigned char* plane_a = irradiance_;
     const unsigned char* plane_b = irradiance_ + 8 * std::size_t(texels_);
     const __m256 inv_exposure = _mm256_set1_ps(inv_exposure_);
-    std::uint32_t cached = 0xffffffffu; // corner 0's texel of the cell in base/diff (none yet)
-    __m256 base[4], diff[4];            // corners 2j and (2j + 1) - 2j, as the x lerps take them
-    for (int j = 0; j < 4; ++j) base[j] = diff[j] = _mm256_setzero_ps();
+    std::uint32_t cached_t0 = 0xffffffffu; // corner 0's texel of the cell in `texel` (none yet)
+    __m256 texel[8];                       // that cell's 8 texels, converted
+    for (__m256& t : texel) t = _mm256_setzero_ps();
     detail::FilteredBatch batches[2];
     detail::FilteredCursor cursor;
     if (count) filtered_locate8(positions, normals, 0, count < 8 ? int(count) : 8, normal_bias, batches[0], cursor);
@@ -983,24 +996,22 @@ TPROBE_RT_TARGET_AVX2 inline std::size_t Atlas::filtered_many_avx2(const float* 
         for (int k = 0; k < 8; ++k) {
             row[k] = _mm256_setzero_ps();
             if (!(found >> k & 1u)) continue;
-            if (t0[k] != cached) {
-                cached = t0[k];
-                for (int j = 0; j < 4; ++j) {
-                    __m256 c2[2];
-                    for (int m = 0; m < 2; ++m) {
-                        const std::size_t at = 8 * std::size_t(t0[k] + corner[2 * j + m]);
-                        const __m128i first = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(plane_a + at));
-                        const __m128i second = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(plane_b + at));
-                        c2[m] = _mm256_cvtph_ps(_mm_unpacklo_epi64(first, second)); // (v.xyz, Y, Co, Cg, Z, 0)
-                    }
-                    base[j] = c2[0], diff[j] = _mm256_sub_ps(c2[1], c2[0]);
+            if (t0[k] != cached_t0) {
+                cached_t0 = t0[k];
+                for (int c = 0; c < 8; ++c) {
+                    const std::size_t at = 8 * std::size_t(t0[k] + corner[c]);
+                    const __m128i first = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(plane_a + at));
+                    const __m128i second = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(plane_b + at));
+                    texel[c] = _mm256_cvtph_ps(_mm_unpacklo_epi64(first, second)); // (v.xyz, Y, Co, Cg, Z, 0)
                 }
             }
+            // The lerps as weights, a (1 - t) + b t: a dim corner beside a bright one keeps its own
+            // precision (a + t (b - a) would carry the bright one's rounding into it).
             const __m256 tx = _mm256_set1_ps(frac[k][0]), ty = _mm256_set1_ps(frac[k][1]), tz = _mm256_set1_ps(frac[k][2]);
-            const __m256 x0 = _mm256_fmadd_ps(tx, diff[0], base[0]), x1 = _mm256_fmadd_ps(tx, diff[1], base[1]);
-            const __m256 x2 = _mm256_fmadd_ps(tx, diff[2], base[2]), x3 = _mm256_fmadd_ps(tx, diff[3], base[3]);
-            const __m256 y0 = _mm256_fmadd_ps(ty, _mm256_sub_ps(x1, x0), x0), y1 = _mm256_fmadd_ps(ty, _mm256_sub_ps(x3, x2), x2);
-            row[k] = _mm256_mul_ps(_mm256_fmadd_ps(tz, _mm256_sub_ps(y1, y0), y0), inv_exposure);
+            const __m256 x0 = detail::lerp8(texel[0], texel[1], tx), x1 = detail::lerp8(texel[2], texel[3], tx);
+            const __m256 x2 = detail::lerp8(texel[4], texel[5], tx), x3 = detail::lerp8(texel[6], texel[7], tx);
+            const __m256 y0 = detail::lerp8(x0, x1, ty), y1 = detail::lerp8(x2, x3, ty);
+            row[k] = _mm256_mul_ps(detail::lerp8(y0, y1, tz), inv_exposure);
         }
         if (!found) {
             std::memset(rgb + 3 * i, 0, sizeof(float) * 3 * std::size_t(lanes));
