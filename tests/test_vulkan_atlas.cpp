@@ -213,22 +213,6 @@ struct AtlasFile {
         std::memcpy(&v, p, 4);
         return v;
     }
-    // The texel index of lattice point (i,j,k) of `level` (the layout comment's rule), if a brick holds it.
-    bool texel_of(int level, std::int64_t i, std::int64_t j, std::int64_t k, std::uint64_t& texel) const {
-        const rt::AtlasLevel& lv = h.level[level];
-        const std::int64_t r[3] = {i - lv.origin[0], j - lv.origin[1], k - lv.origin[2]};
-        std::uint64_t b[3], t[3];
-        for (int a = 0; a < 3; ++a) {
-            if (r[a] < 0 || r[a] / h.brick_size >= lv.bricks[a]) return false;
-            b[a] = std::uint64_t(r[a]) / h.brick_size, t[a] = std::uint64_t(r[a]) % h.brick_size;
-        }
-        const std::uint32_t e = u32(section(rt::kIndirection) + 4 * (lv.indirection_first + (b[2] * lv.bricks[1] + b[1]) * lv.bricks[0] + b[0]));
-        if (!e) return false;
-        const std::uint64_t slot = (std::uint64_t(e >> 20 & 1023u) * h.atlas_bricks[1] + (e >> 10 & 1023u)) * h.atlas_bricks[0] + (e & 1023u);
-        texel = ((slot * edge + t[2]) * edge + t[1]) * edge + t[0];
-        return true;
-    }
-    std::uint32_t flags(std::uint64_t texel) const { return u32(section(rt::kProbes) + 16 * texel + 4); }
 };
 
 // The GPU copy of one atlas: its images (the atlas as one texture, or the bricks stacked along z)

@@ -1,7 +1,7 @@
 // tprobe runtime: sample a baked probe volume from its brick atlas (.tpatlas), the layout engines
 // upload as 3D textures. One header; depends only on the C++17 standard library, tprobe's
-// header-only math core and the compiler's x86 intrinsics headers (no NanoVDB). `tprobe export VOL.vdb -o VOL.nvdb --atlas VOL.tpatlas`
-// writes it beside the .nvdb.
+// header-only math core and the compiler's x86 intrinsics headers (no NanoVDB).
+// `tprobe export VOL.vdb -o VOL.nvdb --atlas VOL.tpatlas` writes it beside the .nvdb.
 //
 //     std::vector<unsigned char> bytes = ...;                // the whole file, any alignment
 //     tprobe::rt::Atlas atlas;
