@@ -27,7 +27,9 @@ namespace {
 
 // A filter setting from "name:key=value,key=value" (keys: it, sl, sv, var, dv, pool, lin, ridge,
 // sel, log, quad, risk, riskpool, exact (0: filter the delta lights' part too), guide (passes with
-// the prefiltered guide), kernel (gaussian or laplacian), oracle).
+// the prefiltered guide), geo (the geometry term's width, 0: off), gnoise (probe or guide: what
+// the guided passes measure against), gw (the guided passes' width factor), kernel (gaussian or
+// laplacian), oracle).
 struct Config {
     std::string name;
     DenoiseOptions o;
@@ -52,6 +54,9 @@ Config parse_config(const std::string& text, const DenoiseOptions& base) {
         else if (k == "oracle") c.oracle = std::stoi(v);
         else if (k == "exact") c.o.exact_delta_lights = std::stoi(v) != 0;
         else if (k == "guide") c.o.guide_passes = std::stoi(v);
+        else if (k == "gnoise") c.o.guide_noise = parse_guide_noise(v);
+        else if (k == "gw") c.o.guide_width = std::stof(v);
+        else if (k == "geo") c.o.sigma_g = std::stof(v);
         else if (k == "log") c.o.log_fit = std::stoi(v) != 0;
         else if (k == "pool") c.o.pooling = parse_variance_pooling(v);
         else if (k == "kernel") c.o.range_kernel = parse_range_kernel(v);

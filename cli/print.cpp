@@ -46,7 +46,7 @@ void add_threads_option(CLI::App* cmd, int& threads) {
 }
 
 void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance) {
-    cmd->add_option("--iterations", d.iterations, "a-trous iterations (default 3)")->check(CLI::Range(0, 8));
+    cmd->add_option("--iterations", d.iterations, "a-trous iterations (default 4)")->check(CLI::Range(0, 8));
     cmd->add_option("--sigma-l", d.sigma_l, "luma edge-stopping (Gaussian width), in standard errors (default 1.7)")->check(CLI::PositiveNumber);
     cmd->add_option("--sigma-v", d.sigma_v, "direction edge-stopping (Gaussian width), in standard errors of v (default 0.85)")->check(CLI::PositiveNumber);
     cmd->add_option_function<std::string>(
@@ -80,6 +80,16 @@ void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance
     cmd->add_option("--guide-passes", d.guide_passes,
                     "first passes whose edge-stopping compares each probe's 3x3x3 open-neighbourhood mean (default 1; 0: the probes themselves)")
         ->check(CLI::Range(0, 8));
+    cmd->add_option_function<std::string>(
+           "--guide-noise", [&d](const std::string& s) { d.guide_noise = parse_guide_noise(s); },
+           "what those passes measure the guides' difference against: probe (default, the probe's own standard error) or guide "
+           "(the guide's)")
+        ->check(CLI::IsMember({"probe", "guide"}));
+    cmd->add_option("--guide-width", d.guide_width, "those passes' edge-stopping widths: --sigma-l and --sigma-v times this (default 0.7)")
+        ->check(CLI::PositiveNumber);
+    cmd->add_option("--sigma-g", d.sigma_g,
+                    "geometry edge-stopping (Gaussian width) on the RMS difference of two probes' surface proximity (default 0.5; 0: off)")
+        ->check(CLI::NonNegativeNumber);
     cmd->add_flag("!--filter-delta-lights", d.exact_delta_lights,
                   "filter the delta lights' exact part too (by default it is left out of the filter and added back)");
 }

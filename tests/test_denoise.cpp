@@ -147,6 +147,42 @@ TEST_CASE("denoise: a step across an occluding wall survives exactly", "[denoise
     CHECK(blurred.probes[size_t(blurred.find(0, 3, 4, 4))].t.Y > 1.01f);
 }
 
+TEST_CASE("denoise: the geometry term keeps a step between probes above a block's top and beside it", "[denoise]") {
+    // An 8^3 block, all mutually visible, standard error 2 (the luma terms alone blend a step of
+    // 1): probes with i <= 3 stand 0.3 spacings above a floor (the 9 downward steps hit its plane),
+    // the others see nothing, and their light differs, Y = 1 against 2.
+    ProbeVolume v = block(8, 1.0f, 4.0f);
+    PlaneCode planes[kFreeDirections];
+    for (int z = -1; z <= 1; ++z)
+        for (int x = -1; x <= 1; ++x) planes[free_direction(x, -1, z)] = plane_code(Vec3f{0, -0.3f, 0}, Vec3f{0, -1, 0});
+    const VisibilityData floor_below = encode_visibility(planes);
+    for (auto& p : v.probes) {
+        if (p.i >= 4) p = [&] { ProbeRecord q = make_probe(p.i, p.j, p.k, 2.0f, 4.0f); q.visibility = p.visibility; return q; }();
+        else p.free = floor_below;
+    }
+    DenoiseStats st;
+    auto step_error = [&](const DenoiseOptions& o) { // mean |Y - truth| on both sides of the step
+        const ProbeVolume out = denoise(v, o, st);
+        double e = 0;
+        int n = 0;
+        for (const auto& p : out.probes)
+            if (p.i == 3 || p.i == 4) e += std::fabs(p.t.Y - (p.i <= 3 ? 1.0 : 2.0)), ++n;
+        return e / n;
+    };
+    DenoiseOptions without;
+    without.sigma_g = 0;
+    const double blurred = step_error(without), kept = step_error(DenoiseOptions{});
+    CHECK(blurred > 0.15);
+    CHECK(kept < 0.25 * blurred);
+    // Probes with the same surroundings are not held apart (their geometry factor is 1): a
+    // constant field with the floor under every probe stays constant.
+    ProbeVolume same = block(6, 1.0f, 4.0f);
+    for (auto& p : same.probes) p.free = floor_below;
+    const ProbeVolume out = denoise(same, DenoiseOptions{}, st);
+    for (const auto& p : out.probes) REQUIRE(p.t.Y == Approx(1.0f).epsilon(1e-6));
+    WARN("step error beside the block: " << blurred << " without the geometry term, " << kept << " with it");
+}
+
 TEST_CASE("denoise: the delta lights' exact part stays out of the filter, so its step survives", "[denoise]") {
     // A constant noisy sampled part everywhere; for i >= 4 a point light's exact term on top (a hard
     // shadow edge between i = 3 and 4, no wall: the probes see each other).
@@ -201,14 +237,41 @@ TEST_CASE("denoise: the prefiltered guide blends noise that single probes refuse
     CHECK(denoise(v, guided, st).meta.at("denoise").find("guides in the first 1 passes") != std::string::npos);
     // A wall between i = 3 and 4 with a step across it: the guides are taken over open steps only.
     const ProbeVolume w = step_behind_wall();
-    for (int passes : {1, 3}) {
-        DenoiseOptions o;
-        o.guide_passes = passes;
-        for (const auto& p : denoise(w, o, st).probes) REQUIRE(p.t.Y == Approx(p.i <= 3 ? 1.0f : 2.0f).epsilon(1e-6));
-    }
+    for (int passes : {1, 3})
+        for (GuideNoise gn : {GuideNoise::probe, GuideNoise::guide}) {
+            DenoiseOptions o;
+            o.guide_passes = passes;
+            o.guide_noise = gn;
+            for (const auto& p : denoise(w, o, st).probes) REQUIRE(p.t.Y == Approx(p.i <= 3 ? 1.0f : 2.0f).epsilon(1e-6));
+        }
     DenoiseOptions bad;
     bad.guide_passes = 9;
     CHECK_THROWS_WITH(denoise(w, bad, st), Catch::Contains("--guide-passes"));
+    DenoiseOptions bad_width;
+    bad_width.guide_width = 0;
+    CHECK_THROWS_WITH(denoise(w, bad_width, st), Catch::Contains("--guide-width"));
+    CHECK(parse_guide_noise(guide_noise_name(GuideNoise::guide)) == GuideNoise::guide);
+    CHECK_THROWS_WITH(parse_guide_noise("own"), Catch::Contains("'probe' or 'guide'"));
+}
+
+TEST_CASE("denoise: guides judged against the probe's noise blend a smooth noisy field more than against the guide's", "[denoise]") {
+    // Y = 10 + a gentle ramp, noise of the standard error 1 the records state: the guides'
+    // differences are small against a probe's noise but not against the guide's quarter of it.
+    ProbeVolume v = block(8, 10.0f, 1.0f);
+    std::mt19937 g(7);
+    std::normal_distribution<float> noise(0, 1);
+    for (auto& p : v.probes) p.t.Y += 0.05f * float(p.i) + noise(g);
+    auto error = [&](const ProbeVolume& out) {
+        double e = 0;
+        for (const auto& p : out.probes) e += double(p.t.Y - 10 - 0.05f * float(p.i)) * (p.t.Y - 10 - 0.05f * float(p.i));
+        return e;
+    };
+    DenoiseOptions probe, guide;
+    guide.guide_noise = GuideNoise::guide;
+    guide.guide_width = 1.0f;
+    DenoiseStats st;
+    CHECK(error(denoise(v, probe, st)) < error(denoise(v, guide, st)));
+    CHECK(denoise(v, probe, st).meta.at("denoise").find("against the probe's noise") != std::string::npos);
 }
 
 TEST_CASE("denoise: invalid probes are filled from valid neighbours and stay invalid", "[denoise]") {

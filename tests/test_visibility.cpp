@@ -122,6 +122,25 @@ TEST_CASE("visibility: the plane palette keeps up to 5 planes exactly, drops pla
     }
 }
 
+TEST_CASE("visibility: surface proximity is each unit step's ratio beyond the nearest plane, clamped to [0, 2]", "[visibility]") {
+    const VisibilityData open = no_occluder();
+    for (float r : surface_proximity(open.data())) REQUIRE(r == 0.0f);
+    // A floor 0.8 and 0.3 spacings below: the 9 downward steps reach dot(d, m) / c = 1 / c beyond
+    // it (1.25; 3.3, clamped to 2), the others 0.
+    for (float c : {0.8f, 0.3f}) {
+        const auto prox = surface_proximity(codes_for_plane(Vec3f{0, -1, 0}, c).data());
+        int k = 0;
+        for (int z = -1; z <= 1; ++z)
+            for (int y = -1; y <= 1; ++y)
+                for (int x = -1; x <= 1; ++x) {
+                    if (!x && !y && !z) continue;
+                    INFO("step " << x << " " << y << " " << z << " floor at " << c);
+                    const float want = y < 0 ? std::min(2.0f, 1.0f / c) : 0.0f;
+                    CHECK(prox[size_t(k++)] == Approx(want).epsilon(0.03));
+                }
+    }
+}
+
 TEST_CASE("visibility: octahedral normals round-trip within a degree", "[visibility]") {
     std::mt19937 g(20);
     std::uniform_real_distribution<float> u(-1, 1);

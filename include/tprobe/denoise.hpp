@@ -29,7 +29,9 @@
 // taken on ln Y instead and its result is the mean's payload scaled to exp(fit) (see the option).
 // In the first guide_passes iterations the edge-stopping terms compare guides instead of the
 // probes' own values: G_p, the mean of (Y, v) over p and its open unit steps (weights 1/4, 1/2, 1/4
-// per axis) and Var_G its variance, in place of Y_p, v_p, Var_p (and the same for q).
+// per axis), in place of Y_p, v_p (and the same for q). The difference is divided by p's own
+// standard error (guide_noise probe, the default) or by the guide's, Var_G the guide's variance
+// (guide_noise guide), and these passes' widths are sigma_l, sigma_v times guide_width.
 // Variance is carried through: Var'_p = sum f_q^2 Var_q / (sum f_q)^2 for the final kernel f.
 // Every representation (T-vector, SH L2 and with it SH L1, ZH3) is blended with the same weights.
 // Optional variance pooling (off by default) replaces Var_p, before the first iteration, by
@@ -70,8 +72,17 @@ constexpr int kRangeKernelCount = 2;
 const char* range_kernel_name(RangeKernel k);
 RangeKernel parse_range_kernel(const std::string& s);
 
+// What the guided passes divide the guides' difference by: the probe's own standard error, or the
+// guide's (DenoiseOptions::guide_noise).
+enum class GuideNoise { probe, guide };
+const char* guide_noise_name(GuideNoise g);
+GuideNoise parse_guide_noise(const std::string& s);
+
 struct DenoiseOptions {
-    int iterations = 3;        // a-trous levels, steps 1, 2, 4, ...
+    // a-trous levels, steps 1, 2, 4, ...; with the guides judged against the probe's noise the
+    // fourth (step 8) lowers the classroom's noise-only relative RMSE at every budget (8 rays: 0.043
+    // with 3, 0.037 with 4; bench_denoise) and leaves the other scenes within 0.2x.
+    int iterations = 4;
     // Gaussian range kernels (SVGF's are Laplacian, exp(-z)): they keep the differences noise
     // explains (w_l 0.84 at one standard error) and drop the ones it does not (0.21 at three, 0.06
     // at four, against the Laplacian's 0.22 and 0.14 at sigma 2), which at 16-32 rays were the
@@ -115,6 +126,21 @@ struct DenoiseOptions {
     // as the differences the terms must tell apart, the guide's standard error is about 1/4 of it.
     // Later passes read the previous pass's output, already smooth (docs/measurements.md, Denoising).
     int guide_passes = 1;
+    // What those passes divide the guides' difference by. The guides' difference estimates how far
+    // the light really differs, with a quarter of a probe's noise; `probe` (the default) measures it
+    // against the probe's own standard error, the noise a tap averages away, so a tap is kept while
+    // its light differs by less than the noise it removes. `guide` measures it against the guide's
+    // standard error, which refuses differences the probe's noise would have hidden anyway
+    // (two-rooms' equal-error ray ratio 4.0 / 3.7 / 3.0x at 8 / 16 / 32 rays with `guide` and width
+    // 1, 4.6 / 4.1 / >4x with `probe` and 0.7; bench_denoise, four bake seeds).
+    GuideNoise guide_noise = GuideNoise::probe;
+    float guide_width = 0.7f;  // the guided passes' widths are sigma_l, sigma_v times this
+    // Geometry edge-stopping, as SVGF's normal and depth terms: every tap is also weighted by
+    // exp(-g^2 / (2 sigma_g^2)), g the RMS difference of the two probes' surface_proximity
+    // (visibility.hpp) over the 26 steps. Probes with different surroundings (above a block's top
+    // and beside it) then blend little even where their noisy light cannot yet tell them apart;
+    // probes in open space (no planes) are unaffected. 0: off.
+    float sigma_g = 0.5f;
     bool fill_invalid = true;
     bool respect_visibility = true; // false only to measure what the visibility test prevents
 };

@@ -349,6 +349,14 @@ RangeKernel parse_range_kernel(const std::string& s) {
     throw Error("range kernel: expected 'gaussian' or 'laplacian', got '" + s + "'");
 }
 
+const char* guide_noise_name(GuideNoise g) { return g == GuideNoise::probe ? "probe" : "guide"; }
+
+GuideNoise parse_guide_noise(const std::string& s) {
+    if (s == "probe") return GuideNoise::probe;
+    if (s == "guide") return GuideNoise::guide;
+    throw Error("guide noise: expected 'probe' or 'guide', got '" + s + "'");
+}
+
 const char* variance_pooling_name(VariancePooling p) { return p == VariancePooling::none ? "none" : p == VariancePooling::pooled ? "pooled" : "max"; }
 
 VariancePooling parse_variance_pooling(const std::string& s) {
@@ -367,6 +375,8 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
     if (opt.guide_passes < 0 || opt.guide_passes > 8) throw Error("denoise: --guide-passes must be in [0, 8]");
     if (!(opt.ridge >= 0)) throw Error("denoise: the ridge must be >= 0");
     if (!(opt.sigma_l > 0) || !(opt.sigma_v > 0)) throw Error("denoise: --sigma-l and --sigma-v must be positive");
+    if (!(opt.guide_width > 0)) throw Error("denoise: --guide-width must be positive");
+    if (!(opt.sigma_g >= 0)) throw Error("denoise: --sigma-g must be >= 0");
     const ProbeVolume& in = vol; // the topology and flags the filter reads; only payloads change
     const size_t n = in.probes.size();
     static const NeighbourOffsets nb;
@@ -541,6 +551,18 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
     };
     // With `kernel`, each probe's final kernel (125 weights, slot (z+2)*25+(y+2)*5+(x+2), 0 where a
     // tap is absent) is written to kernel[i * 125 ...].
+    // The geometry term's features (DenoiseOptions::sigma_g), once per probe.
+    std::vector<std::array<float, kFreeDirections>> proximity(opt.sigma_g > 0 ? n : 0);
+    for (size_t i = 0; i < proximity.size(); ++i) proximity[i] = surface_proximity(in.probes[i].free.data());
+    auto geometry_weight = [&](size_t p, size_t q) {
+        float d2 = 0;
+        for (int k = 0; k < kFreeDirections; ++k) {
+            const float d = proximity[p][size_t(k)] - proximity[q][size_t(k)];
+            d2 += d * d;
+        }
+        const float z2 = d2 / (float(kFreeDirections) * opt.sigma_g * opt.sigma_g);
+        return std::exp(-0.5f * z2);
+    };
     auto pass = [&](int it, const Sigmas& sig, const auto& a, const auto& b, float* kernel) {
         const int step = 1 << it;
         const bool linear = it < opt.linear_iterations;
@@ -558,8 +580,12 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                 }
                 const bool guided = !guide.empty();
                 const float gY = guided ? guide[i].Y : cY;
-                const float sd = std::sqrt(std::max(0.0f, guided ? guide[i].var : a.var(i))),
-                            sdv = std::sqrt(std::max(0.0f, guided ? guide[i].var_v : a.var_v(i)));
+                // Guided passes: the guides' difference against p's own noise or the guide's
+                // (DenoiseOptions::guide_noise), widths scaled by guide_width.
+                const bool own_noise = !guided || opt.guide_noise == GuideNoise::probe;
+                const float sd = std::sqrt(std::max(0.0f, own_noise ? a.var(i) : guide[i].var)),
+                            sdv = std::sqrt(std::max(0.0f, own_noise ? a.var_v(i) : guide[i].var_v));
+                const float width = guided ? opt.guide_width : 1.0f;
                 const float eps = 1e-4f * cY; // scale-free floor: a converged probe still blends its equals
                 const Vec3f cv = guided ? guide[i].v : a.t(i).v;
                 struct Tap {
@@ -584,11 +610,13 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                                 const Vec3f ov = guided ? guide[o].v : ot.v;
                                 // Gaussian range kernels: near 1 for differences the noise explains,
                                 // vanishing beyond three widths, where a real edge is likely.
-                                const float zl = std::fabs(gY - oY) / (sig.l * sd + eps), zv = length(cv - ov) / (sig.v * sdv + eps);
+                                const float zl = std::fabs(gY - oY) / (width * sig.l * sd + eps),
+                                            zv = length(cv - ov) / (width * sig.v * sdv + eps);
                                 const bool gauss = opt.range_kernel == RangeKernel::gaussian;
                                 const float wl = std::exp(gauss ? -0.5f * zl * zl : -zl);
                                 const float wv = std::exp(gauss ? -0.5f * zv * zv : -zv);
                                 w *= wl * wv;
+                                if (opt.sigma_g > 0) w *= geometry_weight(i, o);
                             }
                             if (!(w > 0)) continue;
                             taps[nt++] = {o, w, detail::kernel_slot(x, y, z)};
@@ -773,7 +801,11 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                           ", linear iterations " + std::to_string(std::min(opt.linear_iterations, opt.iterations)) + (opt.log_fit ? " (fit on ln Y)" : "") +
                           ", of them second-order " + std::to_string(std::min({opt.quadratic_iterations, opt.linear_iterations, opt.iterations})) +
                           (opt.pooling != VariancePooling::none ? std::string(", variance pooling ") + variance_pooling_name(opt.pooling) : std::string()) +
-                          (opt.guide_passes > 0 ? ", guides in the first " + std::to_string(std::min(opt.guide_passes, opt.iterations)) + " passes" : std::string()) +
+                          (opt.guide_passes > 0 ? ", guides in the first " + std::to_string(std::min(opt.guide_passes, opt.iterations)) + " passes" +
+                                                      " (against the " + guide_noise_name(opt.guide_noise) + "'s noise, widths x" +
+                                                      std::to_string(opt.guide_width) + ")"
+                                                : std::string()) +
+                          (opt.sigma_g > 0 ? ", geometry edge-stopping width " + std::to_string(opt.sigma_g) : std::string()) +
                           (opt.exact_delta_lights ? ", delta lights kept exact" : "") +
                           (opt.risk_candidates > 1 ? ", widths chosen per probe by Stein risk among " + std::to_string(opt.risk_candidates) +
                                                          " (pooled " + std::to_string(opt.risk_pool_rounds) + " times)"

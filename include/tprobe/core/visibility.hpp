@@ -291,6 +291,24 @@ inline float occlusion_ratio(const std::uint8_t data[kVisibilityDataBytes], floa
     return rho;
 }
 
+// How near the first surface lies along each of the 26 unit steps (offsets in (z, y, x) order
+// from (-1, -1, -1), the centre skipped): rho at the step, clamped to [0, 2] (1: a plane through
+// the neighbour; 2: at half the step or nearer; 0: no plane in the data). Two probes whose
+// surroundings differ, one above a block's top and one beside it, differ here whatever their
+// noisy light says: the denoiser's geometry term compares them (DenoiseOptions::sigma_g).
+inline std::array<float, kFreeDirections> surface_proximity(const std::uint8_t data[kVisibilityDataBytes]) {
+    std::array<float, kFreeDirections> out{};
+    int k = 0;
+    for (int z = -1; z <= 1; ++z)
+        for (int y = -1; y <= 1; ++y)
+            for (int x = -1; x <= 1; ++x) {
+                if (!x && !y && !z) continue;
+                const float rho = occlusion_ratio(data, float(x), float(y), float(z));
+                out[std::size_t(k++)] = rho > 2.0f ? 2.0f : (rho > 0.0f ? rho : 0.0f);
+            }
+    return out;
+}
+
 // 1 where the point at d (spacings) is visible from the probe, 0 where it is more than `end`
 // spacings behind the probe's surface, smooth (C1) in between.
 inline float visibility_weight(const std::uint8_t free[kVisibilityDataBytes], float dx, float dy, float dz, float start, float end) {
