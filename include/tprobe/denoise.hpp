@@ -81,7 +81,8 @@ GuideNoise parse_guide_noise(const std::string& s);
 struct DenoiseOptions {
     // a-trous levels, steps 1, 2, 4, ...; with the guides judged against the probe's noise the
     // fourth (step 8) lowers the classroom's noise-only relative RMSE at every budget (8 rays: 0.043
-    // with 3, 0.037 with 4; bench_denoise) and leaves the other scenes within 0.2x.
+    // with 3, 0.037 with 4, without the geometry term; bench_denoise) and leaves the other scenes
+    // within 0.2x.
     int iterations = 4;
     // Gaussian range kernels (SVGF's are Laplacian, exp(-z)): they keep the differences noise
     // explains (w_l 0.84 at one standard error) and drop the ones it does not (0.21 at three, 0.06
@@ -132,7 +133,8 @@ struct DenoiseOptions {
     // its light differs by less than the noise it removes. `guide` measures it against the guide's
     // standard error, which refuses differences the probe's noise would have hidden anyway
     // (two-rooms' equal-error ray ratio 4.0 / 3.7 / 3.0x at 8 / 16 / 32 rays with `guide` and width
-    // 1, 4.6 / 4.1 / >4x with `probe` and 0.7; bench_denoise, four bake seeds).
+    // 1, 4.6 / 4.1 / >4x with `probe` and 0.7, both without the geometry term; bench_denoise, four
+    // bake seeds).
     GuideNoise guide_noise = GuideNoise::probe;
     float guide_width = 0.7f;  // the guided passes' widths are sigma_l, sigma_v times this
     // Geometry edge-stopping, as SVGF's normal and depth terms: every tap is also weighted by
