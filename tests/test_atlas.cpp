@@ -545,6 +545,23 @@ TEST_CASE("atlas: the fuzzer corpus loads", "[atlas][robustness]") {
 }
 
 #if defined(__SSE2__)
+namespace {
+// Lane l of a tz decode test's inputs (v.xyz, Y, Co, Cg, Z, n.xyz): random directions and zonal
+// values over and beyond the clamp, Z = 0 (A = 0), v = 0, |v| > Y (left to the scalar decode),
+// Y <= 0, Inf and NaN.
+template <int Lanes> void tz_decode_lane(std::mt19937& g, float (&in)[10][Lanes], int l) {
+    std::uniform_real_distribution<float> u(-1, 1);
+    const Vec3f d = normalize(Vec3f{u(g), u(g), u(g)});
+    const int kind = int(g() % 16);
+    const float Y = kind == 0 ? 0.0f : kind == 1 ? -1.0f : kind == 2 ? INFINITY : kind == 3 ? NAN : std::exp2(u(g) * 20.0f);
+    const float r = kind == 4 ? 0.0f : kind == 5 ? 1.0f + 0.5f * std::fabs(u(g)) : kind == 6 ? 1.0f : std::fabs(u(g));
+    const float z = kind == 7 ? 0.0f : kind == 8 ? 0.5f * (3 * r * r - 1) : 1.5f * u(g);
+    const Vec3f n = normalize(Vec3f{u(g), u(g), u(g)});
+    const float vals[10] = {d.x * r * Y, d.y * r * Y, d.z * r * Y, Y, 0.3f * u(g) * Y, 0.3f * u(g) * Y, z * Y, n.x, n.y, n.z};
+    for (int k = 0; k < 10; ++k) in[k][l] = vals[k];
+}
+} // namespace
+
 TEST_CASE("atlas: the 4-lane floor and tz decode give the scalar bits", "[atlas][runtime]") {
     // floor4 against std::floor: fractions, integers, signed zeros, the 2^23 edge, Inf, NaN.
     std::mt19937 g(5);
@@ -568,16 +585,7 @@ TEST_CASE("atlas: the 4-lane floor and tz decode give the scalar bits", "[atlas]
     int rare = 0, checked = 0;
     for (int i = 0; i < 40000; ++i) {
         alignas(16) float in[10][4];
-        for (int l = 0; l < 4; ++l) {
-            const Vec3f d = normalize(Vec3f{u(g), u(g), u(g)});
-            const int kind = int(g() % 16);
-            const float Y = kind == 0 ? 0.0f : kind == 1 ? -1.0f : kind == 2 ? INFINITY : kind == 3 ? NAN : std::exp2(u(g) * 20.0f);
-            const float r = kind == 4 ? 0.0f : kind == 5 ? 1.0f + 0.5f * std::fabs(u(g)) : kind == 6 ? 1.0f : std::fabs(u(g));
-            const float z = kind == 7 ? 0.0f : kind == 8 ? 0.5f * (3 * r * r - 1) : 1.5f * u(g);
-            const Vec3f n = normalize(Vec3f{u(g), u(g), u(g)});
-            const float vals[10] = {d.x * r * Y, d.y * r * Y, d.z * r * Y, Y, 0.3f * u(g) * Y, 0.3f * u(g) * Y, z * Y, n.x, n.y, n.z};
-            for (int k = 0; k < 10; ++k) in[k][l] = vals[k];
-        }
+        for (int l = 0; l < 4; ++l) tz_decode_lane(g, in, l);
         const __m128 v[3] = {_mm_load_ps(in[0]), _mm_load_ps(in[1]), _mm_load_ps(in[2])}, n[3] = {_mm_load_ps(in[7]), _mm_load_ps(in[8]), _mm_load_ps(in[9])};
         __m128 e[3];
         const int left = rt::detail::irradiance_tz4(v, _mm_load_ps(in[3]), _mm_load_ps(in[4]), _mm_load_ps(in[5]), _mm_load_ps(in[6]), n, e);
@@ -831,16 +839,7 @@ TEST_CASE("atlas: the 8-lane tz decode is the scalar one within float rounding",
     float worst = 0;
     for (int i = 0; i < 20000; ++i) {
         float in[10][8];
-        for (int l = 0; l < 8; ++l) {
-            const Vec3f d = normalize(Vec3f{u(g), u(g), u(g)});
-            const int kind = int(g() % 16);
-            const float Y = kind == 0 ? 0.0f : kind == 1 ? -1.0f : kind == 2 ? INFINITY : kind == 3 ? NAN : std::exp2(u(g) * 20.0f);
-            const float r = kind == 4 ? 0.0f : kind == 5 ? 1.0f + 0.5f * std::fabs(u(g)) : kind == 6 ? 1.0f : std::fabs(u(g));
-            const float z = kind == 7 ? 0.0f : kind == 8 ? 0.5f * (3 * r * r - 1) : 1.5f * u(g);
-            const Vec3f n = normalize(Vec3f{u(g), u(g), u(g)});
-            const float vals[10] = {d.x * r * Y, d.y * r * Y, d.z * r * Y, Y, 0.3f * u(g) * Y, 0.3f * u(g) * Y, z * Y, n.x, n.y, n.z};
-            for (int k = 0; k < 10; ++k) in[k][l] = vals[k];
-        }
+        for (int l = 0; l < 8; ++l) tz_decode_lane(g, in, l);
         float out[3][8];
         const int left = tz8_on_arrays(in, out);
         for (int l = 0; l < 8; ++l) {
