@@ -3,13 +3,16 @@
 // sparse probe grid.
 //
 // Iteration i uses the separable B3-spline kernel h = (1/16, 1/4, 3/8, 1/4, 1/16) per axis at
-// step 2^i (125 taps). Tap q's weight for probe p is w_q = h(q) * w_l * w_v:
+// step 2^i (125 taps). Tap q's weight for probe p is w_q = h(q) * w_l * w_v * w_g:
 //   w_l = k(z_l), z_l = |Y_p - Y_q| / (sigma_l sqrt(Var_p) + eps)   luma, normalised by p's standard error
 //   w_v = k(z_v), z_v = |v_p - v_q| / (sigma_v sqrt(Var_v,p) + eps) direction, SVGF's normal term, normalised
 //                                                              by v's standard error: the T-only bound
 //                                                              (default), or with direction_variance
 //                                                              measured the measured trace variance of
 //                                                              the mean of v (var_v) where present
+//   w_g = exp(-g^2 / (2 sigma_g^2)), g the RMS difference of p's and q's surface_proximity
+//                                                              (visibility.hpp): geometry, SVGF's depth
+//                                                              term (1 with sigma_g 0)
 // (eps = 1e-4 Y_p keeps the weights scale-free; k(z) = exp(-z^2 / 2), or SVGF's exp(-z) with
 // range_kernel laplacian). Var_p is the selected variance source.
 // and q contributes only if it is valid and reachable from p through a chain of unit steps whose
