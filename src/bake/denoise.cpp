@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <limits>
@@ -552,9 +553,16 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
     // With `kernel`, each probe's final kernel (125 weights, slot (z+2)*25+(y+2)*5+(x+2), 0 where a
     // tap is absent) is written to kernel[i * 125 ...].
     // The geometry term's features (DenoiseOptions::sigma_g), once per probe.
+    // Probes with no plane (open space, most of a large volume) have all-zero features, and a pair
+    // of them weighs 1 without the 26-term sum on the filter's per-tap path.
     std::vector<std::array<float, kFreeDirections>> proximity(opt.sigma_g > 0 ? n : 0);
-    for (size_t i = 0; i < proximity.size(); ++i) proximity[i] = surface_proximity(in.probes[i].free.data());
+    std::vector<std::uint8_t> open_space(proximity.size(), 0);
+    for (size_t i = 0; i < proximity.size(); ++i) {
+        proximity[i] = surface_proximity(in.probes[i].free.data());
+        open_space[i] = std::all_of(proximity[i].begin(), proximity[i].end(), [](float r) { return r == 0.0f; });
+    }
     auto geometry_weight = [&](size_t p, size_t q) {
+        if (open_space[p] && open_space[q]) return 1.0f;
         float d2 = 0;
         for (int k = 0; k < kFreeDirections; ++k) {
             const float d = proximity[p][size_t(k)] - proximity[q][size_t(k)];
