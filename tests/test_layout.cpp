@@ -93,9 +93,11 @@ TEST_CASE("layout: the runtime includes only core, NanoVDB.h and the standard li
 TEST_CASE("layout: the atlas sampler includes only core, runtime_common.hpp and the standard library", "[layout]") {
     int checked = 0;
     for (const Include& i : includes_of(source_path("include/tprobe/runtime"), false)) {
-        if (i.file.find("runtime_atlas.hpp") == std::string::npos && i.file.find("runtime_common.hpp") == std::string::npos) continue;
+        if (i.file.find("runtime_atlas") == std::string::npos && i.file.find("runtime_common.hpp") == std::string::npos) continue;
+        if (i.file.find(".glsl") != std::string::npos) continue;
         INFO(where(i));
-        CHECK((is_standard(i) || (i.angled && is_x86_intrinsics(i)) || (!i.angled && i.path == "runtime_common.hpp") ||
+        CHECK((is_standard(i) || (i.angled && is_x86_intrinsics(i)) ||
+               (!i.angled && (i.path == "runtime_common.hpp" || i.path == "runtime_atlas.hpp" || i.path == "runtime_atlas_filtered.hpp")) ||
                (!i.angled && i.path.rfind("../core/", 0) == 0 && exists_in("include/tprobe", i.path.substr(3)))));
         ++checked;
     }
