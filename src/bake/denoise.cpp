@@ -550,11 +550,9 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
         guide.clear();
         if (it < opt.guide_passes) guide = make_guide(a);
     };
-    // With `kernel`, each probe's final kernel (125 weights, slot (z+2)*25+(y+2)*5+(x+2), 0 where a
-    // tap is absent) is written to kernel[i * 125 ...].
-    // The geometry term's features (DenoiseOptions::sigma_g), once per probe.
-    // Probes with no plane (open space, most of a large volume) have all-zero features, and a pair
-    // of them weighs 1 without the 26-term sum on the filter's per-tap path.
+    // The geometry term's features (DenoiseOptions::sigma_g), once per probe. Probes with no plane
+    // (open space, most of a large volume) have all-zero features, and a pair of them weighs 1
+    // without the 26-term sum on the filter's per-tap path.
     std::vector<std::array<float, kFreeDirections>> proximity(opt.sigma_g > 0 ? n : 0);
     std::vector<std::uint8_t> open_space(proximity.size(), 0);
     for (size_t i = 0; i < proximity.size(); ++i) {
@@ -571,6 +569,8 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
         const float z2 = d2 / (float(kFreeDirections) * opt.sigma_g * opt.sigma_g);
         return std::exp(-0.5f * z2);
     };
+    // With `kernel`, each probe's final kernel (125 weights, slot (z+2)*25+(y+2)*5+(x+2), 0 where a
+    // tap is absent) is written to kernel[i * 125 ...].
     auto pass = [&](int it, const Sigmas& sig, const auto& a, const auto& b, float* kernel) {
         const int step = 1 << it;
         const bool linear = it < opt.linear_iterations;

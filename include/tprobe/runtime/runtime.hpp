@@ -506,9 +506,9 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
     if (!grid_) return false;
     const Vec3f n{n_in[0], n_in[1], n_in[2]};
     const Vec3f surface{p_in[0], p_in[1], p_in[2]};
-    const bool want_sh = o.use_sh1 && (payload_->channels & kSH1);
-    const Decode decode = Decode(o.decode >= 0 && o.decode < kDecodeCount ? o.decode : int(payload_->decode));
-    const bool want_zonal = !want_sh && decode == Decode::tz && (payload_->channels & kZonal);
+    const detail::DecodeMode mode = detail::decode_mode(o, (payload_->channels & kSH1) != 0, (payload_->channels & kZonal) != 0, payload_->decode);
+    const bool want_sh = mode.want_sh, want_zonal = mode.want_zonal;
+    const Decode decode = mode.decode;
     return detail::blend_levels(
         levels_, n, decode, want_sh, want_zonal, [&](int level, LookupWeights& lw) { return sample_level(level, surface, n, o, lw); },
         [&](int, std::uint32_t id, TVectorf& t, SHL1RGB<float>* sh, float* zonal) { return read_record(id, t, sh, zonal); }, rgb);

@@ -548,9 +548,9 @@ inline bool Atlas::sample_cells(const float p_in[3], const float n_in[3], float 
     if (!loaded_) return false;
     const Vec3f n{n_in[0], n_in[1], n_in[2]};
     const Vec3f surface{p_in[0], p_in[1], p_in[2]};
-    const bool want_sh = o.use_sh1 && (h_.channels & kAtlasSH1);
-    const Decode decode = Decode(o.decode >= 0 && o.decode < kDecodeCount ? o.decode : int(h_.decode));
-    const bool want_zonal = !want_sh && decode == Decode::tz && (h_.channels & kAtlasZonal);
+    const detail::DecodeMode mode = detail::decode_mode(o, (h_.channels & kAtlasSH1) != 0, (h_.channels & kAtlasZonal) != 0, h_.decode);
+    const bool want_sh = mode.want_sh, want_zonal = mode.want_zonal;
+    const Decode decode = mode.decode;
     auto level = [&](int l, LookupWeights& lw) { return sample_level(l, surface, n, o, cells[cached ? l : 0], cached, lw); };
 #if defined(__SSE2__)
     // The blend in registers (add_texel), so the bits are blend_levels'.
@@ -730,9 +730,9 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
         _mm_store_ps(weight[c], _mm_mul_ps(wv[c], inv));
     }
     // blend_weights (level 0's share is 1, so w x 1 = w) and finish_blend, per lane.
-    const bool want_sh = o.use_sh1 && (h_.channels & kAtlasSH1);
-    const Decode decode = Decode(o.decode >= 0 && o.decode < kDecodeCount ? o.decode : int(h_.decode));
-    const bool want_zonal = !want_sh && decode == Decode::tz && (h_.channels & kAtlasZonal);
+    const detail::DecodeMode mode = detail::decode_mode(o, (h_.channels & kAtlasSH1) != 0, (h_.channels & kAtlasZonal) != 0, h_.decode);
+    const bool want_sh = mode.want_sh, want_zonal = mode.want_zonal;
+    const Decode decode = mode.decode;
     alignas(16) float blended[8][4]; // (v, Y, Co, Cg, Z, 0) per lane, for the 4-lane decode
     for (int l = 0; l < 4; ++l)
         for (int k = 0; k < 8; ++k) blended[k][l] = 0.0f;

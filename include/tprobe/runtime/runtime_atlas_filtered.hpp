@@ -32,9 +32,9 @@ inline bool Atlas::sample_filtered(const float p[3], const float n[3], float rgb
     std::uint32_t t0;
     float t[3];
     if (!loaded_ || !filtered_cell(p, n, o.normal_bias, t0, t)) return false;
-    const bool want_sh = o.use_sh1 && (h_.channels & kAtlasSH1);
-    const Decode decode = Decode(o.decode >= 0 && o.decode < kDecodeCount ? o.decode : int(h_.decode));
-    const bool want_zonal = !want_sh && decode == Decode::tz && (h_.channels & kAtlasZonal);
+    const detail::DecodeMode mode = detail::decode_mode(o, (h_.channels & kAtlasSH1) != 0, (h_.channels & kAtlasZonal) != 0, h_.decode);
+    const bool want_sh = mode.want_sh, want_zonal = mode.want_zonal;
+    const Decode decode = mode.decode;
     TVectorf sum{};
     float zonal = 0;
     SHL1RGB<float> sh{};
@@ -286,14 +286,12 @@ TPROBE_RT_TARGET_AVX2 inline std::size_t Atlas::filtered_many_avx2(const float* 
 
 inline std::size_t Atlas::sample_many_filtered(const float* positions, const float* normals, std::size_t count, float* rgb, const SampleOptions& o,
                                                AtlasPath path) const {
-    const bool want_sh = o.use_sh1 && (h_.channels & kAtlasSH1);
 #if defined(TPROBE_RT_AVX2)
-    if (loaded_ && simd_ && path == AtlasPath::best && !want_sh) {
-        const Decode decode = Decode(o.decode >= 0 && o.decode < kDecodeCount ? o.decode : int(h_.decode));
-        return filtered_many_avx2(positions, normals, count, rgb, o.normal_bias, decode, decode == Decode::tz && (h_.channels & kAtlasZonal));
-    }
+    const detail::DecodeMode mode = detail::decode_mode(o, (h_.channels & kAtlasSH1) != 0, (h_.channels & kAtlasZonal) != 0, h_.decode);
+    if (loaded_ && simd_ && path == AtlasPath::best && !mode.want_sh)
+        return filtered_many_avx2(positions, normals, count, rgb, o.normal_bias, mode.decode, mode.want_zonal);
 #endif
-    (void)want_sh, (void)path;
+    (void)path;
     std::size_t answered = 0;
     for (std::size_t i = 0; i < count; ++i) answered += sample_filtered(positions + 3 * i, normals + 3 * i, rgb + 3 * i, o);
     return answered;

@@ -28,6 +28,20 @@ struct SampleOptions : LookupOptions {
 };
 namespace detail {
 
+// What a lookup reads and decodes: SH L1 where asked for and stored; else the T-vector with
+// o.decode (the volume's own when -1 or out of range), and the zonal channel where that decode
+// is tz and the volume stores it.
+struct DecodeMode {
+    bool want_sh;
+    Decode decode;
+    bool want_zonal;
+};
+inline DecodeMode decode_mode(const SampleOptions& o, bool has_sh1, bool has_zonal, std::uint32_t own_decode) {
+    const bool want_sh = o.use_sh1 && has_sh1;
+    const Decode decode = Decode(o.decode >= 0 && o.decode < kDecodeCount ? o.decode : int(own_decode));
+    return {want_sh, decode, !want_sh && decode == Decode::tz && has_zonal};
+}
+
 #if defined(__SSE2__)
 // Four halves to floats, times `scale`: half_bits_to_float's rescale by 2^112 on 4 lanes (exact
 // for normals and subnormals; Inf/NaN keep the all-ones exponent), bit-identical to it (tested).
