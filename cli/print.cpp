@@ -63,9 +63,9 @@ void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance
                     "variance source: measured (default, Welford over the samples) or t-only (a lower bound from the T-vector alone)");
     cmd->add_option_function<std::string>(
            "--direction-variance", [&d](const std::string& s) { d.direction_variance = parse_variance_source(s); },
-           "direction term's variance of v: t-only (default, the T-vector bound) or measured (measured at bake time; the bound "
-           "where a volume lacks it). Measured suits point lights; sky light denoises better with the bound")
-        ->check(CLI::IsMember({"measured", "t-only"}));
+           "direction term's variance of v: larger (default, the larger of the measured one and the T-vector's bound), t-only "
+           "(the bound alone) or measured (measured at bake time alone); the bound where a volume lacks the measurement")
+        ->check(CLI::IsMember({"measured", "t-only", "larger"}));
     cmd->add_option_function<std::string>(
            "--variance-pooling", [&d](const std::string& s) { d.pooling = parse_variance_pooling(s); },
            "variance the filter starts from: none (default, each probe's own), pooled (the per-sample variance over its visible "

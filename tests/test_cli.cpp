@@ -177,8 +177,13 @@ TEST_CASE("cli: denoise and bake --denoise write denoised volumes", "[cli][denoi
     CHECK(r.output.find("denoise ") != std::string::npos);
     CHECK(run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/x.vdb --variance magic").status != 0);
     CHECK_FALSE(std::filesystem::exists(dir + "/x.vdb"));
-    // The direction term's variance: the T-only bound unless asked for the measured one.
-    CHECK(run_cli("info " + dir + "/bd.vdb").output.find("direction variance t-only") != std::string::npos);
+    // The direction term's variance: the larger of the measured one and the T-only bound unless
+    // asked for one of them; the luma term has no bound to compare with.
+    CHECK(run_cli("info " + dir + "/bd.vdb").output.find("direction variance larger") != std::string::npos);
+    const auto luma_larger = run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/x.vdb --variance larger");
+    CHECK(luma_larger.status != 0);
+    CHECK(luma_larger.output.find("--direction-variance") != std::string::npos);
+    CHECK_FALSE(std::filesystem::exists(dir + "/x.vdb"));
     r = run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/dm.vdb --direction-variance measured");
     REQUIRE(r.status == 0);
     CHECK(run_cli("info " + dir + "/dm.vdb").output.find("direction variance measured") != std::string::npos);

@@ -465,8 +465,7 @@ TEST_CASE("denoise: the direction term reads the measured var_v, the T-only boun
     const float edge = measured.probes[size_t(measured.find(0, 3, 4, 4))].t.v.x;
     CHECK(edge == Approx(5.0f).margin(1e-3));
     DenoiseOptions tonly = opt;
-    tonly.direction_variance = VarianceSource::t_only; // the default
-    CHECK(DenoiseOptions{}.direction_variance == VarianceSource::t_only);
+    tonly.direction_variance = VarianceSource::t_only;
     const ProbeVolume blended = denoise(v, tonly, st);
     CHECK(blended.probes[size_t(blended.find(0, 3, 4, 4))].t.v.x < 4.0f);
     // Records without the measurement (var_v < 0, as read from an older volume) take the T-only
@@ -482,6 +481,56 @@ TEST_CASE("denoise: the direction term reads the measured var_v, the T-only boun
     double before = 0, after = 0;
     for (size_t i = 0; i < v.probes.size(); ++i) before += v.probes[i].var_v, after += measured.probes[i].var_v;
     CHECK(after < before);
+}
+
+TEST_CASE("denoise: the default direction variance is the larger of the measured one and the T-only bound", "[denoise]") {
+    // v flips across i = 3.5 by 10 while Y is the same everywhere (standard error of Y 0.1).
+    // Where the bound is large (100) and the measured var_v small (0.01), `larger` reads the bound
+    // and blends the flip away like t_only; where they are swapped (one bright sample: the bound
+    // collapses to 0.01, the measured spread is 100) it reads the measured one and again blends,
+    // where t_only alone keeps the flip. The result is bit-identical to the source it picked.
+    CHECK(DenoiseOptions{}.direction_variance == VarianceSource::larger);
+    DenoiseOptions opt;
+    opt.linear_iterations = 0;
+    opt.guide_passes = 0;
+    DenoiseStats st;
+    const auto edge_x = [](const ProbeVolume& d) { return d.probes[size_t(d.find(0, 3, 4, 4))].t.v.x; };
+    const auto same_t = [](const ProbeVolume& a, const ProbeVolume& b) {
+        for (size_t i = 0; i < a.probes.size(); ++i)
+            if (std::memcmp(&a.probes[i].t, &b.probes[i].t, sizeof(TVectorf)) != 0) return false;
+        return true;
+    };
+    for (const bool bound_larger : {true, false}) {
+        ProbeVolume v = block(8, 10.0f, 0.01f);
+        for (auto& p : v.probes) {
+            p.t.v = Vec3f{p.i < 4 ? 5.0f : -5.0f, 0, 0};
+            p.var_t_only = bound_larger ? 100.0f : 0.01f;
+            p.var_v = bound_larger ? 0.01f : 100.0f;
+        }
+        DenoiseOptions larger = opt, tonly = opt, measured = opt;
+        larger.direction_variance = VarianceSource::larger;
+        tonly.direction_variance = VarianceSource::t_only;
+        measured.direction_variance = VarianceSource::measured;
+        const ProbeVolume l = denoise(v, larger, st), t = denoise(v, tonly, st), m = denoise(v, measured, st);
+        CHECK(edge_x(l) < 4.0f);
+        CHECK(same_t(l, bound_larger ? t : m));
+        CHECK(edge_x(bound_larger ? m : t) == Approx(5.0f).margin(1e-3));
+        // The filtered variance read back in the later passes is the picked one's: both fields hold it.
+        for (const auto& p : l.probes) {
+            REQUIRE(p.var_v == p.var_t_only);
+            REQUIRE(p.var_v < 100.0f);
+        }
+    }
+    // Records without the measurement take the bound.
+    ProbeVolume old = block(8, 10.0f, 0.01f);
+    for (auto& p : old.probes) p.t.v = Vec3f{p.i < 4 ? 5.0f : -5.0f, 0, 0}, p.var_t_only = 0.01f, p.var_v = -1;
+    DenoiseOptions tonly = opt;
+    tonly.direction_variance = VarianceSource::t_only;
+    CHECK(same_t(denoise(old, opt, st), denoise(old, tonly, st)));
+    // The luma term has no bound of its own to compare with.
+    DenoiseOptions bad;
+    bad.variance = VarianceSource::larger;
+    CHECK_THROWS_WITH(denoise(old, bad, st), Catch::Contains("--direction-variance"));
 }
 
 TEST_CASE("denoise: the composed self-weight equals the diagonal of the product of the passes' kernels", "[denoise]") {

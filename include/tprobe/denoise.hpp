@@ -6,10 +6,10 @@
 // step 2^i (125 taps). Tap q's weight for probe p is w_q = h(q) * w_l * w_v * w_g:
 //   w_l = k(z_l), z_l = |Y_p - Y_q| / (sigma_l sqrt(Var_p) + eps)   luma, normalised by p's standard error
 //   w_v = k(z_v), z_v = |v_p - v_q| / (sigma_v sqrt(Var_v,p) + eps) direction, SVGF's normal term, normalised
-//                                                              by v's standard error: the T-only bound
-//                                                              (default), or with direction_variance
-//                                                              measured the measured trace variance of
-//                                                              the mean of v (var_v) where present
+//                                                              by v's standard error: the larger of the
+//                                                              measured trace variance of the mean of v
+//                                                              (var_v) and the T-only bound (default;
+//                                                              direction_variance), either one alone
 //   w_g = exp(-g^2 / (2 sigma_g^2)), g the RMS difference of p's and q's surface_proximity
 //                                                              (visibility.hpp): geometry, SVGF's depth
 //                                                              term (1 with sigma_g 0)
@@ -58,7 +58,9 @@
 
 namespace tprobe {
 
-enum class VarianceSource { measured, t_only };
+// Where a variance comes from: measured at bake time (Welford over the samples), the T-only bound
+// of v's (core/variance.hpp), or the larger of the two (the direction term's only).
+enum class VarianceSource { measured, t_only, larger };
 const char* variance_source_name(VarianceSource s);
 VarianceSource parse_variance_source(const std::string& s);
 
@@ -95,11 +97,14 @@ struct DenoiseOptions {
     float sigma_v = 0.85f;     // direction edge-stopping, in standard errors of v
     RangeKernel range_kernel = RangeKernel::gaussian;
     VarianceSource variance = VarianceSource::measured;
-    // Var_v of the direction term: the T-only bound, or measured (var_v, where the records have it;
-    // the bound elsewhere). The bound counts a delta light's exact term as noise, so v blends across
-    // a point light's falloff (two-rooms gains with measured), but that extra blending is what the
-    // sky-lit courtyard and the classroom gain from (docs/measurements.md, Denoising).
-    VarianceSource direction_variance = VarianceSource::t_only;
+    // Var_v of the direction term: the larger of the measured var_v and the T-only bound (`larger`,
+    // the default), the bound alone, or the measured one alone (`measured`); records without var_v
+    // take the bound. The bound is a lower bound (core/variance.hpp) that collapses where one bright
+    // sample dominates a probe (|v| = Y gives 0: room B of two-rooms, lit through its door, where
+    // it stopped v from blending); the measured variance sees that sample's spread. Under sky light
+    // the bound is the larger one and blends v further, which the courtyard and the classroom gain
+    // from (docs/measurements.md, "The direction term's variance: the larger of the two").
+    VarianceSource direction_variance = VarianceSource::larger;
     // Iterations (the first ones, fine steps) that fit a linear trend instead of the weighted mean.
     int linear_iterations = 2;
     // Of those, the first ones fit a second-order trend (10 terms) instead: a light's peak, which

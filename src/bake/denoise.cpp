@@ -34,20 +34,32 @@ struct Payload {
 
 // The filter ping-pongs between the records and one Payload buffer, so it holds no second copy of
 // the records. Both views give the kernel the same fields. The direction variance is the measured
-// one (var_v) where the record has it and the source asks for it, else the T-only bound; each is
-// written back where it was read from.
+// one (var_v) where the record has it and the source asks for it (`larger`: the larger of it and the
+// T-only bound), else the bound; each is written back where it was read from. `larger` writes the
+// filtered variance to both fields so that the next read returns it; where the luma term reads the
+// bound (src t_only) that field stays the luma's, which is no larger (the same kernel filters both).
 struct RecordPayloads {
     ProbeRecord* p;
     VarianceSource src;
     VarianceSource dir_src;
-    bool measured_v(size_t i) const { return dir_src == VarianceSource::measured && p[i].var_v >= 0; }
+    bool measured_v(size_t i) const { return dir_src != VarianceSource::t_only && p[i].var_v >= 0; }
     const TVectorf& t(size_t i) const { return p[i].t; }
     const SHL2RGB<float>& sh(size_t i) const { return p[i].sh; }
     const Vec3f& zh3(size_t i) const { return p[i].zh3_zonal; }
     float var(size_t i) const { return src == VarianceSource::measured ? p[i].var_luma : p[i].var_t_only; }
-    float var_v(size_t i) const { return measured_v(i) ? p[i].var_v : p[i].var_t_only; }
+    float var_v(size_t i) const {
+        if (!measured_v(i)) return p[i].var_t_only;
+        return dir_src == VarianceSource::larger ? std::max(p[i].var_v, p[i].var_t_only) : p[i].var_v;
+    }
     void set_var(size_t i, float v) const { (src == VarianceSource::measured ? p[i].var_luma : p[i].var_t_only) = v; }
-    void set_var_v(size_t i, float v) const { (measured_v(i) ? p[i].var_v : p[i].var_t_only) = v; }
+    void set_var_v(size_t i, float v) const {
+        if (!measured_v(i)) p[i].var_t_only = v;
+        else if (dir_src == VarianceSource::larger) {
+            p[i].var_v = v;
+            if (src != VarianceSource::t_only) p[i].var_t_only = v;
+        } else
+            p[i].var_v = v;
+    }
     void store(size_t i, const Payload& o) const {
         p[i].t = o.t;
         p[i].sh = o.sh;
@@ -334,12 +346,15 @@ std::vector<std::array<float, 4>> apply_composed_kernels(const ProbeVolume& vol,
 
 } // namespace detail
 
-const char* variance_source_name(VarianceSource s) { return s == VarianceSource::measured ? "measured" : "t-only"; }
+const char* variance_source_name(VarianceSource s) {
+    return s == VarianceSource::measured ? "measured" : s == VarianceSource::larger ? "larger" : "t-only";
+}
 
 VarianceSource parse_variance_source(const std::string& s) {
     if (s == "measured") return VarianceSource::measured;
     if (s == "t-only") return VarianceSource::t_only;
-    throw Error("--variance: expected 'measured' or 't-only', got '" + s + "'");
+    if (s == "larger") return VarianceSource::larger;
+    throw Error("variance source: expected 'measured', 't-only' or 'larger', got '" + s + "'");
 }
 
 const char* range_kernel_name(RangeKernel k) { return k == RangeKernel::gaussian ? "gaussian" : "laplacian"; }
@@ -369,6 +384,8 @@ VariancePooling parse_variance_pooling(const std::string& s) {
 
 void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats& stats) {
     if (opt.iterations < 0 || opt.iterations > 8) throw Error("denoise: --iterations must be in [0, 8]");
+    if (opt.variance == VarianceSource::larger)
+        throw Error("denoise: --variance takes 'measured' or 't-only' (the T-only bound is v's, so 'larger' is for --direction-variance alone)");
     if (opt.linear_iterations < 0 || opt.linear_iterations > 8) throw Error("denoise: --linear-iterations must be in [0, 8]");
     if (opt.quadratic_iterations < 0 || opt.quadratic_iterations > 8) throw Error("denoise: --quadratic-iterations must be in [0, 8]");
     if (opt.risk_candidates < 1 || opt.risk_candidates > 6) throw Error("denoise: --risk-candidates must be in [1, 6]");
