@@ -68,8 +68,8 @@ void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance
         ->check(CLI::IsMember({"measured", "t-only", "larger"}));
     cmd->add_option_function<std::string>(
            "--variance-pooling", [&d](const std::string& s) { d.pooling = parse_variance_pooling(s); },
-           "variance the filter starts from: none (default, each probe's own), pooled (the per-sample variance over its visible "
-           "3x3x3 neighbourhood) or max (the larger of the two)")
+           "variance the filter starts from: max (default, the larger of each probe's own and the per-sample variance over its "
+           "visible 3x3x3 neighbourhood), pooled (the pooled one alone) or none (each probe's own)")
         ->check(CLI::IsMember({"none", "pooled", "max"}));
     cmd->add_option("--risk-candidates", d.risk_candidates,
                     "edge-stopping widths chosen per probe by estimated risk among this many (candidate c: sigma-l 2^c, sigma-v 4^c "

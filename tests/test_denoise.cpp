@@ -325,14 +325,22 @@ TEST_CASE("denoise: no leak through the shared wall of two-rooms, less noise els
     // Dark room B (x > 4.1), within two spacings of the wall, at least a spacing from the doorway
     // (z in [2.8, 3.6]), where light arrives legitimately.
     double sum_raw = 0, sum_den = 0, sum_leaky = 0, var = 0;
-    int n = 0;
+    int n = 0, leaky_outside = 0;
     double err_raw = 0, err_den = 0;
     for (size_t i = 0; i < raw.probes.size(); ++i) {
         const ProbeRecord &p = raw.probes[i], &d = den.probes[i];
         if (!p.valid) continue;
         const Vec3d pos = raw.position(p);
         if (pos.x > 4.1 && pos.x < 4.1 + 2 * raw.spacing && pos.z < 2.3) {
-            CHECK(d.t.Y <= p.t.Y + 4 * std::sqrt(p.var_luma) + 1e-6f);
+            // A probe may brighten within its own noise, or towards the converged light where its
+            // own variance was too small to say (every sample missed the door; the pooled variance
+            // lets such probes blend with room B's others); a leak brightens it far beyond both
+            // (the leaky filter: 17-39 times the converged light here).
+            const long c = converged.find(p.level, p.i, p.j, p.k);
+            const float conv = c >= 0 && converged.probes[size_t(c)].valid ? converged.probes[size_t(c)].t.Y : 0.0f;
+            const auto within = [&](float y) { return y <= p.t.Y + 4 * std::sqrt(p.var_luma) + 1e-6f || y <= 1.5f * conv + 1e-6f; };
+            CHECK(within(d.t.Y));
+            leaky_outside += !within(leaky.probes[i].t.Y);
             sum_raw += p.t.Y, sum_den += d.t.Y, sum_leaky += leaky.probes[i].t.Y;
             var += p.var_luma, ++n;
         }
@@ -347,6 +355,7 @@ TEST_CASE("denoise: no leak through the shared wall of two-rooms, less noise els
     REQUIRE(n > 10);
     CHECK(sum_den <= sum_raw + 3 * std::sqrt(var));
     CHECK(sum_leaky > 1.5 * sum_raw); // ignoring visibility does brighten the dark side
+    CHECK(leaky_outside > n / 2);     // and the per-probe bound tells
     CHECK(err_den < err_raw);
 }
 

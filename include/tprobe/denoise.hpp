@@ -37,9 +37,10 @@
 // (guide_noise guide), and these passes' widths are sigma_l, sigma_v times guide_width.
 // Variance is carried through: Var'_p = sum f_q^2 Var_q / (sum f_q)^2 for the final kernel f.
 // Every representation (T-vector, SH L2 and with it SH L1, ZH3) is blended with the same weights.
-// Optional variance pooling (off by default) replaces Var_p, before the first iteration, by
-// (sum_q k_q n_q Var_q / sum_q k_q) / n_p over p and its open unit steps (the reachability above),
-// k = (1/4, 1/2, 1/4) per axis, n the sample counts; `max` keeps the larger of that and Var_p.
+// Variance pooling (`max` by default) replaces Var_p (and Var_v,p alike), before the first
+// iteration, by the larger of Var_p and (sum_q k_q n_q Var_q / sum_q k_q) / n_p over p and its
+// open unit steps (the reachability above), k = (1/4, 1/2, 1/4) per axis, n the sample counts;
+// `pooled` takes the pooled value alone, `none` keeps Var_p.
 // With risk_candidates K > 1 the filter runs with K widths (candidate c: sigma_l 2^c, sigma_v 4^c)
 // and each probe keeps the candidate of least Stein risk (core/stein_risk.hpp), pooled over its open
 // neighbourhood; the divergence is the composed fixed-weight self-weight plus a Monte-Carlo estimate
@@ -103,7 +104,7 @@ struct DenoiseOptions {
     // sample dominates a probe (|v| = Y gives 0: room B of two-rooms, lit through its door, where
     // it stopped v from blending); the measured variance sees that sample's spread. Under sky light
     // the bound is the larger one and blends v further, which the courtyard and the classroom gain
-    // from (docs/measurements.md, "The direction term's variance: the larger of the two").
+    // from (docs/measurements.md, "The direction term's variance and pooled variances").
     VarianceSource direction_variance = VarianceSource::larger;
     // Iterations (the first ones, fine steps) that fit a linear trend instead of the weighted mean.
     int linear_iterations = 2;
@@ -116,7 +117,13 @@ struct DenoiseOptions {
     // Fit ln Y instead (a light's falloff is closer to linear there): the result is the mean's
     // payload scaled to the fitted luma (clamped to the taps' range), taken in the same proportion.
     bool log_fit = false;
-    VariancePooling pooling = VariancePooling::none;
+    // Where few samples found the light, a probe's own variance is often far too small (every
+    // sample missed the door: room B of two-rooms) and its edge-stopping refuses neighbours that
+    // did see it; its neighbourhood's per-sample variance rarely misses too. `max` keeps the larger
+    // of the two, so no probe's noise is judged smaller than its own estimate (room B's probes at
+    // 32 rays: relative error 0.254 without it, 0.187 with it; the equal-error ratios rise or hold
+    // on all four scenes: docs/measurements.md, "The direction term's variance and pooled variances").
+    VariancePooling pooling = VariancePooling::max;
     // Per-probe choice of the edge-stopping widths: the filter runs with candidates c = 0 ..
     // risk_candidates - 1 (sigma_l 2^c, sigma_v 4^c times the above) and each probe keeps the one
     // of least Stein risk (core/stein_risk.hpp), pooled `risk_pool_rounds` times over its open
