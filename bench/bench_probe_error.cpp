@@ -1,6 +1,6 @@
 // Per-probe error of a raw and a denoised volume against a converged one, over the valid level-0
 // probes whose final position has x above a bound (a room of a scene), matched by lattice point:
-// relative RMS error of Y, and how many probes are at Y = 0 raw, denoised and converged.
+// relative RMS error of Y, how many probes are at Y = 0 raw, denoised and converged, and their mean Y.
 //   bench_probe_error RAW.vdb DENOISED.vdb CONVERGED.vdb [--min-x X]
 #include <tprobe/volume_io.hpp>
 
@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
         int n = 0, zero_raw = 0, zero_den = 0, zero_ref = 0, lit_left_dark = 0;
         double e_raw = 0, e_den = 0, s_ref = 0, y_ref = 0, y_ref_left_dark = 0;
         double var_y = 0, var_v = 0, e_v = 0; // the raw records' variances against their actual error
+        double y_raw = 0, y_den = 0;          // mean luma: a filter that refuses bright taps darkens it
         for (size_t i = 0; i < raw.probes.size(); ++i) {
             const ProbeRecord &p = raw.probes[i], &d = den.probes[i];
             if (!p.valid || p.level != 0 || !(raw.position(p).x > min_x)) continue;
@@ -43,7 +44,7 @@ int main(int argc, char** argv) {
             const Vec3f dv = p.t.v - r.t.v;
             e_v += double(dot(dv, dv));
             var_y += std::max(0.0f, p.var_luma), var_v += p.var_v >= 0 ? p.var_v : p.var_t_only;
-            s_ref += r.t.Y * r.t.Y, y_ref += r.t.Y;
+            s_ref += r.t.Y * r.t.Y, y_ref += r.t.Y, y_raw += p.t.Y, y_den += d.t.Y;
         }
         if (n == 0 || !(s_ref > 0)) throw std::runtime_error("no lit probe matched");
         std::printf("%d probes: relative RMS error of Y raw %.3f, denoised %.3f; Y = 0 raw %d, denoised %d, converged %d; "
@@ -53,6 +54,7 @@ int main(int argc, char** argv) {
         // Calibration of the variance estimates (1 when they predict the raw error; the converged
         // bake's own error counts in the denominator, about 1/(its rays / raw rays) of it).
         std::printf("variance estimate / squared error of the raw probes: Y %.3f, v %.3f\n", var_y / e_raw, var_v / e_v);
+        std::printf("mean Y: raw %.4f, denoised %.4f, converged %.4f\n", y_raw / n, y_den / n, y_ref / n);
     } catch (const std::exception& e) {
         std::fprintf(stderr, "bench_probe_error: %s\n", e.what());
         return 1;
