@@ -26,7 +26,8 @@ using namespace tprobe;
 namespace {
 
 // A filter setting from "name:key=value,key=value" (keys: it, sl, sv, var, dv, pool, lin, ridge,
-// sel, log, quad, risk, riskpool, exact (0: filter the delta lights' part too), guide (passes with
+// sel, log, quad, risk, riskpool, exact (0: filter the delta lights' part too), pen (0: penumbra
+// probes compare their neighbours' sampled parts, DenoiseOptions::penumbra_totals), guide (passes with
 // the prefiltered guide), geo (the geometry term's width, 0: off), gnoise (probe or guide: what
 // the guided passes measure against), gw (the guided passes' width factor), kernel (gaussian or
 // laplacian), oracle).
@@ -53,6 +54,7 @@ Config parse_config(const std::string& text, const DenoiseOptions& base) {
         else if (k == "dv") c.o.direction_variance = parse_variance_source(v);
         else if (k == "oracle") c.oracle = std::stoi(v);
         else if (k == "exact") c.o.exact_delta_lights = std::stoi(v) != 0;
+        else if (k == "pen") c.o.penumbra_totals = std::stoi(v) != 0;
         else if (k == "guide") c.o.guide_passes = std::stoi(v);
         else if (k == "gnoise") c.o.guide_noise = parse_guide_noise(v);
         else if (k == "gw") c.o.guide_width = std::stof(v);

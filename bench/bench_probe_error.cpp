@@ -30,6 +30,7 @@ int main(int argc, char** argv) {
         double e_raw = 0, e_den = 0, s_ref = 0, y_ref = 0, y_ref_left_dark = 0;
         double var_y = 0, var_v = 0, e_v = 0; // the raw records' variances against their actual error
         double y_raw = 0, y_den = 0;          // mean luma: a filter that refuses bright taps darkens it
+        int penumbra = 0, unshadowed = 0;     // probes that saw the emitters in penumbra, and unshadowed
         for (size_t i = 0; i < raw.probes.size(); ++i) {
             const ProbeRecord &p = raw.probes[i], &d = den.probes[i];
             if (!p.valid || p.level != 0 || !(raw.position(p).x > min_x)) continue;
@@ -45,6 +46,7 @@ int main(int argc, char** argv) {
             e_v += double(dot(dv, dv));
             var_y += std::max(0.0f, p.var_luma), var_v += p.var_v >= 0 ? p.var_v : p.var_t_only;
             s_ref += r.t.Y * r.t.Y, y_ref += r.t.Y, y_raw += p.t.Y, y_den += d.t.Y;
+            penumbra += p.emitters_sampled, unshadowed += p.delta_emitters.Y > 0;
         }
         if (n == 0 || !(s_ref > 0)) throw std::runtime_error("no lit probe matched");
         std::printf("%d probes: relative RMS error of Y raw %.3f, denoised %.3f; Y = 0 raw %d, denoised %d, converged %d; "
@@ -55,6 +57,7 @@ int main(int argc, char** argv) {
         // bake's own error counts in the denominator, about 1/(its rays / raw rays) of it).
         std::printf("variance estimate / squared error of the raw probes: Y %.3f, v %.3f\n", var_y / e_raw, var_v / e_v);
         std::printf("mean Y: raw %.4f, denoised %.4f, converged %.4f\n", y_raw / n, y_den / n, y_ref / n);
+        std::printf("raw probes that saw the emitters in penumbra %d, unshadowed %d\n", penumbra, unshadowed);
     } catch (const std::exception& e) {
         std::fprintf(stderr, "bench_probe_error: %s\n", e.what());
         return 1;

@@ -92,6 +92,9 @@ void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance
         ->check(CLI::NonNegativeNumber);
     cmd->add_flag("!--filter-delta-lights", d.exact_delta_lights,
                   "filter the delta lights' exact part too (by default it is left out of the filter and added back)");
+    cmd->add_flag("!--no-penumbra-totals", d.penumbra_totals,
+                  "compare a probe that saw the emitters in penumbra with its neighbours' sampled parts, as other probes (by default "
+                  "it reads their total light minus its own exact part, and they take nothing from it)");
 }
 
 void print_denoise(const DenoiseStats& d) {

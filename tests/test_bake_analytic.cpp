@@ -321,6 +321,8 @@ TEST_CASE("an emissive quad seen unshadowed: Y is its exact luma times solid ang
         CHECK(p.var_luma < 1e-10f);
         CHECK(p.delta.Y == Approx(p.t.Y).epsilon(1e-6));
         CHECK(length(Vec3d(p.delta.v) - Vec3d(p.t.v)) < 1e-5 * p.t.Y);
+        CHECK_FALSE(p.emitters_sampled);
+        CHECK(std::memcmp(&p.delta_emitters, &p.delta, sizeof p.delta) == 0); // all of it the lamp's
         // SH L0 and L1 are the exact integrals (Y_1m = sqrt(3 / 4 pi) (y, z, x)); L2 Gauss-Legendre's
         // on Arvo's map, against a brute-force sum over 2^22 spherical-Fibonacci directions.
         CHECK(p.sh.c[0].x == Approx(4 * omega * 0.5 / std::sqrt(kPi)).epsilon(1e-5));
@@ -340,6 +342,31 @@ TEST_CASE("an emissive quad seen unshadowed: Y is its exact luma times solid ang
             for (int k = 4; k < 9; ++k) CHECK(p.sh.c[k].x == Approx(brute[k]).margin(2e-3 * std::fabs(brute[6]) + 1e-7));
         }
     }
+}
+
+TEST_CASE("an emissive quad in penumbra keeps its light in the sampled part and says so, fully shadowed has none", "[bake][emitters]") {
+    // The lamp above, and a black blocker 1 m above the probe: over x < 0 it hides half the lamp
+    // (penumbra), over all of it the whole lamp (shadow).
+    const auto scene_with_blocker = [](double x_max) {
+        return scene_from(R"({"materials": {"lamp": {"albedo": 0, "emission": [4, 3, 2]}, "black": {"albedo": 0}},
+            "objects": [{"type": "quad", "corner": [-0.5, 1.5, -0.5], "u": [1, 0, 0], "v": [0, 0, 1], "material": "lamp"},
+                        {"type": "quad", "corner": [-2, 1, -2], "u": [)" + std::to_string(x_max + 2) + R"(, 0, 0], "v": [0, 0, 4], "material": "black"}],
+            "probes": {"bounds": {"min": [0, 0, 0], "max": [0, 0, 0]}, "spacing": 1, "band": 2, "levels": 1}})");
+    };
+    const double le = luma(Vec3d{4, 3, 2}), omega = 4 * std::asin(1.0 / (1.0 + 4 * 2.25));
+    const ProbeVolume half = bake_scene(scene_with_blocker(0.0), 64, 1);
+    REQUIRE(half.probes.size() == 1);
+    const ProbeRecord& p = half.probes[0];
+    CHECK(p.emitters_sampled);
+    CHECK(p.delta.Y == 0.0f); // no delta lights, and the lamp's light is not exact here
+    CHECK(p.delta_emitters.Y == 0.0f);
+    CHECK(p.t.Y > 0.3 * le * omega);
+    CHECK(p.t.Y < 0.7 * le * omega); // about half the lamp
+    const ProbeVolume shadow = bake_scene(scene_with_blocker(2.0), 64, 1);
+    REQUIRE(shadow.probes.size() == 1);
+    CHECK_FALSE(shadow.probes[0].emitters_sampled);
+    CHECK(shadow.probes[0].t.Y == 0.0f);
+    CHECK(shadow.probes[0].delta.Y == 0.0f);
 }
 
 TEST_CASE("probe emitters: sampled in their solid angle or over their area, the same light", "[bake][emitters]") {

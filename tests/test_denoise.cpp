@@ -542,6 +542,42 @@ TEST_CASE("denoise: the default direction variance is the larger of the measured
     CHECK_THROWS_WITH(denoise(old, bad, st), Catch::Contains("--direction-variance"));
 }
 
+TEST_CASE("denoise: a probe in penumbra reads its unshadowed neighbours' emitter light, and they take nothing from it", "[denoise]") {
+    // Total light Y = 13 everywhere, 2 of it a point light's (exact at every probe). Unshadowed
+    // probes keep the emitters' 10 in their exact part too and sample 1; the probe at the centre
+    // saw the emitters in penumbra, so its sampled part is their direct light and the indirect,
+    // 11, here a noisy 13 (standard error 2).
+    ProbeVolume v = block(8, 13.0f, 0.01f);
+    const long centre = v.find(0, 4, 4, 4);
+    for (auto& p : v.probes) {
+        p.t = TVectorf{{0, 7, 0}, 13, 0, 0};
+        p.delta = TVectorf{{0, 6, 0}, 12, 0, 0};
+        p.delta_emitters = TVectorf{{0, 5, 0}, 10, 0, 0};
+    }
+    ProbeRecord& c = v.probes[size_t(centre)];
+    c.t = TVectorf{{0, 8, 0}, 15, 0, 0};
+    c.delta = TVectorf{{0, 1, 0}, 2, 0, 0};
+    c.delta_emitters = TVectorf{};
+    c.var_luma = c.var_t_only = 4.0f;
+    c.emitters_sampled = true;
+    DenoiseStats st;
+    const ProbeVolume d = denoise(v, DenoiseOptions{}, st);
+    // The centre blends towards its neighbours' light, 13: most of its error is gone.
+    CHECK(std::fabs(d.probes[size_t(centre)].t.Y - 13.0f) < 0.5f);
+    // The unshadowed probes take no tap from it: their constant field comes out as it went in.
+    for (size_t i = 0; i < d.probes.size(); ++i)
+        if (long(i) != centre) REQUIRE(d.probes[i].t.Y == Approx(13.0f).epsilon(1e-5));
+    // Without the flag (or with DenoiseOptions::penumbra_totals off) the centre compares its 13
+    // with the neighbours' sampled 1 (their indirect light alone) and is pulled far below its
+    // light, so the test can tell.
+    ProbeVolume unflagged = v;
+    unflagged.probes[size_t(centre)].emitters_sampled = false;
+    CHECK(std::fabs(denoise(unflagged, DenoiseOptions{}, st).probes[size_t(centre)].t.Y - 13.0f) > 4.0f);
+    DenoiseOptions off;
+    off.penumbra_totals = false;
+    CHECK(std::fabs(denoise(v, off, st).probes[size_t(centre)].t.Y - 13.0f) > 4.0f);
+}
+
 TEST_CASE("denoise: the composed self-weight equals the diagonal of the product of the passes' kernels", "[denoise]") {
     // Random kernels on a 10^3 block with holes: chains through missing probes carry nothing.
     ProbeVolume v = block(10, 1.0f, 1.0f);

@@ -38,7 +38,7 @@ ProbeVolume random_volume() {
                     ProbeRecord p;
                     p.i = i, p.j = j, p.k = k;
                     p.level = std::uint8_t(level);
-                    p.valid = rng() & 1, p.relocated = rng() & 1, p.filled = rng() & 1, p.refined = rng() & 1;
+                    p.valid = rng() & 1, p.relocated = rng() & 1, p.filled = rng() & 1, p.refined = rng() & 1, p.emitters_sampled = rng() & 1;
                     p.offset = {u(rng), u(rng), u(rng)};
                     p.backface = u(rng);
                     p.visibility = std::uint32_t(rng()) & ((1u << 26) - 1);
@@ -52,6 +52,7 @@ ProbeVolume random_volume() {
                     if (rng() & 1) { // a delta-light part, each grid's value zero in some probes
                         if (rng() & 1) p.delta.v = {u(rng), 0.0f, u(rng)};
                         p.delta.Y = u(rng), p.delta.Co = u(rng), p.delta.Cg = u(rng);
+                        if (rng() & 1) p.delta_emitters = TVectorf{{u(rng), u(rng), 0.0f}, u(rng), u(rng), u(rng)};
                     }
                     vol.probes.push_back(p);
                 }
@@ -61,11 +62,11 @@ ProbeVolume random_volume() {
 
 bool same(const ProbeRecord& a, const ProbeRecord& b) {
     return a.i == b.i && a.j == b.j && a.k == b.k && a.level == b.level && a.valid == b.valid && a.relocated == b.relocated &&
-           a.filled == b.filled && a.refined == b.refined && std::memcmp(&a.offset, &b.offset, sizeof a.offset) == 0 &&
+           a.filled == b.filled && a.refined == b.refined && a.emitters_sampled == b.emitters_sampled && std::memcmp(&a.offset, &b.offset, sizeof a.offset) == 0 &&
            a.backface == b.backface && a.visibility == b.visibility && a.free == b.free && std::memcmp(&a.t, &b.t, sizeof a.t) == 0 &&
            std::memcmp(&a.sh, &b.sh, sizeof a.sh) == 0 && std::memcmp(&a.zh3_zonal, &b.zh3_zonal, sizeof a.zh3_zonal) == 0 &&
            a.var_luma == b.var_luma && a.var_t_only == b.var_t_only && a.var_v == b.var_v && a.samples == b.samples &&
-           std::memcmp(&a.delta, &b.delta, sizeof a.delta) == 0;
+           std::memcmp(&a.delta, &b.delta, sizeof a.delta) == 0 && std::memcmp(&a.delta_emitters, &b.delta_emitters, sizeof a.delta_emitters) == 0;
 }
 
 // Rewrites a written volume's grids through OpenVDB with `edit` applied, sealed with a valid
@@ -153,7 +154,7 @@ TEST_CASE("volume io: a volume without the delta-light grids loads with no delta
     rewrite(dir + "/v.vdb", dir + "/old.vdb", [](openvdb::GridPtrVec& g) {
         const auto before = g.size();
         g.erase(std::remove_if(g.begin(), g.end(), [](const openvdb::GridBase::Ptr& x) { return x->getName().rfind("delta_", 0) == 0; }), g.end());
-        REQUIRE(before - g.size() == 3 * 2); // 2 per level
+        REQUIRE(before - g.size() == 3 * 4); // 4 per level: the exact part and its emitters' share
     });
     const ProbeVolume back = read_volume(dir + "/old.vdb");
     REQUIRE(back.probes.size() == vol.probes.size());
@@ -161,14 +162,14 @@ TEST_CASE("volume io: a volume without the delta-light grids loads with no delta
     for (size_t n = 0; n < vol.probes.size(); ++n) {
         ProbeRecord expect = vol.probes[n];
         with_delta += expect.delta.Y != 0;
-        expect.delta = TVectorf{};
+        expect.delta = expect.delta_emitters = TVectorf{};
         differ += !same(expect, back.probes[n]);
     }
     CHECK(with_delta > 100);
     CHECK(differ == 0);
     // Zero delta parts (a scene without delta lights) leave the grids without active voxels.
     ProbeVolume none = vol;
-    for (ProbeRecord& p : none.probes) p.delta = TVectorf{};
+    for (ProbeRecord& p : none.probes) p.delta = p.delta_emitters = TVectorf{};
     write_volume(none, dir + "/none.vdb");
     openvdb::io::File f(dir + "/none.vdb");
     f.open(false);
@@ -180,7 +181,7 @@ TEST_CASE("volume io: a volume without the delta-light grids loads with no delta
             CHECK(g->activeVoxelCount() == 0);
         }
     f.close();
-    CHECK(delta_grids == 3 * 2);
+    CHECK(delta_grids == 3 * 4);
 }
 
 TEST_CASE("volume io: damaged grids are named", "[volume_io]") {

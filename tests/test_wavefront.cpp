@@ -42,11 +42,13 @@ std::size_t require_identical(const ProbeVolume& a, const ProbeVolume& b) {
         REQUIRE(same_bits(p.sh, q.sh));
         REQUIRE(same_bits(p.zh3_zonal, q.zh3_zonal));
         REQUIRE(same_bits(p.delta, q.delta)); // the exact part, split off per batch
+        REQUIRE(same_bits(p.delta_emitters, q.delta_emitters));
         REQUIRE(same_bits(p.var_luma, q.var_luma));
         REQUIRE(same_bits(p.var_t_only, q.var_t_only));
         REQUIRE(same_bits(p.var_v, q.var_v));
         REQUIRE(p.samples == q.samples);
         REQUIRE(p.rejected == q.rejected);
+        REQUIRE(p.emitters_sampled == q.emitters_sampled);
         REQUIRE(p.visibility == q.visibility);
         valid += p.valid;
     }

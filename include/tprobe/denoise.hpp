@@ -47,6 +47,10 @@
 // of what the edge-stopping weights add (denoise.cpp, divergences).
 // With exact_delta_lights (the default) every step above runs on the payloads minus the records'
 // exact part (ProbeRecord::delta), which is added back after the filter: only the sampled part has noise.
+// With penumbra_totals (the default) a probe that saw the emitters in penumbra
+// (ProbeRecord::emitters_sampled: their direct light is in its sampled part) reads each tap q that
+// did not as q's payload plus E_q - E_p (E the exact part: q's total light in p's terms), and a
+// probe that is not in penumbra takes no penumbra taps.
 // Invalid probes take the kernel-weighted mean of their valid neighbours (dilation, so runtime
 // samplers that ignore validity read something sensible) but stay invalid.
 #pragma once
@@ -136,6 +140,13 @@ struct DenoiseOptions {
     // an area light's and hard shadows are not blurred (docs/measurements.md, Denoising).
     // false: the whole payload is filtered.
     bool exact_delta_lights = true;
+    // The emitters' direct light is exact (in delta) where a probe sees them unshadowed, absent
+    // where it sees none of them and sampled where it sees them in penumbra, so a penumbra probe's
+    // sampled part is direct plus indirect light where its neighbours' is indirect alone. With this
+    // on it compares and blends its unshadowed and shadowed neighbours as their total light minus
+    // its own exact part, and they take nothing from it (the Cornell box's equal-error ratio 4.0 /
+    // 3.2 / 2.4 without, 4.4 / 3.5 / 2.5 with: docs/measurements.md, "Probes in penumbra").
+    bool penumbra_totals = true;
     // The first guide_passes passes compare, in their edge-stopping terms, each probe's guide (the
     // mean of Y and v over it and its open unit steps, weights 1/4, 1/2, 1/4 per axis, with that
     // mean's variance) instead of the probe itself: at few rays a single probe's luma is as noisy

@@ -68,6 +68,13 @@ struct ProbeRecord {
     // and adds it back (the SH and ZH3 parts rebuilt from it: delta_light_sh, core/sh.hpp). Zero
     // without such lights. Named "delta" in the files (delta_tvec_v, delta_tvec_ycocg).
     TVectorf delta{};
+    // The emitters' share of delta (their direct light where the probe sees them unshadowed; the
+    // rest of delta is the delta lights'). Named delta_emitters_tvec_v, _ycocg in the files.
+    TVectorf delta_emitters{};
+    // The emitters' direct light, seen in penumbra, stayed in the sampled part of t (not in delta):
+    // this probe's sampled part is indirect plus direct light, an unshadowed or fully shadowed
+    // probe's indirect alone (the denoiser compares them accordingly). Bit 4 of probe_flags.
+    bool emitters_sampled = false;
 };
 
 // The offset as stored for lookups: int16 multiples of spacing / 4096 (visibility.hpp). Placement

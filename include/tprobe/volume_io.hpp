@@ -6,7 +6,9 @@
 // placed probes:
 //   probe_flags      Int32   bit 0 valid, bit 1 relocated (virtual offset applied), bit 2 filled
 //                            (invalid; payload dilated from valid neighbours by the denoiser), bit 3
-//                            added by lighting-driven refinement (open air)
+//                            added by lighting-driven refinement (open air), bit 4 the emitters'
+//                            direct light seen in penumbra is in the sampled part (ProbeRecord::
+//                            emitters_sampled; files without the bit read as false)
 //   probe_offset     Vec3s   virtual offset, world units
 //   backface_fraction Float  fraction of placement rays that hit back faces
 //   visibility       Int32   bit b: segment to neighbour b (NeighbourOffsets order) is free
@@ -24,6 +26,8 @@
 //                            optional, a file without it reads with every var_v negative
 //   delta_tvec_v     Vec3s   the delta lights' exact part of tvec_v and tvec_ycocg (ProbeRecord::delta),
 //   delta_tvec_ycocg Vec3s   active only where non-zero; optional, absent reads as zero
+//   delta_emitters_tvec_v, delta_emitters_tvec_ycocg  Vec3s  its emitters' share
+//                            (ProbeRecord::delta_emitters), the same way
 // File metadata: tprobe_format_version, tprobe_version, units, decode, bake settings, scene hash,
 // probe_levels and probe_level_ratio (absent: one level). Format 4 files (one level) are read too.
 #pragma once

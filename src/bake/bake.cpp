@@ -43,6 +43,8 @@ void store(ProbeRecord& p, const ProbeAccumulator::Result& r) {
     p.var_v = float(r.v_variance_of_mean);
     p.samples = std::uint32_t(r.samples);
     p.rejected = std::uint32_t(r.rejected);
+    p.emitters_sampled = r.emitters_sampled;
+    p.delta_emitters = r.emitter_t.cast<float>();
 }
 
 

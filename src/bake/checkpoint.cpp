@@ -16,7 +16,7 @@ constexpr char kCheckpointMagic[8] = {'T', 'P', 'C', 'K', 'P', 'T', 0, 0};
 constexpr char kPartialMagic[8] = {'T', 'P', 'P', 'A', 'R', 'T', 0, 0};
 // The version names the estimator that wrote the results as well as their layout: another
 // estimator's results must be neither resumed nor merged, whatever their bytes look like.
-constexpr std::uint32_t kVersion = 5;
+constexpr std::uint32_t kVersion = 6;
 constexpr std::uint64_t kFnvOffset = 0xcbf29ce484222325ull;
 
 const char* magic_of(ResultsKind kind) { return kind == ResultsKind::checkpoint ? kCheckpointMagic : kPartialMagic; }
@@ -131,14 +131,18 @@ class ResultsReader {
 
 void append_probe_result(std::string& o, const ProbeRecord& p) {
     put(o, p.t), put(o, p.sh), put(o, p.zh3_zonal), put(o, p.var_luma), put(o, p.var_t_only), put(o, p.var_v), put(o, p.samples), put(o, p.rejected);
-    put(o, p.delta);
+    put(o, p.delta), put(o, p.delta_emitters);
+    put(o, std::uint32_t(p.emitters_sampled ? 1 : 0));
     put(o, p.visibility);
     o.append(reinterpret_cast<const char*>(p.free.data()), p.free.size());
 }
 
 void read_probe_result(const char* in, ProbeRecord& p) {
     take(in, p.t), take(in, p.sh), take(in, p.zh3_zonal), take(in, p.var_luma), take(in, p.var_t_only), take(in, p.var_v), take(in, p.samples), take(in, p.rejected);
-    take(in, p.delta);
+    take(in, p.delta), take(in, p.delta_emitters);
+    std::uint32_t flags = 0;
+    take(in, flags);
+    p.emitters_sampled = (flags & 1) != 0;
     take(in, p.visibility);
     std::memcpy(p.free.data(), in, p.free.size());
 }

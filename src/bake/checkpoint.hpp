@@ -10,7 +10,8 @@
 // ratio, target error, probe count), u64 label length, label bytes ("name value" lines: the shard
 // and what a merge needs to redo the bake), u64 done count, probe-count bytes of done flags, then
 // one record per done probe in probe order (kProbeResultBytes: T-vector, SH L2, ZH3 zonal,
-// the delta lights' part of the T-vector, variances, sample counts, visibility bits and data), and a trailing FNV-1a 64 of everything
+// the exact part of the T-vector and its emitters' share, variances, sample counts, a u32 of result flags (bit 0:
+// ProbeRecord::emitters_sampled), visibility bits and data), and a trailing FNV-1a 64 of everything
 // before it. Written atomically (temporary + rename): a kill mid-write keeps the previous file.
 #pragma once
 
@@ -25,8 +26,8 @@
 namespace tprobe {
 
 // A probe's traced results, serialised: what bake() computes per probe after placement.
-constexpr std::size_t kProbeResultBytes = 2 * sizeof(TVectorf) + sizeof(SHL2RGB<float>) + sizeof(Vec3f) + 3 * sizeof(float) +
-                                          2 * sizeof(std::uint32_t) + sizeof(std::uint32_t) + kVisibilityDataBytes;
+constexpr std::size_t kProbeResultBytes = 3 * sizeof(TVectorf) + sizeof(SHL2RGB<float>) + sizeof(Vec3f) + 3 * sizeof(float) +
+                                          2 * sizeof(std::uint32_t) + sizeof(std::uint32_t) + sizeof(std::uint32_t) + kVisibilityDataBytes;
 void append_probe_result(std::string& out, const ProbeRecord& p);
 void read_probe_result(const char* in, ProbeRecord& p); // kProbeResultBytes bytes
 

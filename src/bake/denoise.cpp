@@ -454,6 +454,23 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
         Vec3f axis; // the probe's ZH3 axis before the filter
     };
     std::vector<DeltaPart> delta_parts;
+    if (opt.exact_delta_lights && opt.iterations > 0)
+        for (size_t i = 0; i < n; ++i) {
+            const ProbeRecord& p = vol.probes[i];
+            if (p.valid && (p.delta.Y != 0 || p.delta.Co != 0 || p.delta.Cg != 0 || p.delta.v != Vec3f{}))
+                delta_parts.push_back({i, zh3_axis(truncate_l1(p.sh))});
+        }
+    // Taps across kinds (ProbeRecord::emitters_sampled). A probe that saw the emitters in penumbra
+    // keeps their direct light in its sampled part, an unshadowed one in its exact part and a fully
+    // shadowed one has none: the latter two's sampled parts are indirect light alone. So a penumbra
+    // probe p reads such a tap q as its sampled part plus the emitters' light, E_q - E_p (E the
+    // emitters' share of the exact part, ProbeRecord::delta_emitters: zero at p, at q unless it is
+    // shadowed), in p's own terms; the delta lights' exact part stays out, as at every tap. A probe
+    // that is not in penumbra takes no penumbra taps, whose direct light it could not tell from
+    // their indirect.
+    const bool kinds = opt.penumbra_totals && !delta_parts.empty() && std::any_of(in.probes.begin(), in.probes.end(), [](const ProbeRecord& p) {
+        return p.valid && p.emitters_sampled;
+    });
     auto move_delta = [&](float sign) {
         tbb::parallel_for(tbb::blocked_range<size_t>(0, delta_parts.size(), 1024), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t k = r.begin(); k != r.end(); ++k) {
@@ -466,13 +483,42 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
             }
         });
     };
-    if (opt.exact_delta_lights && opt.iterations > 0)
-        for (size_t i = 0; i < n; ++i) {
-            const ProbeRecord& p = vol.probes[i];
-            if (p.valid && (p.delta.Y != 0 || p.delta.Co != 0 || p.delta.Cg != 0 || p.delta.v != Vec3f{}))
-                delta_parts.push_back({i, zh3_axis(truncate_l1(p.sh))});
-        }
+    // The emitters' share of each part (ProbeRecord::delta_emitters), its SH and zonal coefficient
+    // as move_delta takes them, for the taps across kinds (about 120 bytes per part).
+    struct EmitterPart {
+        SHL2RGB<float> sh;
+        Vec3f zonal;
+    };
+    std::vector<EmitterPart> emitter_sh(kinds ? delta_parts.size() : 0);
+    for (size_t k = 0; k < emitter_sh.size(); ++k) {
+        emitter_sh[k].sh = delta_light_sh(vol.probes[delta_parts[k].probe].delta_emitters);
+        emitter_sh[k].zonal = zh3_zonal_along(emitter_sh[k].sh, delta_parts[k].axis);
+    }
     move_delta(-1.0f);
+    std::vector<std::int32_t> exact_index(kinds ? n : 0, -1);
+    for (size_t k = 0; k < delta_parts.size() && kinds; ++k) exact_index[delta_parts[k].probe] = std::int32_t(k);
+    enum class TapKind { same, total, none };
+    auto tap_kind = [&](size_t p, size_t q) {
+        if (!kinds || p == q || in.probes[p].emitters_sampled == in.probes[q].emitters_sampled) return TapKind::same;
+        return in.probes[p].emitters_sampled ? TapKind::total : TapKind::none;
+    };
+    // E_q - E_p of a `total` tap, for each payload.
+    auto exact_difference_t = [&](size_t p, size_t q) {
+        TVectorf d = in.probes[q].delta_emitters;
+        accumulate(d, in.probes[p].delta_emitters, -1.0f);
+        return d;
+    };
+    auto add_exact_difference_sh = [&](size_t p, size_t q, float w, SHL2RGB<float>& sh, Vec3f& zonal) {
+        const std::int32_t kq = exact_index[q], kp = exact_index[p];
+        if (kq >= 0) {
+            for (int c = 0; c < 9; ++c) sh.c[c] += emitter_sh[size_t(kq)].sh.c[c] * w;
+            zonal += emitter_sh[size_t(kq)].zonal * w;
+        }
+        if (kp >= 0) {
+            for (int c = 0; c < 9; ++c) sh.c[c] += emitter_sh[size_t(kp)].sh.c[c] * -w;
+            zonal += emitter_sh[size_t(kp)].zonal * -w;
+        }
+    };
     // The probes' own variances, before any pooling: the risk estimate's (relative_risks).
     std::vector<float> own_var(opt.risk_candidates > 1 ? n : 0);
     for (size_t i = 0; i < own_var.size(); ++i) own_var[i] = records.var(i);
@@ -553,9 +599,13 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                 for (int b = 0; b < 26; ++b) {
                     if (!(open_step[i] & (1u << b))) continue;
                     const size_t q = size_t(next[i * 26 + size_t(b)]);
-                    if (!(a.t(q).Y > 0)) continue;
+                    const TapKind kind = tap_kind(i, q);
+                    if (kind == TapKind::none) continue;
+                    TVectorf tq = a.t(q);
+                    if (kind == TapKind::total) accumulate(tq, exact_difference_t(i, q));
+                    if (!(tq.Y > 0)) continue;
                     const double w = open_step_weight(b);
-                    s += w, Y += w * a.t(q).Y, v += Vec3d(a.t(q).v) * w, vv += w * w * a.var(q), vvv += w * w * a.var_v(q);
+                    s += w, Y += w * tq.Y, v += Vec3d(tq.v) * w, vv += w * w * a.var(q), vvv += w * w * a.var_v(q);
                 }
                 g[i] = {float(Y / s), float(vv / (s * s)), float(vvv / (s * s)), Vec3f(v / s)};
             }
@@ -617,6 +667,7 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                     size_t q;
                     float w;
                     int slot;
+                    bool total; // TapKind::total: q's payload plus E_q - E_p
                 };
                 Tap taps[125];
                 int nt = 0;
@@ -627,12 +678,19 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                             const long q = (x || y || z) ? reach(i, x * step, y * step, z * step) : long(i);
                             if (q < 0 || !in.probes[size_t(q)].valid) continue;
                             const size_t o = size_t(q);
-                            const TVectorf& ot = a.t(o);
+                            const TapKind kind = tap_kind(i, o);
+                            if (kind == TapKind::none) continue;
+                            TVectorf ot = a.t(o);
+                            if (kind == TapKind::total) accumulate(ot, exact_difference_t(i, o));
                             if (!(ot.Y > 0) && q != long(i)) continue;
                             float w = h;
                             if (q != long(i)) {
-                                const float oY = guided ? guide[o].Y : ot.Y;
-                                const Vec3f ov = guided ? guide[o].v : ot.v;
+                                float oY = ot.Y;
+                                Vec3f ov = ot.v;
+                                if (guided) { // q's guide, in p's terms for a `total` tap as q's payload
+                                    oY = guide[o].Y + (ot.Y - a.t(o).Y);
+                                    ov = guide[o].v + (ot.v - a.t(o).v);
+                                }
                                 // Gaussian range kernels: near 1 for differences the noise explains,
                                 // vanishing beyond three widths, where a real edge is likely.
                                 const float zl = std::fabs(gY - oY) / (width * sig.l * sd + eps),
@@ -644,8 +702,12 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                                 if (opt.sigma_g > 0) w *= geometry_weight(i, o);
                             }
                             if (!(w > 0)) continue;
-                            taps[nt++] = {o, w, detail::kernel_slot(x, y, z)};
+                            taps[nt++] = {o, w, detail::kernel_slot(x, y, z), kind == TapKind::total};
                         }
+                // A tap's luma as p reads it.
+                auto tap_Y = [&](const Tap& tap) {
+                    return double(a.t(tap.q).Y) + (tap.total ? double(exact_difference_t(i, tap.q).Y) : 0.0);
+                };
                 float wsum = 0;
                 for (int t = 0; t < nt; ++t) wsum += taps[t].w;
                 // The log-luma fit's result is the mean's kernel scaled by `gain`, with the variance
@@ -661,7 +723,7 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                         for (int t = 0; t < nt; ++t) {
                             const double lq = l[t];
                             const double m = double(taps[t].w) / double(wsum), vq = std::max(0.0, double(a.var(taps[t].q)));
-                            const double Yq = double(a.t(taps[t].q).Y);
+                            const double Yq = tap_Y(taps[t]);
                             lnY += lq * std::log(Yq);
                             vl += lq * lq * vq / (Yq * Yq), vm += m * m * vq;
                             Ym += m * Yq, lo = std::min(lo, Yq), hi = std::max(hi, Yq);
@@ -686,7 +748,7 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                             double dY = 0, vl = 0, vm = 0;
                             for (int t = 0; t < nt; ++t) {
                                 const double m = double(taps[t].w) / double(wsum), vq = std::max(0.0, double(a.var(taps[t].q)));
-                                dY += (l[t] - m) * double(a.t(taps[t].q).Y);
+                                dY += (l[t] - m) * tap_Y(taps[t]);
                                 vl += l[t] * l[t] * vq, vm += m * m * vq;
                             }
                             const double extra = double(opt.linear_select) * std::max(0.0, vl - vm);
@@ -709,6 +771,10 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                     const SHL2RGB<float>& osh = a.sh(o);
                     for (int k = 0; k < 9; ++k) acc.sh.c[k] += osh.c[k] * w;
                     acc.zh3 += a.zh3(o) * w;
+                    if (taps[t].total) {
+                        accumulate(acc.t, exact_difference_t(i, o), w);
+                        add_exact_difference_sh(i, o, w, acc.sh, acc.zh3);
+                    }
                     w2var += w * w * a.var(o);
                     w2varv += w * w * a.var_v(o);
                 }
@@ -832,6 +898,7 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                                                 : std::string()) +
                           (opt.sigma_g > 0 ? ", geometry edge-stopping width " + std::to_string(opt.sigma_g) : std::string()) +
                           (opt.exact_delta_lights ? ", delta lights kept exact" : "") +
+                          (opt.exact_delta_lights && opt.penumbra_totals ? ", penumbra probes read their neighbours' totals" : "") +
                           (opt.risk_candidates > 1 ? ", widths chosen per probe by Stein risk among " + std::to_string(opt.risk_candidates) +
                                                          " (pooled " + std::to_string(opt.risk_pool_rounds) + " times)"
                                                    : std::string());

@@ -67,8 +67,9 @@ void add_probe_sample(ProbeAccumulator& acc, GuidingFit* fit, EmitterBatch& emit
         const LightSample& ls = s.lights[l];
         if (!ls.mis && ls.visible) terms.emplace_back(ls.Le, ls.wi, 1.0 / double(ls.pdf));
     }
+    const std::size_t emitters_to = terms.size();
     for (std::size_t l = 0; l < s.direct_count; ++l) terms.emplace_back(s.direct[l].E, s.direct[l].dir, 1.0);
-    if (!acc.add_sample(terms.data(), terms.size(), sampled)) return;
+    if (!acc.add_sample(terms.data(), terms.size(), sampled, emitters_to)) return;
     for (std::size_t l = 0; l < s.light_count; ++l)
         if (!s.lights[l].mis) emitters.add(s.lights[l]);
     if (fit) {

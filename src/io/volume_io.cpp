@@ -183,7 +183,7 @@ namespace {
 std::string level_name(const std::string& name, int level) { return level == 0 ? name : name + "_level" + std::to_string(level); }
 
 // The grids of one level, in file order.
-constexpr int kDeltaGrids = 2;
+constexpr int kDeltaGrids = 4;
 constexpr int kGridsPerLevel = 4 + kFreeDistanceGrids + 2 + 9 + 5 + kDeltaGrids;
 
 // With only_nonzero, probes whose value is zero stay inactive (the background, zero, reads back):
@@ -202,14 +202,17 @@ openvdb::GridBase::Ptr level_grid(const ProbeVolume& vol, int level, const std::
     return g;
 }
 
-// The delta lights' grids (optional on read: a volume without them has no delta part).
-const char* const kDeltaGridNames[kDeltaGrids] = {"delta_tvec_v", "delta_tvec_ycocg"};
+// The exact part's grids, and its emitters' share (optional on read: a volume without them has
+// no exact part, or none of it the emitters').
+const char* const kDeltaGridNames[kDeltaGrids] = {"delta_tvec_v", "delta_tvec_ycocg", "delta_emitters_tvec_v", "delta_emitters_tvec_ycocg"};
 openvdb::Vec3s delta_value(const ProbeRecord& p, int g) {
-    return g == 0 ? to_vdb(p.delta.v) : openvdb::Vec3s(p.delta.Y, p.delta.Co, p.delta.Cg);
+    const TVectorf& d = g < 2 ? p.delta : p.delta_emitters;
+    return g % 2 == 0 ? to_vdb(d.v) : openvdb::Vec3s(d.Y, d.Co, d.Cg);
 }
 void set_delta_value(ProbeRecord& p, int g, const openvdb::Vec3s& v) {
-    if (g == 0) p.delta.v = from_vdb(v);
-    else p.delta.Y = v.x(), p.delta.Co = v.y(), p.delta.Cg = v.z();
+    TVectorf& d = g < 2 ? p.delta : p.delta_emitters;
+    if (g % 2 == 0) d.v = from_vdb(v);
+    else d.Y = v.x(), d.Co = v.y(), d.Cg = v.z();
 }
 
 // Grid g (0 .. kGridsPerLevel - 1) of a level, built from the records.
@@ -219,8 +222,13 @@ openvdb::GridBase::Ptr make_level_grid(const ProbeVolume& v, int l, int g) {
     using openvdb::Vec3SGrid;
     const std::string sh_units = "W m^-2 sr^-1 (SH coefficient)";
     if (g == 0)
-        return level_grid<Int32Grid>(v, l, "probe_flags", "bit 0 valid, bit 1 relocated, bit 2 filled by dilation, bit 3 added by lighting-driven refinement",
-                                     [](const ProbeRecord& p) { return (p.valid ? 1 : 0) | (p.relocated ? 2 : 0) | (p.filled ? 4 : 0) | (p.refined ? 8 : 0); });
+        return level_grid<Int32Grid>(v, l, "probe_flags",
+                                     "bit 0 valid, bit 1 relocated, bit 2 filled by dilation, bit 3 added by lighting-driven refinement, "
+                                     "bit 4 emitters' direct light in the sampled part (penumbra)",
+                                     [](const ProbeRecord& p) {
+                                         return (p.valid ? 1 : 0) | (p.relocated ? 2 : 0) | (p.filled ? 4 : 0) | (p.refined ? 8 : 0) |
+                                                (p.emitters_sampled ? 16 : 0);
+                                     });
     if (g == 1) return level_grid<Vec3SGrid>(v, l, "probe_offset", "scene units", [](const ProbeRecord& p) { return to_vdb(p.offset); });
     if (g == 2) return level_grid<FloatGrid>(v, l, "backface_fraction", "fraction", [](const ProbeRecord& p) { return p.backface; });
     if (g == 3) return level_grid<Int32Grid>(v, l, "visibility", "bit per neighbour", [](const ProbeRecord& p) { return std::int32_t(p.visibility); });
@@ -245,7 +253,7 @@ openvdb::GridBase::Ptr make_level_grid(const ProbeVolume& v, int l, int g) {
                                      [](const ProbeRecord& p) { return p.var_v; });
     g -= 5;
     if (g < kDeltaGrids)
-        return level_grid<Vec3SGrid>(v, l, kDeltaGridNames[g], "W m^-2 (the delta lights' part)",
+        return level_grid<Vec3SGrid>(v, l, kDeltaGridNames[g], g < 2 ? "W m^-2 (the exact part)" : "W m^-2 (the exact part's emitter light)",
                                      [g](const ProbeRecord& p) { return delta_value(p, g); }, true);
     throw Error("write_volume: no grid " + std::to_string(g));
 }
@@ -347,6 +355,7 @@ void read_level(openvdb::io::File& file, const openvdb::GridPtrVecPtr& heads, in
             p.valid = (*it & 1) != 0;
             p.relocated = (*it & 2) != 0;
             p.refined = (*it & 8) != 0;
+            p.emitters_sampled = (*it & 16) != 0;
             p.filled = (*it & 4) != 0;
             vol.probes.push_back(p);
         }
@@ -389,7 +398,8 @@ void read_level(openvdb::io::File& file, const openvdb::GridPtrVecPtr& heads, in
         bool finite = isfinite(p.offset) && isfinite(p.t.v) && std::isfinite(p.t.Y) && std::isfinite(p.t.Co) &&
                       std::isfinite(p.t.Cg) && isfinite(p.zh3_zonal) && std::isfinite(p.var_luma) && std::isfinite(p.var_t_only) &&
                       std::isfinite(p.var_v) && isfinite(p.delta.v) && std::isfinite(p.delta.Y) && std::isfinite(p.delta.Co) &&
-                      std::isfinite(p.delta.Cg);
+                      std::isfinite(p.delta.Cg) && isfinite(p.delta_emitters.v) && std::isfinite(p.delta_emitters.Y) &&
+                      std::isfinite(p.delta_emitters.Co) && std::isfinite(p.delta_emitters.Cg);
         for (int i = 0; i < 9; ++i) finite = finite && isfinite(p.sh.c[i]);
         if (!finite)
             throw Error(path + ": probe (" + std::to_string(p.i) + ", " + std::to_string(p.j) + ", " + std::to_string(p.k) +

@@ -29,7 +29,12 @@ struct ProbeAccumulator {
     // delta lights' terms, and the emitters' direct light where the probe estimator's control
     // variate makes it exact (add_batch_part).
     TVectord delta_t{};
+    TVectord emitter_t{}; // the emitters' share of delta_t (the rest is the delta lights')
     std::uint64_t rejected = 0;
+    // Some emitter light stayed in the sampled part (a batch saw the emitters in penumbra, or a
+    // batch of one saw them): there, unlike at unshadowed or fully shadowed probes, the sampled
+    // part holds direct light, which the denoiser must not compare with a neighbour's indirect.
+    bool emitters_sampled = false;
 
     // One term of a sample: radiance L from unit direction d with weight w (1/pdf for a sampled
     // direction, 1 for the exact irradiance of a delta light).
@@ -45,9 +50,10 @@ struct ProbeAccumulator {
     }
     // Adds one sample made of several terms (a path-traced ray, light samples, the delta lights
     // seen from the probe); terms [delta_from, n) go to the exact part (the delta lights, and the
-    // visible solid-angle emitter samples, which the batch may move back: move_to_sampled). A sample with any non-finite or negative
+    // visible solid-angle emitter samples, which the batch may move back: move_to_sampled), of
+    // them [delta_from, emitters_to) are the emitters'. A sample with any non-finite or negative
     // term is rejected whole and counted.
-    bool add_sample(const Term* terms, std::size_t n, std::size_t delta_from = ~std::size_t(0)) {
+    bool add_sample(const Term* terms, std::size_t n, std::size_t delta_from = ~std::size_t(0), std::size_t emitters_to = 0) {
         for (std::size_t i = 0; i < n; ++i)
             if (!term_ok(terms[i])) {
                 ++rejected;
@@ -60,6 +66,7 @@ struct ProbeAccumulator {
             accumulate(t, e);
             sh_project_add(sh, terms[i].L, terms[i].d, terms[i].w);
             if (i >= delta_from) accumulate(delta_t, e);
+            if (i >= delta_from && i < emitters_to) accumulate(emitter_t, e);
             y += tprobe::luma(terms[i].L) * terms[i].w;
             x += e.v;
         }
@@ -73,11 +80,15 @@ struct ProbeAccumulator {
     void add_batch_part(const TVectord& part, const SHL2RGB<double>& part_sh, bool exact) {
         accumulate(t, part);
         sh += part_sh;
-        if (exact) accumulate(delta_t, part);
+        if (exact) accumulate(delta_t, part), accumulate(emitter_t, part);
     }
     // Moves terms that add_sample put in the exact part (`part`, their sum) back to the sampled
     // part, where the batch shows they are not exact (an emitter seen in penumbra).
-    void move_to_sampled(const TVectord& part) { accumulate(delta_t, part, -1.0); }
+    void move_to_sampled(const TVectord& part) {
+        accumulate(delta_t, part, -1.0);
+        accumulate(emitter_t, part, -1.0);
+        emitters_sampled = true;
+    }
     // Adds a sample; non-finite or negative radiance is rejected and counted, never stored.
     bool add(const Vec3d& L, const Vec3d& d, double inv_pdf) {
         const Term e{L, d, inv_pdf};
@@ -89,7 +100,9 @@ struct ProbeAccumulator {
         luma.merge(o.luma);
         dir.merge(o.dir);
         accumulate(delta_t, o.delta_t);
+        accumulate(emitter_t, o.emitter_t);
         rejected += o.rejected;
+        emitters_sampled = emitters_sampled || o.emitters_sampled;
     }
     std::uint64_t count() const { return luma.n; }
 
@@ -101,11 +114,14 @@ struct ProbeAccumulator {
         double t_only_variance_of_mean = 0; // the T-only lower bound
         double v_variance_of_mean = 0; // measured trace variance of the mean of v (Welford over X_i)
         TVectord delta_t{};            // the exact part of t (delta lights; emitters seen unshadowed)
+        TVectord emitter_t{};          // the emitters' share of delta_t
+        bool emitters_sampled = false; // emitter light in the sampled part (penumbra)
     };
     Result finish() const {
         Result r;
         r.samples = count();
         r.rejected = rejected;
+        r.emitters_sampled = emitters_sampled;
         if (r.samples == 0) return r;
         const double inv_n = 1.0 / double(r.samples);
         r.t = scale(t, inv_n);
@@ -114,6 +130,7 @@ struct ProbeAccumulator {
         r.t_only_variance_of_mean = tprobe::t_only_variance_of_mean(r.t, r.samples);
         r.v_variance_of_mean = dir.variance_of_mean();
         r.delta_t = scale(delta_t, inv_n);
+        r.emitter_t = scale(emitter_t, inv_n);
         return r;
     }
 };
