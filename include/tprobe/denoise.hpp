@@ -125,7 +125,7 @@ struct DenoiseOptions {
     // sample missed the door: room B of two-rooms) and its edge-stopping refuses neighbours that
     // did see it; its neighbourhood's per-sample variance rarely misses too. `max` keeps the larger
     // of the two, so no probe's noise is judged smaller than its own estimate (room B's probes at
-    // 32 rays: relative error 0.254 without it, 0.187 with it; the equal-error ratios rise or hold
+    // 32 rays, penumbra_totals off: relative error 0.254 without it, 0.187 with it; the equal-error ratios rise or hold
     // on all four scenes: docs/measurements.md, "The direction term's variance and pooled variances").
     VariancePooling pooling = VariancePooling::max;
     // Per-probe choice of the edge-stopping widths: the filter runs with candidates c = 0 ..
@@ -145,7 +145,8 @@ struct DenoiseOptions {
     // sampled part is direct plus indirect light where its neighbours' is indirect alone. With this
     // on it compares and blends its unshadowed and shadowed neighbours as their total light minus
     // its own exact part, and they take nothing from it (the Cornell box's equal-error ratio 4.0 /
-    // 3.2 / 2.4 without, 4.4 / 3.5 / 2.5 with: docs/measurements.md, "Probes in penumbra").
+    // 3.2 / 2.4 without, 4.4 / 3.5 / 2.5 with; room B of two-rooms, where room A's lamp is seen in
+    // penumbra through the door, 0.187 without, 0.205 with: docs/measurements.md, "Probes in penumbra").
     bool penumbra_totals = true;
     // The first guide_passes passes compare, in their edge-stopping terms, each probe's guide (the
     // mean of Y and v over it and its open unit steps, weights 1/4, 1/2, 1/4 per axis, with that
