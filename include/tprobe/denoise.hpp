@@ -183,7 +183,8 @@ struct DenoiseStats {
 ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseStats& stats);
 // The same result without a second copy of the records: a temporary volume is filtered in place.
 ProbeVolume denoise(ProbeVolume&& in, const DenoiseOptions& opt, DenoiseStats& stats);
-// Filters `vol` itself; the working set beyond the records is about 300 bytes per probe.
+// Filters `vol` itself; the working set beyond the records is about 300 bytes per probe, and up to
+// 124 more where probes saw emitters in penumbra (the emitters' exact parts' SH, for their taps).
 void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats& stats);
 
 } // namespace tprobe

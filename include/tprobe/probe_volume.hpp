@@ -52,6 +52,11 @@ struct ProbeRecord {
     // Lookups' visibility data (visibility.hpp): the planes of the first surfaces along the
     // neighbour directions from the final position; until the bake traces them, nothing is in the way.
     VisibilityData free = no_occluder();
+    // The emitters' direct light, seen in penumbra, stayed in the sampled part of t (not in delta):
+    // this probe's sampled part is indirect plus direct light, an unshadowed or fully shadowed
+    // probe's indirect alone (the denoiser compares them accordingly). Bit 4 of probe_flags. Here,
+    // in the padding after `free`.
+    bool emitters_sampled = false;
     TVectorf t{};            // (v, Y, Co, Cg): irradiance-ready means, W m^-2
     SHL2RGB<float> sh{};     // SH L2 RGB radiance coefficients; L1 is its first 4
     Vec3f zh3_zonal{};       // ZH3 zonal coefficient per channel (axis from the luma L1)
@@ -71,10 +76,6 @@ struct ProbeRecord {
     // The emitters' share of delta (their direct light where the probe sees them unshadowed; the
     // rest of delta is the delta lights'). Named delta_emitters_tvec_v, _ycocg in the files.
     TVectorf delta_emitters{};
-    // The emitters' direct light, seen in penumbra, stayed in the sampled part of t (not in delta):
-    // this probe's sampled part is indirect plus direct light, an unshadowed or fully shadowed
-    // probe's indirect alone (the denoiser compares them accordingly). Bit 4 of probe_flags.
-    bool emitters_sampled = false;
 };
 
 // The offset as stored for lookups: int16 multiples of spacing / 4096 (visibility.hpp). Placement

@@ -898,7 +898,7 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
                                                 : std::string()) +
                           (opt.sigma_g > 0 ? ", geometry edge-stopping width " + std::to_string(opt.sigma_g) : std::string()) +
                           (opt.exact_delta_lights ? ", delta lights kept exact" : "") +
-                          (opt.exact_delta_lights && opt.penumbra_totals ? ", penumbra probes read their neighbours' totals" : "") +
+                          (opt.exact_delta_lights && opt.penumbra_totals ? ", penumbra probes read their neighbours' emitter light" : "") +
                           (opt.risk_candidates > 1 ? ", widths chosen per probe by Stein risk among " + std::to_string(opt.risk_candidates) +
                                                          " (pooled " + std::to_string(opt.risk_pool_rounds) + " times)"
                                                    : std::string());
