@@ -63,7 +63,7 @@ set(TPROBE_PUBLIC_HEADERS
 set(TPROBE_SOURCES
   src/scene/scene_json.cpp src/scene/scene_build.cpp src/scene/mesh_io.cpp
   src/trace/tracer.cpp src/trace/integrator.cpp src/trace/wavefront.cpp src/trace/environment.cpp src/trace/reference.cpp
-  src/bake/bake.cpp src/bake/probe_estimator.cpp src/bake/probe_grid.cpp src/bake/checkpoint.cpp src/bake/denoise.cpp
+  src/bake/bake.cpp src/bake/probe_estimator.cpp src/bake/probe_grid.cpp src/bake/checkpoint.cpp src/bake/denoise.cpp src/bake/denoise_risk.cpp
   src/bake/memory.cpp src/bake/probe_volume.cpp src/bake/threads.cpp
   src/io/volume_io.cpp src/io/export.cpp src/io/image.cpp src/io/output_file.cpp src/io/input_file.cpp
   src/io/version.cpp
