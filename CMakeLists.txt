@@ -53,7 +53,8 @@ set(TPROBE_CORE_HEADERS
   include/tprobe/core/variance.hpp include/tprobe/core/vec3.hpp include/tprobe/core/visibility.hpp)
 set(TPROBE_RUNTIME_HEADERS
   include/tprobe/runtime/runtime.hpp include/tprobe/runtime/runtime_file.hpp include/tprobe/runtime/runtime.glsl
-  include/tprobe/runtime/runtime_common.hpp include/tprobe/runtime/runtime_atlas.hpp include/tprobe/runtime/runtime_atlas_filtered.hpp
+  include/tprobe/runtime/runtime_common.hpp include/tprobe/runtime/runtime_atlas.hpp include/tprobe/runtime/runtime_atlas_lanes.hpp
+  include/tprobe/runtime/runtime_atlas_filtered.hpp
   include/tprobe/runtime/runtime_atlas.glsl)
 set(TPROBE_PUBLIC_HEADERS
   include/tprobe/bake.hpp include/tprobe/compare.hpp include/tprobe/compare_env.hpp include/tprobe/denoise.hpp

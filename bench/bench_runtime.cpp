@@ -200,6 +200,15 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
         };
         const double t_many = ns_per_lookup(n, batches(a4));
         const double t_nvdb_many = ns_per_lookup(n, batches(nvdb));
+        // The atlas's 4 SSE2 lanes (AtlasPath::portable), where `best` takes 8 AVX2 lanes.
+        const double t_many_sse2 = ns_per_lookup(n, [&](size_t count) {
+            float sink = 0;
+            for (size_t done = 0; done < count; done += m) {
+                a4.sample_many(p.data(), nn.data(), std::min(m, count - done), out.data(), o, rt::AtlasPath::portable);
+                sink += out[1];
+            }
+            return sink;
+        });
         // The share of the points sample_many takes in its SSE2 lanes: level 0 alone, without the
         // fallback block (what query's blend_at reports for the same rule).
         size_t lane_points = 0;
@@ -234,10 +243,11 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
         const double t_filtered_best = ns_per_lookup(n, filtered_batches(rt::AtlasPath::best));
         const double t_filtered_portable = ns_per_lookup(n, filtered_batches(rt::AtlasPath::portable));
         std::printf("%s (%zu points): .nvdb %.1f ns/lookup (sample_many %.1f); atlas sample %.1f (bricks 2^3 %.1f, 8^3 %.1f), "
-                    "AtlasSampler %.1f, sample_many %.1f (%.1f%% of the points in its lanes); atlas/.nvdb %.2f, sampler/.nvdb %.2f, "
-                    "sample_many/sampler %.2f; plain trilinear floor %.1f (sampler/floor %.2f)\n",
-                    what, m, t_nvdb, t_nvdb_many, t_atlas[1], t_atlas[0], t_atlas[2], t_sampler, t_many, 100.0 * double(lane_points) / double(m),
-                    t_atlas[1] / t_nvdb, t_sampler / t_nvdb, t_many / t_sampler, t_floor, t_sampler / t_floor);
+                    "AtlasSampler %.1f, sample_many %.1f (%s; 4 SSE2 lanes %.1f; %.1f%% of the points in its lanes); atlas/.nvdb %.2f, "
+                    "sampler/.nvdb %.2f, sample_many/sampler %.2f, sample_many best/SSE2 %.2f; plain trilinear floor %.1f (sampler/floor %.2f)\n",
+                    what, m, t_nvdb, t_nvdb_many, t_atlas[1], t_atlas[0], t_atlas[2], t_sampler, t_many,
+                    a4.simd_filtered() ? "8 AVX2 lanes" : "4 SSE2 lanes: no AVX2", t_many_sse2, 100.0 * double(lane_points) / double(m),
+                    t_atlas[1] / t_nvdb, t_sampler / t_nvdb, t_many / t_sampler, t_many / t_many_sse2, t_floor, t_sampler / t_floor);
         std::printf("  filtered (no backface weight, no visibility test): .nvdb sample %.1f ns/lookup; atlas sample_filtered %.1f, "
                     "sample_many_filtered %.1f (%s; portable %.1f); sample_many_filtered/.nvdb %.2f\n",
                     t_nvdb_leaky, t_filtered, t_filtered_best, a4.simd_filtered() ? "AVX2 lanes" : "portable: no AVX2", t_filtered_portable,

@@ -106,6 +106,9 @@ int check_agreement(const Pair& pr, const Lookups& l, const rt::SampleOptions& o
     rt::AtlasSampler sampler(pr.atlas);
     std::vector<float> many(l.p.size());
     const size_t got = pr.atlas.sample_many(l.p.data(), l.n.data(), l.size(), many.data(), o);
+    // The 4 SSE2 lanes, where the best path takes 8 AVX2 lanes (the CPU permitting).
+    std::vector<float> sse2(l.p.size());
+    CHECK(pr.atlas.sample_many(l.p.data(), l.n.data(), l.size(), sse2.data(), o, rt::AtlasPath::portable) == got);
     std::vector<float> nv_many(l.p.size());
     CHECK(pr.nvdb.sample_many(l.p.data(), l.n.data(), l.size(), nv_many.data(), o) == got);
     for (size_t i = 0; i < l.size(); ++i) {
@@ -120,6 +123,7 @@ int check_agreement(const Pair& pr, const Lookups& l, const rt::SampleOptions& o
             REQUIRE(a[k] == b[k]);
             REQUIRE(a[k] == c[k]);
             REQUIRE(a[k] == many[3 * i + size_t(k)]);
+            REQUIRE(a[k] == sse2[3 * i + size_t(k)]);
             REQUIRE(a[k] == nv_many[3 * i + size_t(k)]);
         }
         answered += ok_n;

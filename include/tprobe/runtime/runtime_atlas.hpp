@@ -85,6 +85,9 @@
 #include <immintrin.h>
 #define TPROBE_RT_AVX2 1
 #define TPROBE_RT_TARGET_AVX2 __attribute__((target("avx2,fma,f16c")))
+// sample_many's 8 lanes of the exact rule: AVX2 and F16C without FMA, so that every product is
+// rounded before its sum, as in the scalar rule (and the bits are the same).
+#define TPROBE_RT_TARGET_EXACT8 __attribute__((target("avx2,f16c")))
 #endif
 
 namespace tprobe {
@@ -190,6 +193,10 @@ struct AtlasCell {
     std::uint32_t texel[8] = {};
     ProbeView views[8];       // id: the corner (0..7)
     const detail::DecodedVisibility* decoded[8] = {}; // views[c]'s visibility entry, decoded
+    // sample_many's 8 lanes: the corners' (v.xyz, Y, Co, Cg, Z, 0) as floats, converted once per
+    // cell (payload_known) and blended from there.
+    bool payload_known = false;
+    alignas(32) float payload[8][8] = {};
 };
 
 class Atlas {
@@ -209,8 +216,11 @@ class Atlas {
     bool sample(const float p[3], const float n[3], float rgb[3], const SampleOptions& o = SampleOptions{}) const;
     // sample() for `count` points (xyz triples in, rgb triples out) through one AtlasSampler, so
     // points in order (a camera's pixels) share their cells; returns how many had an answer.
+    // The best path takes up to 8 points at a time in AVX2 lanes where level 0's cell answers them
+    // alone (8 where the CPU has AVX2 and F16C and SH L1 is not asked for; else 4 in SSE2 lanes, the
+    // path AtlasPath::portable takes), the rest through the sampler; every path gives sample()'s bits.
     std::size_t sample_many(const float* positions, const float* normals, std::size_t count, float* rgb,
-                            const SampleOptions& o = SampleOptions{}) const;
+                            const SampleOptions& o = SampleOptions{}, AtlasPath path = AtlasPath::best) const;
 
     // The hardware-filtered lookup of runtime_atlas.glsl (tprobe_atlas_sample_filtered) on the CPU:
     // in the finest level whose indirection has a brick at the point's biased cell, the trilinear
@@ -230,7 +240,7 @@ class Atlas {
     // path and agrees with it within float rounding (the lerps round differently from the weights).
     std::size_t sample_many_filtered(const float* positions, const float* normals, std::size_t count, float* rgb,
                                      const SampleOptions& o = SampleOptions{}, AtlasPath path = AtlasPath::best) const;
-    // Whether AtlasPath::best runs the AVX2 lanes on this CPU.
+    // Whether AtlasPath::best runs the AVX2 lanes on this CPU (sample_many_filtered's and sample_many's).
     bool simd_filtered() const { return loaded_ && simd_; }
 
   private:
@@ -255,6 +265,10 @@ class Atlas {
     // want_sh, the SH's three (blend_levels' multiply and add on each lane, so the bits are the same).
     void add_texel(std::uint32_t texel, float w, bool want_sh, __m128 acc[5]) const;
     unsigned sample_lanes(const float* p, const float* n, int lanes, float* rgb, const SampleOptions& o, AtlasCell lane_cells[4]) const;
+#endif
+#if defined(TPROBE_RT_AVX2)
+    TPROBE_RT_TARGET_EXACT8 unsigned sample_lanes8(const float* p, const float* n, int lanes, float* rgb, const SampleOptions& o,
+                                                   AtlasCell lane_cells[8]) const;
 #endif
 
     AtlasHeader h_{};
@@ -290,7 +304,7 @@ class AtlasSampler {
     friend class Atlas;
     const Atlas* atlas_;
     AtlasCell cells_[kAtlasMaxLevels];
-    AtlasCell lane_cells_[4]; // sample_many's level-0 cells, one per lane
+    AtlasCell lane_cells_[8]; // sample_many's level-0 cells, one per lane
 };
 
 // ------------------------------------------------------------------------------------------------
@@ -460,6 +474,7 @@ inline void Atlas::view_of(std::uint32_t texel, std::int32_t i, std::int32_t j, 
 inline void Atlas::read_cell(int level, const std::int32_t base[3], AtlasCell& cell) const {
     for (int a = 0; a < 3; ++a) cell.base[a] = base[a];
     cell.known = true;
+    cell.payload_known = false;
     cell.empty = true;
     cell.placed = cell.valid = 0;
     std::uint32_t t0;
@@ -775,19 +790,30 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
 }
 #endif
 
-inline std::size_t Atlas::sample_many(const float* positions, const float* normals, std::size_t count, float* rgb, const SampleOptions& o) const {
+inline std::size_t Atlas::sample_many(const float* positions, const float* normals, std::size_t count, float* rgb, const SampleOptions& o,
+                                      AtlasPath path) const {
     AtlasSampler s(*this);
     std::size_t answered = 0;
 #if defined(__SSE2__)
     if (loaded_) {
+        // 8 AVX2 lanes where the CPU has them and SH L1 is not asked for, else 4 SSE2 lanes.
+        int width = 4;
+#if defined(TPROBE_RT_AVX2)
+        if (simd_ && path == AtlasPath::best && !detail::decode_mode(o, (h_.channels & kAtlasSH1) != 0, (h_.channels & kAtlasZonal) != 0, h_.decode).want_sh)
+            width = 8;
+#endif
+        (void)path;
         // Lanes that fall back pay the lanes' work and the scalar path: after a batch where half
         // or more did, the next few batches go through the sampler alone (the bits are the same
         // either way, so the choice only changes the time).
         int scalar_batches = 0;
-        for (std::size_t i = 0; i < count; i += 4) {
-            const int lanes = count - i < 4 ? int(count - i) : 4;
+        for (std::size_t i = 0; i < count; i += std::size_t(width)) {
+            const int lanes = count - i < std::size_t(width) ? int(count - i) : width;
             unsigned done = 0;
             if (scalar_batches > 0) --scalar_batches;
+#if defined(TPROBE_RT_AVX2)
+            else if (width == 8) done = sample_lanes8(positions + 3 * i, normals + 3 * i, lanes, rgb + 3 * i, o, s.lane_cells_);
+#endif
             else done = sample_lanes(positions + 3 * i, normals + 3 * i, lanes, rgb + 3 * i, o, s.lane_cells_);
             int fell_back = 0;
             for (int l = 0; l < lanes; ++l) {
@@ -795,11 +821,12 @@ inline std::size_t Atlas::sample_many(const float* positions, const float* norma
                 if (done >> l & 1u) ++answered;
                 else answered += s.sample(positions + at, normals + at, rgb + at, o), ++fell_back;
             }
-            if (done && 2 * fell_back >= lanes) scalar_batches = 3;
+            if (done && 2 * fell_back >= lanes) scalar_batches = width == 8 ? 2 : 3;
         }
         return answered;
     }
 #endif
+    (void)path;
     for (std::size_t i = 0; i < count; ++i) answered += s.sample(positions + 3 * i, normals + 3 * i, rgb + 3 * i, o);
     return answered;
 }
@@ -807,5 +834,7 @@ inline std::size_t Atlas::sample_many(const float* positions, const float* norma
 } // namespace rt
 } // namespace tprobe
 
+// sample_many's 8 AVX2 lanes of the exact rule (Atlas::sample_lanes8).
+#include "runtime_atlas_lanes.hpp"
 // The filtered lookup (Atlas::sample_filtered, sample_many_filtered and their 8 AVX2 lanes).
 #include "runtime_atlas_filtered.hpp"
