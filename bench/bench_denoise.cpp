@@ -4,7 +4,9 @@
 //     [--config NAME:key=value,... (repeatable; compares filter settings on the same bakes)] [--seeds K]
 //     [--dump N (the worst lookups at the first budget)] [--probe x,y,z (the probes around a point)]
 // A config with oracle=R replaces the filter by the oracle bound (oracle_filter below), which
-// knows the converged bake.
+// knows the converged bake; truevar=K gives the filter each probe's true variance, from K more
+// bakes (calibrate_variances), and penoracle=1 the converged light of the probes in penumbra
+// (penumbra_oracle): bounds on what better variances or a better penumbra estimate could give.
 #include <tprobe/bake.hpp>
 #include <tprobe/compare.hpp>
 #include <tprobe/denoise.hpp>
@@ -30,10 +32,13 @@ namespace {
 // probes compare their neighbours' sampled parts, DenoiseOptions::penumbra_totals), guide (passes with
 // the prefiltered guide), geo (the geometry term's width, 0: off), gnoise (probe or guide: what
 // the guided passes measure against), gw (the guided passes' width factor), kernel (gaussian or
-// laplacian), oracle).
+// laplacian), oracle, truevar (tvs: its scale), penoracle).
 struct Config {
     std::string name;
     DenoiseOptions o;
+    int truevar = 0;   // > 0: the probes' variances from the spread over this many more bakes (calibrate_variances)
+    float tvscale = 1; // times this
+    int penoracle = 0; // 1: probes in penumbra take the converged bake's payload (penumbra_oracle); 2: keeping their variances
     int oracle = 0; // > 0: the oracle bound over a (2 oracle + 1)^3 window instead of the filter
 };
 Config parse_config(const std::string& text, const DenoiseOptions& base) {
@@ -53,6 +58,9 @@ Config parse_config(const std::string& text, const DenoiseOptions& base) {
         else if (k == "var") c.o.variance = parse_variance_source(v);
         else if (k == "dv") c.o.direction_variance = parse_variance_source(v);
         else if (k == "oracle") c.oracle = std::stoi(v);
+        else if (k == "truevar") c.truevar = std::stoi(v);
+        else if (k == "penoracle") c.penoracle = std::stoi(v);
+        else if (k == "tvs") c.tvscale = std::stof(v);
         else if (k == "exact") c.o.exact_delta_lights = std::stoi(v) != 0;
         else if (k == "pen") c.o.penumbra_totals = std::stoi(v) != 0;
         else if (k == "guide") c.o.guide_passes = std::stoi(v);
@@ -191,6 +199,73 @@ ProbeVolume oracle_filter(const ProbeVolume& raw, const ProbeVolume& conv, int R
     return out;
 }
 
+// An oracle calibration of the variances the filter reads: per valid probe of v, the sample
+// variance of the sampled part's Y and v (the trace) over the bakes `calib` (other seeds, the same
+// budget) where the probe sits at the same position (seeds also move placement), times `scale`, in
+// place of var_luma, var_v and the T-only bound. Probes found in fewer than 4 of them keep their
+// own, times the median ratio of the calibrated ones. What the filter reaches with the true noise
+// of each probe instead of its estimate.
+void calibrate_variances(ProbeVolume& v, const std::vector<ProbeVolume>& calib, float scale) {
+    std::vector<double> ratio_l, ratio_v;
+    std::vector<char> done(v.probes.size(), 0);
+    for (size_t i = 0; i < v.probes.size(); ++i) {
+        ProbeRecord& p = v.probes[i];
+        if (!p.valid) continue;
+        double sy = 0, syy = 0, svv = 0;
+        Vec3d sv{};
+        int m = 0;
+        for (const ProbeVolume& c : calib) {
+            const long q = c.find(p.level, p.i, p.j, p.k);
+            if (q < 0) continue;
+            const ProbeRecord& r = c.probes[size_t(q)];
+            if (!r.valid || !(r.offset.x == p.offset.x && r.offset.y == p.offset.y && r.offset.z == p.offset.z)) continue;
+            const double Y = double(r.t.Y) - double(r.delta.Y); // the exact part has no noise
+            const Vec3d vv = Vec3d(r.t.v) - Vec3d(r.delta.v);
+            sy += Y, syy += Y * Y, sv += vv, svv += dot(vv, vv), ++m;
+        }
+        if (m < 4) continue;
+        const double vl = (syy - sy * sy / m) / (m - 1), vv = (svv - dot(sv, sv) / m) / (m - 1);
+        if (p.var_luma > 0) ratio_l.push_back(vl / double(p.var_luma));
+        if (p.var_v > 0) ratio_v.push_back(vv / double(p.var_v));
+        p.var_luma = float(vl * scale), p.var_v = p.var_t_only = float(vv * scale);
+        done[i] = 1;
+    }
+    auto median = [](std::vector<double> x) {
+        if (x.empty()) return 1.0;
+        std::nth_element(x.begin(), x.begin() + long(x.size() / 2), x.end());
+        return x[x.size() / 2];
+    };
+    const double ml = median(ratio_l), mv = median(ratio_v);
+    for (size_t i = 0; i < v.probes.size(); ++i) {
+        ProbeRecord& p = v.probes[i];
+        if (p.valid && !done[i]) p.var_luma *= float(ml * scale), p.var_v *= float(mv * scale), p.var_t_only = p.var_v;
+    }
+    std::fprintf(stderr, "  calibrated variances: %zu probes; median calibrated / measured: luma %.3f, v %.3f\n", ratio_l.size(), ml, mv);
+}
+
+// A perfect estimator of the light of probes in penumbra (ProbeRecord::emitters_sampled: the
+// bound on what a better one, a ratio estimator say, could give): each takes the converged bake's
+// record where that has the probe at the same position, with its own sample count and its
+// variances times 1e-4 (or kept, keep_variance).
+void penumbra_oracle(ProbeVolume& v, const ProbeVolume& conv, bool keep_variance) {
+    size_t replaced = 0, penumbra = 0;
+    for (ProbeRecord& p : v.probes) {
+        if (!p.valid || !p.emitters_sampled) continue;
+        ++penumbra;
+        const long q = conv.find(p.level, p.i, p.j, p.k);
+        if (q < 0) continue;
+        const ProbeRecord& r = conv.probes[size_t(q)];
+        if (!r.valid || !(r.offset.x == p.offset.x && r.offset.y == p.offset.y && r.offset.z == p.offset.z)) continue;
+        const float f = keep_variance ? 1.0f : 1e-4f;
+        const float vl = p.var_luma * f, vv = p.var_v * f, vt = p.var_t_only * f;
+        const std::uint32_t samples = p.samples;
+        p = r;
+        p.samples = samples, p.var_luma = vl, p.var_v = vv, p.var_t_only = vt;
+        ++replaced;
+    }
+    std::fprintf(stderr, "  penumbra oracle: %zu of %zu probes in penumbra replaced\n", replaced, penumbra);
+}
+
 } // namespace
 
 int main(int argc, char** argv) {
@@ -322,7 +397,7 @@ int main(int argc, char** argv) {
             // Seeds also move placement, so each seed has its own converged bake.
             std::vector<std::vector<double>> conv_l(static_cast<size_t>(seeds));
             bool any_oracle = false;
-            for (const Config& c : cfgs) any_oracle = any_oracle || c.oracle > 0;
+            for (const Config& c : cfgs) any_oracle = any_oracle || c.oracle > 0 || c.penoracle > 0;
             std::vector<ProbeVolume> conv_v(any_oracle ? size_t(seeds) : 0); // seed 0's is `converged`
             for (int sd = 0; sd < seeds; ++sd) {
                 if (sd == 0) {
@@ -338,8 +413,17 @@ int main(int argc, char** argv) {
                 conv_l[size_t(sd)] = lumas(cv);
                 if (any_oracle) conv_v[size_t(sd)] = std::move(cv);
             }
+            int truevar = 0;
+            for (const Config& c : cfgs) truevar = std::max(truevar, c.truevar);
             for (std::uint32_t n : rays) {
                 o.rays = n;
+                std::vector<ProbeVolume> calib;
+                for (int k = 0; k < truevar; ++k) {
+                    BakeOptions oc = o;
+                    oc.seed = seed0 + 1000 + std::uint64_t(k);
+                    BakeStats sc;
+                    calib.push_back(bake(scene, oc, sc));
+                }
                 Acc araw;
                 std::vector<Acc> aden(cfgs.size());
                 for (int sd = 0; sd < seeds; ++sd) {
@@ -350,8 +434,11 @@ int main(int argc, char** argv) {
                     araw.add(lr, conv_l[size_t(sd)]);
                     for (size_t c = 0; c < cfgs.size(); ++c) {
                         DenoiseStats ds;
+                        ProbeVolume vc;
+                        if (cfgs[c].truevar > 0) vc = v, calibrate_variances(vc, calib, cfgs[c].tvscale);
+                        if (cfgs[c].penoracle > 0) vc = v, penumbra_oracle(vc, sd == 0 ? converged : conv_v[size_t(sd)], cfgs[c].penoracle == 2);
                         const ProbeVolume d = cfgs[c].oracle > 0 ? oracle_filter(v, sd == 0 ? converged : conv_v[size_t(sd)], cfgs[c].oracle)
-                                                                 : denoise(v, cfgs[c].o, ds);
+                                                                 : denoise(cfgs[c].truevar > 0 || cfgs[c].penoracle > 0 ? vc : v, cfgs[c].o, ds);
                         const std::vector<double> ld = lumas(d);
                         aden[c].add(ld, conv_l[size_t(sd)]);
                         if (probe_at.size() == 3 && n == rays.front() && sd == 0) {
