@@ -9,7 +9,8 @@
 // in the same run.
 // The brick atlas (runtime_atlas.hpp) against the .nvdb of the same contents (tz, half) in the same
 // run: random points, and with --scene a camera's pixels in order (the scene's first camera, or
-// one looking down at the probes): Atlas::sample, an AtlasSampler, sample_many; bytes per probe for
+// one looking down at the probes): Atlas::sample, an AtlasSampler, sample_many (8 AVX2 lanes and 4 SSE2
+// lanes; the points its lanes leave, through the sampler); bytes per probe for
 // bricks of 2, 4 and 8. --atlas-only 1 skips the other measurements.
 #include <tprobe/export.hpp>
 #include <tprobe/query.hpp>
@@ -209,15 +210,34 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
             }
             return sink;
         });
-        // The share of the points sample_many takes in its SSE2 lanes: level 0 alone, without the
-        // fallback block (what query's blend_at reports for the same rule).
+        // The share of the points sample_many takes in its lanes: level 0 alone, without the
+        // fallback block (what query's blend_at reports for the same rule). The others, which
+        // take the sampler's scalar rule, are timed apart.
         size_t lane_points = 0;
+        std::vector<float> rest_p, rest_n;
         for (size_t i = 0; i < m; ++i) {
+            bool lane = false;
             try {
                 const Blend bl = blend_at(vol, Vec3d{p[3 * i], p[3 * i + 1], p[3 * i + 2]}, Vec3d{nn[3 * i], nn[3 * i + 1], nn[3 * i + 2]}, o);
-                lane_points += bl.levels == 1u && !bl.fallback;
+                lane = bl.levels == 1u && !bl.fallback;
             } catch (const std::exception&) { // no probe around the point: the sampler's
             }
+            lane_points += lane;
+            if (!lane) rest_p.insert(rest_p.end(), &p[3 * i], &p[3 * i] + 3), rest_n.insert(rest_n.end(), &nn[3 * i], &nn[3 * i] + 3);
+        }
+        double t_rest = 0;
+        if (!rest_p.empty()) {
+            rt::AtlasSampler rest_sampler(a4);
+            const size_t mr = rest_p.size() / 3;
+            t_rest = ns_per_lookup(n, [&](size_t count) {
+                float sink = 0, rgb[3];
+                for (size_t i = 0; i < count; ++i) {
+                    const size_t k = (i % mr) * 3;
+                    rest_sampler.sample(&rest_p[k], &rest_n[k], rgb, o);
+                    sink += rgb[1];
+                }
+                return sink;
+            });
         }
         const AtlasFloor floor(a4, bytes[1]);
         const double t_floor = ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { floor.sample(pp, np, rgb); }));
@@ -243,10 +263,10 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
         const double t_filtered_best = ns_per_lookup(n, filtered_batches(rt::AtlasPath::best));
         const double t_filtered_portable = ns_per_lookup(n, filtered_batches(rt::AtlasPath::portable));
         std::printf("%s (%zu points): .nvdb %.1f ns/lookup (sample_many %.1f); atlas sample %.1f (bricks 2^3 %.1f, 8^3 %.1f), "
-                    "AtlasSampler %.1f, sample_many %.1f (%s; 4 SSE2 lanes %.1f; %.1f%% of the points in its lanes); atlas/.nvdb %.2f, "
+                    "AtlasSampler %.1f, sample_many %.1f (%s; 4 SSE2 lanes %.1f; %.1f%% of the points in its lanes, the others %.1f through the sampler); atlas/.nvdb %.2f, "
                     "sampler/.nvdb %.2f, sample_many/sampler %.2f, sample_many best/SSE2 %.2f; plain trilinear floor %.1f (sampler/floor %.2f)\n",
                     what, m, t_nvdb, t_nvdb_many, t_atlas[1], t_atlas[0], t_atlas[2], t_sampler, t_many,
-                    a4.simd_filtered() ? "8 AVX2 lanes" : "4 SSE2 lanes: no AVX2", t_many_sse2, 100.0 * double(lane_points) / double(m),
+                    a4.simd_filtered() ? "8 AVX2 lanes" : "4 SSE2 lanes: no AVX2", t_many_sse2, 100.0 * double(lane_points) / double(m), t_rest,
                     t_atlas[1] / t_nvdb, t_sampler / t_nvdb, t_many / t_sampler, t_many / t_many_sse2, t_floor, t_sampler / t_floor);
         std::printf("  filtered (no backface weight, no visibility test): .nvdb sample %.1f ns/lookup; atlas sample_filtered %.1f, "
                     "sample_many_filtered %.1f (%s; portable %.1f); sample_many_filtered/.nvdb %.2f\n",
@@ -266,6 +286,10 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
         if (!cp.empty()) {
             time_set("atlas, a camera's pixels in order", cp, cn, full);
             time_set("atlas, a camera's pixels in order, visibility test off", cp, cn, novis);
+            // The lanes' own floor: cells, presence and validity, trilinear weights, blend, decode.
+            rt::SampleOptions plain = novis;
+            plain.backface_weight = false;
+            time_set("atlas, a camera's pixels in order, backface weight and visibility test off", cp, cn, plain);
         }
     }
 }
