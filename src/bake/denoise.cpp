@@ -279,6 +279,576 @@ bool solve_e0(double M[10][10], double x[10], int n) {
     return true;
 }
 
+void check_options(const DenoiseOptions& opt) {
+    if (opt.iterations < 0 || opt.iterations > 8) throw Error("denoise: --iterations must be in [0, 8]");
+    if (opt.variance == VarianceSource::larger)
+        throw Error("denoise: --variance takes 'measured' or 't-only' (the T-only bound is v's, so 'larger' is for --direction-variance alone)");
+    if (opt.linear_iterations < 0 || opt.linear_iterations > 8) throw Error("denoise: --linear-iterations must be in [0, 8]");
+    if (opt.quadratic_iterations < 0 || opt.quadratic_iterations > 8) throw Error("denoise: --quadratic-iterations must be in [0, 8]");
+    if (opt.risk_candidates < 1 || opt.risk_candidates > 6) throw Error("denoise: --risk-candidates must be in [1, 6]");
+    if (opt.risk_pool_rounds < 0 || opt.risk_pool_rounds > 8) throw Error("denoise: --risk-pool-rounds must be in [0, 8]");
+    if (opt.guide_passes < 0 || opt.guide_passes > 8) throw Error("denoise: --guide-passes must be in [0, 8]");
+    if (!(opt.ridge >= 0)) throw Error("denoise: the ridge must be >= 0");
+    if (!(opt.sigma_l > 0) || !(opt.sigma_v > 0)) throw Error("denoise: --sigma-l and --sigma-v must be positive");
+    if (!(opt.guide_width > 0)) throw Error("denoise: --guide-width must be positive");
+    if (!(opt.sigma_g >= 0)) throw Error("denoise: --sigma-g must be >= 0");
+}
+
+// The settings, as the output's "denoise" metadata names them.
+std::string describe(const DenoiseOptions& opt) {
+    return "a-trous B3, " + std::to_string(opt.iterations) + " iterations, sigma_l " + std::to_string(opt.sigma_l) + ", sigma_v " +
+           std::to_string(opt.sigma_v) + " (" + range_kernel_name(opt.range_kernel) + " range kernels)" + ", variance " +
+           variance_source_name(opt.variance) + ", direction variance " + variance_source_name(opt.direction_variance) +
+           ", linear iterations " + std::to_string(std::min(opt.linear_iterations, opt.iterations)) + (opt.log_fit ? " (fit on ln Y)" : "") +
+           ", of them second-order " + std::to_string(std::min({opt.quadratic_iterations, opt.linear_iterations, opt.iterations})) +
+           (opt.pooling != VariancePooling::none ? std::string(", variance pooling ") + variance_pooling_name(opt.pooling) : std::string()) +
+           (opt.guide_passes > 0 ? ", guides in the first " + std::to_string(std::min(opt.guide_passes, opt.iterations)) + " passes" +
+                                       " (against the " + guide_noise_name(opt.guide_noise) + "'s noise, widths x" + std::to_string(opt.guide_width) + ")"
+                                 : std::string()) +
+           (opt.sigma_g > 0 ? ", geometry edge-stopping width " + std::to_string(opt.sigma_g) : std::string()) +
+           (opt.exact_delta_lights ? ", delta lights kept exact" : "") +
+           (opt.exact_delta_lights && opt.penumbra_totals ? ", penumbra probes read their neighbours' emitter light" : "") +
+           (opt.risk_candidates > 1 ? ", widths chosen per probe by Stein risk among " + std::to_string(opt.risk_candidates) + " (pooled " +
+                                          std::to_string(opt.risk_pool_rounds) + " times)"
+                                    : std::string());
+}
+
+// The unit steps between probes: the index of the probe in each of the 26 directions (-1: none),
+// and which steps are open: the segment was free at bake time (the visibility bits) and each
+// probe sees the other by the lookups' rule (visibility.hpp), so no light crosses where lookups
+// stop it.
+struct UnitSteps {
+    std::vector<std::int32_t> next;
+    std::vector<std::uint32_t> open;
+};
+UnitSteps unit_steps(const ProbeVolume& in) {
+    static const NeighbourOffsets nb;
+    const size_t n = in.probes.size();
+    UnitSteps s{std::vector<std::int32_t>(n * 26, -1), std::vector<std::uint32_t>(n, 0)};
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i != r.end(); ++i) {
+            const ProbeRecord& p = in.probes[i];
+            for (int b = 0; b < 26; ++b) {
+                const long q = in.find(p.level, p.i + nb.d[b][0], p.j + nb.d[b][1], p.k + nb.d[b][2]);
+                s.next[i * 26 + size_t(b)] = std::int32_t(q);
+                if (q >= 0 && (p.visibility >> b & 1u) && p.valid && in.probes[size_t(q)].valid && in.sees(p, in.probes[size_t(q)]) &&
+                    in.sees(in.probes[size_t(q)], p))
+                    s.open[i] |= 1u << b;
+            }
+        }
+    });
+    return s;
+}
+
+enum class TapKind { same, total, none };
+
+// The records' exact part (delta lights; emitters seen unshadowed): the filter sees the rest, and
+// the same part is added back after it. Its SH is rebuilt from its T-vector (delta_light_sh), its
+// zonal coefficient taken around the probe's own axis before the filter.
+//
+// Taps across kinds (ProbeRecord::emitters_sampled). A probe that saw the emitters in penumbra
+// keeps their direct light in its sampled part, an unshadowed one in its exact part and a fully
+// shadowed one has none: the latter two's sampled parts are indirect light alone. So a penumbra
+// probe p reads such a tap q as its sampled part plus the emitters' light, E_q - E_p (E the
+// emitters' share of the exact part, ProbeRecord::delta_emitters: zero at p, at q unless it is
+// shadowed), in p's own terms; the delta lights' exact part stays out, as at every tap. A probe
+// that is not in penumbra takes no penumbra taps, whose direct light it could not tell from their
+// indirect.
+class ExactParts {
+  public:
+    ExactParts(const ProbeVolume& vol, const DenoiseOptions& opt) : in_(vol) {
+        const size_t n = vol.probes.size();
+        if (opt.exact_delta_lights && opt.iterations > 0)
+            for (size_t i = 0; i < n; ++i) {
+                const ProbeRecord& p = vol.probes[i];
+                if (p.valid && (p.delta.Y != 0 || p.delta.Co != 0 || p.delta.Cg != 0 || p.delta.v != Vec3f{}))
+                    parts_.push_back({i, zh3_axis(truncate_l1(p.sh))});
+            }
+        kinds_ = opt.penumbra_totals && !parts_.empty() &&
+                 std::any_of(vol.probes.begin(), vol.probes.end(), [](const ProbeRecord& p) { return p.valid && p.emitters_sampled; });
+        // The emitters' share of each part (ProbeRecord::delta_emitters), its SH and zonal
+        // coefficient as move() takes them, for the taps across kinds (about 120 bytes per part).
+        if (!kinds_) return;
+        emitter_.resize(parts_.size());
+        index_.assign(n, -1);
+        for (size_t k = 0; k < parts_.size(); ++k) {
+            emitter_[k].sh = delta_light_sh(vol.probes[parts_[k].probe].delta_emitters);
+            emitter_[k].zonal = zh3_zonal_along(emitter_[k].sh, parts_[k].axis);
+            index_[parts_[k].probe] = std::int32_t(k);
+        }
+    }
+    // Adds sign times each probe's exact part to its payloads (-1 takes it out, +1 puts it back).
+    void move(ProbeVolume& vol, float sign) const {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, parts_.size(), 1024), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t k = r.begin(); k != r.end(); ++k) {
+                ProbeRecord& p = vol.probes[parts_[k].probe];
+                const SHL2RGB<float> sh = delta_light_sh(p.delta);
+                const Vec3f zonal = zh3_zonal_along(sh, parts_[k].axis);
+                accumulate(p.t, p.delta, sign);
+                for (int c = 0; c < 9; ++c) p.sh.c[c] += sh.c[c] * sign;
+                p.zh3_zonal += zonal * sign;
+            }
+        });
+    }
+    TapKind kind(size_t p, size_t q) const {
+        if (!kinds_ || p == q || in_.probes[p].emitters_sampled == in_.probes[q].emitters_sampled) return TapKind::same;
+        return in_.probes[p].emitters_sampled ? TapKind::total : TapKind::none;
+    }
+    // E_q - E_p of a `total` tap, for each payload.
+    TVectorf difference_t(size_t p, size_t q) const {
+        TVectorf d = in_.probes[q].delta_emitters;
+        accumulate(d, in_.probes[p].delta_emitters, -1.0f);
+        return d;
+    }
+    void add_difference_sh(size_t p, size_t q, float w, SHL2RGB<float>& sh, Vec3f& zonal) const {
+        const std::int32_t kq = index_[q], kp = index_[p];
+        if (kq >= 0) {
+            for (int c = 0; c < 9; ++c) sh.c[c] += emitter_[size_t(kq)].sh.c[c] * w;
+            zonal += emitter_[size_t(kq)].zonal * w;
+        }
+        if (kp >= 0) {
+            for (int c = 0; c < 9; ++c) sh.c[c] += emitter_[size_t(kp)].sh.c[c] * -w;
+            zonal += emitter_[size_t(kp)].zonal * -w;
+        }
+    }
+
+  private:
+    struct Part {
+        size_t probe;
+        Vec3f axis; // the probe's ZH3 axis before the filter
+    };
+    struct EmitterPart {
+        SHL2RGB<float> sh;
+        Vec3f zonal;
+    };
+    const ProbeVolume& in_;
+    std::vector<Part> parts_;
+    bool kinds_ = false;
+    std::vector<EmitterPart> emitter_;
+    std::vector<std::int32_t> index_; // each probe's part in emitter_, or -1
+};
+
+// Variance pooling (DenoiseOptions::pooling). Where few samples found the light, one probe's
+// estimate is often zero or far off; the per-sample variances n Var of p and its open unit steps
+// (weights 1/4, 1/2, 1/4 per axis), divided by p's own n, rarely all miss. Open steps only:
+// nothing comes through walls.
+void pool_variances(const ProbeVolume& in, const RecordPayloads& records, const UnitSteps& steps, const DenoiseOptions& opt) {
+    const size_t n = in.probes.size();
+    std::vector<float> pv(n, 0), pvv(n, 0);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i != r.end(); ++i) {
+            const ProbeRecord& p = in.probes[i];
+            if (!p.valid || p.samples == 0) continue;
+            double s = 0.125 * double(records.var(i)) * p.samples, sv = 0.125 * double(records.var_v(i)) * p.samples, ws = 0.125;
+            for (int b = 0; b < 26; ++b) {
+                const long qn = steps.next[i * 26 + size_t(b)];
+                if (opt.respect_visibility ? !(steps.open[i] & (1u << b)) : (qn < 0 || !in.probes[size_t(qn)].valid)) continue;
+                const size_t q = size_t(qn);
+                const double w = open_step_weight(b), nq = in.probes[q].samples;
+                s += w * double(records.var(q)) * nq, sv += w * double(records.var_v(q)) * nq, ws += w;
+            }
+            const double ps = s / ws / double(p.samples), psv = sv / ws / double(p.samples);
+            const bool mx = opt.pooling == VariancePooling::max;
+            pv[i] = float(mx ? std::max(ps, double(records.var(i))) : ps);
+            pvv[i] = float(mx ? std::max(psv, double(records.var_v(i))) : psv);
+        }
+    });
+    for (size_t i = 0; i < n; ++i) {
+        const ProbeRecord& p = in.probes[i];
+        if (!p.valid || p.samples == 0) continue;
+        records.set_var(i, pv[i]);
+        records.set_var_v(i, pvv[i]);
+    }
+}
+
+// Dilation: invalid probes take the B3-weighted mean of valid unit-step neighbours.
+void fill_invalid_probes(ProbeVolume& vol, const UnitSteps& steps, DenoiseStats& stats) {
+    static const NeighbourOffsets nb;
+    for (size_t i = 0; i < vol.probes.size(); ++i) {
+        ProbeRecord& p = vol.probes[i];
+        if (p.valid) continue;
+        Payload acc;
+        float wsum = 0;
+        for (int bdir = 0; bdir < 26; ++bdir) {
+            const std::int32_t q = steps.next[i * 26 + size_t(bdir)];
+            if (q < 0 || !vol.probes[size_t(q)].valid) continue;
+            const float w = kB3[nb.d[bdir][0] + 2] * kB3[nb.d[bdir][1] + 2] * kB3[nb.d[bdir][2] + 2];
+            const ProbeRecord& o = vol.probes[size_t(q)];
+            accumulate(acc.t, o.t, w);
+            for (int k = 0; k < 9; ++k) acc.sh.c[k] += o.sh.c[k] * w;
+            acc.zh3 += o.zh3_zonal * w;
+            wsum += w;
+        }
+        if (!(wsum > 0)) continue;
+        p.t = scale(acc.t, 1.0f / wsum);
+        p.sh = acc.sh * (1.0f / wsum);
+        p.zh3_zonal = acc.zh3 * (1.0f / wsum);
+        p.filled = true;
+        ++stats.filled;
+    }
+}
+
+// A tap of a probe's kernel in one pass: the probe it reads, its weight, its slot in the 5^3
+// window (detail::kernel_slot) and whether it is read as its payload plus E_q - E_p (TapKind::total).
+struct Tap {
+    size_t q;
+    float w;
+    int slot;
+    bool total;
+};
+
+// The edge-stopping guide of a pass's input (DenoiseOptions::guide_passes): per probe the mean of
+// Y and v over it and its open unit steps with positive Y, and that mean's variances.
+struct Guide {
+    float Y = 0, var = 0, var_v = 0;
+    Vec3f v{};
+};
+
+// The a-trous passes over one volume's probes: the topology, the exact parts and the geometry
+// features are set up once; each pass reads one payload source and writes another
+// (RecordPayloads or BufferPayloads, never the same).
+class AtrousFilter {
+  public:
+    AtrousFilter(const ProbeVolume& in, const DenoiseOptions& opt, const UnitSteps& steps, const ExactParts& exact)
+        : in_(in), opt_(opt), steps_(steps), exact_(exact), n_(in.probes.size()) {
+        // Positions (final, in the probe's level spacing) for the fits.
+        if (opt.linear_iterations > 0) {
+            pos_.resize(n_), inv_h_.resize(n_);
+            for (size_t i = 0; i < n_; ++i) {
+                pos_[i] = in.lookup_position(in.probes[i]);
+                inv_h_[i] = 1.0f / level_spacing(float(in.spacing), in.level_ratio, in.probes[i].level);
+            }
+        }
+        // The geometry term's features (DenoiseOptions::sigma_g), once per probe. Probes with no
+        // plane (open space, most of a large volume) have all-zero features, and a pair of them
+        // weighs 1 without the 26-term sum on the filter's per-tap path.
+        if (opt.sigma_g > 0) {
+            proximity_.resize(n_), open_space_.assign(n_, 0);
+            for (size_t i = 0; i < n_; ++i) {
+                proximity_[i] = surface_proximity(in.probes[i].free.data());
+                open_space_[i] = std::all_of(proximity_[i].begin(), proximity_[i].end(), [](float r) { return r == 0.0f; });
+            }
+        }
+    }
+    // Pass `it` compares guides of `a` where it is one of the first guide_passes, else the probes.
+    template <typename Src> void set_guide(int it, const Src& a) {
+        guide_.clear();
+        if (it < opt_.guide_passes) guide_ = make_guide(a);
+    }
+    void clear_guide() { guide_.clear(); }
+    // One a-trous pass from `a` into `b` (b never aliases a). With `kernel`, each probe's final
+    // kernel (125 weights, slot detail::kernel_slot(x, y, z), 0 where a tap is absent) is written
+    // to kernel[i * 125 ...].
+    template <typename Src, typename Dst> void pass(int it, const Sigmas& sig, const Src& a, const Dst& b, float* kernel) const {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n_, 64), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t i = r.begin(); i != r.end(); ++i) filter_probe(it, sig, a, b, kernel, i);
+        });
+    }
+
+  private:
+    // q = p + (dx, dy, dz), reached by a 26-connected walk whose every step is visible; -1 if not.
+    long reach(size_t p, int dx, int dy, int dz) const {
+        long cur = long(p);
+        while (dx || dy || dz) {
+            const int sx = sgn(dx), sy = sgn(dy), sz = sgn(dz);
+            const int b = NeighbourOffsets::index_of(sx, sy, sz);
+            if (opt_.respect_visibility && !(steps_.open[size_t(cur)] & (1u << b))) return -1;
+            cur = steps_.next[size_t(cur) * 26 + size_t(b)];
+            if (cur < 0) return -1;
+            dx -= sx, dy -= sy, dz -= sz;
+        }
+        return cur;
+    }
+    float geometry_weight(size_t p, size_t q) const {
+        if (open_space_[p] && open_space_[q]) return 1.0f;
+        float d2 = 0;
+        for (int k = 0; k < kFreeDirections; ++k) {
+            const float d = proximity_[p][size_t(k)] - proximity_[q][size_t(k)];
+            d2 += d * d;
+        }
+        const float z2 = d2 / (float(kFreeDirections) * opt_.sigma_g * opt_.sigma_g);
+        return std::exp(-0.5f * z2);
+    }
+    template <typename Src> std::vector<Guide> make_guide(const Src& a) const {
+        std::vector<Guide> g(n_);
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n_, 256), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t i = r.begin(); i != r.end(); ++i) {
+                if (!in_.probes[i].valid || !(a.t(i).Y > 0)) continue;
+                double s = 0.125, Y = 0.125 * a.t(i).Y, vv = 0.125 * 0.125 * a.var(i), vvv = 0.125 * 0.125 * a.var_v(i);
+                Vec3d v = Vec3d(a.t(i).v) * 0.125;
+                for (int b = 0; b < 26; ++b) {
+                    if (!(steps_.open[i] & (1u << b))) continue;
+                    const size_t q = size_t(steps_.next[i * 26 + size_t(b)]);
+                    const TapKind kind = exact_.kind(i, q);
+                    if (kind == TapKind::none) continue;
+                    TVectorf tq = a.t(q);
+                    if (kind == TapKind::total) accumulate(tq, exact_.difference_t(i, q));
+                    if (!(tq.Y > 0)) continue;
+                    const double w = open_step_weight(b);
+                    s += w, Y += w * tq.Y, v += Vec3d(tq.v) * w, vv += w * w * a.var(q), vvv += w * w * a.var_v(q);
+                }
+                g[i] = {float(Y / s), float(vv / (s * s)), float(vvv / (s * s)), Vec3f(v / s)};
+            }
+        });
+        return g;
+    }
+    // The equivalent kernel l_q = w_q (c . e(d_q)), c = Q^-1 e0, of a weighted least-squares fit
+    // read at p: over the 4 terms a + g.d (the linear fit: it keeps the trends the mean bends where
+    // the weights are one-sided, beside walls and across a light's falloff) or the 10 terms
+    // a + g.d + d^T H d (it also keeps a light's peak, which the linear fit flattens). Ridge step^2
+    // on g and step^4 on H (taps in a plane, or too few, leave the mean's answer there). False
+    // when Q is singular.
+    bool fit_kernel(const Tap* taps, int nt, size_t i, int step, int terms, double* l) const {
+        const Vec3f pp = pos_[i];
+        auto basis = [](const Vec3f& d, double e[10]) {
+            e[0] = 1, e[1] = d.x, e[2] = d.y, e[3] = d.z, e[4] = d.x * d.x, e[5] = d.y * d.y, e[6] = d.z * d.z;
+            e[7] = d.x * d.y, e[8] = d.x * d.z, e[9] = d.y * d.z;
+        };
+        double Q[10][10] = {}, cq[10], e[10];
+        for (int t = 0; t < nt; ++t) {
+            basis((pos_[taps[t].q] - pp) * inv_h_[i], e);
+            for (int r0 = 0; r0 < terms; ++r0)
+                for (int c0 = 0; c0 < terms; ++c0) Q[r0][c0] += double(taps[t].w) * e[r0] * e[c0];
+        }
+        const double s2 = double(step) * double(step);
+        for (int r0 = 1; r0 < terms; ++r0) Q[r0][r0] += double(opt_.ridge) * Q[0][0] * (r0 < 4 ? s2 : s2 * s2);
+        if (!solve_e0(Q, cq, terms)) return false;
+        for (int t = 0; t < nt; ++t) {
+            basis((pos_[taps[t].q] - pp) * inv_h_[i], e);
+            double lc = 0;
+            for (int k = 0; k < terms; ++k) lc += cq[k] * e[k];
+            l[t] = double(taps[t].w) * lc;
+        }
+        return true;
+    }
+    // Probe i's taps in pass `it` (step 2^it) with their edge-stopping weights; returns how many.
+    template <typename Src> int gather_taps(int it, const Sigmas& sig, const Src& a, size_t i, Tap taps[125]) const {
+        const int step = 1 << it;
+        const float cY = a.t(i).Y;
+        const bool guided = !guide_.empty();
+        const float gY = guided ? guide_[i].Y : cY;
+        // Guided passes: the guides' difference against p's own noise or the guide's
+        // (DenoiseOptions::guide_noise), widths scaled by guide_width.
+        const bool own_noise = !guided || opt_.guide_noise == GuideNoise::probe;
+        const float sd = std::sqrt(std::max(0.0f, own_noise ? a.var(i) : guide_[i].var)),
+                    sdv = std::sqrt(std::max(0.0f, own_noise ? a.var_v(i) : guide_[i].var_v));
+        const float width = guided ? opt_.guide_width : 1.0f;
+        const float eps = 1e-4f * cY; // scale-free floor: a converged probe still blends its equals
+        const Vec3f cv = guided ? guide_[i].v : a.t(i).v;
+        int nt = 0;
+        for (int z = -2; z <= 2; ++z)
+            for (int y = -2; y <= 2; ++y)
+                for (int x = -2; x <= 2; ++x) {
+                    const float h = kB3[x + 2] * kB3[y + 2] * kB3[z + 2];
+                    const long q = (x || y || z) ? reach(i, x * step, y * step, z * step) : long(i);
+                    if (q < 0 || !in_.probes[size_t(q)].valid) continue;
+                    const size_t o = size_t(q);
+                    const TapKind kind = exact_.kind(i, o);
+                    if (kind == TapKind::none) continue;
+                    TVectorf ot = a.t(o);
+                    if (kind == TapKind::total) accumulate(ot, exact_.difference_t(i, o));
+                    if (!(ot.Y > 0) && q != long(i)) continue;
+                    float w = h;
+                    if (q != long(i)) {
+                        float oY = ot.Y;
+                        Vec3f ov = ot.v;
+                        if (guided) { // q's guide, in p's terms for a `total` tap as q's payload
+                            oY = guide_[o].Y + (ot.Y - a.t(o).Y);
+                            ov = guide_[o].v + (ot.v - a.t(o).v);
+                        }
+                        // Gaussian range kernels: near 1 for differences the noise explains,
+                        // vanishing beyond three widths, where a real edge is likely.
+                        const float zl = std::fabs(gY - oY) / (width * sig.l * sd + eps), zv = length(cv - ov) / (width * sig.v * sdv + eps);
+                        const bool gauss = opt_.range_kernel == RangeKernel::gaussian;
+                        const float wl = std::exp(gauss ? -0.5f * zl * zl : -zl);
+                        const float wv = std::exp(gauss ? -0.5f * zv * zv : -zv);
+                        w *= wl * wv;
+                        if (opt_.sigma_g > 0) w *= geometry_weight(i, o);
+                    }
+                    if (!(w > 0)) continue;
+                    taps[nt++] = {o, w, detail::kernel_slot(x, y, z), kind == TapKind::total};
+                }
+        return nt;
+    }
+    // The fits of the first linear_iterations passes (at least 5 taps). The polynomial fit turns
+    // the weights into alpha l + (1 - alpha) m (m the mean's kernel, l the fit's) and updates their
+    // sum; the log-luma fit leaves them and returns the scale of the mean's payload (`gain`) and
+    // the variance its fit adds (`extra_var`).
+    template <typename Src> void fit_taps(int it, const Src& a, size_t i, Tap* taps, int nt, float& wsum, float& gain, float& extra_var) const {
+        const int step = 1 << it;
+        // A tap's luma as p reads it.
+        auto tap_Y = [&](const Tap& tap) { return double(a.t(tap.q).Y) + (tap.total ? double(exact_.difference_t(i, tap.q).Y) : 0.0); };
+        double l[125];
+        if (opt_.log_fit) {
+            if (!fit_kernel(taps, nt, i, step, 4, l)) return;
+            // The same fit on ln Y (a light's 1/r^2 falloff is closer to linear there), read at p
+            // and clamped to the taps' range; its payload is the mean's, scaled to that luma,
+            // taken in proportion alpha as below (delta-method variance).
+            double lnY = 0, vl = 0, vm = 0, Ym = 0, lo = 1e300, hi = 0;
+            for (int t = 0; t < nt; ++t) {
+                const double lq = l[t];
+                const double m = double(taps[t].w) / double(wsum), vq = std::max(0.0, double(a.var(taps[t].q)));
+                const double Yq = tap_Y(taps[t]);
+                lnY += lq * std::log(Yq);
+                vl += lq * lq * vq / (Yq * Yq), vm += m * m * vq;
+                Ym += m * Yq, lo = std::min(lo, Yq), hi = std::max(hi, Yq);
+            }
+            const double Yl = std::min(hi, std::max(lo, std::exp(lnY)));
+            vl *= Yl * Yl;
+            const double dY = Yl - Ym;
+            const double extra = double(opt_.linear_select) * std::max(0.0, vl - vm);
+            const double alpha = extra > 0 ? dY * dY / (dY * dY + extra) : 1.0;
+            if (Ym > 0) {
+                gain = float(1 + alpha * (Yl / Ym - 1));
+                extra_var = float(alpha * alpha * std::max(0.0, vl - vm));
+            }
+            return;
+        }
+        // Equivalent kernels of the mean (m) and of the fit (l), the luma they give apart, and the
+        // variance the fit adds: the fit is taken in proportion alpha = D^2 / (D^2 + k (Var_l -
+        // Var_m)), so where no trend stands out of the noise the mean's lower variance wins.
+        const bool fitted = (it < opt_.quadratic_iterations && nt >= 12 && fit_kernel(taps, nt, i, step, 10, l)) || fit_kernel(taps, nt, i, step, 4, l);
+        if (!fitted) return;
+        double dY = 0, vl = 0, vm = 0;
+        for (int t = 0; t < nt; ++t) {
+            const double m = double(taps[t].w) / double(wsum), vq = std::max(0.0, double(a.var(taps[t].q)));
+            dY += (l[t] - m) * tap_Y(taps[t]);
+            vl += l[t] * l[t] * vq, vm += m * m * vq;
+        }
+        const double extra = double(opt_.linear_select) * std::max(0.0, vl - vm);
+        const double alpha = extra > 0 ? dY * dY / (dY * dY + extra) : 1.0;
+        const double inv_w = 1.0 / double(wsum);
+        wsum = 0;
+        for (int t = 0; t < nt; ++t) {
+            taps[t].w = alpha == 1.0 ? float(l[t]) : float(alpha * l[t] + (1 - alpha) * double(taps[t].w) * inv_w);
+            wsum += taps[t].w;
+        }
+    }
+    // Probe i's output of pass `it`: its taps, the fits, the blend of every payload and the
+    // variance carried through (Var' = sum f_q^2 Var_q for the final kernel f).
+    template <typename Src, typename Dst> void filter_probe(int it, const Sigmas& sig, const Src& a, const Dst& b, float* kernel, size_t i) const {
+        const ProbeRecord& p = in_.probes[i];
+        if (!p.valid || !(a.t(i).Y > 0)) {
+            b.store(i, payload_at(a, i));
+            if (kernel) {
+                std::fill(kernel + i * 125, kernel + i * 125 + 125, 0.0f);
+                kernel[i * 125 + size_t(detail::kernel_slot(0, 0, 0))] = 1.0f;
+            }
+            return;
+        }
+        Tap taps[125];
+        const int nt = gather_taps(it, sig, a, i, taps);
+        float wsum = 0;
+        for (int t = 0; t < nt; ++t) wsum += taps[t].w;
+        float gain = 1, extra_var = 0; // the log-luma fit's scale of the mean's payload and its added variance
+        if (it < opt_.linear_iterations && nt >= 5) fit_taps(it, a, i, taps, nt, wsum, gain, extra_var);
+        Payload acc;
+        float w2var = 0, w2varv = 0;
+        for (int t = 0; t < nt; ++t) {
+            const size_t o = taps[t].q;
+            const float w = taps[t].w;
+            accumulate(acc.t, a.t(o), w);
+            const SHL2RGB<float>& osh = a.sh(o);
+            for (int k = 0; k < 9; ++k) acc.sh.c[k] += osh.c[k] * w;
+            acc.zh3 += a.zh3(o) * w;
+            if (taps[t].total) {
+                accumulate(acc.t, exact_.difference_t(i, o), w);
+                exact_.add_difference_sh(i, o, w, acc.sh, acc.zh3);
+            }
+            w2var += w * w * a.var(o);
+            w2varv += w * w * a.var_v(o);
+        }
+        const float inv = 1.0f / wsum; // sum l_q = 1 by construction; the mean's wsum >= h(0) > 0
+        const float ginv = inv * gain;
+        Payload out;
+        out.t = scale(acc.t, ginv);
+        out.sh = acc.sh * ginv;
+        out.zh3 = acc.zh3 * ginv;
+        out.var = w2var * ginv * ginv + extra_var;
+        out.var_v = w2varv * ginv * ginv;
+        b.store(i, out);
+        if (kernel) {
+            float* k = kernel + i * 125;
+            std::fill(k, k + 125, 0.0f);
+            for (int t = 0; t < nt; ++t) k[taps[t].slot] = taps[t].w * ginv;
+        }
+    }
+
+    const ProbeVolume& in_;
+    const DenoiseOptions& opt_;
+    const UnitSteps& steps_;
+    const ExactParts& exact_;
+    const size_t n_;
+    std::vector<Vec3f> pos_;
+    std::vector<float> inv_h_;
+    std::vector<std::array<float, kFreeDirections>> proximity_;
+    std::vector<std::uint8_t> open_space_;
+    std::vector<Guide> guide_; // empty: the pass compares the probes themselves
+};
+
+// The filter's iterations ping-ponging between the records and one buffer.
+void filter_records(AtrousFilter& filter, const RecordPayloads& records, const DenoiseOptions& opt, size_t n) {
+    std::vector<Payload> buf(opt.iterations > 0 ? n : 0);
+    const BufferPayloads buffer{buf.data()};
+    const Sigmas sig{opt.sigma_l, opt.sigma_v};
+    for (int it = 0; it < opt.iterations; ++it) {
+        if (it % 2 == 0) filter.set_guide(it, records), filter.pass(it, sig, records, buffer, nullptr);
+        else filter.set_guide(it, buffer), filter.pass(it, sig, buffer, records, nullptr);
+    }
+    filter.clear_guide();
+    if (opt.iterations % 2 == 1)
+        for (size_t i = 0; i < n; ++i)
+            if (records.p[i].valid) records.store(i, buf[i]);
+}
+
+// The per-probe choice among the ladder of widths by estimated risk
+// (DenoiseOptions::risk_candidates): every candidate filters the records' payloads, and each probe
+// keeps the one of least pooled Stein risk.
+void filter_by_risk(AtrousFilter& filter, const ProbeVolume& in, const RecordPayloads& records, const DenoiseOptions& opt, const UnitSteps& steps,
+                    const std::vector<float>& own_var, DenoiseStats& stats) {
+    const size_t n = in.probes.size();
+    const size_t K = size_t(opt.risk_candidates);
+    std::vector<Payload> src(n);
+    for (size_t i = 0; i < n; ++i) src[i] = payload_at(records, i);
+    std::vector<std::vector<Payload>> result(K);
+    std::vector<std::vector<Divergence>> divergence(K);
+    // The filter over a copy of `input`, with every pass's kernels when asked for.
+    auto run = [&](const Sigmas& sig, std::vector<Payload> a, float* kernels) {
+        std::vector<Payload> b(n);
+        const BufferPayloads pa{a.data()}, pb{b.data()};
+        for (int it = 0; it < opt.iterations; ++it) {
+            float* k = kernels ? kernels + size_t(it) * n * 125 : nullptr;
+            if (it % 2 == 0) filter.set_guide(it, pa), filter.pass(it, sig, pa, pb, k);
+            else filter.set_guide(it, pb), filter.pass(it, sig, pb, pa, k);
+        }
+        filter.clear_guide();
+        return opt.iterations % 2 == 1 ? b : a;
+    };
+    // The perturbation of the Monte-Carlo divergence: eps_p b_p on Y and on each component of
+    // v, b = +-1 from the probe's lattice point (any thread count draws the same).
+    const std::vector<Perturbation> perturb = perturbations(in, src, own_var);
+    std::vector<Payload> shifted = src;
+    for (size_t i = 0; i < n; ++i) {
+        shifted[i].t.Y += perturb[i].eps * perturb[i].sign[0];
+        shifted[i].t.v += Vec3f{perturb[i].sign[1], perturb[i].sign[2], perturb[i].sign[3]} * perturb[i].eps;
+    }
+    for (size_t c = 0; c < K; ++c) {
+        const Sigmas sig = risk_ladder_sigmas(opt.sigma_l, opt.sigma_v, int(c));
+        std::vector<float> kernels(size_t(opt.iterations) * n * 125);
+        result[c] = run(sig, src, kernels.data());
+        const std::vector<Payload> moved = run(sig, shifted, nullptr);
+        divergence[c] = divergences(in, kernels, opt.iterations, perturb, src, result[c], moved, steps.next, steps.open, opt.risk_pool_rounds);
+    }
+    const std::vector<std::vector<float>> risk = relative_risks(in, src, result, divergence, own_var, steps.next, steps.open, opt.risk_pool_rounds);
+    const std::vector<std::uint8_t> best = least_pooled_risk(risk, steps.next, steps.open, opt.risk_pool_rounds);
+    stats.chosen.assign(K, 0);
+    for (size_t i = 0; i < n; ++i)
+        if (in.probes[i].valid) {
+            records.store(i, result[best[i]][i]);
+            ++stats.chosen[best[i]];
+        }
+}
+
 } // namespace
 
 const char* variance_source_name(VarianceSource s) {
@@ -318,61 +888,10 @@ VariancePooling parse_variance_pooling(const std::string& s) {
 }
 
 void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats& stats) {
-    if (opt.iterations < 0 || opt.iterations > 8) throw Error("denoise: --iterations must be in [0, 8]");
-    if (opt.variance == VarianceSource::larger)
-        throw Error("denoise: --variance takes 'measured' or 't-only' (the T-only bound is v's, so 'larger' is for --direction-variance alone)");
-    if (opt.linear_iterations < 0 || opt.linear_iterations > 8) throw Error("denoise: --linear-iterations must be in [0, 8]");
-    if (opt.quadratic_iterations < 0 || opt.quadratic_iterations > 8) throw Error("denoise: --quadratic-iterations must be in [0, 8]");
-    if (opt.risk_candidates < 1 || opt.risk_candidates > 6) throw Error("denoise: --risk-candidates must be in [1, 6]");
-    if (opt.risk_pool_rounds < 0 || opt.risk_pool_rounds > 8) throw Error("denoise: --risk-pool-rounds must be in [0, 8]");
-    if (opt.guide_passes < 0 || opt.guide_passes > 8) throw Error("denoise: --guide-passes must be in [0, 8]");
-    if (!(opt.ridge >= 0)) throw Error("denoise: the ridge must be >= 0");
-    if (!(opt.sigma_l > 0) || !(opt.sigma_v > 0)) throw Error("denoise: --sigma-l and --sigma-v must be positive");
-    if (!(opt.guide_width > 0)) throw Error("denoise: --guide-width must be positive");
-    if (!(opt.sigma_g >= 0)) throw Error("denoise: --sigma-g must be >= 0");
+    check_options(opt);
     const ProbeVolume& in = vol; // the topology and flags the filter reads; only payloads change
     const size_t n = in.probes.size();
-    static const NeighbourOffsets nb;
-    // Unit-step neighbour table: index of the probe in each of the 26 directions, or -1.
-    std::vector<std::int32_t> next(n * 26, -1);
-    // A step is open when its segment was free at bake time (the visibility bits) and each probe
-    // sees the other by the lookups' rule (visibility.hpp), so no light crosses where lookups stop it.
-    std::vector<std::uint32_t> open_step(n, 0);
-    auto position = [&](const ProbeRecord& p) { return in.lookup_position(p); };
-    auto sees = [&](const ProbeRecord& from, const ProbeRecord& to) { return in.sees(from, to); };
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t i = r.begin(); i != r.end(); ++i) {
-            const ProbeRecord& p = in.probes[i];
-            for (int b = 0; b < 26; ++b) {
-                const long q = in.find(p.level, p.i + nb.d[b][0], p.j + nb.d[b][1], p.k + nb.d[b][2]);
-                next[i * 26 + size_t(b)] = std::int32_t(q);
-                if (q >= 0 && (p.visibility >> b & 1u) && p.valid && in.probes[size_t(q)].valid && sees(p, in.probes[size_t(q)]) &&
-                    sees(in.probes[size_t(q)], p))
-                    open_step[i] |= 1u << b;
-            }
-        }
-    });
-    // Positions (final, in the probe's level spacing) for the first-order fit.
-    std::vector<Vec3f> pos(opt.linear_iterations > 0 ? n : 0);
-    std::vector<float> inv_h(opt.linear_iterations > 0 ? n : 0);
-    for (size_t i = 0; i < pos.size(); ++i) {
-        pos[i] = position(in.probes[i]);
-        inv_h[i] = 1.0f / level_spacing(float(in.spacing), in.level_ratio, in.probes[i].level);
-    }
-    // q = p + (dx, dy, dz), reached by a 26-connected walk whose every step is visible; -1 if not.
-    auto reach = [&](size_t p, int dx, int dy, int dz) -> long {
-        long cur = long(p);
-        while (dx || dy || dz) {
-            const int sx = sgn(dx), sy = sgn(dy), sz = sgn(dz);
-            const int b = NeighbourOffsets::index_of(sx, sy, sz);
-            if (opt.respect_visibility && !(open_step[size_t(cur)] & (1u << b))) return -1;
-            cur = next[size_t(cur) * 26 + size_t(b)];
-            if (cur < 0) return -1;
-            dx -= sx, dy -= sy, dz -= sz;
-        }
-        return cur;
-    };
-
+    const UnitSteps steps = unit_steps(in);
     const RecordPayloads records{vol.probes.data(), opt.variance, opt.direction_variance};
     double rel_before = 0;
     std::uint64_t valid = 0;
@@ -381,411 +900,16 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
             rel_before += std::sqrt(std::max(0.0f, records.var(i))) / in.probes[i].t.Y;
             ++valid;
         }
-    // The records' exact part (delta lights; emitters seen unshadowed): the filter sees the rest,
-    // and the same part is added back after it. Its SH is rebuilt from its T-vector
-    // (delta_light_sh), its zonal coefficient taken around the probe's own axis before the filter.
-    struct DeltaPart {
-        size_t probe;
-        Vec3f axis; // the probe's ZH3 axis before the filter
-    };
-    std::vector<DeltaPart> delta_parts;
-    if (opt.exact_delta_lights && opt.iterations > 0)
-        for (size_t i = 0; i < n; ++i) {
-            const ProbeRecord& p = vol.probes[i];
-            if (p.valid && (p.delta.Y != 0 || p.delta.Co != 0 || p.delta.Cg != 0 || p.delta.v != Vec3f{}))
-                delta_parts.push_back({i, zh3_axis(truncate_l1(p.sh))});
-        }
-    // Taps across kinds (ProbeRecord::emitters_sampled). A probe that saw the emitters in penumbra
-    // keeps their direct light in its sampled part, an unshadowed one in its exact part and a fully
-    // shadowed one has none: the latter two's sampled parts are indirect light alone. So a penumbra
-    // probe p reads such a tap q as its sampled part plus the emitters' light, E_q - E_p (E the
-    // emitters' share of the exact part, ProbeRecord::delta_emitters: zero at p, at q unless it is
-    // shadowed), in p's own terms; the delta lights' exact part stays out, as at every tap. A probe
-    // that is not in penumbra takes no penumbra taps, whose direct light it could not tell from
-    // their indirect.
-    const bool kinds = opt.penumbra_totals && !delta_parts.empty() && std::any_of(in.probes.begin(), in.probes.end(), [](const ProbeRecord& p) {
-        return p.valid && p.emitters_sampled;
-    });
-    auto move_delta = [&](float sign) {
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, delta_parts.size(), 1024), [&](const tbb::blocked_range<size_t>& r) {
-            for (size_t k = r.begin(); k != r.end(); ++k) {
-                ProbeRecord& p = vol.probes[delta_parts[k].probe];
-                const SHL2RGB<float> sh = delta_light_sh(p.delta);
-                const Vec3f zonal = zh3_zonal_along(sh, delta_parts[k].axis);
-                accumulate(p.t, p.delta, sign);
-                for (int c = 0; c < 9; ++c) p.sh.c[c] += sh.c[c] * sign;
-                p.zh3_zonal += zonal * sign;
-            }
-        });
-    };
-    // The emitters' share of each part (ProbeRecord::delta_emitters), its SH and zonal coefficient
-    // as move_delta takes them, for the taps across kinds (about 120 bytes per part).
-    struct EmitterPart {
-        SHL2RGB<float> sh;
-        Vec3f zonal;
-    };
-    std::vector<EmitterPart> emitter_sh(kinds ? delta_parts.size() : 0);
-    for (size_t k = 0; k < emitter_sh.size(); ++k) {
-        emitter_sh[k].sh = delta_light_sh(vol.probes[delta_parts[k].probe].delta_emitters);
-        emitter_sh[k].zonal = zh3_zonal_along(emitter_sh[k].sh, delta_parts[k].axis);
-    }
-    move_delta(-1.0f);
-    std::vector<std::int32_t> exact_index(kinds ? n : 0, -1);
-    for (size_t k = 0; k < delta_parts.size() && kinds; ++k) exact_index[delta_parts[k].probe] = std::int32_t(k);
-    enum class TapKind { same, total, none };
-    auto tap_kind = [&](size_t p, size_t q) {
-        if (!kinds || p == q || in.probes[p].emitters_sampled == in.probes[q].emitters_sampled) return TapKind::same;
-        return in.probes[p].emitters_sampled ? TapKind::total : TapKind::none;
-    };
-    // E_q - E_p of a `total` tap, for each payload.
-    auto exact_difference_t = [&](size_t p, size_t q) {
-        TVectorf d = in.probes[q].delta_emitters;
-        accumulate(d, in.probes[p].delta_emitters, -1.0f);
-        return d;
-    };
-    auto add_exact_difference_sh = [&](size_t p, size_t q, float w, SHL2RGB<float>& sh, Vec3f& zonal) {
-        const std::int32_t kq = exact_index[q], kp = exact_index[p];
-        if (kq >= 0) {
-            for (int c = 0; c < 9; ++c) sh.c[c] += emitter_sh[size_t(kq)].sh.c[c] * w;
-            zonal += emitter_sh[size_t(kq)].zonal * w;
-        }
-        if (kp >= 0) {
-            for (int c = 0; c < 9; ++c) sh.c[c] += emitter_sh[size_t(kp)].sh.c[c] * -w;
-            zonal += emitter_sh[size_t(kp)].zonal * -w;
-        }
-    };
+    const ExactParts exact(vol, opt);
+    exact.move(vol, -1.0f);
     // The probes' own variances, before any pooling: the risk estimate's (relative_risks).
     std::vector<float> own_var(opt.risk_candidates > 1 ? n : 0);
     for (size_t i = 0; i < own_var.size(); ++i) own_var[i] = records.var(i);
-    if (opt.pooling != VariancePooling::none && opt.iterations > 0) {
-        // Where few samples found the light, one probe's estimate is often zero or far off; the
-        // per-sample variances n Var of p and its open unit steps (weights 1/4, 1/2, 1/4 per
-        // axis), divided by p's own n, rarely all miss. Open steps only: nothing comes through walls.
-        auto k3 = open_step_weight;
-        std::vector<float> pv(n, 0), pvv(n, 0);
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
-            for (size_t i = r.begin(); i != r.end(); ++i) {
-                const ProbeRecord& p = in.probes[i];
-                if (!p.valid || p.samples == 0) continue;
-                double s = 0.125 * double(records.var(i)) * p.samples, sv = 0.125 * double(records.var_v(i)) * p.samples, ws = 0.125;
-                for (int b = 0; b < 26; ++b) {
-                    const long qn = next[i * 26 + size_t(b)];
-                    if (opt.respect_visibility ? !(open_step[i] & (1u << b)) : (qn < 0 || !in.probes[size_t(qn)].valid)) continue;
-                    const size_t q = size_t(qn);
-                    const double w = k3(b), nq = in.probes[q].samples;
-                    s += w * double(records.var(q)) * nq, sv += w * double(records.var_v(q)) * nq, ws += w;
-                }
-                const double ps = s / ws / double(p.samples), psv = sv / ws / double(p.samples);
-                const bool mx = opt.pooling == VariancePooling::max;
-                pv[i] = float(mx ? std::max(ps, double(records.var(i))) : ps);
-                pvv[i] = float(mx ? std::max(psv, double(records.var_v(i))) : psv);
-            }
-        });
-        for (size_t i = 0; i < n; ++i) {
-            const ProbeRecord& p = vol.probes[i];
-            if (!p.valid || p.samples == 0) continue;
-            records.set_var(i, pv[i]);
-            records.set_var_v(i, pvv[i]);
-        }
-    }
-    // One a-trous pass from `a` into `b` (b never aliases a).
-    // The equivalent kernel l_q = w_q (c . e(d_q)), c = Q^-1 e0, of a weighted least-squares fit
-    // read at p: over the 4 terms a + g.d (the linear fit: it keeps the trends the mean bends where
-    // the weights are one-sided, beside walls and across a light's falloff) or the 10 terms
-    // a + g.d + d^T H d (it also keeps a light's peak, which the linear fit flattens). Ridge step^2
-    // on g and step^4 on H (taps in a plane, or too few, leave the mean's answer there). False
-    // when Q is singular.
-    auto fit_kernel = [&](const auto* taps, int nt, size_t i, int step, int terms, double* l) {
-        const Vec3f pp = pos[i];
-        auto basis = [](const Vec3f& d, double e[10]) {
-            e[0] = 1, e[1] = d.x, e[2] = d.y, e[3] = d.z, e[4] = d.x * d.x, e[5] = d.y * d.y, e[6] = d.z * d.z;
-            e[7] = d.x * d.y, e[8] = d.x * d.z, e[9] = d.y * d.z;
-        };
-        double Q[10][10] = {}, cq[10], e[10];
-        for (int t = 0; t < nt; ++t) {
-            basis((pos[taps[t].q] - pp) * inv_h[i], e);
-            for (int r0 = 0; r0 < terms; ++r0)
-                for (int c0 = 0; c0 < terms; ++c0) Q[r0][c0] += double(taps[t].w) * e[r0] * e[c0];
-        }
-        const double s2 = double(step) * double(step);
-        for (int r0 = 1; r0 < terms; ++r0) Q[r0][r0] += double(opt.ridge) * Q[0][0] * (r0 < 4 ? s2 : s2 * s2);
-        if (!solve_e0(Q, cq, terms)) return false;
-        for (int t = 0; t < nt; ++t) {
-            basis((pos[taps[t].q] - pp) * inv_h[i], e);
-            double lc = 0;
-            for (int k = 0; k < terms; ++k) lc += cq[k] * e[k];
-            l[t] = double(taps[t].w) * lc;
-        }
-        return true;
-    };
-    // The edge-stopping guide of a pass's input (DenoiseOptions::guide_passes): per probe the mean
-    // of Y and v over it and its open unit steps with positive Y, and that mean's variances.
-    struct Guide {
-        float Y = 0, var = 0, var_v = 0;
-        Vec3f v{};
-    };
-    auto make_guide = [&](const auto& a) {
-        std::vector<Guide> g(n);
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
-            for (size_t i = r.begin(); i != r.end(); ++i) {
-                if (!in.probes[i].valid || !(a.t(i).Y > 0)) continue;
-                double s = 0.125, Y = 0.125 * a.t(i).Y, vv = 0.125 * 0.125 * a.var(i), vvv = 0.125 * 0.125 * a.var_v(i);
-                Vec3d v = Vec3d(a.t(i).v) * 0.125;
-                for (int b = 0; b < 26; ++b) {
-                    if (!(open_step[i] & (1u << b))) continue;
-                    const size_t q = size_t(next[i * 26 + size_t(b)]);
-                    const TapKind kind = tap_kind(i, q);
-                    if (kind == TapKind::none) continue;
-                    TVectorf tq = a.t(q);
-                    if (kind == TapKind::total) accumulate(tq, exact_difference_t(i, q));
-                    if (!(tq.Y > 0)) continue;
-                    const double w = open_step_weight(b);
-                    s += w, Y += w * tq.Y, v += Vec3d(tq.v) * w, vv += w * w * a.var(q), vvv += w * w * a.var_v(q);
-                }
-                g[i] = {float(Y / s), float(vv / (s * s)), float(vvv / (s * s)), Vec3f(v / s)};
-            }
-        });
-        return g;
-    };
-    std::vector<Guide> guide; // empty: the pass compares the probes themselves
-    auto set_guide = [&](int it, const auto& a) {
-        guide.clear();
-        if (it < opt.guide_passes) guide = make_guide(a);
-    };
-    // The geometry term's features (DenoiseOptions::sigma_g), once per probe. Probes with no plane
-    // (open space, most of a large volume) have all-zero features, and a pair of them weighs 1
-    // without the 26-term sum on the filter's per-tap path.
-    std::vector<std::array<float, kFreeDirections>> proximity(opt.sigma_g > 0 ? n : 0);
-    std::vector<std::uint8_t> open_space(proximity.size(), 0);
-    for (size_t i = 0; i < proximity.size(); ++i) {
-        proximity[i] = surface_proximity(in.probes[i].free.data());
-        open_space[i] = std::all_of(proximity[i].begin(), proximity[i].end(), [](float r) { return r == 0.0f; });
-    }
-    auto geometry_weight = [&](size_t p, size_t q) {
-        if (open_space[p] && open_space[q]) return 1.0f;
-        float d2 = 0;
-        for (int k = 0; k < kFreeDirections; ++k) {
-            const float d = proximity[p][size_t(k)] - proximity[q][size_t(k)];
-            d2 += d * d;
-        }
-        const float z2 = d2 / (float(kFreeDirections) * opt.sigma_g * opt.sigma_g);
-        return std::exp(-0.5f * z2);
-    };
-    // With `kernel`, each probe's final kernel (125 weights, slot (z+2)*25+(y+2)*5+(x+2), 0 where a
-    // tap is absent) is written to kernel[i * 125 ...].
-    auto pass = [&](int it, const Sigmas& sig, const auto& a, const auto& b, float* kernel) {
-        const int step = 1 << it;
-        const bool linear = it < opt.linear_iterations;
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
-            for (size_t i = r.begin(); i != r.end(); ++i) {
-                const ProbeRecord& p = in.probes[i];
-                const float cY = a.t(i).Y;
-                if (!p.valid || !(cY > 0)) {
-                    b.store(i, payload_at(a, i));
-                    if (kernel) {
-                        std::fill(kernel + i * 125, kernel + i * 125 + 125, 0.0f);
-                        kernel[i * 125 + size_t(detail::kernel_slot(0, 0, 0))] = 1.0f;
-                    }
-                    continue;
-                }
-                const bool guided = !guide.empty();
-                const float gY = guided ? guide[i].Y : cY;
-                // Guided passes: the guides' difference against p's own noise or the guide's
-                // (DenoiseOptions::guide_noise), widths scaled by guide_width.
-                const bool own_noise = !guided || opt.guide_noise == GuideNoise::probe;
-                const float sd = std::sqrt(std::max(0.0f, own_noise ? a.var(i) : guide[i].var)),
-                            sdv = std::sqrt(std::max(0.0f, own_noise ? a.var_v(i) : guide[i].var_v));
-                const float width = guided ? opt.guide_width : 1.0f;
-                const float eps = 1e-4f * cY; // scale-free floor: a converged probe still blends its equals
-                const Vec3f cv = guided ? guide[i].v : a.t(i).v;
-                struct Tap {
-                    size_t q;
-                    float w;
-                    int slot;
-                    bool total; // TapKind::total: q's payload plus E_q - E_p
-                };
-                Tap taps[125];
-                int nt = 0;
-                for (int z = -2; z <= 2; ++z)
-                    for (int y = -2; y <= 2; ++y)
-                        for (int x = -2; x <= 2; ++x) {
-                            const float h = kB3[x + 2] * kB3[y + 2] * kB3[z + 2];
-                            const long q = (x || y || z) ? reach(i, x * step, y * step, z * step) : long(i);
-                            if (q < 0 || !in.probes[size_t(q)].valid) continue;
-                            const size_t o = size_t(q);
-                            const TapKind kind = tap_kind(i, o);
-                            if (kind == TapKind::none) continue;
-                            TVectorf ot = a.t(o);
-                            if (kind == TapKind::total) accumulate(ot, exact_difference_t(i, o));
-                            if (!(ot.Y > 0) && q != long(i)) continue;
-                            float w = h;
-                            if (q != long(i)) {
-                                float oY = ot.Y;
-                                Vec3f ov = ot.v;
-                                if (guided) { // q's guide, in p's terms for a `total` tap as q's payload
-                                    oY = guide[o].Y + (ot.Y - a.t(o).Y);
-                                    ov = guide[o].v + (ot.v - a.t(o).v);
-                                }
-                                // Gaussian range kernels: near 1 for differences the noise explains,
-                                // vanishing beyond three widths, where a real edge is likely.
-                                const float zl = std::fabs(gY - oY) / (width * sig.l * sd + eps),
-                                            zv = length(cv - ov) / (width * sig.v * sdv + eps);
-                                const bool gauss = opt.range_kernel == RangeKernel::gaussian;
-                                const float wl = std::exp(gauss ? -0.5f * zl * zl : -zl);
-                                const float wv = std::exp(gauss ? -0.5f * zv * zv : -zv);
-                                w *= wl * wv;
-                                if (opt.sigma_g > 0) w *= geometry_weight(i, o);
-                            }
-                            if (!(w > 0)) continue;
-                            taps[nt++] = {o, w, detail::kernel_slot(x, y, z), kind == TapKind::total};
-                        }
-                // A tap's luma as p reads it.
-                auto tap_Y = [&](const Tap& tap) {
-                    return double(a.t(tap.q).Y) + (tap.total ? double(exact_difference_t(i, tap.q).Y) : 0.0);
-                };
-                float wsum = 0;
-                for (int t = 0; t < nt; ++t) wsum += taps[t].w;
-                // The log-luma fit's result is the mean's kernel scaled by `gain`, with the variance
-                // its fit adds (extra_var); 1 and 0 otherwise.
-                float gain = 1, extra_var = 0;
-                if (linear && nt >= 5) {
-                    double l[125];
-                    if (opt.log_fit && fit_kernel(taps, nt, i, step, 4, l)) {
-                        // The same fit on ln Y (a light's 1/r^2 falloff is closer to linear there),
-                        // read at p and clamped to the taps' range; its payload is the mean's, scaled
-                        // to that luma, taken in proportion alpha as below (delta-method variance).
-                        double lnY = 0, vl = 0, vm = 0, Ym = 0, lo = 1e300, hi = 0;
-                        for (int t = 0; t < nt; ++t) {
-                            const double lq = l[t];
-                            const double m = double(taps[t].w) / double(wsum), vq = std::max(0.0, double(a.var(taps[t].q)));
-                            const double Yq = tap_Y(taps[t]);
-                            lnY += lq * std::log(Yq);
-                            vl += lq * lq * vq / (Yq * Yq), vm += m * m * vq;
-                            Ym += m * Yq, lo = std::min(lo, Yq), hi = std::max(hi, Yq);
-                        }
-                        const double Yl = std::min(hi, std::max(lo, std::exp(lnY)));
-                        vl *= Yl * Yl;
-                        const double dY = Yl - Ym;
-                        const double extra = double(opt.linear_select) * std::max(0.0, vl - vm);
-                        const double alpha = extra > 0 ? dY * dY / (dY * dY + extra) : 1.0;
-                        if (Ym > 0) {
-                            gain = float(1 + alpha * (Yl / Ym - 1));
-                            extra_var = float(alpha * alpha * std::max(0.0, vl - vm));
-                        }
-                    } else if (!opt.log_fit) {
-                        // Equivalent kernels of the mean (m) and of the fit (l), the luma they give
-                        // apart, and the variance the fit adds: the fit is taken in proportion
-                        // alpha = D^2 / (D^2 + k (Var_l - Var_m)), so where no trend stands out of
-                        // the noise the mean's lower variance wins.
-                        const bool fitted = (it < opt.quadratic_iterations && nt >= 12 && fit_kernel(taps, nt, i, step, 10, l)) ||
-                                            fit_kernel(taps, nt, i, step, 4, l);
-                        if (fitted) {
-                            double dY = 0, vl = 0, vm = 0;
-                            for (int t = 0; t < nt; ++t) {
-                                const double m = double(taps[t].w) / double(wsum), vq = std::max(0.0, double(a.var(taps[t].q)));
-                                dY += (l[t] - m) * tap_Y(taps[t]);
-                                vl += l[t] * l[t] * vq, vm += m * m * vq;
-                            }
-                            const double extra = double(opt.linear_select) * std::max(0.0, vl - vm);
-                            const double alpha = extra > 0 ? dY * dY / (dY * dY + extra) : 1.0;
-                            const double inv_w = 1.0 / double(wsum);
-                            wsum = 0;
-                            for (int t = 0; t < nt; ++t) {
-                                taps[t].w = alpha == 1.0 ? float(l[t]) : float(alpha * l[t] + (1 - alpha) * double(taps[t].w) * inv_w);
-                                wsum += taps[t].w;
-                            }
-                        }
-                    }
-                }
-                Payload acc;
-                float w2var = 0, w2varv = 0;
-                for (int t = 0; t < nt; ++t) {
-                    const size_t o = taps[t].q;
-                    const float w = taps[t].w;
-                    accumulate(acc.t, a.t(o), w);
-                    const SHL2RGB<float>& osh = a.sh(o);
-                    for (int k = 0; k < 9; ++k) acc.sh.c[k] += osh.c[k] * w;
-                    acc.zh3 += a.zh3(o) * w;
-                    if (taps[t].total) {
-                        accumulate(acc.t, exact_difference_t(i, o), w);
-                        add_exact_difference_sh(i, o, w, acc.sh, acc.zh3);
-                    }
-                    w2var += w * w * a.var(o);
-                    w2varv += w * w * a.var_v(o);
-                }
-                const float inv = 1.0f / wsum; // sum l_q = 1 by construction; the mean's wsum >= h(0) > 0
-                const float ginv = inv * gain;
-                Payload out;
-                out.t = scale(acc.t, ginv);
-                out.sh = acc.sh * ginv;
-                out.zh3 = acc.zh3 * ginv;
-                out.var = w2var * ginv * ginv + extra_var;
-                out.var_v = w2varv * ginv * ginv;
-                b.store(i, out);
-                if (kernel) {
-                    float* k = kernel + i * 125;
-                    std::fill(k, k + 125, 0.0f);
-                    for (int t = 0; t < nt; ++t) k[taps[t].slot] = taps[t].w * ginv;
-                }
-            }
-        });
-    };
-    if (opt.risk_candidates <= 1 || opt.iterations == 0) {
-        std::vector<Payload> buf(opt.iterations > 0 ? n : 0);
-        const BufferPayloads buffer{buf.data()};
-        const Sigmas sig{opt.sigma_l, opt.sigma_v};
-        for (int it = 0; it < opt.iterations; ++it) {
-            if (it % 2 == 0) set_guide(it, records), pass(it, sig, records, buffer, nullptr);
-            else set_guide(it, buffer), pass(it, sig, buffer, records, nullptr);
-        }
-        guide.clear();
-        if (opt.iterations % 2 == 1)
-            for (size_t i = 0; i < n; ++i)
-                if (in.probes[i].valid) records.store(i, buf[i]);
-    } else {
-        // Per-probe choice among the ladder of widths by estimated risk (DenoiseOptions::risk_candidates).
-        const size_t K = size_t(opt.risk_candidates);
-        std::vector<Payload> src(n);
-        for (size_t i = 0; i < n; ++i) src[i] = payload_at(records, i);
-        std::vector<std::vector<Payload>> result(K);
-        std::vector<std::vector<Divergence>> divergence(K);
-        // The filter over a copy of `input`, with every pass's kernels when asked for.
-        auto run = [&](const Sigmas& sig, std::vector<Payload> a, float* kernels) {
-            std::vector<Payload> b(n);
-            const BufferPayloads pa{a.data()}, pb{b.data()};
-            for (int it = 0; it < opt.iterations; ++it) {
-                float* k = kernels ? kernels + size_t(it) * n * 125 : nullptr;
-                if (it % 2 == 0) set_guide(it, pa), pass(it, sig, pa, pb, k);
-                else set_guide(it, pb), pass(it, sig, pb, pa, k);
-            }
-            guide.clear();
-            return opt.iterations % 2 == 1 ? b : a;
-        };
-        // The perturbation of the Monte-Carlo divergence: eps_p b_p on Y and on each component of
-        // v, b = +-1 from the probe's lattice point (any thread count draws the same).
-        const std::vector<Perturbation> perturb = perturbations(in, src, own_var);
-        std::vector<Payload> shifted = src;
-        for (size_t i = 0; i < n; ++i) {
-            shifted[i].t.Y += perturb[i].eps * perturb[i].sign[0];
-            shifted[i].t.v += Vec3f{perturb[i].sign[1], perturb[i].sign[2], perturb[i].sign[3]} * perturb[i].eps;
-        }
-        for (size_t c = 0; c < K; ++c) {
-            const Sigmas sig = risk_ladder_sigmas(opt.sigma_l, opt.sigma_v, int(c));
-            std::vector<float> kernels(size_t(opt.iterations) * n * 125);
-            result[c] = run(sig, src, kernels.data());
-            const std::vector<Payload> moved = run(sig, shifted, nullptr);
-            divergence[c] = divergences(in, kernels, opt.iterations, perturb, src, result[c], moved, next, open_step, opt.risk_pool_rounds);
-        }
-        const std::vector<std::vector<float>> risk = relative_risks(in, src, result, divergence, own_var, next, open_step, opt.risk_pool_rounds);
-        const std::vector<std::uint8_t> best = least_pooled_risk(risk, next, open_step, opt.risk_pool_rounds);
-        stats.chosen.assign(K, 0);
-        for (size_t i = 0; i < n; ++i)
-            if (in.probes[i].valid) {
-                records.store(i, result[best[i]][i]);
-                ++stats.chosen[best[i]];
-            }
-    }
-    move_delta(1.0f);
+    if (opt.pooling != VariancePooling::none && opt.iterations > 0) pool_variances(in, records, steps, opt);
+    AtrousFilter filter(in, opt, steps, exact);
+    if (opt.risk_candidates <= 1 || opt.iterations == 0) filter_records(filter, records, opt, n);
+    else filter_by_risk(filter, in, records, opt, steps, own_var, stats);
+    exact.move(vol, 1.0f);
     double rel_after = 0;
     for (size_t i = 0; i < n; ++i) {
         const ProbeRecord& p = vol.probes[i];
@@ -793,50 +917,10 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
         if (p.t.Y > 0) rel_after += std::sqrt(std::max(0.0f, records.var(i))) / p.t.Y;
         ++stats.filtered;
     }
-    if (opt.fill_invalid) {
-        // Dilation: invalid probes take the B3-weighted mean of valid unit-step neighbours.
-        for (size_t i = 0; i < n; ++i) {
-            ProbeRecord& p = vol.probes[i];
-            if (p.valid) continue;
-            Payload acc;
-            float wsum = 0;
-            for (int bdir = 0; bdir < 26; ++bdir) {
-                const std::int32_t q = next[i * 26 + size_t(bdir)];
-                if (q < 0 || !vol.probes[size_t(q)].valid) continue;
-                const float w = kB3[nb.d[bdir][0] + 2] * kB3[nb.d[bdir][1] + 2] * kB3[nb.d[bdir][2] + 2];
-                const ProbeRecord& o = vol.probes[size_t(q)];
-                accumulate(acc.t, o.t, w);
-                for (int k = 0; k < 9; ++k) acc.sh.c[k] += o.sh.c[k] * w;
-                acc.zh3 += o.zh3_zonal * w;
-                wsum += w;
-            }
-            if (!(wsum > 0)) continue;
-            p.t = scale(acc.t, 1.0f / wsum);
-            p.sh = acc.sh * (1.0f / wsum);
-            p.zh3_zonal = acc.zh3 * (1.0f / wsum);
-            p.filled = true;
-            ++stats.filled;
-        }
-    }
+    if (opt.fill_invalid) fill_invalid_probes(vol, steps, stats);
     stats.mean_rel_std_before = valid ? rel_before / double(valid) : 0;
     stats.mean_rel_std_after = valid ? rel_after / double(valid) : 0;
-    vol.meta["denoise"] = "a-trous B3, " + std::to_string(opt.iterations) + " iterations, sigma_l " + std::to_string(opt.sigma_l) +
-                          ", sigma_v " + std::to_string(opt.sigma_v) + " (" + range_kernel_name(opt.range_kernel) + " range kernels)" +
-                          ", variance " + variance_source_name(opt.variance) +
-                          ", direction variance " + variance_source_name(opt.direction_variance) +
-                          ", linear iterations " + std::to_string(std::min(opt.linear_iterations, opt.iterations)) + (opt.log_fit ? " (fit on ln Y)" : "") +
-                          ", of them second-order " + std::to_string(std::min({opt.quadratic_iterations, opt.linear_iterations, opt.iterations})) +
-                          (opt.pooling != VariancePooling::none ? std::string(", variance pooling ") + variance_pooling_name(opt.pooling) : std::string()) +
-                          (opt.guide_passes > 0 ? ", guides in the first " + std::to_string(std::min(opt.guide_passes, opt.iterations)) + " passes" +
-                                                      " (against the " + guide_noise_name(opt.guide_noise) + "'s noise, widths x" +
-                                                      std::to_string(opt.guide_width) + ")"
-                                                : std::string()) +
-                          (opt.sigma_g > 0 ? ", geometry edge-stopping width " + std::to_string(opt.sigma_g) : std::string()) +
-                          (opt.exact_delta_lights ? ", delta lights kept exact" : "") +
-                          (opt.exact_delta_lights && opt.penumbra_totals ? ", penumbra probes read their neighbours' emitter light" : "") +
-                          (opt.risk_candidates > 1 ? ", widths chosen per probe by Stein risk among " + std::to_string(opt.risk_candidates) +
-                                                         " (pooled " + std::to_string(opt.risk_pool_rounds) + " times)"
-                                                   : std::string());
+    vol.meta["denoise"] = describe(opt);
 }
 
 ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseStats& stats) {
