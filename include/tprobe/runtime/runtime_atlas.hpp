@@ -216,9 +216,9 @@ class Atlas {
     bool sample(const float p[3], const float n[3], float rgb[3], const SampleOptions& o = SampleOptions{}) const;
     // sample() for `count` points (xyz triples in, rgb triples out) through one AtlasSampler, so
     // points in order (a camera's pixels) share their cells; returns how many had an answer.
-    // The best path takes up to 8 points at a time in AVX2 lanes where level 0's cell answers them
-    // alone (8 where the CPU has AVX2 and F16C and SH L1 is not asked for; else 4 in SSE2 lanes, the
-    // path AtlasPath::portable takes), the rest through the sampler; every path gives sample()'s bits.
+    // The points that level 0's cell answers alone go 8 at a time through AVX2 lanes (where the CPU
+    // has AVX2 and F16C and SH L1 is not asked for) or else 4 at a time through SSE2 lanes (which
+    // AtlasPath::portable forces), the others through the sampler; every path gives sample()'s bits.
     std::size_t sample_many(const float* positions, const float* normals, std::size_t count, float* rgb,
                             const SampleOptions& o = SampleOptions{}, AtlasPath path = AtlasPath::best) const;
 
