@@ -56,19 +56,17 @@ inline bool Atlas::sample_filtered(const float p[3], const float n[3], float rgb
 
 #if defined(TPROBE_RT_AVX2)
 namespace detail {
-// Helpers of irradiance_tz8 (lambdas would not inherit the AVX2 target).
-TPROBE_RT_TARGET_AVX2 inline __m256 pick8(__m256 mask, __m256 a, __m256 b) { return _mm256_blendv_ps(b, a, mask); }
-TPROBE_RT_TARGET_AVX2 inline __m256 lt8(__m256 a, __m256 b) { return _mm256_cmp_ps(a, b, _CMP_LT_OQ); }
-TPROBE_RT_TARGET_AVX2 inline __m256 gt8(__m256 a, __m256 b) { return _mm256_cmp_ps(a, b, _CMP_GT_OQ); }
+// Helpers of irradiance_tz8 (lambdas would not inherit the AVX2 target); select_x8, lt_x8 and
+// gt_x8 are runtime_atlas_lanes.hpp's.
 TPROBE_RT_TARGET_AVX2 inline __m256 inside8(__m256 x) {
-    return _mm256_and_ps(gt8(x, _mm256_set1_ps(-1.0f)), lt8(x, _mm256_set1_ps(1.0f)));
+    return _mm256_and_ps(gt_x8(x, _mm256_set1_ps(-1.0f)), lt_x8(x, _mm256_set1_ps(1.0f)));
 }
 // zonal_ratio's g = (A x + B) x + C, and its antiderivative (((A/3) x + B/2) x + C) x.
 TPROBE_RT_TARGET_AVX2 inline __m256 quadratic8(__m256 A, __m256 B, __m256 C, __m256 x) { return _mm256_fmadd_ps(_mm256_fmadd_ps(A, x, B), x, C); }
 // The integral of g over [a, b] where g is negative at the interval's midpoint and it exists.
 TPROBE_RT_TARGET_AVX2 inline __m256 negative_part8(__m256 A, __m256 B, __m256 C, __m256 A3, __m256 B2, __m256 a, __m256 b, __m256 exists) {
     const __m256 mid = _mm256_mul_ps(_mm256_set1_ps(0.5f), _mm256_add_ps(a, b));
-    const __m256 neg = _mm256_and_ps(exists, lt8(quadratic8(A, B, C, mid), _mm256_setzero_ps()));
+    const __m256 neg = _mm256_and_ps(exists, lt_x8(quadratic8(A, B, C, mid), _mm256_setzero_ps()));
     return _mm256_and_ps(neg, _mm256_sub_ps(_mm256_mul_ps(quadratic8(A3, B2, C, b), b), _mm256_mul_ps(quadratic8(A3, B2, C, a), a)));
 }
 // irradiance_tz4 on 8 lanes: the same formulas (fused multiply-adds round differently, so the
@@ -76,44 +74,44 @@ TPROBE_RT_TARGET_AVX2 inline __m256 negative_part8(__m256 A, __m256 B, __m256 C,
 // the scalar decode (|v / Y| > 1 or NaN, which decode_ratio rescales first).
 TPROBE_RT_TARGET_AVX2 inline int irradiance_tz8(const __m256 v[3], __m256 Y, __m256 Co, __m256 Cg, __m256 Z, const __m256 n[3], __m256 rgb[3]) {
     const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f), half = _mm256_set1_ps(0.5f);
-    const __m256 lit = _mm256_and_ps(gt8(Y, zero), _mm256_cmp_ps(Y, _mm256_set1_ps(3.402823466e38f), _CMP_LE_OQ)); // Y > 0, finite
-    const __m256 inv_y = _mm256_div_ps(one, pick8(lit, Y, one));
+    const __m256 lit = _mm256_and_ps(gt_x8(Y, zero), _mm256_cmp_ps(Y, _mm256_set1_ps(3.402823466e38f), _CMP_LE_OQ)); // Y > 0, finite
+    const __m256 inv_y = _mm256_div_ps(one, select_x8(lit, Y, one));
     const __m256 ux = _mm256_mul_ps(v[0], inv_y), uy = _mm256_mul_ps(v[1], inv_y), uz = _mm256_mul_ps(v[2], inv_y), z = _mm256_mul_ps(Z, inv_y);
     const __m256 r = _mm256_sqrt_ps(_mm256_fmadd_ps(ux, ux, _mm256_fmadd_ps(uy, uy, _mm256_mul_ps(uz, uz))));
     const int rare = _mm256_movemask_ps(_mm256_andnot_ps(_mm256_cmp_ps(r, one, _CMP_LE_OQ), lit));
     const __m256 uN = _mm256_fmadd_ps(ux, n[0], _mm256_fmadd_ps(uy, n[1], _mm256_mul_ps(uz, n[2])));
-    const __m256 directional = gt8(r, zero);
-    const __m256 t = _mm256_div_ps(uN, pick8(directional, r, one));
+    const __m256 directional = gt_x8(r, zero);
+    const __m256 t = _mm256_div_ps(uN, select_x8(directional, r, one));
     // zonal_clamp, then g's coefficients.
     const __m256 lo = _mm256_mul_ps(half, _mm256_fmsub_ps(_mm256_mul_ps(_mm256_set1_ps(3.0f), r), r, one));
-    const __m256 zc = pick8(lt8(z, lo), lo, pick8(gt8(z, one), one, z));
+    const __m256 zc = select_x8(lt_x8(z, lo), lo, select_x8(gt_x8(z, one), one, z));
     const __m256 A = _mm256_mul_ps(_mm256_set1_ps(float(15.0 / 32.0)), zc), B = _mm256_mul_ps(half, r);
     const __m256 C = _mm256_fnmadd_ps(_mm256_set1_ps(float(5.0 / 32.0)), zc, _mm256_set1_ps(0.25f));
     const __m256 A3 = _mm256_mul_ps(A, _mm256_set1_ps(float(1.0 / 3.0))), B2 = _mm256_mul_ps(B, half);
     // g's roots inside (-1, 1), sorted, as zonal_ratio finds them.
     const __m256 disc = _mm256_fmsub_ps(B, B, _mm256_mul_ps(_mm256_mul_ps(_mm256_set1_ps(4.0f), A), C));
-    const __m256 real = gt8(disc, zero);
+    const __m256 real = gt_x8(disc, zero);
     const __m256 q = _mm256_mul_ps(_mm256_set1_ps(-0.5f), _mm256_add_ps(B, _mm256_sqrt_ps(_mm256_and_ps(real, disc))));
     const __m256 a_nonzero = _mm256_cmp_ps(A, zero, _CMP_NEQ_UQ), q_nonzero = _mm256_cmp_ps(q, zero, _CMP_NEQ_UQ);
-    const __m256 x1 = _mm256_div_ps(q, pick8(a_nonzero, A, one)), x2 = _mm256_div_ps(C, pick8(q_nonzero, q, one));
+    const __m256 x1 = _mm256_div_ps(q, select_x8(a_nonzero, A, one)), x2 = _mm256_div_ps(C, select_x8(q_nonzero, q, one));
     const __m256 m1 = _mm256_and_ps(_mm256_and_ps(real, a_nonzero), inside8(x1));
     const __m256 m2 = _mm256_and_ps(_mm256_and_ps(real, q_nonzero), inside8(x2));
-    const __m256 both = _mm256_and_ps(m1, m2), swap = gt8(x1, x2);
-    const __m256 c1 = pick8(both, pick8(swap, x2, x1), pick8(m1, x1, pick8(m2, x2, one)));
-    const __m256 c2 = pick8(both, pick8(swap, x1, x2), one);
+    const __m256 both = _mm256_and_ps(m1, m2), swap = gt_x8(x1, x2);
+    const __m256 c1 = select_x8(both, select_x8(swap, x2, x1), select_x8(m1, x1, select_x8(m2, x2, one)));
+    const __m256 c2 = select_x8(both, select_x8(swap, x1, x2), one);
     const __m256 minus1 = _mm256_set1_ps(-1.0f), all = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
     __m256 negative = negative_part8(A, B, C, A3, B2, minus1, c1, all);
     negative = _mm256_add_ps(negative, negative_part8(A, B, C, A3, B2, c1, c2, _mm256_or_ps(m1, m2)));
     negative = _mm256_add_ps(negative, negative_part8(A, B, C, A3, B2, c2, one, both));
     const __m256 e = quadratic8(A, B, C, t);
     const __m256 renormalised = _mm256_mul_ps(e, _mm256_div_ps(half, _mm256_sub_ps(half, negative)));
-    const __m256 ratio = _mm256_and_ps(gt8(e, zero), pick8(lt8(negative, zero), renormalised, e));
-    const __m256 k = pick8(directional, ratio, _mm256_set1_ps(0.25f));
+    const __m256 ratio = _mm256_and_ps(gt_x8(e, zero), select_x8(lt_x8(negative, zero), renormalised, e));
+    const __m256 k = select_x8(directional, ratio, _mm256_set1_ps(0.25f));
     // ycocg_to_rgb, times the ratio, each channel clamped at 0.
     const __m256 tt = _mm256_fnmadd_ps(Cg, half, Y);
     const __m256 Gc = _mm256_add_ps(Cg, tt), Bc = _mm256_fnmadd_ps(Co, half, tt), Rc = _mm256_add_ps(Bc, Co);
     const __m256 c[3] = {_mm256_mul_ps(Rc, k), _mm256_mul_ps(Gc, k), _mm256_mul_ps(Bc, k)};
-    for (int a = 0; a < 3; ++a) rgb[a] = _mm256_and_ps(lit, _mm256_and_ps(gt8(c[a], zero), c[a]));
+    for (int a = 0; a < 3; ++a) rgb[a] = _mm256_and_ps(lit, _mm256_and_ps(gt_x8(c[a], zero), c[a]));
     return rare;
 }
 
