@@ -641,7 +641,7 @@ TEST_CASE("denoise: the composed self-weight equals the diagonal of the product 
 TEST_CASE("denoise: the width chosen per probe by risk widens on flat noise and keeps a light's peak", "[denoise]") {
     // 14^3 probes: Y = 10 + 60 exp(-r^2 / 2) about the centre (a light's peak), measured variance 1,
     // Gaussian noise of that variance on Y and of the same trace on v (v = 0.3 Y x), as the risk
-    // assumes (the baked scenes' v error matches Y's: denoise.cpp, relative_risks).
+    // assumes (the baked scenes' v error matches Y's: denoise_risk.cpp, relative_risks).
     ProbeVolume v = block(14, 10.0f, 1.0f);
     std::mt19937 g(17);
     std::normal_distribution<float> noise(0, 1);

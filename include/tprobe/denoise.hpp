@@ -44,7 +44,7 @@
 // With risk_candidates K > 1 the filter runs with K widths (candidate c: sigma_l 2^c, sigma_v 4^c)
 // and each probe keeps the candidate of least Stein risk (core/stein_risk.hpp), pooled over its open
 // neighbourhood; the divergence is the composed fixed-weight self-weight plus a Monte-Carlo estimate
-// of what the edge-stopping weights add (denoise.cpp, divergences).
+// of what the edge-stopping weights add (denoise_risk.cpp, divergences).
 // With exact_delta_lights (the default) every step above runs on the payloads minus the records'
 // exact part (ProbeRecord::delta), which is added back after the filter: only the sampled part has noise.
 // With penumbra_totals (the default) a probe that saw the emitters in penumbra
