@@ -58,7 +58,7 @@ set(TPROBE_RUNTIME_HEADERS
   include/tprobe/runtime/runtime_atlas.glsl)
 set(TPROBE_PUBLIC_HEADERS
   include/tprobe/bake.hpp include/tprobe/compare.hpp include/tprobe/compare_env.hpp include/tprobe/denoise.hpp
-  include/tprobe/error.hpp include/tprobe/export.hpp include/tprobe/image.hpp include/tprobe/probe_volume.hpp
+  include/tprobe/error.hpp include/tprobe/export.hpp include/tprobe/image.hpp include/tprobe/limits.hpp include/tprobe/output_paths.hpp include/tprobe/probe_volume.hpp
   include/tprobe/query.hpp include/tprobe/render.hpp include/tprobe/scene.hpp include/tprobe/sweep.hpp
   include/tprobe/threads.hpp include/tprobe/version.hpp include/tprobe/volume_io.hpp)
 set(TPROBE_SOURCES
@@ -66,7 +66,7 @@ set(TPROBE_SOURCES
   src/trace/tracer.cpp src/trace/integrator.cpp src/trace/wavefront.cpp src/trace/environment.cpp src/trace/reference.cpp
   src/bake/bake.cpp src/bake/probe_estimator.cpp src/bake/probe_grid.cpp src/bake/checkpoint.cpp src/bake/denoise.cpp src/bake/denoise_risk.cpp
   src/bake/memory.cpp src/bake/probe_volume.cpp src/bake/threads.cpp
-  src/io/volume_io.cpp src/io/export.cpp src/io/image.cpp src/io/output_file.cpp src/io/input_file.cpp
+  src/io/volume_io.cpp src/io/export.cpp src/io/image.cpp src/io/output_file.cpp src/io/output_paths.cpp src/io/input_file.cpp
   src/io/version.cpp
   src/eval/query.cpp src/eval/compare.cpp src/eval/compare_env.cpp src/eval/sweep.cpp src/eval/render.cpp
   src/eval/chart.cpp)
@@ -96,7 +96,7 @@ target_link_libraries(tprobe_cli PRIVATE tprobe tprobe_warnings CLI11::CLI11 nlo
 # of the build never needs it.
 find_package(MPI COMPONENTS CXX QUIET)
 if(MPI_CXX_FOUND)
-  add_executable(tprobe_mpi cli/mpi/tprobe_mpi.cpp cli/cmd_bake.cpp cli/print.cpp)
+  add_executable(tprobe_mpi cli/mpi/tprobe_mpi.cpp cli/cmd_bake.cpp cli/print.cpp cli/options.cpp)
   set_target_properties(tprobe_mpi PROPERTIES OUTPUT_NAME tprobe-mpi)
   target_link_libraries(tprobe_mpi PRIVATE tprobe tprobe_warnings CLI11::CLI11 nlohmann_json::nlohmann_json MPI::MPI_CXX)
 endif()

@@ -1,10 +1,12 @@
 #include "bake_command.hpp"
+#include "options.hpp"
 #include "print.hpp"
 
 #include <tprobe/bake.hpp>
 #include <tprobe/core/guiding.hpp>
 #include <tprobe/denoise.hpp>
 #include <tprobe/error.hpp>
+#include <tprobe/output_paths.hpp>
 #include <tprobe/scene.hpp>
 #include <tprobe/volume_io.hpp>
 
@@ -50,6 +52,15 @@ int run_bake(const BakeCommand& c, const Baker& baker) {
     const bool sharded = !c.shard.empty();
     const ShardSpec shard = sharded ? parse_shard(c.shard) : ShardSpec{};
     if (sharded && dn) throw Error("--shard with --denoise: denoise when merging (tprobe merge --denoise), where every probe is there");
+    // Everything that could refuse the result is checked before the tracing starts.
+    if (dn) check_denoise_options(*dn);
+    std::vector<NamedPath> outputs{{out, "--output"}};
+    if (!opt.checkpoint_dir.empty()) {
+        check_output_folder({opt.checkpoint_dir, "--checkpoint"});
+        std::error_code ec;
+        if (std::filesystem::is_directory(opt.checkpoint_dir, ec)) outputs.push_back({checkpoint_path(opt.checkpoint_dir), "--checkpoint's file"});
+    }
+    check_output_paths(scene_inputs(scene_path, scene), outputs);
     const auto t0 = std::chrono::steady_clock::now();
     const bool tty = !quiet && isatty(STDERR_FILENO);
     if (tty)
@@ -72,6 +83,7 @@ int run_bake(const BakeCommand& c, const Baker& baker) {
         if (tty) std::fprintf(stderr, "\n");
         remove_checkpoint(opt);
         if (!quiet) {
+            for (const std::string& w : st.warnings) std::printf("warning    %s\n", w.c_str());
             if (st.resumed_probes)
                 std::printf("resumed    %llu probes from %s\n", (unsigned long long)st.resumed_probes, checkpoint_path(opt.checkpoint_dir).c_str());
             std::printf("shard      %u of %u: the tiles t with t mod %u = %u (tiles of %u probes; %llu probes placed)\n", shard.index, shard.count,
@@ -111,9 +123,12 @@ void print_bake_summary(const std::string& scene_path, const Scene& scene, const
             std::printf("warning    %zu zero-area (degenerate) triangles were dropped\n", scene.degenerate_triangles);
         std::printf("scene      %s (%zu triangles, hash %s)\n", scene_path.c_str(), scene.triangle_count(),
                     vol.meta.at("scene_hash").c_str());
-        std::printf("probes     spacing %g: %llu candidate, %llu valid, %llu invalid, %llu relocated (dense grid over the bounds: %.0f)\n",
-                    opt.spacing, (unsigned long long)p.candidates, (unsigned long long)p.valid,
-                    (unsigned long long)p.invalid, (unsigned long long)p.relocated, p.dense_voxels);
+        std::printf("probes     spacing %g: %llu candidates, %llu valid, %llu invalid, %llu relocated\n", opt.spacing,
+                    (unsigned long long)p.candidates, (unsigned long long)p.valid, (unsigned long long)p.invalid,
+                    (unsigned long long)p.relocated);
+        const std::uint64_t level0 = p.level_candidates.empty() ? p.candidates : p.level_candidates[0];
+        std::printf("sparsity   %llu probes at spacing %g where a dense grid over the same region holds %.0f (%.1f%%)\n",
+                    (unsigned long long)level0, opt.spacing, p.dense_voxels, p.dense_voxels > 0 ? 100.0 * double(level0) / p.dense_voxels : 0.0);
         if (p.levels > 1) {
             std::printf("levels    ");
             for (int l = 0; l < p.levels; ++l)
@@ -132,6 +147,10 @@ void print_bake_summary(const std::string& scene_path, const Scene& scene, const
         std::printf("rays       %u per probe, %u bounces, seed %llu: %llu rays traced, %llu samples rejected\n", opt.rays,
                     opt.bounces, (unsigned long long)opt.seed, (unsigned long long)st.rays_traced,
                     (unsigned long long)st.rejected_samples);
+        if (st.rejected_samples)
+            std::printf("warning    %llu samples were NaN, infinite or negative and were left out: the probes they belong to read darker "
+                        "than the scene is\n",
+                        (unsigned long long)st.rejected_samples);
         if (opt.guiding > 0)
             std::printf("guiding    %g of each probe's rays after its first batch drawn towards the light its earlier samples measured\n", opt.guiding);
         std::printf("error      relative standard error of Y per probe: median %.4f, 90%% %.4f, worst %.4f\n", st.rel_err_p50,
@@ -157,30 +176,30 @@ void print_bake_summary(const std::string& scene_path, const Scene& scene, const
 void add_bake_options(CLI::App* cmd, BakeCommand* c, Common& common) {
     cmd->add_option("scene", c->scene_path, "scene file (.json)")->required();
     cmd->add_option("-o,--output", c->out, "output volume (.vdb)")->required();
-    cmd->add_option("--rays", c->opt.rays, "rays per probe (default: the scene's bake.rays)")->check(CLI::Range(1u, 1u << 24));
-    cmd->add_option("--bounces", c->opt.bounces, "diffuse bounces (default: the scene's bake.bounces)")->check(CLI::Range(0u, 1000u));
-    cmd->add_option("--spacing", c->opt.spacing, "probe spacing in scene units (default: the scene's)")->check(CLI::PositiveNumber);
+    cmd->add_option("--rays", c->opt.rays, "rays per probe (default: the scene's bake.rays)")->check(whole_in(1, 1u << 24));
+    cmd->add_option("--bounces", c->opt.bounces, "diffuse bounces (default: the scene's bake.bounces)")->check(whole_in(0, 1000));
+    cmd->add_option("--spacing", c->opt.spacing, "probe spacing in scene units (default: the scene's)")->check(number_in(0, limits::kMaxCoordinate, true));
     cmd->add_option("--levels", c->levels, "probe levels, fine near surfaces to coarse in open space: 1 to 8, or auto (default: the scene's probes.levels)")
         ->check(CLI::IsMember({"auto", "1", "2", "3", "4", "5", "6", "7", "8"}));
-    cmd->add_option("--level-ratio", c->level_ratio, "spacing ratio between levels (default: the scene's probes.level_ratio)")->check(CLI::Range(2, 4));
-    cmd->add_option("--seed", c->opt.seed, "random seed (default: the scene's bake.seed)");
+    cmd->add_option("--level-ratio", c->level_ratio, "spacing ratio between levels (default: the scene's probes.level_ratio)")->check(whole_in(2, 4));
+    cmd->add_option("--seed", c->opt.seed, "random seed (default: the scene's bake.seed)")->check(whole_in(0, kMaxSeed));
     cmd->add_option("--target-error", c->opt.target_error,
                     "variance-driven sampling: add rays to probes whose relative standard error of Y exceeds this, up to --rays")
-        ->check(CLI::Range(0.0, 1.0));
+        ->check(number_in(0, 1));
     cmd->add_option("--guiding", c->opt.guiding,
                     "share of each probe's rays after its first batch drawn towards the light its T-vector measured, 0 (uniform) to 0.9 "
                     "(default: the scene's bake.guiding)")
-        ->check(CLI::Range(0.0, kMaxGuiding));
+        ->check(number_in(0, kMaxGuiding));
     add_threads_option(cmd, common.threads);
     cmd->add_flag("--quiet", c->quiet, "print nothing but errors");
     cmd->add_option("--checkpoint", c->opt.checkpoint_dir, "save progress in this folder (every --checkpoint-interval seconds and on Ctrl-C / SIGTERM)");
     cmd->add_flag("--resume", c->opt.resume, "continue from the checkpoint in --checkpoint (bit-identical to an uninterrupted bake)");
-    cmd->add_option("--checkpoint-interval", c->opt.checkpoint_seconds, "seconds between checkpoints (default 30)")->check(CLI::Range(0.05, 86400.0));
+    cmd->add_option("--checkpoint-interval", c->opt.checkpoint_seconds, "seconds between checkpoints (default 30)")->check(number_in(0.05, 86400));
     cmd->add_flag("--denoise", c->denoise, "denoise the volume before writing it (see tprobe denoise)");
     add_denoise_options(cmd, c->dn, c->variance);
     cmd->add_option("--tile-probes", c->opt.tile_probes,
                     "probes per tile, the unit --shard and tprobe-mpi hand out (default 4096; results do not depend on it)")
-        ->check(CLI::Range(1u, 1u << 30));
+        ->check(whole_in(1, 1u << 30));
 }
 
 Command add_bake(CLI::App& app, Common& common) {

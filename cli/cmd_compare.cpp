@@ -1,4 +1,5 @@
 #include "command.hpp"
+#include "options.hpp"
 #include "print.hpp"
 
 #include <tprobe/bake.hpp>
@@ -16,40 +17,61 @@ Command add_compare(CLI::App& app, Common& common) {
         std::string scene, volume, denoised, format = "md";
         EvalSettings es;
         std::uint32_t rays = 0;
+        bool any_scene = false;
     };
     auto c = std::make_shared<Settings>();
     CLI::App* cmd = app.add_subcommand("compare", "accuracy of every representation and decode against tprobe reference");
     cmd->add_option("scene", c->scene, "scene file (.json)")->required();
     cmd->add_option("--volume", c->volume, "a baked volume (.vdb) of this scene; default: bake one");
-    cmd->add_option("--denoised", c->denoised, "also measure this denoised volume (.vdb)");
-    cmd->add_option("--rays", c->rays, "rays per probe when baking (default: the scene's)")->check(CLI::Range(1u, 1u << 24));
-    cmd->add_option("--points", c->es.points, "evaluation points, half at probe centres (default 64)")->check(CLI::Range(std::size_t(1), std::size_t(100000)));
-    cmd->add_option("--normals", c->es.normals, "spherical Fibonacci normals per point (default 6)")->check(CLI::Range(1, 1024));
-    cmd->add_option("--ref-samples", c->es.ref_samples, "reference samples per lookup (default 4096)");
+    cmd->add_option("--denoised", c->denoised, "also measure this denoised volume (.vdb) of this scene");
+    cmd->add_flag("--any-scene", c->any_scene, "measure volumes baked from another scene (or another version of it) too, with a warning");
+    cmd->add_option("--rays", c->rays, "rays per probe when baking (default: the scene's)")->check(whole_in(1, 1u << 24));
+    cmd->add_option("--points", c->es.points,
+                    "evaluation points drawn at random, half at probe centres, half between visible neighbours (default 1024)")
+        ->check(whole_in(1, 100000));
+    cmd->add_option("--normals", c->es.normals, "spherical Fibonacci normals per point (default 6)")->check(whole_in(1, 1024));
+    cmd->add_option("--ref-samples", c->es.ref_samples, "reference samples per lookup (default 4096)")->check(whole_in(1, std::uint64_t(1) << 30));
+    cmd->add_option("--seed", c->es.seed, "random seed of the point set and the reference (default 1)")->check(whole_in(0, kMaxSeed));
     cmd->add_option("--format", c->format, "md (default), csv or json")->check(CLI::IsMember({"md", "csv", "json"}));
     add_threads_option(cmd, common.threads);
     return {cmd, [c] {
                 const Scene sc = load_scene(c->scene);
+                EvalSettings es = c->es;
+                es.bounces = sc.bake.bounces;
+                check_eval_settings(es); // before any bake or read
+                std::vector<std::string> warnings;
+                auto read_checked = [&](const std::string& path) {
+                    ProbeVolume v = read_volume(path);
+                    const std::string w = check_volume_scene(volume_scene_hash(v), path, sc, c->any_scene);
+                    if (!w.empty()) warnings.push_back(w);
+                    return v;
+                };
                 ProbeVolume vol;
                 if (!c->volume.empty()) {
-                    vol = read_volume(c->volume);
+                    vol = read_checked(c->volume);
                 } else {
                     BakeOptions bo;
                     bo.rays = c->rays;
                     BakeStats bs;
                     vol = bake(sc, bo, bs);
                 }
-                EvalSettings es = c->es;
-                es.bounces = sc.bake.bounces;
-                const std::vector<EvalPoint> pts = make_eval_points(sc, vol, es);
-                std::vector<std::pair<std::string, const ProbeVolume*>> vols{{"raw", &vol}};
                 ProbeVolume den;
-                if (!c->denoised.empty()) {
-                    den = read_volume(c->denoised);
-                    vols.push_back({"denoised", &den});
+                if (!c->denoised.empty()) den = read_checked(c->denoised);
+                std::vector<EvalPoint> pts;
+                {
+                    ProgressBar bar("reference", c->format != "md");
+                    es.progress = bar.callback();
+                    pts = make_eval_points(sc, vol, es);
                 }
-                if (c->format == "md")
-                    std::printf("%zu lookups, reference %llu samples each (luma of RGB irradiance)\n\n", pts.size(), (unsigned long long)es.ref_samples);
+                std::vector<std::pair<std::string, const ProbeVolume*>> vols{{"raw", &vol}};
+                if (!c->denoised.empty()) vols.push_back({"denoised", &den});
+                for (const std::string& w : warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
+                if (c->format == "md") {
+                    const std::size_t positions = pts.empty() ? 0 : pts.back().position + 1;
+                    std::printf("%zu lookups (%zu points drawn with seed %llu x %d normals), reference %llu samples each (luma of RGB "
+                                "irradiance); [lo, hi]: the relative RMSE's 95%% bootstrap interval over the points\n\n",
+                                pts.size(), positions, (unsigned long long)es.seed, es.normals, (unsigned long long)es.ref_samples);
+                }
                 std::vector<TableRow> rows;
                 for (const auto& v : vols)
                     for (Basis b : all_bases()) rows.push_back({v.first, b, measure_error(*v.second, b, pts)});

@@ -2,6 +2,7 @@
 #include "print.hpp"
 
 #include <tprobe/denoise.hpp>
+#include <tprobe/output_paths.hpp>
 #include <tprobe/volume_io.hpp>
 
 #include <cstdio>
@@ -25,6 +26,8 @@ Command add_denoise(CLI::App& app, Common& common) {
     return {cmd, [c] {
                 DenoiseOptions dn = c->dn;
                 dn.variance = parse_variance_source(c->variance);
+                check_denoise_options(dn);
+                check_output_paths({{c->in, "the volume"}}, {{c->out, "--output"}});
                 DenoiseStats ds;
                 const ProbeVolume vol = denoise(read_volume(c->in), dn, ds);
                 write_volume(vol, c->out);

@@ -3,6 +3,7 @@
 
 #include <tprobe/error.hpp>
 #include <tprobe/export.hpp>
+#include <tprobe/output_paths.hpp>
 #include <tprobe/volume_io.hpp>
 
 #include <cstdio>
@@ -40,6 +41,10 @@ Command add_export(CLI::App& app, Common&) {
                 eo.decode = c->decode;
                 eo.brick = c->brick;
                 if (c->out.empty() && c->atlas.empty()) throw Error("export: nothing to write: give -o FILE.nvdb, --atlas FILE.tpatlas or both");
+                std::vector<NamedPath> outputs;
+                if (!c->out.empty()) outputs.push_back({c->out, "--output"});
+                if (!c->atlas.empty()) outputs.push_back({c->atlas, "--atlas"});
+                check_output_paths({{c->in, "the volume"}}, outputs);
                 const ProbeVolume vol = read_volume(c->in);
                 if (!c->atlas.empty()) {
                     AtlasStats as;

@@ -3,6 +3,7 @@
 
 #include <tprobe/bake.hpp>
 #include <tprobe/denoise.hpp>
+#include <tprobe/output_paths.hpp>
 #include <tprobe/scene.hpp>
 #include <tprobe/volume_io.hpp>
 
@@ -32,6 +33,14 @@ Command add_merge(CLI::App& app, Common& common) {
                 const PartialInfo info = read_partial_info(c->parts[0]);
                 const std::string scene_path = c->scene_path.empty() ? info.scene_file : c->scene_path;
                 Scene scene = load_scene(scene_path);
+                DenoiseOptions dn = c->dn;
+                if (c->denoise) {
+                    dn.variance = parse_variance_source(c->variance);
+                    check_denoise_options(dn);
+                }
+                std::vector<NamedPath> inputs = scene_inputs(scene_path, scene);
+                for (const std::string& part : c->parts) inputs.push_back({part, "a partial bake"});
+                check_output_paths(inputs, {{c->out, "--output"}});
                 scene.probes.levels = info.levels;
                 scene.probes.level_ratio = info.level_ratio;
                 scene.path = info.scene_file; // as the shards recorded it (the volume's metadata names it)
@@ -39,11 +48,7 @@ Command add_merge(CLI::App& app, Common& common) {
                 BakeStats st;
                 ProbeVolume vol = merge_partials(scene, opt, c->parts, st);
                 DenoiseStats ds;
-                if (c->denoise) {
-                    DenoiseOptions dn = c->dn;
-                    dn.variance = parse_variance_source(c->variance);
-                    denoise_in_place(vol, dn, ds);
-                }
+                if (c->denoise) denoise_in_place(vol, dn, ds);
                 write_volume(vol, c->out);
                 if (!c->quiet) {
                     std::printf("merged     %zu partial bakes (%u shards)\n", c->parts.size(), info.shard.count);

@@ -1,6 +1,8 @@
 #include "command.hpp"
+#include "options.hpp"
 #include "print.hpp"
 
+#include <tprobe/error.hpp>
 #include <tprobe/query.hpp>
 #include <tprobe/volume_io.hpp>
 
@@ -31,12 +33,13 @@ Command add_query(CLI::App& app, Common&) {
     cmd->add_option("--basis", c->basis, "representation and decode: " + basis_list());
     cmd->add_flag("--json", c->json, "print JSON");
     cmd->add_option("--normal-bias", c->lookup.normal_bias, "move the point this many spacings along the normal (default 0.25, as the runtime)")
-        ->check(CLI::Range(0.0, 4.0));
+        ->check(number_in(0, 4));
     cmd->add_flag("--no-backface", c->no_backface, "do not weight down probes behind the surface");
     cmd->add_flag("--no-visibility", c->no_visibility, "ignore which probes see the point (light leaks through walls; for comparison)");
     return {cmd, [c] {
                 const ProbeVolume vol = read_volume(c->volume);
-                const Vec3d p = parse_triple(c->at, "--at"), n = parse_triple(c->normal, "--normal");
+                const Vec3d p = parse_point(c->at, "--at"), n = parse_triple(c->normal, "--normal");
+                if (!(length(n) > 0)) throw Error("--normal: expected a non-zero vector, got '" + c->normal + "'");
                 LookupOptions lookup = c->lookup;
                 lookup.visibility = !c->no_visibility;
                 lookup.backface_weight = !c->no_backface;

@@ -1,6 +1,8 @@
 #include "command.hpp"
+#include "options.hpp"
 #include "print.hpp"
 
+#include <tprobe/error.hpp>
 #include <tprobe/query.hpp>
 #include <tprobe/scene.hpp>
 
@@ -21,16 +23,21 @@ Command add_reference(CLI::App& app, Common& common) {
     cmd->add_option("scene", c->scene, "scene file (.json)")->required();
     cmd->add_option("--at", c->at, "point X,Y,Z")->required();
     cmd->add_option("--normal", c->normal, "surface normal X,Y,Z (default 0,1,0)");
-    cmd->add_option("--samples", c->samples, "cosine-weighted samples (default 65536)")->check(CLI::Range(std::uint64_t(1), std::uint64_t(1) << 40));
-    cmd->add_option("--bounces", c->bounces, "diffuse bounces (default: the scene's bake.bounces)")->check(CLI::Range(0u, 1000u));
-    cmd->add_option("--seed", c->seed, "random seed (default 1)");
+    cmd->add_option("--samples", c->samples, "cosine-weighted samples (default 65536)")->check(whole_in(1, limits::kMaxReferenceSamples));
+    cmd->add_option("--bounces", c->bounces, "diffuse bounces (default: the scene's bake.bounces)")->check(whole_in(0, 1000));
+    cmd->add_option("--seed", c->seed, "random seed (default 1)")->check(whole_in(0, kMaxSeed));
     add_threads_option(cmd, common.threads);
     cmd->add_flag("--json", c->json, "print JSON");
     return {cmd, [c] {
                 const Scene scene = load_scene(c->scene);
-                const Vec3d p = parse_triple(c->at, "--at"), n = parse_triple(c->normal, "--normal");
+                const Vec3d p = parse_point(c->at, "--at"), n = parse_triple(c->normal, "--normal");
+                if (!(length(n) > 0)) throw Error("--normal: expected a non-zero vector, got '" + c->normal + "'");
                 const std::uint32_t b = c->bounces == ~0u ? scene.bake.bounces : c->bounces;
-                const ReferenceResult r = reference_irradiance(scene, p, n, c->samples, b, c->seed);
+                ReferenceResult r;
+                {
+                    ProgressBar bar("reference", c->json);
+                    r = reference_irradiance(scene, p, n, c->samples, b, c->seed, bar.callback());
+                }
                 if (c->json)
                     print_json({{"irradiance", rgb_json(r.E)}, {"std_error", rgb_json(r.std_error)}, {"samples", r.samples}});
                 else

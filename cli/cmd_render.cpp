@@ -1,11 +1,14 @@
 #include "command.hpp"
+#include "options.hpp"
 #include "print.hpp"
 
 #include <tprobe/error.hpp>
 #include <tprobe/image.hpp>
+#include <tprobe/output_paths.hpp>
 #include <tprobe/render.hpp>
 #include <tprobe/runtime/runtime_file.hpp>
 #include <tprobe/scene.hpp>
+#include <tprobe/volume_io.hpp>
 
 #include <cstdio>
 #include <memory>
@@ -19,8 +22,18 @@ struct RenderCommand {
     double fov = 45;
     RenderOptions ro;
     std::uint32_t bounces = ~0u; // the scene's, resolved once it is loaded
-    bool reference = false, diff = false, quiet = false, no_visibility = false;
+    bool reference = false, diff = false, quiet = false, no_visibility = false, any_scene = false;
 };
+
+// The files a render writes: OUT.exr and OUT.png, and with the reference OUT-reference.* and
+// OUT-diff.png.
+std::vector<NamedPath> render_outputs(const RenderCommand& c, const std::string& base) {
+    std::vector<NamedPath> out{{base + ".exr", "--output"}, {base + ".png", "--output's .png"}};
+    if (!c.nvdb.empty() && (c.reference || c.diff))
+        out.insert(out.end(), {{base + "-reference.exr", "--reference's image"}, {base + "-reference.png", "--reference's .png"}});
+    if (!c.nvdb.empty() && c.diff) out.push_back({base + "-diff.png", "--diff's image"});
+    return out;
+}
 
 int run_render(const RenderCommand& c) {
     const std::string &scene_path = c.scene_path, &nvdb = c.nvdb, &camera_name = c.camera_name, &from = c.look_from, &at = c.look_at, &out = c.out;
@@ -50,17 +63,28 @@ int run_render(const RenderCommand& c) {
         if (!found) throw Error(scene_path + ": --camera: no camera named '" + camera_name + "' (the scene has: " + (names.empty() ? "none" : names) + ")");
     } else {
         if (from.empty() || at.empty()) throw Error("render: give --camera NAME or both --look-from and --look-at");
-        cam.from = parse_triple(from, "--look-from");
-        cam.at = parse_triple(at, "--look-at");
+        cam.from = parse_point(from, "--look-from");
+        cam.at = parse_point(at, "--look-at");
         cam.fov_deg = fov;
         if (!(length(cam.at - cam.from) > 0)) throw Error("render: --look-from and --look-at must differ");
     }
+    const bool traces_reference = nvdb.empty() || reference || diff;
+    const double paths = double(ro.width) * double(ro.height) * double(ro.reference_spp);
+    if (traces_reference && paths > double(limits::kMaxReferenceSamples))
+        throw Error("render: --width x --height x --spp = " + std::to_string(std::uint64_t(paths)) + " reference paths, beyond the " +
+                    std::to_string(limits::kMaxReferenceSamples) + " one run may trace; lower --spp or the size");
     const std::string base = strip_extension(out);
+    std::vector<NamedPath> inputs = scene_inputs(scene_path, scene);
+    if (!nvdb.empty()) inputs.push_back({nvdb, "--volume"});
+    check_output_paths(inputs, render_outputs(c, base));
+    ProgressBar bar("reference", quiet);
+    ro.progress = bar.callback();
     if (nvdb.empty()) { // reference only
         if (diff) throw Error("render: --diff needs --volume (the probe-lit image to compare with the reference)");
         if (ro.draw_probes) throw Error("render: --probes needs --volume (the probes to draw)");
         if (reference) throw Error("render: without --volume the output is the reference already; drop --reference");
         const Image ref = render_reference(scene, cam, ro);
+        bar.finish();
         save_image(ref, base + ".exr");
         save_image(exposed(ref, display_exposure(ref)), base + ".png");
         if (!quiet)
@@ -73,6 +97,8 @@ int run_render(const RenderCommand& c) {
     rt::Volume vol;
     const rt::Status st = vol.load(data.data(), data.size());
     if (st != rt::Status::ok) throw Error(nvdb + ": " + rt::status_text(st));
+    const std::string other_scene = check_volume_scene(vol.scene_hash(), nvdb, scene, c.any_scene);
+    if (!other_scene.empty()) std::fprintf(stderr, "warning: %s\n", other_scene.c_str());
     const Image lit = render_probe_lit(scene, vol, cam, ro);
     save_image(lit, base + ".exr");
     const float k = display_exposure(lit);
@@ -81,6 +107,7 @@ int run_render(const RenderCommand& c) {
     if (reference || diff) {
         Image ref_error;
         const Image ref = render_reference(scene, cam, ro, &ref_error);
+        bar.finish();
         save_image(ref, base + "-reference.exr");
         save_image(exposed(ref, k), base + "-reference.png"); // the probe-lit image's exposure, to compare by eye
         if (!quiet)
@@ -107,19 +134,20 @@ Command add_render(CLI::App& app, Common& common) {
     CLI::App* cmd = app.add_subcommand("render", "render a scene lit by a probe volume (.nvdb), optionally next to a path-traced reference; without --volume, the reference alone");
     cmd->add_option("scene", c->scene_path, "scene file (.json)")->required();
     cmd->add_option("--volume", c->nvdb, "probe volume exported by tprobe export (.nvdb); without it OUT is the path-traced reference");
-    cmd->add_option("--camera", c->camera_name, "a camera named in the scene's 'cameras'");
-    cmd->add_option("--look-from", c->look_from, "camera position X,Y,Z");
-    cmd->add_option("--look-at", c->look_at, "camera target X,Y,Z");
-    cmd->add_option("--fov", c->fov, "vertical field of view in degrees (default 45)")->check(CLI::Range(1.0, 170.0));
+    CLI::Option* camera = cmd->add_option("--camera", c->camera_name, "a camera named in the scene's 'cameras'");
+    CLI::Option* from = cmd->add_option("--look-from", c->look_from, "camera position X,Y,Z (with --look-at, instead of --camera)");
+    CLI::Option* at = cmd->add_option("--look-at", c->look_at, "camera target X,Y,Z");
+    CLI::Option* fov = cmd->add_option("--fov", c->fov, "vertical field of view in degrees, with --look-from (default 45)")->check(number_in(1, 170));
+    camera->excludes(from)->excludes(at)->excludes(fov);
     cmd->add_option("-o,--output", c->out, "output image (.exr; a tone-mapped .png is written beside it)")->required();
-    cmd->add_option("--width", c->ro.width, "pixels (default 320)")->check(CLI::Range(1, 8192));
-    cmd->add_option("--height", c->ro.height, "pixels (default 320)")->check(CLI::Range(1, 8192));
-    cmd->add_option("--spp", c->ro.reference_spp, "reference samples per pixel (default 64)")->check(CLI::Range(1, 1 << 20));
+    cmd->add_option("--width", c->ro.width, "pixels (default 320)")->check(whole_in(1, 8192));
+    cmd->add_option("--height", c->ro.height, "pixels (default 320)")->check(whole_in(1, 8192));
+    cmd->add_option("--spp", c->ro.reference_spp, "reference samples per pixel (default 64)")->check(whole_in(1, 1 << 20));
     cmd->add_option("--bounces", c->bounces,
                     "reference: diffuse bounces of the light reaching each visible surface, after the camera hit (default: the scene's "
                     "bake.bounces, the transport the probes were baked with)")
-        ->check(CLI::Range(0u, 1000u));
-    cmd->add_option("--seed", c->ro.seed, "reference: random seed (default 1)");
+        ->check(whole_in(0, 1000));
+    cmd->add_option("--seed", c->ro.seed, "reference: random seed (default 1)")->check(whole_in(0, kMaxSeed));
     cmd->add_flag("--reference", c->reference, "also path-trace the same view (OUT-reference.exr/.png; off by default)");
     cmd->add_flag("--diff", c->diff,
                   "also write a relative-error heat map against the reference (OUT-diff.png) and print the mean error with the part the reference's own noise explains");
@@ -128,6 +156,7 @@ Command add_render(CLI::App& app, Common& common) {
     for (int k = 0; k < kDecodeCount; ++k) decodes += std::string(k ? ", " : "") + kDecodeNames[k];
     cmd->add_option("--decode", c->decode, "decode the volume with this instead of its own: " + decodes + " (tz without the zonal scalar decodes as hallucinated)");
     cmd->add_flag("--no-visibility", c->no_visibility, "ignore which probes see a point (light leaks through walls; for comparison)");
+    cmd->add_flag("--any-scene", c->any_scene, "render a volume baked from another scene (or another version of it), with a warning");
     add_threads_option(cmd, common.threads);
     cmd->add_flag("--quiet", c->quiet, "print nothing but errors");
     return {cmd, [c] { return run_render(*c); }};

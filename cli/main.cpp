@@ -1,7 +1,8 @@
 // tprobe command line: parses options into each command's settings (cmd_*.cpp), calls the
-// library, prints. Every library error arrives here as a tprobe::Error and leaves as one line on
-// stderr and exit status 1 (2 for anything unexpected, 130 for an interrupted bake).
+// library, prints. Every library error and every bad option arrives here and leaves as one line
+// on stderr and exit status 1 (2 for anything unexpected, 130 for an interrupted bake).
 #include "command.hpp"
+#include "options.hpp"
 
 #include <tprobe/error.hpp>
 #include <tprobe/threads.hpp>
@@ -21,7 +22,7 @@ int main(int argc, char** argv) {
     app.require_subcommand(1);
     app.set_version_flag("--version", std::string("tprobe ") + tool_version() + " (volume format " + std::to_string(kVolumeFormatVersion) + ")");
     cli::Common common;
-    app.add_option("--threads", common.threads, "worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
+    app.add_option("--threads", common.threads, "worker threads (default: all cores)")->check(cli::whole_in(0, 4096));
     const std::vector<cli::Command> commands{
         cli::add_bake(app, common),    cli::add_denoise(app, common),     cli::add_export(app, common), cli::add_render(app, common),
         cli::add_compare(app, common), cli::add_compare_env(app, common), cli::add_sweep(app, common),  cli::add_info(app, common),
@@ -29,7 +30,8 @@ int main(int argc, char** argv) {
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
-        return app.exit(e);
+        // CLI11 prints the message; --help and --version exit 0, every bad option 1 (as any bad input).
+        return app.exit(e) == 0 ? 0 : 1;
     }
     try {
         const ThreadLimit limit(common.threads);

@@ -5,21 +5,44 @@
 #include <tprobe/compare.hpp>
 #include <tprobe/core/vec3.hpp>
 #include <tprobe/denoise.hpp>
+#include <tprobe/output_paths.hpp>
 #include <tprobe/query.hpp>
+#include <tprobe/scene.hpp>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
 namespace tprobe::cli {
 
 Vec3d parse_triple(const std::string& s, const char* what); // "X,Y,Z", finite; else tprobe::Error naming `what`
+// A point: parse_triple within +-limits::kMaxCoordinate (what a ray may start from).
+Vec3d parse_point(const std::string& s, const char* what);
+// The scene file and every file it read, as the inputs check_output_paths protects.
+std::vector<NamedPath> scene_inputs(const std::string& scene_path, const Scene& scene);
 std::string human_seconds(double s);
 std::string strip_extension(const std::string& path);
 void print_progress(std::uint64_t done, std::uint64_t total, std::uint64_t rays, double elapsed); // to stderr
+
+// A progress bar on stderr for a long step ("reference", "render"), drawn only when stderr is a
+// terminal and at most 4 times a second; finish() ends its line. callback() is what the library's
+// progress parameters take: (units done, units in all).
+class ProgressBar {
+  public:
+    ProgressBar(const char* what, bool quiet);
+    std::function<void(std::uint64_t, std::uint64_t)> callback();
+    void finish();
+    ~ProgressBar() { finish(); }
+
+  private:
+    std::string what_;
+    bool shown_ = false, drawn_ = false;
+    double start_ = 0, last_ = -1;
+};
 void print_json(const nlohmann::json& j); // one line on stdout (strings escaped)
 nlohmann::json rgb_json(const Vec3d& v);
 

@@ -12,6 +12,7 @@
 // then, and the same command with --resume continues from it. Only rank 0's main thread calls MPI
 // (MPI_THREAD_FUNNELED).
 #include "../bake_command.hpp"
+#include "../options.hpp"
 #include "../print.hpp"
 
 #include <tprobe/error.hpp>
@@ -261,7 +262,7 @@ int main(int argc, char** argv) {
     app.require_subcommand(1);
     app.set_version_flag("--version", std::string("tprobe-mpi ") + tool_version());
     cli::Common common;
-    app.add_option("--threads", common.threads, "worker threads per rank (default: all cores)")->check(CLI::NonNegativeNumber);
+    app.add_option("--threads", common.threads, "worker threads per rank (default: all cores)")->check(cli::whole_in(0, 4096));
     auto c = std::make_shared<cli::BakeCommand>();
     CLI::App* cmd = app.add_subcommand("bake", "bake a scene's probes into a .vdb volume, tiles shared among the MPI ranks");
     cli::add_bake_options(cmd, c.get(), common);
@@ -276,7 +277,7 @@ int main(int argc, char** argv) {
         });
         if (rank == 0 && !c->quiet) std::printf("ranks      %d\n", ranks);
     } catch (const CLI::ParseError& e) {
-        status = rank == 0 ? app.exit(e) : 1;
+        status = rank == 0 ? (app.exit(e) == 0 ? 0 : 1) : 1;
         if (e.get_exit_code() == 0) {
             MPI_Finalize();
             return 0;

@@ -6,37 +6,58 @@
 #include "scene.hpp"
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 namespace tprobe {
 
+// The evaluation population is every valid probe centre of level 0's surface band (not refined
+// probes, which sit in open air) and every midpoint between two such probes that see each other
+// across a face. A few of them, next to a light, carry most of the squared error, so a simple
+// random sample gives figures that change with the seed. The sample is stratified instead
+// (Cochran 1977, ch. 5, with a take-all stratum): per kind (centres, midpoints), the quarter of
+// its positions with the brightest probes (largest Y) are all taken, and the rest drawn at random
+// from the others, each standing for (others)/(drawn) positions. The figures estimate the
+// population's, and the bootstrap resamples the drawn stratum only.
 struct EvalPoint {
     Vec3d p, n;
     Vec3d ref{}, ref_se{};
-    bool at_probe = true; // a probe centre (else a point between probes)
+    bool at_probe = true;       // a probe centre (else a point between probes)
+    std::uint32_t position = 0; // which position it is (its normals share one): the bootstrap's unit
+    double weight = 1;          // positions of the population it stands for
+    std::uint8_t stratum = 0;   // 0: taken whole (no sampling error), 1: centres drawn, 2: midpoints drawn
 };
 
 struct EvalSettings {
-    std::size_t points = 64;          // evaluation points (half at probe centres, half between), among
-                                      // level 0's surface band (not refined probes, which sit in open air)
+    std::size_t points = 1024;        // evaluation positions (half at probe centres, half between; all
+                                      // of them where the population is smaller)
     bool centres_only = false;        // all points at probe centres (isolates noise from interpolation)
     int normals = 6;                  // spherical Fibonacci normals per point
     std::uint64_t ref_samples = 4096; // reference samples per (point, normal)
     std::uint32_t bounces = 4;
-    std::uint64_t seed = 1;
+    std::uint64_t seed = 1;           // the point set and the reference's random numbers
+    // Called from one thread as the reference progresses: (lookups done, lookups in all).
+    std::function<void(std::uint64_t, std::uint64_t)> progress;
 };
 
-// Picks points deterministically from the volume's valid probes (every k-th probe centre, and the
-// midpoints towards a visible valid neighbour) and computes the reference at each.
+// Throws tprobe::Error naming the option unless the settings are within limits.hpp's bounds
+// (lookups and reference paths a run may hold and trace).
+void check_eval_settings(const EvalSettings& s);
+
+// Draws the positions from the population above with `s.seed` and computes the reference at each.
 std::vector<EvalPoint> make_eval_points(const Scene& scene, const ProbeVolume& vol, const EvalSettings& s);
 
 struct ErrorFigures {
     double rmse = 0, rel_rmse = 0, smape = 0, max_err = 0, bias = 1; // on luma; bias = mean(est)/mean(ref)
+    // The 95% interval of rel_rmse over the evaluation positions: a percentile bootstrap that
+    // resamples whole positions (their normals together), so it says how much the figure depends
+    // on which points were drawn. Equal to rel_rmse where the samples carry no positions.
+    double rel_rmse_lo = 0, rel_rmse_hi = 0;
     double rel_rmse_centre = 0, rel_rmse_between = 0;
     // Colour: relative RMSE over the R, G and B channels together, and the mean angle in degrees
     // between the estimated and reference RGB vectors (0 when only brightness is wrong).
     double rgb_rel_rmse = 0, colour_deg = 0;
-    std::size_t count = 0;
+    std::size_t count = 0, positions = 0;
 };
 ErrorFigures measure_error(const ProbeVolume& vol, Basis basis, const std::vector<EvalPoint>& pts);
 
@@ -45,9 +66,15 @@ struct ErrorSample {
     double est = 0, ref = 0;
     bool at_probe = true;
     Vec3d est_rgb{}, ref_rgb{};
+    std::uint32_t position = 0;
+    double weight = 1;
+    std::uint8_t stratum = 0;
 };
-ErrorSample error_sample(const Vec3d& est_rgb, const Vec3d& ref_rgb, bool at_probe);
-// On luma: rmse; rel_rmse = rmse / mean(ref); sMAPE = mean 2|d|/(|est|+|ref|); max |d|; bias = mean(est)/mean(ref).
+ErrorSample error_sample(const Vec3d& est_rgb, const Vec3d& ref_rgb, bool at_probe, std::uint32_t position = 0, double weight = 1,
+                         std::uint8_t stratum = 0);
+// Weighted means over the samples, on luma: rmse; rel_rmse = rmse / mean(ref); sMAPE = mean
+// 2|d|/(|est|+|ref|); max |d|; bias = mean(est)/mean(ref); and the bootstrap interval of rel_rmse,
+// resampling each drawn stratum's positions.
 ErrorFigures error_figures(const std::vector<ErrorSample>& s);
 
 } // namespace tprobe

@@ -180,6 +180,9 @@ struct DenoiseStats {
     std::vector<std::uint64_t> chosen; // valid probes per risk candidate (empty without the choice)
 };
 
+// Throws tprobe::Error naming the option unless every field is in its range: what the filters
+// check first, exposed so that a bake can refuse bad options before it traces.
+void check_denoise_options(const DenoiseOptions& opt);
 ProbeVolume denoise(const ProbeVolume& in, const DenoiseOptions& opt, DenoiseStats& stats);
 // The same result without a second copy of the records: a temporary volume is filtered in place.
 ProbeVolume denoise(ProbeVolume&& in, const DenoiseOptions& opt, DenoiseStats& stats);

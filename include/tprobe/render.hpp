@@ -8,6 +8,8 @@
 #include "scene.hpp"
 
 #include <cmath>
+#include <cstdint>
+#include <functional>
 
 namespace tprobe {
 
@@ -19,6 +21,8 @@ struct RenderOptions {
     std::uint32_t bounces = 4;
     std::uint64_t seed = 1;
     rt::SampleOptions lookup{};  // how surfaces read the volume (the runtime's defaults)
+    // The reference's progress, (rows done, rows): called from one worker thread at a time.
+    std::function<void(std::uint64_t, std::uint64_t)> progress;
 };
 
 Image render_probe_lit(const Scene& scene, const rt::Volume& vol, const Camera& cam, const RenderOptions& opt);

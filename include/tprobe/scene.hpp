@@ -93,6 +93,7 @@ struct Scene {
     ProbeSettings probes;
     BakeSettings bake;
     std::uint64_t hash = 0; // FNV-1a over the scene file and every file it references
+    std::vector<std::string> files; // every file the scene file pulled in (meshes, textures, maps)
 
     std::size_t triangle_count() const { return indices.size() / 3; }
 

@@ -33,7 +33,9 @@
 #pragma once
 
 #include "probe_volume.hpp"
+#include "scene.hpp"
 
+#include <cstdint>
 #include <string>
 
 namespace tprobe {
@@ -43,5 +45,13 @@ ProbeVolume read_volume(const std::string& path); // throws tprobe::Error naming
 // The 24 bytes tprobe appends to a .vdb after OpenVDB's own: "TPVDBSUM", u64 length of what
 // precedes, u64 FNV-1a of it. OpenVDB readers ignore them; read_volume checks them first.
 std::string volume_checksum_trailer(const char* bytes, std::size_t n);
+
+// The hash of the scene a volume was baked from (its "scene_hash" metadata, Scene::hash); 0 when
+// it records none.
+std::uint64_t volume_scene_hash(const ProbeVolume& vol);
+// Throws tprobe::Error unless `volume_hash` (0: unknown, accepted) is `scene`'s hash, naming both
+// files and the override: a volume measured or rendered against another scene gives numbers that
+// mean nothing. With `allow_other`, returns a warning line to print instead ("" when they match).
+std::string check_volume_scene(std::uint64_t volume_hash, const std::string& volume_path, const Scene& scene, bool allow_other);
 
 } // namespace tprobe

@@ -15,6 +15,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <filesystem>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -441,6 +442,11 @@ void TiledBake::trace_shard(ShardSpec shard, BakeStats& stats) {
         throw Error("bake: shard " + std::to_string(shard.index) + "/" + std::to_string(shard.count) + " does not exist (expected I/N with 0 <= I < N)");
     const auto t1 = std::chrono::steady_clock::now();
     const std::uint64_t total = b.shard_size(shard);
+    if (total == 0 && shard.count > 1)
+        stats.warnings.push_back("shard " + std::to_string(shard.index) + " of " + std::to_string(shard.count) + " holds no tiles: the volume's " +
+                                 std::to_string(b.vol.probes.size()) + " probes make " + std::to_string(b.tile_count()) + " tile(s) of " +
+                                 std::to_string(opt.tile_probes) + " probes; its partial traces nothing (merge still needs it). Use at most " +
+                                 std::to_string(b.tile_count()) + " shards, or a smaller --tile-probes");
     std::atomic<std::uint64_t> shard_done{0};
     for (std::uint64_t k = 0; k < total; ++k) shard_done += b.finished[b.shard_probe(k, shard)].load(std::memory_order_relaxed);
     // A failed periodic checkpoint stops the bake: the disk that refused it would refuse the
@@ -473,6 +479,11 @@ void TiledBake::trace_shard(ShardSpec shard, BakeStats& stats) {
 std::uint64_t TiledBake::resume() {
     Impl& b = *impl_;
     if (b.opt.checkpoint_dir.empty()) return 0;
+    const std::string path = checkpoint_path(b.opt.checkpoint_dir);
+    std::error_code ec;
+    if (!std::filesystem::exists(path, ec))
+        throw Error("--resume: " + path + ": no checkpoint to resume from (none was saved there, or the bake that saved it finished and "
+                    "removed it); run without --resume to start the bake over");
     std::uint64_t restored = 0;
     read_checkpoint(b.opt.checkpoint_dir, b.key, b.vol, [&](std::size_t i) {
         if (!b.finished[i].exchange(1)) ++b.done, ++restored;

@@ -115,7 +115,9 @@ bool solve_e0(double M[10][10], double x[10], int n) {
     return true;
 }
 
-void check_options(const DenoiseOptions& opt) {
+} // namespace
+
+void check_denoise_options(const DenoiseOptions& opt) {
     if (opt.iterations < 0 || opt.iterations > 8) throw Error("denoise: --iterations must be in [0, 8]");
     if (opt.variance == VarianceSource::larger)
         throw Error("denoise: --variance takes 'measured' or 't-only' (the T-only bound is v's, so 'larger' is for --direction-variance alone)");
@@ -128,7 +130,12 @@ void check_options(const DenoiseOptions& opt) {
     if (!(opt.sigma_l > 0) || !(opt.sigma_v > 0)) throw Error("denoise: --sigma-l and --sigma-v must be positive");
     if (!(opt.guide_width > 0)) throw Error("denoise: --guide-width must be positive");
     if (!(opt.sigma_g >= 0)) throw Error("denoise: --sigma-g must be >= 0");
+    if (!std::isfinite(opt.sigma_l) || !std::isfinite(opt.sigma_v) || !std::isfinite(opt.guide_width) || !std::isfinite(opt.sigma_g) ||
+        !std::isfinite(opt.ridge))
+        throw Error("denoise: --sigma-l, --sigma-v, --guide-width and --sigma-g must be finite");
 }
+
+namespace {
 
 // The settings, as the output's "denoise" metadata names them.
 std::string describe(const DenoiseOptions& opt) {
@@ -724,7 +731,7 @@ VariancePooling parse_variance_pooling(const std::string& s) {
 }
 
 void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats& stats) {
-    check_options(opt);
+    check_denoise_options(opt);
     const ProbeVolume& in = vol; // the topology and flags the filter reads; only payloads change
     const size_t n = in.probes.size();
     const UnitSteps steps = unit_steps(in);

@@ -231,8 +231,12 @@ constexpr std::uint32_t kNoTriangle = std::numeric_limits<std::uint32_t>::max();
 std::vector<ProbeRecord> band_candidates(const Scene& scene, double h, const Vec3d& lo, const Vec3d& hi, std::uint64_t max_probes,
                                          PlacementStats& stats, std::vector<std::uint32_t>* closest = nullptr) {
     const ProbeSettings& ps = scene.probes;
-    const Vec3d ext = (hi - lo) / h;
-    stats.dense_voxels = (std::floor(ext.x) + 1) * (std::floor(ext.y) + 1) * (std::floor(ext.z) + 1);
+    // The dense grid to compare with covers the region the candidates come from: the bounds, and
+    // with automatic bounds (the geometry's) also the band around the outermost surfaces.
+    const double grow = ps.auto_bounds && scene.triangle_count() > 0 ? ps.band * h : 0.0;
+    stats.dense_voxels = 1;
+    for (int a = 0; a < 3; ++a)
+        stats.dense_voxels *= std::max(0.0, std::floor((hi[a] + grow) / h) - std::ceil((lo[a] - grow) / h) + 1);
 
     std::vector<ProbeRecord> probes;
     openvdb::Int32Grid::Ptr index; // the closest polygon of each band voxel (an index into `origin`)

@@ -3,11 +3,13 @@
 #include "tprobe/core/accumulator.hpp"
 #include "tprobe/core/sampling.hpp"
 #include "tprobe/error.hpp"
+#include "tprobe/limits.hpp"
 #include "tprobe/image.hpp"
 #include "trace/environment.hpp"
 
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <cmath>
 
 namespace tprobe {
@@ -47,7 +49,12 @@ std::vector<Pixel> pixels_of(const Environment& env) {
 
 EnvProbe make_env_probe(const Environment& env, const EnvCompareSettings& s) {
     if (s.normals < 1) throw Error("compare-env: --normals must be at least 1");
+    if (!(env.scale > 0) || !std::isfinite(env.scale)) throw Error("compare-env: --scale must be a finite number > 0");
     const std::vector<Pixel> px = pixels_of(env);
+    for (const Pixel& p : px)
+        if (!(std::max(p.L.x, std::max(p.L.y, p.L.z)) <= limits::kMaxRadiance))
+            throw Error("compare-env: the map's brightest radiance times --scale exceeds 1e12 W m^-2 sr^-1, the largest a probe stores; "
+                        "lower --scale");
     EnvProbe out;
     ProbeAccumulator acc;
     if (s.rays == 0) {

@@ -8,7 +8,9 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <mutex>
 
 namespace tprobe {
 
@@ -68,6 +70,7 @@ Image render_probe_lit(const Scene& scene, const rt::Volume& vol, const Camera& 
     std::vector<Vec3f> probes;
     if (opt.draw_probes) probes = probe_centres(vol, nullptr);
     const float r = opt.probe_radius * vol.spacing();
+    const EnvironmentLight env(scene.env); // its sampling tables are built once, not per pixel that escapes
     Image img = blank_image(opt.width, opt.height);
     tbb::parallel_for(tbb::blocked_range<int>(0, opt.height), [&](const tbb::blocked_range<int>& rows) {
         for (int y = rows.begin(); y != rows.end(); ++y)
@@ -108,7 +111,7 @@ Image render_probe_lit(const Scene& scene, const rt::Volume& vol, const Camera& 
                         out = m.emission + surface_albedo(scene, h) * Vec3f{e[0], e[1], e[2]} * float(1.0 / kPi);
                     }
                 } else {
-                    out = EnvironmentLight(scene.env).eval(d);
+                    out = env.eval(d);
                 }
                 img.at(x, y) = out;
             }
@@ -122,8 +125,10 @@ Image render_reference(const Scene& scene, const Camera& cam, const RenderOption
     const CameraFrame f = frame(cam, opt.width, opt.height);
     Image img = blank_image(opt.width, opt.height);
     if (luma_std_error) *luma_std_error = blank_image(opt.width, opt.height);
+    std::atomic<std::uint64_t> rows_done{0};
+    std::mutex progress_lock; // the callback hears one thread at a time; a row that finds it busy skips its report
     tbb::parallel_for(tbb::blocked_range<int>(0, opt.height), [&](const tbb::blocked_range<int>& rows) {
-        for (int y = rows.begin(); y != rows.end(); ++y)
+        for (int y = rows.begin(); y != rows.end(); ++y) {
             for (int x = 0; x < opt.width; ++x) {
                 Vec3d sum{};
                 double l_mean = 0, l_m2 = 0; // Welford over the samples' luma
@@ -144,6 +149,12 @@ Image render_reference(const Scene& scene, const Camera& cam, const RenderOption
                     luma_std_error->at(x, y) = {se, se, se};
                 }
             }
+            const std::uint64_t done = ++rows_done;
+            if (opt.progress && progress_lock.try_lock()) {
+                opt.progress(done, std::uint64_t(opt.height));
+                progress_lock.unlock();
+            }
+        }
     });
     return img;
 }

@@ -1,4 +1,5 @@
 #include "tprobe/export.hpp"
+#include "tprobe/volume_io.hpp"
 
 #include "tprobe/core/half.hpp"
 #include "tprobe/error.hpp"
@@ -201,7 +202,9 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     fh.header_size = sizeof fh;
     fh.grid_offset = sizeof fh; // 64: a multiple of NanoVDB's 32-byte alignment
     fh.grid_size = grids_size;
-    fh.nanovdb_version = (NANOVDB_MAJOR_VERSION_NUMBER << 21) | (NANOVDB_MINOR_VERSION_NUMBER << 10) | NANOVDB_PATCH_VERSION_NUMBER;
+    fh.nanovdb_version = handles[0].grid<std::uint32_t>()->version().id();
+    const std::uint64_t scene_hash = volume_scene_hash(vol);
+    fh.scene_hash[0] = std::uint32_t(scene_hash), fh.scene_hash[1] = std::uint32_t(scene_hash >> 32);
     // FNV-1a runs byte by byte, so the checksum of the grids laid end to end is one pass over each.
     std::uint64_t sum = rt::fnv1a64(nullptr, 0);
     for (auto& hd : handles) sum = rt::fnv1a64(hd.data(), hd.size(), sum);

@@ -1,6 +1,7 @@
 #include "tprobe/image.hpp"
 
 #include "tprobe/error.hpp"
+#include "tprobe/limits.hpp"
 #include "io/input_file.hpp"
 #include "io/output_file.hpp"
 
@@ -12,6 +13,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 
@@ -35,12 +37,21 @@ float linear_to_srgb(float c) {
     return c <= 0.0031308f ? c * 12.92f : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
 }
 
+// Refuses a declared size beyond limits::kMaxImagePixels before anything is allocated for it.
+void check_image_size(const std::string& path, long long w, long long h) {
+    if (w > limits::kMaxImageSide || h > limits::kMaxImageSide || std::uint64_t(w) * std::uint64_t(h) > limits::kMaxImagePixels)
+        throw Error(path + ": the image declares " + std::to_string(w) + " x " + std::to_string(h) +
+                    " pixels, beyond the largest tprobe reads (" + std::to_string(limits::kMaxImagePixels) +
+                    " pixels, e.g. 16384 x 8192); resample it");
+}
+
 Image load_exr(const std::string& path) {
     try {
         Imf::RgbaInputFile file(path.c_str());
         const Imath::Box2i dw = file.dataWindow();
         const int w = dw.max.x - dw.min.x + 1, h = dw.max.y - dw.min.y + 1;
         if (w <= 0 || h <= 0) throw Error(path + ": empty EXR data window");
+        check_image_size(path, w, h);
         Imf::Array2D<Imf::Rgba> px(h, w);
         file.setFrameBuffer(&px[0][0] - dw.min.x - dw.min.y * w, 1, size_t(w));
         file.readPixels(dw.min.y, dw.max.y);
@@ -88,8 +99,11 @@ Image load_rgbe(const std::string& path) {
     const std::string res = line();
     int w = 0, h = 0;
     char extra = 0;
-    if (std::sscanf(res.c_str(), "-Y %d +X %d%c", &h, &w, &extra) != 2 || w <= 0 || h <= 0 || w > 65536 || h > 65536)
-        throw Error(path + ": unsupported Radiance resolution line '" + res + "' (expected '-Y H +X W')");
+    long long wl = 0, hl = 0;
+    if (std::sscanf(res.c_str(), "-Y %lld +X %lld%c", &hl, &wl, &extra) != 2 || wl <= 0 || hl <= 0)
+        throw Error(path + ": unsupported Radiance resolution line '" + res + "' (expected '-Y H +X W' with positive H and W)");
+    check_image_size(path, wl, hl);
+    w = int(wl), h = int(hl);
     Image img;
     img.width = w;
     img.height = h;
@@ -139,6 +153,7 @@ Image load_rgbe(const std::string& path) {
 Image load_stb(const std::string& path) {
     int w = 0, h = 0, n = 0;
     Image img;
+    if (stbi_info(path.c_str(), &w, &h, &n)) check_image_size(path, w, h);
     unsigned char* data = stbi_load(path.c_str(), &w, &h, &n, 3);
     if (!data) throw Error(path + ": cannot read image: " + stbi_failure_reason());
     img.width = w;
@@ -177,8 +192,14 @@ Image load_image(const std::string& path) {
     else if (ext == "hdr") img = load_rgbe(path);
     else if (ext == "png" || ext == "jpg" || ext == "jpeg" || ext == "tga" || ext == "bmp") img = load_stb(path);
     else throw Error(path + ": unsupported image extension '." + ext + "' (expected .exr, .hdr, .png, .jpg, .tga, .bmp)");
-    for (const Vec3f& p : img.pixels)
-        if (!isfinite(p) || p.x < 0 || p.y < 0 || p.z < 0) throw Error(path + ": image has a negative or non-finite pixel");
+    for (std::size_t i = 0; i < img.pixels.size(); ++i) {
+        const Vec3f& p = img.pixels[i];
+        if (isfinite(p) && p.x >= 0 && p.y >= 0 && p.z >= 0 && std::max(p.x, std::max(p.y, p.z)) <= float(limits::kMaxRadiance)) continue;
+        char value[96];
+        std::snprintf(value, sizeof value, "(%g, %g, %g)", double(p.x), double(p.y), double(p.z));
+        throw Error(path + ": pixel (" + std::to_string(i % std::size_t(img.width)) + ", " + std::to_string(i / std::size_t(img.width)) +
+                    ") holds " + value + ": expected finite, non-negative values up to 1e12 (the largest radiance a probe stores)");
+    }
     return img;
 }
 

@@ -1,6 +1,7 @@
 #include "io/output_file.hpp"
 
 #include "tprobe/error.hpp"
+#include "tprobe/output_paths.hpp"
 
 #include <atomic>
 #include <cerrno>
@@ -66,13 +67,18 @@ std::string folder_of(const std::string& path) {
 } // namespace
 
 OutputFile::OutputFile(std::string final_path) : final_(std::move(final_path)) {
-    // Hidden, beside the final name, and never longer than a name the file system takes: a final
-    // name near NAME_MAX (255) must not fail only because of the suffix.
-    const std::string folder = folder_of(final_);
-    const std::string base = final_.substr(folder.size()).substr(0, 200);
+    // A link is followed (the file it names is replaced, the link stays); a device, FIFO or folder
+    // at the path is refused, since the rename would replace it.
+    target_ = output_target(final_);
+    // Hidden, beside the file it replaces, and never longer than a name the file system takes: a
+    // final name near NAME_MAX (255) must not fail only because of the suffix.
+    const std::string folder = folder_of(target_);
+    const std::string base = target_.substr(folder.size()).substr(0, 200);
     temp_ = folder + "." + base + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(g_temp_counter.fetch_add(1));
     fd_ = ::open(temp_.c_str(), O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
     if (fd_ < 0) fail("cannot create the output file", errno);
+    struct stat st {};
+    if (::stat(target_.c_str(), &st) == 0) ::fchmod(fd_, st.st_mode & 07777); // a replaced file keeps its permissions
 }
 
 OutputFile::~OutputFile() {
@@ -144,10 +150,10 @@ void OutputFile::commit(const std::function<void(const std::string&)>& verify) {
     fd_ = -1;
     if (::close(fd) != 0) fail("cannot close the output", errno);
     if (verify) verify(temp_);
-    if (std::rename(temp_.c_str(), final_.c_str()) != 0) fail("cannot rename the temporary output into place", errno);
+    if (std::rename(temp_.c_str(), target_.c_str()) != 0) fail("cannot rename the temporary output into place", errno);
     committed_ = true;
     // The rename itself is durable only once the folder is synced; a failure here cannot undo it.
-    const std::string folder = folder_of(final_);
+    const std::string folder = folder_of(target_);
     const int dir = ::open(folder.empty() ? "." : folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
     if (dir >= 0) {
         ::fsync(dir);

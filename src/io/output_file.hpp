@@ -1,7 +1,8 @@
 // tprobe (internal): the one way an output reaches the disk.
 //
-// Bytes go to a temporary file beside the final path (same folder, so rename(2) is atomic) through
-// pwrite(2) calls whose every result is checked. commit() checks the file's size against what was
+// Bytes go to a temporary file beside the file the final path names (links followed; a device,
+// FIFO or folder there is refused, tprobe/output_paths.hpp), in its folder so that rename(2) is
+// atomic, through pwrite(2) calls whose every result is checked. commit() checks the file's size against what was
 // written, fsyncs and closes it (each checked), runs the caller's verification of the finished
 // temporary, renames it over the final name and fsyncs the folder. Any failure throws
 // tprobe::Error naming the final path and the operating system's reason ("No space left on
@@ -49,7 +50,7 @@ class OutputFile {
   private:
     class Buffer;
     int raw_write(std::uint64_t offset, const char* p, std::size_t n); // 0 or errno
-    std::string final_, temp_;
+    std::string final_, target_, temp_; // the path given, the file it names (links followed), the temporary
     int fd_ = -1;
     std::uint64_t end_ = 0;
     bool committed_ = false;

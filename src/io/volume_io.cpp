@@ -9,6 +9,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -18,6 +20,18 @@
 namespace tprobe {
 
 namespace {
+
+// Every stored number of a record is finite: what read_volume requires of a file, and so what
+// write_volume requires before it writes one.
+bool record_finite(const ProbeRecord& p) {
+    bool finite = isfinite(p.offset) && isfinite(p.t.v) && std::isfinite(p.t.Y) && std::isfinite(p.t.Co) && std::isfinite(p.t.Cg) &&
+                  isfinite(p.zh3_zonal) && std::isfinite(p.var_luma) && std::isfinite(p.var_t_only) && std::isfinite(p.var_v) &&
+                  isfinite(p.delta.v) && std::isfinite(p.delta.Y) && std::isfinite(p.delta.Co) && std::isfinite(p.delta.Cg) &&
+                  isfinite(p.delta_emitters.v) && std::isfinite(p.delta_emitters.Y) && std::isfinite(p.delta_emitters.Co) &&
+                  std::isfinite(p.delta_emitters.Cg);
+    for (int i = 0; i < 9; ++i) finite = finite && isfinite(p.sh.c[i]);
+    return finite;
+}
 
 using openvdb::Coord;
 
@@ -260,6 +274,16 @@ openvdb::GridBase::Ptr make_level_grid(const ProbeVolume& v, int l, int g) {
 } // namespace
 
 void write_volume(const ProbeVolume& vol, const std::string& path) {
+    // A file no reader would accept is not written: a non-finite number means light beyond what
+    // float storage holds (limits::kMaxRadiance keeps inputs inside it).
+    for (const ProbeRecord& p : vol.probes)
+        if (!record_finite(p)) {
+            char buf[200];
+            std::snprintf(buf, sizeof buf, "probe (%d, %d, %d) of level %d: its light overflows single precision (Y %g, variance %g)",
+                          int(p.i), int(p.j), int(p.k), int(p.level), double(p.t.Y), double(p.var_luma));
+            throw Error(path + ": " + buf + ": a light, emitter or environment is too bright for the volume's float storage "
+                        "(or too close to a probe); scale the scene's radiance down. Nothing was written");
+        }
     openvdb::initialize();
     openvdb::MetaMap meta;
     for (const auto& kv : vol.meta) meta.insertMeta(kv.first, openvdb::StringMetadata(kv.second));
@@ -395,13 +419,7 @@ void read_level(openvdb::io::File& file, const openvdb::GridPtrVecPtr& heads, in
     }
     for (const ProbeRecord* q = first; q != last; ++q) {
         const ProbeRecord& p = *q;
-        bool finite = isfinite(p.offset) && isfinite(p.t.v) && std::isfinite(p.t.Y) && std::isfinite(p.t.Co) &&
-                      std::isfinite(p.t.Cg) && isfinite(p.zh3_zonal) && std::isfinite(p.var_luma) && std::isfinite(p.var_t_only) &&
-                      std::isfinite(p.var_v) && isfinite(p.delta.v) && std::isfinite(p.delta.Y) && std::isfinite(p.delta.Co) &&
-                      std::isfinite(p.delta.Cg) && isfinite(p.delta_emitters.v) && std::isfinite(p.delta_emitters.Y) &&
-                      std::isfinite(p.delta_emitters.Co) && std::isfinite(p.delta_emitters.Cg);
-        for (int i = 0; i < 9; ++i) finite = finite && isfinite(p.sh.c[i]);
-        if (!finite)
+        if (!record_finite(p))
             throw Error(path + ": probe (" + std::to_string(p.i) + ", " + std::to_string(p.j) + ", " + std::to_string(p.k) +
                         ") holds a NaN or infinite value");
     }
@@ -465,6 +483,24 @@ ProbeVolume read_volume(const std::string& path) {
     vdb_call(path, [&] { file.close(); });
     vol.sort();
     return vol;
+}
+
+std::uint64_t volume_scene_hash(const ProbeVolume& vol) {
+    const auto it = vol.meta.find("scene_hash");
+    if (it == vol.meta.end() || it->second.empty() || it->second.size() > 16) return 0;
+    char* end = nullptr;
+    const unsigned long long h = std::strtoull(it->second.c_str(), &end, 16);
+    return end == it->second.c_str() + it->second.size() ? std::uint64_t(h) : 0;
+}
+
+std::string check_volume_scene(std::uint64_t volume_hash, const std::string& volume_path, const Scene& scene, bool allow_other) {
+    if (volume_hash == 0 || volume_hash == scene.hash) return {};
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "was baked from another scene (scene hash %016llx) than %s (%016llx)", (unsigned long long)volume_hash,
+                  scene.path.c_str(), (unsigned long long)scene.hash);
+    if (!allow_other)
+        throw Error(volume_path + ": " + buf + ", or from an earlier version of it: bake it again, or pass --any-scene to use it anyway");
+    return volume_path + " " + buf + "; used as asked (--any-scene)";
 }
 
 } // namespace tprobe

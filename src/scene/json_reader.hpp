@@ -4,9 +4,12 @@
 
 #include "tprobe/core/vec3.hpp"
 #include "tprobe/error.hpp"
+#include "tprobe/limits.hpp"
 
 #include <nlohmann/json.hpp>
 
+#include <cmath>
+#include <cstdio>
 #include <initializer_list>
 #include <string>
 
@@ -76,13 +79,30 @@ class JsonNode {
         for (int i = 0; i < 3; ++i) v[i] = index(size_t(i)).number();
         return v;
     }
+    // A point in scene units: each coordinate within +-limits::kMaxCoordinate.
+    Vec3d position() const {
+        const Vec3d v = vec3();
+        for (int i = 0; i < 3; ++i)
+            if (std::fabs(v[i]) > limits::kMaxCoordinate)
+                index(size_t(i)).fail("expected a coordinate within +-" + fmt(limits::kMaxCoordinate) + " scene units, got " + index(size_t(i)).raw().dump());
+        return v;
+    }
+    // An angle in degrees within +-limits::kMaxAngleDeg, reduced to (-360, 360).
+    double angle_deg() const { return std::fmod(number(-limits::kMaxAngleDeg, limits::kMaxAngleDeg), 360.0); }
+    Vec3d angles_deg() const {
+        if (!j_.is_array() || j_.size() != 3) fail("expected an array of 3 angles in degrees, got " + j_.dump());
+        Vec3d v;
+        for (int i = 0; i < 3; ++i) v[i] = index(size_t(i)).angle_deg();
+        return v;
+    }
     Vec3d direction() const {
         const Vec3d v = vec3();
         if (!(length(v) > 0)) fail("expected a non-zero direction vector");
         return normalize(v);
     }
-    // A colour: a non-negative number (grey) or [r, g, b] of non-negative numbers.
-    Vec3d color(double hi = 1e300) const {
+    // A colour: a non-negative number (grey) or [r, g, b] of non-negative numbers, at most `hi`
+    // (by default the largest radiance tprobe stores, limits::kMaxRadiance).
+    Vec3d color(double hi = limits::kMaxRadiance) const {
         if (j_.is_number()) {
             const double v = number(0, hi);
             return {v, v, v};

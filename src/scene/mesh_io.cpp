@@ -84,6 +84,17 @@ void append_obj(GeometryBuilder& g, const std::string& path, const Mat4& xf, int
         const std::string err = reader.Error();
         throw Error(path + ": cannot read OBJ: " + (err.empty() ? "unknown error" : err));
     }
+    // A material library the file names but that is not there would leave every face grey: refused.
+    const std::string& warning = reader.Warning();
+    const auto missing = warning.find("Material file [");
+    if (missing != std::string::npos && warning.find("not found", missing) != std::string::npos) {
+        const auto open = warning.find('[', missing) + 1, close = warning.find(']', open);
+        std::string name = warning.substr(open, close == std::string::npos ? std::string::npos : close - open);
+        while (!name.empty() && name.front() == ' ') name.erase(name.begin());
+        while (!name.empty() && name.back() == ' ') name.pop_back();
+        throw Error(path + ": mtllib '" + name + "': no such file beside the OBJ (" + dir_of(path) +
+                    "); give the file or remove the mtllib line");
+    }
     files_read.push_back(path);
     const auto& attrib = reader.GetAttrib();
     const auto& shapes = reader.GetShapes();
@@ -100,6 +111,8 @@ void append_obj(GeometryBuilder& g, const std::string& path, const Mat4& xf, int
             if (!isfinite(m.albedo) || !isfinite(m.emission) || m.albedo.x < 0 || m.albedo.y < 0 ||
                 m.albedo.z < 0 || m.emission.x < 0 || m.emission.y < 0 || m.emission.z < 0)
                 throw Error(path + ": material '" + m.name + "' has a negative or non-finite Kd or Ke");
+            if (std::max(m.emission.x, std::max(m.emission.y, m.emission.z)) > limits::kMaxRadiance)
+                throw Error(path + ": material '" + m.name + "' Ke is beyond the largest radiance a probe stores (1e12 W m^-2 sr^-1)");
             if (!mats[i].diffuse_texname.empty()) {
                 try {
                     m.albedo_texture = add_texture(scene, dir_of(path) + mats[i].diffuse_texname, files_read, tex_cache);
@@ -237,6 +250,10 @@ void append_gltf(GeometryBuilder& g, const std::string& path, const Mat4& xf, in
                 strength = ext->second.Get("emissiveStrength").GetNumberAsDouble();
             m.emission = {float(gm.emissiveFactor[0] * strength), float(gm.emissiveFactor[1] * strength),
                           float(gm.emissiveFactor[2] * strength)};
+            if (!isfinite(m.emission) || !(std::max(m.emission.x, std::max(m.emission.y, m.emission.z)) <= limits::kMaxRadiance) ||
+                std::min(m.emission.x, std::min(m.emission.y, m.emission.z)) < 0)
+                throw Error(path + ": material '" + m.name + "': emissiveFactor x emissiveStrength is negative, non-finite or beyond the "
+                            "largest radiance a probe stores (1e12 W m^-2 sr^-1)");
             m.two_sided = gm.doubleSided;
             const int ti = gm.pbrMetallicRoughness.baseColorTexture.index;
             if (ti >= 0 && size_t(ti) < model.textures.size()) {

@@ -30,7 +30,7 @@ void GeometryBuilder::triangle(const Vec3d& a, const Vec3d& b, const Vec3d& c, s
     for (const Vec3d* p : {&a, &b, &c}) {
         if (!isfinite(*p)) throw Error(file + ": vertex has a NaN or infinite coordinate");
         for (int i = 0; i < 3; ++i)
-            if (std::fabs((*p)[i]) > kMaxCoordinate)
+            if (std::fabs((*p)[i]) > limits::kMaxCoordinate)
                 throw Error(file + ": vertex coordinate " + std::to_string((*p)[i]) +
                             " is beyond +-1e12 scene units");
     }

@@ -1,6 +1,7 @@
 // tprobe (internal): appending geometry to a Scene: built-in shapes and mesh files.
 #pragma once
 
+#include "tprobe/limits.hpp"
 #include "tprobe/scene.hpp"
 
 #include <array>
@@ -15,8 +16,6 @@ Vec3d transform_point(const Mat4& m, const Vec3d& p);
 Mat4 multiply(const Mat4& a, const Mat4& b);
 double determinant3(const Mat4& m);
 
-// Largest coordinate magnitude accepted after transformation (1e30 and friends are errors).
-constexpr double kMaxCoordinate = 1e12;
 
 struct GeometryBuilder {
     Scene& scene;

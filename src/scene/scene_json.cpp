@@ -5,10 +5,12 @@
 #include "tprobe/core/guiding.hpp"
 #include "tprobe/core/sampling.hpp"
 #include "tprobe/error.hpp"
+#include "tprobe/limits.hpp"
 #include "tprobe/probe_volume.hpp"
 #include "tprobe/scene.hpp"
 #include "io/input_file.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <map>
@@ -76,7 +78,7 @@ Mat4 parse_transform(const JsonNode& n) {
         s[0] = v.x, s[5] = v.y, s[10] = v.z;
     }
     if (n.has("rotate_deg")) { // about x, then y, then z
-        const Vec3d a = n.at("rotate_deg").vec3() * kDeg;
+        const Vec3d a = n.at("rotate_deg").angles_deg() * kDeg;
         const double cx = std::cos(a.x), sx = std::sin(a.x), cy = std::cos(a.y), sy = std::sin(a.y), cz = std::cos(a.z), sz = std::sin(a.z);
         const Mat4 rx{1, 0, 0, 0, 0, cx, -sx, 0, 0, sx, cx, 0, 0, 0, 0, 1};
         const Mat4 ry{cy, 0, sy, 0, 0, 1, 0, 0, -sy, 0, cy, 0, 0, 0, 0, 1};
@@ -84,7 +86,7 @@ Mat4 parse_transform(const JsonNode& n) {
         r = multiply(rz, multiply(ry, rx));
     }
     if (n.has("translate")) {
-        const Vec3d v = n.at("translate").vec3();
+        const Vec3d v = n.at("translate").position();
         t[3] = v.x, t[7] = v.y, t[11] = v.z;
     }
     return multiply(t, multiply(r, s));
@@ -126,7 +128,7 @@ Light parse_light(const JsonNode& n) {
     } else if (type == "point" || type == "spot") {
         forbid({"irradiance", "angular_radius_deg"});
         l.type = type == "point" ? LightType::point : LightType::spot;
-        l.position = Vec3f(n.at("position").vec3());
+        l.position = Vec3f(n.at("position").position());
         l.color = Vec3f(n.at("intensity").color());
         if (l.type == LightType::spot) {
             l.direction = Vec3f(n.at("direction").direction());
@@ -141,6 +143,22 @@ Light parse_light(const JsonNode& n) {
         n.at("type").fail("expected \"directional\", \"point\" or \"spot\", got \"" + type + "\"");
     }
     return l;
+}
+
+// The largest radiance channel an environment holds before its scale (a map's brightest pixel).
+float environment_peak(const Environment& e) {
+    auto peak = [](const Vec3f& c) { return std::max(c.x, std::max(c.y, c.z)); };
+    switch (e.kind) {
+    case Environment::Kind::constant: return peak(e.radiance);
+    case Environment::Kind::sky: return std::max(peak(e.sky.zenith), std::max(peak(e.sky.horizon), peak(e.sky.ground)));
+    case Environment::Kind::map: {
+        float m = 0;
+        for (const Vec3f& p : e.map->pixels) m = std::max(m, peak(p));
+        return m;
+    }
+    case Environment::Kind::none: break;
+    }
+    return 0;
 }
 
 Environment parse_environment(const JsonNode& n, const std::string& base_dir, std::vector<std::string>& files) {
@@ -166,8 +184,13 @@ Environment parse_environment(const JsonNode& n, const std::string& base_dir, st
     } else {
         n.at("type").fail("expected \"constant\", \"map\", \"sky\" or \"none\", got \"" + type + "\"");
     }
-    if (n.has("scale")) e.scale = float(n.at("scale").number(0));
-    if (n.has("rotation_deg")) e.rotation = float(n.at("rotation_deg").number() * kDeg);
+    if (n.has("scale")) e.scale = float(n.at("scale").number(0, limits::kMaxRadiance));
+    // The radiance the bake sees is the scaled one: it must stay within what a probe stores.
+    const double brightest = double(environment_peak(e)) * double(e.scale);
+    if (!(brightest <= limits::kMaxRadiance))
+        (n.has("scale") ? n.at("scale") : n).fail("the environment's brightest radiance times its scale is " + std::to_string(brightest) +
+                                                 ", beyond the largest radiance a probe stores (1e12 W m^-2 sr^-1); lower 'scale'");
+    if (n.has("rotation_deg")) e.rotation = float(n.at("rotation_deg").angle_deg() * kDeg);
     return e;
 }
 
@@ -208,8 +231,8 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
             const JsonNode c(it.value(), "cameras." + it.key(), file);
             c.expect_object({"from", "at", "up", "fov_deg"});
             Camera cam;
-            cam.from = c.at("from").vec3();
-            cam.at = c.at("at").vec3();
+            cam.from = c.at("from").position();
+            cam.at = c.at("at").position();
             if (c.has("up")) cam.up = c.at("up").direction();
             if (c.has("fov_deg")) cam.fov_deg = c.at("fov_deg").number(1, 170);
             if (!(length(cam.at - cam.from) > 0)) c.fail("'from' and 'at' must differ");
@@ -268,26 +291,26 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
                 });
             } else if (type == "quad") {
                 o.expect_object({"type", "corner", "u", "v", "transform", "material", "name"});
-                const Vec3d c = o.at("corner").vec3(), u = o.at("u").vec3(), v = o.at("v").vec3();
+                const Vec3d c = o.at("corner").position(), u = o.at("u").position(), v = o.at("v").position();
                 if (!(length(cross(u, v)) > 0)) o.fail("quad edges 'u' and 'v' are parallel or zero");
                 g.polygon({c, c + u, c + u + v, c + v}, shape_material(o), xf);
             } else if (type == "polygon") {
                 o.expect_object({"type", "vertices", "transform", "material", "name"});
                 const JsonNode vs = o.at("vertices");
                 std::vector<Vec3d> pts;
-                for (size_t k = 0; k < vs.array_size(); ++k) pts.push_back(vs.index(k).vec3());
+                for (size_t k = 0; k < vs.array_size(); ++k) pts.push_back(vs.index(k).position());
                 if (pts.size() < 3) vs.fail("a polygon needs at least 3 vertices");
                 g.polygon(pts, shape_material(o), xf);
             } else if (type == "box") {
                 o.expect_object({"type", "min", "max", "inside", "transform", "material", "name"});
-                const Vec3d lo = o.at("min").vec3(), hi = o.at("max").vec3();
+                const Vec3d lo = o.at("min").position(), hi = o.at("max").position();
                 if (!(hi.x > lo.x && hi.y > lo.y && hi.z > lo.z)) o.fail("box 'max' must exceed 'min' on every axis");
                 const bool inside = o.has("inside") && o.at("inside").boolean();
                 g.box(lo, hi, inside, shape_material(o), xf);
             } else if (type == "sphere") {
                 o.expect_object({"type", "center", "radius", "inside", "subdivisions", "transform", "material", "name"});
-                const Vec3d c = o.at("center").vec3();
-                const double r = o.at("radius").number(0, 1e300, true);
+                const Vec3d c = o.at("center").position();
+                const double r = o.at("radius").number(0, limits::kMaxCoordinate, true);
                 const int sub = o.has("subdivisions") ? int(o.at("subdivisions").integer(3, 512)) : 32;
                 const bool inside = o.has("inside") && o.at("inside").boolean();
                 g.sphere(c, r, sub, inside, shape_material(o), xf);
@@ -318,13 +341,13 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
             } else {
                 b.expect_object({"min", "max"});
                 ps.auto_bounds = false;
-                ps.bounds_min = b.at("min").vec3();
-                ps.bounds_max = b.at("max").vec3();
+                ps.bounds_min = b.at("min").position();
+                ps.bounds_max = b.at("max").position();
                 if (!(ps.bounds_max.x >= ps.bounds_min.x && ps.bounds_max.y >= ps.bounds_min.y && ps.bounds_max.z >= ps.bounds_min.z))
                     b.fail("'max' must be >= 'min' on every axis");
             }
         }
-        if (p.has("spacing")) ps.spacing = p.at("spacing").number(0, 1e12, true);
+        if (p.has("spacing")) ps.spacing = p.at("spacing").number(0, limits::kMaxCoordinate, true);
         if (p.has("band")) ps.band = p.at("band").number(0.25, 16);
         if (p.has("levels")) {
             const JsonNode l = p.at("levels");
@@ -360,6 +383,7 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
         h = fnv1a(h, s.str());
     }
     scene.hash = h;
+    scene.files = files;
     return scene;
 }
 

@@ -2,6 +2,7 @@
 
 #include "tprobe/core/color.hpp"
 #include "tprobe/core/sampling.hpp"
+#include "tprobe/error.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -30,6 +31,9 @@ Vec3f EnvironmentLight::sky(const Vec3f& d) const {
 }
 
 EnvironmentLight::EnvironmentLight(const Environment& env) : kind_(env.kind), env_(env) {
+    // A rotation of many turns keeps only its remainder: atan2 minus a huge angle has no digits left.
+    if (!std::isfinite(env.rotation)) throw Error("environment rotation is not a finite angle");
+    if (std::fabs(env.rotation) > float(2 * kPi)) env_.rotation = float(std::remainder(double(env.rotation), 2 * kPi));
     if (kind_ == Environment::Kind::constant && !(std::max(env.radiance.x, std::max(env.radiance.y, env.radiance.z)) > 0))
         kind_ = Environment::Kind::none;
     if (kind_ != Environment::Kind::map && kind_ != Environment::Kind::sky) return;
@@ -49,7 +53,7 @@ EnvironmentLight::EnvironmentLight(const Environment& env) : kind_(env.kind), en
     col_sin_.resize(size_t(w_));
     dphi_ = float(2 * kPi / w_);
     for (int x = 0; x < w_; ++x) {
-        const double phi = (double(x) / w_ - 0.5) * 2 * kPi + double(env.rotation);
+        const double phi = (double(x) / w_ - 0.5) * 2 * kPi + double(env_.rotation);
         col_cos_[size_t(x)] = float(std::cos(phi));
         col_sin_[size_t(x)] = float(std::sin(phi));
     }

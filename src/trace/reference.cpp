@@ -1,4 +1,5 @@
 #include "tprobe/error.hpp"
+#include "tprobe/limits.hpp"
 #include "tprobe/query.hpp"
 #include "trace/integrator.hpp"
 #include "trace/tracer.hpp"
@@ -10,63 +11,74 @@
 namespace tprobe {
 
 ReferenceResult reference_irradiance(const Scene& scene, const Vec3d& p, const Vec3d& n, std::uint64_t samples,
-                                     std::uint32_t bounces, std::uint64_t seed) {
+                                     std::uint32_t bounces, std::uint64_t seed, const std::function<void(std::uint64_t, std::uint64_t)>& progress) {
     const TraceContext ctx(scene, bounces);
-    return reference_irradiance(ctx, p, n, samples, seed);
+    return reference_irradiance(ctx, p, n, samples, seed, progress);
 }
 
-ReferenceResult reference_irradiance(const TraceContext& ctx, const Vec3d& p, const Vec3d& n_in, std::uint64_t samples, std::uint64_t seed) {
+ReferenceResult reference_irradiance(const TraceContext& ctx, const Vec3d& p, const Vec3d& n_in, std::uint64_t samples, std::uint64_t seed,
+                                     const std::function<void(std::uint64_t, std::uint64_t)>& progress) {
     if (samples == 0) throw Error("reference: --samples must be at least 1");
     if (!isfinite(p)) throw Error("reference: the point is not finite");
+    for (int i = 0; i < 3; ++i)
+        if (std::fabs(p[i]) > limits::kMaxCoordinate) throw Error("reference: the point lies beyond +-1e12 scene units");
     if (!(length(n_in) > 0) || !isfinite(n_in)) throw Error("reference: the normal must be a finite, non-zero vector");
     const Vec3f n(normalize(n_in));
     const Vec3f pf = ctx.tracer.surface_origin(Vec3f(p), n);
     const Integrator& integ = ctx.integrator;
-    // Fixed blocks summed in order: the result does not depend on the thread count.
-    const std::uint64_t block = 1024, nblocks = (samples + block - 1) / block;
-    std::vector<Vec3d> sum(nblocks), sum2(nblocks);
     const std::uint64_t key = hash_combine(seed, 0x7265666572656e63ull);
-    tbb::parallel_for(tbb::blocked_range<std::uint64_t>(0, nblocks, 1), [&](const tbb::blocked_range<std::uint64_t>& r) {
-        std::vector<DirectLight> direct;
-        std::vector<LightSample> lights;
-        for (std::uint64_t b = r.begin(); b != r.end(); ++b) {
-            Vec3d s{}, s2{};
-            const std::uint64_t end = std::min(samples, (b + 1) * block);
-            for (std::uint64_t i = b * block; i < end; ++i) {
-                Rng rng(key, i);
-                const float u1 = rng.next_float(), u2 = rng.next_float();
-                const Vec3f d = normalize(to_world(cosine_hemisphere(u1, u2), n));
-                // E = pi * E_cos[L] for the sampled part, with the first vertex's emission weighted
-                // against one light sample by MIS, plus the analytic lights exactly.
-                FirstHit first;
-                const float pdf_cos = std::max(0.0f, dot(n, d)) * float(1.0 / kPi);
-                const Vec3f L = integ.radiance(pf, d, rng, 0.0f, &first);
-                Vec3d e = Vec3d(L + first.emitted * power_heuristic(pdf_cos, first.light_pdf)) * kPi;
-                lights.clear();
-                integ.light_samples(pf, rng, lights);
-                for (const LightSample& ls : lights) {
-                    const float c = dot(n, ls.wi);
-                    if (c > 0) e += Vec3d(ls.Le) * double(c * power_heuristic(ls.pdf, c * float(1.0 / kPi)) / ls.pdf);
-                }
-                direct.clear();
-                integ.direct_lights(pf, rng, direct);
-                for (const DirectLight& dl : direct) e += Vec3d(dl.E) * double(std::max(0.0f, dot(n, dl.dir)));
-                if (!isfinite(e)) continue;
-                s += e;
-                s2 += e * e;
-            }
-            sum[b] = s;
-            sum2[b] = s2;
+    // One estimate of E: pi * E_cos[L] for the sampled part, with the first vertex's emission
+    // weighted against one light sample by MIS, plus the analytic lights exactly.
+    auto estimate = [&](std::uint64_t i, std::vector<LightSample>& lights, std::vector<DirectLight>& direct) {
+        Rng rng(key, i);
+        const float u1 = rng.next_float(), u2 = rng.next_float();
+        const Vec3f d = normalize(to_world(cosine_hemisphere(u1, u2), n));
+        FirstHit hit;
+        const float pdf_cos = std::max(0.0f, dot(n, d)) * float(1.0 / kPi);
+        const Vec3f L = integ.radiance(pf, d, rng, 0.0f, &hit);
+        Vec3d e = Vec3d(L + hit.emitted * power_heuristic(pdf_cos, hit.light_pdf)) * kPi;
+        lights.clear();
+        integ.light_samples(pf, rng, lights);
+        for (const LightSample& ls : lights) {
+            const float c = dot(n, ls.wi);
+            if (c > 0) e += Vec3d(ls.Le) * double(c * power_heuristic(ls.pdf, c * float(1.0 / kPi)) / ls.pdf);
         }
-    });
-    Vec3d s{}, s2{};
-    for (std::uint64_t b = 0; b < nblocks; ++b) s += sum[b], s2 += sum2[b];
+        direct.clear();
+        integ.direct_lights(pf, rng, direct);
+        for (const DirectLight& dl : direct) e += Vec3d(dl.E) * double(std::max(0.0f, dot(n, dl.dir)));
+        return e;
+    };
+    // Fixed blocks summed in order: the result does not depend on the thread count. The blocks run
+    // a chunk at a time, so memory is the same for any sample count.
+    const std::uint64_t block = 1024, nblocks = (samples + block - 1) / block, chunk = 4096;
+    std::vector<Vec3d> sum(std::min(nblocks, chunk)), sum2(sum.size());
+    Vec3d total{}, total2{};
+    for (std::uint64_t begin = 0; begin < nblocks; begin += chunk) {
+        const std::uint64_t end = std::min(nblocks, begin + chunk);
+        tbb::parallel_for(tbb::blocked_range<std::uint64_t>(begin, end, 1), [&](const tbb::blocked_range<std::uint64_t>& r) {
+            std::vector<DirectLight> direct;
+            std::vector<LightSample> lights;
+            for (std::uint64_t b = r.begin(); b != r.end(); ++b) {
+                Vec3d s{}, s2{};
+                for (std::uint64_t i = b * block; i < std::min(samples, (b + 1) * block); ++i) {
+                    const Vec3d e = estimate(i, lights, direct);
+                    if (!isfinite(e)) continue;
+                    s += e;
+                    s2 += e * e;
+                }
+                sum[b - begin] = s;
+                sum2[b - begin] = s2;
+            }
+        });
+        for (std::uint64_t b = begin; b < end; ++b) total += sum[b - begin], total2 += sum2[b - begin];
+        if (progress) progress(std::min(samples, end * block), samples);
+    }
     ReferenceResult res;
     res.samples = samples;
     const double inv = 1.0 / double(samples);
-    res.E = s * inv;
+    res.E = total * inv;
     for (int c = 0; c < 3; ++c) {
-        const double var = std::max(0.0, s2[c] * inv - res.E[c] * res.E[c]) * double(samples) / std::max<double>(1, double(samples - 1));
+        const double var = std::max(0.0, total2[c] * inv - res.E[c] * res.E[c]) * double(samples) / std::max<double>(1, double(samples - 1));
         res.std_error[c] = std::sqrt(var * inv);
     }
     return res;

@@ -31,7 +31,9 @@
 //
 // Binary layout, version 6 (little-endian):
 //   FileHeader (64 B): "TPROBENV", format version, header size, grid offset (32-aligned), grid
-//   size (all levels' grids), FNV-1a 64 of the grid bytes, NanoVDB version, reserved.
+//   size (all levels' grids), FNV-1a 64 of the grid bytes, NanoVDB version (the grid's own, as
+//   NanoVDB packs it), the scene hash (FNV-1a 64 of the scene the volume was baked from, low word
+//   first; 0 where unknown), three reserved zero words.
 //   One NanoVDB UInt32 grid per level, back to back from grid_offset, level 0 first. Level L's
 //   lattice point (i,j,k) sits at world (i,j,k) * spacing_L (spacing_L = level_spacing(spacing,
 //   level_ratio, L)) and is stored at voxel (i,j,k) - level_origin[L] (the level's smallest
@@ -115,8 +117,9 @@ struct FileHeader {
     std::uint64_t grid_offset;  // from the start of the file, multiple of 32
     std::uint64_t grid_size;    // bytes
     std::uint64_t checksum;     // FNV-1a 64 of the grid bytes
-    std::uint32_t nanovdb_version;
-    std::uint32_t reserved[5];
+    std::uint32_t nanovdb_version; // equals the grid's nanovdb::Version::id()
+    std::uint32_t scene_hash[2];   // low word, high word; 0: unknown
+    std::uint32_t reserved[3];     // zero
 };
 static_assert(sizeof(FileHeader) == 64, "FileHeader layout");
 
@@ -213,9 +216,12 @@ class Volume {
     const PayloadHeader* payload() const { return payload_; }
     const GridT* grid() const { return grid_; } // level 0's
     const GridT* level_grid(int level) const { return level >= 0 && level < levels_ ? grids_[level] : nullptr; }
+    // FNV-1a 64 of the scene the volume was baked from (tprobe::Scene::hash), 0 where unknown: a
+    // tool pairing the volume with a scene checks it.
+    std::uint64_t scene_hash() const { return scene_hash_; }
 
     // RGB irradiance (W m^-2) at world position p for unit normal n. Returns false (and black) where
-    // no valid probe surrounds the point.
+    // no valid probe surrounds the point, and for a non-finite point or a zero or non-finite normal.
     bool sample(const float p[3], const float n[3], float rgb[3], const SampleOptions& o = SampleOptions{}) const;
     // sample() for `count` points (xyz triples in `positions` and `normals`, rgb triples out);
     // returns how many had an answer.
@@ -234,6 +240,7 @@ class Volume {
     const PayloadHeader* payload_ = nullptr;
     const unsigned char* records_ = nullptr;
     float inv_exposure_ = 1.0f; // 1 / payload exposure, once per load rather than per record
+    std::uint64_t scene_hash_ = 0;
 };
 
 // ------------------------------------------------------------------------------------------------
@@ -338,6 +345,8 @@ inline Status Volume::load(const void* data, std::size_t size) {
         gd->mGridType != nanovdb::GridType::UInt32 || gd->mGridSize > h.grid_size || gd->mGridSize % NANOVDB_DATA_ALIGNMENT != 0 ||
         gd->mBlindMetadataCount != 1)
         return Status::bad_grid;
+    // The header is outside the checksum: each of its words must agree with what it describes.
+    if (h.nanovdb_version != gd->mVersion.id() || h.reserved[0] != 0 || h.reserved[1] != 0 || h.reserved[2] != 0) return Status::bad_header;
     const auto* grid = reinterpret_cast<const GridT*>(g);
     if (!detail::validate_tree<GridT>(g, std::size_t(gd->mGridSize))) return Status::bad_tree;
     // The payload: one blind-data block.
@@ -406,6 +415,7 @@ inline Status Volume::load(const void* data, std::size_t size) {
     payload_ = ph;
     records_ = pl + sizeof(PayloadHeader);
     inv_exposure_ = 1.0f / ph->exposure;
+    scene_hash_ = std::uint64_t(h.scene_hash[0]) | std::uint64_t(h.scene_hash[1]) << 32;
     return Status::ok;
 }
 
@@ -503,7 +513,7 @@ inline float Volume::sample_level(int level, const Vec3f& surface, const Vec3f& 
 
 inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3], const SampleOptions& o) const {
     rgb[0] = rgb[1] = rgb[2] = 0.0f;
-    if (!grid_) return false;
+    if (!grid_ || !detail::lookup_input_ok(p_in, n_in)) return false;
     const Vec3f n{n_in[0], n_in[1], n_in[2]};
     const Vec3f surface{p_in[0], p_in[1], p_in[2]};
     const detail::DecodeMode mode = detail::decode_mode(o, (payload_->channels & kSH1) != 0, (payload_->channels & kZonal) != 0, payload_->decode);

@@ -212,7 +212,8 @@ class Atlas {
     bool has_zonal() const { return loaded_ && (h_.channels & kAtlasZonal); }
 
     // RGB irradiance (W m^-2) at world position p for normal n, as rt::Volume::sample. Returns false
-    // (and black) where no valid probe surrounds the point.
+    // (and black) where no valid probe surrounds the point, and for a non-finite point or a zero or
+    // non-finite normal.
     bool sample(const float p[3], const float n[3], float rgb[3], const SampleOptions& o = SampleOptions{}) const;
     // sample() for `count` points (xyz triples in, rgb triples out) through one AtlasSampler, so
     // points in order (a camera's pixels) share their cells; returns how many had an answer.
@@ -560,7 +561,7 @@ inline void Atlas::add_texel(std::uint32_t texel, float w, bool want_sh, __m128 
 
 inline bool Atlas::sample_cells(const float p_in[3], const float n_in[3], float rgb[3], const SampleOptions& o, AtlasCell* cells, bool cached) const {
     rgb[0] = rgb[1] = rgb[2] = 0.0f;
-    if (!loaded_) return false;
+    if (!loaded_ || !detail::lookup_input_ok(p_in, n_in)) return false;
     const Vec3f n{n_in[0], n_in[1], n_in[2]};
     const Vec3f surface{p_in[0], p_in[1], p_in[2]};
     const detail::DecodeMode mode = detail::decode_mode(o, (h_.channels & kAtlasSH1) != 0, (h_.channels & kAtlasZonal) != 0, h_.decode);
@@ -818,8 +819,9 @@ inline std::size_t Atlas::sample_many(const float* positions, const float* norma
             int fell_back = 0;
             for (int l = 0; l < lanes; ++l) {
                 const std::size_t at = 3 * (i + std::size_t(l));
-                if (done >> l & 1u) ++answered;
-                else answered += s.sample(positions + at, normals + at, rgb + at, o), ++fell_back;
+                if (!(done >> l & 1u)) answered += s.sample(positions + at, normals + at, rgb + at, o), ++fell_back;
+                else if (detail::lookup_input_ok(positions + at, normals + at)) ++answered;
+                else rgb[at] = rgb[at + 1] = rgb[at + 2] = 0.0f; // as sample(): no answer for a zero or non-finite normal
             }
             if (done && 2 * fell_back >= lanes) scalar_batches = width == 8 ? 2 : 3;
         }

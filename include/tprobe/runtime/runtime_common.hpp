@@ -13,6 +13,7 @@
 #include <emmintrin.h> // SSE2: part of every x86-64 compiler; other targets take the scalar path
 #endif
 
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 
@@ -27,6 +28,13 @@ struct SampleOptions : LookupOptions {
     // Decode::tz reads the zonal channel; on a volume without one it decodes as Decode::hallucinated.
 };
 namespace detail {
+
+// A lookup needs a finite point and a finite, non-zero normal; any other input answers false and
+// black, as a point with no probe around does (a zero normal has no side to light).
+inline bool lookup_input_ok(const float p[3], const float n[3]) {
+    const float nn = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+    return std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]) && nn > 0.0f && std::isfinite(nn);
+}
 
 // What a lookup reads and decodes: SH L1 where asked for and stored; else the T-vector with
 // o.decode (the volume's own when -1 or out of range), and the zonal channel where that decode
