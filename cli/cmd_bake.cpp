@@ -205,6 +205,23 @@ void add_bake_options(CLI::App* cmd, BakeCommand* c, Common& common) {
 Command add_bake(CLI::App& app, Common& common) {
     auto c = std::make_shared<BakeCommand>();
     CLI::App* cmd = app.add_subcommand("bake", "bake a scene's probes into a .vdb volume");
+    cmd->footer(R"(Places probes (fine near surfaces, coarser levels over the rest of the bounds), traces them and
+writes one .vdb (grids and metadata: include/tprobe/volume_io.hpp; OpenVDB's vdb_print reads it).
+A progress bar on a terminal; then a summary: probe counts, the dense grid they replace, rays,
+the error per probe, time and memory.
+  --denoise            filters the volume before writing it (see tprobe denoise --help)
+  --target-error E     each probe starts with max(16, rays/16) samples and doubles them while its
+                       relative standard error of Y exceeds E, up to --rays
+  --guiding G          after a probe's first batch, the share G of its rays is drawn from a lobe
+                       around the direction its light came from (unbiased; docs/tvector.md)
+  --checkpoint DIR     saves finished probes to DIR/bake.ckpt every --checkpoint-interval seconds
+                       and on Ctrl-C or SIGTERM (exit status 130); --resume continues from it and
+                       gives the bytes an uninterrupted bake gives
+  --shard I/N          bakes the tiles t with t mod N = I into a partial file; tprobe merge makes
+                       the volume from all N (docs/cluster.md)
+The output is checked before any tracing: it must not be the scene or a file the scene reads,
+nor a device, FIFO or folder, and its folder must take a new file.)");
+
     add_bake_options(cmd, c.get(), common);
     cmd->add_option("--shard", c->shard,
                     "bake only shard I of N (I/N, from 0) into a partial bake file at --output; tprobe merge makes the volume from all N")

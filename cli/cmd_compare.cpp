@@ -21,6 +21,14 @@ Command add_compare(CLI::App& app, Common& common) {
     };
     auto c = std::make_shared<Settings>();
     CLI::App* cmd = app.add_subcommand("compare", "accuracy of every representation and decode against tprobe reference");
+    cmd->footer(R"(Evaluates every representation and decode at --points positions x --normals directions against
+tprobe reference: RMSE, relative RMSE with its 95% bootstrap interval, sMAPE, max error and bias
+on luma, RGB relative RMSE, colour error (the mean angle between RGB vectors), and the error at
+probe centres and between them. The positions are a stratified random sample (--seed) of every
+valid surface-band probe centre and every midpoint between visible neighbours: the brightest
+quarter taken whole, the rest drawn, so the figures estimate the whole population's. Volumes must
+come from this scene (their scene hash), unless --any-scene.)");
+
     cmd->add_option("scene", c->scene, "scene file (.json)")->required();
     cmd->add_option("--volume", c->volume, "a baked volume (.vdb) of this scene; default: bake one");
     cmd->add_option("--denoised", c->denoised, "also measure this denoised volume (.vdb) of this scene");

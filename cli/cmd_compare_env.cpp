@@ -23,6 +23,10 @@ Command add_compare_env(CLI::App& app, Common& common) {
     };
     auto c = std::make_shared<Settings>();
     CLI::App* cmd = app.add_subcommand("compare-env", "one probe lit by environment maps: every representation against the map's exact irradiance");
+    cmd->footer(R"(One probe in empty space lit by each lat-long map (.exr, .hdr): every representation against the
+map's exact irradiance, a pixel sum with exact solid angles. The probe is projected exactly from
+the pixels, or with --rays N Monte Carlo sampled with the same N rays for every representation.)");
+
     cmd->add_option("maps", c->maps, "lat-long environment maps (.exr, .hdr)")->required();
     cmd->add_option("--normals", c->ecs.normals, "spherical Fibonacci normals (default 256)")->check(whole_in(1, 1 << 16));
     cmd->add_option("--rays", c->ecs.rays, "Monte Carlo rays for the probe (default 0: exact projection from the pixels)")->check(whole_in(0, 1u << 24));

@@ -18,6 +18,12 @@ Command add_denoise(CLI::App& app, Common& common) {
     };
     auto c = std::make_shared<Settings>();
     CLI::App* cmd = app.add_subcommand("denoise", "spatially denoise a volume (SVGF-style a-trous across probes)");
+    cmd->footer(R"(A-trous filter across probes (include/tprobe/denoise.hpp); needs no scene, since the visibility
+between neighbours is stored in the volume. The exact part of each probe (delta lights, and
+emitters seen unshadowed) stays out of the filter and is added back. Edge-stopping compares
+neighbours in standard errors of their luma (--sigma-l) and direction (--sigma-v), and the
+geometry term (--sigma-g) their surroundings.)");
+
     cmd->add_option("volume", c->in, "input volume (.vdb)")->required();
     cmd->add_option("-o,--output", c->out, "output volume (.vdb)")->required();
     add_threads_option(cmd, common.threads);

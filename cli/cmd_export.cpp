@@ -19,6 +19,12 @@ Command add_export(CLI::App& app, Common&) {
     };
     auto c = std::make_shared<Settings>();
     CLI::App* cmd = app.add_subcommand("export", "export a volume to the runtime's NanoVDB format (.nvdb) and its brick atlas (.tpatlas)");
+    cmd->footer(R"(The .nvdb: a NanoVDB UInt32 index grid per level plus one payload block (layout:
+include/tprobe/runtime/runtime.hpp), read by the runtime header and runtime.glsl. The atlas: the
+same probes, channels, decode and exposure in half precision as 3D-texture-ready bricks with an
+indirection table per level (layout: include/tprobe/runtime/runtime_atlas.hpp); rt::Atlas gives
+the half .nvdb's answers. At least one of -o and --atlas, on two different paths.)");
+
     cmd->add_option("volume", c->in, "input volume (.vdb)")->required();
     cmd->add_option("-o,--output", c->out, "output (.nvdb)");
     cmd->add_option("--atlas", c->atlas, "also (or only) write the brick atlas (.tpatlas, half precision, layout in runtime_atlas.hpp)");

@@ -58,6 +58,9 @@ int run_info(const std::string& path) {
 Command add_info(CLI::App& app, Common&) {
     auto path = std::make_shared<std::string>();
     CLI::App* cmd = app.add_subcommand("info", "print what a volume holds");
+    cmd->footer(R"(Probe counts, spacing, payload and every metadata entry (format and tool versions, units, decode,
+bake settings, scene hash); with several levels, each level's spacing, probes and runtime bytes.)");
+
     cmd->add_option("volume", *path, "volume (.vdb)")->required();
     return {cmd, [path] { return run_info(*path); }};
 }

@@ -21,6 +21,11 @@ Command add_merge(CLI::App& app, Common& common) {
     };
     auto c = std::make_shared<Settings>();
     CLI::App* cmd = app.add_subcommand("merge", "make the volume of a sharded bake from every shard's partial bake (bake --shard I/N)");
+    cmd->footer(R"(The volume of a sharded bake from every shard's partial, in any order: byte-identical to the
+single-process bake (with --denoise, to bake --denoise). Settings come from the partials, the
+scene from the path they recorded unless --scene names it. Partials of another bake, a missing
+or repeated shard, or a damaged file are refused by name.)");
+
     cmd->add_option("parts", c->parts, "partial bake files, one per shard, in any order")->required();
     cmd->add_option("-o,--output", c->out, "output volume (.vdb)")->required();
     cmd->add_option("--scene", c->scene_path, "the scene file (default: the path the shards were baked with)");

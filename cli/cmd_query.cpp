@@ -27,6 +27,10 @@ Command add_query(CLI::App& app, Common&) {
     };
     auto c = std::make_shared<Settings>();
     CLI::App* cmd = app.add_subcommand("query", "irradiance at a point from a baked volume, by the runtime header's own lookup");
+    cmd->footer(R"(RGB irradiance (W m^-2) at a point by the runtime's lookup: the surrounding probes' trilinear x
+backface x visibility weights, renormalised over the valid ones (docs/visibility.md), and which
+probes answered.)");
+
     cmd->add_option("volume", c->volume, "volume (.vdb)")->required();
     cmd->add_option("--at", c->at, "point X,Y,Z")->required();
     cmd->add_option("--normal", c->normal, "surface normal X,Y,Z (default 0,1,0)");

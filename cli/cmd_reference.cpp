@@ -20,6 +20,10 @@ Command add_reference(CLI::App& app, Common& common) {
     };
     auto c = std::make_shared<Settings>();
     CLI::App* cmd = app.add_subcommand("reference", "brute-force irradiance at a point (the ground truth)");
+    cmd->footer(R"(Cosine-weighted hemisphere samples through the bake's transport plus the analytic lights exactly,
+with the standard error of the mean. A point on a surface is lifted off it on the normal's side.
+Memory does not grow with --samples; a progress bar shows on a terminal.)");
+
     cmd->add_option("scene", c->scene, "scene file (.json)")->required();
     cmd->add_option("--at", c->at, "point X,Y,Z")->required();
     cmd->add_option("--normal", c->normal, "surface normal X,Y,Z (default 0,1,0)");

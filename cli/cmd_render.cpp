@@ -132,6 +132,13 @@ int run_render(const RenderCommand& c) {
 Command add_render(CLI::App& app, Common& common) {
     auto c = std::make_shared<RenderCommand>();
     CLI::App* cmd = app.add_subcommand("render", "render a scene lit by a probe volume (.nvdb), optionally next to a path-traced reference; without --volume, the reference alone");
+    cmd->footer(R"(Primary rays shade emission + albedo * E / pi with E from the volume through the runtime header;
+a tone-mapped .png is written beside each .exr. --reference path-traces the same view
+(OUT-reference.exr), --diff also writes a relative-error heat map (OUT-diff.png) and prints the
+mean error beside the part the reference's own noise explains. The camera is --camera NAME or
+--look-from and --look-at (with --fov), not both. The .nvdb must come from this scene (its scene
+hash), unless --any-scene.)");
+
     cmd->add_option("scene", c->scene_path, "scene file (.json)")->required();
     cmd->add_option("--volume", c->nvdb, "probe volume exported by tprobe export (.nvdb); without it OUT is the path-traced reference");
     CLI::Option* camera = cmd->add_option("--camera", c->camera_name, "a camera named in the scene's 'cameras'");

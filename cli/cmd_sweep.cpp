@@ -77,6 +77,11 @@ int run_sweep(const SweepCommand& c) {
 Command add_sweep(CLI::App& app, Common& common) {
     auto c = std::make_shared<SweepCommand>();
     CLI::App* cmd = app.add_subcommand("sweep", "bake at several settings, time each and measure every representation's error: the speed/accuracy trade");
+    cmd->footer(R"(Bakes at every setting, times it (placement + tracing + denoising) and measures every
+representation as compare does at one set of points; writes DIR/sweep.csv, DIR/sweep.svg and
+DIR/sweep-centres.svg (relative RMSE against seconds, log-log) and prints the cheapest setting
+reaching 5% and 2%.)");
+
     cmd->add_option("scene", c->scene_path, "scene file (.json)")->required();
     cmd->add_option("--rays", c->s.rays, "rays per probe, comma-separated (default 16,32,...,1024)")->delimiter(',')->check(whole_in(1, 1u << 24));
     cmd->add_option("--denoise", c->denoise, "off, on or off,on (default)")->delimiter(',')->check(CLI::IsMember({"off", "on"}));

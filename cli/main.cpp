@@ -18,7 +18,7 @@
 
 int main(int argc, char** argv) {
     using namespace tprobe;
-    CLI::App app{"tprobe: a light-probe irradiance baker storing T-vectors (see README.md)"};
+    CLI::App app{"tprobe: a light-probe irradiance baker storing T-vectors (see README.md)", "tprobe"};
     app.require_subcommand(1);
     app.set_version_flag("--version", std::string("tprobe ") + tool_version() + " (volume format " + std::to_string(kVolumeFormatVersion) + ")");
     cli::Common common;

@@ -263,3 +263,17 @@ TEST_CASE("cli: render without --volume is the reference alone, with its transpo
     CHECK(r.output.find("default: the scene's bake.bounces") != std::string::npos);
     std::filesystem::remove_all(dir);
 }
+
+TEST_CASE("cli: docs/cli.md is the CLI's own --help, as scripts/cli_docs.sh writes it", "[cli][docs]") {
+    const std::string cmd = "bash " + source_path("scripts/cli_docs.sh") + " --check " + std::string(TPROBE_CLI) + " 2>&1";
+    FILE* p = popen(cmd.c_str(), "r");
+    REQUIRE(p);
+    std::string out;
+    char buf[4096];
+    size_t n;
+    while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+    const int st = pclose(p);
+    INFO(out);
+    CHECK(WIFEXITED(st));
+    CHECK(WEXITSTATUS(st) == 0);
+}

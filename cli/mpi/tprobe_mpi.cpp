@@ -258,7 +258,7 @@ int main(int argc, char** argv) {
     int rank = 0, ranks = 1;
     MPI_Comm_rank(MPI_COMM_WORLD, &rank);
     MPI_Comm_size(MPI_COMM_WORLD, &ranks);
-    CLI::App app{"tprobe-mpi: tprobe's bake over MPI ranks (mpirun -np N tprobe-mpi bake ...; see docs/cluster.md)"};
+    CLI::App app{"tprobe-mpi: tprobe's bake over MPI ranks (mpirun -np N tprobe-mpi bake ...; see docs/cluster.md)", "tprobe-mpi"};
     app.require_subcommand(1);
     app.set_version_flag("--version", std::string("tprobe-mpi ") + tool_version());
     cli::Common common;

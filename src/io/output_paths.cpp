@@ -21,6 +21,7 @@ std::string folder_of(const std::string& path) {
 }
 
 const char* kind_of(mode_t m) {
+    if (S_ISREG(m)) return "a regular file";
     if (S_ISDIR(m)) return "a folder";
     if (S_ISCHR(m)) return "a character device";
     if (S_ISBLK(m)) return "a block device";
@@ -110,7 +111,8 @@ void check_output_paths(const std::vector<NamedPath>& inputs, const std::vector<
             const FileId iid = id_of(in.path);
             const bool same = (oid.exists && iid.exists && oid.dev == iid.dev && oid.ino == iid.ino) || oabs == absolute_of(in.path);
             if (same)
-                throw Error(quoted(out) + " is " + quoted(in) + ": the command would overwrite its own input; give another output path");
+                throw Error(quoted(out) + " is also " + in.role + " ('" + in.path + "'), an input of this command, which would overwrite it; "
+                            "give another output path");
         }
         for (size_t k = 0; k < targets.size(); ++k) {
             const FileId kid = id_of(targets[k]);
