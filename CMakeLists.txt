@@ -11,6 +11,8 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(TPROBE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(TPROBE_BUILD_TESTS "Build the test suite" ON)
+option(TPROBE_BUILD_BENCH "Build the benchmarks (bench/)" ON)
+option(TPROBE_FUZZ "Build the libFuzzer targets (fuzz/; clang only)" OFF)
 
 # Debian's OpenVDB ships its find module here rather than a config package.
 list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB /usr/lib/cmake/OpenVDB)
@@ -87,18 +89,27 @@ target_link_libraries(tprobe
   PRIVATE $<BUILD_INTERFACE:tprobe_warnings> embree nlohmann_json::nlohmann_json tinyobjloader::tinyobjloader
           OpenEXR::OpenEXR Threads::Threads TinyGLTF::TinyGLTF stb)
 
-file(GLOB TPROBE_CLI_SOURCES CONFIGURE_DEPENDS cli/*.cpp) # main.cpp, print.cpp and one cmd_*.cpp per command
+# The CLI: what tprobe and tprobe-mpi share (the bake command, option validators, printing) in one
+# static library, compiled once; CLI11 and nlohmann-json precompiled, since parsing CLI11 alone
+# costs seconds per source file.
+add_library(tprobe_cli_common STATIC cli/cmd_bake.cpp cli/options.cpp cli/print.cpp)
+target_link_libraries(tprobe_cli_common PUBLIC tprobe CLI11::CLI11 nlohmann_json::nlohmann_json PRIVATE tprobe_warnings)
+target_precompile_headers(tprobe_cli_common PRIVATE <CLI/CLI.hpp> <nlohmann/json.hpp>)
+file(GLOB TPROBE_CLI_SOURCES CONFIGURE_DEPENDS cli/*.cpp) # main.cpp and one cmd_*.cpp per command
+list(REMOVE_ITEM TPROBE_CLI_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/cli/cmd_bake.cpp ${CMAKE_CURRENT_SOURCE_DIR}/cli/options.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/cli/print.cpp)
 add_executable(tprobe_cli ${TPROBE_CLI_SOURCES})
 set_target_properties(tprobe_cli PROPERTIES OUTPUT_NAME tprobe)
-target_link_libraries(tprobe_cli PRIVATE tprobe tprobe_warnings CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(tprobe_cli PRIVATE tprobe_cli_common tprobe_warnings)
+target_precompile_headers(tprobe_cli REUSE_FROM tprobe_cli_common)
 
 # The cluster launcher tprobe-mpi (cli/mpi/, docs/cluster.md): built when MPI is found; the rest
 # of the build never needs it.
 find_package(MPI COMPONENTS CXX QUIET)
 if(MPI_CXX_FOUND)
-  add_executable(tprobe_mpi cli/mpi/tprobe_mpi.cpp cli/cmd_bake.cpp cli/print.cpp cli/options.cpp)
+  add_executable(tprobe_mpi cli/mpi/tprobe_mpi.cpp)
   set_target_properties(tprobe_mpi PROPERTIES OUTPUT_NAME tprobe-mpi)
-  target_link_libraries(tprobe_mpi PRIVATE tprobe tprobe_warnings CLI11::CLI11 nlohmann_json::nlohmann_json MPI::MPI_CXX)
+  target_link_libraries(tprobe_mpi PRIVATE tprobe_cli_common tprobe_warnings MPI::MPI_CXX)
 endif()
 
 if(TPROBE_BUILD_TESTS)
@@ -109,6 +120,9 @@ if(TPROBE_BUILD_TESTS)
   add_executable(tprobe_tests ${TPROBE_TESTS})
   target_link_libraries(tprobe_tests PRIVATE tprobe tprobe_warnings Catch2::Catch2)
   target_include_directories(tprobe_tests PRIVATE src) # tests reach the library's internals too
+  # Catch2 precompiled once for the suite's sources; test_main.cpp defines CATCH_CONFIG_MAIN before it.
+  target_precompile_headers(tprobe_tests PRIVATE <catch2/catch.hpp> <filesystem> <string> <vector>)
+  set_source_files_properties(tests/test_main.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
   target_compile_definitions(tprobe_tests PRIVATE
     TPROBE_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
     TPROBE_CLI="$<TARGET_FILE:tprobe_cli>")
@@ -175,10 +189,12 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/tprobeConfigVersion
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/tprobeConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/tprobeConfigVersion.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tprobe)
 
-file(GLOB TPROBE_BENCHES CONFIGURE_DEPENDS bench/*.cpp)
-foreach(b ${TPROBE_BENCHES})
-  get_filename_component(name ${b} NAME_WE)
-  add_executable(${name} ${b})
-  target_link_libraries(${name} PRIVATE tprobe tprobe_warnings embree TBB::tbb)
-  target_include_directories(${name} PRIVATE src) # benchmarks time internals (the tracer) too
-endforeach()
+if(TPROBE_BUILD_BENCH)
+  file(GLOB TPROBE_BENCHES CONFIGURE_DEPENDS bench/*.cpp)
+  foreach(b ${TPROBE_BENCHES})
+    get_filename_component(name ${b} NAME_WE)
+    add_executable(${name} ${b})
+    target_link_libraries(${name} PRIVATE tprobe tprobe_warnings embree TBB::tbb)
+    target_include_directories(${name} PRIVATE src) # benchmarks time internals (the tracer) too
+  endforeach()
+endif()

@@ -28,18 +28,32 @@ for t in fuzz_runtime_load fuzz_atlas_load fuzz_scene fuzz_volume; do
   [ -x "$lib/$t" ] || { echo "fuzz: $t did not build" >&2; exit 1; }
 done
 
-run() { # name binary corpus max_len [env...]
+run() { # name binary corpus max_len: one libFuzzer process (one core) for $seconds
   local name="$1" bin="$2" corpus="$3" maxlen="$4"
   local work="$out/corpus-$name"
   rm -rf "$work" && mkdir -p "$work"
   cp "$root/fuzz/corpus/$corpus"/* "$work"/
   if [ -d "$root/fuzz/regressions/$corpus" ]; then cp "$root/fuzz/regressions/$corpus"/* "$work"/; fi
-  echo "fuzz: $name for ${seconds}s"
   (cd "$out" && "$bin" "$work" -max_total_time="$seconds" -max_len="$maxlen" -rss_limit_mb=4096 \
-    -artifact_prefix="$root/fuzz/artifacts/$name-" -print_final_stats=1 2>&1 | tail -n 8)
+    -artifact_prefix="$root/fuzz/artifacts/$name-" -print_final_stats=1 > "$out/log-$name" 2>&1)
+}
+report() { # name status
+  echo "fuzz: $1 for ${seconds}s"
+  tail -n 8 "$out/log-$1"
+  if [ "$2" != 0 ]; then echo "fuzz: $1 failed (exit status $2; the input is in fuzz/artifacts/)" >&2; return 1; fi
 }
 export ASAN_OPTIONS="detect_leaks=0:abort_on_error=1" # OpenVDB and TBB keep process-lifetime singletons
-run runtime "$lib/fuzz_runtime_load" runtime 400000
-run atlas "$lib/fuzz_atlas_load" atlas 400000
-run scene "$lib/fuzz_scene" scene 20000
-run volume "$lib/fuzz_volume" volume 800000
+# libFuzzer runs one process on one core: two targets at a time use both cores, each for its full time.
+status=0
+pair() { # a-name a-bin a-corpus a-len b-name b-bin b-corpus b-len
+  run "$1" "$2" "$3" "$4" & local pa=$!
+  run "$5" "$6" "$7" "$8" & local pb=$!
+  local sa=0 sb=0
+  wait $pa || sa=$?
+  wait $pb || sb=$?
+  report "$1" $sa || status=1
+  report "$5" $sb || status=1
+}
+pair runtime "$lib/fuzz_runtime_load" runtime 400000 atlas "$lib/fuzz_atlas_load" atlas 400000
+pair scene "$lib/fuzz_scene" scene 20000 volume "$lib/fuzz_volume" volume 800000
+exit $status

@@ -5,10 +5,12 @@ set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 "$root/scripts/setup.sh"
 # -g1: line tables for the sanitizers' stack traces, without the full debug info that slows the build.
-"$root/scripts/build.sh" "$root/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 -g1 -DNDEBUG" -DTPROBE_SANITIZE=ON
+"$root/scripts/build.sh" "$root/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 -g1 -DNDEBUG" -DTPROBE_SANITIZE=ON \
+  -DTPROBE_BUILD_BENCH=OFF
 cd "$root/build-asan"
 # Leaks in TBB's and OpenVDB's process-lifetime singletons are not ours to fix.
 export ASAN_OPTIONS="detect_leaks=0:abort_on_error=1"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+export TPROBE_SANITIZED=1 # tests/test_option_values.cpp: refused values on one option per command
 # lavapipe and OpenMPI run under the sanitizers too: the Vulkan and MPI tests must not skip here either.
 TPROBE_REQUIRE_VULKAN=1 TPROBE_REQUIRE_MPI=1 ctest --output-on-failure -j"$(nproc)"

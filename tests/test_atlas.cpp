@@ -246,7 +246,10 @@ std::uint32_t word_at(const std::string& b, size_t at) {
 }
 
 // The header with `edit` applied and the checksum fixed, so that only the structural checks stand guard.
-template <typename Edit> std::string forge(std::string b, Edit&& edit) {
+// (A copy made here rather than a parameter taken by value: GCC 12 warns, wrongly, that moving
+// the returned parameter reads past its small-string buffer.)
+template <typename Edit> std::string forge(const std::string& original, Edit&& edit) {
+    std::string b = original;
     rt::AtlasHeader h;
     std::memcpy(&h, b.data(), sizeof h);
     edit(h, b);

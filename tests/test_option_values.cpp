@@ -8,6 +8,7 @@
 
 #include <catch2/catch.hpp>
 
+#include <cstdlib>
 #include <filesystem>
 #include <regex>
 #include <set>
@@ -22,6 +23,13 @@ namespace {
 // Every value is one kind of trouble; each run costs a process start (about 60 ms), so one of each.
 const char* const kIntegers[] = {"nan", "-1", "0", "18446744073709551616", "99999999999", "0.5", "0x10"};
 const char* const kNumbers[] = {"nan", "-inf", "inf", "-1", "0", "1e300", "1e-300", "1e"};
+// Under the sanitizers (scripts/sanitize.sh sets TPROBE_SANITIZED) a process start costs about
+// three times as much. Values refused while parsing all take one path (cli/options.cpp), so there
+// every option gets the values its range may let through, and one option per command every value.
+const char* const kIntegersSanitized[] = {"0", "-1"};
+const char* const kNumbersSanitized[] = {"0", "1e-300", "1e300", "nan"};
+const char* const kPointsSanitized[] = {"0,0,0", "1e300,0,0"};
+bool sanitized() { return std::getenv("TPROBE_SANITIZED") != nullptr; }
 const char* const kPoints[] = {"nan,0,0", "inf,0,0", "1e300,0,0", "0,0,0", "1e30,1e30,1e30", "1,2"};
 
 struct Option {
@@ -63,9 +71,13 @@ void check_command(const std::string& command, const std::string& base, const st
     int runs = 0;
     for (const Option& o : options) {
         std::vector<std::string> values;
-        if (o.kind == Option::point) values.assign(std::begin(kPoints), std::end(kPoints));
-        else if (o.kind == Option::number) values.assign(std::begin(kNumbers), std::end(kNumbers));
-        else values.assign(std::begin(kIntegers), std::end(kIntegers));
+        const bool all = !sanitized() || &o == &options.front();
+        if (o.kind == Option::point)
+            all ? values.assign(std::begin(kPoints), std::end(kPoints)) : values.assign(std::begin(kPointsSanitized), std::end(kPointsSanitized));
+        else if (o.kind == Option::number)
+            all ? values.assign(std::begin(kNumbers), std::end(kNumbers)) : values.assign(std::begin(kNumbersSanitized), std::end(kNumbersSanitized));
+        else
+            all ? values.assign(std::begin(kIntegers), std::end(kIntegers)) : values.assign(std::begin(kIntegersSanitized), std::end(kIntegersSanitized));
         for (const std::string& v : values) {
             const std::string args = base + " " + o.name + " " + v;
             const RunResult r = run_cli(args);
