@@ -33,6 +33,10 @@ target_compile_options(tprobe_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshad
 if(TPROBE_SANITIZE)
   target_compile_options(tprobe_warnings INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   target_link_options(tprobe_warnings INTERFACE -fsanitize=address,undefined)
+  # Compile time: the two OpenVDB-heavy sources at -O1 (instrumented -O2 takes minutes each), and
+  # Catch2's test runner, which is not ours, without instrumentation.
+  set_source_files_properties(src/bake/probe_grid.cpp src/io/volume_io.cpp PROPERTIES COMPILE_OPTIONS -O1)
+  set_source_files_properties(tests/test_main.cpp PROPERTIES COMPILE_OPTIONS "-O1;-fno-sanitize=all")
 endif()
 
 # libFuzzer targets (clang only): the library is instrumented, the targets link the fuzzer driver.
@@ -102,6 +106,8 @@ add_executable(tprobe_cli ${TPROBE_CLI_SOURCES})
 set_target_properties(tprobe_cli PROPERTIES OUTPUT_NAME tprobe)
 target_link_libraries(tprobe_cli PRIVATE tprobe_cli_common tprobe_warnings)
 target_precompile_headers(tprobe_cli REUSE_FROM tprobe_cli_common)
+# Each command file instantiates CLI11's option machinery again: compiled as one unit, once.
+set_target_properties(tprobe_cli tprobe_cli_common PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
 
 # The cluster launcher tprobe-mpi (cli/mpi/, docs/cluster.md): built when MPI is found; the rest
 # of the build never needs it.

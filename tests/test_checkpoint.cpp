@@ -47,7 +47,7 @@ bool wait_for_file(const std::string& path, double seconds) {
 }
 
 std::vector<std::string> bake_args(const std::string& out, const std::string& ckpt) {
-    return {"bake", kScene, "-o", out, "--rays", "4096", "--checkpoint", ckpt, "--checkpoint-interval", "0.1", "--quiet"};
+    return {"bake", kScene, "-o", out, "--rays", "1024", "--checkpoint", ckpt, "--checkpoint-interval", "0.1", "--quiet"};
 }
 
 std::string args_line(const std::vector<std::string>& a) {
@@ -60,7 +60,7 @@ std::string args_line(const std::vector<std::string>& a) {
 
 TEST_CASE("checkpoint: a bake killed part-way (SIGKILL) resumes to the identical volume", "[checkpoint][slow]") {
     const std::string dir = temp_dir("ckpt-kill");
-    const auto ref = run_cli("bake " + kScene + " -o " + dir + "/ref.vdb --rays 4096 --threads 1 --quiet");
+    const auto ref = run_cli("bake " + kScene + " -o " + dir + "/ref.vdb --rays 1024 --threads 1 --quiet");
     REQUIRE(ref.status == 0);
     const std::vector<std::string> args = bake_args(dir + "/out.vdb", dir + "/ck");
     const pid_t pid = spawn(args);
@@ -72,7 +72,7 @@ TEST_CASE("checkpoint: a bake killed part-way (SIGKILL) resumes to the identical
     waitpid(pid, &st, 0);
     REQUIRE(WIFSIGNALED(st));
     CHECK_FALSE(std::filesystem::exists(dir + "/out.vdb")); // no half-written volume under the final name
-    const auto res = run_cli("bake " + kScene + " -o " + dir + "/out.vdb --rays 4096 --checkpoint " + dir + "/ck --resume");
+    const auto res = run_cli("bake " + kScene + " -o " + dir + "/out.vdb --rays 1024 --checkpoint " + dir + "/ck --resume");
     INFO(res.output);
     REQUIRE(res.status == 0);
     CHECK(res.output.find("resumed") != std::string::npos);
@@ -82,7 +82,7 @@ TEST_CASE("checkpoint: a bake killed part-way (SIGKILL) resumes to the identical
 
 TEST_CASE("checkpoint: Ctrl-C stops within two seconds, says how to resume, and resumes identically", "[checkpoint][slow]") {
     const std::string dir = temp_dir("ckpt-int");
-    const auto ref = run_cli("bake " + kScene + " -o " + dir + "/ref.vdb --rays 4096 --quiet");
+    const auto ref = run_cli("bake " + kScene + " -o " + dir + "/ref.vdb --rays 1024 --quiet");
     REQUIRE(ref.status == 0);
     // Run through the shell so the message can be captured.
     std::vector<std::string> args = bake_args(dir + "/out.vdb", dir + "/ck");

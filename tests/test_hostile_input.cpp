@@ -4,6 +4,7 @@
 // inputs byte for byte as they were and leaves no output.
 #include "cli_helpers.hpp"
 
+#include <tprobe/image.hpp>
 #include <tprobe/runtime/runtime.hpp>
 #include <tprobe/runtime/runtime_file.hpp>
 
@@ -14,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <regex>
+#include <sstream>
 #include <string>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -220,6 +222,14 @@ TEST_CASE("hostile: work and memory beyond the stated bounds are refused by opti
     const RunResult r = run_cli("reference " + f.scene + " --at 0.5,0.5,0.5 --samples 5000000 --json");
     INFO(r.output);
     CHECK(r.status == 0);
+    // An EXR wider than any side tprobe reads (written by tprobe's own writer, which has no limit).
+    {
+        tprobe::Image wide;
+        wide.width = 70000, wide.height = 1;
+        wide.pixels.assign(70000, tprobe::Vec3f{1, 1, 1});
+        tprobe::save_image(wide, f.dir + "/wide.exr");
+        expect_refused("compare-env " + f.dir + "/wide.exr", {"wide.exr", "70000 x 1", "beyond the largest tprobe reads"});
+    }
     // Images declaring more pixels than tprobe reads, refused from their header.
     write_text(f.dir + "/huge.hdr", "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 10000 +X 20000\n");
     write_text(f.dir + "/vast.hdr", "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 100000 +X 100000\n");
@@ -351,5 +361,43 @@ TEST_CASE("hostile: the runtime checks every header word and answers no lookup w
         std::ofstream(flipped, std::ios::binary).write(reinterpret_cast<const char*>(b.data()), std::streamsize(b.size()));
         expect_refused("render " + f.scene + " --volume " + flipped + " --look-from 0.5,2,0.5 --look-at 0.5,0,0.5 -o " + f.dir + "/x.exr --width 4 --height 4",
                        {"flip.nvdb", "header"}, {}, {f.dir + "/x.exr"});
+    }
+}
+
+TEST_CASE("hostile: compare's relative RMSE on three point sets agrees within the printed intervals", "[hostile][compare]") {
+    // The Cornell box, where a few points next to the light carry most of the squared error: the
+    // stratified point sets of three seeds must give figures whose 95% intervals agree.
+    const std::string dir = temp_dir("hostile-seeds");
+    REQUIRE(run_cli("bake " + kCornell + " -o " + dir + "/cb.vdb --rays 64 --quiet").status == 0);
+    struct Figure {
+        double value, lo, hi;
+    };
+    std::vector<Figure> tz;
+    for (int seed = 1; seed <= 3; ++seed) {
+        const RunResult r = run_cli("compare " + kCornell + " --volume " + dir + "/cb.vdb --points 512 --ref-samples 512 --format csv --seed " +
+                                    std::to_string(seed));
+        INFO(r.output);
+        REQUIRE(r.status == 0);
+        std::string header;
+        for (const std::string& row : csv_rows(r.output, header)) {
+            if (row.rfind("raw,tz,", 0) != 0) continue;
+            std::vector<std::string> cells;
+            std::stringstream ss(row);
+            for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
+            REQUIRE(cells.size() == 16);
+            tz.push_back({std::stod(cells[6]), std::stod(cells[14]), std::stod(cells[15])});
+        }
+    }
+    REQUIRE(tz.size() == 3);
+    // Each interval holds its own figure, and every two overlap (two independent estimates need
+    // not each fall inside the other's 95% interval, but their intervals must meet).
+    for (const Figure& a : tz) {
+        CHECK(a.lo < a.value);
+        CHECK(a.value < a.hi);
+        for (const Figure& b : tz) {
+            INFO(a.value << " [" << a.lo << ", " << a.hi << "] against " << b.value << " [" << b.lo << ", " << b.hi << "]");
+            CHECK(a.lo <= b.hi);
+            CHECK(b.lo <= a.hi);
+        }
     }
 }
