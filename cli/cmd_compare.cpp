@@ -26,7 +26,8 @@ tprobe reference: RMSE, relative RMSE with its 95% bootstrap interval, sMAPE, ma
 on luma, RGB relative RMSE, colour error (the mean angle between RGB vectors), and the error at
 probe centres and between them. The positions are a stratified random sample (--seed) of every
 valid surface-band probe centre and every midpoint between visible neighbours: the brightest
-quarter taken whole, the rest drawn, so the figures estimate the whole population's. Volumes must
+quarter taken whole, the rest drawn from 8 strata by brightness, so the figures estimate the whole
+population's and vary little with the seed. Volumes must
 come from this scene (their scene hash), unless --any-scene.)");
 
     cmd->add_option("scene", c->scene, "scene file (.json)")->required();

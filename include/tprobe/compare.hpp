@@ -15,17 +15,17 @@ namespace tprobe {
 // probes, which sit in open air) and every midpoint between two such probes that see each other
 // across a face. A few of them, next to a light, carry most of the squared error, so a simple
 // random sample gives figures that change with the seed. The sample is stratified instead
-// (Cochran 1977, ch. 5, with a take-all stratum): per kind (centres, midpoints), the quarter of
-// its positions with the brightest probes (largest Y) are all taken, and the rest drawn at random
-// from the others, each standing for (others)/(drawn) positions. The figures estimate the
-// population's, and the bootstrap resamples the drawn stratum only.
+// (Cochran 1977, ch. 5): per kind (centres, midpoints), the quarter of its positions with the
+// brightest probes (largest Y) are all taken, and the rest, cut by brightness into 8 strata of
+// equal size, drawn at random in proportion, each standing for (stratum size)/(drawn) positions.
+// The figures estimate the whole population's; the bootstrap resamples within the drawn strata.
 struct EvalPoint {
     Vec3d p, n;
     Vec3d ref{}, ref_se{};
     bool at_probe = true;       // a probe centre (else a point between probes)
     std::uint32_t position = 0; // which position it is (its normals share one): the bootstrap's unit
     double weight = 1;          // positions of the population it stands for
-    std::uint8_t stratum = 0;   // 0: taken whole (no sampling error), 1: centres drawn, 2: midpoints drawn
+    std::uint8_t stratum = 0;   // 0: taken whole (no sampling error); else the drawn stratum it came from
 };
 
 struct EvalSettings {

@@ -42,9 +42,14 @@ struct Chosen {
     std::uint8_t stratum; // 0 taken whole, else drawn
 };
 
-// Stratified choice of `n` of `units`: the n/4 brightest all taken (weight 1), the rest drawn
-// without replacement from the others (weight others/drawn). All of them where n covers the kind.
-void choose(std::vector<Unit>& units, std::size_t n, std::uint8_t drawn_stratum, Rng& rng, std::vector<Chosen>& out) {
+// Stratified choice of `n` of `units`: the n/4 brightest all taken (weight 1); the others, in order
+// of brightness, cut into kDrawnStrata strata of equal size, each drawn without replacement in
+// proportion to its size (weight size/drawn). Strata by brightness catch most of the squared error
+// that the take-all stratum leaves, since error grows with the light (proportional allocation,
+// Cochran 1977, 5.5). All of the units where n covers them. Stratum ids: 0 for whole, then
+// first_stratum, first_stratum + 1, ...
+constexpr int kDrawnStrata = 8;
+void choose(std::vector<Unit>& units, std::size_t n, std::uint8_t first_stratum, Rng& rng, std::vector<Chosen>& out) {
     if (n >= units.size()) {
         for (const Unit& u : units) out.push_back({u.p, 1.0, 0});
         return;
@@ -56,9 +61,15 @@ void choose(std::vector<Unit>& units, std::size_t n, std::uint8_t drawn_stratum,
     });
     const std::size_t whole = n / 4, drawn = n - whole, others = units.size() - whole;
     for (std::size_t k = 0; k < whole; ++k) out.push_back({units[k].p, 1.0, 0});
-    // A partial Fisher-Yates shuffle of the others: its first `drawn` are a simple random sample.
-    for (std::size_t k = 0; k < drawn; ++k) std::swap(units[whole + k], units[whole + k + std::size_t(rng.next_u32()) % (others - k)]);
-    for (std::size_t k = 0; k < drawn; ++k) out.push_back({units[whole + k].p, double(others) / double(drawn), drawn_stratum});
+    const std::size_t strata = std::min<std::size_t>(kDrawnStrata, drawn); // each stratum draws at least one
+    for (std::size_t h = 0; h < strata; ++h) {
+        const std::size_t begin = whole + others * h / strata, end = whole + others * (h + 1) / strata;
+        const std::size_t size = end - begin;
+        const std::size_t take = std::min(size, drawn * (h + 1) / strata - drawn * h / strata);
+        // A partial Fisher-Yates shuffle of the stratum: its first `take` are a simple random sample.
+        for (std::size_t k = 0; k < take; ++k) std::swap(units[begin + k], units[begin + k + std::size_t(rng.next_u32()) % (size - k)]);
+        for (std::size_t k = 0; k < take; ++k) out.push_back({units[begin + k].p, double(size) / double(take), std::uint8_t(first_stratum + h)});
+    }
 }
 
 } // namespace
@@ -87,7 +98,7 @@ std::vector<EvalPoint> make_eval_points(const Scene& scene, const ProbeVolume& v
     const std::size_t want_between = s.centres_only ? 0 : s.points - std::min(s.points, want_centres);
     std::vector<Chosen> chosen_centres, chosen_between;
     choose(centres, want_centres, 1, rng, chosen_centres);
-    if (want_between > 0) choose(midpoints, want_between, 2, rng, chosen_between);
+    if (want_between > 0) choose(midpoints, want_between, 1 + kDrawnStrata, rng, chosen_between);
     std::vector<EvalPoint> pts;
     std::uint32_t position = 0;
     for (const auto* list : {&chosen_centres, &chosen_between})
