@@ -43,7 +43,7 @@ int run_sweep(const SweepCommand& c) {
     write_sweep_files(rows, out, name);
     if (quiet) return 0;
     std::printf("| rays | denoise | target | seconds |");
-    const std::vector<Basis> shown{Basis::tvec_ahd, Basis::tvec_geomerics, Basis::tvec_blend, Basis::tvec_hallucinated, Basis::tz, Basis::sh1_linear, Basis::sh1_geomerics, Basis::zh3, Basis::sh2};
+    const std::vector<Basis> shown{Basis::tvec_ahd, Basis::tvec_geomerics, Basis::tvec_blend, Basis::tvec_hallucinated, Basis::tz, Basis::tl2, Basis::sh1_linear, Basis::sh1_geomerics, Basis::zh3, Basis::sh2};
     for (Basis b : shown) std::printf(" %s |", basis_name(b));
     std::printf("\n| --- | --- | --- | --- |");
     for (size_t i = 0; i < shown.size(); ++i) std::printf(" --- |");

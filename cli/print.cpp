@@ -156,7 +156,7 @@ void print_table(const std::vector<TableRow>& rows, const std::string& format, c
         nlohmann::json out = nlohmann::json::array();
         for (const TableRow& r : rows) {
             const ErrorFigures& f = r.f;
-            nlohmann::json o{{label, r.label},          {"representation", basis_name(r.basis)}, {"floats", basis_floats(r.basis)},
+            nlohmann::json o{{label, r.label},          {"representation", basis_name(r.basis)}, {"floats", basis_floats(r.basis)}, {"bytes_half", basis_bytes(r.basis, true)},
                              {"rmse", f.rmse},           {"rel_rmse", f.rel_rmse},                {"smape", f.smape},
                              {"max_err", f.max_err},     {"bias", f.bias},                        {"rgb_rel_rmse", f.rgb_rel_rmse},
                              {"colour_deg", f.colour_deg}};
@@ -184,10 +184,12 @@ void print_table(const std::vector<TableRow>& rows, const std::string& format, c
             char interval[48] = "";
             if (spatial) std::snprintf(interval, sizeof interval, " [%.3f, %.3f]", f.rel_rmse_lo, f.rel_rmse_hi);
             std::printf("| %s | %s | %d | %d, %d | %.4g | %.4f%s | %.4f | %.4g | %.4f | %.4f | %.2f |", r.label.c_str(), basis_name(r.basis), fl,
-                        4 * fl, 2 * fl, f.rmse, f.rel_rmse, interval, f.smape, f.max_err, f.bias, f.rgb_rel_rmse, f.colour_deg);
+                        basis_bytes(r.basis, false), basis_bytes(r.basis, true), f.rmse, f.rel_rmse, interval, f.smape, f.max_err, f.bias,
+                        f.rgb_rel_rmse, f.colour_deg);
             if (spatial) std::printf(" %.4f | %.4f |", f.rel_rmse_centre, f.rel_rmse_between);
         } else {
-            std::printf("%s,%s,%d,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g", r.label.c_str(), basis_name(r.basis), fl, 4 * fl, 2 * fl, f.rmse,
+            std::printf("%s,%s,%d,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g", r.label.c_str(), basis_name(r.basis), fl, basis_bytes(r.basis, false),
+                        basis_bytes(r.basis, true), f.rmse,
                         f.rel_rmse, f.smape, f.max_err, f.bias, f.rgb_rel_rmse, f.colour_deg);
             if (spatial) std::printf(",%.6g,%.6g,%.6g,%.6g", f.rel_rmse_centre, f.rel_rmse_between, f.rel_rmse_lo, f.rel_rmse_hi);
         }

@@ -14,15 +14,18 @@
 namespace tprobe {
 
 // Every representation and decode a volume can be read with.
-enum class Basis { tvec_ahd, tvec_literal, tvec_linear, tvec_geomerics, tvec_blend, tvec_hallucinated, tz, sh1_linear, sh1_geomerics, zh3, sh2 };
+enum class Basis { tvec_ahd, tvec_literal, tvec_linear, tvec_geomerics, tvec_blend, tvec_hallucinated, tz, tl2, sh1_linear, sh1_geomerics, zh3, sh2 };
 // The representation `query`, `sweep` and `export` use unless told otherwise (docs/tvector.md).
 constexpr Basis kDefaultBasis = Basis::tz;
 const std::vector<Basis>& all_bases();
 const char* basis_name(Basis b);
 Basis parse_basis(const std::string& name); // throws naming the accepted names
-// Stored floats per probe for a representation (6 for the T-vector, 7 T-vector + zonal, 12 SH L1, 15 ZH3,
-// 27 SH L2).
+// Stored scalars per probe for a representation (6 for the T-vector, 7 T-vector + zonal, 27 for
+// tl2 (6 of them half or float, 21 in 8 bits), 12 SH L1, 15 ZH3, 27 SH L2).
 int basis_floats(Basis b);
+// Bytes per probe of a representation's payload as the runtime stores it, in float and in half
+// precision (tl2's 22 quantised bytes are the same in both).
+int basis_bytes(Basis b, bool half);
 
 // The probe payload blended by the lookup rule (visibility.hpp): the 8 probes around the point,
 // with trilinear, backface and visibility weights as options say.
@@ -30,6 +33,8 @@ struct Blend {
     TVectorf t{};
     SHL2RGB<float> sh{};
     Vec3f zh3_zonal{};
+    // tl2 (tl2.hpp): each probe's 27 YCoCg coefficients as its tl2 bytes give them back, blended.
+    float tl2[3][9] = {};
     float weight = 0; // sum of the normalised weights used (1 up to rounding)
     int probes = 0;
     bool hidden = false, fallback = false; // LookupWeights' flags, over the levels blended

@@ -2,6 +2,7 @@
 
 #include "tprobe/core/accumulator.hpp"
 #include "tprobe/core/sampling.hpp"
+#include "tprobe/core/tl2.hpp"
 #include "tprobe/error.hpp"
 #include "tprobe/limits.hpp"
 #include "tprobe/image.hpp"
@@ -75,6 +76,10 @@ EnvProbe make_env_probe(const Environment& env, const EnvCompareSettings& s) {
         out.probe.sh = r.sh.cast<float>();
         out.probe.zh3_zonal = Vec3f(zh3_from_l2(r.sh).zonal);
     }
+    // tl2 as stored: the probe's 8-bit ratios against its T-vector, decoded.
+    unsigned char bytes[kTl2Bytes];
+    encode_tl2(out.probe.t, out.probe.sh, bytes);
+    decode_tl2(out.probe.t, bytes, out.probe.tl2);
     out.probe.weight = 1;
     out.probe.probes = 1;
     out.r = out.probe.t.Y > 0 ? double(length(out.probe.t.v) / out.probe.t.Y) : 0.0;

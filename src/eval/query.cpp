@@ -1,5 +1,6 @@
 #include "tprobe/query.hpp"
 
+#include "tprobe/core/tl2.hpp"
 #include "tprobe/error.hpp"
 
 #include <cmath>
@@ -9,7 +10,7 @@ namespace tprobe {
 
 const std::vector<Basis>& all_bases() {
     static const std::vector<Basis> b{Basis::tvec_ahd, Basis::tvec_literal, Basis::tvec_linear, Basis::tvec_geomerics, Basis::tvec_blend,
-                                      Basis::tvec_hallucinated, Basis::tz, Basis::sh1_linear, Basis::sh1_geomerics, Basis::zh3, Basis::sh2};
+                                      Basis::tvec_hallucinated, Basis::tz, Basis::tl2, Basis::sh1_linear, Basis::sh1_geomerics, Basis::zh3, Basis::sh2};
     return b;
 }
 
@@ -22,6 +23,7 @@ const char* basis_name(Basis b) {
     case Basis::tvec_blend: return decode_name(Decode::blend);
     case Basis::tvec_hallucinated: return decode_name(Decode::hallucinated);
     case Basis::tz: return decode_name(Decode::tz);
+    case Basis::tl2: return decode_name(Decode::tl2);
     case Basis::sh1_linear: return "sh1";
     case Basis::sh1_geomerics: return "sh1-geomerics";
     case Basis::zh3: return "zh3";
@@ -37,7 +39,16 @@ int basis_floats(Basis b) {
     case Basis::tz: return 7;
     case Basis::zh3: return 15;
     case Basis::sh2: return 27;
+    case Basis::tl2: return 27;
     default: return 6;
+    }
+}
+
+int basis_bytes(Basis b, bool half) {
+    const int scalar = half ? 2 : 4;
+    switch (b) {
+    case Basis::tl2: return 6 * scalar + kTl2Bytes;
+    default: return basis_floats(b) * scalar;
     }
 }
 
@@ -126,6 +137,13 @@ Blend blend_at(const ProbeVolume& vol, const Vec3d& p_in, const Vec3d& n_in, con
             const float w = lw.w[k] * share;
             accumulate(b.t, r.t, w);
             for (int i = 0; i < 9; ++i) b.sh.c[i] += r.sh.c[i] * w;
+            // tl2 as stored: the probe's 8-bit ratios against its own T-vector, decoded, then blended.
+            unsigned char bytes[kTl2Bytes];
+            encode_tl2(r.t, r.sh, bytes);
+            float ycc[3][9];
+            decode_tl2(r.t, bytes, ycc);
+            for (int c = 0; c < 3; ++c)
+                for (int i = 0; i < 9; ++i) b.tl2[c][i] += ycc[c][i] * w;
             b.zh3_zonal += r.zh3_zonal * w;
             b.weight += w;
         }
@@ -147,6 +165,8 @@ Blend blend_at(const ProbeVolume& vol, const Vec3d& p_in, const Vec3d& n_in, con
         accumulate(t, b.t, inv);
         b.t = t;
         for (int i = 0; i < 9; ++i) b.sh.c[i] = b.sh.c[i] * inv;
+        for (auto& channel : b.tl2)
+            for (float& c : channel) c *= inv;
         b.zh3_zonal = b.zh3_zonal * inv;
         b.weight = 1.0f;
     }
@@ -162,6 +182,7 @@ Vec3f evaluate(const Blend& b, Basis basis, const Vec3f& n) {
     case Basis::tvec_blend: return irradiance_rgb(Decode::blend, b.t, n);
     case Basis::tvec_hallucinated: return irradiance_rgb(Decode::hallucinated, b.t, n);
     case Basis::tz: return irradiance_rgb(Decode::tz, b.t, tvector_zonal_from_zh3(b.zh3_zonal), n);
+    case Basis::tl2: return tl2_irradiance(b.tl2, n);
     case Basis::sh1_linear: return sh_irradiance_linear(truncate_l1(b.sh), n);
     case Basis::sh1_geomerics: return sh_l1_irradiance_geomerics(truncate_l1(b.sh), n);
     case Basis::zh3: return zh3_irradiance(ZH3RGB<float>{truncate_l1(b.sh), b.zh3_zonal}, n);

@@ -81,7 +81,7 @@ std::string sweep_csv(const std::vector<SweepRow>& rows) {
 }
 
 std::string sweep_chart_svg(const std::vector<SweepRow>& rows, const std::string& title, bool at_centres) {
-    static const char* colours[] = {"#1f77b4", "#7f7f7f", "#bcbd22", "#2ca02c", "#9467bd", "#d62728", "#ff7f0e", "#8c564b", "#17becf", "#e377c2", "#000000"};
+    static const char* colours[] = {"#1f77b4", "#7f7f7f", "#bcbd22", "#2ca02c", "#9467bd", "#d62728", "#ff7f0e", "#aec7e8", "#8c564b", "#17becf", "#e377c2", "#000000"};
     static_assert(sizeof colours / sizeof colours[0] >= int(Basis::sh2) + 1, "one colour per basis");
     std::map<std::string, ChartSeries> by_key;
     std::vector<std::string> order;
