@@ -55,7 +55,7 @@ endif()
 #   cli/                     the tprobe tool: the public API only
 set(TPROBE_CORE_HEADERS
   include/tprobe/core/accumulator.hpp include/tprobe/core/color.hpp include/tprobe/core/guiding.hpp include/tprobe/core/half.hpp
-  include/tprobe/core/sampling.hpp include/tprobe/core/sh.hpp include/tprobe/core/spherical_triangle.hpp include/tprobe/core/stein_risk.hpp include/tprobe/core/tvector.hpp
+  include/tprobe/core/sampling.hpp include/tprobe/core/sh.hpp include/tprobe/core/spherical_triangle.hpp include/tprobe/core/stein_risk.hpp include/tprobe/core/tl2.hpp include/tprobe/core/tvector.hpp
   include/tprobe/core/variance.hpp include/tprobe/core/vec3.hpp include/tprobe/core/visibility.hpp)
 set(TPROBE_RUNTIME_HEADERS
   include/tprobe/runtime/runtime.hpp include/tprobe/runtime/runtime_file.hpp include/tprobe/runtime/runtime.glsl

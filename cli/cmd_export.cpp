@@ -31,19 +31,22 @@ the half .nvdb's answers. At least one of -o and --atlas, on two different paths
     cmd->add_option("--brick", c->brick, "atlas brick size in probes per edge: 2, 4 (default) or 8")->check(CLI::IsMember({2, 4, 8}));
     cmd->add_option("--precision", c->precision, "float (default) or half")->check(CLI::IsMember({"float", "half"}));
     cmd->add_option("--basis", c->basis,
-                    "tz (default: T-vector + zonal, 7 scalars), tvec (the 6 T-vector scalars), sh1 (T-vector plus SH L1) or all "
-                    "(T-vector, zonal and SH L1)")
-        ->check(CLI::IsMember({"tz", "tvec", "sh1", "all"}));
+                    "tz (default: T-vector + zonal, 7 scalars), tl2 (T-vector + SH L2 colour: 6 scalars and 22 quantised bytes, "
+                    "34 bytes a probe in half), tvec (the 6 T-vector scalars), sh1 (T-vector plus SH L1) or all (T-vector, zonal, "
+                    "tl2 and SH L1)")
+        ->check(CLI::IsMember({"tz", "tl2", "tvec", "sh1", "all"}));
     std::string decodes;
     for (int k = 0; k < kDecodeCount; ++k) decodes += std::string(k ? ", " : "") + kDecodeNames[k];
     cmd->add_option("--decode", c->decode, "the decode the runtime applies by default: " + decodes +
-                                               " (default: tz with the zonal scalar, else " + decode_name(kDefaultDecode) + ")");
+                                               " (default: tl2 with the tl2 bytes, tz with the zonal scalar, else " +
+                                               decode_name(kDefaultDecode) + ")");
     cmd->add_flag("--quiet", c->quiet, "print nothing but errors");
     return {cmd, [c] {
                 ExportOptions eo;
                 eo.half = c->precision == "half";
                 eo.sh1 = c->basis == "sh1" || c->basis == "all";
                 eo.zonal = c->basis == "tz" || c->basis == "all";
+                eo.tl2 = c->basis == "tl2" || c->basis == "all";
                 eo.decode = c->decode;
                 eo.brick = c->brick;
                 if (c->out.empty() && c->atlas.empty()) throw Error("export: nothing to write: give -o FILE.nvdb, --atlas FILE.tpatlas or both");

@@ -37,8 +37,9 @@ struct Aligned {
     explicit Aligned(const std::string& b) : bytes(b.data(), b.size()), data(bytes.data()), size(bytes.size()) {}
 };
 
-std::string exported(bool half, bool sh1, bool zonal = true, const char* decode = "") {
+std::string exported(bool half, bool sh1, bool zonal = true, const char* decode = "", bool tl2 = false) {
     ExportOptions eo;
+    eo.tl2 = tl2;
     eo.decode = decode;
     eo.half = half;
     eo.sh1 = sh1;
@@ -93,8 +94,9 @@ TEST_CASE("runtime: exported volume samples like tprobe query, for every lookup 
                     dopt.decode = d;
                     REQUIRE(vol.sample(p, nn, rgb, dopt));
                     const Basis named = parse_basis(kDecodeNames[d]);
-                    const Vec3f qd = evaluate(blend_at(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), o),
-                                              named == Basis::tz && !zonal ? Basis::tvec_hallucinated : named, n);
+                    // Without their parts in the file, tz and tl2 decode the T-vector as hallucinated.
+                    const bool missing = (named == Basis::tz && !zonal) || named == Basis::tl2;
+                    const Vec3f qd = evaluate(blend_at(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), o), missing ? Basis::tvec_hallucinated : named, n);
                     for (int c = 0; c < 3; ++c) REQUIRE(rgb[c] == Approx(qd[c]).epsilon(1e-5).margin(1e-6));
                 }
             rt::SampleOptions shopt = o;
@@ -107,6 +109,57 @@ TEST_CASE("runtime: exported volume samples like tprobe query, for every lookup 
     }
     CHECK(compared > 1500);
     CHECK(fallback > 0); // points near the walls take the fallback path too
+}
+
+// A tl2 file: its decode is tl2, and its lookups are query's tl2 (the same probes' 8-bit bytes,
+// blended by the same weights), to float rounding; in half precision the T-vector the bytes are
+// scaled by changes by half's rounding, so an answer moves by that and by at most one 8-bit step.
+TEST_CASE("runtime: tl2 files sample like query's tl2, in float and in half", "[runtime][tl2]") {
+    const Aligned ff(exported(false, false, true, "", true)), fh(exported(true, false, true, "", true));
+    rt::Volume a, b;
+    REQUIRE(a.load(ff.data, ff.size) == rt::Status::ok);
+    REQUIRE(b.load(fh.data, fh.size) == rt::Status::ok);
+    REQUIRE(a.has_tl2());
+    REQUIRE(a.payload()->decode == std::uint32_t(Decode::tl2));
+    REQUIRE(a.has_zonal());
+    const ProbeVolume& v = cornell_volume();
+    std::mt19937 g(14);
+    std::uniform_real_distribution<float> u(-5, 560), un(-1, 1);
+    int compared = 0;
+    double worst_half = 0;
+    for (int i = 0; i < 3000; ++i) {
+        const float p[3] = {u(g), u(g), u(g)};
+        const Vec3f n = normalize(Vec3f{un(g), un(g), un(g)});
+        const float nn[3] = {n.x, n.y, n.z};
+        float x[3], y[3];
+        const bool ok = a.sample(p, nn, x);
+        REQUIRE(b.sample(p, nn, y) == ok);
+        if (!ok) continue;
+        const Vec3f q = query_irradiance(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), Basis::tl2, rt::SampleOptions{});
+        for (int c = 0; c < 3; ++c) REQUIRE(x[c] == Approx(q[c]).epsilon(1e-5).margin(1e-5));
+        // The point's scale: the largest answer over the axis normals and this one.
+        float top = 0;
+        for (int axis = 0; axis < 6; ++axis) {
+            float an[3] = {0, 0, 0}, e[3];
+            an[axis / 2] = axis % 2 ? -1.0f : 1.0f;
+            a.sample(p, an, e);
+            top = std::max(top, std::max(e[0], std::max(e[1], e[2])));
+        }
+        top = std::max(top, std::max(x[0], std::max(x[1], x[2])));
+        for (int c = 0; c < 3; ++c) worst_half = std::max(worst_half, double(std::fabs(x[c] - y[c]) / top));
+        // Tz through the same file still reads the zonal scalar.
+        rt::SampleOptions tz;
+        tz.decode = int(Decode::tz);
+        a.sample(p, nn, x, tz);
+        const Vec3f qz = query_irradiance(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), Basis::tz, rt::SampleOptions{});
+        for (int c = 0; c < 3; ++c) REQUIRE(x[c] == Approx(qz[c]).epsilon(1e-5).margin(1e-5));
+        ++compared;
+    }
+    CHECK(compared > 2000);
+    // One 8-bit step of a coefficient is at most 2 |ratio| / 127 of c_Y0 (the exponent's rounding
+    // up): about 1.6% of the scale for the largest ratio; half adds 4 x 2^-11.
+    INFO("worst half-vs-float difference, of the point's scale: " << worst_half);
+    CHECK(worst_half < 0.02);
 }
 
 TEST_CASE("runtime: half precision stays within its documented error", "[runtime][half]") {
@@ -220,7 +273,7 @@ TEST_CASE("runtime: corrupted files are rejected, forged ones never crash", "[ru
 // Version 5 is version 6 without the zonal channel: such a file loads and samples exactly as the
 // same volume exported today without the zonal scalar; with the zonal channel or a zonal decode it
 // is refused.
-TEST_CASE("runtime: version-5 files load as they are, and zonal parts in them are refused", "[runtime][robustness]") {
+TEST_CASE("runtime: version-5 and 6 files load as they are, and parts they cannot hold are refused", "[runtime][robustness]") {
     // The file with its payload header changed by `edit` and its versions set to `version`, the
     // checksum fixed so that only the layout checks stand guard.
     auto forge = [](std::string b, std::uint32_t version, const std::function<void(rt::PayloadHeader&)>& edit) {
@@ -284,6 +337,32 @@ TEST_CASE("runtime: version-5 files load as they are, and zonal parts in them ar
         const Aligned f(forge(tz, 6, edit));
         CHECK(vo.load(f.data, f.size) == rt::Status::bad_payload);
     }
+    // Version 7: the tl2 bytes lie inside the record, clear of every other block; the tl2 decode
+    // needs them; a version-6 file has none; the reserved word is zero.
+    const std::string tl2 = exported(true, true, true, "", true);
+    const Aligned ok7(forge(tl2, 7, [](rt::PayloadHeader&) {}));
+    REQUIRE(vo.load(ok7.data, ok7.size) == rt::Status::ok);
+    CHECK(vo.has_tl2());
+    const std::vector<std::function<void(rt::PayloadHeader&)>> bad7{
+        [](rt::PayloadHeader& ph) { ph.channels &= ~std::uint32_t(rt::kTl2); },
+        [](rt::PayloadHeader& ph) { ph.tl2_offset = ph.visibility_offset; },
+        [](rt::PayloadHeader& ph) { ph.tl2_offset = ph.visibility_offset - 21; },
+        [](rt::PayloadHeader& ph) { ph.tl2_offset = ph.sh1_offset + 2; },
+        [](rt::PayloadHeader& ph) { ph.tl2_offset = ph.zonal_offset; },
+        [](rt::PayloadHeader& ph) { ph.tl2_offset = ph.record_stride - 21; },
+        [](rt::PayloadHeader& ph) { ph.tl2_offset = 4; },
+        [](rt::PayloadHeader& ph) { ph.tl2_offset = 0xFFFFFFF0u; },
+        [](rt::PayloadHeader& ph) { ph.reserved = 1; },
+        [](rt::PayloadHeader& ph) { ph.channels |= 32u; },
+    };
+    for (const auto& edit : bad7) {
+        const Aligned f(forge(tl2, 7, edit));
+        CHECK(vo.load(f.data, f.size) == rt::Status::bad_payload);
+    }
+    const Aligned tl2_as_6(forge(tl2, 6, [](rt::PayloadHeader&) {})),
+        decode_as_6(forge(exported(true, true, true), 6, [](rt::PayloadHeader& ph) { ph.decode = std::uint32_t(Decode::tl2); }));
+    CHECK(vo.load(tl2_as_6.data, tl2_as_6.size) == rt::Status::bad_payload);
+    CHECK(vo.load(decode_as_6.data, decode_as_6.size) == rt::Status::bad_payload);
 }
 
 // Regression for a libFuzzer find: a forged root offset one byte off NanoVDB's 32-byte alignment

@@ -63,8 +63,8 @@ using namespace tprobe;
 namespace {
 
 // ExportOptions' channel and precision flags: every combination of them is exported.
-const std::vector<bool ExportOptions::*> kFlags = {&ExportOptions::half, &ExportOptions::zonal, &ExportOptions::sh1};
-const std::vector<const char*> kFlagNames = {"half", "zonal", "sh1"};
+const std::vector<bool ExportOptions::*> kFlags = {&ExportOptions::half, &ExportOptions::zonal, &ExportOptions::sh1, &ExportOptions::tl2};
+const std::vector<const char*> kFlagNames = {"half", "zonal", "sh1", "tl2"};
 const int kFlagCount = int(kFlags.size());
 
 constexpr float kRel = 1e-5f; // of max(|gpu|, |cpu|)
@@ -406,7 +406,7 @@ const Mutation kMutations[] = {
     {"YCoCg to RGB: Cg * 0.5 as 0.5001", "float t = Y - Cg * 0.5;", "0.5", "0.5001"},
     {"geomerics: exponent 1 + 2r as 1 + 2.0002r", "float p = 1.0 + 2.0 * r;", "2.0", "2.0002"},
     {"zonal: A = 15/32 z as 15.0015/32 z", "float A = (15.0 / 32.0) * z", "15.0", "15.0015"},
-    {"SH L1: Y1 times 1.0001", "0.48860251190291992159", "0.48860251190291992159", "0.48865137215411"},
+    {"SH L1: Y1 times 1.0001", "#define TPROBE_SH_Y1 0.48860251190291992159", "0.48860251190291992159", "0.48865137215411"},
     {"half: 1 / exposure times 1.0001", "return ((byte & 2u) != 0u ? h.y : h.x) * inv_exposure;", "inv_exposure", "(inv_exposure * 1.0001)"},
     {"backface weight: (cos + 1) * 0.5 as 0.50005", "(dot(to, n) * inversesqrt(d2) + 1.0) * 0.5", "0.5", "0.50005"},
     {"probe offsets: spacing / 4096 as / 4095.6", "off * (h * (1.0 / 4096.0))", "4096.0", "4095.6"},
@@ -414,6 +414,11 @@ const Mutation kMutations[] = {
     {"visibility: fallback below 5% visible as 5.05%", "#define TPROBE_VISIBLE_SHARE_FALLBACK 0.05", "0.05", "0.0505"},
     {"levels: handover from presence 3/4 as 0.7575", "presence >= 0.75 ? 1.0 : presence * (1.0 / 0.75)", "presence * (1.0 / 0.75)",
      "presence * (1.0 / 0.7575)"},
+    {"tl2: luma L2 step 1/127 as 1/127.013", "float luma_step = ldexp(c_y0, int(scales & 15u) + TPROBE_TL2_MIN_EXPONENT) * (1.0 / 127.0);",
+     "127.0", "127.013"},
+    {"tl2: chroma step 1/127 as 1.0001/127", "float chroma_step = ldexp(c_y0, int(scales >> 4u) + TPROBE_TL2_MIN_EXPONENT) * (1.0 / 127.0);",
+     "(1.0 / 127.0)", "(1.0001 / 127.0)"},
+    {"SH L2: Y2b times 1.0001", "0.31539156525252000603", "0.31539156525252000603", "0.31542310440904"},
 };
 constexpr int kMutationCount = int(sizeof kMutations / sizeof kMutations[0]);
 
@@ -423,7 +428,7 @@ constexpr int kMutationCount = int(sizeof kMutations / sizeof kMutations[0]);
 TEST_CASE("vulkan: runtime.glsl on lavapipe matches the C++ runtime", "[vulkan][glsl]") {
     tprobe_vk::Device* dev = nullptr;
     if (!ready(dev)) return;
-    REQUIRE(kFlagCount == 3);
+    REQUIRE(kFlagCount == 4);
     const auto t0 = std::chrono::steady_clock::now();
     const std::string work = tprobe_test::temp_dir("vulkan");
     Timing time;

@@ -2,6 +2,7 @@
 #include "tprobe/volume_io.hpp"
 
 #include "tprobe/core/half.hpp"
+#include "tprobe/core/tl2.hpp"
 #include "tprobe/error.hpp"
 #include "tprobe/runtime/runtime.hpp"
 #include "tprobe/runtime/runtime_atlas.hpp"
@@ -19,18 +20,19 @@
 namespace tprobe {
 
 Decode export_decode(const ProbeVolume& vol, const ExportOptions& opt) {
-    Decode decode = opt.zonal ? Decode::tz : kDefaultDecode;
+    Decode decode = opt.tl2 ? Decode::tl2 : opt.zonal ? Decode::tz : kDefaultDecode;
     if (!opt.decode.empty()) {
         if (!decode_from_name(opt.decode.c_str(), decode)) {
             std::string names;
             for (int k = 0; k < kDecodeCount; ++k) names += std::string(k ? ", " : "") + kDecodeNames[k];
             throw Error("export: decode '" + opt.decode + "' is not one of " + names);
         }
-    } else if (!opt.zonal && vol.meta.count("decode")) {
+    } else if (!opt.zonal && !opt.tl2 && vol.meta.count("decode")) {
         const std::string& dec = vol.meta.at("decode");
         if (!decode_from_name(dec.c_str(), decode)) throw Error("export: the volume's metadata 'decode' is '" + dec + "', not a decode this version knows");
     }
     if (decode == Decode::tz && !opt.zonal) throw Error("export: the decode 'tz' needs the zonal scalar (--basis tz or all)");
+    if (decode == Decode::tl2 && !opt.tl2) throw Error("export: the decode 'tl2' needs the tl2 bytes (--basis tl2 or all)");
     return decode;
 }
 
@@ -80,10 +82,12 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     const std::vector<const ProbeRecord*> probes = stored_probes(vol);
     const float h0 = float(vol.spacing);
     const std::uint32_t scalar = opt.half ? 2 : 4;
-    // Record layout (runtime.hpp): flags, T-vector, zonal scalar, SH L1, visibility block.
+    // Record layout (runtime.hpp): flags, T-vector, zonal scalar, SH L1, tl2 bytes, visibility block.
     const std::uint32_t zonal_offset = opt.zonal ? 4 + 6 * scalar : 0;
     const std::uint32_t sh1_offset = opt.sh1 ? 4 + (6 + (opt.zonal ? 1 : 0)) * scalar : 0;
-    const std::uint32_t visibility_offset = 4 + (6 + (opt.zonal ? 1 : 0) + (opt.sh1 ? 12 : 0)) * scalar; // even
+    const std::uint32_t scalars_end = 4 + (6 + (opt.zonal ? 1 : 0) + (opt.sh1 ? 12 : 0)) * scalar;
+    const std::uint32_t tl2_offset = opt.tl2 ? scalars_end : 0;
+    const std::uint32_t visibility_offset = scalars_end + (opt.tl2 ? std::uint32_t(kTl2Bytes) : 0); // even
     std::uint32_t stride = visibility_offset + rt::kVisibilityBlockBytes;
     stride = (stride + 3u) & ~3u;
     const std::uint64_t payload_size = sizeof(rt::PayloadHeader) + std::uint64_t(probes.size()) * stride;
@@ -155,7 +159,7 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     ph.version = rt::kPayloadVersion;
     ph.probe_count = std::uint32_t(probes.size());
     ph.precision = opt.half ? 1u : 0u;
-    ph.channels = rt::kTVector | rt::kVisibility | (opt.sh1 ? rt::kSH1 : 0u) | (opt.zonal ? rt::kZonal : 0u);
+    ph.channels = rt::kTVector | rt::kVisibility | (opt.sh1 ? rt::kSH1 : 0u) | (opt.zonal ? rt::kZonal : 0u) | (opt.tl2 ? rt::kTl2 : 0u);
     stats.decode = export_decode(vol, opt);
     ph.decode = std::uint32_t(stats.decode);
     ph.exposure = exposure;
@@ -163,6 +167,7 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     ph.record_stride = stride;
     ph.sh1_offset = sh1_offset;
     ph.zonal_offset = zonal_offset;
+    ph.tl2_offset = tl2_offset;
     ph.visibility_offset = visibility_offset;
     ph.levels = std::uint32_t(vol.levels);
     ph.level_ratio = std::uint32_t(vol.level_ratio);
@@ -175,14 +180,22 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
         std::memcpy(rec, &flags, 4);
         float v[19];
         scalars(*p, v);
+        float stored[19]; // each scalar as the runtime reads it back
+        const float inv_exposure = 1.0f / exposure;
         for (int k = 0; k < count; ++k) {
             const std::size_t off = offsets[k];
             if (opt.half) {
                 const std::uint16_t hb = float_to_half_saturate(v[k] * exposure);
                 std::memcpy(rec + off, &hb, 2);
+                stored[k] = half_bits_to_float(hb) * inv_exposure;
             } else {
                 std::memcpy(rec + off, &v[k], 4);
+                stored[k] = v[k];
             }
+        }
+        if (opt.tl2) {
+            const TVectorf t{{stored[0], stored[1], stored[2]}, stored[3], stored[4], stored[5]};
+            encode_tl2(t, p->sh, rec + tl2_offset);
         }
         std::int16_t off[3];
         offset_code(p->offset, level_spacing(h0, vol.level_ratio, p->level), off);
@@ -244,7 +257,12 @@ namespace {
 std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasStats& stats) {
     if (opt.brick != 2 && opt.brick != 4 && opt.brick != 8) throw Error("export: the atlas brick size must be 2, 4 or 8, not " + std::to_string(opt.brick));
     const std::vector<const ProbeRecord*> probes = stored_probes(vol);
-    const Decode decode = export_decode(vol, opt);
+    // The atlas holds the T-vector, the zonal scalar and SH L1; tl2 is the .nvdb's.
+    ExportOptions atlas_opt = opt;
+    atlas_opt.tl2 = false;
+    if (opt.tl2 && (opt.decode == decode_name(Decode::tl2) || (opt.decode.empty() && !opt.zonal)))
+        throw Error("export: the brick atlas does not store tl2 (the .nvdb does): choose --basis tz, tvec, sh1 or all for --atlas");
+    const Decode decode = export_decode(vol, atlas_opt);
     const float exposure = half_exposure(probes, opt);
     const int B = opt.brick, shift = B == 2 ? 1 : B == 4 ? 2 : 3;
     const std::uint32_t edge = std::uint32_t(B) + 1;

@@ -22,15 +22,24 @@
 #define TPROBE_PL_LEVELS 44u
 #define TPROBE_PL_LEVEL_RATIO 48u
 #define TPROBE_PL_ZONAL_OFFSET 52u
+#define TPROBE_PL_TL2_OFFSET 56u
 #define TPROBE_PL_LEVEL_ORIGIN 64u // ivec4 per level: lattice coordinates stored at voxel (0,0,0)
 #define TPROBE_PL_SIZE 192u
 #define TPROBE_VISIBLE_SHARE_FALLBACK 0.05
 #define TPROBE_CHANNEL_SH1 2u   // runtime.hpp's PayloadChannels
 #define TPROBE_CHANNEL_ZONAL 8u
-// A lookup blends up to 19 scalars per record: the T-vector (v.x, v.y, v.z, Y, Co, Cg), the zonal
-// scalar Z, SH L1 RGB (c0..c3); only those the decode needs are read.
-#define TPROBE_SCALARS 19
-#define TPROBE_DECODE_COUNT 7 // tvector.hpp's kDecodeCount (tests/test_glsl.cpp checks they agree)
+#define TPROBE_CHANNEL_TL2 16u
+// A lookup blends up to 40 scalars per record: the T-vector (v.x, v.y, v.z, Y, Co, Cg), the zonal
+// scalar Z, SH L1 RGB (c0..c3) and tl2's 21 coefficients decoded (tl2.hpp's kTl2Slots order);
+// only those the decode needs are read.
+#define TPROBE_SCALARS 40
+#define TPROBE_TL2_FIRST 19
+#define TPROBE_TL2_MIN_EXPONENT -11 // tl2.hpp's kTl2MinExponent
+#define TPROBE_DECODE_COUNT 8 // tvector.hpp's kDecodeCount (tests/test_glsl.cpp checks they agree)
+#define TPROBE_SH_Y0 0.28209479177387814347 // sh.hpp's kY0 and kY1
+#define TPROBE_SH_Y1 0.48860251190291992159
+#define TPROBE_DECODE_TZ 6u
+#define TPROBE_DECODE_TL2 7u
 
 uint tprobe_read_u32(pnanovdb_buf_t buf, pnanovdb_address_t a) { return pnanovdb_read_uint32(buf, a); }
 
@@ -51,12 +60,37 @@ float tprobe_record_scalar_at(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint b
     vec2 h = unpackHalf2x16(word);
     return ((byte & 2u) != 0u ? h.y : h.x) * inv_exposure;
 }
-// Byte offset of lookup scalar k (TPROBE_SCALARS) for scalar size `size`; 0 when the lookup does not
-// read it (zonal_offset or sh1_offset 0).
+// Byte offset of lookup scalar k < TPROBE_TL2_FIRST for scalar size `size`; 0 when the lookup does
+// not read it (zonal_offset or sh1_offset 0).
 uint tprobe_scalar_byte(uint k, uint size, uint zonal_offset, uint sh1_offset) {
     if (k < 6u) return 4u + size * k;
     if (k == 6u) return zonal_offset;
     return sh1_offset == 0u ? 0u : sh1_offset + size * (k - 7u);
+}
+// Byte `byte` of a record (records are 4-byte aligned).
+uint tprobe_record_byte(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint byte) {
+    uint word = pnanovdb_read_uint32(buf, pnanovdb_address_offset(rec, byte & ~3u));
+    return (word >> (8u * (byte & 3u))) & 255u;
+}
+// The lookup scalars of one record (0 where the lookup does not read them). tl2's (tl2_offset
+// non-zero) are tl2.hpp's decode_tl2: q 2^e c_Y0 / 127 with c_Y0 = Y0 Y of this record's T-vector.
+void tprobe_record_values(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint prec, float inv_exposure, uint zonal_offset, uint sh1_offset,
+                          uint tl2_offset, out float x[TPROBE_SCALARS]) {
+    uint size = prec == 0u ? 4u : 2u;
+    for (uint k = 0u; k < uint(TPROBE_SCALARS); ++k) {
+        uint byte = k < uint(TPROBE_TL2_FIRST) ? tprobe_scalar_byte(k, size, zonal_offset, sh1_offset) : 0u;
+        x[k] = byte == 0u ? 0.0 : tprobe_record_scalar_at(buf, rec, byte, prec, inv_exposure);
+    }
+    if (tl2_offset == 0u) return;
+    float c_y0 = TPROBE_SH_Y0 * x[3];
+    uint scales = tprobe_record_byte(buf, rec, tl2_offset + 21u);
+    float luma_step = ldexp(c_y0, int(scales & 15u) + TPROBE_TL2_MIN_EXPONENT) * (1.0 / 127.0);
+    float chroma_step = ldexp(c_y0, int(scales >> 4u) + TPROBE_TL2_MIN_EXPONENT) * (1.0 / 127.0);
+    for (uint k = 0u; k < 21u; ++k) {
+        uint b = tprobe_record_byte(buf, rec, tl2_offset + k);
+        float q = float(int(b) - (b >= 128u ? 256 : 0));
+        x[uint(TPROBE_TL2_FIRST) + k] = q * (k >= 6u && k <= 10u ? luma_step : chroma_step);
+    }
 }
 
 vec3 tprobe_ycocg_to_rgb(float Y, float Co, float Cg) {
@@ -138,11 +172,6 @@ float tprobe_decode_ratio(uint decode, vec3 u, vec3 N, float z) {
     return (1.0 - b) * ahd + b * tprobe_decode_geomerics(r, uN);
 }
 
-// Byte `byte` of a record (records are 4-byte aligned).
-uint tprobe_record_byte(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint byte) {
-    uint word = pnanovdb_read_uint32(buf, pnanovdb_address_offset(rec, byte & ~3u));
-    return (word >> (8u * (byte & 3u))) & 255u;
-}
 int tprobe_record_i16(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint byte) {
     uint word = pnanovdb_read_uint32(buf, pnanovdb_address_offset(rec, byte & ~3u));
     uint v = (byte & 2u) != 0u ? (word >> 16u) : (word & 65535u);
@@ -238,9 +267,8 @@ float tprobe_level_share(float presence) { return presence >= 0.75 ? 1.0 : prese
 float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnanovdb_address_t records, uint count, uint stride, uint vis,
                           uint prec, float inv_exposure, float h, ivec3 origin, vec3 pos, vec3 n, float normal_bias, bool backface_weight,
                           float backface_floor, bool visibility, float visibility_start, float visibility_end, uint zonal_offset,
-                          uint sh1_offset, out float T[TPROBE_SCALARS]) {
+                          uint sh1_offset, uint tl2_offset, out float T[TPROBE_SCALARS]) {
     for (int k = 0; k < TPROBE_SCALARS; ++k) T[k] = 0.0;
-    uint size = prec == 0u ? 4u : 2u;
     pnanovdb_tree_handle_t tree = pnanovdb_grid_get_tree(buf, grid);
     pnanovdb_root_handle_t root = pnanovdb_tree_get_root(buf, tree);
     pnanovdb_readaccessor_t acc;
@@ -300,12 +328,11 @@ float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnano
         vec3 position;
         if (!tprobe_probe(buf, acc, records, count, stride, vis, h, origin, ijk, rec, position)) continue;
         float wv = !visibility ? w : cut ? 0.0 : w * tprobe_visibility_weight(buf, rec, vis, (seen - position) / h, visibility_start, visibility_end);
-        for (uint k = 0u; k < uint(TPROBE_SCALARS); ++k) {
-            uint byte = tprobe_scalar_byte(k, size, zonal_offset, sh1_offset);
-            if (byte == 0u) continue;
-            float x = tprobe_record_scalar_at(buf, rec, byte, prec, inv_exposure);
-            T0[k] += w * x;
-            T1[k] += wv * x;
+        float values[TPROBE_SCALARS];
+        tprobe_record_values(buf, rec, prec, inv_exposure, zonal_offset, sh1_offset, tl2_offset, values);
+        for (int k = 0; k < TPROBE_SCALARS; ++k) {
+            T0[k] += w * values[k];
+            T1[k] += wv * values[k];
         }
         w0 += w;
         w1 += wv;
@@ -329,10 +356,9 @@ float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnano
                     float fall = (1.0 - r2 / 2.25) * (1.0 - r2 / 2.25);
                     float fw = fall * tprobe_visibility_weight(buf, rec, vis, d, visibility_start, visibility_end);
                     if (!(fw > 0.0)) continue;
-                    for (uint k = 0u; k < uint(TPROBE_SCALARS); ++k) {
-                        uint byte = tprobe_scalar_byte(k, size, zonal_offset, sh1_offset);
-                        if (byte != 0u) TF[k] += fw * tprobe_record_scalar_at(buf, rec, byte, prec, inv_exposure);
-                    }
+                    float values[TPROBE_SCALARS];
+                    tprobe_record_values(buf, rec, prec, inv_exposure, zonal_offset, sh1_offset, tl2_offset, values);
+                    for (int k = 0; k < TPROBE_SCALARS; ++k) TF[k] += fw * values[k];
                     wf += fw;
                 }
         float alpha = share / TPROBE_VISIBLE_SHARE_FALLBACK;
@@ -345,13 +371,48 @@ float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnano
     return presence;
 }
 
+// tl2.hpp's tl2_irradiance on blended lookup scalars: the 27 YCoCg SH L2 coefficients (the
+// T-vector's six times the basis constants, then the 21 decoded ones), SH L2's linear
+// reconstruction in each of Y, Co and Cg, back to RGB, clamped at 0.
+vec3 tprobe_tl2_irradiance(float T[TPROBE_SCALARS], vec3 n) {
+    float y0 = TPROBE_SH_Y0, y1 = TPROBE_SH_Y1;
+    float y2a = 1.09254843059207907054, y2b = 0.31539156525252000603, y2c = 0.54627421529603953527;
+    float pi = 3.14159265358979323846;
+    float basis[9] = float[9](y0, y1 * n.y, y1 * n.z, y1 * n.x, y2a * n.x * n.y, y2a * n.y * n.z, y2b * (3.0 * n.z * n.z - 1.0),
+                              y2a * n.x * n.z, y2c * (n.x * n.x - n.y * n.y));
+    float ycc[27]; // channel-major: Y, Co, Cg; SH index
+    ycc[0] = y0 * T[3];
+    ycc[1] = y1 * T[1];
+    ycc[2] = y1 * T[2];
+    ycc[3] = y1 * T[0];
+    ycc[9] = y0 * T[4];
+    ycc[18] = y0 * T[5];
+    // kTl2Slots: Co1-3, Cg1-3, Y4-8, Co4-8, Cg4-8.
+    for (int i = 0; i < 3; ++i) {
+        ycc[10 + i] = T[TPROBE_TL2_FIRST + i];
+        ycc[19 + i] = T[TPROBE_TL2_FIRST + 3 + i];
+    }
+    for (int i = 0; i < 5; ++i) {
+        ycc[4 + i] = T[TPROBE_TL2_FIRST + 6 + i];
+        ycc[13 + i] = T[TPROBE_TL2_FIRST + 11 + i];
+        ycc[22 + i] = T[TPROBE_TL2_FIRST + 16 + i];
+    }
+    float e[3] = float[3](0.0, 0.0, 0.0);
+    for (int i = 0; i < 9; ++i) {
+        float a = (i < 1 ? pi : (i < 4 ? 2.0 * pi / 3.0 : pi / 4.0)) * basis[i];
+        for (int c = 0; c < 3; ++c) e[c] += ycc[9 * c + i] * a;
+    }
+    return max(tprobe_ycocg_to_rgb(e[0], e[1], e[2]), vec3(0.0));
+}
+
 // RGB irradiance (W m^-2) at world position pos for unit normal n; black where no valid probe.
 // normal_bias in spacings (runtime.hpp default 0.25), backface_floor default 0.2; visibility (default
 // true) with visibility_start 0.02 and visibility_end 0.06 spacings (visibility.hpp). Levels are
 // blended as runtime.hpp's Volume::sample does: finest first, each by its share (tprobe_level_share)
 // of what the finer ones left, the coarsest taking the rest. As rt::SampleOptions: decode -1 for the
 // volume's own, else a tprobe::Decode value (`tz` on a volume without the zonal scalar decodes as
-// `hallucinated`); use_sh1 evaluates SH L1 (linear) where the volume stores it.
+// `hallucinated`, and so does `tl2` on a volume without the tl2 bytes); use_sh1 evaluates SH L1
+// (linear) where the volume stores it.
 vec3 tprobe_sample_with(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool backface_weight, float backface_floor,
                         bool visibility, float visibility_start, float visibility_end, int decode, bool use_sh1) {
     pnanovdb_grid_handle_t grid;
@@ -369,9 +430,11 @@ vec3 tprobe_sample_with(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias,
     float ratio = float(tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_LEVEL_RATIO)));
     pnanovdb_address_t records = pnanovdb_address_offset(pl, TPROBE_PL_SIZE);
     bool want_sh = use_sh1 && (channels & TPROBE_CHANNEL_SH1) != 0u;
-    bool want_zonal = !want_sh && dec == 6u && (channels & TPROBE_CHANNEL_ZONAL) != 0u;
-    if (dec == 6u && !want_zonal) dec = 5u;
+    bool want_zonal = !want_sh && dec == TPROBE_DECODE_TZ && (channels & TPROBE_CHANNEL_ZONAL) != 0u;
+    bool want_tl2 = !want_sh && dec == TPROBE_DECODE_TL2 && (channels & TPROBE_CHANNEL_TL2) != 0u;
+    if ((dec == TPROBE_DECODE_TZ && !want_zonal) || (dec == TPROBE_DECODE_TL2 && !want_tl2)) dec = 5u; // from the T-vector alone
     uint zonal_offset = want_zonal ? tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_ZONAL_OFFSET)) : 0u;
+    uint tl2_offset = want_tl2 ? tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_TL2_OFFSET)) : 0u;
     uint sh1_offset = want_sh ? tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_SH1_OFFSET)) : 0u;
 
     float T[TPROBE_SCALARS];
@@ -384,7 +447,7 @@ vec3 tprobe_sample_with(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias,
                              int(tprobe_read_u32(buf, pnanovdb_address_offset(oa, 8u))));
         float presence = tprobe_sample_level(buf, grid, records, count, stride, vis, prec, inv_exposure, h, origin, pos, n, normal_bias,
                                              backface_weight, backface_floor, visibility, visibility_start, visibility_end, zonal_offset,
-                                             sh1_offset, TL);
+                                             sh1_offset, tl2_offset, TL);
         if (presence > 0.0) {
             float share = level + 1u == levels ? remaining : remaining * tprobe_level_share(presence);
             remaining -= share;
@@ -399,13 +462,14 @@ vec3 tprobe_sample_with(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias,
     for (int k = 0; k < TPROBE_SCALARS; ++k) T[k] /= total;
     if (want_sh) { // sh.hpp's sh_irradiance_linear on L1: A0 Y0 c0 + A1 Y1 (c1 y + c2 z + c3 x)
         vec3 c0 = vec3(T[7], T[8], T[9]), c1 = vec3(T[10], T[11], T[12]), c2 = vec3(T[13], T[14], T[15]), c3 = vec3(T[16], T[17], T[18]);
-        float k0 = 3.14159265358979323846 * 0.28209479177387814347, k1 = (2.0 * 3.14159265358979323846 / 3.0) * 0.48860251190291992159;
+        float k0 = 3.14159265358979323846 * TPROBE_SH_Y0, k1 = (2.0 * 3.14159265358979323846 / 3.0) * TPROBE_SH_Y1;
         vec3 e = c0 * k0;
         e += c1 * (k1 * n.y);
         e += c2 * (k1 * n.z);
         e += c3 * (k1 * n.x);
         return max(e, vec3(0.0));
     }
+    if (want_tl2) return tprobe_tl2_irradiance(T, n);
     float Y = T[3];
     if (!(Y > 0.0) || isinf(Y)) return vec3(0.0);
     float dr = tprobe_decode_ratio(dec, vec3(T[0], T[1], T[2]) / Y, n, T[6] / Y);

@@ -46,13 +46,14 @@
 //   valid; bits 8-15 the probe's clear_octants(), visibility.hpp), the T-vector
 //   (v.x, v.y, v.z, Y, Co, Cg), if present the zonal scalar Z at zonal_offset (tvector.hpp) and
 //   SH L1 RGB (c0..c3, 12 scalars) at sh1_offset, as float32 or as
-//   IEEE half (values multiplied by `exposure` before conversion; divide after); then, at
+//   IEEE half (values multiplied by `exposure` before conversion; divide after); if present the 22
+//   bytes of tl2 at tl2_offset (the T-vector's SH L2 colour, core/tl2.hpp); then, at
 //   visibility_offset, the probe's visibility block (32 B): int16 offset[3] (final position minus
 //   nominal, in units of its level's spacing / 4096) and the 26 bytes of visibility data
 //   (visibility.hpp: a palette of up to 5 planes, a 3-bit palette index per neighbour direction).
 //   Levels 1.. ("tprobe_probes_level<L>") carry no blind data.
-//   Version 5 files (the same layout without the zonal channel) load as they are; versions 1 to 4
-//   are refused with Status::older_version: export again.
+//   Version 6 files (without the tl2 channel) and version 5 files (without the zonal channel
+//   either) load as they are; versions 1 to 4 are refused with Status::older_version: export again.
 #pragma once
 
 #include "runtime_common.hpp" // SampleOptions and the parts of a lookup the brick atlas shares
@@ -69,8 +70,8 @@
 namespace tprobe {
 namespace rt {
 
-constexpr std::uint32_t kFormatVersion = 6;
-constexpr std::uint32_t kPayloadVersion = 6;
+constexpr std::uint32_t kFormatVersion = 7;
+constexpr std::uint32_t kPayloadVersion = 7;
 // Version 5 is version 6 without the zonal channel (and its decodes): read as it is.
 constexpr std::uint32_t kOldestReadableVersion = 5;
 // Level origins are within this of 0, so that lookups can shift coordinates in int32.
@@ -125,8 +126,8 @@ static_assert(sizeof(FileHeader) == 64, "FileHeader layout");
 
 enum class Precision : std::uint32_t { f32 = 0, f16 = 1 };
 constexpr int kPrecisionCount = 2;
-enum PayloadChannels : std::uint32_t { kTVector = 1u, kSH1 = 2u, kVisibility = 4u, kZonal = 8u };
-constexpr std::uint32_t kKnownChannels = kTVector | kSH1 | kVisibility | kZonal;
+enum PayloadChannels : std::uint32_t { kTVector = 1u, kSH1 = 2u, kVisibility = 4u, kZonal = 8u, kTl2 = 16u };
+constexpr std::uint32_t kKnownChannels = kTVector | kSH1 | kVisibility | kZonal | kTl2;
 constexpr std::uint32_t kVisibilityBlockBytes = 6 + kVisibilityDataBytes; // int16 offset[3], visibility data
 
 struct PayloadHeader {
@@ -144,7 +145,8 @@ struct PayloadHeader {
     std::uint32_t levels;       // grids in the file, one per level, 1..kMaxLevels
     std::uint32_t level_ratio;  // spacing ratio between levels (2..4)
     std::uint32_t zonal_offset; // byte offset of the zonal scalar within a record (0 if absent)
-    std::uint32_t reserved[2];
+    std::uint32_t tl2_offset;   // byte offset of the 22 tl2 bytes within a record (0 if absent; version 7)
+    std::uint32_t reserved;     // zero
     // Per level: the lattice coordinates stored at voxel (0,0,0), and a zero word; zero beyond
     // `levels`. |coordinate| < kLevelOriginLimit.
     std::int32_t level_origin[kMaxLevels][4];
@@ -213,6 +215,7 @@ class Volume {
     float level_spacing(int level) const { return level >= 0 && level < levels_ ? spacing_[level] : 0.0f; }
     bool has_sh1() const { return payload_ && (payload_->channels & kSH1); }
     bool has_zonal() const { return payload_ && (payload_->channels & kZonal); }
+    bool has_tl2() const { return payload_ && (payload_->channels & kTl2); }
     const PayloadHeader* payload() const { return payload_; }
     const GridT* grid() const { return grid_; } // level 0's
     const GridT* level_grid(int level) const { return level >= 0 && level < levels_ ? grids_[level] : nullptr; }
@@ -231,6 +234,7 @@ class Volume {
   private:
     float sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o, LookupWeights& lw) const;
     bool read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const;
+    bool read_tl2(std::uint32_t index, float ycc[3][9]) const; // the 27 coefficients (core/tl2.hpp)
     bool view(std::uint32_t grid_value, std::int32_t i, std::int32_t j, std::int32_t k, float h, ProbeView& v) const;
     const GridT* grids_[kMaxLevels] = {};
     float spacing_[kMaxLevels] = {};
@@ -362,6 +366,8 @@ inline Status Volume::load(const void* data, std::size_t size) {
     if (std::memcmp(ph->magic, "TPPL", 4) != 0 || ph->version != h.version || !(ph->channels & kTVector) || !(ph->channels & kVisibility) ||
         (ph->channels & ~kKnownChannels) || (ph->version < 6 && ((ph->channels & kZonal) || ph->decode >= std::uint32_t(Decode::hallucinated))) ||
         (ph->decode == std::uint32_t(Decode::tz) && !(ph->channels & kZonal)) ||
+        (ph->version < 7 && ((ph->channels & kTl2) || ph->tl2_offset != 0 || ph->decode >= std::uint32_t(Decode::tl2))) || ph->reserved != 0 ||
+        (ph->decode == std::uint32_t(Decode::tl2) && !(ph->channels & kTl2)) ||
         ph->precision > 1 || (ph->precision == 0 && ph->exposure != 1.0f) || ph->decode >= std::uint32_t(kDecodeCount) || !(ph->spacing > 0) || !std::isfinite(ph->spacing) || !(ph->exposure > 0) ||
         !std::isfinite(ph->exposure) || ph->levels < 1 || ph->levels > std::uint32_t(kMaxLevels) || ph->level_ratio < 2 || ph->level_ratio > 4 ||
         ph->probe_count >= kPlacedInvalid)
@@ -384,6 +390,13 @@ inline Status Volume::load(const void* data, std::size_t size) {
         (ph->zonal_offset < 4 + 6 * scalar || ph->zonal_offset % scalar != 0 || ph->zonal_offset > ph->record_stride - scalar ||
          ((ph->channels & kSH1) && overlaps(ph->zonal_offset, scalar, ph->sh1_offset, 12 * scalar)) ||
          overlaps(ph->zonal_offset, scalar, ph->visibility_offset, kVisibilityBlockBytes)))
+        return Status::bad_payload;
+    // The tl2 bytes: inside the record, after the T-vector, overlapping no other block.
+    if ((ph->channels & kTl2) &&
+        (ph->tl2_offset < 4 + 6 * scalar || ph->tl2_offset > ph->record_stride - std::uint32_t(kTl2Bytes) ||
+         ((ph->channels & kSH1) && overlaps(ph->tl2_offset, kTl2Bytes, ph->sh1_offset, 12 * scalar)) ||
+         ((ph->channels & kZonal) && overlaps(ph->tl2_offset, kTl2Bytes, ph->zonal_offset, scalar)) ||
+         overlaps(ph->tl2_offset, kTl2Bytes, ph->visibility_offset, kVisibilityBlockBytes)))
         return Status::bad_payload;
     if (std::uint64_t(ph->probe_count) * ph->record_stride > gsize ||
         !detail::in_range(g, gsize, pl + sizeof(PayloadHeader), std::size_t(ph->probe_count) * ph->record_stride))
@@ -462,6 +475,13 @@ inline bool Volume::read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>
     return true;
 }
 
+inline bool Volume::read_tl2(std::uint32_t index, float ycc[3][9]) const {
+    TVectorf t;
+    if (!read_record(index, t, nullptr, nullptr)) return false;
+    decode_tl2(t, records_ + std::size_t(index) * payload_->record_stride + payload_->tl2_offset, ycc);
+    return true;
+}
+
 // One level's part of a lookup (query.cpp's lookup_level, operation for operation): its presence
 // at the point (level_presence) and its normalised weights; 0 when it has no placed corner there
 // or no valid probe to blend.
@@ -516,7 +536,12 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
     if (!grid_ || !detail::lookup_input_ok(p_in, n_in)) return false;
     const Vec3f n{n_in[0], n_in[1], n_in[2]};
     const Vec3f surface{p_in[0], p_in[1], p_in[2]};
-    const detail::DecodeMode mode = detail::decode_mode(o, (payload_->channels & kSH1) != 0, (payload_->channels & kZonal) != 0, payload_->decode);
+    const detail::DecodeMode mode =
+        detail::decode_mode(o, (payload_->channels & kSH1) != 0, (payload_->channels & kZonal) != 0, payload_->decode, (payload_->channels & kTl2) != 0);
+    if (mode.want_tl2)
+        return detail::blend_levels_tl2(
+            levels_, n, [&](int level, LookupWeights& lw) { return sample_level(level, surface, n, o, lw); },
+            [&](int, std::uint32_t id, float ycc[3][9]) { return read_tl2(id, ycc); }, rgb);
     const bool want_sh = mode.want_sh, want_zonal = mode.want_zonal;
     const Decode decode = mode.decode;
     return detail::blend_levels(

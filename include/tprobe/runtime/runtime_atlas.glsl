@@ -82,7 +82,7 @@ layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 8) uniform sampl
 #define TPROBE_ATLAS_VALID 0x20000u
 #define TPROBE_ATLAS_CHANNEL_SH1 2u      // kAtlasSH1, kAtlasZonal
 #define TPROBE_ATLAS_CHANNEL_ZONAL 8u
-#define TPROBE_ATLAS_DECODE_COUNT 7      // tvector.hpp's kDecodeCount
+#define TPROBE_ATLAS_DECODE_COUNT 8      // tvector.hpp's kDecodeCount
 
 // rt::SampleOptions (runtime_common.hpp, visibility.hpp's LookupOptions).
 struct TprobeAtlasOptions {
@@ -481,7 +481,7 @@ float tprobe_atlas_length(vec3 a) { // vec3.hpp's length(): scaled where the squ
     return l;
 }
 // decode_ratio: E(N)/Y from u = v/Y and z = Z/Y. 0 ahd, 1 literal, 2 linear, 3 geomerics, 4 blend,
-// 5 hallucinated, 6 tz.
+// 5 hallucinated, 6 tz (7, tl2, is read as 5 by the callers).
 float tprobe_atlas_decode_ratio(uint decode, vec3 u_in, vec3 N, float z) {
     vec3 u = u_in;
     precise float r = sqrt(u.x * u.x + u.y * u.y + u.z * u.z);
@@ -540,7 +540,8 @@ vec3 tprobe_atlas_finish(TprobeAtlasSum s, float remaining, vec3 n, uint decode,
     if (!(s.Y > 0.0) || isinf(s.Y) || isnan(s.Y)) return vec3(0.0);
     precise vec3 u = s.v / s.Y;
     precise float z = s.zonal / s.Y;
-    float k = tprobe_atlas_decode_ratio(want_zonal || decode != 6u ? decode : 5u, u, n, z);
+    // tz without the zonal scalar, and tl2 (the atlas holds no tl2 bytes), decode as hallucinated.
+    float k = tprobe_atlas_decode_ratio((want_zonal || decode != 6u) && decode != 7u ? decode : 5u, u, n, z);
     precise vec3 e = tprobe_atlas_ycocg_to_rgb(s.Y, s.Co, s.Cg) * k;
     return vec3(e.x > 0.0 ? e.x : 0.0, e.y > 0.0 ? e.y : 0.0, e.z > 0.0 ? e.z : 0.0);
 }

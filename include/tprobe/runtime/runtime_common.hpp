@@ -6,6 +6,7 @@
 
 #include "../core/half.hpp"
 #include "../core/sh.hpp"
+#include "../core/tl2.hpp"
 #include "../core/tvector.hpp"
 #include "../core/visibility.hpp"
 
@@ -43,11 +44,12 @@ struct DecodeMode {
     bool want_sh;
     Decode decode;
     bool want_zonal;
+    bool want_tl2 = false; // Decode::tl2 on a file with the tl2 bytes: the 27 coefficients are blended
 };
-inline DecodeMode decode_mode(const SampleOptions& o, bool has_sh1, bool has_zonal, std::uint32_t own_decode) {
+inline DecodeMode decode_mode(const SampleOptions& o, bool has_sh1, bool has_zonal, std::uint32_t own_decode, bool has_tl2 = false) {
     const bool want_sh = o.use_sh1 && has_sh1;
     const Decode decode = Decode(o.decode >= 0 && o.decode < kDecodeCount ? o.decode : int(own_decode));
-    return {want_sh, decode, !want_sh && decode == Decode::tz && has_zonal};
+    return {want_sh, decode, !want_sh && decode == Decode::tz && has_zonal, !want_sh && decode == Decode::tl2 && has_tl2};
 }
 
 #if defined(__SSE2__)
@@ -408,6 +410,31 @@ inline bool blend_levels(int levels, const Vec3f& n, Decode decode, bool want_sh
     }, remaining);
     if (!(total > 0)) return false;
     finish_blend(t, zonal, sh, total, remaining, n, decode, want_sh, want_zonal, rgb);
+    return true;
+}
+
+// The tl2 blend (tl2.hpp): read(L, id, ycc) -> bool gives probe `id`'s 27 YCoCg coefficients; they
+// are blended with blend_weights' weights, renormalised as finish_blend does, and decoded by SH L2.
+// query.cpp's Blend::tl2 is the same sums in the same order.
+template <typename Level, typename Read>
+inline bool blend_levels_tl2(int levels, const Vec3f& n, Level&& level, Read&& read, float rgb[3]) {
+    float ycc[3][9] = {};
+    float remaining;
+    const float total = blend_weights(levels, level, [&](int l, std::uint32_t id, float w) {
+        float p[3][9];
+        if (!read(l, id, p)) return false;
+        for (int c = 0; c < 3; ++c)
+            for (int i = 0; i < 9; ++i) ycc[c][i] += p[c][i] * w;
+        return true;
+    }, remaining);
+    if (!(total > 0)) return false;
+    if (remaining > 0) {
+        const float inv = 1.0f / total;
+        for (auto& channel : ycc)
+            for (float& c : channel) c *= inv;
+    }
+    const Vec3f e = tl2_irradiance(ycc, n);
+    rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
     return true;
 }
 
