@@ -136,6 +136,7 @@ ExportOptions basis_all(int brick = 4) {
     ExportOptions eo;
     eo.zonal = true;
     eo.sh1 = true;
+    eo.tl2 = true;
     eo.brick = brick;
     return eo;
 }
@@ -231,10 +232,11 @@ ProbeVolume tiny_volume() {
     return v;
 }
 
-std::string tiny_atlas(int brick = 4, bool sh1 = false) {
+std::string tiny_atlas(int brick = 4, bool sh1 = false, bool tl2 = false) {
     ExportOptions eo;
     eo.brick = brick;
     eo.sh1 = sh1;
+    eo.tl2 = tl2;
     AtlasStats as;
     return export_atlas_bytes(tiny_volume(), eo, as);
 }
@@ -268,7 +270,7 @@ TEST_CASE("atlas: the layout of a hand-made volume, byte for byte", "[atlas]") {
     rt::AtlasHeader h;
     std::memcpy(&h, b.data(), sizeof h);
     CHECK(std::string(h.magic, 8) == "TPROBEAT");
-    CHECK(h.version == 1);
+    CHECK(h.version == rt::kAtlasVersion);
     CHECK(h.header_size == 512);
     CHECK(h.file_size == b.size());
     CHECK(h.channels == (rt::kAtlasTVector | rt::kAtlasVisibility | rt::kAtlasZonal));
@@ -372,7 +374,7 @@ TEST_CASE("atlas: every truncated prefix, flipped byte and forged field is rejec
         const std::string b = forge(bytes, edit);
         return atlas.load(b.data(), b.size());
     };
-    CHECK(status([](H& h, std::string&) { h.version = 2; }) == rt::AtlasStatus::newer_version);
+    CHECK(status([](H& h, std::string&) { h.version = rt::kAtlasVersion + 1; }) == rt::AtlasStatus::newer_version);
     CHECK(status([](H& h, std::string&) { h.version = 0; }) == rt::AtlasStatus::bad_header);
     CHECK(status([](H& h, std::string&) { std::memcpy(h.magic, "TPROBENV", 8); }) == rt::AtlasStatus::bad_magic);
     CHECK(status([](H& h, std::string&) { h.brick_size = 3; }) == rt::AtlasStatus::bad_header);
@@ -380,7 +382,10 @@ TEST_CASE("atlas: every truncated prefix, flipped byte and forged field is rejec
     CHECK(status([](H& h, std::string&) { h.levels = 0; }) == rt::AtlasStatus::bad_header);
     CHECK(status([](H& h, std::string&) { h.levels = 9; }) == rt::AtlasStatus::bad_header);
     CHECK(status([](H& h, std::string&) { h.channels &= ~rt::kAtlasZonal; }) == rt::AtlasStatus::bad_header); // decode tz without Z
-    CHECK(status([](H& h, std::string&) { h.channels |= 16u; }) == rt::AtlasStatus::bad_header);
+    CHECK(status([](H& h, std::string&) { h.channels |= 32u; }) == rt::AtlasStatus::bad_header);
+    CHECK(status([](H& h, std::string&) { h.channels |= rt::kAtlasTl2; }) == rt::AtlasStatus::bad_section); // no tl2 section
+    CHECK(status([](H& h, std::string&) { h.decode = std::uint32_t(Decode::tl2); }) == rt::AtlasStatus::bad_header);
+    CHECK(status([](H& h, std::string&) { h.tl2 = {h.sections[rt::kVisibilityTable].offset, 64}; }) == rt::AtlasStatus::bad_section);
     CHECK(status([](H& h, std::string&) { h.exposure = -1; }) == rt::AtlasStatus::bad_header);
     CHECK(status([](H& h, std::string&) { h.spacing = INFINITY; }) == rt::AtlasStatus::bad_header);
     CHECK(status([](H& h, std::string&) { h.atlas_bricks[1] = 0; }) == rt::AtlasStatus::bad_header);
@@ -409,6 +414,25 @@ TEST_CASE("atlas: every truncated prefix, flipped byte and forged field is rejec
     CHECK(status(set_word(pr + 16 * 7 + 8, 1)) == rt::AtlasStatus::bad_content);
     CHECK(status([](H&, std::string&) {}) == rt::AtlasStatus::ok);
     for (int s = 0; s < rt::kAtlasStatusCount; ++s) CHECK(std::string(rt::atlas_status_text(rt::AtlasStatus(s))) != "unknown");
+    // The tl2 section: present with its channel alone, of its size, aligned, inside the file; a
+    // version-1 header cannot hold it (nor the tl2 decode).
+    const std::string with_tl2 = tiny_atlas(2, true, true);
+    auto status_tl2 = [&](auto edit) {
+        const std::string b = forge(with_tl2, edit);
+        return atlas.load(b.data(), b.size());
+    };
+    REQUIRE(status_tl2([](H&, std::string&) {}) == rt::AtlasStatus::ok);
+    CHECK(atlas.has_tl2());
+    CHECK(atlas.header()->decode == std::uint32_t(Decode::tl2));
+    CHECK(status_tl2([](H& h, std::string&) { h.version = 1; }) == rt::AtlasStatus::bad_header);
+    CHECK(status_tl2([](H& h, std::string&) { h.version = 1, h.channels &= ~rt::kAtlasTl2, h.tl2 = {0, 0}, h.decode = 6; }) == rt::AtlasStatus::ok);
+    CHECK(status_tl2([](H& h, std::string&) { h.channels &= ~rt::kAtlasTl2; }) == rt::AtlasStatus::bad_header); // decode tl2
+    CHECK(status_tl2([](H& h, std::string&) { h.channels &= ~rt::kAtlasTl2, h.decode = 6; }) == rt::AtlasStatus::bad_section);
+    CHECK(status_tl2([](H& h, std::string&) { h.tl2.size -= 8; }) == rt::AtlasStatus::bad_section);
+    CHECK(status_tl2([](H& h, std::string&) { h.tl2.offset += 4; }) == rt::AtlasStatus::bad_section);
+    CHECK(status_tl2([](H& h, std::string&) { h.tl2.offset = h.file_size; }) == rt::AtlasStatus::bad_section);
+    CHECK(status_tl2([](H& h, std::string&) { h.tl2.offset = ~0ull - 63; }) == rt::AtlasStatus::bad_section);
+    CHECK(status_tl2([](H& h, std::string&) { h.tl2.offset = 0; }) == rt::AtlasStatus::bad_section);
 }
 
 TEST_CASE("atlas: forged files (checksum fixed) load or fail, and never read outside the buffer", "[atlas][robustness]") {
@@ -717,7 +741,9 @@ TEST_CASE("atlas: the filtered lookup is the exact rule without backface weight 
                 const float d = rgb_deviation(f, e, floor);
                 worst = std::max(worst, d);
                 INFO("deviation " << double(d) << " filtered " << f[0] << " " << f[1] << " " << f[2] << " exact " << e[0] << " " << e[1] << " " << e[2]);
-                REQUIRE(d < 5e-5f);
+                // tl2's nine SH L2 terms cancel where the answer is small against its coefficients
+                // (a dark side), so the weights' rounding shows ten times more there.
+                REQUIRE(d < (mode == int(Decode::tl2) ? 5e-4f : 5e-5f));
             }
             CHECK(whole > int(l.size()) / 4);
             CHECK(answered > whole);

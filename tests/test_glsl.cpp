@@ -53,6 +53,9 @@ TEST_CASE("glsl: runtime.glsl's constants are the C++ header's", "[glsl]") {
     CHECK(defined("TPROBE_PL_LEVEL_ORIGIN") == offsetof(rt::PayloadHeader, level_origin));
     CHECK(defined("TPROBE_CHANNEL_ZONAL") == std::size_t(rt::kZonal));
     CHECK(defined("TPROBE_CHANNEL_SH1") == std::size_t(rt::kSH1));
+    CHECK(defined("TPROBE_CHANNEL_TL2") == std::size_t(rt::kTl2));
+    CHECK(defined("TPROBE_PL_TL2_OFFSET") == offsetof(rt::PayloadHeader, tl2_offset));
+    CHECK(std::stol(glsl.substr(glsl.find("#define TPROBE_TL2_MIN_EXPONENT ") + 32)) == kTl2MinExponent);
 }
 
 TEST_CASE("glsl: runtime_atlas.glsl compiles with glslangValidator, in both layouts", "[glsl][atlas]") {
@@ -99,6 +102,8 @@ TEST_CASE("glsl: runtime_atlas.glsl's header words and constants are runtime_atl
     CHECK(defined("TPROBE_ATLAS_VALID") == rt::kAtlasValid);
     CHECK(defined("TPROBE_ATLAS_CHANNEL_SH1") == rt::kAtlasSH1);
     CHECK(defined("TPROBE_ATLAS_CHANNEL_ZONAL") == rt::kAtlasZonal);
+    CHECK(defined("TPROBE_ATLAS_CHANNEL_TL2") == rt::kAtlasTl2);
+    CHECK(std::stol(glsl.substr(glsl.find("#define TPROBE_ATLAS_TL2_MIN_EXPONENT ") + 38)) == kTl2MinExponent);
     CHECK(defined("TPROBE_ATLAS_DECODE_COUNT") == std::size_t(kDecodeCount));
     CHECK(sizeof(rt::AtlasHeader) == 512); // the uniform block's 32 uvec4
 }

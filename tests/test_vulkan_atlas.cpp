@@ -190,10 +190,10 @@ std::vector<std::uint32_t> compile(const std::string& work, bool stacked, const 
     return words;
 }
 
-// The binding types of atlas_parity.comp: runtime_atlas.glsl's nine, then queries and results.
+// The binding types of atlas_parity.comp: runtime_atlas.glsl's eleven, then queries and results.
 std::vector<VkDescriptorType> binding_types() {
     const VkDescriptorType img = VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, sto = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-    return {VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, img, img, img, sto, sto, img, img, img, sto, sto};
+    return {VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, img, img, img, sto, sto, img, img, img, img, img, sto, sto};
 }
 
 // The file read through the public structs of runtime_atlas.hpp, as a host uploading it would.
@@ -220,7 +220,7 @@ struct AtlasFile {
 struct GpuAtlas {
     tprobe_vk::Device& dev;
     tprobe_vk::Buffer header, indirection, visibility;
-    tprobe_vk::Image irr[2], probes, sh[3];
+    tprobe_vk::Image irr[2], probes, sh[3], tl2[2];
     VkSampler linear = VK_NULL_HANDLE, nearest = VK_NULL_HANDLE;
     GpuAtlas(tprobe_vk::Device& d, const AtlasFile& f, bool stacked) : dev(d) {
         try {
@@ -282,16 +282,31 @@ struct GpuAtlas {
                 sh[k] = dev.create_image(half4, VkExtent3D{1, 1, 1}, zero, sizeof zero, {r});
             }
         }
+        // tl2: RGBA32UI (bytes 0-15) and RG32UI (16-23), read with texelFetch.
+        const VkFormat tl2_formats[2] = {VK_FORMAT_R32G32B32A32_UINT, VK_FORMAT_R32G32_UINT};
+        const std::uint32_t tl2_bytes[2] = {16, 8};
+        for (int k = 0; k < 2; ++k) {
+            if (f.h.channels & rt::kAtlasTl2) {
+                tl2[k] = image(f, stacked, tl2_formats[k], tl2_bytes[k], f.bytes + f.h.tl2.offset + 16 * f.texels * std::uint64_t(k));
+            } else {
+                VkBufferImageCopy r{};
+                r.imageSubresource = VkImageSubresourceLayers{VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
+                r.imageExtent = VkExtent3D{1, 1, 1};
+                const std::uint32_t zero[4] = {0, 0, 0, 0};
+                tl2[k] = dev.create_image(tl2_formats[k], VkExtent3D{1, 1, 1}, zero, tl2_bytes[k], {r});
+            }
+        }
     }
     void release() {
         dev.destroy(header), dev.destroy(indirection), dev.destroy(visibility);
         for (auto& im : irr) dev.destroy(im);
         dev.destroy(probes);
         for (auto& im : sh) dev.destroy(im);
+        for (auto& im : tl2) dev.destroy(im);
         dev.destroy(linear), dev.destroy(nearest);
     }
     std::vector<tprobe_vk::Resource> resources(const tprobe_vk::Buffer& queries, const tprobe_vk::Buffer& results) const {
-        std::vector<tprobe_vk::Resource> r(11);
+        std::vector<tprobe_vk::Resource> r(13);
         r[0].buffer = &header;
         r[1].image = &irr[0], r[1].sampler = linear;
         r[2].image = &irr[1], r[2].sampler = linear;
@@ -299,8 +314,9 @@ struct GpuAtlas {
         r[4].buffer = &indirection;
         r[5].buffer = &visibility;
         for (int k = 0; k < 3; ++k) r[std::size_t(6 + k)].image = &sh[k], r[std::size_t(6 + k)].sampler = linear;
-        r[9].buffer = &queries;
-        r[10].buffer = &results;
+        for (int k = 0; k < 2; ++k) r[std::size_t(9 + k)].image = &tl2[k], r[std::size_t(9 + k)].sampler = nearest;
+        r[11].buffer = &queries;
+        r[12].buffer = &results;
         return r;
     }
 };
@@ -340,8 +356,8 @@ std::vector<Config> configs() {
     std::vector<Config> cs;
     for (int brick : {2, 4, 8}) {
         ExportOptions eo;
-        eo.zonal = true, eo.sh1 = true, eo.brick = brick;
-        cs.push_back({eo, "zonal+sh1 brick " + std::to_string(brick)});
+        eo.zonal = true, eo.sh1 = true, eo.tl2 = true, eo.brick = brick;
+        cs.push_back({eo, "zonal+sh1+tl2 brick " + std::to_string(brick)});
     }
     ExportOptions tv;
     tv.zonal = false, tv.sh1 = false, tv.brick = 4;
@@ -585,6 +601,9 @@ const Mutation kMutations[] = {
     {"fallback: its share alpha = visible / 5% as / 5.05%", "precise float alpha = share_visible / 0.05;", "0.05", "0.0505"},
     {"fallback: radius^2 2.25 as 2.2725", "precise float fall = (1.0 - r2 / 2.25)", "2.25", "2.2725"},
     {"levels: hand-over slope 4/3 times 1.01", "presence * 1.33333337", "1.33333337", "1.34666667"},
+    {"tl2: luma L2 step 1/127 times 1.0001", "int(scales & 15u) + TPROBE_ATLAS_TL2_MIN_EXPONENT) * 0.00787401572", "0.00787401572", "0.00787480312"},
+    {"tl2: chroma step 1/127 times 1.0001", "int(scales >> 4u) + TPROBE_ATLAS_TL2_MIN_EXPONENT) * 0.00787401572", "0.00787401572", "0.00787480312"},
+    {"SH L2: Y2b times 1.0001", "0.31539157 * ((3.0 * n.z)", "0.31539157", "0.315423109"},
 };
 constexpr int kMutationCount = int(sizeof kMutations / sizeof kMutations[0]);
 

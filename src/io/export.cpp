@@ -257,12 +257,7 @@ namespace {
 std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasStats& stats) {
     if (opt.brick != 2 && opt.brick != 4 && opt.brick != 8) throw Error("export: the atlas brick size must be 2, 4 or 8, not " + std::to_string(opt.brick));
     const std::vector<const ProbeRecord*> probes = stored_probes(vol);
-    // The atlas holds the T-vector, the zonal scalar and SH L1; tl2 is the .nvdb's.
-    ExportOptions atlas_opt = opt;
-    atlas_opt.tl2 = false;
-    if (opt.tl2 && (opt.decode == decode_name(Decode::tl2) || (opt.decode.empty() && !opt.zonal)))
-        throw Error("export: the brick atlas does not store tl2 (the .nvdb does): choose --basis tz, tvec, sh1 or all for --atlas");
-    const Decode decode = export_decode(vol, atlas_opt);
+    const Decode decode = export_decode(vol, opt);
     const float exposure = half_exposure(probes, opt);
     const int B = opt.brick, shift = B == 2 ? 1 : B == 4 ? 2 : 3;
     const std::uint32_t edge = std::uint32_t(B) + 1;
@@ -271,7 +266,8 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
     std::memcpy(h.magic, "TPROBEAT", 8);
     h.version = rt::kAtlasVersion;
     h.header_size = sizeof h;
-    h.channels = rt::kAtlasTVector | rt::kAtlasVisibility | (opt.zonal ? rt::kAtlasZonal : 0u) | (opt.sh1 ? rt::kAtlasSH1 : 0u);
+    h.channels = rt::kAtlasTVector | rt::kAtlasVisibility | (opt.zonal ? rt::kAtlasZonal : 0u) | (opt.sh1 ? rt::kAtlasSH1 : 0u) |
+                 (opt.tl2 ? rt::kAtlasTl2 : 0u);
     h.decode = std::uint32_t(decode);
     h.exposure = exposure;
     h.spacing = h0;
@@ -348,16 +344,23 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
         h.sections[sct] = {at, sizes[sct]};
         at = (at + sizes[sct] + rt::kAtlasSectionAlignment - 1) / rt::kAtlasSectionAlignment * rt::kAtlasSectionAlignment;
     }
+    if (opt.tl2) {
+        h.tl2 = {at, rt::kAtlasTl2TexelBytes * texels};
+        at = (at + h.tl2.size + rt::kAtlasSectionAlignment - 1) / rt::kAtlasSectionAlignment * rt::kAtlasSectionAlignment;
+    }
     std::string out(size_t(at), '\0');
     unsigned char* base = reinterpret_cast<unsigned char*>(&out[0]);
     unsigned char* probe_tex = base + h.sections[rt::kProbes].offset;
     unsigned char* irr = base + h.sections[rt::kIrradiance].offset;
     unsigned char* sh1 = base + h.sections[rt::kSH1Textures].offset;
+    unsigned char* tl2 = base + h.tl2.offset;
     std::map<VisibilityData, std::uint32_t> visibility;
     std::vector<const VisibilityData*> visibility_order;
-    auto half = [&](unsigned char* dst, float v) {
+    const float inv_exposure = 1.0f / exposure;
+    auto half = [&](unsigned char* dst, float v) { // returns the value a reader gets back
         const std::uint16_t hb = float_to_half_saturate(v * exposure);
         std::memcpy(dst, &hb, 2);
+        return half_bits_to_float(hb) * inv_exposure;
     };
     std::uint64_t slot = 0;
     for (int level = 0; level < vol.levels; ++level) {
@@ -393,8 +396,15 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
                                     probe_scalars(p, opt, v);
                                     unsigned char* a = irr + 8 * texel;
                                     unsigned char* b = irr + 8 * (texels + texel);
-                                    for (int k = 0; k < 4; ++k) half(a + 2 * k, v[k]);
-                                    half(b, v[4]), half(b + 2, v[5]);
+                                    float stored[6];
+                                    for (int k = 0; k < 4; ++k) stored[k] = half(a + 2 * k, v[k]);
+                                    stored[4] = half(b, v[4]), stored[5] = half(b + 2, v[5]);
+                                    if (opt.tl2) { // against the T-vector as read back, as the half .nvdb's
+                                        unsigned char q[kTl2Bytes];
+                                        encode_tl2(TVectorf{{stored[0], stored[1], stored[2]}, stored[3], stored[4], stored[5]}, p.sh, q);
+                                        std::memcpy(tl2 + 16 * texel, q, 16);
+                                        std::memcpy(tl2 + 16 * texels + 8 * texel, q + 16, kTl2Bytes - 16);
+                                    }
                                     if (opt.zonal) half(b + 4, v[6]);
                                     if (opt.sh1)
                                         for (int k = 0; k < 12; ++k) half(sh1 + 8 * (size_t(k / 4) * texels + texel) + 2 * (k % 4), v[(opt.zonal ? 7 : 6) + k]);

@@ -21,6 +21,7 @@ layout(push_constant) uniform Options {
 #define TPROBE_ATLAS_SET 0
 #define TPROBE_ATLAS_BINDING 0
 #define TPROBE_ATLAS_SH1
+#define TPROBE_ATLAS_TL2
 #include "tprobe/runtime/runtime_atlas.glsl"
 
 layout(local_size_x = 64) in;
@@ -32,8 +33,8 @@ struct Query {
     vec4 o;  // normal_bias, backface_floor, visibility_start, visibility_end
     uvec4 f; // backface_weight, visibility (0 or 1)
 };
-layout(std430, binding = 9) readonly buffer Queries { Query queries[]; };
-layout(std430, binding = 10) writeonly buffer Results { vec4 results[]; }; // rgb, answered (0 or 1)
+layout(std430, binding = 11) readonly buffer Queries { Query queries[]; };
+layout(std430, binding = 12) writeonly buffer Results { vec4 results[]; }; // rgb, answered (0 or 1)
 
 void main() {
     uint i = gl_GlobalInvocationID.x;

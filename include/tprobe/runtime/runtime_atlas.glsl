@@ -1,10 +1,11 @@
 // tprobe runtime for GLSL: sample a baked probe volume from its brick atlas (.tpatlas, layout
-// version 1 in runtime_atlas.hpp) uploaded as 3D textures. Dependency-free (no PNanoVDB, no other
+// version 2 in runtime_atlas.hpp) uploaded as 3D textures. Dependency-free (no PNanoVDB, no other
 // include); Vulkan GLSL 4.50.
 //
 //     #define TPROBE_ATLAS_SET 0       // optional: descriptor set (default 0)
 //     #define TPROBE_ATLAS_BINDING 0   // optional: first of its bindings (default 0)
 //     #define TPROBE_ATLAS_SH1         // optional: declare the SH L1 arrays, honour use_sh1
+//     #define TPROBE_ATLAS_TL2         // optional: declare the tl2 arrays, decode tl2 from them
 //     #define TPROBE_ATLAS_STACKED     // optional: the bricks stacked along z (below)
 //     #include "tprobe/runtime/runtime_atlas.glsl"
 //     TprobeAtlasOptions o = tprobe_atlas_options();              // rt::SampleOptions' defaults
@@ -19,7 +20,9 @@
 //   +3 usampler3D: the probe texels, RGBA32UI (a nearest sampler: integer formats do not filter);
 //   +4 storage buffer: the indirection section as uint[] (all levels, from entry 0);
 //   +5 storage buffer: the visibility section as uint[] (28-byte entries = 7 words);
-//   +6, +7, +8 sampler3D (with TPROBE_ATLAS_SH1 only): the three SH L1 arrays, RGBA16F.
+//   +6, +7, +8 sampler3D (with TPROBE_ATLAS_SH1 only): the three SH L1 arrays, RGBA16F;
+//   +9, +10 usampler3D (with TPROBE_ATLAS_TL2 only): the tl2 arrays, RGBA32UI and RG32UI (nearest).
+//   Without TPROBE_ATLAS_TL2 the tl2 decode reads the T-vector alone, as `hallucinated`.
 //   Each texel array is one 3D texture of one mip level. Default layout: the atlas itself,
 //   (B+1) atlas_bricks texels per axis, brick s copied to (B+1)(bx,by,bz) by one VkBufferImageCopy
 //   (bufferOffset s (B+1)^3 texel bytes, extent (B+1)^3). With TPROBE_ATLAS_STACKED: the arrays as
@@ -64,6 +67,10 @@ layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 6) uniform sampl
 layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 7) uniform sampler3D tprobe_atlas_sh1; // (c1.gb, c2.rg)
 layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 8) uniform sampler3D tprobe_atlas_sh2; // (c2.b, c3.rgb)
 #endif
+#ifdef TPROBE_ATLAS_TL2
+layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 9) uniform usampler3D tprobe_atlas_tl2a;  // tl2 bytes 0-15
+layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 10) uniform usampler3D tprobe_atlas_tl2b; // bytes 16-21, 0, 0
+#endif
 
 // AtlasHeader fields as 32-bit word indices (tests/test_glsl.cpp checks them against the struct).
 #define TPROBE_ATLAS_H_CHANNELS 8u
@@ -82,6 +89,8 @@ layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 8) uniform sampl
 #define TPROBE_ATLAS_VALID 0x20000u
 #define TPROBE_ATLAS_CHANNEL_SH1 2u      // kAtlasSH1, kAtlasZonal
 #define TPROBE_ATLAS_CHANNEL_ZONAL 8u
+#define TPROBE_ATLAS_CHANNEL_TL2 16u     // kAtlasTl2
+#define TPROBE_ATLAS_TL2_MIN_EXPONENT -11 // tl2.hpp's kTl2MinExponent
 #define TPROBE_ATLAS_DECODE_COUNT 8      // tvector.hpp's kDecodeCount
 
 // rt::SampleOptions (runtime_common.hpp, visibility.hpp's LookupOptions).
@@ -220,13 +229,52 @@ TprobeAtlasView tprobe_atlas_view(ivec3 texel, ivec3 ijk, float h) {
 // ---------------------------------------------------------------------------------------------
 // The blend (runtime_common.hpp's blend_levels) and the decodes (tvector.hpp, sh.hpp).
 
-// The running sums of a lookup: T-vector (v, Y, Co, Cg), zonal scalar, SH L1 RGB, total weight.
+// The running sums of a lookup: T-vector (v, Y, Co, Cg), zonal scalar, SH L1 RGB, total weight;
+// with want_tl2, the 27 YCoCg SH L2 coefficients of tl2 (channel-major: Y, Co, Cg).
 struct TprobeAtlasSum {
     vec3 v;
     float Y, Co, Cg, zonal;
     vec3 sh[4];
     float total;
+#ifdef TPROBE_ATLAS_TL2
+    bool want_tl2;
+    float ycc[27];
+#endif
 };
+TprobeAtlasSum tprobe_atlas_sum(vec3 v, float Y, float Co, float Cg, float zonal, float total) {
+    TprobeAtlasSum s;
+    s.v = v, s.Y = Y, s.Co = Co, s.Cg = Cg, s.zonal = zonal, s.total = total;
+    for (int c = 0; c < 4; ++c) s.sh[c] = vec3(0.0);
+#ifdef TPROBE_ATLAS_TL2
+    s.want_tl2 = false;
+    for (int i = 0; i < 27; ++i) s.ycc[i] = 0.0;
+#endif
+    return s;
+}
+
+#ifdef TPROBE_ATLAS_TL2
+// Atlas::read_tl2 (tl2.hpp's decode_tl2): the texel's 27 coefficients from its T-vector (a, b as
+// read, times 1 / exposure) and its 22 bytes. kTl2Slots: Co1-3, Cg1-3, Y4-8, Co4-8, Cg4-8.
+void tprobe_atlas_tl2_texel(ivec3 texel, vec4 a, vec4 b, out float q[27]) {
+    uvec4 wa = texelFetch(tprobe_atlas_tl2a, texel, 0);
+    uvec2 wb = texelFetch(tprobe_atlas_tl2b, texel, 0).xy;
+    precise float c_y0 = 0.282094806 * a.w; // float(kY0), float(kY1)
+    precise float y1 = 0.488602519 * a.y, y2 = 0.488602519 * a.z, y3 = 0.488602519 * a.x;
+    precise float co0 = 0.282094806 * b.x, cg0 = 0.282094806 * b.y;
+    q[0] = c_y0, q[1] = y1, q[2] = y2, q[3] = y3, q[9] = co0, q[18] = cg0;
+    uint scales = (wb.y >> 8u) & 255u; // byte 21
+    precise float luma_step = ldexp(c_y0, int(scales & 15u) + TPROBE_ATLAS_TL2_MIN_EXPONENT) * 0.00787401572; // 1.0f / 127.0f
+    precise float chroma_step = ldexp(c_y0, int(scales >> 4u) + TPROBE_ATLAS_TL2_MIN_EXPONENT) * 0.00787401572;
+    for (uint k = 0u; k < 21u; ++k) {
+        uint word = k < 16u ? wa[k >> 2u] : wb[(k - 16u) >> 2u];
+        uint byte = (word >> (8u * (k & 3u))) & 255u;
+        float x = float(int(byte) - (byte >= 128u ? 256 : 0));
+        int at = k < 3u ? 10 + int(k) : k < 6u ? 19 + int(k - 3u) : k < 11u ? 4 + int(k - 6u) : k < 16u ? 13 + int(k - 11u) : 22 + int(k - 16u);
+        precise float value = x * (k >= 6u && k <= 10u ? luma_step : chroma_step);
+        q[at] = value;
+    }
+}
+#endif
 
 // accumulate() of the payload at `texel` with weight w (and zonal += Z w, sh += c w).
 void tprobe_atlas_add(ivec3 texel, float w, float inv_exposure, bool want_sh, bool want_zonal, inout TprobeAtlasSum s) {
@@ -236,6 +284,16 @@ void tprobe_atlas_add(ivec3 texel, float w, float inv_exposure, bool want_sh, bo
     precise float Y = s.Y + a.w * w, Co = s.Co + b.x * w, Cg = s.Cg + b.y * w;
     precise float zonal = s.zonal + (want_zonal ? b.z : 0.0) * w;
     s.v = v, s.Y = Y, s.Co = Co, s.Cg = Cg, s.zonal = zonal;
+#ifdef TPROBE_ATLAS_TL2
+    if (s.want_tl2) { // blend_levels_tl2: each corner's coefficients times w
+        float q[27];
+        tprobe_atlas_tl2_texel(texel, a, b, q);
+        for (int i = 0; i < 27; ++i) {
+            precise float x = s.ycc[i] + q[i] * w;
+            s.ycc[i] = x;
+        }
+    }
+#endif
 #ifdef TPROBE_ATLAS_SH1
     if (want_sh) {
         precise vec4 k0 = texelFetch(tprobe_atlas_sh0, texel, 0) * inv_exposure;
@@ -417,6 +475,27 @@ vec3 tprobe_atlas_ycocg_to_rgb(float Y, float Co, float Cg) { // color.hpp
     precise float R = B + Co;
     return vec3(R, G, B);
 }
+#ifdef TPROBE_ATLAS_TL2
+// tl2.hpp's tl2_irradiance: SH L2's linear reconstruction in Y, Co and Cg (sh.hpp's basis values
+// and band factors rounded as there), back to RGB, clamped at 0.
+vec3 tprobe_atlas_tl2_irradiance(float ycc[27], vec3 n) {
+    precise float a0 = 0.886227012; // float(pi) * float(Y0)
+    // float products commute exactly: (Y1 n) A1 is sh.hpp's A1 (Y1 n).
+    precise float a1 = (0.488602519 * n.y) * 2.09439516, a2 = (0.488602519 * n.z) * 2.09439516, a3 = (0.488602519 * n.x) * 2.09439516;
+    precise float a4 = 0.785398185 * ((1.09254849 * n.x) * n.y), a5 = 0.785398185 * ((1.09254849 * n.y) * n.z);
+    precise float a6 = 0.785398185 * (0.31539157 * ((3.0 * n.z) * n.z - 1.0));
+    precise float a7 = 0.785398185 * ((1.09254849 * n.x) * n.z), a8 = 0.785398185 * (0.546274245 * (n.x * n.x - n.y * n.y));
+    float a[9] = float[9](a0, a1, a2, a3, a4, a5, a6, a7, a8);
+    precise float e0 = 0.0, e1 = 0.0, e2 = 0.0;
+    for (int i = 0; i < 9; ++i) {
+        e0 = e0 + ycc[i] * a[i];
+        e1 = e1 + ycc[9 + i] * a[i];
+        e2 = e2 + ycc[18 + i] * a[i];
+    }
+    precise vec3 e = tprobe_atlas_ycocg_to_rgb(e0, e1, e2);
+    return vec3(e.x > 0.0 ? e.x : 0.0, e.y > 0.0 ? e.y : 0.0, e.z > 0.0 ? e.z : 0.0);
+}
+#endif
 float tprobe_atlas_geomerics(float r, float uN) {
     precise float q = r > 0.0 ? 0.5 * (1.0 + uN / r) : 0.5;
     precise float p = 1.0 + 2.0 * r;
@@ -528,7 +607,16 @@ vec3 tprobe_atlas_finish(TprobeAtlasSum s, float remaining, vec3 n, uint decode,
         precise vec3 c0 = s.sh[0] * inv, c1 = s.sh[1] * inv, c2 = s.sh[2] * inv, c3 = s.sh[3] * inv;
         s.v = v, s.Y = Y, s.Co = Co, s.Cg = Cg, s.zonal = zonal;
         s.sh[0] = c0, s.sh[1] = c1, s.sh[2] = c2, s.sh[3] = c3;
+#ifdef TPROBE_ATLAS_TL2
+        for (int i = 0; i < 27; ++i) {
+            precise float x = s.ycc[i] * inv;
+            s.ycc[i] = x;
+        }
+#endif
     }
+#ifdef TPROBE_ATLAS_TL2
+    if (s.want_tl2) return tprobe_atlas_tl2_irradiance(s.ycc, n);
+#endif
     if (want_sh) { // A0 Y0 c0 + A1 Y1 (c1 n.y + c2 n.z + c3 n.x), each basis value rounded as sh.hpp's
         precise float y1 = 2.09439516 * (0.488602519 * n.y), y2 = 2.09439516 * (0.488602519 * n.z), y3 = 2.09439516 * (0.488602519 * n.x);
         precise vec3 e = s.sh[0] * 0.886227012; // float(pi) * float(Y0)
@@ -546,6 +634,12 @@ vec3 tprobe_atlas_finish(TprobeAtlasSum s, float remaining, vec3 n, uint decode,
     return vec3(e.x > 0.0 ? e.x : 0.0, e.y > 0.0 ? e.y : 0.0, e.z > 0.0 ? e.z : 0.0);
 }
 
+#ifdef TPROBE_ATLAS_TL2
+// decode_mode's want_tl2: the tl2 decode on an atlas with the tl2 arrays.
+bool tprobe_atlas_want_tl2(uint decode, bool want_sh) {
+    return !want_sh && decode == 7u && (tprobe_atlas_word(TPROBE_ATLAS_H_CHANNELS) & TPROBE_ATLAS_CHANNEL_TL2) != 0u;
+}
+#endif
 // The decode a lookup applies and which channels it reads (Atlas::sample_cells).
 void tprobe_atlas_mode(TprobeAtlasOptions o, out uint decode, out bool want_sh, out bool want_zonal) {
     uint channels = tprobe_atlas_word(TPROBE_ATLAS_H_CHANNELS);
@@ -567,7 +661,10 @@ bool tprobe_atlas_sample(vec3 pos, vec3 n, TprobeAtlasOptions o, out vec3 rgb) {
     tprobe_atlas_mode(o, decode, want_sh, want_zonal);
     precise float inv_exposure = 1.0 / uintBitsToFloat(tprobe_atlas_word(TPROBE_ATLAS_H_EXPOSURE));
     uint levels = tprobe_atlas_word(TPROBE_ATLAS_H_LEVELS);
-    TprobeAtlasSum s = TprobeAtlasSum(vec3(0.0), 0.0, 0.0, 0.0, 0.0, vec3[4](vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0)), 0.0);
+    TprobeAtlasSum s = tprobe_atlas_sum(vec3(0.0), 0.0, 0.0, 0.0, 0.0, 0.0);
+#ifdef TPROBE_ATLAS_TL2
+    s.want_tl2 = tprobe_atlas_want_tl2(decode, want_sh);
+#endif
     float remaining = 1.0;
     for (uint l = 0u; l < levels && l < uint(TPROBE_ATLAS_MAX_LEVELS) && remaining > 0.0; ++l)
         tprobe_atlas_level(l, levels, pos, n, o, inv_exposure, want_sh, want_zonal, remaining, s);
@@ -598,7 +695,27 @@ bool tprobe_atlas_sample_filtered(vec3 pos, vec3 n, TprobeAtlasOptions o, out ve
         float inv_exposure = 1.0 / uintBitsToFloat(tprobe_atlas_word(TPROBE_ATLAS_H_EXPOSURE));
         vec4 a = textureLod(tprobe_atlas_irradiance0, uvw, 0.0) * inv_exposure;
         vec4 b = textureLod(tprobe_atlas_irradiance1, uvw, 0.0) * inv_exposure;
-        TprobeAtlasSum s = TprobeAtlasSum(a.xyz, a.w, b.x, b.y, b.z, vec3[4](vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0)), 1.0);
+        TprobeAtlasSum s = tprobe_atlas_sum(a.xyz, a.w, b.x, b.y, b.z, 1.0);
+#ifdef TPROBE_ATLAS_TL2
+        if (tprobe_atlas_want_tl2(decode, want_sh)) { // integer texels: the 8 corners, blended here (Atlas::sample_filtered)
+            s.want_tl2 = true;
+            precise vec3 t = g - f;
+            for (int c = 0; c < 8; ++c) {
+                precise float w = ((c & 1) != 0 ? t.x : 1.0 - t.x) * ((c & 2) != 0 ? t.y : 1.0 - t.y) * ((c & 4) != 0 ? t.z : 1.0 - t.z);
+                ivec3 texel = t0 + ivec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
+                precise vec4 ca = texelFetch(tprobe_atlas_irradiance0, texel, 0) * inv_exposure;
+                precise vec4 cb = texelFetch(tprobe_atlas_irradiance1, texel, 0) * inv_exposure;
+                float q[27];
+                tprobe_atlas_tl2_texel(texel, ca, cb, q);
+                for (int i = 0; i < 27; ++i) {
+                    precise float x = s.ycc[i] + q[i] * w;
+                    s.ycc[i] = x;
+                }
+            }
+            rgb = tprobe_atlas_tl2_irradiance(s.ycc, n);
+            return true;
+        }
+#endif
 #ifdef TPROBE_ATLAS_SH1
         if (want_sh) {
             vec4 k0 = textureLod(tprobe_atlas_sh0, uvw, 0.0) * inv_exposure;

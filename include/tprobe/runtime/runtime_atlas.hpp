@@ -32,13 +32,15 @@
 //   Most of a lookup's time is that rule, not the container's reads (docs/measurements.md, "the
 //   brick atlas against the .nvdb", which also times a plain trilinear lookup of the same atlas).
 //
-// Binary layout, version 1 (little-endian). Sections start at multiples of 64 bytes.
+// Binary layout, version 2 (little-endian). Sections start at multiples of 64 bytes. Version 1
+// files (the same layout without the tl2 channel) load as they are.
 //   AtlasHeader (512 B): "TPROBEAT", version, header size, file size, FNV-1a 64 of the whole
 //   file (this field read as zero), channels (runtime.hpp's PayloadChannels bits), decode, exposure
 //   (stored half = value * exposure: divide after reading, as the .nvdb's half mode), level 0's
 //   spacing, levels, level ratio, brick size B (probes per brick edge: 2, 4 or 8), valid probes,
 //   the atlas extent in bricks, bricks used, visibility entries, the sections' offsets and sizes,
-//   and per level the lattice origin of its indirection and its extent in bricks.
+//   per level the lattice origin of its indirection and its extent in bricks, and the tl2
+//   section's offset and size.
 //   A brick holds (B+1)^3 texels: the probes at lattice (origin + B b + t), t in [0, B]^3, so the
 //   8 corners of every cell in it are inside it (the last layer repeats the next brick's first,
 //   as trilinear filtering needs). Level L's lattice point (i,j,k) sits at world (i,j,k) spacing_L
@@ -67,6 +69,11 @@
 //     (c2.b, c3.rgb), SH L1 RGB.
 //   - visibility: 28-byte entries, the 26 bytes of a probe's visibility data (visibility.hpp) and
 //     two zero bytes; probes with equal data share an entry.
+//   - tl2 (with kAtlasTl2; its offset and size in AtlasHeader::tl2, after the visibility section):
+//     the probe's 22 tl2 bytes (core/tl2.hpp, taken against the T-vector as the irradiance arrays
+//     give it back) as two texel arrays, one after the other: RGBA32UI (bytes 0-15) and RG32UI
+//     (bytes 16-21 and two zero bytes). A lookup decodes each corner to its 27 coefficients
+//     before blending them; integer texels do not filter.
 #pragma once
 
 #include "runtime_common.hpp"
@@ -93,7 +100,8 @@
 namespace tprobe {
 namespace rt {
 
-constexpr std::uint32_t kAtlasVersion = 1;
+constexpr std::uint32_t kAtlasVersion = 2;
+// Version 1 is version 2 without the tl2 channel: read as it is.
 constexpr int kAtlasMaxLevels = 8;
 constexpr std::uint32_t kAtlasSectionAlignment = 64;
 constexpr std::uint32_t kAtlasVisibilityStride = 28;
@@ -103,7 +111,9 @@ constexpr std::int32_t kAtlasOriginLimit = 1 << 29;          // lattice shifts s
 // Probe texel flags (bits of the probe texel's y word above the offset).
 constexpr std::uint32_t kAtlasPlaced = 1u << 16, kAtlasValid = 1u << 17;
 // Channel bits, as runtime.hpp's PayloadChannels.
-constexpr std::uint32_t kAtlasTVector = 1u, kAtlasSH1 = 2u, kAtlasVisibility = 4u, kAtlasZonal = 8u;
+constexpr std::uint32_t kAtlasTVector = 1u, kAtlasSH1 = 2u, kAtlasVisibility = 4u, kAtlasZonal = 8u, kAtlasTl2 = 16u;
+// A tl2 texel: the 22 bytes (core/tl2.hpp) in an RGBA32UI array (bytes 0-15) and an RG32UI one (16-21, 2 zero).
+constexpr std::uint32_t kAtlasTl2TexelBytes = 24;
 
 enum class AtlasStatus {
     ok,
@@ -153,7 +163,7 @@ struct AtlasHeader {
     std::uint32_t header_size;      // 512
     std::uint64_t file_size;
     std::uint64_t checksum;         // FNV-1a 64 of the file, this field read as zero
-    std::uint32_t channels;         // kAtlasTVector | kAtlasVisibility, optionally kAtlasZonal, kAtlasSH1
+    std::uint32_t channels;         // kAtlasTVector | kAtlasVisibility, optionally kAtlasZonal, kAtlasSH1, kAtlasTl2
     std::uint32_t decode;           // tprobe::Decode of the volume
     float exposure;                 // stored = value * exposure
     float spacing;                  // level 0's
@@ -167,7 +177,8 @@ struct AtlasHeader {
     std::uint32_t reserved0;
     AtlasSection sections[kAtlasSectionCount];
     AtlasLevel level[kAtlasMaxLevels]; // zero beyond `levels`
-    std::uint32_t reserved[22];
+    AtlasSection tl2;                  // the tl2 texel arrays (kAtlasTl2; else zero; version 2)
+    std::uint32_t reserved[18];
 };
 static_assert(sizeof(AtlasHeader) == 512, "AtlasHeader layout");
 
@@ -210,6 +221,7 @@ class Atlas {
     std::uint32_t probe_count() const { return loaded_ ? h_.probe_count : 0; }
     bool has_sh1() const { return loaded_ && (h_.channels & kAtlasSH1); }
     bool has_zonal() const { return loaded_ && (h_.channels & kAtlasZonal); }
+    bool has_tl2() const { return loaded_ && (h_.channels & kAtlasTl2); }
 
     // RGB irradiance (W m^-2) at world position p for normal n, as rt::Volume::sample. Returns false
     // (and black) where no valid probe surrounds the point, and for a non-finite point or a zero or
@@ -261,6 +273,10 @@ class Atlas {
     void view_of(std::uint32_t texel, std::int32_t i, std::int32_t j, std::int32_t k, float h, std::uint32_t id, ProbeView& v,
                  std::uint32_t& flags) const;
     void read_texel(std::uint32_t texel, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const;
+    void read_tl2(std::uint32_t texel, float ycc[3][9]) const; // the texel's 27 coefficients (core/tl2.hpp)
+    detail::DecodeMode mode_of(const SampleOptions& o) const {
+        return detail::decode_mode(o, (h_.channels & kAtlasSH1) != 0, (h_.channels & kAtlasZonal) != 0, h_.decode, (h_.channels & kAtlasTl2) != 0);
+    }
 #if defined(__SSE2__)
     // Adds texel `texel`'s payload times w to a blend's registers: (v, Y), (Co, Cg, Z, 0) and, with
     // want_sh, the SH's three (blend_levels' multiply and add on each lane, so the bits are the same).
@@ -278,6 +294,7 @@ class Atlas {
     const unsigned char* probes_ = nullptr;
     const unsigned char* irradiance_ = nullptr;
     const unsigned char* sh1_ = nullptr;
+    const unsigned char* tl2_ = nullptr;
     const unsigned char* visibility_ = nullptr;
     float spacing_[kAtlasMaxLevels] = {};
     int levels_ = 0;
@@ -368,9 +385,11 @@ inline AtlasStatus Atlas::load(const void* data, std::size_t size) {
 #ifndef TPROBE_RT_FUZZING // the fuzzer skips the checksum so its mutations reach the structural checks
     if (detail::atlas_checksum(bytes, size) != h.checksum) return AtlasStatus::checksum;
 #endif
-    const std::uint32_t known = kAtlasTVector | kAtlasSH1 | kAtlasVisibility | kAtlasZonal;
+    const std::uint32_t known = kAtlasTVector | kAtlasSH1 | kAtlasVisibility | kAtlasZonal | kAtlasTl2;
+    const bool tl2 = (h.channels & kAtlasTl2) != 0;
     if (!(h.channels & kAtlasTVector) || !(h.channels & kAtlasVisibility) || (h.channels & ~known) || h.decode >= std::uint32_t(kDecodeCount) ||
-        (h.decode == std::uint32_t(Decode::tz) && !(h.channels & kAtlasZonal)) || !(h.exposure > 0) || !std::isfinite(h.exposure) ||
+        (h.decode == std::uint32_t(Decode::tz) && !(h.channels & kAtlasZonal)) || (h.decode == std::uint32_t(Decode::tl2) && !tl2) ||
+        (h.version < 2 && (tl2 || h.decode >= std::uint32_t(Decode::tl2))) || !(h.exposure > 0) || !std::isfinite(h.exposure) ||
         !(h.spacing > 0) || !std::isfinite(h.spacing) || h.levels < 1 || h.levels > std::uint32_t(kAtlasMaxLevels) || h.level_ratio < 2 ||
         h.level_ratio > 4 || (h.brick_size != 2 && h.brick_size != 4 && h.brick_size != 8))
         return AtlasStatus::bad_header;
@@ -406,6 +425,10 @@ inline AtlasStatus Atlas::load(const void* data, std::size_t size) {
             return AtlasStatus::bad_section;
     }
     if (h.visibility_count < 1) return AtlasStatus::bad_section;
+    if (tl2 ? (h.tl2.size != kAtlasTl2TexelBytes * texels || h.tl2.offset % kAtlasSectionAlignment != 0 || h.tl2.offset < sizeof(AtlasHeader) ||
+               h.tl2.offset > h.file_size || h.tl2.size > h.file_size - h.tl2.offset)
+            : (h.tl2.offset != 0 || h.tl2.size != 0))
+        return AtlasStatus::bad_section;
     // Content: every brick entry names a used brick, every probe texel's visibility entry exists.
     const unsigned char* ind = bytes + h.sections[kIndirection].offset;
     for (std::uint64_t e = 0; e < entries; ++e) {
@@ -424,6 +447,7 @@ inline AtlasStatus Atlas::load(const void* data, std::size_t size) {
     probes_ = pr;
     irradiance_ = bytes + h.sections[kIrradiance].offset;
     sh1_ = (h.channels & kAtlasSH1) ? bytes + h.sections[kSH1Textures].offset : nullptr;
+    tl2_ = tl2 ? bytes + h.tl2.offset : nullptr;
     visibility_ = bytes + h.sections[kVisibilityTable].offset;
     h_ = h; // a copy: the bytes may have any alignment
     loaded_ = true;
@@ -545,6 +569,15 @@ inline void Atlas::read_texel(std::uint32_t texel, TVectorf& t, SHL1RGB<float>* 
     }
 }
 
+inline void Atlas::read_tl2(std::uint32_t texel, float ycc[3][9]) const {
+    TVectorf t;
+    read_texel(texel, t, nullptr, nullptr);
+    unsigned char q[kTl2Bytes];
+    std::memcpy(q, tl2_ + 16 * std::size_t(texel), 16);
+    std::memcpy(q + 16, tl2_ + 16 * std::size_t(texels_) + 8 * std::size_t(texel), kTl2Bytes - 16);
+    decode_tl2(t, q, ycc);
+}
+
 #if defined(__SSE2__)
 inline void Atlas::add_texel(std::uint32_t texel, float w, bool want_sh, __m128 acc[5]) const {
     const std::size_t at = 8 * std::size_t(texel), texture = 8 * std::size_t(texels_);
@@ -564,10 +597,15 @@ inline bool Atlas::sample_cells(const float p_in[3], const float n_in[3], float 
     if (!loaded_ || !detail::lookup_input_ok(p_in, n_in)) return false;
     const Vec3f n{n_in[0], n_in[1], n_in[2]};
     const Vec3f surface{p_in[0], p_in[1], p_in[2]};
-    const detail::DecodeMode mode = detail::decode_mode(o, (h_.channels & kAtlasSH1) != 0, (h_.channels & kAtlasZonal) != 0, h_.decode);
+    const detail::DecodeMode mode = mode_of(o);
     const bool want_sh = mode.want_sh, want_zonal = mode.want_zonal;
     const Decode decode = mode.decode;
     auto level = [&](int l, LookupWeights& lw) { return sample_level(l, surface, n, o, cells[cached ? l : 0], cached, lw); };
+    if (mode.want_tl2)
+        return detail::blend_levels_tl2(levels_, n, level, [&](int, std::uint32_t id, float ycc[3][9]) {
+            read_tl2(id - 8, ycc);
+            return true;
+        }, rgb);
 #if defined(__SSE2__)
     // The blend in registers (add_texel), so the bits are blend_levels'.
     __m128 acc[5] = {_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps()};
@@ -746,7 +784,7 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
         _mm_store_ps(weight[c], _mm_mul_ps(wv[c], inv));
     }
     // blend_weights (level 0's share is 1, so w x 1 = w) and finish_blend, per lane.
-    const detail::DecodeMode mode = detail::decode_mode(o, (h_.channels & kAtlasSH1) != 0, (h_.channels & kAtlasZonal) != 0, h_.decode);
+    const detail::DecodeMode mode = mode_of(o);
     const bool want_sh = mode.want_sh, want_zonal = mode.want_zonal;
     const Decode decode = mode.decode;
     alignas(16) float blended[8][4]; // (v, Y, Co, Cg, Z, 0) per lane, for the 4-lane decode
@@ -796,11 +834,11 @@ inline std::size_t Atlas::sample_many(const float* positions, const float* norma
     AtlasSampler s(*this);
     std::size_t answered = 0;
 #if defined(__SSE2__)
-    if (loaded_) {
+    if (loaded_ && !mode_of(o).want_tl2) { // tl2 blends 27 coefficients: through the sampler
         // 8 AVX2 lanes where the CPU has them and SH L1 is not asked for, else 4 SSE2 lanes.
         int width = 4;
 #if defined(TPROBE_RT_AVX2)
-        if (simd_ && path == AtlasPath::best && !detail::decode_mode(o, (h_.channels & kAtlasSH1) != 0, (h_.channels & kAtlasZonal) != 0, h_.decode).want_sh)
+        if (simd_ && path == AtlasPath::best && !mode_of(o).want_sh)
             width = 8;
 #endif
         (void)path;

@@ -32,15 +32,31 @@ inline bool Atlas::sample_filtered(const float p[3], const float n[3], float rgb
     std::uint32_t t0;
     float t[3];
     if (!loaded_ || !filtered_cell(p, n, o.normal_bias, t0, t)) return false;
-    const detail::DecodeMode mode = detail::decode_mode(o, (h_.channels & kAtlasSH1) != 0, (h_.channels & kAtlasZonal) != 0, h_.decode);
+    const detail::DecodeMode mode = mode_of(o);
     const bool want_sh = mode.want_sh, want_zonal = mode.want_zonal;
     const Decode decode = mode.decode;
+    auto corner = [&](int c, float& w) {
+        w = ((c & 1) ? t[0] : 1 - t[0]) * ((c & 2) ? t[1] : 1 - t[1]) * ((c & 4) ? t[2] : 1 - t[2]);
+        return t0 + ((c & 1) ? texel_stride_[0] : 0) + ((c & 2) ? texel_stride_[1] : 0) + ((c & 4) ? texel_stride_[2] : 0);
+    };
+    if (mode.want_tl2) { // the corners' 27 coefficients, blended, then SH L2 (blend_levels_tl2's end)
+        float ycc[3][9] = {};
+        for (int c = 0; c < 8; ++c) {
+            float w, pc[3][9];
+            read_tl2(corner(c, w), pc);
+            for (int ch = 0; ch < 3; ++ch)
+                for (int i = 0; i < 9; ++i) ycc[ch][i] += pc[ch][i] * w;
+        }
+        const Vec3f e = tl2_irradiance(ycc, Vec3f{n[0], n[1], n[2]});
+        rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
+        return true;
+    }
     TVectorf sum{};
     float zonal = 0;
     SHL1RGB<float> sh{};
     for (int c = 0; c < 8; ++c) {
-        const float w = ((c & 1) ? t[0] : 1 - t[0]) * ((c & 2) ? t[1] : 1 - t[1]) * ((c & 4) ? t[2] : 1 - t[2]);
-        const std::uint32_t texel = t0 + ((c & 1) ? texel_stride_[0] : 0) + ((c & 2) ? texel_stride_[1] : 0) + ((c & 4) ? texel_stride_[2] : 0);
+        float w;
+        const std::uint32_t texel = corner(c, w);
         TVectorf pt;
         SHL1RGB<float> ps;
         float pz = 0;
@@ -285,8 +301,8 @@ TPROBE_RT_TARGET_AVX2 inline std::size_t Atlas::filtered_many_avx2(const float* 
 inline std::size_t Atlas::sample_many_filtered(const float* positions, const float* normals, std::size_t count, float* rgb, const SampleOptions& o,
                                                AtlasPath path) const {
 #if defined(TPROBE_RT_AVX2)
-    const detail::DecodeMode mode = detail::decode_mode(o, (h_.channels & kAtlasSH1) != 0, (h_.channels & kAtlasZonal) != 0, h_.decode);
-    if (loaded_ && simd_ && path == AtlasPath::best && !mode.want_sh)
+    const detail::DecodeMode mode = mode_of(o);
+    if (loaded_ && simd_ && path == AtlasPath::best && !mode.want_sh && !mode.want_tl2)
         return filtered_many_avx2(positions, normals, count, rgb, o.normal_bias, mode.decode, mode.want_zonal);
 #endif
     (void)path;

@@ -246,7 +246,7 @@ TPROBE_RT_TARGET_EXACT8 inline unsigned Atlas::sample_lanes8(const float* pin, c
         _mm256_store_si256(reinterpret_cast<__m256i*>(blends[c]), _mm256_castps_si256(gt_x8(wv[c], zero)));
     }
     // blend_weights (level 0's share is 1, so w x 1 = w) and finish_blend, per lane.
-    const DecodeMode mode = decode_mode(o, (h_.channels & kAtlasSH1) != 0, (h_.channels & kAtlasZonal) != 0, h_.decode);
+    const DecodeMode mode = mode_of(o);
     const unsigned char* first_texture = irradiance_;
     const unsigned char* second_texture = irradiance_ + 8 * std::size_t(texels_);
     alignas(32) float blended[8][8]; // per lane: (v.xyz, Y, Co, Cg, Z, 0)
