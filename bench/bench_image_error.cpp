@@ -1,29 +1,35 @@
-// Mean relative error of luma of one image against another (tprobe render's --diff measure,
-// error_heatmap): for example a 32-ray probe-lit render against the same view lit by a converged
-// bake, which leaves only what the probes' noise does to the image.
-//   bench_image_error IMAGE.exr REFERENCE.exr [HEATMAP.png]
+// Mean relative error of luma of one image against another (tprobe render's --diff measures,
+// error_heatmap): per pixel and of the means of BLOCK x BLOCK pixel blocks (default 16). For
+// example a 32-ray probe-lit render against the same view lit by a converged bake, which leaves
+// only what the probes' noise does to the image.
+//   bench_image_error IMAGE.exr REFERENCE.exr [HEATMAP.png [BLOCK]]
 #include <tprobe/image.hpp>
 #include <tprobe/render.hpp>
 
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <stdexcept>
+#include <string>
 
 using namespace tprobe;
 
 int main(int argc, char** argv) {
     if (argc < 3) {
-        std::fprintf(stderr, "usage: bench_image_error IMAGE.exr REFERENCE.exr [HEATMAP.png]\n");
+        std::fprintf(stderr, "usage: bench_image_error IMAGE.exr REFERENCE.exr [HEATMAP.png [BLOCK]]\n");
         return 2;
     }
     try {
         const Image a = load_image(argv[1]), b = load_image(argv[2]);
         if (a.width != b.width || a.height != b.height)
             throw std::runtime_error(std::string(argv[1]) + " and " + argv[2] + " differ in size");
+        const int block = argc > 4 ? std::atoi(argv[4]) : kDefaultErrorBlock;
+        if (block < 1) throw std::runtime_error(std::string("BLOCK must be a positive number of pixels, not ") + argv[4]);
         ErrorSummary s;
-        const Image heat = error_heatmap(a, b, s);
-        if (argc > 3) save_image(heat, argv[3]);
-        std::printf("%s against %s: mean relative error of luma %.4f\n", argv[1], argv[2], s.mean_rel_error);
+        const Image heat = error_heatmap(a, b, s, nullptr, block);
+        if (argc > 3 && std::string(argv[3]) != "-") save_image(heat, argv[3]);
+        std::printf("%s against %s: mean relative error of luma %.4f per pixel, %.4f of %dx%d block means\n", argv[1], argv[2],
+                    s.mean_rel_error, s.block_rel_error, s.block, s.block);
     } catch (const std::exception& e) {
         std::fprintf(stderr, "bench_image_error: %s\n", e.what());
         return 1;

@@ -23,6 +23,7 @@ struct RenderCommand {
     RenderOptions ro;
     std::uint32_t bounces = ~0u; // the scene's, resolved once it is loaded
     bool reference = false, diff = false, quiet = false, no_visibility = false, any_scene = false;
+    int diff_block = kDefaultErrorBlock;
 };
 
 // The files a render writes: OUT.exr and OUT.png, and with the reference OUT-reference.* and
@@ -115,10 +116,12 @@ int run_render(const RenderCommand& c) {
                         ro.reference_spp, ro.bounces, (unsigned long long)ro.seed);
         if (diff) {
             ErrorSummary es;
-            save_image(error_heatmap(lit, ref, es, &ref_error), base + "-diff.png");
+            save_image(error_heatmap(lit, ref, es, &ref_error, c.diff_block), base + "-diff.png");
             if (!quiet) {
                 std::printf("wrote      %s-diff.png; mean relative error of luma %.4f; a perfect image would score about %.4f against this reference's own noise\n",
                             base.c_str(), es.mean_rel_error, es.reference_noise);
+                std::printf("blocks     %dx%d pixels: mean relative error of luma %.4f (the reference's noise: about %.4f)\n", es.block, es.block,
+                            es.block_rel_error, es.block_reference_noise);
                 if (es.reference_noise > 0.5 * es.mean_rel_error)
                     std::printf("warning    the reference's noise is most of that error: raise --spp (error ~ 1/sqrt(spp)) before trusting it\n");
             }
@@ -135,7 +138,8 @@ Command add_render(CLI::App& app, Common& common) {
     cmd->footer(R"(Primary rays shade emission + albedo * E / pi with E from the volume through the runtime header;
 a tone-mapped .png is written beside each .exr. --reference path-traces the same view
 (OUT-reference.exr), --diff also writes a relative-error heat map (OUT-diff.png) and prints the
-mean error beside the part the reference's own noise explains. The camera is --camera NAME or
+mean error beside the part the reference's own noise explains, per pixel and of the means of
+--diff-block sized blocks (where pixel noise averages out). The camera is --camera NAME or
 --look-from and --look-at (with --fov), not both. The .nvdb must come from this scene (its scene
 hash), unless --any-scene.)");
 
@@ -157,11 +161,14 @@ hash), unless --any-scene.)");
     cmd->add_option("--seed", c->ro.seed, "reference: random seed (default 1)")->check(whole_in(0, kMaxSeed));
     cmd->add_flag("--reference", c->reference, "also path-trace the same view (OUT-reference.exr/.png; off by default)");
     cmd->add_flag("--diff", c->diff,
-                  "also write a relative-error heat map against the reference (OUT-diff.png) and print the mean error with the part the reference's own noise explains");
+                  "also write a relative-error heat map against the reference (OUT-diff.png) and print the mean error with the part the reference's own noise explains, "
+                  "per pixel and of block means");
+    cmd->add_option("--diff-block", c->diff_block, "--diff: the side of the blocks whose mean luma is compared, in pixels (default 16)")->check(whole_in(1, 8192));
     cmd->add_flag("--probes", c->ro.draw_probes, "draw the valid probes as small spheres shaded by their stored lighting");
     std::string decodes;
     for (int k = 0; k < kDecodeCount; ++k) decodes += std::string(k ? ", " : "") + kDecodeNames[k];
-    cmd->add_option("--decode", c->decode, "decode the volume with this instead of its own: " + decodes + " (tz without the zonal scalar decodes as hallucinated)");
+    cmd->add_option("--decode", c->decode, "decode the volume with this instead of its own: " + decodes +
+                                               " (tz without the zonal scalar, and tl2 without the tl2 bytes, decode as hallucinated)");
     cmd->add_flag("--no-visibility", c->no_visibility, "ignore which probes see a point (light leaks through walls; for comparison)");
     cmd->add_flag("--any-scene", c->any_scene, "render a volume baked from another scene (or another version of it), with a warning");
     add_threads_option(cmd, common.threads);

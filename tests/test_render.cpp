@@ -30,6 +30,42 @@ TEST_CASE("render: error summary against a noisy reference, exact on constructed
     CHECK_THROWS(error_heatmap(a, b, s, &se));
 }
 
+// Block means: a uniform 10% excess is 10% in every block; zero-mean noise within each block is
+// 0 in the blocks and stays in the per-pixel figure; partial edge blocks count as blocks.
+TEST_CASE("render: the block error of luma, exact on constructed images", "[render]") {
+    Image b, a, noisy, se;
+    b.width = a.width = noisy.width = se.width = 40; // 16-pixel blocks: 3 x 2, the last column and row partial
+    b.height = a.height = noisy.height = se.height = 20;
+    std::mt19937 g(5);
+    std::uniform_real_distribution<float> u(1, 3);
+    for (int y = 0; y < 20; ++y)
+        for (int x = 0; x < 40; ++x) {
+            const float v = u(g);
+            b.pixels.push_back({v, v, v});
+            a.pixels.push_back({1.1f * v, 1.1f * v, 1.1f * v});
+            // +-0.5 alternating over pairs of columns: every block has an even number of columns.
+            const float d = (x / 1) % 2 ? -0.5f : 0.5f;
+            noisy.pixels.push_back({v + d, v + d, v + d});
+            se.pixels.push_back({0.04f, 0.04f, 0.04f});
+        }
+    ErrorSummary s;
+    block_error(a, b, 16, s);
+    CHECK(s.block == 16);
+    CHECK(s.block_rel_error == Approx(0.1).epsilon(1e-5));
+    CHECK(std::isnan(s.block_reference_noise));
+    error_heatmap(noisy, b, s, &se, 8);
+    CHECK(s.block == 8);
+    CHECK(s.mean_rel_error > 0.1);
+    CHECK(s.block_rel_error == Approx(0).margin(1e-6));
+    // A block of n pixels of standard error 0.04 has 0.04 / sqrt(n).
+    block_error(b, b, 1, s, &se);
+    double want = 0;
+    for (const Vec3f& p : b.pixels) want += std::sqrt(2 / 3.14159265358979) * 0.04 / p.x;
+    CHECK(s.block_reference_noise == Approx(want / 800).epsilon(1e-5));
+    CHECK(s.block_rel_error == 0);
+    CHECK_THROWS(block_error(a, b, 0, s));
+}
+
 TEST_CASE("render: the reference's standard errors fall as 1/sqrt(spp) and predict its self-difference", "[render]") {
     const Scene scene = load_scene(source_path("scenes/cornell-box/cornell-box.json"));
     Camera cam;

@@ -30,15 +30,23 @@ Image render_probe_lit(const Scene& scene, const rt::Volume& vol, const Camera& 
 // luma (in every channel), from the samples' own spread.
 Image render_reference(const Scene& scene, const Camera& cam, const RenderOptions& opt, Image* luma_std_error = nullptr);
 // Relative error |a - b| / max(b, 1% of b's mean) of luma as a heat map (black 0, red 10%, yellow
-// 30%, white >= 100%), and its mean over the pixels.
+// 30%, white >= 100%), its mean over the pixels, and the same error of the block means (block x
+// block pixels; the blocks on the right and bottom edges may be smaller), which a reference's
+// noise and a probe volume's pixel-scale noise affect less than the per-pixel figure.
+constexpr int kDefaultErrorBlock = 16;
 struct ErrorSummary {
     double mean_rel_error = 0;
     // What the reference's own noise adds to mean_rel_error, as its expected value for a noise-free
     // a: mean over pixels of sqrt(2/pi) * standard error / denominator (the mean absolute value of
     // a Gaussian). NaN without the standard errors.
     double reference_noise = NAN;
+    int block = kDefaultErrorBlock;
+    double block_rel_error = 0;        // mean over blocks of |mean a - mean b| / max(mean b, 1% of b's mean)
+    double block_reference_noise = NAN; // as reference_noise, for the block means
 };
-Image error_heatmap(const Image& a, const Image& b, ErrorSummary& summary, const Image* b_std_error = nullptr);
+Image error_heatmap(const Image& a, const Image& b, ErrorSummary& summary, const Image* b_std_error = nullptr, int block = kDefaultErrorBlock);
+// The block part of ErrorSummary alone (block >= 1).
+void block_error(const Image& a, const Image& b, int block, ErrorSummary& summary, const Image* b_std_error = nullptr);
 // Display exposure: the factor that maps the image's 99th-percentile luma to 1 (PNG output).
 float display_exposure(const Image& img);
 Image exposed(const Image& img, float k);

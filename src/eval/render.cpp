@@ -159,7 +159,39 @@ Image render_reference(const Scene& scene, const Camera& cam, const RenderOption
     return img;
 }
 
-Image error_heatmap(const Image& a, const Image& b, ErrorSummary& summary, const Image* b_std_error) {
+void block_error(const Image& a, const Image& b, int block, ErrorSummary& summary, const Image* b_std_error) {
+    if (a.width != b.width || a.height != b.height) throw Error("render: --diff images differ in size");
+    if (b_std_error && b_std_error->pixels.size() != b.pixels.size()) throw Error("render: --diff standard errors differ in size");
+    if (block < 1) throw Error("render: the error block must be at least 1 pixel, not " + std::to_string(block));
+    double mean_b = 0;
+    for (const Vec3f& p : b.pixels) mean_b += luma(p);
+    mean_b /= double(std::max<size_t>(1, b.pixels.size()));
+    double sum = 0, noise = 0;
+    std::size_t blocks = 0;
+    for (int y0 = 0; y0 < b.height; y0 += block)
+        for (int x0 = 0; x0 < b.width; x0 += block) {
+            double la = 0, lb = 0, var = 0;
+            int n = 0;
+            for (int y = y0; y < std::min(b.height, y0 + block); ++y)
+                for (int x = x0; x < std::min(b.width, x0 + block); ++x) {
+                    const std::size_t i = std::size_t(y) * std::size_t(b.width) + std::size_t(x);
+                    la += luma(a.pixels[i]), lb += luma(b.pixels[i]), ++n;
+                    if (b_std_error) var += double(b_std_error->pixels[i].x) * double(b_std_error->pixels[i].x);
+                }
+            la /= n, lb /= n;
+            const double denom = std::max(lb, 0.01 * mean_b + 1e-30);
+            sum += std::fabs(la - lb) / denom;
+            // The block mean's standard error: independent pixels, sqrt(sum of variances) / n.
+            noise += std::sqrt(2.0 / kPi) * std::sqrt(var) / n / denom;
+            ++blocks;
+        }
+    summary.block = block;
+    summary.block_rel_error = blocks ? sum / double(blocks) : 0.0;
+    summary.block_reference_noise = b_std_error && blocks ? noise / double(blocks) : NAN;
+}
+
+Image error_heatmap(const Image& a, const Image& b, ErrorSummary& summary, const Image* b_std_error, int block) {
+    block_error(a, b, block, summary, b_std_error);
     if (a.width != b.width || a.height != b.height) throw Error("render: --diff images differ in size");
     double mean_b = 0;
     for (const Vec3f& p : b.pixels) mean_b += luma(p);
