@@ -144,6 +144,8 @@ void print_bake_summary(const std::string& scene_path, const Scene& scene, const
                         (unsigned long long)p.two_sided_solid_parts, (unsigned long long)p.two_sided_sheet_parts,
                         (unsigned long long)p.two_sided_sheet_triangles_facing, (unsigned long long)p.two_sided_sheet_triangles_open,
                         (unsigned long long)p.two_sided_sheet_triangles_as_wound);
+        if (p.two_sided_lit_rooms)
+            std::printf("two-sided  %llu closed parts read as rooms, not solids: an emitter lies inside each\n", (unsigned long long)p.two_sided_lit_rooms);
         std::printf("rays       %u per probe, %u bounces, seed %llu: %llu rays traced, %llu samples rejected\n", opt.rays,
                     opt.bounces, (unsigned long long)opt.seed, (unsigned long long)st.rays_traced,
                     (unsigned long long)st.rejected_samples);

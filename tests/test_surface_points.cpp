@@ -199,3 +199,46 @@ TEST_CASE("placement: an open room of two-sided walls in one mesh part reads the
         if (strictly_inside_box(out, p)) CHECK(p.valid);
     std::filesystem::remove_all(dir);
 }
+
+namespace {
+// A closed 4 x 3 x 4 room of two-sided walls (one box part), wound to face in or out, lit by a
+// point light inside or, with `light_outside`, by one outside it only.
+Scene closed_room(bool inside, bool light_outside) {
+    const nlohmann::json light = {{"type", "point"}, {"position", light_outside ? nlohmann::json{2, 5, 2} : nlohmann::json{2, 2.5, 2}}, {"intensity", 20.0}};
+    const nlohmann::json j = {{"materials", {{"wall", {{"albedo", 0.7}, {"two_sided", true}}}}},
+                              {"objects", {{{"type", "box"}, {"min", {0, 0, 0}}, {"max", {4, 3, 4}}, {"inside", inside}, {"material", "wall"}}}},
+                              {"lights", {light}},
+                              {"probes", {{"spacing", 0.5}, {"band", 8.0}, {"levels", 1}}},
+                              {"bake", {{"rays", 128}, {"bounces", 2}, {"seed", 5}}}};
+    return parse_scene(j.dump(), inside ? "room-in.json" : "room-out.json", "./");
+}
+} // namespace
+
+TEST_CASE("placement: a closed two-sided room lit from inside is a room either way round; unlit from inside, a solid", "[placement][two-sided]") {
+    BakeStats s_in, s_out;
+    const ProbeVolume in = bake_scene(closed_room(true, false), s_in);
+    const ProbeVolume out = bake_scene(closed_room(false, false), s_out);
+    CHECK(s_out.placement.two_sided_lit_rooms == 1);
+    CHECK(s_out.placement.two_sided_solid_parts == 0);
+    CHECK(s_in.placement.two_sided_solid_parts == 0); // wound to face in: its backs face out, rays there escape
+    CHECK(s_out.placement.valid == s_in.placement.valid);
+    const std::pair<Vec3d, Vec3d> lookups[] = {{{2, 0.3, 2}, {0, 1, 0}}, {{1, 1.5, 1}, {0, 0, 1}}, {{3.5, 0.5, 2.5}, {-1, 0, 0}},
+                                               {{2, 2.9, 2}, {0, -1, 0}}, {{0.2, 1, 3.8}, {1, 0, 0}}};
+    for (const auto& l : lookups) {
+        INFO("at " << l.first.x << "," << l.first.y << "," << l.first.z);
+        const Vec3f a = query_irradiance(in, l.first, l.second, Basis::tl2, LookupOptions{}), b = query_irradiance(out, l.first, l.second, Basis::tl2, LookupOptions{});
+        CHECK(a.y > 1.0);
+        CHECK(b.y == Approx(a.y).epsilon(0.05));
+    }
+    // The same box lit from outside only: a solid, no valid probe inside it.
+    BakeStats s_solid;
+    const ProbeVolume solid = bake_scene(closed_room(false, true), s_solid);
+    CHECK(s_solid.placement.two_sided_solid_parts == 1);
+    CHECK(s_solid.placement.two_sided_lit_rooms == 0);
+    std::size_t valid_inside = 0;
+    for (const ProbeRecord& p : solid.probes) {
+        const Vec3d q = solid.position(p);
+        valid_inside += p.valid && q.x > 0.01 && q.x < 3.99 && q.y > 0.01 && q.y < 2.99 && q.z > 0.01 && q.z < 3.99;
+    }
+    CHECK(valid_inside == 0);
+}

@@ -56,8 +56,9 @@ struct PlacementStats {
     double estimated_candidates = 0;
     // How placement read two-sided surfaces (probe_grid.cpp, orient_two_sided): parts that bound
     // solids; sheet parts; their triangles facing the scene's side, open on both sides, and kept
-    // as wound (no geometry on either side).
-    std::uint64_t two_sided_solid_parts = 0, two_sided_sheet_parts = 0;
+    // as wound (no geometry on either side); closed parts read as rooms (sheets) for the emitter
+    // inside them.
+    std::uint64_t two_sided_solid_parts = 0, two_sided_sheet_parts = 0, two_sided_lit_rooms = 0;
     std::uint64_t two_sided_sheet_triangles_facing = 0, two_sided_sheet_triangles_open = 0, two_sided_sheet_triangles_as_wound = 0;
 };
 

@@ -47,9 +47,53 @@ struct RayStats {
 //   (a ground plane under an open sky, a lone quad) nothing speaks against the authored winding,
 //   which is kept.
 // Flipping the winding of a two-sided sheet with scene on either side therefore changes nothing.
-// A room closed on every side and wound to face out, as one part or several, reads as a solid.
+// A part that would read as a solid but encloses an emitter (a point or spot light, or an
+// emissive triangle facing into it) is a room: light inside says so, and its walls are read as
+// sheets (which face its inside). A room closed on every side, wound to face out and lit only
+// from outside its walls (or not at all) still reads as a solid.
 constexpr std::uint32_t kSideRays = 8, kSideMargin = 2, kEncloseRays = 32;
 constexpr std::int8_t kKeepWinding = 2; // as +1 for placement, counted apart
+
+// The points light leaves from inside the scene: point and spot lights, and up to kEmitterSamples
+// emissive triangles (spread over them), each just in front of its centroid.
+constexpr std::size_t kEmitterSamples = 64;
+std::vector<Vec3f> emitter_points(const Scene& scene, const Tracer& tracer) {
+    std::vector<Vec3f> points;
+    for (const Light& l : scene.lights)
+        if (l.type == LightType::point || l.type == LightType::spot) points.push_back(l.position);
+    std::vector<std::uint32_t> emissive;
+    for (std::size_t t = 0; t < scene.triangle_count(); ++t) {
+        const Vec3f& e = scene.materials[scene.tri_material[t]].emission;
+        if (e.x > 0 || e.y > 0 || e.z > 0) emissive.push_back(std::uint32_t(t));
+    }
+    const std::size_t n = std::min(emissive.size(), kEmitterSamples);
+    for (std::size_t k = 0; k < n; ++k) {
+        const std::uint32_t t = emissive[k * emissive.size() / n];
+        const Vec3f a = scene.positions[scene.indices[3 * t]], b = scene.positions[scene.indices[3 * t + 1]], c = scene.positions[scene.indices[3 * t + 2]];
+        points.push_back(tracer.spawn((a + b + c) / 3.0f, tracer.normal(t), t));
+    }
+    return points;
+}
+
+// Whether `part` encloses point p: along each of three fixed directions the ray from p crosses the
+// part's surface an odd number of times (every hit counted, through all geometry), in at least two
+// of them. A ray that meets more than kMaxCrossings surfaces counts as not enclosed.
+bool part_encloses(const Scene& scene, const Tracer& tracer, std::uint32_t part, const Vec3f& p) {
+    constexpr int kMaxCrossings = 4096;
+    static const Vec3f kDirections[3] = {normalize(Vec3f{0.5377f, 0.8014f, 0.2618f}), normalize(Vec3f{-0.6931f, 0.1493f, 0.7051f}),
+                                         normalize(Vec3f{0.2118f, -0.8830f, -0.4190f})};
+    int odd = 0;
+    for (const Vec3f& d : kDirections) {
+        Vec3f o = p;
+        int crossings = 0, hits = 0;
+        for (Hit h = tracer.intersect(o, d); h.hit && hits < kMaxCrossings; h = tracer.intersect(o, d), ++hits) {
+            crossings += scene.tri_part[h.prim] == part;
+            o = tracer.spawn(tracer.hit_point(h), d, h.prim);
+        }
+        odd += hits < kMaxCrossings && crossings % 2 == 1;
+    }
+    return odd >= 2;
+}
 
 // Direction i of n into the hemisphere about `axis`: cosine-distributed on a spiral, fixed so the
 // result is reproducible.
@@ -95,6 +139,15 @@ std::vector<std::int8_t> orient_two_sided(const Scene& scene, const Tracer& trac
         }
         solid[part] = total > 0 && behind > 0.5 * total;
     });
+    const std::vector<Vec3f> emitters = emitter_points(scene, tracer);
+    for (std::size_t part = 0; part < scene.part_count; ++part)
+        if (solid[part])
+            for (const Vec3f& e : emitters)
+                if (part_encloses(scene, tracer, std::uint32_t(part), e)) {
+                    solid[part] = 0;
+                    ++stats.two_sided_lit_rooms;
+                    break;
+                }
     std::vector<std::uint32_t> sheet_tris;
     for (std::size_t p = 0; p < scene.part_count; ++p)
         if (!tris[p].empty() && !solid[p]) sheet_tris.insert(sheet_tris.end(), tris[p].begin(), tris[p].end());
