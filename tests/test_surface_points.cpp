@@ -214,7 +214,7 @@ Scene closed_room(bool inside, bool light_outside) {
 }
 } // namespace
 
-TEST_CASE("placement: a closed two-sided room lit from inside is a room either way round; unlit from inside, a solid", "[placement][two-sided]") {
+TEST_CASE("placement: a closed two-sided room lit from inside is a room either way round, and a solid when unlit inside", "[placement][two-sided]") {
     BakeStats s_in, s_out;
     const ProbeVolume in = bake_scene(closed_room(true, false), s_in);
     const ProbeVolume out = bake_scene(closed_room(false, false), s_out);
