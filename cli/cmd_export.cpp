@@ -13,7 +13,7 @@ namespace tprobe::cli {
 
 Command add_export(CLI::App& app, Common&) {
     struct Settings {
-        std::string in, out, atlas, precision = "float", basis = "tz", decode;
+        std::string in, out, atlas, precision = "half", basis = "tl2", decode;
         int brick = 4;
         bool quiet = false;
     };
@@ -29,11 +29,11 @@ the half .nvdb's answers. At least one of -o and --atlas, on two different paths
     cmd->add_option("-o,--output", c->out, "output (.nvdb)");
     cmd->add_option("--atlas", c->atlas, "also (or only) write the brick atlas (.tpatlas, half precision, layout in runtime_atlas.hpp)");
     cmd->add_option("--brick", c->brick, "atlas brick size in probes per edge: 2, 4 (default) or 8")->check(CLI::IsMember({2, 4, 8}));
-    cmd->add_option("--precision", c->precision, "float (default) or half")->check(CLI::IsMember({"float", "half"}));
+    cmd->add_option("--precision", c->precision, "half (default: IEEE half with a power-of-two exposure) or float")->check(CLI::IsMember({"float", "half"}));
     cmd->add_option("--basis", c->basis,
-                    "tz (default: T-vector + zonal, 7 scalars), tl2 (T-vector + SH L2 colour: 6 scalars and 22 quantised bytes, "
-                    "34 bytes a probe in half), tvec (the 6 T-vector scalars), sh1 (T-vector plus SH L1) or all (T-vector, zonal, "
-                    "tl2 and SH L1)")
+                    "tl2 (default: T-vector + SH L2 colour, 6 scalars and 22 quantised bytes, 34 bytes a probe in half), tz "
+                    "(T-vector + zonal, 7 scalars), tvec (the 6 T-vector scalars), sh1 (T-vector plus SH L1) or all (T-vector, "
+                    "zonal, tl2 and SH L1); docs/representations.md compares them")
         ->check(CLI::IsMember({"tz", "tl2", "tvec", "sh1", "all"}));
     std::string decodes;
     for (int k = 0; k < kDecodeCount; ++k) decodes += std::string(k ? ", " : "") + kDecodeNames[k];

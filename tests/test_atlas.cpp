@@ -236,6 +236,7 @@ std::string tiny_atlas(int brick = 4, bool sh1 = false, bool tl2 = false) {
     ExportOptions eo;
     eo.brick = brick;
     eo.sh1 = sh1;
+    eo.zonal = true; // tz, the layout the checks below spell out
     eo.tl2 = tl2;
     AtlasStats as;
     return export_atlas_bytes(tiny_volume(), eo, as);

@@ -160,7 +160,7 @@ TEST_CASE("cli: query far from any probe and bad bases are clear errors", "[cli]
     CHECK_FALSE(std::filesystem::exists(dir + "/x.nvdb"));
     r = run_cli("export " + dir + "/cb.vdb -o " + dir + "/x.nvdb --basis tvec --decode ahd");
     CHECK(r.status == 0);
-    CHECK(r.output.find("tvec, float, decode ahd") != std::string::npos);
+    CHECK(r.output.find("tvec, half, decode ahd") != std::string::npos);
 }
 
 TEST_CASE("cli: denoise and bake --denoise write denoised volumes", "[cli][denoise]") {

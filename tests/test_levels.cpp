@@ -44,6 +44,7 @@ struct Runtime {
     rt::Volume vol;
     explicit Runtime(const ProbeVolume& v) {
         ExportOptions eo;
+        eo.half = false; // float: the runtime's answers are query's to float rounding
         ExportStats es;
         bytes = export_nanovdb_bytes(v, eo, es);
         data.assign(bytes.data(), bytes.size());

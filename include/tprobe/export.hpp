@@ -15,10 +15,10 @@
 namespace tprobe {
 
 struct ExportOptions {
-    bool half = false;  // IEEE half with a power-of-two exposure scale (half.hpp), else float32
-    bool zonal = true;  // the T-vector's zonal scalar (7 scalars: `tz`, the default representation)
+    bool half = true;   // IEEE half with a power-of-two exposure scale (half.hpp), else float32
+    bool zonal = false; // the T-vector's zonal scalar (7 scalars: `tz`)
     bool sh1 = false;   // also store SH L1 RGB (12 scalars) for runtime comparisons
-    bool tl2 = false;   // the T-vector's SH L2 colour in 22 quantised bytes (core/tl2.hpp; decode tl2)
+    bool tl2 = true;    // the T-vector's SH L2 colour in 22 quantised bytes (core/tl2.hpp; decode tl2): the default
     std::string decode; // the file's decode; empty: `tl2` with the tl2 bytes, `tz` with the zonal scalar, else the volume's
     int brick = 4;      // the brick atlas only: probes per brick edge (2, 4 or 8)
 };
