@@ -718,6 +718,7 @@ TEST_CASE("atlas: the filtered lookup is the exact rule without backface weight 
         rt::SampleOptions plain;
         plain.backface_weight = false;
         plain.visibility = false;
+        plain.normal_bias = 0; // the exact rule scales the bias by the presence of a surface; this one does not
         for (int mode = 0; mode < kDecodeCount + 1; ++mode) {
             rt::SampleOptions o = plain;
             if (mode < kDecodeCount) o.decode = mode;
@@ -746,7 +747,7 @@ TEST_CASE("atlas: the filtered lookup is the exact rule without backface weight 
                 // (a dark side), so the weights' rounding shows ten times more there.
                 REQUIRE(d < (mode == int(Decode::tl2) ? 5e-4f : 5e-5f));
             }
-            CHECK(whole > int(l.size()) / 4);
+            CHECK(whole > int(l.size()) / 8); // without the bias, points on surfaces often have corners behind them
             CHECK(answered > whole);
         }
     }

@@ -103,7 +103,9 @@ TEST_CASE("runtime: exported volume samples like tprobe query, for every lookup 
             shopt.use_sh1 = true;
             vol.sample(p, nn, rgb, shopt);
             const Vec3f qs = query_irradiance(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), Basis::sh1_linear, o);
-            for (int c = 0; c < 3; ++c) REQUIRE(rgb[c] == Approx(qs[c]).epsilon(1e-5).margin(1e-6));
+            // SH L1's sums (from SH L2's first four coefficients here, 12 floats there) round differently;
+            // where its linear reconstruction nearly cancels, that is up to about 1e-6 of the coefficients.
+            for (int c = 0; c < 3; ++c) REQUIRE(rgb[c] == Approx(qs[c]).epsilon(1e-5).margin(2e-5));
             ++compared;
         }
     }

@@ -73,8 +73,37 @@ namespace {
 // One level's part of a lookup (runtime.hpp's Volume::sample_level, operation for operation): its
 // presence at the point (level_presence) and its normalised weights; presence 0 when it has no
 // placed corner there or no valid probe to blend.
-float lookup_level(const ProbeVolume& vol, int level, const Vec3f& surface, const Vec3f& n, const LookupOptions& o, LookupWeights& lw) {
+float lookup_level(const ProbeVolume& vol, int level, const Vec3f& surface, const Vec3f& n, const LookupOptions& o_in, LookupWeights& lw) {
     const float h = level_spacing(float(vol.spacing), vol.level_ratio, level);
+    auto view_of = [&](long q, std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) {
+        if (q < 0) return false;
+        const ProbeRecord& r = vol.probes[size_t(q)];
+        if (!r.valid || r.samples == 0) return false; // what export leaves out
+        std::int16_t off[3];
+        offset_code(r.offset, h, off);
+        v.id = std::uint32_t(q);
+        v.position = probe_position(i, j, k, off, h);
+        v.free = r.free.data();
+        v.clear = 0; // the shortcut only skips work: the weight is the same without it
+        return true;
+    };
+    // The surface tools in proportion to the evidence of a surface under the point (visibility.hpp).
+    float sigma = 1.0f;
+    if (uses_surface_tools(o_in)) {
+        const Vec3f g0 = surface / h;
+        const float fx = std::floor(g0.x), fy = std::floor(g0.y), fz = std::floor(g0.z);
+        if (std::fabs(fx) < 2e9f && std::fabs(fy) < 2e9f && std::fabs(fz) < 2e9f) {
+            ProbeView views[8];
+            bool present[8];
+            for (int c = 0; c < 8; ++c) {
+                const std::int32_t i = std::int32_t(fx) + (c & 1), j = std::int32_t(fy) + ((c >> 1) & 1), k = std::int32_t(fz) + ((c >> 2) & 1);
+                present[c] = view_of(vol.find(level, i, j, k), i, j, k, views[c]);
+            }
+            sigma = surface_presence(surface, h, g0.x - fx, g0.y - fy, g0.z - fz, views, present);
+        }
+    }
+    LookupOptions o = o_in;
+    if (sigma < 1) o.normal_bias = o_in.normal_bias * sigma;
     const Vec3f p = surface + n * (o.normal_bias * h);
     const Vec3f g = p / h;
     const float fx = std::floor(g.x), fy = std::floor(g.y), fz = std::floor(g.z);
@@ -93,18 +122,16 @@ float lookup_level(const ProbeVolume& vol, int level, const Vec3f& surface, cons
     float wc[8];
     std::uint8_t cut;
     corner_weights(base, h, p, surface, n, tx, ty, tz, o, wc, cut);
-    auto view_of = [&](long q, std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) {
-        if (q < 0) return false;
-        const ProbeRecord& r = vol.probes[size_t(q)];
-        if (!r.valid || r.samples == 0) return false; // what export leaves out
-        std::int16_t off[3];
-        offset_code(r.offset, h, off);
-        v.id = std::uint32_t(q);
-        v.position = probe_position(i, j, k, off, h);
-        v.free = r.free.data();
-        v.clear = 0; // the shortcut only skips work: the weight is the same without it
-        return true;
-    };
+    if (sigma < 1) {
+        LookupOptions plain = o;
+        plain.backface_weight = false;
+        float wp[8], ws[8];
+        std::uint8_t none;
+        corner_weights(base, h, p, surface, n, tx, ty, tz, plain, wp, none);
+        for (int c = 0; c < 8; ++c) ws[c] = wc[c];
+        blend_surface_weights(sigma, wp, ws, wc);
+        cut = 0;
+    }
     auto find = [&](std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) { return view_of(vol.find(level, i, j, k), i, j, k, v); };
     ProbeView views[8];
     bool present[8];

@@ -434,6 +434,48 @@ inline void corner_weights(const std::int32_t base[3], float h, const Vec3f& p, 
     }
 }
 
+// The surface tools (the normal bias, the backface weight and the tangent-plane cut) are for points
+// on surfaces, where half of a cell's corners sit behind the surface. In open air, where probes
+// light dynamic objects, nothing justifies them: they drop half of a cell's corners and
+// extrapolate from the rest. So a lookup applies them in proportion to the evidence of a surface
+// under the point, `surface_presence`: each valid corner of the point's own cell (unbiased) says
+// how near the point is to the plane the probe sees in its direction (its visibility data), 1
+// within kSurfaceNear spacings along the ray from the probe, 0 beyond kSurfaceFar, linear
+// between; the corners' trilinear weights average these, so the presence is continuous across
+// cells. At presence 1 the lookup is the surface rule exactly; at 0 it is plain trilinear (with
+// the visibility test); between, the bias is scaled and the weights blended.
+constexpr float kSurfaceNear = 0.1f, kSurfaceFar = 0.3f;
+inline float corner_surface_evidence(const ProbeView& v, const Vec3f& surface, float inv_h) {
+    const Vec3f d = (surface - v.position) * inv_h;
+    if (v.clear >> octant_of(d.x, d.y, d.z) & 1u) return 0.0f; // nothing seen in that octant
+    const float rho = occlusion_ratio(v.free, d.x, d.y, d.z);
+    if (!(rho > 0)) return 0.0f;
+    const float len = std::sqrt(d.x * d.x + d.y * d.y + d.z * d.z);
+    const float gap = std::fabs(len - len / rho);
+    if (gap <= kSurfaceNear) return 1.0f;
+    if (gap >= kSurfaceFar) return 0.0f;
+    return (kSurfaceFar - gap) * (1.0f / (kSurfaceFar - kSurfaceNear));
+}
+// The presence of a surface at the point from its own cell's corners (fractions tx, ty, tz;
+// present[c]: a valid probe at corner c); 1 where no corner is valid (the surface rule).
+inline float surface_presence(const Vec3f& surface, float h, float tx, float ty, float tz, const ProbeView corner[8], const bool present[8]) {
+    const float inv_h = 1.0f / h;
+    float sw = 0, se = 0;
+    for (int c = 0; c < 8; ++c) {
+        if (!present[c]) continue;
+        const float w = ((c & 1) ? tx : 1 - tx) * ((c & 2) ? ty : 1 - ty) * ((c & 4) ? tz : 1 - tz);
+        sw += w;
+        se += w * corner_surface_evidence(corner[c], surface, inv_h);
+    }
+    return sw > 0 ? se / sw : 1.0f;
+}
+// Whether the options use the surface tools at all (else the presence changes nothing).
+inline bool uses_surface_tools(const LookupOptions& o) { return o.backface_weight || o.normal_bias != 0; }
+// Corner weights at surface presence s < 1: (1 - s) plain trilinear + s the surface rule's, no cut.
+inline void blend_surface_weights(float s, const float plain[8], const float surface_rule[8], float w[8]) {
+    for (int c = 0; c < 8; ++c) w[c] = (1 - s) * plain[c] + s * surface_rule[c];
+}
+
 // The probes a lookup blends and their normalised weights (sum 1).
 struct LookupWeights {
     std::uint32_t id[8 + 27];

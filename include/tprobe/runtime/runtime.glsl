@@ -207,9 +207,11 @@ vec3 tprobe_decode_octahedral(uint lo, uint hi) { // visibility.hpp: not normali
 // visibility.hpp's occlusion_ratio and visibility_weight; `vis` is the record's visibility block
 // (int16 offset[3], then the visibility data: 5 palette plane-offset codes, 5 normals, 26 3-bit
 // palette indices).
-float tprobe_visibility_weight(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint vis, vec3 d, float start, float end) {
+// visibility.hpp's occlusion_ratio: rho(d) of the record's planes (0 where clear_octants() says
+// nothing is there).
+float tprobe_occlusion_ratio(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint vis, vec3 d) {
     uint octant = (d.x < 0.0 ? 1u : 0u) | (d.y < 0.0 ? 2u : 0u) | (d.z < 0.0 ? 4u : 0u);
-    if (((tprobe_read_u32(buf, rec) >> (8u + octant)) & 1u) != 0u) return 1.0; // clear_octants(): nothing there
+    if (((tprobe_read_u32(buf, rec) >> (8u + octant)) & 1u) != 0u) return 0.0; // clear_octants(): nothing there
     vec3 a = abs(d);
     ivec3 s = ivec3(d.x < 0.0 ? -1 : 1, d.y < 0.0 ? -1 : 1, d.z < 0.0 ? -1 : 1);
     int o0 = 0, o1 = 1, o2 = 2, t;
@@ -233,6 +235,10 @@ float tprobe_visibility_weight(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint 
         float fade = min(b[k] / band, 1.0);
         rho = max(rho, tprobe_plane_inverse(code) * fade * dot(d, m));
     }
+    return rho;
+}
+float tprobe_visibility_weight(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint vis, vec3 d, float start, float end) {
+    float rho = tprobe_occlusion_ratio(buf, rec, vis, d);
     if (!(rho > 1.0)) return 1.0;
     float len = length(d);
     float gap = len - len / rho;
@@ -257,6 +263,42 @@ bool tprobe_probe(pnanovdb_buf_t buf, pnanovdb_readaccessor_t acc, pnanovdb_addr
     return true;
 }
 
+// visibility.hpp's surface_presence: the evidence of a surface under the point from its own
+// (unbiased) cell, each valid corner's (1 within TPROBE_SURFACE_NEAR spacings of the plane it sees
+// in the point's direction, 0 beyond TPROBE_SURFACE_FAR) averaged by the trilinear weights; 1
+// where no corner is valid.
+#define TPROBE_SURFACE_NEAR 0.1
+#define TPROBE_SURFACE_FAR 0.3
+float tprobe_surface_presence(pnanovdb_buf_t buf, pnanovdb_readaccessor_t acc, pnanovdb_address_t records, uint count, uint stride,
+                              uint vis, float h, ivec3 origin, vec3 pos) {
+    vec3 g = pos / h;
+    vec3 f = floor(g);
+    if (!all(lessThan(abs(f), vec3(536870912.0)))) return 1.0;
+    vec3 t = g - f;
+    ivec3 base = ivec3(f);
+    float inv_h = 1.0 / h;
+    float sw = 0.0, se = 0.0;
+    for (int c = 0; c < 8; ++c) {
+        ivec3 d = ivec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
+        pnanovdb_address_t rec;
+        vec3 position;
+        if (!tprobe_probe(buf, acc, records, count, stride, vis, h, origin, base + d, rec, position)) continue;
+        vec3 s = mix(vec3(1.0) - t, t, vec3(d));
+        float w = s.x * s.y * s.z;
+        vec3 q = (pos - position) * inv_h;
+        float rho = tprobe_occlusion_ratio(buf, rec, vis, q);
+        float e = 0.0;
+        if (rho > 0.0) {
+            float len = length(q);
+            float gap = abs(len - len / rho);
+            e = gap <= TPROBE_SURFACE_NEAR ? 1.0 : gap >= TPROBE_SURFACE_FAR ? 0.0 : (TPROBE_SURFACE_FAR - gap) * (1.0 / (TPROBE_SURFACE_FAR - TPROBE_SURFACE_NEAR));
+        }
+        sw += w;
+        se += w * e;
+    }
+    return sw > 0.0 ? se / sw : 1.0;
+}
+
 // The share of what finer levels left that a level takes at its presence (visibility.hpp's
 // level_share): linear from 0 to full at presence 3/4.
 float tprobe_level_share(float presence) { return presence >= 0.75 ? 1.0 : presence * (1.0 / 0.75); }
@@ -274,7 +316,10 @@ float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnano
     pnanovdb_readaccessor_t acc;
     pnanovdb_readaccessor_init(acc, root);
 
-    vec3 p = pos + n * (normal_bias * h);
+    // The surface tools (normal bias, backface weight and cut) in proportion to the presence of a
+    // surface under the point (visibility.hpp).
+    float sigma = backface_weight || normal_bias != 0.0 ? tprobe_surface_presence(buf, acc, records, count, stride, vis, h, origin, pos) : 1.0;
+    vec3 p = pos + n * ((sigma < 1.0 ? normal_bias * sigma : normal_bias) * h);
     vec3 g = p / h;
     vec3 f = floor(g);
     // As runtime.hpp: lattice coordinates beyond 2^29 (or NaN) are outside every volume, and the
@@ -318,11 +363,12 @@ float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnano
             float d2 = dot(to, to);
             float c01 = d2 > 0.0 ? (dot(to, n) * inversesqrt(d2) + 1.0) * 0.5 : 1.0;
             float cw = max(0.0001, c01);
-            w *= cw * cw + backface_floor;
+            float wb = w * (cw * cw + backface_floor);
             if (dot(probe - pos, n) < 0.0) {
-                w *= 1e-6;
-                cut = true;
+                wb *= 1e-6;
+                cut = sigma >= 1.0;
             }
+            w = sigma < 1.0 ? (1.0 - sigma) * w + sigma * wb : wb;
         }
         pnanovdb_address_t rec;
         vec3 position;

@@ -233,6 +233,7 @@ class Volume {
 
   private:
     float sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o, LookupWeights& lw) const;
+    float surface_presence_at(int level, const Vec3f& surface) const; // visibility.hpp's surface_presence
     bool read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const;
     bool read_tl2(std::uint32_t index, float ycc[3][9]) const; // the 27 coefficients (core/tl2.hpp)
     bool view(std::uint32_t grid_value, std::int32_t i, std::int32_t j, std::int32_t k, float h, ProbeView& v) const;
@@ -485,9 +486,30 @@ inline bool Volume::read_tl2(std::uint32_t index, float ycc[3][9]) const {
 // One level's part of a lookup (query.cpp's lookup_level, operation for operation): its presence
 // at the point (level_presence) and its normalised weights; 0 when it has no placed corner there
 // or no valid probe to blend.
-inline float Volume::sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o, LookupWeights& lw) const {
+// The presence of a surface under the point, from the corners of its own (unbiased) cell.
+inline float Volume::surface_presence_at(int level, const Vec3f& surface) const {
+    const float h = spacing_[level];
+    const Vec3f g = surface / h;
+    const float fx = std::floor(g.x), fy = std::floor(g.y), fz = std::floor(g.z);
+    if (!(std::fabs(fx) < 0x1p29f && std::fabs(fy) < 0x1p29f && std::fabs(fz) < 0x1p29f)) return 1.0f;
+    const nanovdb::Coord base{int(fx), int(fy), int(fz)};
+    auto acc = grids_[level]->getAccessor();
+    ProbeView views[8];
+    bool present[8];
+    for (int c = 0; c < 8; ++c) {
+        const nanovdb::Coord ijk = base + nanovdb::Coord(c & 1, (c >> 1) & 1, (c >> 2) & 1);
+        present[c] = view(acc.getValue(ijk - origin_[level]), ijk[0], ijk[1], ijk[2], h, views[c]);
+    }
+    return surface_presence(surface, h, g.x - fx, g.y - fy, g.z - fz, views, present);
+}
+
+inline float Volume::sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o_in, LookupWeights& lw) const {
     const GridT* grid = grids_[level];
     const float h = spacing_[level];
+    // The surface tools in proportion to the presence of a surface under the point (visibility.hpp).
+    const float sigma = uses_surface_tools(o_in) ? surface_presence_at(level, surface) : 1.0f;
+    SampleOptions o = o_in;
+    if (sigma < 1) o.normal_bias = o_in.normal_bias * sigma;
     const Vec3f p = surface + n * (o.normal_bias * h);
     const Vec3f g = p / h;
     const float fx = std::floor(g.x), fy = std::floor(g.y), fz = std::floor(g.z);
@@ -517,6 +539,16 @@ inline float Volume::sample_level(int level, const Vec3f& surface, const Vec3f& 
     float wc[8];
     std::uint8_t cut;
     detail::lookup_corner_weights(b3, h, p, surface, n, tx, ty, tz, o, wc, cut);
+    if (sigma < 1) {
+        SampleOptions plain = o;
+        plain.backface_weight = false;
+        float wp[8], ws[8];
+        std::uint8_t none;
+        detail::lookup_corner_weights(b3, h, p, surface, n, tx, ty, tz, plain, wp, none);
+        for (int c = 0; c < 8; ++c) ws[c] = wc[c];
+        blend_surface_weights(sigma, wp, ws, wc);
+        cut = 0;
+    }
     ProbeView views[8];
     bool present[8];
     for (int c = 0; c < 8; ++c)

@@ -42,7 +42,9 @@
 //   weight, no visibility test, no level hand-over: light leaks through walls thinner than a
 //   spacing and shows seams where levels meet; missing or invalid corners blend in as zero (the
 //   colour and the decode's direction stay, the light darkens). For fog, particles and other uses
-//   where leaks are acceptable. Its answer equals tprobe_atlas_sample's with backface_weight and
+//   where leaks are acceptable. It applies the normal bias in full (tprobe_atlas_sample in
+//   proportion to the presence of a surface under the point): with no bias, its answer equals
+//   tprobe_atlas_sample's with backface_weight and
 //   visibility off exactly where that finest level holds all 8 corners of the cell, placed and
 //   valid (then the exact path takes that level alone with the trilinear weights), up to the
 //   texture unit's filtering precision (weights of 8 bits on many GPUs).
@@ -308,6 +310,45 @@ void tprobe_atlas_add(ivec3 texel, float w, float inv_exposure, bool want_sh, bo
     s.total = total;
 }
 
+// visibility.hpp's corner_surface_evidence and surface_presence: how near the point is to the plane
+// a valid corner of its own (unbiased) cell sees in its direction, averaged by the trilinear
+// weights; 1 where no corner is valid.
+float tprobe_atlas_corner_evidence(TprobeAtlasView v, vec3 surface, float inv_h) {
+    precise vec3 d = (surface - v.position) * inv_h;
+    uint octant = (d.x < 0.0 ? 1u : 0u) | (d.y < 0.0 ? 2u : 0u) | (d.z < 0.0 ? 4u : 0u);
+    if (((v.clear >> octant) & 1u) != 0u) return 0.0;
+    float rho = tprobe_atlas_occlusion_ratio(v.entry, d);
+    if (!(rho > 0.0)) return 0.0;
+    precise float len = sqrt(d.x * d.x + d.y * d.y + d.z * d.z);
+    precise float gap = abs(len - len / rho);
+    if (gap <= 0.100000001) return 1.0; // kSurfaceNear
+    if (gap >= 0.300000012) return 0.0; // kSurfaceFar
+    precise float e = (0.300000012 - gap) * 4.99999952; // 1.0f / (kSurfaceFar - kSurfaceNear)
+    return e;
+}
+float tprobe_atlas_surface_presence(uint level, vec3 surface, float h) {
+    precise vec3 g = surface / h;
+    vec3 f = floor(g);
+    if (!(abs(f.x) < 536870912.0 && abs(f.y) < 536870912.0 && abs(f.z) < 536870912.0)) return 1.0;
+    ivec3 base = ivec3(f);
+    ivec3 t0;
+    if (!tprobe_atlas_texel_of(level, base, t0)) return 1.0;
+    precise vec3 t = g - f;
+    precise float inv_h = 1.0 / h;
+    precise float sw = 0.0, se = 0.0;
+    for (int c = 0; c < 8; ++c) {
+        ivec3 d = ivec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
+        TprobeAtlasView v = tprobe_atlas_view(t0 + d, base + d, h);
+        if ((v.flags & TPROBE_ATLAS_VALID) == 0u) continue;
+        precise float w = ((c & 1) != 0 ? t.x : 1.0 - t.x) * ((c & 2) != 0 ? t.y : 1.0 - t.y) * ((c & 4) != 0 ? t.z : 1.0 - t.z);
+        float e = tprobe_atlas_corner_evidence(v, surface, inv_h);
+        sw = sw + w;
+        se = se + w * e;
+    }
+    precise float sigma = se / sw;
+    return sw > 0.0 ? sigma : 1.0;
+}
+
 // visibility.hpp's level_presence and level_share.
 float tprobe_atlas_presence(vec3 t, uint placed) {
     if (placed == 255u) return 1.0;
@@ -329,7 +370,10 @@ float tprobe_atlas_level_share(float presence) {
 void tprobe_atlas_level(uint level, uint levels, vec3 surface, vec3 n, TprobeAtlasOptions o, float inv_exposure, bool want_sh,
                         bool want_zonal, inout float remaining, inout TprobeAtlasSum s) {
     float h = tprobe_atlas_spacing(level);
-    precise vec3 p = surface + n * (o.normal_bias * h);
+    // The surface tools in proportion to the presence of a surface under the point (visibility.hpp).
+    float sigma = o.backface_weight || o.normal_bias != 0.0 ? tprobe_atlas_surface_presence(level, surface, h) : 1.0;
+    precise float bias = sigma < 1.0 ? o.normal_bias * sigma : o.normal_bias;
+    precise vec3 p = surface + n * (bias * h);
     precise vec3 g = p / h;
     vec3 f = floor(g);
     if (!(abs(f.x) < 536870912.0 && abs(f.y) < 536870912.0 && abs(f.z) < 536870912.0)) return; // 2^29, also NaN
@@ -355,6 +399,7 @@ void tprobe_atlas_level(uint level, uint levels, vec3 surface, vec3 n, TprobeAtl
         ivec3 d = ivec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
         precise float wx = d.x != 0 ? t.x : 1.0 - t.x, wy = d.y != 0 ? t.y : 1.0 - t.y, wz = d.z != 0 ? t.z : 1.0 - t.z;
         precise float wc = wx * wy * wz;
+        precise float wt = wc;
         if (o.backface_weight) {
             precise vec3 probe = vec3(base + d) * h;
             precise vec3 to = probe - p;
@@ -367,10 +412,11 @@ void tprobe_atlas_level(uint level, uint levels, vec3 surface, vec3 n, TprobeAtl
             precise float sn = ps.x * n.x + ps.y * n.y + ps.z * n.z;
             if (sn < 0.0) {
                 wc = wc * 1e-6;
-                cut |= 1u << uint(c);
+                if (sigma >= 1.0) cut |= 1u << uint(c);
             }
         }
-        w[c] = wc;
+        precise float blended = (1.0 - sigma) * wt + sigma * wc; // blend_surface_weights
+        w[c] = sigma < 1.0 ? blended : wc;
     }
     // resolve_weights: the visible corners, and the 3^3 fallback where they carry too little.
     bool present[8];

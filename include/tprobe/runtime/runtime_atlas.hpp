@@ -241,8 +241,10 @@ class Atlas {
     // backface weight, no visibility test, no level hand-over (o.normal_bias, o.decode and
     // o.use_sh1 apply; the rest of o is ignored): light leaks through walls thinner than a spacing
     // and seams show where levels meet. For fog, particles and other lookups where that is
-    // acceptable and speed counts. Equals sample() with backface_weight and visibility off where
-    // that level holds all 8 corners placed and valid, within float rounding (tests/test_atlas.cpp).
+    // acceptable and speed counts. It applies o.normal_bias in full (sample() in proportion to the
+    // presence of a surface under the point, which it reads from the visibility data): with no
+    // bias, it equals sample() with backface_weight and visibility off where that level holds all
+    // 8 corners placed and valid, within float rounding (tests/test_atlas.cpp).
     // Returns false, and black, where no level has a brick at the point.
     bool sample_filtered(const float p[3], const float n[3], float rgb[3], const SampleOptions& o = SampleOptions{}) const;
     // sample_filtered for `count` points (xyz in, rgb out); returns how many had an answer. The
@@ -268,6 +270,7 @@ class Atlas {
     bool sample_cells(const float p[3], const float n[3], float rgb[3], const SampleOptions& o, AtlasCell* cells, bool cached) const;
     float sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o, AtlasCell& cell, bool cached,
                        LookupWeights& lw) const;
+    float surface_presence_at(int level, const Vec3f& surface) const; // visibility.hpp's surface_presence
     void read_cell(int level, const std::int32_t base[3], AtlasCell& cell) const;
     bool texel_of(int level, std::int64_t i, std::int64_t j, std::int64_t k, std::uint32_t& texel) const;
     void view_of(std::uint32_t texel, std::int32_t i, std::int32_t j, std::int32_t k, float h, std::uint32_t id, ProbeView& v,
@@ -517,10 +520,34 @@ inline void Atlas::read_cell(int level, const std::int32_t base[3], AtlasCell& c
     }
 }
 
+// The presence of a surface under the point, from the corners of its own (unbiased) cell.
+inline float Atlas::surface_presence_at(int level, const Vec3f& surface) const {
+    const float h = spacing_[level];
+    const Vec3f g = surface / h;
+    const float fx = std::floor(g.x), fy = std::floor(g.y), fz = std::floor(g.z);
+    if (!(std::fabs(fx) < 0x1p29f && std::fabs(fy) < 0x1p29f && std::fabs(fz) < 0x1p29f)) return 1.0f;
+    const std::int32_t base[3] = {int(fx), int(fy), int(fz)};
+    ProbeView views[8];
+    bool present[8] = {};
+    std::uint32_t t0;
+    if (texel_of(level, base[0], base[1], base[2], t0))
+        for (int c = 0; c < 8; ++c) {
+            const std::uint32_t t = t0 + ((c & 1) ? texel_stride_[0] : 0) + ((c & 2) ? texel_stride_[1] : 0) + ((c & 4) ? texel_stride_[2] : 0);
+            std::uint32_t flags;
+            view_of(t, base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), h, std::uint32_t(c), views[c], flags);
+            present[c] = (flags & kAtlasValid) != 0;
+        }
+    return surface_presence(surface, h, g.x - fx, g.y - fy, g.z - fz, views, present);
+}
+
 // One level's part of a lookup: Volume::sample_level's operations on the atlas's texels.
-inline float Atlas::sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o, AtlasCell& cell, bool cached,
+inline float Atlas::sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o_in, AtlasCell& cell, bool cached,
                                  LookupWeights& lw) const {
     const float h = spacing_[level];
+    // The surface tools in proportion to the presence of a surface under the point (visibility.hpp).
+    const float sigma = uses_surface_tools(o_in) ? surface_presence_at(level, surface) : 1.0f;
+    SampleOptions o = o_in;
+    if (sigma < 1) o.normal_bias = o_in.normal_bias * sigma;
     const Vec3f p = surface + n * (o.normal_bias * h);
     const Vec3f g = p / h;
     const float fx = std::floor(g.x), fy = std::floor(g.y), fz = std::floor(g.z);
@@ -534,6 +561,16 @@ inline float Atlas::sample_level(int level, const Vec3f& surface, const Vec3f& n
     float wc[8];
     std::uint8_t cut;
     detail::lookup_corner_weights(base, h, p, surface, n, tx, ty, tz, o, wc, cut);
+    if (sigma < 1) {
+        SampleOptions plain = o;
+        plain.backface_weight = false;
+        float wp[8], ws[8];
+        std::uint8_t none;
+        detail::lookup_corner_weights(base, h, p, surface, n, tx, ty, tz, plain, wp, none);
+        for (int c = 0; c < 8; ++c) ws[c] = wc[c];
+        blend_surface_weights(sigma, wp, ws, wc);
+        cut = 0;
+    }
     bool present[8];
     for (int c = 0; c < 8; ++c) present[c] = wc[c] > 0 && (cell.valid >> c & 1u);
     // The fallback's probes, anywhere in the 3^3 block around the point: id 8 + texel.
@@ -705,6 +742,14 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
         const float presence = level_presence(tx[l], ty[l], tz[l], cell[l]->placed);
         if (presence > 0 && (levels_ == 1 || presence >= kLevelFullPresence)) fast |= 1u << l;
     }
+    // The lanes apply the surface rule: points with less than a whole surface under them (open
+    // air) go through the sampler.
+    if (uses_surface_tools(o))
+        for (int l = 0; l < lanes; ++l)
+            if (fast >> l & 1u) {
+                const Vec3f at{sx[l], sy[l], sz[l]};
+                if (surface_presence_at(0, at) < 1) fast &= ~(1u << l);
+            }
     if (!fast) return 0;
     // Lanes not answered here compute on a fast lane's cell (their results are dropped).
     int first = 0;

@@ -166,6 +166,14 @@ TPROBE_RT_TARGET_EXACT8 inline unsigned Atlas::sample_lanes8(const float* pin, c
         const float presence = level_presence(tx[l], ty[l], tz[l], cell[l]->placed);
         if (presence > 0 && (levels_ == 1 || presence >= kLevelFullPresence)) fast |= 1u << l;
     }
+    // The lanes apply the surface rule: points with less than a whole surface under them (open
+    // air) go through the sampler.
+    if (uses_surface_tools(o))
+        for (int l = 0; l < lanes; ++l)
+            if (fast >> l & 1u) {
+                const Vec3f at{sx[l], sy[l], sz[l]};
+                if (surface_presence_at(0, at) < 1) fast &= ~(1u << l);
+            }
     if (!fast) return 0;
     // Lanes not answered here compute on a fast lane's cell (their results are dropped).
     int first = 0;
