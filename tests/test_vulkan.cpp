@@ -419,6 +419,7 @@ const Mutation kMutations[] = {
     {"tl2: chroma step 1/127 as 1.0001/127", "float chroma_step = ldexp(c_y0, int(scales >> 4u) + TPROBE_TL2_MIN_EXPONENT) * (1.0 / 127.0);",
      "(1.0 / 127.0)", "(1.0001 / 127.0)"},
     {"SH L2: Y2b times 1.0001", "0.31539156525252000603", "0.31539156525252000603", "0.31542310440904"},
+    {"surface presence: its ramp ends at 0.303 spacings, not 0.3", "#define TPROBE_SURFACE_FAR 0.3", "0.3", "0.303"},
 };
 constexpr int kMutationCount = int(sizeof kMutations / sizeof kMutations[0]);
 

@@ -604,6 +604,7 @@ const Mutation kMutations[] = {
     {"tl2: luma L2 step 1/127 times 1.0001", "int(scales & 15u) + TPROBE_ATLAS_TL2_MIN_EXPONENT) * 0.00787401572", "0.00787401572", "0.00787480312"},
     {"tl2: chroma step 1/127 times 1.0001", "int(scales >> 4u) + TPROBE_ATLAS_TL2_MIN_EXPONENT) * 0.00787401572", "0.00787401572", "0.00787480312"},
     {"SH L2: Y2b times 1.0001", "0.31539157 * ((3.0 * n.z)", "0.31539157", "0.315423109"},
+    {"surface presence: ramp slope times 1.001", "precise float e = (0.300000012 - gap) * 4.99999952;", "4.99999952", "5.00499952"},
 };
 constexpr int kMutationCount = int(sizeof kMutations / sizeof kMutations[0]);
 
