@@ -4,9 +4,12 @@
 //
 // Iteration i uses the separable B3-spline kernel h = (1/16, 1/4, 3/8, 1/4, 1/16) per axis at
 // step 2^i (125 taps). Tap q's weight for probe p is w_q = h(q) * w_l * w_v * w_g:
-//   w_l = k(z_l), z_l = |Y_p - Y_q| / (sigma_l sqrt(Var_p) + eps)   luma, normalised by p's standard error
-//   w_v = k(z_v), z_v = |v_p - v_q| / (sigma_v sqrt(Var_v,p) + eps) direction, SVGF's normal term, normalised
-//                                                              by v's standard error: the larger of the
+//   w_l = k(z_l), z_l = |Y_p - Y_q| / (sigma_l sqrt((Var_p + Var_q) / 2) + eps)   luma, normalised by the two
+//                                                              probes' RMS standard error (symmetric: q weighs
+//                                                              p as p weighs q, so a probe that saw little
+//                                                              light cannot refuse lit neighbours that take it in)
+//   w_v = k(z_v), z_v = |v_p - v_q| / (sigma_v sqrt((Var_v,p + Var_v,q) / 2) + eps) direction, SVGF's normal term,
+//                                                              normalised by v's RMS standard error: the larger of the
 //                                                              measured trace variance of the mean of v
 //                                                              (var_v) and the T-only bound (default;
 //                                                              direction_variance), either one alone
@@ -33,7 +36,7 @@
 // In the first guide_passes iterations the edge-stopping terms compare guides instead of the
 // probes' own values: G_p, the mean of (Y, v) over p and its open unit steps (weights 1/4, 1/2, 1/4
 // per axis), in place of Y_p, v_p (and the same for q). The difference is divided by p's own
-// standard error (guide_noise probe, the default) or by the guide's, Var_G the guide's variance
+// standard errors (guide_noise probe, the default) or by the guides', Var_G the guide's variance
 // (guide_noise guide), and these passes' widths are sigma_l, sigma_v times guide_width.
 // Variance is carried through: Var'_p = sum f_q^2 Var_q / (sum f_q)^2 for the final kernel f.
 // Every representation (T-vector, SH L2 and with it SH L1, ZH3) is blended with the same weights.

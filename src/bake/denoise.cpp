@@ -501,7 +501,14 @@ class AtrousFilter {
                         }
                         // Gaussian range kernels: near 1 for differences the noise explains,
                         // vanishing beyond three widths, where a real edge is likely.
-                        const float zl = std::fabs(gY - oY) / (width * sig.l * sd + eps), zv = length(cv - ov) / (width * sig.v * sdv + eps);
+                        // The difference against the two probes' RMS standard error, so that q weighs p
+                        // as p weighs q. Against p's own alone, a probe whose few samples missed the
+                        // light (small Y, small variance) refused its lit neighbours while they took it
+                        // in, and light was lost (room B of two-rooms, docs/measurements.md, Denoising).
+                        const float var_o = own_noise ? a.var(o) : guide_[o].var, var_vo = own_noise ? a.var_v(o) : guide_[o].var_v;
+                        const float sdp = std::sqrt(0.5f * (sd * sd + std::max(0.0f, var_o)));
+                        const float sdvp = std::sqrt(0.5f * (sdv * sdv + std::max(0.0f, var_vo)));
+                        const float zl = std::fabs(gY - oY) / (width * sig.l * sdp + eps), zv = length(cv - ov) / (width * sig.v * sdvp + eps);
                         const bool gauss = opt_.range_kernel == RangeKernel::gaussian;
                         const float wl = std::exp(gauss ? -0.5f * zl * zl : -zl);
                         const float wv = std::exp(gauss ? -0.5f * zv * zv : -zv);
