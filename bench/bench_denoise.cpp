@@ -1,5 +1,6 @@
-// Error of raw and denoised volumes against `tprobe reference`, for several ray budgets, and the
-// equal-error ray ratio (how many rays the raw bake needs to match the denoised one).
+// Error of raw and denoised volumes against `tprobe reference`, for several ray budgets, the
+// equal-error ray ratio (how many rays the raw bake needs to match the denoised one), and the mean
+// luma of raw and denoised lookups against the converged bake's.
 //   bench_denoise SCENE.json [--rays 16,32,64,128,256,512,1024] [--points 48] [--ref 8192] [--basis ahd]
 //     [--config NAME:key=value,... (repeatable; compares filter settings on the same bakes)] [--seeds K]
 //     [--dump N (the worst lookups at the first budget)] [--probe x,y,z (the probes around a point)]
@@ -519,9 +520,11 @@ int main(int argc, char** argv) {
             den_s.push_back(fs.smape);
             const ProbeVolume vm = denoise(v, dm, s1), vs = denoise(v, dsd, s2);
             const ErrorFigures cr = measure_error(v, basis, conv), cm = measure_error(vm, basis, conv), cs = measure_error(vs, basis, conv);
-            std::printf("%8u | %10.4f %8.4f | %10.4f %8.4f | %10.4f %8.4f || noise-only relRMSE %.4f %.4f %.4f sMAPE %.4f %.4f %.4f\n", n,
-                        fr.rel_rmse, fr.smape, fm.rel_rmse, fm.smape, fs.rel_rmse, fs.smape, cr.rel_rmse, cm.rel_rmse, cs.rel_rmse, cr.smape,
-                        cm.smape, cs.smape);
+            // The mean luma ratio against the converged bake (measure_error's bias): light the
+            // filter adds or removes shows here, apart from its noise.
+            std::printf("%8u | %10.4f %8.4f | %10.4f %8.4f | %10.4f %8.4f || noise-only relRMSE %.4f %.4f %.4f sMAPE %.4f %.4f %.4f || mean luma / converged %.4f %.4f %.4f\n",
+                        n, fr.rel_rmse, fr.smape, fm.rel_rmse, fm.smape, fs.rel_rmse, fs.smape, cr.rel_rmse, cm.rel_rmse, cs.rel_rmse, cr.smape,
+                        cm.smape, cs.smape, cr.bias, cm.bias, cs.bias);
             noise_raw.push_back(cr.rel_rmse);
             noise_den.push_back(cm.rel_rmse);
             noise_raw_s.push_back(cr.smape);
