@@ -8,6 +8,7 @@
 //     plain trilinear with the visibility test (no bias, no backface weight). Luma relative RMSE
 //     sqrt(sum (E - R)^2 / sum R^2) and mean relative error.
 #include <tprobe/bake.hpp>
+#include <tprobe/core/sampling.hpp>
 #include <tprobe/query.hpp>
 #include <tprobe/scene.hpp>
 
@@ -91,8 +92,8 @@ int main(int argc, char** argv) {
         std::mt19937 g(7);
         std::uniform_real_distribution<double> u(0, 1);
         auto random_dir = [&] {
-            const double z = 2 * u(g) - 1, phi = 2 * 3.14159265358979 * u(g), s = std::sqrt(1 - z * z);
-            return Vec3d{s * std::cos(phi), s * std::sin(phi), z};
+            const double a = u(g), b = u(g);
+            return uniform_sphere(a, b);
         };
         std::vector<Point> air, surf;
         while (int(air.size()) < points) {

@@ -425,15 +425,15 @@ TEST_CASE("atlas: every truncated prefix, flipped byte and forged field is rejec
     REQUIRE(status_tl2([](H&, std::string&) {}) == rt::AtlasStatus::ok);
     CHECK(atlas.has_tl2());
     CHECK(atlas.header()->decode == std::uint32_t(Decode::tl2));
-    CHECK(status_tl2([](H& h, std::string&) { h.version = 1; }) == rt::AtlasStatus::bad_header);
-    CHECK(status_tl2([](H& h, std::string&) { h.version = 1, h.channels &= ~rt::kAtlasTl2, h.tl2 = {0, 0}, h.decode = 6; }) == rt::AtlasStatus::ok);
-    CHECK(status_tl2([](H& h, std::string&) { h.channels &= ~rt::kAtlasTl2; }) == rt::AtlasStatus::bad_header); // decode tl2
-    CHECK(status_tl2([](H& h, std::string&) { h.channels &= ~rt::kAtlasTl2, h.decode = 6; }) == rt::AtlasStatus::bad_section);
-    CHECK(status_tl2([](H& h, std::string&) { h.tl2.size -= 8; }) == rt::AtlasStatus::bad_section);
-    CHECK(status_tl2([](H& h, std::string&) { h.tl2.offset += 4; }) == rt::AtlasStatus::bad_section);
-    CHECK(status_tl2([](H& h, std::string&) { h.tl2.offset = h.file_size; }) == rt::AtlasStatus::bad_section);
-    CHECK(status_tl2([](H& h, std::string&) { h.tl2.offset = ~0ull - 63; }) == rt::AtlasStatus::bad_section);
-    CHECK(status_tl2([](H& h, std::string&) { h.tl2.offset = 0; }) == rt::AtlasStatus::bad_section);
+    CHECK(status_tl2([](H& hd, std::string&) { hd.version = 1; }) == rt::AtlasStatus::bad_header);
+    CHECK(status_tl2([](H& hd, std::string&) { hd.version = 1, hd.channels &= ~rt::kAtlasTl2, hd.tl2 = {0, 0}, hd.decode = 6; }) == rt::AtlasStatus::ok);
+    CHECK(status_tl2([](H& hd, std::string&) { hd.channels &= ~rt::kAtlasTl2; }) == rt::AtlasStatus::bad_header); // decode tl2
+    CHECK(status_tl2([](H& hd, std::string&) { hd.channels &= ~rt::kAtlasTl2, hd.decode = 6; }) == rt::AtlasStatus::bad_section);
+    CHECK(status_tl2([](H& hd, std::string&) { hd.tl2.size -= 8; }) == rt::AtlasStatus::bad_section);
+    CHECK(status_tl2([](H& hd, std::string&) { hd.tl2.offset += 4; }) == rt::AtlasStatus::bad_section);
+    CHECK(status_tl2([](H& hd, std::string&) { hd.tl2.offset = hd.file_size; }) == rt::AtlasStatus::bad_section);
+    CHECK(status_tl2([](H& hd, std::string&) { hd.tl2.offset = ~0ull - 63; }) == rt::AtlasStatus::bad_section);
+    CHECK(status_tl2([](H& hd, std::string&) { hd.tl2.offset = 0; }) == rt::AtlasStatus::bad_section);
 }
 
 TEST_CASE("atlas: forged files (checksum fixed) load or fail, and never read outside the buffer", "[atlas][robustness]") {

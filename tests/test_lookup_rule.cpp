@@ -3,6 +3,7 @@
 // is plain trilinear with the visibility test, and one on a surface is the surface rule.
 #include "bake_helpers.hpp"
 
+#include <tprobe/core/sampling.hpp>
 #include <tprobe/core/visibility.hpp>
 #include <tprobe/export.hpp>
 #include <tprobe/query.hpp>
@@ -71,8 +72,8 @@ TEST_CASE("lookup rule: in open air a point light's irradiance is exact at every
     int checked = 0;
     for (int k = 0; k < 200; ++k) {
         const Vec3d p = k < 100 ? Vec3d{0, 0, 0} : Vec3d{at(g), at(g), at(g)}; // at a probe, then anywhere between
-        const double z = 2 * u(g) - 1, phi = 2 * 3.14159265358979 * u(g), s = std::sqrt(1 - z * z);
-        const Vec3d n{s * std::cos(phi), s * std::sin(phi), z};
+        const double a = u(g), b = u(g);
+        const Vec3d n = uniform_sphere(a, b);
         const Vec3d to_light = Vec3d{0, 2, 0} - p;
         const double d2 = dot(to_light, to_light);
         const double exact = 10.0 / d2 * std::max(0.0, dot(n, to_light) / std::sqrt(d2));
@@ -107,8 +108,8 @@ TEST_CASE("lookup rule: in the Cornell box's air the default lookup is as good a
     while (points < 400) {
         const Vec3d p{lo.x + (hi.x - lo.x) * u(g), lo.y + (hi.y - lo.y) * u(g), lo.z + (hi.z - lo.z) * u(g)};
         if (inside_geometry(tracer, Vec3f(p))) continue;
-        const double z = 2 * u(g) - 1, phi = 2 * 3.14159265358979 * u(g), s = std::sqrt(1 - z * z);
-        const Vec3d n{s * std::cos(phi), s * std::sin(phi), z};
+        const double u1 = u(g), u2 = u(g);
+        const Vec3d n = uniform_sphere(u1, u2);
         const Vec3d ref = reference_irradiance(ctx, p, n, 512, 7 + std::uint64_t(points)).E;
         const double r = 0.25 * ref.x + 0.5 * ref.y + 0.25 * ref.z;
         auto luma_of = [&](const LookupOptions& o) {

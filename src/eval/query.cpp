@@ -121,17 +121,8 @@ float lookup_level(const ProbeVolume& vol, int level, const Vec3f& surface, cons
     if (!(presence > 0)) return 0;
     float wc[8];
     std::uint8_t cut;
-    corner_weights(base, h, p, surface, n, tx, ty, tz, o, wc, cut);
-    if (sigma < 1) {
-        LookupOptions plain = o;
-        plain.backface_weight = false;
-        float wp[8], ws[8];
-        std::uint8_t none;
-        corner_weights(base, h, p, surface, n, tx, ty, tz, plain, wp, none);
-        for (int c = 0; c < 8; ++c) ws[c] = wc[c];
-        blend_surface_weights(sigma, wp, ws, wc);
-        cut = 0;
-    }
+    presence_corner_weights(sigma, o, [&](const LookupOptions& r, float w[8], std::uint8_t& k) { corner_weights(base, h, p, surface, n, tx, ty, tz, r, w, k); },
+                            wc, cut);
     auto find = [&](std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) { return view_of(vol.find(level, i, j, k), i, j, k, v); };
     ProbeView views[8];
     bool present[8];

@@ -471,9 +471,20 @@ inline float surface_presence(const Vec3f& surface, float h, float tx, float ty,
 }
 // Whether the options use the surface tools at all (else the presence changes nothing).
 inline bool uses_surface_tools(const LookupOptions& o) { return o.backface_weight || o.normal_bias != 0; }
-// Corner weights at surface presence s < 1: (1 - s) plain trilinear + s the surface rule's, no cut.
-inline void blend_surface_weights(float s, const float plain[8], const float surface_rule[8], float w[8]) {
-    for (int c = 0; c < 8; ++c) w[c] = (1 - s) * plain[c] + s * surface_rule[c];
+// The corner weights at surface presence s: weights(options, w, cut) gives a rule's (the surface
+// rule with o; corner_weights or a bit-identical version); below 1 they are (1 - s) plain
+// trilinear's + s the surface rule's, and nothing is cut.
+template <typename Options, typename Weights>
+inline void presence_corner_weights(float s, const Options& o, Weights&& weights, float w[8], std::uint8_t& cut) {
+    weights(o, w, cut);
+    if (!(s < 1)) return;
+    Options plain = o;
+    plain.backface_weight = false;
+    float wp[8];
+    std::uint8_t none;
+    weights(plain, wp, none);
+    for (int c = 0; c < 8; ++c) w[c] = (1 - s) * wp[c] + s * w[c];
+    cut = 0;
 }
 
 // The probes a lookup blends and their normalised weights (sum 1).

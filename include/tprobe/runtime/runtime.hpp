@@ -538,17 +538,9 @@ inline float Volume::sample_level(int level, const Vec3f& surface, const Vec3f& 
     const std::int32_t b3[3] = {base[0], base[1], base[2]};
     float wc[8];
     std::uint8_t cut;
-    detail::lookup_corner_weights(b3, h, p, surface, n, tx, ty, tz, o, wc, cut);
-    if (sigma < 1) {
-        SampleOptions plain = o;
-        plain.backface_weight = false;
-        float wp[8], ws[8];
-        std::uint8_t none;
-        detail::lookup_corner_weights(b3, h, p, surface, n, tx, ty, tz, plain, wp, none);
-        for (int c = 0; c < 8; ++c) ws[c] = wc[c];
-        blend_surface_weights(sigma, wp, ws, wc);
-        cut = 0;
-    }
+    presence_corner_weights(
+        sigma, o, [&](const SampleOptions& r, float w[8], std::uint8_t& k) { detail::lookup_corner_weights(b3, h, p, surface, n, tx, ty, tz, r, w, k); },
+        wc, cut);
     ProbeView views[8];
     bool present[8];
     for (int c = 0; c < 8; ++c)

@@ -415,7 +415,7 @@ void tprobe_atlas_level(uint level, uint levels, vec3 surface, vec3 n, TprobeAtl
                 if (sigma >= 1.0) cut |= 1u << uint(c);
             }
         }
-        precise float blended = (1.0 - sigma) * wt + sigma * wc; // blend_surface_weights
+        precise float blended = (1.0 - sigma) * wt + sigma * wc; // presence_corner_weights
         w[c] = sigma < 1.0 ? blended : wc;
     }
     // resolve_weights: the visible corners, and the 3^3 fallback where they carry too little.

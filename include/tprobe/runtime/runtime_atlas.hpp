@@ -560,17 +560,9 @@ inline float Atlas::sample_level(int level, const Vec3f& surface, const Vec3f& n
     if (!(presence > 0)) return 0;
     float wc[8];
     std::uint8_t cut;
-    detail::lookup_corner_weights(base, h, p, surface, n, tx, ty, tz, o, wc, cut);
-    if (sigma < 1) {
-        SampleOptions plain = o;
-        plain.backface_weight = false;
-        float wp[8], ws[8];
-        std::uint8_t none;
-        detail::lookup_corner_weights(base, h, p, surface, n, tx, ty, tz, plain, wp, none);
-        for (int c = 0; c < 8; ++c) ws[c] = wc[c];
-        blend_surface_weights(sigma, wp, ws, wc);
-        cut = 0;
-    }
+    presence_corner_weights(
+        sigma, o, [&](const SampleOptions& r, float w[8], std::uint8_t& k) { detail::lookup_corner_weights(base, h, p, surface, n, tx, ty, tz, r, w, k); },
+        wc, cut);
     bool present[8];
     for (int c = 0; c < 8; ++c) present[c] = wc[c] > 0 && (cell.valid >> c & 1u);
     // The fallback's probes, anywhere in the 3^3 block around the point: id 8 + texel.
