@@ -426,6 +426,9 @@ TEST_CASE("atlas: every truncated prefix, flipped byte and forged field is rejec
     CHECK(atlas.has_tl2());
     CHECK(atlas.header()->decode == std::uint32_t(Decode::tl2));
     CHECK(status_tl2([](H& hd, std::string&) { hd.version = 1; }) == rt::AtlasStatus::bad_header);
+    // Version 2's tl2 bytes scale both chromas alike: refused by name; without tl2 it loads.
+    CHECK(status_tl2([](H& hd, std::string&) { hd.version = 2; }) == rt::AtlasStatus::older_version);
+    CHECK(status_tl2([](H& hd, std::string&) { hd.version = 2, hd.channels &= ~rt::kAtlasTl2, hd.tl2 = {0, 0}, hd.decode = 6; }) == rt::AtlasStatus::ok);
     CHECK(status_tl2([](H& hd, std::string&) { hd.version = 1, hd.channels &= ~rt::kAtlasTl2, hd.tl2 = {0, 0}, hd.decode = 6; }) == rt::AtlasStatus::ok);
     CHECK(status_tl2([](H& hd, std::string&) { hd.channels &= ~rt::kAtlasTl2; }) == rt::AtlasStatus::bad_header); // decode tl2
     CHECK(status_tl2([](H& hd, std::string&) { hd.channels &= ~rt::kAtlasTl2, hd.decode = 6; }) == rt::AtlasStatus::bad_section);

@@ -55,7 +55,14 @@ TEST_CASE("glsl: runtime.glsl's constants are the C++ header's", "[glsl]") {
     CHECK(defined("TPROBE_CHANNEL_SH1") == std::size_t(rt::kSH1));
     CHECK(defined("TPROBE_CHANNEL_TL2") == std::size_t(rt::kTl2));
     CHECK(defined("TPROBE_PL_TL2_OFFSET") == offsetof(rt::PayloadHeader, tl2_offset));
-    CHECK(std::stol(glsl.substr(glsl.find("#define TPROBE_TL2_MIN_EXPONENT ") + 32)) == kTl2MinExponent);
+    CHECK(std::stol(glsl.substr(glsl.find("#define TPROBE_TL2_LUMA_SCALE_BASE ") + 35)) == kTl2ScaleBase[0]);
+    CHECK(std::stol(glsl.substr(glsl.find("#define TPROBE_TL2_CO_SCALE_BASE ") + 33)) == kTl2ScaleBase[1]);
+    CHECK(std::stol(glsl.substr(glsl.find("#define TPROBE_TL2_CG_SCALE_BASE ") + 33)) == kTl2ScaleBase[2]);
+    CHECK(kTl2ScaleStep[0] == 1);
+    CHECK(kTl2ScaleStep[1] == 2);
+    CHECK(kTl2ScaleStep[2] == 4);
+    CHECK(kTl2ScaleShift[1] == 3);
+    CHECK(kTl2ScaleShift[2] == 6);
 }
 
 TEST_CASE("glsl: runtime_atlas.glsl compiles with glslangValidator, in both layouts", "[glsl][atlas]") {
@@ -103,7 +110,14 @@ TEST_CASE("glsl: runtime_atlas.glsl's header words and constants are runtime_atl
     CHECK(defined("TPROBE_ATLAS_CHANNEL_SH1") == rt::kAtlasSH1);
     CHECK(defined("TPROBE_ATLAS_CHANNEL_ZONAL") == rt::kAtlasZonal);
     CHECK(defined("TPROBE_ATLAS_CHANNEL_TL2") == rt::kAtlasTl2);
-    CHECK(std::stol(glsl.substr(glsl.find("#define TPROBE_ATLAS_TL2_MIN_EXPONENT ") + 38)) == kTl2MinExponent);
+    CHECK(std::stol(glsl.substr(glsl.find("#define TPROBE_ATLAS_TL2_LUMA_SCALE_BASE ") + 41)) == kTl2ScaleBase[0]);
+    CHECK(std::stol(glsl.substr(glsl.find("#define TPROBE_ATLAS_TL2_CO_SCALE_BASE ") + 39)) == kTl2ScaleBase[1]);
+    CHECK(std::stol(glsl.substr(glsl.find("#define TPROBE_ATLAS_TL2_CG_SCALE_BASE ") + 39)) == kTl2ScaleBase[2]);
+    CHECK(kTl2ScaleStep[0] == 1);
+    CHECK(kTl2ScaleStep[1] == 2);
+    CHECK(kTl2ScaleStep[2] == 4);
+    CHECK(kTl2ScaleShift[1] == 3);
+    CHECK(kTl2ScaleShift[2] == 6);
     CHECK(defined("TPROBE_ATLAS_DECODE_COUNT") == std::size_t(kDecodeCount));
     CHECK(sizeof(rt::AtlasHeader) == 512); // the uniform block's 32 uvec4
 }

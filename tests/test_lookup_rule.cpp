@@ -60,38 +60,48 @@ Scene point_light_scene() {
 TEST_CASE("lookup rule: in open air a point light's irradiance is exact at every normal, at and between probes", "[lookup]") {
     const Scene scene = point_light_scene();
     const ProbeVolume vol = tprobe_test::bake_resolved(scene, BakeOptions{});
-    ExportOptions eo;
-    eo.tl2 = false, eo.half = false, eo.decode = "ahd";
-    ExportStats es;
-    const std::string bytes = export_nanovdb_bytes(vol, eo, es);
-    const rt::AlignedBytes data(bytes.data(), bytes.size());
-    rt::Volume rv;
-    REQUIRE(rv.load(data.data(), data.size()) == rt::Status::ok);
-    std::mt19937 g(3);
-    std::uniform_real_distribution<double> u(0, 1), at(-0.2, 0.2);
-    int checked = 0;
-    for (int k = 0; k < 200; ++k) {
-        const Vec3d p = k < 100 ? Vec3d{0, 0, 0} : Vec3d{at(g), at(g), at(g)}; // at a probe, then anywhere between
-        const double a = u(g), b = u(g);
-        const Vec3d n = uniform_sphere(a, b);
-        const Vec3d to_light = Vec3d{0, 2, 0} - p;
-        const double d2 = dot(to_light, to_light);
-        const double exact = 10.0 / d2 * std::max(0.0, dot(n, to_light) / std::sqrt(d2));
-        const Vec3f q = query_irradiance(vol, p, n, Basis::tvec_ahd, LookupOptions{});
-        INFO("p " << p.x << "," << p.y << "," << p.z << " n " << n.x << "," << n.y << "," << n.z << ": " << q.y << " against " << exact);
-        // Within 3%, and 0.2% of the light's full irradiance where the exact value is near 0.
-        CHECK(std::fabs(q.y - exact) <= 0.03 * exact + 0.002 * 10.0 / d2);
-        const float pf[3] = {float(p.x), float(p.y), float(p.z)}, nf[3] = {float(n.x), float(n.y), float(n.z)};
-        float rgb[3];
-        REQUIRE(rv.sample(pf, nf, rgb));
-        CHECK(rgb[1] == Approx(q.y).epsilon(1e-4).margin(1e-5));
-        ++checked;
+    // The T-vector's ahd decode (exact for one light by construction) and the default export
+    // (tl2 in half: its dominant light is shaded exactly, tl2.hpp).
+    struct Case {
+        const char* name;
+        Basis basis;
+        ExportOptions export_options;
+    };
+    ExportOptions ahd;
+    ahd.tl2 = false, ahd.half = false, ahd.decode = "ahd";
+    for (const Case& c : {Case{"ahd", Basis::tvec_ahd, ahd}, Case{"default tl2", Basis::tl2, ExportOptions{}}}) {
+        INFO(c.name);
+        ExportStats es;
+        const std::string bytes = export_nanovdb_bytes(vol, c.export_options, es);
+        const rt::AlignedBytes data(bytes.data(), bytes.size());
+        rt::Volume rv;
+        REQUIRE(rv.load(data.data(), data.size()) == rt::Status::ok);
+        std::mt19937 g(3);
+        std::uniform_real_distribution<double> u(0, 1), at(-0.2, 0.2);
+        int checked = 0;
+        for (int k = 0; k < 200; ++k) {
+            const Vec3d p = k < 100 ? Vec3d{0, 0, 0} : Vec3d{at(g), at(g), at(g)}; // at a probe, then anywhere between
+            const double a = u(g), b = u(g);
+            const Vec3d n = uniform_sphere(a, b);
+            const Vec3d to_light = Vec3d{0, 2, 0} - p;
+            const double d2 = dot(to_light, to_light);
+            const double exact = 10.0 / d2 * std::max(0.0, dot(n, to_light) / std::sqrt(d2));
+            const Vec3f q = query_irradiance(vol, p, n, c.basis, LookupOptions{});
+            INFO("p " << p.x << "," << p.y << "," << p.z << " n " << n.x << "," << n.y << "," << n.z << ": " << q.y << " against " << exact);
+            // Within 3%, and 0.2% of the light's full irradiance where the exact value is near 0.
+            CHECK(std::fabs(q.y - exact) <= 0.03 * exact + 0.002 * 10.0 / d2);
+            const float pf[3] = {float(p.x), float(p.y), float(p.z)}, nf[3] = {float(n.x), float(n.y), float(n.z)};
+            float rgb[3];
+            REQUIRE(rv.sample(pf, nf, rgb));
+            CHECK(std::fabs(rgb[1] - exact) <= 0.03 * exact + 0.002 * 10.0 / d2); // the runtime, from the exported file
+            ++checked;
+        }
+        CHECK(checked == 200);
+        // The grazing normal of the issue that asked for this rule, at the probe.
+        const Vec3d grazing = normalize(Vec3d{0.84, 0.083, -0.53});
+        const double exact = 10.0 / 4.0 * grazing.y;
+        CHECK(query_irradiance(vol, {0, 0, 0}, grazing, c.basis, LookupOptions{}).y == Approx(exact).epsilon(0.03));
     }
-    CHECK(checked == 200);
-    // The grazing normal of the issue that asked for this rule, at the probe.
-    const Vec3d grazing = normalize(Vec3d{0.84, 0.083, -0.53});
-    const double exact = 10.0 / 4.0 * grazing.y;
-    CHECK(query_irradiance(vol, {0, 0, 0}, grazing, Basis::tvec_ahd, LookupOptions{}).y == Approx(exact).epsilon(0.03));
 }
 
 TEST_CASE("lookup rule: in the Cornell box's air the default lookup is as good as plain trilinear, on its surfaces the surface rule", "[lookup]") {

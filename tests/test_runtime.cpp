@@ -275,7 +275,7 @@ TEST_CASE("runtime: corrupted files are rejected, forged ones never crash", "[ru
 // Version 5 is version 6 without the zonal channel: such a file loads and samples exactly as the
 // same volume exported today without the zonal scalar; with the zonal channel or a zonal decode it
 // is refused.
-TEST_CASE("runtime: version-5 and 6 files load as they are, and parts they cannot hold are refused", "[runtime][robustness]") {
+TEST_CASE("runtime: version-5, 6 and 7 files load as they are, and parts they cannot hold are refused", "[runtime][robustness]") {
     // The file with its payload header changed by `edit` and its versions set to `version`, the
     // checksum fixed so that only the layout checks stand guard.
     auto forge = [](std::string b, std::uint32_t version, const std::function<void(rt::PayloadHeader&)>& edit) {
@@ -339,12 +339,29 @@ TEST_CASE("runtime: version-5 and 6 files load as they are, and parts they canno
         const Aligned f(forge(tz, 6, edit));
         CHECK(vo.load(f.data, f.size) == rt::Status::bad_payload);
     }
-    // Version 7: the tl2 bytes lie inside the record, clear of every other block; the tl2 decode
-    // needs them; a version-6 file has none; the reserved word is zero.
+    // Version 8: the tl2 bytes lie inside the record, clear of every other block; the tl2 decode
+    // needs them; a version-6 file has none; the reserved word is zero. Version 7 files load
+    // without tl2 and are refused by name with it (their tl2 scales are another layout).
     const std::string tl2 = exported(true, true, true, "", true);
-    const Aligned ok7(forge(tl2, 7, [](rt::PayloadHeader&) {}));
-    REQUIRE(vo.load(ok7.data, ok7.size) == rt::Status::ok);
+    const Aligned ok8(forge(tl2, 8, [](rt::PayloadHeader&) {}));
+    REQUIRE(vo.load(ok8.data, ok8.size) == rt::Status::ok);
     CHECK(vo.has_tl2());
+    const Aligned tl2_as_7(forge(tl2, 7, [](rt::PayloadHeader&) {}));
+    CHECK(vo.load(tl2_as_7.data, tl2_as_7.size) == rt::Status::older_version);
+    const std::string tz8 = exported(true, true, true);
+    const Aligned tz_as_7(forge(tz8, 7, [](rt::PayloadHeader&) {})), tz_as_8(tz8);
+    REQUIRE(vo.load(tz_as_7.data, tz_as_7.size) == rt::Status::ok);
+    CHECK(!vo.has_tl2());
+    rt::Volume v8;
+    REQUIRE(v8.load(tz_as_8.data, tz_as_8.size) == rt::Status::ok);
+    for (int i = 0; i < 200; ++i) {
+        const float p[3] = {u(g), u(g), u(g)};
+        const Vec3f n = normalize(Vec3f{un(g), un(g), un(g)});
+        const float nn[3] = {n.x, n.y, n.z};
+        float e1[3], e2[3];
+        REQUIRE(vo.sample(p, nn, e1) == v8.sample(p, nn, e2));
+        for (int c = 0; c < 3; ++c) REQUIRE(e1[c] == e2[c]);
+    }
     const std::vector<std::function<void(rt::PayloadHeader&)>> bad7{
         [](rt::PayloadHeader& ph) { ph.channels &= ~std::uint32_t(rt::kTl2); },
         [](rt::PayloadHeader& ph) { ph.tl2_offset = ph.visibility_offset; },
@@ -358,7 +375,7 @@ TEST_CASE("runtime: version-5 and 6 files load as they are, and parts they canno
         [](rt::PayloadHeader& ph) { ph.channels |= 32u; },
     };
     for (const auto& edit : bad7) {
-        const Aligned f(forge(tl2, 7, edit));
+        const Aligned f(forge(tl2, 8, edit));
         CHECK(vo.load(f.data, f.size) == rt::Status::bad_payload);
     }
     const Aligned tl2_as_6(forge(tl2, 6, [](rt::PayloadHeader&) {})),

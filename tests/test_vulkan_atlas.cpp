@@ -601,8 +601,11 @@ const Mutation kMutations[] = {
     {"fallback: its share alpha = visible / 5% as / 5.05%", "precise float alpha = share_visible / 0.05;", "0.05", "0.0505"},
     {"fallback: radius^2 2.25 as 2.2725", "precise float fall = (1.0 - r2 / 2.25)", "2.25", "2.2725"},
     {"levels: hand-over slope 4/3 times 1.01", "presence * 1.33333337", "1.33333337", "1.34666667"},
-    {"tl2: luma L2 step 1/127 times 1.0001", "int(scales & 15u) + TPROBE_ATLAS_TL2_MIN_EXPONENT) * 0.00787401572", "0.00787401572", "0.00787480312"},
-    {"tl2: chroma step 1/127 times 1.0001", "int(scales >> 4u) + TPROBE_ATLAS_TL2_MIN_EXPONENT) * 0.00787401572", "0.00787401572", "0.00787480312"},
+    {"tl2: luma L2 step 1/127 times 1.0001", "TPROBE_ATLAS_TL2_LUMA_SCALE_BASE + int(scales & 7u)) * 0.00787401572", "0.00787401572", "0.00787480312"},
+    {"tl2: Cg step 1/127 times 1.0001", "4 * int(scales >> 6u)) * 0.00787401572", "0.00787401572", "0.00787480312"},
+    {"tl2: the dominant light's a_4 = ratio^5 times 1.0001", "precise float missing = power * ((r2 * r2) * ratio);", "((r2 * r2) * ratio)",
+     "((r2 * r2) * ratio * 1.0001)"},
+    {"tl2: the truncated cosine's 5/32 as 0.156252", "0.5 * mu + 0.15625 * ((3.0 * mu) * mu - 1.0)", "0.15625", "0.156252"},
     {"SH L2: Y2b times 1.0001", "0.31539157 * ((3.0 * n.z)", "0.31539157", "0.315423109"},
     {"surface presence: ramp slope times 1.001", "precise float e = (0.300000012 - gap) * 4.99999952;", "4.99999952", "5.00499952"},
 };

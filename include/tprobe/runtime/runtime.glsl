@@ -34,7 +34,9 @@
 // only those the decode needs are read.
 #define TPROBE_SCALARS 40
 #define TPROBE_TL2_FIRST 19
-#define TPROBE_TL2_MIN_EXPONENT -11 // tl2.hpp's kTl2MinExponent
+#define TPROBE_TL2_LUMA_SCALE_BASE -5 // tl2.hpp's kTl2ScaleBase: luma L2, Co, Cg
+#define TPROBE_TL2_CO_SCALE_BASE -10
+#define TPROBE_TL2_CG_SCALE_BASE -9
 #define TPROBE_DECODE_COUNT 8 // tvector.hpp's kDecodeCount (tests/test_glsl.cpp checks they agree)
 #define TPROBE_SH_Y0 0.28209479177387814347 // sh.hpp's kY0 and kY1
 #define TPROBE_SH_Y1 0.48860251190291992159
@@ -73,7 +75,8 @@ uint tprobe_record_byte(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint byte) {
     return (word >> (8u * (byte & 3u))) & 255u;
 }
 // The lookup scalars of one record (0 where the lookup does not read them). tl2's (tl2_offset
-// non-zero) are tl2.hpp's decode_tl2: q 2^e c_Y0 / 127 with c_Y0 = Y0 Y of this record's T-vector.
+// non-zero) are tl2.hpp's decode_tl2: q 2^e c_Y0 / 127 with c_Y0 = Y0 Y of this record's T-vector
+// and e its channel's (byte 21: luma L2 in bits 0-2, Co in 3-5, Cg in 6-7).
 void tprobe_record_values(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint prec, float inv_exposure, uint zonal_offset, uint sh1_offset,
                           uint tl2_offset, out float x[TPROBE_SCALARS]) {
     uint size = prec == 0u ? 4u : 2u;
@@ -84,12 +87,15 @@ void tprobe_record_values(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint prec,
     if (tl2_offset == 0u) return;
     float c_y0 = TPROBE_SH_Y0 * x[3];
     uint scales = tprobe_record_byte(buf, rec, tl2_offset + 21u);
-    float luma_step = ldexp(c_y0, int(scales & 15u) + TPROBE_TL2_MIN_EXPONENT) * (1.0 / 127.0);
-    float chroma_step = ldexp(c_y0, int(scales >> 4u) + TPROBE_TL2_MIN_EXPONENT) * (1.0 / 127.0);
+    float luma_step = ldexp(c_y0, TPROBE_TL2_LUMA_SCALE_BASE + int(scales & 7u)) * (1.0 / 127.0);
+    float co_step = ldexp(c_y0, TPROBE_TL2_CO_SCALE_BASE + 2 * int((scales >> 3u) & 7u)) * (1.0 / 127.0);
+    float cg_step = ldexp(c_y0, TPROBE_TL2_CG_SCALE_BASE + 4 * int(scales >> 6u)) * (1.0 / 127.0);
     for (uint k = 0u; k < 21u; ++k) {
         uint b = tprobe_record_byte(buf, rec, tl2_offset + k);
         float q = float(int(b) - (b >= 128u ? 256 : 0));
-        x[uint(TPROBE_TL2_FIRST) + k] = q * (k >= 6u && k <= 10u ? luma_step : chroma_step);
+        // kTl2Slots: Co1-3, Cg1-3, Y4-8, Co4-8, Cg4-8.
+        float step = k >= 6u && k <= 10u ? luma_step : (k < 3u || (k >= 11u && k <= 15u) ? co_step : cg_step);
+        x[uint(TPROBE_TL2_FIRST) + k] = q * step;
     }
 }
 
@@ -417,9 +423,34 @@ float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnano
     return presence;
 }
 
+// tl2.hpp's tl2_channel_irradiance: one RGB channel's SH L2 reconstruction (c: its 9 coefficients,
+// a: the band factors times the basis at n) plus its dominant light's missing bands.
+float tprobe_tl2_channel(float c[9], float a[9], vec3 n) {
+    float e = 0.0;
+    for (int i = 0; i < 9; ++i) e += c[i] * a[i];
+    float inv_y1 = 1.0 / TPROBE_SH_Y1;
+    vec3 l1 = vec3(c[3], c[1], c[2]) * inv_y1;
+    float len = sqrt(dot(l1, l1));
+    if (!(len > 0.0)) return e;
+    vec3 d = l1 / len;
+    float y2a = 1.09254849, y2b = 0.31539157, y2c = 0.546274245; // sh.hpp's, as floats
+    float zonal = (c[4] * (y2a * d.x * d.y) + c[5] * (y2a * d.y * d.z) + c[6] * (y2b * (3.0 * d.z * d.z - 1.0)) + c[7] * (y2a * d.x * d.z) +
+                   c[8] * (y2c * (d.x * d.x - d.y * d.y))) * (4.0 * 3.14159265358979323846 / 5.0);
+    float single = len * 0.98; // tl2.hpp's kTl2SingleLight
+    float ratio = zonal < single ? zonal / single : 1.0;
+    if (!(ratio > 0.0)) return e;
+    float l0 = c[0] * (1.0 / TPROBE_SH_Y0);
+    float power = min(len / sqrt(ratio), l0);
+    float r2 = ratio * ratio;
+    float missing = power * (r2 * r2 * ratio);
+    float mu = dot(n, d);
+    float truncated = 0.25 + 0.5 * mu + 0.15625 * (3.0 * mu * mu - 1.0);
+    return e + missing * (max(mu, 0.0) - truncated);
+}
+
 // tl2.hpp's tl2_irradiance on blended lookup scalars: the 27 YCoCg SH L2 coefficients (the
-// T-vector's six times the basis constants, then the 21 decoded ones), SH L2's linear
-// reconstruction in each of Y, Co and Cg, back to RGB, clamped at 0.
+// T-vector's six times the basis constants, then the 21 decoded ones), back to RGB coefficients,
+// each channel decoded alone (tprobe_tl2_channel), clamped at 0.
 vec3 tprobe_tl2_irradiance(float T[TPROBE_SCALARS], vec3 n) {
     float y0 = TPROBE_SH_Y0, y1 = TPROBE_SH_Y1;
     float y2a = 1.09254843059207907054, y2b = 0.31539156525252000603, y2c = 0.54627421529603953527;
@@ -443,12 +474,15 @@ vec3 tprobe_tl2_irradiance(float T[TPROBE_SCALARS], vec3 n) {
         ycc[13 + i] = T[TPROBE_TL2_FIRST + 11 + i];
         ycc[22 + i] = T[TPROBE_TL2_FIRST + 16 + i];
     }
-    float e[3] = float[3](0.0, 0.0, 0.0);
+    // Back to RGB coefficients (linear), then each channel alone.
+    float a[9], r[9], g[9], bl[9];
     for (int i = 0; i < 9; ++i) {
-        float a = (i < 1 ? pi : (i < 4 ? 2.0 * pi / 3.0 : pi / 4.0)) * basis[i];
-        for (int c = 0; c < 3; ++c) e[c] += ycc[9 * c + i] * a;
+        a[i] = (i < 1 ? pi : (i < 4 ? 2.0 * pi / 3.0 : pi / 4.0)) * basis[i];
+        vec3 rgb = tprobe_ycocg_to_rgb(ycc[i], ycc[9 + i], ycc[18 + i]);
+        r[i] = rgb.x, g[i] = rgb.y, bl[i] = rgb.z;
     }
-    return max(tprobe_ycocg_to_rgb(e[0], e[1], e[2]), vec3(0.0));
+    vec3 e = vec3(tprobe_tl2_channel(r, a, n), tprobe_tl2_channel(g, a, n), tprobe_tl2_channel(bl, a, n));
+    return vec3(e.x > 0.0 ? e.x : 0.0, e.y > 0.0 ? e.y : 0.0, e.z > 0.0 ? e.z : 0.0);
 }
 
 // RGB irradiance (W m^-2) at world position pos for unit normal n; black where no valid probe.

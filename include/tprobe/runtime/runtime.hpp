@@ -29,7 +29,7 @@
 //   level_share). `query`
 //   applies the same rule (visibility.hpp).
 //
-// Binary layout, version 6 (little-endian):
+// Binary layout, version 8 (little-endian):
 //   FileHeader (64 B): "TPROBENV", format version, header size, grid offset (32-aligned), grid
 //   size (all levels' grids), FNV-1a 64 of the grid bytes, NanoVDB version (the grid's own, as
 //   NanoVDB packs it), the scene hash (FNV-1a 64 of the scene the volume was baked from, low word
@@ -52,8 +52,9 @@
 //   nominal, in units of its level's spacing / 4096) and the 26 bytes of visibility data
 //   (visibility.hpp: a palette of up to 5 planes, a 3-bit palette index per neighbour direction).
 //   Levels 1.. ("tprobe_probes_level<L>") carry no blind data.
-//   Version 6 files (without the tl2 channel) and version 5 files (without the zonal channel
-//   either) load as they are; versions 1 to 4 are refused with Status::older_version: export again.
+//   Version 7 files without the tl2 channel, version 6 files (without it) and version 5 files
+//   (without the zonal channel either) load as they are; version 7 files with tl2 (one scale for
+//   both chromas) and versions 1 to 4 are refused with Status::older_version: export again.
 #pragma once
 
 #include "runtime_common.hpp" // SampleOptions and the parts of a lookup the brick atlas shares
@@ -70,8 +71,8 @@
 namespace tprobe {
 namespace rt {
 
-constexpr std::uint32_t kFormatVersion = 7;
-constexpr std::uint32_t kPayloadVersion = 7;
+constexpr std::uint32_t kFormatVersion = 8;
+constexpr std::uint32_t kPayloadVersion = 8;
 // Version 5 is version 6 without the zonal channel (and its decodes): read as it is.
 constexpr std::uint32_t kOldestReadableVersion = 5;
 // Level origins are within this of 0, so that lookups can shift coordinates in int32.
@@ -145,7 +146,7 @@ struct PayloadHeader {
     std::uint32_t levels;       // grids in the file, one per level, 1..kMaxLevels
     std::uint32_t level_ratio;  // spacing ratio between levels (2..4)
     std::uint32_t zonal_offset; // byte offset of the zonal scalar within a record (0 if absent)
-    std::uint32_t tl2_offset;   // byte offset of the 22 tl2 bytes within a record (0 if absent; version 7)
+    std::uint32_t tl2_offset;   // byte offset of the 22 tl2 bytes within a record (0 if absent; version 7 on)
     std::uint32_t reserved;     // zero
     // Per level: the lattice coordinates stored at voxel (0,0,0), and a zero word; zero beyond
     // `levels`. |coordinate| < kLevelOriginLimit.
@@ -363,7 +364,8 @@ inline Status Volume::load(const void* data, std::size_t size) {
     const unsigned char* pl = g + pl_at;
     const auto* ph = reinterpret_cast<const PayloadHeader*>(pl);
     // The payload's version is the file's; a version-5 payload has no zonal channel and no decode
-    // that needs it.
+    // that needs it. Version 7's tl2 bytes scale both chromas alike: another layout.
+    if (std::memcmp(ph->magic, "TPPL", 4) == 0 && ph->version == 7 && h.version == 7 && (ph->channels & kTl2)) return Status::older_version;
     if (std::memcmp(ph->magic, "TPPL", 4) != 0 || ph->version != h.version || !(ph->channels & kTVector) || !(ph->channels & kVisibility) ||
         (ph->channels & ~kKnownChannels) || (ph->version < 6 && ((ph->channels & kZonal) || ph->decode >= std::uint32_t(Decode::hallucinated))) ||
         (ph->decode == std::uint32_t(Decode::tz) && !(ph->channels & kZonal)) ||

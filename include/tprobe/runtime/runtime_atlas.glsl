@@ -92,7 +92,9 @@ layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 10) uniform usam
 #define TPROBE_ATLAS_CHANNEL_SH1 2u      // kAtlasSH1, kAtlasZonal
 #define TPROBE_ATLAS_CHANNEL_ZONAL 8u
 #define TPROBE_ATLAS_CHANNEL_TL2 16u     // kAtlasTl2
-#define TPROBE_ATLAS_TL2_MIN_EXPONENT -11 // tl2.hpp's kTl2MinExponent
+#define TPROBE_ATLAS_TL2_LUMA_SCALE_BASE -5 // tl2.hpp's kTl2ScaleBase: luma L2, Co, Cg
+#define TPROBE_ATLAS_TL2_CO_SCALE_BASE -10
+#define TPROBE_ATLAS_TL2_CG_SCALE_BASE -9
 #define TPROBE_ATLAS_DECODE_COUNT 8      // tvector.hpp's kDecodeCount
 
 // rt::SampleOptions (runtime_common.hpp, visibility.hpp's LookupOptions).
@@ -264,15 +266,17 @@ void tprobe_atlas_tl2_texel(ivec3 texel, vec4 a, vec4 b, out float q[27]) {
     precise float y1 = 0.488602519 * a.y, y2 = 0.488602519 * a.z, y3 = 0.488602519 * a.x;
     precise float co0 = 0.282094806 * b.x, cg0 = 0.282094806 * b.y;
     q[0] = c_y0, q[1] = y1, q[2] = y2, q[3] = y3, q[9] = co0, q[18] = cg0;
-    uint scales = (wb.y >> 8u) & 255u; // byte 21
-    precise float luma_step = ldexp(c_y0, int(scales & 15u) + TPROBE_ATLAS_TL2_MIN_EXPONENT) * 0.00787401572; // 1.0f / 127.0f
-    precise float chroma_step = ldexp(c_y0, int(scales >> 4u) + TPROBE_ATLAS_TL2_MIN_EXPONENT) * 0.00787401572;
+    uint scales = (wb.y >> 8u) & 255u; // byte 21: luma L2 in bits 0-2, Co in 3-5, Cg in 6-7
+    precise float luma_step = ldexp(c_y0, TPROBE_ATLAS_TL2_LUMA_SCALE_BASE + int(scales & 7u)) * 0.00787401572; // 1.0f / 127.0f
+    precise float co_step = ldexp(c_y0, TPROBE_ATLAS_TL2_CO_SCALE_BASE + 2 * int((scales >> 3u) & 7u)) * 0.00787401572;
+    precise float cg_step = ldexp(c_y0, TPROBE_ATLAS_TL2_CG_SCALE_BASE + 4 * int(scales >> 6u)) * 0.00787401572;
     for (uint k = 0u; k < 21u; ++k) {
         uint word = k < 16u ? wa[k >> 2u] : wb[(k - 16u) >> 2u];
         uint byte = (word >> (8u * (k & 3u))) & 255u;
         float x = float(int(byte) - (byte >= 128u ? 256 : 0));
         int at = k < 3u ? 10 + int(k) : k < 6u ? 19 + int(k - 3u) : k < 11u ? 4 + int(k - 6u) : k < 16u ? 13 + int(k - 11u) : 22 + int(k - 16u);
-        precise float value = x * (k >= 6u && k <= 10u ? luma_step : chroma_step);
+        float step = k >= 6u && k <= 10u ? luma_step : (k < 3u || (k >= 11u && k <= 15u) ? co_step : cg_step);
+        precise float value = x * step;
         q[at] = value;
     }
 }
@@ -522,8 +526,34 @@ vec3 tprobe_atlas_ycocg_to_rgb(float Y, float Co, float Cg) { // color.hpp
     return vec3(R, G, B);
 }
 #ifdef TPROBE_ATLAS_TL2
-// tl2.hpp's tl2_irradiance: SH L2's linear reconstruction in Y, Co and Cg (sh.hpp's basis values
-// and band factors rounded as there), back to RGB, clamped at 0.
+// tl2.hpp's tl2_channel_irradiance, operation for operation (c: one RGB channel's 9 coefficients,
+// a: the band factors times the basis at n).
+float tprobe_atlas_tl2_channel(float c[9], float a[9], vec3 n) {
+    precise float e = 0.0;
+    for (int i = 0; i < 9; ++i) e = e + c[i] * a[i];
+    precise float lx = c[3] * 2.04665351, ly = c[1] * 2.04665351, lz = c[2] * 2.04665351; // float(1 / Y1)
+    precise float len = sqrt(lx * lx + ly * ly + lz * lz);
+    if (!(len > 0.0)) return e;
+    precise float dx = lx / len, dy = ly / len, dz = lz / len;
+    // float(Y2a), float(Y2b), float(Y2c); float(4 pi / 5)
+    precise float zonal = (c[4] * ((1.09254849 * dx) * dy) + c[5] * ((1.09254849 * dy) * dz) + c[6] * (0.31539157 * ((3.0 * dz) * dz - 1.0)) +
+                           c[7] * ((1.09254849 * dx) * dz) + c[8] * (0.546274245 * (dx * dx - dy * dy))) * 2.51327419;
+    precise float single = len * 0.980000019; // kTl2SingleLight
+    precise float ratio = zonal < single ? zonal / single : 1.0;
+    if (!(ratio > 0.0)) return e;
+    precise float l0 = c[0] * 3.54490781; // float(1 / Y0)
+    precise float power = len / sqrt(ratio);
+    if (power > l0) power = l0;
+    precise float r2 = ratio * ratio;
+    precise float missing = power * ((r2 * r2) * ratio);
+    precise float mu = n.x * dx + n.y * dy + n.z * dz;
+    precise float clamped = mu > 0.0 ? mu : 0.0;
+    precise float truncated = 0.25 + 0.5 * mu + 0.15625 * ((3.0 * mu) * mu - 1.0);
+    precise float result = e + missing * (clamped - truncated);
+    return result;
+}
+// tl2.hpp's tl2_irradiance: back to RGB coefficients (sh.hpp's basis values and band factors
+// rounded as there), each channel decoded alone, clamped at 0.
 vec3 tprobe_atlas_tl2_irradiance(float ycc[27], vec3 n) {
     precise float a0 = 0.886227012; // float(pi) * float(Y0)
     // float products commute exactly: (Y1 n) A1 is sh.hpp's A1 (Y1 n).
@@ -532,14 +562,13 @@ vec3 tprobe_atlas_tl2_irradiance(float ycc[27], vec3 n) {
     precise float a6 = 0.785398185 * (0.31539157 * ((3.0 * n.z) * n.z - 1.0));
     precise float a7 = 0.785398185 * ((1.09254849 * n.x) * n.z), a8 = 0.785398185 * (0.546274245 * (n.x * n.x - n.y * n.y));
     float a[9] = float[9](a0, a1, a2, a3, a4, a5, a6, a7, a8);
-    precise float e0 = 0.0, e1 = 0.0, e2 = 0.0;
+    float r[9], g[9], b[9];
     for (int i = 0; i < 9; ++i) {
-        e0 = e0 + ycc[i] * a[i];
-        e1 = e1 + ycc[9 + i] * a[i];
-        e2 = e2 + ycc[18 + i] * a[i];
+        precise vec3 rgb = tprobe_atlas_ycocg_to_rgb(ycc[i], ycc[9 + i], ycc[18 + i]);
+        r[i] = rgb.x, g[i] = rgb.y, b[i] = rgb.z;
     }
-    precise vec3 e = tprobe_atlas_ycocg_to_rgb(e0, e1, e2);
-    return vec3(e.x > 0.0 ? e.x : 0.0, e.y > 0.0 ? e.y : 0.0, e.z > 0.0 ? e.z : 0.0);
+    float er = tprobe_atlas_tl2_channel(r, a, n), eg = tprobe_atlas_tl2_channel(g, a, n), eb = tprobe_atlas_tl2_channel(b, a, n);
+    return vec3(er > 0.0 ? er : 0.0, eg > 0.0 ? eg : 0.0, eb > 0.0 ? eb : 0.0);
 }
 #endif
 float tprobe_atlas_geomerics(float r, float uN) {

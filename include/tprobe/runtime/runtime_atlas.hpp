@@ -32,8 +32,9 @@
 //   Most of a lookup's time is that rule, not the container's reads (docs/measurements.md, "the
 //   brick atlas against the .nvdb", which also times a plain trilinear lookup of the same atlas).
 //
-// Binary layout, version 2 (little-endian). Sections start at multiples of 64 bytes. Version 1
-// files (the same layout without the tl2 channel) load as they are.
+// Binary layout, version 3 (little-endian). Sections start at multiples of 64 bytes. Version 2
+// files without the tl2 channel and version 1 files (the same layout without it) load as they
+// are; version 2 files with tl2 (one scale for both chromas) are refused (older_version).
 //   AtlasHeader (512 B): "TPROBEAT", version, header size, file size, FNV-1a 64 of the whole
 //   file (this field read as zero), channels (runtime.hpp's PayloadChannels bits), decode, exposure
 //   (stored half = value * exposure: divide after reading, as the .nvdb's half mode), level 0's
@@ -100,8 +101,8 @@
 namespace tprobe {
 namespace rt {
 
-constexpr std::uint32_t kAtlasVersion = 2;
-// Version 1 is version 2 without the tl2 channel: read as it is.
+constexpr std::uint32_t kAtlasVersion = 3;
+// Versions 1 and 2 without the tl2 channel are version 3 without it: read as they are.
 constexpr int kAtlasMaxLevels = 8;
 constexpr std::uint32_t kAtlasSectionAlignment = 64;
 constexpr std::uint32_t kAtlasVisibilityStride = 28;
@@ -120,13 +121,14 @@ enum class AtlasStatus {
     too_small,     // shorter than a header
     bad_magic,     // not a tprobe brick atlas
     newer_version, // written by a newer tprobe
+    older_version, // an older layout this runtime cannot read: export it again
     bad_header,    // inconsistent sizes, counts or options
     truncated,     // the header promises more bytes than there are
     checksum,      // the bytes after the header were altered
     bad_section,   // a section outside the file or of the wrong size
     bad_content,   // an indirection entry or visibility index out of range
 };
-constexpr int kAtlasStatusCount = 9;
+constexpr int kAtlasStatusCount = 10;
 
 inline const char* atlas_status_text(AtlasStatus s) {
     switch (s) {
@@ -134,6 +136,7 @@ inline const char* atlas_status_text(AtlasStatus s) {
     case AtlasStatus::too_small: return "file too small for a tprobe atlas header";
     case AtlasStatus::bad_magic: return "not a tprobe brick atlas (bad magic)";
     case AtlasStatus::newer_version: return "atlas written by a newer tprobe (unsupported format version)";
+    case AtlasStatus::older_version: return "atlas in an older layout this runtime cannot read: export it again from its .vdb";
     case AtlasStatus::bad_header: return "inconsistent atlas header";
     case AtlasStatus::truncated: return "file is truncated";
     case AtlasStatus::checksum: return "checksum mismatch: the file is corrupted";
@@ -177,7 +180,7 @@ struct AtlasHeader {
     std::uint32_t reserved0;
     AtlasSection sections[kAtlasSectionCount];
     AtlasLevel level[kAtlasMaxLevels]; // zero beyond `levels`
-    AtlasSection tl2;                  // the tl2 texel arrays (kAtlasTl2; else zero; version 2)
+    AtlasSection tl2;                  // the tl2 texel arrays (kAtlasTl2; else zero; version 2 on)
     std::uint32_t reserved[18];
 };
 static_assert(sizeof(AtlasHeader) == 512, "AtlasHeader layout");
@@ -390,6 +393,7 @@ inline AtlasStatus Atlas::load(const void* data, std::size_t size) {
 #endif
     const std::uint32_t known = kAtlasTVector | kAtlasSH1 | kAtlasVisibility | kAtlasZonal | kAtlasTl2;
     const bool tl2 = (h.channels & kAtlasTl2) != 0;
+    if (h.version == 2 && tl2) return AtlasStatus::older_version; // version 2's tl2 scales both chromas alike
     if (!(h.channels & kAtlasTVector) || !(h.channels & kAtlasVisibility) || (h.channels & ~known) || h.decode >= std::uint32_t(kDecodeCount) ||
         (h.decode == std::uint32_t(Decode::tz) && !(h.channels & kAtlasZonal)) || (h.decode == std::uint32_t(Decode::tl2) && !tl2) ||
         (h.version < 2 && (tl2 || h.decode >= std::uint32_t(Decode::tl2))) || !(h.exposure > 0) || !std::isfinite(h.exposure) ||
