@@ -65,13 +65,13 @@ set(TPROBE_RUNTIME_HEADERS
 set(TPROBE_PUBLIC_HEADERS
   include/tprobe/bake.hpp include/tprobe/compare.hpp include/tprobe/compare_env.hpp include/tprobe/denoise.hpp
   include/tprobe/error.hpp include/tprobe/export.hpp include/tprobe/image.hpp include/tprobe/limits.hpp include/tprobe/output_paths.hpp include/tprobe/probe_volume.hpp
-  include/tprobe/query.hpp include/tprobe/render.hpp include/tprobe/scene.hpp include/tprobe/sweep.hpp
+  include/tprobe/query.hpp include/tprobe/reference.hpp include/tprobe/render.hpp include/tprobe/scene.hpp include/tprobe/sweep.hpp
   include/tprobe/threads.hpp include/tprobe/version.hpp include/tprobe/volume_io.hpp)
 set(TPROBE_SOURCES
   src/scene/scene_json.cpp src/scene/scene_build.cpp src/scene/mesh_io.cpp
   src/trace/tracer.cpp src/trace/integrator.cpp src/trace/wavefront.cpp src/trace/environment.cpp src/trace/reference.cpp
   src/bake/bake.cpp src/bake/probe_estimator.cpp src/bake/probe_grid.cpp src/bake/checkpoint.cpp src/bake/denoise.cpp src/bake/denoise_risk.cpp
-  src/bake/memory.cpp src/bake/probe_volume.cpp src/bake/threads.cpp
+  src/bake/memory.cpp src/bake/threads.cpp
   src/io/volume_io.cpp src/io/export.cpp src/io/image.cpp src/io/output_file.cpp src/io/output_paths.cpp src/io/input_file.cpp
   src/io/version.cpp
   src/eval/query.cpp src/eval/compare.cpp src/eval/compare_env.cpp src/eval/sweep.cpp src/eval/render.cpp

@@ -155,3 +155,64 @@ TEST_CASE("layout: CMakeLists.txt lists every header under include/tprobe, and o
         CHECK(on_disk.count(h) == 1);
     }
 }
+
+namespace {
+// The library's areas in order (CMakeLists.txt's TPROBE_SOURCES): each may include its own and
+// earlier areas' private headers (src/<area>/...) and the public headers they implement. File
+// helpers and the volume formats (io) come first, the scene, the tracer, the bake, and the
+// measurements that bake, trace and read volumes (eval) last.
+const std::vector<std::string> kAreas = {"io", "scene", "trace", "bake", "eval"};
+// The public headers each area implements; the rest (core, runtime, errors, limits, the probe
+// volume's data model) any area may include.
+const std::vector<std::pair<std::string, std::string>> kPublicOwner = {
+    {"volume_io.hpp", "io"},   {"export.hpp", "io"},      {"image.hpp", "io"},     {"output_paths.hpp", "io"},
+    {"version.hpp", "io"},     {"scene.hpp", "scene"},    {"reference.hpp", "trace"}, {"bake.hpp", "bake"},
+    {"denoise.hpp", "bake"},   {"threads.hpp", "bake"},   {"query.hpp", "eval"},    {"compare.hpp", "eval"},
+    {"compare_env.hpp", "eval"}, {"render.hpp", "eval"}, {"sweep.hpp", "eval"}};
+int area_rank(const std::string& area) {
+    for (std::size_t k = 0; k < kAreas.size(); ++k)
+        if (kAreas[k] == area) return int(k);
+    return -1;
+}
+// The area an include belongs to (-1: any area may include it), or -2 for an unknown header.
+int include_rank(const std::string& path) {
+    const std::size_t slash = path.find('/');
+    if (slash == std::string::npos) return -2;
+    const std::string head = path.substr(0, slash), rest = path.substr(slash + 1);
+    if (head != "tprobe") return area_rank(head) >= 0 ? area_rank(head) : -2;
+    for (const auto& [header, owner] : kPublicOwner)
+        if (rest == header) return area_rank(owner);
+    return -1;
+}
+// Why `i` (in src/<area>/) breaks the order, or "" when it keeps it.
+std::string area_violation(const Include& i) {
+    const std::string area = fs::path(i.file).parent_path().filename().string();
+    const int own = area_rank(area);
+    if (own < 0) return "unknown area " + area;
+    if (i.path.find('/') == std::string::npos && exists_in("src/" + area, i.path)) return ""; // beside the includer
+    const int to = include_rank(i.path);
+    if (to == -2) return "not a tprobe header";
+    if (to > own) return area + " may not include " + kAreas[std::size_t(to)] + "'s " + i.path;
+    return "";
+}
+} // namespace
+
+TEST_CASE("layout: each area of the library includes only its own and earlier areas (io, scene, trace, bake, eval)", "[layout]") {
+    int checked = 0;
+    for (const std::string& area : kAreas) {
+        for (const Include& i : includes_of(source_path("src/" + area), false)) {
+            if (i.angled) continue; // the standard library and the dependencies
+            INFO(where(i));
+            CHECK(area_violation(i) == "");
+            ++checked;
+        }
+    }
+    CHECK(checked > 60);
+    // The rule catches a planted wrong-way include: io or trace reaching into bake or eval.
+    CHECK(area_violation({"src/io/export.cpp", 1, false, "tprobe/bake.hpp"}) != "");
+    CHECK(area_violation({"src/io/export.cpp", 1, false, "bake/probe_grid.hpp"}) != "");
+    CHECK(area_violation({"src/trace/reference.cpp", 1, false, "tprobe/query.hpp"}) != "");
+    CHECK(area_violation({"src/trace/tracer.cpp", 1, false, "eval/chart.hpp"}) != "");
+    CHECK(area_violation({"src/eval/query.cpp", 1, false, "tprobe/bake.hpp"}) == "");
+    CHECK(area_violation({"src/bake/bake.cpp", 1, false, "io/output_file.hpp"}) == "");
+}

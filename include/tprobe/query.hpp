@@ -1,9 +1,11 @@
-// tprobe: irradiance lookups in a baked volume and the brute-force reference they are judged by.
+// tprobe: irradiance lookups in a baked volume (the brute-force reference they are judged by:
+// reference.hpp).
 #pragma once
 
 #include "core/tvector.hpp"
 #include "core/visibility.hpp"
 #include "probe_volume.hpp"
+#include "reference.hpp"
 #include "scene.hpp"
 
 #include <cstdint>
@@ -52,23 +54,5 @@ LookupOptions in_air_lookup();
 Blend blend_at(const ProbeVolume& vol, const Vec3d& p, const Vec3d& n, const LookupOptions& o);
 Vec3f evaluate(const Blend& b, Basis basis, const Vec3f& n);
 Vec3f query_irradiance(const ProbeVolume& vol, const Vec3d& p, const Vec3d& n, Basis basis, const LookupOptions& o);
-
-struct ReferenceResult {
-    Vec3d E{};        // irradiance, W m^-2
-    Vec3d std_error{};// standard error of the mean, per channel
-    std::uint64_t samples = 0;
-};
-// Brute force: cosine-weighted hemisphere sampling about n at point p with the baker's transport,
-// plus the analytic lights exactly. Deterministic for any thread count. A point on a surface
-// (a floor, a wall) is lifted off it on side n by Tracer::surface_origin (a few float ulps of the
-// larger of |p| and the scene's longest edge), so it gets the irradiance arriving at that surface.
-// `progress` (optional) hears (samples done, samples) from the calling thread as blocks finish.
-ReferenceResult reference_irradiance(const Scene& scene, const Vec3d& p, const Vec3d& n, std::uint64_t samples,
-                                     std::uint32_t bounces, std::uint64_t seed,
-                                     const std::function<void(std::uint64_t, std::uint64_t)>& progress = {});
-// The same with a context built once for many points (its bounces are the transport's).
-struct TraceContext;
-ReferenceResult reference_irradiance(const TraceContext& ctx, const Vec3d& p, const Vec3d& n, std::uint64_t samples, std::uint64_t seed,
-                                     const std::function<void(std::uint64_t, std::uint64_t)>& progress = {});
 
 } // namespace tprobe

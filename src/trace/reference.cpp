@@ -1,6 +1,6 @@
 #include "tprobe/error.hpp"
 #include "tprobe/limits.hpp"
-#include "tprobe/query.hpp"
+#include "tprobe/reference.hpp"
 #include "trace/integrator.hpp"
 #include "trace/tracer.hpp"
 
