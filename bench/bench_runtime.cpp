@@ -1,4 +1,4 @@
-// Nanoseconds per runtime sample() for the T-vector and for SH L1 in the same run (one thread,
+// Nanoseconds per runtime sample() for the default export (tl2, half), tz, the T-vector and SH L1 in the same run (one thread,
 // random points inside the volume's probes and random normals), and bytes per probe of each export.
 //   bench_runtime VOLUME.vdb [--samples N] [--scene SCENE.json] [--versus OTHER.vdb] [--atlas-only 1]
 // With --scene, a second set of lookups is timed as a renderer makes them: points on surfaces
@@ -11,7 +11,8 @@
 // run: random points, and with --scene a camera's pixels in order (the scene's first camera, or
 // one looking down at the probes): Atlas::sample, an AtlasSampler, sample_many (8 AVX2 lanes and 4 SSE2
 // lanes; the points its lanes leave, through the sampler); bytes per probe for
-// bricks of 2, 4 and 8. --atlas-only 1 skips the other measurements.
+// bricks of 2, 4 and 8; and the default export (tl2, half) as an atlas and a .nvdb, sample and
+// sample_many. --atlas-only 1 skips the other measurements.
 #include <tprobe/export.hpp>
 #include <tprobe/query.hpp>
 #include <tprobe/runtime/runtime.hpp>
@@ -141,8 +142,10 @@ struct AtlasFloor {
 
 void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportStats& nvdb_stats, const std::vector<float>& rand_p,
                    const std::vector<float>& rand_n, size_t n, const std::string& scene_path) {
-    ExportOptions tz_half;
+    ExportOptions tz_half; // tz: the zonal scalar, no tl2 bytes (the defaults are tl2's)
     tz_half.half = true;
+    tz_half.zonal = true;
+    tz_half.tl2 = false;
     std::string bytes[3];
     rt::Atlas atlas[3];
     AtlasStats st[3];
@@ -277,13 +280,56 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
     // lookup the layout changes (tree descent and record reads against indirection and texels).
     rt::SampleOptions full, novis;
     novis.visibility = false;
+    // The default export (tl2, half) as an atlas of bricks of 4 and as a .nvdb: sample and
+    // sample_many on both, the visibility test on; prints one line.
+    const ExportOptions tl2_half;
+    ExportStats tl2_nvdb_stats;
+    AtlasStats tl2_atlas_stats;
+    Loaded tl2_nvdb;
+    load(tl2_nvdb, export_nanovdb_bytes(vol, tl2_half, tl2_nvdb_stats));
+    const std::string tl2_bytes = export_atlas_bytes(vol, tl2_half, tl2_atlas_stats);
+    rt::Atlas tl2_atlas;
+    if (tl2_atlas.load(tl2_bytes.data(), tl2_bytes.size()) != rt::AtlasStatus::ok) throw std::runtime_error("bench_runtime: tl2 atlas did not load");
+    auto time_tl2 = [&](const char* what, const std::vector<float>& p, const std::vector<float>& nn) {
+        const size_t m = p.size() / 3;
+        std::vector<float> out(p.size());
+        auto one = [&](const auto& volume) {
+            return [&](size_t count) {
+                float sink = 0, rgb[3];
+                for (size_t i = 0; i < count; ++i) {
+                    const size_t k = (i % m) * 3;
+                    volume.sample(&p[k], &nn[k], rgb, full);
+                    sink += rgb[1];
+                }
+                return sink;
+            };
+        };
+        auto batches = [&](const auto& volume) {
+            return [&](size_t count) {
+                float sink = 0;
+                for (size_t done = 0; done < count; done += m) {
+                    volume.sample_many(p.data(), nn.data(), std::min(m, count - done), out.data(), full);
+                    sink += out[1];
+                }
+                return sink;
+            };
+        };
+        const double t_nvdb = ns_per_lookup(n, one(tl2_nvdb.vol)), t_atlas = ns_per_lookup(n, one(tl2_atlas));
+        const double t_nvdb_many = ns_per_lookup(n, batches(tl2_nvdb.vol)), t_many = ns_per_lookup(n, batches(tl2_atlas));
+        std::printf("atlas, tl2 half (the default export), %s (%zu points): .nvdb %.1f ns/lookup (sample_many %.1f); atlas sample %.1f, "
+                    "sample_many %.1f; sample_many/.nvdb %.2f; %.1f bytes/probe (.nvdb %.1f)\n",
+                    what, m, t_nvdb, t_nvdb_many, t_atlas, t_many, t_many / t_nvdb, double(tl2_atlas_stats.bytes) / double(tl2_atlas_stats.probes),
+                    double(tl2_nvdb_stats.bytes) / double(tl2_nvdb_stats.probes));
+    };
     time_set("atlas, random points near probes", rand_p, rand_n, full);
     time_set("atlas, random points near probes, visibility test off", rand_p, rand_n, novis);
+    time_tl2("random points near probes", rand_p, rand_n);
     if (!scene_path.empty()) {
         const Scene scene = load_scene(scene_path);
         std::vector<float> cp, cn;
         camera_points(scene, vol, cp, cn);
         if (!cp.empty()) {
+            time_tl2("a camera's pixels in order", cp, cn);
             time_set("atlas, a camera's pixels in order", cp, cn, full);
             time_set("atlas, a camera's pixels in order, visibility test off", cp, cn, novis);
             // The lanes' own floor: cells, presence and validity, trilinear weights, blend, decode.
@@ -311,14 +357,16 @@ int main(int argc, char** argv) {
     }
     try {
         const ProbeVolume vol = read_volume(argv[1]);
-        // The 6 T-vector scalars (their default decode), tz (7 scalars, the default export), and
-        // the T-vector with SH L1.
-        ExportOptions t_only, with_sh, tz;
-        t_only.zonal = false;
-        with_sh.zonal = false;
+        // The 6 T-vector scalars (their default decode), tz (7 scalars), the T-vector with SH L1,
+        // and tl2 in half precision (the default export: ExportOptions' defaults). The others set
+        // tl2, zonal and half themselves, so each measures what its label says.
+        ExportOptions t_only, with_sh, tz, tl2_half;
+        t_only.zonal = false, t_only.tl2 = false, t_only.half = false;
+        with_sh.zonal = false, with_sh.tl2 = false, with_sh.half = false;
         with_sh.sh1 = true;
-        ExportStats s1, s2, s3, s4, s5, s_other;
-        Loaded a, b, c, z, zh;
+        tz.zonal = true, tz.tl2 = false, tz.half = false;
+        ExportStats s1, s2, s3, s4, s5, s6, s_other;
+        Loaded a, b, c, z, zh, dflt;
         load(a, export_nanovdb_bytes(vol, t_only, s1));
         load(b, export_nanovdb_bytes(vol, with_sh, s2));
         ExportOptions half = t_only;
@@ -328,6 +376,7 @@ int main(int argc, char** argv) {
         ExportOptions tz_half = tz;
         tz_half.half = true;
         load(zh, export_nanovdb_bytes(vol, tz_half, s5));
+        load(dflt, export_nanovdb_bytes(vol, tl2_half, s6));
         // Points near valid probes (where a renderer would look), random normals.
         std::vector<float> pts, nrm;
         std::mt19937 g(1);
@@ -371,7 +420,8 @@ int main(int argc, char** argv) {
         rt::SampleOptions as_ahd;
         as_ahd.decode = int(Decode::ahd);
         const double ns_t = time_ns(a.vol, tv), ns_s = time_ns(b.vol, sh), ns_h = time_ns(c.vol, tv), ns_p = time_ns(a.vol, plain),
-                     ns_n = time_ns(a.vol, novis), ns_z = time_ns(z.vol, tv), ns_zh = time_ns(zh.vol, tv), ns_a = time_ns(a.vol, as_ahd);
+                     ns_n = time_ns(a.vol, novis), ns_z = time_ns(z.vol, tv), ns_zh = time_ns(zh.vol, tv), ns_a = time_ns(a.vol, as_ahd),
+                     ns_d = time_ns(dflt.vol, tv), ns_dn = time_ns(dflt.vol, novis);
         // How many of the lookups needed the visibility fallback, or found no probe that sees the
         // point (random points inside walls and blocks).
         auto count_paths = [&](int& fallback, int& hidden) {
@@ -388,6 +438,8 @@ int main(int argc, char** argv) {
         int fallback, hidden;
         count_paths(fallback, hidden);
         std::printf("volume %s: %llu probes\n", argv[1], (unsigned long long)s1.probes);
+        std::printf("tl2 half (the default export): %.1f ns/sample, without the visibility test %.1f ns/sample, %.1f bytes/probe (payload %.1f)\n",
+                    ns_d, ns_dn, double(s6.bytes) / s6.probes, double(s6.payload_bytes) / s6.probes);
         std::printf("tz float:       %.1f ns/sample, %.1f bytes/probe (payload %.1f)\n", ns_z, double(s4.bytes) / s4.probes,
                     double(s4.payload_bytes) / s4.probes);
         std::printf("tz half:        %.1f ns/sample, %.1f bytes/probe (payload %.1f)\n", ns_zh, double(s5.bytes) / s5.probes,
@@ -424,9 +476,10 @@ int main(int argc, char** argv) {
             pts.resize(3 * 4096), nrm.resize(3 * 4096);
             int fb, hid;
             count_paths(fb, hid);
+            const double r_t = time_ns(a.vol, tv), r_tn = time_ns(a.vol, novis), r_d = time_ns(dflt.vol, tv), r_dn = time_ns(dflt.vol, novis);
             std::printf("renderer-like lookups (half on surfaces, half in the air): T-vector float %.1f ns/sample, without the visibility "
-                        "test %.1f ns/sample; fallback %.1f%%, seen by no probe %.1f%%\n",
-                        time_ns(a.vol, tv), time_ns(a.vol, novis), 100.0 * fb / 4096, 100.0 * hid / 4096);
+                        "test %.1f ns/sample; tl2 half (the default export) %.1f, without the test %.1f; fallback %.1f%%, seen by no probe %.1f%%\n",
+                        r_t, r_tn, r_d, r_dn, 100.0 * fb / 4096, 100.0 * hid / 4096);
             if (!versus_path.empty()) {
                 // Surface and air points apart: a volume without coarse levels answers few air points.
                 std::vector<float> all_p = pts, all_n = nrm;
