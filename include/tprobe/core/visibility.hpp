@@ -291,6 +291,53 @@ inline float occlusion_ratio(const std::uint8_t data[kVisibilityDataBytes], floa
     return rho;
 }
 
+// The planes occlusion_ratio reads for one cone of one probe's data: what a second offset in the
+// same cone of the same data reads again (a lookup tests a corner at the surface point for its
+// presence and at the lifted point for visibility, nearly always in the same cone).
+struct OcclusionCone {
+    const std::uint8_t* data = nullptr; // the data the planes were read from (null: none yet)
+    int code = -1;                      // face | edge << 5 | corner << 10 (linear direction indices)
+    float g[3];
+    Vec3f m[3];
+};
+// occlusion_ratio(data, d) with the same operations in the same order, so the same bits; the
+// planes of d's cone are taken from `cone` when it holds them for this data and cone, else read
+// and kept there.
+inline float occlusion_ratio(const std::uint8_t data[kVisibilityDataBytes], float dx, float dy, float dz, OcclusionCone& cone) {
+    const float ax = std::fabs(dx), ay = std::fabs(dy), az = std::fabs(dz);
+    const int sx = 1 - 2 * int(dx < 0), sy = 1 - 2 * int(dy < 0), sz = 1 - 2 * int(dz < 0);
+    const float hi_xy = ax < ay ? ay : ax, lo_xy = ax < ay ? ax : ay;
+    const float c1 = hi_xy < az ? az : hi_xy, c3 = lo_xy < az ? lo_xy : az;
+    const float mid = hi_xy < az ? hi_xy : az, c2 = lo_xy > mid ? lo_xy : mid;
+    const int bx = int(ax >= ay) & int(ax >= az), by = (1 - bx) & int(ay >= az);
+    const int big = bx + 3 * by + 9 * (1 - bx - by);
+    const int lz = int(az <= ax) & int(az <= ay) & int(big != 9), ly = (1 - lz) & int(ay <= ax) & int(big != 3);
+    const int least = 9 * lz + 3 * ly + (1 - lz - ly);
+    const int sign_big = big == 1 ? sx : big == 3 ? sy : sz, sign_least = least == 1 ? sx : least == 3 ? sy : sz;
+    const int corner = 13 + sz * 9 + sy * 3 + sx, face = 13 + sign_big * big, edge = corner - sign_least * least;
+    const int code = face | edge << 5 | corner << 10;
+    if (cone.data != data || cone.code != code) {
+        const int lin[3] = {face, edge, corner};
+        for (int k = 0; k < 3; ++k) {
+            const int q = plane_index(data, lin[k] - (lin[k] > 13));
+            const int slot = q < kPalettePlanes ? q : 0;
+            cone.g[k] = select_float(q < kPalettePlanes, kPlaneInverse.g[data[slot]], 0.0f);
+            cone.m[k] = decode_octahedral(data[kPaletteNormals + 2 * slot], data[kPaletteNormals + 2 * slot + 1]);
+        }
+        cone.data = data, cone.code = code;
+    }
+    const float b[3] = {c1 - c2, c2 - c3, c3};
+    const float inv_band = c1 > 0 ? 1.0f / (kPlaneFade * c1) : 0.0f;
+    float rho = 0;
+    for (int k = 0; k < 3; ++k) {
+        const Vec3f& m = cone.m[k];
+        const float fade = b[k] * inv_band < 1.0f ? b[k] * inv_band : 1.0f;
+        const float rk = cone.g[k] * fade * (dx * m.x + dy * m.y + dz * m.z);
+        rho = rk > rho ? rk : rho;
+    }
+    return rho;
+}
+
 // How near the first surface lies along each of the 26 unit steps (offsets in (z, y, x) order
 // from (-1, -1, -1), the centre skipped): rho at the step, clamped to [0, 2] (1: a plane through
 // the neighbour; 2: at half the step or nearer; 0: no plane in the data). Two probes whose
@@ -311,8 +358,8 @@ inline std::array<float, kFreeDirections> surface_proximity(const std::uint8_t d
 
 // 1 where the point at d (spacings) is visible from the probe, 0 where it is more than `end`
 // spacings behind the probe's surface, smooth (C1) in between.
-inline float visibility_weight(const std::uint8_t free[kVisibilityDataBytes], float dx, float dy, float dz, float start, float end) {
-    const float rho = occlusion_ratio(free, dx, dy, dz);
+// The weight at occlusion ratio rho (occlusion_ratio at d).
+inline float visibility_weight_at(float rho, float dx, float dy, float dz, float start, float end) {
     if (!(rho > 1.0f)) return 1.0f;
     const float len = std::sqrt(dx * dx + dy * dy + dz * dz);
     const float gap = len - len / rho;
@@ -320,6 +367,9 @@ inline float visibility_weight(const std::uint8_t free[kVisibilityDataBytes], fl
     if (gap >= end) return 0.0f;
     const float x = (gap - start) / (end - start);
     return 1.0f - x * x * (3.0f - 2.0f * x);
+}
+inline float visibility_weight(const std::uint8_t free[kVisibilityDataBytes], float dx, float dy, float dz, float start, float end) {
+    return visibility_weight_at(occlusion_ratio(free, dx, dy, dz), dx, dy, dz, start, end);
 }
 
 // Lookup options shared by every consumer (runtime.hpp's SampleOptions, `query`, `render`).
@@ -360,6 +410,11 @@ struct ProbeView {
 inline float visibility_weight(const ProbeView& v, const Vec3f& d, const LookupOptions& o) {
     if (v.clear >> octant_of(d.x, d.y, d.z) & 1u) return 1.0f;
     return visibility_weight(v.free, d.x, d.y, d.z, o.visibility_start, o.visibility_end);
+}
+// The same weight, the planes of d's cone shared through `cone` (occlusion_ratio above).
+inline float visibility_weight(const ProbeView& v, const Vec3f& d, const LookupOptions& o, OcclusionCone& cone) {
+    if (v.clear >> octant_of(d.x, d.y, d.z) & 1u) return 1.0f;
+    return visibility_weight_at(occlusion_ratio(v.free, d.x, d.y, d.z, cone), d.x, d.y, d.z, o.visibility_start, o.visibility_end);
 }
 // Where visibility is tested: the lookup point lifted visibility_start spacings along its normal,
 // so that a point on a surface is in front of the surface the probes see (their codes round to
@@ -445,10 +500,8 @@ inline void corner_weights(const std::int32_t base[3], float h, const Vec3f& p, 
 // cells. At presence 1 the lookup is the surface rule exactly; at 0 it is plain trilinear (with
 // the visibility test); between, the bias is scaled and the weights blended.
 constexpr float kSurfaceNear = 0.1f, kSurfaceFar = 0.3f;
-inline float corner_surface_evidence(const ProbeView& v, const Vec3f& surface, float inv_h) {
-    const Vec3f d = (surface - v.position) * inv_h;
-    if (v.clear >> octant_of(d.x, d.y, d.z) & 1u) return 0.0f; // nothing seen in that octant
-    const float rho = occlusion_ratio(v.free, d.x, d.y, d.z);
+// The evidence at occlusion ratio rho (occlusion_ratio at d).
+inline float surface_evidence_at(float rho, const Vec3f& d) {
     if (!(rho > 0)) return 0.0f;
     const float len = std::sqrt(d.x * d.x + d.y * d.y + d.z * d.z);
     const float gap = std::fabs(len - len / rho);
@@ -456,18 +509,44 @@ inline float corner_surface_evidence(const ProbeView& v, const Vec3f& surface, f
     if (gap >= kSurfaceFar) return 0.0f;
     return (kSurfaceFar - gap) * (1.0f / (kSurfaceFar - kSurfaceNear));
 }
-// The presence of a surface at the point from its own cell's corners (fractions tx, ty, tz;
-// present[c]: a valid probe at corner c); 1 where no corner is valid (the surface rule).
-inline float surface_presence(const Vec3f& surface, float h, float tx, float ty, float tz, const ProbeView corner[8], const bool present[8]) {
-    const float inv_h = 1.0f / h;
+inline float corner_surface_evidence(const ProbeView& v, const Vec3f& surface, float inv_h) {
+    const Vec3f d = (surface - v.position) * inv_h;
+    if (v.clear >> octant_of(d.x, d.y, d.z) & 1u) return 0.0f; // nothing seen in that octant
+    return surface_evidence_at(occlusion_ratio(v.free, d.x, d.y, d.z), d);
+}
+// The same evidence, the planes of d's cone kept in `cone` (occlusion_ratio above).
+inline float corner_surface_evidence(const ProbeView& v, const Vec3f& surface, float inv_h, OcclusionCone& cone) {
+    const Vec3f d = (surface - v.position) * inv_h;
+    if (v.clear >> octant_of(d.x, d.y, d.z) & 1u) return 0.0f;
+    return surface_evidence_at(occlusion_ratio(v.free, d.x, d.y, d.z, cone), d);
+}
+// The presence from the corners' evidence e[c] (present[c]: a valid probe at corner c).
+inline float surface_presence_of(float tx, float ty, float tz, const float e[8], const bool present[8]) {
     float sw = 0, se = 0;
     for (int c = 0; c < 8; ++c) {
         if (!present[c]) continue;
         const float w = ((c & 1) ? tx : 1 - tx) * ((c & 2) ? ty : 1 - ty) * ((c & 4) ? tz : 1 - tz);
         sw += w;
-        se += w * corner_surface_evidence(corner[c], surface, inv_h);
+        se += w * e[c];
     }
     return sw > 0 ? se / sw : 1.0f;
+}
+// The presence of a surface at the point from its own cell's corners (fractions tx, ty, tz;
+// present[c]: a valid probe at corner c); 1 where no corner is valid (the surface rule).
+inline float surface_presence(const Vec3f& surface, float h, float tx, float ty, float tz, const ProbeView corner[8], const bool present[8]) {
+    const float inv_h = 1.0f / h;
+    float e[8];
+    for (int c = 0; c < 8; ++c) e[c] = present[c] ? corner_surface_evidence(corner[c], surface, inv_h) : 0.0f;
+    return surface_presence_of(tx, ty, tz, e, present);
+}
+// surface_presence with each corner's cone planes kept in cones[c], for the visibility test that
+// follows (CachedVisibilityTest).
+inline float surface_presence(const Vec3f& surface, float h, float tx, float ty, float tz, const ProbeView corner[8], const bool present[8],
+                              OcclusionCone cones[8]) {
+    const float inv_h = 1.0f / h;
+    float e[8];
+    for (int c = 0; c < 8; ++c) e[c] = present[c] ? corner_surface_evidence(corner[c], surface, inv_h, cones[c]) : 0.0f;
+    return surface_presence_of(tx, ty, tz, e, present);
 }
 // Whether the options use the surface tools at all (else the presence changes nothing).
 inline bool uses_surface_tools(const LookupOptions& o) { return o.backface_weight || o.normal_bias != 0; }
@@ -478,11 +557,15 @@ template <typename Options, typename Weights>
 inline void presence_corner_weights(float s, const Options& o, Weights&& weights, float w[8], std::uint8_t& cut) {
     weights(o, w, cut);
     if (!(s < 1)) return;
-    Options plain = o;
-    plain.backface_weight = false;
     float wp[8];
-    std::uint8_t none;
-    weights(plain, wp, none);
+    if (o.backface_weight) {
+        Options plain = o;
+        plain.backface_weight = false;
+        std::uint8_t none;
+        weights(plain, wp, none);
+    } else { // the plain rule is o's own: the same weights
+        for (int c = 0; c < 8; ++c) wp[c] = w[c];
+    }
     for (int c = 0; c < 8; ++c) w[c] = (1 - s) * wp[c] + s * w[c];
     cut = 0;
 }
@@ -502,6 +585,22 @@ struct LookupWeights {
 struct ScalarVisibilityTest {
     void operator()(const ProbeView* const views[], const Vec3f d[], int count, const LookupOptions& o, float vis[]) const {
         for (int k = 0; k < count; ++k) vis[k] = visibility_weight(*views[k], d[k], o);
+    }
+};
+
+// ScalarVisibilityTest's bits, the planes of each probe's cone taken from `cones` (count of them,
+// filled by surface_presence) where one holds that probe's data, else read into a spare.
+struct CachedVisibilityTest {
+    OcclusionCone* cones;
+    int count;
+    void operator()(const ProbeView* const views[], const Vec3f d[], int n, const LookupOptions& o, float vis[]) const {
+        for (int k = 0; k < n; ++k) {
+            OcclusionCone spare;
+            OcclusionCone* cone = &spare;
+            for (int c = 0; c < count; ++c)
+                if (cones[c].data == views[k]->free) cone = &cones[c];
+            vis[k] = visibility_weight(*views[k], d[k], o, *cone);
+        }
     }
 };
 

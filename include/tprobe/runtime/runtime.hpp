@@ -233,7 +233,6 @@ class Volume {
 
   private:
     float sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o, LookupWeights& lw) const;
-    float surface_presence_at(int level, const Vec3f& surface) const; // visibility.hpp's surface_presence
     bool read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const;
     bool read_tl2(std::uint32_t index, float ycc[3][9]) const; // the 27 coefficients (core/tl2.hpp)
     bool view(std::uint32_t grid_value, std::int32_t i, std::int32_t j, std::int32_t k, float h, ProbeView& v) const;
@@ -483,31 +482,61 @@ inline bool Volume::read_tl2(std::uint32_t index, float ycc[3][9]) const {
     return true;
 }
 
+// The 8 grid values of the cell whose corner 0 is voxel `at` of `grid`. Two thirds of lookups
+// have all 8 corners inside one 8^3 leaf: find that leaf once and read its values directly;
+// otherwise ask the accessor per corner. False where the cell lies in one leaf's block and there
+// is no leaf (no probe anywhere in the block): the lookup answers nothing there; the values are
+// then the accessor's (the presence reads them so).
+namespace detail {
+template <typename GridT, typename Accessor>
+inline bool read_cell_values(Accessor& acc, const nanovdb::Coord& at, std::uint32_t index[8]) {
+    using LeafT = typename GridT::TreeType::LeafNodeType;
+    bool leaf_found = true;
+    if ((at[0] & 7) != 7 && (at[1] & 7) != 7 && (at[2] & 7) != 7) {
+        const LeafT* leaf = acc.probeLeaf(at);
+        if (leaf) {
+            const std::uint32_t first = LeafT::CoordToOffset(at);
+            for (int c = 0; c < 8; ++c) index[c] = leaf->getValue(first + std::uint32_t(((c & 1) << 6) | (((c >> 1) & 1) << 3) | ((c >> 2) & 1)));
+            return true;
+        }
+        leaf_found = false;
+    }
+    for (int c = 0; c < 8; ++c) index[c] = acc.getValue(at + nanovdb::Coord(c & 1, (c >> 1) & 1, (c >> 2) & 1));
+    return leaf_found;
+}
+} // namespace detail
+
 // One level's part of a lookup (query.cpp's lookup_level, operation for operation): its presence
 // at the point (level_presence) and its normalised weights; 0 when it has no placed corner there
-// or no valid probe to blend.
-// The presence of a surface under the point, from the corners of its own (unbiased) cell.
-inline float Volume::surface_presence_at(int level, const Vec3f& surface) const {
-    const float h = spacing_[level];
-    const Vec3f g = surface / h;
-    const float fx = std::floor(g.x), fy = std::floor(g.y), fz = std::floor(g.z);
-    if (!(std::fabs(fx) < 0x1p29f && std::fabs(fy) < 0x1p29f && std::fabs(fz) < 0x1p29f)) return 1.0f;
-    const nanovdb::Coord base{int(fx), int(fy), int(fz)};
-    auto acc = grids_[level]->getAccessor();
-    ProbeView views[8];
-    bool present[8];
-    for (int c = 0; c < 8; ++c) {
-        const nanovdb::Coord ijk = base + nanovdb::Coord(c & 1, (c >> 1) & 1, (c >> 2) & 1);
-        present[c] = view(acc.getValue(ijk - origin_[level]), ijk[0], ijk[1], ijk[2], h, views[c]);
-    }
-    return surface_presence(surface, h, g.x - fx, g.y - fy, g.z - fz, views, present);
-}
-
+// or no valid probe to blend. The surface presence reads the unbiased cell's corners; where the
+// biased point lands in the same cell (the common case) the lookup takes its values and views
+// from there, and the visibility test the planes the presence read for each corner (the same
+// cone of the same probe: the lifted point is 0.02 spacings from the surface point).
 inline float Volume::sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o_in, LookupWeights& lw) const {
     const GridT* grid = grids_[level];
     const float h = spacing_[level];
+    const nanovdb::Coord origin = origin_[level];
+    auto acc = grid->getAccessor();
     // The surface tools in proportion to the presence of a surface under the point (visibility.hpp).
-    const float sigma = uses_surface_tools(o_in) ? surface_presence_at(level, surface) : 1.0f;
+    float sigma = 1.0f;
+    bool have_cell = false, leaf0 = false; // the unbiased cell's values and views below; its leaf found
+    nanovdb::Coord base0;
+    std::uint32_t index0[8];
+    ProbeView views0[8];
+    bool valid0[8];
+    OcclusionCone cones[8];
+    if (uses_surface_tools(o_in)) {
+        const Vec3f g0 = surface / h;
+        const float fx0 = std::floor(g0.x), fy0 = std::floor(g0.y), fz0 = std::floor(g0.z);
+        if (std::fabs(fx0) < 0x1p29f && std::fabs(fy0) < 0x1p29f && std::fabs(fz0) < 0x1p29f) {
+            base0 = nanovdb::Coord{int(fx0), int(fy0), int(fz0)};
+            leaf0 = detail::read_cell_values<GridT>(acc, base0 - origin, index0);
+            for (int c = 0; c < 8; ++c)
+                valid0[c] = view(index0[c], base0[0] + (c & 1), base0[1] + ((c >> 1) & 1), base0[2] + ((c >> 2) & 1), h, views0[c]);
+            sigma = surface_presence(surface, h, g0.x - fx0, g0.y - fy0, g0.z - fz0, views0, valid0, cones);
+            have_cell = true;
+        }
+    }
     SampleOptions o = o_in;
     if (sigma < 1) o.normal_bias = o_in.normal_bias * sigma;
     const Vec3f p = surface + n * (o.normal_bias * h);
@@ -516,20 +545,15 @@ inline float Volume::sample_level(int level, const Vec3f& surface, const Vec3f& 
     // Lattice and origin both within 2^29 of 0: the stored coordinates fit in int32. Also NaN.
     if (!(std::fabs(fx) < 0x1p29f && std::fabs(fy) < 0x1p29f && std::fabs(fz) < 0x1p29f)) return 0;
     const nanovdb::Coord base{int(fx), int(fy), int(fz)};
-    const nanovdb::Coord origin = origin_[level], at = base - origin; // the voxel of corner 0
+    const nanovdb::Coord at = base - origin; // the voxel of corner 0
     const float tx = g.x - fx, ty = g.y - fy, tz = g.z - fz;
-    auto acc = grid->getAccessor();
-    // The 8 grid values. Two thirds of lookups have all 8 corners inside one 8^3 leaf: find that
-    // leaf once and read its values directly; otherwise ask the accessor per corner.
-    using LeafT = typename GridT::TreeType::LeafNodeType;
+    const bool same = have_cell && base == base0;
     std::uint32_t index[8];
-    if ((at[0] & 7) != 7 && (at[1] & 7) != 7 && (at[2] & 7) != 7) {
-        const LeafT* leaf = acc.probeLeaf(at);
-        if (!leaf) return 0; // no leaf: no probe anywhere in the block
-        const std::uint32_t first = LeafT::CoordToOffset(at);
-        for (int c = 0; c < 8; ++c) index[c] = leaf->getValue(first + std::uint32_t(((c & 1) << 6) | (((c >> 1) & 1) << 3) | ((c >> 2) & 1)));
-    } else {
-        for (int c = 0; c < 8; ++c) index[c] = acc.getValue(at + nanovdb::Coord(c & 1, (c >> 1) & 1, (c >> 2) & 1));
+    if (same) {
+        if (!leaf0) return 0; // no leaf: no probe anywhere in the block
+        for (int c = 0; c < 8; ++c) index[c] = index0[c];
+    } else if (!detail::read_cell_values<GridT>(acc, at, index)) {
+        return 0;
     }
     unsigned placed = 0;
     for (int c = 0; c < 8; ++c) placed |= unsigned(index[c] != 0) << c;
@@ -543,14 +567,17 @@ inline float Volume::sample_level(int level, const Vec3f& surface, const Vec3f& 
         wc, cut);
     ProbeView views[8];
     bool present[8];
-    for (int c = 0; c < 8; ++c)
-        present[c] = wc[c] > 0 && view(index[c], base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), h, views[c]);
+    if (same)
+        for (int c = 0; c < 8; ++c) present[c] = wc[c] > 0 && valid0[c], views[c] = views0[c];
+    else
+        for (int c = 0; c < 8; ++c)
+            present[c] = wc[c] > 0 && view(index[c], base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), h, views[c]);
     auto find = [&](std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) {
         return view(acc.getValue(nanovdb::Coord(i, j, k) - origin), i, j, k, h, v);
     };
     // The scalar test: decoding the planes from the record's bytes lane by lane costs the 4-lane
     // test (runtime_common.hpp) what it saves; the atlas decodes its table at load instead.
-    const ScalarVisibilityTest test;
+    const CachedVisibilityTest test{cones, have_cell ? 8 : 0};
     if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, views, present, cut, o, find, test, lw)) return 0;
     return presence;
 }
