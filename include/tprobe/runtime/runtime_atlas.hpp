@@ -271,6 +271,7 @@ class Atlas {
     float sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o, AtlasCell& cell, bool cached,
                        LookupWeights& lw) const;
     float surface_presence_at(int level, const Vec3f& surface) const; // visibility.hpp's surface_presence
+    float presence_of_cell(const AtlasCell& cell, float h, const Vec3f& surface, float tx, float ty, float tz) const;
     void read_cell(int level, const std::int32_t base[3], AtlasCell& cell) const;
     bool texel_of(int level, std::int64_t i, std::int64_t j, std::int64_t k, std::uint32_t& texel) const;
     void view_of(std::uint32_t texel, std::int32_t i, std::int32_t j, std::int32_t k, float h, std::uint32_t id, ProbeView& v,
@@ -520,6 +521,19 @@ inline void Atlas::read_cell(int level, const std::int32_t base[3], AtlasCell& c
     }
 }
 
+// The presence of a surface under the point from a cell's corners (read_cell's), their planes
+// from the decoded table.
+inline float Atlas::presence_of_cell(const AtlasCell& cell, float h, const Vec3f& surface, float tx, float ty, float tz) const {
+    bool present[8];
+    for (int c = 0; c < 8; ++c) present[c] = (cell.valid >> c & 1u) != 0;
+#if defined(__SSE2__)
+    const detail::PlanesFromTable planes{visibility_, kAtlasVisibilityStride, decoded_.data()};
+    return detail::surface_presence_lanes(planes, surface, h, tx, ty, tz, cell.views, present);
+#else
+    return surface_presence(surface, h, tx, ty, tz, cell.views, present);
+#endif
+}
+
 // The presence of a surface under the point, from the corners of its own (unbiased) cell.
 inline float Atlas::surface_presence_at(int level, const Vec3f& surface) const {
     const float h = spacing_[level];
@@ -537,15 +551,33 @@ inline float Atlas::surface_presence_at(int level, const Vec3f& surface) const {
             view_of(t, base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), h, std::uint32_t(c), views[c], flags);
             present[c] = (flags & kAtlasValid) != 0;
         }
+#if defined(__SSE2__)
+    const detail::PlanesFromTable planes{visibility_, kAtlasVisibilityStride, decoded_.data()};
+    return detail::surface_presence_lanes(planes, surface, h, g.x - fx, g.y - fy, g.z - fz, views, present);
+#else
     return surface_presence(surface, h, g.x - fx, g.y - fy, g.z - fz, views, present);
+#endif
 }
 
-// One level's part of a lookup: Volume::sample_level's operations on the atlas's texels.
+// One level's part of a lookup: Volume::sample_level's operations on the atlas's texels. The
+// surface presence reads the unbiased cell into `cell` (unless a sampler holds it there); where
+// the biased point lands in the same cell (the common case) the lookup goes on with it.
 inline float Atlas::sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o_in, AtlasCell& cell, bool cached,
                                  LookupWeights& lw) const {
     const float h = spacing_[level];
     // The surface tools in proportion to the presence of a surface under the point (visibility.hpp).
-    const float sigma = uses_surface_tools(o_in) ? surface_presence_at(level, surface) : 1.0f;
+    float sigma = 1.0f;
+    bool fresh = cached; // `cell`, where known, holds this level's cell for `base` (a sampler's, or read here)
+    if (uses_surface_tools(o_in)) {
+        const Vec3f g0 = surface / h;
+        const float fx0 = std::floor(g0.x), fy0 = std::floor(g0.y), fz0 = std::floor(g0.z);
+        if (std::fabs(fx0) < 0x1p29f && std::fabs(fy0) < 0x1p29f && std::fabs(fz0) < 0x1p29f) {
+            const std::int32_t base0[3] = {int(fx0), int(fy0), int(fz0)};
+            if (!cached || !cell.known || cell.base[0] != base0[0] || cell.base[1] != base0[1] || cell.base[2] != base0[2]) read_cell(level, base0, cell);
+            fresh = true;
+            sigma = presence_of_cell(cell, h, surface, g0.x - fx0, g0.y - fy0, g0.z - fz0);
+        }
+    }
     SampleOptions o = o_in;
     if (sigma < 1) o.normal_bias = o_in.normal_bias * sigma;
     const Vec3f p = surface + n * (o.normal_bias * h);
@@ -553,7 +585,7 @@ inline float Atlas::sample_level(int level, const Vec3f& surface, const Vec3f& n
     const float fx = std::floor(g.x), fy = std::floor(g.y), fz = std::floor(g.z);
     if (!(std::fabs(fx) < 0x1p29f && std::fabs(fy) < 0x1p29f && std::fabs(fz) < 0x1p29f)) return 0; // also NaN
     const std::int32_t base[3] = {int(fx), int(fy), int(fz)};
-    if (!cached || !cell.known || cell.base[0] != base[0] || cell.base[1] != base[1] || cell.base[2] != base[2]) read_cell(level, base, cell);
+    if (!fresh || !cell.known || cell.base[0] != base[0] || cell.base[1] != base[1] || cell.base[2] != base[2]) read_cell(level, base, cell);
     if (cell.empty) return 0;
     const float tx = g.x - fx, ty = g.y - fy, tz = g.z - fz;
     const float presence = level_presence(tx, ty, tz, cell.placed);

@@ -227,13 +227,12 @@ struct ConeTable {
 inline constexpr ConeTable kConeTable{};
 
 #if defined(__SSE2__)
-// visibility_weight (visibility.hpp) of 4 probes at once, the same operations in the same order
-// (min/max select as its ternaries do; sqrt and division are correctly rounded either way), so the
-// bits are the same (tested). d: 4 offsets (spacings), SoA; plane(lane, b) -> (g, m.x, m.y, m.z) of
-// that lane's probe's plane along direction b (0 for no plane), asked only for the first `lanes`
-// lanes (the others test no plane).
+// occlusion_ratio (visibility.hpp) of 4 offsets at once, the same operations in the same order
+// (min/max select as its ternaries do), so the bits are the same (tested). d: 4 offsets
+// (spacings), SoA; plane(lane, b) -> (g, m.x, m.y, m.z) of that lane's probe's plane along
+// direction b (0 for no plane), asked only for the first `lanes` lanes (the others test no plane).
 template <typename Plane>
-inline __m128 visibility_weight4(__m128 dx, __m128 dy, __m128 dz, int lanes, float start, float end, Plane&& plane) {
+inline __m128 occlusion_ratio4(__m128 dx, __m128 dy, __m128 dz, int lanes, Plane&& plane) {
     const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
     const __m128 sign = _mm_set1_ps(-0.0f);
     const __m128 ax = _mm_andnot_ps(sign, dx), ay = _mm_andnot_ps(sign, dy), az = _mm_andnot_ps(sign, dz);
@@ -268,6 +267,14 @@ inline __m128 visibility_weight4(__m128 dx, __m128 dy, __m128 dz, int lanes, flo
         const __m128 rk = _mm_mul_ps(_mm_mul_ps(g, fade), dot);
         rho = _mm_max_ps(rk, rho);
     }
+    return rho;
+}
+// visibility_weight of 4 probes at once on occlusion_ratio4 (sqrt and division are correctly
+// rounded either way), so the bits are the same (tested).
+template <typename Plane>
+inline __m128 visibility_weight4(__m128 dx, __m128 dy, __m128 dz, int lanes, float start, float end, Plane&& plane) {
+    const __m128 one = _mm_set1_ps(1.0f);
+    const __m128 rho = occlusion_ratio4(dx, dy, dz, lanes, plane);
     // visibility_weight: 1 unless rho > 1 and the gap beyond the surface exceeds `start`.
     const __m128 behind = _mm_cmpgt_ps(rho, one);
     const __m128 len = _mm_sqrt_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy)), _mm_mul_ps(dz, dz)));
@@ -281,6 +288,59 @@ inline __m128 visibility_weight4(__m128 dx, __m128 dy, __m128 dz, int lanes, flo
     return _mm_andnot_ps(gone, w);
 }
 #endif
+
+#if defined(__SSE2__)
+// surface_evidence_at (visibility.hpp) of 4 offsets at once, rho from occlusion_ratio4: the same
+// operations in the same order, so the same bits.
+template <typename Plane>
+inline __m128 surface_evidence4(__m128 dx, __m128 dy, __m128 dz, int lanes, Plane&& plane) {
+    const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
+    const __m128 rho = occlusion_ratio4(dx, dy, dz, lanes, plane);
+    const __m128 seen = _mm_cmpgt_ps(rho, zero);
+    const __m128 len = _mm_sqrt_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy)), _mm_mul_ps(dz, dz)));
+    const __m128 safe_rho = _mm_or_ps(_mm_and_ps(seen, rho), _mm_andnot_ps(seen, one));
+    const __m128 gap = _mm_andnot_ps(_mm_set1_ps(-0.0f), _mm_sub_ps(len, _mm_div_ps(len, safe_rho)));
+    const __m128 ramp = _mm_mul_ps(_mm_sub_ps(_mm_set1_ps(kSurfaceFar), gap), _mm_set1_ps(1.0f / (kSurfaceFar - kSurfaceNear)));
+    const __m128 near = _mm_cmple_ps(gap, _mm_set1_ps(kSurfaceNear)), far = _mm_cmpge_ps(gap, _mm_set1_ps(kSurfaceFar));
+    const __m128 e = _mm_or_ps(_mm_and_ps(near, one), _mm_andnot_ps(near, _mm_andnot_ps(far, ramp)));
+    return _mm_and_ps(seen, e);
+}
+#endif
+// visibility.hpp's surface_presence on a cell whose corners' planes `source` gives (VisibilityTest's
+// Source), 4 corners at a time where SSE2 is there; corners whose octant towards the point is clear
+// give 0 without a test, as corner_surface_evidence does.
+template <typename Source>
+inline float surface_presence_lanes(const Source& source, const Vec3f& surface, float h, float tx, float ty, float tz, const ProbeView corner[8],
+                                    const bool present[8]) {
+#if defined(__SSE2__)
+    const float inv_h = 1.0f / h;
+    float e[8];
+    int pending[8], np = 0;
+    Vec3f d[8];
+    for (int c = 0; c < 8; ++c) {
+        e[c] = 0.0f;
+        if (!present[c]) continue;
+        d[c] = (surface - corner[c].position) * inv_h;
+        if (!(corner[c].clear >> octant_of(d[c].x, d[c].y, d[c].z) & 1u)) pending[np++] = c;
+    }
+    for (int i = 0; i < np; i += 4) {
+        const int lanes = np - i < 4 ? np - i : 4;
+        alignas(16) float x[4], y[4], z[4];
+        decltype(source.lane(corner[0])) lane[4];
+        for (int l = 0; l < 4; ++l) {
+            const int c = pending[i + (l < lanes ? l : 0)];
+            x[l] = d[c].x, y[l] = d[c].y, z[l] = d[c].z, lane[l] = source.lane(corner[c]);
+        }
+        alignas(16) float w[4];
+        _mm_store_ps(w, surface_evidence4(_mm_load_ps(x), _mm_load_ps(y), _mm_load_ps(z), lanes, [&](int l, int b) { return source.plane(lane[l], b); }));
+        for (int l = 0; l < lanes; ++l) e[pending[i + l]] = w[l];
+    }
+    return surface_presence_of(tx, ty, tz, e, present);
+#else
+    (void)source;
+    return surface_presence(surface, h, tx, ty, tz, corner, present);
+#endif
+}
 
 // visibility.hpp's ScalarVisibilityTest, 4 probes at a time where SSE2 is there. Source gives a
 // probe's planes: lane(view) -> a handle to its data, plane(handle, b) -> (g, m.x, m.y, m.z) as an
