@@ -272,6 +272,7 @@ class Atlas {
                        LookupWeights& lw) const;
     float surface_presence_at(int level, const Vec3f& surface) const; // visibility.hpp's surface_presence
     float presence_of_cell(const AtlasCell& cell, float h, const Vec3f& surface, float tx, float ty, float tz) const;
+    float presence_in_cells(const Vec3f& surface, const AtlasCell* cells, int count) const;
     void read_cell(int level, const std::int32_t base[3], AtlasCell& cell) const;
     bool texel_of(int level, std::int64_t i, std::int64_t j, std::int64_t k, std::uint32_t& texel) const;
     void view_of(std::uint32_t texel, std::int32_t i, std::int32_t j, std::int32_t k, float h, std::uint32_t id, ProbeView& v,
@@ -559,6 +560,21 @@ inline float Atlas::surface_presence_at(int level, const Vec3f& surface) const {
 #endif
 }
 
+// surface_presence_at(0, surface), from one of `count` level-0 cells where one holds the point's
+// unbiased cell (the lanes' cells: a surface point's biased cell is often its own).
+inline float Atlas::presence_in_cells(const Vec3f& surface, const AtlasCell* cells, int count) const {
+    const float h = spacing_[0];
+    const Vec3f g = surface / h;
+    const float fx = std::floor(g.x), fy = std::floor(g.y), fz = std::floor(g.z);
+    if (!(std::fabs(fx) < 0x1p29f && std::fabs(fy) < 0x1p29f && std::fabs(fz) < 0x1p29f)) return 1.0f;
+    const std::int32_t base[3] = {int(fx), int(fy), int(fz)};
+    for (int k = 0; k < count; ++k) {
+        const AtlasCell& c = cells[k];
+        if (c.known && c.base[0] == base[0] && c.base[1] == base[1] && c.base[2] == base[2]) return presence_of_cell(c, h, surface, g.x - fx, g.y - fy, g.z - fz);
+    }
+    return surface_presence_at(0, surface);
+}
+
 // One level's part of a lookup: Volume::sample_level's operations on the atlas's texels. The
 // surface presence reads the unbiased cell into `cell` (unless a sampler holds it there); where
 // the biased point lands in the same cell (the common case) the lookup goes on with it.
@@ -772,7 +788,7 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
         for (int l = 0; l < lanes; ++l)
             if (fast >> l & 1u) {
                 const Vec3f at{sx[l], sy[l], sz[l]};
-                if (surface_presence_at(0, at) < 1) fast &= ~(1u << l);
+                if (presence_in_cells(at, lane_cells, 4) < 1) fast &= ~(1u << l);
             }
     if (!fast) return 0;
     // Lanes not answered here compute on a fast lane's cell (their results are dropped).

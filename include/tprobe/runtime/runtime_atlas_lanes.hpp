@@ -172,7 +172,7 @@ TPROBE_RT_TARGET_EXACT8 inline unsigned Atlas::sample_lanes8(const float* pin, c
         for (int l = 0; l < lanes; ++l)
             if (fast >> l & 1u) {
                 const Vec3f at{sx[l], sy[l], sz[l]};
-                if (surface_presence_at(0, at) < 1) fast &= ~(1u << l);
+                if (presence_in_cells(at, lane_cells, 8) < 1) fast &= ~(1u << l);
             }
     if (!fast) return 0;
     // Lanes not answered here compute on a fast lane's cell (their results are dropped).
