@@ -88,18 +88,27 @@ float lookup_level(const ProbeVolume& vol, int level, const Vec3f& surface, cons
         return true;
     };
     // The surface tools in proportion to the evidence of a surface under the point (visibility.hpp).
+    // Where the biased point lands in the unbiased cell, its records and views are reused, and the
+    // visibility test takes the cone planes the presence read (the same bits either way).
     float sigma = 1.0f;
+    bool have_cell = false;
+    std::int32_t base0[3] = {0, 0, 0};
+    long record0[8];
+    ProbeView views0[8];
+    bool valid0[8];
+    OcclusionCone cones[8];
     if (uses_surface_tools(o_in)) {
         const Vec3f g0 = surface / h;
         const float fx = std::floor(g0.x), fy = std::floor(g0.y), fz = std::floor(g0.z);
         if (std::fabs(fx) < 2e9f && std::fabs(fy) < 2e9f && std::fabs(fz) < 2e9f) {
-            ProbeView views[8];
-            bool present[8];
+            base0[0] = std::int32_t(fx), base0[1] = std::int32_t(fy), base0[2] = std::int32_t(fz);
             for (int c = 0; c < 8; ++c) {
-                const std::int32_t i = std::int32_t(fx) + (c & 1), j = std::int32_t(fy) + ((c >> 1) & 1), k = std::int32_t(fz) + ((c >> 2) & 1);
-                present[c] = view_of(vol.find(level, i, j, k), i, j, k, views[c]);
+                const std::int32_t i = base0[0] + (c & 1), j = base0[1] + ((c >> 1) & 1), k = base0[2] + ((c >> 2) & 1);
+                record0[c] = vol.find(level, i, j, k);
+                valid0[c] = view_of(record0[c], i, j, k, views0[c]);
             }
-            sigma = surface_presence(surface, h, g0.x - fx, g0.y - fy, g0.z - fz, views, present);
+            sigma = surface_presence(surface, h, g0.x - fx, g0.y - fy, g0.z - fz, views0, valid0, cones);
+            have_cell = true;
         }
     }
     LookupOptions o = o_in;
@@ -110,11 +119,12 @@ float lookup_level(const ProbeVolume& vol, int level, const Vec3f& surface, cons
     if (!(std::fabs(fx) < 2e9f && std::fabs(fy) < 2e9f && std::fabs(fz) < 2e9f))
         throw Error("query: the point is outside the volume's index range");
     const std::int32_t base[3] = {std::int32_t(fx), std::int32_t(fy), std::int32_t(fz)};
+    const bool same = have_cell && base[0] == base0[0] && base[1] == base0[1] && base[2] == base0[2];
     const float tx = g.x - fx, ty = g.y - fy, tz = g.z - fz;
     long record[8];
     unsigned placed = 0;
     for (int c = 0; c < 8; ++c) {
-        record[c] = vol.find(level, base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1));
+        record[c] = same ? record0[c] : vol.find(level, base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1));
         if (record[c] >= 0) placed |= 1u << c;
     }
     const float presence = level_presence(tx, ty, tz, placed);
@@ -126,9 +136,12 @@ float lookup_level(const ProbeVolume& vol, int level, const Vec3f& surface, cons
     auto find = [&](std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) { return view_of(vol.find(level, i, j, k), i, j, k, v); };
     ProbeView views[8];
     bool present[8];
-    for (int c = 0; c < 8; ++c)
-        present[c] = wc[c] > 0 && view_of(record[c], base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), views[c]);
-    if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, views, present, cut, o, find, lw)) return 0;
+    for (int c = 0; c < 8; ++c) {
+        if (same) present[c] = wc[c] > 0 && valid0[c], views[c] = views0[c];
+        else present[c] = wc[c] > 0 && view_of(record[c], base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), views[c]);
+    }
+    const CachedVisibilityTest test{cones, have_cell ? 8 : 0};
+    if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, views, present, cut, o, find, test, lw)) return 0;
     return presence;
 }
 
