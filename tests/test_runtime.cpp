@@ -570,6 +570,78 @@ TEST_CASE("runtime: the 4-lane visibility test on decoded planes is bit-identica
 #endif
 
 #if defined(__SSE2__)
+TEST_CASE("runtime: the surface presence's shared cone planes and 4-lane evidence are bit-identical to the scalar rule", "[runtime][visibility]") {
+    std::mt19937 g(29);
+    std::uniform_real_distribution<float> u(-1, 1), f(0, 1), d(-1.5f, 1.5f);
+    std::vector<VisibilityData> data;
+    for (int i = 0; i < 300; ++i) {
+        VisibilityData v{};
+        if (i % 3 == 2) {
+            for (auto& b : v) b = std::uint8_t(g());
+            v[kVisibilityDataBytes - 1] = 0;
+        } else {
+            PlaneCode planes[kFreeDirections];
+            const int distinct = 1 + int(g() % 8);
+            PlaneCode pool[8];
+            for (int k = 0; k < distinct; ++k) pool[k] = plane_code(Vec3f{u(g), u(g), u(g)} * 1.2f, normalize(Vec3f{u(g), u(g), u(g)}));
+            for (auto& p : planes)
+                if (g() % 3) p = pool[g() % unsigned(distinct)];
+            v = encode_visibility(planes);
+        }
+        data.push_back(v);
+    }
+    const std::size_t stride = 28;
+    std::vector<std::uint8_t> table(data.size() * stride);
+    std::vector<rt::detail::DecodedVisibility> decoded(data.size());
+    for (std::size_t e = 0; e < data.size(); ++e) {
+        std::memcpy(table.data() + e * stride, data[e].data(), kVisibilityDataBytes);
+        decoded[e] = rt::detail::decode_visibility(data[e].data());
+    }
+    const rt::detail::PlanesFromTable planes{table.data(), stride, decoded.data()};
+    LookupOptions o;
+    const float h = 0.5f;
+    int partial = 0, near = 0, cone_kept = 0;
+    for (int i = 0; i < 20000; ++i) {
+        // A cell's 8 corners around the origin, some absent, and a point in it (ties and zeros too).
+        ProbeView views[8];
+        bool present[8];
+        for (int c = 0; c < 8; ++c) {
+            const std::size_t e = g() % data.size();
+            views[c].free = table.data() + e * stride;
+            views[c].clear = (g() % 4) ? clear_octants(data[e].data()) : 0;
+            views[c].position = Vec3f{float(c & 1), float(c >> 1 & 1), float(c >> 2 & 1)} * h + Vec3f{u(g), u(g), u(g)} * (0.05f * h);
+            present[c] = g() % 5 != 0;
+        }
+        float t[3] = {f(g), f(g), f(g)};
+        if (g() % 8 == 0) t[g() % 3] = (g() & 1) ? 0.0f : 0.5f;
+        const Vec3f surface{t[0] * h, t[1] * h, t[2] * h};
+        const float scalar = surface_presence(surface, h, t[0], t[1], t[2], views, present);
+        OcclusionCone cones[8];
+        const float cached = surface_presence(surface, h, t[0], t[1], t[2], views, present, cones);
+        const float lanes = rt::detail::surface_presence_lanes(planes, surface, h, t[0], t[1], t[2], views, present);
+        REQUIRE(std::memcmp(&scalar, &cached, 4) == 0);
+        REQUIRE(std::memcmp(&scalar, &lanes, 4) == 0);
+        partial += scalar > 0 && scalar < 1;
+        for (int c = 0; c < 8; ++c) near += present[c] && corner_surface_evidence(views[c], surface, 1.0f / h) == 1.0f;
+        // The visibility test after it, at a lifted point and at the fallback's farther offsets,
+        // taking the planes the presence kept: ScalarVisibilityTest's bits.
+        const Vec3f seen = surface + normalize(Vec3f{u(g), u(g), u(g)}) * ((g() % 4 ? 0.02f : d(g)) * h);
+        const ProbeView* pv[8];
+        Vec3f ds[8];
+        for (int c = 0; c < 8; ++c) pv[c] = &views[c], ds[c] = (seen - views[c].position) * (1.0f / h);
+        float a[8], b[8];
+        ScalarVisibilityTest{}(pv, ds, 8, o, a);
+        for (int c = 0; c < 8; ++c) cone_kept += cones[c].data != nullptr;
+        CachedVisibilityTest{cones, 8}(pv, ds, 8, o, b);
+        REQUIRE(std::memcmp(a, b, sizeof a) == 0);
+    }
+    CHECK(partial > 1000);
+    CHECK(near > 1000);
+    CHECK(cone_kept > 10000);
+}
+#endif
+
+#if defined(__SSE2__)
 TEST_CASE("runtime: the SSE half decoder is bit-identical to the scalar one for all 65536 halves", "[runtime][half]") {
     for (std::uint32_t h0 = 0; h0 < 65536; h0 += 4) {
         std::uint16_t in[4];
