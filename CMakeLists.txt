@@ -55,7 +55,7 @@ endif()
 #   cli/                     the tprobe tool: the public API only
 set(TPROBE_CORE_HEADERS
   include/tprobe/core/accumulator.hpp include/tprobe/core/color.hpp include/tprobe/core/guiding.hpp include/tprobe/core/half.hpp
-  include/tprobe/core/sampling.hpp include/tprobe/core/sh.hpp include/tprobe/core/spherical_triangle.hpp include/tprobe/core/stein_risk.hpp include/tprobe/core/tl2.hpp include/tprobe/core/tvector.hpp
+  include/tprobe/core/sampling.hpp include/tprobe/core/sh.hpp include/tprobe/core/spherical_triangle.hpp include/tprobe/core/tl2.hpp include/tprobe/core/tvector.hpp
   include/tprobe/core/variance.hpp include/tprobe/core/vec3.hpp include/tprobe/core/visibility.hpp)
 set(TPROBE_RUNTIME_HEADERS
   include/tprobe/runtime/runtime.hpp include/tprobe/runtime/runtime_file.hpp include/tprobe/runtime/runtime.glsl
@@ -70,7 +70,7 @@ set(TPROBE_PUBLIC_HEADERS
 set(TPROBE_SOURCES
   src/scene/scene_json.cpp src/scene/scene_build.cpp src/scene/mesh_io.cpp
   src/trace/tracer.cpp src/trace/integrator.cpp src/trace/wavefront.cpp src/trace/environment.cpp src/trace/reference.cpp
-  src/bake/bake.cpp src/bake/probe_estimator.cpp src/bake/probe_grid.cpp src/bake/checkpoint.cpp src/bake/denoise.cpp src/bake/denoise_risk.cpp
+  src/bake/bake.cpp src/bake/probe_estimator.cpp src/bake/probe_grid.cpp src/bake/checkpoint.cpp src/bake/denoise.cpp
   src/bake/memory.cpp src/bake/threads.cpp
   src/io/volume_io.cpp src/io/export.cpp src/io/image.cpp src/io/output_file.cpp src/io/output_paths.cpp src/io/input_file.cpp
   src/io/version.cpp

@@ -28,12 +28,13 @@ using namespace tprobe;
 
 namespace {
 
-// A filter setting from "name:key=value,key=value" (keys: it, sl, sv, var, dv, pool, lin, ridge,
-// sel, log, quad, risk, riskpool, exact (0: filter the delta lights' part too), pen (0: penumbra
-// probes compare their neighbours' sampled parts, DenoiseOptions::penumbra_totals), guide (passes with
-// the prefiltered guide), geo (the geometry term's width, 0: off), gnoise (probe or guide: what
-// the guided passes measure against), gw (the guided passes' width factor), kernel (gaussian or
-// laplacian), oracle, truevar (tvs: its scale), penoracle).
+// A filter setting from "name:key=value,key=value". The product's options (DenoiseOptions): it,
+// sl, sv, geo (the geometry term's width, 0: off), lin. The research switches
+// (DenoiseOptions::Research): dv, pool, ridge, sel, quad, exact (0: filter the delta lights' part
+// too), pen (0: penumbra probes compare their neighbours' sampled parts), guide (passes with the
+// prefiltered guide), gnoise (probe or guide: what the guided passes measure against), gw (the
+// guided passes' width factor). The bench's own: oracle, truevar (tvs: its scale), penoracle.
+// var, log, kernel, risk and riskpool named variants since removed (kRemovedKeys).
 struct Config {
     std::string name;
     DenoiseOptions o;
@@ -42,6 +43,11 @@ struct Config {
     int penoracle = 0; // 1: probes in penumbra take the converged bake's payload (penumbra_oracle); 2: keeping their variances
     int oracle = 0; // > 0: the oracle bound over a (2 oracle + 1)^3 window instead of the filter
 };
+// Keys of variants that measured worse and were removed from the filter; the commit before their
+// removal still has them.
+const char* const kRemovedKeys[] = {"var", "log", "kernel", "risk", "riskpool"};
+constexpr const char* kRemovedAfter = "bb00d6b";
+
 Config parse_config(const std::string& text, const DenoiseOptions& base) {
     Config c;
     c.o = base;
@@ -53,30 +59,28 @@ Config parse_config(const std::string& text, const DenoiseOptions& base) {
     while (std::getline(ss, kv, ',')) {
         const size_t eq = kv.find('=');
         const std::string k = kv.substr(0, eq), v = eq == std::string::npos ? "1" : kv.substr(eq + 1);
+        DenoiseOptions::Research& r = c.o.research;
         if (k == "it") c.o.iterations = std::stoi(v);
         else if (k == "sl") c.o.sigma_l = std::stof(v);
         else if (k == "sv") c.o.sigma_v = std::stof(v);
-        else if (k == "var") c.o.variance = parse_variance_source(v);
-        else if (k == "dv") c.o.direction_variance = parse_variance_source(v);
+        else if (k == "geo") c.o.sigma_g = std::stof(v);
+        else if (k == "lin") c.o.linear_iterations = std::stoi(v);
+        else if (k == "dv") r.direction_variance = parse_variance_source(v);
+        else if (k == "pool") r.pooling = parse_variance_pooling(v);
+        else if (k == "ridge") r.ridge = std::stof(v);
+        else if (k == "sel") r.linear_select = std::stof(v);
+        else if (k == "quad") r.quadratic_iterations = std::stoi(v);
+        else if (k == "exact") r.exact_delta_lights = std::stoi(v) != 0;
+        else if (k == "pen") r.penumbra_totals = std::stoi(v) != 0;
+        else if (k == "guide") r.guide_passes = std::stoi(v);
+        else if (k == "gnoise") r.guide_noise = parse_guide_noise(v);
+        else if (k == "gw") r.guide_width = std::stof(v);
         else if (k == "oracle") c.oracle = std::stoi(v);
         else if (k == "truevar") c.truevar = std::stoi(v);
         else if (k == "penoracle") c.penoracle = std::stoi(v);
         else if (k == "tvs") c.tvscale = std::stof(v);
-        else if (k == "exact") c.o.exact_delta_lights = std::stoi(v) != 0;
-        else if (k == "pen") c.o.penumbra_totals = std::stoi(v) != 0;
-        else if (k == "guide") c.o.guide_passes = std::stoi(v);
-        else if (k == "gnoise") c.o.guide_noise = parse_guide_noise(v);
-        else if (k == "gw") c.o.guide_width = std::stof(v);
-        else if (k == "geo") c.o.sigma_g = std::stof(v);
-        else if (k == "log") c.o.log_fit = std::stoi(v) != 0;
-        else if (k == "pool") c.o.pooling = parse_variance_pooling(v);
-        else if (k == "kernel") c.o.range_kernel = parse_range_kernel(v);
-        else if (k == "lin") c.o.linear_iterations = std::stoi(v);
-        else if (k == "ridge") c.o.ridge = std::stof(v);
-        else if (k == "sel") c.o.linear_select = std::stof(v);
-        else if (k == "risk") c.o.risk_candidates = std::stoi(v);
-        else if (k == "quad") c.o.quadratic_iterations = std::stoi(v);
-        else if (k == "riskpool") c.o.risk_pool_rounds = std::stoi(v);
+        else if (std::find(std::begin(kRemovedKeys), std::end(kRemovedKeys), k) != std::end(kRemovedKeys))
+            throw std::runtime_error("config key " + k + ": that variant was removed from the filter (it is in commit " + kRemovedAfter + ")");
         else throw std::runtime_error("bad config key " + k);
     }
     return c;
@@ -502,29 +506,25 @@ int main(int argc, char** argv) {
             }
             return 0;
         }
-        std::printf("%8s | %10s %8s | %10s %8s | %10s %8s   (relRMSE, sMAPE)\n", "rays", "raw", "", "den.meas", "", "den.t-only", "");
-        std::vector<double> raw, den_m, den_s, noise_raw, noise_den, noise_raw_s, noise_den_s;
+        // (The luma term's T-only variance, which this table once compared in a third column, was removed.)
+        std::printf("%8s | %10s %8s | %10s %8s   (relRMSE, sMAPE)\n", "rays", "raw", "", "denoised", "");
+        std::vector<double> raw, den_m, noise_raw, noise_den, noise_raw_s, noise_den_s;
         for (std::uint32_t n : rays) {
             o.rays = n;
             BakeStats st;
             const ProbeVolume v = bake(scene, o, st);
-            DenoiseOptions dsd = dm;
-            dsd.variance = VarianceSource::t_only;
-            DenoiseStats s1, s2;
-            const ErrorFigures fr = measure_error(v, basis, pts), fm = measure_error(denoise(v, dm, s1), basis, pts),
-                               fs = measure_error(denoise(v, dsd, s2), basis, pts);
+            DenoiseStats s1;
+            const ProbeVolume vm = denoise(v, dm, s1);
+            const ErrorFigures fr = measure_error(v, basis, pts), fm = measure_error(vm, basis, pts);
             // The equal-error ratio is taken on sMAPE: every lookup counts alike, so one bright
             // probe beside the light cannot decide it.
             raw.push_back(fr.smape);
             den_m.push_back(fm.smape);
-            den_s.push_back(fs.smape);
-            const ProbeVolume vm = denoise(v, dm, s1), vs = denoise(v, dsd, s2);
-            const ErrorFigures cr = measure_error(v, basis, conv), cm = measure_error(vm, basis, conv), cs = measure_error(vs, basis, conv);
+            const ErrorFigures cr = measure_error(v, basis, conv), cm = measure_error(vm, basis, conv);
             // The mean luma ratio against the converged bake (measure_error's bias): light the
             // filter adds or removes shows here, apart from its noise.
-            std::printf("%8u | %10.4f %8.4f | %10.4f %8.4f | %10.4f %8.4f || noise-only relRMSE %.4f %.4f %.4f sMAPE %.4f %.4f %.4f || mean luma / converged %.4f %.4f %.4f\n",
-                        n, fr.rel_rmse, fr.smape, fm.rel_rmse, fm.smape, fs.rel_rmse, fs.smape, cr.rel_rmse, cm.rel_rmse, cs.rel_rmse, cr.smape,
-                        cm.smape, cs.smape, cr.bias, cm.bias, cs.bias);
+            std::printf("%8u | %10.4f %8.4f | %10.4f %8.4f || noise-only relRMSE %.4f %.4f sMAPE %.4f %.4f || mean luma / converged %.4f %.4f\n",
+                        n, fr.rel_rmse, fr.smape, fm.rel_rmse, fm.smape, cr.rel_rmse, cm.rel_rmse, cr.smape, cm.smape, cr.bias, cm.bias);
             noise_raw.push_back(cr.rel_rmse);
             noise_den.push_back(cm.rel_rmse);
             noise_raw_s.push_back(cr.smape);

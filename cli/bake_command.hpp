@@ -15,7 +15,7 @@
 namespace tprobe::cli {
 
 struct BakeCommand {
-    std::string scene_path, out, variance = "measured", levels, shard;
+    std::string scene_path, out, levels, shard;
     int level_ratio = 0; // 0: the scene's
     BakeOptions opt;
     bool quiet = false, denoise = false;

@@ -40,9 +40,7 @@ int run_bake(const BakeCommand& c, const Baker& baker) {
     const std::string& scene_path = c.scene_path;
     const std::string& out = c.out;
     const bool quiet = c.quiet;
-    DenoiseOptions dn_opt = c.dn;
-    dn_opt.variance = parse_variance_source(c.variance);
-    const DenoiseOptions* dn = c.denoise ? &dn_opt : nullptr;
+    const DenoiseOptions* dn = c.denoise ? &c.dn : nullptr;
     BakeOptions opt = c.opt;
     Scene scene = load_scene(scene_path);
     if (c.levels == "auto") scene.probes.levels = 0;
@@ -197,8 +195,10 @@ void add_bake_options(CLI::App* cmd, BakeCommand* c, Common& common) {
     cmd->add_option("--checkpoint", c->opt.checkpoint_dir, "save progress in this folder (every --checkpoint-interval seconds and on Ctrl-C / SIGTERM)");
     cmd->add_flag("--resume", c->opt.resume, "continue from the checkpoint in --checkpoint (bit-identical to an uninterrupted bake)");
     cmd->add_option("--checkpoint-interval", c->opt.checkpoint_seconds, "seconds between checkpoints (default 30)")->check(number_in(0.05, 86400));
-    cmd->add_flag("--denoise", c->denoise, "denoise the volume before writing it (see tprobe denoise)");
-    add_denoise_options(cmd, c->dn, c->variance);
+    cmd->add_flag("--denoise", c->denoise,
+                  "denoise the volume before writing it: far less noise at few rays, some bias where light changes faster than the noise "
+                  "(docs/denoising.md)");
+    add_denoise_options(cmd, c->dn);
     cmd->add_option("--tile-probes", c->opt.tile_probes,
                     "probes per tile, the unit --shard and tprobe-mpi hand out (default 4096; results do not depend on it)")
         ->check(whole_in(1, 1u << 30));

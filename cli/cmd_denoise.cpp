@@ -12,7 +12,7 @@ namespace tprobe::cli {
 
 Command add_denoise(CLI::App& app, Common& common) {
     struct Settings {
-        std::string in, out, variance = "measured";
+        std::string in, out;
         DenoiseOptions dn;
         bool quiet = false;
     };
@@ -22,16 +22,15 @@ Command add_denoise(CLI::App& app, Common& common) {
 between neighbours is stored in the volume. The exact part of each probe (delta lights, and
 emitters seen unshadowed) stays out of the filter and is added back. Edge-stopping compares
 neighbours in standard errors of their luma (--sigma-l) and direction (--sigma-v), and the
-geometry term (--sigma-g) their surroundings.)");
+geometry term (--sigma-g) their surroundings. What each option trades: docs/denoising.md.)");
 
     cmd->add_option("volume", c->in, "input volume (.vdb)")->required();
     cmd->add_option("-o,--output", c->out, "output volume (.vdb)")->required();
     add_threads_option(cmd, common.threads);
     cmd->add_flag("--quiet", c->quiet, "print nothing but errors");
-    add_denoise_options(cmd, c->dn, c->variance);
+    add_denoise_options(cmd, c->dn);
     return {cmd, [c] {
-                DenoiseOptions dn = c->dn;
-                dn.variance = parse_variance_source(c->variance);
+                const DenoiseOptions& dn = c->dn;
                 check_denoise_options(dn);
                 check_output_paths({{c->in, "the volume"}}, {{c->out, "--output"}});
                 DenoiseStats ds;

@@ -15,7 +15,7 @@ namespace tprobe::cli {
 Command add_merge(CLI::App& app, Common& common) {
     struct Settings {
         std::vector<std::string> parts;
-        std::string out, scene_path, variance = "measured";
+        std::string out, scene_path;
         bool quiet = false, denoise = false;
         DenoiseOptions dn;
     };
@@ -31,18 +31,17 @@ or repeated shard, or a damaged file are refused by name.)");
     cmd->add_option("--scene", c->scene_path, "the scene file (default: the path the shards were baked with)");
     add_threads_option(cmd, common.threads);
     cmd->add_flag("--quiet", c->quiet, "print nothing but errors");
-    cmd->add_flag("--denoise", c->denoise, "denoise the volume before writing it (see tprobe denoise)");
-    add_denoise_options(cmd, c->dn, c->variance);
+    cmd->add_flag("--denoise", c->denoise,
+                  "denoise the volume before writing it: far less noise at few rays, some bias where light changes faster than the noise "
+                  "(docs/denoising.md)");
+    add_denoise_options(cmd, c->dn);
     return {cmd, [c] {
                 // Every setting comes from the partials, so the merge redoes exactly their bake.
                 const PartialInfo info = read_partial_info(c->parts[0]);
                 const std::string scene_path = c->scene_path.empty() ? info.scene_file : c->scene_path;
                 Scene scene = load_scene(scene_path);
-                DenoiseOptions dn = c->dn;
-                if (c->denoise) {
-                    dn.variance = parse_variance_source(c->variance);
-                    check_denoise_options(dn);
-                }
+                const DenoiseOptions& dn = c->dn;
+                if (c->denoise) check_denoise_options(dn);
                 std::vector<NamedPath> inputs = scene_inputs(scene_path, scene);
                 for (const std::string& part : c->parts) inputs.push_back({part, "a partial bake"});
                 check_output_paths(inputs, {{c->out, "--output"}});

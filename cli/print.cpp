@@ -89,66 +89,31 @@ void add_threads_option(CLI::App* cmd, int& threads) {
     cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(whole_in(0, 4096));
 }
 
-void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance) {
-    cmd->add_option("--iterations", d.iterations, "a-trous iterations (default 4)")->check(whole_in(0, 8));
-    cmd->add_option("--sigma-l", d.sigma_l, "luma edge-stopping (Gaussian width), in standard errors (default 1.7)")->check(number_in(0, 1e6, true));
-    cmd->add_option("--sigma-v", d.sigma_v, "direction edge-stopping (Gaussian width), in standard errors of v (default 0.85)")->check(number_in(0, 1e6, true));
-    cmd->add_option_function<std::string>(
-           "--range-kernel", [&d](const std::string& s) { d.range_kernel = parse_range_kernel(s); },
-           "edge-stopping shape in the difference z over its width: gaussian (default, exp(-z^2/2)) or laplacian (SVGF's exp(-z))")
-        ->check(CLI::IsMember({"gaussian", "laplacian"}));
-    cmd->add_option("--linear-iterations", d.linear_iterations,
-                    "a-trous iterations, from the first, that fit a linear trend instead of the weighted mean (default 2)")
+void add_denoise_options(CLI::App* cmd, DenoiseOptions& d) {
+    // The product's options only (include/tprobe/denoise.hpp); DenoiseOptions::Research is not exposed.
+    cmd->add_option("--iterations", d.iterations,
+                    "a-trous passes: more remove more noise and blur more of what edge-stopping misses (default 4; docs/denoising.md)")
         ->check(whole_in(0, 8));
-    cmd->add_option("--quadratic-iterations", d.quadratic_iterations,
-                    "of those, iterations from the first that fit a second-order trend, which keeps a light's peak (default 1)")
-        ->check(whole_in(0, 8));
-    cmd->add_option("--variance", variance,
-                    "variance source: measured (default, Welford over the samples) or t-only (a lower bound from the T-vector alone)");
-    cmd->add_option_function<std::string>(
-           "--direction-variance", [&d](const std::string& s) { d.direction_variance = parse_variance_source(s); },
-           "direction term's variance of v: larger (default, the larger of the measured one and the T-vector's bound), t-only "
-           "(the bound alone) or measured (measured at bake time alone); the bound where a volume lacks the measurement")
-        ->check(CLI::IsMember({"measured", "t-only", "larger"}));
-    cmd->add_option_function<std::string>(
-           "--variance-pooling", [&d](const std::string& s) { d.pooling = parse_variance_pooling(s); },
-           "variance the filter starts from: max (default, the larger of each probe's own and the per-sample variance over its "
-           "visible 3x3x3 neighbourhood), pooled (the pooled one alone) or none (each probe's own)")
-        ->check(CLI::IsMember({"none", "pooled", "max"}));
-    cmd->add_option("--risk-candidates", d.risk_candidates,
-                    "edge-stopping widths chosen per probe by estimated risk among this many (candidate c: sigma-l 2^c, sigma-v 4^c "
-                    "times the above; default 1, the single setting)")
-        ->check(whole_in(1, 6));
-    cmd->add_option("--risk-pool-rounds", d.risk_pool_rounds, "3x3x3 poolings of the per-probe risk before the choice (default 2)")
-        ->check(whole_in(0, 8));
-    cmd->add_option("--guide-passes", d.guide_passes,
-                    "first passes whose edge-stopping compares each probe's 3x3x3 open-neighbourhood mean (default 1; 0: the probes themselves)")
-        ->check(whole_in(0, 8));
-    cmd->add_option_function<std::string>(
-           "--guide-noise", [&d](const std::string& s) { d.guide_noise = parse_guide_noise(s); },
-           "what those passes measure the guides' difference against: probe (default, the probe's own standard error) or guide "
-           "(the guide's)")
-        ->check(CLI::IsMember({"probe", "guide"}));
-    cmd->add_option("--guide-width", d.guide_width, "those passes' edge-stopping widths: --sigma-l and --sigma-v times this (default 0.7)")
+    cmd->add_option("--sigma-l", d.sigma_l,
+                    "luma edge-stopping width, in standard errors: wider removes more noise and blurs more shadow edges (default 1.7; docs/denoising.md)")
+        ->check(number_in(0, 1e6, true));
+    cmd->add_option("--sigma-v", d.sigma_v,
+                    "direction edge-stopping width, in standard errors of v: wider smooths direction more and blends probes lit from "
+                    "different sides (default 0.85; docs/denoising.md)")
         ->check(number_in(0, 1e6, true));
     cmd->add_option("--sigma-g", d.sigma_g,
-                    "geometry edge-stopping (Gaussian width) on the RMS difference of two probes' surface proximity (default 0.5; 0: off)")
+                    "geometry edge-stopping width: smaller keeps probes with different surroundings apart and leaves more noise on "
+                    "surfaces (default 0.5; 0: off; docs/denoising.md)")
         ->check(number_in(0, 1e6));
-    cmd->add_flag("!--filter-delta-lights", d.exact_delta_lights,
-                  "filter the delta lights' exact part too (by default it is left out of the filter and added back)");
-    cmd->add_flag("!--no-penumbra-totals", d.penumbra_totals,
-                  "compare a probe that saw the emitters in penumbra with its neighbours' sampled parts, as other probes (by default "
-                  "it reads their total light minus its own exact part, and they take nothing from it)");
+    cmd->add_option("--linear-iterations", d.linear_iterations,
+                    "first passes that fit a local trend instead of the mean: keeps a light's falloff, adds a little noise under "
+                    "smooth light (default 2; 0: the mean; docs/denoising.md)")
+        ->check(whole_in(0, 8));
 }
 
 void print_denoise(const DenoiseStats& d) {
     std::printf("denoise    %llu probes filtered, %llu invalid filled; mean relative standard error %.4f -> %.4f\n",
                 (unsigned long long)d.filtered, (unsigned long long)d.filled, d.mean_rel_std_before, d.mean_rel_std_after);
-    if (!d.chosen.empty()) {
-        std::printf("denoise    probes per width candidate:");
-        for (std::uint64_t c : d.chosen) std::printf(" %llu", (unsigned long long)c);
-        std::printf("\n");
-    }
 }
 
 void print_table(const std::vector<TableRow>& rows, const std::string& format, const char* label, bool spatial) {

@@ -47,8 +47,8 @@ void print_json(const nlohmann::json& j); // one line on stdout (strings escaped
 nlohmann::json rgb_json(const Vec3d& v);
 
 void add_threads_option(CLI::App* cmd, int& threads);
-// The denoiser's options; `variance` is parsed into d.variance once the command line is read.
-void add_denoise_options(CLI::App* cmd, DenoiseOptions& d, std::string& variance);
+// The denoiser's product options (DenoiseOptions without its Research switches).
+void add_denoise_options(CLI::App* cmd, DenoiseOptions& d);
 void print_denoise(const DenoiseStats& d);
 
 // One row of compare's and compare-env's table.

@@ -167,40 +167,36 @@ TEST_CASE("cli: denoise and bake --denoise write denoised volumes", "[cli][denoi
     const std::string dir = temp_dir("denoise-cli");
     const std::string scene = source_path("scenes/two-rooms/two-rooms.json");
     REQUIRE(run_cli("bake " + scene + " -o " + dir + "/raw.vdb --rays 16 --quiet").status == 0);
-    auto r = run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/den.vdb --iterations 2 --variance t-only");
+    auto r = run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/den.vdb --iterations 2");
     INFO(r.output);
     REQUIRE(r.status == 0);
     CHECK(r.output.find("mean relative standard error") != std::string::npos);
-    CHECK(run_cli("info " + dir + "/den.vdb").output.find("variance t-only") != std::string::npos);
+    CHECK(run_cli("info " + dir + "/den.vdb").output.find("a-trous B3, 2 iterations") != std::string::npos);
     r = run_cli("bake " + scene + " -o " + dir + "/bd.vdb --rays 16 --denoise");
     REQUIRE(r.status == 0);
     CHECK(r.output.find("denoise ") != std::string::npos);
-    CHECK(run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/x.vdb --variance magic").status != 0);
+    CHECK(run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/x.vdb --iterations 9").output.find("--iterations") != std::string::npos);
     CHECK_FALSE(std::filesystem::exists(dir + "/x.vdb"));
-    // The direction term's variance: the larger of the measured one and the T-only bound unless
-    // asked for one of them; the luma term has no bound to compare with.
-    CHECK(run_cli("info " + dir + "/bd.vdb").output.find("direction variance larger") != std::string::npos);
-    const auto luma_larger = run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/x.vdb --variance larger");
-    CHECK(luma_larger.status != 0);
-    CHECK(luma_larger.output.find("--direction-variance") != std::string::npos);
-    CHECK_FALSE(std::filesystem::exists(dir + "/x.vdb"));
-    r = run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/dm.vdb --direction-variance measured");
-    REQUIRE(r.status == 0);
-    CHECK(run_cli("info " + dir + "/dm.vdb").output.find("direction variance measured") != std::string::npos);
-    CHECK(run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/x.vdb --direction-variance magic").status != 0);
-    // The edge-stopping shape: Gaussian unless asked for SVGF's Laplacian.
-    CHECK(run_cli("info " + dir + "/bd.vdb").output.find("gaussian range kernels") != std::string::npos);
-    REQUIRE(run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/dl.vdb --range-kernel laplacian --quiet").status == 0);
-    CHECK(run_cli("info " + dir + "/dl.vdb").output.find("laplacian range kernels") != std::string::npos);
-    const auto bad_kernel = run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/x.vdb --range-kernel box");
-    CHECK(bad_kernel.status != 0);
-    CHECK(bad_kernel.output.find("range-kernel") != std::string::npos);
-    // The point light's exact part stays out of the filter unless --filter-delta-lights.
-    REQUIRE(run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/d0.vdb --quiet").status == 0);
-    REQUIRE(run_cli("denoise " + dir + "/raw.vdb -o " + dir + "/dw.vdb --filter-delta-lights --quiet").status == 0);
-    CHECK(run_cli("info " + dir + "/d0.vdb").output.find("delta lights kept exact") != std::string::npos);
-    CHECK(run_cli("info " + dir + "/dw.vdb").output.find("delta lights kept exact") == std::string::npos);
-    CHECK(read_bytes(dir + "/dw.vdb") != read_bytes(dir + "/d0.vdb"));
+    // The defaults, as the volume's metadata names them: the direction term's variance is the
+    // larger of the measured one and the T-only bound, the range kernels Gaussian, and the point
+    // light's exact part stays out of the filter.
+    const std::string info = run_cli("info " + dir + "/bd.vdb").output;
+    CHECK(info.find("direction variance larger") != std::string::npos);
+    CHECK(info.find("gaussian range kernels") != std::string::npos);
+    CHECK(info.find("delta lights kept exact") != std::string::npos);
+    // The research switches (DenoiseOptions::Research) and the removed variants are no CLI
+    // options: CLI11 refuses them as unknown, and nothing is written.
+    for (const char* removed : {"--variance t-only", "--direction-variance measured", "--variance-pooling none", "--range-kernel laplacian",
+                                "--quadratic-iterations 0", "--risk-candidates 3", "--risk-pool-rounds 1", "--guide-passes 0",
+                                "--guide-noise guide", "--guide-width 1", "--filter-delta-lights", "--no-penumbra-totals"}) {
+        for (const std::string& cmd : {"denoise " + dir + "/raw.vdb -o " + dir + "/x.vdb ", "bake " + scene + " -o " + dir + "/x.vdb --rays 4 --denoise "}) {
+            r = run_cli(cmd + removed);
+            INFO(cmd + removed << "\n" << r.output);
+            CHECK(r.status == 1);
+            CHECK(r.output.find("not expected") != std::string::npos);
+            CHECK_FALSE(std::filesystem::exists(dir + "/x.vdb"));
+        }
+    }
 }
 
 TEST_CASE("bake --target-error beats a uniform budget of the same cost on the worst probe", "[cli][adaptive]") {

@@ -6,8 +6,6 @@
 #include <tprobe/scene.hpp>
 #include <tprobe/volume_io.hpp>
 
-#include "bake/denoise_risk.hpp"
-
 #include <catch2/catch.hpp>
 
 #include <tbb/global_control.h>
@@ -106,33 +104,22 @@ TEST_CASE("denoise: noise on a constant field shrinks toward it, variance falls 
     }
 }
 
-TEST_CASE("denoise: the Gaussian range kernel keeps a six-standard-error step that the Laplacian one blurs", "[denoise]") {
+TEST_CASE("denoise: the Gaussian range kernel keeps a six-standard-error step", "[denoise]") {
     // No wall: Y = 1 for i <= 3 and 2.5 beyond, standard error 0.25 everywhere, no noise. A step
-    // of six standard errors is not noise, so its probes should keep their values; the Laplacian
-    // exp(-z) still gives its far side weight exp(-3) at sigma_l 2, the Gaussian exp(-z^2/2)
-    // exp(-6.2) at 1.7.
+    // of six standard errors is not noise, so its probes should keep their values: the Gaussian
+    // exp(-z^2/2) gives the far side weight exp(-6.2) at sigma_l 1.7 (SVGF's Laplacian exp(-z),
+    // since removed, gave it exp(-3) at sigma_l 2 and an error of 0.012).
     ProbeVolume v = block(8, 1.0f, 0.0625f);
     for (auto& p : v.probes)
         if (p.i >= 4) p = [&] { ProbeRecord q = make_probe(p.i, p.j, p.k, 2.5f, 0.0625f); q.visibility = p.visibility; return q; }();
-    auto step_error = [&](const DenoiseOptions& o) {
-        DenoiseStats st;
-        const ProbeVolume out = denoise(v, o, st);
-        double worst = 0;
-        for (const auto& p : out.probes) worst = std::max(worst, std::fabs(double(p.t.Y) - (p.i <= 3 ? 1.0 : 2.5)));
-        return worst;
-    };
     DenoiseOptions gauss;
-    gauss.guide_passes = 0; // the guides average across the step by design; this compares the kernels alone
-    DenoiseOptions laplace = gauss;
-    laplace.range_kernel = RangeKernel::laplacian;
-    laplace.sigma_l = 2.0f, laplace.sigma_v = 1.0f;
-    const double eg = step_error(gauss), el = step_error(laplace);
-    INFO("largest error at the step: gaussian " << eg << ", laplacian " << el);
-    CHECK(el > 0.005); // measured 0.012 (and the Gaussian's 0.0002)
-    CHECK(eg < 0.1 * el);
-    CHECK(std::string(range_kernel_name(RangeKernel::laplacian)) == "laplacian");
-    CHECK(parse_range_kernel("gaussian") == RangeKernel::gaussian);
-    CHECK_THROWS_WITH(parse_range_kernel("box"), Catch::Contains("gaussian") && Catch::Contains("box"));
+    gauss.research.guide_passes = 0; // the guides average across the step by design; this tests the kernel alone
+    DenoiseStats st;
+    const ProbeVolume out = denoise(v, gauss, st);
+    double worst = 0;
+    for (const auto& p : out.probes) worst = std::max(worst, std::fabs(double(p.t.Y) - (p.i <= 3 ? 1.0 : 2.5)));
+    INFO("largest error at the step: " << worst);
+    CHECK(worst < 0.0012); // measured 0.0002
 }
 
 TEST_CASE("denoise: a step across an occluding wall survives exactly", "[denoise]") {
@@ -142,7 +129,7 @@ TEST_CASE("denoise: a step across an occluding wall survives exactly", "[denoise
     for (const auto& p : out.probes) REQUIRE(p.t.Y == Approx(p.i <= 3 ? 1.0f : 2.0f).epsilon(1e-6));
     // Without the visibility test the step blurs: what the test above guards against.
     DenoiseOptions leaky;
-    leaky.respect_visibility = false;
+    leaky.research.respect_visibility = false;
     const ProbeVolume blurred = denoise(v, leaky, st);
     CHECK(blurred.probes[size_t(blurred.find(0, 3, 4, 4))].t.Y > 1.01f);
 }
@@ -212,7 +199,7 @@ TEST_CASE("denoise: the delta lights' exact part stays out of the filter, so its
     CHECK(out.meta.at("denoise").find("delta lights kept exact") != std::string::npos);
     // Filtering the whole payload blurs the edge: what the split prevents.
     DenoiseOptions whole;
-    whole.exact_delta_lights = false;
+    whole.research.exact_delta_lights = false;
     const ProbeVolume blurred = denoise(v, whole, st);
     CHECK(blurred.probes[size_t(blurred.find(0, 3, 4, 4))].t.Y > 1.05f);
     CHECK(blurred.probes[size_t(blurred.find(0, 4, 4, 4))].t.Y < 1.95f);
@@ -230,7 +217,7 @@ TEST_CASE("denoise: the prefiltered guide blends noise that single probes refuse
         return e;
     };
     DenoiseOptions single, guided;
-    single.guide_passes = 0;
+    single.research.guide_passes = 0;
     DenoiseStats st;
     const double e_single = error(denoise(v, single, st)), e_guided = error(denoise(v, guided, st));
     CHECK(e_guided < 0.8 * e_single);
@@ -240,16 +227,16 @@ TEST_CASE("denoise: the prefiltered guide blends noise that single probes refuse
     for (int passes : {1, 3})
         for (GuideNoise gn : {GuideNoise::probe, GuideNoise::guide}) {
             DenoiseOptions o;
-            o.guide_passes = passes;
-            o.guide_noise = gn;
+            o.research.guide_passes = passes;
+            o.research.guide_noise = gn;
             for (const auto& p : denoise(w, o, st).probes) REQUIRE(p.t.Y == Approx(p.i <= 3 ? 1.0f : 2.0f).epsilon(1e-6));
         }
     DenoiseOptions bad;
-    bad.guide_passes = 9;
-    CHECK_THROWS_WITH(denoise(w, bad, st), Catch::Contains("--guide-passes"));
+    bad.research.guide_passes = 9;
+    CHECK_THROWS_WITH(denoise(w, bad, st), Catch::Contains("research.guide_passes"));
     DenoiseOptions bad_width;
-    bad_width.guide_width = 0;
-    CHECK_THROWS_WITH(denoise(w, bad_width, st), Catch::Contains("--guide-width"));
+    bad_width.research.guide_width = 0;
+    CHECK_THROWS_WITH(denoise(w, bad_width, st), Catch::Contains("research.guide_width"));
     CHECK(parse_guide_noise(guide_noise_name(GuideNoise::guide)) == GuideNoise::guide);
     CHECK_THROWS_WITH(parse_guide_noise("own"), Catch::Contains("'probe' or 'guide'"));
 }
@@ -267,8 +254,8 @@ TEST_CASE("denoise: guides judged against the probe's noise blend a smooth noisy
         return e;
     };
     DenoiseOptions probe, guide;
-    guide.guide_noise = GuideNoise::guide;
-    guide.guide_width = 1.0f;
+    guide.research.guide_noise = GuideNoise::guide;
+    guide.research.guide_width = 1.0f;
     DenoiseStats st;
     CHECK(error(denoise(v, probe, st)) < error(denoise(v, guide, st)));
     CHECK(denoise(v, probe, st).meta.at("denoise").find("against the probe's noise") != std::string::npos);
@@ -320,7 +307,7 @@ TEST_CASE("denoise: no leak through the shared wall of two-rooms, less noise els
     // A filter without edge-stopping or visibility does leak here, so the test can tell.
     DenoiseOptions wide;
     wide.sigma_l = wide.sigma_v = 1e4f;
-    wide.respect_visibility = false;
+    wide.research.respect_visibility = false;
     const ProbeVolume leaky = denoise(raw, wide, ds);
     // Dark room B (x > 4.1), within two spacings of the wall, at least a spacing from the doorway
     // (z in [2.8, 3.6]), where light arrives legitimately.
@@ -371,7 +358,7 @@ TEST_CASE("denoise: pooled variance and the linear fit take nothing from across 
     }
     for (VariancePooling pool : {VariancePooling::pooled, VariancePooling::max}) {
         DenoiseOptions o;
-        o.pooling = pool;
+        o.research.pooling = pool;
         DenoiseStats st;
         const ProbeVolume out = denoise(v, o, st);
         for (const auto& p : out.probes) {
@@ -382,7 +369,7 @@ TEST_CASE("denoise: pooled variance and the linear fit take nothing from across 
         }
         // Ignoring visibility, the right side's variance does reach the left: the test can tell.
         DenoiseOptions leaky = o;
-        leaky.respect_visibility = false;
+        leaky.research.respect_visibility = false;
         const ProbeVolume through = denoise(v, leaky, st);
         CHECK(through.probes[size_t(through.find(0, 3, 4, 4))].var_luma > 0.0f);
     }
@@ -406,11 +393,11 @@ TEST_CASE("denoise: variance pooling averages per-sample variances over visible 
     DenoiseStats st;
     // Kernel (1/4, 1/2, 1/4) per axis. The middle probe: own weight 1/8 of a total 1, so 2/8. A
     // corner: own 1/8, 3 faces 1/16, 3 edges 1/32, the middle (its body diagonal) 1/64, total 27/64.
-    o.pooling = VariancePooling::pooled;
+    o.research.pooling = VariancePooling::pooled;
     ProbeVolume out = denoise(v, o, st);
     CHECK(out.probes[mid].var_luma == Approx(0.25f).epsilon(1e-5));
     CHECK(out.probes[corner].var_luma == Approx(2.0f / 27.0f).epsilon(1e-5));
-    o.pooling = VariancePooling::max;
+    o.research.pooling = VariancePooling::max;
     out = denoise(v, o, st);
     CHECK(out.probes[mid].var_luma == Approx(2.0f).epsilon(1e-5));
     CHECK(out.probes[corner].var_luma == Approx(2.0f / 27.0f).epsilon(1e-5));
@@ -431,8 +418,8 @@ TEST_CASE("denoise: the linear fit keeps a linear ramp exactly, the weighted mea
     wide.sigma_l = wide.sigma_v = 1e4f;
     DenoiseOptions lin = wide;
     lin.linear_iterations = lin.iterations;
-    lin.ridge = 0;         // the undamped fit is exact on a linear field
-    lin.linear_select = 0; // and taken alone
+    lin.research.ridge = 0;         // the undamped fit is exact on a linear field
+    lin.research.linear_select = 0; // and taken alone
     DenoiseStats st;
     const ProbeVolume out = denoise(v, lin, st);
     for (const auto& p : out.probes) REQUIRE(p.t.Y == Approx(10.0f + 2.0f * float(p.i)).epsilon(1e-4));
@@ -467,14 +454,14 @@ TEST_CASE("denoise: the direction term reads the measured var_v, the T-only boun
     }
     DenoiseOptions opt;
     opt.linear_iterations = 0;
-    opt.guide_passes = 0; // the probes' own variances in every pass
-    opt.direction_variance = VarianceSource::measured;
+    opt.research.guide_passes = 0; // the probes' own variances in every pass
+    opt.research.direction_variance = VarianceSource::measured;
     DenoiseStats st;
     const ProbeVolume measured = denoise(v, opt, st);
     const float edge = measured.probes[size_t(measured.find(0, 3, 4, 4))].t.v.x;
     CHECK(edge == Approx(5.0f).margin(1e-3));
     DenoiseOptions tonly = opt;
-    tonly.direction_variance = VarianceSource::t_only;
+    tonly.research.direction_variance = VarianceSource::t_only;
     const ProbeVolume blended = denoise(v, tonly, st);
     CHECK(blended.probes[size_t(blended.find(0, 3, 4, 4))].t.v.x < 4.0f);
     // Records without the measurement (var_v < 0, as read from an older volume) take the T-only
@@ -498,10 +485,10 @@ TEST_CASE("denoise: the default direction variance is the larger of the measured
     // and blends the flip away like t_only; where they are swapped (one bright sample: the bound
     // collapses to 0.01, the measured spread is 100) it reads the measured one and again blends,
     // where t_only alone keeps the flip. The result is bit-identical to the source it picked.
-    CHECK(DenoiseOptions{}.direction_variance == VarianceSource::larger);
+    CHECK(DenoiseOptions{}.research.direction_variance == VarianceSource::larger);
     DenoiseOptions opt;
     opt.linear_iterations = 0;
-    opt.guide_passes = 0;
+    opt.research.guide_passes = 0;
     DenoiseStats st;
     const auto edge_x = [](const ProbeVolume& d) { return d.probes[size_t(d.find(0, 3, 4, 4))].t.v.x; };
     const auto same_t = [](const ProbeVolume& a, const ProbeVolume& b) {
@@ -517,9 +504,9 @@ TEST_CASE("denoise: the default direction variance is the larger of the measured
             p.var_v = bound_larger ? 0.01f : 100.0f;
         }
         DenoiseOptions larger = opt, tonly = opt, measured = opt;
-        larger.direction_variance = VarianceSource::larger;
-        tonly.direction_variance = VarianceSource::t_only;
-        measured.direction_variance = VarianceSource::measured;
+        larger.research.direction_variance = VarianceSource::larger;
+        tonly.research.direction_variance = VarianceSource::t_only;
+        measured.research.direction_variance = VarianceSource::measured;
         const ProbeVolume l = denoise(v, larger, st), t = denoise(v, tonly, st), m = denoise(v, measured, st);
         CHECK(edge_x(l) < 4.0f);
         CHECK(same_t(l, bound_larger ? t : m));
@@ -534,12 +521,8 @@ TEST_CASE("denoise: the default direction variance is the larger of the measured
     ProbeVolume old = block(8, 10.0f, 0.01f);
     for (auto& p : old.probes) p.t.v = Vec3f{p.i < 4 ? 5.0f : -5.0f, 0, 0}, p.var_t_only = 0.01f, p.var_v = -1;
     DenoiseOptions tonly = opt;
-    tonly.direction_variance = VarianceSource::t_only;
+    tonly.research.direction_variance = VarianceSource::t_only;
     CHECK(same_t(denoise(old, opt, st), denoise(old, tonly, st)));
-    // The luma term has no bound of its own to compare with.
-    DenoiseOptions bad;
-    bad.variance = VarianceSource::larger;
-    CHECK_THROWS_WITH(denoise(old, bad, st), Catch::Contains("--direction-variance"));
 }
 
 TEST_CASE("denoise: a probe in penumbra reads its unshadowed neighbours' emitter light, and they take nothing from it", "[denoise]") {
@@ -574,119 +557,8 @@ TEST_CASE("denoise: a probe in penumbra reads its unshadowed neighbours' emitter
     unflagged.probes[size_t(centre)].emitters_sampled = false;
     CHECK(std::fabs(denoise(unflagged, DenoiseOptions{}, st).probes[size_t(centre)].t.Y - 13.0f) > 4.0f);
     DenoiseOptions off;
-    off.penumbra_totals = false;
+    off.research.penumbra_totals = false;
     CHECK(std::fabs(denoise(v, off, st).probes[size_t(centre)].t.Y - 13.0f) > 4.0f);
-}
-
-TEST_CASE("denoise: the composed self-weight equals the diagonal of the product of the passes' kernels", "[denoise]") {
-    // Random kernels on a 10^3 block with holes: chains through missing probes carry nothing.
-    ProbeVolume v = block(10, 1.0f, 1.0f);
-    v.probes.erase(std::remove_if(v.probes.begin(), v.probes.end(), [](const ProbeRecord& p) { return (p.i * 7 + p.j * 3 + p.k) % 11 == 0; }),
-                   v.probes.end());
-    v.sort();
-    const size_t n = v.probes.size();
-    std::mt19937 g(21);
-    std::uniform_real_distribution<float> u(0, 1);
-    for (int iterations = 1; iterations <= 3; ++iterations) {
-        std::vector<float> kernels(size_t(iterations) * n * 125, 0.0f);
-        // Each pass's kernel as a sparse matrix row: (column, weight).
-        using Row = std::vector<std::pair<size_t, double>>;
-        std::vector<std::vector<Row>> rows(static_cast<size_t>(iterations), std::vector<Row>(n));
-        for (int it = 0; it < iterations; ++it)
-            for (size_t i = 0; i < n; ++i)
-                for (int z = -2; z <= 2; ++z)
-                    for (int y = -2; y <= 2; ++y)
-                        for (int x = -2; x <= 2; ++x) {
-                            const ProbeRecord& p = v.probes[i];
-                            const long q = v.find(0, p.i + x * (1 << it), p.j + y * (1 << it), p.k + z * (1 << it));
-                            if (q < 0 || u(g) < 0.2f) continue; // some taps edge-stopped away
-                            const float w = u(g);
-                            kernels[(size_t(it) * n + i) * 125 + size_t(detail::kernel_slot(x, y, z))] = w;
-                            rows[size_t(it)][i].push_back({size_t(q), double(w)});
-                        }
-        const std::vector<float> self = detail::composed_self_weights(v, kernels, iterations);
-        // Brute force: e_p^T K_last ... K_first e_p.
-        for (size_t p = 0; p < n; p += 7) {
-            std::vector<double> row(n, 0.0), next(n);
-            row[p] = 1;
-            for (int it = iterations - 1; it >= 0; --it) {
-                std::fill(next.begin(), next.end(), 0.0);
-                for (size_t q = 0; q < n; ++q)
-                    if (row[q] != 0)
-                        for (const auto& [c, w] : rows[size_t(it)][q]) next[c] += row[q] * w;
-                row.swap(next);
-            }
-            REQUIRE(self[p] == Approx(row[p]).epsilon(1e-5));
-        }
-    }
-    // Unweighted B3 taps at the centre of a 30^3 block after 3 passes: per axis the paths
-    // a0 + 2 a1 + 4 a2 = 0 give (3/8)^3 + 4 (3/8)(1/4)(1/16) + 2 (1/16)(1/4)(1/4) = 0.083984375.
-    const ProbeVolume big = block(30, 1.0f, 1.0f);
-    const size_t nb = big.probes.size();
-    const float h[5] = {1.0f / 16, 1.0f / 4, 3.0f / 8, 1.0f / 4, 1.0f / 16};
-    std::vector<float> uniform(3 * nb * 125, 0.0f);
-    for (int it = 0; it < 3; ++it)
-        for (size_t i = 0; i < nb; ++i)
-            for (int z = -2; z <= 2; ++z)
-                for (int y = -2; y <= 2; ++y)
-                    for (int x = -2; x <= 2; ++x) {
-                        const ProbeRecord& p = big.probes[i];
-                        if (big.find(0, p.i + x * (1 << it), p.j + y * (1 << it), p.k + z * (1 << it)) >= 0)
-                            uniform[(size_t(it) * nb + i) * 125 + size_t(detail::kernel_slot(x, y, z))] = h[x + 2] * h[y + 2] * h[z + 2];
-                    }
-    const std::vector<float> self = detail::composed_self_weights(big, uniform, 3);
-    CHECK(self[size_t(big.find(0, 15, 15, 15))] == Approx(0.083984375 * 0.083984375 * 0.083984375).epsilon(1e-5));
-}
-
-TEST_CASE("denoise: the width chosen per probe by risk widens on flat noise and keeps a light's peak", "[denoise]") {
-    // 14^3 probes: Y = 10 + 60 exp(-r^2 / 2) about the centre (a light's peak), measured variance 1,
-    // Gaussian noise of that variance on Y and of the same trace on v (v = 0.3 Y x), as the risk
-    // assumes (the baked scenes' v error matches Y's: denoise_risk.cpp, relative_risks).
-    ProbeVolume v = block(14, 10.0f, 1.0f);
-    std::mt19937 g(17);
-    std::normal_distribution<float> noise(0, 1);
-    auto truth = [](const ProbeRecord& p) {
-        const float r2 = float((p.i - 7) * (p.i - 7) + (p.j - 7) * (p.j - 7) + (p.k - 7) * (p.k - 7));
-        return 10.0f + 60.0f * std::exp(-0.5f * r2);
-    };
-    for (auto& p : v.probes) {
-        const float Y = truth(p);
-        p.t.Y = Y + noise(g);
-        const float s = 0.57735f; // per component: trace 1
-        p.t.v = Vec3f{0.3f * Y + s * noise(g), s * noise(g), s * noise(g)};
-        p.var_luma = p.var_t_only = 1.0f;
-    }
-    DenoiseOptions one, risk;
-    risk.risk_candidates = 3;
-    DenoiseStats s1, s3;
-    const ProbeVolume a = denoise(v, one, s1), b = denoise(v, risk, s3);
-    CHECK(s1.chosen.empty());
-    REQUIRE(s3.chosen.size() == 3);
-    CHECK(s3.chosen[0] + s3.chosen[1] + s3.chosen[2] == v.probes.size());
-    double flat_a = 0, flat_b = 0, peak_a = 0, peak_b = 0;
-    for (size_t i = 0; i < v.probes.size(); ++i) {
-        const ProbeRecord& p = v.probes[i];
-        const double ea = a.probes[i].t.Y - truth(p), eb = b.probes[i].t.Y - truth(p);
-        const int d2 = (p.i - 7) * (p.i - 7) + (p.j - 7) * (p.j - 7) + (p.k - 7) * (p.k - 7);
-        if (d2 <= 4) peak_a += ea * ea, peak_b += eb * eb;
-        else if (d2 >= 25) flat_a += ea * ea, flat_b += eb * eb;
-    }
-    CHECK(s3.chosen[2] > s3.chosen[0]);  // most of the block is flat: the widest wins there
-    CHECK(flat_b < 0.7 * flat_a);         // and removes more of the noise
-    CHECK(peak_b < 1.1 * peak_a);         // without blurring the peak more than the default
-    // Deterministic for any thread count.
-    ProbeVolume c;
-    {
-        tbb::global_control single(tbb::global_control::max_allowed_parallelism, 1);
-        c = denoise(v, risk, s3);
-    }
-    for (size_t i = 0; i < b.probes.size(); ++i) REQUIRE(std::memcmp(&b.probes[i].t, &c.probes[i].t, sizeof(TVectorf)) == 0);
-    // Bad settings are refused with the option's name.
-    DenoiseOptions bad;
-    bad.risk_candidates = 7;
-    CHECK_THROWS_WITH(denoise(v, bad, s3), Catch::Contains("--risk-candidates"));
-    bad.risk_candidates = 2, bad.risk_pool_rounds = -1;
-    CHECK_THROWS_WITH(denoise(v, bad, s3), Catch::Contains("--risk-pool-rounds"));
 }
 
 TEST_CASE("denoise: the second-order fit keeps a quadratic bowl exactly, the linear fit bends it at the edge", "[denoise]") {
@@ -704,20 +576,20 @@ TEST_CASE("denoise: the second-order fit keeps a quadratic bowl exactly, the lin
     }
     DenoiseOptions quad;
     quad.sigma_l = quad.sigma_v = 1e4f;
-    quad.iterations = quad.linear_iterations = quad.quadratic_iterations = 2; // steps 1 and 2: 27 taps even at a corner
-    quad.ridge = 0;
-    quad.linear_select = 0;
+    quad.iterations = quad.linear_iterations = quad.research.quadratic_iterations = 2; // steps 1 and 2: 27 taps even at a corner
+    quad.research.ridge = 0;
+    quad.research.linear_select = 0;
     DenoiseStats st;
     const ProbeVolume out = denoise(v, quad, st);
     for (const auto& p : out.probes) REQUIRE(p.t.Y == Approx(bowl(p)).epsilon(1e-4));
     DenoiseOptions lin = quad;
-    lin.quadratic_iterations = 0;
+    lin.research.quadratic_iterations = 0;
     const ProbeVolume bent = denoise(v, lin, st);
     const ProbeRecord& corner = bent.probes[size_t(bent.find(0, 0, 0, 0))];
     CHECK(std::fabs(corner.t.Y - bowl(corner)) > 0.5f);
     // The default takes it in the first iteration only, in proportion to what stands out of the noise.
-    CHECK(DenoiseOptions{}.quadratic_iterations == 1);
+    CHECK(DenoiseOptions{}.research.quadratic_iterations == 1);
     DenoiseOptions bad;
-    bad.quadratic_iterations = 9;
-    CHECK_THROWS_WITH(denoise(v, bad, st), Catch::Contains("--quadratic-iterations"));
+    bad.research.quadratic_iterations = 9;
+    CHECK_THROWS_WITH(denoise(v, bad, st), Catch::Contains("research.quadratic_iterations"));
 }

@@ -1,7 +1,6 @@
 #include <tprobe/core/accumulator.hpp>
 #include <tprobe/core/color.hpp>
 #include <tprobe/core/sampling.hpp>
-#include <tprobe/core/stein_risk.hpp>
 #include <tprobe/core/variance.hpp>
 
 #include <catch2/catch.hpp>
@@ -137,21 +136,3 @@ TEST_CASE("variances clamp at 0 and scale with lambda^2", "[variance]") {
     CHECK(std::isfinite(t_only_variance_per_sample(scale(a, 1e30))));
 }
 
-TEST_CASE("Stein's risk: the formula, and its mean is the squared error of a linear smoother", "[variance][denoise]") {
-    // The formula alone: |f - y|^2 + var_y (2 div_y - 1) + var_v (2 div_v - 1), negative variances clamped.
-    CHECK(stein_risk(0.5, Vec3f{1, -2, 0}, 0.25, 0.75, 0.1, 0.3) == Approx(0.25 + 5 + 0.25 * (0.2 - 1) + 0.75 * (0.6 - 1)).epsilon(1e-12));
-    CHECK(stein_risk(1, Vec3f{}, -3, -1, 0.5, 0.2) == 1);
-    // f = k y + (1 - k) m shrinks a noisy y = x + n (n ~ N(0, s2)) towards a fixed m: its expected
-    // squared error is k^2 s2 + (1 - k)^2 (m - x)^2, and df/dy = k.
-    const double x = 2, m = 1.4, s2 = 0.25, k = 0.3;
-    std::mt19937 g(5);
-    std::normal_distribution<double> n(0, std::sqrt(s2));
-    double risk = 0;
-    const int N = 400000;
-    for (int i = 0; i < N; ++i) {
-        const double y = x + n(g), f = k * y + (1 - k) * m;
-        risk += stein_risk(f - y, Vec3f{}, s2, 0, k, 0);
-    }
-    const double mse = k * k * s2 + (1 - k) * (1 - k) * (m - x) * (m - x);
-    CHECK(risk / N == Approx(mse).epsilon(0.01));
-}

@@ -1,7 +1,5 @@
 #include "tprobe/denoise.hpp"
 
-#include "denoise_risk.hpp"
-
 #include "tprobe/error.hpp"
 
 #include <tbb/parallel_for.h>
@@ -22,38 +20,46 @@ namespace {
 
 constexpr float kB3[5] = {1.0f / 16, 1.0f / 4, 3.0f / 8, 1.0f / 4, 1.0f / 16};
 
-using detail::Divergence;
-using detail::open_step_weight;
-using detail::Payload;
-using detail::Perturbation;
+// The payload the filter blends, plus the variance it carries.
+struct Payload {
+    TVectorf t{};
+    SHL2RGB<float> sh{};
+    Vec3f zh3{};
+    float var = 0;   // measured variance of the mean of Y: luma weight
+    float var_v = 0; // trace variance of the mean of v (measured, or the T-only bound): direction weight
+};
+
+// The weight of unit step b in the 3x3x3 poolings: (1/4, 1/2, 1/4) per axis (the centre's is 1/8).
+double open_step_weight(int b) {
+    static const NeighbourOffsets nb;
+    return (nb.d[b][0] ? 0.25 : 0.5) * (nb.d[b][1] ? 0.25 : 0.5) * (nb.d[b][2] ? 0.25 : 0.5);
+}
 
 // The filter ping-pongs between the records and one Payload buffer, so it holds no second copy of
-// the records. Both views give the kernel the same fields. The direction variance is the measured
-// one (var_v) where the record has it and the source asks for it (`larger`: the larger of it and the
-// T-only bound), else the bound; each is written back where it was read from. `larger` writes the
-// filtered variance to both fields so that the next read returns it; where the luma term reads the
-// bound (src t_only) that field stays the luma's, which is no larger (the same kernel filters both).
+// the records. Both views give the kernel the same fields. The luma variance is the measured one
+// (var_luma). The direction variance is the measured one (var_v) where the record has it and the
+// source asks for it (`larger`: the larger of it and the T-only bound), else the bound; each is
+// written back where it was read from, and `larger` writes the filtered variance to both fields so
+// that the next read returns it.
 struct RecordPayloads {
     ProbeRecord* p;
-    VarianceSource src;
     VarianceSource dir_src;
     bool measured_v(size_t i) const { return dir_src != VarianceSource::t_only && p[i].var_v >= 0; }
     const TVectorf& t(size_t i) const { return p[i].t; }
     const SHL2RGB<float>& sh(size_t i) const { return p[i].sh; }
     const Vec3f& zh3(size_t i) const { return p[i].zh3_zonal; }
-    float var(size_t i) const { return src == VarianceSource::measured ? p[i].var_luma : p[i].var_t_only; }
+    float var(size_t i) const { return p[i].var_luma; }
     float var_v(size_t i) const {
         if (!measured_v(i)) return p[i].var_t_only;
         return dir_src == VarianceSource::larger ? std::max(p[i].var_v, p[i].var_t_only) : p[i].var_v;
     }
-    void set_var(size_t i, float v) const { (src == VarianceSource::measured ? p[i].var_luma : p[i].var_t_only) = v; }
+    void set_var(size_t i, float v) const { p[i].var_luma = v; }
     void set_var_v(size_t i, float v) const {
         if (!measured_v(i)) p[i].var_t_only = v;
-        else if (dir_src == VarianceSource::larger) {
+        else {
             p[i].var_v = v;
-            if (src != VarianceSource::t_only) p[i].var_t_only = v;
-        } else
-            p[i].var_v = v;
+            if (dir_src == VarianceSource::larger) p[i].var_t_only = v;
+        }
     }
     void store(size_t i, const Payload& o) const {
         p[i].t = o.t;
@@ -77,16 +83,6 @@ struct BufferPayloads {
 template <typename Src> Payload payload_at(const Src& s, size_t i) { return {s.t(i), s.sh(i), s.zh3(i), s.var(i), s.var_v(i)}; }
 
 int sgn(int x) { return (x > 0) - (x < 0); }
-
-// Edge-stopping widths of one filter setting.
-struct Sigmas {
-    float l, v;
-};
-
-// The ladder the risk selection chooses from: candidate c widens the luma term by 2^c and the
-// direction term by 4^c (room B of two-rooms wants v blended far more than the default, the probes
-// by its point light less: docs/measurements.md, Denoising).
-Sigmas risk_ladder_sigmas(float sigma_l, float sigma_v, int c) { return {sigma_l * float(1 << c), sigma_v * float(1 << (2 * c))}; }
 
 // Solves the n x n (n <= 10) system M x = e0 by Gaussian elimination with partial pivoting.
 bool solve_e0(double M[10][10], double x[10], int n) {
@@ -118,42 +114,38 @@ bool solve_e0(double M[10][10], double x[10], int n) {
 } // namespace
 
 void check_denoise_options(const DenoiseOptions& opt) {
+    const DenoiseOptions::Research& r = opt.research;
     if (opt.iterations < 0 || opt.iterations > 8) throw Error("denoise: --iterations must be in [0, 8]");
-    if (opt.variance == VarianceSource::larger)
-        throw Error("denoise: --variance takes 'measured' or 't-only' (the T-only bound is v's, so 'larger' is for --direction-variance alone)");
     if (opt.linear_iterations < 0 || opt.linear_iterations > 8) throw Error("denoise: --linear-iterations must be in [0, 8]");
-    if (opt.quadratic_iterations < 0 || opt.quadratic_iterations > 8) throw Error("denoise: --quadratic-iterations must be in [0, 8]");
-    if (opt.risk_candidates < 1 || opt.risk_candidates > 6) throw Error("denoise: --risk-candidates must be in [1, 6]");
-    if (opt.risk_pool_rounds < 0 || opt.risk_pool_rounds > 8) throw Error("denoise: --risk-pool-rounds must be in [0, 8]");
-    if (opt.guide_passes < 0 || opt.guide_passes > 8) throw Error("denoise: --guide-passes must be in [0, 8]");
-    if (!(opt.ridge >= 0)) throw Error("denoise: the ridge must be >= 0");
     if (!(opt.sigma_l > 0) || !(opt.sigma_v > 0)) throw Error("denoise: --sigma-l and --sigma-v must be positive");
-    if (!(opt.guide_width > 0)) throw Error("denoise: --guide-width must be positive");
     if (!(opt.sigma_g >= 0)) throw Error("denoise: --sigma-g must be >= 0");
-    if (!std::isfinite(opt.sigma_l) || !std::isfinite(opt.sigma_v) || !std::isfinite(opt.guide_width) || !std::isfinite(opt.sigma_g) ||
-        !std::isfinite(opt.ridge))
-        throw Error("denoise: --sigma-l, --sigma-v, --guide-width and --sigma-g must be finite");
+    if (!std::isfinite(opt.sigma_l) || !std::isfinite(opt.sigma_v) || !std::isfinite(opt.sigma_g))
+        throw Error("denoise: --sigma-l, --sigma-v and --sigma-g must be finite");
+    // The research switches (no CLI options: named as fields).
+    if (r.quadratic_iterations < 0 || r.quadratic_iterations > 8) throw Error("denoise: research.quadratic_iterations must be in [0, 8]");
+    if (r.guide_passes < 0 || r.guide_passes > 8) throw Error("denoise: research.guide_passes must be in [0, 8]");
+    if (!(r.ridge >= 0) || !std::isfinite(r.ridge)) throw Error("denoise: research.ridge must be finite and >= 0");
+    if (!(r.guide_width > 0) || !std::isfinite(r.guide_width)) throw Error("denoise: research.guide_width must be finite and positive");
 }
 
 namespace {
 
-// The settings, as the output's "denoise" metadata names them.
+// The settings, as the output's "denoise" metadata names them. The luma variance is the measured
+// one and the range kernels Gaussian: the text still says so, as volumes written when those were
+// options do.
 std::string describe(const DenoiseOptions& opt) {
+    const DenoiseOptions::Research& r = opt.research;
     return "a-trous B3, " + std::to_string(opt.iterations) + " iterations, sigma_l " + std::to_string(opt.sigma_l) + ", sigma_v " +
-           std::to_string(opt.sigma_v) + " (" + range_kernel_name(opt.range_kernel) + " range kernels)" + ", variance " +
-           variance_source_name(opt.variance) + ", direction variance " + variance_source_name(opt.direction_variance) +
-           ", linear iterations " + std::to_string(std::min(opt.linear_iterations, opt.iterations)) + (opt.log_fit ? " (fit on ln Y)" : "") +
-           ", of them second-order " + std::to_string(std::min({opt.quadratic_iterations, opt.linear_iterations, opt.iterations})) +
-           (opt.pooling != VariancePooling::none ? std::string(", variance pooling ") + variance_pooling_name(opt.pooling) : std::string()) +
-           (opt.guide_passes > 0 ? ", guides in the first " + std::to_string(std::min(opt.guide_passes, opt.iterations)) + " passes" +
-                                       " (against the " + guide_noise_name(opt.guide_noise) + "'s noise, widths x" + std::to_string(opt.guide_width) + ")"
-                                 : std::string()) +
+           std::to_string(opt.sigma_v) + " (gaussian range kernels), variance measured, direction variance " +
+           variance_source_name(r.direction_variance) + ", linear iterations " + std::to_string(std::min(opt.linear_iterations, opt.iterations)) +
+           ", of them second-order " + std::to_string(std::min({r.quadratic_iterations, opt.linear_iterations, opt.iterations})) +
+           (r.pooling != VariancePooling::none ? std::string(", variance pooling ") + variance_pooling_name(r.pooling) : std::string()) +
+           (r.guide_passes > 0 ? ", guides in the first " + std::to_string(std::min(r.guide_passes, opt.iterations)) + " passes" +
+                                     " (against the " + guide_noise_name(r.guide_noise) + "'s noise, widths x" + std::to_string(r.guide_width) + ")"
+                               : std::string()) +
            (opt.sigma_g > 0 ? ", geometry edge-stopping width " + std::to_string(opt.sigma_g) : std::string()) +
-           (opt.exact_delta_lights ? ", delta lights kept exact" : "") +
-           (opt.exact_delta_lights && opt.penumbra_totals ? ", penumbra probes read their neighbours' emitter light" : "") +
-           (opt.risk_candidates > 1 ? ", widths chosen per probe by Stein risk among " + std::to_string(opt.risk_candidates) + " (pooled " +
-                                          std::to_string(opt.risk_pool_rounds) + " times)"
-                                    : std::string());
+           (r.exact_delta_lights ? ", delta lights kept exact" : "") +
+           (r.exact_delta_lights && r.penumbra_totals ? ", penumbra probes read their neighbours' emitter light" : "");
 }
 
 // The unit steps between probes: the index of the probe in each of the 26 directions (-1: none),
@@ -201,13 +193,13 @@ class ExactParts {
   public:
     ExactParts(const ProbeVolume& vol, const DenoiseOptions& opt) : in_(vol) {
         const size_t n = vol.probes.size();
-        if (opt.exact_delta_lights && opt.iterations > 0)
+        if (opt.research.exact_delta_lights && opt.iterations > 0)
             for (size_t i = 0; i < n; ++i) {
                 const ProbeRecord& p = vol.probes[i];
                 if (p.valid && (p.delta.Y != 0 || p.delta.Co != 0 || p.delta.Cg != 0 || p.delta.v != Vec3f{}))
                     parts_.push_back({i, zh3_axis(truncate_l1(p.sh))});
             }
-        kinds_ = opt.penumbra_totals && !parts_.empty() &&
+        kinds_ = opt.research.penumbra_totals && !parts_.empty() &&
                  std::any_of(vol.probes.begin(), vol.probes.end(), [](const ProbeRecord& p) { return p.valid && p.emitters_sampled; });
         // The emitters' share of each part (ProbeRecord::delta_emitters), its SH and zonal
         // coefficient as move() takes them, for the taps across kinds (about 120 bytes per part).
@@ -271,7 +263,7 @@ class ExactParts {
     std::vector<std::int32_t> index_; // each probe's part in emitter_, or -1
 };
 
-// Variance pooling (DenoiseOptions::pooling). Where few samples found the light, one probe's
+// Variance pooling (DenoiseOptions::Research::pooling). Where few samples found the light, one probe's
 // estimate is often zero or far off; the per-sample variances n Var of p and its open unit steps
 // (weights 1/4, 1/2, 1/4 per axis), divided by p's own n, rarely all miss. Open steps only:
 // nothing comes through walls.
@@ -285,13 +277,13 @@ void pool_variances(const ProbeVolume& in, const RecordPayloads& records, const 
             double s = 0.125 * double(records.var(i)) * p.samples, sv = 0.125 * double(records.var_v(i)) * p.samples, ws = 0.125;
             for (int b = 0; b < 26; ++b) {
                 const long qn = steps.next[i * 26 + size_t(b)];
-                if (opt.respect_visibility ? !(steps.open[i] & (1u << b)) : (qn < 0 || !in.probes[size_t(qn)].valid)) continue;
+                if (opt.research.respect_visibility ? !(steps.open[i] & (1u << b)) : (qn < 0 || !in.probes[size_t(qn)].valid)) continue;
                 const size_t q = size_t(qn);
                 const double w = open_step_weight(b), nq = in.probes[q].samples;
                 s += w * double(records.var(q)) * nq, sv += w * double(records.var_v(q)) * nq, ws += w;
             }
             const double ps = s / ws / double(p.samples), psv = sv / ws / double(p.samples);
-            const bool mx = opt.pooling == VariancePooling::max;
+            const bool mx = opt.research.pooling == VariancePooling::max;
             pv[i] = float(mx ? std::max(ps, double(records.var(i))) : ps);
             pvv[i] = float(mx ? std::max(psv, double(records.var_v(i))) : psv);
         }
@@ -331,16 +323,15 @@ void fill_invalid_probes(ProbeVolume& vol, const UnitSteps& steps, DenoiseStats&
     }
 }
 
-// A tap of a probe's kernel in one pass: the probe it reads, its weight, its slot in the 5^3
-// window (detail::kernel_slot) and whether it is read as its payload plus E_q - E_p (TapKind::total).
+// A tap of a probe's kernel in one pass: the probe it reads, its weight and whether it is read as
+// its payload plus E_q - E_p (TapKind::total).
 struct Tap {
     size_t q;
     float w;
-    int slot;
     bool total;
 };
 
-// The edge-stopping guide of a pass's input (DenoiseOptions::guide_passes): per probe the mean of
+// The edge-stopping guide of a pass's input (DenoiseOptions::Research::guide_passes): per probe the mean of
 // Y and v over it and its open unit steps with positive Y, and that mean's variances.
 struct Guide {
     float Y = 0, var = 0, var_v = 0;
@@ -376,15 +367,13 @@ class AtrousFilter {
     // Pass `it` compares guides of `a` where it is one of the first guide_passes, else the probes.
     template <typename Src> void set_guide(int it, const Src& a) {
         guide_.clear();
-        if (it < opt_.guide_passes) guide_ = make_guide(a);
+        if (it < opt_.research.guide_passes) guide_ = make_guide(a);
     }
     void clear_guide() { guide_.clear(); }
-    // One a-trous pass from `a` into `b` (b never aliases a). With `kernel`, each probe's final
-    // kernel (125 weights, slot detail::kernel_slot(x, y, z), 0 where a tap is absent) is written
-    // to kernel[i * 125 ...].
-    template <typename Src, typename Dst> void pass(int it, const Sigmas& sig, const Src& a, const Dst& b, float* kernel) const {
+    // One a-trous pass from `a` into `b` (b never aliases a).
+    template <typename Src, typename Dst> void pass(int it, const Src& a, const Dst& b) const {
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n_, 64), [&](const tbb::blocked_range<size_t>& r) {
-            for (size_t i = r.begin(); i != r.end(); ++i) filter_probe(it, sig, a, b, kernel, i);
+            for (size_t i = r.begin(); i != r.end(); ++i) filter_probe(it, a, b, i);
         });
     }
 
@@ -395,7 +384,7 @@ class AtrousFilter {
         while (dx || dy || dz) {
             const int sx = sgn(dx), sy = sgn(dy), sz = sgn(dz);
             const int b = NeighbourOffsets::index_of(sx, sy, sz);
-            if (opt_.respect_visibility && !(steps_.open[size_t(cur)] & (1u << b))) return -1;
+            if (opt_.research.respect_visibility && !(steps_.open[size_t(cur)] & (1u << b))) return -1;
             cur = steps_.next[size_t(cur) * 26 + size_t(b)];
             if (cur < 0) return -1;
             dx -= sx, dy -= sy, dz -= sz;
@@ -454,7 +443,7 @@ class AtrousFilter {
                 for (int c0 = 0; c0 < terms; ++c0) Q[r0][c0] += double(taps[t].w) * e[r0] * e[c0];
         }
         const double s2 = double(step) * double(step);
-        for (int r0 = 1; r0 < terms; ++r0) Q[r0][r0] += double(opt_.ridge) * Q[0][0] * (r0 < 4 ? s2 : s2 * s2);
+        for (int r0 = 1; r0 < terms; ++r0) Q[r0][r0] += double(opt_.research.ridge) * Q[0][0] * (r0 < 4 ? s2 : s2 * s2);
         if (!solve_e0(Q, cq, terms)) return false;
         for (int t = 0; t < nt; ++t) {
             basis((pos_[taps[t].q] - pp) * inv_h_[i], e);
@@ -465,17 +454,17 @@ class AtrousFilter {
         return true;
     }
     // Probe i's taps in pass `it` (step 2^it) with their edge-stopping weights; returns how many.
-    template <typename Src> int gather_taps(int it, const Sigmas& sig, const Src& a, size_t i, Tap taps[125]) const {
+    template <typename Src> int gather_taps(int it, const Src& a, size_t i, Tap taps[125]) const {
         const int step = 1 << it;
         const float cY = a.t(i).Y;
         const bool guided = !guide_.empty();
         const float gY = guided ? guide_[i].Y : cY;
         // Guided passes: the guides' difference against p's own noise or the guide's
-        // (DenoiseOptions::guide_noise), widths scaled by guide_width.
-        const bool own_noise = !guided || opt_.guide_noise == GuideNoise::probe;
+        // (DenoiseOptions::Research::guide_noise), widths scaled by guide_width.
+        const bool own_noise = !guided || opt_.research.guide_noise == GuideNoise::probe;
         const float sd = std::sqrt(std::max(0.0f, own_noise ? a.var(i) : guide_[i].var)),
                     sdv = std::sqrt(std::max(0.0f, own_noise ? a.var_v(i) : guide_[i].var_v));
-        const float width = guided ? opt_.guide_width : 1.0f;
+        const float width = guided ? opt_.research.guide_width : 1.0f;
         const float eps = 1e-4f * cY; // scale-free floor: a converged probe still blends its equals
         const Vec3f cv = guided ? guide_[i].v : a.t(i).v;
         int nt = 0;
@@ -508,56 +497,29 @@ class AtrousFilter {
                         const float var_o = own_noise ? a.var(o) : guide_[o].var, var_vo = own_noise ? a.var_v(o) : guide_[o].var_v;
                         const float sdp = std::sqrt(0.5f * (sd * sd + std::max(0.0f, var_o)));
                         const float sdvp = std::sqrt(0.5f * (sdv * sdv + std::max(0.0f, var_vo)));
-                        const float zl = std::fabs(gY - oY) / (width * sig.l * sdp + eps), zv = length(cv - ov) / (width * sig.v * sdvp + eps);
-                        const bool gauss = opt_.range_kernel == RangeKernel::gaussian;
-                        const float wl = std::exp(gauss ? -0.5f * zl * zl : -zl);
-                        const float wv = std::exp(gauss ? -0.5f * zv * zv : -zv);
+                        const float zl = std::fabs(gY - oY) / (width * opt_.sigma_l * sdp + eps), zv = length(cv - ov) / (width * opt_.sigma_v * sdvp + eps);
+                        const float wl = std::exp(-0.5f * zl * zl);
+                        const float wv = std::exp(-0.5f * zv * zv);
                         w *= wl * wv;
                         if (opt_.sigma_g > 0) w *= geometry_weight(i, o);
                     }
                     if (!(w > 0)) continue;
-                    taps[nt++] = {o, w, detail::kernel_slot(x, y, z), kind == TapKind::total};
+                    taps[nt++] = {o, w, kind == TapKind::total};
                 }
         return nt;
     }
-    // The fits of the first linear_iterations passes (at least 5 taps). The polynomial fit turns
-    // the weights into alpha l + (1 - alpha) m (m the mean's kernel, l the fit's) and updates their
-    // sum; the log-luma fit leaves them and returns the scale of the mean's payload (`gain`) and
-    // the variance its fit adds (`extra_var`).
-    template <typename Src> void fit_taps(int it, const Src& a, size_t i, Tap* taps, int nt, float& wsum, float& gain, float& extra_var) const {
+    // The fits of the first linear_iterations passes (at least 5 taps): the weights become
+    // alpha l + (1 - alpha) m (m the mean's kernel, l the fit's), and their sum is updated.
+    template <typename Src> void fit_taps(int it, const Src& a, size_t i, Tap* taps, int nt, float& wsum) const {
         const int step = 1 << it;
         // A tap's luma as p reads it.
         auto tap_Y = [&](const Tap& tap) { return double(a.t(tap.q).Y) + (tap.total ? double(exact_.difference_t(i, tap.q).Y) : 0.0); };
         double l[125];
-        if (opt_.log_fit) {
-            if (!fit_kernel(taps, nt, i, step, 4, l)) return;
-            // The same fit on ln Y (a light's 1/r^2 falloff is closer to linear there), read at p
-            // and clamped to the taps' range; its payload is the mean's, scaled to that luma,
-            // taken in proportion alpha as below (delta-method variance).
-            double lnY = 0, vl = 0, vm = 0, Ym = 0, lo = 1e300, hi = 0;
-            for (int t = 0; t < nt; ++t) {
-                const double lq = l[t];
-                const double m = double(taps[t].w) / double(wsum), vq = std::max(0.0, double(a.var(taps[t].q)));
-                const double Yq = tap_Y(taps[t]);
-                lnY += lq * std::log(Yq);
-                vl += lq * lq * vq / (Yq * Yq), vm += m * m * vq;
-                Ym += m * Yq, lo = std::min(lo, Yq), hi = std::max(hi, Yq);
-            }
-            const double Yl = std::min(hi, std::max(lo, std::exp(lnY)));
-            vl *= Yl * Yl;
-            const double dY = Yl - Ym;
-            const double extra = double(opt_.linear_select) * std::max(0.0, vl - vm);
-            const double alpha = extra > 0 ? dY * dY / (dY * dY + extra) : 1.0;
-            if (Ym > 0) {
-                gain = float(1 + alpha * (Yl / Ym - 1));
-                extra_var = float(alpha * alpha * std::max(0.0, vl - vm));
-            }
-            return;
-        }
         // Equivalent kernels of the mean (m) and of the fit (l), the luma they give apart, and the
         // variance the fit adds: the fit is taken in proportion alpha = D^2 / (D^2 + k (Var_l -
         // Var_m)), so where no trend stands out of the noise the mean's lower variance wins.
-        const bool fitted = (it < opt_.quadratic_iterations && nt >= 12 && fit_kernel(taps, nt, i, step, 10, l)) || fit_kernel(taps, nt, i, step, 4, l);
+        const bool fitted = (it < opt_.research.quadratic_iterations && nt >= 12 && fit_kernel(taps, nt, i, step, 10, l)) ||
+                            fit_kernel(taps, nt, i, step, 4, l);
         if (!fitted) return;
         double dY = 0, vl = 0, vm = 0;
         for (int t = 0; t < nt; ++t) {
@@ -565,7 +527,7 @@ class AtrousFilter {
             dY += (l[t] - m) * tap_Y(taps[t]);
             vl += l[t] * l[t] * vq, vm += m * m * vq;
         }
-        const double extra = double(opt_.linear_select) * std::max(0.0, vl - vm);
+        const double extra = double(opt_.research.linear_select) * std::max(0.0, vl - vm);
         const double alpha = extra > 0 ? dY * dY / (dY * dY + extra) : 1.0;
         const double inv_w = 1.0 / double(wsum);
         wsum = 0;
@@ -576,22 +538,17 @@ class AtrousFilter {
     }
     // Probe i's output of pass `it`: its taps, the fits, the blend of every payload and the
     // variance carried through (Var' = sum f_q^2 Var_q for the final kernel f).
-    template <typename Src, typename Dst> void filter_probe(int it, const Sigmas& sig, const Src& a, const Dst& b, float* kernel, size_t i) const {
+    template <typename Src, typename Dst> void filter_probe(int it, const Src& a, const Dst& b, size_t i) const {
         const ProbeRecord& p = in_.probes[i];
         if (!p.valid || !(a.t(i).Y > 0)) {
             b.store(i, payload_at(a, i));
-            if (kernel) {
-                std::fill(kernel + i * 125, kernel + i * 125 + 125, 0.0f);
-                kernel[i * 125 + size_t(detail::kernel_slot(0, 0, 0))] = 1.0f;
-            }
             return;
         }
         Tap taps[125];
-        const int nt = gather_taps(it, sig, a, i, taps);
+        const int nt = gather_taps(it, a, i, taps);
         float wsum = 0;
         for (int t = 0; t < nt; ++t) wsum += taps[t].w;
-        float gain = 1, extra_var = 0; // the log-luma fit's scale of the mean's payload and its added variance
-        if (it < opt_.linear_iterations && nt >= 5) fit_taps(it, a, i, taps, nt, wsum, gain, extra_var);
+        if (it < opt_.linear_iterations && nt >= 5) fit_taps(it, a, i, taps, nt, wsum);
         Payload acc;
         float w2var = 0, w2varv = 0;
         for (int t = 0; t < nt; ++t) {
@@ -609,19 +566,13 @@ class AtrousFilter {
             w2varv += w * w * a.var_v(o);
         }
         const float inv = 1.0f / wsum; // sum l_q = 1 by construction; the mean's wsum >= h(0) > 0
-        const float ginv = inv * gain;
         Payload out;
-        out.t = scale(acc.t, ginv);
-        out.sh = acc.sh * ginv;
-        out.zh3 = acc.zh3 * ginv;
-        out.var = w2var * ginv * ginv + extra_var;
-        out.var_v = w2varv * ginv * ginv;
+        out.t = scale(acc.t, inv);
+        out.sh = acc.sh * inv;
+        out.zh3 = acc.zh3 * inv;
+        out.var = w2var * inv * inv;
+        out.var_v = w2varv * inv * inv;
         b.store(i, out);
-        if (kernel) {
-            float* k = kernel + i * 125;
-            std::fill(k, k + 125, 0.0f);
-            for (int t = 0; t < nt; ++t) k[taps[t].slot] = taps[t].w * ginv;
-        }
     }
 
     const ProbeVolume& in_;
@@ -640,63 +591,14 @@ class AtrousFilter {
 void filter_records(AtrousFilter& filter, const RecordPayloads& records, const DenoiseOptions& opt, size_t n) {
     std::vector<Payload> buf(opt.iterations > 0 ? n : 0);
     const BufferPayloads buffer{buf.data()};
-    const Sigmas sig{opt.sigma_l, opt.sigma_v};
     for (int it = 0; it < opt.iterations; ++it) {
-        if (it % 2 == 0) filter.set_guide(it, records), filter.pass(it, sig, records, buffer, nullptr);
-        else filter.set_guide(it, buffer), filter.pass(it, sig, buffer, records, nullptr);
+        if (it % 2 == 0) filter.set_guide(it, records), filter.pass(it, records, buffer);
+        else filter.set_guide(it, buffer), filter.pass(it, buffer, records);
     }
     filter.clear_guide();
     if (opt.iterations % 2 == 1)
         for (size_t i = 0; i < n; ++i)
             if (records.p[i].valid) records.store(i, buf[i]);
-}
-
-// The per-probe choice among the ladder of widths by estimated risk
-// (DenoiseOptions::risk_candidates): every candidate filters the records' payloads, and each probe
-// keeps the one of least pooled Stein risk.
-void filter_by_risk(AtrousFilter& filter, const ProbeVolume& in, const RecordPayloads& records, const DenoiseOptions& opt, const UnitSteps& steps,
-                    const std::vector<float>& own_var, DenoiseStats& stats) {
-    const size_t n = in.probes.size();
-    const size_t K = size_t(opt.risk_candidates);
-    std::vector<Payload> src(n);
-    for (size_t i = 0; i < n; ++i) src[i] = payload_at(records, i);
-    std::vector<std::vector<Payload>> result(K);
-    std::vector<std::vector<Divergence>> divergence(K);
-    // The filter over a copy of `input`, with every pass's kernels when asked for.
-    auto run = [&](const Sigmas& sig, std::vector<Payload> a, float* kernels) {
-        std::vector<Payload> b(n);
-        const BufferPayloads pa{a.data()}, pb{b.data()};
-        for (int it = 0; it < opt.iterations; ++it) {
-            float* k = kernels ? kernels + size_t(it) * n * 125 : nullptr;
-            if (it % 2 == 0) filter.set_guide(it, pa), filter.pass(it, sig, pa, pb, k);
-            else filter.set_guide(it, pb), filter.pass(it, sig, pb, pa, k);
-        }
-        filter.clear_guide();
-        return opt.iterations % 2 == 1 ? b : a;
-    };
-    // The perturbation of the Monte-Carlo divergence: eps_p b_p on Y and on each component of
-    // v, b = +-1 from the probe's lattice point (any thread count draws the same).
-    const std::vector<Perturbation> perturb = detail::perturbations(in, src, own_var);
-    std::vector<Payload> shifted = src;
-    for (size_t i = 0; i < n; ++i) {
-        shifted[i].t.Y += perturb[i].eps * perturb[i].sign[0];
-        shifted[i].t.v += Vec3f{perturb[i].sign[1], perturb[i].sign[2], perturb[i].sign[3]} * perturb[i].eps;
-    }
-    for (size_t c = 0; c < K; ++c) {
-        const Sigmas sig = risk_ladder_sigmas(opt.sigma_l, opt.sigma_v, int(c));
-        std::vector<float> kernels(size_t(opt.iterations) * n * 125);
-        result[c] = run(sig, src, kernels.data());
-        const std::vector<Payload> moved = run(sig, shifted, nullptr);
-        divergence[c] = detail::divergences(in, kernels, opt.iterations, perturb, src, result[c], moved, steps.next, steps.open, opt.risk_pool_rounds);
-    }
-    const std::vector<std::vector<float>> risk = detail::relative_risks(in, src, result, divergence, own_var, steps.next, steps.open, opt.risk_pool_rounds);
-    const std::vector<std::uint8_t> best = detail::least_pooled_risk(risk, steps.next, steps.open, opt.risk_pool_rounds);
-    stats.chosen.assign(K, 0);
-    for (size_t i = 0; i < n; ++i)
-        if (in.probes[i].valid) {
-            records.store(i, result[best[i]][i]);
-            ++stats.chosen[best[i]];
-        }
 }
 
 } // namespace
@@ -710,14 +612,6 @@ VarianceSource parse_variance_source(const std::string& s) {
     if (s == "t-only") return VarianceSource::t_only;
     if (s == "larger") return VarianceSource::larger;
     throw Error("variance source: expected 'measured', 't-only' or 'larger', got '" + s + "'");
-}
-
-const char* range_kernel_name(RangeKernel k) { return k == RangeKernel::gaussian ? "gaussian" : "laplacian"; }
-
-RangeKernel parse_range_kernel(const std::string& s) {
-    if (s == "gaussian") return RangeKernel::gaussian;
-    if (s == "laplacian") return RangeKernel::laplacian;
-    throw Error("range kernel: expected 'gaussian' or 'laplacian', got '" + s + "'");
 }
 
 const char* guide_noise_name(GuideNoise g) { return g == GuideNoise::probe ? "probe" : "guide"; }
@@ -742,7 +636,7 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
     const ProbeVolume& in = vol; // the topology and flags the filter reads; only payloads change
     const size_t n = in.probes.size();
     const UnitSteps steps = unit_steps(in);
-    const RecordPayloads records{vol.probes.data(), opt.variance, opt.direction_variance};
+    const RecordPayloads records{vol.probes.data(), opt.research.direction_variance};
     double rel_before = 0;
     std::uint64_t valid = 0;
     for (size_t i = 0; i < n; ++i)
@@ -752,13 +646,9 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
         }
     const ExactParts exact(vol, opt);
     exact.move(vol, -1.0f);
-    // The probes' own variances, before any pooling: the risk estimate's (relative_risks).
-    std::vector<float> own_var(opt.risk_candidates > 1 ? n : 0);
-    for (size_t i = 0; i < own_var.size(); ++i) own_var[i] = records.var(i);
-    if (opt.pooling != VariancePooling::none && opt.iterations > 0) pool_variances(in, records, steps, opt);
+    if (opt.research.pooling != VariancePooling::none && opt.iterations > 0) pool_variances(in, records, steps, opt);
     AtrousFilter filter(in, opt, steps, exact);
-    if (opt.risk_candidates <= 1 || opt.iterations == 0) filter_records(filter, records, opt, n);
-    else filter_by_risk(filter, in, records, opt, steps, own_var, stats);
+    filter_records(filter, records, opt, n);
     exact.move(vol, 1.0f);
     double rel_after = 0;
     for (size_t i = 0; i < n; ++i) {
