@@ -23,7 +23,9 @@ Command add_export(CLI::App& app, Common&) {
 include/tprobe/runtime/runtime.hpp), read by the runtime header and runtime.glsl. The atlas: the
 same probes, channels, decode and exposure in half precision as 3D-texture-ready bricks with an
 indirection table per level (layout: include/tprobe/runtime/runtime_atlas.hpp); rt::Atlas gives
-the half .nvdb's answers. At least one of -o and --atlas, on two different paths.)");
+the half .nvdb's answers. The atlas does not carry the sh2 scalars: with --basis all it is written
+without them (a note says so), and with the decode sh2 (--basis sh2) it is refused. At least one
+of -o and --atlas, on two different paths.)");
 
     cmd->add_option("volume", c->in, "input volume (.vdb)")->required();
     cmd->add_option("-o,--output", c->out, "output (.nvdb)");
@@ -32,13 +34,14 @@ the half .nvdb's answers. At least one of -o and --atlas, on two different paths
     cmd->add_option("--precision", c->precision, "half (default: IEEE half with a power-of-two exposure) or float")->check(CLI::IsMember({"float", "half"}));
     cmd->add_option("--basis", c->basis,
                     "tl2 (default: T-vector + SH L2 colour, 6 scalars and 22 quantised bytes, 34 bytes a probe in half), tz "
-                    "(T-vector + zonal, 7 scalars), tvec (the 6 T-vector scalars), sh1 (T-vector plus SH L1) or all (T-vector, "
-                    "zonal, tl2 and SH L1); docs/representations.md compares them")
-        ->check(CLI::IsMember({"tz", "tl2", "tvec", "sh1", "all"}));
+                    "(T-vector + zonal, 7 scalars), tvec (the 6 T-vector scalars), sh1 (T-vector plus SH L1), sh2 (SH L2 itself: "
+                    "T-vector + the 21 other SH L2 coefficients, 27 scalars, 54 bytes a probe in half; decode sh2; not in the atlas) "
+                    "or all (T-vector, zonal, tl2, SH L1 and sh2; decode tl2); docs/representations.md compares them")
+        ->check(CLI::IsMember({"tz", "tl2", "tvec", "sh1", "sh2", "all"}));
     std::string decodes;
     for (int k = 0; k < kDecodeCount; ++k) decodes += std::string(k ? ", " : "") + kDecodeNames[k];
     cmd->add_option("--decode", c->decode, "the decode the runtime applies by default: " + decodes +
-                                               " (default: tl2 with the tl2 bytes, tz with the zonal scalar, else " +
+                                               " (default: tl2 with the tl2 bytes, else sh2 with the sh2 scalars, else tz with the zonal scalar, else " +
                                                decode_name(kDefaultDecode) + ")");
     cmd->add_flag("--quiet", c->quiet, "print nothing but errors");
     return {cmd, [c] {
@@ -47,6 +50,7 @@ the half .nvdb's answers. At least one of -o and --atlas, on two different paths
                 eo.sh1 = c->basis == "sh1" || c->basis == "all";
                 eo.zonal = c->basis == "tz" || c->basis == "all";
                 eo.tl2 = c->basis == "tl2" || c->basis == "all";
+                eo.sh2 = c->basis == "sh2" || c->basis == "all";
                 eo.decode = c->decode;
                 eo.brick = c->brick;
                 if (c->out.empty() && c->atlas.empty()) throw Error("export: nothing to write: give -o FILE.nvdb, --atlas FILE.tpatlas or both");
@@ -58,6 +62,7 @@ the half .nvdb's answers. At least one of -o and --atlas, on two different paths
                 if (!c->atlas.empty()) {
                     AtlasStats as;
                     export_atlas(vol, c->atlas, eo, as);
+                    if (eo.sh2 && !c->quiet) std::printf("note       the atlas does not carry the sh2 scalars: written without them\n");
                     if (!c->quiet)
                         std::printf("atlas      %llu probes in %llu bricks of %d^3 (%llu texels), %llu bytes (%.1f bytes per probe), %llu visibility "
                                     "entries, %s, half, decode %s, exposure %g\nwrote      %s\n",

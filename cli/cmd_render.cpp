@@ -168,7 +168,7 @@ hash), unless --any-scene.)");
     std::string decodes;
     for (int k = 0; k < kDecodeCount; ++k) decodes += std::string(k ? ", " : "") + kDecodeNames[k];
     cmd->add_option("--decode", c->decode, "decode the volume with this instead of its own: " + decodes +
-                                               " (tz without the zonal scalar, and tl2 without the tl2 bytes, decode as hallucinated)");
+                                               " (tz without the zonal scalar, tl2 without the tl2 bytes and sh2 without the sh2 scalars decode as hallucinated)");
     cmd->add_flag("--no-visibility", c->no_visibility, "ignore which probes see a point (light leaks through walls; for comparison)");
     cmd->add_flag("--any-scene", c->any_scene, "render a volume baked from another scene (or another version of it), with a warning");
     add_threads_option(cmd, common.threads);

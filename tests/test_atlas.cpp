@@ -197,6 +197,20 @@ TEST_CASE("atlas: lookups agree bit for bit with the .nvdb on the shipped scenes
                 check_agreement(pr, l, od);
             }
         }
+        // The CLI's `all` with the sh2 scalars: the atlas holds the other channels, with the .nvdb's
+        // exposure (Pair checks it), and answers as the .nvdb for every decode but sh2 (which the
+        // .nvdb reads from its sh2 scalars and the atlas, without them, as hallucinated).
+        {
+            ExportOptions with_sh2 = basis_all();
+            with_sh2.sh2 = true;
+            const Pair ps(b.vol, with_sh2);
+            CHECK(ps.nvdb.has_sh2());
+            CHECK((ps.atlas.header()->channels & rt::kSH2) == 0u);
+            check_agreement(ps, l, rt::SampleOptions{});
+            rt::SampleOptions tz;
+            tz.decode = int(Decode::tz);
+            check_agreement(ps, l, tz);
+        }
         // The 6-scalar T-vector without the zonal channel or SH L1 (its own exposure).
         ExportOptions tvec;
         tvec.zonal = false;
@@ -437,6 +451,19 @@ TEST_CASE("atlas: every truncated prefix, flipped byte and forged field is rejec
     CHECK(status_tl2([](H& hd, std::string&) { hd.tl2.offset = hd.file_size; }) == rt::AtlasStatus::bad_section);
     CHECK(status_tl2([](H& hd, std::string&) { hd.tl2.offset = ~0ull - 63; }) == rt::AtlasStatus::bad_section);
     CHECK(status_tl2([](H& hd, std::string&) { hd.tl2.offset = 0; }) == rt::AtlasStatus::bad_section);
+    // No sh2 channel and no sh2 decode: the atlas does not carry SH L2's scalars.
+    CHECK(status_tl2([](H& hd, std::string&) { hd.decode = std::uint32_t(Decode::sh2); }) == rt::AtlasStatus::bad_header);
+    CHECK(status_tl2([](H& hd, std::string&) { hd.channels |= rt::kSH2; }) == rt::AtlasStatus::bad_header);
+    // Export: options with sh2 write the atlas without it; a decode of sh2 is refused.
+    ExportOptions sh2_only;
+    sh2_only.tl2 = false, sh2_only.sh2 = true;
+    AtlasStats as;
+    CHECK_THROWS_WITH(export_atlas_bytes(tiny_volume(), sh2_only, as), Catch::Contains("does not carry the sh2 scalars"));
+    sh2_only.decode = "hallucinated";
+    const std::string dropped = export_atlas_bytes(tiny_volume(), sh2_only, as);
+    REQUIRE(atlas.load(dropped.data(), dropped.size()) == rt::AtlasStatus::ok);
+    CHECK((atlas.header()->channels & rt::kSH2) == 0u);
+    CHECK(atlas.header()->decode == std::uint32_t(Decode::hallucinated));
 }
 
 TEST_CASE("atlas: forged files (checksum fixed) load or fail, and never read outside the buffer", "[atlas][robustness]") {

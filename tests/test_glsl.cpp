@@ -55,6 +55,10 @@ TEST_CASE("glsl: runtime.glsl's constants are the C++ header's", "[glsl]") {
     CHECK(defined("TPROBE_CHANNEL_SH1") == std::size_t(rt::kSH1));
     CHECK(defined("TPROBE_CHANNEL_TL2") == std::size_t(rt::kTl2));
     CHECK(defined("TPROBE_PL_TL2_OFFSET") == offsetof(rt::PayloadHeader, tl2_offset));
+    CHECK(defined("TPROBE_CHANNEL_SH2") == std::size_t(rt::kSH2));
+    CHECK(defined("TPROBE_PL_SH2_OFFSET") == offsetof(rt::PayloadHeader, sh2_offset));
+    CHECK(defined("TPROBE_DECODE_TL2") == std::size_t(Decode::tl2));
+    CHECK(defined("TPROBE_DECODE_SH2") == std::size_t(Decode::sh2));
     CHECK(std::stol(glsl.substr(glsl.find("#define TPROBE_TL2_LUMA_SCALE_BASE ") + 35)) == kTl2ScaleBase[0]);
     CHECK(std::stol(glsl.substr(glsl.find("#define TPROBE_TL2_CO_SCALE_BASE ") + 33)) == kTl2ScaleBase[1]);
     CHECK(std::stol(glsl.substr(glsl.find("#define TPROBE_TL2_CG_SCALE_BASE ") + 33)) == kTl2ScaleBase[2]);

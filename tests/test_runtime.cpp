@@ -37,9 +37,10 @@ struct Aligned {
     explicit Aligned(const std::string& b) : bytes(b.data(), b.size()), data(bytes.data()), size(bytes.size()) {}
 };
 
-std::string exported(bool half, bool sh1, bool zonal = true, const char* decode = "", bool tl2 = false) {
+std::string exported(bool half, bool sh1, bool zonal = true, const char* decode = "", bool tl2 = false, bool sh2 = false) {
     ExportOptions eo;
     eo.tl2 = tl2;
+    eo.sh2 = sh2;
     eo.decode = decode;
     eo.half = half;
     eo.sh1 = sh1;
@@ -94,8 +95,8 @@ TEST_CASE("runtime: exported volume samples like tprobe query, for every lookup 
                     dopt.decode = d;
                     REQUIRE(vol.sample(p, nn, rgb, dopt));
                     const Basis named = parse_basis(kDecodeNames[d]);
-                    // Without their parts in the file, tz and tl2 decode the T-vector as hallucinated.
-                    const bool missing = (named == Basis::tz && !zonal) || named == Basis::tl2;
+                    // Without their parts in the file, tz, tl2 and sh2 decode the T-vector as hallucinated.
+                    const bool missing = (named == Basis::tz && !zonal) || named == Basis::tl2 || named == Basis::sh2;
                     const Vec3f qd = evaluate(blend_at(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), o), missing ? Basis::tvec_hallucinated : named, n);
                     for (int c = 0; c < 3; ++c) REQUIRE(rgb[c] == Approx(qd[c]).epsilon(1e-5).margin(1e-6));
                 }
@@ -162,6 +163,94 @@ TEST_CASE("runtime: tl2 files sample like query's tl2, in float and in half", "[
     // up): about 1.6% of the scale for the largest ratio; half adds 4 x 2^-11.
     INFO("worst half-vs-float difference, of the point's scale: " << worst_half);
     CHECK(worst_half < 0.02);
+}
+
+// An sh2 file: its decode is sh2, SH L2 itself, and its lookups are query's sh2 (the probes' SH L2,
+// blended by the same weights) to float rounding; alone at a probe, sh_irradiance_linear of its SH
+// L2; in half, within half's rounding of the float file's.
+TEST_CASE("runtime: sh2 files sample like query's sh2, in float and in half", "[runtime][sh2]") {
+    const Aligned ff(exported(false, false, false, "", false, true)), fh(exported(true, false, false, "", false, true));
+    const Aligned all(exported(false, true, true, "", true, true));
+    rt::Volume a, b, c;
+    REQUIRE(a.load(ff.data, ff.size) == rt::Status::ok);
+    REQUIRE(b.load(fh.data, fh.size) == rt::Status::ok);
+    REQUIRE(c.load(all.data, all.size) == rt::Status::ok);
+    REQUIRE(a.has_sh2());
+    REQUIRE(!a.has_tl2());
+    REQUIRE(a.payload()->decode == std::uint32_t(Decode::sh2));
+    REQUIRE(c.has_sh2());
+    REQUIRE(c.payload()->decode == std::uint32_t(Decode::tl2)); // all: tl2 stays the file's decode
+    // T-vector 6 + 21 scalars in half: 54 bytes beside the flags and the visibility block (the
+    // record padded to 4 bytes).
+    CHECK(b.payload()->record_stride == ((4 + 54 + rt::kVisibilityBlockBytes + 3) & ~3u));
+    const ProbeVolume& v = cornell_volume();
+    std::mt19937 g(15);
+    std::uniform_real_distribution<float> u(-5, 560), un(-1, 1);
+    rt::SampleOptions sh2;
+    sh2.decode = int(Decode::sh2);
+    int compared = 0;
+    double worst_float = 0, worst_half = 0;
+    for (int i = 0; i < 3000; ++i) {
+        const float p[3] = {u(g), u(g), u(g)};
+        const Vec3f n = normalize(Vec3f{un(g), un(g), un(g)});
+        const float nn[3] = {n.x, n.y, n.z};
+        float x[3], y[3], z[3];
+        const bool ok = a.sample(p, nn, x);
+        REQUIRE(b.sample(p, nn, y) == ok);
+        REQUIRE(c.sample(p, nn, z, sh2) == ok);
+        if (!ok) continue;
+        // The sh2 decode of a file with every channel reads the same numbers.
+        for (int k = 0; k < 3; ++k) REQUIRE(z[k] == x[k]);
+        // The point's scale: the largest answer over the axis normals and this one.
+        float top = std::max(x[0], std::max(x[1], x[2]));
+        for (int axis = 0; axis < 6; ++axis) {
+            float an[3] = {0, 0, 0}, e[3];
+            an[axis / 2] = axis % 2 ? -1.0f : 1.0f;
+            a.sample(p, an, e);
+            top = std::max(top, std::max(e[0], std::max(e[1], e[2])));
+        }
+        const Vec3f q = query_irradiance(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), Basis::sh2, rt::SampleOptions{});
+        for (int k = 0; k < 3; ++k) {
+            worst_float = std::max(worst_float, double(std::fabs(x[k] - q[k]) / top));
+            REQUIRE(x[k] == Approx(q[k]).epsilon(1e-5).margin(1e-5 * top));
+            worst_half = std::max(worst_half, double(std::fabs(x[k] - y[k]) / top));
+        }
+        ++compared;
+    }
+    CHECK(compared > 2000);
+    INFO("worst float difference from query's sh2, of the point's scale: " << worst_float);
+    INFO("worst half-vs-float difference, of the point's scale: " << worst_half);
+    // Each of the 27 coefficients carries half's 2^-11 relative rounding; the reconstruction sums
+    // them with weights of about the answer's scale.
+    CHECK(worst_half < 8 * 0x1p-11);
+    std::printf("runtime sh2: %d points; worst |float - query| %.3g and |half - float| %.3g of the point's scale\n", compared, worst_float,
+                worst_half);
+
+    // Alone at a probe (its lattice point, no normal bias, backface weight or visibility: weight 1
+    // on that probe), the decode is sh_irradiance_linear of the probe's SH L2.
+    rt::SampleOptions alone;
+    alone.normal_bias = 0;
+    alone.backface_weight = false;
+    alone.visibility = false;
+    int probes = 0;
+    for (std::size_t k = 0; k < v.probes.size() && probes < 200; k += 3) {
+        const ProbeRecord& r = v.probes[k];
+        if (r.level != 0 || !r.valid || r.samples == 0) continue;
+        const float h = float(v.spacing);
+        const float p[3] = {float(r.i) * h, float(r.j) * h, float(r.k) * h};
+        for (int d = 0; d < 4; ++d) {
+            const Vec3f n = normalize(Vec3f{un(g), un(g), un(g)});
+            const float nn[3] = {n.x, n.y, n.z};
+            float x[3];
+            if (!a.sample(p, nn, x, alone)) continue;
+            const Vec3f e = sh_irradiance_linear(r.sh, n);
+            float scale = 0;
+            for (int i = 0; i < 9; ++i) scale = std::max(scale, std::fabs(r.sh.c[i].x) + std::fabs(r.sh.c[i].y) + std::fabs(r.sh.c[i].z));
+            for (int ch = 0; ch < 3; ++ch) REQUIRE(x[ch] == Approx(e[ch]).epsilon(1e-5).margin(1e-5 * scale));
+        }
+        ++probes;
+    }
+    CHECK(probes >= 50);
 }
 
 TEST_CASE("runtime: half precision stays within its documented error", "[runtime][half]") {
@@ -371,8 +460,8 @@ TEST_CASE("runtime: version-5, 6 and 7 files load as they are, and parts they ca
         [](rt::PayloadHeader& ph) { ph.tl2_offset = ph.record_stride - 21; },
         [](rt::PayloadHeader& ph) { ph.tl2_offset = 4; },
         [](rt::PayloadHeader& ph) { ph.tl2_offset = 0xFFFFFFF0u; },
-        [](rt::PayloadHeader& ph) { ph.reserved = 1; },
-        [](rt::PayloadHeader& ph) { ph.channels |= 32u; },
+        [](rt::PayloadHeader& ph) { ph.sh2_offset = ph.tl2_offset; }, // sh2_offset without the sh2 channel
+        [](rt::PayloadHeader& ph) { ph.channels |= 64u; },
     };
     for (const auto& edit : bad7) {
         const Aligned f(forge(tl2, 8, edit));
@@ -382,6 +471,62 @@ TEST_CASE("runtime: version-5, 6 and 7 files load as they are, and parts they ca
         decode_as_6(forge(exported(true, true, true), 6, [](rt::PayloadHeader& ph) { ph.decode = std::uint32_t(Decode::tl2); }));
     CHECK(vo.load(tl2_as_6.data, tl2_as_6.size) == rt::Status::bad_payload);
     CHECK(vo.load(decode_as_6.data, decode_as_6.size) == rt::Status::bad_payload);
+
+    // Version 8's sh2 scalars lie inside the record, aligned to the scalar size, clear of every
+    // other block; the sh2 decode needs them; a version-7 file has none.
+    for (const bool half : {true, false}) {
+        const std::uint32_t scalar = half ? 2 : 4, bytes = rt::kSH2Scalars * scalar;
+        const std::string sh2 = exported(half, true, true, "sh2", true, true);
+        const Aligned ok_sh2(forge(sh2, 8, [](rt::PayloadHeader&) {}));
+        REQUIRE(vo.load(ok_sh2.data, ok_sh2.size) == rt::Status::ok);
+        CHECK(vo.has_sh2());
+        CHECK(vo.payload()->decode == std::uint32_t(Decode::sh2));
+        const std::vector<std::function<void(rt::PayloadHeader&)>> bad8{
+            [](rt::PayloadHeader& ph) { ph.channels &= ~std::uint32_t(rt::kSH2); },                        // decode sh2, and the offset, without it
+            [](rt::PayloadHeader& ph) { ph.channels &= ~std::uint32_t(rt::kSH2), ph.sh2_offset = 0; },     // decode sh2 without the channel
+            [&](rt::PayloadHeader& ph) { ph.sh2_offset = ph.record_stride - bytes + scalar; },              // past the record
+            [](rt::PayloadHeader& ph) { ph.sh2_offset = ph.record_stride; },
+            [](rt::PayloadHeader& ph) { ph.sh2_offset = 0xFFFFFFF0u; },
+            [](rt::PayloadHeader& ph) { ph.sh2_offset = 0; },
+            [](rt::PayloadHeader& ph) { ph.sh2_offset = 4; },                                                // the T-vector
+            [](rt::PayloadHeader& ph) { ph.sh2_offset += 1; },                                               // misaligned
+            [&](rt::PayloadHeader& ph) { ph.sh2_offset = ph.sh1_offset + scalar; },                         // SH L1
+            [](rt::PayloadHeader& ph) { ph.sh2_offset = ph.zonal_offset; },                                  // the zonal scalar
+            [&](rt::PayloadHeader& ph) { ph.sh2_offset = ph.tl2_offset - scalar; },                         // the tl2 bytes
+            [&](rt::PayloadHeader& ph) { ph.sh2_offset = ph.visibility_offset + kVisibilityDataBytes - bytes + 2 * scalar; }, // visibility
+            [&](rt::PayloadHeader& ph) { ph.tl2_offset = ph.sh2_offset + bytes - 2; },                      // tl2 over sh2
+            [&](rt::PayloadHeader& ph) { ph.zonal_offset = ph.sh2_offset + bytes - scalar; },               // zonal over sh2
+        };
+        for (std::size_t k = 0; k < bad8.size(); ++k) {
+            INFO("sh2 edit " << k << (half ? " (half)" : " (float)"));
+            const Aligned f(forge(sh2, 8, bad8[k]));
+            CHECK(vo.load(f.data, f.size) == rt::Status::bad_payload);
+        }
+        // A version-7 header cannot hold the channel, its offset or its decode (here without tl2,
+        // which version 7 refuses by name).
+        const std::string sh2_only = exported(half, false, true, "", false, true);
+        const Aligned sh2_as_7(forge(sh2_only, 7, [](rt::PayloadHeader&) {})),
+            offset_as_7(forge(exported(half, false, true), 7, [](rt::PayloadHeader& ph) { ph.sh2_offset = 32; })),
+            sh2_decode_as_7(forge(exported(half, false, true), 7, [](rt::PayloadHeader& ph) { ph.decode = std::uint32_t(Decode::sh2); }));
+        CHECK(vo.load(sh2_as_7.data, sh2_as_7.size) == rt::Status::bad_payload);
+        CHECK(vo.load(offset_as_7.data, offset_as_7.size) == rt::Status::bad_payload);
+        CHECK(vo.load(sh2_decode_as_7.data, sh2_decode_as_7.size) == rt::Status::bad_payload);
+        // The sh2 decode asked of a file without the channel is the T-vector's hallucinated decode.
+        const Aligned plain(exported(half, false, true));
+        rt::Volume vp;
+        REQUIRE(vp.load(plain.data, plain.size) == rt::Status::ok);
+        rt::SampleOptions ask_sh2, hallucinated;
+        ask_sh2.decode = int(Decode::sh2);
+        hallucinated.decode = int(Decode::hallucinated);
+        for (int i = 0; i < 100; ++i) {
+            const float p[3] = {u(g), u(g), u(g)};
+            const Vec3f n = normalize(Vec3f{un(g), un(g), un(g)});
+            const float nn[3] = {n.x, n.y, n.z};
+            float e1[3], e2[3];
+            REQUIRE(vp.sample(p, nn, e1, ask_sh2) == vp.sample(p, nn, e2, hallucinated));
+            for (int ch = 0; ch < 3; ++ch) REQUIRE(e1[ch] == e2[ch]);
+        }
+    }
 }
 
 // Regression for a libFuzzer find: a forged root offset one byte off NanoVDB's 32-byte alignment

@@ -283,3 +283,38 @@ TEST_CASE("tl2: black, non-finite and extreme probes encode to finite bytes and 
         for (int ch = 0; ch < 3; ++ch) REQUIRE((std::isfinite(e[ch]) && e[ch] >= 0));
     }
 }
+
+TEST_CASE("sh2: the YCoCg decode is SH L2's linear irradiance on the RGB coefficients", "[tl2][sh2]") {
+    std::mt19937 g(31);
+    std::uniform_real_distribution<float> u(0, 1);
+    for (int trial = 0; trial < 300; ++trial) {
+        const SHL2RGB<float> sh = as_float(random_probe(g, 1 + trial % 40).sh);
+        float ycc[3][9];
+        sh2_to_ycocg(sh, ycc);
+        // The 21 scalars and the T-vector's six give the 27 coefficients back.
+        float s[kTl2Quantised], back[3][9];
+        sh2_scalars(ycc, s);
+        const TVectorf t{{ycc[0][3] / float(sh::kY1), ycc[0][1] / float(sh::kY1), ycc[0][2] / float(sh::kY1)}, ycc[0][0] / float(sh::kY0),
+                         ycc[1][0] / float(sh::kY0), ycc[2][0] / float(sh::kY0)};
+        sh2_coefficients(t, s, back);
+        float scale = 0;
+        for (int i = 0; i < 9; ++i) scale = std::fmax(scale, std::fabs(sh.c[i].x) + std::fabs(sh.c[i].y) + std::fabs(sh.c[i].z));
+        for (int c = 0; c < 3; ++c)
+            for (int i = 0; i < 9; ++i) REQUIRE(back[c][i] == Approx(ycc[c][i]).margin(1e-6 * scale));
+        for (int k = 0; k < 20; ++k) {
+            const Vec3f n = Vec3f(uniform_sphere(double(u(g)), double(u(g))));
+            const Vec3f a = sh2_irradiance_ycocg(ycc, n), b = sh_irradiance_linear(sh, n);
+            for (int c = 0; c < 3; ++c) REQUIRE(a[c] == Approx(b[c]).margin(1e-5 * scale));
+        }
+    }
+    // Clamped at 0 as sh_irradiance_linear: a strong L1 along +z over a dim L0, seen from -z.
+    SHL2RGB<float> lobe{};
+    lobe.c[0] = Vec3f{0.1f, 0.2f, 0.1f};
+    lobe.c[2] = Vec3f{1, 1.5f, 2};
+    float ycc[3][9];
+    sh2_to_ycocg(lobe, ycc);
+    const Vec3f below = sh2_irradiance_ycocg(ycc, Vec3f{0, 0, -1});
+    CHECK(below.x == 0.0f);
+    CHECK(below.y == 0.0f);
+    CHECK(below.z == 0.0f);
+}

@@ -17,8 +17,9 @@
 using namespace tprobe;
 
 namespace {
-// Every decode; tz and tl2 through the 6-scalar overloads decode as hallucinated (their own tests elsewhere).
-const Decode kAll[] = {Decode::ahd, Decode::literal, Decode::linear, Decode::geomerics, Decode::blend, Decode::hallucinated, Decode::tz, Decode::tl2};
+// Every decode; tz, tl2 and sh2 through the 6-scalar overloads decode as hallucinated (their own tests elsewhere).
+const Decode kAll[] = {Decode::ahd, Decode::literal, Decode::linear, Decode::geomerics, Decode::blend, Decode::hallucinated, Decode::tz, Decode::tl2,
+                       Decode::sh2};
 static_assert(sizeof kAll / sizeof kAll[0] == kDecodeCount, "every decode");
 
 Vec3d random_dir(std::mt19937& g) {

@@ -2,7 +2,7 @@
 // a Vulkan device (Mesa's lavapipe, a CPU driver built on LLVM; scripts/setup.sh installs it) over
 // exported volumes and 3000 points and normals per scene, and every result is compared with
 // tprobe::rt::Volume::sample (runtime.hpp): two shipped scenes (two-rooms, one level; the
-// courtyard, three), every combination of ExportOptions' flags (half, zonal, sh1), every decode (-1 and 0 .. kDecodeCount - 1)
+// courtyard, three), every combination of ExportOptions' flags (half, zonal, sh1, tl2, sh2), every decode (-1 and 0 .. kDecodeCount - 1)
 // with use_sh1 both ways, and each decode written as the file's own.
 //
 // The bound, per channel: |gpu - cpu| <= kRel max(|gpu|, |cpu|) + kAbs L, L the volume's mean
@@ -11,8 +11,9 @@
 // constants such as 2 pi / 3 * Y1 into one, and it blends T[k] / w per level where the C++ runtime
 // normalises the weights first. On lavapipe (Mesa 22.3, LLVM 15) the largest difference is 0.12
 // of the bound (the table printed on stdout gives it per precision, representation and decode).
-// The second test case shows the bound is tight: ten copies of runtime.glsl, each with one
-// constant off by 1e-4 relative (arithmetic) or 1% (thresholds, fade bands), all fail it.
+// The second test case shows the bound is tight: copies of runtime.glsl (kMutations), each with one
+// constant off by 1e-4 relative (arithmetic) or 1% (thresholds, fade bands) or one index off, all
+// fail it.
 //
 // Skips visibly (WARN "SKIPPED") without the Vulkan loader and headers at build time, or a device
 // or glslangValidator at run time; with TPROBE_REQUIRE_VULKAN=1 in the environment it fails
@@ -63,8 +64,9 @@ using namespace tprobe;
 namespace {
 
 // ExportOptions' channel and precision flags: every combination of them is exported.
-const std::vector<bool ExportOptions::*> kFlags = {&ExportOptions::half, &ExportOptions::zonal, &ExportOptions::sh1, &ExportOptions::tl2};
-const std::vector<const char*> kFlagNames = {"half", "zonal", "sh1", "tl2"};
+const std::vector<bool ExportOptions::*> kFlags = {&ExportOptions::half, &ExportOptions::zonal, &ExportOptions::sh1, &ExportOptions::tl2,
+                                                   &ExportOptions::sh2};
+const std::vector<const char*> kFlagNames = {"half", "zonal", "sh1", "tl2", "sh2"};
 const int kFlagCount = int(kFlags.size());
 
 constexpr float kRel = 1e-5f; // of max(|gpu|, |cpu|)
@@ -401,7 +403,8 @@ void print_report(const std::string& device, const Run& run, const Timing& t, do
 // Mutations of runtime.glsl for the second test case: in `context` (found exactly once in
 // runtime.glsl), `right` (its first occurrence there) becomes TPROBE_MUTANT(k, wrong, right), so
 // mutant k's dispatches compute `wrong`. Each is a plausible slip of 1e-4 relative (arithmetic
-// constants) or 1% (thresholds and blend bands, whose effect reaches only some of the points).
+// constants), 1% (thresholds and blend bands, whose effect reaches only some of the points) or one
+// slot (the sh2 scalars' index).
 const Mutation kMutations[] = {
     {"YCoCg to RGB: Cg * 0.5 as 0.5001", "float t = Y - Cg * 0.5;", "0.5", "0.5001"},
     {"geomerics: exponent 1 + 2r as 1 + 2.0002r", "float p = 1.0 + 2.0 * r;", "2.0", "2.0002"},
@@ -424,6 +427,9 @@ const Mutation kMutations[] = {
      "(r2 * r2 * ratio * 1.001)"},
     {"tl2: the truncated cosine's 5/32 as 0.15627", "float truncated = 0.25 + 0.5 * mu + 0.15625 * (3.0 * mu * mu - 1.0);", "0.15625", "0.15627"},
     {"SH L2: Y2b times 1.0001", "0.31539156525252000603", "0.31539156525252000603", "0.31542310440904"},
+    {"sh2: each band's term times 1.0001", "e += tprobe_ycocg_to_rgb(ycc[i], ycc[9 + i], ycc[18 + i]) * a[i];", "a[i]", "(a[i] * 1.0001)"},
+    {"sh2: scalar k read from slot k + 1", "sh2_offset + size * (k - uint(TPROBE_TL2_FIRST))", "(k - uint(TPROBE_TL2_FIRST))",
+     "(k + 1u - uint(TPROBE_TL2_FIRST))"},
     {"surface presence: its ramp ends at 0.303 spacings, not 0.3", "#define TPROBE_SURFACE_FAR 0.3", "0.3", "0.303"},
 };
 constexpr int kMutationCount = int(sizeof kMutations / sizeof kMutations[0]);
@@ -434,7 +440,7 @@ constexpr int kMutationCount = int(sizeof kMutations / sizeof kMutations[0]);
 TEST_CASE("vulkan: runtime.glsl on lavapipe matches the C++ runtime", "[vulkan][glsl]") {
     tprobe_vk::Device* dev = nullptr;
     if (!ready(dev)) return;
-    REQUIRE(kFlagCount == 4);
+    REQUIRE(kFlagCount == 5);
     const auto t0 = std::chrono::steady_clock::now();
     const std::string work = tprobe_test::temp_dir("vulkan");
     Timing time;
@@ -450,6 +456,7 @@ TEST_CASE("vulkan: runtime.glsl on lavapipe matches the C++ runtime", "[vulkan][
             for (int d = 0; d < kDecodeCount; ++d) {
                 ExportOptions eo;
                 eo.decode = decode_name(Decode(d));
+                eo.sh2 = Decode(d) == Decode::sh2; // the default options hold no sh2 scalars
                 try {
                     compare_volume(*dev, *program, s, eo, {{-1, false}}, {0}, runs, time);
                 } catch (const tprobe::Error& e) { // a decode these options cannot write (e.g. tz without its scalar)

@@ -19,10 +19,13 @@ struct ExportOptions {
     bool zonal = false; // the T-vector's zonal scalar (7 scalars: `tz`)
     bool sh1 = false;   // also store SH L1 RGB (12 scalars) for runtime comparisons
     bool tl2 = true;    // the T-vector's SH L2 colour in 22 quantised bytes (core/tl2.hpp; decode tl2): the default
-    std::string decode; // the file's decode; empty: `tl2` with the tl2 bytes, `tz` with the zonal scalar, else the volume's
+    bool sh2 = false;   // SH L2 itself: the 21 coefficients beside the T-vector's as scalars (decode sh2; .nvdb only)
+    std::string decode; // the file's decode; empty: `tl2` with the tl2 bytes, else `sh2` with the sh2 scalars, else `tz`
+                        // with the zonal scalar, else the volume's
     int brick = 4;      // the brick atlas only: probes per brick edge (2, 4 or 8)
 };
-// The decode written for these options (throws on an unknown name, or `tz` without the scalar).
+// The decode written for these options (throws on an unknown name, or a decode without its part:
+// `tz` without the zonal scalar, `tl2` without the tl2 bytes, `sh2` without the sh2 scalars).
 Decode export_decode(const ProbeVolume& vol, const ExportOptions& opt);
 
 struct ExportStats {
@@ -38,7 +41,9 @@ std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& op
 void export_nanovdb(const ProbeVolume& vol, const std::string& path, const ExportOptions& opt, ExportStats& stats); // atomic
 
 // The brick atlas (runtime_atlas.hpp): the same probes, channels, decode and exposure as the .nvdb
-// exported in half precision with these options (the atlas is always half; `half` is ignored).
+// exported in half precision with these options (the atlas is always half; `half` is ignored),
+// except the sh2 scalars, which the atlas does not carry: with `sh2` set it holds the other
+// channels, and a decode of sh2 (e.g. `sh2` alone) is refused with an Error.
 struct AtlasStats {
     std::uint64_t probes = 0, bytes = 0, bricks = 0, texels = 0, visibility_entries = 0;
     float exposure = 1.0f;

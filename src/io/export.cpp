@@ -20,19 +20,20 @@
 namespace tprobe {
 
 Decode export_decode(const ProbeVolume& vol, const ExportOptions& opt) {
-    Decode decode = opt.tl2 ? Decode::tl2 : opt.zonal ? Decode::tz : kDefaultDecode;
+    Decode decode = opt.tl2 ? Decode::tl2 : opt.sh2 ? Decode::sh2 : opt.zonal ? Decode::tz : kDefaultDecode;
     if (!opt.decode.empty()) {
         if (!decode_from_name(opt.decode.c_str(), decode)) {
             std::string names;
             for (int k = 0; k < kDecodeCount; ++k) names += std::string(k ? ", " : "") + kDecodeNames[k];
             throw Error("export: decode '" + opt.decode + "' is not one of " + names);
         }
-    } else if (!opt.zonal && !opt.tl2 && vol.meta.count("decode")) {
+    } else if (!opt.zonal && !opt.tl2 && !opt.sh2 && vol.meta.count("decode")) {
         const std::string& dec = vol.meta.at("decode");
         if (!decode_from_name(dec.c_str(), decode)) throw Error("export: the volume's metadata 'decode' is '" + dec + "', not a decode this version knows");
     }
     if (decode == Decode::tz && !opt.zonal) throw Error("export: the decode 'tz' needs the zonal scalar (--basis tz or all)");
     if (decode == Decode::tl2 && !opt.tl2) throw Error("export: the decode 'tl2' needs the tl2 bytes (--basis tl2 or all)");
+    if (decode == Decode::sh2 && !opt.sh2) throw Error("export: the decode 'sh2' needs the sh2 scalars (--basis sh2 or all)");
     return decode;
 }
 
@@ -54,8 +55,12 @@ std::vector<const ProbeRecord*> stored_probes(const ProbeVolume& vol) {
     return probes;
 }
 
-// A probe's stored scalars in record order: T-vector (v, Y, Co, Cg), zonal, SH L1 RGB (c0..c3).
-int probe_scalars(const ProbeRecord& p, const ExportOptions& opt, float out[19]) {
+// The most scalars a record stores: T-vector 6, zonal 1, SH L1 12, sh2 21.
+constexpr int kMaxScalars = 6 + 1 + 12 + int(rt::kSH2Scalars);
+
+// A probe's stored scalars in record order: T-vector (v, Y, Co, Cg), zonal, SH L1 RGB (c0..c3),
+// sh2 (the 21 SH L2 coefficients in YCoCg beside the T-vector's, tl2.hpp's kTl2Slots order).
+int probe_scalars(const ProbeRecord& p, const ExportOptions& opt, float out[kMaxScalars]) {
     const float t[6] = {p.t.v.x, p.t.v.y, p.t.v.z, p.t.Y, p.t.Co, p.t.Cg};
     int n = 0;
     for (int k = 0; k < 6; ++k) out[n++] = t[k];
@@ -63,6 +68,12 @@ int probe_scalars(const ProbeRecord& p, const ExportOptions& opt, float out[19])
     if (opt.sh1)
         for (int c = 0; c < 4; ++c)
             for (int ch = 0; ch < 3; ++ch) out[n++] = p.sh.c[c][ch];
+    if (opt.sh2) {
+        float ycc[3][9];
+        sh2_to_ycocg(p.sh, ycc);
+        sh2_scalars(ycc, out + n);
+        n += int(rt::kSH2Scalars);
+    }
     return n;
 }
 
@@ -70,7 +81,7 @@ int probe_scalars(const ProbeRecord& p, const ExportOptions& opt, float out[19])
 float half_exposure(const std::vector<const ProbeRecord*>& probes, const ExportOptions& opt) {
     float top = 0;
     for (const ProbeRecord* p : probes) {
-        float v[19];
+        float v[kMaxScalars];
         const int n = probe_scalars(*p, opt, v);
         for (int k = 0; k < n; ++k) top = std::fmax(top, std::fabs(v[k]));
     }
@@ -82,10 +93,12 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     const std::vector<const ProbeRecord*> probes = stored_probes(vol);
     const float h0 = float(vol.spacing);
     const std::uint32_t scalar = opt.half ? 2 : 4;
-    // Record layout (runtime.hpp): flags, T-vector, zonal scalar, SH L1, tl2 bytes, visibility block.
+    // Record layout (runtime.hpp): flags, T-vector, zonal scalar, SH L1, sh2 scalars, tl2 bytes,
+    // visibility block.
     const std::uint32_t zonal_offset = opt.zonal ? 4 + 6 * scalar : 0;
     const std::uint32_t sh1_offset = opt.sh1 ? 4 + (6 + (opt.zonal ? 1 : 0)) * scalar : 0;
-    const std::uint32_t scalars_end = 4 + (6 + (opt.zonal ? 1 : 0) + (opt.sh1 ? 12 : 0)) * scalar;
+    const std::uint32_t sh2_offset = opt.sh2 ? 4 + (6 + (opt.zonal ? 1 : 0) + (opt.sh1 ? 12 : 0)) * scalar : 0;
+    const std::uint32_t scalars_end = 4 + (6 + (opt.zonal ? 1 : 0) + (opt.sh1 ? 12 : 0) + (opt.sh2 ? rt::kSH2Scalars : 0)) * scalar;
     const std::uint32_t tl2_offset = opt.tl2 ? scalars_end : 0;
     const std::uint32_t visibility_offset = scalars_end + (opt.tl2 ? std::uint32_t(kTl2Bytes) : 0); // even
     std::uint32_t stride = visibility_offset + rt::kVisibilityBlockBytes;
@@ -93,13 +106,15 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     const std::uint64_t payload_size = sizeof(rt::PayloadHeader) + std::uint64_t(probes.size()) * stride;
 
     // The scalars of one record and their byte offsets, in layout order.
-    std::uint32_t offsets[19];
+    std::uint32_t offsets[kMaxScalars];
     int count = 0;
     for (int k = 0; k < 6; ++k) offsets[count++] = 4 + std::uint32_t(k) * scalar;
     if (opt.zonal) offsets[count++] = zonal_offset;
     if (opt.sh1)
         for (int k = 0; k < 12; ++k) offsets[count++] = sh1_offset + std::uint32_t(k) * scalar;
-    auto scalars = [&](const ProbeRecord& p, float out[19]) { probe_scalars(p, opt, out); };
+    if (opt.sh2)
+        for (std::uint32_t k = 0; k < rt::kSH2Scalars; ++k) offsets[count++] = sh2_offset + k * scalar;
+    auto scalars = [&](const ProbeRecord& p, float out[kMaxScalars]) { probe_scalars(p, opt, out); };
     const float exposure = opt.half ? half_exposure(probes, opt) : 1.0f;
 
     // One index grid per level: record index + 1, or kPlacedInvalid where a probe was placed but
@@ -159,7 +174,8 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     ph.version = rt::kPayloadVersion;
     ph.probe_count = std::uint32_t(probes.size());
     ph.precision = opt.half ? 1u : 0u;
-    ph.channels = rt::kTVector | rt::kVisibility | (opt.sh1 ? rt::kSH1 : 0u) | (opt.zonal ? rt::kZonal : 0u) | (opt.tl2 ? rt::kTl2 : 0u);
+    ph.channels = rt::kTVector | rt::kVisibility | (opt.sh1 ? rt::kSH1 : 0u) | (opt.zonal ? rt::kZonal : 0u) | (opt.tl2 ? rt::kTl2 : 0u) |
+                  (opt.sh2 ? rt::kSH2 : 0u);
     stats.decode = export_decode(vol, opt);
     ph.decode = std::uint32_t(stats.decode);
     ph.exposure = exposure;
@@ -168,6 +184,7 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     ph.sh1_offset = sh1_offset;
     ph.zonal_offset = zonal_offset;
     ph.tl2_offset = tl2_offset;
+    ph.sh2_offset = sh2_offset;
     ph.visibility_offset = visibility_offset;
     ph.levels = std::uint32_t(vol.levels);
     ph.level_ratio = std::uint32_t(vol.level_ratio);
@@ -178,9 +195,9 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     for (const ProbeRecord* p : probes) {
         const std::uint32_t flags = 1u | std::uint32_t(clear_octants(p->free.data())) << 8;
         std::memcpy(rec, &flags, 4);
-        float v[19];
+        float v[kMaxScalars];
         scalars(*p, v);
-        float stored[19]; // each scalar as the runtime reads it back
+        float stored[kMaxScalars]; // each scalar as the runtime reads it back
         const float inv_exposure = 1.0f / exposure;
         for (int k = 0; k < count; ++k) {
             const std::size_t off = offsets[k];
@@ -258,6 +275,11 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
     if (opt.brick != 2 && opt.brick != 4 && opt.brick != 8) throw Error("export: the atlas brick size must be 2, 4 or 8, not " + std::to_string(opt.brick));
     const std::vector<const ProbeRecord*> probes = stored_probes(vol);
     const Decode decode = export_decode(vol, opt);
+    // The atlas carries no sh2 channel: with opt.sh2 it holds the other channels (and the exposure
+    // of the .nvdb with the same options); a decode of sh2 it cannot hold.
+    if (decode == Decode::sh2)
+        throw Error("export: the brick atlas does not carry the sh2 scalars, so its decode cannot be 'sh2' (write the .nvdb alone, or choose "
+                    "another --basis or --decode for the atlas)");
     const float exposure = half_exposure(probes, opt);
     const int B = opt.brick, shift = B == 2 ? 1 : B == 4 ? 2 : 3;
     const std::uint32_t edge = std::uint32_t(B) + 1;
@@ -392,7 +414,7 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
                                     const auto found = visibility.emplace(p.free, std::uint32_t(visibility.size()));
                                     if (found.second) visibility_order.push_back(&found.first->first);
                                     w[2] = found.first->second;
-                                    float v[19];
+                                    float v[kMaxScalars];
                                     probe_scalars(p, opt, v);
                                     unsigned char* a = irr + 8 * texel;
                                     unsigned char* b = irr + 8 * (texels + texel);

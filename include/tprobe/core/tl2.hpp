@@ -17,6 +17,10 @@
 //   byte 21      scale codes k: luma L2 in bits 0-2 (e = -5 + k), Co in bits 3-5 (e = -10 + 2k),
 //                Cg in bits 6-7 (e = -9 + 4k)
 //
+// The runtime's `sh2` channel stores the same 21 coefficients unquantised, as plain scalars in the
+// file's precision (sh2_scalars, sh2_coefficients): SH L2 itself beside the T-vector, decoded by
+// SH L2's linear reconstruction (sh2_irradiance_ycocg).
+//
 // The ratios are taken against c_Y0 of the T-vector as a reader sees it (after the file's precision
 // and exposure), so that each decoded coefficient is the 8-bit value nearest to the baked one.
 // A lookup decodes each probe to its 27 coefficients before blending them, so the blend stays
@@ -72,6 +76,25 @@ inline void tl2_tvector_coefficients(const TVectorf& t, float ycc[3][9]) {
     ycc[0][1] = y1 * t.v.y, ycc[0][2] = y1 * t.v.z, ycc[0][3] = y1 * t.v.x;
     ycc[1][0] = y0 * t.Co;
     ycc[2][0] = y0 * t.Cg;
+}
+
+// The 21 coefficients beside the T-vector's six, in kTl2Slots order, from YCoCg SH L2 (the sh2
+// channel's scalars).
+template <typename Real> inline void sh2_scalars(const Real ycc[3][9], Real out[kTl2Quantised]) {
+    for (int k = 0; k < kTl2Quantised; ++k) out[k] = ycc[kTl2Slots[k].channel][kTl2Slots[k].index];
+}
+// The 27 coefficients (YCoCg, SH L2) of a probe: its T-vector `t` and its 21 sh2 scalars.
+inline void sh2_coefficients(const TVectorf& t, const float s[kTl2Quantised], float ycc[3][9]) {
+    tl2_tvector_coefficients(t, ycc);
+    for (int k = 0; k < kTl2Quantised; ++k) ycc[kTl2Slots[k].channel][kTl2Slots[k].index] = s[k];
+}
+// RGB irradiance from YCoCg SH L2 coefficients by SH L2's linear reconstruction (Ramamoorthi and
+// Hanrahan 2001, sh.hpp's sh_irradiance_linear): the coefficients back to RGB (the conversion is
+// linear), E = sum_l A_l sum_m c_lm Y_lm(n) per channel, each clamped at 0.
+template <typename Real> inline BasicVec3<Real> sh2_irradiance_ycocg(const Real ycc[3][9], const BasicVec3<Real>& n) {
+    SHL2RGB<Real> s;
+    for (int i = 0; i < 9; ++i) s.c[i] = ycocg_to_rgb(BasicYCoCg<Real>{ycc[0][i], ycc[1][i], ycc[2][i]});
+    return sh_irradiance_linear(s, n);
 }
 
 // The smallest code of `channel` whose scale 2^e >= m (m >= 0; NaN takes the largest).

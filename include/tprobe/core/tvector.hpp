@@ -100,9 +100,10 @@ enum class Decode : int {
     hallucinated, // `tz` with the zonal term estimated from r alone (ZH3's "hallucinated" curve)
     tz,        // T-vector + zonal: SH L1 + the zonal L2 harmonic along v, clamped with its mean kept: needs the 7th scalar
     tl2,       // T-vector + SH L2 colour (tl2.hpp): SH L2 irradiance in Y, Co and Cg: needs the tl2 bytes
+    sh2,       // SH L2 itself (the T-vector + 21 scalars, tl2.hpp): its linear irradiance in Y, Co and Cg: needs the sh2 scalars
 };
-constexpr int kDecodeCount = 8;
-inline constexpr const char* kDecodeNames[kDecodeCount] = {"ahd", "literal", "linear", "geomerics", "blend", "hallucinated", "tz", "tl2"};
+constexpr int kDecodeCount = 9;
+inline constexpr const char* kDecodeNames[kDecodeCount] = {"ahd", "literal", "linear", "geomerics", "blend", "hallucinated", "tz", "tl2", "sh2"};
 
 // ---------------------------------------------------------------------------------------------
 // The zonal term (docs/tvector.md, "T-vector + zonal"). A probe may store a seventh scalar,
@@ -218,8 +219,9 @@ inline Real decode_ratio(Decode d, BasicVec3<Real> u, const BasicVec3<Real>& N, 
     // Without a direction (r = 0) the zonal axis is undefined: the light is taken as uniform.
     case Decode::hallucinated: return r > Real(0) ? zonal_ratio(r, uN / r, hallucinated_zonal(r)) : Real(0.25);
     case Decode::tz: return r > Real(0) ? zonal_ratio(r, uN / r, z) : Real(0.25);
-    // tl2 decodes the 27 coefficients (tl2.hpp); from the T-vector alone it is read as `hallucinated`.
-    case Decode::tl2: return r > Real(0) ? zonal_ratio(r, uN / r, hallucinated_zonal(r)) : Real(0.25);
+    // tl2 and sh2 decode the 27 coefficients (tl2.hpp); from the T-vector alone they are read as `hallucinated`.
+    case Decode::tl2:
+    case Decode::sh2: return r > Real(0) ? zonal_ratio(r, uN / r, hallucinated_zonal(r)) : Real(0.25);
     }
     return Real(0);
 }

@@ -23,25 +23,29 @@
 #define TPROBE_PL_LEVEL_RATIO 48u
 #define TPROBE_PL_ZONAL_OFFSET 52u
 #define TPROBE_PL_TL2_OFFSET 56u
+#define TPROBE_PL_SH2_OFFSET 60u
 #define TPROBE_PL_LEVEL_ORIGIN 64u // ivec4 per level: lattice coordinates stored at voxel (0,0,0)
 #define TPROBE_PL_SIZE 192u
 #define TPROBE_VISIBLE_SHARE_FALLBACK 0.05
 #define TPROBE_CHANNEL_SH1 2u   // runtime.hpp's PayloadChannels
 #define TPROBE_CHANNEL_ZONAL 8u
 #define TPROBE_CHANNEL_TL2 16u
+#define TPROBE_CHANNEL_SH2 32u
 // A lookup blends up to 40 scalars per record: the T-vector (v.x, v.y, v.z, Y, Co, Cg), the zonal
-// scalar Z, SH L1 RGB (c0..c3) and tl2's 21 coefficients decoded (tl2.hpp's kTl2Slots order);
-// only those the decode needs are read.
+// scalar Z, SH L1 RGB (c0..c3) and 21 SH L2 coefficients (tl2.hpp's kTl2Slots order): tl2's
+// decoded from its bytes for the tl2 decode, the sh2 scalars as stored for the sh2 decode; only
+// those the decode needs are read.
 #define TPROBE_SCALARS 40
 #define TPROBE_TL2_FIRST 19
 #define TPROBE_TL2_LUMA_SCALE_BASE -5 // tl2.hpp's kTl2ScaleBase: luma L2, Co, Cg
 #define TPROBE_TL2_CO_SCALE_BASE -10
 #define TPROBE_TL2_CG_SCALE_BASE -9
-#define TPROBE_DECODE_COUNT 8 // tvector.hpp's kDecodeCount (tests/test_glsl.cpp checks they agree)
+#define TPROBE_DECODE_COUNT 9 // tvector.hpp's kDecodeCount (tests/test_glsl.cpp checks they agree)
 #define TPROBE_SH_Y0 0.28209479177387814347 // sh.hpp's kY0 and kY1
 #define TPROBE_SH_Y1 0.48860251190291992159
 #define TPROBE_DECODE_TZ 6u
 #define TPROBE_DECODE_TL2 7u
+#define TPROBE_DECODE_SH2 8u
 
 uint tprobe_read_u32(pnanovdb_buf_t buf, pnanovdb_address_t a) { return pnanovdb_read_uint32(buf, a); }
 
@@ -74,14 +78,16 @@ uint tprobe_record_byte(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint byte) {
     uint word = pnanovdb_read_uint32(buf, pnanovdb_address_offset(rec, byte & ~3u));
     return (word >> (8u * (byte & 3u))) & 255u;
 }
-// The lookup scalars of one record (0 where the lookup does not read them). tl2's (tl2_offset
-// non-zero) are tl2.hpp's decode_tl2: q 2^e c_Y0 / 127 with c_Y0 = Y0 Y of this record's T-vector
-// and e its channel's (byte 21: luma L2 in bits 0-2, Co in 3-5, Cg in 6-7).
+// The lookup scalars of one record (0 where the lookup does not read them). The sh2 scalars
+// (sh2_offset non-zero) fill slots 19-39 as stored; tl2's (tl2_offset non-zero; a lookup reads one
+// of the two) are tl2.hpp's decode_tl2: q 2^e c_Y0 / 127 with c_Y0 = Y0 Y of this record's
+// T-vector and e its channel's (byte 21: luma L2 in bits 0-2, Co in 3-5, Cg in 6-7).
 void tprobe_record_values(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint prec, float inv_exposure, uint zonal_offset, uint sh1_offset,
-                          uint tl2_offset, out float x[TPROBE_SCALARS]) {
+                          uint tl2_offset, uint sh2_offset, out float x[TPROBE_SCALARS]) {
     uint size = prec == 0u ? 4u : 2u;
     for (uint k = 0u; k < uint(TPROBE_SCALARS); ++k) {
-        uint byte = k < uint(TPROBE_TL2_FIRST) ? tprobe_scalar_byte(k, size, zonal_offset, sh1_offset) : 0u;
+        uint byte = k < uint(TPROBE_TL2_FIRST) ? tprobe_scalar_byte(k, size, zonal_offset, sh1_offset)
+                                               : (sh2_offset == 0u ? 0u : sh2_offset + size * (k - uint(TPROBE_TL2_FIRST)));
         x[k] = byte == 0u ? 0.0 : tprobe_record_scalar_at(buf, rec, byte, prec, inv_exposure);
     }
     if (tl2_offset == 0u) return;
@@ -315,7 +321,7 @@ float tprobe_level_share(float presence) { return presence >= 0.75 ? 1.0 : prese
 float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnanovdb_address_t records, uint count, uint stride, uint vis,
                           uint prec, float inv_exposure, float h, ivec3 origin, vec3 pos, vec3 n, float normal_bias, bool backface_weight,
                           float backface_floor, bool visibility, float visibility_start, float visibility_end, uint zonal_offset,
-                          uint sh1_offset, uint tl2_offset, out float T[TPROBE_SCALARS]) {
+                          uint sh1_offset, uint tl2_offset, uint sh2_offset, out float T[TPROBE_SCALARS]) {
     for (int k = 0; k < TPROBE_SCALARS; ++k) T[k] = 0.0;
     pnanovdb_tree_handle_t tree = pnanovdb_grid_get_tree(buf, grid);
     pnanovdb_root_handle_t root = pnanovdb_tree_get_root(buf, tree);
@@ -381,7 +387,7 @@ float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnano
         if (!tprobe_probe(buf, acc, records, count, stride, vis, h, origin, ijk, rec, position)) continue;
         float wv = !visibility ? w : cut ? 0.0 : w * tprobe_visibility_weight(buf, rec, vis, (seen - position) / h, visibility_start, visibility_end);
         float values[TPROBE_SCALARS];
-        tprobe_record_values(buf, rec, prec, inv_exposure, zonal_offset, sh1_offset, tl2_offset, values);
+        tprobe_record_values(buf, rec, prec, inv_exposure, zonal_offset, sh1_offset, tl2_offset, sh2_offset, values);
         for (int k = 0; k < TPROBE_SCALARS; ++k) {
             T0[k] += w * values[k];
             T1[k] += wv * values[k];
@@ -409,7 +415,7 @@ float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnano
                     float fw = fall * tprobe_visibility_weight(buf, rec, vis, d, visibility_start, visibility_end);
                     if (!(fw > 0.0)) continue;
                     float values[TPROBE_SCALARS];
-                    tprobe_record_values(buf, rec, prec, inv_exposure, zonal_offset, sh1_offset, tl2_offset, values);
+                    tprobe_record_values(buf, rec, prec, inv_exposure, zonal_offset, sh1_offset, tl2_offset, sh2_offset, values);
                     for (int k = 0; k < TPROBE_SCALARS; ++k) TF[k] += fw * values[k];
                     wf += fw;
                 }
@@ -448,16 +454,11 @@ float tprobe_tl2_channel(float c[9], float a[9], vec3 n) {
     return e + missing * (max(mu, 0.0) - truncated);
 }
 
-// tl2.hpp's tl2_irradiance on blended lookup scalars: the 27 YCoCg SH L2 coefficients (the
-// T-vector's six times the basis constants, then the 21 decoded ones), back to RGB coefficients,
-// each channel decoded alone (tprobe_tl2_channel), clamped at 0.
-vec3 tprobe_tl2_irradiance(float T[TPROBE_SCALARS], vec3 n) {
+// The 27 YCoCg SH L2 coefficients of blended lookup scalars (channel-major: Y, Co, Cg; SH index):
+// the T-vector's six times the basis constants (tl2.hpp's tl2_tvector_coefficients), then the 21
+// in slots 19-39.
+void tprobe_ycc_coefficients(float T[TPROBE_SCALARS], out float ycc[27]) {
     float y0 = TPROBE_SH_Y0, y1 = TPROBE_SH_Y1;
-    float y2a = 1.09254843059207907054, y2b = 0.31539156525252000603, y2c = 0.54627421529603953527;
-    float pi = 3.14159265358979323846;
-    float basis[9] = float[9](y0, y1 * n.y, y1 * n.z, y1 * n.x, y2a * n.x * n.y, y2a * n.y * n.z, y2b * (3.0 * n.z * n.z - 1.0),
-                              y2a * n.x * n.z, y2c * (n.x * n.x - n.y * n.y));
-    float ycc[27]; // channel-major: Y, Co, Cg; SH index
     ycc[0] = y0 * T[3];
     ycc[1] = y1 * T[1];
     ycc[2] = y1 * T[2];
@@ -474,14 +475,42 @@ vec3 tprobe_tl2_irradiance(float T[TPROBE_SCALARS], vec3 n) {
         ycc[13 + i] = T[TPROBE_TL2_FIRST + 11 + i];
         ycc[22 + i] = T[TPROBE_TL2_FIRST + 16 + i];
     }
+}
+// sh.hpp's SH L2 basis at n times its band factors A_l (pi, 2 pi / 3, pi / 4).
+void tprobe_sh2_band_basis(vec3 n, out float a[9]) {
+    float y0 = TPROBE_SH_Y0, y1 = TPROBE_SH_Y1;
+    float y2a = 1.09254843059207907054, y2b = 0.31539156525252000603, y2c = 0.54627421529603953527;
+    float pi = 3.14159265358979323846;
+    float basis[9] = float[9](y0, y1 * n.y, y1 * n.z, y1 * n.x, y2a * n.x * n.y, y2a * n.y * n.z, y2b * (3.0 * n.z * n.z - 1.0),
+                              y2a * n.x * n.z, y2c * (n.x * n.x - n.y * n.y));
+    for (int i = 0; i < 9; ++i) a[i] = (i < 1 ? pi : (i < 4 ? 2.0 * pi / 3.0 : pi / 4.0)) * basis[i];
+}
+
+// tl2.hpp's tl2_irradiance on blended lookup scalars: the 27 YCoCg SH L2 coefficients, back to RGB
+// coefficients, each channel decoded alone (tprobe_tl2_channel), clamped at 0.
+vec3 tprobe_tl2_irradiance(float T[TPROBE_SCALARS], vec3 n) {
+    float ycc[27];
+    tprobe_ycc_coefficients(T, ycc);
     // Back to RGB coefficients (linear), then each channel alone.
     float a[9], r[9], g[9], bl[9];
+    tprobe_sh2_band_basis(n, a);
     for (int i = 0; i < 9; ++i) {
-        a[i] = (i < 1 ? pi : (i < 4 ? 2.0 * pi / 3.0 : pi / 4.0)) * basis[i];
         vec3 rgb = tprobe_ycocg_to_rgb(ycc[i], ycc[9 + i], ycc[18 + i]);
         r[i] = rgb.x, g[i] = rgb.y, bl[i] = rgb.z;
     }
     vec3 e = vec3(tprobe_tl2_channel(r, a, n), tprobe_tl2_channel(g, a, n), tprobe_tl2_channel(bl, a, n));
+    return vec3(e.x > 0.0 ? e.x : 0.0, e.y > 0.0 ? e.y : 0.0, e.z > 0.0 ? e.z : 0.0);
+}
+
+// tl2.hpp's sh2_irradiance_ycocg on blended lookup scalars: SH L2's linear reconstruction
+// (Ramamoorthi and Hanrahan 2001) of the 27 YCoCg coefficients back in RGB, clamped at 0.
+vec3 tprobe_sh2_irradiance(float T[TPROBE_SCALARS], vec3 n) {
+    float ycc[27];
+    tprobe_ycc_coefficients(T, ycc);
+    float a[9];
+    tprobe_sh2_band_basis(n, a);
+    vec3 e = vec3(0.0);
+    for (int i = 0; i < 9; ++i) e += tprobe_ycocg_to_rgb(ycc[i], ycc[9 + i], ycc[18 + i]) * a[i];
     return vec3(e.x > 0.0 ? e.x : 0.0, e.y > 0.0 ? e.y : 0.0, e.z > 0.0 ? e.z : 0.0);
 }
 
@@ -491,7 +520,8 @@ vec3 tprobe_tl2_irradiance(float T[TPROBE_SCALARS], vec3 n) {
 // blended as runtime.hpp's Volume::sample does: finest first, each by its share (tprobe_level_share)
 // of what the finer ones left, the coarsest taking the rest. As rt::SampleOptions: decode -1 for the
 // volume's own, else a tprobe::Decode value (`tz` on a volume without the zonal scalar decodes as
-// `hallucinated`, and so does `tl2` on a volume without the tl2 bytes); use_sh1 evaluates SH L1
+// `hallucinated`, and so do `tl2` on a volume without the tl2 bytes and `sh2` on a volume without
+// the sh2 scalars); use_sh1 evaluates SH L1
 // (linear) where the volume stores it.
 vec3 tprobe_sample_with(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool backface_weight, float backface_floor,
                         bool visibility, float visibility_start, float visibility_end, int decode, bool use_sh1) {
@@ -512,9 +542,12 @@ vec3 tprobe_sample_with(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias,
     bool want_sh = use_sh1 && (channels & TPROBE_CHANNEL_SH1) != 0u;
     bool want_zonal = !want_sh && dec == TPROBE_DECODE_TZ && (channels & TPROBE_CHANNEL_ZONAL) != 0u;
     bool want_tl2 = !want_sh && dec == TPROBE_DECODE_TL2 && (channels & TPROBE_CHANNEL_TL2) != 0u;
-    if ((dec == TPROBE_DECODE_TZ && !want_zonal) || (dec == TPROBE_DECODE_TL2 && !want_tl2)) dec = 5u; // from the T-vector alone
+    bool want_sh2 = !want_sh && dec == TPROBE_DECODE_SH2 && (channels & TPROBE_CHANNEL_SH2) != 0u;
+    if ((dec == TPROBE_DECODE_TZ && !want_zonal) || (dec == TPROBE_DECODE_TL2 && !want_tl2) || (dec == TPROBE_DECODE_SH2 && !want_sh2))
+        dec = 5u; // from the T-vector alone
     uint zonal_offset = want_zonal ? tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_ZONAL_OFFSET)) : 0u;
     uint tl2_offset = want_tl2 ? tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_TL2_OFFSET)) : 0u;
+    uint sh2_offset = want_sh2 ? tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_SH2_OFFSET)) : 0u;
     uint sh1_offset = want_sh ? tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_SH1_OFFSET)) : 0u;
 
     float T[TPROBE_SCALARS];
@@ -527,7 +560,7 @@ vec3 tprobe_sample_with(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias,
                              int(tprobe_read_u32(buf, pnanovdb_address_offset(oa, 8u))));
         float presence = tprobe_sample_level(buf, grid, records, count, stride, vis, prec, inv_exposure, h, origin, pos, n, normal_bias,
                                              backface_weight, backface_floor, visibility, visibility_start, visibility_end, zonal_offset,
-                                             sh1_offset, tl2_offset, TL);
+                                             sh1_offset, tl2_offset, sh2_offset, TL);
         if (presence > 0.0) {
             float share = level + 1u == levels ? remaining : remaining * tprobe_level_share(presence);
             remaining -= share;
@@ -550,6 +583,7 @@ vec3 tprobe_sample_with(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias,
         return max(e, vec3(0.0));
     }
     if (want_tl2) return tprobe_tl2_irradiance(T, n);
+    if (want_sh2) return tprobe_sh2_irradiance(T, n);
     float Y = T[3];
     if (!(Y > 0.0) || isinf(Y)) return vec3(0.0);
     float dr = tprobe_decode_ratio(dec, vec3(T[0], T[1], T[2]) / Y, n, T[6] / Y);

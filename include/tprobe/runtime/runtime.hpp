@@ -45,7 +45,9 @@
 //   probe_count records of record_stride bytes, all levels', level by level: uint32 flags (bit 0
 //   valid; bits 8-15 the probe's clear_octants(), visibility.hpp), the T-vector
 //   (v.x, v.y, v.z, Y, Co, Cg), if present the zonal scalar Z at zonal_offset (tvector.hpp) and
-//   SH L1 RGB (c0..c3, 12 scalars) at sh1_offset, as float32 or as
+//   SH L1 RGB (c0..c3, 12 scalars) at sh1_offset and the 21 sh2 scalars at sh2_offset (the SH L2
+//   coefficients the T-vector does not hold, in core/tl2.hpp's kTl2Slots order: chroma L1 of Co
+//   and Cg, the L2 band of Y, Co and Cg; with the T-vector, SH L2 itself), as float32 or as
 //   IEEE half (values multiplied by `exposure` before conversion; divide after); if present the 22
 //   bytes of tl2 at tl2_offset (the T-vector's SH L2 colour, core/tl2.hpp); then, at
 //   visibility_offset, the probe's visibility block (32 B): int16 offset[3] (final position minus
@@ -53,8 +55,9 @@
 //   (visibility.hpp: a palette of up to 5 planes, a 3-bit palette index per neighbour direction).
 //   Levels 1.. ("tprobe_probes_level<L>") carry no blind data.
 //   Version 7 files without the tl2 channel, version 6 files (without it) and version 5 files
-//   (without the zonal channel either) load as they are; version 7 files with tl2 (one scale for
-//   both chromas) and versions 1 to 4 are refused with Status::older_version: export again.
+//   (without the zonal channel either) load as they are (none of them has the sh2 channel, and
+//   their sh2_offset word is zero); version 7 files with tl2 (one scale for both chromas) and
+//   versions 1 to 4 are refused with Status::older_version: export again.
 #pragma once
 
 #include "runtime_common.hpp" // SampleOptions and the parts of a lookup the brick atlas shares
@@ -127,8 +130,9 @@ static_assert(sizeof(FileHeader) == 64, "FileHeader layout");
 
 enum class Precision : std::uint32_t { f32 = 0, f16 = 1 };
 constexpr int kPrecisionCount = 2;
-enum PayloadChannels : std::uint32_t { kTVector = 1u, kSH1 = 2u, kVisibility = 4u, kZonal = 8u, kTl2 = 16u };
-constexpr std::uint32_t kKnownChannels = kTVector | kSH1 | kVisibility | kZonal | kTl2;
+enum PayloadChannels : std::uint32_t { kTVector = 1u, kSH1 = 2u, kVisibility = 4u, kZonal = 8u, kTl2 = 16u, kSH2 = 32u };
+constexpr std::uint32_t kKnownChannels = kTVector | kSH1 | kVisibility | kZonal | kTl2 | kSH2;
+constexpr std::uint32_t kSH2Scalars = std::uint32_t(kTl2Quantised); // the sh2 channel's scalars
 constexpr std::uint32_t kVisibilityBlockBytes = 6 + kVisibilityDataBytes; // int16 offset[3], visibility data
 
 struct PayloadHeader {
@@ -147,7 +151,7 @@ struct PayloadHeader {
     std::uint32_t level_ratio;  // spacing ratio between levels (2..4)
     std::uint32_t zonal_offset; // byte offset of the zonal scalar within a record (0 if absent)
     std::uint32_t tl2_offset;   // byte offset of the 22 tl2 bytes within a record (0 if absent; version 7 on)
-    std::uint32_t reserved;     // zero
+    std::uint32_t sh2_offset;   // byte offset of the 21 sh2 scalars within a record (0 if absent; version 8 on)
     // Per level: the lattice coordinates stored at voxel (0,0,0), and a zero word; zero beyond
     // `levels`. |coordinate| < kLevelOriginLimit.
     std::int32_t level_origin[kMaxLevels][4];
@@ -217,6 +221,7 @@ class Volume {
     bool has_sh1() const { return payload_ && (payload_->channels & kSH1); }
     bool has_zonal() const { return payload_ && (payload_->channels & kZonal); }
     bool has_tl2() const { return payload_ && (payload_->channels & kTl2); }
+    bool has_sh2() const { return payload_ && (payload_->channels & kSH2); }
     const PayloadHeader* payload() const { return payload_; }
     const GridT* grid() const { return grid_; } // level 0's
     const GridT* level_grid(int level) const { return level >= 0 && level < levels_ ? grids_[level] : nullptr; }
@@ -237,6 +242,7 @@ class Volume {
     float surface_presence_at(int level, const Vec3f& surface) const; // visibility.hpp's surface_presence
     bool read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const;
     bool read_tl2(std::uint32_t index, float ycc[3][9]) const; // the 27 coefficients (core/tl2.hpp)
+    bool read_sh2(std::uint32_t index, float ycc[3][9]) const; // the 27 coefficients: T-vector and sh2 scalars
     bool view(std::uint32_t grid_value, std::int32_t i, std::int32_t j, std::int32_t k, float h, ProbeView& v) const;
     const GridT* grids_[kMaxLevels] = {};
     float spacing_[kMaxLevels] = {};
@@ -369,8 +375,10 @@ inline Status Volume::load(const void* data, std::size_t size) {
     if (std::memcmp(ph->magic, "TPPL", 4) != 0 || ph->version != h.version || !(ph->channels & kTVector) || !(ph->channels & kVisibility) ||
         (ph->channels & ~kKnownChannels) || (ph->version < 6 && ((ph->channels & kZonal) || ph->decode >= std::uint32_t(Decode::hallucinated))) ||
         (ph->decode == std::uint32_t(Decode::tz) && !(ph->channels & kZonal)) ||
-        (ph->version < 7 && ((ph->channels & kTl2) || ph->tl2_offset != 0 || ph->decode >= std::uint32_t(Decode::tl2))) || ph->reserved != 0 ||
+        (ph->version < 7 && ((ph->channels & kTl2) || ph->tl2_offset != 0 || ph->decode >= std::uint32_t(Decode::tl2))) ||
         (ph->decode == std::uint32_t(Decode::tl2) && !(ph->channels & kTl2)) ||
+        (ph->version < 8 && ((ph->channels & kSH2) || ph->decode >= std::uint32_t(Decode::sh2))) ||
+        (!(ph->channels & kSH2) && ph->sh2_offset != 0) || (ph->decode == std::uint32_t(Decode::sh2) && !(ph->channels & kSH2)) ||
         ph->precision > 1 || (ph->precision == 0 && ph->exposure != 1.0f) || ph->decode >= std::uint32_t(kDecodeCount) || !(ph->spacing > 0) || !std::isfinite(ph->spacing) || !(ph->exposure > 0) ||
         !std::isfinite(ph->exposure) || ph->levels < 1 || ph->levels > std::uint32_t(kMaxLevels) || ph->level_ratio < 2 || ph->level_ratio > 4 ||
         ph->probe_count >= kPlacedInvalid)
@@ -379,7 +387,8 @@ inline Status Volume::load(const void* data, std::size_t size) {
         for (int k = 0; k < 3; ++k)
             if (!(ph->level_origin[l][k] > -kLevelOriginLimit && ph->level_origin[l][k] < kLevelOriginLimit)) return Status::bad_payload;
     const std::uint32_t scalar = ph->precision == 0 ? 4 : 2;
-    const std::uint32_t need = 4 + 6 * scalar + ((ph->channels & kSH1) ? 12 * scalar : 0) + ((ph->channels & kZonal) ? scalar : 0);
+    const std::uint32_t need = 4 + 6 * scalar + ((ph->channels & kSH1) ? 12 * scalar : 0) + ((ph->channels & kZonal) ? scalar : 0) +
+                               ((ph->channels & kSH2) ? kSH2Scalars * scalar : 0);
     if (ph->record_stride < need || ph->record_stride % 4 != 0 ||
         ((ph->channels & kSH1) && (ph->sh1_offset < 4 + 6 * scalar || ph->sh1_offset + 12 * scalar > ph->record_stride)) ||
         ph->visibility_offset < 4 + 6 * scalar || ph->visibility_offset % 2 != 0 || ph->visibility_offset > ph->record_stride ||
@@ -400,6 +409,16 @@ inline Status Volume::load(const void* data, std::size_t size) {
          ((ph->channels & kSH1) && overlaps(ph->tl2_offset, kTl2Bytes, ph->sh1_offset, 12 * scalar)) ||
          ((ph->channels & kZonal) && overlaps(ph->tl2_offset, kTl2Bytes, ph->zonal_offset, scalar)) ||
          overlaps(ph->tl2_offset, kTl2Bytes, ph->visibility_offset, kVisibilityBlockBytes)))
+        return Status::bad_payload;
+    // The sh2 scalars: inside the record, after the T-vector, aligned to the scalar size,
+    // overlapping no other block.
+    const std::uint32_t sh2_bytes = kSH2Scalars * scalar;
+    if ((ph->channels & kSH2) &&
+        (ph->sh2_offset < 4 + 6 * scalar || ph->sh2_offset % scalar != 0 || ph->record_stride < sh2_bytes ||
+         ph->sh2_offset > ph->record_stride - sh2_bytes || ((ph->channels & kSH1) && overlaps(ph->sh2_offset, sh2_bytes, ph->sh1_offset, 12 * scalar)) ||
+         ((ph->channels & kZonal) && overlaps(ph->sh2_offset, sh2_bytes, ph->zonal_offset, scalar)) ||
+         ((ph->channels & kTl2) && overlaps(ph->sh2_offset, sh2_bytes, ph->tl2_offset, kTl2Bytes)) ||
+         overlaps(ph->sh2_offset, sh2_bytes, ph->visibility_offset, kVisibilityBlockBytes)))
         return Status::bad_payload;
     if (std::uint64_t(ph->probe_count) * ph->record_stride > gsize ||
         !detail::in_range(g, gsize, pl + sizeof(PayloadHeader), std::size_t(ph->probe_count) * ph->record_stride))
@@ -485,6 +504,21 @@ inline bool Volume::read_tl2(std::uint32_t index, float ycc[3][9]) const {
     return true;
 }
 
+inline bool Volume::read_sh2(std::uint32_t index, float ycc[3][9]) const {
+    TVectorf t;
+    if (!read_record(index, t, nullptr, nullptr)) return false;
+    const unsigned char* r = records_ + std::size_t(index) * payload_->record_stride + payload_->sh2_offset;
+    float s[kSH2Scalars];
+    if (payload_->precision == 0) std::memcpy(s, r, sizeof s);
+    else {
+        std::uint16_t hb[kSH2Scalars];
+        std::memcpy(hb, r, sizeof hb);
+        for (std::uint32_t k = 0; k < kSH2Scalars; ++k) s[k] = half_bits_to_float(hb[k]) * inv_exposure_;
+    }
+    sh2_coefficients(t, s, ycc);
+    return true;
+}
+
 // One level's part of a lookup (query.cpp's lookup_level, operation for operation): its presence
 // at the point (level_presence) and its normalised weights; 0 when it has no placed corner there
 // or no valid probe to blend.
@@ -562,8 +596,12 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
     if (!grid_ || !detail::lookup_input_ok(p_in, n_in)) return false;
     const Vec3f n{n_in[0], n_in[1], n_in[2]};
     const Vec3f surface{p_in[0], p_in[1], p_in[2]};
-    const detail::DecodeMode mode =
-        detail::decode_mode(o, (payload_->channels & kSH1) != 0, (payload_->channels & kZonal) != 0, payload_->decode, (payload_->channels & kTl2) != 0);
+    const detail::DecodeMode mode = detail::decode_mode(o, (payload_->channels & kSH1) != 0, (payload_->channels & kZonal) != 0, payload_->decode,
+                                                        (payload_->channels & kTl2) != 0, (payload_->channels & kSH2) != 0);
+    if (mode.want_sh2)
+        return detail::blend_levels_sh2(
+            levels_, n, [&](int level, LookupWeights& lw) { return sample_level(level, surface, n, o, lw); },
+            [&](int, std::uint32_t id, float ycc[3][9]) { return read_sh2(id, ycc); }, rgb);
     if (mode.want_tl2)
         return detail::blend_levels_tl2(
             levels_, n, [&](int level, LookupWeights& lw) { return sample_level(level, surface, n, o, lw); },

@@ -95,7 +95,7 @@ layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 10) uniform usam
 #define TPROBE_ATLAS_TL2_LUMA_SCALE_BASE -5 // tl2.hpp's kTl2ScaleBase: luma L2, Co, Cg
 #define TPROBE_ATLAS_TL2_CO_SCALE_BASE -10
 #define TPROBE_ATLAS_TL2_CG_SCALE_BASE -9
-#define TPROBE_ATLAS_DECODE_COUNT 8      // tvector.hpp's kDecodeCount
+#define TPROBE_ATLAS_DECODE_COUNT 9      // tvector.hpp's kDecodeCount
 
 // rt::SampleOptions (runtime_common.hpp, visibility.hpp's LookupOptions).
 struct TprobeAtlasOptions {
@@ -703,8 +703,9 @@ vec3 tprobe_atlas_finish(TprobeAtlasSum s, float remaining, vec3 n, uint decode,
     if (!(s.Y > 0.0) || isinf(s.Y) || isnan(s.Y)) return vec3(0.0);
     precise vec3 u = s.v / s.Y;
     precise float z = s.zonal / s.Y;
-    // tz without the zonal scalar, and tl2 (the atlas holds no tl2 bytes), decode as hallucinated.
-    float k = tprobe_atlas_decode_ratio((want_zonal || decode != 6u) && decode != 7u ? decode : 5u, u, n, z);
+    // tz without the zonal scalar, tl2 here (without the tl2 arrays) and sh2 (the atlas holds no sh2
+    // scalars) decode as hallucinated.
+    float k = tprobe_atlas_decode_ratio((want_zonal || decode != 6u) && decode != 7u && decode != 8u ? decode : 5u, u, n, z);
     precise vec3 e = tprobe_atlas_ycocg_to_rgb(s.Y, s.Co, s.Cg) * k;
     return vec3(e.x > 0.0 ? e.x : 0.0, e.y > 0.0 ? e.y : 0.0, e.z > 0.0 ? e.z : 0.0);
 }

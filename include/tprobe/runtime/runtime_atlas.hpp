@@ -41,7 +41,8 @@
 //   spacing, levels, level ratio, brick size B (probes per brick edge: 2, 4 or 8), valid probes,
 //   the atlas extent in bricks, bricks used, visibility entries, the sections' offsets and sizes,
 //   per level the lattice origin of its indirection and its extent in bricks, and the tl2
-//   section's offset and size.
+//   section's offset and size. The atlas has no sh2 channel (the .nvdb's SH L2 scalars), so its
+//   decode is never sh2; a lookup asking for sh2 decodes the T-vector as hallucinated.
 //   A brick holds (B+1)^3 texels: the probes at lattice (origin + B b + t), t in [0, B]^3, so the
 //   8 corners of every cell in it are inside it (the last layer repeats the next brick's first,
 //   as trilinear filtering needs). Level L's lattice point (i,j,k) sits at world (i,j,k) spacing_L
@@ -396,6 +397,7 @@ inline AtlasStatus Atlas::load(const void* data, std::size_t size) {
     if (h.version == 2 && tl2) return AtlasStatus::older_version; // version 2's tl2 scales both chromas alike
     if (!(h.channels & kAtlasTVector) || !(h.channels & kAtlasVisibility) || (h.channels & ~known) || h.decode >= std::uint32_t(kDecodeCount) ||
         (h.decode == std::uint32_t(Decode::tz) && !(h.channels & kAtlasZonal)) || (h.decode == std::uint32_t(Decode::tl2) && !tl2) ||
+        h.decode == std::uint32_t(Decode::sh2) || // the atlas has no sh2 channel
         (h.version < 2 && (tl2 || h.decode >= std::uint32_t(Decode::tl2))) || !(h.exposure > 0) || !std::isfinite(h.exposure) ||
         !(h.spacing > 0) || !std::isfinite(h.spacing) || h.levels < 1 || h.levels > std::uint32_t(kAtlasMaxLevels) || h.level_ratio < 2 ||
         h.level_ratio > 4 || (h.brick_size != 2 && h.brick_size != 4 && h.brick_size != 8))

@@ -26,7 +26,8 @@ namespace rt {
 struct SampleOptions : LookupOptions {
     int decode = -1;            // -1: the volume's convention; else a tprobe::Decode value
     bool use_sh1 = false;       // evaluate SH L1 (linear) instead of the T-vector, if present
-    // Decode::tz reads the zonal channel; on a volume without one it decodes as Decode::hallucinated.
+    // Decode::tz reads the zonal channel, Decode::tl2 the tl2 bytes and Decode::sh2 the sh2 scalars;
+    // on a volume without that part they decode as Decode::hallucinated.
 };
 namespace detail {
 
@@ -38,18 +39,21 @@ inline bool lookup_input_ok(const float p[3], const float n[3]) {
 }
 
 // What a lookup reads and decodes: SH L1 where asked for and stored; else the T-vector with
-// o.decode (the volume's own when -1 or out of range), and the zonal channel where that decode
-// is tz and the volume stores it.
+// o.decode (the volume's own when -1 or out of range), and the zonal channel, the tl2 bytes or
+// the sh2 scalars where that decode is tz, tl2 or sh2 and the volume stores them.
 struct DecodeMode {
     bool want_sh;
     Decode decode;
     bool want_zonal;
     bool want_tl2 = false; // Decode::tl2 on a file with the tl2 bytes: the 27 coefficients are blended
+    bool want_sh2 = false; // Decode::sh2 on a file with the sh2 scalars: likewise
 };
-inline DecodeMode decode_mode(const SampleOptions& o, bool has_sh1, bool has_zonal, std::uint32_t own_decode, bool has_tl2 = false) {
+inline DecodeMode decode_mode(const SampleOptions& o, bool has_sh1, bool has_zonal, std::uint32_t own_decode, bool has_tl2 = false,
+                              bool has_sh2 = false) {
     const bool want_sh = o.use_sh1 && has_sh1;
     const Decode decode = Decode(o.decode >= 0 && o.decode < kDecodeCount ? o.decode : int(own_decode));
-    return {want_sh, decode, !want_sh && decode == Decode::tz && has_zonal, !want_sh && decode == Decode::tl2 && has_tl2};
+    return {want_sh, decode, !want_sh && decode == Decode::tz && has_zonal, !want_sh && decode == Decode::tl2 && has_tl2,
+            !want_sh && decode == Decode::sh2 && has_sh2};
 }
 
 #if defined(__SSE2__)
@@ -413,11 +417,11 @@ inline bool blend_levels(int levels, const Vec3f& n, Decode decode, bool want_sh
     return true;
 }
 
-// The tl2 blend (tl2.hpp): read(L, id, ycc) -> bool gives probe `id`'s 27 YCoCg coefficients; they
-// are blended with blend_weights' weights, renormalised as finish_blend does, and decoded by SH L2.
-// query.cpp's Blend::tl2 is the same sums in the same order.
-template <typename Level, typename Read>
-inline bool blend_levels_tl2(int levels, const Vec3f& n, Level&& level, Read&& read, float rgb[3]) {
+// The blend of 27 YCoCg SH L2 coefficients a probe (tl2 and sh2, tl2.hpp): read(L, id, ycc) ->
+// bool gives probe `id`'s coefficients; they are blended with blend_weights' weights, renormalised
+// as finish_blend does, and decoded by irradiance(ycc, n) -> Vec3f.
+template <typename Level, typename Read, typename Irradiance>
+inline bool blend_levels_ycc(int levels, const Vec3f& n, Level&& level, Read&& read, Irradiance&& irradiance, float rgb[3]) {
     float ycc[3][9] = {};
     float remaining;
     const float total = blend_weights(levels, level, [&](int l, std::uint32_t id, float w) {
@@ -433,9 +437,21 @@ inline bool blend_levels_tl2(int levels, const Vec3f& n, Level&& level, Read&& r
         for (auto& channel : ycc)
             for (float& c : channel) c *= inv;
     }
-    const Vec3f e = tl2_irradiance(ycc, n);
+    const Vec3f e = irradiance(static_cast<const float(*)[9]>(ycc), n);
     rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
     return true;
+}
+// The tl2 blend: the coefficients of each probe's tl2 bytes, decoded by tl2_irradiance. query.cpp's
+// Blend::tl2 is the same sums in the same order.
+template <typename Level, typename Read>
+inline bool blend_levels_tl2(int levels, const Vec3f& n, Level&& level, Read&& read, float rgb[3]) {
+    return blend_levels_ycc(levels, n, level, read, [](const float ycc[3][9], const Vec3f& m) { return tl2_irradiance(ycc, m); }, rgb);
+}
+// The sh2 blend: the coefficients of each probe's T-vector and sh2 scalars, decoded by SH L2's
+// linear reconstruction (sh2_irradiance_ycocg), query.cpp's Basis::sh2 to float rounding.
+template <typename Level, typename Read>
+inline bool blend_levels_sh2(int levels, const Vec3f& n, Level&& level, Read&& read, float rgb[3]) {
+    return blend_levels_ycc(levels, n, level, read, [](const float ycc[3][9], const Vec3f& m) { return sh2_irradiance_ycocg(ycc, m); }, rgb);
 }
 
 } // namespace detail
