@@ -14,8 +14,17 @@ option(TPROBE_BUILD_TESTS "Build the test suite" ON)
 option(TPROBE_BUILD_BENCH "Build the benchmarks (bench/)" ON)
 option(TPROBE_FUZZ "Build the libFuzzer targets (fuzz/; clang only)" OFF)
 
-# Debian's OpenVDB ships its find module here rather than a config package.
-list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB /usr/lib/cmake/OpenVDB)
+# OpenVDB ships a find module (FindOpenVDB.cmake) under lib/<arch>/cmake/OpenVDB or
+# lib/cmake/OpenVDB of its prefix rather than a config package: look in the platform's prefixes
+# (or set TPROBE_OPENVDB_MODULE_DIR). The package's config file finds it in the same place.
+set(_tprobe_openvdb_hints)
+foreach(prefix ${CMAKE_PREFIX_PATH} ${CMAKE_SYSTEM_PREFIX_PATH})
+  list(APPEND _tprobe_openvdb_hints ${prefix}/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB ${prefix}/lib/cmake/OpenVDB)
+endforeach()
+find_path(TPROBE_OPENVDB_MODULE_DIR FindOpenVDB.cmake HINTS ${_tprobe_openvdb_hints} DOC "folder of OpenVDB's FindOpenVDB.cmake")
+if(TPROBE_OPENVDB_MODULE_DIR)
+  list(APPEND CMAKE_MODULE_PATH ${TPROBE_OPENVDB_MODULE_DIR})
+endif()
 
 find_package(TBB REQUIRED CONFIG) # before embree, whose config defines TBB::tbb on its own
 find_package(embree 3 REQUIRED CONFIG)
@@ -53,10 +62,14 @@ endif()
 #   include/tprobe/          the library's public API: core, runtime, and each other
 #   src/<area>/              the library's sources and private headers (scene, trace, bake, io, eval)
 #   cli/                     the tprobe tool: the public API only
-set(TPROBE_CORE_HEADERS
-  include/tprobe/core/accumulator.hpp include/tprobe/core/color.hpp include/tprobe/core/guiding.hpp include/tprobe/core/half.hpp
-  include/tprobe/core/sampling.hpp include/tprobe/core/sh.hpp include/tprobe/core/spherical_triangle.hpp include/tprobe/core/tl2.hpp include/tprobe/core/tvector.hpp
-  include/tprobe/core/variance.hpp include/tprobe/core/vec3.hpp include/tprobe/core/visibility.hpp)
+# The math core: what the runtime includes, and what only the library's bake uses.
+set(TPROBE_CORE_RUNTIME_HEADERS
+  include/tprobe/core/color.hpp include/tprobe/core/half.hpp include/tprobe/core/sh.hpp include/tprobe/core/tl2.hpp
+  include/tprobe/core/tvector.hpp include/tprobe/core/vec3.hpp include/tprobe/core/visibility.hpp)
+set(TPROBE_CORE_BAKE_HEADERS
+  include/tprobe/core/accumulator.hpp include/tprobe/core/guiding.hpp include/tprobe/core/sampling.hpp
+  include/tprobe/core/spherical_triangle.hpp include/tprobe/core/variance.hpp)
+set(TPROBE_CORE_HEADERS ${TPROBE_CORE_RUNTIME_HEADERS} ${TPROBE_CORE_BAKE_HEADERS})
 set(TPROBE_RUNTIME_HEADERS
   include/tprobe/runtime/runtime.hpp include/tprobe/runtime/runtime_file.hpp include/tprobe/runtime/runtime.glsl
   include/tprobe/runtime/runtime_common.hpp include/tprobe/runtime/runtime_atlas.hpp include/tprobe/runtime/runtime_atlas_lanes.hpp
@@ -175,25 +188,30 @@ endif()
 add_executable(sample_volume examples/sample_volume.cpp)
 target_link_libraries(sample_volume PRIVATE tprobe_core tprobe_warnings)
 
-# Install: the library, every public header with the GLSL include, the CLI, and a CMake package
-# (find_package(tprobe): targets tprobe::tprobe, the library, and tprobe::runtime, header-only).
+# Install, in two components: `runtime` (the header-only runtime, the GLSL includes, the core
+# headers they include, and a CMake package that needs nothing else: find_package(tprobe
+# COMPONENTS runtime) gives tprobe::runtime) and `library` (the baking library, every other
+# public header, the CLI: find_package(tprobe) gives tprobe::tprobe too, with its dependencies).
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
-install(TARGETS tprobe tprobe_core EXPORT tprobeTargets
-        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(TARGETS tprobe_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS tprobe_core EXPORT tprobeRuntimeTargets COMPONENT runtime INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS tprobe EXPORT tprobeTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT library
+        INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS tprobe_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT library)
 if(TARGET tprobe_mpi)
-  install(TARGETS tprobe_mpi RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  install(TARGETS tprobe_mpi RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT library)
 endif()
-install(FILES ${TPROBE_PUBLIC_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe)
-install(FILES ${TPROBE_CORE_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe/core)
-install(FILES ${TPROBE_RUNTIME_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe/runtime)
-install(EXPORT tprobeTargets NAMESPACE tprobe:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tprobe)
+install(FILES ${TPROBE_PUBLIC_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe COMPONENT library)
+install(FILES ${TPROBE_CORE_BAKE_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe/core COMPONENT library)
+install(FILES ${TPROBE_CORE_RUNTIME_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe/core COMPONENT runtime)
+install(FILES ${TPROBE_RUNTIME_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe/runtime COMPONENT runtime)
+install(EXPORT tprobeRuntimeTargets NAMESPACE tprobe:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tprobe COMPONENT runtime)
+install(EXPORT tprobeTargets NAMESPACE tprobe:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tprobe COMPONENT library)
 configure_package_config_file(cmake/tprobeConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/tprobeConfig.cmake
                               INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tprobe)
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/tprobeConfigVersion.cmake COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/tprobeConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/tprobeConfigVersion.cmake
-        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tprobe)
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tprobe COMPONENT runtime)
 
 if(TPROBE_BUILD_BENCH)
   file(GLOB TPROBE_BENCHES CONFIGURE_DEPENDS bench/*.cpp)

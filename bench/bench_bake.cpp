@@ -4,11 +4,11 @@
 // issues), probes/s, and a raw loop of rtcIntersect1 on incoherent rays (probe positions, uniform
 // random directions) with the same thread count, and the ratio of the two; then Embree alone on
 // a recorded sample of the baker's own rays, which says how much of the bake is ray queries.
+#include "bake/memory.hpp"
+#include "trace/tracer.hpp"
 #include <tprobe/bake.hpp>
 #include <tprobe/core/sampling.hpp>
 #include <tprobe/scene.hpp>
-#include "bake/memory.hpp"
-#include "trace/tracer.hpp"
 
 #include <embree3/rtcore.h>
 #include <tbb/parallel_for.h>
@@ -79,17 +79,22 @@ double replay_mrays(const Tracer& tracer, const std::vector<Tracer::RayRecord>& 
 
 int main(int argc, char** argv) {
     if (argc < 2) {
-        std::fprintf(stderr, "usage: bench_bake SCENE.json [--rays N] [--spacing S] [--runs K] [--bounces B] [--integrator wavefront|scalar]\n");
+        std::fprintf(stderr,
+                     "usage: bench_bake SCENE.json [--rays N] [--spacing S] [--runs K] [--bounces B] [--integrator wavefront|scalar]\n");
         return 2;
     }
     BakeOptions opt;
     int runs = 3;
     bool both = false; // also the scalar estimator, alternating with the wavefront in each run
     for (int i = 2; i + 1 < argc; i += 2) {
-        if (!std::strcmp(argv[i], "--rays")) opt.rays = std::uint32_t(std::stoul(argv[i + 1]));
-        else if (!std::strcmp(argv[i], "--spacing")) opt.spacing = std::stod(argv[i + 1]);
-        else if (!std::strcmp(argv[i], "--runs")) runs = std::stoi(argv[i + 1]);
-        else if (!std::strcmp(argv[i], "--bounces")) opt.bounces = std::uint32_t(std::stoul(argv[i + 1]));
+        if (!std::strcmp(argv[i], "--rays"))
+            opt.rays = std::uint32_t(std::stoul(argv[i + 1]));
+        else if (!std::strcmp(argv[i], "--spacing"))
+            opt.spacing = std::stod(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--runs"))
+            runs = std::stoi(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--bounces"))
+            opt.bounces = std::uint32_t(std::stoul(argv[i + 1]));
         else if (!std::strcmp(argv[i], "--integrator")) {
             both = !std::strcmp(argv[i + 1], "both");
             opt.integrator = !std::strcmp(argv[i + 1], "scalar") ? BakeIntegrator::scalar : BakeIntegrator::wavefront;
@@ -146,18 +151,20 @@ int main(int argc, char** argv) {
             });
         }
         std::uint64_t occl = 0;
-        for (const auto& q : log) occl += q.occlusion;
+        for (const auto& q : log)
+            occl += q.occlusion;
         const Tracer tracer(scene);
         std::vector<double> replay;
-        for (int r = 0; r < runs; ++r) replay.push_back(replay_mrays(tracer, log, burst));
-        std::printf("scene %s: %llu valid probes, %u rays/probe, %u bounces, %llu rays per bake\n", argv[1],
-                    (unsigned long long)nprobes, opt.rays, opt.bounces, (unsigned long long)nrays);
-        std::printf("median of %d runs: baker %.2f Mrays/s, %.0f probes/s, %.3f M paths/s; raw Embree loop %.2f Mrays/s; ratio %.2f (%s)\n", runs,
-                    median(mrays), median(probes_s), median(probes_s) * opt.rays * 1e-6, median(raw), median(ratio),
+        for (int r = 0; r < runs; ++r)
+            replay.push_back(replay_mrays(tracer, log, burst));
+        std::printf("scene %s: %llu valid probes, %u rays/probe, %u bounces, %llu rays per bake\n", argv[1], (unsigned long long)nprobes,
+                    opt.rays, opt.bounces, (unsigned long long)nrays);
+        std::printf("median of %d runs: baker %.2f Mrays/s, %.0f probes/s, %.3f M paths/s; raw Embree loop %.2f Mrays/s; ratio %.2f (%s)\n",
+                    runs, median(mrays), median(probes_s), median(probes_s) * opt.rays * 1e-6, median(raw), median(ratio),
                     opt.integrator == BakeIntegrator::scalar ? "scalar estimator" : "wavefront");
         if (both)
-            std::printf("scalar estimator in the same runs: %.2f Mrays/s; ratio %.2f; wavefront / scalar %.2f (range %.2f-%.2f)\n", median(scalar_mrays),
-                        median(scalar_ratio), median(speedup), *std::min_element(speedup.begin(), speedup.end()),
+            std::printf("scalar estimator in the same runs: %.2f Mrays/s; ratio %.2f; wavefront / scalar %.2f (range %.2f-%.2f)\n",
+                        median(scalar_mrays), median(scalar_ratio), median(speedup), *std::min_element(speedup.begin(), speedup.end()),
                         *std::max_element(speedup.begin(), speedup.end()));
         std::printf("Embree alone on %zu of the baker's own rays (%.0f%% shadow rays): %.2f Mrays/s; the baker reaches %.2f of it\n",
                     log.size(), 100.0 * double(occl) / double(std::max<size_t>(1, log.size())), median(replay),

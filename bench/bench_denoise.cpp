@@ -41,7 +41,7 @@ struct Config {
     int truevar = 0;   // > 0: the probes' variances from the spread over this many more bakes (calibrate_variances)
     float tvscale = 1; // times this
     int penoracle = 0; // 1: probes in penumbra take the converged bake's payload (penumbra_oracle); 2: keeping their variances
-    int oracle = 0; // > 0: the oracle bound over a (2 oracle + 1)^3 window instead of the filter
+    int oracle = 0;    // > 0: the oracle bound over a (2 oracle + 1)^3 window instead of the filter
 };
 // Keys of variants that measured worse and were removed from the filter; the commit before their
 // removal still has them.
@@ -60,28 +60,49 @@ Config parse_config(const std::string& text, const DenoiseOptions& base) {
         const size_t eq = kv.find('=');
         const std::string k = kv.substr(0, eq), v = eq == std::string::npos ? "1" : kv.substr(eq + 1);
         DenoiseOptions::Research& r = c.o.research;
-        if (k == "it") c.o.iterations = std::stoi(v);
-        else if (k == "sl") c.o.sigma_l = std::stof(v);
-        else if (k == "sv") c.o.sigma_v = std::stof(v);
-        else if (k == "geo") c.o.sigma_g = std::stof(v);
-        else if (k == "lin") c.o.linear_iterations = std::stoi(v);
-        else if (k == "dv") r.direction_variance = parse_variance_source(v);
-        else if (k == "pool") r.pooling = parse_variance_pooling(v);
-        else if (k == "ridge") r.ridge = std::stof(v);
-        else if (k == "sel") r.linear_select = std::stof(v);
-        else if (k == "quad") r.quadratic_iterations = std::stoi(v);
-        else if (k == "exact") r.exact_delta_lights = std::stoi(v) != 0;
-        else if (k == "pen") r.penumbra_totals = std::stoi(v) != 0;
-        else if (k == "guide") r.guide_passes = std::stoi(v);
-        else if (k == "gnoise") r.guide_noise = parse_guide_noise(v);
-        else if (k == "gw") r.guide_width = std::stof(v);
-        else if (k == "oracle") c.oracle = std::stoi(v);
-        else if (k == "truevar") c.truevar = std::stoi(v);
-        else if (k == "penoracle") c.penoracle = std::stoi(v);
-        else if (k == "tvs") c.tvscale = std::stof(v);
+        if (k == "it")
+            c.o.iterations = std::stoi(v);
+        else if (k == "sl")
+            c.o.sigma_l = std::stof(v);
+        else if (k == "sv")
+            c.o.sigma_v = std::stof(v);
+        else if (k == "geo")
+            c.o.sigma_g = std::stof(v);
+        else if (k == "lin")
+            c.o.linear_iterations = std::stoi(v);
+        else if (k == "dv")
+            r.direction_variance = parse_variance_source(v);
+        else if (k == "pool")
+            r.pooling = parse_variance_pooling(v);
+        else if (k == "ridge")
+            r.ridge = std::stof(v);
+        else if (k == "sel")
+            r.linear_select = std::stof(v);
+        else if (k == "quad")
+            r.quadratic_iterations = std::stoi(v);
+        else if (k == "exact")
+            r.exact_delta_lights = std::stoi(v) != 0;
+        else if (k == "pen")
+            r.penumbra_totals = std::stoi(v) != 0;
+        else if (k == "guide")
+            r.guide_passes = std::stoi(v);
+        else if (k == "gnoise")
+            r.guide_noise = parse_guide_noise(v);
+        else if (k == "gw")
+            r.guide_width = std::stof(v);
+        else if (k == "oracle")
+            c.oracle = std::stoi(v);
+        else if (k == "truevar")
+            c.truevar = std::stoi(v);
+        else if (k == "penoracle")
+            c.penoracle = std::stoi(v);
+        else if (k == "tvs")
+            c.tvscale = std::stof(v);
         else if (std::find(std::begin(kRemovedKeys), std::end(kRemovedKeys), k) != std::end(kRemovedKeys))
-            throw std::runtime_error("config key " + k + ": that variant was removed from the filter (it is in commit " + kRemovedAfter + ")");
-        else throw std::runtime_error("bad config key " + k);
+            throw std::runtime_error("config key " + k + ": that variant was removed from the filter (it is in commit " + kRemovedAfter +
+                                     ")");
+        else
+            throw std::runtime_error("bad config key " + k);
     }
     return c;
 }
@@ -95,19 +116,22 @@ bool solve_dense(std::vector<double>& A, std::vector<double>& b, size_t n) {
             if (std::fabs(A[r * n + c]) > std::fabs(A[piv * n + c])) piv = r;
         if (!(std::fabs(A[piv * n + c]) > 0)) return false;
         if (piv != c) {
-            for (size_t k = 0; k < n; ++k) std::swap(A[c * n + k], A[piv * n + k]);
+            for (size_t k = 0; k < n; ++k)
+                std::swap(A[c * n + k], A[piv * n + k]);
             std::swap(b[c], b[piv]);
         }
         for (size_t r = c + 1; r < n; ++r) {
             const double f = A[r * n + c] / A[c * n + c];
             if (f == 0) continue;
-            for (size_t k = c; k < n; ++k) A[r * n + k] -= f * A[c * n + k];
+            for (size_t k = c; k < n; ++k)
+                A[r * n + k] -= f * A[c * n + k];
             b[r] -= f * b[c];
         }
     }
     for (size_t r = n; r-- > 0;) {
         double s = b[r];
-        for (size_t k = r + 1; k < n; ++k) s -= A[r * n + k] * b[k];
+        for (size_t k = r + 1; k < n; ++k)
+            s -= A[r * n + k] * b[k];
         b[r] = s / A[r * n + r];
     }
     return true;
@@ -173,7 +197,8 @@ ProbeVolume oracle_filter(const ProbeVolume& raw, const ProbeVolume& conv, int R
             for (size_t c = 0; c < m; ++c) {
                 const ProbeRecord& cc = *conv_of(taps[c]);
                 double s = 0;
-                for (int comp = 0; comp < 4; ++comp) s += mu(cr, comp) * mu(cc, comp);
+                for (int comp = 0; comp < 4; ++comp)
+                    s += mu(cr, comp) * mu(cc, comp);
                 A[r * k + c] = 2 * s;
             }
             const double scale = double(cr.samples) / double(raw.probes[taps[r]].samples);
@@ -182,11 +207,13 @@ ProbeVolume oracle_filter(const ProbeVolume& raw, const ProbeVolume& conv, int R
             A[r * k + r] += 2 * s2;
             tr += A[r * k + r];
             double rhs = 0;
-            for (int comp = 0; comp < 4; ++comp) rhs += mu(cr, comp) * mu(*cp, comp);
+            for (int comp = 0; comp < 4; ++comp)
+                rhs += mu(cr, comp) * mu(*cp, comp);
             b[r] = 2 * rhs;
             A[r * k + m] = A[m * k + r] = 1;
         }
-        for (size_t r = 0; r < m; ++r) A[r * k + r] += 1e-12 * tr / double(m); // a floor against exact ties
+        for (size_t r = 0; r < m; ++r)
+            A[r * k + r] += 1e-12 * tr / double(m); // a floor against exact ties
         b[m] = 1;
         if (!solve_dense(A, b, k)) continue;
         ProbeRecord& o = out.probes[i];
@@ -197,7 +224,8 @@ ProbeVolume oracle_filter(const ProbeVolume& raw, const ProbeVolume& conv, int R
             const float w = float(b[r]);
             const ProbeRecord& q = raw.probes[taps[r]];
             accumulate(o.t, q.t, w);
-            for (int c = 0; c < 9; ++c) o.sh.c[c] += q.sh.c[c] * w;
+            for (int c = 0; c < 9; ++c)
+                o.sh.c[c] += q.sh.c[c] * w;
             o.zh3_zonal += q.zh3_zonal * w;
         }
     }
@@ -275,7 +303,8 @@ void penumbra_oracle(ProbeVolume& v, const ProbeVolume& conv, bool keep_variance
 
 int main(int argc, char** argv) {
     if (argc < 2) {
-        std::fprintf(stderr, "usage: bench_denoise SCENE.json [--rays list] [--points P] [--ref S] [--basis NAME] [--spacing H] [--config NAME:k=v,...] [--seeds K] [--dump N] [--probe x,y,z]\n");
+        std::fprintf(stderr, "usage: bench_denoise SCENE.json [--rays list] [--points P] [--ref S] [--basis NAME] [--spacing H] [--config "
+                             "NAME:k=v,...] [--seeds K] [--dump N] [--probe x,y,z]\n");
         return 2;
     }
     std::vector<std::uint32_t> rays{16, 32, 64, 128, 256, 512, 1024};
@@ -293,22 +322,35 @@ int main(int argc, char** argv) {
             rays.clear();
             std::stringstream ss(argv[i + 1]);
             std::string t;
-            while (std::getline(ss, t, ',')) rays.push_back(std::uint32_t(std::stoul(t)));
-        } else if (!std::strcmp(argv[i], "--points")) es.points = std::stoul(argv[i + 1]);
-        else if (!std::strcmp(argv[i], "--ref")) es.ref_samples = std::stoull(argv[i + 1]);
-        else if (!std::strcmp(argv[i], "--basis")) basis = parse_basis(argv[i + 1]);
-        else if (!std::strcmp(argv[i], "--spacing")) spacing = std::stod(argv[i + 1]);
-        else if (!std::strcmp(argv[i], "--centres")) es.centres_only = std::stoi(argv[i + 1]) != 0;
-        else if (!std::strcmp(argv[i], "--iterations")) dm.iterations = std::stoi(argv[i + 1]);
-        else if (!std::strcmp(argv[i], "--sigma-l")) dm.sigma_l = std::stof(argv[i + 1]);
-        else if (!std::strcmp(argv[i], "--sigma-v")) dm.sigma_v = std::stof(argv[i + 1]);
-        else if (!std::strcmp(argv[i], "--config")) config_text.push_back(argv[i + 1]); // repeatable: compare filter settings on the same bakes
-        else if (!std::strcmp(argv[i], "--seeds")) seeds = std::stoi(argv[i + 1]); // bake seeds per budget (configs only): RMS over them
+            while (std::getline(ss, t, ','))
+                rays.push_back(std::uint32_t(std::stoul(t)));
+        } else if (!std::strcmp(argv[i], "--points"))
+            es.points = std::stoul(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--ref"))
+            es.ref_samples = std::stoull(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--basis"))
+            basis = parse_basis(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--spacing"))
+            spacing = std::stod(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--centres"))
+            es.centres_only = std::stoi(argv[i + 1]) != 0;
+        else if (!std::strcmp(argv[i], "--iterations"))
+            dm.iterations = std::stoi(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--sigma-l"))
+            dm.sigma_l = std::stof(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--sigma-v"))
+            dm.sigma_v = std::stof(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--config"))
+            config_text.push_back(argv[i + 1]); // repeatable: compare filter settings on the same bakes
+        else if (!std::strcmp(argv[i], "--seeds"))
+            seeds = std::stoi(argv[i + 1]); // bake seeds per budget (configs only): RMS over them
         else if (!std::strcmp(argv[i], "--probe")) {
             std::stringstream ss(argv[i + 1]);
             std::string t;
-            while (std::getline(ss, t, ',')) probe_at.push_back(std::stod(t));
-        } else if (!std::strcmp(argv[i], "--dump")) dump = std::stoi(argv[i + 1]); // the worst lookups at the first budget
+            while (std::getline(ss, t, ','))
+                probe_at.push_back(std::stod(t));
+        } else if (!std::strcmp(argv[i], "--dump"))
+            dump = std::stoi(argv[i + 1]); // the worst lookups at the first budget
     }
     try {
         const Scene scene = load_scene(argv[1]);
@@ -346,14 +388,17 @@ int main(int argc, char** argv) {
                         const double t = (std::log(r[j]) - std::log(target)) / (std::log(r[j]) - std::log(r[j + 1]));
                         need = std::exp(std::log(double(rays[j])) + t * (std::log(double(rays[j + 1])) - std::log(double(rays[j]))));
                     }
-                if (need > 0) std::printf("  %u: %.1fx", rays[i], need / rays[i]);
-                else std::printf("  %u: >%.0fx", rays[i], double(rays.back()) / rays[i]);
+                if (need > 0)
+                    std::printf("  %u: %.1fx", rays[i], need / rays[i]);
+                else
+                    std::printf("  %u: >%.0fx", rays[i], double(rays.back()) / rays[i]);
             }
             std::printf("\n");
         };
         if (!config_text.empty()) {
             std::vector<Config> cfgs;
-            for (const std::string& t : config_text) cfgs.push_back(parse_config(t, dm));
+            for (const std::string& t : config_text)
+                cfgs.push_back(parse_config(t, dm));
             std::vector<double> nraw, nraw_s;
             std::vector<std::vector<double>> nden(cfgs.size()), nden_s(cfgs.size());
             // Per lookup: luma of the volume's estimate, NaN where the lookup fails.
@@ -402,12 +447,14 @@ int main(int argc, char** argv) {
             // Seeds also move placement, so each seed has its own converged bake.
             std::vector<std::vector<double>> conv_l(static_cast<size_t>(seeds));
             bool any_oracle = false;
-            for (const Config& c : cfgs) any_oracle = any_oracle || c.oracle > 0 || c.penoracle > 0;
+            for (const Config& c : cfgs)
+                any_oracle = any_oracle || c.oracle > 0 || c.penoracle > 0;
             std::vector<ProbeVolume> conv_v(any_oracle ? size_t(seeds) : 0); // seed 0's is `converged`
             for (int sd = 0; sd < seeds; ++sd) {
                 if (sd == 0) {
                     conv_l[0].resize(conv.size());
-                    for (size_t k = 0; k < conv.size(); ++k) conv_l[0][k] = luma(conv[k].ref);
+                    for (size_t k = 0; k < conv.size(); ++k)
+                        conv_l[0][k] = luma(conv[k].ref);
                     continue;
                 }
                 BakeOptions oc = o;
@@ -419,7 +466,8 @@ int main(int argc, char** argv) {
                 if (any_oracle) conv_v[size_t(sd)] = std::move(cv);
             }
             int truevar = 0;
-            for (const Config& c : cfgs) truevar = std::max(truevar, c.truevar);
+            for (const Config& c : cfgs)
+                truevar = std::max(truevar, c.truevar);
             for (std::uint32_t n : rays) {
                 o.rays = n;
                 std::vector<ProbeVolume> calib;
@@ -441,30 +489,40 @@ int main(int argc, char** argv) {
                         DenoiseStats ds;
                         ProbeVolume vc;
                         if (cfgs[c].truevar > 0) vc = v, calibrate_variances(vc, calib, cfgs[c].tvscale);
-                        if (cfgs[c].penoracle > 0) vc = v, penumbra_oracle(vc, sd == 0 ? converged : conv_v[size_t(sd)], cfgs[c].penoracle == 2);
-                        const ProbeVolume d = cfgs[c].oracle > 0 ? oracle_filter(v, sd == 0 ? converged : conv_v[size_t(sd)], cfgs[c].oracle)
-                                                                 : denoise(cfgs[c].truevar > 0 || cfgs[c].penoracle > 0 ? vc : v, cfgs[c].o, ds);
+                        if (cfgs[c].penoracle > 0)
+                            vc = v, penumbra_oracle(vc, sd == 0 ? converged : conv_v[size_t(sd)], cfgs[c].penoracle == 2);
+                        const ProbeVolume d = cfgs[c].oracle > 0
+                                                  ? oracle_filter(v, sd == 0 ? converged : conv_v[size_t(sd)], cfgs[c].oracle)
+                                                  : denoise(cfgs[c].truevar > 0 || cfgs[c].penoracle > 0 ? vc : v, cfgs[c].o, ds);
                         const std::vector<double> ld = lumas(d);
                         aden[c].add(ld, conv_l[size_t(sd)]);
                         if (probe_at.size() == 3 && n == rays.front() && sd == 0) {
                             const double h = v.spacing;
-                            const int pi = int(std::lround(probe_at[0] / h)), pj = int(std::lround(probe_at[1] / h)), pk = int(std::lround(probe_at[2] / h));
-                            std::printf("  [%s] level-0 probes around (%d %d %d): Y raw +- sd | conv | den +- sd ; v raw | conv | den\n", cfgs[c].name.c_str(), pi, pj, pk);
+                            const int pi = int(std::lround(probe_at[0] / h)), pj = int(std::lround(probe_at[1] / h)),
+                                      pk = int(std::lround(probe_at[2] / h));
+                            std::printf("  [%s] level-0 probes around (%d %d %d): Y raw +- sd | conv | den +- sd ; v raw | conv | den\n",
+                                        cfgs[c].name.c_str(), pi, pj, pk);
                             for (int dz = -1; dz <= 1; ++dz)
                                 for (int dy = -1; dy <= 1; ++dy)
                                     for (int dx = -1; dx <= 1; ++dx) {
-                                        const long a = v.find(0, pi + dx, pj + dy, pk + dz), cc = converged.find(0, pi + dx, pj + dy, pk + dz);
+                                        const long a = v.find(0, pi + dx, pj + dy, pk + dz),
+                                                   cc = converged.find(0, pi + dx, pj + dy, pk + dz);
                                         if (a < 0 || !v.probes[size_t(a)].valid) continue;
                                         const ProbeRecord &r = v.probes[size_t(a)], &dd = d.probes[size_t(a)];
                                         const ProbeRecord* cv = cc >= 0 ? &converged.probes[size_t(cc)] : nullptr;
-                                        std::printf("    %+d%+d%+d n%u  %8.3f +- %6.3f | %8.3f | %8.3f +- %6.3f ; (%6.2f %6.2f %6.2f) | (%6.2f %6.2f %6.2f) | (%6.2f %6.2f %6.2f)\n", dx, dy, dz, r.samples,
-                                                    r.t.Y, std::sqrt(r.var_luma), cv ? cv->t.Y : -1.0f, dd.t.Y, std::sqrt(dd.var_luma), r.t.v.x, r.t.v.y, r.t.v.z, cv ? cv->t.v.x : 0.f,
+                                        std::printf("    %+d%+d%+d n%u  %8.3f +- %6.3f | %8.3f | %8.3f +- %6.3f ; (%6.2f %6.2f %6.2f) | "
+                                                    "(%6.2f %6.2f %6.2f) | (%6.2f %6.2f %6.2f)\n",
+                                                    dx, dy, dz, r.samples, r.t.Y, std::sqrt(r.var_luma), cv ? cv->t.Y : -1.0f, dd.t.Y,
+                                                    std::sqrt(dd.var_luma), r.t.v.x, r.t.v.y, r.t.v.z, cv ? cv->t.v.x : 0.f,
                                                     cv ? cv->t.v.y : 0.f, cv ? cv->t.v.z : 0.f, dd.t.v.x, dd.t.v.y, dd.t.v.z);
                                     }
                         }
                         if (dump > 0 && n == rays.front() && sd == 0) {
                             // The lookups that carry the squared error, raw and denoised.
-                            struct Row { double e; size_t k; };
+                            struct Row {
+                                double e;
+                                size_t k;
+                            };
                             std::vector<Row> rows;
                             double tot_r = 0, tot_d = 0;
                             for (size_t k = 0; k < conv.size(); ++k) {
@@ -479,9 +537,9 @@ int main(int argc, char** argv) {
                                 const size_t k = rows[size_t(r)].k;
                                 const EvalPoint& e = conv[k];
                                 const double rf = luma(e.ref);
-                                std::printf("    p (%.3f %.3f %.3f) n (%.2f %.2f %.2f) %s ref %.4g raw %.4g (sq %.3g) den %.4g (sq %.3g)\n", e.p.x, e.p.y,
-                                            e.p.z, e.n.x, e.n.y, e.n.z, e.at_probe ? "centre " : "between", rf, lr[k], (lr[k] - rf) * (lr[k] - rf), ld[k],
-                                            (ld[k] - rf) * (ld[k] - rf));
+                                std::printf("    p (%.3f %.3f %.3f) n (%.2f %.2f %.2f) %s ref %.4g raw %.4g (sq %.3g) den %.4g (sq %.3g)\n",
+                                            e.p.x, e.p.y, e.p.z, e.n.x, e.n.y, e.n.z, e.at_probe ? "centre " : "between", rf, lr[k],
+                                            (lr[k] - rf) * (lr[k] - rf), ld[k], (ld[k] - rf) * (ld[k] - rf));
                             }
                         }
                     }
@@ -523,8 +581,9 @@ int main(int argc, char** argv) {
             const ErrorFigures cr = measure_error(v, basis, conv), cm = measure_error(vm, basis, conv);
             // The mean luma ratio against the converged bake (measure_error's bias): light the
             // filter adds or removes shows here, apart from its noise.
-            std::printf("%8u | %10.4f %8.4f | %10.4f %8.4f || noise-only relRMSE %.4f %.4f sMAPE %.4f %.4f || mean luma / converged %.4f %.4f\n",
-                        n, fr.rel_rmse, fr.smape, fm.rel_rmse, fm.smape, cr.rel_rmse, cm.rel_rmse, cr.smape, cm.smape, cr.bias, cm.bias);
+            std::printf(
+                "%8u | %10.4f %8.4f | %10.4f %8.4f || noise-only relRMSE %.4f %.4f sMAPE %.4f %.4f || mean luma / converged %.4f %.4f\n", n,
+                fr.rel_rmse, fr.smape, fm.rel_rmse, fm.smape, cr.rel_rmse, cm.rel_rmse, cr.smape, cm.smape, cr.bias, cm.bias);
             noise_raw.push_back(cr.rel_rmse);
             noise_den.push_back(cm.rel_rmse);
             noise_raw_s.push_back(cr.smape);

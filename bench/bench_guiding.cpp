@@ -13,12 +13,12 @@
 // its doubling batches to the cap, which compares guided and unguided batches at equal rays.
 // --seeds: each error is the mean over that many bakes of consecutive seeds. --decompose K: first
 // splits a uniform ray's variance into its direction's and its path's, K directions a probe.)
+#include "trace/integrator.hpp"
 #include <tprobe/bake.hpp>
+#include <tprobe/core/color.hpp>
 #include <tprobe/error.hpp>
 #include <tprobe/scene.hpp>
 #include <tprobe/threads.hpp>
-#include <tprobe/core/color.hpp>
-#include "trace/integrator.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -95,7 +95,8 @@ Err error_of(const ProbeVolume& v, const ProbeVolume& ref, const std::vector<siz
 // two bakes around it, or extrapolation with the end slope.
 double equal_error_rays(const std::vector<Err>& uni, double target) {
     size_t a = 0;
-    while (a + 2 < uni.size() && uni[a + 1].y > target) ++a;
+    while (a + 2 < uni.size() && uni[a + 1].y > target)
+        ++a;
     const double x0 = std::log(double(uni[a].rays)), x1 = std::log(double(uni[a + 1].rays));
     const double y0 = std::log(uni[a].y), y1 = std::log(uni[a + 1].y);
     const double slope = (y1 - y0) / (x1 - x0);
@@ -121,7 +122,8 @@ void decompose(const Scene& scene, const ProbeVolume& ref, const std::vector<siz
         lights.clear();
         integ.light_samples(pos, rng, lights);
         double x = double(luma(L + first.emitted * power_heuristic(u_pdf, first.light_pdf))) * 4 * kPi;
-        for (const LightSample& ls : lights) x += double(luma(ls.Le)) * double(power_heuristic(ls.pdf, u_pdf)) / double(ls.pdf);
+        for (const LightSample& ls : lights)
+            x += double(luma(ls.Le)) * double(power_heuristic(ls.pdf, u_pdf)) / double(ls.pdf);
         return x;
     };
     double total = 0, within = 0;
@@ -143,7 +145,8 @@ void decompose(const Scene& scene, const ProbeVolume& ref, const std::vector<siz
         within += w / K / Y2;
     }
     const double share = total > 0 ? 1 - within / total : 0;
-    std::printf("  variance of a uniform ray's Y estimate: %.0f%% from its direction, %.0f%% from its path and light samples: a perfect guide would reach a variance ratio of at most %.2f\n",
+    std::printf("  variance of a uniform ray's Y estimate: %.0f%% from its direction, %.0f%% from its path and light samples: a perfect "
+                "guide would reach a variance ratio of at most %.2f\n",
                 100 * share, 100 * (1 - share), share < 1 ? 1 / (1 - share) : 0.0);
 }
 
@@ -151,7 +154,8 @@ std::vector<double> list(const char* s) {
     std::vector<double> out;
     std::stringstream in(s);
     std::string item;
-    while (std::getline(in, item, ',')) out.push_back(std::atof(item.c_str()));
+    while (std::getline(in, item, ','))
+        out.push_back(std::atof(item.c_str()));
     return out;
 }
 
@@ -159,7 +163,8 @@ std::vector<double> list(const char* s) {
 
 int main(int argc, char** argv) {
     if (argc < 2) {
-        std::fprintf(stderr, "usage: bench_guiding SCENE [--rays 64] [--ref 32] [--spacing S] [--guiding 0.25,0.5,0.75] [--bounces K] [--seed 1] [--seeds 4] [--target E] [--decompose K] [--wide 0] [--threads T]\n");
+        std::fprintf(stderr, "usage: bench_guiding SCENE [--rays 64] [--ref 32] [--spacing S] [--guiding 0.25,0.5,0.75] [--bounces K] "
+                             "[--seed 1] [--seeds 4] [--target E] [--decompose K] [--wide 0] [--threads T]\n");
         return 2;
     }
     try {
@@ -171,18 +176,30 @@ int main(int argc, char** argv) {
         for (int a = 2; a + 1 < argc; a += 2) {
             const std::string k = argv[a];
             const char* v = argv[a + 1];
-            if (k == "--rays") rays = std::uint32_t(std::atoi(v));
-            else if (k == "--ref") ref_mult = std::uint32_t(std::atoi(v));
-            else if (k == "--spacing") spacing = std::atof(v);
-            else if (k == "--guiding") shares = list(v);
-            else if (k == "--bounces") bounces = std::uint32_t(std::atoi(v));
-            else if (k == "--seed") seed = std::uint64_t(std::atoll(v));
-            else if (k == "--wide") wide = std::uint32_t(std::atoi(v));
-            else if (k == "--seeds") seeds = std::uint32_t(std::max(1, std::atoi(v)));
-            else if (k == "--decompose") decomp = std::uint32_t(std::atoi(v));
-            else if (k == "--target") target = std::atof(v);
-            else if (k == "--threads") threads = std::atoi(v);
-            else throw Error("bench_guiding: unknown option " + k);
+            if (k == "--rays")
+                rays = std::uint32_t(std::atoi(v));
+            else if (k == "--ref")
+                ref_mult = std::uint32_t(std::atoi(v));
+            else if (k == "--spacing")
+                spacing = std::atof(v);
+            else if (k == "--guiding")
+                shares = list(v);
+            else if (k == "--bounces")
+                bounces = std::uint32_t(std::atoi(v));
+            else if (k == "--seed")
+                seed = std::uint64_t(std::atoll(v));
+            else if (k == "--wide")
+                wide = std::uint32_t(std::atoi(v));
+            else if (k == "--seeds")
+                seeds = std::uint32_t(std::max(1, std::atoi(v)));
+            else if (k == "--decompose")
+                decomp = std::uint32_t(std::atoi(v));
+            else if (k == "--target")
+                target = std::atof(v);
+            else if (k == "--threads")
+                threads = std::atoi(v);
+            else
+                throw Error("bench_guiding: unknown option " + k);
         }
         ThreadLimit limit(threads);
         Scene scene = load_scene(argv[1]);
@@ -218,8 +235,8 @@ int main(int argc, char** argv) {
             r.t.v = (r.t.v + b->t.v) * 0.5f;
         }
         const std::vector<size_t> idx = usable(ref);
-        std::printf("%s: %zu probes (%zu usable), reference 2 x %u uniform rays per probe (%.1fs)\n", argv[1], ref.probes.size(), idx.size(),
-                    ro.rays, sec);
+        std::printf("%s: %zu probes (%zu usable), reference 2 x %u uniform rays per probe (%.1fs)\n", argv[1], ref.probes.size(),
+                    idx.size(), ro.rays, sec);
 
         // Every error is the mean over `seeds` bakes of different seeds (one bake's mean over a few
         // hundred probes still varies by several percent).
@@ -241,10 +258,11 @@ int main(int argc, char** argv) {
             o.rays = rays * m;
             const Err e = bake_error(o);
             uni.push_back(e);
-            std::printf("  uniform %5u rays: rel. error of Y %.4f, of T %.4f (%zu probes, %.2fs a bake)\n", o.rays, std::sqrt(e.y), std::sqrt(e.t), e.probes,
-                        e.seconds);
+            std::printf("  uniform %5u rays: rel. error of Y %.4f, of T %.4f (%zu probes, %.2fs a bake)\n", o.rays, std::sqrt(e.y),
+                        std::sqrt(e.t), e.probes, e.seconds);
         }
-        std::printf("| scene | rays | guiding | uniform rel. error | guided rel. error | variance ratio | equal-error ray ratio | T rel. error uniform / guided |\n");
+        std::printf("| scene | rays | guiding | uniform rel. error | guided rel. error | variance ratio | equal-error ray ratio | T rel. "
+                    "error uniform / guided |\n");
         std::printf("|---|---|---|---|---|---|---|---|\n");
         for (double g : shares) {
             BakeOptions o = base;

@@ -30,7 +30,8 @@ int main(int argc, char** argv) {
         const Image heat = error_heatmap(a, b, s, nullptr, block);
         if (argc > 3 && std::string(argv[3]) != "-") save_image(heat, argv[3]);
         double la = 0, lb = 0; // the images' mean luma: does one lose or add light overall?
-        for (size_t i = 0; i < a.pixels.size(); ++i) la += luma(a.pixels[i]), lb += luma(b.pixels[i]);
+        for (size_t i = 0; i < a.pixels.size(); ++i)
+            la += luma(a.pixels[i]), lb += luma(b.pixels[i]);
         std::printf("%s against %s: mean relative error of luma %.4f per pixel, %.4f of %dx%d block means; mean luma ratio %.4f\n", argv[1],
                     argv[2], s.mean_rel_error, s.block_rel_error, s.block, s.block, lb > 0 ? la / lb : 0.0);
     } catch (const std::exception& e) {

@@ -30,10 +30,13 @@ Scene sealed_two_rooms(double t, double h, std::uint32_t rays, std::uint32_t bou
     j.precision(17);
     j << R"({"materials": {"white": {"albedo": 0.7}},
         "objects": [{"type": "box", "min": [0, 0, 0], "max": [2, 1, 1], "inside": true, "material": "white"},
-                    {"type": "box", "min": [)" << 1 - t / 2 << R"(, 0, 0], "max": [)" << 1 + t / 2 << R"(, 1, 1], "material": "white"}],
+                    {"type": "box", "min": [)"
+      << 1 - t / 2 << R"(, 0, 0], "max": [)" << 1 + t / 2 << R"(, 1, 1], "material": "white"}],
         "lights": [{"type": "point", "position": [0.4, 0.6, 0.5], "intensity": 1.0}],
-        "probes": {"spacing": )" << h << R"(, "band": 1.0},
-        "bake": {"rays": )" << rays << R"(, "bounces": )" << bounces << R"(, "seed": )" << seed << "}}";
+        "probes": {"spacing": )"
+      << h << R"(, "band": 1.0},
+        "bake": {"rays": )"
+      << rays << R"(, "bounces": )" << bounces << R"(, "seed": )" << seed << "}}";
     return parse_scene(j.str(), "sealed-two-rooms.json", "./");
 }
 
@@ -47,9 +50,11 @@ std::vector<Lookup> lookups(const std::string& what, double wall_face, double d)
     const double zs[] = {0.2, 0.35, 0.5, 0.65, 0.8};
     const double x = wall_face + d;
     if (what == "floor")
-        for (double z : zs) out.push_back({{x, 0, z}, {0, 1, 0}});
+        for (double z : zs)
+            out.push_back({{x, 0, z}, {0, 1, 0}});
     else if (what == "ceiling")
-        for (double z : zs) out.push_back({{x, 1, z}, {0, -1, 0}});
+        for (double z : zs)
+            out.push_back({{x, 1, z}, {0, -1, 0}});
     else if (what == "air")
         for (double y : {0.3, 0.5, 0.7})
             for (double z : {0.3, 0.5, 0.7})
@@ -57,11 +62,14 @@ std::vector<Lookup> lookups(const std::string& what, double wall_face, double d)
                     out.push_back({{x, y, z}, n});
     else // the wall's face itself, normal into room B
         for (double y : {0.2, 0.5, 0.8})
-            for (double z : zs) out.push_back({{wall_face, y, z}, {1, 0, 0}});
+            for (double z : zs)
+                out.push_back({{wall_face, y, z}, {1, 0, 0}});
     return out;
 }
 
-Lookup mirrored(const Lookup& l) { return {{2 - l.p.x, l.p.y, l.p.z}, {-l.n.x, l.n.y, l.n.z}}; }
+Lookup mirrored(const Lookup& l) {
+    return {{2 - l.p.x, l.p.y, l.p.z}, {-l.n.x, l.n.y, l.n.z}};
+}
 
 double luma_query(const ProbeVolume& v, const Lookup& l) {
     try {
@@ -88,12 +96,18 @@ int main(int argc, char** argv) {
     std::uint64_t seed = 1;
     bool detail = false;
     for (int i = 1; i + 1 < argc; i += 2) {
-        if (!std::strcmp(argv[i], "--thickness")) t = std::stod(argv[i + 1]);
-        else if (!std::strcmp(argv[i], "--spacing")) h = std::stod(argv[i + 1]);
-        else if (!std::strcmp(argv[i], "--rays")) rays = std::uint32_t(std::stoul(argv[i + 1]));
-        else if (!std::strcmp(argv[i], "--bounces")) bounces = std::uint32_t(std::stoul(argv[i + 1]));
-        else if (!std::strcmp(argv[i], "--seed")) seed = std::stoull(argv[i + 1]);
-        else if (!std::strcmp(argv[i], "--detail")) detail = std::strcmp(argv[i + 1], "0") != 0;
+        if (!std::strcmp(argv[i], "--thickness"))
+            t = std::stod(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--spacing"))
+            h = std::stod(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--rays"))
+            rays = std::uint32_t(std::stoul(argv[i + 1]));
+        else if (!std::strcmp(argv[i], "--bounces"))
+            bounces = std::uint32_t(std::stoul(argv[i + 1]));
+        else if (!std::strcmp(argv[i], "--seed"))
+            seed = std::stoull(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--detail"))
+            detail = std::strcmp(argv[i + 1], "0") != 0;
         else {
             std::fprintf(stderr, "bench_leak: unknown option %s\n", argv[i]);
             return 2;
@@ -116,12 +130,14 @@ int main(int argc, char** argv) {
             ExportStats xs;
             v.bytes = export_nanovdb_bytes(*v.vol, ExportOptions{}, xs);
             v.data.assign(v.bytes.data(), v.bytes.size());
-            if (v.runtime.load(v.data.data(), v.data.size()) != rt::Status::ok) throw Error("bench_leak: the exported volume does not load");
+            if (v.runtime.load(v.data.data(), v.data.size()) != rt::Status::ok)
+                throw Error("bench_leak: the exported volume does not load");
         }
         std::printf("sealed two rooms: wall %g thick at x = 1, spacing %g, %u rays, %u bounces; %llu valid probes of %llu\n", t, h, rays,
                     bounces, (unsigned long long)st.placement.valid, (unsigned long long)st.placement.candidates);
         std::printf("room B (dark) luma as a share of room A's at the mirrored points; `ahd` decode, default runtime options\n\n");
-        std::printf("| where | off the wall (spacings) | query raw | runtime raw | query denoised | runtime denoised | runtime raw, visibility off |\n");
+        std::printf("| where | off the wall (spacings) | query raw | runtime raw | query denoised | runtime denoised | runtime raw, "
+                    "visibility off |\n");
         std::printf("| --- | --- | --- | --- | --- | --- | --- |\n");
         const double face = 1 + t / 2;
         for (const char* what : {"floor", "ceiling", "air", "wall face"}) {
@@ -135,8 +151,8 @@ int main(int argc, char** argv) {
                         const double d1 = luma_query(*v.vol, l), l1 = luma_query(*v.vol, mirrored(l));
                         if (detail && v.vol == &raw && d1 > 0.01 * l1) {
                             const Blend b = blend_at(*v.vol, l.p, l.n, LookupOptions{});
-                            std::printf("\n  leak at (%g, %g, %g) normal (%g, %g, %g): %.3g of %.3g, %d probes%s%s\n", l.p.x, l.p.y, l.p.z, l.n.x,
-                                        l.n.y, l.n.z, d1, l1, b.probes, b.fallback ? ", fallback" : "", b.hidden ? ", hidden" : "");
+                            std::printf("\n  leak at (%g, %g, %g) normal (%g, %g, %g): %.3g of %.3g, %d probes%s%s\n", l.p.x, l.p.y, l.p.z,
+                                        l.n.x, l.n.y, l.n.z, d1, l1, b.probes, b.fallback ? ", fallback" : "", b.hidden ? ", hidden" : "");
                         }
                         dq += d1, lq += l1;
                         dr += luma_runtime(v.runtime, l), lr += luma_runtime(v.runtime, mirrored(l));
@@ -144,14 +160,17 @@ int main(int argc, char** argv) {
                     // No answer on the lit side (no valid probe around the point) is shown as such, not as 0.
                     auto share = [](double dark, double lit) {
                         char b[32];
-                        if (lit > 0) std::snprintf(b, sizeof b, "%.2f%%", 100 * dark / lit);
-                        else std::snprintf(b, sizeof b, "no answer");
+                        if (lit > 0)
+                            std::snprintf(b, sizeof b, "%.2f%%", 100 * dark / lit);
+                        else
+                            std::snprintf(b, sizeof b, "no answer");
                         return std::string(b);
                     };
                     std::printf(" %s | %s |", share(dq, lq).c_str(), share(dr, lr).c_str());
                 }
                 double doff = 0, loff = 0;
-                for (const Lookup& l : ls) doff += luma_runtime(variants[0].runtime, l, false), loff += luma_runtime(variants[0].runtime, mirrored(l), false);
+                for (const Lookup& l : ls)
+                    doff += luma_runtime(variants[0].runtime, l, false), loff += luma_runtime(variants[0].runtime, mirrored(l), false);
                 std::printf(" %.1f%% |", loff > 0 ? 100 * doff / loff : 0.0);
                 std::printf("\n");
             }

@@ -32,13 +32,16 @@ using namespace tprobe;
 
 namespace {
 
-double luma(const Vec3d& c) { return 0.25 * c.x + 0.5 * c.y + 0.25 * c.z; }
+double luma(const Vec3d& c) {
+    return 0.25 * c.x + 0.5 * c.y + 0.25 * c.z;
+}
 
 int sparsity(Scene scene, double spacing) {
     if (spacing > 0) scene.probes.spacing = spacing;
     const double h = choose_spacing(scene);
     const Tracer tracer(scene);
-    std::printf("%s at spacing %g\n\n| levels | ratio | probes per level (finest first) | total | over level 0 alone | placement s |\n| --- | --- | --- | --- | --- | --- |\n",
+    std::printf("%s at spacing %g\n\n| levels | ratio | probes per level (finest first) | total | over level 0 alone | placement s |\n| "
+                "--- | --- | --- | --- | --- | --- |\n",
                 scene.path.c_str(), h);
     double level0 = 0;
     for (int ratio : {0, 2, 3, 4}) {
@@ -50,7 +53,8 @@ int sparsity(Scene scene, double spacing) {
         const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         if (ratio == 0) level0 = double(probes.size());
         std::string per;
-        for (size_t l = 0; l < st.level_candidates.size(); ++l) per += (l ? ", " : "") + std::to_string(st.level_candidates[l]);
+        for (size_t l = 0; l < st.level_candidates.size(); ++l)
+            per += (l ? ", " : "") + std::to_string(st.level_candidates[l]);
         std::printf("| %s | %s | %s | %zu | %+.1f%% | %.2f |\n", ratio == 0 ? "1" : ("auto: " + std::to_string(st.levels)).c_str(),
                     ratio == 0 ? "-" : std::to_string(ratio).c_str(), per.c_str(), probes.size(),
                     100.0 * (double(probes.size()) / level0 - 1), sec);
@@ -74,9 +78,9 @@ void add_point(const TraceContext& ctx, const Vec3d& p, double azimuth, std::uin
     }
 }
 
-std::string g_basis;    // --basis: a representation other than the volume's default decode
-double g_refine = -1;   // --refine: probes.refine of the first volume (-1: the scene's)
-int g_ratio = 0;        // --ratio: probes.level_ratio of the first volume (0: the scene's)
+std::string g_basis;  // --basis: a representation other than the volume's default decode
+double g_refine = -1; // --refine: probes.refine of the first volume (-1: the scene's)
+int g_ratio = 0;      // --ratio: probes.level_ratio of the first volume (0: the scene's)
 
 void print_rows(const char* name, size_t probes, const ProbeVolume& vol, const std::vector<Point>& pts, const double edges[4]) {
     const Basis basis = parse_basis(g_basis.empty() ? vol.meta.at("decode") : g_basis);
@@ -96,11 +100,12 @@ void print_rows(const char* name, size_t probes, const ProbeVolume& vol, const s
         if (v.empty()) return;
         std::vector<double> rel;
         double mean = 0, se = 0, r2 = 0;
-        for (const Err& e : v) rel.push_back(e.rel), mean += e.rel, se += e.se, r2 += e.r2;
+        for (const Err& e : v)
+            rel.push_back(e.rel), mean += e.rel, se += e.se, r2 += e.r2;
         std::sort(rel.begin(), rel.end());
         mean /= double(v.size());
-        std::printf("| %s | %zu | %s | %zu | %.1f%% | %.1f%% | %.1f%% | %.1f%% |\n", name, probes, which.c_str(), v.size(), 100 * std::sqrt(se / r2),
-                    100 * mean, 100 * rel[size_t(0.9 * double(rel.size() - 1))], 100 * rel.back());
+        std::printf("| %s | %zu | %s | %zu | %.1f%% | %.1f%% | %.1f%% | %.1f%% |\n", name, probes, which.c_str(), v.size(),
+                    100 * std::sqrt(se / r2), 100 * mean, 100 * rel[size_t(0.9 * double(rel.size() - 1))], 100 * rel.back());
     };
     char buf[64];
     for (int b = 0; b < 3; ++b) {
@@ -108,7 +113,8 @@ void print_rows(const char* name, size_t probes, const ProbeVolume& vol, const s
         row(buf, by_height[b]);
     }
     const char* normal_names[3] = {"normal up", "normal down", "normal horizontal"};
-    for (int k = 0; k < 3; ++k) row(normal_names[k], by_normal[k]);
+    for (int k = 0; k < 3; ++k)
+        row(normal_names[k], by_normal[k]);
     row("all", all);
 }
 
@@ -143,7 +149,8 @@ int open_air(const Scene& scene, std::uint32_t rays, std::uint64_t ref_samples, 
     std::printf("%s: %d random points x 3 normals in the air, heights %.2f-%.2f, %u rays per probe, reference %llu samples; luma: "
                 "relative RMSE (sqrt(sum (E - R)^2 / sum R^2)) and the relative error's mean, 90th percentile and max\n\n",
                 scene.path.c_str(), points, from, top, rays, (unsigned long long)ref_samples);
-    std::printf("| volume | probes | points | lookups | rel. RMSE | mean | p90 | max |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    std::printf(
+        "| volume | probes | points | lookups | rel. RMSE | mean | p90 | max |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n");
     for (const Config& c : configs) {
         Scene s = scene;
         s.probes.levels = c.levels, s.probes.level_ratio = c.ratio, s.probes.band = c.band, s.probes.refine = c.refine;
@@ -175,7 +182,8 @@ int open_air(const Scene& scene, std::uint32_t rays, std::uint64_t ref_samples, 
 int main(int argc, char** argv) {
     if (argc < 3 || (std::strcmp(argv[1], "sparsity") && std::strcmp(argv[1], "open-air"))) {
         std::fprintf(stderr, "usage: bench_levels sparsity SCENE [--spacing S]\n"
-                             "       bench_levels open-air SCENE [--rays N] [--ref-samples S] [--points P] [--from Y] [--basis B] [--refine T] [--ratio R]\n");
+                             "       bench_levels open-air SCENE [--rays N] [--ref-samples S] [--points P] [--from Y] [--basis B] "
+                             "[--refine T] [--ratio R]\n");
         return 2;
     }
     double spacing = 0, from = 2;
@@ -185,15 +193,24 @@ int main(int argc, char** argv) {
     try {
         for (int i = 3; i + 1 < argc; i += 2) {
             const std::string a = argv[i], v = argv[i + 1];
-            if (a == "--spacing") spacing = std::stod(v);
-            else if (a == "--rays") rays = std::uint32_t(std::stoul(v));
-            else if (a == "--ref-samples") ref_samples = std::stoull(v);
-            else if (a == "--points") points = std::stoi(v);
-            else if (a == "--from") from = std::stod(v);
-            else if (a == "--basis") g_basis = v;
-            else if (a == "--refine") g_refine = std::stod(v);
-            else if (a == "--ratio") g_ratio = std::stoi(v);
-            else throw std::runtime_error("unknown option " + a);
+            if (a == "--spacing")
+                spacing = std::stod(v);
+            else if (a == "--rays")
+                rays = std::uint32_t(std::stoul(v));
+            else if (a == "--ref-samples")
+                ref_samples = std::stoull(v);
+            else if (a == "--points")
+                points = std::stoi(v);
+            else if (a == "--from")
+                from = std::stod(v);
+            else if (a == "--basis")
+                g_basis = v;
+            else if (a == "--refine")
+                g_refine = std::stod(v);
+            else if (a == "--ratio")
+                g_ratio = std::stoi(v);
+            else
+                throw std::runtime_error("unknown option " + a);
         }
         const Scene scene = load_scene(argv[2]);
         return std::strcmp(argv[1], "sparsity") == 0 ? sparsity(scene, spacing) : open_air(scene, rays, ref_samples, points, from);

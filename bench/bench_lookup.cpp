@@ -27,7 +27,9 @@ using namespace tprobe;
 
 namespace {
 
-double luma(const Vec3d& c) { return 0.25 * c.x + 0.5 * c.y + 0.25 * c.z; }
+double luma(const Vec3d& c) {
+    return 0.25 * c.x + 0.5 * c.y + 0.25 * c.z;
+}
 
 struct Point {
     Vec3d p, n;
@@ -73,11 +75,16 @@ int main(int argc, char** argv) {
         std::string basis_name = "tl2";
         for (int i = 2; i + 1 < argc; i += 2) {
             const std::string a = argv[i], v = argv[i + 1];
-            if (a == "--rays") rays = std::uint32_t(std::stoul(v));
-            else if (a == "--points") points = std::stoi(v);
-            else if (a == "--ref-samples") ref_samples = std::stoull(v);
-            else if (a == "--basis") basis_name = v;
-            else throw std::runtime_error("unknown option " + a);
+            if (a == "--rays")
+                rays = std::uint32_t(std::stoul(v));
+            else if (a == "--points")
+                points = std::stoi(v);
+            else if (a == "--ref-samples")
+                ref_samples = std::stoull(v);
+            else if (a == "--basis")
+                basis_name = v;
+            else
+                throw std::runtime_error("unknown option " + a);
         }
         const Basis basis = parse_basis(basis_name);
         const Scene scene = load_scene(argv[1]);
@@ -118,7 +125,8 @@ int main(int argc, char** argv) {
         }
         const std::vector<Rule> rules{{"default (surface tools by the surface's presence)", LookupOptions{}},
                                       {"plain trilinear + visibility", in_air_lookup()}};
-        std::printf("%s: %u rays, basis %s, %d points each, reference %llu samples\n\n| points | rule | lookups | no answer | rel. RMSE | mean rel. error |\n| --- | --- | --- | --- | --- | --- |\n",
+        std::printf("%s: %u rays, basis %s, %d points each, reference %llu samples\n\n| points | rule | lookups | no answer | rel. RMSE | "
+                    "mean rel. error |\n| --- | --- | --- | --- | --- | --- |\n",
                     argv[1], rays, basis_name.c_str(), points, (unsigned long long)ref_samples);
         report("air", vol, air, basis, rules);
         report("surfaces", vol, surf, basis, rules);

@@ -13,17 +13,17 @@
 // lanes; the points its lanes leave, through the sampler); bytes per probe for
 // bricks of 2, 4 and 8; and the default export (tl2, half) as an atlas and a .nvdb, sample and
 // sample_many. --atlas-only 1 skips the other measurements.
+#include "trace/tracer.hpp"
 #include <tprobe/export.hpp>
 #include <tprobe/query.hpp>
 #include <tprobe/runtime/runtime.hpp>
 #include <tprobe/runtime/runtime_atlas.hpp>
 #include <tprobe/scene.hpp>
 #include <tprobe/volume_io.hpp>
-#include "trace/tracer.hpp"
 
 #include <algorithm>
-#include <cmath>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <random>
@@ -64,7 +64,8 @@ template <typename Run> double ns_per_lookup(size_t count, Run&& run) {
 // valid probe looking down at it), normals facing the camera.
 void camera_points(const Scene& scene, const ProbeVolume& vol, std::vector<float>& pts, std::vector<float>& nrm) {
     Camera cam;
-    if (!scene.cameras.empty()) cam = scene.cameras.front().second;
+    if (!scene.cameras.empty())
+        cam = scene.cameras.front().second;
     else {
         const ProbeRecord* p = nullptr;
         for (const auto& q : vol.probes)
@@ -79,7 +80,8 @@ void camera_points(const Scene& scene, const ProbeVolume& vol, std::vector<float
     }
     const Tracer tracer(scene);
     const int w = 320, h = 240;
-    const Vec3f from(cam.from), fwd = normalize(Vec3f(cam.at - cam.from)), right = normalize(cross(fwd, Vec3f(cam.up))), up = cross(right, fwd);
+    const Vec3f from(cam.from), fwd = normalize(Vec3f(cam.at - cam.from)), right = normalize(cross(fwd, Vec3f(cam.up))),
+                                up = cross(right, fwd);
     const float th = float(std::tan(cam.fov_deg * 3.14159265358979 / 360.0)), aspect = float(w) / float(h);
     pts.clear(), nrm.clear();
     for (int y = 0; y < h; ++y)
@@ -133,9 +135,11 @@ struct AtlasFloor {
             float v[8]; // the runtime's half decoder (SSE2 where there), scaled by 1/exposure
             rt::detail::atlas_half4(irradiance + 8 * std::size_t(texel), 1.0f / h->exposure, v);
             rt::detail::atlas_half4(irradiance + 8 * (texels + texel), 1.0f / h->exposure, v + 4);
-            for (int k = 0; k < 8; ++k) acc[k] += v[k] * w;
+            for (int k = 0; k < 8; ++k)
+                acc[k] += v[k] * w;
         }
-        const Vec3f out = irradiance_rgb(Decode::tz, TVectorf{{acc[0], acc[1], acc[2]}, acc[3], acc[4], acc[5]}, acc[6], Vec3f{n[0], n[1], n[2]});
+        const Vec3f out =
+            irradiance_rgb(Decode::tz, TVectorf{{acc[0], acc[1], acc[2]}, acc[3], acc[4], acc[5]}, acc[6], Vec3f{n[0], n[1], n[2]});
         rgb[0] = out.x, rgb[1] = out.y, rgb[2] = out.z;
     }
 };
@@ -153,7 +157,8 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
     for (int b = 0; b < 3; ++b) {
         tz_half.brick = bricks[b];
         bytes[b] = export_atlas_bytes(vol, tz_half, st[b]);
-        if (atlas[b].load(bytes[b].data(), bytes[b].size()) != rt::AtlasStatus::ok) throw std::runtime_error("bench_runtime: atlas did not load");
+        if (atlas[b].load(bytes[b].data(), bytes[b].size()) != rt::AtlasStatus::ok)
+            throw std::runtime_error("bench_runtime: atlas did not load");
     }
     const rt::Atlas& a4 = atlas[1];
     // The answers agree (tests/test_atlas.cpp asserts it; a bench that disagreed would time another rule).
@@ -165,10 +170,10 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
     }
     std::printf("atlas: %llu probes; .nvdb tz half %.1f bytes/probe; atlas (tz, half) %.1f bytes/probe in bricks of 2^3, %.1f of 4^3, %.1f "
                 "of 8^3 (%llu / %llu / %llu bricks, %llu visibility entries); %zu of %zu random lookups differ from the .nvdb\n",
-                (unsigned long long)st[1].probes, double(nvdb_stats.bytes) / double(nvdb_stats.probes), double(st[0].bytes) / double(st[0].probes),
-                double(st[1].bytes) / double(st[1].probes), double(st[2].bytes) / double(st[2].probes), (unsigned long long)st[0].bricks,
-                (unsigned long long)st[1].bricks, (unsigned long long)st[2].bricks, (unsigned long long)st[1].visibility_entries, disagree,
-                rand_p.size() / 3);
+                (unsigned long long)st[1].probes, double(nvdb_stats.bytes) / double(nvdb_stats.probes),
+                double(st[0].bytes) / double(st[0].probes), double(st[1].bytes) / double(st[1].probes),
+                double(st[2].bytes) / double(st[2].probes), (unsigned long long)st[0].bricks, (unsigned long long)st[1].bricks,
+                (unsigned long long)st[2].bricks, (unsigned long long)st[1].visibility_entries, disagree, rand_p.size() / 3);
     // Times the paths over points p, n (cycled) with options o; prints one line.
     auto time_set = [&](const char* what, const std::vector<float>& p, const std::vector<float>& nn, const rt::SampleOptions& o) {
         const size_t m = p.size() / 3;
@@ -188,7 +193,8 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
         for (int b = 0; b < 3; ++b)
             t_atlas[b] = ns_per_lookup(n, each([&, b](const float* pp, const float* np, float* rgb) { atlas[b].sample(pp, np, rgb, o); }));
         rt::AtlasSampler sampler(a4);
-        const double t_sampler = ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { sampler.sample(pp, np, rgb, o); }));
+        const double t_sampler =
+            ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { sampler.sample(pp, np, rgb, o); }));
         std::vector<float> out(p.size());
         // sample_many over batches of m lookups, through the same points.
         auto batches = [&](const auto& volume) {
@@ -221,7 +227,8 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
         for (size_t i = 0; i < m; ++i) {
             bool lane = false;
             try {
-                const Blend bl = blend_at(vol, Vec3d{p[3 * i], p[3 * i + 1], p[3 * i + 2]}, Vec3d{nn[3 * i], nn[3 * i + 1], nn[3 * i + 2]}, o);
+                const Blend bl =
+                    blend_at(vol, Vec3d{p[3 * i], p[3 * i + 1], p[3 * i + 2]}, Vec3d{nn[3 * i], nn[3 * i + 1], nn[3 * i + 2]}, o);
                 lane = bl.levels == 1u && !bl.fallback;
             } catch (const std::exception&) { // no probe around the point: the sampler's
             }
@@ -250,8 +257,10 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
         rt::SampleOptions leaky = o;
         leaky.backface_weight = false;
         leaky.visibility = false;
-        const double t_nvdb_leaky = ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { nvdb.sample(pp, np, rgb, leaky); }));
-        const double t_filtered = ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { a4.sample_filtered(pp, np, rgb, o); }));
+        const double t_nvdb_leaky =
+            ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { nvdb.sample(pp, np, rgb, leaky); }));
+        const double t_filtered =
+            ns_per_lookup(n, each([&](const float* pp, const float* np, float* rgb) { a4.sample_filtered(pp, np, rgb, o); }));
         auto filtered_batches = [&](rt::AtlasPath path) {
             return [&, path](size_t count) {
                 float sink = 0;
@@ -265,12 +274,14 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
         };
         const double t_filtered_best = ns_per_lookup(n, filtered_batches(rt::AtlasPath::best));
         const double t_filtered_portable = ns_per_lookup(n, filtered_batches(rt::AtlasPath::portable));
-        std::printf("%s (%zu points): .nvdb %.1f ns/lookup (sample_many %.1f); atlas sample %.1f (bricks 2^3 %.1f, 8^3 %.1f), "
-                    "AtlasSampler %.1f, sample_many %.1f (%s; 4 SSE2 lanes %.1f; %.1f%% of the points in its lanes, the others %.1f through the sampler); atlas/.nvdb %.2f, "
-                    "sampler/.nvdb %.2f, sample_many/sampler %.2f, sample_many best/SSE2 %.2f; plain trilinear floor %.1f (sampler/floor %.2f)\n",
-                    what, m, t_nvdb, t_nvdb_many, t_atlas[1], t_atlas[0], t_atlas[2], t_sampler, t_many,
-                    a4.simd_filtered() ? "8 AVX2 lanes" : "4 SSE2 lanes: no AVX2", t_many_sse2, 100.0 * double(lane_points) / double(m), t_rest,
-                    t_atlas[1] / t_nvdb, t_sampler / t_nvdb, t_many / t_sampler, t_many / t_many_sse2, t_floor, t_sampler / t_floor);
+        std::printf(
+            "%s (%zu points): .nvdb %.1f ns/lookup (sample_many %.1f); atlas sample %.1f (bricks 2^3 %.1f, 8^3 %.1f), "
+            "AtlasSampler %.1f, sample_many %.1f (%s; 4 SSE2 lanes %.1f; %.1f%% of the points in its lanes, the others %.1f through the "
+            "sampler); atlas/.nvdb %.2f, "
+            "sampler/.nvdb %.2f, sample_many/sampler %.2f, sample_many best/SSE2 %.2f; plain trilinear floor %.1f (sampler/floor %.2f)\n",
+            what, m, t_nvdb, t_nvdb_many, t_atlas[1], t_atlas[0], t_atlas[2], t_sampler, t_many,
+            a4.simd_filtered() ? "8 AVX2 lanes" : "4 SSE2 lanes: no AVX2", t_many_sse2, 100.0 * double(lane_points) / double(m), t_rest,
+            t_atlas[1] / t_nvdb, t_sampler / t_nvdb, t_many / t_sampler, t_many / t_many_sse2, t_floor, t_sampler / t_floor);
         std::printf("  filtered (no backface weight, no visibility test): .nvdb sample %.1f ns/lookup; atlas sample_filtered %.1f, "
                     "sample_many_filtered %.1f (%s; portable %.1f); sample_many_filtered/.nvdb %.2f\n",
                     t_nvdb_leaky, t_filtered, t_filtered_best, a4.simd_filtered() ? "AVX2 lanes" : "portable: no AVX2", t_filtered_portable,
@@ -289,7 +300,8 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
     load(tl2_nvdb, export_nanovdb_bytes(vol, tl2_half, tl2_nvdb_stats));
     const std::string tl2_bytes = export_atlas_bytes(vol, tl2_half, tl2_atlas_stats);
     rt::Atlas tl2_atlas;
-    if (tl2_atlas.load(tl2_bytes.data(), tl2_bytes.size()) != rt::AtlasStatus::ok) throw std::runtime_error("bench_runtime: tl2 atlas did not load");
+    if (tl2_atlas.load(tl2_bytes.data(), tl2_bytes.size()) != rt::AtlasStatus::ok)
+        throw std::runtime_error("bench_runtime: tl2 atlas did not load");
     auto time_tl2 = [&](const char* what, const std::vector<float>& p, const std::vector<float>& nn) {
         const size_t m = p.size() / 3;
         std::vector<float> out(p.size());
@@ -318,7 +330,8 @@ void atlas_section(const ProbeVolume& vol, const rt::Volume& nvdb, const ExportS
         const double t_nvdb_many = ns_per_lookup(n, batches(tl2_nvdb.vol)), t_many = ns_per_lookup(n, batches(tl2_atlas));
         std::printf("atlas, tl2 half (the default export), %s (%zu points): .nvdb %.1f ns/lookup (sample_many %.1f); atlas sample %.1f, "
                     "sample_many %.1f; sample_many/.nvdb %.2f; %.1f bytes/probe (.nvdb %.1f)\n",
-                    what, m, t_nvdb, t_nvdb_many, t_atlas, t_many, t_many / t_nvdb, double(tl2_atlas_stats.bytes) / double(tl2_atlas_stats.probes),
+                    what, m, t_nvdb, t_nvdb_many, t_atlas, t_many, t_many / t_nvdb,
+                    double(tl2_atlas_stats.bytes) / double(tl2_atlas_stats.probes),
                     double(tl2_nvdb_stats.bytes) / double(tl2_nvdb_stats.probes));
     };
     time_set("atlas, random points near probes", rand_p, rand_n, full);
@@ -350,10 +363,14 @@ int main(int argc, char** argv) {
     std::string scene_path, versus_path;
     bool atlas_only = false;
     for (int i = 2; i + 1 < argc; i += 2) {
-        if (!std::strcmp(argv[i], "--samples")) n = std::stoul(argv[i + 1]);
-        else if (!std::strcmp(argv[i], "--atlas-only")) atlas_only = std::strcmp(argv[i + 1], "0") != 0;
-        else if (!std::strcmp(argv[i], "--scene")) scene_path = argv[i + 1];
-        else if (!std::strcmp(argv[i], "--versus")) versus_path = argv[i + 1];
+        if (!std::strcmp(argv[i], "--samples"))
+            n = std::stoul(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--atlas-only"))
+            atlas_only = std::strcmp(argv[i + 1], "0") != 0;
+        else if (!std::strcmp(argv[i], "--scene"))
+            scene_path = argv[i + 1];
+        else if (!std::strcmp(argv[i], "--versus"))
+            versus_path = argv[i + 1];
     }
     try {
         const ProbeVolume vol = read_volume(argv[1]);
@@ -389,7 +406,8 @@ int main(int argc, char** argv) {
         for (size_t i = 0; i < 4096; ++i) {
             const ProbeRecord& p = *valid[g() % valid.size()];
             const Vec3d c0 = vol.nominal_position(p);
-            for (int k = 0; k < 3; ++k) pts.push_back(float(c0[k] + u(g) * vol.spacing));
+            for (int k = 0; k < 3; ++k)
+                pts.push_back(float(c0[k] + u(g) * vol.spacing));
             const Vec3f d = normalize(Vec3f{u(g), u(g), u(g)});
             nrm.insert(nrm.end(), {d.x, d.y, d.z});
         }
@@ -438,8 +456,9 @@ int main(int argc, char** argv) {
         int fallback, hidden;
         count_paths(fallback, hidden);
         std::printf("volume %s: %llu probes\n", argv[1], (unsigned long long)s1.probes);
-        std::printf("tl2 half (the default export): %.1f ns/sample, without the visibility test %.1f ns/sample, %.1f bytes/probe (payload %.1f)\n",
-                    ns_d, ns_dn, double(s6.bytes) / s6.probes, double(s6.payload_bytes) / s6.probes);
+        std::printf(
+            "tl2 half (the default export): %.1f ns/sample, without the visibility test %.1f ns/sample, %.1f bytes/probe (payload %.1f)\n",
+            ns_d, ns_dn, double(s6.bytes) / s6.probes, double(s6.payload_bytes) / s6.probes);
         std::printf("tz float:       %.1f ns/sample, %.1f bytes/probe (payload %.1f)\n", ns_z, double(s4.bytes) / s4.probes,
                     double(s4.payload_bytes) / s4.probes);
         std::printf("tz half:        %.1f ns/sample, %.1f bytes/probe (payload %.1f)\n", ns_zh, double(s5.bytes) / s5.probes,
@@ -476,9 +495,11 @@ int main(int argc, char** argv) {
             pts.resize(3 * 4096), nrm.resize(3 * 4096);
             int fb, hid;
             count_paths(fb, hid);
-            const double r_t = time_ns(a.vol, tv), r_tn = time_ns(a.vol, novis), r_d = time_ns(dflt.vol, tv), r_dn = time_ns(dflt.vol, novis);
+            const double r_t = time_ns(a.vol, tv), r_tn = time_ns(a.vol, novis), r_d = time_ns(dflt.vol, tv),
+                         r_dn = time_ns(dflt.vol, novis);
             std::printf("renderer-like lookups (half on surfaces, half in the air): T-vector float %.1f ns/sample, without the visibility "
-                        "test %.1f ns/sample; tl2 half (the default export) %.1f, without the test %.1f; fallback %.1f%%, seen by no probe %.1f%%\n",
+                        "test %.1f ns/sample; tl2 half (the default export) %.1f, without the test %.1f; fallback %.1f%%, seen by no probe "
+                        "%.1f%%\n",
                         r_t, r_tn, r_d, r_dn, 100.0 * fb / 4096, 100.0 * hid / 4096);
             if (!versus_path.empty()) {
                 // Surface and air points apart: a volume without coarse levels answers few air points.
@@ -492,8 +513,9 @@ int main(int argc, char** argv) {
                         }
                     ns[half_set][0] = time_ns(a.vol, tv), ns[half_set][1] = time_ns(other.vol, tv);
                 }
-                std::printf("renderer-like, surface points: %.1f ns/sample here (%d levels), %.1f versus (%d levels); air points: %.1f, %.1f\n",
-                            ns[0][0], a.vol.levels(), ns[0][1], other.vol.levels(), ns[1][0], ns[1][1]);
+                std::printf(
+                    "renderer-like, surface points: %.1f ns/sample here (%d levels), %.1f versus (%d levels); air points: %.1f, %.1f\n",
+                    ns[0][0], a.vol.levels(), ns[0][1], other.vol.levels(), ns[1][0], ns[1][1]);
             }
         }
     } catch (const std::exception& e) {

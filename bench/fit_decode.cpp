@@ -41,7 +41,8 @@ std::vector<std::string> split(const std::string& s) {
     std::vector<std::string> out;
     std::stringstream ss(s);
     std::string t;
-    while (std::getline(ss, t, ',')) out.push_back(t);
+    while (std::getline(ss, t, ','))
+        out.push_back(t);
     return out;
 }
 
@@ -75,7 +76,8 @@ DataSet load(const std::string& item, std::uint32_t rays, std::size_t points) {
         env.kind = Environment::Kind::map;
         env.map = std::make_shared<Image>(load_image(path));
         const EnvProbe p = make_env_probe(env, EnvCompareSettings{});
-        for (size_t k = 0; k < p.normals.size(); ++k) d.lookups.push_back({p.probe.t, tvector_zonal_from_zh3(p.probe.zh3_zonal), Vec3f(p.normals[k]), luma(p.reference[k])});
+        for (size_t k = 0; k < p.normals.size(); ++k)
+            d.lookups.push_back({p.probe.t, tvector_zonal_from_zh3(p.probe.zh3_zonal), Vec3f(p.normals[k]), luma(p.reference[k])});
     }
     return d;
 }
@@ -91,7 +93,8 @@ ErrorFigures figures(const DataSet& d, Decode dec, const BlendKnots& k) {
 
 double objective(const std::vector<DataSet>& sets, Decode dec, const BlendKnots& k) {
     double sum = 0;
-    for (const DataSet& d : sets) sum += figures(d, dec, k).rel_rmse;
+    for (const DataSet& d : sets)
+        sum += figures(d, dec, k).rel_rmse;
     return sets.empty() ? 0 : sum / double(sets.size());
 }
 
@@ -100,17 +103,21 @@ const Decode kCandidates[] = {Decode::ahd, Decode::linear, Decode::geomerics, De
 
 void report(const char* what, const std::vector<DataSet>& sets, const BlendKnots& k) {
     std::printf("\n| %s | lookups |", what);
-    for (Decode d : kCandidates) std::printf(" %s |", decode_name(d));
+    for (Decode d : kCandidates)
+        std::printf(" %s |", decode_name(d));
     std::printf(" tz (7 scalars) |\n| --- | --- |");
-    for (size_t i = 0; i <= std::size(kCandidates); ++i) std::printf(" --- |");
+    for (size_t i = 0; i <= std::size(kCandidates); ++i)
+        std::printf(" --- |");
     std::printf("\n");
     for (const DataSet& d : sets) {
         std::printf("| %s | %zu |", d.name.c_str(), d.lookups.size());
-        for (Decode c : kCandidates) std::printf(" %.4f |", figures(d, c, k).rel_rmse);
+        for (Decode c : kCandidates)
+            std::printf(" %.4f |", figures(d, c, k).rel_rmse);
         std::printf(" %.4f |\n", figures(d, Decode::tz, k).rel_rmse);
     }
     std::printf("| **mean** | |");
-    for (Decode c : kCandidates) std::printf(" %.4f |", objective(sets, c, k));
+    for (Decode c : kCandidates)
+        std::printf(" %.4f |", objective(sets, c, k));
     std::printf(" %.4f |\n", objective(sets, Decode::tz, k));
 }
 
@@ -121,10 +128,14 @@ int main(int argc, char** argv) {
     std::uint32_t rays = 256;
     std::size_t points = 48;
     for (int i = 1; i + 1 < argc; i += 2) {
-        if (!std::strcmp(argv[i], "--train")) train = split(argv[i + 1]);
-        else if (!std::strcmp(argv[i], "--test")) test = split(argv[i + 1]);
-        else if (!std::strcmp(argv[i], "--rays")) rays = std::uint32_t(std::stoul(argv[i + 1]));
-        else if (!std::strcmp(argv[i], "--points")) points = std::stoul(argv[i + 1]);
+        if (!std::strcmp(argv[i], "--train"))
+            train = split(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--test"))
+            test = split(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--rays"))
+            rays = std::uint32_t(std::stoul(argv[i + 1]));
+        else if (!std::strcmp(argv[i], "--points"))
+            points = std::stoul(argv[i + 1]);
     }
     if (train.empty()) {
         std::fprintf(stderr, "usage: fit_decode --train LIST --test LIST [--rays N] [--points P]\n");
@@ -132,8 +143,10 @@ int main(int argc, char** argv) {
     }
     try {
         std::vector<DataSet> tr, te;
-        for (const auto& s : train) tr.push_back(load(s, rays, points));
-        for (const auto& s : test) te.push_back(load(s, rays, points));
+        for (const auto& s : train)
+            tr.push_back(load(s, rays, points));
+        for (const auto& s : test)
+            te.push_back(load(s, rays, points));
         // Exhaustive search on a 0.05 grid: 21^3 candidates, each a pass over a few thousand lookups.
         BlendKnots best{0, 0, 0};
         double best_obj = 1e300;
@@ -144,7 +157,8 @@ int main(int argc, char** argv) {
                     const double o = objective(tr, Decode::blend, k);
                     if (o < best_obj) best_obj = o, best = k;
                 }
-        std::printf("fitted b(0) = %.2f, b(1/2) = %.2f, b(1) = %.2f (training mean relRMSE %.4f)\n", best.b0, best.b_half, best.b1, best_obj);
+        std::printf("fitted b(0) = %.2f, b(1/2) = %.2f, b(1) = %.2f (training mean relRMSE %.4f)\n", best.b0, best.b_half, best.b1,
+                    best_obj);
         report("training", tr, best);
         report("held out", te, best);
         Decode pick = kCandidates[0];

@@ -33,7 +33,7 @@ using Baker = std::function<bool(const Scene&, const BakeOptions&, ProbeVolume&,
 int run_bake(const BakeCommand& c, const Baker& baker);
 
 void remove_checkpoint(const BakeOptions& opt); // the output is written: the checkpoint is spent
-void print_bake_summary(const std::string& scene_path, const Scene& scene, const BakeOptions& opt, const ProbeVolume& vol, const BakeStats& st,
-                        const DenoiseStats* dn, const std::string& out);
+void print_bake_summary(const std::string& scene_path, const Scene& scene, const BakeOptions& opt, const ProbeVolume& vol,
+                        const BakeStats& st, const DenoiseStats* dn, const std::string& out);
 
 } // namespace tprobe::cli

@@ -43,8 +43,10 @@ int run_bake(const BakeCommand& c, const Baker& baker) {
     const DenoiseOptions* dn = c.denoise ? &c.dn : nullptr;
     BakeOptions opt = c.opt;
     Scene scene = load_scene(scene_path);
-    if (c.levels == "auto") scene.probes.levels = 0;
-    else if (!c.levels.empty()) scene.probes.levels = std::stoi(c.levels); // checked by the option's validator
+    if (c.levels == "auto")
+        scene.probes.levels = 0;
+    else if (!c.levels.empty())
+        scene.probes.levels = std::stoi(c.levels); // checked by the option's validator
     if (c.level_ratio) scene.probes.level_ratio = c.level_ratio;
     opt = resolve_options(scene, opt);
     const bool sharded = !c.shard.empty();
@@ -56,7 +58,8 @@ int run_bake(const BakeCommand& c, const Baker& baker) {
     if (!opt.checkpoint_dir.empty()) {
         check_output_folder({opt.checkpoint_dir, "--checkpoint"});
         std::error_code ec;
-        if (std::filesystem::is_directory(opt.checkpoint_dir, ec)) outputs.push_back({checkpoint_path(opt.checkpoint_dir), "--checkpoint's file"});
+        if (std::filesystem::is_directory(opt.checkpoint_dir, ec))
+            outputs.push_back({checkpoint_path(opt.checkpoint_dir), "--checkpoint's file"});
     }
     check_output_paths(scene_inputs(scene_path, scene), outputs);
     const auto t0 = std::chrono::steady_clock::now();
@@ -81,11 +84,13 @@ int run_bake(const BakeCommand& c, const Baker& baker) {
         if (tty) std::fprintf(stderr, "\n");
         remove_checkpoint(opt);
         if (!quiet) {
-            for (const std::string& w : st.warnings) std::printf("warning    %s\n", w.c_str());
+            for (const std::string& w : st.warnings)
+                std::printf("warning    %s\n", w.c_str());
             if (st.resumed_probes)
-                std::printf("resumed    %llu probes from %s\n", (unsigned long long)st.resumed_probes, checkpoint_path(opt.checkpoint_dir).c_str());
-            std::printf("shard      %u of %u: the tiles t with t mod %u = %u (tiles of %u probes; %llu probes placed)\n", shard.index, shard.count,
-                        shard.count, shard.index, opt.tile_probes, (unsigned long long)st.placement.candidates);
+                std::printf("resumed    %llu probes from %s\n", (unsigned long long)st.resumed_probes,
+                            checkpoint_path(opt.checkpoint_dir).c_str());
+            std::printf("shard      %u of %u: the tiles t with t mod %u = %u (tiles of %u probes; %llu probes placed)\n", shard.index,
+                        shard.count, shard.count, shard.index, opt.tile_probes, (unsigned long long)st.placement.candidates);
             std::printf("time       placement %.2fs, tracing %.2fs: %.2f Mrays/s\n", st.seconds_placement, st.seconds_trace,
                         st.seconds_trace > 0 ? double(st.rays_traced) / st.seconds_trace * 1e-6 : 0.0);
             std::printf("memory     peak %.1f MiB\n", double(peak_rss_bytes()) / 1048576.0);
@@ -110,13 +115,15 @@ void remove_checkpoint(const BakeOptions& opt) {
     std::filesystem::remove(checkpoint_path(opt.checkpoint_dir), ec); // the output is in place: the checkpoint is spent
 }
 
-void print_bake_summary(const std::string& scene_path, const Scene& scene, const BakeOptions& opt, const ProbeVolume& vol, const BakeStats& st,
-                        const DenoiseStats* dn, const std::string& out) {
+void print_bake_summary(const std::string& scene_path, const Scene& scene, const BakeOptions& opt, const ProbeVolume& vol,
+                        const BakeStats& st, const DenoiseStats* dn, const std::string& out) {
     {
         const auto& p = st.placement;
         if (st.resumed_probes)
-            std::printf("resumed    %llu probes from %s\n", (unsigned long long)st.resumed_probes, checkpoint_path(opt.checkpoint_dir).c_str());
-        for (const std::string& w : st.warnings) std::printf("warning    %s\n", w.c_str());
+            std::printf("resumed    %llu probes from %s\n", (unsigned long long)st.resumed_probes,
+                        checkpoint_path(opt.checkpoint_dir).c_str());
+        for (const std::string& w : st.warnings)
+            std::printf("warning    %s\n", w.c_str());
         if (scene.degenerate_triangles)
             std::printf("warning    %zu zero-area (degenerate) triangles were dropped\n", scene.degenerate_triangles);
         std::printf("scene      %s (%zu triangles, hash %s)\n", scene_path.c_str(), scene.triangle_count(),
@@ -126,7 +133,8 @@ void print_bake_summary(const std::string& scene_path, const Scene& scene, const
                     (unsigned long long)p.relocated);
         const std::uint64_t level0 = p.level_candidates.empty() ? p.candidates : p.level_candidates[0];
         std::printf("sparsity   %llu probes at spacing %g where a dense grid over the same region holds %.0f (%.1f%%)\n",
-                    (unsigned long long)level0, opt.spacing, p.dense_voxels, p.dense_voxels > 0 ? 100.0 * double(level0) / p.dense_voxels : 0.0);
+                    (unsigned long long)level0, opt.spacing, p.dense_voxels,
+                    p.dense_voxels > 0 ? 100.0 * double(level0) / p.dense_voxels : 0.0);
         if (p.levels > 1) {
             std::printf("levels    ");
             for (int l = 0; l < p.levels; ++l)
@@ -138,36 +146,40 @@ void print_bake_summary(const std::string& scene_path, const Scene& scene, const
             std::printf("refined    %llu probes added where coarse probes' light differs by more than %g (probes.refine), in open space\n",
                         (unsigned long long)p.refined, scene.probes.refine);
         if (p.two_sided_solid_parts + p.two_sided_sheet_parts)
-            std::printf("two-sided  %llu parts bound solids (wound as authored); %llu parts are sheets: %llu triangles face the scene, %llu are open on both sides, %llu kept as wound (nothing on either side)\n",
+            std::printf("two-sided  %llu parts bound solids (wound as authored); %llu parts are sheets: %llu triangles face the scene, "
+                        "%llu are open on both sides, %llu kept as wound (nothing on either side)\n",
                         (unsigned long long)p.two_sided_solid_parts, (unsigned long long)p.two_sided_sheet_parts,
                         (unsigned long long)p.two_sided_sheet_triangles_facing, (unsigned long long)p.two_sided_sheet_triangles_open,
                         (unsigned long long)p.two_sided_sheet_triangles_as_wound);
         if (p.two_sided_lit_rooms)
-            std::printf("two-sided  %llu closed parts read as rooms, not solids: an emitter lies inside each\n", (unsigned long long)p.two_sided_lit_rooms);
-        std::printf("rays       %u per probe, %u bounces, seed %llu: %llu rays traced, %llu samples rejected\n", opt.rays,
-                    opt.bounces, (unsigned long long)opt.seed, (unsigned long long)st.rays_traced,
-                    (unsigned long long)st.rejected_samples);
+            std::printf("two-sided  %llu closed parts read as rooms, not solids: an emitter lies inside each\n",
+                        (unsigned long long)p.two_sided_lit_rooms);
+        std::printf("rays       %u per probe, %u bounces, seed %llu: %llu rays traced, %llu samples rejected\n", opt.rays, opt.bounces,
+                    (unsigned long long)opt.seed, (unsigned long long)st.rays_traced, (unsigned long long)st.rejected_samples);
         if (st.rejected_samples)
             std::printf("warning    %llu samples were NaN, infinite or negative and were left out: the probes they belong to read darker "
                         "than the scene is\n",
                         (unsigned long long)st.rejected_samples);
         if (opt.guiding > 0)
-            std::printf("guiding    %g of each probe's rays after its first batch drawn towards the light its earlier samples measured\n", opt.guiding);
+            std::printf("guiding    %g of each probe's rays after its first batch drawn towards the light its earlier samples measured\n",
+                        opt.guiding);
         std::printf("error      relative standard error of Y per probe: median %.4f, 90%% %.4f, worst %.4f\n", st.rel_err_p50,
                     st.rel_err_p90, st.rel_err_max);
         if (opt.target_error > 0) {
             const double uniform = st.uniform_equivalent_rays * double(p.valid);
-            std::printf("adaptive   target %.4g: %llu samples (%.1f per probe, cap %u); a uniform budget reaching the same worst error needs about %.0f per probe (%.3g samples): %.1fx the rays, about %.2fs more tracing\n",
+            std::printf("adaptive   target %.4g: %llu samples (%.1f per probe, cap %u); a uniform budget reaching the same worst error "
+                        "needs about %.0f per probe (%.3g samples): %.1fx the rays, about %.2fs more tracing\n",
                         opt.target_error, (unsigned long long)st.probe_samples, p.valid ? double(st.probe_samples) / double(p.valid) : 0.0,
                         opt.rays, st.uniform_equivalent_rays, uniform, st.probe_samples ? uniform / double(st.probe_samples) : 0.0,
                         st.probe_samples ? st.seconds_trace * (uniform / double(st.probe_samples) - 1) : 0.0);
         }
-        std::printf("time       placement %.2fs, tracing %.2fs: %.2f Mrays/s, %.0f probes/s\n", st.seconds_placement,
-                    st.seconds_trace, st.seconds_trace > 0 ? double(st.rays_traced) / st.seconds_trace * 1e-6 : 0.0,
+        std::printf("time       placement %.2fs, tracing %.2fs: %.2f Mrays/s, %.0f probes/s\n", st.seconds_placement, st.seconds_trace,
+                    st.seconds_trace > 0 ? double(st.rays_traced) / st.seconds_trace * 1e-6 : 0.0,
                     st.seconds_trace > 0 ? double(p.valid) / st.seconds_trace : 0.0);
-        const double per_probe = p.candidates ? double(st.rss_baked > st.rss_scene ? st.rss_baked - st.rss_scene : 0) / double(p.candidates) : 0;
-        std::printf("memory     scene %.1f MiB, baking +%.0f bytes per probe, peak %.1f MiB\n", double(st.rss_scene) / 1048576.0,
-                    per_probe, double(peak_rss_bytes()) / 1048576.0);
+        const double per_probe =
+            p.candidates ? double(st.rss_baked > st.rss_scene ? st.rss_baked - st.rss_scene : 0) / double(p.candidates) : 0;
+        std::printf("memory     scene %.1f MiB, baking +%.0f bytes per probe, peak %.1f MiB\n", double(st.rss_scene) / 1048576.0, per_probe,
+                    double(peak_rss_bytes()) / 1048576.0);
         if (dn) print_denoise(*dn);
         std::printf("wrote      %s\n", out.c_str());
     }
@@ -178,10 +190,13 @@ void add_bake_options(CLI::App* cmd, BakeCommand* c, Common& common) {
     cmd->add_option("-o,--output", c->out, "output volume (.vdb)")->required();
     cmd->add_option("--rays", c->opt.rays, "rays per probe (default: the scene's bake.rays)")->check(whole_in(1, 1u << 24));
     cmd->add_option("--bounces", c->opt.bounces, "diffuse bounces (default: the scene's bake.bounces)")->check(whole_in(0, 1000));
-    cmd->add_option("--spacing", c->opt.spacing, "probe spacing in scene units (default: the scene's)")->check(number_in(0, limits::kMaxCoordinate, true));
-    cmd->add_option("--levels", c->levels, "probe levels, fine near surfaces to coarse in open space: 1 to 8, or auto (default: the scene's probes.levels)")
+    cmd->add_option("--spacing", c->opt.spacing, "probe spacing in scene units (default: the scene's)")
+        ->check(number_in(0, limits::kMaxCoordinate, true));
+    cmd->add_option("--levels", c->levels,
+                    "probe levels, fine near surfaces to coarse in open space: 1 to 8, or auto (default: the scene's probes.levels)")
         ->check(CLI::IsMember({"auto", "1", "2", "3", "4", "5", "6", "7", "8"}));
-    cmd->add_option("--level-ratio", c->level_ratio, "spacing ratio between levels (default: the scene's probes.level_ratio)")->check(whole_in(2, 4));
+    cmd->add_option("--level-ratio", c->level_ratio, "spacing ratio between levels (default: the scene's probes.level_ratio)")
+        ->check(whole_in(2, 4));
     cmd->add_option("--seed", c->opt.seed, "random seed (default: the scene's bake.seed)")->check(whole_in(0, kMaxSeed));
     cmd->add_option("--target-error", c->opt.target_error,
                     "variance-driven sampling: add rays to probes whose relative standard error of Y exceeds this, up to --rays")
@@ -192,9 +207,11 @@ void add_bake_options(CLI::App* cmd, BakeCommand* c, Common& common) {
         ->check(number_in(0, kMaxGuiding));
     add_threads_option(cmd, common.threads);
     cmd->add_flag("--quiet", c->quiet, "print nothing but errors");
-    cmd->add_option("--checkpoint", c->opt.checkpoint_dir, "save progress in this folder (every --checkpoint-interval seconds and on Ctrl-C / SIGTERM)");
+    cmd->add_option("--checkpoint", c->opt.checkpoint_dir,
+                    "save progress in this folder (every --checkpoint-interval seconds and on Ctrl-C / SIGTERM)");
     cmd->add_flag("--resume", c->opt.resume, "continue from the checkpoint in --checkpoint (bit-identical to an uninterrupted bake)");
-    cmd->add_option("--checkpoint-interval", c->opt.checkpoint_seconds, "seconds between checkpoints (default 30)")->check(number_in(0.05, 86400));
+    cmd->add_option("--checkpoint-interval", c->opt.checkpoint_seconds, "seconds between checkpoints (default 30)")
+        ->check(number_in(0.05, 86400));
     cmd->add_flag("--denoise", c->denoise,
                   "denoise the volume before writing it: far less noise at few rays, some bias where light changes faster than the noise "
                   "(docs/denoising.md)");

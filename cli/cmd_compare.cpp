@@ -39,7 +39,8 @@ come from this scene (their scene hash), unless --any-scene.)");
                     "evaluation points drawn at random, half at probe centres, half between visible neighbours (default 1024)")
         ->check(whole_in(1, 100000));
     cmd->add_option("--normals", c->es.normals, "spherical Fibonacci normals per point (default 6)")->check(whole_in(1, 1024));
-    cmd->add_option("--ref-samples", c->es.ref_samples, "reference samples per lookup (default 4096)")->check(whole_in(1, std::uint64_t(1) << 30));
+    cmd->add_option("--ref-samples", c->es.ref_samples, "reference samples per lookup (default 4096)")
+        ->check(whole_in(1, std::uint64_t(1) << 30));
     cmd->add_option("--seed", c->es.seed, "random seed of the point set and the reference (default 1)")->check(whole_in(0, kMaxSeed));
     cmd->add_option("--format", c->format, "md (default), csv or json")->check(CLI::IsMember({"md", "csv", "json"}));
     add_threads_option(cmd, common.threads);
@@ -74,7 +75,8 @@ come from this scene (their scene hash), unless --any-scene.)");
                 }
                 std::vector<std::pair<std::string, const ProbeVolume*>> vols{{"raw", &vol}};
                 if (!c->denoised.empty()) vols.push_back({"denoised", &den});
-                for (const std::string& w : warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
+                for (const std::string& w : warnings)
+                    std::fprintf(stderr, "warning: %s\n", w.c_str());
                 if (c->format == "md") {
                     const std::size_t positions = pts.empty() ? 0 : pts.back().position + 1;
                     std::printf("%zu lookups (%zu points drawn with seed %llu x %d normals), reference %llu samples each (luma of RGB "
@@ -83,7 +85,8 @@ come from this scene (their scene hash), unless --any-scene.)");
                 }
                 std::vector<TableRow> rows;
                 for (const auto& v : vols)
-                    for (Basis b : all_bases()) rows.push_back({v.first, b, measure_error(*v.second, b, pts)});
+                    for (Basis b : all_bases())
+                        rows.push_back({v.first, b, measure_error(*v.second, b, pts)});
                 print_table(rows, c->format, "volume", true);
                 return 0;
             }};

@@ -22,17 +22,20 @@ Command add_compare_env(CLI::App& app, Common& common) {
         std::string format = "md";
     };
     auto c = std::make_shared<Settings>();
-    CLI::App* cmd = app.add_subcommand("compare-env", "one probe lit by environment maps: every representation against the map's exact irradiance");
+    CLI::App* cmd =
+        app.add_subcommand("compare-env", "one probe lit by environment maps: every representation against the map's exact irradiance");
     cmd->footer(R"(One probe in empty space lit by each lat-long map (.exr, .hdr): every representation against the
 map's exact irradiance, a pixel sum with exact solid angles. The probe is projected exactly from
 the pixels, or with --rays N Monte Carlo sampled with the same N rays for every representation.)");
 
     cmd->add_option("maps", c->maps, "lat-long environment maps (.exr, .hdr)")->required();
     cmd->add_option("--normals", c->ecs.normals, "spherical Fibonacci normals (default 256)")->check(whole_in(1, 1 << 16));
-    cmd->add_option("--rays", c->ecs.rays, "Monte Carlo rays for the probe (default 0: exact projection from the pixels)")->check(whole_in(0, 1u << 24));
+    cmd->add_option("--rays", c->ecs.rays, "Monte Carlo rays for the probe (default 0: exact projection from the pixels)")
+        ->check(whole_in(0, 1u << 24));
     cmd->add_option("--seed", c->ecs.seed, "random seed for --rays")->check(whole_in(0, kMaxSeed));
     cmd->add_option("--scale", c->scale, "radiance scale (default 1)")->check(number_in(0, limits::kMaxRadiance, true));
-    cmd->add_option("--rotation", c->rotation_deg, "rotation about +y in degrees (default 0)")->check(number_in(-limits::kMaxAngleDeg, limits::kMaxAngleDeg));
+    cmd->add_option("--rotation", c->rotation_deg, "rotation about +y in degrees (default 0)")
+        ->check(number_in(-limits::kMaxAngleDeg, limits::kMaxAngleDeg));
     cmd->add_option("--format", c->format, "md (default), csv or json")->check(CLI::IsMember({"md", "csv", "json"}));
     add_threads_option(cmd, common.threads);
     return {cmd, [c] {
@@ -46,9 +49,11 @@ the pixels, or with --rays N Monte Carlo sampled with the same N rays for every 
                     const EnvProbe probe = make_env_probe(env, c->ecs);
                     const std::string name = path.substr(path.find_last_of('/') + 1);
                     if (c->format == "md")
-                        std::printf("%s: %dx%d pixels, r = |v|/Y = %.4f, %s, %d normals\n", name.c_str(), env.map->width, env.map->height, probe.r,
-                                    c->ecs.rays ? (std::to_string(c->ecs.rays) + " Monte Carlo rays").c_str() : "exact projection", c->ecs.normals);
-                    for (const auto& row : compare_env(probe)) rows.push_back({name, row.first, row.second});
+                        std::printf("%s: %dx%d pixels, r = |v|/Y = %.4f, %s, %d normals\n", name.c_str(), env.map->width, env.map->height,
+                                    probe.r, c->ecs.rays ? (std::to_string(c->ecs.rays) + " Monte Carlo rays").c_str() : "exact projection",
+                                    c->ecs.normals);
+                    for (const auto& row : compare_env(probe))
+                        rows.push_back({name, row.first, row.second});
                 }
                 if (c->format == "md") std::printf("\n");
                 print_table(rows, c->format, "map", false);

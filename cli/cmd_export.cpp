@@ -31,55 +31,59 @@ of -o and --atlas, on two different paths.)");
     cmd->add_option("-o,--output", c->out, "output (.nvdb)");
     cmd->add_option("--atlas", c->atlas, "also (or only) write the brick atlas (.tpatlas, half precision, layout in runtime_atlas.hpp)");
     cmd->add_option("--brick", c->brick, "atlas brick size in probes per edge: 2, 4 (default) or 8")->check(CLI::IsMember({2, 4, 8}));
-    cmd->add_option("--precision", c->precision, "half (default: IEEE half with a power-of-two exposure) or float")->check(CLI::IsMember({"float", "half"}));
+    cmd->add_option("--precision", c->precision, "half (default: IEEE half with a power-of-two exposure) or float")
+        ->check(CLI::IsMember({"float", "half"}));
     cmd->add_option("--basis", c->basis,
                     "tl2 (default: T-vector + SH L2 colour, 6 scalars and 22 quantised bytes, 34 bytes a probe in half), tz "
                     "(T-vector + zonal, 7 scalars), tvec (the 6 T-vector scalars), sh1 (T-vector plus SH L1), sh2 (SH L2 itself: "
                     "T-vector + the 21 other SH L2 coefficients, 27 scalars, 54 bytes a probe in half; decode sh2; not in the atlas) "
                     "or all (T-vector, zonal, tl2, SH L1 and sh2; decode tl2); docs/representations.md compares them")
         ->check(CLI::IsMember({"tz", "tl2", "tvec", "sh1", "sh2", "all"}));
-    std::string decodes;
-    for (int k = 0; k < kDecodeCount; ++k) decodes += std::string(k ? ", " : "") + kDecodeNames[k];
-    cmd->add_option("--decode", c->decode, "the decode the runtime applies by default: " + decodes +
-                                               " (default: tl2 with the tl2 bytes, else sh2 with the sh2 scalars, else tz with the zonal scalar, else " +
-                                               decode_name(kDefaultDecode) + ")");
+    cmd->add_option("--decode", c->decode,
+                    "the decode the runtime applies by default: " + decode_names() +
+                        " (default: tl2 with the tl2 bytes, else sh2 with the sh2 scalars, else tz with the zonal scalar, else " +
+                        decode_name(kDefaultDecode) + ")");
     cmd->add_flag("--quiet", c->quiet, "print nothing but errors");
-    return {cmd, [c] {
-                ExportOptions eo;
-                eo.half = c->precision == "half";
-                eo.sh1 = c->basis == "sh1" || c->basis == "all";
-                eo.zonal = c->basis == "tz" || c->basis == "all";
-                eo.tl2 = c->basis == "tl2" || c->basis == "all";
-                eo.sh2 = c->basis == "sh2" || c->basis == "all";
-                eo.decode = c->decode;
-                eo.brick = c->brick;
-                if (c->out.empty() && c->atlas.empty()) throw Error("export: nothing to write: give -o FILE.nvdb, --atlas FILE.tpatlas or both");
-                std::vector<NamedPath> outputs;
-                if (!c->out.empty()) outputs.push_back({c->out, "--output"});
-                if (!c->atlas.empty()) outputs.push_back({c->atlas, "--atlas"});
-                check_output_paths({{c->in, "the volume"}}, outputs);
-                const ProbeVolume vol = read_volume(c->in);
-                if (!c->atlas.empty()) {
-                    AtlasStats as;
-                    export_atlas(vol, c->atlas, eo, as);
-                    if (eo.sh2 && !c->quiet) std::printf("note       the atlas does not carry the sh2 scalars: written without them\n");
-                    if (!c->quiet)
-                        std::printf("atlas      %llu probes in %llu bricks of %d^3 (%llu texels), %llu bytes (%.1f bytes per probe), %llu visibility "
-                                    "entries, %s, half, decode %s, exposure %g\nwrote      %s\n",
-                                    (unsigned long long)as.probes, (unsigned long long)as.bricks, eo.brick, (unsigned long long)as.texels,
-                                    (unsigned long long)as.bytes, double(as.bytes) / double(as.probes), (unsigned long long)as.visibility_entries,
-                                    c->basis.c_str(), decode_name(as.decode), as.exposure, c->atlas.c_str());
-                }
-                if (c->out.empty()) return 0;
-                ExportStats xs;
-                export_nanovdb(vol, c->out, eo, xs);
+    return {
+        cmd, [c] {
+            ExportOptions eo;
+            eo.half = c->precision == "half";
+            eo.sh1 = c->basis == "sh1" || c->basis == "all";
+            eo.zonal = c->basis == "tz" || c->basis == "all";
+            eo.tl2 = c->basis == "tl2" || c->basis == "all";
+            eo.sh2 = c->basis == "sh2" || c->basis == "all";
+            eo.decode = c->decode;
+            eo.brick = c->brick;
+            if (c->out.empty() && c->atlas.empty())
+                throw Error("export: nothing to write: give -o FILE.nvdb, --atlas FILE.tpatlas or both");
+            std::vector<NamedPath> outputs;
+            if (!c->out.empty()) outputs.push_back({c->out, "--output"});
+            if (!c->atlas.empty()) outputs.push_back({c->atlas, "--atlas"});
+            check_output_paths({{c->in, "the volume"}}, outputs);
+            const ProbeVolume vol = read_volume(c->in);
+            if (!c->atlas.empty()) {
+                AtlasStats as;
+                export_atlas(vol, c->atlas, eo, as);
+                if (eo.sh2 && !c->quiet) std::printf("note       the atlas does not carry the sh2 scalars: written without them\n");
                 if (!c->quiet)
-                    std::printf("exported   %llu probes, %llu bytes (%.1f bytes per probe; payload %.1f), %s, %s, decode %s, exposure %g\nwrote      %s\n",
-                                (unsigned long long)xs.probes, (unsigned long long)xs.bytes, double(xs.bytes) / double(xs.probes),
-                                double(xs.payload_bytes) / double(xs.probes), c->basis.c_str(), eo.half ? "half" : "float",
-                                decode_name(xs.decode), xs.exposure, c->out.c_str());
-                return 0;
-            }};
+                    std::printf(
+                        "atlas      %llu probes in %llu bricks of %d^3 (%llu texels), %llu bytes (%.1f bytes per probe), %llu visibility "
+                        "entries, %s, half, decode %s, exposure %g\nwrote      %s\n",
+                        (unsigned long long)as.probes, (unsigned long long)as.bricks, eo.brick, (unsigned long long)as.texels,
+                        (unsigned long long)as.bytes, double(as.bytes) / double(as.probes), (unsigned long long)as.visibility_entries,
+                        c->basis.c_str(), decode_name(as.decode), as.exposure, c->atlas.c_str());
+            }
+            if (c->out.empty()) return 0;
+            ExportStats xs;
+            export_nanovdb(vol, c->out, eo, xs);
+            if (!c->quiet)
+                std::printf("exported   %llu probes, %llu bytes (%.1f bytes per probe; payload %.1f), %s, %s, decode %s, exposure "
+                            "%g\nwrote      %s\n",
+                            (unsigned long long)xs.probes, (unsigned long long)xs.bytes, double(xs.bytes) / double(xs.probes),
+                            double(xs.payload_bytes) / double(xs.probes), c->basis.c_str(), eo.half ? "half" : "float",
+                            decode_name(xs.decode), xs.exposure, c->out.c_str());
+            return 0;
+        }};
 }
 
 } // namespace tprobe::cli

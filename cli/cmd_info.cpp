@@ -24,10 +24,11 @@ int run_info(const std::string& path) {
         ymax = std::max(ymax, double(p.t.Y));
     }
     std::printf("%s\n", path.c_str());
-    std::printf("  probes: %zu (%zu valid, %zu invalid, %zu relocated), spacing %g\n", vol.probes.size(), valid,
-                vol.probes.size() - valid, relocated, vol.spacing);
+    std::printf("  probes: %zu (%zu valid, %zu invalid, %zu relocated), spacing %g\n", vol.probes.size(), valid, vol.probes.size() - valid,
+                relocated, vol.spacing);
     std::printf("  samples: %llu in all; largest Y %g W m^-2\n", (unsigned long long)samples, ymax);
-    std::printf("  payload per probe: T-vector 6 floats (7 with its zonal scalar, derived from ZH3's), SH L1 12, ZH3 15, SH L2 27, variances 2\n");
+    std::printf(
+        "  payload per probe: T-vector 6 floats (7 with its zonal scalar, derived from ZH3's), SH L1 12, ZH3 15, SH L2 27, variances 2\n");
     if (vol.levels > 1) {
         // Bytes per level as the runtime holds them: the level's index grid and its records, in a
         // half-precision export (tprobe export --precision half).
@@ -43,13 +44,15 @@ int run_info(const std::string& path) {
         std::printf("  levels: %d, spacing ratio %d\n", vol.levels, vol.level_ratio);
         for (int l = 0; l < vol.levels; ++l) {
             std::size_t lv = 0;
-            for (std::size_t n = vol.level_begin(l); n < vol.level_end(l); ++n) lv += vol.probes[n].valid;
+            for (std::size_t n = vol.level_begin(l); n < vol.level_end(l); ++n)
+                lv += vol.probes[n].valid;
             std::printf("  level %d: spacing %g, %zu probes (%zu valid)", l, vol.spacing_at(l), vol.level_size(l), lv);
             if (exported) std::printf(", %llu bytes at runtime (half)", (unsigned long long)es.level_bytes[size_t(l)]);
             std::printf("\n");
         }
     }
-    for (const auto& kv : vol.meta) std::printf("  %s: %s\n", kv.first.c_str(), kv.second.c_str());
+    for (const auto& kv : vol.meta)
+        std::printf("  %s: %s\n", kv.first.c_str(), kv.second.c_str());
     return 0;
 }
 

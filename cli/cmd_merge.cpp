@@ -43,7 +43,8 @@ or repeated shard, or a damaged file are refused by name.)");
                 const DenoiseOptions& dn = c->dn;
                 if (c->denoise) check_denoise_options(dn);
                 std::vector<NamedPath> inputs = scene_inputs(scene_path, scene);
-                for (const std::string& part : c->parts) inputs.push_back({part, "a partial bake"});
+                for (const std::string& part : c->parts)
+                    inputs.push_back({part, "a partial bake"});
                 check_output_paths(inputs, {{c->out, "--output"}});
                 scene.probes.levels = info.levels;
                 scene.probes.level_ratio = info.level_ratio;

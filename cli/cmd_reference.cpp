@@ -45,8 +45,8 @@ Memory does not grow with --samples; a progress bar shows on a terminal.)");
                 if (c->json)
                     print_json({{"irradiance", rgb_json(r.E)}, {"std_error", rgb_json(r.std_error)}, {"samples", r.samples}});
                 else
-                    std::printf("irradiance %.6g %.6g %.6g\nstd_error  %.3g %.3g %.3g\nsamples    %llu\n", r.E.x, r.E.y, r.E.z, r.std_error.x,
-                                r.std_error.y, r.std_error.z, (unsigned long long)r.samples);
+                    std::printf("irradiance %.6g %.6g %.6g\nstd_error  %.3g %.3g %.3g\nsamples    %llu\n", r.E.x, r.E.y, r.E.z,
+                                r.std_error.x, r.std_error.y, r.std_error.z, (unsigned long long)r.samples);
                 return 0;
             }};
 }

@@ -3,6 +3,7 @@
 #include "print.hpp"
 
 #include <tprobe/error.hpp>
+#include <tprobe/export.hpp>
 #include <tprobe/image.hpp>
 #include <tprobe/output_paths.hpp>
 #include <tprobe/render.hpp>
@@ -37,7 +38,8 @@ std::vector<NamedPath> render_outputs(const RenderCommand& c, const std::string&
 }
 
 int run_render(const RenderCommand& c) {
-    const std::string &scene_path = c.scene_path, &nvdb = c.nvdb, &camera_name = c.camera_name, &from = c.look_from, &at = c.look_at, &out = c.out;
+    const std::string &scene_path = c.scene_path, &nvdb = c.nvdb, &camera_name = c.camera_name, &from = c.look_from, &at = c.look_at,
+                      &out = c.out;
     const bool reference = c.reference, diff = c.diff, quiet = c.quiet;
     const double fov = c.fov;
     const Scene scene = load_scene(scene_path);
@@ -45,13 +47,7 @@ int run_render(const RenderCommand& c) {
     ro.bounces = c.bounces == ~0u ? scene.bake.bounces : c.bounces;
     ro.lookup.visibility = !c.no_visibility;
     if (!c.decode.empty()) {
-        Decode d;
-        if (!decode_from_name(c.decode.c_str(), d)) {
-            std::string names;
-            for (int k = 0; k < kDecodeCount; ++k) names += std::string(k ? ", " : "") + kDecodeNames[k];
-            throw Error("render: --decode '" + c.decode + "' is not one of " + names);
-        }
-        ro.lookup.decode = int(d);
+        ro.lookup.decode = int(parse_decode(c.decode, "render: --decode"));
     }
     Camera cam;
     if (!camera_name.empty()) {
@@ -61,7 +57,9 @@ int run_render(const RenderCommand& c) {
             names += (names.empty() ? "" : ", ") + named.first;
             if (named.first == camera_name) cam = named.second, found = true;
         }
-        if (!found) throw Error(scene_path + ": --camera: no camera named '" + camera_name + "' (the scene has: " + (names.empty() ? "none" : names) + ")");
+        if (!found)
+            throw Error(scene_path + ": --camera: no camera named '" + camera_name +
+                        "' (the scene has: " + (names.empty() ? "none" : names) + ")");
     } else {
         if (from.empty() || at.empty()) throw Error("render: give --camera NAME or both --look-from and --look-at");
         cam.from = parse_point(from, "--look-from");
@@ -89,8 +87,8 @@ int run_render(const RenderCommand& c) {
         save_image(ref, base + ".exr");
         save_image(exposed(ref, display_exposure(ref)), base + ".png");
         if (!quiet)
-            std::printf("wrote      %s.exr and .png (path-traced reference: %d spp, %u bounces, seed %llu)\n", base.c_str(), ro.reference_spp,
-                        ro.bounces, (unsigned long long)ro.seed);
+            std::printf("wrote      %s.exr and .png (path-traced reference: %d spp, %u bounces, seed %llu)\n", base.c_str(),
+                        ro.reference_spp, ro.bounces, (unsigned long long)ro.seed);
         return 0;
     }
     rt::AlignedBytes data;
@@ -118,12 +116,14 @@ int run_render(const RenderCommand& c) {
             ErrorSummary es;
             save_image(error_heatmap(lit, ref, es, &ref_error, c.diff_block), base + "-diff.png");
             if (!quiet) {
-                std::printf("wrote      %s-diff.png; mean relative error of luma %.4f; a perfect image would score about %.4f against this reference's own noise\n",
+                std::printf("wrote      %s-diff.png; mean relative error of luma %.4f; a perfect image would score about %.4f against this "
+                            "reference's own noise\n",
                             base.c_str(), es.mean_rel_error, es.reference_noise);
-                std::printf("blocks     %dx%d pixels: mean relative error of luma %.4f (the reference's noise: about %.4f)\n", es.block, es.block,
-                            es.block_rel_error, es.block_reference_noise);
+                std::printf("blocks     %dx%d pixels: mean relative error of luma %.4f (the reference's noise: about %.4f)\n", es.block,
+                            es.block, es.block_rel_error, es.block_reference_noise);
                 if (es.reference_noise > 0.5 * es.mean_rel_error)
-                    std::printf("warning    the reference's noise is most of that error: raise --spp (error ~ 1/sqrt(spp)) before trusting it\n");
+                    std::printf(
+                        "warning    the reference's noise is most of that error: raise --spp (error ~ 1/sqrt(spp)) before trusting it\n");
             }
         }
     }
@@ -134,7 +134,9 @@ int run_render(const RenderCommand& c) {
 
 Command add_render(CLI::App& app, Common& common) {
     auto c = std::make_shared<RenderCommand>();
-    CLI::App* cmd = app.add_subcommand("render", "render a scene lit by a probe volume (.nvdb), optionally next to a path-traced reference; without --volume, the reference alone");
+    CLI::App* cmd = app.add_subcommand(
+        "render",
+        "render a scene lit by a probe volume (.nvdb), optionally next to a path-traced reference; without --volume, the reference alone");
     cmd->footer(R"(Primary rays shade emission + albedo * E / pi with E from the volume through the runtime header;
 a tone-mapped .png is written beside each .exr. --reference path-traces the same view
 (OUT-reference.exr), --diff also writes a relative-error heat map (OUT-diff.png) and prints the
@@ -148,7 +150,8 @@ hash), unless --any-scene.)");
     CLI::Option* camera = cmd->add_option("--camera", c->camera_name, "a camera named in the scene's 'cameras'");
     CLI::Option* from = cmd->add_option("--look-from", c->look_from, "camera position X,Y,Z (with --look-at, instead of --camera)");
     CLI::Option* at = cmd->add_option("--look-at", c->look_at, "camera target X,Y,Z");
-    CLI::Option* fov = cmd->add_option("--fov", c->fov, "vertical field of view in degrees, with --look-from (default 45)")->check(number_in(1, 170));
+    CLI::Option* fov =
+        cmd->add_option("--fov", c->fov, "vertical field of view in degrees, with --look-from (default 45)")->check(number_in(1, 170));
     camera->excludes(from)->excludes(at)->excludes(fov);
     cmd->add_option("-o,--output", c->out, "output image (.exr; a tone-mapped .png is written beside it)")->required();
     cmd->add_option("--width", c->ro.width, "pixels (default 320)")->check(whole_in(1, 8192));
@@ -161,14 +164,15 @@ hash), unless --any-scene.)");
     cmd->add_option("--seed", c->ro.seed, "reference: random seed (default 1)")->check(whole_in(0, kMaxSeed));
     cmd->add_flag("--reference", c->reference, "also path-trace the same view (OUT-reference.exr/.png; off by default)");
     cmd->add_flag("--diff", c->diff,
-                  "also write a relative-error heat map against the reference (OUT-diff.png) and print the mean error with the part the reference's own noise explains, "
+                  "also write a relative-error heat map against the reference (OUT-diff.png) and print the mean error with the part the "
+                  "reference's own noise explains, "
                   "per pixel and of block means");
-    cmd->add_option("--diff-block", c->diff_block, "--diff: the side of the blocks whose mean luma is compared, in pixels (default 16)")->check(whole_in(1, 8192));
+    cmd->add_option("--diff-block", c->diff_block, "--diff: the side of the blocks whose mean luma is compared, in pixels (default 16)")
+        ->check(whole_in(1, 8192));
     cmd->add_flag("--probes", c->ro.draw_probes, "draw the valid probes as small spheres shaded by their stored lighting");
-    std::string decodes;
-    for (int k = 0; k < kDecodeCount; ++k) decodes += std::string(k ? ", " : "") + kDecodeNames[k];
-    cmd->add_option("--decode", c->decode, "decode the volume with this instead of its own: " + decodes +
-                                               " (tz without the zonal scalar, tl2 without the tl2 bytes and sh2 without the sh2 scalars decode as hallucinated)");
+    cmd->add_option("--decode", c->decode,
+                    "decode the volume with this instead of its own: " + decode_names() +
+                        " (tz without the zonal scalar, tl2 without the tl2 bytes and sh2 without the sh2 scalars decode as hallucinated)");
     cmd->add_flag("--no-visibility", c->no_visibility, "ignore which probes see a point (light leaks through walls; for comparison)");
     cmd->add_flag("--any-scene", c->any_scene, "render a volume baked from another scene (or another version of it), with a warning");
     add_threads_option(cmd, common.threads);

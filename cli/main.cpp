@@ -20,13 +20,14 @@ int main(int argc, char** argv) {
     using namespace tprobe;
     CLI::App app{"tprobe: a light-probe irradiance baker storing T-vectors (see README.md)", "tprobe"};
     app.require_subcommand(1);
-    app.set_version_flag("--version", std::string("tprobe ") + tool_version() + " (volume format " + std::to_string(kVolumeFormatVersion) + ")");
+    app.set_version_flag("--version",
+                         std::string("tprobe ") + tool_version() + " (volume format " + std::to_string(kVolumeFormatVersion) + ")");
     cli::Common common;
     app.add_option("--threads", common.threads, "worker threads (default: all cores)")->check(cli::whole_in(0, 4096));
     const std::vector<cli::Command> commands{
         cli::add_bake(app, common),    cli::add_denoise(app, common),     cli::add_export(app, common), cli::add_render(app, common),
         cli::add_compare(app, common), cli::add_compare_env(app, common), cli::add_sweep(app, common),  cli::add_info(app, common),
-        cli::add_query(app, common),   cli::add_reference(app, common), cli::add_merge(app, common)};
+        cli::add_query(app, common),   cli::add_reference(app, common),   cli::add_merge(app, common)};
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

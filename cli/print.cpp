@@ -1,5 +1,5 @@
-#include "options.hpp"
 #include "print.hpp"
+#include "options.hpp"
 
 #include <tprobe/error.hpp>
 
@@ -28,14 +28,17 @@ Vec3d parse_point(const std::string& s, const char* what) {
 
 std::vector<NamedPath> scene_inputs(const std::string& scene_path, const Scene& scene) {
     std::vector<NamedPath> in{{scene_path, "the scene"}};
-    for (const std::string& f : scene.files) in.push_back({f, "a file the scene reads"});
+    for (const std::string& f : scene.files)
+        in.push_back({f, "a file the scene reads"});
     return in;
 }
 
 std::string human_seconds(double s) {
     char b[32];
-    if (s < 60) std::snprintf(b, sizeof b, "%.1fs", s);
-    else std::snprintf(b, sizeof b, "%dm%02ds", int(s) / 60, int(s) % 60);
+    if (s < 60)
+        std::snprintf(b, sizeof b, "%.1fs", s);
+    else
+        std::snprintf(b, sizeof b, "%dm%02ds", int(s) / 60, int(s) % 60);
     return b;
 }
 
@@ -49,14 +52,15 @@ void print_progress(std::uint64_t done, std::uint64_t total, std::uint64_t rays,
     const int width = 30, fill = int(f * width);
     const double mrays = elapsed > 0 ? double(rays) / elapsed * 1e-6 : 0;
     const double eta = f > 0 ? elapsed * (1 - f) / f : 0;
-    std::fprintf(stderr, "\r[%.*s%*s] %llu/%llu probes  %.2f Mrays/s  ETA %s   ", fill,
-                 "==============================", width - fill, "", (unsigned long long)done, (unsigned long long)total,
-                 mrays, human_seconds(eta).c_str());
+    std::fprintf(stderr, "\r[%.*s%*s] %llu/%llu probes  %.2f Mrays/s  ETA %s   ", fill, "==============================", width - fill, "",
+                 (unsigned long long)done, (unsigned long long)total, mrays, human_seconds(eta).c_str());
     std::fflush(stderr);
 }
 
 namespace {
-double now_seconds() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+double now_seconds() {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
 } // namespace
 
 ProgressBar::ProgressBar(const char* what, bool quiet) : what_(what), shown_(!quiet && isatty(STDERR_FILENO)), start_(now_seconds()) {}
@@ -69,8 +73,8 @@ std::function<void(std::uint64_t, std::uint64_t)> ProgressBar::callback() {
         last_ = t;
         const double f = total ? double(done) / double(total) : 1.0, elapsed = t - start_;
         const int width = 30, fill = int(f * width);
-        std::fprintf(stderr, "\r%-10s [%.*s%*s] %5.1f%%  ETA %s   ", what_.c_str(), fill, "==============================", width - fill, "",
-                     100.0 * f, human_seconds(f > 0 ? elapsed * (1 - f) / f : 0).c_str());
+        std::fprintf(stderr, "\r%-10s [%.*s%*s] %5.1f%%  ETA %s   ", what_.c_str(), fill, "==============================", width - fill,
+                     "", 100.0 * f, human_seconds(f > 0 ? elapsed * (1 - f) / f : 0).c_str());
         std::fflush(stderr);
         drawn_ = true;
     };
@@ -81,9 +85,13 @@ void ProgressBar::finish() {
     drawn_ = false;
 }
 
-void print_json(const nlohmann::json& j) { std::printf("%s\n", j.dump().c_str()); }
+void print_json(const nlohmann::json& j) {
+    std::printf("%s\n", j.dump().c_str());
+}
 
-nlohmann::json rgb_json(const Vec3d& v) { return nlohmann::json::array({v.x, v.y, v.z}); }
+nlohmann::json rgb_json(const Vec3d& v) {
+    return nlohmann::json::array({v.x, v.y, v.z});
+}
 
 void add_threads_option(CLI::App* cmd, int& threads) {
     cmd->add_option("--threads", threads, "worker threads (default: all cores)")->check(whole_in(0, 4096));
@@ -95,7 +103,8 @@ void add_denoise_options(CLI::App* cmd, DenoiseOptions& d) {
                     "a-trous passes: more remove more noise and blur more of what edge-stopping misses (default 4; docs/denoising.md)")
         ->check(whole_in(0, 8));
     cmd->add_option("--sigma-l", d.sigma_l,
-                    "luma edge-stopping width, in standard errors: wider removes more noise and blurs more shadow edges (default 1.7; docs/denoising.md)")
+                    "luma edge-stopping width, in standard errors: wider removes more noise and blurs more shadow edges (default 1.7; "
+                    "docs/denoising.md)")
         ->check(number_in(0, 1e6, true));
     cmd->add_option("--sigma-v", d.sigma_v,
                     "direction edge-stopping width, in standard errors of v: wider smooths direction more and blends probes lit from "
@@ -121,9 +130,16 @@ void print_table(const std::vector<TableRow>& rows, const std::string& format, c
         nlohmann::json out = nlohmann::json::array();
         for (const TableRow& r : rows) {
             const ErrorFigures& f = r.f;
-            nlohmann::json o{{label, r.label},          {"representation", basis_name(r.basis)}, {"floats", basis_floats(r.basis)}, {"bytes_half", basis_bytes(r.basis, true)},
-                             {"rmse", f.rmse},           {"rel_rmse", f.rel_rmse},                {"smape", f.smape},
-                             {"max_err", f.max_err},     {"bias", f.bias},                        {"rgb_rel_rmse", f.rgb_rel_rmse},
+            nlohmann::json o{{label, r.label},
+                             {"representation", basis_name(r.basis)},
+                             {"floats", basis_floats(r.basis)},
+                             {"bytes_half", basis_bytes(r.basis, true)},
+                             {"rmse", f.rmse},
+                             {"rel_rmse", f.rel_rmse},
+                             {"smape", f.smape},
+                             {"max_err", f.max_err},
+                             {"bias", f.bias},
+                             {"rgb_rel_rmse", f.rgb_rel_rmse},
                              {"colour_deg", f.colour_deg}};
             if (spatial) {
                 o["rel_rmse_centre"] = f.rel_rmse_centre, o["rel_rmse_between"] = f.rel_rmse_between;
@@ -135,7 +151,8 @@ void print_table(const std::vector<TableRow>& rows, const std::string& format, c
         return;
     }
     if (format == "md") {
-        std::printf("| %s | representation | floats/probe | bytes/probe (float, half) | RMSE | rel. RMSE%s | sMAPE | max error | bias | RGB rel. RMSE | colour error (deg) |%s\n",
+        std::printf("| %s | representation | floats/probe | bytes/probe (float, half) | RMSE | rel. RMSE%s | sMAPE | max error | bias | "
+                    "RGB rel. RMSE | colour error (deg) |%s\n",
                     label, spatial ? " [95% interval]" : "", spatial ? " rel. RMSE at centres | between |" : "");
         std::printf("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |%s\n", spatial ? " --- | --- |" : "");
     } else {
@@ -148,14 +165,14 @@ void print_table(const std::vector<TableRow>& rows, const std::string& format, c
         if (format == "md") {
             char interval[48] = "";
             if (spatial) std::snprintf(interval, sizeof interval, " [%.3f, %.3f]", f.rel_rmse_lo, f.rel_rmse_hi);
-            std::printf("| %s | %s | %d | %d, %d | %.4g | %.4f%s | %.4f | %.4g | %.4f | %.4f | %.2f |", r.label.c_str(), basis_name(r.basis), fl,
-                        basis_bytes(r.basis, false), basis_bytes(r.basis, true), f.rmse, f.rel_rmse, interval, f.smape, f.max_err, f.bias,
-                        f.rgb_rel_rmse, f.colour_deg);
+            std::printf("| %s | %s | %d | %d, %d | %.4g | %.4f%s | %.4f | %.4g | %.4f | %.4f | %.2f |", r.label.c_str(),
+                        basis_name(r.basis), fl, basis_bytes(r.basis, false), basis_bytes(r.basis, true), f.rmse, f.rel_rmse, interval,
+                        f.smape, f.max_err, f.bias, f.rgb_rel_rmse, f.colour_deg);
             if (spatial) std::printf(" %.4f | %.4f |", f.rel_rmse_centre, f.rel_rmse_between);
         } else {
-            std::printf("%s,%s,%d,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g", r.label.c_str(), basis_name(r.basis), fl, basis_bytes(r.basis, false),
-                        basis_bytes(r.basis, true), f.rmse,
-                        f.rel_rmse, f.smape, f.max_err, f.bias, f.rgb_rel_rmse, f.colour_deg);
+            std::printf("%s,%s,%d,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g", r.label.c_str(), basis_name(r.basis), fl,
+                        basis_bytes(r.basis, false), basis_bytes(r.basis, true), f.rmse, f.rel_rmse, f.smape, f.max_err, f.bias,
+                        f.rgb_rel_rmse, f.colour_deg);
             if (spatial) std::printf(",%.6g,%.6g,%.6g,%.6g", f.rel_rmse_centre, f.rel_rmse_between, f.rel_rmse_lo, f.rel_rmse_hi);
         }
         std::printf("\n");

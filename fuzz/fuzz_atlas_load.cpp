@@ -9,7 +9,8 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
     // Any alignment is allowed: copy to a buffer one byte off to exercise it.
     std::vector<std::uint8_t> buf(size + 1);
-    for (std::size_t i = 0; i < size; ++i) buf[i + 1] = data[i];
+    for (std::size_t i = 0; i < size; ++i)
+        buf[i + 1] = data[i];
     tprobe::rt::Atlas atlas;
     if (atlas.load(buf.data() + 1, size) != tprobe::rt::AtlasStatus::ok) return 0;
     const float n[3] = {0, 1, 0};
@@ -20,7 +21,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     for (int i = 0; i < 32; ++i) {
         const float spread[3] = {float(i) * 37.0f, float(i % 4) * 91.0f, float(i % 7) * 53.0f};
         const float close[3] = {h * (0.5f + 0.07f * float(i - 16)), h * 0.5f, h * 0.25f};
-        for (int a = 0; a < 3; ++a) ps[i][a] = i < 16 ? spread[a] : close[a], ns[i][a] = n[a];
+        for (int a = 0; a < 3; ++a)
+            ps[i][a] = i < 16 ? spread[a] : close[a], ns[i][a] = n[a];
     }
     atlas.sample_many(&ps[0][0], &ns[0][0], 32, &many[0][0]);
     for (int i = 0; i < 32; ++i) {
@@ -28,7 +30,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         atlas.sample(ps[i], n, rgb);
         sampler.sample(ps[i], n, rgb2);
         for (int a = 0; a < 3; ++a)
-            if (!(rgb[a] == many[i][a]) && !(rgb[a] != rgb[a] && many[i][a] != many[i][a])) __builtin_trap(); // the lanes' bits are sample()'s
+            if (!(rgb[a] == many[i][a]) && !(rgb[a] != rgb[a] && many[i][a] != many[i][a]))
+                __builtin_trap(); // the lanes' bits are sample()'s
     }
     // The filtered lookup: its batches (the AVX2 lanes where the CPU has them) answer the same
     // points as one-at-a-time lookups, with no out-of-bounds read on any file load() accepts.

@@ -34,7 +34,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     try {
         const tprobe::ProbeVolume v = tprobe::read_volume(path);
         for (const auto& p : v.probes)
-            if (!std::isfinite(p.t.Y) || !std::isfinite(p.t.v.x) || !std::isfinite(p.var_luma)) std::abort(); // a non-finite value got through
+            if (!std::isfinite(p.t.Y) || !std::isfinite(p.t.v.x) || !std::isfinite(p.var_luma))
+                std::abort(); // a non-finite value got through
     } catch (const tprobe::Error&) {
     }
     return 0;

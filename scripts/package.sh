@@ -19,4 +19,17 @@ echo "package: sample_volume: $out2"
 # Both read the same volume at the same point: the same irradiance.
 [ "${out#*irradiance }" = "${out2#*irradiance }" ] || { echo "package: the two consumers disagree" >&2; exit 1; }
 "$work/prefix/bin/tprobe" --version
+# The runtime component alone: its headers and package, nothing of the library (no bake-only core
+# header, no archive), and find_package(tprobe COMPONENTS runtime) builds the runtime example.
+cmake --install "$build" --prefix "$work/rt" --component runtime > "$work/install-rt.log"
+test -f "$work/rt/include/tprobe/runtime/runtime.hpp" && test -f "$work/rt/include/tprobe/core/tl2.hpp"
+if [ -e "$work/rt/include/tprobe/core/sampling.hpp" ] || [ -e "$work/rt/include/tprobe/bake.hpp" ] || ls "$work/rt"/lib*/libtprobe.a >/dev/null 2>&1; then
+  echo "package: the runtime component installs parts of the library" >&2; exit 1
+fi
+cmake -S "$root/examples/consumer" -B "$work/consumer-rt" -DCMAKE_PREFIX_PATH="$work/rt" -DCMAKE_BUILD_TYPE=Release \
+  -DTPROBE_CONSUMER_RUNTIME_ONLY=ON > "$work/configure-rt.log"
+cmake --build "$work/consumer-rt" -j"$(nproc)" > "$work/build-rt.log"
+out3="$("$work/consumer-rt/sample_volume" "$work/cb.nvdb" 278 100 279)"
+[ "$out3" = "$out2" ] || { echo "package: the runtime-only consumer disagrees" >&2; exit 1; }
+echo "package: the runtime component alone builds and runs sample_volume"
 echo "package: the installed package builds and runs its consumers"

@@ -7,7 +7,7 @@ packages=(
   libembree-dev libopenvdb-dev libnanovdb-dev libboost-iostreams-dev libopenvdb-tools
   libopenexr-dev libimath-dev libglm-dev libtbb-dev catch2
   nlohmann-json3-dev libcli11-dev libtinyobjloader-dev libtinygltf-dev libstb-dev
-  glslang-tools mesa-vulkan-drivers libvulkan-dev libopenmpi-dev openmpi-bin python3
+  glslang-tools mesa-vulkan-drivers libvulkan-dev libopenmpi-dev openmpi-bin python3 clang-format
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -7,9 +7,9 @@
 #include <fstream>
 #include <sstream>
 #include <string>
-#include <vector>
 #include <sys/wait.h>
 #include <unistd.h>
+#include <vector>
 
 namespace tprobe_test {
 
@@ -25,7 +25,8 @@ inline RunResult run_cli(const std::string& args) {
     if (!p) return r;
     char buf[4096];
     size_t n;
-    while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
+    while ((n = fread(buf, 1, sizeof buf, p)) > 0)
+        r.output.append(buf, n);
     const int st = pclose(p);
     r.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
     return r;
@@ -48,17 +49,22 @@ inline std::string read_bytes(const std::string& path) {
     return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
 }
 
-inline std::string source_path(const std::string& rel) { return std::string(TPROBE_SOURCE_DIR) + "/" + rel; }
+inline std::string source_path(const std::string& rel) {
+    return std::string(TPROBE_SOURCE_DIR) + "/" + rel;
+}
 
 // Splits CSV text into its header line and the data lines after it.
 inline std::vector<std::string> csv_rows(const std::string& text, std::string& header) {
     std::istringstream lines(text);
     std::getline(lines, header);
     std::vector<std::string> rows;
-    for (std::string line; std::getline(lines, line);) rows.push_back(line);
+    for (std::string line; std::getline(lines, line);)
+        rows.push_back(line);
     return rows;
 }
 // A printed figure that is NaN or infinite shows up as "nan" or "inf".
-inline bool all_finite(const std::string& line) { return line.find("nan") == std::string::npos && line.find("inf") == std::string::npos; }
+inline bool all_finite(const std::string& line) {
+    return line.find("nan") == std::string::npos && line.find("inf") == std::string::npos;
+}
 
 } // namespace tprobe_test

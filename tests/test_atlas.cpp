@@ -94,7 +94,8 @@ Lookups lookups_for(const Baked& b, int count, std::uint32_t seed) {
         l.add(at + ng * (f(g) * 0.3f * h), ng);
         // A run of "pixels" across the surface.
         const Vec3f t = normalize(cross(ng, std::fabs(ng.x) < 0.9f ? Vec3f{1, 0, 0} : Vec3f{0, 1, 0}));
-        for (int k = 1; k <= 6; ++k) l.add(at + t * (0.05f * h * float(k)), ng);
+        for (int k = 1; k <= 6; ++k)
+            l.add(at + t * (0.05f * h * float(k)), ng);
     }
     return l;
 }
@@ -146,8 +147,8 @@ void count_paths(const ProbeVolume& v, const Lookups& l, int& fallback, int& coa
     fallback = coarse = 0;
     for (size_t i = 0; i < l.size(); ++i) {
         try {
-            const Blend bl = blend_at(v, Vec3d{l.p[3 * i], l.p[3 * i + 1], l.p[3 * i + 2]}, Vec3d{l.n[3 * i], l.n[3 * i + 1], l.n[3 * i + 2]},
-                                      LookupOptions{});
+            const Blend bl = blend_at(v, Vec3d{l.p[3 * i], l.p[3 * i + 1], l.p[3 * i + 2]},
+                                      Vec3d{l.n[3 * i], l.n[3 * i + 1], l.n[3 * i + 2]}, LookupOptions{});
             fallback += bl.fallback, coarse += (bl.levels & ~1u) != 0;
         } catch (const std::exception&) {
         }
@@ -350,7 +351,8 @@ TEST_CASE("atlas: the layout of a hand-made volume, byte for byte", "[atlas]") {
     Lookups l;
     std::mt19937 g(3);
     std::uniform_real_distribution<float> u(-1.5f, 3.5f), un(-1, 1);
-    for (int i = 0; i < 2000; ++i) l.add(Vec3f{u(g), u(g), u(g)}, normalize(Vec3f{un(g), un(g), un(g)}));
+    for (int i = 0; i < 2000; ++i)
+        l.add(Vec3f{u(g), u(g), u(g)}, normalize(Vec3f{un(g), un(g), un(g)}));
     CHECK(check_agreement(pr, l, rt::SampleOptions{}) > 500);
     // SH L1: three more textures.
     const std::string with_sh = tiny_atlas(4, true);
@@ -417,7 +419,8 @@ TEST_CASE("atlas: every truncated prefix, flipped byte and forged field is rejec
     CHECK(status([](H& h, std::string&) { h.sections[rt::kVisibilityTable].offset = h.file_size; }) == rt::AtlasStatus::bad_section);
     CHECK(status([](H& h, std::string&) { h.sections[rt::kSH1Textures].offset = ~0ull - 63; }) == rt::AtlasStatus::bad_section);
     CHECK(status([](H& h, std::string&) { h.visibility_count += 1; }) == rt::AtlasStatus::bad_section);
-    CHECK(status([](H& h, std::string&) { h.visibility_count = 0, h.sections[rt::kVisibilityTable].size = 0; }) == rt::AtlasStatus::bad_section);
+    CHECK(status([](H& h, std::string&) { h.visibility_count = 0, h.sections[rt::kVisibilityTable].size = 0; }) ==
+          rt::AtlasStatus::bad_section);
     // Content: a brick entry outside the atlas or past the bricks in use, a visibility index past the table.
     auto set_word = [](size_t at, std::uint32_t v) { return [at, v](H&, std::string& b) { std::memcpy(&b[at], &v, 4); }; };
     rt::AtlasHeader h;
@@ -428,7 +431,8 @@ TEST_CASE("atlas: every truncated prefix, flipped byte and forged field is rejec
     CHECK(status(set_word(ind, 0xC0000000u)) == rt::AtlasStatus::bad_content);
     CHECK(status(set_word(pr + 16 * 7 + 8, 1)) == rt::AtlasStatus::bad_content);
     CHECK(status([](H&, std::string&) {}) == rt::AtlasStatus::ok);
-    for (int s = 0; s < rt::kAtlasStatusCount; ++s) CHECK(std::string(rt::atlas_status_text(rt::AtlasStatus(s))) != "unknown");
+    for (int s = 0; s < rt::kAtlasStatusCount; ++s)
+        CHECK(std::string(rt::atlas_status_text(rt::AtlasStatus(s))) != "unknown");
     // The tl2 section: present with its channel alone, of its size, aligned, inside the file; a
     // version-1 header cannot hold it (nor the tl2 decode).
     const std::string with_tl2 = tiny_atlas(2, true, true);
@@ -442,8 +446,12 @@ TEST_CASE("atlas: every truncated prefix, flipped byte and forged field is rejec
     CHECK(status_tl2([](H& hd, std::string&) { hd.version = 1; }) == rt::AtlasStatus::bad_header);
     // Version 2's tl2 bytes scale both chromas alike: refused by name; without tl2 it loads.
     CHECK(status_tl2([](H& hd, std::string&) { hd.version = 2; }) == rt::AtlasStatus::older_version);
-    CHECK(status_tl2([](H& hd, std::string&) { hd.version = 2, hd.channels &= ~rt::kAtlasTl2, hd.tl2 = {0, 0}, hd.decode = 6; }) == rt::AtlasStatus::ok);
-    CHECK(status_tl2([](H& hd, std::string&) { hd.version = 1, hd.channels &= ~rt::kAtlasTl2, hd.tl2 = {0, 0}, hd.decode = 6; }) == rt::AtlasStatus::ok);
+    CHECK(status_tl2([](H& hd, std::string&) {
+              hd.version = 2, hd.channels &= ~rt::kAtlasTl2, hd.tl2 = {0, 0}, hd.decode = 6;
+          }) == rt::AtlasStatus::ok);
+    CHECK(status_tl2([](H& hd, std::string&) {
+              hd.version = 1, hd.channels &= ~rt::kAtlasTl2, hd.tl2 = {0, 0}, hd.decode = 6;
+          }) == rt::AtlasStatus::ok);
     CHECK(status_tl2([](H& hd, std::string&) { hd.channels &= ~rt::kAtlasTl2; }) == rt::AtlasStatus::bad_header); // decode tl2
     CHECK(status_tl2([](H& hd, std::string&) { hd.channels &= ~rt::kAtlasTl2, hd.decode = 6; }) == rt::AtlasStatus::bad_section);
     CHECK(status_tl2([](H& hd, std::string&) { hd.tl2.size -= 8; }) == rt::AtlasStatus::bad_section);
@@ -476,8 +484,10 @@ TEST_CASE("atlas: forged files (checksum fixed) load or fail, and never read out
         const std::string b = forge(bytes, [&](rt::AtlasHeader& h, std::string& body) {
             for (int k = 0; k < 3; ++k) {
                 const size_t at = pos(g);
-                if (at < sizeof h) reinterpret_cast<unsigned char*>(&h)[at] = static_cast<unsigned char>(g());
-                else body[at] = char(g());
+                if (at < sizeof h)
+                    reinterpret_cast<unsigned char*>(&h)[at] = static_cast<unsigned char>(g());
+                else
+                    body[at] = char(g());
             }
         });
         // A copy in exactly the bytes it has (ASan sees any read past them).
@@ -523,7 +533,8 @@ TEST_CASE("atlas: any alignment of the bytes, and concurrent sampling, give the 
     std::vector<float> x(l.p.size()), y(l.p.size()), z(l.p.size());
     a.sample_many(l.p.data(), l.n.data(), l.size(), x.data());
     std::thread t1([&] {
-        for (size_t i = 0; i < l.size(); ++i) c.sample(&l.p[3 * i], &l.n[3 * i], &y[3 * i]);
+        for (size_t i = 0; i < l.size(); ++i)
+            c.sample(&l.p[3 * i], &l.n[3 * i], &y[3 * i]);
     });
     std::thread t2([&] { c.sample_many(l.p.data(), l.n.data(), l.size(), z.data()); });
     t1.join();
@@ -540,7 +551,8 @@ TEST_CASE("atlas: any alignment of the bytes, and concurrent sampling, give the 
     const float p[3] = {1, 1, 1}, n[3] = {0, 1, 0};
     REQUIRE(s.sample(p, n, r1));
     REQUIRE(a.sample(p, n, r2));
-    for (int k = 0; k < 3; ++k) CHECK(r1[k] == r2[k]);
+    for (int k = 0; k < 3; ++k)
+        CHECK(r1[k] == r2[k]);
 }
 
 TEST_CASE("atlas: tprobe export --atlas writes a loadable atlas, and bad input fails cleanly", "[atlas][cli]") {
@@ -590,7 +602,8 @@ TEST_CASE("atlas: tprobe export --atlas writes a loadable atlas, and bad input f
     CHECK(r.status != 0);
     CHECK(r.output.find("cut.vdb") != std::string::npos);
     CHECK(tprobe_test::read_bytes(dir + "/cb.tpatlas") == bytes);
-    for (const auto& e : std::filesystem::directory_iterator(dir)) CHECK(e.path().string().find(".tmp") == std::string::npos);
+    for (const auto& e : std::filesystem::directory_iterator(dir))
+        CHECK(e.path().string().find(".tmp") == std::string::npos);
 }
 
 // The fuzzer's starting corpus (fuzz/corpus/atlas) is valid atlases of the current layout.
@@ -620,7 +633,8 @@ template <int Lanes> void tz_decode_lane(std::mt19937& g, float (&in)[10][Lanes]
     const float z = kind == 7 ? 0.0f : kind == 8 ? 0.5f * (3 * r * r - 1) : 1.5f * u(g);
     const Vec3f n = normalize(Vec3f{u(g), u(g), u(g)});
     const float vals[10] = {d.x * r * Y, d.y * r * Y, d.z * r * Y, Y, 0.3f * u(g) * Y, 0.3f * u(g) * Y, z * Y, n.x, n.y, n.z};
-    for (int k = 0; k < 10; ++k) in[k][l] = vals[k];
+    for (int k = 0; k < 10; ++k)
+        in[k][l] = vals[k];
 }
 } // namespace
 
@@ -628,10 +642,31 @@ TEST_CASE("atlas: the 4-lane floor and tz decode give the scalar bits", "[atlas]
     // floor4 against std::floor: fractions, integers, signed zeros, the 2^23 edge, Inf, NaN.
     std::mt19937 g(5);
     std::uniform_real_distribution<float> u(-1, 1);
-    std::vector<float> xs = {0.0f, -0.0f, 0.5f, -0.5f, 1.0f, -1.0f, 1e-40f, -1e-40f, 8388607.5f, -8388607.5f, 8388608.0f, -8388609.0f,
-                             3e9f, -3e9f, 1e30f, -1e30f, INFINITY, -INFINITY, NAN, std::nextafter(1.0f, 0.0f), -std::nextafter(1.0f, 0.0f)};
-    for (int i = 0; i < 4000; ++i) xs.push_back(u(g) * std::exp2(float(int(g() % 60)) - 20.0f));
-    while (xs.size() % 4) xs.push_back(0.25f);
+    std::vector<float> xs = {0.0f,
+                             -0.0f,
+                             0.5f,
+                             -0.5f,
+                             1.0f,
+                             -1.0f,
+                             1e-40f,
+                             -1e-40f,
+                             8388607.5f,
+                             -8388607.5f,
+                             8388608.0f,
+                             -8388609.0f,
+                             3e9f,
+                             -3e9f,
+                             1e30f,
+                             -1e30f,
+                             INFINITY,
+                             -INFINITY,
+                             NAN,
+                             std::nextafter(1.0f, 0.0f),
+                             -std::nextafter(1.0f, 0.0f)};
+    for (int i = 0; i < 4000; ++i)
+        xs.push_back(u(g) * std::exp2(float(int(g() % 60)) - 20.0f));
+    while (xs.size() % 4)
+        xs.push_back(0.25f);
     for (size_t i = 0; i < xs.size(); i += 4) {
         alignas(16) float out[4];
         _mm_store_ps(out, rt::detail::floor4(_mm_loadu_ps(&xs[i])));
@@ -647,12 +682,16 @@ TEST_CASE("atlas: the 4-lane floor and tz decode give the scalar bits", "[atlas]
     int rare = 0, checked = 0;
     for (int i = 0; i < 40000; ++i) {
         alignas(16) float in[10][4];
-        for (int l = 0; l < 4; ++l) tz_decode_lane(g, in, l);
-        const __m128 v[3] = {_mm_load_ps(in[0]), _mm_load_ps(in[1]), _mm_load_ps(in[2])}, n[3] = {_mm_load_ps(in[7]), _mm_load_ps(in[8]), _mm_load_ps(in[9])};
+        for (int l = 0; l < 4; ++l)
+            tz_decode_lane(g, in, l);
+        const __m128 v[3] = {_mm_load_ps(in[0]), _mm_load_ps(in[1]), _mm_load_ps(in[2])},
+                     n[3] = {_mm_load_ps(in[7]), _mm_load_ps(in[8]), _mm_load_ps(in[9])};
         __m128 e[3];
-        const int left = rt::detail::irradiance_tz4(v, _mm_load_ps(in[3]), _mm_load_ps(in[4]), _mm_load_ps(in[5]), _mm_load_ps(in[6]), n, e);
+        const int left =
+            rt::detail::irradiance_tz4(v, _mm_load_ps(in[3]), _mm_load_ps(in[4]), _mm_load_ps(in[5]), _mm_load_ps(in[6]), n, e);
         alignas(16) float out[3][4];
-        for (int k = 0; k < 3; ++k) _mm_store_ps(out[k], e[k]);
+        for (int k = 0; k < 3; ++k)
+            _mm_store_ps(out[k], e[k]);
         for (int l = 0; l < 4; ++l) {
             const TVectorf t{{in[0][l], in[1][l], in[2][l]}, in[3][l], in[4][l], in[5][l]};
             const float r = std::sqrt(dot(t.v / t.Y, t.v / t.Y));
@@ -665,7 +704,8 @@ TEST_CASE("atlas: the 4-lane floor and tz decode give the scalar bits", "[atlas]
             }
             const Vec3f want = irradiance_rgb(Decode::tz, t, in[6][l], Vec3f{in[7][l], in[8][l], in[9][l]});
             const float w[3] = {want.x, want.y, want.z};
-            for (int k = 0; k < 3; ++k) REQUIRE(std::memcmp(&out[k][l], &w[k], 4) == 0);
+            for (int k = 0; k < 3; ++k)
+                REQUIRE(std::memcmp(&out[k][l], &w[k], 4) == 0);
             ++checked;
         }
     }
@@ -680,9 +720,11 @@ namespace {
 // ambient term, or a channel clamped at 0 has no scale of its own): `floor` is a small share of
 // the scene's typical answer or of the light around the point.
 float rgb_deviation(const float a[3], const float b[3], float floor) {
-    const float scale = std::max({std::fabs(a[0]), std::fabs(a[1]), std::fabs(a[2]), std::fabs(b[0]), std::fabs(b[1]), std::fabs(b[2]), floor, 1e-30f});
+    const float scale =
+        std::max({std::fabs(a[0]), std::fabs(a[1]), std::fabs(a[2]), std::fabs(b[0]), std::fabs(b[1]), std::fabs(b[2]), floor, 1e-30f});
     float d = 0;
-    for (int k = 0; k < 3; ++k) d = std::max(d, std::fabs(a[k] - b[k]) / scale);
+    for (int k = 0; k < 3; ++k)
+        d = std::max(d, std::fabs(a[k] - b[k]) / scale);
     return d;
 }
 // A tenth of the mean irradiance the probes around each point give (the exact rule's blend without
@@ -694,7 +736,8 @@ std::vector<float> light_around(const ProbeVolume& v, const Lookups& l) {
     plain.backface_weight = false, plain.visibility = false;
     for (size_t i = 0; i < l.size(); ++i) {
         try {
-            const Blend bl = blend_at(v, Vec3d{l.p[3 * i], l.p[3 * i + 1], l.p[3 * i + 2]}, Vec3d{l.n[3 * i], l.n[3 * i + 1], l.n[3 * i + 2]}, plain);
+            const Blend bl =
+                blend_at(v, Vec3d{l.p[3 * i], l.p[3 * i + 1], l.p[3 * i + 2]}, Vec3d{l.n[3 * i], l.n[3 * i + 1], l.n[3 * i + 2]}, plain);
             around[i] = 0.1f * 0.25f * std::max(0.0f, bl.t.Y);
         } catch (const std::exception&) { // no valid probe around (or not a point)
         }
@@ -738,7 +781,8 @@ float typical_answer(const rt::Atlas& a, const Lookups& l, const rt::SampleOptio
 TEST_CASE("atlas: the filtered lookup is the exact rule without backface weight and visibility where its cell is whole", "[atlas]") {
     // Within float rounding: the filtered blend weighs the texels by the products of the trilinear
     // weights (the exact path's own), the exact path then normalises by their sum (1 up to rounding).
-    const char* scenes[] = {"scenes/cornell-box/cornell-box.json", "scenes/two-rooms/two-rooms.json", "scenes/sky-courtyard/sky-courtyard.json"};
+    const char* scenes[] = {"scenes/cornell-box/cornell-box.json", "scenes/two-rooms/two-rooms.json",
+                            "scenes/sky-courtyard/sky-courtyard.json"};
     float worst = 0;
     for (const char* s : scenes) {
         INFO(s);
@@ -751,8 +795,10 @@ TEST_CASE("atlas: the filtered lookup is the exact rule without backface weight 
         plain.normal_bias = 0; // the exact rule scales the bias by the presence of a surface; this one does not
         for (int mode = 0; mode < kDecodeCount + 1; ++mode) {
             rt::SampleOptions o = plain;
-            if (mode < kDecodeCount) o.decode = mode;
-            else o.use_sh1 = true;
+            if (mode < kDecodeCount)
+                o.decode = mode;
+            else
+                o.use_sh1 = true;
             int whole = 0, answered = 0;
             const float floor = 1e-3f * typical_answer(pr.atlas, l, o);
             for (size_t i = 0; i < l.size(); ++i) {
@@ -761,7 +807,8 @@ TEST_CASE("atlas: the filtered lookup is the exact rule without backface weight 
                 answered += ok_f;
                 Blend bl;
                 try {
-                    bl = blend_at(b.vol, Vec3d{l.p[3 * i], l.p[3 * i + 1], l.p[3 * i + 2]}, Vec3d{l.n[3 * i], l.n[3 * i + 1], l.n[3 * i + 2]}, o);
+                    bl = blend_at(b.vol, Vec3d{l.p[3 * i], l.p[3 * i + 1], l.p[3 * i + 2]},
+                                  Vec3d{l.n[3 * i], l.n[3 * i + 1], l.n[3 * i + 2]}, o);
                 } catch (const std::exception&) { // no valid probe around the point
                     continue;
                 }
@@ -772,7 +819,8 @@ TEST_CASE("atlas: the filtered lookup is the exact rule without backface weight 
                 INFO("lookup " << i << " decode " << mode);
                 const float d = rgb_deviation(f, e, floor);
                 worst = std::max(worst, d);
-                INFO("deviation " << double(d) << " filtered " << f[0] << " " << f[1] << " " << f[2] << " exact " << e[0] << " " << e[1] << " " << e[2]);
+                INFO("deviation " << double(d) << " filtered " << f[0] << " " << f[1] << " " << f[2] << " exact " << e[0] << " " << e[1]
+                                  << " " << e[2]);
                 // tl2's nine SH L2 terms cancel where the answer is small against its coefficients
                 // (a dark side), so the weights' rounding shows ten times more there.
                 REQUIRE(d < (mode == int(Decode::tl2) ? 5e-4f : 5e-5f));
@@ -784,7 +832,8 @@ TEST_CASE("atlas: the filtered lookup is the exact rule without backface weight 
     WARN("largest deviation of the filtered lookup from the exact rule where its cell is whole: " << worst);
 }
 
-TEST_CASE("atlas: sample_many_filtered's 8 lanes find sample_filtered's cells and agree with it, in batches of any size, on every decode", "[atlas]") {
+TEST_CASE("atlas: sample_many_filtered's 8 lanes find sample_filtered's cells and agree with it, in batches of any size, on every decode",
+          "[atlas]") {
     struct Case {
         const char* scene;
         double spacing;
@@ -810,12 +859,14 @@ TEST_CASE("atlas: sample_many_filtered's 8 lanes find sample_filtered's cells an
         // neighbouring cell, level or none for some of them, or another fraction of the cell.
         const Lookups faces = face_points(b.vol, 40000, 31);
         for (size_t i = 0; i < 600; ++i)
-            l.add(Vec3f{faces.p[3 * i], faces.p[3 * i + 1], faces.p[3 * i + 2]}, Vec3f{faces.n[3 * i], faces.n[3 * i + 1], faces.n[3 * i + 2]});
+            l.add(Vec3f{faces.p[3 * i], faces.p[3 * i + 1], faces.p[3 * i + 2]},
+                  Vec3f{faces.n[3 * i], faces.n[3 * i + 1], faces.n[3 * i + 2]});
         {
             const Pair pr(b.vol, basis_all(4));
             std::vector<float> best(faces.p.size()), portable(faces.p.size());
             pr.atlas.sample_many_filtered(faces.p.data(), faces.n.data(), faces.size(), best.data());
-            pr.atlas.sample_many_filtered(faces.p.data(), faces.n.data(), faces.size(), portable.data(), rt::SampleOptions{}, rt::AtlasPath::portable);
+            pr.atlas.sample_many_filtered(faces.p.data(), faces.n.data(), faces.size(), portable.data(), rt::SampleOptions{},
+                                          rt::AtlasPath::portable);
             const std::vector<float> face_light = light_around(b.vol, faces);
             int answered = 0;
             for (size_t i = 0; i < faces.size(); ++i) {
@@ -836,8 +887,10 @@ TEST_CASE("atlas: sample_many_filtered's 8 lanes find sample_filtered's cells an
             simd = simd || pr.atlas.simd_filtered();
             for (int mode = 0; mode < kDecodeCount + 1; ++mode) {
                 rt::SampleOptions o;
-                if (mode < kDecodeCount) o.decode = mode;
-                else o.use_sh1 = true;
+                if (mode < kDecodeCount)
+                    o.decode = mode;
+                else
+                    o.use_sh1 = true;
                 const float floor = 1e-3f * typical_answer(pr.atlas, l, o);
                 // Partial batches, then the whole set, in order and reversed (other cells follow
                 // each other, so the kept cell and the prefetch see other sequences).
@@ -874,8 +927,10 @@ TEST_CASE("atlas: sample_many_filtered's 8 lanes find sample_filtered's cells an
             }
         }
     }
-    if (!simd) WARN("this CPU has no AVX2, FMA and F16C: sample_many_filtered's lanes were not run, only its portable path");
-    else WARN("largest deviation of the 8 lanes from sample_filtered: " << worst);
+    if (!simd)
+        WARN("this CPU has no AVX2, FMA and F16C: sample_many_filtered's lanes were not run, only its portable path");
+    else
+        WARN("largest deviation of the 8 lanes from sample_filtered: " << worst);
 }
 
 #if defined(TPROBE_RT_AVX2)
@@ -885,8 +940,10 @@ TPROBE_RT_TARGET_AVX2 int tz8_on_arrays(const float in[10][8], float out[3][8]) 
     const __m256 v[3] = {_mm256_loadu_ps(in[0]), _mm256_loadu_ps(in[1]), _mm256_loadu_ps(in[2])};
     const __m256 n[3] = {_mm256_loadu_ps(in[7]), _mm256_loadu_ps(in[8]), _mm256_loadu_ps(in[9])};
     __m256 e[3];
-    const int rare = rt::detail::irradiance_tz8(v, _mm256_loadu_ps(in[3]), _mm256_loadu_ps(in[4]), _mm256_loadu_ps(in[5]), _mm256_loadu_ps(in[6]), n, e);
-    for (int k = 0; k < 3; ++k) _mm256_storeu_ps(out[k], e[k]);
+    const int rare =
+        rt::detail::irradiance_tz8(v, _mm256_loadu_ps(in[3]), _mm256_loadu_ps(in[4]), _mm256_loadu_ps(in[5]), _mm256_loadu_ps(in[6]), n, e);
+    for (int k = 0; k < 3; ++k)
+        _mm256_storeu_ps(out[k], e[k]);
     return rare;
 }
 } // namespace
@@ -904,7 +961,8 @@ TEST_CASE("atlas: the 8-lane tz decode is the scalar one within float rounding",
     float worst = 0;
     for (int i = 0; i < 20000; ++i) {
         float in[10][8];
-        for (int l = 0; l < 8; ++l) tz_decode_lane(g, in, l);
+        for (int l = 0; l < 8; ++l)
+            tz_decode_lane(g, in, l);
         float out[3][8];
         const int left = tz8_on_arrays(in, out);
         for (int l = 0; l < 8; ++l) {

@@ -42,8 +42,7 @@ void expect_refused(const std::string& dir, const Expect& e, int& n) {
 
 } // namespace
 
-TEST_CASE("bad meshes: NaN, Inf, garbage and huge coordinates, truncated and empty files, degenerate triangles",
-          "[errors][scene]") {
+TEST_CASE("bad meshes: NaN, Inf, garbage and huge coordinates, truncated and empty files, degenerate triangles", "[errors][scene]") {
     const std::string dir = temp_dir("bad-mesh");
     int n = 0;
     const std::string tri = "v 0 0 0\nv 1 0 0\nv 0 0 1\n";
@@ -57,11 +56,14 @@ TEST_CASE("bad meshes: NaN, Inf, garbage and huge coordinates, truncated and emp
         {"badref.obj", tri + "f 1 2 7\n", obj_scene("badref.obj"), "refers to a missing vertex"},
         {"empty.obj", "", obj_scene("empty.obj"), "has no faces"},
         {"flat.obj", tri + "v 2 0 0\nf 1 2 4\nf 3 3 3\n", obj_scene("flat.obj"), "has zero area (degenerate)"},
-        {"cut.gltf", R"({"asset": {"version": "2.0"}, "buffers": [{"byteLength": 12)", R"({"objects": [{"type": "gltf", "file": "cut.gltf"}], "probes": {"spacing": 0.5}})", "cannot read glTF"},
-        {"nomesh.glb", "glTF\x02\0\0\0", R"({"objects": [{"type": "gltf", "file": "nomesh.glb"}], "probes": {"spacing": 0.5}})", "nomesh.glb"},
+        {"cut.gltf", R"({"asset": {"version": "2.0"}, "buffers": [{"byteLength": 12)",
+         R"({"objects": [{"type": "gltf", "file": "cut.gltf"}], "probes": {"spacing": 0.5}})", "cannot read glTF"},
+        {"nomesh.glb", "glTF\x02\0\0\0", R"({"objects": [{"type": "gltf", "file": "nomesh.glb"}], "probes": {"spacing": 0.5}})",
+         "nomesh.glb"},
         {"", "", R"({"objects": [{"type": "obj", "file": "absent.obj"}], "probes": {"spacing": 0.5}})", "absent.obj"},
     };
-    for (const Expect& e : cases) expect_refused(dir, e, n);
+    for (const Expect& e : cases)
+        expect_refused(dir, e, n);
     // Some degenerate triangles among good ones: dropped, counted and reported, the bake goes on.
     write_text(dir + "/mixed.obj", tri + "v 2 0 0\nf 1 2 3\nf 1 2 4\nf 2 2 2\n");
     write_text(dir + "/mixed.json", obj_scene("mixed.obj"));
@@ -90,20 +92,21 @@ TEST_CASE("bad images: truncated EXR, HDR and PNG, missing textures", "[errors][
         {"cut.exr", exr.substr(0, exr.size() / 2), quad_scene(R"("environment": {"type": "map", "file": "cut.exr"})"), "cut.exr"},
         {"head.exr", exr.substr(0, 40), quad_scene(R"("environment": {"type": "map", "file": "head.exr"})"), "head.exr"},
         {"cut.hdr", hdr, quad_scene(R"("environment": {"type": "map", "file": "cut.hdr"})"), "cut.hdr"},
-        {"nohead.hdr", "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n", quad_scene(R"("environment": {"type": "map", "file": "nohead.hdr"})"), "nohead.hdr"},
+        {"nohead.hdr", "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n", quad_scene(R"("environment": {"type": "map", "file": "nohead.hdr"})"),
+         "nohead.hdr"},
         {"", "", quad_scene(R"("environment": {"type": "map", "file": "gone.exr"})"), "gone.exr"},
         {"cut.png", png.substr(0, png.size() / 2),
          R"({"materials": {"t": {"albedo": "cut.png"}}, "objects": [{"type": "quad", "corner": [0, 0, 0], "u": [1, 0, 0], "v": [0, 0, 1], "material": "t"}], "probes": {"spacing": 0.5}})",
          "cut.png"},
         {"tex.obj", "mtllib tex.mtl\nv 0 0 0\nv 1 0 0\nv 0 0 1\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl m\nf 1/1 2/2 3/3\n", obj_scene("tex.obj"),
-         "material 'm' map_Kd: " },
+         "material 'm' map_Kd: "},
     };
     write_text(dir + "/tex.mtl", "newmtl m\nKd 1 1 1\nmap_Kd missing.png\n");
-    for (const Expect& e : cases) expect_refused(dir, e, n);
+    for (const Expect& e : cases)
+        expect_refused(dir, e, n);
 }
 
-TEST_CASE("bad volumes: truncated and corrupted .vdb to info, query, denoise, export, and .nvdb to render",
-          "[errors][io]") {
+TEST_CASE("bad volumes: truncated and corrupted .vdb to info, query, denoise, export, and .nvdb to render", "[errors][io]") {
     const std::string dir = temp_dir("bad-volume");
     const std::string scene = source_path("scenes/cornell-box/cornell-box.json");
     REQUIRE(run_cli("bake " + scene + " -o " + dir + "/good.vdb --rays 8 --quiet").status == 0);
@@ -124,7 +127,7 @@ TEST_CASE("bad volumes: truncated and corrupted .vdb to info, query, denoise, ex
         const std::string path = dir + "/" + b.name;
         write_text(path, b.bytes);
         for (const std::string& cmd : {"info " + path, "query " + path + " --at 278,274,280", "denoise " + path + " -o " + dir + "/den.vdb",
-                                      "export " + path + " -o " + dir + "/out.nvdb"}) {
+                                       "export " + path + " -o " + dir + "/out.nvdb"}) {
             const auto r = run_cli(cmd);
             INFO(cmd << "\n" << r.output);
             CHECK(r.status == 1);
@@ -136,7 +139,8 @@ TEST_CASE("bad volumes: truncated and corrupted .vdb to info, query, denoise, ex
     }
     std::string nflip = nvdb;
     nflip[nvdb.size() / 2] = char(nflip[nvdb.size() / 2] ^ 0x01);
-    const Bad bad_nvdb[] = {{"cut.nvdb", nvdb.substr(0, nvdb.size() / 2), "truncated"}, {"flip.nvdb", nflip, "checksum"}, {"text.nvdb", "hello", "too small"}};
+    const Bad bad_nvdb[] = {
+        {"cut.nvdb", nvdb.substr(0, nvdb.size() / 2), "truncated"}, {"flip.nvdb", nflip, "checksum"}, {"text.nvdb", "hello", "too small"}};
     for (const Bad& b : bad_nvdb) {
         const std::string path = dir + "/" + b.name;
         write_text(path, b.bytes);
@@ -165,9 +169,12 @@ TEST_CASE("inputs that are not regular files (a directory, /dev/zero) are refuse
         {"", "", quad_scene(R"("environment": {"type": "map", "file": "/dev/zero"})"), "expected image file"},
         {"mtl.obj", "mtllib ../../../../../../dev/zero\nv 0 0 0\nv 1 0 0\nv 0 0 1\nf 1 2 3\n", obj_scene("mtl.obj"), "expected MTL file"},
     };
-    for (const Expect& e : cases) expect_refused(dir, e, n);
-    for (const std::string& cmd : {std::string("bake /dev/zero -o ") + dir + "/x.vdb", std::string("info /dev/zero"), std::string("info ") + dir + "/adir",
-                                  std::string("render ") + source_path("scenes/cornell-box/cornell-box.json") + " --volume /dev/zero --camera front -o " + dir + "/x.exr"}) {
+    for (const Expect& e : cases)
+        expect_refused(dir, e, n);
+    for (const std::string& cmd :
+         {std::string("bake /dev/zero -o ") + dir + "/x.vdb", std::string("info /dev/zero"), std::string("info ") + dir + "/adir",
+          std::string("render ") + source_path("scenes/cornell-box/cornell-box.json") + " --volume /dev/zero --camera front -o " + dir +
+              "/x.exr"}) {
         const auto r = run_cli(cmd);
         INFO(cmd << "\n" << r.output);
         CHECK(r.status == 1);

@@ -1,11 +1,11 @@
 // Analytic scenes with known irradiance, checked through the baked volume (query) and through the
 // brute-force reference, each within a tolerance derived from its own sample statistics.
+#include "trace/integrator.hpp"
+#include "trace/tracer.hpp"
 #include <tprobe/bake.hpp>
 #include <tprobe/core/sampling.hpp>
 #include <tprobe/query.hpp>
 #include <tprobe/scene.hpp>
-#include "trace/integrator.hpp"
-#include "trace/tracer.hpp"
 
 #include <catch2/catch.hpp>
 
@@ -17,7 +17,9 @@ using namespace tprobe;
 
 namespace {
 
-Scene scene_from(const std::string& json) { return parse_scene(json, "test.json", "./"); }
+Scene scene_from(const std::string& json) {
+    return parse_scene(json, "test.json", "./");
+}
 
 ProbeVolume bake_scene(const Scene& s, std::uint32_t rays, std::uint32_t bounces) {
     BakeOptions o;
@@ -136,7 +138,8 @@ TEST_CASE("point light of intensity I, no geometry: E = I max(cos, 0) / d^2", "[
     CHECK(only.delta.Y == Approx(luma(Vec3d{50, 25, 10}) / 25).epsilon(1e-6));
     // One delta light: its SH rebuilt from the T-vector is the bake's SH, to float rounding.
     const SHL2RGB<float> rebuilt = delta_light_sh(only.delta);
-    for (int c = 0; c < 9; ++c) CHECK(length(rebuilt.c[c] - only.sh.c[c]) < 1e-5f * (1 + length(only.sh.c[0])));
+    for (int c = 0; c < 9; ++c)
+        CHECK(length(rebuilt.c[c] - only.sh.c[c]) < 1e-5f * (1 + length(only.sh.c[0])));
     const Vec3d to = normalize(Vec3d{0, 3, 4});
     for (const Vec3d& n : kNormals) {
         const double c = std::max(0.0, dot(normalize(n), to));
@@ -195,10 +198,12 @@ TEST_CASE("directional light E0, no geometry: E = E0 max(cos, 0)", "[bake][analy
     const Vec3d to = normalize(Vec3d{0, 1, 1});
     for (const Vec3d& n : kNormals) {
         const double c = std::max(0.0, dot(normalize(n), to));
-        for (Basis b : {Basis::tvec_ahd, Basis::tvec_literal}) CHECK(query_irradiance(v, {0, 0, 0}, n, b, in_air_lookup()).y == Approx(3 * c).margin(1e-5));
+        for (Basis b : {Basis::tvec_ahd, Basis::tvec_literal})
+            CHECK(query_irradiance(v, {0, 0, 0}, n, b, in_air_lookup()).y == Approx(3 * c).margin(1e-5));
         // SH L1 linear's known error on a delta light: E0 (1/4 + cos/2), clamped.
         const double cs = dot(normalize(n), to);
-        CHECK(query_irradiance(v, {0, 0, 0}, n, Basis::sh1_linear, in_air_lookup()).y == Approx(std::max(0.0, 3 * (0.25 + 0.5 * cs))).margin(1e-4));
+        CHECK(query_irradiance(v, {0, 0, 0}, n, Basis::sh1_linear, in_air_lookup()).y ==
+              Approx(std::max(0.0, 3 * (0.25 + 0.5 * cs))).margin(1e-4));
         CHECK(reference_irradiance(s, {0, 0, 0}, n, 256, 1, 1).E.y == Approx(3 * c).margin(1e-5));
     }
 }
@@ -213,7 +218,8 @@ TEST_CASE("a map lookup left pending by radiance() adds up to the same bits", "[
     s.env.map->width = 32;
     s.env.map->height = 16;
     Rng pix(5);
-    for (int i = 0; i < 32 * 16; ++i) s.env.map->pixels.push_back(Vec3f{pix.next_float(), pix.next_float(), 4 * pix.next_float()});
+    for (int i = 0; i < 32 * 16; ++i)
+        s.env.map->pixels.push_back(Vec3f{pix.next_float(), pix.next_float(), 4 * pix.next_float()});
     const Tracer tracer(s);
     const Integrator integ(s, tracer, 4);
     Rng dirs(17);
@@ -237,8 +243,8 @@ TEST_CASE("a map lookup left pending by radiance() adds up to the same bits", "[
             REQUIRE((f1.emitted.x == f2.emitted.x && f1.emitted.z == f2.emitted.z && f1.light_pdf == f2.light_pdf));
         }
     }
-    CHECK(pending > 1000);       // the lookups were deferred, both
-    CHECK(first_segment > 200);  // on the first segment and after bounces
+    CHECK(pending > 1000);      // the lookups were deferred, both
+    CHECK(first_segment > 200); // on the first segment and after bounces
     CHECK(pending - first_segment > 200);
 }
 
@@ -254,7 +260,8 @@ TEST_CASE("no geometry, a lat-long map with a sun: reference and bake match the 
     s.env.map->height = h;
     s.env.map->pixels.resize(size_t(w) * size_t(h));
     for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) s.env.map->at(x, y) = Vec3f{0.2f + 0.01f * float(x % 7), 0.3f, 0.1f + 0.02f * float(y)};
+        for (int x = 0; x < w; ++x)
+            s.env.map->at(x, y) = Vec3f{0.2f + 0.01f * float(x % 7), 0.3f, 0.1f + 0.02f * float(y)};
     s.env.map->at(20, 9) = s.env.map->at(21, 9) = Vec3f{400, 300, 150}; // a small, very bright sun
     s.env.rotation = 0.4f;
     const Vec3d n = normalize(Vec3d{0.3, 0.8, -0.4});
@@ -337,9 +344,11 @@ TEST_CASE("an emissive quad seen unshadowed: Y is its exact luma times solid ang
                 if (std::fabs(hit.x) > 0.5 || std::fabs(hit.z) > 0.5) continue;
                 double y[9];
                 sh::eval_basis9(d, y);
-                for (int k = 0; k < 9; ++k) brute[k] += 4 * y[k] * 4 * kPi / n;
+                for (int k = 0; k < 9; ++k)
+                    brute[k] += 4 * y[k] * 4 * kPi / n;
             }
-            for (int k = 4; k < 9; ++k) CHECK(p.sh.c[k].x == Approx(brute[k]).margin(2e-3 * std::fabs(brute[6]) + 1e-7));
+            for (int k = 4; k < 9; ++k)
+                CHECK(p.sh.c[k].x == Approx(brute[k]).margin(2e-3 * std::fabs(brute[6]) + 1e-7));
         }
     }
 }
@@ -350,7 +359,8 @@ TEST_CASE("an emissive quad in penumbra keeps its light in the sampled part and 
     const auto scene_with_blocker = [](double x_max) {
         return scene_from(R"({"materials": {"lamp": {"albedo": 0, "emission": [4, 3, 2]}, "black": {"albedo": 0}},
             "objects": [{"type": "quad", "corner": [-0.5, 1.5, -0.5], "u": [1, 0, 0], "v": [0, 0, 1], "material": "lamp"},
-                        {"type": "quad", "corner": [-2, 1, -2], "u": [)" + std::to_string(x_max + 2) + R"(, 0, 0], "v": [0, 0, 4], "material": "black"}],
+                        {"type": "quad", "corner": [-2, 1, -2], "u": [)" +
+                          std::to_string(x_max + 2) + R"(, 0, 0], "v": [0, 0, 4], "material": "black"}],
             "probes": {"bounds": {"min": [0, 0, 0], "max": [0, 0, 0]}, "spacing": 1, "band": 2, "levels": 1}})");
     };
     const double le = luma(Vec3d{4, 3, 2}), omega = 4 * std::asin(1.0 / (1.0 + 4 * 2.25));
@@ -466,9 +476,12 @@ TEST_CASE("an emissive quad filling much of the sky: SH L2 within 0.3% of brute 
         if (std::fabs(hit.x) > 0.5 || std::fabs(hit.z) > 0.5) continue;
         double y[9];
         sh::eval_basis9(d, y);
-        for (int k = 0; k < 9; ++k) brute[k] += 4 * y[k] * 4 * kPi / n;
+        for (int k = 0; k < 9; ++k)
+            brute[k] += 4 * y[k] * 4 * kPi / n;
     }
     double largest = 0;
-    for (int k = 4; k < 9; ++k) largest = std::max(largest, std::fabs(brute[k]));
-    for (int k = 4; k < 9; ++k) CHECK(p.sh.c[k].x == Approx(brute[k]).margin(3e-3 * largest));
+    for (int k = 4; k < 9; ++k)
+        largest = std::max(largest, std::fabs(brute[k]));
+    for (int k = 4; k < 9; ++k)
+        CHECK(p.sh.c[k].x == Approx(brute[k]).margin(3e-3 * largest));
 }

@@ -27,7 +27,8 @@ pid_t spawn(const std::vector<std::string>& args) {
     if (pid == 0) {
         std::vector<char*> argv;
         argv.push_back(const_cast<char*>(TPROBE_CLI));
-        for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+        for (const auto& a : args)
+            argv.push_back(const_cast<char*>(a.c_str()));
         argv.push_back(nullptr);
         std::freopen("/dev/null", "w", stdout);
         std::freopen("/dev/null", "w", stderr);
@@ -52,7 +53,8 @@ std::vector<std::string> bake_args(const std::string& out, const std::string& ck
 
 std::string args_line(const std::vector<std::string>& a) {
     std::string s;
-    for (size_t i = 0; i < a.size(); ++i) s += (i ? " " : "") + a[i];
+    for (size_t i = 0; i < a.size(); ++i)
+        s += (i ? " " : "") + a[i];
     return s;
 }
 
@@ -94,7 +96,8 @@ TEST_CASE("checkpoint: Ctrl-C stops within two seconds, says how to resume, and 
         std::freopen("/dev/null", "w", stdout);
         std::vector<char*> argv;
         argv.push_back(const_cast<char*>(TPROBE_CLI));
-        for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+        for (const auto& a : args)
+            argv.push_back(const_cast<char*>(a.c_str()));
         argv.push_back(nullptr);
         execv(TPROBE_CLI, argv.data());
         _exit(127);
@@ -125,7 +128,8 @@ TEST_CASE("checkpoint: other settings, corrupt files and --resume without a fold
     const std::string scene = source_path("scenes/cornell-box/cornell-box.json");
     // A checkpoint from one bake, made by interrupting nothing: write one via a resumable bake
     // that we stop with SIGTERM right after its first checkpoint.
-    const pid_t pid = spawn({"bake", scene, "-o", dir + "/a.vdb", "--rays", "8192", "--checkpoint", dir + "/ck", "--checkpoint-interval", "0.05", "--quiet"});
+    const pid_t pid = spawn(
+        {"bake", scene, "-o", dir + "/a.vdb", "--rays", "8192", "--checkpoint", dir + "/ck", "--checkpoint-interval", "0.05", "--quiet"});
     REQUIRE(wait_for_file(dir + "/ck/bake.ckpt", 20));
     kill(pid, SIGTERM);
     int st = 0;

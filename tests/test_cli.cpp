@@ -32,7 +32,8 @@ TEST_CASE("cli: bake the Cornell box, info lists it, vdb_print reads it, query a
         std::string out;
         char buf[4096];
         size_t n;
-        while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+        while ((n = fread(buf, 1, sizeof buf, p)) > 0)
+            out.append(buf, n);
         CHECK(pclose(p) == 0);
         for (const char* g : {"tvec_v", "tvec_ycocg", "sh_c8", "zh3_zonal", "probe_flags", "visibility", "variance_luma"})
             CHECK(out.find(g) != std::string::npos);
@@ -77,7 +78,8 @@ TEST_CASE("cli: a bake is bit-identical for 1 and 2 threads and across runs", "[
 
 TEST_CASE("cli: the volume round-trips through the .vdb file exactly", "[cli][io]") {
     const std::string dir = temp_dir("roundtrip");
-    REQUIRE(run_cli("bake " + source_path("scenes/sky-courtyard/sky-courtyard.json") + " -o " + dir + "/c.vdb --rays 16 --quiet").status == 0);
+    REQUIRE(run_cli("bake " + source_path("scenes/sky-courtyard/sky-courtyard.json") + " -o " + dir + "/c.vdb --rays 16 --quiet").status ==
+            0);
     const tprobe::ProbeVolume v = tprobe::read_volume(dir + "/c.vdb");
     tprobe::write_volume(v, dir + "/c2.vdb");
     const tprobe::ProbeVolume w = tprobe::read_volume(dir + "/c2.vdb");
@@ -104,11 +106,14 @@ TEST_CASE("cli: errors name what is wrong and exit non-zero without output", "[c
         {R"({"probes": {"spacing": "big"}})", "probes.spacing: expected a number, got string"},
         {R"({"bake": {"rays": 0}})", "bake.rays: expected a whole number in [1,"},
         {R"({"bake": {"bounces": 5000}})", "bake.bounces: expected a whole number in [0, 1000]"},
-        {R"({"lights": [{"type": "point", "position": [0, 0, 0], "intensity": -1}]})", "lights[0].intensity: expected a number in [0, 1e+12]"},
+        {R"({"lights": [{"type": "point", "position": [0, 0, 0], "intensity": -1}]})",
+         "lights[0].intensity: expected a number in [0, 1e+12]"},
         {R"({"lights": [{"type": "point", "position": [0, 0, 0]}]})", "lights[0]: missing required key 'intensity'"},
         {R"({"objects": [{"type": "obj", "file": "nope.obj"}]})", "nope.obj"},
-        {R"({"objects": [{"type": "quad", "corner": [0, 0, 0], "u": [1e30, 0, 0], "v": [0, 0, 1]}]})", "objects[0].u[0]: expected a coordinate within +-1e+12"},
-        {R"({"objects": [{"type": "box", "min": [0, 0, 0], "max": [1, 1, 1], "material": "nope"}]})", "objects[0].material: no material named 'nope'"},
+        {R"({"objects": [{"type": "quad", "corner": [0, 0, 0], "u": [1e30, 0, 0], "v": [0, 0, 1]}]})",
+         "objects[0].u[0]: expected a coordinate within +-1e+12"},
+        {R"({"objects": [{"type": "box", "min": [0, 0, 0], "max": [1, 1, 1], "material": "nope"}]})",
+         "objects[0].material: no material named 'nope'"},
         {R"({"environment": {"type": "map", "file": "missing.hdr"}})", "missing.hdr: cannot open image file"},
         {R"({"objects": []})", "no geometry, so give explicit probe bounds"},
         {R"({"objects": [{"type": "quad", "corner": [0, 0, 0], "u": [1000, 0, 0], "v": [0, 0, 1000]}], "probes": {"spacing": 0.01}})",
@@ -189,7 +194,8 @@ TEST_CASE("cli: denoise and bake --denoise write denoised volumes", "[cli][denoi
     for (const char* removed : {"--variance t-only", "--direction-variance measured", "--variance-pooling none", "--range-kernel laplacian",
                                 "--quadratic-iterations 0", "--risk-candidates 3", "--risk-pool-rounds 1", "--guide-passes 0",
                                 "--guide-noise guide", "--guide-width 1", "--filter-delta-lights", "--no-penumbra-totals"}) {
-        for (const std::string& cmd : {"denoise " + dir + "/raw.vdb -o " + dir + "/x.vdb ", "bake " + scene + " -o " + dir + "/x.vdb --rays 4 --denoise "}) {
+        for (const std::string& cmd :
+             {"denoise " + dir + "/raw.vdb -o " + dir + "/x.vdb ", "bake " + scene + " -o " + dir + "/x.vdb --rays 4 --denoise "}) {
             r = run_cli(cmd + removed);
             INFO(cmd + removed << "\n" << r.output);
             CHECK(r.status == 1);
@@ -228,7 +234,8 @@ TEST_CASE("cli: compare prints one finite row per representation", "[cli][compar
     std::string header;
     const auto rows = csv_rows(r.output, header);
     CHECK(header.rfind("volume,representation", 0) == 0);
-    for (const std::string& line : rows) CHECK(all_finite(line));
+    for (const std::string& line : rows)
+        CHECK(all_finite(line));
     CHECK(rows.size() == tprobe::all_bases().size());
 }
 
@@ -246,10 +253,11 @@ TEST_CASE("cli: render without --volume is the reference alone, with its transpo
     REQUIRE(run_cli("render " + scene + view + " --bounces 3 --seed 6 -o " + dir + "/b3s6-again.exr --quiet").status == 0);
     const tprobe::Image b0 = tprobe::load_image(dir + "/b0.exr"), b3 = tprobe::load_image(dir + "/b3.exr");
     double sum0 = 0, sum3 = 0;
-    for (size_t i = 0; i < b0.pixels.size(); ++i) sum0 += b0.pixels[i].y, sum3 += b3.pixels[i].y;
-    CHECK(sum3 > 1.2 * sum0); // interreflection adds light: --bounces is honoured
+    for (size_t i = 0; i < b0.pixels.size(); ++i)
+        sum0 += b0.pixels[i].y, sum3 += b3.pixels[i].y;
+    CHECK(sum3 > 1.2 * sum0);                                                    // interreflection adds light: --bounces is honoured
     CHECK(read_bytes(dir + "/b3s6.exr") == read_bytes(dir + "/b3s6-again.exr")); // a seed is reproducible
-    CHECK(read_bytes(dir + "/b3s6.exr") != read_bytes(dir + "/b3.exr"));           // and --seed is honoured
+    CHECK(read_bytes(dir + "/b3s6.exr") != read_bytes(dir + "/b3.exr"));         // and --seed is honoured
     r = run_cli("render " + scene + view + " --diff -o " + dir + "/d.exr");
     CHECK(r.status == 1);
     CHECK(r.output.find("--diff needs --volume") != std::string::npos);
@@ -267,7 +275,8 @@ TEST_CASE("cli: docs/cli.md is the CLI's own --help, as scripts/cli_docs.sh writ
     std::string out;
     char buf[4096];
     size_t n;
-    while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+    while ((n = fread(buf, 1, sizeof buf, p)) > 0)
+        out.append(buf, n);
     const int st = pclose(p);
     INFO(out);
     CHECK(WIFEXITED(st));

@@ -29,8 +29,8 @@ RunResult shard_and_merge(const std::string& dir, const std::string& scene, cons
     std::string parts;
     for (int s = 0; s < shards; ++s) {
         const std::string part = dir + "/part" + std::to_string(s) + "of" + std::to_string(shards) + ".tpart";
-        const RunResult r = run_cli("bake " + scene + " -o " + part + " " + settings + " --tile-probes 64 --shard " + std::to_string(s) + "/" +
-                                    std::to_string(shards) + " --quiet");
+        const RunResult r = run_cli("bake " + scene + " -o " + part + " " + settings + " --tile-probes 64 --shard " + std::to_string(s) +
+                                    "/" + std::to_string(shards) + " --quiet");
         if (r.status != 0) return r;
         parts = part + " " + parts;
     }
@@ -74,7 +74,8 @@ TEST_CASE("merge refuses partials that do not make one bake, naming the file", "
     const std::string dir = temp_dir("shards-bad");
     auto part = [&](const std::string& name, const std::string& shard, const std::string& rays = "8", const std::string& tiles = "64") {
         const std::string path = dir + "/" + name;
-        const RunResult r = run_cli("bake " + kCornell + " -o " + path + " --rays " + rays + " --tile-probes " + tiles + " --shard " + shard + " --quiet");
+        const RunResult r =
+            run_cli("bake " + kCornell + " -o " + path + " --rays " + rays + " --tile-probes " + tiles + " --shard " + shard + " --quiet");
         INFO(r.output);
         REQUIRE(r.status == 0);
         return path;
@@ -88,12 +89,12 @@ TEST_CASE("merge refuses partials that do not make one bake, naming the file", "
         std::string parts, must_say, names;
     };
     const std::vector<Case> cases{
-        {a + " " + other_rays, "different bake", other_rays},     // other settings
-        {a + " " + other_tiles, "different bake", other_tiles},   // other tiles
-        {a, "shard 1 of 2 is missing", "--shard 1/2"},            // missing
-        {a + " " + a, "given twice", a},                          // duplicate
-        {a + " " + b + " " + a, "given twice", a},                // duplicate among complete
-        {a + " " + third, "shard of 2", third},                   // another split
+        {a + " " + other_rays, "different bake", other_rays},   // other settings
+        {a + " " + other_tiles, "different bake", other_tiles}, // other tiles
+        {a, "shard 1 of 2 is missing", "--shard 1/2"},          // missing
+        {a + " " + a, "given twice", a},                        // duplicate
+        {a + " " + b + " " + a, "given twice", a},              // duplicate among complete
+        {a + " " + third, "shard of 2", third},                 // another split
     };
     for (const Case& c : cases) {
         const RunResult r = merge(c.parts);
@@ -141,7 +142,8 @@ RunResult run_mpi(int ranks, const std::string& args, const std::string& env = "
     FILE* p = popen(cmd.c_str(), "r");
     if (!p) return r;
     char buf[4096];
-    for (size_t n; (n = fread(buf, 1, sizeof buf, p)) > 0;) r.output.append(buf, n);
+    for (size_t n; (n = fread(buf, 1, sizeof buf, p)) > 0;)
+        r.output.append(buf, n);
     const int st = pclose(p);
     r.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
     return r;
@@ -163,10 +165,12 @@ TEST_CASE("mpiexec -np 1, 2 and 3: tprobe-mpi writes the single-process volume b
     }
 }
 
-TEST_CASE("a rank killed mid-bake: the rerun with --resume continues from rank 0's checkpoint, byte for byte", "[cluster][mpi][checkpoint]") {
+TEST_CASE("a rank killed mid-bake: the rerun with --resume continues from rank 0's checkpoint, byte for byte",
+          "[cluster][mpi][checkpoint]") {
     const std::string dir = temp_dir("mpi-kill");
     const std::string whole = dir + "/whole.vdb", out = dir + "/out.vdb", ckpt = dir + "/ckpt";
-    const std::string args = "bake " + kTwoRooms + " -o " + out + " --rays 1024 --tile-probes 32 --checkpoint " + ckpt + " --checkpoint-interval 0.05";
+    const std::string args =
+        "bake " + kTwoRooms + " -o " + out + " --rays 1024 --tile-probes 32 --checkpoint " + ckpt + " --checkpoint-interval 0.05";
     REQUIRE(run_cli("bake " + kTwoRooms + " -o " + whole + " --rays 1024 --quiet").status == 0);
     for (const char* victim : {"1:0.5", "0:0.5"}) { // a worker rank, then the coordinating rank, half a second in
         INFO("rank:seconds " << victim);
@@ -188,7 +192,8 @@ TEST_CASE("a rank killed mid-bake: the rerun with --resume continues from rank 0
 #else
 TEST_CASE("mpiexec -np 2: tprobe-mpi (not built: MPI was not found)", "[cluster][mpi]") {
     const char* e = std::getenv("TPROBE_REQUIRE_MPI");
-    if (e && std::string(e) == "1") FAIL("TPROBE_REQUIRE_MPI=1 but CMake found no MPI, so tprobe-mpi was not built (scripts/setup.sh installs OpenMPI)");
+    if (e && std::string(e) == "1")
+        FAIL("TPROBE_REQUIRE_MPI=1 but CMake found no MPI, so tprobe-mpi was not built (scripts/setup.sh installs OpenMPI)");
     WARN("SKIPPED: CMake found no MPI, so tprobe-mpi was not built and the MPI tests cannot run");
     SUCCEED();
 }

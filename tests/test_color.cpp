@@ -31,7 +31,8 @@ TEST_CASE("YCoCg-R lifting is exactly invertible", "[color]") {
     for (int i = 0; i < 10000; ++i) {
         const Vec3d rgb{u(gen), u(gen), u(gen)};
         const Vec3d back = ycocg_to_rgb(rgb_to_ycocg(rgb));
-        for (int k = 0; k < 3; ++k) REQUIRE(back[k] == Approx(rgb[k]).epsilon(1e-12).margin(1e-10));
+        for (int k = 0; k < 3; ++k)
+            REQUIRE(back[k] == Approx(rgb[k]).epsilon(1e-12).margin(1e-10));
     }
 }
 

@@ -63,7 +63,8 @@ TEST_CASE("compare-env: colour that changes with direction is where the shared c
     Environment env = map_env(128, 64, {0, 0, 0});
     auto& img = const_cast<Image&>(*env.map);
     for (int y = 0; y < 64; ++y)
-        for (int x = 0; x < 128; ++x) img.at(x, y) = y < 32 ? Vec3f{4, 0, 0} : Vec3f{0, 0, 4};
+        for (int x = 0; x < 128; ++x)
+            img.at(x, y) = y < 32 ? Vec3f{4, 0, 0} : Vec3f{0, 0, 4};
     EnvCompareSettings s;
     s.normals = 512;
     const auto rows = compare_env(make_env_probe(env, s));
@@ -76,8 +77,7 @@ TEST_CASE("compare-env: colour that changes with direction is where the shared c
     CHECK(row(rows, Basis::sh1_linear).rgb_rel_rmse < 0.5 * row(rows, Basis::tvec_linear).rgb_rel_rmse);
 }
 
-TEST_CASE("compare-env: one bright pixel (a directional light): ahd is exact, SH L1 has its analytic error",
-          "[compare][env]") {
+TEST_CASE("compare-env: one bright pixel (a directional light): ahd is exact, SH L1 has its analytic error", "[compare][env]") {
     Environment env = map_env(64, 32, {0, 0, 0});
     const_cast<Image&>(*env.map).at(21, 9) = {500, 400, 300};
     EnvCompareSettings s;

@@ -24,7 +24,8 @@ ProbeRecord make_probe(int i, int j, int k, float Y, float var) {
     p.valid = true;
     p.samples = 64;
     p.t = TVectorf{{0.2f * Y, 0.1f * Y, 0}, Y, 0.1f * Y, -0.05f * Y};
-    for (int c = 0; c < 9; ++c) p.sh.c[c] = Vec3f{Y, Y, Y} * (0.1f * float(c + 1));
+    for (int c = 0; c < 9; ++c)
+        p.sh.c[c] = Vec3f{Y, Y, Y} * (0.1f * float(c + 1));
     p.zh3_zonal = {0.3f * Y, 0.3f * Y, 0.3f * Y};
     p.var_luma = var;
     p.var_t_only = var;
@@ -37,9 +38,11 @@ ProbeVolume block(int n, float Y, float var) {
     v.spacing = 1;
     for (int k = 0; k < n; ++k)
         for (int j = 0; j < n; ++j)
-            for (int i = 0; i < n; ++i) v.probes.push_back(make_probe(i, j, k, Y, var));
+            for (int i = 0; i < n; ++i)
+                v.probes.push_back(make_probe(i, j, k, Y, var));
     v.sort();
-    for (auto& p : v.probes) p.visibility = (1u << 26) - 1;
+    for (auto& p : v.probes)
+        p.visibility = (1u << 26) - 1;
     return v;
 }
 
@@ -50,7 +53,12 @@ ProbeVolume step_behind_wall() {
     ProbeVolume v = block(8, 1.0f, 4.0f);
     static const NeighbourOffsets nb;
     for (auto& p : v.probes) {
-        if (p.i >= 4) p = [&] { ProbeRecord q = make_probe(p.i, p.j, p.k, 2.0f, 4.0f); q.visibility = p.visibility; return q; }();
+        if (p.i >= 4)
+            p = [&] {
+                ProbeRecord q = make_probe(p.i, p.j, p.k, 2.0f, 4.0f);
+                q.visibility = p.visibility;
+                return q;
+            }();
         for (int b = 0; b < 26; ++b)
             if ((p.i <= 3) != (p.i + nb.d[b][0] <= 3)) p.visibility &= ~(1u << b);
     }
@@ -59,7 +67,8 @@ ProbeVolume step_behind_wall() {
 
 double mean_var(const ProbeVolume& v) {
     double s = 0;
-    for (const auto& p : v.probes) s += p.var_luma;
+    for (const auto& p : v.probes)
+        s += p.var_luma;
     return s / double(v.probes.size());
 }
 
@@ -95,7 +104,8 @@ TEST_CASE("denoise: noise on a constant field shrinks toward it, variance falls 
         DenoiseStats st;
         const ProbeVolume out = denoise(in, o, st);
         double err = 0;
-        for (const auto& p : out.probes) err += double(p.t.Y - 10) * (p.t.Y - 10);
+        for (const auto& p : out.probes)
+            err += double(p.t.Y - 10) * (p.t.Y - 10);
         CHECK(err < err_before * 0.5);
         const double var = mean_var(out);
         CHECK(var < prev_var);
@@ -111,13 +121,19 @@ TEST_CASE("denoise: the Gaussian range kernel keeps a six-standard-error step", 
     // since removed, gave it exp(-3) at sigma_l 2 and an error of 0.012).
     ProbeVolume v = block(8, 1.0f, 0.0625f);
     for (auto& p : v.probes)
-        if (p.i >= 4) p = [&] { ProbeRecord q = make_probe(p.i, p.j, p.k, 2.5f, 0.0625f); q.visibility = p.visibility; return q; }();
+        if (p.i >= 4)
+            p = [&] {
+                ProbeRecord q = make_probe(p.i, p.j, p.k, 2.5f, 0.0625f);
+                q.visibility = p.visibility;
+                return q;
+            }();
     DenoiseOptions gauss;
     gauss.research.guide_passes = 0; // the guides average across the step by design; this tests the kernel alone
     DenoiseStats st;
     const ProbeVolume out = denoise(v, gauss, st);
     double worst = 0;
-    for (const auto& p : out.probes) worst = std::max(worst, std::fabs(double(p.t.Y) - (p.i <= 3 ? 1.0 : 2.5)));
+    for (const auto& p : out.probes)
+        worst = std::max(worst, std::fabs(double(p.t.Y) - (p.i <= 3 ? 1.0 : 2.5)));
     INFO("largest error at the step: " << worst);
     CHECK(worst < 0.0012); // measured 0.0002
 }
@@ -126,7 +142,8 @@ TEST_CASE("denoise: a step across an occluding wall survives exactly", "[denoise
     const ProbeVolume v = step_behind_wall();
     DenoiseStats st;
     const ProbeVolume out = denoise(v, DenoiseOptions{}, st);
-    for (const auto& p : out.probes) REQUIRE(p.t.Y == Approx(p.i <= 3 ? 1.0f : 2.0f).epsilon(1e-6));
+    for (const auto& p : out.probes)
+        REQUIRE(p.t.Y == Approx(p.i <= 3 ? 1.0f : 2.0f).epsilon(1e-6));
     // Without the visibility test the step blurs: what the test above guards against.
     DenoiseOptions leaky;
     leaky.research.respect_visibility = false;
@@ -141,11 +158,18 @@ TEST_CASE("denoise: the geometry term keeps a step between probes above a block'
     ProbeVolume v = block(8, 1.0f, 4.0f);
     PlaneCode planes[kFreeDirections];
     for (int z = -1; z <= 1; ++z)
-        for (int x = -1; x <= 1; ++x) planes[free_direction(x, -1, z)] = plane_code(Vec3f{0, -0.3f, 0}, Vec3f{0, -1, 0});
+        for (int x = -1; x <= 1; ++x)
+            planes[free_direction(x, -1, z)] = plane_code(Vec3f{0, -0.3f, 0}, Vec3f{0, -1, 0});
     const VisibilityData floor_below = encode_visibility(planes);
     for (auto& p : v.probes) {
-        if (p.i >= 4) p = [&] { ProbeRecord q = make_probe(p.i, p.j, p.k, 2.0f, 4.0f); q.visibility = p.visibility; return q; }();
-        else p.free = floor_below;
+        if (p.i >= 4)
+            p = [&] {
+                ProbeRecord q = make_probe(p.i, p.j, p.k, 2.0f, 4.0f);
+                q.visibility = p.visibility;
+                return q;
+            }();
+        else
+            p.free = floor_below;
     }
     DenoiseStats st;
     auto step_error = [&](const DenoiseOptions& o) { // mean |Y - truth| on both sides of the step
@@ -164,9 +188,11 @@ TEST_CASE("denoise: the geometry term keeps a step between probes above a block'
     // Probes with the same surroundings are not held apart (their geometry factor is 1): a
     // constant field with the floor under every probe stays constant.
     ProbeVolume same = block(6, 1.0f, 4.0f);
-    for (auto& p : same.probes) p.free = floor_below;
+    for (auto& p : same.probes)
+        p.free = floor_below;
     const ProbeVolume out = denoise(same, DenoiseOptions{}, st);
-    for (const auto& p : out.probes) REQUIRE(p.t.Y == Approx(1.0f).epsilon(1e-6));
+    for (const auto& p : out.probes)
+        REQUIRE(p.t.Y == Approx(1.0f).epsilon(1e-6));
     WARN("step error beside the block: " << blurred << " without the geometry term, " << kept << " with it");
 }
 
@@ -181,7 +207,8 @@ TEST_CASE("denoise: the delta lights' exact part stays out of the filter, so its
         if (p.i < 4) continue;
         p.delta = light;
         accumulate(p.t, light);
-        for (int c = 0; c < 9; ++c) p.sh.c[c] += light_sh.c[c];
+        for (int c = 0; c < 9; ++c)
+            p.sh.c[c] += light_sh.c[c];
         p.zh3_zonal += zh3_zonal_along(light_sh, zh3_axis(truncate_l1(p.sh))); // around the total's axis, as a bake's
     }
     DenoiseStats st;
@@ -210,10 +237,12 @@ TEST_CASE("denoise: the prefiltered guide blends noise that single probes refuse
     ProbeVolume v = block(8, 10.0f, 1.0f);
     std::mt19937 g(5);
     std::normal_distribution<float> noise(0, 4);
-    for (auto& p : v.probes) p.t.Y += noise(g), p.t.Y = std::max(p.t.Y, 0.5f);
+    for (auto& p : v.probes)
+        p.t.Y += noise(g), p.t.Y = std::max(p.t.Y, 0.5f);
     auto error = [&](const ProbeVolume& out) {
         double e = 0;
-        for (const auto& p : out.probes) e += double(p.t.Y - 10) * (p.t.Y - 10);
+        for (const auto& p : out.probes)
+            e += double(p.t.Y - 10) * (p.t.Y - 10);
         return e;
     };
     DenoiseOptions single, guided;
@@ -229,7 +258,8 @@ TEST_CASE("denoise: the prefiltered guide blends noise that single probes refuse
             DenoiseOptions o;
             o.research.guide_passes = passes;
             o.research.guide_noise = gn;
-            for (const auto& p : denoise(w, o, st).probes) REQUIRE(p.t.Y == Approx(p.i <= 3 ? 1.0f : 2.0f).epsilon(1e-6));
+            for (const auto& p : denoise(w, o, st).probes)
+                REQUIRE(p.t.Y == Approx(p.i <= 3 ? 1.0f : 2.0f).epsilon(1e-6));
         }
     DenoiseOptions bad;
     bad.research.guide_passes = 9;
@@ -247,10 +277,12 @@ TEST_CASE("denoise: guides judged against the probe's noise blend a smooth noisy
     ProbeVolume v = block(8, 10.0f, 1.0f);
     std::mt19937 g(7);
     std::normal_distribution<float> noise(0, 1);
-    for (auto& p : v.probes) p.t.Y += 0.05f * float(p.i) + noise(g);
+    for (auto& p : v.probes)
+        p.t.Y += 0.05f * float(p.i) + noise(g);
     auto error = [&](const ProbeVolume& out) {
         double e = 0;
-        for (const auto& p : out.probes) e += double(p.t.Y - 10 - 0.05f * float(p.i)) * (p.t.Y - 10 - 0.05f * float(p.i));
+        for (const auto& p : out.probes)
+            e += double(p.t.Y - 10 - 0.05f * float(p.i)) * (p.t.Y - 10 - 0.05f * float(p.i));
         return e;
     };
     DenoiseOptions probe, guide;
@@ -282,7 +314,8 @@ TEST_CASE("denoise: bit-identical for 1 and 2 threads", "[denoise][determinism]"
     ProbeVolume in = block(10, 5.0f, 1.0f);
     std::mt19937 g(9);
     std::normal_distribution<float> noise(0, 1);
-    for (auto& p : in.probes) p.t.Y += noise(g);
+    for (auto& p : in.probes)
+        p.t.Y += noise(g);
     DenoiseStats st;
     ProbeVolume a, b;
     {
@@ -352,7 +385,12 @@ TEST_CASE("denoise: pooled variance and the linear fit take nothing from across 
     static const NeighbourOffsets nb;
     ProbeVolume v = block(8, 1.0f, 0.0f);
     for (auto& p : v.probes) {
-        if (p.i >= 4) p = [&] { ProbeRecord q = make_probe(p.i, p.j, p.k, 50.0f, 100.0f); q.visibility = p.visibility; return q; }();
+        if (p.i >= 4)
+            p = [&] {
+                ProbeRecord q = make_probe(p.i, p.j, p.k, 50.0f, 100.0f);
+                q.visibility = p.visibility;
+                return q;
+            }();
         for (int b = 0; b < 26; ++b)
             if ((p.i <= 3) != (p.i + nb.d[b][0] <= 3)) p.visibility &= ~(1u << b);
     }
@@ -364,8 +402,10 @@ TEST_CASE("denoise: pooled variance and the linear fit take nothing from across 
         for (const auto& p : out.probes) {
             // The left side pools only its own zeros and keeps exactly 1; the right keeps 50.
             REQUIRE(p.t.Y == Approx(p.i <= 3 ? 1.0f : 50.0f).epsilon(1e-6));
-            if (p.i <= 3) REQUIRE(p.var_luma == 0.0f);
-            else REQUIRE(p.var_luma > 0.0f);
+            if (p.i <= 3)
+                REQUIRE(p.var_luma == 0.0f);
+            else
+                REQUIRE(p.var_luma > 0.0f);
         }
         // Ignoring visibility, the right side's variance does reach the left: the test can tell.
         DenoiseOptions leaky = o;
@@ -402,7 +442,8 @@ TEST_CASE("denoise: variance pooling averages per-sample variances over visible 
     CHECK(out.probes[mid].var_luma == Approx(2.0f).epsilon(1e-5));
     CHECK(out.probes[corner].var_luma == Approx(2.0f / 27.0f).epsilon(1e-5));
     // The values are untouched: nothing blended.
-    for (size_t i = 0; i < v.probes.size(); ++i) REQUIRE(out.probes[i].t.Y == v.probes[i].t.Y);
+    for (size_t i = 0; i < v.probes.size(); ++i)
+        REQUIRE(out.probes[i].t.Y == v.probes[i].t.Y);
 }
 
 TEST_CASE("denoise: the linear fit keeps a linear ramp exactly, the weighted mean bends it at the edge", "[denoise]") {
@@ -422,7 +463,8 @@ TEST_CASE("denoise: the linear fit keeps a linear ramp exactly, the weighted mea
     lin.research.linear_select = 0; // and taken alone
     DenoiseStats st;
     const ProbeVolume out = denoise(v, lin, st);
-    for (const auto& p : out.probes) REQUIRE(p.t.Y == Approx(10.0f + 2.0f * float(p.i)).epsilon(1e-4));
+    for (const auto& p : out.probes)
+        REQUIRE(p.t.Y == Approx(10.0f + 2.0f * float(p.i)).epsilon(1e-4));
     DenoiseOptions mean = wide;
     mean.linear_iterations = 0;
     const ProbeVolume bent = denoise(v, mean, st);
@@ -435,7 +477,8 @@ TEST_CASE("denoise: the linear fit keeps a linear ramp exactly, the weighted mea
     CHECK(edge_default < edge_mean - 0.25f);
     // Where the same ramp is buried in noise (standard error 100), the selection keeps the mean's
     // kernel almost entirely: the default keeps more than 90% of the mean's bend.
-    for (auto& p : v.probes) p.var_luma = 1e4f;
+    for (auto& p : v.probes)
+        p.var_luma = 1e4f;
     const float noisy_mean = denoise(v, mean, st).probes[size_t(bent.find(0, 0, 4, 4))].t.Y;
     const float noisy_default = denoise(v, wide, st).probes[size_t(bent.find(0, 0, 4, 4))].t.Y;
     CHECK(noisy_mean > 10.5f);
@@ -467,7 +510,8 @@ TEST_CASE("denoise: the direction term reads the measured var_v, the T-only boun
     // Records without the measurement (var_v < 0, as read from an older volume) take the T-only
     // bound: the same bits as asking for it.
     ProbeVolume old = v;
-    for (auto& p : old.probes) p.var_v = -1;
+    for (auto& p : old.probes)
+        p.var_v = -1;
     const ProbeVolume from_old = denoise(old, opt, st);
     for (size_t i = 0; i < from_old.probes.size(); ++i) {
         REQUIRE(std::memcmp(&from_old.probes[i].t, &blended.probes[i].t, sizeof(TVectorf)) == 0);
@@ -475,7 +519,8 @@ TEST_CASE("denoise: the direction term reads the measured var_v, the T-only boun
     }
     // The filtered var_v is carried through and falls.
     double before = 0, after = 0;
-    for (size_t i = 0; i < v.probes.size(); ++i) before += v.probes[i].var_v, after += measured.probes[i].var_v;
+    for (size_t i = 0; i < v.probes.size(); ++i)
+        before += v.probes[i].var_v, after += measured.probes[i].var_v;
     CHECK(after < before);
 }
 
@@ -519,7 +564,8 @@ TEST_CASE("denoise: the default direction variance is the larger of the measured
     }
     // Records without the measurement take the bound.
     ProbeVolume old = block(8, 10.0f, 0.01f);
-    for (auto& p : old.probes) p.t.v = Vec3f{p.i < 4 ? 5.0f : -5.0f, 0, 0}, p.var_t_only = 0.01f, p.var_v = -1;
+    for (auto& p : old.probes)
+        p.t.v = Vec3f{p.i < 4 ? 5.0f : -5.0f, 0, 0}, p.var_t_only = 0.01f, p.var_v = -1;
     DenoiseOptions tonly = opt;
     tonly.research.direction_variance = VarianceSource::t_only;
     CHECK(same_t(denoise(old, opt, st), denoise(old, tonly, st)));
@@ -581,7 +627,8 @@ TEST_CASE("denoise: the second-order fit keeps a quadratic bowl exactly, the lin
     quad.research.linear_select = 0;
     DenoiseStats st;
     const ProbeVolume out = denoise(v, quad, st);
-    for (const auto& p : out.probes) REQUIRE(p.t.Y == Approx(bowl(p)).epsilon(1e-4));
+    for (const auto& p : out.probes)
+        REQUIRE(p.t.Y == Approx(bowl(p)).epsilon(1e-4));
     DenoiseOptions lin = quad;
     lin.research.quadratic_iterations = 0;
     const ProbeVolume bent = denoise(v, lin, st);

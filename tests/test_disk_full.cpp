@@ -5,12 +5,12 @@
 // name byte-identical. As root, a 300 KB tmpfs gives the real ENOSPC path too.
 #include "cli_helpers.hpp"
 
+#include "bake/checkpoint.hpp"
+#include "eval/chart.hpp"
 #include <tprobe/error.hpp>
 #include <tprobe/export.hpp>
 #include <tprobe/image.hpp>
 #include <tprobe/volume_io.hpp>
-#include "bake/checkpoint.hpp"
-#include "eval/chart.hpp"
 
 #include "bake_helpers.hpp"
 
@@ -49,7 +49,8 @@ RunResult run_cli_with_file_limit(const std::string& args, rlim_t bytes) {
     close(fds[1]);
     char buf[4096];
     ssize_t n;
-    while ((n = read(fds[0], buf, sizeof buf)) > 0) r.output.append(buf, size_t(n));
+    while ((n = read(fds[0], buf, sizeof buf)) > 0)
+        r.output.append(buf, size_t(n));
     close(fds[0]);
     int st = 0;
     waitpid(pid, &st, 0);
@@ -75,7 +76,8 @@ struct FileSizeLimit {
 
 std::vector<std::string> files_in(const std::string& dir) {
     std::vector<std::string> names;
-    for (const auto& e : fs::recursive_directory_iterator(dir)) names.push_back(e.path().filename().string());
+    for (const auto& e : fs::recursive_directory_iterator(dir))
+        names.push_back(e.path().filename().string());
     std::sort(names.begin(), names.end());
     return names;
 }
@@ -100,7 +102,8 @@ TEST_CASE("disk full: every library writer throws naming the file and the reason
     img.pixels.assign(128 * 128, tprobe::Vec3f{0.25f, 0.5f, 1.0f});
     std::uint32_t h = 1; // noise, so that neither encoder compresses it below the limit
     for (auto& px : img.pixels)
-        for (int c = 0; c < 3; ++c) px[c] = float((h = h * 1664525u + 1013904223u) >> 8) * 0x1p-24f;
+        for (int c = 0; c < 3; ++c)
+            px[c] = float((h = h * 1664525u + 1013904223u) >> 8) * 0x1p-24f;
     std::vector<std::uint8_t> done(vol.probes.size(), 1);
     const std::vector<std::pair<std::string, std::function<void(const std::string&)>>> writers{
         {"v.vdb", [&](const std::string& p) { tprobe::write_volume(vol, p); }},

@@ -1,7 +1,7 @@
 // Environment importance sampling: the density sample() reports is the one it samples with, and
 // the one pdf() and eval(d, pdf) report for the same direction.
-#include <tprobe/core/sampling.hpp>
 #include "trace/environment.hpp"
+#include <tprobe/core/sampling.hpp>
 
 #include <catch2/catch.hpp>
 
@@ -23,14 +23,17 @@ Environment test_map(int w, int h, float rotation) {
     env.map->height = h;
     env.map->pixels.resize(size_t(w) * size_t(h));
     Rng rng(7, 1);
-    for (auto& p : env.map->pixels) p = Vec3f{0.1f + rng.next_float(), 0.2f + rng.next_float(), 0.05f + rng.next_float()};
+    for (auto& p : env.map->pixels)
+        p = Vec3f{0.1f + rng.next_float(), 0.2f + rng.next_float(), 0.05f + rng.next_float()};
     env.map->at(w / 3, h / 4) = Vec3f{1500, 1200, 900};
     env.scale = 2.0f;
     env.rotation = rotation;
     return env;
 }
 
-float max3(const Vec3f& v) { return std::max(v.x, std::max(v.y, v.z)); }
+float max3(const Vec3f& v) {
+    return std::max(v.x, std::max(v.y, v.z));
+}
 
 // The exact normaliser of the sampling density: sum over pixels of max channel x solid angle.
 double weight_total(const Environment& env) {
@@ -38,7 +41,8 @@ double weight_total(const Environment& env) {
     double total = 0;
     for (int y = 0; y < m.height; ++y) {
         const double omega = 2 * kPi / m.width * (std::cos(kPi * y / m.height) - std::cos(kPi * (y + 1) / m.height));
-        for (int x = 0; x < m.width; ++x) total += double(max3(m.at(x, y) * env.scale)) * omega;
+        for (int x = 0; x < m.width; ++x)
+            total += double(max3(m.at(x, y) * env.scale)) * omega;
     }
     return total;
 }
@@ -83,12 +87,24 @@ int sampling_mismatches(const Environment& env) {
 
 TEST_CASE("environment map sampling: exact density, in the sampled pixel, pick/resolve identical", "[environment]") {
     // At most 1 in 1000 samples on a pixel edge by rounding.
-    SECTION("64 x 32, rotated (series azimuth)") { CHECK(sampling_mismatches(test_map(64, 32, 0.7f)) <= 20); }
-    SECTION("1024 x 512") { CHECK(sampling_mismatches(test_map(1024, 512, -0.1f)) <= 20); }
-    SECTION("8 x 4: pixels pi/4 wide, the series' limit") { CHECK(sampling_mismatches(test_map(8, 4, 2.5f)) <= 20); }
-    SECTION("4 x 2: wide pixels (libm azimuth)") { CHECK(sampling_mismatches(test_map(4, 2, 2.5f)) <= 20); }
-    SECTION("50 x 25: partial tiles at the right and bottom edges") { CHECK(sampling_mismatches(test_map(50, 25, 1.0f)) <= 20); }
-    SECTION("1 x 1") { CHECK(sampling_mismatches(test_map(1, 1, 0.0f)) <= 20); }
+    SECTION("64 x 32, rotated (series azimuth)") {
+        CHECK(sampling_mismatches(test_map(64, 32, 0.7f)) <= 20);
+    }
+    SECTION("1024 x 512") {
+        CHECK(sampling_mismatches(test_map(1024, 512, -0.1f)) <= 20);
+    }
+    SECTION("8 x 4: pixels pi/4 wide, the series' limit") {
+        CHECK(sampling_mismatches(test_map(8, 4, 2.5f)) <= 20);
+    }
+    SECTION("4 x 2: wide pixels (libm azimuth)") {
+        CHECK(sampling_mismatches(test_map(4, 2, 2.5f)) <= 20);
+    }
+    SECTION("50 x 25: partial tiles at the right and bottom edges") {
+        CHECK(sampling_mismatches(test_map(50, 25, 1.0f)) <= 20);
+    }
+    SECTION("1 x 1") {
+        CHECK(sampling_mismatches(test_map(1, 1, 0.0f)) <= 20);
+    }
 }
 
 TEST_CASE("environment sampling density integrates to one over the sphere", "[environment]") {

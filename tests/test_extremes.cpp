@@ -21,8 +21,9 @@ Scene plane_scene(double s, double t) {
     j << R"({"materials": {"m": {"albedo": 0.5}}, "objects": [{"type": "quad", "corner": [)" << (t - 1e4 * s) << ", 0, " << (t + 1e4 * s)
       << R"(], "u": [)" << 2e4 * s << R"(, 0, 0], "v": [0, 0, )" << -2e4 * s << R"(], "material": "m"}],
         "environment": {"type": "constant", "radiance": 1.0},
-        "probes": {"bounds": {"min": [)" << (t - s) << ", " << 0.5 * s << ", " << (t - s) << R"(], "max": [)" << (t + s) << ", " << 1.5 * s
-      << ", " << (t + s) << R"(]}, "spacing": )" << s << R"(, "band": 1.5}, "bake": {"rays": 512, "bounces": 3}})";
+        "probes": {"bounds": {"min": [)"
+      << (t - s) << ", " << 0.5 * s << ", " << (t - s) << R"(], "max": [)" << (t + s) << ", " << 1.5 * s << ", " << (t + s)
+      << R"(]}, "spacing": )" << s << R"(, "band": 1.5}, "bake": {"rays": 512, "bounces": 3}})";
     return parse_scene(j.str(), "plane.json", "./");
 }
 
@@ -37,7 +38,8 @@ int check_plane(double s, double t) {
     REQUIRE(q >= 0);
     const ProbeRecord& p = v.probes[size_t(q)];
     REQUIRE(p.valid);
-    for (const ProbeRecord& r : v.probes) REQUIRE((std::isfinite(r.t.Y) && std::isfinite(r.t.v.x) && std::isfinite(r.sh.c[4].y)));
+    for (const ProbeRecord& r : v.probes)
+        REQUIRE((std::isfinite(r.t.Y) && std::isfinite(r.t.v.x) && std::isfinite(r.sh.c[4].y)));
     const double sigma = std::sqrt(p.var_luma) / 4 + 1.25 * std::sqrt(p.var_t_only / 3);
     int checked = 0;
     for (const Vec3d n : {Vec3d{0, 1, 0}, Vec3d{1, 0, 0}, Vec3d{0, -1, 0}}) {

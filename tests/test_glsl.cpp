@@ -17,9 +17,9 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
-#include <string>
 #include <cstdlib>
 #include <random>
+#include <string>
 
 using namespace tprobe;
 
@@ -144,7 +144,8 @@ TEST_CASE("glsl: PNanoVDB (as C) reads the same probes and payload as the C++ ru
     pnanovdb_grid_handle_t grid{pnanovdb_address_null()};
     // As tprobe_payload_address in runtime.glsl: blind data offset relative to its metadata.
     const pnanovdb_gridblindmetadata_handle_t meta = pnanovdb_grid_get_gridblindmetadata(buf, grid, 0u);
-    const pnanovdb_address_t pl = pnanovdb_address_offset64(meta.address, pnanovdb_int64_as_uint64(pnanovdb_gridblindmetadata_get_byte_offset(buf, meta)));
+    const pnanovdb_address_t pl =
+        pnanovdb_address_offset64(meta.address, pnanovdb_int64_as_uint64(pnanovdb_gridblindmetadata_get_byte_offset(buf, meta)));
     CHECK(pnanovdb_read_uint32(buf, pnanovdb_address_offset(pl, 8u)) == rv.probe_count());
     CHECK(pnanovdb_read_float(buf, pnanovdb_address_offset(pl, 28u)) == rv.spacing());
     pnanovdb_root_handle_t root = pnanovdb_tree_get_root(buf, pnanovdb_grid_get_tree(buf, grid));
@@ -157,7 +158,8 @@ TEST_CASE("glsl: PNanoVDB (as C) reads the same probes and payload as the C++ ru
     const std::int32_t origin[3] = {std::int32_t(pnanovdb_read_uint32(buf, pnanovdb_address_offset(pl, 64u))),
                                     std::int32_t(pnanovdb_read_uint32(buf, pnanovdb_address_offset(pl, 68u))),
                                     std::int32_t(pnanovdb_read_uint32(buf, pnanovdb_address_offset(pl, 72u)))};
-    for (int k = 0; k < 3; ++k) CHECK(origin[k] == rv.payload()->level_origin[0][k]);
+    for (int k = 0; k < 3; ++k)
+        CHECK(origin[k] == rv.payload()->level_origin[0][k]);
     int found = 0, level0_valid = 0;
     for (size_t n = vol.level_begin(0); n < vol.level_end(0); ++n) {
         const ProbeRecord& p = vol.probes[n];
@@ -201,7 +203,8 @@ TEST_CASE("glsl: PNanoVDB (as C) walks a multi-level file's grids as runtime.gls
     pnanovdb_buf_t buf = pnanovdb_make_buf(words + 16, bytes.size() / 4 - 16);
     pnanovdb_grid_handle_t grid{pnanovdb_address_null()};
     const pnanovdb_gridblindmetadata_handle_t meta = pnanovdb_grid_get_gridblindmetadata(buf, grid, 0u);
-    const pnanovdb_address_t pl = pnanovdb_address_offset64(meta.address, pnanovdb_int64_as_uint64(pnanovdb_gridblindmetadata_get_byte_offset(buf, meta)));
+    const pnanovdb_address_t pl =
+        pnanovdb_address_offset64(meta.address, pnanovdb_int64_as_uint64(pnanovdb_gridblindmetadata_get_byte_offset(buf, meta)));
     CHECK(pnanovdb_read_uint32(buf, pnanovdb_address_offset(pl, 44u)) == std::uint32_t(vol.levels));
     CHECK(pnanovdb_read_uint32(buf, pnanovdb_address_offset(pl, 48u)) == std::uint32_t(vol.level_ratio));
     float h = pnanovdb_read_float(buf, pnanovdb_address_offset(pl, 28u));
@@ -219,16 +222,19 @@ TEST_CASE("glsl: PNanoVDB (as C) walks a multi-level file's grids as runtime.gls
         // each grid spans one upper node (264 KB), not four.
         const pnanovdb_address_t oa = pnanovdb_address_offset(pl, 64u + 16u * std::uint32_t(level));
         std::int32_t origin[3], least[3] = {INT32_MAX, INT32_MAX, INT32_MAX};
-        for (int k = 0; k < 3; ++k) origin[k] = std::int32_t(pnanovdb_read_uint32(buf, pnanovdb_address_offset(oa, 4u * std::uint32_t(k))));
+        for (int k = 0; k < 3; ++k)
+            origin[k] = std::int32_t(pnanovdb_read_uint32(buf, pnanovdb_address_offset(oa, 4u * std::uint32_t(k))));
         for (size_t n = vol.level_begin(level); n < vol.level_end(level); ++n) {
             const ProbeRecord& p = vol.probes[n];
             least[0] = std::min(least[0], p.i), least[1] = std::min(least[1], p.j), least[2] = std::min(least[2], p.k);
             pnanovdb_coord_t ijk{p.i - origin[0], p.j - origin[1], p.k - origin[2]};
-            const std::uint32_t idx = pnanovdb_read_uint32(buf, pnanovdb_readaccessor_get_value_address(PNANOVDB_GRID_TYPE_UINT32, buf, &acc, &ijk));
+            const std::uint32_t idx =
+                pnanovdb_read_uint32(buf, pnanovdb_readaccessor_get_value_address(PNANOVDB_GRID_TYPE_UINT32, buf, &acc, &ijk));
             REQUIRE(idx == cacc.getValue(nanovdb::Coord(ijk.x, ijk.y, ijk.z)));
             REQUIRE(idx != 0u); // every placed probe is marked, with a record or as placed-invalid
         }
-        for (int k = 0; k < 3; ++k) CHECK(origin[k] == least[k]);
+        for (int k = 0; k < 3; ++k)
+            CHECK(origin[k] == least[k]);
         CHECK(least[0] < 0);
         CHECK(pnanovdb_root_get_tile_count(buf, root) == 1u);
         grid.address = pnanovdb_address_offset64(grid.address, pnanovdb_grid_get_grid_size(buf, grid));

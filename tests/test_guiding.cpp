@@ -27,11 +27,14 @@ const Vec3d kAxis = normalize(Vec3d{0.3, -0.5, 0.81});
 // Quadrature of f over the sphere in a frame whose pole is `axis` (so a narrow lobe is resolved).
 template <class F> double integrate(const Vec3d& axis, int n, int m, F&& f) {
     double s = 0;
-    for (const auto& q : sphere_quadrature(n, m)) s += f(to_world(q.d, axis)) * q.w;
+    for (const auto& q : sphere_quadrature(n, m))
+        s += f(to_world(q.d, axis)) * q.w;
     return s;
 }
 
-Scene scene_from(const std::string& json) { return parse_scene(json, "test.json", "./"); }
+Scene scene_from(const std::string& json) {
+    return parse_scene(json, "test.json", "./");
+}
 
 ProbeVolume bake_with(const Scene& s, std::uint32_t rays, std::uint32_t bounces, double guiding, std::uint64_t seed = 7) {
     BakeOptions o;
@@ -74,7 +77,8 @@ TEST_CASE("vMF lobe: the density integrates to 1 and has the mean cosine coth k 
     }
     // Off the lobe's own frame too (a 200 x 400 product rule about +z).
     double total = 0;
-    for (const auto& q : sphere_quadrature(200, 400)) total += vmf_pdf(kAxis, 5.0, q.d) * q.w;
+    for (const auto& q : sphere_quadrature(200, 400))
+        total += vmf_pdf(kAxis, 5.0, q.d) * q.w;
     CHECK(total == Approx(1).epsilon(1e-9));
     // The Langevin function's limits and the fit's edge cases.
     CHECK(vmf_mean_cosine(1e-6) == Approx(1e-6 / 3).epsilon(1e-9));
@@ -112,7 +116,8 @@ TEST_CASE("vMF lobe: inverse-CDF sampling follows the density", "[guiding]") {
             hist[std::min(bins - 1, int(F * bins))] += 1;
         }
         const double expect = double(N) / bins, sd = std::sqrt(expect * (1 - 1.0 / bins));
-        for (int b = 0; b < bins; ++b) CHECK(std::fabs(hist[b] - expect) < 5 * sd);
+        for (int b = 0; b < bins; ++b)
+            CHECK(std::fabs(hist[b] - expect) < 5 * sd);
         // E[t] = coth k - 1/k; E[t^2] = 1 - 2 E[t] / k (integration by parts of t^2 e^{kt}).
         const double A = vmf_mean_cosine(kappa), t2 = 1 - 2 * A / kappa;
         CHECK(m1 / N == Approx(A).margin(5 * std::sqrt((t2 - A * A) / N)));
@@ -140,7 +145,7 @@ TEST_CASE("lobe fit from a T-vector", "[guiding]") {
     REQUIRE(l.valid());
     CHECK(l.kappa == Approx(7.5).epsilon(1e-6));
     CHECK(dot(l.axis, kAxis) == Approx(1).epsilon(1e-12));
-    CHECK(fit_guiding_lobe(kAxis * 2.0, 2.0, 1e-9).kappa == 50); // all light from one direction: the cap
+    CHECK(fit_guiding_lobe(kAxis * 2.0, 2.0, 1e-9).kappa == 50);    // all light from one direction: the cap
     CHECK_FALSE(fit_guiding_lobe(kAxis * 0.01, 1.0, 1e-9).valid()); // nearly isotropic: no lobe
     CHECK_FALSE(fit_guiding_lobe(kAxis, 0.0, 1e-9).valid());
     CHECK_FALSE(fit_guiding_lobe(Vec3d{}, 1.0, 1e-9).valid());
@@ -328,7 +333,8 @@ TEST_CASE("guiding 0 is the unguided estimator", "[guiding][bake]") {
     const ProbeVolume v = bake_with(s, 48, 2, 0.0);
     std::uint64_t h = 0xcbf29ce484222325ull;
     auto mix = [&](const void* p, size_t n) {
-        for (size_t i = 0; i < n; ++i) h = (h ^ static_cast<const unsigned char*>(p)[i]) * 0x100000001b3ull;
+        for (size_t i = 0; i < n; ++i)
+            h = (h ^ static_cast<const unsigned char*>(p)[i]) * 0x100000001b3ull;
     };
     for (const ProbeRecord& p : v.probes) {
         mix(&p.t, sizeof p.t);
@@ -385,7 +391,8 @@ TEST_CASE("guided bake: shards merged and the CLI give the single-process volume
     std::string parts;
     for (int s = 0; s < 2; ++s) {
         const std::string part = dir + "/part" + std::to_string(s) + ".tpart";
-        const auto r = tprobe_test::run_cli("bake " + scene + " -o " + part + settings + " --tile-probes 32 --shard " + std::to_string(s) + "/2");
+        const auto r =
+            tprobe_test::run_cli("bake " + scene + " -o " + part + settings + " --tile-probes 32 --shard " + std::to_string(s) + "/2");
         INFO(r.output);
         REQUIRE(r.status == 0);
         parts = part + " " + parts;

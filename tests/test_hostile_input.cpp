@@ -42,11 +42,13 @@ std::string tiny_scene(const std::string& extra = "") {
 void expect_refused(const std::string& args, const std::vector<std::string>& names, const std::vector<std::string>& unchanged = {},
                     const std::vector<std::string>& absent = {}) {
     std::vector<std::string> before;
-    for (const std::string& f : unchanged) before.push_back(read_bytes(f));
+    for (const std::string& f : unchanged)
+        before.push_back(read_bytes(f));
     const RunResult r = run_cli(args);
     INFO(args << "\n" << r.output);
     CHECK(r.status == 1);
-    for (const std::string& n : names) CHECK(r.output.find(n) != std::string::npos);
+    for (const std::string& n : names)
+        CHECK(r.output.find(n) != std::string::npos);
     for (size_t i = 0; i < unchanged.size(); ++i) {
         INFO(unchanged[i]);
         CHECK(!before[i].empty());
@@ -103,7 +105,8 @@ TEST_CASE("hostile: an output that is an input, or another output, is refused be
                    {d + "/p0.tpart", d + "/p1.tpart"});
     // render: its derived outputs against its inputs (OUT.png is the .nvdb's name here).
     fs::copy_file(f.nvdb, d + "/img.png");
-    expect_refused("render " + f.scene + " --volume " + d + "/img.png --look-from 0.5,2,0.5 --look-at 0.5,0,0.5 -o " + d + "/img.exr --width 4 --height 4",
+    expect_refused("render " + f.scene + " --volume " + d + "/img.png --look-from 0.5,2,0.5 --look-at 0.5,0,0.5 -o " + d +
+                       "/img.exr --width 4 --height 4",
                    {"--output's .png", "--volume"}, {d + "/img.png"}, {d + "/img.exr"});
     CHECK(temporaries(d).empty());
 }
@@ -154,7 +157,8 @@ TEST_CASE("hostile: an output folder that is missing or takes no files is refuse
     write_text(f.dir + "/plain", "x");
     expect_refused("sweep " + kCornell + " --rays 16777216 --denoise off -o " + f.dir + "/plain", {"plain", "not a folder"});
     expect_refused("bake " + kCornell + " -o " + f.dir + "/a.vdb --rays 16777216 --denoise --sigma-l nan", {"--sigma-l"});
-    expect_refused("bake " + kCornell + " -o " + f.dir + "/a.vdb --rays 16777216 --checkpoint " + f.dir + "/plain", {"--checkpoint", "plain"});
+    expect_refused("bake " + kCornell + " -o " + f.dir + "/a.vdb --rays 16777216 --checkpoint " + f.dir + "/plain",
+                   {"--checkpoint", "plain"});
     expect_refused("render " + kCornell + " --camera front -o /proc/tprobe-render.exr --spp 65536", {"/proc"});
 }
 
@@ -184,8 +188,9 @@ TEST_CASE("hostile: huge, non-finite and negative numbers in a scene are refused
     for (const Case& c : cases) {
         const std::string scene = dir + "/s" + std::to_string(n) + ".json", out = dir + "/s" + std::to_string(n++) + ".vdb";
         write_text(scene, c.json);
-        for (const std::string& cmd : {"bake " + scene + " -o " + out, "reference " + scene + " --at 0.5,0.5,0.5 --samples 16",
-                                       "render " + scene + " --look-from 0.5,2,0.5 --look-at 0.5,0,0.5 -o " + dir + "/img.exr --width 4 --height 4 --spp 1"})
+        for (const std::string& cmd :
+             {"bake " + scene + " -o " + out, "reference " + scene + " --at 0.5,0.5,0.5 --samples 16",
+              "render " + scene + " --look-from 0.5,2,0.5 --look-at 0.5,0,0.5 -o " + dir + "/img.exr --width 4 --height 4 --spp 1"})
             expect_refused(cmd, {scene, c.key}, {scene}, {out, dir + "/img.exr"});
     }
     // A rotation of many turns, in range, bakes as the same rotation reduced.
@@ -200,8 +205,8 @@ TEST_CASE("hostile: points beyond what a ray accepts, and zero normals, are refu
     expect_refused("reference " + kCornell + " --at 1e30,0,0", {"--at", "1e30"});
     expect_refused("reference " + kCornell + " --at 1e19,0,0 --samples 16", {"--at"});
     expect_refused("reference " + kCornell + " --at 278,274,280 --normal 0,0,0", {"--normal"});
-    expect_refused("render " + kCornell + " --look-from 1e30,0,0 --look-at 0,0,0 -o " + f.dir + "/x.exr --width 4 --height 4", {"--look-from"}, {},
-                   {f.dir + "/x.exr"});
+    expect_refused("render " + kCornell + " --look-from 1e30,0,0 --look-at 0,0,0 -o " + f.dir + "/x.exr --width 4 --height 4",
+                   {"--look-from"}, {}, {f.dir + "/x.exr"});
     expect_refused("query " + f.vdb + " --at 0.5,0.5,0.5 --normal 0,0,0", {"--normal"});
     expect_refused("query " + f.vdb + " --at 0.5,0.5,0.5 --normal-bias nan", {"--normal-bias"});
     expect_refused("query " + f.vdb + " --at nan,0,0", {"--at"});
@@ -216,7 +221,8 @@ TEST_CASE("hostile: work and memory beyond the stated bounds are refused by opti
     expect_refused("compare " + f.scene + " --volume " + f.vdb + " --ref-samples -1", {"--ref-samples"});
     expect_refused("compare " + f.scene + " --volume " + f.vdb + " --points 100000 --normals 1024", {"--points", "--normals", "lookups"});
     expect_refused("reference " + f.scene + " --at 0.5,0.5,0.5 --samples 1000000000000", {"--samples"});
-    expect_refused("render " + f.scene + " --look-from 0.5,2,0.5 --look-at 0.5,0,0.5 -o " + f.dir + "/r.exr --width 8192 --height 8192 --spp 4096",
+    expect_refused("render " + f.scene + " --look-from 0.5,2,0.5 --look-at 0.5,0,0.5 -o " + f.dir +
+                       "/r.exr --width 8192 --height 8192 --spp 4096",
                    {"--spp", "reference paths"}, {}, {f.dir + "/r.exr"});
     // A reference of more samples than one block chunk holds keeps its memory (it streams).
     const RunResult r = run_cli("reference " + f.scene + " --at 0.5,0.5,0.5 --samples 5000000 --json");
@@ -236,7 +242,8 @@ TEST_CASE("hostile: work and memory beyond the stated bounds are refused by opti
     for (const char* name : {"huge.hdr", "vast.hdr"}) {
         expect_refused("compare-env " + f.dir + "/" + name, {name, "beyond the largest tprobe reads"});
         write_text(f.dir + "/map.json", tiny_scene(std::string(R"("environment": {"type": "map", "file": ")") + name + "\"}"));
-        expect_refused("bake " + f.dir + "/map.json -o " + f.dir + "/map.vdb", {"map.json", name, "beyond the largest"}, {}, {f.dir + "/map.vdb"});
+        expect_refused("bake " + f.dir + "/map.json -o " + f.dir + "/map.vdb", {"map.json", name, "beyond the largest"}, {},
+                       {f.dir + "/map.vdb"});
     }
 }
 
@@ -249,7 +256,8 @@ TEST_CASE("hostile: a volume is measured and rendered only against its own scene
     const std::string small = " --points 4 --normals 2 --ref-samples 16";
     expect_refused("compare " + f.scene + " --volume " + other_vdb + small, {"other.vdb", "another scene", "--any-scene"});
     expect_refused("compare " + f.scene + " --volume " + f.vdb + " --denoised " + other_vdb + small, {"other.vdb", "another scene"});
-    expect_refused("render " + f.scene + " --volume " + other_nvdb + " --look-from 0.5,2,0.5 --look-at 0.5,0,0.5 -o " + f.dir + "/x.exr --width 4 --height 4",
+    expect_refused("render " + f.scene + " --volume " + other_nvdb + " --look-from 0.5,2,0.5 --look-at 0.5,0,0.5 -o " + f.dir +
+                       "/x.exr --width 4 --height 4",
                    {"other.nvdb", "another scene"}, {}, {f.dir + "/x.exr", f.dir + "/x.png"});
     // Asked for: it runs and says so.
     const RunResult c = run_cli("compare " + f.scene + " --volume " + other_vdb + small + " --any-scene");
@@ -257,8 +265,8 @@ TEST_CASE("hostile: a volume is measured and rendered only against its own scene
     CHECK(c.status == 0);
     CHECK(c.output.find("warning") != std::string::npos);
     CHECK(c.output.find("--any-scene") != std::string::npos);
-    const RunResult r = run_cli("render " + f.scene + " --volume " + other_nvdb +
-                                " --look-from 0.5,2,0.5 --look-at 0.5,0,0.5 -o " + f.dir + "/x.exr --width 4 --height 4 --any-scene");
+    const RunResult r = run_cli("render " + f.scene + " --volume " + other_nvdb + " --look-from 0.5,2,0.5 --look-at 0.5,0,0.5 -o " + f.dir +
+                                "/x.exr --width 4 --height 4 --any-scene");
     INFO(r.output);
     CHECK(r.status == 0);
     CHECK(r.output.find("warning") != std::string::npos);
@@ -295,14 +303,16 @@ TEST_CASE("hostile: maps and lights beyond float storage are refused, so no volu
     const Fixture f("hostile-radiance");
     // RGBE with exponent 255 (2^119 x mantissa): 1.3e38, beyond any radiance a probe stores.
     std::string hdr = "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 8 +X 16\n";
-    for (int i = 0; i < 16 * 8; ++i) hdr += std::string("\xc8\xc8\xc8\xff", 4);
+    for (int i = 0; i < 16 * 8; ++i)
+        hdr += std::string("\xc8\xc8\xc8\xff", 4);
     write_text(f.dir + "/e255.hdr", hdr);
     expect_refused("compare-env " + f.dir + "/e255.hdr --format csv", {"e255.hdr", "pixel (0, 0)"});
     write_text(f.dir + "/map.json", tiny_scene(R"("environment": {"type": "map", "file": "e255.hdr"})"));
     expect_refused("bake " + f.dir + "/map.json -o " + f.dir + "/map.vdb", {"e255.hdr", "1e12"}, {}, {f.dir + "/map.vdb"});
     // compare-env's scale times the map's brightest pixel must stay in range too.
     std::string bright = "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 8 +X 16\n";
-    for (int i = 0; i < 16 * 8; ++i) bright += std::string("\x80\x80\x80\xa8", 4); // 0.5 x 2^40 = 5.5e11
+    for (int i = 0; i < 16 * 8; ++i)
+        bright += std::string("\x80\x80\x80\xa8", 4); // 0.5 x 2^40 = 5.5e11
     write_text(f.dir + "/bright.hdr", bright);
     expect_refused("compare-env " + f.dir + "/bright.hdr --scale 1000", {"--scale"});
     const RunResult ok = run_cli("compare-env " + f.dir + "/bright.hdr --format csv --normals 16");
@@ -332,7 +342,9 @@ TEST_CASE("hostile: what silently went wrong now says so", "[hostile][cli]") {
         REQUIRE(b.status == 0);
         std::smatch m;
         const std::string out = b.output;
-        REQUIRE(std::regex_search(out, m, std::regex(R"(sparsity +([0-9]+) probes at spacing [0-9.e+]+ where a dense grid over the same region holds ([0-9]+))")));
+        REQUIRE(std::regex_search(
+            out, m,
+            std::regex(R"(sparsity +([0-9]+) probes at spacing [0-9.e+]+ where a dense grid over the same region holds ([0-9]+))")));
         CHECK(std::stoull(m[1].str()) <= std::stoull(m[2].str()));
     }
 }
@@ -359,7 +371,8 @@ TEST_CASE("hostile: the runtime checks every header word and answers no lookup w
         CHECK(v.load(b.data(), b.size()) == tprobe::rt::Status::bad_header);
         const std::string flipped = f.dir + "/flip.nvdb";
         std::ofstream(flipped, std::ios::binary).write(reinterpret_cast<const char*>(b.data()), std::streamsize(b.size()));
-        expect_refused("render " + f.scene + " --volume " + flipped + " --look-from 0.5,2,0.5 --look-at 0.5,0,0.5 -o " + f.dir + "/x.exr --width 4 --height 4",
+        expect_refused("render " + f.scene + " --volume " + flipped + " --look-from 0.5,2,0.5 --look-at 0.5,0,0.5 -o " + f.dir +
+                           "/x.exr --width 4 --height 4",
                        {"flip.nvdb", "header"}, {}, {f.dir + "/x.exr"});
     }
 }
@@ -374,8 +387,8 @@ TEST_CASE("hostile: compare's relative RMSE on three point sets agrees within th
     };
     std::vector<Figure> tz;
     for (int seed = 1; seed <= 3; ++seed) {
-        const RunResult r = run_cli("compare " + kCornell + " --volume " + dir + "/cb.vdb --points 512 --ref-samples 512 --format csv --seed " +
-                                    std::to_string(seed));
+        const RunResult r = run_cli("compare " + kCornell + " --volume " + dir +
+                                    "/cb.vdb --points 512 --ref-samples 512 --format csv --seed " + std::to_string(seed));
         INFO(r.output);
         REQUIRE(r.status == 0);
         std::string header;
@@ -383,7 +396,8 @@ TEST_CASE("hostile: compare's relative RMSE on three point sets agrees within th
             if (row.rfind("raw,tz,", 0) != 0) continue;
             std::vector<std::string> cells;
             std::stringstream ss(row);
-            for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
+            for (std::string c; std::getline(ss, c, ',');)
+                cells.push_back(c);
             REQUIRE(cells.size() == 16);
             tz.push_back({std::stod(cells[6]), std::stod(cells[14]), std::stod(cells[15])});
         }

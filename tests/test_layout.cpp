@@ -41,8 +41,7 @@ std::vector<Include> includes_of(const fs::path& dir, bool recursive) {
         while (std::getline(f, text)) {
             ++n;
             std::smatch m;
-            if (std::regex_search(text, m, rx))
-                out.push_back({fs::relative(p, source_path("")).string(), n, m[1] == "<", m[2].str()});
+            if (std::regex_search(text, m, rx)) out.push_back({fs::relative(p, source_path("")).string(), n, m[1] == "<", m[2].str()});
         }
     };
     if (recursive) {
@@ -56,15 +55,21 @@ std::vector<Include> includes_of(const fs::path& dir, bool recursive) {
 }
 
 // <vector>, <cstdint>: a standard library header (no directory, no extension).
-bool is_standard(const Include& i) { return i.angled && std::regex_match(i.path, std::regex("[a-z_]+")); }
+bool is_standard(const Include& i) {
+    return i.angled && std::regex_match(i.path, std::regex("[a-z_]+"));
+}
 // The compilers' x86 intrinsics (SSE2 on every x86-64 target; the atlas's AVX2 lanes, chosen at load).
 bool is_x86_intrinsics(const Include& i) {
     return i.angled && (i.path == "emmintrin.h" || i.path == "immintrin.h" || i.path == "cpuid.h");
 }
 
-std::string where(const Include& i) { return i.file + ":" + std::to_string(i.line) + " includes " + i.path; }
+std::string where(const Include& i) {
+    return i.file + ":" + std::to_string(i.line) + " includes " + i.path;
+}
 
-bool exists_in(const std::string& dir_rel, const std::string& path) { return fs::is_regular_file(source_path(dir_rel) + "/" + path); }
+bool exists_in(const std::string& dir_rel, const std::string& path) {
+    return fs::is_regular_file(source_path(dir_rel) + "/" + path);
+}
 
 } // namespace
 
@@ -97,7 +102,8 @@ TEST_CASE("layout: the atlas sampler includes only core, runtime_common.hpp and 
         if (i.file.find(".glsl") != std::string::npos) continue;
         INFO(where(i));
         CHECK((is_standard(i) || (i.angled && is_x86_intrinsics(i)) ||
-               (!i.angled && (i.path == "runtime_common.hpp" || i.path == "runtime_atlas.hpp" || i.path == "runtime_atlas_lanes.hpp" || i.path == "runtime_atlas_filtered.hpp")) ||
+               (!i.angled && (i.path == "runtime_common.hpp" || i.path == "runtime_atlas.hpp" || i.path == "runtime_atlas_lanes.hpp" ||
+                              i.path == "runtime_atlas_filtered.hpp")) ||
                (!i.angled && i.path.rfind("../core/", 0) == 0 && exists_in("include/tprobe", i.path.substr(3)))));
         ++checked;
     }
@@ -142,7 +148,8 @@ TEST_CASE("layout: CMakeLists.txt lists every header under include/tprobe, and o
     const std::string cmake = ss.str();
     std::set<std::string> listed, on_disk;
     const std::regex rx(R"(include/tprobe/[A-Za-z0-9_/]+\.(hpp|glsl))");
-    for (auto it = std::sregex_iterator(cmake.begin(), cmake.end(), rx); it != std::sregex_iterator(); ++it) listed.insert(it->str());
+    for (auto it = std::sregex_iterator(cmake.begin(), cmake.end(), rx); it != std::sregex_iterator(); ++it)
+        listed.insert(it->str());
     for (const auto& e : fs::recursive_directory_iterator(source_path("include/tprobe")))
         if (e.is_regular_file()) on_disk.insert(fs::relative(e.path(), source_path("")).string());
     REQUIRE(on_disk.size() > 20);
@@ -165,10 +172,9 @@ const std::vector<std::string> kAreas = {"io", "scene", "trace", "bake", "eval"}
 // The public headers each area implements; the rest (core, runtime, errors, limits, the probe
 // volume's data model) any area may include.
 const std::vector<std::pair<std::string, std::string>> kPublicOwner = {
-    {"volume_io.hpp", "io"},   {"export.hpp", "io"},      {"image.hpp", "io"},     {"output_paths.hpp", "io"},
-    {"version.hpp", "io"},     {"scene.hpp", "scene"},    {"reference.hpp", "trace"}, {"bake.hpp", "bake"},
-    {"denoise.hpp", "bake"},   {"threads.hpp", "bake"},   {"query.hpp", "eval"},    {"compare.hpp", "eval"},
-    {"compare_env.hpp", "eval"}, {"render.hpp", "eval"}, {"sweep.hpp", "eval"}};
+    {"volume_io.hpp", "io"}, {"export.hpp", "io"},       {"image.hpp", "io"},         {"output_paths.hpp", "io"}, {"version.hpp", "io"},
+    {"scene.hpp", "scene"},  {"reference.hpp", "trace"}, {"bake.hpp", "bake"},        {"denoise.hpp", "bake"},    {"threads.hpp", "bake"},
+    {"query.hpp", "eval"},   {"compare.hpp", "eval"},    {"compare_env.hpp", "eval"}, {"render.hpp", "eval"},     {"sweep.hpp", "eval"}};
 int area_rank(const std::string& area) {
     for (std::size_t k = 0; k < kAreas.size(); ++k)
         if (kAreas[k] == area) return int(k);

@@ -52,7 +52,9 @@ struct Runtime {
     }
 };
 
-float luma(const Vec3f& c) { return 0.25f * c.x + 0.5f * c.y + 0.25f * c.z; }
+float luma(const Vec3f& c) {
+    return 0.25f * c.x + 0.5f * c.y + 0.25f * c.z;
+}
 
 } // namespace
 
@@ -135,7 +137,8 @@ TEST_CASE("levels: every point of the courtyard's bounds outside geometry gets a
 TEST_CASE("levels: a cell the bounds cut needs a coarser level only where its presence falls below 3/4", "[levels]") {
     auto bake_box = [](double x_max) {
         const std::string json = R"({"lights": [{"type": "point", "position": [1, 5, 1], "intensity": 10}],
-            "probes": {"bounds": {"min": [0, 0, 0], "max": [)" + std::to_string(x_max) + R"(, 2, 2]}, "spacing": 1, "levels": "auto", "refine": 0}})";
+            "probes": {"bounds": {"min": [0, 0, 0], "max": [)" +
+                                 std::to_string(x_max) + R"(, 2, 2]}, "spacing": 1, "levels": "auto", "refine": 0}})";
         const Scene s = parse_scene(json, "cut.json", "./");
         BakeOptions o;
         o.rays = 4;
@@ -230,12 +233,14 @@ TEST_CASE("levels: refinement adds finer probes in open space only and leaves su
 
 // At 4 m, the spacing of the scale figures (docs/measurements.md): level 0 is two layers there
 // (one under the one-sided ground), at the scene's 8 m one, against two for any coarser level.
-TEST_CASE("levels: every point of sparse-world's bounds outside geometry gets an answer, and coarse levels add under 15% of the probes", "[levels]") {
+TEST_CASE("levels: every point of sparse-world's bounds outside geometry gets an answer, and coarse levels add under 15% of the probes",
+          "[levels]") {
     const Baked b = bake_with_levels("scenes/sparse-world/sparse-world.json", 0, 1, 4.0, 0);
     REQUIRE(b.vol.levels >= 3);
     const auto& lc = b.stats.placement.level_candidates;
     std::uint64_t coarse = 0;
-    for (size_t l = 1; l < lc.size(); ++l) coarse += lc[l];
+    for (size_t l = 1; l < lc.size(); ++l)
+        coarse += lc[l];
     INFO("level 0 " << lc[0] << " probes, coarser levels " << coarse);
     CHECK(double(coarse) <= 0.15 * double(lc[0]));
     const Runtime rt_vol(b.vol);
@@ -261,7 +266,8 @@ TEST_CASE("levels: every point of sparse-world's bounds outside geometry gets an
 
 // Vertical lines through the courtyard's air, lookups 1 mm apart: a pair whose blend changes its
 // levels must step no more than the largest step between pairs inside one level.
-TEST_CASE("levels: no seam where levels meet: steps at 1 mm across a level edge are no larger than inside a level", "[levels][continuity]") {
+TEST_CASE("levels: no seam where levels meet: steps at 1 mm across a level edge are no larger than inside a level",
+          "[levels][continuity]") {
     const Baked b = bake_with_levels("scenes/sky-courtyard/sky-courtyard.json", 0, 64);
     double within = 0, across = 0;
     int crossings = 0;
@@ -285,7 +291,8 @@ TEST_CASE("levels: no seam where levels meet: steps at 1 mm across a level edge 
             prev_levels = bl.levels;
         }
     }
-    WARN("largest 1 mm step inside one level " << within << ", where levels blend or change " << across << " (" << crossings << " changes)");
+    WARN("largest 1 mm step inside one level " << within << ", where levels blend or change " << across << " (" << crossings
+                                               << " changes)");
     CHECK(crossings >= 5);
     CHECK(within > 0);
     CHECK(across <= within);
@@ -300,7 +307,8 @@ TEST_CASE("levels: a multi-level volume survives .vdb and .nvdb round trips, wit
     REQUIRE(r.levels == b.vol.levels);
     CHECK(r.level_ratio == b.vol.level_ratio);
     REQUIRE(r.probes.size() == b.vol.probes.size());
-    for (int l = 0; l < r.levels; ++l) CHECK(r.level_size(l) == b.vol.level_size(l));
+    for (int l = 0; l < r.levels; ++l)
+        CHECK(r.level_size(l) == b.vol.level_size(l));
     for (size_t n = 0; n < r.probes.size(); ++n) {
         CHECK(r.probes[n].level == b.vol.probes[n].level);
         CHECK(r.probes[n].t.Y == b.vol.probes[n].t.Y);

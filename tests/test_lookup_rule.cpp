@@ -32,11 +32,11 @@ TEST_CASE("lookup rule: a corner's surface evidence is 1 near its plane, 0 far f
     v.free = data.data();
     const float h = 2.0f; // world units per spacing
     auto evidence_at_height = [&](float y) { return corner_surface_evidence(v, Vec3f{0, -y * h, 0}, 1.0f / h); };
-    const float plane = plane_offset(codes[free_direction(0, -1, 0)].offset); // the stored plane's distance (rounded)
-    CHECK(evidence_at_height(plane) == 1.0f);                 // on the floor
-    CHECK(evidence_at_height(plane - 0.05f) == 1.0f);         // within kSurfaceNear
-    CHECK(evidence_at_height(plane - 0.5f) == 0.0f);          // beyond kSurfaceFar
-    CHECK(evidence_at_height(plane - 0.2f) == Approx(0.5f).margin(0.02f)); // halfway along the ramp
+    const float plane = plane_offset(codes[free_direction(0, -1, 0)].offset);   // the stored plane's distance (rounded)
+    CHECK(evidence_at_height(plane) == 1.0f);                                   // on the floor
+    CHECK(evidence_at_height(plane - 0.05f) == 1.0f);                           // within kSurfaceNear
+    CHECK(evidence_at_height(plane - 0.5f) == 0.0f);                            // beyond kSurfaceFar
+    CHECK(evidence_at_height(plane - 0.2f) == Approx(0.5f).margin(0.02f));      // halfway along the ramp
     CHECK(corner_surface_evidence(v, Vec3f{0, 0.5f * h, 0}, 1.0f / h) == 0.0f); // above the probe: no plane that way
     // No valid corner: the surface rule, as before.
     ProbeView none[8];
@@ -48,11 +48,12 @@ namespace {
 // A point light 2 m above a probe in empty space (spacing 0.1, the nearest surface 4.5 spacings
 // below): the light arrives from one direction, which the T-vector's `ahd` decode holds exactly.
 Scene point_light_scene() {
-    const nlohmann::json j = {{"materials", {{"m", {{"albedo", 0.5}}}}},
-                              {"objects", {{{"type", "quad"}, {"corner", {-50, -0.45, -50}}, {"u", {0, 0, 100}}, {"v", {100, 0, 0}}, {"material", "m"}}}},
-                              {"lights", {{{"type", "point"}, {"position", {0, 2, 0}}, {"intensity", 10.0}}}},
-                              {"probes", {{"spacing", 0.1}, {"bounds", {{"min", {-0.3, -0.3, -0.3}}, {"max", {0.3, 0.3, 0.3}}}}, {"levels", 1}, {"band", 16.0}}},
-                              {"bake", {{"rays", 64}, {"bounces", 0}}}};
+    const nlohmann::json j = {
+        {"materials", {{"m", {{"albedo", 0.5}}}}},
+        {"objects", {{{"type", "quad"}, {"corner", {-50, -0.45, -50}}, {"u", {0, 0, 100}}, {"v", {100, 0, 0}}, {"material", "m"}}}},
+        {"lights", {{{"type", "point"}, {"position", {0, 2, 0}}, {"intensity", 10.0}}}},
+        {"probes", {{"spacing", 0.1}, {"bounds", {{"min", {-0.3, -0.3, -0.3}}, {"max", {0.3, 0.3, 0.3}}}}, {"levels", 1}, {"band", 16.0}}},
+        {"bake", {{"rays", 64}, {"bounces", 0}}}};
     return parse_scene(j.dump(), "point-light.json", "./");
 }
 } // namespace
@@ -87,7 +88,8 @@ TEST_CASE("lookup rule: in open air a point light's irradiance is exact at every
             const double d2 = dot(to_light, to_light);
             const double exact = 10.0 / d2 * std::max(0.0, dot(n, to_light) / std::sqrt(d2));
             const Vec3f q = query_irradiance(vol, p, n, c.basis, LookupOptions{});
-            INFO("p " << p.x << "," << p.y << "," << p.z << " n " << n.x << "," << n.y << "," << n.z << ": " << q.y << " against " << exact);
+            INFO("p " << p.x << "," << p.y << "," << p.z << " n " << n.x << "," << n.y << "," << n.z << ": " << q.y << " against "
+                      << exact);
             // Within 3%, and 0.2% of the light's full irradiance where the exact value is near 0.
             CHECK(std::fabs(q.y - exact) <= 0.03 * exact + 0.002 * 10.0 / d2);
             const float pf[3] = {float(p.x), float(p.y), float(p.z)}, nf[3] = {float(n.x), float(n.y), float(n.z)};
@@ -104,7 +106,8 @@ TEST_CASE("lookup rule: in open air a point light's irradiance is exact at every
     }
 }
 
-TEST_CASE("lookup rule: in the Cornell box's air the default lookup is as good as plain trilinear, on its surfaces the surface rule", "[lookup]") {
+TEST_CASE("lookup rule: in the Cornell box's air the default lookup is as good as plain trilinear, on its surfaces the surface rule",
+          "[lookup]") {
     const Scene scene = load_scene(tprobe_test::source_path("scenes/cornell-box/cornell-box.json"));
     const ProbeVolume vol = tprobe_test::bake_shipped("scenes/cornell-box/cornell-box.json", 64);
     const Tracer tracer(scene);

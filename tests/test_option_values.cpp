@@ -29,7 +29,9 @@ const char* const kNumbers[] = {"nan", "-inf", "inf", "-1", "0", "1e300", "1e-30
 const char* const kIntegersSanitized[] = {"0", "-1"};
 const char* const kNumbersSanitized[] = {"0", "1e-300", "1e300", "nan"};
 const char* const kPointsSanitized[] = {"0,0,0", "1e300,0,0"};
-bool sanitized() { return std::getenv("TPROBE_SANITIZED") != nullptr; }
+bool sanitized() {
+    return std::getenv("TPROBE_SANITIZED") != nullptr;
+}
 const char* const kPoints[] = {"nan,0,0", "inf,0,0", "1e300,0,0", "0,0,0", "1e30,1e30,1e30", "1,2"};
 
 struct Option {
@@ -73,11 +75,14 @@ void check_command(const std::string& command, const std::string& base, const st
         std::vector<std::string> values;
         const bool all = !sanitized() || &o == &options.front();
         if (o.kind == Option::point)
-            all ? values.assign(std::begin(kPoints), std::end(kPoints)) : values.assign(std::begin(kPointsSanitized), std::end(kPointsSanitized));
+            all ? values.assign(std::begin(kPoints), std::end(kPoints))
+                : values.assign(std::begin(kPointsSanitized), std::end(kPointsSanitized));
         else if (o.kind == Option::number)
-            all ? values.assign(std::begin(kNumbers), std::end(kNumbers)) : values.assign(std::begin(kNumbersSanitized), std::end(kNumbersSanitized));
+            all ? values.assign(std::begin(kNumbers), std::end(kNumbers))
+                : values.assign(std::begin(kNumbersSanitized), std::end(kNumbersSanitized));
         else
-            all ? values.assign(std::begin(kIntegers), std::end(kIntegers)) : values.assign(std::begin(kIntegersSanitized), std::end(kIntegersSanitized));
+            all ? values.assign(std::begin(kIntegers), std::end(kIntegers))
+                : values.assign(std::begin(kIntegersSanitized), std::end(kIntegersSanitized));
         for (const std::string& v : values) {
             const std::string args = base + " " + o.name + " " + v;
             const RunResult r = run_cli(args);
@@ -100,13 +105,15 @@ struct Inputs {
     std::string dir, scene, vdb, nvdb, part, map;
     Inputs() : dir(temp_dir("option-values")) {
         scene = dir + "/tiny.json", vdb = dir + "/tiny.vdb", nvdb = dir + "/tiny.nvdb", part = dir + "/tiny.tpart", map = dir + "/sky.hdr";
-        write_text(scene, R"({"objects": [{"type": "quad", "corner": [0, 0, 0], "u": [1, 0, 0], "v": [0, 0, 1]}], "probes": {"spacing": 0.5},
+        write_text(scene,
+                   R"({"objects": [{"type": "quad", "corner": [0, 0, 0], "u": [1, 0, 0], "v": [0, 0, 1]}], "probes": {"spacing": 0.5},
                    "lights": [{"type": "point", "position": [0.5, 1, 0.5], "intensity": 2}], "bake": {"rays": 8, "bounces": 2}})");
         REQUIRE(run_cli("bake " + scene + " -o " + vdb + " --quiet").status == 0);
         REQUIRE(run_cli("export " + vdb + " -o " + nvdb + " --quiet").status == 0);
         REQUIRE(run_cli("bake " + scene + " -o " + part + " --shard 0/1 --quiet").status == 0);
         std::string hdr = "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 8 +X 16\n";
-        for (int i = 0; i < 16 * 8; ++i) hdr += std::string(i % 7 ? "\x40\x50\x60\x81" : "\xc0\xc0\xc0\x84", 4);
+        for (int i = 0; i < 16 * 8; ++i)
+            hdr += std::string(i % 7 ? "\x40\x50\x60\x81" : "\xc0\xc0\xc0\x84", 4);
         write_text(map, hdr);
     }
     std::string out(const std::string& name) const { return dir + "/" + name; }
@@ -157,6 +164,7 @@ TEST_CASE("option values: compare, compare-env, reference and sweep", "[options]
     check_command("compare", "compare " + in.scene + " --volume " + in.vdb + " --points 2 --normals 1 --ref-samples 8 --format csv", {});
     check_command("compare-env", "compare-env " + in.map + " --normals 4 --format csv", {});
     check_command("reference", "reference " + in.scene + " --at 0.5,0.3,0.5 --samples 64", {});
-    check_command("sweep", "sweep " + in.scene + " --rays 4 --denoise off --points 2 --normals 1 --ref-samples 8 --quiet -o " + in.out("sw"),
+    check_command("sweep",
+                  "sweep " + in.scene + " --rays 4 --denoise off --points 2 --normals 1 --ref-samples 8 --quiet -o " + in.out("sw"),
                   {in.out("sw")});
 }

@@ -20,9 +20,11 @@ namespace {
 void add_quad(Scene& s, Vec3f a, Vec3f b, Vec3f c, Vec3f d, const Vec3f& front, std::uint32_t material = 0) {
     if (dot(cross(b - a, c - a), front) < 0) std::swap(b, d);
     const auto base = std::uint32_t(s.positions.size());
-    for (const Vec3f& v : {a, b, c, d}) s.positions.push_back(v);
+    for (const Vec3f& v : {a, b, c, d})
+        s.positions.push_back(v);
     s.uvs.resize(2 * s.positions.size(), 0.0f);
-    for (std::uint32_t i : {0u, 1u, 2u, 0u, 2u, 3u}) s.indices.push_back(base + i);
+    for (std::uint32_t i : {0u, 1u, 2u, 0u, 2u, 3u})
+        s.indices.push_back(base + i);
     s.tri_material.push_back(material), s.tri_material.push_back(material);
 }
 
@@ -172,14 +174,16 @@ TEST_CASE("rejection: candidates behind the edges of a small one-sided quad stay
     const Run early = place(s, true), ref = place(s, false);
     require_same(early, ref);
     std::uint64_t behind_valid = 0;
-    for (const ProbeRecord& p : early.probes) behind_valid += p.j == -1 && p.valid;
+    for (const ProbeRecord& p : early.probes)
+        behind_valid += p.j == -1 && p.valid;
     CHECK(behind_valid > 0); // seen from 1.3 below, the quad covers too little of the sphere
     CHECK(early.counts.early_tried > 0);
     CHECK(early.counts.early_rejected == 0);
 }
 
 TEST_CASE("rejection: shipped scenes place the same probes with and without it", "[rejection][scenes]") {
-    for (const char* rel : {"scenes/cornell-box/cornell-box.json", "scenes/two-rooms/two-rooms.json", "scenes/sky-courtyard/sky-courtyard.json"}) {
+    for (const char* rel :
+         {"scenes/cornell-box/cornell-box.json", "scenes/two-rooms/two-rooms.json", "scenes/sky-courtyard/sky-courtyard.json"}) {
         INFO(rel);
         Scene s = load_scene(tprobe_test::source_path(rel));
         require_same(place(s, true), place(s, false));

@@ -60,7 +60,8 @@ TEST_CASE("render: the block error of luma, exact on constructed images", "[rend
     // A block of n pixels of standard error 0.04 has 0.04 / sqrt(n).
     block_error(b, b, 1, s, &se);
     double want = 0;
-    for (const Vec3f& p : b.pixels) want += std::sqrt(2 / 3.14159265358979) * 0.04 / p.x;
+    for (const Vec3f& p : b.pixels)
+        want += std::sqrt(2 / 3.14159265358979) * 0.04 / p.x;
     CHECK(s.block_reference_noise == Approx(want / 800).epsilon(1e-5));
     CHECK(s.block_rel_error == 0);
     CHECK_THROWS(block_error(a, b, 0, s));
@@ -84,7 +85,8 @@ TEST_CASE("render: the reference's standard errors fall as 1/sqrt(spp) and predi
     o.seed = 2;
     const Image r2 = render_reference(scene, cam, o, &se64b);
     double m4 = 0, m64 = 0;
-    for (size_t i = 0; i < se4.pixels.size(); ++i) m4 += se4.pixels[i].x, m64 += se64.pixels[i].x;
+    for (size_t i = 0; i < se4.pixels.size(); ++i)
+        m4 += se4.pixels[i].x, m64 += se64.pixels[i].x;
     CHECK(m4 / m64 > 2.5); // sqrt(16) = 4, up to the 4-sample estimates' own spread
     CHECK(m4 / m64 < 6.0);
     // Two independent references differ by noise alone: each one's prediction is half of the

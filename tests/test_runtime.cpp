@@ -87,7 +87,8 @@ TEST_CASE("runtime: exported volume samples like tprobe query, for every lookup 
             }
             REQUIRE(ok == q_ok);
             if (!ok) continue;
-            for (int c = 0; c < 3; ++c) REQUIRE(rgb[c] == Approx(q[c]).epsilon(1e-5).margin(1e-6));
+            for (int c = 0; c < 3; ++c)
+                REQUIRE(rgb[c] == Approx(q[c]).epsilon(1e-5).margin(1e-6));
             // Every decode of the one table, chosen at sample time, is the query's basis of that name.
             if (i % 10 == 0)
                 for (int d = 0; d < kDecodeCount; ++d) {
@@ -97,8 +98,10 @@ TEST_CASE("runtime: exported volume samples like tprobe query, for every lookup 
                     const Basis named = parse_basis(kDecodeNames[d]);
                     // Without their parts in the file, tz, tl2 and sh2 decode the T-vector as hallucinated.
                     const bool missing = (named == Basis::tz && !zonal) || named == Basis::tl2 || named == Basis::sh2;
-                    const Vec3f qd = evaluate(blend_at(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), o), missing ? Basis::tvec_hallucinated : named, n);
-                    for (int c = 0; c < 3; ++c) REQUIRE(rgb[c] == Approx(qd[c]).epsilon(1e-5).margin(1e-6));
+                    const Vec3f qd =
+                        evaluate(blend_at(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), o), missing ? Basis::tvec_hallucinated : named, n);
+                    for (int c = 0; c < 3; ++c)
+                        REQUIRE(rgb[c] == Approx(qd[c]).epsilon(1e-5).margin(1e-6));
                 }
             rt::SampleOptions shopt = o;
             shopt.use_sh1 = true;
@@ -106,7 +109,8 @@ TEST_CASE("runtime: exported volume samples like tprobe query, for every lookup 
             const Vec3f qs = query_irradiance(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), Basis::sh1_linear, o);
             // SH L1's sums (from SH L2's first four coefficients here, 12 floats there) round differently;
             // where its linear reconstruction nearly cancels, that is up to about 1e-6 of the coefficients.
-            for (int c = 0; c < 3; ++c) REQUIRE(rgb[c] == Approx(qs[c]).epsilon(1e-5).margin(2e-5));
+            for (int c = 0; c < 3; ++c)
+                REQUIRE(rgb[c] == Approx(qs[c]).epsilon(1e-5).margin(2e-5));
             ++compared;
         }
     }
@@ -139,7 +143,8 @@ TEST_CASE("runtime: tl2 files sample like query's tl2, in float and in half", "[
         REQUIRE(b.sample(p, nn, y) == ok);
         if (!ok) continue;
         const Vec3f q = query_irradiance(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), Basis::tl2, rt::SampleOptions{});
-        for (int c = 0; c < 3; ++c) REQUIRE(x[c] == Approx(q[c]).epsilon(1e-5).margin(1e-5));
+        for (int c = 0; c < 3; ++c)
+            REQUIRE(x[c] == Approx(q[c]).epsilon(1e-5).margin(1e-5));
         // The point's scale: the largest answer over the axis normals and this one.
         float top = 0;
         for (int axis = 0; axis < 6; ++axis) {
@@ -149,13 +154,15 @@ TEST_CASE("runtime: tl2 files sample like query's tl2, in float and in half", "[
             top = std::max(top, std::max(e[0], std::max(e[1], e[2])));
         }
         top = std::max(top, std::max(x[0], std::max(x[1], x[2])));
-        for (int c = 0; c < 3; ++c) worst_half = std::max(worst_half, double(std::fabs(x[c] - y[c]) / top));
+        for (int c = 0; c < 3; ++c)
+            worst_half = std::max(worst_half, double(std::fabs(x[c] - y[c]) / top));
         // Tz through the same file still reads the zonal scalar.
         rt::SampleOptions tz;
         tz.decode = int(Decode::tz);
         a.sample(p, nn, x, tz);
         const Vec3f qz = query_irradiance(v, Vec3d{p[0], p[1], p[2]}, Vec3d(n), Basis::tz, rt::SampleOptions{});
-        for (int c = 0; c < 3; ++c) REQUIRE(x[c] == Approx(qz[c]).epsilon(1e-5).margin(1e-5));
+        for (int c = 0; c < 3; ++c)
+            REQUIRE(x[c] == Approx(qz[c]).epsilon(1e-5).margin(1e-5));
         ++compared;
     }
     CHECK(compared > 2000);
@@ -200,7 +207,8 @@ TEST_CASE("runtime: sh2 files sample like query's sh2, in float and in half", "[
         REQUIRE(c.sample(p, nn, z, sh2) == ok);
         if (!ok) continue;
         // The sh2 decode of a file with every channel reads the same numbers.
-        for (int k = 0; k < 3; ++k) REQUIRE(z[k] == x[k]);
+        for (int k = 0; k < 3; ++k)
+            REQUIRE(z[k] == x[k]);
         // The point's scale: the largest answer over the axis normals and this one.
         float top = std::max(x[0], std::max(x[1], x[2]));
         for (int axis = 0; axis < 6; ++axis) {
@@ -245,8 +253,10 @@ TEST_CASE("runtime: sh2 files sample like query's sh2, in float and in half", "[
             if (!a.sample(p, nn, x, alone)) continue;
             const Vec3f e = sh_irradiance_linear(r.sh, n);
             float scale = 0;
-            for (int i = 0; i < 9; ++i) scale = std::max(scale, std::fabs(r.sh.c[i].x) + std::fabs(r.sh.c[i].y) + std::fabs(r.sh.c[i].z));
-            for (int ch = 0; ch < 3; ++ch) REQUIRE(x[ch] == Approx(e[ch]).epsilon(1e-5).margin(1e-5 * scale));
+            for (int i = 0; i < 9; ++i)
+                scale = std::max(scale, std::fabs(r.sh.c[i].x) + std::fabs(r.sh.c[i].y) + std::fabs(r.sh.c[i].z));
+            for (int ch = 0; ch < 3; ++ch)
+                REQUIRE(x[ch] == Approx(e[ch]).epsilon(1e-5).margin(1e-5 * scale));
         }
         ++probes;
     }
@@ -281,7 +291,8 @@ TEST_CASE("runtime: half precision stays within its documented error", "[runtime
             a.sample(p, an, e, plain);
             top = std::max(top, std::max(e[0], std::max(e[1], e[2])));
         }
-        for (int c = 0; c < 3; ++c) REQUIRE(std::fabs(x[c] - y[c]) <= 4 * 0x1p-11f * top + 1e-6f);
+        for (int c = 0; c < 3; ++c)
+            REQUIRE(std::fabs(x[c] - y[c]) <= 4 * 0x1p-11f * top + 1e-6f);
     }
 }
 
@@ -402,7 +413,8 @@ TEST_CASE("runtime: version-5, 6 and 7 files load as they are, and parts they ca
         const float nn[3] = {n.x, n.y, n.z};
         float e1[3], e2[3];
         REQUIRE(va.sample(p, nn, e1) == vo.sample(p, nn, e2));
-        for (int c = 0; c < 3; ++c) REQUIRE(e1[c] == e2[c]);
+        for (int c = 0; c < 3; ++c)
+            REQUIRE(e1[c] == e2[c]);
     }
     const Aligned with_zonal(as_version5(now, rt::kZonal, ~0u)), with_tz(as_version5(now, 0, std::uint32_t(Decode::tz))),
         with_hallucinated(as_version5(now, 0, std::uint32_t(Decode::hallucinated)));
@@ -449,7 +461,8 @@ TEST_CASE("runtime: version-5, 6 and 7 files load as they are, and parts they ca
         const float nn[3] = {n.x, n.y, n.z};
         float e1[3], e2[3];
         REQUIRE(vo.sample(p, nn, e1) == v8.sample(p, nn, e2));
-        for (int c = 0; c < 3; ++c) REQUIRE(e1[c] == e2[c]);
+        for (int c = 0; c < 3; ++c)
+            REQUIRE(e1[c] == e2[c]);
     }
     const std::vector<std::function<void(rt::PayloadHeader&)>> bad7{
         [](rt::PayloadHeader& ph) { ph.channels &= ~std::uint32_t(rt::kTl2); },
@@ -468,7 +481,7 @@ TEST_CASE("runtime: version-5, 6 and 7 files load as they are, and parts they ca
         CHECK(vo.load(f.data, f.size) == rt::Status::bad_payload);
     }
     const Aligned tl2_as_6(forge(tl2, 6, [](rt::PayloadHeader&) {})),
-        decode_as_6(forge(exported(true, true, true), 6, [](rt::PayloadHeader& ph) { ph.decode = std::uint32_t(Decode::tl2); }));
+        decode_as_6(forge(exported(true, true, true), 6, [](rt::PayloadHeader&ph) { ph.decode = std::uint32_t(Decode::tl2); }));
     CHECK(vo.load(tl2_as_6.data, tl2_as_6.size) == rt::Status::bad_payload);
     CHECK(vo.load(decode_as_6.data, decode_as_6.size) == rt::Status::bad_payload);
 
@@ -482,20 +495,20 @@ TEST_CASE("runtime: version-5, 6 and 7 files load as they are, and parts they ca
         CHECK(vo.has_sh2());
         CHECK(vo.payload()->decode == std::uint32_t(Decode::sh2));
         const std::vector<std::function<void(rt::PayloadHeader&)>> bad8{
-            [](rt::PayloadHeader& ph) { ph.channels &= ~std::uint32_t(rt::kSH2); },                        // decode sh2, and the offset, without it
-            [](rt::PayloadHeader& ph) { ph.channels &= ~std::uint32_t(rt::kSH2), ph.sh2_offset = 0; },     // decode sh2 without the channel
-            [&](rt::PayloadHeader& ph) { ph.sh2_offset = ph.record_stride - bytes + scalar; },              // past the record
+            [](rt::PayloadHeader& ph) { ph.channels &= ~std::uint32_t(rt::kSH2); }, // decode sh2, and the offset, without it
+            [](rt::PayloadHeader& ph) { ph.channels &= ~std::uint32_t(rt::kSH2), ph.sh2_offset = 0; }, // decode sh2 without the channel
+            [&](rt::PayloadHeader& ph) { ph.sh2_offset = ph.record_stride - bytes + scalar; },         // past the record
             [](rt::PayloadHeader& ph) { ph.sh2_offset = ph.record_stride; },
             [](rt::PayloadHeader& ph) { ph.sh2_offset = 0xFFFFFFF0u; },
             [](rt::PayloadHeader& ph) { ph.sh2_offset = 0; },
-            [](rt::PayloadHeader& ph) { ph.sh2_offset = 4; },                                                // the T-vector
-            [](rt::PayloadHeader& ph) { ph.sh2_offset += 1; },                                               // misaligned
-            [&](rt::PayloadHeader& ph) { ph.sh2_offset = ph.sh1_offset + scalar; },                         // SH L1
-            [](rt::PayloadHeader& ph) { ph.sh2_offset = ph.zonal_offset; },                                  // the zonal scalar
-            [&](rt::PayloadHeader& ph) { ph.sh2_offset = ph.tl2_offset - scalar; },                         // the tl2 bytes
+            [](rt::PayloadHeader& ph) { ph.sh2_offset = 4; },                       // the T-vector
+            [](rt::PayloadHeader& ph) { ph.sh2_offset += 1; },                      // misaligned
+            [&](rt::PayloadHeader& ph) { ph.sh2_offset = ph.sh1_offset + scalar; }, // SH L1
+            [](rt::PayloadHeader& ph) { ph.sh2_offset = ph.zonal_offset; },         // the zonal scalar
+            [&](rt::PayloadHeader& ph) { ph.sh2_offset = ph.tl2_offset - scalar; }, // the tl2 bytes
             [&](rt::PayloadHeader& ph) { ph.sh2_offset = ph.visibility_offset + kVisibilityDataBytes - bytes + 2 * scalar; }, // visibility
-            [&](rt::PayloadHeader& ph) { ph.tl2_offset = ph.sh2_offset + bytes - 2; },                      // tl2 over sh2
-            [&](rt::PayloadHeader& ph) { ph.zonal_offset = ph.sh2_offset + bytes - scalar; },               // zonal over sh2
+            [&](rt::PayloadHeader& ph) { ph.tl2_offset = ph.sh2_offset + bytes - 2; },        // tl2 over sh2
+            [&](rt::PayloadHeader& ph) { ph.zonal_offset = ph.sh2_offset + bytes - scalar; }, // zonal over sh2
         };
         for (std::size_t k = 0; k < bad8.size(); ++k) {
             INFO("sh2 edit " << k << (half ? " (half)" : " (float)"));
@@ -506,8 +519,8 @@ TEST_CASE("runtime: version-5, 6 and 7 files load as they are, and parts they ca
         // which version 7 refuses by name).
         const std::string sh2_only = exported(half, false, true, "", false, true);
         const Aligned sh2_as_7(forge(sh2_only, 7, [](rt::PayloadHeader&) {})),
-            offset_as_7(forge(exported(half, false, true), 7, [](rt::PayloadHeader& ph) { ph.sh2_offset = 32; })),
-            sh2_decode_as_7(forge(exported(half, false, true), 7, [](rt::PayloadHeader& ph) { ph.decode = std::uint32_t(Decode::sh2); }));
+            offset_as_7(forge(exported(half, false, true), 7, [](rt::PayloadHeader&ph) { ph.sh2_offset = 32; })),
+            sh2_decode_as_7(forge(exported(half, false, true), 7, [](rt::PayloadHeader&ph) { ph.decode = std::uint32_t(Decode::sh2); }));
         CHECK(vo.load(sh2_as_7.data, sh2_as_7.size) == rt::Status::bad_payload);
         CHECK(vo.load(offset_as_7.data, offset_as_7.size) == rt::Status::bad_payload);
         CHECK(vo.load(sh2_decode_as_7.data, sh2_decode_as_7.size) == rt::Status::bad_payload);
@@ -524,7 +537,8 @@ TEST_CASE("runtime: version-5, 6 and 7 files load as they are, and parts they ca
             const float nn[3] = {n.x, n.y, n.z};
             float e1[3], e2[3];
             REQUIRE(vp.sample(p, nn, e1, ask_sh2) == vp.sample(p, nn, e2, hallucinated));
-            for (int ch = 0; ch < 3; ++ch) REQUIRE(e1[ch] == e2[ch]);
+            for (int ch = 0; ch < 3; ++ch)
+                REQUIRE(e1[ch] == e2[ch]);
         }
     }
 }
@@ -665,13 +679,15 @@ TEST_CASE("runtime: the 4-lane visibility test on decoded planes is bit-identica
     for (int i = 0; i < 300; ++i) {
         VisibilityData v{};
         if (i % 3 == 2) {
-            for (auto& b : v) b = std::uint8_t(g());
+            for (auto& b : v)
+                b = std::uint8_t(g());
             v[kVisibilityDataBytes - 1] = 0;
         } else {
             PlaneCode planes[kFreeDirections];
             const int distinct = 1 + int(g() % 8);
             PlaneCode pool[8];
-            for (int k = 0; k < distinct; ++k) pool[k] = plane_code(Vec3f{u(g), u(g), u(g)} * 1.5f, normalize(Vec3f{u(g), u(g), u(g)}));
+            for (int k = 0; k < distinct; ++k)
+                pool[k] = plane_code(Vec3f{u(g), u(g), u(g)} * 1.5f, normalize(Vec3f{u(g), u(g), u(g)}));
             for (auto& p : planes)
                 if (g() % 3) p = pool[g() % unsigned(distinct)];
             v = encode_visibility(planes);
@@ -692,11 +708,20 @@ TEST_CASE("runtime: the 4-lane visibility test on decoded planes is bit-identica
     auto offset = [&]() {
         float c[3] = {d(g), d(g), d(g)};
         switch (g() % 6) {
-        case 0: c[1] = std::copysign(c[0], c[1]); break;
-        case 1: c[2] = c[0], c[1] = -c[0]; break;
-        case 2: c[g() % 3] = (g() & 1) ? 0.0f : -0.0f; break;
-        case 3: c[0] = c[1] = 0, c[2] = (g() & 1) ? 1.0f : -0.0f; break;
-        default: break;
+        case 0:
+            c[1] = std::copysign(c[0], c[1]);
+            break;
+        case 1:
+            c[2] = c[0], c[1] = -c[0];
+            break;
+        case 2:
+            c[g() % 3] = (g() & 1) ? 0.0f : -0.0f;
+            break;
+        case 3:
+            c[0] = c[1] = 0, c[2] = (g() & 1) ? 1.0f : -0.0f;
+            break;
+        default:
+            break;
         }
         return Vec3f{c[0], c[1], c[2]};
     };
@@ -732,20 +757,23 @@ TEST_CASE("runtime: the 4-lane visibility test on decoded planes is bit-identica
 #endif
 
 #if defined(__SSE2__)
-TEST_CASE("runtime: the surface presence's shared cone planes and 4-lane evidence are bit-identical to the scalar rule", "[runtime][visibility]") {
+TEST_CASE("runtime: the surface presence's shared cone planes and 4-lane evidence are bit-identical to the scalar rule",
+          "[runtime][visibility]") {
     std::mt19937 g(29);
     std::uniform_real_distribution<float> u(-1, 1), f(0, 1), d(-1.5f, 1.5f);
     std::vector<VisibilityData> data;
     for (int i = 0; i < 300; ++i) {
         VisibilityData v{};
         if (i % 3 == 2) {
-            for (auto& b : v) b = std::uint8_t(g());
+            for (auto& b : v)
+                b = std::uint8_t(g());
             v[kVisibilityDataBytes - 1] = 0;
         } else {
             PlaneCode planes[kFreeDirections];
             const int distinct = 1 + int(g() % 8);
             PlaneCode pool[8];
-            for (int k = 0; k < distinct; ++k) pool[k] = plane_code(Vec3f{u(g), u(g), u(g)} * 1.2f, normalize(Vec3f{u(g), u(g), u(g)}));
+            for (int k = 0; k < distinct; ++k)
+                pool[k] = plane_code(Vec3f{u(g), u(g), u(g)} * 1.2f, normalize(Vec3f{u(g), u(g), u(g)}));
             for (auto& p : planes)
                 if (g() % 3) p = pool[g() % unsigned(distinct)];
             v = encode_visibility(planes);
@@ -784,16 +812,19 @@ TEST_CASE("runtime: the surface presence's shared cone planes and 4-lane evidenc
         REQUIRE(std::memcmp(&scalar, &cached, 4) == 0);
         REQUIRE(std::memcmp(&scalar, &lanes, 4) == 0);
         partial += scalar > 0 && scalar < 1;
-        for (int c = 0; c < 8; ++c) near += present[c] && corner_surface_evidence(views[c], surface, 1.0f / h) == 1.0f;
+        for (int c = 0; c < 8; ++c)
+            near += present[c] && corner_surface_evidence(views[c], surface, 1.0f / h) == 1.0f;
         // The visibility test after it, at a lifted point and at the fallback's farther offsets,
         // taking the planes the presence kept: ScalarVisibilityTest's bits.
         const Vec3f seen = surface + normalize(Vec3f{u(g), u(g), u(g)}) * ((g() % 4 ? 0.02f : d(g)) * h);
         const ProbeView* pv[8];
         Vec3f ds[8];
-        for (int c = 0; c < 8; ++c) pv[c] = &views[c], ds[c] = (seen - views[c].position) * (1.0f / h);
+        for (int c = 0; c < 8; ++c)
+            pv[c] = &views[c], ds[c] = (seen - views[c].position) * (1.0f / h);
         float a[8], b[8];
         ScalarVisibilityTest{}(pv, ds, 8, o, a);
-        for (int c = 0; c < 8; ++c) cone_kept += cones[c].data != nullptr;
+        for (int c = 0; c < 8; ++c)
+            cone_kept += cones[c].data != nullptr;
         CachedVisibilityTest{cones, 8}(pv, ds, 8, o, b);
         REQUIRE(std::memcmp(a, b, sizeof a) == 0);
     }
@@ -807,14 +838,17 @@ TEST_CASE("runtime: the surface presence's shared cone planes and 4-lane evidenc
 TEST_CASE("runtime: the SSE half decoder is bit-identical to the scalar one for all 65536 halves", "[runtime][half]") {
     for (std::uint32_t h0 = 0; h0 < 65536; h0 += 4) {
         std::uint16_t in[4];
-        for (std::uint32_t k = 0; k < 4; ++k) in[k] = std::uint16_t(h0 + k);
+        for (std::uint32_t k = 0; k < 4; ++k)
+            in[k] = std::uint16_t(h0 + k);
         for (const float scale : {1.0f, 0.25f, 1.0f / 3.0f}) {
             float out[4];
             rt::detail::half4_to_float_sse(in, scale, out);
             for (int k = 0; k < 4; ++k) {
                 const float ref = tprobe::half_bits_to_float(in[k]) * scale;
-                if (std::isnan(ref)) REQUIRE(std::isnan(out[k]));
-                else REQUIRE(std::memcmp(&ref, &out[k], 4) == 0);
+                if (std::isnan(ref))
+                    REQUIRE(std::isnan(out[k]));
+                else
+                    REQUIRE(std::memcmp(&ref, &out[k], 4) == 0);
             }
         }
     }

@@ -79,8 +79,10 @@ TEST_CASE("quarter-range sincos matches libm, and the cosine hemisphere maps the
         const double u1 = r.next_double(), u2 = r.next_double();
         const double a = 2 * u1 - 1, b = 2 * u2 - 1;
         double rad, phi;
-        if (std::fabs(a) > std::fabs(b)) rad = a, phi = kPi / 4 * (b / a);
-        else rad = b, phi = kPi / 2 - kPi / 4 * (a / b);
+        if (std::fabs(a) > std::fabs(b))
+            rad = a, phi = kPi / 4 * (b / a);
+        else
+            rad = b, phi = kPi / 2 - kPi / 4 * (a / b);
         const Vec3d d = cosine_hemisphere<double>(u1, u2);
         REQUIRE(d.x == Approx(rad * std::cos(phi)).margin(1e-10));
         REQUIRE(d.y == Approx(rad * std::sin(phi)).margin(1e-10));

@@ -34,7 +34,8 @@ std::string base64(const std::string& in) {
         }
     }
     if (bits > -6) out.push_back(t[((val << 8) >> (bits + 8)) & 0x3f]);
-    while (out.size() % 4) out.push_back('=');
+    while (out.size() % 4)
+        out.push_back('=');
     return out;
 }
 
@@ -48,8 +49,10 @@ std::string quad_gltf(bool double_sided) {
       "nodes": [{"mesh": 0, "translation": [0, 1, 0]}],
       "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1, "material": 0}]}],
       "materials": [{"pbrMetallicRoughness": {"baseColorFactor": [0.25, 0.5, 0.75, 1]}, "emissiveFactor": [1, 0.5, 0.25],
-                     "doubleSided": )") + (double_sided ? "true" : "false") + R"(}],
-      "buffers": [{"byteLength": 60, "uri": "data:application/octet-stream;base64,)" + base64(buf) + R"("}],
+                     "doubleSided": )") +
+           (double_sided ? "true" : "false") + R"(}],
+      "buffers": [{"byteLength": 60, "uri": "data:application/octet-stream;base64,)" +
+           base64(buf) + R"("}],
       "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 48}, {"buffer": 0, "byteOffset": 48, "byteLength": 12}],
       "accessors": [{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-1, 0, -1], "max": [1, 0, 1]},
                     {"bufferView": 1, "componentType": 5123, "count": 6, "type": "SCALAR"}]})";
@@ -62,7 +65,8 @@ TEST_CASE("glTF: geometry, node transform, materials and facing", "[scene][gltf]
     write_text(dir + "/quad.gltf", quad_gltf(true));
     const Scene s = load_scene((write_text(dir + "/s.json", R"({"objects": [{"type": "gltf", "file": "quad.gltf"}]})"), dir + "/s.json"));
     REQUIRE(s.triangle_count() == 2);
-    for (const Vec3f& p : s.positions) CHECK(p.y == 1.0f);
+    for (const Vec3f& p : s.positions)
+        CHECK(p.y == 1.0f);
     const Material& m = s.materials[s.tri_material[0]];
     CHECK(m.albedo == Vec3f{0.25f, 0.5f, 0.75f});
     CHECK(m.emission == Vec3f{1, 0.5f, 0.25f});
@@ -128,7 +132,8 @@ TEST_CASE("environment map: plane under a bright upper hemisphere, importance sa
     map.height = 4;
     map.pixels.resize(32);
     for (int y = 0; y < 4; ++y)
-        for (int x = 0; x < 8; ++x) map.at(x, y) = y < 2 ? Vec3f{1, 1, 1} : Vec3f{0, 0, 0};
+        for (int x = 0; x < 8; ++x)
+            map.at(x, y) = y < 2 ? Vec3f{1, 1, 1} : Vec3f{0, 0, 0};
     save_image(map, dir + "/sky.exr");
     write_text(dir + "/s.json", R"({"materials": {"m": {"albedo": 0.5}},
         "objects": [{"type": "quad", "corner": [-10000, 0, 10000], "u": [20000, 0, 0], "v": [0, 0, -20000], "material": "m"}],
@@ -157,7 +162,8 @@ TEST_CASE("environment map: plane under a bright upper hemisphere, importance sa
 TEST_CASE("spot light: inverse square inside the cone, smooth edge, dark outside", "[scene][lights][analytic]") {
     const Scene s = parse_scene(R"({"lights": [{"type": "spot", "position": [0, 2, 0], "direction": [0, -1, 0], "intensity": 8,
         "inner_angle_deg": 20, "outer_angle_deg": 30}],
-        "probes": {"bounds": {"min": [0, 0, 0], "max": [2, 0, 0]}, "spacing": 1, "levels": 1}})", "spot.json", "./");
+        "probes": {"bounds": {"min": [0, 0, 0], "max": [2, 0, 0]}, "spacing": 1, "levels": 1}})",
+                                "spot.json", "./");
     BakeOptions o;
     o.rays = 16;
     o.bounces = 1;
@@ -168,7 +174,8 @@ TEST_CASE("spot light: inverse square inside the cone, smooth edge, dark outside
     // Probe under the light: E = 8 / 4 facing up.
     CHECK(query_irradiance(v, {0, 0, 0}, {0, 1, 0}, Basis::tvec_ahd, in_air_lookup()).x == Approx(2.0).margin(1e-5));
     // (1, 0, 0): 26.6 degrees off axis, inside the smoothstep band; (2, 0, 0): 45 degrees, outside.
-    const double cosang = 2 / std::sqrt(5.0), t = (cosang - std::cos(30 * kPi / 180)) / (std::cos(20 * kPi / 180) - std::cos(30 * kPi / 180));
+    const double cosang = 2 / std::sqrt(5.0),
+                 t = (cosang - std::cos(30 * kPi / 180)) / (std::cos(20 * kPi / 180) - std::cos(30 * kPi / 180));
     const double fall = t * t * (3 - 2 * t);
     CHECK(query_irradiance(v, {1, 0, 0}, {0, 1, 0}, Basis::tvec_ahd, in_air_lookup()).x == Approx(8 * fall / 5 * cosang).margin(1e-4));
     CHECK(query_irradiance(v, {2, 0, 0}, {0, 1, 0}, Basis::tvec_ahd, in_air_lookup()).x == 0.0f);

@@ -15,12 +15,14 @@ Vec3d random_dir(std::mt19937& g) {
 }
 SHL2RGB<double> project(const std::function<Vec3d(const Vec3d&)>& L) {
     SHL2RGB<double> s;
-    for (const auto& p : tprobe_test::sphere_quadrature(8, 16)) sh_project_add(s, L(p.d), p.d, p.w);
+    for (const auto& p : tprobe_test::sphere_quadrature(8, 16))
+        sh_project_add(s, L(p.d), p.d, p.w);
     return s;
 }
 Vec3d exact_irradiance(const std::function<Vec3d(const Vec3d&)>& L, const Vec3d& N) {
     Vec3d e{};
-    for (const auto& p : tprobe_test::cosine_hemisphere_quadrature(N, 8, 16)) e += L(p.d) * p.w;
+    for (const auto& p : tprobe_test::cosine_hemisphere_quadrature(N, 8, 16))
+        e += L(p.d) * p.w;
     return e;
 }
 } // namespace
@@ -44,17 +46,20 @@ TEST_CASE("SH L2 reproduces band-2-limited lighting and its irradiance exactly",
     std::normal_distribution<double> n(0, 1);
     for (int trial = 0; trial < 20; ++trial) {
         SHL2RGB<double> a;
-        for (auto& c : a.c) c = {n(g), n(g), n(g)};
+        for (auto& c : a.c)
+            c = {n(g), n(g), n(g)};
         auto L = [&](const Vec3d& d) {
             double y[9];
             sh::eval_basis9(d, y);
             Vec3d r{};
-            for (int i = 0; i < 9; ++i) r += a.c[i] * y[i];
+            for (int i = 0; i < 9; ++i)
+                r += a.c[i] * y[i];
             return r;
         };
         const auto s = project(L);
         for (int i = 0; i < 9; ++i)
-            for (int ch = 0; ch < 3; ++ch) REQUIRE(s.c[i][ch] == Approx(a.c[i][ch]).margin(1e-12));
+            for (int ch = 0; ch < 3; ++ch)
+                REQUIRE(s.c[i][ch] == Approx(a.c[i][ch]).margin(1e-12));
         // Irradiance against a direct hemisphere integral; make the lighting positive enough that
         // the clamp at 0 does not apply, by checking the unclamped sum.
         for (int k = 0; k < 10; ++k) {
@@ -63,8 +68,10 @@ TEST_CASE("SH L2 reproduces band-2-limited lighting and its irradiance exactly",
             double y[9];
             sh::eval_basis9(N, y);
             Vec3d e{};
-            for (int i = 0; i < 9; ++i) e += s.c[i] * (sh::band_A(sh::band_of(i)) * y[i]);
-            for (int ch = 0; ch < 3; ++ch) REQUIRE(e[ch] == Approx(ex[ch]).margin(1e-11));
+            for (int i = 0; i < 9; ++i)
+                e += s.c[i] * (sh::band_A(sh::band_of(i)) * y[i]);
+            for (int ch = 0; ch < 3; ++ch)
+                REQUIRE(e[ch] == Approx(ex[ch]).margin(1e-11));
         }
     }
 }
@@ -139,7 +146,8 @@ TEST_CASE("ZH3 reproduces zonal quadratic lighting around the luminance axis exa
         for (int k = 0; k < 10; ++k) {
             const Vec3d N = random_dir(g);
             const Vec3d ez = zh3_irradiance(z, N), e2 = sh_irradiance_linear(s, N);
-            for (int ch = 0; ch < 3; ++ch) REQUIRE(ez[ch] == Approx(e2[ch]).margin(1e-12));
+            for (int ch = 0; ch < 3; ++ch)
+                REQUIRE(ez[ch] == Approx(e2[ch]).margin(1e-12));
         }
     }
 }
@@ -154,16 +162,19 @@ TEST_CASE("zh3_zonal_along: the addition theorem for one direction, linear, and 
         // sum_m Y_2m(d) Y_2m(a) = (5 / 4pi) P2(a.d), so z = sqrt(4pi/5) w L (5/4pi) P2 = w L sqrt(5/4pi) P2(a.d).
         const double c = dot(a, d), p2 = 0.5 * (3 * c * c - 1), k = std::sqrt(5.0 / (4.0 * sh::kPi));
         const Vec3d z = zh3_zonal_along(one, a);
-        for (int ch = 0; ch < 3; ++ch) REQUIRE(z[ch] == Approx(w * L[ch] * k * p2).margin(1e-12));
+        for (int ch = 0; ch < 3; ++ch)
+            REQUIRE(z[ch] == Approx(w * L[ch] * k * p2).margin(1e-12));
         SHL2RGB<double> two{};
         sh_project_add(two, Vec3d{2.0, 0.1, 0.4}, random_dir(g), 1.7);
         SHL2RGB<double> both = one;
         both += two;
         const Vec3d zs = zh3_zonal_along(both, a), z2 = zh3_zonal_along(two, a);
-        for (int ch = 0; ch < 3; ++ch) REQUIRE(zs[ch] == Approx(z[ch] + z2[ch]).margin(1e-12));
+        for (int ch = 0; ch < 3; ++ch)
+            REQUIRE(zs[ch] == Approx(z[ch] + z2[ch]).margin(1e-12));
         const ZH3RGB<double> zh = zh3_from_l2(both);
         const Vec3d along = zh3_zonal_along(both, zh3_axis(zh.l1));
-        for (int ch = 0; ch < 3; ++ch) REQUIRE(along[ch] == zh.zonal[ch]);
+        for (int ch = 0; ch < 3; ++ch)
+            REQUIRE(along[ch] == zh.zonal[ch]);
     }
 }
 
@@ -181,7 +192,8 @@ TEST_CASE("delta_light_sh: a uniform cap with the part's mean cosine, exact in L
         const Vec3d w = spherical_fibonacci<double>(i, n);
         if (dot(w, axis) >= c) sh_project_add(cap, Vec3d{L, L, L}, w, 4 * kPi / n);
     }
-    for (int k = 0; k < 9; ++k) CHECK(model.c[k].x == Approx(cap.c[k].x).margin(2e-3 * Y));
+    for (int k = 0; k < 9; ++k)
+        CHECK(model.c[k].x == Approx(cap.c[k].x).margin(2e-3 * Y));
     // L0 and L1 exactly: Y / (2 sqrt(pi)) and sqrt(3 / 4 pi) v.
     CHECK(model.c[0].x == Approx(Y * sh::kY0).epsilon(1e-12));
     CHECK(model.c[1].x == Approx(sh::kY1 * d.v.y).epsilon(1e-12));
@@ -191,5 +203,6 @@ TEST_CASE("delta_light_sh: a uniform cap with the part's mean cosine, exact in L
     SHL2RGB<double> own{};
     sh_project_add(own, Vec3d{Y, Y, Y}, axis, 1.0);
     const SHL2RGB<double> rebuilt = delta_light_sh(point);
-    for (int k = 0; k < 9; ++k) CHECK(rebuilt.c[k].x == Approx(own.c[k].x).epsilon(1e-12));
+    for (int k = 0; k < 9; ++k)
+        CHECK(rebuilt.c[k].x == Approx(own.c[k].x).epsilon(1e-12));
 }

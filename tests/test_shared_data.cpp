@@ -44,7 +44,8 @@ TEST_CASE("shared data: McGuire's Cornell box OBJ+MTL loads with its materials a
     const ProbeVolume v = bake(s, o, st);
     CHECK(st.placement.valid > 100);
     CHECK(st.placement.invalid > 0); // probes outside the walls see their backs
-    for (const auto& p : v.probes) REQUIRE(std::isfinite(p.t.Y));
+    for (const auto& p : v.probes)
+        REQUIRE(std::isfinite(p.t.Y));
 }
 
 TEST_CASE("shared data: OpenEXR (half, PIZ) and Radiance HDR environment maps load", "[data]") {

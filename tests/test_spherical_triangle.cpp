@@ -43,7 +43,8 @@ TEST_CASE("spherical triangle: the octant's solid angle and direction integral a
     CHECK(spherical_triangle_solid_angle(X, Y, Z) == Approx(kPiD / 2).epsilon(1e-14));
     CHECK(spherical_triangle_solid_angle(X * 3.0, Y * 0.5, Z * 7.0) == Approx(kPiD / 2).epsilon(1e-14)); // any lengths
     const Vec3d v = spherical_triangle_direction_integral(X, Y, Z);
-    for (double c : {v.x, v.y, v.z}) CHECK(c == Approx(kPiD / 4).epsilon(1e-14));
+    for (double c : {v.x, v.y, v.z})
+        CHECK(c == Approx(kPiD / 4).epsilon(1e-14));
     // Either winding gives the same (positive) answers.
     CHECK(spherical_triangle_solid_angle(X, Z, Y) == Approx(kPiD / 2).epsilon(1e-14));
     const Vec3d w = spherical_triangle_direction_integral(X, Z, Y);

@@ -24,7 +24,8 @@ namespace {
 // The shipped Cornell box with every object scaled by s and moved by (t, t, t).
 Scene cornell_transformed(double s, double t) {
     nlohmann::json j = nlohmann::json::parse(read_bytes(source_path("scenes/cornell-box/cornell-box.json")));
-    for (auto& o : j["objects"]) o["transform"] = {{"scale", s}, {"translate", {t, t, t}}};
+    for (auto& o : j["objects"])
+        o["transform"] = {{"scale", s}, {"translate", {t, t, t}}};
     j.erase("probes");
     j.erase("cameras");
     return parse_scene(j.dump(), "cornell-transformed.json", source_path("scenes/cornell-box") + "/");
@@ -37,9 +38,8 @@ TEST_CASE("reference: a point exactly on a surface gets the irradiance arriving 
         const char* what;
         Vec3d p, n;
     };
-    const Spot spots[] = {{"floor", {278, 0, 280}, {0, 1, 0}},
-                          {"back wall", {278, 274, 559.2}, {0, 0, -1}},
-                          {"short block top", {186, 165, 169}, {0, 1, 0}}};
+    const Spot spots[] = {
+        {"floor", {278, 0, 280}, {0, 1, 0}}, {"back wall", {278, 274, 559.2}, {0, 0, -1}}, {"short block top", {186, 165, 169}, {0, 1, 0}}};
     for (const auto& st : {std::pair<double, double>{1, 0}, {1, 1e5}, {1e-3, 0}}) {
         const Scene sc = cornell_transformed(st.first, st.second);
         for (const Spot& s : spots) {
@@ -71,7 +71,8 @@ Scene open_box(bool out, bool two_sided) {
     nlohmann::json objs = nlohmann::json::array();
     auto arr = [](const Vec3d& v) { return nlohmann::json{v.x, v.y, v.z}; };
     for (const Wall& w : walls)
-        objs.push_back({{"type", "quad"}, {"corner", arr(w.corner)}, {"u", arr(out ? w.v : w.u)}, {"v", arr(out ? w.u : w.v)}, {"material", "wall"}});
+        objs.push_back(
+            {{"type", "quad"}, {"corner", arr(w.corner)}, {"u", arr(out ? w.v : w.u)}, {"v", arr(out ? w.u : w.v)}, {"material", "wall"}});
     const nlohmann::json j = {{"materials", {{"wall", {{"albedo", 0.6}, {"two_sided", two_sided}}}}},
                               {"objects", objs},
                               {"lights", {{{"type", "point"}, {"position", {0.5, 0.8, 0.6}}, {"intensity", 1.0}}}},
@@ -83,14 +84,20 @@ Scene open_box(bool out, bool two_sided) {
 // The same open box as one OBJ shape (one part), written to `path`.
 Scene open_box_one_part(bool out, const std::string& path) {
     std::ostringstream obj;
-    const double walls[5][9] = {{0, 0, 0, 0, 0, 1, 1, 0, 0}, {0, 1, 0, 1, 0, 0, 0, 0, 1}, {0, 0, 1, 0, 1, 0, 1, 0, 0},
-                                {0, 0, 0, 0, 1, 0, 0, 0, 1}, {1, 0, 0, 0, 0, 1, 0, 1, 0}}; // corner, u, v; u x v faces in
+    const double walls[5][9] = {{0, 0, 0, 0, 0, 1, 1, 0, 0},
+                                {0, 1, 0, 1, 0, 0, 0, 0, 1},
+                                {0, 0, 1, 0, 1, 0, 1, 0, 0},
+                                {0, 0, 0, 0, 1, 0, 0, 0, 1},
+                                {1, 0, 0, 0, 0, 1, 0, 1, 0}}; // corner, u, v; u x v faces in
     int v = 1;
     for (const auto& w : walls) {
         const Vec3d c{w[0], w[1], w[2]}, u{w[3], w[4], w[5]}, vv{w[6], w[7], w[8]};
-        for (const Vec3d& q : {c, c + u, c + u + vv, c + vv}) obj << "v " << q.x << " " << q.y << " " << q.z << "\n";
-        if (out) obj << "f " << v << " " << v + 3 << " " << v + 2 << " " << v + 1 << "\n";
-        else obj << "f " << v << " " << v + 1 << " " << v + 2 << " " << v + 3 << "\n";
+        for (const Vec3d& q : {c, c + u, c + u + vv, c + vv})
+            obj << "v " << q.x << " " << q.y << " " << q.z << "\n";
+        if (out)
+            obj << "f " << v << " " << v + 3 << " " << v + 2 << " " << v + 1 << "\n";
+        else
+            obj << "f " << v << " " << v + 1 << " " << v + 2 << " " << v + 3 << "\n";
         v += 4;
     }
     write_text(path, obj.str());
@@ -141,7 +148,7 @@ TEST_CASE("placement: two-sided walls facing out give the probes and lighting of
         REQUIRE(v.sample(pf, nf, rgb));
         return double(rgb[1]);
     };
-    const std::pair<Vec3d, Vec3d> lookups[] = {{{0.3, 0, 0.5}, {0, 1, 0}}, {{0.7, 0, 0.3}, {0, 1, 0}}, {{0.5, 0.5, 1}, {0, 0, -1}},
+    const std::pair<Vec3d, Vec3d> lookups[] = {{{0.3, 0, 0.5}, {0, 1, 0}}, {{0.7, 0, 0.3}, {0, 1, 0}},  {{0.5, 0.5, 1}, {0, 0, -1}},
                                                {{0, 0.5, 0.5}, {1, 0, 0}}, {{1, 0.3, 0.7}, {-1, 0, 0}}, {{0.5, 1, 0.5}, {0, -1, 0}}};
     for (const auto& l : lookups) {
         INFO("at " << l.first.x << "," << l.first.y << "," << l.first.z);
@@ -156,20 +163,20 @@ TEST_CASE("placement: two-sided walls facing out give the probes and lighting of
     // One-sided walls facing out make the box's inside read as solid: the rule follows the material.
     const ProbeVolume one = bake_scene(open_box(true, false), s_one);
     std::size_t inside_valid_one_sided = 0;
-    for (const ProbeRecord& p : one.probes) inside_valid_one_sided += strictly_inside_box(one, p) && p.valid;
+    for (const ProbeRecord& p : one.probes)
+        inside_valid_one_sided += strictly_inside_box(one, p) && p.valid;
     CHECK(inside_valid_one_sided < inside / 2);
 }
 
 TEST_CASE("placement: a two-sided object that bounds a solid still keeps probes out of it", "[placement][two-sided]") {
     // A two-sided slab (a box object) standing on a two-sided floor sheet; probes every 0.1.
-    const nlohmann::json j = {
-        {"materials", {{"m", {{"albedo", 0.5}, {"two_sided", true}}}}},
-        {"objects",
-         {{{"type", "quad"}, {"corner", {-1, 0, -1}}, {"u", {0, 0, 2}}, {"v", {2, 0, 0}}, {"material", "m"}},
-          {{"type", "box"}, {"min", {-0.25, 0, -0.25}}, {"max", {0.25, 0.55, 0.25}}, {"material", "m"}}}},
-        {"environment", {{"type", "constant"}, {"radiance", 1.0}}},
-        {"probes", {{"spacing", 0.1}, {"band", 1.0}}},
-        {"bake", {{"rays", 16}, {"bounces", 1}}}};
+    const nlohmann::json j = {{"materials", {{"m", {{"albedo", 0.5}, {"two_sided", true}}}}},
+                              {"objects",
+                               {{{"type", "quad"}, {"corner", {-1, 0, -1}}, {"u", {0, 0, 2}}, {"v", {2, 0, 0}}, {"material", "m"}},
+                                {{"type", "box"}, {"min", {-0.25, 0, -0.25}}, {"max", {0.25, 0.55, 0.25}}, {"material", "m"}}}},
+                              {"environment", {{"type", "constant"}, {"radiance", 1.0}}},
+                              {"probes", {{"spacing", 0.1}, {"band", 1.0}}},
+                              {"bake", {{"rays", 16}, {"bounces", 1}}}};
     const Scene sc = parse_scene(j.dump(), "slab.json", "./");
     BakeStats st;
     const ProbeVolume v = bake_scene(sc, st);
@@ -204,17 +211,20 @@ namespace {
 // A closed 4 x 3 x 4 room of two-sided walls (one box part), wound to face in or out, lit by a
 // point light inside or, with `light_outside`, by one outside it only.
 Scene closed_room(bool inside, bool light_outside) {
-    const nlohmann::json light = {{"type", "point"}, {"position", light_outside ? nlohmann::json{2, 5, 2} : nlohmann::json{2, 2.5, 2}}, {"intensity", 20.0}};
-    const nlohmann::json j = {{"materials", {{"wall", {{"albedo", 0.7}, {"two_sided", true}}}}},
-                              {"objects", {{{"type", "box"}, {"min", {0, 0, 0}}, {"max", {4, 3, 4}}, {"inside", inside}, {"material", "wall"}}}},
-                              {"lights", {light}},
-                              {"probes", {{"spacing", 0.5}, {"band", 8.0}, {"levels", 1}}},
-                              {"bake", {{"rays", 128}, {"bounces", 2}, {"seed", 5}}}};
+    const nlohmann::json light = {
+        {"type", "point"}, {"position", light_outside ? nlohmann::json{2, 5, 2} : nlohmann::json{2, 2.5, 2}}, {"intensity", 20.0}};
+    const nlohmann::json j = {
+        {"materials", {{"wall", {{"albedo", 0.7}, {"two_sided", true}}}}},
+        {"objects", {{{"type", "box"}, {"min", {0, 0, 0}}, {"max", {4, 3, 4}}, {"inside", inside}, {"material", "wall"}}}},
+        {"lights", {light}},
+        {"probes", {{"spacing", 0.5}, {"band", 8.0}, {"levels", 1}}},
+        {"bake", {{"rays", 128}, {"bounces", 2}, {"seed", 5}}}};
     return parse_scene(j.dump(), inside ? "room-in.json" : "room-out.json", "./");
 }
 } // namespace
 
-TEST_CASE("placement: a closed two-sided room lit from inside is a room either way round, and a solid when unlit inside", "[placement][two-sided]") {
+TEST_CASE("placement: a closed two-sided room lit from inside is a room either way round, and a solid when unlit inside",
+          "[placement][two-sided]") {
     BakeStats s_in, s_out;
     const ProbeVolume in = bake_scene(closed_room(true, false), s_in);
     const ProbeVolume out = bake_scene(closed_room(false, false), s_out);
@@ -222,11 +232,15 @@ TEST_CASE("placement: a closed two-sided room lit from inside is a room either w
     CHECK(s_out.placement.two_sided_solid_parts == 0);
     CHECK(s_in.placement.two_sided_solid_parts == 0); // wound to face in: its backs face out, rays there escape
     CHECK(s_out.placement.valid == s_in.placement.valid);
-    const std::pair<Vec3d, Vec3d> lookups[] = {{{2, 0.3, 2}, {0, 1, 0}}, {{1, 1.5, 1}, {0, 0, 1}}, {{3.5, 0.5, 2.5}, {-1, 0, 0}},
-                                               {{2, 2.9, 2}, {0, -1, 0}}, {{0.2, 1, 3.8}, {1, 0, 0}}};
+    const std::pair<Vec3d, Vec3d> lookups[] = {{{2, 0.3, 2}, {0, 1, 0}},
+                                               {{1, 1.5, 1}, {0, 0, 1}},
+                                               {{3.5, 0.5, 2.5}, {-1, 0, 0}},
+                                               {{2, 2.9, 2}, {0, -1, 0}},
+                                               {{0.2, 1, 3.8}, {1, 0, 0}}};
     for (const auto& l : lookups) {
         INFO("at " << l.first.x << "," << l.first.y << "," << l.first.z);
-        const Vec3f a = query_irradiance(in, l.first, l.second, Basis::tl2, LookupOptions{}), b = query_irradiance(out, l.first, l.second, Basis::tl2, LookupOptions{});
+        const Vec3f a = query_irradiance(in, l.first, l.second, Basis::tl2, LookupOptions{}),
+                    b = query_irradiance(out, l.first, l.second, Basis::tl2, LookupOptions{});
         CHECK(a.y > 1.0);
         CHECK(b.y == Approx(a.y).epsilon(0.05));
     }

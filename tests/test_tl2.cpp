@@ -33,7 +33,8 @@ ProbeAccumulator::Result random_probe(std::mt19937& g, int n) {
 
 SHL2RGB<float> as_float(const SHL2RGB<double>& s) {
     SHL2RGB<float> f;
-    for (int i = 0; i < 9; ++i) f.c[i] = Vec3f(s.c[i]);
+    for (int i = 0; i < 9; ++i)
+        f.c[i] = Vec3f(s.c[i]);
     return f;
 }
 
@@ -67,7 +68,8 @@ TEST_CASE("tl2: encode then decode gives each coefficient within half a step of 
         sh2_to_ycocg(sh, want);
         const float c_y0 = float(sh::kY0) * t.Y;
         int code[3], e[3];
-        for (int c = 0; c < 3; ++c) code[c] = tl2_scale_code(bytes[21], c), e[c] = tl2_scale_exponent(c, code[c]);
+        for (int c = 0; c < 3; ++c)
+            code[c] = tl2_scale_code(bytes[21], c), e[c] = tl2_scale_exponent(c, code[c]);
         // The ratios are bounded for non-negative radiance (tl2.hpp): nothing saturates, so the
         // error is the rounding's half step.
         float largest[3] = {0, 0, 0};
@@ -103,7 +105,8 @@ TEST_CASE("tl2: a nearly grey probe keeps its small chroma: each chroma has its 
     const float cg[9] = {0.0009f, -0.0058f, -0.0056f, 0.0139f, 0.0088f, -0.0017f, 0.0025f, -0.0059f, 0.0061f};
     const float y[9] = {1, 0.8f, -0.03f, -0.59f, -1.3f, 0.2f, -0.9f, -0.58f, 0.46f};
     SHL2RGB<float> sh;
-    for (int i = 0; i < 9; ++i) sh.c[i] = ycocg_to_rgb(BasicYCoCg<float>{y[i], co[i], cg[i]});
+    for (int i = 0; i < 9; ++i)
+        sh.c[i] = ycocg_to_rgb(BasicYCoCg<float>{y[i], co[i], cg[i]});
     const float inv_y1 = float(1 / sh::kY1), inv_y0 = float(1 / sh::kY0);
     const TVectorf t{{y[3] * inv_y1, y[1] * inv_y1, y[2] * inv_y1}, y[0] * inv_y0, co[0] * inv_y0, cg[0] * inv_y0};
     unsigned char bytes[kTl2Bytes];
@@ -127,7 +130,8 @@ template <typename Radiance> SHL2RGB<double> project(Radiance&& L, int count) {
         double y[9];
         sh::eval_basis9(d, y);
         const Vec3d l = L(d) * (4 * kPi / count);
-        for (int k = 0; k < 9; ++k) s.c[k] += l * y[k];
+        for (int k = 0; k < 9; ++k)
+            s.c[k] += l * y[k];
     }
     return s;
 }
@@ -162,7 +166,8 @@ TEST_CASE("tl2: the decode is exact for one light over a uniform ambient, at eve
         SHL2RGB<double> s;
         double yd[9];
         sh::eval_basis9(d, yd);
-        for (int k = 0; k < 9; ++k) s.c[k] = P * yd[k];
+        for (int k = 0; k < 9; ++k)
+            s.c[k] = P * yd[k];
         s.c[0] += A * (4 * kPi * sh::kY0);
         for (int k = 0; k < 16; ++k) {
             const double na = u(g), nb = u(g);
@@ -202,7 +207,8 @@ TEST_CASE("tl2: where the light is broad the decode is SH L2's linear irradiance
         const double na = u(g), nb = u(g);
         const Vec3d n = uniform_sphere(na, nb);
         const Vec3f a = decode(band2, n), b = sh_irradiance_linear(as_float(band2), Vec3f(n));
-        for (int c = 0; c < 3; ++c) REQUIRE(a[c] == Approx(std::max(0.0f, b[c])).margin(1e-6));
+        for (int c = 0; c < 3; ++c)
+            REQUIRE(a[c] == Approx(std::max(0.0f, b[c])).margin(1e-6));
     }
 }
 
@@ -258,29 +264,32 @@ TEST_CASE("tl2: the encode is against the T-vector a reader sees (half precision
 TEST_CASE("tl2: black, non-finite and extreme probes encode to finite bytes and decode finite", "[tl2][stability]") {
     const float inf = std::numeric_limits<float>::infinity(), nan = std::numeric_limits<float>::quiet_NaN();
     SHL2RGB<float> bright;
-    for (int i = 0; i < 9; ++i) bright.c[i] = Vec3f{1e30f, -1e30f, 3e38f};
+    for (int i = 0; i < 9; ++i)
+        bright.c[i] = Vec3f{1e30f, -1e30f, 3e38f};
     SHL2RGB<float> bad;
     bad.c[4] = Vec3f{nan, inf, -inf};
     const struct {
         TVectorf t;
         SHL2RGB<float> sh;
     } cases[] = {
-        {TVectorf{}, SHL2RGB<float>{}},                      // black
-        {TVectorf{}, bright},                                // luma 0 under non-zero coefficients
-        {TVectorf{{0, 0, 0}, 1e-38f, 0, 0}, bright},         // ratios beyond any exponent: saturate
-        {TVectorf{{0, 0, 1}, 1, 0, 0}, bad},                 // non-finite coefficients
-        {TVectorf{{0, 0, 0}, inf, 0, 0}, bright},            // infinite luma
-        {TVectorf{{0, 0, 0}, -1, 0, 0}, bright},             // negative luma (a bad filter output)
+        {TVectorf{}, SHL2RGB<float>{}},              // black
+        {TVectorf{}, bright},                        // luma 0 under non-zero coefficients
+        {TVectorf{{0, 0, 0}, 1e-38f, 0, 0}, bright}, // ratios beyond any exponent: saturate
+        {TVectorf{{0, 0, 1}, 1, 0, 0}, bad},         // non-finite coefficients
+        {TVectorf{{0, 0, 0}, inf, 0, 0}, bright},    // infinite luma
+        {TVectorf{{0, 0, 0}, -1, 0, 0}, bright},     // negative luma (a bad filter output)
     };
     const Vec3f n{0, 0, 1};
     for (const auto& c : cases) {
         unsigned char bytes[kTl2Bytes];
         encode_tl2(c.t, c.sh, bytes);
-        for (int k = 0; k < kTl2Quantised; ++k) REQUIRE(std::int8_t(bytes[k]) >= -127);
+        for (int k = 0; k < kTl2Quantised; ++k)
+            REQUIRE(std::int8_t(bytes[k]) >= -127);
         float ycc[3][9];
         decode_tl2(TVectorf{{0, 0, 0.5f}, 1, 0.1f, 0.1f}, bytes, ycc); // any reader's T-vector
         const Vec3f e = tl2_irradiance(ycc, n);
-        for (int ch = 0; ch < 3; ++ch) REQUIRE((std::isfinite(e[ch]) && e[ch] >= 0));
+        for (int ch = 0; ch < 3; ++ch)
+            REQUIRE((std::isfinite(e[ch]) && e[ch] >= 0));
     }
 }
 
@@ -294,17 +303,22 @@ TEST_CASE("sh2: the YCoCg decode is SH L2's linear irradiance on the RGB coeffic
         // The 21 scalars and the T-vector's six give the 27 coefficients back.
         float s[kTl2Quantised], back[3][9];
         sh2_scalars(ycc, s);
-        const TVectorf t{{ycc[0][3] / float(sh::kY1), ycc[0][1] / float(sh::kY1), ycc[0][2] / float(sh::kY1)}, ycc[0][0] / float(sh::kY0),
-                         ycc[1][0] / float(sh::kY0), ycc[2][0] / float(sh::kY0)};
+        const TVectorf t{{ycc[0][3] / float(sh::kY1), ycc[0][1] / float(sh::kY1), ycc[0][2] / float(sh::kY1)},
+                         ycc[0][0] / float(sh::kY0),
+                         ycc[1][0] / float(sh::kY0),
+                         ycc[2][0] / float(sh::kY0)};
         sh2_coefficients(t, s, back);
         float scale = 0;
-        for (int i = 0; i < 9; ++i) scale = std::fmax(scale, std::fabs(sh.c[i].x) + std::fabs(sh.c[i].y) + std::fabs(sh.c[i].z));
+        for (int i = 0; i < 9; ++i)
+            scale = std::fmax(scale, std::fabs(sh.c[i].x) + std::fabs(sh.c[i].y) + std::fabs(sh.c[i].z));
         for (int c = 0; c < 3; ++c)
-            for (int i = 0; i < 9; ++i) REQUIRE(back[c][i] == Approx(ycc[c][i]).margin(1e-6 * scale));
+            for (int i = 0; i < 9; ++i)
+                REQUIRE(back[c][i] == Approx(ycc[c][i]).margin(1e-6 * scale));
         for (int k = 0; k < 20; ++k) {
             const Vec3f n = Vec3f(uniform_sphere(double(u(g)), double(u(g))));
             const Vec3f a = sh2_irradiance_ycocg(ycc, n), b = sh_irradiance_linear(sh, n);
-            for (int c = 0; c < 3; ++c) REQUIRE(a[c] == Approx(b[c]).margin(1e-5 * scale));
+            for (int c = 0; c < 3; ++c)
+                REQUIRE(a[c] == Approx(b[c]).margin(1e-5 * scale));
         }
     }
     // Clamped at 0 as sh_irradiance_linear: a strong L1 along +z over a dim L0, seen from -z.

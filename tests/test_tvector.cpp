@@ -18,8 +18,8 @@ using namespace tprobe;
 
 namespace {
 // Every decode; tz, tl2 and sh2 through the 6-scalar overloads decode as hallucinated (their own tests elsewhere).
-const Decode kAll[] = {Decode::ahd, Decode::literal, Decode::linear, Decode::geomerics, Decode::blend, Decode::hallucinated, Decode::tz, Decode::tl2,
-                       Decode::sh2};
+const Decode kAll[] = {Decode::ahd,          Decode::literal, Decode::linear, Decode::geomerics, Decode::blend,
+                       Decode::hallucinated, Decode::tz,      Decode::tl2,    Decode::sh2};
 static_assert(sizeof kAll / sizeof kAll[0] == kDecodeCount, "every decode");
 
 Vec3d random_dir(std::mt19937& g) {
@@ -31,7 +31,8 @@ Vec3d random_dir(std::mt19937& g) {
 double mean_over_normals(Decode d, const TVectord& t) {
     static const auto q = tprobe_test::sphere_quadrature(400, 800);
     double s = 0;
-    for (const auto& p : q) s += p.w * irradiance_luma(d, t, p.d);
+    for (const auto& p : q)
+        s += p.w * irradiance_luma(d, t, p.d);
     return s / (4 * kPi);
 }
 } // namespace
@@ -102,14 +103,15 @@ TEST_CASE("ahd and literal decodes are exact for one directional light", "[tvect
     std::mt19937 g(3);
     for (int trial = 0; trial < 100; ++trial) {
         const Vec3d d = random_dir(g);
-        const Vec3d E0{2.0, 1.5, 0.5}; // irradiance at normal incidence, RGB
+        const Vec3d E0{2.0, 1.5, 0.5};                // irradiance at normal incidence, RGB
         const TVectord t = encode_sample(E0, d, 1.0); // a delta light: one sample, weight 1
         for (int k = 0; k < 20; ++k) {
             const Vec3d N = random_dir(g);
             const double c = std::max(dot(d, N), 0.0);
             for (Decode dec : {Decode::ahd, Decode::literal}) {
                 const Vec3d e = irradiance_rgb(dec, t, N);
-                for (int ch = 0; ch < 3; ++ch) REQUIRE(e[ch] == Approx(E0[ch] * c).margin(1e-12));
+                for (int ch = 0; ch < 3; ++ch)
+                    REQUIRE(e[ch] == Approx(E0[ch] * c).margin(1e-12));
             }
         }
     }
@@ -125,21 +127,23 @@ TEST_CASE("ahd, linear, geomerics and blend are exact for a uniform sky", "[tvec
         const Vec3d N = random_dir(g);
         for (Decode dec : {Decode::ahd, Decode::linear, Decode::geomerics, Decode::blend}) {
             const Vec3d e = irradiance_rgb(dec, t, N);
-            for (int ch = 0; ch < 3; ++ch) REQUIRE(e[ch] == Approx(kPi * L[ch]).epsilon(1e-12));
+            for (int ch = 0; ch < 3; ++ch)
+                REQUIRE(e[ch] == Approx(kPi * L[ch]).epsilon(1e-12));
         }
         // The proposal's literal decode adds the ambient undivided: 4x too bright.
         CHECK(irradiance_luma(Decode::literal, t, N) == Approx(4 * kPi * luma(L)).epsilon(1e-12));
     }
     // Estimated from 4096 spherical Fibonacci samples instead: |v| is tiny, error small.
     ProbeAccumulator acc;
-    for (uint32_t i = 0; i < 4096; ++i) acc.add(L, spherical_fibonacci<double>(i, 4096), 4 * kPi);
+    for (uint32_t i = 0; i < 4096; ++i)
+        acc.add(L, spherical_fibonacci<double>(i, 4096), 4 * kPi);
     const auto r = acc.finish();
     const Vec3d e = irradiance_rgb(Decode::ahd, r.t, Vec3d{0, 0, 1});
-    for (int ch = 0; ch < 3; ++ch) CHECK(e[ch] == Approx(kPi * L[ch]).epsilon(1e-3));
+    for (int ch = 0; ch < 3; ++ch)
+        CHECK(e[ch] == Approx(kPi * L[ch]).epsilon(1e-3));
 }
 
-TEST_CASE("mean irradiance over all normals is Y/4 for every energy-consistent decode",
-          "[tvector][decode]") {
+TEST_CASE("mean irradiance over all normals is Y/4 for every energy-consistent decode", "[tvector][decode]") {
     std::mt19937 g(9);
     for (double r : {0.0, 0.1, 0.3, 0.5, 0.8, 1.0}) {
         const double Y = 2.5;
@@ -157,8 +161,10 @@ TEST_CASE("mean irradiance over all normals is Y/4 for every energy-consistent d
             CHECK(sum / n == Approx(Y / 4).epsilon(2e-5));
         }
         // Linear SH L1 is energy-consistent until its clamp at 0 bites (|v| > Y/2).
-        if (r <= 0.5) CHECK(mean_over_normals(Decode::linear, t) == Approx(Y / 4).epsilon(2e-5));
-        else CHECK(mean_over_normals(Decode::linear, t) > Y / 4);
+        if (r <= 0.5)
+            CHECK(mean_over_normals(Decode::linear, t) == Approx(Y / 4).epsilon(2e-5));
+        else
+            CHECK(mean_over_normals(Decode::linear, t) > Y / 4);
         // The proposal's literal reading: |v|/4 + (Y - |v|), only right for a single direction.
         CHECK(mean_over_normals(Decode::literal, t) == Approx(r * Y / 4 + (Y - r * Y)).epsilon(2e-5));
     }
@@ -183,13 +189,13 @@ TEST_CASE("decodes stay finite and non-negative at the extremes", "[tvector][sta
     const Vec3f N{0, 0, 1};
     const float denorm = std::numeric_limits<float>::denorm_min() * 64;
     const TVectorf cases[] = {
-        {{0, 0, 0}, 0, 0, 0},                          // black
-        {{0, 0, denorm}, denorm, 0, 0},                // denormal
-        {{0, 0, 1e-30f}, 2e-30f, 0, 0},                // tiny
-        {{1e30f, 0, 0}, 1e30f, 1e29f, 0},              // huge, all one direction
-        {{0, 0, 1.0000001f}, 1.0f, 0, 0},              // |v| > Y by rounding
-        {{3e38f, 3e38f, 0}, 3e38f, 0, 0},              // |v| overflows a naive length
-        {{0, 0, 0}, -1.0f, 0.5f, 0.2f},                // negative luma (bad filter output)
+        {{0, 0, 0}, 0, 0, 0},             // black
+        {{0, 0, denorm}, denorm, 0, 0},   // denormal
+        {{0, 0, 1e-30f}, 2e-30f, 0, 0},   // tiny
+        {{1e30f, 0, 0}, 1e30f, 1e29f, 0}, // huge, all one direction
+        {{0, 0, 1.0000001f}, 1.0f, 0, 0}, // |v| > Y by rounding
+        {{3e38f, 3e38f, 0}, 3e38f, 0, 0}, // |v| overflows a naive length
+        {{0, 0, 0}, -1.0f, 0.5f, 0.2f},   // negative luma (bad filter output)
         {{0, 0, 0}, std::numeric_limits<float>::infinity(), 0, 0},
     };
     for (const auto& t : cases) {
@@ -209,7 +215,8 @@ TEST_CASE("decodes stay finite and non-negative at the extremes", "[tvector][sta
 TEST_CASE("all samples from one direction and antipodal cancellation", "[tvector][stability]") {
     ProbeAccumulator one;
     const Vec3d d = normalize(Vec3d{1, 2, 3});
-    for (int i = 0; i < 1000; ++i) one.add({1, 1, 1}, d, 4 * kPi);
+    for (int i = 0; i < 1000; ++i)
+        one.add({1, 1, 1}, d, 4 * kPi);
     const auto r1 = one.finish();
     CHECK(ambient(r1.t) < 1e-12 * r1.t.Y);
     CHECK(irradiance_luma(Decode::ahd, r1.t, d) == Approx(r1.t.Y).epsilon(1e-12));
@@ -257,7 +264,8 @@ TEST_CASE("property: every decode is finite and non-negative on random sample se
             const Vec3f N(random_dir(g));
             for (Decode dec : kAll) {
                 const Vec3f e = irradiance_rgb(dec, t, N);
-                for (int ch = 0; ch < 3; ++ch) REQUIRE((std::isfinite(e[ch]) && e[ch] >= 0.0f));
+                for (int ch = 0; ch < 3; ++ch)
+                    REQUIRE((std::isfinite(e[ch]) && e[ch] >= 0.0f));
             }
         }
     }
@@ -283,16 +291,21 @@ TEST_CASE("decodes: one table of names, each parsed back to itself, unknown name
 // T-vector + zonal (tz) and the hallucinated decode (docs/tvector.md).
 
 namespace {
-double P2(double x) { return 0.5 * (3 * x * x - 1); }
+double P2(double x) {
+    return 0.5 * (3 * x * x - 1);
+}
 // The quadratic before clamping: 1/4 + (r/2) t + (5/16) z P2(t).
-double zonal_quadratic(double r, double t, double z) { return 0.25 + 0.5 * r * t + 5.0 / 16.0 * z * P2(t); }
+double zonal_quadratic(double r, double t, double z) {
+    return 0.25 + 0.5 * r * t + 5.0 / 16.0 * z * P2(t);
+}
 // Mean over t in [-1, 1] (uniform on the sphere) by Gauss-Legendre: exact for polynomials, and the
 // clamped curve is smooth but for two kinks, so 4000 nodes leave < 1e-9.
 double mean_over_t(const std::function<double(double)>& f) {
     static std::vector<double> x, w;
     if (x.empty()) tprobe_test::gauss_legendre(4000, x, w);
     double s = 0;
-    for (size_t i = 0; i < x.size(); ++i) s += w[i] * f(x[i]);
+    for (size_t i = 0; i < x.size(); ++i)
+        s += w[i] * f(x[i]);
     return s / 2;
 }
 } // namespace
@@ -309,7 +322,8 @@ TEST_CASE("tz: the zonal decode keeps the mean 1/4, is never negative, and is th
             // (1e-7: the quadrature's own error at the clamp's two kinks)
             CHECK(mean_over_t([&](double t) { return zonal_ratio(r, t, z); }) == Approx(0.25).epsilon(1e-7));
             double qmin = 1e300;
-            for (int k = 0; k <= 2000; ++k) qmin = std::min(qmin, zonal_quadratic(r, -1 + k / 1000.0, zc));
+            for (int k = 0; k <= 2000; ++k)
+                qmin = std::min(qmin, zonal_quadratic(r, -1 + k / 1000.0, zc));
             for (int k = 0; k <= 200; ++k) {
                 const double t = -1 + k / 100.0, e = zonal_ratio(r, t, z);
                 REQUIRE(std::isfinite(e));
@@ -325,12 +339,14 @@ TEST_CASE("tz: the zonal decode keeps the mean 1/4, is never negative, and is th
         for (float z : {-0.5f, 0.0f, 1.0f}) {
             double m = 0;
             const int n = 20000;
-            for (int i = 0; i < n; ++i) m += double(zonal_ratio(r, -1.0f + 2.0f * (float(i) + 0.5f) / float(n), z)) / n;
+            for (int i = 0; i < n; ++i)
+                m += double(zonal_ratio(r, -1.0f + 2.0f * (float(i) + 0.5f) / float(n), z)) / n;
             CHECK(m == Approx(0.25).epsilon(1e-4));
         }
 }
 
-TEST_CASE("tz: exact for grey lighting that is quadratic and zonal about its own L1 axis (as ZH3, from 7 scalars)", "[tvector][decode][tz]") {
+TEST_CASE("tz: exact for grey lighting that is quadratic and zonal about its own L1 axis (as ZH3, from 7 scalars)",
+          "[tvector][decode][tz]") {
     std::mt19937 g(21);
     for (int trial = 0; trial < 10; ++trial) {
         const Vec3d a = random_dir(g);
@@ -338,7 +354,8 @@ TEST_CASE("tz: exact for grey lighting that is quadratic and zonal about its own
         const double c0 = 2, c1 = 0.4 + 0.1 * trial, c2 = trial % 2 ? 0.4 : -0.3;
         auto L = [&](const Vec3d& w) { return c0 + c1 * dot(a, w) + c2 * P2(dot(a, w)); };
         ProbeAccumulator acc;
-        for (const auto& p : tprobe_test::sphere_quadrature(8, 16)) acc.add(Vec3d{1, 1, 1} * L(p.d), p.d, p.w * double(16 * 8));
+        for (const auto& p : tprobe_test::sphere_quadrature(8, 16))
+            acc.add(Vec3d{1, 1, 1} * L(p.d), p.d, p.w * double(16 * 8));
         const auto res = acc.finish();
         const double Z = tvector_zonal_from_zh3(zh3_from_l2(res.sh).zonal);
         // The zonal scalar is the integral of luma(L) P2(a.w): 4pi c2 / 5 for this lighting.
@@ -367,11 +384,13 @@ TEST_CASE("tz: one directional light, a uniform sky, and the limits between", "[
         REQUIRE(std::fabs(e - 2.0 * std::max(0.0, dot(d, N))) < 0.1 * 2.0);
     }
     // A uniform sky (v = 0, Z = 0) is exact, and so are the limits of almost-uniform light, for any Z.
-    for (double Z : {0.0, -1.0, 2.0}) CHECK(irradiance_luma(Decode::tz, TVectord{{0, 0, 0}, 4.0, 0, 0}, Z, d) == Approx(1.0).epsilon(1e-15));
+    for (double Z : {0.0, -1.0, 2.0})
+        CHECK(irradiance_luma(Decode::tz, TVectord{{0, 0, 0}, 4.0, 0, 0}, Z, d) == Approx(1.0).epsilon(1e-15));
     CHECK(irradiance_luma(Decode::tz, TVectord{d * 1e-12, 4.0, 0, 0}, 0.0, -d) == Approx(1.0).epsilon(1e-9));
     // |v| > Y by rounding is taken as fully directional; a non-finite Z gives black or a finite value.
     const TVectorf over{{0, 0, 1.0000001f}, 1.0f, 0, 0};
-    for (float Z : {1.0f, std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()})
+    for (float Z :
+         {1.0f, std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()})
         for (const Vec3f N : {Vec3f{0, 0, 1}, Vec3f{0, 0, -1}, Vec3f{1, 0, 0}}) {
             const Vec3f e = irradiance_rgb(Decode::tz, over, Z, N);
             for (int ch = 0; ch < 3; ++ch) {
@@ -385,7 +404,8 @@ TEST_CASE("tz: one directional light, a uniform sky, and the limits between", "[
     const Vec3f e1 = irradiance_rgb(Decode::tz, base, 0.4f, N);
     for (float s : {1e-6f, 1e6f, 1e-30f, 1e30f}) {
         const Vec3f es = irradiance_rgb(Decode::tz, scale(base, s), 0.4f * s, N);
-        for (int ch = 0; ch < 3; ++ch) REQUIRE(es[ch] == Approx(e1[ch] * s).epsilon(1e-5));
+        for (int ch = 0; ch < 3; ++ch)
+            REQUIRE(es[ch] == Approx(e1[ch] * s).epsilon(1e-5));
     }
 }
 
@@ -399,6 +419,7 @@ TEST_CASE("hallucinated: ZH3's curve in T-vector units, decoded as tz with that 
         const Vec3d d = normalize(Vec3d{1, 2, -0.5});
         const TVectord t{d * (r * Y), Y, 0, 0};
         for (const Vec3d N : {d, -d, normalize(Vec3d{0.1, 1, 0.3})})
-            CHECK(irradiance_luma(Decode::hallucinated, t, N) == Approx(irradiance_luma(Decode::tz, t, hallucinated_zonal(r) * Y, N)).epsilon(1e-14));
+            CHECK(irradiance_luma(Decode::hallucinated, t, N) ==
+                  Approx(irradiance_luma(Decode::tz, t, hallucinated_zonal(r) * Y, N)).epsilon(1e-14));
     }
 }

@@ -13,7 +13,8 @@ TEST_CASE("Welford matches the two-pass variance and merges exactly", "[variance
     std::mt19937 g(1);
     std::lognormal_distribution<double> d(3, 2);
     std::vector<double> x(1000);
-    for (auto& v : x) v = d(g) + 1e9; // a large offset breaks the naive sum-of-squares formula
+    for (auto& v : x)
+        v = d(g) + 1e9; // a large offset breaks the naive sum-of-squares formula
     Welford all, a, b;
     double mean = 0;
     for (size_t i = 0; i < x.size(); ++i) {
@@ -23,7 +24,8 @@ TEST_CASE("Welford matches the two-pass variance and merges exactly", "[variance
     }
     mean /= double(x.size());
     double ss = 0;
-    for (double v : x) ss += (v - mean) * (v - mean);
+    for (double v : x)
+        ss += (v - mean) * (v - mean);
     CHECK(all.sample_variance() == Approx(ss / double(x.size() - 1)).epsilon(1e-9));
     a.merge(b);
     CHECK(a.n == all.n);
@@ -58,7 +60,8 @@ TEST_CASE("WelfordVec3: the trace variance of +-a samples is known, merges exact
     for (int i = 0; i < 20000; ++i) {
         const Vec3d x{2 * nd(g), 3 * nd(g) + 1e6, nd(g)};
         iso.add(x);
-        for (int c = 0; c < 3; ++c) ax[c].add(x[c]);
+        for (int c = 0; c < 3; ++c)
+            ax[c].add(x[c]);
     }
     CHECK(iso.sample_variance() == Approx(ax[0].sample_variance() + ax[1].sample_variance() + ax[2].sample_variance()).epsilon(1e-6));
     CHECK(iso.sample_variance() == Approx(14.0).epsilon(0.03));
@@ -99,8 +102,7 @@ TEST_CASE("ProbeAccumulator: v's measured variance ignores a delta light, which 
     CHECK(tonly[1] > 10 * tonly[0]);
 }
 
-TEST_CASE("T-only variance is a lower bound on the per-sample trace variance, tight for equal intensities",
-          "[variance]") {
+TEST_CASE("T-only variance is a lower bound on the per-sample trace variance, tight for equal intensities", "[variance]") {
     std::mt19937 g(3);
     std::uniform_real_distribution<double> u(0, 1);
     for (int trial = 0; trial < 100; ++trial) {
@@ -117,9 +119,11 @@ TEST_CASE("T-only variance is a lower bound on the per-sample trace variance, ti
         const auto r = acc.finish();
         // Population trace variance of X (the bound is for E|X|^2 - |EX|^2 with E the sample mean).
         Vec3d mean{};
-        for (auto& x : X) mean += x / double(n);
+        for (auto& x : X)
+            mean += x / double(n);
         double tv = 0;
-        for (auto& x : X) tv += dot(x - mean, x - mean) / double(n);
+        for (auto& x : X)
+            tv += dot(x - mean, x - mean) / double(n);
         const double bound = t_only_variance_per_sample(r.t);
         REQUIRE(bound <= tv * (1 + 1e-9) + 1e-9);
         if (equal) REQUIRE(bound == Approx(tv).epsilon(1e-9));
@@ -135,4 +139,3 @@ TEST_CASE("variances clamp at 0 and scale with lambda^2", "[variance]") {
     // No overflow for a 1e30 probe.
     CHECK(std::isfinite(t_only_variance_per_sample(scale(a, 1e30))));
 }
-

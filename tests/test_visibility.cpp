@@ -60,8 +60,8 @@ TEST_CASE("visibility: plane-offset codes round-trip to 1.6% of a spacing near t
 TEST_CASE("visibility: the plane palette keeps up to 5 planes exactly, drops planes beyond reach first", "[visibility]") {
     // Nothing hit: golden bytes (5 unused slots, every index kNoPlane, the pad byte zero).
     const VisibilityData none = no_occluder();
-    const VisibilityData golden = {255, 255, 255, 255, 255, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
-                                   255, 255, 255, 255, 255, 255, 255, 255, 255, 0x3f, 0};
+    const VisibilityData golden = {255, 255, 255, 255, 255, 0,   0,   0,   0,   0,   0,   0,    0,
+                                   0,   0,   255, 255, 255, 255, 255, 255, 255, 255, 255, 0x3f, 0};
     CHECK(none == golden);
     CHECK(clear_octants(none.data()) == 0xff);
     std::mt19937 g(22);
@@ -69,20 +69,23 @@ TEST_CASE("visibility: the plane palette keeps up to 5 planes exactly, drops pla
     for (int trial = 0; trial < 2000; ++trial) {
         const int distinct = 1 + trial % 9;
         PlaneCode pool[9];
-        for (int q = 0; q < distinct; ++q) pool[q].offset = std::uint8_t(byte(g)), pool[q].lo = std::uint8_t(byte(g)), pool[q].hi = std::uint8_t(byte(g));
+        for (int q = 0; q < distinct; ++q)
+            pool[q].offset = std::uint8_t(byte(g)), pool[q].lo = std::uint8_t(byte(g)), pool[q].hi = std::uint8_t(byte(g));
         PlaneCode planes[kFreeDirections];
         for (int b = 0; b < kFreeDirections; ++b)
             if (g() % 4 != 0) planes[b] = pool[g() % unsigned(distinct)];
         const VisibilityData data = encode_visibility(planes, 2.0f);
         CHECK(data[kVisibilityDataBytes - 1] == 0);
         int used = 0;
-        for (int q = 0; q < kPalettePlanes; ++q) used += data[size_t(q)] != kFreeNoHit;
+        for (int q = 0; q < kPalettePlanes; ++q)
+            used += data[size_t(q)] != kFreeNoHit;
         bool exact = true, from_input = true;
         for (int b = 0; b < kFreeDirections; ++b) {
             const PlaneCode back = direction_plane(data.data(), b);
             exact = exact && back == planes[b];
             bool found = !back.hit();
-            for (int q = 0; q < distinct; ++q) found = found || back == pool[q];
+            for (int q = 0; q < distinct; ++q)
+                found = found || back == pool[q];
             from_input = from_input && found && (planes[b].hit() || !back.hit());
         }
         CHECK(used <= kPalettePlanes);
@@ -93,7 +96,8 @@ TEST_CASE("visibility: the plane palette keeps up to 5 planes exactly, drops pla
             bool clear = true;
             for (int k = 1; k < 8; ++k)
                 clear = clear && !direction_plane(data.data(), free_direction(k & 1 ? (o & 1 ? -1 : 1) : 0, k & 2 ? (o & 2 ? -1 : 1) : 0,
-                                                                                k & 4 ? (o & 4 ? -1 : 1) : 0)).hit();
+                                                                              k & 4 ? (o & 4 ? -1 : 1) : 0))
+                                      .hit();
             CHECK(((clear_octants(data.data()) >> o & 1) != 0) == clear);
         }
     }
@@ -117,14 +121,17 @@ TEST_CASE("visibility: the plane palette keeps up to 5 planes exactly, drops pla
     for (int b = 0; b < kFreeDirections; ++b) {
         const PlaneCode back = direction_plane(data.data(), b);
         const bool far = planes[b].hit() && plane_offset(planes[b].offset) >= lookup_reach(0);
-        if (far) CHECK((back == planes[b] || !back.hit()));
-        else CHECK(back == planes[b]);
+        if (far)
+            CHECK((back == planes[b] || !back.hit()));
+        else
+            CHECK(back == planes[b]);
     }
 }
 
 TEST_CASE("visibility: surface proximity is each unit step's ratio beyond the nearest plane, clamped to [0, 2]", "[visibility]") {
     const VisibilityData open = no_occluder();
-    for (float r : surface_proximity(open.data())) REQUIRE(r == 0.0f);
+    for (float r : surface_proximity(open.data()))
+        REQUIRE(r == 0.0f);
     // A floor 0.8 and 0.3 spacings below: the 9 downward steps reach dot(d, m) / c = 1 / c beyond
     // it (1.25; 3.3, clamped to 2), the others 0.
     for (float c : {0.8f, 0.3f}) {
@@ -169,7 +176,8 @@ TEST_CASE("visibility: occlusion ratio is exact for a plane, continuous across c
         for (int z = -1; z <= 1; ++z)
             for (int y = -1; y <= 1; ++y)
                 for (int x = -1; x <= 1; ++x)
-                    if ((x || y || z) && (x == 0 || (x < 0) == (d.x < 0)) && (y == 0 || (y < 0) == (d.y < 0)) && (z == 0 || (z < 0) == (d.z < 0)))
+                    if ((x || y || z) && (x == 0 || (x < 0) == (d.x < 0)) && (y == 0 || (y < 0) == (d.y < 0)) &&
+                        (z == 0 || (z < 0) == (d.z < 0)))
                         all_hit = all_hit && plane_index(codes.data(), free_direction(x, y, z)) != kNoPlane;
         if (all_hit) {
             // rho = dot(d, m) / c exactly, up to the codes' rounding (1.1% of each fraction).
@@ -187,7 +195,8 @@ TEST_CASE("visibility: occlusion ratio is exact for a plane, continuous across c
         const Vec3f e{1e-4f, -1e-4f, 1e-4f};
         const float rho2 = occlusion_ratio(codes.data(), d.x + e.x, d.y + e.y, d.z + e.z);
         float lip = 0;
-        for (int k = 0; k < kFreeDirections; ++k) lip = std::max(lip, kPlaneInverse.g[direction_plane(codes.data(), k).offset]);
+        for (int k = 0; k < kFreeDirections; ++k)
+            lip = std::max(lip, kPlaneInverse.g[direction_plane(codes.data(), k).offset]);
         if (rho > 0.2f && rho < 5.0f) CHECK(std::fabs(rho2 - rho) <= 30 * 1e-4f * lip + 1e-5f);
     }
     CHECK(hidden > 20);
@@ -267,7 +276,9 @@ std::vector<Lookup> room_b_lookups(double d) {
         }
     return out;
 }
-Lookup mirror(const Lookup& l) { return {{2 - l.p.x, l.p.y, l.p.z}, {-l.n.x, l.n.y, l.n.z}}; }
+Lookup mirror(const Lookup& l) {
+    return {{2 - l.p.x, l.p.y, l.p.z}, {-l.n.x, l.n.y, l.n.z}};
+}
 
 double runtime_luma(const rt::Volume& v, const Lookup& l, const rt::SampleOptions& o) {
     const float p[3] = {float(l.p.x), float(l.p.y), float(l.p.z)}, n[3] = {float(l.n.x), float(l.n.y), float(l.n.z)};
@@ -295,13 +306,15 @@ TEST_CASE("visibility: no light crosses a wall 10x thinner than the spacing (que
             for (const ProbeVolume* v : {&s.raw, &s.denoised}) {
                 const double dark = luma(query_irradiance(*v, l.p, l.n, Basis::tvec_ahd, LookupOptions{}));
                 const double lit = luma(query_irradiance(*v, m.p, m.n, Basis::tvec_ahd, LookupOptions{}));
-                INFO("query at (" << l.p.x << ", " << l.p.y << ", " << l.p.z << ") normal (" << l.n.x << ", " << l.n.y << ", " << l.n.z << ")");
+                INFO("query at (" << l.p.x << ", " << l.p.y << ", " << l.p.z << ") normal (" << l.n.x << ", " << l.n.y << ", " << l.n.z
+                                  << ")");
                 REQUIRE(lit > 0);
                 CHECK(dark <= 0.01 * lit);
             }
             for (const rt::Volume* v : {&raw_rt, &den_rt}) {
                 const double dark = runtime_luma(*v, l, on), lit = runtime_luma(*v, m, on);
-                INFO("runtime at (" << l.p.x << ", " << l.p.y << ", " << l.p.z << ") normal (" << l.n.x << ", " << l.n.y << ", " << l.n.z << ")");
+                INFO("runtime at (" << l.p.x << ", " << l.p.y << ", " << l.p.z << ") normal (" << l.n.x << ", " << l.n.y << ", " << l.n.z
+                                    << ")");
                 REQUIRE(lit > 0);
                 CHECK(dark <= 0.01 * lit);
             }
@@ -354,12 +367,14 @@ struct ContinuityCase {
 
 const std::vector<ContinuityCase>& continuity_cases() {
     static const std::vector<ContinuityCase> c{
-        {"scenes/cornell-box/cornell-box.json", 1.0,
+        {"scenes/cornell-box/cornell-box.json",
+         1.0,
          {{"back wall", {60, 300, 559.2}, {500, 300, 559.2}, {0, 0, -1}, false},
           {"red wall", {552.5, 400, 60}, {552.5, 400, 500}, {-1, 0, 0}, true},
           {"green wall", {0, 400, 60}, {0, 400, 500}, {1, 0, 0}, false},
           {"ceiling back", {60, 548.8, 520}, {500, 548.8, 520}, {0, -1, 0}, false}}},
-        {"scenes/two-rooms/two-rooms.json", 0.001,
+        {"scenes/two-rooms/two-rooms.json",
+         0.001,
          {{"room A floor", {0.5, 0, 2.0}, {3.5, 0, 2.0}, {0, 1, 0}, true},
           {"room A north wall", {0.5, 1.5, 4.0}, {3.0, 1.5, 4.0}, {0, 0, -1}, true},
           {"room A ceiling", {0.5, 3.0, 3.0}, {3.5, 3.0, 3.0}, {0, -1, 0}, false},
@@ -440,8 +455,8 @@ int check_lines(const Scene& scene, const char* name, double unit_per_mm, const 
             shape = std::max(shape, std::fabs(est[size_t(k)] / mest - ref[size_t(k)] / mref));
             both << " " << est[size_t(k)] / mest << "/" << ref[size_t(k)] / mref;
         }
-        WARN(name << " " << l.name << ": shape against the reference " << shape << "  (bound " << shape_bound << "; the line's probes' median relative standard error "
-                  << line_noise << "):" << both.str());
+        WARN(name << " " << l.name << ": shape against the reference " << shape << "  (bound " << shape_bound
+                  << "; the line's probes' median relative standard error " << line_noise << "):" << both.str());
         CHECK(shape <= shape_bound);
     }
     return measured;
@@ -449,7 +464,8 @@ int check_lines(const Scene& scene, const char* name, double unit_per_mm, const 
 
 } // namespace
 
-TEST_CASE("visibility: lookups along flat walls and floors have no step above 1% at 1 mm and follow the reference's shape", "[visibility][continuity]") {
+TEST_CASE("visibility: lookups along flat walls and floors have no step above 1% at 1 mm and follow the reference's shape",
+          "[visibility][continuity]") {
     int measured = 0;
     for (const ContinuityCase& c : continuity_cases())
         measured += check_lines(load_scene(tprobe_test::source_path(c.scene)), c.scene, c.unit_per_mm, c.lines);
@@ -469,7 +485,8 @@ TEST_CASE("visibility: lookups on the classroom walls are continuous and follow 
         return;
     }
     const std::string json = tprobe_test::temp_dir("classroom") + "/classroom.json";
-    const std::string cmd = "python3 " + tprobe_test::source_path("bench/classroom_scene.py") + " " + data + " " + json + " >/dev/null 2>&1";
+    const std::string cmd =
+        "python3 " + tprobe_test::source_path("bench/classroom_scene.py") + " " + data + " " + json + " >/dev/null 2>&1";
     REQUIRE(std::system(cmd.c_str()) == 0);
     Scene scene = load_scene(json);
     scene.probes.spacing = 0.15;
@@ -480,8 +497,8 @@ TEST_CASE("visibility: lookups on the classroom walls are continuous and follow 
     scene.probes.bounds_min = {-4.2, -0.2, -0.6};
     scene.probes.bounds_max = {4.0, 2.8, 0.6};
     const int measured = check_lines(scene, "classroom", 0.001,
-                {{"wall at x = 3.72", {3.723, 0.9, 0.0}, {3.723, 2.3, 0.0}, {-1, 0, 0}, true},
-                 {"wall at x = -3.98", {-3.98, 0.9, 0.0}, {-3.98, 2.3, 0.0}, {1, 0, 0}, true}},
+                                     {{"wall at x = 3.72", {3.723, 0.9, 0.0}, {3.723, 2.3, 0.0}, {-1, 0, 0}, true},
+                                      {"wall at x = -3.98", {-3.98, 0.9, 0.0}, {-3.98, 2.3, 0.0}, {1, 0, 0}, true}},
                                      3.0, 16384);
     CHECK(measured == 2);
 }

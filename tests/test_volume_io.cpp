@@ -38,14 +38,17 @@ ProbeVolume random_volume() {
                     ProbeRecord p;
                     p.i = i, p.j = j, p.k = k;
                     p.level = std::uint8_t(level);
-                    p.valid = rng() & 1, p.relocated = rng() & 1, p.filled = rng() & 1, p.refined = rng() & 1, p.emitters_sampled = rng() & 1;
+                    p.valid = rng() & 1, p.relocated = rng() & 1, p.filled = rng() & 1, p.refined = rng() & 1,
+                    p.emitters_sampled = rng() & 1;
                     p.offset = {u(rng), u(rng), u(rng)};
                     p.backface = u(rng);
                     p.visibility = std::uint32_t(rng()) & ((1u << 26) - 1);
-                    for (auto& b : p.free) b = std::uint8_t(rng());
+                    for (auto& b : p.free)
+                        b = std::uint8_t(rng());
                     p.t.v = {u(rng), u(rng), u(rng)};
                     p.t.Y = u(rng), p.t.Co = u(rng), p.t.Cg = u(rng);
-                    for (auto& c : p.sh.c) c = {u(rng), u(rng), u(rng)};
+                    for (auto& c : p.sh.c)
+                        c = {u(rng), u(rng), u(rng)};
                     p.zh3_zonal = {u(rng), u(rng), u(rng)};
                     p.var_luma = u(rng), p.var_t_only = u(rng), p.var_v = u(rng);
                     p.samples = std::uint32_t(rng() % 1000);
@@ -62,11 +65,12 @@ ProbeVolume random_volume() {
 
 bool same(const ProbeRecord& a, const ProbeRecord& b) {
     return a.i == b.i && a.j == b.j && a.k == b.k && a.level == b.level && a.valid == b.valid && a.relocated == b.relocated &&
-           a.filled == b.filled && a.refined == b.refined && a.emitters_sampled == b.emitters_sampled && std::memcmp(&a.offset, &b.offset, sizeof a.offset) == 0 &&
-           a.backface == b.backface && a.visibility == b.visibility && a.free == b.free && std::memcmp(&a.t, &b.t, sizeof a.t) == 0 &&
-           std::memcmp(&a.sh, &b.sh, sizeof a.sh) == 0 && std::memcmp(&a.zh3_zonal, &b.zh3_zonal, sizeof a.zh3_zonal) == 0 &&
-           a.var_luma == b.var_luma && a.var_t_only == b.var_t_only && a.var_v == b.var_v && a.samples == b.samples &&
-           std::memcmp(&a.delta, &b.delta, sizeof a.delta) == 0 && std::memcmp(&a.delta_emitters, &b.delta_emitters, sizeof a.delta_emitters) == 0;
+           a.filled == b.filled && a.refined == b.refined && a.emitters_sampled == b.emitters_sampled &&
+           std::memcmp(&a.offset, &b.offset, sizeof a.offset) == 0 && a.backface == b.backface && a.visibility == b.visibility &&
+           a.free == b.free && std::memcmp(&a.t, &b.t, sizeof a.t) == 0 && std::memcmp(&a.sh, &b.sh, sizeof a.sh) == 0 &&
+           std::memcmp(&a.zh3_zonal, &b.zh3_zonal, sizeof a.zh3_zonal) == 0 && a.var_luma == b.var_luma && a.var_t_only == b.var_t_only &&
+           a.var_v == b.var_v && a.samples == b.samples && std::memcmp(&a.delta, &b.delta, sizeof a.delta) == 0 &&
+           std::memcmp(&a.delta_emitters, &b.delta_emitters, sizeof a.delta_emitters) == 0;
 }
 
 // Rewrites a written volume's grids through OpenVDB with `edit` applied, sealed with a valid
@@ -113,9 +117,11 @@ TEST_CASE("volume io: every field of every level round-trips", "[volume_io]") {
     CHECK(back.meta.at("units") == "m");
     REQUIRE(back.probes.size() == vol.probes.size());
     size_t differ = 0;
-    for (size_t n = 0; n < vol.probes.size(); ++n) differ += !same(vol.probes[n], back.probes[n]);
+    for (size_t n = 0; n < vol.probes.size(); ++n)
+        differ += !same(vol.probes[n], back.probes[n]);
     CHECK(differ == 0);
-    for (int level = 0; level < vol.levels; ++level) CHECK(back.level_size(level) == vol.level_size(level));
+    for (int level = 0; level < vol.levels; ++level)
+        CHECK(back.level_size(level) == vol.level_size(level));
     // The same records give the same bytes.
     write_volume(back, dir + "/w.vdb");
     CHECK(tprobe_test::read_bytes(dir + "/v.vdb") == tprobe_test::read_bytes(dir + "/w.vdb"));
@@ -129,8 +135,9 @@ TEST_CASE("volume io: a volume without the variance_v grids loads with var_v unm
     // As written before the measured direction variance was stored: every other grid, unchanged.
     rewrite(dir + "/v.vdb", dir + "/old.vdb", [](openvdb::GridPtrVec& g) {
         const auto before = g.size();
-        g.erase(std::remove_if(g.begin(), g.end(), [](const openvdb::GridBase::Ptr& x) { return x->getName().rfind("variance_v", 0) == 0; }),
-                g.end());
+        g.erase(
+            std::remove_if(g.begin(), g.end(), [](const openvdb::GridBase::Ptr& x) { return x->getName().rfind("variance_v", 0) == 0; }),
+            g.end());
         REQUIRE(before - g.size() == 3); // one per level
     });
     const ProbeVolume back = read_volume(dir + "/old.vdb");
@@ -146,14 +153,16 @@ TEST_CASE("volume io: a volume without the variance_v grids loads with var_v unm
     CHECK(measured == 0);
 }
 
-TEST_CASE("volume io: a volume without the delta-light grids loads with no delta part, and without delta lights they hold no voxels", "[volume_io]") {
+TEST_CASE("volume io: a volume without the delta-light grids loads with no delta part, and without delta lights they hold no voxels",
+          "[volume_io]") {
     openvdb::initialize();
     const std::string dir = tprobe_test::temp_dir("volume-io-delta");
     const ProbeVolume vol = random_volume();
     write_volume(vol, dir + "/v.vdb");
     rewrite(dir + "/v.vdb", dir + "/old.vdb", [](openvdb::GridPtrVec& g) {
         const auto before = g.size();
-        g.erase(std::remove_if(g.begin(), g.end(), [](const openvdb::GridBase::Ptr& x) { return x->getName().rfind("delta_", 0) == 0; }), g.end());
+        g.erase(std::remove_if(g.begin(), g.end(), [](const openvdb::GridBase::Ptr& x) { return x->getName().rfind("delta_", 0) == 0; }),
+                g.end());
         REQUIRE(before - g.size() == 3 * 4); // 4 per level: the exact part and its emitters' share
     });
     const ProbeVolume back = read_volume(dir + "/old.vdb");
@@ -169,7 +178,8 @@ TEST_CASE("volume io: a volume without the delta-light grids loads with no delta
     CHECK(differ == 0);
     // Zero delta parts (a scene without delta lights) leave the grids without active voxels.
     ProbeVolume none = vol;
-    for (ProbeRecord& p : none.probes) p.delta = p.delta_emitters = TVectorf{};
+    for (ProbeRecord& p : none.probes)
+        p.delta = p.delta_emitters = TVectorf{};
     write_volume(none, dir + "/none.vdb");
     openvdb::io::File f(dir + "/none.vdb");
     f.open(false);
@@ -211,7 +221,9 @@ TEST_CASE("volume io: damaged grids are named", "[volume_io]") {
          },
          "holds a NaN or infinite value"},
         {"a level's voxel size",
-         [](openvdb::GridPtrVec& g) { grid_named(g, "probe_flags_level1")->setTransform(openvdb::math::Transform::createLinearTransform(1.0)); },
+         [](openvdb::GridPtrVec& g) {
+             grid_named(g, "probe_flags_level1")->setTransform(openvdb::math::Transform::createLinearTransform(1.0));
+         },
          "probe_flags_level1 has voxel size 1.000000, expected 1.500000"},
         {"a sheared transform",
          [](openvdb::GridPtrVec& g) {

@@ -80,7 +80,6 @@ struct SceneCase {
 const SceneCase kScenes[] = {{"scenes/two-rooms/two-rooms.json", 16, 1}, {"scenes/sky-courtyard/sky-courtyard.json", 8, 2}};
 constexpr int kPointsPerScene = 3000;
 
-
 // Deterministic points: on or near the scene's surfaces (area-weighted triangles, up to half a
 // spacing in front and a little behind, half with the face normal, half with a random one), in the
 // air inside the probe bounds, just outside the bounds (within two coarsest spacings), far outside
@@ -94,10 +93,13 @@ std::vector<Query> make_queries(const Scene& scene, const ProbeVolume& vol, std:
     const Vec3f flo{float(lo.x), float(lo.y), float(lo.z)}, fhi{float(hi.x), float(hi.y), float(hi.z)};
     const Vec3f ext = fhi - flo;
     const float h = float(vol.spacing), hc = float(vol.spacing_at(vol.levels - 1));
-    auto inside = [&](const Vec3f& p) { return p.x >= flo.x && p.y >= flo.y && p.z >= flo.z && p.x <= fhi.x && p.y <= fhi.y && p.z <= fhi.z; };
+    auto inside = [&](const Vec3f& p) {
+        return p.x >= flo.x && p.y >= flo.y && p.z >= flo.z && p.x <= fhi.x && p.y <= fhi.y && p.z <= fhi.z;
+    };
     std::vector<double> area(scene.triangle_count());
     for (std::size_t t = 0; t < area.size(); ++t) {
-        const Vec3f a = scene.positions[scene.indices[3 * t]], b = scene.positions[scene.indices[3 * t + 1]], c = scene.positions[scene.indices[3 * t + 2]];
+        const Vec3f a = scene.positions[scene.indices[3 * t]], b = scene.positions[scene.indices[3 * t + 1]],
+                    c = scene.positions[scene.indices[3 * t + 2]];
         area[t] = (t ? area[t - 1] : 0.0) + 0.5 * double(length(cross(b - a, c - a)));
     }
     std::vector<Query> qs;
@@ -109,7 +111,8 @@ std::vector<Query> make_queries(const Scene& scene, const ProbeVolume& vol, std:
         if (kind < 0.45f) { // on or near a surface
             const double at = double(u01(rng)) * area.back();
             const std::size_t t = std::size_t(std::lower_bound(area.begin(), area.end(), at) - area.begin());
-            const Vec3f a = scene.positions[scene.indices[3 * t]], b = scene.positions[scene.indices[3 * t + 1]], c = scene.positions[scene.indices[3 * t + 2]];
+            const Vec3f a = scene.positions[scene.indices[3 * t]], b = scene.positions[scene.indices[3 * t + 1]],
+                        c = scene.positions[scene.indices[3 * t + 2]];
             float s = u01(rng), r = u01(rng);
             if (s + r > 1.0f) s = 1.0f - s, r = 1.0f - r;
             const Vec3f fn = normalize(cross(b - a, c - a));
@@ -125,24 +128,38 @@ std::vector<Query> make_queries(const Scene& scene, const ProbeVolume& vol, std:
             p = flo + Vec3f{ext.x * u01(rng), ext.y * u01(rng), ext.z * u01(rng)};
             const int axis = int(u01(rng) * 3.0f) % 3;
             const float d = u01(rng) * 2.0f * hc;
-            if (u01(rng) < 0.5f) (&p.x)[axis] = (&flo.x)[axis] - d;
-            else (&p.x)[axis] = (&fhi.x)[axis] + d;
+            if (u01(rng) < 0.5f)
+                (&p.x)[axis] = (&flo.x)[axis] - d;
+            else
+                (&p.x)[axis] = (&fhi.x)[axis] + d;
             q.kind = "just outside";
         } else { // far outside
             p = flo + Vec3f{ext.x * u01(rng), ext.y * u01(rng), ext.z * u01(rng)};
             const int axis = int(u01(rng) * 3.0f) % 3; // beyond the reach of the coarsest level's outermost probes
             const float d = 3.0f * hc + (&ext.x)[axis] * (0.5f + u01(rng));
-            if (u01(rng) < 0.5f) (&p.x)[axis] = (&flo.x)[axis] - d;
-            else (&p.x)[axis] = (&fhi.x)[axis] + d;
+            if (u01(rng) < 0.5f)
+                (&p.x)[axis] = (&flo.x)[axis] - d;
+            else
+                (&p.x)[axis] = (&fhi.x)[axis] + d;
             q.kind = "far outside";
         }
-        for (int k = 0; k < 3; ++k) q.p[k] = (&p.x)[k], q.n[k] = (&n.x)[k];
+        for (int k = 0; k < 3; ++k)
+            q.p[k] = (&p.x)[k], q.n[k] = (&n.x)[k];
         switch (rng() % 8) {
-        case 4: q.o.visibility = false; break;
-        case 5: q.o.backface_weight = false; break;
-        case 6: q.o.visibility = false, q.o.backface_weight = false; break;
-        case 7: q.o.normal_bias = 0.1f, q.o.backface_floor = 0.5f, q.o.visibility_start = 0.01f, q.o.visibility_end = 0.1f; break;
-        default: break; // the defaults
+        case 4:
+            q.o.visibility = false;
+            break;
+        case 5:
+            q.o.backface_weight = false;
+            break;
+        case 6:
+            q.o.visibility = false, q.o.backface_weight = false;
+            break;
+        case 7:
+            q.o.normal_bias = 0.1f, q.o.backface_floor = 0.5f, q.o.visibility_start = 0.01f, q.o.visibility_end = 0.1f;
+            break;
+        default:
+            break; // the defaults
         }
         qs.push_back(q);
     }
@@ -168,8 +185,6 @@ const Baked& baked(int s) {
     }
     return *cache[s];
 }
-
-
 
 // runtime.glsl (its folder copied to `dir`, runtime.glsl's text replaced by `text`) as the include
 // parity.comp finds first.
@@ -199,7 +214,9 @@ std::vector<std::uint32_t> compile_parity(const std::string& work, const std::st
     return words;
 }
 
-std::string decode_label(int d) { return d < 0 ? "own" : decode_name(Decode(d)); }
+std::string decode_label(int d) {
+    return d < 0 ? "own" : decode_name(Decode(d));
+}
 
 std::string flags_label(const ExportOptions& eo) {
     std::string s;
@@ -212,31 +229,32 @@ std::string flags_label(const ExportOptions& eo) {
 
 struct Agreement {
     std::uint64_t values = 0, lit = 0, beyond = 0; // channels compared, non-zero on either side, beyond the bound
-    float max_abs_l = 0;         // max |gpu - cpu| / L
-    float max_rel = 0;           // max |gpu - cpu| / max(|gpu|, |cpu|) over channels of at least 1% of L
-    std::int64_t max_ulps = 0;   // over the same channels
-    float worst_excess = 0;      // max |gpu - cpu| / bound
-    std::string worst;           // that channel
+    float max_abs_l = 0;                           // max |gpu - cpu| / L
+    float max_rel = 0;                             // max |gpu - cpu| / max(|gpu|, |cpu|) over channels of at least 1% of L
+    std::int64_t max_ulps = 0;                     // over the same channels
+    float worst_excess = 0;                        // max |gpu - cpu| / bound
+    std::string worst;                             // that channel
     void merge(const Agreement& o) {
         values += o.values, lit += o.lit, beyond += o.beyond;
         max_abs_l = std::max(max_abs_l, o.max_abs_l), max_rel = std::max(max_rel, o.max_rel), max_ulps = std::max(max_ulps, o.max_ulps);
-        if (o.worst_excess > worst_excess || (o.worst_excess == worst_excess && worst.empty())) worst_excess = o.worst_excess, worst = o.worst;
+        if (o.worst_excess > worst_excess || (o.worst_excess == worst_excess && worst.empty()))
+            worst_excess = o.worst_excess, worst = o.worst;
     }
 };
 
 struct Run {
     std::map<std::string, Agreement> rows; // "precision representation decode"
     Agreement all;
-    std::uint64_t outside_lit = 0;         // far-outside points lit on either side
+    std::uint64_t outside_lit = 0; // far-outside points lit on either side
 };
-
 
 // Every combination of ExportOptions' flags (kFlags).
 std::vector<ExportOptions> all_exports() {
     std::vector<ExportOptions> v;
     for (unsigned m = 0; m < (1u << kFlagCount); ++m) {
         ExportOptions eo;
-        for (int f = 0; f < kFlagCount; ++f) eo.*kFlags[f] = (m >> f) & 1u;
+        for (int f = 0; f < kFlagCount; ++f)
+            eo.*kFlags[f] = (m >> f) & 1u;
         v.push_back(eo);
     }
     return v;
@@ -317,7 +335,8 @@ void compare_volume(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, 
             const bool sh = pass.sh1 && rv.has_sh1();
             std::string rep = sh ? "sh1" : "tvector";
             for (int f = 0; f < kFlagCount; ++f)
-                if (eo.*kFlags[f] && std::string(kFlagNames[f]) != "half" && std::string(kFlagNames[f]) != "sh1") rep += std::string("+") + kFlagNames[f];
+                if (eo.*kFlags[f] && std::string(kFlagNames[f]) != "half" && std::string(kFlagNames[f]) != "sh1")
+                    rep += std::string("+") + kFlagNames[f];
             // Rows: SH L1 ignores the decode; use_sh1 on a volume without SH L1 is the T-vector's row.
             const std::string dec = sh ? "(any decode)" : pass.decode < 0 && !own.empty() ? "own=" + own : decode_label(pass.decode);
             Agreement& row = runs[m].rows[precision + " " + rep + " " + dec];
@@ -328,9 +347,10 @@ void compare_volume(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, 
                 const Query& q = b.queries[i];
                 if (std::string(q.kind) == "far outside" && (c[0] + c[1] + c[2] > 0 || g[0] + g[1] + g[2] > 0)) ++runs[m].outside_lit;
                 if (dump)
-                    std::fprintf(dump, "%u,%d,%s,%d,%d,%zu,%s,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%d,%d,%g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g\n", mutants[m], s,
-                                 flags_label(eo).c_str(), pass.decode, int(pass.sh1), i, q.kind, q.p[0], q.p[1], q.p[2], q.n[0], q.n[1], q.n[2],
-                                 int(q.o.visibility), int(q.o.backface_weight), q.o.normal_bias, g[0], g[1], g[2], c[0], c[1], c[2], L);
+                    std::fprintf(dump, "%u,%d,%s,%d,%d,%zu,%s,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%d,%d,%g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g\n",
+                                 mutants[m], s, flags_label(eo).c_str(), pass.decode, int(pass.sh1), i, q.kind, q.p[0], q.p[1], q.p[2],
+                                 q.n[0], q.n[1], q.n[2], int(q.o.visibility), int(q.o.backface_weight), q.o.normal_bias, g[0], g[1], g[2],
+                                 c[0], c[1], c[2], L);
                 for (int ch = 0; ch < 3; ++ch) {
                     const float x = g[ch], y = c[ch], big = std::max(std::fabs(x), std::fabs(y));
                     const float diff = std::fabs(x - y);
@@ -365,7 +385,8 @@ void compare_volume(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, 
 
 // parity.comp compiled (with runtime.glsl replaced by `glsl_text` when it is not empty) into a
 // pipeline. A compile failure fails the test with glslangValidator's output.
-std::unique_ptr<tprobe_vk::Program> parity_program(tprobe_vk::Device& dev, const std::string& work, const std::string& glsl_text, Timing& time) {
+std::unique_ptr<tprobe_vk::Program> parity_program(tprobe_vk::Device& dev, const std::string& work, const std::string& glsl_text,
+                                                   Timing& time) {
     std::string first;
     if (!glsl_text.empty()) {
         first = work + "/shadow";
@@ -381,16 +402,18 @@ std::unique_ptr<tprobe_vk::Program> parity_program(tprobe_vk::Device& dev, const
     return program;
 }
 
-
-std::string device_label(const tprobe_vk::Device& dev) { return dev.name() + " (driver " + dev.driver() + ")"; }
+std::string device_label(const tprobe_vk::Device& dev) {
+    return dev.name() + " (driver " + dev.driver() + ")";
+}
 
 void print_report(const std::string& device, const Run& run, const Timing& t, double seconds) {
-    std::printf("vulkan parity on %s: %llu channels (%llu lit), %llu beyond the bound (|gpu - cpu| <= %g max(|gpu|, |cpu|) + %g L); "
-                "max |gpu - cpu| / L %.3g, max relative %.3g (%lld ulps) over channels >= 1%% of L, worst %.3g of the bound; pipeline %.2f s, "
-                "dispatches %.2f s, C++ samples %.2f s, total %.1f s\n",
-                device.c_str(), (unsigned long long)run.all.values, (unsigned long long)run.all.lit, (unsigned long long)run.all.beyond,
-                double(kRel), double(kAbs), double(run.all.max_abs_l), double(run.all.max_rel), (long long)run.all.max_ulps,
-                double(run.all.worst_excess), t.pipeline, t.dispatch, t.cpu, seconds);
+    std::printf(
+        "vulkan parity on %s: %llu channels (%llu lit), %llu beyond the bound (|gpu - cpu| <= %g max(|gpu|, |cpu|) + %g L); "
+        "max |gpu - cpu| / L %.3g, max relative %.3g (%lld ulps) over channels >= 1%% of L, worst %.3g of the bound; pipeline %.2f s, "
+        "dispatches %.2f s, C++ samples %.2f s, total %.1f s\n",
+        device.c_str(), (unsigned long long)run.all.values, (unsigned long long)run.all.lit, (unsigned long long)run.all.beyond,
+        double(kRel), double(kAbs), double(run.all.max_abs_l), double(run.all.max_rel), (long long)run.all.max_ulps,
+        double(run.all.worst_excess), t.pipeline, t.dispatch, t.cpu, seconds);
     std::printf("  %-44s %8s %8s %9s %9s %5s %8s %6s\n", "precision representation decode", "channels", "lit", "max d/L", "max rel", "ulps",
                 "of bound", "beyond");
     for (const auto& [key, a] : run.rows)
@@ -410,22 +433,25 @@ const Mutation kMutations[] = {
     {"geomerics: exponent 1 + 2r as 1 + 2.0002r", "float p = 1.0 + 2.0 * r;", "2.0", "2.0002"},
     {"zonal: A = 15/32 z as 15.0015/32 z", "float A = (15.0 / 32.0) * z", "15.0", "15.0015"},
     {"SH L1: Y1 times 1.0001", "#define TPROBE_SH_Y1 0.48860251190291992159", "0.48860251190291992159", "0.48865137215411"},
-    {"half: 1 / exposure times 1.0001", "return ((byte & 2u) != 0u ? h.y : h.x) * inv_exposure;", "inv_exposure", "(inv_exposure * 1.0001)"},
+    {"half: 1 / exposure times 1.0001", "return ((byte & 2u) != 0u ? h.y : h.x) * inv_exposure;", "inv_exposure",
+     "(inv_exposure * 1.0001)"},
     {"backface weight: (cos + 1) * 0.5 as 0.50005", "(dot(to, n) * inversesqrt(d2) + 1.0) * 0.5", "0.5", "0.50005"},
     {"probe offsets: spacing / 4096 as / 4095.6", "off * (h * (1.0 / 4096.0))", "4096.0", "4095.6"},
     {"visibility: fade band 0.05 as 0.0505 of the offset", "float band = 0.05 * a[o0];", "0.05", "0.0505"},
     {"visibility: fallback below 5% visible as 5.05%", "#define TPROBE_VISIBLE_SHARE_FALLBACK 0.05", "0.05", "0.0505"},
     {"levels: handover from presence 3/4 as 0.7575", "presence >= 0.75 ? 1.0 : presence * (1.0 / 0.75)", "presence * (1.0 / 0.75)",
      "presence * (1.0 / 0.7575)"},
-    {"tl2: luma L2 step 1/127 as 1/127.013", "float luma_step = ldexp(c_y0, TPROBE_TL2_LUMA_SCALE_BASE + int(scales & 7u)) * (1.0 / 127.0);",
-     "127.0", "127.013"},
-    {"tl2: Co step 1/127 as 1.0001/127", "float co_step = ldexp(c_y0, TPROBE_TL2_CO_SCALE_BASE + 2 * int((scales >> 3u) & 7u)) * (1.0 / 127.0);",
-     "(1.0 / 127.0)", "(1.0001 / 127.0)"},
-    {"tl2: Cg read with Co's scale", "float step = k >= 6u && k <= 10u ? luma_step : (k < 3u || (k >= 11u && k <= 15u) ? co_step : cg_step);",
-     "cg_step", "co_step"},
+    {"tl2: luma L2 step 1/127 as 1/127.013",
+     "float luma_step = ldexp(c_y0, TPROBE_TL2_LUMA_SCALE_BASE + int(scales & 7u)) * (1.0 / 127.0);", "127.0", "127.013"},
+    {"tl2: Co step 1/127 as 1.0001/127",
+     "float co_step = ldexp(c_y0, TPROBE_TL2_CO_SCALE_BASE + 2 * int((scales >> 3u) & 7u)) * (1.0 / 127.0);", "(1.0 / 127.0)",
+     "(1.0001 / 127.0)"},
+    {"tl2: Cg read with Co's scale",
+     "float step = k >= 6u && k <= 10u ? luma_step : (k < 3u || (k >= 11u && k <= 15u) ? co_step : cg_step);", "cg_step", "co_step"},
     {"tl2: the dominant light's a_4 = ratio^5 as 1.001 ratio^5", "float missing = power * (r2 * r2 * ratio);", "(r2 * r2 * ratio)",
      "(r2 * r2 * ratio * 1.001)"},
-    {"tl2: the truncated cosine's 5/32 as 0.15627", "float truncated = 0.25 + 0.5 * mu + 0.15625 * (3.0 * mu * mu - 1.0);", "0.15625", "0.15627"},
+    {"tl2: the truncated cosine's 5/32 as 0.15627", "float truncated = 0.25 + 0.5 * mu + 0.15625 * (3.0 * mu * mu - 1.0);", "0.15625",
+     "0.15627"},
     {"SH L2: Y2b times 1.0001", "0.31539156525252000603", "0.31539156525252000603", "0.31542310440904"},
     {"sh2: each band's term times 1.0001", "e += tprobe_ycocg_to_rgb(ycc[i], ycc[9 + i], ycc[18 + i]) * a[i];", "a[i]", "(a[i] * 1.0001)"},
     {"sh2: scalar k read from slot k + 1", "sh2_offset + size * (k - uint(TPROBE_TL2_FIRST))", "(k - uint(TPROBE_TL2_FIRST))",
@@ -433,7 +459,6 @@ const Mutation kMutations[] = {
     {"surface presence: its ramp ends at 0.303 spacings, not 0.3", "#define TPROBE_SURFACE_FAR 0.3", "0.3", "0.303"},
 };
 constexpr int kMutationCount = int(sizeof kMutations / sizeof kMutations[0]);
-
 
 } // namespace
 
@@ -449,7 +474,8 @@ TEST_CASE("vulkan: runtime.glsl on lavapipe matches the C++ runtime", "[vulkan][
         const auto program = parity_program(*dev, work, "", time);
         // Every combination of the bool export options, every decode both ways, on both scenes.
         for (int s : {0, 1})
-            for (const ExportOptions& eo : all_exports()) compare_volume(*dev, *program, s, eo, all_passes(), {0}, runs, time);
+            for (const ExportOptions& eo : all_exports())
+                compare_volume(*dev, *program, s, eo, all_passes(), {0}, runs, time);
         // The decode the file names, read by decode -1: each one written in turn, on the default
         // export options.
         for (int s : {0, 1})
@@ -484,7 +510,8 @@ TEST_CASE("vulkan: parity fails on mutated copies of runtime.glsl", "[vulkan][gl
     for (int k = 0; k < kMutationCount; ++k) {
         const Mutation& m = kMutations[k];
         const std::string context = m.context;
-        INFO("mutation " << k + 1 << ", " << m.what << ": its context `" << context << "` must occur exactly once in runtime.glsl (update kMutations)");
+        INFO("mutation " << k + 1 << ", " << m.what << ": its context `" << context
+                         << "` must occur exactly once in runtime.glsl (update kMutations)");
         REQUIRE(count_of(glsl, context) == 1);
         const std::size_t at = glsl.find(context), in = context.find(m.right);
         REQUIRE(in != std::string::npos);
@@ -494,15 +521,18 @@ TEST_CASE("vulkan: parity fails on mutated copies of runtime.glsl", "[vulkan][gl
     const std::string work = tprobe_test::temp_dir("vulkan-mutants");
     Timing time;
     std::vector<std::uint32_t> mutants;
-    for (int k = 0; k <= kMutationCount; ++k) mutants.push_back(std::uint32_t(k));
+    for (int k = 0; k <= kMutationCount; ++k)
+        mutants.push_back(std::uint32_t(k));
     std::vector<Run> runs(mutants.size());
     try {
         const auto program = parity_program(*dev, work, glsl, time);
         // No options, and all of them (half, zonal, SH L1, ...).
         ExportOptions none, all;
-        for (int f = 0; f < kFlagCount; ++f) none.*kFlags[f] = false, all.*kFlags[f] = true;
+        for (int f = 0; f < kFlagCount; ++f)
+            none.*kFlags[f] = false, all.*kFlags[f] = true;
         for (int s : {0, 1})
-            for (const ExportOptions& eo : {none, all}) compare_volume(*dev, *program, s, eo, all_passes(), mutants, runs, time);
+            for (const ExportOptions& eo : {none, all})
+                compare_volume(*dev, *program, s, eo, all_passes(), mutants, runs, time);
     } catch (const tprobe_vk::Error& e) {
         FAIL("Vulkan: " << e.what());
     }

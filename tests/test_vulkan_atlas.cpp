@@ -95,7 +95,6 @@ const SceneCase kScenes[] = {{"scenes/two-rooms/two-rooms.json", -1}, {"scenes/s
 constexpr int kSceneCount = int(sizeof kScenes / sizeof kScenes[0]);
 constexpr int kPointsPerScene = 2000;
 
-
 // Deterministic points: near probes of every level (random normals), on surfaces the probes see
 // and just in front of them (where walls, the backface cut and the visibility fallback matter), a
 // camera-like run across each such surface, in the air in the bounds, and outside them; a quarter
@@ -115,14 +114,24 @@ std::vector<Query> make_queries(const Baked& b, std::uint32_t seed) {
     std::vector<Query> qs;
     auto add = [&](const Vec3f& p, const Vec3f& n, const char* kind) {
         Query q{};
-        for (int k = 0; k < 3; ++k) q.p[k] = (&p.x)[k], q.n[k] = (&n.x)[k];
+        for (int k = 0; k < 3; ++k)
+            q.p[k] = (&p.x)[k], q.n[k] = (&n.x)[k];
         q.kind = kind;
         switch (rng() % 8) {
-        case 4: q.o.visibility = false; break;
-        case 5: q.o.backface_weight = false; break;
-        case 6: q.o.visibility = false, q.o.backface_weight = false; break;
-        case 7: q.o.normal_bias = 0.1f, q.o.backface_floor = 0.5f, q.o.visibility_start = 0.01f, q.o.visibility_end = 0.1f; break;
-        default: break;
+        case 4:
+            q.o.visibility = false;
+            break;
+        case 5:
+            q.o.backface_weight = false;
+            break;
+        case 6:
+            q.o.visibility = false, q.o.backface_weight = false;
+            break;
+        case 7:
+            q.o.normal_bias = 0.1f, q.o.backface_floor = 0.5f, q.o.visibility_start = 0.01f, q.o.visibility_end = 0.1f;
+            break;
+        default:
+            break;
         }
         qs.push_back(q);
     };
@@ -150,7 +159,8 @@ std::vector<Query> make_queries(const Baked& b, std::uint32_t seed) {
         add(at, ng, "on surface");
         add(at + ng * (u01(rng) * 0.3f * h), u01(rng) < 0.8f ? ng : random_unit(rng), "near surface");
         const Vec3f t = normalize(cross(ng, std::fabs(ng.x) < 0.9f ? Vec3f{1, 0, 0} : Vec3f{0, 1, 0}));
-        for (int k = 1; k <= 4; ++k) add(at + t * (0.05f * h * float(k)), ng, "on surface");
+        for (int k = 1; k <= 4; ++k)
+            add(at + t * (0.05f * h * float(k)), ng, "on surface");
     }
     qs.resize(std::size_t(kPointsPerScene));
     return qs;
@@ -170,8 +180,6 @@ const Baked& baked(int s) {
     }
     return *cache[s];
 }
-
-
 
 // atlas_parity.comp compiled by glslangValidator (TPROBE_ATLAS_STACKED defined if `stacked`; the
 // include directory `first` searched before include/ if not empty).
@@ -200,8 +208,8 @@ std::vector<VkDescriptorType> binding_types() {
 struct AtlasFile {
     const unsigned char* bytes;
     rt::AtlasHeader h;
-    std::uint32_t edge;       // B + 1
-    std::uint64_t texels;     // of the whole atlas
+    std::uint32_t edge;   // B + 1
+    std::uint64_t texels; // of the whole atlas
     explicit AtlasFile(const std::string& b) : bytes(reinterpret_cast<const unsigned char*>(b.data())) {
         std::memcpy(&h, bytes, sizeof h);
         edge = h.brick_size + 1;
@@ -252,7 +260,8 @@ struct GpuAtlas {
             for (std::uint32_t s = 0; s < f.h.brick_count; ++s) {
                 const std::uint32_t ax = f.h.atlas_bricks[0], ay = f.h.atlas_bricks[1];
                 r.bufferOffset = s * brick * texel_bytes;
-                r.imageOffset = VkOffset3D{std::int32_t(f.edge * (s % ax)), std::int32_t(f.edge * (s / ax % ay)), std::int32_t(f.edge * (s / ax / ay))};
+                r.imageOffset =
+                    VkOffset3D{std::int32_t(f.edge * (s % ax)), std::int32_t(f.edge * (s / ax % ay)), std::int32_t(f.edge * (s / ax / ay))};
                 r.imageExtent = VkExtent3D{f.edge, f.edge, f.edge};
                 regions.push_back(r);
             }
@@ -269,7 +278,8 @@ struct GpuAtlas {
         visibility = dev.create_buffer(f.h.sections[rt::kVisibilityTable].size);
         std::memcpy(visibility.mapped, f.section(rt::kVisibilityTable), std::size_t(f.h.sections[rt::kVisibilityTable].size));
         const VkFormat half4 = VK_FORMAT_R16G16B16A16_SFLOAT;
-        for (int k = 0; k < 2; ++k) irr[k] = image(f, stacked, half4, 8, f.section(rt::kIrradiance) + 8 * f.texels * std::uint64_t(k));
+        for (int k = 0; k < 2; ++k)
+            irr[k] = image(f, stacked, half4, 8, f.section(rt::kIrradiance) + 8 * f.texels * std::uint64_t(k));
         probes = image(f, stacked, VK_FORMAT_R32G32B32A32_UINT, 16, f.section(rt::kProbes));
         for (int k = 0; k < 3; ++k) {
             if (f.h.channels & rt::kAtlasSH1) {
@@ -299,10 +309,13 @@ struct GpuAtlas {
     }
     void release() {
         dev.destroy(header), dev.destroy(indirection), dev.destroy(visibility);
-        for (auto& im : irr) dev.destroy(im);
+        for (auto& im : irr)
+            dev.destroy(im);
         dev.destroy(probes);
-        for (auto& im : sh) dev.destroy(im);
-        for (auto& im : tl2) dev.destroy(im);
+        for (auto& im : sh)
+            dev.destroy(im);
+        for (auto& im : tl2)
+            dev.destroy(im);
         dev.destroy(linear), dev.destroy(nearest);
     }
     std::vector<tprobe_vk::Resource> resources(const tprobe_vk::Buffer& queries, const tprobe_vk::Buffer& results) const {
@@ -313,8 +326,10 @@ struct GpuAtlas {
         r[3].image = &probes, r[3].sampler = nearest;
         r[4].buffer = &indirection;
         r[5].buffer = &visibility;
-        for (int k = 0; k < 3; ++k) r[std::size_t(6 + k)].image = &sh[k], r[std::size_t(6 + k)].sampler = linear;
-        for (int k = 0; k < 2; ++k) r[std::size_t(9 + k)].image = &tl2[k], r[std::size_t(9 + k)].sampler = nearest;
+        for (int k = 0; k < 3; ++k)
+            r[std::size_t(6 + k)].image = &sh[k], r[std::size_t(6 + k)].sampler = linear;
+        for (int k = 0; k < 2; ++k)
+            r[std::size_t(9 + k)].image = &tl2[k], r[std::size_t(9 + k)].sampler = nearest;
         r[11].buffer = &queries;
         r[12].buffer = &results;
         return r;
@@ -343,8 +358,9 @@ struct Report {
     std::map<std::string, std::uint64_t> kinds; // points compared, by kind
 };
 
-
-std::string decode_label(int d) { return d < 0 ? "own" : decode_name(Decode(d)); }
+std::string decode_label(int d) {
+    return d < 0 ? "own" : decode_name(Decode(d));
+}
 
 // The export options of the configurations: bricks 2, 4, 8 with the zonal scalar and SH L1, and
 // the 6-scalar T-vector alone (brick 4).
@@ -380,8 +396,8 @@ bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const C
     const VkExtent3D ext = GpuAtlas::extent(f, stacked);
     const std::uint32_t limit = dev.limits().maxImageDimension3D;
     if (ext.width > limit || ext.height > limit || ext.depth > limit) {
-        WARN(kScenes[s].path << " " << cfg.label << (stacked ? " stacked" : "") << ": " << ext.width << "x" << ext.height << "x" << ext.depth
-                             << " texels exceed maxImageDimension3D " << limit << " (not run)");
+        WARN(kScenes[s].path << " " << cfg.label << (stacked ? " stacked" : "") << ": " << ext.width << "x" << ext.height << "x"
+                             << ext.depth << " texels exceed maxImageDimension3D " << limit << " (not run)");
         return false;
     }
     const GpuAtlas gpu_atlas(dev, f, stacked);
@@ -441,8 +457,7 @@ bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const C
             const bool sh = pass.sh1 && atlas.has_sh1();
             const std::string key =
                 sh ? "sh1 (any decode)"
-                   : (pass.decode < 0 ? "own=" + std::string(decode_name(Decode(f.h.decode)))
-                                      : decode_label(pass.decode));
+                   : (pass.decode < 0 ? "own=" + std::string(decode_name(Decode(f.h.decode))) : decode_label(pass.decode));
             Agreement a;
             for (std::size_t i = 0; i < nq; ++i) {
                 const float* g = gpu + 4 * ((m * np + k) * nq + i);
@@ -450,30 +465,24 @@ bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const C
                 const Query& q = qs[i];
                 if ((g[3] != 0.0f) != (c[3] != 0.0f)) ++a.answer_mismatch;
                 for (int ch = 0; ch < 3; ++ch) {
-                    const float x = g[ch], y = c[ch], big = std::max(std::fabs(x), std::fabs(y)),
-                                diff = std::fabs(x - y);
+                    const float x = g[ch], y = c[ch], big = std::max(std::fabs(x), std::fabs(y)), diff = std::fabs(x - y);
                     ++a.values;
                     a.lit += big > 0;
                     a.exact += x == y;
                     a.max_abs_l = std::max(a.max_abs_l, diff / L);
-                    if (big >= 0.01f * L)
-                        a.max_rel = std::max(a.max_rel, diff / big),
-                        a.max_ulps = std::max(a.max_ulps, ulps(x, y));
+                    if (big >= 0.01f * L) a.max_rel = std::max(a.max_rel, diff / big), a.max_ulps = std::max(a.max_ulps, ulps(x, y));
                     const float bound = rel * big + abs_l * L;
                     float excess = diff / bound;
-                    if (!(diff <= bound))
-                        ++a.beyond, excess = std::isnan(excess) ? INFINITY : excess;
+                    if (!(diff <= bound)) ++a.beyond, excess = std::isnan(excess) ? INFINITY : excess;
                     if (excess > a.worst_excess || a.worst.empty()) {
                         a.worst_excess = excess;
                         std::ostringstream w;
                         w.precision(9);
-                        w << kScenes[s].path << " [" << cfg.label << (stacked ? ", stacked" : "")
-                          << "] decode " << decode_label(pass.decode) << " use_sh1 " << pass.sh1
-                          << ", query " << i << " (" << q.kind << ") p (" << q.p[0] << ", "
-                          << q.p[1] << ", " << q.p[2] << ") n (" << q.n[0] << ", " << q.n[1] << ", "
-                          << q.n[2] << ") visibility " << q.o.visibility << " backface "
-                          << q.o.backface_weight << ": channel " << ch << " gpu " << x << " cpu "
-                          << y << " (" << excess << " x the bound; L " << L << ")";
+                        w << kScenes[s].path << " [" << cfg.label << (stacked ? ", stacked" : "") << "] decode "
+                          << decode_label(pass.decode) << " use_sh1 " << pass.sh1 << ", query " << i << " (" << q.kind << ") p (" << q.p[0]
+                          << ", " << q.p[1] << ", " << q.p[2] << ") n (" << q.n[0] << ", " << q.n[1] << ", " << q.n[2] << ") visibility "
+                          << q.o.visibility << " backface " << q.o.backface_weight << ": channel " << ch << " gpu " << x << " cpu " << y
+                          << " (" << excess << " x the bound; L " << L << ")";
                         a.worst = w.str();
                     }
                 }
@@ -494,9 +503,10 @@ void print_report(const char* what, const tprobe_vk::Device& dev, const Report& 
                 (unsigned long long)r.all.beyond, double(rel), double(abs_l), (unsigned long long)r.all.answer_mismatch,
                 double(r.all.max_abs_l), double(r.all.max_rel), (long long)r.all.max_ulps, double(r.all.worst_excess), seconds);
     std::printf("  points per configuration, by kind:");
-    for (const auto& [kind, n] : r.kinds) std::printf(" %s %.0f", kind.c_str(), double(n) / double(std::max<std::uint64_t>(r.configurations, 1)));
-    std::printf("\n  %-22s %9s %9s %8s %9s %9s %6s %8s %6s\n", "decode", "channels", "lit", "bitexact", "max d/L", "max rel", "ulps", "of bound",
-                "beyond");
+    for (const auto& [kind, n] : r.kinds)
+        std::printf(" %s %.0f", kind.c_str(), double(n) / double(std::max<std::uint64_t>(r.configurations, 1)));
+    std::printf("\n  %-22s %9s %9s %8s %9s %9s %6s %8s %6s\n", "decode", "channels", "lit", "bitexact", "max d/L", "max rel", "ulps",
+                "of bound", "beyond");
     for (const auto& [key, a] : r.rows)
         std::printf("  %-22s %9llu %9llu %7.1f%% %9.3g %9.3g %6lld %8.3g %6llu\n", key.c_str(), (unsigned long long)a.values,
                     (unsigned long long)a.lit, 100.0 * double(a.exact) / double(std::max<std::uint64_t>(a.values, 1)), double(a.max_abs_l),
@@ -601,7 +611,8 @@ const Mutation kMutations[] = {
     {"fallback: its share alpha = visible / 5% as / 5.05%", "precise float alpha = share_visible / 0.05;", "0.05", "0.0505"},
     {"fallback: radius^2 2.25 as 2.2725", "precise float fall = (1.0 - r2 / 2.25)", "2.25", "2.2725"},
     {"levels: hand-over slope 4/3 times 1.01", "presence * 1.33333337", "1.33333337", "1.34666667"},
-    {"tl2: luma L2 step 1/127 times 1.0001", "TPROBE_ATLAS_TL2_LUMA_SCALE_BASE + int(scales & 7u)) * 0.00787401572", "0.00787401572", "0.00787480312"},
+    {"tl2: luma L2 step 1/127 times 1.0001", "TPROBE_ATLAS_TL2_LUMA_SCALE_BASE + int(scales & 7u)) * 0.00787401572", "0.00787401572",
+     "0.00787480312"},
     {"tl2: Cg step 1/127 times 1.0001", "4 * int(scales >> 6u)) * 0.00787401572", "0.00787401572", "0.00787480312"},
     {"tl2: the dominant light's a_4 = ratio^5 times 1.0001", "precise float missing = power * ((r2 * r2) * ratio);", "((r2 * r2) * ratio)",
      "((r2 * r2) * ratio * 1.0001)"},
@@ -611,10 +622,11 @@ const Mutation kMutations[] = {
 };
 constexpr int kMutationCount = int(sizeof kMutations / sizeof kMutations[0]);
 
-
 } // namespace
 
-TEST_CASE("vulkan atlas: runtime_atlas.glsl on lavapipe matches rt::Atlas::sample", "[vulkan][glsl][atlas]") { run_all(false); }
+TEST_CASE("vulkan atlas: runtime_atlas.glsl on lavapipe matches rt::Atlas::sample", "[vulkan][glsl][atlas]") {
+    run_all(false);
+}
 
 // The bound is tight: every mutated copy of runtime_atlas.glsl exceeds it on the courtyard's atlas.
 TEST_CASE("vulkan atlas: parity fails on mutated copies of runtime_atlas.glsl", "[vulkan][glsl][atlas]") {
@@ -635,7 +647,8 @@ TEST_CASE("vulkan atlas: parity fails on mutated copies of runtime_atlas.glsl", 
     std::filesystem::create_directories(shadow + "/tprobe/runtime");
     tprobe_test::write_text(shadow + "/tprobe/runtime/runtime_atlas.glsl", glsl);
     std::vector<std::uint32_t> mutants;
-    for (int k = 0; k <= kMutationCount; ++k) mutants.push_back(std::uint32_t(k));
+    for (int k = 0; k <= kMutationCount; ++k)
+        mutants.push_back(std::uint32_t(k));
     std::vector<Report> reps(mutants.size());
     Report unused;
     try {

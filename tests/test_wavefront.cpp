@@ -1,9 +1,9 @@
 // The wavefront integrator (trace/wavefront.hpp) against the one-path-at-a-time estimator it
 // replaces: the same bits for every probe, on every kind of light and environment, in the fixed and
 // the adaptive modes, guided or not.
+#include "bake_helpers.hpp"
 #include <tprobe/bake.hpp>
 #include <tprobe/scene.hpp>
-#include "bake_helpers.hpp"
 
 #include <catch2/catch.hpp>
 
@@ -14,8 +14,8 @@ using namespace tprobe;
 
 namespace {
 
-ProbeVolume bake_with(const Scene& s, BakeIntegrator integrator, std::uint32_t rays, std::uint32_t bounces, double target_error, double guiding,
-                      std::uint64_t* rays_traced) {
+ProbeVolume bake_with(const Scene& s, BakeIntegrator integrator, std::uint32_t rays, std::uint32_t bounces, double target_error,
+                      double guiding, std::uint64_t* rays_traced) {
     BakeOptions o;
     o.guiding = guiding;
     o.rays = rays;
@@ -28,7 +28,9 @@ ProbeVolume bake_with(const Scene& s, BakeIntegrator integrator, std::uint32_t r
     return v;
 }
 
-template <typename T> bool same_bits(const T& a, const T& b) { return std::memcmp(&a, &b, sizeof(T)) == 0; }
+template <typename T> bool same_bits(const T& a, const T& b) {
+    return std::memcmp(&a, &b, sizeof(T)) == 0;
+}
 
 // Every estimated field of every probe, bit for bit; returns how many valid probes were compared.
 std::size_t require_identical(const ProbeVolume& a, const ProbeVolume& b) {
@@ -95,17 +97,29 @@ Scene every_light_scene() {
 
 TEST_CASE("wavefront and scalar integrators bake the same bits: every light type and a map", "[bake][wavefront]") {
     const Scene s = every_light_scene();
-    SECTION("fixed budget, deep paths (Russian roulette)") { check_scene(s, 24, 8); }
-    SECTION("one bounce") { check_scene(s, 16, 1); }
-    SECTION("no bounce: direct light and the first vertex only") { check_scene(s, 16, 0); }
-    SECTION("adaptive batches") { check_scene(s, 64, 3, 0.05); }
-    SECTION("guided, fixed budget") { check_scene(s, 64, 3, 0, 0.5); }
-    SECTION("guided, adaptive batches") { check_scene(s, 64, 3, 0.05, 0.5); }
+    SECTION("fixed budget, deep paths (Russian roulette)") {
+        check_scene(s, 24, 8);
+    }
+    SECTION("one bounce") {
+        check_scene(s, 16, 1);
+    }
+    SECTION("no bounce: direct light and the first vertex only") {
+        check_scene(s, 16, 0);
+    }
+    SECTION("adaptive batches") {
+        check_scene(s, 64, 3, 0.05);
+    }
+    SECTION("guided, fixed budget") {
+        check_scene(s, 64, 3, 0, 0.5);
+    }
+    SECTION("guided, adaptive batches") {
+        check_scene(s, 64, 3, 0.05, 0.5);
+    }
 }
 
 TEST_CASE("wavefront and scalar integrators bake the same bits on the shipped scenes", "[bake][wavefront]") {
-    for (const char* rel : {"scenes/cornell-box/cornell-box.json", "scenes/two-rooms/two-rooms.json", "scenes/sky-courtyard/sky-courtyard.json",
-                            "scenes/sky-courtyard/courtyard-spheres.json"}) {
+    for (const char* rel : {"scenes/cornell-box/cornell-box.json", "scenes/two-rooms/two-rooms.json",
+                            "scenes/sky-courtyard/sky-courtyard.json", "scenes/sky-courtyard/courtyard-spheres.json"}) {
         INFO(rel);
         const Scene s = load_scene(tprobe_test::source_path(rel));
         check_scene(s, 8);

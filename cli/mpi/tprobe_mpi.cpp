@@ -86,7 +86,9 @@ Head head_of(const std::string& m) {
     return h;
 }
 
-void send(int rank, const std::string& m) { MPI_Send(m.data(), int(m.size()), MPI_BYTE, rank, kTagAssign, MPI_COMM_WORLD); }
+void send(int rank, const std::string& m) {
+    MPI_Send(m.data(), int(m.size()), MPI_BYTE, rank, kTagAssign, MPI_COMM_WORLD);
+}
 
 // Rank 0: runs phases of jobs (pass-1 tiles, then each refinement level's batches), each job
 // handed to whichever worker asks or claimed by rank 0's own tracing thread.
@@ -96,8 +98,7 @@ class Coordinator {
 
     // Jobs 0..count-1; assignment(j) is what a worker gets, local(j) does job j here, store(m)
     // takes a worker's finished job.
-    template <typename Assign, typename Local, typename Store>
-    void run(std::size_t count, Assign assignment, Local local, Store store) {
+    template <typename Assign, typename Local, typename Store> void run(std::size_t count, Assign assignment, Local local, Store store) {
         std::atomic<std::size_t> next{0};
         std::atomic<bool> failed{false};
         std::string error;
@@ -121,7 +122,8 @@ class Coordinator {
             ++outstanding;
             return true;
         };
-        while (!idle_.empty() && give(idle_.back())) idle_.pop_back();
+        while (!idle_.empty() && give(idle_.back()))
+            idle_.pop_back();
         auto last_save = std::chrono::steady_clock::now();
         while (!failed.load() && (next.load() < count || outstanding > 0)) {
             int ready = 0;
@@ -147,7 +149,8 @@ class Coordinator {
     // Every worker's last request answered with a stop.
     void stop_workers() {
         std::vector<char> stopped(std::size_t(ranks_), 0);
-        for (int r : idle_) send(r, message(Head{})), stopped[std::size_t(r)] = 1;
+        for (int r : idle_)
+            send(r, message(Head{})), stopped[std::size_t(r)] = 1;
         for (int r = 1; r < ranks_; ++r)
             if (!stopped[std::size_t(r)]) {
                 receive(r, kTagRequest, nullptr); // its first request, not yet read
@@ -173,7 +176,10 @@ void coordinate(TiledBake& bake, int ranks, const BakeOptions& opt, BakeStats& s
         if (!bake.tile_done(t)) todo.push_back(t);
     co.checkpointing(true);
     co.run(
-        todo.size(), [&](std::size_t j) { return message(Head{kTile, (long long)todo[j]}); },
+        todo.size(),
+        [&](std::size_t j) {
+            return message(Head{kTile, (long long)todo[j]});
+        },
         [&](std::size_t j) { bake.trace_tile(todo[j]); },
         [&](const std::string& m) { bake.store_tile(std::uint64_t(head_of(m).id), m.substr(sizeof(Head))); });
     co.checkpointing(false);

@@ -5,10 +5,10 @@
 #include "scene.hpp"
 
 #include <atomic>
-#include <string>
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <string>
 #include <vector>
 
 namespace tprobe {
@@ -51,8 +51,8 @@ struct PlacementStats {
     std::uint64_t candidates = 0, valid = 0, invalid = 0, relocated = 0; // over all levels
     int levels = 1;
     std::vector<std::uint64_t> level_candidates, level_valid; // per level, finest first
-    std::uint64_t refined = 0; // probes added by lighting-driven refinement (included above)
-    double dense_voxels = 0; // what a dense grid over the same bounds would hold
+    std::uint64_t refined = 0;                                // probes added by lighting-driven refinement (included above)
+    double dense_voxels = 0;                                  // what a dense grid over the same bounds would hold
     double estimated_candidates = 0;
     // How placement read two-sided surfaces (probe_grid.cpp, orient_two_sided): parts that bound
     // solids; sheet parts; their triangles facing the scene's side, open on both sides, and kept
@@ -64,8 +64,8 @@ struct PlacementStats {
 
 struct BakeStats {
     PlacementStats placement;
-    std::uint64_t rays_traced = 0;     // probe rays plus every path segment and shadow ray
-    std::uint64_t probe_samples = 0;   // n per valid probe
+    std::uint64_t rays_traced = 0;   // probe rays plus every path segment and shadow ray
+    std::uint64_t probe_samples = 0; // n per valid probe
     std::uint64_t rejected_samples = 0;
     double seconds_placement = 0, seconds_trace = 0;
     // Relative standard error of each valid probe's Y, sqrt(Var)/Y: median, 90th percentile, max.
@@ -73,9 +73,9 @@ struct BakeStats {
     // Rays per probe a uniform budget would need for the same worst-probe error: the worst
     // per-sample spread over the achieved worst error, (max_p sqrt(n_p Var_p)/Y_p / rel_err_max)^2.
     double uniform_equivalent_rays = 0;
-    std::uint64_t rss_scene = 0;  // resident bytes once the scene and its BVH are built
-    std::uint64_t rss_baked = 0;  // resident bytes with every probe baked (before writing)
-    std::uint64_t resumed_probes = 0; // restored from a checkpoint instead of traced
+    std::uint64_t rss_scene = 0;       // resident bytes once the scene and its BVH are built
+    std::uint64_t rss_baked = 0;       // resident bytes with every probe baked (before writing)
+    std::uint64_t resumed_probes = 0;  // restored from a checkpoint instead of traced
     std::vector<std::string> warnings; // things the user should know that did not stop the bake
 };
 
@@ -158,7 +158,7 @@ void bake_shard(const Scene& scene, const BakeOptions& opt, ShardSpec shard, con
 struct PartialInfo {
     std::string key, scene_file;
     ShardSpec shard;
-    BakeOptions options; // rays, bounces, seed, spacing, target_error, max_probes, tile_probes
+    BakeOptions options;             // rays, bounces, seed, spacing, target_error, max_probes, tile_probes
     int levels = 0, level_ratio = 0; // the scene's probes.levels and probes.level_ratio as baked
     std::uint64_t probes = 0;
 };

@@ -35,7 +35,7 @@ struct EvalSettings {
     int normals = 6;                  // spherical Fibonacci normals per point
     std::uint64_t ref_samples = 4096; // reference samples per (point, normal)
     std::uint32_t bounces = 4;
-    std::uint64_t seed = 1;           // the point set and the reference's random numbers
+    std::uint64_t seed = 1; // the point set and the reference's random numbers
     // Called from one thread as the reference progresses: (lookups done, lookups in all).
     std::function<void(std::uint64_t, std::uint64_t)> progress;
 };

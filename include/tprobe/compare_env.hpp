@@ -23,16 +23,16 @@
 namespace tprobe {
 
 struct EnvCompareSettings {
-    int normals = 256;       // spherical Fibonacci normals
-    std::uint32_t rays = 0;  // 0: exact projection from the pixels; else Monte Carlo rays
+    int normals = 256;      // spherical Fibonacci normals
+    std::uint32_t rays = 0; // 0: exact projection from the pixels; else Monte Carlo rays
     std::uint64_t seed = 1;
 };
 
 struct EnvProbe {
-    Blend probe;                 // the stored representations (T-vector, SH L2, ZH3 zonal)
-    std::vector<Vec3d> normals;  // evaluation normals
-    std::vector<Vec3d> reference;// exact RGB irradiance for each normal
-    double r = 0;                // |v| / Y: how directional the light is
+    Blend probe;                  // the stored representations (T-vector, SH L2, ZH3 zonal)
+    std::vector<Vec3d> normals;   // evaluation normals
+    std::vector<Vec3d> reference; // exact RGB irradiance for each normal
+    double r = 0;                 // |v| / Y: how directional the light is
 };
 
 // The environment must be a map, a constant or the procedural sky.

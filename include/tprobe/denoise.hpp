@@ -108,17 +108,17 @@ struct DenoiseOptions {
     // keys) and the tests can reproduce measured variants. Not exposed by the CLI; names, defaults
     // and meaning may change or go without notice. The defaults are the product's filter.
     struct Research {
-        int quadratic_iterations = 1;   // of the linear_iterations, the first ones fit a second-order trend
-        float ridge = 1e-3f;            // the fit's gradient damping, relative to the weight sum (per step^2)
-        float linear_select = 0.25f;    // the fit's share alpha = D^2 / (D^2 + k dVar) (0: the fit alone)
+        int quadratic_iterations = 1;                               // of the linear_iterations, the first ones fit a second-order trend
+        float ridge = 1e-3f;                                        // the fit's gradient damping, relative to the weight sum (per step^2)
+        float linear_select = 0.25f;                                // the fit's share alpha = D^2 / (D^2 + k dVar) (0: the fit alone)
         VarianceSource direction_variance = VarianceSource::larger; // the direction term's Var_v
         VariancePooling pooling = VariancePooling::max;             // the variance the filter starts from
-        bool exact_delta_lights = true; // false: the records' exact part (ProbeRecord::delta) is filtered too
-        bool penumbra_totals = true;    // false: probes in penumbra compare their neighbours' sampled parts
-        int guide_passes = 1;           // first passes that compare prefiltered guides (0: the probes)
-        GuideNoise guide_noise = GuideNoise::probe; // what the guided passes measure against
-        float guide_width = 0.7f;       // the guided passes' widths are sigma_l, sigma_v times this
-        bool respect_visibility = true; // false only to measure what the visibility test prevents
+        bool exact_delta_lights = true;                             // false: the records' exact part (ProbeRecord::delta) is filtered too
+        bool penumbra_totals = true;                                // false: probes in penumbra compare their neighbours' sampled parts
+        int guide_passes = 1;                                       // first passes that compare prefiltered guides (0: the probes)
+        GuideNoise guide_noise = GuideNoise::probe;                 // what the guided passes measure against
+        float guide_width = 0.7f;                                   // the guided passes' widths are sigma_l, sigma_v times this
+        bool respect_visibility = true;                             // false only to measure what the visibility test prevents
     };
     Research research;
 };

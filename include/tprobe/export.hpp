@@ -27,6 +27,8 @@ struct ExportOptions {
 // The decode written for these options (throws on an unknown name, or a decode without its part:
 // `tz` without the zonal scalar, `tl2` without the tl2 bytes, `sh2` without the sh2 scalars).
 Decode export_decode(const ProbeVolume& vol, const ExportOptions& opt);
+// The decode called `name`; throws tprobe::Error "<what> '<name>' is not one of <the names>".
+Decode parse_decode(const std::string& name, const std::string& what);
 
 struct ExportStats {
     std::uint64_t probes = 0, bytes = 0, payload_bytes = 0;

@@ -43,12 +43,12 @@ constexpr int kMaxLevels = 8;
 struct ProbeRecord {
     std::int32_t i = 0, j = 0, k = 0;
     std::uint8_t level = 0;
-    Vec3f offset{};          // virtual offset from the nominal position (world units), a multiple of h/4096
+    Vec3f offset{}; // virtual offset from the nominal position (world units), a multiple of h/4096
     bool valid = false;
     bool relocated = false;
-    bool filled = false;     // invalid, payload dilated from valid neighbours by the denoiser
-    bool refined = false;    // added by lighting-driven refinement (in open air, clear of surfaces)
-    float backface = 0;      // fraction of placement rays that hit a back face
+    bool filled = false;  // invalid, payload dilated from valid neighbours by the denoiser
+    bool refined = false; // added by lighting-driven refinement (in open air, clear of surfaces)
+    float backface = 0;   // fraction of placement rays that hit a back face
     std::uint32_t visibility = 0;
     // Lookups' visibility data (visibility.hpp): the planes of the first surfaces along the
     // neighbour directions from the final position; until the bake traces them, nothing is in the way.
@@ -58,11 +58,11 @@ struct ProbeRecord {
     // probe's indirect alone (the denoiser compares them accordingly). Bit 4 of probe_flags. Here,
     // in the padding after `free`.
     bool emitters_sampled = false;
-    TVectorf t{};            // (v, Y, Co, Cg): irradiance-ready means, W m^-2
-    SHL2RGB<float> sh{};     // SH L2 RGB radiance coefficients; L1 is its first 4
-    Vec3f zh3_zonal{};       // ZH3 zonal coefficient per channel (axis from the luma L1)
-    float var_luma = 0;      // measured variance of the mean of Y (Welford), (W m^-2)^2
-    float var_t_only = 0;      // the T-only estimate (lower bound), divided by n
+    TVectorf t{};         // (v, Y, Co, Cg): irradiance-ready means, W m^-2
+    SHL2RGB<float> sh{};  // SH L2 RGB radiance coefficients; L1 is its first 4
+    Vec3f zh3_zonal{};    // ZH3 zonal coefficient per channel (axis from the luma L1)
+    float var_luma = 0;   // measured variance of the mean of Y (Welford), (W m^-2)^2
+    float var_t_only = 0; // the T-only estimate (lower bound), divided by n
     // Measured trace variance of the mean of v (Welford over the samples), (W m^-2)^2; negative when
     // not measured (a volume written before it was stored), where the denoiser uses var_t_only.
     float var_v = -1;
@@ -102,7 +102,9 @@ inline std::uint64_t probe_key(std::int32_t i, std::int32_t j, std::int32_t k, i
                                            std::uint64_t(std::uint32_t(k)));
     return level == 0 ? key : hash_combine(key, 0x6c6576656c000000ull + std::uint64_t(level));
 }
-inline std::uint64_t probe_key(const ProbeRecord& p) { return probe_key(p.i, p.j, p.k, p.level); }
+inline std::uint64_t probe_key(const ProbeRecord& p) {
+    return probe_key(p.i, p.j, p.k, p.level);
+}
 
 // Order of probes within a level: by 8^3 leaf block, then by coordinate, matching OpenVDB's leaf
 // traversal. Levels follow each other, finest first.
@@ -116,16 +118,17 @@ inline bool probe_less(std::int32_t ai, std::int32_t aj, std::int32_t ak, std::i
 }
 
 struct ProbeVolume {
-    double spacing = 1.0;            // level 0's
-    int level_ratio = 3;             // spacing ratio between consecutive levels
-    int levels = 1;                  // level count, 1..kMaxLevels
-    std::vector<ProbeRecord> probes; // by level, then probe_less
+    double spacing = 1.0;                    // level 0's
+    int level_ratio = 3;                     // spacing ratio between consecutive levels
+    int levels = 1;                          // level count, 1..kMaxLevels
+    std::vector<ProbeRecord> probes;         // by level, then probe_less
     std::map<std::string, std::string> meta; // settings, scene hash, counts (written as metadata)
     float exposure = 1.0f;
 
     double spacing_at(int level) const {
         double h = spacing;
-        for (int l = 0; l < level; ++l) h *= level_ratio;
+        for (int l = 0; l < level; ++l)
+            h *= level_ratio;
         return h;
     }
     double spacing_of(const ProbeRecord& p) const { return spacing_at(p.level); }
@@ -168,16 +171,20 @@ inline long ProbeVolume::find(int level, std::int32_t i, std::int32_t j, std::in
 }
 
 inline void ProbeVolume::sort() {
-    if (levels < 1 || levels > kMaxLevels) throw Error("probe volume: " + std::to_string(levels) + " levels (expected 1 to " + std::to_string(kMaxLevels) + ")");
+    if (levels < 1 || levels > kMaxLevels)
+        throw Error("probe volume: " + std::to_string(levels) + " levels (expected 1 to " + std::to_string(kMaxLevels) + ")");
     std::sort(probes.begin(), probes.end(), [](const ProbeRecord& a, const ProbeRecord& b) {
         if (a.level != b.level) return a.level < b.level;
         return probe_less(a.i, a.j, a.k, b.i, b.j, b.k);
     });
     for (const ProbeRecord& p : probes)
-        if (p.level >= levels) throw Error("probe volume: a probe of level " + std::to_string(p.level) + " in a volume of " + std::to_string(levels) + " levels");
+        if (p.level >= levels)
+            throw Error("probe volume: a probe of level " + std::to_string(p.level) + " in a volume of " + std::to_string(levels) +
+                        " levels");
     std::size_t n = 0;
     for (int l = 0; l <= kMaxLevels; ++l) {
-        while (n < probes.size() && probes[n].level < l) ++n;
+        while (n < probes.size() && probes[n].level < l)
+            ++n;
         level_start_[std::size_t(l)] = l >= levels ? probes.size() : n;
     }
 }

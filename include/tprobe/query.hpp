@@ -16,7 +16,20 @@
 namespace tprobe {
 
 // Every representation and decode a volume can be read with.
-enum class Basis { tvec_ahd, tvec_literal, tvec_linear, tvec_geomerics, tvec_blend, tvec_hallucinated, tz, tl2, sh1_linear, sh1_geomerics, zh3, sh2 };
+enum class Basis {
+    tvec_ahd,
+    tvec_literal,
+    tvec_linear,
+    tvec_geomerics,
+    tvec_blend,
+    tvec_hallucinated,
+    tz,
+    tl2,
+    sh1_linear,
+    sh1_geomerics,
+    zh3,
+    sh2
+};
 // The representation `query`, `sweep` and `export` use unless told otherwise, chosen by error
 // against bytes per probe (docs/representations.md).
 constexpr Basis kDefaultBasis = Basis::tl2;

@@ -11,8 +11,8 @@
 namespace tprobe {
 
 struct ReferenceResult {
-    Vec3d E{};        // irradiance, W m^-2
-    Vec3d std_error{};// standard error of the mean, per channel
+    Vec3d E{};         // irradiance, W m^-2
+    Vec3d std_error{}; // standard error of the mean, per channel
     std::uint64_t samples = 0;
 };
 // Brute force: cosine-weighted hemisphere sampling about n at point p with the baker's transport,
@@ -20,9 +20,8 @@ struct ReferenceResult {
 // (a floor, a wall) is lifted off it on side n by Tracer::surface_origin (a few float ulps of the
 // larger of |p| and the scene's longest edge), so it gets the irradiance arriving at that surface.
 // `progress` (optional) hears (samples done, samples) from the calling thread as blocks finish.
-ReferenceResult reference_irradiance(const Scene& scene, const Vec3d& p, const Vec3d& n, std::uint64_t samples,
-                                     std::uint32_t bounces, std::uint64_t seed,
-                                     const std::function<void(std::uint64_t, std::uint64_t)>& progress = {});
+ReferenceResult reference_irradiance(const Scene& scene, const Vec3d& p, const Vec3d& n, std::uint64_t samples, std::uint32_t bounces,
+                                     std::uint64_t seed, const std::function<void(std::uint64_t, std::uint64_t)>& progress = {});
 // The same with a context built once for many points (its bounces are the transport's).
 struct TraceContext;
 ReferenceResult reference_irradiance(const TraceContext& ctx, const Vec3d& p, const Vec3d& n, std::uint64_t samples, std::uint64_t seed,

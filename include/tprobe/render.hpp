@@ -15,12 +15,12 @@ namespace tprobe {
 
 struct RenderOptions {
     int width = 320, height = 320;
-    int reference_spp = 64;      // path-traced samples per pixel for the reference
-    bool draw_probes = false;    // valid probes as small spheres shaded by their own lighting
-    float probe_radius = 0.12f;  // in spacings
+    int reference_spp = 64;     // path-traced samples per pixel for the reference
+    bool draw_probes = false;   // valid probes as small spheres shaded by their own lighting
+    float probe_radius = 0.12f; // in spacings
     std::uint32_t bounces = 4;
     std::uint64_t seed = 1;
-    rt::SampleOptions lookup{};  // how surfaces read the volume (the runtime's defaults)
+    rt::SampleOptions lookup{}; // how surfaces read the volume (the runtime's defaults)
     // The reference's progress, (rows done, rows): called from one worker thread at a time.
     std::function<void(std::uint64_t, std::uint64_t)> progress;
 };
@@ -41,10 +41,11 @@ struct ErrorSummary {
     // a Gaussian). NaN without the standard errors.
     double reference_noise = NAN;
     int block = kDefaultErrorBlock;
-    double block_rel_error = 0;        // mean over blocks of |mean a - mean b| / max(mean b, 1% of b's mean)
+    double block_rel_error = 0;         // mean over blocks of |mean a - mean b| / max(mean b, 1% of b's mean)
     double block_reference_noise = NAN; // as reference_noise, for the block means
 };
-Image error_heatmap(const Image& a, const Image& b, ErrorSummary& summary, const Image* b_std_error = nullptr, int block = kDefaultErrorBlock);
+Image error_heatmap(const Image& a, const Image& b, ErrorSummary& summary, const Image* b_std_error = nullptr,
+                    int block = kDefaultErrorBlock);
 // The block part of ErrorSummary alone (block >= 1).
 void block_error(const Image& a, const Image& b, int block, ErrorSummary& summary, const Image* b_std_error = nullptr);
 // Display exposure: the factor that maps the image's 99th-percentile luma to 1 (PNG output).

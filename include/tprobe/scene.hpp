@@ -26,10 +26,10 @@ enum class LightType { directional, point, spot };
 
 struct Light {
     LightType type = LightType::point;
-    Vec3f color{1, 1, 1};     // directional: irradiance at normal incidence; point/spot: intensity
-    Vec3f position{0, 0, 0};  // point, spot
-    Vec3f direction{0, -1, 0};// directional, spot: the direction the light travels (unit)
-    float cos_radius = 1.0f;  // directional: cos of the sun disc's angular radius (1 = delta)
+    Vec3f color{1, 1, 1};                     // directional: irradiance at normal incidence; point/spot: intensity
+    Vec3f position{0, 0, 0};                  // point, spot
+    Vec3f direction{0, -1, 0};                // directional, spot: the direction the light travels (unit)
+    float cos_radius = 1.0f;                  // directional: cos of the sun disc's angular radius (1 = delta)
     float cos_inner = 1.0f, cos_outer = 0.0f; // spot cone (smoothstep falloff between them)
 };
 
@@ -39,7 +39,7 @@ struct SkyParams {
 
 struct Environment {
     enum class Kind { none, constant, map, sky } kind = Kind::none;
-    Vec3f radiance{0, 0, 0}; // constant
+    Vec3f radiance{0, 0, 0};    // constant
     std::shared_ptr<Image> map; // lat-long, u = 0.5 + atan2(x, -z)/2pi, v = acos(y)/pi
     float scale = 1.0f;
     float rotation = 0.0f; // radians about +y
@@ -49,17 +49,17 @@ struct Environment {
 struct ProbeSettings {
     bool auto_bounds = true;
     Vec3d bounds_min{0, 0, 0}, bounds_max{0, 0, 0};
-    double spacing = 0;          // 0: automatic (scene diagonal / 16)
-    double band = 1.0;           // level 0: probes within band * spacing of a surface
-    int levels = 0;              // 0: "auto" (probe_grid.hpp); 1: level 0 alone
-    int level_ratio = 3;         // spacing ratio between levels: 2, 3 or 4
+    double spacing = 0;  // 0: automatic (scene diagonal / 16)
+    double band = 1.0;   // level 0: probes within band * spacing of a surface
+    int levels = 0;      // 0: "auto" (probe_grid.hpp); 1: level 0 alone
+    int level_ratio = 3; // spacing ratio between levels: 2, 3 or 4
     // Lighting-driven refinement: a coarse cell whose 8 valid corners' luma Y spreads by more than
     // this share of its largest ((max - min) / max) gets the next finer level inside it, after
     // tracing (probe_grid.hpp, refinement_probes). 0: off.
     double refine = 0.3;
     double backface_threshold = 0.25; // fraction of back-face hits that makes a probe invalid
-    double max_offset = 0.45;    // virtual offset limit, in spacings
-    double min_clearance = 0.1;  // probes nearer a surface than this (spacings) are pushed away
+    double max_offset = 0.45;         // virtual offset limit, in spacings
+    double min_clearance = 0.1;       // probes nearer a surface than this (spacings) are pushed away
 };
 
 struct BakeSettings {
@@ -78,8 +78,8 @@ struct Scene {
     std::string path; // the scene file, for messages
     std::vector<std::pair<std::string, Camera>> cameras;
     std::vector<Vec3f> positions;
-    std::vector<float> uvs; // 2 per vertex (0 where the mesh has none)
-    std::vector<std::uint32_t> indices; // 3 per triangle
+    std::vector<float> uvs;               // 2 per vertex (0 where the mesh has none)
+    std::vector<std::uint32_t> indices;   // 3 per triangle
     std::size_t degenerate_triangles = 0; // zero-area triangles dropped while loading (reported)
     std::vector<std::uint32_t> tri_material;
     // Parts: one per scene object, OBJ shape or glTF primitive (probe placement asks of each
@@ -92,7 +92,7 @@ struct Scene {
     Environment env;
     ProbeSettings probes;
     BakeSettings bake;
-    std::uint64_t hash = 0; // FNV-1a over the scene file and every file it references
+    std::uint64_t hash = 0;         // FNV-1a over the scene file and every file it references
     std::vector<std::string> files; // every file the scene file pulled in (meshes, textures, maps)
 
     std::size_t triangle_count() const { return indices.size() / 3; }
@@ -105,7 +105,6 @@ struct Scene {
 // Parses and validates a JSON scene file (docs/scene-format.md). Throws tprobe::Error naming the
 // file and the key path (e.g. "objects[2].transform.scale") on any problem.
 Scene load_scene(const std::string& path);
-Scene parse_scene(const std::string& json_text, const std::string& path_for_messages,
-                  const std::string& base_dir);
+Scene parse_scene(const std::string& json_text, const std::string& path_for_messages, const std::string& base_dir);
 
 } // namespace tprobe

@@ -41,7 +41,7 @@
 namespace tprobe {
 
 void write_volume(const ProbeVolume& vol, const std::string& path); // atomic
-ProbeVolume read_volume(const std::string& path); // throws tprobe::Error naming the file
+ProbeVolume read_volume(const std::string& path);                   // throws tprobe::Error naming the file
 // The 24 bytes tprobe appends to a .vdb after OpenVDB's own: "TPVDBSUM", u64 length of what
 // precedes, u64 FNV-1a of it. OpenVDB readers ignore them; read_volume checks them first.
 std::string volume_checksum_trailer(const char* bytes, std::size_t n);

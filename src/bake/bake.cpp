@@ -1,13 +1,13 @@
 #include "tprobe/bake.hpp"
 
-#include "tprobe/core/accumulator.hpp"
-#include "tprobe/core/sampling.hpp"
-#include "tprobe/error.hpp"
-#include "tprobe/version.hpp"
 #include "bake/checkpoint.hpp"
 #include "bake/memory.hpp"
 #include "bake/probe_estimator.hpp"
 #include "bake/probe_grid.hpp"
+#include "tprobe/core/accumulator.hpp"
+#include "tprobe/core/sampling.hpp"
+#include "tprobe/error.hpp"
+#include "tprobe/version.hpp"
 #include "trace/integrator.hpp"
 #include "trace/tracer.hpp"
 
@@ -15,15 +15,15 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
-#include <filesystem>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
 #include <cstdio>
+#include <filesystem>
 #include <functional>
 #include <map>
-#include <string>
 #include <mutex>
+#include <string>
 #include <thread>
 
 namespace tprobe {
@@ -48,14 +48,14 @@ void store(ProbeRecord& p, const ProbeAccumulator::Result& r) {
     p.delta_emitters = r.emitter_t.cast<float>();
 }
 
-
 // Traces probes index_of(0 .. count-1) of vol for which skip(n) is false, on all threads, with
 // the estimator opt.integrator names; done(n) is called once each (from the worker that traced
 // it) after its result is stored. False when cancelled() stopped it first (checked before each
 // group of probes is traced).
 template <typename IndexOf, typename Skip, typename Done, typename Cancelled>
 bool trace_probes(const Integrator& integ, const BakeOptions& opt, const ProbeVolume& vol, ProbeRecord* records, std::uint64_t count,
-                  IndexOf index_of, Skip skip, Done done, Cancelled cancelled, std::atomic<std::uint64_t>& rays, std::atomic<std::uint64_t>& rejected) {
+                  IndexOf index_of, Skip skip, Done done, Cancelled cancelled, std::atomic<std::uint64_t>& rays,
+                  std::atomic<std::uint64_t>& rejected) {
     std::atomic<bool> stopped{false};
     const std::size_t group = opt.integrator == BakeIntegrator::scalar ? 1 : GroupEstimator::group_size(opt);
     tbb::parallel_for(tbb::blocked_range<std::uint64_t>(0, count, 16), [&](const tbb::blocked_range<std::uint64_t>& r) {
@@ -88,7 +88,8 @@ bool trace_probes(const Integrator& integ, const BakeOptions& opt, const ProbeVo
             }
             res.resize(members.size());
             if (opt.integrator == BakeIntegrator::scalar) {
-                for (std::size_t m = 0; m < members.size(); ++m) res[m] = scalar.estimate(pos[m], keys[m]);
+                for (std::size_t m = 0; m < members.size(); ++m)
+                    res[m] = scalar.estimate(pos[m], keys[m]);
             } else if (!members.empty()) {
                 wave.estimate(pos.data(), keys.data(), members.size(), res.data());
             }
@@ -106,7 +107,8 @@ bool trace_probes(const Integrator& integ, const BakeOptions& opt, const ProbeVo
 // What a checkpoint is valid for: the scene and every setting that changes a probe's result.
 std::string checkpoint_key(const Scene& scene, const BakeOptions& opt, size_t probes) {
     char keybuf[320];
-    std::snprintf(keybuf, sizeof keybuf, "scene %016llx, rays %u, bounces %u, seed %llu, spacing %.17g, levels %d, ratio %d, target %.17g, probes %zu",
+    std::snprintf(keybuf, sizeof keybuf,
+                  "scene %016llx, rays %u, bounces %u, seed %llu, spacing %.17g, levels %d, ratio %d, target %.17g, probes %zu",
                   (unsigned long long)scene.hash, opt.rays, opt.bounces, (unsigned long long)opt.seed, opt.spacing, scene.probes.levels,
                   scene.probes.level_ratio, opt.target_error, probes);
     std::string key = keybuf;
@@ -127,8 +129,8 @@ class BakeReporter {
                  const std::atomic<std::uint64_t>& rays, std::function<void()> save_checkpoint)
         : opt_(opt), done_(done), total_(total), rays_(rays), save_(std::move(save_checkpoint)) {
         if (!opt.progress && opt.checkpoint_dir.empty()) return;
-        const auto tick = std::chrono::milliseconds(
-            std::max<long long>(1, std::min<long long>(250, opt.checkpoint_dir.empty() ? 250 : (long long)(opt.checkpoint_seconds * 1000))));
+        const auto tick = std::chrono::milliseconds(std::max<long long>(
+            1, std::min<long long>(250, opt.checkpoint_dir.empty() ? 250 : (long long)(opt.checkpoint_seconds * 1000))));
         thread_ = std::thread([this, tick] { run(tick); });
     }
     BakeReporter(const BakeReporter&) = delete;
@@ -258,8 +260,8 @@ std::vector<ProbeRecord> refinement_candidates(const Scene& scene, const Tracer&
 bool estimate_probes(const Integrator& integ, const BakeOptions& opt, const ProbeVolume& vol, ProbeRecord* probes, std::size_t count,
                      std::atomic<std::uint64_t>& rays, std::atomic<std::uint64_t>& rejected) {
     return trace_probes(
-        integ, opt, vol, probes, count, [](std::uint64_t k) { return std::size_t(k); }, [](std::size_t) { return false; }, [](std::size_t) {},
-        [&] { return opt.cancel && opt.cancel->load(std::memory_order_relaxed); }, rays, rejected);
+        integ, opt, vol, probes, count, [](std::uint64_t k) { return std::size_t(k); }, [](std::size_t) { return false; },
+        [](std::size_t) {}, [&] { return opt.cancel && opt.cancel->load(std::memory_order_relaxed); }, rays, rejected);
 }
 
 void add_refined(int level, std::vector<ProbeRecord>& add, ProbeVolume& vol, BakeStats& stats) {
@@ -288,8 +290,8 @@ void refine_by_lighting(const Scene& scene, const Tracer& tracer, const Integrat
         if (!estimate_probes(integ, opt, vol, add.data(), add.size(), rays, rejected))
             throw Interrupted(opt.checkpoint_dir.empty()
                                   ? "bake interrupted while refining; nothing was saved (bake with --checkpoint DIR to be able to resume)"
-                                  : "bake interrupted while refining: every probe before refinement is saved in " + checkpoint_path(opt.checkpoint_dir) +
-                                        "; run the same command with --resume to continue");
+                                  : "bake interrupted while refining: every probe before refinement is saved in " +
+                                        checkpoint_path(opt.checkpoint_dir) + "; run the same command with --resume to continue");
         add_refined(level, add, vol, stats);
     }
 }
@@ -324,7 +326,7 @@ struct TiledBake::Impl {
     // publishes a probe's record with a release store, writers of files read them with acquire.
     std::vector<std::atomic<std::uint8_t>> finished;
     std::atomic<std::uint64_t> done{0}, rays{0}, rejected{0};
-    std::mutex ckpt_mu; // one checkpoint writer at a time (periodic and final)
+    std::mutex ckpt_mu;       // one checkpoint writer at a time (periodic and final)
     std::size_t pass_one = 0; // probes placed before refinement
 
     Impl(const Scene& s, const BakeOptions& o) : scene(s), opt(o), tracer(s), integ(s, tracer, o.bounces) {}
@@ -386,17 +388,26 @@ TiledBake::TiledBake(const Scene& scene, const BakeOptions& opt, BakeStats& stat
     release_free_memory();
     stats.seconds_placement = seconds_since(t0);
     b.finished = std::vector<std::atomic<std::uint8_t>>(b.vol.probes.size());
-    for (auto& f : b.finished) f.store(0, std::memory_order_relaxed);
+    for (auto& f : b.finished)
+        f.store(0, std::memory_order_relaxed);
     b.key = checkpoint_key(scene, opt, b.vol.probes.size());
     b.pass_one = b.vol.probes.size();
 }
 
 TiledBake::~TiledBake() = default;
 
-const BakeOptions& TiledBake::options() const { return impl_->opt; }
-std::uint64_t TiledBake::probe_count() const { return impl_->vol.probes.size(); }
-std::uint64_t TiledBake::tile_count() const { return impl_->tile_count(); }
-const std::string& TiledBake::key() const { return impl_->key; }
+const BakeOptions& TiledBake::options() const {
+    return impl_->opt;
+}
+std::uint64_t TiledBake::probe_count() const {
+    return impl_->vol.probes.size();
+}
+std::uint64_t TiledBake::tile_count() const {
+    return impl_->tile_count();
+}
+const std::string& TiledBake::key() const {
+    return impl_->key;
+}
 
 bool TiledBake::tile_done(std::uint64_t tile) const {
     for (std::size_t n = impl_->tile_begin(tile); n < impl_->tile_end(tile); ++n)
@@ -404,25 +415,31 @@ bool TiledBake::tile_done(std::uint64_t tile) const {
     return true;
 }
 
-std::uint64_t TiledBake::rays_traced() const { return impl_->rays.load(); }
+std::uint64_t TiledBake::rays_traced() const {
+    return impl_->rays.load();
+}
 
 std::string TiledBake::trace_tile(std::uint64_t tile) {
     Impl& b = *impl_;
-    if (tile >= b.tile_count()) throw Error("bake: tile " + std::to_string(tile) + " of " + std::to_string(b.tile_count()) + " does not exist");
+    if (tile >= b.tile_count())
+        throw Error("bake: tile " + std::to_string(tile) + " of " + std::to_string(b.tile_count()) + " does not exist");
     const std::size_t first = b.tile_begin(tile), end = b.tile_end(tile);
     const BakeOptions& opt = b.opt;
-    if (!b.trace(end - first, [&](std::uint64_t k) { return first + std::size_t(k); },
-                 [&] { return opt.cancel && opt.cancel->load(std::memory_order_relaxed); }))
+    if (!b.trace(
+            end - first, [&](std::uint64_t k) { return first + std::size_t(k); },
+            [&] { return opt.cancel && opt.cancel->load(std::memory_order_relaxed); }))
         throw Interrupted("bake interrupted");
     std::string out;
     out.reserve((end - first) * kProbeResultBytes);
-    for (std::size_t n = first; n < end; ++n) append_probe_result(out, b.vol.probes[n]);
+    for (std::size_t n = first; n < end; ++n)
+        append_probe_result(out, b.vol.probes[n]);
     return out;
 }
 
 void TiledBake::store_tile(std::uint64_t tile, const std::string& results) {
     Impl& b = *impl_;
-    if (tile >= b.tile_count()) throw Error("bake: tile " + std::to_string(tile) + " of " + std::to_string(b.tile_count()) + " does not exist");
+    if (tile >= b.tile_count())
+        throw Error("bake: tile " + std::to_string(tile) + " of " + std::to_string(b.tile_count()) + " does not exist");
     const std::size_t first = b.tile_begin(tile), end = b.tile_end(tile);
     if (results.size() != (end - first) * kProbeResultBytes)
         throw Error("bake: results of tile " + std::to_string(tile) + " have " + std::to_string(results.size()) + " bytes, expected " +
@@ -439,22 +456,26 @@ void TiledBake::trace_shard(ShardSpec shard, BakeStats& stats) {
     Impl& b = *impl_;
     const BakeOptions& opt = b.opt;
     if (shard.count == 0 || shard.index >= shard.count)
-        throw Error("bake: shard " + std::to_string(shard.index) + "/" + std::to_string(shard.count) + " does not exist (expected I/N with 0 <= I < N)");
+        throw Error("bake: shard " + std::to_string(shard.index) + "/" + std::to_string(shard.count) +
+                    " does not exist (expected I/N with 0 <= I < N)");
     const auto t1 = std::chrono::steady_clock::now();
     const std::uint64_t total = b.shard_size(shard);
     if (total == 0 && shard.count > 1)
-        stats.warnings.push_back("shard " + std::to_string(shard.index) + " of " + std::to_string(shard.count) + " holds no tiles: the volume's " +
-                                 std::to_string(b.vol.probes.size()) + " probes make " + std::to_string(b.tile_count()) + " tile(s) of " +
-                                 std::to_string(opt.tile_probes) + " probes; its partial traces nothing (merge still needs it). Use at most " +
+        stats.warnings.push_back("shard " + std::to_string(shard.index) + " of " + std::to_string(shard.count) +
+                                 " holds no tiles: the volume's " + std::to_string(b.vol.probes.size()) + " probes make " +
+                                 std::to_string(b.tile_count()) + " tile(s) of " + std::to_string(opt.tile_probes) +
+                                 " probes; its partial traces nothing (merge still needs it). Use at most " +
                                  std::to_string(b.tile_count()) + " shards, or a smaller --tile-probes");
     std::atomic<std::uint64_t> shard_done{0};
-    for (std::uint64_t k = 0; k < total; ++k) shard_done += b.finished[b.shard_probe(k, shard)].load(std::memory_order_relaxed);
+    for (std::uint64_t k = 0; k < total; ++k)
+        shard_done += b.finished[b.shard_probe(k, shard)].load(std::memory_order_relaxed);
     // A failed periodic checkpoint stops the bake: the disk that refused it would refuse the
     // volume too, and the previous checkpoint on it is still whole, ready for --resume.
     const std::uint64_t done_before = b.done.load();
     BakeReporter reporter(opt, b.done, done_before - shard_done.load() + total, b.rays, [&] { b.save_checkpoint(); });
     auto cancelled = [&] { return reporter.failed() || (opt.cancel && opt.cancel->load(std::memory_order_relaxed)); };
-    b.trace(total, [&](std::uint64_t k) { return b.shard_probe(k, shard); }, cancelled);
+    b.trace(
+        total, [&](std::uint64_t k) { return b.shard_probe(k, shard); }, cancelled);
     reporter.stop();
     const std::uint64_t finished = shard_done.load() + (b.done.load() - done_before);
     const std::string& reporter_error = reporter.error();
@@ -482,7 +503,8 @@ std::uint64_t TiledBake::resume() {
     const std::string path = checkpoint_path(b.opt.checkpoint_dir);
     std::error_code ec;
     if (!std::filesystem::exists(path, ec))
-        throw Error("--resume: " + path + ": no checkpoint to resume from (none was saved there, or the bake that saved it finished and "
+        throw Error("--resume: " + path +
+                    ": no checkpoint to resume from (none was saved there, or the bake that saved it finished and "
                     "removed it); run without --resume to start the bake over");
     std::uint64_t restored = 0;
     read_checkpoint(b.opt.checkpoint_dir, b.key, b.vol, [&](std::size_t i) {
@@ -491,7 +513,9 @@ std::uint64_t TiledBake::resume() {
     return restored;
 }
 
-void TiledBake::save_checkpoint() { impl_->save_checkpoint(); }
+void TiledBake::save_checkpoint() {
+    impl_->save_checkpoint();
+}
 
 namespace {
 std::string partial_label(const Scene& scene, const BakeOptions& opt, ShardSpec shard) {
@@ -526,7 +550,8 @@ PartialInfo parse_partial_label(const std::string& path, const ResultsHeader& h)
     std::map<std::string, std::string> f;
     for (std::size_t at = 0; at < h.label.size();) {
         const std::size_t nl = h.label.find('\n', at), sp = h.label.find(' ', at);
-        if (nl == std::string::npos || sp == std::string::npos || sp > nl) throw Error(path + ": partial bake has a malformed label; bake this shard again");
+        if (nl == std::string::npos || sp == std::string::npos || sp > nl)
+            throw Error(path + ": partial bake has a malformed label; bake this shard again");
         f[h.label.substr(at, sp - at)] = h.label.substr(sp + 1, nl - sp - 1);
         at = nl + 1;
     }
@@ -553,7 +578,8 @@ PartialInfo parse_partial_label(const std::string& path, const ResultsHeader& h)
     info.level_ratio = int(num("level_ratio"));
     info.scene_file = f["scene_file"];
     if (info.shard.count == 0 || info.shard.index >= info.shard.count || info.options.tile_probes == 0)
-        throw Error(path + ": partial bake names shard " + std::to_string(info.shard.index) + " of " + std::to_string(info.shard.count) + "; bake this shard again");
+        throw Error(path + ": partial bake names shard " + std::to_string(info.shard.index) + " of " + std::to_string(info.shard.count) +
+                    "; bake this shard again");
     return info;
 }
 } // namespace
@@ -575,16 +601,19 @@ ShardSpec TiledBake::read_partial(const std::string& path) {
                     std::to_string(b.opt.tile_probes));
     read_results_file(path, ResultsKind::partial, b.key, b.vol, [&](std::size_t i) {
         if (!b.in_shard(i, info.shard))
-            throw Error(path + ": partial bake holds probe " + std::to_string(i) + ", which is not in its shard " + std::to_string(info.shard.index) +
-                        "/" + std::to_string(info.shard.count));
+            throw Error(path + ": partial bake holds probe " + std::to_string(i) + ", which is not in its shard " +
+                        std::to_string(info.shard.index) + "/" + std::to_string(info.shard.count));
         if (b.finished[i].exchange(1))
-            throw Error(path + ": partial bake holds probe " + std::to_string(i) + ", already restored from another partial (the same shard given twice?)");
+            throw Error(path + ": partial bake holds probe " + std::to_string(i) +
+                        ", already restored from another partial (the same shard given twice?)");
         ++b.done;
     });
     return info.shard;
 }
 
-int TiledBake::refinement_top() const { return impl_->scene.probes.refine > 0 ? impl_->vol.levels - 1 : 0; }
+int TiledBake::refinement_top() const {
+    return impl_->scene.probes.refine > 0 ? impl_->vol.levels - 1 : 0;
+}
 
 std::vector<ProbeRecord> TiledBake::refinement_candidates(int level) {
     Impl& b = *impl_;
@@ -605,10 +634,11 @@ void TiledBake::add_refined(int level, std::vector<ProbeRecord>& probes, BakeSta
 
 ProbeVolume TiledBake::finish(BakeStats& stats, bool refine) {
     Impl& b = *impl_;
-    if (b.done.load() != b.pass_one)
-        throw Error("bake: " + std::to_string(b.pass_one - b.done.load()) + " probes are not traced yet");
+    if (b.done.load() != b.pass_one) throw Error("bake: " + std::to_string(b.pass_one - b.done.load()) + " probes are not traced yet");
     const auto t1 = std::chrono::steady_clock::now();
-    if (refine) refine_by_lighting(b.scene, b.tracer, b.integ, b.opt, b.vol, stats, [&] { b.save_checkpoint(); }, b.rays, b.rejected);
+    if (refine)
+        refine_by_lighting(
+            b.scene, b.tracer, b.integ, b.opt, b.vol, stats, [&] { b.save_checkpoint(); }, b.rays, b.rejected);
     if (b.vol.probes.size() != b.pass_one) {
         // The new probes and their neighbours: the only neighbourhoods refinement changed.
         static const NeighbourOffsets nb;
@@ -632,7 +662,8 @@ ProbeVolume TiledBake::finish(BakeStats& stats, bool refine) {
     summarise_errors(b.vol, stats);
     stats.rays_traced = b.rays.load();
     stats.rejected_samples = 0;
-    for (const ProbeRecord& p : b.vol.probes) stats.rejected_samples += p.rejected;
+    for (const ProbeRecord& p : b.vol.probes)
+        stats.rejected_samples += p.rejected;
     write_metadata(b.vol, b.scene, b.opt, stats);
     b.finished.clear();
     return std::move(b.vol);
@@ -662,7 +693,8 @@ ProbeVolume merge_partials(const Scene& scene, const BakeOptions& requested, con
     if (parts.empty()) throw Error("merge: no partial bakes given");
     // The partials among themselves first (headers only): one bake, every shard exactly once.
     std::vector<PartialInfo> infos;
-    for (const std::string& path : parts) infos.push_back(read_partial_info(path));
+    for (const std::string& path : parts)
+        infos.push_back(read_partial_info(path));
     const PartialInfo& first = infos[0];
     std::vector<std::string> holder(first.shard.count);
     for (std::size_t i = 0; i < infos.size(); ++i) {
@@ -672,24 +704,25 @@ ProbeVolume merge_partials(const Scene& scene, const BakeOptions& requested, con
                         std::to_string(in.options.tile_probes) + "; " + parts[0] + ": " + first.key + ", tiles of " +
                         std::to_string(first.options.tile_probes) + ")");
         if (in.shard.count != first.shard.count)
-            throw Error(parts[i] + ": shard " + std::to_string(in.shard.index) + " of " + std::to_string(in.shard.count) + ", but " + parts[0] +
-                        " is a shard of " + std::to_string(first.shard.count));
+            throw Error(parts[i] + ": shard " + std::to_string(in.shard.index) + " of " + std::to_string(in.shard.count) + ", but " +
+                        parts[0] + " is a shard of " + std::to_string(first.shard.count));
         if (!holder[in.shard.index].empty())
-            throw Error(parts[i] + ": shard " + std::to_string(in.shard.index) + " of " + std::to_string(in.shard.count) + " is given twice (also " +
-                        holder[in.shard.index] + ")");
+            throw Error(parts[i] + ": shard " + std::to_string(in.shard.index) + " of " + std::to_string(in.shard.count) +
+                        " is given twice (also " + holder[in.shard.index] + ")");
         holder[in.shard.index] = parts[i];
     }
     for (std::uint32_t s = 0; s < first.shard.count; ++s)
         if (holder[s].empty())
-            throw Error("merge: shard " + std::to_string(s) + " of " + std::to_string(first.shard.count) + " is missing (bake it with --shard " +
-                        std::to_string(s) + "/" + std::to_string(first.shard.count) + ")");
+            throw Error("merge: shard " + std::to_string(s) + " of " + std::to_string(first.shard.count) +
+                        " is missing (bake it with --shard " + std::to_string(s) + "/" + std::to_string(first.shard.count) + ")");
     BakeOptions opt = resolve_options(scene, requested);
     opt.tile_probes = first.options.tile_probes;
     TiledBake tiled(scene, opt, stats);
     if (tiled.key() != first.key)
         throw Error(parts[0] + ": the partials are of another bake than this scene and these settings give (partials: " + first.key +
                     "; now: " + tiled.key() + "): merge with the scene file and tprobe version the shards were baked with");
-    for (const std::string& path : parts) tiled.read_partial(path);
+    for (const std::string& path : parts)
+        tiled.read_partial(path);
     return tiled.finish(stats);
 }
 

@@ -1,8 +1,8 @@
 #include "bake/checkpoint.hpp"
 
-#include "tprobe/error.hpp"
 #include "io/input_file.hpp"
 #include "io/output_file.hpp"
+#include "tprobe/error.hpp"
 
 #include <cstring>
 #include <filesystem>
@@ -19,18 +19,25 @@ constexpr char kPartialMagic[8] = {'T', 'P', 'P', 'A', 'R', 'T', 0, 0};
 constexpr std::uint32_t kVersion = 6;
 constexpr std::uint64_t kFnvOffset = 0xcbf29ce484222325ull;
 
-const char* magic_of(ResultsKind kind) { return kind == ResultsKind::checkpoint ? kCheckpointMagic : kPartialMagic; }
-const char* noun_of(ResultsKind kind) { return kind == ResultsKind::checkpoint ? "checkpoint" : "partial bake"; }
+const char* magic_of(ResultsKind kind) {
+    return kind == ResultsKind::checkpoint ? kCheckpointMagic : kPartialMagic;
+}
+const char* noun_of(ResultsKind kind) {
+    return kind == ResultsKind::checkpoint ? "checkpoint" : "partial bake";
+}
 std::string remedy(ResultsKind kind) {
     return kind == ResultsKind::checkpoint ? "; delete it to start over" : "; bake this shard again";
 }
 
 std::uint64_t fnv(const char* p, std::size_t n, std::uint64_t h) {
-    for (std::size_t i = 0; i < n; ++i) h = (h ^ std::uint8_t(p[i])) * 0x100000001b3ull;
+    for (std::size_t i = 0; i < n; ++i)
+        h = (h ^ std::uint8_t(p[i])) * 0x100000001b3ull;
     return h;
 }
 
-template <typename T> void put(std::string& o, const T& v) { o.append(reinterpret_cast<const char*>(&v), sizeof v); }
+template <typename T> void put(std::string& o, const T& v) {
+    o.append(reinterpret_cast<const char*>(&v), sizeof v);
+}
 template <typename T> void take(const char*& p, T& v) {
     std::memcpy(&v, p, sizeof v);
     p += sizeof v;
@@ -69,10 +76,12 @@ class ResultsReader {
         char magic[8];
         in_.seekg(0);
         if (size_ < 16 || !in_.read(magic, 8) || std::memcmp(magic, magic_of(kind), 8) != 0)
-            throw Error(path + ": not a tprobe " + noun_of(kind) +
-                        (std::memcmp(magic, magic_of(kind == ResultsKind::checkpoint ? ResultsKind::partial : ResultsKind::checkpoint), 8) == 0
-                             ? std::string(" (it is a ") + noun_of(kind == ResultsKind::checkpoint ? ResultsKind::partial : ResultsKind::checkpoint) + ")"
-                             : ""));
+            throw Error(
+                path + ": not a tprobe " + noun_of(kind) +
+                (std::memcmp(magic, magic_of(kind == ResultsKind::checkpoint ? ResultsKind::partial : ResultsKind::checkpoint), 8) == 0
+                     ? std::string(" (it is a ") +
+                           noun_of(kind == ResultsKind::checkpoint ? ResultsKind::partial : ResultsKind::checkpoint) + ")"
+                     : ""));
         // The checksum, streamed: a partial of a big bake is gigabytes.
         in_.seekg(0);
         std::vector<char> chunk(1 << 20);
@@ -130,7 +139,8 @@ class ResultsReader {
 } // namespace
 
 void append_probe_result(std::string& o, const ProbeRecord& p) {
-    put(o, p.t), put(o, p.sh), put(o, p.zh3_zonal), put(o, p.var_luma), put(o, p.var_t_only), put(o, p.var_v), put(o, p.samples), put(o, p.rejected);
+    put(o, p.t), put(o, p.sh), put(o, p.zh3_zonal), put(o, p.var_luma), put(o, p.var_t_only), put(o, p.var_v), put(o, p.samples),
+        put(o, p.rejected);
     put(o, p.delta), put(o, p.delta_emitters);
     put(o, std::uint32_t(p.emitters_sampled ? 1 : 0));
     put(o, p.visibility);
@@ -138,7 +148,8 @@ void append_probe_result(std::string& o, const ProbeRecord& p) {
 }
 
 void read_probe_result(const char* in, ProbeRecord& p) {
-    take(in, p.t), take(in, p.sh), take(in, p.zh3_zonal), take(in, p.var_luma), take(in, p.var_t_only), take(in, p.var_v), take(in, p.samples), take(in, p.rejected);
+    take(in, p.t), take(in, p.sh), take(in, p.zh3_zonal), take(in, p.var_luma), take(in, p.var_t_only), take(in, p.var_v),
+        take(in, p.samples), take(in, p.rejected);
     take(in, p.delta), take(in, p.delta_emitters);
     std::uint32_t flags = 0;
     take(in, flags);
@@ -147,14 +158,17 @@ void read_probe_result(const char* in, ProbeRecord& p) {
     std::memcpy(p.free.data(), in, p.free.size());
 }
 
-std::string checkpoint_path(const std::string& dir) { return dir + "/bake.ckpt"; }
+std::string checkpoint_path(const std::string& dir) {
+    return dir + "/bake.ckpt";
+}
 
-void write_results_file(const std::string& path, ResultsKind kind, const std::string& key, const std::string& label,
-                        const ProbeVolume& vol, const std::function<bool(std::size_t)>& done) {
+void write_results_file(const std::string& path, ResultsKind kind, const std::string& key, const std::string& label, const ProbeVolume& vol,
+                        const std::function<bool(std::size_t)>& done) {
     const std::size_t n = vol.probes.size();
     std::vector<std::uint8_t> flags(n);
     std::uint64_t n_done = 0;
-    for (std::size_t i = 0; i < n; ++i) n_done += flags[i] = done(i) ? 1 : 0;
+    for (std::size_t i = 0; i < n; ++i)
+        n_done += flags[i] = done(i) ? 1 : 0;
     OutputFile out(path);
     HashedWriter w(out);
     std::string& o = w.buffer();
@@ -179,7 +193,9 @@ void write_results_file(const std::string& path, ResultsKind kind, const std::st
     out.commit();
 }
 
-ResultsHeader read_results_header(const std::string& path, ResultsKind kind) { return ResultsReader(path, kind).header(); }
+ResultsHeader read_results_header(const std::string& path, ResultsKind kind) {
+    return ResultsReader(path, kind).header();
+}
 
 ResultsHeader read_results_file(const std::string& path, ResultsKind kind, const std::string& key, ProbeVolume& vol,
                                 const std::function<void(std::size_t)>& restored) {
@@ -203,14 +219,16 @@ ResultsHeader read_results_file(const std::string& path, ResultsKind kind, const
     return h;
 }
 
-void write_checkpoint(const std::string& dir, const std::string& key, const ProbeVolume& vol, const std::function<bool(std::size_t)>& done) {
+void write_checkpoint(const std::string& dir, const std::string& key, const ProbeVolume& vol,
+                      const std::function<bool(std::size_t)>& done) {
     std::error_code ec;
     std::filesystem::create_directories(dir, ec);
     if (ec) throw Error(dir + ": cannot create the checkpoint folder (" + ec.message() + ")");
     write_results_file(checkpoint_path(dir), ResultsKind::checkpoint, key, "", vol, done);
 }
 
-std::uint64_t read_checkpoint(const std::string& dir, const std::string& key, ProbeVolume& vol, const std::function<void(std::size_t)>& restored) {
+std::uint64_t read_checkpoint(const std::string& dir, const std::string& key, ProbeVolume& vol,
+                              const std::function<void(std::size_t)>& restored) {
     const std::string path = checkpoint_path(dir);
     std::error_code ec;
     if (!std::filesystem::exists(path, ec)) return 0;

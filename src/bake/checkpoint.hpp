@@ -39,8 +39,8 @@ struct ResultsHeader {
 };
 
 // Writes the probes of `vol` for which done(i) holds. Throws tprobe::Error naming the file.
-void write_results_file(const std::string& path, ResultsKind kind, const std::string& key, const std::string& label,
-                        const ProbeVolume& vol, const std::function<bool(std::size_t)>& done);
+void write_results_file(const std::string& path, ResultsKind kind, const std::string& key, const std::string& label, const ProbeVolume& vol,
+                        const std::function<bool(std::size_t)>& done);
 
 // Reads a file's header (checksum checked first); throws naming the file when it is not of `kind`,
 // corrupt or truncated.
@@ -56,6 +56,7 @@ ResultsHeader read_results_file(const std::string& path, ResultsKind kind, const
 void write_checkpoint(const std::string& dir, const std::string& key, const ProbeVolume& vol, const std::function<bool(std::size_t)>& done);
 // Restores it; returns how many probes (0 when there is none). Throws naming the file when it is
 // corrupt, truncated or for other settings.
-std::uint64_t read_checkpoint(const std::string& dir, const std::string& key, ProbeVolume& vol, const std::function<void(std::size_t)>& restored);
+std::uint64_t read_checkpoint(const std::string& dir, const std::string& key, ProbeVolume& vol,
+                              const std::function<void(std::size_t)>& restored);
 
 } // namespace tprobe

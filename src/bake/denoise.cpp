@@ -6,11 +6,11 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <limits>
-#include <cmath>
 #include <utility>
 #include <vector>
 
@@ -55,7 +55,8 @@ struct RecordPayloads {
     }
     void set_var(size_t i, float v) const { p[i].var_luma = v; }
     void set_var_v(size_t i, float v) const {
-        if (!measured_v(i)) p[i].var_t_only = v;
+        if (!measured_v(i))
+            p[i].var_t_only = v;
         else {
             p[i].var_v = v;
             if (dir_src == VarianceSource::larger) p[i].var_t_only = v;
@@ -80,15 +81,20 @@ struct BufferPayloads {
     void store(size_t i, const Payload& o) const { b[i] = o; }
 };
 
-template <typename Src> Payload payload_at(const Src& s, size_t i) { return {s.t(i), s.sh(i), s.zh3(i), s.var(i), s.var_v(i)}; }
+template <typename Src> Payload payload_at(const Src& s, size_t i) {
+    return {s.t(i), s.sh(i), s.zh3(i), s.var(i), s.var_v(i)};
+}
 
-int sgn(int x) { return (x > 0) - (x < 0); }
+int sgn(int x) {
+    return (x > 0) - (x < 0);
+}
 
 // Solves the n x n (n <= 10) system M x = e0 by Gaussian elimination with partial pivoting.
 bool solve_e0(double M[10][10], double x[10], int n) {
     double A[10][11];
     for (int r = 0; r < n; ++r) {
-        for (int c = 0; c < n; ++c) A[r][c] = M[r][c];
+        for (int c = 0; c < n; ++c)
+            A[r][c] = M[r][c];
         A[r][n] = r == 0 ? 1.0 : 0.0;
     }
     for (int c = 0; c < n; ++c) {
@@ -97,15 +103,18 @@ bool solve_e0(double M[10][10], double x[10], int n) {
             if (std::fabs(A[r][c]) > std::fabs(A[piv][c])) piv = r;
         if (!(std::fabs(A[piv][c]) > 1e-12 * std::fabs(M[0][0]))) return false;
         if (piv != c)
-            for (int k = 0; k <= n; ++k) std::swap(A[c][k], A[piv][k]);
+            for (int k = 0; k <= n; ++k)
+                std::swap(A[c][k], A[piv][k]);
         for (int r = c + 1; r < n; ++r) {
             const double f = A[r][c] / A[c][c];
-            for (int k = c; k <= n; ++k) A[r][k] -= f * A[c][k];
+            for (int k = c; k <= n; ++k)
+                A[r][k] -= f * A[c][k];
         }
     }
     for (int r = n - 1; r >= 0; --r) {
         double s = A[r][n];
-        for (int k = r + 1; k < n; ++k) s -= A[r][k] * x[k];
+        for (int k = r + 1; k < n; ++k)
+            s -= A[r][k] * x[k];
         x[r] = s / A[r][r];
     }
     return true;
@@ -137,12 +146,14 @@ std::string describe(const DenoiseOptions& opt) {
     const DenoiseOptions::Research& r = opt.research;
     return "a-trous B3, " + std::to_string(opt.iterations) + " iterations, sigma_l " + std::to_string(opt.sigma_l) + ", sigma_v " +
            std::to_string(opt.sigma_v) + " (gaussian range kernels), variance measured, direction variance " +
-           variance_source_name(r.direction_variance) + ", linear iterations " + std::to_string(std::min(opt.linear_iterations, opt.iterations)) +
-           ", of them second-order " + std::to_string(std::min({r.quadratic_iterations, opt.linear_iterations, opt.iterations})) +
+           variance_source_name(r.direction_variance) + ", linear iterations " +
+           std::to_string(std::min(opt.linear_iterations, opt.iterations)) + ", of them second-order " +
+           std::to_string(std::min({r.quadratic_iterations, opt.linear_iterations, opt.iterations})) +
            (r.pooling != VariancePooling::none ? std::string(", variance pooling ") + variance_pooling_name(r.pooling) : std::string()) +
-           (r.guide_passes > 0 ? ", guides in the first " + std::to_string(std::min(r.guide_passes, opt.iterations)) + " passes" +
-                                     " (against the " + guide_noise_name(r.guide_noise) + "'s noise, widths x" + std::to_string(r.guide_width) + ")"
-                               : std::string()) +
+           (r.guide_passes > 0
+                ? ", guides in the first " + std::to_string(std::min(r.guide_passes, opt.iterations)) + " passes" + " (against the " +
+                      guide_noise_name(r.guide_noise) + "'s noise, widths x" + std::to_string(r.guide_width) + ")"
+                : std::string()) +
            (opt.sigma_g > 0 ? ", geometry edge-stopping width " + std::to_string(opt.sigma_g) : std::string()) +
            (r.exact_delta_lights ? ", delta lights kept exact" : "") +
            (r.exact_delta_lights && r.penumbra_totals ? ", penumbra probes read their neighbours' emitter light" : "");
@@ -220,7 +231,8 @@ class ExactParts {
                 const SHL2RGB<float> sh = delta_light_sh(p.delta);
                 const Vec3f zonal = zh3_zonal_along(sh, parts_[k].axis);
                 accumulate(p.t, p.delta, sign);
-                for (int c = 0; c < 9; ++c) p.sh.c[c] += sh.c[c] * sign;
+                for (int c = 0; c < 9; ++c)
+                    p.sh.c[c] += sh.c[c] * sign;
                 p.zh3_zonal += zonal * sign;
             }
         });
@@ -238,11 +250,13 @@ class ExactParts {
     void add_difference_sh(size_t p, size_t q, float w, SHL2RGB<float>& sh, Vec3f& zonal) const {
         const std::int32_t kq = index_[q], kp = index_[p];
         if (kq >= 0) {
-            for (int c = 0; c < 9; ++c) sh.c[c] += emitter_[size_t(kq)].sh.c[c] * w;
+            for (int c = 0; c < 9; ++c)
+                sh.c[c] += emitter_[size_t(kq)].sh.c[c] * w;
             zonal += emitter_[size_t(kq)].zonal * w;
         }
         if (kp >= 0) {
-            for (int c = 0; c < 9; ++c) sh.c[c] += emitter_[size_t(kp)].sh.c[c] * -w;
+            for (int c = 0; c < 9; ++c)
+                sh.c[c] += emitter_[size_t(kp)].sh.c[c] * -w;
             zonal += emitter_[size_t(kp)].zonal * -w;
         }
     }
@@ -310,7 +324,8 @@ void fill_invalid_probes(ProbeVolume& vol, const UnitSteps& steps, DenoiseStats&
             const float w = kB3[nb.d[bdir][0] + 2] * kB3[nb.d[bdir][1] + 2] * kB3[nb.d[bdir][2] + 2];
             const ProbeRecord& o = vol.probes[size_t(q)];
             accumulate(acc.t, o.t, w);
-            for (int k = 0; k < 9; ++k) acc.sh.c[k] += o.sh.c[k] * w;
+            for (int k = 0; k < 9; ++k)
+                acc.sh.c[k] += o.sh.c[k] * w;
             acc.zh3 += o.zh3_zonal * w;
             wsum += w;
         }
@@ -373,7 +388,8 @@ class AtrousFilter {
     // One a-trous pass from `a` into `b` (b never aliases a).
     template <typename Src, typename Dst> void pass(int it, const Src& a, const Dst& b) const {
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n_, 64), [&](const tbb::blocked_range<size_t>& r) {
-            for (size_t i = r.begin(); i != r.end(); ++i) filter_probe(it, a, b, i);
+            for (size_t i = r.begin(); i != r.end(); ++i)
+                filter_probe(it, a, b, i);
         });
     }
 
@@ -440,15 +456,18 @@ class AtrousFilter {
         for (int t = 0; t < nt; ++t) {
             basis((pos_[taps[t].q] - pp) * inv_h_[i], e);
             for (int r0 = 0; r0 < terms; ++r0)
-                for (int c0 = 0; c0 < terms; ++c0) Q[r0][c0] += double(taps[t].w) * e[r0] * e[c0];
+                for (int c0 = 0; c0 < terms; ++c0)
+                    Q[r0][c0] += double(taps[t].w) * e[r0] * e[c0];
         }
         const double s2 = double(step) * double(step);
-        for (int r0 = 1; r0 < terms; ++r0) Q[r0][r0] += double(opt_.research.ridge) * Q[0][0] * (r0 < 4 ? s2 : s2 * s2);
+        for (int r0 = 1; r0 < terms; ++r0)
+            Q[r0][r0] += double(opt_.research.ridge) * Q[0][0] * (r0 < 4 ? s2 : s2 * s2);
         if (!solve_e0(Q, cq, terms)) return false;
         for (int t = 0; t < nt; ++t) {
             basis((pos_[taps[t].q] - pp) * inv_h_[i], e);
             double lc = 0;
-            for (int k = 0; k < terms; ++k) lc += cq[k] * e[k];
+            for (int k = 0; k < terms; ++k)
+                lc += cq[k] * e[k];
             l[t] = double(taps[t].w) * lc;
         }
         return true;
@@ -497,7 +516,8 @@ class AtrousFilter {
                         const float var_o = own_noise ? a.var(o) : guide_[o].var, var_vo = own_noise ? a.var_v(o) : guide_[o].var_v;
                         const float sdp = std::sqrt(0.5f * (sd * sd + std::max(0.0f, var_o)));
                         const float sdvp = std::sqrt(0.5f * (sdv * sdv + std::max(0.0f, var_vo)));
-                        const float zl = std::fabs(gY - oY) / (width * opt_.sigma_l * sdp + eps), zv = length(cv - ov) / (width * opt_.sigma_v * sdvp + eps);
+                        const float zl = std::fabs(gY - oY) / (width * opt_.sigma_l * sdp + eps),
+                                    zv = length(cv - ov) / (width * opt_.sigma_v * sdvp + eps);
                         const float wl = std::exp(-0.5f * zl * zl);
                         const float wv = std::exp(-0.5f * zv * zv);
                         w *= wl * wv;
@@ -547,7 +567,8 @@ class AtrousFilter {
         Tap taps[125];
         const int nt = gather_taps(it, a, i, taps);
         float wsum = 0;
-        for (int t = 0; t < nt; ++t) wsum += taps[t].w;
+        for (int t = 0; t < nt; ++t)
+            wsum += taps[t].w;
         if (it < opt_.linear_iterations && nt >= 5) fit_taps(it, a, i, taps, nt, wsum);
         Payload acc;
         float w2var = 0, w2varv = 0;
@@ -556,7 +577,8 @@ class AtrousFilter {
             const float w = taps[t].w;
             accumulate(acc.t, a.t(o), w);
             const SHL2RGB<float>& osh = a.sh(o);
-            for (int k = 0; k < 9; ++k) acc.sh.c[k] += osh.c[k] * w;
+            for (int k = 0; k < 9; ++k)
+                acc.sh.c[k] += osh.c[k] * w;
             acc.zh3 += a.zh3(o) * w;
             if (taps[t].total) {
                 accumulate(acc.t, exact_.difference_t(i, o), w);
@@ -592,8 +614,10 @@ void filter_records(AtrousFilter& filter, const RecordPayloads& records, const D
     std::vector<Payload> buf(opt.iterations > 0 ? n : 0);
     const BufferPayloads buffer{buf.data()};
     for (int it = 0; it < opt.iterations; ++it) {
-        if (it % 2 == 0) filter.set_guide(it, records), filter.pass(it, records, buffer);
-        else filter.set_guide(it, buffer), filter.pass(it, buffer, records);
+        if (it % 2 == 0)
+            filter.set_guide(it, records), filter.pass(it, records, buffer);
+        else
+            filter.set_guide(it, buffer), filter.pass(it, buffer, records);
     }
     filter.clear_guide();
     if (opt.iterations % 2 == 1)
@@ -614,7 +638,9 @@ VarianceSource parse_variance_source(const std::string& s) {
     throw Error("variance source: expected 'measured', 't-only' or 'larger', got '" + s + "'");
 }
 
-const char* guide_noise_name(GuideNoise g) { return g == GuideNoise::probe ? "probe" : "guide"; }
+const char* guide_noise_name(GuideNoise g) {
+    return g == GuideNoise::probe ? "probe" : "guide";
+}
 
 GuideNoise parse_guide_noise(const std::string& s) {
     if (s == "probe") return GuideNoise::probe;
@@ -622,7 +648,9 @@ GuideNoise parse_guide_noise(const std::string& s) {
     throw Error("guide noise: expected 'probe' or 'guide', got '" + s + "'");
 }
 
-const char* variance_pooling_name(VariancePooling p) { return p == VariancePooling::none ? "none" : p == VariancePooling::pooled ? "pooled" : "max"; }
+const char* variance_pooling_name(VariancePooling p) {
+    return p == VariancePooling::none ? "none" : p == VariancePooling::pooled ? "pooled" : "max";
+}
 
 VariancePooling parse_variance_pooling(const std::string& s) {
     if (s == "none") return VariancePooling::none;

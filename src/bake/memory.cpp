@@ -23,8 +23,14 @@ std::uint64_t read_status_kb(const char* key) {
 }
 } // namespace
 
-std::uint64_t current_rss_bytes() { return read_status_kb("VmRSS:"); }
-std::uint64_t peak_rss_bytes() { return read_status_kb("VmHWM:"); }
-void release_free_memory() { malloc_trim(0); }
+std::uint64_t current_rss_bytes() {
+    return read_status_kb("VmRSS:");
+}
+std::uint64_t peak_rss_bytes() {
+    return read_status_kb("VmHWM:");
+}
+void release_free_memory() {
+    malloc_trim(0);
+}
 
 } // namespace tprobe

@@ -47,7 +47,8 @@ void EmitterBatch::finish(const ProbeEmitters& table, ProbeAccumulator& acc) con
     accumulate(c, visible_t, inv);
     c.Y = 0; // zero up to rounding: every drawn term's luma is the table's total
     SHL2RGB<double> c_sh{};
-    for (int i = 0; i < 9; ++i) c_sh.c[i] = table.unoccluded_sh.c[i] * k - drawn_sh.c[i] * (k * inv) + visible_sh.c[i] * inv;
+    for (int i = 0; i < 9; ++i)
+        c_sh.c[i] = table.unoccluded_sh.c[i] * k - drawn_sh.c[i] * (k * inv) + visible_sh.c[i] * inv;
     acc.add_batch_part(c, c_sh, unshadowed);
 }
 
@@ -68,7 +69,8 @@ void add_probe_sample(ProbeAccumulator& acc, GuidingFit* fit, EmitterBatch& emit
         if (!ls.mis && ls.visible) terms.emplace_back(ls.Le, ls.wi, 1.0 / double(ls.pdf));
     }
     const std::size_t emitters_to = terms.size();
-    for (std::size_t l = 0; l < s.direct_count; ++l) terms.emplace_back(s.direct[l].E, s.direct[l].dir, 1.0);
+    for (std::size_t l = 0; l < s.direct_count; ++l)
+        terms.emplace_back(s.direct[l].E, s.direct[l].dir, 1.0);
     if (!acc.add_sample(terms.data(), terms.size(), sampled, emitters_to)) return;
     for (std::size_t l = 0; l < s.light_count; ++l)
         if (!s.lights[l].mis) emitters.add(s.lights[l]);
@@ -181,18 +183,22 @@ void ProbeEstimator::run_batch(const Vec3f& pos, std::uint64_t key, std::uint32_
 
 void GroupEstimator::estimate(const Vec3f* pos, const std::uint64_t* keys, std::size_t n, ProbeAccumulator::Result* out) {
     probes_.assign(n, Probe{});
-    for (Probe& p : probes_) p.next = first_batch_size(opt_);
+    for (Probe& p : probes_)
+        p.next = first_batch_size(opt_);
     if (emitters_.size() < n) emitters_.resize(n);
-    for (std::size_t p = 0; p < n; ++p) integ_.probe_emitters(pos[p], emitters_[p]);
+    for (std::size_t p = 0; p < n; ++p)
+        integ_.probe_emitters(pos[p], emitters_[p]);
     for (std::uint32_t batch = 0;; ++batch) {
         if (batch > 0) {
             bool any = false;
-            for (Probe& p : probes_) any |= (p.next = next_batch_size(opt_, p.acc, p.taken)) > 0;
+            for (Probe& p : probes_)
+                any |= (p.next = next_batch_size(opt_, p.acc, p.taken)) > 0;
             if (!any) break;
         }
         trace_round(pos, keys, n, batch);
     }
-    for (std::size_t p = 0; p < n; ++p) out[p] = probes_[p].acc.finish();
+    for (std::size_t p = 0; p < n; ++p)
+        out[p] = probes_[p].acc.finish();
 }
 
 void GroupEstimator::trace_round(const Vec3f* pos, const std::uint64_t* keys, std::size_t n, std::uint32_t batch) {
@@ -226,7 +232,8 @@ void GroupEstimator::trace_round(const Vec3f* pos, const std::uint64_t* keys, st
             const ProbeWavefront::SampleResult& r = wave_.result(slot);
             const SampleDir& sd = sample_[slot];
             const Vec3f emitted = r.emitter && emitters_[p].active ? Vec3f{} : r.emitted; // as ProbeEstimator
-            const ProbeSample ps{sd.d, sd.pdf, sd.w, r.L, emitted, r.light_pdf, r.lights, r.light_count, wave_.direct(slot), r.direct_count};
+            const ProbeSample ps{sd.d,          sd.pdf, sd.w, r.L, emitted, r.light_pdf, r.lights, r.light_count, wave_.direct(slot),
+                                 r.direct_count};
             add_probe_sample(pr.acc, opt_.guiding > 0 ? &pr.fit : nullptr, emitter_batch, b.dirs, ps, terms_);
         }
         if (pr.next > 0) emitter_batch.finish(emitters_[p], pr.acc);

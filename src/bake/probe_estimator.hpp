@@ -63,8 +63,8 @@ struct ProbeSample {
 // out of its filter; a fully shadowed one gets exactly nothing; in penumbra, and for a batch of one,
 // the emitter's light is an estimate and stays in the sampled part.
 struct EmitterBatch {
-    TVectord drawn_t{}, visible_t{};           // sums of T_j over drawn and over visible samples
-    SHL2RGB<double> drawn_sh{}, visible_sh{};  // and of their SH
+    TVectord drawn_t{}, visible_t{};          // sums of T_j over drawn and over visible samples
+    SHL2RGB<double> drawn_sh{}, visible_sh{}; // and of their SH
     std::uint32_t drawn = 0, visible = 0;
     void add(const LightSample& ls);
     // Adds the control variate to acc, and moves the visible terms out of its exact part unless

@@ -69,7 +69,8 @@ std::vector<Vec3f> emitter_points(const Scene& scene, const Tracer& tracer) {
     const std::size_t n = std::min(emissive.size(), kEmitterSamples);
     for (std::size_t k = 0; k < n; ++k) {
         const std::uint32_t t = emissive[k * emissive.size() / n];
-        const Vec3f a = scene.positions[scene.indices[3 * t]], b = scene.positions[scene.indices[3 * t + 1]], c = scene.positions[scene.indices[3 * t + 2]];
+        const Vec3f a = scene.positions[scene.indices[3 * t]], b = scene.positions[scene.indices[3 * t + 1]],
+                    c = scene.positions[scene.indices[3 * t + 2]];
         points.push_back(tracer.spawn((a + b + c) / 3.0f, tracer.normal(t), t));
     }
     return points;
@@ -161,11 +162,15 @@ std::vector<std::int8_t> orient_two_sided(const Scene& scene, const Tracer& trac
             for (int side = 0; side < 2; ++side) {
                 const Vec3f axis = side ? n * -1.0f : n;
                 const Vec3f o = tracer.spawn(centre, axis, t);
-                for (std::uint32_t i = 0; i < kSideRays; ++i) hits[side] += tracer.occluded(o, side_direction(i, kSideRays, axis));
+                for (std::uint32_t i = 0; i < kSideRays; ++i)
+                    hits[side] += tracer.occluded(o, side_direction(i, kSideRays, axis));
             }
-            if (hits[0] >= hits[1] + kSideMargin) facing[t] = 1;
-            else if (hits[1] >= hits[0] + kSideMargin) facing[t] = -1;
-            else facing[t] = hits[0] >= kSideMargin ? 0 : kKeepWinding;
+            if (hits[0] >= hits[1] + kSideMargin)
+                facing[t] = 1;
+            else if (hits[1] >= hits[0] + kSideMargin)
+                facing[t] = -1;
+            else
+                facing[t] = hits[0] >= kSideMargin ? 0 : kKeepWinding;
         }
     });
     for (std::size_t p = 0; p < scene.part_count; ++p) {
@@ -271,7 +276,8 @@ std::vector<Vec3d> clip_to_box(std::vector<Vec3d> poly, const Vec3d& lo, const V
 
 double polygon_area(const std::vector<Vec3d>& poly) {
     Vec3d n{};
-    for (size_t i = 1; i + 1 < poly.size(); ++i) n += cross(poly[i] - poly[0], poly[i + 1] - poly[0]);
+    for (size_t i = 1; i + 1 < poly.size(); ++i)
+        n += cross(poly[i] - poly[0], poly[i + 1] - poly[0]);
     return 0.5 * length(n);
 }
 
@@ -292,14 +298,15 @@ std::vector<ProbeRecord> band_candidates(const Scene& scene, double h, const Vec
         stats.dense_voxels *= std::max(0.0, std::floor((hi[a] + grow) / h) - std::ceil((lo[a] - grow) / h) + 1);
 
     std::vector<ProbeRecord> probes;
-    openvdb::Int32Grid::Ptr index; // the closest polygon of each band voxel (an index into `origin`)
+    openvdb::Int32Grid::Ptr index;     // the closest polygon of each band voxel (an index into `origin`)
     std::vector<std::uint32_t> origin; // the scene triangle each band polygon was clipped from
     if (scene.triangle_count() == 0) {
         // Nothing to be near: a dense grid over the explicit bounds (analytic test scenes).
         if (stats.dense_voxels > double(max_probes))
             throw Error(scene.path + ": probes: " + std::to_string(std::uint64_t(stats.dense_voxels)) +
                         " probes over the bounds exceed the limit of " + std::to_string(max_probes) +
-                        "; increase probes.spacing to at least " + std::to_string(h * std::cbrt(stats.dense_voxels / double(max_probes)) * 1.01));
+                        "; increase probes.spacing to at least " +
+                        std::to_string(h * std::cbrt(stats.dense_voxels / double(max_probes)) * 1.01));
         stats.estimated_candidates = stats.dense_voxels;
         probes.reserve(size_t(stats.dense_voxels));
         for (auto k = std::int32_t(std::ceil(lo.z / h)); k <= std::int32_t(std::floor(hi.z / h)); ++k)
@@ -324,8 +331,10 @@ std::vector<ProbeRecord> band_candidates(const Scene& scene, double h, const Vec
             if (poly.size() < 3) continue;
             area += polygon_area(poly);
             const auto base = std::uint32_t(pts.size());
-            for (const Vec3d& q : poly) pts.emplace_back(float(q.x), float(q.y), float(q.z));
-            for (std::uint32_t k = 1; k + 1 < poly.size(); ++k) tris.emplace_back(base, base + k, base + k + 1), origin.push_back(std::uint32_t(t));
+            for (const Vec3d& q : poly)
+                pts.emplace_back(float(q.x), float(q.y), float(q.z));
+            for (std::uint32_t k = 1; k + 1 < poly.size(); ++k)
+                tris.emplace_back(base, base + k, base + k + 1), origin.push_back(std::uint32_t(t));
         }
         // Estimate before allocating: each unit of area carries a slab (2 band + 1) spacings thick.
         const double slab = 2 * ps.band + 1;
@@ -351,9 +360,9 @@ std::vector<ProbeRecord> band_candidates(const Scene& scene, double h, const Vec
                 ipts[n] = openvdb::Vec3s(float(q.x()), float(q.y()), float(q.z()));
             }
             const openvdb::tools::QuadAndTriangleDataAdapter<openvdb::Vec3s, openvdb::Vec3I> mesh(ipts.data(), ipts.size(), tris.data(),
-                                                                                                   tris.size());
-            udf = openvdb::tools::meshToVolume<openvdb::FloatGrid>(mesh, *xform, band_vox, band_vox, openvdb::tools::UNSIGNED_DISTANCE_FIELD,
-                                                                   closest ? index.get() : nullptr);
+                                                                                                  tris.size());
+            udf = openvdb::tools::meshToVolume<openvdb::FloatGrid>(
+                mesh, *xform, band_vox, band_vox, openvdb::tools::UNSIGNED_DISTANCE_FIELD, closest ? index.get() : nullptr);
         }
         const float limit = float(ps.band * h);
         auto candidate = [&](const openvdb::FloatGrid::ValueOnCIter& it) {
@@ -368,7 +377,8 @@ std::vector<ProbeRecord> band_candidates(const Scene& scene, double h, const Vec
         // moment, and capacity never written costs address space, not memory (its pages are
         // never touched).
         std::size_t count = 0;
-        for (auto it = udf->cbeginValueOn(); it; ++it) count += candidate(it);
+        for (auto it = udf->cbeginValueOn(); it; ++it)
+            count += candidate(it);
         probes.reserve(2 * count + 4096);
         for (auto it = udf->cbeginValueOn(); it; ++it) {
             if (!candidate(it)) continue;
@@ -388,8 +398,7 @@ std::vector<ProbeRecord> band_candidates(const Scene& scene, double h, const Vec
             for (size_t n = 0; n < tmp.probes.size(); ++n) {
                 const ProbeRecord& p = tmp.probes[n];
                 const std::int32_t poly = acc.getValue(openvdb::Coord(p.i, p.j, p.k));
-                if (poly >= 0 && size_t(poly) < origin.size())
-                    (*closest)[n] = origin[size_t(poly)];
+                if (poly >= 0 && size_t(poly) < origin.size()) (*closest)[n] = origin[size_t(poly)];
             }
         }
     }
@@ -535,7 +544,6 @@ void test_candidates(const PlacementContext& ctx, std::vector<ProbeRecord>& prob
     });
 }
 
-
 // --- Coarser levels ------------------------------------------------------------------------------
 // A lookup blends level L with weight level_share(a_L) times what the finer levels leave, where
 // a_L is the trilinear weight of the placed corners of the point's level-L cell (visibility.hpp,
@@ -545,13 +553,16 @@ void test_candidates(const PlacementContext& ctx, std::vector<ProbeRecord>& prob
 
 using CellMask = openvdb::MaskGrid;
 
-std::int32_t floor_div(std::int32_t a, std::int32_t r) { return a >= 0 ? a / r : -((-a + r - 1) / r); }
+std::int32_t floor_div(std::int32_t a, std::int32_t r) {
+    return a >= 0 ? a / r : -((-a + r - 1) / r);
+}
 
 // Placed probes of a level as a grid: active where placed, the value says valid.
 openvdb::BoolGrid::Ptr presence_grid(const std::vector<ProbeRecord>& probes, size_t begin, size_t end) {
     auto g = openvdb::BoolGrid::create(false);
     auto acc = g->getAccessor();
-    for (size_t n = begin; n < end; ++n) acc.setValueOn(openvdb::Coord(probes[n].i, probes[n].j, probes[n].k), probes[n].valid);
+    for (size_t n = begin; n < end; ++n)
+        acc.setValueOn(openvdb::Coord(probes[n].i, probes[n].j, probes[n].k), probes[n].valid);
     return g;
 }
 
@@ -599,7 +610,8 @@ CellMask::Ptr satisfied_cells(const openvdb::BoolGrid& present, const CellMask* 
     {
         auto acc = candidates->getAccessor();
         for (auto it = present.cbeginValueOn(); it; ++it)
-            for (int c = 0; c < 8; ++c) acc.setValueOn(it.getCoord().offsetBy(-(c & 1), -((c >> 1) & 1), -((c >> 2) & 1)));
+            for (int c = 0; c < 8; ++c)
+                acc.setValueOn(it.getCoord().offsetBy(-(c & 1), -((c >> 1) & 1), -((c >> 2) & 1)));
         if (finer)
             for (auto it = finer->cbeginValueOn(); it; ++it) {
                 const openvdb::Coord f = it.getCoord();
@@ -676,7 +688,8 @@ std::vector<ProbeRecord> coarse_candidates(int level, bool top, double hk, int r
         const auto fa = finer_satisfied.getConstAccessor();
         for (auto it = cells->cbeginValueOn(); it; ++it)
             if (!all_subcells(fa, it.getCoord(), r, finer_bounds))
-                for (int c = 0; c < 8; ++c) acc.setValueOn(it.getCoord().offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1));
+                for (int c = 0; c < 8; ++c)
+                    acc.setValueOn(it.getCoord().offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1));
     }
     std::vector<ProbeRecord> probes;
     probes.reserve(size_t(corners->activeVoxelCount()));
@@ -709,18 +722,18 @@ double choose_spacing(const Scene& scene) {
     Vec3d lo, hi;
     scene.probe_bounds(lo, hi);
     const double diag = length(hi - lo);
-    if (!(diag > 0)) throw Error(scene.path + ": probes.spacing: cannot choose a spacing automatically for an empty or flat scene; set probes.spacing");
+    if (!(diag > 0))
+        throw Error(scene.path + ": probes.spacing: cannot choose a spacing automatically for an empty or flat scene; set probes.spacing");
     return diag / 16;
 }
 
-std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double h, std::uint64_t seed,
-                                      std::uint64_t max_probes, PlacementStats& stats) {
+std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double h, std::uint64_t seed, std::uint64_t max_probes,
+                                      PlacementStats& stats) {
     return place_probes(scene, tracer, h, seed, max_probes, stats, PlacementControl{});
 }
 
-std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double h, std::uint64_t seed,
-                                      std::uint64_t max_probes, PlacementStats& stats, const PlacementControl& control,
-                                      PlacementCounts* counts) {
+std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double h, std::uint64_t seed, std::uint64_t max_probes,
+                                      PlacementStats& stats, const PlacementControl& control, PlacementCounts* counts) {
     const ProbeSettings& ps = scene.probes;
     if (ps.auto_bounds && scene.triangle_count() == 0)
         throw Error(scene.path + ": probes.bounds: the scene has no geometry, so give explicit probe bounds");
@@ -729,7 +742,8 @@ std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, 
     std::vector<std::uint32_t> closest; // each level-0 candidate's closest triangle, for the early rejection
     std::vector<ProbeRecord> probes = band_candidates(scene, h, lo, hi, max_probes, stats, control.early_reject ? &closest : nullptr);
     PlacementContext ctx{scene, tracer, orient_two_sided(scene, tracer, stats), false, seed};
-    for (const Material& m : scene.materials) ctx.any_two_sided = ctx.any_two_sided || m.two_sided;
+    for (const Material& m : scene.materials)
+        ctx.any_two_sided = ctx.any_two_sided || m.two_sided;
     test_candidates(ctx, probes, 0, probes.size(), h, control.early_reject ? &closest : nullptr);
     closest = std::vector<std::uint32_t>();
     stats.level_candidates.assign(1, probes.size());
@@ -743,13 +757,15 @@ std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, 
         hk *= r;
         const bool top = level == levels - 1;
         if (top && double(probes.size()) + fill_corners(lo, hi, hk) > double(max_probes) * 1.5)
-            throw Error(scene.path + ": probes.levels: the top level (spacing " + std::to_string(hk) + ") would fill the bounds with up to " +
-                        std::to_string(std::uint64_t(fill_corners(lo, hi, hk))) + " probes, over the limit of " + std::to_string(max_probes) +
+            throw Error(scene.path + ": probes.levels: the top level (spacing " + std::to_string(hk) +
+                        ") would fill the bounds with up to " + std::to_string(std::uint64_t(fill_corners(lo, hi, hk))) +
+                        " probes, over the limit of " + std::to_string(max_probes) +
                         "; use more levels (or \"auto\") or a larger level_ratio");
         std::vector<ProbeRecord> next = coarse_candidates(level, top, hk, r, *present, *satisfied, lo, hi);
         if (probes.size() + next.size() > max_probes)
-            throw Error(scene.path + ": probes: " + std::to_string(probes.size() + next.size()) + " probes over levels 0-" + std::to_string(level) +
-                        " exceed the limit of " + std::to_string(max_probes) + "; increase probes.spacing or probes.level_ratio");
+            throw Error(scene.path + ": probes: " + std::to_string(probes.size() + next.size()) + " probes over levels 0-" +
+                        std::to_string(level) + " exceed the limit of " + std::to_string(max_probes) +
+                        "; increase probes.spacing or probes.level_ratio");
         const size_t begin = probes.size();
         stats.level_candidates.push_back(next.size());
         probes.insert(probes.end(), next.begin(), next.end());
@@ -758,7 +774,8 @@ std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, 
         satisfied = satisfied_cells(*present, satisfied.get(), r, bound_box(lo, hi, hk / r), hk, lo, hi);
     }
     if (counts) counts->early_tried = ctx.early_tried, counts->early_rejected = ctx.early_rejected, counts->placement_rays = ctx.rays;
-    while (stats.level_candidates.size() > 1 && stats.level_candidates.back() == 0) stats.level_candidates.pop_back();
+    while (stats.level_candidates.size() > 1 && stats.level_candidates.back() == 0)
+        stats.level_candidates.pop_back();
     stats.levels = int(stats.level_candidates.size());
     stats.level_valid.assign(size_t(stats.levels), 0);
     stats.candidates = probes.size();
@@ -780,8 +797,10 @@ float nearest_surface(const Tracer& tracer, const Vec3f& p, float reach) {
     float nearest = reach;
     for (std::uint32_t k = 0; k < kPlacementRays + 6; ++k) {
         Vec3f d{};
-        if (k < kPlacementRays) d = spherical_fibonacci<float>(k, kPlacementRays);
-        else d[(k - kPlacementRays) / 2] = (k - kPlacementRays) % 2 ? -1.0f : 1.0f;
+        if (k < kPlacementRays)
+            d = spherical_fibonacci<float>(k, kPlacementRays);
+        else
+            d[(k - kPlacementRays) / 2] = (k - kPlacementRays) % 2 ? -1.0f : 1.0f;
         const Hit hit = tracer.intersect(p, d, 0.0f, nearest);
         if (hit.hit && hit.t < nearest) nearest = hit.t;
     }
@@ -835,7 +854,8 @@ std::vector<ProbeRecord> refinement_probes(const Scene& scene, const Tracer& tra
         }
     }
     double h = vol.spacing; // level - 1's spacing as place_probes computes it
-    for (int l = 1; l < level; ++l) h *= r;
+    for (int l = 1; l < level; ++l)
+        h *= r;
     std::vector<ProbeRecord> candidates;
     candidates.reserve(size_t(points->activeVoxelCount()));
     for (auto it = points->cbeginValueOn(); it; ++it) { // in OpenVDB's order, the same for any thread count
@@ -863,7 +883,8 @@ std::vector<ProbeRecord> refinement_probes(const Scene& scene, const Tracer& tra
     if (add.empty()) return add;
     PlacementStats ignored;
     PlacementContext ctx{scene, tracer, orient_two_sided(scene, tracer, ignored), false, seed};
-    for (const Material& m : scene.materials) ctx.any_two_sided = ctx.any_two_sided || m.two_sided;
+    for (const Material& m : scene.materials)
+        ctx.any_two_sided = ctx.any_two_sided || m.two_sided;
     test_candidates(ctx, add, 0, add.size(), h);
     return add;
 }
@@ -883,7 +904,7 @@ void compute_visibility(ProbeVolume& vol, const Tracer& tracer, std::size_t n) {
         const float reach = length(o) * h;
         const Vec3f dir = o / length(o);
         const Hit hit = tracer.intersect(a, dir, 0.0f, kFreeRange * reach);
-        if (!hit.hit) continue; // stays kFreeNoHit
+        if (!hit.hit) continue;                                     // stays kFreeNoHit
         const Vec3f away = dot(hit.ng, dir) < 0 ? -hit.ng : hit.ng; // the side beyond the surface
         planes[b] = plane_code(dir * (hit.t / h), away);
     }
@@ -900,7 +921,8 @@ void compute_visibility(ProbeVolume& vol, const Tracer& tracer, std::size_t n) {
 
 void compute_visibility(ProbeVolume& vol, const Tracer& tracer) {
     tbb::parallel_for(tbb::blocked_range<size_t>(0, vol.probes.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t n = r.begin(); n != r.end(); ++n) compute_visibility(vol, tracer, n);
+        for (size_t n = r.begin(); n != r.end(); ++n)
+            compute_visibility(vol, tracer, n);
     });
 }
 

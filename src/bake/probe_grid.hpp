@@ -34,10 +34,10 @@ int choose_levels(const Scene& scene, std::uint64_t level0_candidates, const Vec
 // times probes.level_ratio) covers the cells of the bounds that the finer levels cannot answer
 // alone, within one of its cells of the finer level's probes; the top level covers the rest of the
 // bounds. Every candidate then gets the validity test and virtual offset at its level's spacing.
-// Returns the probes (payload empty), by level; stats.levels counts the levels that hold probes. Throws tprobe::Error before allocating when the
-// estimated probe count exceeds max_probes, naming the estimate and the largest spacing that fits.
-std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double spacing,
-                                      std::uint64_t seed, std::uint64_t max_probes, PlacementStats& stats);
+// Returns the probes (payload empty), by level; stats.levels counts the levels that hold probes. Throws tprobe::Error before allocating
+// when the estimated probe count exceeds max_probes, naming the estimate and the largest spacing that fits.
+std::vector<ProbeRecord> place_probes(const Scene& scene, const Tracer& tracer, double spacing, std::uint64_t seed,
+                                      std::uint64_t max_probes, PlacementStats& stats);
 
 // Early rejection at level 0. A candidate whose closest triangle (the narrow band's polygon index)
 // shows it its back side, as placement reads the triangle's winding, and whose distance to every

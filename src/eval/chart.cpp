@@ -1,7 +1,7 @@
 #include "eval/chart.hpp"
 
-#include "tprobe/error.hpp"
 #include "io/output_file.hpp"
+#include "tprobe/error.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -21,10 +21,14 @@ std::string fmt(double v) {
 std::string escape(const std::string& s) {
     std::string o;
     for (char c : s) {
-        if (c == '<') o += "&lt;";
-        else if (c == '>') o += "&gt;";
-        else if (c == '&') o += "&amp;";
-        else o += c;
+        if (c == '<')
+            o += "&lt;";
+        else if (c == '>')
+            o += "&gt;";
+        else if (c == '&')
+            o += "&amp;";
+        else
+            o += c;
     }
     return o;
 }
@@ -45,7 +49,8 @@ struct Axis {
                     if (v >= lo * (1 - 1e-9) && v <= hi * (1 + 1e-9)) t.push_back(v);
                 }
         } else {
-            for (int i = 0; i <= 5; ++i) t.push_back(lo + (hi - lo) * i / 5);
+            for (int i = 0; i <= 5; ++i)
+                t.push_back(lo + (hi - lo) * i / 5);
         }
         return t;
     }
@@ -76,8 +81,10 @@ std::string line_chart_svg(const ChartSpec& spec, const std::vector<ChartSeries>
     const double H = std::max(540.0, T + 10 + 18.0 * double(series.size()) + 20);
     std::vector<double> xs, ys;
     for (const auto& s : series)
-        for (const auto& p : s.points) xs.push_back(p.first), ys.push_back(p.second);
-    for (const auto& m : spec.y_marks) ys.push_back(m.first);
+        for (const auto& p : s.points)
+            xs.push_back(p.first), ys.push_back(p.second);
+    for (const auto& m : spec.y_marks)
+        ys.push_back(m.first);
     const Axis ax = fit_axis(xs, spec.log_x), ay = fit_axis(ys, spec.log_y);
     std::string o = "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" + fmt(W) + "\" height=\"" + fmt(H) +
                     "\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
@@ -94,27 +101,31 @@ std::string line_chart_svg(const ChartSpec& spec, const std::vector<ChartSeries>
     }
     for (const auto& m : spec.y_marks) {
         const double y = ay.map(m.first, B, T);
-        o += "<line x1=\"" + fmt(L) + "\" y1=\"" + fmt(y) + "\" x2=\"" + fmt(R) + "\" y2=\"" + fmt(y) + "\" stroke=\"#888\" stroke-dasharray=\"2,3\"/>\n";
+        o += "<line x1=\"" + fmt(L) + "\" y1=\"" + fmt(y) + "\" x2=\"" + fmt(R) + "\" y2=\"" + fmt(y) +
+             "\" stroke=\"#888\" stroke-dasharray=\"2,3\"/>\n";
         o += "<text x=\"" + fmt(R - 4) + "\" y=\"" + fmt(y - 4) + "\" text-anchor=\"end\" fill=\"#555\">" + escape(m.second) + "</text>\n";
     }
-    o += "<rect x=\"" + fmt(L) + "\" y=\"" + fmt(T) + "\" width=\"" + fmt(R - L) + "\" height=\"" + fmt(B - T) + "\" fill=\"none\" stroke=\"black\"/>\n";
+    o += "<rect x=\"" + fmt(L) + "\" y=\"" + fmt(T) + "\" width=\"" + fmt(R - L) + "\" height=\"" + fmt(B - T) +
+         "\" fill=\"none\" stroke=\"black\"/>\n";
     o += "<text x=\"" + fmt((L + R) / 2) + "\" y=\"" + fmt(B + 38) + "\" text-anchor=\"middle\">" + escape(spec.x_label) + "</text>\n";
-    o += "<text transform=\"translate(20," + fmt((T + B) / 2) + ") rotate(-90)\" text-anchor=\"middle\">" + escape(spec.y_label) + "</text>\n";
+    o += "<text transform=\"translate(20," + fmt((T + B) / 2) + ") rotate(-90)\" text-anchor=\"middle\">" + escape(spec.y_label) +
+         "</text>\n";
     double ly = T + 10;
     for (const auto& s : series) {
         std::string path;
         for (const auto& p : s.points) {
-            if ((spec.log_x && p.first <= 0) || (spec.log_y && p.second <= 0) || !std::isfinite(p.first) || !std::isfinite(p.second)) continue;
+            if ((spec.log_x && p.first <= 0) || (spec.log_y && p.second <= 0) || !std::isfinite(p.first) || !std::isfinite(p.second))
+                continue;
             path += (path.empty() ? "M" : " L") + fmt(ax.map(p.first, L, R)) + "," + fmt(ay.map(p.second, B, T));
         }
         const std::string dash = s.dash.empty() ? "" : " stroke-dasharray=\"" + s.dash + "\"";
-        if (!path.empty())
-            o += "<path d=\"" + path + "\" fill=\"none\" stroke=\"" + s.colour + "\" stroke-width=\"1.8\"" + dash + "/>\n";
+        if (!path.empty()) o += "<path d=\"" + path + "\" fill=\"none\" stroke=\"" + s.colour + "\" stroke-width=\"1.8\"" + dash + "/>\n";
         for (const auto& p : s.points)
             if (!((spec.log_x && p.first <= 0) || (spec.log_y && p.second <= 0)) && std::isfinite(p.first) && std::isfinite(p.second))
-                o += "<circle cx=\"" + fmt(ax.map(p.first, L, R)) + "\" cy=\"" + fmt(ay.map(p.second, B, T)) + "\" r=\"2.5\" fill=\"" + s.colour + "\"/>\n";
-        o += "<line x1=\"" + fmt(R + 14) + "\" y1=\"" + fmt(ly) + "\" x2=\"" + fmt(R + 44) + "\" y2=\"" + fmt(ly) + "\" stroke=\"" + s.colour +
-             "\" stroke-width=\"1.8\"" + dash + "/>\n";
+                o += "<circle cx=\"" + fmt(ax.map(p.first, L, R)) + "\" cy=\"" + fmt(ay.map(p.second, B, T)) + "\" r=\"2.5\" fill=\"" +
+                     s.colour + "\"/>\n";
+        o += "<line x1=\"" + fmt(R + 14) + "\" y1=\"" + fmt(ly) + "\" x2=\"" + fmt(R + 44) + "\" y2=\"" + fmt(ly) + "\" stroke=\"" +
+             s.colour + "\" stroke-width=\"1.8\"" + dash + "/>\n";
         o += "<text x=\"" + fmt(R + 50) + "\" y=\"" + fmt(ly + 4) + "\">" + escape(s.name) + "</text>\n";
         ly += 18;
     }

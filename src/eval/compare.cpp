@@ -51,7 +51,8 @@ struct Chosen {
 constexpr int kDrawnStrata = 8;
 void choose(std::vector<Unit>& units, std::size_t n, std::uint8_t first_stratum, Rng& rng, std::vector<Chosen>& out) {
     if (n >= units.size()) {
-        for (const Unit& u : units) out.push_back({u.p, 1.0, 0});
+        for (const Unit& u : units)
+            out.push_back({u.p, 1.0, 0});
         return;
     }
     // Brightest first; ties by position so the order does not depend on the sort's internals.
@@ -60,15 +61,18 @@ void choose(std::vector<Unit>& units, std::size_t n, std::uint8_t first_stratum,
         return std::make_tuple(a.p.x, a.p.y, a.p.z) < std::make_tuple(b.p.x, b.p.y, b.p.z);
     });
     const std::size_t whole = n / 4, drawn = n - whole, others = units.size() - whole;
-    for (std::size_t k = 0; k < whole; ++k) out.push_back({units[k].p, 1.0, 0});
+    for (std::size_t k = 0; k < whole; ++k)
+        out.push_back({units[k].p, 1.0, 0});
     const std::size_t strata = std::min<std::size_t>(kDrawnStrata, drawn); // each stratum draws at least one
     for (std::size_t h = 0; h < strata; ++h) {
         const std::size_t begin = whole + others * h / strata, end = whole + others * (h + 1) / strata;
         const std::size_t size = end - begin;
         const std::size_t take = std::min(size, drawn * (h + 1) / strata - drawn * h / strata);
         // A partial Fisher-Yates shuffle of the stratum: its first `take` are a simple random sample.
-        for (std::size_t k = 0; k < take; ++k) std::swap(units[begin + k], units[begin + k + std::size_t(rng.next_u32()) % (size - k)]);
-        for (std::size_t k = 0; k < take; ++k) out.push_back({units[begin + k].p, double(size) / double(take), std::uint8_t(first_stratum + h)});
+        for (std::size_t k = 0; k < take; ++k)
+            std::swap(units[begin + k], units[begin + k + std::size_t(rng.next_u32()) % (size - k)]);
+        for (std::size_t k = 0; k < take; ++k)
+            out.push_back({units[begin + k].p, double(size) / double(take), std::uint8_t(first_stratum + h)});
     }
 }
 
@@ -130,8 +134,8 @@ ErrorFigures measure_error(const ProbeVolume& vol, Basis basis, const std::vecto
     s.reserve(pts.size());
     for (const EvalPoint& e : pts) {
         try {
-            s.push_back(error_sample(Vec3d(query_irradiance(vol, e.p, e.n, basis, in_air_lookup())), e.ref, e.at_probe, e.position, e.weight,
-                                     e.stratum));
+            s.push_back(error_sample(Vec3d(query_irradiance(vol, e.p, e.n, basis, in_air_lookup())), e.ref, e.at_probe, e.position,
+                                     e.weight, e.stratum));
         } catch (const Error&) {
             // a point with no valid probe around is not a lookup a renderer would make
         }
@@ -152,7 +156,9 @@ struct PositionSums {
     std::uint8_t stratum = 0;
 };
 
-double rel_rmse_of(double se, double ref, double n) { return ref > 0 ? std::sqrt(se / n) / (ref / n) : 0.0; }
+double rel_rmse_of(double se, double ref, double n) {
+    return ref > 0 ? std::sqrt(se / n) / (ref / n) : 0.0;
+}
 
 // The 95% percentile-bootstrap interval of rel_rmse = sqrt(sum w d^2 / sum w) / (sum w ref / sum w)
 // (Efron and Tibshirani 1993, ch. 13): each drawn stratum's positions resampled with replacement,
@@ -171,11 +177,14 @@ void bootstrap_rel_rmse(const std::vector<ErrorSample>& samples, ErrorFigures& f
     std::map<std::uint8_t, std::vector<PositionSums>> drawn;
     for (const auto& kv : by_position) {
         const PositionSums& g = kv.second;
-        if (g.stratum == 0) fixed.se += g.se, fixed.ref += g.ref, fixed.n += g.n;
-        else drawn[g.stratum].push_back(g);
+        if (g.stratum == 0)
+            fixed.se += g.se, fixed.ref += g.ref, fixed.n += g.n;
+        else
+            drawn[g.stratum].push_back(g);
     }
     bool any = false;
-    for (const auto& kv : drawn) any = any || kv.second.size() > 1;
+    for (const auto& kv : drawn)
+        any = any || kv.second.size() > 1;
     if (!any) return;
     constexpr int kResamples = 2000;
     std::vector<double> stats;
@@ -224,8 +233,10 @@ ErrorFigures error_figures(const std::vector<ErrorSample>& samples) {
             sdeg += k * std::acos(c) * (180.0 / kPi);
             wdeg += k;
         }
-        if (e.at_probe) se_c += k * d * d, sref_c += k * e.ref, wc += k;
-        else se_b += k * d * d, sref_b += k * e.ref, wb += k;
+        if (e.at_probe)
+            se_c += k * d * d, sref_c += k * e.ref, wc += k;
+        else
+            se_b += k * d * d, sref_b += k * e.ref, wb += k;
         ++f.count;
     }
     if (f.count == 0 || !(w > 0)) return f;

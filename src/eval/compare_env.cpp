@@ -4,8 +4,8 @@
 #include "tprobe/core/sampling.hpp"
 #include "tprobe/core/tl2.hpp"
 #include "tprobe/error.hpp"
-#include "tprobe/limits.hpp"
 #include "tprobe/image.hpp"
+#include "tprobe/limits.hpp"
 #include "trace/environment.hpp"
 
 #include <tbb/parallel_for.h>
@@ -40,7 +40,8 @@ std::vector<Pixel> pixels_of(const Environment& env) {
             p.L = map ? Vec3d(env.map->at(x, y)) * double(env.scale) : Vec3d(light.eval(d));
             p.solid_angle = dO;
             if (!isfinite(p.L) || p.L.x < 0 || p.L.y < 0 || p.L.z < 0)
-                throw Error("compare-env: pixel (" + std::to_string(x) + ", " + std::to_string(y) + ") is not a finite, non-negative radiance");
+                throw Error("compare-env: pixel (" + std::to_string(x) + ", " + std::to_string(y) +
+                            ") is not a finite, non-negative radiance");
         }
     }
     return px;
@@ -59,7 +60,8 @@ EnvProbe make_env_probe(const Environment& env, const EnvCompareSettings& s) {
     EnvProbe out;
     ProbeAccumulator acc;
     if (s.rays == 0) {
-        for (const Pixel& p : px) acc.add(p.L, p.d, p.solid_angle); // sums stay undivided: the integrals
+        for (const Pixel& p : px)
+            acc.add(p.L, p.d, p.solid_angle); // sums stay undivided: the integrals
         out.probe.t = acc.t.cast<float>();
         out.probe.sh = acc.sh.cast<float>();
         out.probe.zh3_zonal = Vec3f(zh3_from_l2(acc.sh).zonal);

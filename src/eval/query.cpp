@@ -9,25 +9,38 @@
 namespace tprobe {
 
 const std::vector<Basis>& all_bases() {
-    static const std::vector<Basis> b{Basis::tvec_ahd, Basis::tvec_literal, Basis::tvec_linear, Basis::tvec_geomerics, Basis::tvec_blend,
-                                      Basis::tvec_hallucinated, Basis::tz, Basis::tl2, Basis::sh1_linear, Basis::sh1_geomerics, Basis::zh3, Basis::sh2};
+    static const std::vector<Basis> b{Basis::tvec_ahd,   Basis::tvec_literal,      Basis::tvec_linear, Basis::tvec_geomerics,
+                                      Basis::tvec_blend, Basis::tvec_hallucinated, Basis::tz,          Basis::tl2,
+                                      Basis::sh1_linear, Basis::sh1_geomerics,     Basis::zh3,         Basis::sh2};
     return b;
 }
 
 const char* basis_name(Basis b) {
     switch (b) {
-    case Basis::tvec_ahd: return decode_name(Decode::ahd);
-    case Basis::tvec_literal: return decode_name(Decode::literal);
-    case Basis::tvec_linear: return decode_name(Decode::linear);
-    case Basis::tvec_geomerics: return decode_name(Decode::geomerics);
-    case Basis::tvec_blend: return decode_name(Decode::blend);
-    case Basis::tvec_hallucinated: return decode_name(Decode::hallucinated);
-    case Basis::tz: return decode_name(Decode::tz);
-    case Basis::tl2: return decode_name(Decode::tl2);
-    case Basis::sh1_linear: return "sh1";
-    case Basis::sh1_geomerics: return "sh1-geomerics";
-    case Basis::zh3: return "zh3";
-    case Basis::sh2: return "sh2";
+    case Basis::tvec_ahd:
+        return decode_name(Decode::ahd);
+    case Basis::tvec_literal:
+        return decode_name(Decode::literal);
+    case Basis::tvec_linear:
+        return decode_name(Decode::linear);
+    case Basis::tvec_geomerics:
+        return decode_name(Decode::geomerics);
+    case Basis::tvec_blend:
+        return decode_name(Decode::blend);
+    case Basis::tvec_hallucinated:
+        return decode_name(Decode::hallucinated);
+    case Basis::tz:
+        return decode_name(Decode::tz);
+    case Basis::tl2:
+        return decode_name(Decode::tl2);
+    case Basis::sh1_linear:
+        return "sh1";
+    case Basis::sh1_geomerics:
+        return "sh1-geomerics";
+    case Basis::zh3:
+        return "zh3";
+    case Basis::sh2:
+        return "sh2";
     }
     return "?";
 }
@@ -35,20 +48,28 @@ const char* basis_name(Basis b) {
 int basis_floats(Basis b) {
     switch (b) {
     case Basis::sh1_linear:
-    case Basis::sh1_geomerics: return 12;
-    case Basis::tz: return 7;
-    case Basis::zh3: return 15;
-    case Basis::sh2: return 27;
-    case Basis::tl2: return 27;
-    default: return 6;
+    case Basis::sh1_geomerics:
+        return 12;
+    case Basis::tz:
+        return 7;
+    case Basis::zh3:
+        return 15;
+    case Basis::sh2:
+        return 27;
+    case Basis::tl2:
+        return 27;
+    default:
+        return 6;
     }
 }
 
 int basis_bytes(Basis b, bool half) {
     const int scalar = half ? 2 : 4;
     switch (b) {
-    case Basis::tl2: return 6 * scalar + kTl2Bytes;
-    default: return basis_floats(b) * scalar;
+    case Basis::tl2:
+        return 6 * scalar + kTl2Bytes;
+    default:
+        return basis_floats(b) * scalar;
     }
 }
 
@@ -131,14 +152,17 @@ float lookup_level(const ProbeVolume& vol, int level, const Vec3f& surface, cons
     if (!(presence > 0)) return 0;
     float wc[8];
     std::uint8_t cut;
-    presence_corner_weights(sigma, o, [&](const LookupOptions& r, float w[8], std::uint8_t& k) { corner_weights(base, h, p, surface, n, tx, ty, tz, r, w, k); },
-                            wc, cut);
+    presence_corner_weights(
+        sigma, o, [&](const LookupOptions& r, float w[8], std::uint8_t& k) { corner_weights(base, h, p, surface, n, tx, ty, tz, r, w, k); },
+        wc, cut);
     auto find = [&](std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) { return view_of(vol.find(level, i, j, k), i, j, k, v); };
     ProbeView views[8];
     bool present[8];
     for (int c = 0; c < 8; ++c) {
-        if (same) present[c] = wc[c] > 0 && valid0[c], views[c] = views0[c];
-        else present[c] = wc[c] > 0 && view_of(record[c], base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), views[c]);
+        if (same)
+            present[c] = wc[c] > 0 && valid0[c], views[c] = views0[c];
+        else
+            present[c] = wc[c] > 0 && view_of(record[c], base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), views[c]);
     }
     const CachedVisibilityTest test{cones, have_cell ? 8 : 0};
     if (!resolve_weights(visibility_point(surface, n, h, o), h, wc, views, present, cut, o, find, test, lw)) return 0;
@@ -167,14 +191,16 @@ Blend blend_at(const ProbeVolume& vol, const Vec3d& p_in, const Vec3d& n_in, con
             const ProbeRecord& r = vol.probes[lw.id[k]];
             const float w = lw.w[k] * share;
             accumulate(b.t, r.t, w);
-            for (int i = 0; i < 9; ++i) b.sh.c[i] += r.sh.c[i] * w;
+            for (int i = 0; i < 9; ++i)
+                b.sh.c[i] += r.sh.c[i] * w;
             // tl2 as stored: the probe's 8-bit ratios against its own T-vector, decoded, then blended.
             unsigned char bytes[kTl2Bytes];
             encode_tl2(r.t, r.sh, bytes);
             float ycc[3][9];
             decode_tl2(r.t, bytes, ycc);
             for (int c = 0; c < 3; ++c)
-                for (int i = 0; i < 9; ++i) b.tl2[c][i] += ycc[c][i] * w;
+                for (int i = 0; i < 9; ++i)
+                    b.tl2[c][i] += ycc[c][i] * w;
             b.zh3_zonal += r.zh3_zonal * w;
             b.weight += w;
         }
@@ -185,8 +211,9 @@ Blend blend_at(const ProbeVolume& vol, const Vec3d& p_in, const Vec3d& n_in, con
     }
     if (!(b.weight > 0)) {
         char buf[160];
-        std::snprintf(buf, sizeof buf, "query: no valid probe around (%g, %g, %g); the point is outside the baked region or inside geometry",
-                      p_in.x, p_in.y, p_in.z);
+        std::snprintf(buf, sizeof buf,
+                      "query: no valid probe around (%g, %g, %g); the point is outside the baked region or inside geometry", p_in.x, p_in.y,
+                      p_in.z);
         throw Error(buf);
     }
     b.coverage = 1.0f - remaining;
@@ -195,9 +222,11 @@ Blend blend_at(const ProbeVolume& vol, const Vec3d& p_in, const Vec3d& n_in, con
         TVectorf t{};
         accumulate(t, b.t, inv);
         b.t = t;
-        for (int i = 0; i < 9; ++i) b.sh.c[i] = b.sh.c[i] * inv;
+        for (int i = 0; i < 9; ++i)
+            b.sh.c[i] = b.sh.c[i] * inv;
         for (auto& channel : b.tl2)
-            for (float& c : channel) c *= inv;
+            for (float& c : channel)
+                c *= inv;
         b.zh3_zonal = b.zh3_zonal * inv;
         b.weight = 1.0f;
     }
@@ -206,18 +235,30 @@ Blend blend_at(const ProbeVolume& vol, const Vec3d& p_in, const Vec3d& n_in, con
 
 Vec3f evaluate(const Blend& b, Basis basis, const Vec3f& n) {
     switch (basis) {
-    case Basis::tvec_ahd: return irradiance_rgb(Decode::ahd, b.t, n);
-    case Basis::tvec_literal: return irradiance_rgb(Decode::literal, b.t, n);
-    case Basis::tvec_linear: return irradiance_rgb(Decode::linear, b.t, n);
-    case Basis::tvec_geomerics: return irradiance_rgb(Decode::geomerics, b.t, n);
-    case Basis::tvec_blend: return irradiance_rgb(Decode::blend, b.t, n);
-    case Basis::tvec_hallucinated: return irradiance_rgb(Decode::hallucinated, b.t, n);
-    case Basis::tz: return irradiance_rgb(Decode::tz, b.t, tvector_zonal_from_zh3(b.zh3_zonal), n);
-    case Basis::tl2: return tl2_irradiance(b.tl2, n);
-    case Basis::sh1_linear: return sh_irradiance_linear(truncate_l1(b.sh), n);
-    case Basis::sh1_geomerics: return sh_l1_irradiance_geomerics(truncate_l1(b.sh), n);
-    case Basis::zh3: return zh3_irradiance(ZH3RGB<float>{truncate_l1(b.sh), b.zh3_zonal}, n);
-    case Basis::sh2: return sh_irradiance_linear(b.sh, n);
+    case Basis::tvec_ahd:
+        return irradiance_rgb(Decode::ahd, b.t, n);
+    case Basis::tvec_literal:
+        return irradiance_rgb(Decode::literal, b.t, n);
+    case Basis::tvec_linear:
+        return irradiance_rgb(Decode::linear, b.t, n);
+    case Basis::tvec_geomerics:
+        return irradiance_rgb(Decode::geomerics, b.t, n);
+    case Basis::tvec_blend:
+        return irradiance_rgb(Decode::blend, b.t, n);
+    case Basis::tvec_hallucinated:
+        return irradiance_rgb(Decode::hallucinated, b.t, n);
+    case Basis::tz:
+        return irradiance_rgb(Decode::tz, b.t, tvector_zonal_from_zh3(b.zh3_zonal), n);
+    case Basis::tl2:
+        return tl2_irradiance(b.tl2, n);
+    case Basis::sh1_linear:
+        return sh_irradiance_linear(truncate_l1(b.sh), n);
+    case Basis::sh1_geomerics:
+        return sh_l1_irradiance_geomerics(truncate_l1(b.sh), n);
+    case Basis::zh3:
+        return zh3_irradiance(ZH3RGB<float>{truncate_l1(b.sh), b.zh3_zonal}, n);
+    case Basis::sh2:
+        return sh_irradiance_linear(b.sh, n);
     }
     return {};
 }

@@ -164,7 +164,8 @@ void block_error(const Image& a, const Image& b, int block, ErrorSummary& summar
     if (b_std_error && b_std_error->pixels.size() != b.pixels.size()) throw Error("render: --diff standard errors differ in size");
     if (block < 1) throw Error("render: the error block must be at least 1 pixel, not " + std::to_string(block));
     double mean_b = 0;
-    for (const Vec3f& p : b.pixels) mean_b += luma(p);
+    for (const Vec3f& p : b.pixels)
+        mean_b += luma(p);
     mean_b /= double(std::max<size_t>(1, b.pixels.size()));
     double sum = 0, noise = 0;
     std::size_t blocks = 0;
@@ -194,7 +195,8 @@ Image error_heatmap(const Image& a, const Image& b, ErrorSummary& summary, const
     block_error(a, b, block, summary, b_std_error);
     if (a.width != b.width || a.height != b.height) throw Error("render: --diff images differ in size");
     double mean_b = 0;
-    for (const Vec3f& p : b.pixels) mean_b += luma(p);
+    for (const Vec3f& p : b.pixels)
+        mean_b += luma(p);
     mean_b /= double(std::max<size_t>(1, b.pixels.size()));
     Image h;
     h.width = a.width;
@@ -210,7 +212,8 @@ Image error_heatmap(const Image& a, const Image& b, ErrorSummary& summary, const
         if (b_std_error) noise += std::sqrt(2.0 / kPi) * double(b_std_error->pixels[i].x) / denom;
         const float t = float(std::min(1.0, e));
         // black -> red (0.1) -> yellow (0.3) -> white (1)
-        const float rch = std::min(1.0f, t / 0.1f), gch = std::clamp((t - 0.1f) / 0.2f, 0.0f, 1.0f), bch = std::clamp((t - 0.3f) / 0.7f, 0.0f, 1.0f);
+        const float rch = std::min(1.0f, t / 0.1f), gch = std::clamp((t - 0.1f) / 0.2f, 0.0f, 1.0f),
+                    bch = std::clamp((t - 0.3f) / 0.7f, 0.0f, 1.0f);
         h.pixels[i] = {rch, gch, bch};
     }
     const double count = double(std::max<size_t>(1, a.pixels.size()));
@@ -221,7 +224,8 @@ Image error_heatmap(const Image& a, const Image& b, ErrorSummary& summary, const
 
 float display_exposure(const Image& img) {
     std::vector<float> l;
-    for (const Vec3f& p : img.pixels) l.push_back(luma(p));
+    for (const Vec3f& p : img.pixels)
+        l.push_back(luma(p));
     if (l.empty()) return 1.0f;
     std::nth_element(l.begin(), l.begin() + long(l.size() * 99 / 100), l.end());
     const float top = l[l.size() * 99 / 100];
@@ -230,7 +234,8 @@ float display_exposure(const Image& img) {
 
 Image exposed(const Image& img, float k) {
     Image out = img;
-    for (Vec3f& p : out.pixels) p = p * k;
+    for (Vec3f& p : out.pixels)
+        p = p * k;
     return out;
 }
 

@@ -1,15 +1,15 @@
 #include "tprobe/sweep.hpp"
 
+#include "eval/chart.hpp"
 #include "tprobe/bake.hpp"
 #include "tprobe/error.hpp"
-#include "eval/chart.hpp"
 
 #include <chrono>
-#include <filesystem>
-#include <system_error>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <map>
+#include <system_error>
 
 namespace tprobe {
 
@@ -59,7 +59,8 @@ std::vector<SweepRow> sweep(const Scene& scene, const SweepSettings& s, const st
                 if (log) {
                     char line[200];
                     std::snprintf(line, sizeof line, "rays %u%s%s: %.2fs, %llu samples", rays, dn ? ", denoised" : "",
-                                  target > 0 ? (", target " + std::to_string(target)).c_str() : "", seconds, (unsigned long long)st.probe_samples);
+                                  target > 0 ? (", target " + std::to_string(target)).c_str() : "", seconds,
+                                  (unsigned long long)st.probe_samples);
                     log(line);
                 }
             }
@@ -68,20 +69,22 @@ std::vector<SweepRow> sweep(const Scene& scene, const SweepSettings& s, const st
 }
 
 std::string sweep_csv(const std::vector<SweepRow>& rows) {
-    std::string o = "rays,denoise,target_error,seconds,samples,representation,floats,rmse,rel_rmse,smape,max_err,bias,rel_rmse_centre,rel_rmse_between,rgb_rel_rmse,colour_deg\n";
+    std::string o = "rays,denoise,target_error,seconds,samples,representation,floats,rmse,rel_rmse,smape,max_err,bias,rel_rmse_centre,rel_"
+                    "rmse_between,rgb_rel_rmse,colour_deg\n";
     char b[512];
     for (const SweepRow& r : rows) {
-        std::snprintf(b, sizeof b, "%u,%s,%.6g,%.6g,%llu,%s,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g\n", r.rays, r.denoised ? "on" : "off", r.target_error,
-                      r.seconds, (unsigned long long)r.samples, basis_name(r.basis), basis_floats(r.basis), r.error.rmse, r.error.rel_rmse,
-                      r.error.smape, r.error.max_err, r.error.bias, r.error.rel_rmse_centre, r.error.rel_rmse_between,
-                      r.error.rgb_rel_rmse, r.error.colour_deg);
+        std::snprintf(b, sizeof b, "%u,%s,%.6g,%.6g,%llu,%s,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g\n", r.rays,
+                      r.denoised ? "on" : "off", r.target_error, r.seconds, (unsigned long long)r.samples, basis_name(r.basis),
+                      basis_floats(r.basis), r.error.rmse, r.error.rel_rmse, r.error.smape, r.error.max_err, r.error.bias,
+                      r.error.rel_rmse_centre, r.error.rel_rmse_between, r.error.rgb_rel_rmse, r.error.colour_deg);
         o += b;
     }
     return o;
 }
 
 std::string sweep_chart_svg(const std::vector<SweepRow>& rows, const std::string& title, bool at_centres) {
-    static const char* colours[] = {"#1f77b4", "#7f7f7f", "#bcbd22", "#2ca02c", "#9467bd", "#d62728", "#ff7f0e", "#aec7e8", "#8c564b", "#17becf", "#e377c2", "#000000"};
+    static const char* colours[] = {"#1f77b4", "#7f7f7f", "#bcbd22", "#2ca02c", "#9467bd", "#d62728",
+                                    "#ff7f0e", "#aec7e8", "#8c564b", "#17becf", "#e377c2", "#000000"};
     static_assert(sizeof colours / sizeof colours[0] >= int(Basis::sh2) + 1, "one colour per basis");
     std::map<std::string, ChartSeries> by_key;
     std::vector<std::string> order;
@@ -103,7 +106,8 @@ std::string sweep_chart_svg(const std::vector<SweepRow>& rows, const std::string
         it->second.points.push_back({r.seconds, at_centres ? r.error.rel_rmse_centre : r.error.rel_rmse});
     }
     std::vector<ChartSeries> series;
-    for (const auto& k : order) series.push_back(by_key[k]);
+    for (const auto& k : order)
+        series.push_back(by_key[k]);
     ChartSpec spec;
     spec.title = title;
     spec.x_label = "bake seconds (placement + tracing + denoising)";

@@ -1,12 +1,12 @@
 #include "tprobe/export.hpp"
 #include "tprobe/volume_io.hpp"
 
+#include "io/output_file.hpp"
 #include "tprobe/core/half.hpp"
 #include "tprobe/core/tl2.hpp"
 #include "tprobe/error.hpp"
 #include "tprobe/runtime/runtime.hpp"
 #include "tprobe/runtime/runtime_atlas.hpp"
-#include "io/output_file.hpp"
 
 #include <nanovdb/util/GridBuilder.h>
 #include <nanovdb/util/GridChecksum.h>
@@ -19,17 +19,20 @@
 
 namespace tprobe {
 
+Decode parse_decode(const std::string& name, const std::string& what) {
+    Decode d;
+    if (!decode_from_name(name.c_str(), d)) throw Error(what + " '" + name + "' is not one of " + decode_names());
+    return d;
+}
+
 Decode export_decode(const ProbeVolume& vol, const ExportOptions& opt) {
     Decode decode = opt.tl2 ? Decode::tl2 : opt.sh2 ? Decode::sh2 : opt.zonal ? Decode::tz : kDefaultDecode;
     if (!opt.decode.empty()) {
-        if (!decode_from_name(opt.decode.c_str(), decode)) {
-            std::string names;
-            for (int k = 0; k < kDecodeCount; ++k) names += std::string(k ? ", " : "") + kDecodeNames[k];
-            throw Error("export: decode '" + opt.decode + "' is not one of " + names);
-        }
+        decode = parse_decode(opt.decode, "export: decode");
     } else if (!opt.zonal && !opt.tl2 && !opt.sh2 && vol.meta.count("decode")) {
         const std::string& dec = vol.meta.at("decode");
-        if (!decode_from_name(dec.c_str(), decode)) throw Error("export: the volume's metadata 'decode' is '" + dec + "', not a decode this version knows");
+        if (!decode_from_name(dec.c_str(), decode))
+            throw Error("export: the volume's metadata 'decode' is '" + dec + "', not a decode this version knows");
     }
     if (decode == Decode::tz && !opt.zonal) throw Error("export: the decode 'tz' needs the zonal scalar (--basis tz or all)");
     if (decode == Decode::tl2 && !opt.tl2) throw Error("export: the decode 'tl2' needs the tl2 bytes (--basis tl2 or all)");
@@ -63,11 +66,13 @@ constexpr int kMaxScalars = 6 + 1 + 12 + int(rt::kSH2Scalars);
 int probe_scalars(const ProbeRecord& p, const ExportOptions& opt, float out[kMaxScalars]) {
     const float t[6] = {p.t.v.x, p.t.v.y, p.t.v.z, p.t.Y, p.t.Co, p.t.Cg};
     int n = 0;
-    for (int k = 0; k < 6; ++k) out[n++] = t[k];
+    for (int k = 0; k < 6; ++k)
+        out[n++] = t[k];
     if (opt.zonal) out[n++] = tvector_zonal_from_zh3(p.zh3_zonal);
     if (opt.sh1)
         for (int c = 0; c < 4; ++c)
-            for (int ch = 0; ch < 3; ++ch) out[n++] = p.sh.c[c][ch];
+            for (int ch = 0; ch < 3; ++ch)
+                out[n++] = p.sh.c[c][ch];
     if (opt.sh2) {
         float ycc[3][9];
         sh2_to_ycocg(p.sh, ycc);
@@ -83,7 +88,8 @@ float half_exposure(const std::vector<const ProbeRecord*>& probes, const ExportO
     for (const ProbeRecord* p : probes) {
         float v[kMaxScalars];
         const int n = probe_scalars(*p, opt, v);
-        for (int k = 0; k < n; ++k) top = std::fmax(top, std::fabs(v[k]));
+        for (int k = 0; k < n; ++k)
+            top = std::fmax(top, std::fabs(v[k]));
     }
     return choose_half_exposure(top);
 }
@@ -108,12 +114,15 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     // The scalars of one record and their byte offsets, in layout order.
     std::uint32_t offsets[kMaxScalars];
     int count = 0;
-    for (int k = 0; k < 6; ++k) offsets[count++] = 4 + std::uint32_t(k) * scalar;
+    for (int k = 0; k < 6; ++k)
+        offsets[count++] = 4 + std::uint32_t(k) * scalar;
     if (opt.zonal) offsets[count++] = zonal_offset;
     if (opt.sh1)
-        for (int k = 0; k < 12; ++k) offsets[count++] = sh1_offset + std::uint32_t(k) * scalar;
+        for (int k = 0; k < 12; ++k)
+            offsets[count++] = sh1_offset + std::uint32_t(k) * scalar;
     if (opt.sh2)
-        for (std::uint32_t k = 0; k < rt::kSH2Scalars; ++k) offsets[count++] = sh2_offset + k * scalar;
+        for (std::uint32_t k = 0; k < rt::kSH2Scalars; ++k)
+            offsets[count++] = sh2_offset + k * scalar;
     auto scalars = [&](const ProbeRecord& p, float out[kMaxScalars]) { probe_scalars(p, opt, out); };
     const float exposure = opt.half ? half_exposure(probes, opt) : 1.0f;
 
@@ -189,7 +198,8 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     ph.levels = std::uint32_t(vol.levels);
     ph.level_ratio = std::uint32_t(vol.level_ratio);
     for (int level = 0; level < vol.levels; ++level)
-        for (int k = 0; k < 3; ++k) ph.level_origin[level][k] = origin[level][k];
+        for (int k = 0; k < 3; ++k)
+            ph.level_origin[level][k] = origin[level][k];
     std::memcpy(pl, &ph, sizeof ph);
     unsigned char* rec = pl + sizeof ph;
     for (const ProbeRecord* p : probes) {
@@ -237,7 +247,8 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     fh.scene_hash[0] = std::uint32_t(scene_hash), fh.scene_hash[1] = std::uint32_t(scene_hash >> 32);
     // FNV-1a runs byte by byte, so the checksum of the grids laid end to end is one pass over each.
     std::uint64_t sum = rt::fnv1a64(nullptr, 0);
-    for (auto& hd : handles) sum = rt::fnv1a64(hd.data(), hd.size(), sum);
+    for (auto& hd : handles)
+        sum = rt::fnv1a64(hd.data(), hd.size(), sum);
     fh.checksum = sum;
     stats.probes = probes.size();
     stats.bytes = sizeof fh + grids_size;
@@ -245,7 +256,8 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     stats.exposure = exposure;
     stats.level_probes.assign(size_t(vol.levels), 0);
     stats.level_bytes.assign(size_t(vol.levels), 0);
-    for (const ProbeRecord* p : probes) ++stats.level_probes[p->level];
+    for (const ProbeRecord* p : probes)
+        ++stats.level_probes[p->level];
     for (size_t l = 0; l < handles.size(); ++l)
         stats.level_bytes[l] = handles[l].size() - (l == 0 ? payload_size : 0) + stats.level_probes[l] * stride;
     return result;
@@ -256,7 +268,8 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
 std::string export_nanovdb_bytes(const ProbeVolume& vol, const ExportOptions& opt, ExportStats& stats) {
     const ExportedGrids g = build_export(vol, opt, stats);
     std::string out(reinterpret_cast<const char*>(&g.header), sizeof g.header);
-    for (const auto& hd : g.handles) out.append(reinterpret_cast<const char*>(hd.data()), hd.size());
+    for (const auto& hd : g.handles)
+        out.append(reinterpret_cast<const char*>(hd.data()), hd.size());
     return out;
 }
 
@@ -264,7 +277,8 @@ void export_nanovdb(const ProbeVolume& vol, const std::string& path, const Expor
     const ExportedGrids g = build_export(vol, opt, stats);
     OutputFile out(path);
     out.write(&g.header, sizeof g.header);
-    for (const auto& hd : g.handles) out.write(hd.data(), hd.size());
+    for (const auto& hd : g.handles)
+        out.write(hd.data(), hd.size());
     out.commit();
 }
 
@@ -272,14 +286,16 @@ namespace {
 
 // The brick atlas (layout in runtime_atlas.hpp), built in memory.
 std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasStats& stats) {
-    if (opt.brick != 2 && opt.brick != 4 && opt.brick != 8) throw Error("export: the atlas brick size must be 2, 4 or 8, not " + std::to_string(opt.brick));
+    if (opt.brick != 2 && opt.brick != 4 && opt.brick != 8)
+        throw Error("export: the atlas brick size must be 2, 4 or 8, not " + std::to_string(opt.brick));
     const std::vector<const ProbeRecord*> probes = stored_probes(vol);
     const Decode decode = export_decode(vol, opt);
     // The atlas carries no sh2 channel: with opt.sh2 it holds the other channels (and the exposure
     // of the .nvdb with the same options); a decode of sh2 it cannot hold.
     if (decode == Decode::sh2)
-        throw Error("export: the brick atlas does not carry the sh2 scalars, so its decode cannot be 'sh2' (write the .nvdb alone, or choose "
-                    "another --basis or --decode for the atlas)");
+        throw Error(
+            "export: the brick atlas does not carry the sh2 scalars, so its decode cannot be 'sh2' (write the .nvdb alone, or choose "
+            "another --basis or --decode for the atlas)");
     const float exposure = half_exposure(probes, opt);
     const int B = opt.brick, shift = B == 2 ? 1 : B == 4 ? 2 : 3;
     const std::uint32_t edge = std::uint32_t(B) + 1;
@@ -310,11 +326,13 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
             continue;
         }
         std::int64_t lo[3], hi[3];
-        for (int a = 0; a < 3; ++a) lo[a] = INT64_MAX, hi[a] = INT64_MIN;
+        for (int a = 0; a < 3; ++a)
+            lo[a] = INT64_MAX, hi[a] = INT64_MIN;
         for (size_t n = vol.level_begin(level); n < vol.level_end(level); ++n) {
             const ProbeRecord& p = vol.probes[n];
             const std::int64_t c[3] = {p.i, p.j, p.k};
-            for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], c[a]), hi[a] = std::max(hi[a], c[a]);
+            for (int a = 0; a < 3; ++a)
+                lo[a] = std::min(lo[a], c[a]), hi[a] = std::max(hi[a], c[a]);
         }
         std::uint64_t entries = 1;
         for (int a = 0; a < 3; ++a) {
@@ -325,7 +343,8 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
             entries *= lv.bricks[a];
         }
         if (entries + indirection.size() > (std::uint64_t(1) << 28))
-            throw Error("export: the atlas indirection of level " + std::to_string(level) + " would exceed 2^28 bricks (choose a larger brick)");
+            throw Error("export: the atlas indirection of level " + std::to_string(level) +
+                        " would exceed 2^28 bricks (choose a larger brick)");
         const size_t first = indirection.size();
         indirection.resize(first + size_t(entries), 0);
         for (size_t n = vol.level_begin(level); n < vol.level_end(level); ++n) {
@@ -345,13 +364,16 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
         }
     }
     std::uint64_t bricks = 0;
-    for (std::uint32_t e : indirection) bricks += e;
+    for (std::uint32_t e : indirection)
+        bricks += e;
     // The atlas extent: about a cube of bricks.
     std::uint32_t ax = 1;
-    while (std::uint64_t(ax) * ax * ax < bricks) ++ax;
+    while (std::uint64_t(ax) * ax * ax < bricks)
+        ++ax;
     ax = std::min(ax, rt::kAtlasBrickCoordinateLimit);
     std::uint32_t ay = 1;
-    while (std::uint64_t(ax) * ay * ay < bricks && ay < ax) ++ay;
+    while (std::uint64_t(ax) * ay * ay < bricks && ay < ax)
+        ++ay;
     const std::uint64_t az = (bricks + std::uint64_t(ax) * ay - 1) / (std::uint64_t(ax) * ay);
     const std::uint64_t texels = std::uint64_t(ax) * ay * az * edge * edge * edge;
     if (az > rt::kAtlasBrickCoordinateLimit || texels > rt::kAtlasTexelLimit)
@@ -393,13 +415,15 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
                 for (std::uint32_t bx = 0; bx < lv.bricks[0]; ++bx) {
                     std::uint32_t& e = indirection[lv.indirection_first + (size_t(bz) * lv.bricks[1] + by) * lv.bricks[0] + bx];
                     if (!e) continue;
-                    const std::uint32_t sx = std::uint32_t(slot % ax), sy = std::uint32_t(slot / ax % ay), sz = std::uint32_t(slot / (std::uint64_t(ax) * ay));
+                    const std::uint32_t sx = std::uint32_t(slot % ax), sy = std::uint32_t(slot / ax % ay),
+                                        sz = std::uint32_t(slot / (std::uint64_t(ax) * ay));
                     ++slot;
                     e = 0x80000000u | sz << 20 | sy << 10 | sx;
                     for (std::uint32_t tz = 0; tz < edge; ++tz)
                         for (std::uint32_t ty = 0; ty < edge; ++ty)
                             for (std::uint32_t tx = 0; tx < edge; ++tx) {
-                                const long n = vol.find(level, lv.origin[0] + std::int32_t(bx * std::uint32_t(B) + tx), lv.origin[1] + std::int32_t(by * std::uint32_t(B) + ty),
+                                const long n = vol.find(level, lv.origin[0] + std::int32_t(bx * std::uint32_t(B) + tx),
+                                                        lv.origin[1] + std::int32_t(by * std::uint32_t(B) + ty),
                                                         lv.origin[2] + std::int32_t(bz * std::uint32_t(B) + tz));
                                 if (n < 0) continue;
                                 const ProbeRecord& p = vol.probes[size_t(n)];
@@ -410,7 +434,8 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
                                     std::int16_t off[3];
                                     offset_code(p.offset, hl, off);
                                     w[0] = std::uint32_t(std::uint16_t(off[0])) | std::uint32_t(std::uint16_t(off[1])) << 16;
-                                    w[1] = std::uint32_t(std::uint16_t(off[2])) | rt::kAtlasPlaced | rt::kAtlasValid | std::uint32_t(clear_octants(p.free.data())) << 24;
+                                    w[1] = std::uint32_t(std::uint16_t(off[2])) | rt::kAtlasPlaced | rt::kAtlasValid |
+                                           std::uint32_t(clear_octants(p.free.data())) << 24;
                                     const auto found = visibility.emplace(p.free, std::uint32_t(visibility.size()));
                                     if (found.second) visibility_order.push_back(&found.first->first);
                                     w[2] = found.first->second;
@@ -419,7 +444,8 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
                                     unsigned char* a = irr + 8 * texel;
                                     unsigned char* b = irr + 8 * (texels + texel);
                                     float stored[6];
-                                    for (int k = 0; k < 4; ++k) stored[k] = half(a + 2 * k, v[k]);
+                                    for (int k = 0; k < 4; ++k)
+                                        stored[k] = half(a + 2 * k, v[k]);
                                     stored[4] = half(b, v[4]), stored[5] = half(b + 2, v[5]);
                                     if (opt.tl2) { // against the T-vector as read back, as the half .nvdb's
                                         unsigned char q[kTl2Bytes];
@@ -429,7 +455,8 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
                                     }
                                     if (opt.zonal) half(b + 4, v[6]);
                                     if (opt.sh1)
-                                        for (int k = 0; k < 12; ++k) half(sh1 + 8 * (size_t(k / 4) * texels + texel) + 2 * (k % 4), v[(opt.zonal ? 7 : 6) + k]);
+                                        for (int k = 0; k < 12; ++k)
+                                            half(sh1 + 8 * (size_t(k / 4) * texels + texel) + 2 * (k % 4), v[(opt.zonal ? 7 : 6) + k]);
                                 }
                                 std::memcpy(probe_tex + 16 * texel, w, sizeof w);
                             }
@@ -439,7 +466,8 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
     h.visibility_count = std::uint32_t(visibility_order.size());
     h.sections[rt::kVisibilityTable] = {at, std::uint64_t(rt::kAtlasVisibilityStride) * visibility_order.size()};
     out.resize(size_t(at + h.sections[rt::kVisibilityTable].size), '\0');
-    for (size_t k = 0; k < visibility_order.size(); ++k) std::memcpy(&out[size_t(at) + rt::kAtlasVisibilityStride * k], visibility_order[k]->data(), kVisibilityDataBytes);
+    for (size_t k = 0; k < visibility_order.size(); ++k)
+        std::memcpy(&out[size_t(at) + rt::kAtlasVisibilityStride * k], visibility_order[k]->data(), kVisibilityDataBytes);
     h.file_size = out.size();
     std::memcpy(&out[0], &h, sizeof h);
     h.checksum = rt::detail::atlas_checksum(reinterpret_cast<const unsigned char*>(out.data()), out.size());
@@ -456,7 +484,9 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
 
 } // namespace
 
-std::string export_atlas_bytes(const ProbeVolume& vol, const ExportOptions& opt, AtlasStats& stats) { return build_atlas(vol, opt, stats); }
+std::string export_atlas_bytes(const ProbeVolume& vol, const ExportOptions& opt, AtlasStats& stats) {
+    return build_atlas(vol, opt, stats);
+}
 
 void export_atlas(const ProbeVolume& vol, const std::string& path, const ExportOptions& opt, AtlasStats& stats) {
     const std::string bytes = build_atlas(vol, opt, stats);

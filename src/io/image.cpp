@@ -1,9 +1,9 @@
 #include "tprobe/image.hpp"
 
-#include "tprobe/error.hpp"
-#include "tprobe/limits.hpp"
 #include "io/input_file.hpp"
 #include "io/output_file.hpp"
+#include "tprobe/error.hpp"
+#include "tprobe/limits.hpp"
 
 #include <OpenEXR/ImfArray.h>
 #include <OpenEXR/ImfRgbaFile.h>
@@ -79,7 +79,8 @@ Image load_rgbe(const std::string& path) {
     size_t pos = 0;
     auto line = [&]() {
         std::string l;
-        while (pos < data.size() && data[pos] != '\n') l += data[pos++];
+        while (pos < data.size() && data[pos] != '\n')
+            l += data[pos++];
         if (pos >= data.size()) throw Error(path + ": truncated Radiance HDR header");
         ++pos;
         return l;
@@ -128,11 +129,13 @@ Image load_rgbe(const std::string& path) {
                         if (count > w - x) throw Error(path + ": RLE run overflows its scanline");
                         need(1);
                         const auto v = static_cast<unsigned char>(data[pos++]);
-                        for (int k = 0; k < count; ++k) scan[size_t(x++) * 4 + size_t(c)] = v;
+                        for (int k = 0; k < count; ++k)
+                            scan[size_t(x++) * 4 + size_t(c)] = v;
                     } else {
                         if (count == 0 || count > w - x) throw Error(path + ": bad RLE literal run");
                         need(size_t(count));
-                        for (int k = 0; k < count; ++k) scan[size_t(x++) * 4 + size_t(c)] = static_cast<unsigned char>(data[pos++]);
+                        for (int k = 0; k < count; ++k)
+                            scan[size_t(x++) * 4 + size_t(c)] = static_cast<unsigned char>(data[pos++]);
                     }
                 }
             }
@@ -188,10 +191,14 @@ Image load_image(const std::string& path) {
     }
     const std::string ext = lower_extension(path);
     Image img;
-    if (ext == "exr") img = load_exr(path);
-    else if (ext == "hdr") img = load_rgbe(path);
-    else if (ext == "png" || ext == "jpg" || ext == "jpeg" || ext == "tga" || ext == "bmp") img = load_stb(path);
-    else throw Error(path + ": unsupported image extension '." + ext + "' (expected .exr, .hdr, .png, .jpg, .tga, .bmp)");
+    if (ext == "exr")
+        img = load_exr(path);
+    else if (ext == "hdr")
+        img = load_rgbe(path);
+    else if (ext == "png" || ext == "jpg" || ext == "jpeg" || ext == "tga" || ext == "bmp")
+        img = load_stb(path);
+    else
+        throw Error(path + ": unsupported image extension '." + ext + "' (expected .exr, .hdr, .png, .jpg, .tga, .bmp)");
     for (std::size_t i = 0; i < img.pixels.size(); ++i) {
         const Vec3f& p = img.pixels[i];
         if (isfinite(p) && p.x >= 0 && p.y >= 0 && p.z >= 0 && std::max(p.x, std::max(p.y, p.z)) <= float(limits::kMaxRadiance)) continue;
@@ -210,7 +217,8 @@ void save_image(const Image& img, const std::string& path) {
     std::string bytes;
     if (ext == "exr") {
         std::vector<Imf::Rgba> px(img.pixels.size());
-        for (size_t i = 0; i < px.size(); ++i) px[i] = Imf::Rgba(img.pixels[i].x, img.pixels[i].y, img.pixels[i].z, 1.0f);
+        for (size_t i = 0; i < px.size(); ++i)
+            px[i] = Imf::Rgba(img.pixels[i].x, img.pixels[i].y, img.pixels[i].z, 1.0f);
         try {
             Imf::StdOSStream os;
             {
@@ -225,8 +233,11 @@ void save_image(const Image& img, const std::string& path) {
     } else if (ext == "png") {
         std::vector<unsigned char> px(img.pixels.size() * 3);
         for (size_t i = 0; i < img.pixels.size(); ++i)
-            for (int c = 0; c < 3; ++c) px[3 * i + size_t(c)] = (unsigned char)std::lround(255.0f * linear_to_srgb(img.pixels[i][c]));
-        auto append = [](void* ctx, void* data, int n) { static_cast<std::string*>(ctx)->append(static_cast<const char*>(data), size_t(n)); };
+            for (int c = 0; c < 3; ++c)
+                px[3 * i + size_t(c)] = (unsigned char)std::lround(255.0f * linear_to_srgb(img.pixels[i][c]));
+        auto append = [](void* ctx, void* data, int n) {
+            static_cast<std::string*>(ctx)->append(static_cast<const char*>(data), size_t(n));
+        };
         if (!stbi_write_png_to_func(append, &bytes, img.width, img.height, 3, px.data(), img.width * 3))
             throw Error(path + ": cannot encode PNG image");
     } else {

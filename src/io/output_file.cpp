@@ -88,7 +88,8 @@ OutputFile::~OutputFile() {
 }
 
 void OutputFile::fail(const std::string& what, int err) const {
-    throw Error(final_ + ": " + what + " (" + std::strerror(err) + "); the output was not written (a file already at this path is unchanged)");
+    throw Error(final_ + ": " + what + " (" + std::strerror(err) +
+                "); the output was not written (a file already at this path is unchanged)");
 }
 
 int OutputFile::raw_write(std::uint64_t offset, const char* p, std::size_t n) {

@@ -50,7 +50,7 @@ class OutputFile {
   private:
     class Buffer;
     int raw_write(std::uint64_t offset, const char* p, std::size_t n); // 0 or errno
-    std::string final_, target_, temp_; // the path given, the file it names (links followed), the temporary
+    std::string final_, target_, temp_;                                // the path given, the file it names (links followed), the temporary
     int fd_ = -1;
     std::uint64_t end_ = 0;
     bool committed_ = false;

@@ -30,7 +30,9 @@ const char* kind_of(mode_t m) {
     return "not a regular file";
 }
 
-std::string quoted(const NamedPath& p) { return p.role + " '" + p.path + "'"; }
+std::string quoted(const NamedPath& p) {
+    return p.role + " '" + p.path + "'";
+}
 
 // Creates and removes an empty file in `folder`: the one test that answers for read-only mounts,
 // /proc, permissions and missing folders alike, whoever runs the command.
@@ -111,13 +113,15 @@ void check_output_paths(const std::vector<NamedPath>& inputs, const std::vector<
             const FileId iid = id_of(in.path);
             const bool same = (oid.exists && iid.exists && oid.dev == iid.dev && oid.ino == iid.ino) || oabs == absolute_of(in.path);
             if (same)
-                throw Error(quoted(out) + " is also " + in.role + " ('" + in.path + "'), an input of this command, which would overwrite it; "
+                throw Error(quoted(out) + " is also " + in.role + " ('" + in.path +
+                            "'), an input of this command, which would overwrite it; "
                             "give another output path");
         }
         for (size_t k = 0; k < targets.size(); ++k) {
             const FileId kid = id_of(targets[k]);
             if (targets[k] == oabs || (oid.exists && kid.exists && oid.dev == kid.dev && oid.ino == kid.ino))
-                throw Error(quoted(out) + " and " + quoted(outputs[k]) + " name the same file: one output would be lost; give each its own path");
+                throw Error(quoted(out) + " and " + quoted(outputs[k]) +
+                            " name the same file: one output would be lost; give each its own path");
         }
         targets.push_back(oabs);
         probe_folder(folder_of(target), out);
@@ -127,7 +131,8 @@ void check_output_paths(const std::vector<NamedPath>& inputs, const std::vector<
 void check_output_folder(const NamedPath& folder) {
     if (folder.path.empty()) throw Error(folder.role + ": an empty path");
     std::string p = folder.path;
-    while (p.size() > 1 && p.back() == '/') p.pop_back();
+    while (p.size() > 1 && p.back() == '/')
+        p.pop_back();
     struct stat st {};
     if (::stat(p.c_str(), &st) == 0) {
         if (!S_ISDIR(st.st_mode)) throw Error(quoted(folder) + " is " + kind_of(st.st_mode) + ", not a folder");

@@ -1,5 +1,7 @@
 #include "tprobe/version.hpp"
 
 namespace tprobe {
-const char* tool_version() { return TPROBE_VERSION; }
+const char* tool_version() {
+    return TPROBE_VERSION;
+}
 } // namespace tprobe

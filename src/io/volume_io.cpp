@@ -1,9 +1,9 @@
 #include "tprobe/volume_io.hpp"
 
-#include "tprobe/error.hpp"
-#include "tprobe/version.hpp"
 #include "io/input_file.hpp"
 #include "io/output_file.hpp"
+#include "tprobe/error.hpp"
+#include "tprobe/version.hpp"
 
 #include <openvdb/openvdb.h>
 
@@ -29,14 +29,15 @@ bool record_finite(const ProbeRecord& p) {
                   isfinite(p.delta.v) && std::isfinite(p.delta.Y) && std::isfinite(p.delta.Co) && std::isfinite(p.delta.Cg) &&
                   isfinite(p.delta_emitters.v) && std::isfinite(p.delta_emitters.Y) && std::isfinite(p.delta_emitters.Co) &&
                   std::isfinite(p.delta_emitters.Cg);
-    for (int i = 0; i < 9; ++i) finite = finite && isfinite(p.sh.c[i]);
+    for (int i = 0; i < 9; ++i)
+        finite = finite && isfinite(p.sh.c[i]);
     return finite;
 }
 
 using openvdb::Coord;
 
-template <typename GridT> typename GridT::Ptr make_grid(const std::string& name, const openvdb::math::Transform::Ptr& xf,
-                                                        const std::string& units) {
+template <typename GridT>
+typename GridT::Ptr make_grid(const std::string& name, const openvdb::math::Transform::Ptr& xf, const std::string& units) {
     auto g = GridT::create();
     g->setName(name);
     g->setTransform(xf);
@@ -44,11 +45,15 @@ template <typename GridT> typename GridT::Ptr make_grid(const std::string& name,
     return g;
 }
 
-openvdb::Vec3s to_vdb(const Vec3f& v) { return {v.x, v.y, v.z}; }
-Vec3f from_vdb(const openvdb::Vec3s& v) { return {v.x(), v.y(), v.z()}; }
+openvdb::Vec3s to_vdb(const Vec3f& v) {
+    return {v.x, v.y, v.z};
+}
+Vec3f from_vdb(const openvdb::Vec3s& v) {
+    return {v.x(), v.y(), v.z()};
+}
 
-template <typename GridT> typename GridT::Ptr get_grid(const openvdb::GridPtrVecPtr& grids, const std::string& name,
-                                                       const std::string& path) {
+template <typename GridT>
+typename GridT::Ptr get_grid(const openvdb::GridPtrVecPtr& grids, const std::string& name, const std::string& path) {
     for (const auto& g : *grids)
         if (g->getName() == name) {
             auto typed = openvdb::gridPtrCast<GridT>(g);
@@ -63,7 +68,8 @@ constexpr char kTrailerMagic[8] = {'T', 'P', 'V', 'D', 'B', 'S', 'U', 'M'};
 constexpr std::uint64_t kFnvOffset = 0xcbf29ce484222325ull;
 
 std::uint64_t fnv1a(const char* p, std::size_t n, std::uint64_t h = kFnvOffset) {
-    for (std::size_t i = 0; i < n; ++i) h = (h ^ static_cast<unsigned char>(p[i])) * 0x100000001b3ull;
+    for (std::size_t i = 0; i < n; ++i)
+        h = (h ^ static_cast<unsigned char>(p[i])) * 0x100000001b3ull;
     return h;
 }
 
@@ -108,7 +114,8 @@ struct ArchiveWriter : openvdb::io::Archive {
             openvdb::GridBase::ConstPtr grid = make(n);
             // Archive::write would rename a repeated or empty name ("name[0]"); readers look grids up by name.
             if (!grid || grid->getName().empty() || !names.insert(grid->getName()).second)
-                throw Error("write_volume: grid " + std::to_string(n) + (grid ? " '" + grid->getName() + "' is unnamed or repeated" : " is missing"));
+                throw Error("write_volume: grid " + std::to_string(n) +
+                            (grid ? " '" + grid->getName() + "' is unnamed or repeated" : " is missing"));
             io::GridDescriptor gd(grid->getName(), grid->type(), grid->saveFloatAsHalf());
             writeGrid(gd, grid, os, /*seekable=*/true);
             io::setDataCompression(os, compression()); // writeGrid sets per-grid options
@@ -182,19 +189,25 @@ namespace {
 constexpr int kFreeDistanceGrids = (kVisibilityDataBytes + 3) / 4; // 7
 std::int32_t pack_free(const ProbeRecord& p, int g) {
     std::uint32_t v = 0;
-    for (int b = 0; b < 4 && 4 * g + b < kVisibilityDataBytes; ++b) v |= std::uint32_t(p.free[size_t(4 * g + b)]) << (8 * b);
+    for (int b = 0; b < 4 && 4 * g + b < kVisibilityDataBytes; ++b)
+        v |= std::uint32_t(p.free[size_t(4 * g + b)]) << (8 * b);
     return std::int32_t(v);
 }
 void unpack_free(std::int32_t packed, int g, ProbeRecord& p) {
-    for (int b = 0; b < 4 && 4 * g + b < kVisibilityDataBytes; ++b) p.free[size_t(4 * g + b)] = std::uint8_t(std::uint32_t(packed) >> (8 * b));
+    for (int b = 0; b < 4 && 4 * g + b < kVisibilityDataBytes; ++b)
+        p.free[size_t(4 * g + b)] = std::uint8_t(std::uint32_t(packed) >> (8 * b));
 }
 } // namespace
 
-std::string volume_checksum_trailer(const char* bytes, std::size_t n) { return checksum_trailer(n, fnv1a(bytes, n)); }
+std::string volume_checksum_trailer(const char* bytes, std::size_t n) {
+    return checksum_trailer(n, fnv1a(bytes, n));
+}
 
 namespace {
 // Level 0's grids carry the plain names; level L's add "_level<L>" and a transform of its spacing.
-std::string level_name(const std::string& name, int level) { return level == 0 ? name : name + "_level" + std::to_string(level); }
+std::string level_name(const std::string& name, int level) {
+    return level == 0 ? name : name + "_level" + std::to_string(level);
+}
 
 // The grids of one level, in file order.
 constexpr int kDeltaGrids = 4;
@@ -225,8 +238,10 @@ openvdb::Vec3s delta_value(const ProbeRecord& p, int g) {
 }
 void set_delta_value(ProbeRecord& p, int g, const openvdb::Vec3s& v) {
     TVectorf& d = g < 2 ? p.delta : p.delta_emitters;
-    if (g % 2 == 0) d.v = from_vdb(v);
-    else d.Y = v.x(), d.Co = v.y(), d.Cg = v.z();
+    if (g % 2 == 0)
+        d.v = from_vdb(v);
+    else
+        d.Y = v.x(), d.Co = v.y(), d.Cg = v.z();
 }
 
 // Grid g (0 .. kGridsPerLevel - 1) of a level, built from the records.
@@ -245,7 +260,9 @@ openvdb::GridBase::Ptr make_level_grid(const ProbeVolume& v, int l, int g) {
                                      });
     if (g == 1) return level_grid<Vec3SGrid>(v, l, "probe_offset", "scene units", [](const ProbeRecord& p) { return to_vdb(p.offset); });
     if (g == 2) return level_grid<FloatGrid>(v, l, "backface_fraction", "fraction", [](const ProbeRecord& p) { return p.backface; });
-    if (g == 3) return level_grid<Int32Grid>(v, l, "visibility", "bit per neighbour", [](const ProbeRecord& p) { return std::int32_t(p.visibility); });
+    if (g == 3)
+        return level_grid<Int32Grid>(v, l, "visibility", "bit per neighbour",
+                                     [](const ProbeRecord& p) { return std::int32_t(p.visibility); });
     g -= 4;
     if (g < kFreeDistanceGrids)
         return level_grid<Int32Grid>(v, l, "visibility_planes_" + std::to_string(g),
@@ -254,9 +271,11 @@ openvdb::GridBase::Ptr make_level_grid(const ProbeVolume& v, int l, int g) {
     g -= kFreeDistanceGrids;
     if (g == 0) return level_grid<Vec3SGrid>(v, l, "tvec_v", "W m^-2", [](const ProbeRecord& p) { return to_vdb(p.t.v); });
     if (g == 1)
-        return level_grid<Vec3SGrid>(v, l, "tvec_ycocg", "W m^-2", [](const ProbeRecord& p) { return openvdb::Vec3s(p.t.Y, p.t.Co, p.t.Cg); });
+        return level_grid<Vec3SGrid>(v, l, "tvec_ycocg", "W m^-2",
+                                     [](const ProbeRecord& p) { return openvdb::Vec3s(p.t.Y, p.t.Co, p.t.Cg); });
     g -= 2;
-    if (g < 9) return level_grid<Vec3SGrid>(v, l, "sh_c" + std::to_string(g), sh_units, [g](const ProbeRecord& p) { return to_vdb(p.sh.c[g]); });
+    if (g < 9)
+        return level_grid<Vec3SGrid>(v, l, "sh_c" + std::to_string(g), sh_units, [g](const ProbeRecord& p) { return to_vdb(p.sh.c[g]); });
     g -= 9;
     if (g == 0) return level_grid<Vec3SGrid>(v, l, "zh3_zonal", sh_units, [](const ProbeRecord& p) { return to_vdb(p.zh3_zonal); });
     if (g == 1) return level_grid<FloatGrid>(v, l, "variance_luma", "(W m^-2)^2", [](const ProbeRecord& p) { return p.var_luma; });
@@ -267,8 +286,9 @@ openvdb::GridBase::Ptr make_level_grid(const ProbeVolume& v, int l, int g) {
                                      [](const ProbeRecord& p) { return p.var_v; });
     g -= 5;
     if (g < kDeltaGrids)
-        return level_grid<Vec3SGrid>(v, l, kDeltaGridNames[g], g < 2 ? "W m^-2 (the exact part)" : "W m^-2 (the exact part's emitter light)",
-                                     [g](const ProbeRecord& p) { return delta_value(p, g); }, true);
+        return level_grid<Vec3SGrid>(
+            v, l, kDeltaGridNames[g], g < 2 ? "W m^-2 (the exact part)" : "W m^-2 (the exact part's emitter light)",
+            [g](const ProbeRecord& p) { return delta_value(p, g); }, true);
     throw Error("write_volume: no grid " + std::to_string(g));
 }
 } // namespace
@@ -281,12 +301,14 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
             char buf[200];
             std::snprintf(buf, sizeof buf, "probe (%d, %d, %d) of level %d: its light overflows single precision (Y %g, variance %g)",
                           int(p.i), int(p.j), int(p.k), int(p.level), double(p.t.Y), double(p.var_luma));
-            throw Error(path + ": " + buf + ": a light, emitter or environment is too bright for the volume's float storage "
+            throw Error(path + ": " + buf +
+                        ": a light, emitter or environment is too bright for the volume's float storage "
                         "(or too close to a probe); scale the scene's radiance down. Nothing was written");
         }
     openvdb::initialize();
     openvdb::MetaMap meta;
-    for (const auto& kv : vol.meta) meta.insertMeta(kv.first, openvdb::StringMetadata(kv.second));
+    for (const auto& kv : vol.meta)
+        meta.insertMeta(kv.first, openvdb::StringMetadata(kv.second));
     meta.insertMeta("tprobe_format_version", openvdb::StringMetadata(std::to_string(kVolumeFormatVersion)));
     meta.insertMeta("probe_levels", openvdb::StringMetadata(std::to_string(vol.levels)));
     meta.insertMeta("probe_level_ratio", openvdb::StringMetadata(std::to_string(vol.level_ratio)));
@@ -335,7 +357,8 @@ void read_field(openvdb::io::File& file, const std::string& name, const std::str
     const auto grid = openvdb::gridPtrCast<GridT>(vdb_call(path, [&] { return file.readGrid(name); }));
     if (!grid) throw Error(path + ": grid '" + name + "' changed type while it was read");
     auto acc = grid->getConstAccessor();
-    for (ProbeRecord* p = first; p != last; ++p) set(*p, acc.getValue(Coord(p->i, p->j, p->k)));
+    for (ProbeRecord* p = first; p != last; ++p)
+        set(*p, acc.getValue(Coord(p->i, p->j, p->k)));
 }
 
 // `heads` holds every grid's metadata and transform (no voxels): the checks of names, types and
@@ -349,10 +372,12 @@ void read_level(openvdb::io::File& file, const openvdb::GridPtrVecPtr& heads, in
     get_grid<Vec3SGrid>(heads, name("probe_offset"), path);
     get_grid<FloatGrid>(heads, name("backface_fraction"), path);
     get_grid<Int32Grid>(heads, name("visibility"), path);
-    for (int g = 0; g < kFreeDistanceGrids; ++g) get_grid<Int32Grid>(heads, name("visibility_planes_" + std::to_string(g)), path);
+    for (int g = 0; g < kFreeDistanceGrids; ++g)
+        get_grid<Int32Grid>(heads, name("visibility_planes_" + std::to_string(g)), path);
     get_grid<Vec3SGrid>(heads, name("tvec_v"), path);
     get_grid<Vec3SGrid>(heads, name("tvec_ycocg"), path);
-    for (int i = 0; i < 9; ++i) get_grid<Vec3SGrid>(heads, name("sh_c" + std::to_string(i)), path);
+    for (int i = 0; i < 9; ++i)
+        get_grid<Vec3SGrid>(heads, name("sh_c" + std::to_string(i)), path);
     get_grid<Vec3SGrid>(heads, name("zh3_zonal"), path);
     get_grid<FloatGrid>(heads, name("variance_luma"), path);
     get_grid<FloatGrid>(heads, name("variance_t_only"), path);
@@ -360,7 +385,8 @@ void read_level(openvdb::io::File& file, const openvdb::GridPtrVecPtr& heads, in
     const auto vox = flags->transform().voxelSize();
     if (!flags->transform().isLinear() || !(vox.x() > 0) || vox.x() != vox.y() || vox.x() != vox.z() || !std::isfinite(vox.x()))
         throw Error(path + ": " + name("probe_flags") + " has a non-uniform or non-linear transform");
-    if (level == 0) vol.spacing = vox.x();
+    if (level == 0)
+        vol.spacing = vox.x();
     else if (!(std::fabs(vox.x() - vol.spacing_at(level)) <= 1e-9 * vol.spacing_at(level)))
         throw Error(path + ": " + name("probe_flags") + " has voxel size " + std::to_string(vox.x()) + ", expected " +
                     std::to_string(vol.spacing_at(level)) + " (level 0's spacing times probe_level_ratio^" + std::to_string(level) + ")");
@@ -386,9 +412,11 @@ void read_level(openvdb::io::File& file, const openvdb::GridPtrVecPtr& heads, in
     }
     ProbeRecord* const first = vol.probes.data() + begin;
     ProbeRecord* const last = vol.probes.data() + vol.probes.size();
-    read_field<Vec3SGrid>(file, name("probe_offset"), path, first, last, [](ProbeRecord& p, const openvdb::Vec3s& v) { p.offset = from_vdb(v); });
+    read_field<Vec3SGrid>(file, name("probe_offset"), path, first, last,
+                          [](ProbeRecord& p, const openvdb::Vec3s& v) { p.offset = from_vdb(v); });
     read_field<FloatGrid>(file, name("backface_fraction"), path, first, last, [](ProbeRecord& p, float v) { p.backface = v; });
-    read_field<Int32Grid>(file, name("visibility"), path, first, last, [](ProbeRecord& p, std::int32_t v) { p.visibility = std::uint32_t(v); });
+    read_field<Int32Grid>(file, name("visibility"), path, first, last,
+                          [](ProbeRecord& p, std::int32_t v) { p.visibility = std::uint32_t(v); });
     for (int g = 0; g < kFreeDistanceGrids; ++g)
         read_field<Int32Grid>(file, name("visibility_planes_" + std::to_string(g)), path, first, last,
                               [g](ProbeRecord& p, std::int32_t v) { unpack_free(v, g, p); });
@@ -398,10 +426,12 @@ void read_level(openvdb::io::File& file, const openvdb::GridPtrVecPtr& heads, in
     for (int i = 0; i < 9; ++i)
         read_field<Vec3SGrid>(file, name("sh_c" + std::to_string(i)), path, first, last,
                               [i](ProbeRecord& p, const openvdb::Vec3s& v) { p.sh.c[i] = from_vdb(v); });
-    read_field<Vec3SGrid>(file, name("zh3_zonal"), path, first, last, [](ProbeRecord& p, const openvdb::Vec3s& v) { p.zh3_zonal = from_vdb(v); });
+    read_field<Vec3SGrid>(file, name("zh3_zonal"), path, first, last,
+                          [](ProbeRecord& p, const openvdb::Vec3s& v) { p.zh3_zonal = from_vdb(v); });
     read_field<FloatGrid>(file, name("variance_luma"), path, first, last, [](ProbeRecord& p, float v) { p.var_luma = v; });
     read_field<FloatGrid>(file, name("variance_t_only"), path, first, last, [](ProbeRecord& p, float v) { p.var_t_only = v; });
-    read_field<Int32Grid>(file, name("samples"), path, first, last, [](ProbeRecord& p, std::int32_t v) { p.samples = std::uint32_t(std::max(0, v)); });
+    read_field<Int32Grid>(file, name("samples"), path, first, last,
+                          [](ProbeRecord& p, std::int32_t v) { p.samples = std::uint32_t(std::max(0, v)); });
     // Optional: volumes written before it was stored lack it, and their records keep var_v < 0.
     auto present = [&](const std::string& grid) {
         for (const auto& head : *heads)
@@ -415,7 +445,8 @@ void read_level(openvdb::io::File& file, const openvdb::GridPtrVecPtr& heads, in
     for (int g = 0; g < kDeltaGrids; ++g) {
         if (!present(name(kDeltaGridNames[g]))) continue;
         get_grid<Vec3SGrid>(heads, name(kDeltaGridNames[g]), path); // its type
-        read_field<Vec3SGrid>(file, name(kDeltaGridNames[g]), path, first, last, [g](ProbeRecord& p, const openvdb::Vec3s& v) { set_delta_value(p, g, v); });
+        read_field<Vec3SGrid>(file, name(kDeltaGridNames[g]), path, first, last,
+                              [g](ProbeRecord& p, const openvdb::Vec3s& v) { set_delta_value(p, g, v); });
     }
     for (const ProbeRecord* q = first; q != last; ++q) {
         const ProbeRecord& p = *q;
@@ -436,7 +467,9 @@ int level_setting(const ProbeVolume& vol, const std::string& key, int fallback, 
     } catch (...) {
         throw Error(path + ": metadata " + key + " '" + it->second + "' is not a whole number");
     }
-    if (v < lo || v > hi) throw Error(path + ": metadata " + key + " is " + std::to_string(v) + ", expected " + std::to_string(lo) + " to " + std::to_string(hi));
+    if (v < lo || v > hi)
+        throw Error(path + ": metadata " + key + " is " + std::to_string(v) + ", expected " + std::to_string(lo) + " to " +
+                    std::to_string(hi));
     return v;
 }
 } // namespace
@@ -453,7 +486,8 @@ ProbeVolume read_volume(const std::string& path) {
         heads = file.readAllGridMetadata();
     });
     ProbeVolume vol;
-    for (auto it = meta->beginMeta(); it != meta->endMeta(); ++it) vol.meta[it->first] = it->second->str();
+    for (auto it = meta->beginMeta(); it != meta->endMeta(); ++it)
+        vol.meta[it->first] = it->second->str();
     const auto fv = vol.meta.find("tprobe_format_version");
     if (fv == vol.meta.end()) throw Error(path + ": no tprobe_format_version metadata: not a tprobe volume");
     int version = 0;
@@ -464,7 +498,10 @@ ProbeVolume read_volume(const std::string& path) {
     }
     if (version != kVolumeFormatVersion && version != 4) // 4: the same grids, one level
         throw Error(path + ": volume format version " + std::to_string(version) + " is not the supported version " +
-                    std::to_string(kVolumeFormatVersion) + (version > kVolumeFormatVersion ? " (written by a newer tprobe)" : " (written by an older tprobe, whose visibility data lookups cannot read: bake it again)"));
+                    std::to_string(kVolumeFormatVersion) +
+                    (version > kVolumeFormatVersion
+                         ? " (written by a newer tprobe)"
+                         : " (written by an older tprobe, whose visibility data lookups cannot read: bake it again)"));
     vol.levels = level_setting(vol, "probe_levels", 1, 1, kMaxLevels, path);
     vol.level_ratio = level_setting(vol, "probe_level_ratio", 3, 2, 4, path);
     vol.meta.erase("probe_levels");
@@ -479,7 +516,8 @@ ProbeVolume read_volume(const std::string& path) {
                 if (const auto count = g->getMetadata<openvdb::Int64Metadata>(openvdb::GridBase::META_FILE_VOXEL_COUNT))
                     hint += std::uint64_t(std::max<std::int64_t>(0, count->value()));
     vol.probes.reserve(size_t(std::min<std::uint64_t>(hint, std::filesystem::file_size(path) / 64)));
-    for (int level = 0; level < vol.levels; ++level) read_level(file, heads, level, path, vol);
+    for (int level = 0; level < vol.levels; ++level)
+        read_level(file, heads, level, path, vol);
     vdb_call(path, [&] { file.close(); });
     vol.sort();
     return vol;

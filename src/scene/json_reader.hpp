@@ -17,8 +17,7 @@ namespace tprobe {
 
 class JsonNode {
   public:
-    JsonNode(const nlohmann::json& j, std::string path, const std::string& file)
-        : j_(j), path_(std::move(path)), file_(file) {}
+    JsonNode(const nlohmann::json& j, std::string path, const std::string& file) : j_(j), path_(std::move(path)), file_(file) {}
 
     const nlohmann::json& raw() const { return j_; }
     const std::string& path() const { return path_; }
@@ -31,10 +30,12 @@ class JsonNode {
         if (!j_.is_object()) fail("expected an object, got " + type_name());
         for (auto it = j_.begin(); it != j_.end(); ++it) {
             bool ok = false;
-            for (const char* a : allowed) ok |= it.key() == a;
+            for (const char* a : allowed)
+                ok |= it.key() == a;
             if (!ok) {
                 std::string list;
-                for (const char* a : allowed) list += std::string(list.empty() ? "" : ", ") + a;
+                for (const char* a : allowed)
+                    list += std::string(list.empty() ? "" : ", ") + a;
                 child_path_fail(it.key(), "unknown key (expected one of: " + list + ")");
             }
         }
@@ -61,8 +62,7 @@ class JsonNode {
         if (!j_.is_number_integer() || (j_.is_number_integer() && !j_.is_number_unsigned() && j_.get<long long>() < 0))
             fail("expected a whole number in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + j_.dump());
         const std::uint64_t v = j_.get<std::uint64_t>();
-        if (v < lo || v > hi)
-            fail("expected a whole number in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + j_.dump());
+        if (v < lo || v > hi) fail("expected a whole number in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + j_.dump());
         return v;
     }
     bool boolean() const {
@@ -76,7 +76,8 @@ class JsonNode {
     Vec3d vec3() const {
         if (!j_.is_array() || j_.size() != 3) fail("expected an array of 3 numbers, got " + j_.dump());
         Vec3d v;
-        for (int i = 0; i < 3; ++i) v[i] = index(size_t(i)).number();
+        for (int i = 0; i < 3; ++i)
+            v[i] = index(size_t(i)).number();
         return v;
     }
     // A point in scene units: each coordinate within +-limits::kMaxCoordinate.
@@ -84,7 +85,8 @@ class JsonNode {
         const Vec3d v = vec3();
         for (int i = 0; i < 3; ++i)
             if (std::fabs(v[i]) > limits::kMaxCoordinate)
-                index(size_t(i)).fail("expected a coordinate within +-" + fmt(limits::kMaxCoordinate) + " scene units, got " + index(size_t(i)).raw().dump());
+                index(size_t(i)).fail("expected a coordinate within +-" + fmt(limits::kMaxCoordinate) + " scene units, got " +
+                                      index(size_t(i)).raw().dump());
         return v;
     }
     // An angle in degrees within +-limits::kMaxAngleDeg, reduced to (-360, 360).
@@ -92,7 +94,8 @@ class JsonNode {
     Vec3d angles_deg() const {
         if (!j_.is_array() || j_.size() != 3) fail("expected an array of 3 angles in degrees, got " + j_.dump());
         Vec3d v;
-        for (int i = 0; i < 3; ++i) v[i] = index(size_t(i)).angle_deg();
+        for (int i = 0; i < 3; ++i)
+            v[i] = index(size_t(i)).angle_deg();
         return v;
     }
     Vec3d direction() const {
@@ -109,7 +112,8 @@ class JsonNode {
         }
         if (!j_.is_array() || j_.size() != 3) fail("expected a number or an array [r, g, b], got " + j_.dump());
         Vec3d v;
-        for (int i = 0; i < 3; ++i) v[i] = index(size_t(i)).number(0, hi);
+        for (int i = 0; i < 3; ++i)
+            v[i] = index(size_t(i)).number(0, hi);
         return v;
     }
 

@@ -1,8 +1,8 @@
 // Mesh files: Wavefront OBJ (+MTL) through tinyobjloader, glTF 2.0 through tinygltf.
 #include "scene/scene_build.hpp"
 
-#include "tprobe/error.hpp"
 #include "io/input_file.hpp"
+#include "tprobe/error.hpp"
 
 #include <tiny_gltf.h>
 #include <tiny_obj_loader.h>
@@ -25,8 +25,7 @@ std::string dir_of(const std::string& path) {
     return s == std::string::npos ? std::string("./") : path.substr(0, s + 1);
 }
 
-int add_texture(Scene& scene, const std::string& path, std::vector<std::string>& files_read,
-                std::map<std::string, int>& cache) {
+int add_texture(Scene& scene, const std::string& path, std::vector<std::string>& files_read, std::map<std::string, int>& cache) {
     auto it = cache.find(path);
     if (it != cache.end()) return it->second;
     scene.textures.push_back(load_image(path));
@@ -51,14 +50,16 @@ void check_obj_vertices(const std::string& path) {
             for (std::string name; names >> name;) {
                 const std::string mtl = dir_of(path) + name;
                 std::error_code ec;
-                if (std::filesystem::exists(mtl, ec)) require_regular_file(mtl, "MTL file (named on line " + std::to_string(n) + " of " + path + ")");
+                if (std::filesystem::exists(mtl, ec))
+                    require_regular_file(mtl, "MTL file (named on line " + std::to_string(n) + " of " + path + ")");
             }
             continue;
         }
         if (line.size() < 2 || line[0] != 'v' || (line[1] != ' ' && line[1] != '\t')) continue;
         const char* c = line.c_str() + 2;
         for (int k = 0; k < 3; ++k) {
-            while (*c == ' ' || *c == '\t') ++c;
+            while (*c == ' ' || *c == '\t')
+                ++c;
             char* end = nullptr;
             const double v = std::strtod(c, &end);
             const bool ok = end != c && (*end == ' ' || *end == '\t' || *end == '\r' || *end == 0) && std::isfinite(v);
@@ -72,8 +73,7 @@ void check_obj_vertices(const std::string& path) {
     }
 }
 
-void append_obj(GeometryBuilder& g, const std::string& path, const Mat4& xf, int material_override,
-                std::vector<std::string>& files_read) {
+void append_obj(GeometryBuilder& g, const std::string& path, const Mat4& xf, int material_override, std::vector<std::string>& files_read) {
     tinyobj::ObjReaderConfig cfg;
     cfg.triangulate = true;
     cfg.mtl_search_path = dir_of(path);
@@ -90,8 +90,10 @@ void append_obj(GeometryBuilder& g, const std::string& path, const Mat4& xf, int
     if (missing != std::string::npos && warning.find("not found", missing) != std::string::npos) {
         const auto open = warning.find('[', missing) + 1, close = warning.find(']', open);
         std::string name = warning.substr(open, close == std::string::npos ? std::string::npos : close - open);
-        while (!name.empty() && name.front() == ' ') name.erase(name.begin());
-        while (!name.empty() && name.back() == ' ') name.pop_back();
+        while (!name.empty() && name.front() == ' ')
+            name.erase(name.begin());
+        while (!name.empty() && name.back() == ' ')
+            name.pop_back();
         throw Error(path + ": mtllib '" + name + "': no such file beside the OBJ (" + dir_of(path) +
                     "); give the file or remove the mtllib line");
     }
@@ -108,8 +110,8 @@ void append_obj(GeometryBuilder& g, const std::string& path, const Mat4& xf, int
             m.name = mats[i].name;
             m.albedo = {mats[i].diffuse[0], mats[i].diffuse[1], mats[i].diffuse[2]};
             m.emission = {mats[i].emission[0], mats[i].emission[1], mats[i].emission[2]};
-            if (!isfinite(m.albedo) || !isfinite(m.emission) || m.albedo.x < 0 || m.albedo.y < 0 ||
-                m.albedo.z < 0 || m.emission.x < 0 || m.emission.y < 0 || m.emission.z < 0)
+            if (!isfinite(m.albedo) || !isfinite(m.emission) || m.albedo.x < 0 || m.albedo.y < 0 || m.albedo.z < 0 || m.emission.x < 0 ||
+                m.emission.y < 0 || m.emission.z < 0)
                 throw Error(path + ": material '" + m.name + "' has a negative or non-finite Kd or Ke");
             if (std::max(m.emission.x, std::max(m.emission.y, m.emission.z)) > limits::kMaxRadiance)
                 throw Error(path + ": material '" + m.name + "' Ke is beyond the largest radiance a probe stores (1e12 W m^-2 sr^-1)");
@@ -125,7 +127,8 @@ void append_obj(GeometryBuilder& g, const std::string& path, const Mat4& xf, int
         }
     }
     std::uint32_t default_mat = 0;
-    if (material_override >= 0) default_mat = std::uint32_t(material_override);
+    if (material_override >= 0)
+        default_mat = std::uint32_t(material_override);
     else {
         scene.materials.push_back(Material{"obj-default", {0.8f, 0.8f, 0.8f}, -1, {0, 0, 0}, false});
         default_mat = std::uint32_t(scene.materials.size() - 1);
@@ -149,13 +152,16 @@ void append_obj(GeometryBuilder& g, const std::string& path, const Mat4& xf, int
                 if (ix.texcoord_index >= 0 && size_t(ix.texcoord_index) < nt) {
                     uv[k][0] = attrib.texcoords[2 * size_t(ix.texcoord_index)];
                     uv[k][1] = 1.0f - attrib.texcoords[2 * size_t(ix.texcoord_index) + 1]; // OBJ v is up
-                } else has_uv = false;
+                } else
+                    has_uv = false;
             }
             const int mid = shape.mesh.material_ids.empty() ? -1 : shape.mesh.material_ids[f / 3];
-            const std::uint32_t m = material_override >= 0 ? default_mat
-                                    : (mid >= 0 && size_t(mid) < mat_ids.size() ? mat_ids[size_t(mid)] : default_mat);
-            if (flip) g.triangle(p[0], p[2], p[1], m, has_uv ? uv[0] : nullptr, has_uv ? uv[2] : nullptr, has_uv ? uv[1] : nullptr);
-            else g.triangle(p[0], p[1], p[2], m, has_uv ? uv[0] : nullptr, has_uv ? uv[1] : nullptr, has_uv ? uv[2] : nullptr);
+            const std::uint32_t m =
+                material_override >= 0 ? default_mat : (mid >= 0 && size_t(mid) < mat_ids.size() ? mat_ids[size_t(mid)] : default_mat);
+            if (flip)
+                g.triangle(p[0], p[2], p[1], m, has_uv ? uv[0] : nullptr, has_uv ? uv[2] : nullptr, has_uv ? uv[1] : nullptr);
+            else
+                g.triangle(p[0], p[1], p[2], m, has_uv ? uv[0] : nullptr, has_uv ? uv[1] : nullptr, has_uv ? uv[2] : nullptr);
             ++tris;
         }
     }
@@ -168,26 +174,38 @@ Mat4 node_matrix(const tinygltf::Node& n) {
     if (n.matrix.size() == 16) { // glTF stores column-major
         Mat4 m;
         for (int r = 0; r < 4; ++r)
-            for (int c = 0; c < 4; ++c) m[size_t(4 * r + c)] = n.matrix[size_t(4 * c + r)];
+            for (int c = 0; c < 4; ++c)
+                m[size_t(4 * r + c)] = n.matrix[size_t(4 * c + r)];
         return m;
     }
     Mat4 t = kIdentity, r = kIdentity, s = kIdentity;
     if (n.translation.size() == 3) t[3] = n.translation[0], t[7] = n.translation[1], t[11] = n.translation[2];
     if (n.rotation.size() == 4) {
         const double x = n.rotation[0], y = n.rotation[1], z = n.rotation[2], w = n.rotation[3];
-        r = {1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y), 0,
-             2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x), 0,
-             2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y), 0, 0, 0, 0, 1};
+        r = {1 - 2 * (y * y + z * z),
+             2 * (x * y - w * z),
+             2 * (x * z + w * y),
+             0,
+             2 * (x * y + w * z),
+             1 - 2 * (x * x + z * z),
+             2 * (y * z - w * x),
+             0,
+             2 * (x * z - w * y),
+             2 * (y * z + w * x),
+             1 - 2 * (x * x + y * y),
+             0,
+             0,
+             0,
+             0,
+             1};
     }
     if (n.scale.size() == 3) s[0] = n.scale[0], s[5] = n.scale[1], s[10] = n.scale[2];
     return multiply(t, multiply(r, s));
 }
 
 // Reads accessor element i as up to 4 floats (float or normalised integer components).
-void read_accessor(const tinygltf::Model& model, const tinygltf::Accessor& acc, size_t i, int comps, float* out,
-                   const std::string& path) {
-    if (acc.bufferView < 0 || size_t(acc.bufferView) >= model.bufferViews.size())
-        throw Error(path + ": accessor without a buffer view");
+void read_accessor(const tinygltf::Model& model, const tinygltf::Accessor& acc, size_t i, int comps, float* out, const std::string& path) {
+    if (acc.bufferView < 0 || size_t(acc.bufferView) >= model.bufferViews.size()) throw Error(path + ": accessor without a buffer view");
     const auto& view = model.bufferViews[size_t(acc.bufferView)];
     if (view.buffer < 0 || size_t(view.buffer) >= model.buffers.size()) throw Error(path + ": buffer view without a buffer");
     const auto& buf = model.buffers[size_t(view.buffer)].data;
@@ -198,16 +216,27 @@ void read_accessor(const tinygltf::Model& model, const tinygltf::Accessor& acc, 
     for (int c = 0; c < comps; ++c) {
         const unsigned char* p = buf.data() + off + size_t(c * csize);
         switch (acc.componentType) {
-        case TINYGLTF_COMPONENT_TYPE_FLOAT: std::memcpy(&out[c], p, 4); break;
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: out[c] = float(*p) / 255.0f; break;
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: { std::uint16_t v; std::memcpy(&v, p, 2); out[c] = float(v) / 65535.0f; break; }
-        default: throw Error(path + ": unsupported accessor component type");
+        case TINYGLTF_COMPONENT_TYPE_FLOAT:
+            std::memcpy(&out[c], p, 4);
+            break;
+        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+            out[c] = float(*p) / 255.0f;
+            break;
+        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
+            std::uint16_t v;
+            std::memcpy(&v, p, 2);
+            out[c] = float(v) / 65535.0f;
+            break;
+        }
+        default:
+            throw Error(path + ": unsupported accessor component type");
         }
     }
 }
 
 std::uint32_t read_index(const tinygltf::Model& model, const tinygltf::Accessor& acc, size_t i, const std::string& path) {
-    if (acc.bufferView < 0 || size_t(acc.bufferView) >= model.bufferViews.size()) throw Error(path + ": index accessor without a buffer view");
+    if (acc.bufferView < 0 || size_t(acc.bufferView) >= model.bufferViews.size())
+        throw Error(path + ": index accessor without a buffer view");
     const auto& view = model.bufferViews[size_t(acc.bufferView)];
     const auto& buf = model.buffers.at(size_t(view.buffer)).data;
     const int csize = tinygltf::GetComponentSizeInBytes(std::uint32_t(acc.componentType));
@@ -216,24 +245,32 @@ std::uint32_t read_index(const tinygltf::Model& model, const tinygltf::Accessor&
     if (csize <= 0 || off + size_t(csize) > buf.size()) throw Error(path + ": index accessor reads past the end of its buffer");
     const unsigned char* p = buf.data() + off;
     switch (acc.componentType) {
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return *p;
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: { std::uint16_t v; std::memcpy(&v, p, 2); return v; }
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: { std::uint32_t v; std::memcpy(&v, p, 4); return v; }
-    default: throw Error(path + ": unsupported index component type");
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+        return *p;
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
+        std::uint16_t v;
+        std::memcpy(&v, p, 2);
+        return v;
+    }
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: {
+        std::uint32_t v;
+        std::memcpy(&v, p, 4);
+        return v;
+    }
+    default:
+        throw Error(path + ": unsupported index component type");
     }
 }
 
 } // namespace
 
-void append_gltf(GeometryBuilder& g, const std::string& path, const Mat4& xf, int material_override,
-                 std::vector<std::string>& files_read) {
+void append_gltf(GeometryBuilder& g, const std::string& path, const Mat4& xf, int material_override, std::vector<std::string>& files_read) {
     require_regular_file(path, "glTF file");
     tinygltf::TinyGLTF loader;
     tinygltf::Model model;
     std::string err, warn;
     const bool binary = path.size() >= 4 && path.compare(path.size() - 4, 4, ".glb") == 0;
-    const bool ok = binary ? loader.LoadBinaryFromFile(&model, &err, &warn, path)
-                           : loader.LoadASCIIFromFile(&model, &err, &warn, path);
+    const bool ok = binary ? loader.LoadBinaryFromFile(&model, &err, &warn, path) : loader.LoadASCIIFromFile(&model, &err, &warn, path);
     if (!ok) throw Error(path + ": cannot read glTF: " + (err.empty() ? "unknown error" : err));
     files_read.push_back(path);
     Scene& scene = g.scene;
@@ -252,7 +289,8 @@ void append_gltf(GeometryBuilder& g, const std::string& path, const Mat4& xf, in
                           float(gm.emissiveFactor[2] * strength)};
             if (!isfinite(m.emission) || !(std::max(m.emission.x, std::max(m.emission.y, m.emission.z)) <= limits::kMaxRadiance) ||
                 std::min(m.emission.x, std::min(m.emission.y, m.emission.z)) < 0)
-                throw Error(path + ": material '" + m.name + "': emissiveFactor x emissiveStrength is negative, non-finite or beyond the "
+                throw Error(path + ": material '" + m.name +
+                            "': emissiveFactor x emissiveStrength is negative, non-finite or beyond the "
                             "largest radiance a probe stores (1e12 W m^-2 sr^-1)");
             m.two_sided = gm.doubleSided;
             const int ti = gm.pbrMetallicRoughness.baseColorTexture.index;
@@ -298,34 +336,44 @@ void append_gltf(GeometryBuilder& g, const std::string& path, const Mat4& xf, in
                 auto uvit = prim.attributes.find("TEXCOORD_0");
                 if (uvit != prim.attributes.end()) uvacc = &model.accessors.at(size_t(uvit->second));
                 const size_t count = prim.indices >= 0 ? model.accessors.at(size_t(prim.indices)).count : pacc.count;
-                const std::uint32_t mat = material_override >= 0 ? fallback
-                    : (prim.material >= 0 && size_t(prim.material) < mat_ids.size() ? mat_ids[size_t(prim.material)] : fallback);
+                const std::uint32_t mat =
+                    material_override >= 0
+                        ? fallback
+                        : (prim.material >= 0 && size_t(prim.material) < mat_ids.size() ? mat_ids[size_t(prim.material)] : fallback);
                 for (size_t t = 0; t + 2 < count + 0 && t + 2 < count; t += 3) {
                     Vec3d p[3];
                     float uv[3][2];
                     for (int k = 0; k < 3; ++k) {
                         const std::uint32_t vi = prim.indices >= 0
-                            ? read_index(model, model.accessors[size_t(prim.indices)], t + size_t(k), path) : std::uint32_t(t + size_t(k));
+                                                     ? read_index(model, model.accessors[size_t(prim.indices)], t + size_t(k), path)
+                                                     : std::uint32_t(t + size_t(k));
                         if (vi >= pacc.count) throw Error(path + ": index beyond the POSITION accessor");
                         float v[4];
                         read_accessor(model, pacc, vi, 3, v, path);
                         p[k] = transform_point(xf, transform_point(m, Vec3d{v[0], v[1], v[2]}));
-                        if (uvacc && vi < uvacc->count) read_accessor(model, *uvacc, vi, 2, uv[k], path);
-                        else uv[k][0] = uv[k][1] = 0;
+                        if (uvacc && vi < uvacc->count)
+                            read_accessor(model, *uvacc, vi, 2, uv[k], path);
+                        else
+                            uv[k][0] = uv[k][1] = 0;
                     }
-                    if (flip != (determinant3(xf) < 0)) g.triangle(p[0], p[2], p[1], mat, uv[0], uv[2], uv[1]);
-                    else g.triangle(p[0], p[1], p[2], mat, uv[0], uv[1], uv[2]);
+                    if (flip != (determinant3(xf) < 0))
+                        g.triangle(p[0], p[2], p[1], mat, uv[0], uv[2], uv[1]);
+                    else
+                        g.triangle(p[0], p[1], p[2], mat, uv[0], uv[1], uv[2]);
                     ++tris;
                 }
             }
         }
-        for (int c : n.children) visit(c, m, depth + 1);
+        for (int c : n.children)
+            visit(c, m, depth + 1);
     };
     if (!model.scenes.empty()) {
         const auto& sc = model.scenes[size_t(model.defaultScene >= 0 ? model.defaultScene : 0)];
-        for (int n : sc.nodes) visit(n, kIdentity, 0);
+        for (int n : sc.nodes)
+            visit(n, kIdentity, 0);
     } else {
-        for (size_t n = 0; n < model.nodes.size(); ++n) visit(int(n), kIdentity, 0);
+        for (size_t n = 0; n < model.nodes.size(); ++n)
+            visit(int(n), kIdentity, 0);
     }
     if (tris == 0) throw Error(path + ": glTF file has no triangles");
 }

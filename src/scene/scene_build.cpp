@@ -16,23 +16,22 @@ Mat4 multiply(const Mat4& a, const Mat4& b) {
     Mat4 r{};
     for (int i = 0; i < 4; ++i)
         for (int j = 0; j < 4; ++j)
-            for (int k = 0; k < 4; ++k) r[size_t(4 * i + j)] += a[size_t(4 * i + k)] * b[size_t(4 * k + j)];
+            for (int k = 0; k < 4; ++k)
+                r[size_t(4 * i + j)] += a[size_t(4 * i + k)] * b[size_t(4 * k + j)];
     return r;
 }
 
 double determinant3(const Mat4& m) {
-    return m[0] * (m[5] * m[10] - m[6] * m[9]) - m[1] * (m[4] * m[10] - m[6] * m[8]) +
-           m[2] * (m[4] * m[9] - m[5] * m[8]);
+    return m[0] * (m[5] * m[10] - m[6] * m[9]) - m[1] * (m[4] * m[10] - m[6] * m[8]) + m[2] * (m[4] * m[9] - m[5] * m[8]);
 }
 
-void GeometryBuilder::triangle(const Vec3d& a, const Vec3d& b, const Vec3d& c, std::uint32_t material,
-                               const float* uva, const float* uvb, const float* uvc) {
+void GeometryBuilder::triangle(const Vec3d& a, const Vec3d& b, const Vec3d& c, std::uint32_t material, const float* uva, const float* uvb,
+                               const float* uvc) {
     for (const Vec3d* p : {&a, &b, &c}) {
         if (!isfinite(*p)) throw Error(file + ": vertex has a NaN or infinite coordinate");
         for (int i = 0; i < 3; ++i)
             if (std::fabs((*p)[i]) > limits::kMaxCoordinate)
-                throw Error(file + ": vertex coordinate " + std::to_string((*p)[i]) +
-                            " is beyond +-1e12 scene units");
+                throw Error(file + ": vertex coordinate " + std::to_string((*p)[i]) + " is beyond +-1e12 scene units");
     }
     const Vec3d n = cross(b - a, c - a);
     // Zero area in float terms: the normal would not be representable.
@@ -60,8 +59,10 @@ void GeometryBuilder::polygon(const std::vector<Vec3d>& pts, std::uint32_t mater
     const bool flip = determinant3(xf) < 0;
     for (size_t i = 1; i + 1 < pts.size(); ++i) {
         const Vec3d a = transform_point(xf, pts[0]), b = transform_point(xf, pts[i]), c = transform_point(xf, pts[i + 1]);
-        if (flip) triangle(a, c, b, material);
-        else triangle(a, b, c, material);
+        if (flip)
+            triangle(a, c, b, material);
+        else
+            triangle(a, b, c, material);
     }
 }
 
@@ -71,13 +72,14 @@ void GeometryBuilder::box(const Vec3d& lo, const Vec3d& hi, bool inside, std::ui
                         {lo.x, lo.y, hi.z}, {hi.x, lo.y, hi.z}, {hi.x, hi.y, hi.z}, {lo.x, hi.y, hi.z}};
     const int f[6][4] = {{0, 3, 2, 1}, {4, 5, 6, 7}, {0, 1, 5, 4}, {3, 7, 6, 2}, {0, 4, 7, 3}, {1, 2, 6, 5}};
     for (const auto& q : f) {
-        if (inside) polygon({p[q[3]], p[q[2]], p[q[1]], p[q[0]]}, material, xf);
-        else polygon({p[q[0]], p[q[1]], p[q[2]], p[q[3]]}, material, xf);
+        if (inside)
+            polygon({p[q[3]], p[q[2]], p[q[1]], p[q[0]]}, material, xf);
+        else
+            polygon({p[q[0]], p[q[1]], p[q[2]], p[q[3]]}, material, xf);
     }
 }
 
-void GeometryBuilder::sphere(const Vec3d& c, double r, int subdivisions, bool inside, std::uint32_t material,
-                             const Mat4& xf) {
+void GeometryBuilder::sphere(const Vec3d& c, double r, int subdivisions, bool inside, std::uint32_t material, const Mat4& xf) {
     // A UV sphere; winding gives outward normals, reversed when `inside` (a closed room).
     const int nt = subdivisions, np = 2 * subdivisions;
     auto P = [&](int i, int j) {

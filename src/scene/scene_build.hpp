@@ -16,7 +16,6 @@ Vec3d transform_point(const Mat4& m, const Vec3d& p);
 Mat4 multiply(const Mat4& a, const Mat4& b);
 double determinant3(const Mat4& m);
 
-
 struct GeometryBuilder {
     Scene& scene;
     std::string file; // for messages
@@ -26,8 +25,8 @@ struct GeometryBuilder {
     void next_part() { part = scene.part_count++; }
 
     // Adds a triangle in world space; drops (and counts) zero-area ones; throws on non-finite.
-    void triangle(const Vec3d& a, const Vec3d& b, const Vec3d& c, std::uint32_t material,
-                  const float* uva = nullptr, const float* uvb = nullptr, const float* uvc = nullptr);
+    void triangle(const Vec3d& a, const Vec3d& b, const Vec3d& c, std::uint32_t material, const float* uva = nullptr,
+                  const float* uvb = nullptr, const float* uvc = nullptr);
     void polygon(const std::vector<Vec3d>& pts, std::uint32_t material, const Mat4& xf);
     void box(const Vec3d& lo, const Vec3d& hi, bool inside, std::uint32_t material, const Mat4& xf);
     void sphere(const Vec3d& c, double r, int subdivisions, bool inside, std::uint32_t material, const Mat4& xf);
@@ -35,9 +34,7 @@ struct GeometryBuilder {
 
 // Mesh files. `material_override` >= 0 replaces the file's materials. Textures are loaded into
 // scene.textures; every file read is appended to `files_read` for the scene hash.
-void append_obj(GeometryBuilder& g, const std::string& path, const Mat4& xf, int material_override,
-                std::vector<std::string>& files_read);
-void append_gltf(GeometryBuilder& g, const std::string& path, const Mat4& xf, int material_override,
-                 std::vector<std::string>& files_read);
+void append_obj(GeometryBuilder& g, const std::string& path, const Mat4& xf, int material_override, std::vector<std::string>& files_read);
+void append_gltf(GeometryBuilder& g, const std::string& path, const Mat4& xf, int material_override, std::vector<std::string>& files_read);
 
 } // namespace tprobe

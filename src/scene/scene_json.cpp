@@ -2,13 +2,13 @@
 #include "scene/json_reader.hpp"
 #include "scene/scene_build.hpp"
 
+#include "io/input_file.hpp"
 #include "tprobe/core/guiding.hpp"
 #include "tprobe/core/sampling.hpp"
 #include "tprobe/error.hpp"
 #include "tprobe/limits.hpp"
 #include "tprobe/probe_volume.hpp"
 #include "tprobe/scene.hpp"
-#include "io/input_file.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -32,7 +32,8 @@ std::string read_file(const std::string& path) {
 }
 
 std::uint64_t fnv1a(std::uint64_t h, const std::string& bytes) {
-    for (unsigned char c : bytes) h = (h ^ c) * 0x100000001b3ull;
+    for (unsigned char c : bytes)
+        h = (h ^ c) * 0x100000001b3ull;
     return h;
 }
 
@@ -58,7 +59,8 @@ Mat4 parse_transform(const JsonNode& n) {
         const JsonNode m = n.at("matrix");
         if (m.array_size() != 16) m.fail("expected 16 numbers (row-major 4x4)");
         Mat4 r;
-        for (size_t i = 0; i < 16; ++i) r[i] = m.index(i).number();
+        for (size_t i = 0; i < 16; ++i)
+            r[i] = m.index(i).number();
         if (r[12] != 0 || r[13] != 0 || r[14] != 0 || r[15] != 1) m.fail("the last row must be [0, 0, 0, 1] (affine)");
         if (!(std::fabs(determinant3(r)) > 0)) m.fail("matrix is singular");
         return r;
@@ -97,8 +99,10 @@ Material parse_material(const JsonNode& n, const std::string& name, Scene& scene
     n.expect_object({"albedo", "albedo_texture", "emission", "two_sided"});
     Material m;
     m.name = name;
-    if (n.has("albedo")) m.albedo = Vec3f(n.at("albedo").color(1.0));
-    else if (n.has("albedo_texture")) m.albedo = Vec3f{1, 1, 1}; // the texture is the colour, as glTF's base colour factor
+    if (n.has("albedo"))
+        m.albedo = Vec3f(n.at("albedo").color(1.0));
+    else if (n.has("albedo_texture"))
+        m.albedo = Vec3f{1, 1, 1}; // the texture is the colour, as glTF's base colour factor
     if (n.has("albedo_texture")) {
         const std::string p = resolve(base_dir, n.at("albedo_texture").string());
         scene.textures.push_back(in_context(n.at("albedo_texture"), [&] { return load_image(p); }));
@@ -111,8 +115,8 @@ Material parse_material(const JsonNode& n, const std::string& name, Scene& scene
 }
 
 Light parse_light(const JsonNode& n) {
-    n.expect_object({"type", "direction", "irradiance", "angular_radius_deg", "position", "intensity",
-                     "inner_angle_deg", "outer_angle_deg"});
+    n.expect_object(
+        {"type", "direction", "irradiance", "angular_radius_deg", "position", "intensity", "inner_angle_deg", "outer_angle_deg"});
     const std::string type = n.at("type").string();
     Light l;
     auto forbid = [&](std::initializer_list<const char*> keys) {
@@ -149,14 +153,18 @@ Light parse_light(const JsonNode& n) {
 float environment_peak(const Environment& e) {
     auto peak = [](const Vec3f& c) { return std::max(c.x, std::max(c.y, c.z)); };
     switch (e.kind) {
-    case Environment::Kind::constant: return peak(e.radiance);
-    case Environment::Kind::sky: return std::max(peak(e.sky.zenith), std::max(peak(e.sky.horizon), peak(e.sky.ground)));
+    case Environment::Kind::constant:
+        return peak(e.radiance);
+    case Environment::Kind::sky:
+        return std::max(peak(e.sky.zenith), std::max(peak(e.sky.horizon), peak(e.sky.ground)));
     case Environment::Kind::map: {
         float m = 0;
-        for (const Vec3f& p : e.map->pixels) m = std::max(m, peak(p));
+        for (const Vec3f& p : e.map->pixels)
+            m = std::max(m, peak(p));
         return m;
     }
-    case Environment::Kind::none: break;
+    case Environment::Kind::none:
+        break;
     }
     return 0;
 }
@@ -188,8 +196,9 @@ Environment parse_environment(const JsonNode& n, const std::string& base_dir, st
     // The radiance the bake sees is the scaled one: it must stay within what a probe stores.
     const double brightest = double(environment_peak(e)) * double(e.scale);
     if (!(brightest <= limits::kMaxRadiance))
-        (n.has("scale") ? n.at("scale") : n).fail("the environment's brightest radiance times its scale is " + std::to_string(brightest) +
-                                                 ", beyond the largest radiance a probe stores (1e12 W m^-2 sr^-1); lower 'scale'");
+        (n.has("scale") ? n.at("scale") : n)
+            .fail("the environment's brightest radiance times its scale is " + std::to_string(brightest) +
+                  ", beyond the largest radiance a probe stores (1e12 W m^-2 sr^-1); lower 'scale'");
     if (n.has("rotation_deg")) e.rotation = float(n.at("rotation_deg").angle_deg() * kDeg);
     return e;
 }
@@ -206,8 +215,10 @@ void Scene::bounds(Vec3d& lo, Vec3d& hi) const {
 }
 
 void Scene::probe_bounds(Vec3d& lo, Vec3d& hi) const {
-    if (probes.auto_bounds) bounds(lo, hi);
-    else lo = probes.bounds_min, hi = probes.bounds_max;
+    if (probes.auto_bounds)
+        bounds(lo, hi);
+    else
+        lo = probes.bounds_min, hi = probes.bounds_max;
 }
 
 Scene parse_scene(const std::string& text, const std::string& file, const std::string& base_dir) {
@@ -286,8 +297,10 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
                 g.file = p;
                 const int over = o.has("material") ? int(material_ref(o.at("material"))) : -1;
                 in_context(o.at("file"), [&] {
-                    if (type == "obj") append_obj(g, p, xf, over, files);
-                    else append_gltf(g, p, xf, over, files);
+                    if (type == "obj")
+                        append_obj(g, p, xf, over, files);
+                    else
+                        append_gltf(g, p, xf, over, files);
                 });
             } else if (type == "quad") {
                 o.expect_object({"type", "corner", "u", "v", "transform", "material", "name"});
@@ -298,7 +311,8 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
                 o.expect_object({"type", "vertices", "transform", "material", "name"});
                 const JsonNode vs = o.at("vertices");
                 std::vector<Vec3d> pts;
-                for (size_t k = 0; k < vs.array_size(); ++k) pts.push_back(vs.index(k).position());
+                for (size_t k = 0; k < vs.array_size(); ++k)
+                    pts.push_back(vs.index(k).position());
                 if (pts.size() < 3) vs.fail("a polygon needs at least 3 vertices");
                 g.polygon(pts, shape_material(o), xf);
             } else if (type == "box") {
@@ -320,19 +334,21 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
             if (o.has("name")) o.at("name").string();
             scene.degenerate_triangles += g.degenerate_dropped;
             if (scene.triangle_count() == tris_before)
-                o.fail((type == "obj" || type == "gltf" ? g.file + ": " : std::string()) + "every one of its " + std::to_string(g.degenerate_dropped) +
-                       " triangles has zero area (degenerate); nothing to trace");
+                o.fail((type == "obj" || type == "gltf" ? g.file + ": " : std::string()) + "every one of its " +
+                       std::to_string(g.degenerate_dropped) + " triangles has zero area (degenerate); nothing to trace");
         }
     }
     if (root.has("lights")) {
         const JsonNode ls = root.at("lights");
-        for (size_t i = 0; i < ls.array_size(); ++i) scene.lights.push_back(parse_light(ls.index(i)));
+        for (size_t i = 0; i < ls.array_size(); ++i)
+            scene.lights.push_back(parse_light(ls.index(i)));
     }
     if (root.has("environment")) scene.env = parse_environment(root.at("environment"), base_dir, files);
 
     if (root.has("probes")) {
         const JsonNode p = root.at("probes");
-        p.expect_object({"bounds", "spacing", "band", "levels", "level_ratio", "refine", "backface_threshold", "max_offset", "min_clearance"});
+        p.expect_object(
+            {"bounds", "spacing", "band", "levels", "level_ratio", "refine", "backface_threshold", "max_offset", "min_clearance"});
         auto& ps = scene.probes;
         if (p.has("bounds")) {
             const JsonNode b = p.at("bounds");

@@ -47,7 +47,8 @@ EnvironmentLight::EnvironmentLight(const Environment& env) : kind_(env.kind), en
     const size_t n = size_t(w_) * size_t(h_);
     texel_.resize(n);
     row_cos_.resize(size_t(h_) + 1);
-    for (int y = 0; y <= h_; ++y) row_cos_[size_t(y)] = float(std::cos(kPi * y / h_));
+    for (int y = 0; y <= h_; ++y)
+        row_cos_[size_t(y)] = float(std::cos(kPi * y / h_));
     row_cos_[size_t(h_)] = -1.0f; // exactly the pole, so every z in the last row is valid
     col_cos_.resize(size_t(w_));
     col_sin_.resize(size_t(w_));
@@ -116,7 +117,8 @@ EnvironmentLight::EnvironmentLight(const Environment& env) : kind_(env.kind), en
 void EnvironmentLight::build_alias(std::vector<double>& w, AliasEntry* out) {
     const size_t n = w.size();
     double total = 0;
-    for (double x : w) total += x;
+    for (double x : w)
+        total += x;
     std::vector<std::uint32_t> small, large;
     for (size_t i = 0; i < n; ++i) {
         w[i] = total > 0 ? w[i] * double(n) / total : 1.0;
@@ -133,8 +135,10 @@ void EnvironmentLight::build_alias(std::vector<double>& w, AliasEntry* out) {
             small.push_back(l);
         }
     }
-    for (std::uint32_t i : large) out[i] = AliasEntry{1.0f, i};
-    for (std::uint32_t i : small) out[i] = AliasEntry{1.0f, i}; // rounding leftovers
+    for (std::uint32_t i : large)
+        out[i] = AliasEntry{1.0f, i};
+    for (std::uint32_t i : small)
+        out[i] = AliasEntry{1.0f, i}; // rounding leftovers
 }
 
 size_t EnvironmentLight::pixel_of(const Vec3f& d) const {
@@ -146,20 +150,31 @@ size_t EnvironmentLight::pixel_of(const Vec3f& d) const {
 
 Vec3f EnvironmentLight::eval(const Vec3f& d) const {
     switch (kind_) {
-    case Environment::Kind::none: return {};
-    case Environment::Kind::constant: return env_.radiance * env_.scale;
-    case Environment::Kind::sky: return sky(d) * env_.scale; // symmetric about y: rotation is moot
-    case Environment::Kind::map: return texel_[pixel_of(d)];
+    case Environment::Kind::none:
+        return {};
+    case Environment::Kind::constant:
+        return env_.radiance * env_.scale;
+    case Environment::Kind::sky:
+        return sky(d) * env_.scale; // symmetric about y: rotation is moot
+    case Environment::Kind::map:
+        return texel_[pixel_of(d)];
     }
     return {};
 }
 
 Vec3f EnvironmentLight::eval(const Vec3f& d, float& pdf) const {
     switch (kind_) {
-    case Environment::Kind::none: pdf = 0; return {};
-    case Environment::Kind::constant: pdf = float(1.0 / (4 * kPi)); return env_.radiance * env_.scale;
-    case Environment::Kind::sky: pdf = density(texel_[pixel_of(d)]); return sky(d) * env_.scale;
-    case Environment::Kind::map: return texel(std::uint32_t(pixel_of(d)), pdf);
+    case Environment::Kind::none:
+        pdf = 0;
+        return {};
+    case Environment::Kind::constant:
+        pdf = float(1.0 / (4 * kPi));
+        return env_.radiance * env_.scale;
+    case Environment::Kind::sky:
+        pdf = density(texel_[pixel_of(d)]);
+        return sky(d) * env_.scale;
+    case Environment::Kind::map:
+        return texel(std::uint32_t(pixel_of(d)), pdf);
     }
     pdf = 0;
     return {};

@@ -16,7 +16,7 @@ class EnvironmentLight {
   public:
     explicit EnvironmentLight(const Environment& env);
 
-    Vec3f eval(const Vec3f& dir) const;       // radiance arriving from direction dir
+    Vec3f eval(const Vec3f& dir) const; // radiance arriving from direction dir
     // eval() and pdf() at once (one lookup): what a path that escapes needs for MIS.
     Vec3f eval(const Vec3f& dir, float& pdf) const;
     bool black() const { return kind_ == Environment::Kind::none; }
@@ -49,11 +49,11 @@ class EnvironmentLight {
     // finishes. pick -> resolve -> sample gives bit-identical results to sample(u1, u2, u3, u4, ...).
     struct Pick {
         float u1 = 0, u2 = 0, u3 = 0, u4 = 0;
-        std::uint32_t slot = 0;  // entry of pixel_alias_
-        std::uint32_t entry = 0; // the same, counted within its tile
-        float frac = 0;          // its keep-or-alias variate
+        std::uint32_t slot = 0;                        // entry of pixel_alias_
+        std::uint32_t entry = 0;                       // the same, counted within its tile
+        float frac = 0;                                // its keep-or-alias variate
         std::uint32_t tile_origin = 0, tile_width = 1; // the tile's first pixel and its width
-        std::uint32_t pixel = 0; // set by resolve()
+        std::uint32_t pixel = 0;                       // set by resolve()
     };
     // Fills p in place: a Pick returned by value was built in a temporary and copied, and the
     // copy's wide loads of narrow stores stalled store-to-load forwarding in the hot loop.
@@ -73,9 +73,9 @@ class EnvironmentLight {
     size_t pixel_of(const Vec3f& d) const;
     struct AliasEntry;
     static void build_alias(std::vector<double>& w, AliasEntry* out);
-    int w_ = 0, h_ = 0;             // sampling table size (the map's, or a tabulated sky's)
+    int w_ = 0, h_ = 0; // sampling table size (the map's, or a tabulated sky's)
     struct AliasEntry {
-        float prob;          // probability of keeping this entry's own item (else take `alias`)
+        float prob; // probability of keeping this entry's own item (else take `alias`)
         std::uint32_t alias;
     };
     // The solid-angle density of sample() in a pixel of table radiance L: max channel / total.
@@ -104,9 +104,9 @@ class EnvironmentLight {
     // the sky at pixel centres (its weights only: eval() of the sky is analytic). 12 bytes a pixel,
     // the density is derived from it, so the tables of a 1k map stay near the cache's size.
     std::vector<Vec3f> texel_;
-    std::vector<float> row_cos_;    // h+1: cos(theta) at the row edges
+    std::vector<float> row_cos_;           // h+1: cos(theta) at the row edges
     std::vector<float> col_cos_, col_sin_; // w: cos, sin of phi at each column's start edge
-    float dphi_ = 0;                // 2 pi / w
+    float dphi_ = 0;                       // 2 pi / w
 };
 
 namespace detail {

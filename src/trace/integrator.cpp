@@ -10,7 +10,9 @@
 namespace tprobe {
 
 namespace {
-float max3(const Vec3f& v) { return std::max(v.x, std::max(v.y, v.z)); }
+float max3(const Vec3f& v) {
+    return std::max(v.x, std::max(v.y, v.z));
+}
 } // namespace
 
 Integrator::Integrator(const Scene& scene, const Tracer& tracer, std::uint32_t bounces)
@@ -41,7 +43,8 @@ Integrator::Integrator(const Scene& scene, const Tracer& tracer, std::uint32_t b
         const Vec3f &pa = scene.positions[scene.indices[3 * t]], &pb = scene.positions[scene.indices[3 * t + 1]],
                     &pc = scene.positions[scene.indices[3 * t + 2]];
         const Material& m = scene.materials[scene.tri_material[t]];
-        emitter_records_.push_back({pa, pb - pa, pc - pa, normalize(cross(pb - pa, pc - pa)), m.emission, select_pdf_over_area_[t], m.two_sided});
+        emitter_records_.push_back(
+            {pa, pb - pa, pc - pa, normalize(cross(pb - pa, pc - pa)), m.emission, select_pdf_over_area_[t], m.two_sided});
     }
     if (!emitter_cdf_.empty()) emitter_cdf_.back() = 1.0f;
 }
@@ -103,8 +106,8 @@ template <class F> void Integrator::for_each_direct_light(const Vec3f& p, Rng& r
 bool Integrator::sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const {
     if (emitter_records_.empty()) return false;
     const float u = rng.next_float();
-    const size_t i = std::min(size_t(std::upper_bound(emitter_cdf_.begin(), emitter_cdf_.end(), u) - emitter_cdf_.begin()),
-                              emitter_records_.size() - 1);
+    const size_t i =
+        std::min(size_t(std::upper_bound(emitter_cdf_.begin(), emitter_cdf_.end(), u) - emitter_cdf_.begin()), emitter_records_.size() - 1);
     const EmitterRecord& e = emitter_records_[i];
     float r1 = rng.next_float(), r2 = rng.next_float();
     if (r1 + r2 > 1) r1 = 1 - r1, r2 = 1 - r2;
@@ -134,8 +137,8 @@ namespace {
 // integral w (closed forms), L2 by 4 x 4 Gauss-Legendre on Arvo's equal-area map (smooth in
 // (u1, u2), so the rule converges fast), on 2 x 2 sub-squares beyond kSplitSolidAngle.
 SHL2RGB<double> triangle_sh(const SphericalTriangleSampler& arvo, const Vec3d& Le, const Vec3d& w) {
-    static constexpr double kNode[4] = {0.5 - 0.5 * 0.86113631159405258, 0.5 - 0.5 * 0.33998104358485626,
-                                        0.5 + 0.5 * 0.33998104358485626, 0.5 + 0.5 * 0.86113631159405258};
+    static constexpr double kNode[4] = {0.5 - 0.5 * 0.86113631159405258, 0.5 - 0.5 * 0.33998104358485626, 0.5 + 0.5 * 0.33998104358485626,
+                                        0.5 + 0.5 * 0.86113631159405258};
     static constexpr double kWeight[4] = {0.5 * 0.34785484513745386, 0.5 * 0.65214515486254614, 0.5 * 0.65214515486254614,
                                           0.5 * 0.34785484513745386};
     SHL2RGB<double> sh{};
@@ -187,15 +190,16 @@ void Integrator::probe_emitters(const Vec3f& p, ProbeEmitters& out) const {
         out.unoccluded_t.Cg += chroma.Cg;
         out.unoccluded_sh += triangle_sh(entry.arvo, Le, w);
     }
-    for (double& c : out.cdf) c /= out.total;
+    for (double& c : out.cdf)
+        c /= out.total;
     if (!out.cdf.empty()) out.cdf.back() = 1.0;
 }
 
 bool Integrator::sample_probe_emitter(const EmitterDraw& draw, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const {
     const ProbeEmitters& table = *draw.table;
     if (table.entries.empty()) return false;
-    const std::size_t i = std::min(std::size_t(std::upper_bound(table.cdf.begin(), table.cdf.end(), draw.u) - table.cdf.begin()),
-                                   table.entries.size() - 1);
+    const std::size_t i =
+        std::min(std::size_t(std::upper_bound(table.cdf.begin(), table.cdf.end(), draw.u) - table.cdf.begin()), table.entries.size() - 1);
     // u's position within the triangle's share of [0, 1) is uniform: Arvo's u1.
     const double lo = i > 0 ? table.cdf[i - 1] : 0.0, share = table.cdf[i] - lo;
     const double u1 = share > 0 ? std::min(std::max((draw.u - lo) / share, 0.0), 1.0) : 0.5;
@@ -227,11 +231,11 @@ void Integrator::light_samples(const Vec3f& p, const EnvironmentLight::Pick& env
     Vec3f wi, Le;
     float dist = 0, pdf = 0;
     if (emitter && emitter->table && emitter->table->active) {
-        if (sample_probe_emitter(*emitter, wi, dist, Le, pdf)) out.push_back({wi, Le, pdf, false, !tracer_.occluded(p, wi, 0.0f, dist * (1 - 1e-4f))});
+        if (sample_probe_emitter(*emitter, wi, dist, Le, pdf))
+            out.push_back({wi, Le, pdf, false, !tracer_.occluded(p, wi, 0.0f, dist * (1 - 1e-4f))});
         return;
     }
-    if (sample_emitter(p, rng, wi, dist, Le, pdf) && !tracer_.occluded(p, wi, 0.0f, dist * (1 - 1e-4f)))
-        out.push_back({wi, Le, pdf});
+    if (sample_emitter(p, rng, wi, dist, Le, pdf) && !tracer_.occluded(p, wi, 0.0f, dist * (1 - 1e-4f))) out.push_back({wi, Le, pdf});
 }
 
 Vec3f Integrator::escaped(const EscapeLookup& e, const Vec3f& Le, float env_pdf, FirstHit* first) const {
@@ -269,8 +273,10 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
     EnvironmentLight::Pick *env_pick = &slots[0], *env_next = &slots[1];
     bool resolved = false;
     if (env_nee) {
-        if (first_env) slots[0] = *first_env, resolved = true;
-        else pick_environment_nee(rng, slots[0]);
+        if (first_env)
+            slots[0] = *first_env, resolved = true;
+        else
+            pick_environment_nee(rng, slots[0]);
     }
     for (std::uint32_t depth = 1;; ++depth) {
         if (env_nee) {
@@ -314,7 +320,8 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
                 first->emitted = m.emission;
                 first->light_pdf = cl > 0 ? select_pdf_over_area_[h.prim] * h.t * h.t / cl : 0.0f;
                 first->emitter = true;
-            } else if (!after_diffuse) L += beta * m.emission;
+            } else if (!after_diffuse)
+                L += beta * m.emission;
             else {
                 const Vec3f to = p - prev_p;
                 const float cl = std::fabs(dot(h.ng, d));

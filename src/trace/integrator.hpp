@@ -20,8 +20,8 @@ namespace tprobe {
 // A light seen from a point as a direction and an irradiance at normal incidence (W m^-2), after
 // the shadow ray: the exact contribution of a delta light (or one sample of a sun disc).
 struct DirectLight {
-    Vec3f dir;    // unit, from the point towards the light
-    Vec3f E;      // irradiance on a surface facing the light
+    Vec3f dir; // unit, from the point towards the light
+    Vec3f E;   // irradiance on a surface facing the light
 };
 
 // What the first ray segment saw. When radiance() is given a FirstHit, the radiance emitted at
@@ -32,9 +32,9 @@ struct FirstHit {
     bool hit = false;
     bool backface = false; // hit a back face (geometric orientation)
     float t = 0;
-    Vec3f emitted{};       // radiance emitted towards the origin by the first vertex
-    float light_pdf = 0;   // solid-angle density of light_samples() producing this direction
-    bool emitter = false;  // `emitted` is an emissive triangle's (not the environment's)
+    Vec3f emitted{};      // radiance emitted towards the origin by the first vertex
+    float light_pdf = 0;  // solid-angle density of light_samples() producing this direction
+    bool emitter = false; // `emitted` is an emissive triangle's (not the environment's)
 };
 
 // One light sample from a point, already shadow-tested: radiance Le arriving from wi with
@@ -66,9 +66,9 @@ struct ProbeEmitters {
         std::uint32_t record;
     };
     bool active = false;
-    double total = 0;             // sum of luma(Le) omega
+    double total = 0; // sum of luma(Le) omega
     std::vector<Entry> entries;
-    std::vector<double> cdf;      // normalised, last entry 1
+    std::vector<double> cdf; // normalised, last entry 1
     // The facing emitters' light, unoccluded: the T-vector exactly (Y = total, v the sum of
     // luma(Le) times each triangle's direction integral), SH L0 and L1 exactly, L2 by Gauss-Legendre
     // quadrature on each triangle's equal-area map (tested against brute force to 0.2%).
@@ -193,7 +193,7 @@ inline void Integrator::pick_environment_nee(Rng& rng, EnvironmentLight::Pick& p
 // query of a command (compare's reference points, render's reference pixels).
 struct TraceContext {
     TraceContext(const Scene& scene, std::uint32_t bounces) : tracer(scene), integrator(scene, tracer, bounces) {}
-    Tracer tracer;         // declared first: the integrator refers to it
+    Tracer tracer; // declared first: the integrator refers to it
     Integrator integrator;
 };
 

@@ -1,6 +1,6 @@
+#include "tprobe/reference.hpp"
 #include "tprobe/error.hpp"
 #include "tprobe/limits.hpp"
-#include "tprobe/reference.hpp"
 #include "trace/integrator.hpp"
 #include "trace/tracer.hpp"
 
@@ -10,8 +10,8 @@
 
 namespace tprobe {
 
-ReferenceResult reference_irradiance(const Scene& scene, const Vec3d& p, const Vec3d& n, std::uint64_t samples,
-                                     std::uint32_t bounces, std::uint64_t seed, const std::function<void(std::uint64_t, std::uint64_t)>& progress) {
+ReferenceResult reference_irradiance(const Scene& scene, const Vec3d& p, const Vec3d& n, std::uint64_t samples, std::uint32_t bounces,
+                                     std::uint64_t seed, const std::function<void(std::uint64_t, std::uint64_t)>& progress) {
     const TraceContext ctx(scene, bounces);
     return reference_irradiance(ctx, p, n, samples, seed, progress);
 }
@@ -45,7 +45,8 @@ ReferenceResult reference_irradiance(const TraceContext& ctx, const Vec3d& p, co
         }
         direct.clear();
         integ.direct_lights(pf, rng, direct);
-        for (const DirectLight& dl : direct) e += Vec3d(dl.E) * double(std::max(0.0f, dot(n, dl.dir)));
+        for (const DirectLight& dl : direct)
+            e += Vec3d(dl.E) * double(std::max(0.0f, dot(n, dl.dir)));
         return e;
     };
     // Fixed blocks summed in order: the result does not depend on the thread count. The blocks run
@@ -70,7 +71,8 @@ ReferenceResult reference_irradiance(const TraceContext& ctx, const Vec3d& p, co
                 sum2[b - begin] = s2;
             }
         });
-        for (std::uint64_t b = begin; b < end; ++b) total += sum[b - begin], total2 += sum2[b - begin];
+        for (std::uint64_t b = begin; b < end; ++b)
+            total += sum[b - begin], total2 += sum2[b - begin];
         if (progress) progress(std::min(samples, end * block), samples);
     }
     ReferenceResult res;
@@ -78,7 +80,8 @@ ReferenceResult reference_irradiance(const TraceContext& ctx, const Vec3d& p, co
     const double inv = 1.0 / double(samples);
     res.E = total * inv;
     for (int c = 0; c < 3; ++c) {
-        const double var = std::max(0.0, total2[c] * inv - res.E[c] * res.E[c]) * double(samples) / std::max<double>(1, double(samples - 1));
+        const double var =
+            std::max(0.0, total2[c] * inv - res.E[c] * res.E[c]) * double(samples) / std::max<double>(1, double(samples - 1));
         res.std_error[c] = std::sqrt(var * inv);
     }
     return res;

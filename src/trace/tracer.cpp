@@ -26,7 +26,9 @@ inline void log_ray(const Vec3f& o, const Vec3f& d, float tnear, float tfar, boo
 }
 } // namespace
 
-std::uint64_t Tracer::thread_ray_count() { return tl_rays; }
+std::uint64_t Tracer::thread_ray_count() {
+    return tl_rays;
+}
 
 void Tracer::set_thread_ray_log(std::vector<RayRecord>* log, std::uint64_t burst, std::uint64_t stride) {
     tl_log = log;
@@ -66,17 +68,18 @@ Tracer::Tracer(const Scene& scene) : scene_(scene) {
     if (nt > 0) {
         Owned<RTCGeometry, rtcReleaseGeometry> geom(rtcNewGeometry(dev.h, RTC_GEOMETRY_TYPE_TRIANGLE));
         if (!geom.h) throw Error("cannot create the Embree triangle geometry");
-        auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(geom.h, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                               3 * sizeof(float), scene.positions.size()));
-        auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geom.h, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                                                  3 * sizeof(unsigned), nt));
+        auto* vb = static_cast<float*>(
+            rtcSetNewGeometryBuffer(geom.h, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), scene.positions.size()));
+        auto* ib =
+            static_cast<unsigned*>(rtcSetNewGeometryBuffer(geom.h, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), nt));
         if (!vb || !ib) throw Error("Embree could not allocate geometry buffers for " + std::to_string(nt) + " triangles");
         for (size_t i = 0; i < scene.positions.size(); ++i) {
             vb[3 * i] = scene.positions[i].x;
             vb[3 * i + 1] = scene.positions[i].y;
             vb[3 * i + 2] = scene.positions[i].z;
         }
-        for (size_t i = 0; i < 3 * nt; ++i) ib[i] = scene.indices[i];
+        for (size_t i = 0; i < 3 * nt; ++i)
+            ib[i] = scene.indices[i];
         rtcCommitGeometry(geom.h);
         rtcAttachGeometry(sc.h, geom.h); // the scene holds its own reference; ours is released here
     }
@@ -204,7 +207,8 @@ void Tracer::occluded_many(const Query* queries, std::size_t n, std::uint8_t* oc
     rtcInitIntersectContext(&ctx);
     ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
     rtcOccluded1M(static_cast<RTCScene>(rtc_scene_), &ctx, r.data(), unsigned(n), sizeof(RTCRay));
-    for (std::size_t i = 0; i < n; ++i) occluded[i] = r[i].tfar < 0;
+    for (std::size_t i = 0; i < n; ++i)
+        occluded[i] = r[i].tfar < 0;
 }
 
 namespace {

@@ -15,9 +15,9 @@ struct Hit {
     bool hit = false;
     float t = 0;
     std::uint32_t prim = 0;
-    float u = 0, v = 0;  // barycentrics of vertices 1 and 2
-    Vec3f ng{};          // unit geometric normal, counter-clockwise front face
-    bool front = false;  // the ray arrived on the front side (dot(d, ng) < 0)
+    float u = 0, v = 0; // barycentrics of vertices 1 and 2
+    Vec3f ng{};         // unit geometric normal, counter-clockwise front face
+    bool front = false; // the ray arrived on the front side (dot(d, ng) < 0)
 };
 
 class Tracer {
@@ -27,10 +27,8 @@ class Tracer {
     Tracer(const Tracer&) = delete;
     Tracer& operator=(const Tracer&) = delete;
 
-    Hit intersect(const Vec3f& o, const Vec3f& d, float tnear = 0.0f,
-                  float tfar = std::numeric_limits<float>::infinity()) const;
-    bool occluded(const Vec3f& o, const Vec3f& d, float tnear = 0.0f,
-                  float tfar = std::numeric_limits<float>::infinity()) const;
+    Hit intersect(const Vec3f& o, const Vec3f& d, float tnear = 0.0f, float tfar = std::numeric_limits<float>::infinity()) const;
+    bool occluded(const Vec3f& o, const Vec3f& d, float tnear = 0.0f, float tfar = std::numeric_limits<float>::infinity()) const;
 
     // Many queries at once (Embree's ray streams, rtcIntersect1M / rtcOccluded1M): Embree packs
     // them into SIMD packets, which shares node fetches between rays from nearby origins and keeps
@@ -83,8 +81,8 @@ class Tracer {
     const Scene& scene_;
     void* device_ = nullptr;
     void* rtc_scene_ = nullptr;
-    std::vector<Vec3f> normals_;  // per triangle, unit
-    std::vector<float> edge_;     // per triangle, longest edge
+    std::vector<Vec3f> normals_; // per triangle, unit
+    std::vector<float> edge_;    // per triangle, longest edge
     float max_edge_ = 0;
 };
 

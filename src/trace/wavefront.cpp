@@ -8,7 +8,9 @@
 namespace tprobe {
 
 namespace {
-float max3(const Vec3f& v) { return std::max(v.x, std::max(v.y, v.z)); }
+float max3(const Vec3f& v) {
+    return std::max(v.x, std::max(v.y, v.z));
+}
 constexpr float kInf = std::numeric_limits<float>::infinity();
 } // namespace
 
@@ -28,7 +30,8 @@ std::uint32_t ProbeWavefront::add(const Vec3f& pos, const Vec3f& d, const Rng& r
     const auto slot = std::uint32_t(pos_.size());
     pos_.push_back(pos), o_.push_back(pos), d_.push_back(d), beta_.push_back({1, 1, 1}), L_.push_back({}), prev_p_.push_back(pos);
     prev_pdf_.push_back(0), after_diffuse_.push_back(0), resolved_.push_back(1), pick_sel_.push_back(0);
-    rng_.push_back(rng), emitter_draw_.push_back(emitter), probe_pick_.push_back(env_pick), vertex_pick_[0].push_back(vertex_pick), vertex_pick_[1].emplace_back();
+    rng_.push_back(rng), emitter_draw_.push_back(emitter), probe_pick_.push_back(env_pick), vertex_pick_[0].push_back(vertex_pick),
+        vertex_pick_[1].emplace_back();
     escape_.emplace_back(), first_.emplace_back(), results_.emplace_back();
     direct_.resize(direct_.size() + lights_per_path_);
     return slot;
@@ -48,7 +51,8 @@ void ProbeWavefront::run() {
         env_.resolve(vertex_pick_[0][i]);
     }
     live_.resize(n);
-    for (std::uint32_t i = 0; i < n; ++i) live_[i] = i;
+    for (std::uint32_t i = 0; i < n; ++i)
+        live_[i] = i;
     const bool env_nee = !env_.black();
     for (std::uint32_t depth = 1; !live_.empty(); ++depth) {
         // Sweep 1: the next vertex's environment sample is picked one vertex ahead (as in
@@ -107,7 +111,8 @@ void ProbeWavefront::queue_probe_samples(std::uint32_t i) {
     for (const Light& l : scene_.lights) {
         DirectLight dl;
         float tfar = 0;
-        if (integ_.direct_light_query(l, pos, rng, dl, tfar)) queue_shadow(probe_queue(), pos, dl.dir, tfar, {i, ShadowKind::probe_direct, dl.E, dl.dir, 0.0f, true});
+        if (integ_.direct_light_query(l, pos, rng, dl, tfar))
+            queue_shadow(probe_queue(), pos, dl.dir, tfar, {i, ShadowKind::probe_direct, dl.E, dl.dir, 0.0f, true});
     }
 }
 
@@ -116,7 +121,8 @@ void ProbeWavefront::queue_probe_samples(std::uint32_t i) {
 void ProbeWavefront::shade(std::uint32_t depth) {
     next_live_.clear();
     ending_.clear();
-    for (ShadowQueue& q : queues_) q.queries.clear(), q.shadows.clear();
+    for (ShadowQueue& q : queues_)
+        q.queries.clear(), q.shadows.clear();
     const std::uint32_t bounces = integ_.bounces();
     const bool env_nee = !env_.black();
     for (std::size_t j = 0; j < live_.size(); ++j) {
@@ -167,7 +173,8 @@ void ProbeWavefront::shade(std::uint32_t depth) {
                 first.emitted = m.emission;
                 first.light_pdf = cl > 0 ? integ_.emitter_pdf_over_area(h.prim) * h.t * h.t / cl : 0.0f;
                 first.emitter = true;
-            } else if (!after_diffuse) L += beta * m.emission;
+            } else if (!after_diffuse)
+                L += beta * m.emission;
             else {
                 const Vec3f to = p - prev_p_[i];
                 const float cl = std::fabs(dot(h.ng, d));
@@ -192,8 +199,11 @@ void ProbeWavefront::shade(std::uint32_t depth) {
             float tfar = 0;
             if (!integ_.direct_light_query(scene_.lights[li], sp, rng, dl, tfar)) continue;
             const float c = dot(n, dl.dir);
-            if (c > 0) queue_shadow(li, sp, dl.dir, tfar, {i, ShadowKind::vertex, beta * f * dl.E * c, {}, 0.0f, true});
-            else queue_shadow(li, sp, dl.dir, tfar, {i, ShadowKind::vertex_unused, {}, {}, 0.0f, true}); // traced all the same, as radiance() does
+            if (c > 0)
+                queue_shadow(li, sp, dl.dir, tfar, {i, ShadowKind::vertex, beta * f * dl.E * c, {}, 0.0f, true});
+            else
+                queue_shadow(li, sp, dl.dir, tfar,
+                             {i, ShadowKind::vertex_unused, {}, {}, 0.0f, true}); // traced all the same, as radiance() does
         }
         {
             Vec3f wi, Le;
@@ -201,8 +211,9 @@ void ProbeWavefront::shade(std::uint32_t depth) {
             if (integ_.sample_emitter(sp, rng, wi, dist, Le, pdf)) {
                 const float c = dot(n, wi);
                 if (c > 0)
-                    queue_shadow(emitter_queue(), sp, wi, dist * (1 - 1e-4f),
-                                 {i, ShadowKind::vertex, beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf), {}, 0.0f, true});
+                    queue_shadow(
+                        emitter_queue(), sp, wi, dist * (1 - 1e-4f),
+                        {i, ShadowKind::vertex, beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf), {}, 0.0f, true});
             }
         }
         if (env_nee) {
@@ -211,7 +222,9 @@ void ProbeWavefront::shade(std::uint32_t depth) {
             const Vec3f wi = env_.sample(vertex_pick_[pick_sel_[i]][i], pdf, Le);
             const float c = dot(n, wi);
             if (pdf > 0 && c > 0 && max3(Le) > 0)
-                queue_shadow(environment_queue(), sp, wi, kInf, {i, ShadowKind::vertex, beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf), {}, 0.0f, true});
+                queue_shadow(
+                    environment_queue(), sp, wi, kInf,
+                    {i, ShadowKind::vertex, beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf), {}, 0.0f, true});
         }
         // The cosine-weighted bounce and Russian roulette, as radiance().
         const float b1 = rng.next_float(), b2 = rng.next_float();
@@ -249,8 +262,11 @@ void ProbeWavefront::resolve_shadows() {
             // A blocked solid-angle emitter sample is reported too (LightSample::visible).
             if (occluded_[k] && !(s.kind == ShadowKind::probe_light && !s.mis)) continue;
             switch (s.kind) {
-            case ShadowKind::vertex: L_[s.path] += s.value; break;
-            case ShadowKind::vertex_unused: break;
+            case ShadowKind::vertex:
+                L_[s.path] += s.value;
+                break;
+            case ShadowKind::vertex_unused:
+                break;
             case ShadowKind::probe_light: {
                 SampleResult& r = results_[s.path];
                 r.lights[r.light_count++] = LightSample{s.dir, s.value, s.pdf, s.mis, !occluded_[k]};

@@ -159,7 +159,8 @@ class Device {
 
     // A 3D image of `extent` texels, filled from `data` by `regions` (VkBufferImageCopy, offsets
     // into `data`) and left in SHADER_READ_ONLY_OPTIMAL; texels no region covers are undefined.
-    Image create_image(VkFormat format, VkExtent3D extent, const void* data, std::size_t bytes, const std::vector<VkBufferImageCopy>& regions) {
+    Image create_image(VkFormat format, VkExtent3D extent, const void* data, std::size_t bytes,
+                       const std::vector<VkBufferImageCopy>& regions) {
         Image im;
         im.format = format;
         im.extent = extent;
@@ -201,17 +202,18 @@ class Device {
                 to_dst.srcQueueFamilyIndex = to_dst.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
                 to_dst.image = im.image;
                 to_dst.subresourceRange = VkImageSubresourceRange{VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
-                vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0, nullptr, 0, nullptr, 1, &to_dst);
+                vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0, nullptr, 0, nullptr, 1,
+                                     &to_dst);
                 if (!regions.empty())
-                    vkCmdCopyBufferToImage(cmd, staging.buffer, im.image, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, std::uint32_t(regions.size()),
-                                           regions.data());
+                    vkCmdCopyBufferToImage(cmd, staging.buffer, im.image, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
+                                           std::uint32_t(regions.size()), regions.data());
                 auto to_read = to_dst;
                 to_read.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
                 to_read.dstAccessMask = VK_ACCESS_SHADER_READ_BIT;
                 to_read.oldLayout = VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL;
                 to_read.newLayout = VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL;
-                vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 0, nullptr, 0, nullptr, 1,
-                                     &to_read);
+                vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 0, nullptr, 0, nullptr,
+                                     1, &to_read);
             });
         } catch (...) {
             destroy(staging);
@@ -395,7 +397,8 @@ class Program {
             writes[k].descriptorCount = 1;
             writes[k].descriptorType = types_[k];
             if (types_[k] == VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER) {
-                if (!resources[k].image || !resources[k].sampler) throw Error("Program::run: binding " + std::to_string(k) + " needs an image");
+                if (!resources[k].image || !resources[k].sampler)
+                    throw Error("Program::run: binding " + std::to_string(k) + " needs an image");
                 iinfo[k] = VkDescriptorImageInfo{resources[k].sampler, resources[k].image->view, VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
                 writes[k].pImageInfo = &iinfo[k];
             } else {
@@ -488,7 +491,7 @@ class Program {
     void release() {
         VkDevice d = dev_.handle();
         if (fence_) vkDestroyFence(d, fence_, nullptr);
-        if (pool_) vkDestroyCommandPool(d, pool_, nullptr); // frees cmd_
+        if (pool_) vkDestroyCommandPool(d, pool_, nullptr);                          // frees cmd_
         if (descriptor_pool_) vkDestroyDescriptorPool(d, descriptor_pool_, nullptr); // frees set_
         if (pipeline_) vkDestroyPipeline(d, pipeline_, nullptr);
         if (layout_) vkDestroyPipelineLayout(d, layout_, nullptr);

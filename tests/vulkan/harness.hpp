@@ -38,7 +38,8 @@ struct Query {
 };
 
 inline GpuQuery to_gpu(const Query& q) {
-    return GpuQuery{{q.p[0], q.p[1], q.p[2], 0}, {q.n[0], q.n[1], q.n[2], 0},
+    return GpuQuery{{q.p[0], q.p[1], q.p[2], 0},
+                    {q.n[0], q.n[1], q.n[2], 0},
                     {q.o.normal_bias, q.o.backface_floor, q.o.visibility_start, q.o.visibility_end},
                     {q.o.backface_weight ? 1u : 0u, q.o.visibility ? 1u : 0u, 0, 0}};
 }
@@ -51,7 +52,8 @@ struct Pass {
 inline std::vector<Pass> all_passes() {
     std::vector<Pass> ps;
     for (int d = -1; d < tprobe::kDecodeCount; ++d)
-        for (bool s : {false, true}) ps.push_back({d, s});
+        for (bool s : {false, true})
+            ps.push_back({d, s});
     return ps;
 }
 
@@ -95,7 +97,8 @@ inline std::int64_t ulps(float a, float b) {
 
 inline std::size_t count_of(const std::string& text, const std::string& what) {
     std::size_t n = 0;
-    for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+    for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1))
+        ++n;
     return n;
 }
 
@@ -112,11 +115,11 @@ struct Mutation {
 // mutations[k - 1] (each with a `what`); every run has `all` with values, beyond, max_abs_l,
 // worst_excess and worst. Prints a line per copy; the unmutated copy must pass the bound and every
 // mutated one fail it.
-template <typename Runs, typename Mutation>
-void check_mutants(const Runs& runs, const Mutation* mutations, int mutation_count) {
+template <typename Runs, typename Mutation> void check_mutants(const Runs& runs, const Mutation* mutations, int mutation_count) {
     for (std::size_t k = 0; k < runs.size(); ++k)
-        std::printf("  %-56s %8llu  max |gpu - cpu| / L %.3g, worst %.3g x the bound\n", k ? mutations[k - 1].what : "(none: the copy as is)",
-                    (unsigned long long)runs[k].all.beyond, double(runs[k].all.max_abs_l), double(runs[k].all.worst_excess));
+        std::printf("  %-56s %8llu  max |gpu - cpu| / L %.3g, worst %.3g x the bound\n",
+                    k ? mutations[k - 1].what : "(none: the copy as is)", (unsigned long long)runs[k].all.beyond,
+                    double(runs[k].all.max_abs_l), double(runs[k].all.worst_excess));
     std::fflush(stdout);
     {
         INFO("the unmutated copy, compiled the same way, agrees; worst: " << runs[0].all.worst);
@@ -147,7 +150,9 @@ inline tprobe_vk::Device* device(std::string& why) {
     return dev.get();
 }
 
-inline bool have_glslang() { return std::system("command -v glslangValidator >/dev/null 2>&1") == 0; }
+inline bool have_glslang() {
+    return std::system("command -v glslangValidator >/dev/null 2>&1") == 0;
+}
 
 // The device, or a visible skip (a failure under TPROBE_REQUIRE_VULKAN=1) when it or the shader
 // compiler is missing.

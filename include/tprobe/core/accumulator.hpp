@@ -45,9 +45,7 @@ struct ProbeAccumulator {
         // From float radiance and direction, widened in place (no temporary to copy).
         Term(const Vec3f& L_, const Vec3f& d_, double w_) : L(L_), d(d_), w(w_) {}
     };
-    static bool term_ok(const Term& e) {
-        return isfinite(e.L) && std::isfinite(e.w) && e.L.x >= 0 && e.L.y >= 0 && e.L.z >= 0 && e.w >= 0;
-    }
+    static bool term_ok(const Term& e) { return isfinite(e.L) && std::isfinite(e.w) && e.L.x >= 0 && e.L.y >= 0 && e.L.z >= 0 && e.w >= 0; }
     // Adds one sample made of several terms (a path-traced ray, light samples, the delta lights
     // seen from the probe); terms [delta_from, n) go to the exact part (the delta lights, and the
     // visible solid-angle emitter samples, which the batch may move back: move_to_sampled), of
@@ -110,12 +108,12 @@ struct ProbeAccumulator {
         TVectord t{};
         SHL2RGB<double> sh{};
         std::uint64_t samples = 0, rejected = 0;
-        double luma_variance_of_mean = 0; // measured, Welford
+        double luma_variance_of_mean = 0;   // measured, Welford
         double t_only_variance_of_mean = 0; // the T-only lower bound
-        double v_variance_of_mean = 0; // measured trace variance of the mean of v (Welford over X_i)
-        TVectord delta_t{};            // the exact part of t (delta lights; emitters seen unshadowed)
-        TVectord emitter_t{};          // the emitters' share of delta_t
-        bool emitters_sampled = false; // emitter light in the sampled part (penumbra)
+        double v_variance_of_mean = 0;      // measured trace variance of the mean of v (Welford over X_i)
+        TVectord delta_t{};                 // the exact part of t (delta lights; emitters seen unshadowed)
+        TVectord emitter_t{};               // the emitters' share of delta_t
+        bool emitters_sampled = false;      // emitter light in the sampled part (penumbra)
     };
     Result finish() const {
         Result r;

@@ -11,9 +11,7 @@
 
 namespace tprobe {
 
-template <typename Real> struct BasicYCoCg {
-    Real Y = 0, Co = 0, Cg = 0;
-};
+template <typename Real> struct BasicYCoCg { Real Y = 0, Co = 0, Cg = 0; };
 
 template <typename Real> constexpr BasicYCoCg<Real> rgb_to_ycocg(const BasicVec3<Real>& rgb) {
     const Real Co = rgb.x - rgb.z;

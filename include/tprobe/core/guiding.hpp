@@ -26,7 +26,9 @@ constexpr double kMaxGuiding = 0.9;
 inline double vmf_pdf_cos(double kappa, double t) {
     return kappa / (2 * kPi * -std::expm1(-2 * kappa)) * std::exp(kappa * (t - 1));
 }
-inline double vmf_pdf(const Vec3d& axis, double kappa, const Vec3d& d) { return vmf_pdf_cos(kappa, dot(axis, d)); }
+inline double vmf_pdf(const Vec3d& axis, double kappa, const Vec3d& d) {
+    return vmf_pdf_cos(kappa, dot(axis, d));
+}
 
 // Inverse-CDF sampling of t (Jakob 2012, "Numerically stable sampling of the von Mises-Fisher
 // distribution on S^2"): the marginal density of t is k e^{k(t-1)} / (1 - e^-2k) on [-1, 1], its CDF
@@ -76,7 +78,9 @@ inline double vmf_kappa_from_mean_cosine(double rbar) {
 // otherwise the lobe, p_mix = alpha / 4pi + (1 - alpha) p_lobe. Because p_mix >= alpha / 4pi, the
 // weight f / p_mix is at most 1/alpha times the uniform one: the variance stays within a factor
 // 1/alpha of uniform sampling's (plus the squared mean) whatever the lobe.
-inline double mixture_pdf(double alpha, double lobe_pdf) { return alpha * (1 / (4 * kPi)) + (1 - alpha) * lobe_pdf; }
+inline double mixture_pdf(double alpha, double lobe_pdf) {
+    return alpha * (1 / (4 * kPi)) + (1 - alpha) * lobe_pdf;
+}
 
 // --- Fitting the lobe to a probe's T-vector ------------------------------------------------------
 // A lobe, or none (kappa == 0: sample uniformly).

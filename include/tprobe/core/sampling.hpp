@@ -23,8 +23,7 @@ inline std::uint64_t hash_combine(std::uint64_t h, std::uint64_t v) {
 // (seed, probe, sample), never on which thread runs it.
 class Rng {
   public:
-    explicit Rng(std::uint64_t seed, std::uint64_t stream = 0)
-        : state_(0), inc_((mix64(stream) << 1) | 1u) {
+    explicit Rng(std::uint64_t seed, std::uint64_t stream = 0) : state_(0), inc_((mix64(stream) << 1) | 1u) {
         next_u32();
         state_ += mix64(seed);
         next_u32();
@@ -45,7 +44,9 @@ class Rng {
 };
 
 // max(x, 0) with NaN mapped to 0, without std::fmax's libm call.
-template <typename Real> inline Real clamp_non_negative(Real x) { return x > Real(0) ? x : Real(0); }
+template <typename Real> inline Real clamp_non_negative(Real x) {
+    return x > Real(0) ? x : Real(0);
+}
 
 // Veach's power heuristic (beta = 2) for combining two sampling techniques with densities a, b.
 inline float power_heuristic(float a, float b) {
@@ -57,8 +58,12 @@ inline float power_heuristic(float a, float b) {
 // under float's rounding, at a fraction of libm's cost (no range reduction needed).
 template <typename Real> inline void sincos_quarter(Real x, Real& s, Real& c) {
     const Real x2 = x * x;
-    s = x * (Real(1) - x2 / Real(6) * (Real(1) - x2 / Real(20) * (Real(1) - x2 / Real(42) * (Real(1) - x2 / Real(72) * (Real(1) - x2 / Real(110))))));
-    c = Real(1) - x2 / Real(2) * (Real(1) - x2 / Real(12) * (Real(1) - x2 / Real(30) * (Real(1) - x2 / Real(56) * (Real(1) - x2 / Real(90) * (Real(1) - x2 / Real(132))))));
+    s = x * (Real(1) -
+             x2 / Real(6) * (Real(1) - x2 / Real(20) * (Real(1) - x2 / Real(42) * (Real(1) - x2 / Real(72) * (Real(1) - x2 / Real(110))))));
+    c = Real(1) -
+        x2 / Real(2) *
+            (Real(1) - x2 / Real(12) *
+                           (Real(1) - x2 / Real(30) * (Real(1) - x2 / Real(56) * (Real(1) - x2 / Real(90) * (Real(1) - x2 / Real(132))))));
 }
 
 // sin and cos of 2 pi t for t in [0, 1): the quadrant from 4t, then the quarter-range series
@@ -75,10 +80,18 @@ template <typename Real> inline void sincos_turn(Real t, Real& s, Real& c) {
         const float k = float(0.70710678118654752440);
         const float sb = (sa + ca) * k, cb = (ca - sa) * k; // angle pi/4 + a, in [0, pi/2)
         switch (q) {
-        case 0: s = sb, c = cb; break;
-        case 1: s = cb, c = -sb; break;
-        case 2: s = -sb, c = -cb; break;
-        default: s = -cb, c = sb; break;
+        case 0:
+            s = sb, c = cb;
+            break;
+        case 1:
+            s = cb, c = -sb;
+            break;
+        case 2:
+            s = -sb, c = -cb;
+            break;
+        default:
+            s = -cb, c = sb;
+            break;
         }
     } else {
         const Real phi = Real(2 * kPi) * t;
@@ -145,16 +158,14 @@ template <typename Real> inline BasicVec3<Real> cosine_hemisphere(Real u1, Real 
 }
 
 // Orthonormal basis around unit n (Duff et al., "Building an Orthonormal Basis, Revisited", 2017).
-template <typename Real>
-inline void orthonormal_basis(const BasicVec3<Real>& n, BasicVec3<Real>& t, BasicVec3<Real>& b) {
+template <typename Real> inline void orthonormal_basis(const BasicVec3<Real>& n, BasicVec3<Real>& t, BasicVec3<Real>& b) {
     const Real s = std::copysign(Real(1), n.z);
     const Real a = Real(-1) / (s + n.z);
     const Real c = n.x * n.y * a;
     t = {Real(1) + s * n.x * n.x * a, s * c, -s * n.x};
     b = {c, s + n.y * n.y * a, -n.y};
 }
-template <typename Real>
-inline BasicVec3<Real> to_world(const BasicVec3<Real>& local, const BasicVec3<Real>& n) {
+template <typename Real> inline BasicVec3<Real> to_world(const BasicVec3<Real>& local, const BasicVec3<Real>& n) {
     BasicVec3<Real> t, b;
     orthonormal_basis(n, t, b);
     return t * local.x + b * local.y + n * local.z;

@@ -42,8 +42,12 @@ template <typename Real> inline void eval_basis9(const BasicVec3<Real>& d, Real 
     out[7] = Real(kY2a) * x * z;
     out[8] = Real(kY2c) * (x * x - y * y);
 }
-inline constexpr int band_of(int i) { return i < 1 ? 0 : (i < 4 ? 1 : 2); }
-inline constexpr double band_A(int l) { return l == 0 ? kA0 : (l == 1 ? kA1 : kA2); }
+inline constexpr int band_of(int i) {
+    return i < 1 ? 0 : (i < 4 ? 1 : 2);
+}
+inline constexpr double band_A(int l) {
+    return l == 0 ? kA0 : (l == 1 ? kA1 : kA2);
+}
 
 } // namespace sh
 
@@ -53,17 +57,20 @@ template <typename Real, int N> struct SHRGB {
     BasicVec3<Real> c[N]{};
 
     constexpr SHRGB& operator+=(const SHRGB& o) {
-        for (int i = 0; i < N; ++i) c[i] += o.c[i];
+        for (int i = 0; i < N; ++i)
+            c[i] += o.c[i];
         return *this;
     }
     constexpr SHRGB operator*(Real s) const {
         SHRGB r;
-        for (int i = 0; i < N; ++i) r.c[i] = c[i] * s;
+        for (int i = 0; i < N; ++i)
+            r.c[i] = c[i] * s;
         return r;
     }
     template <typename Other> SHRGB<Other, N> cast() const {
         SHRGB<Other, N> r;
-        for (int i = 0; i < N; ++i) r.c[i] = BasicVec3<Other>(c[i]);
+        for (int i = 0; i < N; ++i)
+            r.c[i] = BasicVec3<Other>(c[i]);
         return r;
     }
 };
@@ -72,48 +79,46 @@ template <typename Real> using SHL2RGB = SHRGB<Real, 9>;
 
 // Adds one sample of rgb radiance from unit direction dir with weight w (= 1/(pdf n)).
 template <typename Real, int N>
-inline void sh_project_add(SHRGB<Real, N>& s, const BasicVec3<Real>& rgb, const BasicVec3<Real>& dir,
-                           Real w) {
+inline void sh_project_add(SHRGB<Real, N>& s, const BasicVec3<Real>& rgb, const BasicVec3<Real>& dir, Real w) {
     Real y[9];
     sh::eval_basis9(dir, y);
-    for (int i = 0; i < N; ++i) s.c[i] += rgb * (w * y[i]);
+    for (int i = 0; i < N; ++i)
+        s.c[i] += rgb * (w * y[i]);
 }
 
 template <typename Real> inline SHL1RGB<Real> truncate_l1(const SHL2RGB<Real>& s) {
     SHL1RGB<Real> r;
-    for (int i = 0; i < 4; ++i) r.c[i] = s.c[i];
+    for (int i = 0; i < 4; ++i)
+        r.c[i] = s.c[i];
     return r;
 }
 
 // Linear reconstruction E(N) = sum A_l c_lm Y_lm(N), each channel clamped at 0.
-template <typename Real, int N>
-inline BasicVec3<Real> sh_irradiance_linear(const SHRGB<Real, N>& s, const BasicVec3<Real>& n) {
+template <typename Real, int N> inline BasicVec3<Real> sh_irradiance_linear(const SHRGB<Real, N>& s, const BasicVec3<Real>& n) {
     Real y[9];
     sh::eval_basis9(n, y);
     BasicVec3<Real> e{};
-    for (int i = 0; i < N; ++i) e += s.c[i] * (Real(sh::band_A(sh::band_of(i))) * y[i]);
+    for (int i = 0; i < N; ++i)
+        e += s.c[i] * (Real(sh::band_A(sh::band_of(i))) * y[i]);
     return {e.x > 0 ? e.x : Real(0), e.y > 0 ? e.y : Real(0), e.z > 0 ? e.z : Real(0)};
 }
 
 // One channel's L1 as the T-vector quantities (Y = integral of L, v = integral of L w):
 // c0 = Y Y0 and c_{1m} = kY1 v_m, so Y = c0 / Y0 and v = (c3, c1, c2) / kY1.
-template <typename Real>
-inline void sh_l1_channel_to_yv(const SHL1RGB<Real>& s, int ch, Real& Y, BasicVec3<Real>& v) {
+template <typename Real> inline void sh_l1_channel_to_yv(const SHL1RGB<Real>& s, int ch, Real& Y, BasicVec3<Real>& v) {
     Y = s.c[0][ch] / Real(sh::kY0);
     v = BasicVec3<Real>{s.c[3][ch], s.c[1][ch], s.c[2][ch]} / Real(sh::kY1);
 }
 
 // SH L1 with Hazel's non-linear reconstruction applied per channel, in the same units as the
 // T-vector decode (mean over normals = Y/4, not the 1.13x-too-bright raw-coefficient version).
-template <typename Real>
-inline BasicVec3<Real> sh_l1_irradiance_geomerics(const SHL1RGB<Real>& s, const BasicVec3<Real>& n) {
+template <typename Real> inline BasicVec3<Real> sh_l1_irradiance_geomerics(const SHL1RGB<Real>& s, const BasicVec3<Real>& n) {
     BasicVec3<Real> e{};
     for (int ch = 0; ch < 3; ++ch) {
         Real Y;
         BasicVec3<Real> v;
         sh_l1_channel_to_yv(s, ch, Y, v);
-        e[ch] = (Y > Real(0) && std::isfinite(Y)) ? Y * decode_ratio(Decode::geomerics, v / Y, n)
-                                                   : Real(0);
+        e[ch] = (Y > Real(0) && std::isfinite(Y)) ? Y * decode_ratio(Decode::geomerics, v / Y, n) : Real(0);
     }
     return e;
 }
@@ -140,7 +145,8 @@ template <typename Real> inline BasicVec3<Real> zh3_zonal_along(const SHL2RGB<Re
     sh::eval_basis9(a, y);
     const Real k = Real(std::sqrt(4.0 * sh::kPi / 5.0));
     BasicVec3<Real> zonal{};
-    for (int i = 4; i < 9; ++i) zonal += s.c[i] * (k * y[i]);
+    for (int i = 4; i < 9; ++i)
+        zonal += s.c[i] * (k * y[i]);
     return zonal;
 }
 
@@ -163,8 +169,10 @@ template <typename Real> inline SHL2RGB<Real> delta_light_sh(const BasicTVector<
     const Real r = d.Y > Real(0) ? std::min(Real(1), len / d.Y) : Real(1);
     if (r < Real(1)) {
         const Real f2 = r * (Real(2) * r - Real(1));
-        for (int c = 1; c < 4; ++c) s.c[c] = s.c[c] * r;
-        for (int c = 4; c < 9; ++c) s.c[c] = s.c[c] * f2;
+        for (int c = 1; c < 4; ++c)
+            s.c[c] = s.c[c] * r;
+        for (int c = 4; c < 9; ++c)
+            s.c[c] = s.c[c] * f2;
     }
     return s;
 }
@@ -183,12 +191,12 @@ template <typename Real> inline Real tvector_zonal_from_zh3(const BasicVec3<Real
     return Real(1.5853309190424044) * luma(zonal);
 }
 
-template <typename Real>
-inline BasicVec3<Real> zh3_irradiance(const ZH3RGB<Real>& z, const BasicVec3<Real>& n) {
+template <typename Real> inline BasicVec3<Real> zh3_irradiance(const ZH3RGB<Real>& z, const BasicVec3<Real>& n) {
     Real y[9];
     sh::eval_basis9(n, y);
     BasicVec3<Real> e{};
-    for (int i = 0; i < 4; ++i) e += z.l1.c[i] * (Real(sh::band_A(sh::band_of(i))) * y[i]);
+    for (int i = 0; i < 4; ++i)
+        e += z.l1.c[i] * (Real(sh::band_A(sh::band_of(i))) * y[i]);
     const Real t = dot(zh3_axis(z.l1), n);
     const Real zb = Real(std::sqrt(5.0 / (4.0 * sh::kPi))) * Real(0.5) * (Real(3) * t * t - Real(1));
     e += z.zonal * (Real(sh::kA2) * zb);

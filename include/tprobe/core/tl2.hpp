@@ -38,7 +38,7 @@
 
 namespace tprobe {
 
-constexpr int kTl2Bytes = 22;        // beside the T-vector
+constexpr int kTl2Bytes = 22; // beside the T-vector
 constexpr int kTl2Quantised = 21;
 
 // The 21 quantised coefficients in storage order: (channel 0 Y, 1 Co, 2 Cg; SH index).
@@ -46,7 +46,7 @@ struct Tl2Slot {
     int channel, index;
 };
 inline constexpr Tl2Slot kTl2Slots[kTl2Quantised] = {{1, 1}, {1, 2}, {1, 3}, {2, 1}, {2, 2}, {2, 3}, {0, 4}, {0, 5}, {0, 6}, {0, 7}, {0, 8},
-                                                    {1, 4}, {1, 5}, {1, 6}, {1, 7}, {1, 8}, {2, 4}, {2, 5}, {2, 6}, {2, 7}, {2, 8}};
+                                                     {1, 4}, {1, 5}, {1, 6}, {1, 7}, {1, 8}, {2, 4}, {2, 5}, {2, 6}, {2, 7}, {2, 8}};
 
 // Each channel's quantised coefficients share one scale 2^e (the channel is kTl2Slots' channel):
 // luma L2 in bits 0-2 of byte 21 (e = -5 + code), Co in bits 3-5 (e = -10 + 2 code), Cg in bits
@@ -56,7 +56,9 @@ inline constexpr int kTl2ScaleBase[3] = {-5, -10, -9};
 inline constexpr int kTl2ScaleStep[3] = {1, 2, 4};
 inline constexpr int kTl2ScaleCodes[3] = {8, 8, 4};
 inline constexpr int kTl2ScaleShift[3] = {0, 3, 6};
-constexpr int tl2_scale_exponent(int channel, int code) { return kTl2ScaleBase[channel] + kTl2ScaleStep[channel] * code; }
+constexpr int tl2_scale_exponent(int channel, int code) {
+    return kTl2ScaleBase[channel] + kTl2ScaleStep[channel] * code;
+}
 constexpr int tl2_scale_code(unsigned char scales, int channel) {
     return (scales >> kTl2ScaleShift[channel]) & (kTl2ScaleCodes[channel] - 1);
 }
@@ -81,26 +83,30 @@ inline void tl2_tvector_coefficients(const TVectorf& t, float ycc[3][9]) {
 // The 21 coefficients beside the T-vector's six, in kTl2Slots order, from YCoCg SH L2 (the sh2
 // channel's scalars).
 template <typename Real> inline void sh2_scalars(const Real ycc[3][9], Real out[kTl2Quantised]) {
-    for (int k = 0; k < kTl2Quantised; ++k) out[k] = ycc[kTl2Slots[k].channel][kTl2Slots[k].index];
+    for (int k = 0; k < kTl2Quantised; ++k)
+        out[k] = ycc[kTl2Slots[k].channel][kTl2Slots[k].index];
 }
 // The 27 coefficients (YCoCg, SH L2) of a probe: its T-vector `t` and its 21 sh2 scalars.
 inline void sh2_coefficients(const TVectorf& t, const float s[kTl2Quantised], float ycc[3][9]) {
     tl2_tvector_coefficients(t, ycc);
-    for (int k = 0; k < kTl2Quantised; ++k) ycc[kTl2Slots[k].channel][kTl2Slots[k].index] = s[k];
+    for (int k = 0; k < kTl2Quantised; ++k)
+        ycc[kTl2Slots[k].channel][kTl2Slots[k].index] = s[k];
 }
 // RGB irradiance from YCoCg SH L2 coefficients by SH L2's linear reconstruction (Ramamoorthi and
 // Hanrahan 2001, sh.hpp's sh_irradiance_linear): the coefficients back to RGB (the conversion is
 // linear), E = sum_l A_l sum_m c_lm Y_lm(n) per channel, each clamped at 0.
 template <typename Real> inline BasicVec3<Real> sh2_irradiance_ycocg(const Real ycc[3][9], const BasicVec3<Real>& n) {
     SHL2RGB<Real> s;
-    for (int i = 0; i < 9; ++i) s.c[i] = ycocg_to_rgb(BasicYCoCg<Real>{ycc[0][i], ycc[1][i], ycc[2][i]});
+    for (int i = 0; i < 9; ++i)
+        s.c[i] = ycocg_to_rgb(BasicYCoCg<Real>{ycc[0][i], ycc[1][i], ycc[2][i]});
     return sh_irradiance_linear(s, n);
 }
 
 // The smallest code of `channel` whose scale 2^e >= m (m >= 0; NaN takes the largest).
 inline int tl2_scale_code_for(int channel, float m) {
     int k = 0;
-    while (k < kTl2ScaleCodes[channel] - 1 && !(std::ldexp(1.0f, tl2_scale_exponent(channel, k)) >= m)) ++k;
+    while (k < kTl2ScaleCodes[channel] - 1 && !(std::ldexp(1.0f, tl2_scale_exponent(channel, k)) >= m))
+        ++k;
     return k;
 }
 
@@ -116,7 +122,8 @@ inline void encode_tl2(const TVectorf& stored, const SHL2RGB<float>& sh, unsigne
         largest[s.channel] = std::fmax(largest[s.channel], a);
     }
     int code[3];
-    for (int c = 0; c < 3; ++c) code[c] = tl2_scale_code_for(c, largest[c]);
+    for (int c = 0; c < 3; ++c)
+        code[c] = tl2_scale_code_for(c, largest[c]);
     for (int k = 0; k < kTl2Quantised; ++k) {
         const Tl2Slot s = kTl2Slots[k];
         const float scale = std::ldexp(1.0f, tl2_scale_exponent(s.channel, code[s.channel])) * c_y0;
@@ -131,7 +138,8 @@ inline void encode_tl2(const TVectorf& stored, const SHL2RGB<float>& sh, unsigne
 inline void decode_tl2(const TVectorf& t, const unsigned char in[kTl2Bytes], float ycc[3][9]) {
     tl2_tvector_coefficients(t, ycc);
     float step[3];
-    for (int c = 0; c < 3; ++c) step[c] = std::ldexp(ycc[0][0], tl2_scale_exponent(c, tl2_scale_code(in[21], c))) * (1.0f / 127.0f);
+    for (int c = 0; c < 3; ++c)
+        step[c] = std::ldexp(ycc[0][0], tl2_scale_exponent(c, tl2_scale_code(in[21], c))) * (1.0f / 127.0f);
     for (int k = 0; k < kTl2Quantised; ++k)
         ycc[kTl2Slots[k].channel][kTl2Slots[k].index] = float(static_cast<std::int8_t>(in[k])) * step[kTl2Slots[k].channel];
 }
@@ -153,7 +161,8 @@ inline void decode_tl2(const TVectorf& t, const unsigned char in[kTl2Bytes], flo
 constexpr float kTl2SingleLight = 0.98f;
 template <typename Real> inline Real tl2_channel_irradiance(const Real c[9], const Real yn[9], const BasicVec3<Real>& n) {
     Real e = 0;
-    for (int i = 0; i < 9; ++i) e += c[i] * (Real(sh::band_A(sh::band_of(i))) * yn[i]);
+    for (int i = 0; i < 9; ++i)
+        e += c[i] * (Real(sh::band_A(sh::band_of(i))) * yn[i]);
     const Real inv_y1 = Real(1 / sh::kY1);
     const BasicVec3<Real> l1{c[3] * inv_y1, c[1] * inv_y1, c[2] * inv_y1}; // sum of I d (tvector.hpp's v)
     const Real len = std::sqrt(l1.x * l1.x + l1.y * l1.y + l1.z * l1.z);

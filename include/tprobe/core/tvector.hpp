@@ -14,6 +14,7 @@
 #include "vec3.hpp"
 
 #include <cmath>
+#include <string>
 #include <vector>
 
 namespace tprobe {
@@ -22,25 +23,20 @@ template <typename Real> struct BasicTVector {
     BasicVec3<Real> v{};
     Real Y = 0, Co = 0, Cg = 0;
 
-    template <typename Other> constexpr BasicTVector<Other> cast() const {
-        return {BasicVec3<Other>(v), Other(Y), Other(Co), Other(Cg)};
-    }
+    template <typename Other> constexpr BasicTVector<Other> cast() const { return {BasicVec3<Other>(v), Other(Y), Other(Co), Other(Cg)}; }
 };
 using TVectorf = BasicTVector<float>;
 using TVectord = BasicTVector<double>;
 
 // Encode one radiance sample: rgb radiance arriving from unit direction dir, with MC weight w.
 // (The proposal's irradiance_to_T, with the weight folded in and the missing `return` restored.)
-template <typename Real>
-constexpr BasicTVector<Real> encode_sample(const BasicVec3<Real>& rgb, const BasicVec3<Real>& dir,
-                                           Real weight) {
+template <typename Real> constexpr BasicTVector<Real> encode_sample(const BasicVec3<Real>& rgb, const BasicVec3<Real>& dir, Real weight) {
     const BasicYCoCg<Real> c = rgb_to_ycocg(rgb * weight);
     return {dir * c.Y, c.Y, c.Co, c.Cg};
 }
 
 // accum += b * s (the proposal's accumulate_T).
-template <typename Real>
-constexpr void accumulate(BasicTVector<Real>& accum, const BasicTVector<Real>& b, Real s = Real(1)) {
+template <typename Real> constexpr void accumulate(BasicTVector<Real>& accum, const BasicTVector<Real>& b, Real s = Real(1)) {
     accum.v += b.v * s;
     accum.Y += b.Y * s;
     accum.Co += b.Co * s;
@@ -52,10 +48,8 @@ template <typename Real> constexpr BasicTVector<Real> scale(const BasicTVector<R
 }
 
 // Linear interpolation a + (b - a) s (the proposal's mix_T).
-template <typename Real>
-constexpr BasicTVector<Real> mix(const BasicTVector<Real>& a, const BasicTVector<Real>& b, Real s) {
-    return {a.v + (b.v - a.v) * s, a.Y + (b.Y - a.Y) * s, a.Co + (b.Co - a.Co) * s,
-            a.Cg + (b.Cg - a.Cg) * s};
+template <typename Real> constexpr BasicTVector<Real> mix(const BasicTVector<Real>& a, const BasicTVector<Real>& b, Real s) {
+    return {a.v + (b.v - a.v) * s, a.Y + (b.Y - a.Y) * s, a.Co + (b.Co - a.Co) * s, a.Cg + (b.Cg - a.Cg) * s};
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -66,7 +60,9 @@ template <typename Real> struct EnergyVector {
     BasicVec3<Real> v{};
     Real ambient = 0;
 };
-template <typename Real> inline Real omega(const EnergyVector<Real>& s) { return length(s.v) + s.ambient; }
+template <typename Real> inline Real omega(const EnergyVector<Real>& s) {
+    return length(s.v) + s.ambient;
+}
 template <typename Real> inline EnergyVector<Real> t_operator(const std::vector<EnergyVector<Real>>& list) {
     BasicVec3<Real> sv{};
     Real so = 0;
@@ -92,18 +88,19 @@ template <typename Real> inline EnergyVector<Real> to_energy_form(const BasicTVe
 // The one table of decodes: the library, the CLI, export, the runtime header (whose files store
 // the value) and runtime.glsl (which repeats each formula) use these values and names.
 enum class Decode : int {
-    ahd,       // max(v.N, 0) + (Y - |v|)/4: lobe along v plus cancelled energy spread uniformly
-    literal,   // max(v.N, 0) + (Y - |v|):   the source shader read literally (4x too bright ambient)
-    linear,    // max(Y/4 + v.N/2, 0):        luminance SH L1, linear reconstruction
-    geomerics, // Hazel's non-linear L1 on R0 = Y/4pi, R1 = v/4pi, times pi
-    blend,     // (1 - b(r)) ahd + b(r) geomerics, b piecewise linear in r = |v|/Y, fitted (docs/tvector.md)
+    ahd,          // max(v.N, 0) + (Y - |v|)/4: lobe along v plus cancelled energy spread uniformly
+    literal,      // max(v.N, 0) + (Y - |v|):   the source shader read literally (4x too bright ambient)
+    linear,       // max(Y/4 + v.N/2, 0):        luminance SH L1, linear reconstruction
+    geomerics,    // Hazel's non-linear L1 on R0 = Y/4pi, R1 = v/4pi, times pi
+    blend,        // (1 - b(r)) ahd + b(r) geomerics, b piecewise linear in r = |v|/Y, fitted (docs/tvector.md)
     hallucinated, // `tz` with the zonal term estimated from r alone (ZH3's "hallucinated" curve)
-    tz,        // T-vector + zonal: SH L1 + the zonal L2 harmonic along v, clamped with its mean kept: needs the 7th scalar
-    tl2,       // T-vector + SH L2 colour (tl2.hpp): SH L2 irradiance in Y, Co and Cg: needs the tl2 bytes
-    sh2,       // SH L2 itself (the T-vector + 21 scalars, tl2.hpp): its linear irradiance in Y, Co and Cg: needs the sh2 scalars
+    tz,           // T-vector + zonal: SH L1 + the zonal L2 harmonic along v, clamped with its mean kept: needs the 7th scalar
+    tl2,          // T-vector + SH L2 colour (tl2.hpp): SH L2 irradiance in Y, Co and Cg: needs the tl2 bytes
+    sh2,          // SH L2 itself (the T-vector + 21 scalars, tl2.hpp): its linear irradiance in Y, Co and Cg: needs the sh2 scalars
 };
 constexpr int kDecodeCount = 9;
-inline constexpr const char* kDecodeNames[kDecodeCount] = {"ahd", "literal", "linear", "geomerics", "blend", "hallucinated", "tz", "tl2", "sh2"};
+inline constexpr const char* kDecodeNames[kDecodeCount] = {"ahd",          "literal", "linear", "geomerics", "blend",
+                                                           "hallucinated", "tz",      "tl2",    "sh2"};
 
 // ---------------------------------------------------------------------------------------------
 // The zonal term (docs/tvector.md, "T-vector + zonal"). A probe may store a seventh scalar,
@@ -195,8 +192,10 @@ inline Real decode_ratio(Decode d, BasicVec3<Real> u, const BasicVec3<Real>& N, 
     const Real uN = dot(u, N);
     const Real amb = Real(1) - r > Real(0) ? Real(1) - r : Real(0);
     switch (d) {
-    case Decode::ahd: return (uN > Real(0) ? uN : Real(0)) + amb * Real(0.25);
-    case Decode::literal: return (uN > Real(0) ? uN : Real(0)) + amb;
+    case Decode::ahd:
+        return (uN > Real(0) ? uN : Real(0)) + amb * Real(0.25);
+    case Decode::literal:
+        return (uN > Real(0) ? uN : Real(0)) + amb;
     case Decode::linear: {
         const Real e = Real(0.25) + Real(0.5) * uN;
         return e > Real(0) ? e : Real(0);
@@ -217,11 +216,14 @@ inline Real decode_ratio(Decode d, BasicVec3<Real> u, const BasicVec3<Real>& N, 
         return (Real(1) - b) * decode_ratio(Decode::ahd, u, N, z) + b * decode_ratio(Decode::geomerics, u, N, z);
     }
     // Without a direction (r = 0) the zonal axis is undefined: the light is taken as uniform.
-    case Decode::hallucinated: return r > Real(0) ? zonal_ratio(r, uN / r, hallucinated_zonal(r)) : Real(0.25);
-    case Decode::tz: return r > Real(0) ? zonal_ratio(r, uN / r, z) : Real(0.25);
+    case Decode::hallucinated:
+        return r > Real(0) ? zonal_ratio(r, uN / r, hallucinated_zonal(r)) : Real(0.25);
+    case Decode::tz:
+        return r > Real(0) ? zonal_ratio(r, uN / r, z) : Real(0.25);
     // tl2 and sh2 decode the 27 coefficients (tl2.hpp); from the T-vector alone they are read as `hallucinated`.
     case Decode::tl2:
-    case Decode::sh2: return r > Real(0) ? zonal_ratio(r, uN / r, hallucinated_zonal(r)) : Real(0.25);
+    case Decode::sh2:
+        return r > Real(0) ? zonal_ratio(r, uN / r, hallucinated_zonal(r)) : Real(0.25);
     }
     return Real(0);
 }
@@ -233,43 +235,47 @@ inline Real decode_ratio(Decode d, const BasicVec3<Real>& u, const BasicVec3<Rea
 
 // Luma irradiance for a stored T-vector; Z is the zonal scalar (Decode::tz only; the overloads
 // without it decode `tz` as `hallucinated`).
-template <typename Real>
-inline Real irradiance_luma(Decode d, const BasicTVector<Real>& t, Real Z, const BasicVec3<Real>& N) {
+template <typename Real> inline Real irradiance_luma(Decode d, const BasicTVector<Real>& t, Real Z, const BasicVec3<Real>& N) {
     if (!(t.Y > Real(0)) || !std::isfinite(t.Y)) return Real(0);
     return t.Y * decode_ratio(d, t.v / t.Y, N, Z / t.Y);
 }
-template <typename Real>
-inline Real irradiance_luma(Decode d, const BasicTVector<Real>& t, const BasicVec3<Real>& N) {
+template <typename Real> inline Real irradiance_luma(Decode d, const BasicTVector<Real>& t, const BasicVec3<Real>& N) {
     if (!(t.Y > Real(0)) || !std::isfinite(t.Y)) return Real(0);
     return t.Y * decode_ratio(d, t.v / t.Y, N);
 }
 
 // RGB irradiance: the luma decode times the probe's colour over its luma (shared chroma), with
 // each channel clamped at 0 (interpolated chroma can make one channel slightly negative).
-template <typename Real>
-inline BasicVec3<Real> irradiance_rgb_from_ratio(const BasicTVector<Real>& t, Real k) {
+template <typename Real> inline BasicVec3<Real> irradiance_rgb_from_ratio(const BasicTVector<Real>& t, Real k) {
     const BasicVec3<Real> rgb = ycocg_to_rgb(BasicYCoCg<Real>{t.Y, t.Co, t.Cg});
     const BasicVec3<Real> e = rgb * k;
-    return {e.x > Real(0) ? e.x : Real(0), e.y > Real(0) ? e.y : Real(0),
-            e.z > Real(0) ? e.z : Real(0)};
+    return {e.x > Real(0) ? e.x : Real(0), e.y > Real(0) ? e.y : Real(0), e.z > Real(0) ? e.z : Real(0)};
 }
-template <typename Real>
-inline BasicVec3<Real> irradiance_rgb(Decode d, const BasicTVector<Real>& t, Real Z, const BasicVec3<Real>& N) {
+template <typename Real> inline BasicVec3<Real> irradiance_rgb(Decode d, const BasicTVector<Real>& t, Real Z, const BasicVec3<Real>& N) {
     if (!(t.Y > Real(0)) || !std::isfinite(t.Y)) return {};
     return irradiance_rgb_from_ratio(t, decode_ratio(d, t.v / t.Y, N, Z / t.Y));
 }
-template <typename Real>
-inline BasicVec3<Real> irradiance_rgb(Decode d, const BasicTVector<Real>& t, const BasicVec3<Real>& N) {
+template <typename Real> inline BasicVec3<Real> irradiance_rgb(Decode d, const BasicTVector<Real>& t, const BasicVec3<Real>& N) {
     if (!(t.Y > Real(0)) || !std::isfinite(t.Y)) return {};
     return irradiance_rgb_from_ratio(t, decode_ratio(d, t.v / t.Y, N));
 }
 
-inline const char* decode_name(Decode d) { return int(d) >= 0 && int(d) < kDecodeCount ? kDecodeNames[int(d)] : "?"; }
+inline const char* decode_name(Decode d) {
+    return int(d) >= 0 && int(d) < kDecodeCount ? kDecodeNames[int(d)] : "?";
+}
+// Every decode's name, comma-separated (for help texts and messages).
+inline std::string decode_names() {
+    std::string names;
+    for (int k = 0; k < kDecodeCount; ++k)
+        names += std::string(k ? ", " : "") + kDecodeNames[k];
+    return names;
+}
 // The decode called `name`; false if there is none.
 inline bool decode_from_name(const char* name, Decode& out) {
     for (int k = 0; k < kDecodeCount; ++k) {
         const char *a = name, *b = kDecodeNames[k];
-        while (*a && *a == *b) ++a, ++b;
+        while (*a && *a == *b)
+            ++a, ++b;
         if (*a == *b) {
             out = Decode(k);
             return true;

@@ -14,9 +14,7 @@ template <typename Real> struct BasicVec3 {
 
     constexpr BasicVec3() = default;
     constexpr BasicVec3(Real x_, Real y_, Real z_) : x(x_), y(y_), z(z_) {}
-    template <typename Other>
-    constexpr explicit BasicVec3(const BasicVec3<Other>& o)
-        : x(Real(o.x)), y(Real(o.y)), z(Real(o.z)) {}
+    template <typename Other> constexpr explicit BasicVec3(const BasicVec3<Other>& o) : x(Real(o.x)), y(Real(o.y)), z(Real(o.z)) {}
 
     constexpr Real& operator[](int i) { return i == 0 ? x : (i == 1 ? y : z); }
     constexpr Real operator[](int i) const { return i == 0 ? x : (i == 1 ? y : z); }
@@ -49,8 +47,7 @@ template <typename Real> constexpr BasicVec3<Real> operator*(Real s, const Basic
 template <typename Real> constexpr Real dot(const BasicVec3<Real>& a, const BasicVec3<Real>& b) {
     return a.x * b.x + a.y * b.y + a.z * b.z;
 }
-template <typename Real>
-constexpr BasicVec3<Real> cross(const BasicVec3<Real>& a, const BasicVec3<Real>& b) {
+template <typename Real> constexpr BasicVec3<Real> cross(const BasicVec3<Real>& a, const BasicVec3<Real>& b) {
     return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
 // Length without overflow or underflow for |components| near the float limits (1e30 squared

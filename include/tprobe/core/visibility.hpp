@@ -50,13 +50,13 @@
 namespace tprobe {
 
 constexpr int kFreeDirections = 26;
-constexpr float kFreeRange = 2.0f;        // rays are traced to 2 neighbour distances
-constexpr std::uint8_t kFreeNoHit = 255;  // nothing within kFreeRange
-constexpr float kPlaneRange = 4.0f;       // plane offsets are coded up to 4 spacings
+constexpr float kFreeRange = 2.0f;         // rays are traced to 2 neighbour distances
+constexpr std::uint8_t kFreeNoHit = 255;   // nothing within kFreeRange
+constexpr float kPlaneRange = 4.0f;        // plane offsets are coded up to 4 spacings
 constexpr float kOffsetUnit = 1.0f / 4096; // probe offsets are stored as int16 multiples of h/4096
 constexpr float kVisibleShareFallback = 0.05f;
 constexpr float kFallbackRadius2 = 2.25f; // the fallback's reach: 1.5 spacings, squared
-constexpr float kPlaneFade = 0.05f; // a hit's plane fades over this share of the weights at its star's edge
+constexpr float kPlaneFade = 0.05f;       // a hit's plane fades over this share of the weights at its star's edge
 
 // Direction index of the neighbour offset (x, y, z) in {-1, 0, 1}^3 \ {0}: x fastest, the centre
 // skipped (probe_volume.hpp's NeighbourOffsets order).
@@ -85,7 +85,9 @@ struct PlaneInverseTable {
     }
 };
 inline constexpr PlaneInverseTable kPlaneInverse{};
-inline float plane_offset(std::uint8_t c) { return c == kFreeNoHit ? INFINITY : 1.0f / kPlaneInverse.g[c]; }
+inline float plane_offset(std::uint8_t c) {
+    return c == kFreeNoHit ? INFINITY : 1.0f / kPlaneInverse.g[c];
+}
 
 // A plane's normal in 16 bits: octahedral (Cigolle et al.,
 // "A Survey of Efficient Representations for Independent Unit Vectors", JCGT 2014), 8 bits per
@@ -197,7 +199,8 @@ inline VisibilityData encode_visibility(const PlaneCode planes[kFreeDirections],
         which[b] = -1;
         if (!planes[b].hit()) continue;
         int q = 0;
-        while (q < n && !(slot[q] == planes[b])) ++q;
+        while (q < n && !(slot[q] == planes[b]))
+            ++q;
         if (q == n) slot[n++] = planes[b];
         which[b] = q;
     }
@@ -213,7 +216,8 @@ inline VisibilityData encode_visibility(const PlaneCode planes[kFreeDirections],
                 float cost = 0;
                 for (int b = 0; b < kFreeDirections; ++b) {
                     if (which[b] != from) continue;
-                    const float s_old = clip(hiding_start(dir[b], slot[from])), s_new = clip(to < n ? hiding_start(dir[b], slot[to]) : INFINITY);
+                    const float s_old = clip(hiding_start(dir[b], slot[from])),
+                                s_new = clip(to < n ? hiding_start(dir[b], slot[to]) : INFINITY);
                     cost += s_new > s_old ? 16 * (s_new - s_old) : s_old - s_new;
                 }
                 if (cost < best) best = cost, best_from = from, best_to = to;
@@ -249,7 +253,9 @@ inline VisibilityData encode_visibility(const PlaneCode planes[kFreeDirections],
 // position is `offset` spacings from its grid point: anywhere in its 8 cells (sqrt 3), plus the
 // normal bias (the cell is found from the biased point; the point tested is not biased), the
 // lift of the tested point and the offset. The fallback reaches 1.5 spacings, less than this.
-inline float lookup_reach(float offset_length) { return 1.7320508f + 0.25f + 0.02f + offset_length; }
+inline float lookup_reach(float offset_length) {
+    return 1.7320508f + 0.25f + 0.02f + offset_length;
+}
 // The data of a probe that sees nothing within reach.
 inline VisibilityData no_occluder() {
     const PlaneCode none[kFreeDirections] = {};
@@ -374,16 +380,18 @@ inline float visibility_weight(const std::uint8_t free[kVisibilityDataBytes], fl
 
 // Lookup options shared by every consumer (runtime.hpp's SampleOptions, `query`, `render`).
 struct LookupOptions {
-    float normal_bias = 0.25f;     // move the lookup point this many spacings along the normal
-    bool backface_weight = true;   // DDGI: weight probes behind the surface down (below)
+    float normal_bias = 0.25f;   // move the lookup point this many spacings along the normal
+    bool backface_weight = true; // DDGI: weight probes behind the surface down (below)
     float backface_floor = 0.2f;
-    bool visibility = true;        // the test above; false only to compare with it off
+    bool visibility = true;                                 // the test above; false only to compare with it off
     float visibility_start = 0.02f, visibility_end = 0.06f; // spacings behind a probe's surface
 };
 
 // Octant of an offset d: bit 0 for x < 0, bit 1 for y < 0, bit 2 for z < 0 (0 counts as +, as
 // occlusion_ratio's signs do).
-inline int octant_of(float dx, float dy, float dz) { return (dx < 0 ? 1 : 0) | (dy < 0 ? 2 : 0) | (dz < 0 ? 4 : 0); }
+inline int octant_of(float dx, float dy, float dz) {
+    return (dx < 0 ? 1 : 0) | (dy < 0 ? 2 : 0) | (dz < 0 ? 4 : 0);
+}
 // Bit o set when none of the 7 directions of octant o hit anything: every point in that octant is
 // visible (rho = 0), so lookups skip the test there; the weight is the same either way. The .nvdb
 // stores it in bits 8-15 of a record's flags; `query` does without it.
@@ -434,7 +442,8 @@ inline Vec3f probe_position(std::int32_t i, std::int32_t j, std::int32_t k, cons
 // double, rounded once (exact for power-of-two spacings).
 inline float level_spacing(float h0, int ratio, int level) {
     double h = double(h0);
-    for (int l = 0; l < level; ++l) h *= double(ratio);
+    for (int l = 0; l < level; ++l)
+        h *= double(ratio);
     return float(h);
 }
 
@@ -462,7 +471,9 @@ inline float level_presence(float tx, float ty, float tz, unsigned placed) {
 // with 8 placed corners end the chain, and probe_grid.hpp places the coarser levels so that the
 // coarsest has all 8 wherever the finer ones leave a remainder in the probe bounds.
 constexpr float kLevelFullPresence = 0.75f;
-inline float level_share(float presence) { return presence >= kLevelFullPresence ? 1.0f : presence * (1.0f / kLevelFullPresence); }
+inline float level_share(float presence) {
+    return presence >= kLevelFullPresence ? 1.0f : presence * (1.0f / kLevelFullPresence);
+}
 
 // The trilinear x backface weights of the 8 corners of a lookup (corner c = base + (c&1, c>>1&1,
 // c>>2&1)), from the biased point p and the surface point. Backface (o.backface_weight): DDGI's
@@ -533,10 +544,12 @@ inline float surface_presence_of(float tx, float ty, float tz, const float e[8],
 }
 // The presence of a surface at the point from its own cell's corners (fractions tx, ty, tz;
 // present[c]: a valid probe at corner c); 1 where no corner is valid (the surface rule).
-inline float surface_presence(const Vec3f& surface, float h, float tx, float ty, float tz, const ProbeView corner[8], const bool present[8]) {
+inline float surface_presence(const Vec3f& surface, float h, float tx, float ty, float tz, const ProbeView corner[8],
+                              const bool present[8]) {
     const float inv_h = 1.0f / h;
     float e[8];
-    for (int c = 0; c < 8; ++c) e[c] = present[c] ? corner_surface_evidence(corner[c], surface, inv_h) : 0.0f;
+    for (int c = 0; c < 8; ++c)
+        e[c] = present[c] ? corner_surface_evidence(corner[c], surface, inv_h) : 0.0f;
     return surface_presence_of(tx, ty, tz, e, present);
 }
 // surface_presence with each corner's cone planes kept in cones[c], for the visibility test that
@@ -545,11 +558,14 @@ inline float surface_presence(const Vec3f& surface, float h, float tx, float ty,
                               OcclusionCone cones[8]) {
     const float inv_h = 1.0f / h;
     float e[8];
-    for (int c = 0; c < 8; ++c) e[c] = present[c] ? corner_surface_evidence(corner[c], surface, inv_h, cones[c]) : 0.0f;
+    for (int c = 0; c < 8; ++c)
+        e[c] = present[c] ? corner_surface_evidence(corner[c], surface, inv_h, cones[c]) : 0.0f;
     return surface_presence_of(tx, ty, tz, e, present);
 }
 // Whether the options use the surface tools at all (else the presence changes nothing).
-inline bool uses_surface_tools(const LookupOptions& o) { return o.backface_weight || o.normal_bias != 0; }
+inline bool uses_surface_tools(const LookupOptions& o) {
+    return o.backface_weight || o.normal_bias != 0;
+}
 // The corner weights at surface presence s: weights(options, w, cut) gives a rule's (the surface
 // rule with o; corner_weights or a bit-identical version); below 1 they are (1 - s) plain
 // trilinear's + s the surface rule's, and nothing is cut.
@@ -564,9 +580,11 @@ inline void presence_corner_weights(float s, const Options& o, Weights&& weights
         std::uint8_t none;
         weights(plain, wp, none);
     } else { // the plain rule is o's own: the same weights
-        for (int c = 0; c < 8; ++c) wp[c] = w[c];
+        for (int c = 0; c < 8; ++c)
+            wp[c] = w[c];
     }
-    for (int c = 0; c < 8; ++c) w[c] = (1 - s) * wp[c] + s * w[c];
+    for (int c = 0; c < 8; ++c)
+        w[c] = (1 - s) * wp[c] + s * w[c];
     cut = 0;
 }
 
@@ -575,8 +593,8 @@ struct LookupWeights {
     std::uint32_t id[8 + 27];
     float w[8 + 27];
     int count = 0;
-    bool hidden = false;      // no probe near the point can see it: the blend ignores visibility
-    bool fallback = false;    // the block around the point was blended in
+    bool hidden = false;   // no probe near the point can see it: the blend ignores visibility
+    bool fallback = false; // the block around the point was blended in
 };
 
 // The scalar visibility test of `count` probes at offsets d (spacings): visibility_weight(*views[k],
@@ -584,7 +602,8 @@ struct LookupWeights {
 // has an SSE2 one that tests 4 probes at a time).
 struct ScalarVisibilityTest {
     void operator()(const ProbeView* const views[], const Vec3f d[], int count, const LookupOptions& o, float vis[]) const {
-        for (int k = 0; k < count; ++k) vis[k] = visibility_weight(*views[k], d[k], o);
+        for (int k = 0; k < count; ++k)
+            vis[k] = visibility_weight(*views[k], d[k], o);
     }
 };
 
@@ -631,14 +650,18 @@ inline bool resolve_weights(const Vec3f& seen, float h, const float w[8], const 
     for (int c = 0; c < 8; ++c) {
         wv[c] = 0;
         if (!present[c] || !(w[c] > 0)) continue;
-        if (!o.visibility) wv[c] = w[c];
-        else if (!(cut >> c & 1u)) tested[nt] = &corner[c], td[nt] = (seen - corner[c].position) * inv_h, tc[nt++] = c;
+        if (!o.visibility)
+            wv[c] = w[c];
+        else if (!(cut >> c & 1u))
+            tested[nt] = &corner[c], td[nt] = (seen - corner[c].position) * inv_h, tc[nt++] = c;
         // cut: hidden, wv stays 0
     }
     float vis[27];
     if (nt > 0) test(tested, td, nt, o, vis);
-    for (int k = 0; k < nt; ++k) wv[tc[k]] = w[tc[k]] * vis[k];
-    for (int c = 0; c < 8; ++c) w1 += wv[c];
+    for (int k = 0; k < nt; ++k)
+        wv[tc[k]] = w[tc[k]] * vis[k];
+    for (int c = 0; c < 8; ++c)
+        w1 += wv[c];
     const float share = w1 / w0;
     if (!o.visibility || share >= kVisibleShareFallback) {
         const float inv = 1.0f / w1;
@@ -696,7 +719,8 @@ inline bool resolve_weights(const Vec3f& seen, float h, const float w[8], const 
             if (wv[c] > 0) out.id[out.count] = corner[c].id, out.w[out.count++] = wv[c] * inv;
     }
     const float inv = (1.0f - alpha) / wfs;
-    for (int k = 0; k < m; ++k) out.id[out.count] = nbp[k]->id, out.w[out.count++] = wf[k] * inv;
+    for (int k = 0; k < m; ++k)
+        out.id[out.count] = nbp[k]->id, out.w[out.count++] = wf[k] * inv;
     return true;
 }
 template <typename FindProbe>

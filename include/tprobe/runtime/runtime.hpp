@@ -85,43 +85,54 @@ constexpr std::uint32_t kPlacedInvalid = 0xFFFFFFFFu; // grid value of a placed 
 
 enum class Status {
     ok,
-    too_small,        // shorter than a header
-    bad_magic,        // not a tprobe .nvdb file
-    newer_version,    // written by a newer tprobe
-    bad_header,       // inconsistent sizes or offsets
-    truncated,        // the header promises more bytes than there are
-    checksum,         // the grid bytes were altered
-    bad_grid,         // not the NanoVDB grid this format expects
-    bad_tree,         // a node offset points outside the grid
-    bad_payload,      // the probe payload block is missing or inconsistent
-    older_version,    // an older layout (other visibility data, no levels): export the .vdb again
+    too_small,     // shorter than a header
+    bad_magic,     // not a tprobe .nvdb file
+    newer_version, // written by a newer tprobe
+    bad_header,    // inconsistent sizes or offsets
+    truncated,     // the header promises more bytes than there are
+    checksum,      // the grid bytes were altered
+    bad_grid,      // not the NanoVDB grid this format expects
+    bad_tree,      // a node offset points outside the grid
+    bad_payload,   // the probe payload block is missing or inconsistent
+    older_version, // an older layout (other visibility data, no levels): export the .vdb again
 };
 constexpr int kStatusCount = 11;
 
 inline const char* status_text(Status s) {
     switch (s) {
-    case Status::ok: return "ok";
-    case Status::too_small: return "file too small for a tprobe volume header";
-    case Status::bad_magic: return "not a tprobe .nvdb volume (bad magic)";
-    case Status::newer_version: return "volume written by a newer tprobe (unsupported format version)";
-    case Status::bad_header: return "inconsistent file header";
-    case Status::truncated: return "file is truncated";
-    case Status::checksum: return "checksum mismatch: the file is corrupted";
-    case Status::bad_grid: return "unexpected NanoVDB grid (magic, version, type or size)";
-    case Status::bad_tree: return "corrupted NanoVDB tree (node offset out of range)";
-    case Status::bad_payload: return "corrupted or missing probe payload";
-    case Status::older_version: return "volume in an older layout this runtime cannot read: export it again from its .vdb";
+    case Status::ok:
+        return "ok";
+    case Status::too_small:
+        return "file too small for a tprobe volume header";
+    case Status::bad_magic:
+        return "not a tprobe .nvdb volume (bad magic)";
+    case Status::newer_version:
+        return "volume written by a newer tprobe (unsupported format version)";
+    case Status::bad_header:
+        return "inconsistent file header";
+    case Status::truncated:
+        return "file is truncated";
+    case Status::checksum:
+        return "checksum mismatch: the file is corrupted";
+    case Status::bad_grid:
+        return "unexpected NanoVDB grid (magic, version, type or size)";
+    case Status::bad_tree:
+        return "corrupted NanoVDB tree (node offset out of range)";
+    case Status::bad_payload:
+        return "corrupted or missing probe payload";
+    case Status::older_version:
+        return "volume in an older layout this runtime cannot read: export it again from its .vdb";
     }
     return "unknown";
 }
 
 struct FileHeader {
-    char magic[8];              // "TPROBENV"
-    std::uint32_t version;      // kFormatVersion
-    std::uint32_t header_size;  // 64
-    std::uint64_t grid_offset;  // from the start of the file, multiple of 32
-    std::uint64_t grid_size;    // bytes
-    std::uint64_t checksum;     // FNV-1a 64 of the grid bytes
+    char magic[8];                 // "TPROBENV"
+    std::uint32_t version;         // kFormatVersion
+    std::uint32_t header_size;     // 64
+    std::uint64_t grid_offset;     // from the start of the file, multiple of 32
+    std::uint64_t grid_size;       // bytes
+    std::uint64_t checksum;        // FNV-1a 64 of the grid bytes
     std::uint32_t nanovdb_version; // equals the grid's nanovdb::Version::id()
     std::uint32_t scene_hash[2];   // low word, high word; 0: unknown
     std::uint32_t reserved[3];     // zero
@@ -132,26 +143,26 @@ enum class Precision : std::uint32_t { f32 = 0, f16 = 1 };
 constexpr int kPrecisionCount = 2;
 enum PayloadChannels : std::uint32_t { kTVector = 1u, kSH1 = 2u, kVisibility = 4u, kZonal = 8u, kTl2 = 16u, kSH2 = 32u };
 constexpr std::uint32_t kKnownChannels = kTVector | kSH1 | kVisibility | kZonal | kTl2 | kSH2;
-constexpr std::uint32_t kSH2Scalars = std::uint32_t(kTl2Quantised); // the sh2 channel's scalars
+constexpr std::uint32_t kSH2Scalars = std::uint32_t(kTl2Quantised);       // the sh2 channel's scalars
 constexpr std::uint32_t kVisibilityBlockBytes = 6 + kVisibilityDataBytes; // int16 offset[3], visibility data
 
 struct PayloadHeader {
-    char magic[4];              // "TPPL"
-    std::uint32_t version;      // kPayloadVersion
+    char magic[4];         // "TPPL"
+    std::uint32_t version; // kPayloadVersion
     std::uint32_t probe_count;
-    std::uint32_t precision;    // Precision
-    std::uint32_t channels;     // PayloadChannels bits; kTVector always set
-    std::uint32_t decode;       // tprobe::Decode of the volume
-    float exposure;             // stored = value * exposure
-    float spacing;              // world units between probes
-    std::uint32_t record_stride;// bytes per record
-    std::uint32_t sh1_offset;   // byte offset of SH L1 within a record (0 if absent)
+    std::uint32_t precision;         // Precision
+    std::uint32_t channels;          // PayloadChannels bits; kTVector always set
+    std::uint32_t decode;            // tprobe::Decode of the volume
+    float exposure;                  // stored = value * exposure
+    float spacing;                   // world units between probes
+    std::uint32_t record_stride;     // bytes per record
+    std::uint32_t sh1_offset;        // byte offset of SH L1 within a record (0 if absent)
     std::uint32_t visibility_offset; // byte offset of the visibility block within a record (even)
-    std::uint32_t levels;       // grids in the file, one per level, 1..kMaxLevels
-    std::uint32_t level_ratio;  // spacing ratio between levels (2..4)
-    std::uint32_t zonal_offset; // byte offset of the zonal scalar within a record (0 if absent)
-    std::uint32_t tl2_offset;   // byte offset of the 22 tl2 bytes within a record (0 if absent; version 7 on)
-    std::uint32_t sh2_offset;   // byte offset of the 21 sh2 scalars within a record (0 if absent; version 8 on)
+    std::uint32_t levels;            // grids in the file, one per level, 1..kMaxLevels
+    std::uint32_t level_ratio;       // spacing ratio between levels (2..4)
+    std::uint32_t zonal_offset;      // byte offset of the zonal scalar within a record (0 if absent)
+    std::uint32_t tl2_offset;        // byte offset of the 22 tl2 bytes within a record (0 if absent; version 7 on)
+    std::uint32_t sh2_offset;        // byte offset of the 21 sh2 scalars within a record (0 if absent; version 8 on)
     // Per level: the lattice coordinates stored at voxel (0,0,0), and a zero word; zero beyond
     // `levels`. |coordinate| < kLevelOriginLimit.
     std::int32_t level_origin[kMaxLevels][4];
@@ -160,7 +171,8 @@ static_assert(sizeof(PayloadHeader) == 192, "PayloadHeader layout");
 
 // FNV-1a 64; `h` continues a running hash (the bytes hashed so far).
 inline std::uint64_t fnv1a64(const unsigned char* p, std::size_t n, std::uint64_t h = 0xcbf29ce484222325ull) {
-    for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 0x100000001b3ull;
+    for (std::size_t i = 0; i < n; ++i)
+        h = (h ^ p[i]) * 0x100000001b3ull;
     return h;
 }
 
@@ -266,8 +278,7 @@ inline bool in_range(const unsigned char* base, std::size_t size, const void* p,
 
 // Offset `from + delta` inside [0, size - n], computed in integers: a forged delta must never form
 // an out-of-bounds pointer (that alone is UB), and NanoVDB nodes must keep their 32-byte alignment.
-inline bool offset_in(std::size_t from, std::int64_t delta, std::size_t n, std::size_t size, std::size_t& out,
-                      std::size_t align = 1) {
+inline bool offset_in(std::size_t from, std::int64_t delta, std::size_t n, std::size_t size, std::size_t& out, std::size_t align = 1) {
     if (delta < 0 ? std::uint64_t(-(delta + 1)) + 1 > from : std::uint64_t(delta) > size) return false;
     const std::size_t at = delta < 0 ? from - std::size_t(std::uint64_t(-(delta + 1)) + 1) : from + std::size_t(delta);
     if (n > size || at > size - n || at % align != 0) return false;
@@ -292,7 +303,8 @@ template <typename GridT> bool validate_tree(const unsigned char* base, std::siz
     for (int l = 0; l < 3; ++l) {
         const std::uint64_t count = td->mNodeCount[l];
         if (count > size / sizes[l]) return false;
-        if (td->mNodeOffset[l] > size || !offset_in(tree, std::int64_t(td->mNodeOffset[l]), std::size_t(count) * sizes[l], size, starts[l], A))
+        if (td->mNodeOffset[l] > size ||
+            !offset_in(tree, std::int64_t(td->mNodeOffset[l]), std::size_t(count) * sizes[l], size, starts[l], A))
             return false;
     }
     auto is_node = [&](int level, std::size_t from, std::int64_t delta) {
@@ -325,7 +337,6 @@ template <typename GridT> bool validate_tree(const unsigned char* base, std::siz
     }
     return true;
 }
-
 
 } // namespace detail
 
@@ -372,15 +383,16 @@ inline Status Volume::load(const void* data, std::size_t size) {
     // that needs it. Version 7's tl2 bytes scale both chromas alike: another layout.
     if (std::memcmp(ph->magic, "TPPL", 4) == 0 && ph->version == 7 && h.version == 7 && (ph->channels & kTl2)) return Status::older_version;
     if (std::memcmp(ph->magic, "TPPL", 4) != 0 || ph->version != h.version || !(ph->channels & kTVector) || !(ph->channels & kVisibility) ||
-        (ph->channels & ~kKnownChannels) || (ph->version < 6 && ((ph->channels & kZonal) || ph->decode >= std::uint32_t(Decode::hallucinated))) ||
+        (ph->channels & ~kKnownChannels) ||
+        (ph->version < 6 && ((ph->channels & kZonal) || ph->decode >= std::uint32_t(Decode::hallucinated))) ||
         (ph->decode == std::uint32_t(Decode::tz) && !(ph->channels & kZonal)) ||
         (ph->version < 7 && ((ph->channels & kTl2) || ph->tl2_offset != 0 || ph->decode >= std::uint32_t(Decode::tl2))) ||
         (ph->decode == std::uint32_t(Decode::tl2) && !(ph->channels & kTl2)) ||
         (ph->version < 8 && ((ph->channels & kSH2) || ph->decode >= std::uint32_t(Decode::sh2))) ||
         (!(ph->channels & kSH2) && ph->sh2_offset != 0) || (ph->decode == std::uint32_t(Decode::sh2) && !(ph->channels & kSH2)) ||
-        ph->precision > 1 || (ph->precision == 0 && ph->exposure != 1.0f) || ph->decode >= std::uint32_t(kDecodeCount) || !(ph->spacing > 0) || !std::isfinite(ph->spacing) || !(ph->exposure > 0) ||
-        !std::isfinite(ph->exposure) || ph->levels < 1 || ph->levels > std::uint32_t(kMaxLevels) || ph->level_ratio < 2 || ph->level_ratio > 4 ||
-        ph->probe_count >= kPlacedInvalid)
+        ph->precision > 1 || (ph->precision == 0 && ph->exposure != 1.0f) || ph->decode >= std::uint32_t(kDecodeCount) ||
+        !(ph->spacing > 0) || !std::isfinite(ph->spacing) || !(ph->exposure > 0) || !std::isfinite(ph->exposure) || ph->levels < 1 ||
+        ph->levels > std::uint32_t(kMaxLevels) || ph->level_ratio < 2 || ph->level_ratio > 4 || ph->probe_count >= kPlacedInvalid)
         return Status::bad_payload;
     for (std::uint32_t l = 0; l < ph->levels; ++l)
         for (int k = 0; k < 3; ++k)
@@ -392,7 +404,8 @@ inline Status Volume::load(const void* data, std::size_t size) {
         ((ph->channels & kSH1) && (ph->sh1_offset < 4 + 6 * scalar || ph->sh1_offset + 12 * scalar > ph->record_stride)) ||
         ph->visibility_offset < 4 + 6 * scalar || ph->visibility_offset % 2 != 0 || ph->visibility_offset > ph->record_stride ||
         ph->record_stride - ph->visibility_offset < kVisibilityBlockBytes ||
-        ((ph->channels & kSH1) && ph->visibility_offset < ph->sh1_offset + 12 * scalar && ph->visibility_offset + kVisibilityBlockBytes > ph->sh1_offset))
+        ((ph->channels & kSH1) && ph->visibility_offset < ph->sh1_offset + 12 * scalar &&
+         ph->visibility_offset + kVisibilityBlockBytes > ph->sh1_offset))
         return Status::bad_payload;
     // The zonal scalar: inside the record, after the T-vector, overlapping neither SH L1 nor the
     // visibility block.
@@ -403,21 +416,20 @@ inline Status Volume::load(const void* data, std::size_t size) {
          overlaps(ph->zonal_offset, scalar, ph->visibility_offset, kVisibilityBlockBytes)))
         return Status::bad_payload;
     // The tl2 bytes: inside the record, after the T-vector, overlapping no other block.
-    if ((ph->channels & kTl2) &&
-        (ph->tl2_offset < 4 + 6 * scalar || ph->tl2_offset > ph->record_stride - std::uint32_t(kTl2Bytes) ||
-         ((ph->channels & kSH1) && overlaps(ph->tl2_offset, kTl2Bytes, ph->sh1_offset, 12 * scalar)) ||
-         ((ph->channels & kZonal) && overlaps(ph->tl2_offset, kTl2Bytes, ph->zonal_offset, scalar)) ||
-         overlaps(ph->tl2_offset, kTl2Bytes, ph->visibility_offset, kVisibilityBlockBytes)))
+    if ((ph->channels & kTl2) && (ph->tl2_offset < 4 + 6 * scalar || ph->tl2_offset > ph->record_stride - std::uint32_t(kTl2Bytes) ||
+                                  ((ph->channels & kSH1) && overlaps(ph->tl2_offset, kTl2Bytes, ph->sh1_offset, 12 * scalar)) ||
+                                  ((ph->channels & kZonal) && overlaps(ph->tl2_offset, kTl2Bytes, ph->zonal_offset, scalar)) ||
+                                  overlaps(ph->tl2_offset, kTl2Bytes, ph->visibility_offset, kVisibilityBlockBytes)))
         return Status::bad_payload;
     // The sh2 scalars: inside the record, after the T-vector, aligned to the scalar size,
     // overlapping no other block.
     const std::uint32_t sh2_bytes = kSH2Scalars * scalar;
-    if ((ph->channels & kSH2) &&
-        (ph->sh2_offset < 4 + 6 * scalar || ph->sh2_offset % scalar != 0 || ph->record_stride < sh2_bytes ||
-         ph->sh2_offset > ph->record_stride - sh2_bytes || ((ph->channels & kSH1) && overlaps(ph->sh2_offset, sh2_bytes, ph->sh1_offset, 12 * scalar)) ||
-         ((ph->channels & kZonal) && overlaps(ph->sh2_offset, sh2_bytes, ph->zonal_offset, scalar)) ||
-         ((ph->channels & kTl2) && overlaps(ph->sh2_offset, sh2_bytes, ph->tl2_offset, kTl2Bytes)) ||
-         overlaps(ph->sh2_offset, sh2_bytes, ph->visibility_offset, kVisibilityBlockBytes)))
+    if ((ph->channels & kSH2) && (ph->sh2_offset < 4 + 6 * scalar || ph->sh2_offset % scalar != 0 || ph->record_stride < sh2_bytes ||
+                                  ph->sh2_offset > ph->record_stride - sh2_bytes ||
+                                  ((ph->channels & kSH1) && overlaps(ph->sh2_offset, sh2_bytes, ph->sh1_offset, 12 * scalar)) ||
+                                  ((ph->channels & kZonal) && overlaps(ph->sh2_offset, sh2_bytes, ph->zonal_offset, scalar)) ||
+                                  ((ph->channels & kTl2) && overlaps(ph->sh2_offset, sh2_bytes, ph->tl2_offset, kTl2Bytes)) ||
+                                  overlaps(ph->sh2_offset, sh2_bytes, ph->visibility_offset, kVisibilityBlockBytes)))
         return Status::bad_payload;
     if (std::uint64_t(ph->probe_count) * ph->record_stride > gsize ||
         !detail::in_range(g, gsize, pl + sizeof(PayloadHeader), std::size_t(ph->probe_count) * ph->record_stride))
@@ -459,7 +471,7 @@ inline bool Volume::read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>
     std::uint32_t flags;
     std::memcpy(&flags, r, 4);
     if (!(flags & 1u)) return false;
-    float v[20]; // 18 used; the SSE half decoder writes 4 at a time
+    float v[20];                    // 18 used; the SSE half decoder writes 4 at a time
     if (payload_->precision == 0) { // float32: exposure is 1
         std::memcpy(v, r + 4, 6 * sizeof(float));
         if (sh) std::memcpy(v + 6, r + payload_->sh1_offset, 12 * sizeof(float));
@@ -474,17 +486,20 @@ inline bool Volume::read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>
         detail::half4_to_float_sse(_mm_cvtsi32_si128(int(last2)), inv, v + 4);
         if (sh)
             for (int k = 0; k < 3; ++k)
-                detail::half4_to_float_sse(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(r + payload_->sh1_offset + 8 * k)), inv, v + 6 + 4 * k);
+                detail::half4_to_float_sse(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(r + payload_->sh1_offset + 8 * k)), inv,
+                                           v + 6 + 4 * k);
 #else
         std::uint16_t hb[18];
         std::memcpy(hb, r + 4, 6 * sizeof(std::uint16_t));
         if (sh) std::memcpy(hb + 6, r + payload_->sh1_offset, 12 * sizeof(std::uint16_t));
-        for (int k = 0, n = sh ? 18 : 6; k < n; ++k) v[k] = half_bits_to_float(hb[k]) * inv;
+        for (int k = 0, n = sh ? 18 : 6; k < n; ++k)
+            v[k] = half_bits_to_float(hb[k]) * inv;
 #endif
     }
     t = TVectorf{{v[0], v[1], v[2]}, v[3], v[4], v[5]};
     if (zonal) {
-        if (payload_->precision == 0) std::memcpy(zonal, r + payload_->zonal_offset, sizeof(float));
+        if (payload_->precision == 0)
+            std::memcpy(zonal, r + payload_->zonal_offset, sizeof(float));
         else {
             std::uint16_t hz;
             std::memcpy(&hz, r + payload_->zonal_offset, sizeof hz);
@@ -492,7 +507,8 @@ inline bool Volume::read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>
         }
     }
     if (sh)
-        for (int c = 0; c < 4; ++c) sh->c[c] = Vec3f{v[6 + 3 * c], v[7 + 3 * c], v[8 + 3 * c]};
+        for (int c = 0; c < 4; ++c)
+            sh->c[c] = Vec3f{v[6 + 3 * c], v[7 + 3 * c], v[8 + 3 * c]};
     return true;
 }
 
@@ -508,11 +524,13 @@ inline bool Volume::read_sh2(std::uint32_t index, float ycc[3][9]) const {
     if (!read_record(index, t, nullptr, nullptr)) return false;
     const unsigned char* r = records_ + std::size_t(index) * payload_->record_stride + payload_->sh2_offset;
     float s[kSH2Scalars];
-    if (payload_->precision == 0) std::memcpy(s, r, sizeof s);
+    if (payload_->precision == 0)
+        std::memcpy(s, r, sizeof s);
     else {
         std::uint16_t hb[kSH2Scalars];
         std::memcpy(hb, r, sizeof hb);
-        for (std::uint32_t k = 0; k < kSH2Scalars; ++k) s[k] = half_bits_to_float(hb[k]) * inv_exposure_;
+        for (std::uint32_t k = 0; k < kSH2Scalars; ++k)
+            s[k] = half_bits_to_float(hb[k]) * inv_exposure_;
     }
     sh2_coefficients(t, s, ycc);
     return true;
@@ -524,20 +542,21 @@ inline bool Volume::read_sh2(std::uint32_t index, float ycc[3][9]) const {
 // is no leaf (no probe anywhere in the block): the lookup answers nothing there; the values are
 // then the accessor's (the presence reads them so).
 namespace detail {
-template <typename GridT, typename Accessor>
-inline bool read_cell_values(Accessor& acc, const nanovdb::Coord& at, std::uint32_t index[8]) {
+template <typename GridT, typename Accessor> inline bool read_cell_values(Accessor& acc, const nanovdb::Coord& at, std::uint32_t index[8]) {
     using LeafT = typename GridT::TreeType::LeafNodeType;
     bool leaf_found = true;
     if ((at[0] & 7) != 7 && (at[1] & 7) != 7 && (at[2] & 7) != 7) {
         const LeafT* leaf = acc.probeLeaf(at);
         if (leaf) {
             const std::uint32_t first = LeafT::CoordToOffset(at);
-            for (int c = 0; c < 8; ++c) index[c] = leaf->getValue(first + std::uint32_t(((c & 1) << 6) | (((c >> 1) & 1) << 3) | ((c >> 2) & 1)));
+            for (int c = 0; c < 8; ++c)
+                index[c] = leaf->getValue(first + std::uint32_t(((c & 1) << 6) | (((c >> 1) & 1) << 3) | ((c >> 2) & 1)));
             return true;
         }
         leaf_found = false;
     }
-    for (int c = 0; c < 8; ++c) index[c] = acc.getValue(at + nanovdb::Coord(c & 1, (c >> 1) & 1, (c >> 2) & 1));
+    for (int c = 0; c < 8; ++c)
+        index[c] = acc.getValue(at + nanovdb::Coord(c & 1, (c >> 1) & 1, (c >> 2) & 1));
     return leaf_found;
 }
 } // namespace detail
@@ -587,24 +606,30 @@ inline float Volume::sample_level(int level, const Vec3f& surface, const Vec3f& 
     std::uint32_t index[8];
     if (same) {
         if (!leaf0) return 0; // no leaf: no probe anywhere in the block
-        for (int c = 0; c < 8; ++c) index[c] = index0[c];
+        for (int c = 0; c < 8; ++c)
+            index[c] = index0[c];
     } else if (!detail::read_cell_values<GridT>(acc, at, index)) {
         return 0;
     }
     unsigned placed = 0;
-    for (int c = 0; c < 8; ++c) placed |= unsigned(index[c] != 0) << c;
+    for (int c = 0; c < 8; ++c)
+        placed |= unsigned(index[c] != 0) << c;
     const float presence = level_presence(tx, ty, tz, placed);
     if (!(presence > 0)) return 0;
     const std::int32_t b3[3] = {base[0], base[1], base[2]};
     float wc[8];
     std::uint8_t cut;
     presence_corner_weights(
-        sigma, o, [&](const SampleOptions& r, float w[8], std::uint8_t& k) { detail::lookup_corner_weights(b3, h, p, surface, n, tx, ty, tz, r, w, k); },
+        sigma, o,
+        [&](const SampleOptions& r, float w[8], std::uint8_t& k) {
+            detail::lookup_corner_weights(b3, h, p, surface, n, tx, ty, tz, r, w, k);
+        },
         wc, cut);
     ProbeView views[8];
     bool present[8];
     if (same)
-        for (int c = 0; c < 8; ++c) present[c] = wc[c] > 0 && valid0[c], views[c] = views0[c];
+        for (int c = 0; c < 8; ++c)
+            present[c] = wc[c] > 0 && valid0[c], views[c] = views0[c];
     else
         for (int c = 0; c < 8; ++c)
             present[c] = wc[c] > 0 && view(index[c], base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), h, views[c]);
@@ -623,8 +648,9 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
     if (!grid_ || !detail::lookup_input_ok(p_in, n_in)) return false;
     const Vec3f n{n_in[0], n_in[1], n_in[2]};
     const Vec3f surface{p_in[0], p_in[1], p_in[2]};
-    const detail::DecodeMode mode = detail::decode_mode(o, (payload_->channels & kSH1) != 0, (payload_->channels & kZonal) != 0, payload_->decode,
-                                                        (payload_->channels & kTl2) != 0, (payload_->channels & kSH2) != 0);
+    const detail::DecodeMode mode =
+        detail::decode_mode(o, (payload_->channels & kSH1) != 0, (payload_->channels & kZonal) != 0, payload_->decode,
+                            (payload_->channels & kTl2) != 0, (payload_->channels & kSH2) != 0);
     if (mode.want_sh2)
         return detail::blend_levels_sh2(
             levels_, n, [&](int level, LookupWeights& lw) { return sample_level(level, surface, n, o, lw); },
@@ -640,9 +666,11 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
         [&](int, std::uint32_t id, TVectorf& t, SHL1RGB<float>* sh, float* zonal) { return read_record(id, t, sh, zonal); }, rgb);
 }
 
-inline std::size_t Volume::sample_many(const float* positions, const float* normals, std::size_t count, float* rgb, const SampleOptions& o) const {
+inline std::size_t Volume::sample_many(const float* positions, const float* normals, std::size_t count, float* rgb,
+                                       const SampleOptions& o) const {
     std::size_t answered = 0;
-    for (std::size_t i = 0; i < count; ++i) answered += sample(positions + 3 * i, normals + 3 * i, rgb + 3 * i, o);
+    for (std::size_t i = 0; i < count; ++i)
+        answered += sample(positions + 3 * i, normals + 3 * i, rgb + 3 * i, o);
     return answered;
 }
 

@@ -107,9 +107,9 @@ constexpr std::uint32_t kAtlasVersion = 3;
 constexpr int kAtlasMaxLevels = 8;
 constexpr std::uint32_t kAtlasSectionAlignment = 64;
 constexpr std::uint32_t kAtlasVisibilityStride = 28;
-constexpr std::uint32_t kAtlasBrickCoordinateLimit = 1024;   // 10 bits per atlas brick coordinate
-constexpr std::uint64_t kAtlasTexelLimit = 1ull << 30;       // texel ids + 8 stay in uint32
-constexpr std::int32_t kAtlasOriginLimit = 1 << 29;          // lattice shifts stay in int32
+constexpr std::uint32_t kAtlasBrickCoordinateLimit = 1024; // 10 bits per atlas brick coordinate
+constexpr std::uint64_t kAtlasTexelLimit = 1ull << 30;     // texel ids + 8 stay in uint32
+constexpr std::int32_t kAtlasOriginLimit = 1 << 29;        // lattice shifts stay in int32
 // Probe texel flags (bits of the probe texel's y word above the offset).
 constexpr std::uint32_t kAtlasPlaced = 1u << 16, kAtlasValid = 1u << 17;
 // Channel bits, as runtime.hpp's PayloadChannels.
@@ -133,16 +133,26 @@ constexpr int kAtlasStatusCount = 10;
 
 inline const char* atlas_status_text(AtlasStatus s) {
     switch (s) {
-    case AtlasStatus::ok: return "ok";
-    case AtlasStatus::too_small: return "file too small for a tprobe atlas header";
-    case AtlasStatus::bad_magic: return "not a tprobe brick atlas (bad magic)";
-    case AtlasStatus::newer_version: return "atlas written by a newer tprobe (unsupported format version)";
-    case AtlasStatus::older_version: return "atlas in an older layout this runtime cannot read: export it again from its .vdb";
-    case AtlasStatus::bad_header: return "inconsistent atlas header";
-    case AtlasStatus::truncated: return "file is truncated";
-    case AtlasStatus::checksum: return "checksum mismatch: the file is corrupted";
-    case AtlasStatus::bad_section: return "atlas section outside the file or of the wrong size";
-    case AtlasStatus::bad_content: return "corrupted atlas (indirection entry or visibility index out of range)";
+    case AtlasStatus::ok:
+        return "ok";
+    case AtlasStatus::too_small:
+        return "file too small for a tprobe atlas header";
+    case AtlasStatus::bad_magic:
+        return "not a tprobe brick atlas (bad magic)";
+    case AtlasStatus::newer_version:
+        return "atlas written by a newer tprobe (unsupported format version)";
+    case AtlasStatus::older_version:
+        return "atlas in an older layout this runtime cannot read: export it again from its .vdb";
+    case AtlasStatus::bad_header:
+        return "inconsistent atlas header";
+    case AtlasStatus::truncated:
+        return "file is truncated";
+    case AtlasStatus::checksum:
+        return "checksum mismatch: the file is corrupted";
+    case AtlasStatus::bad_section:
+        return "atlas section outside the file or of the wrong size";
+    case AtlasStatus::bad_content:
+        return "corrupted atlas (indirection entry or visibility index out of range)";
     }
     return "unknown";
 }
@@ -154,17 +164,17 @@ struct AtlasSection {
 enum AtlasSectionId { kIndirection, kProbes, kIrradiance, kSH1Textures, kVisibilityTable, kAtlasSectionCount };
 
 struct AtlasLevel {
-    std::int32_t origin[3];           // lattice coordinates of brick (0,0,0)'s texel (0,0,0)
-    std::uint32_t bricks[3];          // the indirection's extent in bricks
-    std::uint32_t indirection_first;  // its first entry in the indirection section
+    std::int32_t origin[3];          // lattice coordinates of brick (0,0,0)'s texel (0,0,0)
+    std::uint32_t bricks[3];         // the indirection's extent in bricks
+    std::uint32_t indirection_first; // its first entry in the indirection section
     std::uint32_t reserved;
 };
 static_assert(sizeof(AtlasLevel) == 32, "AtlasLevel layout");
 
 struct AtlasHeader {
-    char magic[8];                  // "TPROBEAT"
-    std::uint32_t version;          // kAtlasVersion
-    std::uint32_t header_size;      // 512
+    char magic[8];             // "TPROBEAT"
+    std::uint32_t version;     // kAtlasVersion
+    std::uint32_t header_size; // 512
     std::uint64_t file_size;
     std::uint64_t checksum;         // FNV-1a 64 of the file, this field read as zero
     std::uint32_t channels;         // kAtlasTVector | kAtlasVisibility, optionally kAtlasZonal, kAtlasSH1, kAtlasTl2
@@ -201,12 +211,12 @@ struct FilteredCursor;
 // hold placed and valid probes, and their views for the visibility rule.
 struct AtlasCell {
     std::int32_t base[3] = {0, 0, 0};
-    bool known = false;       // the fields below describe `base` (a sampler's cache)
-    bool empty = true;        // no brick: the level has no placed corner here
-    unsigned placed = 0;      // bit c: corner c holds a placed probe
-    unsigned valid = 0;       // bit c: corner c holds a valid one
+    bool known = false;  // the fields below describe `base` (a sampler's cache)
+    bool empty = true;   // no brick: the level has no placed corner here
+    unsigned placed = 0; // bit c: corner c holds a placed probe
+    unsigned valid = 0;  // bit c: corner c holds a valid one
     std::uint32_t texel[8] = {};
-    ProbeView views[8];       // id: the corner (0..7)
+    ProbeView views[8];                               // id: the corner (0..7)
     const detail::DecodedVisibility* decoded[8] = {}; // views[c]'s visibility entry, decoded
     // sample_many's 8 lanes: the corners' (v.xyz, Y, Co, Cg, Z, 0) as floats, converted once per
     // cell (payload_known) and blended from there.
@@ -284,7 +294,8 @@ class Atlas {
     void read_texel(std::uint32_t texel, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const;
     void read_tl2(std::uint32_t texel, float ycc[3][9]) const; // the texel's 27 coefficients (core/tl2.hpp)
     detail::DecodeMode mode_of(const SampleOptions& o) const {
-        return detail::decode_mode(o, (h_.channels & kAtlasSH1) != 0, (h_.channels & kAtlasZonal) != 0, h_.decode, (h_.channels & kAtlasTl2) != 0);
+        return detail::decode_mode(o, (h_.channels & kAtlasSH1) != 0, (h_.channels & kAtlasZonal) != 0, h_.decode,
+                                   (h_.channels & kAtlasTl2) != 0);
     }
 #if defined(__SSE2__)
     // Adds texel `texel`'s payload times w to a blend's registers: (v, Y), (Co, Cg, Z, 0) and, with
@@ -307,11 +318,11 @@ class Atlas {
     const unsigned char* visibility_ = nullptr;
     float spacing_[kAtlasMaxLevels] = {};
     int levels_ = 0;
-    int brick_shift_ = 0;              // log2 brick_size
+    int brick_shift_ = 0;                // log2 brick_size
     std::uint32_t texel_stride_[4] = {}; // texel index steps along x, y, z within a brick, and per brick
     std::uint64_t texels_ = 0;
     float inv_exposure_ = 1.0f;
-    bool simd_ = false; // the CPU runs filtered_many_avx2
+    bool simd_ = false;                              // the CPU runs filtered_many_avx2
     std::vector<detail::DecodedVisibility> decoded_; // the visibility table, decoded once at load
 };
 
@@ -320,8 +331,10 @@ class AtlasSampler {
   public:
     explicit AtlasSampler(const Atlas& atlas) : atlas_(&atlas) {}
     void reset() {
-        for (AtlasCell& c : cells_) c.known = false;
-        for (AtlasCell& c : lane_cells_) c.known = false;
+        for (AtlasCell& c : cells_)
+            c.known = false;
+        for (AtlasCell& c : lane_cells_)
+            c.known = false;
     }
     bool sample(const float p[3], const float n[3], float rgb[3], const SampleOptions& o = SampleOptions{}) {
         return atlas_->sample_cells(p, n, rgb, o, cells_, true);
@@ -344,7 +357,8 @@ inline std::uint32_t load_u32(const unsigned char* p) {
     return v;
 }
 inline std::uint64_t atlas_fnv1a64(const unsigned char* p, std::size_t n, std::uint64_t h = 0xcbf29ce484222325ull) {
-    for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 0x100000001b3ull;
+    for (std::size_t i = 0; i < n; ++i)
+        h = (h ^ p[i]) * 0x100000001b3ull;
     return h;
 }
 // The file's checksum: FNV-1a 64 of all its bytes, the checksum field read as zero. `size` is at
@@ -362,7 +376,8 @@ inline void atlas_half4(const unsigned char* p, float scale, float out[4]) {
 #else
     std::uint16_t h[4];
     std::memcpy(h, p, 8);
-    for (int k = 0; k < 4; ++k) out[k] = half_bits_to_float(h[k]) * scale;
+    for (int k = 0; k < 4; ++k)
+        out[k] = half_bits_to_float(h[k]) * scale;
 #endif
 }
 } // namespace detail
@@ -397,9 +412,9 @@ inline AtlasStatus Atlas::load(const void* data, std::size_t size) {
     const std::uint32_t known = kAtlasTVector | kAtlasSH1 | kAtlasVisibility | kAtlasZonal | kAtlasTl2;
     const bool tl2 = (h.channels & kAtlasTl2) != 0;
     if (h.version == 2 && tl2) return AtlasStatus::older_version; // version 2's tl2 scales both chromas alike
-    if (!(h.channels & kAtlasTVector) || !(h.channels & kAtlasVisibility) || (h.channels & ~known) || h.decode >= std::uint32_t(kDecodeCount) ||
-        (h.decode == std::uint32_t(Decode::tz) && !(h.channels & kAtlasZonal)) || (h.decode == std::uint32_t(Decode::tl2) && !tl2) ||
-        h.decode == std::uint32_t(Decode::sh2) || // the atlas has no sh2 channel
+    if (!(h.channels & kAtlasTVector) || !(h.channels & kAtlasVisibility) || (h.channels & ~known) ||
+        h.decode >= std::uint32_t(kDecodeCount) || (h.decode == std::uint32_t(Decode::tz) && !(h.channels & kAtlasZonal)) ||
+        (h.decode == std::uint32_t(Decode::tl2) && !tl2) || h.decode == std::uint32_t(Decode::sh2) || // the atlas has no sh2 channel
         (h.version < 2 && (tl2 || h.decode >= std::uint32_t(Decode::tl2))) || !(h.exposure > 0) || !std::isfinite(h.exposure) ||
         !(h.spacing > 0) || !std::isfinite(h.spacing) || h.levels < 1 || h.levels > std::uint32_t(kAtlasMaxLevels) || h.level_ratio < 2 ||
         h.level_ratio > 4 || (h.brick_size != 2 && h.brick_size != 4 && h.brick_size != 8))
@@ -431,13 +446,13 @@ inline AtlasStatus Atlas::load(const void* data, std::size_t size) {
                                                     std::uint64_t(kAtlasVisibilityStride) * h.visibility_count};
     for (int s = 0; s < kAtlasSectionCount; ++s) {
         const AtlasSection& sec = h.sections[s];
-        if (sec.size != want[s] || sec.offset % kAtlasSectionAlignment != 0 || sec.offset < sizeof(AtlasHeader) || sec.offset > h.file_size ||
-            sec.size > h.file_size - sec.offset)
+        if (sec.size != want[s] || sec.offset % kAtlasSectionAlignment != 0 || sec.offset < sizeof(AtlasHeader) ||
+            sec.offset > h.file_size || sec.size > h.file_size - sec.offset)
             return AtlasStatus::bad_section;
     }
     if (h.visibility_count < 1) return AtlasStatus::bad_section;
-    if (tl2 ? (h.tl2.size != kAtlasTl2TexelBytes * texels || h.tl2.offset % kAtlasSectionAlignment != 0 || h.tl2.offset < sizeof(AtlasHeader) ||
-               h.tl2.offset > h.file_size || h.tl2.size > h.file_size - h.tl2.offset)
+    if (tl2 ? (h.tl2.size != kAtlasTl2TexelBytes * texels || h.tl2.offset % kAtlasSectionAlignment != 0 ||
+               h.tl2.offset < sizeof(AtlasHeader) || h.tl2.offset > h.file_size || h.tl2.size > h.file_size - h.tl2.offset)
             : (h.tl2.offset != 0 || h.tl2.size != 0))
         return AtlasStatus::bad_section;
     // Content: every brick entry names a used brick, every probe texel's visibility entry exists.
@@ -463,7 +478,8 @@ inline AtlasStatus Atlas::load(const void* data, std::size_t size) {
     h_ = h; // a copy: the bytes may have any alignment
     loaded_ = true;
     levels_ = int(h.levels);
-    for (int l = 0; l < levels_; ++l) spacing_[l] = tprobe::level_spacing(h.spacing, int(h.level_ratio), l);
+    for (int l = 0; l < levels_; ++l)
+        spacing_[l] = tprobe::level_spacing(h.spacing, int(h.level_ratio), l);
     brick_shift_ = h.brick_size == 2 ? 1 : h.brick_size == 4 ? 2 : 3;
     texel_stride_[0] = 1;
     texel_stride_[1] = std::uint32_t(edge);
@@ -475,7 +491,8 @@ inline AtlasStatus Atlas::load(const void* data, std::size_t size) {
     simd_ = detail::cpu_runs_avx2_lanes();
 #endif
     decoded_.resize(h.visibility_count);
-    for (std::uint32_t e = 0; e < h.visibility_count; ++e) decoded_[e] = detail::decode_visibility(visibility_ + std::size_t(e) * kAtlasVisibilityStride);
+    for (std::uint32_t e = 0; e < h.visibility_count; ++e)
+        decoded_[e] = detail::decode_visibility(visibility_ + std::size_t(e) * kAtlasVisibilityStride);
     return AtlasStatus::ok;
 }
 
@@ -488,7 +505,8 @@ inline bool Atlas::texel_of(int level, std::int64_t i, std::int64_t j, std::int6
         if (r[a] < 0 || (r[a] >> brick_shift_) >= std::int64_t(lv.bricks[a])) return false;
         b[a] = std::uint32_t(r[a] >> brick_shift_), t[a] = std::uint32_t(r[a]) & (h_.brick_size - 1);
     }
-    const std::uint32_t e = detail::load_u32(indirection_ + 4 * (std::uint64_t(lv.indirection_first) + (std::uint64_t(b[2]) * lv.bricks[1] + b[1]) * lv.bricks[0] + b[0]));
+    const std::uint32_t e = detail::load_u32(
+        indirection_ + 4 * (std::uint64_t(lv.indirection_first) + (std::uint64_t(b[2]) * lv.bricks[1] + b[1]) * lv.bricks[0] + b[0]));
     if (!e) return false;
     const std::uint32_t slot = ((e >> 20 & 1023u) * h_.atlas_bricks[1] + (e >> 10 & 1023u)) * h_.atlas_bricks[0] + (e & 1023u);
     texel = slot * texel_stride_[3] + t[2] * texel_stride_[2] + t[1] * texel_stride_[1] + t[0];
@@ -508,7 +526,8 @@ inline void Atlas::view_of(std::uint32_t texel, std::int32_t i, std::int32_t j, 
 }
 
 inline void Atlas::read_cell(int level, const std::int32_t base[3], AtlasCell& cell) const {
-    for (int a = 0; a < 3; ++a) cell.base[a] = base[a];
+    for (int a = 0; a < 3; ++a)
+        cell.base[a] = base[a];
     cell.known = true;
     cell.payload_known = false;
     cell.empty = true;
@@ -532,7 +551,8 @@ inline void Atlas::read_cell(int level, const std::int32_t base[3], AtlasCell& c
 // from the decoded table.
 inline float Atlas::presence_of_cell(const AtlasCell& cell, float h, const Vec3f& surface, float tx, float ty, float tz) const {
     bool present[8];
-    for (int c = 0; c < 8; ++c) present[c] = (cell.valid >> c & 1u) != 0;
+    for (int c = 0; c < 8; ++c)
+        present[c] = (cell.valid >> c & 1u) != 0;
 #if defined(__SSE2__)
     const detail::PlanesFromTable planes{visibility_, kAtlasVisibilityStride, decoded_.data()};
     return detail::surface_presence_lanes(planes, surface, h, tx, ty, tz, cell.views, present);
@@ -553,7 +573,8 @@ inline float Atlas::surface_presence_at(int level, const Vec3f& surface) const {
     std::uint32_t t0;
     if (texel_of(level, base[0], base[1], base[2], t0))
         for (int c = 0; c < 8; ++c) {
-            const std::uint32_t t = t0 + ((c & 1) ? texel_stride_[0] : 0) + ((c & 2) ? texel_stride_[1] : 0) + ((c & 4) ? texel_stride_[2] : 0);
+            const std::uint32_t t =
+                t0 + ((c & 1) ? texel_stride_[0] : 0) + ((c & 2) ? texel_stride_[1] : 0) + ((c & 4) ? texel_stride_[2] : 0);
             std::uint32_t flags;
             view_of(t, base[0] + (c & 1), base[1] + ((c >> 1) & 1), base[2] + ((c >> 2) & 1), h, std::uint32_t(c), views[c], flags);
             present[c] = (flags & kAtlasValid) != 0;
@@ -576,7 +597,8 @@ inline float Atlas::presence_in_cells(const Vec3f& surface, const AtlasCell* cel
     const std::int32_t base[3] = {int(fx), int(fy), int(fz)};
     for (int k = 0; k < count; ++k) {
         const AtlasCell& c = cells[k];
-        if (c.known && c.base[0] == base[0] && c.base[1] == base[1] && c.base[2] == base[2]) return presence_of_cell(c, h, surface, g.x - fx, g.y - fy, g.z - fz);
+        if (c.known && c.base[0] == base[0] && c.base[1] == base[1] && c.base[2] == base[2])
+            return presence_of_cell(c, h, surface, g.x - fx, g.y - fy, g.z - fz);
     }
     return surface_presence_at(0, surface);
 }
@@ -595,7 +617,8 @@ inline float Atlas::sample_level(int level, const Vec3f& surface, const Vec3f& n
         const float fx0 = std::floor(g0.x), fy0 = std::floor(g0.y), fz0 = std::floor(g0.z);
         if (std::fabs(fx0) < 0x1p29f && std::fabs(fy0) < 0x1p29f && std::fabs(fz0) < 0x1p29f) {
             const std::int32_t base0[3] = {int(fx0), int(fy0), int(fz0)};
-            if (!cached || !cell.known || cell.base[0] != base0[0] || cell.base[1] != base0[1] || cell.base[2] != base0[2]) read_cell(level, base0, cell);
+            if (!cached || !cell.known || cell.base[0] != base0[0] || cell.base[1] != base0[1] || cell.base[2] != base0[2])
+                read_cell(level, base0, cell);
             fresh = true;
             sigma = presence_of_cell(cell, h, surface, g0.x - fx0, g0.y - fy0, g0.z - fz0);
         }
@@ -607,7 +630,8 @@ inline float Atlas::sample_level(int level, const Vec3f& surface, const Vec3f& n
     const float fx = std::floor(g.x), fy = std::floor(g.y), fz = std::floor(g.z);
     if (!(std::fabs(fx) < 0x1p29f && std::fabs(fy) < 0x1p29f && std::fabs(fz) < 0x1p29f)) return 0; // also NaN
     const std::int32_t base[3] = {int(fx), int(fy), int(fz)};
-    if (!fresh || !cell.known || cell.base[0] != base[0] || cell.base[1] != base[1] || cell.base[2] != base[2]) read_cell(level, base, cell);
+    if (!fresh || !cell.known || cell.base[0] != base[0] || cell.base[1] != base[1] || cell.base[2] != base[2])
+        read_cell(level, base, cell);
     if (cell.empty) return 0;
     const float tx = g.x - fx, ty = g.y - fy, tz = g.z - fz;
     const float presence = level_presence(tx, ty, tz, cell.placed);
@@ -615,10 +639,14 @@ inline float Atlas::sample_level(int level, const Vec3f& surface, const Vec3f& n
     float wc[8];
     std::uint8_t cut;
     presence_corner_weights(
-        sigma, o, [&](const SampleOptions& r, float w[8], std::uint8_t& k) { detail::lookup_corner_weights(base, h, p, surface, n, tx, ty, tz, r, w, k); },
+        sigma, o,
+        [&](const SampleOptions& r, float w[8], std::uint8_t& k) {
+            detail::lookup_corner_weights(base, h, p, surface, n, tx, ty, tz, r, w, k);
+        },
         wc, cut);
     bool present[8];
-    for (int c = 0; c < 8; ++c) present[c] = wc[c] > 0 && (cell.valid >> c & 1u);
+    for (int c = 0; c < 8; ++c)
+        present[c] = wc[c] > 0 && (cell.valid >> c & 1u);
     // The fallback's probes, anywhere in the 3^3 block around the point: id 8 + texel.
     auto find = [&](std::int32_t i, std::int32_t j, std::int32_t k, ProbeView& v) {
         std::uint32_t t, flags;
@@ -647,8 +675,10 @@ inline void Atlas::read_texel(std::uint32_t texel, TVectorf& t, SHL1RGB<float>* 
     if (zonal) *zonal = b[2];
     if (sh) {
         float v[12];
-        for (int k = 0; k < 3; ++k) detail::atlas_half4(sh1_ + k * texture + at, inv_exposure_, v + 4 * k);
-        for (int c = 0; c < 4; ++c) sh->c[c] = Vec3f{v[3 * c], v[3 * c + 1], v[3 * c + 2]};
+        for (int k = 0; k < 3; ++k)
+            detail::atlas_half4(sh1_ + k * texture + at, inv_exposure_, v + 4 * k);
+        for (int c = 0; c < 4; ++c)
+            sh->c[c] = Vec3f{v[3 * c], v[3 * c + 1], v[3 * c + 2]};
     }
 }
 
@@ -671,11 +701,13 @@ inline void Atlas::add_texel(std::uint32_t texel, float w, bool want_sh, __m128 
     add(acc[0], irradiance_ + at);
     add(acc[1], irradiance_ + texture + at);
     if (want_sh)
-        for (int k = 0; k < 3; ++k) add(acc[2 + k], sh1_ + std::size_t(k) * texture + at);
+        for (int k = 0; k < 3; ++k)
+            add(acc[2 + k], sh1_ + std::size_t(k) * texture + at);
 }
 #endif
 
-inline bool Atlas::sample_cells(const float p_in[3], const float n_in[3], float rgb[3], const SampleOptions& o, AtlasCell* cells, bool cached) const {
+inline bool Atlas::sample_cells(const float p_in[3], const float n_in[3], float rgb[3], const SampleOptions& o, AtlasCell* cells,
+                                bool cached) const {
     rgb[0] = rgb[1] = rgb[2] = 0.0f;
     if (!loaded_ || !detail::lookup_input_ok(p_in, n_in)) return false;
     const Vec3f n{n_in[0], n_in[1], n_in[2]};
@@ -685,18 +717,24 @@ inline bool Atlas::sample_cells(const float p_in[3], const float n_in[3], float 
     const Decode decode = mode.decode;
     auto level = [&](int l, LookupWeights& lw) { return sample_level(l, surface, n, o, cells[cached ? l : 0], cached, lw); };
     if (mode.want_tl2)
-        return detail::blend_levels_tl2(levels_, n, level, [&](int, std::uint32_t id, float ycc[3][9]) {
-            read_tl2(id - 8, ycc);
-            return true;
-        }, rgb);
+        return detail::blend_levels_tl2(
+            levels_, n, level,
+            [&](int, std::uint32_t id, float ycc[3][9]) {
+                read_tl2(id - 8, ycc);
+                return true;
+            },
+            rgb);
 #if defined(__SSE2__)
     // The blend in registers (add_texel), so the bits are blend_levels'.
     __m128 acc[5] = {_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps()};
     float remaining;
-    const float total = detail::blend_weights(levels_, level, [&](int, std::uint32_t id, float w) {
-        add_texel(id - 8, w, want_sh, acc);
-        return true;
-    }, remaining);
+    const float total = detail::blend_weights(
+        levels_, level,
+        [&](int, std::uint32_t id, float w) {
+            add_texel(id - 8, w, want_sh, acc);
+            return true;
+        },
+        remaining);
     if (!(total > 0)) return false;
     detail::finish_blend_sse(acc, total, remaining, n, decode, want_sh, want_zonal, rgb);
     return true;
@@ -729,7 +767,9 @@ inline __m128 floor4(__m128 x) {
     const __m128 f = _mm_or_ps(_mm_and_ps(keep, x), _mm_andnot_ps(keep, below));
     return _mm_or_ps(_mm_and_ps(small, f), _mm_andnot_ps(small, x));
 }
-inline __m128 select4(__m128 mask, __m128 a, __m128 b) { return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b)); }
+inline __m128 select4(__m128 mask, __m128 a, __m128 b) {
+    return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b));
+}
 inline __m128 lane_mask4(unsigned bits) {
     return _mm_castsi128_ps(_mm_setr_epi32(-int(bits & 1u), -int(bits >> 1 & 1u), -int(bits >> 2 & 1u), -int(bits >> 3 & 1u)));
 }
@@ -743,7 +783,8 @@ inline __m128 lane_mask4(unsigned bits) {
 // scalar chain. Returns the mask of lanes answered here (rgb written); the caller takes the others
 // through sample_cells. `lane_cells` are the caller's level-0 cells (a sampler's), one per lane:
 // a lane takes an earlier lane's cell or its own, and reads into its own only.
-inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lanes, float* rgb, const SampleOptions& o, AtlasCell lane_cells[4]) const {
+inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lanes, float* rgb, const SampleOptions& o,
+                                    AtlasCell lane_cells[4]) const {
     using namespace detail;
     const float h = spacing_[0];
     alignas(16) float sx[4], sy[4], sz[4], nx[4], ny[4], nz[4];
@@ -751,17 +792,20 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
         const int q = 3 * (l < lanes ? l : 0);
         sx[l] = pin[q], sy[l] = pin[q + 1], sz[l] = pin[q + 2], nx[l] = nin[q], ny[l] = nin[q + 1], nz[l] = nin[q + 2];
     }
-    const __m128 Sx = _mm_load_ps(sx), Sy = _mm_load_ps(sy), Sz = _mm_load_ps(sz), Nx = _mm_load_ps(nx), Ny = _mm_load_ps(ny), Nz = _mm_load_ps(nz);
+    const __m128 Sx = _mm_load_ps(sx), Sy = _mm_load_ps(sy), Sz = _mm_load_ps(sz), Nx = _mm_load_ps(nx), Ny = _mm_load_ps(ny),
+                 Nz = _mm_load_ps(nz);
     const __m128 S[3] = {Sx, Sy, Sz}, N[3] = {Nx, Ny, Nz};
     // sample_level: p = surface + n (bias h), g = p / h, its floor and fraction.
     const __m128 bias = _mm_set1_ps(o.normal_bias * h), vh = _mm_set1_ps(h);
-    const __m128 Px = _mm_add_ps(Sx, _mm_mul_ps(Nx, bias)), Py = _mm_add_ps(Sy, _mm_mul_ps(Ny, bias)), Pz = _mm_add_ps(Sz, _mm_mul_ps(Nz, bias));
+    const __m128 Px = _mm_add_ps(Sx, _mm_mul_ps(Nx, bias)), Py = _mm_add_ps(Sy, _mm_mul_ps(Ny, bias)),
+                 Pz = _mm_add_ps(Sz, _mm_mul_ps(Nz, bias));
     const __m128 P[3] = {Px, Py, Pz};
     const __m128 Gx = _mm_div_ps(Px, vh), Gy = _mm_div_ps(Py, vh), Gz = _mm_div_ps(Pz, vh);
     const __m128 Fx = floor4(Gx), Fy = floor4(Gy), Fz = floor4(Gz);
     const __m128 limit = _mm_set1_ps(0x1p29f), sign = _mm_set1_ps(-0.0f);
-    const int in_range = _mm_movemask_ps(_mm_and_ps(_mm_and_ps(_mm_cmplt_ps(_mm_andnot_ps(sign, Fx), limit), _mm_cmplt_ps(_mm_andnot_ps(sign, Fy), limit)),
-                                                    _mm_cmplt_ps(_mm_andnot_ps(sign, Fz), limit)));
+    const int in_range =
+        _mm_movemask_ps(_mm_and_ps(_mm_and_ps(_mm_cmplt_ps(_mm_andnot_ps(sign, Fx), limit), _mm_cmplt_ps(_mm_andnot_ps(sign, Fy), limit)),
+                                   _mm_cmplt_ps(_mm_andnot_ps(sign, Fz), limit)));
     const __m128 Tx = _mm_sub_ps(Gx, Fx), Ty = _mm_sub_ps(Gy, Fy), Tz = _mm_sub_ps(Gz, Fz);
     alignas(16) float tx[4], ty[4], tz[4];
     _mm_store_ps(tx, Tx), _mm_store_ps(ty, Ty), _mm_store_ps(tz, Tz);
@@ -799,7 +843,8 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
     if (!fast) return 0;
     // Lanes not answered here compute on a fast lane's cell (their results are dropped).
     int first = 0;
-    while (!(fast >> first & 1u)) ++first;
+    while (!(fast >> first & 1u))
+        ++first;
     for (int l = 0; l < 4; ++l)
         if (!(fast >> l & 1u)) cell[l] = cell[first];
     // corner_weights (trilinear x backface, cut) per corner, the lanes side by side.
@@ -821,7 +866,8 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
         }
         wc[c] = w;
         unsigned valid = 0;
-        for (int l = 0; l < 4; ++l) valid |= (cell[l]->valid >> c & 1u) << l;
+        for (int l = 0; l < 4; ++l)
+            valid |= (cell[l]->valid >> c & 1u) << l;
         present[c] = _mm_and_ps(_mm_cmpgt_ps(w, zero), lane_mask4(valid));
         w0 = _mm_add_ps(w0, _mm_and_ps(present[c], w));
     }
@@ -830,7 +876,8 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
     __m128 wv[8], w1 = zero;
     if (o.visibility) {
         const __m128 lift = _mm_set1_ps(o.visibility_start * h), inv_h = _mm_set1_ps(1.0f / h);
-        const __m128 Vx = _mm_add_ps(Sx, _mm_mul_ps(Nx, lift)), Vy = _mm_add_ps(Sy, _mm_mul_ps(Ny, lift)), Vz = _mm_add_ps(Sz, _mm_mul_ps(Nz, lift));
+        const __m128 Vx = _mm_add_ps(Sx, _mm_mul_ps(Nx, lift)), Vy = _mm_add_ps(Sy, _mm_mul_ps(Ny, lift)),
+                     Vz = _mm_add_ps(Sz, _mm_mul_ps(Nz, lift));
         for (int c = 0; c < 8; ++c) {
             const __m128 tested = _mm_andnot_ps(cut[c], present[c]);
             if (!_mm_movemask_ps(tested)) {
@@ -847,21 +894,24 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
             const __m128 Dx = _mm_mul_ps(_mm_sub_ps(Vx, _mm_load_ps(qx)), inv_h), Dy = _mm_mul_ps(_mm_sub_ps(Vy, _mm_load_ps(qy)), inv_h),
                          Dz = _mm_mul_ps(_mm_sub_ps(Vz, _mm_load_ps(qz)), inv_h);
             // visibility_weight's clear-octant shortcut, per lane.
-            const int octant = _mm_movemask_ps(_mm_cmplt_ps(Dx, zero)) , oy = _mm_movemask_ps(_mm_cmplt_ps(Dy, zero)), oz = _mm_movemask_ps(_mm_cmplt_ps(Dz, zero));
+            const int octant = _mm_movemask_ps(_mm_cmplt_ps(Dx, zero)), oy = _mm_movemask_ps(_mm_cmplt_ps(Dy, zero)),
+                      oz = _mm_movemask_ps(_mm_cmplt_ps(Dz, zero));
             unsigned clear = 0;
             for (int l = 0; l < 4; ++l)
                 clear |= (unsigned(cell[l]->views[c].clear) >> ((octant >> l & 1) | (oy >> l & 1) << 1 | (oz >> l & 1) << 2) & 1u) << l;
             __m128 vis = one;
             if ((clear & 0xFu) != 0xFu)
-                vis = select4(lane_mask4(clear), one, visibility_weight4(Dx, Dy, Dz, 4, o.visibility_start, o.visibility_end, [&](int l, int b) {
-                                  return _mm_load_ps(entry[l]->plane[entry[l]->slot[b]]);
-                              }));
+                vis = select4(lane_mask4(clear), one,
+                              visibility_weight4(Dx, Dy, Dz, 4, o.visibility_start, o.visibility_end,
+                                                 [&](int l, int b) { return _mm_load_ps(entry[l]->plane[entry[l]->slot[b]]); }));
             wv[c] = _mm_and_ps(tested, _mm_mul_ps(wc[c], vis));
         }
     } else {
-        for (int c = 0; c < 8; ++c) wv[c] = _mm_and_ps(present[c], wc[c]);
+        for (int c = 0; c < 8; ++c)
+            wv[c] = _mm_and_ps(present[c], wc[c]);
     }
-    for (int c = 0; c < 8; ++c) w1 = _mm_add_ps(w1, wv[c]);
+    for (int c = 0; c < 8; ++c)
+        w1 = _mm_add_ps(w1, wv[c]);
     const __m128 share = _mm_div_ps(w1, select4(_mm_cmpgt_ps(w0, zero), w0, one));
     __m128 answered = _mm_cmpgt_ps(w0, zero);
     if (o.visibility) answered = _mm_and_ps(answered, _mm_cmpge_ps(share, _mm_set1_ps(kVisibleShareFallback)));
@@ -880,7 +930,8 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
     const Decode decode = mode.decode;
     alignas(16) float blended[8][4]; // (v, Y, Co, Cg, Z, 0) per lane, for the 4-lane decode
     for (int l = 0; l < 4; ++l)
-        for (int k = 0; k < 8; ++k) blended[k][l] = 0.0f;
+        for (int k = 0; k < 8; ++k)
+            blended[k][l] = 0.0f;
     const bool lanes_decode = want_zonal;
     for (int l = 0; l < lanes; ++l) {
         if (!(fast >> l & 1u)) continue;
@@ -895,7 +946,8 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
         if (lanes_decode) {
             alignas(16) float fa[4], fb[4];
             _mm_store_ps(fa, acc[0]), _mm_store_ps(fb, acc[1]);
-            for (int k = 0; k < 4; ++k) blended[k][l] = fa[k], blended[4 + k][l] = fb[k];
+            for (int k = 0; k < 4; ++k)
+                blended[k][l] = fa[k], blended[4 + k][l] = fb[k];
             continue;
         }
         finish_blend_sse(acc, total, 0.0f, Vec3f{nx[l], ny[l], nz[l]}, decode, want_sh, want_zonal, rgb + 3 * l);
@@ -903,17 +955,21 @@ inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lane
     if (lanes_decode) { // finish_blend's tz decode (remaining is 0: no renormalisation), the lanes together
         const __m128 v[3] = {_mm_load_ps(blended[0]), _mm_load_ps(blended[1]), _mm_load_ps(blended[2])};
         __m128 e[3];
-        const int rare = irradiance_tz4(v, _mm_load_ps(blended[3]), _mm_load_ps(blended[4]), _mm_load_ps(blended[5]), _mm_load_ps(blended[6]), N, e);
+        const int rare =
+            irradiance_tz4(v, _mm_load_ps(blended[3]), _mm_load_ps(blended[4]), _mm_load_ps(blended[5]), _mm_load_ps(blended[6]), N, e);
         alignas(16) float out[3][4];
-        for (int k = 0; k < 3; ++k) _mm_store_ps(out[k], e[k]);
+        for (int k = 0; k < 3; ++k)
+            _mm_store_ps(out[k], e[k]);
         for (int l = 0; l < lanes; ++l) {
             if (!(fast >> l & 1u)) continue;
             if (rare >> l & 1) {
-                const Vec3f x = irradiance_rgb(decode, TVectorf{{blended[0][l], blended[1][l], blended[2][l]}, blended[3][l], blended[4][l], blended[5][l]},
-                                               blended[6][l], Vec3f{nx[l], ny[l], nz[l]});
+                const Vec3f x = irradiance_rgb(
+                    decode, TVectorf{{blended[0][l], blended[1][l], blended[2][l]}, blended[3][l], blended[4][l], blended[5][l]},
+                    blended[6][l], Vec3f{nx[l], ny[l], nz[l]});
                 rgb[3 * l] = x.x, rgb[3 * l + 1] = x.y, rgb[3 * l + 2] = x.z;
             } else
-                for (int k = 0; k < 3; ++k) rgb[3 * l + k] = out[k][l];
+                for (int k = 0; k < 3; ++k)
+                    rgb[3 * l + k] = out[k][l];
         }
     }
     return fast;
@@ -929,8 +985,7 @@ inline std::size_t Atlas::sample_many(const float* positions, const float* norma
         // 8 AVX2 lanes where the CPU has them and SH L1 is not asked for, else 4 SSE2 lanes.
         int width = 4;
 #if defined(TPROBE_RT_AVX2)
-        if (simd_ && path == AtlasPath::best && !mode_of(o).want_sh)
-            width = 8;
+        if (simd_ && path == AtlasPath::best && !mode_of(o).want_sh) width = 8;
 #endif
         (void)path;
         // Lanes that fall back pay the lanes' work and the scalar path: after a batch where half
@@ -942,15 +997,20 @@ inline std::size_t Atlas::sample_many(const float* positions, const float* norma
             unsigned done = 0;
             if (scalar_batches > 0) --scalar_batches;
 #if defined(TPROBE_RT_AVX2)
-            else if (width == 8) done = sample_lanes8(positions + 3 * i, normals + 3 * i, lanes, rgb + 3 * i, o, s.lane_cells_);
+            else if (width == 8)
+                done = sample_lanes8(positions + 3 * i, normals + 3 * i, lanes, rgb + 3 * i, o, s.lane_cells_);
 #endif
-            else done = sample_lanes(positions + 3 * i, normals + 3 * i, lanes, rgb + 3 * i, o, s.lane_cells_);
+            else
+                done = sample_lanes(positions + 3 * i, normals + 3 * i, lanes, rgb + 3 * i, o, s.lane_cells_);
             int fell_back = 0;
             for (int l = 0; l < lanes; ++l) {
                 const std::size_t at = 3 * (i + std::size_t(l));
-                if (!(done >> l & 1u)) answered += s.sample(positions + at, normals + at, rgb + at, o), ++fell_back;
-                else if (detail::lookup_input_ok(positions + at, normals + at)) ++answered;
-                else rgb[at] = rgb[at + 1] = rgb[at + 2] = 0.0f; // as sample(): no answer for a zero or non-finite normal
+                if (!(done >> l & 1u))
+                    answered += s.sample(positions + at, normals + at, rgb + at, o), ++fell_back;
+                else if (detail::lookup_input_ok(positions + at, normals + at))
+                    ++answered;
+                else
+                    rgb[at] = rgb[at + 1] = rgb[at + 2] = 0.0f; // as sample(): no answer for a zero or non-finite normal
             }
             if (done && 2 * fell_back >= lanes) scalar_batches = width == 8 ? 2 : 3;
         }
@@ -958,7 +1018,8 @@ inline std::size_t Atlas::sample_many(const float* positions, const float* norma
     }
 #endif
     (void)path;
-    for (std::size_t i = 0; i < count; ++i) answered += s.sample(positions + 3 * i, normals + 3 * i, rgb + 3 * i, o);
+    for (std::size_t i = 0; i < count; ++i)
+        answered += s.sample(positions + 3 * i, normals + 3 * i, rgb + 3 * i, o);
     return answered;
 }
 

@@ -45,7 +45,8 @@ inline bool Atlas::sample_filtered(const float p[3], const float n[3], float rgb
             float w, pc[3][9];
             read_tl2(corner(c, w), pc);
             for (int ch = 0; ch < 3; ++ch)
-                for (int i = 0; i < 9; ++i) ycc[ch][i] += pc[ch][i] * w;
+                for (int i = 0; i < 9; ++i)
+                    ycc[ch][i] += pc[ch][i] * w;
         }
         const Vec3f e = tl2_irradiance(ycc, Vec3f{n[0], n[1], n[2]});
         rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
@@ -64,7 +65,8 @@ inline bool Atlas::sample_filtered(const float p[3], const float n[3], float rgb
         accumulate(sum, pt, w);
         zonal += pz * w;
         if (want_sh)
-            for (int k = 0; k < 4; ++k) sh.c[k] += ps.c[k] * w;
+            for (int k = 0; k < 4; ++k)
+                sh.c[k] += ps.c[k] * w;
     }
     detail::finish_blend(sum, zonal, sh, 1.0f, 0.0f, Vec3f{n[0], n[1], n[2]}, decode, want_sh, want_zonal, rgb);
     return true;
@@ -78,7 +80,9 @@ TPROBE_RT_TARGET_AVX2 inline __m256 inside8(__m256 x) {
     return _mm256_and_ps(gt_x8(x, _mm256_set1_ps(-1.0f)), lt_x8(x, _mm256_set1_ps(1.0f)));
 }
 // zonal_ratio's g = (A x + B) x + C, and its antiderivative (((A/3) x + B/2) x + C) x.
-TPROBE_RT_TARGET_AVX2 inline __m256 quadratic8(__m256 A, __m256 B, __m256 C, __m256 x) { return _mm256_fmadd_ps(_mm256_fmadd_ps(A, x, B), x, C); }
+TPROBE_RT_TARGET_AVX2 inline __m256 quadratic8(__m256 A, __m256 B, __m256 C, __m256 x) {
+    return _mm256_fmadd_ps(_mm256_fmadd_ps(A, x, B), x, C);
+}
 // The integral of g over [a, b] where g is negative at the interval's midpoint and it exists.
 TPROBE_RT_TARGET_AVX2 inline __m256 negative_part8(__m256 A, __m256 B, __m256 C, __m256 A3, __m256 B2, __m256 a, __m256 b, __m256 exists) {
     const __m256 mid = _mm256_mul_ps(_mm256_set1_ps(0.5f), _mm256_add_ps(a, b));
@@ -88,11 +92,13 @@ TPROBE_RT_TARGET_AVX2 inline __m256 negative_part8(__m256 A, __m256 B, __m256 C,
 // irradiance_tz4 on 8 lanes: the same formulas (fused multiply-adds round differently, so the
 // answer equals the scalar decode's within float rounding). Returns the mask of lanes it leaves to
 // the scalar decode (|v / Y| > 1 or NaN, which decode_ratio rescales first).
-TPROBE_RT_TARGET_AVX2 inline int irradiance_tz8(const __m256 v[3], __m256 Y, __m256 Co, __m256 Cg, __m256 Z, const __m256 n[3], __m256 rgb[3]) {
+TPROBE_RT_TARGET_AVX2 inline int irradiance_tz8(const __m256 v[3], __m256 Y, __m256 Co, __m256 Cg, __m256 Z, const __m256 n[3],
+                                                __m256 rgb[3]) {
     const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f), half = _mm256_set1_ps(0.5f);
     const __m256 lit = _mm256_and_ps(gt_x8(Y, zero), _mm256_cmp_ps(Y, _mm256_set1_ps(3.402823466e38f), _CMP_LE_OQ)); // Y > 0, finite
     const __m256 inv_y = _mm256_div_ps(one, select_x8(lit, Y, one));
-    const __m256 ux = _mm256_mul_ps(v[0], inv_y), uy = _mm256_mul_ps(v[1], inv_y), uz = _mm256_mul_ps(v[2], inv_y), z = _mm256_mul_ps(Z, inv_y);
+    const __m256 ux = _mm256_mul_ps(v[0], inv_y), uy = _mm256_mul_ps(v[1], inv_y), uz = _mm256_mul_ps(v[2], inv_y),
+                 z = _mm256_mul_ps(Z, inv_y);
     const __m256 r = _mm256_sqrt_ps(_mm256_fmadd_ps(ux, ux, _mm256_fmadd_ps(uy, uy, _mm256_mul_ps(uz, uz))));
     const int rare = _mm256_movemask_ps(_mm256_andnot_ps(_mm256_cmp_ps(r, one, _CMP_LE_OQ), lit));
     const __m256 uN = _mm256_fmadd_ps(ux, n[0], _mm256_fmadd_ps(uy, n[1], _mm256_mul_ps(uz, n[2])));
@@ -127,12 +133,15 @@ TPROBE_RT_TARGET_AVX2 inline int irradiance_tz8(const __m256 v[3], __m256 Y, __m
     const __m256 tt = _mm256_fnmadd_ps(Cg, half, Y);
     const __m256 Gc = _mm256_add_ps(Cg, tt), Bc = _mm256_fnmadd_ps(Co, half, tt), Rc = _mm256_add_ps(Bc, Co);
     const __m256 c[3] = {_mm256_mul_ps(Rc, k), _mm256_mul_ps(Gc, k), _mm256_mul_ps(Bc, k)};
-    for (int a = 0; a < 3; ++a) rgb[a] = _mm256_and_ps(lit, _mm256_and_ps(gt_x8(c[a], zero), c[a]));
+    for (int a = 0; a < 3; ++a)
+        rgb[a] = _mm256_and_ps(lit, _mm256_and_ps(gt_x8(c[a], zero), c[a]));
     return rare;
 }
 
 // a (1 - t) + b t, fused: t b + (a - t a).
-TPROBE_RT_TARGET_AVX2 inline __m256 lerp8(__m256 a, __m256 b, __m256 t) { return _mm256_fmadd_ps(t, b, _mm256_fnmadd_ps(t, a, a)); }
+TPROBE_RT_TARGET_AVX2 inline __m256 lerp8(__m256 a, __m256 b, __m256 t) {
+    return _mm256_fmadd_ps(t, b, _mm256_fnmadd_ps(t, a, a));
+}
 
 // The 8 x 8 transpose: rows r[k] (lookup k's 8 channels) to columns (channel k of the 8 lookups).
 TPROBE_RT_TARGET_AVX2 inline void transpose8(__m256 r[8]) {
@@ -152,12 +161,12 @@ namespace detail {
 // sample_many_filtered's batches: up to 8 points' cells (filtered_cell's rule), and what the
 // locating carries from one point to the next.
 struct FilteredBatch {
-    std::uint32_t t0[8] = {};           // corner 0's texel
-    alignas(16) float frac[8][4] = {};  // the point's fraction of its cell
-    unsigned found = 0;                 // bit k: point k has a cell
+    std::uint32_t t0[8] = {};          // corner 0's texel
+    alignas(16) float frac[8][4] = {}; // the point's fraction of its cell
+    unsigned found = 0;                // bit k: point k has a cell
 };
 struct FilteredCursor {
-    bool level0_known = false;          // the last level-0 cell with a brick, and its corner 0's texel
+    bool level0_known = false; // the last level-0 cell with a brick, and its corner 0's texel
     std::int32_t level0_cell[3] = {0, 0, 0};
     std::uint32_t level0_t0 = 0;
     std::uint32_t prefetched = 0xffffffffu; // the last cell whose texels were prefetched
@@ -191,7 +200,8 @@ inline void Atlas::filtered_locate8(const float* positions, const float* normals
             alignas(16) std::int32_t c[4];
             _mm_store_si128(reinterpret_cast<__m128i*>(c), _mm_cvttps_epi32(F));
             std::uint32_t t0;
-            if (l == 0 && cursor.level0_known && c[0] == cursor.level0_cell[0] && c[1] == cursor.level0_cell[1] && c[2] == cursor.level0_cell[2]) {
+            if (l == 0 && cursor.level0_known && c[0] == cursor.level0_cell[0] && c[1] == cursor.level0_cell[1] &&
+                c[2] == cursor.level0_cell[2]) {
                 t0 = cursor.level0_t0; // the previous point's level-0 cell
             } else {
                 if (!texel_of(l, c[0], c[1], c[2], t0)) continue;
@@ -220,8 +230,8 @@ inline void Atlas::filtered_locate8(const float* positions, const float* normals
 // 8 lookups at a time: the next batch's cells are found (and their texels prefetched) before this
 // one blends its 8 texels as (v, Y, Co, Cg, Z, 0) in one register each; with the tz decode the 8
 // blends are decoded together. The last cell's texels stay converted, so points in order reuse them.
-TPROBE_RT_TARGET_AVX2 inline std::size_t Atlas::filtered_many_avx2(const float* positions, const float* normals, std::size_t count, float* rgb,
-                                                                  float normal_bias, Decode decode, bool want_zonal) const {
+TPROBE_RT_TARGET_AVX2 inline std::size_t Atlas::filtered_many_avx2(const float* positions, const float* normals, std::size_t count,
+                                                                   float* rgb, float normal_bias, Decode decode, bool want_zonal) const {
     const std::uint32_t e1 = texel_stride_[1], e2 = texel_stride_[2];
     const std::uint32_t corner[8] = {0, 1, e1, e1 + 1, e2, e2 + 1, e2 + e1, e2 + e1 + 1};
     const unsigned char* plane_a = irradiance_;
@@ -229,14 +239,16 @@ TPROBE_RT_TARGET_AVX2 inline std::size_t Atlas::filtered_many_avx2(const float* 
     const __m256 inv_exposure = _mm256_set1_ps(inv_exposure_);
     std::uint32_t cached_t0 = 0xffffffffu; // corner 0's texel of the cell in `texel` (none yet)
     __m256 texel[8];                       // that cell's 8 texels, converted
-    for (__m256& t : texel) t = _mm256_setzero_ps();
+    for (__m256& t : texel)
+        t = _mm256_setzero_ps();
     detail::FilteredBatch batches[2];
     detail::FilteredCursor cursor;
     if (count) filtered_locate8(positions, normals, 0, count < 8 ? int(count) : 8, normal_bias, batches[0], cursor);
     std::size_t answered = 0;
     for (std::size_t i = 0, b = 0; i < count; i += 8, b ^= 1u) {
         const int lanes = count - i < 8 ? int(count - i) : 8;
-        if (i + 8 < count) filtered_locate8(positions, normals, i + 8, count - i - 8 < 8 ? int(count - i - 8) : 8, normal_bias, batches[b ^ 1], cursor);
+        if (i + 8 < count)
+            filtered_locate8(positions, normals, i + 8, count - i - 8 < 8 ? int(count - i - 8) : 8, normal_bias, batches[b ^ 1], cursor);
         const detail::FilteredBatch& batch = batches[b];
         const unsigned found = batch.found;
         const std::uint32_t* t0 = batch.t0;
@@ -272,13 +284,15 @@ TPROBE_RT_TARGET_AVX2 inline std::size_t Atlas::filtered_many_avx2(const float* 
         if (want_zonal) {
             alignas(32) float nrm[3][8] = {};
             for (int k = 0; k < lanes; ++k)
-                for (int a = 0; a < 3; ++a) nrm[a][k] = normals[3 * (i + std::size_t(k)) + std::size_t(a)];
+                for (int a = 0; a < 3; ++a)
+                    nrm[a][k] = normals[3 * (i + std::size_t(k)) + std::size_t(a)];
             __m256 col[8] = {row[0], row[1], row[2], row[3], row[4], row[5], row[6], row[7]};
             detail::transpose8(col);
             const __m256 N8[3] = {_mm256_load_ps(nrm[0]), _mm256_load_ps(nrm[1]), _mm256_load_ps(nrm[2])};
             __m256 e[3];
             rare = detail::irradiance_tz8(col, col[3], col[4], col[5], col[6], N8, e);
-            for (int a = 0; a < 3; ++a) _mm256_store_ps(out[a], e[a]);
+            for (int a = 0; a < 3; ++a)
+                _mm256_store_ps(out[a], e[a]);
         }
         for (int k = 0; k < lanes; ++k) {
             float* o = rgb + 3 * (i + std::size_t(k));
@@ -288,18 +302,19 @@ TPROBE_RT_TARGET_AVX2 inline std::size_t Atlas::filtered_many_avx2(const float* 
                 alignas(32) float x[8];
                 _mm256_store_ps(x, row[k]);
                 const float* n = normals + 3 * (i + std::size_t(k));
-                detail::finish_blend(TVectorf{{x[0], x[1], x[2]}, x[3], x[4], x[5]}, x[6], SHL1RGB<float>{}, 1.0f, 0.0f, Vec3f{n[0], n[1], n[2]},
-                                     decode, false, want_zonal, o);
+                detail::finish_blend(TVectorf{{x[0], x[1], x[2]}, x[3], x[4], x[5]}, x[6], SHL1RGB<float>{}, 1.0f, 0.0f,
+                                     Vec3f{n[0], n[1], n[2]}, decode, false, want_zonal, o);
             } else
-                for (int a = 0; a < 3; ++a) o[a] = out[a][k];
+                for (int a = 0; a < 3; ++a)
+                    o[a] = out[a][k];
         }
     }
     return answered;
 }
 #endif
 
-inline std::size_t Atlas::sample_many_filtered(const float* positions, const float* normals, std::size_t count, float* rgb, const SampleOptions& o,
-                                               AtlasPath path) const {
+inline std::size_t Atlas::sample_many_filtered(const float* positions, const float* normals, std::size_t count, float* rgb,
+                                               const SampleOptions& o, AtlasPath path) const {
 #if defined(TPROBE_RT_AVX2)
     const detail::DecodeMode mode = mode_of(o);
     if (loaded_ && simd_ && path == AtlasPath::best && !mode.want_sh && !mode.want_tl2)
@@ -307,7 +322,8 @@ inline std::size_t Atlas::sample_many_filtered(const float* positions, const flo
 #endif
     (void)path;
     std::size_t answered = 0;
-    for (std::size_t i = 0; i < count; ++i) answered += sample_filtered(positions + 3 * i, normals + 3 * i, rgb + 3 * i, o);
+    for (std::size_t i = 0; i < count; ++i)
+        answered += sample_filtered(positions + 3 * i, normals + 3 * i, rgb + 3 * i, o);
     return answered;
 }
 

@@ -15,24 +15,34 @@ namespace rt {
 namespace detail {
 // Helpers of the exact lanes (lambdas would not inherit the target). Comparisons are ordered, as
 // SSE2's cmplt/cmpgt/cmpge are: false where either side is NaN.
-TPROBE_RT_TARGET_EXACT8 inline __m256 select_x8(__m256 mask, __m256 a, __m256 b) { return _mm256_blendv_ps(b, a, mask); }
-TPROBE_RT_TARGET_EXACT8 inline __m256 lt_x8(__m256 a, __m256 b) { return _mm256_cmp_ps(a, b, _CMP_LT_OQ); }
-TPROBE_RT_TARGET_EXACT8 inline __m256 gt_x8(__m256 a, __m256 b) { return _mm256_cmp_ps(a, b, _CMP_GT_OQ); }
-TPROBE_RT_TARGET_EXACT8 inline __m256 ge_x8(__m256 a, __m256 b) { return _mm256_cmp_ps(a, b, _CMP_GE_OQ); }
+TPROBE_RT_TARGET_EXACT8 inline __m256 select_x8(__m256 mask, __m256 a, __m256 b) {
+    return _mm256_blendv_ps(b, a, mask);
+}
+TPROBE_RT_TARGET_EXACT8 inline __m256 lt_x8(__m256 a, __m256 b) {
+    return _mm256_cmp_ps(a, b, _CMP_LT_OQ);
+}
+TPROBE_RT_TARGET_EXACT8 inline __m256 gt_x8(__m256 a, __m256 b) {
+    return _mm256_cmp_ps(a, b, _CMP_GT_OQ);
+}
+TPROBE_RT_TARGET_EXACT8 inline __m256 ge_x8(__m256 a, __m256 b) {
+    return _mm256_cmp_ps(a, b, _CMP_GE_OQ);
+}
 // (d0 n0 + d1 n1) + d2 n2, each product rounded.
 TPROBE_RT_TARGET_EXACT8 inline __m256 dot_x8(const __m256 d[3], const __m256 n[3]) {
     return _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(d[0], n[0]), _mm256_mul_ps(d[1], n[1])), _mm256_mul_ps(d[2], n[2]));
 }
 // `value` in the lanes where `mask` is set, else 0.
-TPROBE_RT_TARGET_EXACT8 inline __m256i bit_x8(__m256 mask, int value) { return _mm256_and_si256(_mm256_castps_si256(mask), _mm256_set1_epi32(value)); }
+TPROBE_RT_TARGET_EXACT8 inline __m256i bit_x8(__m256 mask, int value) {
+    return _mm256_and_si256(_mm256_castps_si256(mask), _mm256_set1_epi32(value));
+}
 TPROBE_RT_TARGET_EXACT8 inline __m256 lane_mask_x8(unsigned bits) {
     const __m256i lane = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
     return _mm256_castsi256_ps(_mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(int(bits)), lane), lane));
 }
 
 // backface4 on 8 (probe, lookup) pairs: the same operations in the same order.
-TPROBE_RT_TARGET_EXACT8 inline __m256 backface_x8(__m256 w, const __m256 q[3], const __m256 p[3], const __m256 surface[3], const __m256 n[3],
-                                                  float backface_floor, __m256& behind) {
+TPROBE_RT_TARGET_EXACT8 inline __m256 backface_x8(__m256 w, const __m256 q[3], const __m256 p[3], const __m256 surface[3],
+                                                  const __m256 n[3], float backface_floor, __m256& behind) {
     const __m256 one = _mm256_set1_ps(1.0f), zero = _mm256_setzero_ps();
     const __m256 to[3] = {_mm256_sub_ps(q[0], p[0]), _mm256_sub_ps(q[1], p[1]), _mm256_sub_ps(q[2], p[2])};
     const __m256 d2 = dot_x8(to, to);
@@ -63,7 +73,8 @@ TPROBE_RT_TARGET_EXACT8 inline __m256 visibility_x8(__m256 dx, __m256 dy, __m256
     alignas(32) std::int32_t code[8];
     _mm256_store_si256(reinterpret_cast<__m256i*>(code), code8);
     const std::uint8_t* cone[8];
-    for (int l = 0; l < 8; ++l) cone[l] = kConeTable.dir[code[l]];
+    for (int l = 0; l < 8; ++l)
+        cone[l] = kConeTable.dir[code[l]];
     const __m256 band = _mm256_mul_ps(_mm256_set1_ps(kPlaneFade), c1);
     const __m256 c1pos = gt_x8(c1, zero);
     const __m256 inv_band = _mm256_and_ps(c1pos, _mm256_div_ps(one, select_x8(c1pos, band, one)));
@@ -97,7 +108,8 @@ TPROBE_RT_TARGET_EXACT8 inline __m256 visibility_x8(__m256 dx, __m256 dy, __m256
 
 // A cell's corners as (v.xyz, Y, Co, Cg, Z, 0), converted as add_texel converts them (F16C's
 // conversion is exact, as half4_to_m128's; then times the exposure's inverse).
-TPROBE_RT_TARGET_EXACT8 inline void convert_cell_x8(const unsigned char* first, const unsigned char* second, float inv_exposure, AtlasCell& cell) {
+TPROBE_RT_TARGET_EXACT8 inline void convert_cell_x8(const unsigned char* first, const unsigned char* second, float inv_exposure,
+                                                    AtlasCell& cell) {
     const __m256 scale = _mm256_set1_ps(inv_exposure);
     for (int c = 0; c < 8; ++c) {
         const std::size_t at = 8 * std::size_t(cell.texel[c]);
@@ -113,8 +125,8 @@ TPROBE_RT_TARGET_EXACT8 inline void convert_cell_x8(const unsigned char* first, 
 // corner's payload from the cell's converted copy (one multiply and add per corner and lane on
 // all 8 channels, as add_texel's on its two halves), and the tz decode runs as irradiance_tz4 on
 // each half of the lanes. Callers keep SH L1 (want_sh) on the SSE2 lanes.
-TPROBE_RT_TARGET_EXACT8 inline unsigned Atlas::sample_lanes8(const float* pin, const float* nin, int lanes, float* rgb, const SampleOptions& o,
-                                                             AtlasCell lane_cells[8]) const {
+TPROBE_RT_TARGET_EXACT8 inline unsigned Atlas::sample_lanes8(const float* pin, const float* nin, int lanes, float* rgb,
+                                                             const SampleOptions& o, AtlasCell lane_cells[8]) const {
     using namespace detail;
     const float h = spacing_[0];
     alignas(32) float sx[8], sy[8], sz[8], nx[8], ny[8], nz[8];
@@ -132,8 +144,9 @@ TPROBE_RT_TARGET_EXACT8 inline unsigned Atlas::sample_lanes8(const float* pin, c
     const __m256 Gx = _mm256_div_ps(P[0], vh), Gy = _mm256_div_ps(P[1], vh), Gz = _mm256_div_ps(P[2], vh);
     const __m256 Fx = _mm256_floor_ps(Gx), Fy = _mm256_floor_ps(Gy), Fz = _mm256_floor_ps(Gz); // std::floor's bits (-0 stays -0)
     const __m256 limit = _mm256_set1_ps(0x1p29f), sign = _mm256_set1_ps(-0.0f);
-    const unsigned in_range = unsigned(_mm256_movemask_ps(_mm256_and_ps(
-        _mm256_and_ps(lt_x8(_mm256_andnot_ps(sign, Fx), limit), lt_x8(_mm256_andnot_ps(sign, Fy), limit)), lt_x8(_mm256_andnot_ps(sign, Fz), limit))));
+    const unsigned in_range = unsigned(
+        _mm256_movemask_ps(_mm256_and_ps(_mm256_and_ps(lt_x8(_mm256_andnot_ps(sign, Fx), limit), lt_x8(_mm256_andnot_ps(sign, Fy), limit)),
+                                         lt_x8(_mm256_andnot_ps(sign, Fz), limit))));
     const __m256 Tx = _mm256_sub_ps(Gx, Fx), Ty = _mm256_sub_ps(Gy, Fy), Tz = _mm256_sub_ps(Gz, Fz);
     alignas(32) float tx[8], ty[8], tz[8];
     _mm256_store_ps(tx, Tx), _mm256_store_ps(ty, Ty), _mm256_store_ps(tz, Tz);
@@ -158,7 +171,8 @@ TPROBE_RT_TARGET_EXACT8 inline unsigned Atlas::sample_lanes8(const float* pin, c
             if (holds(lane_cells[k])) cell[l] = &lane_cells[k], used |= 1u << k;
         if (!cell[l]) {
             int k = l;
-            while (used >> k & 1u) k = (k + 1) & 7;
+            while (used >> k & 1u)
+                k = (k + 1) & 7;
             read_cell(0, base, lane_cells[k]);
             cell[l] = &lane_cells[k], used |= 1u << k;
         }
@@ -177,7 +191,8 @@ TPROBE_RT_TARGET_EXACT8 inline unsigned Atlas::sample_lanes8(const float* pin, c
     if (!fast) return 0;
     // Lanes not answered here compute on a fast lane's cell (their results are dropped).
     int first = 0;
-    while (!(fast >> first & 1u)) ++first;
+    while (!(fast >> first & 1u))
+        ++first;
     for (int l = 0; l < 8; ++l)
         if (!(fast >> l & 1u)) cell[l] = cell[first];
     // corner_weights (trilinear x backface, cut) per corner, the lanes side by side.
@@ -185,8 +200,8 @@ TPROBE_RT_TARGET_EXACT8 inline unsigned Atlas::sample_lanes8(const float* pin, c
     const __m256 Wx[2] = {_mm256_sub_ps(one, Tx), Tx}, Wy[2] = {_mm256_sub_ps(one, Ty), Ty}, Wz[2] = {_mm256_sub_ps(one, Tz), Tz};
     __m256 wc[8], present[8], cut[8];
     __m256 w0 = zero;
-    const __m256i valid8 = _mm256_setr_epi32(int(cell[0]->valid), int(cell[1]->valid), int(cell[2]->valid), int(cell[3]->valid), int(cell[4]->valid),
-                                             int(cell[5]->valid), int(cell[6]->valid), int(cell[7]->valid));
+    const __m256i valid8 = _mm256_setr_epi32(int(cell[0]->valid), int(cell[1]->valid), int(cell[2]->valid), int(cell[3]->valid),
+                                             int(cell[4]->valid), int(cell[5]->valid), int(cell[6]->valid), int(cell[7]->valid));
     for (int c = 0; c < 8; ++c) {
         const int dx = c & 1, dy = c >> 1 & 1, dz = c >> 2 & 1;
         __m256 w = _mm256_mul_ps(_mm256_mul_ps(Wx[dx], Wy[dy]), Wz[dz]);
@@ -222,7 +237,8 @@ TPROBE_RT_TARGET_EXACT8 inline unsigned Atlas::sample_lanes8(const float* pin, c
                 qx[l] = v.position.x, qy[l] = v.position.y, qz[l] = v.position.z;
                 entry[l] = cell[l]->decoded[c];
             }
-            const __m256 Dx = _mm256_mul_ps(_mm256_sub_ps(Vx, _mm256_load_ps(qx)), inv_h), Dy = _mm256_mul_ps(_mm256_sub_ps(Vy, _mm256_load_ps(qy)), inv_h),
+            const __m256 Dx = _mm256_mul_ps(_mm256_sub_ps(Vx, _mm256_load_ps(qx)), inv_h),
+                         Dy = _mm256_mul_ps(_mm256_sub_ps(Vy, _mm256_load_ps(qy)), inv_h),
                          Dz = _mm256_mul_ps(_mm256_sub_ps(Vz, _mm256_load_ps(qz)), inv_h);
             // visibility_weight's clear-octant shortcut, per lane.
             const unsigned ox = unsigned(_mm256_movemask_ps(lt_x8(Dx, zero))), oy = unsigned(_mm256_movemask_ps(lt_x8(Dy, zero))),
@@ -236,9 +252,11 @@ TPROBE_RT_TARGET_EXACT8 inline unsigned Atlas::sample_lanes8(const float* pin, c
             wv[c] = _mm256_and_ps(tested, _mm256_mul_ps(wc[c], vis));
         }
     } else {
-        for (int c = 0; c < 8; ++c) wv[c] = _mm256_and_ps(present[c], wc[c]);
+        for (int c = 0; c < 8; ++c)
+            wv[c] = _mm256_and_ps(present[c], wc[c]);
     }
-    for (int c = 0; c < 8; ++c) w1 = _mm256_add_ps(w1, wv[c]);
+    for (int c = 0; c < 8; ++c)
+        w1 = _mm256_add_ps(w1, wv[c]);
     const __m256 share = _mm256_div_ps(w1, select_x8(gt_x8(w0, zero), w0, one));
     __m256 answered = gt_x8(w0, zero);
     if (o.visibility) answered = _mm256_and_ps(answered, ge_x8(share, _mm256_set1_ps(kVisibleShareFallback)));
@@ -275,30 +293,34 @@ TPROBE_RT_TARGET_EXACT8 inline unsigned Atlas::sample_lanes8(const float* pin, c
         for (int half = 0; half < 2; ++half) {
             alignas(16) float col[7][4];
             for (int k = 0; k < 7; ++k)
-                for (int l = 0; l < 4; ++l) col[k][l] = blended[4 * half + l][k];
+                for (int l = 0; l < 4; ++l)
+                    col[k][l] = blended[4 * half + l][k];
             const __m128 v[3] = {_mm_load_ps(col[0]), _mm_load_ps(col[1]), _mm_load_ps(col[2])};
             const __m128 n4[3] = {_mm_load_ps(nx + 4 * half), _mm_load_ps(ny + 4 * half), _mm_load_ps(nz + 4 * half)};
             __m128 e[3];
             const int rare = irradiance_tz4(v, _mm_load_ps(col[3]), _mm_load_ps(col[4]), _mm_load_ps(col[5]), _mm_load_ps(col[6]), n4, e);
             alignas(16) float out[3][4];
-            for (int k = 0; k < 3; ++k) _mm_store_ps(out[k], e[k]);
+            for (int k = 0; k < 3; ++k)
+                _mm_store_ps(out[k], e[k]);
             for (int j = 0; j < 4; ++j) {
                 const int l = 4 * half + j;
                 if (l >= lanes || !(fast >> l & 1u)) continue;
                 const float* b = blended[l];
                 if (rare >> j & 1) {
-                    const Vec3f x = irradiance_rgb(mode.decode, TVectorf{{b[0], b[1], b[2]}, b[3], b[4], b[5]}, b[6], Vec3f{nx[l], ny[l], nz[l]});
+                    const Vec3f x =
+                        irradiance_rgb(mode.decode, TVectorf{{b[0], b[1], b[2]}, b[3], b[4], b[5]}, b[6], Vec3f{nx[l], ny[l], nz[l]});
                     rgb[3 * l] = x.x, rgb[3 * l + 1] = x.y, rgb[3 * l + 2] = x.z;
                 } else
-                    for (int k = 0; k < 3; ++k) rgb[3 * l + k] = out[k][j];
+                    for (int k = 0; k < 3; ++k)
+                        rgb[3 * l + k] = out[k][j];
             }
         }
     } else {
         for (int l = 0; l < lanes; ++l) {
             if (!(fast >> l & 1u)) continue;
             const float* b = blended[l];
-            finish_blend(TVectorf{{b[0], b[1], b[2]}, b[3], b[4], b[5]}, b[6], SHL1RGB<float>{}, 1.0f, 0.0f, Vec3f{nx[l], ny[l], nz[l]}, mode.decode,
-                         false, false, rgb + 3 * l);
+            finish_blend(TVectorf{{b[0], b[1], b[2]}, b[3], b[4], b[5]}, b[6], SHL1RGB<float>{}, 1.0f, 0.0f, Vec3f{nx[l], ny[l], nz[l]},
+                         mode.decode, false, false, rgb + 3 * l);
         }
     }
     return fast;

@@ -24,8 +24,8 @@ namespace rt {
 // normal_bias, backface_weight, backface_floor, visibility (visibility.hpp's LookupOptions, the
 // same rule `query` applies) and:
 struct SampleOptions : LookupOptions {
-    int decode = -1;            // -1: the volume's convention; else a tprobe::Decode value
-    bool use_sh1 = false;       // evaluate SH L1 (linear) instead of the T-vector, if present
+    int decode = -1;      // -1: the volume's convention; else a tprobe::Decode value
+    bool use_sh1 = false; // evaluate SH L1 (linear) instead of the T-vector, if present
     // Decode::tz reads the zonal channel, Decode::tl2 the tl2 bytes and Decode::sh2 the sh2 scalars;
     // on a volume without that part they decode as Decode::hallucinated.
 };
@@ -70,7 +70,9 @@ inline __m128 half4_to_m128(__m128i packed, float scale) {
     bits = _mm_or_si128(bits, _mm_slli_epi32(_mm_and_si128(h, _mm_set1_epi32(0x8000)), 16));
     return _mm_mul_ps(_mm_castsi128_ps(bits), _mm_set1_ps(scale));
 }
-inline void half4_to_float_sse(__m128i packed, float scale, float* out) { _mm_storeu_ps(out, half4_to_m128(packed, scale)); }
+inline void half4_to_float_sse(__m128i packed, float scale, float* out) {
+    _mm_storeu_ps(out, half4_to_m128(packed, scale));
+}
 inline void half4_to_float_sse(const std::uint16_t* in, float scale, float* out) {
     half4_to_float_sse(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(in)), scale, out);
 }
@@ -82,7 +84,9 @@ inline __m128 backface4(__m128 w, const __m128 q[3], const __m128 p[3], const __
                         __m128& behind) {
     const __m128 one = _mm_set1_ps(1.0f), zero = _mm_setzero_ps();
     auto pick = [](__m128 mask, __m128 a, __m128 b) { return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b)); };
-    auto dot_n = [&](const __m128 d[3]) { return _mm_add_ps(_mm_add_ps(_mm_mul_ps(d[0], n[0]), _mm_mul_ps(d[1], n[1])), _mm_mul_ps(d[2], n[2])); };
+    auto dot_n = [&](const __m128 d[3]) {
+        return _mm_add_ps(_mm_add_ps(_mm_mul_ps(d[0], n[0]), _mm_mul_ps(d[1], n[1])), _mm_mul_ps(d[2], n[2]));
+    };
     const __m128 to[3] = {_mm_sub_ps(q[0], p[0]), _mm_sub_ps(q[1], p[1]), _mm_sub_ps(q[2], p[2])};
     const __m128 d2 = _mm_add_ps(_mm_add_ps(_mm_mul_ps(to[0], to[0]), _mm_mul_ps(to[1], to[1])), _mm_mul_ps(to[2], to[2]));
     const __m128 pos = _mm_cmpgt_ps(d2, zero);
@@ -180,7 +184,8 @@ inline int irradiance_tz4(const __m128 v[3], __m128 Y, __m128 Co, __m128 Cg, __m
     const __m128 tt = _mm_sub_ps(Y, _mm_mul_ps(Cg, half));
     const __m128 Gc = _mm_add_ps(Cg, tt), Bc = _mm_sub_ps(tt, _mm_mul_ps(Co, half)), Rc = _mm_add_ps(Bc, Co);
     const __m128 c[3] = {_mm_mul_ps(Rc, k), _mm_mul_ps(Gc, k), _mm_mul_ps(Bc, k)};
-    for (int a = 0; a < 3; ++a) rgb[a] = _mm_and_ps(lit, _mm_and_ps(_mm_cmpgt_ps(c[a], zero), c[a]));
+    for (int a = 0; a < 3; ++a)
+        rgb[a] = _mm_and_ps(lit, _mm_and_ps(_mm_cmpgt_ps(c[a], zero), c[a]));
     return rare;
 }
 #endif
@@ -224,7 +229,8 @@ struct ConeTable {
             const int sign_big = big == 1 ? sx : big == 3 ? sy : sz, sign_least = least == 1 ? sx : least == 3 ? sy : sz;
             const int corner = 13 + sz * 9 + sy * 3 + sx, face = 13 + sign_big * big, edge = corner - sign_least * least;
             const int lin[3] = {face, edge, corner};
-            for (int k = 0; k < 3; ++k) dir[code][k] = std::uint8_t(lin[k] - (lin[k] > 13));
+            for (int k = 0; k < 3; ++k)
+                dir[code][k] = std::uint8_t(lin[k] - (lin[k] > 13));
         }
     }
 };
@@ -235,8 +241,7 @@ inline constexpr ConeTable kConeTable{};
 // (min/max select as its ternaries do), so the bits are the same (tested). d: 4 offsets
 // (spacings), SoA; plane(lane, b) -> (g, m.x, m.y, m.z) of that lane's probe's plane along
 // direction b (0 for no plane), asked only for the first `lanes` lanes (the others test no plane).
-template <typename Plane>
-inline __m128 occlusion_ratio4(__m128 dx, __m128 dy, __m128 dz, int lanes, Plane&& plane) {
+template <typename Plane> inline __m128 occlusion_ratio4(__m128 dx, __m128 dy, __m128 dz, int lanes, Plane&& plane) {
     const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
     const __m128 sign = _mm_set1_ps(-0.0f);
     const __m128 ax = _mm_andnot_ps(sign, dx), ay = _mm_andnot_ps(sign, dy), az = _mm_andnot_ps(sign, dz);
@@ -245,13 +250,12 @@ inline __m128 occlusion_ratio4(__m128 dx, __m128 dy, __m128 dz, int lanes, Plane
     const __m128 c1 = _mm_max_ps(az, hi_xy), c3 = _mm_min_ps(lo_xy, az);
     const __m128 mid = _mm_min_ps(hi_xy, az), c2 = _mm_max_ps(lo_xy, mid);
     // Each lane's 6-bit cone code (ConeTable), from the comparison masks.
-    const __m128i bit = _mm_or_si128(
-        _mm_or_si128(_mm_and_si128(_mm_castps_si128(_mm_cmplt_ps(dx, zero)), _mm_set1_epi32(1)),
-                     _mm_and_si128(_mm_castps_si128(_mm_cmplt_ps(dy, zero)), _mm_set1_epi32(2))),
-        _mm_or_si128(_mm_or_si128(_mm_and_si128(_mm_castps_si128(_mm_cmplt_ps(dz, zero)), _mm_set1_epi32(4)),
-                                  _mm_and_si128(_mm_castps_si128(_mm_cmpge_ps(ax, ay)), _mm_set1_epi32(8))),
-                     _mm_or_si128(_mm_and_si128(_mm_castps_si128(_mm_cmpge_ps(ax, az)), _mm_set1_epi32(16)),
-                                  _mm_and_si128(_mm_castps_si128(_mm_cmpge_ps(ay, az)), _mm_set1_epi32(32)))));
+    const __m128i bit = _mm_or_si128(_mm_or_si128(_mm_and_si128(_mm_castps_si128(_mm_cmplt_ps(dx, zero)), _mm_set1_epi32(1)),
+                                                  _mm_and_si128(_mm_castps_si128(_mm_cmplt_ps(dy, zero)), _mm_set1_epi32(2))),
+                                     _mm_or_si128(_mm_or_si128(_mm_and_si128(_mm_castps_si128(_mm_cmplt_ps(dz, zero)), _mm_set1_epi32(4)),
+                                                               _mm_and_si128(_mm_castps_si128(_mm_cmpge_ps(ax, ay)), _mm_set1_epi32(8))),
+                                                  _mm_or_si128(_mm_and_si128(_mm_castps_si128(_mm_cmpge_ps(ax, az)), _mm_set1_epi32(16)),
+                                                               _mm_and_si128(_mm_castps_si128(_mm_cmpge_ps(ay, az)), _mm_set1_epi32(32)))));
     alignas(16) std::int32_t code[4];
     _mm_store_si128(reinterpret_cast<__m128i*>(code), bit);
     const __m128 band = _mm_mul_ps(_mm_set1_ps(kPlaneFade), c1);
@@ -296,8 +300,7 @@ inline __m128 visibility_weight4(__m128 dx, __m128 dy, __m128 dz, int lanes, flo
 #if defined(__SSE2__)
 // surface_evidence_at (visibility.hpp) of 4 offsets at once, rho from occlusion_ratio4: the same
 // operations in the same order, so the same bits.
-template <typename Plane>
-inline __m128 surface_evidence4(__m128 dx, __m128 dy, __m128 dz, int lanes, Plane&& plane) {
+template <typename Plane> inline __m128 surface_evidence4(__m128 dx, __m128 dy, __m128 dz, int lanes, Plane&& plane) {
     const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
     const __m128 rho = occlusion_ratio4(dx, dy, dz, lanes, plane);
     const __m128 seen = _mm_cmpgt_ps(rho, zero);
@@ -314,8 +317,8 @@ inline __m128 surface_evidence4(__m128 dx, __m128 dy, __m128 dz, int lanes, Plan
 // Source), 4 corners at a time where SSE2 is there; corners whose octant towards the point is clear
 // give 0 without a test, as corner_surface_evidence does.
 template <typename Source>
-inline float surface_presence_lanes(const Source& source, const Vec3f& surface, float h, float tx, float ty, float tz, const ProbeView corner[8],
-                                    const bool present[8]) {
+inline float surface_presence_lanes(const Source& source, const Vec3f& surface, float h, float tx, float ty, float tz,
+                                    const ProbeView corner[8], const bool present[8]) {
 #if defined(__SSE2__)
     const float inv_h = 1.0f / h;
     float e[8];
@@ -336,8 +339,10 @@ inline float surface_presence_lanes(const Source& source, const Vec3f& surface, 
             x[l] = d[c].x, y[l] = d[c].y, z[l] = d[c].z, lane[l] = source.lane(corner[c]);
         }
         alignas(16) float w[4];
-        _mm_store_ps(w, surface_evidence4(_mm_load_ps(x), _mm_load_ps(y), _mm_load_ps(z), lanes, [&](int l, int b) { return source.plane(lane[l], b); }));
-        for (int l = 0; l < lanes; ++l) e[pending[i + l]] = w[l];
+        _mm_store_ps(w, surface_evidence4(_mm_load_ps(x), _mm_load_ps(y), _mm_load_ps(z), lanes,
+                                          [&](int l, int b) { return source.plane(lane[l], b); }));
+        for (int l = 0; l < lanes; ++l)
+            e[pending[i + l]] = w[l];
     }
     return surface_presence_of(tx, ty, tz, e, present);
 #else
@@ -349,16 +354,17 @@ inline float surface_presence_lanes(const Source& source, const Vec3f& surface, 
 // visibility.hpp's ScalarVisibilityTest, 4 probes at a time where SSE2 is there. Source gives a
 // probe's planes: lane(view) -> a handle to its data, plane(handle, b) -> (g, m.x, m.y, m.z) as an
 // __m128, its plane along direction b.
-template <typename Source>
-struct VisibilityTest {
+template <typename Source> struct VisibilityTest {
     Source source;
     void operator()(const ProbeView* const views[], const Vec3f d[], int count, const LookupOptions& o, float vis[]) const {
 #if defined(__SSE2__)
         // Probes whose octant towards the point is clear see it without a test; the rest go 4 at a time.
         int pending[27], np = 0;
         for (int k = 0; k < count; ++k) {
-            if (views[k]->clear >> octant_of(d[k].x, d[k].y, d[k].z) & 1u) vis[k] = 1.0f;
-            else pending[np++] = k;
+            if (views[k]->clear >> octant_of(d[k].x, d[k].y, d[k].z) & 1u)
+                vis[k] = 1.0f;
+            else
+                pending[np++] = k;
         }
         for (int i = 0; i < np; i += 4) {
             const int lanes = np - i < 4 ? np - i : 4;
@@ -371,7 +377,8 @@ struct VisibilityTest {
             alignas(16) float w[4];
             _mm_store_ps(w, visibility_weight4(_mm_load_ps(x), _mm_load_ps(y), _mm_load_ps(z), lanes, o.visibility_start, o.visibility_end,
                                                [&](int l, int b) { return source.plane(lane[l], b); }));
-            for (int l = 0; l < lanes; ++l) vis[pending[i + l]] = w[l];
+            for (int l = 0; l < lanes; ++l)
+                vis[pending[i + l]] = w[l];
         }
 #else
         ScalarVisibilityTest{}(views, d, count, o, vis);
@@ -405,8 +412,7 @@ inline void lookup_corner_weights(const std::int32_t base[3], float h, const Vec
 // of level L's weights with weight w (false: not a probe to blend, a case the level's views
 // exclude). Returns the total weight added; `remaining` is what the coarsest level left (> 0 only
 // outside the probe bounds).
-template <typename Level, typename Add>
-inline float blend_weights(int levels, Level&& level, Add&& add, float& remaining) {
+template <typename Level, typename Add> inline float blend_weights(int levels, Level&& level, Add&& add, float& remaining) {
     remaining = 1.0f;
     float total = 0.0f;
     for (int l = 0; l < levels && remaining > 0; ++l) {
@@ -433,22 +439,28 @@ inline void finish_blend(TVectorf t, float zonal, SHL1RGB<float> sh, float total
         accumulate(u, t, inv);
         t = u;
         zonal *= inv;
-        for (int c = 0; c < 4; ++c) sh.c[c] = sh.c[c] * inv;
+        for (int c = 0; c < 4; ++c)
+            sh.c[c] = sh.c[c] * inv;
     }
     Vec3f e;
-    if (want_sh) e = sh_irradiance_linear(sh, n);
-    else if (want_zonal) e = irradiance_rgb(decode, t, zonal, n);
-    else e = irradiance_rgb(decode, t, n);
+    if (want_sh)
+        e = sh_irradiance_linear(sh, n);
+    else if (want_zonal)
+        e = irradiance_rgb(decode, t, zonal, n);
+    else
+        e = irradiance_rgb(decode, t, n);
     rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
 }
 #if defined(__SSE2__)
 // finish_blend on a blend held in registers: (v, Y), (Co, Cg, Z, 0) and the SH's 12 floats.
-inline void finish_blend_sse(const __m128 acc[5], float total, float remaining, const Vec3f& n, Decode decode, bool want_sh, bool want_zonal,
-                             float rgb[3]) {
+inline void finish_blend_sse(const __m128 acc[5], float total, float remaining, const Vec3f& n, Decode decode, bool want_sh,
+                             bool want_zonal, float rgb[3]) {
     alignas(16) float fa[4], fb[4], fs[12];
-    _mm_store_ps(fa, acc[0]), _mm_store_ps(fb, acc[1]), _mm_store_ps(fs, acc[2]), _mm_store_ps(fs + 4, acc[3]), _mm_store_ps(fs + 8, acc[4]);
+    _mm_store_ps(fa, acc[0]), _mm_store_ps(fb, acc[1]), _mm_store_ps(fs, acc[2]), _mm_store_ps(fs + 4, acc[3]),
+        _mm_store_ps(fs + 8, acc[4]);
     SHL1RGB<float> sh;
-    for (int c = 0; c < 4; ++c) sh.c[c] = Vec3f{fs[3 * c], fs[3 * c + 1], fs[3 * c + 2]};
+    for (int c = 0; c < 4; ++c)
+        sh.c[c] = Vec3f{fs[3 * c], fs[3 * c + 1], fs[3 * c + 2]};
     finish_blend(TVectorf{{fa[0], fa[1], fa[2]}, fa[3], fb[0], fb[1]}, fb[2], sh, total, remaining, n, decode, want_sh, want_zonal, rgb);
 }
 #endif
@@ -456,22 +468,27 @@ inline void finish_blend_sse(const __m128 acc[5], float total, float remaining, 
 // -> bool reads probe `id` of level L (sh, zonal null when not wanted). `want_sh` and `want_zonal`
 // must only be set where the data has them.
 template <typename Level, typename Read>
-inline bool blend_levels(int levels, const Vec3f& n, Decode decode, bool want_sh, bool want_zonal, Level&& level, Read&& read, float rgb[3]) {
+inline bool blend_levels(int levels, const Vec3f& n, Decode decode, bool want_sh, bool want_zonal, Level&& level, Read&& read,
+                         float rgb[3]) {
     TVectorf t{};
     float zonal = 0;
     SHL1RGB<float> sh{};
     float remaining;
-    const float total = blend_weights(levels, level, [&](int l, std::uint32_t id, float w) {
-        TVectorf pt;
-        SHL1RGB<float> ps;
-        float pz = 0;
-        if (!read(l, id, pt, want_sh ? &ps : nullptr, want_zonal ? &pz : nullptr)) return false;
-        accumulate(t, pt, w);
-        zonal += pz * w;
-        if (want_sh)
-            for (int c = 0; c < 4; ++c) sh.c[c] += ps.c[c] * w;
-        return true;
-    }, remaining);
+    const float total = blend_weights(
+        levels, level,
+        [&](int l, std::uint32_t id, float w) {
+            TVectorf pt;
+            SHL1RGB<float> ps;
+            float pz = 0;
+            if (!read(l, id, pt, want_sh ? &ps : nullptr, want_zonal ? &pz : nullptr)) return false;
+            accumulate(t, pt, w);
+            zonal += pz * w;
+            if (want_sh)
+                for (int c = 0; c < 4; ++c)
+                    sh.c[c] += ps.c[c] * w;
+            return true;
+        },
+        remaining);
     if (!(total > 0)) return false;
     finish_blend(t, zonal, sh, total, remaining, n, decode, want_sh, want_zonal, rgb);
     return true;
@@ -484,18 +501,23 @@ template <typename Level, typename Read, typename Irradiance>
 inline bool blend_levels_ycc(int levels, const Vec3f& n, Level&& level, Read&& read, Irradiance&& irradiance, float rgb[3]) {
     float ycc[3][9] = {};
     float remaining;
-    const float total = blend_weights(levels, level, [&](int l, std::uint32_t id, float w) {
-        float p[3][9];
-        if (!read(l, id, p)) return false;
-        for (int c = 0; c < 3; ++c)
-            for (int i = 0; i < 9; ++i) ycc[c][i] += p[c][i] * w;
-        return true;
-    }, remaining);
+    const float total = blend_weights(
+        levels, level,
+        [&](int l, std::uint32_t id, float w) {
+            float p[3][9];
+            if (!read(l, id, p)) return false;
+            for (int c = 0; c < 3; ++c)
+                for (int i = 0; i < 9; ++i)
+                    ycc[c][i] += p[c][i] * w;
+            return true;
+        },
+        remaining);
     if (!(total > 0)) return false;
     if (remaining > 0) {
         const float inv = 1.0f / total;
         for (auto& channel : ycc)
-            for (float& c : channel) c *= inv;
+            for (float& c : channel)
+                c *= inv;
     }
     const Vec3f e = irradiance(static_cast<const float(*)[9]>(ycc), n);
     rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
@@ -505,13 +527,15 @@ inline bool blend_levels_ycc(int levels, const Vec3f& n, Level&& level, Read&& r
 // Blend::tl2 is the same sums in the same order.
 template <typename Level, typename Read>
 inline bool blend_levels_tl2(int levels, const Vec3f& n, Level&& level, Read&& read, float rgb[3]) {
-    return blend_levels_ycc(levels, n, level, read, [](const float ycc[3][9], const Vec3f& m) { return tl2_irradiance(ycc, m); }, rgb);
+    return blend_levels_ycc(
+        levels, n, level, read, [](const float ycc[3][9], const Vec3f& m) { return tl2_irradiance(ycc, m); }, rgb);
 }
 // The sh2 blend: the coefficients of each probe's T-vector and sh2 scalars, decoded by SH L2's
 // linear reconstruction (sh2_irradiance_ycocg), query.cpp's Basis::sh2 to float rounding.
 template <typename Level, typename Read>
 inline bool blend_levels_sh2(int levels, const Vec3f& n, Level&& level, Read&& read, float rgb[3]) {
-    return blend_levels_ycc(levels, n, level, read, [](const float ycc[3][9], const Vec3f& m) { return sh2_irradiance_ycocg(ycc, m); }, rgb);
+    return blend_levels_ycc(
+        levels, n, level, read, [](const float ycc[3][9], const Vec3f& m) { return sh2_irradiance_ycocg(ycc, m); }, rgb);
 }
 
 } // namespace detail
