@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.20)
-project(tprobe VERSION 0.1.0 LANGUAGES CXX)
+project(tprobe VERSION 0.1.0 LANGUAGES C CXX)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -60,6 +60,7 @@ endif()
 #   include/tprobe/core/     header-only math, standard C++ only
 #   include/tprobe/runtime/  the runtime header and GLSL include: core + NanoVDB.h
 #   include/tprobe/          the library's public API: core, runtime, and each other
+#   include/tprobe/eval/     the measurement library's API (tprobe_eval): the library's API, and each other
 #   src/<area>/              the library's sources and private headers (scene, trace, bake, io, eval)
 #   cli/                     the tprobe tool: the public API only
 # The math core: what the runtime includes, and what only the library's bake uses.
@@ -74,19 +75,23 @@ set(TPROBE_RUNTIME_HEADERS
   include/tprobe/runtime/runtime.hpp include/tprobe/runtime/runtime_file.hpp include/tprobe/runtime/runtime.glsl
   include/tprobe/runtime/runtime_common.hpp include/tprobe/runtime/runtime_atlas.hpp include/tprobe/runtime/runtime_atlas_lanes.hpp
   include/tprobe/runtime/runtime_atlas_filtered.hpp
-  include/tprobe/runtime/runtime_atlas.glsl)
+  include/tprobe/runtime/runtime_atlas.glsl include/tprobe/runtime/tprobe_rt.h)
 set(TPROBE_PUBLIC_HEADERS
-  include/tprobe/bake.hpp include/tprobe/compare.hpp include/tprobe/compare_env.hpp include/tprobe/denoise.hpp
+  include/tprobe/bake.hpp include/tprobe/denoise.hpp
   include/tprobe/error.hpp include/tprobe/export.hpp include/tprobe/image.hpp include/tprobe/limits.hpp include/tprobe/output_paths.hpp include/tprobe/probe_volume.hpp
-  include/tprobe/query.hpp include/tprobe/reference.hpp include/tprobe/render.hpp include/tprobe/scene.hpp include/tprobe/sweep.hpp
+  include/tprobe/reference.hpp include/tprobe/scene.hpp
   include/tprobe/threads.hpp include/tprobe/version.hpp include/tprobe/volume_io.hpp)
+set(TPROBE_EVAL_HEADERS
+  include/tprobe/eval/compare.hpp include/tprobe/eval/compare_env.hpp include/tprobe/eval/query.hpp include/tprobe/eval/render.hpp
+  include/tprobe/eval/sweep.hpp)
 set(TPROBE_SOURCES
   src/scene/scene_json.cpp src/scene/scene_build.cpp src/scene/mesh_io.cpp
   src/trace/tracer.cpp src/trace/integrator.cpp src/trace/wavefront.cpp src/trace/environment.cpp src/trace/reference.cpp
   src/bake/bake.cpp src/bake/probe_estimator.cpp src/bake/probe_grid.cpp src/bake/checkpoint.cpp src/bake/denoise.cpp
   src/bake/memory.cpp src/bake/threads.cpp
   src/io/volume_io.cpp src/io/export.cpp src/io/image.cpp src/io/output_file.cpp src/io/output_paths.cpp src/io/input_file.cpp
-  src/io/version.cpp
+  src/io/version.cpp)
+set(TPROBE_EVAL_SOURCES
   src/eval/query.cpp src/eval/compare.cpp src/eval/compare_env.cpp src/eval/sweep.cpp src/eval/render.cpp
   src/eval/chart.cpp)
 
@@ -106,11 +111,27 @@ target_link_libraries(tprobe
   PRIVATE $<BUILD_INTERFACE:tprobe_warnings> embree nlohmann_json::nlohmann_json tinyobjloader::tinyobjloader
           OpenEXR::OpenEXR Threads::Threads TinyGLTF::TinyGLTF stb)
 
+# The runtime's C API (include/tprobe/runtime/tprobe_rt.h, capi/): a shared library over the
+# header-only runtime for engines that bind C; it exports the tprobe_rt_* functions only.
+add_library(tprobe_rt SHARED capi/tprobe_rt.cpp include/tprobe/runtime/tprobe_rt.h)
+set_target_properties(tprobe_rt PROPERTIES EXPORT_NAME rt CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON
+                                           VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+target_compile_definitions(tprobe_rt PRIVATE TPROBE_RT_BUILD)
+target_link_libraries(tprobe_rt PUBLIC tprobe_core PRIVATE $<BUILD_INTERFACE:tprobe_warnings>)
+
+# The measurement library (tprobe::eval): the runtime's lookup over a baked volume, comparisons
+# with references and SH baselines, parameter sweeps, probe-lit renders and their charts. Built on
+# the baking library and its tracer; the baking library never depends on it.
+add_library(tprobe_eval STATIC ${TPROBE_EVAL_SOURCES} ${TPROBE_EVAL_HEADERS})
+set_target_properties(tprobe_eval PROPERTIES EXPORT_NAME eval)
+target_include_directories(tprobe_eval PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(tprobe_eval PUBLIC tprobe PRIVATE $<BUILD_INTERFACE:tprobe_warnings> embree OpenEXR::OpenEXR)
+
 # The CLI: what tprobe and tprobe-mpi share (the bake command, option validators, printing) in one
 # static library, compiled once; CLI11 and nlohmann-json precompiled, since parsing CLI11 alone
 # costs seconds per source file.
 add_library(tprobe_cli_common STATIC cli/cmd_bake.cpp cli/options.cpp cli/print.cpp)
-target_link_libraries(tprobe_cli_common PUBLIC tprobe CLI11::CLI11 nlohmann_json::nlohmann_json PRIVATE tprobe_warnings)
+target_link_libraries(tprobe_cli_common PUBLIC tprobe_eval CLI11::CLI11 nlohmann_json::nlohmann_json PRIVATE tprobe_warnings)
 target_precompile_headers(tprobe_cli_common PRIVATE <CLI/CLI.hpp> <nlohmann/json.hpp>)
 file(GLOB TPROBE_CLI_SOURCES CONFIGURE_DEPENDS cli/*.cpp) # main.cpp and one cmd_*.cpp per command
 list(REMOVE_ITEM TPROBE_CLI_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/cli/cmd_bake.cpp ${CMAKE_CURRENT_SOURCE_DIR}/cli/options.cpp
@@ -137,14 +158,20 @@ if(TPROBE_BUILD_TESTS)
   include(Catch)
   file(GLOB TPROBE_TESTS CONFIGURE_DEPENDS tests/*.cpp)
   add_executable(tprobe_tests ${TPROBE_TESTS})
-  target_link_libraries(tprobe_tests PRIVATE tprobe tprobe_warnings Catch2::Catch2)
+  target_link_libraries(tprobe_tests PRIVATE tprobe_eval tprobe_warnings Catch2::Catch2)
+  # The C API's test calls it from C (tests/c/): C99, warnings as errors.
+  add_library(tprobe_capi_check STATIC tests/c/capi_check.c)
+  set_target_properties(tprobe_capi_check PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+  target_compile_options(tprobe_capi_check PRIVATE -Wall -Wextra -Wpedantic -Werror)
+  target_link_libraries(tprobe_capi_check PUBLIC tprobe_rt PRIVATE $<BUILD_INTERFACE:tprobe_warnings>)
+  target_link_libraries(tprobe_tests PRIVATE tprobe_capi_check)
   target_include_directories(tprobe_tests PRIVATE src) # tests reach the library's internals too
   # Catch2 precompiled once for the suite's sources; test_main.cpp defines CATCH_CONFIG_MAIN before it.
   target_precompile_headers(tprobe_tests PRIVATE <catch2/catch.hpp> <filesystem> <string> <vector>)
   set_source_files_properties(tests/test_main.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
   target_compile_definitions(tprobe_tests PRIVATE
     TPROBE_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
-    TPROBE_CLI="$<TARGET_FILE:tprobe_cli>")
+    TPROBE_CLI="$<TARGET_FILE:tprobe_cli>" TPROBE_RT_LIBRARY="$<TARGET_FILE:tprobe_rt>")
   add_dependencies(tprobe_tests tprobe_cli)
   # -w NoTests: a discovered name that matches no test case (a ";" in it splits the name) fails.
   catch_discover_tests(tprobe_tests EXTRA_ARGS -w NoTests PROPERTIES TIMEOUT 600)
@@ -191,17 +218,23 @@ target_link_libraries(sample_volume PRIVATE tprobe_core tprobe_warnings)
 # Install, in two components: `runtime` (the header-only runtime, the GLSL includes, the core
 # headers they include, and a CMake package that needs nothing else: find_package(tprobe
 # COMPONENTS runtime) gives tprobe::runtime) and `library` (the baking library, every other
-# public header, the CLI: find_package(tprobe) gives tprobe::tprobe too, with its dependencies).
+# public header, the measurement library, the CLI: find_package(tprobe) gives tprobe::tprobe and
+# tprobe::eval too, with their dependencies).
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 install(TARGETS tprobe_core EXPORT tprobeRuntimeTargets COMPONENT runtime INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS tprobe_rt EXPORT tprobeRuntimeTargets LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT runtime
+        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(TARGETS tprobe EXPORT tprobeTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT library
+        INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS tprobe_eval EXPORT tprobeTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT library
         INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(TARGETS tprobe_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT library)
 if(TARGET tprobe_mpi)
   install(TARGETS tprobe_mpi RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT library)
 endif()
 install(FILES ${TPROBE_PUBLIC_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe COMPONENT library)
+install(FILES ${TPROBE_EVAL_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe/eval COMPONENT library)
 install(FILES ${TPROBE_CORE_BAKE_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe/core COMPONENT library)
 install(FILES ${TPROBE_CORE_RUNTIME_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe/core COMPONENT runtime)
 install(FILES ${TPROBE_RUNTIME_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe/runtime COMPONENT runtime)
@@ -218,7 +251,7 @@ if(TPROBE_BUILD_BENCH)
   foreach(b ${TPROBE_BENCHES})
     get_filename_component(name ${b} NAME_WE)
     add_executable(${name} ${b})
-    target_link_libraries(${name} PRIVATE tprobe tprobe_warnings embree TBB::tbb)
+    target_link_libraries(${name} PRIVATE tprobe_eval tprobe_warnings embree TBB::tbb)
     target_include_directories(${name} PRIVATE src) # benchmarks time internals (the tracer) too
   endforeach()
 endif()

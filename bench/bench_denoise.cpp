@@ -9,8 +9,8 @@
 // bakes (calibrate_variances), and penoracle=1 the converged light of the probes in penumbra
 // (penumbra_oracle): bounds on what better variances or a better penumbra estimate could give.
 #include <tprobe/bake.hpp>
-#include <tprobe/compare.hpp>
 #include <tprobe/denoise.hpp>
+#include <tprobe/eval/compare.hpp>
 #include <tprobe/scene.hpp>
 
 #include <tprobe/core/color.hpp>

@@ -4,8 +4,8 @@
 // example a 32-ray probe-lit render against the same view lit by a converged bake, which leaves
 // only what the probes' noise does to the image.
 //   bench_image_error IMAGE.exr REFERENCE.exr [HEATMAP.png [BLOCK]]
+#include <tprobe/eval/render.hpp>
 #include <tprobe/image.hpp>
-#include <tprobe/render.hpp>
 
 #include <cstdio>
 #include <cstdlib>

@@ -10,8 +10,8 @@
 #include <tprobe/core/color.hpp>
 #include <tprobe/denoise.hpp>
 #include <tprobe/error.hpp>
+#include <tprobe/eval/query.hpp>
 #include <tprobe/export.hpp>
-#include <tprobe/query.hpp>
 #include <tprobe/runtime/runtime.hpp>
 #include <tprobe/scene.hpp>
 

@@ -11,7 +11,7 @@
 //     reads the volumes with another representation or decode (query's names); the first volume is
 //     refined by lighting at the scene's probes.refine, or --refine T, at the scene's level ratio or --ratio R.
 #include <tprobe/bake.hpp>
-#include <tprobe/query.hpp>
+#include <tprobe/eval/query.hpp>
 #include <tprobe/scene.hpp>
 
 #include "bake/probe_grid.hpp"

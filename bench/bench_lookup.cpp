@@ -9,7 +9,7 @@
 //     sqrt(sum (E - R)^2 / sum R^2) and mean relative error.
 #include <tprobe/bake.hpp>
 #include <tprobe/core/sampling.hpp>
-#include <tprobe/query.hpp>
+#include <tprobe/eval/query.hpp>
 #include <tprobe/scene.hpp>
 
 #include "bake/probe_grid.hpp"

@@ -14,8 +14,8 @@
 // bricks of 2, 4 and 8; and the default export (tl2, half) as an atlas and a .nvdb, sample and
 // sample_many. --atlas-only 1 skips the other measurements.
 #include "trace/tracer.hpp"
+#include <tprobe/eval/query.hpp>
 #include <tprobe/export.hpp>
-#include <tprobe/query.hpp>
 #include <tprobe/runtime/runtime.hpp>
 #include <tprobe/runtime/runtime_atlas.hpp>
 #include <tprobe/scene.hpp>

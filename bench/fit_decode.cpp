@@ -8,8 +8,8 @@
 // `tprobe reference` (2048 samples) at compare's evaluation points. The objective is the mean over
 // data sets of the relative RMSE, so every data set counts alike whatever its brightness.
 #include <tprobe/bake.hpp>
-#include <tprobe/compare.hpp>
-#include <tprobe/compare_env.hpp>
+#include <tprobe/eval/compare.hpp>
+#include <tprobe/eval/compare_env.hpp>
 #include <tprobe/image.hpp>
 #include <tprobe/scene.hpp>
 

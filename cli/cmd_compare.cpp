@@ -3,7 +3,7 @@
 #include "print.hpp"
 
 #include <tprobe/bake.hpp>
-#include <tprobe/compare.hpp>
+#include <tprobe/eval/compare.hpp>
 #include <tprobe/scene.hpp>
 #include <tprobe/volume_io.hpp>
 

@@ -2,8 +2,8 @@
 #include "options.hpp"
 #include "print.hpp"
 
-#include <tprobe/compare_env.hpp>
 #include <tprobe/core/sampling.hpp>
+#include <tprobe/eval/compare_env.hpp>
 #include <tprobe/image.hpp>
 #include <tprobe/scene.hpp>
 

@@ -3,7 +3,7 @@
 #include "print.hpp"
 
 #include <tprobe/error.hpp>
-#include <tprobe/query.hpp>
+#include <tprobe/eval/query.hpp>
 #include <tprobe/scene.hpp>
 
 #include <cstdio>

@@ -3,10 +3,10 @@
 #include "print.hpp"
 
 #include <tprobe/error.hpp>
+#include <tprobe/eval/render.hpp>
 #include <tprobe/export.hpp>
 #include <tprobe/image.hpp>
 #include <tprobe/output_paths.hpp>
-#include <tprobe/render.hpp>
 #include <tprobe/runtime/runtime_file.hpp>
 #include <tprobe/scene.hpp>
 #include <tprobe/volume_io.hpp>

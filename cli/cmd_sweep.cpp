@@ -3,9 +3,9 @@
 #include "print.hpp"
 
 #include <tprobe/error.hpp>
+#include <tprobe/eval/sweep.hpp>
 #include <tprobe/output_paths.hpp>
 #include <tprobe/scene.hpp>
-#include <tprobe/sweep.hpp>
 
 #include <cstdio>
 #include <filesystem>

@@ -2,11 +2,11 @@
 // accuracy table (Markdown, CSV or JSON), denoise options.
 #pragma once
 
-#include <tprobe/compare.hpp>
 #include <tprobe/core/vec3.hpp>
 #include <tprobe/denoise.hpp>
+#include <tprobe/eval/compare.hpp>
+#include <tprobe/eval/query.hpp>
 #include <tprobe/output_paths.hpp>
-#include <tprobe/query.hpp>
 #include <tprobe/scene.hpp>
 
 #include <CLI/CLI.hpp>

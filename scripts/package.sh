@@ -31,5 +31,8 @@ cmake -S "$root/examples/consumer" -B "$work/consumer-rt" -DCMAKE_PREFIX_PATH="$
 cmake --build "$work/consumer-rt" -j"$(nproc)" > "$work/build-rt.log"
 out3="$("$work/consumer-rt/sample_volume" "$work/cb.nvdb" 278 100 279)"
 [ "$out3" = "$out2" ] || { echo "package: the runtime-only consumer disagrees" >&2; exit 1; }
+out4="$(LD_LIBRARY_PATH="$work/rt/lib:$work/rt/lib64${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" "$work/consumer-rt/sample_volume_c" "$work/cb.nvdb" 278 100 279)"
+[ "$out4" = "$out2" ] || { echo "package: the C API consumer disagrees: $out4" >&2; exit 1; }
+echo "package: the C API (libtprobe_rt) from the runtime component gives the same answer"
 echo "package: the runtime component alone builds and runs sample_volume"
 echo "package: the installed package builds and runs its consumers"

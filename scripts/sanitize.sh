@@ -16,5 +16,7 @@ export TPROBE_SANITIZED=1 # tests/test_option_values.cpp: refused values on one 
 # Two numeric tests the plain build has proved are left out here, where they take over a quarter of the
 # time (191 s and 73 s of 940): the classroom walls' continuity (its lookups run in other sanitized
 # tests) and the GLSL mutants (the shader's property; the parity run against the C++ runtime stays).
+# Python's ctypes cannot load the instrumented libtprobe_rt (the ASan runtime must come first in a
+# process); the C API's own tests run here, called from instrumented C.
 TPROBE_REQUIRE_VULKAN=1 TPROBE_REQUIRE_MPI=1 ctest --output-on-failure -j"$(nproc)" \
-  -E "^(visibility: lookups on the classroom walls are continuous and follow the reference|vulkan: parity fails on mutated copies of runtime.glsl)$"
+  -E "^(visibility: lookups on the classroom walls are continuous and follow the reference|vulkan: parity fails on mutated copies of runtime.glsl|c api: Python's ctypes reads a volume through libtprobe_rt with the C\+\+ runtime's bits)$"

@@ -6,8 +6,8 @@
 
 #include "trace/tracer.hpp"
 
+#include <tprobe/eval/query.hpp>
 #include <tprobe/export.hpp>
-#include <tprobe/query.hpp>
 #include <tprobe/runtime/runtime.hpp>
 #include <tprobe/runtime/runtime_atlas.hpp>
 #include <tprobe/scene.hpp>

@@ -4,7 +4,7 @@
 #include "trace/tracer.hpp"
 #include <tprobe/bake.hpp>
 #include <tprobe/core/sampling.hpp>
-#include <tprobe/query.hpp>
+#include <tprobe/eval/query.hpp>
 #include <tprobe/scene.hpp>
 
 #include <catch2/catch.hpp>

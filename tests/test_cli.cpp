@@ -2,8 +2,8 @@
 #include "cli_helpers.hpp"
 
 #include <tprobe/bake.hpp>
+#include <tprobe/eval/query.hpp>
 #include <tprobe/image.hpp>
-#include <tprobe/query.hpp>
 #include <tprobe/scene.hpp>
 #include <tprobe/volume_io.hpp>
 

@@ -2,8 +2,8 @@
 // analytic SH L1 error, and the sweep's CSV and charts.
 #include "cli_helpers.hpp"
 
-#include <tprobe/compare_env.hpp>
 #include <tprobe/core/vec3.hpp>
+#include <tprobe/eval/compare_env.hpp>
 #include <tprobe/image.hpp>
 
 #include <catch2/catch.hpp>

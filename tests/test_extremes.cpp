@@ -1,7 +1,7 @@
 // Extremes end to end: far from the origin, tiny scenes, a very bright sun, a black scene. Each
 // bake must stay finite and match the analytic answer (and `reference`) within its tolerance.
 #include <tprobe/bake.hpp>
-#include <tprobe/query.hpp>
+#include <tprobe/eval/query.hpp>
 #include <tprobe/scene.hpp>
 
 #include <catch2/catch.hpp>

@@ -3,6 +3,8 @@
 //   include/tprobe/core/     standard C++ and other core headers
 //   include/tprobe/runtime/  + core, NanoVDB.h and the SSE2 intrinsics header
 //   include/tprobe/          + runtime and other public headers (no third-party headers)
+//   include/tprobe/eval/     the measurement library: + the library's public headers
+//   capi/                    the runtime's C API: the runtime only
 //   cli/, examples/          public headers only (never src/)
 // and CMakeLists.txt lists (so installs) exactly the headers that exist under include/tprobe.
 #include "cli_helpers.hpp"
@@ -116,6 +118,26 @@ TEST_CASE("layout: public headers include only core, runtime, each other and the
     for (const Include& i : incs) {
         INFO(where(i));
         CHECK((is_standard(i) || (!i.angled && exists_in("include/tprobe", i.path))));
+        CHECK(i.path.rfind("eval/", 0) != 0); // the library never needs the measurements
+    }
+}
+
+TEST_CASE("layout: the measurement library's headers include the library's public headers, each other and the standard library",
+          "[layout]") {
+    const auto incs = includes_of(source_path("include/tprobe/eval"), false);
+    REQUIRE(incs.size() > 10);
+    for (const Include& i : incs) {
+        INFO(where(i));
+        CHECK((is_standard(i) || (!i.angled && exists_in("include/tprobe/eval", i.path))));
+    }
+}
+
+TEST_CASE("layout: the C API (capi/) is built on the runtime alone", "[layout]") {
+    const auto incs = includes_of(source_path("capi"), false);
+    REQUIRE(incs.size() >= 4);
+    for (const Include& i : incs) {
+        INFO(where(i));
+        CHECK((is_standard(i) || (i.angled && i.path.rfind("tprobe/runtime/", 0) == 0 && exists_in("include", i.path))));
     }
 }
 
@@ -147,7 +169,7 @@ TEST_CASE("layout: CMakeLists.txt lists every header under include/tprobe, and o
     ss << f.rdbuf();
     const std::string cmake = ss.str();
     std::set<std::string> listed, on_disk;
-    const std::regex rx(R"(include/tprobe/[A-Za-z0-9_/]+\.(hpp|glsl))");
+    const std::regex rx(R"(include/tprobe/[A-Za-z0-9_/]+\.(hpp|glsl|h))");
     for (auto it = std::sregex_iterator(cmake.begin(), cmake.end(), rx); it != std::sregex_iterator(); ++it)
         listed.insert(it->str());
     for (const auto& e : fs::recursive_directory_iterator(source_path("include/tprobe")))
@@ -172,9 +194,11 @@ const std::vector<std::string> kAreas = {"io", "scene", "trace", "bake", "eval"}
 // The public headers each area implements; the rest (core, runtime, errors, limits, the probe
 // volume's data model) any area may include.
 const std::vector<std::pair<std::string, std::string>> kPublicOwner = {
-    {"volume_io.hpp", "io"}, {"export.hpp", "io"},       {"image.hpp", "io"},         {"output_paths.hpp", "io"}, {"version.hpp", "io"},
-    {"scene.hpp", "scene"},  {"reference.hpp", "trace"}, {"bake.hpp", "bake"},        {"denoise.hpp", "bake"},    {"threads.hpp", "bake"},
-    {"query.hpp", "eval"},   {"compare.hpp", "eval"},    {"compare_env.hpp", "eval"}, {"render.hpp", "eval"},     {"sweep.hpp", "eval"}};
+    {"volume_io.hpp", "io"},          {"export.hpp", "io"},        {"image.hpp", "io"},
+    {"output_paths.hpp", "io"},       {"version.hpp", "io"},       {"scene.hpp", "scene"},
+    {"reference.hpp", "trace"},       {"bake.hpp", "bake"},        {"denoise.hpp", "bake"},
+    {"threads.hpp", "bake"},          {"eval/query.hpp", "eval"},  {"eval/compare.hpp", "eval"},
+    {"eval/compare_env.hpp", "eval"}, {"eval/render.hpp", "eval"}, {"eval/sweep.hpp", "eval"}};
 int area_rank(const std::string& area) {
     for (std::size_t k = 0; k < kAreas.size(); ++k)
         if (kAreas[k] == area) return int(k);
@@ -217,7 +241,7 @@ TEST_CASE("layout: each area of the library includes only its own and earlier ar
     // The rule catches a planted wrong-way include: io or trace reaching into bake or eval.
     CHECK(area_violation({"src/io/export.cpp", 1, false, "tprobe/bake.hpp"}) != "");
     CHECK(area_violation({"src/io/export.cpp", 1, false, "bake/probe_grid.hpp"}) != "");
-    CHECK(area_violation({"src/trace/reference.cpp", 1, false, "tprobe/query.hpp"}) != "");
+    CHECK(area_violation({"src/trace/reference.cpp", 1, false, "tprobe/eval/query.hpp"}) != "");
     CHECK(area_violation({"src/trace/tracer.cpp", 1, false, "eval/chart.hpp"}) != "");
     CHECK(area_violation({"src/eval/query.cpp", 1, false, "tprobe/bake.hpp"}) == "");
     CHECK(area_violation({"src/bake/bake.cpp", 1, false, "io/output_file.hpp"}) == "");

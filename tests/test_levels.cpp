@@ -6,8 +6,8 @@
 
 #include <tprobe/bake.hpp>
 #include <tprobe/core/visibility.hpp>
+#include <tprobe/eval/query.hpp>
 #include <tprobe/export.hpp>
-#include <tprobe/query.hpp>
 #include <tprobe/runtime/runtime.hpp>
 #include <tprobe/scene.hpp>
 #include <tprobe/volume_io.hpp>

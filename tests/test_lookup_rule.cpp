@@ -5,8 +5,8 @@
 
 #include <tprobe/core/sampling.hpp>
 #include <tprobe/core/visibility.hpp>
+#include <tprobe/eval/query.hpp>
 #include <tprobe/export.hpp>
-#include <tprobe/query.hpp>
 #include <tprobe/runtime/runtime.hpp>
 
 #include "trace/integrator.hpp"

@@ -1,7 +1,7 @@
 // render: the reference's standard errors and what they add to --diff's mean relative error.
 #include "cli_helpers.hpp"
 
-#include <tprobe/render.hpp>
+#include <tprobe/eval/render.hpp>
 #include <tprobe/scene.hpp>
 
 #include <catch2/catch.hpp>

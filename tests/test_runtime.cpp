@@ -3,8 +3,8 @@
 #include "bake_helpers.hpp"
 
 #include <tprobe/bake.hpp>
+#include <tprobe/eval/query.hpp>
 #include <tprobe/export.hpp>
-#include <tprobe/query.hpp>
 #include <tprobe/runtime/runtime_file.hpp>
 #include <tprobe/scene.hpp>
 

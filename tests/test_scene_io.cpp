@@ -3,8 +3,8 @@
 
 #include <tprobe/bake.hpp>
 #include <tprobe/error.hpp>
+#include <tprobe/eval/query.hpp>
 #include <tprobe/image.hpp>
-#include <tprobe/query.hpp>
 #include <tprobe/scene.hpp>
 
 #include <catch2/catch.hpp>

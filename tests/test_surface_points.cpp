@@ -5,8 +5,8 @@
 #include "cli_helpers.hpp"
 
 #include <tprobe/bake.hpp>
+#include <tprobe/eval/query.hpp>
 #include <tprobe/export.hpp>
-#include <tprobe/query.hpp>
 #include <tprobe/runtime/runtime.hpp>
 #include <tprobe/scene.hpp>
 

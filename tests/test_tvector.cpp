@@ -4,7 +4,7 @@
 #include <tprobe/core/sampling.hpp>
 #include <tprobe/core/sh.hpp>
 #include <tprobe/core/tvector.hpp>
-#include <tprobe/query.hpp>
+#include <tprobe/eval/query.hpp>
 
 #include <catch2/catch.hpp>
 

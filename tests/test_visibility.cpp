@@ -7,8 +7,8 @@
 #include <tprobe/core/color.hpp>
 #include <tprobe/core/visibility.hpp>
 #include <tprobe/denoise.hpp>
+#include <tprobe/eval/query.hpp>
 #include <tprobe/export.hpp>
-#include <tprobe/query.hpp>
 #include <tprobe/runtime/runtime.hpp>
 #include <tprobe/scene.hpp>
 

@@ -32,8 +32,8 @@
 #include "bake_helpers.hpp"
 #include "vulkan/harness.hpp"
 
+#include <tprobe/eval/query.hpp>
 #include <tprobe/export.hpp>
-#include <tprobe/query.hpp>
 #include <tprobe/runtime/runtime_atlas.hpp>
 #include <tprobe/scene.hpp>
 

@@ -1,4 +1,4 @@
-#include "tprobe/compare.hpp"
+#include "tprobe/eval/compare.hpp"
 
 #include "tprobe/core/color.hpp"
 #include "tprobe/core/sampling.hpp"

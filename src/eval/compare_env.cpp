@@ -1,4 +1,4 @@
-#include "tprobe/compare_env.hpp"
+#include "tprobe/eval/compare_env.hpp"
 
 #include "tprobe/core/accumulator.hpp"
 #include "tprobe/core/sampling.hpp"

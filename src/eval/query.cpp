@@ -1,4 +1,4 @@
-#include "tprobe/query.hpp"
+#include "tprobe/eval/query.hpp"
 
 #include "tprobe/core/tl2.hpp"
 #include "tprobe/error.hpp"

@@ -1,4 +1,4 @@
-#include "tprobe/render.hpp"
+#include "tprobe/eval/render.hpp"
 
 #include "tprobe/core/color.hpp"
 #include "tprobe/error.hpp"

@@ -1,4 +1,4 @@
-#include "tprobe/sweep.hpp"
+#include "tprobe/eval/sweep.hpp"
 
 #include "eval/chart.hpp"
 #include "tprobe/bake.hpp"

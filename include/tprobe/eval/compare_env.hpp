@@ -12,9 +12,9 @@
 // representation, so the figures include the noise of that budget.
 #pragma once
 
+#include "../scene.hpp"
 #include "compare.hpp"
 #include "query.hpp"
-#include "scene.hpp"
 
 #include <cstdint>
 #include <utility>

@@ -2,11 +2,11 @@
 // reference.hpp).
 #pragma once
 
-#include "core/tvector.hpp"
-#include "core/visibility.hpp"
-#include "probe_volume.hpp"
-#include "reference.hpp"
-#include "scene.hpp"
+#include "../core/tvector.hpp"
+#include "../core/visibility.hpp"
+#include "../probe_volume.hpp"
+#include "../reference.hpp"
+#include "../scene.hpp"
 
 #include <cstdint>
 #include <functional>

@@ -1,9 +1,9 @@
 // tprobe: accuracy of a volume against the brute-force reference, per representation.
 #pragma once
 
-#include "probe_volume.hpp"
+#include "../probe_volume.hpp"
+#include "../scene.hpp"
 #include "query.hpp"
-#include "scene.hpp"
 
 #include <cstdint>
 #include <functional>

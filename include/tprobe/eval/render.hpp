@@ -3,9 +3,9 @@
 // reference, the same surfaces path-traced with the baker's transport.
 #pragma once
 
-#include "image.hpp"
-#include "runtime/runtime.hpp"
-#include "scene.hpp"
+#include "../image.hpp"
+#include "../runtime/runtime.hpp"
+#include "../scene.hpp"
 
 #include <cmath>
 #include <cstdint>

@@ -3,10 +3,10 @@
 // error against `tprobe reference` at one fixed set of evaluation points, as `compare` does.
 #pragma once
 
+#include "../denoise.hpp"
+#include "../scene.hpp"
 #include "compare.hpp"
-#include "denoise.hpp"
 #include "query.hpp"
-#include "scene.hpp"
 
 #include <cstdint>
 #include <functional>
