@@ -75,7 +75,7 @@ set(TPROBE_RUNTIME_HEADERS
   include/tprobe/runtime/runtime.hpp include/tprobe/runtime/runtime_file.hpp include/tprobe/runtime/runtime.glsl
   include/tprobe/runtime/runtime_common.hpp include/tprobe/runtime/runtime_atlas.hpp include/tprobe/runtime/runtime_atlas_lanes.hpp
   include/tprobe/runtime/runtime_atlas_filtered.hpp
-  include/tprobe/runtime/runtime_atlas.glsl include/tprobe/runtime/tprobe_rt.h)
+  include/tprobe/runtime/runtime_atlas.glsl include/tprobe/runtime/runtime.hlsl include/tprobe/runtime/tprobe_rt.h)
 set(TPROBE_PUBLIC_HEADERS
   include/tprobe/bake.hpp include/tprobe/denoise.hpp
   include/tprobe/error.hpp include/tprobe/export.hpp include/tprobe/image.hpp include/tprobe/limits.hpp include/tprobe/output_paths.hpp include/tprobe/probe_volume.hpp
@@ -90,7 +90,7 @@ set(TPROBE_SOURCES
   src/bake/bake.cpp src/bake/probe_estimator.cpp src/bake/probe_grid.cpp src/bake/checkpoint.cpp src/bake/denoise.cpp
   src/bake/memory.cpp src/bake/threads.cpp
   src/io/volume_io.cpp src/io/export.cpp src/io/image.cpp src/io/output_file.cpp src/io/output_paths.cpp src/io/input_file.cpp
-  src/io/version.cpp)
+  src/io/version.cpp src/io/ktx2.cpp src/io/export_ktx2.cpp)
 set(TPROBE_EVAL_SOURCES
   src/eval/query.cpp src/eval/compare.cpp src/eval/compare_env.cpp src/eval/sweep.cpp src/eval/render.cpp
   src/eval/chart.cpp)
@@ -171,7 +171,8 @@ if(TPROBE_BUILD_TESTS)
   set_source_files_properties(tests/test_main.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
   target_compile_definitions(tprobe_tests PRIVATE
     TPROBE_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
-    TPROBE_CLI="$<TARGET_FILE:tprobe_cli>" TPROBE_RT_LIBRARY="$<TARGET_FILE:tprobe_rt>")
+    TPROBE_CLI="$<TARGET_FILE:tprobe_cli>" TPROBE_RT_LIBRARY="$<TARGET_FILE:tprobe_rt>"
+    TPROBE_CXX_COMPILER="${CMAKE_CXX_COMPILER}" TPROBE_C_COMPILER="${CMAKE_C_COMPILER}")
   add_dependencies(tprobe_tests tprobe_cli)
   # -w NoTests: a discovered name that matches no test case (a ";" in it splits the name) fails.
   catch_discover_tests(tprobe_tests EXTRA_ARGS -w NoTests PROPERTIES TIMEOUT 600)

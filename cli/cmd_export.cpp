@@ -13,7 +13,7 @@ namespace tprobe::cli {
 
 Command add_export(CLI::App& app, Common&) {
     struct Settings {
-        std::string in, out, atlas, precision = "half", basis = "tl2", decode;
+        std::string in, out, atlas, ktx2, precision = "half", basis = "tl2", decode;
         int brick = 4;
         bool quiet = false;
     };
@@ -24,12 +24,16 @@ include/tprobe/runtime/runtime.hpp), read by the runtime header and runtime.glsl
 same probes, channels, decode and exposure in half precision as 3D-texture-ready bricks with an
 indirection table per level (layout: include/tprobe/runtime/runtime_atlas.hpp); rt::Atlas gives
 the half .nvdb's answers. The atlas does not carry the sh2 scalars: with --basis all it is written
-without them (a note says so), and with the decode sh2 (--basis sh2) it is refused. At least one
-of -o and --atlas, on two different paths.)");
+without them (a note says so), and with the decode sh2 (--basis sh2) it is refused. --ktx2 DIR
+writes the atlas as KTX 2.0 textures and a volume.json descriptor into a new (or empty) folder
+(docs/ktx2.md; RGBA16F as stored, or RGBA32F with --precision float). At least one of -o,
+--atlas and --ktx2, each on its own path.)");
 
     cmd->add_option("volume", c->in, "input volume (.vdb)")->required();
     cmd->add_option("-o,--output", c->out, "output (.nvdb)");
     cmd->add_option("--atlas", c->atlas, "also (or only) write the brick atlas (.tpatlas, half precision, layout in runtime_atlas.hpp)");
+    cmd->add_option("--ktx2", c->ktx2,
+                    "also (or only) write the atlas as KTX2 3D textures plus volume.json into this new or empty folder (docs/ktx2.md)");
     cmd->add_option("--brick", c->brick, "atlas brick size in probes per edge: 2, 4 (default) or 8")->check(CLI::IsMember({2, 4, 8}));
     cmd->add_option("--precision", c->precision, "half (default: IEEE half with a power-of-two exposure) or float")
         ->check(CLI::IsMember({"float", "half"}));
@@ -54,13 +58,25 @@ of -o and --atlas, on two different paths.)");
             eo.sh2 = c->basis == "sh2" || c->basis == "all";
             eo.decode = c->decode;
             eo.brick = c->brick;
-            if (c->out.empty() && c->atlas.empty())
-                throw Error("export: nothing to write: give -o FILE.nvdb, --atlas FILE.tpatlas or both");
+            if (c->out.empty() && c->atlas.empty() && c->ktx2.empty())
+                throw Error("export: nothing to write: give -o FILE.nvdb, --atlas FILE.tpatlas, --ktx2 FOLDER or several");
             std::vector<NamedPath> outputs;
             if (!c->out.empty()) outputs.push_back({c->out, "--output"});
             if (!c->atlas.empty()) outputs.push_back({c->atlas, "--atlas"});
             check_output_paths({{c->in, "the volume"}}, outputs);
+            if (!c->ktx2.empty() && (c->ktx2 == c->in || c->ktx2 == c->out || c->ktx2 == c->atlas))
+                throw Error("export --ktx2 " + c->ktx2 + ": is also another input or output; expected a folder of its own");
             const ProbeVolume vol = read_volume(c->in);
+            if (!c->ktx2.empty()) {
+                Ktx2Stats ks;
+                export_ktx2(vol, c->ktx2, eo, !eo.half, ks);
+                if (!c->quiet)
+                    std::printf(
+                        "ktx2       %zu files, %llu bytes: the atlas's %llu probes as %s 3D textures, decode %s, exposure %g\nwrote      "
+                        "%s/volume.json\n",
+                        ks.files.size(), (unsigned long long)ks.bytes, (unsigned long long)ks.atlas.probes, eo.half ? "RGBA16F" : "RGBA32F",
+                        decode_name(ks.atlas.decode), eo.half ? ks.atlas.exposure : 1.0f, c->ktx2.c_str());
+            }
             if (!c->atlas.empty()) {
                 AtlasStats as;
                 export_atlas(vol, c->atlas, eo, as);

@@ -13,10 +13,22 @@ export ASAN_OPTIONS="detect_leaks=0:abort_on_error=1"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
 export TPROBE_SANITIZED=1 # tests/test_option_values.cpp: refused values on one option per command
 # lavapipe and OpenMPI run under the sanitizers too: the Vulkan and MPI tests must not skip here either.
-# Two numeric tests the plain build has proved are left out here, where they take over a quarter of the
-# time (191 s and 73 s of 940): the classroom walls' continuity (its lookups run in other sanitized
-# tests) and the GLSL mutants (the shader's property; the parity run against the C++ runtime stays).
-# Python's ctypes cannot load the instrumented libtprobe_rt (the ASan runtime must come first in a
-# process); the C API's own tests run here, called from instrumented C.
-TPROBE_REQUIRE_VULKAN=1 TPROBE_REQUIRE_MPI=1 ctest --output-on-failure -j"$(nproc)" \
-  -E "^(visibility: lookups on the classroom walls are continuous and follow the reference|vulkan: parity fails on mutated copies of runtime.glsl|c api: Python's ctypes reads a volume through libtprobe_rt with the C\+\+ runtime's bits)$"
+# Left out here, each proved by the plain run and costly or meaningless under ASan:
+# - two numeric tests over a quarter of this run's time (191 s and 73 s of 940): the classroom
+#   walls' continuity (its lookups run in other sanitized tests) and the GLSL mutants;
+# - the shaders' other properties: the HLSL parity and mutants (runtime.hlsl is runtime.glsl's
+#   source, whose parity runs here) and the README's blocks (compiler runs, no library code);
+# - the JavaScript and Python consumers (three.js under Node; Python's ctypes, which cannot load
+#   the instrumented libtprobe_rt: the ASan runtime must come first in a process). The C API's own
+#   tests run here, called from instrumented C.
+excluded=(
+  "visibility: lookups on the classroom walls are continuous and follow the reference"
+  "vulkan: parity fails on mutated copies of runtime.glsl"
+  "vulkan: runtime.hlsl through glslang's HLSL front end on lavapipe matches the C\+\+ runtime"
+  "vulkan: parity fails on mutated copies of runtime.hlsl"
+  "readme: every C\+\+, C, GLSL and HLSL block compiles as written"
+  "ktx2: three.js's KTX2Loader builds the light textures with the exported sizes, formats and texels"
+  "c api: Python's ctypes reads a volume through libtprobe_rt with the C\+\+ runtime's bits"
+)
+pattern="^($(IFS='|'; echo "${excluded[*]}"))$"
+TPROBE_REQUIRE_VULKAN=1 TPROBE_REQUIRE_MPI=1 TPROBE_REQUIRE_NODE=1 ctest --output-on-failure -j"$(nproc)" -E "$pattern"

@@ -53,6 +53,20 @@ inline std::string source_path(const std::string& rel) {
     return std::string(TPROBE_SOURCE_DIR) + "/" + rel;
 }
 
+// A folder holding PNanoVDB.h for glslang's HLSL front end: NanoVDB's own without the 64-bit
+// PNANOVDB_MAGIC_NUMBER macro, whose literal that preprocessor refuses (runtime.hlsl's contract);
+// that one line changes, nothing else.
+inline std::string hlsl_pnanovdb_dir(const std::string& work) {
+    const std::string dir = work + "/pnanovdb-hlsl";
+    std::filesystem::create_directories(dir);
+    std::string text = read_bytes("/usr/include/nanovdb/PNanoVDB.h");
+    const std::size_t at = text.find("#define PNANOVDB_MAGIC_NUMBER ");
+    if (at != std::string::npos)
+        text.replace(at, text.find('\n', at) - at, "// PNANOVDB_MAGIC_NUMBER left out for glslang's HLSL preprocessor");
+    write_text(dir + "/PNanoVDB.h", text);
+    return dir;
+}
+
 // Splits CSV text into its header line and the data lines after it.
 inline std::vector<std::string> csv_rows(const std::string& text, std::string& header) {
     std::istringstream lines(text);

@@ -47,7 +47,8 @@ bool same_bits(const float* a, const float* b) {
 // The C API on `bytes` against the C++ sampler `cpp` (sample(p, n, rgb, options)), every decode
 // and visibility on and off. Returns how many lookups answered with the defaults.
 template <typename Sampler>
-std::size_t check_against(const std::string& bytes, int kind, const Sampler& cpp, const std::vector<float>& p, const std::vector<float>& n) {
+std::size_t check_against(const std::string& bytes, int kind, const Sampler& cpp, const std::vector<float>& p,
+                          const std::vector<float>& n) {
     const std::size_t count = p.size() / 3;
     std::vector<float> one(3 * count), many(3 * count);
     std::vector<int> answered(count);
@@ -55,8 +56,8 @@ std::size_t check_against(const std::string& bytes, int kind, const Sampler& cpp
     for (int visibility = 0; visibility <= 1; ++visibility)
         for (int decode = -1; decode < TPROBE_RT_DECODE_COUNT; ++decode) {
             INFO("decode " << decode << ", visibility " << visibility);
-            const capi_result r = capi_sample_bytes(bytes.data(), bytes.size(), p.data(), n.data(), count, decode, visibility,
-                                                    one.data(), answered.data(), many.data());
+            const capi_result r = capi_sample_bytes(bytes.data(), bytes.size(), p.data(), n.data(), count, decode, visibility, one.data(),
+                                                    answered.data(), many.data());
             REQUIRE(r.status == TPROBE_RT_OK);
             CHECK(r.kind == kind);
             rt::SampleOptions o;

@@ -169,7 +169,7 @@ TEST_CASE("layout: CMakeLists.txt lists every header under include/tprobe, and o
     ss << f.rdbuf();
     const std::string cmake = ss.str();
     std::set<std::string> listed, on_disk;
-    const std::regex rx(R"(include/tprobe/[A-Za-z0-9_/]+\.(hpp|glsl|h))");
+    const std::regex rx(R"(include/tprobe/[A-Za-z0-9_/]+\.(hpp|hlsl|glsl|h)\b)");
     for (auto it = std::sregex_iterator(cmake.begin(), cmake.end(), rx); it != std::sregex_iterator(); ++it)
         listed.insert(it->str());
     for (const auto& e : fs::recursive_directory_iterator(source_path("include/tprobe")))

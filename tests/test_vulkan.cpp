@@ -41,6 +41,12 @@ TEST_CASE("vulkan: runtime.glsl on lavapipe matches the C++ runtime", "[vulkan][
 TEST_CASE("vulkan: parity fails on mutated copies of runtime.glsl", "[vulkan][glsl]") {
     unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
 }
+TEST_CASE("vulkan: runtime.hlsl through glslang's HLSL front end on lavapipe matches the C++ runtime", "[vulkan][hlsl]") {
+    unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
+}
+TEST_CASE("vulkan: parity fails on mutated copies of runtime.hlsl", "[vulkan][hlsl]") {
+    unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
+}
 
 #else
 
@@ -186,24 +192,33 @@ const Baked& baked(int s) {
     return *cache[s];
 }
 
-// runtime.glsl (its folder copied to `dir`, runtime.glsl's text replaced by `text`) as the include
-// parity.comp finds first.
-void shadow_runtime(const std::string& dir, const std::string& text) {
+// The parity shader's language: parity.comp over runtime.glsl, or parity.hlsl over runtime.hlsl
+// through glslang's HLSL front end.
+enum class Language { glsl, hlsl };
+const char* runtime_file(Language lang) {
+    return lang == Language::glsl ? "runtime.glsl" : "runtime.hlsl";
+}
+
+// The runtime folder copied to `dir` with runtime_file(lang)'s text replaced by `text`, as the
+// include the parity shader finds first.
+void shadow_runtime(const std::string& dir, Language lang, const std::string& text) {
     namespace fs = std::filesystem;
     const fs::path to = fs::path(dir) / "tprobe" / "runtime";
     fs::create_directories(to);
     fs::copy(tprobe_test::source_path("include/tprobe/runtime"), to, fs::copy_options::overwrite_existing | fs::copy_options::recursive);
-    tprobe_test::write_text((to / "runtime.glsl").string(), text);
+    tprobe_test::write_text((to / runtime_file(lang)).string(), text);
 }
 
-// Compiles parity.comp with glslangValidator (include paths: `first` if not empty, then include/,
-// then NanoVDB's). Empty result with the compiler's output in `log` on failure.
-std::vector<std::uint32_t> compile_parity(const std::string& work, const std::string& first, std::string& log) {
+// Compiles the parity shader with glslangValidator (include paths: `first` if not empty, then
+// include/, then NanoVDB's). Empty result with the compiler's output in `log` on failure.
+std::vector<std::uint32_t> compile_parity(const std::string& work, const std::string& first, std::string& log, Language lang) {
     const std::string out = work + "/parity.spv", txt = work + "/glslang.txt";
-    std::string cmd = "glslangValidator -V";
+    std::string cmd = lang == Language::glsl ? "glslangValidator -V" : "glslangValidator -D -V -S comp -e main";
     if (!first.empty()) cmd += " -I" + first;
-    cmd += " -I" + tprobe_test::source_path("include") + " -I/usr/include/nanovdb " + tprobe_test::source_path("tests/vulkan/parity.comp") +
-           " -o " + out + " >" + txt + " 2>&1";
+    cmd += " -I" + tprobe_test::source_path("include") + " -I" +
+           (lang == Language::glsl ? "/usr/include/nanovdb" : tprobe_test::hlsl_pnanovdb_dir(work)) + " " +
+           tprobe_test::source_path(lang == Language::glsl ? "tests/vulkan/parity.comp" : "tests/vulkan/parity.hlsl") + " -o " + out +
+           " >" + txt + " 2>&1";
     std::filesystem::remove(out);
     const int rc = std::system(cmd.c_str());
     log = tprobe_test::read_bytes(txt);
@@ -383,17 +398,17 @@ void compare_volume(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, 
     if (dump) std::fclose(dump);
 }
 
-// parity.comp compiled (with runtime.glsl replaced by `glsl_text` when it is not empty) into a
-// pipeline. A compile failure fails the test with glslangValidator's output.
-std::unique_ptr<tprobe_vk::Program> parity_program(tprobe_vk::Device& dev, const std::string& work, const std::string& glsl_text,
-                                                   Timing& time) {
+// The parity shader compiled (with runtime_file(lang) replaced by `text` when it is not empty)
+// into a pipeline. A compile failure fails the test with glslangValidator's output.
+std::unique_ptr<tprobe_vk::Program> parity_program(tprobe_vk::Device& dev, const std::string& work, const std::string& text, Timing& time,
+                                                   Language lang = Language::glsl) {
     std::string first;
-    if (!glsl_text.empty()) {
+    if (!text.empty()) {
         first = work + "/shadow";
-        shadow_runtime(first, glsl_text);
+        shadow_runtime(first, lang, text);
     }
     std::string log;
-    const std::vector<std::uint32_t> spirv = compile_parity(work, first, log);
+    const std::vector<std::uint32_t> spirv = compile_parity(work, first, log, lang);
     INFO("glslangValidator: " << log);
     REQUIRE(!spirv.empty());
     const auto t0 = std::chrono::steady_clock::now();
@@ -541,5 +556,73 @@ TEST_CASE("vulkan: parity fails on mutated copies of runtime.glsl", "[vulkan][gl
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), (unsigned long long)runs[0].all.values);
     check_mutants(runs, kMutations, kMutationCount);
     std::filesystem::remove_all(work);
+}
+
+namespace {
+// Export options for the HLSL runs: no channel, every channel, and the default (tl2 in half).
+std::vector<ExportOptions> hlsl_exports() {
+    ExportOptions none, all;
+    for (int f = 0; f < kFlagCount; ++f)
+        none.*kFlags[f] = false, all.*kFlags[f] = true;
+    return {none, all, ExportOptions{}};
+}
+} // namespace
+
+TEST_CASE("vulkan: runtime.hlsl through glslang's HLSL front end on lavapipe matches the C++ runtime", "[vulkan][hlsl]") {
+    tprobe_vk::Device* dev = nullptr;
+    if (!ready(dev)) return;
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::string work = tprobe_test::temp_dir("vulkan-hlsl");
+    Timing time;
+    std::vector<Run> runs(1);
+    try {
+        const auto program = parity_program(*dev, work, "", time, Language::hlsl);
+        for (int s : {0, 1})
+            for (const ExportOptions& eo : hlsl_exports())
+                compare_volume(*dev, *program, s, eo, all_passes(), {0}, runs, time);
+    } catch (const tprobe_vk::Error& e) {
+        FAIL("Vulkan: " << e.what());
+    }
+    const Run& run = runs[0];
+    print_report(device_label(*dev) + ", HLSL", run, time, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    INFO("device " << device_label(*dev) << "; worst: " << run.all.worst);
+    CHECK(run.all.values >= std::uint64_t(3 * kPointsPerScene) * 2 * hlsl_exports().size() * all_passes().size());
+    CHECK(run.all.lit > run.all.values / 2);
+    CHECK(run.outside_lit == 0);
+    CHECK(run.all.beyond == 0);
+    std::filesystem::remove_all(work);
+}
+
+TEST_CASE("vulkan: parity fails on mutated copies of runtime.hlsl", "[vulkan][hlsl]") {
+    tprobe_vk::Device* dev = nullptr;
+    if (!ready(dev)) return;
+    const std::string hlsl = tprobe_test::read_bytes(tprobe_test::source_path("include/tprobe/runtime/runtime.hlsl"));
+    // Each mapping a port could get wrong: the halves of a packed pair swapped, mix's ends, and
+    // ldexp's exponent bias.
+    const std::pair<const char*, const char*> mutations[] = {
+        {"return float2(f16tof32(packed & 0xffffu), f16tof32(packed >> 16));",
+         "return float2(f16tof32(packed >> 16), f16tof32(packed & 0xffffu));"},
+        {"#define mix lerp", "#define mix(a, b, t) lerp(b, a, t)"},
+        {"return x * asfloat(uint(e + 127) << 23);", "return x * asfloat(uint(e + 126) << 23);"}};
+    ExportOptions all;
+    for (int f = 0; f < kFlagCount; ++f)
+        all.*kFlags[f] = true;
+    for (const auto& [right, wrong] : mutations) {
+        INFO("mutation: `" << right << "` as `" << wrong << "`");
+        REQUIRE(count_of(hlsl, right) == 1);
+        std::string text = hlsl;
+        text.replace(text.find(right), std::strlen(right), wrong);
+        const std::string work = tprobe_test::temp_dir("vulkan-hlsl-mutant");
+        Timing time;
+        std::vector<Run> runs(1);
+        try {
+            const auto program = parity_program(*dev, work, text, time, Language::hlsl);
+            compare_volume(*dev, *program, 0, all, all_passes(), {0}, runs, time);
+        } catch (const tprobe_vk::Error& e) {
+            FAIL("Vulkan: " << e.what());
+        }
+        CHECK(runs[0].all.beyond > runs[0].all.values / 100);
+        std::filesystem::remove_all(work);
+    }
 }
 #endif

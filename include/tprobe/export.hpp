@@ -54,4 +54,18 @@ struct AtlasStats {
 std::string export_atlas_bytes(const ProbeVolume& vol, const ExportOptions& opt, AtlasStats& stats);
 void export_atlas(const ProbeVolume& vol, const std::string& path, const ExportOptions& opt, AtlasStats& stats); // atomic
 
+// The brick atlas as KTX 2.0 textures in a new folder `dir` (docs/ktx2.md): each texel array as a
+// 3D texture in the atlas's 3D layout (RGBA16F as stored, or with `float32` RGBA32F values with
+// the exposure divided out), each level's indirection as an R32UI 3D texture, the visibility
+// entries and the atlas header as raw files, and volume.json describing them all (version
+// kKtx2DescriptorVersion). `dir` must be absent or an empty folder; the files are written beside
+// it and moved into place together, so a failed export leaves nothing there.
+constexpr int kKtx2DescriptorVersion = 1;
+struct Ktx2Stats {
+    AtlasStats atlas;
+    std::vector<std::string> files; // volume.json last
+    std::uint64_t bytes = 0;
+};
+void export_ktx2(const ProbeVolume& vol, const std::string& dir, const ExportOptions& opt, bool float32, Ktx2Stats& stats);
+
 } // namespace tprobe

@@ -125,7 +125,7 @@ float tprobe_decode_geomerics(float r, float uN) {
 float tprobe_zonal_ratio(float r, float t, float z) {
     z = clamp(z, 0.5 * (3.0 * r * r - 1.0), 1.0);
     float A = (15.0 / 32.0) * z, B = 0.5 * r, C = 0.25 - (5.0 / 32.0) * z;
-    float cut[4] = float[4](-1.0, 1.0, 1.0, 1.0);
+    float cut[4] = {-1.0, 1.0, 1.0, 1.0}; // initializer lists: GLSL 4.20 and HLSL alike (runtime.hlsl)
     int n = 1;
     float disc = B * B - 4.0 * A * C;
     if (disc > 0.0) {
@@ -236,7 +236,7 @@ float tprobe_occlusion_ratio(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint vi
     dirs[1] = dirs[0];
     dirs[1][o1] = s[o1];
     dirs[2] = s;
-    float b[3] = float[3](a[o0] - a[o1], a[o1] - a[o2], a[o2]);
+    float b[3] = {a[o0] - a[o1], a[o1] - a[o2], a[o2]};
     float band = 0.05 * a[o0]; // kPlaneFade
     float rho = 0.0;
     for (int k = 0; k < 3; ++k) {
@@ -481,8 +481,8 @@ void tprobe_sh2_band_basis(vec3 n, out float a[9]) {
     float y0 = TPROBE_SH_Y0, y1 = TPROBE_SH_Y1;
     float y2a = 1.09254843059207907054, y2b = 0.31539156525252000603, y2c = 0.54627421529603953527;
     float pi = 3.14159265358979323846;
-    float basis[9] = float[9](y0, y1 * n.y, y1 * n.z, y1 * n.x, y2a * n.x * n.y, y2a * n.y * n.z, y2b * (3.0 * n.z * n.z - 1.0),
-                              y2a * n.x * n.z, y2c * (n.x * n.x - n.y * n.y));
+    float basis[9] = {y0, y1 * n.y, y1 * n.z, y1 * n.x, y2a * n.x * n.y, y2a * n.y * n.z, y2b * (3.0 * n.z * n.z - 1.0),
+                      y2a * n.x * n.z, y2c * (n.x * n.x - n.y * n.y)};
     for (int i = 0; i < 9; ++i) a[i] = (i < 1 ? pi : (i < 4 ? 2.0 * pi / 3.0 : pi / 4.0)) * basis[i];
 }
 

@@ -1,0 +1,333 @@
+// The KTX2 export (docs/ktx2.md): golden bytes of the writer, a reader written from the KTX 2.0
+// and Khronos Data Format specifications that every exported file must pass, and a loader that
+// finds each probe's light through volume.json and the textures alone.
+#include "bake_helpers.hpp"
+#include "io/ktx2.hpp"
+
+#include <tprobe/core/half.hpp>
+#include <tprobe/export.hpp>
+#include <tprobe/runtime/runtime_atlas.hpp>
+
+#include <catch2/catch.hpp>
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+using namespace tprobe;
+
+namespace {
+
+std::uint32_t u32(const std::string& f, std::size_t at) {
+    std::uint32_t v;
+    std::memcpy(&v, f.data() + at, 4);
+    return v;
+}
+std::uint64_t u64(const std::string& f, std::size_t at) {
+    std::uint64_t v;
+    std::memcpy(&v, f.data() + at, 8);
+    return v;
+}
+
+// A KTX2 file as the specification defines it; `problem` names the first rule it breaks.
+struct Ktx2 {
+    std::uint32_t vk_format = 0, type_size = 0, width = 0, height = 0, depth = 0;
+    std::uint32_t bytes_per_texel = 0, channels = 0;
+    std::map<std::string, std::string> kv;
+    std::string texels, problem;
+};
+
+Ktx2 read_ktx2(const std::string& f) {
+    Ktx2 k;
+    auto fail = [&](const std::string& why) {
+        if (k.problem.empty()) k.problem = why;
+        return k;
+    };
+    static const unsigned char id[12] = {0xAB, 0x4B, 0x54, 0x58, 0x20, 0x32, 0x30, 0xBB, 0x0D, 0x0A, 0x1A, 0x0A};
+    if (f.size() < 104 || std::memcmp(f.data(), id, 12) != 0) return fail("identifier");
+    k.vk_format = u32(f, 12), k.type_size = u32(f, 16), k.width = u32(f, 20), k.height = u32(f, 24), k.depth = u32(f, 28);
+    if (u32(f, 32) != 0 || u32(f, 36) != 1 || u32(f, 40) != 1 || u32(f, 44) != 0) return fail("layers, faces, levels, supercompression");
+    if (k.width == 0 || k.height == 0) return fail("extent");
+    const std::uint32_t dfd_off = u32(f, 48), dfd_len = u32(f, 52), kvd_off = u32(f, 56), kvd_len = u32(f, 60);
+    if (u64(f, 64) != 0 || u64(f, 72) != 0) return fail("supercompression global data");
+    const std::uint64_t lvl_off = u64(f, 80), lvl_len = u64(f, 88), lvl_unc = u64(f, 96);
+    if (dfd_off != 104 || dfd_off % 4 || std::uint64_t(dfd_off) + dfd_len > f.size()) return fail("dfd index");
+    // Data format descriptor: dfdTotalSize, one basic block.
+    if (u32(f, dfd_off) != dfd_len) return fail("dfdTotalSize");
+    const std::size_t b = dfd_off + 4;
+    if (u32(f, b) != 0) return fail("vendorId / descriptorType");
+    const std::uint32_t version = u32(f, b + 4) & 0xffffu, block = u32(f, b + 4) >> 16;
+    if (version != 2 || block < 24 || (block - 24) % 16 || 4 + block != dfd_len) return fail("versionNumber / descriptorBlockSize");
+    const std::uint32_t model = f[b + 8] & 0xff, transfer = f[b + 10] & 0xff;
+    if (model != 1 || transfer != 1) return fail("colour model RGBSDA, transfer linear");
+    if (u32(f, b + 12) != 0) return fail("texel block 1x1x1");
+    k.bytes_per_texel = std::uint8_t(f[b + 16]);
+    k.channels = (block - 24) / 16;
+    std::uint32_t bit = 0;
+    for (std::uint32_t s = 0; s < k.channels; ++s) {
+        const std::uint32_t w0 = u32(f, b + 24 + 16 * s);
+        const std::uint32_t offset = w0 & 0xffffu, length = ((w0 >> 16) & 0xffu) + 1, type = w0 >> 24;
+        if (offset != bit || length != 8 * k.type_size) return fail("sample bit layout");
+        const bool flt = (type & 0x80u) != 0;
+        const std::uint32_t lower = u32(f, b + 32 + 16 * s), upper = u32(f, b + 36 + 16 * s);
+        if (flt ? (lower != 0xBF800000u || upper != 0x3F800000u || (type & 0x40u) == 0) : (lower != 0 || upper != 1))
+            return fail("sample lower / upper");
+        bit += length;
+    }
+    if (bit != 8 * k.bytes_per_texel) return fail("bytesPlane0");
+    // Key/value data: sorted, each NUL-terminated, padded to 4 with zeros.
+    if (kvd_len) {
+        if (kvd_off % 4 || kvd_off != dfd_off + dfd_len || std::uint64_t(kvd_off) + kvd_len > f.size()) return fail("kvd index");
+        std::size_t at = kvd_off;
+        std::string last;
+        while (at < kvd_off + kvd_len) {
+            const std::uint32_t n = u32(f, at);
+            const std::string e = f.substr(at + 4, n);
+            const std::size_t nul = e.find('\0');
+            if (nul == std::string::npos || e.back() != '\0') return fail("key/value NULs");
+            const std::string key = e.substr(0, nul);
+            if (!last.empty() && !(last < key)) return fail("keys sorted");
+            k.kv[key] = e.substr(nul + 1, e.size() - nul - 2);
+            last = key;
+            at += 4 + n;
+            for (; at % 4; ++at)
+                if (f[at] != '\0') return fail("key/value padding");
+        }
+        if (at != kvd_off + kvd_len) return fail("kvdByteLength");
+    }
+    const std::uint64_t texels = std::uint64_t(k.width) * k.height * std::max(k.depth, 1u);
+    const std::uint64_t align = k.bytes_per_texel % 4 == 0 ? k.bytes_per_texel : 4 * k.bytes_per_texel;
+    if (lvl_off % align || lvl_len != texels * k.bytes_per_texel || lvl_unc != lvl_len || lvl_off + lvl_len != f.size())
+        return fail("level index");
+    k.texels = f.substr(std::size_t(lvl_off), std::size_t(lvl_len));
+    return k;
+}
+
+std::string unhex(const char* h) {
+    std::string out;
+    for (; h[0] && h[1]; h += 2)
+        out.push_back(char(std::stoi(std::string(h, 2), nullptr, 16)));
+    return out;
+}
+
+} // namespace
+
+TEST_CASE("ktx2: the writer's bytes are the specification's, field by field", "[ktx2]") {
+    // A 2x1 RGBA16F texture, composed by hand from the KTX 2.0 specification (header, index,
+    // level index, the data format descriptor's basic block with 4 signed-float samples, sorted
+    // key/value pairs, level data at a multiple of 8).
+    const std::string golden = unhex(
+        "ab4b5458203230bb0d0a1a0a610000000200000002000000010000000000000000000000010000000100000000000000"
+        "680000005c000000c40000003400000000000000000000000000000000000000f8000000000000001000000000000000"
+        "10000000000000005c00000000000000020058000101010000000000080000000000000000000fc000000000000080bf"
+        "0000803f10000fc100000000000080bf0000803f20000fc200000000000080bf0000803f30000fcf00000000000080bf"
+        "0000803f120000004b54586f7269656e746174696f6e007264000000160000004b5458777269746572007470726f6265"
+        "2d74657374000000003c00400042004400bc0000ff7b0100");
+    const std::uint16_t texels[8] = {0x3c00, 0x4000, 0x4200, 0x4400, 0xbc00, 0x0000, 0x7bff, 0x0001};
+    const std::string f = ktx2_file({Ktx2Format::r16g16b16a16_sfloat, 2, 1, 0, texels}, "tprobe-test", {{"KTXorientation", "rd"}});
+    REQUIRE(golden.size() == 264u);
+    CHECK(f == golden);
+    const Ktx2 k = read_ktx2(f);
+    CHECK(k.problem == "");
+    CHECK(k.kv.at("KTXwriter") == "tprobe-test");
+    // The reader refuses what the specification forbids.
+    std::string bad = f;
+    bad[0] = 0;
+    CHECK(read_ktx2(bad).problem == "identifier");
+    bad = f;
+    bad[104] ^= 1; // dfdTotalSize
+    CHECK(read_ktx2(bad).problem == "dfdTotalSize");
+    CHECK(read_ktx2(f.substr(0, f.size() - 2)).problem == "level index");
+    CHECK_THROWS(ktx2_file({Ktx2Format::r32_uint, 0, 1, 0, texels}, "w"));
+}
+
+TEST_CASE("ktx2: export --ktx2 textures pass the reader, and volume.json and the textures alone give every probe's light", "[ktx2]") {
+    const Scene s = load_scene(tprobe_test::source_path("scenes/sky-courtyard/sky-courtyard.json"));
+    BakeOptions bo;
+    bo.rays = 8;
+    const ProbeVolume v = tprobe_test::bake_resolved(s, bo);
+    REQUIRE(v.levels > 1);
+    for (const bool float32 : {false, true}) {
+        INFO((float32 ? "RGBA32F" : "RGBA16F"));
+        ExportOptions eo;
+        eo.sh1 = eo.zonal = true;
+        const std::string dir = tprobe_test::temp_dir("ktx2") + "/out";
+        std::filesystem::remove_all(dir);
+        Ktx2Stats ks;
+        export_ktx2(v, dir, eo, float32, ks);
+        const nlohmann::json d = nlohmann::json::parse(tprobe_test::read_bytes(dir + "/volume.json"));
+        CHECK(d.at("format") == "tprobe-ktx2");
+        CHECK(d.at("version") == kKtx2DescriptorVersion);
+        CHECK(d.at("decode") == "tl2");
+        std::map<std::string, Ktx2> tex;
+        for (const auto& t : d.at("textures")) {
+            const std::string name = t.at("name");
+            INFO(name);
+            const Ktx2 k = read_ktx2(tprobe_test::read_bytes(dir + "/" + name));
+            CHECK(k.problem == "");
+            CHECK(k.vk_format == t.at("vk_format").get<std::uint32_t>());
+            CHECK(k.width == t.at("extent")[0].get<std::uint32_t>());
+            CHECK(k.depth == t.at("extent")[2].get<std::uint32_t>());
+            tex[name] = k;
+        }
+        for (const char* name : {"irradiance_0.ktx2", "irradiance_1.ktx2", "sh1_0.ktx2", "probes.ktx2", "tl2_0.ktx2", "tl2_1.ktx2"})
+            CHECK(tex.count(name) == 1);
+        CHECK(tex.at("irradiance_0.ktx2").vk_format == (float32 ? 109u : 97u));
+
+        // A loader: the probe's lattice point, its level's indirection, the brick's texel, its light.
+        const int B = d.at("brick_size");
+        const float exposure = d.at("exposure");
+        const Ktx2& irr = tex.at("irradiance_0.ktx2");
+        const Ktx2& probes = tex.at("probes.ktx2");
+        std::size_t checked = 0, worst_index = 0;
+        double worst = 0;
+        for (std::size_t p = 0; p < v.probes.size(); ++p) {
+            const ProbeRecord& r = v.probes[p];
+            if (!r.valid) continue;
+            const auto& lv = d.at("levels")[r.level];
+            const Ktx2& ind = tex.at(lv.at("indirection").get<std::string>());
+            const int rel[3] = {r.i - lv.at("origin")[0].get<int>(), r.j - lv.at("origin")[1].get<int>(), r.k - lv.at("origin")[2].get<int>()};
+            // A point on a brick's far face is also the next brick's first: take the brick that has it (either).
+            int b[3], t[3];
+            for (int a = 0; a < 3; ++a)
+                b[a] = std::min(rel[a] / B, lv.at("bricks")[a].get<int>() - 1), t[a] = rel[a] - B * b[a];
+            const std::uint32_t e = u32(ind.texels, 4 * std::size_t((b[2] * ind.height + b[1]) * ind.width + b[0]));
+            REQUIRE((e & 0x80000000u) != 0u);
+            const std::uint32_t ab[3] = {e & 1023u, (e >> 10) & 1023u, (e >> 20) & 1023u};
+            const std::size_t texel = (std::size_t(ab[2] * (B + 1) + t[2]) * irr.height + (ab[1] * (B + 1) + t[1])) * irr.width + ab[0] * (B + 1) + t[0];
+            CHECK((u32(probes.texels, 16 * texel + 4) & rt::kAtlasValid) != 0u);
+            float y;
+            if (float32) {
+                std::memcpy(&y, irr.texels.data() + 16 * texel + 12, 4);
+            } else {
+                std::uint16_t h;
+                std::memcpy(&h, irr.texels.data() + 8 * texel + 6, 2);
+                y = half_bits_to_float(h) / exposure;
+            }
+            const double err = std::fabs(double(y) - double(r.t.Y)) / std::max(1e-6, double(std::fabs(r.t.Y)));
+            if (err > worst) worst = err, worst_index = p;
+            ++checked;
+        }
+        INFO("worst relative difference of Y " << worst << " at probe " << worst_index);
+        CHECK(checked > 100u);
+        CHECK(worst < 1e-3); // half precision
+        // An export into a folder that is not empty is refused, and the folder is left as it was.
+        CHECK_THROWS_WITH(export_ktx2(v, dir, eo, float32, ks), Catch::Contains("not empty"));
+        CHECK(std::filesystem::exists(dir + "/volume.json"));
+    }
+}
+
+TEST_CASE("ktx2: tprobe export --ktx2 writes the folder, and refuses a used one or a shared path by name", "[ktx2][cli]") {
+    const std::string dir = tprobe_test::temp_dir("ktx2_cli"), vdb = dir + "/cb.vdb";
+    const auto baked = tprobe_test::run_cli("bake " + tprobe_test::source_path("scenes/cornell-box/cornell-box.json") + " --rays 4 --quiet -o " + vdb);
+    REQUIRE(baked.status == 0);
+    std::filesystem::remove_all(dir + "/k");
+    const auto ok = tprobe_test::run_cli("export " + vdb + " --ktx2 " + dir + "/k");
+    INFO(ok.output);
+    CHECK(ok.status == 0);
+    CHECK(ok.output.find("volume.json") != std::string::npos);
+    for (const char* f : {"volume.json", "irradiance_0.ktx2", "irradiance_1.ktx2", "probes.ktx2", "tl2_0.ktx2", "tl2_1.ktx2",
+                          "indirection_0.ktx2", "visibility.bin", "atlas_header.bin"})
+        CHECK(std::filesystem::is_regular_file(dir + "/k/" + f));
+    const auto again = tprobe_test::run_cli("export " + vdb + " --ktx2 " + dir + "/k");
+    CHECK(again.status != 0);
+    CHECK(again.output.find(dir + "/k: the folder is not empty") != std::string::npos);
+    const auto shared = tprobe_test::run_cli("export " + vdb + " -o " + dir + "/x --ktx2 " + dir + "/x");
+    CHECK(shared.status != 0);
+    CHECK(shared.output.find("--ktx2") != std::string::npos);
+    CHECK_FALSE(std::filesystem::exists(dir + "/x"));
+    tprobe_test::write_text(dir + "/file", "x");
+    const auto file = tprobe_test::run_cli("export " + vdb + " --ktx2 " + dir + "/file");
+    CHECK(file.status != 0);
+    CHECK(file.output.find("exists and is not a folder") != std::string::npos);
+}
+
+TEST_CASE("ktx2: three.js's KTX2Loader builds the light textures with the exported sizes, formats and texels", "[ktx2][node]") {
+    const bool have = std::system("command -v node >/dev/null 2>&1") == 0 &&
+                      std::filesystem::exists(tprobe_test::source_path("tests/node/node_modules/three/package.json"));
+    if (!have) {
+        if (std::getenv("TPROBE_REQUIRE_NODE")) FAIL("node and tests/node's packages are required here (TPROBE_REQUIRE_NODE=1): scripts/setup.sh installs them");
+        WARN("SKIPPED: node or tests/node/node_modules missing (scripts/setup.sh installs them)");
+        return;
+    }
+    const Scene s = load_scene(tprobe_test::source_path("scenes/cornell-box/cornell-box.json"));
+    BakeOptions bo;
+    bo.rays = 8;
+    const ProbeVolume v = tprobe_test::bake_resolved(s, bo);
+    for (const bool float32 : {false, true}) {
+        INFO((float32 ? "RGBA32F" : "RGBA16F"));
+        const std::string dir = tprobe_test::temp_dir("ktx2_three") + "/out";
+        std::filesystem::remove_all(dir);
+        ExportOptions eo;
+        eo.sh1 = true;
+        Ktx2Stats ks;
+        export_ktx2(v, dir, eo, float32, ks);
+        const std::string cmd = "node " + tprobe_test::source_path("tests/node/ktx2_three.mjs") + " " + dir + " 997 2>&1";
+        std::string output;
+        {
+            FILE* f = popen(cmd.c_str(), "r");
+            REQUIRE(f);
+            char buf[65536];
+            std::size_t n;
+            while ((n = std::fread(buf, 1, sizeof buf, f)) > 0)
+                output.append(buf, n);
+            REQUIRE(pclose(f) == 0);
+        }
+        INFO(output.substr(0, 2000));
+        const nlohmann::json rows = nlohmann::json::parse(output);
+        const nlohmann::json d = nlohmann::json::parse(tprobe_test::read_bytes(dir + "/volume.json"));
+        REQUIRE(rows.size() == d.at("textures").size());
+        int built = 0, nonzero = 0;
+        for (const auto& row : rows) {
+            const std::string name = row.at("name");
+            INFO(name);
+            const Ktx2 k = read_ktx2(tprobe_test::read_bytes(dir + "/" + name));
+            REQUIRE(k.problem == "");
+            // three's container parser reads every file as the specification's reader does.
+            CHECK(row.at("vkFormat") == k.vk_format);
+            CHECK(row.at("width") == k.width);
+            CHECK(row.at("height") == k.height);
+            CHECK(row.at("depth") == k.depth);
+            CHECK(row.at("levels") == 1);
+            CHECK(row.at("colorModel") == 1);
+            const auto& three = row.at("three");
+            if (k.vk_format != 97 && k.vk_format != 109) {
+                // KTX2Loader builds float and 8-bit textures only; the integer ones are for fetches (docs/ktx2.md).
+                CHECK(three.at("error").get<std::string>().find("Unsupported vkFormat") != std::string::npos);
+                continue;
+            }
+            ++built;
+            CHECK(three.at("isData3DTexture") == true);
+            CHECK(three.at("type") == (float32 ? 1015 : 1016)); // THREE.FloatType, THREE.HalfFloatType
+            CHECK(three.at("format") == 1023);                  // THREE.RGBAFormat
+            CHECK(three.at("colorSpace") == "srgb-linear");     // linear BT.709, as the descriptor says
+            CHECK(three.at("width") == k.width);
+            CHECK(three.at("depth") == k.depth);
+            CHECK(three.at("length") == std::uint64_t(k.width) * k.height * k.depth * 4);
+            for (const auto& t : three.at("texels")) {
+                const std::size_t i = t.at(0);
+                for (int c = 0; c < 4; ++c) {
+                    if (float32) {
+                        float expect;
+                        std::memcpy(&expect, k.texels.data() + 16 * i + 4 * std::size_t(c), 4);
+                        CHECK(t.at(1)[std::size_t(c)].get<double>() == double(expect));
+                        nonzero += expect != 0.0f;
+                    } else {
+                        std::uint16_t expect;
+                        std::memcpy(&expect, k.texels.data() + 8 * i + 2 * std::size_t(c), 2);
+                        CHECK(t.at(1)[std::size_t(c)].get<std::uint32_t>() == expect);
+                        nonzero += expect != 0;
+                    }
+                }
+            }
+        }
+        CHECK(built == 5); // irradiance 0-1, sh1 0-2
+        CHECK(nonzero > 100);
+    }
+}
