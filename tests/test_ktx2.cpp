@@ -122,13 +122,12 @@ TEST_CASE("ktx2: the writer's bytes are the specification's, field by field", "[
     // A 2x1 RGBA16F texture, composed by hand from the KTX 2.0 specification (header, index,
     // level index, the data format descriptor's basic block with 4 signed-float samples, sorted
     // key/value pairs, level data at a multiple of 8).
-    const std::string golden = unhex(
-        "ab4b5458203230bb0d0a1a0a610000000200000002000000010000000000000000000000010000000100000000000000"
-        "680000005c000000c40000003400000000000000000000000000000000000000f8000000000000001000000000000000"
-        "10000000000000005c00000000000000020058000101010000000000080000000000000000000fc000000000000080bf"
-        "0000803f10000fc100000000000080bf0000803f20000fc200000000000080bf0000803f30000fcf00000000000080bf"
-        "0000803f120000004b54586f7269656e746174696f6e007264000000160000004b5458777269746572007470726f6265"
-        "2d74657374000000003c00400042004400bc0000ff7b0100");
+    const std::string golden = unhex("ab4b5458203230bb0d0a1a0a610000000200000002000000010000000000000000000000010000000100000000000000"
+                                     "680000005c000000c40000003400000000000000000000000000000000000000f8000000000000001000000000000000"
+                                     "10000000000000005c00000000000000020058000101010000000000080000000000000000000fc000000000000080bf"
+                                     "0000803f10000fc100000000000080bf0000803f20000fc200000000000080bf0000803f30000fcf00000000000080bf"
+                                     "0000803f120000004b54586f7269656e746174696f6e007264000000160000004b5458777269746572007470726f6265"
+                                     "2d74657374000000003c00400042004400bc0000ff7b0100");
     const std::uint16_t texels[8] = {0x3c00, 0x4000, 0x4200, 0x4400, 0xbc00, 0x0000, 0x7bff, 0x0001};
     const std::string f = ktx2_file({Ktx2Format::r16g16b16a16_sfloat, 2, 1, 0, texels}, "tprobe-test", {{"KTXorientation", "rd"}});
     REQUIRE(golden.size() == 264u);
@@ -192,7 +191,8 @@ TEST_CASE("ktx2: export --ktx2 textures pass the reader, and volume.json and the
             if (!r.valid) continue;
             const auto& lv = d.at("levels")[r.level];
             const Ktx2& ind = tex.at(lv.at("indirection").get<std::string>());
-            const int rel[3] = {r.i - lv.at("origin")[0].get<int>(), r.j - lv.at("origin")[1].get<int>(), r.k - lv.at("origin")[2].get<int>()};
+            const int rel[3] = {r.i - lv.at("origin")[0].get<int>(), r.j - lv.at("origin")[1].get<int>(),
+                                r.k - lv.at("origin")[2].get<int>()};
             // A point on a brick's far face is also the next brick's first: take the brick that has it (either).
             int b[3], t[3];
             for (int a = 0; a < 3; ++a)
@@ -200,7 +200,8 @@ TEST_CASE("ktx2: export --ktx2 textures pass the reader, and volume.json and the
             const std::uint32_t e = u32(ind.texels, 4 * std::size_t((b[2] * ind.height + b[1]) * ind.width + b[0]));
             REQUIRE((e & 0x80000000u) != 0u);
             const std::uint32_t ab[3] = {e & 1023u, (e >> 10) & 1023u, (e >> 20) & 1023u};
-            const std::size_t texel = (std::size_t(ab[2] * (B + 1) + t[2]) * irr.height + (ab[1] * (B + 1) + t[1])) * irr.width + ab[0] * (B + 1) + t[0];
+            const std::size_t texel =
+                (std::size_t(ab[2] * (B + 1) + t[2]) * irr.height + (ab[1] * (B + 1) + t[1])) * irr.width + ab[0] * (B + 1) + t[0];
             CHECK((u32(probes.texels, 16 * texel + 4) & rt::kAtlasValid) != 0u);
             float y;
             if (float32) {
@@ -225,7 +226,8 @@ TEST_CASE("ktx2: export --ktx2 textures pass the reader, and volume.json and the
 
 TEST_CASE("ktx2: tprobe export --ktx2 writes the folder, and refuses a used one or a shared path by name", "[ktx2][cli]") {
     const std::string dir = tprobe_test::temp_dir("ktx2_cli"), vdb = dir + "/cb.vdb";
-    const auto baked = tprobe_test::run_cli("bake " + tprobe_test::source_path("scenes/cornell-box/cornell-box.json") + " --rays 4 --quiet -o " + vdb);
+    const auto baked =
+        tprobe_test::run_cli("bake " + tprobe_test::source_path("scenes/cornell-box/cornell-box.json") + " --rays 4 --quiet -o " + vdb);
     REQUIRE(baked.status == 0);
     std::filesystem::remove_all(dir + "/k");
     const auto ok = tprobe_test::run_cli("export " + vdb + " --ktx2 " + dir + "/k");
@@ -252,7 +254,8 @@ TEST_CASE("ktx2: three.js's KTX2Loader builds the light textures with the export
     const bool have = std::system("command -v node >/dev/null 2>&1") == 0 &&
                       std::filesystem::exists(tprobe_test::source_path("tests/node/node_modules/three/package.json"));
     if (!have) {
-        if (std::getenv("TPROBE_REQUIRE_NODE")) FAIL("node and tests/node's packages are required here (TPROBE_REQUIRE_NODE=1): scripts/setup.sh installs them");
+        if (std::getenv("TPROBE_REQUIRE_NODE"))
+            FAIL("node and tests/node's packages are required here (TPROBE_REQUIRE_NODE=1): scripts/setup.sh installs them");
         WARN("SKIPPED: node or tests/node/node_modules missing (scripts/setup.sh installs them)");
         return;
     }

@@ -108,8 +108,8 @@ TEST_CASE("readme: every C++, C, GLSL and HLSL block compiles as written", "[rea
         } else if (b.language == "hlsl" && have_glslang) {
             const std::string given = "static float3 position, normal;\n";
             tprobe_test::write_text(base + ".hlsl", head + given + "[numthreads(1, 1, 1)] void main() {\n" + body + "}\n");
-            CHECK(compile("glslangValidator -D -V -S comp -e main" + inc + " -I" + tprobe_test::hlsl_pnanovdb_dir(dir) + " " + base + ".hlsl -o " +
-                          base + ".spv") == 0);
+            CHECK(compile("glslangValidator -D -V -S comp -e main" + inc + " -I" + tprobe_test::hlsl_pnanovdb_dir(dir) + " " + base +
+                          ".hlsl -o " + base + ".spv") == 0);
             ++compiled[3];
         }
     }

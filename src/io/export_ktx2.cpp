@@ -99,7 +99,8 @@ void commit_folder(const Writer& w) {
         const std::string name =
             (parent / ("." + final_path.filename().string() + ".partial-" + std::to_string(::getpid()) + "-" + std::to_string(attempt)))
                 .string();
-        if (::mkdir(name.c_str(), 0777) == 0) temp = name;
+        if (::mkdir(name.c_str(), 0777) == 0)
+            temp = name;
         else if (errno != EEXIST || attempt > 1000)
             throw Error("export --ktx2 " + w.dir + ": cannot create a folder beside it: " + std::strerror(errno));
     }
@@ -135,8 +136,8 @@ void export_ktx2(const ProbeVolume& vol, const std::string& dir, const ExportOpt
 
     Writer w{dir, {}};
     nlohmann::ordered_json files = nlohmann::ordered_json::array();
-    auto add_texture = [&](const std::string& name, const std::string& role, Ktx2Format f, std::uint32_t x, std::uint32_t y, std::uint32_t z,
-                           const std::vector<unsigned char>& data) {
+    auto add_texture = [&](const std::string& name, const std::string& role, Ktx2Format f, std::uint32_t x, std::uint32_t y,
+                           std::uint32_t z, const std::vector<unsigned char>& data) {
         w.add(name, ktx2_file({f, x, y, z, data.data()}, writer, {{"KTXorientation", z ? "rdi" : "rd"}}));
         files.push_back({{"name", name},
                          {"role", role},

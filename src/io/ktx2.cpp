@@ -44,12 +44,12 @@ std::string data_format_descriptor(Ktx2Format f) {
     const std::uint32_t channels = ktx2_channels(f), bits = 8 * ktx2_type_size(f);
     const std::uint32_t block_size = 24 + 16 * channels;
     std::string d;
-    put32(d, 4 + block_size);                    // dfdTotalSize
-    put32(d, 0);                                 // vendorId 0 (Khronos), descriptorType 0 (basic)
-    put32(d, 2u | (block_size << 16));           // versionNumber 2 (KDF 1.3), descriptorBlockSize
-    put32(d, 1u | (1u << 8) | (1u << 16));       // colorModel RGBSDA, colorPrimaries BT709, transfer LINEAR, flags 0
-    put32(d, 0);                                 // texelBlockDimension0..3: 1x1x1x1
-    put32(d, ktx2_texel_bytes(f)), put32(d, 0);  // bytesPlane0 .. bytesPlane7
+    put32(d, 4 + block_size);                   // dfdTotalSize
+    put32(d, 0);                                // vendorId 0 (Khronos), descriptorType 0 (basic)
+    put32(d, 2u | (block_size << 16));          // versionNumber 2 (KDF 1.3), descriptorBlockSize
+    put32(d, 1u | (1u << 8) | (1u << 16));      // colorModel RGBSDA, colorPrimaries BT709, transfer LINEAR, flags 0
+    put32(d, 0);                                // texelBlockDimension0..3: 1x1x1x1
+    put32(d, ktx2_texel_bytes(f)), put32(d, 0); // bytesPlane0 .. bytesPlane7
     static const std::uint32_t kChannelId[4] = {0, 1, 2, 15};
     for (std::uint32_t c = 0; c < channels; ++c) {
         const std::uint32_t type = kChannelId[c] | (is_float(f) ? 0xC0u : 0u);
@@ -82,11 +82,14 @@ std::uint32_t ktx2_type_size(Ktx2Format f) {
 }
 std::uint32_t ktx2_channels(Ktx2Format f) {
     switch (f) {
-    case Ktx2Format::r32_uint: return 1;
-    case Ktx2Format::r32g32_uint: return 2;
+    case Ktx2Format::r32_uint:
+        return 1;
+    case Ktx2Format::r32g32_uint:
+        return 2;
     case Ktx2Format::r16g16b16a16_sfloat:
     case Ktx2Format::r32g32b32a32_uint:
-    case Ktx2Format::r32g32b32a32_sfloat: return 4;
+    case Ktx2Format::r32g32b32a32_sfloat:
+        return 4;
     }
     return 0;
 }
@@ -95,11 +98,16 @@ std::uint32_t ktx2_texel_bytes(Ktx2Format f) {
 }
 const char* ktx2_format_name(Ktx2Format f) {
     switch (f) {
-    case Ktx2Format::r16g16b16a16_sfloat: return "RGBA16F";
-    case Ktx2Format::r32_uint: return "R32UI";
-    case Ktx2Format::r32g32_uint: return "RG32UI";
-    case Ktx2Format::r32g32b32a32_uint: return "RGBA32UI";
-    case Ktx2Format::r32g32b32a32_sfloat: return "RGBA32F";
+    case Ktx2Format::r16g16b16a16_sfloat:
+        return "RGBA16F";
+    case Ktx2Format::r32_uint:
+        return "R32UI";
+    case Ktx2Format::r32g32_uint:
+        return "RG32UI";
+    case Ktx2Format::r32g32b32a32_uint:
+        return "RGBA32UI";
+    case Ktx2Format::r32g32b32a32_sfloat:
+        return "RGBA32F";
     }
     return "unknown";
 }

@@ -37,6 +37,7 @@ struct Ktx2Image {
 // The whole file: identifier, header, index, one level, the data format descriptor, the
 // key/value data (KTXwriter plus `extra`, sorted by key as the specification requires) and the
 // texels. Throws tprobe::Error on a zero extent.
-std::string ktx2_file(const Ktx2Image& image, const std::string& writer, const std::vector<std::pair<std::string, std::string>>& extra = {});
+std::string ktx2_file(const Ktx2Image& image, const std::string& writer,
+                      const std::vector<std::pair<std::string, std::string>>& extra = {});
 
 } // namespace tprobe
