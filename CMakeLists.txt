@@ -75,7 +75,8 @@ set(TPROBE_RUNTIME_HEADERS
   include/tprobe/runtime/runtime.hpp include/tprobe/runtime/runtime_file.hpp include/tprobe/runtime/runtime.glsl
   include/tprobe/runtime/runtime_common.hpp include/tprobe/runtime/runtime_atlas.hpp include/tprobe/runtime/runtime_atlas_lanes.hpp
   include/tprobe/runtime/runtime_atlas_filtered.hpp
-  include/tprobe/runtime/runtime_atlas.glsl include/tprobe/runtime/runtime.hlsl include/tprobe/runtime/tprobe_rt.h)
+  include/tprobe/runtime/runtime_atlas.glsl include/tprobe/runtime/runtime.hlsl include/tprobe/runtime/runtime_atlas.hlsl
+  include/tprobe/runtime/runtime_glsl_names.hlsl include/tprobe/runtime/tprobe_rt.h)
 set(TPROBE_PUBLIC_HEADERS
   include/tprobe/bake.hpp include/tprobe/denoise.hpp
   include/tprobe/error.hpp include/tprobe/export.hpp include/tprobe/image.hpp include/tprobe/limits.hpp include/tprobe/output_paths.hpp include/tprobe/probe_volume.hpp

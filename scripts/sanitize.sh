@@ -16,8 +16,8 @@ export TPROBE_SANITIZED=1 # tests/test_option_values.cpp: refused values on one 
 # Left out here, each proved by the plain run and costly or meaningless under ASan:
 # - two numeric tests over a quarter of this run's time (191 s and 73 s of 940): the classroom
 #   walls' continuity (its lookups run in other sanitized tests) and the GLSL mutants;
-# - the shaders' other properties: the HLSL parity and mutants (runtime.hlsl is runtime.glsl's
-#   source, whose parity runs here) and the README's blocks (compiler runs, no library code);
+# - the shaders' other properties: the HLSL parity and mutants (runtime.hlsl and
+#   runtime_atlas.hlsl are the GLSL files' sources, whose parity runs here) and the README's blocks (compiler runs, no library code);
 # - the JavaScript and Python consumers (three.js under Node; Python's ctypes, which cannot load
 #   the instrumented libtprobe_rt: the ASan runtime must come first in a process). The C API's own
 #   tests run here, called from instrumented C.
@@ -26,6 +26,8 @@ excluded=(
   "vulkan: parity fails on mutated copies of runtime.glsl"
   "vulkan: runtime.hlsl through glslang's HLSL front end on lavapipe matches the C\+\+ runtime"
   "vulkan: parity fails on mutated copies of runtime.hlsl"
+  "vulkan atlas: runtime_atlas.hlsl through glslang's HLSL front end matches rt::Atlas::sample"
+  "vulkan atlas: parity fails on mutated copies of runtime_atlas.hlsl"
   "readme: every C\+\+, C, GLSL and HLSL block compiles as written"
   "ktx2: three.js's KTX2Loader builds the light textures with the exported sizes, formats and texels"
   "c api: Python's ctypes reads a volume through libtprobe_rt with the C\+\+ runtime's bits"

@@ -195,8 +195,9 @@ const Baked& baked(int s) {
 // The parity shader's language: parity.comp over runtime.glsl, or parity.hlsl over runtime.hlsl
 // through glslang's HLSL front end.
 enum class Language { glsl, hlsl };
+// The file a mutated copy replaces: runtime.glsl, or for HLSL the GLSL names runtime.hlsl maps.
 const char* runtime_file(Language lang) {
-    return lang == Language::glsl ? "runtime.glsl" : "runtime.hlsl";
+    return lang == Language::glsl ? "runtime.glsl" : "runtime_glsl_names.hlsl";
 }
 
 // The runtime folder copied to `dir` with runtime_file(lang)'s text replaced by `text`, as the
@@ -594,9 +595,10 @@ TEST_CASE("vulkan: runtime.hlsl through glslang's HLSL front end on lavapipe mat
 }
 
 TEST_CASE("vulkan: parity fails on mutated copies of runtime.hlsl", "[vulkan][hlsl]") {
+    // runtime.hlsl is runtime.glsl through runtime_glsl_names.hlsl: the mappings are what may be wrong.
     tprobe_vk::Device* dev = nullptr;
     if (!ready(dev)) return;
-    const std::string hlsl = tprobe_test::read_bytes(tprobe_test::source_path("include/tprobe/runtime/runtime.hlsl"));
+    const std::string hlsl = tprobe_test::read_bytes(tprobe_test::source_path("include/tprobe/runtime/runtime_glsl_names.hlsl"));
     // Each mapping a port could get wrong: the halves of a packed pair swapped, mix's ends, and
     // ldexp's exponent bias.
     const std::pair<const char*, const char*> mutations[] = {

@@ -52,6 +52,12 @@ TEST_CASE("vulkan atlas: runtime_atlas.glsl on lavapipe matches rt::Atlas::sampl
 TEST_CASE("vulkan atlas: the hardware-filtered variant matches rt::Atlas::sample_filtered", "[vulkan][glsl][atlas]") {
     unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
 }
+TEST_CASE("vulkan atlas: runtime_atlas.hlsl through glslang's HLSL front end matches rt::Atlas::sample", "[vulkan][hlsl][atlas]") {
+    unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
+}
+TEST_CASE("vulkan atlas: parity fails on mutated copies of runtime_atlas.hlsl", "[vulkan][hlsl][atlas]") {
+    unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
+}
 TEST_CASE("vulkan atlas: parity fails on mutated copies of runtime_atlas.glsl", "[vulkan][glsl][atlas]") {
     unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
 }
@@ -181,13 +187,20 @@ const Baked& baked(int s) {
     return *cache[s];
 }
 
-// atlas_parity.comp compiled by glslangValidator (TPROBE_ATLAS_STACKED defined if `stacked`; the
+// The parity shader's language: atlas_parity.comp over runtime_atlas.glsl, or atlas_parity.hlsl
+// over runtime_atlas.hlsl through glslang's HLSL front end, its textures made combined image
+// samplers (--auto-sampled-textures) so that both use the same bindings.
+enum class Language { glsl, hlsl };
+
+// The parity shader compiled by glslangValidator (TPROBE_ATLAS_STACKED defined if `stacked`; the
 // include directory `first` searched before include/ if not empty).
-std::vector<std::uint32_t> compile(const std::string& work, bool stacked, const std::string& first = "") {
+std::vector<std::uint32_t> compile(const std::string& work, bool stacked, const std::string& first = "", Language lang = Language::glsl) {
     const std::string out = work + (stacked ? "/stacked.spv" : "/atlas.spv"), txt = work + "/glslang.txt";
-    const std::string cmd = std::string("glslangValidator -V") + (stacked ? " -DTPROBE_ATLAS_STACKED" : "") +
-                            (first.empty() ? "" : " -I" + first) + " -I" + tprobe_test::source_path("include") + " " +
-                            tprobe_test::source_path("tests/vulkan/atlas_parity.comp") + " -o " + out + " >" + txt + " 2>&1";
+    const std::string cmd =
+        std::string(lang == Language::glsl ? "glslangValidator -V" : "glslangValidator -D -V -S comp -e main --auto-sampled-textures") +
+        (stacked ? " -DTPROBE_ATLAS_STACKED" : "") + (first.empty() ? "" : " -I" + first) + " -I" + tprobe_test::source_path("include") +
+        " " + tprobe_test::source_path(lang == Language::glsl ? "tests/vulkan/atlas_parity.comp" : "tests/vulkan/atlas_parity.hlsl") +
+        " -o " + out + " >" + txt + " 2>&1";
     std::filesystem::remove(out);
     const int rc = std::system(cmd.c_str());
     INFO("glslangValidator: " << tprobe_test::read_bytes(txt));
@@ -494,14 +507,15 @@ bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const C
     return true;
 }
 
-void print_report(const char* what, const tprobe_vk::Device& dev, const Report& r, float rel, float abs_l, double seconds) {
+void print_report(const std::string& what, const tprobe_vk::Device& dev, const Report& r, float rel, float abs_l, double seconds) {
     std::printf("%s on %s (driver %s): %llu configurations, %llu channels (%llu lit, %.1f%% bit for bit), %llu beyond the bound "
                 "(|gpu - cpu| <= %g max(|gpu|, |cpu|) + %g L), %llu answers (lit or not) differing; max |gpu - cpu| / L %.3g, max relative "
                 "%.3g (%lld ulps) over channels >= 1%% of L, worst %.3g of the bound; %.1f s\n",
-                what, dev.name().c_str(), dev.driver().c_str(), (unsigned long long)r.configurations, (unsigned long long)r.all.values,
-                (unsigned long long)r.all.lit, 100.0 * double(r.all.exact) / double(std::max<std::uint64_t>(r.all.values, 1)),
-                (unsigned long long)r.all.beyond, double(rel), double(abs_l), (unsigned long long)r.all.answer_mismatch,
-                double(r.all.max_abs_l), double(r.all.max_rel), (long long)r.all.max_ulps, double(r.all.worst_excess), seconds);
+                what.c_str(), dev.name().c_str(), dev.driver().c_str(), (unsigned long long)r.configurations,
+                (unsigned long long)r.all.values, (unsigned long long)r.all.lit,
+                100.0 * double(r.all.exact) / double(std::max<std::uint64_t>(r.all.values, 1)), (unsigned long long)r.all.beyond,
+                double(rel), double(abs_l), (unsigned long long)r.all.answer_mismatch, double(r.all.max_abs_l), double(r.all.max_rel),
+                (long long)r.all.max_ulps, double(r.all.worst_excess), seconds);
     std::printf("  points per configuration, by kind:");
     for (const auto& [kind, n] : r.kinds)
         std::printf(" %s %.0f", kind.c_str(), double(n) / double(std::max<std::uint64_t>(r.configurations, 1)));
@@ -537,19 +551,20 @@ Paths paths_of(const Baked& b) {
 }
 
 // Both layouts' programs; every configuration of every scene through one of them.
-void run_all(bool filtered) {
+void run_all(bool filtered, Language lang = Language::glsl) {
     tprobe_vk::Device* dev = nullptr;
     if (!ready(dev)) return;
     REQUIRE(dev->can_sample(VK_FORMAT_R16G16B16A16_SFLOAT, true));
     REQUIRE(dev->can_sample(VK_FORMAT_R32G32B32A32_UINT, false));
     const auto t0 = std::chrono::steady_clock::now();
-    const std::string work = tprobe_test::temp_dir(filtered ? "vulkan-atlas-filtered" : "vulkan-atlas");
+    const std::string work =
+        tprobe_test::temp_dir(std::string(filtered ? "vulkan-atlas-filtered" : "vulkan-atlas") + (lang == Language::hlsl ? "-hlsl" : ""));
     Report rep;
     Paths paths;
     int stacked_runs = 0, multi_level = 0;
     try {
-        tprobe_vk::Program atlas_layout(*dev, compile(work, false), binding_types());
-        tprobe_vk::Program stacked_layout(*dev, compile(work, true), binding_types());
+        tprobe_vk::Program atlas_layout(*dev, compile(work, false, "", lang), binding_types());
+        tprobe_vk::Program stacked_layout(*dev, compile(work, true, "", lang), binding_types());
         for (int s = 0; s < kSceneCount; ++s) {
             multi_level += baked(s).vol.levels > 1;
             paths.add(paths_of(baked(s)));
@@ -567,8 +582,9 @@ void run_all(bool filtered) {
         FAIL("Vulkan: " << e.what());
     }
     const float rel = filtered ? kFilterRel : kRel, abs_l = filtered ? kFilterAbs : kAbs;
-    print_report(filtered ? "vulkan atlas, hardware-filtered variant" : "vulkan atlas, exact path", *dev, rep, rel, abs_l,
-                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    print_report(std::string(filtered ? "vulkan atlas, hardware-filtered variant" : "vulkan atlas, exact path") +
+                     (lang == Language::hlsl ? ", HLSL" : ""),
+                 *dev, rep, rel, abs_l, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     if (!filtered)
         std::printf("  the rule's paths among the %d points: visibility fallback %d, nothing sees the point %d, a coarser level %d, "
                     "two levels or more %d, renormalised outside the bounds %d\n",
@@ -666,6 +682,43 @@ TEST_CASE("vulkan atlas: parity fails on mutated copies of runtime_atlas.glsl", 
 
 TEST_CASE("vulkan atlas: the hardware-filtered variant matches rt::Atlas::sample_filtered", "[vulkan][glsl][atlas]") {
     run_all(true);
+}
+
+TEST_CASE("vulkan atlas: runtime_atlas.hlsl through glslang's HLSL front end matches rt::Atlas::sample", "[vulkan][hlsl][atlas]") {
+    run_all(false, Language::hlsl);
+}
+
+// runtime_atlas.hlsl's own lines (its resources and the GLSL texture calls it maps): copies with
+// one of them wrong fail the parity (the shared GLSL names are runtime.hlsl's mutants').
+TEST_CASE("vulkan atlas: parity fails on mutated copies of runtime_atlas.hlsl", "[vulkan][hlsl][atlas]") {
+    tprobe_vk::Device* dev = nullptr;
+    if (!ready(dev)) return;
+    const std::string hlsl = tprobe_test::read_bytes(tprobe_test::source_path("include/tprobe/runtime/runtime_atlas.hlsl"));
+    const std::pair<const char*, const char*> mutations[] = {
+        {"#define texelFetch(tex, texel, lod) (tex).Load(int4((texel), (lod)))",
+         "#define texelFetch(tex, texel, lod) (tex).Load(int4((texel).yxz, (lod)))"},
+        {"[[vk::binding(TPROBE_ATLAS_BINDING + 1, TPROBE_ATLAS_SET)]] Texture3D<float4> tprobe_atlas_irradiance0;",
+         "[[vk::binding(TPROBE_ATLAS_BINDING + 2, TPROBE_ATLAS_SET)]] Texture3D<float4> tprobe_atlas_irradiance0;"}};
+    for (const auto& [right, wrong] : mutations) {
+        INFO("mutation: `" << right << "` as `" << wrong << "`");
+        REQUIRE(count_of(hlsl, right) == 1);
+        std::string text = hlsl;
+        text.replace(text.find(right), std::strlen(right), wrong);
+        const std::string work = tprobe_test::temp_dir("vulkan-atlas-hlsl-mutant"), shadow = work + "/shadow";
+        std::filesystem::create_directories(shadow + "/tprobe/runtime");
+        std::filesystem::copy(tprobe_test::source_path("include/tprobe/runtime"), shadow + "/tprobe/runtime",
+                              std::filesystem::copy_options::overwrite_existing | std::filesystem::copy_options::recursive);
+        tprobe_test::write_text(shadow + "/tprobe/runtime/runtime_atlas.hlsl", text);
+        Report rep;
+        try {
+            tprobe_vk::Program program(*dev, compile(work, false, shadow, Language::hlsl), binding_types());
+            REQUIRE(compare(*dev, program, 1, configs()[1], false, false, rep));
+        } catch (const tprobe_vk::Error& e) {
+            FAIL("Vulkan: " << e.what());
+        }
+        CHECK(rep.all.beyond > rep.all.values / 100);
+        std::filesystem::remove_all(work);
+    }
 }
 
 #endif

@@ -262,10 +262,17 @@ inline VisibilityData no_occluder() {
     return encode_visibility(none);
 }
 
-// rho(d) above; d in spacings from the probe. rho <= 1: in front of the surface. Written without
-// data-dependent branches (lookups at random points would mispredict them): a direction that hit
-// nothing has 1/e = 0 and so contributes 0, and a weight of 0 fades its plane out entirely.
-inline float occlusion_ratio(const std::uint8_t data[kVisibilityDataBytes], float dx, float dy, float dz) {
+// The cone of directions an offset d falls in: its face, edge and corner directions (linear
+// indices (z + 1) 9 + (y + 1) 3 + (x + 1)) and the fade of each, from the sorted components
+// c1 >= c2 >= c3 of |d|. Written without data-dependent branches (lookups at random points would
+// mispredict them).
+struct DirectionCone {
+    int lin[3];     // face, edge, corner
+    float b[3];     // c1 - c2, c2 - c3, c3: how far d is from the cone's other directions
+    float inv_band; // 1 / (kPlaneFade c1), 0 at d = 0
+    int code() const { return lin[0] | lin[1] << 5 | lin[2] << 10; }
+};
+inline DirectionCone direction_cone(float dx, float dy, float dz) {
     const float ax = std::fabs(dx), ay = std::fabs(dy), az = std::fabs(dz);
     const int sx = 1 - 2 * int(dx < 0), sy = 1 - 2 * int(dy < 0), sz = 1 - 2 * int(dz < 0);
     // The sorted components c1 >= c2 >= c3 (min and max only).
@@ -279,22 +286,37 @@ inline float occlusion_ratio(const std::uint8_t data[kVisibilityDataBytes], floa
     const int lz = int(az <= ax) & int(az <= ay) & int(big != 9), ly = (1 - lz) & int(ay <= ax) & int(big != 3);
     const int least = 9 * lz + 3 * ly + (1 - lz - ly);
     const int sign_big = big == 1 ? sx : big == 3 ? sy : sz, sign_least = least == 1 ? sx : least == 3 ? sy : sz;
-    // Linear indices (z + 1) 9 + (y + 1) 3 + (x + 1) of the corner, face and edge directions.
     const int corner = 13 + sz * 9 + sy * 3 + sx, face = 13 + sign_big * big, edge = corner - sign_least * least;
-    const int lin[3] = {face, edge, corner};
-    const float b[3] = {c1 - c2, c2 - c3, c3};
-    const float inv_band = c1 > 0 ? 1.0f / (kPlaneFade * c1) : 0.0f;
+    return {{face, edge, corner}, {c1 - c2, c2 - c3, c3}, c1 > 0 ? 1.0f / (kPlaneFade * c1) : 0.0f};
+}
+// The plane of a cone's direction k: its inverse distance g (0 when the direction hit nothing, so
+// that it contributes 0) and its normal m.
+inline void cone_plane(const std::uint8_t data[kVisibilityDataBytes], const DirectionCone& cone, int k, float& g, Vec3f& m) {
+    const int q = plane_index(data, cone.lin[k] - (cone.lin[k] > 13));
+    const int slot = q < kPalettePlanes ? q : 0;
+    g = select_float(q < kPalettePlanes, kPlaneInverse.g[data[slot]], 0.0f);
+    m = decode_octahedral(data[kPaletteNormals + 2 * slot], data[kPaletteNormals + 2 * slot + 1]);
+}
+// rho(d) from the cone's three planes: the largest g fade (d . m), each faded out at the edge of
+// its direction's star (a weight of 0 fades its plane out entirely).
+inline float cone_rho(const DirectionCone& cone, const float g[3], const Vec3f m[3], float dx, float dy, float dz) {
     float rho = 0;
     for (int k = 0; k < 3; ++k) {
-        const int q = plane_index(data, lin[k] - (lin[k] > 13));
-        const int slot = q < kPalettePlanes ? q : 0;
-        const float g = select_float(q < kPalettePlanes, kPlaneInverse.g[data[slot]], 0.0f);
-        const Vec3f m = decode_octahedral(data[kPaletteNormals + 2 * slot], data[kPaletteNormals + 2 * slot + 1]);
-        const float fade = b[k] * inv_band < 1.0f ? b[k] * inv_band : 1.0f; // at the edge of the direction's star
-        const float rk = g * fade * (dx * m.x + dy * m.y + dz * m.z);
+        const float fade = cone.b[k] * cone.inv_band < 1.0f ? cone.b[k] * cone.inv_band : 1.0f;
+        const float rk = g[k] * fade * (dx * m[k].x + dy * m[k].y + dz * m[k].z);
         rho = rk > rho ? rk : rho;
     }
     return rho;
+}
+
+// rho(d) above; d in spacings from the probe. rho <= 1: in front of the surface.
+inline float occlusion_ratio(const std::uint8_t data[kVisibilityDataBytes], float dx, float dy, float dz) {
+    const DirectionCone cone = direction_cone(dx, dy, dz);
+    float g[3];
+    Vec3f m[3];
+    for (int k = 0; k < 3; ++k)
+        cone_plane(data, cone, k, g[k], m[k]);
+    return cone_rho(cone, g, m, dx, dy, dz);
 }
 
 // The planes occlusion_ratio reads for one cone of one probe's data: what a second offset in the
@@ -302,46 +324,21 @@ inline float occlusion_ratio(const std::uint8_t data[kVisibilityDataBytes], floa
 // presence and at the lifted point for visibility, nearly always in the same cone).
 struct OcclusionCone {
     const std::uint8_t* data = nullptr; // the data the planes were read from (null: none yet)
-    int code = -1;                      // face | edge << 5 | corner << 10 (linear direction indices)
+    int code = -1;                      // DirectionCone::code()
     float g[3];
     Vec3f m[3];
 };
-// occlusion_ratio(data, d) with the same operations in the same order, so the same bits; the
-// planes of d's cone are taken from `cone` when it holds them for this data and cone, else read
-// and kept there.
-inline float occlusion_ratio(const std::uint8_t data[kVisibilityDataBytes], float dx, float dy, float dz, OcclusionCone& cone) {
-    const float ax = std::fabs(dx), ay = std::fabs(dy), az = std::fabs(dz);
-    const int sx = 1 - 2 * int(dx < 0), sy = 1 - 2 * int(dy < 0), sz = 1 - 2 * int(dz < 0);
-    const float hi_xy = ax < ay ? ay : ax, lo_xy = ax < ay ? ax : ay;
-    const float c1 = hi_xy < az ? az : hi_xy, c3 = lo_xy < az ? lo_xy : az;
-    const float mid = hi_xy < az ? hi_xy : az, c2 = lo_xy > mid ? lo_xy : mid;
-    const int bx = int(ax >= ay) & int(ax >= az), by = (1 - bx) & int(ay >= az);
-    const int big = bx + 3 * by + 9 * (1 - bx - by);
-    const int lz = int(az <= ax) & int(az <= ay) & int(big != 9), ly = (1 - lz) & int(ay <= ax) & int(big != 3);
-    const int least = 9 * lz + 3 * ly + (1 - lz - ly);
-    const int sign_big = big == 1 ? sx : big == 3 ? sy : sz, sign_least = least == 1 ? sx : least == 3 ? sy : sz;
-    const int corner = 13 + sz * 9 + sy * 3 + sx, face = 13 + sign_big * big, edge = corner - sign_least * least;
-    const int code = face | edge << 5 | corner << 10;
-    if (cone.data != data || cone.code != code) {
-        const int lin[3] = {face, edge, corner};
-        for (int k = 0; k < 3; ++k) {
-            const int q = plane_index(data, lin[k] - (lin[k] > 13));
-            const int slot = q < kPalettePlanes ? q : 0;
-            cone.g[k] = select_float(q < kPalettePlanes, kPlaneInverse.g[data[slot]], 0.0f);
-            cone.m[k] = decode_octahedral(data[kPaletteNormals + 2 * slot], data[kPaletteNormals + 2 * slot + 1]);
-        }
-        cone.data = data, cone.code = code;
+// occlusion_ratio(data, d), the same bits; the planes of d's cone are taken from `cone` when it
+// holds them for this data and cone, else read and kept there.
+inline float occlusion_ratio(const std::uint8_t data[kVisibilityDataBytes], float dx, float dy, float dz, OcclusionCone& cache) {
+    const DirectionCone cone = direction_cone(dx, dy, dz);
+    const int code = cone.code();
+    if (cache.data != data || cache.code != code) {
+        for (int k = 0; k < 3; ++k)
+            cone_plane(data, cone, k, cache.g[k], cache.m[k]);
+        cache.data = data, cache.code = code;
     }
-    const float b[3] = {c1 - c2, c2 - c3, c3};
-    const float inv_band = c1 > 0 ? 1.0f / (kPlaneFade * c1) : 0.0f;
-    float rho = 0;
-    for (int k = 0; k < 3; ++k) {
-        const Vec3f& m = cone.m[k];
-        const float fade = b[k] * inv_band < 1.0f ? b[k] * inv_band : 1.0f;
-        const float rk = cone.g[k] * fade * (dx * m.x + dy * m.y + dz * m.z);
-        rho = rk > rho ? rk : rho;
-    }
-    return rho;
+    return cone_rho(cone, cache.g, cache.m, dx, dy, dz);
 }
 
 // How near the first surface lies along each of the 26 unit steps (offsets in (z, y, x) order

@@ -58,6 +58,8 @@
 #define TPROBE_ATLAS_BINDING 0
 #endif
 
+// The resources (runtime_atlas.hlsl declares its own, then defines TPROBE_ATLAS_RESOURCES_DECLARED).
+#ifndef TPROBE_ATLAS_RESOURCES_DECLARED
 layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 0, std140) uniform TprobeAtlasHeader { uvec4 tprobe_atlas_header[32]; };
 layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 1) uniform sampler3D tprobe_atlas_irradiance0; // (v.xyz, Y)
 layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 2) uniform sampler3D tprobe_atlas_irradiance1; // (Co, Cg, Z, 0)
@@ -72,6 +74,7 @@ layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 8) uniform sampl
 #ifdef TPROBE_ATLAS_TL2
 layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 9) uniform usampler3D tprobe_atlas_tl2a;  // tl2 bytes 0-15
 layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 10) uniform usampler3D tprobe_atlas_tl2b; // bytes 16-21, 0, 0
+#endif
 #endif
 
 // AtlasHeader fields as 32-bit word indices (tests/test_glsl.cpp checks them against the struct).
@@ -108,7 +111,13 @@ struct TprobeAtlasOptions {
     int decode;             // -1: the file's; else a tprobe::Decode value
     bool use_sh1;           // SH L1 (linear) instead of the T-vector, where the file stores it
 };
-TprobeAtlasOptions tprobe_atlas_options() { return TprobeAtlasOptions(0.25, true, 0.2, true, 0.02, 0.06, -1, false); }
+// Member by member rather than a struct constructor, so that runtime_atlas.hlsl compiles it too.
+TprobeAtlasOptions tprobe_atlas_options() {
+    TprobeAtlasOptions o;
+    o.normal_bias = 0.25, o.backface_weight = true, o.backface_floor = 0.2, o.visibility = true;
+    o.visibility_start = 0.02, o.visibility_end = 0.06, o.decode = -1, o.use_sh1 = false;
+    return o;
+}
 
 uint tprobe_atlas_word(uint w) { return tprobe_atlas_header[w >> 2u][w & 3u]; }
 
@@ -183,8 +192,8 @@ float tprobe_atlas_occlusion_ratio(uint entry, vec3 d) {
     int least = 9 * lz + 3 * ly + (1 - lz - ly);
     int sign_big = big == 1 ? sx : big == 3 ? sy : sz, sign_least = least == 1 ? sx : least == 3 ? sy : sz;
     int corner = 13 + sz * 9 + sy * 3 + sx, face = 13 + sign_big * big, edge = corner - sign_least * least;
-    int lin[3] = int[3](face, edge, corner);
-    precise float b[3] = float[3](c1 - c2, c2 - c3, c3);
+    int lin[3] = {face, edge, corner}; // initializer lists: GLSL 4.20 and HLSL alike
+    precise float b[3] = {c1 - c2, c2 - c3, c3};
     precise float inv_band = c1 > 0.0 ? 1.0 / (0.0500000007 * c1) : 0.0; // kPlaneFade
     precise float rho = 0.0;
     for (int k = 0; k < 3; ++k) {
@@ -227,7 +236,9 @@ TprobeAtlasView tprobe_atlas_view(ivec3 texel, ivec3 ijk, float h) {
     ivec3 off = ivec3(int(w.x << 16u) >> 16, int(w.x) >> 16, int(w.y << 16u) >> 16); // int16 offsets
     precise float u = h * 0.000244140625; // kOffsetUnit = 1/4096
     precise vec3 position = vec3(float(ijk.x) * h + float(off.x) * u, float(ijk.y) * h + float(off.y) * u, float(ijk.z) * h + float(off.z) * u);
-    return TprobeAtlasView(position, w.z, (w.y >> 24u) & 255u, w.y);
+    TprobeAtlasView v;
+    v.position = position, v.entry = w.z, v.clear = (w.y >> 24u) & 255u, v.flags = w.y;
+    return v;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -561,7 +572,7 @@ vec3 tprobe_atlas_tl2_irradiance(float ycc[27], vec3 n) {
     precise float a4 = 0.785398185 * ((1.09254849 * n.x) * n.y), a5 = 0.785398185 * ((1.09254849 * n.y) * n.z);
     precise float a6 = 0.785398185 * (0.31539157 * ((3.0 * n.z) * n.z - 1.0));
     precise float a7 = 0.785398185 * ((1.09254849 * n.x) * n.z), a8 = 0.785398185 * (0.546274245 * (n.x * n.x - n.y * n.y));
-    float a[9] = float[9](a0, a1, a2, a3, a4, a5, a6, a7, a8);
+    float a[9] = {a0, a1, a2, a3, a4, a5, a6, a7, a8};
     float r[9], g[9], b[9];
     for (int i = 0; i < 9; ++i) {
         precise vec3 rgb = tprobe_atlas_ycocg_to_rgb(ycc[i], ycc[9 + i], ycc[18 + i]);
@@ -584,7 +595,7 @@ float tprobe_atlas_zonal_ratio(float r, float t, float z_in) {
     precise float lo = 0.5 * (3.0 * r * r - 1.0);
     float z = z_in < lo ? lo : (z_in > 1.0 ? 1.0 : z_in);
     precise float A = 0.46875 * z, B = 0.5 * r, C = 0.25 - 0.15625 * z; // 15/32, 5/32
-    float cut[4] = float[4](-1.0, 1.0, 1.0, 1.0);
+    float cut[4] = {-1.0, 1.0, 1.0, 1.0};
     int n = 1;
     precise float disc = B * B - 4.0 * A * C;
     if (disc > 0.0) {
@@ -749,6 +760,7 @@ bool tprobe_atlas_sample(vec3 pos, vec3 n, TprobeAtlasOptions o, out vec3 rgb) {
     return true;
 }
 
+#ifndef TPROBE_ATLAS_NO_FILTERED // runtime_atlas.hlsl leaves it out (docs/runtime.md)
 // The hardware-filtered lookup (the contract at the top: no backface weight, no visibility, the
 // finest level with a brick at the cell alone; o.backface_weight, o.visibility and the visibility
 // band are ignored). False, and black, where no level has a brick at the point.
@@ -797,7 +809,7 @@ bool tprobe_atlas_sample_filtered(vec3 pos, vec3 n, TprobeAtlasOptions o, out ve
             vec4 k0 = textureLod(tprobe_atlas_sh0, uvw, 0.0) * inv_exposure;
             vec4 k1 = textureLod(tprobe_atlas_sh1, uvw, 0.0) * inv_exposure;
             vec4 k2 = textureLod(tprobe_atlas_sh2, uvw, 0.0) * inv_exposure;
-            s.sh = vec3[4](k0.xyz, vec3(k0.w, k1.xy), vec3(k1.zw, k2.x), k2.yzw);
+            s.sh[0] = k0.xyz, s.sh[1] = vec3(k0.w, k1.xy), s.sh[2] = vec3(k1.zw, k2.x), s.sh[3] = k2.yzw;
         }
 #endif
         rgb = tprobe_atlas_finish(s, 0.0, n, decode, want_sh, want_zonal);
@@ -810,5 +822,6 @@ vec3 tprobe_atlas_sample_filtered(vec3 pos, vec3 n, TprobeAtlasOptions o) {
     tprobe_atlas_sample_filtered(pos, n, o, rgb);
     return rgb;
 }
+#endif
 
 #endif

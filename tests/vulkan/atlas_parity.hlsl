@@ -1,0 +1,42 @@
+// Parity shader for tests/test_vulkan_atlas.cpp in HLSL: atlas_parity.comp's work through
+// include/tprobe/runtime/runtime_atlas.hlsl, compiled by glslang's HLSL front end
+// (glslangValidator -D --auto-sampled-textures) and run with the same bindings, push constants
+// and query layout. Compiled twice, as the GLSL one: the atlas as one 3D texture and, with
+// TPROBE_ATLAS_STACKED, the bricks stacked along z.
+struct Options {
+    uint count;
+    uint out_offset;
+    int decode;    // -1: the file's own, else a tprobe::Decode value
+    uint use_sh1;  // 0 or 1
+    uint filtered; // 0 here: runtime_atlas.hlsl has the exact lookup only
+    uint mutant;   // unused here: mutated copies are compiled apart
+};
+[[vk::push_constant]] ConstantBuffer<Options> pc;
+
+#define TPROBE_ATLAS_SET 0
+#define TPROBE_ATLAS_BINDING 0
+#define TPROBE_ATLAS_SH1
+#define TPROBE_ATLAS_TL2
+#include "tprobe/runtime/runtime_atlas.hlsl"
+
+// Mirrors test_vulkan_atlas.cpp's GpuQuery (std430, 64 bytes).
+struct Query {
+    float4 p; // xyz world position
+    float4 n; // xyz unit normal
+    float4 o; // normal_bias, backface_floor, visibility_start, visibility_end
+    uint4 f;  // backface_weight, visibility (0 or 1)
+};
+[[vk::binding(11)]] StructuredBuffer<Query> queries;
+[[vk::binding(12)]] RWStructuredBuffer<float4> results; // rgb, answered (0 or 1)
+
+[numthreads(64, 1, 1)] void main(uint3 id : SV_DispatchThreadID) {
+    uint i = id.x;
+    if (i >= pc.count) return;
+    Query q = queries[i];
+    TprobeAtlasOptions o;
+    o.normal_bias = q.o.x, o.backface_weight = q.f.x != 0u, o.backface_floor = q.o.y, o.visibility = q.f.y != 0u;
+    o.visibility_start = q.o.z, o.visibility_end = q.o.w, o.decode = pc.decode, o.use_sh1 = pc.use_sh1 != 0u;
+    float3 rgb;
+    bool lit = tprobe_atlas_sample(q.p.xyz, q.n.xyz, o, rgb); // runtime_atlas.hlsl has no filtered variant
+    results[pc.out_offset + i] = float4(rgb, lit ? 1.0 : 0.0);
+}
