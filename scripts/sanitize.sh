@@ -27,6 +27,7 @@ excluded=(
   "vulkan: runtime.hlsl through glslang's HLSL front end on lavapipe matches the C\+\+ runtime"
   "vulkan: parity fails on mutated copies of runtime.hlsl"
   "vulkan atlas: runtime_atlas.hlsl through glslang's HLSL front end matches rt::Atlas::sample"
+  "vulkan atlas: the hardware-filtered variant in HLSL matches rt::Atlas::sample_filtered"
   "vulkan atlas: parity fails on mutated copies of runtime_atlas.hlsl"
   "readme: every C\+\+, C, GLSL and HLSL block compiles as written"
   "ktx2: three.js's KTX2Loader builds the light textures with the exported sizes, formats and texels"

@@ -55,6 +55,9 @@ TEST_CASE("vulkan atlas: the hardware-filtered variant matches rt::Atlas::sample
 TEST_CASE("vulkan atlas: runtime_atlas.hlsl through glslang's HLSL front end matches rt::Atlas::sample", "[vulkan][hlsl][atlas]") {
     unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
 }
+TEST_CASE("vulkan atlas: the hardware-filtered variant in HLSL matches rt::Atlas::sample_filtered", "[vulkan][hlsl][atlas]") {
+    unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
+}
 TEST_CASE("vulkan atlas: parity fails on mutated copies of runtime_atlas.hlsl", "[vulkan][hlsl][atlas]") {
     unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
 }
@@ -686,6 +689,10 @@ TEST_CASE("vulkan atlas: the hardware-filtered variant matches rt::Atlas::sample
 
 TEST_CASE("vulkan atlas: runtime_atlas.hlsl through glslang's HLSL front end matches rt::Atlas::sample", "[vulkan][hlsl][atlas]") {
     run_all(false, Language::hlsl);
+}
+
+TEST_CASE("vulkan atlas: the hardware-filtered variant in HLSL matches rt::Atlas::sample_filtered", "[vulkan][hlsl][atlas]") {
+    run_all(true, Language::hlsl);
 }
 
 // runtime_atlas.hlsl's own lines (its resources and the GLSL texture calls it maps): copies with

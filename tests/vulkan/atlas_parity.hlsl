@@ -8,7 +8,7 @@ struct Options {
     uint out_offset;
     int decode;    // -1: the file's own, else a tprobe::Decode value
     uint use_sh1;  // 0 or 1
-    uint filtered; // 0 here: runtime_atlas.hlsl has the exact lookup only
+    uint filtered; // 1: tprobe_atlas_sample_filtered, else tprobe_atlas_sample
     uint mutant;   // unused here: mutated copies are compiled apart
 };
 [[vk::push_constant]] ConstantBuffer<Options> pc;
@@ -37,6 +37,11 @@ struct Query {
     o.normal_bias = q.o.x, o.backface_weight = q.f.x != 0u, o.backface_floor = q.o.y, o.visibility = q.f.y != 0u;
     o.visibility_start = q.o.z, o.visibility_end = q.o.w, o.decode = pc.decode, o.use_sh1 = pc.use_sh1 != 0u;
     float3 rgb;
-    bool lit = tprobe_atlas_sample(q.p.xyz, q.n.xyz, o, rgb); // runtime_atlas.hlsl has no filtered variant
+    // if / else, not ?: (HLSL evaluates both arms, and both write rgb).
+    bool lit;
+    if (pc.filtered != 0u)
+        lit = tprobe_atlas_sample_filtered(q.p.xyz, q.n.xyz, o, rgb);
+    else
+        lit = tprobe_atlas_sample(q.p.xyz, q.n.xyz, o, rgb);
     results[pc.out_offset + i] = float4(rgb, lit ? 1.0 : 0.0);
 }

@@ -760,7 +760,6 @@ bool tprobe_atlas_sample(vec3 pos, vec3 n, TprobeAtlasOptions o, out vec3 rgb) {
     return true;
 }
 
-#ifndef TPROBE_ATLAS_NO_FILTERED // runtime_atlas.hlsl leaves it out (docs/runtime.md)
 // The hardware-filtered lookup (the contract at the top: no backface weight, no visibility, the
 // finest level with a brick at the cell alone; o.backface_weight, o.visibility and the visibility
 // band are ignored). False, and black, where no level has a brick at the point.
@@ -822,6 +821,5 @@ vec3 tprobe_atlas_sample_filtered(vec3 pos, vec3 n, TprobeAtlasOptions o) {
     tprobe_atlas_sample_filtered(pos, n, o, rgb);
     return rgb;
 }
-#endif
 
 #endif

@@ -1,16 +1,19 @@
 // tprobe runtime for HLSL: sample a baked probe volume from its brick atlas with
-// runtime_atlas.glsl's exact lookup itself (tprobe_atlas_sample and its options, as documented
-// there). The hardware-filtered tprobe_atlas_sample_filtered is left out: through glslang's HLSL
-// front end it does not yet give the C++ answers on lavapipe.
-// This file declares the atlas's resources in HLSL, maps the GLSL names runtime_atlas.glsl uses
-// (runtime_glsl_names.hlsl, and texelFetch as Load) and includes it. The resources and bindings
+// runtime_atlas.glsl's lookups themselves (tprobe_atlas_sample, tprobe_atlas_sample_filtered and
+// their options, as documented there). This file declares the atlas's resources in HLSL, maps
+// the GLSL names runtime_atlas.glsl uses (runtime_glsl_names.hlsl; texelFetch as Load,
+// textureLod as SampleLevel through tprobe_atlas_linear, textureSize as GetDimensions) and
+// includes it. The resources and bindings
 // are runtime_atlas.glsl's: from TPROBE_ATLAS_BINDING (default 0) in space TPROBE_ATLAS_SET
 // (default 0), +0 the header as a constant buffer of 32 uint4, +1 +2 the irradiance arrays
 // (Texture3D<float4>), +3 the probe texels (Texture3D<uint4>), +4 +5 the indirection and
 // visibility sections (StructuredBuffer<uint>), with TPROBE_ATLAS_SH1 +6..+8 the SH L1 arrays,
-// with TPROBE_ATLAS_TL2 +9 +10 the tl2 texels (Texture3D<uint4>). Compiled with glslang's
+// with TPROBE_ATLAS_TL2 +9 +10 the tl2 texels (Texture3D<uint4>). textureLod samples through
+// tprobe_atlas_linear, a linear clamp-to-edge SamplerState the host binds; compiled with glslang's
 // --auto-sampled-textures (as tests/test_vulkan_atlas.cpp does), the textures are combined image
-// samplers at those bindings, exactly as runtime_atlas.glsl's.
+// samplers at those bindings instead, exactly as runtime_atlas.glsl's.
+// Note for callers: HLSL evaluates both arms of ?:, so call the lookups (which write an out
+// parameter) from if / else, never from a conditional expression.
 #ifndef TPROBE_RUNTIME_ATLAS_HLSL
 #define TPROBE_RUNTIME_ATLAS_HLSL
 
@@ -38,10 +41,17 @@
 [[vk::binding(TPROBE_ATLAS_BINDING + 9, TPROBE_ATLAS_SET)]] Texture3D<uint4> tprobe_atlas_tl2a;  // tl2 bytes 0-15
 [[vk::binding(TPROBE_ATLAS_BINDING + 10, TPROBE_ATLAS_SET)]] Texture3D<uint4> tprobe_atlas_tl2b; // bytes 16-21, 0, 0
 #endif
+SamplerState tprobe_atlas_linear;
 #define TPROBE_ATLAS_RESOURCES_DECLARED
-#define TPROBE_ATLAS_NO_FILTERED
 
 #define texelFetch(tex, texel, lod) (tex).Load(int4((texel), (lod)))
+#define textureLod(tex, uvw, lod) (tex).SampleLevel(tprobe_atlas_linear, (uvw), (lod))
+int3 tprobe_hlsl_texture_size(Texture3D<float4> tex, int lod) {
+    uint w, h, d, levels;
+    tex.GetDimensions(uint(lod), w, h, d, levels);
+    return int3(int(w), int(h), int(d));
+}
+#define textureSize tprobe_hlsl_texture_size
 
 #include "runtime_atlas.glsl"
 
