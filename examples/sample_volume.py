@@ -3,8 +3,10 @@
 print the irradiance at points, with the exact bits of the C++ runtime.
 
     sample_volume.py LIBTPROBE_RT VOLUME X Y Z [NX NY NZ] [--decode D] [--hex]
+    sample_volume.py LIBTPROBE_RT VOLUME --stdin [--hex]
 
 LIBTPROBE_RT is the path of libtprobe_rt.so (the runtime package component installs it). With
+--stdin, each input line "X Y Z NX NY NZ [DECODE]" gives one lookup and one output line. With
 --hex the RGB floats are printed as their IEEE bit patterns, for exact comparisons."""
 import ctypes
 import struct
@@ -37,15 +39,31 @@ def load_library(path):
     return lib
 
 
+def sample(lib, vol, point, normal, decode, hexbits):
+    floats3 = ctypes.c_float * 3
+    p, n = floats3(*point), floats3(*normal)
+    opt = Options()
+    lib.tprobe_rt_default_options(ctypes.byref(opt))
+    opt.decode = decode
+    rgb = floats3()
+    answered = lib.tprobe_rt_sample(vol, p, n, ctypes.byref(opt), rgb)
+    if hexbits:
+        return "%d %s" % (answered, " ".join("%08x" % struct.unpack("<I", struct.pack("<f", c))[0] for c in rgb))
+    if answered:
+        return "%u probes; irradiance %g %g %g W m^-2" % (lib.tprobe_rt_probe_count(vol), rgb[0], rgb[1], rgb[2])
+    return "no valid probe around the point"
+
+
 def main(argv):
     hexbits = "--hex" in argv
-    args = [a for a in argv if a != "--hex"]
+    from_stdin = "--stdin" in argv
+    args = [a for a in argv if a not in ("--hex", "--stdin")]
     decode = -1
     if "--decode" in args:
         i = args.index("--decode")
         decode = int(args[i + 1])
         del args[i:i + 2]
-    if len(args) not in (5, 8):
+    if len(args) not in ((2,) if from_stdin else (5, 8)):
         sys.stderr.write(__doc__)
         return 2
     lib = load_library(args[0])
@@ -54,20 +72,15 @@ def main(argv):
     if status != 0:
         sys.stderr.write("sample_volume.py: %s: %s\n" % (args[1], lib.tprobe_rt_status_text(status).decode()))
         return 1
-    floats3 = ctypes.c_float * 3
-    p = floats3(*[float(x) for x in args[2:5]])
-    n = floats3(*([float(x) for x in args[5:8]] if len(args) == 8 else [0.0, 1.0, 0.0]))
-    opt = Options()
-    lib.tprobe_rt_default_options(ctypes.byref(opt))
-    opt.decode = decode
-    rgb = floats3()
-    answered = lib.tprobe_rt_sample(vol, p, n, ctypes.byref(opt), rgb)
-    if hexbits:
-        print("%d %s" % (answered, " ".join("%08x" % struct.unpack("<I", struct.pack("<f", c))[0] for c in rgb)))
-    elif answered:
-        print("%u probes; irradiance %g %g %g W m^-2" % (lib.tprobe_rt_probe_count(vol), rgb[0], rgb[1], rgb[2]))
+    if from_stdin:
+        for line in sys.stdin:
+            f = line.split()
+            if not f:
+                continue
+            print(sample(lib, vol, [float(x) for x in f[0:3]], [float(x) for x in f[3:6]], int(f[6]) if len(f) > 6 else decode, hexbits))
     else:
-        print("no valid probe around the point")
+        normal = [float(x) for x in args[5:8]] if len(args) == 8 else [0.0, 1.0, 0.0]
+        print(sample(lib, vol, [float(x) for x in args[2:5]], normal, decode, hexbits))
     lib.tprobe_rt_free(vol)
     return 0
 

@@ -14,8 +14,10 @@ export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
 export TPROBE_SANITIZED=1 # tests/test_option_values.cpp: refused values on one option per command
 # lavapipe and OpenMPI run under the sanitizers too: the Vulkan and MPI tests must not skip here either.
 # Left out here, each proved by the plain run and costly or meaningless under ASan:
-# - two numeric tests over a quarter of this run's time (191 s and 73 s of 940): the classroom
-#   walls' continuity (its lookups run in other sanitized tests) and the GLSL mutants;
+# - numeric tests whose code every other sanitized test runs too: the classroom walls' continuity
+#   (191 s here; its lookups run in other sanitized tests), the GLSL mutants (73 s), compare's
+#   intervals on three point sets (15 s; compare runs in the CLI tests) and rejection's identical
+#   placements (16 s; placement runs in every bake);
 # - the shaders' other properties: the HLSL parity and mutants (runtime.hlsl and
 #   runtime_atlas.hlsl are the GLSL files' sources, whose parity runs here) and the README's blocks (compiler runs, no library code);
 # - the JavaScript and Python consumers (three.js under Node; Python's ctypes, which cannot load
@@ -24,6 +26,8 @@ export TPROBE_SANITIZED=1 # tests/test_option_values.cpp: refused values on one 
 excluded=(
   "visibility: lookups on the classroom walls are continuous and follow the reference"
   "vulkan: parity fails on mutated copies of runtime.glsl"
+  "hostile: compare's relative RMSE on three point sets agrees within the printed intervals"
+  "rejection: shipped scenes place the same probes with and without it"
   "vulkan: runtime.hlsl through glslang's HLSL front end on lavapipe matches the C\+\+ runtime"
   "vulkan: parity fails on mutated copies of runtime.hlsl"
   "vulkan atlas: runtime_atlas.hlsl through glslang's HLSL front end matches rt::Atlas::sample"

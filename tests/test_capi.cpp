@@ -139,20 +139,16 @@ TEST_CASE("c api: Python's ctypes reads a volume through libtprobe_rt with the C
     rt::Volume vol;
     REQUIRE(vol.load(aligned.data(), aligned.size()) == rt::Status::ok);
     std::vector<float> p, n;
-    lookups_around(v, 12, p, n);
+    lookups_around(v, 40, p, n);
+    // One Python process for every lookup (--stdin): a line "x y z nx ny nz decode" each.
+    std::string input, expected;
     int answered = 0;
     for (std::size_t i = 0; i < p.size() / 3; ++i)
         for (int decode : {-1, int(Decode::tz), int(Decode::geomerics)}) {
-            char cmd[1024];
-            std::snprintf(cmd, sizeof cmd, "python3 %s %s %s %.9g %.9g %.9g %.9g %.9g %.9g --decode %d --hex 2>&1",
-                          tprobe_test::source_path("examples/sample_volume.py").c_str(), TPROBE_RT_LIBRARY, path.c_str(), p[3 * i],
-                          p[3 * i + 1], p[3 * i + 2], n[3 * i], n[3 * i + 1], n[3 * i + 2], decode);
-            FILE* f = popen(cmd, "r");
-            REQUIRE(f);
-            char line[256] = {0};
-            const bool got = std::fgets(line, sizeof line, f) != nullptr;
-            pclose(f);
-            REQUIRE(got);
+            char line[256];
+            std::snprintf(line, sizeof line, "%.9g %.9g %.9g %.9g %.9g %.9g %d\n", p[3 * i], p[3 * i + 1], p[3 * i + 2], n[3 * i],
+                          n[3 * i + 1], n[3 * i + 2], decode);
+            input += line;
             rt::SampleOptions o;
             o.decode = decode;
             float rgb[3];
@@ -160,9 +156,22 @@ TEST_CASE("c api: Python's ctypes reads a volume through libtprobe_rt with the C
             answered += a;
             std::uint32_t bits[3];
             std::memcpy(bits, rgb, sizeof bits);
-            char expect[64];
-            std::snprintf(expect, sizeof expect, "%d %08x %08x %08x\n", a ? 1 : 0, bits[0], bits[1], bits[2]);
-            CHECK(std::string(line) == expect);
+            std::snprintf(line, sizeof line, "%d %08x %08x %08x\n", a ? 1 : 0, bits[0], bits[1], bits[2]);
+            expected += line;
         }
+    tprobe_test::write_text(dir + "/points.txt", input);
+    const std::string cmd = "python3 " + tprobe_test::source_path("examples/sample_volume.py") + " " + TPROBE_RT_LIBRARY + " " + path +
+                            " --stdin --hex < " + dir + "/points.txt 2>&1";
+    std::string output;
+    {
+        FILE* f = popen(cmd.c_str(), "r");
+        REQUIRE(f);
+        char buf[4096];
+        std::size_t got;
+        while ((got = std::fread(buf, 1, sizeof buf, f)) > 0)
+            output.append(buf, got);
+        CHECK(pclose(f) == 0);
+    }
+    CHECK(output == expected);
     CHECK(answered > 0);
 }

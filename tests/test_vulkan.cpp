@@ -264,10 +264,15 @@ struct Run {
     std::uint64_t outside_lit = 0; // far-outside points lit on either side
 };
 
-// Every combination of ExportOptions' flags (kFlags).
+// Every combination of ExportOptions' flags (kFlags); under the sanitizers (scripts/sanitize.sh sets TPROBE_SANITIZED,
+// where a lookup costs several times as much) every fourth, none and all among them: the plain run
+// has compared them all, and the sanitizers look for memory and UB errors, which the same code
+// paths show on fewer combinations.
 std::vector<ExportOptions> all_exports() {
+    const bool sanitized = std::getenv("TPROBE_SANITIZED") != nullptr;
     std::vector<ExportOptions> v;
     for (unsigned m = 0; m < (1u << kFlagCount); ++m) {
+        if (sanitized && m % 4 != 0 && m != (1u << kFlagCount) - 1) continue;
         ExportOptions eo;
         for (int f = 0; f < kFlagCount; ++f)
             eo.*kFlags[f] = (m >> f) & 1u;
