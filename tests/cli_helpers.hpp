@@ -18,8 +18,9 @@ struct RunResult {
     std::string output; // stdout and stderr together
 };
 
-inline RunResult run_cli(const std::string& args) {
-    const std::string cmd = std::string(TPROBE_CLI) + " " + args + " 2>&1";
+// Runs a shell command and returns its exit status and everything it printed (stdout; add 2>&1
+// for stderr too).
+inline RunResult run_command(const std::string& cmd) {
     RunResult r;
     FILE* p = popen(cmd.c_str(), "r");
     if (!p) return r;
@@ -30,6 +31,10 @@ inline RunResult run_cli(const std::string& args) {
     const int st = pclose(p);
     r.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
     return r;
+}
+
+inline RunResult run_cli(const std::string& args) {
+    return run_command(std::string(TPROBE_CLI) + " " + args + " 2>&1");
 }
 
 inline std::string temp_dir(const std::string& name) {

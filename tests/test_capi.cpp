@@ -162,16 +162,8 @@ TEST_CASE("c api: Python's ctypes reads a volume through libtprobe_rt with the C
     tprobe_test::write_text(dir + "/points.txt", input);
     const std::string cmd = "python3 " + tprobe_test::source_path("examples/sample_volume.py") + " " + TPROBE_RT_LIBRARY + " " + path +
                             " --stdin --hex < " + dir + "/points.txt 2>&1";
-    std::string output;
-    {
-        FILE* f = popen(cmd.c_str(), "r");
-        REQUIRE(f);
-        char buf[4096];
-        std::size_t got;
-        while ((got = std::fread(buf, 1, sizeof buf, f)) > 0)
-            output.append(buf, got);
-        CHECK(pclose(f) == 0);
-    }
-    CHECK(output == expected);
+    const tprobe_test::RunResult r = tprobe_test::run_command(cmd);
+    CHECK(r.status == 0);
+    CHECK(r.output == expected);
     CHECK(answered > 0);
 }

@@ -272,16 +272,9 @@ TEST_CASE("ktx2: three.js's KTX2Loader builds the light textures with the export
         Ktx2Stats ks;
         export_ktx2(v, dir, eo, float32, ks);
         const std::string cmd = "node " + tprobe_test::source_path("tests/node/ktx2_three.mjs") + " " + dir + " 997 2>&1";
-        std::string output;
-        {
-            FILE* f = popen(cmd.c_str(), "r");
-            REQUIRE(f);
-            char buf[65536];
-            std::size_t n;
-            while ((n = std::fread(buf, 1, sizeof buf, f)) > 0)
-                output.append(buf, n);
-            REQUIRE(pclose(f) == 0);
-        }
+        const tprobe_test::RunResult r = tprobe_test::run_command(cmd);
+        REQUIRE(r.status == 0);
+        const std::string& output = r.output;
         INFO(output.substr(0, 2000));
         const nlohmann::json rows = nlohmann::json::parse(output);
         const nlohmann::json d = nlohmann::json::parse(tprobe_test::read_bytes(dir + "/volume.json"));
