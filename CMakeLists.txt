@@ -80,13 +80,13 @@ set(TPROBE_RUNTIME_HEADERS
 set(TPROBE_PUBLIC_HEADERS
   include/tprobe/bake.hpp include/tprobe/denoise.hpp
   include/tprobe/error.hpp include/tprobe/export.hpp include/tprobe/image.hpp include/tprobe/limits.hpp include/tprobe/output_paths.hpp include/tprobe/probe_volume.hpp
-  include/tprobe/reference.hpp include/tprobe/scene.hpp
+  include/tprobe/reference.hpp include/tprobe/scene.hpp include/tprobe/scene_gltf.hpp
   include/tprobe/threads.hpp include/tprobe/version.hpp include/tprobe/volume_io.hpp)
 set(TPROBE_EVAL_HEADERS
   include/tprobe/eval/compare.hpp include/tprobe/eval/compare_env.hpp include/tprobe/eval/query.hpp include/tprobe/eval/render.hpp
-  include/tprobe/eval/sweep.hpp)
+  include/tprobe/eval/sweep.hpp include/tprobe/eval/viewer.hpp)
 set(TPROBE_SOURCES
-  src/scene/scene_json.cpp src/scene/scene_build.cpp src/scene/mesh_io.cpp
+  src/scene/scene_json.cpp src/scene/scene_build.cpp src/scene/mesh_io.cpp src/scene/export_gltf.cpp
   src/trace/tracer.cpp src/trace/integrator.cpp src/trace/wavefront.cpp src/trace/environment.cpp src/trace/reference.cpp
   src/bake/bake.cpp src/bake/probe_estimator.cpp src/bake/probe_grid.cpp src/bake/checkpoint.cpp src/bake/denoise.cpp
   src/bake/memory.cpp src/bake/threads.cpp
@@ -94,7 +94,7 @@ set(TPROBE_SOURCES
   src/io/version.cpp src/io/ktx2.cpp src/io/export_ktx2.cpp)
 set(TPROBE_EVAL_SOURCES
   src/eval/query.cpp src/eval/compare.cpp src/eval/compare_env.cpp src/eval/sweep.cpp src/eval/render.cpp
-  src/eval/chart.cpp)
+  src/eval/chart.cpp src/eval/viewer.cpp)
 
 # Header-only math core and runtime (standard library + NanoVDB only). Installed as tprobe::runtime.
 add_library(tprobe_core INTERFACE)
@@ -126,7 +126,7 @@ target_link_libraries(tprobe_rt PUBLIC tprobe_core PRIVATE $<BUILD_INTERFACE:tpr
 add_library(tprobe_eval STATIC ${TPROBE_EVAL_SOURCES} ${TPROBE_EVAL_HEADERS})
 set_target_properties(tprobe_eval PROPERTIES EXPORT_NAME eval)
 target_include_directories(tprobe_eval PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(tprobe_eval PUBLIC tprobe PRIVATE $<BUILD_INTERFACE:tprobe_warnings> embree OpenEXR::OpenEXR)
+target_link_libraries(tprobe_eval PUBLIC tprobe PRIVATE $<BUILD_INTERFACE:tprobe_warnings> embree OpenEXR::OpenEXR nlohmann_json::nlohmann_json)
 
 # The CLI: what tprobe and tprobe-mpi share (the bake command, option validators, printing) in one
 # static library, compiled once; CLI11 and nlohmann-json precompiled, since parsing CLI11 alone
@@ -140,6 +140,9 @@ list(REMOVE_ITEM TPROBE_CLI_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/cli/cmd_bake.cpp
 add_executable(tprobe_cli ${TPROBE_CLI_SOURCES})
 set_target_properties(tprobe_cli PROPERTIES OUTPUT_NAME tprobe)
 target_link_libraries(tprobe_cli PRIVATE tprobe_cli_common tprobe_warnings)
+# `tprobe view` finds the page in TPROBE_VIEWER_DIR, share/tprobe/viewer beside the installed
+# binary, or this source tree (viewer/, with viewer/node_modules from scripts/setup.sh).
+target_compile_definitions(tprobe_cli PRIVATE TPROBE_VIEWER_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 target_precompile_headers(tprobe_cli REUSE_FROM tprobe_cli_common)
 # Each command file instantiates CLI11's option machinery again: compiled as one unit, once.
 set_target_properties(tprobe_cli tprobe_cli_common PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
@@ -237,6 +240,15 @@ if(TARGET tprobe_mpi)
 endif()
 install(FILES ${TPROBE_PUBLIC_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe COMPONENT library)
 install(FILES ${TPROBE_EVAL_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe/eval COMPONENT library)
+# The browser viewer `tprobe view` serves (share/tprobe/viewer: the page, the runtime's GLSL and
+# the three.js modules it imports, as eval/viewer.hpp's kViewerThreeFiles lists them).
+install(DIRECTORY viewer/page/ DESTINATION ${CMAKE_INSTALL_DATADIR}/tprobe/viewer/page COMPONENT library)
+install(FILES include/tprobe/runtime/runtime_atlas.glsl DESTINATION ${CMAKE_INSTALL_DATADIR}/tprobe/viewer COMPONENT library)
+foreach(f build/three.module.js build/three.core.js examples/jsm/controls/OrbitControls.js examples/jsm/loaders/GLTFLoader.js
+          examples/jsm/utils/BufferGeometryUtils.js examples/jsm/utils/SkeletonUtils.js)
+  get_filename_component(d ${f} DIRECTORY)
+  install(FILES viewer/node_modules/three/${f} DESTINATION ${CMAKE_INSTALL_DATADIR}/tprobe/viewer/three/${d} COMPONENT library OPTIONAL)
+endforeach()
 install(FILES ${TPROBE_CORE_BAKE_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe/core COMPONENT library)
 install(FILES ${TPROBE_CORE_RUNTIME_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe/core COMPONENT runtime)
 install(FILES ${TPROBE_RUNTIME_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tprobe/runtime COMPONENT runtime)

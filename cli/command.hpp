@@ -31,5 +31,6 @@ Command add_info(CLI::App& app, Common& common);
 Command add_query(CLI::App& app, Common& common);
 Command add_reference(CLI::App& app, Common& common);
 Command add_merge(CLI::App& app, Common& common);
+Command add_view(CLI::App& app, Common& common);
 
 } // namespace tprobe::cli

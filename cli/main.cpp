@@ -27,7 +27,7 @@ int main(int argc, char** argv) {
     const std::vector<cli::Command> commands{
         cli::add_bake(app, common),    cli::add_denoise(app, common),     cli::add_export(app, common), cli::add_render(app, common),
         cli::add_compare(app, common), cli::add_compare_env(app, common), cli::add_sweep(app, common),  cli::add_info(app, common),
-        cli::add_query(app, common),   cli::add_reference(app, common),   cli::add_merge(app, common)};
+        cli::add_query(app, common),   cli::add_reference(app, common),   cli::add_merge(app, common),  cli::add_view(app, common)};
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

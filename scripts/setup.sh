@@ -9,6 +9,7 @@ packages=(
   libopenexr-dev libimath-dev libglm-dev libtbb-dev catch2
   nlohmann-json3-dev libcli11-dev libtinyobjloader-dev libtinygltf-dev libstb-dev
   glslang-tools mesa-vulkan-drivers libvulkan-dev libopenmpi-dev openmpi-bin python3 clang-format nodejs
+  chromium
 )
 missing=()
 for p in "${packages[@]}"; do
@@ -30,9 +31,11 @@ if ! command -v npm >/dev/null 2>&1; then
   $SUDO apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends npm >/dev/null
 fi
-# The JavaScript the tests run (tests/node/: three.js), exactly as package-lock.json pins it.
-node_dir="$root/tests/node"
-if [ ! -f "$node_dir/node_modules/.package-lock.json" ] || [ "$node_dir/package-lock.json" -nt "$node_dir/node_modules/.package-lock.json" ]; then
-  echo "setup: installing tests/node's packages (npm ci)"
-  npm ci --prefix "$node_dir" --no-audit --no-fund --loglevel=error >/dev/null
-fi
+# The JavaScript the viewer serves (viewer/: three.js) and the tests run (tests/node/: three.js and
+# Playwright, which drives Debian's Chromium), exactly as each package-lock.json pins it.
+for node_dir in "$root/viewer" "$root/tests/node"; do
+  if [ ! -f "$node_dir/node_modules/.package-lock.json" ] || [ "$node_dir/package-lock.json" -nt "$node_dir/node_modules/.package-lock.json" ]; then
+    echo "setup: installing ${node_dir#"$root"/}'s packages (npm ci)"
+    npm ci --prefix "$node_dir" --no-audit --no-fund --loglevel=error >/dev/null
+  fi
+done

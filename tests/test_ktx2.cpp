@@ -211,11 +211,29 @@ TEST_CASE("ktx2: export --ktx2 textures pass the reader, and volume.json and the
                 std::memcpy(&h, irr.texels.data() + 8 * texel + 6, 2);
                 y = half_bits_to_float(h) / exposure;
             }
-            const double err = std::fabs(double(y) - double(r.t.Y)) / std::max(1e-6, double(std::fabs(r.t.Y)));
+            // Every array's texel: Y, the chroma of the second irradiance array and SH L1's last
+            // coefficient in the third SH array (each array follows the one before it at the atlas's
+            // full extent, used brick slots or not).
+            auto light = [&](const char* name, int channel) {
+                const Ktx2& k = tex.at(name);
+                if (float32) {
+                    float x;
+                    std::memcpy(&x, k.texels.data() + 16 * texel + 4 * std::size_t(channel), 4);
+                    return x;
+                }
+                std::uint16_t hb;
+                std::memcpy(&hb, k.texels.data() + 8 * texel + 2 * std::size_t(channel), 2);
+                return half_bits_to_float(hb) / exposure;
+            };
+            const double scale = std::max(1e-6, double(std::fabs(r.t.Y)));
+            const double err =
+                std::max({std::fabs(double(y) - double(r.t.Y)) / scale, std::fabs(light("irradiance_1.ktx2", 0) - r.t.Co) / scale,
+                          std::fabs(light("irradiance_1.ktx2", 1) - r.t.Cg) / scale,
+                          std::fabs(light("sh1_2.ktx2", 3) - r.sh.c[3].z) / std::max(1e-6, double(std::fabs(r.sh.c[0].z)))});
             if (err > worst) worst = err, worst_index = p;
             ++checked;
         }
-        INFO("worst relative difference of Y " << worst << " at probe " << worst_index);
+        INFO("worst relative difference of Y, Co, Cg and SH L1 c3.b " << worst << " at probe " << worst_index);
         CHECK(checked > 100u);
         CHECK(worst < 1e-3); // half precision
         // An export into a folder that is not empty is refused, and the folder is left as it was.

@@ -156,8 +156,9 @@ TEST_CASE("layout: the CLI and the examples use the public API only", "[layout]"
             } else {
                 // Third-party and POSIX headers the tools themselves use (the library's
                 // dependencies, OpenVDB, TBB, Embree, stay behind the public API; MPI is
-                // tprobe-mpi's alone).
-                CHECK(std::regex_match(i.path, std::regex("(CLI|nlohmann)/.*|unistd\\.h|signal\\.h|mpi\\.h")));
+                // tprobe-mpi's alone; the sockets are `tprobe view`'s server's).
+                CHECK(std::regex_match(i.path, std::regex("(CLI|nlohmann)/.*|unistd\\.h|signal\\.h|mpi\\.h|"
+                                                          "arpa/inet\\.h|netinet/in\\.h|poll\\.h|sys/socket\\.h")));
             }
         }
     }
@@ -198,7 +199,8 @@ const std::vector<std::pair<std::string, std::string>> kPublicOwner = {
     {"output_paths.hpp", "io"},       {"version.hpp", "io"},       {"scene.hpp", "scene"},
     {"reference.hpp", "trace"},       {"bake.hpp", "bake"},        {"denoise.hpp", "bake"},
     {"threads.hpp", "bake"},          {"eval/query.hpp", "eval"},  {"eval/compare.hpp", "eval"},
-    {"eval/compare_env.hpp", "eval"}, {"eval/render.hpp", "eval"}, {"eval/sweep.hpp", "eval"}};
+    {"eval/compare_env.hpp", "eval"}, {"eval/render.hpp", "eval"}, {"eval/sweep.hpp", "eval"},
+    {"scene_gltf.hpp", "scene"},      {"eval/viewer.hpp", "eval"}};
 int area_rank(const std::string& area) {
     for (std::size_t k = 0; k < kAreas.size(); ++k)
         if (kAreas[k] == area) return int(k);

@@ -130,8 +130,10 @@ void export_ktx2(const ProbeVolume& vol, const std::string& dir, const ExportOpt
         throw Error(std::string("export --ktx2: the atlas does not load: ") + rt::atlas_status_text(s));
     const rt::AtlasHeader& h = *atlas.header();
     const auto* base = reinterpret_cast<const unsigned char*>(bytes.data());
-    const std::uint64_t texels = std::uint64_t(h.brick_count) * (h.brick_size + 1) * (h.brick_size + 1) * (h.brick_size + 1);
     const std::uint32_t e = h.brick_size + 1, W = e * h.atlas_bricks[0], H = e * h.atlas_bricks[1], D = e * h.atlas_bricks[2];
+    // A texel array spans every brick slot of the atlas (runtime_atlas.hpp), used or not: the
+    // stride from one array to the next.
+    const std::uint64_t texels = std::uint64_t(W) * H * D;
     const std::string writer = std::string("tprobe ") + tool_version();
 
     Writer w{dir, {}};

@@ -76,6 +76,14 @@ layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 9) uniform usamp
 layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 10) uniform usampler3D tprobe_atlas_tl2b; // bytes 16-21, 0, 0
 #endif
 #endif
+// The indirection and visibility words. A host without storage buffers (WebGL2: viewer/shaders/)
+// declares its own resources and defines these two readers over textures.
+#ifndef TPROBE_ATLAS_INDIRECTION
+#define TPROBE_ATLAS_INDIRECTION(i) tprobe_atlas_indirection[i]
+#endif
+#ifndef TPROBE_ATLAS_VISIBILITY
+#define TPROBE_ATLAS_VISIBILITY(i) tprobe_atlas_visibility[i]
+#endif
 
 // AtlasHeader fields as 32-bit word indices (tests/test_glsl.cpp checks them against the struct).
 #define TPROBE_ATLAS_H_CHANNELS 8u
@@ -143,7 +151,7 @@ bool tprobe_atlas_texel_of(uint level, ivec3 ijk, out ivec3 texel) {
     if (any(lessThan(r, ivec3(0)))) return false;
     uvec3 b = uvec3(r >> shift), t = uvec3(r) & (bs - 1u);
     if (any(greaterThanEqual(b, bricks))) return false;
-    uint e = tprobe_atlas_indirection[tprobe_atlas_word(lw + 6u) + (b.z * bricks.y + b.y) * bricks.x + b.x];
+    uint e = TPROBE_ATLAS_INDIRECTION(tprobe_atlas_word(lw + 6u) + (b.z * bricks.y + b.y) * bricks.x + b.x);
     if (e == 0u) return false;
     uvec3 at = uvec3(e & 1023u, (e >> 10u) & 1023u, (e >> 20u) & 1023u);
 #ifdef TPROBE_ATLAS_STACKED
@@ -159,7 +167,7 @@ bool tprobe_atlas_texel_of(uint level, ivec3 ijk, out ivec3 texel) {
 // visibility.hpp, on one 28-byte visibility entry.
 
 uint tprobe_atlas_vis_byte(uint entry, uint b) {
-    return (tprobe_atlas_visibility[TPROBE_ATLAS_VISIBILITY_WORDS * entry + (b >> 2u)] >> (8u * (b & 3u))) & 255u;
+    return (TPROBE_ATLAS_VISIBILITY(TPROBE_ATLAS_VISIBILITY_WORDS * entry + (b >> 2u)) >> (8u * (b & 3u))) & 255u;
 }
 uint tprobe_atlas_plane_index(uint entry, uint b) { // direction b's palette index (7: no hit)
     uint bit = 3u * b, at = 15u + (bit >> 3u);      // kPlaneIndices
@@ -192,8 +200,11 @@ float tprobe_atlas_occlusion_ratio(uint entry, vec3 d) {
     int least = 9 * lz + 3 * ly + (1 - lz - ly);
     int sign_big = big == 1 ? sx : big == 3 ? sy : sz, sign_least = least == 1 ? sx : least == 3 ? sy : sz;
     int corner = 13 + sz * 9 + sy * 3 + sx, face = 13 + sign_big * big, edge = corner - sign_least * least;
-    int lin[3] = {face, edge, corner}; // initializer lists: GLSL 4.20 and HLSL alike
-    precise float b[3] = {c1 - c2, c2 - c3, c3};
+    // Element by element: GLSL ES 3.00 has neither initializer lists nor HLSL array constructors.
+    int lin[3];
+    lin[0] = face, lin[1] = edge, lin[2] = corner;
+    precise float b[3];
+    b[0] = c1 - c2, b[1] = c2 - c3, b[2] = c3;
     precise float inv_band = c1 > 0.0 ? 1.0 / (0.0500000007 * c1) : 0.0; // kPlaneFade
     precise float rho = 0.0;
     for (int k = 0; k < 3; ++k) {
@@ -572,7 +583,8 @@ vec3 tprobe_atlas_tl2_irradiance(float ycc[27], vec3 n) {
     precise float a4 = 0.785398185 * ((1.09254849 * n.x) * n.y), a5 = 0.785398185 * ((1.09254849 * n.y) * n.z);
     precise float a6 = 0.785398185 * (0.31539157 * ((3.0 * n.z) * n.z - 1.0));
     precise float a7 = 0.785398185 * ((1.09254849 * n.x) * n.z), a8 = 0.785398185 * (0.546274245 * (n.x * n.x - n.y * n.y));
-    float a[9] = {a0, a1, a2, a3, a4, a5, a6, a7, a8};
+    float a[9];
+    a[0] = a0, a[1] = a1, a[2] = a2, a[3] = a3, a[4] = a4, a[5] = a5, a[6] = a6, a[7] = a7, a[8] = a8;
     float r[9], g[9], b[9];
     for (int i = 0; i < 9; ++i) {
         precise vec3 rgb = tprobe_atlas_ycocg_to_rgb(ycc[i], ycc[9 + i], ycc[18 + i]);
@@ -595,7 +607,8 @@ float tprobe_atlas_zonal_ratio(float r, float t, float z_in) {
     precise float lo = 0.5 * (3.0 * r * r - 1.0);
     float z = z_in < lo ? lo : (z_in > 1.0 ? 1.0 : z_in);
     precise float A = 0.46875 * z, B = 0.5 * r, C = 0.25 - 0.15625 * z; // 15/32, 5/32
-    float cut[4] = {-1.0, 1.0, 1.0, 1.0};
+    float cut[4];
+    cut[0] = -1.0, cut[1] = 1.0, cut[2] = 1.0, cut[3] = 1.0;
     int n = 1;
     precise float disc = B * B - 4.0 * A * C;
     if (disc > 0.0) {
