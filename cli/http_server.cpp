@@ -8,12 +8,14 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <thread>
+#include <vector>
 
 namespace tprobe::cli {
 
@@ -72,12 +74,29 @@ bool send_all(int fd, const char* p, std::size_t n) {
     return true;
 }
 
-void answer(int fd, int code, const char* reason, const std::string& type, const std::string& body, bool head) {
+bool send_head(int fd, int code, const char* reason, const std::string& type, std::uint64_t length) {
     std::ostringstream h;
-    h << "HTTP/1.1 " << code << ' ' << reason << "\r\nContent-Type: " << type << "\r\nContent-Length: " << body.size()
+    h << "HTTP/1.1 " << code << ' ' << reason << "\r\nContent-Type: " << type << "\r\nContent-Length: " << length
       << "\r\nCache-Control: no-store\r\nX-Content-Type-Options: nosniff\r\nConnection: close\r\n\r\n";
     const std::string s = h.str();
-    if (send_all(fd, s.data(), s.size()) && !head) send_all(fd, body.data(), body.size());
+    return send_all(fd, s.data(), s.size());
+}
+void answer(int fd, int code, const char* reason, const std::string& type, const std::string& body, bool head) {
+    if (send_head(fd, code, reason, type, body.size()) && !head) send_all(fd, body.data(), body.size());
+}
+// A file in 1 MiB pieces (the atlas's textures reach hundreds of MB): its size first, then its bytes.
+void answer_file(int fd, const std::string& file, const std::string& target, bool head) {
+    std::ifstream in(file, std::ios::binary | std::ios::ate);
+    if (!in) return answer(fd, 500, "Internal Server Error", "text/plain", "cannot read " + target + "\n", head);
+    const std::uint64_t size = std::uint64_t(in.tellg());
+    in.seekg(0);
+    if (!send_head(fd, 200, "OK", content_type(file), size) || head) return;
+    std::vector<char> buf(std::size_t(1) << 20);
+    for (std::uint64_t left = size; left > 0 && in;) {
+        const std::size_t n = std::size_t(std::min<std::uint64_t>(left, buf.size()));
+        if (!in.read(buf.data(), std::streamsize(n)) || !send_all(fd, buf.data(), n)) return;
+        left -= n;
+    }
 }
 
 // One connection: one request (at most 16 KiB of head, 10 s to send it), one answer.
@@ -103,13 +122,7 @@ void handle(int fd, const std::string& root) {
     } else if (const std::string file = resolve_request_path(root, target); file.empty()) {
         answer(fd, 404, "Not Found", "text/plain", "not found: " + target + "\n", head);
     } else {
-        std::ifstream in(file, std::ios::binary);
-        std::ostringstream body;
-        body << in.rdbuf();
-        if (!in)
-            answer(fd, 500, "Internal Server Error", "text/plain", "cannot read " + target + "\n", head);
-        else
-            answer(fd, 200, "OK", content_type(file), body.str(), head);
+        answer_file(fd, file, target, head);
     }
     ::close(fd);
 }

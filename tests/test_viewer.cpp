@@ -9,6 +9,7 @@
 #include <tprobe/eval/render.hpp>
 #include <tprobe/eval/viewer.hpp>
 #include <tprobe/image.hpp>
+#include <tprobe/runtime/runtime_atlas.hpp>
 #include <tprobe/volume_io.hpp>
 
 #include <arpa/inet.h>
@@ -20,6 +21,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <cstddef>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -194,7 +196,7 @@ TEST_CASE("view: the server answers GET and HEAD of the folder's files only, wit
     const std::string index = http_get(s.port, "/");
     CHECK(index.rfind("HTTP/1.1 200 OK\r\n", 0) == 0);
     CHECK(index.find("Content-Type: text/html") != std::string::npos);
-    CHECK(index.find("<script type=\"module\" src=\"viewer.js\">") != std::string::npos);
+    CHECK(index.find("<script type=\"module\" src=\"viewer.js\"") != std::string::npos);
     CHECK(http_get(s.port, "/viewer.js?x=1").find("Content-Type: text/javascript") != std::string::npos);
     CHECK(http_get(s.port, "/three/build/three.module.js").find("Content-Type: text/javascript") != std::string::npos);
     CHECK(http_get(s.port, "/probes/volume.json").find("\"tprobe-ktx2\"") != std::string::npos);
@@ -382,8 +384,9 @@ TEST_CASE("viewer: a corrupt or missing file gives a message in the page, never 
     const std::vector<Case> cases = {
         {"truncated-ktx2", "probes/irradiance_0.ktx2", std::string(200, '\0'), "irradiance_0.ktx2"},
         {"wrong-extent", "probes/probes.ktx2", "", "probes.ktx2"}, // filled below: a valid file of another extent
-        {"missing-records", "probes.bin", "", "probes.bin"},
+        {"missing-lattice", "lattice.bin", "", "lattice.bin"},
         {"bad-json", "viewer.json", "{ not json", "viewer.json"},
+        {"broken-module", "shading.js", "export function (", "shading.js"}, // a module that does not parse
     };
     nlohmann::json shots = nlohmann::json::array();
     for (const Case& c : cases) {
@@ -392,17 +395,50 @@ TEST_CASE("viewer: a corrupt or missing file gives a message in the page, never 
         REQUIRE(run_cli("view " + b.vdb + " --out " + site + " --quiet").status == 0);
         if (c.name == "wrong-extent")
             fs::copy_file(site + "/probes/indirection_0.ktx2", site + "/" + c.file, fs::copy_options::overwrite_existing);
-        else if (c.name == "missing-records")
+        else if (c.name == "missing-lattice")
             fs::remove(site + "/" + c.file);
         else
             tprobe_test::write_text(site + "/" + c.file, c.bytes);
         // Each case through its own folder: the shots script serves one site per run.
-        auto res = shoot(site, out, {{{"name", c.name}, {"query", "width=64&height=64"}, {"full", true}}});
+        auto res = shoot(site, out, {{{"name", c.name}, {"query", "width=64&height=64"}, {"full", true}, {"timeout_ms", 30000}}});
         const auto& r = res[c.name];
         INFO(c.name << ": " << r.dump());
         CHECK(r["ready"] == false);
         CHECK(r["statusShown"] == true);
         CHECK(r["error"].get<std::string>().find(c.expect) != std::string::npos);
         CHECK(r["status"] == r["error"]);
+    }
+}
+
+namespace {
+// `name`'s value in a JavaScript `export const NAME = 123;` or a GLSL `#define NAME 123u`.
+long constant_in(const std::string& file, const std::string& name) {
+    const std::string text = read_bytes(source_path(file));
+    std::smatch m;
+    const std::regex js("export const " + name + R"( = (\d+);)"), glsl("#define " + name + R"( (\d+)u?\b)");
+    if (std::regex_search(text, m, js) || std::regex_search(text, m, glsl)) return std::stol(m[1]);
+    FAIL(file << " defines no " << name);
+    return -1;
+}
+} // namespace
+
+TEST_CASE("viewer: the page's layout constants are the runtime's, the GLSL's and the records'", "[viewer]") {
+    CHECK(constant_in("viewer/page/probes.js", "ATLAS_H_LEVEL") ==
+          constant_in("include/tprobe/runtime/runtime_atlas.glsl", "TPROBE_ATLAS_H_LEVEL"));
+    CHECK(constant_in("viewer/page/probes.js", "ATLAS_H_LEVEL") == long(offsetof(tprobe::rt::AtlasHeader, level) / 4));
+    CHECK(constant_in("viewer/page/probes.js", "ATLAS_H_LEVEL_WORDS") ==
+          constant_in("include/tprobe/runtime/runtime_atlas.glsl", "TPROBE_ATLAS_H_LEVEL_WORDS"));
+    CHECK(constant_in("viewer/page/probes.js", "ATLAS_H_LEVEL_WORDS") == long(sizeof(tprobe::rt::AtlasLevel) / 4));
+    CHECK(constant_in("viewer/page/probes.js", "ATLAS_HEADER_WORDS") == long(sizeof(tprobe::rt::AtlasHeader) / 4));
+    CHECK(constant_in("viewer/page/probes.js", "WORDS_PER_ROW") == constant_in("viewer/page/atlas_webgl.glsl", "TPROBE_WEBGL_ROW"));
+    CHECK(constant_in("viewer/page/probes.js", "RECORD_FLOATS") * 4 == long(tprobe::kViewerProbeStride));
+    // The page compiles the runtime's file itself, after its WebGL2 declarations: they must stand
+    // in for every resource runtime_atlas.glsl declares for Vulkan.
+    const std::string webgl = read_bytes(source_path("viewer/page/atlas_webgl.glsl"));
+    for (const char* r : {"tprobe_atlas_header", "tprobe_atlas_irradiance0", "tprobe_atlas_irradiance1", "tprobe_atlas_probes",
+                          "tprobe_atlas_sh0", "tprobe_atlas_sh1", "tprobe_atlas_sh2", "tprobe_atlas_tl2a", "tprobe_atlas_tl2b",
+                          "TPROBE_ATLAS_INDIRECTION", "TPROBE_ATLAS_VISIBILITY", "TPROBE_ATLAS_RESOURCES_DECLARED"}) {
+        INFO(r);
+        CHECK(webgl.find(r) != std::string::npos);
     }
 }

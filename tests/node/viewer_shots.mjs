@@ -63,6 +63,7 @@ for (const shot of shots) {
       ready: window.tprobeViewer.ready,
       error: window.tprobeViewer.error,
       firstFrameMs: window.tprobeViewer.firstFrameMs,
+      timings: window.tprobeViewer.timings,
       status: document.getElementById('status').textContent,
       statusShown: getComputedStyle(document.getElementById('status')).display !== 'none',
     }));

@@ -39,7 +39,9 @@ export function parseKtx2(name, buffer) {
   const offset = u64(80), length = u64(88);
   const texels = width * height * Math.max(depth, 1);
   if (length !== texels * format.bytes) fail(`level 0 holds ${length} bytes; ${width} x ${height} x ${Math.max(depth, 1)} ${format.name} texels need ${texels * format.bytes}`);
-  if (offset + length > buffer.byteLength || offset % format.bytes !== 0) fail('level 0 lies outside the file');
-  const data = new format.array(buffer.slice(offset, offset + length));
+  if (offset + length > buffer.byteLength) fail('level 0 lies outside the file');
+  // A view, not a copy: KTX 2.0 aligns a level to its texel size (and to 4 bytes).
+  if (offset % format.array.BYTES_PER_ELEMENT !== 0) fail(`level 0 at byte ${offset} is not aligned to its ${format.name} texels`);
+  const data = new format.array(buffer, offset, length / format.array.BYTES_PER_ELEMENT);
   return { vkFormat, format, width, height, depth: Math.max(depth, 1), data };
 }

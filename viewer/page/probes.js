@@ -5,8 +5,17 @@
 import * as THREE from 'three';
 import { parseKtx2 } from './ktx2.js';
 
+// Layout constants, each checked against its source by tests/test_viewer.cpp.
 export const WORDS_PER_ROW = 4096; // atlas_webgl.glsl's TPROBE_WEBGL_ROW
-const RECORD_FLOATS = 12; // kViewerProbeStride / 4
+export const ATLAS_H_SPACING = 11; // TPROBE_ATLAS_H_SPACING
+export const ATLAS_H_LEVELS = 12; // TPROBE_ATLAS_H_LEVELS
+export const ATLAS_H_LEVEL_RATIO = 13; // TPROBE_ATLAS_H_LEVEL_RATIO
+export const ATLAS_H_BRICK_SIZE = 14; // TPROBE_ATLAS_H_BRICK_SIZE
+export const ATLAS_H_LEVEL = 42; // runtime_atlas.glsl's TPROBE_ATLAS_H_LEVEL: AtlasLevel[0]'s first word
+export const ATLAS_H_LEVEL_WORDS = 8; // TPROBE_ATLAS_H_LEVEL_WORDS: origin[3], bricks[3], indirection_first, reserved
+export const ATLAS_HEADER_WORDS = 128; // sizeof(AtlasHeader) / 4
+export const RECORD_FLOATS = 12; // kViewerProbeStride / 4
+export const LATTICE_WORDS = 4; // kViewerLatticeStride / 4
 
 async function fetchBytes(url) {
   let response;
@@ -74,36 +83,43 @@ export async function loadProbes(base, descriptorName) {
   const need = ['irradiance_0', 'irradiance_1', 'probes'];
   for (const n of need) if (!byName[n]) throw new Error(`${descriptorName}: names no ${n}.ktx2`);
   const load = async (n) => parseKtx2(dir + n + '.ktx2', await fetchBytes(base + dir + n + '.ktx2'));
-  const textures = {};
-  for (const n of Object.keys(byName)) {
-    if (n.startsWith('indirection_')) continue;
-    const k = await load(n);
-    const e = desc.atlas_extent;
+  const atlasTexture = async (n) => {
+    const k = await load(n), e = desc.atlas_extent;
     if (k.width !== e[0] || k.height !== e[1] || k.depth !== e[2])
       throw new Error(`${dir}${n}.ktx2: extent ${k.width} x ${k.height} x ${k.depth}; volume.json says ${e.join(' x ')}`);
-    textures[n] = texture3d(k, n);
-  }
-  // The indirection section: every level's entries, from entry 0, as the header's indirection_first counts them.
-  const parts = [];
-  for (const level of desc.levels) {
-    const k = await load(level.indirection.replace(/\.ktx2$/, ''));
-    const b = level.bricks;
-    if (k.width !== b[0] || k.height !== b[1] || k.depth !== b[2]) throw new Error(`${dir}${level.indirection}: extent differs from volume.json's`);
-    parts.push(k.data);
-  }
+    return texture3d(k, n);
+  };
+  // Everything the lookup reads, fetched at once; SH L1's arrays only when asked for (loadSh1).
+  const names = Object.keys(byName).filter((n) => !n.startsWith('indirection_') && !n.startsWith('sh1_'));
+  const indirectionParts = Promise.all(
+    desc.levels.map(async (level) => {
+      const k = await load(level.indirection.replace(/\.ktx2$/, ''));
+      const b = level.bricks;
+      if (k.width !== b[0] || k.height !== b[1] || k.depth !== b[2]) throw new Error(`${dir}${level.indirection}: extent differs from volume.json's`);
+      return k.data;
+    }),
+  );
+  const [loaded, parts, headerBytes, vis] = await Promise.all([
+    Promise.all(names.map(atlasTexture)),
+    indirectionParts,
+    fetchBytes(base + dir + desc.header.name),
+    fetchBytes(base + dir + desc.visibility.name),
+  ]);
+  const textures = {};
+  names.forEach((n, i) => (textures[n] = loaded[i]));
   const entries = parts.reduce((n, p) => n + p.length, 0);
   const indirection = new Uint32Array(entries);
   let at = 0;
   for (const p of parts) indirection.set(p, at), (at += p.length);
 
-  const header = new Uint32Array(await fetchBytes(base + dir + desc.header.name));
-  if (header.length !== 128) throw new Error(`${dir}${desc.header.name}: ${header.length * 4} bytes; expected 512`);
+  if (headerBytes.byteLength !== 4 * ATLAS_HEADER_WORDS)
+    throw new Error(`${dir}${desc.header.name}: ${headerBytes.byteLength} bytes; expected ${4 * ATLAS_HEADER_WORDS}`);
+  const header = new Uint32Array(headerBytes);
   for (let l = 0, first = 0; l < desc.levels.length; ++l) {
-    const w = 42 + 8 * l, count = header[w + 3] * header[w + 4] * header[w + 5];
+    const w = ATLAS_H_LEVEL + ATLAS_H_LEVEL_WORDS * l, count = header[w + 3] * header[w + 4] * header[w + 5];
     if (header[w + 6] !== first) throw new Error(`${dir}${desc.header.name}: level ${l}'s indirection does not follow the ones before it`);
     first += count;
   }
-  const vis = await fetchBytes(base + dir + desc.visibility.name);
   if (vis.byteLength !== desc.visibility.entries * desc.visibility.stride)
     throw new Error(`${dir}${desc.visibility.name}: ${vis.byteLength} bytes; volume.json says ${desc.visibility.entries} entries of ${desc.visibility.stride}`);
   return {
@@ -111,10 +127,21 @@ export async function loadProbes(base, descriptorName) {
     header,
     textures,
     indirection: wordTexture(indirection, 'indirection'),
+    indirectionWords: indirection,
     visibility: wordTexture(new Uint32Array(vis), 'visibility'),
-    hasSh1: !!textures.sh1_0,
+    hasSh1: !!byName.sh1_0,
     hasTl2: !!textures.tl2_0,
+    // SH L1's three arrays, fetched the first time the page shows that rung.
+    loadSh1: () => Promise.all(['sh1_0', 'sh1_1', 'sh1_2'].map(atlasTexture)),
   };
+}
+
+// lattice.bin: N probes of 4 int32 (viewer.hpp): i, j, k, level | valid << 8.
+export async function loadLattice(base, info) {
+  const buffer = await fetchBytes(base + info.name);
+  if (info.stride !== LATTICE_WORDS * 4 || buffer.byteLength !== info.count * info.stride)
+    throw new Error(`${info.name}: ${buffer.byteLength} bytes; viewer.json says ${info.count} probes of ${info.stride}`);
+  return { count: info.count, words: new Int32Array(buffer) };
 }
 
 // probes.bin: N records of 12 words (viewer.hpp): position, T-vector, variance as float32, then

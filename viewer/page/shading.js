@@ -66,41 +66,71 @@ void main() {
 }
 `;
 
+// Probe spheres as impostors: one point sprite per probe, as large as the sphere's silhouette,
+// and per fragment the exact ray-sphere hit (its normal and depth): a true sphere at any size for
+// one vertex a probe (up to the driver's largest point size). A probe's attributes are its final
+// position and its atlas texel (found through the indirection as the lookup finds it) with its
+// level and valid flag; its colour is the decode of its own stored light for the sphere's normal.
 const SPHERE_VERTEX = /* glsl */ `
-in vec3 position;
-in vec3 centre;
-in vec2 info; // level, valid
+precision highp float;
+precision highp int;
+in vec3 position;             // the probe's final position
+in ivec4 texel;               // its atlas texel x y z, level | valid << 8
 uniform mat4 viewMatrix, projectionMatrix;
+uniform vec3 u_camera;
+uniform vec2 u_resolution;
 uniform float u_radius;       // in spacings
 uniform float u_spacing[8];   // per level
 uniform int u_level_mask;
-out vec3 v_world;
 flat out vec3 v_centre;
-flat out float v_valid;
+flat out float v_valid, v_r;
+flat out ivec3 v_texel;
 void main() {
-    int level = int(info.x);
-    v_centre = centre;
-    v_valid = info.y;
-    v_world = centre + position * (u_radius * u_spacing[level]);
-    gl_Position = ((u_level_mask >> level) & 1) != 0 ? projectionMatrix * viewMatrix * vec4(v_world, 1.0) : vec4(2.0, 2.0, 2.0, 1.0);
+    float r = u_radius * u_spacing[texel.w & 255];
+    float d = length(u_camera - position);
+    // The silhouette's radius in the plane through the centre that faces the camera.
+    float s = d > 1.01 * r ? r * d / sqrt(d * d - r * r) : 0.0;
+    vec4 clip = projectionMatrix * viewMatrix * vec4(position, 1.0);
+    v_centre = position, v_r = r, v_texel = texel.xyz;
+    v_valid = (texel.w & 256) != 0 ? 1.0 : 0.0;
+    // The silhouette's diameter in pixels. Spheres below a pixel are not drawn: a pixel's ray
+    // seldom hits them, and a far view of a big volume holds millions of them.
+    float pixels = clip.w > 0.0 ? 2.0 * s * projectionMatrix[1][1] * 0.5 * u_resolution.y / clip.w : 0.0;
+    bool shown = pixels >= 1.0 && ((u_level_mask >> (texel.w & 255)) & 1) != 0;
+    gl_Position = shown ? clip : vec4(2.0, 2.0, 2.0, 1.0);
+    // One pixel of margin: the sprite covers every pixel centre of the silhouette.
+    gl_PointSize = shown ? ceil(pixels) + 1.0 : 0.0;
 }
 `;
 
 const SPHERE_FRAGMENT = /* glsl */ `
-in vec3 v_world;
+uniform mat4 viewMatrix, projectionMatrix, u_inverse_view_projection;
+uniform vec3 u_camera;
+uniform vec2 u_resolution;
 flat in vec3 v_centre;
-flat in float v_valid;
+flat in float v_valid, v_r;
+flat in ivec3 v_texel;
 void main() {
-    vec3 rgb;
-    if (v_valid > 0.5) {
-        TprobeAtlasOptions o = tprobe_page_options();
-        o.normal_bias = 0.0;
-        o.backface_weight = false;
-        vec3 e;
-        tprobe_atlas_sample(v_centre, normalize(v_world - v_centre), o, e);
+    vec4 far = u_inverse_view_projection * vec4(gl_FragCoord.xy / u_resolution * 2.0 - 1.0, 1.0, 1.0);
+    vec3 d = normalize(far.xyz / far.w - u_camera), oc = u_camera - v_centre;
+    float b = dot(oc, d), disc = b * b - (dot(oc, oc) - v_r * v_r);
+    if (disc < 0.0) discard;
+    vec3 hit = u_camera + d * (-b - sqrt(disc));
+    vec4 clip = projectionMatrix * viewMatrix * vec4(hit, 1.0);
+    gl_FragDepth = 0.5 * clip.z / clip.w + 0.5;
+    vec3 rgb = vec3(1.0, 0.0, 1.0); // invalid: no light of its own
+    if (v_valid > 0.5) { // the probe's own light, decoded as a lookup that found it alone
+        uint decode;
+        bool want_sh, want_zonal;
+        tprobe_atlas_mode(tprobe_page_options(), decode, want_sh, want_zonal);
+        float inv_exposure = 1.0 / uintBitsToFloat(tprobe_atlas_word(TPROBE_ATLAS_H_EXPOSURE));
+        TprobeAtlasSum s = tprobe_atlas_sum(vec3(0.0), 0.0, 0.0, 0.0, 0.0, 0.0);
+#ifdef TPROBE_ATLAS_TL2
+        s.want_tl2 = tprobe_atlas_want_tl2(decode, want_sh);
+#endif
+        tprobe_atlas_add(v_texel, 1.0, inv_exposure, want_sh, want_zonal, s);
+        vec3 e = tprobe_atlas_finish(s, 0.0, normalize(hit - v_centre), decode, want_sh, want_zonal);
         rgb = tprobe_srgb(e * 0.318309886 * u_exposure);
-    } else {
-        rgb = vec3(1.0, 0.0, 1.0); // invalid: no light of its own
     }
     tprobe_fragment = vec4(rgb, 1.0);
 }
@@ -144,15 +174,19 @@ export function atlasUniforms(probes) {
     u_visibility: { value: true },
     u_backface: { value: true },
   };
-  if (probes.hasSh1) Object.assign(u, { tprobe_atlas_sh0: { value: t.sh1_0 }, tprobe_atlas_sh1: { value: t.sh1_1 }, tprobe_atlas_sh2: { value: t.sh1_2 } });
+  // SH L1's arrays arrive when that rung is first shown (probes.loadSh1); until then nothing reads them.
+  if (probes.hasSh1) Object.assign(u, { tprobe_atlas_sh0: { value: null }, tprobe_atlas_sh1: { value: null }, tprobe_atlas_sh2: { value: null } });
   if (probes.hasTl2) Object.assign(u, { tprobe_atlas_tl2a: { value: t.tl2_0 }, tprobe_atlas_tl2b: { value: t.tl2_1 } });
   return u;
 }
 
-function fragmentSource(sources, probes, main) {
+// A shader over runtime_atlas.glsl: the page's defines, atlas_webgl.glsl's declarations, the
+// runtime's file itself, then (fragment shaders) the page's options and output, then `main`.
+function atlasSource(sources, probes, main, fragment) {
   const defines = (probes.hasSh1 ? '#define TPROBE_ATLAS_SH1\n' : '') + (probes.hasTl2 ? '#define TPROBE_ATLAS_TL2\n' : '');
-  return defines + sources.webgl + '\n#line 1 1\n' + sources.runtime + '\n#line 1 2\n' + COMMON + main;
+  return defines + sources.webgl + '\n' + sources.runtime + '\n' + (fragment ? COMMON : '') + main;
 }
+const fragmentSource = (sources, probes, main) => atlasSource(sources, probes, main, true);
 
 function material(vertexShader, fragmentShader, uniforms, extra = {}) {
   return new THREE.RawShaderMaterial({ glslVersion: THREE.GLSL3, vertexShader, fragmentShader, uniforms, ...extra });
@@ -173,7 +207,15 @@ export function surfaceMaterial(sources, probes, shared, m) {
 export function sphereMaterial(sources, probes, shared, spacings) {
   const s = new Float32Array(8);
   s.set(spacings.slice(0, 8));
-  const uniforms = { ...shared, u_radius: { value: 0.12 }, u_spacing: { value: s }, u_level_mask: { value: 255 } };
+  const uniforms = {
+    ...shared,
+    u_radius: { value: 0.12 },
+    u_spacing: { value: s },
+    u_level_mask: { value: 255 },
+    u_camera: { value: new THREE.Vector3() },
+    u_resolution: { value: new THREE.Vector2(1, 1) },
+    u_inverse_view_projection: { value: new THREE.Matrix4() },
+  };
   return material(SPHERE_VERTEX, fragmentSource(sources, probes, SPHERE_FRAGMENT), uniforms);
 }
 

@@ -7,21 +7,15 @@
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
-import { fetchJson, loadProbes, loadRecords } from './probes.js';
+import {
+  ATLAS_H_BRICK_SIZE, ATLAS_H_LEVEL, ATLAS_H_LEVEL_RATIO, ATLAS_H_LEVEL_WORDS, ATLAS_H_LEVELS, ATLAS_H_SPACING, RECORD_FLOATS,
+  fetchJson, loadLattice, loadProbes, loadRecords } from './probes.js';
 import { atlasUniforms, backgroundMaterial, sphereMaterial, surfaceMaterial } from './shading.js';
 
 const params = new URLSearchParams(location.search);
+const state = window.tprobeViewer; // index.html's, with its fail(): errors before this module runs show too
+const fail = state.fail;
 const status = document.getElementById('status');
-const state = { ready: false, error: null, firstFrameMs: null, frames: 0 };
-window.tprobeViewer = state;
-
-function fail(message) {
-  state.error = message;
-  status.textContent = message;
-  status.classList.add('error');
-  document.body.dataset.error = message;
-  document.body.classList.remove('bare');
-}
 
 async function fetchText(url) {
   const r = await fetch(url).catch((e) => {
@@ -57,23 +51,46 @@ function defaultCamera(desc) {
   return { name: 'overview', from: [c[0] + 0.6 * d, c[1] + 0.5 * d, c[2] + 0.8 * d], at: c, up: [0, 1, 0], fov_deg: 50 };
 }
 
-function buildSpheres(records, material) {
-  const base = new THREE.IcosahedronGeometry(1, 1);
-  const g = new THREE.InstancedBufferGeometry();
-  g.index = base.index;
-  g.setAttribute('position', base.getAttribute('position'));
-  const n = records.count, centre = new Float32Array(3 * n), info = new Float32Array(2 * n);
-  const f = records.floats, u = records.words;
-  for (let i = 0; i < n; ++i) {
-    centre[3 * i] = f[12 * i], centre[3 * i + 1] = f[12 * i + 1], centre[3 * i + 2] = f[12 * i + 2];
-    info[2 * i] = (u[12 * i + 11] >> 8) & 255, info[2 * i + 1] = u[12 * i + 11] & 1;
+// One point per probe (shading.js: impostors): its atlas texel, found through the
+// indirection as the lookup finds it (runtime_atlas.glsl's tprobe_atlas_texel_of), and its final
+// position from that texel's offsets (tprobe_atlas_view), computed here once rather than per vertex.
+function buildSpheres(lattice, probes, material) {
+  const h = probes.header, words = probes.indirectionWords, B = h[ATLAS_H_BRICK_SIZE], shift = B === 2 ? 1 : B === 4 ? 2 : 3;
+  const tex = probes.textures.probes.image, W = tex.width, H = tex.height, texels = tex.data;
+  const spacing0 = new Float32Array(new Uint32Array([h[ATLAS_H_SPACING]]).buffer)[0], ratio = h[ATLAS_H_LEVEL_RATIO];
+  const n = lattice.count, L = lattice.words, centre = new Float32Array(3 * n), texel = new Int32Array(4 * n);
+  let shown = 0;
+  for (let p = 0; p < n; ++p) {
+    const level = L[4 * p + 3] & 255, lw = ATLAS_H_LEVEL + ATLAS_H_LEVEL_WORDS * level;
+    if (level >= h[ATLAS_H_LEVELS]) continue;
+    const r = [0, 1, 2].map((a) => L[4 * p + a] - (h[lw + a] | 0)); // minus the level's origin (int32)
+    if (r[0] < 0 || r[1] < 0 || r[2] < 0) continue;
+    const b = r.map((x) => x >> shift), t = r.map((x) => x & (B - 1));
+    if (b[0] >= h[lw + 3] || b[1] >= h[lw + 4] || b[2] >= h[lw + 5]) continue;
+    const e = words[h[lw + 6] + (b[2] * h[lw + 4] + b[1]) * h[lw + 3] + b[0]];
+    if (!e) continue;
+    const x = (e & 1023) * (B + 1) + t[0], y = ((e >>> 10) & 1023) * (B + 1) + t[1], z = ((e >>> 20) & 1023) * (B + 1) + t[2];
+    const at = 4 * ((z * H + y) * W + x), w0 = texels[at], w1 = texels[at + 1];
+    if (!(w1 & 0x10000)) continue; // not placed
+    let hl = spacing0;
+    for (let l = 0; l < level; ++l) hl *= ratio;
+    hl = Math.fround(hl);
+    const u = Math.fround(hl * 0.000244140625), off = [(w0 << 16) >> 16, w0 >> 16, (w1 << 16) >> 16];
+    for (let a = 0; a < 3; ++a) centre[3 * shown + a] = Math.fround(Math.fround(L[4 * p + a] * hl) + Math.fround(off[a] * u));
+    texel.set([x, y, z, level | (w1 & 0x20000 ? 256 : 0)], 4 * shown);
+    ++shown;
   }
-  g.setAttribute('centre', new THREE.InstancedBufferAttribute(centre, 3));
-  g.setAttribute('info', new THREE.InstancedBufferAttribute(info, 2));
-  g.instanceCount = n;
-  const mesh = new THREE.Mesh(g, material);
-  mesh.frustumCulled = false;
-  return mesh;
+  // One point per probe, all in one draw. (Instanced quads, a draw per instance on software
+  // rasterisers such as SwiftShader, took 27 s for 2.3 M probes there, and points pulling their
+  // data from textures 11 s; points with their data as attributes take about 1 s.)
+  const g = new THREE.BufferGeometry();
+  g.setAttribute('position', new THREE.BufferAttribute(centre.subarray(0, 3 * shown), 3));
+  const a = new THREE.BufferAttribute(texel.subarray(0, 4 * shown), 4);
+  a.gpuType = THREE.IntType;
+  g.setAttribute('texel', a);
+  const points = new THREE.Points(g, material);
+  points.frustumCulled = false;
+  return points;
 }
 
 // The nearest sphere the ray through a pixel hits, among the levels shown.
@@ -81,10 +98,10 @@ function pick(records, ray, radius, spacings, mask) {
   let best = -1, bestT = Infinity;
   const f = records.floats, u = records.words, o = ray.origin, d = ray.direction;
   for (let i = 0; i < records.count; ++i) {
-    const level = (u[12 * i + 11] >> 8) & 255;
+    const at = RECORD_FLOATS * i, level = (u[at + 11] >> 8) & 255;
     if (!((mask >> level) & 1)) continue;
     const r = radius * spacings[level];
-    const ox = o.x - f[12 * i], oy = o.y - f[12 * i + 1], oz = o.z - f[12 * i + 2];
+    const ox = o.x - f[at], oy = o.y - f[at + 1], oz = o.z - f[at + 2];
     const b = ox * d.x + oy * d.y + oz * d.z, c = ox * ox + oy * oy + oz * oz - r * r, disc = b * b - c;
     if (disc < 0) continue;
     const t = -b - Math.sqrt(disc);
@@ -113,9 +130,11 @@ async function main() {
   if (desc.format !== 'tprobe-viewer') throw new Error('viewer.json: not a tprobe viewer descriptor');
   if (!(desc.version <= 1)) throw new Error(`viewer.json: version ${desc.version}; this page reads version 1`);
   document.getElementById('title').textContent = `tprobe · ${desc.volume}`;
-  const [probes, records, environment, runtime, webgl, gltf] = await Promise.all([
+  // Spheres shown from the start: their lattice.bin fetched with the rest.
+  const spheresAtStart = params.has('spheres') ? params.get('spheres') === '1' : desc.lattice.count <= 200000;
+  let latticeFetch = spheresAtStart ? loadLattice('', desc.lattice) : null;
+  const [probes, environment, runtime, webgl, gltf] = await Promise.all([
     loadProbes('', desc.probes_ktx2),
-    loadRecords('', desc.records),
     loadEnvironment(desc.environment),
     fetchText('shaders/runtime_atlas.glsl'),
     fetchText('atlas_webgl.glsl'),
@@ -123,14 +142,15 @@ async function main() {
       throw new Error(`${desc.scene}: ${e.message || e}`);
     }),
   ]);
-  if (records.count !== probes.descriptor.probes && records.count < probes.descriptor.probes)
-    throw new Error(`probes.bin holds ${records.count} records; the atlas holds ${probes.descriptor.probes} probes`);
+  let records = null; // probes.bin, fetched when the picker is first used
+  const getRecords = () => (records = records || loadRecords('', desc.records));
+  state.timings = { data: performance.now() };
   const sources = { runtime, webgl };
   const spacings = desc.levels.map((l) => l.spacing);
 
   const canvas = document.getElementById('view');
   const fixed = params.has('width') && params.has('height');
-  const width = fixed ? +params.get('width') : window.innerWidth, height = fixed ? +params.get('height') : window.innerHeight;
+  let width = fixed ? +params.get('width') : window.innerWidth, height = fixed ? +params.get('height') : window.innerHeight;
   const renderer = new THREE.WebGLRenderer({ canvas, antialias: false, preserveDrawingBuffer: true });
   renderer.setPixelRatio(1);
   renderer.setSize(width, height, true);
@@ -150,8 +170,15 @@ async function main() {
     triangles += o.geometry.getAttribute('position').count / 3;
   });
   scene.add(gltf.scene);
-  const spheres = buildSpheres(records, sphereMaterial(sources, probes, shared, spacings));
-  scene.add(spheres);
+  // The spheres: lattice.bin fetched and placed the first time they are shown.
+  let spheres = null;
+  const probeCount = desc.lattice.count;
+  async function addSpheres() {
+    const lattice = await (latticeFetch || (latticeFetch = loadLattice('', desc.lattice)));
+    spheres = buildSpheres(lattice, probes, sphereMaterial(sources, probes, shared, spacings));
+    scene.add(spheres);
+    state.timings.spheres = performance.now();
+  }
   const background = new THREE.Mesh(new THREE.BufferGeometry(), backgroundMaterial(sources, probes, shared, environment));
   background.geometry.setAttribute('position', new THREE.Float32BufferAttribute([-1, -1, 0, 3, -1, 0, -1, 3, 0], 3));
   background.frustumCulled = false;
@@ -193,7 +220,7 @@ async function main() {
   if (!decodeSelect.value) throw new Error(`decode=${params.get('decode')}: not one of ${[...decodeSelect.options].map((o) => o.value).join(', ')}`);
   ui.visibility.checked = params.get('visibility') !== '0';
   ui.backface.checked = params.get('backface') !== '0';
-  ui.spheres.checked = params.has('spheres') ? params.get('spheres') === '1' : records.count <= 200000;
+  ui.spheres.checked = spheresAtStart;
   if (params.has('radius')) ui.radius.value = params.get('radius');
   if (params.get('bare') === '1') document.body.classList.add('bare');
   let levelMask = params.has('levels') ? +params.get('levels') : 255;
@@ -207,10 +234,18 @@ async function main() {
     levelBox.append(label);
   });
 
-  let dirty = true;
+  let dirty = true, pending = 0, sh1 = null;
   function apply() {
     const d = decodeSelect.value;
-    shared.u_use_sh1.value = d === 'sh1';
+    if (d === 'sh1' && !sh1) {
+      ++pending;
+      sh1 = probes.loadSh1().then(([a, b, c]) => {
+        shared.tprobe_atlas_sh0.value = a, shared.tprobe_atlas_sh1.value = b, shared.tprobe_atlas_sh2.value = c;
+        --pending;
+        apply();
+      }, (e) => fail(e.message));
+    }
+    shared.u_use_sh1.value = d === 'sh1' && pending === 0;
     shared.u_decode.value = d === 'file' || d === 'sh1' ? -1 : desc.decodes.find((x) => x.name === d).index;
     shared.u_visibility.value = ui.visibility.checked;
     shared.u_backface.value = ui.backface.checked;
@@ -218,10 +253,17 @@ async function main() {
     // A level left out of the lookup: its indirection extent set to nothing in the header's copy.
     const h = shared.tprobe_atlas_header.value;
     h.set(probes.header);
-    for (let l = 0; l < desc.levels.length; ++l) if (!((levelMask >> l) & 1)) h[42 + 8 * l + 3] = 0;
-    spheres.visible = ui.spheres.checked;
-    spheres.material.uniforms.u_radius.value = +ui.radius.value;
-    spheres.material.uniforms.u_level_mask.value = levelMask;
+    for (let l = 0; l < desc.levels.length; ++l) if (!((levelMask >> l) & 1)) h[ATLAS_H_LEVEL + ATLAS_H_LEVEL_WORDS * l + 3] = 0;
+    if (ui.spheres.checked && !spheres && !addSpheres.started) {
+      addSpheres.started = true;
+      ++pending;
+      addSpheres().then(() => (--pending, apply()), (e) => fail(e.message));
+    }
+    if (spheres) {
+      spheres.visible = ui.spheres.checked;
+      spheres.material.uniforms.u_radius.value = +ui.radius.value;
+      spheres.material.uniforms.u_level_mask.value = levelMask;
+    }
     dirty = true;
   }
   for (const el of [decodeSelect, ui.visibility, ui.backface, ui.spheres, ui.radius, ui.exposure]) el.addEventListener('input', apply);
@@ -246,22 +288,27 @@ async function main() {
   const record = document.getElementById('record');
   let down = null;
   canvas.addEventListener('pointerdown', (e) => (down = [e.clientX, e.clientY]));
-  canvas.addEventListener('pointerup', (e) => {
-    if (!down || Math.hypot(e.clientX - down[0], e.clientY - down[1]) > 4 || !spheres.visible) return;
-    const rect = canvas.getBoundingClientRect(), caster = new THREE.Raycaster();
-    caster.setFromCamera(new THREE.Vector2(((e.clientX - rect.left) / rect.width) * 2 - 1, 1 - ((e.clientY - rect.top) / rect.height) * 2), camera);
-    const i = pick(records, caster.ray, +ui.radius.value, spacings, levelMask);
-    record.textContent = i < 0 ? 'no probe sphere under the cursor' : describeRecord(records.record(i), spacings);
-    state.picked = i;
-  });
-  state.pickAt = (x, y) => { // for tests: a click at canvas pixel (x, y)
+  async function pickRay(ndc) {
     const caster = new THREE.Raycaster();
-    caster.setFromCamera(new THREE.Vector2(((x + 0.5) / width) * 2 - 1, 1 - ((y + 0.5) / height) * 2), camera);
-    const i = pick(records, caster.ray, +ui.radius.value, spacings, levelMask);
-    record.textContent = i < 0 ? 'no probe sphere under the cursor' : describeRecord(records.record(i), spacings);
-    return i < 0 ? null : records.record(i);
-  };
+    caster.setFromCamera(ndc, camera);
+    const all = await getRecords();
+    const i = pick(all, caster.ray, +ui.radius.value, spacings, levelMask);
+    record.textContent = i < 0 ? 'no probe sphere under the cursor' : describeRecord(all.record(i), spacings);
+    return i < 0 ? null : all.record(i);
+  }
+  canvas.addEventListener('pointerup', (e) => {
+    if (!down || Math.hypot(e.clientX - down[0], e.clientY - down[1]) > 4 || !spheres || !spheres.visible) return;
+    const rect = canvas.getBoundingClientRect();
+    record.textContent = 'picking…';
+    pickRay(new THREE.Vector2(((e.clientX - rect.left) / rect.width) * 2 - 1, 1 - ((e.clientY - rect.top) / rect.height) * 2)).catch((x) => fail(x.message));
+  });
+  // For tests: a click at canvas pixel (x, y); resolves to the record shown, or null.
+  state.pickAt = (x, y) => pickRay(new THREE.Vector2(((x + 0.5) / width) * 2 - 1, 1 - ((y + 0.5) / height) * 2));
 
+  // Textures uploaded and shaders compiled before the first frame, so that each is timed.
+  for (const t of [...Object.values(probes.textures), probes.indirection, probes.visibility, environment]) renderer.initTexture(t);
+  renderer.compile(scene, camera);
+  state.timings.gpu = performance.now();
   const bg = background.material.uniforms, gl = renderer.getContext();
   function frame() {
     if (!dirty || state.error) return;
@@ -272,23 +319,36 @@ async function main() {
     bg.u_forward.value.copy(f), bg.u_right.value.copy(r), bg.u_up.value.copy(u);
     bg.u_tan_half.value = Math.tan((camera.fov * Math.PI) / 360);
     bg.u_resolution.value.set(width, height);
+    if (spheres) {
+      const su = spheres.material.uniforms;
+      su.u_camera.value.copy(camera.position);
+      su.u_inverse_view_projection.value.multiplyMatrices(camera.projectionMatrix, camera.matrixWorldInverse).invert();
+      su.u_resolution.value.set(width, height);
+    }
     renderer.render(scene, camera);
     ++state.frames;
-    if (!state.ready && !state.error) {
+    if (!state.ready && !state.error && pending === 0) {
       const px = new Uint8Array(4);
       gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px); // waits for the frame
       const err = gl.getError();
       if (err !== gl.NO_ERROR) return fail(`WebGL error ${err} while drawing the first frame`);
-      state.firstFrameMs = performance.now();
+      state.firstFrameMs = state.timings.frame = performance.now();
       state.ready = true;
-      status.textContent = `${records.count} probes, ${triangles} triangles, first frame at ${(state.firstFrameMs / 1000).toFixed(2)} s`;
+      const t = state.timings, s = (x) => (x / 1000).toFixed(2);
+      status.textContent = `${probeCount} probes, ${triangles} triangles; first frame at ${s(t.frame)} s (data ${s(t.data)} s, GPU upload and shaders ${s(t.gpu - t.data)} s, drawing ${s(t.frame - t.gpu)} s)`;
       document.body.dataset.ready = '1';
     }
   }
   renderer.setAnimationLoop(frame);
   if (!fixed)
-    window.addEventListener('resize', () => location.reload());
-  document.getElementById('stats').textContent = `${records.count} probes in ${desc.levels.length} level(s); ${triangles} triangles`;
+    window.addEventListener('resize', () => {
+      (width = window.innerWidth), (height = window.innerHeight);
+      renderer.setSize(width, height, true);
+      camera.aspect = width / height;
+      camera.updateProjectionMatrix();
+      dirty = true;
+    });
+  document.getElementById('stats').textContent = `${probeCount} probes in ${desc.levels.length} level(s); ${triangles} triangles`;
 }
 
 main().catch((e) => fail(e.message || String(e)));
