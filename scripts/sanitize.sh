@@ -20,7 +20,8 @@ export TPROBE_SANITIZED=1 # tests/test_option_values.cpp: refused values on one 
 #   placements (16 s; placement runs in every bake);
 # - the shaders' other properties: the HLSL parity and mutants (runtime.hlsl and
 #   runtime_atlas.hlsl are the GLSL files' sources, whose parity runs here) and the README's blocks (compiler runs, no library code);
-# - the JavaScript and Python consumers (three.js under Node; Python's ctypes, which cannot load
+# - the JavaScript and Python consumers (three.js under Node; the viewer in Chromium, whose
+#   folder and server the other viewer tests run here; Python's ctypes, which cannot load
 #   the instrumented libtprobe_rt: the ASan runtime must come first in a process). The C API's own
 #   tests run here, called from instrumented C.
 excluded=(
@@ -36,6 +37,9 @@ excluded=(
   "readme: every C\+\+, C, GLSL and HLSL block compiles as written"
   "ktx2: three.js's KTX2Loader builds the light textures with the exported sizes, formats and texels"
   "c api: Python's ctypes reads a volume through libtprobe_rt with the C\+\+ runtime's bits"
+  "viewer: Chromium's screenshots of the Cornell box match tprobe render's per decode, and the picker shows records"
+  "viewer: two-rooms with the visibility test off shows the leak into room B that the test prevents"
+  "viewer: a corrupt or missing file gives a message in the page, never a blank page"
 )
 pattern="^($(IFS='|'; echo "${excluded[*]}"))$"
 TPROBE_REQUIRE_VULKAN=1 TPROBE_REQUIRE_MPI=1 TPROBE_REQUIRE_NODE=1 ctest --output-on-failure -j"$(nproc)" -E "$pattern"

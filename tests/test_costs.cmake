@@ -9,3 +9,6 @@ set_tests_properties("checkpoint: Ctrl-C stops within two seconds, says how to r
 set_tests_properties("vulkan: runtime.glsl on lavapipe matches the C++ runtime" PROPERTIES COST 13)
 set_tests_properties("a rank killed mid-bake: the rerun with --resume continues from rank 0's checkpoint, byte for byte" PROPERTIES COST 11)
 set_tests_properties("vulkan atlas: runtime_atlas.glsl on lavapipe matches rt::Atlas::sample" PROPERTIES COST 10)
+set_tests_properties("viewer: Chromium's screenshots of the Cornell box match tprobe render's per decode, and the picker shows records" PROPERTIES COST 20)
+set_tests_properties("viewer: two-rooms with the visibility test off shows the leak into room B that the test prevents" PROPERTIES COST 12)
+set_tests_properties("viewer: a corrupt or missing file gives a message in the page, never a blank page" PROPERTIES COST 9)

@@ -399,8 +399,10 @@ TEST_CASE("viewer: a corrupt or missing file gives a message in the page, never 
             fs::remove(site + "/" + c.file);
         else
             tprobe_test::write_text(site + "/" + c.file, c.bytes);
-        // Each case through its own folder: the shots script serves one site per run.
-        auto res = shoot(site, out, {{{"name", c.name}, {"query", "width=64&height=64"}, {"full", true}, {"timeout_ms", 30000}}});
+        shots.push_back({{"name", c.name}, {"site", site}, {"query", "width=64&height=64&spheres=1"}, {"full", true}, {"timeout_ms", 30000}});
+    }
+    auto res = shoot(b.dir + "/bad-" + cases[0].name, out, shots); // one browser, each case's folder its own site
+    for (const Case& c : cases) {
         const auto& r = res[c.name];
         INFO(c.name << ": " << r.dump());
         CHECK(r["ready"] == false);

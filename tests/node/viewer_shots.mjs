@@ -4,7 +4,7 @@
 //   node viewer_shots.mjs SITE OUT_DIR SHOTS_JSON
 // SITE is a URL (a running `tprobe view`) or a folder (`tprobe view --out`), served here on a
 // free loopback port. SHOTS_JSON: [{"name": "front", "query": "camera=front&width=160&height=160",
-// "pick": [x, y]}]. Prints one JSON array: per shot ready, error, the status line, the first
+// "pick": [x, y], "site": FOLDER (this shot's own)}]. Prints one JSON array: per shot ready, error, the status line, the first
 // frame's time since navigation (ms), the picked record, and every request that left the site.
 import { chromium } from 'playwright-core';
 import http from 'node:http';
@@ -30,15 +30,21 @@ async function serveFolder(root) {
   return { server, url: `http://127.0.0.1:${server.address().port}/` };
 }
 
-const local = /^https?:/.test(site) ? null : await serveFolder(path.resolve(site));
-const base = local ? local.url : site;
-const origin = new URL(base).origin;
+// SITE, and any shot's own "site" (a folder), each served once.
+const servers = new Map();
+async function baseOf(where) {
+  if (/^https?:/.test(where)) return where;
+  const root = path.resolve(where);
+  if (!servers.has(root)) servers.set(root, await serveFolder(root));
+  return servers.get(root).url;
+}
 const browser = await chromium.launch({
   executablePath: process.env.TPROBE_CHROMIUM || '/usr/bin/chromium',
   args: ['--use-angle=swiftshader', '--enable-unsafe-swiftshader', '--ignore-gpu-blocklist', '--no-sandbox'],
 });
 const results = [];
 for (const shot of shots) {
+  const base = await baseOf(shot.site || site), origin = new URL(base).origin;
   const q = new URLSearchParams(shot.query || '');
   const viewport = { width: +(q.get('width') || 640), height: +(q.get('height') || 480) };
   const page = await browser.newPage({ viewport, deviceScaleFactor: 1 });
@@ -80,5 +86,5 @@ for (const shot of shots) {
   await page.close();
 }
 await browser.close();
-if (local) local.server.close();
+for (const { server } of servers.values()) server.close();
 console.log(JSON.stringify(results));
