@@ -11,7 +11,7 @@ if [ "${1:-}" = "--check" ]; then
 fi
 cli="${1:-$root/build/tprobe}"
 [ -x "$cli" ] || { echo "cli_docs: $cli is not built (scripts/build.sh)" >&2; exit 1; }
-commands=(bake denoise export render compare compare-env sweep info query reference merge)
+commands=(bake denoise export render compare compare-env sweep info query reference merge view)
 
 generate() {
   cat <<'EOF'

@@ -19,6 +19,12 @@ echo "package: sample_volume: $out2"
 # Both read the same volume at the same point: the same irradiance.
 [ "${out#*irradiance }" = "${out2#*irradiance }" ] || { echo "package: the two consumers disagree" >&2; exit 1; }
 "$work/prefix/bin/tprobe" --version
+# The installed tool writes the viewer from its own share/tprobe/viewer, not from this tree.
+"$work/prefix/bin/tprobe" bake "$scene" --rays 4 --quiet -o "$work/cb.vdb"
+TPROBE_VIEWER_DIR= "$work/prefix/bin/tprobe" view "$work/cb.vdb" --out "$work/site" --quiet
+cmp "$work/site/shaders/runtime_atlas.glsl" "$work/prefix/share/tprobe/viewer/runtime_atlas.glsl"
+test -f "$work/site/three/build/three.module.js" && test -f "$work/site/index.html"
+echo "package: the installed tprobe view writes the viewer from share/tprobe/viewer"
 # The runtime component alone: its headers and package, nothing of the library (no bake-only core
 # header, no archive), and find_package(tprobe COMPONENTS runtime) builds the runtime example.
 cmake --install "$build" --prefix "$work/rt" --component runtime > "$work/install-rt.log"

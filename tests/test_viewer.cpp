@@ -399,7 +399,8 @@ TEST_CASE("viewer: a corrupt or missing file gives a message in the page, never 
             fs::remove(site + "/" + c.file);
         else
             tprobe_test::write_text(site + "/" + c.file, c.bytes);
-        shots.push_back({{"name", c.name}, {"site", site}, {"query", "width=64&height=64&spheres=1"}, {"full", true}, {"timeout_ms", 30000}});
+        shots.push_back(
+            {{"name", c.name}, {"site", site}, {"query", "width=64&height=64&spheres=1"}, {"full", true}, {"timeout_ms", 30000}});
     }
     auto res = shoot(b.dir + "/bad-" + cases[0].name, out, shots); // one browser, each case's folder its own site
     for (const Case& c : cases) {
