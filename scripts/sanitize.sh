@@ -17,7 +17,9 @@ export TPROBE_SANITIZED=1 # tests/test_option_values.cpp: refused values on one 
 # - numeric tests whose code every other sanitized test runs too: the classroom walls' continuity
 #   (191 s here; its lookups run in other sanitized tests), the GLSL mutants (73 s), compare's
 #   intervals on three point sets (15 s; compare runs in the CLI tests) and rejection's identical
-#   placements (16 s; placement runs in every bake);
+#   placements (16 s; placement runs in every bake), and two byte-identity checks of sharded bakes,
+#   a killed MPI rank's resume (23 s) and merges of 2 and 3 shards (19 s), whose merge and resume
+#   code the mpiexec, merge and checkpoint tests run here;
 # - the shaders' other properties: the HLSL parity and mutants (runtime.hlsl and
 #   runtime_atlas.hlsl are the GLSL files' sources, whose parity runs here) and the README's blocks (compiler runs, no library code);
 # - the JavaScript and Python consumers (three.js under Node; the viewer in Chromium, whose
@@ -29,6 +31,8 @@ excluded=(
   "vulkan: parity fails on mutated copies of runtime.glsl"
   "hostile: compare's relative RMSE on three point sets agrees within the printed intervals"
   "rejection: shipped scenes place the same probes with and without it"
+  "a rank killed mid-bake: the rerun with --resume continues from rank 0's checkpoint, byte for byte"
+  "shards merged give the single-process volume byte for byte \(2 and 3 shards, refined levels, denoised\)"
   "vulkan: runtime.hlsl through glslang's HLSL front end on lavapipe matches the C\+\+ runtime"
   "vulkan: parity fails on mutated copies of runtime.hlsl"
   "vulkan atlas: runtime_atlas.hlsl through glslang's HLSL front end matches rt::Atlas::sample"

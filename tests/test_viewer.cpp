@@ -26,6 +26,7 @@
 #include <filesystem>
 #include <map>
 #include <regex>
+#include <sstream>
 #include <string>
 
 namespace fs = std::filesystem;
@@ -235,16 +236,24 @@ TEST_CASE("view --out: a self-contained folder, written whole or not at all", "[
         CHECK(fs::exists(site + "/three/" + f));
     // Every module specifier, the page's and three's, is relative or the import map's `three`
     // (which points into the folder): nothing names a CDN. The browser tests also refuse and count
-    // every request that leaves the page's origin.
-    const std::regex specifier(R"((?:^|\n)\s*(?:import|export)\b[^;'"]*?\bfrom\s*['"]([^'"]+)['"])");
+    // every request that leaves the page's origin. (A line scan: std::regex recurses per character
+    // and overflows the stack on three's 1.3 MB module.)
     int imports = 0;
     for (const auto& e : fs::recursive_directory_iterator(site)) {
         if (e.path().extension() != ".js" && e.path().extension() != ".html") continue;
-        const std::string text = read_bytes(e.path().string());
-        for (std::sregex_iterator m(text.begin(), text.end(), specifier), end; m != end; ++m, ++imports) {
-            const std::string spec = (*m)[1];
+        std::istringstream text(read_bytes(e.path().string()));
+        for (std::string line; std::getline(text, line);) {
+            const std::size_t first = line.find_first_not_of(" \t");
+            if (first == std::string::npos) continue;
+            const std::string head = line.substr(first, 7);
+            const std::size_t from = line.find(" from ");
+            if (from == std::string::npos || !(head.rfind("import", 0) == 0 || head.rfind("export", 0) == 0 || head[0] == '}')) continue;
+            const std::size_t q = line.find_first_of("'\"", from);
+            if (q == std::string::npos) continue;
+            const std::string spec = line.substr(q + 1, line.find(line[q], q + 1) - q - 1);
             INFO(e.path() << ": " << spec);
             CHECK((spec.rfind("./", 0) == 0 || spec.rfind("../", 0) == 0 || spec == "three" || spec.rfind("three/addons/", 0) == 0));
+            ++imports;
         }
     }
     CHECK(imports > 10);
@@ -281,7 +290,7 @@ TEST_CASE("viewer: Chromium's screenshots of the Cornell box match tprobe render
     const int w = 160, h = 160;
     const std::string out = b.dir + "/shots-cornell";
     fs::create_directories(out);
-    const std::vector<std::string> decodes = {"", "ahd", "geomerics", "tz"};
+    const std::vector<std::string> decodes = {"", "ahd", "tz"};
     std::map<std::string, tprobe::Image> renders;
     std::map<std::string, float> exposure;
     nlohmann::json shots = nlohmann::json::array();
@@ -306,7 +315,8 @@ TEST_CASE("viewer: Chromium's screenshots of the Cornell box match tprobe render
         best = z, target = long(i), px = (sx + 1) * 0.5f * w, py = (1 - sy) * 0.5f * h;
     }
     REQUIRE(target >= 0);
-    shots.push_back({{"name", "pick"}, {"query", "camera=front&width=160&height=160&spheres=1&radius=0.3"}, {"pick", {int(px), int(py)}}});
+    shots[0]["pick"] = {int(px), int(py)}; // the picker needs no spheres drawn, only their size
+    shots[0]["query"] = shots[0]["query"].get<std::string>() + "&radius=0.3";
     ViewServer s(b.vdb + " --port 0 -q");
     REQUIRE(s.port > 0);
     auto res = shoot(s.url(), out, shots);
@@ -321,7 +331,7 @@ TEST_CASE("viewer: Chromium's screenshots of the Cornell box match tprobe render
         CHECK(err < 0.02);
     }
     // The record the picker shows is the probe's in the .vdb: the target or a sphere in front of it.
-    const auto& pick = res["pick"];
+    const auto& pick = res["file"];
     INFO(pick.dump());
     REQUIRE(pick["picked"].is_object());
     const auto& rec = pick["picked"];

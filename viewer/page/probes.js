@@ -73,7 +73,8 @@ function wordTexture(words, name) {
   return tex;
 }
 
-export async function loadProbes(base, descriptorName) {
+// `uploaded(texture)` is called for each 3D texture as soon as it is made (the page uploads it then).
+export async function loadProbes(base, descriptorName, uploaded = () => {}) {
   const dir = descriptorName.includes('/') ? descriptorName.slice(0, descriptorName.lastIndexOf('/') + 1) : '';
   const desc = await fetchJson(base + descriptorName);
   if (desc.format !== 'tprobe-ktx2') throw new Error(`${descriptorName}: not a tprobe KTX2 descriptor`);
@@ -87,7 +88,9 @@ export async function loadProbes(base, descriptorName) {
     const k = await load(n), e = desc.atlas_extent;
     if (k.width !== e[0] || k.height !== e[1] || k.depth !== e[2])
       throw new Error(`${dir}${n}.ktx2: extent ${k.width} x ${k.height} x ${k.depth}; volume.json says ${e.join(' x ')}`);
-    return texture3d(k, n);
+    const t = texture3d(k, n);
+    uploaded(t);
+    return t;
   };
   // Everything the lookup reads, fetched at once; SH L1's arrays only when asked for (loadSh1).
   const names = Object.keys(byName).filter((n) => !n.startsWith('indirection_') && !n.startsWith('sh1_'));

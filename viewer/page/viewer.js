@@ -130,11 +130,25 @@ async function main() {
   if (desc.format !== 'tprobe-viewer') throw new Error('viewer.json: not a tprobe viewer descriptor');
   if (!(desc.version <= 1)) throw new Error(`viewer.json: version ${desc.version}; this page reads version 1`);
   document.getElementById('title').textContent = `tprobe · ${desc.volume}`;
+  const canvas = document.getElementById('view');
+  const fixed = params.has('width') && params.has('height');
+  let width = fixed ? +params.get('width') : window.innerWidth, height = fixed ? +params.get('height') : window.innerHeight;
+  const renderer = new THREE.WebGLRenderer({ canvas, antialias: false, preserveDrawingBuffer: true });
+  renderer.setPixelRatio(1);
+  renderer.setSize(width, height, true);
+  renderer.outputColorSpace = THREE.LinearSRGBColorSpace; // the shaders encode sRGB themselves
+  renderer.debug.onShaderError = (gl, program, vs, fs) => {
+    const log = gl.getShaderInfoLog(fs) || gl.getShaderInfoLog(vs) || gl.getProgramInfoLog(program);
+    fail(`a shader did not compile: ${log}`);
+  };
+
   // Spheres shown from the start: their lattice.bin fetched with the rest.
   const spheresAtStart = params.has('spheres') ? params.get('spheres') === '1' : desc.lattice.count <= 200000;
   let latticeFetch = spheresAtStart ? loadLattice('', desc.lattice) : null;
   const [probes, environment, runtime, webgl, gltf] = await Promise.all([
-    loadProbes('', desc.probes_ktx2),
+    // Each texture goes to the GPU as it arrives: the upload (in the GPU process) overlaps the
+    // other fetches.
+    loadProbes('', desc.probes_ktx2, (t) => renderer.initTexture(t)),
     loadEnvironment(desc.environment),
     fetchText('shaders/runtime_atlas.glsl'),
     fetchText('atlas_webgl.glsl'),
@@ -147,18 +161,6 @@ async function main() {
   state.timings = { data: performance.now() };
   const sources = { runtime, webgl };
   const spacings = desc.levels.map((l) => l.spacing);
-
-  const canvas = document.getElementById('view');
-  const fixed = params.has('width') && params.has('height');
-  let width = fixed ? +params.get('width') : window.innerWidth, height = fixed ? +params.get('height') : window.innerHeight;
-  const renderer = new THREE.WebGLRenderer({ canvas, antialias: false, preserveDrawingBuffer: true });
-  renderer.setPixelRatio(1);
-  renderer.setSize(width, height, true);
-  renderer.outputColorSpace = THREE.LinearSRGBColorSpace; // the shaders encode sRGB themselves
-  renderer.debug.onShaderError = (gl, program, vs, fs) => {
-    const log = gl.getShaderInfoLog(fs) || gl.getShaderInfoLog(vs) || gl.getProgramInfoLog(program);
-    fail(`a shader did not compile: ${log}`);
-  };
 
   const shared = atlasUniforms(probes);
   const scene = new THREE.Scene();
@@ -306,7 +308,7 @@ async function main() {
   state.pickAt = (x, y) => pickRay(new THREE.Vector2(((x + 0.5) / width) * 2 - 1, 1 - ((y + 0.5) / height) * 2));
 
   // Textures uploaded and shaders compiled before the first frame, so that each is timed.
-  for (const t of [...Object.values(probes.textures), probes.indirection, probes.visibility, environment]) renderer.initTexture(t);
+  for (const t of [probes.indirection, probes.visibility, environment]) renderer.initTexture(t);
   renderer.compile(scene, camera);
   state.timings.gpu = performance.now();
   const bg = background.material.uniforms, gl = renderer.getContext();
