@@ -162,11 +162,7 @@ std::string make_staging_folder(const fs::path& final_path) {
 }
 
 void check_destination(const std::string& dir) {
-    std::error_code ec;
-    const fs::file_status st = fs::symlink_status(dir, ec);
-    if (!fs::exists(st)) return;
-    if (!fs::is_directory(st)) throw Error("view --out " + dir + ": exists and is not a folder; expected a new or empty folder");
-    if (!fs::is_empty(dir, ec) || ec) throw Error("view --out " + dir + ": the folder is not empty; expected a new or empty folder");
+    check_new_or_empty_folder(dir, "view --out");
 }
 
 void write_into(const std::string& folder, const std::string& name, const std::string& bytes, ViewerStats& stats) {

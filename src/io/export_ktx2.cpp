@@ -80,11 +80,7 @@ std::string channel_names(std::uint32_t channels) {
 
 // A folder that may take the export: absent, or an empty folder (replaced by the new one).
 void check_destination(const std::string& dir) {
-    std::error_code ec;
-    const fs::file_status st = fs::symlink_status(dir, ec);
-    if (!fs::exists(st)) return;
-    if (!fs::is_directory(st)) throw Error("export --ktx2 " + dir + ": exists and is not a folder; expected a new or empty folder");
-    if (!fs::is_empty(dir, ec) || ec) throw Error("export --ktx2 " + dir + ": the folder is not empty; expected a new or empty folder");
+    check_new_or_empty_folder(dir, "export --ktx2");
 }
 
 // Writes every file into a new folder beside `dir`, then renames it to `dir` (an empty folder

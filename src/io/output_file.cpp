@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fcntl.h>
+#include <filesystem>
 #include <sys/stat.h>
 #include <unistd.h>
 #include <vector>
@@ -166,6 +167,15 @@ void write_file_atomically(const std::string& path, const std::string& bytes) {
     OutputFile f(path);
     f.write(bytes);
     f.commit();
+}
+
+void check_new_or_empty_folder(const std::string& dir, const std::string& what) {
+    std::error_code ec;
+    const std::filesystem::file_status st = std::filesystem::symlink_status(dir, ec);
+    if (!std::filesystem::exists(st)) return;
+    if (!std::filesystem::is_directory(st)) throw Error(what + " " + dir + ": exists and is not a folder; expected a new or empty folder");
+    if (!std::filesystem::is_empty(dir, ec) || ec)
+        throw Error(what + " " + dir + ": the folder is not empty; expected a new or empty folder");
 }
 
 } // namespace tprobe

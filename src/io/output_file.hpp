@@ -60,4 +60,8 @@ class OutputFile {
 // Writes `text` (or bytes) to `path` through an OutputFile.
 void write_file_atomically(const std::string& path, const std::string& bytes);
 
+// A folder an export may fill: absent, or an empty folder (replaced by the new one). Throws
+// tprobe::Error "<what> <dir>: ..." otherwise.
+void check_new_or_empty_folder(const std::string& dir, const std::string& what);
+
 } // namespace tprobe
