@@ -11,6 +11,8 @@
 #include <tprobe/bake.hpp>
 #include <tprobe/denoise.hpp>
 #include <tprobe/eval/compare.hpp>
+#include <tprobe/eval/render.hpp>
+#include <tprobe/export.hpp>
 #include <tprobe/scene.hpp>
 
 #include <tprobe/core/color.hpp>
@@ -30,11 +32,10 @@ namespace {
 
 // A filter setting from "name:key=value,key=value". The product's options (DenoiseOptions): it,
 // sl, sv, geo (the geometry term's width, 0: off), lin. The research switches
-// (DenoiseOptions::Research): dv, pool, ridge, sel, quad, exact (0: filter the delta lights' part
-// too), pen (0: penumbra probes compare their neighbours' sampled parts), guide (passes with the
-// prefiltered guide), gnoise (probe or guide: what the guided passes measure against), gw (the
-// guided passes' width factor). The bench's own: oracle, truevar (tvs: its scale), penoracle.
-// var, log, kernel, risk and riskpool named variants since removed (kRemovedKeys).
+// (DenoiseOptions::Research): dv, pool, ridge, sel (the linear fit's share), qsel (the second-order fit's), quad, exact (0: filter the
+// delta lights' part too), pen (0: penumbra probes compare their neighbours' sampled parts), guide (passes with the prefiltered guide),
+// gnoise (probe or guide: what the guided passes measure against), gw (the guided passes' width factor). The bench's own: oracle, truevar
+// (tvs: its scale), penoracle. var, log, kernel, risk and riskpool named variants since removed (kRemovedKeys).
 struct Config {
     std::string name;
     DenoiseOptions o;
@@ -76,6 +77,8 @@ Config parse_config(const std::string& text, const DenoiseOptions& base) {
             r.pooling = parse_variance_pooling(v);
         else if (k == "ridge")
             r.ridge = std::stof(v);
+        else if (k == "qsel")
+            r.quadratic_select = std::stof(v);
         else if (k == "sel")
             r.linear_select = std::stof(v);
         else if (k == "quad")
@@ -299,12 +302,43 @@ void penumbra_oracle(ProbeVolume& v, const ProbeVolume& conv, bool keep_variance
     std::fprintf(stderr, "  penumbra oracle: %zu of %zu probes in penumbra replaced\n", replaced, penumbra);
 }
 
+// A volume rendered probe-lit from one camera, through the .nvdb export's default decode and the
+// runtime header, as `tprobe render --volume` draws it.
+Image render_lit(const Scene& scene, const ProbeVolume& vol, const Camera& cam, int pixels) {
+    ExportStats es;
+    const std::string bytes = export_nanovdb_bytes(vol, ExportOptions{}, es);
+    const rt::AlignedBytes aligned(bytes.data(), bytes.size());
+    rt::Volume rv;
+    if (rv.load(aligned.data(), aligned.size()) != rt::Status::ok) throw std::runtime_error("bench_denoise: the export did not load");
+    RenderOptions ro;
+    ro.width = ro.height = pixels;
+    return render_probe_lit(scene, rv, cam, ro);
+}
+
+// Image-space figures over the seeds (--camera): the mean block error against the converged bake's
+// render and the mean luma ratios, as bench_image_error measures them.
+struct ImageAcc {
+    double block = 0, worst_block = 0;
+    std::vector<double> ratios; // per seed, against the converged render
+    int n = 0;
+    void add(const Image& a, const Image& ref, int block_px) {
+        ErrorSummary es;
+        block_error(a, ref, block_px, es);
+        double la = 0, lr = 0;
+        for (size_t i = 0; i < a.pixels.size(); ++i)
+            la += luma(a.pixels[i]), lr += luma(ref.pixels[i]);
+        block += es.block_rel_error, worst_block = std::max(worst_block, es.block_rel_error);
+        ratios.push_back(lr > 0 ? la / lr : 0);
+        ++n;
+    }
+};
+
 } // namespace
 
 int main(int argc, char** argv) {
     if (argc < 2) {
         std::fprintf(stderr, "usage: bench_denoise SCENE.json [--rays list] [--points P] [--ref S] [--basis NAME] [--spacing H] [--config "
-                             "NAME:k=v,...] [--seeds K] [--dump N] [--probe x,y,z]\n");
+                             "NAME:k=v,...] [--seeds K] [--dump N] [--probe x,y,z] [--camera NAME [--image PX] [--block PX]]\n");
         return 2;
     }
     std::vector<std::uint32_t> rays{16, 32, 64, 128, 256, 512, 1024};
@@ -317,6 +351,8 @@ int main(int argc, char** argv) {
     std::vector<std::string> config_text;
     int dump = 0, seeds = 1;
     std::vector<double> probe_at; // --probe x,y,z: the probes around it, raw, converged and per config
+    std::string camera_name;      // --camera NAME: also render every bake probe-lit from the scene's camera
+    int image_px = 192, block_px = 32;
     for (int i = 2; i + 1 < argc; i += 2) {
         if (!std::strcmp(argv[i], "--rays")) {
             rays.clear();
@@ -349,7 +385,13 @@ int main(int argc, char** argv) {
             std::string t;
             while (std::getline(ss, t, ','))
                 probe_at.push_back(std::stod(t));
-        } else if (!std::strcmp(argv[i], "--dump"))
+        } else if (!std::strcmp(argv[i], "--camera"))
+            camera_name = argv[i + 1];
+        else if (!std::strcmp(argv[i], "--image"))
+            image_px = std::stoi(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--block"))
+            block_px = std::stoi(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--dump"))
             dump = std::stoi(argv[i + 1]); // the worst lookups at the first budget
     }
     try {
@@ -395,6 +437,14 @@ int main(int argc, char** argv) {
             }
             std::printf("\n");
         };
+        const Camera* cam = nullptr;
+        if (!camera_name.empty()) {
+            if (config_text.empty()) throw std::runtime_error("--camera compares configs: give at least one --config");
+            for (const auto& named : scene.cameras)
+                if (named.first == camera_name) cam = &named.second;
+            if (!cam) throw std::runtime_error(std::string(argv[1]) + " has no camera named '" + camera_name + "'");
+            if (image_px < 1 || block_px < 1) throw std::runtime_error("--image and --block take a positive number of pixels");
+        }
         if (!config_text.empty()) {
             std::vector<Config> cfgs;
             for (const std::string& t : config_text)
@@ -416,19 +466,29 @@ int main(int argc, char** argv) {
             // per-lookup mean error, squared), mean sMAPE.
             struct Acc {
                 std::vector<double> s1, s2;
-                double smape = 0;
+                double smape = 0, sum_est = 0, sum_ref = 0; // the mean luma ratio: light added or removed
+                std::vector<double> ratios;                 // per seed
                 void add(const std::vector<double>& est, const std::vector<double>& ref) {
                     if (s1.empty()) s1.assign(ref.size(), 0), s2.assign(ref.size(), 0);
-                    double sm = 0;
+                    double sm = 0, se = 0, sr = 0;
                     size_t cnt = 0;
                     for (size_t k = 0; k < ref.size(); ++k) {
                         if (std::isnan(est[k]) || std::isnan(ref[k])) continue;
                         const double rf = ref[k], d = est[k] - rf;
+                        se += est[k], sr += rf;
                         s1[k] += d, s2[k] += d * d;
                         sm += (std::fabs(est[k]) + std::fabs(rf)) > 0 ? 2 * std::fabs(d) / (std::fabs(est[k]) + std::fabs(rf)) : 0.0;
                         ++cnt;
                     }
                     smape += cnt ? sm / double(cnt) : 0;
+                    sum_est += se, sum_ref += sr;
+                    ratios.push_back(sr > 0 ? se / sr : 0);
+                }
+                // The mean luma ratio over the seeds and its spread (min..max of the seeds' own).
+                void luma_ratio(double& mean, double& lo, double& hi) const {
+                    mean = sum_ref > 0 ? sum_est / sum_ref : 0;
+                    lo = ratios.empty() ? 0 : *std::min_element(ratios.begin(), ratios.end());
+                    hi = ratios.empty() ? 0 : *std::max_element(ratios.begin(), ratios.end());
                 }
                 void report(const std::vector<EvalPoint>& ref, int seeds, double& rel, double& bias_share, double& sm) const {
                     double mse = 0, b2 = 0, sref = 0;
@@ -450,11 +510,13 @@ int main(int argc, char** argv) {
             for (const Config& c : cfgs)
                 any_oracle = any_oracle || c.oracle > 0 || c.penoracle > 0;
             std::vector<ProbeVolume> conv_v(any_oracle ? size_t(seeds) : 0); // seed 0's is `converged`
+            std::vector<Image> conv_img(cam ? size_t(seeds) : 0);            // each seed's converged bake rendered
             for (int sd = 0; sd < seeds; ++sd) {
                 if (sd == 0) {
                     conv_l[0].resize(conv.size());
                     for (size_t k = 0; k < conv.size(); ++k)
                         conv_l[0][k] = luma(conv[k].ref);
+                    if (cam) conv_img[0] = render_lit(scene, converged, *cam, image_px);
                     continue;
                 }
                 BakeOptions oc = o;
@@ -463,6 +525,7 @@ int main(int argc, char** argv) {
                 BakeStats sc;
                 ProbeVolume cv = bake(scene, oc, sc);
                 conv_l[size_t(sd)] = lumas(cv);
+                if (cam) conv_img[size_t(sd)] = render_lit(scene, cv, *cam, image_px);
                 if (any_oracle) conv_v[size_t(sd)] = std::move(cv);
             }
             int truevar = 0;
@@ -479,12 +542,15 @@ int main(int argc, char** argv) {
                 }
                 Acc araw;
                 std::vector<Acc> aden(cfgs.size());
+                ImageAcc iraw;
+                std::vector<ImageAcc> iden(cfgs.size());
                 for (int sd = 0; sd < seeds; ++sd) {
                     o.seed = seed0 + std::uint64_t(sd);
                     BakeStats st;
                     const ProbeVolume v = bake(scene, o, st);
                     const std::vector<double> lr = lumas(v);
                     araw.add(lr, conv_l[size_t(sd)]);
+                    if (cam) iraw.add(render_lit(scene, v, *cam, image_px), conv_img[size_t(sd)], block_px);
                     for (size_t c = 0; c < cfgs.size(); ++c) {
                         DenoiseStats ds;
                         ProbeVolume vc;
@@ -496,6 +562,7 @@ int main(int argc, char** argv) {
                                                   : denoise(cfgs[c].truevar > 0 || cfgs[c].penoracle > 0 ? vc : v, cfgs[c].o, ds);
                         const std::vector<double> ld = lumas(d);
                         aden[c].add(ld, conv_l[size_t(sd)]);
+                        if (cam) iden[c].add(render_lit(scene, d, *cam, image_px), conv_img[size_t(sd)], block_px);
                         if (probe_at.size() == 3 && n == rays.front() && sd == 0) {
                             const double h = v.spacing;
                             const int pi = int(std::lround(probe_at[0] / h)), pj = int(std::lround(probe_at[1] / h)),
@@ -553,7 +620,49 @@ int main(int argc, char** argv) {
                     nden[c].push_back(rel), nden_s[c].push_back(sm);
                     std::printf("  %s %.4f/%.4f b%.2f", cfgs[c].name.c_str(), rel, sm, bs);
                 }
+                // Light kept: the lookups' mean luma over the seeds against the converged bakes'
+                // (min..max of the seeds), and each config's against the raw bake of the same seed
+                // (paired: the seeds' own noise cancels, what is left is what the filter adds or removes).
+                double lm, llo, lhi;
+                araw.luma_ratio(lm, llo, lhi);
+                std::printf("\n%6s mean luma / converged: raw %.4f [%.3f..%.3f]", "", lm, llo, lhi);
+                for (size_t c = 0; c < cfgs.size(); ++c) {
+                    aden[c].luma_ratio(lm, llo, lhi);
+                    double paired = 0;
+                    for (size_t k = 0; k < araw.ratios.size(); ++k)
+                        paired += araw.ratios[k] > 0 ? aden[c].ratios[k] / araw.ratios[k] : 0;
+                    paired /= double(std::max<size_t>(1, araw.ratios.size()));
+                    std::printf("  %s %.4f [%.3f..%.3f] (/raw %.4f)", cfgs[c].name.c_str(), lm, llo, lhi, paired);
+                }
                 std::printf("\n");
+                if (cam) {
+                    // The renders: mean (worst) block error over the seeds, mean luma against the
+                    // converged render [min..max of the seeds], and against the raw render (paired).
+                    auto mean_ratio = [](const ImageAcc& a) {
+                        double m = 0;
+                        for (double r : a.ratios)
+                            m += r;
+                        return m / double(std::max<size_t>(1, a.ratios.size()));
+                    };
+                    auto range = [](const ImageAcc& a, double& lo, double& hi) {
+                        lo = *std::min_element(a.ratios.begin(), a.ratios.end()), hi = *std::max_element(a.ratios.begin(), a.ratios.end());
+                    };
+                    double lo, hi;
+                    range(iraw, lo, hi);
+                    std::printf("%6s render '%s' %dx%d, %dx%d blocks: raw %.4f (worst %.4f) luma %.4f [%.3f..%.3f]", "",
+                                camera_name.c_str(), image_px, image_px, block_px, block_px, iraw.block / iraw.n, iraw.worst_block,
+                                mean_ratio(iraw), lo, hi);
+                    for (size_t c = 0; c < cfgs.size(); ++c) {
+                        double paired = 0;
+                        for (size_t k = 0; k < iraw.ratios.size(); ++k)
+                            paired += iraw.ratios[k] > 0 ? iden[c].ratios[k] / iraw.ratios[k] : 0;
+                        paired /= double(std::max<size_t>(1, iraw.ratios.size()));
+                        range(iden[c], lo, hi);
+                        std::printf("  %s %.4f (worst %.4f) luma %.4f [%.3f..%.3f] (/raw %.4f)", cfgs[c].name.c_str(),
+                                    iden[c].block / iden[c].n, iden[c].worst_block, mean_ratio(iden[c]), lo, hi, paired);
+                    }
+                    std::printf("\n");
+                }
                 std::fflush(stdout);
             }
             for (size_t c = 0; c < cfgs.size(); ++c) {

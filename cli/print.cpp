@@ -115,8 +115,8 @@ void add_denoise_options(CLI::App* cmd, DenoiseOptions& d) {
                     "surfaces (default 0.5; 0: off; docs/denoising.md)")
         ->check(number_in(0, 1e6));
     cmd->add_option("--linear-iterations", d.linear_iterations,
-                    "first passes that fit a local trend instead of the mean: keeps a light's falloff, adds a little noise under "
-                    "smooth light (default 2; 0: the mean; docs/denoising.md)")
+                    "first passes that fit a local trend instead of the mean: keeps a light's falloff and the light entering "
+                    "through a door, adds a little noise under smooth light (default 2; 0: the mean; docs/denoising.md)")
         ->check(whole_in(0, 8));
 }
 

@@ -3,6 +3,8 @@
 
 #include <tprobe/bake.hpp>
 #include <tprobe/denoise.hpp>
+#include <tprobe/eval/render.hpp>
+#include <tprobe/export.hpp>
 #include <tprobe/scene.hpp>
 #include <tprobe/volume_io.hpp>
 
@@ -135,7 +137,7 @@ TEST_CASE("denoise: the Gaussian range kernel keeps a six-standard-error step", 
     for (const auto& p : out.probes)
         worst = std::max(worst, std::fabs(double(p.t.Y) - (p.i <= 3 ? 1.0 : 2.5)));
     INFO("largest error at the step: " << worst);
-    CHECK(worst < 0.0012); // measured 0.0002
+    CHECK(worst < 0.002); // measured 0.0013 (the linear fits taken whole lean a little on the far side's tiny weight)
 }
 
 TEST_CASE("denoise: a step across an occluding wall survives exactly", "[denoise]") {
@@ -475,14 +477,18 @@ TEST_CASE("denoise: the linear fit keeps a linear ramp exactly, the weighted mea
     const float edge_default = dflt.probes[size_t(dflt.find(0, 0, 4, 4))].t.Y;
     CHECK(edge_default > 10.0f);
     CHECK(edge_default < edge_mean - 0.25f);
-    // Where the same ramp is buried in noise (standard error 100), the selection keeps the mean's
-    // kernel almost entirely: the default keeps more than 90% of the mean's bend.
+    // Where the same ramp is buried in noise (standard error 100), the research selection
+    // (linear_select > 0) keeps the mean's kernel almost entirely: more than 90% of the mean's bend.
     for (auto& p : v.probes)
         p.var_luma = 1e4f;
+    DenoiseOptions select = wide;
+    select.research.linear_select = 0.25f;
     const float noisy_mean = denoise(v, mean, st).probes[size_t(bent.find(0, 0, 4, 4))].t.Y;
-    const float noisy_default = denoise(v, wide, st).probes[size_t(bent.find(0, 0, 4, 4))].t.Y;
+    const float noisy_select = denoise(v, select, st).probes[size_t(bent.find(0, 0, 4, 4))].t.Y;
     CHECK(noisy_mean > 10.5f);
-    CHECK(noisy_default - 10.0f > 0.9f * (noisy_mean - 10.0f));
+    CHECK(noisy_select - 10.0f > 0.9f * (noisy_mean - 10.0f));
+    // The fit taken whole (the default's rule) keeps the ramp there too.
+    CHECK(denoise(v, lin, st).probes[size_t(bent.find(0, 0, 4, 4))].t.Y == Approx(10.0f).epsilon(1e-4));
 }
 
 TEST_CASE("denoise: the direction term reads the measured var_v, the T-only bound where it is absent", "[denoise]") {
@@ -624,7 +630,7 @@ TEST_CASE("denoise: the second-order fit keeps a quadratic bowl exactly, the lin
     quad.sigma_l = quad.sigma_v = 1e4f;
     quad.iterations = quad.linear_iterations = quad.research.quadratic_iterations = 2; // steps 1 and 2: 27 taps even at a corner
     quad.research.ridge = 0;
-    quad.research.linear_select = 0;
+    quad.research.quadratic_select = 0; // the second-order fit taken whole
     DenoiseStats st;
     const ProbeVolume out = denoise(v, quad, st);
     for (const auto& p : out.probes)
@@ -634,9 +640,91 @@ TEST_CASE("denoise: the second-order fit keeps a quadratic bowl exactly, the lin
     const ProbeVolume bent = denoise(v, lin, st);
     const ProbeRecord& corner = bent.probes[size_t(bent.find(0, 0, 0, 0))];
     CHECK(std::fabs(corner.t.Y - bowl(corner)) > 0.5f);
-    // The default takes it in the first iteration only, in proportion to what stands out of the noise.
+    // The default takes it in the first iteration only, against the linear fit, in proportion to
+    // the curvature that stands out of the noise.
     CHECK(DenoiseOptions{}.research.quadratic_iterations == 1);
     DenoiseOptions bad;
     bad.research.quadratic_iterations = 9;
     CHECK_THROWS_WITH(denoise(v, bad, st), Catch::Contains("research.quadratic_iterations"));
+}
+
+TEST_CASE("denoise: a light's peak keeps its level", "[denoise]") {
+    // A peak 20 times the background, 1.5 spacings wide, centred on a face of a 10^3 block (light
+    // coming in there): Y = 2 + 40 exp(-r^2 / (2 1.5^2)), r in spacings from (0, 5, 5), noise-free,
+    // with the standard errors of a 32-ray bake (30% of Y): what the filter does is its bias alone.
+    // The mean and the linear fit flatten it (the one-sided linear fit at the face more than the
+    // mean), the second-order fit, taken where its curvature stands out of the noise, keeps it.
+    ProbeVolume v = block(10, 1.0f, 1.0f);
+    auto light = [](const ProbeRecord& p) {
+        const float r2 = float(p.i * p.i) + float((p.j - 5) * (p.j - 5)) + float((p.k - 5) * (p.k - 5));
+        return 2.0f + 40.0f * std::exp(-r2 / (2 * 1.5f * 1.5f));
+    };
+    for (auto& p : v.probes) {
+        const auto vis = p.visibility;
+        const float Y = light(p);
+        p = make_probe(p.i, p.j, p.k, Y, 0.09f * Y * Y);
+        p.visibility = vis;
+    }
+    auto near_peak = [](const ProbeVolume& vol) { // the light within 3 spacings of the peak
+        double s = 0;
+        for (const auto& p : vol.probes)
+            if (p.i * p.i + (p.j - 5) * (p.j - 5) + (p.k - 5) * (p.k - 5) <= 9) s += p.t.Y;
+        return s;
+    };
+    DenoiseStats st;
+    const double before = near_peak(v);
+    const double kept = near_peak(denoise(v, DenoiseOptions{}, st)) / before;
+    DenoiseOptions linear;
+    linear.research.quadratic_iterations = 0;
+    DenoiseOptions mean;
+    mean.linear_iterations = 0;
+    const double kept_linear = near_peak(denoise(v, linear, st)) / before, kept_mean = near_peak(denoise(v, mean, st)) / before;
+    WARN("light kept near the peak: " << kept << " by default, " << kept_linear << " with linear fits only, " << kept_mean
+                                      << " with the mean");
+    CHECK(std::fabs(kept - 1) < 0.02);
+    CHECK(kept_linear < 0.9);
+    CHECK(kept_mean < 0.97);
+}
+
+TEST_CASE("denoise: room B of two-rooms, lit through the door, keeps its light in the render", "[denoise][render]") {
+    // Room B (x > 4.1) gets its light through the doorway; at 64 rays the light near the door is
+    // noisy and changes faster than the probes' noise can show per probe. The probe-lit render from
+    // the scene's room-b camera, denoised, against the same bake raw (paired: the seed's own noise
+    // cancels), over two seeds. With the fits chosen per probe against the mean (k 0.25, ridge
+    // 0.001) the room lost 2.4% (1.6-3.3%) of its light at 64 rays over eight seeds; the default
+    // loses 1.3% (0.7-1.9%) (docs/measurements.md). Measured here: 0.987 by default, 0.977 with the
+    // linear fit chosen per probe.
+    const Scene scene = load_scene(tprobe_test::source_path("scenes/two-rooms/two-rooms.json"));
+    const Camera* cam = nullptr;
+    for (const auto& named : scene.cameras)
+        if (named.first == "room-b") cam = &named.second;
+    REQUIRE(cam);
+    auto mean_luma = [&](const ProbeVolume& vol) {
+        ExportStats es;
+        const std::string bytes = export_nanovdb_bytes(vol, ExportOptions{}, es);
+        const rt::AlignedBytes aligned(bytes.data(), bytes.size());
+        rt::Volume rv;
+        REQUIRE(rv.load(aligned.data(), aligned.size()) == rt::Status::ok);
+        RenderOptions ro;
+        ro.width = ro.height = 96;
+        const Image img = render_probe_lit(scene, rv, *cam, ro);
+        double s = 0;
+        for (const auto& px : img.pixels)
+            s += luma(px);
+        return s;
+    };
+    DenoiseOptions select;
+    select.research.linear_select = 0.25f;
+    double kept = 0, kept_select = 0;
+    for (std::uint64_t seed = 1; seed <= 2; ++seed) {
+        const ProbeVolume raw = tprobe_test::bake_shipped("scenes/two-rooms/two-rooms.json", 64, seed);
+        DenoiseStats st;
+        const double l_raw = mean_luma(raw);
+        kept += mean_luma(denoise(raw, DenoiseOptions{}, st)) / l_raw / 2;
+        kept_select += mean_luma(denoise(raw, select, st)) / l_raw / 2;
+    }
+    WARN("room B's light kept in the render: " << kept << " by default, " << kept_select << " with the per-probe choice of the linear fit");
+    CHECK(kept > 0.98);
+    CHECK(kept < 1.02);
+    CHECK(kept_select < kept - 0.005);
 }

@@ -26,13 +26,16 @@
 // also fits a + g.d_q by weighted least squares (d_q = (x_q - x_p) / spacing, final positions; ridge
 // lambda sum(w) 4^i added to g's diagonal) and reads it at p, the equivalent kernel
 // l_q = w_q (c_0 + c.d_q) with c = M^-1 e_0 (sum l_q = 1, sum l_q d_q = 0): a linear trend survives
-// where the mean would bend it (one-sided taps beside walls, a light's falloff). It takes the fit in
-// proportion alpha = D^2 / (D^2 + k max(0, V_l - V_m)), with D = sum (l_q - m_q) Y_q,
-// V_l = sum l_q^2 Var_q, V_m = sum m_q^2 Var_q and k = linear_select (k = 0: alpha = 1): the final
-// kernel is alpha l + (1 - alpha) m, so the fit's larger variance is paid only where a trend stands
-// out of the noise. Fewer than 5 taps, or a singular fit, keep the mean. In the first
-// `quadratic_iterations` of them the fit is second-order, a + g.d + d^T H d (12 taps at least),
-// with the same equivalent kernel and share alpha, so a light's peak is not flattened.
+// where the mean would bend it (one-sided taps beside walls, a light's falloff); it is taken whole.
+// In the first Research::quadratic_iterations of them (one by default) the second-order fit
+// a + g.d + d^T H d (12 taps at least, the same equivalent kernel l) is then taken in proportion
+// alpha = D^2 / (D^2 + k max(0, V_2 - V_1)) against the linear fit's kernel, D = sum (l2_q - l1_q) Y_q,
+// V = sum l_q^2 Var_q, k = Research::quadratic_select: its larger variance is paid only where a
+// curvature (a light's peak) stands out of the noise. Research::linear_select k > 0 weighs the
+// linear fit against the mean alike; it is 0 because the mean is chosen wherever a probe's own
+// trend is lost in its noise, and the mean of light that changes across the kernel is lower where
+// the light is high at every such probe alike: a room lit through a door lost 1.5-2.5% of its
+// light with k = 0.25 (docs/measurements.md). Fewer than 5 taps, or a singular fit, keep the mean.
 // In the first guide_passes iterations the edge-stopping terms compare guides instead of the
 // probes' own values: G_p, the mean of (Y, v) over p and its open unit steps (weights 1/4, 1/2, 1/4
 // per axis), in place of Y_p, v_p (and the same for q). The difference is divided by p's own
@@ -97,8 +100,9 @@ struct DenoiseOptions {
     // probes with different surroundings (above a block's top, beside it) apart, at some noise
     // left on surfaces; 0 turns the term off. Probes in open space are unaffected.
     float sigma_g = 0.5f;
-    // Passes, from the first, that fit a local trend instead of the weighted mean: keeps a light's
-    // falloff and peak, at a little more noise under smooth sky light; 0 takes the mean throughout.
+    // Passes, from the first, that fit a local trend instead of taking the weighted mean: a light's
+    // falloff and peak, and the light where it comes into a room, keep their level instead of
+    // being averaged down, at a little more noise under smooth light; 0 takes the mean throughout.
     int linear_iterations = 2;
     // Invalid probes (inside geometry) take their valid neighbours' mean so that samplers that
     // ignore validity read something sensible; they stay marked invalid.
@@ -108,9 +112,10 @@ struct DenoiseOptions {
     // keys) and the tests can reproduce measured variants. Not exposed by the CLI; names, defaults
     // and meaning may change or go without notice. The defaults are the product's filter.
     struct Research {
-        int quadratic_iterations = 1;                               // of the linear_iterations, the first ones fit a second-order trend
-        float ridge = 1e-3f;                                        // the fit's gradient damping, relative to the weight sum (per step^2)
-        float linear_select = 0.25f;                                // the fit's share alpha = D^2 / (D^2 + k dVar) (0: the fit alone)
+        int quadratic_iterations = 1;   // of the linear_iterations, the first ones also fit a second-order trend
+        float ridge = 0.1f;             // the fits' gradient damping, relative to the weight sum (per step^2)
+        float linear_select = 0;        // the linear fit's share against the mean, D^2 / (D^2 + k dVar) (0: whole)
+        float quadratic_select = 0.25f; // the second-order fit's share against the linear fit's kernel, alike
         VarianceSource direction_variance = VarianceSource::larger; // the direction term's Var_v
         VariancePooling pooling = VariancePooling::max;             // the variance the filter starts from
         bool exact_delta_lights = true;                             // false: the records' exact part (ProbeRecord::delta) is filtered too

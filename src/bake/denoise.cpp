@@ -133,6 +133,8 @@ void check_denoise_options(const DenoiseOptions& opt) {
     // The research switches (no CLI options: named as fields).
     if (r.quadratic_iterations < 0 || r.quadratic_iterations > 8) throw Error("denoise: research.quadratic_iterations must be in [0, 8]");
     if (r.guide_passes < 0 || r.guide_passes > 8) throw Error("denoise: research.guide_passes must be in [0, 8]");
+    if (!(r.linear_select >= 0) || !std::isfinite(r.linear_select) || !(r.quadratic_select >= 0) || !std::isfinite(r.quadratic_select))
+        throw Error("denoise: research.linear_select and research.quadratic_select must be finite and >= 0");
     if (!(r.ridge >= 0) || !std::isfinite(r.ridge)) throw Error("denoise: research.ridge must be finite and >= 0");
     if (!(r.guide_width > 0) || !std::isfinite(r.guide_width)) throw Error("denoise: research.guide_width must be finite and positive");
 }
@@ -148,7 +150,9 @@ std::string describe(const DenoiseOptions& opt) {
            std::to_string(opt.sigma_v) + " (gaussian range kernels), variance measured, direction variance " +
            variance_source_name(r.direction_variance) + ", linear iterations " +
            std::to_string(std::min(opt.linear_iterations, opt.iterations)) + ", of them second-order " +
-           std::to_string(std::min({r.quadratic_iterations, opt.linear_iterations, opt.iterations})) +
+           std::to_string(std::min({r.quadratic_iterations, opt.linear_iterations, opt.iterations})) + " (fit shares: linear " +
+           (r.linear_select > 0 ? "selected, k " + std::to_string(r.linear_select) : std::string("whole")) + ", second-order selected, k " +
+           std::to_string(r.quadratic_select) + ")" +
            (r.pooling != VariancePooling::none ? std::string(", variance pooling ") + variance_pooling_name(r.pooling) : std::string()) +
            (r.guide_passes > 0
                 ? ", guides in the first " + std::to_string(std::min(r.guide_passes, opt.iterations)) + " passes" + " (against the " +
@@ -528,31 +532,39 @@ class AtrousFilter {
                 }
         return nt;
     }
-    // The fits of the first linear_iterations passes (at least 5 taps): the weights become
-    // alpha l + (1 - alpha) m (m the mean's kernel, l the fit's), and their sum is updated.
+    // The fits of the first linear_iterations passes (at least 5 taps). Each fit is weighed
+    // against the next simpler kernel, b: the linear fit against the weighted mean, the
+    // second-order fit (first quadratic_iterations passes) against what that gave. It is taken in
+    // proportion alpha = D^2 / (D^2 + k max(0, Var_fit - Var_b)), D = sum (l_q - b_q) Y_q the luma
+    // they give apart, so its extra variance is paid only where what it adds stands out of the
+    // noise; k = Research::linear_select (0 by default: the linear fit whole, as the mean of a
+    // light that changes across the kernel is lower where the light is high, at every such probe
+    // alike) and Research::quadratic_select. The taps' weights become the final kernel, sum 1.
     template <typename Src> void fit_taps(int it, const Src& a, size_t i, Tap* taps, int nt, float& wsum) const {
         const int step = 1 << it;
         // A tap's luma as p reads it.
         auto tap_Y = [&](const Tap& tap) { return double(a.t(tap.q).Y) + (tap.total ? double(exact_.difference_t(i, tap.q).Y) : 0.0); };
-        double l[125];
-        // Equivalent kernels of the mean (m) and of the fit (l), the luma they give apart, and the
-        // variance the fit adds: the fit is taken in proportion alpha = D^2 / (D^2 + k (Var_l -
-        // Var_m)), so where no trend stands out of the noise the mean's lower variance wins.
-        const bool fitted = (it < opt_.research.quadratic_iterations && nt >= 12 && fit_kernel(taps, nt, i, step, 10, l)) ||
-                            fit_kernel(taps, nt, i, step, 4, l);
-        if (!fitted) return;
-        double dY = 0, vl = 0, vm = 0;
-        for (int t = 0; t < nt; ++t) {
-            const double m = double(taps[t].w) / double(wsum), vq = std::max(0.0, double(a.var(taps[t].q)));
-            dY += (l[t] - m) * tap_Y(taps[t]);
-            vl += l[t] * l[t] * vq, vm += m * m * vq;
-        }
-        const double extra = double(opt_.research.linear_select) * std::max(0.0, vl - vm);
-        const double alpha = extra > 0 ? dY * dY / (dY * dY + extra) : 1.0;
-        const double inv_w = 1.0 / double(wsum);
+        double base[125], fit[125];
+        for (int t = 0; t < nt; ++t)
+            base[t] = double(taps[t].w) / double(wsum);
+        auto take = [&](double k) {
+            double dY = 0, vf = 0, vb = 0;
+            for (int t = 0; t < nt; ++t) {
+                const double vq = std::max(0.0, double(a.var(taps[t].q)));
+                dY += (fit[t] - base[t]) * tap_Y(taps[t]);
+                vf += fit[t] * fit[t] * vq, vb += base[t] * base[t] * vq;
+            }
+            const double extra = k * std::max(0.0, vf - vb);
+            const double alpha = extra > 0 ? dY * dY / (dY * dY + extra) : 1.0;
+            for (int t = 0; t < nt; ++t)
+                base[t] = alpha * fit[t] + (1 - alpha) * base[t];
+        };
+        if (fit_kernel(taps, nt, i, step, 4, fit)) take(double(opt_.research.linear_select));
+        if (it < opt_.research.quadratic_iterations && nt >= 12 && fit_kernel(taps, nt, i, step, 10, fit))
+            take(double(opt_.research.quadratic_select));
         wsum = 0;
         for (int t = 0; t < nt; ++t) {
-            taps[t].w = alpha == 1.0 ? float(l[t]) : float(alpha * l[t] + (1 - alpha) * double(taps[t].w) * inv_w);
+            taps[t].w = float(base[t]);
             wsum += taps[t].w;
         }
     }
