@@ -691,7 +691,7 @@ TEST_CASE("denoise: room B of two-rooms, lit through the door, keeps its light i
     // noisy and changes faster than the probes' noise can show per probe. The probe-lit render from
     // the scene's room-b camera, denoised, against the same bake raw (paired: the seed's own noise
     // cancels), over two seeds. With the fits chosen per probe against the mean (k 0.25, ridge
-    // 0.001) the room lost 2.4% (1.6-3.3%) of its light at 64 rays over eight seeds; the default
+    // 0.001) the room loses 2.4% (1.6-3.3%) of its light at 64 rays over eight seeds; the default
     // loses 1.3% (0.7-1.9%) (docs/measurements.md). Measured here: 0.987 by default, 0.977 with the
     // linear fit chosen per probe.
     const Scene scene = load_scene(tprobe_test::source_path("scenes/two-rooms/two-rooms.json"));

@@ -34,7 +34,7 @@
 // curvature (a light's peak) stands out of the noise. Research::linear_select k > 0 weighs the
 // linear fit against the mean alike; it is 0 because the mean is chosen wherever a probe's own
 // trend is lost in its noise, and the mean of light that changes across the kernel is lower where
-// the light is high at every such probe alike: a room lit through a door lost 1.5-2.5% of its
+// the light is high at every such probe alike: a room lit through a door loses 1.5-2.5% of its
 // light with k = 0.25 (docs/measurements.md). Fewer than 5 taps, or a singular fit, keep the mean.
 // In the first guide_passes iterations the edge-stopping terms compare guides instead of the
 // probes' own values: G_p, the mean of (Y, v) over p and its open unit steps (weights 1/4, 1/2, 1/4
