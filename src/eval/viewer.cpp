@@ -11,11 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include <sys/stat.h>
-#include <unistd.h>
-
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -149,18 +145,6 @@ json describe(const ProbeVolume& vol, const Scene& scene, const std::string& vol
             {"exposure", exposure}};
 }
 
-// A new folder of our own beside `dir` (mkdir fails on an existing name).
-std::string make_staging_folder(const fs::path& final_path) {
-    for (int attempt = 0; attempt <= 1000; ++attempt) {
-        const std::string name = (final_path.parent_path() / ("." + final_path.filename().string() + ".partial-" +
-                                                              std::to_string(::getpid()) + "-" + std::to_string(attempt)))
-                                     .string();
-        if (::mkdir(name.c_str(), 0777) == 0) return name;
-        if (errno != EEXIST) break;
-    }
-    throw Error("view --out " + final_path.string() + ": cannot create a folder beside it: " + std::strerror(errno));
-}
-
 void check_destination(const std::string& dir) {
     check_new_or_empty_folder(dir, "view --out");
 }
@@ -224,20 +208,8 @@ void export_viewer(const ProbeVolume& vol, const Scene& scene, const ViewerAsset
     stats = {};
     check_destination(dir);
     stats.exposure = viewer_default_exposure(vol, scene);
-    const fs::path final_path = fs::absolute(fs::path(dir)).lexically_normal();
-    const std::string temp = make_staging_folder(final_path);
-    try {
-        write_folder(vol, scene, assets, temp, volume_name, stats);
-        check_destination(dir);
-        std::error_code ec;
-        if (fs::exists(fs::symlink_status(dir, ec))) fs::remove(dir, ec); // empty (checked)
-        fs::rename(temp, final_path, ec);
-        if (ec) throw Error("view --out " + dir + ": cannot move the new folder into place: " + ec.message());
-    } catch (...) {
-        std::error_code ec;
-        fs::remove_all(temp, ec);
-        throw;
-    }
+    write_folder_atomically(dir, "view --out",
+                            [&](const std::string& staging) { write_folder(vol, scene, assets, staging, volume_name, stats); });
 }
 
 } // namespace tprobe

@@ -14,14 +14,10 @@
 
 #include <nlohmann/json.hpp>
 
-#include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <system_error>
-
-#include <sys/stat.h>
-#include <unistd.h>
 
 namespace tprobe {
 
@@ -86,33 +82,10 @@ void check_destination(const std::string& dir) {
 // Writes every file into a new folder beside `dir`, then renames it to `dir` (an empty folder
 // there is replaced): a failed export leaves nothing at `dir`.
 void commit_folder(const Writer& w) {
-    check_destination(w.dir);
-    const fs::path final_path = fs::absolute(fs::path(w.dir)).lexically_normal();
-    const fs::path parent = final_path.parent_path();
-    // A new folder of our own beside it (mkdir fails on an existing name; the umask applies).
-    std::string temp;
-    for (int attempt = 0; temp.empty(); ++attempt) {
-        const std::string name =
-            (parent / ("." + final_path.filename().string() + ".partial-" + std::to_string(::getpid()) + "-" + std::to_string(attempt)))
-                .string();
-        if (::mkdir(name.c_str(), 0777) == 0)
-            temp = name;
-        else if (errno != EEXIST || attempt > 1000)
-            throw Error("export --ktx2 " + w.dir + ": cannot create a folder beside it: " + std::strerror(errno));
-    }
-    try {
+    write_folder_atomically(w.dir, "export --ktx2", [&](const std::string& staging) {
         for (const auto& [name, bytes] : w.files)
-            write_file_atomically(temp + "/" + name, bytes);
-        check_destination(w.dir);
-        std::error_code ec;
-        if (fs::exists(fs::symlink_status(w.dir, ec))) fs::remove(w.dir, ec); // empty (checked)
-        fs::rename(temp, final_path, ec);
-        if (ec) throw Error("export --ktx2 " + w.dir + ": cannot move the new folder into place: " + ec.message());
-    } catch (...) {
-        std::error_code ec;
-        fs::remove_all(temp, ec);
-        throw;
-    }
+            write_file_atomically(staging + "/" + name, bytes);
+    });
 }
 
 } // namespace

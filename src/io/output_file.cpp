@@ -178,4 +178,33 @@ void check_new_or_empty_folder(const std::string& dir, const std::string& what) 
         throw Error(what + " " + dir + ": the folder is not empty; expected a new or empty folder");
 }
 
+void write_folder_atomically(const std::string& dir, const std::string& what, const std::function<void(const std::string& staging)>& fill) {
+    namespace fs = std::filesystem;
+    check_new_or_empty_folder(dir, what);
+    const fs::path final_path = fs::absolute(fs::path(dir)).lexically_normal();
+    // A new folder of our own beside it (mkdir fails on an existing name; the umask applies).
+    std::string staging;
+    for (int attempt = 0; staging.empty(); ++attempt) {
+        const std::string name = (final_path.parent_path() / ("." + final_path.filename().string() + ".partial-" +
+                                                              std::to_string(::getpid()) + "-" + std::to_string(attempt)))
+                                     .string();
+        if (::mkdir(name.c_str(), 0777) == 0)
+            staging = name;
+        else if (errno != EEXIST || attempt > 1000)
+            throw Error(what + " " + dir + ": cannot create a folder beside it: " + std::strerror(errno));
+    }
+    try {
+        fill(staging);
+        check_new_or_empty_folder(dir, what);
+        std::error_code ec;
+        if (fs::exists(fs::symlink_status(dir, ec))) fs::remove(dir, ec); // empty (checked)
+        fs::rename(staging, final_path, ec);
+        if (ec) throw Error(what + " " + dir + ": cannot move the new folder into place: " + ec.message());
+    } catch (...) {
+        std::error_code ec;
+        fs::remove_all(staging, ec);
+        throw;
+    }
+}
+
 } // namespace tprobe

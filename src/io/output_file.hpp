@@ -64,4 +64,10 @@ void write_file_atomically(const std::string& path, const std::string& bytes);
 // tprobe::Error "<what> <dir>: ..." otherwise.
 void check_new_or_empty_folder(const std::string& dir, const std::string& what);
 
+// A folder written whole or not at all: `fill` writes every file into a new folder of our own
+// beside `dir` (its path is fill's argument), which is then renamed to `dir` (an empty folder
+// there is replaced). `dir` must be new or empty before and after (check_new_or_empty_folder).
+// On any failure the new folder is removed and nothing is left at `dir`; errors name `what dir`.
+void write_folder_atomically(const std::string& dir, const std::string& what, const std::function<void(const std::string& staging)>& fill);
+
 } // namespace tprobe
