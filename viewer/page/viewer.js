@@ -59,25 +59,35 @@ function buildSpheres(lattice, probes, material) {
   const tex = probes.textures.probes.image, W = tex.width, H = tex.height, texels = tex.data;
   const spacing0 = new Float32Array(new Uint32Array([h[ATLAS_H_SPACING]]).buffer)[0], ratio = h[ATLAS_H_LEVEL_RATIO];
   const n = lattice.count, L = lattice.words, centre = new Float32Array(3 * n), texel = new Int32Array(4 * n);
+  // Per level: its spacing and the offset code's unit (float32, as the shader computes them).
+  const levelSpacing = new Float32Array(8), offsetUnit = new Float32Array(8);
+  for (let l = 0, hl = spacing0; l < Math.min(8, h[ATLAS_H_LEVELS]); ++l, hl *= ratio) {
+    levelSpacing[l] = Math.fround(hl);
+    offsetUnit[l] = Math.fround(levelSpacing[l] * 0.000244140625);
+  }
+  const mask = B - 1;
   let shown = 0;
+  // No allocation per probe: a large volume holds millions of them.
   for (let p = 0; p < n; ++p) {
-    const level = L[4 * p + 3] & 255, lw = ATLAS_H_LEVEL + ATLAS_H_LEVEL_WORDS * level;
+    const q = 4 * p, level = L[q + 3] & 255, lw = ATLAS_H_LEVEL + ATLAS_H_LEVEL_WORDS * level;
     if (level >= h[ATLAS_H_LEVELS]) continue;
-    const r = [0, 1, 2].map((a) => L[4 * p + a] - (h[lw + a] | 0)); // minus the level's origin (int32)
-    if (r[0] < 0 || r[1] < 0 || r[2] < 0) continue;
-    const b = r.map((x) => x >> shift), t = r.map((x) => x & (B - 1));
-    if (b[0] >= h[lw + 3] || b[1] >= h[lw + 4] || b[2] >= h[lw + 5]) continue;
-    const e = words[h[lw + 6] + (b[2] * h[lw + 4] + b[1]) * h[lw + 3] + b[0]];
+    const rx = L[q] - (h[lw] | 0), ry = L[q + 1] - (h[lw + 1] | 0), rz = L[q + 2] - (h[lw + 2] | 0); // minus the level's origin (int32)
+    if (rx < 0 || ry < 0 || rz < 0) continue;
+    const bx = rx >> shift, by = ry >> shift, bz = rz >> shift;
+    if (bx >= h[lw + 3] || by >= h[lw + 4] || bz >= h[lw + 5]) continue;
+    const e = words[h[lw + 6] + (bz * h[lw + 4] + by) * h[lw + 3] + bx];
     if (!e) continue;
-    const x = (e & 1023) * (B + 1) + t[0], y = ((e >>> 10) & 1023) * (B + 1) + t[1], z = ((e >>> 20) & 1023) * (B + 1) + t[2];
+    const x = (e & 1023) * (B + 1) + (rx & mask), y = ((e >>> 10) & 1023) * (B + 1) + (ry & mask);
+    const z = ((e >>> 20) & 1023) * (B + 1) + (rz & mask);
     const at = 4 * ((z * H + y) * W + x), w0 = texels[at], w1 = texels[at + 1];
     if (!(w1 & 0x10000)) continue; // not placed
-    let hl = spacing0;
-    for (let l = 0; l < level; ++l) hl *= ratio;
-    hl = Math.fround(hl);
-    const u = Math.fround(hl * 0.000244140625), off = [(w0 << 16) >> 16, w0 >> 16, (w1 << 16) >> 16];
-    for (let a = 0; a < 3; ++a) centre[3 * shown + a] = Math.fround(Math.fround(L[4 * p + a] * hl) + Math.fround(off[a] * u));
-    texel.set([x, y, z, level | (w1 & 0x20000 ? 256 : 0)], 4 * shown);
+    const hl = levelSpacing[level], u = offsetUnit[level]; // levels: at most 8 (runtime_atlas.hpp)
+    const c = 3 * shown;
+    centre[c] = Math.fround(Math.fround(L[q] * hl) + Math.fround(((w0 << 16) >> 16) * u));
+    centre[c + 1] = Math.fround(Math.fround(L[q + 1] * hl) + Math.fround((w0 >> 16) * u));
+    centre[c + 2] = Math.fround(Math.fround(L[q + 2] * hl) + Math.fround(((w1 << 16) >> 16) * u));
+    const t = 4 * shown;
+    texel[t] = x, texel[t + 1] = y, texel[t + 2] = z, texel[t + 3] = level | (w1 & 0x20000 ? 256 : 0);
     ++shown;
   }
   // One point per probe, all in one draw. (Instanced quads, a draw per instance on software
