@@ -315,6 +315,25 @@ Image render_lit(const Scene& scene, const ProbeVolume& vol, const Camera& cam, 
     return render_probe_lit(scene, rv, cam, ro);
 }
 
+// The mean of per-seed ratios and their min..max.
+void ratio_summary(const std::vector<double>& r, double& mean, double& lo, double& hi) {
+    mean = lo = hi = 0;
+    if (r.empty()) return;
+    for (double x : r)
+        mean += x;
+    mean /= double(r.size());
+    lo = *std::min_element(r.begin(), r.end()), hi = *std::max_element(r.begin(), r.end());
+}
+
+// The mean over seeds of a config's ratio over the raw bake's of the same seed (paired: the
+// seeds' own noise cancels, what is left is what the filter adds or removes).
+double paired_ratio(const std::vector<double>& den, const std::vector<double>& raw) {
+    double s = 0;
+    for (size_t k = 0; k < raw.size(); ++k)
+        s += raw[k] > 0 ? den[k] / raw[k] : 0;
+    return s / double(std::max<size_t>(1, raw.size()));
+}
+
 // Image-space figures over the seeds (--camera): the mean block error against the converged bake's
 // render and the mean luma ratios, as bench_image_error measures them.
 struct ImageAcc {
@@ -486,9 +505,8 @@ int main(int argc, char** argv) {
                 }
                 // The mean luma ratio over the seeds and its spread (min..max of the seeds' own).
                 void luma_ratio(double& mean, double& lo, double& hi) const {
-                    mean = sum_ref > 0 ? sum_est / sum_ref : 0;
-                    lo = ratios.empty() ? 0 : *std::min_element(ratios.begin(), ratios.end());
-                    hi = ratios.empty() ? 0 : *std::max_element(ratios.begin(), ratios.end());
+                    ratio_summary(ratios, mean, lo, hi);
+                    mean = sum_ref > 0 ? sum_est / sum_ref : 0; // pooled over the seeds' lookups
                 }
                 void report(const std::vector<EvalPoint>& ref, int seeds, double& rel, double& bias_share, double& sm) const {
                     double mse = 0, b2 = 0, sref = 0;
@@ -628,38 +646,23 @@ int main(int argc, char** argv) {
                 std::printf("\n%6s mean luma / converged: raw %.4f [%.3f..%.3f]", "", lm, llo, lhi);
                 for (size_t c = 0; c < cfgs.size(); ++c) {
                     aden[c].luma_ratio(lm, llo, lhi);
-                    double paired = 0;
-                    for (size_t k = 0; k < araw.ratios.size(); ++k)
-                        paired += araw.ratios[k] > 0 ? aden[c].ratios[k] / araw.ratios[k] : 0;
-                    paired /= double(std::max<size_t>(1, araw.ratios.size()));
-                    std::printf("  %s %.4f [%.3f..%.3f] (/raw %.4f)", cfgs[c].name.c_str(), lm, llo, lhi, paired);
+                    std::printf("  %s %.4f [%.3f..%.3f] (/raw %.4f)", cfgs[c].name.c_str(), lm, llo, lhi,
+                                paired_ratio(aden[c].ratios, araw.ratios));
                 }
                 std::printf("\n");
                 if (cam) {
                     // The renders: mean (worst) block error over the seeds, mean luma against the
                     // converged render [min..max of the seeds], and against the raw render (paired).
-                    auto mean_ratio = [](const ImageAcc& a) {
-                        double m = 0;
-                        for (double r : a.ratios)
-                            m += r;
-                        return m / double(std::max<size_t>(1, a.ratios.size()));
-                    };
-                    auto range = [](const ImageAcc& a, double& lo, double& hi) {
-                        lo = *std::min_element(a.ratios.begin(), a.ratios.end()), hi = *std::max_element(a.ratios.begin(), a.ratios.end());
-                    };
-                    double lo, hi;
-                    range(iraw, lo, hi);
+                    double mean, lo, hi;
+                    ratio_summary(iraw.ratios, mean, lo, hi);
                     std::printf("%6s render '%s' %dx%d, %dx%d blocks: raw %.4f (worst %.4f) luma %.4f [%.3f..%.3f]", "",
-                                camera_name.c_str(), image_px, image_px, block_px, block_px, iraw.block / iraw.n, iraw.worst_block,
-                                mean_ratio(iraw), lo, hi);
+                                camera_name.c_str(), image_px, image_px, block_px, block_px, iraw.block / iraw.n, iraw.worst_block, mean,
+                                lo, hi);
                     for (size_t c = 0; c < cfgs.size(); ++c) {
-                        double paired = 0;
-                        for (size_t k = 0; k < iraw.ratios.size(); ++k)
-                            paired += iraw.ratios[k] > 0 ? iden[c].ratios[k] / iraw.ratios[k] : 0;
-                        paired /= double(std::max<size_t>(1, iraw.ratios.size()));
-                        range(iden[c], lo, hi);
+                        ratio_summary(iden[c].ratios, mean, lo, hi);
                         std::printf("  %s %.4f (worst %.4f) luma %.4f [%.3f..%.3f] (/raw %.4f)", cfgs[c].name.c_str(),
-                                    iden[c].block / iden[c].n, iden[c].worst_block, mean_ratio(iden[c]), lo, hi, paired);
+                                    iden[c].block / iden[c].n, iden[c].worst_block, mean, lo, hi,
+                                    paired_ratio(iden[c].ratios, iraw.ratios));
                     }
                     std::printf("\n");
                 }
