@@ -19,9 +19,11 @@ fi
 mkdir -p "$root/fuzz/artifacts"
 out="$root/build-fuzz" # work corpora
 mkdir -p "$out"
-# One instrumented (clang) build of the library and the four targets, in its own folder.
+# One instrumented (clang) build of the library and the four targets, in its own folder; line
+# tables are all a crash's stack trace needs (full debug info costs an eighth of the build).
 lib="$root/build-fuzzlib"
 cmake -S "$root" -B "$lib" -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 -gline-tables-only -DNDEBUG" "-DCMAKE_C_FLAGS_RELWITHDEBINFO=-O2 -gline-tables-only -DNDEBUG" \
   -DTPROBE_FUZZ=ON -DTPROBE_BUILD_TESTS=OFF >/dev/null
 cmake --build "$lib" -j"$(nproc)" --target fuzz_runtime_load fuzz_atlas_load fuzz_scene fuzz_volume 2>&1 | grep -E "error|warning: " || true
 for t in fuzz_runtime_load fuzz_atlas_load fuzz_scene fuzz_volume; do

@@ -105,7 +105,7 @@ TEST_CASE("layout: the atlas sampler includes only core, runtime_common.hpp and 
         INFO(where(i));
         CHECK((is_standard(i) || (i.angled && is_x86_intrinsics(i)) ||
                (!i.angled && (i.path == "runtime_common.hpp" || i.path == "runtime_atlas.hpp" || i.path == "runtime_atlas_lanes.hpp" ||
-                              i.path == "runtime_atlas_filtered.hpp")) ||
+                              i.path == "runtime_atlas_lanes_body.hpp" || i.path == "runtime_atlas_filtered.hpp")) ||
                (!i.angled && i.path.rfind("../core/", 0) == 0 && exists_in("include/tprobe", i.path.substr(3)))));
         ++checked;
     }

@@ -1,13 +1,13 @@
 #include "bake/probe_grid.hpp"
 
+#include "bake/mesh_band.hpp"
+
 #include "tprobe/core/sampling.hpp"
 #include "tprobe/core/visibility.hpp"
 #include "tprobe/error.hpp"
 
 #include <openvdb/math/Proximity.h>
 #include <openvdb/openvdb.h>
-#include <openvdb/tools/MeshToVolume.h>
-#include <openvdb/tools/Morphology.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -345,25 +345,10 @@ std::vector<ProbeRecord> band_candidates(const Scene& scene, double h, const Vec
                         ") exceed the limit of " + std::to_string(max_probes) + "; the largest spacing that fits is about " +
                         std::to_string(std::sqrt(area * slab / double(max_probes)) * 1.01));
         openvdb::initialize();
-        const auto xform = openvdb::math::Transform::createLinearTransform(h);
-        const std::vector<openvdb::Vec4I> quads;
         const float band_vox = float(std::ceil(ps.band) + 1);
         // meshToUnsignedDistanceField's conversion, with the polygon index grid kept.
-        openvdb::FloatGrid::Ptr udf;
         index = openvdb::Int32Grid::create(std::numeric_limits<std::int32_t>::max());
-        if (tris.empty()) {
-            udf = openvdb::FloatGrid::create(band_vox);
-        } else {
-            std::vector<openvdb::Vec3s> ipts(pts.size());
-            for (size_t n = 0; n < pts.size(); ++n) { // as OpenVDB's TransformPoints does it
-                const openvdb::Vec3d q = xform->worldToIndex(openvdb::Vec3d(double(pts[n].x()), double(pts[n].y()), double(pts[n].z())));
-                ipts[n] = openvdb::Vec3s(float(q.x()), float(q.y()), float(q.z()));
-            }
-            const openvdb::tools::QuadAndTriangleDataAdapter<openvdb::Vec3s, openvdb::Vec3I> mesh(ipts.data(), ipts.size(), tris.data(),
-                                                                                                  tris.size());
-            udf = openvdb::tools::meshToVolume<openvdb::FloatGrid>(
-                mesh, *xform, band_vox, band_vox, openvdb::tools::UNSIGNED_DISTANCE_FIELD, closest ? index.get() : nullptr);
-        }
+        const openvdb::FloatGrid::Ptr udf = unsigned_distance_band(pts, tris, h, band_vox, closest ? index.get() : nullptr);
         const float limit = float(ps.band * h);
         auto candidate = [&](const openvdb::FloatGrid::ValueOnCIter& it) {
             if (*it > limit) return false;

@@ -301,7 +301,8 @@ class Atlas {
     // Adds texel `texel`'s payload times w to a blend's registers: (v, Y), (Co, Cg, Z, 0) and, with
     // want_sh, the SH's three (blend_levels' multiply and add on each lane, so the bits are the same).
     void add_texel(std::uint32_t texel, float w, bool want_sh, __m128 acc[5]) const;
-    unsigned sample_lanes(const float* p, const float* n, int lanes, float* rgb, const SampleOptions& o, AtlasCell lane_cells[4]) const;
+    // Up to 4 (8) lookups at once in SSE2 (AVX2) lanes, with sample()'s bits (runtime_atlas_lanes.hpp).
+    unsigned sample_lanes4(const float* p, const float* n, int lanes, float* rgb, const SampleOptions& o, AtlasCell lane_cells[8]) const;
 #endif
 #if defined(TPROBE_RT_AVX2)
     TPROBE_RT_TARGET_EXACT8 unsigned sample_lanes8(const float* p, const float* n, int lanes, float* rgb, const SampleOptions& o,
@@ -754,228 +755,6 @@ inline bool Atlas::sample(const float p[3], const float n[3], float rgb[3], cons
     return sample_cells(p, n, rgb, o, &cell, false);
 }
 
-#if defined(__SSE2__)
-namespace detail {
-// std::floor on 4 lanes with the same bits (SSE2 has no rounding instruction): truncation, one
-// less where that rounded up, and x itself where x is integral (which keeps -0) or too large to
-// have a fraction (|x| >= 2^23, Inf, NaN).
-inline __m128 floor4(__m128 x) {
-    const __m128 t = _mm_cvtepi32_ps(_mm_cvttps_epi32(x));
-    const __m128 small = _mm_cmplt_ps(_mm_andnot_ps(_mm_set1_ps(-0.0f), x), _mm_set1_ps(8388608.0f));
-    const __m128 below = _mm_sub_ps(t, _mm_and_ps(_mm_cmpgt_ps(t, x), _mm_set1_ps(1.0f)));
-    const __m128 keep = _mm_or_ps(_mm_cmpeq_ps(t, x), _mm_cmpunord_ps(x, x));
-    const __m128 f = _mm_or_ps(_mm_and_ps(keep, x), _mm_andnot_ps(keep, below));
-    return _mm_or_ps(_mm_and_ps(small, f), _mm_andnot_ps(small, x));
-}
-inline __m128 select4(__m128 mask, __m128 a, __m128 b) {
-    return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b));
-}
-inline __m128 lane_mask4(unsigned bits) {
-    return _mm_castsi128_ps(_mm_setr_epi32(-int(bits & 1u), -int(bits >> 1 & 1u), -int(bits >> 2 & 1u), -int(bits >> 3 & 1u)));
-}
-} // namespace detail
-
-// Up to 4 lookups at once, in the lanes of SSE2 registers, where level 0's cell answers each of
-// them alone: its presence takes the whole share (at least kLevelFullPresence, or a single level),
-// and the visible share is at least kVisibleShareFallback (no fallback block). Every lane applies sample_cells'
-// operations in its order (corner_weights, resolve_weights, blend_weights, finish_blend), so the
-// bits are the same (tests/test_atlas.cpp); what the lanes save is the per-lookup latency of the
-// scalar chain. Returns the mask of lanes answered here (rgb written); the caller takes the others
-// through sample_cells. `lane_cells` are the caller's level-0 cells (a sampler's), one per lane:
-// a lane takes an earlier lane's cell or its own, and reads into its own only.
-inline unsigned Atlas::sample_lanes(const float* pin, const float* nin, int lanes, float* rgb, const SampleOptions& o,
-                                    AtlasCell lane_cells[4]) const {
-    using namespace detail;
-    const float h = spacing_[0];
-    alignas(16) float sx[4], sy[4], sz[4], nx[4], ny[4], nz[4];
-    for (int l = 0; l < 4; ++l) {
-        const int q = 3 * (l < lanes ? l : 0);
-        sx[l] = pin[q], sy[l] = pin[q + 1], sz[l] = pin[q + 2], nx[l] = nin[q], ny[l] = nin[q + 1], nz[l] = nin[q + 2];
-    }
-    const __m128 Sx = _mm_load_ps(sx), Sy = _mm_load_ps(sy), Sz = _mm_load_ps(sz), Nx = _mm_load_ps(nx), Ny = _mm_load_ps(ny),
-                 Nz = _mm_load_ps(nz);
-    const __m128 S[3] = {Sx, Sy, Sz}, N[3] = {Nx, Ny, Nz};
-    // sample_level: p = surface + n (bias h), g = p / h, its floor and fraction.
-    const __m128 bias = _mm_set1_ps(o.normal_bias * h), vh = _mm_set1_ps(h);
-    const __m128 Px = _mm_add_ps(Sx, _mm_mul_ps(Nx, bias)), Py = _mm_add_ps(Sy, _mm_mul_ps(Ny, bias)),
-                 Pz = _mm_add_ps(Sz, _mm_mul_ps(Nz, bias));
-    const __m128 P[3] = {Px, Py, Pz};
-    const __m128 Gx = _mm_div_ps(Px, vh), Gy = _mm_div_ps(Py, vh), Gz = _mm_div_ps(Pz, vh);
-    const __m128 Fx = floor4(Gx), Fy = floor4(Gy), Fz = floor4(Gz);
-    const __m128 limit = _mm_set1_ps(0x1p29f), sign = _mm_set1_ps(-0.0f);
-    const int in_range =
-        _mm_movemask_ps(_mm_and_ps(_mm_and_ps(_mm_cmplt_ps(_mm_andnot_ps(sign, Fx), limit), _mm_cmplt_ps(_mm_andnot_ps(sign, Fy), limit)),
-                                   _mm_cmplt_ps(_mm_andnot_ps(sign, Fz), limit)));
-    const __m128 Tx = _mm_sub_ps(Gx, Fx), Ty = _mm_sub_ps(Gy, Fy), Tz = _mm_sub_ps(Gz, Fz);
-    alignas(16) float tx[4], ty[4], tz[4];
-    _mm_store_ps(tx, Tx), _mm_store_ps(ty, Ty), _mm_store_ps(tz, Tz);
-    // Integer bases (lanes out of range read as 0 and are dropped).
-    alignas(16) std::int32_t bx[4], by[4], bz[4];
-    const __m128 ok = lane_mask4(unsigned(in_range));
-    _mm_store_si128(reinterpret_cast<__m128i*>(bx), _mm_cvttps_epi32(_mm_and_ps(ok, Fx)));
-    _mm_store_si128(reinterpret_cast<__m128i*>(by), _mm_cvttps_epi32(_mm_and_ps(ok, Fy)));
-    _mm_store_si128(reinterpret_cast<__m128i*>(bz), _mm_cvttps_epi32(_mm_and_ps(ok, Fz)));
-    // Each lane's cell: an earlier lane's, its own from the last batch, or read into its own.
-    const AtlasCell* cell[4];
-    unsigned fast = 0;
-    for (int l = 0; l < lanes; ++l) {
-        const std::int32_t base[3] = {bx[l], by[l], bz[l]};
-        auto same = [&](const AtlasCell& c) { return c.known && c.base[0] == base[0] && c.base[1] == base[1] && c.base[2] == base[2]; };
-        cell[l] = nullptr;
-        for (int j = l - 1; j >= 0 && !cell[l]; --j)
-            if (same(*cell[j])) cell[l] = cell[j];
-        if (!cell[l]) {
-            if (!same(lane_cells[l])) read_cell(0, base, lane_cells[l]);
-            cell[l] = &lane_cells[l];
-        }
-        if (!(in_range >> l & 1) || cell[l]->empty) continue;
-        const float presence = level_presence(tx[l], ty[l], tz[l], cell[l]->placed);
-        if (presence > 0 && (levels_ == 1 || presence >= kLevelFullPresence)) fast |= 1u << l;
-    }
-    // The lanes apply the surface rule: points with less than a whole surface under them (open
-    // air) go through the sampler.
-    if (uses_surface_tools(o))
-        for (int l = 0; l < lanes; ++l)
-            if (fast >> l & 1u) {
-                const Vec3f at{sx[l], sy[l], sz[l]};
-                if (presence_in_cells(at, lane_cells, 4) < 1) fast &= ~(1u << l);
-            }
-    if (!fast) return 0;
-    // Lanes not answered here compute on a fast lane's cell (their results are dropped).
-    int first = 0;
-    while (!(fast >> first & 1u))
-        ++first;
-    for (int l = 0; l < 4; ++l)
-        if (!(fast >> l & 1u)) cell[l] = cell[first];
-    // corner_weights (trilinear x backface, cut) per corner, the lanes side by side.
-    const __m128 one = _mm_set1_ps(1.0f), zero = _mm_setzero_ps();
-    const __m128 Wx[2] = {_mm_sub_ps(one, Tx), Tx}, Wy[2] = {_mm_sub_ps(one, Ty), Ty}, Wz[2] = {_mm_sub_ps(one, Tz), Tz};
-    const __m128i Bx = _mm_load_si128(reinterpret_cast<const __m128i*>(bx)), By = _mm_load_si128(reinterpret_cast<const __m128i*>(by)),
-                  Bz = _mm_load_si128(reinterpret_cast<const __m128i*>(bz));
-    __m128 wc[8], present[8], cut[8];
-    __m128 w0 = zero;
-    for (int c = 0; c < 8; ++c) {
-        const int dx = c & 1, dy = c >> 1 & 1, dz = c >> 2 & 1;
-        __m128 w = _mm_mul_ps(_mm_mul_ps(Wx[dx], Wy[dy]), Wz[dz]);
-        cut[c] = zero;
-        if (o.backface_weight) {
-            const __m128 q[3] = {_mm_mul_ps(_mm_cvtepi32_ps(_mm_add_epi32(Bx, _mm_set1_epi32(dx))), vh),
-                                 _mm_mul_ps(_mm_cvtepi32_ps(_mm_add_epi32(By, _mm_set1_epi32(dy))), vh),
-                                 _mm_mul_ps(_mm_cvtepi32_ps(_mm_add_epi32(Bz, _mm_set1_epi32(dz))), vh)};
-            w = backface4(w, q, P, S, N, o.backface_floor, cut[c]);
-        }
-        wc[c] = w;
-        unsigned valid = 0;
-        for (int l = 0; l < 4; ++l)
-            valid |= (cell[l]->valid >> c & 1u) << l;
-        present[c] = _mm_and_ps(_mm_cmpgt_ps(w, zero), lane_mask4(valid));
-        w0 = _mm_add_ps(w0, _mm_and_ps(present[c], w));
-    }
-    // resolve_weights: the visibility test of the present corners that are not cut, as seen from
-    // the point lifted by visibility_start.
-    __m128 wv[8], w1 = zero;
-    if (o.visibility) {
-        const __m128 lift = _mm_set1_ps(o.visibility_start * h), inv_h = _mm_set1_ps(1.0f / h);
-        const __m128 Vx = _mm_add_ps(Sx, _mm_mul_ps(Nx, lift)), Vy = _mm_add_ps(Sy, _mm_mul_ps(Ny, lift)),
-                     Vz = _mm_add_ps(Sz, _mm_mul_ps(Nz, lift));
-        for (int c = 0; c < 8; ++c) {
-            const __m128 tested = _mm_andnot_ps(cut[c], present[c]);
-            if (!_mm_movemask_ps(tested)) {
-                wv[c] = zero;
-                continue;
-            }
-            alignas(16) float qx[4], qy[4], qz[4];
-            const DecodedVisibility* entry[4];
-            for (int l = 0; l < 4; ++l) {
-                const ProbeView& v = cell[l]->views[c];
-                qx[l] = v.position.x, qy[l] = v.position.y, qz[l] = v.position.z;
-                entry[l] = cell[l]->decoded[c];
-            }
-            const __m128 Dx = _mm_mul_ps(_mm_sub_ps(Vx, _mm_load_ps(qx)), inv_h), Dy = _mm_mul_ps(_mm_sub_ps(Vy, _mm_load_ps(qy)), inv_h),
-                         Dz = _mm_mul_ps(_mm_sub_ps(Vz, _mm_load_ps(qz)), inv_h);
-            // visibility_weight's clear-octant shortcut, per lane.
-            const int octant = _mm_movemask_ps(_mm_cmplt_ps(Dx, zero)), oy = _mm_movemask_ps(_mm_cmplt_ps(Dy, zero)),
-                      oz = _mm_movemask_ps(_mm_cmplt_ps(Dz, zero));
-            unsigned clear = 0;
-            for (int l = 0; l < 4; ++l)
-                clear |= (unsigned(cell[l]->views[c].clear) >> ((octant >> l & 1) | (oy >> l & 1) << 1 | (oz >> l & 1) << 2) & 1u) << l;
-            __m128 vis = one;
-            if ((clear & 0xFu) != 0xFu)
-                vis = select4(lane_mask4(clear), one,
-                              visibility_weight4(Dx, Dy, Dz, 4, o.visibility_start, o.visibility_end,
-                                                 [&](int l, int b) { return _mm_load_ps(entry[l]->plane[entry[l]->slot[b]]); }));
-            wv[c] = _mm_and_ps(tested, _mm_mul_ps(wc[c], vis));
-        }
-    } else {
-        for (int c = 0; c < 8; ++c)
-            wv[c] = _mm_and_ps(present[c], wc[c]);
-    }
-    for (int c = 0; c < 8; ++c)
-        w1 = _mm_add_ps(w1, wv[c]);
-    const __m128 share = _mm_div_ps(w1, select4(_mm_cmpgt_ps(w0, zero), w0, one));
-    __m128 answered = _mm_cmpgt_ps(w0, zero);
-    if (o.visibility) answered = _mm_and_ps(answered, _mm_cmpge_ps(share, _mm_set1_ps(kVisibleShareFallback)));
-    fast &= unsigned(_mm_movemask_ps(answered));
-    if (!fast) return 0;
-    const __m128 inv = _mm_div_ps(one, select4(_mm_cmpgt_ps(w1, zero), w1, one));
-    alignas(16) float weight[8][4];
-    int positive[8];
-    for (int c = 0; c < 8; ++c) {
-        positive[c] = _mm_movemask_ps(_mm_cmpgt_ps(wv[c], zero));
-        _mm_store_ps(weight[c], _mm_mul_ps(wv[c], inv));
-    }
-    // blend_weights (level 0's share is 1, so w x 1 = w) and finish_blend, per lane.
-    const detail::DecodeMode mode = mode_of(o);
-    const bool want_sh = mode.want_sh, want_zonal = mode.want_zonal;
-    const Decode decode = mode.decode;
-    alignas(16) float blended[8][4]; // (v, Y, Co, Cg, Z, 0) per lane, for the 4-lane decode
-    for (int l = 0; l < 4; ++l)
-        for (int k = 0; k < 8; ++k)
-            blended[k][l] = 0.0f;
-    const bool lanes_decode = want_zonal;
-    for (int l = 0; l < lanes; ++l) {
-        if (!(fast >> l & 1u)) continue;
-        __m128 acc[5] = {_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps()};
-        float total = 0.0f;
-        for (int c = 0; c < 8; ++c) {
-            if (!(positive[c] >> l & 1)) continue;
-            const float w = weight[c][l] * 1.0f;
-            add_texel(cell[l]->texel[c], w, want_sh, acc);
-            total += w;
-        }
-        if (lanes_decode) {
-            alignas(16) float fa[4], fb[4];
-            _mm_store_ps(fa, acc[0]), _mm_store_ps(fb, acc[1]);
-            for (int k = 0; k < 4; ++k)
-                blended[k][l] = fa[k], blended[4 + k][l] = fb[k];
-            continue;
-        }
-        finish_blend_sse(acc, total, 0.0f, Vec3f{nx[l], ny[l], nz[l]}, decode, want_sh, want_zonal, rgb + 3 * l);
-    }
-    if (lanes_decode) { // finish_blend's tz decode (remaining is 0: no renormalisation), the lanes together
-        const __m128 v[3] = {_mm_load_ps(blended[0]), _mm_load_ps(blended[1]), _mm_load_ps(blended[2])};
-        __m128 e[3];
-        const int rare =
-            irradiance_tz4(v, _mm_load_ps(blended[3]), _mm_load_ps(blended[4]), _mm_load_ps(blended[5]), _mm_load_ps(blended[6]), N, e);
-        alignas(16) float out[3][4];
-        for (int k = 0; k < 3; ++k)
-            _mm_store_ps(out[k], e[k]);
-        for (int l = 0; l < lanes; ++l) {
-            if (!(fast >> l & 1u)) continue;
-            if (rare >> l & 1) {
-                const Vec3f x = irradiance_rgb(
-                    decode, TVectorf{{blended[0][l], blended[1][l], blended[2][l]}, blended[3][l], blended[4][l], blended[5][l]},
-                    blended[6][l], Vec3f{nx[l], ny[l], nz[l]});
-                rgb[3 * l] = x.x, rgb[3 * l + 1] = x.y, rgb[3 * l + 2] = x.z;
-            } else
-                for (int k = 0; k < 3; ++k)
-                    rgb[3 * l + k] = out[k][l];
-        }
-    }
-    return fast;
-}
-#endif
-
 inline std::size_t Atlas::sample_many(const float* positions, const float* normals, std::size_t count, float* rgb, const SampleOptions& o,
                                       AtlasPath path) const {
     AtlasSampler s(*this);
@@ -1001,7 +780,7 @@ inline std::size_t Atlas::sample_many(const float* positions, const float* norma
                 done = sample_lanes8(positions + 3 * i, normals + 3 * i, lanes, rgb + 3 * i, o, s.lane_cells_);
 #endif
             else
-                done = sample_lanes(positions + 3 * i, normals + 3 * i, lanes, rgb + 3 * i, o, s.lane_cells_);
+                done = sample_lanes4(positions + 3 * i, normals + 3 * i, lanes, rgb + 3 * i, o, s.lane_cells_);
             int fell_back = 0;
             for (int l = 0; l < lanes; ++l) {
                 const std::size_t at = 3 * (i + std::size_t(l));
@@ -1026,7 +805,7 @@ inline std::size_t Atlas::sample_many(const float* positions, const float* norma
 } // namespace rt
 } // namespace tprobe
 
-// sample_many's 8 AVX2 lanes of the exact rule (Atlas::sample_lanes8).
+// sample_many's lanes of the exact rule (Atlas::sample_lanes4 and sample_lanes8).
 #include "runtime_atlas_lanes.hpp"
 // The filtered lookup (Atlas::sample_filtered, sample_many_filtered and their 8 AVX2 lanes).
 #include "runtime_atlas_filtered.hpp"

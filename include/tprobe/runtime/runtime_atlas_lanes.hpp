@@ -1,15 +1,87 @@
-// tprobe runtime: sample_many's 8 AVX2 lanes of the exact rule, the definition of
-// Atlas::sample_lanes8 (declared in runtime_atlas.hpp, which includes this file at its end; it is
-// not meant to be included on its own). Eight lookups side by side, each lane with the scalar
-// rule's operations in its order (corner_weights, resolve_weights, blend_weights, finish_blend),
-// compiled for AVX2 and F16C without FMA so that no product is fused into its sum: the bits are
-// sample()'s (tests/test_atlas.cpp compares every lookup with the .nvdb and the SSE2 lanes).
+// tprobe runtime: sample_many's lanes of the exact rule, Atlas::sample_lanes4 (SSE2) and
+// Atlas::sample_lanes8 (AVX2 and F16C), declared in runtime_atlas.hpp, which includes this file at
+// its end (it is not meant to be included on its own). Both are one body,
+// runtime_atlas_lanes_body.hpp, compiled once per lane width over that width's operations
+// (detail::Lanes4, detail::Lanes8). Each lane applies the scalar rule's operations in its order
+// (corner_weights, resolve_weights, blend_weights, finish_blend), and the 8 lanes are compiled
+// without FMA so that no product is fused into its sum: the bits are sample()'s at either width
+// (tests/test_atlas.cpp compares every lookup of both with the .nvdb). The body is included, not
+// a template, because GCC and Clang give every instantiation of a template the same target: the
+// 4-lane one must run on CPUs without AVX2, and the 8-lane one must inline AVX2 intrinsics.
 #pragma once
 
 #include "runtime_atlas.hpp"
 
 namespace tprobe {
 namespace rt {
+
+#if defined(__SSE2__)
+namespace detail {
+// std::floor on 4 lanes with the same bits (SSE2 has no rounding instruction): truncation, one
+// less where that rounded up, and x itself where x is integral (which keeps -0) or too large to
+// have a fraction (|x| >= 2^23, Inf, NaN).
+inline __m128 floor4(__m128 x) {
+    const __m128 t = _mm_cvtepi32_ps(_mm_cvttps_epi32(x));
+    const __m128 small = _mm_cmplt_ps(_mm_andnot_ps(_mm_set1_ps(-0.0f), x), _mm_set1_ps(8388608.0f));
+    const __m128 below = _mm_sub_ps(t, _mm_and_ps(_mm_cmpgt_ps(t, x), _mm_set1_ps(1.0f)));
+    const __m128 keep = _mm_or_ps(_mm_cmpeq_ps(t, x), _mm_cmpunord_ps(x, x));
+    const __m128 f = _mm_or_ps(_mm_and_ps(keep, x), _mm_andnot_ps(keep, below));
+    return _mm_or_ps(_mm_and_ps(small, f), _mm_andnot_ps(small, x));
+}
+inline __m128 select4(__m128 mask, __m128 a, __m128 b) {
+    return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b));
+}
+inline __m128 lane_mask4(unsigned bits) {
+    return _mm_castsi128_ps(_mm_setr_epi32(-int(bits & 1u), -int(bits >> 1 & 1u), -int(bits >> 2 & 1u), -int(bits >> 3 & 1u)));
+}
+
+// The operations runtime_atlas_lanes_body.hpp is written in, on 4 lanes of SSE2 registers.
+// Comparisons are ordered: false where either side is NaN.
+struct Lanes4 {
+    using F = __m128;
+    using I = __m128i;
+    static constexpr int width = 4;
+    static F load(const float* p) { return _mm_load_ps(p); }
+    static void store(float* p, F x) { _mm_store_ps(p, x); }
+    static void store(std::int32_t* p, I x) { _mm_store_si128(reinterpret_cast<__m128i*>(p), x); }
+    static void store_mask(std::int32_t* p, F mask) { _mm_store_si128(reinterpret_cast<__m128i*>(p), _mm_castps_si128(mask)); }
+    static F set1(float x) { return _mm_set1_ps(x); }
+    static F zero() { return _mm_setzero_ps(); }
+    static F add(F a, F b) { return _mm_add_ps(a, b); }
+    static F sub(F a, F b) { return _mm_sub_ps(a, b); }
+    static F mul(F a, F b) { return _mm_mul_ps(a, b); }
+    static F div(F a, F b) { return _mm_div_ps(a, b); }
+    static F bit_and(F a, F b) { return _mm_and_ps(a, b); }
+    static F and_not(F a, F b) { return _mm_andnot_ps(a, b); } // ~a & b
+    static F lt(F a, F b) { return _mm_cmplt_ps(a, b); }
+    static F gt(F a, F b) { return _mm_cmpgt_ps(a, b); }
+    static F ge(F a, F b) { return _mm_cmpge_ps(a, b); }
+    static unsigned bits(F mask) { return unsigned(_mm_movemask_ps(mask)); }
+    static F select(F mask, F a, F b) { return select4(mask, a, b); }
+    static F lanes(unsigned bits) { return lane_mask4(bits); }
+    static F all_or_none(std::int32_t mask) { return _mm_castsi128_ps(_mm_set1_epi32(mask)); }
+    static F floor(F x) { return floor4(x); }
+    static I truncate(F x) { return _mm_cvttps_epi32(x); }
+    // (base + d) h: a corner's coordinate along one axis.
+    static F corner(I base, int d, F h) { return _mm_mul_ps(_mm_cvtepi32_ps(_mm_add_epi32(base, _mm_set1_epi32(d))), h); }
+    static F backface(F w, const F q[3], const F p[3], const F surface[3], const F n[3], float backface_floor, F& behind) {
+        return backface4(w, q, p, surface, n, backface_floor, behind);
+    }
+    static F visibility(F dx, F dy, F dz, float start, float end, const DecodedVisibility* const entry[4]) {
+        return visibility_weight4(dx, dy, dz, 4, start, end, [&](int l, int b) { return _mm_load_ps(entry[l]->plane[entry[l]->slot[b]]); });
+    }
+    // A cell's corners as (v.xyz, Y, Co, Cg, Z, 0), converted as add_texel converts them.
+    static void convert_cell(const unsigned char* first, const unsigned char* second, float inv_exposure, AtlasCell& cell) {
+        for (int c = 0; c < 8; ++c) {
+            const std::size_t at = 8 * std::size_t(cell.texel[c]);
+            _mm_store_ps(cell.payload[c], half4_to_m128(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(first + at)), inv_exposure));
+            _mm_store_ps(cell.payload[c] + 4, half4_to_m128(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(second + at)), inv_exposure));
+        }
+        cell.payload_known = true;
+    }
+};
+} // namespace detail
+#endif
 
 #if defined(TPROBE_RT_AVX2)
 namespace detail {
@@ -106,225 +178,79 @@ TPROBE_RT_TARGET_EXACT8 inline __m256 visibility_x8(__m256 dx, __m256 dy, __m256
     return _mm256_andnot_ps(gone, select_x8(hidden, smooth, one));
 }
 
-// A cell's corners as (v.xyz, Y, Co, Cg, Z, 0), converted as add_texel converts them (F16C's
-// conversion is exact, as half4_to_m128's; then times the exposure's inverse).
-TPROBE_RT_TARGET_EXACT8 inline void convert_cell_x8(const unsigned char* first, const unsigned char* second, float inv_exposure,
-                                                    AtlasCell& cell) {
-    const __m256 scale = _mm256_set1_ps(inv_exposure);
-    for (int c = 0; c < 8; ++c) {
-        const std::size_t at = 8 * std::size_t(cell.texel[c]);
-        const __m128i a = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(first + at));
-        const __m128i b = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(second + at));
-        _mm256_store_ps(cell.payload[c], _mm256_mul_ps(_mm256_cvtph_ps(_mm_unpacklo_epi64(a, b)), scale));
+// The operations runtime_atlas_lanes_body.hpp is written in, on 8 lanes of AVX2 registers (every
+// one compiled for AVX2 and F16C without FMA). Comparisons are ordered, as Lanes4's.
+struct Lanes8 {
+    using F = __m256;
+    using I = __m256i;
+    static constexpr int width = 8;
+    TPROBE_RT_TARGET_EXACT8 static F load(const float* p) { return _mm256_load_ps(p); }
+    TPROBE_RT_TARGET_EXACT8 static void store(float* p, F x) { _mm256_store_ps(p, x); }
+    TPROBE_RT_TARGET_EXACT8 static void store(std::int32_t* p, I x) { _mm256_store_si256(reinterpret_cast<__m256i*>(p), x); }
+    TPROBE_RT_TARGET_EXACT8 static void store_mask(std::int32_t* p, F mask) {
+        _mm256_store_si256(reinterpret_cast<__m256i*>(p), _mm256_castps_si256(mask));
     }
-    cell.payload_known = true;
-}
-} // namespace detail
-
-// sample_lanes on 8 lanes (its contract; `lane_cells` holds 8 cells). The blend takes each
-// corner's payload from the cell's converted copy (one multiply and add per corner and lane on
-// all 8 channels, as add_texel's on its two halves), and the tz decode runs as irradiance_tz4 on
-// each half of the lanes. Callers keep SH L1 (want_sh) on the SSE2 lanes.
-TPROBE_RT_TARGET_EXACT8 inline unsigned Atlas::sample_lanes8(const float* pin, const float* nin, int lanes, float* rgb,
-                                                             const SampleOptions& o, AtlasCell lane_cells[8]) const {
-    using namespace detail;
-    const float h = spacing_[0];
-    alignas(32) float sx[8], sy[8], sz[8], nx[8], ny[8], nz[8];
-    for (int l = 0; l < 8; ++l) {
-        const int q = 3 * (l < lanes ? l : 0);
-        sx[l] = pin[q], sy[l] = pin[q + 1], sz[l] = pin[q + 2], nx[l] = nin[q], ny[l] = nin[q + 1], nz[l] = nin[q + 2];
+    TPROBE_RT_TARGET_EXACT8 static F set1(float x) { return _mm256_set1_ps(x); }
+    TPROBE_RT_TARGET_EXACT8 static F zero() { return _mm256_setzero_ps(); }
+    TPROBE_RT_TARGET_EXACT8 static F add(F a, F b) { return _mm256_add_ps(a, b); }
+    TPROBE_RT_TARGET_EXACT8 static F sub(F a, F b) { return _mm256_sub_ps(a, b); }
+    TPROBE_RT_TARGET_EXACT8 static F mul(F a, F b) { return _mm256_mul_ps(a, b); }
+    TPROBE_RT_TARGET_EXACT8 static F div(F a, F b) { return _mm256_div_ps(a, b); }
+    TPROBE_RT_TARGET_EXACT8 static F bit_and(F a, F b) { return _mm256_and_ps(a, b); }
+    TPROBE_RT_TARGET_EXACT8 static F and_not(F a, F b) { return _mm256_andnot_ps(a, b); } // ~a & b
+    TPROBE_RT_TARGET_EXACT8 static F lt(F a, F b) { return lt_x8(a, b); }
+    TPROBE_RT_TARGET_EXACT8 static F gt(F a, F b) { return gt_x8(a, b); }
+    TPROBE_RT_TARGET_EXACT8 static F ge(F a, F b) { return ge_x8(a, b); }
+    TPROBE_RT_TARGET_EXACT8 static unsigned bits(F mask) { return unsigned(_mm256_movemask_ps(mask)); }
+    TPROBE_RT_TARGET_EXACT8 static F select(F mask, F a, F b) { return select_x8(mask, a, b); }
+    TPROBE_RT_TARGET_EXACT8 static F lanes(unsigned bits) { return lane_mask_x8(bits); }
+    TPROBE_RT_TARGET_EXACT8 static F all_or_none(std::int32_t mask) { return _mm256_castsi256_ps(_mm256_set1_epi32(mask)); }
+    TPROBE_RT_TARGET_EXACT8 static F floor(F x) { return _mm256_floor_ps(x); } // std::floor's bits (-0 stays -0)
+    TPROBE_RT_TARGET_EXACT8 static I truncate(F x) { return _mm256_cvttps_epi32(x); }
+    TPROBE_RT_TARGET_EXACT8 static F corner(I base, int d, F h) {
+        return _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_add_epi32(base, _mm256_set1_epi32(d))), h);
     }
-    const __m256 Sx = _mm256_load_ps(sx), Sy = _mm256_load_ps(sy), Sz = _mm256_load_ps(sz);
-    const __m256 Nx = _mm256_load_ps(nx), Ny = _mm256_load_ps(ny), Nz = _mm256_load_ps(nz);
-    const __m256 S[3] = {Sx, Sy, Sz}, N[3] = {Nx, Ny, Nz};
-    // sample_level: p = surface + n (bias h), g = p / h, its floor and fraction.
-    const __m256 bias = _mm256_set1_ps(o.normal_bias * h), vh = _mm256_set1_ps(h);
-    const __m256 P[3] = {_mm256_add_ps(Sx, _mm256_mul_ps(Nx, bias)), _mm256_add_ps(Sy, _mm256_mul_ps(Ny, bias)),
-                         _mm256_add_ps(Sz, _mm256_mul_ps(Nz, bias))};
-    const __m256 Gx = _mm256_div_ps(P[0], vh), Gy = _mm256_div_ps(P[1], vh), Gz = _mm256_div_ps(P[2], vh);
-    const __m256 Fx = _mm256_floor_ps(Gx), Fy = _mm256_floor_ps(Gy), Fz = _mm256_floor_ps(Gz); // std::floor's bits (-0 stays -0)
-    const __m256 limit = _mm256_set1_ps(0x1p29f), sign = _mm256_set1_ps(-0.0f);
-    const unsigned in_range = unsigned(
-        _mm256_movemask_ps(_mm256_and_ps(_mm256_and_ps(lt_x8(_mm256_andnot_ps(sign, Fx), limit), lt_x8(_mm256_andnot_ps(sign, Fy), limit)),
-                                         lt_x8(_mm256_andnot_ps(sign, Fz), limit))));
-    const __m256 Tx = _mm256_sub_ps(Gx, Fx), Ty = _mm256_sub_ps(Gy, Fy), Tz = _mm256_sub_ps(Gz, Fz);
-    alignas(32) float tx[8], ty[8], tz[8];
-    _mm256_store_ps(tx, Tx), _mm256_store_ps(ty, Ty), _mm256_store_ps(tz, Tz);
-    // Integer bases (lanes out of range read as 0 and are dropped).
-    alignas(32) std::int32_t bx[8], by[8], bz[8];
-    const __m256 ok = lane_mask_x8(in_range);
-    const __m256i Bx = _mm256_cvttps_epi32(_mm256_and_ps(ok, Fx)), By = _mm256_cvttps_epi32(_mm256_and_ps(ok, Fy)),
-                  Bz = _mm256_cvttps_epi32(_mm256_and_ps(ok, Fz));
-    _mm256_store_si256(reinterpret_cast<__m256i*>(bx), Bx);
-    _mm256_store_si256(reinterpret_cast<__m256i*>(by), By);
-    _mm256_store_si256(reinterpret_cast<__m256i*>(bz), Bz);
-    // Each lane's cell: the previous lane's, any of the 8 held from earlier batches, or read into
-    // one that no earlier lane of this batch uses (lane l's own first). Points in order meet the
-    // same cells in different lanes from batch to batch.
-    AtlasCell* cell[8];
-    unsigned fast = 0, used = 0;
-    for (int l = 0; l < lanes; ++l) {
-        const std::int32_t base[3] = {bx[l], by[l], bz[l]};
-        auto holds = [&](const AtlasCell& c) { return c.known && c.base[0] == base[0] && c.base[1] == base[1] && c.base[2] == base[2]; };
-        cell[l] = l > 0 && holds(*cell[l - 1]) ? cell[l - 1] : nullptr;
-        for (int k = 0; k < 8 && !cell[l]; ++k)
-            if (holds(lane_cells[k])) cell[l] = &lane_cells[k], used |= 1u << k;
-        if (!cell[l]) {
-            int k = l;
-            while (used >> k & 1u)
-                k = (k + 1) & 7;
-            read_cell(0, base, lane_cells[k]);
-            cell[l] = &lane_cells[k], used |= 1u << k;
-        }
-        if (!(in_range >> l & 1) || cell[l]->empty) continue;
-        const float presence = level_presence(tx[l], ty[l], tz[l], cell[l]->placed);
-        if (presence > 0 && (levels_ == 1 || presence >= kLevelFullPresence)) fast |= 1u << l;
+    TPROBE_RT_TARGET_EXACT8 static F backface(F w, const F q[3], const F p[3], const F surface[3], const F n[3], float backface_floor,
+                                              F& behind) {
+        return backface_x8(w, q, p, surface, n, backface_floor, behind);
     }
-    // The lanes apply the surface rule: points with less than a whole surface under them (open
-    // air) go through the sampler.
-    if (uses_surface_tools(o))
-        for (int l = 0; l < lanes; ++l)
-            if (fast >> l & 1u) {
-                const Vec3f at{sx[l], sy[l], sz[l]};
-                if (presence_in_cells(at, lane_cells, 8) < 1) fast &= ~(1u << l);
-            }
-    if (!fast) return 0;
-    // Lanes not answered here compute on a fast lane's cell (their results are dropped).
-    int first = 0;
-    while (!(fast >> first & 1u))
-        ++first;
-    for (int l = 0; l < 8; ++l)
-        if (!(fast >> l & 1u)) cell[l] = cell[first];
-    // corner_weights (trilinear x backface, cut) per corner, the lanes side by side.
-    const __m256 one = _mm256_set1_ps(1.0f), zero = _mm256_setzero_ps();
-    const __m256 Wx[2] = {_mm256_sub_ps(one, Tx), Tx}, Wy[2] = {_mm256_sub_ps(one, Ty), Ty}, Wz[2] = {_mm256_sub_ps(one, Tz), Tz};
-    __m256 wc[8], present[8], cut[8];
-    __m256 w0 = zero;
-    const __m256i valid8 = _mm256_setr_epi32(int(cell[0]->valid), int(cell[1]->valid), int(cell[2]->valid), int(cell[3]->valid),
-                                             int(cell[4]->valid), int(cell[5]->valid), int(cell[6]->valid), int(cell[7]->valid));
-    for (int c = 0; c < 8; ++c) {
-        const int dx = c & 1, dy = c >> 1 & 1, dz = c >> 2 & 1;
-        __m256 w = _mm256_mul_ps(_mm256_mul_ps(Wx[dx], Wy[dy]), Wz[dz]);
-        cut[c] = zero;
-        if (o.backface_weight) {
-            const __m256 q[3] = {_mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_add_epi32(Bx, _mm256_set1_epi32(dx))), vh),
-                                 _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_add_epi32(By, _mm256_set1_epi32(dy))), vh),
-                                 _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_add_epi32(Bz, _mm256_set1_epi32(dz))), vh)};
-            w = backface_x8(w, q, P, S, N, o.backface_floor, cut[c]);
-        }
-        wc[c] = w;
-        const __m256i corner = _mm256_set1_epi32(1 << c);
-        present[c] = _mm256_and_ps(gt_x8(w, zero), _mm256_castsi256_ps(_mm256_cmpeq_epi32(_mm256_and_si256(valid8, corner), corner)));
-        w0 = _mm256_add_ps(w0, _mm256_and_ps(present[c], w));
+    TPROBE_RT_TARGET_EXACT8 static F visibility(F dx, F dy, F dz, float start, float end, const DecodedVisibility* const entry[8]) {
+        return visibility_x8(dx, dy, dz, start, end, entry);
     }
-    // resolve_weights: the visibility test of the present corners that are not cut, as seen from
-    // the point lifted by visibility_start.
-    __m256 wv[8], w1 = zero;
-    if (o.visibility) {
-        const __m256 lift = _mm256_set1_ps(o.visibility_start * h), inv_h = _mm256_set1_ps(1.0f / h);
-        const __m256 Vx = _mm256_add_ps(Sx, _mm256_mul_ps(Nx, lift)), Vy = _mm256_add_ps(Sy, _mm256_mul_ps(Ny, lift)),
-                     Vz = _mm256_add_ps(Sz, _mm256_mul_ps(Nz, lift));
+    // Lanes4::convert_cell's floats, by F16C (its conversion is exact, as half4_to_m128's).
+    TPROBE_RT_TARGET_EXACT8 static void convert_cell(const unsigned char* first, const unsigned char* second, float inv_exposure,
+                                                     AtlasCell& cell) {
+        const __m256 scale = _mm256_set1_ps(inv_exposure);
         for (int c = 0; c < 8; ++c) {
-            const __m256 tested = _mm256_andnot_ps(cut[c], present[c]);
-            if (!_mm256_movemask_ps(tested)) {
-                wv[c] = zero;
-                continue;
-            }
-            alignas(32) float qx[8], qy[8], qz[8];
-            const DecodedVisibility* entry[8];
-            for (int l = 0; l < 8; ++l) {
-                const ProbeView& v = cell[l]->views[c];
-                qx[l] = v.position.x, qy[l] = v.position.y, qz[l] = v.position.z;
-                entry[l] = cell[l]->decoded[c];
-            }
-            const __m256 Dx = _mm256_mul_ps(_mm256_sub_ps(Vx, _mm256_load_ps(qx)), inv_h),
-                         Dy = _mm256_mul_ps(_mm256_sub_ps(Vy, _mm256_load_ps(qy)), inv_h),
-                         Dz = _mm256_mul_ps(_mm256_sub_ps(Vz, _mm256_load_ps(qz)), inv_h);
-            // visibility_weight's clear-octant shortcut, per lane.
-            const unsigned ox = unsigned(_mm256_movemask_ps(lt_x8(Dx, zero))), oy = unsigned(_mm256_movemask_ps(lt_x8(Dy, zero))),
-                           oz = unsigned(_mm256_movemask_ps(lt_x8(Dz, zero)));
-            unsigned clear = 0;
-            for (int l = 0; l < 8; ++l)
-                clear |= (unsigned(cell[l]->views[c].clear) >> ((ox >> l & 1u) | (oy >> l & 1u) << 1 | (oz >> l & 1u) << 2) & 1u) << l;
-            __m256 vis = one;
-            if (clear != 0xFFu)
-                vis = select_x8(lane_mask_x8(clear), one, visibility_x8(Dx, Dy, Dz, o.visibility_start, o.visibility_end, entry));
-            wv[c] = _mm256_and_ps(tested, _mm256_mul_ps(wc[c], vis));
+            const std::size_t at = 8 * std::size_t(cell.texel[c]);
+            const __m128i a = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(first + at));
+            const __m128i b = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(second + at));
+            _mm256_store_ps(cell.payload[c], _mm256_mul_ps(_mm256_cvtph_ps(_mm_unpacklo_epi64(a, b)), scale));
         }
-    } else {
-        for (int c = 0; c < 8; ++c)
-            wv[c] = _mm256_and_ps(present[c], wc[c]);
+        cell.payload_known = true;
     }
-    for (int c = 0; c < 8; ++c)
-        w1 = _mm256_add_ps(w1, wv[c]);
-    const __m256 share = _mm256_div_ps(w1, select_x8(gt_x8(w0, zero), w0, one));
-    __m256 answered = gt_x8(w0, zero);
-    if (o.visibility) answered = _mm256_and_ps(answered, ge_x8(share, _mm256_set1_ps(kVisibleShareFallback)));
-    fast &= unsigned(_mm256_movemask_ps(answered));
-    if (!fast) return 0;
-    const __m256 inv = _mm256_div_ps(one, select_x8(gt_x8(w1, zero), w1, one));
-    // Each corner's weight in each lane, and whether it blends (w > 0): the blend adds +0 where it
-    // does not, which leaves a sum that starts at +0 unchanged, as skipping the corner does.
-    alignas(32) float weight[8][8];
-    alignas(32) std::int32_t blends[8][8];
-    for (int c = 0; c < 8; ++c) {
-        _mm256_store_ps(weight[c], _mm256_mul_ps(wv[c], inv));
-        _mm256_store_si256(reinterpret_cast<__m256i*>(blends[c]), _mm256_castps_si256(gt_x8(wv[c], zero)));
-    }
-    // blend_weights (level 0's share is 1, so w x 1 = w) and finish_blend, per lane.
-    const DecodeMode mode = mode_of(o);
-    const unsigned char* first_texture = irradiance_;
-    const unsigned char* second_texture = irradiance_ + 8 * std::size_t(texels_);
-    alignas(32) float blended[8][8]; // per lane: (v.xyz, Y, Co, Cg, Z, 0)
-    for (int l = 0; l < 8; ++l) {
-        __m256 acc = zero;
-        if (fast >> l & 1u) {
-            AtlasCell& at = *cell[l];
-            if (!at.payload_known) convert_cell_x8(first_texture, second_texture, inv_exposure_, at);
-            for (int c = 0; c < 8; ++c) {
-                const __m256 w = _mm256_set1_ps(weight[c][l] * 1.0f);
-                const __m256 blend = _mm256_castsi256_ps(_mm256_set1_epi32(blends[c][l]));
-                acc = _mm256_add_ps(acc, _mm256_and_ps(blend, _mm256_mul_ps(_mm256_load_ps(at.payload[c]), w)));
-            }
-        }
-        _mm256_store_ps(blended[l], acc);
-    }
-    if (mode.want_zonal) { // finish_blend's tz decode (remaining is 0: no renormalisation), four lanes at a time
-        for (int half = 0; half < 2; ++half) {
-            alignas(16) float col[7][4];
-            for (int k = 0; k < 7; ++k)
-                for (int l = 0; l < 4; ++l)
-                    col[k][l] = blended[4 * half + l][k];
-            const __m128 v[3] = {_mm_load_ps(col[0]), _mm_load_ps(col[1]), _mm_load_ps(col[2])};
-            const __m128 n4[3] = {_mm_load_ps(nx + 4 * half), _mm_load_ps(ny + 4 * half), _mm_load_ps(nz + 4 * half)};
-            __m128 e[3];
-            const int rare = irradiance_tz4(v, _mm_load_ps(col[3]), _mm_load_ps(col[4]), _mm_load_ps(col[5]), _mm_load_ps(col[6]), n4, e);
-            alignas(16) float out[3][4];
-            for (int k = 0; k < 3; ++k)
-                _mm_store_ps(out[k], e[k]);
-            for (int j = 0; j < 4; ++j) {
-                const int l = 4 * half + j;
-                if (l >= lanes || !(fast >> l & 1u)) continue;
-                const float* b = blended[l];
-                if (rare >> j & 1) {
-                    const Vec3f x =
-                        irradiance_rgb(mode.decode, TVectorf{{b[0], b[1], b[2]}, b[3], b[4], b[5]}, b[6], Vec3f{nx[l], ny[l], nz[l]});
-                    rgb[3 * l] = x.x, rgb[3 * l + 1] = x.y, rgb[3 * l + 2] = x.z;
-                } else
-                    for (int k = 0; k < 3; ++k)
-                        rgb[3 * l + k] = out[k][j];
-            }
-        }
-    } else {
-        for (int l = 0; l < lanes; ++l) {
-            if (!(fast >> l & 1u)) continue;
-            const float* b = blended[l];
-            finish_blend(TVectorf{{b[0], b[1], b[2]}, b[3], b[4], b[5]}, b[6], SHL1RGB<float>{}, 1.0f, 0.0f, Vec3f{nx[l], ny[l], nz[l]},
-                         mode.decode, false, false, rgb + 3 * l);
-        }
-    }
-    return fast;
-}
+};
+} // namespace detail
+#endif
+
+#if defined(__SSE2__)
+#define TPROBE_RT_LANES_FUNCTION sample_lanes4
+#define TPROBE_RT_LANES_OPS detail::Lanes4
+#define TPROBE_RT_LANES_TARGET
+#include "runtime_atlas_lanes_body.hpp"
+#undef TPROBE_RT_LANES_FUNCTION
+#undef TPROBE_RT_LANES_OPS
+#undef TPROBE_RT_LANES_TARGET
+#endif
+
+#if defined(TPROBE_RT_AVX2)
+#define TPROBE_RT_LANES_FUNCTION sample_lanes8
+#define TPROBE_RT_LANES_OPS detail::Lanes8
+#define TPROBE_RT_LANES_TARGET TPROBE_RT_TARGET_EXACT8
+#include "runtime_atlas_lanes_body.hpp"
+#undef TPROBE_RT_LANES_FUNCTION
+#undef TPROBE_RT_LANES_OPS
+#undef TPROBE_RT_LANES_TARGET
 #endif
 
 } // namespace rt
