@@ -317,6 +317,7 @@ TEST_CASE("viewer: Chromium's screenshots of the Cornell box match tprobe render
     REQUIRE(target >= 0);
     shots[0]["pick"] = {int(px), int(py)}; // the picker needs no spheres drawn, only their size
     shots[0]["query"] = shots[0]["query"].get<std::string>() + "&radius=0.3";
+    shots.push_back({{"name", "spheres"}, {"query", "camera=front&width=64&height=64&bare=1&spheres=1"}, {"spheres", true}});
     ViewServer s(b.vdb + " --port 0 -q");
     REQUIRE(s.port > 0);
     auto res = shoot(s.url(), out, shots);
@@ -348,6 +349,31 @@ TEST_CASE("viewer: Chromium's screenshots of the Cornell box match tprobe render
     CHECK(rec["level"].get<int>() == int(p.level));
     CHECK(rec["valid"].get<bool>() == p.valid);
     CHECK(dot(pos - from, fwd) <= best + 0.6f * float(vol.spacing_at(p.level))); // at most a sphere's diameter nearer
+    // One sphere per probe, found from the atlas alone: at the lookup position of a probe of its
+    // level (within the atlas's offset code, a spacing / 4096; the coarser levels' lattices hold
+    // points of the finer ones), with that probe's valid flag.
+    const auto& sph = res["spheres"];
+    REQUIRE(sph["ready"] == true);
+    REQUIRE(sph["spheres"].is_object());
+    const auto& centres = sph["spheres"]["centres"];
+    REQUIRE(centres.size() == 3 * vol.probes.size());
+    std::vector<bool> matched(vol.probes.size(), false);
+    for (std::size_t k = 0; k < vol.probes.size(); ++k) {
+        const tprobe::Vec3f c{centres[3 * k].get<float>(), centres[3 * k + 1].get<float>(), centres[3 * k + 2].get<float>()};
+        const int level = sph["spheres"]["levels"][k].get<int>();
+        std::size_t nearest = 0;
+        float d2 = 1e30f;
+        for (std::size_t n = 0; n < vol.probes.size(); ++n) {
+            const tprobe::Vec3f d = vol.lookup_position(vol.probes[n]) - c;
+            if (int(vol.probes[n].level) == level && dot(d, d) < d2) d2 = dot(d, d), nearest = n;
+        }
+        const tprobe::ProbeRecord& q = vol.probes[nearest];
+        INFO("sphere " << k << " at " << c.x << " " << c.y << " " << c.z << ", level " << level << ", nearest probe " << nearest);
+        CHECK(std::sqrt(d2) <= float(vol.spacing_at(q.level)) / 4096.0f);
+        CHECK(!matched[nearest]);
+        matched[nearest] = true;
+        CHECK(sph["spheres"]["valid"][k].get<bool>() == q.valid);
+    }
     CHECK(s.stop() == 0);
 }
 
@@ -364,7 +390,23 @@ TEST_CASE("viewer: two-rooms with the visibility test off shows the leak into ro
     const std::string site = b.dir + "/site";
     fs::remove_all(site);
     REQUIRE(run_cli("view " + b.vdb + " --out " + site).status == 0);
-    auto res = shoot(site, out, {{{"name", "on"}, {"query", q}}, {{"name", "off"}, {"query", q + "&visibility=0"}}});
+    // The spheres from inside room B, small (many below a pixel, some behind the camera): the bricks
+    // the page culls draw nothing that the vertex shader would draw.
+    const std::string qs = "camera=room-b&width=192&height=192&bare=1&spheres=1&radius=0.02";
+    auto res = shoot(site, out,
+                     {{{"name", "on"}, {"query", q}},
+                      {{"name", "off"}, {"query", q + "&visibility=0"}},
+                      {{"name", "spheres-culled"}, {"query", qs}},
+                      {{"name", "spheres-all"}, {"query", qs + "&cull=0"}}});
+    for (const char* n : {"spheres-culled", "spheres-all"}) {
+        INFO(n << ": " << res[n].dump());
+        REQUIRE(res[n]["ready"] == true);
+    }
+    const std::size_t drawn = res["spheres-culled"]["spheresDrawn"], all = res["spheres-all"]["spheresDrawn"];
+    INFO("spheres drawn: " << drawn << " of " << all);
+    CHECK(drawn > 0);
+    CHECK(drawn < all);
+    CHECK(tprobe_test::read_bytes(out + "/spheres-culled.png") == tprobe_test::read_bytes(out + "/spheres-all.png"));
     for (const char* n : {"on", "off"}) {
         INFO(n << ": " << res[n].dump());
         REQUIRE(res[n]["ready"] == true);
@@ -394,7 +436,7 @@ TEST_CASE("viewer: a corrupt or missing file gives a message in the page, never 
     const std::vector<Case> cases = {
         {"truncated-ktx2", "probes/irradiance_0.ktx2", std::string(200, '\0'), "irradiance_0.ktx2"},
         {"wrong-extent", "probes/probes.ktx2", "", "probes.ktx2"}, // filled below: a valid file of another extent
-        {"missing-lattice", "lattice.bin", "", "lattice.bin"},
+        {"missing-visibility", "probes/visibility.bin", "", "visibility.bin"},
         {"bad-json", "viewer.json", "{ not json", "viewer.json"},
         {"broken-module", "shading.js", "export function (", "shading.js"}, // a module that does not parse
     };
@@ -405,7 +447,7 @@ TEST_CASE("viewer: a corrupt or missing file gives a message in the page, never 
         REQUIRE(run_cli("view " + b.vdb + " --out " + site + " --quiet").status == 0);
         if (c.name == "wrong-extent")
             fs::copy_file(site + "/probes/indirection_0.ktx2", site + "/" + c.file, fs::copy_options::overwrite_existing);
-        else if (c.name == "missing-lattice")
+        else if (c.name == "missing-visibility")
             fs::remove(site + "/" + c.file);
         else
             tprobe_test::write_text(site + "/" + c.file, c.bytes);

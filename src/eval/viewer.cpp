@@ -70,18 +70,6 @@ std::string probe_records(const ProbeVolume& vol) {
     return out;
 }
 
-// lattice.bin: every probe's lattice point and its level and valid flag (viewer.hpp).
-std::string probe_lattice(const ProbeVolume& vol) {
-    std::string out;
-    out.reserve(vol.probes.size() * kViewerLatticeStride);
-    for (const ProbeRecord& p : vol.probes) {
-        for (std::int32_t c : {p.i, p.j, p.k})
-            put_u32(out, std::uint32_t(c));
-        put_u32(out, std::uint32_t(p.level) | std::uint32_t(p.valid) << 8);
-    }
-    return out;
-}
-
 // environment.bin: the environment's radiance on a lat-long grid (texel centres), as the tracer
 // evaluates it for a ray that escapes.
 std::string environment_image(const Scene& scene) {
@@ -130,7 +118,6 @@ json describe(const ProbeVolume& vol, const Scene& scene, const std::string& vol
             {"scene", "scene.glb"},
             {"probes_ktx2", "probes/volume.json"},
             {"records", {{"name", "probes.bin"}, {"count", vol.probes.size()}, {"stride", kViewerProbeStride}}},
-            {"lattice", {{"name", "lattice.bin"}, {"count", vol.probes.size()}, {"stride", kViewerLatticeStride}}},
             {"environment",
              {{"name", "environment.bin"},
               {"kind", env_kind[int(scene.env.kind)]},
@@ -178,7 +165,6 @@ void write_folder(const ProbeVolume& vol, const Scene& scene, const ViewerAssets
     stats.bytes += gs.bytes, ++stats.files, stats.triangles = gs.triangles;
 
     write_into(temp, "probes.bin", probe_records(vol), stats);
-    write_into(temp, "lattice.bin", probe_lattice(vol), stats);
     write_into(temp, "environment.bin", environment_image(scene), stats);
     stats.probes = vol.probes.size();
     write_into(temp, "viewer.json", describe(vol, scene, volume_name, stats.exposure).dump(1) + "\n", stats);

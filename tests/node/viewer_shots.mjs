@@ -4,8 +4,9 @@
 //   node viewer_shots.mjs SITE OUT_DIR SHOTS_JSON
 // SITE is a URL (a running `tprobe view`) or a folder (`tprobe view --out`), served here on a
 // free loopback port. SHOTS_JSON: [{"name": "front", "query": "camera=front&width=160&height=160",
-// "pick": [x, y], "site": FOLDER (this shot's own)}]. Prints one JSON array: per shot ready, error, the status line, the first
-// frame's time since navigation (ms), the picked record, and every request that left the site.
+// "pick": [x, y], "spheres": true, "site": FOLDER (this shot's own)}]. Prints one JSON array: per shot ready, error, the status
+// line, the first frame's time since navigation (ms), the picked record, the spheres drawn (centres, levels, valid flags)
+// and every request that left the site.
 import { chromium } from 'playwright-core';
 import http from 'node:http';
 import fs from 'node:fs';
@@ -69,6 +70,7 @@ for (const shot of shots) {
       ready: window.tprobeViewer.ready,
       error: window.tprobeViewer.error,
       firstFrameMs: window.tprobeViewer.firstFrameMs,
+      spheresDrawn: window.tprobeViewer.spheresDrawn,
       timings: window.tprobeViewer.timings,
       status: document.getElementById('status').textContent,
       statusShown: getComputedStyle(document.getElementById('status')).display !== 'none',
@@ -79,6 +81,7 @@ for (const shot of shots) {
   state.wallMs = Date.now() - started;
   if (state.ready) {
     if (shot.pick) state.picked = await page.evaluate(([x, y]) => window.tprobeViewer.pickAt(x, y), shot.pick);
+    if (shot.spheres) state.spheres = await page.evaluate(() => (window.tprobeViewer.sphereData ? window.tprobeViewer.sphereData() : null));
     await page.locator('#view').screenshot({ path: path.join(outDir, `${shot.name}.png`) });
   }
   if (shot.full) await page.screenshot({ path: path.join(outDir, `${shot.name}-page.png`) });

@@ -15,7 +15,6 @@ export const ATLAS_H_LEVEL = 42; // runtime_atlas.glsl's TPROBE_ATLAS_H_LEVEL: A
 export const ATLAS_H_LEVEL_WORDS = 8; // TPROBE_ATLAS_H_LEVEL_WORDS: origin[3], bricks[3], indirection_first, reserved
 export const ATLAS_HEADER_WORDS = 128; // sizeof(AtlasHeader) / 4
 export const RECORD_FLOATS = 12; // kViewerProbeStride / 4
-export const LATTICE_WORDS = 4; // kViewerLatticeStride / 4
 
 async function fetchBytes(url) {
   let response;
@@ -137,14 +136,6 @@ export async function loadProbes(base, descriptorName, uploaded = () => {}) {
     // SH L1's three arrays, fetched the first time the page shows that rung.
     loadSh1: () => Promise.all(['sh1_0', 'sh1_1', 'sh1_2'].map(atlasTexture)),
   };
-}
-
-// lattice.bin: N probes of 4 int32 (viewer.hpp): i, j, k, level | valid << 8.
-export async function loadLattice(base, info) {
-  const buffer = await fetchBytes(base + info.name);
-  if (info.stride !== LATTICE_WORDS * 4 || buffer.byteLength !== info.count * info.stride)
-    throw new Error(`${info.name}: ${buffer.byteLength} bytes; viewer.json says ${info.count} probes of ${info.stride}`);
-  return { count: info.count, words: new Int32Array(buffer) };
 }
 
 // probes.bin: N records of 12 words (viewer.hpp): position, T-vector, variance as float32, then

@@ -3,13 +3,13 @@
 // lookup's switches. viewer.json (written by `tprobe view`, viewer.hpp) says what is where.
 // URL parameters, for links and tests: camera=NAME, width=W&height=H (a fixed canvas), decode=NAME
 // (or sh1), visibility=0, backface=0, spheres=0|1, radius=R, exposure=K (a factor), levels=MASK,
-// bare=1 (no panel).
+// bare=1 (no panel), cull=0 (every sphere through the vertex shader, to test the culling).
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 import {
   ATLAS_H_BRICK_SIZE, ATLAS_H_LEVEL, ATLAS_H_LEVEL_RATIO, ATLAS_H_LEVEL_WORDS, ATLAS_H_LEVELS, ATLAS_H_SPACING, RECORD_FLOATS,
-  fetchJson, loadLattice, loadProbes, loadRecords } from './probes.js';
+  fetchJson, loadProbes, loadRecords } from './probes.js';
 import { atlasUniforms, backgroundMaterial, sphereMaterial, surfaceMaterial } from './shading.js';
 
 const params = new URLSearchParams(location.search);
@@ -51,56 +51,142 @@ function defaultCamera(desc) {
   return { name: 'overview', from: [c[0] + 0.6 * d, c[1] + 0.5 * d, c[2] + 0.8 * d], at: c, up: [0, 1, 0], fov_deg: 50 };
 }
 
-// One point per probe (shading.js: impostors): its atlas texel, found through the
-// indirection as the lookup finds it (runtime_atlas.glsl's tprobe_atlas_texel_of), and its final
-// position from that texel's offsets (tprobe_atlas_view), computed here once rather than per vertex.
-function buildSpheres(lattice, probes, material) {
-  const h = probes.header, words = probes.indirectionWords, B = h[ATLAS_H_BRICK_SIZE], shift = B === 2 ? 1 : B === 4 ? 2 : 3;
+// Every texel of the atlas that holds a placed probe: in every brick the indirection names, the
+// texels of the brick's own B^3 (not its apron). visit(level, i, j, k, x, y, z, w0, w1) gets the
+// probe's lattice point (the brick's times B plus the texel's place in it), its texel and the
+// texel's first two words; brickEnd(level) follows each brick's texels.
+function forEachPlacedTexel(probes, visit, brickEnd = () => {}) {
+  const h = probes.header, words = probes.indirectionWords, B = h[ATLAS_H_BRICK_SIZE], S = B + 1;
   const tex = probes.textures.probes.image, W = tex.width, H = tex.height, texels = tex.data;
-  const spacing0 = new Float32Array(new Uint32Array([h[ATLAS_H_SPACING]]).buffer)[0], ratio = h[ATLAS_H_LEVEL_RATIO];
-  const n = lattice.count, L = lattice.words, centre = new Float32Array(3 * n), texel = new Int32Array(4 * n);
+  for (let l = 0; l < Math.min(8, h[ATLAS_H_LEVELS]); ++l) { // at most 8 levels (runtime_atlas.hpp)
+    const lw = ATLAS_H_LEVEL + ATLAS_H_LEVEL_WORDS * l, nx = h[lw + 3], ny = h[lw + 4], nz = h[lw + 5];
+    const ox = h[lw] | 0, oy = h[lw + 1] | 0, oz = h[lw + 2] | 0; // the level's origin (int32)
+    for (let bz = 0, i = h[lw + 6]; bz < nz; ++bz)
+      for (let by = 0; by < ny; ++by)
+        for (let bx = 0; bx < nx; ++bx, ++i) {
+          const e = words[i];
+          if (!e) continue;
+          const ax = (e & 1023) * S, ay = ((e >>> 10) & 1023) * S, az = ((e >>> 20) & 1023) * S;
+          for (let z = 0; z < B; ++z)
+            for (let y = 0; y < B; ++y)
+              for (let x = 0; x < B; ++x) {
+                const at = 4 * (((az + z) * H + ay + y) * W + ax + x), w1 = texels[at + 1];
+                if (w1 & 0x10000) visit(l, ox + bx * B + x, oy + by * B + y, oz + bz * B + z, ax + x, ay + y, az + z, texels[at], w1);
+              }
+          brickEnd(l);
+        }
+  }
+}
+
+// One point per probe (shading.js: impostors), from the atlas itself (forEachPlacedTexel): its
+// final position is its lattice point plus its texel's offsets (tprobe_atlas_view), computed here
+// once rather than per vertex, in float32 as the shader computes them.
+function buildSpheres(probes, material) {
+  const h = probes.header, ratio = h[ATLAS_H_LEVEL_RATIO];
+  const spacing0 = new Float32Array(new Uint32Array([h[ATLAS_H_SPACING]]).buffer)[0];
   // Per level: its spacing and the offset code's unit (float32, as the shader computes them).
   const levelSpacing = new Float32Array(8), offsetUnit = new Float32Array(8);
   for (let l = 0, hl = spacing0; l < Math.min(8, h[ATLAS_H_LEVELS]); ++l, hl *= ratio) {
     levelSpacing[l] = Math.fround(hl);
     offsetUnit[l] = Math.fround(levelSpacing[l] * 0.000244140625);
   }
-  const mask = B - 1;
-  let shown = 0;
+  let n = 0, bricks = 0;
+  forEachPlacedTexel(probes, () => ++n, () => ++bricks);
+  // Texels as 16-bit attributes: the atlas is at most 1024 bricks of 9 texels along each axis.
+  const centre = new Float32Array(3 * n), texel = new Int16Array(4 * n);
+  // Per brick: its first sphere and the box of its spheres' centres, for cullSpheres.
+  const first = new Uint32Array(bricks + 1), level = new Uint8Array(bricks), box = new Float32Array(6 * bricks).fill(NaN);
+  let shown = 0, brick = 0;
   // No allocation per probe: a large volume holds millions of them.
-  for (let p = 0; p < n; ++p) {
-    const q = 4 * p, level = L[q + 3] & 255, lw = ATLAS_H_LEVEL + ATLAS_H_LEVEL_WORDS * level;
-    if (level >= h[ATLAS_H_LEVELS]) continue;
-    const rx = L[q] - (h[lw] | 0), ry = L[q + 1] - (h[lw + 1] | 0), rz = L[q + 2] - (h[lw + 2] | 0); // minus the level's origin (int32)
-    if (rx < 0 || ry < 0 || rz < 0) continue;
-    const bx = rx >> shift, by = ry >> shift, bz = rz >> shift;
-    if (bx >= h[lw + 3] || by >= h[lw + 4] || bz >= h[lw + 5]) continue;
-    const e = words[h[lw + 6] + (bz * h[lw + 4] + by) * h[lw + 3] + bx];
-    if (!e) continue;
-    const x = (e & 1023) * (B + 1) + (rx & mask), y = ((e >>> 10) & 1023) * (B + 1) + (ry & mask);
-    const z = ((e >>> 20) & 1023) * (B + 1) + (rz & mask);
-    const at = 4 * ((z * H + y) * W + x), w0 = texels[at], w1 = texels[at + 1];
-    if (!(w1 & 0x10000)) continue; // not placed
-    const hl = levelSpacing[level], u = offsetUnit[level]; // levels: at most 8 (runtime_atlas.hpp)
-    const c = 3 * shown;
-    centre[c] = Math.fround(Math.fround(L[q] * hl) + Math.fround(((w0 << 16) >> 16) * u));
-    centre[c + 1] = Math.fround(Math.fround(L[q + 1] * hl) + Math.fround((w0 >> 16) * u));
-    centre[c + 2] = Math.fround(Math.fround(L[q + 2] * hl) + Math.fround(((w1 << 16) >> 16) * u));
-    const t = 4 * shown;
-    texel[t] = x, texel[t + 1] = y, texel[t + 2] = z, texel[t + 3] = level | (w1 & 0x20000 ? 256 : 0);
-    ++shown;
-  }
-  // One point per probe, all in one draw. (Instanced quads, a draw per instance on software
-  // rasterisers such as SwiftShader, took 27 s for 2.3 M probes there, and points pulling their
-  // data from textures 11 s; points with their data as attributes take about 1 s.)
+  forEachPlacedTexel(
+    probes,
+    (l, i, j, k, x, y, z, w0, w1) => {
+      const hl = levelSpacing[l], u = offsetUnit[l], c = 3 * shown, t = 4 * shown, b = 6 * brick;
+      centre[c] = Math.fround(Math.fround(i * hl) + Math.fround(((w0 << 16) >> 16) * u));
+      centre[c + 1] = Math.fround(Math.fround(j * hl) + Math.fround((w0 >> 16) * u));
+      centre[c + 2] = Math.fround(Math.fround(k * hl) + Math.fround(((w1 << 16) >> 16) * u));
+      texel[t] = x, texel[t + 1] = y, texel[t + 2] = z, texel[t + 3] = l | (w1 & 0x20000 ? 256 : 0);
+      for (let a = 0; a < 3; ++a) {
+        if (!(box[b + a] <= centre[c + a])) box[b + a] = centre[c + a];
+        if (!(box[b + 3 + a] >= centre[c + a])) box[b + 3 + a] = centre[c + a];
+      }
+      ++shown;
+    },
+    (l) => ((level[brick] = l), (first[++brick] = shown)),
+  );
+  // One point per probe, drawn brick by brick: the runs of bricks cullSpheres keeps. (Instanced
+  // quads, a draw per instance on software rasterisers such as SwiftShader, took 27 s for 2.3 M
+  // probes there, and points pulling their data from textures 11 s; points with their data as
+  // attributes take about 1 s.)
   const g = new THREE.BufferGeometry();
-  g.setAttribute('position', new THREE.BufferAttribute(centre.subarray(0, 3 * shown), 3));
-  const a = new THREE.BufferAttribute(texel.subarray(0, 4 * shown), 4);
+  g.setAttribute('position', new THREE.BufferAttribute(centre, 3));
+  const a = new THREE.BufferAttribute(texel, 4);
   a.gpuType = THREE.IntType;
   g.setAttribute('texel', a);
-  const points = new THREE.Points(g, material);
+  const points = new THREE.Points(g, [material]); // a material per group: one draw per run
   points.frustumCulled = false;
+  points.userData = { material, bricks: { count: bricks, first, level, box } };
+  g.addGroup(0, n, 0);
   return points;
+}
+
+// The runs of bricks that can hold a sphere SPHERE_VERTEX draws, as the points' draw groups: a
+// brick is left out when its levels is hidden, its box (grown by the radius) is outside the view,
+// or every sphere in it is below a pixel. That bound is conservative: a sphere at distance d >= the
+// box's from the camera, inside the view, has a silhouette radius s <= r d0 / sqrt(d0^2 - r^2) and a
+// depth w >= d0 cos(the view's half-diagonal angle).
+const cullBox = new THREE.Box3(), cullFrustum = new THREE.Frustum(), cullMatrix = new THREE.Matrix4();
+function cullSpheres(points, camera, height, radius, spacings, levelMask) {
+  const { count, first, level, box } = points.userData.bricks, g = points.geometry;
+  cullMatrix.multiplyMatrices(camera.projectionMatrix, camera.matrixWorldInverse);
+  cullFrustum.setFromProjectionMatrix(cullMatrix);
+  const p11 = camera.projectionMatrix.elements[5], tanY = 1 / p11, tanX = tanY * camera.aspect;
+  const cosEdge = 1 / Math.sqrt(1 + tanX * tanX + tanY * tanY), eye = camera.position;
+  g.clearGroups();
+  let runStart = -1, runEnd = -1;
+  for (let b = 0; b < count; ++b) {
+    const l = level[b], r = radius * spacings[l];
+    let keep = ((levelMask >> l) & 1) !== 0;
+    if (keep) {
+      cullBox.min.set(box[6 * b] - r, box[6 * b + 1] - r, box[6 * b + 2] - r);
+      cullBox.max.set(box[6 * b + 3] + r, box[6 * b + 4] + r, box[6 * b + 5] + r);
+      keep = cullFrustum.intersectsBox(cullBox);
+    }
+    if (keep) {
+      cullBox.expandByScalar(-r);
+      const d0 = cullBox.distanceToPoint(eye);
+      if (d0 > 1.02 * r) keep = (((r * d0) / Math.sqrt(d0 * d0 - r * r)) * p11 * height) / (d0 * cosEdge) >= 0.99;
+    }
+    if (!keep) continue;
+    if (first[b] !== runEnd) {
+      if (runEnd > runStart) g.addGroup(runStart, runEnd - runStart, 0);
+      runStart = first[b];
+    }
+    runEnd = first[b + 1];
+  }
+  if (runEnd > runStart) g.addGroup(runStart, runEnd - runStart, 0);
+}
+
+// The first frame's spheres: the runs cullSpheres kept, copied into buffers of their own, so that
+// the first frame uploads only the spheres it draws (a large volume's whole set, 20 bytes a probe,
+// follows with the next frame).
+function compactSpheres(points) {
+  const g = points.geometry, c = g.getAttribute('position').array, t = g.getAttribute('texel').array;
+  const n = g.groups.reduce((sum, x) => sum + x.count, 0), centre = new Float32Array(3 * n), texel = new Int16Array(4 * n);
+  let at = 0;
+  for (const { start, count } of g.groups) {
+    centre.set(c.subarray(3 * start, 3 * (start + count)), 3 * at);
+    texel.set(t.subarray(4 * start, 4 * (start + count)), 4 * at);
+    at += count;
+  }
+  const h = new THREE.BufferGeometry();
+  h.setAttribute('position', new THREE.BufferAttribute(centre, 3));
+  const a = new THREE.BufferAttribute(texel, 4);
+  a.gpuType = THREE.IntType;
+  h.setAttribute('texel', a);
+  const first = new THREE.Points(h, points.userData.material);
+  first.frustumCulled = false;
+  return first;
 }
 
 // The nearest sphere the ray through a pixel hits, among the levels shown.
@@ -152,9 +238,9 @@ async function main() {
     fail(`a shader did not compile: ${log}`);
   };
 
-  // Spheres shown from the start: their lattice.bin fetched with the rest.
-  const spheresAtStart = params.has('spheres') ? params.get('spheres') === '1' : desc.lattice.count <= 200000;
-  let latticeFetch = spheresAtStart ? loadLattice('', desc.lattice) : null;
+  // Spheres shown from the start where there are not too many to draw quickly.
+  const probeCount = desc.records.count;
+  const spheresAtStart = params.has('spheres') ? params.get('spheres') === '1' : probeCount <= 200000;
   const [probes, environment, runtime, webgl, gltf] = await Promise.all([
     // Each texture goes to the GPU as it arrives: the upload (in the GPU process) overlaps the
     // other fetches.
@@ -182,12 +268,17 @@ async function main() {
     triangles += o.geometry.getAttribute('position').count / 3;
   });
   scene.add(gltf.scene);
-  // The spheres: lattice.bin fetched and placed the first time they are shown.
+  // The spheres: placed the first time they are shown.
   let spheres = null;
-  const probeCount = desc.lattice.count;
   async function addSpheres() {
-    const lattice = await (latticeFetch || (latticeFetch = loadLattice('', desc.lattice)));
-    spheres = buildSpheres(lattice, probes, sphereMaterial(sources, probes, shared, spacings));
+    spheres = buildSpheres(probes, sphereMaterial(sources, probes, shared, spacings));
+    // For tests: every sphere's centre, level and valid flag, as drawn.
+    state.sphereData = () => {
+      const c = spheres.geometry.getAttribute('position').array, t = spheres.geometry.getAttribute('texel').array;
+      const levels = [], valid = [];
+      for (let i = 3; i < t.length; i += 4) levels.push(t[i] & 255), valid.push((t[i] & 256) !== 0);
+      return { centres: Array.from(c), levels, valid };
+    };
     scene.add(spheres);
     state.timings.spheres = performance.now();
   }
@@ -273,8 +364,8 @@ async function main() {
     }
     if (spheres) {
       spheres.visible = ui.spheres.checked;
-      spheres.material.uniforms.u_radius.value = +ui.radius.value;
-      spheres.material.uniforms.u_level_mask.value = levelMask;
+      spheres.userData.material.uniforms.u_radius.value = +ui.radius.value;
+      spheres.userData.material.uniforms.u_level_mask.value = levelMask;
     }
     dirty = true;
   }
@@ -322,6 +413,7 @@ async function main() {
   renderer.compile(scene, camera);
   state.timings.gpu = performance.now();
   const bg = background.material.uniforms, gl = renderer.getContext();
+  let firstSpheres = null; // compactSpheres', until the first frame is drawn
   function frame() {
     if (!dirty || state.error) return;
     dirty = false;
@@ -331,8 +423,19 @@ async function main() {
     bg.u_forward.value.copy(f), bg.u_right.value.copy(r), bg.u_up.value.copy(u);
     bg.u_tan_half.value = Math.tan((camera.fov * Math.PI) / 360);
     bg.u_resolution.value.set(width, height);
-    if (spheres) {
-      const su = spheres.material.uniforms;
+    if (firstSpheres) {
+      scene.remove(firstSpheres);
+      firstSpheres.geometry.dispose();
+      firstSpheres = null;
+    }
+    if (spheres && ui.spheres.checked) {
+      camera.updateMatrixWorld();
+      const cull = params.get('cull') !== '0';
+      if (cull) cullSpheres(spheres, camera, height, +ui.radius.value, spacings, levelMask);
+      state.spheresDrawn = spheres.geometry.groups.reduce((n, x) => n + x.count, 0);
+      spheres.visible = state.ready || !cull;
+      if (!spheres.visible) scene.add((firstSpheres = compactSpheres(spheres)));
+      const su = spheres.userData.material.uniforms;
       su.u_camera.value.copy(camera.position);
       su.u_inverse_view_projection.value.multiplyMatrices(camera.projectionMatrix, camera.matrixWorldInverse).invert();
       su.u_resolution.value.set(width, height);
@@ -346,6 +449,7 @@ async function main() {
       if (err !== gl.NO_ERROR) return fail(`WebGL error ${err} while drawing the first frame`);
       state.firstFrameMs = state.timings.frame = performance.now();
       state.ready = true;
+      dirty = firstSpheres !== null; // the next frame draws the spheres from their whole set
       const t = state.timings, s = (x) => (x / 1000).toFixed(2);
       status.textContent = `${probeCount} probes, ${triangles} triangles; first frame at ${s(t.frame)} s (data ${s(t.data)} s, GPU upload and shaders ${s(t.gpu - t.data)} s, drawing ${s(t.frame - t.gpu)} s)`;
       document.body.dataset.ready = '1';

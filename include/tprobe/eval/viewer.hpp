@@ -1,6 +1,6 @@
 // tprobe: the browser viewer's folder (viewer/, docs/viewer.md). A baked volume and its scene as
 // what the page loads: the probes as the KTX2 export (probes/, docs/ktx2.md), the scene as glTF
-// (scene.glb), every probe's lattice point and record (lattice.bin, probes.bin), the environment as a lat-long image
+// (scene.glb), every probe's record (probes.bin), the environment as a lat-long image
 // (environment.bin) and viewer.json describing them, beside a copy of the page, the runtime's
 // GLSL lookup it compiles and the three.js modules it imports. The folder is self-contained:
 // any static web server serves it, and the page fetches nothing from elsewhere.
@@ -30,11 +30,6 @@ extern const std::vector<std::string> kViewerThreeFiles;
 // Y, as float32; then samples and flags as uint32. Flags: bit 0 valid, 1 relocated, 2 filled by
 // the denoiser, 3 added by refinement; bits 8-15 the level.
 constexpr std::uint32_t kViewerProbeStride = 48;
-// What the probe spheres need of every probe, in lattice.bin (the page's first load, small
-// beside the records the picker fetches when first used): its lattice point i j k (int32, in its
-// level's spacing) and a word of level (bits 0-7) and valid (bit 8). The sphere's position and
-// light are its atlas texel's, found through the indirection as the lookup finds them.
-constexpr std::uint32_t kViewerLatticeStride = 16;
 constexpr int kViewerDescriptorVersion = 1;
 // The environment's lat-long image: u = 0.5 + atan2(x, -z) / 2pi, v = acos(y) / pi, as
 // Environment::map, float32 RGB rows from v = 0 (up).

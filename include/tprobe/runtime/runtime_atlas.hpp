@@ -218,7 +218,7 @@ struct AtlasCell {
     std::uint32_t texel[8] = {};
     ProbeView views[8];                               // id: the corner (0..7)
     const detail::DecodedVisibility* decoded[8] = {}; // views[c]'s visibility entry, decoded
-    // sample_many's 8 lanes: the corners' (v.xyz, Y, Co, Cg, Z, 0) as floats, converted once per
+    // sample_many's lanes: the corners' (v.xyz, Y, Co, Cg, Z, 0) as floats, converted once per
     // cell (payload_known) and blended from there.
     bool payload_known = false;
     alignas(32) float payload[8][8] = {};
