@@ -78,6 +78,16 @@ function forEachPlacedTexel(probes, visit, brickEnd = () => {}) {
   }
 }
 
+// SPHERE_VERTEX's inputs: each sphere's centre (float32 x 3) and texel (int16 x 4).
+function sphereGeometry(centre, texel) {
+  const g = new THREE.BufferGeometry();
+  g.setAttribute('position', new THREE.BufferAttribute(centre, 3));
+  const a = new THREE.BufferAttribute(texel, 4);
+  a.gpuType = THREE.IntType;
+  g.setAttribute('texel', a);
+  return g;
+}
+
 // One point per probe (shading.js: impostors), from the atlas itself (forEachPlacedTexel): its
 // final position is its lattice point plus its texel's offsets (tprobe_atlas_view), computed here
 // once rather than per vertex, in float32 as the shader computes them.
@@ -117,12 +127,8 @@ function buildSpheres(probes, material) {
   // One point per probe, drawn brick by brick: the runs of bricks cullSpheres keeps. (Instanced
   // quads, a draw per instance on software rasterisers such as SwiftShader, took 27 s for 2.3 M
   // probes there, and points pulling their data from textures 11 s; points with their data as
-  // attributes take about 1 s.)
-  const g = new THREE.BufferGeometry();
-  g.setAttribute('position', new THREE.BufferAttribute(centre, 3));
-  const a = new THREE.BufferAttribute(texel, 4);
-  a.gpuType = THREE.IntType;
-  g.setAttribute('texel', a);
+  // attributes about 1 s for all of them: docs/viewer.md.)
+  const g = sphereGeometry(centre, texel);
   const points = new THREE.Points(g, [material]); // a material per group: one draw per run
   points.frustumCulled = false;
   points.userData = { material, bricks: { count: bricks, first, level, box } };
@@ -131,7 +137,7 @@ function buildSpheres(probes, material) {
 }
 
 // The runs of bricks that can hold a sphere SPHERE_VERTEX draws, as the points' draw groups: a
-// brick is left out when its levels is hidden, its box (grown by the radius) is outside the view,
+// brick is left out when its level is hidden, its box (grown by the radius) is outside the view,
 // or every sphere in it is below a pixel. That bound is conservative: a sphere at distance d >= the
 // box's from the camera, inside the view, has a silhouette radius s <= r d0 / sqrt(d0^2 - r^2) and a
 // depth w >= d0 cos(the view's half-diagonal angle).
@@ -179,12 +185,7 @@ function compactSpheres(points) {
     texel.set(t.subarray(4 * start, 4 * (start + count)), 4 * at);
     at += count;
   }
-  const h = new THREE.BufferGeometry();
-  h.setAttribute('position', new THREE.BufferAttribute(centre, 3));
-  const a = new THREE.BufferAttribute(texel, 4);
-  a.gpuType = THREE.IntType;
-  h.setAttribute('texel', a);
-  const first = new THREE.Points(h, points.userData.material);
+  const first = new THREE.Points(sphereGeometry(centre, texel), points.userData.material);
   first.frustumCulled = false;
   return first;
 }
