@@ -45,10 +45,10 @@ if(TPROBE_SANITIZE)
   # pointers, which a PIE relocates at every start (0.3 s for the tests, 0.2 s for the CLI, which
   # the tests start thousands of times).
   target_link_options(tprobe_warnings INTERFACE -fsanitize=address,undefined $<$<STREQUAL:$<TARGET_PROPERTY:TYPE>,EXECUTABLE>:-no-pie>)
-  # Compile time: the OpenVDB-heavy sources at -O1 (instrumented -O2 takes minutes each),
+  # Compile time: the two OpenVDB-heavy sources at -O1 (instrumented -O2 takes minutes each),
   # OpenVDB's mesh-to-volume (its template code, as uninstrumented as libopenvdb itself) and
   # Catch2's test runner, which are not ours, without instrumentation.
-  set_source_files_properties(src/bake/probe_grid.cpp src/bake/probe_levels.cpp src/io/volume_io.cpp PROPERTIES COMPILE_OPTIONS -O1)
+  set_source_files_properties(src/bake/probe_grid.cpp src/io/volume_io.cpp PROPERTIES COMPILE_OPTIONS -O1)
   set_source_files_properties(src/bake/mesh_band.cpp PROPERTIES COMPILE_OPTIONS "-fno-sanitize=all")
   set_source_files_properties(tests/test_main.cpp PROPERTIES COMPILE_OPTIONS "-O1;-fno-sanitize=all")
 endif()
@@ -94,7 +94,7 @@ set(TPROBE_EVAL_HEADERS
 set(TPROBE_SOURCES
   src/scene/scene_json.cpp src/scene/scene_build.cpp src/scene/mesh_io.cpp src/scene/export_gltf.cpp
   src/trace/tracer.cpp src/trace/integrator.cpp src/trace/wavefront.cpp src/trace/environment.cpp src/trace/reference.cpp
-  src/bake/bake.cpp src/bake/probe_estimator.cpp src/bake/probe_grid.cpp src/bake/probe_levels.cpp src/bake/mesh_band.cpp src/bake/checkpoint.cpp src/bake/denoise.cpp
+  src/bake/bake.cpp src/bake/probe_estimator.cpp src/bake/probe_grid.cpp src/bake/mesh_band.cpp src/bake/checkpoint.cpp src/bake/denoise.cpp
   src/bake/memory.cpp src/bake/threads.cpp
   src/io/volume_io.cpp src/io/export.cpp src/io/image.cpp src/io/output_file.cpp src/io/output_paths.cpp src/io/input_file.cpp
   src/io/version.cpp src/io/ktx2.cpp src/io/export_ktx2.cpp)
