@@ -51,6 +51,9 @@ if(TPROBE_SANITIZE)
   set_source_files_properties(src/bake/probe_grid.cpp src/io/volume_io.cpp PROPERTIES COMPILE_OPTIONS -O1)
   set_source_files_properties(src/bake/mesh_band.cpp PROPERTIES COMPILE_OPTIONS "-fno-sanitize=all")
   set_source_files_properties(tests/test_main.cpp PROPERTIES COMPILE_OPTIONS "-O1;-fno-sanitize=all")
+  if(CMAKE_CXX_COMPILER_ID MATCHES "Clang") # scripts/sanitize.sh: oneTBB's headers, as in the fuzz build below
+    target_compile_options(tprobe_warnings INTERFACE -fsanitize-ignorelist=${CMAKE_CURRENT_SOURCE_DIR}/fuzz/sanitizer-ignorelist.txt)
+  endif()
 endif()
 
 # libFuzzer targets (clang only): the library is instrumented, the targets link the fuzzer driver.
@@ -90,7 +93,7 @@ set(TPROBE_PUBLIC_HEADERS
   include/tprobe/threads.hpp include/tprobe/version.hpp include/tprobe/volume_io.hpp)
 set(TPROBE_EVAL_HEADERS
   include/tprobe/eval/compare.hpp include/tprobe/eval/compare_env.hpp include/tprobe/eval/query.hpp include/tprobe/eval/render.hpp
-  include/tprobe/eval/sweep.hpp include/tprobe/eval/viewer.hpp)
+  include/tprobe/eval/sweep.hpp include/tprobe/eval/viewer.hpp include/tprobe/eval/three_grid.hpp)
 set(TPROBE_SOURCES
   src/scene/scene_json.cpp src/scene/scene_build.cpp src/scene/mesh_io.cpp src/scene/export_gltf.cpp
   src/trace/tracer.cpp src/trace/integrator.cpp src/trace/wavefront.cpp src/trace/environment.cpp src/trace/reference.cpp
@@ -100,7 +103,7 @@ set(TPROBE_SOURCES
   src/io/version.cpp src/io/ktx2.cpp src/io/export_ktx2.cpp)
 set(TPROBE_EVAL_SOURCES
   src/eval/query.cpp src/eval/compare.cpp src/eval/compare_env.cpp src/eval/sweep.cpp src/eval/render.cpp
-  src/eval/chart.cpp src/eval/viewer.cpp)
+  src/eval/chart.cpp src/eval/viewer.cpp src/eval/three_grid.cpp)
 
 # Header-only math core and runtime (standard library + NanoVDB only). Installed as tprobe::runtime.
 add_library(tprobe_core INTERFACE)
@@ -251,7 +254,9 @@ install(FILES ${TPROBE_EVAL_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tpr
 install(DIRECTORY viewer/page/ DESTINATION ${CMAKE_INSTALL_DATADIR}/tprobe/viewer/page COMPONENT library)
 install(FILES include/tprobe/runtime/runtime_atlas.glsl DESTINATION ${CMAKE_INSTALL_DATADIR}/tprobe/viewer COMPONENT library)
 foreach(f build/three.module.js build/three.core.js examples/jsm/controls/OrbitControls.js examples/jsm/loaders/GLTFLoader.js
-          examples/jsm/utils/BufferGeometryUtils.js examples/jsm/utils/SkeletonUtils.js)
+          examples/jsm/utils/BufferGeometryUtils.js examples/jsm/utils/SkeletonUtils.js examples/jsm/lighting/LightProbeGridWebGL.js
+          examples/jsm/lighting/LightProbeGridUtils.js examples/jsm/loaders/KTX2Loader.js examples/jsm/libs/ktx-parse.module.js
+          examples/jsm/libs/zstddec.module.js examples/jsm/math/ColorSpaces.js examples/jsm/utils/WorkerPool.js)
   get_filename_component(d ${f} DIRECTORY)
   install(FILES viewer/node_modules/three/${f} DESTINATION ${CMAKE_INSTALL_DATADIR}/tprobe/viewer/three/${d} COMPONENT library OPTIONAL)
 endforeach()

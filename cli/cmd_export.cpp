@@ -2,8 +2,10 @@
 #include "print.hpp"
 
 #include <tprobe/error.hpp>
+#include <tprobe/eval/three_grid.hpp>
 #include <tprobe/export.hpp>
 #include <tprobe/output_paths.hpp>
+#include <tprobe/scene.hpp>
 #include <tprobe/volume_io.hpp>
 
 #include <cstdio>
@@ -13,7 +15,9 @@ namespace tprobe::cli {
 
 Command add_export(CLI::App& app, Common&) {
     struct Settings {
-        std::string in, out, atlas, ktx2, precision = "half", basis = "tl2", decode;
+        std::string in, out, atlas, ktx2, precision = "half", basis = "tl2", decode, three_grid, three_min, three_max, three_fit = "lookup",
+                                          scene;
+        double three_spacing = 0;
         int brick = 4;
         bool quiet = false;
     };
@@ -26,14 +30,33 @@ indirection table per level (layout: include/tprobe/runtime/runtime_atlas.hpp); 
 the half .nvdb's answers. The atlas does not carry the sh2 scalars: with --basis all it is written
 without them (a note says so), and with the decode sh2 (--basis sh2) it is refused. --ktx2 DIR
 writes the atlas as KTX 2.0 textures and a volume.json descriptor into a new (or empty) folder
-(docs/ktx2.md; RGBA16F as stored, or RGBA32F with --precision float). At least one of -o,
---atlas and --ktx2, each on its own path.)");
+(docs/ktx2.md; RGBA16F as stored, or RGBA32F with --precision float). --three-grid DIR writes a
+dense grid of SH L2 probes for three.js's LightProbeGrid (docs/engines.md): the lattice points of
+--three-spacing (default: level 0's) in the box --three-min..--three-max (default: the valid
+probes' box), each with the SH L2 the runtime blends there without the visibility test. At least
+one of -o, --atlas, --ktx2 and --three-grid, each on its own path.)");
 
     cmd->add_option("volume", c->in, "input volume (.vdb)")->required();
     cmd->add_option("-o,--output", c->out, "output (.nvdb)");
     cmd->add_option("--atlas", c->atlas, "also (or only) write the brick atlas (.tpatlas, half precision, layout in runtime_atlas.hpp)");
     cmd->add_option("--ktx2", c->ktx2,
                     "also (or only) write the atlas as KTX2 3D textures plus volume.json into this new or empty folder (docs/ktx2.md)");
+    cmd->add_option("--three-grid", c->three_grid,
+                    "also (or only) write a dense SH L2 grid for three.js's LightProbeGrid (light_probe_grid.ktx2 and .json) into this "
+                    "new or empty folder (docs/engines.md)");
+    cmd->add_option("--three-spacing", c->three_spacing,
+                    "--three-grid: world units between its probes (default: the volume's level-0 spacing)")
+        ->check(number_in(0, 1e9, true));
+    CLI::Option* tmin = cmd->add_option("--three-min", c->three_min, "--three-grid: the box's minimum corner X,Y,Z (with --three-max)");
+    CLI::Option* tmax = cmd->add_option("--three-max", c->three_max, "--three-grid: the box's maximum corner X,Y,Z (with --three-min)");
+    tmin->needs(tmax);
+    tmax->needs(tmin);
+    cmd->add_option("--three-fit", c->three_fit,
+                    "--three-grid: lookup (default: fitted so that three's lookup gives the runtime's on the scene's surfaces), "
+                    "lookup-no-visibility (the same, against the runtime without its visibility test) or points (the blend at each "
+                    "grid point, no scene needed)")
+        ->check(CLI::IsMember({"lookup", "lookup-no-visibility", "points"}));
+    cmd->add_option("--scene", c->scene, "--three-grid's fit: the volume's scene (.json; default: the one the bake recorded)");
     cmd->add_option("--brick", c->brick, "atlas brick size in probes per edge: 2, 4 (default) or 8")->check(CLI::IsMember({2, 4, 8}));
     cmd->add_option("--precision", c->precision, "half (default: IEEE half with a power-of-two exposure) or float")
         ->check(CLI::IsMember({"float", "half"}));
@@ -58,15 +81,49 @@ writes the atlas as KTX 2.0 textures and a volume.json descriptor into a new (or
             eo.sh2 = c->basis == "sh2" || c->basis == "all";
             eo.decode = c->decode;
             eo.brick = c->brick;
-            if (c->out.empty() && c->atlas.empty() && c->ktx2.empty())
-                throw Error("export: nothing to write: give -o FILE.nvdb, --atlas FILE.tpatlas, --ktx2 FOLDER or several");
+            if (c->out.empty() && c->atlas.empty() && c->ktx2.empty() && c->three_grid.empty())
+                throw Error(
+                    "export: nothing to write: give -o FILE.nvdb, --atlas FILE.tpatlas, --ktx2 FOLDER, --three-grid FOLDER or several");
+            if (c->three_grid.empty() && (c->three_spacing > 0 || !c->three_min.empty() || !c->scene.empty()))
+                throw Error("export: --three-spacing, --three-min, --three-max and --scene shape --three-grid, which is not given");
             std::vector<NamedPath> outputs;
             if (!c->out.empty()) outputs.push_back({c->out, "--output"});
             if (!c->atlas.empty()) outputs.push_back({c->atlas, "--atlas"});
             check_output_paths({{c->in, "the volume"}}, outputs);
             if (!c->ktx2.empty() && (c->ktx2 == c->in || c->ktx2 == c->out || c->ktx2 == c->atlas))
                 throw Error("export --ktx2 " + c->ktx2 + ": is also another input or output; expected a folder of its own");
+            if (!c->three_grid.empty() &&
+                (c->three_grid == c->in || c->three_grid == c->out || c->three_grid == c->atlas || c->three_grid == c->ktx2))
+                throw Error("export --three-grid " + c->three_grid + ": is also another input or output; expected a folder of its own");
+            ThreeGridOptions to;
+            to.spacing = c->three_spacing;
+            to.float32 = !eo.half;
+            if (!c->three_min.empty()) {
+                to.has_region = true;
+                to.region_min = parse_point(c->three_min, "--three-min");
+                to.region_max = parse_point(c->three_max, "--three-max");
+            }
+            to.fit = parse_three_grid_fit(c->three_fit);
             const ProbeVolume vol = read_volume(c->in);
+            if (!c->three_grid.empty()) {
+                Scene scene;
+                if (to.fit != ThreeGridFit::points) {
+                    scene = load_volume_scene(c->in, vol, c->scene);
+                    check_volume_scene(volume_scene_hash(vol), c->in, scene, false); // throws on another scene
+                    to.fit_scene = &scene;
+                }
+                ThreeGridStats ts;
+                export_three_grid(vol, c->three_grid, to, ts);
+                if (!c->quiet)
+                    std::printf("three grid %d x %d x %d probes every %g (%llu answered by the volume, %llu filled from neighbours), %s, "
+                                "%llu bytes, intensity %g\nthree fit  %s: %llu surface points, %d iterations, relative RMS residual %.4f "
+                                "(%.4f unfitted)\n"
+                                "wrote      %s/light_probe_grid.json\n",
+                                ts.resolution[0], ts.resolution[1], ts.resolution[2], ts.spacing, (unsigned long long)ts.answered,
+                                (unsigned long long)ts.filled, eo.half ? "RGBA16F" : "RGBA32F", (unsigned long long)ts.bytes,
+                                double(ts.intensity), three_grid_fit_name(to.fit), (unsigned long long)ts.fit_samples, ts.fit_iterations,
+                                ts.fit_residual, ts.unfitted_residual, c->three_grid.c_str());
+            }
             if (!c->ktx2.empty()) {
                 Ktx2Stats ks;
                 export_ktx2(vol, c->ktx2, eo, !eo.half, ks);

@@ -23,7 +23,7 @@ struct RenderCommand {
     double fov = 45;
     RenderOptions ro;
     std::uint32_t bounces = ~0u; // the scene's, resolved once it is loaded
-    bool reference = false, diff = false, quiet = false, no_visibility = false, any_scene = false;
+    bool reference = false, diff = false, quiet = false, no_visibility = false, no_backface = false, any_scene = false;
     int diff_block = kDefaultErrorBlock;
 };
 
@@ -46,6 +46,7 @@ int run_render(const RenderCommand& c) {
     RenderOptions ro = c.ro;
     ro.bounces = c.bounces == ~0u ? scene.bake.bounces : c.bounces;
     ro.lookup.visibility = !c.no_visibility;
+    ro.lookup.backface_weight = !c.no_backface;
     if (!c.decode.empty()) {
         ro.lookup.decode = int(parse_decode(c.decode, "render: --decode"));
     }
@@ -174,6 +175,10 @@ hash), unless --any-scene.)");
                     "decode the volume with this instead of its own: " + decode_names() +
                         " (tz without the zonal scalar, tl2 without the tl2 bytes and sh2 without the sh2 scalars decode as hallucinated)");
     cmd->add_flag("--no-visibility", c->no_visibility, "ignore which probes see a point (light leaks through walls; for comparison)");
+    cmd->add_option("--normal-bias", c->ro.lookup.normal_bias,
+                    "move each lookup this many spacings along the normal (default 0.25, as the runtime)")
+        ->check(number_in(0, 4));
+    cmd->add_flag("--no-backface", c->no_backface, "do not weight down probes behind the surface");
     cmd->add_flag("--any-scene", c->any_scene, "render a volume baked from another scene (or another version of it), with a warning");
     add_threads_option(cmd, common.threads);
     cmd->add_flag("--quiet", c->quiet, "print nothing but errors");

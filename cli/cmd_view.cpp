@@ -24,6 +24,7 @@ namespace fs = std::filesystem;
 struct ViewCommand {
     std::string volume, scene, out;
     int port = 8765;
+    std::string three_grid; // the fit's name; empty: no three.js grid
     bool quiet = false, any_scene = false;
 };
 
@@ -50,30 +51,20 @@ ViewerAssets find_viewer_assets() {
             (src / "viewer" / "node_modules" / "three").string()};
 }
 
-// The volume's scene: --scene, else the scene file the bake recorded.
-Scene load_view_scene(const ViewCommand& c, const ProbeVolume& vol) {
-    std::string path = c.scene;
-    if (path.empty()) {
-        const auto it = vol.meta.find("scene_file");
-        if (it == vol.meta.end() || it->second.empty()) throw Error(c.volume + ": the volume names no scene file; give --scene SCENE.json");
-        path = it->second;
-        std::error_code ec;
-        if (!fs::exists(path, ec))
-            throw Error(c.volume + ": its scene file " + path + " (as the bake named it) does not exist here; give --scene SCENE.json");
-    }
-    return load_scene(path);
-}
-
 int run_view(const ViewCommand& c) {
     const ProbeVolume vol = read_volume(c.volume);
-    const Scene scene = load_view_scene(c, vol);
+    const Scene scene = load_volume_scene(c.volume, vol, c.scene);
     const std::string other = check_volume_scene(volume_scene_hash(vol), c.volume, scene, c.any_scene);
     if (!other.empty()) std::fprintf(stderr, "warning: %s\n", other.c_str());
     const ViewerAssets assets = find_viewer_assets();
     const std::string name = fs::path(c.volume).filename().string();
     ViewerStats st;
+    ThreeGridOptions three_options; // the valid probes' box at level 0's spacing
+    three_options.fit = parse_three_grid_fit(c.three_grid.empty() ? "lookup" : c.three_grid);
+    three_options.fit_scene = &scene;
+    const ThreeGridOptions* three = c.three_grid.empty() ? nullptr : &three_options;
     if (!c.out.empty()) {
-        export_viewer(vol, scene, assets, c.out, name, st);
+        export_viewer(vol, scene, assets, c.out, name, st, three);
         if (!c.quiet)
             std::printf(
                 "wrote      %s: %llu files, %llu bytes (%llu probes, %llu triangles); serve it with any web server and open index.html\n",
@@ -93,7 +84,7 @@ int run_view(const ViewCommand& c) {
             fs::remove_all(path, ec);
         }
     } cleanup{made};
-    export_viewer(vol, scene, assets, dir, name, st);
+    export_viewer(vol, scene, assets, dir, name, st, three);
     StaticServer server(dir, c.port);
     std::signal(SIGINT, on_stop_signal);
     std::signal(SIGTERM, on_stop_signal);
@@ -120,6 +111,11 @@ hash), unless --any-scene.)");
     cmd->add_option("--scene", c->scene, "scene file (.json; default: the one the bake recorded)");
     cmd->add_option("--port", c->port, "port on 127.0.0.1 (default 8765; 0: any free port)")->check(whole_in(0, 65535));
     cmd->add_option("--out", c->out, "write the viewer's folder here (new or empty) and exit, instead of serving it");
+    cmd->add_option(
+           "--three-grid", c->three_grid,
+           "also export the volume as three.js's LightProbeGrid (dense SH L2 at level 0's spacing over the valid probes' box), "
+           "fitted as --three-fit says (lookup, lookup-no-visibility or points; docs/engines.md), for the page's three.js lighting")
+        ->check(CLI::IsMember({"lookup", "lookup-no-visibility", "points"}));
     cmd->add_flag("--any-scene", c->any_scene, "view a volume baked from another scene (or another version of it), with a warning");
     cmd->add_flag("-q,--quiet", c->quiet, "print only the URL");
     return {cmd, [c] { return run_view(*c); }};

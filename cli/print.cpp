@@ -6,9 +6,24 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <unistd.h>
 
 namespace tprobe::cli {
+
+Scene load_volume_scene(const std::string& volume_path, const ProbeVolume& vol, const std::string& scene_path) {
+    std::string path = scene_path;
+    if (path.empty()) {
+        const auto it = vol.meta.find("scene_file");
+        if (it == vol.meta.end() || it->second.empty())
+            throw Error(volume_path + ": the volume names no scene file; give --scene SCENE.json");
+        path = it->second;
+        std::error_code ec;
+        if (!std::filesystem::exists(path, ec))
+            throw Error(volume_path + ": its scene file " + path + " (as the bake named it) does not exist here; give --scene SCENE.json");
+    }
+    return load_scene(path);
+}
 
 Vec3d parse_triple(const std::string& s, const char* what) {
     Vec3d v;

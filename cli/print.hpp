@@ -7,6 +7,7 @@
 #include <tprobe/eval/compare.hpp>
 #include <tprobe/eval/query.hpp>
 #include <tprobe/output_paths.hpp>
+#include <tprobe/probe_volume.hpp>
 #include <tprobe/scene.hpp>
 
 #include <CLI/CLI.hpp>
@@ -22,6 +23,9 @@ namespace tprobe::cli {
 Vec3d parse_triple(const std::string& s, const char* what); // "X,Y,Z", finite; else tprobe::Error naming `what`
 // A point: parse_triple within +-limits::kMaxCoordinate (what a ray may start from).
 Vec3d parse_point(const std::string& s, const char* what);
+// The scene of the volume at `volume_path`: `scene_path`, else the scene file the bake recorded;
+// tprobe::Error naming the volume when it records none or that file is not here.
+Scene load_volume_scene(const std::string& volume_path, const ProbeVolume& vol, const std::string& scene_path);
 // The scene file and every file it read, as the inputs check_output_paths protects.
 std::vector<NamedPath> scene_inputs(const std::string& scene_path, const Scene& scene);
 std::string human_seconds(double s);

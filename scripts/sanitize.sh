@@ -1,12 +1,19 @@
 #!/usr/bin/env bash
-# Builds the test suite with AddressSanitizer + UndefinedBehaviorSanitizer in build-asan/ and runs
-# it. Called by .ci/run after the normal test command.
+# Builds the test suite with Clang's AddressSanitizer + UndefinedBehaviorSanitizer in build-asan/
+# and runs it. Called by .ci/run after the normal test command.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 "$root/scripts/setup.sh"
-# -g1: line tables for the sanitizers' stack traces, without the full debug info that slows the build.
-"$root/scripts/build.sh" "$root/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 -g1 -DNDEBUG" -DTPROBE_SANITIZE=ON \
-  -DTPROBE_BUILD_BENCH=OFF
+if ! command -v clang++ >/dev/null 2>&1; then
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends clang >/dev/null
+fi
+# Clang: it builds the instrumented suite in half GCC's time, and its UBSan also checks float-to-
+# integer conversions (GCC's leaves them out). The plain suite is GCC's, and scripts/compilers.sh
+# holds the two compilers' bakes byte for byte. Line tables only: all the sanitizers' stack traces
+# need.
+"$root/scripts/build.sh" "$root/build-asan" -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 -gline-tables-only -DNDEBUG" "-DCMAKE_C_FLAGS_RELWITHDEBINFO=-O2 -gline-tables-only -DNDEBUG" \
+  -DTPROBE_SANITIZE=ON -DTPROBE_BUILD_BENCH=OFF
 cd "$root/build-asan"
 # Leaks in TBB's and OpenVDB's process-lifetime singletons are not ours to fix.
 export ASAN_OPTIONS="detect_leaks=0:abort_on_error=1"
@@ -44,6 +51,7 @@ excluded=(
   "viewer: Chromium's screenshots of the Cornell box match tprobe render's per decode, and the picker shows records"
   "viewer: two-rooms with the visibility test off shows the leak into room B that the test prevents"
   "viewer: a corrupt or missing file gives a message in the page, never a blank page"
+  "viewer: three.js's own LightProbeGrid from export --three-grid lights the scenes as tprobe render's SH L2 without visibility, and three's KTX2Loader reads the KTX2 export in Chromium"
 )
 pattern="^($(IFS='|'; echo "${excluded[*]}"))$"
 TPROBE_REQUIRE_VULKAN=1 TPROBE_REQUIRE_MPI=1 TPROBE_REQUIRE_NODE=1 ctest --output-on-failure -j"$(nproc)" -E "$pattern"

@@ -37,10 +37,32 @@ inline RunResult run_cli(const std::string& args) {
     return run_command(std::string(TPROBE_CLI) + " " + args + " 2>&1");
 }
 
+// The folders temp_dir made in this process, removed when it exits (ctest runs each case in a
+// process of its own) unless TPROBE_KEEP_TEMP is set, to look at a failing case's files.
+class TempDirRegistry {
+  public:
+    void add(const std::filesystem::path& dir) { dirs_.push_back(dir); }
+    ~TempDirRegistry() {
+        if (std::getenv("TPROBE_KEEP_TEMP")) return;
+        std::error_code ignored; // a folder a case removed itself is not an error
+        for (const auto& d : dirs_)
+            std::filesystem::remove_all(d, ignored);
+    }
+
+  private:
+    std::vector<std::filesystem::path> dirs_;
+};
+
+inline TempDirRegistry& temp_dir_registry() {
+    static TempDirRegistry registry;
+    return registry;
+}
+
 inline std::string temp_dir(const std::string& name) {
     const auto d = std::filesystem::temp_directory_path() / ("tprobe-test-" + name + "-" + std::to_string(::getpid()));
     std::filesystem::remove_all(d);
     std::filesystem::create_directories(d);
+    temp_dir_registry().add(d);
     return d.string();
 }
 

@@ -5,18 +5,22 @@
 #include "io/ktx2.hpp"
 
 #include <tprobe/core/half.hpp>
+#include <tprobe/eval/three_grid.hpp>
 #include <tprobe/export.hpp>
+#include <tprobe/runtime/runtime.hpp>
 #include <tprobe/runtime/runtime_atlas.hpp>
 
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <map>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -242,6 +246,181 @@ TEST_CASE("ktx2: export --ktx2 textures pass the reader, and volume.json and the
     }
 }
 
+namespace {
+// three.js's irradiance from a LightProbeGrid probe's 27 floats, as its shader chunk
+// lightprobes_pars_fragment writes it (constants as printed there), each channel clamped at 0.
+std::array<double, 3> three_irradiance(const float f[27], const float n[3]) {
+    const double x = n[0], y = n[1], z = n[2];
+    std::array<double, 3> e{};
+    for (int ch = 0; ch < 3; ++ch) {
+        auto c = [&](int i) { return double(f[3 * i + ch]); };
+        const double r = c(0) * 0.886227 + c(1) * 2.0 * 0.511664 * y + c(2) * 2.0 * 0.511664 * z + c(3) * 2.0 * 0.511664 * x +
+                         c(4) * 2.0 * 0.429043 * x * y + c(5) * 2.0 * 0.429043 * y * z + c(6) * (0.743125 * z * z - 0.247708) +
+                         c(7) * 2.0 * 0.429043 * x * z + c(8) * 0.429043 * (x * x - y * y);
+        e[std::size_t(ch)] = std::max(r, 0.0);
+    }
+    return e;
+}
+} // namespace
+
+TEST_CASE("three grid: export --three-grid is three.js's LightProbeGrid layout, lit as the runtime lights the same points", "[ktx2]") {
+    const Scene s = load_scene(tprobe_test::source_path("scenes/sky-courtyard/sky-courtyard.json"));
+    BakeOptions bo;
+    bo.rays = 8;
+    const ProbeVolume v = tprobe_test::bake_resolved(s, bo);
+    REQUIRE(v.levels > 1);
+    // The runtime the grid was made from: the float .nvdb with SH L2.
+    ExportOptions eo;
+    eo.half = false, eo.tl2 = false, eo.sh2 = true, eo.decode = "sh2";
+    ExportStats es;
+    const std::string nvdb = export_nanovdb_bytes(v, eo, es);
+    const rt::AlignedBytes aligned(nvdb.data(), nvdb.size());
+    rt::Volume rv;
+    REQUIRE(rv.load(aligned.data(), aligned.size()) == rt::Status::ok);
+    rt::SampleOptions at_point; // what the grid samples: the point itself, no surface rule, no visibility test
+    at_point.normal_bias = 0, at_point.backface_weight = false, at_point.visibility = false, at_point.decode = int(Decode::sh2);
+
+    std::set<std::array<long, 3>> inside; // level-0 probes the bake found inside geometry
+    for (const ProbeRecord& p : v.probes)
+        if (p.level == 0 && !p.valid) inside.insert({long(p.i), long(p.j), long(p.k)});
+    REQUIRE(!inside.empty());
+    for (const bool float32 : {false, true}) {
+        INFO((float32 ? "RGBA32F" : "RGBA16F"));
+        const std::string dir = tprobe_test::temp_dir("three-grid") + "/out";
+        std::filesystem::remove_all(dir);
+        ThreeGridOptions to;
+        to.float32 = float32;
+        to.spacing = 2 * v.spacing; // a grid coarser than level 0, so that its points fall between probes and levels too
+        ThreeGridStats ts;
+        export_three_grid(v, dir, to, ts);
+        const nlohmann::json d = nlohmann::json::parse(tprobe_test::read_bytes(dir + "/light_probe_grid.json"));
+        CHECK(d.at("format") == "tprobe-three-light-probe-grid");
+        CHECK(d.at("version") == kThreeGridDescriptorVersion);
+        const int nx = d.at("resolution")[0], ny = d.at("resolution")[1], nz = d.at("resolution")[2];
+        CHECK(nx == ts.resolution[0]);
+        CHECK(nz == ts.resolution[2]);
+        CHECK(ts.probes == std::uint64_t(nx) * ny * nz);
+        CHECK(ts.answered + ts.filled == ts.probes);
+        const Ktx2 k = read_ktx2(tprobe_test::read_bytes(dir + "/light_probe_grid.ktx2"));
+        CHECK(k.problem == "");
+        CHECK(k.vk_format == (float32 ? 109u : 97u));
+        REQUIRE(k.width == std::uint32_t(nx));
+        REQUIRE(k.height == std::uint32_t(ny));
+        REQUIRE(k.depth == std::uint32_t(7 * (nz + 2)));
+        const double h = d.at("spacing"), intensity = d.at("intensity");
+        CHECK(h == Approx(to.spacing));
+        // three's box: one cell per probe, centred on `position`, probe (0,0,0) half a cell in.
+        for (int a = 0; a < 3; ++a) {
+            CHECK(d.at("size")[a].get<double>() == Approx(h * d.at("resolution")[a].get<int>()));
+            CHECK(d.at("bounds")["min"][a].get<double>() ==
+                  Approx(d.at("position")[a].get<double>() - 0.5 * d.at("size")[a].get<double>()));
+        }
+        auto texel = [&](int t, int slice, int x, int y, int c) {
+            const std::size_t i = (std::size_t(t * (nz + 2) + slice) * std::size_t(ny) + std::size_t(y)) * std::size_t(nx) + std::size_t(x);
+            if (float32) {
+                float f;
+                std::memcpy(&f, k.texels.data() + 16 * i + 4 * std::size_t(c), 4);
+                return f * float(intensity);
+            }
+            std::uint16_t hb;
+            std::memcpy(&hb, k.texels.data() + 8 * i + 2 * std::size_t(c), 2);
+            return half_bits_to_float(hb) * float(intensity);
+        };
+        const float normals[4][3] = {{0, 0, 1}, {0.6f, -0.8f, 0}, {-0.48f, 0.6f, 0.64f}, {0, -1, 0}};
+        std::size_t compared = 0, same_bits_pad = 0, pads = 0;
+        double worst_sh = 0, worst_e = 0;
+        for (int z = 0; z < nz; ++z)
+            for (int y = 0; y < ny; ++y)
+                for (int x = 0; x < nx; ++x) {
+                    float f[27];
+                    for (int i = 0; i < 27; ++i)
+                        f[i] = texel(i / 4, z + 1, x, y, i % 4);
+                    for (int t = 0; t < 7 && (z == 0 || z == nz - 1); ++t)
+                        for (int c = 0; c < 4; ++c) {
+                            const int pad = z == 0 ? 0 : nz + 1;
+                            ++pads;
+                            same_bits_pad += texel(t, pad, x, y, c) == texel(t, z + 1, x, y, c);
+                        }
+                    const double px = d.at("bounds")["min"][0].get<double>() + (x + 0.5) * h,
+                                 py = d.at("bounds")["min"][1].get<double>() + (y + 0.5) * h,
+                                 pz = d.at("bounds")["min"][2].get<double>() + (z + 0.5) * h;
+                    const float p[3] = {float(px), float(py), float(pz)};
+                    float ref[9][3], other[9][3];
+                    // Filled from neighbours: points no probe answers, and those the bake found inside geometry.
+                    const std::array<long, 3> lattice{std::lround(px / v.spacing), std::lround(py / v.spacing),
+                                                      std::lround(pz / v.spacing)};
+                    if (inside.count(lattice) || !rv.sample_sh2_coefficients(p, normals[0], ref, at_point)) continue;
+                    // Under these options no weight depends on the normal.
+                    REQUIRE(rv.sample_sh2_coefficients(p, normals[2], other, at_point));
+                    CHECK(std::memcmp(ref, other, sizeof ref) == 0);
+                    const double scale = std::max(1e-6, double(std::fabs(ref[0][1])));
+                    for (int i = 0; i < 27; ++i)
+                        worst_sh = std::max(worst_sh, std::fabs(double(f[i]) - double(ref[i / 3][i % 3])) / scale);
+                    // three's reconstruction of the stored floats is the runtime's sh2 decode at the point.
+                    // Relative to the probe's mean irradiance (pi c0 Y0, the largest channel's).
+                    const double mean = 0.886227 * std::max({double(ref[0][0]), double(ref[0][1]), double(ref[0][2]), 1e-6});
+                    for (const auto& n : normals) {
+                        float rgb[3];
+                        REQUIRE(rv.sample(p, n, rgb, at_point));
+                        const auto e = three_irradiance(f, n);
+                        for (int c = 0; c < 3; ++c)
+                            worst_e = std::max(worst_e, std::fabs(e[std::size_t(c)] - double(rgb[c])) / mean);
+                    }
+                    ++compared;
+                }
+        INFO("worst coefficient difference " << worst_sh << " (of c0.g), worst irradiance difference " << worst_e << " (of the mean)");
+        CHECK(compared == ts.answered);
+        CHECK(ts.filled > 0u);
+        CHECK(compared > 200u);
+        CHECK(same_bits_pad == pads);
+        CHECK(worst_sh < (float32 ? 1e-6 : 2e-3));
+        CHECK(worst_e < (float32 ? 2e-5 : 3e-3)); // half's rounding; three's constants have 6 digits
+        CHECK_THROWS_WITH(export_three_grid(v, dir, to, ts), Catch::Contains("not empty"));
+    }
+    // The fit: three's lookup of the fitted grid meets the runtime's on the scene's surfaces better
+    // than the grid of point blends, and the same inputs give the same bytes.
+    std::string fitted[2];
+    for (int run = 0; run < 2; ++run) {
+        const std::string dir = tprobe_test::temp_dir("three-grid-fit") + "/out" + std::to_string(run);
+        std::filesystem::remove_all(dir);
+        ThreeGridOptions fit;
+        fit.fit = ThreeGridFit::lookup;
+        fit.fit_scene = &s;
+        ThreeGridStats fs;
+        export_three_grid(v, dir, fit, fs);
+        INFO("fit over " << fs.fit_samples << " points, " << fs.fit_iterations << " iterations: relative RMS residual " << fs.fit_residual
+                         << ", unfitted " << fs.unfitted_residual);
+        CHECK(fs.fit_samples > 1000u);
+        CHECK(fs.fit_iterations > 0);
+        CHECK(fs.fit_residual < 0.7 * fs.unfitted_residual);
+        fitted[run] = tprobe_test::read_bytes(dir + "/light_probe_grid.ktx2");
+    }
+    CHECK(fitted[0] == fitted[1]);
+    ThreeGridOptions sceneless;
+    sceneless.fit = ThreeGridFit::lookup;
+    ThreeGridStats none;
+    CHECK_THROWS_WITH(export_three_grid(v, tprobe_test::temp_dir("three-grid-nofit") + "/out", sceneless, none),
+                      Catch::Contains("needs the scene"));
+
+    // Bad shapes: named, nothing written.
+    const std::string bad = tprobe_test::temp_dir("three-grid-bad") + "/out";
+    std::filesystem::remove_all(bad);
+    ThreeGridOptions tiny;
+    tiny.spacing = v.spacing / 64;
+    ThreeGridStats ts;
+    CHECK_THROWS_WITH(export_three_grid(v, bad, tiny, ts), Catch::Contains("at most 2048 texels"));
+    ThreeGridOptions flipped;
+    flipped.has_region = true, flipped.region_min = Vec3d{1, 1, 1}, flipped.region_max = Vec3d{0, 2, 2};
+    CHECK_THROWS_WITH(export_three_grid(v, bad, flipped, ts), Catch::Contains("minimum must not exceed"));
+    ThreeGridOptions empty;
+    empty.has_region = true, empty.region_min = Vec3d{0.1, 0.1, 0.1} * v.spacing, empty.region_max = Vec3d{0.2, 0.2, 0.2} * v.spacing;
+    CHECK_THROWS_WITH(export_three_grid(v, bad, empty, ts), Catch::Contains("no lattice point"));
+    ThreeGridOptions far;
+    far.has_region = true, far.region_min = Vec3d{1e6, 1e6, 1e6}, far.region_max = far.region_min + Vec3d{1, 1, 1} * v.spacing;
+    CHECK_THROWS_WITH(export_three_grid(v, bad, far, ts), Catch::Contains("no probe of the volume answers"));
+    CHECK_FALSE(std::filesystem::exists(bad));
+}
+
 TEST_CASE("ktx2: tprobe export --ktx2 writes the folder, and refuses a used one or a shared path by name", "[ktx2][cli]") {
     const std::string dir = tprobe_test::temp_dir("ktx2_cli"), vdb = dir + "/cb.vdb";
     const auto baked =
@@ -262,6 +441,24 @@ TEST_CASE("ktx2: tprobe export --ktx2 writes the folder, and refuses a used one 
     CHECK(shared.status != 0);
     CHECK(shared.output.find("--ktx2") != std::string::npos);
     CHECK_FALSE(std::filesystem::exists(dir + "/x"));
+    // --three-grid: the folder, its box and lattice from the options; its options alone refused.
+    std::filesystem::remove_all(dir + "/g");
+    const auto grid =
+        tprobe_test::run_cli("export " + vdb + " --three-grid " + dir + "/g --three-spacing 100 --three-min 0,0,0 --three-max 555,555,555");
+    INFO(grid.output);
+    CHECK(grid.status == 0);
+    CHECK(grid.output.find("three grid 6 x 6 x 6 probes every 100") != std::string::npos);
+    CHECK(std::filesystem::is_regular_file(dir + "/g/light_probe_grid.ktx2"));
+    const auto lone = tprobe_test::run_cli("export " + vdb + " -o " + dir + "/y.nvdb --three-spacing 100");
+    CHECK(lone.status != 0);
+    CHECK(lone.output.find("--three-grid, which is not given") != std::string::npos);
+    const auto half_box = tprobe_test::run_cli("export " + vdb + " --three-grid " + dir + "/h --three-min 0,0,0");
+    CHECK(half_box.status != 0);
+    CHECK(half_box.output.find("--three-max") != std::string::npos);
+    const auto bad_point = tprobe_test::run_cli("export " + vdb + " --three-grid " + dir + "/h --three-min 0,0 --three-max 1,1,1");
+    CHECK(bad_point.status != 0);
+    CHECK(bad_point.output.find("--three-min") != std::string::npos);
+    CHECK_FALSE(std::filesystem::exists(dir + "/h"));
     tprobe_test::write_text(dir + "/file", "x");
     const auto file = tprobe_test::run_cli("export " + vdb + " --ktx2 " + dir + "/file");
     CHECK(file.status != 0);

@@ -258,7 +258,7 @@ TEST_CASE("view --out: a self-contained folder, written whole or not at all", "[
     }
     CHECK(imports > 10);
     CHECK(read_bytes(site + "/index.html").find("\"three\": \"./three/build/three.module.js\"") != std::string::npos);
-    for (const char* own : {"/index.html", "/viewer.js", "/probes.js", "/ktx2.js", "/shading.js"})
+    for (const char* own : {"/index.html", "/viewer.js", "/probes.js", "/ktx2.js", "/shading.js", "/three_grid.js"})
         CHECK(read_bytes(site + own).find("http") == std::string::npos);
     // Bad input: a message naming the file, a non-zero exit, nothing written.
     const std::string missing = b.dir + "/missing.vdb", corrupt = b.dir + "/corrupt.vdb", out2 = b.dir + "/site2";
@@ -423,6 +423,92 @@ TEST_CASE("viewer: two-rooms with the visibility test off shows the leak into ro
     CHECK(ratio_render > 1.2);
     CHECK(ratio_page > 1.2);
     CHECK(std::abs(ratio_page - ratio_render) < 0.05 * ratio_render);
+}
+
+namespace {
+// FNV-1a 32 of a KTX2 file's one level (the level index's offset and length at bytes 80 and 88).
+std::uint32_t ktx2_level_fnv1a32(const std::string& file) {
+    std::uint64_t off = 0, len = 0;
+    std::memcpy(&off, file.data() + 80, 8);
+    std::memcpy(&len, file.data() + 88, 8);
+    std::uint32_t h = 0x811c9dc5u;
+    for (std::uint64_t i = 0; i < len; ++i)
+        h = (h ^ std::uint8_t(file[std::size_t(off + i)])) * 0x01000193u;
+    return h;
+}
+} // namespace
+
+TEST_CASE("viewer: three.js's own LightProbeGrid from export --three-grid lights the scenes as tprobe render's SH L2 without "
+          "visibility, and three's KTX2Loader reads the KTX2 export in Chromium",
+          "[viewer][node]") {
+    if (!have_browser()) return;
+    struct View {
+        const char *name, *scene, *bake, *camera;
+        double bound; // the fitted grid's block error
+    };
+    // The two-rooms wall is thinner than a cell: light on its two sides differs, and a grid without
+    // visibility blends both (docs/engines.md: what the engine's grid loses).
+    for (const View& v : {View{"cornell", "scenes/cornell-box/cornell-box.json", "--rays 16 --seed 3", "front", 0.03},
+                          View{"two-rooms", "scenes/two-rooms/two-rooms.json", "--rays 32 --seed 5", "room-b", 0.12}}) {
+        INFO(v.name);
+        const Baked& b = baked(v.name, v.scene, v.bake);
+        const int w = 160, h = 160;
+        const std::string out = b.dir + "/shots-three";
+        fs::create_directories(out);
+        // What three.js's grid should give: the runtime's SH L2 (decode sh2) without the visibility test.
+        const tprobe::Image ref = render(b, v.camera, w, h, "--decode sh2 --no-visibility", out + "/render-sh2");
+        const float k = tprobe::display_exposure(ref);
+        const std::string q =
+            std::string("camera=") + v.camera + "&width=160&height=160&bare=1&spheres=0&lighting=three&exposure=" + fmt(k);
+        std::map<std::string, double> err;
+        for (const std::string fit : {"lookup-no-visibility", "points"}) {
+            INFO(fit);
+            const std::string site = b.dir + "/site-three-" + fit;
+            fs::remove_all(site);
+            const auto made = run_cli("view " + b.vdb + " --out " + site + " --three-grid " + fit);
+            INFO(made.output);
+            REQUIRE(made.status == 0);
+            const auto desc = nlohmann::json::parse(read_bytes(site + "/viewer.json"));
+            REQUIRE(desc["three_grid"] == "three-grid/light_probe_grid.json");
+            nlohmann::json shots = {{{"name", "three-" + fit}, {"query", q}}};
+            // three's KTX2Loader on the --ktx2 export the page reads (its light textures) and on the grid.
+            std::vector<std::string> light;
+            if (fit == "points") {
+                for (const auto& t : nlohmann::json::parse(read_bytes(site + "/probes/volume.json"))["textures"])
+                    if (t["format"] == "RGBA16F") light.push_back("probes/" + t["name"].get<std::string>());
+                light.push_back("three-grid/light_probe_grid.ktx2");
+                shots[0]["ktx2"] = light;
+            }
+            auto res = shoot(site, out, shots);
+            const auto& r = res["three-" + fit];
+            INFO(r.dump().substr(0, 4000));
+            REQUIRE(r["ready"] == true);
+            CHECK(r["offsite"].empty());
+            err[fit] = block_error_16(screenshot(out + "/three-" + fit + ".png"), displayed(ref, k));
+            std::printf("three.js LightProbeGrid (%s), %s camera %s: mean 16x16-block relative error of luma %.4f against tprobe "
+                        "render --decode sh2 --no-visibility\n",
+                        fit.c_str(), v.name, v.camera, err[fit]);
+            const nlohmann::json loaded = light.empty() ? nlohmann::json::array() : r["ktx2"];
+            REQUIRE(loaded.size() == light.size());
+            for (const auto& t : loaded) {
+                const std::string name = t["name"];
+                INFO(t.dump());
+                const std::string bytes = read_bytes(site + "/" + name);
+                std::uint32_t ext[3];
+                std::memcpy(ext, bytes.data() + 20, 12);
+                CHECK(t["isData3DTexture"] == true);
+                CHECK(t["type"] == 1016);   // THREE.HalfFloatType
+                CHECK(t["format"] == 1023); // THREE.RGBAFormat
+                CHECK(t["width"] == ext[0]);
+                CHECK(t["height"] == ext[1]);
+                CHECK(t["depth"] == ext[2]);
+                CHECK(t["bytes"] == std::uint64_t(ext[0]) * ext[1] * ext[2] * 8);
+                CHECK(t["fnv1a32"] == ktx2_level_fnv1a32(bytes));
+            }
+        }
+        CHECK(err["lookup-no-visibility"] < v.bound);
+        CHECK(err["lookup-no-visibility"] < 0.6 * err["points"]); // the fit is what reaches it
+    }
 }
 
 TEST_CASE("viewer: a corrupt or missing file gives a message in the page, never a blank page", "[viewer][node]") {

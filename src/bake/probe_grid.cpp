@@ -14,6 +14,7 @@
 #include <array>
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <memory>
 
@@ -339,11 +340,13 @@ std::vector<ProbeRecord> band_candidates(const Scene& scene, double h, const Vec
         // Estimate before allocating: each unit of area carries a slab (2 band + 1) spacings thick.
         const double slab = 2 * ps.band + 1;
         stats.estimated_candidates = area * slab / (h * h);
-        if (stats.estimated_candidates > double(max_probes))
-            throw Error(scene.path + ": probes.spacing: about " + std::to_string(std::uint64_t(stats.estimated_candidates)) +
-                        " candidate probes (surface area " + std::to_string(area) + " at spacing " + std::to_string(h) +
-                        ") exceed the limit of " + std::to_string(max_probes) + "; the largest spacing that fits is about " +
-                        std::to_string(std::sqrt(area * slab / double(max_probes)) * 1.01));
+        if (stats.estimated_candidates > double(max_probes)) {
+            char estimate[32]; // printed, not cast: at a tiny spacing it is beyond any integer (or inf)
+            std::snprintf(estimate, sizeof estimate, stats.estimated_candidates < 1e15 ? "%.0f" : "%.3g", stats.estimated_candidates);
+            throw Error(scene.path + ": probes.spacing: about " + estimate + " candidate probes (surface area " + std::to_string(area) +
+                        " at spacing " + std::to_string(h) + ") exceed the limit of " + std::to_string(max_probes) +
+                        "; the largest spacing that fits is about " + std::to_string(std::sqrt(area * slab / double(max_probes)) * 1.01));
+        }
         openvdb::initialize();
         const float band_vox = float(std::ceil(ps.band) + 1);
         // meshToUnsignedDistanceField's conversion, with the polygon index grid kept.

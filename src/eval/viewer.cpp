@@ -26,6 +26,13 @@ using nlohmann::json;
 const std::vector<std::string> kViewerThreeFiles = {"build/three.module.js",
                                                     "build/three.core.js",
                                                     "examples/jsm/controls/OrbitControls.js",
+                                                    "examples/jsm/lighting/LightProbeGridWebGL.js",
+                                                    "examples/jsm/lighting/LightProbeGridUtils.js",
+                                                    "examples/jsm/loaders/KTX2Loader.js",
+                                                    "examples/jsm/libs/ktx-parse.module.js",
+                                                    "examples/jsm/libs/zstddec.module.js",
+                                                    "examples/jsm/math/ColorSpaces.js",
+                                                    "examples/jsm/utils/WorkerPool.js",
                                                     "examples/jsm/loaders/GLTFLoader.js",
                                                     "examples/jsm/utils/BufferGeometryUtils.js",
                                                     "examples/jsm/utils/SkeletonUtils.js"};
@@ -33,7 +40,8 @@ const std::vector<std::string> kViewerThreeFiles = {"build/three.module.js",
 namespace {
 
 // The page's own files (viewer/page), copied as they are.
-const char* const kPageFiles[] = {"index.html", "viewer.js", "ktx2.js", "probes.js", "shading.js", "atlas_webgl.glsl", "style.css"};
+const char* const kPageFiles[] = {"index.html", "viewer.js",     "ktx2.js",          "probes.js",
+                                  "shading.js", "three_grid.js", "atlas_webgl.glsl", "style.css"};
 
 std::string read_asset(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
@@ -92,7 +100,7 @@ json vec_json(const Vec3d& v) {
     return json::array({v.x, v.y, v.z});
 }
 
-json describe(const ProbeVolume& vol, const Scene& scene, const std::string& volume_name, float exposure) {
+json describe(const ProbeVolume& vol, const Scene& scene, const std::string& volume_name, float exposure, bool three_grid) {
     json cameras = json::array();
     for (const auto& [name, c] : scene.cameras)
         cameras.push_back(
@@ -129,7 +137,8 @@ json describe(const ProbeVolume& vol, const Scene& scene, const std::string& vol
             {"spacing", vol.spacing},
             {"levels", levels},
             {"decodes", decodes},
-            {"exposure", exposure}};
+            {"exposure", exposure},
+            {"three_grid", three_grid ? json("three-grid/light_probe_grid.json") : json()}};
 }
 
 void check_destination(const std::string& dir) {
@@ -147,7 +156,7 @@ void write_into(const std::string& folder, const std::string& name, const std::s
 }
 
 void write_folder(const ProbeVolume& vol, const Scene& scene, const ViewerAssets& assets, const std::string& temp,
-                  const std::string& volume_name, ViewerStats& stats) {
+                  const std::string& volume_name, const ThreeGridOptions* three_grid, ViewerStats& stats) {
     for (const char* f : kPageFiles)
         write_into(temp, f, read_asset((fs::path(assets.page) / f).string()), stats);
     write_into(temp, "shaders/runtime_atlas.glsl", read_asset(assets.runtime_glsl), stats);
@@ -167,7 +176,12 @@ void write_folder(const ProbeVolume& vol, const Scene& scene, const ViewerAssets
     write_into(temp, "probes.bin", probe_records(vol), stats);
     write_into(temp, "environment.bin", environment_image(scene), stats);
     stats.probes = vol.probes.size();
-    write_into(temp, "viewer.json", describe(vol, scene, volume_name, stats.exposure).dump(1) + "\n", stats);
+    if (three_grid) {
+        ThreeGridStats ts;
+        export_three_grid(vol, temp + "/three-grid", *three_grid, ts);
+        stats.bytes += ts.bytes, stats.files += 2;
+    }
+    write_into(temp, "viewer.json", describe(vol, scene, volume_name, stats.exposure, three_grid != nullptr).dump(1) + "\n", stats);
 }
 
 } // namespace
@@ -190,12 +204,12 @@ float viewer_default_exposure(const ProbeVolume& vol, const Scene& scene) {
 }
 
 void export_viewer(const ProbeVolume& vol, const Scene& scene, const ViewerAssets& assets, const std::string& dir,
-                   const std::string& volume_name, ViewerStats& stats) {
+                   const std::string& volume_name, ViewerStats& stats, const ThreeGridOptions* three_grid) {
     stats = {};
     check_destination(dir);
     stats.exposure = viewer_default_exposure(vol, scene);
     write_folder_atomically(dir, "view --out",
-                            [&](const std::string& staging) { write_folder(vol, scene, assets, staging, volume_name, stats); });
+                            [&](const std::string& staging) { write_folder(vol, scene, assets, staging, volume_name, three_grid, stats); });
 }
 
 } // namespace tprobe

@@ -4,9 +4,9 @@
 //   node viewer_shots.mjs SITE OUT_DIR SHOTS_JSON
 // SITE is a URL (a running `tprobe view`) or a folder (`tprobe view --out`), served here on a
 // free loopback port. SHOTS_JSON: [{"name": "front", "query": "camera=front&width=160&height=160",
-// "pick": [x, y], "spheres": true, "site": FOLDER (this shot's own)}]. Prints one JSON array: per shot ready, error, the status
-// line, the first frame's time since navigation (ms), the picked record, the spheres drawn (centres, levels, valid flags)
-// and every request that left the site.
+// "pick": [x, y], "spheres": true, "ktx2": [FILES of the site], "site": FOLDER (this shot's own)}]. Prints one JSON array:
+// per shot ready, error, the status line, the first frame's time since navigation (ms), the picked record, the spheres
+// drawn (centres, levels, valid flags), what three's KTX2Loader made of the files, and every request that left the site.
 import { chromium } from 'playwright-core';
 import http from 'node:http';
 import fs from 'node:fs';
@@ -82,6 +82,28 @@ for (const shot of shots) {
   if (state.ready) {
     if (shot.pick) state.picked = await page.evaluate(([x, y]) => window.tprobeViewer.pickAt(x, y), shot.pick);
     if (shot.spheres) state.spheres = await page.evaluate(() => (window.tprobeViewer.sphereData ? window.tprobeViewer.sphereData() : null));
+    // three.js's KTX2Loader in the page, on files of the site: what it built, and an FNV-1a 32 of
+    // the texel bytes it holds.
+    if (shot.ktx2)
+      state.ktx2 = await page.evaluate(async (names) => {
+        const { KTX2Loader } = await import('three/addons/loaders/KTX2Loader.js');
+        const THREE = await import('three');
+        const loader = new KTX2Loader().detectSupport(new THREE.WebGLRenderer());
+        const out = [];
+        for (const name of names) {
+          try {
+            const t = await loader.loadAsync(name);
+            const d = t.image.data, bytes = new Uint8Array(d.buffer, d.byteOffset, d.byteLength);
+            let h = 0x811c9dc5;
+            for (let i = 0; i < bytes.length; ++i) h = Math.imul(h ^ bytes[i], 0x01000193) >>> 0;
+            out.push({ name, isData3DTexture: t.isData3DTexture === true, type: t.type, format: t.format, width: t.image.width,
+              height: t.image.height, depth: t.image.depth, bytes: bytes.length, fnv1a32: h });
+          } catch (e) {
+            out.push({ name, error: String(e.message || e) });
+          }
+        }
+        return out;
+      }, shot.ktx2);
     await page.locator('#view').screenshot({ path: path.join(outDir, `${shot.name}.png`) });
   }
   if (shot.full) await page.screenshot({ path: path.join(outDir, `${shot.name}-page.png`) });

@@ -3,7 +3,8 @@
 // lookup's switches. viewer.json (written by `tprobe view`, viewer.hpp) says what is where.
 // URL parameters, for links and tests: camera=NAME, width=W&height=H (a fixed canvas), decode=NAME
 // (or sh1), visibility=0, backface=0, spheres=0|1, radius=R, exposure=K (a factor), levels=MASK,
-// bare=1 (no panel), cull=0 (every sphere through the vertex shader, to test the culling).
+// bare=1 (no panel), cull=0 (every sphere through the vertex shader, to test the culling),
+// lighting=three (three.js's own LightProbeGrid lighting, where the folder has one: three_grid.js).
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
@@ -11,6 +12,7 @@ import {
   ATLAS_H_BRICK_SIZE, ATLAS_H_LEVEL, ATLAS_H_LEVEL_RATIO, ATLAS_H_LEVEL_WORDS, ATLAS_H_LEVELS, ATLAS_H_SPACING, RECORD_FLOATS,
   fetchJson, loadProbes, loadRecords } from './probes.js';
 import { atlasUniforms, backgroundMaterial, sphereMaterial, surfaceMaterial } from './shading.js';
+import { lambertMaterial, loadThreeGrid, setExposure } from './three_grid.js';
 
 const params = new URLSearchParams(location.search);
 const state = window.tprobeViewer; // index.html's, with its fail(): errors before this module runs show too
@@ -242,7 +244,9 @@ async function main() {
   // Spheres shown from the start where there are not too many to draw quickly.
   const probeCount = desc.records.count;
   const spheresAtStart = params.has('spheres') ? params.get('spheres') === '1' : probeCount <= 200000;
-  const [probes, environment, runtime, webgl, gltf] = await Promise.all([
+  if (params.get('lighting') === 'three' && !desc.three_grid)
+    throw new Error('lighting=three: this folder has no three.js LightProbeGrid (tprobe view --three-grid writes one)');
+  const [probes, environment, runtime, webgl, gltf, threeGrid] = await Promise.all([
     // Each texture goes to the GPU as it arrives: the upload (in the GPU process) overlaps the
     // other fetches.
     loadProbes('', desc.probes_ktx2, (t) => renderer.initTexture(t)),
@@ -252,6 +256,7 @@ async function main() {
     new GLTFLoader().loadAsync(desc.scene).catch((e) => {
       throw new Error(`${desc.scene}: ${e.message || e}`);
     }),
+    desc.three_grid ? loadThreeGrid(desc.three_grid, renderer) : null,
   ]);
   let records = null; // probes.bin, fetched when the picker is first used
   const getRecords = () => (records = records || loadRecords('', desc.records));
@@ -262,13 +267,18 @@ async function main() {
   const shared = atlasUniforms(probes);
   const scene = new THREE.Scene();
   let triangles = 0;
+  const meshes = [];
   gltf.scene.traverse((o) => {
     if (!o.isMesh) return;
-    o.material = surfaceMaterial(sources, probes, shared, surfaceOf(o));
+    const surface = surfaceOf(o);
+    o.userData.atlasMaterial = o.material = surfaceMaterial(sources, probes, shared, surface);
+    if (threeGrid) o.userData.threeMaterial = lambertMaterial(surface);
+    meshes.push(o);
     o.frustumCulled = false;
     triangles += o.geometry.getAttribute('position').count / 3;
   });
   scene.add(gltf.scene);
+  if (threeGrid) scene.add(threeGrid); // lights the Lambert materials only
   // The spheres: placed the first time they are shown.
   let spheres = null;
   async function addSpheres() {
@@ -318,7 +328,10 @@ async function main() {
   const ui = {
     visibility: document.getElementById('visibility'), backface: document.getElementById('backface'),
     spheres: document.getElementById('spheres'), radius: document.getElementById('radius'), exposure: document.getElementById('exposure'),
+    three: document.getElementById('three'),
   };
+  document.getElementById('three-row').hidden = !threeGrid;
+  ui.three.checked = params.get('lighting') === 'three';
   const baseExposure = params.has('exposure') ? +params.get('exposure') : desc.exposure;
   if (params.has('decode')) decodeSelect.value = params.get('decode');
   if (!decodeSelect.value) throw new Error(`decode=${params.get('decode')}: not one of ${[...decodeSelect.options].map((o) => o.value).join(', ')}`);
@@ -354,6 +367,12 @@ async function main() {
     shared.u_visibility.value = ui.visibility.checked;
     shared.u_backface.value = ui.backface.checked;
     shared.u_exposure.value = baseExposure * Math.pow(2, +ui.exposure.value);
+    // three.js's lighting: its Lambert materials, and its own sRGB encoding (the page's shaders
+    // encode theirs and ignore the setting).
+    const three = !!threeGrid && ui.three.checked;
+    for (const o of meshes) o.material = three ? o.userData.threeMaterial : o.userData.atlasMaterial;
+    renderer.outputColorSpace = three ? THREE.SRGBColorSpace : THREE.LinearSRGBColorSpace;
+    if (threeGrid) setExposure(threeGrid, meshes.map((o) => o.userData.threeMaterial), shared.u_exposure.value);
     // A level left out of the lookup: its indirection extent set to nothing in the header's copy.
     const h = shared.tprobe_atlas_header.value;
     h.set(probes.header);
@@ -370,7 +389,7 @@ async function main() {
     }
     dirty = true;
   }
-  for (const el of [decodeSelect, ui.visibility, ui.backface, ui.spheres, ui.radius, ui.exposure]) el.addEventListener('input', apply);
+  for (const el of [decodeSelect, ui.visibility, ui.backface, ui.spheres, ui.radius, ui.exposure, ui.three]) el.addEventListener('input', apply);
   cameraSelect.addEventListener('input', () => ((dirty = true), useCamera(cameraSelect.value)));
   controls.addEventListener('change', () => (dirty = true));
   apply();

@@ -248,6 +248,12 @@ class Volume {
     // returns how many had an answer.
     std::size_t sample_many(const float* positions, const float* normals, std::size_t count, float* rgb,
                             const SampleOptions& o = SampleOptions{}) const;
+    // The RGB SH L2 radiance coefficients (core/sh.hpp's basis and order) from which the sh2
+    // decode reconstructs sample()'s irradiance at p for normal n: each probe's 27 coefficients
+    // (its sh2 scalars, else its tl2 bytes decoded) blended with the lookup's weights, back to RGB.
+    // For an engine's own SH L2 probes, or a dense grid of them. False (and zeros) where sample()
+    // has no answer, for the same inputs, and on a file with neither sh2 scalars nor tl2 bytes.
+    bool sample_sh2_coefficients(const float p[3], const float n[3], float sh[9][3], const SampleOptions& o = SampleOptions{}) const;
 
   private:
     float sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o, LookupWeights& lw) const;
@@ -664,6 +670,24 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
     return detail::blend_levels(
         levels_, n, decode, want_sh, want_zonal, [&](int level, LookupWeights& lw) { return sample_level(level, surface, n, o, lw); },
         [&](int, std::uint32_t id, TVectorf& t, SHL1RGB<float>* sh, float* zonal) { return read_record(id, t, sh, zonal); }, rgb);
+}
+
+inline bool Volume::sample_sh2_coefficients(const float p_in[3], const float n_in[3], float sh[9][3], const SampleOptions& o) const {
+    for (int i = 0; i < 9; ++i)
+        sh[i][0] = sh[i][1] = sh[i][2] = 0.0f;
+    if (!grid_ || !detail::lookup_input_ok(p_in, n_in) || !(has_sh2() || has_tl2())) return false;
+    const Vec3f n{n_in[0], n_in[1], n_in[2]};
+    const Vec3f surface{p_in[0], p_in[1], p_in[2]};
+    float ycc[3][9];
+    const bool answered = detail::blend_coefficients_ycc(
+        levels_, [&](int level, LookupWeights& lw) { return sample_level(level, surface, n, o, lw); },
+        [&](int, std::uint32_t id, float c[3][9]) { return has_sh2() ? read_sh2(id, c) : read_tl2(id, c); }, ycc);
+    if (!answered) return false;
+    for (int i = 0; i < 9; ++i) {
+        const Vec3f rgb = ycocg_to_rgb(BasicYCoCg<float>{ycc[0][i], ycc[1][i], ycc[2][i]});
+        sh[i][0] = rgb.x, sh[i][1] = rgb.y, sh[i][2] = rgb.z;
+    }
+    return true;
 }
 
 inline std::size_t Volume::sample_many(const float* positions, const float* normals, std::size_t count, float* rgb,

@@ -495,11 +495,12 @@ inline bool blend_levels(int levels, const Vec3f& n, Decode decode, bool want_sh
 }
 
 // The blend of 27 YCoCg SH L2 coefficients a probe (tl2 and sh2, tl2.hpp): read(L, id, ycc) ->
-// bool gives probe `id`'s coefficients; they are blended with blend_weights' weights, renormalised
-// as finish_blend does, and decoded by irradiance(ycc, n) -> Vec3f.
-template <typename Level, typename Read, typename Irradiance>
-inline bool blend_levels_ycc(int levels, const Vec3f& n, Level&& level, Read&& read, Irradiance&& irradiance, float rgb[3]) {
-    float ycc[3][9] = {};
+// bool gives probe `id`'s coefficients; they are blended into `ycc` with blend_weights' weights
+// and renormalised as finish_blend does. False (and `ycc` zero) where no probe was blended.
+template <typename Level, typename Read> inline bool blend_coefficients_ycc(int levels, Level&& level, Read&& read, float ycc[3][9]) {
+    for (int c = 0; c < 3; ++c)
+        for (int i = 0; i < 9; ++i)
+            ycc[c][i] = 0.0f;
     float remaining;
     const float total = blend_weights(
         levels, level,
@@ -512,13 +513,25 @@ inline bool blend_levels_ycc(int levels, const Vec3f& n, Level&& level, Read&& r
             return true;
         },
         remaining);
-    if (!(total > 0)) return false;
+    if (!(total > 0)) {
+        for (int c = 0; c < 3; ++c)
+            for (int i = 0; i < 9; ++i)
+                ycc[c][i] = 0.0f;
+        return false;
+    }
     if (remaining > 0) {
         const float inv = 1.0f / total;
-        for (auto& channel : ycc)
-            for (float& c : channel)
-                c *= inv;
+        for (int c = 0; c < 3; ++c)
+            for (int i = 0; i < 9; ++i)
+                ycc[c][i] *= inv;
     }
+    return true;
+}
+// blend_coefficients_ycc, decoded by irradiance(ycc, n) -> Vec3f.
+template <typename Level, typename Read, typename Irradiance>
+inline bool blend_levels_ycc(int levels, const Vec3f& n, Level&& level, Read&& read, Irradiance&& irradiance, float rgb[3]) {
+    float ycc[3][9];
+    if (!blend_coefficients_ycc(levels, level, read, ycc)) return false;
     const Vec3f e = irradiance(static_cast<const float(*)[9]>(ycc), n);
     rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
     return true;
