@@ -93,7 +93,7 @@ set(TPROBE_PUBLIC_HEADERS
   include/tprobe/threads.hpp include/tprobe/version.hpp include/tprobe/volume_io.hpp)
 set(TPROBE_EVAL_HEADERS
   include/tprobe/eval/compare.hpp include/tprobe/eval/compare_env.hpp include/tprobe/eval/query.hpp include/tprobe/eval/render.hpp
-  include/tprobe/eval/sweep.hpp include/tprobe/eval/viewer.hpp include/tprobe/eval/three_grid.hpp)
+  include/tprobe/eval/sweep.hpp include/tprobe/eval/viewer.hpp include/tprobe/eval/engine_grids.hpp)
 set(TPROBE_SOURCES
   src/scene/scene_json.cpp src/scene/scene_build.cpp src/scene/mesh_io.cpp src/scene/export_gltf.cpp
   src/trace/tracer.cpp src/trace/integrator.cpp src/trace/wavefront.cpp src/trace/environment.cpp src/trace/reference.cpp
@@ -103,7 +103,7 @@ set(TPROBE_SOURCES
   src/io/version.cpp src/io/ktx2.cpp src/io/export_ktx2.cpp)
 set(TPROBE_EVAL_SOURCES
   src/eval/query.cpp src/eval/compare.cpp src/eval/compare_env.cpp src/eval/sweep.cpp src/eval/render.cpp
-  src/eval/chart.cpp src/eval/viewer.cpp src/eval/three_grid.cpp)
+  src/eval/chart.cpp src/eval/viewer.cpp src/eval/engine_grids.cpp)
 
 # Header-only math core and runtime (standard library + NanoVDB only). Installed as tprobe::runtime.
 add_library(tprobe_core INTERFACE)

@@ -2,7 +2,7 @@
 #include "print.hpp"
 
 #include <tprobe/error.hpp>
-#include <tprobe/eval/three_grid.hpp>
+#include <tprobe/eval/engine_grids.hpp>
 #include <tprobe/export.hpp>
 #include <tprobe/output_paths.hpp>
 #include <tprobe/scene.hpp>
@@ -13,11 +13,85 @@
 
 namespace tprobe::cli {
 
+namespace {
+
+// --three-grid and --apv-grid, and the options that shape their grid.
+struct EngineGridSettings {
+    std::string three, apv, min, max, fit = "lookup", scene;
+    double spacing = 0;
+};
+
+void add_engine_grid_options(CLI::App* cmd, EngineGridSettings& g) {
+    cmd->add_option("--three-grid", g.three,
+                    "also (or only) write a dense SH L2 grid for three.js's LightProbeGrid (light_probe_grid.ktx2 and .json) into this "
+                    "new or empty folder (docs/engines.md)");
+    cmd->add_option("--apv-grid", g.apv,
+                    "also (or only) write the dense grid in Unity APV's SH L1 encoding (L0_L1Rx, L1G_L1Ry, L1B_L1Rz .ktx2 and "
+                    "apv_l1_grid.json) into this new or empty folder (docs/engines.md)");
+    cmd->add_option("--grid-spacing", g.spacing,
+                    "--three-grid, --apv-grid: world units between probes (default: the volume's level-0 spacing)")
+        ->check(number_in(0, 1e9, true));
+    CLI::Option* lo = cmd->add_option("--grid-min", g.min, "--three-grid, --apv-grid: the box's minimum corner X,Y,Z (with --grid-max)");
+    CLI::Option* hi = cmd->add_option("--grid-max", g.max, "--three-grid, --apv-grid: the box's maximum corner X,Y,Z (with --grid-min)");
+    lo->needs(hi);
+    hi->needs(lo);
+    cmd->add_option("--grid-fit", g.fit,
+                    "--three-grid, --apv-grid: lookup (default: fitted so that three's lookup gives the runtime's on the scene's "
+                    "surfaces), lookup-no-visibility (the same, against the runtime without its visibility test) or points (the blend "
+                    "at each grid point, no scene needed)")
+        ->check(CLI::IsMember({"lookup", "lookup-no-visibility", "points"}));
+    cmd->add_option("--scene", g.scene, "--grid-fit's scene (.json; default: the one the bake recorded)");
+}
+
+void print_grid(const char* what, const EngineGridStats& ts, const EngineGridOptions& o, const std::string& extra,
+                const std::string& json) {
+    std::printf("%-10s %d x %d x %d probes every %g (%llu answered by the volume, %llu filled from neighbours), %llu bytes%s\n", what,
+                ts.resolution[0], ts.resolution[1], ts.resolution[2], ts.spacing, (unsigned long long)ts.answered,
+                (unsigned long long)ts.filled, (unsigned long long)ts.bytes, extra.c_str());
+    if (o.fit != EngineGridFit::points)
+        std::printf("grid fit   %s: %llu surface points, %d iterations, relative RMS residual %.4f (%.4f unfitted)\n",
+                    engine_grid_fit_name(o.fit), (unsigned long long)ts.fit_samples, ts.fit_iterations, ts.fit_residual,
+                    ts.unfitted_residual);
+    std::printf("wrote      %s\n", json.c_str());
+}
+
+void export_engine_grids(const std::string& path, const ProbeVolume& vol, const EngineGridSettings& g, bool half, bool quiet) {
+    if (g.three.empty() && g.apv.empty()) return;
+    EngineGridOptions o;
+    o.spacing = g.spacing;
+    o.float32 = !half;
+    if (!g.min.empty()) {
+        o.has_region = true;
+        o.region_min = parse_point(g.min, "--grid-min");
+        o.region_max = parse_point(g.max, "--grid-max");
+    }
+    o.fit = parse_engine_grid_fit(g.fit);
+    Scene scene;
+    if (o.fit != EngineGridFit::points) {
+        scene = load_volume_scene(path, vol, g.scene);
+        check_volume_scene(volume_scene_hash(vol), path, scene, false); // throws on another scene
+        o.fit_scene = &scene;
+    }
+    EngineGridStats ts;
+    if (!g.three.empty()) {
+        export_three_grid(vol, g.three, o, ts);
+        char extra[96];
+        std::snprintf(extra, sizeof extra, ", %s, intensity %g", half ? "RGBA16F" : "RGBA32F", double(ts.intensity));
+        if (!quiet) print_grid("three grid", ts, o, extra, g.three + "/light_probe_grid.json");
+    }
+    if (!g.apv.empty()) {
+        export_apv_l1_grid(vol, g.apv, o, ts);
+        const std::string extra = ", " + std::to_string(ts.clamped) + " L1 components clamped to APV's range";
+        if (!quiet) print_grid("apv grid", ts, o, extra, g.apv + "/apv_l1_grid.json");
+    }
+}
+
+} // namespace
+
 Command add_export(CLI::App& app, Common&) {
     struct Settings {
-        std::string in, out, atlas, ktx2, precision = "half", basis = "tl2", decode, three_grid, three_min, three_max, three_fit = "lookup",
-                                          scene;
-        double three_spacing = 0;
+        std::string in, out, atlas, ktx2, precision = "half", basis = "tl2", decode;
+        EngineGridSettings grids;
         int brick = 4;
         bool quiet = false;
     };
@@ -31,32 +105,18 @@ the half .nvdb's answers. The atlas does not carry the sh2 scalars: with --basis
 without them (a note says so), and with the decode sh2 (--basis sh2) it is refused. --ktx2 DIR
 writes the atlas as KTX 2.0 textures and a volume.json descriptor into a new (or empty) folder
 (docs/ktx2.md; RGBA16F as stored, or RGBA32F with --precision float). --three-grid DIR writes a
-dense grid of SH L2 probes for three.js's LightProbeGrid (docs/engines.md): the lattice points of
---three-spacing (default: level 0's) in the box --three-min..--three-max (default: the valid
+dense grid of SH L2 probes for three.js's LightProbeGrid, --apv-grid DIR the same grid in Unity
+APV's SH L1 encoding (docs/engines.md): the lattice points of --grid-spacing (default: level
+0's) in the box --grid-min..--grid-max (default: the valid
 probes' box), each with the SH L2 the runtime blends there without the visibility test. At least
-one of -o, --atlas, --ktx2 and --three-grid, each on its own path.)");
+one of -o, --atlas, --ktx2, --three-grid and --apv-grid, each on its own path.)");
 
     cmd->add_option("volume", c->in, "input volume (.vdb)")->required();
     cmd->add_option("-o,--output", c->out, "output (.nvdb)");
     cmd->add_option("--atlas", c->atlas, "also (or only) write the brick atlas (.tpatlas, half precision, layout in runtime_atlas.hpp)");
     cmd->add_option("--ktx2", c->ktx2,
                     "also (or only) write the atlas as KTX2 3D textures plus volume.json into this new or empty folder (docs/ktx2.md)");
-    cmd->add_option("--three-grid", c->three_grid,
-                    "also (or only) write a dense SH L2 grid for three.js's LightProbeGrid (light_probe_grid.ktx2 and .json) into this "
-                    "new or empty folder (docs/engines.md)");
-    cmd->add_option("--three-spacing", c->three_spacing,
-                    "--three-grid: world units between its probes (default: the volume's level-0 spacing)")
-        ->check(number_in(0, 1e9, true));
-    CLI::Option* tmin = cmd->add_option("--three-min", c->three_min, "--three-grid: the box's minimum corner X,Y,Z (with --three-max)");
-    CLI::Option* tmax = cmd->add_option("--three-max", c->three_max, "--three-grid: the box's maximum corner X,Y,Z (with --three-min)");
-    tmin->needs(tmax);
-    tmax->needs(tmin);
-    cmd->add_option("--three-fit", c->three_fit,
-                    "--three-grid: lookup (default: fitted so that three's lookup gives the runtime's on the scene's surfaces), "
-                    "lookup-no-visibility (the same, against the runtime without its visibility test) or points (the blend at each "
-                    "grid point, no scene needed)")
-        ->check(CLI::IsMember({"lookup", "lookup-no-visibility", "points"}));
-    cmd->add_option("--scene", c->scene, "--three-grid's fit: the volume's scene (.json; default: the one the bake recorded)");
+    add_engine_grid_options(cmd, c->grids);
     cmd->add_option("--brick", c->brick, "atlas brick size in probes per edge: 2, 4 (default) or 8")->check(CLI::IsMember({2, 4, 8}));
     cmd->add_option("--precision", c->precision, "half (default: IEEE half with a power-of-two exposure) or float")
         ->check(CLI::IsMember({"float", "half"}));
@@ -81,49 +141,26 @@ one of -o, --atlas, --ktx2 and --three-grid, each on its own path.)");
             eo.sh2 = c->basis == "sh2" || c->basis == "all";
             eo.decode = c->decode;
             eo.brick = c->brick;
-            if (c->out.empty() && c->atlas.empty() && c->ktx2.empty() && c->three_grid.empty())
-                throw Error(
-                    "export: nothing to write: give -o FILE.nvdb, --atlas FILE.tpatlas, --ktx2 FOLDER, --three-grid FOLDER or several");
-            if (c->three_grid.empty() && (c->three_spacing > 0 || !c->three_min.empty() || !c->scene.empty()))
-                throw Error("export: --three-spacing, --three-min, --three-max and --scene shape --three-grid, which is not given");
+            const EngineGridSettings& g = c->grids;
+            if (c->out.empty() && c->atlas.empty() && c->ktx2.empty() && g.three.empty() && g.apv.empty())
+                throw Error("export: nothing to write: give -o FILE.nvdb, --atlas FILE.tpatlas, --ktx2 FOLDER, --three-grid FOLDER, "
+                            "--apv-grid FOLDER or several");
+            if (g.three.empty() && g.apv.empty() && (g.spacing > 0 || !g.min.empty() || !g.scene.empty()))
+                throw Error("export: --grid-spacing, --grid-min, --grid-max and --scene shape --three-grid and --apv-grid, neither of "
+                            "which is given");
             std::vector<NamedPath> outputs;
             if (!c->out.empty()) outputs.push_back({c->out, "--output"});
             if (!c->atlas.empty()) outputs.push_back({c->atlas, "--atlas"});
             check_output_paths({{c->in, "the volume"}}, outputs);
             if (!c->ktx2.empty() && (c->ktx2 == c->in || c->ktx2 == c->out || c->ktx2 == c->atlas))
                 throw Error("export --ktx2 " + c->ktx2 + ": is also another input or output; expected a folder of its own");
-            if (!c->three_grid.empty() &&
-                (c->three_grid == c->in || c->three_grid == c->out || c->three_grid == c->atlas || c->three_grid == c->ktx2))
-                throw Error("export --three-grid " + c->three_grid + ": is also another input or output; expected a folder of its own");
-            ThreeGridOptions to;
-            to.spacing = c->three_spacing;
-            to.float32 = !eo.half;
-            if (!c->three_min.empty()) {
-                to.has_region = true;
-                to.region_min = parse_point(c->three_min, "--three-min");
-                to.region_max = parse_point(c->three_max, "--three-max");
-            }
-            to.fit = parse_three_grid_fit(c->three_fit);
+            for (const auto& [dir, flag] : {std::pair{g.three, "--three-grid"}, std::pair{g.apv, "--apv-grid"}})
+                if (!dir.empty() &&
+                    (dir == c->in || dir == c->out || dir == c->atlas || dir == c->ktx2 || (dir == g.three && dir == g.apv)))
+                    throw Error(std::string("export ") + flag + " " + dir +
+                                ": is also another input or output; expected a folder of its own");
             const ProbeVolume vol = read_volume(c->in);
-            if (!c->three_grid.empty()) {
-                Scene scene;
-                if (to.fit != ThreeGridFit::points) {
-                    scene = load_volume_scene(c->in, vol, c->scene);
-                    check_volume_scene(volume_scene_hash(vol), c->in, scene, false); // throws on another scene
-                    to.fit_scene = &scene;
-                }
-                ThreeGridStats ts;
-                export_three_grid(vol, c->three_grid, to, ts);
-                if (!c->quiet)
-                    std::printf("three grid %d x %d x %d probes every %g (%llu answered by the volume, %llu filled from neighbours), %s, "
-                                "%llu bytes, intensity %g\nthree fit  %s: %llu surface points, %d iterations, relative RMS residual %.4f "
-                                "(%.4f unfitted)\n"
-                                "wrote      %s/light_probe_grid.json\n",
-                                ts.resolution[0], ts.resolution[1], ts.resolution[2], ts.spacing, (unsigned long long)ts.answered,
-                                (unsigned long long)ts.filled, eo.half ? "RGBA16F" : "RGBA32F", (unsigned long long)ts.bytes,
-                                double(ts.intensity), three_grid_fit_name(to.fit), (unsigned long long)ts.fit_samples, ts.fit_iterations,
-                                ts.fit_residual, ts.unfitted_residual, c->three_grid.c_str());
-            }
+            export_engine_grids(c->in, vol, g, eo.half, c->quiet);
             if (!c->ktx2.empty()) {
                 Ktx2Stats ks;
                 export_ktx2(vol, c->ktx2, eo, !eo.half, ks);

@@ -59,10 +59,10 @@ int run_view(const ViewCommand& c) {
     const ViewerAssets assets = find_viewer_assets();
     const std::string name = fs::path(c.volume).filename().string();
     ViewerStats st;
-    ThreeGridOptions three_options; // the valid probes' box at level 0's spacing
-    three_options.fit = parse_three_grid_fit(c.three_grid.empty() ? "lookup" : c.three_grid);
+    EngineGridOptions three_options; // the valid probes' box at level 0's spacing
+    three_options.fit = parse_engine_grid_fit(c.three_grid.empty() ? "lookup" : c.three_grid);
     three_options.fit_scene = &scene;
-    const ThreeGridOptions* three = c.three_grid.empty() ? nullptr : &three_options;
+    const EngineGridOptions* three = c.three_grid.empty() ? nullptr : &three_options;
     if (!c.out.empty()) {
         export_viewer(vol, scene, assets, c.out, name, st, three);
         if (!c.quiet)

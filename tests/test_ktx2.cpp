@@ -5,7 +5,7 @@
 #include "io/ktx2.hpp"
 
 #include <tprobe/core/half.hpp>
-#include <tprobe/eval/three_grid.hpp>
+#include <tprobe/eval/engine_grids.hpp>
 #include <tprobe/export.hpp>
 #include <tprobe/runtime/runtime.hpp>
 #include <tprobe/runtime/runtime_atlas.hpp>
@@ -80,7 +80,9 @@ Ktx2 read_ktx2(const std::string& f) {
         if (offset != bit || length != 8 * k.type_size) return fail("sample bit layout");
         const bool flt = (type & 0x80u) != 0;
         const std::uint32_t lower = u32(f, b + 32 + 16 * s), upper = u32(f, b + 36 + 16 * s);
-        if (flt ? (lower != 0xBF800000u || upper != 0x3F800000u || (type & 0x40u) == 0) : (lower != 0 || upper != 1))
+        // Unnormalised integers span 0..1, 8-bit normalised ones (VkFormat 37, R8G8B8A8_UNORM) 0..255.
+        const std::uint32_t integer_upper = k.vk_format == 37 ? 255u : 1u;
+        if (flt ? (lower != 0xBF800000u || upper != 0x3F800000u || (type & 0x40u) == 0) : (lower != 0 || upper != integer_upper))
             return fail("sample lower / upper");
         bit += length;
     }
@@ -288,10 +290,10 @@ TEST_CASE("three grid: export --three-grid is three.js's LightProbeGrid layout, 
         INFO((float32 ? "RGBA32F" : "RGBA16F"));
         const std::string dir = tprobe_test::temp_dir("three-grid") + "/out";
         std::filesystem::remove_all(dir);
-        ThreeGridOptions to;
+        EngineGridOptions to;
         to.float32 = float32;
         to.spacing = 2 * v.spacing; // a grid coarser than level 0, so that its points fall between probes and levels too
-        ThreeGridStats ts;
+        EngineGridStats ts;
         export_three_grid(v, dir, to, ts);
         const nlohmann::json d = nlohmann::json::parse(tprobe_test::read_bytes(dir + "/light_probe_grid.json"));
         CHECK(d.at("format") == "tprobe-three-light-probe-grid");
@@ -383,10 +385,10 @@ TEST_CASE("three grid: export --three-grid is three.js's LightProbeGrid layout, 
     for (int run = 0; run < 2; ++run) {
         const std::string dir = tprobe_test::temp_dir("three-grid-fit") + "/out" + std::to_string(run);
         std::filesystem::remove_all(dir);
-        ThreeGridOptions fit;
-        fit.fit = ThreeGridFit::lookup;
+        EngineGridOptions fit;
+        fit.fit = EngineGridFit::lookup;
         fit.fit_scene = &s;
-        ThreeGridStats fs;
+        EngineGridStats fs;
         export_three_grid(v, dir, fit, fs);
         INFO("fit over " << fs.fit_samples << " points, " << fs.fit_iterations << " iterations: relative RMS residual " << fs.fit_residual
                          << ", unfitted " << fs.unfitted_residual);
@@ -396,29 +398,126 @@ TEST_CASE("three grid: export --three-grid is three.js's LightProbeGrid layout, 
         fitted[run] = tprobe_test::read_bytes(dir + "/light_probe_grid.ktx2");
     }
     CHECK(fitted[0] == fitted[1]);
-    ThreeGridOptions sceneless;
-    sceneless.fit = ThreeGridFit::lookup;
-    ThreeGridStats none;
+    EngineGridOptions sceneless;
+    sceneless.fit = EngineGridFit::lookup;
+    EngineGridStats none;
     CHECK_THROWS_WITH(export_three_grid(v, tprobe_test::temp_dir("three-grid-nofit") + "/out", sceneless, none),
                       Catch::Contains("needs the scene"));
 
     // Bad shapes: named, nothing written.
     const std::string bad = tprobe_test::temp_dir("three-grid-bad") + "/out";
     std::filesystem::remove_all(bad);
-    ThreeGridOptions tiny;
+    EngineGridOptions tiny;
     tiny.spacing = v.spacing / 64;
-    ThreeGridStats ts;
+    EngineGridStats ts;
     CHECK_THROWS_WITH(export_three_grid(v, bad, tiny, ts), Catch::Contains("at most 2048 texels"));
-    ThreeGridOptions flipped;
+    EngineGridOptions flipped;
     flipped.has_region = true, flipped.region_min = Vec3d{1, 1, 1}, flipped.region_max = Vec3d{0, 2, 2};
     CHECK_THROWS_WITH(export_three_grid(v, bad, flipped, ts), Catch::Contains("minimum must not exceed"));
-    ThreeGridOptions empty;
+    EngineGridOptions empty;
     empty.has_region = true, empty.region_min = Vec3d{0.1, 0.1, 0.1} * v.spacing, empty.region_max = Vec3d{0.2, 0.2, 0.2} * v.spacing;
     CHECK_THROWS_WITH(export_three_grid(v, bad, empty, ts), Catch::Contains("no lattice point"));
-    ThreeGridOptions far;
+    EngineGridOptions far;
     far.has_region = true, far.region_min = Vec3d{1e6, 1e6, 1e6}, far.region_max = far.region_min + Vec3d{1, 1, 1} * v.spacing;
     CHECK_THROWS_WITH(export_three_grid(v, bad, far, ts), Catch::Contains("no probe of the volume answers"));
     CHECK_FALSE(std::filesystem::exists(bad));
+}
+
+TEST_CASE("apv grid: export --apv-grid is Unity APV's SH L1 encoding, decoded by Unity's formulas to the runtime's SH L1", "[ktx2]") {
+    const Scene s = load_scene(tprobe_test::source_path("scenes/sky-courtyard/sky-courtyard.json"));
+    BakeOptions bo;
+    bo.rays = 8;
+    const ProbeVolume v = tprobe_test::bake_resolved(s, bo);
+    ExportOptions eo;
+    eo.half = false, eo.tl2 = false, eo.sh2 = true, eo.decode = "sh2";
+    ExportStats es;
+    const std::string nvdb = export_nanovdb_bytes(v, eo, es);
+    const rt::AlignedBytes aligned(nvdb.data(), nvdb.size());
+    rt::Volume rv;
+    REQUIRE(rv.load(aligned.data(), aligned.size()) == rt::Status::ok);
+    rt::SampleOptions at_point;
+    at_point.normal_bias = 0, at_point.backface_weight = false, at_point.visibility = false, at_point.decode = int(Decode::sh2);
+    std::set<std::array<long, 3>> inside; // level-0 probes the bake found inside geometry
+    for (const ProbeRecord& p : v.probes)
+        if (p.level == 0 && !p.valid) inside.insert({long(p.i), long(p.j), long(p.k)});
+    const std::string dir = tprobe_test::temp_dir("apv-grid") + "/out";
+    std::filesystem::remove_all(dir);
+    EngineGridOptions o;
+    o.spacing = 2 * v.spacing;
+    EngineGridStats st;
+    export_apv_l1_grid(v, dir, o, st);
+    const nlohmann::json d = nlohmann::json::parse(tprobe_test::read_bytes(dir + "/apv_l1_grid.json"));
+    CHECK(d.at("format") == "tprobe-unity-apv-l1-grid");
+    CHECK(d.at("version") == kApvGridDescriptorVersion);
+    const int nx = d.at("resolution")[0], ny = d.at("resolution")[1], nz = d.at("resolution")[2];
+    const Ktx2 t0 = read_ktx2(tprobe_test::read_bytes(dir + "/L0_L1Rx.ktx2")),
+               t1 = read_ktx2(tprobe_test::read_bytes(dir + "/L1G_L1Ry.ktx2")),
+               t2 = read_ktx2(tprobe_test::read_bytes(dir + "/L1B_L1Rz.ktx2"));
+    for (const Ktx2* t : {&t0, &t1, &t2}) {
+        CHECK(t->problem == "");
+        CHECK(t->width == std::uint32_t(nx));
+        CHECK(t->height == std::uint32_t(ny));
+        CHECK(t->depth == std::uint32_t(nz));
+    }
+    CHECK(t0.vk_format == 97u);
+    CHECK(t1.vk_format == 37u); // R8G8B8A8_UNORM
+    CHECK(t2.vk_format == 37u);
+    // Unity's decode (DecodeSH.hlsl: (t - 0.5) * 2 * APV_L1_ENCODING_SCALE * l0, the scale 2) and
+    // its shading (SHEvalLinearL1: L0 + dot(L1, N), irradiance / pi), written from Unity's source.
+    const double h = d.at("spacing");
+    const float normals[3][3] = {{0, 1, 0}, {0.6f, 0, -0.8f}, {-0.48f, -0.6f, 0.64f}};
+    double worst = 0;
+    std::size_t compared = 0, within_range = 0;
+    for (int z = 0; z < nz; ++z)
+        for (int y = 0; y < ny; ++y)
+            for (int x = 0; x < nx; ++x) {
+                const std::size_t i = (std::size_t(z) * std::size_t(ny) + std::size_t(y)) * std::size_t(nx) + std::size_t(x);
+                auto half_at = [&](int c) {
+                    std::uint16_t b;
+                    std::memcpy(&b, t0.texels.data() + 8 * i + 2 * std::size_t(c), 2);
+                    return double(half_bits_to_float(b));
+                };
+                auto unorm = [&](const Ktx2& t, int c) { return double(std::uint8_t(t.texels[4 * i + std::size_t(c)])) / 255.0; };
+                const double l0[3] = {half_at(0), half_at(1), half_at(2)};
+                const double enc[3][3] = {{half_at(3), unorm(t1, 3), unorm(t2, 3)},
+                                          {unorm(t1, 0), unorm(t1, 1), unorm(t1, 2)},
+                                          {unorm(t2, 0), unorm(t2, 1), unorm(t2, 2)}};
+                const float p[3] = {float(d.at("origin")[0].get<double>() + x * h), float(d.at("origin")[1].get<double>() + y * h),
+                                    float(d.at("origin")[2].get<double>() + z * h)};
+                float sh[9][3];
+                const std::array<long, 3> lattice{std::lround(p[0] / v.spacing), std::lround(p[1] / v.spacing),
+                                                  std::lround(p[2] / v.spacing)};
+                if (inside.count(lattice) || !rv.sample_sh2_coefficients(p, normals[0], sh, at_point)) continue; // dilated
+                bool in_range = true; // |L1| <= 2 L0 on every axis: nothing clamped
+                for (int ch = 0; ch < 3; ++ch)
+                    for (int a = 0; a < 3; ++a)
+                        in_range = in_range && std::fabs((2.0 / 3.0) * sh::kY1 * sh[a == 0 ? 3 : a][ch]) <= 2 * sh::kY0 * sh[0][ch];
+                ++compared;
+                if (!in_range) continue;
+                ++within_range;
+                for (const auto& n : normals) {
+                    // The runtime's SH L1 irradiance from the same coefficients: E = pi Y0 c0 + (2 pi / 3) Y1 (c1 y + c2 z + c3 x).
+                    for (int ch = 0; ch < 3; ++ch) {
+                        const double e = sh::kPi * sh::kY0 * sh[0][ch] +
+                                         2 * sh::kPi / 3 * sh::kY1 * (sh[1][ch] * n[1] + sh[2][ch] * n[2] + sh[3][ch] * n[0]);
+                        double unity = l0[ch];
+                        for (int a = 0; a < 3; ++a)
+                            unity += (enc[ch][a] - 0.5) * 2.0 * 2.0 * l0[ch] * n[a];
+                        worst = std::max(worst, std::fabs(sh::kPi * unity - e) / std::max(1e-6, sh::kPi * sh::kY0 * sh[0][ch]));
+                    }
+                }
+            }
+    INFO("worst difference " << worst << " of the mean irradiance; " << within_range << " of " << compared
+                             << " probes within APV's L1 range");
+    CHECK(compared > 200u);
+    CHECK(within_range > compared / 2);
+    // 8 bits over 4 L0 per component, truncated: at most 4/255 L0 each, times |n_x| + |n_y| + |n_z| <= sqrt(3).
+    CHECK(worst < std::sqrt(3.0) * 4.0 / 255.0 + 2e-3);
+    CHECK(worst > 0);
+    // Non-negative radiance never leaves APV's range: |c_1m| / c_0 <= Y1 / Y0 (a single delta light
+    // reaches it), so |L1| / L0 = (2/3) (Y1 / Y0) |c_1m| / c_0 <= (2/3) (Y1 / Y0)^2 = 2; blends and
+    // the dilation's means keep it. Only ringing (a fit, negative lobes) is clamped.
+    CHECK(st.clamped == 0u);
 }
 
 TEST_CASE("ktx2: tprobe export --ktx2 writes the folder, and refuses a used one or a shared path by name", "[ktx2][cli]") {
@@ -444,20 +543,29 @@ TEST_CASE("ktx2: tprobe export --ktx2 writes the folder, and refuses a used one 
     // --three-grid: the folder, its box and lattice from the options; its options alone refused.
     std::filesystem::remove_all(dir + "/g");
     const auto grid =
-        tprobe_test::run_cli("export " + vdb + " --three-grid " + dir + "/g --three-spacing 100 --three-min 0,0,0 --three-max 555,555,555");
+        tprobe_test::run_cli("export " + vdb + " --three-grid " + dir + "/g --grid-spacing 100 --grid-min 0,0,0 --grid-max 555,555,555");
     INFO(grid.output);
     CHECK(grid.status == 0);
     CHECK(grid.output.find("three grid 6 x 6 x 6 probes every 100") != std::string::npos);
     CHECK(std::filesystem::is_regular_file(dir + "/g/light_probe_grid.ktx2"));
-    const auto lone = tprobe_test::run_cli("export " + vdb + " -o " + dir + "/y.nvdb --three-spacing 100");
+    const auto lone = tprobe_test::run_cli("export " + vdb + " -o " + dir + "/y.nvdb --grid-spacing 100");
     CHECK(lone.status != 0);
-    CHECK(lone.output.find("--three-grid, which is not given") != std::string::npos);
-    const auto half_box = tprobe_test::run_cli("export " + vdb + " --three-grid " + dir + "/h --three-min 0,0,0");
+    CHECK(lone.output.find("neither of which is given") != std::string::npos);
+    const auto half_box = tprobe_test::run_cli("export " + vdb + " --three-grid " + dir + "/h --grid-min 0,0,0");
     CHECK(half_box.status != 0);
-    CHECK(half_box.output.find("--three-max") != std::string::npos);
-    const auto bad_point = tprobe_test::run_cli("export " + vdb + " --three-grid " + dir + "/h --three-min 0,0 --three-max 1,1,1");
+    CHECK(half_box.output.find("--grid-max") != std::string::npos);
+    const auto bad_point = tprobe_test::run_cli("export " + vdb + " --apv-grid " + dir + "/h --grid-min 0,0 --grid-max 1,1,1");
     CHECK(bad_point.status != 0);
-    CHECK(bad_point.output.find("--three-min") != std::string::npos);
+    CHECK(bad_point.output.find("--grid-min") != std::string::npos);
+    const auto same = tprobe_test::run_cli("export " + vdb + " --apv-grid " + dir + "/h --three-grid " + dir + "/h");
+    CHECK(same.status != 0);
+    CHECK(same.output.find("a folder of its own") != std::string::npos);
+    std::filesystem::remove_all(dir + "/a");
+    const auto apv = tprobe_test::run_cli("export " + vdb + " --apv-grid " + dir + "/a --grid-fit points");
+    INFO(apv.output);
+    CHECK(apv.status == 0);
+    CHECK(apv.output.find("L1 components clamped") != std::string::npos);
+    CHECK(std::filesystem::is_regular_file(dir + "/a/L1B_L1Rz.ktx2"));
     CHECK_FALSE(std::filesystem::exists(dir + "/h"));
     tprobe_test::write_text(dir + "/file", "x");
     const auto file = tprobe_test::run_cli("export " + vdb + " --ktx2 " + dir + "/file");

@@ -200,7 +200,7 @@ const std::vector<std::pair<std::string, std::string>> kPublicOwner = {
     {"reference.hpp", "trace"},       {"bake.hpp", "bake"},        {"denoise.hpp", "bake"},
     {"threads.hpp", "bake"},          {"eval/query.hpp", "eval"},  {"eval/compare.hpp", "eval"},
     {"eval/compare_env.hpp", "eval"}, {"eval/render.hpp", "eval"}, {"eval/sweep.hpp", "eval"},
-    {"scene_gltf.hpp", "scene"},      {"eval/viewer.hpp", "eval"}, {"eval/three_grid.hpp", "eval"}};
+    {"scene_gltf.hpp", "scene"},      {"eval/viewer.hpp", "eval"}, {"eval/engine_grids.hpp", "eval"}};
 int area_rank(const std::string& area) {
     for (std::size_t k = 0; k < kAreas.size(); ++k)
         if (kAreas[k] == area) return int(k);

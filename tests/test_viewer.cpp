@@ -455,14 +455,17 @@ TEST_CASE("viewer: three.js's own LightProbeGrid from export --three-grid lights
         const int w = 160, h = 160;
         const std::string out = b.dir + "/shots-three";
         fs::create_directories(out);
-        // What three.js's grid should give: the runtime's SH L2 (decode sh2) without the visibility test.
+        // What three.js's grid should give: the runtime's SH L2 (decode sh2) without the visibility
+        // test, and (fitted to it) with it.
         const tprobe::Image ref = render(b, v.camera, w, h, "--decode sh2 --no-visibility", out + "/render-sh2");
+        const tprobe::Image ref_vis = render(b, v.camera, w, h, "--decode sh2", out + "/render-sh2-visibility");
         const float k = tprobe::display_exposure(ref);
         const std::string q =
             std::string("camera=") + v.camera + "&width=160&height=160&bare=1&spheres=0&lighting=three&exposure=" + fmt(k);
         std::map<std::string, double> err;
-        for (const std::string fit : {"lookup-no-visibility", "points"}) {
+        for (const std::string fit : {"lookup-no-visibility", "points", "lookup"}) {
             INFO(fit);
+            const bool visibility = fit == "lookup";
             const std::string site = b.dir + "/site-three-" + fit;
             fs::remove_all(site);
             const auto made = run_cli("view " + b.vdb + " --out " + site + " --three-grid " + fit);
@@ -484,10 +487,10 @@ TEST_CASE("viewer: three.js's own LightProbeGrid from export --three-grid lights
             INFO(r.dump().substr(0, 4000));
             REQUIRE(r["ready"] == true);
             CHECK(r["offsite"].empty());
-            err[fit] = block_error_16(screenshot(out + "/three-" + fit + ".png"), displayed(ref, k));
+            err[fit] = block_error_16(screenshot(out + "/three-" + fit + ".png"), displayed(visibility ? ref_vis : ref, k));
             std::printf("three.js LightProbeGrid (%s), %s camera %s: mean 16x16-block relative error of luma %.4f against tprobe "
-                        "render --decode sh2 --no-visibility\n",
-                        fit.c_str(), v.name, v.camera, err[fit]);
+                        "render --decode sh2%s\n",
+                        fit.c_str(), v.name, v.camera, err[fit], visibility ? "" : " --no-visibility");
             const nlohmann::json loaded = light.empty() ? nlohmann::json::array() : r["ktx2"];
             REQUIRE(loaded.size() == light.size());
             for (const auto& t : loaded) {
@@ -507,7 +510,8 @@ TEST_CASE("viewer: three.js's own LightProbeGrid from export --three-grid lights
             }
         }
         CHECK(err["lookup-no-visibility"] < v.bound);
-        CHECK(err["lookup-no-visibility"] < 0.6 * err["points"]); // the fit is what reaches it
+        CHECK(err["lookup-no-visibility"] < 0.6 * err["points"]);          // the fit is what reaches it
+        if (std::string(v.name) == "cornell") CHECK(err["lookup"] < 0.03); // no thin wall: the visibility test's light fits too
     }
 }
 

@@ -156,7 +156,7 @@ void write_into(const std::string& folder, const std::string& name, const std::s
 }
 
 void write_folder(const ProbeVolume& vol, const Scene& scene, const ViewerAssets& assets, const std::string& temp,
-                  const std::string& volume_name, const ThreeGridOptions* three_grid, ViewerStats& stats) {
+                  const std::string& volume_name, const EngineGridOptions* three_grid, ViewerStats& stats) {
     for (const char* f : kPageFiles)
         write_into(temp, f, read_asset((fs::path(assets.page) / f).string()), stats);
     write_into(temp, "shaders/runtime_atlas.glsl", read_asset(assets.runtime_glsl), stats);
@@ -177,7 +177,7 @@ void write_folder(const ProbeVolume& vol, const Scene& scene, const ViewerAssets
     write_into(temp, "environment.bin", environment_image(scene), stats);
     stats.probes = vol.probes.size();
     if (three_grid) {
-        ThreeGridStats ts;
+        EngineGridStats ts;
         export_three_grid(vol, temp + "/three-grid", *three_grid, ts);
         stats.bytes += ts.bytes, stats.files += 2;
     }
@@ -204,7 +204,7 @@ float viewer_default_exposure(const ProbeVolume& vol, const Scene& scene) {
 }
 
 void export_viewer(const ProbeVolume& vol, const Scene& scene, const ViewerAssets& assets, const std::string& dir,
-                   const std::string& volume_name, ViewerStats& stats, const ThreeGridOptions* three_grid) {
+                   const std::string& volume_name, ViewerStats& stats, const EngineGridOptions* three_grid) {
     stats = {};
     check_destination(dir);
     stats.exposure = viewer_default_exposure(vol, scene);

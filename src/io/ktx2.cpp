@@ -38,8 +38,9 @@ bool is_float(Ktx2Format f) {
 // a 1x1x1 texel block (dimensions stored minus one: 0); bytesPlane0 the texel's bytes. A sample:
 // bitOffset (16 bits), bitLength - 1 (8), channelType (8: the channel id, R 0, G 1, B 2, A 15, with
 // the qualifiers FLOAT 0x80 and SIGNED 0x40 for signed floats), samplePosition 0 (4 bytes),
-// sampleLower and sampleUpper: -1.0f and 1.0f for floats, 0 and 1 for unnormalised integers
-// (section 5.18, the values that mean "lower" and "upper": 1 for an integer read as it is).
+// sampleLower and sampleUpper: -1.0f and 1.0f for floats, 0 and 1 for unnormalised integers, 0
+// and 255 for 8-bit normalised ones (section 5.18, the values that mean "lower" and "upper": 1
+// for an integer read as it is, 2^8 - 1 for one read as 1.0).
 std::string data_format_descriptor(Ktx2Format f) {
     const std::uint32_t channels = ktx2_channels(f), bits = 8 * ktx2_type_size(f);
     const std::uint32_t block_size = 24 + 16 * channels;
@@ -56,7 +57,7 @@ std::string data_format_descriptor(Ktx2Format f) {
         put32(d, (c * bits) | ((bits - 1) << 16) | (type << 24));
         put32(d, 0); // samplePosition0..3
         put32(d, is_float(f) ? 0xBF800000u : 0u);
-        put32(d, is_float(f) ? 0x3F800000u : 1u);
+        put32(d, is_float(f) ? 0x3F800000u : f == Ktx2Format::r8g8b8a8_unorm ? 255u : 1u);
     }
     return d;
 }
@@ -78,7 +79,7 @@ std::string key_value_data(std::vector<std::pair<std::string, std::string>> kv) 
 } // namespace
 
 std::uint32_t ktx2_type_size(Ktx2Format f) {
-    return f == Ktx2Format::r16g16b16a16_sfloat ? 2u : 4u;
+    return f == Ktx2Format::r8g8b8a8_unorm ? 1u : f == Ktx2Format::r16g16b16a16_sfloat ? 2u : 4u;
 }
 std::uint32_t ktx2_channels(Ktx2Format f) {
     switch (f) {
@@ -86,6 +87,7 @@ std::uint32_t ktx2_channels(Ktx2Format f) {
         return 1;
     case Ktx2Format::r32g32_uint:
         return 2;
+    case Ktx2Format::r8g8b8a8_unorm:
     case Ktx2Format::r16g16b16a16_sfloat:
     case Ktx2Format::r32g32b32a32_uint:
     case Ktx2Format::r32g32b32a32_sfloat:
@@ -98,6 +100,8 @@ std::uint32_t ktx2_texel_bytes(Ktx2Format f) {
 }
 const char* ktx2_format_name(Ktx2Format f) {
     switch (f) {
+    case Ktx2Format::r8g8b8a8_unorm:
+        return "RGBA8";
     case Ktx2Format::r16g16b16a16_sfloat:
         return "RGBA16F";
     case Ktx2Format::r32_uint:

@@ -14,19 +14,20 @@ namespace tprobe {
 
 // The formats the KTX2 export writes, by their VkFormat values (Vulkan specification, VkFormat).
 enum class Ktx2Format : std::uint32_t {
+    r8g8b8a8_unorm = 37,
     r16g16b16a16_sfloat = 97,
     r32_uint = 98,
     r32g32_uint = 101,
     r32g32b32a32_uint = 107,
     r32g32b32a32_sfloat = 109,
 };
-constexpr int kKtx2FormatCount = 5;
+constexpr int kKtx2FormatCount = 6;
 
 // Bytes per texel, per channel, and the channel count of a format.
 std::uint32_t ktx2_texel_bytes(Ktx2Format f);
 std::uint32_t ktx2_type_size(Ktx2Format f);
 std::uint32_t ktx2_channels(Ktx2Format f);
-const char* ktx2_format_name(Ktx2Format f); // "RGBA16F", "R32UI", ...
+const char* ktx2_format_name(Ktx2Format f); // "RGBA8", "RGBA16F", "R32UI", ...
 
 struct Ktx2Image {
     Ktx2Format format = Ktx2Format::r32_uint;

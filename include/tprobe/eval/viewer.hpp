@@ -8,7 +8,7 @@
 
 #include "../probe_volume.hpp"
 #include "../scene.hpp"
-#include "three_grid.hpp"
+#include "engine_grids.hpp"
 
 #include <cstdint>
 #include <string>
@@ -47,7 +47,7 @@ struct ViewerStats {
 // With `three_grid`, the folder also holds the volume as three.js's LightProbeGrid
 // (three-grid/, export_three_grid), which the page can light the scene with instead.
 void export_viewer(const ProbeVolume& vol, const Scene& scene, const ViewerAssets& assets, const std::string& dir,
-                   const std::string& volume_name, ViewerStats& stats, const ThreeGridOptions* three_grid = nullptr);
+                   const std::string& volume_name, ViewerStats& stats, const EngineGridOptions* three_grid = nullptr);
 
 // The exposure the page starts with: one over the 99th percentile of the valid probes' luma
 // irradiance over pi times the scene's mean albedo (what a lit surface's radiance is near).

@@ -10,7 +10,7 @@
 // that the hardware filter never blends two sub-volumes. The grid's box holds one cell per probe,
 // the probes at the cells' centres; three reconstructs irradiance as A_l sum c_lm Y_lm(n), each
 // channel clamped at 0, as sh_irradiance_linear does.
-#include "tprobe/eval/three_grid.hpp"
+#include "tprobe/eval/engine_grids.hpp"
 
 #include "tprobe/export.hpp"
 
@@ -281,7 +281,7 @@ double fit_residual(const std::vector<FitSample>& samples, const std::vector<flo
 // gradients from x0, the 27 systems (one matrix) in lockstep. lambda is a small fraction of the
 // mean weight a sampled probe gets, so the samples decide wherever they reach and x0 holds the
 // rest. Sequential sums: the result is the same on every run.
-void fit_grid(const std::vector<FitSample>& samples, std::vector<float>& sh, ThreeGridStats& stats) {
+void fit_grid(const std::vector<FitSample>& samples, std::vector<float>& sh, EngineGridStats& stats) {
     const std::size_t n = sh.size() / kFloats;
     std::vector<double> diag(n, 0.0);
     for (const FitSample& f : samples)
@@ -357,42 +357,55 @@ void fit_grid(const std::vector<FitSample>& samples, std::vector<float>& sh, Thr
 
 } // namespace
 
-const char* three_grid_fit_name(ThreeGridFit f) {
+const char* engine_grid_fit_name(EngineGridFit f) {
     switch (f) {
-    case ThreeGridFit::points:
+    case EngineGridFit::points:
         return "points";
-    case ThreeGridFit::lookup:
+    case EngineGridFit::lookup:
         return "lookup";
-    case ThreeGridFit::lookup_no_visibility:
+    case EngineGridFit::lookup_no_visibility:
         return "lookup-no-visibility";
     }
     return "unknown";
 }
 
-ThreeGridFit parse_three_grid_fit(const std::string& name) {
-    for (int f = 0; f < kThreeGridFitCount; ++f)
-        if (name == three_grid_fit_name(ThreeGridFit(f))) return ThreeGridFit(f);
+EngineGridFit parse_engine_grid_fit(const std::string& name) {
+    for (int f = 0; f < kEngineGridFitCount; ++f)
+        if (name == engine_grid_fit_name(EngineGridFit(f))) return EngineGridFit(f);
     throw Error("--three-fit '" + name + "' is not one of points, lookup, lookup-no-visibility");
 }
 
-void export_three_grid(const ProbeVolume& vol, const std::string& dir, const ThreeGridOptions& opt, ThreeGridStats& stats) {
-    check_new_or_empty_folder(dir, "export --three-grid");
-    const double s = opt.spacing > 0 ? opt.spacing : vol.spacing;
-    if (!(s > 0) || !std::isfinite(s)) throw Error("export --three-grid: the spacing must be positive and finite");
+namespace {
+
+// The grid every engine adapter starts from: the lattice, and each point's 27 floats (RGB SH L2
+// radiance) blended, dilated and, where asked, fitted. `what` names the export in errors;
+// `slices(nz)` is the texture depth the engine's layout needs for nz probes along z.
+struct DenseGrid {
+    Lattice l;
+    double s = 0;
+    std::vector<float> sh;
+};
+template <typename Slices>
+DenseGrid dense_grid(const ProbeVolume& vol, const EngineGridOptions& opt, const std::string& what, Slices&& slices,
+                     EngineGridStats& stats) {
+    DenseGrid g;
+    g.s = opt.spacing > 0 ? opt.spacing : vol.spacing;
+    const double s = g.s;
+    if (!(s > 0) || !std::isfinite(s)) throw Error(what + ": the spacing must be positive and finite");
     Vec3d lo = opt.region_min, hi = opt.region_max;
     if (!opt.has_region) region_of_probes(vol, lo, hi);
     for (int c = 0; c < 3; ++c)
         if (!(std::isfinite(lo[c]) && std::isfinite(hi[c]) && lo[c] <= hi[c]))
-            throw Error("export --three-grid: the region's minimum must not exceed its maximum on any axis, and both must be finite");
-    const Lattice l = lattice_in(lo, hi, s);
-    if (!l.count()) throw Error("export --three-grid: no lattice point of spacing " + std::to_string(s) + " lies in the region");
-    const std::int64_t depth = kSubVolumes * (l.n[2] + 2);
-    if (l.n[0] > kThreeGridMaxExtent || l.n[1] > kThreeGridMaxExtent || depth > kThreeGridMaxExtent || l.count() > kMaxProbes)
-        throw Error("export --three-grid: a grid of " + std::to_string(l.n[0]) + " x " + std::to_string(l.n[1]) + " x " +
-                    std::to_string(l.n[2]) + " probes needs a " + std::to_string(l.n[0]) + " x " + std::to_string(l.n[1]) + " x " +
-                    std::to_string(depth) + " texture; at most " + std::to_string(kThreeGridMaxExtent) +
-                    " texels along each axis (7 (nz + 2) along z) and " + std::to_string(kMaxProbes) +
-                    " probes: choose a larger spacing or a smaller region");
+            throw Error(what + ": the region's minimum must not exceed its maximum on any axis, and both must be finite");
+    g.l = lattice_in(lo, hi, s);
+    const Lattice& l = g.l;
+    if (!l.count()) throw Error(what + ": no lattice point of spacing " + std::to_string(s) + " lies in the region");
+    const std::int64_t depth = slices(l.n[2]);
+    if (l.n[0] > kEngineGridMaxExtent || l.n[1] > kEngineGridMaxExtent || depth > kEngineGridMaxExtent || l.count() > kMaxProbes)
+        throw Error(what + ": a grid of " + std::to_string(l.n[0]) + " x " + std::to_string(l.n[1]) + " x " + std::to_string(l.n[2]) +
+                    " probes needs a " + std::to_string(l.n[0]) + " x " + std::to_string(l.n[1]) + " x " + std::to_string(depth) +
+                    " texture; at most " + std::to_string(kEngineGridMaxExtent) + " texels along each axis and " +
+                    std::to_string(kMaxProbes) + " probes: choose a larger spacing or a smaller region");
 
     // The volume as the runtime reads it, in float, with SH L2 itself beside the T-vector.
     ExportOptions eo;
@@ -402,39 +415,71 @@ void export_three_grid(const ProbeVolume& vol, const std::string& dir, const Thr
     const rt::AlignedBytes aligned(nvdb.data(), nvdb.size());
     rt::Volume rv;
     if (const rt::Status st = rv.load(aligned.data(), aligned.size()); st != rt::Status::ok)
-        throw Error(std::string("export --three-grid: the volume does not load in the runtime: ") + rt::status_text(st));
+        throw Error(what + ": the volume does not load in the runtime: " + rt::status_text(st));
 
-    std::vector<float> sh(std::size_t(l.count()) * kFloats);
+    g.sh.assign(std::size_t(l.count()) * kFloats, 0.0f);
     std::vector<std::uint8_t> known(std::size_t(l.count()));
-    sample_grid(vol, rv, l, s, sh, known);
+    sample_grid(vol, rv, l, s, g.sh, known);
     stats.answered = std::uint64_t(std::count(known.begin(), known.end(), std::uint8_t(1)));
-    if (!stats.answered) throw Error("export --three-grid: no probe of the volume answers at any point of the grid");
-    stats.filled = fill_unanswered(l, sh, known);
+    if (!stats.answered) throw Error(what + ": no probe of the volume answers at any point of the grid");
+    stats.filled = fill_unanswered(l, g.sh, known);
     stats.probes = l.count();
-    Vec3d box_min;
-    for (int c = 0; c < 3; ++c)
-        box_min[c] = (double(l.lo[c]) - 0.5) * s;
-    if (opt.fit != ThreeGridFit::points) {
-        if (!opt.fit_scene) throw Error(std::string("export --three-grid: the fit '") + three_grid_fit_name(opt.fit) + "' needs the scene");
-        const std::vector<FitSample> samples = fit_samples(*opt.fit_scene, rv, l, s, box_min, opt.fit == ThreeGridFit::lookup);
-        fit_grid(samples, sh, stats);
+    for (int c = 0; c < 3; ++c) {
+        stats.resolution[c] = int(l.n[c]);
+        stats.box_min[c] = (double(l.lo[c]) - 0.5) * s;
+        stats.box_max[c] = (double(l.lo[c] + l.n[c]) - 0.5) * s;
     }
+    stats.spacing = s;
+    if (opt.fit != EngineGridFit::points) {
+        if (!opt.fit_scene) throw Error(what + ": the fit '" + engine_grid_fit_name(opt.fit) + "' needs the scene");
+        const std::vector<FitSample> samples = fit_samples(*opt.fit_scene, rv, l, s, stats.box_min, opt.fit == EngineGridFit::lookup);
+        fit_grid(samples, g.sh, stats);
+    }
+    float largest = 0.0f;
+    for (float v : g.sh)
+        largest = std::max(largest, std::fabs(v));
+    if (!std::isfinite(largest)) throw Error(what + ": the volume holds a non-finite SH L2 coefficient");
+    return g;
+}
 
+nlohmann::ordered_json vec_json(const Vec3d& v) {
+    return nlohmann::ordered_json{v.x, v.y, v.z};
+}
+nlohmann::ordered_json probes_json(const EngineGridStats& stats) {
+    return {{"count", stats.probes}, {"answered", stats.answered}, {"filled", stats.filled}};
+}
+nlohmann::ordered_json fit_json(const EngineGridOptions& opt, const EngineGridStats& stats) {
+    return {{"mode", engine_grid_fit_name(opt.fit)},
+            {"samples", stats.fit_samples},
+            {"iterations", stats.fit_iterations},
+            {"relative_rms_residual", stats.fit_residual},
+            {"unfitted_relative_rms_residual", stats.unfitted_residual}};
+}
+nlohmann::ordered_json texture_json(const std::string& name, Ktx2Format f, std::uint32_t x, std::uint32_t y, std::uint32_t z) {
+    return {{"name", name}, {"format", ktx2_format_name(f)}, {"vk_format", std::uint32_t(f)}, {"extent", {x, y, z}}};
+}
+
+} // namespace
+
+void export_three_grid(const ProbeVolume& vol, const std::string& dir, const EngineGridOptions& opt, EngineGridStats& stats) {
+    check_new_or_empty_folder(dir, "export --three-grid");
+    const DenseGrid g = dense_grid(
+        vol, opt, "export --three-grid", [](std::int64_t nz) { return kSubVolumes * (nz + 2); }, stats);
+    const Lattice& l = g.l;
     // Half holds 65504: above it every value is divided by a power of two, which three's grid
     // intensity multiplies back (exactly).
     float largest = 0.0f;
-    for (float v : sh)
+    for (float v : g.sh)
         largest = std::max(largest, std::fabs(v));
-    if (!std::isfinite(largest)) throw Error("export --three-grid: the volume holds a non-finite SH L2 coefficient");
     stats.intensity = 1.0f;
     if (!opt.float32)
         while (largest / stats.intensity > 32768.0f)
             stats.intensity *= 2.0f;
-    std::vector<float> texels = pack_texture(l, sh);
+    std::vector<float> texels = pack_texture(l, g.sh);
     for (float& v : texels)
         v /= stats.intensity;
 
-    const std::uint32_t nx = std::uint32_t(l.n[0]), ny = std::uint32_t(l.n[1]), nd = std::uint32_t(depth);
+    const std::uint32_t nx = std::uint32_t(l.n[0]), ny = std::uint32_t(l.n[1]), nd = std::uint32_t(kSubVolumes * (l.n[2] + 2));
     const Ktx2Format format = opt.float32 ? Ktx2Format::r32g32b32a32_sfloat : Ktx2Format::r16g16b16a16_sfloat;
     std::string texture;
     const std::string writer = std::string("tprobe ") + tool_version();
@@ -447,35 +492,21 @@ void export_three_grid(const ProbeVolume& vol, const std::string& dir, const Thr
         texture = ktx2_file({format, nx, ny, nd, half.data()}, writer, {{"KTXorientation", "rdi"}});
     }
 
-    for (int c = 0; c < 3; ++c) {
-        stats.resolution[c] = int(l.n[c]);
-        stats.box_min[c] = (double(l.lo[c]) - 0.5) * s;
-        stats.box_max[c] = (double(l.lo[c] + l.n[c]) - 0.5) * s;
-    }
-    stats.spacing = s;
-    auto vec = [](const Vec3d& v) { return nlohmann::ordered_json{v.x, v.y, v.z}; };
     const Vec3d centre = (stats.box_min + stats.box_max) * 0.5, size = stats.box_max - stats.box_min;
     nlohmann::ordered_json d;
     d["format"] = "tprobe-three-light-probe-grid";
     d["version"] = kThreeGridDescriptorVersion;
     d["generator"] = writer;
-    d["texture"] = {{"name", "light_probe_grid.ktx2"},
-                    {"format", ktx2_format_name(format)},
-                    {"vk_format", std::uint32_t(format)},
-                    {"extent", {nx, ny, nd}}};
+    d["texture"] = texture_json("light_probe_grid.ktx2", format, nx, ny, nd);
     d["resolution"] = {l.n[0], l.n[1], l.n[2]};
-    d["spacing"] = s;
-    d["position"] = vec(centre); // three's grid is centred on its position
-    d["size"] = vec(size);
-    d["bounds"] = {{"min", vec(stats.box_min)}, {"max", vec(stats.box_max)}};
+    d["spacing"] = g.s;
+    d["position"] = vec_json(centre); // three's grid is centred on its position
+    d["size"] = vec_json(size);
+    d["bounds"] = {{"min", vec_json(stats.box_min)}, {"max", vec_json(stats.box_max)}};
     d["intensity"] = stats.intensity;
     d["coefficients"] = "RGB SH L2 radiance, three.js SphericalHarmonics3 order and normalisation";
-    d["probes"] = {{"count", stats.probes}, {"answered", stats.answered}, {"filled", stats.filled}};
-    d["fit"] = {{"mode", three_grid_fit_name(opt.fit)},
-                {"samples", stats.fit_samples},
-                {"iterations", stats.fit_iterations},
-                {"relative_rms_residual", stats.fit_residual},
-                {"unfitted_relative_rms_residual", stats.unfitted_residual}};
+    d["probes"] = probes_json(stats);
+    d["fit"] = fit_json(opt, stats);
     d["units"] = "W m^-2 sr^-1";
     const std::string json = d.dump(2) + "\n";
     stats.bytes = texture.size() + json.size();
@@ -485,4 +516,77 @@ void export_three_grid(const ProbeVolume& vol, const std::string& dir, const Thr
     });
 }
 
+// Unity's adaptive probe volumes, SH L1 (engine_grids.hpp): from a probe's radiance coefficients
+// c_i (core/sh.hpp), Unity's convention (IProbePostProcessor: the cosine lobe's A_l and the basis
+// normalisation folded in, divided by pi, band 1 reordered to x y z) is
+//     L0 = A_0 Y0 c_0 / pi = Y0 c_0,   L1 = A_1 Y1 (c_3, c_1, c_2) / pi = (2/3) Y1 (c_3, c_1, c_2),
+// so that L0 + L1 . n = E(n) / pi, E the SH L1 irradiance. Stored (BakingCell.CompressSH, and
+// DecodeSH.hlsl's decode with APV_L1_ENCODING_SCALE 2): each L1 component as
+//     t = L1 / (4 L0) + 0.5, clamped to [0, 1]  (t = 0.5 where L0 = 0),
+// R.x in the half texture beside L0, the rest as 8-bit UNORM, truncated as Unity's baker writes it.
+void export_apv_l1_grid(const ProbeVolume& vol, const std::string& dir, const EngineGridOptions& opt, EngineGridStats& stats) {
+    check_new_or_empty_folder(dir, "export --apv-grid");
+    const DenseGrid g = dense_grid(
+        vol, opt, "export --apv-grid", [](std::int64_t nz) { return nz; }, stats);
+    const Lattice& l = g.l;
+    const std::size_t n = std::size_t(l.count());
+    std::vector<std::uint16_t> l0(4 * n);
+    std::vector<std::uint8_t> green(4 * n), blue(4 * n);
+    const float y0 = float(sh::kY0), y1 = float(2.0 / 3.0 * sh::kY1);
+    stats.clamped = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        const float* c = &g.sh[i * kFloats]; // c[3 k + channel]
+        float enc[3][3];                     // channel, axis x y z
+        float base[3];
+        for (int ch = 0; ch < 3; ++ch) {
+            base[ch] = std::min(y0 * c[ch], 65504.0f);
+            const float axis[3] = {y1 * c[9 + ch], y1 * c[3 + ch], y1 * c[6 + ch]}; // (c_3, c_1, c_2): x, y, z
+            for (int a = 0; a < 3; ++a) {
+                float t = base[ch] > 0 ? axis[a] / (4.0f * base[ch]) + 0.5f : 0.5f;
+                if (t < 0.0f || t > 1.0f) ++stats.clamped;
+                enc[ch][a] = std::clamp(t, 0.0f, 1.0f);
+            }
+            if (!(base[ch] > 0)) base[ch] = 0.0f;
+        }
+        auto unorm8 = [](float t) { return std::uint8_t(t * 255.0f); }; // truncated, as Unity's baker
+        for (int ch = 0; ch < 3; ++ch)
+            l0[4 * i + std::size_t(ch)] = float_to_half_bits(base[ch]);
+        l0[4 * i + 3] = float_to_half_bits(enc[0][0]);
+        for (int a = 0; a < 3; ++a)
+            green[4 * i + std::size_t(a)] = unorm8(enc[1][a]), blue[4 * i + std::size_t(a)] = unorm8(enc[2][a]);
+        green[4 * i + 3] = unorm8(enc[0][1]);
+        blue[4 * i + 3] = unorm8(enc[0][2]);
+    }
+    const std::uint32_t nx = std::uint32_t(l.n[0]), ny = std::uint32_t(l.n[1]), nz = std::uint32_t(l.n[2]);
+    const std::string writer = std::string("tprobe ") + tool_version();
+    const std::pair<std::string, std::string> orient{"KTXorientation", "rdi"};
+    const std::string t0 = ktx2_file({Ktx2Format::r16g16b16a16_sfloat, nx, ny, nz, l0.data()}, writer, {orient});
+    const std::string t1 = ktx2_file({Ktx2Format::r8g8b8a8_unorm, nx, ny, nz, green.data()}, writer, {orient});
+    const std::string t2 = ktx2_file({Ktx2Format::r8g8b8a8_unorm, nx, ny, nz, blue.data()}, writer, {orient});
+
+    nlohmann::ordered_json d;
+    d["format"] = "tprobe-unity-apv-l1-grid";
+    d["version"] = kApvGridDescriptorVersion;
+    d["generator"] = writer;
+    d["textures"] = {texture_json("L0_L1Rx.ktx2", Ktx2Format::r16g16b16a16_sfloat, nx, ny, nz),
+                     texture_json("L1G_L1Ry.ktx2", Ktx2Format::r8g8b8a8_unorm, nx, ny, nz),
+                     texture_json("L1B_L1Rz.ktx2", Ktx2Format::r8g8b8a8_unorm, nx, ny, nz)};
+    d["resolution"] = {l.n[0], l.n[1], l.n[2]};
+    d["spacing"] = g.s;
+    d["origin"] = vec_json(Vec3d{double(l.lo[0]), double(l.lo[1]), double(l.lo[2])} * g.s); // probe (0, 0, 0), texel centre
+    d["decode"] = "L1 = (t - 0.5) * 4 * L0 per channel and axis (Unity DecodeSH, APV_L1_ENCODING_SCALE 2); "
+                  "L0 + dot(L1, n) = irradiance / pi";
+    d["probes"] = probes_json(stats);
+    d["clamped_components"] = stats.clamped;
+    d["fit"] = fit_json(opt, stats);
+    d["units"] = "W m^-2 sr^-1 (irradiance / pi)";
+    const std::string json = d.dump(2) + "\n";
+    stats.bytes = t0.size() + t1.size() + t2.size() + json.size();
+    write_folder_atomically(dir, "export --apv-grid", [&](const std::string& staging) {
+        write_file_atomically(staging + "/L0_L1Rx.ktx2", t0);
+        write_file_atomically(staging + "/L1G_L1Ry.ktx2", t1);
+        write_file_atomically(staging + "/L1B_L1Rz.ktx2", t2);
+        write_file_atomically(staging + "/apv_l1_grid.json", json);
+    });
+}
 } // namespace tprobe
