@@ -12,7 +12,6 @@ import {
   ATLAS_H_BRICK_SIZE, ATLAS_H_LEVEL, ATLAS_H_LEVEL_RATIO, ATLAS_H_LEVEL_WORDS, ATLAS_H_LEVELS, ATLAS_H_SPACING, RECORD_FLOATS,
   fetchJson, loadProbes, loadRecords } from './probes.js';
 import { atlasUniforms, backgroundMaterial, sphereMaterial, surfaceMaterial } from './shading.js';
-import { lambertMaterial, loadThreeGrid, setExposure } from './three_grid.js';
 
 const params = new URLSearchParams(location.search);
 const state = window.tprobeViewer; // index.html's, with its fail(): errors before this module runs show too
@@ -246,7 +245,7 @@ async function main() {
   const spheresAtStart = params.has('spheres') ? params.get('spheres') === '1' : probeCount <= 200000;
   if (params.get('lighting') === 'three' && !desc.three_grid)
     throw new Error('lighting=three: this folder has no three.js LightProbeGrid (tprobe view --three-grid writes one)');
-  const [probes, environment, runtime, webgl, gltf, threeGrid] = await Promise.all([
+  const [probes, environment, runtime, webgl, gltf, three] = await Promise.all([
     // Each texture goes to the GPU as it arrives: the upload (in the GPU process) overlaps the
     // other fetches.
     loadProbes('', desc.probes_ktx2, (t) => renderer.initTexture(t)),
@@ -256,7 +255,8 @@ async function main() {
     new GLTFLoader().loadAsync(desc.scene).catch((e) => {
       throw new Error(`${desc.scene}: ${e.message || e}`);
     }),
-    desc.three_grid ? loadThreeGrid(desc.three_grid, renderer) : null,
+    // three.js's own lighting's modules only where the folder has its grid.
+    desc.three_grid ? import('./three_grid.js').then(async (m) => ({ ...m, grid: await m.loadThreeGrid(desc.three_grid, renderer) })) : null,
   ]);
   let records = null; // probes.bin, fetched when the picker is first used
   const getRecords = () => (records = records || loadRecords('', desc.records));
@@ -266,13 +266,14 @@ async function main() {
 
   const shared = atlasUniforms(probes);
   const scene = new THREE.Scene();
+  const threeGrid = three ? three.grid : null;
   let triangles = 0;
   const meshes = [];
   gltf.scene.traverse((o) => {
     if (!o.isMesh) return;
     const surface = surfaceOf(o);
     o.userData.atlasMaterial = o.material = surfaceMaterial(sources, probes, shared, surface);
-    if (threeGrid) o.userData.threeMaterial = lambertMaterial(surface);
+    if (threeGrid) o.userData.threeMaterial = three.lambertMaterial(surface);
     meshes.push(o);
     o.frustumCulled = false;
     triangles += o.geometry.getAttribute('position').count / 3;
@@ -369,10 +370,10 @@ async function main() {
     shared.u_exposure.value = baseExposure * Math.pow(2, +ui.exposure.value);
     // three.js's lighting: its Lambert materials, and its own sRGB encoding (the page's shaders
     // encode theirs and ignore the setting).
-    const three = !!threeGrid && ui.three.checked;
-    for (const o of meshes) o.material = three ? o.userData.threeMaterial : o.userData.atlasMaterial;
-    renderer.outputColorSpace = three ? THREE.SRGBColorSpace : THREE.LinearSRGBColorSpace;
-    if (threeGrid) setExposure(threeGrid, meshes.map((o) => o.userData.threeMaterial), shared.u_exposure.value);
+    const useThree = !!threeGrid && ui.three.checked;
+    for (const o of meshes) o.material = useThree ? o.userData.threeMaterial : o.userData.atlasMaterial;
+    renderer.outputColorSpace = useThree ? THREE.SRGBColorSpace : THREE.LinearSRGBColorSpace;
+    if (threeGrid) three.setExposure(threeGrid, meshes.map((o) => o.userData.threeMaterial), shared.u_exposure.value);
     // A level left out of the lookup: its indirection extent set to nothing in the header's copy.
     const h = shared.tprobe_atlas_header.value;
     h.set(probes.header);
