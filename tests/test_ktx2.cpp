@@ -21,6 +21,7 @@
 #include <filesystem>
 #include <map>
 #include <set>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -265,27 +266,54 @@ std::array<double, 3> three_irradiance(const float f[27], const float n[3]) {
 }
 } // namespace
 
-TEST_CASE("three grid: export --three-grid is three.js's LightProbeGrid layout, lit as the runtime lights the same points", "[ktx2]") {
-    const Scene s = load_scene(tprobe_test::source_path("scenes/sky-courtyard/sky-courtyard.json"));
-    BakeOptions bo;
-    bo.rays = 8;
-    const ProbeVolume v = tprobe_test::bake_resolved(s, bo);
-    REQUIRE(v.levels > 1);
-    // The runtime the grid was made from: the float .nvdb with SH L2.
-    ExportOptions eo;
-    eo.half = false, eo.tl2 = false, eo.sh2 = true, eo.decode = "sh2";
-    ExportStats es;
-    const std::string nvdb = export_nanovdb_bytes(v, eo, es);
-    const rt::AlignedBytes aligned(nvdb.data(), nvdb.size());
+namespace {
+// The courtyard (two levels) baked at 8 rays, and what the engine grids are made from: the float
+// .nvdb with SH L2 in the runtime, sampled at points as the grids sample them (no normal bias, no
+// back-face weight, no visibility test), and the level-0 lattice points the bake found inside
+// geometry (which the grids fill from their neighbours).
+struct GridFixture {
+    Scene scene;
+    ProbeVolume vol;
+    rt::AlignedBytes nvdb;
     rt::Volume rv;
-    REQUIRE(rv.load(aligned.data(), aligned.size()) == rt::Status::ok);
-    rt::SampleOptions at_point; // what the grid samples: the point itself, no surface rule, no visibility test
-    at_point.normal_bias = 0, at_point.backface_weight = false, at_point.visibility = false, at_point.decode = int(Decode::sh2);
+    rt::SampleOptions at_point;
+    std::set<std::array<long, 3>> inside;
+    GridFixture() {
+        scene = load_scene(tprobe_test::source_path("scenes/sky-courtyard/sky-courtyard.json"));
+        BakeOptions bo;
+        bo.rays = 8;
+        vol = tprobe_test::bake_resolved(scene, bo);
+        ExportOptions eo;
+        eo.half = false, eo.tl2 = false, eo.sh2 = true, eo.decode = "sh2";
+        ExportStats es;
+        const std::string bytes = export_nanovdb_bytes(vol, eo, es);
+        nvdb.assign(bytes.data(), bytes.size());
+        if (rv.load(nvdb.data(), nvdb.size()) != rt::Status::ok) throw std::runtime_error("the fixture's .nvdb does not load");
+        at_point.normal_bias = 0, at_point.backface_weight = false, at_point.visibility = false, at_point.decode = int(Decode::sh2);
+        for (const ProbeRecord& p : vol.probes)
+            if (p.level == 0 && !p.valid) inside.insert({long(p.i), long(p.j), long(p.k)});
+    }
+    // The runtime's coefficients where the grid holds them (false: the grid filled the point).
+    bool sampled_at(const float p[3], const float n[3], float sh[9][3]) const {
+        const std::array<long, 3> lattice{std::lround(p[0] / vol.spacing), std::lround(p[1] / vol.spacing),
+                                          std::lround(p[2] / vol.spacing)};
+        return !inside.count(lattice) && rv.sample_sh2_coefficients(p, n, sh, at_point);
+    }
+};
+const GridFixture& grid_fixture() {
+    static const GridFixture f;
+    return f;
+}
+} // namespace
 
-    std::set<std::array<long, 3>> inside; // level-0 probes the bake found inside geometry
-    for (const ProbeRecord& p : v.probes)
-        if (p.level == 0 && !p.valid) inside.insert({long(p.i), long(p.j), long(p.k)});
-    REQUIRE(!inside.empty());
+TEST_CASE("three grid: export --three-grid is three.js's LightProbeGrid layout, lit as the runtime lights the same points", "[ktx2]") {
+    const GridFixture& fx = grid_fixture();
+    const Scene& s = fx.scene;
+    const ProbeVolume& v = fx.vol;
+    const rt::Volume& rv = fx.rv;
+    const rt::SampleOptions& at_point = fx.at_point;
+    REQUIRE(v.levels > 1);
+    REQUIRE(!fx.inside.empty());
     for (const bool float32 : {false, true}) {
         INFO((float32 ? "RGBA32F" : "RGBA16F"));
         const std::string dir = tprobe_test::temp_dir("three-grid") + "/out";
@@ -348,10 +376,7 @@ TEST_CASE("three grid: export --three-grid is three.js's LightProbeGrid layout, 
                                  pz = d.at("bounds")["min"][2].get<double>() + (z + 0.5) * h;
                     const float p[3] = {float(px), float(py), float(pz)};
                     float ref[9][3], other[9][3];
-                    // Filled from neighbours: points no probe answers, and those the bake found inside geometry.
-                    const std::array<long, 3> lattice{std::lround(px / v.spacing), std::lround(py / v.spacing),
-                                                      std::lround(pz / v.spacing)};
-                    if (inside.count(lattice) || !rv.sample_sh2_coefficients(p, normals[0], ref, at_point)) continue;
+                    if (!fx.sampled_at(p, normals[0], ref)) continue; // filled from neighbours: no probe answers, or inside geometry
                     // Under these options no weight depends on the normal.
                     REQUIRE(rv.sample_sh2_coefficients(p, normals[2], other, at_point));
                     CHECK(std::memcmp(ref, other, sizeof ref) == 0);
@@ -424,22 +449,8 @@ TEST_CASE("three grid: export --three-grid is three.js's LightProbeGrid layout, 
 }
 
 TEST_CASE("apv grid: export --apv-grid is Unity APV's SH L1 encoding, decoded by Unity's formulas to the runtime's SH L1", "[ktx2]") {
-    const Scene s = load_scene(tprobe_test::source_path("scenes/sky-courtyard/sky-courtyard.json"));
-    BakeOptions bo;
-    bo.rays = 8;
-    const ProbeVolume v = tprobe_test::bake_resolved(s, bo);
-    ExportOptions eo;
-    eo.half = false, eo.tl2 = false, eo.sh2 = true, eo.decode = "sh2";
-    ExportStats es;
-    const std::string nvdb = export_nanovdb_bytes(v, eo, es);
-    const rt::AlignedBytes aligned(nvdb.data(), nvdb.size());
-    rt::Volume rv;
-    REQUIRE(rv.load(aligned.data(), aligned.size()) == rt::Status::ok);
-    rt::SampleOptions at_point;
-    at_point.normal_bias = 0, at_point.backface_weight = false, at_point.visibility = false, at_point.decode = int(Decode::sh2);
-    std::set<std::array<long, 3>> inside; // level-0 probes the bake found inside geometry
-    for (const ProbeRecord& p : v.probes)
-        if (p.level == 0 && !p.valid) inside.insert({long(p.i), long(p.j), long(p.k)});
+    const GridFixture& fx = grid_fixture();
+    const ProbeVolume& v = fx.vol;
     const std::string dir = tprobe_test::temp_dir("apv-grid") + "/out";
     std::filesystem::remove_all(dir);
     EngineGridOptions o;
@@ -485,10 +496,8 @@ TEST_CASE("apv grid: export --apv-grid is Unity APV's SH L1 encoding, decoded by
                 const float p[3] = {float(d.at("origin")[0].get<double>() + x * h), float(d.at("origin")[1].get<double>() + y * h),
                                     float(d.at("origin")[2].get<double>() + z * h)};
                 float sh[9][3];
-                const std::array<long, 3> lattice{std::lround(p[0] / v.spacing), std::lround(p[1] / v.spacing),
-                                                  std::lround(p[2] / v.spacing)};
-                if (inside.count(lattice) || !rv.sample_sh2_coefficients(p, normals[0], sh, at_point)) continue; // dilated
-                bool in_range = true; // |L1| <= 2 L0 on every axis: nothing clamped
+                if (!fx.sampled_at(p, normals[0], sh)) continue; // filled from neighbours
+                bool in_range = true;                            // |L1| <= 2 L0 on every axis: nothing clamped
                 for (int ch = 0; ch < 3; ++ch)
                     for (int a = 0; a < 3; ++a)
                         in_range = in_range && std::fabs((2.0 / 3.0) * sh::kY1 * sh[a == 0 ? 3 : a][ch]) <= 2 * sh::kY0 * sh[0][ch];
