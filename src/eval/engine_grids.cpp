@@ -187,7 +187,7 @@ struct FitSample {
 // kSamplesPerCell per grid cell of area; two-sided surfaces from both sides. No randomness: the
 // same scene gives the same points.
 constexpr double kSamplesPerCell = 16;
-constexpr std::uint64_t kMaxFitSamples = std::uint64_t(1) << 22;
+constexpr std::uint64_t kMaxFitSamples = std::uint64_t(1) << 21; // 172 bytes each
 
 // three's lookup at surface point x with normal n (lightprobes_pars_fragment): the point moved half
 // a cell along the normal, in grid units clamped to the outermost probes, trilinear over the cell.
@@ -288,11 +288,22 @@ void fit_grid(const std::vector<FitSample>& samples, std::vector<float>& sh, Eng
         for (int k = 0; k < 8; ++k)
             diag[f.probe[k]] += double(f.w[k]) * double(f.w[k]);
     double sum = 0;
-    std::size_t reached = 0;
+    std::size_t weighted = 0;
     for (double d : diag)
-        if (d > 0) sum += d, ++reached;
-    if (!reached) return;
-    const double lambda = 0.05 * sum / double(reached);
+        if (d > 0) sum += d, ++weighted;
+    if (!weighted) return;
+    const double lambda = 0.05 * sum / double(weighted);
+    // Only the probes some sample blends are unknowns: the others' equations are lambda x =
+    // lambda x0, so they keep x0, and the solver's vectors hold the blended ones alone.
+    constexpr std::uint32_t kNone = ~std::uint32_t(0);
+    std::vector<std::uint32_t> slot(n, kNone);
+    std::vector<std::size_t> probe_of;
+    for (const FitSample& f : samples)
+        for (int k = 0; k < 8; ++k)
+            if (slot[f.probe[k]] == kNone) slot[f.probe[k]] = 0;
+    for (std::size_t i = 0; i < n; ++i)
+        if (slot[i] != kNone) slot[i] = std::uint32_t(probe_of.size()), probe_of.push_back(i);
+    auto at = [&](const FitSample& f, int k, int c) { return std::size_t(slot[f.probe[k]]) * kFloats + std::size_t(c); };
     // y = (A^T A + lambda I) x
     auto apply = [&](const std::vector<double>& x, std::vector<double>& y) {
         for (std::size_t i = 0; i < y.size(); ++i)
@@ -302,19 +313,23 @@ void fit_grid(const std::vector<FitSample>& samples, std::vector<float>& sh, Eng
             std::fill(r, r + kFloats, 0.0);
             for (int k = 0; k < 8; ++k)
                 for (int c = 0; c < kFloats; ++c)
-                    r[c] += double(f.w[k]) * x[std::size_t(f.probe[k]) * kFloats + std::size_t(c)];
+                    r[c] += double(f.w[k]) * x[at(f, k, c)];
             for (int k = 0; k < 8; ++k)
                 for (int c = 0; c < kFloats; ++c)
-                    y[std::size_t(f.probe[k]) * kFloats + std::size_t(c)] += double(f.w[k]) * r[c];
+                    y[at(f, k, c)] += double(f.w[k]) * r[c];
         }
     };
-    std::vector<double> x(sh.begin(), sh.end()), b(x.size()), r(x.size()), p(x.size()), ap(x.size());
+    const std::size_t unknowns = probe_of.size() * kFloats;
+    std::vector<double> x(unknowns), b(unknowns), r(unknowns), p(unknowns), ap(unknowns);
+    for (std::size_t j = 0; j < probe_of.size(); ++j)
+        for (int c = 0; c < kFloats; ++c)
+            x[j * kFloats + std::size_t(c)] = sh[probe_of[j] * kFloats + std::size_t(c)];
     for (std::size_t i = 0; i < x.size(); ++i)
         b[i] = lambda * x[i];
     for (const FitSample& f : samples)
         for (int k = 0; k < 8; ++k)
             for (int c = 0; c < kFloats; ++c)
-                b[std::size_t(f.probe[k]) * kFloats + std::size_t(c)] += double(f.w[k]) * double(f.target[c]);
+                b[at(f, k, c)] += double(f.w[k]) * double(f.target[c]);
     apply(x, ap);
     for (std::size_t i = 0; i < x.size(); ++i)
         r[i] = b[i] - ap[i], p[i] = r[i];
@@ -348,8 +363,9 @@ void fit_grid(const std::vector<FitSample>& samples, std::vector<float>& sh, Eng
             p[i] = r[i] + beta[i % kFloats] * p[i];
     }
     stats.unfitted_residual = fit_residual(samples, sh);
-    for (std::size_t i = 0; i < x.size(); ++i)
-        sh[i] = float(x[i]);
+    for (std::size_t j = 0; j < probe_of.size(); ++j)
+        for (int c = 0; c < kFloats; ++c)
+            sh[probe_of[j] * kFloats + std::size_t(c)] = float(x[j * kFloats + std::size_t(c)]);
     stats.fit_samples = samples.size();
     stats.fit_iterations = it;
     stats.fit_residual = fit_residual(samples, sh);
