@@ -1,4 +1,7 @@
-// A dense grid of SH L2 probes in three.js's LightProbeGrid layout (export.hpp, docs/engines.md).
+// Engines' own probe grids (engine_grids.hpp, docs/engines.md): one dense grid of SH L2 probes
+// (the runtime's blend at each lattice point, invalid points dilated, optionally fitted to the
+// runtime's lookup on the scene's surfaces), written in three.js's LightProbeGrid layout or in
+// Unity APV's SH L1 texel encoding (export_apv_l1_grid's comment).
 //
 // three.js (examples/jsm/lighting/LightProbeGridWebGL.js and the shader chunk
 // lightprobes_pars_fragment) keeps a grid of nx x ny x nz probes in one RGBA 3D texture of
