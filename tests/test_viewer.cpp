@@ -20,6 +20,7 @@
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdio>
@@ -586,4 +587,21 @@ TEST_CASE("viewer: the page's layout constants are the runtime's, the GLSL's and
         INFO(r);
         CHECK(webgl.find(r) != std::string::npos);
     }
+}
+
+TEST_CASE("viewer: the install ships every three.js file the folder copies, and only those", "[viewer]") {
+    // CMakeLists.txt's `foreach(f ...)` list of viewer/node_modules/three files installed with the
+    // page: `tprobe view` from an installed tree copies kViewerThreeFiles from there.
+    const std::string cmake = read_bytes(source_path("CMakeLists.txt"));
+    const std::size_t at = cmake.find("foreach(f build/three.module.js");
+    REQUIRE(at != std::string::npos);
+    const std::string list = cmake.substr(at + 10, cmake.find(')', at) - at - 10);
+    std::istringstream words(list);
+    std::vector<std::string> installed;
+    for (std::string w; words >> w;)
+        installed.push_back(w);
+    std::vector<std::string> copied = tprobe::kViewerThreeFiles;
+    std::sort(installed.begin(), installed.end());
+    std::sort(copied.begin(), copied.end());
+    CHECK(installed == copied);
 }
