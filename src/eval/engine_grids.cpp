@@ -116,43 +116,56 @@ void sample_grid(const ProbeVolume& vol, const rt::Volume& rv, const Lattice& l,
 
 // Probes no probe answers take the mean of their answered (or already filled) 26 neighbours,
 // pass after pass, each pass reading only the previous one's values (the result does not depend
-// on the order). Returns how many were filled.
+// on the order). A pass visits only its front: the unknown points next to a known one, found from
+// the points the pass before made known. Returns how many were filled.
 std::uint64_t fill_unanswered(const Lattice& l, std::vector<float>& sh, std::vector<std::uint8_t>& known) {
-    std::uint64_t filled = 0;
     const std::int64_t nx = l.n[0], ny = l.n[1], nz = l.n[2];
-    for (;;) {
-        std::vector<std::size_t> now;
-        std::vector<float> values;
-        for (std::int64_t z = 0; z < nz; ++z)
-            for (std::int64_t y = 0; y < ny; ++y)
-                for (std::int64_t x = 0; x < nx; ++x) {
-                    const std::size_t i = std::size_t((z * ny + y) * nx + x);
-                    if (known[i]) continue;
-                    float sum[kFloats] = {};
-                    int count = 0;
-                    for (std::int64_t dz = -1; dz <= 1; ++dz)
-                        for (std::int64_t dy = -1; dy <= 1; ++dy)
-                            for (std::int64_t dx = -1; dx <= 1; ++dx) {
-                                const std::int64_t a = x + dx, b = y + dy, c = z + dz;
-                                if (a < 0 || b < 0 || c < 0 || a >= nx || b >= ny || c >= nz) continue;
-                                const std::size_t j = std::size_t((c * ny + b) * nx + a);
-                                if (!known[j]) continue;
-                                for (int f = 0; f < kFloats; ++f)
-                                    sum[f] += sh[j * kFloats + f];
-                                ++count;
-                            }
-                    if (!count) continue;
-                    now.push_back(i);
-                    for (int f = 0; f < kFloats; ++f)
-                        values.push_back(sum[f] / float(count));
+    auto neighbours = [&](std::size_t i, auto&& visit) {
+        const std::int64_t x = std::int64_t(i) % nx, y = (std::int64_t(i) / nx) % ny, z = std::int64_t(i) / (nx * ny);
+        for (std::int64_t dz = -1; dz <= 1; ++dz)
+            for (std::int64_t dy = -1; dy <= 1; ++dy)
+                for (std::int64_t dx = -1; dx <= 1; ++dx) {
+                    const std::int64_t a = x + dx, b = y + dy, c = z + dz;
+                    if ((dx | dy | dz) == 0 || a < 0 || b < 0 || c < 0 || a >= nx || b >= ny || c >= nz) continue;
+                    visit(std::size_t((c * ny + b) * nx + a));
                 }
-        if (now.empty()) return filled;
-        for (std::size_t k = 0; k < now.size(); ++k) {
-            std::memcpy(&sh[now[k] * kFloats], &values[k * kFloats], kFloats * sizeof(float));
-            known[now[k]] = 1;
+    };
+    std::vector<std::uint8_t> queued(known.size(), 0);
+    std::vector<std::size_t> front;
+    auto enqueue_around = [&](std::size_t i) {
+        neighbours(i, [&](std::size_t j) {
+            if (!known[j] && !queued[j]) queued[j] = 1, front.push_back(j);
+        });
+    };
+    for (std::size_t i = 0; i < known.size(); ++i)
+        if (known[i]) enqueue_around(i);
+    std::uint64_t filled = 0;
+    while (!front.empty()) {
+        std::sort(front.begin(), front.end()); // the grid's order, as a full scan visits them
+        std::vector<float> values(front.size() * kFloats);
+        for (std::size_t k = 0; k < front.size(); ++k) {
+            float sum[kFloats] = {};
+            int count = 0;
+            neighbours(front[k], [&](std::size_t j) {
+                if (!known[j]) return;
+                for (int f = 0; f < kFloats; ++f)
+                    sum[f] += sh[j * kFloats + std::size_t(f)];
+                ++count;
+            });
+            for (int f = 0; f < kFloats; ++f)
+                values[k * kFloats + std::size_t(f)] = sum[f] / float(count);
         }
-        filled += now.size();
+        for (std::size_t k = 0; k < front.size(); ++k) {
+            std::memcpy(&sh[front[k] * kFloats], &values[k * kFloats], kFloats * sizeof(float));
+            known[front[k]] = 1;
+        }
+        filled += front.size();
+        std::vector<std::size_t> done;
+        done.swap(front);
+        for (std::size_t i : done)
+            enqueue_around(i);
     }
+    return filled;
 }
 
 // The texture's texels (RGBA, as float) in three's layout: x fastest, then y, then the slices.
@@ -403,6 +416,7 @@ struct DenseGrid {
     Lattice l;
     double s = 0;
     std::vector<float> sh;
+    float largest = 0.0f; // of |sh|
 };
 template <typename Slices>
 DenseGrid dense_grid(const ProbeVolume& vol, const EngineGridOptions& opt, const std::string& what, Slices&& slices,
@@ -454,10 +468,9 @@ DenseGrid dense_grid(const ProbeVolume& vol, const EngineGridOptions& opt, const
         const std::vector<FitSample> samples = fit_samples(*opt.fit_scene, rv, l, s, stats.box_min, opt.fit == EngineGridFit::lookup);
         fit_grid(samples, g.sh, stats);
     }
-    float largest = 0.0f;
     for (float v : g.sh)
-        largest = std::max(largest, std::fabs(v));
-    if (!std::isfinite(largest)) throw Error(what + ": the volume holds a non-finite SH L2 coefficient");
+        g.largest = std::max(g.largest, std::fabs(v));
+    if (!std::isfinite(g.largest)) throw Error(what + ": the volume holds a non-finite SH L2 coefficient");
     return g;
 }
 
@@ -487,12 +500,9 @@ void export_three_grid(const ProbeVolume& vol, const std::string& dir, const Eng
     const Lattice& l = g.l;
     // Half holds 65504: above it every value is divided by a power of two, which three's grid
     // intensity multiplies back (exactly).
-    float largest = 0.0f;
-    for (float v : g.sh)
-        largest = std::max(largest, std::fabs(v));
     stats.intensity = 1.0f;
     if (!opt.float32)
-        while (largest / stats.intensity > 32768.0f)
+        while (g.largest / stats.intensity > 32768.0f)
             stats.intensity *= 2.0f;
     std::vector<float> texels = pack_texture(l, g.sh);
     for (float& v : texels)
