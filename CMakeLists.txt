@@ -35,6 +35,7 @@ find_package(tinyobjloader REQUIRED CONFIG)
 find_package(OpenEXR 3 REQUIRED CONFIG)
 find_package(Threads REQUIRED)
 find_package(TinyGLTF REQUIRED CONFIG)
+find_package(zstd REQUIRED CONFIG) # KTX2's Zstandard supercompression
 
 # Warnings for everything we compile. No -ffast-math anywhere: NaN/Inf checks must hold.
 add_library(tprobe_warnings INTERFACE)
@@ -119,7 +120,7 @@ target_compile_definitions(tprobe PUBLIC TPROBE_VERSION="${PROJECT_VERSION}")
 target_link_libraries(tprobe
   PUBLIC tprobe_core OpenVDB::openvdb TBB::tbb
   PRIVATE $<BUILD_INTERFACE:tprobe_warnings> embree nlohmann_json::nlohmann_json tinyobjloader::tinyobjloader
-          OpenEXR::OpenEXR Threads::Threads TinyGLTF::TinyGLTF stb)
+          OpenEXR::OpenEXR Threads::Threads TinyGLTF::TinyGLTF stb zstd::libzstd_shared)
 
 # The runtime's C API (include/tprobe/runtime/tprobe_rt.h, capi/): a shared library over the
 # header-only runtime for engines that bind C; it exports the tprobe_rt_* functions only.
@@ -171,7 +172,7 @@ if(TPROBE_BUILD_TESTS)
   include(Catch)
   file(GLOB TPROBE_TESTS CONFIGURE_DEPENDS tests/*.cpp)
   add_executable(tprobe_tests ${TPROBE_TESTS})
-  target_link_libraries(tprobe_tests PRIVATE tprobe_eval tprobe_warnings Catch2::Catch2)
+  target_link_libraries(tprobe_tests PRIVATE tprobe_eval tprobe_warnings Catch2::Catch2 zstd::libzstd_shared) # zstd: the tests' KTX2 reader
   # The C API's test calls it from C (tests/c/): C99, warnings as errors.
   add_library(tprobe_capi_check STATIC tests/c/capi_check.c)
   set_target_properties(tprobe_capi_check PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)

@@ -55,10 +55,12 @@ void print_grid(const char* what, const EngineGridStats& ts, const EngineGridOpt
     std::printf("wrote      %s\n", json.c_str());
 }
 
-void export_engine_grids(const std::string& path, const ProbeVolume& vol, const EngineGridSettings& g, bool half, bool quiet) {
+void export_engine_grids(const std::string& path, const ProbeVolume& vol, const EngineGridSettings& g, bool half, int zstd_level,
+                         bool quiet) {
     if (g.three.empty() && g.apv.empty()) return;
     EngineGridOptions o;
     o.spacing = g.spacing;
+    o.zstd_level = zstd_level;
     o.float32 = !half;
     if (!g.min.empty()) {
         o.has_region = true;
@@ -92,7 +94,7 @@ Command add_export(CLI::App& app, Common&) {
     struct Settings {
         std::string in, out, atlas, ktx2, precision = "half", basis = "tl2", decode;
         EngineGridSettings grids;
-        int brick = 4;
+        int brick = 4, zstd = 0;
         bool quiet = false;
     };
     auto c = std::make_shared<Settings>();
@@ -104,7 +106,8 @@ indirection table per level (layout: include/tprobe/runtime/runtime_atlas.hpp); 
 the half .nvdb's answers. The atlas does not carry the sh2 scalars: with --basis all it is written
 without them (a note says so), and with the decode sh2 (--basis sh2) it is refused. --ktx2 DIR
 writes the atlas as KTX 2.0 textures and a volume.json descriptor into a new (or empty) folder
-(docs/ktx2.md; RGBA16F as stored, or RGBA32F with --precision float). --three-grid DIR writes a
+(docs/ktx2.md; RGBA16F as stored, or RGBA32F with --precision float; Zstandard-supercompressed
+with --zstd LEVEL). --three-grid DIR writes a
 dense grid of SH L2 probes for three.js's LightProbeGrid, --apv-grid DIR the same grid in Unity
 APV's SH L1 encoding (docs/engines.md): the lattice points of --grid-spacing (default: level
 0's) in the box --grid-min..--grid-max (default: the valid
@@ -117,6 +120,10 @@ one of -o, --atlas, --ktx2, --three-grid and --apv-grid, each on its own path.)"
     cmd->add_option("--ktx2", c->ktx2,
                     "also (or only) write the atlas as KTX2 3D textures plus volume.json into this new or empty folder (docs/ktx2.md)");
     add_engine_grid_options(cmd, c->grids);
+    cmd->add_option("--zstd", c->zstd,
+                    "--ktx2, --three-grid, --apv-grid: Zstandard-supercompress every KTX2 file at this level, 1 (fastest) to 22 "
+                    "(smallest; 3 is Zstandard's default); 0 (default): uncompressed")
+        ->check(CLI::Range(0, 22));
     cmd->add_option("--brick", c->brick, "atlas brick size in probes per edge: 2, 4 (default) or 8")->check(CLI::IsMember({2, 4, 8}));
     cmd->add_option("--precision", c->precision, "half (default: IEEE half with a power-of-two exposure) or float")
         ->check(CLI::IsMember({"float", "half"}));
@@ -160,16 +167,16 @@ one of -o, --atlas, --ktx2, --three-grid and --apv-grid, each on its own path.)"
                     throw Error(std::string("export ") + flag + " " + dir +
                                 ": is also another input or output; expected a folder of its own");
             const ProbeVolume vol = read_volume(c->in);
-            export_engine_grids(c->in, vol, g, eo.half, c->quiet);
+            export_engine_grids(c->in, vol, g, eo.half, c->zstd, c->quiet);
             if (!c->ktx2.empty()) {
                 Ktx2Stats ks;
-                export_ktx2(vol, c->ktx2, eo, !eo.half, ks);
+                export_ktx2(vol, c->ktx2, eo, !eo.half, ks, c->zstd);
                 if (!c->quiet)
-                    std::printf(
-                        "ktx2       %zu files, %llu bytes: the atlas's %llu probes as %s 3D textures, decode %s, exposure %g\nwrote      "
-                        "%s/volume.json\n",
-                        ks.files.size(), (unsigned long long)ks.bytes, (unsigned long long)ks.atlas.probes, eo.half ? "RGBA16F" : "RGBA32F",
-                        decode_name(ks.atlas.decode), eo.half ? ks.atlas.exposure : 1.0f, c->ktx2.c_str());
+                    std::printf("ktx2       %zu files, %llu bytes%s: the atlas's %llu probes as %s 3D textures, decode %s, exposure "
+                                "%g\nwrote      %s/volume.json\n",
+                                ks.files.size(), (unsigned long long)ks.bytes, c->zstd ? " (Zstandard)" : "",
+                                (unsigned long long)ks.atlas.probes, eo.half ? "RGBA16F" : "RGBA32F", decode_name(ks.atlas.decode),
+                                eo.half ? ks.atlas.exposure : 1.0f, c->ktx2.c_str());
             }
             if (!c->atlas.empty()) {
                 AtlasStats as;

@@ -7,7 +7,7 @@ packages=(
   build-essential cmake
   libembree-dev libopenvdb-dev libnanovdb-dev libboost-iostreams-dev libopenvdb-tools
   libopenexr-dev libimath-dev libglm-dev libtbb-dev catch2
-  nlohmann-json3-dev libcli11-dev libtinyobjloader-dev libtinygltf-dev libstb-dev
+  nlohmann-json3-dev libcli11-dev libtinyobjloader-dev libtinygltf-dev libstb-dev libzstd-dev
   glslang-tools mesa-vulkan-drivers libvulkan-dev libopenmpi-dev openmpi-bin python3 clang-format nodejs
   chromium
 )

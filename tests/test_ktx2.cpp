@@ -12,6 +12,7 @@
 
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
+#include <zstd.h>
 
 #include <array>
 #include <cmath>
@@ -46,6 +47,7 @@ struct Ktx2 {
     std::uint32_t bytes_per_texel = 0, channels = 0;
     std::map<std::string, std::string> kv;
     std::string texels, problem;
+    bool zstd = false; // supercompression scheme 2: `texels` inflated
 };
 
 Ktx2 read_ktx2(const std::string& f) {
@@ -57,7 +59,9 @@ Ktx2 read_ktx2(const std::string& f) {
     static const unsigned char id[12] = {0xAB, 0x4B, 0x54, 0x58, 0x20, 0x32, 0x30, 0xBB, 0x0D, 0x0A, 0x1A, 0x0A};
     if (f.size() < 104 || std::memcmp(f.data(), id, 12) != 0) return fail("identifier");
     k.vk_format = u32(f, 12), k.type_size = u32(f, 16), k.width = u32(f, 20), k.height = u32(f, 24), k.depth = u32(f, 28);
-    if (u32(f, 32) != 0 || u32(f, 36) != 1 || u32(f, 40) != 1 || u32(f, 44) != 0) return fail("layers, faces, levels, supercompression");
+    if (u32(f, 32) != 0 || u32(f, 36) != 1 || u32(f, 40) != 1 || (u32(f, 44) != 0 && u32(f, 44) != 2))
+        return fail("layers, faces, levels, supercompression (none or Zstandard)");
+    k.zstd = u32(f, 44) == 2;
     if (k.width == 0 || k.height == 0) return fail("extent");
     const std::uint32_t dfd_off = u32(f, 48), dfd_len = u32(f, 52), kvd_off = u32(f, 56), kvd_len = u32(f, 60);
     if (u64(f, 64) != 0 || u64(f, 72) != 0) return fail("supercompression global data");
@@ -109,10 +113,22 @@ Ktx2 read_ktx2(const std::string& f) {
         if (at != kvd_off + kvd_len) return fail("kvdByteLength");
     }
     const std::uint64_t texels = std::uint64_t(k.width) * k.height * std::max(k.depth, 1u);
-    const std::uint64_t align = k.bytes_per_texel % 4 == 0 ? k.bytes_per_texel : 4 * k.bytes_per_texel;
-    if (lvl_off % align || lvl_len != texels * k.bytes_per_texel || lvl_unc != lvl_len || lvl_off + lvl_len != f.size())
+    // Section 3.9.7: a level aligned to lcm(texel bytes, 4), or to 1 when supercompressed; its
+    // padding is the least that aligns it (the data follow the key/value data directly).
+    const std::uint64_t align = k.zstd ? 1 : k.bytes_per_texel % 4 == 0 ? k.bytes_per_texel : 4 * k.bytes_per_texel;
+    const std::uint64_t data_from = std::uint64_t(kvd_len ? kvd_off + kvd_len : dfd_off + dfd_len);
+    if (lvl_off % align || lvl_off < data_from || lvl_off - data_from >= align || lvl_unc != texels * k.bytes_per_texel ||
+        lvl_off + lvl_len != f.size())
         return fail("level index");
-    k.texels = f.substr(std::size_t(lvl_off), std::size_t(lvl_len));
+    if (!k.zstd) {
+        if (lvl_len != lvl_unc) return fail("level byteLength");
+        k.texels = f.substr(std::size_t(lvl_off), std::size_t(lvl_len));
+        return k;
+    }
+    // Zstandard (section 3.12.3): one or more frames that inflate to uncompressedByteLength.
+    k.texels.assign(std::size_t(lvl_unc), '\0');
+    const std::size_t n = ZSTD_decompress(k.texels.data(), k.texels.size(), f.data() + lvl_off, std::size_t(lvl_len));
+    if (ZSTD_isError(n) || n != lvl_unc) return fail("Zstandard level data");
     return k;
 }
 
@@ -151,6 +167,27 @@ TEST_CASE("ktx2: the writer's bytes are the specification's, field by field", "[
     CHECK(read_ktx2(bad).problem == "dfdTotalSize");
     CHECK(read_ktx2(f.substr(0, f.size() - 2)).problem == "level index");
     CHECK_THROWS(ktx2_file({Ktx2Format::r32_uint, 0, 1, 0, texels}, "w"));
+
+    // Zstandard (scheme 2): the same header and descriptor, the level right after the key/value
+    // data (alignment 1), its byteLength the frame's and its uncompressedByteLength the texels'.
+    const std::string z = ktx2_file({Ktx2Format::r16g16b16a16_sfloat, 2, 1, 0, texels}, "tprobe-test", {{"KTXorientation", "rd"}}, 3);
+    CHECK(u32(z, 44) == 2u);
+    CHECK(z.substr(0, 44) == f.substr(0, 44));
+    CHECK(z.substr(104, 0x5c + 0x34) == f.substr(104, 0x5c + 0x34)); // descriptor and key/value data
+    CHECK(u64(z, 80) == 104u + 0x5c + 0x34);
+    CHECK(u64(z, 88) == z.size() - u64(z, 80));
+    CHECK(u64(z, 96) == 16u);
+    const Ktx2 kz = read_ktx2(z);
+    CHECK(kz.problem == "");
+    CHECK(kz.zstd);
+    CHECK(kz.texels == f.substr(f.size() - 16));
+    CHECK(ktx2_file({Ktx2Format::r16g16b16a16_sfloat, 2, 1, 0, texels}, "tprobe-test", {{"KTXorientation", "rd"}}, 3) == z);
+    // A damaged frame fails its checksum rather than giving other texels.
+    std::string damaged = z;
+    damaged[damaged.size() - 6] ^= 0x10;
+    CHECK(read_ktx2(damaged).problem == "Zstandard level data");
+    CHECK_THROWS_WITH(ktx2_file({Ktx2Format::r32_uint, 1, 1, 0, texels}, "w", {}, 23), Catch::Contains("expected 1 to 22"));
+    CHECK_THROWS_WITH(ktx2_file({Ktx2Format::r32_uint, 1, 1, 0, texels}, "w", {}, -1), Catch::Contains("expected 1 to 22"));
 }
 
 TEST_CASE("ktx2: export --ktx2 textures pass the reader, and volume.json and the textures alone give every probe's light", "[ktx2]") {
@@ -247,6 +284,45 @@ TEST_CASE("ktx2: export --ktx2 textures pass the reader, and volume.json and the
         CHECK_THROWS_WITH(export_ktx2(v, dir, eo, float32, ks), Catch::Contains("not empty"));
         CHECK(std::filesystem::exists(dir + "/volume.json"));
     }
+}
+
+TEST_CASE("ktx2: export --ktx2 with Zstandard gives the same texels in smaller files, the same bytes every run", "[ktx2]") {
+    const Scene s = load_scene(tprobe_test::source_path("scenes/cornell-box/cornell-box.json"));
+    BakeOptions bo;
+    bo.rays = 8;
+    const ProbeVolume v = tprobe_test::bake_resolved(s, bo);
+    ExportOptions eo;
+    eo.sh1 = eo.zonal = true;
+    const std::string root = tprobe_test::temp_dir("ktx2_zstd");
+    Ktx2Stats plain, packed, again;
+    export_ktx2(v, root + "/plain", eo, false, plain);
+    export_ktx2(v, root + "/zstd", eo, false, packed, 3);
+    export_ktx2(v, root + "/again", eo, false, again, 3);
+    const nlohmann::json d = nlohmann::json::parse(tprobe_test::read_bytes(root + "/zstd/volume.json"));
+    CHECK(d.at("supercompression") == "zstd");
+    CHECK(d.at("zstd_level") == 3);
+    CHECK(nlohmann::json::parse(tprobe_test::read_bytes(root + "/plain/volume.json")).at("supercompression") == "none");
+    std::uint64_t plain_bytes = 0, packed_bytes = 0;
+    for (const auto& t : d.at("textures")) {
+        const std::string name = t.at("name");
+        INFO(name);
+        const std::string a = tprobe_test::read_bytes(root + "/plain/" + name), b = tprobe_test::read_bytes(root + "/zstd/" + name);
+        const Ktx2 ka = read_ktx2(a), kb = read_ktx2(b);
+        CHECK(kb.problem == "");
+        CHECK(kb.zstd);
+        CHECK_FALSE(ka.zstd);
+        CHECK(kb.texels == ka.texels);
+        CHECK(kb.kv == ka.kv);
+        CHECK(b == tprobe_test::read_bytes(root + "/again/" + name));
+        plain_bytes += a.size(), packed_bytes += b.size();
+    }
+    std::printf("ktx2 --zstd 3, Cornell box at 8 rays: %llu bytes of textures, %llu uncompressed (%.1fx)\n",
+                (unsigned long long)packed_bytes, (unsigned long long)plain_bytes, double(plain_bytes) / double(packed_bytes));
+    CHECK(packed_bytes * 2 < plain_bytes);
+    for (const char* f : {"visibility.bin", "atlas_header.bin"})
+        CHECK(tprobe_test::read_bytes(root + "/zstd/" + f) == tprobe_test::read_bytes(root + "/plain/" + f));
+    CHECK_THROWS_WITH(export_ktx2(v, root + "/bad", eo, false, packed, 23), Catch::Contains("--zstd 23"));
+    CHECK_FALSE(std::filesystem::exists(root + "/bad"));
 }
 
 namespace {
@@ -576,6 +652,16 @@ TEST_CASE("ktx2: tprobe export --ktx2 writes the folder, and refuses a used one 
     CHECK(apv.output.find("L1 components clamped") != std::string::npos);
     CHECK(std::filesystem::is_regular_file(dir + "/a/L1B_L1Rz.ktx2"));
     CHECK_FALSE(std::filesystem::exists(dir + "/h"));
+    std::filesystem::remove_all(dir + "/z");
+    const auto packed = tprobe_test::run_cli("export " + vdb + " --ktx2 " + dir + "/z --zstd 3");
+    INFO(packed.output);
+    CHECK(packed.status == 0);
+    CHECK(packed.output.find("(Zstandard)") != std::string::npos);
+    CHECK(u32(tprobe_test::read_bytes(dir + "/z/irradiance_0.ktx2"), 44) == 2u);
+    const auto level = tprobe_test::run_cli("export " + vdb + " --ktx2 " + dir + "/w --zstd 23");
+    CHECK(level.status != 0);
+    CHECK(level.output.find("--zstd") != std::string::npos);
+    CHECK_FALSE(std::filesystem::exists(dir + "/w"));
     tprobe_test::write_text(dir + "/file", "x");
     const auto file = tprobe_test::run_cli("export " + vdb + " --ktx2 " + dir + "/file");
     CHECK(file.status != 0);
@@ -595,14 +681,14 @@ TEST_CASE("ktx2: three.js's KTX2Loader builds the light textures with the export
     BakeOptions bo;
     bo.rays = 8;
     const ProbeVolume v = tprobe_test::bake_resolved(s, bo);
-    for (const bool float32 : {false, true}) {
-        INFO((float32 ? "RGBA32F" : "RGBA16F"));
+    for (const auto& [float32, zstd] : {std::pair<bool, int>{false, 0}, {true, 0}, {false, 3}}) {
+        INFO((float32 ? "RGBA32F" : "RGBA16F") << ", Zstandard level " << zstd);
         const std::string dir = tprobe_test::temp_dir("ktx2_three") + "/out";
         std::filesystem::remove_all(dir);
         ExportOptions eo;
         eo.sh1 = true;
         Ktx2Stats ks;
-        export_ktx2(v, dir, eo, float32, ks);
+        export_ktx2(v, dir, eo, float32, ks, zstd);
         const std::string cmd = "node " + tprobe_test::source_path("tests/node/ktx2_three.mjs") + " " + dir + " 997 2>&1";
         const tprobe_test::RunResult r = tprobe_test::run_command(cmd);
         REQUIRE(r.status == 0);

@@ -19,6 +19,7 @@
 
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
+#include <zstd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -259,7 +260,7 @@ TEST_CASE("view --out: a self-contained folder, written whole or not at all", "[
     }
     CHECK(imports > 10);
     CHECK(read_bytes(site + "/index.html").find("\"three\": \"./three/build/three.module.js\"") != std::string::npos);
-    for (const char* own : {"/index.html", "/viewer.js", "/probes.js", "/ktx2.js", "/shading.js", "/three_grid.js"})
+    for (const char* own : {"/index.html", "/viewer.js", "/probes.js", "/ktx2.js", "/zstd_worker.js", "/shading.js", "/three_grid.js"})
         CHECK(read_bytes(site + own).find("http") == std::string::npos);
     // Bad input: a message naming the file, a non-zero exit, nothing written.
     const std::string missing = b.dir + "/missing.vdb", corrupt = b.dir + "/corrupt.vdb", out2 = b.dir + "/site2";
@@ -291,7 +292,7 @@ TEST_CASE("viewer: Chromium's screenshots of the Cornell box match tprobe render
     const int w = 160, h = 160;
     const std::string out = b.dir + "/shots-cornell";
     fs::create_directories(out);
-    const std::vector<std::string> decodes = {"", "ahd", "tz"};
+    const std::vector<std::string> decodes = {"", "ahd", "tz", "tl2"}; // tl2: its arrays fetched on demand
     std::map<std::string, tprobe::Image> renders;
     std::map<std::string, float> exposure;
     nlohmann::json shots = nlohmann::json::array();
@@ -427,14 +428,24 @@ TEST_CASE("viewer: two-rooms with the visibility test off shows the leak into ro
 }
 
 namespace {
-// FNV-1a 32 of a KTX2 file's one level (the level index's offset and length at bytes 80 and 88).
+// FNV-1a 32 of a KTX2 file's one level (the level index's offset and length at bytes 80 and 88),
+// inflated where it is Zstandard-supercompressed (scheme 2 at byte 44; its size at byte 96).
 std::uint32_t ktx2_level_fnv1a32(const std::string& file) {
-    std::uint64_t off = 0, len = 0;
+    std::uint64_t off = 0, len = 0, inflated = 0;
+    std::uint32_t scheme = 0;
     std::memcpy(&off, file.data() + 80, 8);
     std::memcpy(&len, file.data() + 88, 8);
+    std::memcpy(&inflated, file.data() + 96, 8);
+    std::memcpy(&scheme, file.data() + 44, 4);
+    std::string level = file.substr(std::size_t(off), std::size_t(len));
+    if (scheme == 2) {
+        level.assign(std::size_t(inflated), '\0');
+        const std::size_t n = ZSTD_decompress(level.data(), level.size(), file.data() + off, std::size_t(len));
+        REQUIRE(n == inflated);
+    }
     std::uint32_t h = 0x811c9dc5u;
-    for (std::uint64_t i = 0; i < len; ++i)
-        h = (h ^ std::uint8_t(file[std::size_t(off + i)])) * 0x01000193u;
+    for (const char c : level)
+        h = (h ^ std::uint8_t(c)) * 0x01000193u;
     return h;
 }
 } // namespace
@@ -528,6 +539,7 @@ TEST_CASE("viewer: a corrupt or missing file gives a message in the page, never 
         {"truncated-ktx2", "probes/irradiance_0.ktx2", std::string(200, '\0'), "irradiance_0.ktx2"},
         {"wrong-extent", "probes/probes.ktx2", "", "probes.ktx2"}, // filled below: a valid file of another extent
         {"missing-visibility", "probes/visibility.bin", "", "visibility.bin"},
+        {"corrupt-zstd", "probes/irradiance_1.ktx2", "", "irradiance_1.ktx2: level 0's Zstandard data are corrupt"}, // filled below
         {"bad-json", "viewer.json", "{ not json", "viewer.json"},
         {"broken-module", "shading.js", "export function (", "shading.js"}, // a module that does not parse
     };
@@ -540,7 +552,12 @@ TEST_CASE("viewer: a corrupt or missing file gives a message in the page, never 
             fs::copy_file(site + "/probes/indirection_0.ktx2", site + "/" + c.file, fs::copy_options::overwrite_existing);
         else if (c.name == "missing-visibility")
             fs::remove(site + "/" + c.file);
-        else
+        else if (c.name == "corrupt-zstd") { // the level's Zstandard frame with one byte changed: its checksum fails
+            std::string f = read_bytes(site + "/" + c.file);
+            REQUIRE(f.size() > 200);
+            f[f.size() - 40] = char(f[f.size() - 40] ^ 0x5a);
+            tprobe_test::write_text(site + "/" + c.file, f);
+        } else
             tprobe_test::write_text(site + "/" + c.file, c.bytes);
         shots.push_back(
             {{"name", c.name}, {"site", site}, {"query", "width=64&height=64&spheres=1"}, {"full", true}, {"timeout_ms", 30000}});

@@ -66,6 +66,9 @@ struct Ktx2Stats {
     std::vector<std::string> files; // volume.json last
     std::uint64_t bytes = 0;
 };
-void export_ktx2(const ProbeVolume& vol, const std::string& dir, const ExportOptions& opt, bool float32, Ktx2Stats& stats);
+// zstd_level 1-22: every texture's level Zstandard-supercompressed (KTX2 scheme 2), the same bytes
+// for the same volume and level; 0: uncompressed.
+void export_ktx2(const ProbeVolume& vol, const std::string& dir, const ExportOptions& opt, bool float32, Ktx2Stats& stats,
+                 int zstd_level = 0);
 
 } // namespace tprobe

@@ -487,8 +487,13 @@ nlohmann::ordered_json fit_json(const EngineGridOptions& opt, const EngineGridSt
             {"relative_rms_residual", stats.fit_residual},
             {"unfitted_relative_rms_residual", stats.unfitted_residual}};
 }
-nlohmann::ordered_json texture_json(const std::string& name, Ktx2Format f, std::uint32_t x, std::uint32_t y, std::uint32_t z) {
-    return {{"name", name}, {"format", ktx2_format_name(f)}, {"vk_format", std::uint32_t(f)}, {"extent", {x, y, z}}};
+nlohmann::ordered_json texture_json(const std::string& name, Ktx2Format f, std::uint32_t x, std::uint32_t y, std::uint32_t z,
+                                    int zstd_level) {
+    return {{"name", name},
+            {"format", ktx2_format_name(f)},
+            {"vk_format", std::uint32_t(f)},
+            {"extent", {x, y, z}},
+            {"supercompression", zstd_level ? "zstd" : "none"}};
 }
 
 } // namespace
@@ -513,12 +518,12 @@ void export_three_grid(const ProbeVolume& vol, const std::string& dir, const Eng
     std::string texture;
     const std::string writer = std::string("tprobe ") + tool_version();
     if (opt.float32) {
-        texture = ktx2_file({format, nx, ny, nd, texels.data()}, writer, {{"KTXorientation", "rdi"}});
+        texture = ktx2_file({format, nx, ny, nd, texels.data()}, writer, {{"KTXorientation", "rdi"}}, opt.zstd_level);
     } else {
         std::vector<std::uint16_t> half(texels.size());
         for (std::size_t i = 0; i < texels.size(); ++i)
             half[i] = float_to_half_bits(texels[i]);
-        texture = ktx2_file({format, nx, ny, nd, half.data()}, writer, {{"KTXorientation", "rdi"}});
+        texture = ktx2_file({format, nx, ny, nd, half.data()}, writer, {{"KTXorientation", "rdi"}}, opt.zstd_level);
     }
 
     const Vec3d centre = (stats.box_min + stats.box_max) * 0.5, size = stats.box_max - stats.box_min;
@@ -526,7 +531,7 @@ void export_three_grid(const ProbeVolume& vol, const std::string& dir, const Eng
     d["format"] = "tprobe-three-light-probe-grid";
     d["version"] = kThreeGridDescriptorVersion;
     d["generator"] = writer;
-    d["texture"] = texture_json("light_probe_grid.ktx2", format, nx, ny, nd);
+    d["texture"] = texture_json("light_probe_grid.ktx2", format, nx, ny, nd, opt.zstd_level);
     d["resolution"] = {l.n[0], l.n[1], l.n[2]};
     d["spacing"] = g.s;
     d["position"] = vec_json(centre); // three's grid is centred on its position
@@ -589,17 +594,17 @@ void export_apv_l1_grid(const ProbeVolume& vol, const std::string& dir, const En
     const std::uint32_t nx = std::uint32_t(l.n[0]), ny = std::uint32_t(l.n[1]), nz = std::uint32_t(l.n[2]);
     const std::string writer = std::string("tprobe ") + tool_version();
     const std::pair<std::string, std::string> orient{"KTXorientation", "rdi"};
-    const std::string t0 = ktx2_file({Ktx2Format::r16g16b16a16_sfloat, nx, ny, nz, l0.data()}, writer, {orient});
-    const std::string t1 = ktx2_file({Ktx2Format::r8g8b8a8_unorm, nx, ny, nz, green.data()}, writer, {orient});
-    const std::string t2 = ktx2_file({Ktx2Format::r8g8b8a8_unorm, nx, ny, nz, blue.data()}, writer, {orient});
+    const std::string t0 = ktx2_file({Ktx2Format::r16g16b16a16_sfloat, nx, ny, nz, l0.data()}, writer, {orient}, opt.zstd_level);
+    const std::string t1 = ktx2_file({Ktx2Format::r8g8b8a8_unorm, nx, ny, nz, green.data()}, writer, {orient}, opt.zstd_level);
+    const std::string t2 = ktx2_file({Ktx2Format::r8g8b8a8_unorm, nx, ny, nz, blue.data()}, writer, {orient}, opt.zstd_level);
 
     nlohmann::ordered_json d;
     d["format"] = "tprobe-unity-apv-l1-grid";
     d["version"] = kApvGridDescriptorVersion;
     d["generator"] = writer;
-    d["textures"] = {texture_json("L0_L1Rx.ktx2", Ktx2Format::r16g16b16a16_sfloat, nx, ny, nz),
-                     texture_json("L1G_L1Ry.ktx2", Ktx2Format::r8g8b8a8_unorm, nx, ny, nz),
-                     texture_json("L1B_L1Rz.ktx2", Ktx2Format::r8g8b8a8_unorm, nx, ny, nz)};
+    d["textures"] = {texture_json("L0_L1Rx.ktx2", Ktx2Format::r16g16b16a16_sfloat, nx, ny, nz, opt.zstd_level),
+                     texture_json("L1G_L1Ry.ktx2", Ktx2Format::r8g8b8a8_unorm, nx, ny, nz, opt.zstd_level),
+                     texture_json("L1B_L1Rz.ktx2", Ktx2Format::r8g8b8a8_unorm, nx, ny, nz, opt.zstd_level)};
     d["resolution"] = {l.n[0], l.n[1], l.n[2]};
     d["spacing"] = g.s;
     d["origin"] = vec_json(Vec3d{double(l.lo[0]), double(l.lo[1]), double(l.lo[2])} * g.s); // probe (0, 0, 0), texel centre

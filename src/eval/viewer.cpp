@@ -40,8 +40,8 @@ const std::vector<std::string> kViewerThreeFiles = {"build/three.module.js",
 namespace {
 
 // The page's own files (viewer/page), copied as they are.
-const char* const kPageFiles[] = {"index.html", "viewer.js",     "ktx2.js",          "probes.js",
-                                  "shading.js", "three_grid.js", "atlas_webgl.glsl", "style.css"};
+const char* const kPageFiles[] = {"index.html",    "viewer.js",        "ktx2.js",   "zstd_worker.js", "probes.js",
+                                  "three_grid.js", "atlas_webgl.glsl", "style.css", "shading.js"};
 
 std::string read_asset(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
@@ -166,7 +166,9 @@ void write_folder(const ProbeVolume& vol, const Scene& scene, const ViewerAssets
     ExportOptions eo;
     eo.zonal = eo.sh1 = eo.tl2 = true; // every rung of the representation ladder the atlas holds
     Ktx2Stats ks;
-    export_ktx2(vol, temp + "/probes", eo, false, ks);
+    // Zstandard at its default level: a large volume's textures are mostly empty atlas slots and
+    // aprons, and arrive about 15 times smaller (the page inflates them with three's zstddec).
+    export_ktx2(vol, temp + "/probes", eo, false, ks, kViewerZstdLevel);
     stats.bytes += ks.bytes, stats.files += ks.files.size();
 
     GltfExportStats gs;

@@ -90,7 +90,9 @@ void commit_folder(const Writer& w) {
 
 } // namespace
 
-void export_ktx2(const ProbeVolume& vol, const std::string& dir, const ExportOptions& opt, bool float32, Ktx2Stats& stats) {
+void export_ktx2(const ProbeVolume& vol, const std::string& dir, const ExportOptions& opt, bool float32, Ktx2Stats& stats, int zstd_level) {
+    if (zstd_level != 0 && (zstd_level < kKtx2ZstdMinLevel || zstd_level > kKtx2ZstdMaxLevel))
+        throw Error("export --ktx2 --zstd " + std::to_string(zstd_level) + ": expected a Zstandard level from 1 to 22 (0: none)");
     check_destination(dir);
     AtlasStats as;
     const std::string bytes = export_atlas_bytes(vol, opt, as);
@@ -109,7 +111,7 @@ void export_ktx2(const ProbeVolume& vol, const std::string& dir, const ExportOpt
     nlohmann::ordered_json files = nlohmann::ordered_json::array();
     auto add_texture = [&](const std::string& name, const std::string& role, Ktx2Format f, std::uint32_t x, std::uint32_t y,
                            std::uint32_t z, const std::vector<unsigned char>& data) {
-        w.add(name, ktx2_file({f, x, y, z, data.data()}, writer, {{"KTXorientation", z ? "rdi" : "rd"}}));
+        w.add(name, ktx2_file({f, x, y, z, data.data()}, writer, {{"KTXorientation", z ? "rdi" : "rd"}}, zstd_level));
         files.push_back({{"name", name},
                          {"role", role},
                          {"format", ktx2_format_name(f)},
@@ -167,6 +169,8 @@ void export_ktx2(const ProbeVolume& vol, const std::string& dir, const ExportOpt
     d["channels"] = channel_names(h.channels);
     d["channel_bits"] = h.channels;
     d["precision"] = float32 ? "float" : "half";
+    d["supercompression"] = zstd_level ? "zstd" : "none";
+    if (zstd_level) d["zstd_level"] = zstd_level;
     d["exposure"] = float32 ? 1.0f : h.exposure;
     d["spacing"] = h.spacing;
     d["level_ratio"] = h.level_ratio;

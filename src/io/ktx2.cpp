@@ -2,8 +2,11 @@
 
 #include "tprobe/error.hpp"
 
+#include <zstd.h>
+
 #include <algorithm>
 #include <cstring>
+#include <memory>
 
 namespace tprobe {
 
@@ -116,8 +119,27 @@ const char* ktx2_format_name(Ktx2Format f) {
     return "unknown";
 }
 
-std::string ktx2_file(const Ktx2Image& image, const std::string& writer, const std::vector<std::pair<std::string, std::string>>& extra) {
+namespace {
+// One Zstandard frame holding `bytes`, with its content size (KTX2 readers size their buffer by
+// it) and its checksum (a reader finds a corrupt level rather than reading wrong texels).
+std::string zstd_frame(const void* bytes, std::size_t size, int level) {
+    std::unique_ptr<ZSTD_CCtx, std::size_t (*)(ZSTD_CCtx*)> cctx(ZSTD_createCCtx(), ZSTD_freeCCtx);
+    if (!cctx) throw Error("KTX2: out of memory for Zstandard compression");
+    ZSTD_CCtx_setParameter(cctx.get(), ZSTD_c_compressionLevel, level);
+    ZSTD_CCtx_setParameter(cctx.get(), ZSTD_c_checksumFlag, 1);
+    std::string out(ZSTD_compressBound(size), '\0');
+    const std::size_t n = ZSTD_compress2(cctx.get(), out.data(), out.size(), bytes, size);
+    if (ZSTD_isError(n)) throw Error(std::string("KTX2: Zstandard compression failed: ") + ZSTD_getErrorName(n));
+    out.resize(n);
+    return out;
+}
+} // namespace
+
+std::string ktx2_file(const Ktx2Image& image, const std::string& writer, const std::vector<std::pair<std::string, std::string>>& extra,
+                      int zstd_level) {
     if (image.width == 0 || image.height == 0) throw Error("KTX2: a texture of zero extent");
+    if (zstd_level != 0 && (zstd_level < kKtx2ZstdMinLevel || zstd_level > kKtx2ZstdMaxLevel))
+        throw Error("KTX2: Zstandard level " + std::to_string(zstd_level) + "; expected 1 to 22, or 0 for none");
     const std::uint64_t texels = std::uint64_t(image.width) * image.height * std::max<std::uint32_t>(image.depth, 1);
     const std::uint64_t level_bytes = texels * ktx2_texel_bytes(image.format);
     std::vector<std::pair<std::string, std::string>> kv = extra;
@@ -129,10 +151,10 @@ std::string ktx2_file(const Ktx2Image& image, const std::string& writer, const s
     put32(f, std::uint32_t(image.format)); // vkFormat
     put32(f, ktx2_type_size(image.format));
     put32(f, image.width), put32(f, image.height), put32(f, image.depth);
-    put32(f, 0); // layerCount: not an array
-    put32(f, 1); // faceCount
-    put32(f, 1); // levelCount: one mip level
-    put32(f, 0); // supercompressionScheme: none
+    put32(f, 0);                    // layerCount: not an array
+    put32(f, 1);                    // faceCount
+    put32(f, 1);                    // levelCount: one mip level
+    put32(f, zstd_level ? 2u : 0u); // supercompressionScheme: Zstandard (2) or none (0)
     const std::size_t index_at = f.size();
     put32(f, 0), put32(f, 0), put32(f, 0), put32(f, 0); // dfd and kvd offsets and lengths (below)
     put64(f, 0), put64(f, 0);                           // no supercompression global data
@@ -143,13 +165,17 @@ std::string ktx2_file(const Ktx2Image& image, const std::string& writer, const s
     const std::size_t kvd_at = f.size();
     f += kvd;
     // Level data start at a multiple of lcm(texel block bytes, 4) (section 3.9.7); every format
-    // here has 4, 8 or 16 bytes a texel, each its own lcm with 4.
-    pad_to(f, std::max<std::uint32_t>(4, ktx2_texel_bytes(image.format)));
+    // here has 4, 8 or 16 bytes a texel, each its own lcm with 4. A supercompressed level needs no
+    // alignment (1), and gets no padding.
+    if (!zstd_level) pad_to(f, std::max<std::uint32_t>(4, ktx2_texel_bytes(image.format)));
     const std::size_t data_at = f.size();
-    f.append(static_cast<const char*>(image.texels), std::size_t(level_bytes));
+    if (zstd_level)
+        f += zstd_frame(image.texels, std::size_t(level_bytes), zstd_level);
+    else
+        f.append(static_cast<const char*>(image.texels), std::size_t(level_bytes));
     set32(f, index_at, std::uint32_t(dfd_at)), set32(f, index_at + 4, std::uint32_t(dfd.size()));
     set32(f, index_at + 8, kvd.empty() ? 0u : std::uint32_t(kvd_at)), set32(f, index_at + 12, std::uint32_t(kvd.size()));
-    set64(f, level_at, data_at), set64(f, level_at + 8, level_bytes), set64(f, level_at + 16, level_bytes);
+    set64(f, level_at, data_at), set64(f, level_at + 8, f.size() - data_at), set64(f, level_at + 16, level_bytes);
     return f;
 }
 

@@ -1,7 +1,7 @@
 // tprobe (internal): a KTX 2.0 file writer for uncompressed 2D and 3D textures of one mip level
 // (Khronos, "KTX File Format Specification", version 2.0; its data format descriptor from the
-// "Khronos Data Format Specification" 1.3, section 5, basic descriptor block). No
-// supercompression: levels are the texels as given.
+// "Khronos Data Format Specification" 1.3, section 5, basic descriptor block). The level is the
+// texels as given, or Zstandard-supercompressed (KTX2 section 3.12.3, scheme 2).
 #pragma once
 
 #include <cstddef>
@@ -35,10 +35,15 @@ struct Ktx2Image {
     const void* texels = nullptr;                   // width * height * max(depth, 1) texels, x fastest, then y, then z
 };
 
+// Zstandard's levels (ZSTD_minCLevel() reaches below 1, into its fast modes, which we do not offer).
+constexpr int kKtx2ZstdMinLevel = 1, kKtx2ZstdMaxLevel = 22;
+
 // The whole file: identifier, header, index, one level, the data format descriptor, the
 // key/value data (KTXwriter plus `extra`, sorted by key as the specification requires) and the
-// texels. Throws tprobe::Error on a zero extent.
-std::string ktx2_file(const Ktx2Image& image, const std::string& writer,
-                      const std::vector<std::pair<std::string, std::string>>& extra = {});
+// texels, Zstandard-compressed at `zstd_level` (1-22) or as they are (0). The same texels and level
+// give the same bytes (one-shot, single-threaded compression). Throws tprobe::Error on a zero
+// extent or a level outside 0-22.
+std::string ktx2_file(const Ktx2Image& image, const std::string& writer, const std::vector<std::pair<std::string, std::string>>& extra = {},
+                      int zstd_level = 0);
 
 } // namespace tprobe

@@ -58,6 +58,19 @@ function texture3d(ktx, name) {
   return tex;
 }
 
+// One texel of zeros in an unsigned-integer format of 2 or 4 channels.
+function placeholderTexture(channels, internalFormat) {
+  const tex = new THREE.Data3DTexture(new Uint32Array(channels), 1, 1, 1);
+  tex.format = channels === 2 ? THREE.RGIntegerFormat : THREE.RGBAIntegerFormat;
+  tex.type = THREE.UnsignedIntType;
+  tex.internalFormat = internalFormat;
+  tex.minFilter = tex.magFilter = THREE.NearestFilter;
+  tex.generateMipmaps = false;
+  tex.unpackAlignment = 1;
+  tex.needsUpdate = true;
+  return tex;
+}
+
 // uint32 words as an R32UI 2D texture of WORDS_PER_ROW columns.
 function wordTexture(words, name) {
   const rows = Math.max(1, Math.ceil(words.length / WORDS_PER_ROW));
@@ -73,7 +86,9 @@ function wordTexture(words, name) {
 }
 
 // `uploaded(texture)` is called for each 3D texture as soon as it is made (the page uploads it then).
-export async function loadProbes(base, descriptorName, uploaded = () => {}) {
+// `withTl2(descriptor)`: whether the first frame decodes tl2, whose arrays are then fetched with
+// the rest (loadTl2 returns them) rather than when asked for.
+export async function loadProbes(base, descriptorName, uploaded = () => {}, withTl2 = () => false) {
   const dir = descriptorName.includes('/') ? descriptorName.slice(0, descriptorName.lastIndexOf('/') + 1) : '';
   const desc = await fetchJson(base + descriptorName);
   if (desc.format !== 'tprobe-ktx2') throw new Error(`${descriptorName}: not a tprobe KTX2 descriptor`);
@@ -91,8 +106,9 @@ export async function loadProbes(base, descriptorName, uploaded = () => {}) {
     uploaded(t);
     return t;
   };
-  // Everything the lookup reads, fetched at once; SH L1's arrays only when asked for (loadSh1).
-  const names = Object.keys(byName).filter((n) => !n.startsWith('indirection_') && !n.startsWith('sh1_'));
+  // Everything the lookup reads, fetched at once; SH L1's and tl2's arrays (half of a large
+  // volume's bytes) only when a decode asks for them (loadSh1, loadTl2).
+  const names = Object.keys(byName).filter((n) => !n.startsWith('indirection_') && !n.startsWith('sh1_') && !n.startsWith('tl2_'));
   const indirectionParts = Promise.all(
     desc.levels.map(async (level) => {
       const k = await load(level.indirection.replace(/\.ktx2$/, ''));
@@ -101,6 +117,10 @@ export async function loadProbes(base, descriptorName, uploaded = () => {}) {
       return k.data;
     }),
   );
+  const hasTl2 = !!byName.tl2_0 && !!byName.tl2_1;
+  let tl2 = null;
+  const loadTl2 = () => (tl2 = tl2 || Promise.all(['tl2_0', 'tl2_1'].map(atlasTexture)));
+  if (hasTl2 && withTl2(desc)) loadTl2().catch(() => {}); // its error surfaces where it is awaited
   const [loaded, parts, headerBytes, vis] = await Promise.all([
     Promise.all(names.map(atlasTexture)),
     indirectionParts,
@@ -132,9 +152,13 @@ export async function loadProbes(base, descriptorName, uploaded = () => {}) {
     indirectionWords: indirection,
     visibility: wordTexture(new Uint32Array(vis), 'visibility'),
     hasSh1: !!byName.sh1_0,
-    hasTl2: !!textures.tl2_0,
-    // SH L1's three arrays, fetched the first time the page shows that rung.
+    hasTl2,
+    // SH L1's three arrays and tl2's two, fetched the first time the page shows that rung.
     loadSh1: () => Promise.all(['sh1_0', 'sh1_1', 'sh1_2'].map(atlasTexture)),
+    loadTl2,
+    // What tl2's samplers hold until then: WebGL2 checks every sampler's texture type at each draw,
+    // read or not.
+    tl2Placeholders: [placeholderTexture(4, 'RGBA32UI'), placeholderTexture(2, 'RG32UI')],
   };
 }
 

@@ -176,7 +176,8 @@ export function atlasUniforms(probes) {
   };
   // SH L1's arrays arrive when that rung is first shown (probes.loadSh1); until then nothing reads them.
   if (probes.hasSh1) Object.assign(u, { tprobe_atlas_sh0: { value: null }, tprobe_atlas_sh1: { value: null }, tprobe_atlas_sh2: { value: null } });
-  if (probes.hasTl2) Object.assign(u, { tprobe_atlas_tl2a: { value: t.tl2_0 }, tprobe_atlas_tl2b: { value: t.tl2_1 } });
+  // tl2's likewise (probes.loadTl2): until then the page decodes tl2 as `hallucinated`.
+  if (probes.hasTl2) Object.assign(u, { tprobe_atlas_tl2a: { value: probes.tl2Placeholders[0] }, tprobe_atlas_tl2b: { value: probes.tl2Placeholders[1] } });
   return u;
 }
 

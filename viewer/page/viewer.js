@@ -245,10 +245,11 @@ async function main() {
   const spheresAtStart = params.has('spheres') ? params.get('spheres') === '1' : probeCount <= 200000;
   if (params.get('lighting') === 'three' && !desc.three_grid)
     throw new Error('lighting=three: this folder has no three.js LightProbeGrid (tprobe view --three-grid writes one)');
+  const initialDecode = params.get('decode') || 'file';
   const [probes, environment, runtime, webgl, gltf, three] = await Promise.all([
     // Each texture goes to the GPU as it arrives: the upload (in the GPU process) overlaps the
     // other fetches.
-    loadProbes('', desc.probes_ktx2, (t) => renderer.initTexture(t)),
+    loadProbes('', desc.probes_ktx2, (t) => renderer.initTexture(t), (d) => initialDecode === 'tl2' || (initialDecode === 'file' && d.decode === 'tl2')),
     loadEnvironment(desc.environment),
     fetchText('shaders/runtime_atlas.glsl'),
     fetchText('atlas_webgl.glsl'),
@@ -352,9 +353,20 @@ async function main() {
     levelBox.append(label);
   });
 
-  let dirty = true, pending = 0, sh1 = null;
+  let dirty = true, pending = 0, sh1 = null, tl2 = null, tl2Ready = false;
+  const decodeIndex = (name) => desc.decodes.find((x) => x.name === name).index;
   function apply() {
     const d = decodeSelect.value;
+    const wantTl2 = probes.hasTl2 && (d === 'tl2' || (d === 'file' && probes.descriptor.decode === 'tl2'));
+    if (wantTl2 && !tl2) {
+      ++pending;
+      tl2 = probes.loadTl2().then(([a, b]) => {
+        shared.tprobe_atlas_tl2a.value = a, shared.tprobe_atlas_tl2b.value = b;
+        tl2Ready = true;
+        --pending;
+        apply();
+      }, (e) => fail(e.message));
+    }
     if (d === 'sh1' && !sh1) {
       ++pending;
       sh1 = probes.loadSh1().then(([a, b, c]) => {
@@ -364,7 +376,8 @@ async function main() {
       }, (e) => fail(e.message));
     }
     shared.u_use_sh1.value = d === 'sh1' && pending === 0;
-    shared.u_decode.value = d === 'file' || d === 'sh1' ? -1 : desc.decodes.find((x) => x.name === d).index;
+    shared.u_decode.value = d === 'file' || d === 'sh1' ? -1 : decodeIndex(d);
+    if (wantTl2 && !tl2Ready) shared.u_decode.value = decodeIndex('hallucinated'); // tl2 without its arrays, as the runtime's
     shared.u_visibility.value = ui.visibility.checked;
     shared.u_backface.value = ui.backface.checked;
     shared.u_exposure.value = baseExposure * Math.pow(2, +ui.exposure.value);

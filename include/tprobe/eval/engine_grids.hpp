@@ -38,6 +38,7 @@ struct EngineGridOptions {
     bool has_region = false;          // else: the box of the volume's valid probes
     Vec3d region_min{}, region_max{}; // the probes are the lattice points j * spacing inside it
     bool float32 = false;             // RGBA32F instead of RGBA16F
+    int zstd_level = 0;               // 1-22: the KTX2 files Zstandard-supercompressed; 0: none
     EngineGridFit fit = EngineGridFit::points;
     const Scene* fit_scene = nullptr; // the scene the volume was baked from; needed by the fits
 };

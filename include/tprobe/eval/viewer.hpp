@@ -31,6 +31,8 @@ extern const std::vector<std::string> kViewerThreeFiles;
 // Y, as float32; then samples and flags as uint32. Flags: bit 0 valid, 1 relocated, 2 filled by
 // the denoiser, 3 added by refinement; bits 8-15 the level.
 constexpr std::uint32_t kViewerProbeStride = 48;
+// The Zstandard level of the folder's KTX2 files (probes/: export_ktx2's zstd_level).
+constexpr int kViewerZstdLevel = 3;
 constexpr int kViewerDescriptorVersion = 1;
 // The environment's lat-long image: u = 0.5 + atan2(x, -z) / 2pi, v = acos(y) / pi, as
 // Environment::map, float32 RGB rows from v = 0 (up).
