@@ -20,6 +20,8 @@ struct Material {
     int albedo_texture = -1;        // index into Scene::textures
     Vec3f emission{0, 0, 0};        // radiance emitted from the front face
     bool two_sided = false;         // one-sided surfaces are black from behind
+    std::string group;              // light group of its emission (empty: "default"); Scene::light_groups
+    std::uint8_t group_index = 0;   // into Scene::light_groups (assign_light_groups)
 };
 
 enum class LightType { directional, point, spot };
@@ -31,6 +33,8 @@ struct Light {
     Vec3f direction{0, -1, 0};                // directional, spot: the direction the light travels (unit)
     float cos_radius = 1.0f;                  // directional: cos of the sun disc's angular radius (1 = delta)
     float cos_inner = 1.0f, cos_outer = 0.0f; // spot cone (smoothstep falloff between them)
+    std::string group;                        // light group (empty: "sun" for directional lights, else "default")
+    std::uint8_t group_index = 0;             // into Scene::light_groups (assign_light_groups)
 };
 
 struct SkyParams {
@@ -44,6 +48,8 @@ struct Environment {
     float scale = 1.0f;
     float rotation = 0.0f; // radians about +y
     SkyParams sky;
+    std::string group;            // light group (empty: "environment")
+    std::uint8_t group_index = 0; // into Scene::light_groups (assign_light_groups)
 };
 
 struct ProbeSettings {
@@ -90,6 +96,10 @@ struct Scene {
     std::vector<Image> textures;
     std::vector<Light> lights;
     Environment env;
+    // The light groups, in order of first appearance (lights, emissive materials, the environment):
+    // each emitter's light can be told apart from the others' (a bake's layers). Empty for a scene
+    // built in code: every emitter is then group 0.
+    std::vector<std::string> light_groups;
     ProbeSettings probes;
     BakeSettings bake;
     std::uint64_t hash = 0;         // FNV-1a over the scene file and every file it references
@@ -101,6 +111,13 @@ struct Scene {
     // The probe bounds: probes.bounds, or the scene's bounds when they are "auto".
     void probe_bounds(Vec3d& lo, Vec3d& hi) const;
 };
+
+// At most this many light groups (each a layer of a bake that records them).
+constexpr int kMaxLightGroups = 8;
+// Names every emitter's group (the defaults: "sun" for directional lights, "environment" for a
+// non-black environment, "default" for the other lights and emissive materials) and sets the
+// group indices and Scene::light_groups. Throws tprobe::Error past kMaxLightGroups groups.
+void assign_light_groups(Scene& scene);
 
 // Parses and validates a JSON scene file (docs/scene-format.md). Throws tprobe::Error naming the
 // file and the key path (e.g. "objects[2].transform.scale") on any problem.

@@ -130,7 +130,7 @@ void append_obj(GeometryBuilder& g, const std::string& path, const Mat4& xf, int
     if (material_override >= 0)
         default_mat = std::uint32_t(material_override);
     else {
-        scene.materials.push_back(Material{"obj-default", {0.8f, 0.8f, 0.8f}, -1, {0, 0, 0}, false});
+        scene.materials.push_back(Material{"obj-default", {0.8f, 0.8f, 0.8f}, -1, {0, 0, 0}, false, "", 0});
         default_mat = std::uint32_t(scene.materials.size() - 1);
     }
     const bool flip = determinant3(xf) < 0;
@@ -317,7 +317,7 @@ void append_gltf(GeometryBuilder& g, const std::string& path, const Mat4& xf, in
             mat_ids.push_back(std::uint32_t(scene.materials.size() - 1));
         }
     }
-    scene.materials.push_back(Material{"gltf-default", {1, 1, 1}, -1, {0, 0, 0}, false});
+    scene.materials.push_back(Material{"gltf-default", {1, 1, 1}, -1, {0, 0, 0}, false, "", 0});
     const std::uint32_t fallback = material_override >= 0 ? std::uint32_t(material_override) : std::uint32_t(scene.materials.size() - 1);
     size_t tris = 0;
     std::function<void(int, const Mat4&, int)> visit = [&](int node, const Mat4& parent, int depth) {

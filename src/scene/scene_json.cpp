@@ -94,9 +94,20 @@ Mat4 parse_transform(const JsonNode& n) {
     return multiply(t, multiply(r, s));
 }
 
+// A light group's name: it names a bake's layer in files and on command lines (query --weights
+// NAME=W), so letters, digits, '_' and '-', at most 64.
+std::string group_name(const JsonNode& n) {
+    const std::string g = n.string();
+    const bool ok = !g.empty() && g.size() <= 64 && std::all_of(g.begin(), g.end(), [](char c) {
+        return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-';
+    });
+    if (!ok) n.fail("expected a light group's name: 1 to 64 letters, digits, '_' or '-', got \"" + g + "\"");
+    return g;
+}
+
 Material parse_material(const JsonNode& n, const std::string& name, Scene& scene, const std::string& base_dir,
                         std::vector<std::string>& files) {
-    n.expect_object({"albedo", "albedo_texture", "emission", "two_sided"});
+    n.expect_object({"albedo", "albedo_texture", "emission", "two_sided", "group"});
     Material m;
     m.name = name;
     if (n.has("albedo"))
@@ -111,14 +122,16 @@ Material parse_material(const JsonNode& n, const std::string& name, Scene& scene
     }
     if (n.has("emission")) m.emission = Vec3f(n.at("emission").color());
     if (n.has("two_sided")) m.two_sided = n.at("two_sided").boolean();
+    if (n.has("group")) m.group = group_name(n.at("group"));
     return m;
 }
 
 Light parse_light(const JsonNode& n) {
     n.expect_object(
-        {"type", "direction", "irradiance", "angular_radius_deg", "position", "intensity", "inner_angle_deg", "outer_angle_deg"});
+        {"type", "direction", "irradiance", "angular_radius_deg", "position", "intensity", "inner_angle_deg", "outer_angle_deg", "group"});
     const std::string type = n.at("type").string();
     Light l;
+    if (n.has("group")) l.group = group_name(n.at("group"));
     auto forbid = [&](std::initializer_list<const char*> keys) {
         for (const char* k : keys)
             if (n.has(k)) n.at(k).fail("not a property of a " + type + " light");
@@ -170,9 +183,10 @@ float environment_peak(const Environment& e) {
 }
 
 Environment parse_environment(const JsonNode& n, const std::string& base_dir, std::vector<std::string>& files) {
-    n.expect_object({"type", "radiance", "file", "scale", "rotation_deg", "zenith", "horizon", "ground"});
+    n.expect_object({"type", "radiance", "file", "scale", "rotation_deg", "zenith", "horizon", "ground", "group"});
     const std::string type = n.at("type").string();
     Environment e;
+    if (n.has("group")) e.group = group_name(n.at("group"));
     if (type == "constant") {
         e.kind = Environment::Kind::constant;
         e.radiance = Vec3f(n.at("radiance").color());
@@ -275,7 +289,7 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
     auto shape_material = [&](const JsonNode& o) -> std::uint32_t {
         if (o.has("material")) return material_ref(o.at("material"));
         if (!have_default) {
-            scene.materials.push_back(Material{"default", {0.8f, 0.8f, 0.8f}, -1, {0, 0, 0}, false});
+            scene.materials.push_back(Material{"default", {0.8f, 0.8f, 0.8f}, -1, {0, 0, 0}, false, "", 0});
             default_material = std::uint32_t(scene.materials.size() - 1);
             have_default = true;
         }
@@ -400,7 +414,30 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
     }
     scene.hash = h;
     scene.files = files;
+    in_context(root, [&] {
+        assign_light_groups(scene);
+        return 0;
+    });
     return scene;
+}
+
+void assign_light_groups(Scene& scene) {
+    scene.light_groups.clear();
+    auto index_of = [&](const std::string& name) {
+        for (std::size_t g = 0; g < scene.light_groups.size(); ++g)
+            if (scene.light_groups[g] == name) return std::uint8_t(g);
+        if (int(scene.light_groups.size()) == kMaxLightGroups)
+            throw Error("light group \"" + name + "\": more than " + std::to_string(kMaxLightGroups) +
+                        " light groups (lights[].group, materials' group, environment.group)");
+        scene.light_groups.push_back(name);
+        return std::uint8_t(scene.light_groups.size() - 1);
+    };
+    for (Light& l : scene.lights)
+        l.group_index = index_of(!l.group.empty() ? l.group : l.type == LightType::directional ? "sun" : "default");
+    for (Material& m : scene.materials)
+        if (m.emission.x > 0 || m.emission.y > 0 || m.emission.z > 0) m.group_index = index_of(m.group.empty() ? "default" : m.group);
+    if (scene.env.kind != Environment::Kind::none)
+        scene.env.group_index = index_of(scene.env.group.empty() ? "environment" : scene.env.group);
 }
 
 Scene load_scene(const std::string& path) {

@@ -44,7 +44,7 @@ Integrator::Integrator(const Scene& scene, const Tracer& tracer, std::uint32_t b
                     &pc = scene.positions[scene.indices[3 * t + 2]];
         const Material& m = scene.materials[scene.tri_material[t]];
         emitter_records_.push_back(
-            {pa, pb - pa, pc - pa, normalize(cross(pb - pa, pc - pa)), m.emission, select_pdf_over_area_[t], m.two_sided});
+            {pa, pb - pa, pc - pa, normalize(cross(pb - pa, pc - pa)), m.emission, select_pdf_over_area_[t], m.two_sided, m.group_index});
     }
     if (!emitter_cdf_.empty()) emitter_cdf_.back() = 1.0f;
 }
@@ -72,7 +72,7 @@ bool Integrator::direct_light_query(const Light& l, const Vec3f& p, Rng& rng, Di
             const float phi = float(2 * kPi) * u2;
             wi = normalize(to_world(Vec3f{st * std::cos(phi), st * std::sin(phi), ct}, wi));
         }
-        dl = DirectLight{wi, l.color};
+        dl = DirectLight{wi, l.color, l.group_index};
         tfar = std::numeric_limits<float>::infinity();
         return true;
     }
@@ -90,7 +90,7 @@ bool Integrator::direct_light_query(const Light& l, const Vec3f& p, Rng& rng, Di
             falloff = t * t * (3 - 2 * t);
         }
     }
-    dl = DirectLight{wi, l.color * (falloff / d2)};
+    dl = DirectLight{wi, l.color * (falloff / d2), l.group_index};
     tfar = d * (1 - 1e-5f);
     return true;
 }
@@ -103,7 +103,7 @@ template <class F> void Integrator::for_each_direct_light(const Vec3f& p, Rng& r
     }
 }
 
-bool Integrator::sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const {
+bool Integrator::sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf, std::uint8_t* group) const {
     if (emitter_records_.empty()) return false;
     const float u = rng.next_float();
     const size_t i =
@@ -122,6 +122,7 @@ bool Integrator::sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist
     if (!(cl > 0)) return false;
     pdf = e.select_pdf_over_area * d2 / cl;
     Le = e.Le;
+    if (group) *group = e.group;
     return pdf > 0;
 }
 
@@ -195,7 +196,7 @@ void Integrator::probe_emitters(const Vec3f& p, ProbeEmitters& out) const {
     if (!out.cdf.empty()) out.cdf.back() = 1.0;
 }
 
-bool Integrator::sample_probe_emitter(const EmitterDraw& draw, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const {
+bool Integrator::sample_probe_emitter(const EmitterDraw& draw, Vec3f& wi, float& dist, Vec3f& Le, float& pdf, std::uint8_t* group) const {
     const ProbeEmitters& table = *draw.table;
     if (table.entries.empty()) return false;
     const std::size_t i =
@@ -214,6 +215,7 @@ bool Integrator::sample_probe_emitter(const EmitterDraw& draw, Vec3f& wi, float&
     wi = Vec3f(d);
     dist = float(dist_d);
     Le = e.Le;
+    if (group) *group = e.group;
     pdf = float(double(luma(e.Le)) / table.total);
     return pdf > 0 && std::isfinite(pdf);
 }
@@ -226,22 +228,25 @@ void Integrator::light_samples(const Vec3f& p, const EnvironmentLight::Pick& env
         float pdf = 0;
         Vec3f Le;
         const Vec3f wi = env_.sample(env_pick, pdf, Le);
-        if (pdf > 0 && max3(Le) > 0 && !tracer_.occluded(p, wi)) out.push_back({wi, Le, pdf});
+        if (pdf > 0 && max3(Le) > 0 && !tracer_.occluded(p, wi)) out.push_back({wi, Le, pdf, true, true, environment_group()});
     }
     Vec3f wi, Le;
     float dist = 0, pdf = 0;
+    std::uint8_t group = 0;
     if (emitter && emitter->table && emitter->table->active) {
-        if (sample_probe_emitter(*emitter, wi, dist, Le, pdf))
-            out.push_back({wi, Le, pdf, false, !tracer_.occluded(p, wi, 0.0f, dist * (1 - 1e-4f))});
+        if (sample_probe_emitter(*emitter, wi, dist, Le, pdf, &group))
+            out.push_back({wi, Le, pdf, false, !tracer_.occluded(p, wi, 0.0f, dist * (1 - 1e-4f)), group});
         return;
     }
-    if (sample_emitter(p, rng, wi, dist, Le, pdf) && !tracer_.occluded(p, wi, 0.0f, dist * (1 - 1e-4f))) out.push_back({wi, Le, pdf});
+    if (sample_emitter(p, rng, wi, dist, Le, pdf, &group) && !tracer_.occluded(p, wi, 0.0f, dist * (1 - 1e-4f)))
+        out.push_back({wi, Le, pdf, true, true, group});
 }
 
 Vec3f Integrator::escaped(const EscapeLookup& e, const Vec3f& Le, float env_pdf, FirstHit* first) const {
     if (e.first_segment) {
         if (first) {
             first->emitted = Le;
+            first->group = environment_group();
             // light_samples() leaves a constant sky to the caller's own directions
             first->light_pdf = env_.importance_sampled() ? env_pdf : 0.0f;
         }
@@ -258,8 +263,13 @@ Vec3f Integrator::finish_escape(const EscapeLookup& e, FirstHit* first) const {
 }
 
 Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float tnear, FirstHit* first,
-                           const EnvironmentLight::Pick* first_env, EscapeLookup* escape) const {
+                           const EnvironmentLight::Pick* first_env, EscapeLookup* escape, Vec3f* group_L) const {
     Vec3f L{}, beta{1, 1, 1};
+    // Each contribution to L, also to its light group's entry.
+    auto add = [&](std::uint8_t group, const Vec3f& c) {
+        L += c;
+        if (group_L) group_L[group] += c;
+    };
     Vec3f o = o_in, d = d_in;
     float prev_bsdf_pdf = 0;
     bool after_diffuse = false;
@@ -306,7 +316,7 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
             } else {
                 float env_pdf = 0;
                 const Vec3f Le = env_.eval(d, env_pdf);
-                L = L + escaped(e, Le, env_pdf, first);
+                add(environment_group(), escaped(e, Le, env_pdf, first));
             }
             break;
         }
@@ -320,13 +330,14 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
                 first->emitted = m.emission;
                 first->light_pdf = cl > 0 ? select_pdf_over_area_[h.prim] * h.t * h.t / cl : 0.0f;
                 first->emitter = true;
+                first->group = m.group_index;
             } else if (!after_diffuse)
-                L += beta * m.emission;
+                add(m.group_index, beta * m.emission);
             else {
                 const Vec3f to = p - prev_p;
                 const float cl = std::fabs(dot(h.ng, d));
                 const float light_pdf = cl > 0 ? select_pdf_over_area_[h.prim] * dot(to, to) / cl : 0.0f;
-                L += beta * m.emission * power_heuristic(prev_bsdf_pdf, light_pdf);
+                add(m.group_index, beta * m.emission * power_heuristic(prev_bsdf_pdf, light_pdf));
             }
         }
         if (depth > bounces_) break;
@@ -338,15 +349,16 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
         // (the environment last, giving its texel the longest to arrive).
         for_each_direct_light(sp, rng, [&](const DirectLight& dl) {
             const float c = dot(n, dl.dir);
-            if (c > 0) L += beta * f * dl.E * c;
+            if (c > 0) add(dl.group, beta * f * dl.E * c);
         });
         {
             Vec3f wi, Le;
             float dist = 0, pdf = 0;
-            if (sample_emitter(sp, rng, wi, dist, Le, pdf)) {
+            std::uint8_t group = 0;
+            if (sample_emitter(sp, rng, wi, dist, Le, pdf, &group)) {
                 const float c = dot(n, wi);
                 if (c > 0 && !tracer_.occluded(sp, wi, 0.0f, dist * (1 - 1e-4f)))
-                    L += beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf);
+                    add(group, beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf));
             }
         }
         if (env_nee) {
@@ -355,7 +367,7 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
             const Vec3f wi = env_.sample(*env_pick, pdf, Le);
             const float c = dot(n, wi);
             if (pdf > 0 && c > 0 && max3(Le) > 0 && !tracer_.occluded(sp, wi))
-                L += beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf);
+                add(environment_group(), beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf));
         }
         // Continue with a cosine-weighted bounce: the estimator weight f cos / pdf is the albedo.
         const float b1 = rng.next_float(), b2 = rng.next_float();

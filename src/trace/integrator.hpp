@@ -20,8 +20,9 @@ namespace tprobe {
 // A light seen from a point as a direction and an irradiance at normal incidence (W m^-2), after
 // the shadow ray: the exact contribution of a delta light (or one sample of a sun disc).
 struct DirectLight {
-    Vec3f dir; // unit, from the point towards the light
-    Vec3f E;   // irradiance on a surface facing the light
+    Vec3f dir;              // unit, from the point towards the light
+    Vec3f E;                // irradiance on a surface facing the light
+    std::uint8_t group = 0; // the light's group (Scene::light_groups)
 };
 
 // What the first ray segment saw. When radiance() is given a FirstHit, the radiance emitted at
@@ -32,9 +33,10 @@ struct FirstHit {
     bool hit = false;
     bool backface = false; // hit a back face (geometric orientation)
     float t = 0;
-    Vec3f emitted{};      // radiance emitted towards the origin by the first vertex
-    float light_pdf = 0;  // solid-angle density of light_samples() producing this direction
-    bool emitter = false; // `emitted` is an emissive triangle's (not the environment's)
+    Vec3f emitted{};        // radiance emitted towards the origin by the first vertex
+    float light_pdf = 0;    // solid-angle density of light_samples() producing this direction
+    bool emitter = false;   // `emitted` is an emissive triangle's (not the environment's)
+    std::uint8_t group = 0; // the light group of `emitted`
 };
 
 // One light sample from a point, already shadow-tested: radiance Le arriving from wi with
@@ -42,8 +44,9 @@ struct FirstHit {
 struct LightSample {
     Vec3f wi, Le;
     float pdf;
-    bool mis = true;     // false: the only technique for its directions (ProbeEmitters), weight 1 / pdf
-    bool visible = true; // its shadow ray passed (light_samples also reports blocked ProbeEmitters samples)
+    bool mis = true;        // false: the only technique for its directions (ProbeEmitters), weight 1 / pdf
+    bool visible = true;    // its shadow ray passed (light_samples also reports blocked ProbeEmitters samples)
+    std::uint8_t group = 0; // the light group of its emitter (or the environment)
 };
 
 // The emissive triangles facing one point (a probe), for drawing directions uniformly in their
@@ -108,8 +111,11 @@ class Integrator {
     // by the caller ahead of time so its lookups overlap earlier work; otherwise drawn here.
     // escape: when given and the path escapes to an environment map, the map lookup is left in it
     // (pending) and finish_escape() adds it later; its result is then the same.
+    // group_L: when given, Scene::light_groups' size entries (zeroed by the caller), each
+    // contribution to the result is also added to its light group's entry; they sum to the
+    // result within float rounding (the result's own sum is unchanged).
     Vec3f radiance(const Vec3f& o, const Vec3f& d, Rng& rng, float tnear = 0.0f, FirstHit* first = nullptr,
-                   const EnvironmentLight::Pick* first_env = nullptr, EscapeLookup* escape = nullptr) const;
+                   const EnvironmentLight::Pick* first_env = nullptr, EscapeLookup* escape = nullptr, Vec3f* group_L = nullptr) const;
     // The radiance a pending escape adds to the path (0 when it is the first segment's, which goes
     // to first->emitted and first->light_pdf as radiance() would have put it).
     Vec3f finish_escape(const EscapeLookup& e, FirstHit* first) const;
@@ -144,13 +150,18 @@ class Integrator {
     bool direct_light_query(const Light& l, const Vec3f& p, Rng& rng, DirectLight& dl, float& tfar) const;
     // One emissive-triangle sample from p (three random numbers, always drawn): direction, distance,
     // emitted radiance and solid-angle density; false when there is none or it faces away.
-    bool sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const;
+    bool sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf, std::uint8_t* group = nullptr) const;
     // The emitters facing p, for sample_probe_emitter; out.active is false (and out empty) when the
     // scene has none or more than ProbeEmitters::kLimit.
     void probe_emitters(const Vec3f& p, ProbeEmitters& out) const;
     // One direction uniform in the solid angle of an emitter of draw.table (built for the probe):
     // direction, distance to the triangle, radiance, density.
-    bool sample_probe_emitter(const EmitterDraw& draw, Vec3f& wi, float& dist, Vec3f& Le, float& pdf) const;
+    bool sample_probe_emitter(const EmitterDraw& draw, Vec3f& wi, float& dist, Vec3f& Le, float& pdf, std::uint8_t* group = nullptr) const;
+    // The light group of emitter record `record` (ProbeEmitters::Entry::record) and of the environment.
+    std::uint8_t emitter_group(std::uint32_t record) const { return emitter_records_[record].group; }
+    std::uint8_t environment_group() const { return scene_.env.group_index; }
+    // The light group of an emissive triangle.
+    std::uint8_t triangle_group(std::uint32_t prim) const { return scene_.materials[scene_.tri_material[prim]].group_index; }
     // Emitter selection density over area for triangle prim (0 for non-emitters).
     float emitter_pdf_over_area(std::uint32_t prim) const { return select_pdf_over_area_[prim]; }
     // What an escaped path adds, given the environment's radiance and density in its direction
@@ -176,6 +187,7 @@ class Integrator {
         Vec3f Le;
         float select_pdf_over_area;
         bool two_sided;
+        std::uint8_t group;
     };
     std::vector<EmitterRecord> emitter_records_;
     std::vector<float> select_pdf_over_area_; // per triangle; 0 for non-emitters

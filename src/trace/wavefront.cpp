@@ -14,15 +14,16 @@ float max3(const Vec3f& v) {
 constexpr float kInf = std::numeric_limits<float>::infinity();
 } // namespace
 
-ProbeWavefront::ProbeWavefront(const Integrator& integ)
+ProbeWavefront::ProbeWavefront(const Integrator& integ, bool groups)
     : integ_(integ), scene_(integ.scene()), tracer_(integ.tracer()), env_(integ.environment()),
-      lights_per_path_(std::uint32_t(integ.scene().lights.size())), queues_(lights_per_path_ + 3) {}
+      lights_per_path_(std::uint32_t(integ.scene().lights.size())),
+      groups_(groups ? std::max<std::uint32_t>(1, std::uint32_t(integ.scene().light_groups.size())) : 0), queues_(lights_per_path_ + 3) {}
 
 void ProbeWavefront::clear() {
     pos_.clear(), o_.clear(), d_.clear(), beta_.clear(), L_.clear(), prev_p_.clear();
     prev_pdf_.clear(), after_diffuse_.clear(), resolved_.clear(), pick_sel_.clear();
     rng_.clear(), emitter_draw_.clear(), probe_pick_.clear(), vertex_pick_[0].clear(), vertex_pick_[1].clear();
-    escape_.clear(), first_.clear(), results_.clear(), direct_.clear();
+    escape_.clear(), first_.clear(), results_.clear(), direct_.clear(), group_L_.clear();
 }
 
 std::uint32_t ProbeWavefront::add(const Vec3f& pos, const Vec3f& d, const Rng& rng, const EnvironmentLight::Pick& env_pick,
@@ -34,6 +35,7 @@ std::uint32_t ProbeWavefront::add(const Vec3f& pos, const Vec3f& d, const Rng& r
         vertex_pick_[1].emplace_back();
     escape_.emplace_back(), first_.emplace_back(), results_.emplace_back();
     direct_.resize(direct_.size() + lights_per_path_);
+    group_L_.resize(group_L_.size() + groups_);
     return slot;
 }
 
@@ -96,23 +98,25 @@ void ProbeWavefront::queue_probe_samples(std::uint32_t i) {
         float pdf = 0;
         Vec3f Le;
         const Vec3f wi = env_.sample(probe_pick_[i], pdf, Le);
-        if (pdf > 0 && max3(Le) > 0) queue_shadow(probe_queue(), pos, wi, kInf, {i, ShadowKind::probe_light, Le, wi, pdf, true});
+        if (pdf > 0 && max3(Le) > 0)
+            queue_shadow(probe_queue(), pos, wi, kInf, {i, ShadowKind::probe_light, Le, wi, pdf, true, integ_.environment_group()});
     }
     {
         Vec3f wi, Le;
         float dist = 0, pdf = 0;
+        std::uint8_t group = 0;
         const EmitterDraw& draw = emitter_draw_[i];
         if (draw.table && draw.table->active) {
-            if (integ_.sample_probe_emitter(draw, wi, dist, Le, pdf))
-                queue_shadow(probe_queue(), pos, wi, dist * (1 - 1e-4f), {i, ShadowKind::probe_light, Le, wi, pdf, false});
-        } else if (integ_.sample_emitter(pos, rng, wi, dist, Le, pdf))
-            queue_shadow(probe_queue(), pos, wi, dist * (1 - 1e-4f), {i, ShadowKind::probe_light, Le, wi, pdf, true});
+            if (integ_.sample_probe_emitter(draw, wi, dist, Le, pdf, &group))
+                queue_shadow(probe_queue(), pos, wi, dist * (1 - 1e-4f), {i, ShadowKind::probe_light, Le, wi, pdf, false, group});
+        } else if (integ_.sample_emitter(pos, rng, wi, dist, Le, pdf, &group))
+            queue_shadow(probe_queue(), pos, wi, dist * (1 - 1e-4f), {i, ShadowKind::probe_light, Le, wi, pdf, true, group});
     }
     for (const Light& l : scene_.lights) {
         DirectLight dl;
         float tfar = 0;
         if (integ_.direct_light_query(l, pos, rng, dl, tfar))
-            queue_shadow(probe_queue(), pos, dl.dir, tfar, {i, ShadowKind::probe_direct, dl.E, dl.dir, 0.0f, true});
+            queue_shadow(probe_queue(), pos, dl.dir, tfar, {i, ShadowKind::probe_direct, dl.E, dl.dir, 0.0f, true, dl.group});
     }
 }
 
@@ -131,6 +135,11 @@ void ProbeWavefront::shade(std::uint32_t depth) {
         const Vec3f d = d_[i];
         FirstHit& first = first_[i];
         Vec3f& L = L_[i];
+        Vec3f* group_L = groups_ ? &group_L_[std::size_t(i) * groups_] : nullptr;
+        auto add = [&](std::uint8_t group, const Vec3f& c) { // as Integrator::radiance's
+            L += c;
+            if (group_L) group_L[group] += c;
+        };
         Vec3f& beta = beta_[i];
         Rng& rng = rng_[i];
         if (depth == 1) {
@@ -154,7 +163,7 @@ void ProbeWavefront::shade(std::uint32_t depth) {
             } else {
                 float env_pdf = 0;
                 const Vec3f Le = env_.eval(d, env_pdf);
-                L = L + integ_.escaped(e, Le, env_pdf, &first);
+                add(integ_.environment_group(), integ_.escaped(e, Le, env_pdf, &first));
             }
             end_path(i);
             continue;
@@ -173,13 +182,14 @@ void ProbeWavefront::shade(std::uint32_t depth) {
                 first.emitted = m.emission;
                 first.light_pdf = cl > 0 ? integ_.emitter_pdf_over_area(h.prim) * h.t * h.t / cl : 0.0f;
                 first.emitter = true;
+                first.group = m.group_index;
             } else if (!after_diffuse)
-                L += beta * m.emission;
+                add(m.group_index, beta * m.emission);
             else {
                 const Vec3f to = p - prev_p_[i];
                 const float cl = std::fabs(dot(h.ng, d));
                 const float light_pdf = cl > 0 ? integ_.emitter_pdf_over_area(h.prim) * dot(to, to) / cl : 0.0f;
-                L += beta * m.emission * power_heuristic(prev_pdf_[i], light_pdf);
+                add(m.group_index, beta * m.emission * power_heuristic(prev_pdf_[i], light_pdf));
             }
         }
         if (depth > bounces) {
@@ -200,20 +210,26 @@ void ProbeWavefront::shade(std::uint32_t depth) {
             if (!integ_.direct_light_query(scene_.lights[li], sp, rng, dl, tfar)) continue;
             const float c = dot(n, dl.dir);
             if (c > 0)
-                queue_shadow(li, sp, dl.dir, tfar, {i, ShadowKind::vertex, beta * f * dl.E * c, {}, 0.0f, true});
+                queue_shadow(li, sp, dl.dir, tfar, {i, ShadowKind::vertex, beta * f * dl.E * c, {}, 0.0f, true, dl.group});
             else
                 queue_shadow(li, sp, dl.dir, tfar,
-                             {i, ShadowKind::vertex_unused, {}, {}, 0.0f, true}); // traced all the same, as radiance() does
+                             {i, ShadowKind::vertex_unused, {}, {}, 0.0f, true, dl.group}); // traced all the same, as radiance() does
         }
         {
             Vec3f wi, Le;
             float dist = 0, pdf = 0;
-            if (integ_.sample_emitter(sp, rng, wi, dist, Le, pdf)) {
+            std::uint8_t group = 0;
+            if (integ_.sample_emitter(sp, rng, wi, dist, Le, pdf, &group)) {
                 const float c = dot(n, wi);
                 if (c > 0)
-                    queue_shadow(
-                        emitter_queue(), sp, wi, dist * (1 - 1e-4f),
-                        {i, ShadowKind::vertex, beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf), {}, 0.0f, true});
+                    queue_shadow(emitter_queue(), sp, wi, dist * (1 - 1e-4f),
+                                 {i,
+                                  ShadowKind::vertex,
+                                  beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf),
+                                  {},
+                                  0.0f,
+                                  true,
+                                  group});
             }
         }
         if (env_nee) {
@@ -222,9 +238,14 @@ void ProbeWavefront::shade(std::uint32_t depth) {
             const Vec3f wi = env_.sample(vertex_pick_[pick_sel_[i]][i], pdf, Le);
             const float c = dot(n, wi);
             if (pdf > 0 && c > 0 && max3(Le) > 0)
-                queue_shadow(
-                    environment_queue(), sp, wi, kInf,
-                    {i, ShadowKind::vertex, beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf), {}, 0.0f, true});
+                queue_shadow(environment_queue(), sp, wi, kInf,
+                             {i,
+                              ShadowKind::vertex,
+                              beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf),
+                              {},
+                              0.0f,
+                              true,
+                              integ_.environment_group()});
         }
         // The cosine-weighted bounce and Russian roulette, as radiance().
         const float b1 = rng.next_float(), b2 = rng.next_float();
@@ -264,16 +285,17 @@ void ProbeWavefront::resolve_shadows() {
             switch (s.kind) {
             case ShadowKind::vertex:
                 L_[s.path] += s.value;
+                if (groups_) group_L_[std::size_t(s.path) * groups_ + s.group] += s.value;
                 break;
             case ShadowKind::vertex_unused:
                 break;
             case ShadowKind::probe_light: {
                 SampleResult& r = results_[s.path];
-                r.lights[r.light_count++] = LightSample{s.dir, s.value, s.pdf, s.mis, !occluded_[k]};
+                r.lights[r.light_count++] = LightSample{s.dir, s.value, s.pdf, s.mis, !occluded_[k], s.group};
                 break;
             }
             case ShadowKind::probe_direct:
-                direct_[std::size_t(s.path) * lights_per_path_ + results_[s.path].direct_count++] = DirectLight{s.dir, s.value};
+                direct_[std::size_t(s.path) * lights_per_path_ + results_[s.path].direct_count++] = DirectLight{s.dir, s.value, s.group};
                 break;
             }
         }
@@ -283,12 +305,17 @@ void ProbeWavefront::resolve_shadows() {
 void ProbeWavefront::finish_paths() {
     for (const std::uint32_t i : ending_) {
         Vec3f L = L_[i];
-        if (escape_[i].pending) L = L + integ_.finish_escape(escape_[i], &first_[i]);
+        if (escape_[i].pending) {
+            const Vec3f e = integ_.finish_escape(escape_[i], &first_[i]);
+            L = L + e;
+            if (groups_) group_L_[std::size_t(i) * groups_ + integ_.environment_group()] += e;
+        }
         SampleResult& r = results_[i];
         r.L = L;
         r.emitted = first_[i].emitted;
         r.light_pdf = first_[i].light_pdf;
         r.emitter = first_[i].emitter;
+        r.emitted_group = first_[i].group;
     }
 }
 

@@ -31,7 +31,8 @@ namespace tprobe {
 
 class ProbeWavefront {
   public:
-    explicit ProbeWavefront(const Integrator& integ);
+    // groups: also keep each path's radiance per light group (group_radiance).
+    explicit ProbeWavefront(const Integrator& integ, bool groups = false);
 
     // Everything one probe sample found: the path's radiance (its first vertex's own emission
     // left out, reported as `emitted` with the light-sampling density of its direction), and the
@@ -41,7 +42,8 @@ class ProbeWavefront {
         Vec3f L{};
         Vec3f emitted{};
         float light_pdf = 0;
-        bool emitter = false; // `emitted` is an emissive triangle's
+        bool emitter = false;           // `emitted` is an emissive triangle's
+        std::uint8_t emitted_group = 0; // the light group of `emitted`
         std::uint32_t light_count = 0, direct_count = 0;
         LightSample lights[2];
     };
@@ -59,6 +61,10 @@ class ProbeWavefront {
     void run();
     const SampleResult& result(std::uint32_t slot) const { return results_[slot]; }
     const DirectLight* direct(std::uint32_t slot) const { return direct_.data() + std::size_t(slot) * lights_per_path_; }
+    // With groups: the path's radiance L split by light group (group_count() entries, summing to
+    // L within float rounding), as Integrator::radiance's group_L.
+    const Vec3f* group_radiance(std::uint32_t slot) const { return group_L_.data() + std::size_t(slot) * groups_; }
+    std::uint32_t group_count() const { return groups_; }
     std::uint32_t size() const { return std::uint32_t(pos_.size()); }
 
   private:
@@ -68,10 +74,11 @@ class ProbeWavefront {
     struct Shadow {
         std::uint32_t path;
         ShadowKind kind;
-        Vec3f value; // vertex: the contribution; probe_light: Le; probe_direct: E
-        Vec3f dir;   // probe samples: their direction
-        float pdf;   // probe_light: its density
-        bool mis;    // probe_light: LightSample::mis
+        Vec3f value;        // vertex: the contribution; probe_light: Le; probe_direct: E
+        Vec3f dir;          // probe samples: their direction
+        float pdf;          // probe_light: its density
+        bool mis;           // probe_light: LightSample::mis
+        std::uint8_t group; // the light group of the contribution or sample
     };
     void start_paths();
     void shade(std::uint32_t depth);
@@ -93,6 +100,7 @@ class ProbeWavefront {
     const Tracer& tracer_;
     const EnvironmentLight& env_;
     std::uint32_t lights_per_path_;
+    std::uint32_t groups_; // group_L_'s entries per path: the scene's light groups, or 0 without groups
 
     // Path state, one entry per slot.
     std::vector<Vec3f> pos_, o_, d_, beta_, L_, prev_p_;
@@ -105,6 +113,7 @@ class ProbeWavefront {
     std::vector<FirstHit> first_;
     std::vector<SampleResult> results_;
     std::vector<DirectLight> direct_; // lights_per_path_ per slot
+    std::vector<Vec3f> group_L_;      // groups_ per slot
 
     // Sweep scratch.
     std::vector<std::uint32_t> live_, next_live_, ending_;
