@@ -5,11 +5,14 @@
 #include "trace/integrator.hpp"
 #include "trace/wavefront.hpp"
 
+#include <tprobe/bake.hpp>
 #include <tprobe/scene.hpp>
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <memory>
 #include <string>
@@ -169,5 +172,120 @@ TEST_CASE("light groups: a path's radiance splits by group, summing to it, with 
             CHECK(same_bits(wave.direct(k)[l].E, scalar_direct[k][l].E));
             CHECK(wave.direct(k)[l].group == scalar_direct[k][l].group);
         }
+    }
+}
+
+namespace {
+
+template <typename T> bool same_struct_bits(const T& a, const T& b) {
+    return std::memcmp(&a, &b, sizeof(T)) == 0;
+}
+
+ProbeVolume bake_layers(const Scene& s, std::uint32_t rays, bool layers, BakeIntegrator integrator = BakeIntegrator::wavefront) {
+    BakeOptions o;
+    o.rays = rays;
+    o.layers = layers;
+    o.integrator = integrator;
+    return tprobe_test::bake_resolved(s, o);
+}
+
+// The worst difference, over the valid probes, between a probe's payload and its layers' sum:
+// the T-vector relative to Y, the SH relative to its c0, the exact parts relative to Y.
+double worst_layer_sum_difference(const ProbeVolume& v) {
+    double worst = 0;
+    for (const ProbeRecord& p : v.probes) {
+        if (!p.valid) continue;
+        const ProbeLayer* layers = v.layers_of(p);
+        REQUIRE(layers != nullptr);
+        TVectord t{}, delta{}, emitters{};
+        SHL2RGB<double> sh{};
+        for (std::size_t g = 0; g < v.layer_names.size(); ++g) {
+            const ProbeLayer& l = layers[g];
+            accumulate(t, l.t.cast<double>());
+            accumulate(delta, l.delta.cast<double>());
+            accumulate(emitters, l.delta_emitters.cast<double>());
+            for (int c = 0; c < 9; ++c)
+                sh.c[c] += Vec3d(l.sh.c[c]);
+        }
+        const double y = std::max(1e-12, double(std::fabs(p.t.Y)));
+        auto tdiff = [&](const TVectord& a, const TVectorf& b) {
+            return std::max({length(a.v - Vec3d(b.v)), std::fabs(a.Y - b.Y), std::fabs(a.Co - b.Co), std::fabs(a.Cg - b.Cg)}) / y;
+        };
+        worst = std::max({worst, tdiff(t, p.t), tdiff(delta, p.delta), tdiff(emitters, p.delta_emitters)});
+        const double c0 = std::max(1e-12, length(Vec3d(p.sh.c[0])));
+        for (int c = 0; c < 9; ++c)
+            worst = std::max(worst, length(sh.c[c] - Vec3d(p.sh.c[c])) / c0);
+    }
+    return worst;
+}
+
+} // namespace
+
+TEST_CASE("light groups: a bake's layers sum to its payload, leave it unchanged, and have the same bits in both integrators",
+          "[groups][bake]") {
+    struct Case {
+        const char* name;
+        Scene scene;
+    };
+    Scene two = load_scene(tprobe_test::source_path("scenes/two-rooms/two-rooms.json"));
+    two.lights[0].group = "lamp"; // the point light apart from the panel
+    assign_light_groups(two);
+    REQUIRE(two.light_groups.size() == 2);
+    std::vector<Case> cases;
+    cases.push_back({"every light, four groups", grouped_scene()});
+    cases.push_back({"two-rooms, lamp and panel", two});
+    cases.push_back({"courtyard, sun and sky", load_scene(tprobe_test::source_path("scenes/sky-courtyard/sky-courtyard.json"))});
+    for (const Case& c : cases) {
+        INFO(c.name);
+        const ProbeVolume plain = bake_layers(c.scene, 16, false);
+        const ProbeVolume layered = bake_layers(c.scene, 16, true);
+        CHECK(plain.layer_names.empty());
+        CHECK(layered.layer_names == c.scene.light_groups);
+        REQUIRE(plain.probes.size() == layered.probes.size());
+        std::size_t valid = 0;
+        for (std::size_t n = 0; n < plain.probes.size(); ++n) { // recording layers changes no payload bit
+            const ProbeRecord &a = plain.probes[n], &b = layered.probes[n];
+            REQUIRE(plain.layers_of(a) == nullptr);
+            REQUIRE(same_struct_bits(a.t, b.t));
+            REQUIRE(same_struct_bits(a.sh, b.sh));
+            REQUIRE(same_struct_bits(a.delta, b.delta));
+            REQUIRE(same_struct_bits(a.var_luma, b.var_luma));
+            valid += a.valid;
+        }
+        CHECK(valid > 20);
+        const double worst = worst_layer_sum_difference(layered);
+        std::printf("light groups, %s: %zu valid probes, worst |sum of layers - payload| %.2e of Y (or SH c0)\n", c.name, valid, worst);
+        CHECK(worst < 1e-5);
+        // Each group lights some probe.
+        for (std::size_t g = 0; g < layered.layer_names.size(); ++g) {
+            double y = 0;
+            for (const ProbeRecord& p : layered.probes)
+                if (p.valid) y += layered.layers_of(p)[g].t.Y;
+            INFO(layered.layer_names[g]);
+            CHECK(y > 0);
+        }
+        const ProbeVolume scalar = bake_layers(c.scene, 16, true, BakeIntegrator::scalar);
+        for (std::size_t n = 0; n < scalar.probes.size(); ++n) {
+            const ProbeRecord &a = scalar.probes[n], &b = layered.probes[n];
+            if (!a.valid) continue;
+            const ProbeLayer *la = scalar.layers_of(a), *lb = layered.layers_of(b);
+            for (std::size_t g = 0; g < layered.layer_names.size(); ++g) {
+                REQUIRE(same_struct_bits(la[g].t, lb[g].t));
+                REQUIRE(same_struct_bits(la[g].sh, lb[g].sh));
+                REQUIRE(same_struct_bits(la[g].delta, lb[g].delta));
+            }
+        }
+    }
+    // One group: its layer is the payload, bit for bit (the same terms in the same order).
+    const Scene cornell = load_scene(tprobe_test::source_path("scenes/cornell-box/cornell-box.json"));
+    REQUIRE(cornell.light_groups.size() == 1);
+    const ProbeVolume one = bake_layers(cornell, 16, true);
+    for (const ProbeRecord& p : one.probes) {
+        if (!p.valid) continue;
+        const ProbeLayer* l = one.layers_of(p);
+        REQUIRE(l != nullptr);
+        REQUIRE(same_struct_bits(l->t, p.t));
+        REQUIRE(same_struct_bits(l->sh, p.sh));
+        REQUIRE(same_struct_bits(l->var_luma, p.var_luma));
     }
 }

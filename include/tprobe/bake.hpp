@@ -44,6 +44,9 @@ struct BakeOptions {
     // probes in volume order). Results never depend on it.
     std::uint32_t tile_probes = 4096;
     BakeIntegrator integrator = BakeIntegrator::wavefront;
+    // Also record each light group's share of every probe (ProbeRecord::layers, one per
+    // Scene::light_groups entry), from the same paths: the layers sum to the probe's payload.
+    bool layers = false;
 };
 
 // How placement went (src/bake/probe_grid.cpp).

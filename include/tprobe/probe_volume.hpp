@@ -40,6 +40,17 @@ struct NeighbourOffsets {
 
 constexpr int kMaxLevels = 8;
 
+// One light group's share of a probe (a layer, BakeOptions::layers): the linear parts of its
+// payload, traced from the probe's own paths. A probe's layers sum to its t, sh and delta parts
+// within float rounding; relit with weights w_g, sum w_g layer_g is the probe under those
+// intensities. Its variance is the layer's own (the group's share of each sample).
+struct ProbeLayer {
+    TVectorf t{};
+    SHL2RGB<float> sh{};
+    float var_luma = 0;
+    TVectorf delta{}, delta_emitters{};
+};
+
 struct ProbeRecord {
     std::int32_t i = 0, j = 0, k = 0;
     std::uint8_t level = 0;
@@ -77,6 +88,11 @@ struct ProbeRecord {
     // The emitters' share of delta (their direct light where the probe sees them unshadowed; the
     // rest of delta is the delta lights'). Named delta_emitters_tvec_v, _ycocg in the files.
     TVectorf delta_emitters{};
+    // With layers (ProbeVolume::layer_names): where its layers are in ProbeVolume::layer_pool
+    // (slot * layer_names.size()); kNoLayers without. A slot, not the layers themselves, so that
+    // records stay trivially copyable (cluster bakes send them as raw bytes).
+    std::uint32_t layer_slot = kNoLayers;
+    static constexpr std::uint32_t kNoLayers = ~0u;
 };
 
 // The offset as stored for lookups: int16 multiples of spacing / 4096 (visibility.hpp). Placement
@@ -124,6 +140,22 @@ struct ProbeVolume {
     std::vector<ProbeRecord> probes;         // by level, then probe_less
     std::map<std::string, std::string> meta; // settings, scene hash, counts (written as metadata)
     float exposure = 1.0f;
+    // The light groups of the probes' layers, in order; empty without layers. A probe's layers are
+    // layer_names.size() consecutive entries of layer_pool from ProbeRecord::layer_slot.
+    std::vector<std::string> layer_names;
+    std::vector<ProbeLayer> layer_pool;
+    const ProbeLayer* layers_of(const ProbeRecord& p) const {
+        return p.layer_slot == ProbeRecord::kNoLayers ? nullptr : &layer_pool[std::size_t(p.layer_slot) * layer_names.size()];
+    }
+    // Gives records [first, first + count) slots of their own at the pool's end.
+    void add_layer_slots(ProbeRecord* first, std::size_t count) {
+        const std::size_t k = layer_names.size(), slot = k ? layer_pool.size() / k : 0;
+        if (!k) return;
+        if (slot + count >= ProbeRecord::kNoLayers) throw Error("probe volume: too many probes for their layers");
+        layer_pool.resize(layer_pool.size() + count * k);
+        for (std::size_t i = 0; i < count; ++i)
+            first[i].layer_slot = std::uint32_t(slot + i);
+    }
 
     double spacing_at(int level) const {
         double h = spacing;

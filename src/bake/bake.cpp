@@ -34,6 +34,19 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// A probe's layers into its slot of the pool (sized before tracing: no reallocation meanwhile).
+void store_layers(ProbeLayer* pool, const ProbeRecord& p, const ProbeAccumulator::Result* layers, std::size_t count) {
+    for (std::size_t g = 0; g < count; ++g) {
+        const ProbeAccumulator::Result& r = layers[g];
+        ProbeLayer& l = pool[std::size_t(p.layer_slot) * count + g];
+        l.t = r.t.cast<float>();
+        l.sh = r.sh.cast<float>();
+        l.var_luma = float(r.luma_variance_of_mean);
+        l.delta = r.delta_t.cast<float>();
+        l.delta_emitters = r.emitter_t.cast<float>();
+    }
+}
+
 void store(ProbeRecord& p, const ProbeAccumulator::Result& r) {
     p.t = r.t.cast<float>();
     p.sh = r.sh.cast<float>();
@@ -53,8 +66,8 @@ void store(ProbeRecord& p, const ProbeAccumulator::Result& r) {
 // it) after its result is stored. False when cancelled() stopped it first (checked before each
 // group of probes is traced).
 template <typename IndexOf, typename Skip, typename Done, typename Cancelled>
-bool trace_probes(const Integrator& integ, const BakeOptions& opt, const ProbeVolume& vol, ProbeRecord* records, std::uint64_t count,
-                  IndexOf index_of, Skip skip, Done done, Cancelled cancelled, std::atomic<std::uint64_t>& rays,
+bool trace_probes(const Integrator& integ, const BakeOptions& opt, const ProbeVolume& vol, ProbeRecord* records, ProbeLayer* layer_pool,
+                  std::uint64_t count, IndexOf index_of, Skip skip, Done done, Cancelled cancelled, std::atomic<std::uint64_t>& rays,
                   std::atomic<std::uint64_t>& rejected) {
     std::atomic<bool> stopped{false};
     const std::size_t group = opt.integrator == BakeIntegrator::scalar ? 1 : GroupEstimator::group_size(opt);
@@ -64,7 +77,8 @@ bool trace_probes(const Integrator& integ, const BakeOptions& opt, const ProbeVo
         std::vector<std::size_t> members;
         std::vector<Vec3f> pos;
         std::vector<std::uint64_t> keys;
-        std::vector<ProbeAccumulator::Result> res;
+        std::vector<ProbeAccumulator::Result> res, layer_res;
+        const std::size_t layer_count = layer_groups(integ, opt);
         const std::uint64_t rays_before = Tracer::thread_ray_count();
         std::uint64_t k = r.begin();
         while (k != r.end()) {
@@ -87,14 +101,21 @@ bool trace_probes(const Integrator& integ, const BakeOptions& opt, const ProbeVo
                 break;
             }
             res.resize(members.size());
+            const ProbeAccumulator::Result* layers = nullptr; // members x layer_count, with layers
             if (opt.integrator == BakeIntegrator::scalar) {
-                for (std::size_t m = 0; m < members.size(); ++m)
+                layer_res.clear();
+                for (std::size_t m = 0; m < members.size(); ++m) {
                     res[m] = scalar.estimate(pos[m], keys[m]);
+                    layer_res.insert(layer_res.end(), scalar.layers().begin(), scalar.layers().end());
+                }
+                layers = layer_res.data();
             } else if (!members.empty()) {
                 wave.estimate(pos.data(), keys.data(), members.size(), res.data());
+                layers = wave.layers();
             }
             for (std::size_t m = 0; m < members.size(); ++m) {
                 store(records[members[m]], res[m]);
+                if (layer_count) store_layers(layer_pool, records[members[m]], layers + m * layer_count, layer_count);
                 rejected += res[m].rejected;
                 done(members[m]);
             }
@@ -257,11 +278,13 @@ std::vector<ProbeRecord> refinement_candidates(const Scene& scene, const Tracer&
 
 // Traces the valid probes of [probes, probes + count) (positions from placement); false when
 // opt.cancel stopped it first.
-bool estimate_probes(const Integrator& integ, const BakeOptions& opt, const ProbeVolume& vol, ProbeRecord* probes, std::size_t count,
+bool estimate_probes(const Integrator& integ, const BakeOptions& opt, ProbeVolume& vol, ProbeRecord* probes, std::size_t count,
                      std::atomic<std::uint64_t>& rays, std::atomic<std::uint64_t>& rejected) {
+    vol.add_layer_slots(probes, count); // the new probes' layers, in the volume they join
     return trace_probes(
-        integ, opt, vol, probes, count, [](std::uint64_t k) { return std::size_t(k); }, [](std::size_t) { return false; },
-        [](std::size_t) {}, [&] { return opt.cancel && opt.cancel->load(std::memory_order_relaxed); }, rays, rejected);
+        integ, opt, vol, probes, vol.layer_pool.data(), count, [](std::uint64_t k) { return std::size_t(k); },
+        [](std::size_t) { return false; }, [](std::size_t) {}, [&] { return opt.cancel && opt.cancel->load(std::memory_order_relaxed); },
+        rays, rejected);
 }
 
 void add_refined(int level, std::vector<ProbeRecord>& add, ProbeVolume& vol, BakeStats& stats) {
@@ -352,7 +375,7 @@ struct TiledBake::Impl {
     // cancelled() stopped it first.
     template <typename IndexOf, typename Cancelled> bool trace(std::uint64_t count, IndexOf index_of, Cancelled cancelled) {
         return trace_probes(
-            integ, opt, vol, vol.probes.data(), count, index_of,
+            integ, opt, vol, vol.probes.data(), vol.layer_pool.data(), count, index_of,
             [&](std::size_t n) { return finished[n].load(std::memory_order_relaxed) != 0; }, // restored
             [&](std::size_t n) {
                 if (vol.probes[n].valid) compute_visibility(vol, tracer, n);
@@ -373,6 +396,9 @@ TiledBake::TiledBake(const Scene& scene, const BakeOptions& opt, BakeStats& stat
     if (opt.rays == 0) throw Error("bake: rays per probe must be at least 1");
     if (!(opt.spacing > 0)) throw Error("bake: probe spacing must be positive");
     if (opt.tile_probes == 0) throw Error("bake: probes per tile must be at least 1");
+    // Checkpoints and partial bakes store each probe's payload alone (checkpoint.cpp).
+    if (opt.layers && (!opt.checkpoint_dir.empty() || opt.resume))
+        throw Error("bake --layers: a checkpointed or resumed bake does not store layers; bake without --checkpoint and --resume");
     const auto t0 = std::chrono::steady_clock::now();
     Impl& b = *impl_;
     // OpenVDB's type registry (about 2 MB) is process state that placement would otherwise create
@@ -384,6 +410,10 @@ TiledBake::TiledBake(const Scene& scene, const BakeOptions& opt, BakeStats& stat
     b.vol.probes = place_probes(scene, b.tracer, opt.spacing, opt.seed, opt.max_probes, stats.placement);
     b.vol.levels = stats.placement.levels;
     b.vol.sort();
+    if (opt.layers) {
+        b.vol.layer_names = scene.light_groups.empty() ? std::vector<std::string>{"default"} : scene.light_groups;
+        b.vol.add_layer_slots(b.vol.probes.data(), b.vol.probes.size());
+    }
     // Placement's temporary OpenVDB grids are freed; hand their pages back so RSS tracks probes.
     release_free_memory();
     stats.seconds_placement = seconds_since(t0);
@@ -679,6 +709,7 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& requested, BakeStats& st
 
 void bake_shard(const Scene& scene, const BakeOptions& requested, ShardSpec shard, const std::string& partial_path, BakeStats& stats) {
     const BakeOptions opt = resolve_options(scene, requested);
+    if (opt.layers) throw Error("bake --layers --shard: partial bakes do not store layers; bake the layers in one run");
     TiledBake tiled(scene, opt, stats);
     if (opt.resume) stats.resumed_probes = tiled.resume();
     tiled.trace_shard(shard, stats);

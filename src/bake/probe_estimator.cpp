@@ -35,30 +35,67 @@ void EmitterBatch::add(const LightSample& ls) {
     ++visible;
 }
 
-void EmitterBatch::finish(const ProbeEmitters& table, ProbeAccumulator& acc) const {
+void EmitterBatch::finish(const TVectord& unoccluded_t, const SHL2RGB<double>& unoccluded_sh, ProbeAccumulator& acc, bool zero_luma) const {
     if (visible == 0) return;
     const bool unshadowed = drawn >= 2 && visible == drawn;
     if (!unshadowed) acc.move_to_sampled(visible_t);
     if (drawn < 2) return;
     // sum_j f_-j C_j = visible U - (visible sum_all T_j - sum_visible T_j) / (n - 1).
     const double k = double(visible), inv = 1.0 / double(drawn - 1);
-    TVectord c = scale(table.unoccluded_t, k);
+    TVectord c = scale(unoccluded_t, k);
     accumulate(c, drawn_t, -k * inv);
     accumulate(c, visible_t, inv);
-    c.Y = 0; // zero up to rounding: every drawn term's luma is the table's total
+    if (zero_luma) c.Y = 0; // zero up to rounding: every drawn term's luma is the table's total
     SHL2RGB<double> c_sh{};
     for (int i = 0; i < 9; ++i)
-        c_sh.c[i] = table.unoccluded_sh.c[i] * k - drawn_sh.c[i] * (k * inv) + visible_sh.c[i] * inv;
+        c_sh.c[i] = unoccluded_sh.c[i] * k - drawn_sh.c[i] * (k * inv) + visible_sh.c[i] * inv;
     acc.add_batch_part(c, c_sh, unshadowed);
 }
 
+namespace {
+// Each light group's share of an accepted sample, to its layer: the terms add_probe_sample made,
+// split by group (the path's radiance by its group_L, every other term whole to its group's), in
+// the same order and parts (sampled, emitters' exact, delta lights').
+void add_layer_samples(LayerState& layers, const ProbeDirectionSampler& dirs, const ProbeSample& s, float path_mis,
+                       std::vector<ProbeAccumulator::Term>& terms) {
+    for (std::size_t g = 0; g < layers.acc.size(); ++g) {
+        terms.clear();
+        Vec3f path = s.group_L[g];
+        if (s.emitted_group == g) path += s.emitted * path_mis;
+        if (path.x > 0 || path.y > 0 || path.z > 0) terms.emplace_back(path, s.d, s.w);
+        for (std::size_t l = 0; l < s.light_count; ++l) {
+            const LightSample& ls = s.lights[l];
+            if (ls.mis && ls.group == g)
+                terms.emplace_back(ls.Le, ls.wi, double(power_heuristic(ls.pdf, dirs.pdf(ls.wi))) / double(ls.pdf));
+        }
+        const std::size_t sampled = terms.size();
+        for (std::size_t l = 0; l < s.light_count; ++l) {
+            const LightSample& ls = s.lights[l];
+            if (!ls.mis && ls.visible && ls.group == g) terms.emplace_back(ls.Le, ls.wi, 1.0 / double(ls.pdf));
+        }
+        const std::size_t emitters_to = terms.size();
+        for (std::size_t l = 0; l < s.direct_count; ++l)
+            if (s.direct[l].group == g) terms.emplace_back(s.direct[l].E, s.direct[l].dir, 1.0);
+        layers.acc[g].add_sample(terms.data(), terms.size(), sampled, emitters_to);
+        for (std::size_t l = 0; l < s.light_count; ++l)
+            if (!s.lights[l].mis) {
+                if (s.lights[l].group == g)
+                    layers.emitters[g].add(s.lights[l]);
+                else
+                    layers.emitters[g].count(s.lights[l]);
+            }
+    }
+}
+} // namespace
+
 void add_probe_sample(ProbeAccumulator& acc, GuidingFit* fit, EmitterBatch& emitters, const ProbeDirectionSampler& dirs,
-                      const ProbeSample& s, std::vector<ProbeAccumulator::Term>& terms) {
+                      const ProbeSample& s, std::vector<ProbeAccumulator::Term>& terms, LayerState* layers) {
     // The probe ray's own first-vertex emission and the light samples share the directions they
     // can both produce: power-heuristic MIS with the rays' density. Solid-angle emitter samples
     // are their directions' only technique and, with the delta lights, the exact part.
     terms.clear();
-    terms.emplace_back(s.L + s.emitted * power_heuristic(s.pdf, s.light_pdf), s.d, s.w);
+    const float path_mis = power_heuristic(s.pdf, s.light_pdf);
+    terms.emplace_back(s.L + s.emitted * path_mis, s.d, s.w);
     for (std::size_t l = 0; l < s.light_count; ++l) {
         const LightSample& ls = s.lights[l];
         if (ls.mis) terms.emplace_back(ls.Le, ls.wi, double(power_heuristic(ls.pdf, dirs.pdf(ls.wi))) / double(ls.pdf));
@@ -74,6 +111,7 @@ void add_probe_sample(ProbeAccumulator& acc, GuidingFit* fit, EmitterBatch& emit
     if (!acc.add_sample(terms.data(), terms.size(), sampled, emitters_to)) return;
     for (std::size_t l = 0; l < s.light_count; ++l)
         if (!s.lights[l].mis) emitters.add(s.lights[l]);
+
     if (fit) {
         double ys = 0; // this sample's luma estimate from its sampled terms
         for (std::size_t i = 0; i < sampled; ++i) {
@@ -84,6 +122,7 @@ void add_probe_sample(ProbeAccumulator& acc, GuidingFit* fit, EmitterBatch& emit
         fit->Y += ys;
         fit->Y2 += ys * ys;
     }
+    if (layers) add_layer_samples(*layers, dirs, s, path_mis, terms); // reuses the scratch: the total's terms are done with
 }
 
 EmitterShift batch_emitter_shift(std::uint64_t key, std::uint32_t batch) {
@@ -112,9 +151,17 @@ ProbeDirectionSampler batch_directions(const BakeOptions& opt, std::uint64_t key
 
 // --- ProbeEstimator ------------------------------------------------------------------------------
 
+ProbeEstimator::ProbeEstimator(const Integrator& integ, const BakeOptions& opt)
+    : integ_(integ), opt_(opt), groups_(layer_groups(integ, opt)) {
+    emitters_.group_unoccluded_t.resize(groups_);
+    emitters_.group_unoccluded_sh.resize(groups_);
+    group_L_.resize(groups_);
+}
+
 ProbeAccumulator::Result ProbeEstimator::estimate(const Vec3f& pos, std::uint64_t key) {
     ProbeAccumulator acc;
     GuidingFit fit;
+    layers_.reset(groups_);
     integ_.probe_emitters(pos, emitters_);
     std::uint32_t taken = first_batch_size(opt_);
     run_batch(pos, key, 0, taken, 0, acc, fit);
@@ -124,6 +171,9 @@ ProbeAccumulator::Result ProbeEstimator::estimate(const Vec3f& pos, std::uint64_
         run_batch(pos, key, taken, more, batch, acc, fit);
         taken += more;
     }
+    layer_results_.resize(groups_);
+    for (std::size_t g = 0; g < groups_; ++g)
+        layer_results_[g] = layers_.acc[g].finish();
     return acc.finish();
 }
 
@@ -161,33 +211,50 @@ void ProbeEstimator::run_batch(const Vec3f& pos, std::uint64_t key, std::uint32_
         // shadow rays, which hide the texel's cache miss.
         FirstHit first;
         EscapeLookup escape;
-        Vec3f L = integ.radiance(pos, ps.d, rng, 0.0f, &first, &cur.vertex_pick, &escape);
+        std::fill(group_L_.begin(), group_L_.end(), Vec3f{});
+        Vec3f* group_L = groups_ ? group_L_.data() : nullptr;
+        Vec3f L = integ.radiance(pos, ps.d, rng, 0.0f, &first, &cur.vertex_pick, &escape, group_L);
         lights_.clear();
         const EmitterDraw draw = emitter_draw(emitters_, shift, k, count);
         integ.light_samples(pos, cur.env_pick, rng, lights_, &draw);
         direct_.clear();
         integ.direct_lights(pos, rng, direct_);
-        if (escape.pending) L = L + integ.finish_escape(escape, &first);
+        if (escape.pending) {
+            const Vec3f e = integ.finish_escape(escape, &first);
+            L = L + e;
+            if (group_L) group_L[integ.environment_group()] += e;
+        }
         ps.L = L;
+        ps.group_L = group_L;
+        ps.emitted_group = first.group;
         // Emitters sampled in their solid angle are that sample's alone: the ray's hit adds nothing.
         ps.emitted = first.emitter && emitters_.active ? Vec3f{} : first.emitted;
         ps.light_pdf = first.light_pdf;
         ps.lights = lights_.data(), ps.light_count = lights_.size();
         ps.direct = direct_.data(), ps.direct_count = direct_.size();
-        add_probe_sample(acc, opt_.guiding > 0 ? &fit : nullptr, emitter_batch, dirs, ps, terms_);
+        add_probe_sample(acc, opt_.guiding > 0 ? &fit : nullptr, emitter_batch, dirs, ps, terms_, groups_ ? &layers_ : nullptr);
     }
     emitter_batch.finish(emitters_, acc);
+    if (groups_) layers_.finish_batch(emitters_);
 }
 
 // --- GroupEstimator ------------------------------------------------------------------------------
 
+GroupEstimator::GroupEstimator(const Integrator& integ, const BakeOptions& opt)
+    : integ_(integ), opt_(opt), wave_(integ, opt.layers), groups_(layer_groups(integ, opt)) {}
+
 void GroupEstimator::estimate(const Vec3f* pos, const std::uint64_t* keys, std::size_t n, ProbeAccumulator::Result* out) {
     probes_.assign(n, Probe{});
-    for (Probe& p : probes_)
+    for (Probe& p : probes_) {
         p.next = first_batch_size(opt_);
+        p.layers.reset(groups_);
+    }
     if (emitters_.size() < n) emitters_.resize(n);
-    for (std::size_t p = 0; p < n; ++p)
+    for (std::size_t p = 0; p < n; ++p) {
+        emitters_[p].group_unoccluded_t.resize(groups_);
+        emitters_[p].group_unoccluded_sh.resize(groups_);
         integ_.probe_emitters(pos[p], emitters_[p]);
+    }
     for (std::uint32_t batch = 0;; ++batch) {
         if (batch > 0) {
             bool any = false;
@@ -197,8 +264,12 @@ void GroupEstimator::estimate(const Vec3f* pos, const std::uint64_t* keys, std::
         }
         trace_round(pos, keys, n, batch);
     }
-    for (std::size_t p = 0; p < n; ++p)
+    layer_results_.resize(n * groups_);
+    for (std::size_t p = 0; p < n; ++p) {
         out[p] = probes_[p].acc.finish();
+        for (std::size_t g = 0; g < groups_; ++g)
+            layer_results_[p * groups_ + g] = probes_[p].layers.acc[g].finish();
+    }
 }
 
 void GroupEstimator::trace_round(const Vec3f* pos, const std::uint64_t* keys, std::size_t n, std::uint32_t batch) {
@@ -232,11 +303,25 @@ void GroupEstimator::trace_round(const Vec3f* pos, const std::uint64_t* keys, st
             const ProbeWavefront::SampleResult& r = wave_.result(slot);
             const SampleDir& sd = sample_[slot];
             const Vec3f emitted = r.emitter && emitters_[p].active ? Vec3f{} : r.emitted; // as ProbeEstimator
-            const ProbeSample ps{sd.d,          sd.pdf, sd.w, r.L, emitted, r.light_pdf, r.lights, r.light_count, wave_.direct(slot),
-                                 r.direct_count};
-            add_probe_sample(pr.acc, opt_.guiding > 0 ? &pr.fit : nullptr, emitter_batch, b.dirs, ps, terms_);
+            const ProbeSample ps{sd.d,
+                                 sd.pdf,
+                                 sd.w,
+                                 r.L,
+                                 emitted,
+                                 r.light_pdf,
+                                 r.lights,
+                                 r.light_count,
+                                 wave_.direct(slot),
+                                 r.direct_count,
+                                 groups_ ? wave_.group_radiance(slot) : nullptr,
+                                 r.emitted_group};
+            add_probe_sample(pr.acc, opt_.guiding > 0 ? &pr.fit : nullptr, emitter_batch, b.dirs, ps, terms_,
+                             groups_ ? &pr.layers : nullptr);
         }
-        if (pr.next > 0) emitter_batch.finish(emitters_[p], pr.acc);
+        if (pr.next > 0) {
+            emitter_batch.finish(emitters_[p], pr.acc);
+            if (groups_) pr.layers.finish_batch(emitters_[p]);
+        }
         pr.taken += pr.next;
     }
 }

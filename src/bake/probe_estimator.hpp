@@ -49,6 +49,8 @@ struct ProbeSample {
     std::size_t light_count;
     const DirectLight* direct;
     std::size_t direct_count;
+    const Vec3f* group_L = nullptr; // with layers: L per light group
+    std::uint8_t emitted_group = 0; // the light group of `emitted`
 };
 
 // A batch's solid-angle emitter samples (ProbeEmitters), for the control variate that makes an
@@ -67,15 +69,37 @@ struct EmitterBatch {
     SHL2RGB<double> drawn_sh{}, visible_sh{}; // and of their SH
     std::uint32_t drawn = 0, visible = 0;
     void add(const LightSample& ls);
+    // A sample of another light group, for a layer's batch: counted, its term not summed (the
+    // layer's term is zero), so that the fractions visible are the batch's.
+    void count(const LightSample& ls) { ++drawn, visible += ls.visible; }
     // Adds the control variate to acc, and moves the visible terms out of its exact part unless
     // the batch saw the emitters unshadowed.
-    void finish(const ProbeEmitters& table, ProbeAccumulator& acc) const;
+    void finish(const ProbeEmitters& table, ProbeAccumulator& acc) const { finish(table.unoccluded_t, table.unoccluded_sh, acc, true); }
+    // The same with the unoccluded light of one light group (a layer: its Y is that group's share,
+    // not zero; the layers' control variates sum to the probe's).
+    void finish(const TVectord& unoccluded_t, const SHL2RGB<double>& unoccluded_sh, ProbeAccumulator& acc, bool zero_luma) const;
+};
+
+// A probe's light-group layers while it is traced: one accumulator and emitter batch per group.
+struct LayerState {
+    std::vector<ProbeAccumulator> acc;
+    std::vector<EmitterBatch> emitters;
+    void reset(std::size_t groups) { acc.assign(groups, ProbeAccumulator{}), emitters.assign(groups, EmitterBatch{}); }
+    void finish_batch(const ProbeEmitters& table) {
+        for (std::size_t g = 0; g < acc.size(); ++g) {
+            // A group holding every emitter the table holds has the probe's own (zero-luma) variate.
+            const bool all = table.group_unoccluded_t[g].Y == table.unoccluded_t.Y;
+            emitters[g].finish(table.group_unoccluded_t[g], table.group_unoccluded_sh[g], acc[g], all);
+            emitters[g] = EmitterBatch{};
+        }
+    }
 };
 
 // Adds a sample's terms to acc, MIS-weighted against the batch's ray density (dirs), and with
 // guiding to fit; its solid-angle emitter samples also to emitters. terms is scratch.
+// layers: when given, each light group's share of the sample to its layer.
 void add_probe_sample(ProbeAccumulator& acc, GuidingFit* fit, EmitterBatch& emitters, const ProbeDirectionSampler& dirs,
-                      const ProbeSample& s, std::vector<ProbeAccumulator::Term>& terms);
+                      const ProbeSample& s, std::vector<ProbeAccumulator::Term>& terms, LayerState* layers = nullptr);
 
 // The shift of batch `batch`'s emitter lattice (EmitterDraw): two uniform numbers from the probe's
 // stream (key, (1 + batch << 40) | 1 << 39), apart from its samples' and rotations' streams.
@@ -94,18 +118,24 @@ ProbeDirectionSampler batch_directions(const BakeOptions& opt, std::uint64_t key
 // One probe at a time, one path at a time. Holds the per-thread scratch vectors; one per worker.
 class ProbeEstimator {
   public:
-    ProbeEstimator(const Integrator& integ, const BakeOptions& opt) : integ_(integ), opt_(opt) {}
+    ProbeEstimator(const Integrator& integ, const BakeOptions& opt);
     ProbeAccumulator::Result estimate(const Vec3f& pos, std::uint64_t key);
+    // With BakeOptions::layers: the last estimate's layers, one per light group.
+    const std::vector<ProbeAccumulator::Result>& layers() const { return layer_results_; }
 
   private:
     void run_batch(const Vec3f& pos, std::uint64_t key, std::uint32_t first_sample, std::uint32_t count, std::uint32_t batch,
                    ProbeAccumulator& acc, GuidingFit& fit);
     const Integrator& integ_;
     const BakeOptions& opt_;
+    std::size_t groups_; // light groups with layers, else 0
     ProbeEmitters emitters_;
     std::vector<DirectLight> direct_;
     std::vector<LightSample> lights_;
     std::vector<ProbeAccumulator::Term> terms_;
+    LayerState layers_;
+    std::vector<Vec3f> group_L_;
+    std::vector<ProbeAccumulator::Result> layer_results_;
 };
 
 // A group of probes with all their samples' paths traced in lockstep: the same bytes as
@@ -113,10 +143,14 @@ class ProbeEstimator {
 // batch of every probe of the group that still needs one.
 class GroupEstimator {
   public:
-    GroupEstimator(const Integrator& integ, const BakeOptions& opt) : integ_(integ), opt_(opt), wave_(integ) {}
+    GroupEstimator(const Integrator& integ, const BakeOptions& opt);
     // Probes per group: enough paths in flight to hide the misses, few enough to stay in cache.
     static std::size_t group_size(const BakeOptions& opt) { return std::max<std::size_t>(1, kPathsInFlight / std::max(1u, opt.rays)); }
     void estimate(const Vec3f* pos, const std::uint64_t* keys, std::size_t n, ProbeAccumulator::Result* out);
+    // With BakeOptions::layers: probe p's layers of the last estimate, layer_count() of them from
+    // layers() + p * layer_count().
+    const ProbeAccumulator::Result* layers() const { return layer_results_.data(); }
+    std::size_t layer_count() const { return groups_; }
 
   private:
     // Measured on the classroom interior (64 rays a probe): 64 paths (one probe) gain nothing over
@@ -127,6 +161,7 @@ class GroupEstimator {
         ProbeAccumulator acc;
         std::uint32_t taken = 0, next = 0; // samples so far; this round's batch
         GuidingFit fit;
+        LayerState layers;
     };
     struct Batch {
         std::uint32_t first_slot = 0;
@@ -149,6 +184,14 @@ class GroupEstimator {
     std::vector<Batch> batches_;
     std::vector<SampleDir> sample_;
     std::vector<ProbeAccumulator::Term> terms_;
+    std::size_t groups_; // light groups with layers, else 0
+    std::vector<ProbeAccumulator::Result> layer_results_;
 };
+
+// The light groups a bake with these options records layers for: the scene's (at least one), or
+// none without BakeOptions::layers.
+inline std::size_t layer_groups(const Integrator& integ, const BakeOptions& opt) {
+    return opt.layers ? std::max<std::size_t>(1, integ.scene().light_groups.size()) : 0;
+}
 
 } // namespace tprobe

@@ -166,6 +166,8 @@ void Integrator::probe_emitters(const Vec3f& p, ProbeEmitters& out) const {
     out.cdf.clear();
     out.unoccluded_t = {};
     out.unoccluded_sh = {};
+    std::fill(out.group_unoccluded_t.begin(), out.group_unoccluded_t.end(), TVectord{});
+    std::fill(out.group_unoccluded_sh.begin(), out.group_unoccluded_sh.end(), SHL2RGB<double>{});
     if (emitter_records_.empty() || emitter_records_.size() > ProbeEmitters::kLimit) return;
     out.active = true;
     const Vec3d o(p);
@@ -185,11 +187,19 @@ void Integrator::probe_emitters(const Vec3f& p, ProbeEmitters& out) const {
         out.cdf.push_back(out.total);
         const Vec3d Le(e.Le), w = spherical_triangle_direction_integral(a, b, c);
         const BasicYCoCg<double> chroma = rgb_to_ycocg(Le * omega);
-        out.unoccluded_t.v += w * double(luma(e.Le)); // luma-weighted, as encode_sample
-        out.unoccluded_t.Y += chroma.Y;
-        out.unoccluded_t.Co += chroma.Co;
-        out.unoccluded_t.Cg += chroma.Cg;
-        out.unoccluded_sh += triangle_sh(entry.arvo, Le, w);
+        TVectord t{};
+        t.v = w * double(luma(e.Le)); // luma-weighted, as encode_sample
+        t.Y = chroma.Y, t.Co = chroma.Co, t.Cg = chroma.Cg;
+        const SHL2RGB<double> sh = triangle_sh(entry.arvo, Le, w);
+        out.unoccluded_t.v += t.v;
+        out.unoccluded_t.Y += t.Y;
+        out.unoccluded_t.Co += t.Co;
+        out.unoccluded_t.Cg += t.Cg;
+        out.unoccluded_sh += sh;
+        if (e.group < out.group_unoccluded_t.size()) {
+            accumulate(out.group_unoccluded_t[e.group], t);
+            out.group_unoccluded_sh[e.group] += sh;
+        }
     }
     for (double& c : out.cdf)
         c /= out.total;

@@ -77,6 +77,9 @@ struct ProbeEmitters {
     // quadrature on each triangle's equal-area map (tested against brute force to 0.2%).
     TVectord unoccluded_t{};
     SHL2RGB<double> unoccluded_sh{};
+    // The same per light group, where the caller sized these (one entry per group; else empty).
+    std::vector<TVectord> group_unoccluded_t;
+    std::vector<SHL2RGB<double>> group_unoccluded_sh;
 };
 // One probe sample's draw from a ProbeEmitters table: (u, v) uniform in the unit square, u picking
 // the triangle and its sub-triangle (Arvo's u1, rescaled within the triangle's share), v the point
