@@ -52,6 +52,8 @@ int run_bake(const BakeCommand& c, const Baker& baker) {
     const bool sharded = !c.shard.empty();
     const ShardSpec shard = sharded ? parse_shard(c.shard) : ShardSpec{};
     if (sharded && dn) throw Error("--shard with --denoise: denoise when merging (tprobe merge --denoise), where every probe is there");
+    if (opt.layers && dn)
+        throw Error("--layers with --denoise: the denoiser filters a probe's payload, not its layers; bake the layers without --denoise");
     // Everything that could refuse the result is checked before the tracing starts.
     if (dn) check_denoise_options(*dn);
     std::vector<NamedPath> outputs{{out, "--output"}};
@@ -128,6 +130,7 @@ void print_bake_summary(const std::string& scene_path, const Scene& scene, const
             std::printf("warning    %zu zero-area (degenerate) triangles were dropped\n", scene.degenerate_triangles);
         std::printf("scene      %s (%zu triangles, hash %s)\n", scene_path.c_str(), scene.triangle_count(),
                     vol.meta.at("scene_hash").c_str());
+        if (!vol.layer_names.empty()) std::printf("layers     %s\n", layer_summary(vol).c_str());
         std::printf("probes     spacing %g: %llu candidates, %llu valid, %llu invalid, %llu relocated\n", opt.spacing,
                     (unsigned long long)p.candidates, (unsigned long long)p.valid, (unsigned long long)p.invalid,
                     (unsigned long long)p.relocated);
@@ -242,6 +245,9 @@ The output is checked before any tracing: it must not be the scene or a file the
 nor a device, FIFO or folder, and its folder must take a new file.)");
 
     add_bake_options(cmd, c.get(), common);
+    cmd->add_flag("--layers", c->opt.layers,
+                  "also record each light group's share of every probe, from the same paths (the scene's lights[].group, materials' "
+                  "group, environment.group); query --weights and export --weights relight from them (README, Relighting)");
     cmd->add_option("--shard", c->shard,
                     "bake only shard I of N (I/N, from 0) into a partial bake file at --output; tprobe merge makes the volume from all N")
         ->type_name("I/N");

@@ -4,6 +4,7 @@
 #include <tprobe/error.hpp>
 #include <tprobe/eval/engine_grids.hpp>
 #include <tprobe/export.hpp>
+#include <tprobe/layers.hpp>
 #include <tprobe/output_paths.hpp>
 #include <tprobe/scene.hpp>
 #include <tprobe/volume_io.hpp>
@@ -92,7 +93,7 @@ void export_engine_grids(const std::string& path, const ProbeVolume& vol, const 
 
 Command add_export(CLI::App& app, Common&) {
     struct Settings {
-        std::string in, out, atlas, ktx2, precision = "half", basis = "tl2", decode;
+        std::string in, out, atlas, ktx2, precision = "half", basis = "tl2", decode, weights;
         EngineGridSettings grids;
         int brick = 4, zstd = 0;
         bool quiet = false;
@@ -133,6 +134,9 @@ one of -o, --atlas, --ktx2, --three-grid and --apv-grid, each on its own path.)"
                     "T-vector + the 21 other SH L2 coefficients, 27 scalars, 54 bytes a probe in half; decode sh2; not in the atlas) "
                     "or all (T-vector, zonal, tl2, SH L1 and sh2; decode tl2); docs/representations.md compares them")
         ->check(CLI::IsMember({"tz", "tl2", "tvec", "sh1", "sh2", "all"}));
+    cmd->add_option("--weights", c->weights,
+                    "export the volume relit from its light-group layers (bake --layers): NAME=W,... scales group NAME's light by W "
+                    "(the others 1)");
     cmd->add_option("--decode", c->decode,
                     "the decode the runtime applies by default: " + decode_names() +
                         " (default: tl2 with the tl2 bytes, else sh2 with the sh2 scalars, else tz with the zonal scalar, else " +
@@ -166,7 +170,12 @@ one of -o, --atlas, --ktx2, --three-grid and --apv-grid, each on its own path.)"
                     (dir == c->in || dir == c->out || dir == c->atlas || dir == c->ktx2 || (dir == g.three && dir == g.apv)))
                     throw Error(std::string("export ") + flag + " " + dir +
                                 ": is also another input or output; expected a folder of its own");
-            const ProbeVolume vol = read_volume(c->in);
+            ProbeVolume vol = read_volume(c->in);
+            if (!vol.layer_names.empty() && c->weights.empty() && !c->quiet)
+                std::printf("note       the volume's %zu light-group layers stay in the .vdb: the exported files hold their sum (--weights "
+                            "relights it)\n",
+                            vol.layer_names.size());
+            if (!c->weights.empty()) vol = relight_layers(vol, parse_layer_weights(c->weights, vol.layer_names));
             export_engine_grids(c->in, vol, g, eo.half, c->zstd, c->quiet);
             if (!c->ktx2.empty()) {
                 Ktx2Stats ks;

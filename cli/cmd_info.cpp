@@ -29,6 +29,10 @@ int run_info(const std::string& path) {
     std::printf("  samples: %llu in all; largest Y %g W m^-2\n", (unsigned long long)samples, ymax);
     std::printf(
         "  payload per probe: T-vector 6 floats (7 with its zonal scalar, derived from ZH3's), SH L1 12, ZH3 15, SH L2 27, variances 2\n");
+    if (!vol.layer_names.empty())
+        std::printf("  light-group layers %s; each up to 184 bytes a probe in the .vdb (T-vector, SH L2, variance, exact parts where "
+                    "non-zero)\n",
+                    layer_summary(vol).c_str());
     if (vol.levels > 1) {
         // Bytes per level as the runtime holds them: the level's index grid and its records, in a
         // half-precision export (tprobe export --precision half).

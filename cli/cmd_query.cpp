@@ -4,6 +4,7 @@
 
 #include <tprobe/error.hpp>
 #include <tprobe/eval/query.hpp>
+#include <tprobe/layers.hpp>
 #include <tprobe/volume_io.hpp>
 
 #include <cstdio>
@@ -22,7 +23,7 @@ std::string basis_list() {
 
 Command add_query(CLI::App& app, Common&) {
     struct Settings {
-        std::string volume, at, normal = "0,1,0", basis = basis_name(kDefaultBasis);
+        std::string volume, at, normal = "0,1,0", basis = basis_name(kDefaultBasis), weights;
         bool json = false, no_visibility = false, no_backface = false;
         LookupOptions lookup; // the runtime header's defaults, so both give the same answer
     };
@@ -37,6 +38,9 @@ probes answered.)");
     cmd->add_option("--normal", c->normal, "surface normal X,Y,Z (default 0,1,0)");
     cmd->add_option("--basis", c->basis, "representation and decode: " + basis_list());
     cmd->add_flag("--json", c->json, "print JSON");
+    cmd->add_option("--weights", c->weights,
+                    "relight from the volume's light-group layers (bake --layers): NAME=W,... scales group NAME's light by W (the "
+                    "others 1) before the decode");
     cmd->add_option("--normal-bias", c->lookup.normal_bias,
                     "move the point this many spacings along the normal (default 0.25, as the runtime)")
         ->check(number_in(0, 4));
@@ -44,7 +48,8 @@ probes answered.)");
     cmd->add_flag("--no-visibility", c->no_visibility, "ignore which probes see the point (light leaks through walls; for comparison)");
     return {
         cmd, [c] {
-            const ProbeVolume vol = read_volume(c->volume);
+            ProbeVolume vol = read_volume(c->volume);
+            if (!c->weights.empty()) vol = relight_layers(vol, parse_layer_weights(c->weights, vol.layer_names));
             const Vec3d p = parse_point(c->at, "--at"), n = parse_triple(c->normal, "--normal");
             if (!(length(n) > 0)) throw Error("--normal: expected a non-zero vector, got '" + c->normal + "'");
             LookupOptions lookup = c->lookup;

@@ -194,4 +194,24 @@ void print_table(const std::vector<TableRow>& rows, const std::string& format, c
     }
 }
 
+std::string layer_summary(const ProbeVolume& vol) {
+    std::vector<double> y(vol.layer_names.size(), 0.0);
+    double total = 0;
+    for (const ProbeRecord& p : vol.probes) {
+        const ProbeLayer* l = vol.layers_of(p);
+        if (!p.valid || !l) continue;
+        for (std::size_t g = 0; g < y.size(); ++g)
+            y[g] += double(l[g].t.Y);
+        total += double(p.t.Y);
+    }
+    std::string s = std::to_string(y.size()) + ":";
+    for (std::size_t g = 0; g < y.size(); ++g) {
+        char buf[96];
+        std::snprintf(buf, sizeof buf, "%s %s (%.1f%% of the luma)", g ? "," : "", vol.layer_names[g].c_str(),
+                      total > 0 ? 100.0 * y[g] / total : 0.0);
+        s += buf;
+    }
+    return s;
+}
+
 } // namespace tprobe::cli

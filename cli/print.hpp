@@ -20,6 +20,9 @@
 
 namespace tprobe::cli {
 
+// A volume's light-group layers in one line: each group and its share of the valid probes' luma.
+std::string layer_summary(const ProbeVolume& vol);
+
 Vec3d parse_triple(const std::string& s, const char* what); // "X,Y,Z", finite; else tprobe::Error naming `what`
 // A point: parse_triple within +-limits::kMaxCoordinate (what a ray may start from).
 Vec3d parse_point(const std::string& s, const char* what);

@@ -194,13 +194,25 @@ namespace {
 const std::vector<std::string> kAreas = {"io", "scene", "trace", "bake", "eval"};
 // The public headers each area implements; the rest (core, runtime, errors, limits, the probe
 // volume's data model) any area may include.
-const std::vector<std::pair<std::string, std::string>> kPublicOwner = {
-    {"volume_io.hpp", "io"},          {"export.hpp", "io"},        {"image.hpp", "io"},
-    {"output_paths.hpp", "io"},       {"version.hpp", "io"},       {"scene.hpp", "scene"},
-    {"reference.hpp", "trace"},       {"bake.hpp", "bake"},        {"denoise.hpp", "bake"},
-    {"threads.hpp", "bake"},          {"eval/query.hpp", "eval"},  {"eval/compare.hpp", "eval"},
-    {"eval/compare_env.hpp", "eval"}, {"eval/render.hpp", "eval"}, {"eval/sweep.hpp", "eval"},
-    {"scene_gltf.hpp", "scene"},      {"eval/viewer.hpp", "eval"}, {"eval/engine_grids.hpp", "eval"}};
+const std::vector<std::pair<std::string, std::string>> kPublicOwner = {{"volume_io.hpp", "io"},
+                                                                       {"export.hpp", "io"},
+                                                                       {"image.hpp", "io"},
+                                                                       {"output_paths.hpp", "io"},
+                                                                       {"version.hpp", "io"},
+                                                                       {"scene.hpp", "scene"},
+                                                                       {"reference.hpp", "trace"},
+                                                                       {"bake.hpp", "bake"},
+                                                                       {"denoise.hpp", "bake"},
+                                                                       {"threads.hpp", "bake"},
+                                                                       {"layers.hpp", "bake"},
+                                                                       {"eval/query.hpp", "eval"},
+                                                                       {"eval/compare.hpp", "eval"},
+                                                                       {"eval/compare_env.hpp", "eval"},
+                                                                       {"eval/render.hpp", "eval"},
+                                                                       {"eval/sweep.hpp", "eval"},
+                                                                       {"scene_gltf.hpp", "scene"},
+                                                                       {"eval/viewer.hpp", "eval"},
+                                                                       {"eval/engine_grids.hpp", "eval"}};
 int area_rank(const std::string& area) {
     for (std::size_t k = 0; k < kAreas.size(); ++k)
         if (kAreas[k] == area) return int(k);

@@ -2,15 +2,18 @@
 // split by the group of the emitter that gave it, in the one-path integrator and the wavefront
 // alike, summing to the path's radiance.
 #include "bake_helpers.hpp"
+#include "cli_helpers.hpp"
 #include "trace/integrator.hpp"
 #include "trace/wavefront.hpp"
 
 #include <tprobe/bake.hpp>
 #include <tprobe/scene.hpp>
+#include <tprobe/volume_io.hpp>
 
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -22,32 +25,15 @@ using namespace tprobe;
 
 namespace {
 
-// A room lit by every kind of emitter, in four groups: a sun (its default group), a point light
-// and an emissive quad sharing "lamp", a spot of its own, and an environment map (its default).
+// tprobe_test::every_light_scene in four groups: the sun (its default group), the point light
+// and the emissive quad sharing "lamp", the spot in "spot", the environment map (its default).
 Scene grouped_scene() {
-    Scene s = parse_scene(R"({"materials": {"wall": {"albedo": [0.7, 0.6, 0.5]}, "red": {"albedo": [0.8, 0.1, 0.1], "two_sided": true},
-            "lamp": {"albedo": 0.2, "emission": [6, 5, 4], "group": "lamp"}},
-        "objects": [{"type": "quad", "corner": [-2, 0, 2], "u": [4, 0, 0], "v": [0, 0, -4], "material": "wall"},
-                    {"type": "quad", "corner": [-2, 0, -2], "u": [4, 0, 0], "v": [0, 3, 0], "material": "wall"},
-                    {"type": "quad", "corner": [-2, 0, 2], "u": [0, 0, -4], "v": [0, 3, 0], "material": "red"},
-                    {"type": "quad", "corner": [-0.5, 2.9, -0.5], "u": [1, 0, 0], "v": [0, 0, 1], "material": "lamp"},
-                    {"type": "box", "min": [0.2, 0, 0.2], "max": [0.9, 0.8, 0.9], "material": "wall"}],
-        "lights": [{"type": "directional", "direction": [-0.4, -1, -0.3], "irradiance": [3, 3, 2.5], "angular_radius_deg": 0.27},
-                   {"type": "point", "position": [-1, 1.5, 1], "intensity": [4, 4, 4], "group": "lamp"},
-                   {"type": "spot", "position": [1, 2.5, -1], "direction": [0, -1, 0.2], "intensity": [9, 8, 7], "outer_angle_deg": 40,
-                    "group": "spot"}],
-        "environment": {"type": "constant", "radiance": 1.0},
-        "probes": {"spacing": 0.5}})",
-                          "grouped.json", "./");
-    s.env.kind = Environment::Kind::map; // a map with hot pixels: importance-sampled, escapes looked up late
-    s.env.map = std::make_shared<Image>();
-    s.env.map->width = 64;
-    s.env.map->height = 32;
-    Rng pix(11);
-    for (int i = 0; i < 64 * 32; ++i) {
-        const float bright = i % 97 == 0 ? 40.0f : 1.0f;
-        s.env.map->pixels.push_back(Vec3f{bright * pix.next_float(), bright * pix.next_float(), bright * pix.next_float()});
-    }
+    Scene s = tprobe_test::every_light_scene();
+    s.lights[1].group = "lamp";
+    s.lights[2].group = "spot";
+    for (Material& m : s.materials)
+        if (m.name == "lamp") m.group = "lamp";
+    assign_light_groups(s);
     return s;
 }
 
@@ -288,4 +274,109 @@ TEST_CASE("light groups: a bake's layers sum to its payload, leave it unchanged,
         REQUIRE(same_struct_bits(l->sh, p.sh));
         REQUIRE(same_struct_bits(l->var_luma, p.var_luma));
     }
+}
+
+namespace {
+// The courtyard's scene text with its sun's irradiance and sky's scale set, refinement off (so
+// that both bakes place the same probes: refinement follows the light).
+std::string courtyard_json(double sun, double sky) {
+    std::string s = tprobe_test::read_bytes(tprobe_test::source_path("scenes/sky-courtyard/sky-courtyard.json"));
+    auto replace = [&s](const std::string& from, const std::string& to) {
+        const std::size_t at = s.find(from);
+        REQUIRE(at != std::string::npos);
+        s.replace(at, from.size(), to);
+    };
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "\"irradiance\": [%.17g, %.17g, %.17g]", 95 * sun, 90 * sun, 80 * sun);
+    replace("\"irradiance\": [95, 90, 80]", buf);
+    std::snprintf(buf, sizeof buf, "\"environment\": {\"scale\": %.17g, ", sky);
+    replace("\"environment\": {", buf);
+    replace("\"band\": 1.0}", "\"band\": 1.0, \"refine\": 0}");
+    return s;
+}
+std::array<double, 3> query_rgb(const std::string& args) {
+    const auto r = tprobe_test::run_cli("query " + args);
+    INFO(args << "\n" << r.output);
+    REQUIRE(r.status == 0);
+    std::array<double, 3> e{};
+    REQUIRE(std::sscanf(r.output.c_str(), "%*s %lf %lf %lf", &e[0], &e[1], &e[2]) == 3);
+    return e;
+}
+} // namespace
+
+TEST_CASE("light groups: bake --layers writes the layers to the .vdb, info lists them, and query --weights relights as a fresh bake",
+          "[groups][cli]") {
+    const std::string dir = tprobe_test::temp_dir("light_groups");
+    tprobe_test::write_text(dir + "/court.json", courtyard_json(1, 1));
+    tprobe_test::write_text(dir + "/court-relit.json", courtyard_json(0.3, 1.5));
+    const auto baked = tprobe_test::run_cli("bake " + dir + "/court.json --rays 16 --layers -o " + dir + "/layers.vdb");
+    INFO(baked.output);
+    REQUIRE(baked.status == 0);
+    CHECK(baked.output.find("layers     2: sun (") != std::string::npos);
+    CHECK(baked.output.find(", environment (") != std::string::npos);
+    REQUIRE(tprobe_test::run_cli("bake " + dir + "/court-relit.json --rays 16 -o " + dir + "/fresh.vdb --quiet").status == 0);
+
+    // The file holds the bake's layers bit for bit.
+    const ProbeVolume v = read_volume(dir + "/layers.vdb");
+    REQUIRE(v.layer_names == std::vector<std::string>{"sun", "environment"});
+    BakeOptions o;
+    o.rays = 16;
+    o.layers = true;
+    const ProbeVolume mem = tprobe_test::bake_resolved(load_scene(dir + "/court.json"), o);
+    REQUIRE(mem.probes.size() == v.probes.size());
+    for (std::size_t n = 0; n < v.probes.size(); ++n) {
+        if (!v.probes[n].valid) continue;
+        const ProbeLayer *a = v.layers_of(v.probes[n]), *b = mem.layers_of(mem.probes[n]);
+        REQUIRE(a != nullptr);
+        for (std::size_t g = 0; g < 2; ++g) {
+            REQUIRE(same_struct_bits(a[g].t, b[g].t));
+            REQUIRE(same_struct_bits(a[g].sh, b[g].sh));
+            REQUIRE(same_struct_bits(a[g].var_luma, b[g].var_luma));
+            REQUIRE(same_struct_bits(a[g].delta, b[g].delta));
+        }
+    }
+    ProbeVolume twice = v; // a file whose metadata names a layer the scene format could not is refused by name
+    twice.layer_names = {"sun", "a b"};
+    write_volume(twice, dir + "/twice.vdb");
+    CHECK_THROWS_WITH(read_volume(dir + "/twice.vdb"), Catch::Contains("metadata light_layers 'sun,a b'"));
+    const auto info = tprobe_test::run_cli("info " + dir + "/layers.vdb");
+    CHECK(info.output.find("light-group layers 2: sun (") != std::string::npos);
+
+    // Relit by weights against a bake under those intensities: the same paths, so the same light
+    // but for float rounding, at points in the sun, in shadow and under the walls.
+    double worst = 0;
+    for (const char* at : {"0,0.5,4", "1.5,0.5,-3", "-7.5,1,0", "6,2,-6", "0,4,0"}) {
+        const std::string q = std::string(" --at ") + at + " --normal 0,1,0";
+        const auto relit = query_rgb(dir + "/layers.vdb" + q + " --weights sun=0.3,environment=1.5");
+        const auto fresh = query_rgb(dir + "/fresh.vdb" + q);
+        const auto plain = query_rgb(dir + "/layers.vdb" + q);
+        for (int c = 0; c < 3; ++c)
+            worst = std::max(worst, std::fabs(relit[c] - fresh[c]) / std::max(1e-9, fresh[c]));
+        CHECK(std::fabs(plain[0] - relit[0]) > 0.05 * plain[0]); // the weights change the answer
+    }
+    std::printf("light groups: query --weights sun=0.3,environment=1.5 against a fresh bake at those intensities: worst relative "
+                "difference %.2e over 5 points\n",
+                worst);
+    CHECK(worst < 1e-3);
+    // The weights' names and numbers are checked; a volume without layers is refused by name.
+    const auto bad_name = tprobe_test::run_cli("query " + dir + "/layers.vdb --at 0,1,0 --weights moon=2");
+    CHECK(bad_name.status != 0);
+    CHECK(bad_name.output.find("moon=2") != std::string::npos);
+    CHECK(bad_name.output.find("sun, environment") != std::string::npos);
+    const auto bad_number = tprobe_test::run_cli("query " + dir + "/layers.vdb --at 0,1,0 --weights sun=x");
+    CHECK(bad_number.status != 0);
+    CHECK(bad_number.output.find("not a finite number") != std::string::npos);
+    const auto none = tprobe_test::run_cli("query " + dir + "/fresh.vdb --at 0,1,0 --weights sun=2");
+    CHECK(none.status != 0);
+    CHECK(none.output.find("no light-group layers") != std::string::npos);
+    const auto denoised = tprobe_test::run_cli("bake " + dir + "/court.json --rays 4 --layers --denoise -o " + dir + "/d.vdb");
+    CHECK(denoised.status != 0);
+    CHECK(denoised.output.find("--layers with --denoise") != std::string::npos);
+    const auto filter = tprobe_test::run_cli("denoise " + dir + "/layers.vdb -o " + dir + "/d.vdb");
+    CHECK(filter.status != 0);
+    CHECK(filter.output.find("light-group layers") != std::string::npos);
+    // export --weights: the relit volume exported (its runtime answers the relit query's).
+    const auto exported = tprobe_test::run_cli("export " + dir + "/layers.vdb --weights sun=0.3,environment=1.5 -o " + dir + "/relit.nvdb");
+    INFO(exported.output);
+    CHECK(exported.status == 0);
 }

@@ -40,6 +40,17 @@ struct NeighbourOffsets {
 
 constexpr int kMaxLevels = 8;
 
+// At most this many light groups in a scene (Scene::light_groups), each a layer of a bake that
+// records them. A group's name names its layer in files and on command lines (--weights NAME=W):
+// 1 to 64 letters, digits, '_' and '-'.
+constexpr int kMaxLightGroups = 8;
+inline bool valid_light_group_name(const std::string& n) {
+    if (n.empty() || n.size() > 64) return false;
+    for (char c : n)
+        if (!((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-')) return false;
+    return true;
+}
+
 // One light group's share of a probe (a layer, BakeOptions::layers): the linear parts of its
 // payload, traced from the probe's own paths. A probe's layers sum to its t, sh and delta parts
 // within float rounding; relit with weights w_g, sum w_g layer_g is the probe under those

@@ -6,6 +6,7 @@
 
 #include "core/vec3.hpp"
 #include "image.hpp"
+#include "probe_volume.hpp" // kMaxLightGroups
 
 #include <cstdint>
 #include <memory>
@@ -112,8 +113,6 @@ struct Scene {
     void probe_bounds(Vec3d& lo, Vec3d& hi) const;
 };
 
-// At most this many light groups (each a layer of a bake that records them).
-constexpr int kMaxLightGroups = 8;
 // Names every emitter's group (the defaults: "sun" for directional lights, "environment" for a
 // non-black environment, "default" for the other lights and emissive materials) and sets the
 // group indices and Scene::light_groups. Throws tprobe::Error past kMaxLightGroups groups.

@@ -28,8 +28,12 @@
 //   delta_tvec_ycocg Vec3s   active only where non-zero; optional, absent reads as zero
 //   delta_emitters_tvec_v, delta_emitters_tvec_ycocg  Vec3s  its emitters' share
 //                            (ProbeRecord::delta_emitters), the same way
+//   layer_<G>_tvec_v, _tvec_ycocg, _sh_c0 .. _sh_c8, _variance_luma, _delta_tvec_v, _delta_tvec_ycocg,
+//   _delta_emitters_tvec_v, _delta_emitters_tvec_ycocg: light group G's layer (ProbeLayer), for
+//                            each G of the light_layers metadata; its exact parts as the payload's
 // File metadata: tprobe_format_version, tprobe_version, units, decode, bake settings, scene hash,
-// probe_levels and probe_level_ratio (absent: one level). Format 4 files (one level) are read too.
+// probe_levels and probe_level_ratio (absent: one level), light_layers (the layers' groups, comma-
+// separated, in order; absent: no layers). Format 4 files (one level) are read too.
 #pragma once
 
 #include "probe_volume.hpp"

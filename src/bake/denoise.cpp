@@ -673,6 +673,9 @@ VariancePooling parse_variance_pooling(const std::string& s) {
 
 void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats& stats) {
     check_denoise_options(opt);
+    if (!vol.layer_names.empty())
+        throw Error("denoise: the volume has light-group layers, which the filter does not blend with its payload; denoise a "
+                    "volume baked without --layers");
     const ProbeVolume& in = vol; // the topology and flags the filter reads; only payloads change
     const size_t n = in.probes.size();
     const UnitSteps steps = unit_steps(in);

@@ -244,8 +244,80 @@ void set_delta_value(ProbeRecord& p, int g, const openvdb::Vec3s& v) {
         d.Y = v.x(), d.Co = v.y(), d.Cg = v.z();
 }
 
-// Grid g (0 .. kGridsPerLevel - 1) of a level, built from the records.
+// A light-group layer's grids (ProbeVolume::layer_names): "layer_<group>_" and one of these, per
+// level; the exact parts only where non-zero, as the payload's.
+constexpr int kLayerGrids = 16;
+const char* const kLayerGridFields[kLayerGrids] = {"tvec_v",
+                                                   "tvec_ycocg",
+                                                   "sh_c0",
+                                                   "sh_c1",
+                                                   "sh_c2",
+                                                   "sh_c3",
+                                                   "sh_c4",
+                                                   "sh_c5",
+                                                   "sh_c6",
+                                                   "sh_c7",
+                                                   "sh_c8",
+                                                   "variance_luma",
+                                                   "delta_tvec_v",
+                                                   "delta_tvec_ycocg",
+                                                   "delta_emitters_tvec_v",
+                                                   "delta_emitters_tvec_ycocg"};
+std::string layer_grid_name(const std::string& group, int field) {
+    return "layer_" + group + "_" + kLayerGridFields[field];
+}
+openvdb::Vec3s layer_vec3(const ProbeLayer& l, int field) {
+    if (field == 0) return to_vdb(l.t.v);
+    if (field == 1) return openvdb::Vec3s(l.t.Y, l.t.Co, l.t.Cg);
+    if (field < 11) return to_vdb(l.sh.c[field - 2]);
+    const TVectorf& d = field < 14 ? l.delta : l.delta_emitters;
+    return field % 2 == 0 ? to_vdb(d.v) : openvdb::Vec3s(d.Y, d.Co, d.Cg);
+}
+void set_layer_vec3(ProbeLayer& l, int field, const openvdb::Vec3s& v) {
+    if (field == 0)
+        l.t.v = from_vdb(v);
+    else if (field == 1)
+        l.t.Y = v.x(), l.t.Co = v.y(), l.t.Cg = v.z();
+    else if (field < 11)
+        l.sh.c[field - 2] = from_vdb(v);
+    else {
+        TVectorf& d = field < 14 ? l.delta : l.delta_emitters;
+        if (field % 2 == 0)
+            d.v = from_vdb(v);
+        else
+            d.Y = v.x(), d.Co = v.y(), d.Cg = v.z();
+    }
+}
+bool layer_finite(const ProbeLayer& l) {
+    bool finite = std::isfinite(l.var_luma);
+    for (int f = 0; f < kLayerGrids; ++f)
+        if (f != 11)
+            finite =
+                finite && std::isfinite(layer_vec3(l, f).x()) && std::isfinite(layer_vec3(l, f).y()) && std::isfinite(layer_vec3(l, f).z());
+    return finite;
+}
+int grids_per_level(const ProbeVolume& v) {
+    return kGridsPerLevel + kLayerGrids * int(v.layer_names.size());
+}
+
+// Layer grid g (0 .. kLayerGrids * layers - 1) of a level.
+openvdb::GridBase::Ptr make_layer_grid(const ProbeVolume& v, int l, int g) {
+    const int layer = g / kLayerGrids, field = g % kLayerGrids;
+    const std::string name = layer_grid_name(v.layer_names[std::size_t(layer)], field);
+    const ProbeLayer none{};
+    auto of = [&v, layer, &none](const ProbeRecord& p) -> const ProbeLayer& {
+        const ProbeLayer* ls = v.layers_of(p);
+        return ls ? ls[layer] : none;
+    };
+    if (field == 11) return level_grid<openvdb::FloatGrid>(v, l, name, "(W m^-2)^2", [&](const ProbeRecord& p) { return of(p).var_luma; });
+    const char* units = field < 2 ? "W m^-2" : field < 11 ? "W m^-2 sr^-1 (SH coefficient)" : "W m^-2 (the exact part)";
+    return level_grid<openvdb::Vec3SGrid>(
+        v, l, name, units, [&](const ProbeRecord& p) { return layer_vec3(of(p), field); }, field >= 12);
+}
+
+// Grid g (0 .. grids_per_level - 1) of a level, built from the records.
 openvdb::GridBase::Ptr make_level_grid(const ProbeVolume& v, int l, int g) {
+    if (g >= kGridsPerLevel) return make_layer_grid(v, l, g - kGridsPerLevel);
     using openvdb::FloatGrid;
     using openvdb::Int32Grid;
     using openvdb::Vec3SGrid;
@@ -305,6 +377,8 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
                         ": a light, emitter or environment is too bright for the volume's float storage "
                         "(or too close to a probe); scale the scene's radiance down. Nothing was written");
         }
+    for (const ProbeLayer& l : vol.layer_pool)
+        if (!layer_finite(l)) throw Error(path + ": a light-group layer holds a NaN or infinite value; nothing was written");
     openvdb::initialize();
     openvdb::MetaMap meta;
     for (const auto& kv : vol.meta)
@@ -312,13 +386,19 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
     meta.insertMeta("tprobe_format_version", openvdb::StringMetadata(std::to_string(kVolumeFormatVersion)));
     meta.insertMeta("probe_levels", openvdb::StringMetadata(std::to_string(vol.levels)));
     meta.insertMeta("probe_level_ratio", openvdb::StringMetadata(std::to_string(vol.level_ratio)));
+    if (!vol.layer_names.empty()) {
+        std::string names;
+        for (const std::string& n : vol.layer_names)
+            names += (names.empty() ? "" : ",") + n;
+        meta.insertMeta("light_layers", openvdb::StringMetadata(names));
+    }
     OutputFile out(path);
     {
         std::ostream os(&out.stream_buffer());
         try {
-            ArchiveWriter().write_to(os, std::int32_t(vol.levels * kGridsPerLevel), meta, [&](std::int32_t n) {
-                return make_level_grid(vol, int(n / kGridsPerLevel), int(n % kGridsPerLevel));
-            });
+            const int per_level = grids_per_level(vol);
+            ArchiveWriter().write_to(os, std::int32_t(vol.levels * per_level), meta,
+                                     [&](std::int32_t n) { return make_level_grid(vol, int(n / per_level), int(n % per_level)); });
         } catch (const std::exception& e) {
             out.check_stream(); // a failed write is the cause the user needs to see
             throw Error(path + ": cannot write volume: " + e.what());
@@ -448,12 +528,49 @@ void read_level(openvdb::io::File& file, const openvdb::GridPtrVecPtr& heads, in
         read_field<Vec3SGrid>(file, name(kDeltaGridNames[g]), path, first, last,
                               [g](ProbeRecord& p, const openvdb::Vec3s& v) { set_delta_value(p, g, v); });
     }
+    // The layers: every grid of every layer the metadata names (their exact parts may be absent:
+    // all zero).
+    const std::size_t K = vol.layer_names.size();
+    vol.add_layer_slots(first, std::size_t(last - first));
+    for (std::size_t layer = 0; layer < K; ++layer)
+        for (int f = 0; f < kLayerGrids; ++f) {
+            const std::string grid = name(layer_grid_name(vol.layer_names[layer], f));
+            auto at = [&vol, K, layer](ProbeRecord& p) -> ProbeLayer& { return vol.layer_pool[std::size_t(p.layer_slot) * K + layer]; };
+            if (f >= 12 && !present(grid)) continue;
+            if (f == 11) {
+                get_grid<FloatGrid>(heads, grid, path);
+                read_field<FloatGrid>(file, grid, path, first, last, [&](ProbeRecord& p, float v) { at(p).var_luma = v; });
+            } else {
+                get_grid<Vec3SGrid>(heads, grid, path);
+                read_field<Vec3SGrid>(file, grid, path, first, last,
+                                      [&](ProbeRecord& p, const openvdb::Vec3s& v) { set_layer_vec3(at(p), f, v); });
+            }
+        }
+    for (std::size_t s = vol.layer_pool.size() - std::size_t(last - first) * K; s < vol.layer_pool.size(); ++s)
+        if (!layer_finite(vol.layer_pool[s])) throw Error(path + ": a light-group layer holds a NaN or infinite value");
     for (const ProbeRecord* q = first; q != last; ++q) {
         const ProbeRecord& p = *q;
         if (!record_finite(p))
             throw Error(path + ": probe (" + std::to_string(p.i) + ", " + std::to_string(p.j) + ", " + std::to_string(p.k) +
                         ") holds a NaN or infinite value");
     }
+}
+
+// The light_layers metadata: comma-separated group names (scene.hpp's rule), each once, at most
+// kMaxLightGroups.
+std::vector<std::string> parse_layer_names(const std::string& text, const std::string& path) {
+    std::vector<std::string> names;
+    std::size_t at = 0;
+    while (at <= text.size()) {
+        const std::size_t comma = std::min(text.find(',', at), text.size());
+        const std::string n = text.substr(at, comma - at);
+        if (!valid_light_group_name(n) || std::find(names.begin(), names.end(), n) != names.end() || int(names.size()) == kMaxLightGroups)
+            throw Error(path + ": metadata light_layers '" + text + "': expected 1 to " + std::to_string(kMaxLightGroups) +
+                        " distinct light-group names (letters, digits, '_', '-') separated by commas");
+        names.push_back(n);
+        at = comma + 1;
+    }
+    return names;
 }
 
 int level_setting(const ProbeVolume& vol, const std::string& key, int fallback, int lo, int hi, const std::string& path) {
@@ -506,6 +623,10 @@ ProbeVolume read_volume(const std::string& path) {
     vol.level_ratio = level_setting(vol, "probe_level_ratio", 3, 2, 4, path);
     vol.meta.erase("probe_levels");
     vol.meta.erase("probe_level_ratio");
+    if (const auto it = vol.meta.find("light_layers"); it != vol.meta.end()) {
+        vol.layer_names = parse_layer_names(it->second, path);
+        vol.meta.erase(it);
+    }
     // Room for every level's records at once: growing the vector level by level would copy it, two
     // copies for a moment. The counts come from the grids' statistics metadata, so they are only a
     // hint (read_level reserves what it finds), bounded by what a file of this size can hold.

@@ -94,14 +94,11 @@ Mat4 parse_transform(const JsonNode& n) {
     return multiply(t, multiply(r, s));
 }
 
-// A light group's name: it names a bake's layer in files and on command lines (query --weights
-// NAME=W), so letters, digits, '_' and '-', at most 64.
+// A light group's name (valid_light_group_name: it names a bake's layer in files and on command
+// lines).
 std::string group_name(const JsonNode& n) {
     const std::string g = n.string();
-    const bool ok = !g.empty() && g.size() <= 64 && std::all_of(g.begin(), g.end(), [](char c) {
-        return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-';
-    });
-    if (!ok) n.fail("expected a light group's name: 1 to 64 letters, digits, '_' or '-', got \"" + g + "\"");
+    if (!valid_light_group_name(g)) n.fail("expected a light group's name: 1 to 64 letters, digits, '_' or '-', got \"" + g + "\"");
     return g;
 }
 

@@ -3,7 +3,7 @@
 // atlas_webgl.glsl reads them), the atlas header as a uniform array, and every probe's record
 // (probes.bin, viewer.hpp) for the spheres and the picker.
 import * as THREE from 'three';
-import { parseKtx2 } from './ktx2.js';
+import { KTX2_FORMATS, parseKtx2 } from './ktx2.js';
 
 // Layout constants, each checked against its source by tests/test_viewer.cpp.
 export const WORDS_PER_ROW = 4096; // atlas_webgl.glsl's TPROBE_WEBGL_ROW
@@ -58,17 +58,10 @@ function texture3d(ktx, name) {
   return tex;
 }
 
-// One texel of zeros in an unsigned-integer format of 2 or 4 channels.
-function placeholderTexture(channels, internalFormat) {
-  const tex = new THREE.Data3DTexture(new Uint32Array(channels), 1, 1, 1);
-  tex.format = channels === 2 ? THREE.RGIntegerFormat : THREE.RGBAIntegerFormat;
-  tex.type = THREE.UnsignedIntType;
-  tex.internalFormat = internalFormat;
-  tex.minFilter = tex.magFilter = THREE.NearestFilter;
-  tex.generateMipmaps = false;
-  tex.unpackAlignment = 1;
-  tex.needsUpdate = true;
-  return tex;
+// One texel of zeros in RG32UI (VkFormat 101) or RGBA32UI (107).
+function placeholderTexture(vkFormat) {
+  const format = KTX2_FORMATS[vkFormat];
+  return texture3d({ format, data: new Uint32Array(format.channels), width: 1, height: 1, depth: 1 }, `placeholder ${format.name}`);
 }
 
 // uint32 words as an R32UI 2D texture of WORDS_PER_ROW columns.
@@ -158,7 +151,7 @@ export async function loadProbes(base, descriptorName, uploaded = () => {}, with
     loadTl2,
     // What tl2's samplers hold until then: WebGL2 checks every sampler's texture type at each draw,
     // read or not.
-    tl2Placeholders: [placeholderTexture(4, 'RGBA32UI'), placeholderTexture(2, 'RG32UI')],
+    tl2Placeholders: [placeholderTexture(107), placeholderTexture(101)],
   };
 }
 

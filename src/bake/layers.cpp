@@ -1,0 +1,78 @@
+#include "tprobe/layers.hpp"
+
+#include "tprobe/core/sh.hpp"
+#include "tprobe/error.hpp"
+
+#include <cmath>
+#include <cstdlib>
+
+namespace tprobe {
+
+ProbeVolume relight_layers(const ProbeVolume& vol, const std::vector<double>& weights) {
+    const std::size_t K = vol.layer_names.size();
+    if (K == 0) throw Error("relight: the volume has no light-group layers (bake it with --layers)");
+    if (weights.size() != K) throw Error("relight: " + std::to_string(weights.size()) + " weights for " + std::to_string(K) + " layers");
+    for (double w : weights)
+        if (!std::isfinite(w)) throw Error("relight: a weight is not a finite number");
+    ProbeVolume out = vol;
+    out.layer_names.clear();
+    out.layer_pool.clear();
+    out.layer_pool.shrink_to_fit();
+    for (ProbeRecord& p : out.probes) {
+        const ProbeLayer* layers = vol.layers_of(p);
+        p.layer_slot = ProbeRecord::kNoLayers;
+        if (!layers) continue;
+        TVectord t{}, delta{}, emitters{};
+        SHL2RGB<double> sh{};
+        double var = 0;
+        for (std::size_t g = 0; g < K; ++g) {
+            const ProbeLayer& l = layers[g];
+            const double w = weights[g];
+            accumulate(t, l.t.cast<double>(), w);
+            accumulate(delta, l.delta.cast<double>(), w);
+            accumulate(emitters, l.delta_emitters.cast<double>(), w);
+            for (int c = 0; c < 9; ++c)
+                sh.c[c] += Vec3d(l.sh.c[c]) * w;
+            var += w * w * double(l.var_luma);
+        }
+        p.t = t.cast<float>();
+        p.sh = sh.cast<float>();
+        p.zh3_zonal = Vec3f(zh3_from_l2(sh).zonal);
+        p.delta = delta.cast<float>();
+        p.delta_emitters = emitters.cast<float>();
+        p.var_luma = float(var);
+    }
+    return out;
+}
+
+std::vector<double> parse_layer_weights(const std::string& text, const std::vector<std::string>& names) {
+    if (names.empty()) throw Error("weights: the volume has no light-group layers (bake it with --layers)");
+    std::vector<double> w(names.size(), 1.0);
+    std::vector<bool> named(names.size(), false);
+    std::size_t at = 0;
+    while (at < text.size()) {
+        const std::size_t comma = std::min(text.find(',', at), text.size());
+        const std::string entry = text.substr(at, comma - at);
+        const std::size_t eq = entry.find('=');
+        const std::string name = entry.substr(0, eq);
+        std::size_t g = 0;
+        while (g < names.size() && names[g] != name)
+            ++g;
+        std::string layers;
+        for (const std::string& n : names)
+            layers += (layers.empty() ? "" : ", ") + n;
+        if (eq == std::string::npos || g == names.size())
+            throw Error("weights '" + entry + "': expected NAME=WEIGHT with NAME one of the volume's layers (" + layers + ")");
+        if (named[g]) throw Error("weights: layer " + name + " is named twice");
+        const std::string value = entry.substr(eq + 1);
+        char* end = nullptr;
+        const double x = std::strtod(value.c_str(), &end);
+        if (value.empty() || end != value.c_str() + value.size() || !std::isfinite(x))
+            throw Error("weights '" + entry + "': the weight is not a finite number");
+        w[g] = x, named[g] = true;
+        at = comma + 1;
+    }
+    return w;
+}
+
+} // namespace tprobe
