@@ -52,8 +52,6 @@ int run_bake(const BakeCommand& c, const Baker& baker) {
     const bool sharded = !c.shard.empty();
     const ShardSpec shard = sharded ? parse_shard(c.shard) : ShardSpec{};
     if (sharded && dn) throw Error("--shard with --denoise: denoise when merging (tprobe merge --denoise), where every probe is there");
-    if (opt.layers && dn)
-        throw Error("--layers with --denoise: the denoiser filters a probe's payload, not its layers; bake the layers without --denoise");
     // Everything that could refuse the result is checked before the tracing starts.
     if (dn) check_denoise_options(*dn);
     std::vector<NamedPath> outputs{{out, "--output"}};

@@ -7,6 +7,7 @@
 #include "trace/wavefront.hpp"
 
 #include <tprobe/bake.hpp>
+#include <tprobe/denoise.hpp>
 #include <tprobe/scene.hpp>
 #include <tprobe/volume_io.hpp>
 
@@ -369,14 +370,41 @@ TEST_CASE("light groups: bake --layers writes the layers to the .vdb, info lists
     const auto none = tprobe_test::run_cli("query " + dir + "/fresh.vdb --at 0,1,0 --weights sun=2");
     CHECK(none.status != 0);
     CHECK(none.output.find("no light-group layers") != std::string::npos);
-    const auto denoised = tprobe_test::run_cli("bake " + dir + "/court.json --rays 4 --layers --denoise -o " + dir + "/d.vdb");
-    CHECK(denoised.status != 0);
-    CHECK(denoised.output.find("--layers with --denoise") != std::string::npos);
-    const auto filter = tprobe_test::run_cli("denoise " + dir + "/layers.vdb -o " + dir + "/d.vdb");
-    CHECK(filter.status != 0);
-    CHECK(filter.output.find("light-group layers") != std::string::npos);
     // export --weights: the relit volume exported (its runtime answers the relit query's).
     const auto exported = tprobe_test::run_cli("export " + dir + "/layers.vdb --weights sun=0.3,environment=1.5 -o " + dir + "/relit.nvdb");
     INFO(exported.output);
     CHECK(exported.status == 0);
+}
+
+TEST_CASE("light groups: the denoiser filters each layer with the payload's own taps, so the layers still sum to it", "[groups][denoise]") {
+    Scene two = load_scene(tprobe_test::source_path("scenes/two-rooms/two-rooms.json"));
+    two.lights[0].group = "lamp";
+    assign_light_groups(two);
+    for (const Scene* s : {&two}) {
+        const ProbeVolume plain = bake_layers(*s, 16, false), layered = bake_layers(*s, 16, true);
+        DenoiseOptions dn;
+        DenoiseStats st_plain, st_layered;
+        const ProbeVolume a = denoise(plain, dn, st_plain), b = denoise(layered, dn, st_layered);
+        CHECK(st_layered.filtered == st_plain.filtered);
+        CHECK(st_layered.filled == st_plain.filled);
+        std::size_t changed = 0;
+        double sh_moved = 0;
+        for (std::size_t n = 0; n < a.probes.size(); ++n) {
+            // The layers change nothing the filter does to the T-vector. The SH of the exact part
+            // the filter sets aside is each group's own model (exact for one delta light a group)
+            // rather than one model of all of them: the SH moves by a little.
+            REQUIRE(same_struct_bits(a.probes[n].t, b.probes[n].t));
+            if (a.probes[n].valid)
+                for (int c = 0; c < 9; ++c)
+                    sh_moved = std::max(sh_moved, double(length(a.probes[n].sh.c[c] - b.probes[n].sh.c[c])) /
+                                                      std::max(1e-9, double(length(a.probes[n].sh.c[0]))));
+            if (b.probes[n].valid) changed += !same_struct_bits(b.layers_of(b.probes[n])[0].t, layered.layers_of(layered.probes[n])[0].t);
+        }
+        CHECK(changed > 100); // and the layers were filtered
+        const double worst = worst_layer_sum_difference(b);
+        std::printf("light groups, two-rooms denoised: worst |sum of layers - payload| %.2e of Y (or SH c0); the payload's SH moved by "
+                    "at most %.2e of c0 against a bake without layers\n",
+                    worst, sh_moved);
+        CHECK(worst < 1e-5);
+    }
 }

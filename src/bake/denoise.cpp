@@ -29,6 +29,62 @@ struct Payload {
     float var_v = 0; // trace variance of the mean of v (measured, or the T-only bound): direction weight
 };
 
+// A probe's light-group layer as the filter blends it (ProbeLayer's payload): the layers take
+// the payload's taps and weights, so the denoised layers sum to the denoised payload.
+struct LayerPayload {
+    TVectorf t{};
+    SHL2RGB<float> sh{};
+    float var = 0;
+};
+
+// The layers of every probe (by probe index, then layer) in and out of the filter, with each
+// probe's exact part (its layer's delta) out while it filters, as ExactParts does the payload's.
+class LayerPayloads {
+  public:
+    explicit LayerPayloads(const ProbeVolume& vol) : K_(vol.layer_names.size()) {
+        if (!K_) return;
+        data_.resize(vol.probes.size() * K_);
+        for (size_t i = 0; i < vol.probes.size(); ++i) {
+            const ProbeLayer* l = vol.layers_of(vol.probes[i]);
+            for (size_t g = 0; l && g < K_; ++g)
+                data_[i * K_ + g] = {l[g].t, l[g].sh, l[g].var_luma};
+        }
+    }
+    size_t layers() const { return K_; }
+    LayerPayload* at(size_t i) { return data_.data() + i * K_; }
+    const LayerPayload* at(size_t i) const { return data_.data() + i * K_; }
+    // Adds sign times each valid probe's layers' exact parts (their SH rebuilt from the T-vector).
+    void move_exact(const ProbeVolume& vol, float sign) {
+        for (size_t i = 0; K_ && i < vol.probes.size(); ++i) {
+            const ProbeLayer* l = vol.layers_of(vol.probes[i]);
+            if (!vol.probes[i].valid || !l) continue;
+            for (size_t g = 0; g < K_; ++g) {
+                const TVectorf& d = l[g].delta;
+                if (d.Y == 0 && d.Co == 0 && d.Cg == 0 && d.v == Vec3f{}) continue;
+                const SHL2RGB<float> sh = delta_light_sh(d);
+                LayerPayload& x = data_[i * K_ + g];
+                accumulate(x.t, d, sign);
+                for (int c = 0; c < 9; ++c)
+                    x.sh.c[c] += sh.c[c] * sign;
+            }
+        }
+    }
+    // Writes the filtered layers back into the volume's pool.
+    void store(ProbeVolume& vol) const {
+        for (size_t i = 0; K_ && i < vol.probes.size(); ++i) {
+            const ProbeRecord& p = vol.probes[i];
+            if (p.layer_slot == ProbeRecord::kNoLayers) continue;
+            ProbeLayer* l = &vol.layer_pool[size_t(p.layer_slot) * K_];
+            for (size_t g = 0; g < K_; ++g)
+                l[g].t = data_[i * K_ + g].t, l[g].sh = data_[i * K_ + g].sh, l[g].var_luma = data_[i * K_ + g].var;
+        }
+    }
+
+  private:
+    size_t K_;
+    std::vector<LayerPayload> data_;
+};
+
 // The weight of unit step b in the 3x3x3 poolings: (1/4, 1/2, 1/4) per axis (the centre's is 1/8).
 double open_step_weight(int b) {
     static const NeighbourOffsets nb;
@@ -222,7 +278,7 @@ class ExactParts {
         emitter_.resize(parts_.size());
         index_.assign(n, -1);
         for (size_t k = 0; k < parts_.size(); ++k) {
-            emitter_[k].sh = delta_light_sh(vol.probes[parts_[k].probe].delta_emitters);
+            emitter_[k].sh = exact_sh(vol, vol.probes[parts_[k].probe], true);
             emitter_[k].zonal = zh3_zonal_along(emitter_[k].sh, parts_[k].axis);
             index_[parts_[k].probe] = std::int32_t(k);
         }
@@ -232,7 +288,7 @@ class ExactParts {
         tbb::parallel_for(tbb::blocked_range<size_t>(0, parts_.size(), 1024), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t k = r.begin(); k != r.end(); ++k) {
                 ProbeRecord& p = vol.probes[parts_[k].probe];
-                const SHL2RGB<float> sh = delta_light_sh(p.delta);
+                const SHL2RGB<float> sh = exact_sh(vol, p, false);
                 const Vec3f zonal = zh3_zonal_along(sh, parts_[k].axis);
                 accumulate(p.t, p.delta, sign);
                 for (int c = 0; c < 9; ++c)
@@ -263,6 +319,20 @@ class ExactParts {
                 sh.c[c] += emitter_[size_t(kp)].sh.c[c] * -w;
             zonal += emitter_[size_t(kp)].zonal * -w;
         }
+    }
+
+    // The SH the filter takes out with an exact part (or, `emitters`, with its emitters' share):
+    // rebuilt from its T-vector (delta_light_sh), or with light-group layers the sum of each
+    // layer's, which is exact for one delta light per group, and what the layers' filter takes
+    // out of theirs (LayerPayloads::move_exact): the filter is linear, so the filtered layers
+    // sum to the filtered payload.
+    static SHL2RGB<float> exact_sh(const ProbeVolume& vol, const ProbeRecord& p, bool emitters) {
+        const ProbeLayer* l = vol.layers_of(p);
+        if (!l) return delta_light_sh(emitters ? p.delta_emitters : p.delta);
+        SHL2RGB<float> s{};
+        for (size_t g = 0; g < vol.layer_names.size(); ++g)
+            s += delta_light_sh(emitters ? l[g].delta_emitters : l[g].delta);
+        return s;
     }
 
   private:
@@ -317,10 +387,13 @@ void pool_variances(const ProbeVolume& in, const RecordPayloads& records, const 
 // Dilation: invalid probes take the B3-weighted mean of valid unit-step neighbours.
 void fill_invalid_probes(ProbeVolume& vol, const UnitSteps& steps, DenoiseStats& stats) {
     static const NeighbourOffsets nb;
+    const size_t K = vol.layer_names.size();
+    std::vector<LayerPayload> layer_acc(K);
     for (size_t i = 0; i < vol.probes.size(); ++i) {
         ProbeRecord& p = vol.probes[i];
         if (p.valid) continue;
         Payload acc;
+        std::fill(layer_acc.begin(), layer_acc.end(), LayerPayload{});
         float wsum = 0;
         for (int bdir = 0; bdir < 26; ++bdir) {
             const std::int32_t q = steps.next[i * 26 + size_t(bdir)];
@@ -332,11 +405,23 @@ void fill_invalid_probes(ProbeVolume& vol, const UnitSteps& steps, DenoiseStats&
                 acc.sh.c[k] += o.sh.c[k] * w;
             acc.zh3 += o.zh3_zonal * w;
             wsum += w;
+            if (const ProbeLayer* ol = vol.layers_of(o))
+                for (size_t g = 0; g < K; ++g) {
+                    accumulate(layer_acc[g].t, ol[g].t, w);
+                    for (int k = 0; k < 9; ++k)
+                        layer_acc[g].sh.c[k] += ol[g].sh.c[k] * w;
+                }
         }
         if (!(wsum > 0)) continue;
         p.t = scale(acc.t, 1.0f / wsum);
         p.sh = acc.sh * (1.0f / wsum);
         p.zh3_zonal = acc.zh3 * (1.0f / wsum);
+        if (p.layer_slot != ProbeRecord::kNoLayers)
+            for (size_t g = 0; g < K; ++g) {
+                ProbeLayer& l = vol.layer_pool[size_t(p.layer_slot) * K + g];
+                l.t = scale(layer_acc[g].t, 1.0f / wsum);
+                l.sh = layer_acc[g].sh * (1.0f / wsum);
+            }
         p.filled = true;
         ++stats.filled;
     }
@@ -389,6 +474,8 @@ class AtrousFilter {
         if (it < opt_.research.guide_passes) guide_ = make_guide(a);
     }
     void clear_guide() { guide_.clear(); }
+    // The layers the next pass reads and writes (never the same), blended with the payload's taps.
+    void set_layers(const LayerPayloads* from, LayerPayloads* to) { layers_from_ = from, layers_to_ = to; }
     // One a-trous pass from `a` into `b` (b never aliases a).
     template <typename Src, typename Dst> void pass(int it, const Src& a, const Dst& b) const {
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n_, 64), [&](const tbb::blocked_range<size_t>& r) {
@@ -570,10 +657,45 @@ class AtrousFilter {
     }
     // Probe i's output of pass `it`: its taps, the fits, the blend of every payload and the
     // variance carried through (Var' = sum f_q^2 Var_q for the final kernel f).
+    // The layers of probe i from its final taps (wsum their weights' sum): each layer's tap as the
+    // payload's, its `total` taps with the layer's own share of E_q - E_p.
+    void filter_layers(size_t i, const Tap* taps, int nt, float wsum) const {
+        const size_t K = layers_from_->layers();
+        LayerPayload* out = layers_to_->at(i);
+        const ProbeLayer* lp = in_.layers_of(in_.probes[i]);
+        for (size_t g = 0; g < K; ++g) {
+            LayerPayload acc;
+            float w2var = 0;
+            for (int t = 0; t < nt; ++t) {
+                const size_t o = taps[t].q;
+                const float w = taps[t].w;
+                const LayerPayload& x = layers_from_->at(o)[g];
+                accumulate(acc.t, x.t, w);
+                for (int k = 0; k < 9; ++k)
+                    acc.sh.c[k] += x.sh.c[k] * w;
+                w2var += w * w * x.var;
+                if (taps[t].total) { // E_q - E_p of this layer, its SH rebuilt as ExactParts does
+                    const ProbeLayer* lq = in_.layers_of(in_.probes[o]);
+                    TVectorf d = lq[g].delta_emitters;
+                    accumulate(d, lp[g].delta_emitters, -1.0f);
+                    accumulate(acc.t, d, w);
+                    const SHL2RGB<float> sq = delta_light_sh(lq[g].delta_emitters), sp = delta_light_sh(lp[g].delta_emitters);
+                    for (int k = 0; k < 9; ++k)
+                        acc.sh.c[k] += (sq.c[k] - sp.c[k]) * w;
+                }
+            }
+            const float inv = 1.0f / wsum;
+            out[g] = {scale(acc.t, inv), acc.sh * inv, w2var * inv * inv};
+        }
+    }
     template <typename Src, typename Dst> void filter_probe(int it, const Src& a, const Dst& b, size_t i) const {
         const ProbeRecord& p = in_.probes[i];
+        const bool layered = layers_from_ && layers_from_->layers() > 0;
         if (!p.valid || !(a.t(i).Y > 0)) {
             b.store(i, payload_at(a, i));
+            if (layered)
+                for (size_t g = 0; g < layers_from_->layers(); ++g)
+                    layers_to_->at(i)[g] = layers_from_->at(i)[g];
             return;
         }
         Tap taps[125];
@@ -607,6 +729,7 @@ class AtrousFilter {
         out.var = w2var * inv * inv;
         out.var_v = w2varv * inv * inv;
         b.store(i, out);
+        if (layered) filter_layers(i, taps, nt, wsum);
     }
 
     const ProbeVolume& in_;
@@ -619,22 +742,31 @@ class AtrousFilter {
     std::vector<std::array<float, kFreeDirections>> proximity_;
     std::vector<std::uint8_t> open_space_;
     std::vector<Guide> guide_; // empty: the pass compares the probes themselves
+    const LayerPayloads* layers_from_ = nullptr;
+    LayerPayloads* layers_to_ = nullptr;
 };
 
 // The filter's iterations ping-ponging between the records and one buffer.
-void filter_records(AtrousFilter& filter, const RecordPayloads& records, const DenoiseOptions& opt, size_t n) {
+// The layers (`layers`, the volume's) ping-pong alike, with a buffer of their own.
+void filter_records(AtrousFilter& filter, const RecordPayloads& records, LayerPayloads& layers, const DenoiseOptions& opt, size_t n) {
     std::vector<Payload> buf(opt.iterations > 0 ? n : 0);
     const BufferPayloads buffer{buf.data()};
+    LayerPayloads layer_buf = layers; // its values are overwritten by the first pass
     for (int it = 0; it < opt.iterations; ++it) {
         if (it % 2 == 0)
-            filter.set_guide(it, records), filter.pass(it, records, buffer);
+            filter.set_guide(it, records), filter.set_layers(&layers, &layer_buf), filter.pass(it, records, buffer);
         else
-            filter.set_guide(it, buffer), filter.pass(it, buffer, records);
+            filter.set_guide(it, buffer), filter.set_layers(&layer_buf, &layers), filter.pass(it, buffer, records);
     }
     filter.clear_guide();
+    filter.set_layers(nullptr, nullptr);
     if (opt.iterations % 2 == 1)
         for (size_t i = 0; i < n; ++i)
-            if (records.p[i].valid) records.store(i, buf[i]);
+            if (records.p[i].valid) {
+                records.store(i, buf[i]);
+                for (size_t g = 0; g < layers.layers(); ++g)
+                    layers.at(i)[g] = layer_buf.at(i)[g];
+            }
 }
 
 } // namespace
@@ -673,9 +805,6 @@ VariancePooling parse_variance_pooling(const std::string& s) {
 
 void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats& stats) {
     check_denoise_options(opt);
-    if (!vol.layer_names.empty())
-        throw Error("denoise: the volume has light-group layers, which the filter does not blend with its payload; denoise a "
-                    "volume baked without --layers");
     const ProbeVolume& in = vol; // the topology and flags the filter reads; only payloads change
     const size_t n = in.probes.size();
     const UnitSteps steps = unit_steps(in);
@@ -689,10 +818,15 @@ void denoise_in_place(ProbeVolume& vol, const DenoiseOptions& opt, DenoiseStats&
         }
     const ExactParts exact(vol, opt);
     exact.move(vol, -1.0f);
+    LayerPayloads layers(vol);
+    const bool exact_layers = opt.research.exact_delta_lights && opt.iterations > 0;
+    if (exact_layers) layers.move_exact(vol, -1.0f);
     if (opt.research.pooling != VariancePooling::none && opt.iterations > 0) pool_variances(in, records, steps, opt);
     AtrousFilter filter(in, opt, steps, exact);
-    filter_records(filter, records, opt, n);
+    filter_records(filter, records, layers, opt, n);
     exact.move(vol, 1.0f);
+    if (exact_layers) layers.move_exact(vol, 1.0f);
+    layers.store(vol);
     double rel_after = 0;
     for (size_t i = 0; i < n; ++i) {
         const ProbeRecord& p = vol.probes[i];
