@@ -290,10 +290,11 @@ void set_layer_vec3(ProbeLayer& l, int field, const openvdb::Vec3s& v) {
 }
 bool layer_finite(const ProbeLayer& l) {
     bool finite = std::isfinite(l.var_luma);
-    for (int f = 0; f < kLayerGrids; ++f)
-        if (f != 11)
-            finite =
-                finite && std::isfinite(layer_vec3(l, f).x()) && std::isfinite(layer_vec3(l, f).y()) && std::isfinite(layer_vec3(l, f).z());
+    for (int f = 0; f < kLayerGrids && finite; ++f) {
+        if (f == 11) continue; // the variance, above
+        const openvdb::Vec3s v = layer_vec3(l, f);
+        finite = std::isfinite(v.x()) && std::isfinite(v.y()) && std::isfinite(v.z());
+    }
     return finite;
 }
 int grids_per_level(const ProbeVolume& v) {
