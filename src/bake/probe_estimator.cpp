@@ -53,30 +53,25 @@ void EmitterBatch::finish(const TVectord& unoccluded_t, const SHL2RGB<double>& u
 }
 
 namespace {
-// Each light group's share of an accepted sample, to its layer: the terms add_probe_sample made,
-// split by group (the path's radiance by its group_L, every other term whole to its group's), in
-// the same order and parts (sampled, emitters' exact, delta lights').
-void add_layer_samples(LayerState& layers, const ProbeDirectionSampler& dirs, const ProbeSample& s, float path_mis,
-                       std::vector<ProbeAccumulator::Term>& terms) {
+// Each light group's share of an accepted sample, to its layer: the sample's terms (`terms`, with
+// their groups in layers.term_group; the first is the path's) split by group, the path's radiance
+// by its group_L, every other term whole to its group, in the same order and parts (sampled before
+// `sampled`, emitters' exact before `emitters_to`, then the delta lights).
+void add_layer_samples(LayerState& layers, const ProbeSample& s, float path_mis, const std::vector<ProbeAccumulator::Term>& terms,
+                       std::size_t sampled, std::size_t emitters_to) {
+    std::vector<ProbeAccumulator::Term>& own = layers.terms;
     for (std::size_t g = 0; g < layers.acc.size(); ++g) {
-        terms.clear();
+        own.clear();
         Vec3f path = s.group_L[g];
         if (s.emitted_group == g) path += s.emitted * path_mis;
-        if (path.x > 0 || path.y > 0 || path.z > 0) terms.emplace_back(path, s.d, s.w);
-        for (std::size_t l = 0; l < s.light_count; ++l) {
-            const LightSample& ls = s.lights[l];
-            if (ls.mis && ls.group == g)
-                terms.emplace_back(ls.Le, ls.wi, double(power_heuristic(ls.pdf, dirs.pdf(ls.wi))) / double(ls.pdf));
+        if (path.x > 0 || path.y > 0 || path.z > 0) own.emplace_back(path, s.d, s.w);
+        std::size_t own_sampled = own.size(), own_emitters_to = own.size();
+        for (std::size_t i = 1; i < terms.size(); ++i) {
+            if (layers.term_group[i] != g) continue;
+            own.push_back(terms[i]);
+            own_sampled += i < sampled, own_emitters_to += i < emitters_to;
         }
-        const std::size_t sampled = terms.size();
-        for (std::size_t l = 0; l < s.light_count; ++l) {
-            const LightSample& ls = s.lights[l];
-            if (!ls.mis && ls.visible && ls.group == g) terms.emplace_back(ls.Le, ls.wi, 1.0 / double(ls.pdf));
-        }
-        const std::size_t emitters_to = terms.size();
-        for (std::size_t l = 0; l < s.direct_count; ++l)
-            if (s.direct[l].group == g) terms.emplace_back(s.direct[l].E, s.direct[l].dir, 1.0);
-        layers.acc[g].add_sample(terms.data(), terms.size(), sampled, emitters_to);
+        layers.acc[g].add_sample(own.data(), own.size(), own_sampled, own_emitters_to);
         for (std::size_t l = 0; l < s.light_count; ++l)
             if (!s.lights[l].mis) {
                 if (s.lights[l].group == g)
@@ -108,6 +103,16 @@ void add_probe_sample(ProbeAccumulator& acc, GuidingFit* fit, EmitterBatch& emit
     const std::size_t emitters_to = terms.size();
     for (std::size_t l = 0; l < s.direct_count; ++l)
         terms.emplace_back(s.direct[l].E, s.direct[l].dir, 1.0);
+    if (layers) { // the terms' groups, in the order above (the path's, first, is split by group_L)
+        std::vector<std::uint8_t>& g = layers->term_group;
+        g.assign(1, 0);
+        for (std::size_t l = 0; l < s.light_count; ++l)
+            if (s.lights[l].mis) g.push_back(s.lights[l].group);
+        for (std::size_t l = 0; l < s.light_count; ++l)
+            if (!s.lights[l].mis && s.lights[l].visible) g.push_back(s.lights[l].group);
+        for (std::size_t l = 0; l < s.direct_count; ++l)
+            g.push_back(s.direct[l].group);
+    }
     if (!acc.add_sample(terms.data(), terms.size(), sampled, emitters_to)) return;
     for (std::size_t l = 0; l < s.light_count; ++l)
         if (!s.lights[l].mis) emitters.add(s.lights[l]);
@@ -122,7 +127,7 @@ void add_probe_sample(ProbeAccumulator& acc, GuidingFit* fit, EmitterBatch& emit
         fit->Y += ys;
         fit->Y2 += ys * ys;
     }
-    if (layers) add_layer_samples(*layers, dirs, s, path_mis, terms); // reuses the scratch: the total's terms are done with
+    if (layers) add_layer_samples(*layers, s, path_mis, terms, sampled, emitters_to);
 }
 
 EmitterShift batch_emitter_shift(std::uint64_t key, std::uint32_t batch) {

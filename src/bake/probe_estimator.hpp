@@ -84,6 +84,9 @@ struct EmitterBatch {
 struct LayerState {
     std::vector<ProbeAccumulator> acc;
     std::vector<EmitterBatch> emitters;
+    // Scratch: each of a sample's terms' light group (add_probe_sample's order), and one layer's terms.
+    std::vector<std::uint8_t> term_group;
+    std::vector<ProbeAccumulator::Term> terms;
     void reset(std::size_t groups) { acc.assign(groups, ProbeAccumulator{}), emitters.assign(groups, EmitterBatch{}); }
     void finish_batch(const ProbeEmitters& table) {
         for (std::size_t g = 0; g < acc.size(); ++g) {
