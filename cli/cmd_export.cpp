@@ -9,6 +9,7 @@
 #include <tprobe/scene.hpp>
 #include <tprobe/volume_io.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <memory>
 
@@ -89,11 +90,26 @@ void export_engine_grids(const std::string& path, const ProbeVolume& vol, const 
     }
 }
 
+// "A,B,C" as names, each non-empty and given once.
+std::vector<std::string> split_names(const std::string& text, const std::string& what) {
+    std::vector<std::string> names;
+    std::size_t at = 0;
+    while (at <= text.size()) {
+        const std::size_t comma = std::min(text.find(',', at), text.size());
+        const std::string name = text.substr(at, comma - at);
+        if (name.empty()) throw Error(what + " '" + text + "': expected all, none or NAME,NAME,... without empty names");
+        if (std::find(names.begin(), names.end(), name) != names.end()) throw Error(what + ": layer " + name + " is named twice");
+        names.push_back(name);
+        at = comma + 1;
+    }
+    return names;
+}
+
 } // namespace
 
 Command add_export(CLI::App& app, Common&) {
     struct Settings {
-        std::string in, out, atlas, ktx2, precision = "half", basis = "tl2", decode, weights;
+        std::string in, out, atlas, ktx2, precision = "half", basis = "tl2", decode, weights, layers = "all";
         EngineGridSettings grids;
         int brick = 4, zstd = 0;
         bool quiet = false;
@@ -136,7 +152,10 @@ one of -o, --atlas, --ktx2, --three-grid and --apv-grid, each on its own path.)"
         ->check(CLI::IsMember({"tz", "tl2", "tvec", "sh1", "sh2", "all"}));
     cmd->add_option("--weights", c->weights,
                     "export the volume relit from its light-group layers (bake --layers): NAME=W,... scales group NAME's light by W "
-                    "(the others 1)");
+                    "(the others 1), in the sum and in each stored layer");
+    cmd->add_option("--layers", c->layers,
+                    "the light-group layers the .nvdb stores for runtime relighting (SampleOptions::layer_weights): all (default), "
+                    "none, or NAME,NAME,... (the others' light stays in the sum); the atlas and KTX2 hold the sum alone");
     cmd->add_option("--decode", c->decode,
                     "the decode the runtime applies by default: " + decode_names() +
                         " (default: tl2 with the tl2 bytes, else sh2 with the sh2 scalars, else tz with the zonal scalar, else " +
@@ -170,12 +189,16 @@ one of -o, --atlas, --ktx2, --three-grid and --apv-grid, each on its own path.)"
                     (dir == c->in || dir == c->out || dir == c->atlas || dir == c->ktx2 || (dir == g.three && dir == g.apv)))
                     throw Error(std::string("export ") + flag + " " + dir +
                                 ": is also another input or output; expected a folder of its own");
+            eo.store_layers = c->layers != "none";
+            if (eo.store_layers && c->layers != "all") eo.layers = split_names(c->layers, "export --layers");
             ProbeVolume vol = read_volume(c->in);
-            if (!vol.layer_names.empty() && c->weights.empty() && !c->quiet)
-                std::printf("note       the volume's %zu light-group layers stay in the .vdb: the exported files hold their sum (--weights "
-                            "relights it)\n",
+            if (vol.layer_names.empty() && c->layers != "all" && c->layers != "none")
+                throw Error("export --layers " + c->layers + ": " + c->in + " has no light-group layers (bake it with --layers)");
+            if (!vol.layer_names.empty() && (!c->atlas.empty() || !c->ktx2.empty() || !g.three.empty() || !g.apv.empty()) && !c->quiet)
+                std::printf("note       the atlas, KTX2 and engine grids hold the sum of the volume's %zu light-group layers; the .nvdb "
+                            "(-o) stores the layers themselves\n",
                             vol.layer_names.size());
-            if (!c->weights.empty()) vol = relight_layers(vol, parse_layer_weights(c->weights, vol.layer_names));
+            if (!c->weights.empty()) vol = relight_layers(vol, parse_layer_weights(c->weights, vol.layer_names), true);
             export_engine_grids(c->in, vol, g, eo.half, c->zstd, c->quiet);
             if (!c->ktx2.empty()) {
                 Ktx2Stats ks;
@@ -202,12 +225,16 @@ one of -o, --atlas, --ktx2, --three-grid and --apv-grid, each on its own path.)"
             if (c->out.empty()) return 0;
             ExportStats xs;
             export_nanovdb(vol, c->out, eo, xs);
-            if (!c->quiet)
-                std::printf("exported   %llu probes, %llu bytes (%.1f bytes per probe; payload %.1f), %s, %s, decode %s, exposure "
-                            "%g\nwrote      %s\n",
+            if (!c->quiet) {
+                std::printf("exported   %llu probes, %llu bytes (%.1f bytes per probe; payload %.1f), %s, %s, decode %s, exposure %g\n",
                             (unsigned long long)xs.probes, (unsigned long long)xs.bytes, double(xs.bytes) / double(xs.probes),
                             double(xs.payload_bytes) / double(xs.probes), c->basis.c_str(), eo.half ? "half" : "float",
-                            decode_name(xs.decode), xs.exposure, c->out.c_str());
+                            decode_name(xs.decode), xs.exposure);
+                if (xs.layers)
+                    std::printf("layers     %llu stored, %.1f bytes per probe of the payload\n", (unsigned long long)xs.layers,
+                                double(xs.layer_bytes) / double(xs.probes));
+                std::printf("wrote      %s\n", c->out.c_str());
+            }
             return 0;
         }};
 }

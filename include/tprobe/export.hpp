@@ -23,6 +23,11 @@ struct ExportOptions {
     std::string decode; // the file's decode; empty: `tl2` with the tl2 bytes, else `sh2` with the sh2 scalars, else `tz`
                         // with the zonal scalar, else the volume's
     int brick = 4;      // the brick atlas only: probes per brick edge (2, 4 or 8)
+    // The .nvdb's light-group layers (a volume baked with layers; runtime.hpp's LayerTable): with
+    // store_layers, those named in `layers` (empty: all of them), else none. The records hold the
+    // sum of every layer either way; the brick atlas and KTX2 hold that sum alone.
+    bool store_layers = true;
+    std::vector<std::string> layers;
 };
 // The decode written for these options (throws on an unknown name, or a decode without its part:
 // `tz` without the zonal scalar, `tl2` without the tl2 bytes, `sh2` without the sh2 scalars).
@@ -36,6 +41,7 @@ struct ExportStats {
     Decode decode = kDefaultDecode; // written to the file
     // Per level, finest first: records, and bytes (its index grid plus its records).
     std::vector<std::uint64_t> level_probes, level_bytes;
+    std::uint64_t layers = 0, layer_bytes = 0; // light-group layers stored, and their bytes (in payload_bytes)
 };
 
 // Builds the file in memory (exposed for tests and the fuzzer's starting corpus).

@@ -17,7 +17,9 @@ namespace tprobe {
 // and the luma variance is sum_g w_g^2 Var_g (the layers' covariance left out: they share their
 // paths). The result has no layers; every other field is the volume's. Throws tprobe::Error when
 // the volume has no layers or the weights do not match them.
-ProbeVolume relight_layers(const ProbeVolume& vol, const std::vector<double>& weights);
+// With keep_layers the result keeps its layers, each scaled by its weight (their sum is still the
+// payload): an export that stores layers for the runtime stores them relit.
+ProbeVolume relight_layers(const ProbeVolume& vol, const std::vector<double>& weights, bool keep_layers = false);
 
 // "NAME=W,NAME=W,...": weights by layer name (each named once), the layers not named 1. Throws
 // tprobe::Error naming the entry that is not a layer of `names` or not a finite number.

@@ -8,7 +8,7 @@
 
 namespace tprobe {
 
-ProbeVolume relight_layers(const ProbeVolume& vol, const std::vector<double>& weights) {
+ProbeVolume relight_layers(const ProbeVolume& vol, const std::vector<double>& weights, bool keep_layers) {
     const std::size_t K = vol.layer_names.size();
     if (K == 0) throw Error("relight: the volume has no light-group layers (bake it with --layers)");
     if (weights.size() != K) throw Error("relight: " + std::to_string(weights.size()) + " weights for " + std::to_string(K) + " layers");
@@ -41,6 +41,21 @@ ProbeVolume relight_layers(const ProbeVolume& vol, const std::vector<double>& we
         p.delta = delta.cast<float>();
         p.delta_emitters = emitters.cast<float>();
         p.var_luma = float(var);
+    }
+    if (keep_layers) {
+        out.layer_names = vol.layer_names;
+        out.layer_pool = vol.layer_pool;
+        for (std::size_t n = 0; n < out.probes.size(); ++n)
+            out.probes[n].layer_slot = vol.probes[n].layer_slot;
+        for (std::size_t i = 0; i < out.layer_pool.size(); ++i) {
+            ProbeLayer& l = out.layer_pool[i];
+            const float w = float(weights[i % K]);
+            auto scale = [w](TVectorf& t) { t = TVectorf{t.v * w, t.Y * w, t.Co * w, t.Cg * w}; };
+            scale(l.t), scale(l.delta), scale(l.delta_emitters);
+            for (int c = 0; c < 9; ++c)
+                l.sh.c[c] = l.sh.c[c] * w;
+            l.var_luma *= w * w;
+        }
     }
     return out;
 }

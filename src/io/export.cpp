@@ -61,35 +61,75 @@ std::vector<const ProbeRecord*> stored_probes(const ProbeVolume& vol) {
 // The most scalars a record stores: T-vector 6, zonal 1, SH L1 12, sh2 21.
 constexpr int kMaxScalars = 6 + 1 + 12 + int(rt::kSH2Scalars);
 
-// A probe's stored scalars in record order: T-vector (v, Y, Co, Cg), zonal, SH L1 RGB (c0..c3),
+// A payload's stored scalars in record order: T-vector (v, Y, Co, Cg), zonal, SH L1 RGB (c0..c3),
 // sh2 (the 21 SH L2 coefficients in YCoCg beside the T-vector's, tl2.hpp's kTl2Slots order).
-int probe_scalars(const ProbeRecord& p, const ExportOptions& opt, float out[kMaxScalars]) {
-    const float t[6] = {p.t.v.x, p.t.v.y, p.t.v.z, p.t.Y, p.t.Co, p.t.Cg};
+int payload_scalars(const TVectorf& pt, const SHL2RGB<float>& sh, const Vec3f& zh3_zonal, const ExportOptions& opt,
+                    float out[kMaxScalars]) {
+    const float t[6] = {pt.v.x, pt.v.y, pt.v.z, pt.Y, pt.Co, pt.Cg};
     int n = 0;
     for (int k = 0; k < 6; ++k)
         out[n++] = t[k];
-    if (opt.zonal) out[n++] = tvector_zonal_from_zh3(p.zh3_zonal);
+    if (opt.zonal) out[n++] = tvector_zonal_from_zh3(zh3_zonal);
     if (opt.sh1)
         for (int c = 0; c < 4; ++c)
             for (int ch = 0; ch < 3; ++ch)
-                out[n++] = p.sh.c[c][ch];
+                out[n++] = sh.c[c][ch];
     if (opt.sh2) {
         float ycc[3][9];
-        sh2_to_ycocg(p.sh, ycc);
+        sh2_to_ycocg(sh, ycc);
         sh2_scalars(ycc, out + n);
         n += int(rt::kSH2Scalars);
     }
     return n;
 }
+int probe_scalars(const ProbeRecord& p, const ExportOptions& opt, float out[kMaxScalars]) {
+    return payload_scalars(p.t, p.sh, p.zh3_zonal, opt, out);
+}
+// A layer's ZH3 zonal term, from its own SH as the bake builds a probe's: the zonal scalar is not
+// linear in the light, so blended layers' zonal scalars approximate the blend's.
+Vec3f layer_zh3_zonal(const ProbeLayer& l) {
+    return Vec3f(zh3_from_l2(l.sh.cast<double>()).zonal);
+}
+int layer_scalars(const ProbeLayer& l, const ExportOptions& opt, float out[kMaxScalars]) {
+    return payload_scalars(l.t, l.sh, layer_zh3_zonal(l), opt, out);
+}
 
-// The power-of-two scale of half storage: from the largest stored scalar (half.hpp).
-float half_exposure(const std::vector<const ProbeRecord*>& probes, const ExportOptions& opt) {
+// The layers a file stores (indices into vol.layer_names, in the volume's order), from
+// ExportOptions::layers; throws on a name that is not a layer of the volume.
+std::vector<std::size_t> stored_layers(const ProbeVolume& vol, const ExportOptions& opt) {
+    std::vector<std::size_t> kept;
+    if (!opt.store_layers || vol.layer_names.empty()) {
+        if (opt.store_layers && !opt.layers.empty()) throw Error("export --layers: the volume has no light-group layers (bake it with --layers)");
+        return kept;
+    }
+    std::string all;
+    for (const std::string& n : vol.layer_names)
+        all += (all.empty() ? "" : ", ") + n;
+    for (const std::string& name : opt.layers)
+        if (std::find(vol.layer_names.begin(), vol.layer_names.end(), name) == vol.layer_names.end())
+            throw Error("export --layers: '" + name + "' is not one of the volume's layers (" + all + ")");
+    for (std::size_t g = 0; g < vol.layer_names.size(); ++g)
+        if (opt.layers.empty() || std::find(opt.layers.begin(), opt.layers.end(), vol.layer_names[g]) != opt.layers.end())
+            kept.push_back(g);
+    return kept;
+}
+
+// The power-of-two scale of half storage: from the largest stored scalar (half.hpp), the layers'
+// included.
+float half_exposure(const ProbeVolume& vol, const std::vector<const ProbeRecord*>& probes, const std::vector<std::size_t>& layers,
+                    const ExportOptions& opt) {
     float top = 0;
     for (const ProbeRecord* p : probes) {
         float v[kMaxScalars];
-        const int n = probe_scalars(*p, opt, v);
+        int n = probe_scalars(*p, opt, v);
         for (int k = 0; k < n; ++k)
             top = std::fmax(top, std::fabs(v[k]));
+        const ProbeLayer* pl = vol.layers_of(*p);
+        for (std::size_t g : layers) {
+            n = layer_scalars(pl[g], opt, v);
+            for (int k = 0; k < n; ++k)
+                top = std::fmax(top, std::fabs(v[k]));
+        }
     }
     return choose_half_exposure(top);
 }
@@ -109,7 +149,16 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     const std::uint32_t visibility_offset = scalars_end + (opt.tl2 ? std::uint32_t(kTl2Bytes) : 0); // even
     std::uint32_t stride = visibility_offset + rt::kVisibilityBlockBytes;
     stride = (stride + 3u) & ~3u;
-    const std::uint64_t payload_size = sizeof(rt::PayloadHeader) + std::uint64_t(probes.size()) * stride;
+    // The layers: a table after the records, then each record's layers (runtime.hpp).
+    static_assert(kMaxLightGroups == rt::kMaxLayers, "a file holds every light group's layer");
+    const std::vector<std::size_t> layers = stored_layers(vol, opt);
+    for (const ProbeRecord* p : probes)
+        if (!layers.empty() && !vol.layers_of(*p)) throw Error("export: a valid probe has no layers");
+    const std::uint32_t layer_stride = ((visibility_offset - 4) + 3u) & ~3u;
+    const std::uint64_t layer_bytes =
+        layers.empty() ? 0 : sizeof(rt::LayerTable) + std::uint64_t(probes.size()) * layers.size() * layer_stride;
+    const std::uint64_t records_size = sizeof(rt::PayloadHeader) + std::uint64_t(probes.size()) * stride;
+    const std::uint64_t payload_size = records_size + layer_bytes;
 
     // The scalars of one record and their byte offsets, in layout order.
     std::uint32_t offsets[kMaxScalars];
@@ -123,8 +172,7 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     if (opt.sh2)
         for (std::uint32_t k = 0; k < rt::kSH2Scalars; ++k)
             offsets[count++] = sh2_offset + k * scalar;
-    auto scalars = [&](const ProbeRecord& p, float out[kMaxScalars]) { probe_scalars(p, opt, out); };
-    const float exposure = opt.half ? half_exposure(probes, opt) : 1.0f;
+    const float exposure = opt.half ? half_exposure(vol, probes, layers, opt) : 1.0f;
 
     // One index grid per level: record index + 1, or kPlacedInvalid where a probe was placed but
     // has no record (it still counts for the level's presence).
@@ -184,7 +232,7 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     ph.probe_count = std::uint32_t(probes.size());
     ph.precision = opt.half ? 1u : 0u;
     ph.channels = rt::kTVector | rt::kVisibility | (opt.sh1 ? rt::kSH1 : 0u) | (opt.zonal ? rt::kZonal : 0u) | (opt.tl2 ? rt::kTl2 : 0u) |
-                  (opt.sh2 ? rt::kSH2 : 0u);
+                  (opt.sh2 ? rt::kSH2 : 0u) | (layers.empty() ? 0u : rt::kLayers);
     stats.decode = export_decode(vol, opt);
     ph.decode = std::uint32_t(stats.decode);
     ph.exposure = exposure;
@@ -201,28 +249,51 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
         for (int k = 0; k < 3; ++k)
             ph.level_origin[level][k] = origin[level][k];
     std::memcpy(pl, &ph, sizeof ph);
-    unsigned char* rec = pl + sizeof ph;
-    for (const ProbeRecord* p : probes) {
-        const std::uint32_t flags = 1u | std::uint32_t(clear_octants(p->free.data())) << 8;
-        std::memcpy(rec, &flags, 4);
-        float v[kMaxScalars];
-        scalars(*p, v);
+    // One record's (or, 4 bytes before it, one layer record's) scalars and tl2 bytes.
+    auto write_scalars = [&](unsigned char* r, const float v[kMaxScalars], const SHL2RGB<float>& sh) {
         float stored[kMaxScalars]; // each scalar as the runtime reads it back
         const float inv_exposure = 1.0f / exposure;
         for (int k = 0; k < count; ++k) {
             const std::size_t off = offsets[k];
             if (opt.half) {
                 const std::uint16_t hb = float_to_half_saturate(v[k] * exposure);
-                std::memcpy(rec + off, &hb, 2);
+                std::memcpy(r + off, &hb, 2);
                 stored[k] = half_bits_to_float(hb) * inv_exposure;
             } else {
-                std::memcpy(rec + off, &v[k], 4);
+                std::memcpy(r + off, &v[k], 4);
                 stored[k] = v[k];
             }
         }
         if (opt.tl2) {
             const TVectorf t{{stored[0], stored[1], stored[2]}, stored[3], stored[4], stored[5]};
-            encode_tl2(t, p->sh, rec + tl2_offset);
+            encode_tl2(t, sh, r + tl2_offset);
+        }
+    };
+    unsigned char* rec = pl + sizeof ph;
+    unsigned char* layer_rec = pl + records_size + (layers.empty() ? 0 : sizeof(rt::LayerTable));
+    if (!layers.empty()) {
+        rt::LayerTable table{};
+        std::memcpy(table.magic, "TPLY", 4);
+        table.layer_count = std::uint32_t(layers.size());
+        table.layer_stride = layer_stride;
+        table.flags = layers.size() == vol.layer_names.size() ? rt::kLayersComplete : 0u;
+        for (std::size_t g = 0; g < layers.size(); ++g) {
+            const std::string& name = vol.layer_names[layers[g]];
+            std::memcpy(table.names[g], name.data(), std::min(name.size(), std::size_t(rt::kLayerNameBytes)));
+        }
+        std::memcpy(pl + records_size, &table, sizeof table);
+    }
+    for (const ProbeRecord* p : probes) {
+        const std::uint32_t flags = 1u | std::uint32_t(clear_octants(p->free.data())) << 8;
+        std::memcpy(rec, &flags, 4);
+        float v[kMaxScalars];
+        probe_scalars(*p, opt, v);
+        write_scalars(rec, v, p->sh);
+        const ProbeLayer* pls = vol.layers_of(*p);
+        for (std::size_t g : layers) {
+            layer_scalars(pls[g], opt, v);
+            write_scalars(layer_rec - 4, v, pls[g].sh);
+            layer_rec += layer_stride;
         }
         std::int16_t off[3];
         offset_code(p->offset, level_spacing(h0, vol.level_ratio, p->level), off);
@@ -259,7 +330,9 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     for (const ProbeRecord* p : probes)
         ++stats.level_probes[p->level];
     for (size_t l = 0; l < handles.size(); ++l)
-        stats.level_bytes[l] = handles[l].size() - (l == 0 ? payload_size : 0) + stats.level_probes[l] * stride;
+        stats.level_bytes[l] = handles[l].size() - (l == 0 ? payload_size : 0) + stats.level_probes[l] * (stride + layers.size() * layer_stride);
+    stats.layers = layers.size();
+    stats.layer_bytes = layer_bytes;
     return result;
 }
 
@@ -296,7 +369,7 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
         throw Error(
             "export: the brick atlas does not carry the sh2 scalars, so its decode cannot be 'sh2' (write the .nvdb alone, or choose "
             "another --basis or --decode for the atlas)");
-    const float exposure = half_exposure(probes, opt);
+    const float exposure = half_exposure(vol, probes, stored_layers(vol, opt), opt);
     const int B = opt.brick, shift = B == 2 ? 1 : B == 4 ? 2 : 3;
     const std::uint32_t edge = std::uint32_t(B) + 1;
     const float h0 = float(vol.spacing);

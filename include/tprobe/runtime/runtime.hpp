@@ -29,7 +29,7 @@
 //   level_share). `query`
 //   applies the same rule (visibility.hpp).
 //
-// Binary layout, version 8 (little-endian):
+// Binary layout, version 9 (little-endian):
 //   FileHeader (64 B): "TPROBENV", format version, header size, grid offset (32-aligned), grid
 //   size (all levels' grids), FNV-1a 64 of the grid bytes, NanoVDB version (the grid's own, as
 //   NanoVDB packs it), the scene hash (FNV-1a 64 of the scene the volume was baked from, low word
@@ -53,8 +53,13 @@
 //   visibility_offset, the probe's visibility block (32 B): int16 offset[3] (final position minus
 //   nominal, in units of its level's spacing / 4096) and the 26 bytes of visibility data
 //   (visibility.hpp: a palette of up to 5 planes, a 3-bit palette index per neighbour direction).
+//   With the layers channel (a volume baked with light-group layers), a LayerTable follows the
+//   records, then probe_count x layer_count layer records of layer_stride bytes, probe by probe:
+//   layer g of record r at (r x layer_count + g) x layer_stride. A layer record is bytes 4 to
+//   visibility_offset of a record (no flags, no visibility: the probe's own), padded to 4, in the
+//   record's precision and exposure; its tl2 bytes are encoded against its own T-vector.
 //   Levels 1.. ("tprobe_probes_level<L>") carry no blind data.
-//   Version 7 files without the tl2 channel, version 6 files (without it) and version 5 files
+//   Version 8 files (no layers) load as they are. Version 7 files without the tl2 channel, version 6 files (without it) and version 5 files
 //   (without the zonal channel either) load as they are (none of them has the sh2 channel, and
 //   their sh2_offset word is zero); version 7 files with tl2 (one scale for both chromas) and
 //   versions 1 to 4 are refused with Status::older_version: export again.
@@ -74,13 +79,15 @@
 namespace tprobe {
 namespace rt {
 
-constexpr std::uint32_t kFormatVersion = 8;
-constexpr std::uint32_t kPayloadVersion = 8;
+constexpr std::uint32_t kFormatVersion = 9;
+constexpr std::uint32_t kPayloadVersion = 9;
 // Version 5 is version 6 without the zonal channel (and its decodes): read as it is.
 constexpr std::uint32_t kOldestReadableVersion = 5;
 // Level origins are within this of 0, so that lookups can shift coordinates in int32.
 constexpr std::int32_t kLevelOriginLimit = 1 << 29;
 constexpr int kMaxLevels = 8;
+constexpr int kMaxLayers = 8;          // light-group layers in a file (tprobe::kMaxLightGroups)
+constexpr int kLayerNameBytes = 64;    // a layer's name: 1-64 of [A-Za-z0-9_-], NUL-padded
 constexpr std::uint32_t kPlacedInvalid = 0xFFFFFFFFu; // grid value of a placed probe without a record
 
 enum class Status {
@@ -141,8 +148,8 @@ static_assert(sizeof(FileHeader) == 64, "FileHeader layout");
 
 enum class Precision : std::uint32_t { f32 = 0, f16 = 1 };
 constexpr int kPrecisionCount = 2;
-enum PayloadChannels : std::uint32_t { kTVector = 1u, kSH1 = 2u, kVisibility = 4u, kZonal = 8u, kTl2 = 16u, kSH2 = 32u };
-constexpr std::uint32_t kKnownChannels = kTVector | kSH1 | kVisibility | kZonal | kTl2 | kSH2;
+enum PayloadChannels : std::uint32_t { kTVector = 1u, kSH1 = 2u, kVisibility = 4u, kZonal = 8u, kTl2 = 16u, kSH2 = 32u, kLayers = 64u };
+constexpr std::uint32_t kKnownChannels = kTVector | kSH1 | kVisibility | kZonal | kTl2 | kSH2 | kLayers;
 constexpr std::uint32_t kSH2Scalars = std::uint32_t(kTl2Quantised);       // the sh2 channel's scalars
 constexpr std::uint32_t kVisibilityBlockBytes = 6 + kVisibilityDataBytes; // int16 offset[3], visibility data
 
@@ -168,6 +175,20 @@ struct PayloadHeader {
     std::int32_t level_origin[kMaxLevels][4];
 };
 static_assert(sizeof(PayloadHeader) == 192, "PayloadHeader layout");
+
+// After the records of a payload with the layers channel (version 9 on).
+enum LayerTableFlags : std::uint32_t { kLayersComplete = 1u };
+struct LayerTable {
+    char magic[4];              // "TPLY"
+    std::uint32_t layer_count;  // 1..kMaxLayers
+    std::uint32_t layer_stride; // bytes per layer record: (visibility_offset - 4) rounded up to 4
+    // kLayersComplete: the layers hold all of the records' light, and a weighted lookup blends the
+    // layers alone. Without it some light is in no stored layer (export --layers kept a subset):
+    // that rest, the record minus its layers, keeps weight 1.
+    std::uint32_t flags;
+    char names[kMaxLayers][kLayerNameBytes]; // layer g's name in names[g], zero beyond layer_count
+};
+static_assert(sizeof(LayerTable) == 16 + kMaxLayers * kLayerNameBytes, "LayerTable layout");
 
 // FNV-1a 64; `h` continues a running hash (the bytes hashed so far).
 inline std::uint64_t fnv1a64(const unsigned char* p, std::size_t n, std::uint64_t h = 0xcbf29ce484222325ull) {
@@ -234,6 +255,11 @@ class Volume {
     bool has_zonal() const { return payload_ && (payload_->channels & kZonal); }
     bool has_tl2() const { return payload_ && (payload_->channels & kTl2); }
     bool has_sh2() const { return payload_ && (payload_->channels & kSH2); }
+    // Light-group layers (SampleOptions::layer_weights): how many, and layer g's name (a
+    // NUL-terminated copy, "" outside 0..layer_count()-1).
+    int layer_count() const { return layers_ ? int(layers_->layer_count) : 0; }
+    const char* layer_name(int g) const { return g >= 0 && g < layer_count() ? layer_names_[g] : ""; }
+    bool layers_complete() const { return layers_ && (layers_->flags & kLayersComplete); }
     const PayloadHeader* payload() const { return payload_; }
     const GridT* grid() const { return grid_; } // level 0's
     const GridT* level_grid(int level) const { return level >= 0 && level < levels_ ? grids_[level] : nullptr; }
@@ -260,6 +286,21 @@ class Volume {
     bool read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const;
     bool read_tl2(std::uint32_t index, float ycc[3][9]) const; // the 27 coefficients (core/tl2.hpp)
     bool read_sh2(std::uint32_t index, float ycc[3][9]) const; // the 27 coefficients: T-vector and sh2 scalars
+    // The same, from the bytes of a record or, 4 bytes before it, a layer record (flags unread).
+    void read_scalars(const unsigned char* r, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const;
+    void read_tl2_at(const unsigned char* r, float ycc[3][9]) const;
+    void read_sh2_at(const unsigned char* r, float ycc[3][9]) const;
+    // Record `index` (valid) and its layers blended with o's layer weights: the record's weight
+    // and each layer's (LayerTable::flags), false where there are no weights.
+    bool weighted(const SampleOptions& o, float& record_weight, float layer_weight[kMaxLayers]) const;
+    const unsigned char* layer_record(std::uint32_t index, int g) const { // minus 4: offsets as a record's
+        return layer_records_ + (std::size_t(index) * layers_->layer_count + std::size_t(g)) * layers_->layer_stride - 4;
+    }
+    bool valid_record(std::uint32_t index) const;
+    // read_record and read_tl2/read_sh2 (sh2 set) blended with weighted()'s weights.
+    bool read_weighted(std::uint32_t index, float record_weight, const float* layer_weight, TVectorf& t, SHL1RGB<float>* sh,
+                       float* zonal) const;
+    bool read_weighted_ycc(std::uint32_t index, float record_weight, const float* layer_weight, bool sh2, float ycc[3][9]) const;
     bool view(std::uint32_t grid_value, std::int32_t i, std::int32_t j, std::int32_t k, float h, ProbeView& v) const;
     const GridT* grids_[kMaxLevels] = {};
     float spacing_[kMaxLevels] = {};
@@ -268,6 +309,9 @@ class Volume {
     const GridT* grid_ = nullptr;
     const PayloadHeader* payload_ = nullptr;
     const unsigned char* records_ = nullptr;
+    const LayerTable* layers_ = nullptr;
+    const unsigned char* layer_records_ = nullptr;
+    char layer_names_[kMaxLayers][kLayerNameBytes + 1] = {};
     float inv_exposure_ = 1.0f; // 1 / payload exposure, once per load rather than per record
     std::uint64_t scene_hash_ = 0;
 };
@@ -351,6 +395,8 @@ inline Status Volume::load(const void* data, std::size_t size) {
     levels_ = 0;
     payload_ = nullptr;
     records_ = nullptr;
+    layers_ = nullptr;
+    layer_records_ = nullptr;
     const auto* bytes = static_cast<const unsigned char*>(data);
     if (!data || size < sizeof(FileHeader)) return Status::too_small;
     FileHeader h;
@@ -396,6 +442,7 @@ inline Status Volume::load(const void* data, std::size_t size) {
         (ph->decode == std::uint32_t(Decode::tl2) && !(ph->channels & kTl2)) ||
         (ph->version < 8 && ((ph->channels & kSH2) || ph->decode >= std::uint32_t(Decode::sh2))) ||
         (!(ph->channels & kSH2) && ph->sh2_offset != 0) || (ph->decode == std::uint32_t(Decode::sh2) && !(ph->channels & kSH2)) ||
+        (ph->version < 9 && (ph->channels & kLayers)) ||
         ph->precision > 1 || (ph->precision == 0 && ph->exposure != 1.0f) || ph->decode >= std::uint32_t(kDecodeCount) ||
         !(ph->spacing > 0) || !std::isfinite(ph->spacing) || !(ph->exposure > 0) || !std::isfinite(ph->exposure) || ph->levels < 1 ||
         ph->levels > std::uint32_t(kMaxLevels) || ph->level_ratio < 2 || ph->level_ratio > 4 || ph->probe_count >= kPlacedInvalid)
@@ -440,7 +487,36 @@ inline Status Volume::load(const void* data, std::size_t size) {
     if (std::uint64_t(ph->probe_count) * ph->record_stride > gsize ||
         !detail::in_range(g, gsize, pl + sizeof(PayloadHeader), std::size_t(ph->probe_count) * ph->record_stride))
         return Status::bad_payload;
-    if (meta->mElementCount != std::uint64_t(sizeof(PayloadHeader)) + std::uint64_t(ph->probe_count) * ph->record_stride)
+    // The layer table and the layer records after the records.
+    const unsigned char* records_end = pl + sizeof(PayloadHeader) + std::size_t(ph->probe_count) * ph->record_stride;
+    std::uint64_t layer_bytes = 0;
+    const LayerTable* table = nullptr;
+    if (ph->channels & kLayers) {
+        if (!detail::in_range(g, gsize, records_end, sizeof(LayerTable))) return Status::bad_payload;
+        table = reinterpret_cast<const LayerTable*>(records_end);
+        const std::uint32_t lstride = ((ph->visibility_offset - 4) + 3u) & ~3u;
+        if (std::memcmp(table->magic, "TPLY", 4) != 0 || table->layer_count < 1 || table->layer_count > std::uint32_t(kMaxLayers) ||
+            table->layer_stride != lstride || (table->flags & ~std::uint32_t(kLayersComplete)) != 0)
+            return Status::bad_payload;
+        for (int l = 0; l < kMaxLayers; ++l) {
+            const char* name = table->names[l];
+            int len = 0;
+            while (len < kLayerNameBytes && name[len] != 0) {
+                const char c = name[len];
+                if (!((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-'))
+                    return Status::bad_payload;
+                ++len;
+            }
+            for (int k = len; k < kLayerNameBytes; ++k)
+                if (name[k] != 0) return Status::bad_payload;
+            if ((len == 0) != (std::uint32_t(l) >= table->layer_count)) return Status::bad_payload;
+        }
+        const std::uint64_t n = std::uint64_t(ph->probe_count) * table->layer_count;
+        if (n > gsize / lstride) return Status::bad_payload;
+        layer_bytes = sizeof(LayerTable) + n * lstride;
+        if (!detail::in_range(g, gsize, records_end + sizeof(LayerTable), std::size_t(n * lstride))) return Status::bad_payload;
+    }
+    if (meta->mElementCount != std::uint64_t(sizeof(PayloadHeader)) + std::uint64_t(ph->probe_count) * ph->record_stride + layer_bytes)
         return Status::bad_payload;
     // Levels 1.. follow grid 0 back to back, each a UInt32 grid of its own without blind data; the
     // grids fill grid_size exactly.
@@ -466,17 +542,27 @@ inline Status Volume::load(const void* data, std::size_t size) {
     grid_ = grid;
     payload_ = ph;
     records_ = pl + sizeof(PayloadHeader);
+    if (table) {
+        layers_ = table;
+        layer_records_ = records_end + sizeof(LayerTable);
+        for (int l = 0; l < kMaxLayers; ++l) {
+            std::memcpy(layer_names_[l], table->names[l], kLayerNameBytes);
+            layer_names_[l][kLayerNameBytes] = 0;
+        }
+    }
     inv_exposure_ = 1.0f / ph->exposure;
     scene_hash_ = std::uint64_t(h.scene_hash[0]) | std::uint64_t(h.scene_hash[1]) << 32;
     return Status::ok;
 }
 
-inline bool Volume::read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const {
+inline bool Volume::valid_record(std::uint32_t index) const {
     if (index >= payload_->probe_count) return false; // a leaf value that points past the payload
-    const unsigned char* r = records_ + std::size_t(index) * payload_->record_stride;
     std::uint32_t flags;
-    std::memcpy(&flags, r, 4);
-    if (!(flags & 1u)) return false;
+    std::memcpy(&flags, records_ + std::size_t(index) * payload_->record_stride, 4);
+    return (flags & 1u) != 0;
+}
+
+inline void Volume::read_scalars(const unsigned char* r, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const {
     float v[20];                    // 18 used; the SSE half decoder writes 4 at a time
     if (payload_->precision == 0) { // float32: exposure is 1
         std::memcpy(v, r + 4, 6 * sizeof(float));
@@ -515,30 +601,98 @@ inline bool Volume::read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>
     if (sh)
         for (int c = 0; c < 4; ++c)
             sh->c[c] = Vec3f{v[6 + 3 * c], v[7 + 3 * c], v[8 + 3 * c]};
-    return true;
 }
 
-inline bool Volume::read_tl2(std::uint32_t index, float ycc[3][9]) const {
+inline void Volume::read_tl2_at(const unsigned char* r, float ycc[3][9]) const {
     TVectorf t;
-    if (!read_record(index, t, nullptr, nullptr)) return false;
-    decode_tl2(t, records_ + std::size_t(index) * payload_->record_stride + payload_->tl2_offset, ycc);
-    return true;
+    read_scalars(r, t, nullptr, nullptr);
+    decode_tl2(t, r + payload_->tl2_offset, ycc);
 }
 
-inline bool Volume::read_sh2(std::uint32_t index, float ycc[3][9]) const {
+inline void Volume::read_sh2_at(const unsigned char* r, float ycc[3][9]) const {
     TVectorf t;
-    if (!read_record(index, t, nullptr, nullptr)) return false;
-    const unsigned char* r = records_ + std::size_t(index) * payload_->record_stride + payload_->sh2_offset;
+    read_scalars(r, t, nullptr, nullptr);
     float s[kSH2Scalars];
     if (payload_->precision == 0)
-        std::memcpy(s, r, sizeof s);
+        std::memcpy(s, r + payload_->sh2_offset, sizeof s);
     else {
         std::uint16_t hb[kSH2Scalars];
-        std::memcpy(hb, r, sizeof hb);
+        std::memcpy(hb, r + payload_->sh2_offset, sizeof hb);
         for (std::uint32_t k = 0; k < kSH2Scalars; ++k)
             s[k] = half_bits_to_float(hb[k]) * inv_exposure_;
     }
     sh2_coefficients(t, s, ycc);
+}
+
+inline bool Volume::weighted(const SampleOptions& o, float& record_weight, float layer_weight[kMaxLayers]) const {
+    if (o.layer_weight_count == 0) return false;
+    // A complete set of layers is the record's light: the layers alone, each by its weight. A
+    // subset leaves a rest (the record minus the layers) at weight 1: record + sum (w_g - 1) layer_g.
+    record_weight = layers_complete() ? 0.0f : 1.0f;
+    for (int g = 0; g < layer_count(); ++g)
+        layer_weight[g] = o.layer_weights[g] - record_weight;
+    return true;
+}
+
+inline bool Volume::read_weighted(std::uint32_t index, float record_weight, const float* layer_weight, TVectorf& t, SHL1RGB<float>* sh,
+                                  float* zonal) const {
+    if (!valid_record(index)) return false;
+    t = TVectorf{};
+    if (sh) *sh = SHL1RGB<float>{};
+    if (zonal) *zonal = 0;
+    auto add = [&](const unsigned char* r, float w) {
+        TVectorf pt;
+        SHL1RGB<float> ps;
+        float pz = 0;
+        read_scalars(r, pt, sh ? &ps : nullptr, zonal ? &pz : nullptr);
+        accumulate(t, pt, w);
+        if (zonal) *zonal += pz * w;
+        if (sh)
+            for (int c = 0; c < 4; ++c)
+                sh->c[c] += ps.c[c] * w;
+    };
+    if (record_weight != 0) add(records_ + std::size_t(index) * payload_->record_stride, record_weight);
+    for (int g = 0; g < layer_count(); ++g)
+        add(layer_record(index, g), layer_weight[g]);
+    return true;
+}
+
+inline bool Volume::read_weighted_ycc(std::uint32_t index, float record_weight, const float* layer_weight, bool sh2, float ycc[3][9]) const {
+    if (!valid_record(index)) return false;
+    for (int c = 0; c < 3; ++c)
+        for (int i = 0; i < 9; ++i)
+            ycc[c][i] = 0.0f;
+    auto add = [&](const unsigned char* r, float w) {
+        float p[3][9];
+        if (sh2)
+            read_sh2_at(r, p);
+        else
+            read_tl2_at(r, p);
+        for (int c = 0; c < 3; ++c)
+            for (int i = 0; i < 9; ++i)
+                ycc[c][i] += p[c][i] * w;
+    };
+    if (record_weight != 0) add(records_ + std::size_t(index) * payload_->record_stride, record_weight);
+    for (int g = 0; g < layer_count(); ++g)
+        add(layer_record(index, g), layer_weight[g]);
+    return true;
+}
+
+inline bool Volume::read_record(std::uint32_t index, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const {
+    if (!valid_record(index)) return false;
+    read_scalars(records_ + std::size_t(index) * payload_->record_stride, t, sh, zonal);
+    return true;
+}
+
+inline bool Volume::read_tl2(std::uint32_t index, float ycc[3][9]) const {
+    if (!valid_record(index)) return false;
+    read_tl2_at(records_ + std::size_t(index) * payload_->record_stride, ycc);
+    return true;
+}
+
+inline bool Volume::read_sh2(std::uint32_t index, float ycc[3][9]) const {
+    if (!valid_record(index)) return false;
+    read_sh2_at(records_ + std::size_t(index) * payload_->record_stride, ycc);
     return true;
 }
 
@@ -651,37 +805,47 @@ inline float Volume::sample_level(int level, const Vec3f& surface, const Vec3f& 
 
 inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3], const SampleOptions& o) const {
     rgb[0] = rgb[1] = rgb[2] = 0.0f;
-    if (!grid_ || !detail::lookup_input_ok(p_in, n_in)) return false;
+    if (!grid_ || !detail::lookup_input_ok(p_in, n_in) || !detail::layer_weights_ok(o, layer_count())) return false;
     const Vec3f n{n_in[0], n_in[1], n_in[2]};
     const Vec3f surface{p_in[0], p_in[1], p_in[2]};
+    float rw = 1, lw[kMaxLayers];
+    const bool layered = weighted(o, rw, lw);
     const detail::DecodeMode mode =
         detail::decode_mode(o, (payload_->channels & kSH1) != 0, (payload_->channels & kZonal) != 0, payload_->decode,
                             (payload_->channels & kTl2) != 0, (payload_->channels & kSH2) != 0);
-    if (mode.want_sh2)
-        return detail::blend_levels_sh2(
-            levels_, n, [&](int level, LookupWeights& lw) { return sample_level(level, surface, n, o, lw); },
-            [&](int, std::uint32_t id, float ycc[3][9]) { return read_sh2(id, ycc); }, rgb);
-    if (mode.want_tl2)
-        return detail::blend_levels_tl2(
-            levels_, n, [&](int level, LookupWeights& lw) { return sample_level(level, surface, n, o, lw); },
-            [&](int, std::uint32_t id, float ycc[3][9]) { return read_tl2(id, ycc); }, rgb);
-    const bool want_sh = mode.want_sh, want_zonal = mode.want_zonal;
-    const Decode decode = mode.decode;
-    return detail::blend_levels(
-        levels_, n, decode, want_sh, want_zonal, [&](int level, LookupWeights& lw) { return sample_level(level, surface, n, o, lw); },
-        [&](int, std::uint32_t id, TVectorf& t, SHL1RGB<float>* sh, float* zonal) { return read_record(id, t, sh, zonal); }, rgb);
+    auto level = [&](int l, LookupWeights& w) { return sample_level(l, surface, n, o, w); };
+    if (mode.want_sh2 || mode.want_tl2) {
+        const bool sh2 = mode.want_sh2;
+        auto read = [&](int, std::uint32_t id, float ycc[3][9]) {
+            if (layered) return read_weighted_ycc(id, rw, lw, sh2, ycc);
+            return sh2 ? read_sh2(id, ycc) : read_tl2(id, ycc);
+        };
+        return sh2 ? detail::blend_levels_sh2(levels_, n, level, read, rgb) : detail::blend_levels_tl2(levels_, n, level, read, rgb);
+    }
+    return detail::blend_levels(levels_, n, mode.decode, mode.want_sh, mode.want_zonal, level,
+                                [&](int, std::uint32_t id, TVectorf& t, SHL1RGB<float>* sh, float* zonal) {
+                                    return layered ? read_weighted(id, rw, lw, t, sh, zonal) : read_record(id, t, sh, zonal);
+                                },
+                                rgb);
 }
 
 inline bool Volume::sample_sh2_coefficients(const float p_in[3], const float n_in[3], float sh[9][3], const SampleOptions& o) const {
     for (int i = 0; i < 9; ++i)
         sh[i][0] = sh[i][1] = sh[i][2] = 0.0f;
-    if (!grid_ || !detail::lookup_input_ok(p_in, n_in) || !(has_sh2() || has_tl2())) return false;
+    if (!grid_ || !detail::lookup_input_ok(p_in, n_in) || !(has_sh2() || has_tl2()) || !detail::layer_weights_ok(o, layer_count()))
+        return false;
     const Vec3f n{n_in[0], n_in[1], n_in[2]};
     const Vec3f surface{p_in[0], p_in[1], p_in[2]};
+    float rw = 1, lw[kMaxLayers];
+    const bool layered = weighted(o, rw, lw);
     float ycc[3][9];
     const bool answered = detail::blend_coefficients_ycc(
-        levels_, [&](int level, LookupWeights& lw) { return sample_level(level, surface, n, o, lw); },
-        [&](int, std::uint32_t id, float c[3][9]) { return has_sh2() ? read_sh2(id, c) : read_tl2(id, c); }, ycc);
+        levels_, [&](int level, LookupWeights& w) { return sample_level(level, surface, n, o, w); },
+        [&](int, std::uint32_t id, float c[3][9]) {
+            if (layered) return read_weighted_ycc(id, rw, lw, has_sh2(), c);
+            return has_sh2() ? read_sh2(id, c) : read_tl2(id, c);
+        },
+        ycc);
     if (!answered) return false;
     for (int i = 0; i < 9; ++i) {
         const Vec3f rgb = ycocg_to_rgb(BasicYCoCg<float>{ycc[0][i], ycc[1][i], ycc[2][i]});

@@ -710,7 +710,8 @@ inline void Atlas::add_texel(std::uint32_t texel, float w, bool want_sh, __m128 
 inline bool Atlas::sample_cells(const float p_in[3], const float n_in[3], float rgb[3], const SampleOptions& o, AtlasCell* cells,
                                 bool cached) const {
     rgb[0] = rgb[1] = rgb[2] = 0.0f;
-    if (!loaded_ || !detail::lookup_input_ok(p_in, n_in)) return false;
+    // The atlas stores no light-group layers: weights for them have no answer (runtime_common.hpp).
+    if (!loaded_ || !detail::lookup_input_ok(p_in, n_in) || !detail::layer_weights_ok(o, 0)) return false;
     const Vec3f n{n_in[0], n_in[1], n_in[2]};
     const Vec3f surface{p_in[0], p_in[1], p_in[2]};
     const detail::DecodeMode mode = mode_of(o);
@@ -760,7 +761,7 @@ inline std::size_t Atlas::sample_many(const float* positions, const float* norma
     AtlasSampler s(*this);
     std::size_t answered = 0;
 #if defined(__SSE2__)
-    if (loaded_ && !mode_of(o).want_tl2) { // tl2 blends 27 coefficients: through the sampler
+    if (loaded_ && !mode_of(o).want_tl2 && detail::layer_weights_ok(o, 0)) { // tl2 blends 27 coefficients: through the sampler
         // 8 AVX2 lanes where the CPU has them and SH L1 is not asked for, else 4 SSE2 lanes.
         int width = 4;
 #if defined(TPROBE_RT_AVX2)

@@ -31,7 +31,7 @@ inline bool Atlas::sample_filtered(const float p[3], const float n[3], float rgb
     rgb[0] = rgb[1] = rgb[2] = 0.0f;
     std::uint32_t t0;
     float t[3];
-    if (!loaded_ || !filtered_cell(p, n, o.normal_bias, t0, t)) return false;
+    if (!loaded_ || !detail::layer_weights_ok(o, 0) || !filtered_cell(p, n, o.normal_bias, t0, t)) return false;
     const detail::DecodeMode mode = mode_of(o);
     const bool want_sh = mode.want_sh, want_zonal = mode.want_zonal;
     const Decode decode = mode.decode;
@@ -317,7 +317,7 @@ inline std::size_t Atlas::sample_many_filtered(const float* positions, const flo
                                                const SampleOptions& o, AtlasPath path) const {
 #if defined(TPROBE_RT_AVX2)
     const detail::DecodeMode mode = mode_of(o);
-    if (loaded_ && simd_ && path == AtlasPath::best && !mode.want_sh && !mode.want_tl2)
+    if (loaded_ && simd_ && path == AtlasPath::best && !mode.want_sh && !mode.want_tl2 && detail::layer_weights_ok(o, 0))
         return filtered_many_avx2(positions, normals, count, rgb, o.normal_bias, mode.decode, mode.want_zonal);
 #endif
     (void)path;

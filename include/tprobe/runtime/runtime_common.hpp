@@ -28,6 +28,12 @@ struct SampleOptions : LookupOptions {
     bool use_sh1 = false; // evaluate SH L1 (linear) instead of the T-vector, if present
     // Decode::tz reads the zonal channel, Decode::tl2 the tl2 bytes and Decode::sh2 the sh2 scalars;
     // on a volume without that part they decode as Decode::hallucinated.
+    // Light-group weights for a volume exported with layers (Volume::layer_count()): layer g's
+    // light counts layer_weights[g] times, blended before the decode (exact: the decode is the one
+    // non-linear step). layer_weight_count 0: the stored lighting. Otherwise it must equal the
+    // volume's layer count and every weight be finite, or the lookup answers false and black.
+    const float* layer_weights = nullptr;
+    int layer_weight_count = 0;
 };
 namespace detail {
 
@@ -36,6 +42,15 @@ namespace detail {
 inline bool lookup_input_ok(const float p[3], const float n[3]) {
     const float nn = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
     return std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]) && nn > 0.0f && std::isfinite(nn);
+}
+// SampleOptions::layer_weights' contract against a volume with `layers` layers: none given, or
+// one finite weight per layer.
+inline bool layer_weights_ok(const SampleOptions& o, int layers) {
+    if (o.layer_weight_count == 0) return true;
+    if (o.layer_weight_count != layers || !o.layer_weights) return false;
+    for (int g = 0; g < layers; ++g)
+        if (!std::isfinite(o.layer_weights[g])) return false;
+    return true;
 }
 
 // What a lookup reads and decodes: SH L1 where asked for and stored; else the T-vector with
