@@ -38,6 +38,9 @@ using namespace tprobe_vk_test;
 TEST_CASE("vulkan: runtime.glsl on lavapipe matches the C++ runtime", "[vulkan][glsl]") {
     unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
 }
+TEST_CASE("vulkan: runtime.glsl and runtime.hlsl with light-group weights match the C++ runtime", "[vulkan][glsl][hlsl][layers]") {
+    unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
+}
 TEST_CASE("vulkan: parity fails on mutated copies of runtime.glsl", "[vulkan][glsl]") {
     unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
 }
@@ -185,7 +188,15 @@ const Baked& baked(int s) {
     if (!cache[s]) {
         auto b = std::make_unique<Baked>();
         b->scene = load_scene(tprobe_test::source_path(kScenes[s].path));
-        b->vol = tprobe_test::bake_shipped(kScenes[s].path, kScenes[s].rays);
+        // With light-group layers (recording them changes no payload bit): two-rooms' point light
+        // apart from its panel, the courtyard's sun and sky.
+        if (s == 0) b->scene.lights[0].group = "lamp";
+        assign_light_groups(b->scene);
+        BakeOptions o;
+        o.rays = kScenes[s].rays;
+        o.layers = true;
+        b->vol = tprobe_test::bake_resolved(b->scene, o);
+        REQUIRE(b->vol.layer_names.size() == 2);
         b->queries = make_queries(b->scene, b->vol, 20240611u + std::uint32_t(s));
         cache[s] = std::move(b);
     }
@@ -318,10 +329,14 @@ void compare_volume(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, 
     buf.results = dev.create_buffer(nq * np * mutants.size() * 16);
     std::vector<tprobe_vk::Dispatch> ds;
     for (std::size_t m = 0; m < mutants.size(); ++m)
-        for (std::size_t k = 0; k < np; ++k)
-            ds.push_back({{std::uint32_t(nq), std::uint32_t((m * np + k) * nq), std::uint32_t(passes[k].decode), passes[k].sh1 ? 1u : 0u,
-                           mutants[m], 0, 0, 0},
-                          std::uint32_t((nq + 63) / 64)});
+        for (std::size_t k = 0; k < np; ++k) {
+            tprobe_vk::Dispatch d{{std::uint32_t(nq), std::uint32_t((m * np + k) * nq), std::uint32_t(passes[k].decode),
+                                   passes[k].sh1 ? 1u : 0u, mutants[m], std::uint32_t(passes[k].layer_weights.size())},
+                                  std::uint32_t((nq + 63) / 64)};
+            REQUIRE(passes[k].layer_weights.size() <= 8);
+            std::memcpy(d.push + 8, passes[k].layer_weights.data(), passes[k].layer_weights.size() * sizeof(float));
+            ds.push_back(d);
+        }
     auto t0 = std::chrono::steady_clock::now();
     program.run(buf.grid, buf.queries, buf.results, ds);
     time.dispatch += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -337,6 +352,8 @@ void compare_volume(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, 
             rt::SampleOptions o = b.queries[i].o;
             o.decode = passes[k].decode;
             o.use_sh1 = passes[k].sh1;
+            o.layer_weights = passes[k].layer_weights.data();
+            o.layer_weight_count = int(passes[k].layer_weights.size());
             rv.sample(b.queries[i].p, b.queries[i].n, cpu[k * nq + i].data(), o);
             const auto& c = cpu[k * nq + i];
             if (k == 0 && c[0] + c[1] + c[2] > 0) lsum += (c[0] + c[1] + c[2]) / 3.0, ++lcount;
@@ -520,6 +537,54 @@ TEST_CASE("vulkan: runtime.glsl on lavapipe matches the C++ runtime", "[vulkan][
     CHECK(run.all.lit > run.all.values / 2);
     CHECK(run.outside_lit == 0); // far outside the bounds both are black
     CHECK(run.all.beyond == 0);
+    std::filesystem::remove_all(work);
+}
+
+TEST_CASE("vulkan: runtime.glsl and runtime.hlsl with light-group weights match the C++ runtime", "[vulkan][glsl][hlsl][layers]") {
+    tprobe_vk::Device* dev = nullptr;
+    if (!ready(dev)) return;
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::string work = tprobe_test::temp_dir("vulkan-layers");
+    Timing time;
+    // Both layers weighted, one off, both off; each decode the files hold, and SH L1.
+    std::vector<Pass> passes;
+    for (const std::vector<float>& w :
+         {std::vector<float>{1, 1}, std::vector<float>{0.3f, 1.5f}, std::vector<float>{0, 2}, std::vector<float>{0, 0}})
+        for (int d : {-1, int(Decode::geomerics), int(Decode::tz), int(Decode::tl2), int(Decode::sh2)})
+            passes.push_back({d, false, w});
+    passes.push_back({-1, true, {0.5f, 2}});
+    ExportOptions all, half_default;
+    for (int f = 0; f < kFlagCount; ++f)
+        all.*kFlags[f] = true;
+    std::uint64_t values = 0;
+    for (const Language lang : {Language::glsl, Language::hlsl}) {
+        std::vector<Run> runs(1);
+        try {
+            const auto program = parity_program(*dev, work, "", time, lang);
+            for (int s : {0, 1}) {
+                for (const ExportOptions& eo : {all, half_default})
+                    compare_volume(*dev, *program, s, eo, passes, {0}, runs, time);
+                // A stored subset: the second group's layer alone, the first's light in the rest.
+                ExportOptions subset = half_default;
+                subset.layers = {baked(s).vol.layer_names[1]};
+                std::vector<Pass> one;
+                for (const float w : {0.0f, 0.4f, 3.0f})
+                    one.push_back({-1, false, {w}});
+                compare_volume(*dev, *program, s, subset, one, {0}, runs, time);
+            }
+        } catch (const tprobe_vk::Error& e) {
+            FAIL("Vulkan: " << e.what());
+        }
+        const Run& run = runs[0];
+        print_report(device_label(*dev) + (lang == Language::hlsl ? ", HLSL" : "") + ", light-group weights", run, time,
+                     std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+        INFO("device " << device_label(*dev) << "; worst: " << run.all.worst);
+        CHECK(run.all.lit > run.all.values / 3);
+        CHECK(run.outside_lit == 0);
+        CHECK(run.all.beyond == 0);
+        values += run.all.values;
+    }
+    CHECK(values >= std::uint64_t(3 * kPointsPerScene) * 2 * 2 * (2 * passes.size() + 3));
     std::filesystem::remove_all(work);
 }
 

@@ -99,7 +99,8 @@ int layer_scalars(const ProbeLayer& l, const ExportOptions& opt, float out[kMaxS
 std::vector<std::size_t> stored_layers(const ProbeVolume& vol, const ExportOptions& opt) {
     std::vector<std::size_t> kept;
     if (!opt.store_layers || vol.layer_names.empty()) {
-        if (opt.store_layers && !opt.layers.empty()) throw Error("export --layers: the volume has no light-group layers (bake it with --layers)");
+        if (opt.store_layers && !opt.layers.empty())
+            throw Error("export --layers: the volume has no light-group layers (bake it with --layers)");
         return kept;
     }
     std::string all;
@@ -330,7 +331,8 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     for (const ProbeRecord* p : probes)
         ++stats.level_probes[p->level];
     for (size_t l = 0; l < handles.size(); ++l)
-        stats.level_bytes[l] = handles[l].size() - (l == 0 ? payload_size : 0) + stats.level_probes[l] * (stride + layers.size() * layer_stride);
+        stats.level_bytes[l] =
+            handles[l].size() - (l == 0 ? payload_size : 0) + stats.level_probes[l] * (stride + layers.size() * layer_stride);
     stats.layers = layers.size();
     stats.layer_bytes = layer_bytes;
     return result;

@@ -64,8 +64,8 @@ struct Image {
 };
 
 struct Dispatch {
-    std::uint32_t push[8]; // the 32 bytes of push constants
-    std::uint32_t groups;  // workgroups along x
+    std::uint32_t push[16]; // the 64 bytes of push constants
+    std::uint32_t groups;   // workgroups along x
 };
 
 class Device {
@@ -357,7 +357,7 @@ struct Resource {
 };
 
 // A compute pipeline of descriptors of `types` (binding k of set 0 has types[k]; by default three
-// storage buffers) and 32 bytes of push constants, from SPIR-V words.
+// storage buffers) and 64 bytes of push constants, from SPIR-V words.
 class Program {
   public:
     Program(Device& dev, const std::vector<std::uint32_t>& spirv,

@@ -48,6 +48,7 @@ inline GpuQuery to_gpu(const Query& q) {
 struct Pass {
     int decode;
     bool sh1;
+    std::vector<float> layer_weights = {}; // SampleOptions::layer_weights; empty: the stored lighting
 };
 inline std::vector<Pass> all_passes() {
     std::vector<Pass> ps;

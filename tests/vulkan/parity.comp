@@ -11,6 +11,9 @@ layout(push_constant) uniform Options {
     int decode;   // -1: the volume's own, else a tprobe::Decode value
     uint use_sh1; // 0 or 1
     uint mutant;  // 0; k selects mutation k in a mutated copy of runtime.glsl (test_vulkan.cpp)
+    int layer_count; // 0: the stored lighting; else the light-group weights in layer_weights
+    uint pad0, pad1;
+    vec4 layer_weights[2];
 } pc;
 // Used only by the mutated copies: TPROBE_MUTANT(k, wrong, right) is `wrong` in mutant k's dispatches.
 #define TPROBE_MUTANT(k, wrong, right) (pc.mutant == (k) ? (wrong) : (right))
@@ -37,6 +40,9 @@ void main() {
     if (i >= pc.count) return;
     Query q = queries[i];
     pnanovdb_buf_t buf;
-    vec3 e = tprobe_sample_with(buf, q.p.xyz, q.n.xyz, q.o.x, q.f.x != 0u, q.o.y, q.f.y != 0u, q.o.z, q.o.w, pc.decode, pc.use_sh1 != 0u);
+    float w[TPROBE_MAX_LAYERS];
+    for (int g = 0; g < TPROBE_MAX_LAYERS; ++g) w[g] = pc.layer_weights[g / 4][g % 4];
+    vec3 e = tprobe_sample_layered(buf, q.p.xyz, q.n.xyz, q.o.x, q.f.x != 0u, q.o.y, q.f.y != 0u, q.o.z, q.o.w, pc.decode, pc.use_sh1 != 0u,
+                                   w, pc.layer_count);
     results[pc.out_offset + i] = vec4(e, 1.0);
 }

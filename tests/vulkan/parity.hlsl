@@ -11,6 +11,9 @@ struct Options {
     int decode;   // -1: the volume's own, else a tprobe::Decode value
     uint use_sh1; // 0 or 1
     uint mutant;  // unused here: mutated copies of runtime.hlsl are compiled apart
+    int layer_count; // 0: the stored lighting; else the light-group weights in layer_weights
+    uint pad0, pad1;
+    float4 layer_weights[2];
 };
 [[vk::push_constant]] ConstantBuffer<Options> pc;
 
@@ -29,6 +32,9 @@ struct Query {
     uint i = id.x;
     if (i >= pc.count) return;
     Query q = queries[i];
-    float3 e = tprobe_sample_with(grid, q.p.xyz, q.n.xyz, q.o.x, q.f.x != 0u, q.o.y, q.f.y != 0u, q.o.z, q.o.w, pc.decode, pc.use_sh1 != 0u);
+    float w[TPROBE_MAX_LAYERS];
+    for (int g = 0; g < TPROBE_MAX_LAYERS; ++g) w[g] = pc.layer_weights[g / 4][g % 4];
+    float3 e = tprobe_sample_layered(grid, q.p.xyz, q.n.xyz, q.o.x, q.f.x != 0u, q.o.y, q.f.y != 0u, q.o.z, q.o.w, pc.decode,
+                                     pc.use_sh1 != 0u, w, pc.layer_count);
     results[pc.out_offset + i] = float4(e, 1.0);
 }

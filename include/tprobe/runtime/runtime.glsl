@@ -31,6 +31,13 @@
 #define TPROBE_CHANNEL_ZONAL 8u
 #define TPROBE_CHANNEL_TL2 16u
 #define TPROBE_CHANNEL_SH2 32u
+#define TPROBE_CHANNEL_LAYERS 64u
+// runtime.hpp's LayerTable, after the records: magic, layer_count, layer_stride, flags, names.
+#define TPROBE_LT_COUNT 4u
+#define TPROBE_LT_STRIDE 8u
+#define TPROBE_LT_FLAGS 12u
+#define TPROBE_LT_SIZE 528u
+#define TPROBE_MAX_LAYERS 8
 // A lookup blends up to 40 scalars per record: the T-vector (v.x, v.y, v.z, Y, Co, Cg), the zonal
 // scalar Z, SH L1 RGB (c0..c3) and 21 SH L2 coefficients (tl2.hpp's kTl2Slots order): tl2's
 // decoded from its bytes for the tl2 decode, the sh2 scalars as stored for the sh2 decode; only
@@ -102,6 +109,39 @@ void tprobe_record_values(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint prec,
         // kTl2Slots: Co1-3, Cg1-3, Y4-8, Co4-8, Cg4-8.
         float step = k >= 6u && k <= 10u ? luma_step : (k < 3u || (k >= 11u && k <= 15u) ? co_step : cg_step);
         x[uint(TPROBE_TL2_FIRST) + k] = q * step;
+    }
+}
+
+// A lookup's light-group layers (runtime.hpp's LayerTable and SampleOptions::layer_weights): count 0
+// reads the records alone; else each probe's values are record_weight times its record's plus
+// w[g] times its layer g's, as runtime.hpp's Volume::read_weighted sums them.
+struct TprobeLayers {
+    pnanovdb_address_t first; // layer record 0 of record 0, minus 4 bytes: a layer's offsets are its record's
+    uint count;
+    uint stride;
+    float record_weight;
+    float w[TPROBE_MAX_LAYERS];
+};
+// tprobe_record_values of the record at `rec` (records: the first record; stride: a record's bytes),
+// blended with its layers.
+void tprobe_lookup_values(pnanovdb_buf_t buf, pnanovdb_address_t rec, pnanovdb_address_t records, uint stride, TprobeLayers layers,
+                          uint prec, float inv_exposure, uint zonal_offset, uint sh1_offset, uint tl2_offset, uint sh2_offset,
+                          out float x[TPROBE_SCALARS]) {
+    if (layers.count == 0u) {
+        tprobe_record_values(buf, rec, prec, inv_exposure, zonal_offset, sh1_offset, tl2_offset, sh2_offset, x);
+        return;
+    }
+    for (int k = 0; k < TPROBE_SCALARS; ++k) x[k] = 0.0;
+    float y[TPROBE_SCALARS];
+    if (layers.record_weight != 0.0) {
+        tprobe_record_values(buf, rec, prec, inv_exposure, zonal_offset, sh1_offset, tl2_offset, sh2_offset, y);
+        for (int k = 0; k < TPROBE_SCALARS; ++k) x[k] += y[k] * layers.record_weight;
+    }
+    uint id = (rec.byte_offset - records.byte_offset) / stride;
+    for (uint g = 0u; g < layers.count; ++g) {
+        pnanovdb_address_t lr = pnanovdb_address_offset_product(layers.first, layers.stride, id * layers.count + g);
+        tprobe_record_values(buf, lr, prec, inv_exposure, zonal_offset, sh1_offset, tl2_offset, sh2_offset, y);
+        for (int k = 0; k < TPROBE_SCALARS; ++k) x[k] += y[k] * layers.w[g];
     }
 }
 
@@ -321,7 +361,7 @@ float tprobe_level_share(float presence) { return presence >= 0.75 ? 1.0 : prese
 float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnanovdb_address_t records, uint count, uint stride, uint vis,
                           uint prec, float inv_exposure, float h, ivec3 origin, vec3 pos, vec3 n, float normal_bias, bool backface_weight,
                           float backface_floor, bool visibility, float visibility_start, float visibility_end, uint zonal_offset,
-                          uint sh1_offset, uint tl2_offset, uint sh2_offset, out float T[TPROBE_SCALARS]) {
+                          uint sh1_offset, uint tl2_offset, uint sh2_offset, TprobeLayers layers, out float T[TPROBE_SCALARS]) {
     for (int k = 0; k < TPROBE_SCALARS; ++k) T[k] = 0.0;
     pnanovdb_tree_handle_t tree = pnanovdb_grid_get_tree(buf, grid);
     pnanovdb_root_handle_t root = pnanovdb_tree_get_root(buf, tree);
@@ -387,7 +427,7 @@ float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnano
         if (!tprobe_probe(buf, acc, records, count, stride, vis, h, origin, ijk, rec, position)) continue;
         float wv = !visibility ? w : cut ? 0.0 : w * tprobe_visibility_weight(buf, rec, vis, (seen - position) / h, visibility_start, visibility_end);
         float values[TPROBE_SCALARS];
-        tprobe_record_values(buf, rec, prec, inv_exposure, zonal_offset, sh1_offset, tl2_offset, sh2_offset, values);
+        tprobe_lookup_values(buf, rec, records, stride, layers, prec, inv_exposure, zonal_offset, sh1_offset, tl2_offset, sh2_offset, values);
         for (int k = 0; k < TPROBE_SCALARS; ++k) {
             T0[k] += w * values[k];
             T1[k] += wv * values[k];
@@ -415,7 +455,8 @@ float tprobe_sample_level(pnanovdb_buf_t buf, pnanovdb_grid_handle_t grid, pnano
                     float fw = fall * tprobe_visibility_weight(buf, rec, vis, d, visibility_start, visibility_end);
                     if (!(fw > 0.0)) continue;
                     float values[TPROBE_SCALARS];
-                    tprobe_record_values(buf, rec, prec, inv_exposure, zonal_offset, sh1_offset, tl2_offset, sh2_offset, values);
+                    tprobe_lookup_values(buf, rec, records, stride, layers, prec, inv_exposure, zonal_offset, sh1_offset, tl2_offset,
+                                         sh2_offset, values);
                     for (int k = 0; k < TPROBE_SCALARS; ++k) TF[k] += fw * values[k];
                     wf += fw;
                 }
@@ -522,9 +563,12 @@ vec3 tprobe_sh2_irradiance(float T[TPROBE_SCALARS], vec3 n) {
 // volume's own, else a tprobe::Decode value (`tz` on a volume without the zonal scalar decodes as
 // `hallucinated`, and so do `tl2` on a volume without the tl2 bytes and `sh2` on a volume without
 // the sh2 scalars); use_sh1 evaluates SH L1
-// (linear) where the volume stores it.
-vec3 tprobe_sample_with(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool backface_weight, float backface_floor,
-                        bool visibility, float visibility_start, float visibility_end, int decode, bool use_sh1) {
+// (linear) where the volume stores it. layer_weight_count 0 reads the stored lighting; else, as
+// SampleOptions::layer_weights, layer g's light counts layer_weights[g] times (blended before the
+// decode), and a count other than the file's layers or a weight not finite answers black.
+vec3 tprobe_sample_layered(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool backface_weight, float backface_floor,
+                           bool visibility, float visibility_start, float visibility_end, int decode, bool use_sh1,
+                           float layer_weights[TPROBE_MAX_LAYERS], int layer_weight_count) {
     pnanovdb_grid_handle_t grid;
     grid.address = pnanovdb_address_null();
     pnanovdb_address_t pl = tprobe_payload_address(buf, grid);
@@ -539,6 +583,26 @@ vec3 tprobe_sample_with(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias,
     uint levels = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_LEVELS));
     float ratio = float(tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_LEVEL_RATIO)));
     pnanovdb_address_t records = pnanovdb_address_offset(pl, TPROBE_PL_SIZE);
+    TprobeLayers layers;
+    layers.first = records;
+    layers.count = 0u;
+    layers.stride = 0u;
+    layers.record_weight = 1.0;
+    for (int g = 0; g < TPROBE_MAX_LAYERS; ++g) layers.w[g] = 0.0;
+    if (layer_weight_count != 0) {
+        pnanovdb_address_t table = pnanovdb_address_offset_product(records, stride, count);
+        uint stored = (channels & TPROBE_CHANNEL_LAYERS) != 0u ? tprobe_read_u32(buf, pnanovdb_address_offset(table, TPROBE_LT_COUNT)) : 0u;
+        if (layer_weight_count < 0 || uint(layer_weight_count) != stored || stored > uint(TPROBE_MAX_LAYERS)) return vec3(0.0);
+        layers.count = stored;
+        layers.stride = tprobe_read_u32(buf, pnanovdb_address_offset(table, TPROBE_LT_STRIDE));
+        layers.first = pnanovdb_address_offset(table, TPROBE_LT_SIZE - 4u);
+        // A complete set holds all of the records' light; a subset leaves the rest at weight 1.
+        layers.record_weight = (tprobe_read_u32(buf, pnanovdb_address_offset(table, TPROBE_LT_FLAGS)) & 1u) != 0u ? 0.0 : 1.0;
+        for (uint g = 0u; g < stored; ++g) {
+            if (isnan(layer_weights[g]) || isinf(layer_weights[g])) return vec3(0.0);
+            layers.w[g] = layer_weights[g] - layers.record_weight;
+        }
+    }
     bool want_sh = use_sh1 && (channels & TPROBE_CHANNEL_SH1) != 0u;
     bool want_zonal = !want_sh && dec == TPROBE_DECODE_TZ && (channels & TPROBE_CHANNEL_ZONAL) != 0u;
     bool want_tl2 = !want_sh && dec == TPROBE_DECODE_TL2 && (channels & TPROBE_CHANNEL_TL2) != 0u;
@@ -560,7 +624,7 @@ vec3 tprobe_sample_with(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias,
                              int(tprobe_read_u32(buf, pnanovdb_address_offset(oa, 8u))));
         float presence = tprobe_sample_level(buf, grid, records, count, stride, vis, prec, inv_exposure, h, origin, pos, n, normal_bias,
                                              backface_weight, backface_floor, visibility, visibility_start, visibility_end, zonal_offset,
-                                             sh1_offset, tl2_offset, sh2_offset, TL);
+                                             sh1_offset, tl2_offset, sh2_offset, layers, TL);
         if (presence > 0.0) {
             float share = level + 1u == levels ? remaining : remaining * tprobe_level_share(presence);
             remaining -= share;
@@ -588,6 +652,14 @@ vec3 tprobe_sample_with(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias,
     if (!(Y > 0.0) || isinf(Y)) return vec3(0.0);
     float dr = tprobe_decode_ratio(dec, vec3(T[0], T[1], T[2]) / Y, n, T[6] / Y);
     return max(tprobe_ycocg_to_rgb(Y, T[4], T[5]) * dr, vec3(0.0));
+}
+// tprobe_sample_layered with the stored lighting.
+vec3 tprobe_sample_with(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool backface_weight, float backface_floor,
+                        bool visibility, float visibility_start, float visibility_end, int decode, bool use_sh1) {
+    float none[TPROBE_MAX_LAYERS];
+    for (int g = 0; g < TPROBE_MAX_LAYERS; ++g) none[g] = 0.0;
+    return tprobe_sample_layered(buf, pos, n, normal_bias, backface_weight, backface_floor, visibility, visibility_start, visibility_end,
+                                 decode, use_sh1, none, 0);
 }
 // The volume's own decode, T-vector (and zonal scalar) only.
 vec3 tprobe_sample(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool backface_weight, float backface_floor, bool visibility,

@@ -86,8 +86,8 @@ constexpr std::uint32_t kOldestReadableVersion = 5;
 // Level origins are within this of 0, so that lookups can shift coordinates in int32.
 constexpr std::int32_t kLevelOriginLimit = 1 << 29;
 constexpr int kMaxLevels = 8;
-constexpr int kMaxLayers = 8;          // light-group layers in a file (tprobe::kMaxLightGroups)
-constexpr int kLayerNameBytes = 64;    // a layer's name: 1-64 of [A-Za-z0-9_-], NUL-padded
+constexpr int kMaxLayers = 8;                         // light-group layers in a file (tprobe::kMaxLightGroups)
+constexpr int kLayerNameBytes = 64;                   // a layer's name: 1-64 of [A-Za-z0-9_-], NUL-padded
 constexpr std::uint32_t kPlacedInvalid = 0xFFFFFFFFu; // grid value of a placed probe without a record
 
 enum class Status {
@@ -442,10 +442,10 @@ inline Status Volume::load(const void* data, std::size_t size) {
         (ph->decode == std::uint32_t(Decode::tl2) && !(ph->channels & kTl2)) ||
         (ph->version < 8 && ((ph->channels & kSH2) || ph->decode >= std::uint32_t(Decode::sh2))) ||
         (!(ph->channels & kSH2) && ph->sh2_offset != 0) || (ph->decode == std::uint32_t(Decode::sh2) && !(ph->channels & kSH2)) ||
-        (ph->version < 9 && (ph->channels & kLayers)) ||
-        ph->precision > 1 || (ph->precision == 0 && ph->exposure != 1.0f) || ph->decode >= std::uint32_t(kDecodeCount) ||
-        !(ph->spacing > 0) || !std::isfinite(ph->spacing) || !(ph->exposure > 0) || !std::isfinite(ph->exposure) || ph->levels < 1 ||
-        ph->levels > std::uint32_t(kMaxLevels) || ph->level_ratio < 2 || ph->level_ratio > 4 || ph->probe_count >= kPlacedInvalid)
+        (ph->version < 9 && (ph->channels & kLayers)) || ph->precision > 1 || (ph->precision == 0 && ph->exposure != 1.0f) ||
+        ph->decode >= std::uint32_t(kDecodeCount) || !(ph->spacing > 0) || !std::isfinite(ph->spacing) || !(ph->exposure > 0) ||
+        !std::isfinite(ph->exposure) || ph->levels < 1 || ph->levels > std::uint32_t(kMaxLevels) || ph->level_ratio < 2 ||
+        ph->level_ratio > 4 || ph->probe_count >= kPlacedInvalid)
         return Status::bad_payload;
     for (std::uint32_t l = 0; l < ph->levels; ++l)
         for (int k = 0; k < 3; ++k)
@@ -657,7 +657,8 @@ inline bool Volume::read_weighted(std::uint32_t index, float record_weight, cons
     return true;
 }
 
-inline bool Volume::read_weighted_ycc(std::uint32_t index, float record_weight, const float* layer_weight, bool sh2, float ycc[3][9]) const {
+inline bool Volume::read_weighted_ycc(std::uint32_t index, float record_weight, const float* layer_weight, bool sh2,
+                                      float ycc[3][9]) const {
     if (!valid_record(index)) return false;
     for (int c = 0; c < 3; ++c)
         for (int i = 0; i < 9; ++i)
@@ -822,11 +823,12 @@ inline bool Volume::sample(const float p_in[3], const float n_in[3], float rgb[3
         };
         return sh2 ? detail::blend_levels_sh2(levels_, n, level, read, rgb) : detail::blend_levels_tl2(levels_, n, level, read, rgb);
     }
-    return detail::blend_levels(levels_, n, mode.decode, mode.want_sh, mode.want_zonal, level,
-                                [&](int, std::uint32_t id, TVectorf& t, SHL1RGB<float>* sh, float* zonal) {
-                                    return layered ? read_weighted(id, rw, lw, t, sh, zonal) : read_record(id, t, sh, zonal);
-                                },
-                                rgb);
+    return detail::blend_levels(
+        levels_, n, mode.decode, mode.want_sh, mode.want_zonal, level,
+        [&](int, std::uint32_t id, TVectorf& t, SHL1RGB<float>* sh, float* zonal) {
+            return layered ? read_weighted(id, rw, lw, t, sh, zonal) : read_record(id, t, sh, zonal);
+        },
+        rgb);
 }
 
 inline bool Volume::sample_sh2_coefficients(const float p_in[3], const float n_in[3], float sh[9][3], const SampleOptions& o) const {
