@@ -6,6 +6,7 @@
 #include <tprobe/eval/render.hpp>
 #include <tprobe/export.hpp>
 #include <tprobe/image.hpp>
+#include <tprobe/layers.hpp>
 #include <tprobe/output_paths.hpp>
 #include <tprobe/runtime/runtime_file.hpp>
 #include <tprobe/scene.hpp>
@@ -19,7 +20,7 @@ namespace tprobe::cli {
 namespace {
 
 struct RenderCommand {
-    std::string scene_path, nvdb, camera_name, look_from, look_at, out, decode;
+    std::string scene_path, nvdb, camera_name, look_from, look_at, out, decode, weights;
     double fov = 45;
     RenderOptions ro;
     std::uint32_t bounces = ~0u; // the scene's, resolved once it is loaded
@@ -43,6 +44,9 @@ int run_render(const RenderCommand& c) {
     const bool reference = c.reference, diff = c.diff, quiet = c.quiet;
     const double fov = c.fov;
     const Scene scene = load_scene(scene_path);
+    // The path-traced reference's scene: with --weights, each light group's power times its weight.
+    Scene relit = scene;
+    if (!c.weights.empty()) scale_light_groups(relit, parse_layer_weights(c.weights, scene.light_groups));
     RenderOptions ro = c.ro;
     ro.bounces = c.bounces == ~0u ? scene.bake.bounces : c.bounces;
     ro.lookup.visibility = !c.no_visibility;
@@ -83,7 +87,7 @@ int run_render(const RenderCommand& c) {
         if (diff) throw Error("render: --diff needs --volume (the probe-lit image to compare with the reference)");
         if (ro.draw_probes) throw Error("render: --probes needs --volume (the probes to draw)");
         if (reference) throw Error("render: without --volume the output is the reference already; drop --reference");
-        const Image ref = render_reference(scene, cam, ro);
+        const Image ref = render_reference(relit, cam, ro);
         bar.finish();
         save_image(ref, base + ".exr");
         save_image(exposed(ref, display_exposure(ref)), base + ".png");
@@ -99,6 +103,18 @@ int run_render(const RenderCommand& c) {
     if (st != rt::Status::ok) throw Error(nvdb + ": " + rt::status_text(st));
     const std::string other_scene = check_volume_scene(vol.scene_hash(), nvdb, scene, c.any_scene);
     if (!other_scene.empty()) std::fprintf(stderr, "warning: %s\n", other_scene.c_str());
+    std::vector<float> layer_weights; // the volume's layers by name (SampleOptions::layer_weights)
+    if (!c.weights.empty()) {
+        if (vol.layer_count() == 0)
+            throw Error("render --weights: " + nvdb + " stores no light-group layers (export a volume baked with --layers)");
+        std::vector<std::string> names;
+        for (int g = 0; g < vol.layer_count(); ++g)
+            names.push_back(vol.layer_name(g));
+        for (double w : parse_layer_weights(c.weights, names))
+            layer_weights.push_back(float(w));
+        ro.lookup.layer_weights = layer_weights.data();
+        ro.lookup.layer_weight_count = int(layer_weights.size());
+    }
     const Image lit = render_probe_lit(scene, vol, cam, ro);
     save_image(lit, base + ".exr");
     const float k = display_exposure(lit);
@@ -106,7 +122,7 @@ int run_render(const RenderCommand& c) {
     if (!quiet) std::printf("wrote      %s.exr and .png (probe-lit)\n", base.c_str());
     if (reference || diff) {
         Image ref_error;
-        const Image ref = render_reference(scene, cam, ro, &ref_error);
+        const Image ref = render_reference(relit, cam, ro, &ref_error);
         bar.finish();
         save_image(ref, base + "-reference.exr");
         save_image(exposed(ref, k), base + "-reference.png"); // the probe-lit image's exposure, to compare by eye
@@ -170,6 +186,9 @@ hash), unless --any-scene.)");
                   "per pixel and of block means");
     cmd->add_option("--diff-block", c->diff_block, "--diff: the side of the blocks whose mean luma is compared, in pixels (default 16)")
         ->check(whole_in(1, 8192));
+    cmd->add_option("--weights", c->weights,
+                    "relight: NAME=W,... scales light group NAME by W (the others 1), through the .nvdb's light-group layers "
+                    "(SampleOptions::layer_weights) and in the path-traced reference's scene");
     cmd->add_flag("--probes", c->ro.draw_probes, "draw the valid probes as small spheres shaded by their stored lighting");
     cmd->add_option("--decode", c->decode,
                     "decode the volume with this instead of its own: " + decode_names() +

@@ -158,7 +158,8 @@ TEST_CASE("layer files: weighted lookups answer as the export of the volume reli
         ExportStats ps;
         const Loaded plain(nvdb(v, plain_eo, &ps));
         CHECK(plain.vol.layer_count() == 0);
-        const std::uint32_t layer_stride = ((layered.vol.payload()->visibility_offset - 4) + 3u) & ~3u;
+        const std::uint32_t scalar = c.half ? 2 : 4,
+                            layer_stride = (layered.vol.payload()->visibility_offset - 4 + scalar - 1) / scalar * scalar;
         CHECK(es.layer_bytes == sizeof(rt::LayerTable) + es.probes * 4 * layer_stride);
         CHECK(es.payload_bytes == ps.payload_bytes + es.layer_bytes);
         for (const bool use_sh1 : {false, true}) {

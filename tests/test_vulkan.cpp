@@ -471,7 +471,7 @@ const Mutation kMutations[] = {
     {"geomerics: exponent 1 + 2r as 1 + 2.0002r", "float p = 1.0 + 2.0 * r;", "2.0", "2.0002"},
     {"zonal: A = 15/32 z as 15.0015/32 z", "float A = (15.0 / 32.0) * z", "15.0", "15.0015"},
     {"SH L1: Y1 times 1.0001", "#define TPROBE_SH_Y1 0.48860251190291992159", "0.48860251190291992159", "0.48865137215411"},
-    {"half: 1 / exposure times 1.0001", "return ((byte & 2u) != 0u ? h.y : h.x) * inv_exposure;", "inv_exposure",
+    {"half: 1 / exposure times 1.0001", "return ((a.byte_offset & 2u) != 0u ? h.y : h.x) * inv_exposure;", "inv_exposure",
      "(inv_exposure * 1.0001)"},
     {"backface weight: (cos + 1) * 0.5 as 0.50005", "(dot(to, n) * inversesqrt(d2) + 1.0) * 0.5", "0.5", "0.50005"},
     {"probe offsets: spacing / 4096 as / 4095.6", "off * (h * (1.0 / 4096.0))", "4096.0", "4095.6"},

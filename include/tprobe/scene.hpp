@@ -117,6 +117,11 @@ struct Scene {
 // non-black environment, "default" for the other lights and emissive materials) and sets the
 // group indices and Scene::light_groups. Throws tprobe::Error past kMaxLightGroups groups.
 void assign_light_groups(Scene& scene);
+// Every emitter's power times its group's weight (one finite weight >= 0 per Scene::light_groups
+// entry, e.g. parse_layer_weights'): lights' colour, emissive materials' emission, the
+// environment's scale. The scene a bake relit with those weights (layers.hpp) stands for, for
+// references and fresh bakes. Throws tprobe::Error when the weights do not match the groups.
+void scale_light_groups(Scene& scene, const std::vector<double>& weights);
 
 // Parses and validates a JSON scene file (docs/scene-format.md). Throws tprobe::Error naming the
 // file and the key path (e.g. "objects[2].transform.scale") on any problem.

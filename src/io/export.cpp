@@ -155,7 +155,7 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     const std::vector<std::size_t> layers = stored_layers(vol, opt);
     for (const ProbeRecord* p : probes)
         if (!layers.empty() && !vol.layers_of(*p)) throw Error("export: a valid probe has no layers");
-    const std::uint32_t layer_stride = ((visibility_offset - 4) + 3u) & ~3u;
+    const std::uint32_t layer_stride = (visibility_offset - 4 + scalar - 1) / scalar * scalar;
     const std::uint64_t layer_bytes =
         layers.empty() ? 0 : sizeof(rt::LayerTable) + std::uint64_t(probes.size()) * layers.size() * layer_stride;
     const std::uint64_t records_size = sizeof(rt::PayloadHeader) + std::uint64_t(probes.size()) * stride;

@@ -437,6 +437,19 @@ void assign_light_groups(Scene& scene) {
         scene.env.group_index = index_of(scene.env.group.empty() ? "environment" : scene.env.group);
 }
 
+void scale_light_groups(Scene& scene, const std::vector<double>& weights) {
+    if (weights.size() != scene.light_groups.size())
+        throw Error("light groups: " + std::to_string(weights.size()) + " weights for the scene's " +
+                    std::to_string(scene.light_groups.size()) + " light groups");
+    for (double w : weights)
+        if (!std::isfinite(w) || w < 0) throw Error("light groups: a weight is not a finite number of at least 0");
+    for (Light& l : scene.lights)
+        l.color = l.color * float(weights[l.group_index]);
+    for (Material& m : scene.materials)
+        if (m.emission.x > 0 || m.emission.y > 0 || m.emission.z > 0) m.emission = m.emission * float(weights[m.group_index]);
+    if (scene.env.kind != Environment::Kind::none) scene.env.scale *= float(weights[scene.env.group_index]);
+}
+
 Scene load_scene(const std::string& path) {
     const std::string text = read_file(path);
     const auto slash = path.find_last_of('/');

@@ -66,12 +66,14 @@ pnanovdb_address_t tprobe_payload_address(pnanovdb_buf_t buf, pnanovdb_grid_hand
 }
 float tprobe_read_f32(pnanovdb_buf_t buf, pnanovdb_address_t a) { return uintBitsToFloat(pnanovdb_read_uint32(buf, a)); }
 
-// The float32 or half scalar at byte `byte` of a record.
+// The float32 or half scalar at byte `byte` of a record (a record is 4-byte aligned, a layer record
+// aligned to its scalars).
 float tprobe_record_scalar_at(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint byte, uint prec, float inv_exposure) {
-    if (prec == 0u) return tprobe_read_f32(buf, pnanovdb_address_offset(rec, byte));
-    uint word = pnanovdb_read_uint32(buf, pnanovdb_address_offset(rec, byte & ~3u));
+    pnanovdb_address_t a = pnanovdb_address_offset(rec, byte);
+    if (prec == 0u) return tprobe_read_f32(buf, a);
+    uint word = pnanovdb_read_uint32(buf, pnanovdb_address_mask_inv(a, 3u));
     vec2 h = unpackHalf2x16(word);
-    return ((byte & 2u) != 0u ? h.y : h.x) * inv_exposure;
+    return ((a.byte_offset & 2u) != 0u ? h.y : h.x) * inv_exposure;
 }
 // Byte offset of lookup scalar k < TPROBE_TL2_FIRST for scalar size `size`; 0 when the lookup does
 // not read it (zonal_offset or sh1_offset 0).
@@ -80,10 +82,11 @@ uint tprobe_scalar_byte(uint k, uint size, uint zonal_offset, uint sh1_offset) {
     if (k == 6u) return zonal_offset;
     return sh1_offset == 0u ? 0u : sh1_offset + size * (k - 7u);
 }
-// Byte `byte` of a record (records are 4-byte aligned).
+// Byte `byte` of a record.
 uint tprobe_record_byte(pnanovdb_buf_t buf, pnanovdb_address_t rec, uint byte) {
-    uint word = pnanovdb_read_uint32(buf, pnanovdb_address_offset(rec, byte & ~3u));
-    return (word >> (8u * (byte & 3u))) & 255u;
+    pnanovdb_address_t a = pnanovdb_address_offset(rec, byte);
+    uint word = pnanovdb_read_uint32(buf, pnanovdb_address_mask_inv(a, 3u));
+    return (word >> (8u * (a.byte_offset & 3u))) & 255u;
 }
 // The lookup scalars of one record (0 where the lookup does not read them). The sh2 scalars
 // (sh2_offset non-zero) fill slots 19-39 as stored; tl2's (tl2_offset non-zero; a lookup reads one

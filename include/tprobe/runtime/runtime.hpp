@@ -56,8 +56,9 @@
 //   With the layers channel (a volume baked with light-group layers), a LayerTable follows the
 //   records, then probe_count x layer_count layer records of layer_stride bytes, probe by probe:
 //   layer g of record r at (r x layer_count + g) x layer_stride. A layer record is bytes 4 to
-//   visibility_offset of a record (no flags, no visibility: the probe's own), padded to 4, in the
-//   record's precision and exposure; its tl2 bytes are encoded against its own T-vector.
+//   visibility_offset of a record (no flags, no visibility: the probe's own), padded to its scalar
+//   size, in the record's precision and exposure; its tl2 bytes are encoded against its own
+//   T-vector.
 //   Levels 1.. ("tprobe_probes_level<L>") carry no blind data.
 //   Version 8 files (no layers) load as they are. Version 7 files without the tl2 channel, version 6 files (without it) and version 5 files
 //   (without the zonal channel either) load as they are (none of them has the sh2 channel, and
@@ -181,7 +182,7 @@ enum LayerTableFlags : std::uint32_t { kLayersComplete = 1u };
 struct LayerTable {
     char magic[4];              // "TPLY"
     std::uint32_t layer_count;  // 1..kMaxLayers
-    std::uint32_t layer_stride; // bytes per layer record: (visibility_offset - 4) rounded up to 4
+    std::uint32_t layer_stride; // bytes per layer record: visibility_offset - 4 rounded up to the scalar size
     // kLayersComplete: the layers hold all of the records' light, and a weighted lookup blends the
     // layers alone. Without it some light is in no stored layer (export --layers kept a subset):
     // that rest, the record minus its layers, keeps weight 1.
@@ -494,7 +495,7 @@ inline Status Volume::load(const void* data, std::size_t size) {
     if (ph->channels & kLayers) {
         if (!detail::in_range(g, gsize, records_end, sizeof(LayerTable))) return Status::bad_payload;
         table = reinterpret_cast<const LayerTable*>(records_end);
-        const std::uint32_t lstride = ((ph->visibility_offset - 4) + 3u) & ~3u;
+        const std::uint32_t lstride = (ph->visibility_offset - 4 + scalar - 1) / scalar * scalar;
         if (std::memcmp(table->magic, "TPLY", 4) != 0 || table->layer_count < 1 || table->layer_count > std::uint32_t(kMaxLayers) ||
             table->layer_stride != lstride || (table->flags & ~std::uint32_t(kLayersComplete)) != 0)
             return Status::bad_payload;
