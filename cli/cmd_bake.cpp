@@ -220,6 +220,9 @@ void add_bake_options(CLI::App* cmd, BakeCommand* c, Common& common) {
     cmd->add_option("--tile-probes", c->opt.tile_probes,
                     "probes per tile, the unit --shard and tprobe-mpi hand out (default 4096; results do not depend on it)")
         ->check(whole_in(1, 1u << 30));
+    cmd->add_flag("--layers", c->opt.layers,
+                  "also record each light group's share of every probe, from the same paths (the scene's lights[].group, materials' "
+                  "group, environment.group); query --weights and export --weights relight from them (README, Relighting)");
 }
 
 Command add_bake(CLI::App& app, Common& common) {
@@ -243,9 +246,6 @@ The output is checked before any tracing: it must not be the scene or a file the
 nor a device, FIFO or folder, and its folder must take a new file.)");
 
     add_bake_options(cmd, c.get(), common);
-    cmd->add_flag("--layers", c->opt.layers,
-                  "also record each light group's share of every probe, from the same paths (the scene's lights[].group, materials' "
-                  "group, environment.group); query --weights and export --weights relight from them (README, Relighting)");
     cmd->add_option("--shard", c->shard,
                     "bake only shard I of N (I/N, from 0) into a partial bake file at --output; tprobe merge makes the volume from all N")
         ->type_name("I/N");

@@ -56,4 +56,16 @@ inline tprobe::Scene every_light_scene() {
     return s;
 }
 
+// every_light_scene in four groups: the sun (its default group), the point light and the emissive
+// quad sharing "lamp", the spot in "spot", the environment map (its default).
+inline tprobe::Scene grouped_light_scene() {
+    tprobe::Scene s = every_light_scene();
+    s.lights[1].group = "lamp";
+    s.lights[2].group = "spot";
+    for (tprobe::Material& m : s.materials)
+        if (m.name == "lamp") m.group = "lamp";
+    tprobe::assign_light_groups(s);
+    return s;
+}
+
 } // namespace tprobe_test

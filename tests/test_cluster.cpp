@@ -1,8 +1,9 @@
 // Split bakes: shards merged, and MPI ranks (tprobe-mpi), must give the volume the single-process
-// bake gives, byte for byte; a rank killed mid-bake leaves a checkpoint the rerun resumes from;
-// partials that do not belong together are refused by name. The MPI cases need tprobe-mpi and
-// mpiexec (built when CMake finds MPI): without them they skip visibly, and with
-// TPROBE_REQUIRE_MPI=1 in the environment (the README's test command) they fail instead.
+// bake gives, byte for byte, light-group layers (--layers) included; a rank killed mid-bake leaves
+// a checkpoint the rerun resumes from; partials that do not belong together are refused by name.
+// The MPI cases need tprobe-mpi and mpiexec (built when CMake finds MPI): without them they skip
+// visibly, and with TPROBE_REQUIRE_MPI=1 in the environment (the README's test command) they fail
+// instead.
 #include "cli_helpers.hpp"
 
 #include <catch2/catch.hpp>
@@ -17,6 +18,8 @@ namespace {
 
 const std::string kCornell = source_path("scenes/cornell-box/cornell-box.json");
 const std::string kTwoRooms = source_path("scenes/two-rooms/two-rooms.json");
+// Two light groups (the sun and the sky), and lighting-driven refinement at 16 rays.
+const std::string kCourtyard = source_path("scenes/sky-courtyard/sky-courtyard.json");
 
 bool same_bytes(const std::string& a, const std::string& b) {
     const std::string x = read_bytes(a), y = read_bytes(b);
@@ -68,6 +71,63 @@ TEST_CASE("shards merged give the single-process volume byte for byte (2 and 3 s
     CHECK(same_bytes(dir + "/dn.vdb", dir + "/dn-merged.vdb"));
     // A shard's partial holds only its own tiles.
     CHECK(std::filesystem::file_size(dir + "/part0of3.tpart") < std::filesystem::file_size(dir + "/part0of2.tpart"));
+}
+
+TEST_CASE("layered shards merged give the single-process layered volume byte for byte (2 and 3 shards, refined levels)",
+          "[cluster][shard][groups]") {
+    const std::string dir = temp_dir("shards-layers");
+    const std::string whole = dir + "/whole.vdb";
+    const RunResult w = run_cli("bake " + kCourtyard + " -o " + whole + " --rays 16 --layers");
+    INFO(w.output);
+    REQUIRE(w.status == 0);
+    CHECK(w.output.find("layers     2: sun (") != std::string::npos);
+    CHECK(w.output.find("refined ") != std::string::npos); // the merge traces refined probes' layers too
+    for (int shards : {2, 3}) {
+        INFO(shards << " shards");
+        const std::string merged = dir + "/merged" + std::to_string(shards) + ".vdb";
+        const RunResult r = shard_and_merge(dir, kCourtyard, "--rays 16 --layers --threads 1", shards, merged);
+        INFO(r.output);
+        REQUIRE(r.status == 0);
+        CHECK(same_bytes(whole, merged));
+    }
+    // The layers are in the partials: a shard's is larger than without them.
+    REQUIRE(run_cli("bake " + kCourtyard + " -o " + dir + "/plain.tpart --rays 16 --tile-probes 64 --shard 0/2 --quiet").status == 0);
+    CHECK(std::filesystem::file_size(dir + "/part0of2.tpart") > std::filesystem::file_size(dir + "/plain.tpart"));
+}
+
+TEST_CASE("merge refuses a layered partial cut short, or mixed with an unlayered one, naming the file",
+          "[cluster][shard][bad-input][groups]") {
+    const std::string dir = temp_dir("shards-layers-bad");
+    auto part = [&](const std::string& name, const std::string& shard, const std::string& extra) {
+        const std::string path = dir + "/" + name;
+        const RunResult r =
+            run_cli("bake " + kCourtyard + " -o " + path + " --rays 8 --tile-probes 64 --shard " + shard + " --quiet" + extra);
+        INFO(r.output);
+        REQUIRE(r.status == 0);
+        return path;
+    };
+    const std::string a = part("a.tpart", "0/2", " --layers"), b = part("b.tpart", "1/2", " --layers"),
+                      plain = part("plain.tpart", "1/2", "");
+    auto merge = [&](const std::string& parts) { return run_cli("merge " + parts + " -o " + dir + "/out.vdb"); };
+    RunResult r = merge(a + " " + plain);
+    INFO(r.output);
+    CHECK(r.status == 1);
+    CHECK(r.output.find(plain + ": partial of a different bake than " + a + " (no layers in " + plain + ", layers sun,environment in " +
+                        a) != std::string::npos);
+    // Cut short: the file named, and what its header promised.
+    const std::string bytes = read_bytes(b);
+    write_text(dir + "/cut.tpart", bytes.substr(0, bytes.size() - 1000));
+    r = merge(a + " " + dir + "/cut.tpart");
+    INFO(r.output);
+    CHECK(r.status == 1);
+    CHECK(r.output.find(dir + "/cut.tpart: partial bake is truncated: " + std::to_string(bytes.size() - 1000) +
+                        " bytes where its header promises " + std::to_string(bytes.size())) != std::string::npos);
+    CHECK(r.output.find("each with 2 light-group layers") != std::string::npos);
+    CHECK_FALSE(std::filesystem::exists(dir + "/out.vdb"));
+    // Whole, they merge.
+    r = merge(b + " " + a);
+    INFO(r.output);
+    CHECK(r.status == 0);
 }
 
 TEST_CASE("merge refuses partials that do not make one bake, naming the file", "[cluster][shard][bad-input]") {
@@ -161,6 +221,27 @@ TEST_CASE("mpiexec -np 1, 2 and 3: tprobe-mpi writes the single-process volume b
         INFO(r.output);
         REQUIRE(r.status == 0);
         CHECK(r.output.find("ranks      " + std::to_string(ranks)) != std::string::npos);
+        CHECK(same_bytes(whole, out));
+    }
+}
+
+TEST_CASE("mpiexec -np 1, 2 and 3: tprobe-mpi --layers writes the single-process layered volume byte for byte", "[cluster][mpi][groups]") {
+    const std::string dir = temp_dir("mpi-layers");
+    const std::string whole = dir + "/whole.vdb";
+    const RunResult w = run_cli("bake " + kCourtyard + " -o " + whole + " --rays 16 --layers");
+    INFO(w.output);
+    REQUIRE(w.status == 0);
+    CHECK(w.output.find("refined ") != std::string::npos); // refinement batches carry layers between ranks too
+    for (int ranks : {1, 2, 3}) {
+        INFO(ranks << " ranks");
+        const std::string out = dir + "/mpi" + std::to_string(ranks) + ".vdb";
+        // With a checkpoint folder: rank 0's checkpoints hold the gathered tiles' layers.
+        const RunResult r =
+            run_mpi(ranks, "bake " + kCourtyard + " -o " + out + " --rays 16 --layers --tile-probes 64 --threads 1 --checkpoint " + dir +
+                               "/ck --checkpoint-interval 0.05");
+        INFO(r.output);
+        REQUIRE(r.status == 0);
+        CHECK(r.output.find("layers     2: sun (") != std::string::npos);
         CHECK(same_bytes(whole, out));
     }
 }

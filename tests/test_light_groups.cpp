@@ -26,18 +26,6 @@ using namespace tprobe;
 
 namespace {
 
-// tprobe_test::every_light_scene in four groups: the sun (its default group), the point light
-// and the emissive quad sharing "lamp", the spot in "spot", the environment map (its default).
-Scene grouped_scene() {
-    Scene s = tprobe_test::every_light_scene();
-    s.lights[1].group = "lamp";
-    s.lights[2].group = "spot";
-    for (Material& m : s.materials)
-        if (m.name == "lamp") m.group = "lamp";
-    assign_light_groups(s);
-    return s;
-}
-
 bool same_bits(const Vec3f& a, const Vec3f& b) {
     return std::memcmp(&a, &b, sizeof(Vec3f)) == 0;
 }
@@ -45,7 +33,7 @@ bool same_bits(const Vec3f& a, const Vec3f& b) {
 } // namespace
 
 TEST_CASE("light groups: the scene names each emitter's group, defaults included, and refuses bad names by key", "[groups]") {
-    const Scene s = grouped_scene();
+    const Scene s = tprobe_test::grouped_light_scene();
     REQUIRE(s.light_groups == std::vector<std::string>{"sun", "lamp", "spot", "environment"});
     CHECK(int(s.lights[0].group_index) == 0);
     CHECK(int(s.lights[1].group_index) == 1);
@@ -75,7 +63,7 @@ TEST_CASE("light groups: the scene names each emitter's group, defaults included
 }
 
 TEST_CASE("light groups: a path's radiance splits by group, summing to it, with the same bits in both integrators", "[groups][wavefront]") {
-    const Scene s = grouped_scene();
+    const Scene s = tprobe_test::grouped_light_scene();
     const std::size_t K = s.light_groups.size();
     const Tracer tracer(s);
     const Integrator integ(s, tracer, 6);
@@ -219,7 +207,7 @@ TEST_CASE("light groups: a bake's layers sum to its payload, leave it unchanged,
     assign_light_groups(two);
     REQUIRE(two.light_groups.size() == 2);
     std::vector<Case> cases;
-    cases.push_back({"every light, four groups", grouped_scene()});
+    cases.push_back({"every light, four groups", tprobe_test::grouped_light_scene()});
     cases.push_back({"two-rooms, lamp and panel", two});
     cases.push_back({"courtyard, sun and sky", load_scene(tprobe_test::source_path("scenes/sky-courtyard/sky-courtyard.json"))});
     for (const Case& c : cases) {

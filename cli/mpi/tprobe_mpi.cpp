@@ -54,8 +54,9 @@ bool test_exit_due(int rank, std::chrono::steady_clock::time_point start) {
 static_assert(std::is_trivially_copyable<ProbeRecord>::value, "refinement batches travel as raw records");
 
 // Messages. A worker's request carries what it finished: {kind, id} then the results (kind 1: a
-// tile's results from trace_tile; kind 2: a refinement batch's records, traced). An assignment is
-// {kind, id} then, for kind 2, the batch's records to trace; kind 0 stops the worker.
+// tile's results from trace_tile, layers included; kind 2: a refinement batch's records, traced,
+// then their layers from refinement_layers). An assignment is {kind, id} then, for kind 2, the
+// batch's records to trace; kind 0 stops the worker.
 enum Kind : long long { kNothing = 0, kTile = 1, kBatch = 2 };
 struct Head {
     long long kind = kNothing, id = 0;
@@ -190,6 +191,10 @@ void coordinate(TiledBake& bake, int ranks, const BakeOptions& opt, BakeStats& s
         std::vector<ProbeRecord> add = bake.refinement_candidates(level);
         const std::size_t jobs = (add.size() + batch - 1) / batch;
         auto range = [&](std::size_t j) { return std::min(batch, add.size() - j * batch); };
+        // A worker's batch's layers, stored once every batch is back: storing them gives the probes
+        // slots of the volume, which must not grow while rank 0's own batches are traced into it.
+        std::vector<std::string> remote_layers(jobs);
+        std::vector<char> remote(jobs, 0);
         co.run(
             jobs,
             [&](std::size_t j) {
@@ -198,10 +203,14 @@ void coordinate(TiledBake& bake, int ranks, const BakeOptions& opt, BakeStats& s
             [&](std::size_t j) { bake.estimate(&add[j * batch], range(j)); },
             [&](const std::string& m) {
                 const std::size_t j = std::size_t(head_of(m).id);
-                if (j >= jobs || m.size() != sizeof(Head) + range(j) * sizeof(ProbeRecord))
+                if (j >= jobs || m.size() < sizeof(Head) + range(j) * sizeof(ProbeRecord))
                     throw Error("tprobe-mpi: a malformed refinement batch");
                 std::memcpy(static_cast<void*>(&add[j * batch]), m.data() + sizeof(Head), range(j) * sizeof(ProbeRecord));
+                remote_layers[j] = m.substr(sizeof(Head) + range(j) * sizeof(ProbeRecord));
+                remote[j] = 1;
             });
+        for (std::size_t j = 0; j < jobs; ++j)
+            if (remote[j]) bake.store_refinement_layers(&add[j * batch], range(j), remote_layers[j]);
         bake.add_refined(level, add, stats);
     }
     co.stop_workers();
@@ -223,7 +232,8 @@ void work(TiledBake& bake, int rank) {
             std::vector<ProbeRecord> probes(n);
             std::memcpy(static_cast<void*>(probes.data()), m.data() + sizeof(Head), n * sizeof(ProbeRecord));
             bake.estimate(probes.data(), n);
-            reply = message(h, reinterpret_cast<const char*>(probes.data()), n * sizeof(ProbeRecord));
+            reply = message(h, reinterpret_cast<const char*>(probes.data()), n * sizeof(ProbeRecord)) +
+                    bake.refinement_layers(probes.data(), n);
         }
         if (test_exit_due(rank, start)) _exit(3);
     }
@@ -231,13 +241,16 @@ void work(TiledBake& bake, int rank) {
 
 bool bake_over_mpi(const Scene& scene, const BakeOptions& opt, ProbeVolume& vol, BakeStats& stats, int rank, int ranks) {
     TiledBake bake(scene, opt, stats);
-    // Every rank must be baking the same thing: the same scene file and settings everywhere.
-    std::string key = bake.key();
-    key.resize(512, '\0');
+    // Every rank must be baking the same thing: the same scene file and settings everywhere (the
+    // key names the layers too, whose group names make it long: its length goes first).
+    const std::string& key = bake.key();
+    unsigned long long root_size = key.size();
+    MPI_Bcast(&root_size, 1, MPI_UNSIGNED_LONG_LONG, 0, MPI_COMM_WORLD);
     std::string root_key = key;
+    root_key.resize(std::size_t(root_size), '\0');
     MPI_Bcast(root_key.data(), int(root_key.size()), MPI_CHAR, 0, MPI_COMM_WORLD);
     if (root_key != key)
-        throw Error("tprobe-mpi: rank " + std::to_string(rank) + " is baking " + bake.key() + " but rank 0 " + root_key.c_str() +
+        throw Error("tprobe-mpi: rank " + std::to_string(rank) + " is baking " + key + " but rank 0 " + root_key +
                     ": every rank needs the same scene file and options");
     unsigned long long rays = 0, others = 0; // the rays every rank traced, for the summary
     if (rank != 0) {

@@ -143,6 +143,12 @@ class TiledBake {
     int refinement_top() const; // 0: the bake does not refine
     std::vector<ProbeRecord> refinement_candidates(int level);
     void estimate(ProbeRecord* probes, std::size_t count); // traces the valid ones, all threads
+    // With layers, estimate() puts the probes' layers in this process's volume: refinement_layers
+    // serialises those of probes it traced, and store_refinement_layers gives probes traced by
+    // another process slots here and their layers from its bytes (call it while nothing traces).
+    // Without layers the bytes are empty.
+    std::string refinement_layers(const ProbeRecord* probes, std::size_t count) const;
+    void store_refinement_layers(ProbeRecord* probes, std::size_t count, const std::string& layers);
     void add_refined(int level, std::vector<ProbeRecord>& probes, BakeStats& stats);
 
     // Every tile must be done. With `refine`, refinement happens here (its new probes traced here).
@@ -161,7 +167,7 @@ void bake_shard(const Scene& scene, const BakeOptions& opt, ShardSpec shard, con
 struct PartialInfo {
     std::string key, scene_file;
     ShardSpec shard;
-    BakeOptions options;             // rays, bounces, seed, spacing, target_error, max_probes, tile_probes
+    BakeOptions options;             // rays, bounces, seed, spacing, target_error, guiding, max_probes, tile_probes, layers
     int levels = 0, level_ratio = 0; // the scene's probes.levels and probes.level_ratio as baked
     std::uint64_t probes = 0;
 };

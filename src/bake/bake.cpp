@@ -126,7 +126,7 @@ bool trace_probes(const Integrator& integ, const BakeOptions& opt, const ProbeVo
 }
 
 // What a checkpoint is valid for: the scene and every setting that changes a probe's result.
-std::string checkpoint_key(const Scene& scene, const BakeOptions& opt, size_t probes) {
+std::string checkpoint_key(const Scene& scene, const BakeOptions& opt, size_t probes, const std::vector<std::string>& layers) {
     char keybuf[320];
     std::snprintf(keybuf, sizeof keybuf,
                   "scene %016llx, rays %u, bounces %u, seed %llu, spacing %.17g, levels %d, ratio %d, target %.17g, probes %zu",
@@ -136,6 +136,11 @@ std::string checkpoint_key(const Scene& scene, const BakeOptions& opt, size_t pr
     if (opt.guiding > 0) { // absent when off, so unguided checkpoints keep their key
         std::snprintf(keybuf, sizeof keybuf, ", guiding %.17g", opt.guiding);
         key += keybuf;
+    }
+    if (!layers.empty()) { // likewise absent without layers; with them, their groups in order
+        key += ", layers ";
+        for (std::size_t g = 0; g < layers.size(); ++g)
+            key += (g ? "," : "") + layers[g];
     }
     return key;
 }
@@ -396,9 +401,6 @@ TiledBake::TiledBake(const Scene& scene, const BakeOptions& opt, BakeStats& stat
     if (opt.rays == 0) throw Error("bake: rays per probe must be at least 1");
     if (!(opt.spacing > 0)) throw Error("bake: probe spacing must be positive");
     if (opt.tile_probes == 0) throw Error("bake: probes per tile must be at least 1");
-    // Checkpoints and partial bakes store each probe's payload alone (checkpoint.cpp).
-    if (opt.layers && (!opt.checkpoint_dir.empty() || opt.resume))
-        throw Error("bake --layers: a checkpointed or resumed bake does not store layers; bake without --checkpoint and --resume");
     const auto t0 = std::chrono::steady_clock::now();
     Impl& b = *impl_;
     // OpenVDB's type registry (about 2 MB) is process state that placement would otherwise create
@@ -420,7 +422,7 @@ TiledBake::TiledBake(const Scene& scene, const BakeOptions& opt, BakeStats& stat
     b.finished = std::vector<std::atomic<std::uint8_t>>(b.vol.probes.size());
     for (auto& f : b.finished)
         f.store(0, std::memory_order_relaxed);
-    b.key = checkpoint_key(scene, opt, b.vol.probes.size());
+    b.key = checkpoint_key(scene, opt, b.vol.probes.size(), b.vol.layer_names);
     b.pass_one = b.vol.probes.size();
 }
 
@@ -460,9 +462,9 @@ std::string TiledBake::trace_tile(std::uint64_t tile) {
             [&] { return opt.cancel && opt.cancel->load(std::memory_order_relaxed); }))
         throw Interrupted("bake interrupted");
     std::string out;
-    out.reserve((end - first) * kProbeResultBytes);
+    out.reserve((end - first) * probe_result_bytes(b.vol));
     for (std::size_t n = first; n < end; ++n)
-        append_probe_result(out, b.vol.probes[n]);
+        append_probe_result(out, b.vol, b.vol.probes[n]);
     return out;
 }
 
@@ -470,13 +472,16 @@ void TiledBake::store_tile(std::uint64_t tile, const std::string& results) {
     Impl& b = *impl_;
     if (tile >= b.tile_count())
         throw Error("bake: tile " + std::to_string(tile) + " of " + std::to_string(b.tile_count()) + " does not exist");
-    const std::size_t first = b.tile_begin(tile), end = b.tile_end(tile);
-    if (results.size() != (end - first) * kProbeResultBytes)
+    const std::size_t first = b.tile_begin(tile), end = b.tile_end(tile), rec = probe_result_bytes(b.vol);
+    if (results.size() != (end - first) * rec)
         throw Error("bake: results of tile " + std::to_string(tile) + " have " + std::to_string(results.size()) + " bytes, expected " +
-                    std::to_string((end - first) * kProbeResultBytes));
+                    std::to_string((end - first) * rec) + " (" + std::to_string(end - first) + " probes, " +
+                    std::to_string(b.vol.layer_names.size()) + " light-group layers each)");
     for (std::size_t n = first; n < end; ++n) {
         if (b.finished[n].load(std::memory_order_relaxed)) continue;
-        read_probe_result(results.data() + (n - first) * kProbeResultBytes, b.vol.probes[n]);
+        if (!read_probe_result(results.data() + (n - first) * rec, b.vol, b.vol.probes[n]))
+            throw Error("bake: results of tile " + std::to_string(tile) + ": probe " + std::to_string(n) +
+                        "'s light-group layers hold a NaN or infinite value");
         b.finished[n].store(1, std::memory_order_release);
         ++b.done;
     }
@@ -566,6 +571,7 @@ std::string partial_label(const Scene& scene, const BakeOptions& opt, ShardSpec 
         std::snprintf(buf, sizeof buf, "%.17g", opt.guiding);
         line("guiding", buf);
     }
+    if (opt.layers) line("layers", "1"); // absent without layers, likewise
     line("max_probes", std::to_string(opt.max_probes));
     line("levels", std::to_string(scene.probes.levels));
     line("level_ratio", std::to_string(scene.probes.level_ratio));
@@ -603,6 +609,7 @@ PartialInfo parse_partial_label(const std::string& path, const ResultsHeader& h)
     info.options.spacing = num("spacing");
     info.options.target_error = num("target_error");
     info.options.guiding = f.count("guiding") ? num("guiding") : 0.0;
+    info.options.layers = f.count("layers") && num("layers") != 0;
     info.options.max_probes = std::uint64_t(num("max_probes"));
     info.levels = int(num("levels"));
     info.level_ratio = int(num("level_ratio"));
@@ -657,6 +664,26 @@ void TiledBake::estimate(ProbeRecord* probes, std::size_t count) {
     if (!estimate_probes(b.integ, b.opt, b.vol, probes, count, b.rays, b.rejected)) throw Interrupted("bake interrupted while refining");
 }
 
+std::string TiledBake::refinement_layers(const ProbeRecord* probes, std::size_t count) const {
+    std::string out;
+    for (std::size_t n = 0; n < count; ++n)
+        append_probe_layers(out, impl_->vol, probes[n]);
+    return out;
+}
+
+void TiledBake::store_refinement_layers(ProbeRecord* probes, std::size_t count, const std::string& layers) {
+    ProbeVolume& vol = impl_->vol;
+    const std::size_t each = vol.layer_names.size() * kProbeLayerBytes;
+    if (layers.size() != count * each)
+        throw Error("bake: the layers of " + std::to_string(count) + " refined probes have " + std::to_string(layers.size()) +
+                    " bytes, expected " + std::to_string(count * each) + " (" + std::to_string(vol.layer_names.size()) +
+                    " light-group layers each)");
+    vol.add_layer_slots(probes, count);
+    for (std::size_t n = 0; n < count; ++n)
+        if (!read_probe_layers(layers.data() + n * each, vol, probes[n]))
+            throw Error("bake: refined probe " + std::to_string(n) + " of a batch: its light-group layers hold a NaN or infinite value");
+}
+
 void TiledBake::add_refined(int level, std::vector<ProbeRecord>& probes, BakeStats& stats) {
     if (probes.empty()) return;
     tprobe::add_refined(level, probes, impl_->vol, stats);
@@ -709,7 +736,6 @@ ProbeVolume bake(const Scene& scene, const BakeOptions& requested, BakeStats& st
 
 void bake_shard(const Scene& scene, const BakeOptions& requested, ShardSpec shard, const std::string& partial_path, BakeStats& stats) {
     const BakeOptions opt = resolve_options(scene, requested);
-    if (opt.layers) throw Error("bake --layers --shard: partial bakes do not store layers; bake the layers in one run");
     TiledBake tiled(scene, opt, stats);
     if (opt.resume) stats.resumed_probes = tiled.resume();
     tiled.trace_shard(shard, stats);
@@ -730,10 +756,12 @@ ProbeVolume merge_partials(const Scene& scene, const BakeOptions& requested, con
     std::vector<std::string> holder(first.shard.count);
     for (std::size_t i = 0; i < infos.size(); ++i) {
         const PartialInfo& in = infos[i];
-        if (in.key != first.key || in.options.tile_probes != first.options.tile_probes)
-            throw Error(parts[i] + ": partial of a different bake than " + parts[0] + " (" + in.key + ", tiles of " +
-                        std::to_string(in.options.tile_probes) + "; " + parts[0] + ": " + first.key + ", tiles of " +
+        if (in.key != first.key || in.options.tile_probes != first.options.tile_probes) {
+            const std::string diff = key_difference(in.key, first.key, "in " + parts[i], "in " + parts[0]);
+            throw Error(parts[i] + ": partial of a different bake than " + parts[0] + " (" + (diff.empty() ? "" : diff + "; ") + in.key +
+                        ", tiles of " + std::to_string(in.options.tile_probes) + "; " + parts[0] + ": " + first.key + ", tiles of " +
                         std::to_string(first.options.tile_probes) + ")");
+        }
         if (in.shard.count != first.shard.count)
             throw Error(parts[i] + ": shard " + std::to_string(in.shard.index) + " of " + std::to_string(in.shard.count) + ", but " +
                         parts[0] + " is a shard of " + std::to_string(first.shard.count));
@@ -749,9 +777,12 @@ ProbeVolume merge_partials(const Scene& scene, const BakeOptions& requested, con
     BakeOptions opt = resolve_options(scene, requested);
     opt.tile_probes = first.options.tile_probes;
     TiledBake tiled(scene, opt, stats);
-    if (tiled.key() != first.key)
-        throw Error(parts[0] + ": the partials are of another bake than this scene and these settings give (partials: " + first.key +
-                    "; now: " + tiled.key() + "): merge with the scene file and tprobe version the shards were baked with");
+    if (tiled.key() != first.key) {
+        const std::string diff = key_difference(first.key, tiled.key(), "in the partials", "here");
+        throw Error(parts[0] + ": the partials are of another bake than this scene and these settings give (" +
+                    (diff.empty() ? "" : diff + "; ") + "partials: " + first.key + "; now: " + tiled.key() +
+                    "): merge with the scene file and tprobe version the shards were baked with");
+    }
     for (const std::string& path : parts)
         tiled.read_partial(path);
     return tiled.finish(stats);
