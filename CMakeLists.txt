@@ -99,7 +99,7 @@ set(TPROBE_SOURCES
   src/scene/scene_json.cpp src/scene/scene_build.cpp src/scene/mesh_io.cpp src/scene/export_gltf.cpp
   src/trace/tracer.cpp src/trace/integrator.cpp src/trace/wavefront.cpp src/trace/environment.cpp src/trace/reference.cpp
   src/bake/bake.cpp src/bake/probe_estimator.cpp src/bake/probe_grid.cpp src/bake/mesh_band.cpp src/bake/checkpoint.cpp src/bake/denoise.cpp
-  src/bake/memory.cpp src/bake/threads.cpp src/bake/layers.cpp
+  src/bake/memory.cpp src/bake/threads.cpp src/bake/layers.cpp src/bake/sky.cpp
   src/io/volume_io.cpp src/io/export.cpp src/io/image.cpp src/io/output_file.cpp src/io/output_paths.cpp src/io/input_file.cpp
   src/io/version.cpp src/io/ktx2.cpp src/io/export_ktx2.cpp)
 set(TPROBE_EVAL_SOURCES

@@ -24,24 +24,12 @@ using namespace tprobe;
 
 namespace {
 
-// tprobe_test::every_light_scene in four groups: the sun, "lamp" (the point light and the
-// emissive quad), "spot", the environment.
-Scene four_group_scene() {
-    Scene s = tprobe_test::every_light_scene();
-    s.lights[1].group = "lamp";
-    s.lights[2].group = "spot";
-    for (Material& m : s.materials)
-        if (m.name == "lamp") m.group = "lamp";
-    assign_light_groups(s);
-    return s;
-}
-
 const ProbeVolume& layered_volume() {
     static const ProbeVolume v = [] {
         BakeOptions o;
         o.rays = 16;
         o.layers = true;
-        return tprobe_test::bake_resolved(four_group_scene(), o);
+        return tprobe_test::bake_resolved(tprobe_test::grouped_light_scene(), o); // sun, lamp, spot, environment
     }();
     return v;
 }

@@ -5,6 +5,7 @@
 #pragma once
 
 #include "probe_volume.hpp"
+#include "scene.hpp"
 
 #include <string>
 #include <vector>
@@ -24,5 +25,19 @@ ProbeVolume relight_layers(const ProbeVolume& vol, const std::vector<double>& we
 // "NAME=W,NAME=W,...": weights by layer name (each named once), the layers not named 1. Throws
 // tprobe::Error naming the entry that is not a layer of `names` or not a finite number.
 std::vector<double> parse_layer_weights(const std::string& text, const std::vector<std::string>& names);
+
+// An environment's radiance cell by cell (probe_volume.hpp's SkyCells), rotation and scale
+// included: a map's pixels at their exact solid angles and centre directions, a procedural sky
+// tabulated at 1024 x 512. Throws tprobe::Error on a non-finite radiance.
+SkyCells sky_cells(const Environment& env);
+
+// The volume relit under another sky: the environment's layer (ProbeVolume::sky_group) swapped
+// from the sky it was baked under (sky_cells) to `sky` (sky_cells of the new environment), and
+// each payload the sum of its layers again. The sky a probe sees directly is swapped cell by cell
+// (its SkyVisibility: exact but for cells a wall's edge crosses); the light that reached it by
+// bouncing scales by the ratio of the two skies' irradiance onto an upward surface, per channel,
+// keeping the old sky's directions. Throws tprobe::Error without sky visibility, or for `sky`
+// not of kSkyCells cells.
+ProbeVolume relight_sky(const ProbeVolume& vol, const SkyCells& sky);
 
 } // namespace tprobe

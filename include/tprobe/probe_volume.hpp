@@ -62,6 +62,21 @@ struct ProbeLayer {
     TVectorf delta{}, delta_emitters{};
 };
 
+// What a probe sees of the sky, for relighting its environment layer under another sky (layers.hpp's
+// relight_sky): one bit per sky cell, set where a ray from the probe through the cell's centre
+// escapes the scene. The cells split the sphere into kSkyBands bands of equal height in y (the
+// up axis) times kSkySectors sectors of longitude atan2(z, x): equal solid angles, 4 pi /
+// kSkyCells each; cell b * kSkySectors + s is band b (from y = 1 down) and sector s (from the +x
+// axis, towards +z).
+constexpr int kSkyBands = 16, kSkySectors = 32, kSkyCells = kSkyBands * kSkySectors;
+struct SkyVisibility {
+    std::uint32_t bits[kSkyCells / 32] = {};
+    bool open(int cell) const { return (bits[cell >> 5] >> (cell & 31)) & 1u; }
+};
+// A sky's light cell by cell: each cell's radiance projected onto SH L2 (sh.hpp's basis, RGB),
+// integrated over the cell; their sum is the sky's SH L2. kSkyCells entries.
+using SkyCells = std::vector<SHL2RGB<float>>;
+
 struct ProbeRecord {
     std::int32_t i = 0, j = 0, k = 0;
     std::uint8_t level = 0;
@@ -157,6 +172,15 @@ struct ProbeVolume {
     std::vector<ProbeLayer> layer_pool;
     const ProbeLayer* layers_of(const ProbeRecord& p) const {
         return p.layer_slot == ProbeRecord::kNoLayers ? nullptr : &layer_pool[std::size_t(p.layer_slot) * layer_names.size()];
+    }
+    // With layers and an environment: the environment's group (a layer_names entry), the sky the
+    // volume was baked under cell by cell, and each layer slot's sky visibility (sky_pool[slot]);
+    // sky_group empty without.
+    std::string sky_group;
+    SkyCells sky_cells;
+    std::vector<SkyVisibility> sky_pool;
+    const SkyVisibility* sky_of(const ProbeRecord& p) const {
+        return p.layer_slot == ProbeRecord::kNoLayers || p.layer_slot >= sky_pool.size() ? nullptr : &sky_pool[p.layer_slot];
     }
     // Gives records [first, first + count) slots of their own at the pool's end.
     void add_layer_slots(ProbeRecord* first, std::size_t count) {

@@ -4,6 +4,7 @@
 #include "bake/memory.hpp"
 #include "bake/probe_estimator.hpp"
 #include "bake/probe_grid.hpp"
+#include "bake/sky.hpp"
 #include "tprobe/core/accumulator.hpp"
 #include "tprobe/core/sampling.hpp"
 #include "tprobe/error.hpp"
@@ -714,6 +715,8 @@ ProbeVolume TiledBake::finish(BakeStats& stats, bool refine) {
                 if (redo[n]) compute_visibility(b.vol, b.tracer, n);
         });
     }
+    // What each probe sees of the sky, from its final position, for relighting under another.
+    compute_sky_visibility(b.vol, b.scene, b.tracer);
     stats.seconds_trace += seconds_since(t1);
     stats.rss_baked = current_rss_bytes();
     summarise_errors(b.vol, stats);

@@ -18,6 +18,9 @@ ProbeVolume relight_layers(const ProbeVolume& vol, const std::vector<double>& we
     out.layer_names.clear();
     out.layer_pool.clear();
     out.layer_pool.shrink_to_fit();
+    out.sky_group.clear();
+    out.sky_cells.clear();
+    out.sky_pool.clear();
     for (ProbeRecord& p : out.probes) {
         const ProbeLayer* layers = vol.layers_of(p);
         p.layer_slot = ProbeRecord::kNoLayers;
@@ -45,6 +48,14 @@ ProbeVolume relight_layers(const ProbeVolume& vol, const std::vector<double>& we
     if (keep_layers) {
         out.layer_names = vol.layer_names;
         out.layer_pool = vol.layer_pool;
+        out.sky_group = vol.sky_group;
+        out.sky_pool = vol.sky_pool;
+        // The sky the environment's layer stands for scales with it.
+        for (std::size_t g = 0; g < K; ++g)
+            if (vol.layer_names[g] == vol.sky_group)
+                for (SHL2RGB<float>& cell : out.sky_cells)
+                    for (int c = 0; c < 9; ++c)
+                        cell.c[c] = cell.c[c] * float(weights[g]);
         for (std::size_t n = 0; n < out.probes.size(); ++n)
             out.probes[n].layer_slot = vol.probes[n].layer_slot;
         for (std::size_t i = 0; i < out.layer_pool.size(); ++i) {

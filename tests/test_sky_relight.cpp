@@ -1,0 +1,148 @@
+// A sky swapped after the bake (layers.hpp's relight_sky): the courtyard baked under one of the
+// shared HDR maps and relit to another, against a fresh bake under the second map.
+#include "bake_helpers.hpp"
+
+#include <tprobe/bake.hpp>
+#include <tprobe/eval/query.hpp>
+#include <tprobe/image.hpp>
+#include <tprobe/layers.hpp>
+#include <tprobe/scene.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+using namespace tprobe;
+
+namespace {
+
+std::string shared_data(const std::string& rel) {
+    return std::string(TPROBE_SOURCE_DIR) + "/../shared/data/" + rel;
+}
+
+// The courtyard under map `file`, scaled so that its mean radiance's luma is the procedural sky's
+// (the courtyard's own, which the map stands in for), its sun kept.
+Scene courtyard_under(const std::string& file) {
+    Scene s = load_scene(tprobe_test::source_path("scenes/sky-courtyard/sky-courtyard.json"));
+    auto mean_luma = [](const Environment& e) { // the mean radiance's luma: band 0 of the whole sky
+        double c0 = 0;
+        for (const SHL2RGB<float>& cell : sky_cells(e))
+            c0 += 0.25 * cell.c[0].x + 0.5 * cell.c[0].y + 0.25 * cell.c[0].z;
+        return c0 / sh::kY0 / (4 * 3.14159265358979323846);
+    };
+    const double sky_mean = mean_luma(s.env);
+    Environment e;
+    e.kind = Environment::Kind::map;
+    e.map = std::make_shared<Image>(load_image(file));
+    e.scale = 1.0f;
+    const double map_mean = mean_luma(e);
+    e.scale = float(sky_mean / map_mean);
+    s.env = e;
+    assign_light_groups(s);
+    return s;
+}
+
+ProbeVolume bake_layered(const Scene& s, std::uint32_t rays, std::uint64_t seed) {
+    BakeOptions o;
+    o.rays = rays;
+    o.seed = seed;
+    o.layers = true;
+    Scene same_probes = s;
+    same_probes.probes.refine = 0; // refinement follows the light: off, so every bake places the same probes
+    return tprobe_test::bake_resolved(same_probes, o);
+}
+
+// Luma relative RMSE of a against b: sqrt(mean (Y_a - Y_b)^2) / mean Y_b over the valid probes'
+// irradiance for the six axis normals (query's default representation, in-air lookups at each
+// probe's own position).
+double luma_rel_rmse(const ProbeVolume& a, const ProbeVolume& b) {
+    const Vec3d normals[6] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+    double se = 0, sum = 0;
+    std::size_t n = 0;
+    for (const ProbeRecord& p : b.probes) {
+        if (!p.valid) continue;
+        const Vec3d at = b.position(p);
+        for (const Vec3d& nn : normals) {
+            auto luma = [](const Vec3f& e) { return 0.25 * e.x + 0.5 * e.y + 0.25 * e.z; };
+            const double ya = luma(query_irradiance(a, at, nn, kDefaultBasis, in_air_lookup()));
+            const double yb = luma(query_irradiance(b, at, nn, kDefaultBasis, in_air_lookup()));
+            se += (ya - yb) * (ya - yb), sum += yb, ++n;
+        }
+    }
+    REQUIRE(n > 0);
+    return std::sqrt(se / double(n)) / (sum / double(n));
+}
+
+// The volume's sky layer alone (the others weighted 0).
+ProbeVolume sky_alone(const ProbeVolume& v) {
+    std::vector<double> w(v.layer_names.size(), 0.0);
+    for (std::size_t g = 0; g < w.size(); ++g)
+        w[g] = v.layer_names[g] == v.sky_group ? 1.0 : 0.0;
+    return relight_layers(v, w);
+}
+
+} // namespace
+
+TEST_CASE("sky relight: the courtyard baked under one shared map and relit to each other is within 10% of a fresh bake",
+          "[groups][sky][data]") {
+    const char* maps[] = {"venice_sunset_1k.hdr", "potsdamer_platz_1k.hdr", "studio_small_03_1k.hdr", "museum.exr"};
+    for (const char* m : maps)
+        if (!std::filesystem::exists(shared_data(std::string("envmaps/") + m))) {
+            WARN("SKIPPED: " << shared_data(std::string("envmaps/") + m) << " not found (../shared/data is absent in this clone)");
+            return;
+        }
+    const std::uint32_t rays = std::getenv("TPROBE_SKY_RAYS") ? std::uint32_t(std::atoi(std::getenv("TPROBE_SKY_RAYS"))) : 256;
+    std::vector<Scene> scenes;
+    std::vector<ProbeVolume> bakes;
+    for (const char* m : maps) {
+        scenes.push_back(courtyard_under(shared_data(std::string("envmaps/") + m)));
+        REQUIRE(scenes.back().light_groups == std::vector<std::string>{"sun", "environment"});
+        bakes.push_back(bake_layered(scenes.back(), rays, 1));
+        REQUIRE(bakes.back().sky_group == "environment");
+        REQUIRE(bakes.back().sky_pool.size() >= bakes.back().probes.size() / 2);
+    }
+    // The bakes' own noise: the first map's at 4x the rays.
+    const ProbeVolume finer = bake_layered(scenes[0], 4 * rays, 1);
+    std::printf("sky relight, the courtyard (its sun kept) at %u rays, luma relative RMSE against a fresh bake under the new map "
+                "(noise: %.4f, the sky's layer %.4f against 4x the rays):\n  %-24s %-24s %8s %10s %8s %10s\n",
+                rays, luma_rel_rmse(bakes[0], finer), luma_rel_rmse(sky_alone(bakes[0]), sky_alone(finer)), "baked under", "relit to",
+                "total", "not relit", "sky", "not relit");
+    double worst = 0;
+    for (std::size_t a = 0; a < bakes.size(); ++a)
+        for (std::size_t b = 0; b < bakes.size(); ++b) {
+            if (a == b) continue;
+            INFO(maps[a] << " -> " << maps[b]);
+            const ProbeVolume relit = relight_sky(bakes[a], sky_cells(scenes[b].env));
+            REQUIRE(relit.probes.size() == bakes[b].probes.size());
+            const double total = luma_rel_rmse(relit, bakes[b]), unchanged = luma_rel_rmse(bakes[a], bakes[b]);
+            std::printf("  %-24s %-24s %8.4f %10.4f %8.4f %10.4f\n", maps[a], maps[b], total, unchanged,
+                        luma_rel_rmse(sky_alone(relit), sky_alone(bakes[b])), luma_rel_rmse(sky_alone(bakes[a]), sky_alone(bakes[b])));
+            CHECK(total <= 0.10);
+            CHECK(total < unchanged);
+            worst = std::max(worst, total);
+        }
+    std::printf("  worst total %.4f\n", worst);
+    // The same sky back: the layers' sum, to float rounding.
+    const ProbeVolume same = relight_sky(bakes[0], bakes[0].sky_cells);
+    CHECK(luma_rel_rmse(same, bakes[0]) < 1e-5);
+}
+
+TEST_CASE("sky relight: refused without sky visibility, or for a sky of another cell count", "[groups][sky]") {
+    Scene s = load_scene(tprobe_test::source_path("scenes/sky-courtyard/sky-courtyard.json"));
+    const ProbeVolume plain = tprobe_test::bake_shipped("scenes/sky-courtyard/sky-courtyard.json", 4);
+    CHECK_THROWS_WITH(relight_sky(plain, sky_cells(s.env)), Catch::Contains("no sky visibility"));
+    const ProbeVolume layered = bake_layered(s, 4, 1);
+    REQUIRE(layered.sky_group == "environment");
+    CHECK_THROWS_WITH(relight_sky(layered, SkyCells(7)), Catch::Contains("a sky of 7 cells"));
+    // No environment: layers, but no sky to relight.
+    s.env = Environment{};
+    assign_light_groups(s);
+    CHECK(bake_layered(s, 4, 1).sky_group.empty());
+}
