@@ -1,5 +1,6 @@
 #include "command.hpp"
 #include "print.hpp"
+#include "relight.hpp"
 
 #include <tprobe/error.hpp>
 #include <tprobe/eval/engine_grids.hpp>
@@ -109,7 +110,8 @@ std::vector<std::string> split_names(const std::string& text, const std::string&
 
 Command add_export(CLI::App& app, Common&) {
     struct Settings {
-        std::string in, out, atlas, ktx2, precision = "half", basis = "tl2", decode, weights, layers = "all";
+        std::string in, out, atlas, ktx2, precision = "half", basis = "tl2", decode, layers = "all";
+        RelightSettings relit;
         EngineGridSettings grids;
         int brick = 4, zstd = 0;
         bool quiet = false;
@@ -150,9 +152,7 @@ one of -o, --atlas, --ktx2, --three-grid and --apv-grid, each on its own path.)"
                     "T-vector + the 21 other SH L2 coefficients, 27 scalars, 54 bytes a probe in half; decode sh2; not in the atlas) "
                     "or all (T-vector, zonal, tl2, SH L1 and sh2; decode tl2); docs/representations.md compares them")
         ->check(CLI::IsMember({"tz", "tl2", "tvec", "sh1", "sh2", "all"}));
-    cmd->add_option("--weights", c->weights,
-                    "export the volume relit from its light-group layers (bake --layers): NAME=W,... scales group NAME's light by W "
-                    "(the others 1), in the sum and in each stored layer");
+    add_relight_options(cmd, c->relit);
     cmd->add_option("--layers", c->layers,
                     "the light-group layers the .nvdb stores for runtime relighting (SampleOptions::layer_weights): all (default), "
                     "none, or NAME,NAME,... (the others' light stays in the sum); the atlas and KTX2 hold the sum alone");
@@ -198,7 +198,7 @@ one of -o, --atlas, --ktx2, --three-grid and --apv-grid, each on its own path.)"
                 std::printf("note       the atlas, KTX2 and engine grids hold the sum of the volume's %zu light-group layers; the .nvdb "
                             "(-o) stores the layers themselves\n",
                             vol.layer_names.size());
-            if (!c->weights.empty()) vol = relight_layers(vol, parse_layer_weights(c->weights, vol.layer_names), true);
+            if (relights(c->relit)) vol = relight(vol, c->relit, true); // the stored layers relit too
             export_engine_grids(c->in, vol, g, eo.half, c->zstd, c->quiet);
             if (!c->ktx2.empty()) {
                 Ktx2Stats ks;

@@ -33,6 +33,9 @@ int run_info(const std::string& path) {
         std::printf("  light-group layers %s; each up to 184 bytes a probe in the .vdb (T-vector, SH L2, variance, exact parts where "
                     "non-zero)\n",
                     layer_summary(vol).c_str());
+    if (!vol.sky_group.empty())
+        std::printf("  sky visibility: the %s layer's sky, %d cells (%d bytes a probe), for relighting under another map (--sky)\n",
+                    vol.sky_group.c_str(), kSkyCells, int(sizeof(SkyVisibility)));
     if (vol.levels > 1) {
         // Bytes per level as the runtime holds them: the level's index grid and its records, in a
         // half-precision export (tprobe export --precision half).

@@ -1,6 +1,7 @@
 #include "command.hpp"
 #include "options.hpp"
 #include "print.hpp"
+#include "relight.hpp"
 
 #include <tprobe/error.hpp>
 #include <tprobe/eval/query.hpp>
@@ -23,7 +24,8 @@ std::string basis_list() {
 
 Command add_query(CLI::App& app, Common&) {
     struct Settings {
-        std::string volume, at, normal = "0,1,0", basis = basis_name(kDefaultBasis), weights;
+        std::string volume, at, normal = "0,1,0", basis = basis_name(kDefaultBasis);
+        RelightSettings relit;
         bool json = false, no_visibility = false, no_backface = false;
         LookupOptions lookup; // the runtime header's defaults, so both give the same answer
     };
@@ -38,9 +40,7 @@ probes answered.)");
     cmd->add_option("--normal", c->normal, "surface normal X,Y,Z (default 0,1,0)");
     cmd->add_option("--basis", c->basis, "representation and decode: " + basis_list());
     cmd->add_flag("--json", c->json, "print JSON");
-    cmd->add_option("--weights", c->weights,
-                    "relight from the volume's light-group layers (bake --layers): NAME=W,... scales group NAME's light by W (the "
-                    "others 1) before the decode");
+    add_relight_options(cmd, c->relit);
     cmd->add_option("--normal-bias", c->lookup.normal_bias,
                     "move the point this many spacings along the normal (default 0.25, as the runtime)")
         ->check(number_in(0, 4));
@@ -49,7 +49,7 @@ probes answered.)");
     return {
         cmd, [c] {
             ProbeVolume vol = read_volume(c->volume);
-            if (!c->weights.empty()) vol = relight_layers(vol, parse_layer_weights(c->weights, vol.layer_names));
+            if (relights(c->relit)) vol = relight(vol, c->relit, false);
             const Vec3d p = parse_point(c->at, "--at"), n = parse_triple(c->normal, "--normal");
             if (!(length(n) > 0)) throw Error("--normal: expected a non-zero vector, got '" + c->normal + "'");
             LookupOptions lookup = c->lookup;

@@ -7,6 +7,7 @@
 #include <tprobe/image.hpp>
 #include <tprobe/layers.hpp>
 #include <tprobe/scene.hpp>
+#include <tprobe/volume_io.hpp>
 
 #include <catch2/catch.hpp>
 
@@ -14,6 +15,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <memory>
 #include <string>
@@ -145,4 +147,34 @@ TEST_CASE("sky relight: refused without sky visibility, or for a sky of another 
     s.env = Environment{};
     assign_light_groups(s);
     CHECK(bake_layered(s, 4, 1).sky_group.empty());
+}
+
+TEST_CASE("sky relight: the sky visibility and the baked sky survive the .vdb bit for bit, and relight as before", "[groups][sky][io]") {
+    const ProbeVolume v = bake_layered(load_scene(tprobe_test::source_path("scenes/sky-courtyard/sky-courtyard.json")), 8, 1);
+    REQUIRE(v.sky_group == "environment");
+    const std::string path = tprobe_test::temp_dir("sky-io") + "/court.vdb";
+    write_volume(v, path);
+    const ProbeVolume r = read_volume(path);
+    CHECK(r.sky_group == v.sky_group);
+    REQUIRE(r.sky_cells.size() == v.sky_cells.size());
+    CHECK(std::memcmp(r.sky_cells.data(), v.sky_cells.data(), v.sky_cells.size() * sizeof(SHL2RGB<float>)) == 0);
+    REQUIRE(r.probes.size() == v.probes.size());
+    std::size_t open = 0;
+    for (std::size_t n = 0; n < v.probes.size(); ++n) {
+        const SkyVisibility *a = v.sky_of(v.probes[n]), *b = r.sky_of(r.probes[n]);
+        REQUIRE((a == nullptr) == (b == nullptr));
+        if (!a) continue;
+        REQUIRE(std::memcmp(a->bits, b->bits, sizeof a->bits) == 0);
+        for (int c = 0; c < kSkyCells; ++c)
+            open += a->open(c);
+    }
+    CHECK(open > 0);
+    // Relit from the file as from memory: the same bits.
+    Environment e;
+    e.kind = Environment::Kind::constant;
+    e.radiance = Vec3f{1, 2, 3};
+    const ProbeVolume x = relight_sky(v, sky_cells(e)), y = relight_sky(r, sky_cells(e));
+    for (std::size_t n = 0; n < x.probes.size(); ++n)
+        REQUIRE(std::memcmp(&x.probes[n].t, &y.probes[n].t, sizeof x.probes[n].t) == 0);
+    std::filesystem::remove_all(tprobe_test::temp_dir("sky-io"));
 }

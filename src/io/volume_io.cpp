@@ -14,6 +14,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <set>
 #include <vector>
 
@@ -297,8 +298,45 @@ bool layer_finite(const ProbeLayer& l) {
     }
     return finite;
 }
+// Sky visibility (probe_volume.hpp's SkyVisibility), with layers and an environment: word w of
+// each probe's open cells in grid "sky_visibility_<w>", per level.
+constexpr int kSkyGrids = kSkyCells / 32;
+std::string sky_grid_name(int w) {
+    return "sky_visibility_" + std::to_string(w);
+}
 int grids_per_level(const ProbeVolume& v) {
-    return kGridsPerLevel + kLayerGrids * int(v.layer_names.size());
+    return kGridsPerLevel + kLayerGrids * int(v.layer_names.size()) + (v.sky_group.empty() ? 0 : kSkyGrids);
+}
+
+// The sky a volume was baked under (ProbeVolume::sky_cells) as metadata: its kSkyCells x 27
+// floats, cell by cell, coefficient by coefficient, RGB, as C hexadecimal floats (exact).
+std::string sky_cells_text(const SkyCells& cells) {
+    std::string out;
+    char buf[32];
+    for (const SHL2RGB<float>& cell : cells)
+        for (int c = 0; c < 9; ++c)
+            for (int ch = 0; ch < 3; ++ch) {
+                std::snprintf(buf, sizeof buf, "%a", double(cell.c[c][ch]));
+                out += (out.empty() ? "" : " ") + std::string(buf);
+            }
+    return out;
+}
+SkyCells parse_sky_cells(const std::string& text, const std::string& path) {
+    SkyCells cells(kSkyCells);
+    const char* at = text.c_str();
+    for (int n = 0; n < kSkyCells * 27; ++n) {
+        char* end = nullptr;
+        const double x = std::strtod(at, &end);
+        if (end == at || !std::isfinite(x) || std::fabs(x) > double(std::numeric_limits<float>::max()))
+            throw Error(path + ": metadata sky_cells: value " + std::to_string(n) + " is missing or not a finite float (expected " +
+                        std::to_string(kSkyCells * 27) + ")");
+        cells[std::size_t(n / 27)].c[(n % 27) / 3][n % 3] = float(x);
+        at = end;
+    }
+    while (*at == ' ')
+        ++at;
+    if (*at) throw Error(path + ": metadata sky_cells: more than " + std::to_string(kSkyCells * 27) + " values");
+    return cells;
 }
 
 // Layer grid g (0 .. kLayerGrids * layers - 1) of a level.
@@ -318,6 +356,17 @@ openvdb::GridBase::Ptr make_layer_grid(const ProbeVolume& v, int l, int g) {
 
 // Grid g (0 .. grids_per_level - 1) of a level, built from the records.
 openvdb::GridBase::Ptr make_level_grid(const ProbeVolume& v, int l, int g) {
+    const int layer_grids = kLayerGrids * int(v.layer_names.size());
+    if (g >= kGridsPerLevel + layer_grids) {
+        const int w = g - kGridsPerLevel - layer_grids;
+        return level_grid<openvdb::Int32Grid>(
+            v, l, sky_grid_name(w), "sky cells 32w to 32w + 31 open, bit b for cell 32w + b (probe_volume.hpp's SkyVisibility)",
+            [&v, w](const ProbeRecord& p) {
+                const SkyVisibility* s = v.sky_of(p);
+                return s ? std::int32_t(s->bits[w]) : 0;
+            },
+            true);
+    }
     if (g >= kGridsPerLevel) return make_layer_grid(v, l, g - kGridsPerLevel);
     using openvdb::FloatGrid;
     using openvdb::Int32Grid;
@@ -392,6 +441,14 @@ void write_volume(const ProbeVolume& vol, const std::string& path) {
         for (const std::string& n : vol.layer_names)
             names += (names.empty() ? "" : ",") + n;
         meta.insertMeta("light_layers", openvdb::StringMetadata(names));
+    }
+    if (!vol.sky_group.empty()) {
+        if (std::find(vol.layer_names.begin(), vol.layer_names.end(), vol.sky_group) == vol.layer_names.end() ||
+            vol.sky_cells.size() != std::size_t(kSkyCells))
+            throw Error(path + ": the sky visibility's group '" + vol.sky_group + "' is not a layer, or its sky is not " +
+                        std::to_string(kSkyCells) + " cells; nothing was written");
+        meta.insertMeta("sky_group", openvdb::StringMetadata(vol.sky_group));
+        meta.insertMeta("sky_cells", openvdb::StringMetadata(sky_cells_text(vol.sky_cells)));
     }
     OutputFile out(path);
     {
@@ -549,6 +606,14 @@ void read_level(openvdb::io::File& file, const openvdb::GridPtrVecPtr& heads, in
         }
     for (std::size_t s = vol.layer_pool.size() - std::size_t(last - first) * K; s < vol.layer_pool.size(); ++s)
         if (!layer_finite(vol.layer_pool[s])) throw Error(path + ": a light-group layer holds a NaN or infinite value");
+    if (!vol.sky_group.empty()) {
+        vol.sky_pool.resize(vol.layer_pool.size() / K);
+        for (int w = 0; w < kSkyGrids; ++w) {
+            get_grid<Int32Grid>(heads, name(sky_grid_name(w)), path);
+            read_field<Int32Grid>(file, name(sky_grid_name(w)), path, first, last,
+                                  [&](ProbeRecord& p, std::int32_t v) { vol.sky_pool[p.layer_slot].bits[w] = std::uint32_t(v); });
+        }
+    }
     for (const ProbeRecord* q = first; q != last; ++q) {
         const ProbeRecord& p = *q;
         if (!record_finite(p))
@@ -627,6 +692,16 @@ ProbeVolume read_volume(const std::string& path) {
     if (const auto it = vol.meta.find("light_layers"); it != vol.meta.end()) {
         vol.layer_names = parse_layer_names(it->second, path);
         vol.meta.erase(it);
+    }
+    if (const auto it = vol.meta.find("sky_group"); it != vol.meta.end()) {
+        vol.sky_group = it->second;
+        vol.meta.erase(it);
+        if (std::find(vol.layer_names.begin(), vol.layer_names.end(), vol.sky_group) == vol.layer_names.end())
+            throw Error(path + ": metadata sky_group '" + vol.sky_group + "' is not one of the light_layers");
+        const auto cells = vol.meta.find("sky_cells");
+        if (cells == vol.meta.end()) throw Error(path + ": metadata sky_group without sky_cells");
+        vol.sky_cells = parse_sky_cells(cells->second, path);
+        vol.meta.erase(cells);
     }
     // Room for every level's records at once: growing the vector level by level would copy it, two
     // copies for a moment. The counts come from the grids' statistics metadata, so they are only a
