@@ -177,6 +177,8 @@ void print_bake_summary(const std::string& scene_path, const Scene& scene, const
         std::printf("time       placement %.2fs, tracing %.2fs: %.2f Mrays/s, %.0f probes/s\n", st.seconds_placement, st.seconds_trace,
                     st.seconds_trace > 0 ? double(st.rays_traced) / st.seconds_trace * 1e-6 : 0.0,
                     st.seconds_trace > 0 ? double(p.valid) / st.seconds_trace : 0.0);
+        if (!vol.sky_group.empty())
+            std::printf("sky        visibility of %d cells a probe: %.2fs of the tracing\n", kSkyCells, st.seconds_sky);
         const double per_probe =
             p.candidates ? double(st.rss_baked > st.rss_scene ? st.rss_baked - st.rss_scene : 0) / double(p.candidates) : 0;
         std::printf("memory     scene %.1f MiB, baking +%.0f bytes per probe, peak %.1f MiB\n", double(st.rss_scene) / 1048576.0, per_probe,

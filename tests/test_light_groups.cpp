@@ -326,6 +326,7 @@ TEST_CASE("light groups: bake --layers writes the layers to the .vdb, info lists
     }
     ProbeVolume twice = v; // a file whose metadata names a layer the scene format could not is refused by name
     twice.layer_names = {"sun", "a b"};
+    twice.sky_group.clear(); // the layers alone
     write_volume(twice, dir + "/twice.vdb");
     CHECK_THROWS_WITH(read_volume(dir + "/twice.vdb"), Catch::Contains("metadata light_layers 'sun,a b'"));
     const auto info = tprobe_test::run_cli("info " + dir + "/layers.vdb");

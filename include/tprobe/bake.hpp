@@ -71,6 +71,7 @@ struct BakeStats {
     std::uint64_t probe_samples = 0; // n per valid probe
     std::uint64_t rejected_samples = 0;
     double seconds_placement = 0, seconds_trace = 0;
+    double seconds_sky = 0; // with layers and an environment: tracing each probe's sky visibility (in seconds_trace)
     // Relative standard error of each valid probe's Y, sqrt(Var)/Y: median, 90th percentile, max.
     double rel_err_p50 = 0, rel_err_p90 = 0, rel_err_max = 0;
     // Rays per probe a uniform budget would need for the same worst-probe error: the worst

@@ -716,7 +716,9 @@ ProbeVolume TiledBake::finish(BakeStats& stats, bool refine) {
         });
     }
     // What each probe sees of the sky, from its final position, for relighting under another.
+    const auto t_sky = std::chrono::steady_clock::now();
     compute_sky_visibility(b.vol, b.scene, b.tracer);
+    stats.seconds_sky = seconds_since(t_sky);
     stats.seconds_trace += seconds_since(t1);
     stats.rss_baked = current_rss_bytes();
     summarise_errors(b.vol, stats);
