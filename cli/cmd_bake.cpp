@@ -42,6 +42,7 @@ int run_bake(const BakeCommand& c, const Baker& baker) {
     const bool quiet = c.quiet;
     const DenoiseOptions* dn = c.denoise ? &c.dn : nullptr;
     BakeOptions opt = c.opt;
+    if (opt.sky_visibility) opt.layers = true;
     Scene scene = load_scene(scene_path);
     if (c.levels == "auto")
         scene.probes.levels = 0;
@@ -225,6 +226,9 @@ void add_bake_options(CLI::App* cmd, BakeCommand* c, Common& common) {
     cmd->add_flag("--layers", c->opt.layers,
                   "also record each light group's share of every probe, from the same paths (the scene's lights[].group, materials' "
                   "group, environment.group); query --weights and export --weights relight from them (README, Relighting)");
+    cmd->add_flag("--sky-visibility", c->opt.sky_visibility,
+                  "with --layers (implied) and an environment, also trace what each probe sees of the sky (512 rays a probe), so that "
+                  "query --sky and export --sky can swap the environment for another map (docs/relighting.md)");
 }
 
 Command add_bake(CLI::App& app, Common& common) {

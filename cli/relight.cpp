@@ -17,7 +17,7 @@ void add_relight_options(CLI::App* cmd, RelightSettings& s) {
                     "others 1)");
     cmd->add_option("--sky", s.sky,
                     "relight the environment's layer under this equirectangular map (.hdr or .exr) instead of the sky it was baked "
-                    "under, from the volume's sky visibility (a layered bake of a scene with an environment; docs/relighting.md)");
+                    "under, from the volume's sky visibility (bake --sky-visibility of a scene with an environment; docs/relighting.md)");
     cmd->add_option("--sky-scale", s.sky_scale, "--sky: radiance scale of the map (default 1)")->check(number_in(0, 1e12));
     cmd->add_option("--sky-rotation", s.sky_rotation, "--sky: the map's rotation about +y in degrees (default 0)")
         ->check(number_in(-360, 360));

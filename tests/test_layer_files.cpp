@@ -2,9 +2,11 @@
 // SampleOptions::layer_weights blends each probe's layers before the decode, and so answers as the
 // file exported from the volume relit with those weights (layers.hpp) does, for every decode.
 #include "bake_helpers.hpp"
+#include "cli_helpers.hpp"
 
 #include <tprobe/bake.hpp>
 #include <tprobe/export.hpp>
+#include <tprobe/image.hpp>
 #include <tprobe/layers.hpp>
 #include <tprobe/runtime/runtime.hpp>
 #include <tprobe/runtime/runtime_atlas.hpp>
@@ -15,6 +17,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <limits>
 #include <random>
 #include <string>
@@ -359,4 +362,77 @@ TEST_CASE("layer files: a damaged layer table is refused at load", "[layers][run
     }
     const std::uint32_t channels = vol.payload()->channels & ~std::uint32_t(rt::kLayers);
     CHECK(damaged(ph_at + 16, &channels, 4) == rt::Status::bad_payload); // the element count no longer matches
+}
+
+TEST_CASE("layer files: export --layers, render --weights and query --sky through the CLI, and their bad input by name", "[layers][cli]") {
+    const std::string dir = tprobe_test::temp_dir("layer-cli");
+    const std::string scene = tprobe_test::source_path("scenes/courtyard-day/courtyard-day.json");
+    const std::string court = tprobe_test::source_path("scenes/sky-courtyard/sky-courtyard.json");
+    REQUIRE(tprobe_test::run_cli("bake " + scene + " --rays 8 --layers -o " + dir + "/day.vdb --quiet").status == 0);
+    REQUIRE(tprobe_test::run_cli("bake " + scene + " --rays 8 -o " + dir + "/plain.vdb --quiet").status == 0);
+    // All layers by default, a subset, none: the summary gives what was stored.
+    auto r = tprobe_test::run_cli("export " + dir + "/day.vdb -o " + dir + "/all.nvdb");
+    REQUIRE(r.status == 0);
+    CHECK_THAT(r.output, Catch::Contains("layers     3 stored"));
+    r = tprobe_test::run_cli("export " + dir + "/day.vdb -o " + dir + "/evening.nvdb --layers evening");
+    REQUIRE(r.status == 0);
+    CHECK_THAT(r.output, Catch::Contains("layers     1 stored"));
+    r = tprobe_test::run_cli("export " + dir + "/day.vdb -o " + dir + "/none.nvdb --layers none");
+    REQUIRE(r.status == 0);
+    CHECK_THAT(r.output, !Catch::Contains("stored"));
+    // The runtime's blend matches the host's: render through the layers against the export relit
+    // with the same weights (no layers), pixel for pixel within half precision.
+    REQUIRE(tprobe_test::run_cli("export " + dir + "/day.vdb -o " + dir + "/relit.nvdb --layers none --weights morning=0.2,evening=1.7")
+                .status == 0);
+    const std::string view = " --camera south --width 48 --height 32 --quiet";
+    REQUIRE(tprobe_test::run_cli("render " + scene + " --volume " + dir + "/all.nvdb --weights morning=0.2,evening=1.7 -o " + dir +
+                                 "/a.exr" + view)
+                .status == 0);
+    REQUIRE(tprobe_test::run_cli("render " + scene + " --volume " + dir + "/relit.nvdb -o " + dir + "/b.exr" + view).status == 0);
+    const Image a = load_image(dir + "/a.exr"), b = load_image(dir + "/b.exr");
+    REQUIRE(a.width == b.width);
+    double worst = 0, top = 0;
+    for (int y = 0; y < a.height; ++y)
+        for (int x = 0; x < a.width; ++x)
+            for (int c = 0; c < 3; ++c)
+                worst = std::max(worst, double(std::fabs(a.at(x, y)[c] - b.at(x, y)[c]))), top = std::max(top, double(b.at(x, y)[c]));
+    CHECK(top > 0);
+    CHECK(worst <= 0.01 * top);
+    // Bad input, by name.
+    r = tprobe_test::run_cli("export " + dir + "/day.vdb -o " + dir + "/x.nvdb --layers moon");
+    CHECK(r.status != 0);
+    CHECK_THAT(r.output, Catch::Contains("'moon' is not one of the volume's layers (morning, evening, environment)"));
+    CHECK_FALSE(std::filesystem::exists(dir + "/x.nvdb"));
+    r = tprobe_test::run_cli("export " + dir + "/plain.vdb -o " + dir + "/x.nvdb --layers evening");
+    CHECK(r.status != 0);
+    CHECK_THAT(r.output, Catch::Contains("has no light-group layers"));
+    r = tprobe_test::run_cli("export " + dir + "/day.vdb -o " + dir + "/x.nvdb --layers evening,,morning");
+    CHECK(r.status != 0);
+    CHECK_THAT(r.output, Catch::Contains("without empty names"));
+    REQUIRE(tprobe_test::run_cli("export " + dir + "/plain.vdb -o " + dir + "/plain.nvdb --quiet").status == 0);
+    r = tprobe_test::run_cli("render " + scene + " --volume " + dir + "/plain.nvdb --weights evening=0 -o " + dir + "/c.exr" + view);
+    CHECK(r.status != 0);
+    CHECK_THAT(r.output, Catch::Contains("stores no light-group layers"));
+    r = tprobe_test::run_cli("render " + scene + " --volume " + dir + "/all.nvdb --weights noon=1 -o " + dir + "/c.exr" + view);
+    CHECK(r.status != 0);
+    CHECK_THAT(r.output, Catch::Contains("noon=1"));
+    CHECK_FALSE(std::filesystem::exists(dir + "/c.exr"));
+    // --sky needs the sky visibility; with it, the query answers, and a missing map is named.
+    r = tprobe_test::run_cli("query " + dir + "/day.vdb --at 0,1,0 --sky " + dir + "/none.hdr");
+    CHECK(r.status != 0);
+    REQUIRE(tprobe_test::run_cli("bake " + court + " --rays 8 --sky-visibility -o " + dir + "/sky.vdb --quiet").status == 0);
+    r = tprobe_test::run_cli("info " + dir + "/sky.vdb");
+    CHECK_THAT(r.output, Catch::Contains("sky visibility: the environment layer's sky, 512 cells"));
+    r = tprobe_test::run_cli("query " + dir + "/sky.vdb --at 0,1,0 --sky " + dir + "/none.hdr");
+    CHECK(r.status != 0);
+    CHECK_THAT(r.output, Catch::Contains("none.hdr"));
+    Image tiny;
+    tiny.width = 8, tiny.height = 4;
+    tiny.pixels.assign(32, Vec3f{1, 2, 3});
+    save_image(tiny, dir + "/tiny.exr");
+    r = tprobe_test::run_cli("query " + dir + "/day.vdb --at 0,1,0 --sky " + dir + "/tiny.exr");
+    CHECK(r.status != 0);
+    CHECK_THAT(r.output, Catch::Contains("no sky visibility"));
+    r = tprobe_test::run_cli("query " + dir + "/sky.vdb --at 0,1,0 --sky " + dir + "/tiny.exr");
+    CHECK(r.status == 0);
 }

@@ -56,6 +56,7 @@ ProbeVolume bake_layered(const Scene& s, std::uint32_t rays, std::uint64_t seed)
     o.rays = rays;
     o.seed = seed;
     o.layers = true;
+    o.sky_visibility = true;
     Scene same_probes = s;
     same_probes.probes.refine = 0; // refinement follows the light: off, so every bake places the same probes
     return tprobe_test::bake_resolved(same_probes, o);
@@ -140,6 +141,10 @@ TEST_CASE("sky relight: refused without sky visibility, or for a sky of another 
     Scene s = load_scene(tprobe_test::source_path("scenes/sky-courtyard/sky-courtyard.json"));
     const ProbeVolume plain = tprobe_test::bake_shipped("scenes/sky-courtyard/sky-courtyard.json", 4);
     CHECK_THROWS_WITH(relight_sky(plain, sky_cells(s.env)), Catch::Contains("no sky visibility"));
+    BakeOptions layers_only;
+    layers_only.rays = 4;
+    layers_only.layers = true; // layers without the sky visibility
+    CHECK(tprobe_test::bake_resolved(s, layers_only).sky_group.empty());
     const ProbeVolume layered = bake_layered(s, 4, 1);
     REQUIRE(layered.sky_group == "environment");
     CHECK_THROWS_WITH(relight_sky(layered, SkyCells(7)), Catch::Contains("a sky of 7 cells"));

@@ -47,6 +47,9 @@ struct BakeOptions {
     // Also record each light group's share of every probe (ProbeRecord::layers, one per
     // Scene::light_groups entry), from the same paths: the layers sum to the probe's payload.
     bool layers = false;
+    // With layers and an environment, also trace each probe's sky visibility after the bake
+    // (ProbeVolume::sky_pool: kSkyCells rays a probe), for relight_sky (layers.hpp).
+    bool sky_visibility = false;
 };
 
 // How placement went (src/bake/probe_grid.cpp).

@@ -572,7 +572,8 @@ std::string partial_label(const Scene& scene, const BakeOptions& opt, ShardSpec 
         std::snprintf(buf, sizeof buf, "%.17g", opt.guiding);
         line("guiding", buf);
     }
-    if (opt.layers) line("layers", "1"); // absent without layers, likewise
+    if (opt.layers) line("layers", "1");                 // absent without layers, likewise
+    if (opt.sky_visibility) line("sky_visibility", "1"); // and without the sky visibility
     line("max_probes", std::to_string(opt.max_probes));
     line("levels", std::to_string(scene.probes.levels));
     line("level_ratio", std::to_string(scene.probes.level_ratio));
@@ -611,6 +612,7 @@ PartialInfo parse_partial_label(const std::string& path, const ResultsHeader& h)
     info.options.target_error = num("target_error");
     info.options.guiding = f.count("guiding") ? num("guiding") : 0.0;
     info.options.layers = f.count("layers") && num("layers") != 0;
+    info.options.sky_visibility = f.count("sky_visibility") && num("sky_visibility") != 0;
     info.options.max_probes = std::uint64_t(num("max_probes"));
     info.levels = int(num("levels"));
     info.level_ratio = int(num("level_ratio"));
@@ -717,7 +719,7 @@ ProbeVolume TiledBake::finish(BakeStats& stats, bool refine) {
     }
     // What each probe sees of the sky, from its final position, for relighting under another.
     const auto t_sky = std::chrono::steady_clock::now();
-    compute_sky_visibility(b.vol, b.scene, b.tracer);
+    if (b.opt.sky_visibility) compute_sky_visibility(b.vol, b.scene, b.tracer);
     stats.seconds_sky = seconds_since(t_sky);
     stats.seconds_trace += seconds_since(t1);
     stats.rss_baked = current_rss_bytes();

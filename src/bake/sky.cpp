@@ -119,7 +119,7 @@ SkyCells sky_cells(const Environment& env) {
 
 ProbeVolume relight_sky(const ProbeVolume& vol, const SkyCells& sky) {
     if (vol.sky_group.empty() || vol.sky_pool.empty() || vol.sky_cells.size() != std::size_t(kSkyCells))
-        throw Error("relight: the volume has no sky visibility (bake a scene with an environment, with --layers)");
+        throw Error("relight: the volume has no sky visibility (bake a scene with an environment with --sky-visibility)");
     if (sky.size() != std::size_t(kSkyCells))
         throw Error("relight: a sky of " + std::to_string(sky.size()) + " cells, not " + std::to_string(kSkyCells));
     const std::size_t K = vol.layer_names.size();
