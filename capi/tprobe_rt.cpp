@@ -204,6 +204,14 @@ float tprobe_rt_level_spacing(const tprobe_rt_volume* v, int32_t level) {
     return v->kind == TPROBE_RT_KIND_ATLAS ? v->atlas.level_spacing(level) : v->volume.level_spacing(level);
 }
 
+int32_t tprobe_rt_layer_count(const tprobe_rt_volume* v) {
+    return v && v->kind == TPROBE_RT_KIND_NVDB ? v->volume.layer_count() : 0;
+}
+
+const char* tprobe_rt_layer_name(const tprobe_rt_volume* v, int32_t layer) {
+    return v && v->kind == TPROBE_RT_KIND_NVDB ? v->volume.layer_name(layer) : "";
+}
+
 int tprobe_rt_sample(const tprobe_rt_volume* v, const float p[3], const float n[3], const tprobe_rt_options* options, float rgb[3]) {
     if (!rgb) return 0;
     rgb[0] = rgb[1] = rgb[2] = 0.0f;
@@ -220,6 +228,31 @@ size_t tprobe_rt_sample_many(const tprobe_rt_volume* v, const float* positions, 
         return 0;
     }
     const rt::SampleOptions o = to_options(options);
+    return v->kind == TPROBE_RT_KIND_ATLAS ? v->atlas.sample_many(positions, normals, count, rgb, o)
+                                           : v->volume.sample_many(positions, normals, count, rgb, o);
+}
+
+int tprobe_rt_sample_layered(const tprobe_rt_volume* v, const float p[3], const float n[3], const tprobe_rt_options* options,
+                             const float* weights, int32_t weight_count, float rgb[3]) {
+    if (!rgb) return 0;
+    rgb[0] = rgb[1] = rgb[2] = 0.0f;
+    if (!v || !p || !n) return 0;
+    rt::SampleOptions o = to_options(options);
+    o.layer_weights = weights;
+    o.layer_weight_count = weight_count;
+    return (v->kind == TPROBE_RT_KIND_ATLAS ? v->atlas.sample(p, n, rgb, o) : v->volume.sample(p, n, rgb, o)) ? 1 : 0;
+}
+
+size_t tprobe_rt_sample_many_layered(const tprobe_rt_volume* v, const float* positions, const float* normals, size_t count,
+                                     const tprobe_rt_options* options, const float* weights, int32_t weight_count, float* rgb) {
+    if (!rgb || count == 0) return 0;
+    if (!v || !positions || !normals) {
+        std::memset(rgb, 0, count * 3 * sizeof(float));
+        return 0;
+    }
+    rt::SampleOptions o = to_options(options);
+    o.layer_weights = weights;
+    o.layer_weight_count = weight_count;
     return v->kind == TPROBE_RT_KIND_ATLAS ? v->atlas.sample_many(positions, normals, count, rgb, o)
                                            : v->volume.sample_many(positions, normals, count, rgb, o);
 }

@@ -73,19 +73,21 @@ TEST_CASE("shards merged give the single-process volume byte for byte (2 and 3 s
     CHECK(std::filesystem::file_size(dir + "/part0of3.tpart") < std::filesystem::file_size(dir + "/part0of2.tpart"));
 }
 
-TEST_CASE("layered shards merged give the single-process layered volume byte for byte (2 and 3 shards, refined levels)",
+TEST_CASE("layered shards merged give the single-process layered volume byte for byte (2 and 3 shards, refined levels, sky visibility)",
           "[cluster][shard][groups]") {
     const std::string dir = temp_dir("shards-layers");
     const std::string whole = dir + "/whole.vdb";
-    const RunResult w = run_cli("bake " + kCourtyard + " -o " + whole + " --rays 16 --layers");
+    // With the sky visibility too: traced after refinement, from the final positions.
+    const RunResult w = run_cli("bake " + kCourtyard + " -o " + whole + " --rays 16 --layers --sky-visibility");
     INFO(w.output);
     REQUIRE(w.status == 0);
     CHECK(w.output.find("layers     2: sun (") != std::string::npos);
+    CHECK(w.output.find("sky        visibility of 512 cells") != std::string::npos);
     CHECK(w.output.find("refined ") != std::string::npos); // the merge traces refined probes' layers too
     for (int shards : {2, 3}) {
         INFO(shards << " shards");
         const std::string merged = dir + "/merged" + std::to_string(shards) + ".vdb";
-        const RunResult r = shard_and_merge(dir, kCourtyard, "--rays 16 --layers --threads 1", shards, merged);
+        const RunResult r = shard_and_merge(dir, kCourtyard, "--rays 16 --layers --sky-visibility --threads 1", shards, merged);
         INFO(r.output);
         REQUIRE(r.status == 0);
         CHECK(same_bytes(whole, merged));
@@ -228,7 +230,7 @@ TEST_CASE("mpiexec -np 1, 2 and 3: tprobe-mpi writes the single-process volume b
 TEST_CASE("mpiexec -np 1, 2 and 3: tprobe-mpi --layers writes the single-process layered volume byte for byte", "[cluster][mpi][groups]") {
     const std::string dir = temp_dir("mpi-layers");
     const std::string whole = dir + "/whole.vdb";
-    const RunResult w = run_cli("bake " + kCourtyard + " -o " + whole + " --rays 16 --layers");
+    const RunResult w = run_cli("bake " + kCourtyard + " -o " + whole + " --rays 16 --layers --sky-visibility");
     INFO(w.output);
     REQUIRE(w.status == 0);
     CHECK(w.output.find("refined ") != std::string::npos); // refinement batches carry layers between ranks too
@@ -236,9 +238,9 @@ TEST_CASE("mpiexec -np 1, 2 and 3: tprobe-mpi --layers writes the single-process
         INFO(ranks << " ranks");
         const std::string out = dir + "/mpi" + std::to_string(ranks) + ".vdb";
         // With a checkpoint folder: rank 0's checkpoints hold the gathered tiles' layers.
-        const RunResult r =
-            run_mpi(ranks, "bake " + kCourtyard + " -o " + out + " --rays 16 --layers --tile-probes 64 --threads 1 --checkpoint " + dir +
-                               "/ck --checkpoint-interval 0.05");
+        const RunResult r = run_mpi(ranks, "bake " + kCourtyard + " -o " + out +
+                                               " --rays 16 --layers --sky-visibility --tile-probes 64 --threads 1 --checkpoint " + dir +
+                                               "/ck --checkpoint-interval 0.05");
         INFO(r.output);
         REQUIRE(r.status == 0);
         CHECK(r.output.find("layers     2: sun (") != std::string::npos);

@@ -599,11 +599,17 @@ TEST_CASE("runtime: fuzzer regressions and corpus load or fail cleanly", "[runti
             const rt::Status st = vol.load(a.data, a.size);
             // The fuzzer starts from valid files of the current layout (re-export them when it changes).
             if (std::string(dir) == "fuzz/corpus/runtime") CHECK(st == rt::Status::ok);
+            const float weights[rt::kMaxLayers] = {0.5f, 2.0f, 0.0f, 1.0f, 3.0f, 0.25f, 1.5f, 0.75f};
+            rt::SampleOptions weighted;
+            weighted.layer_weights = weights;
+            weighted.layer_weight_count = vol.layer_count();
             if (st == rt::Status::ok)
                 for (int i = 0; i < 16; ++i) {
                     const float p[3] = {float(i) * 37.0f, float(i % 4) * 91.0f, float(i % 7) * 53.0f}, n[3] = {0, 1, 0};
                     float rgb[3];
                     vol.sample(p, n, rgb);
+                    REQUIRE(std::isfinite(rgb[0] + rgb[1] + rgb[2]));
+                    vol.sample(p, n, rgb, weighted); // the layers too, where the file has them
                     REQUIRE(std::isfinite(rgb[0] + rgb[1] + rgb[2]));
                 }
             ++files;

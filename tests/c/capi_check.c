@@ -28,6 +28,26 @@ capi_result capi_sample_bytes(const void* bytes, size_t size, const float* p, co
     return r;
 }
 
+int capi_sample_layered(const void* bytes, size_t size, const float* p, const float* n, size_t count, const float* weights,
+                        int weight_count, int* layer_count, char* first_name, size_t name_size, float* rgb, int* answered, float* rgb_many) {
+    tprobe_rt_volume* vol = NULL;
+    tprobe_rt_options o;
+    size_t i;
+    const int status = (int)tprobe_rt_load_memory(bytes, size, &vol);
+    if (status != TPROBE_RT_OK) return status;
+    *layer_count = tprobe_rt_layer_count(vol);
+    if (name_size > 0) {
+        strncpy(first_name, tprobe_rt_layer_name(vol, 0), name_size - 1);
+        first_name[name_size - 1] = 0;
+    }
+    tprobe_rt_default_options(&o);
+    for (i = 0; i < count; ++i)
+        answered[i] = tprobe_rt_sample_layered(vol, p + 3 * i, n + 3 * i, &o, weights, weight_count, rgb + 3 * i);
+    tprobe_rt_sample_many_layered(vol, p, n, count, &o, weights, weight_count, rgb_many);
+    tprobe_rt_free(vol);
+    return status;
+}
+
 #define CHECK_C(cond)                                                                                                                      \
     do {                                                                                                                                   \
         if (!(cond)) {                                                                                                                     \

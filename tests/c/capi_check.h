@@ -30,6 +30,12 @@ capi_result capi_sample_bytes(const void* bytes, size_t size, const float* p, co
 int capi_check_bad_input(const char* missing_path, const void* good, size_t good_size, const float* p, const float* n, size_t count,
                          const char** first_failure);
 
+/* The light-group layers of a .nvdb through the C API: *layer_count and the first layer's name
+ * (copied into first_name, name_size bytes), then count lookups one at a time with weight_count
+ * weights (rgb, answered[i]), and in one call (rgb_many). Returns tprobe_rt_load_memory's status. */
+int capi_sample_layered(const void* bytes, size_t size, const float* p, const float* n, size_t count, const float* weights,
+                        int weight_count, int* layer_count, char* first_name, size_t name_size, float* rgb, int* answered, float* rgb_many);
+
 #ifdef __cplusplus
 }
 #endif
