@@ -334,7 +334,8 @@ void compare_volume(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, 
                                    passes[k].sh1 ? 1u : 0u, mutants[m], std::uint32_t(passes[k].layer_weights.size())},
                                   std::uint32_t((nq + 63) / 64)};
             REQUIRE(passes[k].layer_weights.size() <= 8);
-            std::memcpy(d.push + 8, passes[k].layer_weights.data(), passes[k].layer_weights.size() * sizeof(float));
+            if (!passes[k].layer_weights.empty())
+                std::memcpy(d.push + 8, passes[k].layer_weights.data(), passes[k].layer_weights.size() * sizeof(float));
             ds.push_back(d);
         }
     auto t0 = std::chrono::steady_clock::now();
