@@ -366,8 +366,24 @@ TEST_CASE("layer files: a damaged layer table is refused at load", "[layers][run
 
 TEST_CASE("layer files: export --layers, render --weights and query --sky through the CLI, and their bad input by name", "[layers][cli]") {
     const std::string dir = tprobe_test::temp_dir("layer-cli");
-    const std::string scene = tprobe_test::source_path("scenes/courtyard-day/courtyard-day.json");
-    const std::string court = tprobe_test::source_path("scenes/sky-courtyard/sky-courtyard.json");
+    // Two rooms of a few probes, a lamp in one and a panel light in the other, under a sky: three
+    // groups, small enough for the sanitizers.
+    const std::string scene = dir + "/rooms.json", court = scene;
+    tprobe_test::write_text(scene, R"({
+ "materials": {"wall": {"albedo": [0.7, 0.6, 0.5]}},
+ "objects": [
+  {"type": "box", "name": "floor", "min": [0, -0.1, 0], "max": [4, 0, 4], "material": "wall"},
+  {"type": "box", "name": "wall", "min": [1.9, 0, 0], "max": [2.1, 2, 4], "material": "wall"}
+ ],
+ "lights": [
+  {"type": "point", "position": [1, 1.5, 2], "intensity": [20, 18, 15], "group": "morning"},
+  {"type": "point", "position": [3, 1.5, 2], "intensity": [10, 12, 20], "group": "evening"}
+ ],
+ "environment": {"type": "constant", "radiance": [0.5, 0.6, 0.8]},
+ "cameras": {"south": {"from": [2, 2.5, 7], "at": [2, 0.5, 2], "fov_deg": 60}},
+ "probes": {"spacing": 1.0, "band": 1.0, "refine": 0, "levels": 1},
+ "bake": {"rays": 8, "bounces": 2, "seed": 1}
+})");
     REQUIRE(tprobe_test::run_cli("bake " + scene + " --rays 8 --layers -o " + dir + "/day.vdb --quiet").status == 0);
     REQUIRE(tprobe_test::run_cli("bake " + scene + " --rays 8 -o " + dir + "/plain.vdb --quiet").status == 0);
     // All layers by default, a subset, none: the summary gives what was stored.
