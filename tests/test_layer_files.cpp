@@ -325,9 +325,7 @@ TEST_CASE("layer files: a damaged layer table is refused at load", "[layers][run
     REQUIRE(vol.load(probe.data(), probe.size()) == rt::Status::ok);
     const std::size_t table_at = std::size_t(reinterpret_cast<const unsigned char*>(vol.payload()) - probe.data()) +
                                  sizeof(rt::PayloadHeader) + std::size_t(vol.payload()->probe_count) * vol.payload()->record_stride;
-    auto damaged = [&](std::size_t at, const void* bytes, std::size_t n) {
-        std::string b = good;
-        std::memcpy(&b[at], bytes, n);
+    auto load_reforged = [](std::string b) { // the checksum made to match the altered bytes
         rt::FileHeader h;
         std::memcpy(&h, b.data(), sizeof h);
         h.checksum = rt::fnv1a64(reinterpret_cast<const unsigned char*>(b.data()) + h.grid_offset, std::size_t(h.grid_size));
@@ -335,6 +333,11 @@ TEST_CASE("layer files: a damaged layer table is refused at load", "[layers][run
         rt::AlignedBytes a(b.data(), b.size());
         rt::Volume w;
         return w.load(a.data(), a.size());
+    };
+    auto damaged = [&](std::size_t at, const void* bytes, std::size_t n) {
+        std::string b = good;
+        std::memcpy(&b[at], bytes, n);
+        return load_reforged(b);
     };
     const std::uint32_t nine = 9, zero = 0, odd_stride = 6, flag2 = 2;
     CHECK(damaged(table_at, "TPLX", 4) == rt::Status::bad_payload);
@@ -351,15 +354,7 @@ TEST_CASE("layer files: a damaged layer table is refused at load", "[layers][run
     std::string old = good;
     std::memcpy(&old[8], &v8, 4);
     std::memcpy(&old[ph_at + 4], &v8, 4);
-    {
-        rt::FileHeader h;
-        std::memcpy(&h, old.data(), sizeof h);
-        h.checksum = rt::fnv1a64(reinterpret_cast<const unsigned char*>(old.data()) + h.grid_offset, std::size_t(h.grid_size));
-        std::memcpy(&old[0], &h, sizeof h);
-        rt::AlignedBytes a(old.data(), old.size());
-        rt::Volume w;
-        CHECK(w.load(a.data(), a.size()) == rt::Status::bad_payload);
-    }
+    CHECK(load_reforged(old) == rt::Status::bad_payload);
     const std::uint32_t channels = vol.payload()->channels & ~std::uint32_t(rt::kLayers);
     CHECK(damaged(ph_at + 16, &channels, 4) == rt::Status::bad_payload); // the element count no longer matches
 }
