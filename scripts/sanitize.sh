@@ -28,7 +28,9 @@ export TPROBE_SANITIZED=1 # tests/test_option_values.cpp: refused values on one 
 #   a killed MPI rank's resume (23 s) and merges of 2 and 3 shards (19 s), whose merge and resume
 #   code the mpiexec, merge and checkpoint tests run here;
 # - the shaders' other properties: the HLSL parity and mutants (runtime.hlsl and
-#   runtime_atlas.hlsl are the GLSL files' sources, whose parity runs here) and the README's blocks (compiler runs, no library code);
+#   runtime_atlas.hlsl are the GLSL files' sources, whose parity runs here), the shaders' light-group
+#   weights (their C++ side, the layered lookup, runs here in the layer tests) and the README's
+#   blocks (compiler runs, no library code);
 # - the JavaScript and Python consumers (three.js under Node; the viewer in Chromium, whose
 #   folder and server the other viewer tests run here; Python's ctypes, which cannot load
 #   the instrumented libtprobe_rt: the ASan runtime must come first in a process). The C API's own
@@ -42,6 +44,7 @@ excluded=(
   "shards merged give the single-process volume byte for byte \(2 and 3 shards, refined levels, denoised\)"
   "vulkan: runtime.hlsl through glslang's HLSL front end on lavapipe matches the C\+\+ runtime"
   "vulkan: parity fails on mutated copies of runtime.hlsl"
+  "vulkan: runtime.glsl and runtime.hlsl with light-group weights match the C\+\+ runtime"
   "vulkan atlas: runtime_atlas.hlsl through glslang's HLSL front end matches rt::Atlas::sample"
   "vulkan atlas: the hardware-filtered variant in HLSL matches rt::Atlas::sample_filtered"
   "vulkan atlas: parity fails on mutated copies of runtime_atlas.hlsl"

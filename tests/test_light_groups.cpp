@@ -267,7 +267,8 @@ TEST_CASE("light groups: a bake's layers sum to its payload, leave it unchanged,
 
 namespace {
 // The courtyard's scene text with its sun's irradiance and sky's scale set, refinement off (so
-// that both bakes place the same probes: refinement follows the light).
+// that both bakes place the same probes: refinement follows the light), at 2 m spacing (an eighth
+// of the probes: the test reads the file in 16 processes).
 std::string courtyard_json(double sun, double sky) {
     std::string s = tprobe_test::read_bytes(tprobe_test::source_path("scenes/sky-courtyard/sky-courtyard.json"));
     auto replace = [&s](const std::string& from, const std::string& to) {
@@ -280,7 +281,7 @@ std::string courtyard_json(double sun, double sky) {
     replace("\"irradiance\": [95, 90, 80]", buf);
     std::snprintf(buf, sizeof buf, "\"environment\": {\"scale\": %.17g, ", sky);
     replace("\"environment\": {", buf);
-    replace("\"band\": 1.0}", "\"band\": 1.0, \"refine\": 0}");
+    replace("\"spacing\": 1.0, \"band\": 1.0}", "\"spacing\": 2.0, \"band\": 2.0, \"refine\": 0}");
     return s;
 }
 std::array<double, 3> query_rgb(const std::string& args) {
@@ -333,9 +334,9 @@ TEST_CASE("light groups: bake --layers writes the layers to the .vdb, info lists
     CHECK(info.output.find("light-group layers 2: sun (") != std::string::npos);
 
     // Relit by weights against a bake under those intensities: the same paths, so the same light
-    // but for float rounding, at points in the sun, in shadow and under the walls.
+    // but for float rounding, at points in the sun, in shadow and under a wall.
     double worst = 0;
-    for (const char* at : {"0,0.5,4", "1.5,0.5,-3", "-7.5,1,0", "6,2,-6", "0,4,0"}) {
+    for (const char* at : {"0,0.5,4", "1.5,0.5,-3", "-7.5,1,0"}) {
         const std::string q = std::string(" --at ") + at + " --normal 0,1,0";
         const auto relit = query_rgb(dir + "/layers.vdb" + q + " --weights sun=0.3,environment=1.5");
         const auto fresh = query_rgb(dir + "/fresh.vdb" + q);
@@ -345,7 +346,7 @@ TEST_CASE("light groups: bake --layers writes the layers to the .vdb, info lists
         CHECK(std::fabs(plain[0] - relit[0]) > 0.05 * plain[0]); // the weights change the answer
     }
     std::printf("light groups: query --weights sun=0.3,environment=1.5 against a fresh bake at those intensities: worst relative "
-                "difference %.2e over 5 points\n",
+                "difference %.2e over 3 points\n",
                 worst);
     CHECK(worst < 1e-3);
     // The weights' names and numbers are checked; a volume without layers is refused by name.

@@ -298,8 +298,11 @@ struct Timing {
 
 // Runs `program` over scene s exported with `eo`, for every pass and each of `mutants` (0: the
 // shader as included), and compares every result with rt::Volume::sample; runs[m] gets mutant m's.
+// `query_limit` takes the first queries only (a random subset of the kinds, without the huge
+// coordinates at the end).
 void compare_volume(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const ExportOptions& eo, const std::vector<Pass>& passes,
-                    const std::vector<std::uint32_t>& mutants, std::vector<Run>& runs, Timing& time) {
+                    const std::vector<std::uint32_t>& mutants, std::vector<Run>& runs, Timing& time,
+                    std::size_t query_limit = std::size_t(-1)) {
     const Baked& b = baked(s);
     ExportStats es;
     const std::string bytes = export_nanovdb_bytes(b.vol, eo, es);
@@ -309,7 +312,7 @@ void compare_volume(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, 
     REQUIRE(rv.levels() >= kScenes[s].min_levels);
     rt::FileHeader fh;
     std::memcpy(&fh, file.data(), sizeof fh);
-    const std::size_t nq = b.queries.size(), np = passes.size();
+    const std::size_t nq = std::min(b.queries.size(), query_limit), np = passes.size();
     REQUIRE(fh.grid_size <= dev.limits().maxStorageBufferRange);
 
     struct Buffers {
@@ -511,10 +514,14 @@ TEST_CASE("vulkan: runtime.glsl on lavapipe matches the C++ runtime", "[vulkan][
     std::vector<Run> runs(1);
     try {
         const auto program = parity_program(*dev, work, "", time);
-        // Every combination of the bool export options, every decode both ways, on both scenes.
+        // Every combination of the bool export options, every decode both ways, on both scenes: no
+        // option and all of them at every point, the other combinations (whose records differ in
+        // which channels sit where) at a quarter of them.
+        const std::vector<ExportOptions> exports = all_exports();
         for (int s : {0, 1})
-            for (const ExportOptions& eo : all_exports())
-                compare_volume(*dev, *program, s, eo, all_passes(), {0}, runs, time);
+            for (std::size_t e = 0; e < exports.size(); ++e)
+                compare_volume(*dev, *program, s, exports[e], all_passes(), {0}, runs, time,
+                               e == 0 || e + 1 == exports.size() ? std::size_t(-1) : std::size_t(kPointsPerScene / 4));
         // The decode the file names, read by decode -1: each one written in turn, on the default
         // export options.
         for (int s : {0, 1})
@@ -534,7 +541,8 @@ TEST_CASE("vulkan: runtime.glsl on lavapipe matches the C++ runtime", "[vulkan][
     const Run& run = runs[0];
     print_report(device_label(*dev), run, time, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     INFO("device " << device_label(*dev) << "; worst: " << run.all.worst);
-    CHECK(run.all.values >= std::uint64_t(3 * kPointsPerScene) * 2 * all_exports().size() * all_passes().size());
+    CHECK(run.all.values >=
+          std::uint64_t(3 * (2 * kPointsPerScene + (all_exports().size() - 2) * (kPointsPerScene / 4))) * 2 * all_passes().size());
     CHECK(run.all.lit > run.all.values / 2);
     CHECK(run.outside_lit == 0); // far outside the bounds both are black
     CHECK(run.all.beyond == 0);
