@@ -205,11 +205,13 @@ float tprobe_rt_level_spacing(const tprobe_rt_volume* v, int32_t level) {
 }
 
 int32_t tprobe_rt_layer_count(const tprobe_rt_volume* v) {
-    return v && v->kind == TPROBE_RT_KIND_NVDB ? v->volume.layer_count() : 0;
+    if (!v) return 0;
+    return v->kind == TPROBE_RT_KIND_ATLAS ? v->atlas.layer_count() : v->volume.layer_count();
 }
 
 const char* tprobe_rt_layer_name(const tprobe_rt_volume* v, int32_t layer) {
-    return v && v->kind == TPROBE_RT_KIND_NVDB ? v->volume.layer_name(layer) : "";
+    if (!v) return "";
+    return v->kind == TPROBE_RT_KIND_ATLAS ? v->atlas.layer_name(layer) : v->volume.layer_name(layer);
 }
 
 int tprobe_rt_sample(const tprobe_rt_volume* v, const float p[3], const float n[3], const tprobe_rt_options* options, float rgb[3]) {

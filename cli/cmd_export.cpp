@@ -154,8 +154,8 @@ one of -o, --atlas, --ktx2, --three-grid and --apv-grid, each on its own path.)"
         ->check(CLI::IsMember({"tz", "tl2", "tvec", "sh1", "sh2", "all"}));
     add_relight_options(cmd, c->relit);
     cmd->add_option("--layers", c->layers,
-                    "the light-group layers the .nvdb stores for runtime relighting (SampleOptions::layer_weights): all (default), "
-                    "none, or NAME,NAME,... (the others' light stays in the sum); the atlas and KTX2 hold the sum alone");
+                    "the light-group layers the .nvdb and the atlas store for runtime relighting (SampleOptions::layer_weights): all "
+                    "(default), none, or NAME,NAME,... (the others' light stays in the sum); KTX2 holds the sum alone");
     cmd->add_option("--decode", c->decode,
                     "the decode the runtime applies by default: " + decode_names() +
                         " (default: tl2 with the tl2 bytes, else sh2 with the sh2 scalars, else tz with the zonal scalar, else " +
@@ -194,9 +194,9 @@ one of -o, --atlas, --ktx2, --three-grid and --apv-grid, each on its own path.)"
             ProbeVolume vol = read_volume(c->in);
             if (vol.layer_names.empty() && c->layers != "all" && c->layers != "none")
                 throw Error("export --layers " + c->layers + ": " + c->in + " has no light-group layers (bake it with --layers)");
-            if (!vol.layer_names.empty() && (!c->atlas.empty() || !c->ktx2.empty() || !g.three.empty() || !g.apv.empty()) && !c->quiet)
-                std::printf("note       the atlas, KTX2 and engine grids hold the sum of the volume's %zu light-group layers; the .nvdb "
-                            "(-o) stores the layers themselves\n",
+            if (!vol.layer_names.empty() && (!c->ktx2.empty() || !g.three.empty() || !g.apv.empty()) && !c->quiet)
+                std::printf("note       KTX2 and the engine grids hold the sum of the volume's %zu light-group layers; the .nvdb (-o) "
+                            "and the atlas store the layers themselves\n",
                             vol.layer_names.size());
             if (relights(c->relit)) vol = relight(vol, c->relit, true); // the stored layers relit too
             export_engine_grids(c->in, vol, g, eo.half, c->zstd, c->quiet);
@@ -221,6 +221,9 @@ one of -o, --atlas, --ktx2, --three-grid and --apv-grid, each on its own path.)"
                         (unsigned long long)as.probes, (unsigned long long)as.bricks, eo.brick, (unsigned long long)as.texels,
                         (unsigned long long)as.bytes, double(as.bytes) / double(as.probes), (unsigned long long)as.visibility_entries,
                         c->basis.c_str(), decode_name(as.decode), as.exposure, c->atlas.c_str());
+                if (as.layers && !c->quiet)
+                    std::printf("layers     %llu stored in the atlas, %.1f bytes per probe\n", (unsigned long long)as.layers,
+                                double(as.layer_bytes) / double(as.probes));
             }
             if (c->out.empty()) return 0;
             ExportStats xs;

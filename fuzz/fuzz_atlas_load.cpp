@@ -24,24 +24,31 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         for (int a = 0; a < 3; ++a)
             ps[i][a] = i < 16 ? spread[a] : close[a], ns[i][a] = n[a];
     }
-    atlas.sample_many(&ps[0][0], &ns[0][0], 32, &many[0][0]);
-    for (int i = 0; i < 32; ++i) {
-        float rgb[3], rgb2[3];
-        atlas.sample(ps[i], n, rgb);
-        sampler.sample(ps[i], n, rgb2);
-        for (int a = 0; a < 3; ++a)
-            if (!(rgb[a] == many[i][a]) && !(rgb[a] != rgb[a] && many[i][a] != many[i][a]))
-                __builtin_trap(); // the lanes' bits are sample()'s
+    // Without weights, and with light-group weights where the atlas has layers (one negative).
+    const float weights[tprobe::rt::kMaxLayers] = {0.5f, 2.0f, -0.25f, 1.0f, 0.0f, 3.0f, 1.5f, 0.75f};
+    for (int weighted = 0; weighted < (atlas.layer_count() > 0 ? 2 : 1); ++weighted) {
+        tprobe::rt::SampleOptions o;
+        if (weighted) o.layer_weights = weights, o.layer_weight_count = atlas.layer_count();
+        sampler.reset();
+        atlas.sample_many(&ps[0][0], &ns[0][0], 32, &many[0][0], o);
+        for (int i = 0; i < 32; ++i) {
+            float rgb[3], rgb2[3];
+            atlas.sample(ps[i], n, rgb, o);
+            sampler.sample(ps[i], n, rgb2, o);
+            for (int a = 0; a < 3; ++a)
+                if (!(rgb[a] == many[i][a]) && !(rgb[a] != rgb[a] && many[i][a] != many[i][a]))
+                    __builtin_trap(); // the lanes' bits are sample()'s
+        }
+        // The filtered lookup: its batches (the AVX2 lanes where the CPU has them) answer the same
+        // points as one-at-a-time lookups, with no out-of-bounds read on any file load() accepts.
+        float filtered[32][3];
+        const std::size_t answered = atlas.sample_many_filtered(&ps[0][0], &ns[0][0], 32, &filtered[0][0], o);
+        std::size_t one_by_one = 0;
+        for (int i = 0; i < 32; ++i) {
+            float rgb[3];
+            one_by_one += atlas.sample_filtered(ps[i], ns[i], rgb, o);
+        }
+        if (answered != one_by_one) __builtin_trap();
     }
-    // The filtered lookup: its batches (the AVX2 lanes where the CPU has them) answer the same
-    // points as one-at-a-time lookups, with no out-of-bounds read on any file load() accepts.
-    float filtered[32][3];
-    const std::size_t answered = atlas.sample_many_filtered(&ps[0][0], &ns[0][0], 32, &filtered[0][0]);
-    std::size_t one_by_one = 0;
-    for (int i = 0; i < 32; ++i) {
-        float rgb[3];
-        one_by_one += atlas.sample_filtered(ps[i], ns[i], rgb);
-    }
-    if (answered != one_by_one) __builtin_trap();
     return 0;
 }

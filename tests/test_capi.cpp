@@ -168,42 +168,48 @@ TEST_CASE("c api: Python's ctypes reads a volume through libtprobe_rt with the C
     CHECK(answered > 0);
 }
 
-TEST_CASE("C API: light-group weights blend a layered .nvdb's layers as the C++ header does, bit for bit", "[capi][layers]") {
+TEST_CASE("C API: light-group weights blend a layered .nvdb's and atlas's layers as the C++ headers do, bit for bit", "[capi][layers]") {
     BakeOptions o;
     o.rays = 8;
     o.layers = true;
     const ProbeVolume v = tprobe_test::bake_resolved(tprobe_test::grouped_light_scene(), o); // sun, lamp, spot, environment
     ExportStats es;
-    const std::string bytes = export_nanovdb_bytes(v, ExportOptions{}, es);
+    AtlasStats as;
+    const std::string nvdb_bytes = export_nanovdb_bytes(v, ExportOptions{}, es), atlas_bytes = export_atlas_bytes(v, ExportOptions{}, as);
     std::vector<float> p, n;
     lookups_around(v, 400, p, n);
     const std::size_t count = p.size() / 3;
-    rt::AlignedBytes file(bytes.data(), bytes.size());
+    rt::AlignedBytes file(nvdb_bytes.data(), nvdb_bytes.size());
     rt::Volume cpp;
     REQUIRE(cpp.load(file.data(), file.size()) == rt::Status::ok);
+    rt::Atlas atlas;
+    REQUIRE(atlas.load(atlas_bytes.data(), atlas_bytes.size()) == rt::AtlasStatus::ok);
     const float weights[4] = {0.3f, 0.0f, 2.0f, 1.5f};
-    for (int weight_count : {4, 3, 0}) {
-        INFO(weight_count << " weights");
-        std::vector<float> rgb(p.size()), many(p.size());
-        std::vector<int> answered(count);
-        int layers = -1;
-        char name[16] = {};
-        REQUIRE(capi_sample_layered(bytes.data(), bytes.size(), p.data(), n.data(), count, weights, weight_count, &layers, name,
-                                    sizeof name, rgb.data(), answered.data(), many.data()) == TPROBE_RT_OK);
-        CHECK(layers == 4);
-        CHECK(std::string(name) == "sun");
-        rt::SampleOptions so;
-        so.layer_weights = weights;
-        so.layer_weight_count = weight_count;
-        int lit = 0;
-        for (std::size_t i = 0; i < count; ++i) {
-            float c[3];
-            const bool ok = cpp.sample(&p[3 * i], &n[3 * i], c, so);
-            REQUIRE(ok == (answered[i] != 0));
-            REQUIRE(std::memcmp(c, &rgb[3 * i], sizeof c) == 0);
-            REQUIRE(std::memcmp(c, &many[3 * i], sizeof c) == 0);
-            lit += ok;
+    for (const bool is_atlas : {false, true}) {
+        const std::string& bytes = is_atlas ? atlas_bytes : nvdb_bytes;
+        for (int weight_count : {4, 3, 0}) {
+            INFO((is_atlas ? "atlas, " : ".nvdb, ") << weight_count << " weights");
+            std::vector<float> rgb(p.size()), many(p.size());
+            std::vector<int> answered(count);
+            int layers = -1;
+            char name[16] = {};
+            REQUIRE(capi_sample_layered(bytes.data(), bytes.size(), p.data(), n.data(), count, weights, weight_count, &layers, name,
+                                        sizeof name, rgb.data(), answered.data(), many.data()) == TPROBE_RT_OK);
+            CHECK(layers == 4);
+            CHECK(std::string(name) == "sun");
+            rt::SampleOptions so;
+            so.layer_weights = weights;
+            so.layer_weight_count = weight_count;
+            int lit = 0;
+            for (std::size_t i = 0; i < count; ++i) {
+                float c[3];
+                const bool ok = is_atlas ? atlas.sample(&p[3 * i], &n[3 * i], c, so) : cpp.sample(&p[3 * i], &n[3 * i], c, so);
+                REQUIRE(ok == (answered[i] != 0));
+                REQUIRE(std::memcmp(c, &rgb[3 * i], sizeof c) == 0);
+                REQUIRE(std::memcmp(c, &many[3 * i], sizeof c) == 0);
+                lit += ok;
+            }
+            CHECK((weight_count == 3) == (lit == 0)); // 3 weights for 4 layers: no answer anywhere
         }
-        CHECK((weight_count == 3) == (lit == 0)); // 3 weights for 4 layers: no answer anywhere
     }
 }

@@ -286,6 +286,70 @@ TEST_CASE("ktx2: export --ktx2 textures pass the reader, and volume.json and the
     }
 }
 
+TEST_CASE("ktx2: a layered volume's layer textures hold each layer's light, and volume.json lists them", "[ktx2][layers]") {
+    BakeOptions bo;
+    bo.rays = 8;
+    bo.layers = true;
+    const ProbeVolume v = tprobe_test::bake_resolved(tprobe_test::grouped_light_scene(), bo); // sun, lamp, spot, environment
+    for (const bool subset : {false, true}) {
+        INFO((subset ? "layers lamp,environment" : "every layer"));
+        ExportOptions eo;
+        if (subset) eo.layers = {"lamp", "environment"};
+        const std::string dir = tprobe_test::temp_dir("ktx2-layers") + "/out";
+        std::filesystem::remove_all(dir);
+        Ktx2Stats ks;
+        export_ktx2(v, dir, eo, true, ks);
+        CHECK(ks.atlas.layers == (subset ? 2u : 4u));
+        const nlohmann::json d = nlohmann::json::parse(tprobe_test::read_bytes(dir + "/volume.json"));
+        CHECK((d.at("channel_bits").get<std::uint32_t>() & rt::kAtlasLayers) != 0u);
+        CHECK(d.at("channels").get<std::string>().find("layers") != std::string::npos);
+        const auto& layers = d.at("layers");
+        CHECK(layers.at("complete") == !subset);
+        CHECK(layers.at("blend") == (subset ? "texel + sum of (w_g - 1) layer_g" : "sum of w_g layer_g"));
+        REQUIRE(layers.at("list").size() == (subset ? 2u : 4u));
+        CHECK(layers.at("list")[0].at("name") == (subset ? "lamp" : "sun"));
+        std::map<std::string, Ktx2> tex;
+        for (const auto& t : d.at("textures")) {
+            const std::string name = t.at("name");
+            const Ktx2 k = read_ktx2(tprobe_test::read_bytes(dir + "/" + name));
+            INFO(name);
+            CHECK(k.problem == "");
+            tex[name] = k;
+        }
+        // Per texel, the layers' light against the sum's (each rounded to half on its own): for
+        // every layer the same files (tl2 by default), and with every layer stored their sum is the
+        // light; with a subset it is the light of those groups alone, less than the sum's luma.
+        for (const auto& l : layers.at("list")) {
+            REQUIRE(l.at("textures").size() == 4u); // irradiance 0 and 1, tl2 0 and 1
+            CHECK(l.at("textures")[3].get<std::string>().find("tl2_1") != std::string::npos);
+        }
+        const Ktx2& sum = tex.at("irradiance_0.ktx2");
+        const std::size_t texels = sum.texels.size() / 16;
+        double worst = 0, top = 0;
+        std::size_t lit = 0;
+        for (std::size_t t = 0; t < texels; ++t) {
+            float whole[4], parts[4] = {0, 0, 0, 0};
+            std::memcpy(whole, sum.texels.data() + 16 * t, 16);
+            for (const auto& l : layers.at("list")) {
+                float x[4];
+                std::memcpy(x, tex.at(l.at("textures")[0].get<std::string>()).texels.data() + 16 * t, 16);
+                for (int c = 0; c < 4; ++c)
+                    parts[c] += x[c];
+            }
+            top = std::max(top, double(whole[3]));
+            lit += whole[3] > 0;
+            if (subset)
+                worst = std::max(worst, double(parts[3] - whole[3]));
+            else
+                for (int c = 0; c < 4; ++c)
+                    worst = std::max(worst, std::fabs(double(parts[c] - whole[c])));
+        }
+        INFO("worst " << worst << " of the largest luma " << top);
+        CHECK(lit > 100u);
+        CHECK(worst <= 4e-3 * top); // half rounding of four layers
+    }
+}
+
 TEST_CASE("ktx2: export --ktx2 with Zstandard gives the same texels in smaller files, the same bytes every run", "[ktx2]") {
     const Scene s = load_scene(tprobe_test::source_path("scenes/cornell-box/cornell-box.json"));
     BakeOptions bo;

@@ -284,12 +284,12 @@ TEST_CASE("layer files: weights that do not fit the file answer false and black,
         }
     }
     CHECK(answered > 100);
-    // A file without layers, and the atlas (which holds the sum alone), refuse weights too.
+    // A file without layers, and an atlas without them, refuse weights too.
     ExportOptions none = options("tl2", true);
     none.store_layers = false;
     const Loaded plain(nvdb(v, none));
     AtlasStats as;
-    const std::string atlas_bytes = export_atlas_bytes(v, options("tl2", true), as);
+    const std::string atlas_bytes = export_atlas_bytes(v, none, as);
     rt::AlignedBytes ab(atlas_bytes.data(), atlas_bytes.size());
     rt::Atlas atlas;
     REQUIRE(atlas.load(ab.data(), ab.size()) == rt::AtlasStatus::ok);

@@ -23,9 +23,10 @@ struct ExportOptions {
     std::string decode; // the file's decode; empty: `tl2` with the tl2 bytes, else `sh2` with the sh2 scalars, else `tz`
                         // with the zonal scalar, else the volume's
     int brick = 4;      // the brick atlas only: probes per brick edge (2, 4 or 8)
-    // The .nvdb's light-group layers (a volume baked with layers; runtime.hpp's LayerTable): with
-    // store_layers, those named in `layers` (empty: all of them), else none. The records hold the
-    // sum of every layer either way; the brick atlas and KTX2 hold that sum alone.
+    // The light-group layers the .nvdb, the brick atlas and KTX2 store (a volume baked with
+    // layers; runtime_common.hpp's LayerTable): with store_layers, those named in `layers` (empty:
+    // all of them), else none. The records hold the sum of every layer either way; the engine
+    // grids hold that sum alone.
     bool store_layers = true;
     std::vector<std::string> layers;
 };
@@ -54,6 +55,7 @@ void export_nanovdb(const ProbeVolume& vol, const std::string& path, const Expor
 // channels, and a decode of sh2 (e.g. `sh2` alone) is refused with an Error.
 struct AtlasStats {
     std::uint64_t probes = 0, bytes = 0, bricks = 0, texels = 0, visibility_entries = 0;
+    std::uint64_t layers = 0, layer_bytes = 0; // the light-group layers kept (ExportOptions::layers) and their section's bytes
     float exposure = 1.0f;
     Decode decode = kDefaultDecode;
 };

@@ -371,7 +371,10 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
         throw Error(
             "export: the brick atlas does not carry the sh2 scalars, so its decode cannot be 'sh2' (write the .nvdb alone, or choose "
             "another --basis or --decode for the atlas)");
-    const float exposure = half_exposure(vol, probes, stored_layers(vol, opt), opt);
+    const std::vector<std::size_t> layers = stored_layers(vol, opt);
+    for (const ProbeRecord* p : probes)
+        if (!layers.empty() && !vol.layers_of(*p)) throw Error("export: a valid probe has no layers");
+    const float exposure = half_exposure(vol, probes, layers, opt);
     const int B = opt.brick, shift = B == 2 ? 1 : B == 4 ? 2 : 3;
     const std::uint32_t edge = std::uint32_t(B) + 1;
     const float h0 = float(vol.spacing);
@@ -380,7 +383,7 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
     h.version = rt::kAtlasVersion;
     h.header_size = sizeof h;
     h.channels = rt::kAtlasTVector | rt::kAtlasVisibility | (opt.zonal ? rt::kAtlasZonal : 0u) | (opt.sh1 ? rt::kAtlasSH1 : 0u) |
-                 (opt.tl2 ? rt::kAtlasTl2 : 0u);
+                 (opt.tl2 ? rt::kAtlasTl2 : 0u) | (layers.empty() ? 0u : rt::kAtlasLayers);
     h.decode = std::uint32_t(decode);
     h.exposure = exposure;
     h.spacing = h0;
@@ -467,12 +470,32 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
         h.tl2 = {at, rt::kAtlasTl2TexelBytes * texels};
         at = (at + h.tl2.size + rt::kAtlasSectionAlignment - 1) / rt::kAtlasSectionAlignment * rt::kAtlasSectionAlignment;
     }
+    const rt::AtlasLayerArrays layer_arrays = rt::atlas_layer_arrays(texels, h.channels);
+    if (!layers.empty()) {
+        if (layer_arrays.stride >= (std::uint64_t(1) << 32))
+            throw Error("export: an atlas layer would need " + std::to_string(layer_arrays.stride) + " bytes, more than 2^32");
+        h.layers = {at, rt::kAtlasLayerTableBytes + layers.size() * layer_arrays.stride}; // both multiples of the alignment
+        at += h.layers.size;
+    }
     std::string out(size_t(at), '\0');
     unsigned char* base = reinterpret_cast<unsigned char*>(&out[0]);
     unsigned char* probe_tex = base + h.sections[rt::kProbes].offset;
     unsigned char* irr = base + h.sections[rt::kIrradiance].offset;
     unsigned char* sh1 = base + h.sections[rt::kSH1Textures].offset;
     unsigned char* tl2 = base + h.tl2.offset;
+    unsigned char* layer_base = base + h.layers.offset + rt::kAtlasLayerTableBytes;
+    if (!layers.empty()) {
+        rt::LayerTable table{};
+        std::memcpy(table.magic, "TPLY", 4);
+        table.layer_count = std::uint32_t(layers.size());
+        table.layer_stride = std::uint32_t(layer_arrays.stride);
+        table.flags = layers.size() == vol.layer_names.size() ? rt::kLayersComplete : 0u;
+        for (std::size_t g = 0; g < layers.size(); ++g) {
+            const std::string& name = vol.layer_names[layers[g]];
+            std::memcpy(table.names[g], name.data(), std::min(name.size(), std::size_t(rt::kLayerNameBytes)));
+        }
+        std::memcpy(base + h.layers.offset, &table, sizeof table);
+    }
     std::map<VisibilityData, std::uint32_t> visibility;
     std::vector<const VisibilityData*> visibility_order;
     const float inv_exposure = 1.0f / exposure;
@@ -480,6 +503,28 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
         const std::uint16_t hb = float_to_half_saturate(v * exposure);
         std::memcpy(dst, &hb, 2);
         return half_bits_to_float(hb) * inv_exposure;
+    };
+    // One texel's payload scalars v (probe_scalars' order) into the irradiance, SH L1 and tl2
+    // arrays at irr_at, sh1_at and tl2_at; tl2 taken against the T-vector as read back, as the half
+    // .nvdb's.
+    auto write_payload = [&](unsigned char* irr_at, unsigned char* sh1_at, unsigned char* tl2_at, std::size_t texel, const float* v,
+                             const SHL2RGB<float>& sh) {
+        unsigned char* a = irr_at + 8 * texel;
+        unsigned char* b = irr_at + 8 * (texels + texel);
+        float stored[6];
+        for (int k = 0; k < 4; ++k)
+            stored[k] = half(a + 2 * k, v[k]);
+        stored[4] = half(b, v[4]), stored[5] = half(b + 2, v[5]);
+        if (opt.tl2) {
+            unsigned char q[kTl2Bytes];
+            encode_tl2(TVectorf{{stored[0], stored[1], stored[2]}, stored[3], stored[4], stored[5]}, sh, q);
+            std::memcpy(tl2_at + 16 * texel, q, 16);
+            std::memcpy(tl2_at + 16 * texels + 8 * texel, q + 16, kTl2Bytes - 16);
+        }
+        if (opt.zonal) half(b + 4, v[6]);
+        if (opt.sh1)
+            for (int k = 0; k < 12; ++k)
+                half(sh1_at + 8 * (size_t(k / 4) * texels + texel) + 2 * (k % 4), v[(opt.zonal ? 7 : 6) + k]);
     };
     std::uint64_t slot = 0;
     for (int level = 0; level < vol.levels; ++level) {
@@ -516,22 +561,14 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
                                     w[2] = found.first->second;
                                     float v[kMaxScalars];
                                     probe_scalars(p, opt, v);
-                                    unsigned char* a = irr + 8 * texel;
-                                    unsigned char* b = irr + 8 * (texels + texel);
-                                    float stored[6];
-                                    for (int k = 0; k < 4; ++k)
-                                        stored[k] = half(a + 2 * k, v[k]);
-                                    stored[4] = half(b, v[4]), stored[5] = half(b + 2, v[5]);
-                                    if (opt.tl2) { // against the T-vector as read back, as the half .nvdb's
-                                        unsigned char q[kTl2Bytes];
-                                        encode_tl2(TVectorf{{stored[0], stored[1], stored[2]}, stored[3], stored[4], stored[5]}, p.sh, q);
-                                        std::memcpy(tl2 + 16 * texel, q, 16);
-                                        std::memcpy(tl2 + 16 * texels + 8 * texel, q + 16, kTl2Bytes - 16);
+                                    write_payload(irr, sh1, tl2, texel, v, p.sh);
+                                    const ProbeLayer* pls = vol.layers_of(p);
+                                    for (std::size_t g = 0; g < layers.size(); ++g) {
+                                        unsigned char* lb = layer_base + g * layer_arrays.stride;
+                                        layer_scalars(pls[layers[g]], opt, v);
+                                        write_payload(lb + layer_arrays.irradiance, lb + layer_arrays.sh1, lb + layer_arrays.tl2, texel, v,
+                                                      pls[layers[g]].sh);
                                     }
-                                    if (opt.zonal) half(b + 4, v[6]);
-                                    if (opt.sh1)
-                                        for (int k = 0; k < 12; ++k)
-                                            half(sh1 + 8 * (size_t(k / 4) * texels + texel) + 2 * (k % 4), v[(opt.zonal ? 7 : 6) + k]);
                                 }
                                 std::memcpy(probe_tex + 16 * texel, w, sizeof w);
                             }
@@ -552,6 +589,8 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
     stats.bricks = bricks;
     stats.texels = texels;
     stats.visibility_entries = visibility_order.size();
+    stats.layers = layers.size();
+    stats.layer_bytes = h.layers.size;
     stats.exposure = exposure;
     stats.decode = decode;
     return out;

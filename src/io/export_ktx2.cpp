@@ -64,11 +64,9 @@ struct Writer {
 
 std::string channel_names(std::uint32_t channels) {
     std::string s;
-    const std::pair<std::uint32_t, const char*> names[] = {{rt::kAtlasTVector, "tvector"},
-                                                           {rt::kAtlasVisibility, "visibility"},
-                                                           {rt::kAtlasZonal, "zonal"},
-                                                           {rt::kAtlasSH1, "sh1"},
-                                                           {rt::kAtlasTl2, "tl2"}};
+    const std::pair<std::uint32_t, const char*> names[] = {{rt::kAtlasTVector, "tvector"}, {rt::kAtlasVisibility, "visibility"},
+                                                           {rt::kAtlasZonal, "zonal"},     {rt::kAtlasSH1, "sh1"},
+                                                           {rt::kAtlasTl2, "tl2"},         {rt::kAtlasLayers, "layers"}};
     for (const auto& [bit, name] : names)
         if (channels & bit) s += (s.empty() ? "" : " ") + std::string(name);
     return s;
@@ -141,6 +139,35 @@ void export_ktx2(const ProbeVolume& vol, const std::string& dir, const ExportOpt
         add_texture("tl2_0.ktx2", "tl2: bytes 0-15", Ktx2Format::r32g32b32a32_uint, W, H, D, to_3d(h, t, 16));
         add_texture("tl2_1.ktx2", "tl2: bytes 16-21, 0, 0", Ktx2Format::r32g32_uint, W, H, D, to_3d(h, t + texels * 16, 8));
     }
+    // The light-group layers: each layer's arrays as the atlas's own (runtime_atlas.hpp's layer
+    // section), named layer<g>_<array>.
+    nlohmann::ordered_json layers = nlohmann::ordered_json::array();
+    if (h.channels & rt::kAtlasLayers) {
+        const rt::AtlasLayerArrays arrays = rt::atlas_layer_arrays(texels, h.channels);
+        for (int g = 0; g < atlas.layer_count(); ++g) {
+            const unsigned char* lb = base + h.layers.offset + rt::kAtlasLayerTableBytes + std::uint64_t(g) * arrays.stride;
+            const std::string prefix = "layer" + std::to_string(g) + "_", role = std::string("layer ") + atlas.layer_name(g) + ": ";
+            const std::size_t first = files.size();
+            light_texture(prefix + "irradiance_0.ktx2", role + "irradiance: v.x v.y v.z Y", lb + arrays.irradiance);
+            light_texture(prefix + "irradiance_1.ktx2", role + "irradiance: Co Cg Z 0", lb + arrays.irradiance + texels * 8);
+            if (h.channels & rt::kAtlasSH1) {
+                const unsigned char* sh = lb + arrays.sh1;
+                light_texture(prefix + "sh1_0.ktx2", role + "sh1: c0.r c0.g c0.b c1.r", sh);
+                light_texture(prefix + "sh1_1.ktx2", role + "sh1: c1.g c1.b c2.r c2.g", sh + texels * 8);
+                light_texture(prefix + "sh1_2.ktx2", role + "sh1: c2.b c3.r c3.g c3.b", sh + texels * 16);
+            }
+            if (h.channels & rt::kAtlasTl2) {
+                const unsigned char* t = lb + arrays.tl2;
+                add_texture(prefix + "tl2_0.ktx2", role + "tl2: bytes 0-15", Ktx2Format::r32g32b32a32_uint, W, H, D, to_3d(h, t, 16));
+                add_texture(prefix + "tl2_1.ktx2", role + "tl2: bytes 16-21, 0, 0", Ktx2Format::r32g32_uint, W, H, D,
+                            to_3d(h, t + texels * 16, 8));
+            }
+            nlohmann::ordered_json names = nlohmann::ordered_json::array();
+            for (std::size_t k = first; k < files.size(); ++k)
+                names.push_back(files[k]["name"]);
+            layers.push_back({{"name", atlas.layer_name(g)}, {"textures", names}});
+        }
+    }
     nlohmann::ordered_json levels = nlohmann::ordered_json::array();
     for (std::uint32_t l = 0; l < h.levels; ++l) {
         const rt::AtlasLevel& lv = h.level[l];
@@ -181,6 +208,10 @@ void export_ktx2(const ProbeVolume& vol, const std::string& dir, const ExportOpt
     d["probes"] = h.probe_count;
     d["levels"] = levels;
     d["textures"] = files;
+    if (!layers.empty())
+        d["layers"] = {{"complete", atlas.layers_complete()},
+                       {"blend", atlas.layers_complete() ? "sum of w_g layer_g" : "texel + sum of (w_g - 1) layer_g"},
+                       {"list", layers}};
     d["visibility"] = {{"name", "visibility.bin"}, {"entries", h.visibility_count}, {"stride", rt::kAtlasVisibilityStride}};
     d["header"] = {{"name", "atlas_header.bin"}, {"bytes", sizeof(rt::AtlasHeader)}};
     w.add("volume.json", d.dump(1) + "\n");

@@ -44,17 +44,20 @@ inline GpuQuery to_gpu(const Query& q) {
                     {q.o.backface_weight ? 1u : 0u, q.o.visibility ? 1u : 0u, 0, 0}};
 }
 
-// One pass over the queries: a decode (-1: the file's own) and use_sh1; all_passes() is every one.
+// One pass over the queries: a decode (-1: the file's own) and use_sh1.
 struct Pass {
     int decode;
     bool sh1;
     std::vector<float> layer_weights = {}; // SampleOptions::layer_weights; empty: the stored lighting
 };
+// Every decode, and use_sh1 with two of them: SH L1 ignores the decode, and use_sh1 on a volume
+// without SH L1 is the T-vector's decode, which the other passes run.
 inline std::vector<Pass> all_passes() {
     std::vector<Pass> ps;
     for (int d = -1; d < tprobe::kDecodeCount; ++d)
-        for (bool s : {false, true})
-            ps.push_back({d, s});
+        ps.push_back({d, false});
+    ps.push_back({-1, true});
+    ps.push_back({int(tprobe::Decode::geomerics), true});
     return ps;
 }
 

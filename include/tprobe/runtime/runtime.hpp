@@ -87,8 +87,6 @@ constexpr std::uint32_t kOldestReadableVersion = 5;
 // Level origins are within this of 0, so that lookups can shift coordinates in int32.
 constexpr std::int32_t kLevelOriginLimit = 1 << 29;
 constexpr int kMaxLevels = 8;
-constexpr int kMaxLayers = 8;                         // light-group layers in a file (tprobe::kMaxLightGroups)
-constexpr int kLayerNameBytes = 64;                   // a layer's name: 1-64 of [A-Za-z0-9_-], NUL-padded
 constexpr std::uint32_t kPlacedInvalid = 0xFFFFFFFFu; // grid value of a placed probe without a record
 
 enum class Status {
@@ -177,19 +175,8 @@ struct PayloadHeader {
 };
 static_assert(sizeof(PayloadHeader) == 192, "PayloadHeader layout");
 
-// After the records of a payload with the layers channel (version 9 on).
-enum LayerTableFlags : std::uint32_t { kLayersComplete = 1u };
-struct LayerTable {
-    char magic[4];              // "TPLY"
-    std::uint32_t layer_count;  // 1..kMaxLayers
-    std::uint32_t layer_stride; // bytes per layer record: visibility_offset - 4 rounded up to the scalar size
-    // kLayersComplete: the layers hold all of the records' light, and a weighted lookup blends the
-    // layers alone. Without it some light is in no stored layer (export --layers kept a subset):
-    // that rest, the record minus its layers, keeps weight 1.
-    std::uint32_t flags;
-    char names[kMaxLayers][kLayerNameBytes]; // layer g's name in names[g], zero beyond layer_count
-};
-static_assert(sizeof(LayerTable) == 16 + kMaxLayers * kLayerNameBytes, "LayerTable layout");
+// After the records of a payload with the layers channel (version 9 on): a LayerTable
+// (runtime_common.hpp), then each record's layers.
 
 // FNV-1a 64; `h` continues a running hash (the bytes hashed so far).
 inline std::uint64_t fnv1a64(const unsigned char* p, std::size_t n, std::uint64_t h = 0xcbf29ce484222325ull) {
@@ -496,22 +483,7 @@ inline Status Volume::load(const void* data, std::size_t size) {
         if (!detail::in_range(g, gsize, records_end, sizeof(LayerTable))) return Status::bad_payload;
         table = reinterpret_cast<const LayerTable*>(records_end);
         const std::uint32_t lstride = (ph->visibility_offset - 4 + scalar - 1) / scalar * scalar;
-        if (std::memcmp(table->magic, "TPLY", 4) != 0 || table->layer_count < 1 || table->layer_count > std::uint32_t(kMaxLayers) ||
-            table->layer_stride != lstride || (table->flags & ~std::uint32_t(kLayersComplete)) != 0)
-            return Status::bad_payload;
-        for (int l = 0; l < kMaxLayers; ++l) {
-            const char* name = table->names[l];
-            int len = 0;
-            while (len < kLayerNameBytes && name[len] != 0) {
-                const char c = name[len];
-                if (!((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-'))
-                    return Status::bad_payload;
-                ++len;
-            }
-            for (int k = len; k < kLayerNameBytes; ++k)
-                if (name[k] != 0) return Status::bad_payload;
-            if ((len == 0) != (std::uint32_t(l) >= table->layer_count)) return Status::bad_payload;
-        }
+        if (!detail::layer_table_ok(*table, lstride)) return Status::bad_payload;
         const std::uint64_t n = std::uint64_t(ph->probe_count) * table->layer_count;
         if (n > gsize / lstride) return Status::bad_payload;
         layer_bytes = sizeof(LayerTable) + n * lstride;
@@ -627,11 +599,10 @@ inline void Volume::read_sh2_at(const unsigned char* r, float ycc[3][9]) const {
 
 inline bool Volume::weighted(const SampleOptions& o, float& record_weight, float layer_weight[kMaxLayers]) const {
     if (o.layer_weight_count == 0) return false;
-    // A complete set of layers is the record's light: the layers alone, each by its weight. A
-    // subset leaves a rest (the record minus the layers) at weight 1: record + sum (w_g - 1) layer_g.
-    record_weight = layers_complete() ? 0.0f : 1.0f;
+    const detail::LayerBlend b = detail::layer_blend(o, layer_count(), layers_complete());
+    record_weight = b.record;
     for (int g = 0; g < layer_count(); ++g)
-        layer_weight[g] = o.layer_weights[g] - record_weight;
+        layer_weight[g] = b.layer[g];
     return true;
 }
 

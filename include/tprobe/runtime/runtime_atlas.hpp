@@ -32,16 +32,17 @@
 //   Most of a lookup's time is that rule, not the container's reads (docs/measurements.md, "the
 //   brick atlas against the .nvdb", which also times a plain trilinear lookup of the same atlas).
 //
-// Binary layout, version 3 (little-endian). Sections start at multiples of 64 bytes. Version 2
-// files without the tl2 channel and version 1 files (the same layout without it) load as they
-// are; version 2 files with tl2 (one scale for both chromas) are refused (older_version).
+// Binary layout, version 4 (little-endian). Sections start at multiples of 64 bytes. Version 3
+// files (the same layout without layers), version 2 files without the tl2 channel and version 1
+// files (the same layout without it) load as they are; version 2 files with tl2 (one scale for both
+// chromas) are refused (older_version).
 //   AtlasHeader (512 B): "TPROBEAT", version, header size, file size, FNV-1a 64 of the whole
 //   file (this field read as zero), channels (runtime.hpp's PayloadChannels bits), decode, exposure
 //   (stored half = value * exposure: divide after reading, as the .nvdb's half mode), level 0's
 //   spacing, levels, level ratio, brick size B (probes per brick edge: 2, 4 or 8), valid probes,
 //   the atlas extent in bricks, bricks used, visibility entries, the sections' offsets and sizes,
-//   per level the lattice origin of its indirection and its extent in bricks, and the tl2
-//   section's offset and size. The atlas has no sh2 channel (the .nvdb's SH L2 scalars), so its
+//   per level the lattice origin of its indirection and its extent in bricks, the tl2
+//   section's offset and size, and the layer section's. The atlas has no sh2 channel (the .nvdb's SH L2 scalars), so its
 //   decode is never sh2; a lookup asking for sh2 decodes the T-vector as hallucinated.
 //   A brick holds (B+1)^3 texels: the probes at lattice (origin + B b + t), t in [0, B]^3, so the
 //   8 corners of every cell in it are inside it (the last layer repeats the next brick's first,
@@ -76,6 +77,14 @@
 //     give it back) as two texel arrays, one after the other: RGBA32UI (bytes 0-15) and RG32UI
 //     (bytes 16-21 and two zero bytes). A lookup decodes each corner to its 27 coefficients
 //     before blending them; integer texels do not filter.
+//   - layers (with kAtlasLayers, version 4 on; its offset and size in AtlasHeader::layers, after
+//     the tl2 section): the light-group layers (SampleOptions::layer_weights), as the .nvdb's.
+//     A LayerTable (runtime_common.hpp; layer_stride: one layer's bytes) padded to 576 bytes, then
+//     layer after layer its own texel arrays, each at a multiple of 64 bytes from the layer's start
+//     (atlas_layer_arrays): the two irradiance arrays, with kAtlasSH1 the three SH L1 arrays, with
+//     kAtlasTl2 the two tl2 arrays (taken against the layer's own T-vector), each as the atlas's
+//     array of that name and zero where a texel holds no valid probe. The main arrays hold the sum
+//     of the layers' light (and with a subset of the layers, the light of the others too).
 #pragma once
 
 #include "runtime_common.hpp"
@@ -102,8 +111,9 @@
 namespace tprobe {
 namespace rt {
 
-constexpr std::uint32_t kAtlasVersion = 3;
-// Versions 1 and 2 without the tl2 channel are version 3 without it: read as they are.
+constexpr std::uint32_t kAtlasVersion = 4;
+// Version 3 is version 4 without layers, versions 1 and 2 without the tl2 channel version 3
+// without it: read as they are.
 constexpr int kAtlasMaxLevels = 8;
 constexpr std::uint32_t kAtlasSectionAlignment = 64;
 constexpr std::uint32_t kAtlasVisibilityStride = 28;
@@ -113,9 +123,27 @@ constexpr std::int32_t kAtlasOriginLimit = 1 << 29;        // lattice shifts sta
 // Probe texel flags (bits of the probe texel's y word above the offset).
 constexpr std::uint32_t kAtlasPlaced = 1u << 16, kAtlasValid = 1u << 17;
 // Channel bits, as runtime.hpp's PayloadChannels.
-constexpr std::uint32_t kAtlasTVector = 1u, kAtlasSH1 = 2u, kAtlasVisibility = 4u, kAtlasZonal = 8u, kAtlasTl2 = 16u;
+constexpr std::uint32_t kAtlasTVector = 1u, kAtlasSH1 = 2u, kAtlasVisibility = 4u, kAtlasZonal = 8u, kAtlasTl2 = 16u, kAtlasLayers = 64u;
 // A tl2 texel: the 22 bytes (core/tl2.hpp) in an RGBA32UI array (bytes 0-15) and an RG32UI one (16-21, 2 zero).
 constexpr std::uint32_t kAtlasTl2TexelBytes = 24;
+// The layer section's table, padded to the section alignment.
+constexpr std::uint32_t kAtlasLayerTableBytes =
+    (sizeof(LayerTable) + kAtlasSectionAlignment - 1) / kAtlasSectionAlignment * kAtlasSectionAlignment;
+
+// Where a layer's texel arrays start within its bytes (kAtlasSectionAlignment apart), for an atlas
+// of `texels` texels with `channels`: irradiance (16 bytes a texel), SH L1 (24, with kAtlasSH1;
+// else at the end) and tl2 (24, with kAtlasTl2; else at the end); and the layer's bytes.
+struct AtlasLayerArrays {
+    std::uint64_t irradiance = 0, sh1 = 0, tl2 = 0, stride = 0;
+};
+inline AtlasLayerArrays atlas_layer_arrays(std::uint64_t texels, std::uint32_t channels) {
+    auto align = [](std::uint64_t n) { return (n + kAtlasSectionAlignment - 1) / kAtlasSectionAlignment * kAtlasSectionAlignment; };
+    AtlasLayerArrays a;
+    a.sh1 = align(16 * texels);
+    a.tl2 = align(a.sh1 + ((channels & kAtlasSH1) ? 24 * texels : 0));
+    a.stride = align(a.tl2 + ((channels & kAtlasTl2) ? std::uint64_t(kAtlasTl2TexelBytes) * texels : 0));
+    return a;
+}
 
 enum class AtlasStatus {
     ok,
@@ -192,7 +220,8 @@ struct AtlasHeader {
     AtlasSection sections[kAtlasSectionCount];
     AtlasLevel level[kAtlasMaxLevels]; // zero beyond `levels`
     AtlasSection tl2;                  // the tl2 texel arrays (kAtlasTl2; else zero; version 2 on)
-    std::uint32_t reserved[18];
+    AtlasSection layers;               // the light-group layers (kAtlasLayers; else zero; version 4 on)
+    std::uint32_t reserved[14];
 };
 static_assert(sizeof(AtlasHeader) == 512, "AtlasHeader layout");
 
@@ -236,6 +265,14 @@ class Atlas {
     bool has_sh1() const { return loaded_ && (h_.channels & kAtlasSH1); }
     bool has_zonal() const { return loaded_ && (h_.channels & kAtlasZonal); }
     bool has_tl2() const { return loaded_ && (h_.channels & kAtlasTl2); }
+    // Light-group layers (SampleOptions::layer_weights), as rt::Volume's: how many (0 without
+    // them), layer g's name ("" out of range), and whether they hold all of the stored light.
+    // Every lookup takes the weights: sample() and sample_many() with sample()'s rule on the
+    // layers blended before the decode, rt::Volume::sample's bits on the half .nvdb exported with
+    // the same layers; the filtered lookups blend each corner's layers, then filter.
+    int layer_count() const { return loaded_ ? int(layers_.layer_count) : 0; }
+    const char* layer_name(int g) const { return g >= 0 && g < layer_count() ? layer_names_[g] : ""; }
+    bool layers_complete() const { return layer_count() > 0 && (layers_.flags & kLayersComplete) != 0; }
 
     // RGB irradiance (W m^-2) at world position p for normal n, as rt::Volume::sample. Returns false
     // (and black) where no valid probe surrounds the point, and for a non-finite point or a zero or
@@ -293,6 +330,23 @@ class Atlas {
                  std::uint32_t& flags) const;
     void read_texel(std::uint32_t texel, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const;
     void read_tl2(std::uint32_t texel, float ycc[3][9]) const; // the texel's 27 coefficients (core/tl2.hpp)
+    // read_texel and read_tl2 on the arrays at irr, sh1 and tl2 (the atlas's own or a layer's).
+    void read_texel_from(const unsigned char* irr, const unsigned char* sh1, std::uint32_t texel, TVectorf& t, SHL1RGB<float>* sh,
+                         float* zonal) const;
+    void read_tl2_from(const unsigned char* irr, const unsigned char* tl2, std::uint32_t texel, float ycc[3][9]) const;
+    // read_texel and read_tl2 blended by weights (none: the texel as stored): the texel's by
+    // b->record, layer g's by b->layer[g], in rt::Volume::read_weighted's operations and order.
+    void read_texel_blend(std::uint32_t texel, const detail::LayerBlend* b, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const;
+    void read_tl2_blend(std::uint32_t texel, const detail::LayerBlend* b, float ycc[3][9]) const;
+    const unsigned char* layer_bytes(int g) const {
+        return layer_data_ + std::size_t(g) * layer_arrays_.stride;
+    }
+    // The weights of `o` as a blend, or null without weights (valid weights: layer_weights_ok).
+    const detail::LayerBlend* blend_of(const SampleOptions& o, detail::LayerBlend& storage) const {
+        if (o.layer_weight_count == 0) return nullptr;
+        storage = detail::layer_blend(o, layer_count(), layers_complete());
+        return &storage;
+    }
     detail::DecodeMode mode_of(const SampleOptions& o) const {
         return detail::decode_mode(o, (h_.channels & kAtlasSH1) != 0, (h_.channels & kAtlasZonal) != 0, h_.decode,
                                    (h_.channels & kAtlasTl2) != 0);
@@ -317,6 +371,10 @@ class Atlas {
     const unsigned char* sh1_ = nullptr;
     const unsigned char* tl2_ = nullptr;
     const unsigned char* visibility_ = nullptr;
+    LayerTable layers_{}; // a copy (the bytes may have any alignment); layer_count 0 without layers
+    char layer_names_[kMaxLayers][kLayerNameBytes + 1] = {};
+    const unsigned char* layer_data_ = nullptr; // layer 0's arrays
+    AtlasLayerArrays layer_arrays_{};
     float spacing_[kAtlasMaxLevels] = {};
     int levels_ = 0;
     int brick_shift_ = 0;                // log2 brick_size
@@ -410,15 +468,16 @@ inline AtlasStatus Atlas::load(const void* data, std::size_t size) {
 #ifndef TPROBE_RT_FUZZING // the fuzzer skips the checksum so its mutations reach the structural checks
     if (detail::atlas_checksum(bytes, size) != h.checksum) return AtlasStatus::checksum;
 #endif
-    const std::uint32_t known = kAtlasTVector | kAtlasSH1 | kAtlasVisibility | kAtlasZonal | kAtlasTl2;
+    const std::uint32_t known = kAtlasTVector | kAtlasSH1 | kAtlasVisibility | kAtlasZonal | kAtlasTl2 | kAtlasLayers;
     const bool tl2 = (h.channels & kAtlasTl2) != 0;
     if (h.version == 2 && tl2) return AtlasStatus::older_version; // version 2's tl2 scales both chromas alike
     if (!(h.channels & kAtlasTVector) || !(h.channels & kAtlasVisibility) || (h.channels & ~known) ||
         h.decode >= std::uint32_t(kDecodeCount) || (h.decode == std::uint32_t(Decode::tz) && !(h.channels & kAtlasZonal)) ||
         (h.decode == std::uint32_t(Decode::tl2) && !tl2) || h.decode == std::uint32_t(Decode::sh2) || // the atlas has no sh2 channel
-        (h.version < 2 && (tl2 || h.decode >= std::uint32_t(Decode::tl2))) || !(h.exposure > 0) || !std::isfinite(h.exposure) ||
-        !(h.spacing > 0) || !std::isfinite(h.spacing) || h.levels < 1 || h.levels > std::uint32_t(kAtlasMaxLevels) || h.level_ratio < 2 ||
-        h.level_ratio > 4 || (h.brick_size != 2 && h.brick_size != 4 && h.brick_size != 8))
+        (h.version < 2 && (tl2 || h.decode >= std::uint32_t(Decode::tl2))) || (h.version < 4 && (h.channels & kAtlasLayers)) ||
+        !(h.exposure > 0) || !std::isfinite(h.exposure) || !(h.spacing > 0) || !std::isfinite(h.spacing) || h.levels < 1 ||
+        h.levels > std::uint32_t(kAtlasMaxLevels) || h.level_ratio < 2 || h.level_ratio > 4 ||
+        (h.brick_size != 2 && h.brick_size != 4 && h.brick_size != 8))
         return AtlasStatus::bad_header;
     const std::uint64_t edge = h.brick_size + 1;
     std::uint64_t slots = 1, texels = 1;
@@ -456,6 +515,21 @@ inline AtlasStatus Atlas::load(const void* data, std::size_t size) {
                h.tl2.offset < sizeof(AtlasHeader) || h.tl2.offset > h.file_size || h.tl2.size > h.file_size - h.tl2.offset)
             : (h.tl2.offset != 0 || h.tl2.size != 0))
         return AtlasStatus::bad_section;
+    // Layers: a valid table, then layer_count layers of atlas_layer_arrays' stride.
+    const bool layered = (h.channels & kAtlasLayers) != 0;
+    LayerTable table{};
+    const AtlasLayerArrays arrays = atlas_layer_arrays(texels, h.channels);
+    if (layered) {
+        const AtlasSection& sec = h.layers;
+        if (sec.offset % kAtlasSectionAlignment != 0 || sec.offset < sizeof(AtlasHeader) || sec.offset > h.file_size ||
+            sec.size > h.file_size - sec.offset || sec.size < kAtlasLayerTableBytes)
+            return AtlasStatus::bad_section;
+        std::memcpy(&table, bytes + sec.offset, sizeof table);
+        if (arrays.stride >= (std::uint64_t(1) << 32) || !detail::layer_table_ok(table, std::uint32_t(arrays.stride)) ||
+            sec.size != kAtlasLayerTableBytes + table.layer_count * arrays.stride)
+            return AtlasStatus::bad_section;
+    } else if (h.layers.offset != 0 || h.layers.size != 0)
+        return AtlasStatus::bad_section;
     // Content: every brick entry names a used brick, every probe texel's visibility entry exists.
     const unsigned char* ind = bytes + h.sections[kIndirection].offset;
     for (std::uint64_t e = 0; e < entries; ++e) {
@@ -476,6 +550,13 @@ inline AtlasStatus Atlas::load(const void* data, std::size_t size) {
     sh1_ = (h.channels & kAtlasSH1) ? bytes + h.sections[kSH1Textures].offset : nullptr;
     tl2_ = tl2 ? bytes + h.tl2.offset : nullptr;
     visibility_ = bytes + h.sections[kVisibilityTable].offset;
+    layers_ = table;
+    for (int l = 0; l < kMaxLayers; ++l) {
+        std::memcpy(layer_names_[l], table.names[l], kLayerNameBytes);
+        layer_names_[l][kLayerNameBytes] = 0;
+    }
+    layer_data_ = layered ? bytes + h.layers.offset + kAtlasLayerTableBytes : nullptr;
+    layer_arrays_ = arrays;
     h_ = h; // a copy: the bytes may have any alignment
     loaded_ = true;
     levels_ = int(h.levels);
@@ -667,29 +748,76 @@ inline float Atlas::sample_level(int level, const Vec3f& surface, const Vec3f& n
     return presence;
 }
 
-inline void Atlas::read_texel(std::uint32_t texel, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const {
+inline void Atlas::read_texel_from(const unsigned char* irr, const unsigned char* sh1, std::uint32_t texel, TVectorf& t, SHL1RGB<float>* sh,
+                                   float* zonal) const {
     const std::size_t at = 8 * std::size_t(texel), texture = 8 * std::size_t(texels_);
     float a[4], b[4];
-    detail::atlas_half4(irradiance_ + at, inv_exposure_, a);
-    detail::atlas_half4(irradiance_ + texture + at, inv_exposure_, b);
+    detail::atlas_half4(irr + at, inv_exposure_, a);
+    detail::atlas_half4(irr + texture + at, inv_exposure_, b);
     t = TVectorf{{a[0], a[1], a[2]}, a[3], b[0], b[1]};
     if (zonal) *zonal = b[2];
     if (sh) {
         float v[12];
         for (int k = 0; k < 3; ++k)
-            detail::atlas_half4(sh1_ + k * texture + at, inv_exposure_, v + 4 * k);
+            detail::atlas_half4(sh1 + k * texture + at, inv_exposure_, v + 4 * k);
         for (int c = 0; c < 4; ++c)
             sh->c[c] = Vec3f{v[3 * c], v[3 * c + 1], v[3 * c + 2]};
     }
 }
 
-inline void Atlas::read_tl2(std::uint32_t texel, float ycc[3][9]) const {
+inline void Atlas::read_texel(std::uint32_t texel, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const {
+    read_texel_from(irradiance_, sh1_, texel, t, sh, zonal);
+}
+
+inline void Atlas::read_tl2_from(const unsigned char* irr, const unsigned char* tl2, std::uint32_t texel, float ycc[3][9]) const {
     TVectorf t;
-    read_texel(texel, t, nullptr, nullptr);
+    read_texel_from(irr, nullptr, texel, t, nullptr, nullptr);
     unsigned char q[kTl2Bytes];
-    std::memcpy(q, tl2_ + 16 * std::size_t(texel), 16);
-    std::memcpy(q + 16, tl2_ + 16 * std::size_t(texels_) + 8 * std::size_t(texel), kTl2Bytes - 16);
+    std::memcpy(q, tl2 + 16 * std::size_t(texel), 16);
+    std::memcpy(q + 16, tl2 + 16 * std::size_t(texels_) + 8 * std::size_t(texel), kTl2Bytes - 16);
     decode_tl2(t, q, ycc);
+}
+
+inline void Atlas::read_tl2(std::uint32_t texel, float ycc[3][9]) const {
+    read_tl2_from(irradiance_, tl2_, texel, ycc);
+}
+
+inline void Atlas::read_texel_blend(std::uint32_t texel, const detail::LayerBlend* b, TVectorf& t, SHL1RGB<float>* sh, float* zonal) const {
+    if (!b) return read_texel(texel, t, sh, zonal);
+    t = TVectorf{};
+    if (sh) *sh = SHL1RGB<float>{};
+    if (zonal) *zonal = 0;
+    auto add = [&](const unsigned char* irr, const unsigned char* sh1, float w) {
+        TVectorf pt;
+        SHL1RGB<float> ps;
+        float pz = 0;
+        read_texel_from(irr, sh1, texel, pt, sh ? &ps : nullptr, zonal ? &pz : nullptr);
+        accumulate(t, pt, w);
+        if (zonal) *zonal += pz * w;
+        if (sh)
+            for (int c = 0; c < 4; ++c)
+                sh->c[c] += ps.c[c] * w;
+    };
+    if (b->record != 0) add(irradiance_, sh1_, b->record);
+    for (int g = 0; g < layer_count(); ++g)
+        add(layer_bytes(g) + layer_arrays_.irradiance, layer_bytes(g) + layer_arrays_.sh1, b->layer[g]);
+}
+
+inline void Atlas::read_tl2_blend(std::uint32_t texel, const detail::LayerBlend* b, float ycc[3][9]) const {
+    if (!b) return read_tl2(texel, ycc);
+    for (int c = 0; c < 3; ++c)
+        for (int i = 0; i < 9; ++i)
+            ycc[c][i] = 0.0f;
+    auto add = [&](const unsigned char* irr, const unsigned char* tl2, float w) {
+        float p[3][9];
+        read_tl2_from(irr, tl2, texel, p);
+        for (int c = 0; c < 3; ++c)
+            for (int i = 0; i < 9; ++i)
+                ycc[c][i] += p[c][i] * w;
+    };
+    if (b->record != 0) add(irradiance_, tl2_, b->record);
+    for (int g = 0; g < layer_count(); ++g)
+        add(layer_bytes(g) + layer_arrays_.irradiance, layer_bytes(g) + layer_arrays_.tl2, b->layer[g]);
 }
 
 #if defined(__SSE2__)
@@ -710,10 +838,11 @@ inline void Atlas::add_texel(std::uint32_t texel, float w, bool want_sh, __m128 
 inline bool Atlas::sample_cells(const float p_in[3], const float n_in[3], float rgb[3], const SampleOptions& o, AtlasCell* cells,
                                 bool cached) const {
     rgb[0] = rgb[1] = rgb[2] = 0.0f;
-    // The atlas stores no light-group layers: weights for them have no answer (runtime_common.hpp).
-    if (!loaded_ || !detail::lookup_input_ok(p_in, n_in) || !detail::layer_weights_ok(o, 0)) return false;
+    if (!loaded_ || !detail::lookup_input_ok(p_in, n_in) || !detail::layer_weights_ok(o, layer_count())) return false;
     const Vec3f n{n_in[0], n_in[1], n_in[2]};
     const Vec3f surface{p_in[0], p_in[1], p_in[2]};
+    detail::LayerBlend storage;
+    const detail::LayerBlend* blend = blend_of(o, storage);
     const detail::DecodeMode mode = mode_of(o);
     const bool want_sh = mode.want_sh, want_zonal = mode.want_zonal;
     const Decode decode = mode.decode;
@@ -722,33 +851,33 @@ inline bool Atlas::sample_cells(const float p_in[3], const float n_in[3], float 
         return detail::blend_levels_tl2(
             levels_, n, level,
             [&](int, std::uint32_t id, float ycc[3][9]) {
-                read_tl2(id - 8, ycc);
+                read_tl2_blend(id - 8, blend, ycc);
                 return true;
             },
             rgb);
 #if defined(__SSE2__)
-    // The blend in registers (add_texel), so the bits are blend_levels'.
-    __m128 acc[5] = {_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps()};
-    float remaining;
-    const float total = detail::blend_weights(
-        levels_, level,
-        [&](int, std::uint32_t id, float w) {
-            add_texel(id - 8, w, want_sh, acc);
-            return true;
-        },
-        remaining);
-    if (!(total > 0)) return false;
-    detail::finish_blend_sse(acc, total, remaining, n, decode, want_sh, want_zonal, rgb);
-    return true;
-#else
+    if (!blend) { // the blend in registers (add_texel), so the bits are blend_levels'
+        __m128 acc[5] = {_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps()};
+        float remaining;
+        const float total = detail::blend_weights(
+            levels_, level,
+            [&](int, std::uint32_t id, float w) {
+                add_texel(id - 8, w, want_sh, acc);
+                return true;
+            },
+            remaining);
+        if (!(total > 0)) return false;
+        detail::finish_blend_sse(acc, total, remaining, n, decode, want_sh, want_zonal, rgb);
+        return true;
+    }
+#endif
     return detail::blend_levels(
         levels_, n, decode, want_sh, want_zonal, level,
         [&](int, std::uint32_t id, TVectorf& t, SHL1RGB<float>* sh, float* zonal) {
-            read_texel(id - 8, t, sh, zonal);
+            read_texel_blend(id - 8, blend, t, sh, zonal);
             return true;
         },
         rgb);
-#endif
 }
 
 inline bool Atlas::sample(const float p[3], const float n[3], float rgb[3], const SampleOptions& o) const {
@@ -761,7 +890,8 @@ inline std::size_t Atlas::sample_many(const float* positions, const float* norma
     AtlasSampler s(*this);
     std::size_t answered = 0;
 #if defined(__SSE2__)
-    if (loaded_ && !mode_of(o).want_tl2 && detail::layer_weights_ok(o, 0)) { // tl2 blends 27 coefficients: through the sampler
+    // tl2 blends 27 coefficients, and weights blend the layers: through the sampler.
+    if (loaded_ && !mode_of(o).want_tl2 && o.layer_weight_count == 0) {
         // 8 AVX2 lanes where the CPU has them and SH L1 is not asked for, else 4 SSE2 lanes.
         int width = 4;
 #if defined(TPROBE_RT_AVX2)

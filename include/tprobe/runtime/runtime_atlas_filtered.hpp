@@ -31,7 +31,9 @@ inline bool Atlas::sample_filtered(const float p[3], const float n[3], float rgb
     rgb[0] = rgb[1] = rgb[2] = 0.0f;
     std::uint32_t t0;
     float t[3];
-    if (!loaded_ || !detail::layer_weights_ok(o, 0) || !filtered_cell(p, n, o.normal_bias, t0, t)) return false;
+    if (!loaded_ || !detail::layer_weights_ok(o, layer_count()) || !filtered_cell(p, n, o.normal_bias, t0, t)) return false;
+    detail::LayerBlend storage;
+    const detail::LayerBlend* blend = blend_of(o, storage);
     const detail::DecodeMode mode = mode_of(o);
     const bool want_sh = mode.want_sh, want_zonal = mode.want_zonal;
     const Decode decode = mode.decode;
@@ -43,7 +45,7 @@ inline bool Atlas::sample_filtered(const float p[3], const float n[3], float rgb
         float ycc[3][9] = {};
         for (int c = 0; c < 8; ++c) {
             float w, pc[3][9];
-            read_tl2(corner(c, w), pc);
+            read_tl2_blend(corner(c, w), blend, pc);
             for (int ch = 0; ch < 3; ++ch)
                 for (int i = 0; i < 9; ++i)
                     ycc[ch][i] += pc[ch][i] * w;
@@ -61,7 +63,7 @@ inline bool Atlas::sample_filtered(const float p[3], const float n[3], float rgb
         TVectorf pt;
         SHL1RGB<float> ps;
         float pz = 0;
-        read_texel(texel, pt, want_sh ? &ps : nullptr, want_zonal ? &pz : nullptr);
+        read_texel_blend(texel, blend, pt, want_sh ? &ps : nullptr, want_zonal ? &pz : nullptr);
         accumulate(sum, pt, w);
         zonal += pz * w;
         if (want_sh)
@@ -317,7 +319,7 @@ inline std::size_t Atlas::sample_many_filtered(const float* positions, const flo
                                                const SampleOptions& o, AtlasPath path) const {
 #if defined(TPROBE_RT_AVX2)
     const detail::DecodeMode mode = mode_of(o);
-    if (loaded_ && simd_ && path == AtlasPath::best && !mode.want_sh && !mode.want_tl2 && detail::layer_weights_ok(o, 0))
+    if (loaded_ && simd_ && path == AtlasPath::best && !mode.want_sh && !mode.want_tl2 && o.layer_weight_count == 0)
         return filtered_many_avx2(positions, normals, count, rgb, o.normal_bias, mode.decode, mode.want_zonal);
 #endif
     (void)path;

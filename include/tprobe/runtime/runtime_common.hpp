@@ -21,6 +21,24 @@
 namespace tprobe {
 namespace rt {
 
+constexpr int kMaxLayers = 8;       // light-group layers in a file (tprobe::kMaxLightGroups)
+constexpr int kLayerNameBytes = 64; // a layer's name: 1-64 of [A-Za-z0-9_-], NUL-padded
+
+// The head of a file's light-group layers, in the .nvdb after the records (runtime.hpp) and at the
+// start of the atlas's layer section (runtime_atlas.hpp).
+enum LayerTableFlags : std::uint32_t { kLayersComplete = 1u };
+struct LayerTable {
+    char magic[4];              // "TPLY"
+    std::uint32_t layer_count;  // 1..kMaxLayers
+    std::uint32_t layer_stride; // bytes per layer: of a layer record (.nvdb), of a layer's texel arrays (atlas)
+    // kLayersComplete: the layers hold all of the stored light, and a weighted lookup blends the
+    // layers alone. Without it some light is in no stored layer (export --layers kept a subset):
+    // that rest, the record (or texel) minus its layers, keeps weight 1.
+    std::uint32_t flags;
+    char names[kMaxLayers][kLayerNameBytes]; // layer g's name in names[g], zero beyond layer_count
+};
+static_assert(sizeof(LayerTable) == 16 + kMaxLayers * kLayerNameBytes, "LayerTable layout");
+
 // normal_bias, backface_weight, backface_floor, visibility (visibility.hpp's LookupOptions, the
 // same rule `query` applies) and:
 struct SampleOptions : LookupOptions {
@@ -51,6 +69,42 @@ inline bool layer_weights_ok(const SampleOptions& o, int layers) {
     for (int g = 0; g < layers; ++g)
         if (!std::isfinite(o.layer_weights[g])) return false;
     return true;
+}
+
+// A layer table's fields: the magic, 1..kMaxLayers layers of `stride` bytes, known flags, and
+// layer_count names of [A-Za-z0-9_-], NUL-padded, then empty names.
+inline bool layer_table_ok(const LayerTable& t, std::uint32_t stride) {
+    if (t.magic[0] != 'T' || t.magic[1] != 'P' || t.magic[2] != 'L' || t.magic[3] != 'Y' || t.layer_count < 1 ||
+        t.layer_count > std::uint32_t(kMaxLayers) || t.layer_stride != stride || (t.flags & ~std::uint32_t(kLayersComplete)) != 0)
+        return false;
+    for (int l = 0; l < kMaxLayers; ++l) {
+        const char* name = t.names[l];
+        int len = 0;
+        while (len < kLayerNameBytes && name[len] != 0) {
+            const char c = name[len];
+            if (!((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-')) return false;
+            ++len;
+        }
+        for (int k = len; k < kLayerNameBytes; ++k)
+            if (name[k] != 0) return false;
+        if ((len == 0) != (std::uint32_t(l) >= t.layer_count)) return false;
+    }
+    return true;
+}
+
+// A file's layer weights as a blend: the record (or texel) by `record`, layer g by layer[g]. A
+// complete set of layers is the stored light: the layers alone, each by its weight. A subset leaves
+// a rest (the record minus the layers) at weight 1: record + sum (w_g - 1) layer_g.
+struct LayerBlend {
+    float record = 1.0f;
+    float layer[kMaxLayers] = {};
+};
+inline LayerBlend layer_blend(const SampleOptions& o, int layers, bool complete) {
+    LayerBlend b;
+    b.record = complete ? 0.0f : 1.0f;
+    for (int g = 0; g < layers; ++g)
+        b.layer[g] = o.layer_weights[g] - b.record;
+    return b;
 }
 
 // What a lookup reads and decodes: SH L1 where asked for and stored; else the T-vector with

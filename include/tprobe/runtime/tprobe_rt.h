@@ -107,7 +107,7 @@ TPROBE_RT_API tprobe_rt_kind tprobe_rt_volume_kind(const tprobe_rt_volume* volum
 TPROBE_RT_API uint32_t tprobe_rt_probe_count(const tprobe_rt_volume* volume);
 TPROBE_RT_API int32_t tprobe_rt_levels(const tprobe_rt_volume* volume);
 TPROBE_RT_API float tprobe_rt_level_spacing(const tprobe_rt_volume* volume, int32_t level); /* 0 outside 0..levels-1 */
-/* The light-group layers of a .nvdb (0 for an atlas or a file without), and layer g's name ("" outside
+/* The light-group layers of a .nvdb or an atlas (0 for a file without), and layer g's name ("" outside
  * 0..count-1; never NULL; valid while the volume is). */
 TPROBE_RT_API int32_t tprobe_rt_layer_count(const tprobe_rt_volume* volume);
 TPROBE_RT_API const char* tprobe_rt_layer_name(const tprobe_rt_volume* volume, int32_t layer);
@@ -120,10 +120,10 @@ TPROBE_RT_API int tprobe_rt_sample(const tprobe_rt_volume* volume, const float p
  * points in order (a camera's pixels). Returns how many answered. */
 TPROBE_RT_API size_t tprobe_rt_sample_many(const tprobe_rt_volume* volume, const float* positions, const float* normals, size_t count,
                                            const tprobe_rt_options* options, float* rgb);
-/* tprobe_rt_sample and tprobe_rt_sample_many with light-group weights, for a .nvdb exported with
- * layers: layer g's light counts weights[g] times, blended before the decode. weight_count 0: the
- * stored lighting (as tprobe_rt_sample); otherwise it must equal tprobe_rt_layer_count and each
- * weight be finite, or the lookups answer 0 and black. An atlas has no layers. */
+/* tprobe_rt_sample and tprobe_rt_sample_many with light-group weights, for a .nvdb or an atlas
+ * exported with layers: layer g's light counts weights[g] times, blended before the decode.
+ * weight_count 0: the stored lighting (as tprobe_rt_sample); otherwise it must equal
+ * tprobe_rt_layer_count and each weight be finite, or the lookups answer 0 and black. */
 TPROBE_RT_API int tprobe_rt_sample_layered(const tprobe_rt_volume* volume, const float p[3], const float n[3],
                                            const tprobe_rt_options* options, const float* weights, int32_t weight_count, float rgb[3]);
 TPROBE_RT_API size_t tprobe_rt_sample_many_layered(const tprobe_rt_volume* volume, const float* positions, const float* normals,
