@@ -45,6 +45,7 @@ excluded=(
   "vulkan: runtime.hlsl through glslang's HLSL front end on lavapipe matches the C\+\+ runtime"
   "vulkan: parity fails on mutated copies of runtime.hlsl"
   "vulkan: runtime.glsl and runtime.hlsl with light-group weights match the C\+\+ runtime"
+  "vulkan atlas: runtime_atlas.glsl and runtime_atlas.hlsl with light-group weights match rt::Atlas, exact and filtered"
   "vulkan atlas: runtime_atlas.hlsl through glslang's HLSL front end matches rt::Atlas::sample"
   "vulkan atlas: the hardware-filtered variant in HLSL matches rt::Atlas::sample_filtered"
   "vulkan atlas: parity fails on mutated copies of runtime_atlas.hlsl"

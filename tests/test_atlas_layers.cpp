@@ -302,6 +302,8 @@ TEST_CASE("atlas layers: a damaged layer section is refused at load, and version
         {"section offset unaligned", forge(good, [](rt::AtlasHeader& h, std::string&) { h.layers.offset += 8; })},
         {"section past the end", forge(good, [](rt::AtlasHeader& h, std::string&) { h.layers.offset = h.file_size; })},
         {"no layers channel, a section", forge(good, [](rt::AtlasHeader& h, std::string&) { h.channels &= ~rt::kAtlasLayers; })},
+        {"the header's layer count", forge(good, [](rt::AtlasHeader& h, std::string&) { h.layer_count = 3; })},
+        {"the header's layer flags", forge(good, [](rt::AtlasHeader& h, std::string&) { h.layer_flags = 0; })},
         {"the layers channel in version 3", forge(good, [](rt::AtlasHeader& h, std::string&) { h.version = 3; })},
     };
     for (const Case& c : cases) {

@@ -104,6 +104,9 @@ TEST_CASE("glsl: runtime_atlas.glsl's header words and constants are runtime_atl
     CHECK(defined("TPROBE_ATLAS_H_ATLAS_BRICKS") * 4 == offsetof(rt::AtlasHeader, atlas_bricks));
     CHECK(defined("TPROBE_ATLAS_H_LEVEL") * 4 == offsetof(rt::AtlasHeader, level));
     CHECK(defined("TPROBE_ATLAS_H_LEVEL_WORDS") * 4 == sizeof(rt::AtlasLevel));
+    CHECK(defined("TPROBE_ATLAS_H_LAYER_COUNT") * 4 == offsetof(rt::AtlasHeader, layer_count));
+    CHECK(defined("TPROBE_ATLAS_H_LAYER_FLAGS") * 4 == offsetof(rt::AtlasHeader, layer_flags));
+    CHECK(defined("TPROBE_ATLAS_MAX_LAYERS") == rt::kMaxLayers);
     CHECK(offsetof(rt::AtlasLevel, origin) == 0);
     CHECK(offsetof(rt::AtlasLevel, bricks) == 12);
     CHECK(offsetof(rt::AtlasLevel, indirection_first) == 24);

@@ -64,6 +64,10 @@ TEST_CASE("vulkan atlas: parity fails on mutated copies of runtime_atlas.hlsl", 
 TEST_CASE("vulkan atlas: parity fails on mutated copies of runtime_atlas.glsl", "[vulkan][glsl][atlas]") {
     unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
 }
+TEST_CASE("vulkan atlas: runtime_atlas.glsl and runtime_atlas.hlsl with light-group weights match rt::Atlas, exact and filtered",
+          "[vulkan][glsl][hlsl][atlas][layers]") {
+    unavailable("built without Vulkan (Debian packages libvulkan-dev, mesa-vulkan-drivers)");
+}
 
 #else
 
@@ -181,9 +185,15 @@ const Baked& baked(int s) {
         auto b = std::make_unique<Baked>();
         b->scene = load_scene(tprobe_test::source_path(kScenes[s].path));
         if (kScenes[s].levels >= 0) b->scene.probes.levels = kScenes[s].levels;
+        // With light-group layers (recording them changes no payload bit): two-rooms' point light
+        // apart from its panel, the courtyard's sun and sky.
+        if (s == 0) b->scene.lights[0].group = "lamp";
+        assign_light_groups(b->scene);
         BakeOptions o;
         o.rays = 8;
+        o.layers = true;
         b->vol = tprobe_test::bake_resolved(b->scene, o);
+        REQUIRE(b->vol.layer_names.size() == 2);
         b->queries = make_queries(*b, 20261217u + std::uint32_t(s));
         cache[s] = std::move(b);
     }
@@ -214,10 +224,11 @@ std::vector<std::uint32_t> compile(const std::string& work, bool stacked, const 
     return words;
 }
 
-// The binding types of atlas_parity.comp: runtime_atlas.glsl's eleven, then queries and results.
+// The binding types of atlas_parity.comp: runtime_atlas.glsl's eighteen, then queries and results.
 std::vector<VkDescriptorType> binding_types() {
     const VkDescriptorType img = VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, sto = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-    return {VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, img, img, img, sto, sto, img, img, img, img, img, sto, sto};
+    return {
+        VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, img, img, img, sto, sto, img, img, img, img, img, img, img, img, img, img, img, img, sto, sto};
 }
 
 // The file read through the public structs of runtime_atlas.hpp, as a host uploading it would.
@@ -245,6 +256,7 @@ struct GpuAtlas {
     tprobe_vk::Device& dev;
     tprobe_vk::Buffer header, indirection, visibility;
     tprobe_vk::Image irr[2], probes, sh[3], tl2[2];
+    tprobe_vk::Image layer_irr[2], layer_sh[3], layer_tl2[2]; // every layer's array in one image, layer g at z + g depth
     VkSampler linear = VK_NULL_HANDLE, nearest = VK_NULL_HANDLE;
     GpuAtlas(tprobe_vk::Device& d, const AtlasFile& f, bool stacked) : dev(d) {
         try {
@@ -284,6 +296,44 @@ struct GpuAtlas {
         }
         return dev.create_image(format, extent(f, stacked), data, std::size_t(f.h.brick_count * brick * texel_bytes), regions);
     }
+    // One array of every layer (layer g's at data + g stride) as one image, layer g's texels at z
+    // offset g times the atlas image's depth; a zero texel where the file has no layers or no such array.
+    tprobe_vk::Image layer_image(const AtlasFile& f, bool stacked, VkFormat format, std::uint32_t texel_bytes, const unsigned char* data,
+                                 std::uint64_t stride) {
+        const std::uint32_t layers = f.h.layer_count;
+        if (!layers || !data) {
+            VkBufferImageCopy r{};
+            r.imageSubresource = VkImageSubresourceLayers{VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
+            r.imageExtent = VkExtent3D{1, 1, 1};
+            const std::uint32_t zero[4] = {0, 0, 0, 0};
+            return dev.create_image(format, VkExtent3D{1, 1, 1}, zero, texel_bytes, {r});
+        }
+        const std::uint64_t brick = std::uint64_t(f.edge) * f.edge * f.edge;
+        const VkExtent3D one = extent(f, stacked);
+        std::vector<VkBufferImageCopy> regions;
+        for (std::uint32_t g = 0; g < layers; ++g) {
+            VkBufferImageCopy r{};
+            r.imageSubresource = VkImageSubresourceLayers{VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
+            const std::int32_t z0 = std::int32_t(g * one.depth);
+            if (stacked) {
+                r.bufferOffset = g * stride;
+                r.imageOffset = VkOffset3D{0, 0, z0};
+                r.imageExtent = one;
+                regions.push_back(r);
+                continue;
+            }
+            for (std::uint32_t s = 0; s < f.h.brick_count; ++s) {
+                const std::uint32_t ax = f.h.atlas_bricks[0], ay = f.h.atlas_bricks[1];
+                r.bufferOffset = g * stride + s * brick * texel_bytes;
+                r.imageOffset = VkOffset3D{std::int32_t(f.edge * (s % ax)), std::int32_t(f.edge * (s / ax % ay)),
+                                           z0 + std::int32_t(f.edge * (s / ax / ay))};
+                r.imageExtent = VkExtent3D{f.edge, f.edge, f.edge};
+                regions.push_back(r);
+            }
+        }
+        return dev.create_image(format, VkExtent3D{one.width, one.height, one.depth * layers}, data,
+                                std::size_t((layers - 1) * stride + f.h.brick_count * brick * texel_bytes), regions);
+    }
     void upload(const AtlasFile& f, bool stacked) {
         linear = dev.create_sampler(true);
         nearest = dev.create_sampler(false);
@@ -322,6 +372,18 @@ struct GpuAtlas {
                 tl2[k] = dev.create_image(tl2_formats[k], VkExtent3D{1, 1, 1}, zero, tl2_bytes[k], {r});
             }
         }
+        // The layers' arrays (runtime_atlas.hpp's layer section).
+        const rt::AtlasLayerArrays la = rt::atlas_layer_arrays(f.texels, f.h.channels);
+        const unsigned char* lb = f.h.layer_count ? f.bytes + f.h.layers.offset + rt::kAtlasLayerTableBytes : nullptr;
+        auto at = [&](std::uint64_t offset) { return lb ? lb + offset : nullptr; };
+        for (int k = 0; k < 2; ++k)
+            layer_irr[k] = layer_image(f, stacked, half4, 8, at(la.irradiance + 8 * f.texels * std::uint64_t(k)), la.stride);
+        for (int k = 0; k < 3; ++k)
+            layer_sh[k] = layer_image(f, stacked, half4, 8,
+                                      (f.h.channels & rt::kAtlasSH1) ? at(la.sh1 + 8 * f.texels * std::uint64_t(k)) : nullptr, la.stride);
+        for (int k = 0; k < 2; ++k)
+            layer_tl2[k] = layer_image(f, stacked, tl2_formats[k], tl2_bytes[k],
+                                       (f.h.channels & rt::kAtlasTl2) ? at(la.tl2 + 16 * f.texels * std::uint64_t(k)) : nullptr, la.stride);
     }
     void release() {
         dev.destroy(header), dev.destroy(indirection), dev.destroy(visibility);
@@ -332,10 +394,12 @@ struct GpuAtlas {
             dev.destroy(im);
         for (auto& im : tl2)
             dev.destroy(im);
+        for (auto* set : {&layer_irr[0], &layer_irr[1], &layer_sh[0], &layer_sh[1], &layer_sh[2], &layer_tl2[0], &layer_tl2[1]})
+            dev.destroy(*set);
         dev.destroy(linear), dev.destroy(nearest);
     }
     std::vector<tprobe_vk::Resource> resources(const tprobe_vk::Buffer& queries, const tprobe_vk::Buffer& results) const {
-        std::vector<tprobe_vk::Resource> r(13);
+        std::vector<tprobe_vk::Resource> r(20);
         r[0].buffer = &header;
         r[1].image = &irr[0], r[1].sampler = linear;
         r[2].image = &irr[1], r[2].sampler = linear;
@@ -346,8 +410,14 @@ struct GpuAtlas {
             r[std::size_t(6 + k)].image = &sh[k], r[std::size_t(6 + k)].sampler = linear;
         for (int k = 0; k < 2; ++k)
             r[std::size_t(9 + k)].image = &tl2[k], r[std::size_t(9 + k)].sampler = nearest;
-        r[11].buffer = &queries;
-        r[12].buffer = &results;
+        for (int k = 0; k < 2; ++k)
+            r[std::size_t(11 + k)].image = &layer_irr[k], r[std::size_t(11 + k)].sampler = linear;
+        for (int k = 0; k < 3; ++k)
+            r[std::size_t(13 + k)].image = &layer_sh[k], r[std::size_t(13 + k)].sampler = linear;
+        for (int k = 0; k < 2; ++k)
+            r[std::size_t(16 + k)].image = &layer_tl2[k], r[std::size_t(16 + k)].sampler = nearest;
+        r[18].buffer = &queries;
+        r[19].buffer = &results;
         return r;
     }
 };
@@ -401,7 +471,8 @@ std::vector<Config> configs() {
 // one), for every pass, and compares each result with rt::Atlas::sample (or sample_filtered) into
 // `rep`. Returns false (with a warning) when the layout exceeds the device's 3D limit.
 bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const Config& cfg, bool stacked, bool filtered, Report& rep0,
-             const std::vector<std::uint32_t>& mutants = {0}, std::vector<Report>* mutant_reports = nullptr) {
+             const std::vector<std::uint32_t>& mutants = {0}, std::vector<Report>* mutant_reports = nullptr,
+             const std::vector<Pass>& passes = all_passes()) {
     const Baked& b = baked(s);
     AtlasStats as;
     const std::string bytes = export_atlas_bytes(b.vol, cfg.eo, as);
@@ -421,7 +492,6 @@ bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const C
     // The queries this run compares: all of them (the filtered variant ignores the backface
     // weight and visibility options).
     const std::vector<Query>& qs = b.queries;
-    const std::vector<Pass> passes = all_passes();
     const std::size_t nq = qs.size(), np = passes.size();
     struct Buffers {
         tprobe_vk::Device& d;
@@ -438,10 +508,15 @@ bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const C
     buf.results = dev.create_buffer(nq * np * nm * 16);
     std::vector<tprobe_vk::Dispatch> ds;
     for (std::size_t m = 0; m < nm; ++m)
-        for (std::size_t k = 0; k < np; ++k)
-            ds.push_back({{std::uint32_t(nq), std::uint32_t((m * np + k) * nq), std::uint32_t(passes[k].decode), passes[k].sh1 ? 1u : 0u,
-                           filtered ? 1u : 0u, mutants[m], 0, 0},
-                          std::uint32_t((nq + 63) / 64)});
+        for (std::size_t k = 0; k < np; ++k) {
+            tprobe_vk::Dispatch d{{std::uint32_t(nq), std::uint32_t((m * np + k) * nq), std::uint32_t(passes[k].decode),
+                                   passes[k].sh1 ? 1u : 0u, filtered ? 1u : 0u, mutants[m], std::uint32_t(passes[k].layer_weights.size())},
+                                  std::uint32_t((nq + 63) / 64)};
+            REQUIRE(passes[k].layer_weights.size() <= 8);
+            if (!passes[k].layer_weights.empty())
+                std::memcpy(d.push + 8, passes[k].layer_weights.data(), passes[k].layer_weights.size() * sizeof(float)); // after a pad word
+            ds.push_back(d);
+        }
     program.run(gpu_atlas.resources(buf.queries, buf.results), ds);
     const float* gpu = static_cast<const float*>(buf.results.mapped);
 
@@ -454,6 +529,8 @@ bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const C
             rt::SampleOptions o = qs[i].o;
             o.decode = passes[k].decode;
             o.use_sh1 = passes[k].sh1;
+            o.layer_weights = passes[k].layer_weights.data();
+            o.layer_weight_count = int(passes[k].layer_weights.size());
             auto& c = cpu[k * nq + i];
             const bool lit = filtered ? atlas.sample_filtered(qs[i].p, qs[i].n, c.data(), o) : atlas.sample(qs[i].p, qs[i].n, c.data(), o);
             c[3] = lit ? 1.0f : 0.0f;
@@ -471,9 +548,9 @@ bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const C
         for (std::size_t k = 0; k < np; ++k) {
             const Pass& pass = passes[k];
             const bool sh = pass.sh1 && atlas.has_sh1();
-            const std::string key =
-                sh ? "sh1 (any decode)"
-                   : (pass.decode < 0 ? "own=" + std::string(decode_name(Decode(f.h.decode))) : decode_label(pass.decode));
+            std::string key = sh ? "sh1 (any decode)"
+                                 : (pass.decode < 0 ? "own=" + std::string(decode_name(Decode(f.h.decode))) : decode_label(pass.decode));
+            if (!pass.layer_weights.empty()) key += ", weighted";
             Agreement a;
             for (std::size_t i = 0; i < nq; ++i) {
                 const float* g = gpu + 4 * ((m * np + k) * nq + i);
@@ -693,6 +770,60 @@ TEST_CASE("vulkan atlas: runtime_atlas.hlsl through glslang's HLSL front end mat
 
 TEST_CASE("vulkan atlas: the hardware-filtered variant in HLSL matches rt::Atlas::sample_filtered", "[vulkan][hlsl][atlas]") {
     run_all(true, Language::hlsl);
+}
+
+TEST_CASE("vulkan atlas: runtime_atlas.glsl and runtime_atlas.hlsl with light-group weights match rt::Atlas, exact and filtered",
+          "[vulkan][glsl][hlsl][atlas][layers]") {
+    tprobe_vk::Device* dev = nullptr;
+    if (!ready(dev)) return;
+    const auto t0 = std::chrono::steady_clock::now();
+    // Both layers weighted, one off, both off; the file's decode, three others, and SH L1.
+    std::vector<Pass> passes;
+    for (const std::vector<float>& w :
+         {std::vector<float>{1, 1}, std::vector<float>{0.3f, 1.5f}, std::vector<float>{0, 2}, std::vector<float>{0, 0}})
+        for (int d : {-1, int(Decode::geomerics), int(Decode::tz), int(Decode::hallucinated)})
+            passes.push_back({d, false, w});
+    passes.push_back({-1, true, {0.5f, 2}});
+    std::vector<Pass> one; // a stored subset: the second group's layer alone, the first's light in the rest
+    for (const float w : {0.0f, 0.4f, 3.0f})
+        one.push_back({-1, false, {w}});
+    std::uint64_t values = 0;
+    int runs = 0;
+    for (const Language lang : {Language::glsl, Language::hlsl})
+        for (const bool filtered : {false, true}) {
+            // HLSL's filtered variant is the GLSL code with textureLod mapped, which the unweighted
+            // HLSL test runs.
+            if (lang == Language::hlsl && filtered) continue;
+            ++runs;
+            const std::string work = tprobe_test::temp_dir("vulkan-atlas-layers");
+            Report rep;
+            try {
+                tprobe_vk::Program atlas_layout(*dev, compile(work, false, "", lang), binding_types());
+                tprobe_vk::Program stacked_layout(*dev, compile(work, true, "", lang), binding_types());
+                for (int s = 0; s < kSceneCount; ++s) {
+                    const Config all = configs()[1], plain = configs()[3]; // every channel (brick 4), the T-vector alone
+                    REQUIRE(compare(*dev, atlas_layout, s, all, false, filtered, rep, {0}, nullptr, passes));
+                    REQUIRE(compare(*dev, stacked_layout, s, plain, true, filtered, rep, {0}, nullptr, passes));
+                    Config subset = all;
+                    subset.eo.layers = {baked(s).vol.layer_names[1]};
+                    subset.label += ", one layer";
+                    REQUIRE(compare(*dev, atlas_layout, s, subset, false, filtered, rep, {0}, nullptr, one));
+                }
+            } catch (const tprobe_vk::Error& e) {
+                FAIL("Vulkan: " << e.what());
+            }
+            const float rel = filtered ? kFilterRel : kRel, abs_l = filtered ? kFilterAbs : kAbs;
+            print_report(std::string("vulkan atlas with light-group weights, ") + (filtered ? "hardware-filtered variant" : "exact path") +
+                             (lang == Language::hlsl ? ", HLSL" : ""),
+                         *dev, rep, rel, abs_l, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+            INFO("worst: " << rep.all.worst);
+            CHECK(rep.all.lit > rep.all.values / 3);
+            CHECK(rep.all.answer_mismatch == 0);
+            CHECK(rep.all.beyond == 0);
+            values += rep.all.values;
+            std::filesystem::remove_all(work);
+        }
+    CHECK(values >= std::uint64_t(3 * kPointsPerScene) * std::uint64_t(runs) * kSceneCount * (2 * passes.size() + one.size()));
 }
 
 // runtime_atlas.hlsl's own lines (its resources and the GLSL texture calls it maps): copies with

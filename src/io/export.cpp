@@ -475,6 +475,8 @@ std::string build_atlas(const ProbeVolume& vol, const ExportOptions& opt, AtlasS
         if (layer_arrays.stride >= (std::uint64_t(1) << 32))
             throw Error("export: an atlas layer would need " + std::to_string(layer_arrays.stride) + " bytes, more than 2^32");
         h.layers = {at, rt::kAtlasLayerTableBytes + layers.size() * layer_arrays.stride}; // both multiples of the alignment
+        h.layer_count = std::uint32_t(layers.size());
+        h.layer_flags = layers.size() == vol.layer_names.size() ? rt::kLayersComplete : 0u;
         at += h.layers.size;
     }
     std::string out(size_t(at), '\0');

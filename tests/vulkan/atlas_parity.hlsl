@@ -10,6 +10,9 @@ struct Options {
     uint use_sh1;  // 0 or 1
     uint filtered; // 1: tprobe_atlas_sample_filtered, else tprobe_atlas_sample
     uint mutant;   // unused here: mutated copies are compiled apart
+    int layer_count; // light-group weights: 0 none, else w_lo, w_hi hold them
+    uint pad;
+    float4 w_lo, w_hi;
 };
 [[vk::push_constant]] ConstantBuffer<Options> pc;
 
@@ -17,6 +20,7 @@ struct Options {
 #define TPROBE_ATLAS_BINDING 0
 #define TPROBE_ATLAS_SH1
 #define TPROBE_ATLAS_TL2
+#define TPROBE_ATLAS_LAYERS
 #include "tprobe/runtime/runtime_atlas.hlsl"
 
 // Mirrors test_vulkan_atlas.cpp's GpuQuery (std430, 64 bytes).
@@ -26,8 +30,8 @@ struct Query {
     float4 o; // normal_bias, backface_floor, visibility_start, visibility_end
     uint4 f;  // backface_weight, visibility (0 or 1)
 };
-[[vk::binding(11)]] StructuredBuffer<Query> queries;
-[[vk::binding(12)]] RWStructuredBuffer<float4> results; // rgb, answered (0 or 1)
+[[vk::binding(18)]] StructuredBuffer<Query> queries;
+[[vk::binding(19)]] RWStructuredBuffer<float4> results; // rgb, answered (0 or 1)
 
 [numthreads(64, 1, 1)] void main(uint3 id : SV_DispatchThreadID) {
     uint i = id.x;
@@ -39,9 +43,15 @@ struct Query {
     float3 rgb;
     // if / else, not ?: (HLSL evaluates both arms, and both write rgb).
     bool lit;
-    if (pc.filtered != 0u)
-        lit = tprobe_atlas_sample_filtered(q.p.xyz, q.n.xyz, o, rgb);
+    float w[TPROBE_ATLAS_MAX_LAYERS] = {pc.w_lo.x, pc.w_lo.y, pc.w_lo.z, pc.w_lo.w, pc.w_hi.x, pc.w_hi.y, pc.w_hi.z, pc.w_hi.w};
+    if (pc.layer_count == 0) {
+        if (pc.filtered != 0u)
+            lit = tprobe_atlas_sample_filtered(q.p.xyz, q.n.xyz, o, rgb);
+        else
+            lit = tprobe_atlas_sample(q.p.xyz, q.n.xyz, o, rgb);
+    } else if (pc.filtered != 0u)
+        lit = tprobe_atlas_sample_filtered_layered(q.p.xyz, q.n.xyz, o, w, pc.layer_count, rgb);
     else
-        lit = tprobe_atlas_sample(q.p.xyz, q.n.xyz, o, rgb);
+        lit = tprobe_atlas_sample_layered(q.p.xyz, q.n.xyz, o, w, pc.layer_count, rgb);
     results[pc.out_offset + i] = float4(rgb, lit ? 1.0 : 0.0);
 }

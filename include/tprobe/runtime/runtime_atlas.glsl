@@ -1,5 +1,5 @@
 // tprobe runtime for GLSL: sample a baked probe volume from its brick atlas (.tpatlas, layout
-// version 2 in runtime_atlas.hpp) uploaded as 3D textures. Dependency-free (no PNanoVDB, no other
+// version 4 in runtime_atlas.hpp) uploaded as 3D textures. Dependency-free (no PNanoVDB, no other
 // include); Vulkan GLSL 4.50.
 //
 //     #define TPROBE_ATLAS_SET 0       // optional: descriptor set (default 0)
@@ -7,11 +7,14 @@
 //     #define TPROBE_ATLAS_SH1         // optional: declare the SH L1 arrays, honour use_sh1
 //     #define TPROBE_ATLAS_TL2         // optional: declare the tl2 arrays, decode tl2 from them
 //     #define TPROBE_ATLAS_STACKED     // optional: the bricks stacked along z (below)
+//     #define TPROBE_ATLAS_LAYERS      // optional: declare the light-group layers' arrays (below)
 //     #include "tprobe/runtime/runtime_atlas.glsl"
 //     TprobeAtlasOptions o = tprobe_atlas_options();              // rt::SampleOptions' defaults
 //     vec3 rgb;
 //     bool lit = tprobe_atlas_sample(pos, normal, o, rgb);        // = rt::Atlas::sample
 //     vec3 fog = tprobe_atlas_sample_filtered(pos, normal, o);    // one filtered fetch per array
+//     float w[TPROBE_ATLAS_MAX_LAYERS] = ...;                     // light-group weights
+//     lit = tprobe_atlas_sample_layered(pos, normal, o, w, count, rgb);   // SampleOptions::layer_weights
 //
 // Contract
 // - The host validated the file with rt::Atlas::load() and binds, from TPROBE_ATLAS_BINDING on:
@@ -22,6 +25,11 @@
 //   +5 storage buffer: the visibility section as uint[] (28-byte entries = 7 words);
 //   +6, +7, +8 sampler3D (with TPROBE_ATLAS_SH1 only): the three SH L1 arrays, RGBA16F;
 //   +9, +10 usampler3D (with TPROBE_ATLAS_TL2 only): the tl2 arrays, RGBA32UI and RG32UI (nearest).
+//   +11, +12 sampler3D (with TPROBE_ATLAS_LAYERS only): the layers' two irradiance arrays, RGBA16F;
+//   +13, +14, +15 sampler3D (with TPROBE_ATLAS_LAYERS and TPROBE_ATLAS_SH1): their SH L1 arrays;
+//   +16, +17 usampler3D (with TPROBE_ATLAS_LAYERS and TPROBE_ATLAS_TL2): their tl2 arrays (nearest).
+//   Each layer texture holds every layer of the file's layer section, layer g's array in the layout
+//   of the atlas's own array at z offset g times that texture's depth (textureSize's z).
 //   Without TPROBE_ATLAS_TL2 the tl2 decode reads the T-vector alone, as `hallucinated`.
 //   Each texel array is one 3D texture of one mip level. Default layout: the atlas itself,
 //   (B+1) atlas_bricks texels per axis, brick s copied to (B+1)(bx,by,bz) by one VkBufferImageCopy
@@ -48,6 +56,12 @@
 //   visibility off exactly where that finest level holds all 8 corners of the cell, placed and
 //   valid (then the exact path takes that level alone with the trilinear weights), up to the
 //   texture unit's filtering precision (weights of 8 bits on many GPUs).
+// - tprobe_atlas_sample_layered and tprobe_atlas_sample_filtered_layered take light-group weights
+//   (rt::SampleOptions::layer_weights): count 0 is the stored lighting; otherwise count must equal
+//   the file's layer count (header word TPROBE_ATLAS_H_LAYER_COUNT), every weight be finite and
+//   TPROBE_ATLAS_LAYERS defined, or the lookup answers false and black. Each corner texel's layers
+//   are blended as rt::Atlas does (a complete set alone, else the texel plus (w - 1) each layer),
+//   then the rule runs as above; the filtered variant blends the layers' filtered fetches.
 #ifndef TPROBE_RUNTIME_ATLAS_GLSL
 #define TPROBE_RUNTIME_ATLAS_GLSL
 
@@ -75,6 +89,19 @@ layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 8) uniform sampl
 layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 9) uniform usampler3D tprobe_atlas_tl2a;  // tl2 bytes 0-15
 layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 10) uniform usampler3D tprobe_atlas_tl2b; // bytes 16-21, 0, 0
 #endif
+#ifdef TPROBE_ATLAS_LAYERS
+layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 11) uniform sampler3D tprobe_atlas_layer_irradiance0;
+layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 12) uniform sampler3D tprobe_atlas_layer_irradiance1;
+#ifdef TPROBE_ATLAS_SH1
+layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 13) uniform sampler3D tprobe_atlas_layer_sh0;
+layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 14) uniform sampler3D tprobe_atlas_layer_sh1;
+layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 15) uniform sampler3D tprobe_atlas_layer_sh2;
+#endif
+#ifdef TPROBE_ATLAS_TL2
+layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 16) uniform usampler3D tprobe_atlas_layer_tl2a;
+layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 17) uniform usampler3D tprobe_atlas_layer_tl2b;
+#endif
+#endif
 #endif
 // The indirection and visibility words. A host without storage buffers (WebGL2: viewer/shaders/)
 // declares its own resources and defines these two readers over textures.
@@ -96,6 +123,9 @@ layout(set = TPROBE_ATLAS_SET, binding = TPROBE_ATLAS_BINDING + 10) uniform usam
 #define TPROBE_ATLAS_H_ATLAS_BRICKS 16u
 #define TPROBE_ATLAS_H_LEVEL 42u      // AtlasLevel[8], 8 words each:
 #define TPROBE_ATLAS_H_LEVEL_WORDS 8u // origin[3], bricks[3], indirection_first, reserved
+#define TPROBE_ATLAS_H_LAYER_COUNT 114u
+#define TPROBE_ATLAS_H_LAYER_FLAGS 115u // bit 0: kLayersComplete
+#define TPROBE_ATLAS_MAX_LAYERS 8       // rt::kMaxLayers
 #define TPROBE_ATLAS_MAX_LEVELS 8
 #define TPROBE_ATLAS_VISIBILITY_WORDS 7u // kAtlasVisibilityStride / 4
 #define TPROBE_ATLAS_PLACED 0x10000u     // kAtlasPlaced, kAtlasValid: the probe texel's y word
@@ -257,6 +287,21 @@ TprobeAtlasView tprobe_atlas_view(ivec3 texel, ivec3 ijk, float h) {
 
 // The running sums of a lookup: T-vector (v, Y, Co, Cg), zonal scalar, SH L1 RGB, total weight;
 // with want_tl2, the 27 YCoCg SH L2 coefficients of tl2 (channel-major: Y, Co, Cg).
+// The light-group weights a lookup blends each texel's layers with (rt::Atlas's
+// read_texel_blend): the texel's own arrays by `record`, layer g's by layer[g]; count 0: the
+// texel as stored.
+struct TprobeAtlasBlend {
+    int count;
+    float record;
+    float layer[TPROBE_ATLAS_MAX_LAYERS];
+};
+TprobeAtlasBlend tprobe_atlas_no_blend() {
+    TprobeAtlasBlend b;
+    b.count = 0, b.record = 1.0;
+    for (int g = 0; g < TPROBE_ATLAS_MAX_LAYERS; ++g) b.layer[g] = 0.0;
+    return b;
+}
+
 struct TprobeAtlasSum {
     vec3 v;
     float Y, Co, Cg, zonal;
@@ -266,6 +311,7 @@ struct TprobeAtlasSum {
     bool want_tl2;
     float ycc[27];
 #endif
+    TprobeAtlasBlend blend;
 };
 TprobeAtlasSum tprobe_atlas_sum(vec3 v, float Y, float Co, float Cg, float zonal, float total) {
     TprobeAtlasSum s;
@@ -275,15 +321,59 @@ TprobeAtlasSum tprobe_atlas_sum(vec3 v, float Y, float Co, float Cg, float zonal
     s.want_tl2 = false;
     for (int i = 0; i < 27; ++i) s.ycc[i] = 0.0;
 #endif
+    s.blend = tprobe_atlas_no_blend();
     return s;
+}
+
+// Light array `which` (0, 1: irradiance; 2-4: SH L1) at `texel`: the atlas's own (layer -1) or
+// layer g's, times 1 / exposure.
+vec4 tprobe_atlas_fetch(uint which, int layer, ivec3 texel, float inv_exposure) {
+    precise vec4 x = vec4(0.0);
+    if (layer < 0) {
+        if (which == 0u) x = texelFetch(tprobe_atlas_irradiance0, texel, 0) * inv_exposure;
+        if (which == 1u) x = texelFetch(tprobe_atlas_irradiance1, texel, 0) * inv_exposure;
+#ifdef TPROBE_ATLAS_SH1
+        if (which == 2u) x = texelFetch(tprobe_atlas_sh0, texel, 0) * inv_exposure;
+        if (which == 3u) x = texelFetch(tprobe_atlas_sh1, texel, 0) * inv_exposure;
+        if (which == 4u) x = texelFetch(tprobe_atlas_sh2, texel, 0) * inv_exposure;
+#endif
+    }
+#ifdef TPROBE_ATLAS_LAYERS
+    else {
+        ivec3 at = texel + ivec3(0, 0, layer * textureSize(tprobe_atlas_irradiance0, 0).z);
+        if (which == 0u) x = texelFetch(tprobe_atlas_layer_irradiance0, at, 0) * inv_exposure;
+        if (which == 1u) x = texelFetch(tprobe_atlas_layer_irradiance1, at, 0) * inv_exposure;
+#ifdef TPROBE_ATLAS_SH1
+        if (which == 2u) x = texelFetch(tprobe_atlas_layer_sh0, at, 0) * inv_exposure;
+        if (which == 3u) x = texelFetch(tprobe_atlas_layer_sh1, at, 0) * inv_exposure;
+        if (which == 4u) x = texelFetch(tprobe_atlas_layer_sh2, at, 0) * inv_exposure;
+#endif
+    }
+#endif
+    return x;
+}
+
+// Light array `which` at `texel` as the lookup reads it: the texel's, or with weights the blend
+// of its layers (rt::Atlas::read_texel_blend: from zero, the texel's part, then each layer's).
+vec4 tprobe_atlas_light(uint which, ivec3 texel, float inv_exposure, TprobeAtlasBlend b) {
+    vec4 own = tprobe_atlas_fetch(which, -1, texel, inv_exposure);
+    if (b.count == 0) return own;
+    precise vec4 sum = vec4(0.0);
+    if (b.record != 0.0) {
+        precise vec4 x = sum + own * b.record;
+        sum = x;
+    }
+    for (int g = 0; g < b.count && g < TPROBE_ATLAS_MAX_LAYERS; ++g) {
+        precise vec4 x = sum + tprobe_atlas_fetch(which, g, texel, inv_exposure) * b.layer[g];
+        sum = x;
+    }
+    return sum;
 }
 
 #ifdef TPROBE_ATLAS_TL2
 // Atlas::read_tl2 (tl2.hpp's decode_tl2): the texel's 27 coefficients from its T-vector (a, b as
 // read, times 1 / exposure) and its 22 bytes. kTl2Slots: Co1-3, Cg1-3, Y4-8, Co4-8, Cg4-8.
-void tprobe_atlas_tl2_texel(ivec3 texel, vec4 a, vec4 b, out float q[27]) {
-    uvec4 wa = texelFetch(tprobe_atlas_tl2a, texel, 0);
-    uvec2 wb = texelFetch(tprobe_atlas_tl2b, texel, 0).xy;
+void tprobe_atlas_tl2_words(uvec4 wa, uvec2 wb, vec4 a, vec4 b, out float q[27]) {
     precise float c_y0 = 0.282094806 * a.w; // float(kY0), float(kY1)
     precise float y1 = 0.488602519 * a.y, y2 = 0.488602519 * a.z, y3 = 0.488602519 * a.x;
     precise float co0 = 0.282094806 * b.x, cg0 = 0.282094806 * b.y;
@@ -302,12 +392,45 @@ void tprobe_atlas_tl2_texel(ivec3 texel, vec4 a, vec4 b, out float q[27]) {
         q[at] = value;
     }
 }
+void tprobe_atlas_tl2_texel(ivec3 texel, vec4 a, vec4 b, out float q[27]) {
+    tprobe_atlas_tl2_words(texelFetch(tprobe_atlas_tl2a, texel, 0), texelFetch(tprobe_atlas_tl2b, texel, 0).xy, a, b, q);
+}
+// The texel's 27 coefficients as the lookup reads them: its own, or with weights the blend of its
+// layers' (rt::Atlas::read_tl2_blend: each part decoded against its own T-vector, then weighted).
+void tprobe_atlas_tl2_light(ivec3 texel, float inv_exposure, TprobeAtlasBlend b, out float q[27]) {
+    vec4 a = tprobe_atlas_fetch(0u, -1, texel, inv_exposure), c = tprobe_atlas_fetch(1u, -1, texel, inv_exposure);
+    if (b.count == 0) {
+        tprobe_atlas_tl2_texel(texel, a, c, q);
+        return;
+    }
+    for (int i = 0; i < 27; ++i) q[i] = 0.0;
+    float p[27];
+    if (b.record != 0.0) {
+        tprobe_atlas_tl2_texel(texel, a, c, p);
+        for (int i = 0; i < 27; ++i) {
+            precise float x = q[i] + p[i] * b.record;
+            q[i] = x;
+        }
+    }
+#ifdef TPROBE_ATLAS_LAYERS
+    int depth = textureSize(tprobe_atlas_irradiance0, 0).z;
+    for (int g = 0; g < b.count && g < TPROBE_ATLAS_MAX_LAYERS; ++g) {
+        ivec3 at = texel + ivec3(0, 0, g * depth);
+        tprobe_atlas_tl2_words(texelFetch(tprobe_atlas_layer_tl2a, at, 0), texelFetch(tprobe_atlas_layer_tl2b, at, 0).xy,
+                               tprobe_atlas_fetch(0u, g, texel, inv_exposure), tprobe_atlas_fetch(1u, g, texel, inv_exposure), p);
+        for (int i = 0; i < 27; ++i) {
+            precise float x = q[i] + p[i] * b.layer[g];
+            q[i] = x;
+        }
+    }
+#endif
+}
 #endif
 
 // accumulate() of the payload at `texel` with weight w (and zonal += Z w, sh += c w).
 void tprobe_atlas_add(ivec3 texel, float w, float inv_exposure, bool want_sh, bool want_zonal, inout TprobeAtlasSum s) {
-    precise vec4 a = texelFetch(tprobe_atlas_irradiance0, texel, 0) * inv_exposure;
-    precise vec4 b = texelFetch(tprobe_atlas_irradiance1, texel, 0) * inv_exposure;
+    vec4 a = tprobe_atlas_light(0u, texel, inv_exposure, s.blend);
+    vec4 b = tprobe_atlas_light(1u, texel, inv_exposure, s.blend);
     precise vec3 v = s.v + a.xyz * w;
     precise float Y = s.Y + a.w * w, Co = s.Co + b.x * w, Cg = s.Cg + b.y * w;
     precise float zonal = s.zonal + (want_zonal ? b.z : 0.0) * w;
@@ -315,7 +438,7 @@ void tprobe_atlas_add(ivec3 texel, float w, float inv_exposure, bool want_sh, bo
 #ifdef TPROBE_ATLAS_TL2
     if (s.want_tl2) { // blend_levels_tl2: each corner's coefficients times w
         float q[27];
-        tprobe_atlas_tl2_texel(texel, a, b, q);
+        tprobe_atlas_tl2_light(texel, inv_exposure, s.blend, q);
         for (int i = 0; i < 27; ++i) {
             precise float x = s.ycc[i] + q[i] * w;
             s.ycc[i] = x;
@@ -324,9 +447,9 @@ void tprobe_atlas_add(ivec3 texel, float w, float inv_exposure, bool want_sh, bo
 #endif
 #ifdef TPROBE_ATLAS_SH1
     if (want_sh) {
-        precise vec4 k0 = texelFetch(tprobe_atlas_sh0, texel, 0) * inv_exposure;
-        precise vec4 k1 = texelFetch(tprobe_atlas_sh1, texel, 0) * inv_exposure;
-        precise vec4 k2 = texelFetch(tprobe_atlas_sh2, texel, 0) * inv_exposure;
+        vec4 k0 = tprobe_atlas_light(2u, texel, inv_exposure, s.blend);
+        vec4 k1 = tprobe_atlas_light(3u, texel, inv_exposure, s.blend);
+        vec4 k2 = tprobe_atlas_light(4u, texel, inv_exposure, s.blend);
         precise vec3 c0 = s.sh[0] + k0.xyz * w, c1 = s.sh[1] + vec3(k0.w, k1.xy) * w;
         precise vec3 c2 = s.sh[2] + vec3(k1.zw, k2.x) * w, c3 = s.sh[3] + k2.yzw * w;
         s.sh[0] = c0, s.sh[1] = c1, s.sh[2] = c2, s.sh[3] = c3;
@@ -754,7 +877,7 @@ void tprobe_atlas_mode(TprobeAtlasOptions o, out uint decode, out bool want_sh, 
 
 // RGB irradiance (W m^-2) at world position pos for unit normal n, as rt::Atlas::sample: false
 // (and black) where no valid probe surrounds the point.
-bool tprobe_atlas_sample(vec3 pos, vec3 n, TprobeAtlasOptions o, out vec3 rgb) {
+bool tprobe_atlas_sample_blend(vec3 pos, vec3 n, TprobeAtlasOptions o, TprobeAtlasBlend blend, out vec3 rgb) {
     rgb = vec3(0.0);
     uint decode;
     bool want_sh, want_zonal;
@@ -762,6 +885,7 @@ bool tprobe_atlas_sample(vec3 pos, vec3 n, TprobeAtlasOptions o, out vec3 rgb) {
     precise float inv_exposure = 1.0 / uintBitsToFloat(tprobe_atlas_word(TPROBE_ATLAS_H_EXPOSURE));
     uint levels = tprobe_atlas_word(TPROBE_ATLAS_H_LEVELS);
     TprobeAtlasSum s = tprobe_atlas_sum(vec3(0.0), 0.0, 0.0, 0.0, 0.0, 0.0);
+    s.blend = blend;
 #ifdef TPROBE_ATLAS_TL2
     s.want_tl2 = tprobe_atlas_want_tl2(decode, want_sh);
 #endif
@@ -772,11 +896,73 @@ bool tprobe_atlas_sample(vec3 pos, vec3 n, TprobeAtlasOptions o, out vec3 rgb) {
     rgb = tprobe_atlas_finish(s, remaining, n, decode, want_sh, want_zonal);
     return true;
 }
+bool tprobe_atlas_sample(vec3 pos, vec3 n, TprobeAtlasOptions o, out vec3 rgb) {
+    return tprobe_atlas_sample_blend(pos, n, o, tprobe_atlas_no_blend(), rgb);
+}
+
+// SampleOptions::layer_weights as a blend (rt::Atlas::blend_of): false where the weights do not
+// fit the file (the count, a weight not finite, or the layers' arrays not declared).
+bool tprobe_atlas_layer_blend(float weights[TPROBE_ATLAS_MAX_LAYERS], int count, out TprobeAtlasBlend b) {
+    b = tprobe_atlas_no_blend();
+    if (count == 0) return true;
+#ifndef TPROBE_ATLAS_LAYERS
+    return false;
+#else
+    if (count < 0 || count > TPROBE_ATLAS_MAX_LAYERS || uint(count) != tprobe_atlas_word(TPROBE_ATLAS_H_LAYER_COUNT)) return false;
+    b.count = count;
+    b.record = (tprobe_atlas_word(TPROBE_ATLAS_H_LAYER_FLAGS) & 1u) != 0u ? 0.0 : 1.0;
+    for (int g = 0; g < count; ++g) {
+        if (isnan(weights[g]) || isinf(weights[g])) return false;
+        precise float w = weights[g] - b.record;
+        b.layer[g] = w;
+    }
+    return true;
+#endif
+}
+bool tprobe_atlas_sample_layered(vec3 pos, vec3 n, TprobeAtlasOptions o, float weights[TPROBE_ATLAS_MAX_LAYERS], int count, out vec3 rgb) {
+    rgb = vec3(0.0);
+    TprobeAtlasBlend b;
+    if (!tprobe_atlas_layer_blend(weights, count, b)) return false;
+    return tprobe_atlas_sample_blend(pos, n, o, b, rgb);
+}
 
 // The hardware-filtered lookup (the contract at the top: no backface weight, no visibility, the
 // finest level with a brick at the cell alone; o.backface_weight, o.visibility and the visibility
 // band are ignored). False, and black, where no level has a brick at the point.
-bool tprobe_atlas_sample_filtered(vec3 pos, vec3 n, TprobeAtlasOptions o, out vec3 rgb) {
+// Light array `which` filtered at uvw (the atlas's own texture coordinates), blended as
+// tprobe_atlas_light blends a texel: the filter is linear, so this is the filtered blend.
+vec4 tprobe_atlas_filtered_light(uint which, vec3 uvw, float inv_exposure, TprobeAtlasBlend b) {
+    precise vec4 own = vec4(0.0);
+    if (which == 0u) own = textureLod(tprobe_atlas_irradiance0, uvw, 0.0) * inv_exposure;
+    if (which == 1u) own = textureLod(tprobe_atlas_irradiance1, uvw, 0.0) * inv_exposure;
+#ifdef TPROBE_ATLAS_SH1
+    if (which == 2u) own = textureLod(tprobe_atlas_sh0, uvw, 0.0) * inv_exposure;
+    if (which == 3u) own = textureLod(tprobe_atlas_sh1, uvw, 0.0) * inv_exposure;
+    if (which == 4u) own = textureLod(tprobe_atlas_sh2, uvw, 0.0) * inv_exposure;
+#endif
+    if (b.count == 0) return own;
+    precise vec4 sum = b.record != 0.0 ? own * b.record : vec4(0.0);
+#ifdef TPROBE_ATLAS_LAYERS
+    // Layer g's slab: z from g / count to (g + 1) / count of the layer texture.
+    float slabs = float(textureSize(tprobe_atlas_layer_irradiance0, 0).z) / float(textureSize(tprobe_atlas_irradiance0, 0).z);
+    for (int g = 0; g < b.count && g < TPROBE_ATLAS_MAX_LAYERS; ++g) {
+        vec3 at = vec3(uvw.xy, (uvw.z + float(g)) / slabs);
+        precise vec4 x = vec4(0.0);
+        if (which == 0u) x = textureLod(tprobe_atlas_layer_irradiance0, at, 0.0) * inv_exposure;
+        if (which == 1u) x = textureLod(tprobe_atlas_layer_irradiance1, at, 0.0) * inv_exposure;
+#ifdef TPROBE_ATLAS_SH1
+        if (which == 2u) x = textureLod(tprobe_atlas_layer_sh0, at, 0.0) * inv_exposure;
+        if (which == 3u) x = textureLod(tprobe_atlas_layer_sh1, at, 0.0) * inv_exposure;
+        if (which == 4u) x = textureLod(tprobe_atlas_layer_sh2, at, 0.0) * inv_exposure;
+#endif
+        precise vec4 y = sum + x * b.layer[g];
+        sum = y;
+    }
+#endif
+    return sum;
+}
+
+bool tprobe_atlas_sample_filtered_blend(vec3 pos, vec3 n, TprobeAtlasOptions o, TprobeAtlasBlend blend, out vec3 rgb) {
     rgb = vec3(0.0);
     uint decode;
     bool want_sh, want_zonal;
@@ -793,8 +979,8 @@ bool tprobe_atlas_sample_filtered(vec3 pos, vec3 n, TprobeAtlasOptions o, out ve
         // Texel t0's centre is at t0 + 0.5: the filter weighs t0 and t0 + 1 (in the same brick) by g - f.
         vec3 uvw = (vec3(t0) + 0.5 + (g - f)) / vec3(textureSize(tprobe_atlas_irradiance0, 0));
         float inv_exposure = 1.0 / uintBitsToFloat(tprobe_atlas_word(TPROBE_ATLAS_H_EXPOSURE));
-        vec4 a = textureLod(tprobe_atlas_irradiance0, uvw, 0.0) * inv_exposure;
-        vec4 b = textureLod(tprobe_atlas_irradiance1, uvw, 0.0) * inv_exposure;
+        vec4 a = tprobe_atlas_filtered_light(0u, uvw, inv_exposure, blend);
+        vec4 b = tprobe_atlas_filtered_light(1u, uvw, inv_exposure, blend);
         TprobeAtlasSum s = tprobe_atlas_sum(a.xyz, a.w, b.x, b.y, b.z, 1.0);
 #ifdef TPROBE_ATLAS_TL2
         if (tprobe_atlas_want_tl2(decode, want_sh)) { // integer texels: the 8 corners, blended here (Atlas::sample_filtered)
@@ -803,10 +989,8 @@ bool tprobe_atlas_sample_filtered(vec3 pos, vec3 n, TprobeAtlasOptions o, out ve
             for (int c = 0; c < 8; ++c) {
                 precise float w = ((c & 1) != 0 ? t.x : 1.0 - t.x) * ((c & 2) != 0 ? t.y : 1.0 - t.y) * ((c & 4) != 0 ? t.z : 1.0 - t.z);
                 ivec3 texel = t0 + ivec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
-                precise vec4 ca = texelFetch(tprobe_atlas_irradiance0, texel, 0) * inv_exposure;
-                precise vec4 cb = texelFetch(tprobe_atlas_irradiance1, texel, 0) * inv_exposure;
                 float q[27];
-                tprobe_atlas_tl2_texel(texel, ca, cb, q);
+                tprobe_atlas_tl2_light(texel, inv_exposure, blend, q);
                 for (int i = 0; i < 27; ++i) {
                     precise float x = s.ycc[i] + q[i] * w;
                     s.ycc[i] = x;
@@ -818,9 +1002,9 @@ bool tprobe_atlas_sample_filtered(vec3 pos, vec3 n, TprobeAtlasOptions o, out ve
 #endif
 #ifdef TPROBE_ATLAS_SH1
         if (want_sh) {
-            vec4 k0 = textureLod(tprobe_atlas_sh0, uvw, 0.0) * inv_exposure;
-            vec4 k1 = textureLod(tprobe_atlas_sh1, uvw, 0.0) * inv_exposure;
-            vec4 k2 = textureLod(tprobe_atlas_sh2, uvw, 0.0) * inv_exposure;
+            vec4 k0 = tprobe_atlas_filtered_light(2u, uvw, inv_exposure, blend);
+            vec4 k1 = tprobe_atlas_filtered_light(3u, uvw, inv_exposure, blend);
+            vec4 k2 = tprobe_atlas_filtered_light(4u, uvw, inv_exposure, blend);
             s.sh[0] = k0.xyz, s.sh[1] = vec3(k0.w, k1.xy), s.sh[2] = vec3(k1.zw, k2.x), s.sh[3] = k2.yzw;
         }
 #endif
@@ -829,10 +1013,20 @@ bool tprobe_atlas_sample_filtered(vec3 pos, vec3 n, TprobeAtlasOptions o, out ve
     }
     return false;
 }
+bool tprobe_atlas_sample_filtered(vec3 pos, vec3 n, TprobeAtlasOptions o, out vec3 rgb) {
+    return tprobe_atlas_sample_filtered_blend(pos, n, o, tprobe_atlas_no_blend(), rgb);
+}
 vec3 tprobe_atlas_sample_filtered(vec3 pos, vec3 n, TprobeAtlasOptions o) {
     vec3 rgb;
     tprobe_atlas_sample_filtered(pos, n, o, rgb);
     return rgb;
+}
+bool tprobe_atlas_sample_filtered_layered(vec3 pos, vec3 n, TprobeAtlasOptions o, float weights[TPROBE_ATLAS_MAX_LAYERS], int count,
+                                          out vec3 rgb) {
+    rgb = vec3(0.0);
+    TprobeAtlasBlend b;
+    if (!tprobe_atlas_layer_blend(weights, count, b)) return false;
+    return tprobe_atlas_sample_filtered_blend(pos, n, o, b, rgb);
 }
 
 #endif

@@ -8,7 +8,8 @@
 // (default 0), +0 the header as a constant buffer of 32 uint4, +1 +2 the irradiance arrays
 // (Texture3D<float4>), +3 the probe texels (Texture3D<uint4>), +4 +5 the indirection and
 // visibility sections (StructuredBuffer<uint>), with TPROBE_ATLAS_SH1 +6..+8 the SH L1 arrays,
-// with TPROBE_ATLAS_TL2 +9 +10 the tl2 texels (Texture3D<uint4>). textureLod samples through
+// with TPROBE_ATLAS_TL2 +9 +10 the tl2 texels (Texture3D<uint4>), with TPROBE_ATLAS_LAYERS +11..+17
+// the layers' arrays (runtime_atlas.glsl's contract). textureLod samples through
 // tprobe_atlas_linear, a linear clamp-to-edge SamplerState the host binds; compiled with glslang's
 // --auto-sampled-textures (as tests/test_vulkan_atlas.cpp does), the textures are combined image
 // samplers at those bindings instead, exactly as runtime_atlas.glsl's.
@@ -40,6 +41,19 @@
 #ifdef TPROBE_ATLAS_TL2
 [[vk::binding(TPROBE_ATLAS_BINDING + 9, TPROBE_ATLAS_SET)]] Texture3D<uint4> tprobe_atlas_tl2a;  // tl2 bytes 0-15
 [[vk::binding(TPROBE_ATLAS_BINDING + 10, TPROBE_ATLAS_SET)]] Texture3D<uint4> tprobe_atlas_tl2b; // bytes 16-21, 0, 0
+#endif
+#ifdef TPROBE_ATLAS_LAYERS // the light-group layers' arrays, layer g at z offset g times the atlas's depth
+[[vk::binding(TPROBE_ATLAS_BINDING + 11, TPROBE_ATLAS_SET)]] Texture3D<float4> tprobe_atlas_layer_irradiance0;
+[[vk::binding(TPROBE_ATLAS_BINDING + 12, TPROBE_ATLAS_SET)]] Texture3D<float4> tprobe_atlas_layer_irradiance1;
+#ifdef TPROBE_ATLAS_SH1
+[[vk::binding(TPROBE_ATLAS_BINDING + 13, TPROBE_ATLAS_SET)]] Texture3D<float4> tprobe_atlas_layer_sh0;
+[[vk::binding(TPROBE_ATLAS_BINDING + 14, TPROBE_ATLAS_SET)]] Texture3D<float4> tprobe_atlas_layer_sh1;
+[[vk::binding(TPROBE_ATLAS_BINDING + 15, TPROBE_ATLAS_SET)]] Texture3D<float4> tprobe_atlas_layer_sh2;
+#endif
+#ifdef TPROBE_ATLAS_TL2
+[[vk::binding(TPROBE_ATLAS_BINDING + 16, TPROBE_ATLAS_SET)]] Texture3D<uint4> tprobe_atlas_layer_tl2a;
+[[vk::binding(TPROBE_ATLAS_BINDING + 17, TPROBE_ATLAS_SET)]] Texture3D<uint4> tprobe_atlas_layer_tl2b;
+#endif
 #endif
 SamplerState tprobe_atlas_linear;
 #define TPROBE_ATLAS_RESOURCES_DECLARED

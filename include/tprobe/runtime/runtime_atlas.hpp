@@ -42,11 +42,10 @@
 //   spacing, levels, level ratio, brick size B (probes per brick edge: 2, 4 or 8), valid probes,
 //   the atlas extent in bricks, bricks used, visibility entries, the sections' offsets and sizes,
 //   per level the lattice origin of its indirection and its extent in bricks, the tl2
-//   section's offset and size, and the layer section's. The atlas has no sh2 channel (the .nvdb's SH L2 scalars), so its
-//   decode is never sh2; a lookup asking for sh2 decodes the T-vector as hallucinated.
-//   A brick holds (B+1)^3 texels: the probes at lattice (origin + B b + t), t in [0, B]^3, so the
-//   8 corners of every cell in it are inside it (the last layer repeats the next brick's first,
-//   as trilinear filtering needs). Level L's lattice point (i,j,k) sits at world (i,j,k) spacing_L
+//   section's offset and size, the layer section's, and its table's layer count and flags. The atlas has no sh2 channel (the .nvdb's SH L2
+//   scalars), so its decode is never sh2; a lookup asking for sh2 decodes the T-vector as hallucinated. A brick holds (B+1)^3 texels: the
+//   probes at lattice (origin + B b + t), t in [0, B]^3, so the 8 corners of every cell in it are inside it (the last layer repeats the
+//   next brick's first, as trilinear filtering needs). Level L's lattice point (i,j,k) sits at world (i,j,k) spacing_L
 //   (level_spacing(spacing, ratio, L), visibility.hpp); its origin is one less than its smallest
 //   probe coordinates, so that the cells below the smallest probes have a brick too.
 //   The atlas is a 3D texture of (B+1) atlas_bricks texels per axis; the brick at atlas brick
@@ -221,7 +220,9 @@ struct AtlasHeader {
     AtlasLevel level[kAtlasMaxLevels]; // zero beyond `levels`
     AtlasSection tl2;                  // the tl2 texel arrays (kAtlasTl2; else zero; version 2 on)
     AtlasSection layers;               // the light-group layers (kAtlasLayers; else zero; version 4 on)
-    std::uint32_t reserved[14];
+    std::uint32_t layer_count;         // the layer table's layer_count and flags, for shaders (else zero)
+    std::uint32_t layer_flags;
+    std::uint32_t reserved[12];
 };
 static_assert(sizeof(AtlasHeader) == 512, "AtlasHeader layout");
 
@@ -526,9 +527,10 @@ inline AtlasStatus Atlas::load(const void* data, std::size_t size) {
             return AtlasStatus::bad_section;
         std::memcpy(&table, bytes + sec.offset, sizeof table);
         if (arrays.stride >= (std::uint64_t(1) << 32) || !detail::layer_table_ok(table, std::uint32_t(arrays.stride)) ||
-            sec.size != kAtlasLayerTableBytes + table.layer_count * arrays.stride)
+            sec.size != kAtlasLayerTableBytes + table.layer_count * arrays.stride || h.layer_count != table.layer_count ||
+            h.layer_flags != table.flags)
             return AtlasStatus::bad_section;
-    } else if (h.layers.offset != 0 || h.layers.size != 0)
+    } else if (h.layers.offset != 0 || h.layers.size != 0 || h.layer_count != 0 || h.layer_flags != 0)
         return AtlasStatus::bad_section;
     // Content: every brick entry names a used brick, every probe texel's visibility entry exists.
     const unsigned char* ind = bytes + h.sections[kIndirection].offset;
