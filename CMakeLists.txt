@@ -81,7 +81,7 @@ set(TPROBE_CORE_BAKE_HEADERS
   include/tprobe/core/spherical_triangle.hpp include/tprobe/core/variance.hpp)
 set(TPROBE_CORE_HEADERS ${TPROBE_CORE_RUNTIME_HEADERS} ${TPROBE_CORE_BAKE_HEADERS})
 set(TPROBE_RUNTIME_HEADERS
-  include/tprobe/runtime/runtime.hpp include/tprobe/runtime/runtime_file.hpp include/tprobe/runtime/runtime.glsl
+  include/tprobe/runtime/runtime.hpp include/tprobe/runtime/runtime_file.hpp include/tprobe/runtime/runtime_sky.hpp include/tprobe/runtime/runtime.glsl
   include/tprobe/runtime/runtime_common.hpp include/tprobe/runtime/runtime_atlas.hpp include/tprobe/runtime/runtime_atlas_lanes.hpp
   include/tprobe/runtime/runtime_atlas_lanes_body.hpp
   include/tprobe/runtime/runtime_atlas_filtered.hpp

@@ -236,6 +236,9 @@ one of -o, --atlas, --ktx2, --three-grid and --apv-grid, each on its own path.)"
                 if (xs.layers)
                     std::printf("layers     %llu stored, %.1f bytes per probe of the payload\n", (unsigned long long)xs.layers,
                                 double(xs.layer_bytes) / double(xs.probes));
+                if (xs.sky_bytes)
+                    std::printf("sky        visibility stored for the runtime's relight_sky (runtime_sky.hpp), %.1f bytes per probe\n",
+                                double(xs.sky_bytes) / double(xs.probes));
                 std::printf("wrote      %s\n", c->out.c_str());
             }
             return 0;

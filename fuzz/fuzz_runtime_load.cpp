@@ -1,9 +1,11 @@
 // libFuzzer target: the runtime loader and sampler on arbitrary bytes. Built with clang
 // (-fsanitize=fuzzer,address,undefined) by scripts/fuzz.sh; starting corpus in fuzz/corpus/runtime.
 #include <tprobe/runtime/runtime.hpp>
+#include <tprobe/runtime/runtime_sky.hpp>
 
 #include <cstdint>
 #include <cstring>
+#include <memory>
 #include <vector>
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
@@ -22,6 +24,27 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         float rgb[3];
         vol.sample(p, n, rgb);
         if (vol.layer_count()) vol.sample(p, n, rgb, weighted);
+    }
+    // With sky visibility: relit under twice its own sky (every record and layer rewritten), and
+    // the result loads and samples.
+    if (vol.has_sky()) {
+        auto sky = std::make_unique<tprobe::rt::SkyProjection>();
+        for (int c = 0; c < tprobe::rt::kSkyCellCount; ++c) {
+            vol.sky_cell(c, sky->cells[c]);
+            for (int k = 0; k < 9; ++k)
+                for (int ch = 0; ch < 3; ++ch)
+                    sky->cells[c][k][ch] *= 2.0f;
+        }
+        std::vector<unsigned char> relit;
+        tprobe::rt::SkyRelightStats st;
+        const tprobe::rt::SkyRelight r = tprobe::rt::relight_sky(buf.data(), buf.size(), *sky, relit, st);
+        if (r == tprobe::rt::SkyRelight::bad_sky) return 0; // twice a cell near the float limit
+        if (r != tprobe::rt::SkyRelight::ok) __builtin_trap();
+        const tprobe::rt::AlignedBytes out(relit.data(), relit.size());
+        tprobe::rt::Volume again;
+        if (again.load(out.data(), out.size()) != tprobe::rt::Status::ok) __builtin_trap(); // a file that loaded relights to one that loads
+        float rgb[3];
+        again.sample(n, n, rgb);
     }
     return 0;
 }

@@ -4,8 +4,11 @@
 
 #include <tprobe/bake.hpp>
 #include <tprobe/eval/query.hpp>
+#include <tprobe/export.hpp>
 #include <tprobe/image.hpp>
 #include <tprobe/layers.hpp>
+#include <tprobe/runtime/runtime.hpp>
+#include <tprobe/runtime/runtime_sky.hpp>
 #include <tprobe/scene.hpp>
 #include <tprobe/volume_io.hpp>
 
@@ -83,6 +86,34 @@ double luma_rel_rmse(const ProbeVolume& a, const ProbeVolume& b) {
     return std::sqrt(se / double(n)) / (sum / double(n));
 }
 
+// The same through the runtime: the files a and b (exported alike), looked up at v's valid probes.
+double luma_rel_rmse(const rt::Volume& a, const rt::Volume& b, const ProbeVolume& v) {
+    const float normals[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+    rt::SampleOptions o;
+    static_cast<LookupOptions&>(o) = in_air_lookup();
+    double se = 0, sum = 0;
+    std::size_t n = 0;
+    for (const ProbeRecord& p : v.probes) {
+        if (!p.valid) continue;
+        const Vec3f at(v.position(p));
+        const float pos[3] = {at.x, at.y, at.z};
+        for (const auto& nn : normals) {
+            float ea[3], eb[3];
+            a.sample(pos, nn, ea, o), b.sample(pos, nn, eb, o);
+            const double ya = 0.25 * ea[0] + 0.5 * ea[1] + 0.25 * ea[2], yb = 0.25 * eb[0] + 0.5 * eb[1] + 0.25 * eb[2];
+            se += (ya - yb) * (ya - yb), sum += yb, ++n;
+        }
+    }
+    REQUIRE(n > 0);
+    return std::sqrt(se / double(n)) / (sum / double(n));
+}
+
+struct Loaded {
+    rt::AlignedBytes bytes;
+    rt::Volume vol;
+    explicit Loaded(const void* b, std::size_t n) : bytes(b, n) { REQUIRE(vol.load(bytes.data(), bytes.size()) == rt::Status::ok); }
+};
+
 // The volume's sky layer alone (the others weighted 0).
 ProbeVolume sky_alone(const ProbeVolume& v) {
     std::vector<double> w(v.layer_names.size(), 0.0);
@@ -117,7 +148,13 @@ TEST_CASE("sky relight: the courtyard baked under one shared map and relit to ea
                 "(noise: %.4f, the sky's layer %.4f against 4x the rays):\n  %-24s %-24s %8s %10s %8s %10s\n",
                 rays, luma_rel_rmse(bakes[0], finer), luma_rel_rmse(sky_alone(bakes[0]), sky_alone(finer)), "baked under", "relit to",
                 "total", "not relit", "sky", "not relit");
-    double worst = 0;
+    std::printf("  (runtime: runtime_sky.hpp's relight_sky on the default .nvdb export, against the fresh bake's export)\n");
+    std::vector<std::string> files;
+    for (const ProbeVolume& b : bakes) {
+        ExportStats es;
+        files.push_back(export_nanovdb_bytes(b, ExportOptions{}, es));
+    }
+    double worst = 0, worst_runtime = 0;
     for (std::size_t a = 0; a < bakes.size(); ++a)
         for (std::size_t b = 0; b < bakes.size(); ++b) {
             if (a == b) continue;
@@ -130,8 +167,20 @@ TEST_CASE("sky relight: the courtyard baked under one shared map and relit to ea
             CHECK(total <= 0.10);
             CHECK(total < unchanged);
             worst = std::max(worst, total);
+            // The runtime's own swap, from the file and the map's pixels alone.
+            const Environment& e = scenes[b].env;
+            auto sky = std::make_unique<rt::SkyProjection>();
+            REQUIRE(rt::sky_projection_from_equirect(&e.map->pixels[0].x, e.map->width, e.map->height, e.scale, e.rotation, *sky));
+            std::vector<unsigned char> relit_file;
+            rt::SkyRelightStats st;
+            REQUIRE(rt::relight_sky(files[a].data(), files[a].size(), *sky, relit_file, st) == rt::SkyRelight::ok);
+            const Loaded runtime(relit_file.data(), relit_file.size()), fresh(files[b].data(), files[b].size());
+            const double runtime_total = luma_rel_rmse(runtime.vol, fresh.vol, bakes[b]);
+            std::printf("  %-24s %-24s %8.4f (runtime)\n", "", "", runtime_total);
+            CHECK(runtime_total <= 0.10);
+            worst_runtime = std::max(worst_runtime, runtime_total);
         }
-    std::printf("  worst total %.4f\n", worst);
+    std::printf("  worst total %.4f, through the runtime %.4f\n", worst, worst_runtime);
     // The same sky back: the layers' sum, to float rounding.
     const ProbeVolume same = relight_sky(bakes[0], bakes[0].sky_cells);
     CHECK(luma_rel_rmse(same, bakes[0]) < 1e-5);

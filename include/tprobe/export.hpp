@@ -29,6 +29,10 @@ struct ExportOptions {
     // grids hold that sum alone.
     bool store_layers = true;
     std::vector<std::string> layers;
+    // The .nvdb's sky visibility (a volume baked with --sky-visibility whose environment's layer
+    // is stored; runtime.hpp's SkyTable): 55 KB a file and 64 bytes a probe, for
+    // runtime_sky.hpp's relighting under another sky.
+    bool store_sky = true;
 };
 // The decode written for these options (throws on an unknown name, or a decode without its part:
 // `tz` without the zonal scalar, `tl2` without the tl2 bytes, `sh2` without the sh2 scalars).
@@ -43,6 +47,7 @@ struct ExportStats {
     // Per level, finest first: records, and bytes (its index grid plus its records).
     std::vector<std::uint64_t> level_probes, level_bytes;
     std::uint64_t layers = 0, layer_bytes = 0; // light-group layers stored, and their bytes (in payload_bytes)
+    std::uint64_t sky_bytes = 0;               // the sky visibility's (in payload_bytes)
 };
 
 // Builds the file in memory (exposed for tests and the fuzzer's starting corpus).

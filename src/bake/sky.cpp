@@ -165,11 +165,13 @@ ProbeVolume relight_sky(const ProbeVolume& vol, const SkyCells& sky) {
                 r[ch] = o > 0 ? m / o : whole[ch];
             }
             const double luma_r = 0.25 * r.x + 0.5 * r.y + 0.25 * r.z;
-            auto scale_t = [&r, luma_r](const TVectord& t) { // per channel; the direction by the luma's ratio
+            // Y, Co and Cg per channel; the direction v by the ratio of luma (exact for grey light).
+            // Not by the rest's own luma ratio: where the sky seen directly is most of the layer the
+            // rest is near zero, its colour noise, and that ratio would scale v at random.
+            auto scale_t = [&r, luma_r](const TVectord& t) {
                 const Vec3d rgb = ycocg_to_rgb(BasicYCoCg<double>{t.Y, t.Co, t.Cg});
                 const BasicYCoCg<double> ycc = rgb_to_ycocg(Vec3d{rgb.x * r.x, rgb.y * r.y, rgb.z * r.z});
-                const double ratio = t.Y != 0 ? ycc.Y / t.Y : luma_r;
-                return TVectord{t.v * ratio, ycc.Y, ycc.Co, ycc.Cg};
+                return TVectord{t.v * luma_r, ycc.Y, ycc.Co, ycc.Cg};
             };
             ProbeLayer& e = out.layer_pool[std::size_t(p.layer_slot) * K + g];
             // The sky seen directly swaps; the rest, e's light minus what it saw directly, is

@@ -165,6 +165,7 @@ void write_folder(const ProbeVolume& vol, const Scene& scene, const ViewerAssets
 
     ExportOptions eo;
     eo.zonal = eo.sh1 = eo.tl2 = true; // every rung of the representation ladder the atlas holds
+    eo.store_layers = false;           // the page shows the stored light: the light-group layers' sum
     Ktx2Stats ks;
     // Zstandard at its default level: a large volume's textures are mostly empty atlas slots and
     // aprons, and arrive about 15 times smaller (the page inflates them with three's zstddec).

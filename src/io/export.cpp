@@ -159,7 +159,15 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     const std::uint64_t layer_bytes =
         layers.empty() ? 0 : sizeof(rt::LayerTable) + std::uint64_t(probes.size()) * layers.size() * layer_stride;
     const std::uint64_t records_size = sizeof(rt::PayloadHeader) + std::uint64_t(probes.size()) * stride;
-    const std::uint64_t payload_size = records_size + layer_bytes;
+    // The sky visibility: where the environment's layer is stored.
+    const auto sky_at = std::find_if(layers.begin(), layers.end(), [&](std::size_t g) { return vol.layer_names[g] == vol.sky_group; });
+    const bool sky = opt.store_sky && !vol.sky_group.empty() && !vol.sky_pool.empty() &&
+                     vol.sky_cells.size() == std::size_t(rt::kSkyCellCount) && sky_at != layers.end();
+    if (sky)
+        for (const ProbeRecord* p : probes)
+            if (!vol.sky_of(*p)) throw Error("export: a valid probe has no sky visibility");
+    const std::uint64_t sky_bytes = sky ? sizeof(rt::SkyTable) + std::uint64_t(probes.size()) * rt::kSkyBitsBytes : 0;
+    const std::uint64_t payload_size = records_size + layer_bytes + sky_bytes;
 
     // The scalars of one record and their byte offsets, in layout order.
     std::uint32_t offsets[kMaxScalars];
@@ -233,7 +241,7 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
     ph.probe_count = std::uint32_t(probes.size());
     ph.precision = opt.half ? 1u : 0u;
     ph.channels = rt::kTVector | rt::kVisibility | (opt.sh1 ? rt::kSH1 : 0u) | (opt.zonal ? rt::kZonal : 0u) | (opt.tl2 ? rt::kTl2 : 0u) |
-                  (opt.sh2 ? rt::kSH2 : 0u) | (layers.empty() ? 0u : rt::kLayers);
+                  (opt.sh2 ? rt::kSH2 : 0u) | (layers.empty() ? 0u : rt::kLayers) | (sky ? rt::kSky : 0u);
     stats.decode = export_decode(vol, opt);
     ph.decode = std::uint32_t(stats.decode);
     ph.exposure = exposure;
@@ -302,6 +310,23 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
         std::memcpy(rec + visibility_offset + sizeof off, p->free.data(), kVisibilityDataBytes);
         rec += stride;
     }
+    if (sky) {
+        unsigned char* at = pl + records_size + layer_bytes;
+        std::memcpy(at, "TPSK", 4);
+        const std::uint32_t head[3] = {std::uint32_t(sky_at - layers.begin()), std::uint32_t(rt::kSkyCellCount), 0u};
+        std::memcpy(at + 4, head, sizeof head);
+        for (int c = 0; c < rt::kSkyCellCount; ++c)
+            for (int k = 0; k < 9; ++k)
+                for (int ch = 0; ch < 3; ++ch) {
+                    const float x = vol.sky_cells[std::size_t(c)].c[k][ch];
+                    std::memcpy(at + offsetof(rt::SkyTable, cells) + (std::size_t(c) * 27 + std::size_t(k) * 3 + std::size_t(ch)) * 4, &x,
+                                4);
+                }
+        at += sizeof(rt::SkyTable);
+        static_assert(sizeof(SkyVisibility::bits) == rt::kSkyBitsBytes, "a probe's open cells, as the runtime reads them");
+        for (const ProbeRecord* p : probes) // little-endian words: bit c of byte c / 8
+            std::memcpy(at, vol.sky_of(*p)->bits, rt::kSkyBitsBytes), at += rt::kSkyBitsBytes;
+    }
     std::uint64_t grids_size = 0;
     for (size_t l = 0; l < handles.size(); ++l) {
         nanovdb::updateChecksum(*handles[l].grid<std::uint32_t>(), nanovdb::ChecksumMode::Full);
@@ -335,6 +360,7 @@ ExportedGrids build_export(const ProbeVolume& vol, const ExportOptions& opt, Exp
             handles[l].size() - (l == 0 ? payload_size : 0) + stats.level_probes[l] * (stride + layers.size() * layer_stride);
     stats.layers = layers.size();
     stats.layer_bytes = layer_bytes;
+    stats.sky_bytes = sky_bytes;
     return result;
 }
 

@@ -101,7 +101,10 @@ export async function loadProbes(base, descriptorName, uploaded = () => {}, with
   };
   // Everything the lookup reads, fetched at once; SH L1's and tl2's arrays (half of a large
   // volume's bytes) only when a decode asks for them (loadSh1, loadTl2).
-  const names = Object.keys(byName).filter((n) => !n.startsWith('indirection_') && !n.startsWith('sh1_') && !n.startsWith('tl2_'));
+  // The light-group layers' textures (layerG_*) are not shown: the page lights with their sum.
+  const names = Object.keys(byName).filter(
+    (n) => !n.startsWith('indirection_') && !n.startsWith('sh1_') && !n.startsWith('tl2_') && !n.startsWith('layer'),
+  );
   const indirectionParts = Promise.all(
     desc.levels.map(async (level) => {
       const k = await load(level.indirection.replace(/\.ktx2$/, ''));

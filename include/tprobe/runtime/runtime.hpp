@@ -59,6 +59,10 @@
 //   visibility_offset of a record (no flags, no visibility: the probe's own), padded to its scalar
 //   size, in the record's precision and exposure; its tl2 bytes are encoded against its own
 //   T-vector.
+//   With the sky channel (a layered volume baked with --sky-visibility, its environment's layer
+//   stored), a SkyTable follows the layer records, then probe_count x 64 bytes: record r's open
+//   sky cells (bit c of byte c / 8 at r x 64: the cell's direction escaped the scene from the
+//   probe). runtime_sky.hpp relights the environment's layer under another sky from them.
 //   Levels 1.. ("tprobe_probes_level<L>") carry no blind data.
 //   Version 8 files (no layers) load as they are. Version 7 files without the tl2 channel, version 6 files (without it) and version 5 files
 //   (without the zonal channel either) load as they are (none of them has the sh2 channel, and
@@ -147,8 +151,17 @@ static_assert(sizeof(FileHeader) == 64, "FileHeader layout");
 
 enum class Precision : std::uint32_t { f32 = 0, f16 = 1 };
 constexpr int kPrecisionCount = 2;
-enum PayloadChannels : std::uint32_t { kTVector = 1u, kSH1 = 2u, kVisibility = 4u, kZonal = 8u, kTl2 = 16u, kSH2 = 32u, kLayers = 64u };
-constexpr std::uint32_t kKnownChannels = kTVector | kSH1 | kVisibility | kZonal | kTl2 | kSH2 | kLayers;
+enum PayloadChannels : std::uint32_t {
+    kTVector = 1u,
+    kSH1 = 2u,
+    kVisibility = 4u,
+    kZonal = 8u,
+    kTl2 = 16u,
+    kSH2 = 32u,
+    kLayers = 64u,
+    kSky = 128u
+};
+constexpr std::uint32_t kKnownChannels = kTVector | kSH1 | kVisibility | kZonal | kTl2 | kSH2 | kLayers | kSky;
 constexpr std::uint32_t kSH2Scalars = std::uint32_t(kTl2Quantised);       // the sh2 channel's scalars
 constexpr std::uint32_t kVisibilityBlockBytes = 6 + kVisibilityDataBytes; // int16 offset[3], visibility data
 
@@ -177,6 +190,23 @@ static_assert(sizeof(PayloadHeader) == 192, "PayloadHeader layout");
 
 // After the records of a payload with the layers channel (version 9 on): a LayerTable
 // (runtime_common.hpp), then each record's layers.
+
+// The sky cells: 16 bands of equal height in y (band b: y from 1 - b/8 down to 1 - (b+1)/8) times
+// 32 sectors of azimuth atan2(z, x) from 0 (sector s: 2 pi s/32 to 2 pi (s+1)/32), equal solid
+// angles; cell = band x 32 + sector.
+constexpr int kSkyBands = 16, kSkySectors = 32, kSkyCellCount = kSkyBands * kSkySectors;
+constexpr std::uint32_t kSkyBitsBytes = kSkyCellCount / 8; // a record's open cells
+// After the layer records of a payload with the sky channel; unaligned in the file (read by memcpy).
+struct SkyTable {
+    char magic[4];            // "TPSK"
+    std::uint32_t layer;      // the environment's layer: an index into the LayerTable
+    std::uint32_t cell_count; // kSkyCellCount
+    std::uint32_t flags;      // 0
+    // The sky the file is lit with, cell by cell: each cell's radiance projected onto SH L2
+    // (core/sh.hpp's basis), RGB, integrated over the cell; their sum is the sky's SH L2.
+    float cells[kSkyCellCount][9][3];
+};
+static_assert(sizeof(SkyTable) == 16 + kSkyCellCount * 27 * 4, "SkyTable layout");
 
 // FNV-1a 64; `h` continues a running hash (the bytes hashed so far).
 inline std::uint64_t fnv1a64(const unsigned char* p, std::size_t n, std::uint64_t h = 0xcbf29ce484222325ull) {
@@ -248,6 +278,31 @@ class Volume {
     int layer_count() const { return layers_ ? int(layers_->layer_count) : 0; }
     const char* layer_name(int g) const { return g >= 0 && g < layer_count() ? layer_names_[g] : ""; }
     bool layers_complete() const { return layers_ && (layers_->flags & kLayersComplete); }
+    // The sky visibility (the sky channel): whether the file has it, the environment's layer
+    // (-1 without), whether record `index` sees sky cell `cell` directly, and cell `cell` of the
+    // sky the file is lit with (SkyTable::cells; zeros without).
+    bool has_sky() const { return sky_ != nullptr; }
+    int sky_layer() const { return sky_ ? int(sky_layer_) : -1; }
+    bool sky_open(std::uint32_t index, int cell) const {
+        return sky_ && index < payload_->probe_count && cell >= 0 && cell < kSkyCellCount &&
+               ((sky_bits_[std::size_t(index) * kSkyBitsBytes + std::size_t(cell >> 3)] >> (cell & 7)) & 1u) != 0;
+    }
+    void sky_cell(int cell, float out[9][3]) const {
+        if (sky_ && cell >= 0 && cell < kSkyCellCount)
+            std::memcpy(out, sky_ + offsetof(SkyTable, cells) + std::size_t(cell) * 27 * sizeof(float), 27 * sizeof(float));
+        else
+            std::memset(out, 0, 27 * sizeof(float));
+    }
+    // The bytes of record `index` and, 4 bytes before the same offsets, of its layer g
+    // (PayloadHeader's offsets apply to both), and of the sky table: for tools that rewrite a copy
+    // of a payload (runtime_sky.hpp). Null out of range.
+    const unsigned char* record_bytes(std::uint32_t index) const {
+        return payload_ && index < payload_->probe_count ? records_ + std::size_t(index) * payload_->record_stride : nullptr;
+    }
+    const unsigned char* layer_record_bytes(std::uint32_t index, int g) const {
+        return payload_ && index < payload_->probe_count && g >= 0 && g < layer_count() ? layer_record(index, g) : nullptr;
+    }
+    const unsigned char* sky_table_bytes() const { return sky_; }
     const PayloadHeader* payload() const { return payload_; }
     const GridT* grid() const { return grid_; } // level 0's
     const GridT* level_grid(int level) const { return level >= 0 && level < levels_ ? grids_[level] : nullptr; }
@@ -299,6 +354,9 @@ class Volume {
     const unsigned char* records_ = nullptr;
     const LayerTable* layers_ = nullptr;
     const unsigned char* layer_records_ = nullptr;
+    const unsigned char* sky_ = nullptr; // the SkyTable's bytes, then the records' open cells
+    const unsigned char* sky_bits_ = nullptr;
+    std::uint32_t sky_layer_ = 0;
     char layer_names_[kMaxLayers][kLayerNameBytes + 1] = {};
     float inv_exposure_ = 1.0f; // 1 / payload exposure, once per load rather than per record
     std::uint64_t scene_hash_ = 0;
@@ -385,6 +443,7 @@ inline Status Volume::load(const void* data, std::size_t size) {
     records_ = nullptr;
     layers_ = nullptr;
     layer_records_ = nullptr;
+    sky_ = sky_bits_ = nullptr;
     const auto* bytes = static_cast<const unsigned char*>(data);
     if (!data || size < sizeof(FileHeader)) return Status::too_small;
     FileHeader h;
@@ -489,7 +548,26 @@ inline Status Volume::load(const void* data, std::size_t size) {
         layer_bytes = sizeof(LayerTable) + n * lstride;
         if (!detail::in_range(g, gsize, records_end + sizeof(LayerTable), std::size_t(n * lstride))) return Status::bad_payload;
     }
-    if (meta->mElementCount != std::uint64_t(sizeof(PayloadHeader)) + std::uint64_t(ph->probe_count) * ph->record_stride + layer_bytes)
+    // The sky table and the records' open cells after the layers.
+    const unsigned char* sky = nullptr;
+    std::uint64_t sky_bytes = 0;
+    std::uint32_t sky_head[4] = {}; // SkyTable's magic, layer, cell_count, flags
+    if (ph->channels & kSky) {
+        sky = records_end + layer_bytes;
+        sky_bytes = sizeof(SkyTable) + std::uint64_t(ph->probe_count) * kSkyBitsBytes;
+        if (!table || !detail::in_range(g, gsize, sky, std::size_t(sky_bytes))) return Status::bad_payload;
+        std::memcpy(sky_head, sky, sizeof sky_head);
+        if (std::memcmp(sky, "TPSK", 4) != 0 || sky_head[1] >= table->layer_count || sky_head[2] != std::uint32_t(kSkyCellCount) ||
+            sky_head[3] != 0)
+            return Status::bad_payload;
+        for (std::size_t k = 0; k < std::size_t(kSkyCellCount) * 27; ++k) {
+            float x;
+            std::memcpy(&x, sky + offsetof(SkyTable, cells) + k * sizeof(float), sizeof x);
+            if (!std::isfinite(x)) return Status::bad_payload;
+        }
+    }
+    if (meta->mElementCount !=
+        std::uint64_t(sizeof(PayloadHeader)) + std::uint64_t(ph->probe_count) * ph->record_stride + layer_bytes + sky_bytes)
         return Status::bad_payload;
     // Levels 1.. follow grid 0 back to back, each a UInt32 grid of its own without blind data; the
     // grids fill grid_size exactly.
@@ -523,6 +601,7 @@ inline Status Volume::load(const void* data, std::size_t size) {
             layer_names_[l][kLayerNameBytes] = 0;
         }
     }
+    if (sky) sky_ = sky, sky_bits_ = sky + sizeof(SkyTable), sky_layer_ = sky_head[1];
     inv_exposure_ = 1.0f / ph->exposure;
     scene_hash_ = std::uint64_t(h.scene_hash[0]) | std::uint64_t(h.scene_hash[1]) << 32;
     return Status::ok;
