@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# Builds the CLI with Clang (Release, build-clang/) and checks that it bakes byte-identical volumes
-# to the GCC build in build/ (which scripts/test.sh made): a bake must not depend on the compiler,
-# e.g. on the order in which it evaluates function arguments. Called by .ci/run.
+# Checks that a Clang build of the CLI bakes byte-identical volumes to the GCC build in build/
+# (which scripts/test.sh made): a bake must not depend on the compiler, e.g. on the order in which
+# it evaluates function arguments. The Clang build is scripts/sanitize.sh's (build-asan/: Clang at
+# -O2 with ASan and UBSan, which change no value a bake computes) where it exists, as in .ci/run;
+# otherwise a Release build in build-clang/. Called by .ci/run.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 "$root/scripts/setup.sh"
@@ -10,13 +12,19 @@ if ! command -v clang++ >/dev/null 2>&1; then
 fi
 gcc_cli="$root/build/tprobe"
 [ -x "$gcc_cli" ] || "$root/scripts/build.sh" "$root/build"
-dir="$root/build-clang"
-if [ ! -f "$dir/CMakeCache.txt" ]; then
-  cmake -S "$root" -B "$dir" -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release \
-    -DTPROBE_BUILD_TESTS=OFF >/dev/null
+dir="$root/build-asan"
+if [ -x "$dir/tprobe" ] && grep -q "CMAKE_CXX_COMPILER:.*clang++" "$dir/CMakeCache.txt" 2>/dev/null; then
+  export ASAN_OPTIONS="detect_leaks=0:abort_on_error=1" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+else
+  dir="$root/build-clang"
+  if [ ! -f "$dir/CMakeCache.txt" ]; then
+    cmake -S "$root" -B "$dir" -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release \
+      -DTPROBE_BUILD_TESTS=OFF >/dev/null
+  fi
+  cmake --build "$dir" -j"$(nproc)" --target tprobe_cli 2>&1 | grep -E "error|warning: " || true
 fi
-cmake --build "$dir" -j"$(nproc)" --target tprobe_cli 2>&1 | grep -E "error|warning: " || true
 [ -x "$dir/tprobe" ] || { echo "compilers: the Clang build of tprobe failed" >&2; exit 1; }
+echo "compilers: Clang's tprobe from $dir
 out="$(mktemp -d)"
 trap 'rm -rf "$out"' EXIT
 status=0

@@ -25,8 +25,10 @@ export TPROBE_SANITIZED=1 # tests/test_option_values.cpp: refused values on one 
 #   (191 s here; its lookups run in other sanitized tests), the GLSL mutants (73 s), compare's
 #   intervals on three point sets (15 s; compare runs in the CLI tests) and rejection's identical
 #   placements (16 s; placement runs in every bake), and two byte-identity checks of sharded bakes,
-#   a killed MPI rank's resume (23 s) and merges of 2 and 3 shards (19 s), whose merge and resume
-#   code the mpiexec, merge and checkpoint tests run here;
+#   a killed MPI rank's resume (23 s) and merges of 2 and 3 shards (19 s, and 25 s with layers),
+#   whose merge and resume code the mpiexec, merge and checkpoint tests run here (the layered ones
+#   too), and the layered bake through the CLI (47 s: a dozen processes), whose bake, files and
+#   weighted query the in-process layer tests and the layer files' CLI test run here;
 # - the shaders' other properties: the HLSL parity and mutants (runtime.hlsl and
 #   runtime_atlas.hlsl are the GLSL files' sources, whose parity runs here), the shaders' light-group
 #   weights (their C++ side, the layered lookup, runs here in the layer tests) and the README's
@@ -42,6 +44,8 @@ excluded=(
   "rejection: shipped scenes place the same probes with and without it"
   "a rank killed mid-bake: the rerun with --resume continues from rank 0's checkpoint, byte for byte"
   "shards merged give the single-process volume byte for byte \(2 and 3 shards, refined levels, denoised\)"
+  "layered shards merged give the single-process layered volume byte for byte \(2 and 3 shards, refined levels, sky visibility\)"
+  "light groups: bake --layers writes the layers to the .vdb, info lists them, and query --weights relights as a fresh bake"
   "vulkan: runtime.hlsl through glslang's HLSL front end on lavapipe matches the C\+\+ runtime"
   "vulkan: parity fails on mutated copies of runtime.hlsl"
   "vulkan: runtime.glsl and runtime.hlsl with light-group weights match the C\+\+ runtime"
