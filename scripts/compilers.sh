@@ -24,7 +24,7 @@ else
   cmake --build "$dir" -j"$(nproc)" --target tprobe_cli 2>&1 | grep -E "error|warning: " || true
 fi
 [ -x "$dir/tprobe" ] || { echo "compilers: the Clang build of tprobe failed" >&2; exit 1; }
-echo "compilers: Clang's tprobe from $dir
+echo "compilers: Clang's tprobe from $dir"
 out="$(mktemp -d)"
 trap 'rm -rf "$out"' EXIT
 status=0

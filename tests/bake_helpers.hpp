@@ -58,6 +58,17 @@ inline tprobe::Scene every_light_scene() {
 
 // every_light_scene in four groups: the sun (its default group), the point light and the emissive
 // quad sharing "lamp", the spot in "spot", the environment map (its default).
+inline tprobe::Scene grouped_light_scene();
+// grouped_light_scene() baked once per test run with its layers, at 16 rays.
+inline const tprobe::ProbeVolume& grouped_layered_volume() {
+    static const tprobe::ProbeVolume v = [] {
+        tprobe::BakeOptions o;
+        o.rays = 16;
+        o.layers = true;
+        return bake_resolved(grouped_light_scene(), o);
+    }();
+    return v;
+}
 inline tprobe::Scene grouped_light_scene() {
     tprobe::Scene s = every_light_scene();
     s.lights[1].group = "lamp";

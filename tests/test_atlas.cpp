@@ -2,6 +2,7 @@
 // scenes (bit for bit, against the half-precision .nvdb of the same export options), its layout
 // byte for byte on a hand-made volume, and every truncated, corrupted or forged file rejected
 // without a crash.
+#include "atlas_helpers.hpp"
 #include "bake_helpers.hpp"
 
 #include "trace/tracer.hpp"
@@ -22,6 +23,7 @@
 #include <iterator>
 #include <random>
 #include <thread>
+#include <utility>
 #include <vector>
 
 using namespace tprobe;
@@ -263,20 +265,8 @@ std::uint32_t word_at(const std::string& b, size_t at) {
     return v;
 }
 
-// The header with `edit` applied and the checksum fixed, so that only the structural checks stand guard.
-// (A copy made here rather than a parameter taken by value: GCC 12 warns, wrongly, that moving
-// the returned parameter reads past its small-string buffer.)
 template <typename Edit> std::string forge(const std::string& original, Edit&& edit) {
-    std::string b = original;
-    rt::AtlasHeader h;
-    std::memcpy(&h, b.data(), sizeof h);
-    edit(h, b);
-    std::memcpy(&b[0], &h, sizeof h);
-    if (b.size() >= sizeof h) {
-        h.checksum = rt::detail::atlas_checksum(reinterpret_cast<const unsigned char*>(b.data()), b.size());
-        std::memcpy(&b[0], &h, sizeof h);
-    }
-    return b;
+    return tprobe_test::forge_atlas(original, std::forward<Edit>(edit));
 }
 
 } // namespace

@@ -2,6 +2,7 @@
 // gives rt::Volume::sample's bits on the half .nvdb exported with the same layers on every exact
 // path (sample, a sampler, sample_many's lanes and scalar path), the filtered lookups answer as the
 // atlas of the volume relit with those weights, and a damaged layer section is refused at load.
+#include "atlas_helpers.hpp"
 #include "bake_helpers.hpp"
 
 #include <tprobe/bake.hpp>
@@ -19,21 +20,15 @@
 #include <limits>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 using namespace tprobe;
 
 namespace {
 
-// The four-group room (sun, lamp, spot, environment), with its probes on two levels.
 const ProbeVolume& layered_volume() {
-    static const ProbeVolume v = [] {
-        BakeOptions o;
-        o.rays = 16;
-        o.layers = true;
-        return tprobe_test::bake_resolved(tprobe_test::grouped_light_scene(), o);
-    }();
-    return v;
+    return tprobe_test::grouped_layered_volume();
 }
 
 ExportOptions options(const char* basis) {
@@ -96,16 +91,8 @@ const std::vector<std::vector<float>>& weight_sets() {
     return w;
 }
 
-// The atlas's bytes with `edit` applied to the header and the bytes, the checksum fixed.
 template <typename Edit> std::string forge(const std::string& original, Edit&& edit) {
-    std::string b = original;
-    rt::AtlasHeader h;
-    std::memcpy(&h, b.data(), sizeof h);
-    edit(h, b);
-    std::memcpy(&b[0], &h, sizeof h);
-    h.checksum = rt::detail::atlas_checksum(reinterpret_cast<const unsigned char*>(b.data()), b.size());
-    std::memcpy(&b[0], &h, sizeof h);
-    return b;
+    return tprobe_test::forge_atlas(original, std::forward<Edit>(edit));
 }
 
 rt::AtlasStatus load_status(const std::string& b) {

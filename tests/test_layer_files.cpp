@@ -28,13 +28,7 @@ using namespace tprobe;
 namespace {
 
 const ProbeVolume& layered_volume() {
-    static const ProbeVolume v = [] {
-        BakeOptions o;
-        o.rays = 16;
-        o.layers = true;
-        return tprobe_test::bake_resolved(tprobe_test::grouped_light_scene(), o); // sun, lamp, spot, environment
-    }();
-    return v;
+    return tprobe_test::grouped_layered_volume(); // sun, lamp, spot, environment
 }
 
 struct Loaded {

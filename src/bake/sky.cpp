@@ -2,6 +2,7 @@
 
 #include "tprobe/core/color.hpp"
 #include "tprobe/core/sh.hpp"
+#include "tprobe/core/tl2.hpp"
 #include "tprobe/error.hpp"
 #include "tprobe/layers.hpp"
 #include "trace/environment.hpp"
@@ -17,18 +18,6 @@ namespace tprobe {
 namespace {
 
 constexpr double kPiD = 3.14159265358979323846;
-
-// The T-vector of an SH L2 radiance's bands 0 and 1 (sh.hpp's sh_l1_channel_to_yv per channel,
-// luma-weighted as a probe's own T-vector is).
-TVectord tvector_of_sh(const SHL2RGB<double>& s) {
-    Vec3d Y{}, v[3];
-    for (int ch = 0; ch < 3; ++ch) {
-        Y[ch] = s.c[0][ch] / sh::kY0;
-        v[ch] = Vec3d{s.c[3][ch], s.c[1][ch], s.c[2][ch]} / sh::kY1;
-    }
-    const BasicYCoCg<double> ycc = rgb_to_ycocg(Y);
-    return TVectord{v[0] * 0.25 + v[1] * 0.5 + v[2] * 0.25, ycc.Y, ycc.Co, ycc.Cg};
-}
 
 // The sky a probe sees directly: the sum of its open cells'.
 SHL2RGB<double> seen_sky(const SkyVisibility& v, const SkyCells& cells) {

@@ -80,6 +80,20 @@ inline void tl2_tvector_coefficients(const TVectorf& t, float ycc[3][9]) {
     ycc[2][0] = y0 * t.Cg;
 }
 
+// The T-vector of an RGB SH radiance's bands 0 and 1, luma-weighted as a probe's own: per channel
+// Y = c_0 / Y0 and v = (c_3, c_1, c_2) / Y1 (sh.hpp's order y, z, x), then v's luma and (Y, Co,
+// Cg) from the channels' Y. The inverse of tl2_tvector_coefficients on a grey radiance.
+template <typename Real, int N> inline BasicTVector<Real> tvector_of_sh(const SHRGB<Real, N>& s) {
+    static_assert(N >= 4, "bands 0 and 1");
+    BasicVec3<Real> Y{}, v[3];
+    for (int ch = 0; ch < 3; ++ch) {
+        Y[ch] = s.c[0][ch] / Real(sh::kY0);
+        v[ch] = BasicVec3<Real>{s.c[3][ch], s.c[1][ch], s.c[2][ch]} / Real(sh::kY1);
+    }
+    const BasicYCoCg<Real> ycc = rgb_to_ycocg(Y);
+    return BasicTVector<Real>{v[0] * Real(0.25) + v[1] * Real(0.5) + v[2] * Real(0.25), ycc.Y, ycc.Co, ycc.Cg};
+}
+
 // The 21 coefficients beside the T-vector's six, in kTl2Slots order, from YCoCg SH L2 (the sh2
 // channel's scalars).
 template <typename Real> inline void sh2_scalars(const Real ycc[3][9], Real out[kTl2Quantised]) {

@@ -242,17 +242,6 @@ inline void rescale_scalars(const RecordCodec& from, const RecordCodec& to, cons
             each(ph.sh2_offset + k * s);
 }
 
-// The T-vector of an SH L2 radiance's bands 0 and 1, luma-weighted as a probe's (layers.cpp's).
-inline TVectord tvector_of_sh(const SHL2RGB<double>& s) {
-    Vec3d Y{}, v[3];
-    for (int ch = 0; ch < 3; ++ch) {
-        Y[ch] = s.c[0][ch] / sh::kY0;
-        v[ch] = Vec3d{s.c[3][ch], s.c[1][ch], s.c[2][ch]} / sh::kY1;
-    }
-    const BasicYCoCg<double> ycc = rgb_to_ycocg(Y);
-    return TVectord{v[0] * 0.25 + v[1] * 0.5 + v[2] * 0.25, ycc.Y, ycc.Co, ycc.Cg};
-}
-
 // The sky the record sees directly: the sum of its open cells' (cells: kSkyCellCount x 27).
 inline SHL2RGB<double> seen_sky(const Volume& v, std::uint32_t index, const float* cells) {
     SHL2RGB<double> out{};
