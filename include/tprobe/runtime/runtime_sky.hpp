@@ -384,7 +384,9 @@ inline SkyRelight relight_sky(const void* file, std::size_t size, const SkyProje
             total.zonal *= total.t.Y / stored.t.Y;
     };
     // Half files: the exposure the export would choose for the relit values (from the largest
-    // scalar of every record and layer), so that a brighter sky does not saturate.
+    // scalar of every record and layer), so that a brighter sky does not saturate. This pass
+    // relights every record once to find it and the writing pass relights it again: keeping the
+    // results between the passes would cost about 600 bytes a probe, more than the file itself.
     float exposure = old_exposure;
     if (ph.precision != 0) {
         float top = 0;
