@@ -74,10 +74,11 @@ endif()
 #   cli/                     the tprobe tool: the public API only
 # The math core: what the runtime includes, and what only the library's bake uses.
 set(TPROBE_CORE_RUNTIME_HEADERS
-  include/tprobe/core/color.hpp include/tprobe/core/half.hpp include/tprobe/core/sh.hpp include/tprobe/core/tl2.hpp
-  include/tprobe/core/tvector.hpp include/tprobe/core/vec3.hpp include/tprobe/core/visibility.hpp)
+  include/tprobe/core/color.hpp include/tprobe/core/ggx.hpp include/tprobe/core/half.hpp include/tprobe/core/sh.hpp
+  include/tprobe/core/specular.hpp include/tprobe/core/tl2.hpp include/tprobe/core/tvector.hpp include/tprobe/core/vec3.hpp
+  include/tprobe/core/visibility.hpp)
 set(TPROBE_CORE_BAKE_HEADERS
-  include/tprobe/core/accumulator.hpp include/tprobe/core/ggx.hpp include/tprobe/core/guiding.hpp include/tprobe/core/sampling.hpp
+  include/tprobe/core/accumulator.hpp include/tprobe/core/guiding.hpp include/tprobe/core/sampling.hpp
   include/tprobe/core/spherical_triangle.hpp include/tprobe/core/variance.hpp)
 set(TPROBE_CORE_HEADERS ${TPROBE_CORE_RUNTIME_HEADERS} ${TPROBE_CORE_BAKE_HEADERS})
 set(TPROBE_RUNTIME_HEADERS

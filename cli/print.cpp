@@ -194,6 +194,46 @@ void print_table(const std::vector<TableRow>& rows, const std::string& format, c
     }
 }
 
+void print_specular_table(const std::vector<SpecularTableRow>& rows, const std::string& format, const char* label) {
+    if (format == "json") {
+        nlohmann::json out = nlohmann::json::array();
+        for (const SpecularTableRow& r : rows) {
+            const ErrorFigures& f = r.f;
+            out.push_back({{label, r.label},
+                           {"roughness", r.roughness},
+                           {"method", specular::kMethodNames[int(r.method)]},
+                           {"floats", basis_floats(r.stored)},
+                           {"rmse", f.rmse},
+                           {"rel_rmse", f.rel_rmse},
+                           {"rel_rmse_95", nlohmann::json::array({f.rel_rmse_lo, f.rel_rmse_hi})},
+                           {"smape", f.smape},
+                           {"max_err", f.max_err},
+                           {"bias", f.bias},
+                           {"rgb_rel_rmse", f.rgb_rel_rmse},
+                           {"colour_deg", f.colour_deg}});
+        }
+        print_json(out);
+        return;
+    }
+    if (format == "md") {
+        std::printf("| %s | roughness | method | floats/probe | rel. RMSE [95%% interval] | sMAPE | bias | RGB rel. RMSE | colour error (deg) |\n", label);
+        std::printf("| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    } else {
+        std::printf("%s,roughness,method,floats,rmse,rel_rmse,rel_rmse_lo,rel_rmse_hi,smape,max_err,bias,rgb_rel_rmse,colour_deg\n", label);
+    }
+    for (const SpecularTableRow& r : rows) {
+        const ErrorFigures& f = r.f;
+        const char* name = specular::kMethodNames[int(r.method)];
+        if (format == "md")
+            std::printf("| %s | %.2f | %s | %d | %.4f [%.4f, %.4f] | %.4f | %.4f | %.4f | %.2f |\n", r.label.c_str(), double(r.roughness), name,
+                        basis_floats(r.stored), f.rel_rmse, f.rel_rmse_lo, f.rel_rmse_hi, f.smape, f.bias, f.rgb_rel_rmse, f.colour_deg);
+        else
+            std::printf("%s,%g,%s,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g\n", r.label.c_str(), double(r.roughness), name,
+                        basis_floats(r.stored), f.rmse, f.rel_rmse, f.rel_rmse_lo, f.rel_rmse_hi, f.smape, f.max_err, f.bias, f.rgb_rel_rmse,
+                        f.colour_deg);
+    }
+}
+
 std::string layer_summary(const ProbeVolume& vol) {
     std::vector<double> y(vol.layer_names.size(), 0.0);
     double total = 0;

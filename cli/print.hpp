@@ -67,4 +67,14 @@ struct TableRow {
 // format: md, csv or json; `spatial` adds the split at probe centres and between them.
 void print_table(const std::vector<TableRow>& rows, const std::string& format, const char* label, bool spatial);
 
+// One row of the glossy tables (compare-env --specular, compare --specular).
+struct SpecularTableRow {
+    std::string label;
+    float roughness = 0;
+    specular::Method method{};
+    Basis stored{}; // the representation it reads, for its size
+    ErrorFigures f;
+};
+void print_specular_table(const std::vector<SpecularTableRow>& rows, const std::string& format, const char* label);
+
 } // namespace tprobe::cli

@@ -23,6 +23,15 @@ struct Material {
     bool two_sided = false;         // one-sided surfaces are black from behind
     std::string group;              // light group of its emission (empty: "default"); Scene::light_groups
     std::uint8_t group_index = 0;   // into Scene::light_groups (assign_light_groups)
+    // The glTF metallic-roughness model's specular lobe (GGX with Smith masking, core/ggx.hpp),
+    // present when `specular` is set; without it the surface is Lambertian with `albedo`. With it
+    // the BRDF is, with h the half vector and F Schlick's Fresnel of F0 = mix(f0, albedo, metallic):
+    //     f = (1 - metallic) (1 - F_d(wo.h)) albedo / pi + F(wo.h) D G2 / (4 |n.wo| |n.wi|),
+    // F_d the dielectric's own Fresnel (F0 = f0): reciprocal, as glTF's fresnel_mix.
+    bool specular = false;
+    float roughness = 1.0f;           // perceptual, in [0, 1]: alpha = roughness^2
+    float metallic = 0.0f;            // in [0, 1]
+    Vec3f f0{0.04f, 0.04f, 0.04f};    // the dielectric's reflectance at normal incidence (IOR 1.5)
 };
 
 enum class LightType { directional, point, spot };

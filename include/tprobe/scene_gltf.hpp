@@ -27,6 +27,9 @@ struct GltfExportStats {
 //   texels clamped to [0, 1], repeat wrapping, linear filtering without mipmaps, as
 //   Image::sample_bilinear) where textured, and extras {"tprobe_albedo": [r, g, b],
 //   "tprobe_emission": [r, g, b] (unclamped), "tprobe_two_sided": bool, "tprobe_name": name};
+//   a material with a specular lobe (Material::specular) has its metallic and roughness instead,
+//   "tprobe_specular": true in its extras, and, where f0 is not 0.04, KHR_materials_specular's
+//   specularColorFactor = f0 / 0.04 (the glTF loader reads all of it back as it was);
 // - asset.generator "tprobe <version>".
 // The file is written atomically (a temporary beside it, renamed); on any failure (an invalid
 // scene, a zero-area triangle, a file beyond .glb's 4 GiB, an I/O error) it throws tprobe::Error

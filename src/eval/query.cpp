@@ -263,6 +263,33 @@ Vec3f evaluate(const Blend& b, Basis basis, const Vec3f& n) {
     return {};
 }
 
+Vec3f evaluate_specular(const Blend& b, specular::Method method, const Vec3f& n, const Vec3f& wo, const specular::Lobe& lobe) {
+    using specular::Method;
+    switch (method) {
+    case Method::tvector:
+        return specular::shade_tvector(b.t, n, wo, lobe);
+    case Method::tvector_linear:
+        return specular::shade_tvector_linear(b.t, nullptr, n, wo, lobe);
+    case Method::hallucinated: {
+        const float z = b.t.Y > 0 ? b.t.Y * hallucinated_zonal(length(b.t.v) / b.t.Y) : 0.0f;
+        return specular::shade_tvector_linear(b.t, &z, n, wo, lobe);
+    }
+    case Method::tz: {
+        const float z = tvector_zonal_from_zh3(b.zh3_zonal);
+        return specular::shade_tvector_linear(b.t, &z, n, wo, lobe);
+    }
+    case Method::tl2:
+        return specular::shade_ycc_linear(b.tl2, n, wo, lobe);
+    case Method::sh1_dominant:
+        return specular::shade_sh1_dominant(truncate_l1(b.sh), n, wo, lobe);
+    case Method::sh1_linear:
+        return specular::shade_sh_linear(truncate_l1(b.sh), n, wo, lobe);
+    case Method::sh2:
+        return specular::shade_sh_linear(b.sh, n, wo, lobe);
+    }
+    return {};
+}
+
 Vec3f query_irradiance(const ProbeVolume& vol, const Vec3d& p, const Vec3d& n, Basis basis, const LookupOptions& o) {
     const Blend b = blend_at(vol, p, n, o); // checks n
     return evaluate(b, basis, Vec3f(normalize(n)));

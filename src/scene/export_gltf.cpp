@@ -142,20 +142,35 @@ tinygltf::Value rgb_value(const Vec3f& v) {
         tinygltf::Value::Array{tinygltf::Value(double(v.x)), tinygltf::Value(double(v.y)), tinygltf::Value(double(v.z))});
 }
 
+// A material's f0 as KHR_materials_specular's specularColorFactor: the tint of the IOR 1.5
+// dielectric's ((1.5 - 1) / (1.5 + 1))^2 = 0.04, computed as the loader (mesh_io.cpp) computes
+// it so that the float f0 reads back bit for bit.
+tinygltf::Value specular_extension(const Vec3f& f0) {
+    const double r = (1.5 - 1) / (1.5 + 1), base = r * r;
+    return tinygltf::Value(tinygltf::Value::Object{
+        {"specularColorFactor", tinygltf::Value(tinygltf::Value::Array{tinygltf::Value(double(f0.x) / base), tinygltf::Value(double(f0.y) / base),
+                                                                       tinygltf::Value(double(f0.z) / base)})}});
+}
+
 tinygltf::Material make_material(const Material& m, int texture) {
     tinygltf::Material g;
     g.name = m.name;
     g.pbrMetallicRoughness.baseColorFactor = {m.albedo.x, m.albedo.y, m.albedo.z, 1.0};
-    g.pbrMetallicRoughness.metallicFactor = 0;
-    g.pbrMetallicRoughness.roughnessFactor = 1;
+    g.pbrMetallicRoughness.metallicFactor = m.specular ? double(m.metallic) : 0.0;
+    g.pbrMetallicRoughness.roughnessFactor = m.specular ? double(m.roughness) : 1.0;
     g.pbrMetallicRoughness.baseColorTexture.index = texture;
     g.doubleSided = true; // one-sided surfaces are the viewer's to blacken: it needs their back faces drawn
     g.emissiveFactor = {std::clamp(double(m.emission.x), 0.0, 1.0), std::clamp(double(m.emission.y), 0.0, 1.0),
                         std::clamp(double(m.emission.z), 0.0, 1.0)};
-    g.extras = tinygltf::Value(tinygltf::Value::Object{{"tprobe_albedo", rgb_value(m.albedo)},
-                                                       {"tprobe_emission", rgb_value(m.emission)},
-                                                       {"tprobe_two_sided", tinygltf::Value(m.two_sided)},
-                                                       {"tprobe_name", tinygltf::Value(m.name)}});
+    tinygltf::Value::Object extras{{"tprobe_albedo", rgb_value(m.albedo)},
+                                   {"tprobe_emission", rgb_value(m.emission)},
+                                   {"tprobe_two_sided", tinygltf::Value(m.two_sided)},
+                                   {"tprobe_name", tinygltf::Value(m.name)}};
+    if (m.specular) { // Lambertian materials write what they always have
+        extras["tprobe_specular"] = tinygltf::Value(true);
+        if (!(m.f0 == Material{}.f0)) g.extensions["KHR_materials_specular"] = specular_extension(m.f0);
+    }
+    g.extras = tinygltf::Value(std::move(extras));
     return g;
 }
 
@@ -174,6 +189,8 @@ tinygltf::Model make_model(const Scene& s, const std::string& path, GltfExportSt
             tex = t;
         }
         model.materials.push_back(make_material(m, tex));
+        if (model.materials.back().extensions.count("KHR_materials_specular") && model.extensionsUsed.empty())
+            model.extensionsUsed.push_back("KHR_materials_specular");
     }
     stats.textures = model.textures.size();
 

@@ -7,7 +7,9 @@
 #include <tiny_gltf.h>
 #include <tiny_obj_loader.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -39,10 +41,12 @@ int add_texture(Scene& scene, const std::string& path, std::vector<std::string>&
 
 // tinyobjloader reads "nan", "inf" and garbage coordinates as 0 without a word, so vertex lines
 // are checked first: every "v" line needs three finite numbers (an optional fourth, w or colour,
-// is allowed), and the error names the line.
-void check_obj_vertices(const std::string& path) {
+// is allowed), and the error names the line. Returns the MTL files the mtllib lines name that
+// exist.
+std::vector<std::string> check_obj_vertices(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     if (!in) throw Error(path + ": cannot open OBJ file");
+    std::vector<std::string> mtls;
     std::string line;
     for (std::size_t n = 1; std::getline(in, line); ++n) {
         if (line.compare(0, 7, "mtllib ") == 0) { // tinyobjloader opens these itself: no devices or pipes
@@ -50,8 +54,10 @@ void check_obj_vertices(const std::string& path) {
             for (std::string name; names >> name;) {
                 const std::string mtl = dir_of(path) + name;
                 std::error_code ec;
-                if (std::filesystem::exists(mtl, ec))
+                if (std::filesystem::exists(mtl, ec)) {
                     require_regular_file(mtl, "MTL file (named on line " + std::to_string(n) + " of " + path + ")");
+                    mtls.push_back(mtl);
+                }
             }
             continue;
         }
@@ -73,12 +79,137 @@ void check_obj_vertices(const std::string& path) {
     }
 }
 
+namespace {
+
+// What an MTL file writes for one of the keys that give a material its specular lobe.
+struct MtlKey {
+    bool written = false;
+    std::string bad; // where the value is not the finite numbers the key takes: "file line n: 'text'"
+};
+struct MtlSpecularKeys {
+    MtlKey pr, pm, ks, ns;
+};
+
+bool mtl_blank(char c) { // tinyobjloader's IS_SPACE
+    return c == ' ' || c == '\t';
+}
+
+// Whether `text` starts with `count` finite numbers, each followed by a blank or the end.
+bool finite_numbers(const char* text, int count) {
+    for (int k = 0; k < count; ++k) {
+        while (mtl_blank(*text))
+            ++text;
+        char* end = nullptr;
+        const double v = std::strtod(text, &end);
+        if (end == text || !(mtl_blank(*end) || *end == 0) || !std::isfinite(v)) return false;
+        text = end;
+    }
+    return true;
+}
+
+// tinyobjloader reads an absent Pr or Pm as 0, and a value that is not a number as 0 too: which
+// materials write the specular keys, and whether as numbers, is read from the MTL text itself, by
+// material name, line by line as tinyobjloader reads it (lines end at \n, \r\n or \r; blanks
+// before and after are dropped; a key is its first two characters and a blank; a material's name
+// is what follows "newmtl" and one blank).
+void scan_mtl_specular_keys(const std::string& mtl, std::map<std::string, MtlSpecularKeys>& keys) {
+    std::ifstream in(mtl, std::ios::binary);
+    std::ostringstream text;
+    text << in.rdbuf();
+    const std::string all = text.str();
+    MtlSpecularKeys* current = nullptr;
+    std::size_t line_no = 0;
+    for (std::size_t at = 0; at < all.size();) {
+        std::size_t end = at;
+        while (end < all.size() && all[end] != '\n' && all[end] != '\r')
+            ++end;
+        std::string line = all.substr(at, end - at);
+        at = end + (end < all.size() && all[end] == '\r' && end + 1 < all.size() && all[end + 1] == '\n' ? 2 : 1);
+        ++line_no;
+        while (!line.empty() && mtl_blank(line.back()))
+            line.pop_back();
+        const char* t = line.c_str();
+        while (mtl_blank(*t))
+            ++t;
+        if (std::strncmp(t, "newmtl", 6) == 0 && mtl_blank(t[6])) {
+            current = &keys[std::string(t + 7)];
+            continue;
+        }
+        if (!current || t[0] == 0 || t[1] == 0 || !mtl_blank(t[2])) continue;
+        MtlKey* key = nullptr;
+        int numbers = 1;
+        if (t[0] == 'P' && t[1] == 'r')
+            key = &current->pr;
+        else if (t[0] == 'P' && t[1] == 'm')
+            key = &current->pm;
+        else if (t[0] == 'K' && t[1] == 's')
+            key = &current->ks, numbers = 3;
+        else if (t[0] == 'N' && t[1] == 's')
+            key = &current->ns;
+        if (!key) continue;
+        key->written = true;
+        if (key->bad.empty() && !finite_numbers(t + 3, numbers))
+            key->bad = mtl + " line " + std::to_string(line_no) + ": '" + line.substr(std::size_t(t - line.c_str())) + "'";
+    }
+}
+
+std::string number_text(double v) {
+    char b[64];
+    std::snprintf(b, sizeof b, "%g", v);
+    return b;
+}
+
+// The specular lobe of an MTL material (docs/scene-format.md): Pr (roughness) and Pm (metallic),
+// the PBR extension's keys, add it when written; so does a non-zero Ks, the Phong model's specular
+// colour, which gives f0 and, without Pr, the roughness of its Blinn-Phong exponent Ns. Ks 0 0 0
+// (or none) with neither Pr nor Pm leaves the material Lambertian.
+void set_mtl_specular(Material& m, const tinyobj::material_t& mt, const MtlSpecularKeys& keys, const std::string& path) {
+    const std::string what = path + ": material '" + m.name + "': ";
+    auto check_text = [&](const MtlKey& k, const char* key, const char* expected) {
+        if (!k.bad.empty()) throw Error(what + key + " is " + k.bad + ", expected " + expected);
+    };
+    auto unit = [&](double v, const char* key) {
+        if (!(v >= 0 && v <= 1)) throw Error(what + key + " is " + number_text(v) + ", expected a number in [0, 1]");
+        return float(v);
+    };
+    const bool pr = keys.pr.written || mt.roughness != 0, pm = keys.pm.written || mt.metallic != 0;
+    const bool ks = mt.specular[0] != 0 || mt.specular[1] != 0 || mt.specular[2] != 0;
+    if (!pr && !pm && !ks) return;
+    m.specular = true;
+    if (pr) {
+        check_text(keys.pr, "Pr (roughness)", "a number in [0, 1]");
+        m.roughness = unit(mt.roughness, "Pr (roughness)");
+    }
+    if (pm) {
+        check_text(keys.pm, "Pm (metallic)", "a number in [0, 1]");
+        m.metallic = unit(mt.metallic, "Pm (metallic)");
+    }
+    if (ks) {
+        check_text(keys.ks, "Ks", "3 numbers r g b in [0, 1]");
+        for (int c = 0; c < 3; ++c)
+            if (!(mt.specular[c] >= 0 && mt.specular[c] <= 1))
+                throw Error(what + "Ks is " + number_text(mt.specular[0]) + " " + number_text(mt.specular[1]) + " " +
+                            number_text(mt.specular[2]) + ", expected 3 numbers r g b in [0, 1]");
+        m.f0 = {mt.specular[0], mt.specular[1], mt.specular[2]};
+        if (!pr) {
+            // Walter et al. 2007 (and Karis 2013): the Blinn-Phong lobe of exponent Ns matches the
+            // GGX lobe of alpha^2 = 2 / (Ns + 2); roughness = sqrt(alpha) = (2 / (Ns + 2))^(1/4).
+            check_text(keys.ns, "Ns", "a number >= 0");
+            const double ns = mt.shininess;
+            if (!(ns >= 0 && std::isfinite(ns))) throw Error(what + "Ns is " + number_text(ns) + ", expected a number >= 0");
+            m.roughness = float(std::sqrt(std::sqrt(2.0 / (ns + 2.0))));
+        }
+    }
+}
+
+} // namespace
+
 void append_obj(GeometryBuilder& g, const std::string& path, const Mat4& xf, int material_override, std::vector<std::string>& files_read) {
     tinyobj::ObjReaderConfig cfg;
     cfg.triangulate = true;
     cfg.mtl_search_path = dir_of(path);
     require_regular_file(path, "OBJ file");
-    check_obj_vertices(path);
+    const std::vector<std::string> mtls = check_obj_vertices(path);
     tinyobj::ObjReader reader;
     if (!reader.ParseFromFile(path, cfg)) {
         const std::string err = reader.Error();
@@ -105,6 +236,9 @@ void append_obj(GeometryBuilder& g, const std::string& path, const Mat4& xf, int
     std::map<std::string, int> tex_cache;
     std::vector<std::uint32_t> mat_ids(mats.size());
     if (material_override < 0) {
+        std::map<std::string, MtlSpecularKeys> specular_keys;
+        for (const std::string& mtl : mtls)
+            scan_mtl_specular_keys(mtl, specular_keys);
         for (size_t i = 0; i < mats.size(); ++i) {
             Material m;
             m.name = mats[i].name;
@@ -115,6 +249,8 @@ void append_obj(GeometryBuilder& g, const std::string& path, const Mat4& xf, int
                 throw Error(path + ": material '" + m.name + "' has a negative or non-finite Kd or Ke");
             if (std::max(m.emission.x, std::max(m.emission.y, m.emission.z)) > limits::kMaxRadiance)
                 throw Error(path + ": material '" + m.name + "' Ke is beyond the largest radiance a probe stores (1e12 W m^-2 sr^-1)");
+            const auto keys = specular_keys.find(m.name);
+            set_mtl_specular(m, mats[i], keys == specular_keys.end() ? MtlSpecularKeys{} : keys->second, path);
             if (!mats[i].diffuse_texname.empty()) {
                 try {
                     m.albedo_texture = add_texture(scene, dir_of(path) + mats[i].diffuse_texname, files_read, tex_cache);
@@ -262,6 +398,67 @@ std::uint32_t read_index(const tinygltf::Model& model, const tinygltf::Accessor&
     }
 }
 
+// The specular lobe of a glTF material (docs/scene-format.md). glTF's metallic-roughness model
+// always has one, but its factors default to 1 (a rough metal), which files that mean a diffuse
+// surface rely on: the lobe is read only where pbrMetallicRoughness writes metallicFactor or
+// roughnessFactor (tinygltf keeps what the file wrote in Material::values). tprobe's own export
+// writes both factors for every material and says in its extras whether the lobe is there. f0 is
+// KHR_materials_ior's ((ior - 1) / (ior + 1))^2 tinted by KHR_materials_specular:
+// min(f0 specularColorFactor, 1) specularFactor. The textures are not sampled.
+void set_gltf_specular(Material& m, const tinygltf::Material& gm, const std::string& what) {
+    const tinygltf::Value& extras = gm.extras;
+    if (extras.IsObject() && extras.Has("tprobe_albedo")) { // written by export_scene_gltf
+        const tinygltf::Value& flag = extras.Get("tprobe_specular");
+        m.specular = flag.IsBool() && flag.Get<bool>();
+    } else {
+        m.specular = gm.values.count("metallicFactor") || gm.values.count("roughnessFactor");
+    }
+    if (!m.specular) return;
+    auto unit = [&](const char* key, double v) {
+        if (!(v >= 0 && v <= 1)) throw Error(what + key + " is " + number_text(v) + ", expected a number in [0, 1]");
+        return v;
+    };
+    for (const char* key : {"metallicFactor", "roughnessFactor"}) {
+        const auto it = gm.values.find(key);
+        if (it != gm.values.end() && !it->second.has_number_value)
+            throw Error(what + "pbrMetallicRoughness." + key + " is not a number, expected a number in [0, 1]");
+    }
+    m.metallic = float(unit("pbrMetallicRoughness.metallicFactor", gm.pbrMetallicRoughness.metallicFactor));
+    m.roughness = float(unit("pbrMetallicRoughness.roughnessFactor", gm.pbrMetallicRoughness.roughnessFactor));
+
+    auto number = [&](const tinygltf::Value& v, const std::string& key, double fallback) {
+        if (!v.IsObject() || !v.Has(key)) return fallback;
+        const tinygltf::Value& n = v.Get(key);
+        if (!n.IsNumber()) throw Error(what + key + " is not a number");
+        return n.GetNumberAsDouble();
+    };
+    const auto ior_ext = gm.extensions.find("KHR_materials_ior");
+    const auto spec_ext = gm.extensions.find("KHR_materials_specular");
+    if (ior_ext == gm.extensions.end() && spec_ext == gm.extensions.end()) return; // f0 keeps its 0.04 (IOR 1.5)
+    double ior = 1.5, strength = 1.0, tint[3] = {1, 1, 1};
+    if (ior_ext != gm.extensions.end()) {
+        ior = number(ior_ext->second, "ior", 1.5);
+        if (!(ior >= 1 && std::isfinite(ior)))
+            throw Error(what + "KHR_materials_ior.ior is " + number_text(ior) + ", expected a finite number >= 1");
+    }
+    if (spec_ext != gm.extensions.end()) {
+        const tinygltf::Value& e = spec_ext->second;
+        strength = unit("KHR_materials_specular.specularFactor", number(e, "specularFactor", 1.0));
+        if (e.IsObject() && e.Has("specularColorFactor")) {
+            const tinygltf::Value& c = e.Get("specularColorFactor");
+            bool ok = c.IsArray() && c.ArrayLen() == 3;
+            for (int k = 0; ok && k < 3; ++k) {
+                ok = c.Get(k).IsNumber() && c.Get(k).GetNumberAsDouble() >= 0 && std::isfinite(c.Get(k).GetNumberAsDouble());
+                if (ok) tint[k] = c.Get(k).GetNumberAsDouble();
+            }
+            if (!ok) throw Error(what + "KHR_materials_specular.specularColorFactor: expected 3 finite numbers >= 0");
+        }
+    }
+    const double r = (ior - 1) / (ior + 1), base = r * r;
+    m.f0 = {float(std::min(base * tint[0], 1.0) * strength), float(std::min(base * tint[1], 1.0) * strength),
+            float(std::min(base * tint[2], 1.0) * strength)};
+}
+
 } // namespace
 
 void append_gltf(GeometryBuilder& g, const std::string& path, const Mat4& xf, int material_override, std::vector<std::string>& files_read) {
@@ -293,6 +490,8 @@ void append_gltf(GeometryBuilder& g, const std::string& path, const Mat4& xf, in
                             "': emissiveFactor x emissiveStrength is negative, non-finite or beyond the "
                             "largest radiance a probe stores (1e12 W m^-2 sr^-1)");
             m.two_sided = gm.doubleSided;
+            const std::size_t index = std::size_t(&gm - model.materials.data());
+            set_gltf_specular(m, gm, path + ": " + (m.name.empty() ? "materials[" + std::to_string(index) + "]" : "material '" + m.name + "'") + ": ");
             const int ti = gm.pbrMetallicRoughness.baseColorTexture.index;
             if (ti >= 0 && size_t(ti) < model.textures.size()) {
                 const int src = model.textures[size_t(ti)].source;

@@ -12,6 +12,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <map>
 #include <sstream>
@@ -104,7 +105,7 @@ std::string group_name(const JsonNode& n) {
 
 Material parse_material(const JsonNode& n, const std::string& name, Scene& scene, const std::string& base_dir,
                         std::vector<std::string>& files) {
-    n.expect_object({"albedo", "albedo_texture", "emission", "two_sided", "group"});
+    n.expect_object({"albedo", "albedo_texture", "emission", "two_sided", "group", "roughness", "metallic", "f0"});
     Material m;
     m.name = name;
     if (n.has("albedo"))
@@ -120,6 +121,11 @@ Material parse_material(const JsonNode& n, const std::string& name, Scene& scene
     if (n.has("emission")) m.emission = Vec3f(n.at("emission").color());
     if (n.has("two_sided")) m.two_sided = n.at("two_sided").boolean();
     if (n.has("group")) m.group = group_name(n.at("group"));
+    // The specular lobe (Material::specular): any of its keys adds it, the others keep their defaults.
+    if (n.has("roughness")) m.roughness = float(n.at("roughness").number(0, 1));
+    if (n.has("metallic")) m.metallic = float(n.at("metallic").number(0, 1));
+    if (n.has("f0")) m.f0 = Vec3f(n.at("f0").color(1.0));
+    m.specular = n.has("roughness") || n.has("metallic") || n.has("f0");
     return m;
 }
 
@@ -408,6 +414,24 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::s
         s << in.rdbuf();
         h = fnv1a(h, f.substr(f.find_last_of('/') + 1));
         h = fnv1a(h, s.str());
+    }
+    // And the specular lobes, which an MTL file (not hashed: tinyobjloader reads it) may give:
+    // only the materials that have one, so that a scene without any hashes as it always has.
+    for (std::size_t i = 0; i < scene.materials.size(); ++i) {
+        const Material& m = scene.materials[i];
+        if (!m.specular) continue;
+        std::string bytes; // the material's index and the fields' bits, little-endian
+        auto word = [&](std::uint32_t w) {
+            for (int b = 0; b < 4; ++b)
+                bytes.push_back(char((w >> (8 * b)) & 0xff));
+        };
+        word(std::uint32_t(i));
+        for (const float f : {m.roughness, m.metallic, m.f0.x, m.f0.y, m.f0.z}) {
+            std::uint32_t w;
+            std::memcpy(&w, &f, sizeof w);
+            word(w);
+        }
+        h = fnv1a(h, bytes);
     }
     scene.hash = h;
     scene.files = files;

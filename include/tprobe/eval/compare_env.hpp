@@ -41,4 +41,23 @@ EnvProbe make_env_probe(const Environment& env, const EnvCompareSettings& s);
 // Error of every representation and decode on that probe (luma of RGB irradiance).
 std::vector<std::pair<Basis, ErrorFigures>> compare_env(const EnvProbe& probe);
 
+// Glossy: the GGX lobe's outgoing radiance for each of the probe's normals and `views` view
+// directions about it (uniform in solid angle over the hemisphere, a Fibonacci spiral turned per
+// normal), against the exact integral of the map, sum_p L_p f(wo, w_p) max(n.w_p, 0) dOmega_p.
+struct SpecularSettings {
+    std::vector<float> roughness{0.3f, 0.6f, 1.0f};
+    int views = 8;
+    Vec3f f0{1, 1, 1}; // a white metal: the lobe alone
+};
+struct SpecularRow {
+    float roughness = 0;
+    specular::Method method{};
+    ErrorFigures figures;
+};
+// The stored representation a method reads (for its floats and bytes per probe).
+Basis specular_method_basis(specular::Method m);
+// Rows roughness by roughness, every method (core/specular.hpp) of each. The bootstrap interval
+// resamples the normals (each with its views).
+std::vector<SpecularRow> compare_env_specular(const Environment& env, const EnvProbe& probe, const SpecularSettings& s);
+
 } // namespace tprobe

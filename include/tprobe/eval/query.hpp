@@ -2,6 +2,7 @@
 // reference.hpp).
 #pragma once
 
+#include "../core/specular.hpp"
 #include "../core/tvector.hpp"
 #include "../core/visibility.hpp"
 #include "../probe_volume.hpp"
@@ -66,6 +67,9 @@ LookupOptions in_air_lookup();
 // Throws when no valid probe is around p, or p or n is not finite (n need not be unit).
 Blend blend_at(const ProbeVolume& vol, const Vec3d& p, const Vec3d& n, const LookupOptions& o);
 Vec3f evaluate(const Blend& b, Basis basis, const Vec3f& n);
+// The glossy lobe's outgoing radiance towards unit wo (W m^-2 sr^-1) reconstructed from the
+// blend by `method` (core/specular.hpp); n unit.
+Vec3f evaluate_specular(const Blend& b, specular::Method method, const Vec3f& n, const Vec3f& wo, const specular::Lobe& lobe);
 Vec3f query_irradiance(const ProbeVolume& vol, const Vec3d& p, const Vec3d& n, Basis basis, const LookupOptions& o);
 
 } // namespace tprobe
