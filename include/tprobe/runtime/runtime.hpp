@@ -323,6 +323,15 @@ class Volume {
     // For an engine's own SH L2 probes, or a dense grid of them. False (and zeros) where sample()
     // has no answer, for the same inputs, and on a file with neither sh2 scalars nor tl2 bytes.
     bool sample_sh2_coefficients(const float p[3], const float n[3], float sh[9][3], const SampleOptions& o = SampleOptions{}) const;
+    // The GGX lobe's outgoing radiance (W m^-2 sr^-1) at p with normal n towards `view` (from the
+    // point to the eye; need not be unit): the probes blended as sample() blends them, then
+    // reconstructed by o.specular (core/specular.hpp, docs/specular.md). roughness is perceptual
+    // (alpha = roughness^2) and F0 per channel, both clamped to [0, 1]; a glTF material's
+    // specular term is this with F0 = mix(0.04, base colour, metallic). The first call builds the
+    // lobe's table (specular::specular_table(), about 0.4 s once per process). False (and black)
+    // where sample() has no answer and for a zero or non-finite view, roughness or F0.
+    bool sample_specular(const float p[3], const float n[3], const float view[3], float roughness, const float f0[3], float rgb[3],
+                         const SampleOptions& o = SampleOptions{}) const;
 
   private:
     float sample_level(int level, const Vec3f& surface, const Vec3f& n, const SampleOptions& o, LookupWeights& lw) const;
@@ -904,6 +913,49 @@ inline bool Volume::sample_sh2_coefficients(const float p_in[3], const float n_i
         const Vec3f rgb = ycocg_to_rgb(BasicYCoCg<float>{ycc[0][i], ycc[1][i], ycc[2][i]});
         sh[i][0] = rgb.x, sh[i][1] = rgb.y, sh[i][2] = rgb.z;
     }
+    return true;
+}
+
+inline bool Volume::sample_specular(const float p_in[3], const float n_in[3], const float view[3], float roughness, const float f0[3],
+                                    float rgb[3], const SampleOptions& o) const {
+    rgb[0] = rgb[1] = rgb[2] = 0.0f;
+    if (!grid_ || !detail::lookup_input_ok(p_in, n_in) || !detail::specular_input_ok(view, roughness, f0) ||
+        !detail::layer_weights_ok(o, layer_count()))
+        return false;
+    const Vec3f n = normalize(Vec3f{n_in[0], n_in[1], n_in[2]}), wo = normalize(Vec3f{view[0], view[1], view[2]});
+    const Vec3f surface{p_in[0], p_in[1], p_in[2]};
+    const specular::Lobe lobe{detail::clamp01(roughness), {detail::clamp01(f0[0]), detail::clamp01(f0[1]), detail::clamp01(f0[2])}};
+    float rw = 1, lw[kMaxLayers];
+    const bool layered = weighted(o, rw, lw);
+    const specular::Method m = detail::specular_method(o, has_sh1(), has_zonal(), has_tl2(), has_sh2());
+    auto level = [&](int l, LookupWeights& w) { return sample_level(l, surface, n, o, w); };
+    if (m == specular::Method::sh2 || m == specular::Method::tl2) {
+        const bool sh2 = m == specular::Method::sh2;
+        float ycc[3][9];
+        const bool answered = detail::blend_coefficients_ycc(
+            levels_, level,
+            [&](int, std::uint32_t id, float c[3][9]) {
+                if (layered) return read_weighted_ycc(id, rw, lw, sh2, c);
+                return sh2 ? read_sh2(id, c) : read_tl2(id, c);
+            },
+            ycc);
+        if (!answered) return false;
+        const Vec3f e = specular::shade_ycc_linear(ycc, n, wo, lobe);
+        rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
+        return true;
+    }
+    const bool want_sh = m == specular::Method::sh1_dominant || m == specular::Method::sh1_linear, want_zonal = m == specular::Method::tz;
+    TVectorf t;
+    float zonal, total, remaining;
+    SHL1RGB<float> sh;
+    if (!detail::blend_records(
+            levels_, want_sh, want_zonal, level,
+            [&](int, std::uint32_t id, TVectorf& pt, SHL1RGB<float>* ps, float* pz) {
+                return layered ? read_weighted(id, rw, lw, pt, ps, pz) : read_record(id, pt, ps, pz);
+            },
+            t, zonal, sh, total, remaining))
+        return false;
+    detail::shade_specular_records(m, t, zonal, sh, total, remaining, n, wo, lobe, rgb);
     return true;
 }
 

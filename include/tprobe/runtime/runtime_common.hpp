@@ -6,6 +6,7 @@
 
 #include "../core/half.hpp"
 #include "../core/sh.hpp"
+#include "../core/specular.hpp"
 #include "../core/tl2.hpp"
 #include "../core/tvector.hpp"
 #include "../core/visibility.hpp"
@@ -52,6 +53,11 @@ struct SampleOptions : LookupOptions {
     // volume's layer count and every weight be finite, or the lookup answers false and black.
     const float* layer_weights = nullptr;
     int layer_weight_count = 0;
+    // The glossy lookups' reconstruction (sample_specular): -1, the most accurate the volume
+    // stores (SH L2 from the sh2 scalars, else tl2, else the T-vector + zonal, else the T-vector
+    // with ZH3's predicted zonal term; SH L1 linear with use_sh1); else a specular::Method value,
+    // which on a volume without its part reconstructs as specular::Method::hallucinated.
+    int specular = -1;
 };
 namespace detail {
 
@@ -533,17 +539,17 @@ inline void finish_blend_sse(const __m128 acc[5], float total, float remaining, 
     finish_blend(TVectorf{{fa[0], fa[1], fa[2]}, fa[3], fb[0], fb[1]}, fb[2], sh, total, remaining, n, decode, want_sh, want_zonal, rgb);
 }
 #endif
-// blend_weights and decode_blend on payloads read one probe at a time: read(L, id, t, sh, zonal)
-// -> bool reads probe `id` of level L (sh, zonal null when not wanted). `want_sh` and `want_zonal`
-// must only be set where the data has them.
+// The blend of the probes' T-vectors, zonal scalars and SH L1 with blend_weights' weights:
+// read(L, id, t, sh, zonal) -> bool reads probe `id` of level L (sh, zonal null when not wanted).
+// False where no probe was blended; else the sums, renormalised where the coarsest level left
+// `remaining` > 0 (outside the probe bounds), as finish_blend does.
 template <typename Level, typename Read>
-inline bool blend_levels(int levels, const Vec3f& n, Decode decode, bool want_sh, bool want_zonal, Level&& level, Read&& read,
-                         float rgb[3]) {
-    TVectorf t{};
-    float zonal = 0;
-    SHL1RGB<float> sh{};
-    float remaining;
-    const float total = blend_weights(
+inline bool blend_records(int levels, bool want_sh, bool want_zonal, Level&& level, Read&& read, TVectorf& t, float& zonal,
+                          SHL1RGB<float>& sh, float& total, float& remaining) {
+    t = TVectorf{};
+    zonal = 0;
+    sh = SHL1RGB<float>{};
+    total = blend_weights(
         levels, level,
         [&](int l, std::uint32_t id, float w) {
             TVectorf pt;
@@ -558,9 +564,74 @@ inline bool blend_levels(int levels, const Vec3f& n, Decode decode, bool want_sh
             return true;
         },
         remaining);
-    if (!(total > 0)) return false;
+    return total > 0;
+}
+// blend_records decoded by finish_blend. `want_sh` and `want_zonal` must only be set where the
+// data has them.
+template <typename Level, typename Read>
+inline bool blend_levels(int levels, const Vec3f& n, Decode decode, bool want_sh, bool want_zonal, Level&& level, Read&& read,
+                         float rgb[3]) {
+    TVectorf t;
+    float zonal, total, remaining;
+    SHL1RGB<float> sh;
+    if (!blend_records(levels, want_sh, want_zonal, level, read, t, zonal, sh, total, remaining)) return false;
     finish_blend(t, zonal, sh, total, remaining, n, decode, want_sh, want_zonal, rgb);
     return true;
+}
+
+// A glossy lookup's arguments: a finite, non-zero view; a finite roughness and F0, which are
+// clamped to [0, 1].
+inline bool specular_input_ok(const float view[3], float roughness, const float f0[3]) {
+    const float vv = view[0] * view[0] + view[1] * view[1] + view[2] * view[2];
+    return vv > 0.0f && std::isfinite(vv) && std::isfinite(roughness) && std::isfinite(f0[0]) && std::isfinite(f0[1]) &&
+           std::isfinite(f0[2]);
+}
+inline float clamp01(float x) {
+    return x < 0.0f ? 0.0f : (x > 1.0f ? 1.0f : x);
+}
+// Which reconstruction a glossy lookup applies (SampleOptions::specular).
+inline specular::Method specular_method(const SampleOptions& o, bool has_sh1, bool has_zonal, bool has_tl2, bool has_sh2) {
+    using specular::Method;
+    if (o.specular < 0 || o.specular >= specular::kMethodCount) {
+        if (o.use_sh1 && has_sh1) return Method::sh1_linear;
+        return has_sh2 ? Method::sh2 : has_tl2 ? Method::tl2 : has_zonal ? Method::tz : Method::hallucinated;
+    }
+    const Method m = Method(o.specular);
+    const bool stored = m == Method::tz ? has_zonal
+                        : m == Method::tl2 ? has_tl2
+                        : m == Method::sh2 ? has_sh2
+                        : (m == Method::sh1_dominant || m == Method::sh1_linear) ? has_sh1
+                                                                                 : true;
+    return stored ? m : Method::hallucinated;
+}
+// The glossy reconstruction of a blend_records() result (renormalised as finish_blend does) by a
+// method that reads the T-vector, its zonal scalar or SH L1.
+inline void shade_specular_records(specular::Method m, TVectorf t, float zonal, SHL1RGB<float> sh, float total, float remaining,
+                                   const Vec3f& n, const Vec3f& wo, const specular::Lobe& lobe, float rgb[3]) {
+    using specular::Method;
+    if (remaining > 0) {
+        const float inv = 1.0f / total;
+        TVectorf u{};
+        accumulate(u, t, inv);
+        t = u;
+        zonal *= inv;
+        for (int c = 0; c < 4; ++c)
+            sh.c[c] = sh.c[c] * inv;
+    }
+    Vec3f e;
+    if (m == Method::tvector)
+        e = specular::shade_tvector(t, n, wo, lobe);
+    else if (m == Method::tvector_linear)
+        e = specular::shade_tvector_linear(t, nullptr, n, wo, lobe);
+    else if (m == Method::sh1_dominant)
+        e = specular::shade_sh1_dominant(sh, n, wo, lobe);
+    else if (m == Method::sh1_linear)
+        e = specular::shade_sh_linear(sh, n, wo, lobe);
+    else {
+        const float z = m == Method::tz ? zonal : (t.Y > 0 ? t.Y * hallucinated_zonal(length(t.v) / t.Y) : 0.0f);
+        e = specular::shade_tvector_linear(t, &z, n, wo, lobe);
+    }
+    rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
 }
 
 // The blend of 27 YCoCg SH L2 coefficients a probe (tl2 and sh2, tl2.hpp): read(L, id, ycc) ->
