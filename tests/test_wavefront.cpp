@@ -97,3 +97,16 @@ TEST_CASE("wavefront and scalar integrators bake the same bits on the shipped sc
         check_scene(s, 8);
     }
 }
+
+TEST_CASE("wavefront and scalar integrators bake the same bits with glossy materials", "[bake][wavefront][specular]") {
+    Scene s = tprobe_test::every_light_scene();
+    // Every material glossy: metals and dielectrics, rough and nearly mirror-like.
+    for (std::size_t k = 0; k < s.materials.size(); ++k) {
+        Material& m = s.materials[k];
+        m.specular = true;
+        m.roughness = k % 3 == 0 ? 0.08f : k % 3 == 1 ? 0.4f : 0.9f;
+        m.metallic = k % 2 == 0 ? 1.0f : 0.0f;
+    }
+    check_scene(s, 24, 8);
+    check_scene(s, 64, 3, 0.05, 0.5);
+}

@@ -1,10 +1,12 @@
 #include "trace/integrator.hpp"
 
 #include "tprobe/core/color.hpp"
+#include "trace/bsdf.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <utility>
 
 namespace tprobe {
@@ -352,12 +354,26 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
         }
         if (depth > bounces_) break;
         const Vec3f albedo = surface_albedo(scene_, h);
-        if (!(max3(albedo) > 0)) break;
+        // A glossy material shades through its BSDF; a Lambertian one keeps the cosine's own,
+        // shorter arithmetic (and its random numbers).
+        std::optional<GlossyBsdf> glossy;
+        if (m.specular) {
+            glossy.emplace(m, albedo, n, -d);
+            if (glossy->black()) break;
+        } else if (!(max3(albedo) > 0)) {
+            break;
+        }
         const Vec3f f = albedo * float(1.0 / kPi);
         const Vec3f sp = tracer_.spawn(p, n, h.prim);
         // Next-event estimation: analytic lights exactly, one emitter and one environment sample
         // (the environment last, giving its texel the longest to arrive).
         for_each_direct_light(sp, rng, [&](const DirectLight& dl) {
+            if (glossy) {
+                float bsdf_pdf = 0;
+                const Vec3f fc = glossy->eval(dl.dir, bsdf_pdf);
+                if (bsdf_pdf > 0) add(dl.group, beta * fc * dl.E);
+                return;
+            }
             const float c = dot(n, dl.dir);
             if (c > 0) add(dl.group, beta * f * dl.E * c);
         });
@@ -366,26 +382,48 @@ Vec3f Integrator::radiance(const Vec3f& o_in, const Vec3f& d_in, Rng& rng, float
             float dist = 0, pdf = 0;
             std::uint8_t group = 0;
             if (sample_emitter(sp, rng, wi, dist, Le, pdf, &group)) {
-                const float c = dot(n, wi);
-                if (c > 0 && !tracer_.occluded(sp, wi, 0.0f, dist * (1 - 1e-4f)))
-                    add(group, beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf));
+                if (glossy) {
+                    float bsdf_pdf = 0;
+                    const Vec3f fc = glossy->eval(wi, bsdf_pdf);
+                    if (bsdf_pdf > 0 && !tracer_.occluded(sp, wi, 0.0f, dist * (1 - 1e-4f)))
+                        add(group, beta * fc * Le * (power_heuristic(pdf, bsdf_pdf) / pdf));
+                } else {
+                    const float c = dot(n, wi);
+                    if (c > 0 && !tracer_.occluded(sp, wi, 0.0f, dist * (1 - 1e-4f)))
+                        add(group, beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf));
+                }
             }
         }
         if (env_nee) {
             float pdf = 0;
             Vec3f Le;
             const Vec3f wi = env_.sample(*env_pick, pdf, Le);
-            const float c = dot(n, wi);
-            if (pdf > 0 && c > 0 && max3(Le) > 0 && !tracer_.occluded(sp, wi))
-                add(environment_group(), beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf));
+            if (glossy) {
+                float bsdf_pdf = 0;
+                const Vec3f fc = glossy->eval(wi, bsdf_pdf);
+                if (pdf > 0 && bsdf_pdf > 0 && max3(Le) > 0 && !tracer_.occluded(sp, wi))
+                    add(environment_group(), beta * fc * Le * (power_heuristic(pdf, bsdf_pdf) / pdf));
+            } else {
+                const float c = dot(n, wi);
+                if (pdf > 0 && c > 0 && max3(Le) > 0 && !tracer_.occluded(sp, wi))
+                    add(environment_group(), beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf));
+            }
         }
-        // Continue with a cosine-weighted bounce: the estimator weight f cos / pdf is the albedo.
-        const float b1 = rng.next_float(), b2 = rng.next_float();
-        const Vec3f local = cosine_hemisphere(b1, b2);
-        d = to_world(local, n); // unit to a few ulps: an orthonormal basis applied to a unit vector
-        prev_bsdf_pdf = std::max(dot(n, d), 0.0f) * float(1.0 / kPi);
-        if (!(prev_bsdf_pdf > 0)) break;
-        beta = beta * albedo;
+        if (glossy) {
+            // The BSDF's bounce: the lobe's visible normals or the cosine, weighted f cos / pdf.
+            const float b1 = rng.next_float(), b2 = rng.next_float(), b3 = rng.next_float();
+            Vec3f weight;
+            if (!glossy->sample(b1, b2, b3, d, weight, prev_bsdf_pdf)) break;
+            beta = beta * weight;
+        } else {
+            // Continue with a cosine-weighted bounce: the estimator weight f cos / pdf is the albedo.
+            const float b1 = rng.next_float(), b2 = rng.next_float();
+            const Vec3f local = cosine_hemisphere(b1, b2);
+            d = to_world(local, n); // unit to a few ulps: an orthonormal basis applied to a unit vector
+            prev_bsdf_pdf = std::max(dot(n, d), 0.0f) * float(1.0 / kPi);
+            if (!(prev_bsdf_pdf > 0)) break;
+            beta = beta * albedo;
+        }
         if (depth >= 3) {
             const float q = std::min(0.95f, max3(beta));
             if (rng.next_float() >= q) break;

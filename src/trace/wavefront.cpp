@@ -1,8 +1,11 @@
 #include "trace/wavefront.hpp"
 
+#include "trace/bsdf.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <utility>
 
 namespace tprobe {
@@ -197,66 +200,91 @@ void ProbeWavefront::shade(std::uint32_t depth) {
             continue;
         }
         const Vec3f albedo = surface_albedo(scene_, h);
-        if (!(max3(albedo) > 0)) {
+        std::optional<GlossyBsdf> glossy; // as radiance(): a glossy material shades through its BSDF
+        if (m.specular) {
+            glossy.emplace(m, albedo, n, -d);
+            if (glossy->black()) {
+                end_path(i);
+                continue;
+            }
+        } else if (!(max3(albedo) > 0)) {
             end_path(i);
             continue;
         }
         const Vec3f f = albedo * float(1.0 / kPi);
         const Vec3f sp = tracer_.spawn(p, n, h.prim);
+        // A light sample's contribution through the BSDF with its MIS weight against the bounce;
+        // false where the BSDF does not reach wi.
+        auto lit = [&](const Vec3f& wi, const Vec3f& Le, float pdf, Vec3f& value) {
+            if (glossy) {
+                float bsdf_pdf = 0;
+                const Vec3f fc = glossy->eval(wi, bsdf_pdf);
+                if (!(bsdf_pdf > 0)) return false;
+                value = beta * fc * Le * (power_heuristic(pdf, bsdf_pdf) / pdf);
+                return true;
+            }
+            const float c = dot(n, wi);
+            if (!(c > 0)) return false;
+            value = beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf);
+            return true;
+        };
         // Next-event estimation, queued: analytic lights, one emitter, one environment sample.
         for (std::uint32_t li = 0; li < lights_per_path_; ++li) {
             DirectLight dl;
             float tfar = 0;
             if (!integ_.direct_light_query(scene_.lights[li], sp, rng, dl, tfar)) continue;
-            const float c = dot(n, dl.dir);
-            if (c > 0)
-                queue_shadow(li, sp, dl.dir, tfar, {i, ShadowKind::vertex, beta * f * dl.E * c, {}, 0.0f, true, dl.group});
+            Vec3f value{};
+            bool reaches = false;
+            if (glossy) {
+                float bsdf_pdf = 0;
+                value = beta * glossy->eval(dl.dir, bsdf_pdf) * dl.E;
+                reaches = bsdf_pdf > 0;
+            } else {
+                const float c = dot(n, dl.dir);
+                reaches = c > 0;
+                if (reaches) value = beta * f * dl.E * c;
+            }
+            if (reaches)
+                queue_shadow(li, sp, dl.dir, tfar, {i, ShadowKind::vertex, value, {}, 0.0f, true, dl.group});
             else
                 queue_shadow(li, sp, dl.dir, tfar,
                              {i, ShadowKind::vertex_unused, {}, {}, 0.0f, true, dl.group}); // traced all the same, as radiance() does
         }
         {
-            Vec3f wi, Le;
+            Vec3f wi, Le, value;
             float dist = 0, pdf = 0;
             std::uint8_t group = 0;
-            if (integ_.sample_emitter(sp, rng, wi, dist, Le, pdf, &group)) {
-                const float c = dot(n, wi);
-                if (c > 0)
-                    queue_shadow(emitter_queue(), sp, wi, dist * (1 - 1e-4f),
-                                 {i,
-                                  ShadowKind::vertex,
-                                  beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf),
-                                  {},
-                                  0.0f,
-                                  true,
-                                  group});
-            }
+            if (integ_.sample_emitter(sp, rng, wi, dist, Le, pdf, &group) && lit(wi, Le, pdf, value))
+                queue_shadow(emitter_queue(), sp, wi, dist * (1 - 1e-4f), {i, ShadowKind::vertex, value, {}, 0.0f, true, group});
         }
         if (env_nee) {
             float pdf = 0;
-            Vec3f Le;
+            Vec3f Le, value;
             const Vec3f wi = env_.sample(vertex_pick_[pick_sel_[i]][i], pdf, Le);
-            const float c = dot(n, wi);
-            if (pdf > 0 && c > 0 && max3(Le) > 0)
-                queue_shadow(environment_queue(), sp, wi, kInf,
-                             {i,
-                              ShadowKind::vertex,
-                              beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf),
-                              {},
-                              0.0f,
-                              true,
-                              integ_.environment_group()});
+            if (pdf > 0 && max3(Le) > 0 && lit(wi, Le, pdf, value))
+                queue_shadow(environment_queue(), sp, wi, kInf, {i, ShadowKind::vertex, value, {}, 0.0f, true, integ_.environment_group()});
         }
-        // The cosine-weighted bounce and Russian roulette, as radiance().
-        const float b1 = rng.next_float(), b2 = rng.next_float();
-        const Vec3f local = cosine_hemisphere(b1, b2);
-        const Vec3f nd = to_world(local, n);
-        prev_pdf_[i] = std::max(dot(n, nd), 0.0f) * float(1.0 / kPi);
-        if (!(prev_pdf_[i] > 0)) {
-            end_path(i);
-            continue;
+        // The bounce and Russian roulette, as radiance().
+        Vec3f nd;
+        if (glossy) {
+            const float b1 = rng.next_float(), b2 = rng.next_float(), b3 = rng.next_float();
+            Vec3f weight;
+            if (!glossy->sample(b1, b2, b3, nd, weight, prev_pdf_[i])) {
+                end_path(i);
+                continue;
+            }
+            beta = beta * weight;
+        } else {
+            const float b1 = rng.next_float(), b2 = rng.next_float();
+            const Vec3f local = cosine_hemisphere(b1, b2);
+            nd = to_world(local, n);
+            prev_pdf_[i] = std::max(dot(n, nd), 0.0f) * float(1.0 / kPi);
+            if (!(prev_pdf_[i] > 0)) {
+                end_path(i);
+                continue;
+            }
+            beta = beta * albedo;
         }
-        beta = beta * albedo;
         if (depth >= 3) {
             const float q = std::min(0.95f, max3(beta));
             if (rng.next_float() >= q) {
