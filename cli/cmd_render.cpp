@@ -20,7 +20,7 @@ namespace tprobe::cli {
 namespace {
 
 struct RenderCommand {
-    std::string scene_path, nvdb, camera_name, look_from, look_at, out, decode, weights;
+    std::string scene_path, nvdb, camera_name, look_from, look_at, out, decode, weights, specular;
     double fov = 45;
     RenderOptions ro;
     std::uint32_t bounces = ~0u; // the scene's, resolved once it is loaded
@@ -53,6 +53,12 @@ int run_render(const RenderCommand& c) {
     ro.lookup.backface_weight = !c.no_backface;
     if (!c.decode.empty()) {
         ro.lookup.decode = int(parse_decode(c.decode, "render: --decode"));
+    }
+    if (!c.specular.empty()) {
+        int m = 0;
+        while (m < specular::kMethodCount && c.specular != specular::kMethodNames[m])
+            ++m;
+        ro.lookup.specular = m; // CLI::IsMember checked the name
     }
     Camera cam;
     if (!camera_name.empty()) {
@@ -193,6 +199,10 @@ hash), unless --any-scene.)");
     cmd->add_option("--decode", c->decode,
                     "decode the volume with this instead of its own: " + decode_names() +
                         " (tz without the zonal scalar, tl2 without the tl2 bytes and sh2 without the sh2 scalars decode as hallucinated)");
+    cmd->add_option("--specular", c->specular,
+                    "glossy materials: reconstruct the lobe's light with this method instead of the best the volume stores "
+                    "(docs/specular.md)")
+        ->check(CLI::IsMember(std::vector<std::string>(specular::kMethodNames, specular::kMethodNames + specular::kMethodCount)));
     cmd->add_flag("--no-visibility", c->no_visibility, "ignore which probes see a point (light leaks through walls; for comparison)");
     cmd->add_option("--normal-bias", c->ro.lookup.normal_bias,
                     "move each lookup this many spacings along the normal (default 0.25, as the runtime)")

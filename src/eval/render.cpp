@@ -53,6 +53,20 @@ std::vector<Vec3f> probe_centres(const rt::Volume& vol, const unsigned char* gri
     return out;
 }
 
+// A glossy material lit by the volume (trace/bsdf.hpp's BSDF, reconstructed): the Lambertian term
+// from the irradiance E, weighted by what its coat leaves for view wo, plus the lobe's outgoing
+// radiance from sample_specular with F0 = mix(f0, albedo, metallic).
+Vec3f glossy_probe_lit(const rt::Volume& vol, const Material& m, const Vec3f& albedo, const float p[3], const Vec3f& n, const Vec3f& wo,
+                       const Vec3f& E, const rt::SampleOptions& o) {
+    const float metal = std::clamp(m.metallic, 0.0f, 1.0f);
+    const Vec3f f0 = m.f0 * (1 - metal) + albedo * metal;
+    const float nn[3] = {n.x, n.y, n.z}, view[3] = {wo.x, wo.y, wo.z}, f0a[3] = {f0.x, f0.y, f0.z};
+    float spec[3] = {0, 0, 0};
+    vol.sample_specular(p, nn, view, m.roughness, f0a, spec, o);
+    const Vec3f diffuse = albedo * (1 - metal) * specular::diffuse_fresnel_weight(n, wo, m.f0);
+    return diffuse * E * float(1.0 / kPi) + Vec3f{spec[0], spec[1], spec[2]};
+}
+
 } // namespace
 
 static Image blank_image(int w, int h) {
@@ -108,7 +122,11 @@ Image render_probe_lit(const Scene& scene, const rt::Volume& vol, const Camera& 
                         const float pp[3] = {p.x, p.y, p.z}, nn[3] = {n.x, n.y, n.z};
                         float e[3];
                         vol.sample(pp, nn, e, opt.lookup);
-                        out = m.emission + surface_albedo(scene, h) * Vec3f{e[0], e[1], e[2]} * float(1.0 / kPi);
+                        const Vec3f albedo = surface_albedo(scene, h);
+                        if (m.specular)
+                            out = m.emission + glossy_probe_lit(vol, m, albedo, pp, n, -d, Vec3f{e[0], e[1], e[2]}, opt.lookup);
+                        else
+                            out = m.emission + albedo * Vec3f{e[0], e[1], e[2]} * float(1.0 / kPi);
                     }
                 } else {
                     out = env.eval(d);
