@@ -27,4 +27,12 @@ struct TraceContext;
 ReferenceResult reference_irradiance(const TraceContext& ctx, const Vec3d& p, const Vec3d& n, std::uint64_t samples, std::uint64_t seed,
                                      const std::function<void(std::uint64_t, std::uint64_t)>& progress = {});
 
+// The outgoing radiance of a GGX lobe (core/ggx.hpp; perceptual roughness, F0 per channel) on a
+// virtual surface at p with normal n, seen from unit direction wo: incoming directions drawn from
+// the lobe's visible normals (weight F G2 / G1), the radiance along each traced with the baker's
+// transport (emitters and the environment seen directly included), plus the delta lights exactly.
+// Deterministic; runs on the calling thread (callers parallelise over points).
+ReferenceResult reference_specular(const TraceContext& ctx, const Vec3d& p, const Vec3d& n, const Vec3d& wo, double roughness,
+                                   const Vec3d& f0, std::uint64_t samples, std::uint64_t seed);
+
 } // namespace tprobe

@@ -6,9 +6,13 @@
 #include "tprobe/limits.hpp"
 #include "trace/integrator.hpp"
 
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <map>
+#include <mutex>
 #include <numeric>
 #include <tuple>
 
@@ -119,6 +123,7 @@ std::vector<EvalPoint> make_eval_points(const Scene& scene, const ProbeVolume& v
             }
             ++position;
         }
+    if (!s.irradiance_reference) return pts;
     const TraceContext ctx(scene, s.bounces); // one BVH and one set of light tables for every point
     for (size_t i = 0; i < pts.size(); ++i) {
         const ReferenceResult r = reference_irradiance(ctx, pts[i].p, pts[i].n, s.ref_samples, hash_combine(s.seed, i));
@@ -127,6 +132,66 @@ std::vector<EvalPoint> make_eval_points(const Scene& scene, const ProbeVolume& v
         if (s.progress) s.progress(i + 1, pts.size());
     }
     return pts;
+}
+
+std::vector<SpecularEvalPoint> make_specular_points(const Scene& scene, const std::vector<EvalPoint>& pts, const SpecularEvalSettings& s,
+                                                    std::uint32_t bounces, std::uint64_t seed,
+                                                    const std::function<void(std::uint64_t, std::uint64_t)>& progress) {
+    if (s.roughness.empty()) throw Error("compare: --specular needs at least one roughness");
+    for (float r : s.roughness)
+        if (!(r >= 0 && r <= 1)) throw Error("compare: --specular roughness " + std::to_string(r) + " is not in [0, 1]");
+    for (int c = 0; c < 3; ++c)
+        if (!(s.f0[c] >= 0 && s.f0[c] <= 1)) throw Error("compare: --f0 must be three numbers in [0, 1]");
+    if (s.ref_samples == 0) throw Error("compare: --ref-samples must be at least 1");
+    std::vector<SpecularEvalPoint> out(pts.size());
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+        // A view uniform over the normal's hemisphere.
+        Rng rng(hash_combine(seed, 0x76696577ull), i);
+        Vec3d w = uniform_sphere<double>(rng.next_double(), rng.next_double());
+        if (dot(w, pts[i].n) < 0) w = -w;
+        out[i].at = pts[i];
+        out[i].wo = w;
+        out[i].ref.resize(s.roughness.size());
+        out[i].ref_se.resize(s.roughness.size());
+    }
+    const TraceContext ctx(scene, bounces);
+    std::atomic<std::uint64_t> done{0};
+    std::mutex report;
+    tbb::parallel_for(std::size_t(0), out.size(), [&](std::size_t i) {
+        for (std::size_t r = 0; r < s.roughness.size(); ++r) {
+            const ReferenceResult ref = reference_specular(ctx, out[i].at.p, out[i].at.n, out[i].wo, s.roughness[r], Vec3d(s.f0), s.ref_samples,
+                                                           hash_combine(seed, i * 64 + r));
+            out[i].ref[r] = ref.E;
+            out[i].ref_se[r] = ref.std_error;
+        }
+        const std::uint64_t d = ++done;
+        if (progress && report.try_lock()) {
+            progress(d, out.size());
+            report.unlock();
+        }
+    });
+    return out;
+}
+
+std::vector<SpecularRow> measure_specular(const ProbeVolume& vol, const std::vector<SpecularEvalPoint>& pts, const SpecularEvalSettings& s) {
+    std::vector<SpecularRow> rows;
+    for (std::size_t r = 0; r < s.roughness.size(); ++r) {
+        const specular::Lobe lobe{s.roughness[r], s.f0};
+        for (int m = 0; m < specular::kMethodCount; ++m) {
+            std::vector<ErrorSample> e;
+            for (const SpecularEvalPoint& q : pts) {
+                try {
+                    const Blend b = blend_at(vol, q.at.p, q.at.n, in_air_lookup());
+                    const Vec3f est = evaluate_specular(b, specular::Method(m), Vec3f(normalize(q.at.n)), Vec3f(q.wo), lobe);
+                    e.push_back(error_sample(Vec3d(est), q.ref[r], q.at.at_probe, q.at.position, q.at.weight, q.at.stratum));
+                } catch (const Error&) {
+                    // no valid probe around: not a lookup a renderer would make
+                }
+            }
+            rows.push_back({s.roughness[r], specular::Method(m), error_figures(e)});
+        }
+    }
+    return rows;
 }
 
 ErrorFigures measure_error(const ProbeVolume& vol, Basis basis, const std::vector<EvalPoint>& pts) {

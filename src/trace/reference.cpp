@@ -1,5 +1,6 @@
 #include "tprobe/reference.hpp"
 #include "tprobe/error.hpp"
+#include "tprobe/core/ggx.hpp"
 #include "tprobe/limits.hpp"
 #include "trace/integrator.hpp"
 #include "trace/tracer.hpp"
@@ -82,6 +83,71 @@ ReferenceResult reference_irradiance(const TraceContext& ctx, const Vec3d& p, co
     for (int c = 0; c < 3; ++c) {
         const double var =
             std::max(0.0, total2[c] * inv - res.E[c] * res.E[c]) * double(samples) / std::max<double>(1, double(samples - 1));
+        res.std_error[c] = std::sqrt(var * inv);
+    }
+    return res;
+}
+
+ReferenceResult reference_specular(const TraceContext& ctx, const Vec3d& p, const Vec3d& n_in, const Vec3d& wo_in, double roughness,
+                                   const Vec3d& f0, std::uint64_t samples, std::uint64_t seed) {
+    if (samples == 0) throw Error("reference: --samples must be at least 1");
+    if (!isfinite(p) || !isfinite(n_in) || !isfinite(wo_in) || !(length(n_in) > 0) || !(length(wo_in) > 0))
+        throw Error("reference: the point, normal and view must be finite, and the normal and view non-zero");
+    const Vec3d n = normalize(n_in), wo_w = normalize(wo_in);
+    Vec3d t, b;
+    orthonormal_basis(n, t, b);
+    const Vec3d wo{dot(wo_w, t), dot(wo_w, b), std::max(1e-6, dot(wo_w, n))};
+    const double alpha = ggx::alpha_of(std::min(1.0, std::max(0.0, roughness)));
+    const Vec3f pf = ctx.tracer.surface_origin(Vec3f(p), Vec3f(n));
+    const Integrator& integ = ctx.integrator;
+    const std::uint64_t key = hash_combine(seed, 0x7370656375ull);
+    std::vector<DirectLight> direct;
+    std::vector<LightSample> lights;
+    Vec3d sum{}, sum2{};
+    // One estimate: the lobe's sample with the first vertex's emission weighted against one light
+    // sample by MIS (the power heuristic on the lobe's density and the lights'), as
+    // reference_irradiance does with the cosine, plus the analytic lights exactly.
+    for (std::uint64_t i = 0; i < samples; ++i) {
+        Rng rng(key, i);
+        const double u1 = rng.next_float(), u2 = rng.next_float();
+        const Vec3d h = ggx::sample_visible_normal(wo, alpha, u1, u2);
+        const Vec3d wi = ggx::reflect(wo, h);
+        Vec3d e{};
+        const double w = ggx::albedo_weight(wo, wi, alpha);
+        if (w > 0) {
+            const Vec3f d = Vec3f(normalize(t * wi.x + b * wi.y + n * wi.z));
+            FirstHit hit;
+            const Vec3d L(integ.radiance(pf, d, rng, 0.0f, &hit));
+            const float pdf = float(ggx::reflected_pdf(wo, wi, alpha));
+            e = ggx::fresnel_schlick(f0, dot(wo, h)) * (L + Vec3d(hit.emitted) * double(power_heuristic(pdf, hit.light_pdf))) * w;
+        }
+        lights.clear();
+        integ.light_samples(pf, rng, lights);
+        for (const LightSample& ls : lights) {
+            const Vec3d l{dot(Vec3d(ls.wi), t), dot(Vec3d(ls.wi), b), dot(Vec3d(ls.wi), n)};
+            if (!(l.z > 0) || !ls.visible) continue;
+            const Vec3d F = ggx::fresnel_schlick(f0, dot(wo, ggx::half_vector(wo, l)));
+            const float pdf_lobe = float(ggx::reflected_pdf(wo, l, alpha));
+            e += F * Vec3d(ls.Le) * (ggx::brdf(wo, l, alpha) * l.z * double(power_heuristic(ls.pdf, pdf_lobe)) / double(ls.pdf));
+        }
+        direct.clear();
+        integ.direct_lights(pf, rng, direct);
+        for (const DirectLight& dl : direct) {
+            const Vec3d l{dot(Vec3d(dl.dir), t), dot(Vec3d(dl.dir), b), dot(Vec3d(dl.dir), n)};
+            if (!(l.z > 0)) continue;
+            const Vec3d F = ggx::fresnel_schlick(f0, dot(wo, ggx::half_vector(wo, l)));
+            e += F * Vec3d(dl.E) * (ggx::brdf(wo, l, alpha) * l.z);
+        }
+        if (!isfinite(e)) continue;
+        sum += e;
+        sum2 += e * e;
+    }
+    ReferenceResult res;
+    res.samples = samples;
+    const double inv = 1.0 / double(samples);
+    res.E = sum * inv;
+    for (int c = 0; c < 3; ++c) {
+        const double var = std::max(0.0, sum2[c] * inv - res.E[c] * res.E[c]) * double(samples) / std::max<double>(1, double(samples - 1));
         res.std_error[c] = std::sqrt(var * inv);
     }
     return res;

@@ -36,6 +36,7 @@ struct EvalSettings {
     std::uint64_t ref_samples = 4096; // reference samples per (point, normal)
     std::uint32_t bounces = 4;
     std::uint64_t seed = 1; // the point set and the reference's random numbers
+    bool irradiance_reference = true; // false: the points alone (EvalPoint::ref stays zero)
     // Called from one thread as the reference progresses: (lookups done, lookups in all).
     std::function<void(std::uint64_t, std::uint64_t)> progress;
 };
@@ -76,5 +77,29 @@ ErrorSample error_sample(const Vec3d& est_rgb, const Vec3d& ref_rgb, bool at_pro
 // 2|d|/(|est|+|ref|); max |d|; bias = mean(est)/mean(ref); and the bootstrap interval of rel_rmse,
 // resampling each drawn stratum's positions.
 ErrorFigures error_figures(const std::vector<ErrorSample>& s);
+
+// Glossy: at each evaluation point and normal, a virtual GGX surface seen from one view direction
+// (uniform over the normal's hemisphere, drawn from the seed), its outgoing radiance read from the
+// volume by every reconstruction (core/specular.hpp) against reference_specular.
+struct SpecularEvalSettings {
+    std::vector<float> roughness{0.3f, 0.6f, 1.0f};
+    Vec3f f0{1, 1, 1};               // a white metal: the lobe alone
+    std::uint64_t ref_samples = 1024; // reference samples per lookup and roughness
+};
+struct SpecularEvalPoint {
+    EvalPoint at;                 // position, normal, its place in the sample (ref unused)
+    Vec3d wo{};                   // unit view direction
+    std::vector<Vec3d> ref, ref_se; // per roughness
+};
+std::vector<SpecularEvalPoint> make_specular_points(const Scene& scene, const std::vector<EvalPoint>& pts, const SpecularEvalSettings& s,
+                                                    std::uint32_t bounces, std::uint64_t seed,
+                                                    const std::function<void(std::uint64_t, std::uint64_t)>& progress = {});
+struct SpecularRow {
+    float roughness = 0;
+    specular::Method method{};
+    ErrorFigures figures;
+};
+// Rows roughness by roughness, every method of each.
+std::vector<SpecularRow> measure_specular(const ProbeVolume& vol, const std::vector<SpecularEvalPoint>& pts, const SpecularEvalSettings& s);
 
 } // namespace tprobe

@@ -49,11 +49,6 @@ struct SpecularSettings {
     int views = 8;
     Vec3f f0{1, 1, 1}; // a white metal: the lobe alone
 };
-struct SpecularRow {
-    float roughness = 0;
-    specular::Method method{};
-    ErrorFigures figures;
-};
 // The stored representation a method reads (for its floats and bytes per probe).
 Basis specular_method_basis(specular::Method m);
 // Rows roughness by roughness, every method (core/specular.hpp) of each. The bootstrap interval
