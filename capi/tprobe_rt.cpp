@@ -234,6 +234,21 @@ size_t tprobe_rt_sample_many(const tprobe_rt_volume* v, const float* positions, 
                                            : v->volume.sample_many(positions, normals, count, rgb, o);
 }
 
+static_assert(TPROBE_RT_SPECULAR_COUNT == tprobe::specular::kMethodCount, "tprobe_rt_specular_method is specular::Method");
+
+int tprobe_rt_sample_specular(const tprobe_rt_volume* v, const float p[3], const float n[3], const float view[3], float roughness,
+                              const float f0[3], int32_t method, const tprobe_rt_options* options, float rgb[3]) {
+    if (!rgb) return 0;
+    rgb[0] = rgb[1] = rgb[2] = 0.0f;
+    if (!v || !p || !n || !view || !f0 || method < -1 || method >= TPROBE_RT_SPECULAR_COUNT) return 0;
+    rt::SampleOptions o = to_options(options);
+    o.specular = method;
+    return (v->kind == TPROBE_RT_KIND_ATLAS ? v->atlas.sample_specular(p, n, view, roughness, f0, rgb, o)
+                                            : v->volume.sample_specular(p, n, view, roughness, f0, rgb, o))
+               ? 1
+               : 0;
+}
+
 int tprobe_rt_sample_layered(const tprobe_rt_volume* v, const float p[3], const float n[3], const tprobe_rt_options* options,
                              const float* weights, int32_t weight_count, float rgb[3]) {
     if (!rgb) return 0;

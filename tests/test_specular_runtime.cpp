@@ -5,6 +5,8 @@
 #include <tprobe/eval/query.hpp>
 #include <tprobe/export.hpp>
 #include <tprobe/runtime/runtime.hpp>
+#include <tprobe/runtime/runtime_atlas.hpp>
+#include <tprobe/runtime/tprobe_rt.h>
 
 #include <catch2/catch.hpp>
 
@@ -115,4 +117,54 @@ TEST_CASE("specular runtime: bad arguments answer false and black", "[specular][
     REQUIRE(vol.sample_specular(p, n, view, 1.0f, f0, b));
     for (int c = 0; c < 3; ++c)
         CHECK(a[c] == b[c]);
+}
+
+TEST_CASE("specular runtime: the atlas and the C API answer as the .nvdb", "[specular][runtime][atlas][capi]") {
+    ExportOptions eo;
+    eo.half = true;
+    eo.sh1 = true;
+    eo.zonal = true;
+    eo.tl2 = true;
+    ExportStats es;
+    AtlasStats as;
+    const std::string nb = export_nanovdb_bytes(cornell(), eo, es), ab = export_atlas_bytes(cornell(), eo, as);
+    const rt::AlignedBytes nvdb(nb.data(), nb.size()), atlas_bytes(ab.data(), ab.size());
+    rt::Volume vol;
+    rt::Atlas atlas;
+    REQUIRE(vol.load(nvdb.data(), nvdb.size()) == rt::Status::ok);
+    REQUIRE(atlas.load(atlas_bytes.data(), atlas_bytes.size()) == rt::AtlasStatus::ok);
+    tprobe_rt_volume *cv = nullptr, *ca = nullptr;
+    REQUIRE(tprobe_rt_load_memory(nb.data(), nb.size(), &cv) == TPROBE_RT_OK);
+    REQUIRE(tprobe_rt_load_memory(ab.data(), ab.size(), &ca) == TPROBE_RT_OK);
+    std::mt19937 g(5);
+    std::uniform_real_distribution<float> u(-5, 560), un(-1, 1), ur(0, 1);
+    int answered = 0;
+    for (int i = 0; i < 400; ++i) {
+        const float p[3] = {u(g), u(g), u(g)}, n[3] = {un(g), un(g), un(g) + 0.01f}, view[3] = {un(g), un(g), un(g) + 0.01f};
+        const float roughness = ur(g), f0[3] = {ur(g), ur(g), ur(g)};
+        for (int m = -1; m < specular::kMethodCount; ++m) {
+            if (m == int(specular::Method::sh2)) continue; // the atlas holds no sh2 scalars
+            rt::SampleOptions o;
+            o.specular = m;
+            float a[3], b[3], c[3], d[3];
+            const bool ok = vol.sample_specular(p, n, view, roughness, f0, a, o);
+            REQUIRE(atlas.sample_specular(p, n, view, roughness, f0, b, o) == ok);
+            REQUIRE(tprobe_rt_sample_specular(cv, p, n, view, roughness, f0, m, nullptr, c) == int(ok));
+            REQUIRE(tprobe_rt_sample_specular(ca, p, n, view, roughness, f0, m, nullptr, d) == int(ok));
+            for (int k = 0; k < 3; ++k) {
+                REQUIRE(b[k] == a[k]); // the same blend of the same half values
+                REQUIRE(c[k] == a[k]);
+                REQUIRE(d[k] == a[k]);
+            }
+            answered += ok;
+        }
+    }
+    CHECK(answered > 1000);
+    float rgb[3] = {7, 7, 7};
+    const float p[3] = {278, 270, 280}, n[3] = {0, 1, 0}, view[3] = {0, 1, 1}, f0[3] = {1, 1, 1};
+    CHECK(tprobe_rt_sample_specular(cv, p, n, view, 0.5f, f0, TPROBE_RT_SPECULAR_COUNT, nullptr, rgb) == 0); // no such method
+    CHECK(rgb[0] == 0);
+    CHECK(tprobe_rt_sample_specular(cv, p, n, nullptr, 0.5f, f0, -1, nullptr, rgb) == 0);
+    tprobe_rt_free(cv);
+    tprobe_rt_free(ca);
 }

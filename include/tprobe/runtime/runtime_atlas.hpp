@@ -286,6 +286,10 @@ class Atlas {
     // AtlasPath::portable forces), the others through the sampler; every path gives sample()'s bits.
     std::size_t sample_many(const float* positions, const float* normals, std::size_t count, float* rgb,
                             const SampleOptions& o = SampleOptions{}, AtlasPath path = AtlasPath::best) const;
+    // rt::Volume::sample_specular on the atlas: the glossy lobe's outgoing radiance from the same
+    // blend (the atlas stores no sh2 scalars: its best is tl2, then tz, then hallucinated).
+    bool sample_specular(const float p[3], const float n[3], const float view[3], float roughness, const float f0[3], float rgb[3],
+                         const SampleOptions& o = SampleOptions{}) const;
 
     // The hardware-filtered lookup of runtime_atlas.glsl (tprobe_atlas_sample_filtered) on the CPU:
     // in the finest level whose indirection has a brick at the point's biased cell, the trilinear
@@ -885,6 +889,50 @@ inline bool Atlas::sample_cells(const float p_in[3], const float n_in[3], float 
 inline bool Atlas::sample(const float p[3], const float n[3], float rgb[3], const SampleOptions& o) const {
     AtlasCell cell;
     return sample_cells(p, n, rgb, o, &cell, false);
+}
+
+inline bool Atlas::sample_specular(const float p_in[3], const float n_in[3], const float view[3], float roughness, const float f0[3],
+                                   float rgb[3], const SampleOptions& o) const {
+    rgb[0] = rgb[1] = rgb[2] = 0.0f;
+    if (!loaded_ || !detail::lookup_input_ok(p_in, n_in) || !detail::specular_input_ok(view, roughness, f0) ||
+        !detail::layer_weights_ok(o, layer_count()))
+        return false;
+    const Vec3f n = normalize(Vec3f{n_in[0], n_in[1], n_in[2]}), wo = normalize(Vec3f{view[0], view[1], view[2]});
+    const Vec3f surface{p_in[0], p_in[1], p_in[2]};
+    const specular::Lobe lobe{detail::clamp01(roughness), {detail::clamp01(f0[0]), detail::clamp01(f0[1]), detail::clamp01(f0[2])}};
+    detail::LayerBlend storage;
+    const detail::LayerBlend* blend = blend_of(o, storage);
+    const specular::Method m = detail::specular_method(o, has_sh1(), has_zonal(), has_tl2(), false);
+    AtlasCell cell;
+    auto level = [&](int l, LookupWeights& lw) { return sample_level(l, surface, n, o, cell, false, lw); };
+    if (m == specular::Method::tl2) {
+        float ycc[3][9];
+        if (!detail::blend_coefficients_ycc(
+                levels_, level,
+                [&](int, std::uint32_t id, float c[3][9]) {
+                    read_tl2_blend(id - 8, blend, c);
+                    return true;
+                },
+                ycc))
+            return false;
+        const Vec3f e = specular::shade_ycc_linear(ycc, n, wo, lobe);
+        rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
+        return true;
+    }
+    const bool want_sh = m == specular::Method::sh1_dominant || m == specular::Method::sh1_linear, want_zonal = m == specular::Method::tz;
+    TVectorf t;
+    float zonal, total, remaining;
+    SHL1RGB<float> sh;
+    if (!detail::blend_records(
+            levels_, want_sh, want_zonal, level,
+            [&](int, std::uint32_t id, TVectorf& pt, SHL1RGB<float>* ps, float* pz) {
+                read_texel_blend(id - 8, blend, pt, ps, pz);
+                return true;
+            },
+            t, zonal, sh, total, remaining))
+        return false;
+    detail::shade_specular_records(m, t, zonal, sh, total, remaining, n, wo, lobe, rgb);
+    return true;
 }
 
 inline std::size_t Atlas::sample_many(const float* positions, const float* normals, std::size_t count, float* rgb, const SampleOptions& o,

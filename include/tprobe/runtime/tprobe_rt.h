@@ -129,6 +129,26 @@ TPROBE_RT_API int tprobe_rt_sample_layered(const tprobe_rt_volume* volume, const
 TPROBE_RT_API size_t tprobe_rt_sample_many_layered(const tprobe_rt_volume* volume, const float* positions, const float* normals,
                                                    size_t count, const tprobe_rt_options* options, const float* weights,
                                                    int32_t weight_count, float* rgb);
+/* The GGX lobe's outgoing radiance (W m^-2 sr^-1) towards `view` (from the point to the eye; need
+ * not be unit) with perceptual roughness and F0 per channel (both clamped to [0, 1]), from the
+ * probes blended as tprobe_rt_sample blends them (rt::Volume::sample_specular, docs/specular.md).
+ * method: -1 the most accurate the file stores, else a TPROBE_RT_SPECULAR_* value (a method whose
+ * part the file lacks reconstructs as TPROBE_RT_SPECULAR_HALLUCINATED). 0 and black where
+ * tprobe_rt_sample has no answer and for a zero or non-finite view, roughness or F0. */
+typedef enum tprobe_rt_specular_method {
+    TPROBE_RT_SPECULAR_TVECTOR = 0,        /* the T-vector document's rule */
+    TPROBE_RT_SPECULAR_TVECTOR_LINEAR = 1, /* the T-vector as luma SH L1, convolved */
+    TPROBE_RT_SPECULAR_HALLUCINATED = 2,   /* the same with ZH3's predicted zonal term */
+    TPROBE_RT_SPECULAR_TZ = 3,             /* the same with the stored zonal scalar */
+    TPROBE_RT_SPECULAR_TL2 = 4,            /* tl2's SH L2, convolved */
+    TPROBE_RT_SPECULAR_SH1_DOMINANT = 5,   /* SH L1 by its dominant direction */
+    TPROBE_RT_SPECULAR_SH1_LINEAR = 6,     /* SH L1, convolved */
+    TPROBE_RT_SPECULAR_SH2 = 7,            /* SH L2 (the sh2 scalars), convolved */
+    TPROBE_RT_SPECULAR_COUNT = 8
+} tprobe_rt_specular_method;
+TPROBE_RT_API int tprobe_rt_sample_specular(const tprobe_rt_volume* volume, const float p[3], const float n[3], const float view[3],
+                                            float roughness, const float f0[3], int32_t method, const tprobe_rt_options* options,
+                                            float rgb[3]);
 
 #ifdef __cplusplus
 }
