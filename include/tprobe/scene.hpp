@@ -112,7 +112,7 @@ struct Scene {
     std::vector<std::string> light_groups;
     ProbeSettings probes;
     BakeSettings bake;
-    std::uint64_t hash = 0;         // FNV-1a over the scene file and every file it references
+    std::uint64_t hash = 0;         // FNV-1a over the scene file and every file it references, then each glossy material's lobe
     std::vector<std::string> files; // every file the scene file pulled in (meshes, textures, maps)
 
     std::size_t triangle_count() const { return indices.size() / 3; }

@@ -148,8 +148,9 @@ tinygltf::Value rgb_value(const Vec3f& v) {
 tinygltf::Value specular_extension(const Vec3f& f0) {
     const double r = (1.5 - 1) / (1.5 + 1), base = r * r;
     return tinygltf::Value(tinygltf::Value::Object{
-        {"specularColorFactor", tinygltf::Value(tinygltf::Value::Array{tinygltf::Value(double(f0.x) / base), tinygltf::Value(double(f0.y) / base),
-                                                                       tinygltf::Value(double(f0.z) / base)})}});
+        {"specularColorFactor",
+         tinygltf::Value(tinygltf::Value::Array{tinygltf::Value(double(f0.x) / base), tinygltf::Value(double(f0.y) / base),
+                                                tinygltf::Value(double(f0.z) / base)})}});
 }
 
 tinygltf::Material make_material(const Material& m, int texture) {

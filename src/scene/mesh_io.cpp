@@ -77,6 +77,7 @@ std::vector<std::string> check_obj_vertices(const std::string& path) {
             c = end;
         }
     }
+    return mtls;
 }
 
 namespace {
@@ -491,7 +492,8 @@ void append_gltf(GeometryBuilder& g, const std::string& path, const Mat4& xf, in
                             "largest radiance a probe stores (1e12 W m^-2 sr^-1)");
             m.two_sided = gm.doubleSided;
             const std::size_t index = std::size_t(&gm - model.materials.data());
-            set_gltf_specular(m, gm, path + ": " + (m.name.empty() ? "materials[" + std::to_string(index) + "]" : "material '" + m.name + "'") + ": ");
+            set_gltf_specular(
+                m, gm, path + ": " + (m.name.empty() ? "materials[" + std::to_string(index) + "]" : "material '" + m.name + "'") + ": ");
             const int ti = gm.pbrMetallicRoughness.baseColorTexture.index;
             if (ti >= 0 && size_t(ti) < model.textures.size()) {
                 const int src = model.textures[size_t(ti)].source;
