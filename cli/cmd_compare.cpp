@@ -103,11 +103,12 @@ reference that draws the lobe's visible normals (--ref-samples per lookup and ro
                     std::fprintf(stderr, "warning: %s\n", w.c_str());
                 if (glossy) {
                     if (c->format == "md")
-                        std::printf("%zu lookups (%zu points drawn with seed %llu x %d normals, one view each), reference %llu samples each "
-                                    "(luma of the lobe's RGB outgoing radiance); [lo, hi]: the relative RMSE's 95%% bootstrap interval over "
-                                    "the points\n\n",
-                                    spts.size(), pts.empty() ? std::size_t(0) : std::size_t(pts.back().position + 1),
-                                    (unsigned long long)es.seed, es.normals, (unsigned long long)spec.ref_samples);
+                        std::printf(
+                            "%zu lookups (%zu points drawn with seed %llu x %d normals, one view each), reference %llu samples each "
+                            "(luma of the lobe's RGB outgoing radiance); [lo, hi]: the relative RMSE's 95%% bootstrap interval over "
+                            "the points\n\n",
+                            spts.size(), pts.empty() ? std::size_t(0) : std::size_t(pts.back().position + 1), (unsigned long long)es.seed,
+                            es.normals, (unsigned long long)spec.ref_samples);
                     std::vector<SpecularTableRow> rows;
                     for (const auto& v : vols)
                         for (const SpecularRow& r : measure_specular(*v.second, spts, spec))

@@ -56,7 +56,8 @@ of the lobe times the map; every glossy reconstruction (docs/specular.md) is jud
     add_threads_option(cmd, common.threads);
     return {cmd, [c] {
                 if (c->f0.size() == 2) throw Error("compare-env: --f0 takes one value or three (R G B), not two");
-                if (!c->f0.empty()) c->spec.f0 = c->f0.size() == 1 ? Vec3f{c->f0[0], c->f0[0], c->f0[0]} : Vec3f{c->f0[0], c->f0[1], c->f0[2]};
+                if (!c->f0.empty())
+                    c->spec.f0 = c->f0.size() == 1 ? Vec3f{c->f0[0], c->f0[0], c->f0[0]} : Vec3f{c->f0[0], c->f0[1], c->f0[2]};
                 if (!c->specular.empty()) c->spec.roughness = c->specular;
                 std::vector<TableRow> rows;
                 std::vector<SpecularTableRow> spec_rows;
@@ -69,9 +70,8 @@ of the lobe times the map; every glossy reconstruction (docs/specular.md) is jud
                     const EnvProbe probe = make_env_probe(env, c->ecs);
                     const std::string name = path.substr(path.find_last_of('/') + 1);
                     if (c->format == "md")
-                        std::printf("%s: %dx%d pixels, r = |v|/Y = %.4f, %s, %d normals%s\n", name.c_str(), env.map->width,
-                                    env.map->height, probe.r,
-                                    c->ecs.rays ? (std::to_string(c->ecs.rays) + " Monte Carlo rays").c_str() : "exact projection",
+                        std::printf("%s: %dx%d pixels, r = |v|/Y = %.4f, %s, %d normals%s\n", name.c_str(), env.map->width, env.map->height,
+                                    probe.r, c->ecs.rays ? (std::to_string(c->ecs.rays) + " Monte Carlo rays").c_str() : "exact projection",
                                     c->ecs.normals, c->specular.empty() ? "" : (" x " + std::to_string(c->spec.views) + " views").c_str());
                     if (!c->specular.empty()) {
                         for (const SpecularRow& row : compare_env_specular(env, probe, c->spec))

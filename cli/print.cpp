@@ -216,7 +216,9 @@ void print_specular_table(const std::vector<SpecularTableRow>& rows, const std::
         return;
     }
     if (format == "md") {
-        std::printf("| %s | roughness | method | floats/probe | rel. RMSE [95%% interval] | sMAPE | bias | RGB rel. RMSE | colour error (deg) |\n", label);
+        std::printf(
+            "| %s | roughness | method | floats/probe | rel. RMSE [95%% interval] | sMAPE | bias | RGB rel. RMSE | colour error (deg) |\n",
+            label);
         std::printf("| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
     } else {
         std::printf("%s,roughness,method,floats,rmse,rel_rmse,rel_rmse_lo,rel_rmse_hi,smape,max_err,bias,rgb_rel_rmse,colour_deg\n", label);
@@ -225,12 +227,13 @@ void print_specular_table(const std::vector<SpecularTableRow>& rows, const std::
         const ErrorFigures& f = r.f;
         const char* name = specular::kMethodNames[int(r.method)];
         if (format == "md")
-            std::printf("| %s | %.2f | %s | %d | %.4f [%.4f, %.4f] | %.4f | %.4f | %.4f | %.2f |\n", r.label.c_str(), double(r.roughness), name,
-                        basis_floats(r.stored), f.rel_rmse, f.rel_rmse_lo, f.rel_rmse_hi, f.smape, f.bias, f.rgb_rel_rmse, f.colour_deg);
+            std::printf("| %s | %.2f | %s | %d | %.4f [%.4f, %.4f] | %.4f | %.4f | %.4f | %.2f |\n", r.label.c_str(), double(r.roughness),
+                        name, basis_floats(r.stored), f.rel_rmse, f.rel_rmse_lo, f.rel_rmse_hi, f.smape, f.bias, f.rgb_rel_rmse,
+                        f.colour_deg);
         else
             std::printf("%s,%g,%s,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g\n", r.label.c_str(), double(r.roughness), name,
-                        basis_floats(r.stored), f.rmse, f.rel_rmse, f.rel_rmse_lo, f.rel_rmse_hi, f.smape, f.max_err, f.bias, f.rgb_rel_rmse,
-                        f.colour_deg);
+                        basis_floats(r.stored), f.rmse, f.rel_rmse, f.rel_rmse_lo, f.rel_rmse_hi, f.smape, f.max_err, f.bias,
+                        f.rgb_rel_rmse, f.colour_deg);
     }
 }
 

@@ -72,7 +72,8 @@ TEST_CASE("glossy transport: the white furnace of the GGX lobe and of the coated
             {
                 // A dielectric: the Lambertian term under its coat plus the lobe with F0 = 0.04.
                 const double rho = 0.5, f0 = 0.04;
-                const Estimate d = floor_radiance(glossy_floor(float(r), 0, {0.5f, 0.5f, 0.5f}, {0.04f, 0.04f, 0.04f}), theta_deg * kPi / 180, 4000);
+                const Estimate d =
+                    floor_radiance(glossy_floor(float(r), 0, {0.5f, 0.5f, 0.5f}, {0.04f, 0.04f, 0.04f}), theta_deg * kPi / 180, 4000);
                 const double want = rho * (1 - f0 * e.diffuse_a - e.diffuse_b) + f0 * e.a.m0 + e.b.m0;
                 CHECK(d.mean.y == Approx(want).margin(4 * d.std_error.y + 1e-3));
             }
@@ -119,7 +120,8 @@ TEST_CASE("glossy transport: a GGX floor under a lat-long map matches the map's 
                 }
             }
             const Estimate got = floor_radiance(s, theta, 40000);
-            INFO("roughness " << r << " view " << theta_deg << " deg: want " << want.y << " got " << got.mean.y << " +- " << got.std_error.y);
+            INFO("roughness " << r << " view " << theta_deg << " deg: want " << want.y << " got " << got.mean.y << " +- "
+                              << got.std_error.y);
             for (int c = 0; c < 3; ++c)
                 CHECK(got.mean[c] == Approx(want[c]).margin(4 * got.std_error[c] + 2e-3 * want[c]));
         }

@@ -12,7 +12,8 @@ namespace {
 
 // int L(w) f(wo, w) max(n.w, 0) dw with F0 per channel, by 256 x 256 stratified visible normals in
 // the frame of n (L takes world directions).
-template <typename Radiance> Vec3d brute_force(const Radiance& L, const Vec3d& n, const Vec3d& wo_world, double roughness, const Vec3d& f0) {
+template <typename Radiance>
+Vec3d brute_force(const Radiance& L, const Vec3d& n, const Vec3d& wo_world, double roughness, const Vec3d& f0) {
     Vec3d t, b;
     orthonormal_basis(n, t, b);
     const Vec3d wo{dot(wo_world, t), dot(wo_world, b), dot(wo_world, n)};

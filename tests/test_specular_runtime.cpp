@@ -91,11 +91,11 @@ TEST_CASE("specular runtime: bad arguments answer false and black", "[specular][
     REQUIRE(vol.sample_specular(p, n, view, 0.5f, f0, rgb));
     CHECK(rgb[0] + rgb[1] + rgb[2] > 0);
     const float zero[3] = {0, 0, 0}, nan3[3] = {NAN, 0, 1}, inf_f0[3] = {1, INFINITY, 1};
-    for (const auto& call : {+[](const rt::Volume& v, float out[3]) {
+    for (const auto& call : {+[](const rt::Volume&v, float out[3]) {
                                  const float pp[3] = {278, 270, 280}, nn[3] = {0, 1, 0}, ff[3] = {1, 1, 1}, zz[3] = {0, 0, 0};
                                  return v.sample_specular(pp, nn, zz, 0.5f, ff, out);
                              },
-                             +[](const rt::Volume& v, float out[3]) {
+                             +[](const rt::Volume&v, float out[3]) {
                                  const float pp[3] = {278, 270, 280}, nn[3] = {0, 1, 0}, ff[3] = {1, 1, 1}, vv[3] = {0, 1, 1};
                                  return v.sample_specular(pp, nn, vv, NAN, ff, out);
                              }}) {

@@ -29,9 +29,9 @@ struct Material {
     //     f = (1 - metallic) (1 - F_d(wo.h)) albedo / pi + F(wo.h) D G2 / (4 |n.wo| |n.wi|),
     // F_d the dielectric's own Fresnel (F0 = f0): reciprocal, as glTF's fresnel_mix.
     bool specular = false;
-    float roughness = 1.0f;           // perceptual, in [0, 1]: alpha = roughness^2
-    float metallic = 0.0f;            // in [0, 1]
-    Vec3f f0{0.04f, 0.04f, 0.04f};    // the dielectric's reflectance at normal incidence (IOR 1.5)
+    float roughness = 1.0f;        // perceptual, in [0, 1]: alpha = roughness^2
+    float metallic = 0.0f;         // in [0, 1]
+    Vec3f f0{0.04f, 0.04f, 0.04f}; // the dielectric's reflectance at normal incidence (IOR 1.5)
 };
 
 enum class LightType { directional, point, spot };

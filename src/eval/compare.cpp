@@ -159,8 +159,8 @@ std::vector<SpecularEvalPoint> make_specular_points(const Scene& scene, const st
     std::mutex report;
     tbb::parallel_for(std::size_t(0), out.size(), [&](std::size_t i) {
         for (std::size_t r = 0; r < s.roughness.size(); ++r) {
-            const ReferenceResult ref = reference_specular(ctx, out[i].at.p, out[i].at.n, out[i].wo, s.roughness[r], Vec3d(s.f0), s.ref_samples,
-                                                           hash_combine(seed, i * 64 + r));
+            const ReferenceResult ref = reference_specular(ctx, out[i].at.p, out[i].at.n, out[i].wo, s.roughness[r], Vec3d(s.f0),
+                                                           s.ref_samples, hash_combine(seed, i * 64 + r));
             out[i].ref[r] = ref.E;
             out[i].ref_se[r] = ref.std_error;
         }
@@ -173,7 +173,8 @@ std::vector<SpecularEvalPoint> make_specular_points(const Scene& scene, const st
     return out;
 }
 
-std::vector<SpecularRow> measure_specular(const ProbeVolume& vol, const std::vector<SpecularEvalPoint>& pts, const SpecularEvalSettings& s) {
+std::vector<SpecularRow> measure_specular(const ProbeVolume& vol, const std::vector<SpecularEvalPoint>& pts,
+                                          const SpecularEvalSettings& s) {
     std::vector<SpecularRow> rows;
     for (std::size_t r = 0; r < s.roughness.size(); ++r) {
         const specular::Lobe lobe{s.roughness[r], s.f0};

@@ -190,7 +190,8 @@ std::vector<SpecularRow> compare_env_specular(const Environment& env, const EnvP
             std::vector<ErrorSample> e(normals * views);
             for (std::size_t k = 0; k < normals; ++k)
                 for (std::size_t v = 0; v < views; ++v) {
-                    const Vec3f est = evaluate_specular(probe.probe, specular::Method(m), Vec3f(probe.normals[k]), Vec3f(wo[k * views + v]), lobe);
+                    const Vec3f est =
+                        evaluate_specular(probe.probe, specular::Method(m), Vec3f(probe.normals[k]), Vec3f(wo[k * views + v]), lobe);
                     e[k * views + v] = error_sample(Vec3d(est), ref[(k * views + v) * nr + r], true, std::uint32_t(k), 1.0, 1);
                 }
             rows.push_back({s.roughness[r], specular::Method(m), error_figures(e)});

@@ -40,7 +40,9 @@ class GlossyBsdf {
         if (!(dif > 0)) p_spec_ = 1.0f;
     }
     // Nothing to reflect: the path ends.
-    bool black() const { return !(std::max(diffuse_.x, std::max(diffuse_.y, diffuse_.z)) > 0) && !(std::max(f0_.x, std::max(f0_.y, f0_.z)) > 0); }
+    bool black() const {
+        return !(std::max(diffuse_.x, std::max(diffuse_.y, diffuse_.z)) > 0) && !(std::max(f0_.x, std::max(f0_.y, f0_.z)) > 0);
+    }
     // f(wo, wi) max(n.wi, 0) for unit world wi, and the density sample() draws wi with.
     Vec3f eval(const Vec3f& wi_world, float& pdf) const {
         const Vec3f wi = local(wi_world);

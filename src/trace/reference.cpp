@@ -1,6 +1,6 @@
 #include "tprobe/reference.hpp"
-#include "tprobe/error.hpp"
 #include "tprobe/core/ggx.hpp"
+#include "tprobe/error.hpp"
 #include "tprobe/limits.hpp"
 #include "trace/integrator.hpp"
 #include "trace/tracer.hpp"

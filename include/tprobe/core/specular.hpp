@@ -51,7 +51,8 @@ enum class Method : int {
     sh2,            // SH L2 convolved with the lobe
 };
 constexpr int kMethodCount = 8;
-inline constexpr const char* kMethodNames[kMethodCount] = {"tvector", "tvector-linear", "hallucinated", "tz", "tl2", "sh1-dominant", "sh1-linear", "sh2"};
+inline constexpr const char* kMethodNames[kMethodCount] = {"tvector", "tvector-linear", "hallucinated", "tz",
+                                                           "tl2",     "sh1-dominant",   "sh1-linear",   "sh2"};
 
 // One half of the lobe's moments (T_a or T_b) in the shading frame; q is m2's traceless part
 // (q_zz = -q_xx - q_yy).
@@ -62,8 +63,8 @@ struct TableEntry {
     Moments a, b;
     float diffuse_a = 0, diffuse_b = 0; // (1/pi) int (1 - m) n.w dw and (1/pi) int m n.w dw
 };
-constexpr int kTableSize = 32;          // nodes in n.wo and in roughness, at cell centres (i + 1/2)/32
-constexpr int kTableSamples = 64;       // per axis: 64 x 64 stratified visible normals per node
+constexpr int kTableSize = 32;             // nodes in n.wo and in roughness, at cell centres (i + 1/2)/32
+constexpr int kTableSamples = 64;          // per axis: 64 x 64 stratified visible normals per node
 constexpr float kMinCosView = 1.0f / 4096; // n.wo below this (a view at or past the horizon) is taken as this
 
 // The lobe's moments at one (n.wo, roughness) by stratified sampling of the visible normals
@@ -95,8 +96,8 @@ inline TableEntry table_entry(double nv, double roughness, int samples = kTableS
     const double inv = 1.0 / (double(samples) * samples);
     auto moments = [&](const double s[7]) {
         const double tr = (s[3] + s[4] + s[5]) / 3;
-        return Moments{float(s[0] * inv), float(s[1] * inv), float(s[2] * inv), float((s[3] - tr) * inv), float((s[4] - tr) * inv),
-                       float(s[6] * inv)};
+        return Moments{float(s[0] * inv),        float(s[1] * inv),        float(s[2] * inv),
+                       float((s[3] - tr) * inv), float((s[4] - tr) * inv), float(s[6] * inv)};
     };
     return {moments(a), moments(b), float(da * inv), float(db * inv)};
 }
@@ -131,7 +132,8 @@ inline TableEntry lookup(float nv, float roughness) {
     axis(roughness != roughness ? 1.0f : roughness, j, fj); // NaN roughness reads as 1
     const float w[4] = {(1 - fi) * (1 - fj), fi * (1 - fj), (1 - fi) * fj, fi * fj};
     const TableEntry* e[4] = {&t[std::size_t(j) * kTableSize + std::size_t(i)], &t[std::size_t(j) * kTableSize + std::size_t(i + 1)],
-                              &t[std::size_t(j + 1) * kTableSize + std::size_t(i)], &t[std::size_t(j + 1) * kTableSize + std::size_t(i + 1)]};
+                              &t[std::size_t(j + 1) * kTableSize + std::size_t(i)],
+                              &t[std::size_t(j + 1) * kTableSize + std::size_t(i + 1)]};
     TableEntry r;
     auto mix = [&](Moments TableEntry::*part, Moments& out) {
         for (int k = 0; k < 4; ++k) {

@@ -35,7 +35,7 @@ struct EvalSettings {
     int normals = 6;                  // spherical Fibonacci normals per point
     std::uint64_t ref_samples = 4096; // reference samples per (point, normal)
     std::uint32_t bounces = 4;
-    std::uint64_t seed = 1; // the point set and the reference's random numbers
+    std::uint64_t seed = 1;           // the point set and the reference's random numbers
     bool irradiance_reference = true; // false: the points alone (EvalPoint::ref stays zero)
     // Called from one thread as the reference progresses: (lookups done, lookups in all).
     std::function<void(std::uint64_t, std::uint64_t)> progress;
@@ -83,12 +83,12 @@ ErrorFigures error_figures(const std::vector<ErrorSample>& s);
 // volume by every reconstruction (core/specular.hpp) against reference_specular.
 struct SpecularEvalSettings {
     std::vector<float> roughness{0.3f, 0.6f, 1.0f};
-    Vec3f f0{1, 1, 1};               // a white metal: the lobe alone
+    Vec3f f0{1, 1, 1};                // a white metal: the lobe alone
     std::uint64_t ref_samples = 1024; // reference samples per lookup and roughness
 };
 struct SpecularEvalPoint {
-    EvalPoint at;                 // position, normal, its place in the sample (ref unused)
-    Vec3d wo{};                   // unit view direction
+    EvalPoint at;                   // position, normal, its place in the sample (ref unused)
+    Vec3d wo{};                     // unit view direction
     std::vector<Vec3d> ref, ref_se; // per roughness
 };
 std::vector<SpecularEvalPoint> make_specular_points(const Scene& scene, const std::vector<EvalPoint>& pts, const SpecularEvalSettings& s,

@@ -597,9 +597,9 @@ inline specular::Method specular_method(const SampleOptions& o, bool has_sh1, bo
         return has_sh2 ? Method::sh2 : has_tl2 ? Method::tl2 : has_zonal ? Method::tz : Method::hallucinated;
     }
     const Method m = Method(o.specular);
-    const bool stored = m == Method::tz ? has_zonal
-                        : m == Method::tl2 ? has_tl2
-                        : m == Method::sh2 ? has_sh2
+    const bool stored = m == Method::tz                                          ? has_zonal
+                        : m == Method::tl2                                       ? has_tl2
+                        : m == Method::sh2                                       ? has_sh2
                         : (m == Method::sh1_dominant || m == Method::sh1_linear) ? has_sh1
                                                                                  : true;
     return stored ? m : Method::hallucinated;
