@@ -86,7 +86,7 @@ set(TPROBE_RUNTIME_HEADERS
   include/tprobe/runtime/runtime_common.hpp include/tprobe/runtime/runtime_atlas.hpp include/tprobe/runtime/runtime_atlas_lanes.hpp
   include/tprobe/runtime/runtime_atlas_lanes_body.hpp
   include/tprobe/runtime/runtime_atlas_filtered.hpp
-  include/tprobe/runtime/runtime_atlas.glsl include/tprobe/runtime/runtime.hlsl include/tprobe/runtime/runtime_atlas.hlsl
+  include/tprobe/runtime/runtime_atlas.glsl include/tprobe/runtime/runtime_specular.glsl include/tprobe/runtime/runtime.hlsl include/tprobe/runtime/runtime_atlas.hlsl
   include/tprobe/runtime/runtime_glsl_names.hlsl include/tprobe/runtime/tprobe_rt.h)
 set(TPROBE_PUBLIC_HEADERS
   include/tprobe/bake.hpp include/tprobe/denoise.hpp

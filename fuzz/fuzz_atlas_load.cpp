@@ -35,6 +35,12 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
             float rgb[3], rgb2[3];
             atlas.sample(ps[i], n, rgb, o);
             sampler.sample(ps[i], n, rgb2, o);
+            // The glossy lookup, every method in turn.
+            const float view[3] = {0.3f, 1.0f, -0.2f}, f0[3] = {1.0f, 0.8f, 0.5f};
+            tprobe::rt::SampleOptions glossy = o;
+            glossy.specular = i % (tprobe::specular::kMethodCount + 1) - 1;
+            float spec[3];
+            atlas.sample_specular(ps[i], n, view, float(i) / 31.0f, f0, spec, glossy);
             for (int a = 0; a < 3; ++a)
                 if (!(rgb[a] == many[i][a]) && !(rgb[a] != rgb[a] && many[i][a] != many[i][a]))
                     __builtin_trap(); // the lanes' bits are sample()'s

@@ -24,6 +24,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         float rgb[3];
         vol.sample(p, n, rgb);
         if (vol.layer_count()) vol.sample(p, n, rgb, weighted);
+        // The glossy lookup, every method (each reads its own part of the record).
+        const float view[3] = {0.3f, 1.0f, -0.2f}, f0[3] = {1.0f, 0.8f, 0.5f};
+        tprobe::rt::SampleOptions glossy = i % 2 ? weighted : tprobe::rt::SampleOptions{};
+        glossy.specular = i % (tprobe::specular::kMethodCount + 1) - 1;
+        vol.sample_specular(p, n, view, float(i) / 15.0f, f0, rgb, glossy);
     }
     // With sky visibility: relit under twice its own sky (every record and layer rewritten), and
     // the result loads and samples.

@@ -115,6 +115,19 @@ struct Mutation {
     const char* wrong;
 };
 
+// Plants `m` as mutant k in `text`: its context found exactly once there, its first `right` in
+// the context replaced by TPROBE_MUTANT(ku, wrong, right). False (text unchanged) where the
+// context is missing, repeated, or lacks `right`.
+inline bool plant_mutation(std::string& text, const Mutation& m, int k) {
+    const std::string context = m.context;
+    if (count_of(text, context) != 1) return false;
+    const std::size_t at = text.find(context), in = context.find(m.right);
+    if (in == std::string::npos) return false;
+    text.replace(at + in, std::strlen(m.right),
+                 "TPROBE_MUTANT(" + std::to_string(k) + "u, " + std::string(m.wrong) + ", " + std::string(m.right) + ")");
+    return true;
+}
+
 // The mutation test's verdict: runs[0] is the shader copied as it is, runs[k] the copy with
 // mutations[k - 1] (each with a `what`); every run has `all` with values, beyond, max_abs_l,
 // worst_excess and worst. Prints a line per copy; the unmutated copy must pass the bound and every

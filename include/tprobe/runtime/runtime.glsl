@@ -6,6 +6,7 @@
 //     #define PNANOVDB_GLSL
 //     layout(std430, binding = 0) readonly buffer TprobeGrid { uint pnanovdb_buf_data[]; };
 //     #include "PNanoVDB.h"
+// The glossy lookup (rt::Volume::sample_specular) is runtime_specular.glsl, included after this file.
 #ifndef TPROBE_RUNTIME_GLSL
 #define TPROBE_RUNTIME_GLSL
 
@@ -558,27 +559,24 @@ vec3 tprobe_sh2_irradiance(float T[TPROBE_SCALARS], vec3 n) {
     return vec3(e.x > 0.0 ? e.x : 0.0, e.y > 0.0 ? e.y : 0.0, e.z > 0.0 ? e.z : 0.0);
 }
 
-// RGB irradiance (W m^-2) at world position pos for unit normal n; black where no valid probe.
-// normal_bias in spacings (runtime.hpp default 0.25), backface_floor default 0.2; visibility (default
-// true) with visibility_start 0.02 and visibility_end 0.06 spacings (visibility.hpp). Levels are
-// blended as runtime.hpp's Volume::sample does: finest first, each by its share (tprobe_level_share)
-// of what the finer ones left, the coarsest taking the rest. As rt::SampleOptions: decode -1 for the
-// volume's own, else a tprobe::Decode value (`tz` on a volume without the zonal scalar decodes as
-// `hallucinated`, and so do `tl2` on a volume without the tl2 bytes and `sh2` on a volume without
-// the sh2 scalars); use_sh1 evaluates SH L1
-// (linear) where the volume stores it. layer_weight_count 0 reads the stored lighting; else, as
-// SampleOptions::layer_weights, layer g's light counts layer_weights[g] times (blended before the
-// decode), and a count other than the file's layers or a weight not finite answers black.
-vec3 tprobe_sample_layered(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool backface_weight, float backface_floor,
-                           bool visibility, float visibility_start, float visibility_end, int decode, bool use_sh1,
-                           float layer_weights[TPROBE_MAX_LAYERS], int layer_weight_count) {
+// The blend of a lookup (runtime.hpp's blend_records and blend_coefficients_ycc): the probes
+// around pos, levels blended as runtime.hpp's Volume::sample does (finest first, each by its share,
+// tprobe_level_share, of what the finer ones left, the coarsest taking the rest), into the lookup
+// scalars T (slots as TPROBE_SCALARS says), divided by the total weight. The T-vector is always
+// read; want_sh (SH L1, slots 7-18), want_zonal (slot 6), want_tl2 or want_sh2 (slots 19-39, at
+// most one of the two) read the rest, and must only be set where the file's channels hold them.
+// Layer weights as tprobe_sample_layered's. False (and T zero) where no probe was blended or the
+// layer weights are refused.
+bool tprobe_blend_layered(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool backface_weight, float backface_floor,
+                          bool visibility, float visibility_start, float visibility_end, bool want_sh, bool want_zonal, bool want_tl2,
+                          bool want_sh2, float layer_weights[TPROBE_MAX_LAYERS], int layer_weight_count, out float T[TPROBE_SCALARS]) {
+    for (int k = 0; k < TPROBE_SCALARS; ++k) T[k] = 0.0;
     pnanovdb_grid_handle_t grid;
     grid.address = pnanovdb_address_null();
     pnanovdb_address_t pl = tprobe_payload_address(buf, grid);
     uint count = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_PROBE_COUNT));
     uint prec = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_PRECISION));
     uint channels = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_CHANNELS));
-    uint dec = decode >= 0 && decode < TPROBE_DECODE_COUNT ? uint(decode) : tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_DECODE));
     float inv_exposure = 1.0 / tprobe_read_f32(buf, pnanovdb_address_offset(pl, TPROBE_PL_EXPOSURE));
     float h = tprobe_read_f32(buf, pnanovdb_address_offset(pl, TPROBE_PL_SPACING));
     uint stride = tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_STRIDE));
@@ -595,30 +593,22 @@ vec3 tprobe_sample_layered(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bi
     if (layer_weight_count != 0) {
         pnanovdb_address_t table = pnanovdb_address_offset_product(records, stride, count);
         uint stored = (channels & TPROBE_CHANNEL_LAYERS) != 0u ? tprobe_read_u32(buf, pnanovdb_address_offset(table, TPROBE_LT_COUNT)) : 0u;
-        if (layer_weight_count < 0 || uint(layer_weight_count) != stored || stored > uint(TPROBE_MAX_LAYERS)) return vec3(0.0);
+        if (layer_weight_count < 0 || uint(layer_weight_count) != stored || stored > uint(TPROBE_MAX_LAYERS)) return false;
         layers.count = stored;
         layers.stride = tprobe_read_u32(buf, pnanovdb_address_offset(table, TPROBE_LT_STRIDE));
         layers.first = pnanovdb_address_offset(table, TPROBE_LT_SIZE - 4u);
         // A complete set holds all of the records' light; a subset leaves the rest at weight 1.
         layers.record_weight = (tprobe_read_u32(buf, pnanovdb_address_offset(table, TPROBE_LT_FLAGS)) & 1u) != 0u ? 0.0 : 1.0;
         for (uint g = 0u; g < stored; ++g) {
-            if (isnan(layer_weights[g]) || isinf(layer_weights[g])) return vec3(0.0);
+            if (isnan(layer_weights[g]) || isinf(layer_weights[g])) return false;
             layers.w[g] = layer_weights[g] - layers.record_weight;
         }
     }
-    bool want_sh = use_sh1 && (channels & TPROBE_CHANNEL_SH1) != 0u;
-    bool want_zonal = !want_sh && dec == TPROBE_DECODE_TZ && (channels & TPROBE_CHANNEL_ZONAL) != 0u;
-    bool want_tl2 = !want_sh && dec == TPROBE_DECODE_TL2 && (channels & TPROBE_CHANNEL_TL2) != 0u;
-    bool want_sh2 = !want_sh && dec == TPROBE_DECODE_SH2 && (channels & TPROBE_CHANNEL_SH2) != 0u;
-    if ((dec == TPROBE_DECODE_TZ && !want_zonal) || (dec == TPROBE_DECODE_TL2 && !want_tl2) || (dec == TPROBE_DECODE_SH2 && !want_sh2))
-        dec = 5u; // from the T-vector alone
     uint zonal_offset = want_zonal ? tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_ZONAL_OFFSET)) : 0u;
     uint tl2_offset = want_tl2 ? tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_TL2_OFFSET)) : 0u;
     uint sh2_offset = want_sh2 ? tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_SH2_OFFSET)) : 0u;
     uint sh1_offset = want_sh ? tprobe_read_u32(buf, pnanovdb_address_offset(pl, TPROBE_PL_SH1_OFFSET)) : 0u;
 
-    float T[TPROBE_SCALARS];
-    for (int k = 0; k < TPROBE_SCALARS; ++k) T[k] = 0.0;
     float remaining = 1.0, total = 0.0;
     for (uint level = 0u; level < levels && remaining > 0.0; ++level) {
         float TL[TPROBE_SCALARS];
@@ -638,8 +628,44 @@ vec3 tprobe_sample_layered(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bi
         grid.address = pnanovdb_address_offset64(grid.address, pnanovdb_grid_get_grid_size(buf, grid));
         h *= ratio;
     }
-    if (!(total > 0.0)) return vec3(0.0);
+    if (!(total > 0.0)) return false;
     for (int k = 0; k < TPROBE_SCALARS; ++k) T[k] /= total;
+    return true;
+}
+// The payload header's word at byte `field` (TPROBE_PL_*): e.g. the channels a caller of
+// tprobe_blend_layered checks its want_* flags against.
+uint tprobe_payload_u32(pnanovdb_buf_t buf, uint field) {
+    pnanovdb_grid_handle_t grid;
+    grid.address = pnanovdb_address_null();
+    return tprobe_read_u32(buf, pnanovdb_address_offset(tprobe_payload_address(buf, grid), field));
+}
+
+// RGB irradiance (W m^-2) at world position pos for unit normal n; black where no valid probe.
+// normal_bias in spacings (runtime.hpp default 0.25), backface_floor default 0.2; visibility (default
+// true) with visibility_start 0.02 and visibility_end 0.06 spacings (visibility.hpp). Levels are
+// blended as tprobe_blend_layered says. As rt::SampleOptions: decode -1 for the
+// volume's own, else a tprobe::Decode value (`tz` on a volume without the zonal scalar decodes as
+// `hallucinated`, and so do `tl2` on a volume without the tl2 bytes and `sh2` on a volume without
+// the sh2 scalars); use_sh1 evaluates SH L1
+// (linear) where the volume stores it. layer_weight_count 0 reads the stored lighting; else, as
+// SampleOptions::layer_weights, layer g's light counts layer_weights[g] times (blended before the
+// decode), and a count other than the file's layers or a weight not finite answers black.
+vec3 tprobe_sample_layered(pnanovdb_buf_t buf, vec3 pos, vec3 n, float normal_bias, bool backface_weight, float backface_floor,
+                           bool visibility, float visibility_start, float visibility_end, int decode, bool use_sh1,
+                           float layer_weights[TPROBE_MAX_LAYERS], int layer_weight_count) {
+    uint channels = tprobe_payload_u32(buf, TPROBE_PL_CHANNELS);
+    uint dec = decode >= 0 && decode < TPROBE_DECODE_COUNT ? uint(decode) : tprobe_payload_u32(buf, TPROBE_PL_DECODE);
+    bool want_sh = use_sh1 && (channels & TPROBE_CHANNEL_SH1) != 0u;
+    bool want_zonal = !want_sh && dec == TPROBE_DECODE_TZ && (channels & TPROBE_CHANNEL_ZONAL) != 0u;
+    bool want_tl2 = !want_sh && dec == TPROBE_DECODE_TL2 && (channels & TPROBE_CHANNEL_TL2) != 0u;
+    bool want_sh2 = !want_sh && dec == TPROBE_DECODE_SH2 && (channels & TPROBE_CHANNEL_SH2) != 0u;
+    if ((dec == TPROBE_DECODE_TZ && !want_zonal) || (dec == TPROBE_DECODE_TL2 && !want_tl2) || (dec == TPROBE_DECODE_SH2 && !want_sh2))
+        dec = 5u; // from the T-vector alone
+
+    float T[TPROBE_SCALARS];
+    if (!tprobe_blend_layered(buf, pos, n, normal_bias, backface_weight, backface_floor, visibility, visibility_start, visibility_end,
+                              want_sh, want_zonal, want_tl2, want_sh2, layer_weights, layer_weight_count, T))
+        return vec3(0.0);
     if (want_sh) { // sh.hpp's sh_irradiance_linear on L1: A0 Y0 c0 + A1 Y1 (c1 y + c2 z + c3 x)
         vec3 c0 = vec3(T[7], T[8], T[9]), c1 = vec3(T[10], T[11], T[12]), c2 = vec3(T[13], T[14], T[15]), c3 = vec3(T[16], T[17], T[18]);
         float k0 = 3.14159265358979323846 * TPROBE_SH_Y0, k1 = (2.0 * 3.14159265358979323846 / 3.0) * TPROBE_SH_Y1;
