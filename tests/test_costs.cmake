@@ -12,3 +12,5 @@ set_tests_properties("vulkan atlas: runtime_atlas.glsl on lavapipe matches rt::A
 set_tests_properties("viewer: Chromium's screenshots of the Cornell box match tprobe render's per decode, and the picker shows records" PROPERTIES COST 20)
 set_tests_properties("viewer: two-rooms with the visibility test off shows the leak into room B that the test prevents" PROPERTIES COST 12)
 set_tests_properties("viewer: a corrupt or missing file gives a message in the page, never a blank page" PROPERTIES COST 9)
+set_tests_properties("vulkan specular: parity fails on mutated copies of runtime_specular.glsl" PROPERTIES COST 17)
+set_tests_properties("vulkan specular: runtime_specular.glsl on lavapipe matches rt::Volume::sample_specular" PROPERTIES COST 15)
