@@ -22,7 +22,8 @@ export TPROBE_SANITIZED=1 # tests/test_option_values.cpp: refused values on one 
 # lavapipe and OpenMPI run under the sanitizers too: the Vulkan and MPI tests must not skip here either.
 # Left out here, each proved by the plain run and costly or meaningless under ASan:
 # - numeric tests whose code every other sanitized test runs too: the classroom walls' continuity
-#   (191 s here; its lookups run in other sanitized tests), the GLSL mutants (73 s), compare's
+#   (191 s here; its lookups run in other sanitized tests), the GLSL mutants (73 s; the glossy
+#   include's too), compare's
 #   intervals on three point sets (15 s; compare runs in the CLI tests) and rejection's identical
 #   placements (16 s; placement runs in every bake), and two byte-identity checks of sharded bakes,
 #   a killed MPI rank's resume (23 s) and merges of 2 and 3 shards (19 s, and 25 s with layers),
@@ -40,6 +41,7 @@ export TPROBE_SANITIZED=1 # tests/test_option_values.cpp: refused values on one 
 excluded=(
   "visibility: lookups on the classroom walls are continuous and follow the reference"
   "vulkan: parity fails on mutated copies of runtime.glsl"
+  "vulkan specular: parity fails on mutated copies of runtime_specular.glsl"
   "hostile: compare's relative RMSE on three point sets agrees within the printed intervals"
   "rejection: shipped scenes place the same probes with and without it"
   "a rank killed mid-bake: the rerun with --resume continues from rank 0's checkpoint, byte for byte"
