@@ -111,7 +111,7 @@ constexpr std::uint64_t kFnvOffset = 0xcbf29ce484222325ull;
 
 } // namespace
 
-TEST_CASE("material specular: JSON roughness, metallic and f0 add the lobe; without them it is Lambertian", "[material][scene]") {
+TEST_CASE("material specular: JSON roughness, metallic and f0 add the lobe, without them it is Lambertian", "[material][scene]") {
     const std::string dir = temp_dir("material-json");
     const Scene all = load_text(dir, quad_scene(R"({"albedo": 0.5, "roughness": 0.25, "metallic": 0.75, "f0": [0.1, 0.2, 0.3]})"));
     const Material& m = named(all, "m");
@@ -207,7 +207,7 @@ TEST_CASE("material specular: MTL Pr and Pm add the lobe, a written 0 too", "[ma
     CHECK(named(crlf, "c").specular);
 }
 
-TEST_CASE("material specular: MTL Ks and Ns give f0 and the Blinn-Phong exponent's GGX roughness; Ks 0 stays Lambertian",
+TEST_CASE("material specular: MTL Ks and Ns give f0 and the Blinn-Phong exponent's GGX roughness, Ks 0 stays Lambertian",
           "[material][scene][obj]") {
     const std::string dir = temp_dir("material-mtl-ks");
     const Scene s = load_obj(dir,
@@ -349,7 +349,7 @@ TEST_CASE("material specular: bad glTF factors are refused naming the file, the 
                       Catch::Contains("m.gltf: materials[1]: pbrMetallicRoughness.metallicFactor is 3"));
 }
 
-TEST_CASE("material specular: the glTF export writes the lobe and loads back as it was; Lambertian materials as before",
+TEST_CASE("material specular: the glTF export writes the lobe and loads back as it was, Lambertian materials as before",
           "[material][scene][gltf]") {
     const std::string dir = temp_dir("material-gltf-export");
     write_text(dir + "/s.json", R"({"materials": {
@@ -401,7 +401,7 @@ TEST_CASE("material specular: the glTF export writes the lobe and loads back as 
     CHECK(named(back, "black_f0").f0 == Vec3f{0, 0, 0});
 }
 
-TEST_CASE("material specular: a glossy material changes the scene hash; Lambertian scenes hash as they always have", "[material][scene]") {
+TEST_CASE("material specular: a glossy material changes the scene hash, Lambertian scenes hash as they always have", "[material][scene]") {
     const std::string dir = temp_dir("material-hash");
     // A scene file without other files: its hash is FNV-1a over its text, as before the lobe.
     const std::string lambert = quad_scene(R"({"albedo": 0.5})");
