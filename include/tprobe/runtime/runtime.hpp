@@ -924,39 +924,20 @@ inline bool Volume::sample_specular(const float p_in[3], const float n_in[3], co
         return false;
     const Vec3f n = normalize(Vec3f{n_in[0], n_in[1], n_in[2]}), wo = normalize(Vec3f{view[0], view[1], view[2]});
     const Vec3f surface{p_in[0], p_in[1], p_in[2]};
-    const specular::Lobe lobe{detail::clamp01(roughness), {detail::clamp01(f0[0]), detail::clamp01(f0[1]), detail::clamp01(f0[2])}};
     float rw = 1, lw[kMaxLayers];
     const bool layered = weighted(o, rw, lw);
     const specular::Method m = detail::specular_method(o, has_sh1(), has_zonal(), has_tl2(), has_sh2());
-    auto level = [&](int l, LookupWeights& w) { return sample_level(l, surface, n, o, w); };
-    if (m == specular::Method::sh2 || m == specular::Method::tl2) {
-        const bool sh2 = m == specular::Method::sh2;
-        float ycc[3][9];
-        const bool answered = detail::blend_coefficients_ycc(
-            levels_, level,
-            [&](int, std::uint32_t id, float c[3][9]) {
-                if (layered) return read_weighted_ycc(id, rw, lw, sh2, c);
-                return sh2 ? read_sh2(id, c) : read_tl2(id, c);
-            },
-            ycc);
-        if (!answered) return false;
-        const Vec3f e = specular::shade_ycc_linear(ycc, n, wo, lobe);
-        rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
-        return true;
-    }
-    const bool want_sh = m == specular::Method::sh1_dominant || m == specular::Method::sh1_linear, want_zonal = m == specular::Method::tz;
-    TVectorf t;
-    float zonal, total, remaining;
-    SHL1RGB<float> sh;
-    if (!detail::blend_records(
-            levels_, want_sh, want_zonal, level,
-            [&](int, std::uint32_t id, TVectorf& pt, SHL1RGB<float>* ps, float* pz) {
-                return layered ? read_weighted(id, rw, lw, pt, ps, pz) : read_record(id, pt, ps, pz);
-            },
-            t, zonal, sh, total, remaining))
-        return false;
-    detail::shade_specular_records(m, t, zonal, sh, total, remaining, n, wo, lobe, rgb);
-    return true;
+    const bool sh2 = m == specular::Method::sh2;
+    return detail::specular_lookup(
+        levels_, m, n, wo, detail::specular_lobe(roughness, f0), [&](int l, LookupWeights& w) { return sample_level(l, surface, n, o, w); },
+        [&](int, std::uint32_t id, float c[3][9]) {
+            if (layered) return read_weighted_ycc(id, rw, lw, sh2, c);
+            return sh2 ? read_sh2(id, c) : read_tl2(id, c);
+        },
+        [&](int, std::uint32_t id, TVectorf& pt, SHL1RGB<float>* ps, float* pz) {
+            return layered ? read_weighted(id, rw, lw, pt, ps, pz) : read_record(id, pt, ps, pz);
+        },
+        rgb);
 }
 
 inline std::size_t Volume::sample_many(const float* positions, const float* normals, std::size_t count, float* rgb,

@@ -899,40 +899,21 @@ inline bool Atlas::sample_specular(const float p_in[3], const float n_in[3], con
         return false;
     const Vec3f n = normalize(Vec3f{n_in[0], n_in[1], n_in[2]}), wo = normalize(Vec3f{view[0], view[1], view[2]});
     const Vec3f surface{p_in[0], p_in[1], p_in[2]};
-    const specular::Lobe lobe{detail::clamp01(roughness), {detail::clamp01(f0[0]), detail::clamp01(f0[1]), detail::clamp01(f0[2])}};
     detail::LayerBlend storage;
     const detail::LayerBlend* blend = blend_of(o, storage);
-    const specular::Method m = detail::specular_method(o, has_sh1(), has_zonal(), has_tl2(), false);
     AtlasCell cell;
-    auto level = [&](int l, LookupWeights& lw) { return sample_level(l, surface, n, o, cell, false, lw); };
-    if (m == specular::Method::tl2) {
-        float ycc[3][9];
-        if (!detail::blend_coefficients_ycc(
-                levels_, level,
-                [&](int, std::uint32_t id, float c[3][9]) {
-                    read_tl2_blend(id - 8, blend, c);
-                    return true;
-                },
-                ycc))
-            return false;
-        const Vec3f e = specular::shade_ycc_linear(ycc, n, wo, lobe);
-        rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
-        return true;
-    }
-    const bool want_sh = m == specular::Method::sh1_dominant || m == specular::Method::sh1_linear, want_zonal = m == specular::Method::tz;
-    TVectorf t;
-    float zonal, total, remaining;
-    SHL1RGB<float> sh;
-    if (!detail::blend_records(
-            levels_, want_sh, want_zonal, level,
-            [&](int, std::uint32_t id, TVectorf& pt, SHL1RGB<float>* ps, float* pz) {
-                read_texel_blend(id - 8, blend, pt, ps, pz);
-                return true;
-            },
-            t, zonal, sh, total, remaining))
-        return false;
-    detail::shade_specular_records(m, t, zonal, sh, total, remaining, n, wo, lobe, rgb);
-    return true;
+    return detail::specular_lookup(
+        levels_, detail::specular_method(o, has_sh1(), has_zonal(), has_tl2(), false), n, wo, detail::specular_lobe(roughness, f0),
+        [&](int l, LookupWeights& lw) { return sample_level(l, surface, n, o, cell, false, lw); },
+        [&](int, std::uint32_t id, float c[3][9]) {
+            read_tl2_blend(id - 8, blend, c);
+            return true;
+        },
+        [&](int, std::uint32_t id, TVectorf& pt, SHL1RGB<float>* ps, float* pz) {
+            read_texel_blend(id - 8, blend, pt, ps, pz);
+            return true;
+        },
+        rgb);
 }
 
 inline std::size_t Atlas::sample_many(const float* positions, const float* normals, std::size_t count, float* rgb, const SampleOptions& o,

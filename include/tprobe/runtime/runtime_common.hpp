@@ -506,17 +506,20 @@ template <typename Level, typename Add> inline float blend_weights(int levels, L
 // The end of a blend of total weight `total` (> 0): renormalised where the coarsest level left
 // `remaining` > 0 (outside the probe bounds), then decoded: SH L1 (linear), T-vector + zonal, or
 // the T-vector alone.
+// A blend renormalised by its total weight where the coarsest level left `remaining` > 0.
+inline void renormalise_blend(TVectorf& t, float& zonal, SHL1RGB<float>& sh, float total, float remaining) {
+    if (!(remaining > 0)) return;
+    const float inv = 1.0f / total;
+    TVectorf u{};
+    accumulate(u, t, inv);
+    t = u;
+    zonal *= inv;
+    for (int c = 0; c < 4; ++c)
+        sh.c[c] = sh.c[c] * inv;
+}
 inline void finish_blend(TVectorf t, float zonal, SHL1RGB<float> sh, float total, float remaining, const Vec3f& n, Decode decode,
                          bool want_sh, bool want_zonal, float rgb[3]) {
-    if (remaining > 0) {
-        const float inv = 1.0f / total;
-        TVectorf u{};
-        accumulate(u, t, inv);
-        t = u;
-        zonal *= inv;
-        for (int c = 0; c < 4; ++c)
-            sh.c[c] = sh.c[c] * inv;
-    }
+    renormalise_blend(t, zonal, sh, total, remaining);
     Vec3f e;
     if (want_sh)
         e = sh_irradiance_linear(sh, n);
@@ -609,15 +612,7 @@ inline specular::Method specular_method(const SampleOptions& o, bool has_sh1, bo
 inline void shade_specular_records(specular::Method m, TVectorf t, float zonal, SHL1RGB<float> sh, float total, float remaining,
                                    const Vec3f& n, const Vec3f& wo, const specular::Lobe& lobe, float rgb[3]) {
     using specular::Method;
-    if (remaining > 0) {
-        const float inv = 1.0f / total;
-        TVectorf u{};
-        accumulate(u, t, inv);
-        t = u;
-        zonal *= inv;
-        for (int c = 0; c < 4; ++c)
-            sh.c[c] = sh.c[c] * inv;
-    }
+    renormalise_blend(t, zonal, sh, total, remaining);
     Vec3f e;
     if (m == Method::tvector)
         e = specular::shade_tvector(t, n, wo, lobe);
@@ -689,6 +684,33 @@ template <typename Level, typename Read>
 inline bool blend_levels_sh2(int levels, const Vec3f& n, Level&& level, Read&& read, float rgb[3]) {
     return blend_levels_ycc(
         levels, n, level, read, [](const float ycc[3][9], const Vec3f& m) { return sh2_irradiance_ycocg(ycc, m); }, rgb);
+}
+
+// A glossy lookup's blend and reconstruction by method m, on the .nvdb and the atlas alike: the
+// 27 coefficients through read_ycc(L, id, ycc) for sh2 and tl2, else the records through
+// read_record(L, id, t, sh, zonal) (blend_records). False where no probe was blended.
+template <typename Level, typename ReadYcc, typename ReadRecord>
+inline bool specular_lookup(int levels, specular::Method m, const Vec3f& n, const Vec3f& wo, const specular::Lobe& lobe, Level&& level,
+                            ReadYcc&& read_ycc, ReadRecord&& read_record, float rgb[3]) {
+    if (m == specular::Method::sh2 || m == specular::Method::tl2) {
+        float ycc[3][9];
+        if (!blend_coefficients_ycc(levels, level, read_ycc, ycc)) return false;
+        const Vec3f e = specular::shade_ycc_linear(ycc, n, wo, lobe);
+        rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
+        return true;
+    }
+    const bool want_sh = m == specular::Method::sh1_dominant || m == specular::Method::sh1_linear, want_zonal = m == specular::Method::tz;
+    TVectorf t;
+    float zonal, total, remaining;
+    SHL1RGB<float> sh;
+    if (!blend_records(levels, want_sh, want_zonal, level, read_record, t, zonal, sh, total, remaining)) return false;
+    shade_specular_records(m, t, zonal, sh, total, remaining, n, wo, lobe, rgb);
+    return true;
+}
+// The arguments of a glossy lookup as the runtimes take them: n and wo normalised, roughness and
+// F0 clamped to [0, 1].
+inline specular::Lobe specular_lobe(float roughness, const float f0[3]) {
+    return {clamp01(roughness), {clamp01(f0[0]), clamp01(f0[1]), clamp01(f0[2])}};
 }
 
 } // namespace detail
