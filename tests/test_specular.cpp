@@ -175,3 +175,27 @@ TEST_CASE("specular: the shading frame turns with the surface", "[specular]") {
     const Vec3f turned = specular::shade_sh_linear(r.cast<float>(), Vec3f(rot.apply(Vec3d(n))), Vec3f(rot.apply(Vec3d(wo))), lobe);
     CHECK(rel(Vec3d(turned), Vec3d(base)) < 1e-3);
 }
+
+TEST_CASE("specular: tz-split is the document's rule for one light and ambient, tz for light spread as ZH3 predicts", "[specular]") {
+    const Vec3f n{0, 0, 1}, wo = Vec3f(unit(0.4, -0.3, 0.8)), d = Vec3f(unit(-0.5, 0.2, 0.85));
+    const specular::Lobe lobe{0.7f, {1.0f, 0.7f, 0.4f}};
+    // A light of luma 3 from d over a uniform rest of luma 2 (radiance 2/4pi): v = 3 d, Y = 5, and
+    // the zonal moment about d is the light's alone, Z = 3 = |v|.
+    const BasicYCoCg<float> c = rgb_to_ycocg(Vec3f{5, 5, 5});
+    const TVectorf t{d * 3.0f, c.Y, c.Co, c.Cg};
+    CHECK(specular::split_weight(t, 3.0f) == 1.0f);
+    const Vec3f rule = specular::shade_tvector(t, n, wo, lobe), split = specular::shade_tz_split(t, 3.0f, n, wo, lobe);
+    for (int k = 0; k < 3; ++k)
+        CHECK(split[k] == rule[k]);
+    // At ZH3's predicted zonal term the split is tz, and half-way it is the mean of the two.
+    const float zh = t.Y * hallucinated_zonal(3.0f / t.Y);
+    CHECK(specular::split_weight(t, zh) == 0.0f);
+    const Vec3f tz = specular::shade_tvector_linear(t, &zh, n, wo, lobe), at_zh = specular::shade_tz_split(t, zh, n, wo, lobe);
+    for (int k = 0; k < 3; ++k)
+        CHECK(at_zh[k] == tz[k]);
+    const float mid = 0.5f * (zh + 3.0f);
+    CHECK(specular::split_weight(t, mid) == Approx(0.5f).margin(1e-6));
+    // Below the prediction (a sky broader than ZH3's fits) it stays tz; no light, no answer.
+    CHECK(specular::split_weight(t, zh - 0.5f) == 0.0f);
+    CHECK(specular::split_weight(TVectorf{}, 1.0f) == 0.0f);
+}

@@ -121,6 +121,7 @@ Basis specular_method_basis(specular::Method m) {
     case specular::Method::hallucinated:
         return Basis::tvec_hallucinated;
     case specular::Method::tz:
+    case specular::Method::tz_split:
         return Basis::tz;
     case specular::Method::tl2:
         return Basis::tl2;

@@ -286,6 +286,8 @@ Vec3f evaluate_specular(const Blend& b, specular::Method method, const Vec3f& n,
         return specular::shade_sh_linear(truncate_l1(b.sh), n, wo, lobe);
     case Method::sh2:
         return specular::shade_sh_linear(b.sh, n, wo, lobe);
+    case Method::tz_split:
+        return specular::shade_tz_split(b.t, tvector_zonal_from_zh3(b.zh3_zonal), n, wo, lobe);
     }
     return {};
 }

@@ -49,10 +49,11 @@ enum class Method : int {
     sh1_dominant,   // SH L1 by its dominant direction, the document's split per channel
     sh1_linear,     // SH L1 convolved with the lobe
     sh2,            // SH L2 convolved with the lobe
+    tz_split,       // tz and the document's rule blended by how concentrated the zonal scalar says the light is
 };
-constexpr int kMethodCount = 8;
-inline constexpr const char* kMethodNames[kMethodCount] = {"tvector", "tvector-linear", "hallucinated", "tz",
-                                                           "tl2",     "sh1-dominant",   "sh1-linear",   "sh2"};
+constexpr int kMethodCount = 9;
+inline constexpr const char* kMethodNames[kMethodCount] = {"tvector",      "tvector-linear", "hallucinated", "tz",      "tl2",
+                                                           "sh1-dominant", "sh1-linear",     "sh2",          "tz-split"};
 
 // One half of the lobe's moments (T_a or T_b) in the shading frame; q is m2's traceless part
 // (q_zz = -q_xx - q_yy).
@@ -309,6 +310,25 @@ inline Vec3f shade_tvector(const TVectorf& t, const Vec3f& n, const Vec3f& wo, c
     const Vec3f ratio = ycocg_to_rgb(BasicYCoCg<float>{t.Y, t.Co, t.Cg}) / t.Y;
     const Vec3f r = ratio * (lobe.f0 * ra + Vec3f{rb, rb, rb});
     return {r.x > 0 ? r.x : 0.0f, r.y > 0 ? r.y : 0.0f, r.z > 0 ? r.z : 0.0f};
+}
+
+// The document's rule and tz blended by what the zonal scalar Z says of the light. The rule's own
+// model, one direction's light plus a uniform rest, has Z = |v| (P2(1) = 1 along v, 0 for the
+// rest); light spread as ZH3's fits of real lighting has Z = Y hallucinated_zonal(|v|/Y) = Z_h.
+// The weight of the rule is where Z lies between them, w = clamp((Z - Z_h) / (|v| - Z_h), 0, 1):
+// compact sources (a studio's softboxes: Z near |v|) shade as the rule, a sky as tz.
+inline float split_weight(const TVectorf& t, float zonal) {
+    if (!(t.Y > 0)) return 0;
+    const float l = length(t.v), zh = t.Y * hallucinated_zonal(l / t.Y);
+    if (!(l - zh > 0)) return zonal >= l ? 1.0f : 0.0f;
+    const float w = (zonal - zh) / (l - zh);
+    return w > 0 ? (w < 1 ? w : 1.0f) : 0.0f;
+}
+inline Vec3f shade_tz_split(const TVectorf& t, float zonal, const Vec3f& n, const Vec3f& wo, const Lobe& lobe) {
+    const float w = split_weight(t, zonal);
+    const Vec3f linear = w < 1 ? shade_tvector_linear(t, &zonal, n, wo, lobe) : Vec3f{};
+    const Vec3f rule = w > 0 ? shade_tvector(t, n, wo, lobe) : Vec3f{};
+    return linear * (1 - w) + rule * w;
 }
 
 // SH L1 by its dominant direction: d along the luma of the channels' L1 vectors, each channel split

@@ -600,7 +600,7 @@ inline specular::Method specular_method(const SampleOptions& o, bool has_sh1, bo
         return has_sh2 ? Method::sh2 : has_tl2 ? Method::tl2 : has_zonal ? Method::tz : Method::hallucinated;
     }
     const Method m = Method(o.specular);
-    const bool stored = m == Method::tz                                          ? has_zonal
+    const bool stored = (m == Method::tz || m == Method::tz_split)               ? has_zonal
                         : m == Method::tl2                                       ? has_tl2
                         : m == Method::sh2                                       ? has_sh2
                         : (m == Method::sh1_dominant || m == Method::sh1_linear) ? has_sh1
@@ -622,6 +622,8 @@ inline void shade_specular_records(specular::Method m, TVectorf t, float zonal, 
         e = specular::shade_sh1_dominant(sh, n, wo, lobe);
     else if (m == Method::sh1_linear)
         e = specular::shade_sh_linear(sh, n, wo, lobe);
+    else if (m == Method::tz_split)
+        e = specular::shade_tz_split(t, zonal, n, wo, lobe);
     else {
         const float z = m == Method::tz ? zonal : (t.Y > 0 ? t.Y * hallucinated_zonal(length(t.v) / t.Y) : 0.0f);
         e = specular::shade_tvector_linear(t, &z, n, wo, lobe);
@@ -699,7 +701,8 @@ inline bool specular_lookup(int levels, specular::Method m, const Vec3f& n, cons
         rgb[0] = e.x, rgb[1] = e.y, rgb[2] = e.z;
         return true;
     }
-    const bool want_sh = m == specular::Method::sh1_dominant || m == specular::Method::sh1_linear, want_zonal = m == specular::Method::tz;
+    const bool want_sh = m == specular::Method::sh1_dominant || m == specular::Method::sh1_linear,
+               want_zonal = m == specular::Method::tz || m == specular::Method::tz_split;
     TVectorf t;
     float zonal, total, remaining;
     SHL1RGB<float> sh;

@@ -22,7 +22,8 @@
 #define TPROBE_SPECULAR_SH1_DOMINANT 5
 #define TPROBE_SPECULAR_SH1_LINEAR 6
 #define TPROBE_SPECULAR_SH2 7
-#define TPROBE_SPECULAR_METHOD_COUNT 8     // specular::kMethodCount
+#define TPROBE_SPECULAR_TZ_SPLIT 8
+#define TPROBE_SPECULAR_METHOD_COUNT 9     // specular::kMethodCount
 #define TPROBE_SPECULAR_TABLE_SIZE 32      // specular::kTableSize
 #define TPROBE_SPECULAR_ENTRY_FLOATS 14    // floats per TableEntry
 #define TPROBE_SPECULAR_TABLE_FLOATS 14336 // the table's: 32 x 32 entries of 14
@@ -295,6 +296,21 @@ vec3 tprobe_shade_ycc_linear(float ycc[27], vec3 n, vec3 wo, float roughness, ve
     return tprobe_shade_linear_ycocg(p, n, wo, roughness, f0);
 }
 
+// specular.hpp's split_weight and shade_tz_split: the rule and tz blended by the zonal scalar.
+float tprobe_split_weight(vec3 v, float Y, float zonal) {
+    if (!(Y > 0.0)) return 0.0;
+    float l = length(v), zh = Y * tprobe_hallucinated_zonal(l / Y);
+    if (!(l - zh > 0.0)) return zonal >= l ? 1.0 : 0.0;
+    float w = (zonal - zh) / (l - zh);
+    return w > 0.0 ? (w < 1.0 ? w : 1.0) : 0.0;
+}
+vec3 tprobe_shade_tz_split(vec3 v, float Y, float Co, float Cg, float zonal, vec3 n, vec3 wo, float roughness, vec3 f0) {
+    float w = tprobe_split_weight(v, Y, zonal);
+    vec3 lin = w < 1.0 ? tprobe_shade_tvector_linear(v, Y, Co, Cg, true, zonal, n, wo, roughness, f0) : vec3(0.0);
+    vec3 rule = w > 0.0 ? tprobe_shade_tvector(v, Y, Co, Cg, n, wo, roughness, f0) : vec3(0.0);
+    return lin * (1.0 - w) + rule * w;
+}
+
 // runtime_common.hpp's specular_method: which reconstruction a lookup applies for `method`
 // (SampleOptions::specular) on a file with `channels`.
 int tprobe_specular_method(int method, bool use_sh1, uint channels) {
@@ -304,7 +320,7 @@ int tprobe_specular_method(int method, bool use_sh1, uint channels) {
         if (use_sh1 && has_sh1) return TPROBE_SPECULAR_SH1_LINEAR;
         return has_sh2 ? TPROBE_SPECULAR_SH2 : has_tl2 ? TPROBE_SPECULAR_TL2 : has_zonal ? TPROBE_SPECULAR_TZ : TPROBE_SPECULAR_HALLUCINATED;
     }
-    bool stored = method == TPROBE_SPECULAR_TZ    ? has_zonal
+    bool stored = (method == TPROBE_SPECULAR_TZ || method == TPROBE_SPECULAR_TZ_SPLIT) ? has_zonal
                   : method == TPROBE_SPECULAR_TL2 ? has_tl2
                   : method == TPROBE_SPECULAR_SH2 ? has_sh2
                   : (method == TPROBE_SPECULAR_SH1_DOMINANT || method == TPROBE_SPECULAR_SH1_LINEAR) ? has_sh1
@@ -339,7 +355,7 @@ vec3 tprobe_sample_specular_layered(pnanovdb_buf_t buf, vec3 pos, vec3 n_in, vec
     bool want_sh = m == TPROBE_SPECULAR_SH1_DOMINANT || m == TPROBE_SPECULAR_SH1_LINEAR;
     float T[TPROBE_SCALARS];
     if (!tprobe_blend_layered(buf, pos, n, normal_bias, backface_weight, backface_floor, visibility, visibility_start, visibility_end,
-                              want_sh, m == TPROBE_SPECULAR_TZ, m == TPROBE_SPECULAR_TL2, m == TPROBE_SPECULAR_SH2, layer_weights,
+                              want_sh, m == TPROBE_SPECULAR_TZ || m == TPROBE_SPECULAR_TZ_SPLIT, m == TPROBE_SPECULAR_TL2, m == TPROBE_SPECULAR_SH2, layer_weights,
                               layer_weight_count, T))
         return vec3(0.0);
     if (m == TPROBE_SPECULAR_SH2 || m == TPROBE_SPECULAR_TL2) {
@@ -354,6 +370,7 @@ vec3 tprobe_sample_specular_layered(pnanovdb_buf_t buf, vec3 pos, vec3 n_in, vec
     vec3 c0 = vec3(T[7], T[8], T[9]), c1 = vec3(T[10], T[11], T[12]), c2 = vec3(T[13], T[14], T[15]), c3 = vec3(T[16], T[17], T[18]);
     if (m == TPROBE_SPECULAR_SH1_DOMINANT) return tprobe_shade_sh1_dominant(c0, c1, c2, c3, n, wo, r, f0);
     if (m == TPROBE_SPECULAR_SH1_LINEAR) return tprobe_shade_sh1_linear(c0, c1, c2, c3, n, wo, r, f0);
+    if (m == TPROBE_SPECULAR_TZ_SPLIT) return tprobe_shade_tz_split(v, Y, Co, Cg, T[6], n, wo, r, f0);
     float z = m == TPROBE_SPECULAR_TZ ? T[6] : (Y > 0.0 ? Y * tprobe_hallucinated_zonal(length(v) / Y) : 0.0);
     return tprobe_shade_tvector_linear(v, Y, Co, Cg, true, z, n, wo, r, f0);
 }

@@ -144,7 +144,8 @@ typedef enum tprobe_rt_specular_method {
     TPROBE_RT_SPECULAR_SH1_DOMINANT = 5,   /* SH L1 by its dominant direction */
     TPROBE_RT_SPECULAR_SH1_LINEAR = 6,     /* SH L1, convolved */
     TPROBE_RT_SPECULAR_SH2 = 7,            /* SH L2 (the sh2 scalars), convolved */
-    TPROBE_RT_SPECULAR_COUNT = 8
+    TPROBE_RT_SPECULAR_TZ_SPLIT = 8,       /* tz and the document's rule, blended by the zonal scalar */
+    TPROBE_RT_SPECULAR_COUNT = 9
 } tprobe_rt_specular_method;
 TPROBE_RT_API int tprobe_rt_sample_specular(const tprobe_rt_volume* volume, const float p[3], const float n[3], const float view[3],
                                             float roughness, const float f0[3], int32_t method, const tprobe_rt_options* options,
