@@ -4,7 +4,11 @@
 // issues), probes/s, and a raw loop of rtcIntersect1 on incoherent rays (probe positions, uniform
 // random directions) with the same thread count, and the ratio of the two; then Embree alone on
 // a recorded sample of the baker's own rays, which says how much of the bake is ray queries.
+// The headline is the replay ratio: the baker's rate over Embree's alone on those rays (the rate
+// the bake would reach if tprobe's own work cost nothing), with a sampling profile of where a
+// bake's tracing spends its time.
 #include "bake/memory.hpp"
+#include "profile_split.hpp"
 #include "trace/tracer.hpp"
 #include <tprobe/bake.hpp>
 #include <tprobe/core/sampling.hpp>
@@ -103,39 +107,13 @@ int main(int argc, char** argv) {
     try {
         const Scene scene = load_scene(argv[1]);
         opt = resolve_options(scene, opt);
-        std::vector<double> mrays, probes_s, raw, ratio, scalar_mrays, scalar_ratio, speedup;
-        std::uint64_t nprobes = 0, nrays = 0, rss_per_probe = 0;
-        for (int r = 0; r < runs; ++r) {
-            BakeStats st;
-            const ProbeVolume vol = bake(scene, opt, st);
-            nprobes = st.placement.valid;
-            nrays = st.rays_traced;
-            rss_per_probe = st.placement.candidates ? (st.rss_baked - std::min(st.rss_baked, st.rss_scene)) / st.placement.candidates : 0;
-            const double ours = double(st.rays_traced) / st.seconds_trace * 1e-6;
-            std::vector<Vec3f> origins;
-            for (const auto& p : vol.probes)
-                if (p.valid) origins.push_back(Vec3f(vol.position(p)));
-            const Tracer tracer(scene);
-            const double base = replay_mrays(tracer, incoherent_rays(origins, std::max<std::uint64_t>(st.rays_traced, 1000000)), 4096);
-            mrays.push_back(ours);
-            probes_s.push_back(double(st.placement.valid) / st.seconds_trace);
-            raw.push_back(base);
-            ratio.push_back(ours / base);
-            if (both) {
-                BakeOptions so = opt;
-                so.integrator = BakeIntegrator::scalar;
-                BakeStats ss;
-                (void)bake(scene, so, ss);
-                const double theirs = double(ss.rays_traced) / ss.seconds_trace * 1e-6;
-                scalar_mrays.push_back(theirs);
-                scalar_ratio.push_back(theirs / base);
-                speedup.push_back(ours / theirs);
-            }
-        }
-        // The baker's own rays: record about 4M of them from a one-thread bake, replay them alone.
-        const std::uint64_t burst = 4096, stride = std::max<std::uint64_t>(1, nrays / (burst * 1000));
+        // The baker's own rays: about 4M of them recorded from a one-thread bake (after the first
+        // timed bake, which gives their count and the memory figure), replayed alone in each run.
+        const std::uint64_t burst = 4096;
         std::vector<Tracer::RayRecord> log;
-        {
+        std::uint64_t occl = 0;
+        auto record_rays = [&](std::uint64_t rays_per_bake) {
+            const std::uint64_t stride = std::max<std::uint64_t>(1, rays_per_bake / (burst * 1000));
             tbb::task_arena one(1);
             one.execute([&] {
                 const std::uint64_t before = Tracer::thread_ray_count();
@@ -149,14 +127,73 @@ int main(int argc, char** argv) {
                 const std::uint64_t kept = prefix / cycle * burst + std::min(prefix % cycle, burst);
                 log.erase(log.begin(), log.begin() + std::ptrdiff_t(std::min<std::uint64_t>(kept, log.size())));
             });
+            for (const auto& q : log)
+                occl += q.occlusion;
+        };
+        const Tracer replay_tracer(scene);
+
+        // Each run: one bake, the raw loop, and the replay of the baker's rays, back to back.
+        std::vector<double> mrays, probes_s, raw, ratio, replay, replay_ratio, scalar_mrays, scalar_ratio, speedup;
+        std::uint64_t nprobes = 0, nrays = 0, rss_per_probe = 0;
+        for (int r = 0; r < runs; ++r) {
+            BakeStats st;
+            const ProbeVolume vol = bake(scene, opt, st);
+            nprobes = st.placement.valid;
+            nrays = st.rays_traced;
+            if (r == 0) {
+                rss_per_probe = st.placement.candidates ? (st.rss_baked - std::min(st.rss_baked, st.rss_scene)) / st.placement.candidates : 0;
+                record_rays(st.rays_traced);
+            }
+            const double ours = double(st.rays_traced) / st.seconds_trace * 1e-6;
+            std::vector<Vec3f> origins;
+            for (const auto& p : vol.probes)
+                if (p.valid) origins.push_back(Vec3f(vol.position(p)));
+            const Tracer tracer(scene);
+            const double base = replay_mrays(tracer, incoherent_rays(origins, std::max<std::uint64_t>(st.rays_traced, 1000000)), 4096);
+            const double limit = replay_mrays(replay_tracer, log, burst);
+            mrays.push_back(ours);
+            probes_s.push_back(double(st.placement.valid) / st.seconds_trace);
+            raw.push_back(base);
+            ratio.push_back(ours / base);
+            replay.push_back(limit);
+            replay_ratio.push_back(ours / limit);
+            if (both) {
+                BakeOptions so = opt;
+                so.integrator = BakeIntegrator::scalar;
+                BakeStats ss;
+                (void)bake(scene, so, ss);
+                const double theirs = double(ss.rays_traced) / ss.seconds_trace * 1e-6;
+                scalar_mrays.push_back(theirs);
+                scalar_ratio.push_back(theirs / base);
+                speedup.push_back(ours / theirs);
+            }
         }
-        std::uint64_t occl = 0;
-        for (const auto& q : log)
-            occl += q.occlusion;
-        const Tracer tracer(scene);
-        std::vector<double> replay;
-        for (int r = 0; r < runs; ++r)
-            replay.push_back(replay_mrays(tracer, log, burst));
+
+        // Where the tracing's time goes: more bakes' tracing (each placed first, unprofiled) under
+        // the sampling profiler, until it holds enough samples for whole percents.
+        bench::ProfileSplit split;
+        {
+            bench::SamplingProfiler profiler;
+            for (int k = 0; k < 20 && split.samples < 2000; ++k) {
+                BakeStats st;
+                TiledBake tiled(scene, opt, st);
+                if (!profiler.resume()) break;
+                tiled.trace_shard(ShardSpec{}, st);
+                profiler.stop();
+                split = profiler.split();
+            }
+        }
+
+        std::printf("replay ratio %.2f (%.2f-%.2f): the baker %.2f Mrays/s against Embree alone on the baker's own rays %.2f Mrays/s "
+                    "(medians of %d runs, %s)\n",
+                    median(replay_ratio), *std::min_element(replay_ratio.begin(), replay_ratio.end()),
+                    *std::max_element(replay_ratio.begin(), replay_ratio.end()), median(mrays), median(replay), runs,
+                    opt.integrator == BakeIntegrator::scalar ? "scalar estimator" : "wavefront");
+        if (split.samples)
+            std::printf("profile of the tracing (%llu samples of 1 ms CPU): Embree %.0f%%, tprobe %.0f%%, C and maths libraries %.0f%%, other %.0f%%\n",
+                        (unsigned long long)split.samples, 100 * split.embree, 100 * split.tprobe, 100 * split.libc, 100 * split.other);
+        else
+            std::printf("profile of the tracing: no sampling profiler on this platform\n");
         std::printf("scene %s: %llu valid probes, %u rays/probe, %u bounces, %llu rays per bake\n", argv[1], (unsigned long long)nprobes,
                     opt.rays, opt.bounces, (unsigned long long)nrays);
         std::printf("median of %d runs: baker %.2f Mrays/s, %.0f probes/s, %.3f M paths/s; raw Embree loop %.2f Mrays/s; ratio %.2f (%s)\n",
@@ -167,8 +204,7 @@ int main(int argc, char** argv) {
                         median(scalar_mrays), median(scalar_ratio), median(speedup), *std::min_element(speedup.begin(), speedup.end()),
                         *std::max_element(speedup.begin(), speedup.end()));
         std::printf("Embree alone on %zu of the baker's own rays (%.0f%% shadow rays): %.2f Mrays/s; the baker reaches %.2f of it\n",
-                    log.size(), 100.0 * double(occl) / double(std::max<size_t>(1, log.size())), median(replay),
-                    median(mrays) / median(replay));
+                    log.size(), 100.0 * double(occl) / double(std::max<size_t>(1, log.size())), median(replay), median(replay_ratio));
         std::printf("baking memory: %llu bytes per candidate probe beyond the scene\n", (unsigned long long)rss_per_probe);
     } catch (const std::exception& e) {
         std::fprintf(stderr, "bench_bake: %s\n", e.what());
