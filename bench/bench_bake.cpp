@@ -141,7 +141,8 @@ int main(int argc, char** argv) {
             nprobes = st.placement.valid;
             nrays = st.rays_traced;
             if (r == 0) {
-                rss_per_probe = st.placement.candidates ? (st.rss_baked - std::min(st.rss_baked, st.rss_scene)) / st.placement.candidates : 0;
+                rss_per_probe =
+                    st.placement.candidates ? (st.rss_baked - std::min(st.rss_baked, st.rss_scene)) / st.placement.candidates : 0;
                 record_rays(st.rays_traced);
             }
             const double ours = double(st.rays_traced) / st.seconds_trace * 1e-6;
@@ -190,7 +191,7 @@ int main(int argc, char** argv) {
                     *std::max_element(replay_ratio.begin(), replay_ratio.end()), median(mrays), median(replay), runs,
                     opt.integrator == BakeIntegrator::scalar ? "scalar estimator" : "wavefront");
         if (split.samples)
-            std::printf("profile of the tracing (%llu samples of 1 ms CPU): Embree %.0f%%, tprobe %.0f%%, C and maths libraries %.0f%%, other %.0f%%\n",
+            std::printf("profile of the tracing (%llu samples): Embree %.0f%%, tprobe %.0f%%, C and maths libraries %.0f%%, other %.0f%%\n",
                         (unsigned long long)split.samples, 100 * split.embree, 100 * split.tprobe, 100 * split.libc, 100 * split.other);
         else
             std::printf("profile of the tracing: no sampling profiler on this platform\n");

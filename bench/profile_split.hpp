@@ -1,10 +1,11 @@
 // A sampling profiler for the benchmarks: which loaded object the process's CPU time is spent in.
-// SIGPROF fires every millisecond of process CPU time (setitimer's ITIMER_PROF, counted over all
-// threads; the kernel delivers it to the thread whose time ran out), the handler records the
-// interrupted instruction's address, and afterwards each address is attributed to the executable
-// segment of the object that holds it (dl_iterate_phdr): the benchmark's executable (tprobe,
-// linked statically), Embree, the C and maths libraries, or anything else. Time spent in the
-// kernel is charged to the user instruction that entered it.
+// SIGPROF fires every millisecond of process CPU time, or at the kernel's tick where that is
+// coarser (setitimer's ITIMER_PROF, counted over all threads; the kernel delivers it to the
+// thread whose time ran out). The handler records the interrupted instruction's address, and
+// afterwards each address is attributed to the executable segment of the object that holds it
+// (dl_iterate_phdr): the benchmark's executable (tprobe, linked statically), Embree, the C and
+// maths libraries, or anything else. Time in the kernel is charged to the user instruction that
+// entered it.
 #pragma once
 
 #include <algorithm>
@@ -128,7 +129,8 @@ class SamplingProfiler {
         for (int k = 0; k < info->dlpi_phnum; ++k) {
             const auto& ph = info->dlpi_phdr[k];
             if (ph.p_type == PT_LOAD && (ph.p_flags & PF_X))
-                segs.push_back({std::uintptr_t(info->dlpi_addr + ph.p_vaddr), std::uintptr_t(info->dlpi_addr + ph.p_vaddr + ph.p_memsz), kind});
+                segs.push_back(
+                    {std::uintptr_t(info->dlpi_addr + ph.p_vaddr), std::uintptr_t(info->dlpi_addr + ph.p_vaddr + ph.p_memsz), kind});
         }
         return 0;
     }
