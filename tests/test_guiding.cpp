@@ -193,6 +193,31 @@ TEST_CASE("batch direction sampler: uniform batches are the unguided Fibonacci d
         }
 }
 
+TEST_CASE("batch direction sampler: precomputed uniform points give the same bits", "[guiding]") {
+    Rng rng(6, 2);
+    const Rotation R = random_rotation(rng);
+    const GuidingLobe lobe = fit_guiding_lobe(kAxis * 0.7, 1.0, 1e-9);
+    REQUIRE(lobe.valid());
+    for (std::uint32_t n : {1u, 16u, 37u, 256u})
+        for (double share : {0.0, 0.5}) {
+            INFO("count " << n << ", share " << share);
+            const ProbeDirectionSampler s(R, n, lobe, share, 0.3, 0.7);
+            std::vector<Vec3f> uniform(s.uniform_count());
+            for (std::uint32_t j = 0; j < s.uniform_count(); ++j)
+                uniform[j] = spherical_fibonacci<float>(j, s.uniform_count());
+            for (std::uint32_t k = 0; k < n; ++k) {
+                Vec3f d0, d1;
+                float p0, p1;
+                double w0, w1;
+                s.sample(k, d0, p0, w0);
+                s.sample(k, uniform.data(), d1, p1, w1);
+                REQUIRE(std::memcmp(&d0, &d1, sizeof d0) == 0);
+                REQUIRE(std::memcmp(&p0, &p1, sizeof p0) == 0);
+                REQUIRE(std::memcmp(&w0, &w1, sizeof w0) == 0);
+            }
+        }
+}
+
 TEST_CASE("batch direction sampler: guided batches estimate integrals without bias", "[guiding]") {
     // f(d) = exp(3 a.d) + 0.2 over the sphere: 4 pi sinh(3)/3 + 0.8 pi. The lobe deliberately off
     // the function's peak; every batch under a new rotation and shift; the mean over batches of

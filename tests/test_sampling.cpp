@@ -4,6 +4,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <utility>
+#include <vector>
 
 using namespace tprobe;
 
@@ -88,6 +91,49 @@ TEST_CASE("quarter-range sincos matches libm, and the cosine hemisphere maps the
         REQUIRE(d.y == Approx(rad * std::sin(phi)).margin(1e-10));
     }
     CHECK(cosine_hemisphere<float>(0.5f, 0.5f).z == 1.0f);
+}
+
+TEST_CASE("cosine hemisphere: the selects give the branching form's bits", "[sampling]") {
+    // Malley's map with the wedge chosen by branches, as in Shirley and Chiu: the reference.
+    auto branching = [](float u1, float u2) {
+        const float a = 2.0f * u1 - 1.0f, b = 2.0f * u2 - 1.0f;
+        float x = 0, y = 0;
+        if (a != 0 || b != 0) {
+            float s, c;
+            if (std::fabs(a) > std::fabs(b)) {
+                sincos_quarter(float(kPi / 4) * (b / a), s, c);
+                x = a * c, y = a * s;
+            } else {
+                sincos_quarter(float(kPi / 4) * (a / b), s, c);
+                x = b * s, y = b * c;
+            }
+        }
+        return Vec3f{x, y, std::sqrt(clamp_non_negative(1.0f - x * x - y * y))};
+    };
+    Rng r(3, 4);
+    std::vector<std::pair<float, float>> us = {{0.5f, 0.5f},   {0.5f, 0.0f}, {0.0f, 0.5f}, {0.25f, 0.25f},
+                                               {0.25f, 0.75f}, {0.0f, 0.0f}, {0.75f, 0.5f}};
+    for (int i = 0; i < 200000; ++i)
+        us.emplace_back(r.next_float(), r.next_float());
+    for (const auto& [u1, u2] : us) {
+        const Vec3f a = cosine_hemisphere<float>(u1, u2), b = branching(u1, u2);
+        REQUIRE(std::memcmp(&a, &b, sizeof a) == 0);
+    }
+}
+
+TEST_CASE("upper_bound_index is std::upper_bound's index", "[sampling]") {
+    Rng r(8, 1);
+    for (std::size_t n :
+         {std::size_t(0), std::size_t(1), std::size_t(2), std::size_t(5), std::size_t(32), std::size_t(33), std::size_t(100)}) {
+        std::vector<float> cdf(n);
+        for (float& c : cdf)
+            c = float(int(r.next_float() * 8)) / 8; // repeated values, as zero-weight entries give
+        std::sort(cdf.begin(), cdf.end());
+        for (int k = 0; k < 2000; ++k) {
+            const float u = k < 9 ? float(k) / 8 : r.next_float();
+            REQUIRE(upper_bound_index(cdf.data(), n, u) == std::size_t(std::upper_bound(cdf.begin(), cdf.end(), u) - cdf.begin()));
+        }
+    }
 }
 
 TEST_CASE("full-turn sincos matches libm in float, exactly libm in double", "[sampling]") {

@@ -25,13 +25,19 @@ std::uint32_t next_batch_size(const BakeOptions& opt, const ProbeAccumulator& ac
 
 void EmitterBatch::add(const LightSample& ls) {
     const double w = 1.0 / double(ls.pdf);
-    const TVectord t = encode_sample(Vec3d(ls.Le), Vec3d(ls.wi), w);
+    const Vec3d Le(ls.Le), wi(ls.wi);
+    const TVectord t = encode_sample(Le, wi, w);
+    // sh_project_add's arithmetic, with the basis evaluated once for both sums.
+    double y[9];
+    sh::eval_basis9(wi, y);
     accumulate(drawn_t, t);
-    sh_project_add(drawn_sh, Vec3d(ls.Le), Vec3d(ls.wi), w);
+    for (int i = 0; i < 9; ++i)
+        drawn_sh.c[i] += Le * (w * y[i]);
     ++drawn;
     if (!ls.visible) return;
     accumulate(visible_t, t);
-    sh_project_add(visible_sh, Vec3d(ls.Le), Vec3d(ls.wi), w);
+    for (int i = 0; i < 9; ++i)
+        visible_sh.c[i] += Le * (w * y[i]);
     ++visible;
 }
 
@@ -277,6 +283,17 @@ void GroupEstimator::estimate(const Vec3f* pos, const std::uint64_t* keys, std::
     }
 }
 
+const Vec3f* GroupEstimator::fibonacci_points(std::uint32_t n) {
+    for (const auto& [count, points] : fibonacci_)
+        if (count == n) return points.data();
+    if (fibonacci_.size() >= 16) fibonacci_.clear(); // variance-driven batches use a few sizes; never grow unbounded
+    std::vector<Vec3f> points(n);
+    for (std::uint32_t j = 0; j < n; ++j)
+        points[j] = spherical_fibonacci<float>(j, n);
+    fibonacci_.emplace_back(n, std::move(points));
+    return fibonacci_.back().second.data();
+}
+
 void GroupEstimator::trace_round(const Vec3f* pos, const std::uint64_t* keys, std::size_t n, std::uint32_t batch) {
     wave_.clear();
     batches_.resize(n);
@@ -287,6 +304,7 @@ void GroupEstimator::trace_round(const Vec3f* pos, const std::uint64_t* keys, st
         b.first_slot = wave_.size();
         if (pr.next == 0) continue;
         b.dirs = batch_directions(opt_, keys[p], batch, pr.next, pr.fit);
+        const Vec3f* uniform = fibonacci_points(b.dirs.uniform_count());
         const EmitterShift shift = batch_emitter_shift(keys[p], batch);
         for (std::uint32_t k = 0; k < pr.next; ++k) {
             Rng rng(keys[p], 2 + std::uint64_t(pr.taken + k));
@@ -294,7 +312,7 @@ void GroupEstimator::trace_round(const Vec3f* pos, const std::uint64_t* keys, st
             integ_.pick_environment(rng, env_pick);
             integ_.pick_environment_nee(rng, vertex_pick);
             SampleDir sd;
-            b.dirs.sample(k, sd.d, sd.pdf, sd.w);
+            b.dirs.sample(k, uniform, sd.d, sd.pdf, sd.w);
             sample_.push_back(sd);
             wave_.add(pos[p], sd.d, rng, env_pick, vertex_pick, emitter_draw(emitters_[p], shift, k, pr.next));
         }

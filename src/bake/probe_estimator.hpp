@@ -178,6 +178,8 @@ class GroupEstimator {
     // Traces every probe's `next` samples together, then accumulates them probe by probe in
     // sample order.
     void trace_round(const Vec3f* pos, const std::uint64_t* keys, std::size_t n, std::uint32_t batch);
+    // The n unrotated spherical Fibonacci points every uniform batch of n rotates, built once.
+    const Vec3f* fibonacci_points(std::uint32_t n);
 
     const Integrator& integ_;
     const BakeOptions& opt_;
@@ -186,6 +188,7 @@ class GroupEstimator {
     std::vector<ProbeEmitters> emitters_; // per probe of the group
     std::vector<Batch> batches_;
     std::vector<SampleDir> sample_;
+    std::vector<std::pair<std::uint32_t, std::vector<Vec3f>>> fibonacci_; // (count, points), few counts per bake
     std::vector<ProbeAccumulator::Term> terms_;
     std::size_t groups_; // light groups with layers, else 0
     std::vector<ProbeAccumulator::Result> layer_results_;

@@ -108,11 +108,11 @@ template <class F> void Integrator::for_each_direct_light(const Vec3f& p, Rng& r
 bool Integrator::sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf, std::uint8_t* group) const {
     if (emitter_records_.empty()) return false;
     const float u = rng.next_float();
-    const size_t i =
-        std::min(size_t(std::upper_bound(emitter_cdf_.begin(), emitter_cdf_.end(), u) - emitter_cdf_.begin()), emitter_records_.size() - 1);
+    const size_t i = std::min(upper_bound_index(emitter_cdf_.data(), emitter_cdf_.size(), u), emitter_records_.size() - 1);
     const EmitterRecord& e = emitter_records_[i];
-    float r1 = rng.next_float(), r2 = rng.next_float();
-    if (r1 + r2 > 1) r1 = 1 - r1, r2 = 1 - r2;
+    const float u1 = rng.next_float(), u2 = rng.next_float();
+    const bool fold = u1 + u2 > 1; // a coin flip: selected, not branched to
+    const float r1 = fold ? 1 - u1 : u1, r2 = fold ? 1 - u2 : u2;
     const Vec3f q = e.a + e.e1 * r1 + e.e2 * r2;
     const Vec3f to = q - p;
     const float d2 = dot(to, to);
@@ -211,8 +211,7 @@ void Integrator::probe_emitters(const Vec3f& p, ProbeEmitters& out) const {
 bool Integrator::sample_probe_emitter(const EmitterDraw& draw, Vec3f& wi, float& dist, Vec3f& Le, float& pdf, std::uint8_t* group) const {
     const ProbeEmitters& table = *draw.table;
     if (table.entries.empty()) return false;
-    const std::size_t i =
-        std::min(std::size_t(std::upper_bound(table.cdf.begin(), table.cdf.end(), draw.u) - table.cdf.begin()), table.entries.size() - 1);
+    const std::size_t i = std::min(upper_bound_index(table.cdf.data(), table.cdf.size(), draw.u), table.entries.size() - 1);
     // u's position within the triangle's share of [0, 1) is uniform: Arvo's u1.
     const double lo = i > 0 ? table.cdf[i - 1] : 0.0, share = table.cdf[i] - lo;
     const double u1 = share > 0 ? std::min(std::max((draw.u - lo) / share, 0.0), 1.0) : 0.5;

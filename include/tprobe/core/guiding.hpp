@@ -148,15 +148,18 @@ class ProbeDirectionSampler {
 
     // The batch's direction k (0 <= k < count), its density (float, for the MIS weights) and the
     // probe-ray weight 1/p (double; exactly 4pi when uniform).
-    void sample(std::uint32_t k, Vec3f& d, float& pdf_out, double& weight) const {
-        if (!guided()) {
-            d = R_.apply(spherical_fibonacci<float>(k, count_)); // a rotation keeps it unit
-            pdf_out = float(1.0 / (4 * kPi));
-            weight = 4 * kPi;
-            return;
-        }
+    void sample(std::uint32_t k, Vec3f& d, float& pdf_out, double& weight) const { sample(k, nullptr, d, pdf_out, weight); }
+    // The same with the batch's unrotated uniform points given (uniform[j] =
+    // spherical_fibonacci<float>(j, uniform_count()), a table every probe with that count shares),
+    // which spares each direction its trigonometry; nullptr computes them. Same bits either way.
+    void sample(std::uint32_t k, const Vec3f* uniform, Vec3f& d, float& pdf_out, double& weight) const {
         if (k < n_uniform_) {
-            d = R_.apply(spherical_fibonacci<float>(k, n_uniform_));
+            d = R_.apply(uniform ? uniform[k] : spherical_fibonacci<float>(k, n_uniform_)); // a rotation keeps it unit
+            if (!guided()) {
+                pdf_out = float(1.0 / (4 * kPi));
+                weight = 4 * kPi;
+                return;
+            }
         } else {
             const std::uint32_t j = k - n_uniform_, m = count_ - n_uniform_;
             const double golden = 0.61803398874989484820;

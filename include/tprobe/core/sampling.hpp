@@ -3,7 +3,9 @@
 
 #include "vec3.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <type_traits>
 
@@ -139,22 +141,28 @@ inline void shifted_fibonacci_lattice(std::uint32_t i, std::uint32_t n, double s
 // Cosine-weighted direction about +z (pdf cos/pi), Malley's method on a concentric disk
 // (Shirley and Chiu 1997). The disk angle is pi/4 * t or pi/2 - pi/4 * t with |t| <= 1, so one
 // quarter-range sincos serves both wedges (cos(pi/2 - a) = sin a).
+// Both wedges' operands are selected rather than branched to: the wedge is a coin flip per sample,
+// and a mispredicted branch costs more than the selects (the arithmetic is the same).
 template <typename Real> inline BasicVec3<Real> cosine_hemisphere(Real u1, Real u2) {
     const Real a = Real(2) * u1 - Real(1), b = Real(2) * u2 - Real(1);
-    Real x = 0, y = 0;
-    if (a != 0 || b != 0) {
-        Real s, c;
-        if (std::fabs(a) > std::fabs(b)) {
-            sincos_quarter(Real(kPi / 4) * (b / a), s, c);
-            x = a * c;
-            y = a * s;
-        } else {
-            sincos_quarter(Real(kPi / 4) * (a / b), s, c);
-            x = b * s;
-            y = b * c;
-        }
-    }
+    const bool wide = std::fabs(a) > std::fabs(b); // the wedge about the x axis
+    const Real num = wide ? b : a, den = wide ? a : b;
+    Real s, c;
+    sincos_quarter(Real(kPi / 4) * (num / den), s, c);
+    const bool centre = a == 0 && b == 0; // then num / den is 0/0: the point is the disk's centre
+    const Real x = centre ? Real(0) : den * (wide ? c : s), y = centre ? Real(0) : den * (wide ? s : c);
     return {x, y, std::sqrt(clamp_non_negative(Real(1) - x * x - y * y))};
+}
+
+// std::upper_bound(cdf, cdf + n, u) - cdf, by counting the leading entries u is not below: for the
+// few entries of a scene's emitters no branch depends on u (a binary search over a random u
+// mispredicts about half its steps). Longer tables are searched.
+template <typename T> inline std::size_t upper_bound_index(const T* cdf, std::size_t n, T u) {
+    if (n > 32) return std::size_t(std::upper_bound(cdf, cdf + n, u) - cdf);
+    std::size_t i = 0;
+    for (std::size_t k = 0; k < n; ++k)
+        i += !(u < cdf[k]);
+    return i;
 }
 
 // Orthonormal basis around unit n (Duff et al., "Building an Orthonormal Basis, Revisited", 2017).
