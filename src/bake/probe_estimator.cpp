@@ -314,7 +314,9 @@ void GroupEstimator::trace_round(const Vec3f* pos, const std::uint64_t* keys, st
             SampleDir sd;
             b.dirs.sample(k, uniform, sd.d, sd.pdf, sd.w);
             sample_.push_back(sd);
-            wave_.add(pos[p], sd.d, rng, env_pick, vertex_pick, emitter_draw(emitters_[p], shift, k, pr.next));
+            // Without an active table the draw is never read (the path samples emitters by area).
+            const EmitterDraw draw = emitters_[p].active ? emitter_draw(emitters_[p], shift, k, pr.next) : EmitterDraw{};
+            wave_.add(pos[p], sd.d, rng, env_pick, vertex_pick, draw);
         }
     }
     wave_.run();
