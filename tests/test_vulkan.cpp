@@ -313,16 +313,9 @@ void compare_volume(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, 
     rt::FileHeader fh;
     std::memcpy(&fh, file.data(), sizeof fh);
     const std::size_t nq = std::min(b.queries.size(), query_limit), np = passes.size();
-    REQUIRE(fh.grid_size <= dev.limits().maxStorageBufferRange);
 
-    struct Buffers {
-        tprobe_vk::Device& d;
-        tprobe_vk::Buffer grid, queries, results;
-        ~Buffers() { d.destroy(grid), d.destroy(queries), d.destroy(results); }
-    } buf{dev, {}, {}, {}};
-    // The grid bytes, from FileHeader::grid_offset on (runtime.glsl's contract), padded to words.
-    buf.grid = dev.create_buffer((fh.grid_size + 3) & ~std::uint64_t(3));
-    std::memcpy(buf.grid.mapped, file.data() + fh.grid_offset, std::size_t(fh.grid_size));
+    RunBuffers buf(dev);
+    buf.grid = upload_grid(dev, file.data(), fh);
     buf.queries = dev.create_buffer(nq * sizeof(GpuQuery));
     auto* gq = static_cast<GpuQuery*>(buf.queries.mapped);
     for (std::size_t i = 0; i < nq; ++i) {
@@ -330,17 +323,12 @@ void compare_volume(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, 
         gq[i] = to_gpu(q);
     }
     buf.results = dev.create_buffer(nq * np * mutants.size() * 16);
-    std::vector<tprobe_vk::Dispatch> ds;
-    for (std::size_t m = 0; m < mutants.size(); ++m)
-        for (std::size_t k = 0; k < np; ++k) {
-            tprobe_vk::Dispatch d{{std::uint32_t(nq), std::uint32_t((m * np + k) * nq), std::uint32_t(passes[k].decode),
-                                   passes[k].sh1 ? 1u : 0u, mutants[m], std::uint32_t(passes[k].layer_weights.size())},
-                                  std::uint32_t((nq + 63) / 64)};
-            REQUIRE(passes[k].layer_weights.size() <= 8);
-            if (!passes[k].layer_weights.empty())
-                std::memcpy(d.push + 8, passes[k].layer_weights.data(), passes[k].layer_weights.size() * sizeof(float));
-            ds.push_back(d);
-        }
+    const std::vector<tprobe_vk::Dispatch> ds = parity_dispatches(
+        nq, np, mutants,
+        [&](std::size_t k) {
+            return std::vector<std::uint32_t>{std::uint32_t(passes[k].decode), passes[k].sh1 ? 1u : 0u};
+        },
+        [&](std::size_t k) -> const std::vector<float>& { return passes[k].layer_weights; });
     auto t0 = std::chrono::steady_clock::now();
     program.run(buf.grid, buf.queries, buf.results, ds);
     time.dispatch += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

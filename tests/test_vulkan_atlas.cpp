@@ -493,11 +493,7 @@ bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const C
     // weight and visibility options).
     const std::vector<Query>& qs = b.queries;
     const std::size_t nq = qs.size(), np = passes.size();
-    struct Buffers {
-        tprobe_vk::Device& d;
-        tprobe_vk::Buffer queries, results;
-        ~Buffers() { d.destroy(queries), d.destroy(results); }
-    } buf{dev, {}, {}};
+    RunBuffers buf(dev); // no grid: the shader reads the atlas's textures
     buf.queries = dev.create_buffer(nq * sizeof(GpuQuery));
     auto* gq = static_cast<GpuQuery*>(buf.queries.mapped);
     for (std::size_t i = 0; i < nq; ++i) {
@@ -506,17 +502,12 @@ bool compare(tprobe_vk::Device& dev, tprobe_vk::Program& program, int s, const C
     }
     const std::size_t nm = mutants.size();
     buf.results = dev.create_buffer(nq * np * nm * 16);
-    std::vector<tprobe_vk::Dispatch> ds;
-    for (std::size_t m = 0; m < nm; ++m)
-        for (std::size_t k = 0; k < np; ++k) {
-            tprobe_vk::Dispatch d{{std::uint32_t(nq), std::uint32_t((m * np + k) * nq), std::uint32_t(passes[k].decode),
-                                   passes[k].sh1 ? 1u : 0u, filtered ? 1u : 0u, mutants[m], std::uint32_t(passes[k].layer_weights.size())},
-                                  std::uint32_t((nq + 63) / 64)};
-            REQUIRE(passes[k].layer_weights.size() <= 8);
-            if (!passes[k].layer_weights.empty())
-                std::memcpy(d.push + 8, passes[k].layer_weights.data(), passes[k].layer_weights.size() * sizeof(float)); // after a pad word
-            ds.push_back(d);
-        }
+    const std::vector<tprobe_vk::Dispatch> ds = parity_dispatches(
+        nq, np, mutants,
+        [&](std::size_t k) {
+            return std::vector<std::uint32_t>{std::uint32_t(passes[k].decode), passes[k].sh1 ? 1u : 0u, filtered ? 1u : 0u};
+        },
+        [&](std::size_t k) -> const std::vector<float>& { return passes[k].layer_weights; });
     program.run(gpu_atlas.resources(buf.queries, buf.results), ds);
     const float* gpu = static_cast<const float*>(buf.results.mapped);
 

@@ -287,19 +287,13 @@ void compare_specular(tprobe_vk::Device& dev, tprobe_vk::Program& program, const
     REQUIRE(rv.load(file.data(), file.size()) == rt::Status::ok);
     rt::FileHeader fh;
     std::memcpy(&fh, file.data(), sizeof fh);
-    REQUIRE(fh.grid_size <= dev.limits().maxStorageBufferRange);
     const std::vector<SpecularPass> ps = passes(std::size_t(rv.layer_count()));
     const std::size_t nq = std::min(b.queries.size(), query_limit), np = ps.size();
     const std::vector<float> table = flattened_table();
     REQUIRE(table.size() == std::size_t(specular::kTableSize) * specular::kTableSize * 14);
 
-    struct Buffers {
-        tprobe_vk::Device& d;
-        tprobe_vk::Buffer grid, queries, results;
-        ~Buffers() { d.destroy(grid), d.destroy(queries), d.destroy(results); }
-    } buf{dev, {}, {}, {}};
-    buf.grid = dev.create_buffer((fh.grid_size + 3) & ~std::uint64_t(3));
-    std::memcpy(buf.grid.mapped, file.data() + fh.grid_offset, std::size_t(fh.grid_size));
+    RunBuffers buf(dev);
+    buf.grid = upload_grid(dev, file.data(), fh);
     // The table, then the queries (specular_parity.comp's Queries block).
     buf.queries = dev.create_buffer(table.size() * 4 + nq * sizeof(GpuSpecularQuery));
     std::memcpy(buf.queries.mapped, table.data(), table.size() * 4);
@@ -314,16 +308,12 @@ void compare_specular(tprobe_vk::Device& dev, tprobe_vk::Program& program, const
                                  {q.o.backface_weight ? 1u : 0u, q.o.visibility ? 1u : 0u, 0, 0}};
     }
     buf.results = dev.create_buffer(nq * np * mutants.size() * 16);
-    std::vector<tprobe_vk::Dispatch> ds;
-    for (std::size_t m = 0; m < mutants.size(); ++m)
-        for (std::size_t k = 0; k < np; ++k) {
-            tprobe_vk::Dispatch d{{std::uint32_t(nq), std::uint32_t((m * np + k) * nq), std::uint32_t(ps[k].method), ps[k].sh1 ? 1u : 0u,
-                                   mutants[m], std::uint32_t(ps[k].layer_weights.size())},
-                                  std::uint32_t((nq + 63) / 64)};
-            if (!ps[k].layer_weights.empty())
-                std::memcpy(d.push + 8, ps[k].layer_weights.data(), ps[k].layer_weights.size() * sizeof(float));
-            ds.push_back(d);
-        }
+    const std::vector<tprobe_vk::Dispatch> ds = parity_dispatches(
+        nq, np, mutants,
+        [&](std::size_t k) {
+            return std::vector<std::uint32_t>{std::uint32_t(ps[k].method), ps[k].sh1 ? 1u : 0u};
+        },
+        [&](std::size_t k) -> const std::vector<float>& { return ps[k].layer_weights; });
     auto t0 = std::chrono::steady_clock::now();
     program.run(buf.grid, buf.queries, buf.results, ds);
     time.dispatch += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

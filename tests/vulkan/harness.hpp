@@ -1,10 +1,11 @@
-// What the Vulkan parity tests (test_vulkan.cpp, test_vulkan_atlas.cpp) share: the visible skip,
-// or a failure when TPROBE_REQUIRE_VULKAN=1 asks for Vulkan; one device for the process; the
-// glslangValidator check; the query both parity shaders read; distances between floats in ulps;
-// counting a string in a text.
+// What the Vulkan parity tests (test_vulkan.cpp, test_vulkan_atlas.cpp, test_vulkan_specular.cpp)
+// share: the visible skip, or a failure when TPROBE_REQUIRE_VULKAN=1 asks for Vulkan; one device
+// for the process; the glslangValidator check; the query the parity shaders read; a run's buffers,
+// its grid upload and its dispatches; distances between floats in ulps; counting a string in a text.
 #pragma once
 
 #include <tprobe/bake.hpp>
+#include <tprobe/runtime/runtime.hpp>
 #include <tprobe/runtime/runtime_common.hpp>
 #include <tprobe/scene.hpp>
 
@@ -165,6 +166,54 @@ inline tprobe_vk::Device* device(std::string& why) {
     }
     why = error;
     return dev.get();
+}
+
+// The buffers of one parity run (the grid is left empty where the shader reads an atlas),
+// destroyed with it.
+struct RunBuffers {
+    tprobe_vk::Device& d;
+    tprobe_vk::Buffer grid{}, queries{}, results{};
+    explicit RunBuffers(tprobe_vk::Device& dev) : d(dev) {}
+    RunBuffers(const RunBuffers&) = delete;
+    RunBuffers& operator=(const RunBuffers&) = delete;
+    ~RunBuffers() { d.destroy(grid), d.destroy(queries), d.destroy(results); }
+};
+
+// A .nvdb's grid as runtime.glsl reads it: the bytes from FileHeader::grid_offset on, padded to
+// whole words.
+inline tprobe_vk::Buffer upload_grid(tprobe_vk::Device& dev, const unsigned char* file, const tprobe::rt::FileHeader& fh) {
+    REQUIRE(fh.grid_size <= dev.limits().maxStorageBufferRange);
+    tprobe_vk::Buffer grid = dev.create_buffer((fh.grid_size + 3) & ~std::uint64_t(3));
+    std::memcpy(grid.mapped, file + fh.grid_offset, std::size_t(fh.grid_size));
+    return grid;
+}
+
+// One dispatch per (mutant m, pass k) over nq queries, 64 a workgroup, results from query
+// (m * np + k) * nq on. Push constants: nq, that offset, the pass's own words (pass_words(k)), the
+// mutant, the layer weight count, and from word 8 the weights (layer_weights(k), at most 8).
+template <typename PassWords, typename LayerWeights>
+std::vector<tprobe_vk::Dispatch> parity_dispatches(std::size_t nq, std::size_t np, const std::vector<std::uint32_t>& mutants,
+                                                   PassWords pass_words, LayerWeights layer_weights) {
+    std::vector<tprobe_vk::Dispatch> ds;
+    for (std::size_t m = 0; m < mutants.size(); ++m)
+        for (std::size_t k = 0; k < np; ++k) {
+            const std::vector<std::uint32_t> words = pass_words(k);
+            const std::vector<float>& weights = layer_weights(k);
+            REQUIRE(words.size() <= 4);
+            REQUIRE(weights.size() <= 8);
+            tprobe_vk::Dispatch d{};
+            d.groups = std::uint32_t((nq + 63) / 64);
+            d.push[0] = std::uint32_t(nq);
+            d.push[1] = std::uint32_t((m * np + k) * nq);
+            std::size_t w = 2;
+            for (const std::uint32_t x : words)
+                d.push[w++] = x;
+            d.push[w++] = mutants[m];
+            d.push[w++] = std::uint32_t(weights.size());
+            if (!weights.empty()) std::memcpy(d.push + 8, weights.data(), weights.size() * sizeof(float));
+            ds.push_back(d);
+        }
+    return ds;
 }
 
 inline bool have_glslang() {
