@@ -27,17 +27,14 @@ void EmitterBatch::add(const LightSample& ls) {
     const double w = 1.0 / double(ls.pdf);
     const Vec3d Le(ls.Le), wi(ls.wi);
     const TVectord t = encode_sample(Le, wi, w);
-    // sh_project_add's arithmetic, with the basis evaluated once for both sums.
-    double y[9];
+    double y[9]; // the direction's basis, once for both sums
     sh::eval_basis9(wi, y);
     accumulate(drawn_t, t);
-    for (int i = 0; i < 9; ++i)
-        drawn_sh.c[i] += Le * (w * y[i]);
+    sh_add_basis(drawn_sh, Le, y, w);
     ++drawn;
     if (!ls.visible) return;
     accumulate(visible_t, t);
-    for (int i = 0; i < 9; ++i)
-        visible_sh.c[i] += Le * (w * y[i]);
+    sh_add_basis(visible_sh, Le, y, w);
     ++visible;
 }
 

@@ -77,13 +77,19 @@ template <typename Real, int N> struct SHRGB {
 template <typename Real> using SHL1RGB = SHRGB<Real, 4>;
 template <typename Real> using SHL2RGB = SHRGB<Real, 9>;
 
+// Adds one sample of rgb radiance with weight w from the direction whose basis values are y
+// (sh::eval_basis9): for a caller that adds the same direction to several sums.
+template <typename Real, int N> inline void sh_add_basis(SHRGB<Real, N>& s, const BasicVec3<Real>& rgb, const Real y[9], Real w) {
+    for (int i = 0; i < N; ++i)
+        s.c[i] += rgb * (w * y[i]);
+}
+
 // Adds one sample of rgb radiance from unit direction dir with weight w (= 1/(pdf n)).
 template <typename Real, int N>
 inline void sh_project_add(SHRGB<Real, N>& s, const BasicVec3<Real>& rgb, const BasicVec3<Real>& dir, Real w) {
     Real y[9];
     sh::eval_basis9(dir, y);
-    for (int i = 0; i < N; ++i)
-        s.c[i] += rgb * (w * y[i]);
+    sh_add_basis(s, rgb, y, w);
 }
 
 template <typename Real> inline SHL1RGB<Real> truncate_l1(const SHL2RGB<Real>& s) {

@@ -571,15 +571,24 @@ inline bool blend_records(int levels, bool want_sh, bool want_zonal, Level&& lev
 }
 // blend_records decoded by finish_blend. `want_sh` and `want_zonal` must only be set where the
 // data has them.
-template <typename Level, typename Read>
-inline bool blend_levels(int levels, const Vec3f& n, Decode decode, bool want_sh, bool want_zonal, Level&& level, Read&& read,
-                         float rgb[3]) {
+// blend_records, then finish(t, zonal, sh, total, remaining) on what it blended: the irradiance
+// lookup and the glossy one differ only in that last step.
+template <typename Level, typename Read, typename Finish>
+inline bool blend_records_then(int levels, bool want_sh, bool want_zonal, Level&& level, Read&& read, Finish&& finish) {
     TVectorf t;
     float zonal, total, remaining;
     SHL1RGB<float> sh;
     if (!blend_records(levels, want_sh, want_zonal, level, read, t, zonal, sh, total, remaining)) return false;
-    finish_blend(t, zonal, sh, total, remaining, n, decode, want_sh, want_zonal, rgb);
+    finish(t, zonal, sh, total, remaining);
     return true;
+}
+template <typename Level, typename Read>
+inline bool blend_levels(int levels, const Vec3f& n, Decode decode, bool want_sh, bool want_zonal, Level&& level, Read&& read,
+                         float rgb[3]) {
+    return blend_records_then(levels, want_sh, want_zonal, level, read,
+                              [&](const TVectorf& t, float zonal, const SHL1RGB<float>& sh, float total, float remaining) {
+                                  finish_blend(t, zonal, sh, total, remaining, n, decode, want_sh, want_zonal, rgb);
+                              });
 }
 
 // A glossy lookup's arguments: a finite, non-zero view; a finite roughness and F0, which are
@@ -703,12 +712,10 @@ inline bool specular_lookup(int levels, specular::Method m, const Vec3f& n, cons
     }
     const bool want_sh = m == specular::Method::sh1_dominant || m == specular::Method::sh1_linear,
                want_zonal = m == specular::Method::tz || m == specular::Method::tz_split;
-    TVectorf t;
-    float zonal, total, remaining;
-    SHL1RGB<float> sh;
-    if (!blend_records(levels, want_sh, want_zonal, level, read_record, t, zonal, sh, total, remaining)) return false;
-    shade_specular_records(m, t, zonal, sh, total, remaining, n, wo, lobe, rgb);
-    return true;
+    return blend_records_then(levels, want_sh, want_zonal, level, read_record,
+                              [&](const TVectorf& t, float zonal, const SHL1RGB<float>& sh, float total, float remaining) {
+                                  shade_specular_records(m, t, zonal, sh, total, remaining, n, wo, lobe, rgb);
+                              });
 }
 // The arguments of a glossy lookup as the runtimes take them: n and wo normalised, roughness and
 // F0 clamped to [0, 1].
