@@ -307,7 +307,7 @@ void GroupEstimator::trace_round(const Vec3f* pos, const std::uint64_t* keys, st
             Rng rng(keys[p], 2 + std::uint64_t(pr.taken + k));
             EnvironmentLight::Pick env_pick, vertex_pick;
             integ_.pick_environment(rng, env_pick);
-            integ_.pick_environment_nee(rng, vertex_pick);
+            integ_.draw_environment_nee(rng, vertex_pick); // its tables read by the wavefront, where it is used
             SampleDir sd;
             b.dirs.sample(k, uniform, sd.d, sd.pdf, sd.w);
             sample_.push_back(sd);

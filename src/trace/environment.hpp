@@ -58,6 +58,8 @@ class EnvironmentLight {
     // Fills p in place: a Pick returned by value was built in a temporary and copied, and the
     // copy's wide loads of narrow stores stalled store-to-load forwarding in the hot loop.
     void pick(float u1, float u2, float u3, float u4, Pick& p) const;
+    // The table lookups of a pick whose random numbers p.u1..u4 were drawn earlier.
+    void pick(Pick& p) const { pick(p.u1, p.u2, p.u3, p.u4, p); }
     void resolve(Pick& p) const;
     Vec3f sample(const Pick& p, float& pdf, Vec3f& Le) const;
     float pdf(const Vec3f& dir) const;

@@ -135,6 +135,9 @@ class Integrator {
     void pick_environment(Rng& rng, EnvironmentLight::Pick& p) const;
     // The environment sample radiance() takes at a path vertex (any non-black environment).
     void pick_environment_nee(Rng& rng, EnvironmentLight::Pick& p) const;
+    // Its random numbers only, at the same place in rng's stream: the table lookups are left to
+    // EnvironmentLight::pick(p), for a caller that makes them only where the vertex is shaded.
+    void draw_environment_nee(Rng& rng, EnvironmentLight::Pick& p) const;
     // With an emitter draw from an active table built for p, the emitter sample is that draw's
     // (LightSample::mis false) and takes nothing from rng.
     void light_samples(const Vec3f& p, const EnvironmentLight::Pick& env_pick, Rng& rng, std::vector<LightSample>& out,
@@ -202,6 +205,11 @@ inline void Integrator::pick_environment(Rng& rng, EnvironmentLight::Pick& p) co
 
 inline void Integrator::pick_environment_nee(Rng& rng, EnvironmentLight::Pick& p) const {
     if (!env_.black()) draw_environment(rng, p);
+}
+
+inline void Integrator::draw_environment_nee(Rng& rng, EnvironmentLight::Pick& p) const {
+    if (env_.black()) return;
+    p.u1 = rng.next_float(), p.u2 = rng.next_float(), p.u3 = rng.next_float(), p.u4 = rng.next_float();
 }
 
 // A scene's BVH and light tables with the transport settings, built once and shared by every

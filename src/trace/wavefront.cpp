@@ -24,7 +24,7 @@ ProbeWavefront::ProbeWavefront(const Integrator& integ, bool groups)
 
 void ProbeWavefront::clear() {
     pos_.clear(), o_.clear(), d_.clear(), beta_.clear(), L_.clear(), prev_p_.clear();
-    prev_pdf_.clear(), after_diffuse_.clear(), resolved_.clear(), pick_sel_.clear();
+    prev_pdf_.clear(), after_diffuse_.clear(), pick_sel_.clear();
     rng_.clear(), emitter_draw_.clear(), probe_pick_.clear(), vertex_pick_[0].clear(), vertex_pick_[1].clear();
     escape_.clear(), first_.clear(), results_.clear(), direct_.clear(), group_L_.clear();
 }
@@ -33,7 +33,7 @@ std::uint32_t ProbeWavefront::add(const Vec3f& pos, const Vec3f& d, const Rng& r
                                   const EnvironmentLight::Pick& vertex_pick, const EmitterDraw& emitter) {
     const auto slot = std::uint32_t(pos_.size());
     pos_.push_back(pos), o_.push_back(pos), d_.push_back(d), beta_.push_back({1, 1, 1}), L_.push_back({}), prev_p_.push_back(pos);
-    prev_pdf_.push_back(0), after_diffuse_.push_back(0), resolved_.push_back(1), pick_sel_.push_back(0);
+    prev_pdf_.push_back(0), after_diffuse_.push_back(0), pick_sel_.push_back(0);
     rng_.push_back(rng), emitter_draw_.push_back(emitter), probe_pick_.push_back(env_pick), vertex_pick_[0].push_back(vertex_pick),
         vertex_pick_[1].emplace_back();
     escape_.emplace_back(), first_.emplace_back(), results_.emplace_back();
@@ -49,37 +49,41 @@ void ProbeWavefront::queue_shadow(std::uint32_t queue, const Vec3f& o, const Vec
 
 void ProbeWavefront::run() {
     const std::uint32_t n = size();
-    // The environment picks the scalar estimator resolves before a sample's path: one sweep, so
-    // each pick's texel prefetch has the other paths' work to hide behind.
-    for (std::uint32_t i = 0; i < n; ++i) {
+    // The probe-level environment picks the scalar estimator resolves before a sample's path: one
+    // sweep, so each pick's texel prefetch has the other paths' work to hide behind.
+    for (std::uint32_t i = 0; i < n; ++i)
         env_.resolve(probe_pick_[i]);
-        env_.resolve(vertex_pick_[0][i]);
-    }
     live_.resize(n);
     for (std::uint32_t i = 0; i < n; ++i)
         live_[i] = i;
     const bool env_nee = !env_.black();
+    const std::uint32_t bounces = integ_.bounces();
     for (std::uint32_t depth = 1; !live_.empty(); ++depth) {
-        // Sweep 1: the next vertex's environment sample is picked one vertex ahead (as in
-        // radiance()), then every live path's next segment goes to Embree at once.
+        // Sweep 1: the next vertex's environment sample is drawn one vertex ahead (as in
+        // radiance(), so each stream is consumed in its order), then every live path's next
+        // segment goes to Embree at once.
         queries_.resize(live_.size());
         for (std::size_t j = 0; j < live_.size(); ++j) {
             const std::uint32_t i = live_[j];
-            if (env_nee) {
-                EnvironmentLight::Pick& cur = vertex_pick_[pick_sel_[i]][i];
-                if (!resolved_[i]) env_.resolve(cur);
-                resolved_[i] = 0;
-                integ_.pick_environment_nee(rng_[i], vertex_pick_[pick_sel_[i] ^ 1][i]);
-            }
+            if (env_nee) integ_.draw_environment_nee(rng_[i], vertex_pick_[pick_sel_[i] ^ 1][i]);
             queries_[j] = {o_[i], d_[i], 0.0f, kInf};
         }
         hits_.resize(live_.size());
         tracer_.intersect_many(queries_.data(), queries_.size(), hits_.data());
-        // What shading reads of each hit triangle, fetched for all hits before any is shaded.
+        // A vertex's environment sample is looked up only where the path found a vertex to shade
+        // (most probe rays of an open scene escape): its tables, then what shading reads of each
+        // hit triangle, each fetched for all hits before any is used.
+        const bool shading = depth <= bounces;
+        if (env_nee && shading)
+            for (std::size_t j = 0; j < live_.size(); ++j)
+                if (hits_[j].hit) env_.pick(vertex_pick_[pick_sel_[live_[j]]][live_[j]]);
         for (const Hit& h : hits_)
             if (h.hit) tracer_.prefetch_triangle(h.prim);
         for (const Hit& h : hits_)
             if (h.hit) tracer_.prefetch_vertices(h.prim);
+        if (env_nee && shading)
+            for (std::size_t j = 0; j < live_.size(); ++j)
+                if (hits_[j].hit) env_.resolve(vertex_pick_[pick_sel_[live_[j]]][live_[j]]);
         // Sweep 2 and 3.
         shade(depth);
         resolve_shadows();

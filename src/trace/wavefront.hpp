@@ -6,8 +6,9 @@
 // material, vertices and texture, the environment's tables). Here every path of a batch is one
 // slot in structure-of-arrays state, and a bounce is a sequence of sweeps over all live paths:
 //
-//   1. environment picks for the next vertex (their table entries prefetched), then one batched
-//      closest-hit query for every live path (Tracer::intersect_many, Embree's ray streams);
+//   1. the next vertex's environment sample drawn, then one batched closest-hit query for every
+//      live path (Tracer::intersect_many, Embree's ray streams); the environment tables are read
+//      only for the paths that hit a surface to shade, all picks before any is resolved;
 //   2. shading: emission, the next-event samples (their shadow rays queued, their contributions
 //      computed), the cosine bounce and Russian roulette; a path that ends also draws its
 //      probe-level light samples here, queued with the same shadow-ray batch;
@@ -51,8 +52,9 @@ class ProbeWavefront {
     // Starts a batch of paths.
     void clear();
     // Adds a path from probe position pos in unit direction d, with its stream already past the
-    // probe's two environment picks (env_pick: the probe-level light sample, vertex_pick: the first
-    // vertex's), as the scalar estimator prepares them, and its emitter draw as
+    // probe's two environment picks (env_pick: the probe-level light sample, picked; vertex_pick:
+    // the first vertex's, drawn by Integrator::draw_environment_nee or picked, its tables read here
+    // where it is used), as the scalar estimator prepares them, and its emitter draw as
     // Integrator::light_samples takes it (its table kept alive until run() returns). Returns the
     // path's slot.
     std::uint32_t add(const Vec3f& pos, const Vec3f& d, const Rng& rng, const EnvironmentLight::Pick& env_pick,
@@ -105,7 +107,7 @@ class ProbeWavefront {
     // Path state, one entry per slot.
     std::vector<Vec3f> pos_, o_, d_, beta_, L_, prev_p_;
     std::vector<float> prev_pdf_;
-    std::vector<std::uint8_t> after_diffuse_, resolved_, pick_sel_;
+    std::vector<std::uint8_t> after_diffuse_, pick_sel_;
     std::vector<Rng> rng_;
     std::vector<EmitterDraw> emitter_draw_;
     std::vector<EnvironmentLight::Pick> probe_pick_, vertex_pick_[2]; // vertex picks used in turn (pick_sel_)
