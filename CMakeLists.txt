@@ -112,6 +112,11 @@ add_library(tprobe_core INTERFACE)
 target_include_directories(tprobe_core INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 set_target_properties(tprobe_core PROPERTIES EXPORT_NAME runtime)
 
+# The integrators' structure-of-arrays loops run in SIMD lanes only where the compiler may use the
+# vector square root (no errno: sqrt of a negative is NaN either way) and compute both sides of a
+# select (floating-point exceptions are not trapped, as Clang assumes by default). Neither changes
+# a value: the lanes do the scalar code's IEEE operations.
+set_property(SOURCE src/trace/integrator.cpp src/trace/wavefront.cpp APPEND PROPERTY COMPILE_OPTIONS -fno-math-errno -fno-trapping-math)
 add_library(tprobe STATIC ${TPROBE_SOURCES} ${TPROBE_CORE_HEADERS} ${TPROBE_RUNTIME_HEADERS} ${TPROBE_PUBLIC_HEADERS})
 target_include_directories(tprobe PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
                                   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

@@ -128,6 +128,64 @@ bool Integrator::sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist
     return pdf > 0;
 }
 
+namespace {
+// The rest of sample_emitter() from the point q on the chosen triangle (its unit normal n,
+// selection density over area, two-sidedness), lane by lane: no early return, the failing cases
+// masked in ok. Restrict parameters, so that the compiler knows the arrays apart and vectorizes.
+void emitter_sample_lanes(std::size_t count, const float* __restrict px, const float* __restrict py, const float* __restrict pz,
+                          const float* __restrict qx, const float* __restrict qy, const float* __restrict qz, const float* __restrict nx,
+                          const float* __restrict ny, const float* __restrict nz, const float* __restrict select_pdf,
+                          const float* __restrict two_sided, float* __restrict wx, float* __restrict wy, float* __restrict wz,
+                          float* __restrict dist, float* __restrict pdf, std::int32_t* __restrict ok) {
+    for (std::size_t k = 0; k < count; ++k) {
+        const float tx = qx[k] - px[k], ty = qy[k] - py[k], tz = qz[k] - pz[k];
+        const float d2 = tx * tx + ty * ty + tz * tz;
+        const float d = std::sqrt(d2), inv = 1.0f / d;
+        const float x = tx * inv, y = ty * inv, z = tz * inv;
+        const float facing = -(nx[k] * x + ny[k] * y + nz[k] * z);
+        const float cl = two_sided[k] != 0 ? std::fabs(facing) : facing;
+        const float density = select_pdf[k] * d2 / cl;
+        wx[k] = x, wy[k] = y, wz[k] = z, dist[k] = d, pdf[k] = density;
+        ok[k] = (d2 > 0) & (cl > 0) & (density > 0);
+    }
+}
+} // namespace
+
+void EmitterSampleBatch::resize(std::size_t n) {
+    size = n;
+    for (std::vector<float>* v : {&px, &py, &pz, &u, &u1, &u2, &wx, &wy, &wz, &dist, &pdf, &Lx, &Ly, &Lz, &qx, &qy, &qz, &nx, &ny, &nz,
+                                  &select_pdf, &two_sided})
+        v->resize(n);
+    ok.resize(n);
+    group.resize(n);
+}
+
+void Integrator::sample_emitters(EmitterSampleBatch& b) const {
+    const std::size_t n = b.size;
+    if (emitter_records_.empty()) {
+        std::fill(b.ok.begin(), b.ok.begin() + std::ptrdiff_t(n), 0);
+        return;
+    }
+    // Each point's emitter and its point on the triangle, gathered (table lookups, one at a time).
+    for (std::size_t k = 0; k < n; ++k) {
+        const size_t i = std::min(upper_bound_index(emitter_cdf_.data(), emitter_cdf_.size(), b.u[k]), emitter_records_.size() - 1);
+        const EmitterRecord& e = emitter_records_[i];
+        const float u1 = b.u1[k], u2 = b.u2[k];
+        const bool fold = u1 + u2 > 1;
+        const float r1 = fold ? 1 - u1 : u1, r2 = fold ? 1 - u2 : u2;
+        const Vec3f q = e.a + e.e1 * r1 + e.e2 * r2;
+        b.qx[k] = q.x, b.qy[k] = q.y, b.qz[k] = q.z;
+        b.nx[k] = e.n.x, b.ny[k] = e.n.y, b.nz[k] = e.n.z;
+        b.select_pdf[k] = e.select_pdf_over_area;
+        b.two_sided[k] = e.two_sided ? 1.0f : 0.0f;
+        b.Lx[k] = e.Le.x, b.Ly[k] = e.Le.y, b.Lz[k] = e.Le.z;
+        b.group[k] = e.group;
+    }
+    emitter_sample_lanes(n, b.px.data(), b.py.data(), b.pz.data(), b.qx.data(), b.qy.data(), b.qz.data(), b.nx.data(), b.ny.data(),
+                         b.nz.data(), b.select_pdf.data(), b.two_sided.data(), b.wx.data(), b.wy.data(), b.wz.data(), b.dist.data(),
+                         b.pdf.data(), b.ok.data());
+}
+
 void Integrator::light_samples(const Vec3f& p, Rng& rng, std::vector<LightSample>& out) const {
     EnvironmentLight::Pick pk;
     pick_environment(rng, pk);

@@ -90,6 +90,22 @@ struct EmitterDraw {
     double u = 0, v = 0;
 };
 
+// sample_emitter() for many points at once, in structure-of-arrays form: the same operations, in
+// loops the compiler runs in SIMD lanes (IEEE arithmetic gives each lane the scalar bits). Fill
+// p and the three variates sample_emitter() draws (u, u1, u2, in its order) for `size` points,
+// then call Integrator::sample_emitters.
+struct EmitterSampleBatch {
+    std::size_t size = 0;
+    std::vector<float> px, py, pz, u, u1, u2; // in
+    std::vector<float> wx, wy, wz, dist, pdf; // out, where ok: direction, distance, density
+    std::vector<float> Lx, Ly, Lz;            // out: the emitter's radiance
+    std::vector<std::int32_t> ok;             // out: sample_emitter()'s result (1 or 0)
+    std::vector<std::uint8_t> group;          // out: the emitter's light group
+    // The chosen emitters' data, gathered for the lanes.
+    std::vector<float> qx, qy, qz, nx, ny, nz, select_pdf, two_sided;
+    void resize(std::size_t n);
+};
+
 // Diffuse albedo at a hit: the material's colour times its texture at the interpolated UV.
 Vec3f surface_albedo(const Scene& scene, const Hit& h);
 
@@ -157,6 +173,10 @@ class Integrator {
     // One emissive-triangle sample from p (three random numbers, always drawn): direction, distance,
     // emitted radiance and solid-angle density; false when there is none or it faces away.
     bool sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf, std::uint8_t* group = nullptr) const;
+    // sample_emitter() for every point of b (b.ok all 0 without emitters, when sample_emitter()
+    // draws nothing).
+    void sample_emitters(EmitterSampleBatch& b) const;
+    bool has_emitters() const { return !emitter_records_.empty(); }
     // The emitters facing p, for sample_probe_emitter; out.active is false (and out empty) when the
     // scene has none or more than ProbeEmitters::kLimit.
     void probe_emitters(const Vec3f& p, ProbeEmitters& out) const;

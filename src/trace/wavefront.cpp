@@ -15,6 +15,38 @@ float max3(const Vec3f& v) {
     return std::max(v.x, std::max(v.y, v.z));
 }
 constexpr float kInf = std::numeric_limits<float>::infinity();
+
+// The lane loops of ProbeWavefront::shade_diffuse, with restrict parameters so that the compiler
+// knows the arrays apart and vectorizes.
+// A diffuse vertex's emitter sample through its cosine lobe, weighted against the lobe: the
+// contribution v (radiance()'s beta * f * Le * c * MIS / pdf) and whether it counts (lit).
+void lit_lanes(std::size_t count, const float* __restrict nx, const float* __restrict ny, const float* __restrict nz,
+               const float* __restrict wx, const float* __restrict wy, const float* __restrict wz, const float* __restrict pdf,
+               const float* __restrict Lx, const float* __restrict Ly, const float* __restrict Lz, const float* __restrict bx,
+               const float* __restrict by, const float* __restrict bz, const float* __restrict fx, const float* __restrict fy,
+               const float* __restrict fz, const std::int32_t* __restrict ok, float* __restrict vx, float* __restrict vy,
+               float* __restrict vz, std::int32_t* __restrict lit) {
+    for (std::size_t k = 0; k < count; ++k) {
+        const float c = nx[k] * wx[k] + ny[k] * wy[k] + nz[k] * wz[k];
+        const float a2 = pdf[k] * pdf[k], bp = c * float(1.0 / kPi), b2 = bp * bp;
+        const float mis = a2 + b2 > 0 ? a2 / (a2 + b2) : 0.0f; // power_heuristic(pdf, bp)
+        const float w = c * mis / pdf[k];
+        vx[k] = bx[k] * fx[k] * Lx[k] * w, vy[k] = by[k] * fy[k] * Ly[k] * w, vz[k] = bz[k] * fz[k] * Lz[k] * w;
+        lit[k] = ok[k] & (c > 0);
+    }
+}
+
+// A diffuse vertex's cosine bounce from variates (b1, b2): direction d and its density.
+void bounce_lanes(std::size_t count, const float* __restrict nx, const float* __restrict ny, const float* __restrict nz,
+                  const float* __restrict b1, const float* __restrict b2, float* __restrict dx, float* __restrict dy, float* __restrict dz,
+                  float* __restrict pdf) {
+    for (std::size_t k = 0; k < count; ++k) {
+        const Vec3f n{nx[k], ny[k], nz[k]};
+        const Vec3f d = to_world(cosine_hemisphere(b1[k], b2[k]), n);
+        dx[k] = d.x, dy[k] = d.y, dz[k] = d.z;
+        pdf[k] = std::max(dot(n, d), 0.0f) * float(1.0 / kPi);
+    }
+}
 } // namespace
 
 ProbeWavefront::ProbeWavefront(const Integrator& integ, bool groups)
@@ -132,6 +164,7 @@ void ProbeWavefront::queue_probe_samples(std::uint32_t i) {
 void ProbeWavefront::shade(std::uint32_t depth) {
     next_live_.clear();
     ending_.clear();
+    diffuse_.clear();
     for (ShadowQueue& q : queues_)
         q.queries.clear(), q.shadows.clear();
     const std::uint32_t bounces = integ_.bounces();
@@ -217,22 +250,8 @@ void ProbeWavefront::shade(std::uint32_t depth) {
         }
         const Vec3f f = albedo * float(1.0 / kPi);
         const Vec3f sp = tracer_.spawn(p, n, h.prim);
-        // A light sample's contribution through the BSDF with its MIS weight against the bounce;
-        // false where the BSDF does not reach wi.
-        auto lit = [&](const Vec3f& wi, const Vec3f& Le, float pdf, Vec3f& value) {
-            if (glossy) {
-                float bsdf_pdf = 0;
-                const Vec3f fc = glossy->eval(wi, bsdf_pdf);
-                if (!(bsdf_pdf > 0)) return false;
-                value = beta * fc * Le * (power_heuristic(pdf, bsdf_pdf) / pdf);
-                return true;
-            }
-            const float c = dot(n, wi);
-            if (!(c > 0)) return false;
-            value = beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf);
-            return true;
-        };
-        // Next-event estimation, queued: analytic lights, one emitter, one environment sample.
+        // Next-event estimation, queued: analytic lights first (in stream order: a sun disc draws
+        // its direction), then, for a diffuse vertex, the rest in lanes (shade_diffuse).
         for (std::uint32_t li = 0; li < lights_per_path_; ++li) {
             DirectLight dl;
             float tfar = 0;
@@ -254,6 +273,18 @@ void ProbeWavefront::shade(std::uint32_t depth) {
                 queue_shadow(li, sp, dl.dir, tfar,
                              {i, ShadowKind::vertex_unused, {}, {}, 0.0f, true, dl.group}); // traced all the same, as radiance() does
         }
+        if (!glossy) {
+            diffuse_.push(i, sp, n, beta, f, albedo);
+            continue;
+        }
+        // A glossy vertex: the light samples through the BSDF with their MIS weight against it.
+        auto lit = [&](const Vec3f& wi, const Vec3f& Le, float pdf, Vec3f& value) {
+            float bsdf_pdf = 0;
+            const Vec3f fc = glossy->eval(wi, bsdf_pdf);
+            if (!(bsdf_pdf > 0)) return false;
+            value = beta * fc * Le * (power_heuristic(pdf, bsdf_pdf) / pdf);
+            return true;
+        };
         {
             Vec3f wi, Le, value;
             float dist = 0, pdf = 0;
@@ -268,42 +299,112 @@ void ProbeWavefront::shade(std::uint32_t depth) {
             if (pdf > 0 && max3(Le) > 0 && lit(wi, Le, pdf, value))
                 queue_shadow(environment_queue(), sp, wi, kInf, {i, ShadowKind::vertex, value, {}, 0.0f, true, integ_.environment_group()});
         }
-        // The bounce and Russian roulette, as radiance().
-        Vec3f nd;
-        if (glossy) {
-            const float b1 = rng.next_float(), b2 = rng.next_float(), b3 = rng.next_float();
-            Vec3f weight;
-            if (!glossy->sample(b1, b2, b3, nd, weight, prev_pdf_[i])) {
-                end_path(i);
-                continue;
-            }
-            beta = beta * weight;
-        } else {
-            const float b1 = rng.next_float(), b2 = rng.next_float();
-            const Vec3f local = cosine_hemisphere(b1, b2);
-            nd = to_world(local, n);
-            prev_pdf_[i] = std::max(dot(n, nd), 0.0f) * float(1.0 / kPi);
-            if (!(prev_pdf_[i] > 0)) {
-                end_path(i);
-                continue;
-            }
-            beta = beta * albedo;
+        // The BSDF's bounce and Russian roulette, as radiance().
+        const float b1 = rng.next_float(), b2 = rng.next_float(), b3 = rng.next_float();
+        Vec3f weight, nd;
+        if (!glossy->sample(b1, b2, b3, nd, weight, prev_pdf_[i])) {
+            end_path(i);
+            continue;
         }
-        if (depth >= 3) {
-            const float q = std::min(0.95f, max3(beta));
-            if (rng.next_float() >= q) {
-                end_path(i);
-                continue;
-            }
-            beta = beta / q;
-        }
-        d_[i] = nd;
-        after_diffuse_[i] = 1;
-        pick_sel_[i] ^= 1;
-        prev_p_[i] = sp;
-        o_[i] = sp;
-        next_live_.push_back(i);
+        beta = beta * weight;
+        continue_path(i, depth, nd, sp);
     }
+    shade_diffuse(depth);
+}
+
+// The diffuse vertices of shade(): emitter sample, environment sample, cosine bounce and Russian
+// roulette, as radiance() takes them, with the arithmetic of the emitter samples and the bounces
+// in structure-of-arrays loops (SIMD lanes). Each path's random numbers are drawn first, in its
+// stream's order (none depends on a result here), so every path has radiance()'s bits.
+void ProbeWavefront::shade_diffuse(std::uint32_t depth) {
+    DiffuseVertices& dv = diffuse_;
+    const std::size_t m = dv.path.size();
+    if (m == 0) return;
+    const bool emitters = integ_.has_emitters(), env_nee = !env_.black();
+    EmitterSampleBatch& eb = emitter_batch_;
+    eb.resize(m);
+    dv.b1.resize(m), dv.b2.resize(m);
+    for (std::size_t k = 0; k < m; ++k) {
+        Rng& rng = rng_[dv.path[k]];
+        if (emitters) eb.u[k] = rng.next_float(), eb.u1[k] = rng.next_float(), eb.u2[k] = rng.next_float();
+        dv.b1[k] = rng.next_float(), dv.b2[k] = rng.next_float();
+        eb.px[k] = dv.sp[k].x, eb.py[k] = dv.sp[k].y, eb.pz[k] = dv.sp[k].z;
+    }
+    // The emitter samples through the cosine lobe, weighted against it (radiance()'s lit()).
+    if (emitters) {
+        integ_.sample_emitters(eb);
+        dv.vx.resize(m), dv.vy.resize(m), dv.vz.resize(m), dv.lit.resize(m);
+        lit_lanes(m, dv.nx.data(), dv.ny.data(), dv.nz.data(), eb.wx.data(), eb.wy.data(), eb.wz.data(), eb.pdf.data(), eb.Lx.data(),
+                  eb.Ly.data(), eb.Lz.data(), dv.bx.data(), dv.by.data(), dv.bz.data(), dv.fx.data(), dv.fy.data(), dv.fz.data(),
+                  eb.ok.data(), dv.vx.data(), dv.vy.data(), dv.vz.data(), dv.lit.data());
+    }
+    for (std::size_t k = 0; k < m; ++k) {
+        const std::uint32_t i = dv.path[k];
+        const Vec3f& sp = dv.sp[k];
+        if (emitters && dv.lit[k])
+            queue_shadow(emitter_queue(), sp, {eb.wx[k], eb.wy[k], eb.wz[k]}, eb.dist[k] * (1 - 1e-4f),
+                         {i, ShadowKind::vertex, {dv.vx[k], dv.vy[k], dv.vz[k]}, {}, 0.0f, true, eb.group[k]});
+        if (env_nee) {
+            float pdf = 0;
+            Vec3f Le;
+            const Vec3f wi = env_.sample(vertex_pick_[pick_sel_[i]][i], pdf, Le);
+            const Vec3f n{dv.nx[k], dv.ny[k], dv.nz[k]};
+            const float c = dot(n, wi);
+            if (pdf > 0 && max3(Le) > 0 && c > 0) {
+                const Vec3f beta{dv.bx[k], dv.by[k], dv.bz[k]}, f{dv.fx[k], dv.fy[k], dv.fz[k]};
+                const Vec3f value = beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf);
+                queue_shadow(environment_queue(), sp, wi, kInf, {i, ShadowKind::vertex, value, {}, 0.0f, true, integ_.environment_group()});
+            }
+        }
+    }
+    // The cosine bounces.
+    dv.dx.resize(m), dv.dy.resize(m), dv.dz.resize(m), dv.pdf.resize(m);
+    bounce_lanes(m, dv.nx.data(), dv.ny.data(), dv.nz.data(), dv.b1.data(), dv.b2.data(), dv.dx.data(), dv.dy.data(), dv.dz.data(),
+                 dv.pdf.data());
+    for (std::size_t k = 0; k < m; ++k) {
+        const std::uint32_t i = dv.path[k];
+        prev_pdf_[i] = dv.pdf[k];
+        if (!(dv.pdf[k] > 0)) {
+            end_path(i);
+            continue;
+        }
+        beta_[i] = Vec3f{dv.bx[k], dv.by[k], dv.bz[k]} * Vec3f{dv.ax[k], dv.ay[k], dv.az[k]};
+        continue_path(i, depth, {dv.dx[k], dv.dy[k], dv.dz[k]}, dv.sp[k]);
+    }
+}
+
+// Russian roulette from the third vertex on, as radiance(); then the path goes on along nd.
+void ProbeWavefront::continue_path(std::uint32_t i, std::uint32_t depth, const Vec3f& nd, const Vec3f& sp) {
+    Vec3f& beta = beta_[i];
+    if (depth >= 3) {
+        const float q = std::min(0.95f, max3(beta));
+        if (rng_[i].next_float() >= q) {
+            end_path(i);
+            return;
+        }
+        beta = beta / q;
+    }
+    d_[i] = nd;
+    after_diffuse_[i] = 1;
+    pick_sel_[i] ^= 1;
+    prev_p_[i] = sp;
+    o_[i] = sp;
+    next_live_.push_back(i);
+}
+
+void ProbeWavefront::DiffuseVertices::push(std::uint32_t i, const Vec3f& sp_, const Vec3f& n, const Vec3f& beta, const Vec3f& f,
+                                           const Vec3f& albedo) {
+    path.push_back(i), sp.push_back(sp_);
+    nx.push_back(n.x), ny.push_back(n.y), nz.push_back(n.z);
+    bx.push_back(beta.x), by.push_back(beta.y), bz.push_back(beta.z);
+    fx.push_back(f.x), fy.push_back(f.y), fz.push_back(f.z);
+    ax.push_back(albedo.x), ay.push_back(albedo.y), az.push_back(albedo.z);
+}
+
+void ProbeWavefront::DiffuseVertices::clear() {
+    path.clear(), sp.clear();
+    for (std::vector<float>* v : {&nx, &ny, &nz, &bx, &by, &bz, &fx, &fy, &fz, &ax, &ay, &az})
+        v->clear();
 }
 
 void ProbeWavefront::resolve_shadows() {

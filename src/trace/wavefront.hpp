@@ -84,6 +84,8 @@ class ProbeWavefront {
     };
     void start_paths();
     void shade(std::uint32_t depth);
+    void shade_diffuse(std::uint32_t depth);
+    void continue_path(std::uint32_t i, std::uint32_t depth, const Vec3f& nd, const Vec3f& sp);
     void end_path(std::uint32_t i);
     void queue_probe_samples(std::uint32_t i);
     void resolve_shadows();
@@ -127,6 +129,19 @@ class ProbeWavefront {
     };
     std::vector<ShadowQueue> queues_;
     std::vector<std::uint8_t> occluded_;
+    // This vertex's diffuse vertices, for shade_diffuse: the path, its spawn point, normal,
+    // throughput, BRDF (albedo / pi) and albedo, then the lanes' variates and results.
+    struct DiffuseVertices {
+        std::vector<std::uint32_t> path;
+        std::vector<Vec3f> sp;
+        std::vector<float> nx, ny, nz, bx, by, bz, fx, fy, fz, ax, ay, az;
+        std::vector<float> b1, b2, vx, vy, vz, dx, dy, dz, pdf;
+        std::vector<std::int32_t> lit;
+        void push(std::uint32_t i, const Vec3f& sp, const Vec3f& n, const Vec3f& beta, const Vec3f& f, const Vec3f& albedo);
+        void clear();
+    };
+    DiffuseVertices diffuse_;
+    EmitterSampleBatch emitter_batch_;
 };
 
 } // namespace tprobe
