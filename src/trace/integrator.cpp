@@ -153,8 +153,8 @@ void emitter_sample_lanes(std::size_t count, const float* __restrict px, const f
 
 void EmitterSampleBatch::resize(std::size_t n) {
     size = n;
-    for (std::vector<float>* v : {&px, &py, &pz, &u, &u1, &u2, &wx, &wy, &wz, &dist, &pdf, &Lx, &Ly, &Lz, &qx, &qy, &qz, &nx, &ny, &nz,
-                                  &select_pdf, &two_sided})
+    for (std::vector<float>* v :
+         {&px, &py, &pz, &u, &u1, &u2, &wx, &wy, &wz, &dist, &pdf, &Lx, &Ly, &Lz, &qx, &qy, &qz, &nx, &ny, &nz, &select_pdf, &two_sided})
         v->resize(n);
     ok.resize(n);
     group.resize(n);
