@@ -164,7 +164,7 @@ void ProbeWavefront::queue_probe_samples(std::uint32_t i) {
 void ProbeWavefront::shade(std::uint32_t depth) {
     next_live_.clear();
     ending_.clear();
-    diffuse_.clear();
+    diffuse_.start(live_.size());
     for (ShadowQueue& q : queues_)
         q.queries.clear(), q.shadows.clear();
     const std::uint32_t bounces = integ_.bounces();
@@ -274,7 +274,7 @@ void ProbeWavefront::shade(std::uint32_t depth) {
                              {i, ShadowKind::vertex_unused, {}, {}, 0.0f, true, dl.group}); // traced all the same, as radiance() does
         }
         if (!glossy) {
-            diffuse_.push(i, sp, n, beta, f, albedo);
+            diffuse_.add(i, sp, n, beta, f, albedo);
             continue;
         }
         // A glossy vertex: the light samples through the BSDF with their MIS weight against it.
@@ -318,7 +318,7 @@ void ProbeWavefront::shade(std::uint32_t depth) {
 // stream's order (none depends on a result here), so every path has radiance()'s bits.
 void ProbeWavefront::shade_diffuse(std::uint32_t depth) {
     DiffuseVertices& dv = diffuse_;
-    const std::size_t m = dv.path.size();
+    const std::size_t m = dv.count;
     if (m == 0) return;
     const bool emitters = integ_.has_emitters(), env_nee = !env_.black();
     EmitterSampleBatch& eb = emitter_batch_;
@@ -392,19 +392,22 @@ void ProbeWavefront::continue_path(std::uint32_t i, std::uint32_t depth, const V
     next_live_.push_back(i);
 }
 
-void ProbeWavefront::DiffuseVertices::push(std::uint32_t i, const Vec3f& sp_, const Vec3f& n, const Vec3f& beta, const Vec3f& f,
-                                           const Vec3f& albedo) {
-    path.push_back(i), sp.push_back(sp_);
-    nx.push_back(n.x), ny.push_back(n.y), nz.push_back(n.z);
-    bx.push_back(beta.x), by.push_back(beta.y), bz.push_back(beta.z);
-    fx.push_back(f.x), fy.push_back(f.y), fz.push_back(f.z);
-    ax.push_back(albedo.x), ay.push_back(albedo.y), az.push_back(albedo.z);
+void ProbeWavefront::DiffuseVertices::start(std::size_t capacity) {
+    count = 0;
+    if (path.size() >= capacity) return;
+    path.resize(capacity), sp.resize(capacity);
+    for (std::vector<float>* v : {&nx, &ny, &nz, &bx, &by, &bz, &fx, &fy, &fz, &ax, &ay, &az})
+        v->resize(capacity);
 }
 
-void ProbeWavefront::DiffuseVertices::clear() {
-    path.clear(), sp.clear();
-    for (std::vector<float>* v : {&nx, &ny, &nz, &bx, &by, &bz, &fx, &fy, &fz, &ax, &ay, &az})
-        v->clear();
+void ProbeWavefront::DiffuseVertices::add(std::uint32_t i, const Vec3f& sp_, const Vec3f& n, const Vec3f& beta, const Vec3f& f,
+                                          const Vec3f& albedo) {
+    const std::size_t k = count++;
+    path[k] = i, sp[k] = sp_;
+    nx[k] = n.x, ny[k] = n.y, nz[k] = n.z;
+    bx[k] = beta.x, by[k] = beta.y, bz[k] = beta.z;
+    fx[k] = f.x, fy[k] = f.y, fz[k] = f.z;
+    ax[k] = albedo.x, ay[k] = albedo.y, az[k] = albedo.z;
 }
 
 void ProbeWavefront::resolve_shadows() {

@@ -129,16 +129,18 @@ class ProbeWavefront {
     };
     std::vector<ShadowQueue> queues_;
     std::vector<std::uint8_t> occluded_;
-    // This vertex's diffuse vertices, for shade_diffuse: the path, its spawn point, normal,
-    // throughput, BRDF (albedo / pi) and albedo, then the lanes' variates and results.
+    // This depth's diffuse vertices, for shade_diffuse: the path, its spawn point, normal,
+    // throughput, BRDF (albedo / pi) and albedo (the first `count` entries), then the lanes'
+    // variates and results.
     struct DiffuseVertices {
+        std::size_t count = 0;
         std::vector<std::uint32_t> path;
         std::vector<Vec3f> sp;
         std::vector<float> nx, ny, nz, bx, by, bz, fx, fy, fz, ax, ay, az;
         std::vector<float> b1, b2, vx, vy, vz, dx, dy, dz, pdf;
         std::vector<std::int32_t> lit;
-        void push(std::uint32_t i, const Vec3f& sp, const Vec3f& n, const Vec3f& beta, const Vec3f& f, const Vec3f& albedo);
-        void clear();
+        void start(std::size_t capacity); // empty, with room for `capacity` vertices
+        void add(std::uint32_t i, const Vec3f& sp, const Vec3f& n, const Vec3f& beta, const Vec3f& f, const Vec3f& albedo);
     };
     DiffuseVertices diffuse_;
     EmitterSampleBatch emitter_batch_;
