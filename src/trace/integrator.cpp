@@ -266,15 +266,58 @@ void Integrator::probe_emitters(const Vec3f& p, ProbeEmitters& out) const {
     if (!out.cdf.empty()) out.cdf.back() = 1.0;
 }
 
+namespace {
+// The pick of a draw's triangle in table and Arvo's u1 within it: u's position in the triangle's
+// share of [0, 1) is uniform.
+std::size_t pick_probe_emitter(const ProbeEmitters& table, double u, double& u1) {
+    const std::size_t i = std::min(upper_bound_index(table.cdf.data(), table.cdf.size(), u), table.entries.size() - 1);
+    const double lo = i > 0 ? table.cdf[i - 1] : 0.0, share = table.cdf[i] - lo;
+    u1 = share > 0 ? std::min(std::max((u - lo) / share, 0.0), 1.0) : 0.5;
+    return i;
+}
+
+// SphericalTriangleSampler::operator() after its sine and cosine (s, t), lane by lane, where both
+// of its lengths take their plain square root and the arc is not degenerate (fast; elsewhere the
+// caller runs the sampler itself).
+void arvo_lanes(std::size_t count, const double* __restrict s, const double* __restrict t, const double* __restrict u2,
+                const double* __restrict ax, const double* __restrict ay, const double* __restrict az, const double* __restrict bx,
+                const double* __restrict by, const double* __restrict bz, const double* __restrict cx, const double* __restrict cy,
+                const double* __restrict cz, const double* __restrict cos_alpha, const double* __restrict sin_alpha,
+                const double* __restrict cos_c, double* __restrict dx, double* __restrict dy, double* __restrict dz,
+                double* __restrict fast) {
+    constexpr double kLow = std::numeric_limits<double>::min() / std::numeric_limits<double>::epsilon();
+    constexpr double kHigh = std::numeric_limits<double>::max(), kQuarter = std::numeric_limits<double>::max() / 4;
+    for (std::size_t k = 0; k < count; ++k) {
+        const double u = t[k] - cos_alpha[k], v = s[k] + sin_alpha[k] * cos_c[k];
+        const double den = (v * s[k] + u * t[k]) * sin_alpha[k];
+        double q = den != 0 ? ((v * t[k] - u * s[k]) * cos_alpha[k] - v) / den : 1.0;
+        q = q > 1 ? 1.0 : q < -1 ? -1.0 : q;
+        const double r = std::sqrt(1 - q * q);
+        const double c1x = ax[k] * q + cx[k] * r, c1y = ay[k] * q + cy[k] * r, c1z = az[k] * q + cz[k] * r;
+        const double cos_bc1 = c1x * bx[k] + c1y * by[k] + c1z * bz[k];
+        const double z = 1 - u2[k] * (1 - cos_bc1);
+        const double cbx = c1x - bx[k] * cos_bc1, cby = c1y - by[k] * cos_bc1, cbz = c1z - bz[k] * cos_bc1;
+        const double lcb2 = cbx * cbx + cby * cby + cbz * cbz, lcb = std::sqrt(lcb2);
+        const double h = 1 - z * z, w = std::sqrt(h > 0 ? h : 0.0) / lcb;
+        const double mx = bx[k] * z + cbx * w, my = by[k] * z + cby * w, mz = bz[k] * z + cbz * w;
+        const double l2 = mx * mx + my * my + mz * mz, l = std::sqrt(l2), inv = 1.0 / l;
+        dx[k] = mx * inv, dy[k] = my * inv, dz[k] = mz * inv;
+        const bool plain = lcb2 >= kLow && lcb2 <= kHigh && lcb > 0 && l2 >= kLow && l2 <= kHigh && l > 0 && l < kQuarter;
+        fast[k] = plain ? 1.0 : 0.0;
+    }
+}
+} // namespace
+
 bool Integrator::sample_probe_emitter(const EmitterDraw& draw, Vec3f& wi, float& dist, Vec3f& Le, float& pdf, std::uint8_t* group) const {
     const ProbeEmitters& table = *draw.table;
     if (table.entries.empty()) return false;
-    const std::size_t i = std::min(upper_bound_index(table.cdf.data(), table.cdf.size(), draw.u), table.entries.size() - 1);
-    // u's position within the triangle's share of [0, 1) is uniform: Arvo's u1.
-    const double lo = i > 0 ? table.cdf[i - 1] : 0.0, share = table.cdf[i] - lo;
-    const double u1 = share > 0 ? std::min(std::max((draw.u - lo) / share, 0.0), 1.0) : 0.5;
-    const ProbeEmitters::Entry& t = table.entries[i];
-    const Vec3d d = t.arvo(u1, draw.v);
+    double u1 = 0;
+    const ProbeEmitters::Entry& t = table.entries[pick_probe_emitter(table, draw.u, u1)];
+    return probe_emitter_sample(table, t, t.arvo(u1, draw.v), wi, dist, Le, pdf, group);
+}
+
+bool Integrator::probe_emitter_sample(const ProbeEmitters& table, const ProbeEmitters::Entry& t, const Vec3d& d, Vec3f& wi, float& dist,
+                                      Vec3f& Le, float& pdf, std::uint8_t* group) const {
     // The shadow ray ends at the triangle's plane, just short of it.
     const double cn = dot(t.normal, d);
     if (!(std::fabs(cn) > 0)) return false;
@@ -287,6 +330,47 @@ bool Integrator::sample_probe_emitter(const EmitterDraw& draw, Vec3f& wi, float&
     if (group) *group = e.group;
     pdf = float(double(luma(e.Le)) / table.total);
     return pdf > 0 && std::isfinite(pdf);
+}
+
+void ProbeEmitterBatch::resize(std::size_t n) {
+    draws.resize(n), wi.resize(n), Le.resize(n), dist.resize(n), pdf.resize(n), ok.resize(n), group.resize(n), entries.resize(n);
+    for (std::vector<double>* v :
+         {&u1, &u2, &s, &t, &ax, &ay, &az, &bx, &by, &bz, &cx, &cy, &cz, &cos_alpha, &sin_alpha, &cos_c, &dx, &dy, &dz})
+        v->resize(n);
+    fast.resize(n);
+}
+
+void Integrator::sample_probe_emitters(ProbeEmitterBatch& b) const {
+    const std::size_t n = b.draws.size();
+    b.resize(n);
+    for (std::size_t k = 0; k < n; ++k) {
+        const ProbeEmitters& table = *b.draws[k].table;
+        b.entries[k] = nullptr;
+        b.s[k] = b.t[k] = b.u2[k] = 0;
+        b.ax[k] = b.ay[k] = b.az[k] = b.bx[k] = b.by[k] = b.bz[k] = b.cx[k] = b.cy[k] = b.cz[k] = 0;
+        b.cos_alpha[k] = b.sin_alpha[k] = b.cos_c[k] = 0;
+        if (table.entries.empty()) continue;
+        const ProbeEmitters::Entry& e = table.entries[pick_probe_emitter(table, b.draws[k].u, b.u1[k])];
+        const SphericalTriangleSampler& arvo = e.arvo;
+        b.entries[k] = &e;
+        const double area = b.u1[k] * arvo.omega;
+        b.s[k] = std::sin(area - arvo.alpha), b.t[k] = std::cos(area - arvo.alpha);
+        b.u2[k] = b.draws[k].v;
+        b.ax[k] = arvo.a.x, b.ay[k] = arvo.a.y, b.az[k] = arvo.a.z;
+        b.bx[k] = arvo.b.x, b.by[k] = arvo.b.y, b.bz[k] = arvo.b.z;
+        b.cx[k] = arvo.c_perp.x, b.cy[k] = arvo.c_perp.y, b.cz[k] = arvo.c_perp.z;
+        b.cos_alpha[k] = arvo.cos_alpha, b.sin_alpha[k] = arvo.sin_alpha, b.cos_c[k] = arvo.cos_c;
+    }
+    arvo_lanes(n, b.s.data(), b.t.data(), b.u2.data(), b.ax.data(), b.ay.data(), b.az.data(), b.bx.data(), b.by.data(), b.bz.data(),
+               b.cx.data(), b.cy.data(), b.cz.data(), b.cos_alpha.data(), b.sin_alpha.data(), b.cos_c.data(), b.dx.data(), b.dy.data(),
+               b.dz.data(), b.fast.data());
+    for (std::size_t k = 0; k < n; ++k) {
+        b.ok[k] = 0;
+        if (!b.entries[k]) continue;
+        const ProbeEmitters::Entry& e = *b.entries[k];
+        const Vec3d d = b.fast[k] != 0 ? Vec3d{b.dx[k], b.dy[k], b.dz[k]} : e.arvo(b.u1[k], b.u2[k]);
+        b.ok[k] = probe_emitter_sample(*b.draws[k].table, e, d, b.wi[k], b.dist[k], b.Le[k], b.pdf[k], &b.group[k]);
+    }
 }
 
 void Integrator::light_samples(const Vec3f& p, const EnvironmentLight::Pick& env_pick, Rng& rng, std::vector<LightSample>& out,

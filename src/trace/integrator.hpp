@@ -106,6 +106,22 @@ struct EmitterSampleBatch {
     void resize(std::size_t n);
 };
 
+// sample_probe_emitter() for many draws at once: the table lookups and libm's sine and cosine one
+// at a time, the rest of Arvo's map in SIMD lanes, and SphericalTriangleSampler itself for the rare
+// lane the fast path leaves (a length near the float limits, a degenerate arc), so that each sample
+// has sample_probe_emitter()'s bits. Fill `draws` (tables kept alive), then call
+// Integrator::sample_probe_emitters.
+struct ProbeEmitterBatch {
+    std::vector<EmitterDraw> draws;                   // in
+    std::vector<Vec3f> wi, Le;                        // out, where ok
+    std::vector<float> dist, pdf;                     // out, where ok
+    std::vector<std::uint8_t> ok, group;              // out
+    std::vector<const ProbeEmitters::Entry*> entries; // the drawn triangles (null: an empty table)
+    std::vector<double> u1, u2, s, t, ax, ay, az, bx, by, bz, cx, cy, cz, cos_alpha, sin_alpha, cos_c, dx, dy, dz;
+    std::vector<double> fast; // 1 where the lanes' direction is Arvo's map's
+    void resize(std::size_t n);
+};
+
 // Diffuse albedo at a hit: the material's colour times its texture at the interpolated UV.
 Vec3f surface_albedo(const Scene& scene, const Hit& h);
 
@@ -183,6 +199,8 @@ class Integrator {
     // One direction uniform in the solid angle of an emitter of draw.table (built for the probe):
     // direction, distance to the triangle, radiance, density.
     bool sample_probe_emitter(const EmitterDraw& draw, Vec3f& wi, float& dist, Vec3f& Le, float& pdf, std::uint8_t* group = nullptr) const;
+    // sample_probe_emitter() for every draw of b.
+    void sample_probe_emitters(ProbeEmitterBatch& b) const;
     // The light group of emitter record `record` (ProbeEmitters::Entry::record) and of the environment.
     std::uint8_t emitter_group(std::uint32_t record) const { return emitter_records_[record].group; }
     std::uint8_t environment_group() const { return scene_.env.group_index; }
@@ -195,6 +213,9 @@ class Integrator {
     Vec3f escaped(const EscapeLookup& e, const Vec3f& Le, float env_pdf, FirstHit* first) const;
 
   private:
+    // The end of sample_probe_emitter() from the direction d drawn in triangle t of table.
+    bool probe_emitter_sample(const ProbeEmitters& table, const ProbeEmitters::Entry& t, const Vec3d& d, Vec3f& wi, float& dist, Vec3f& Le,
+                              float& pdf, std::uint8_t* group) const;
     template <class F> void for_each_direct_light(const Vec3f& p, Rng& rng, F&& f) const;
     void draw_environment(Rng& rng, EnvironmentLight::Pick& p) const {
         const float u1 = rng.next_float(), u2 = rng.next_float(), u3 = rng.next_float(), u4 = rng.next_float();

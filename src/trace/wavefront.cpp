@@ -145,9 +145,9 @@ void ProbeWavefront::queue_probe_samples(std::uint32_t i) {
         float dist = 0, pdf = 0;
         std::uint8_t group = 0;
         const EmitterDraw& draw = emitter_draw_[i];
-        if (draw.table && draw.table->active) {
-            if (integ_.sample_probe_emitter(draw, wi, dist, Le, pdf, &group))
-                queue_shadow(probe_queue(), pos, wi, dist * (1 - 1e-4f), {i, ShadowKind::probe_light, Le, wi, pdf, false, group});
+        if (draw.table && draw.table->active) { // sampled with the other ending paths' (queue_probe_emitter_samples)
+            probe_emitters_.draws.push_back(draw);
+            probe_emitter_paths_.push_back(i);
         } else if (integ_.sample_emitter(pos, rng, wi, dist, Le, pdf, &group))
             queue_shadow(probe_queue(), pos, wi, dist * (1 - 1e-4f), {i, ShadowKind::probe_light, Le, wi, pdf, true, group});
     }
@@ -310,6 +310,24 @@ void ProbeWavefront::shade(std::uint32_t depth) {
         continue_path(i, depth, nd, sp);
     }
     shade_diffuse(depth);
+    queue_probe_emitter_samples();
+}
+
+// The probe-level emitter samples of the paths that ended at this depth, after their environment
+// samples in the probe queue as in Integrator::light_samples (no random numbers: their draws are
+// the probe's lattice points).
+void ProbeWavefront::queue_probe_emitter_samples() {
+    ProbeEmitterBatch& b = probe_emitters_;
+    if (b.draws.empty()) return;
+    integ_.sample_probe_emitters(b);
+    for (std::size_t k = 0; k < b.draws.size(); ++k) {
+        const std::uint32_t i = probe_emitter_paths_[k];
+        if (b.ok[k])
+            queue_shadow(probe_queue(), pos_[i], b.wi[k], b.dist[k] * (1 - 1e-4f),
+                         {i, ShadowKind::probe_light, b.Le[k], b.wi[k], b.pdf[k], false, b.group[k]});
+    }
+    b.draws.clear();
+    probe_emitter_paths_.clear();
 }
 
 // The diffuse vertices of shade(): emitter sample, environment sample, cosine bounce and Russian

@@ -85,6 +85,7 @@ class ProbeWavefront {
     void start_paths();
     void shade(std::uint32_t depth);
     void shade_diffuse(std::uint32_t depth);
+    void queue_probe_emitter_samples();
     void continue_path(std::uint32_t i, std::uint32_t depth, const Vec3f& nd, const Vec3f& sp);
     void end_path(std::uint32_t i);
     void queue_probe_samples(std::uint32_t i);
@@ -144,6 +145,8 @@ class ProbeWavefront {
     };
     DiffuseVertices diffuse_;
     EmitterSampleBatch emitter_batch_;
+    ProbeEmitterBatch probe_emitters_;               // the ending paths' probe-level emitter draws
+    std::vector<std::uint32_t> probe_emitter_paths_; // and their paths
 };
 
 } // namespace tprobe

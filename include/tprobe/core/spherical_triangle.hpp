@@ -81,7 +81,8 @@ struct SphericalTriangleSampler {
         const Vec3d cb = c1 - b * cos_bc1;
         const double lcb = length(cb);
         if (!(lcb > 0)) return b;
-        return normalize(b * z + cb * (std::sqrt(std::fmax(0.0, 1 - z * z)) / lcb));
+        const double h = 1 - z * z; // max(h, 0) with NaN to 0, as std::fmax but without its libm call
+        return normalize(b * z + cb * (std::sqrt(h > 0 ? h : 0.0) / lcb));
     }
 };
 
