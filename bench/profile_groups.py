@@ -9,8 +9,8 @@ cats = [
  ("kernel", lambda d,s: "kernel" in d),
  ("environment (picks, texels, escapes)", lambda d,s: re.search(r"EnvironmentLight|atan|acos|finish_escape|escaped", s)),
  ("accumulation (T-vector, SH L2, variances, emitter variate)", lambda d,s: re.search(r"add_sample|add_probe_sample|EmitterBatch|finish\b|Welford", s)),
- ("light sampling (emitters, delta lights)", lambda d,s: re.search(r"sample_emitter|sample_probe_emitter|direct_light|queue_probe_samples|probe_emitters|Spherical", s)),
- ("vertex shading (shade, BSDF, albedo, hit point)", lambda d,s: re.search(r"::shade|surface_albedo|hit_point|Glossy|spawn|sincos|cosine", s)),
+ ("light sampling (emitters, delta lights)", lambda d,s: re.search(r"sample_emitter|sample_probe_emitter|direct_light|queue_probe_samples|queue_probe_emitter_samples|probe_emitters|Spherical", s)),
+ ("vertex shading (shade, BSDF, albedo, hit point)", lambda d,s: re.search(r"::shade|DiffuseVertices|continue_path|surface_albedo|hit_point|Glossy|spawn|sincos|cosine", s)),
  ("sample set-up (streams, directions, paths added)", lambda d,s: re.search(r"trace_round|DirectionSampler|ProbeWavefront::add|ProbeWavefront::run|Rng|fibonacci|_M_default_append|emplace_back|memset|memmove|memcpy", s)),
  ("ray queues (stream fill, shadow queues)", lambda d,s: re.search(r"intersect_many|occluded_many|queue_shadow|resolve_shadows|finish_paths|prefetch", s)),
 ]
