@@ -116,7 +116,7 @@ set_target_properties(tprobe_core PROPERTIES EXPORT_NAME runtime)
 # vector square root (no errno: sqrt of a negative is NaN either way) and compute both sides of a
 # select (floating-point exceptions are not trapped, as Clang assumes by default). Neither changes
 # a value: the lanes do the scalar code's IEEE operations.
-set_property(SOURCE src/trace/integrator.cpp src/trace/wavefront.cpp APPEND PROPERTY COMPILE_OPTIONS -fno-math-errno -fno-trapping-math)
+set_property(SOURCE src/trace/environment.cpp src/trace/integrator.cpp src/trace/wavefront.cpp APPEND PROPERTY COMPILE_OPTIONS -fno-math-errno -fno-trapping-math)
 add_library(tprobe STATIC ${TPROBE_SOURCES} ${TPROBE_CORE_HEADERS} ${TPROBE_RUNTIME_HEADERS} ${TPROBE_PUBLIC_HEADERS})
 target_include_directories(tprobe PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
                                   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

@@ -1,10 +1,12 @@
 // The integrators' structure-of-arrays kernels (Integrator::sample_emitters and
-// sample_probe_emitters, run in SIMD lanes) against the one-sample functions they batch: the same
+// sample_probe_emitters, EnvironmentLight::sample_many, run in SIMD lanes) against the one-sample functions they batch: the same
 // bits for every point and draw, the failing cases (a point on an emitter's plane or at its vertex,
 // an emitter facing away) included.
+#include "trace/environment.hpp"
 #include "trace/integrator.hpp"
 #include "trace/tracer.hpp"
 #include <tprobe/core/sampling.hpp>
+#include <tprobe/image.hpp>
 #include <tprobe/scene.hpp>
 
 #include <catch2/catch.hpp>
@@ -144,4 +146,47 @@ TEST_CASE("lanes: probe-level emitter samples taken together have sample_probe_e
     }
     CHECK(ok > 5000);
     CHECK(fast == b.draws.size()); // no draw here leaves the fast path
+}
+
+TEST_CASE("lanes: environment samples taken together have sample()'s bits", "[lanes][environment]") {
+    // A map with a bright spot, black texels (density 0) and a rotation; then the kinds sampled one
+    // by one (a narrow map, whose pixels are wider than the quarter range, and a sky).
+    auto map_env = [](int w, int h) {
+        Environment env;
+        env.kind = Environment::Kind::map;
+        auto img = std::make_shared<Image>();
+        img->width = w, img->height = h;
+        Rng rng(2, 2);
+        for (int k = 0; k < w * h; ++k)
+            img->pixels.push_back(k % 9 == 0 ? Vec3f{} : Vec3f{rng.next_float(), rng.next_float(), 4 * rng.next_float()});
+        img->pixels[std::size_t(w * h / 3)] = {500, 400, 300};
+        env.map = img;
+        env.scale = 1.5f;
+        env.rotation = 0.7f;
+        return env;
+    };
+    Environment sky;
+    sky.kind = Environment::Kind::sky;
+    for (const Environment& e : {map_env(64, 32), map_env(6, 3), sky}) {
+        const EnvironmentLight light(e);
+        std::vector<EnvironmentLight::Pick> picks(3000);
+        Rng rng(4, 8);
+        for (EnvironmentLight::Pick& p : picks) {
+            light.pick(rng.next_float(), rng.next_float(), rng.next_float(), rng.next_float(), p);
+            light.resolve(p);
+        }
+        EnvironmentLight::SampleBatch b;
+        for (const EnvironmentLight::Pick& p : picks)
+            b.picks.push_back(&p);
+        light.sample_many(b);
+        for (std::size_t k = 0; k < picks.size(); ++k) {
+            INFO("pick " << k);
+            float pdf = 0;
+            Vec3f Le;
+            const Vec3f d = light.sample(picks[k], pdf, Le);
+            REQUIRE(same_bits(d, Vec3f{b.wx[k], b.wy[k], b.wz[k]}));
+            REQUIRE(same_bits(pdf, b.pdf[k]));
+            REQUIRE(same_bits(Le, Vec3f{b.Lx[k], b.Ly[k], b.Lz[k]}));
+        }
+    }
 }

@@ -227,6 +227,53 @@ Vec3f EnvironmentLight::sample(const Pick& p, float& pdf, Vec3f& Le) const {
     return d;
 }
 
+namespace {
+// sample()'s direction in a map's pixel from its row edges' cosines z0, z1, its column's start
+// (c0, s0 = cos, sin of phi) and the variates, lane by lane (restrict parameters, so that the
+// compiler knows the arrays apart and vectorizes); delta = u2 dphi within the quarter range.
+void pixel_direction_lanes(std::size_t count, float dphi, const float* __restrict z0, const float* __restrict z1,
+                           const float* __restrict u2, const float* __restrict u3, const float* __restrict c0, const float* __restrict s0,
+                           float* __restrict wx, float* __restrict wy, float* __restrict wz) {
+    for (std::size_t k = 0; k < count; ++k) {
+        const float z = z0[k] + u3[k] * (z1[k] - z0[k]);
+        const float st = std::sqrt(std::max(0.0f, 1.0f - z * z));
+        float sd, cd;
+        sincos_quarter(u2[k] * dphi, sd, cd);
+        const float sin_phi = s0[k] * cd + c0[k] * sd, cos_phi = c0[k] * cd - s0[k] * sd;
+        wx[k] = st * sin_phi, wy[k] = z, wz[k] = -st * cos_phi;
+    }
+}
+} // namespace
+
+void EnvironmentLight::SampleBatch::resize(std::size_t n) {
+    for (std::vector<float>* v : {&wx, &wy, &wz, &pdf, &Lx, &Ly, &Lz, &z0, &z1, &u2, &u3, &c0, &s0})
+        v->resize(n);
+}
+
+void EnvironmentLight::sample_many(SampleBatch& b) const {
+    const std::size_t n = b.picks.size();
+    b.resize(n);
+    if (kind_ != Environment::Kind::map || !(dphi_ <= float(kPi / 4))) {
+        for (std::size_t k = 0; k < n; ++k) {
+            Vec3f Le;
+            const Vec3f d = sample(*b.picks[k], b.pdf[k], Le);
+            b.wx[k] = d.x, b.wy[k] = d.y, b.wz[k] = d.z, b.Lx[k] = Le.x, b.Ly[k] = Le.y, b.Lz[k] = Le.z;
+        }
+        return;
+    }
+    for (std::size_t k = 0; k < n; ++k) {
+        const Pick& p = *b.picks[k];
+        const size_t i = p.pixel, x = i % size_t(w_), y = i / size_t(w_);
+        b.z0[k] = row_cos_[y], b.z1[k] = row_cos_[y + 1], b.u2[k] = p.u2, b.u3[k] = p.u3;
+        b.c0[k] = col_cos_[x], b.s0[k] = col_sin_[x];
+        const Vec3f& L = texel_[i];
+        b.pdf[k] = density(L);
+        b.Lx[k] = L.x, b.Ly[k] = L.y, b.Lz[k] = L.z;
+    }
+    pixel_direction_lanes(n, dphi_, b.z0.data(), b.z1.data(), b.u2.data(), b.u3.data(), b.c0.data(), b.s0.data(), b.wx.data(), b.wy.data(),
+                          b.wz.data());
+}
+
 float EnvironmentLight::pdf(const Vec3f& d) const {
     if (kind_ == Environment::Kind::none) return 0;
     if (kind_ == Environment::Kind::constant) return float(1.0 / (4 * kPi));

@@ -62,6 +62,16 @@ class EnvironmentLight {
     void pick(Pick& p) const { pick(p.u1, p.u2, p.u3, p.u4, p); }
     void resolve(Pick& p) const;
     Vec3f sample(const Pick& p, float& pdf, Vec3f& Le) const;
+    // sample() for many resolved picks at once: a map's table reads one at a time, the direction's
+    // arithmetic in SIMD lanes (each sample with sample()'s bits); other kinds one by one. Fill
+    // `picks`, then call sample_many.
+    struct SampleBatch {
+        std::vector<const Pick*> picks;                 // in
+        std::vector<float> wx, wy, wz, pdf, Lx, Ly, Lz; // out
+        std::vector<float> z0, z1, u2, u3, c0, s0;      // a map's rows and columns, gathered
+        void resize(std::size_t n);
+    };
+    void sample_many(SampleBatch& b) const;
     float pdf(const Vec3f& dir) const;
 
     // Direction <-> lat-long coordinates, shared with compare-env's pixel integration.

@@ -18,8 +18,8 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 
 // The lane loops of ProbeWavefront::shade_diffuse, with restrict parameters so that the compiler
 // knows the arrays apart and vectorizes.
-// A diffuse vertex's emitter sample through its cosine lobe, weighted against the lobe: the
-// contribution v (radiance()'s beta * f * Le * c * MIS / pdf) and whether it counts (lit).
+// A diffuse vertex's light sample (emitter or environment) through its cosine lobe, weighted
+// against the lobe: the contribution v (radiance()'s beta * f * Le * c * MIS / pdf) and whether it counts (lit).
 void lit_lanes(std::size_t count, const float* __restrict nx, const float* __restrict ny, const float* __restrict nz,
                const float* __restrict wx, const float* __restrict wy, const float* __restrict wz, const float* __restrict pdf,
                const float* __restrict Lx, const float* __restrict Ly, const float* __restrict Lz, const float* __restrict bx,
@@ -331,8 +331,8 @@ void ProbeWavefront::queue_probe_emitter_samples() {
 }
 
 // The diffuse vertices of shade(): emitter sample, environment sample, cosine bounce and Russian
-// roulette, as radiance() takes them, with the arithmetic of the emitter samples and the bounces
-// in structure-of-arrays loops (SIMD lanes). Each path's random numbers are drawn first, in its
+// roulette, as radiance() takes them, with the arithmetic of the light samples, their weights and
+// the bounces in structure-of-arrays loops (SIMD lanes). Each path's random numbers are drawn first, in its
 // stream's order (none depends on a result here), so every path has radiance()'s bits.
 void ProbeWavefront::shade_diffuse(std::uint32_t depth) {
     DiffuseVertices& dv = diffuse_;
@@ -356,23 +356,30 @@ void ProbeWavefront::shade_diffuse(std::uint32_t depth) {
                   eb.Ly.data(), eb.Lz.data(), dv.bx.data(), dv.by.data(), dv.bz.data(), dv.fx.data(), dv.fy.data(), dv.fz.data(),
                   eb.ok.data(), dv.vx.data(), dv.vy.data(), dv.vz.data(), dv.lit.data());
     }
+    // The environment samples, through the lobe with the same weight.
+    if (env_nee) {
+        EnvironmentLight::SampleBatch& es = env_samples_;
+        es.picks.resize(m);
+        for (std::size_t k = 0; k < m; ++k)
+            es.picks[k] = &vertex_pick_[pick_sel_[dv.path[k]]][dv.path[k]];
+        env_.sample_many(es);
+        dv.env_ok.resize(m), dv.ex.resize(m), dv.ey.resize(m), dv.ez.resize(m), dv.env_lit.resize(m);
+        for (std::size_t k = 0; k < m; ++k)
+            dv.env_ok[k] = es.pdf[k] > 0 && max3(Vec3f{es.Lx[k], es.Ly[k], es.Lz[k]}) > 0;
+        lit_lanes(m, dv.nx.data(), dv.ny.data(), dv.nz.data(), es.wx.data(), es.wy.data(), es.wz.data(), es.pdf.data(), es.Lx.data(),
+                  es.Ly.data(), es.Lz.data(), dv.bx.data(), dv.by.data(), dv.bz.data(), dv.fx.data(), dv.fy.data(), dv.fz.data(),
+                  dv.env_ok.data(), dv.ex.data(), dv.ey.data(), dv.ez.data(), dv.env_lit.data());
+    }
     for (std::size_t k = 0; k < m; ++k) {
         const std::uint32_t i = dv.path[k];
         const Vec3f& sp = dv.sp[k];
         if (emitters && dv.lit[k])
             queue_shadow(emitter_queue(), sp, {eb.wx[k], eb.wy[k], eb.wz[k]}, eb.dist[k] * (1 - 1e-4f),
                          {i, ShadowKind::vertex, {dv.vx[k], dv.vy[k], dv.vz[k]}, {}, 0.0f, true, eb.group[k]});
-        if (env_nee) {
-            float pdf = 0;
-            Vec3f Le;
-            const Vec3f wi = env_.sample(vertex_pick_[pick_sel_[i]][i], pdf, Le);
-            const Vec3f n{dv.nx[k], dv.ny[k], dv.nz[k]};
-            const float c = dot(n, wi);
-            if (pdf > 0 && max3(Le) > 0 && c > 0) {
-                const Vec3f beta{dv.bx[k], dv.by[k], dv.bz[k]}, f{dv.fx[k], dv.fy[k], dv.fz[k]};
-                const Vec3f value = beta * f * Le * (c * power_heuristic(pdf, c * float(1.0 / kPi)) / pdf);
-                queue_shadow(environment_queue(), sp, wi, kInf, {i, ShadowKind::vertex, value, {}, 0.0f, true, integ_.environment_group()});
-            }
+        if (env_nee && dv.env_lit[k]) {
+            const EnvironmentLight::SampleBatch& es = env_samples_;
+            queue_shadow(environment_queue(), sp, {es.wx[k], es.wy[k], es.wz[k]}, kInf,
+                         {i, ShadowKind::vertex, {dv.ex[k], dv.ey[k], dv.ez[k]}, {}, 0.0f, true, integ_.environment_group()});
         }
     }
     // The cosine bounces.

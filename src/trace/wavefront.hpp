@@ -139,12 +139,14 @@ class ProbeWavefront {
         std::vector<Vec3f> sp;
         std::vector<float> nx, ny, nz, bx, by, bz, fx, fy, fz, ax, ay, az;
         std::vector<float> b1, b2, vx, vy, vz, dx, dy, dz, pdf;
-        std::vector<std::int32_t> lit;
+        std::vector<float> ex, ey, ez; // the environment sample's contribution
+        std::vector<std::int32_t> lit, env_ok, env_lit;
         void start(std::size_t capacity); // empty, with room for `capacity` vertices
         void add(std::uint32_t i, const Vec3f& sp, const Vec3f& n, const Vec3f& beta, const Vec3f& f, const Vec3f& albedo);
     };
     DiffuseVertices diffuse_;
     EmitterSampleBatch emitter_batch_;
+    EnvironmentLight::SampleBatch env_samples_;
     ProbeEmitterBatch probe_emitters_;               // the ending paths' probe-level emitter draws
     std::vector<std::uint32_t> probe_emitter_paths_; // and their paths
 };
