@@ -131,6 +131,13 @@ inline void prefetch(const void* p) {
 }
 } // namespace detail
 
+// a if take else b, by a mask rather than a branch: an alias table's keep-or-alias test is a coin
+// flip per sample, which a branch mispredicts about half the time.
+inline std::uint32_t select_index(bool take, std::uint32_t a, std::uint32_t b) {
+    const std::uint32_t mask = 0u - std::uint32_t(take);
+    return (a & mask) | (b & ~mask);
+}
+
 // pick() and resolve() are inline: a Pick returned through memory from an out-of-line call is
 // written field by field and read back whole, which stalls store-to-load forwarding.
 inline void EnvironmentLight::pick(float u1, float u2, float u3, float u4, Pick& p) const {
@@ -141,7 +148,7 @@ inline void EnvironmentLight::pick(float u1, float u2, float u3, float u4, Pick&
     const float scaled = u1 * float(nt);
     const size_t s = std::min(size_t(scaled), nt - 1);
     const AliasEntry& te = tile_alias_[s];
-    const std::uint32_t tile = scaled - float(s) >= te.prob ? te.alias : std::uint32_t(s);
+    const std::uint32_t tile = select_index(scaled - float(s) >= te.prob, te.alias, std::uint32_t(s));
     const TileInfo& ti = tile_info_[tile];
     const float local = u4 * float(ti.count);
     p.entry = std::min(std::uint32_t(local), ti.count - 1);
@@ -156,7 +163,7 @@ inline void EnvironmentLight::resolve(Pick& p) const {
     if (!importance_sampled()) return;
     const AliasEntry& e = pixel_alias_[p.slot];
     // Entry j of a tile's table stands for the tile's pixel j in row-major order.
-    const std::uint32_t j = p.frac >= e.prob ? e.alias : p.entry;
+    const std::uint32_t j = select_index(p.frac >= e.prob, e.alias, p.entry);
     p.pixel = p.tile_origin + j / p.tile_width * std::uint32_t(w_) + j % p.tile_width;
     detail::prefetch(&texel_[p.pixel]);
 }
