@@ -18,8 +18,10 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 
 // The lane loops of ProbeWavefront::shade_diffuse, with restrict parameters so that the compiler
 // knows the arrays apart and vectorizes.
+
 // A diffuse vertex's light sample (emitter or environment) through its cosine lobe, weighted
-// against the lobe: the contribution v (radiance()'s beta * f * Le * c * MIS / pdf) and whether it counts (lit).
+// against the lobe: the contribution v (radiance()'s beta * f * Le * c * MIS / pdf) and whether
+// it counts (lit: the sample's own ok, and the lobe reaches it).
 void lit_lanes(std::size_t count, const float* __restrict nx, const float* __restrict ny, const float* __restrict nz,
                const float* __restrict wx, const float* __restrict wy, const float* __restrict wz, const float* __restrict pdf,
                const float* __restrict Lx, const float* __restrict Ly, const float* __restrict Lz, const float* __restrict bx,

@@ -11,7 +11,10 @@
 //      only for the paths that hit a surface to shade, all picks before any is resolved;
 //   2. shading: emission, the next-event samples (their shadow rays queued, their contributions
 //      computed), the cosine bounce and Russian roulette; a path that ends also draws its
-//      probe-level light samples here, queued with the same shadow-ray batch;
+//      probe-level light samples here, queued with the same shadow-ray batch. The diffuse
+//      vertices' light samples, weights and bounces, and the probe-level emitter samples, run
+//      together in structure-of-arrays loops the compiler vectorizes (SIMD lanes: the same IEEE
+//      operations, hence the same bits);
 //   3. one batched shadow query for the whole queue (Tracer::occluded_many), then the unoccluded
 //      contributions added to their paths in queue order.
 //
