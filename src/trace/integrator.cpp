@@ -105,15 +105,20 @@ template <class F> void Integrator::for_each_direct_light(const Vec3f& p, Rng& r
     }
 }
 
-bool Integrator::sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf, std::uint8_t* group) const {
-    if (emitter_records_.empty()) return false;
-    const float u = rng.next_float();
+const Integrator::EmitterRecord& Integrator::emitter_point(float u, float u1, float u2, Vec3f& q) const {
     const size_t i = std::min(upper_bound_index(emitter_cdf_.data(), emitter_cdf_.size(), u), emitter_records_.size() - 1);
     const EmitterRecord& e = emitter_records_[i];
-    const float u1 = rng.next_float(), u2 = rng.next_float();
     const bool fold = u1 + u2 > 1; // a coin flip: selected, not branched to
     const float r1 = fold ? 1 - u1 : u1, r2 = fold ? 1 - u2 : u2;
-    const Vec3f q = e.a + e.e1 * r1 + e.e2 * r2;
+    q = e.a + e.e1 * r1 + e.e2 * r2;
+    return e;
+}
+
+bool Integrator::sample_emitter(const Vec3f& p, Rng& rng, Vec3f& wi, float& dist, Vec3f& Le, float& pdf, std::uint8_t* group) const {
+    if (emitter_records_.empty()) return false;
+    const float u = rng.next_float(), u1 = rng.next_float(), u2 = rng.next_float();
+    Vec3f q;
+    const EmitterRecord& e = emitter_point(u, u1, u2, q);
     const Vec3f to = q - p;
     const float d2 = dot(to, to);
     if (!(d2 > 0)) return false;
@@ -168,12 +173,8 @@ void Integrator::sample_emitters(EmitterSampleBatch& b) const {
     }
     // Each point's emitter and its point on the triangle, gathered (table lookups, one at a time).
     for (std::size_t k = 0; k < n; ++k) {
-        const size_t i = std::min(upper_bound_index(emitter_cdf_.data(), emitter_cdf_.size(), b.u[k]), emitter_records_.size() - 1);
-        const EmitterRecord& e = emitter_records_[i];
-        const float u1 = b.u1[k], u2 = b.u2[k];
-        const bool fold = u1 + u2 > 1;
-        const float r1 = fold ? 1 - u1 : u1, r2 = fold ? 1 - u2 : u2;
-        const Vec3f q = e.a + e.e1 * r1 + e.e2 * r2;
+        Vec3f q;
+        const EmitterRecord& e = emitter_point(b.u[k], b.u1[k], b.u2[k], q);
         b.qx[k] = q.x, b.qy[k] = q.y, b.qz[k] = q.z;
         b.nx[k] = e.n.x, b.ny[k] = e.n.y, b.nz[k] = e.n.z;
         b.select_pdf[k] = e.select_pdf_over_area;
@@ -346,10 +347,12 @@ void Integrator::sample_probe_emitters(ProbeEmitterBatch& b) const {
     for (std::size_t k = 0; k < n; ++k) {
         const ProbeEmitters& table = *b.draws[k].table;
         b.entries[k] = nullptr;
-        b.s[k] = b.t[k] = b.u2[k] = 0;
-        b.ax[k] = b.ay[k] = b.az[k] = b.bx[k] = b.by[k] = b.bz[k] = b.cx[k] = b.cy[k] = b.cz[k] = 0;
-        b.cos_alpha[k] = b.sin_alpha[k] = b.cos_c[k] = 0;
-        if (table.entries.empty()) continue;
+        if (table.entries.empty()) { // a lane of zeros, its result not read
+            b.s[k] = b.t[k] = b.u2[k] = 0;
+            b.ax[k] = b.ay[k] = b.az[k] = b.bx[k] = b.by[k] = b.bz[k] = b.cx[k] = b.cy[k] = b.cz[k] = 0;
+            b.cos_alpha[k] = b.sin_alpha[k] = b.cos_c[k] = 0;
+            continue;
+        }
         const ProbeEmitters::Entry& e = table.entries[pick_probe_emitter(table, b.draws[k].u, b.u1[k])];
         const SphericalTriangleSampler& arvo = e.arvo;
         b.entries[k] = &e;

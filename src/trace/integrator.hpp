@@ -213,6 +213,9 @@ class Integrator {
     Vec3f escaped(const EscapeLookup& e, const Vec3f& Le, float env_pdf, FirstHit* first) const;
 
   private:
+    struct EmitterRecord;
+    // sample_emitter()'s emitter for variate u and its point q on the triangle from (u1, u2).
+    const EmitterRecord& emitter_point(float u, float u1, float u2, Vec3f& q) const;
     // The end of sample_probe_emitter() from the direction d drawn in triangle t of table.
     bool probe_emitter_sample(const ProbeEmitters& table, const ProbeEmitters::Entry& t, const Vec3d& d, Vec3f& wi, float& dist, Vec3f& Le,
                               float& pdf, std::uint8_t* group) const;
